@@ -1,0 +1,1 @@
+"""Symbolic derivation (SymPy). Submodules are imported explicitly; this package imports nothing."""

@@ -1,0 +1,236 @@
+"""Parameter vectors: the thesis's 16 per body (2.97), the standard 10 per body, maps between them.
+
+Numeric only (numpy): the runtime and the tests use these layouts too.
+
+Bodies are the links 1..n, then the payload as body n+1 of (2.31) when the spec has one.
+After the bodies come three joint entries per joint: armature `Ia_j` (kg m^2 or kg),
+viscous friction `Fv_j` and Coulomb friction `Fc_j`.
+
+Thesis layout per body, (2.97) with (A.5), (A.17), (A.10)::
+
+    theta2 = [m, m px, m py, m pz]
+    theta4 = m [px^2, py^2, pz^2, px py, px pz, py pz]
+    theta3 = [Ixx, Iyy, Izz, Ixy, Ixz, Iyz]        # about the COM, sign convention (A.9)
+
+where (A.9) writes the tensor with *negated* products (tensor_xy = -Ixy).
+
+Standard layout per body (Pinocchio's `Inertia.toDynamicParameters()` order)::
+
+    [m, m cx, m cy, m cz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz]   # about the link frame origin, tensor entries
+
+`theta10 = M @ theta16` exactly (parallel axis theorem); `N` is a right inverse (`M @ N = I`)
+that puts all the rotational inertia into theta3, so `Y16 @ N` is the standard regressor.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .spec import RobotSpec
+
+__all__ = [
+    "BODY16",
+    "BODY10",
+    "JOINT_PARAMS",
+    "ParameterLayout",
+    "layout",
+    "theta16",
+    "theta10",
+    "body_theta16",
+    "body_theta10",
+    "M_BODY",
+    "N_BODY",
+]
+
+BODY16 = (
+    "m", "mpx", "mpy", "mpz",
+    "mpxx", "mpyy", "mpzz", "mpxy", "mpxz", "mpyz",
+    "Ixx", "Iyy", "Izz", "Ixy", "Ixz", "Iyz",
+)  # fmt: skip
+BODY10 = ("m", "mcx", "mcy", "mcz", "Ixx_o", "Ixy_o", "Iyy_o", "Ixz_o", "Iyz_o", "Izz_o")
+JOINT_PARAMS = ("Ia", "Fv", "Fc")
+
+
+def _m_body() -> np.ndarray:
+    """(10, 16) map theta16 -> theta10 for one body (parallel axis theorem)."""
+    M = np.zeros((10, 16))
+    i16 = {k: j for j, k in enumerate(BODY16)}
+    for r in range(4):  # m, m*c
+        M[r, r] = 1.0
+    # I_o = I_c + m (|c|^2 I - c c^T), tensor entries; thesis products are negated (A.9)
+    rows = {
+        "Ixx_o": {"Ixx": 1, "mpyy": 1, "mpzz": 1},
+        "Iyy_o": {"Iyy": 1, "mpxx": 1, "mpzz": 1},
+        "Izz_o": {"Izz": 1, "mpxx": 1, "mpyy": 1},
+        "Ixy_o": {"Ixy": -1, "mpxy": -1},
+        "Ixz_o": {"Ixz": -1, "mpxz": -1},
+        "Iyz_o": {"Iyz": -1, "mpyz": -1},
+    }
+    for name, terms in rows.items():
+        r = BODY10.index(name)
+        for k, v in terms.items():
+            M[r, i16[k]] = v
+    return M
+
+
+def _n_body() -> np.ndarray:
+    """(16, 10) right inverse of M_BODY: theta4 = 0, rotational inertia in theta3."""
+    N = np.zeros((16, 10))
+    for r in range(4):
+        N[r, r] = 1.0
+    i16 = {k: j for j, k in enumerate(BODY16)}
+    for src, dst, sign in (
+        ("Ixx_o", "Ixx", 1), ("Iyy_o", "Iyy", 1), ("Izz_o", "Izz", 1),
+        ("Ixy_o", "Ixy", -1), ("Ixz_o", "Ixz", -1), ("Iyz_o", "Iyz", -1),
+    ):  # fmt: skip
+        N[i16[dst], BODY10.index(src)] = sign
+    return N
+
+
+M_BODY = _m_body()
+N_BODY = _n_body()
+
+
+def body_theta16(mass: float, com, inertia) -> np.ndarray:
+    """(16,) thesis parameters (2.97) of one body.
+
+    Args:
+        mass: kg. com: (3,) m, in the body frame. inertia: [ixx, iyy, izz, ixy, ixz, iyz]
+            tensor entries about the COM (kg m^2).
+    """
+    m = float(mass)
+    px, py, pz = (float(v) for v in com)
+    ixx, iyy, izz, ixy, ixz, iyz = (float(v) for v in inertia)
+    return np.array(
+        [
+            m, m * px, m * py, m * pz,
+            m * px * px, m * py * py, m * pz * pz, m * px * py, m * px * pz, m * py * pz,
+            ixx, iyy, izz, -ixy, -ixz, -iyz,
+        ]  # fmt: skip
+    )
+
+
+def body_theta10(mass: float, com, inertia) -> np.ndarray:
+    """(10,) standard parameters of one body (inertia about the frame origin)."""
+    return M_BODY @ body_theta16(mass, com, inertia)
+
+
+@dataclass(frozen=True)
+class ParameterLayout:
+    """Names and index blocks of a robot's parameter vector in one layout.
+
+    Attributes:
+        n: joints. bodies: number of bodies (n, or n+1 with a payload).
+        per_body: 16 or 10. names: one name per entry, 1-based body/joint index
+            (the payload is body n+1).
+        unknown: boolean mask, True where an entry involves a parameter the spec marks
+            unknown ((2.37): theta_u collects every entry that involves one).
+    """
+
+    n: int
+    bodies: int
+    per_body: int
+    names: tuple[str, ...]
+    unknown: np.ndarray
+
+    @property
+    def size(self) -> int:
+        return len(self.names)
+
+    def body_slice(self, b: int) -> slice:
+        """Entries of body b (0-based)."""
+        return slice(self.per_body * b, self.per_body * (b + 1))
+
+    def joint_index(self, j: int, kind: str) -> int:
+        """Index of joint j's (0-based) entry `kind` in {'Ia', 'Fv', 'Fc'}."""
+        return self.per_body * self.bodies + 3 * j + JOINT_PARAMS.index(kind)
+
+
+def _unknown_body_mask(marks: tuple[str, ...], per_body: int) -> np.ndarray:
+    mask = np.zeros(per_body, dtype=bool)
+    if per_body == 16:
+        if "mass" in marks:
+            mask[0:10] = True
+        if "com" in marks:
+            mask[1:10] = True
+        if "inertia" in marks:
+            mask[10:16] = True
+    else:  # standard: the inertia about the origin involves m and c too
+        if "mass" in marks:
+            mask[:] = True
+        if "com" in marks:
+            mask[1:] = True
+        if "inertia" in marks:
+            mask[4:] = True
+    return mask
+
+
+def layout(spec: RobotSpec, per_body: int = 16) -> ParameterLayout:
+    """The parameter layout of a spec, thesis (16) or standard (10)."""
+    if per_body not in (10, 16):
+        raise ValueError(f"per_body: expected 10 or 16, got {per_body}")
+    body_names = BODY16 if per_body == 16 else BODY10
+    marks = [lk.unknown for lk in spec.links]
+    if spec.payload is not None:
+        marks.append(spec.payload.unknown)
+    names: list[str] = []
+    masks: list[np.ndarray] = []
+    for b, mk in enumerate(marks):
+        names += [f"{k}_{b + 1}" for k in body_names]
+        masks.append(_unknown_body_mask(mk, per_body))
+    jmask = np.zeros(3 * spec.n, dtype=bool)
+    for j, lk in enumerate(spec.links):
+        names += [f"{k}_{j + 1}" for k in JOINT_PARAMS]
+        for k, mark in enumerate(("armature", "viscous", "coulomb")):
+            jmask[3 * j + k] = mark in lk.unknown
+    masks.append(jmask)
+    return ParameterLayout(
+        n=spec.n,
+        bodies=len(marks),
+        per_body=per_body,
+        names=tuple(names),
+        unknown=np.concatenate(masks),
+    )
+
+
+def _bodies(spec: RobotSpec):
+    out = [(lk.mass, lk.com, lk.inertia) for lk in spec.links]
+    if spec.payload is not None:
+        out.append((spec.payload.mass, spec.payload.com, spec.payload.inertia))
+    return out
+
+
+def _joint_entries(spec: RobotSpec) -> np.ndarray:
+    return np.array([v for lk in spec.links for v in (lk.armature, lk.viscous, lk.coulomb)])
+
+
+def theta16(spec: RobotSpec) -> np.ndarray:
+    """The spec's parameters in the thesis layout, shape (16 * bodies + 3 n,)."""
+    parts = [body_theta16(*b) for b in _bodies(spec)]
+    return np.concatenate(parts + [_joint_entries(spec)])
+
+
+def theta10(spec: RobotSpec) -> np.ndarray:
+    """The spec's parameters in the standard layout, shape (10 * bodies + 3 n,)."""
+    parts = [body_theta10(*b) for b in _bodies(spec)]
+    return np.concatenate(parts + [_joint_entries(spec)])
+
+
+def map_16_to_10(bodies: int, n: int) -> np.ndarray:
+    """Full (10 b + 3n, 16 b + 3n) matrix M with theta10 = M theta16 (so Y16 = Y10 M)."""
+    M = np.zeros((10 * bodies + 3 * n, 16 * bodies + 3 * n))
+    for b in range(bodies):
+        M[10 * b : 10 * b + 10, 16 * b : 16 * b + 16] = M_BODY
+    M[10 * bodies :, 16 * bodies :] = np.eye(3 * n)
+    return M
+
+
+def map_10_to_16(bodies: int, n: int) -> np.ndarray:
+    """Full right inverse N of `map_16_to_10` (so Y10 = Y16 N, theta16' = N theta10)."""
+    N = np.zeros((16 * bodies + 3 * n, 10 * bodies + 3 * n))
+    for b in range(bodies):
+        N[16 * b : 16 * b + 16, 10 * b : 10 * b + 10] = N_BODY
+    N[16 * bodies :, 10 * bodies :] = np.eye(3 * n)
+    return N

@@ -1,0 +1,1 @@
+"""Generated per-robot code. Written only by the generator."""

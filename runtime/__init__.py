@@ -1,0 +1,1 @@
+"""Numeric runtime (numpy, CasADi, Pinocchio). Never imports SymPy or jinja2."""
