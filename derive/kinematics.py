@@ -1,0 +1,252 @@
+"""Kinematics: the chain of fixed placements and joint motions, velocities, Jacobians.
+
+Each joint is kept general, `T_{i-1,i} = A_i * Joint_z(q_i) * B_i`, with fixed placements
+`A_i`, `B_i` and a rotation about (or translation along) the z axis of the joint frame.
+Modified DH (Craig) gives `A_i = Rx(alpha_{i-1}) Tx(a_{i-1}) Rz(theta_i) Tz(d_i)`, `B_i = I`;
+standard DH gives `A_i = I`, `B_i = Rz(theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i)`. A URDF front
+end only has to produce other `A_i`, `B_i`; nothing below depends on DH.
+
+Bodies (links 1..n, then the payload, link n+1 of (2.31)) are fixed to a link frame with a
+placement `X` (identity for spec bodies); their parameters are expressed in the body frame.
+
+All vectors of link i are expressed in link frame {i}, as in the Newton-Euler recursion of
+section 2.2.1. Everything goes through a :class:`~regdyn.derive.program.Program`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import sympy as sp
+
+from .program import Program
+from .spec import RobotSpec
+from .symbols import exact, exact_angle
+
+__all__ = ["Frame", "Joint", "Body", "Chain", "chain_from_spec", "Motion", "Geometry"]
+
+EZ = sp.Matrix([0, 0, 1])
+
+
+def rot_x(a: sp.Expr) -> sp.Matrix:
+    c, s = sp.cos(a), sp.sin(a)
+    return sp.Matrix([[1, 0, 0], [0, c, -s], [0, s, c]])
+
+
+def rot_z(a: sp.Expr) -> sp.Matrix:
+    c, s = sp.cos(a), sp.sin(a)
+    return sp.Matrix([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+
+
+def cross(a: sp.Matrix, b: sp.Matrix) -> sp.Matrix:
+    return sp.Matrix(
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    )
+
+
+@dataclass(frozen=True)
+class Frame:
+    """A rigid placement: rotation R (3x3) and origin p (3,), of a child frame in its parent."""
+
+    R: sp.Matrix = field(default_factory=lambda: sp.eye(3))
+    p: sp.Matrix = field(default_factory=lambda: sp.zeros(3, 1))
+
+    def __mul__(self, other: Frame) -> Frame:
+        return Frame(self.R * other.R, self.p + self.R * other.p)
+
+    @property
+    def is_identity(self) -> bool:
+        return self.R == sp.eye(3) and self.p == sp.zeros(3, 1)
+
+    @staticmethod
+    def rx(a: sp.Expr) -> Frame:
+        return Frame(R=rot_x(a))
+
+    @staticmethod
+    def rz(a: sp.Expr) -> Frame:
+        return Frame(R=rot_z(a))
+
+    @staticmethod
+    def tx(x: sp.Expr) -> Frame:
+        return Frame(p=sp.Matrix([x, 0, 0]))
+
+    @staticmethod
+    def tz(z: sp.Expr) -> Frame:
+        return Frame(p=sp.Matrix([0, 0, z]))
+
+    @staticmethod
+    def translation(p) -> Frame:
+        return Frame(p=sp.Matrix(p))
+
+
+@dataclass(frozen=True)
+class Joint:
+    """Joint i: `kind` in {revolute, prismatic}; placements A (before) and B (after)."""
+
+    kind: str
+    A: Frame
+    B: Frame
+
+
+@dataclass(frozen=True)
+class Body:
+    """A rigid body fixed to link frame `link` (0-based) with placement X in that frame."""
+
+    link: int
+    X: Frame = field(default_factory=Frame)
+
+
+@dataclass(frozen=True)
+class Chain:
+    """Serial chain: joints, bodies, gravity (3,) in the base frame."""
+
+    joints: tuple[Joint, ...]
+    bodies: tuple[Body, ...]
+    gravity: sp.Matrix
+
+    @property
+    def n(self) -> int:
+        return len(self.joints)
+
+
+def chain_from_spec(spec: RobotSpec) -> Chain:
+    """The chain of a spec, with exact SymPy numbers for the geometry."""
+    joints = []
+    for lk in spec.links:
+        alpha = exact_angle(lk.alpha, spec.angle_unit)
+        theta = exact_angle(lk.theta, spec.angle_unit)
+        a, d = exact(lk.a), exact(lk.d)
+        # the joint variable's offset (theta for revolute, d for prismatic) sits in the
+        # fixed placement next to the joint: Rz and Tz commute with the joint motion.
+        if spec.convention == "modified":
+            A = Frame.rx(alpha) * Frame.tx(a) * Frame.rz(theta) * Frame.tz(d)
+            B = Frame()
+        else:
+            A = Frame()
+            B = Frame.rz(theta) * Frame.tz(d) * Frame.tx(a) * Frame.rx(alpha)
+        joints.append(Joint(lk.joint, A, B))
+    bodies = [Body(i) for i in range(spec.n)]
+    if spec.payload is not None:
+        bodies.append(Body(spec.n - 1))
+    g = sp.Matrix([exact(v) for v in spec.gravity])
+    return Chain(tuple(joints), tuple(bodies), g)
+
+
+@dataclass
+class Geometry:
+    """Configuration-dependent quantities (functions of q only), shared by all passes.
+
+    Attributes:
+        R: R[i] rotation of link frame i in link frame i-1 (i = 0: in the base).
+        p: p[i] origin of link frame i in link frame i-1.
+        axis: axis[i][j] (j <= i) unit axis of joint j in link frame i.
+        origin: origin[i][j] a point of the axis of joint j, in link frame i.
+        axis_own: axis of joint i in link frame i; arm_own: joint-i point to link-i origin.
+    """
+
+    R: list[sp.Matrix]
+    p: list[sp.Matrix]
+    axis: list[list[sp.Matrix]]
+    origin: list[list[sp.Matrix]]
+    axis_own: list[sp.Matrix]
+    arm_own: list[sp.Matrix]
+
+
+def geometry(prog: Program, chain: Chain, q: list[sp.Symbol]) -> Geometry:
+    """Link-to-link transforms and joint axes in every later link frame."""
+    R, p, axis_own, arm_own = [], [], [], []
+    for i, jt in enumerate(chain.joints):
+        if jt.kind == "revolute":
+            M = Frame(R=rot_z(q[i]))
+        else:
+            M = Frame(p=sp.Matrix([0, 0, q[i]]))
+        T = jt.A * M * jt.B
+        R.append(prog.letv(T.R).reshape(3, 3))
+        p.append(prog.letv(T.p))
+        # joint axis and the link origin relative to the joint origin, in link frame i
+        axis_own.append(jt.B.R.T * EZ)
+        arm_own.append(jt.B.R.T * jt.B.p)
+    axis: list[list[sp.Matrix]] = []
+    origin: list[list[sp.Matrix]] = []
+    for i in range(chain.n):
+        row_a, row_o = [], []
+        for j in range(i):
+            # transfer vectors/points of frame i-1 into frame i
+            row_a.append(prog.letv(R[i].T * axis[i - 1][j]))
+            row_o.append(prog.letv(R[i].T * (origin[i - 1][j] - p[i])))
+        row_a.append(axis_own[i])
+        row_o.append(-arm_own[i])
+        axis.append(row_a)
+        origin.append(row_o)
+    return Geometry(R, p, axis, origin, axis_own, arm_own)
+
+
+@dataclass
+class Motion:
+    """Velocities and accelerations of every link frame, in that frame.
+
+    w: angular velocity; wd: angular acceleration; vd: linear acceleration of the origin
+    (gravity included as a base acceleration -g when requested); v: linear velocity.
+    """
+
+    w: list[sp.Matrix]
+    wd: list[sp.Matrix]
+    vd: list[sp.Matrix]
+    v: list[sp.Matrix]
+
+
+def motion(
+    prog: Program,
+    chain: Chain,
+    geo: Geometry,
+    qd: list[sp.Expr],
+    qdd: list[sp.Expr],
+    gravity: bool = True,
+    want_v: bool = False,
+) -> Motion:
+    """Outward recursion (2.3)-(2.5), (2.3a)-(2.5a) for general placements.
+
+    Passing through joint i: rigid transfer to the joint frame, the joint's own motion,
+    rigid transfer to the link frame; expressed directly in link frame i.
+    """
+    zero = sp.zeros(3, 1)
+    w, wd = zero, zero
+    vd = -chain.gravity if gravity else zero
+    v = zero
+    out = Motion([], [], [], [])
+    for i, jt in enumerate(chain.joints):
+        Rt, pi = geo.R[i].T, geo.p[i]
+        z, r = geo.axis_own[i], geo.arm_own[i]
+        # rigid transfer of frame i-1's motion to the origin of frame i
+        w_rig = Rt * w
+        wd_rig = Rt * wd
+        vd_new = Rt * (vd + cross(wd, pi) + cross(w, cross(w, pi)))
+        v_new = Rt * (v + cross(w, pi)) if want_v else zero
+        if jt.kind == "revolute":
+            # joint spins about the axis through the joint origin, offset r from link origin
+            w_new = w_rig + qd[i] * z
+            wd_new = wd_rig + cross(w_rig, qd[i] * z) + qdd[i] * z
+            # relative motion of a point at r about the spinning axis, in the moving frame
+            rel_w = qd[i] * z
+            # relative acceleration of the link origin (zero when it lies on the axis):
+            # qdd z x r + u x (u x r) + 2 w x (u x r), u = qd z, w = frame i-1's rate
+            if r != sp.zeros(3, 1):
+                vd_new = vd_new + (
+                    cross(qdd[i] * z, r)
+                    + cross(rel_w, cross(rel_w, r))
+                    + 2 * cross(w_rig, cross(rel_w, r))
+                )
+            if want_v and r != sp.zeros(3, 1):
+                v_new = v_new + cross(rel_w, r)
+        else:
+            w_new, wd_new = w_rig, wd_rig
+            vd_new = vd_new + 2 * cross(w_rig, qd[i] * z) + qdd[i] * z
+            if want_v:
+                v_new = v_new + qd[i] * z
+        w, wd, vd = prog.letv(w_new), prog.letv(wd_new), prog.letv(vd_new)
+        v = prog.letv(v_new) if want_v else zero
+        out.w.append(w)
+        out.wd.append(wd)
+        out.vd.append(vd)
+        out.v.append(v)
+    return out
