@@ -104,7 +104,13 @@ class Program:
         # Merge: cse's new symbols first where needed. cse returns replacements that depend
         # only on inputs and earlier replacements or on original intermediate symbols, so
         # interleave by dependency: emit each replacement once all its symbols are defined.
+        # inputs and any free constants (e.g. symbolic link lengths) count as defined
+        assigned = {s for s, _ in kept} | {s for s, _ in repl}
         defined: set[sp.Symbol] = {s for v in self.inputs.values() for s in v}
+        for e in red:
+            defined |= e.free_symbols - assigned
+        for _, e in repl:
+            defined |= e.free_symbols - assigned
         pending = list(repl)
         assigns: list[tuple[sp.Symbol, sp.Basic]] = []
 

@@ -199,7 +199,7 @@ def parse_spec(data: Any, source: str = "<string>", sha256: str = "") -> RobotSp
     top = c.mapping(data, "")
     c.keys(top, "", _TOP_REQUIRED, _TOP_OPTIONAL)
     name = top["name"]
-    if not isinstance(name, str) or not NAME_RE.match(name):
+    if not isinstance(name, str) or not NAME_RE.fullmatch(name):  # `$` would accept "ab\n"
         raise c.fail("name", f"bad robot name {name!r} (expected [a-z][a-z0-9_]*)")
     convention = c.choice(top["convention"], "convention", CONVENTIONS, "convention")
     angle_unit = c.choice(top["angle_unit"], "angle_unit", ANGLE_UNITS, "angle unit")
@@ -213,7 +213,8 @@ def parse_spec(data: Any, source: str = "<string>", sha256: str = "") -> RobotSp
         lk = c.mapping(lk, w)
         c.keys(lk, w, _LINK_REQUIRED, _LINK_OPTIONAL)
         joint = c.choice(lk["joint"], f"{w}.joint", JOINTS, "joint type")
-        fr = lk.get("friction", {}) or {}
+        fr = lk.get("friction")
+        fr = {} if fr is None else fr  # not `or {}`: `friction: 0` / `[]` must be rejected
         fr = c.mapping(fr, f"{w}.friction")
         c.keys(fr, f"{w}.friction", (), ("viscous", "coulomb"))
         viscous = c.number(fr.get("viscous", 0.0), f"{w}.friction.viscous")
