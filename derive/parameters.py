@@ -16,7 +16,7 @@ where (A.9) writes the tensor with *negated* products (tensor_xy = -Ixy).
 
 Standard layout per body (Pinocchio's `Inertia.toDynamicParameters()` order)::
 
-    [m, m cx, m cy, m cz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz]   # about the link frame origin, tensor entries
+    [m, m cx, m cy, m cz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz]   # about the frame origin, tensor entries
 
 `theta10 = M @ theta16` exactly (parallel axis theorem); `N` is a right inverse (`M @ N = I`)
 that puts all the rotational inertia into theta3, so `Y16 @ N` is the standard regressor.
@@ -105,9 +105,22 @@ def body_theta16(mass: float, com, inertia) -> np.ndarray:
     ixx, iyy, izz, ixy, ixz, iyz = (float(v) for v in inertia)
     return np.array(
         [
-            m, m * px, m * py, m * pz,
-            m * px * px, m * py * py, m * pz * pz, m * px * py, m * px * pz, m * py * pz,
-            ixx, iyy, izz, -ixy, -ixz, -iyz,
+            m,
+            m * px,
+            m * py,
+            m * pz,
+            m * px * px,
+            m * py * py,
+            m * pz * pz,
+            m * px * py,
+            m * px * pz,
+            m * py * pz,
+            ixx,
+            iyy,
+            izz,
+            -ixy,
+            -ixz,
+            -iyz,
         ]  # fmt: skip
     )
 

@@ -49,9 +49,7 @@ def omega(x: Sequence[sp.Expr]) -> sp.Matrix:
 def B_of(d: Sequence[sp.Expr]) -> sp.Matrix:
     """(A.12): cI d = B(d) theta_3 with theta_3 = [Ixx Iyy Izz Ixy Ixz Iyz], (A.9) signs."""
     d1, d2, d3 = d
-    return sp.Matrix(
-        [[d1, 0, 0, -d2, -d3, 0], [0, d2, 0, -d1, 0, -d3], [0, 0, d3, 0, -d1, -d2]]
-    )
+    return sp.Matrix([[d1, 0, 0, -d2, -d3, 0], [0, d2, 0, -d1, 0, -d3], [0, 0, d3, 0, -d1, -d2]])
 
 
 def H_matrix(w: sp.Matrix, wd: sp.Matrix) -> sp.Matrix:
@@ -116,9 +114,7 @@ def _body_axes(chain: Chain, geo: Geometry, b: int):
     return [Rt * a for a in axes], [Rt * (o - p) for o in origins]
 
 
-def closed_form(
-    prog: Program, chain: Chain, geo: Geometry, mot: Motion
-) -> sp.Matrix:
+def closed_form(prog: Program, chain: Chain, geo: Geometry, mot: Motion) -> sp.Matrix:
     """Closed-form body columns of Y, shape (n, 16 * bodies): blocks Y^(i) of (2.35)-(2.36)."""
     n = chain.n
     cols = []
@@ -137,9 +133,7 @@ def closed_form(
     return sp.Matrix.hstack(*cols)
 
 
-def recursive_form(
-    prog: Program, chain: Chain, geo: Geometry, mot: Motion
-) -> sp.Matrix:
+def recursive_form(prog: Program, chain: Chain, geo: Geometry, mot: Motion) -> sp.Matrix:
     """Body columns of Y by the inward recursion (2.98)-(2.106), shape (n, 16 * bodies)."""
     n, nb = chain.n, len(chain.bodies)
     r = 16 * nb
