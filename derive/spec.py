@@ -150,7 +150,9 @@ class _Ctx:
 
     def choice(self, value: Any, where: str, choices: tuple[str, ...], what: str) -> str:
         if value not in choices:
-            raise self.fail(where, f"unknown {what} {value!r} (expected one of {', '.join(choices)})")
+            raise self.fail(
+                where, f"unknown {what} {value!r} (expected one of {', '.join(choices)})"
+            )
         return str(value)
 
     def mass(self, value: Any, where: str) -> float:
@@ -176,7 +178,8 @@ class _Ctx:
         for k, name in enumerate(value):
             if name not in allowed:
                 raise self.fail(
-                    f"{where}[{k}]", f"unknown parameter {name!r} (expected one of {', '.join(allowed)})"
+                    f"{where}[{k}]",
+                    f"unknown parameter {name!r} (expected one of {', '.join(allowed)})",
                 )
             if name in out:
                 raise self.fail(f"{where}[{k}]", f"parameter {name!r} listed twice")

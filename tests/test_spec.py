@@ -1,0 +1,422 @@
+"""Robot specs: every shipped spec and test fixture loads; every malformed spec fails loudly.
+
+Each malformed case is a copy of `robots/puma560.yaml` with one field broken, written to
+`tmp_path/puma560.yaml`; the `SpecError` must name the file and the field, e.g.
+``puma560.yaml: links[3].inertia: expected 6 numbers, got 5``.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import math
+import re
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import yaml
+
+from regdyn.derive.spec import (
+    SpecError,
+    inertia_matrix,
+    load_spec,
+    parse_spec_text,
+    robots_dir,
+    shipped_specs,
+)
+
+ROOT = Path(__file__).resolve().parent.parent
+SHIPPED = sorted((ROOT / "robots").glob("*.yaml"))
+FIXTURES = sorted((Path(__file__).resolve().parent / "specs").glob("*.yaml"))
+PUMA = ROOT / "robots" / "puma560.yaml"
+EXPECTED_SHIPPED = {
+    "planar2_load",
+    "planar2_pointmass",
+    "planar3",
+    "puma3_planar",
+    "puma4",
+    "puma560",
+}
+
+DELETE = object()  # sentinel: remove the key instead of setting it
+
+
+def _ids(paths: list[Path]) -> list[str]:
+    return [p.name for p in paths]
+
+
+def _apply(doc: Any, path: tuple[Any, ...], value: Any) -> None:
+    node = doc
+    for key in path[:-1]:
+        node = node[key]
+    if value is DELETE:
+        del node[path[-1]]
+    else:
+        node[path[-1]] = value
+
+
+def _puma_copy(tmp_path: Path, path: tuple[Any, ...] | None = None, value: Any = None) -> Path:
+    """Write puma560.yaml, with `path` set to `value` (or deleted), into tmp_path."""
+    doc = yaml.safe_load(PUMA.read_text())
+    if path is not None:
+        _apply(doc, path, value if value is DELETE else copy.deepcopy(value))
+    out = tmp_path / "puma560.yaml"
+    out.write_text(yaml.safe_dump(doc, sort_keys=False))
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# Valid specs
+
+
+def test_shipped_specs_present() -> None:
+    assert {p.stem for p in SHIPPED} >= EXPECTED_SHIPPED
+    assert shipped_specs() == SHIPPED
+    assert robots_dir() == ROOT / "robots"
+
+
+@pytest.mark.parametrize("path", SHIPPED + FIXTURES, ids=_ids(SHIPPED + FIXTURES))
+def test_spec_loads(path: Path) -> None:
+    spec = load_spec(path)
+    assert spec.name == path.stem  # generated code is keyed by the name
+    assert spec.source == path.name
+    assert spec.n == len(spec.links) >= 1
+    assert len(spec.gravity) == 3 and math.isclose(math.hypot(*spec.gravity), 9.81, rel_tol=1e-2)
+    for lk in spec.links:
+        assert lk.mass >= 0 and lk.armature >= 0 and lk.viscous >= 0 and lk.coulomb >= 0
+        assert min(np.linalg.eigvalsh(inertia_matrix(lk.inertia))) >= -1e-12
+    unknowns = [u for lk in spec.links for u in lk.unknown]
+    if spec.payload is not None:
+        unknowns += list(spec.payload.unknown)
+    assert unknowns, f"{path.name}: no unknown parameter to adapt"
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=_ids(SHIPPED))
+def test_shipped_spec_cites_thesis(path: Path) -> None:
+    lines = path.read_text().splitlines()
+    assert lines[0].startswith("#")
+    header = "\n".join(ln for ln in lines if ln.startswith("#"))
+    assert "thesis" in header.lower()
+    assert re.search(r"(Table|Fig\.|Section) \d", header)
+
+
+def test_fixtures_cover_standard_and_prismatic() -> None:
+    specs = [load_spec(p) for p in FIXTURES]
+    assert any(s.convention == "standard" for s in specs)
+    assert any(lk.joint == "prismatic" for s in specs for lk in s.links)
+    assert any(s.angle_unit == "rad" for s in specs + [load_spec(p) for p in SHIPPED])
+    std_prismatic = [
+        s
+        for s in specs
+        if s.convention == "standard" and any(lk.joint == "prismatic" for lk in s.links)
+    ]
+    assert std_prismatic
+    for s in std_prismatic:
+        # nontrivial data: non-zero products of inertia, com off every axis, armature, friction
+        assert any(any(v != 0 for v in lk.inertia[3:]) for lk in s.links)
+        assert any(all(c != 0 for c in lk.com) for lk in s.links)
+        assert all(lk.armature > 0 and lk.viscous > 0 and lk.coulomb > 0 for lk in s.links)
+
+
+@pytest.mark.parametrize("path", FIXTURES, ids=_ids(FIXTURES))
+def test_fixture_inertias_physical(path: Path) -> None:
+    """Test fixtures are physically valid: positive definite, triangle inequality."""
+    spec = load_spec(path)
+    bodies = [(lk.mass, lk.inertia) for lk in spec.links]
+    if spec.payload is not None:
+        bodies.append((spec.payload.mass, spec.payload.inertia))
+    for mass, inertia in bodies:
+        assert mass > 0
+        e = np.sort(np.linalg.eigvalsh(inertia_matrix(inertia)))
+        assert e[0] > 0
+        assert e[0] + e[1] >= e[2]
+
+
+def test_puma560_values_from_thesis() -> None:
+    """Spot checks against thesis Tables 2.1 and 2.2."""
+    s = load_spec(PUMA)
+    assert s.convention == "modified" and s.angle_unit == "deg" and s.n == 6
+    assert [lk.alpha for lk in s.links] == [0, -90, 0, 90, -90, 90]
+    assert [lk.a for lk in s.links] == [0, 0, 0.432, -0.020, 0, 0]
+    assert [lk.d for lk in s.links] == [0, 0.234, -0.094, 0.433, 0, 0]
+    assert s.links[1].mass == 16.8 and s.links[1].com == (0.068, 0.006, -0.016)
+    assert s.links[2].inertia[:3] == (0.066, 0.013, 0.086)
+    assert [lk.armature for lk in s.links[:3]] == [1.140, 4.710, 0.830]
+    assert [lk.viscous for lk in s.links[:3]] == [7.50, 27.63, 4.53]
+    assert s.links[0].inertia[2] == 0.350
+    assert math.isclose(sum(lk.mass for lk in s.links[3:]), 1.25)  # the "456" row
+
+
+def test_planar2_load_payload_in_last_link_frame() -> None:
+    s = load_spec(ROOT / "robots" / "planar2_load.yaml")
+    l2 = 0.5  # the chosen link length, see the file's header
+    assert s.links[1].a == 0.5 and s.payload is not None
+    assert s.payload.com[0] > l2 and s.payload.com[1:] == (0.0, 0.0)
+    assert set(s.payload.unknown) == {"mass", "com", "inertia"}
+
+
+def test_unmodified_copy_loads(tmp_path: Path) -> None:
+    spec = load_spec(_puma_copy(tmp_path))
+    assert spec.name == "puma560" and spec.source == "puma560.yaml"
+
+
+# ---------------------------------------------------------------------------------------------
+# sha256
+
+
+@pytest.mark.parametrize("path", SHIPPED + FIXTURES, ids=_ids(SHIPPED + FIXTURES))
+def test_sha256_of_file_bytes(path: Path) -> None:
+    assert load_spec(path).sha256 == hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def test_sha256_changes_with_bytes(tmp_path: Path) -> None:
+    p = tmp_path / "puma560.yaml"
+    raw = PUMA.read_bytes()
+    p.write_bytes(raw + b"# a trailing comment changes the hash, not the robot\n")
+    spec = load_spec(p)
+    assert spec.sha256 == hashlib.sha256(p.read_bytes()).hexdigest()
+    assert spec.sha256 != load_spec(PUMA).sha256
+    assert spec.links == load_spec(PUMA).links
+
+
+def test_sha256_of_text() -> None:
+    text = PUMA.read_text()
+    assert parse_spec_text(text, "puma560.yaml").sha256 == hashlib.sha256(text.encode()).hexdigest()
+
+
+# ---------------------------------------------------------------------------------------------
+# Malformed specs: (id, path in the YAML document, new value or DELETE, field named, message)
+
+BAD = [
+    # missing field
+    ("missing-top-name", ("name",), DELETE, "name", "missing required field"),
+    ("missing-top-gravity", ("gravity",), DELETE, "gravity", "missing required field"),
+    ("missing-top-links", ("links",), DELETE, "links", "missing required field"),
+    ("missing-link-d", ("links", 2, "d"), DELETE, "links[2].d", "missing required field"),
+    ("missing-link-joint", ("links", 0, "joint"), DELETE, "links[0].joint", "missing required"),
+    ("missing-link-theta", ("links", 5, "theta"), DELETE, "links[5].theta", "missing required"),
+    ("missing-payload-mass", ("payload", "mass"), DELETE, "payload.mass", "missing required"),
+    # unknown field
+    ("unknown-top", ("colour",), "red", "colour", "unknown field"),
+    ("unknown-link", ("links", 1, "length"), 0.4, "links[1].length", "unknown field"),
+    ("unknown-payload", ("payload", "density"), 2.7, "payload.density", "unknown field"),
+    (
+        "unknown-friction",
+        ("links", 4, "friction", "static"),
+        1.0,
+        "links[4].friction.static",
+        "unknown field",
+    ),
+    # wrong type
+    ("str-for-number", ("links", 1, "a"), "0.5m", "links[1].a", "expected a number, got str"),
+    ("bool-for-number", ("links", 2, "mass"), True, "links[2].mass", "expected a number, got bool"),
+    ("bool-alpha", ("links", 3, "alpha"), False, "links[3].alpha", "expected a number, got bool"),
+    ("none-for-number", ("links", 0, "d"), None, "links[0].d", "expected a number, got NoneType"),
+    ("str-in-gravity", ("gravity", 2), "down", "gravity[2]", "expected a number, got str"),
+    ("str-in-com", ("links", 3, "com", 1), "y", "links[3].com[1]", "expected a number, got str"),
+    (
+        "bool-in-inertia",
+        ("links", 1, "inertia", 0),
+        True,
+        "links[1].inertia[0]",
+        "expected a number, got bool",
+    ),
+    ("str-payload-mass", ("payload", "mass"), "6 kg", "payload.mass", "expected a number, got str"),
+    (
+        "bool-viscous",
+        ("links", 0, "friction", "viscous"),
+        True,
+        "links[0].friction.viscous",
+        "expected a number, got bool",
+    ),
+    ("str-armature", ("links", 4, "armature"), "0.2", "links[4].armature", "expected a number"),
+    ("nan", ("links", 0, "theta"), float("nan"), "links[0].theta", "expected a finite number"),
+    ("inf", ("gravity", 0), float("inf"), "gravity[0]", "expected a finite number"),
+    ("link-not-mapping", ("links", 1), "revolute", "links[1]", "expected a mapping, got str"),
+    ("friction-zero", ("links", 0, "friction"), 0, "links[0].friction", "expected a mapping"),
+    ("friction-list", ("links", 0, "friction"), [], "links[0].friction", "expected a mapping"),
+    ("payload-list", ("payload",), [6.0], "payload", "expected a mapping, got list"),
+    ("gravity-scalar", ("gravity",), -9.81, "gravity", "expected 3 numbers, got float"),
+    ("inertia-scalar", ("links", 0, "inertia"), 0.35, "links[0].inertia", "expected 6 numbers"),
+    # list of wrong length
+    (
+        "inertia-5",
+        ("links", 3, "inertia"),
+        [1.8e-3, 1.8e-3, 1.3e-3, 0, 0],
+        "links[3].inertia",
+        "expected 6 numbers, got 5",
+    ),
+    ("gravity-2", ("gravity",), [0, -9.81], "gravity", "expected 3 numbers, got 2"),
+    ("com-4", ("links", 1, "com"), [0, 0, 0, 0], "links[1].com", "expected 3 numbers, got 4"),
+    ("payload-com-2", ("payload", "com"), [0, 0], "payload.com", "expected 3 numbers, got 2"),
+    (
+        "payload-inertia-7",
+        ("payload", "inertia"),
+        [0] * 7,
+        "payload.inertia",
+        "expected 6 numbers, got 7",
+    ),
+    # unknown joint type / convention / angle unit
+    ("joint-helical", ("links", 0, "joint"), "helical", "links[0].joint", "unknown joint type"),
+    ("joint-case", ("links", 2, "joint"), "Revolute", "links[2].joint", "unknown joint type"),
+    ("convention", ("convention",), "craig", "convention", "unknown convention 'craig'"),
+    ("angle-unit", ("angle_unit",), "grad", "angle_unit", "unknown angle unit 'grad'"),
+    # negative values
+    ("negative-mass", ("links", 2, "mass"), -1.0, "links[2].mass", "negative mass"),
+    ("negative-payload-mass", ("payload", "mass"), -6.0, "payload.mass", "negative mass"),
+    ("negative-armature", ("links", 1, "armature"), -0.1, "links[1].armature", "negative armature"),
+    (
+        "negative-coulomb",
+        ("links", 3, "friction", "coulomb"),
+        -1.0,
+        "links[3].friction.coulomb",
+        "negative friction",
+    ),
+    # inertia not positive semi-definite
+    (
+        "inertia-indefinite",
+        ("links", 1, "inertia"),
+        [0.1, 0.1, 0.1, 0.5, 0, 0],
+        "links[1].inertia",
+        "inertia is not positive semi-definite",
+    ),
+    (
+        "inertia-negative-diagonal",
+        ("links", 4, "inertia"),
+        [-0.3e-3, 0.3e-3, 0.4e-3, 0, 0, 0],
+        "links[4].inertia",
+        "inertia is not positive semi-definite",
+    ),
+    (
+        "payload-inertia-indefinite",
+        ("payload", "inertia"),
+        [0.01, 0.01, 0.01, 0, 0, 0.02],
+        "payload.inertia",
+        "inertia is not positive semi-definite",
+    ),
+    # bad name
+    ("name-upper", ("name",), "Puma560", "name", "bad robot name 'Puma560'"),
+    ("name-digit", ("name",), "560puma", "name", "bad robot name"),
+    ("name-dash", ("name",), "puma-560", "name", "bad robot name"),
+    ("name-empty", ("name",), "", "name", "bad robot name"),
+    ("name-int", ("name",), 560, "name", "bad robot name 560"),
+    ("name-newline", ("name",), "puma560\n", "name", "bad robot name"),
+    # bad `unknown` entry
+    (
+        "unknown-entry",
+        ("links", 1, "unknown"),
+        ["length"],
+        "links[1].unknown[0]",
+        "unknown parameter 'length'",
+    ),
+    (
+        "unknown-twice",
+        ("links", 1, "unknown"),
+        ["mass", "mass"],
+        "links[1].unknown[1]",
+        "parameter 'mass' listed twice",
+    ),
+    (
+        "unknown-not-list",
+        ("links", 1, "unknown"),
+        "mass",
+        "links[1].unknown",
+        "expected a list of names, got str",
+    ),
+    (
+        "payload-unknown-armature",
+        ("payload", "unknown"),
+        ["mass", "armature"],
+        "payload.unknown[1]",
+        "unknown parameter 'armature'",
+    ),
+    # empty links
+    ("links-empty", ("links",), [], "links", "expected a non-empty list of links"),
+    ("links-mapping", ("links",), {"joint": "revolute"}, "links", "expected a non-empty list"),
+    ("links-null", ("links",), None, "links", "expected a non-empty list"),
+]
+
+
+@pytest.mark.parametrize(
+    ("path", "value", "field", "message"), [b[1:] for b in BAD], ids=[b[0] for b in BAD]
+)
+def test_malformed_spec(
+    tmp_path: Path, path: tuple[Any, ...], value: Any, field: str, message: str
+) -> None:
+    bad = _puma_copy(tmp_path, path, value)
+    with pytest.raises(SpecError, match=re.escape(f"puma560.yaml: {field}: ") + re.escape(message)):
+        load_spec(bad)
+
+
+def test_inertia_wrong_length_exact_message(tmp_path: Path) -> None:
+    bad = _puma_copy(tmp_path, ("links", 3, "inertia"), [1.8e-3, 1.8e-3, 1.3e-3, 0, 0])
+    with pytest.raises(
+        SpecError, match=r"puma560\.yaml: links\[3\]\.inertia: expected 6 numbers, got 5"
+    ):
+        load_spec(bad)
+    with pytest.raises(SpecError) as info:
+        load_spec(bad)
+    assert str(info.value) == "puma560.yaml: links[3].inertia: expected 6 numbers, got 5"
+
+
+def test_spec_error_is_value_error() -> None:
+    assert issubclass(SpecError, ValueError)
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        "links: [\n",  # unclosed flow sequence
+        "name: puma560\n  convention: modified\n: x\n",  # bad indentation
+        "name: puma560\n\tconvention: modified\n",  # tab indentation
+    ],
+    ids=["unclosed", "indentation", "tab"],
+)
+def test_invalid_yaml(tmp_path: Path, text: str) -> None:
+    p = tmp_path / "puma560.yaml"
+    p.write_text(text)
+    with pytest.raises(SpecError, match=r"^puma560\.yaml: line \d+: invalid YAML"):
+        load_spec(p)
+
+
+def test_invalid_yaml_in_real_spec(tmp_path: Path) -> None:
+    p = tmp_path / "puma560.yaml"
+    text = PUMA.read_text().replace(
+        "  - joint: revolute\n    alpha: 90\n", "  - joint: [revolute\n    alpha: 90\n", 1
+    )
+    assert text != PUMA.read_text()
+    p.write_text(text)
+    with pytest.raises(SpecError, match=r"^puma560\.yaml: line \d+: invalid YAML"):
+        load_spec(p)
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [("", "expected a mapping, got NoneType"), ("- a\n- b\n", "expected a mapping, got list")],
+    ids=["empty-file", "top-level-list"],
+)
+def test_not_a_mapping(tmp_path: Path, text: str, message: str) -> None:
+    p = tmp_path / "puma560.yaml"
+    p.write_text(text)
+    with pytest.raises(SpecError, match=r"^puma560\.yaml: " + re.escape(message)):
+        load_spec(p)
+
+
+def test_missing_file(tmp_path: Path) -> None:
+    with pytest.raises(SpecError, match=r"^nosuch_robot\.yaml: cannot read spec"):
+        load_spec(tmp_path / "nosuch_robot.yaml")
+
+
+def test_directory_is_not_a_spec(tmp_path: Path) -> None:
+    d = tmp_path / "puma560.yaml"
+    d.mkdir()
+    with pytest.raises(SpecError, match=r"^puma560\.yaml: cannot read spec"):
+        load_spec(d)
+
+
+def test_parse_spec_text_names_source() -> None:
+    text = PUMA.read_text().replace("convention: modified", "convention: craig")
+    with pytest.raises(SpecError, match=r"^mine\.yaml: convention: unknown convention"):
+        parse_spec_text(text, "mine.yaml")
