@@ -34,7 +34,7 @@ from .regressor import body_regressor, joint_columns
 from .spec import RobotSpec
 from .symbols import joint_symbols, theta_symbols
 
-__all__ = ["Model", "model_from_spec", "FUNCTIONS"]
+__all__ = ["Model", "model_from_spec", "FUNCTIONS", "EMIT_METHOD"]
 
 
 @dataclass
@@ -86,13 +86,16 @@ def derive_Y(model: Model, method: str = "closed") -> Program:
     return prog
 
 
-def _coriolis_bilinear(prog, model, geo, u, w, method):
-    """Body columns of C(q, u) w by polarization: (c(u + w) - c(u - w)) / 4."""
+def _coriolis_bilinear(prog, model, geo, u, w, method, theta=None):
+    """Body columns of C(q, u) w by polarization: (c(u + w) - c(u - w)) / 4.
+
+    With `theta`, C(q, u) w itself, shape (n, 1).
+    """
     n = model.n
     plus = [a + b for a, b in zip(u, w)]
     minus = [a - b for a, b in zip(u, w)]
-    cp = body_regressor(prog, model.chain, geo, plus, _zeros(n), False, method)
-    cm = body_regressor(prog, model.chain, geo, minus, _zeros(n), False, method)
+    cp = body_regressor(prog, model.chain, geo, plus, _zeros(n), False, method, theta)
+    cm = body_regressor(prog, model.chain, geo, minus, _zeros(n), False, method, theta)
     return ((cp - cm) / 4).applyfunc(prog.let)
 
 
@@ -119,21 +122,15 @@ def derive_W(model: Model, method: str = "closed") -> Program:
     return prog
 
 
-def _theta_body(theta, model):
-    return sp.Matrix(theta[: 16 * model.bodies])
-
-
 def derive_H(model: Model, method: str = "closed") -> Program:
     """(2.14): H(q, theta), column k = body regressor at (qd = 0, qdd = e_k) times theta."""
     prog, s = _new(model, "q", theta=True)
     geo = geometry(prog, model.chain, s["q"])
     n, th = model.n, s["theta"]
-    tb = _theta_body(th, model)
     cols = []
     for k in range(n):
         ek = [sp.Integer(int(i == k)) for i in range(n)]
-        Yb = body_regressor(prog, model.chain, geo, _zeros(n), ek, False, method)
-        col = (Yb * tb).applyfunc(prog.let)
+        col = body_regressor(prog, model.chain, geo, _zeros(n), ek, False, method, th)
         col[k] = col[k] + th[16 * model.bodies + 3 * k]  # armature
         cols.append(col)
     prog.outputs["H"] = sp.Matrix.hstack(*cols)
@@ -145,12 +142,10 @@ def derive_C(model: Model, method: str = "closed") -> Program:
     prog, s = _new(model, "q", "qd", theta=True)
     geo = geometry(prog, model.chain, s["q"])
     n = model.n
-    tb = _theta_body(s["theta"], model)
     cols = []
     for j in range(n):
         ej = [sp.Integer(int(i == j)) for i in range(n)]
-        Yc = _coriolis_bilinear(prog, model, geo, s["qd"], ej, method)
-        cols.append((Yc * tb).applyfunc(prog.let))
+        cols.append(_coriolis_bilinear(prog, model, geo, s["qd"], ej, method, s["theta"]))
     prog.outputs["C"] = sp.Matrix.hstack(*cols)
     return prog
 
@@ -160,8 +155,10 @@ def derive_g(model: Model, method: str = "closed") -> Program:
     prog, s = _new(model, "q", theta=True)
     geo = geometry(prog, model.chain, s["q"])
     n = model.n
-    Yb = body_regressor(prog, model.chain, geo, _zeros(n), _zeros(n), True, method)
-    prog.outputs["g"] = (Yb * _theta_body(s["theta"], model)).applyfunc(prog.let)
+    th = s["theta"]
+    prog.outputs["g"] = body_regressor(
+        prog, model.chain, geo, _zeros(n), _zeros(n), True, method, th
+    )
     return prog
 
 
@@ -169,8 +166,10 @@ def derive_tau(model: Model, method: str = "closed") -> Program:
     """Inverse dynamics tau(q, qd, qdd, theta) = Y theta, joint terms included."""
     prog, s = _new(model, "q", "qd", "qdd", theta=True)
     geo = geometry(prog, model.chain, s["q"])
-    Y = _Y_full(prog, model, geo, s["qd"], s["qdd"], True, method)
-    prog.outputs["tau"] = (Y * sp.Matrix(s["theta"])).applyfunc(prog.let)
+    n, th = model.n, s["theta"]
+    body = body_regressor(prog, model.chain, geo, s["qd"], s["qdd"], True, method, th)
+    joint = joint_columns(n, s["qd"], s["qdd"]) * sp.Matrix(th[16 * model.bodies :])
+    prog.outputs["tau"] = (body + joint).applyfunc(prog.let)
     return prog
 
 
@@ -218,4 +217,19 @@ FUNCTIONS: dict[str, Callable[..., Program]] = {
     "g": derive_g,
     "tau": derive_tau,
     "kin": lambda model, method="closed": derive_kinematics(model),
+}
+
+#: Emitted derivation per function: the cheaper one after CSE (see `make bench`). The
+#: regressors are cheaper in closed form (no regressor blocks are rotated link to link);
+#: the parameter-contracted functions are cheaper by the recursion, which then carries
+#: 6-vector wrenches (Newton-Euler) instead of 6 x 16 blocks.
+EMIT_METHOD: dict[str, str] = {
+    "Y": "closed",
+    "Y_sl": "closed",
+    "W": "closed",
+    "H": "recursive",
+    "C": "recursive",
+    "g": "recursive",
+    "tau": "recursive",
+    "kin": "closed",
 }

@@ -114,14 +114,27 @@ def _body_axes(chain: Chain, geo: Geometry, b: int):
     return [Rt * a for a in axes], [Rt * (o - p) for o in origins]
 
 
-def closed_form(prog: Program, chain: Chain, geo: Geometry, mot: Motion) -> sp.Matrix:
-    """Closed-form body columns of Y, shape (n, 16 * bodies): blocks Y^(i) of (2.35)-(2.36)."""
+def _contract(prog: Program, F: sp.Matrix, N: sp.Matrix, theta, b: int):
+    """Body wrench itself, F theta^(b) and N theta^(b), when parameters are given."""
+    if theta is None:
+        return F, N
+    tb = sp.Matrix(theta[16 * b : 16 * b + 16])
+    return prog.letv(F * tb), prog.letv(N * tb)
+
+
+def closed_form(prog: Program, chain: Chain, geo: Geometry, mot: Motion, theta=None) -> sp.Matrix:
+    """Closed-form body columns of Y, shape (n, 16 * bodies): blocks Y^(i) of (2.35)-(2.36).
+
+    With `theta` (symbols, thesis layout) the blocks are contracted with their parameters
+    first, giving the body part of Y theta, shape (n, 1), at a fraction of the cost.
+    """
     n = chain.n
     cols = []
     for b in range(len(chain.bodies)):
         F, N = body_blocks(prog, *_body_motion(chain, mot, b))
+        F, N = _contract(prog, F, N, theta, b)
         axes, origins = _body_axes(chain, geo, b)
-        block = sp.zeros(n, 16)
+        block = sp.zeros(n, F.shape[1])
         for j, (z, o) in enumerate(zip(axes, origins)):
             if chain.joints[j].kind == "revolute":
                 jv = cross(o, z)  # (2.45): z_j x (O_i - o_j), O_i = 0 in frame {i}
@@ -130,13 +143,20 @@ def closed_form(prog: Program, chain: Chain, geo: Geometry, mot: Motion) -> sp.M
                 row = z.T * F
             block[j, :] = row.applyfunc(prog.let)
         cols.append(block)
+    if theta is not None:
+        return sp.Matrix(n, 1, [prog.let(sum(b[j, 0] for b in cols)) for j in range(n)])
     return sp.Matrix.hstack(*cols)
 
 
-def recursive_form(prog: Program, chain: Chain, geo: Geometry, mot: Motion) -> sp.Matrix:
-    """Body columns of Y by the inward recursion (2.98)-(2.106), shape (n, 16 * bodies)."""
+def recursive_form(
+    prog: Program, chain: Chain, geo: Geometry, mot: Motion, theta=None
+) -> sp.Matrix:
+    """Body columns of Y by the inward recursion (2.98)-(2.106), shape (n, 16 * bodies).
+
+    With `theta` the recursion carries wrenches instead of regressor blocks: (n, 1).
+    """
     n, nb = chain.n, len(chain.bodies)
-    r = 16 * nb
+    r = 16 * nb if theta is None else 1
     f = sp.zeros(3, r)  # (2.98): f_{n+1} regressor, starts at zero (no contact)
     nn = sp.zeros(3, r)
     rows: list[sp.Matrix] = [sp.zeros(1, r)] * n
@@ -153,11 +173,15 @@ def recursive_form(prog: Program, chain: Chain, geo: Geometry, mot: Motion) -> s
             if body.link != i:
                 continue
             F, N = body_blocks(prog, *_body_motion(chain, mot, b))
+            F, N = _contract(prog, F, N, theta, b)
             if not body.X.is_identity:  # wrench of the body about link frame i's origin
                 RX, pX = body.X.R, body.X.p
                 F, N = RX * F, RX * N + omega(pX) * (RX * F)
-            f[:, 16 * b : 16 * b + 16] = F
-            nn[:, 16 * b : 16 * b + 16] = N
+            if theta is None:
+                f[:, 16 * b : 16 * b + 16] = F
+                nn[:, 16 * b : 16 * b + 16] = N
+            else:
+                f, nn = f + F, nn + N
         z, o = geo.axis_own[i], -geo.arm_own[i]
         if chain.joints[i].kind == "revolute":
             row = z.T * nn + cross(o, z).T * f  # (2.106), moment about the joint axis
@@ -188,13 +212,17 @@ def body_regressor(
     qdd: Sequence[sp.Expr],
     gravity: bool,
     method: str = "closed",
+    theta=None,
 ) -> sp.Matrix:
-    """Body columns of Y(q, qd, qdd) by `method` in {'closed', 'recursive'}."""
+    """Body columns of Y(q, qd, qdd) by `method` in {'closed', 'recursive'}.
+
+    With `theta` (parameter symbols), the body part of Y theta instead, shape (n, 1).
+    """
     mot = motion(prog, chain, geo, list(qd), list(qdd), gravity=gravity)
     if method == "closed":
-        return closed_form(prog, chain, geo, mot)
+        return closed_form(prog, chain, geo, mot, theta)
     if method == "recursive":
-        return recursive_form(prog, chain, geo, mot)
+        return recursive_form(prog, chain, geo, mot, theta)
     raise ValueError(f"method: expected 'closed' or 'recursive', got {method!r}")
 
 
