@@ -5,7 +5,7 @@ BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 PYTEST_ARGS ?=
 
-.PHONY: install test test-all bench lint figures clean
+.PHONY: install generate test test-all bench lint figures clean
 
 $(STAMP): pyproject.toml setup.py
 	$(PY) -m venv $(VENV)
@@ -14,6 +14,11 @@ $(STAMP): pyproject.toml setup.py
 	touch $(STAMP)
 
 install: $(STAMP)
+
+# Generate every shipped robot into generated/, or one: make generate ROBOT=path/to/spec.yaml
+ROBOT ?= $(sort $(wildcard robots/*.yaml))
+generate: $(STAMP)
+	$(BIN)/regdyn generate $(ROBOT) --out generated
 
 # Default suite: everything but the `slow` marker (CI runs this).
 test: $(STAMP)

@@ -20,7 +20,6 @@ import json
 import os
 import shutil
 import subprocess
-import sys
 import tempfile
 import time
 from collections.abc import Callable
@@ -265,7 +264,8 @@ def render(d: Derived, fns: dict[str, ca.Function], manifest: dict) -> dict[str,
     """Phase 4: file name -> bytes, every file starting with the preamble."""
     env = _env()
     spec = d.spec
-    ctx = {"robot": spec.name, "n": d.model.n, "manifest": manifest, "functions": manifest["functions"]}
+    fdocs = manifest["functions"]
+    ctx = {"robot": spec.name, "n": d.model.n, "manifest": manifest, "functions": fdocs}
     cg = ca.CodeGenerator(f"{spec.name}_dynamics.c", {"with_header": False})
     for f in fns.values():
         cg.add(f)
@@ -359,24 +359,3 @@ def generate(
 def spec_digest(path: str | Path) -> str:
     """sha256 of a spec file's bytes (what manifests record)."""
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-
-
-def main(argv: list[str] | None = None) -> int:
-    """`python -m regdyn.derive.generate SPEC... --out DIR`."""
-    import argparse
-
-    ap = argparse.ArgumentParser(prog="regdyn generate", description=__doc__.splitlines()[0])
-    ap.add_argument("specs", nargs="+", type=Path, help="robot spec YAML file(s)")
-    ap.add_argument("--out", type=Path, required=True, help="output root; writes OUT/<name>/")
-    args = ap.parse_args(argv)
-    for sp_ in args.specs:
-        try:
-            generate(sp_, args.out, progress=lambda m: print(m, flush=True))
-        except (SpecError, GenerateError) as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            return 2
-    return 0
-
-
-if __name__ == "__main__":  # pragma: no cover
-    raise SystemExit(main())
