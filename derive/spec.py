@@ -22,6 +22,7 @@ import yaml
 
 __all__ = ["SpecError", "Link", "Payload", "RobotSpec", "load_spec", "parse_spec", "UNKNOWN_NAMES"]
 
+_EXP_FLOAT = re.compile(r"[-+]?(\d+(\.\d*)?|\.\d+)[eE][-+]?\d+")
 NAME_RE = re.compile(r"^[a-z][a-z0-9_]*$")
 JOINTS = ("revolute", "prismatic")
 CONVENTIONS = ("modified", "standard")
@@ -135,6 +136,9 @@ class _Ctx:
                 )
 
     def number(self, value: Any, where: str) -> float:
+        # PyYAML (YAML 1.1) reads 1e-3 (no dot) as a string; YAML 1.2 and people say number
+        if isinstance(value, str) and _EXP_FLOAT.fullmatch(value.strip()):
+            value = float(value)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise self.fail(where, f"expected a number, got {type(value).__name__} {value!r}")
         if not math.isfinite(value):
