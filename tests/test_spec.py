@@ -426,7 +426,7 @@ def test_exponent_without_dot_is_a_number():
     """PyYAML reads `1e-3` as a string (YAML 1.1); the loader takes it as the number it is."""
     from regdyn.derive.spec import parse_spec_text
 
-    text = (ROBOTS / "planar2_pointmass.yaml").read_text()
+    text = (ROOT / "robots" / "planar2_pointmass.yaml").read_text()
     assert "mass: 2.0" in text
     spec = parse_spec_text(text.replace("mass: 2.0", "mass: 2e0", 1), "x.yaml")
     assert spec.links[0].mass == 2.0
