@@ -30,6 +30,11 @@ test-all: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python -m bench.derive_bench
+	$(BIN)/python -m bench.gen_bench
+
+# The thesis's simulation figures (chapter 2) as PNG in figures/
+figures: $(STAMP)
+	MPLBACKEND=Agg $(BIN)/python -m experiments.figures
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
