@@ -1,0 +1,1 @@
+"""Benchmarks (`make bench`): measured, never asserted by the test suite."""
