@@ -138,14 +138,25 @@ def derive_H(model: Model, method: str = "closed") -> Program:
 
 
 def derive_C(model: Model, method: str = "closed") -> Program:
-    """Christoffel-form C(q, qd, theta), column j = C(q, qd) e_j by polarization."""
+    """Christoffel-form C(q, qd, theta), column j = C(q, qd) e_j.
+
+    Polarization in the form 2 C(q, u) w = c(u + w) - c(u) - c(w): c(qd) is shared by all
+    columns and c(e_j) is a cheap pass (constant unit velocity), so n + 1 full passes
+    are needed instead of the 2n of the symmetric form.
+    """
     prog, s = _new(model, "q", "qd", theta=True)
     geo = geometry(prog, model.chain, s["q"])
-    n = model.n
+    n, qd, th = model.n, s["qd"], s["theta"]
+
+    def c(v):
+        return body_regressor(prog, model.chain, geo, v, _zeros(n), False, method, th)
+
+    cu = c(qd)
     cols = []
     for j in range(n):
         ej = [sp.Integer(int(i == j)) for i in range(n)]
-        cols.append(_coriolis_bilinear(prog, model, geo, s["qd"], ej, method, s["theta"]))
+        both = c([a + b for a, b in zip(qd, ej)])
+        cols.append(((both - cu - c(ej)) / 2).applyfunc(prog.let))
     prog.outputs["C"] = sp.Matrix.hstack(*cols)
     return prog
 
