@@ -1,0 +1,93 @@
+"""Shared pieces of the experiments: the controllers' model, specs, payload unknowns, metrics.
+
+:func:`model_for` is the ONE place that decides which dynamics model the controllers use. Today it
+returns the Pinocchio-backed reference model (``tests/reference_model.py``); when the generated
+code lands, replace its body by ``return regdyn.load(name)``. The plant never uses it: the
+simulation builds its own Pinocchio model from the spec with the true parameters.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import replace
+from functools import cache
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from regdyn.derive.spec import RobotSpec, load_spec
+from regdyn.runtime.controllers import DynamicsModel, Unknowns
+
+ROOT = Path(__file__).resolve().parent.parent
+ROBOTS = ROOT / "robots"
+FIGURES = ROOT / "figures"
+
+__all__ = [
+    "model_for",
+    "spec_for",
+    "with_payload_mass",
+    "payload_mass_unknowns",
+    "theta_with_payload_mass",
+    "settling_time",
+    "rms",
+]
+
+
+def spec_for(name: str) -> RobotSpec:
+    """The shipped spec ``robots/<name>.yaml`` (true parameters, used by the plant)."""
+    return load_spec(ROBOTS / f"{name}.yaml")
+
+
+@cache
+def model_for(name: str) -> DynamicsModel:
+    """The controllers' dynamics model of robot `name` (spec values as its theta).
+
+    Switch to the generated code with ``return regdyn.load(name)``.
+    """
+    if str(ROOT / "tests") not in sys.path:
+        sys.path.insert(0, str(ROOT / "tests"))
+    from reference_model import reference_model  # tests/ is not a package
+
+    return reference_model(name)
+
+
+def with_payload_mass(spec: RobotSpec, mass: float) -> RobotSpec:
+    """The spec with its payload's mass replaced (com and inertia kept), e.g. the true plant."""
+    if spec.payload is None:
+        raise ValueError(f"{spec.source}: no payload to change")
+    return replace(spec, payload=replace(spec.payload, mass=float(mass)))
+
+
+def payload_mass_unknowns(model: DynamicsModel, mass0: float) -> Unknowns:
+    """Adapt the payload mass only (its centre of mass known, as in the thesis), from mass0 (kg).
+
+    The payload is body n+1 of the 16 layout (:meth:`Unknowns.body_masses`); the single adapted
+    coordinate is the payload mass in kg, named ``m_payload``.
+    """
+    return Unknowns.body_masses(model.theta, [model.n], [mass0], names=["m_payload"])
+
+
+def theta_with_payload_mass(model: DynamicsModel, mass: float) -> np.ndarray:
+    """(r,) the model's theta with the payload mass set to `mass` (kg), com kept."""
+    return payload_mass_unknowns(model, mass).theta(np.array([mass]))
+
+
+def settling_time(t: np.ndarray, err: np.ndarray, tol: float) -> float:
+    """First time after which ``max_j |err_j| <= tol`` for good (s); inf if never.
+
+    Args:
+        t: (N,) s. err: (N,) or (N, n). tol: same unit as err.
+    """
+    e = np.abs(err) if np.ndim(err) == 1 else np.abs(err).max(axis=1)
+    bad = np.flatnonzero(e > tol)
+    if bad.size == 0:
+        return float(t[0])
+    if bad[-1] == len(t) - 1:
+        return float("inf")
+    return float(t[bad[-1] + 1])
+
+
+def rms(x: np.ndarray, axis: int = 0) -> Any:
+    """Root mean square along `axis`."""
+    return np.sqrt(np.mean(np.square(x), axis=axis))

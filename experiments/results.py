@@ -1,0 +1,37 @@
+"""Containers for an experiment's runs and its thesis-claim vs measured rows."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from regdyn.runtime.simulate import SimResult
+
+__all__ = ["Claim", "Experiment"]
+
+
+@dataclass(frozen=True)
+class Claim:
+    """One row of the README table.
+
+    Attributes:
+        thesis: what the thesis says (with its section / figure).
+        measured: the number(s) measured here, as text.
+        holds: whether the measurement supports the claim (None: not a yes/no claim).
+    """
+
+    thesis: str
+    measured: str
+    holds: bool | None = None
+
+
+@dataclass
+class Experiment:
+    """An experiment's runs (by label), claims and the values chosen where the thesis is silent."""
+
+    name: str
+    section: str
+    runs: dict[str, SimResult] = field(default_factory=dict)
+    claims: list[Claim] = field(default_factory=list)
+    chosen: dict[str, str] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+    extra: dict[str, object] = field(default_factory=dict)

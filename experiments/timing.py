@@ -1,0 +1,81 @@
+"""Per-step cost of each controller on the 6-DOF PUMA 560, from Python.
+
+Run ``python -m experiments.timing``.
+
+Measured on the model of :func:`.common.model_for` (today the Pinocchio reference model, whose
+``Y`` is the numpy Algorithm 2.1 and whose ``Y_sl`` costs three of them), so the numbers are an
+upper bound for the generated code; ``Y`` alone and the plant's RK4 step are timed too.
+The thesis's 486/33 needed 2.8 ms per modified Slotine-Li step (350 Hz).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from regdyn.runtime import controllers as ctl
+from regdyn.runtime.simulate import Plant
+
+from .common import model_for, payload_mass_unknowns, spec_for
+
+__all__ = ["step_timings", "timings_markdown"]
+
+
+def _median_us(fn: Callable[[], object], n: int = 300, repeats: int = 5) -> float:
+    fn()
+    best = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(n):
+            fn()
+        best.append((time.perf_counter() - t0) / n * 1e6)
+    return float(np.median(best))
+
+
+def step_timings(name: str = "puma560") -> dict[str, float]:
+    """Median microseconds per call: each controller's ``step``, ``Y``, a plant RK4 step."""
+    model = model_for(name)
+    n = model.n
+    rng = np.random.default_rng(0)
+    q, qd, q_des, qd_des, qdd_des, qdd = rng.normal(size=(6, n))
+    unk = payload_mass_unknowns(model, 6.0)
+    lam = 20.0
+    Kp, Kv = ctl.critically_damped(lam, n)
+    ctrls: dict[str, ctl.Controller] = {
+        "PD (1.2)": ctl.PD(Kp, Kv),
+        "PD + gravity (1.8)": ctl.PDGravity(model, Kp, Kv),
+        "computed torque (1.9)": ctl.ComputedTorque(model, Kp, Kv),
+        "Craig (1.15)-(1.30)": ctl.Craig(model, Kp, Kv, lam, 1.0, unknown=unk),
+        "Slotine-Li (1.32)-(1.36), Y_sl": ctl.SlotineLi(model, lam, 10.0, 1.0, unknown=unk),
+        "modified Slotine-Li (2.111)": ctl.ModifiedSlotineLi(model, lam, 10.0, 1.0, unknown=unk),
+        "quasi-CT (2.116)-(2.119)": ctl.QuasiComputedTorque(model, lam, 1.0, unknown=unk),
+    }
+    out = {}
+    for label, c in ctrls.items():
+        out[label] = _median_us(lambda c=c: c.step(q, qd, q_des, qd_des, qdd_des, qdd=qdd))
+        c.reset()
+    out["model Y(q, qd, qdd)"] = _median_us(lambda: model.Y(q, qd, qdd))
+    plant = Plant(spec_for(name))
+    tau = rng.normal(size=n)
+    out["plant RK4 step (4 x aba + friction)"] = _median_us(lambda: plant.rk4(q, qd, tau, 1e-3))
+    return out
+
+
+def timings_markdown(tm: dict[str, float]) -> str:
+    lines = [
+        "### Per control step, PUMA 560 (6 DOF), from Python\n",
+        "Median us per call on this machine, model = `experiments.common.model_for('puma560')` "
+        "(Pinocchio reference model: numpy Algorithm 2.1 for `Y`); the thesis's 486/33 needed "
+        "2.8 ms per step.\n",
+        "| what | us |",
+        "|---|---|",
+    ]
+    lines += [f"| {k} | {v:.1f} |" for k, v in tm.items()]
+    return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":
+    for k, v in step_timings().items():
+        print(f"{k:40s} {v:8.1f} us")
