@@ -363,13 +363,11 @@ def main(argv: list[str] | None = None) -> None:
         table_markdown(exps),
     ]
     if not args.no_timing:
-        from .timing import step_timings, timings_markdown
+        from .timing import all_timings, timings_markdown
 
-        tm = step_timings()
-        print("\nper-step timings (us):")
-        for k, v in tm.items():
-            print(f"  {k:40s} {v:8.1f}")
-        text.append(timings_markdown(tm))
+        table = timings_markdown(all_timings())
+        print("\n" + table)
+        text.append(table)
     text.append("Figures: " + ", ".join(f"`{p.name}`" for p in written) + "\n")
     if args.only == ",".join(RUNNERS):
         README_SECTION.write_text("\n".join(text))

@@ -327,7 +327,8 @@ def sampling_experiment() -> Experiment:
         "without saturation in this simulation. The 100 Hz failure is the discrete adaptive "
         "loop (gains lam, Gamma, backward-difference velocity) running out of margin: the "
         "torques chatter, saturate, and the estimate drifts. It is reproduced for high gains, "
-        "not predicted for all gains.",
+        "not predicted for all gains. The saturated 100 Hz run is chaotic: its numbers move by "
+        "~10 % with floating-point details (e.g. the order of a sum), its verdict does not.",
     ]
     ex.chosen = dict(COMMON_CHOSEN)
     ex.chosen["rates"] = f"200, 133, 100 Hz with lam = {LAM}; 40 Hz with lam = {LAM_LOW}"

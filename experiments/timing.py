@@ -16,6 +16,7 @@ from collections.abc import Callable
 import numpy as np
 
 from regdyn.runtime import controllers as ctl
+from regdyn.runtime.controllers import DynamicsModel
 from regdyn.runtime.simulate import Plant
 
 from .common import model_for, payload_mass_unknowns, spec_for
@@ -23,7 +24,7 @@ from .common import model_for, payload_mass_unknowns, spec_for
 __all__ = ["step_timings", "timings_markdown"]
 
 
-def _median_us(fn: Callable[[], object], n: int = 300, repeats: int = 5) -> float:
+def _median_us(fn: Callable[[], object], n: int = 2000, repeats: int = 7) -> float:
     fn()
     best = []
     for _ in range(repeats):
@@ -34,9 +35,13 @@ def _median_us(fn: Callable[[], object], n: int = 300, repeats: int = 5) -> floa
     return float(np.median(best))
 
 
-def step_timings(name: str = "puma560") -> dict[str, float]:
-    """Median microseconds per call: each controller's ``step``, ``Y``, a plant RK4 step."""
-    model = model_for(name)
+def step_timings(name: str = "puma560", model: DynamicsModel | None = None) -> dict[str, float]:
+    """Median microseconds per call: each controller's ``step``, ``Y``, a plant RK4 step.
+
+    Args:
+        name: robot. model: the controllers' model (default ``model_for(name)``).
+    """
+    model = model_for(name) if model is None else model
     n = model.n
     rng = np.random.default_rng(0)
     q, qd, q_des, qd_des, qdd_des, qdd = rng.normal(size=(6, n))
@@ -63,19 +68,43 @@ def step_timings(name: str = "puma560") -> dict[str, float]:
     return out
 
 
-def timings_markdown(tm: dict[str, float]) -> str:
+def generated_model(name: str = "puma560") -> DynamicsModel | None:
+    """``regdyn.load(name)`` if the generated code is there, else None (for comparison only)."""
+    try:
+        import regdyn
+
+        return regdyn.load(name)
+    except Exception:  # any failure just means "not available"
+        return None
+
+
+def timings_markdown(columns: dict[str, dict[str, float]]) -> str:
+    """A table with one column per model (e.g. reference, generated)."""
+    heads = list(columns)
+    rows = list(next(iter(columns.values())))
     lines = [
         "### Per control step, PUMA 560 (6 DOF), from Python\n",
-        "Median us per call on this machine, model = `experiments.common.model_for('puma560')` "
-        "(Pinocchio reference model: numpy Algorithm 2.1 for `Y`); the thesis's 486/33 needed "
-        "2.8 ms per step.\n",
-        "| what | us |",
-        "|---|---|",
+        "Median us per call on this machine (2 shared cores; only ratios within the table are "
+        "meaningful). `reference`: the Pinocchio-backed stand-in of `tests/reference_model.py` "
+        "(numpy Algorithm 2.1 for `Y`, three of them for `Y_sl`); `generated`: "
+        "`regdyn.load('puma560')`. The thesis's 486/33 needed 2.8 ms per step.\n",
+        "| what | " + " | ".join(heads) + " |",
+        "|---|" + "---|" * len(heads),
     ]
-    lines += [f"| {k} | {v:.1f} |" for k, v in tm.items()]
+    for r in rows:
+        lines.append(f"| {r} | " + " | ".join(f"{columns[h][r]:.1f}" for h in heads) + " |")
     return "\n".join(lines) + "\n"
 
 
+def all_timings(name: str = "puma560") -> dict[str, dict[str, float]]:
+    """Timings with the reference model and, when available, the generated code."""
+    out = {"reference": step_timings(name)}
+    gen = generated_model(name)
+    if gen is not None:
+        out["generated"] = step_timings(name, gen)
+    return out
+
+
 if __name__ == "__main__":
-    for k, v in step_timings().items():
-        print(f"{k:40s} {v:8.1f} us")
+    cols = all_timings()
+    print(timings_markdown(cols))

@@ -351,7 +351,9 @@ class _Adaptive(Controller):
         self.unknowns = unknown
         p = unknown.p0.size
         self.Gamma = gain_matrix("Gamma", Gamma, p)
-        self._gamma_diag = np.diag(self.Gamma).copy() if _is_diag(self.Gamma) else None
+        # dt Gamma (diagonal: as a vector), with both signs, for the Euler step of _advance
+        step = self.dt * (np.diag(self.Gamma).copy() if _is_diag(self.Gamma) else self.Gamma)
+        self._step_gain = {1: step, -1: -step}
         if bounds is None:
             self.bounds = None
         else:
@@ -366,27 +368,30 @@ class _Adaptive(Controller):
 
     def reset(self) -> None:
         self.p_hat = self.unknowns.p0.copy()
-        self.theta_hat = self.unknowns.theta(self.p_hat)
+
+    @property
+    def theta_hat(self) -> np.ndarray:
+        """(r,) current full estimate ``offset + P p_hat`` (a new array)."""
+        return self.unknowns.theta(self.p_hat)
 
     def _Yu(self, Y: np.ndarray) -> np.ndarray:
         """(n, p) regressor of the adapted coordinates, Y P."""
         idx = self.unknowns.index
         return Y[:, idx] if idx is not None else Y @ self.unknowns.P
 
-    def _advance(self, p_dot: np.ndarray) -> None:
-        """Explicit Euler ``p_hat += dt p_dot``, projected onto the bounds; refresh theta_hat."""
-        p = self.p_hat + self.dt * p_dot
+    def _torque(self, Y: np.ndarray, Yu: np.ndarray) -> np.ndarray:
+        """``Y theta_hat = Y offset + (Y P) p_hat``: known part plus adapted part (2.115)."""
+        return Y @ self.unknowns.offset + Yu @ self.p_hat
+
+    def _advance(self, grad: np.ndarray, sign: int) -> None:
+        """Explicit Euler ``p_hat += dt * sign * Gamma grad``, projected onto the bounds.
+
+        ``sign * Gamma grad`` is the continuous-time update law p_hat_dot.
+        """
+        p = self.p_hat + _apply(self._step_gain[sign], grad)
         if self.bounds is not None:
             np.clip(p, self.bounds[0], self.bounds[1], out=p)
         self.p_hat = p
-        idx = self.unknowns.index
-        if idx is not None:
-            self.theta_hat[idx] = p
-        else:
-            self.theta_hat = self.unknowns.theta(p)
-
-    def _gamma(self, v: np.ndarray) -> np.ndarray:
-        return self._gamma_diag * v if self._gamma_diag is not None else self.Gamma @ v
 
 
 def _is_diag(M: np.ndarray) -> bool:
@@ -585,7 +590,8 @@ class Craig(_Adaptive):
         e = np.subtract(q_des, q)
         de = np.subtract(qd_des, qd)
         qdd_star = qdd_des + self._kv * de + self._kp * e
-        tau = self.model.Y(q, qd, qdd_star) @ self.theta_hat
+        theta_hat = self.theta_hat
+        tau = self.model.Y(q, qd, qdd_star) @ theta_hat
         if self.qdd_source == "filtered":
             qdd = self._estimate_qdd(np.asarray(qd, dtype=float))
         elif qdd is None:
@@ -594,9 +600,9 @@ class Craig(_Adaptive):
                 "(or qdd_source='filtered')"
             )
         e1 = de + self._psi * e  # (1.20)
-        w = np.linalg.solve(self.model.H(q, self.theta_hat), e1)
+        w = np.linalg.solve(self.model.H(q, theta_hat), e1)
         Yu = self._Yu(self.model.Y(q, qd, qdd))
-        self._advance(self._gamma(Yu.T @ w))  # (1.30)
+        self._advance(w @ Yu, +1)  # (1.30)
         return tau
 
 
@@ -658,8 +664,9 @@ class SlotineLi(_SlotineLiBase):
         """(1.34) torque (n,) N m, then one Euler step of (1.35)."""
         qd_r, qdd_r, s = self.reference(q, qd, q_des, qd_des, qdd_des)
         Y = self.model.Y_sl(q, qd, qd_r, qdd_r)
-        tau = Y @ self.theta_hat - _apply(self._k, s)
-        self._advance(-self._gamma(self._Yu(Y).T @ s))
+        Yu = self._Yu(Y)
+        tau = self._torque(Y, Yu) - _apply(self._k, s)
+        self._advance(s @ Yu, -1)
         return tau
 
 
@@ -693,10 +700,13 @@ class ModifiedSlotineLi(_SlotineLiBase):
 
     def step(self, q, qd, q_des, qd_des, qdd_des, qdd=None) -> np.ndarray:
         """(2.115) torque (n,) N m, then one Euler step of (2.112)."""
-        qd_r, qdd_r, s = self.reference(q, qd, q_des, qd_des, qdd_des)
+        dq_tilde = np.subtract(qd, qd_des)
+        s = dq_tilde + _apply(self._lam, np.subtract(q, q_des))  # (1.36)
+        qdd_r = qdd_des - _apply(self._lam, dq_tilde)
         Y = self.model.Y(q, qd, qdd_r)
-        tau = Y @ self.theta_hat - _apply(self._k, s)
-        self._advance(-self._gamma(self._Yu(Y).T @ s))
+        Yu = self._Yu(Y)
+        tau = self._torque(Y, Yu) - _apply(self._k, s)
+        self._advance(s @ Yu, -1)
         return tau
 
 
@@ -746,6 +756,7 @@ class QuasiComputedTorque(_SlotineLiBase):
         s = dq_tilde + lam * q_tilde
         qdd_star = qdd_des - 2.0 * lam * dq_tilde - (lam * lam) * q_tilde
         Y = self.model.Y(q, qd, qdd_star)
-        tau = Y @ self.theta_hat
-        self._advance(-self._gamma(self._Yu(Y).T @ s))
+        Yu = self._Yu(Y)
+        tau = self._torque(Y, Yu)
+        self._advance(s @ Yu, -1)
         return tau
