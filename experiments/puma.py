@@ -153,7 +153,7 @@ def payload_experiment() -> Experiment:
         Claim(
             "joint 1 and 2 errors bounded by 1 deg after 1 s (all 3 payloads)",
             f"worst max|e| for t >= 1 s: {worst:.3f} deg",
-            worst < 1.0,
+            bool(worst < 1.0),
         )
     )
     late_ok = all(
