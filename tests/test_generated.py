@@ -1,0 +1,572 @@
+"""Generated code through the runtime loader, against Pinocchio and the numeric Algorithm 2.1.
+
+Robots: planar2_load, puma3_planar and puma4 generated into a temporary folder, a 3-DOF
+standard-DH revolute-prismatic-revolute arm whose spec is written here (nobody prepared it), and
+every robot committed under ``generated/``. For each, at seeded random states, the compiled C
+(CPython-extension and ctypes bindings) and the CasADi (pure Python) backend are compared with:
+
+* Pinocchio: ``tau`` = ``rnea`` + viscous/Coulomb friction, ``H`` = ``crba``,
+  ``g`` = ``computeGeneralizedGravity``, ``C`` = ``computeCoriolisMatrix``, ``qdd`` = ``aba``,
+  ``fk`` / ``J`` / ``Jdot_qd`` = frame ``"ee"`` placement, LOCAL_WORLD_ALIGNED Jacobian and
+  classical acceleration, ``computeJointTorqueRegressor`` (``Y_pin theta_pin == Y theta`` for the
+  rigid-body part; column by column ``Y_pin == Y16 map_10_to_16`` for modified DH without payload);
+* Algorithm 2.1 (``RecursiveRegressor``) for ``Y``;
+* identities: ``Y_sl(q, qd, qd, qdd) == Y``, ``W theta == H qd``, ``Y_base theta_base == tau``,
+  ``Y == Y_base K``, ``Y_k theta_k + Y_u theta_u == tau``.
+
+All to relative 1e-9 (max-abs error over the array's max-abs, floored at 1). Then: batches equal
+the per-sample loop, inputs are checked, the spec-staleness warning, the C-compiler fallback, the
+cache, and that the loader imports neither SymPy nor jinja2.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import shutil
+import subprocess
+import sys
+import textwrap
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import regdyn
+from regdyn.derive.generate import generate
+from regdyn.derive.parameters import map_10_to_16
+from regdyn.derive.spec import RobotSpec, load_spec
+from regdyn.runtime.loader import (
+    GeneratedCodeError,
+    SlowBackendWarning,
+    StaleGeneratedCode,
+    UnknownRobotError,
+    load_folder,
+)
+from regdyn.runtime.pin_model import EE_FRAME, build_model, viscous_coulomb
+from regdyn.runtime.recursive import RecursiveRegressor
+
+ROOT = Path(__file__).resolve().parent.parent
+N_STATES = 50
+RTOL = 1e-9
+TMP_ROBOTS = ("planar2_load", "puma3_planar", "puma4")
+COMMITTED = sorted(p.parent.name for p in (ROOT / "generated").glob("*/manifest.json"))
+
+# Written here, shipped nowhere: 3 DOF standard DH, R-P-R, full inertia tensors (products of
+# inertia), armature, viscous and Coulomb friction, tilted gravity, unknowns of every kind and
+# a payload with an unknown mass.
+CUSTOM_SPEC = """\
+name: rpr_custom
+convention: standard
+angle_unit: rad
+gravity: [0.2, 0.4, -9.81]
+links:
+  - joint: revolute
+    alpha: 1.5707963267948966
+    a: 0.05
+    d: 0.35
+    theta: 0.1
+    mass: 3.2
+    com: [0.01, -0.12, 0.02]
+    inertia: [0.031, 0.018, 0.027, 0.0012, -0.0009, 0.0021]
+    armature: 0.4
+    friction: {viscous: 0.8, coulomb: 0.35}
+  - joint: prismatic
+    alpha: -1.5707963267948966
+    a: 0.0
+    d: 0.25
+    theta: -1.5707963267948966
+    mass: 1.9
+    com: [0.0, 0.03, -0.18]
+    inertia: [0.024, 0.022, 0.004, -0.0007, 0.0011, 0.0005]
+    armature: 0.15
+    friction: {viscous: 6.0, coulomb: 1.2}
+    unknown: [mass, com]
+  - joint: revolute
+    alpha: 0.6
+    a: 0.12
+    d: 0.04
+    theta: 0.0
+    mass: 0.7
+    com: [0.05, 0.01, 0.015]
+    inertia: [0.0021, 0.0034, 0.0029, 0.0002, -0.0003, 0.0001]
+    armature: 0.05
+    friction: {viscous: 0.12, coulomb: 0.06}
+    unknown: [inertia, viscous]
+payload: {mass: 0.4, com: [0.02, 0.0, 0.03], inertia: [0.0005, 0.0004, 0.0006, 0, 0, 0],
+          unknown: [mass]}
+"""
+
+ROBOT_IDS = [f"tmp-{n}" for n in (*TMP_ROBOTS, "rpr_custom")] + [
+    f"committed-{n}" for n in COMMITTED
+]
+
+
+# --- fixtures ------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="session")
+def cache(tmp_path_factory) -> Path:
+    """A fresh compile cache: the tests compile, nothing else's cache is touched."""
+    return tmp_path_factory.mktemp("regdyn_cache")
+
+
+@pytest.fixture(scope="session")
+def gen_root(tmp_path_factory) -> Path:
+    root = tmp_path_factory.mktemp("gen")
+    specs = root / "specs"
+    specs.mkdir()
+    (specs / "rpr_custom.yaml").write_text(CUSTOM_SPEC)
+    out = root / "out"
+    for name in TMP_ROBOTS:
+        generate(ROOT / "robots" / f"{name}.yaml", out)
+    generate(specs / "rpr_custom.yaml", out)
+    return out
+
+
+def _folder(robot_id: str, gen_root: Path) -> Path:
+    kind, name = robot_id.split("-", 1)
+    return gen_root / name if kind == "tmp" else ROOT / "generated" / name
+
+
+@dataclass
+class Case:
+    folder: Path
+    spec: RobotSpec
+    robots: dict  # binding/backend -> Robot
+    model: pin.Model
+    data: pin.Data
+    rr: RecursiveRegressor
+    states: list
+
+    @property
+    def c(self):
+        return self.robots["cpython"]
+
+
+_CASES: dict[str, Case] = {}
+
+
+def _states(spec: RobotSpec, seed: int, count: int = N_STATES) -> list:
+    rng = np.random.default_rng(seed)
+    rev = np.array([lk.joint == "revolute" for lk in spec.links])
+    out = []
+    for _ in range(count):
+        q = np.where(rev, rng.uniform(-math.pi, math.pi, spec.n), rng.uniform(-0.5, 0.5, spec.n))
+        out.append((q, rng.uniform(-3, 3, spec.n), rng.uniform(-5, 5, spec.n)))
+    return out
+
+
+@pytest.fixture(params=ROBOT_IDS)
+def case(request, gen_root, cache) -> Case:
+    if request.param not in _CASES:
+        folder = _folder(request.param, gen_root)
+        man = json.loads((folder / "manifest.json").read_text())
+        spec = load_spec(folder / man["files"]["spec"])  # the copy the code was generated from
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", StaleGeneratedCode)  # checked separately
+            robots = {
+                "cpython": load_folder(folder, "c", cache_dir=cache),
+                "ctypes": load_folder(folder, "c", binding="ctypes", cache_dir=cache),
+                "casadi": load_folder(folder, "casadi"),
+            }
+        assert robots["cpython"].binding == "cpython"
+        model = build_model(spec)
+        _CASES[request.param] = Case(
+            folder,
+            spec,
+            robots,
+            model,
+            model.createData(),
+            RecursiveRegressor(spec),
+            _states(spec, seed=sum(map(ord, spec.name))),
+        )
+    return _CASES[request.param]
+
+
+def assert_close(a, b, what: str, rtol: float = RTOL) -> None:
+    a, b = np.asarray(a), np.asarray(b)
+    assert a.shape == b.shape, f"{what}: shape {a.shape} != {b.shape}"
+    scale = max(1.0, float(np.abs(b).max(initial=0.0)))
+    err = float(np.abs(a - b).max(initial=0.0))
+    assert err <= rtol * scale, f"{what}: max error {err:.3e} > {rtol:g} * {scale:.3e}"
+
+
+def _crba(model, data, q) -> np.ndarray:
+    M = pin.crba(model, data, q)
+    return np.triu(M) + np.triu(M, 1).T
+
+
+def _rigid(robot) -> np.ndarray:
+    """theta without the joint parameters (armature, friction): what Pinocchio's regressor has."""
+    th = robot.theta.copy()
+    th[16 * robot.manifest["bodies"] :] = 0.0
+    return th
+
+
+# --- equivalence ---------------------------------------------------------------------------------
+
+
+def test_committed_robots_collected():
+    assert "puma560" in COMMITTED, "generated/ has no puma560: run `make generate`"
+
+
+@pytest.mark.parametrize("which", ["cpython", "ctypes", "casadi"])
+def test_dynamics_match_pinocchio(case, which):
+    r, m, d, spec = case.robots[which], case.model, case.data, case.spec
+    assert r.backend == ("casadi" if which == "casadi" else "c")
+    for k, (q, qd, qdd) in enumerate(case.states):
+        at = f"{spec.name}/{which} state {k}"
+        fric = viscous_coulomb(spec, qd)
+        tau = pin.rnea(m, d, q, qd, qdd) + fric
+        H = r.H(q)
+        assert_close(r.tau(q, qd, qdd), tau, f"{at}: tau vs rnea + friction")
+        assert_close(H, _crba(m, d, q), f"{at}: H vs crba")
+        assert_close(r.g(q), pin.computeGeneralizedGravity(m, d, q), f"{at}: g")
+        assert_close(r.C(q, qd), pin.computeCoriolisMatrix(m, d, q, qd), f"{at}: C")
+        assert_close(r.qdd(q, qd, tau), pin.aba(m, d, q, qd, tau - fric), f"{at}: qdd vs aba")
+        assert_close(r.qdd(q, qd, tau), qdd, f"{at}: qdd(tau(qdd))", rtol=1e-7)
+        assert_close(H, H.T, f"{at}: H symmetric")
+        # also with a theta given explicitly (the spec's, scaled: linear in theta)
+        assert_close(r.tau(q, qd, qdd, 2.0 * r.theta), 2.0 * tau, f"{at}: tau(2 theta)")
+    Y = r.Y(*case.states[0])
+    assert Y.shape == (spec.n, r.theta.size) and r.g(case.states[0][0]).shape == (spec.n,)
+
+
+@pytest.mark.parametrize("which", ["cpython", "ctypes", "casadi"])
+def test_kinematics_match_pinocchio(case, which):
+    r, m, d = case.robots[which], case.model, case.data
+    fid = m.getFrameId(EE_FRAME)
+    for k, (q, qd, _) in enumerate(case.states):
+        at = f"{case.spec.name}/{which} state {k}"
+        pin.forwardKinematics(m, d, q, qd, np.zeros(m.nv))
+        pin.updateFramePlacements(m, d)
+        pin.computeJointJacobians(m, d, q)
+        acc = pin.getFrameClassicalAcceleration(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
+        assert_close(r.fk(q), d.oMf[fid].homogeneous, f"{at}: fk")
+        assert_close(r.J(q), pin.getFrameJacobian(m, d, fid, pin.LOCAL_WORLD_ALIGNED), f"{at}: J")
+        assert_close(r.Jdot_qd(q, qd), np.r_[acc.linear, acc.angular], f"{at}: Jdot_qd")
+
+
+@pytest.mark.parametrize("which", ["cpython", "ctypes", "casadi"])
+def test_regressors(case, which):
+    r, spec = case.robots[which], case.spec
+    m, d = case.model, case.data
+    assert r.Y_u(*case.states[0]).shape == (spec.n, r.u_columns.size)
+    for k, (q, qd, qdd) in enumerate(case.states):
+        at = f"{spec.name}/{which} state {k}"
+        tau = pin.rnea(m, d, q, qd, qdd) + viscous_coulomb(spec, qd)
+        Y = r.Y(q, qd, qdd)
+        assert_close(Y, case.rr(q, qd, qdd), f"{at}: Y vs Algorithm 2.1")
+        assert_close(Y @ r.theta, tau, f"{at}: Y theta vs rnea")
+        assert_close(r.Y_sl(q, qd, qd, qdd), Y, f"{at}: Y_sl(q, qd, qd, qdd) vs Y")
+        # Y_sl theta = H qdd_r + C(q, qd) qd_r + g + friction(qd) (friction at the measured qd)
+        qd_r, qdd_r = np.roll(qd, 1) - 0.5, np.roll(qdd, 2) + 0.25
+        want = r.H(q) @ qdd_r + r.C(q, qd) @ qd_r + r.g(q) + viscous_coulomb(spec, qd)
+        assert_close(r.Y_sl(q, qd, qd_r, qdd_r) @ r.theta, want, f"{at}: Y_sl theta")
+        assert_close(r.W(q, qd) @ r.theta, _crba(m, d, q) @ qd, f"{at}: W theta vs H qd")
+        Yb = r.Y_base(q, qd, qdd)
+        assert_close(Yb @ r.theta_base, tau, f"{at}: Y_base theta_base")
+        assert_close(Yb, Y[:, r.base_columns], f"{at}: Y_base columns")
+        assert_close(Yb @ r.K, Y, f"{at}: Y == Y_base K")
+        split = r.Y_k(q, qd, qdd) @ r.theta_k + r.Y_u(q, qd, qdd) @ r.theta_u
+        assert_close(split, tau, f"{at}: Y_k theta_k + Y_u theta_u")
+    assert_close(r.K @ r.theta, r.theta_base, f"{spec.name}: theta_base == K theta")
+
+
+def test_pinocchio_joint_torque_regressor(case):
+    r, m, d, spec = case.c, case.model, case.data, case.spec
+    theta_pin = np.concatenate([m.inertias[i].toDynamicParameters() for i in range(1, m.njoints)])
+    bodies = r.manifest["bodies"]
+    columnwise = spec.convention == "modified" and bodies == spec.n
+    N10 = map_10_to_16(bodies, spec.n)
+    th_rigid = _rigid(r)
+    for k, (q, qd, qdd) in enumerate(case.states):
+        at = f"{spec.name} state {k}"
+        Y = r.Y(q, qd, qdd)
+        Y_pin = pin.computeJointTorqueRegressor(m, d, q, qd, qdd)
+        assert_close(Y_pin @ theta_pin, Y @ th_rigid, f"{at}: Y_pin theta_pin vs Y theta (rigid)")
+        if columnwise:
+            Y10 = (Y @ N10)[:, : 10 * bodies]
+            assert_close(Y10, Y_pin, f"{at}: Y16 map_10_to_16 vs Y_pin, column by column")
+    if columnwise:
+        assert_close(r.theta10[: 10 * bodies], theta_pin, f"{spec.name}: theta10 vs Pinocchio")
+
+
+@pytest.mark.parametrize("which", ["cpython", "casadi"])
+def test_batched_equals_loop(case, which):
+    r, n = case.robots[which], case.spec.n
+    Q, QD, QDD = (np.array(x) for x in zip(*case.states))
+    N = len(Q)
+    TH = r.theta * (1.0 + 0.1 * np.arange(N))[:, None]
+    calls = {
+        "Y": (Q, QD, QDD),
+        "Y_sl": (Q, QD, QD[::-1], QDD),
+        "W": (Q, QD),
+        "Y_base": (Q, QD, QDD),
+        "Y_k": (Q, QD, QDD),
+        "Y_u": (Q, QD, QDD),
+        "H": (Q, TH),
+        "C": (Q, QD, TH),
+        "g": (Q,),
+        "tau": (Q, QD, QDD),
+        "qdd": (Q, QD, QDD, TH),
+        "fk": (Q,),
+        "J": (Q,),
+        "Jdot_qd": (Q, QD),
+    }
+    for fn, args in calls.items():
+        f = getattr(r, fn)
+        got = f(*args)
+        want = np.array([f(*(a[k] for a in args)) for k in range(N)])
+        assert got.shape == want.shape and got.shape[0] == N, fn
+        assert_close(got, want, f"{case.spec.name}/{which}: batched {fn}", rtol=1e-14)
+    # a single theta broadcast over the batch, a single q with batched qd
+    assert_close(r.tau(Q, QD, QDD, r.theta), r.tau(Q, QD, QDD), "tau with theta (r,)", rtol=0)
+    assert_close(r.C(Q[0], QD), np.array([r.C(Q[0], v) for v in QD]), "C with q (n,)", rtol=0)
+    assert r.tau(Q[:0], QD[:0], QDD[:0]).shape == (0, n)
+    assert r.Y(Q[:0], QD[:0], QDD[:0]).shape == (0, n, r.theta.size)
+
+
+def test_backends_agree_exactly_enough(case):
+    """The two C bindings run the same code; CasADi's virtual machine the same graph."""
+    for q, qd, qdd in case.states[:10]:
+        a, b, c = (case.robots[k].Y(q, qd, qdd) for k in ("cpython", "ctypes", "casadi"))
+        assert np.array_equal(a, b)
+        assert_close(c, a, "casadi vs C", rtol=1e-12)
+
+
+def test_outputs_are_fresh_and_oriented(case):
+    r = case.c
+    q, qd, qdd = case.states[0]
+    Y1 = r.Y(q, qd, qdd)
+    Y1[:] = 0.0
+    assert np.abs(r.Y(q, qd, qdd)).max() > 0  # the caller's copy is not the library's buffer
+    H = r.H(q)
+    assert H.shape == (r.n, r.n) and r.fk(q).shape == (4, 4) and r.J(q).shape == (6, r.n)
+    assert r.Jdot_qd(q, qd).shape == (6,) and r.tau(q, qd, qdd).shape == (r.n,)
+    assert_close(r.fk(q)[3], [0, 0, 0, 1], "fk last row", rtol=0)
+    with pytest.raises(ValueError):
+        r.theta[0] = 1.0  # read-only: the default of every theta=None
+
+
+def test_committed_generated_code_is_not_stale(case):
+    if case.folder.parent == ROOT / "generated":
+        assert case.c.is_stale() is False, f"{case.folder.name}: regenerate (make generate)"
+
+
+# --- inputs, errors, loader behaviour ------------------------------------------------------------
+
+
+@pytest.fixture
+def small(gen_root, cache):
+    return load_folder(gen_root / "puma4", "c", cache_dir=cache)
+
+
+def test_input_checks(small):
+    r, n = small, small.n
+    q = np.zeros(n)
+    with pytest.raises(
+        ValueError, match=rf"puma4\.tau: qd: expected shape \({n},\) or \(N, {n}\), got \(5,\)"
+    ):
+        r.tau(q, np.zeros(5), q)
+    with pytest.raises(ValueError, match=r"q: expected shape \(4,\) or \(N, 4\), got \(4, 1\)"):
+        r.Y(q[:, None], q, q)
+    with pytest.raises(
+        ValueError, match=r"theta: expected shape \(92,\) or \(N, 92\), got \(91,\)"
+    ):
+        r.H(q, np.zeros(91))
+    with pytest.raises(ValueError, match=r"qdd: non-finite value nan at index 2"):
+        r.tau(q, q, np.array([0.0, 0.0, np.nan, 0.0]))
+    with pytest.raises(ValueError, match=r"qd: non-finite value inf at index \(1, 3\)"):
+        r.Y(np.zeros((2, n)), np.array([[0.0] * 4, [0, 0, 0, np.inf]]), np.zeros((2, n)))
+    with pytest.raises(ValueError, match=r"theta: non-finite value -inf"):
+        r.g(q, np.r_[-np.inf, r.theta[1:]])
+    with pytest.raises(ValueError, match=r"qd: batch of 3 samples, but q has 2"):
+        r.W(np.zeros((2, n)), np.zeros((3, n)))
+    with pytest.raises(ValueError, match=r"q: expected real numbers, got dtype"):
+        r.fk(np.array(["a"] * n))
+    with pytest.raises(ValueError, match=r"q: expected real numbers, got dtype complex"):
+        r.fk(np.zeros(n, dtype=complex))
+    with pytest.raises(TypeError):
+        r.tau(q, q)  # missing argument
+    # accepted conversions: lists, ints, float32, non-contiguous views, read-only arrays
+    ref = r.tau(q + 0.5, q + 1, q - 1)
+    qq = np.full(2 * n, 0.5)[::2]
+    ro = np.full(n, 1.0)
+    ro.flags.writeable = False
+    assert_close(r.tau([0.5] * n, ro, np.full(n, -1, dtype=np.int64)), ref, "converted", rtol=0)
+    assert_close(r.tau(qq.astype(np.float32), ro, -ro), ref, "strided float32", rtol=1e-7)
+
+
+def test_casadi_backend_checks_inputs_too(gen_root):
+    r = load_folder(gen_root / "planar2_load", "casadi")
+    with pytest.raises(ValueError, match=r"q: expected shape \(2,\) or \(N, 2\), got \(3,\)"):
+        r.Y(np.zeros(3), np.zeros(2), np.zeros(2))
+    with pytest.raises(ValueError, match="non-finite"):
+        r.qdd(np.zeros(2), np.zeros(2), np.array([np.nan, 0.0]))
+
+
+def test_stale_spec_warns(tmp_path, cache):
+    spec = tmp_path / "specs" / "planar2_load.yaml"
+    spec.parent.mkdir()
+    shutil.copy(ROOT / "robots" / "planar2_load.yaml", spec)
+    folder = generate(spec, tmp_path / "out")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", StaleGeneratedCode)
+        r = load_folder(folder, cache_dir=cache)
+    assert r.is_stale() is False and r.spec_file.resolve() == spec.resolve()
+    spec.write_text(spec.read_text().replace("mass: 0.5", "mass: 0.6", 1))
+    with pytest.warns(
+        StaleGeneratedCode, match=r"planar2_load: .* is stale: its spec .*planar2_load\.yaml"
+    ):
+        r2 = load_folder(folder, cache_dir=cache)
+    assert r2.is_stale() is True and r.is_stale() is True
+    spec.unlink()
+    assert r.is_stale() is None  # nothing to compare with
+
+
+def test_no_compiler_falls_back_to_casadi(gen_root, tmp_path, monkeypatch):
+    monkeypatch.setenv("CC", str(tmp_path / "no-such-cc"))
+    with pytest.warns(SlowBackendWarning, match=r"no C compiler .*CasADi"):
+        r = load_folder(gen_root / "planar2_load", cache_dir=tmp_path / "c1")
+    assert r.backend == "casadi" and r.binding is None and r.library is None
+    q = np.array([0.3, -0.2])
+    assert_close(r.Y(q, q, q) @ r.theta, r.tau(q, q, q), "casadi fallback")
+    with pytest.raises(GeneratedCodeError, match="cannot build the C backend: no C compiler"):
+        load_folder(gen_root / "planar2_load", "c", cache_dir=tmp_path / "c2")
+
+
+def test_broken_compiler_falls_back(gen_root, tmp_path, monkeypatch):
+    fake = tmp_path / "fakecc"
+    fake.write_text("#!/bin/sh\necho 'fakecc: internal error' >&2\nexit 1\n")
+    fake.chmod(0o755)
+    monkeypatch.setenv("CC", str(fake))
+    with pytest.warns(SlowBackendWarning, match="compilation failed"):
+        r = load_folder(gen_root / "planar2_load", cache_dir=tmp_path / "c")
+    assert r.backend == "casadi"
+    assert not list((tmp_path / "c").rglob("*.so")) and not list((tmp_path / "c").rglob("*.tmp"))
+
+
+def test_compiled_once_into_cache_never_into_folder(gen_root, tmp_path):
+    folder = gen_root / "planar2_load"
+    before = {p.name: p.stat().st_mtime_ns for p in folder.iterdir()}
+    cache = tmp_path / "cache"
+    r1 = load_folder(folder, cache_dir=cache)
+    lib = r1.library
+    assert lib is not None and lib.is_file() and cache in lib.parents
+    c_hash = hashlib.sha256((folder / "planar2_load_dynamics.c").read_bytes()).hexdigest()
+    assert lib.parent.name == c_hash
+    mtime = lib.stat().st_mtime_ns
+    r2 = load_folder(folder, cache_dir=cache)
+    assert r2.library == lib and lib.stat().st_mtime_ns == mtime  # reused, not rebuilt
+    assert {p.name: p.stat().st_mtime_ns for p in folder.iterdir()} == before
+    assert not list(cache.rglob("*.tmp"))
+
+
+def test_concurrent_processes_compile_safely(gen_root, tmp_path):
+    code = textwrap.dedent(
+        f"""
+        import numpy as np
+        from regdyn.runtime.loader import load_folder
+        r = load_folder({str(gen_root / "planar2_load")!r}, "c", cache_dir={str(tmp_path)!r})
+        q = np.array([0.1, 0.2])
+        assert abs(r.Y(q, q, q) @ r.theta - r.tau(q, q, q)).max() < 1e-12
+        print(r.library)
+        """
+    )
+    procs = [
+        subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+        for _ in range(3)
+    ]
+    outs = [p.communicate(timeout=300)[0].strip() for p in procs]
+    assert all(p.returncode == 0 for p in procs), outs
+    assert len(set(outs)) == 1 and Path(outs[0]).is_file()
+    assert not list(tmp_path.rglob("*.tmp"))
+
+
+def test_regdyn_load_by_name_and_path(gen_root, cache):
+    r = regdyn.load(gen_root / "planar2_load", cache_dir=cache)  # a PathLike
+    assert r.name == "planar2_load" and r.folder == (gen_root / "planar2_load").resolve()
+    assert regdyn.load(str(gen_root / "planar2_load"), backend="casadi").n == 2
+    if COMMITTED:
+        name = COMMITTED[0]
+        assert regdyn.load(name, cache_dir=cache).folder == (ROOT / "generated" / name).resolve()
+    with pytest.raises(UnknownRobotError, match=r"unknown robot 'no_such_robot'; available: .*"):
+        regdyn.load("no_such_robot")
+    with pytest.raises(LookupError):
+        regdyn.load("no_such_robot")
+    for name in COMMITTED:
+        with pytest.raises(UnknownRobotError, match=name):
+            regdyn.load("no_such_robot")
+
+
+def test_missing_and_corrupt_manifest(gen_root, tmp_path):
+    with pytest.raises(GeneratedCodeError, match="not a folder"):
+        load_folder(tmp_path / "nowhere")
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    with pytest.raises(GeneratedCodeError, match="no manifest.json here"):
+        load_folder(empty)
+    bad = tmp_path / "bad"
+    shutil.copytree(gen_root / "planar2_load", bad)
+    (bad / "manifest.json").write_text('{"robot": "planar2_load", ')
+    with pytest.raises(GeneratedCodeError, match=r"corrupt manifest: invalid JSON at line 1"):
+        load_folder(bad)
+    man = json.loads((gen_root / "planar2_load" / "manifest.json").read_text())
+    del man["functions"]["tau"]
+    (bad / "manifest.json").write_text(json.dumps(man))
+    with pytest.raises(GeneratedCodeError, match=r"functions: missing 'tau'"):
+        load_folder(bad)
+    man = json.loads((gen_root / "planar2_load" / "manifest.json").read_text())
+    del man["theta"]
+    (bad / "manifest.json").write_text(json.dumps(man))
+    with pytest.raises(GeneratedCodeError, match=r"missing 'theta'"):
+        load_folder(bad, "casadi")
+    with pytest.raises(ValueError, match="backend: expected"):
+        load_folder(gen_root / "planar2_load", "fortran")
+
+
+def test_generated_module_imports_and_calls(gen_root, cache, monkeypatch):
+    monkeypatch.setenv("REGDYN_CACHE", str(cache))
+    monkeypatch.syspath_prepend(str(gen_root))
+    import importlib
+
+    mod = importlib.import_module("puma3_planar")
+    try:
+        q = np.array([0.1, -0.4, 0.7])
+        assert mod.robot.backend == "c" and mod.n == 3
+        assert_close(mod.Y(q, q, q) @ mod.theta, mod.tau(q, q, q), "generated module")
+        assert mod.g(q).shape == (3,) and "shape (3, 3)" in mod.H.__doc__
+    finally:
+        sys.modules.pop("puma3_planar", None)
+
+
+def test_docstrings_from_manifest(small):
+    doc = small.Y_sl.__doc__
+    assert "Slotine-Li" in doc and "qd_r" in doc and "shape (4, 92)" in doc and "(N, 4, 92)" in doc
+    assert "default None: the spec's `theta`" in small.tau.__doc__
+    assert small.tau.__name__ == "tau"
+
+
+def test_loader_imports_no_sympy_or_jinja2():
+    code = (
+        "import sys, regdyn, regdyn.runtime.loader as L\n"
+        "r = regdyn.load('planar2_load', backend='casadi') if L.available() else None\n"
+        "bad = sorted(m for m in sys.modules if m.split('.')[0] in ('sympy', 'jinja2')"
+        " or m.startswith('regdyn.derive'))\n"
+        "print(bad)\n"
+        "assert not bad, bad\n"
+    )
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert res.returncode == 0, res.stdout + res.stderr
+    light = subprocess.run(
+        [sys.executable, "-c", "import sys, regdyn; print('casadi' in sys.modules)"],
+        capture_output=True,
+        text=True,
+    )
+    assert light.stdout.strip() == "False", "import regdyn must stay light"
