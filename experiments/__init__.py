@@ -6,6 +6,5 @@
 * :mod:`.figures`: ``python -m experiments.figures`` runs them all, writes ``figures/*.png``, prints
   the thesis-claim vs measured table and writes ``experiments/README_section.md``.
 
-The controllers' model of a robot comes from :func:`.common.model_for` (one place to switch from the
-Pinocchio reference model to the generated code).
+The controllers' model of a robot comes from :func:`.common.model_for`: the generated code.
 """

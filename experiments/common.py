@@ -1,14 +1,12 @@
 """Shared pieces of the experiments: the controllers' model, specs, payload unknowns, metrics.
 
-:func:`model_for` is the ONE place that decides which dynamics model the controllers use. Today it
-returns the Pinocchio-backed reference model (``tests/reference_model.py``); when the generated
-code lands, replace its body by ``return regdyn.load(name)``. The plant never uses it: the
-simulation builds its own Pinocchio model from the spec with the true parameters.
+:func:`model_for` is the one place that decides which dynamics model the controllers use: the
+generated code (``regdyn.load``). The plant never uses it: the simulation builds its own
+Pinocchio model from the spec with the true parameters.
 """
 
 from __future__ import annotations
 
-import sys
 from dataclasses import replace
 from functools import cache
 from pathlib import Path
@@ -16,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+import regdyn
 from regdyn.derive.spec import RobotSpec, load_spec
 from regdyn.runtime.controllers import DynamicsModel, Unknowns
 
@@ -41,15 +40,11 @@ def spec_for(name: str) -> RobotSpec:
 
 @cache
 def model_for(name: str) -> DynamicsModel:
-    """The controllers' dynamics model of robot `name` (spec values as its theta).
+    """The controllers' dynamics model of robot `name`: its generated code (spec values as theta).
 
-    Switch to the generated code with ``return regdyn.load(name)``.
+    The plant never uses it (:mod:`regdyn.runtime.simulate` integrates Pinocchio's `aba`).
     """
-    if str(ROOT / "tests") not in sys.path:
-        sys.path.insert(0, str(ROOT / "tests"))
-    from reference_model import reference_model  # tests/ is not a package
-
-    return reference_model(name)
+    return regdyn.load(name)
 
 
 def with_payload_mass(spec: RobotSpec, mass: float) -> RobotSpec:

@@ -2,9 +2,8 @@
 
 Run ``python -m experiments.timing``.
 
-Measured on the model of :func:`.common.model_for` (today the Pinocchio reference model, whose
-``Y`` is the numpy Algorithm 2.1 and whose ``Y_sl`` costs three of them), so the numbers are an
-upper bound for the generated code; ``Y`` alone and the plant's RK4 step are timed too.
+Measured on the model of :func:`.common.model_for` (the generated code, ``regdyn.load``);
+``Y`` alone and the plant's RK4 step are timed too.
 The thesis's 486/33 needed 2.8 ms per modified Slotine-Li step (350 Hz).
 """
 
@@ -68,26 +67,15 @@ def step_timings(name: str = "puma560", model: DynamicsModel | None = None) -> d
     return out
 
 
-def generated_model(name: str = "puma560") -> DynamicsModel | None:
-    """``regdyn.load(name)`` if the generated code is there, else None (for comparison only)."""
-    try:
-        import regdyn
-
-        return regdyn.load(name)
-    except Exception:  # any failure just means "not available"
-        return None
-
-
 def timings_markdown(columns: dict[str, dict[str, float]]) -> str:
-    """A table with one column per model (e.g. reference, generated)."""
+    """A table with one column per model."""
     heads = list(columns)
     rows = list(next(iter(columns.values())))
     lines = [
         "### Per control step, PUMA 560 (6 DOF), from Python\n",
         "Median us per call on this machine (2 shared cores; only ratios within the table are "
-        "meaningful). `reference`: the Pinocchio-backed stand-in of `tests/reference_model.py` "
-        "(numpy Algorithm 2.1 for `Y`, three of them for `Y_sl`); `generated`: "
-        "`regdyn.load('puma560')`. The thesis's 486/33 needed 2.8 ms per step.\n",
+        "meaningful), controllers on `regdyn.load('puma560')`. "
+        "The thesis's 486/33 needed 2.8 ms per step.\n",
         "| what | " + " | ".join(heads) + " |",
         "|---|" + "---|" * len(heads),
     ]
@@ -97,12 +85,8 @@ def timings_markdown(columns: dict[str, dict[str, float]]) -> str:
 
 
 def all_timings(name: str = "puma560") -> dict[str, dict[str, float]]:
-    """Timings with the reference model and, when available, the generated code."""
-    out = {"reference": step_timings(name)}
-    gen = generated_model(name)
-    if gen is not None:
-        out["generated"] = step_timings(name, gen)
-    return out
+    """Timings of every controller on the generated code, as one table column."""
+    return {"generated": step_timings(name)}
 
 
 if __name__ == "__main__":

@@ -63,9 +63,12 @@ import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:  # pragma: no cover
+    from regdyn.derive.spec import RobotSpec
 
 __all__ = [
     "Robot",
@@ -815,6 +818,16 @@ class Robot:
     def spec_file(self) -> Path | None:
         """The spec file the manifest names (may not exist)."""
         return _spec_path(self.folder, self.manifest)
+
+    @property
+    def spec(self) -> RobotSpec:
+        """The spec this code was generated from: the copy kept in the generated folder.
+
+        (Use it to build a simulation plant, e.g. `regdyn.runtime.pin_model.build_model`.)
+        """
+        from regdyn.derive.spec import load_spec  # YAML + numpy only, no SymPy
+
+        return load_spec(self.folder / self.manifest["files"]["spec"])
 
     def __repr__(self) -> str:
         return (

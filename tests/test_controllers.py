@@ -1,8 +1,9 @@
 """Closed-loop physics of the controllers (runtime/controllers.py) on the simulated plant.
 
 The plant (runtime/simulate.py) is Pinocchio's forward dynamics of the spec; the controllers see
-the dynamics through the Pinocchio-backed reference model (tests/reference_model.py), a stand-in
-for the generated code. Short horizons and small robots keep the file fast.
+the dynamics through the generated code (`regdyn.load`) and, as a cross-check independent of the
+code generator, through the Pinocchio-backed reference model (tests/reference_model.py). Short
+horizons and small robots keep the file fast.
 
 What is asserted is physics, not snapshots:
 
@@ -26,6 +27,7 @@ import pytest
 from reference_model import reference_model
 from scipy.optimize import fsolve
 
+import regdyn
 from regdyn.runtime import controllers as ctl
 from regdyn.runtime.simulate import (
     Constant,
@@ -37,15 +39,17 @@ from regdyn.runtime.simulate import (
     simulate,
 )
 
-
-@pytest.fixture(scope="module")
-def puma3():
-    return reference_model("puma3_planar")
+BACKENDS = {"generated": regdyn.load, "reference": reference_model}
 
 
-@pytest.fixture(scope="module")
-def planar2():
-    return reference_model("planar2_pointmass")
+@pytest.fixture(scope="module", params=list(BACKENDS))
+def puma3(request):
+    return BACKENDS[request.param]("puma3_planar")
+
+
+@pytest.fixture(scope="module", params=list(BACKENDS))
+def planar2(request):
+    return BACKENDS[request.param]("planar2_pointmass")
 
 
 def _exciting(n: int, amp: float = 0.6) -> Sinusoids:
@@ -196,8 +200,9 @@ def test_estimates_converge_on_exciting_trajectory(planar2, name):
     assert np.abs(r.q_tilde[late]).max() < 1e-3
 
 
-def test_estimate_follows_payload_change():
-    model = reference_model("planar2_load")  # payload 0.5 kg at 0.6 m
+@pytest.mark.parametrize("backend", list(BACKENDS))
+def test_estimate_follows_payload_change(backend):
+    model = BACKENDS[backend]("planar2_load")  # payload 0.5 kg at 0.6 m
     unk = ctl.Unknowns.body_masses(model.theta, [2], [0.5], names=["m_payload"])
     ctrl = ctl.QuasiComputedTorque(model, 10.0, Gamma=5.0, dt=0.002, unknown=unk)
     heavy = {"mass": 1.5, "com": [0.6, 0, 0], "inertia": [0] * 6}
