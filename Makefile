@@ -31,6 +31,7 @@ test-all: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python -m bench.derive_bench
 	$(BIN)/python -m bench.gen_bench
+	$(BIN)/python -m bench.control_bench
 
 # The thesis's simulation figures (chapter 2) as PNG in figures/
 figures: $(STAMP)
