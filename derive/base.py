@@ -152,7 +152,7 @@ def base_parameters(
     S2 = _stack(Y, n, 5, np.random.default_rng(seed + 1))
     th = np.random.default_rng(seed + 2).normal(size=r)
     lhs, rhs = S2 @ th, S2[:, columns] @ (K @ th)
-    err = float(np.linalg.norm(lhs - rhs) / max(1e-300, np.linalg.norm(lhs)))
+    err = float(np.linalg.norm(lhs - rhs)) / max(1e-300, float(np.linalg.norm(lhs)))
     if err > 1e-9 or rank != len(columns):
         raise RuntimeError(
             f"base parameters failed their check: rank {rank}, kept {len(columns)}, "

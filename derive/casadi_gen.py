@@ -42,22 +42,19 @@ class Translator:
         if e.is_Number or e.is_NumberSymbol:
             return ca.SX(float(e))
         if e.is_Add:
-            args = [self(a) for a in e.args]
-            acc = args[0]
-            for a in args[1:]:
-                acc = acc + a
+            terms = [self(a) for a in e.args]
+            acc = terms[0]
+            for t in terms[1:]:
+                acc = acc + t
             return acc
         if e.is_Mul:
-            args = list(e.args)
-            coef = ca.SX(1.0)
-            if args[0].is_Number:  # a leading -1 becomes a negation, not a product
-                c = float(args.pop(0))
+            factors = list(e.args)
+            if factors[0].is_Number:  # a leading -1 becomes a negation, not a product
+                c = float(factors.pop(0))
                 if c == -1.0:
-                    rest = self._product(args)
-                    return -rest
-                coef = ca.SX(c)
-                return coef * self._product(args)
-            return self._product(args)
+                    return -self._product(factors)
+                return ca.SX(c) * self._product(factors)
+            return self._product(factors)
         if e.is_Pow:
             base, ex = e.args
             b = self(base)
