@@ -629,7 +629,26 @@ class _SlotineLiBase(_Adaptive):
         return 0.5 * float(s @ H @ s + pt @ np.linalg.solve(self.Gamma, pt))
 
 
-class SlotineLi(_SlotineLiBase):
+class _SlotineLiK(_SlotineLiBase):
+    """Slotine-Li laws with a feedback gain K (N m s/rad) on s."""
+
+    def __init__(
+        self,
+        model: DynamicsModel,
+        Lambda: Any,
+        K: Any,
+        Gamma: Any,
+        dt: float = 0.005,
+        theta0: Any = None,
+        unknown: Unknowns | np.ndarray | None = None,
+        bounds: tuple[Any, Any] | None = None,
+    ) -> None:
+        super().__init__(model, Lambda, Gamma, dt, theta0, unknown, bounds)
+        self.K = gain_matrix("K", K, self.n)
+        self._k = _mat_or_diag(self.K)
+
+
+class SlotineLi(_SlotineLiK):
     """Slotine-Li adaptive control, (1.32)-(1.36), with the Slotine-Li regressor::
 
         qd_r = qd_des - Lambda q_tilde,   s = qd - qd_r,
@@ -645,21 +664,6 @@ class SlotineLi(_SlotineLiBase):
         theta0, unknown, bounds: as :class:`Craig`.
     """
 
-    def __init__(
-        self,
-        model: DynamicsModel,
-        Lambda: Any,
-        K: Any,
-        Gamma: Any,
-        dt: float = 0.005,
-        theta0: Any = None,
-        unknown: Unknowns | np.ndarray | None = None,
-        bounds: tuple[Any, Any] | None = None,
-    ) -> None:
-        super().__init__(model, Lambda, Gamma, dt, theta0, unknown, bounds)
-        self.K = gain_matrix("K", K, self.n)
-        self._k = _mat_or_diag(self.K)
-
     def step(self, q, qd, q_des, qd_des, qdd_des, qdd=None) -> np.ndarray:
         """(1.34) torque (n,) N m, then one Euler step of (1.35)."""
         qd_r, qdd_r, s = self.reference(q, qd, q_des, qd_des, qdd_des)
@@ -670,7 +674,7 @@ class SlotineLi(_SlotineLiBase):
         return tau
 
 
-class ModifiedSlotineLi(_SlotineLiBase):
+class ModifiedSlotineLi(_SlotineLiK):
     """Modified Slotine-Li, (2.108)-(2.115): the plain regressor ``Y(q, qd, qdd_r)``::
 
         tau = Y(q, qd, qdd_r) [theta_k; theta_hat_u] - K s                   (2.111), (2.115)
@@ -682,21 +686,6 @@ class ModifiedSlotineLi(_SlotineLiBase):
 
     Args: as :class:`SlotineLi`.
     """
-
-    def __init__(
-        self,
-        model: DynamicsModel,
-        Lambda: Any,
-        K: Any,
-        Gamma: Any,
-        dt: float = 0.005,
-        theta0: Any = None,
-        unknown: Unknowns | np.ndarray | None = None,
-        bounds: tuple[Any, Any] | None = None,
-    ) -> None:
-        super().__init__(model, Lambda, Gamma, dt, theta0, unknown, bounds)
-        self.K = gain_matrix("K", K, self.n)
-        self._k = _mat_or_diag(self.K)
 
     def step(self, q, qd, q_des, qd_des, qdd_des, qdd=None) -> np.ndarray:
         """(2.115) torque (n,) N m, then one Euler step of (2.112)."""
