@@ -183,16 +183,13 @@ def geometry(prog: Program, chain: Chain, q: list[sp.Symbol]) -> Geometry:
 
 @dataclass
 class Motion:
-    """Velocities and accelerations of every link frame, in that frame.
-
-    w: angular velocity; wd: angular acceleration; vd: linear acceleration of the origin
-    (gravity included as a base acceleration -g when requested); v: linear velocity.
-    """
+    """Angular velocity w, angular acceleration wd and linear acceleration vd of the origin
+    of every link frame, in that frame (gravity included as a base acceleration -g when
+    requested), each a list of (3, 1) matrices."""
 
     w: list[sp.Matrix]
     wd: list[sp.Matrix]
     vd: list[sp.Matrix]
-    v: list[sp.Matrix]
 
 
 def motion(
@@ -202,18 +199,17 @@ def motion(
     qd: list[sp.Expr],
     qdd: list[sp.Expr],
     gravity: bool = True,
-    want_v: bool = False,
 ) -> Motion:
     """Outward recursion (2.3)-(2.5), (2.3a)-(2.5a) for general placements.
 
-    Passing through joint i: rigid transfer to the joint frame, the joint's own motion,
-    rigid transfer to the link frame; expressed directly in link frame i.
+    Passing through joint i: frame i-1's motion transferred rigidly to the origin of link
+    frame i, plus the joint's relative motion, which for a revolute joint whose axis misses
+    the link origin (standard DH) adds the relative and Coriolis accelerations of that point.
     """
     zero = sp.zeros(3, 1)
     w, wd = zero, zero
     vd = -chain.gravity if gravity else zero
-    v = zero
-    out = Motion([], [], [], [])
+    out = Motion([], [], [])
     for i, jt in enumerate(chain.joints):
         Rt, pi = geo.R[i].T, geo.p[i]
         z, r = geo.axis_own[i], geo.arm_own[i]
@@ -221,32 +217,21 @@ def motion(
         w_rig = Rt * w
         wd_rig = Rt * wd
         vd_new = Rt * (vd + cross(wd, pi) + cross(w, cross(w, pi)))
-        v_new = Rt * (v + cross(w, pi)) if want_v else zero
         if jt.kind == "revolute":
-            # joint spins about the axis through the joint origin, offset r from link origin
-            w_new = w_rig + qd[i] * z
-            wd_new = wd_rig + cross(w_rig, qd[i] * z) + qdd[i] * z
-            # relative motion of a point at r about the spinning axis, in the moving frame
-            rel_w = qd[i] * z
-            # relative acceleration of the link origin (zero when it lies on the axis):
-            # qdd z x r + u x (u x r) + 2 w x (u x r), u = qd z, w = frame i-1's rate
-            if r != sp.zeros(3, 1):
+            u = qd[i] * z  # the joint's own rate
+            w_new = w_rig + u
+            wd_new = wd_rig + cross(w_rig, u) + qdd[i] * z
+            # relative acceleration of the link origin, at r from the axis (zero on it):
+            # qdd z x r + u x (u x r) + 2 w x (u x r)
+            if r != zero:
                 vd_new = vd_new + (
-                    cross(qdd[i] * z, r)
-                    + cross(rel_w, cross(rel_w, r))
-                    + 2 * cross(w_rig, cross(rel_w, r))
+                    cross(qdd[i] * z, r) + cross(u, cross(u, r)) + 2 * cross(w_rig, cross(u, r))
                 )
-            if want_v and r != sp.zeros(3, 1):
-                v_new = v_new + cross(rel_w, r)
         else:
             w_new, wd_new = w_rig, wd_rig
             vd_new = vd_new + 2 * cross(w_rig, qd[i] * z) + qdd[i] * z
-            if want_v:
-                v_new = v_new + qd[i] * z
         w, wd, vd = prog.letv(w_new), prog.letv(wd_new), prog.letv(vd_new)
-        v = prog.letv(v_new) if want_v else zero
         out.w.append(w)
         out.wd.append(wd)
         out.vd.append(vd)
-        out.v.append(v)
     return out
