@@ -37,7 +37,7 @@ from regdyn import __version__ as regdyn_version
 from .base import BaseParameters, base_parameters
 from .casadi_gen import function, to_sx
 from .functions import EMIT_METHOD, FUNCTIONS, Model, model_from_spec
-from .parameters import ParameterLayout, layout, theta10, theta16
+from .parameters import ParameterLayout, layout, reduced_mask, theta10, theta16
 from .program import Program
 from .spec import RobotSpec, SpecError, load_spec
 
@@ -222,6 +222,10 @@ def make_manifest(d: Derived, fns: dict[str, ca.Function], spec_ref: str) -> dic
             "columns": [int(c) for c in d.base.columns],
             "K": [[float(v) for v in row] for row in d.base.K],
             "values": [float(v) for v in tb],
+        },
+        "reduced": {
+            "columns": [int(i) for i in np.flatnonzero(reduced_mask(spec))],
+            "names": [d.lay16.names[i] for i in np.flatnonzero(reduced_mask(spec))],
         },
         "unknown": {
             "mask": [bool(v) for v in unknown],

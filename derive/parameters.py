@@ -42,6 +42,7 @@ __all__ = [
     "body_theta10",
     "M_BODY",
     "N_BODY",
+    "reduced_mask",
 ]
 
 BODY16 = (
@@ -247,3 +248,38 @@ def map_10_to_16(bodies: int, n: int) -> np.ndarray:
         N[16 * b : 16 * b + 16, 10 * b : 10 * b + 10] = N_BODY
     N[16 * bodies :, 10 * bodies :] = np.eye(3 * n)
     return N
+
+
+def reduced_mask(spec: RobotSpec) -> np.ndarray:
+    """Entries of theta16 that the spec's bodies can have, (2.70)-(2.72).
+
+    The thesis's special cases are instances of one rule: an entry that vanishes for the
+    spec's geometry, whatever the values of the parameters marked unknown, is dropped. A
+    point-mass body keeps theta5 only (2.70): no theta3; principal axes drop the products of
+    inertia; a mass centre on the x axis of its frame leaves [m, m px, m px^2, Ixx, Iyy,
+    Izz] (2.72). Unknown marks widen the set: with `mass` unknown, m, m px, ... stay even at
+    a nominal zero mass; with `com` unknown every first and second moment stays.
+
+    Returns:
+        bool (16 bodies + 3n,): True for the kept entries; Y[:, mask] @ theta16[mask] == tau.
+    """
+    bodies = [(lk.mass, lk.com, lk.inertia, lk.unknown) for lk in spec.links]
+    if spec.payload is not None:
+        p = spec.payload
+        bodies.append((p.mass, p.com, p.inertia, p.unknown))
+    keep: list[bool] = []
+    pairs = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))  # theta4 order (A.17)
+    for mass, com, inertia, unknown in bodies:
+        m = mass != 0 or "mass" in unknown
+        c = [com[a] != 0 or "com" in unknown for a in range(3)]
+        keep += [m] + [m and c[a] for a in range(3)]
+        keep += [m and c[a] and c[b] for a, b in pairs]
+        keep += [inertia[k] != 0 or "inertia" in unknown for k in range(6)]
+    for lk in spec.links:
+        for value, mark in (
+            (lk.armature, "armature"),
+            (lk.viscous, "viscous"),
+            (lk.coulomb, "coulomb"),
+        ):
+            keep.append(value != 0 or mark in lk.unknown)
+    return np.array(keep)

@@ -605,6 +605,9 @@ class Robot:
             ``Y_base = Y[:, base_columns]``, ``Y == Y_base @ K``.
         unknown (bool (r,)), k_columns, u_columns, theta_k, theta_u: the known/unknown split,
             ``Y_k @ theta_k + Y_u @ theta_u == Y @ theta``.
+        reduced_columns, theta_reduced: the entries the spec's bodies have ((2.70)-(2.72):
+            point masses, principal axes, mass centre on an axis), ``Y[:, reduced_columns] @
+            theta_reduced == tau``.
         manifest: the manifest (dict); folder: the generated folder.
         backend: ``"c"`` (compiled) or ``"casadi"`` (pure Python fallback).
         binding: ``"cpython"`` (extension module), ``"ctypes"`` or None (casadi backend).
@@ -658,6 +661,8 @@ class Robot:
             self.unknown = ro(_get(unk, "mask", "unknown.", mpath), bool)
             self.k_columns = ro(_get(unk, "k_columns", "unknown.", mpath), np.intp)
             self.u_columns = ro(_get(unk, "u_columns", "unknown.", mpath), np.intp)
+            red = _get(manifest, "reduced", "", mpath)
+            self.reduced_columns = ro(_get(red, "columns", "reduced.", mpath), np.intp)
         except (TypeError, ValueError) as exc:
             raise _fail(mpath, f"corrupt manifest: {exc}") from exc
         r = len(self.theta_names)
@@ -673,6 +678,7 @@ class Robot:
                 raise _fail(mpath, f"corrupt manifest: {msg}")
         self.theta_k = ro(self.theta[self.k_columns])
         self.theta_u = ro(self.theta[self.u_columns])
+        self.theta_reduced = ro(self.theta[self.reduced_columns])
         self._sigs = sigs
         self._impl = impl
         for key in FUNCTION_NAMES:
