@@ -600,7 +600,13 @@ class Craig(_Adaptive):
                 "(or qdd_source='filtered')"
             )
         e1 = de + self._psi * e  # (1.20)
-        w = np.linalg.solve(self.model.H(q, theta_hat), e1)
+        try:
+            w = np.linalg.solve(self.model.H(q, theta_hat), e1)
+        except np.linalg.LinAlgError:
+            raise np.linalg.LinAlgError(
+                "Craig: the estimated mass matrix H(q, theta_hat) is singular, so (1.30) is "
+                "undefined; keep the estimates physical (bounds=...) or lower Gamma"
+            ) from None
         Yu = self._Yu(self.model.Y(q, qd, qdd))
         self._advance(w @ Yu, +1)  # (1.30)
         return tau

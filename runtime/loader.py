@@ -51,6 +51,7 @@ import importlib.util
 import inspect
 import json
 import keyword
+import math
 import os
 import platform
 import shutil
@@ -712,16 +713,21 @@ class Robot:
             else (", ".join(names))
         )
         if fast is not None:
-            body = (
-                f"    r = _fast({args})\n"
-                f"    if r is None:\n"
-                f"        return _slow({args})\n"
-                f"    return r\n"
-            )
+            body = f"    r = _fast({args})\n    if r is None:\n        r = _slow({args})\n"
         else:
-            body = f"    return _slow({args})\n"
-        src = f"def {key}({params}):\n{body}"
-        scope: dict[str, Any] = {"_fast": fast, "_slow": slow, "_theta0": self.theta}
+            body = f"    r = _slow({args})\n"
+        if key == "qdd":  # inputs are finite, so a non-finite result means H is singular
+            body += "    if not _isfinite(float(r.sum())):\n        raise _LinAlgError(_singular)\n"
+        src = f"def {key}({params}):\n{body}    return r\n"
+        scope: dict[str, Any] = {
+            "_fast": fast,
+            "_slow": slow,
+            "_theta0": self.theta,
+            "_isfinite": math.isfinite,
+            "_LinAlgError": np.linalg.LinAlgError,
+            "_singular": f"{self.name}.qdd: H(q, theta) is singular at this q and theta, "
+            "so H qdd = tau - C qd - g has no solution (is theta physical?)",
+        }
         exec(compile(src, f"<regdyn {self.name}.{key}>", "exec"), scope)  # noqa: S102
         fn = scope[key]
         fn.__doc__ = self._docstring(s)
