@@ -112,3 +112,60 @@ def test_templates_are_strict():
     assert env.undefined is jinja2.StrictUndefined
     with pytest.raises(jinja2.UndefinedError):
         env.get_template("c/ROBOT_dynamics.h.jinja").render(robot="x")
+
+
+C_MAIN = r"""
+#include <stdio.h>
+#include "puma4_dynamics.h"
+int main(void) {
+  double q[4] = {0.1, -0.4, 0.7, 0.2}, qd[4] = {0.3, 0.2, -0.1, 0.5}, qdd[4] = {1, -1, 0.5, 2};
+  double theta[PUMA4_N_THETA], tau[4], H[16];
+  double q2[8], qd2[8], qdd2[8], theta2[2 * PUMA4_N_THETA], tau2[8];
+  int k;
+  FILE* f = fopen("theta.txt", "r");
+  for (k = 0; k < PUMA4_N_THETA; ++k) if (fscanf(f, "%lf", &theta[k]) != 1) return 3;
+  fclose(f);
+  if (puma4_tau_eval(q, qd, qdd, theta, tau)) return 1;
+  if (puma4_H_eval(q, theta, H)) return 1;
+  for (k = 0; k < 8; ++k) { q2[k] = q[k % 4]; qd2[k] = qd[k % 4]; qdd2[k] = (k < 4 ? 1 : 2) * qdd[k % 4]; }
+  for (k = 0; k < 2 * PUMA4_N_THETA; ++k) theta2[k] = theta[k % PUMA4_N_THETA];
+  if (puma4_tau_batch(2, q2, qd2, qdd2, theta2, tau2)) return 1;
+  for (k = 0; k < 4; ++k) printf("%.17g\n", tau[k]);
+  for (k = 0; k < 16; ++k) printf("%.17g\n", H[k]);
+  for (k = 0; k < 8; ++k) printf("%.17g\n", tau2[k]);
+  return 0;
+}
+"""
+
+
+@pytest.mark.parametrize("compiler", ["cc", "c++"])
+def test_generated_c_is_usable_from_c_and_cpp(tmp_path, compiler):
+    """The shipped .c/.h compile on their own (no CasADi) and give the robot's numbers."""
+    import subprocess
+
+    import numpy as np
+
+    import regdyn
+
+    exe = shutil.which(compiler)
+    if exe is None:
+        pytest.skip(f"no {compiler}")
+    src = ROOT / "generated" / "puma4"
+    r = regdyn.load("puma4")
+    (tmp_path / "main.c").write_text(C_MAIN)
+    (tmp_path / "theta.txt").write_text("\n".join(repr(float(v)) for v in r.theta))
+    lang = ["-x", "c++"] if compiler == "c++" else ["-std=c99"]
+    cmd = [exe, *lang, "-O1", "-I", str(src), "main.c", str(src / "puma4_dynamics.c")]
+    if compiler == "c++":  # compile the generated C as C, link from C++
+        subprocess.run([shutil.which("cc") or "cc", "-c", "-O1", str(src / "puma4_dynamics.c"),
+                        "-o", "dyn.o"], cwd=tmp_path, check=True)  # fmt: skip
+        cmd = [exe, "-x", "c++", "-O1", "-I", str(src), "main.c", "-x", "none", "dyn.o"]
+    subprocess.run([*cmd, "-o", "main", "-lm"], cwd=tmp_path, check=True, capture_output=True)
+    out = subprocess.run(["./main"], cwd=tmp_path, check=True, capture_output=True, text=True)
+    vals = np.array([float(x) for x in out.stdout.split()])
+    q, qd, qdd = [0.1, -0.4, 0.7, 0.2], [0.3, 0.2, -0.1, 0.5], [1, -1, 0.5, 2]
+    np.testing.assert_allclose(vals[:4], r.tau(q, qd, qdd), rtol=1e-12, atol=1e-12)
+    # H is column-major in C
+    np.testing.assert_allclose(vals[4:20].reshape(4, 4).T, r.H(q), rtol=1e-12, atol=1e-12)
+    batch = r.tau([q, q], [qd, qd], [qdd, 2 * np.array(qdd)])
+    np.testing.assert_allclose(vals[20:].reshape(2, 4), batch, rtol=1e-12, atol=1e-12)
