@@ -127,7 +127,9 @@ int main(void) {
   fclose(f);
   if (puma4_tau_eval(q, qd, qdd, theta, tau)) return 1;
   if (puma4_H_eval(q, theta, H)) return 1;
-  for (k = 0; k < 8; ++k) { q2[k] = q[k % 4]; qd2[k] = qd[k % 4]; qdd2[k] = (k < 4 ? 1 : 2) * qdd[k % 4]; }
+  for (k = 0; k < 8; ++k) {
+    q2[k] = q[k % 4]; qd2[k] = qd[k % 4]; qdd2[k] = (k < 4 ? 1 : 2) * qdd[k % 4];
+  }
   for (k = 0; k < 2 * PUMA4_N_THETA; ++k) theta2[k] = theta[k % PUMA4_N_THETA];
   if (puma4_tau_batch(2, q2, qd2, qdd2, theta2, tau2)) return 1;
   for (k = 0; k < 4; ++k) printf("%.17g\n", tau[k]);
