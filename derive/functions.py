@@ -14,9 +14,10 @@ model functions, the parameter vector `theta` in the thesis layout (2.97).
     J(q)                     (6, n)   [v; w] of the last link frame's origin, base axes
     Jdot_qd(q, qd)           (6,)     Jdot qd in the same convention
 
-The Christoffel-form C is unique, and C(q, u) w is a symmetric bilinear form in (u, w); with
-c(v) = C(q, v) v (velocity terms of the inverse dynamics) polarization gives it exactly,
-C(q, qd) qd_r = (c(qd + qd_r) - c(qd - qd_r)) / 4, which is how Y_sl and C are built.
+The Christoffel-form C is unique, and C(q, u) w is a symmetric bilinear form in (u, w): the
+polarization of c(v) = C(q, v) v, the velocity terms of the inverse dynamics. Y_sl and C are
+built by a bilinear pass of the recursion (every product of two velocity terms symmetrized in
+(qd, qd_r)), which is that polarization term by term: C(q, qd) qd_r with no second pass.
 Friction columns use the measured qd in Y_sl, so that Y_sl(q, qd, qd, qdd) = Y(q, qd, qdd).
 """
 
@@ -86,28 +87,15 @@ def derive_Y(model: Model, method: str = "closed") -> Program:
     return prog
 
 
-def _coriolis_bilinear(prog, model, geo, u, w, method, theta=None):
-    """Body columns of C(q, u) w by polarization: (c(u + w) - c(u - w)) / 4.
-
-    With `theta`, C(q, u) w itself, shape (n, 1).
-    """
-    n = model.n
-    plus = [a + b for a, b in zip(u, w)]
-    minus = [a - b for a, b in zip(u, w)]
-    cp = body_regressor(prog, model.chain, geo, plus, _zeros(n), False, method, theta)
-    cm = body_regressor(prog, model.chain, geo, minus, _zeros(n), False, method, theta)
-    return ((cp - cm) / 4).applyfunc(prog.let)
-
-
 def derive_Y_sl(model: Model, method: str = "closed") -> Program:
-    """(1.33), (2.109): Y_sl(q, qd, qd_r, qdd_r) theta = H qdd_r + C(q, qd) qd_r + g."""
+    """(1.33), (2.109): Y_sl(q, qd, qd_r, qdd_r) theta = H qdd_r + C(q, qd) qd_r + g.
+
+    One bilinear pass (qdd = qdd_r, velocities qd and qd_r, gravity on).
+    """
     prog, s = _new(model, "q", "qd", "qd_r", "qdd_r")
     geo = geometry(prog, model.chain, s["q"])
     n = model.n
-    # H qdd_r + g: one pass at zero velocity with gravity
-    Yhg = body_regressor(prog, model.chain, geo, _zeros(n), s["qdd_r"], True, method)
-    Yc = _coriolis_bilinear(prog, model, geo, s["qd"], s["qd_r"], method)
-    Yb = Yhg + Yc
+    Yb = body_regressor(prog, model.chain, geo, s["qd"], s["qdd_r"], True, method, qd2=s["qd_r"])
     prog.outputs["Y_sl"] = Yb.row_join(joint_columns(n, s["qd"], s["qdd_r"]))
     return prog
 
@@ -138,25 +126,15 @@ def derive_H(model: Model, method: str = "closed") -> Program:
 
 
 def derive_C(model: Model, method: str = "closed") -> Program:
-    """Christoffel-form C(q, qd, theta), column j = C(q, qd) e_j.
-
-    Polarization in the form 2 C(q, u) w = c(u + w) - c(u) - c(w): c(qd) is shared by all
-    columns and c(e_j) is a cheap pass (constant unit velocity), so n + 1 full passes
-    are needed instead of the 2n of the symmetric form.
-    """
+    """Christoffel-form C(q, qd, theta): column j = C(q, qd) e_j, a bilinear pass each."""
     prog, s = _new(model, "q", "qd", theta=True)
     geo = geometry(prog, model.chain, s["q"])
     n, qd, th = model.n, s["qd"], s["theta"]
-
-    def c(v):
-        return body_regressor(prog, model.chain, geo, v, _zeros(n), False, method, th)
-
-    cu = c(qd)
     cols = []
     for j in range(n):
         ej = [sp.Integer(int(i == j)) for i in range(n)]
-        both = c([a + b for a, b in zip(qd, ej)])
-        cols.append(((both - cu - c(ej)) / 2).applyfunc(prog.let))
+        z = _zeros(n)
+        cols.append(body_regressor(prog, model.chain, geo, qd, z, False, method, th, qd2=ej))
     prog.outputs["C"] = sp.Matrix.hstack(*cols)
     return prog
 

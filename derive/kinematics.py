@@ -185,11 +185,20 @@ def geometry(prog: Program, chain: Chain, q: list[sp.Symbol]) -> Geometry:
 class Motion:
     """Angular velocity w, angular acceleration wd and linear acceleration vd of the origin
     of every link frame, in that frame (gravity included as a base acceleration -g when
-    requested), each a list of (3, 1) matrices."""
+    requested), each a list of (3, 1) matrices. For a bilinear pass (see :func:`motion`)
+    w2 holds the second velocity's angular velocities (w2 is w otherwise)."""
 
     w: list[sp.Matrix]
     wd: list[sp.Matrix]
     vd: list[sp.Matrix]
+    w2: list[sp.Matrix]
+
+
+def _sym(a, b, a2, b2, f):
+    """Symmetrized product (f(a, b2) + f(a2, b)) / 2; f(a, b) itself when a2 is a, b2 is b."""
+    if a2 is a and b2 is b:
+        return f(a, b)
+    return (f(a, b2) + f(a2, b)) / 2
 
 
 def motion(
@@ -199,39 +208,60 @@ def motion(
     qd: list[sp.Expr],
     qdd: list[sp.Expr],
     gravity: bool = True,
+    qd2: list[sp.Expr] | None = None,
 ) -> Motion:
     """Outward recursion (2.3)-(2.5), (2.3a)-(2.5a) for general placements.
 
     Passing through joint i: frame i-1's motion transferred rigidly to the origin of link
     frame i, plus the joint's relative motion, which for a revolute joint whose axis misses
     the link origin (standard DH) adds the relative and Coriolis accelerations of that point.
+
+    The accelerations are linear in qdd and gravity and quadratic in qd. With `qd2`, every
+    product of two velocity terms is replaced by its symmetrized bilinear form in (qd, qd2),
+    so that the inverse dynamics of this pass is H qdd + C(q, qd) qd2 + g with the
+    Christoffel C (the polarization of the quadratic velocity terms); qd2 = qd is the plain
+    pass.
     """
     zero = sp.zeros(3, 1)
     w, wd = zero, zero
+    w2 = w
     vd = -chain.gravity if gravity else zero
-    out = Motion([], [], [])
+    out = Motion([], [], [], [])
+    bilinear = qd2 is not None
     for i, jt in enumerate(chain.joints):
         Rt, pi = geo.R[i].T, geo.p[i]
         z, r = geo.axis_own[i], geo.arm_own[i]
         # rigid transfer of frame i-1's motion to the origin of frame i
         w_rig = Rt * w
+        w2_rig = Rt * w2 if bilinear else w_rig
         wd_rig = Rt * wd
-        vd_new = Rt * (vd + cross(wd, pi) + cross(w, cross(w, pi)))
+        if bilinear:
+            ww = (cross(w, cross(w2, pi)) + cross(w2, cross(w, pi))) / 2
+        else:
+            ww = cross(w, cross(w, pi))
+        vd_new = Rt * (vd + cross(wd, pi) + ww)
+        u = qd[i] * z  # the joint's own rate (and the second velocity's, u2)
+        u2 = qd2[i] * z if bilinear else u
         if jt.kind == "revolute":
-            u = qd[i] * z  # the joint's own rate
             w_new = w_rig + u
-            wd_new = wd_rig + cross(w_rig, u) + qdd[i] * z
+            w2_new = w2_rig + u2 if bilinear else w_new
+            wd_new = wd_rig + _sym(w_rig, u, w2_rig, u2, cross) + qdd[i] * z
             # relative acceleration of the link origin, at r from the axis (zero on it):
             # qdd z x r + u x (u x r) + 2 w x (u x r)
             if r != zero:
-                vd_new = vd_new + (
-                    cross(qdd[i] * z, r) + cross(u, cross(u, r)) + 2 * cross(w_rig, cross(u, r))
-                )
+                ur = cross(u, r)
+                ur2 = cross(u2, r) if bilinear else ur
+                uur = _sym(u, ur, u2, ur2, cross)
+                wur = _sym(w_rig, ur, w2_rig, ur2, cross)
+                vd_new = vd_new + cross(qdd[i] * z, r) + uur + 2 * wur
         else:
             w_new, wd_new = w_rig, wd_rig
-            vd_new = vd_new + 2 * cross(w_rig, qd[i] * z) + qdd[i] * z
+            w2_new = w2_rig
+            vd_new = vd_new + 2 * _sym(w_rig, u, w2_rig, u2, cross) + qdd[i] * z
         w, wd, vd = prog.letv(w_new), prog.letv(wd_new), prog.letv(vd_new)
+        w2 = prog.letv(w2_new) if bilinear else w
         out.w.append(w)
+        out.w2.append(w2)
         out.wd.append(wd)
         out.vd.append(vd)
     return out

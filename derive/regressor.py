@@ -52,9 +52,15 @@ def B_of(d: Sequence[sp.Expr]) -> sp.Matrix:
     return sp.Matrix([[d1, 0, 0, -d2, -d3, 0], [0, d2, 0, -d1, 0, -d3], [0, 0, d3, 0, -d1, -d2]])
 
 
-def H_matrix(w: sp.Matrix, wd: sp.Matrix) -> sp.Matrix:
-    """(2.89): Omega(wdot) + w w^T - |w|^2 I, so that wdot x p + w x (w x p) = H p."""
-    return omega(wd) + w * w.T - (w.T * w)[0] * sp.eye(3)
+def H_matrix(w: sp.Matrix, wd: sp.Matrix, w2: sp.Matrix | None = None) -> sp.Matrix:
+    """(2.89): Omega(wdot) + w w^T - |w|^2 I, so that wdot x p + w x (w x p) = H p.
+
+    With a second angular velocity w2, the symmetrized bilinear form of the velocity terms:
+    (w x (w2 x p) + w2 x (w x p)) / 2 = ((w w2^T + w2 w^T) / 2 - (w . w2) I) p.
+    """
+    if w2 is None or w2 is w:
+        return omega(wd) + w * w.T - (w.T * w)[0] * sp.eye(3)
+    return omega(wd) + (w * w2.T + w2 * w.T) / 2 - (w.T * w2)[0] * sp.eye(3)
 
 
 def A_block(vd: sp.Matrix, H: sp.Matrix) -> sp.Matrix:
@@ -76,32 +82,44 @@ def Psi_block(H: sp.Matrix) -> sp.Matrix:
     return sp.Matrix.hstack(*[sum((psi9[:, c] for c in cc), sp.zeros(3, 1)) for cc in cols])
 
 
-def E_block(w: sp.Matrix, wd: sp.Matrix) -> sp.Matrix:
-    """(2.91): cI wdot + w x cI w = E theta_3, E = B(wdot) + Omega(w) B(w), shape (3, 6)."""
-    return B_of(wd) + omega(w) * B_of(w)
+def E_block(w: sp.Matrix, wd: sp.Matrix, w2: sp.Matrix | None = None) -> sp.Matrix:
+    """(2.91): cI wdot + w x cI w = E theta_3, E = B(wdot) + Omega(w) B(w), shape (3, 6).
+
+    With w2: the symmetrized (w x cI w2 + w2 x cI w) / 2 in place of w x cI w.
+    """
+    if w2 is None or w2 is w:
+        return B_of(wd) + omega(w) * B_of(w)
+    return B_of(wd) + (omega(w) * B_of(w2) + omega(w2) * B_of(w)) / 2
 
 
-def body_blocks(prog: Program, w, wd, vd) -> tuple[sp.Matrix, sp.Matrix]:
+def body_blocks(prog: Program, w, wd, vd, w2=None) -> tuple[sp.Matrix, sp.Matrix]:
     """Force and moment (about the body frame origin) regressors of one body, each (3, 16).
 
     Columns follow (2.97): theta_2 (4), theta_4 (6), theta_3 (6).
         F = [A  0  0] theta^(i),   N = [0  -Omega(vdot)  Psi  E] theta^(i)   (2.92)-(2.96)
+    With w2 (a bilinear pass, :func:`~regdyn.derive.kinematics.motion`), the velocity
+    products are the symmetrized bilinear forms in (w, w2).
     """
-    H = prog.letv(H_matrix(w, wd)).reshape(3, 3)
+    H = prog.letv(H_matrix(w, wd, w2)).reshape(3, 3)
     F = A_block(vd, H).row_join(sp.zeros(3, 12))
     Phi = (-omega(vd)).row_join(Psi_block(H))  # (2.94), on [theta_1; theta_4]
-    N = sp.zeros(3, 1).row_join(Phi).row_join(E_block(w, wd))
+    N = sp.zeros(3, 1).row_join(Phi).row_join(E_block(w, wd, w2))
     return prog.letv(F).reshape(3, 16), prog.letv(N).reshape(3, 16)
 
 
 def _body_motion(chain: Chain, mot: Motion, b: int):
-    """Motion of body b in its own frame (rigid transfer by its placement X)."""
+    """(w, wd, vd, w2) of body b in its own frame (rigid transfer by its placement X)."""
     body = chain.bodies[b]
-    w, wd, vd = mot.w[body.link], mot.wd[body.link], mot.vd[body.link]
+    k = body.link
+    w, wd, vd, w2 = mot.w[k], mot.wd[k], mot.vd[k], mot.w2[k]
     if body.X.is_identity:
-        return w, wd, vd
+        return w, wd, vd, w2
     Rt, p = body.X.R.T, body.X.p
-    return Rt * w, Rt * wd, Rt * (vd + cross(wd, p) + cross(w, cross(w, p)))
+    if w2 is w:
+        ww = cross(w, cross(w, p))
+        return Rt * w, Rt * wd, Rt * (vd + cross(wd, p) + ww), Rt * w
+    ww = (cross(w, cross(w2, p)) + cross(w2, cross(w, p))) / 2
+    return Rt * w, Rt * wd, Rt * (vd + cross(wd, p) + ww), Rt * w2
 
 
 def _body_axes(chain: Chain, geo: Geometry, b: int):
@@ -213,12 +231,15 @@ def body_regressor(
     gravity: bool,
     method: str = "closed",
     theta=None,
+    qd2: Sequence[sp.Expr] | None = None,
 ) -> sp.Matrix:
     """Body columns of Y(q, qd, qdd) by `method` in {'closed', 'recursive'}.
 
     With `theta` (parameter symbols), the body part of Y theta instead, shape (n, 1).
+    With `qd2`, the bilinear pass: columns of H qdd + C(q, qd) qd2 + g (Christoffel C).
     """
-    mot = motion(prog, chain, geo, list(qd), list(qdd), gravity=gravity)
+    q2 = None if qd2 is None else list(qd2)
+    mot = motion(prog, chain, geo, list(qd), list(qdd), gravity=gravity, qd2=q2)
     if method == "closed":
         return closed_form(prog, chain, geo, mot, theta)
     if method == "recursive":
