@@ -241,7 +241,7 @@ def motion(
             ww = cross(w, cross(w, pi))
         vd_new = Rt * (vd + cross(wd, pi) + ww)
         u = qd[i] * z  # the joint's own rate (and the second velocity's, u2)
-        u2 = qd2[i] * z if bilinear else u
+        u2 = qd2[i] * z if qd2 is not None else u
         if jt.kind == "revolute":
             w_new = w_rig + u
             w2_new = w2_rig + u2 if bilinear else w_new

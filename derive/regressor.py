@@ -25,7 +25,7 @@ from collections.abc import Sequence
 
 import sympy as sp
 
-from .kinematics import Chain, Geometry, Motion, cross, geometry, motion
+from .kinematics import Chain, Geometry, Motion, cross, motion
 from .program import Program
 
 __all__ = [
@@ -38,6 +38,7 @@ __all__ = [
     "closed_form",
     "recursive_form",
     "joint_columns",
+    "body_regressor",
 ]
 
 
@@ -245,6 +246,3 @@ def body_regressor(
     if method == "recursive":
         return recursive_form(prog, chain, geo, mot, theta)
     raise ValueError(f"method: expected 'closed' or 'recursive', got {method!r}")
-
-
-__all__ += ["body_regressor", "geometry", "motion"]
