@@ -171,3 +171,23 @@ def test_generated_c_is_usable_from_c_and_cpp(tmp_path, compiler):
     np.testing.assert_allclose(vals[4:20].reshape(4, 4).T, r.H(q), rtol=1e-12, atol=1e-12)
     batch = r.tau([q, q], [qd, qd], [qdd, 2 * np.array(qdd)])
     np.testing.assert_allclose(vals[20:].reshape(2, 4), batch, rtol=1e-12, atol=1e-12)
+
+
+def test_two_robots_link_into_one_program(tmp_path):
+    """Every exported symbol carries the robot's name: several robots share one binary."""
+    import subprocess
+
+    cc = shutil.which("cc")
+    if cc is None:
+        pytest.skip("no C compiler")
+    a, b = ROOT / "generated" / "planar2_load", ROOT / "generated" / "puma4"
+    (tmp_path / "m.c").write_text(
+        '#include "planar2_load_dynamics.h"\n#include "puma4_dynamics.h"\n'
+        "int main(void) {\n"
+        "  double q[4] = {0}, ta[PLANAR2_LOAD_N_THETA] = {0}, tb[PUMA4_N_THETA] = {0}, g[4];\n"
+        "  return planar2_load_g_eval(q, ta, g) | puma4_g_eval(q, tb, g);\n}\n"
+    )
+    cmd = [cc, "-O0", "-I", str(a), "-I", str(b), "m.c", str(a / "planar2_load_dynamics.c"),
+           str(b / "puma4_dynamics.c"), "-lm", "-o", "m"]  # fmt: skip
+    subprocess.run(cmd, cwd=tmp_path, check=True, capture_output=True)
+    assert subprocess.run(["./m"], cwd=tmp_path).returncode == 0
