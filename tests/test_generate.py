@@ -33,7 +33,8 @@ def test_regenerated_small_robot_is_byte_identical_to_committed(tmp_path):
     new = sorted(p.name for p in folder.iterdir())
     assert new == sorted(p.name for p in committed.iterdir())
     for name in new:
-        assert (folder / name).read_bytes() == (committed / name).read_bytes(), name
+        same = (folder / name).read_bytes() == (committed / name).read_bytes()
+        assert same, f"generated/{SMALL}/{name} differs from a fresh generation: `make generate`"
 
 
 def test_every_file_has_preamble_and_manifest_names_spec_hash(tmp_path):
