@@ -427,6 +427,9 @@ def bench_robot(name: str, work: Path, pin_exe: Path | None, args, log) -> dict:
         "Y_per_sample_s": median_time(lambda: robot.Y(Q, QD, QDD), breps) / N,
         "pin_loop_per_sample_s": median_time(pin_loop, breps) / N,
         "tau_per_sample_s": median_time(lambda: robot.tau(Q, QD, QDD), breps) / N,
+        # the base regressor (what identification stacks): same states, fewer columns
+        "Y_base_per_sample_s": median_time(lambda: robot.Y_base(Q, QD, QDD), breps) / N,
+        "Y_base_columns": len(robot.theta_base),
         "rnea_loop_per_sample_s": median_time(rnea_loop, breps) / N,
         "Y_output_bytes_per_sample": n * r * 8,
         # the floor of any batched Y: allocating and writing a fresh output of that size
@@ -453,6 +456,7 @@ def bench_robot(name: str, work: Path, pin_exe: Path | None, args, log) -> dict:
         ),
         "py_tau_vs_pin_py_rnea": py["tau_s"] / py["pin_rnea_s"],
         "batch_tau_speedup_vs_rnea_loop": b["rnea_loop_per_sample_s"] / b["tau_per_sample_s"],
+        "batch_Y_base_speedup_vs_pin_loop": (b["pin_loop_per_sample_s"] / b["Y_base_per_sample_s"]),
     }
     res["targets"] = {}
     for key, (op, bound) in TARGETS.items():
@@ -540,6 +544,14 @@ def table(results: dict) -> str:
                 "",
                 f"{_x(ra['batch_Y_speedup_bound_arithmetic'])} | "
                 f"{_x(ra['batch_Y_speedup_bound_output_write'])}",
+                "",
+            ),
+            (
+                name,
+                f"    batched Y_base ({b['Y_base_columns']} columns) / Y loop",
+                _us(b["Y_base_per_sample_s"]),
+                _us(b["pin_loop_per_sample_s"]),
+                _x(ra["batch_Y_base_speedup_vs_pin_loop"]) + " faster",
                 "",
             ),
             (
