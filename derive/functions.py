@@ -73,17 +73,12 @@ def _zeros(n: int) -> list[sp.Expr]:
     return [sp.Integer(0)] * n
 
 
-def _Y_full(prog, model, geo, qd, qdd, gravity, method, friction_qd=None):
-    Yb = body_regressor(prog, model.chain, geo, qd, qdd, gravity, method)
-    fq = qd if friction_qd is None else friction_qd
-    return Yb.row_join(joint_columns(model.n, fq, qdd))
-
-
 def derive_Y(model: Model, method: str = "closed") -> Program:
     """(2.21): Y(q, qd, qdd), shape (n, 16 bodies + 3n)."""
     prog, s = _new(model, "q", "qd", "qdd")
     geo = geometry(prog, model.chain, s["q"])
-    prog.outputs["Y"] = _Y_full(prog, model, geo, s["qd"], s["qdd"], True, method)
+    Yb = body_regressor(prog, model.chain, geo, s["qd"], s["qdd"], True, method)
+    prog.outputs["Y"] = Yb.row_join(joint_columns(model.n, s["qd"], s["qdd"]))
     return prog
 
 
