@@ -1,8 +1,9 @@
-"""A Pinocchio-backed stand-in for the generated robot object (`regdyn.load(name)`).
+"""A Pinocchio-backed model with the interface of the generated robot object (`regdyn.load(name)`).
 
 It implements the :class:`regdyn.runtime.controllers.DynamicsModel` protocol (and a little more:
-``C``, ``tau``, ``qdd``) so the controllers can be tested and the experiments run before the
-generated code lands. It shares no code with the controllers' maths:
+``C``, ``tau``, ``qdd``). The controller tests run on it as well as on the generated code, so a
+closed-loop failure can be told apart from a code-generation one. It shares no code with the
+derivation or the controllers' maths:
 
 * ``Y(q, qd, qdd)``: the numeric Algorithm 2.1
   (:class:`regdyn.runtime.recursive.RecursiveRegressor`), 16 columns per body in the order
