@@ -4,7 +4,7 @@ Inputs are joint-space vectors (`q`, `qd`, `qdd`, `qd_r`, `qdd_r`, shape (n,)) a
 model functions, the parameter vector `theta` in the thesis layout (2.97).
 
     Y(q, qd, qdd)            (n, r)   Y theta = tau                       (2.21), (2.106)
-    Y_sl(q, qd, qd_r, qdd_r) (n, r)   Y_sl theta = H qdd_r + C qd_r + g   (1.33), (2.109)
+    Y_sl(q, qd, qd_r, qdd_r) (n, r)   Y_sl theta = H qdd_r + C qd_r + g + F(qd)   (1.33), (2.109)
     W(q, qd)                 (n, r)   W theta = H qd = dK/dqd             (2.51)
     H(q, theta)              (n, n)   mass matrix                          (2.14)
     C(q, qd, theta)          (n, n)   Coriolis, Christoffel form           (2.20), Property 3
@@ -18,7 +18,11 @@ The Christoffel-form C is unique, and C(q, u) w is a symmetric bilinear form in 
 polarization of c(v) = C(q, v) v, the velocity terms of the inverse dynamics. Y_sl and C are
 built by a bilinear pass of the recursion (every product of two velocity terms symmetrized in
 (qd, qd_r)), which is that polarization term by term: C(q, qd) qd_r with no second pass.
-Friction columns use the measured qd in Y_sl, so that Y_sl(q, qd, qd, qdd) = Y(q, qd, qdd).
+Friction F(qd) = Fv qd + Fc sign(qd) enters Y_sl at the measured qd: the plant feels friction at
+qd, so tau = Y_sl theta_hat - K s leaves H s_dot + (C + K) s = Y_sl theta_tilde exactly and
+(1.39) V_dot = -s^T K s holds. At qd_r it would leave F(qd) - F(qd_r) in the error dynamics
+(for Coulomb a jump of up to 2 Fc that no gain absorbs). It also gives
+Y_sl(q, qd, qd, qdd) = Y(q, qd, qdd).
 """
 
 from __future__ import annotations
@@ -83,7 +87,7 @@ def derive_Y(model: Model, method: str = "closed") -> Program:
 
 
 def derive_Y_sl(model: Model, method: str = "closed") -> Program:
-    """(1.33), (2.109): Y_sl(q, qd, qd_r, qdd_r) theta = H qdd_r + C(q, qd) qd_r + g.
+    """(1.33), (2.109): Y_sl(q, qd, qd_r, qdd_r) theta = H qdd_r + C(q, qd) qd_r + g + F(qd).
 
     One bilinear pass (qdd = qdd_r, velocities qd and qd_r, gravity on).
     """

@@ -123,7 +123,8 @@ SIGNATURES: dict[str, tuple[tuple[str, ...], str]] = {
 
 DOCS: dict[str, str] = {
     "Y": "regressor (2.21): Y theta = tau",
-    "Y_sl": "Slotine-Li regressor (1.33): Y_sl theta = H qdd_r + C(q, qd) qd_r + g",
+    "Y_sl": "Slotine-Li regressor (1.33): Y_sl theta = H qdd_r + C(q, qd) qd_r + g"
+    " + Fv qd + Fc sign(qd) (friction at the measured qd)",
     "W": "momentum regressor (2.51): W theta = H qd",
     "Y_base": "base regressor: Y_base theta_base = tau",
     "Y_k": "columns of Y for the known parameters (2.39)",

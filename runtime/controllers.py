@@ -95,7 +95,7 @@ class DynamicsModel(Protocol):
     def Y_sl(
         self, q: np.ndarray, qd: np.ndarray, qd_r: np.ndarray, qdd_r: np.ndarray
     ) -> np.ndarray:
-        """(n, r) Slotine-Li regressor: ``H qdd_r + C(q, qd) qd_r + g + friction(qd)``."""
+        """(n, r) Slotine-Li regressor: ``H qdd_r + C(q, qd) qd_r + g + Fv qd + Fc sign(qd)``."""
         ...
 
     def H(self, q: np.ndarray, theta: np.ndarray | None = None) -> np.ndarray:

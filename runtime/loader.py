@@ -304,8 +304,9 @@ _EXT_HEAD = """
 #define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION
 #include <numpy/arrayobject.h>
 
-/* fast-path argument: exact float64 ndarray, 1-D of `size`, contiguous, aligned, finite;
- * anything else returns 0 and the Python side takes the converting (and explaining) path. */
+/* fast-path argument: exact float64 ndarray in native byte order, 1-D of `size`, contiguous,
+ * aligned, finite; anything else returns 0 and the Python side takes the converting (and
+ * explaining) path. The type number alone does not say the byte order: '>f8' is NPY_DOUBLE. */
 static inline int rd_get(PyObject* o, npy_intp size, const double** p) {
   PyArrayObject* a;
   const double* d;
@@ -313,8 +314,9 @@ static inline int rd_get(PyObject* o, npy_intp size, const double** p) {
   npy_intp i;
   if (!PyArray_CheckExact(o)) return 0;
   a = (PyArrayObject*)o;
-  if (PyArray_TYPE(a) != NPY_DOUBLE || PyArray_NDIM(a) != 1 || PyArray_DIM(a, 0) != size
-      || !PyArray_IS_C_CONTIGUOUS(a) || !PyArray_ISALIGNED(a)) return 0;
+  if (PyArray_TYPE(a) != NPY_DOUBLE || !PyArray_ISNOTSWAPPED(a) || PyArray_NDIM(a) != 1
+      || PyArray_DIM(a, 0) != size || !PyArray_IS_C_CONTIGUOUS(a) || !PyArray_ISALIGNED(a))
+    return 0;
   d = (const double*)PyArray_DATA(a);
   for (i = 0; i < size; ++i) s += d[i] * 0.0; /* inf * 0 = nan, nan * 0 = nan */
   if (s != 0.0) return 0;
@@ -583,6 +585,9 @@ class _CasadiBackend:
 # the robot
 
 
+_F8 = np.dtype(np.float64)  # native byte order
+
+
 def _as_float(x: Any, where: str) -> np.ndarray:
     try:
         a = np.asarray(x)
@@ -780,7 +785,7 @@ class Robot:
             for (nm, size), x in zip(inputs, args):
                 a = (
                     x
-                    if type(x) is np.ndarray and x.dtype == np.float64
+                    if type(x) is np.ndarray and x.dtype == _F8  # '>f8' != '<f8' here
                     else _as_float(x, f"{where}: {nm}")
                 )
                 if a.shape == (size,):
@@ -804,7 +809,8 @@ class Robot:
                         f"{where}: {nm}: non-finite value {a[idx]} at index "
                         f"{idx[0] if len(idx) == 1 else idx}"
                     )
-                arrays.append(np.ascontiguousarray(a))
+                # native order, C-contiguous, aligned: what the C reads as double[]
+                arrays.append(np.require(a, np.float64, ("C", "A")))
             if empty:
                 return np.zeros((s.rows, 0) if N is None else (N, s.rows, 0))
             if N is None:

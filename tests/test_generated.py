@@ -403,6 +403,50 @@ def test_input_checks(small):
     assert_close(r.tau(qq.astype(np.float32), ro, -ro), ref, "strided float32", rtol=1e-7)
 
 
+def _odd_layouts(x: np.ndarray) -> dict[str, np.ndarray]:
+    """The same values as `x` in every memory layout an input path must read correctly."""
+    buf = np.zeros(x.size * 8 + 1, dtype=np.uint8)
+    unaligned = buf[1:].view(np.float64).reshape(x.shape)  # 1-byte offset: not 8-aligned
+    unaligned[...] = x
+    strided = np.zeros((2,) + x.shape)
+    strided[0] = x
+    return {
+        "big-endian": x.astype(">f8"),
+        "little-endian": x.astype("<f8"),
+        "unaligned": unaligned,
+        "strided": np.moveaxis(strided, 0, -1)[..., 0],
+        "fortran": np.asfortranarray(x),
+        "big-endian strided": x.astype(">f8").repeat(2, axis=-1)[..., ::2],
+    }
+
+
+@pytest.mark.parametrize("binding", ["cpython", "ctypes", "casadi"])
+def test_inputs_in_any_byte_order_and_layout(gen_root, cache, binding):
+    """Issue 7: '>f8' input was read as native doubles by the CPython fast path."""
+    if binding == "casadi":
+        r = load_folder(gen_root / "puma4", "casadi")
+    else:
+        r = load_folder(gen_root / "puma4", "c", binding=binding, cache_dir=cache)
+    assert r.binding == (None if binding == "casadi" else binding)
+    rng = np.random.default_rng(7)
+    n = r.n
+    q, qd, qdd = rng.uniform(-1, 1, (3, n))
+    Q, QD, QDD = rng.uniform(-1, 1, (3, 5, n))
+    ref = r.tau(q, qd, qdd)
+    refY = r.Y(Q, QD, QDD)
+    refH = r.H(q, r.theta * 1.1)
+    for what, qq in _odd_layouts(q).items():
+        assert_close(r.tau(qq, qd, qdd), ref, f"{binding} {what} q", rtol=0)
+        assert_close(r.tau(q, qd, _odd_layouts(qdd)[what]), ref, f"{binding} {what} qdd", rtol=0)
+        th = _odd_layouts(r.theta * 1.1)[what]
+        assert_close(r.H(q, th), refH, f"{binding} {what} theta", rtol=0)
+    for what, QQ in _odd_layouts(Q).items():
+        assert_close(r.Y(QQ, QD, QDD), refY, f"{binding} batched {what} Q", rtol=0)
+    # outputs never alias an input
+    out = r.tau(q, qd, qdd)
+    assert not any(np.shares_memory(out, a) for a in (q, qd, qdd, r.theta))
+
+
 def test_casadi_backend_checks_inputs_too(gen_root):
     r = load_folder(gen_root / "planar2_load", "casadi")
     with pytest.raises(ValueError, match=r"q: expected shape \(2,\) or \(N, 2\), got \(3,\)"):
@@ -551,6 +595,23 @@ def test_docstrings_from_manifest(small):
     assert "Slotine-Li" in doc and "qd_r" in doc and "shape (4, 92)" in doc and "(N, 4, 92)" in doc
     assert "default None: the spec's `theta`" in small.tau.__doc__
     assert small.tau.__name__ == "tau"
+
+
+def test_Y_sl_friction_documented_where_it_is_computed(small):
+    """Issue 7: Y_sl carries friction at the measured qd (pinned numerically in
+    test_regressors); the manifest, the C header, the Python docstrings and the README say so."""
+    term = "Fv qd + Fc sign(qd)"
+    assert term in small.manifest["functions"]["Y_sl"]["doc"]
+    assert term in small.Y_sl.__doc__
+    header = (small.folder / small.manifest["files"]["h"]).read_text()
+    block = header[header.index("Slotine-Li") : header.index("_Y_sl_eval")]
+    assert term in block, block
+    for folder in sorted((ROOT / "generated").glob("*/manifest.json")):
+        h = (folder.parent / f"{folder.parent.name}_dynamics.h").read_text()
+        assert term in h, f"{folder.parent.name}: regenerate (make generate)"
+    glossary = (ROOT / "README.md").read_text().split("## Glossary")[1]
+    row = next(line for line in glossary.splitlines() if line.startswith("| `Y_sl`"))
+    assert term in row and "measured `qd`" in row, row
 
 
 def test_loader_imports_no_sympy_or_jinja2():

@@ -32,7 +32,7 @@ extern "C" {
 int planar2_load_Y_eval(const double* q, const double* qd, const double* qdd, double* Y_out);
 int planar2_load_Y_batch(long long N, const double* q, const double* qd, const double* qdd, double* Y_out);
 
-/* Slotine-Li regressor (1.33): Y_sl theta = H qdd_r + C(q, qd) qd_r + g.
+/* Slotine-Li regressor (1.33): Y_sl theta = H qdd_r + C(q, qd) qd_r + g + Fv qd + Fc sign(qd) (friction at the measured qd).
  * Inputs: q[2], qd[2], qd_r[2], qdd_r[2].
  * Output: Y_sl (2 x 54, column-major). */
 int planar2_load_Y_sl_eval(const double* q, const double* qd, const double* qd_r, const double* qdd_r, double* Y_sl_out);

@@ -32,7 +32,7 @@ extern "C" {
 int puma3_planar_Y_eval(const double* q, const double* qd, const double* qdd, double* Y_out);
 int puma3_planar_Y_batch(long long N, const double* q, const double* qd, const double* qdd, double* Y_out);
 
-/* Slotine-Li regressor (1.33): Y_sl theta = H qdd_r + C(q, qd) qd_r + g.
+/* Slotine-Li regressor (1.33): Y_sl theta = H qdd_r + C(q, qd) qd_r + g + Fv qd + Fc sign(qd) (friction at the measured qd).
  * Inputs: q[3], qd[3], qd_r[3], qdd_r[3].
  * Output: Y_sl (3 x 57, column-major). */
 int puma3_planar_Y_sl_eval(const double* q, const double* qd, const double* qd_r, const double* qdd_r, double* Y_sl_out);

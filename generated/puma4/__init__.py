@@ -38,7 +38,7 @@ def Y(q, qd, qdd):
 
 
 def Y_sl(q, qd, qd_r, qdd_r):
-    """Slotine-Li regressor (1.33): Y_sl theta = H qdd_r + C(q, qd) qd_r + g.
+    """Slotine-Li regressor (1.33): Y_sl theta = H qdd_r + C(q, qd) qd_r + g + Fv qd + Fc sign(qd) (friction at the measured qd).
 
     Args:
         q: shape (4,).

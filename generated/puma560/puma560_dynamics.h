@@ -32,7 +32,7 @@ extern "C" {
 int puma560_Y_eval(const double* q, const double* qd, const double* qdd, double* Y_out);
 int puma560_Y_batch(long long N, const double* q, const double* qd, const double* qdd, double* Y_out);
 
-/* Slotine-Li regressor (1.33): Y_sl theta = H qdd_r + C(q, qd) qd_r + g.
+/* Slotine-Li regressor (1.33): Y_sl theta = H qdd_r + C(q, qd) qd_r + g + Fv qd + Fc sign(qd) (friction at the measured qd).
  * Inputs: q[6], qd[6], qd_r[6], qdd_r[6].
  * Output: Y_sl (6 x 130, column-major). */
 int puma560_Y_sl_eval(const double* q, const double* qd, const double* qd_r, const double* qdd_r, double* Y_sl_out);
