@@ -1,8 +1,8 @@
 """The pipeline folders are installed under one namespace: regdyn.derive, regdyn.runtime, ...
 
-`packages.find` cannot add a prefix, hence this mapping (see ../shared/STYLE.md). The template
-folders and the generated robots (each a Python package of its own) are listed too, so that
-setuptools does not treat them as stray data folders.
+`packages.find` cannot add a prefix, hence this mapping (see ../shared/STYLE.md). The runtime's
+subpackages, the template folders and the generated robots (each a Python package of its own)
+are listed too, so that setuptools does not treat them as stray data folders.
 """
 
 from pathlib import Path
@@ -22,8 +22,9 @@ def _subpackages(folder: str) -> list[str]:
 
 
 setup(
-    packages=["regdyn"]
+    packages=["regdyn", "regdyn.model"]
     + [f"regdyn.{k}" for k in FOLDERS]
+    + _subpackages("runtime")
     + _subpackages("templates")
     + _subpackages("generated"),
     package_dir={"regdyn": "regdyn", **{f"regdyn.{k}": k for k in FOLDERS}},

@@ -2,7 +2,7 @@
 
 Run as ``python -m bench.derive_bench`` (``make bench``). For every shipped robot
 (``robots/*.yaml``), both derivations ("closed", "recursive") of every function in
-:data:`regdyn.derive.functions.FUNCTIONS` are built and finished (pruning + one ``sympy.cse``);
+:data:`regdyn.derive.functions.PROGRAMS` are built and finished (pruning + one ``sympy.cse``);
 the wall time of build + finish and the operation count after CSE (``Program.ops``) are
 printed and written to ``bench/derive.json`` together with the base parameter count of each
 robot and the machine it ran on. The kinematics ignore the method: measured once, as "closed".
@@ -28,8 +28,8 @@ import sympy
 from sympy.core.cache import clear_cache
 
 from regdyn.derive.base import base_parameters
-from regdyn.derive.functions import EMIT_METHOD, FUNCTIONS, model_from_spec
-from regdyn.derive.spec import load_spec, shipped_specs
+from regdyn.derive.functions import EMIT_METHOD, PROGRAMS, model_from_spec
+from regdyn.model.spec import load_spec, shipped_specs
 
 METHODS = ("closed", "recursive")
 OUT = Path(__file__).resolve().parent / "derive.json"
@@ -87,7 +87,7 @@ def bench_robot(path: Path, repeat: int, log) -> dict:
     spec = load_spec(path)
     model = model_from_spec(spec)
     functions: dict[str, dict] = {}
-    for fname, builder in FUNCTIONS.items():
+    for fname, builder in PROGRAMS.items():
         row = {}
         for method in METHODS:
             if fname == "kin" and method != "closed":
@@ -97,7 +97,7 @@ def bench_robot(path: Path, repeat: int, log) -> dict:
         row["emitted"] = EMIT_METHOD[fname]
         functions[fname] = row
     # base parameters from the emitted closed-form Y (numeric, seeded)
-    Yf = FUNCTIONS["Y"](model, "closed").finish().compile_python()
+    Yf = PROGRAMS["Y"](model, "closed").finish().compile_python()
     t0 = time.perf_counter()
     bp = base_parameters(
         lambda q, qd, qdd: Yf(q, qd, qdd)["Y"], model.n, model.theta_names, model.bodies

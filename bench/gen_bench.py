@@ -39,7 +39,7 @@ import numpy as np
 import pinocchio as pin
 
 from regdyn.derive.generate import generate
-from regdyn.derive.spec import load_spec
+from regdyn.model.spec import load_spec
 from regdyn.runtime.loader import default_cache_dir, load_folder
 from regdyn.runtime.pin_model import build_model
 

@@ -1,18 +1,12 @@
 """Every derived quantity of a robot as a straight-line :class:`Program`.
 
-Inputs are joint-space vectors (`q`, `qd`, `qdd`, `qd_r`, `qdd_r`, shape (n,)) and, for the
-model functions, the parameter vector `theta` in the thesis layout (2.97).
-
-    Y(q, qd, qdd)            (n, r)   Y theta = tau                       (2.21), (2.106)
-    Y_sl(q, qd, qd_r, qdd_r) (n, r)   Y_sl theta = H qdd_r + C qd_r + g + F(qd)   (1.33), (2.109)
-    W(q, qd)                 (n, r)   W theta = H qd = dK/dqd             (2.51)
-    H(q, theta)              (n, n)   mass matrix                          (2.14)
-    C(q, qd, theta)          (n, n)   Coriolis, Christoffel form           (2.20), Property 3
-    g(q, theta)              (n,)     gravity torque                       (2.20)
-    tau(q, qd, qdd, theta)   (n,)     inverse dynamics incl. joint terms   (2.20)
-    fk(q)                    (4, 4)   base -> last link frame
-    J(q)                     (6, n)   [v; w] of the last link frame's origin, base axes
-    Jdot_qd(q, qd)           (6,)     Jdot qd in the same convention
+What is emitted, with shapes, units and equations, is the table
+:data:`regdyn.model.functions.FUNCTIONS`; this module holds the derivations behind it:
+:data:`PROGRAMS` (SymPy programs; each table function with method ``closed`` / ``recursive``
+is the output of the program of its name, the ``kinematics`` functions are outputs of the one
+program ``kin``) and, in :mod:`.compose`, the functions composed from other functions'
+expressions. Inputs are joint-space vectors (`q`, `qd`, `qdd`, `qd_r`, `qdd_r`, shape (n,)) and,
+for the model functions, the parameter vector `theta` in the thesis layout (2.97).
 
 The Christoffel-form C is unique, and C(q, u) w is a symmetric bilinear form in (u, w): the
 polarization of c(v) = C(q, v) v, the velocity terms of the inverse dynamics. Y_sl and C are
@@ -32,14 +26,17 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from .kinematics import Chain, Frame, chain_from_spec, geometry, motion
-from .parameters import layout
+from regdyn.model import functions as table
+from regdyn.model.chain import chain_from_spec
+from regdyn.model.parameters import layout
+from regdyn.model.spec import RobotSpec
+
+from .kinematics import Chain, Frame, cross, exact_chain, geometry, motion
 from .program import Program
 from .regressor import body_regressor, joint_columns
-from .spec import RobotSpec
 from .symbols import joint_symbols, theta_symbols
 
-__all__ = ["Model", "model_from_spec", "FUNCTIONS", "EMIT_METHOD"]
+__all__ = ["Model", "model_from_spec", "PROGRAMS", "EMIT_METHOD", "program_key"]
 
 
 @dataclass
@@ -60,7 +57,7 @@ class Model:
 
 
 def model_from_spec(spec: RobotSpec) -> Model:
-    return Model(spec.name, chain_from_spec(spec), layout(spec, 16).names)
+    return Model(spec.name, exact_chain(chain_from_spec(spec)), layout(spec, 16).names)
 
 
 def _new(model: Model, *names: str, theta: bool = False) -> tuple[Program, dict]:
@@ -162,6 +159,7 @@ def derive_tau(model: Model, method: str = "closed") -> Program:
 
 
 def _tip(prog: Program, model: Model, geo) -> Frame:
+    """Pose of the last link frame in the base frame."""
     T = Frame()
     for R, p in zip(geo.R, geo.p):
         T = Frame(prog.letv(T.R * R).reshape(3, 3), prog.letv(T.p + T.R * p))
@@ -169,34 +167,64 @@ def _tip(prog: Program, model: Model, geo) -> Frame:
 
 
 def derive_kinematics(model: Model) -> Program:
-    """fk(q) (4, 4), J(q) (6, n) and Jdot_qd(q, qd) (6,) of the last link frame.
+    """The tool frame's fk(q) (4, 4), J(q) (6, n), Jdot(q, qd) (6, n), Jdot_qd(q, qd) (6,).
 
-    J maps qd to [v; w]: the velocity of the frame's origin and the angular velocity, both in
-    base axes (Pinocchio's LOCAL_WORLD_ALIGNED). Jdot qd is the classical acceleration of
-    the origin and the angular acceleration at qdd = 0, same axes.
+    J maps qd to [v; w]: the velocity of the tool frame's origin and the angular velocity,
+    both in base axes (Pinocchio's LOCAL_WORLD_ALIGNED). Jdot qd is the classical acceleration
+    of the origin and the angular acceleration at qdd = 0, same axes, so that the task-space
+    acceleration of (3.2) is xdd = J qdd + Jdot qd.
+
+    Jdot column by column, without `diff`: in link frame n's axes (derivatives taken in the
+    base), with z_k, o_k joint k's axis and axis point, p_t the tool origin, w_k the angular
+    velocity of link k and v(x) the velocity of point x on the link before joint k,
+    revolute column [z_k x (p_t - o_k); z_k] has the rate
+    [(w_{k-1} x z_k) x (p_t - o_k) + z_k x (v(p_t) - v(o_k)); w_{k-1} x z_k], prismatic [z_k; 0]
+    has [w_{k-1} x z_k; 0], with w_{k-1} = sum_{m<k, revolute} z_m qd_m and
+    v(x) = sum_m J_m(x) qd_m over the joints before x's link.
     """
     prog, s = _new(model, "q", "qd")
-    chain, n = model.chain, model.n
+    chain, n, qd = model.chain, model.n, s["qd"]
     geo = geometry(prog, chain, s["q"])
-    T = _tip(prog, model, geo)
-    fk = T.R.row_join(T.p).col_join(sp.Matrix([[0, 0, 0, 1]]))
-    cols = []
-    for j in range(n):
-        z, o = geo.axis[n - 1][j], geo.origin[n - 1][j]
-        if chain.joints[j].kind == "revolute":
-            v, w = o.cross(z), z
+    Tn = _tip(prog, model, geo)
+    T = Tn * chain.tool if not chain.tool.is_identity else Tn
+    fk = T.R.applyfunc(prog.let).row_join(T.p.applyfunc(prog.let))
+    fk = fk.col_join(sp.Matrix([[0, 0, 0, 1]]))
+    Rn = Tn.R  # link frame n in the base: rotates J's columns into base axes
+    pt = chain.tool.p  # tool origin in link frame n
+    z = [geo.axis[n - 1][j] for j in range(n)]
+    o = [geo.origin[n - 1][j] for j in range(n)]
+    rev = [chain.joints[j].kind == "revolute" for j in range(n)]
+
+    def jv(k: int, x: sp.Matrix) -> sp.Matrix:  # linear velocity of point x per unit qd_k
+        return cross(z[k], x - o[k]) if rev[k] else z[k]
+
+    cols, dcols = [], []
+    v_t = prog.letv(sum((jv(k, pt) * qd[k] for k in range(n)), sp.zeros(3, 1)))
+    w = sp.zeros(3, 1)  # angular velocity of the link before joint k
+    for k in range(n):
+        zd = prog.letv(cross(w, z[k]))
+        if rev[k]:
+            v_o = prog.letv(sum((jv(m, o[k]) * qd[m] for m in range(k)), sp.zeros(3, 1)))
+            col = cross(z[k], pt - o[k]).col_join(z[k])
+            dcol = (cross(zd, pt - o[k]) + cross(z[k], v_t - v_o)).col_join(zd)
+            w = prog.letv(w + z[k] * qd[k])
         else:
-            v, w = z, sp.zeros(3, 1)
-        cols.append((T.R * v).col_join(T.R * w))
+            col = z[k].col_join(sp.zeros(3, 1))
+            dcol = zd.col_join(sp.zeros(3, 1))
+        cols.append((Rn * col[:3, 0]).col_join(Rn * col[3:, 0]))
+        dcols.append((Rn * dcol[:3, 0]).col_join(Rn * dcol[3:, 0]))
     J = sp.Matrix.hstack(*cols).applyfunc(prog.let)
-    mot = motion(prog, chain, geo, s["qd"], _zeros(n), gravity=False)
-    jdqd = (T.R * mot.vd[-1]).col_join(T.R * mot.wd[-1]).applyfunc(prog.let)
-    prog.outputs.update({"fk": fk, "J": J, "Jdot_qd": jdqd})
+    Jdot = sp.Matrix.hstack(*dcols).applyfunc(prog.let)
+    mot = motion(prog, chain, geo, qd, _zeros(n), gravity=False)
+    w_n, wd_n = mot.w[-1], mot.wd[-1]
+    a_t = mot.vd[-1] + cross(wd_n, pt) + cross(w_n, cross(w_n, pt))  # rigid point of link n
+    jdqd = (Rn * a_t).col_join(Rn * wd_n).applyfunc(prog.let)
+    prog.outputs.update({"fk": fk, "J": J, "Jdot": Jdot, "Jdot_qd": jdqd})
     return prog
 
 
-#: function name -> builder(model, method) (kinematics ignore the method)
-FUNCTIONS: dict[str, Callable[..., Program]] = {
+#: program name -> builder(model, method) (the kinematics ignore the method)
+PROGRAMS: dict[str, Callable[..., Program]] = {
     "Y": derive_Y,
     "Y_sl": derive_Y_sl,
     "W": derive_W,
@@ -207,17 +235,19 @@ FUNCTIONS: dict[str, Callable[..., Program]] = {
     "kin": lambda model, method="closed": derive_kinematics(model),
 }
 
-#: Emitted derivation per function: the cheaper one after CSE (see `make bench`). The
-#: regressors are cheaper in closed form (no regressor blocks are rotated link to link);
-#: the parameter-contracted functions are cheaper by the recursion, which then carries
+
+def program_key(f: table.Function) -> str | None:
+    """The program whose output `f` is (None for a composed function)."""
+    if f.method == "composed":
+        return None
+    return "kin" if f.method == "kinematics" else f.name
+
+
+#: Emitted derivation per program: the cheaper one after CSE (see `make bench`), as the table
+#: says. The regressors are cheaper in closed form (no regressor blocks are rotated link to
+#: link); the parameter-contracted functions are cheaper by the recursion, which then carries
 #: 6-vector wrenches (Newton-Euler) instead of 6 x 16 blocks.
 EMIT_METHOD: dict[str, str] = {
-    "Y": "closed",
-    "Y_sl": "closed",
-    "W": "closed",
-    "H": "recursive",
-    "C": "recursive",
-    "g": "recursive",
-    "tau": "recursive",
+    **{f.name: f.method for f in table.FUNCTIONS if f.method in ("closed", "recursive")},
     "kin": "closed",
 }

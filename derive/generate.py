@@ -3,8 +3,8 @@
 Phases, each callable on its own (`make generate` and `regdyn generate` call `generate`):
 
 1. `derive_robot`: SymPy programs for every function, base parameters.
-2. `casadi_functions`: CasADi SX Functions (`Y`, `Y_sl`, `W`, `Y_base`, `Y_k`, `Y_u`, `H`,
-   `C`, `g`, `tau`, `qdd`, `fk`, `J`, `Jdot_qd`).
+2. `casadi_functions`: one CasADi SX Function per entry of the function table
+   (:data:`regdyn.model.functions.FUNCTIONS`).
 3. `make_manifest`: names, shapes, parameter layouts, the spec's sha256, tool versions.
 4. `render`: the files, from jinja2 templates in `templates/` (preamble added here).
 5. `write_folder`: all files into a temporary folder, syntax-checked by the C compiler
@@ -15,7 +15,6 @@ Output is byte-deterministic: no timestamps, no absolute paths, sorted JSON, see
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import shutil
@@ -32,14 +31,16 @@ import jinja2
 import numpy as np
 import sympy as sp
 
-from regdyn import __version__ as regdyn_version
+from regdyn.model import __version__ as regdyn_version
+from regdyn.model import functions as table
+from regdyn.model.parameters import ParameterLayout, layout, reduced_mask, theta10, theta16
+from regdyn.model.spec import RobotSpec, SpecError, load_spec
 
 from .base import BaseParameters, base_parameters
 from .casadi_gen import function, to_sx
-from .functions import EMIT_METHOD, FUNCTIONS, Model, model_from_spec
-from .parameters import ParameterLayout, layout, reduced_mask, theta10, theta16
+from .compose import COMPOSED
+from .functions import EMIT_METHOD, PROGRAMS, Model, model_from_spec, program_key
 from .program import Program
-from .spec import RobotSpec, SpecError, load_spec
 
 __all__ = [
     "Derived",
@@ -81,7 +82,7 @@ def derive_robot(spec: RobotSpec, progress: Progress = _quiet) -> Derived:
     model = model_from_spec(spec)
     programs: dict[str, Program] = {}
     seconds: dict[str, float] = {}
-    for name, builder in FUNCTIONS.items():
+    for name, builder in PROGRAMS.items():
         t0 = time.perf_counter()
         method = EMIT_METHOD[name]
         programs[name] = builder(model, method).finish()
@@ -103,81 +104,41 @@ def derive_robot(spec: RobotSpec, progress: Progress = _quiet) -> Derived:
     return Derived(spec, model, programs, base, layout(spec, 16), layout(spec, 10), seconds)
 
 
-#: function name -> (input names, output name); the order is the C argument order
-SIGNATURES: dict[str, tuple[tuple[str, ...], str]] = {
-    "Y": (("q", "qd", "qdd"), "Y"),
-    "Y_sl": (("q", "qd", "qd_r", "qdd_r"), "Y_sl"),
-    "W": (("q", "qd"), "W"),
-    "Y_base": (("q", "qd", "qdd"), "Y_base"),
-    "Y_k": (("q", "qd", "qdd"), "Y_k"),
-    "Y_u": (("q", "qd", "qdd"), "Y_u"),
-    "H": (("q", "theta"), "H"),
-    "C": (("q", "qd", "theta"), "C"),
-    "g": (("q", "theta"), "g"),
-    "tau": (("q", "qd", "qdd", "theta"), "tau"),
-    "qdd": (("q", "qd", "tau", "theta"), "qdd"),
-    "fk": (("q",), "T"),
-    "J": (("q",), "J"),
-    "Jdot_qd": (("q", "qd"), "Jdot_qd"),
-}
-
-DOCS: dict[str, str] = {
-    "Y": "regressor (2.21): Y theta = tau",
-    "Y_sl": "Slotine-Li regressor (1.33): Y_sl theta = H qdd_r + C(q, qd) qd_r + g"
-    " + Fv qd + Fc sign(qd) (friction at the measured qd)",
-    "W": "momentum regressor (2.51): W theta = H qd",
-    "Y_base": "base regressor: Y_base theta_base = tau",
-    "Y_k": "columns of Y for the known parameters (2.39)",
-    "Y_u": "columns of Y for the unknown parameters (2.40)",
-    "H": "mass matrix (2.14)",
-    "C": "Coriolis matrix, Christoffel form (Hdot - 2C skew)",
-    "g": "gravity torque",
-    "tau": "inverse dynamics: H qdd + C qd + g + friction",
-    "qdd": "forward dynamics: solves H qdd = tau - C qd - g - friction",
-    "fk": "pose of the last link frame in the base frame (4x4 homogeneous)",
-    "J": "Jacobian [v; w] of the last link frame's origin, base axes",
-    "Jdot_qd": "Jdot qd (classical acceleration at qdd = 0), base axes",
-}
+def _sizes(d: Derived) -> dict[str, int]:
+    """The size symbols of the function table for this robot."""
+    unknown = d.lay16.unknown
+    return {
+        "n": d.model.n,
+        "r": d.lay16.size,
+        "r_base": d.base.rank,
+        "r_k": int((~unknown).sum()),
+        "r_u": int(unknown.sum()),
+    }
 
 
 def casadi_functions(d: Derived) -> dict[str, ca.Function]:
-    """Phase 2: CasADi Functions named `<robot>_<function>`."""
+    """Phase 2: one CasADi Function `<robot>_<name>` per entry of the function table."""
     robot = d.spec.name
-    sx: dict[str, tuple[dict, dict]] = {k: to_sx(p) for k, p in d.programs.items()}
+    sx = {k: to_sx(p) for k, p in d.programs.items()}
+    sizes = _sizes(d)
     out: dict[str, ca.Function] = {}
-
-    def add(fn: str, ins: dict[str, ca.SX], expr: ca.SX) -> None:
-        names, oname = SIGNATURES[fn]
-        out[fn] = function(f"{robot}_{fn}", [(k, ins[k]) for k in names], [(oname, expr)])
-
-    yin, yout = sx["Y"]
-    Y = yout["Y"]
-    add("Y", yin, Y)
-    add("Y_sl", sx["Y_sl"][0], sx["Y_sl"][1]["Y_sl"])
-    add("W", sx["W"][0], sx["W"][1]["W"])
-    add("Y_base", yin, Y[:, list(d.base.columns)])
-    unknown = d.lay16.unknown
-    known_cols = [int(i) for i in np.flatnonzero(~unknown)]
-    unknown_cols = [int(i) for i in np.flatnonzero(unknown)]
-    add("Y_k", yin, Y[:, known_cols])
-    if unknown_cols:
-        add("Y_u", yin, Y[:, unknown_cols])
-    for fn in ("H", "C", "g", "tau"):
-        ins, outs = sx[fn]
-        add(fn, ins, outs[fn])
-    # forward dynamics from H and tau(q, qd, 0): qdd = H^-1 (tau - h(q, qd))
-    hin, hout = sx["H"]
-    tin, tout = sx["tau"]
-    h = ca.substitute(tout["tau"], tin["qdd"], ca.SX.zeros(d.model.n))
-    h = ca.substitute(h, tin["q"], hin["q"])
-    h = ca.substitute(h, tin["theta"], hin["theta"])
-    tau_in = ca.SX.sym("tau", d.model.n)
-    qdd = ca.solve(hout["H"], tau_in - h)
-    add("qdd", {"q": hin["q"], "qd": tin["qd"], "tau": tau_in, "theta": hin["theta"]}, qdd)
-    kin, kout = sx["kin"]
-    add("fk", kin, kout["fk"])
-    add("J", kin, kout["J"])
-    add("Jdot_qd", kin, kout["Jdot_qd"])
+    for f in table.FUNCTIONS:
+        rows, cols = (table.resolve(v, sizes) for v in f.shape)
+        if f.optional and rows * cols == 0:
+            continue
+        key = program_key(f)
+        if key is None:
+            ins, expr = COMPOSED[f.name](sx, d)
+        else:
+            ins, outs = sx[key]
+            expr = outs[f.name]
+        if expr.shape != (rows, cols):
+            raise GenerateError(
+                f"{robot}: {f.name}: derived shape {expr.shape}, table {rows, cols}"
+            )
+        out[f.name] = function(
+            f"{robot}_{f.name}", [(k, ins[k]) for k in f.inputs], [(f.output, expr)]
+        )
     return out
 
 
@@ -196,17 +157,23 @@ def make_manifest(d: Derived, fns: dict[str, ca.Function], spec_ref: str) -> dic
     unknown = d.lay16.unknown
     th16 = theta16(spec)
     functions = {}
+    sizes = _sizes(d)
     for fn, f in fns.items():
+        entry = table.by_name(fn)
         functions[fn] = {
             "c_name": f.name(),
-            "doc": DOCS[fn],
+            "doc": entry.doc,
+            "docstring": table.docstring(entry, sizes, spec.name, f"{spec.name}_dynamics.c"),
+            "unit": entry.unit,
+            "method": entry.method,
             "inputs": [[f.name_in(i), list(f.size_in(i))] for i in range(f.n_in())],
             "outputs": [[f.name_out(i), list(f.size_out(i))] for i in range(f.n_out())],
             "work": [int(f.sz_arg()), int(f.sz_res()), int(f.sz_iw()), int(f.sz_w())],
             "ops": int(f.n_instructions()),
         }
-        if fn in d.programs:
-            functions[fn]["sympy_ops"] = d.programs[fn].ops()
+        key = program_key(entry)
+        if key is not None:
+            functions[fn]["sympy_ops"] = d.programs[key].ops()
     tb = d.base.K @ th16
     return {
         "robot": spec.name,
@@ -234,9 +201,12 @@ def make_manifest(d: Derived, fns: dict[str, ca.Function], spec_ref: str) -> dic
             "u_columns": [int(i) for i in np.flatnonzero(unknown)],
         },
         "functions": functions,
+        "extension": f"_regdyn_{spec.name}",
+        "inputs": {k: {"size": v.size, "doc": v.doc} for k, v in table.INPUTS.items()},
         "files": {
             "c": f"{spec.name}_dynamics.c",
             "h": f"{spec.name}_dynamics.h",
+            "pyext": f"{spec.name}_pyext.c",
             "python": "__init__.py",
             "casadi": f"{spec.name}_functions.casadi",
             "spec": f"{spec.name}.yaml",
@@ -270,7 +240,14 @@ def render(d: Derived, fns: dict[str, ca.Function], manifest: dict) -> dict[str,
     env = _env()
     spec = d.spec
     fdocs = manifest["functions"]
-    ctx = {"robot": spec.name, "n": d.model.n, "manifest": manifest, "functions": fdocs}
+    ctx = {
+        "robot": spec.name,
+        "n": d.model.n,
+        "manifest": manifest,
+        "functions": fdocs,
+        "theta": manifest["theta"]["values"],
+        "module": manifest["extension"],
+    }
     cg = ca.CodeGenerator(f"{spec.name}_dynamics.c", {"with_header": False})
     for f in fns.values():
         cg.add(f)
@@ -279,6 +256,7 @@ def render(d: Derived, fns: dict[str, ca.Function], manifest: dict) -> dict[str,
     for tname, fname, style in (
         ("c/ROBOT_dynamics.c.jinja", f"{spec.name}_dynamics.c", "c"),
         ("c/ROBOT_dynamics.h.jinja", f"{spec.name}_dynamics.h", "c"),
+        ("c/ROBOT_pyext.c.jinja", f"{spec.name}_pyext.c", "c"),
         ("python/__init__.py.jinja", "__init__.py", "py"),
     ):
         body = env.get_template(tname).render(**ctx)
@@ -295,7 +273,15 @@ def _syntax_check(folder: Path, c_name: str) -> None:
     if cc is None:
         return
     r = subprocess.run(
-        [cc, "-fsyntax-only", "-std=c99", "-Wall", "-Werror=implicit", c_name],
+        [
+            cc,
+            "-fsyntax-only",
+            "-std=c99",
+            "-Wall",
+            "-Wno-misleading-indentation",
+            "-Werror=implicit",
+            c_name,
+        ],
         cwd=folder,
         capture_output=True,
         text=True,
@@ -359,8 +345,3 @@ def generate(
         raise GenerateError(f"{spec_path.name}: generation failed: {exc}") from exc
     progress(f"{spec.name}: wrote {target} in {time.perf_counter() - t0:.1f} s")
     return target
-
-
-def spec_digest(path: str | Path) -> str:
-    """sha256 of a spec file's bytes (what manifests record)."""
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()

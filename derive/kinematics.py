@@ -1,10 +1,11 @@
-"""Kinematics: the chain of fixed placements and joint motions, velocities, Jacobians.
+"""Kinematics in exact SymPy: the neutral chain's placements, joint motions, velocities.
 
-Each joint is kept general, `T_{i-1,i} = A_i * Joint_z(q_i) * B_i`, with fixed placements
-`A_i`, `B_i` and a rotation about (or translation along) the z axis of the joint frame.
-Modified DH (Craig) gives `A_i = Rx(alpha_{i-1}) Tx(a_{i-1}) Rz(theta_i) Tz(d_i)`, `B_i = I`;
-standard DH gives `A_i = I`, `B_i = Rz(theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i)`. A URDF front
-end only has to produce other `A_i`, `B_i`; nothing below depends on DH.
+The chain comes from :mod:`regdyn.model.chain` (the one place a DH table or a URDF becomes
+joints): each joint is ``T_{i-1,i} = A_i * Joint_z(q_i) * B_i`` with fixed placements ``A_i``,
+``B_i`` and a rotation about (or translation along) the z axis of the joint frame. Here every
+placement's elementary steps become exact SymPy numbers (:func:`~.symbols.exact`,
+:func:`~.symbols.exact_angle`: 90 deg is pi/2, so its cosine folds to 0); nothing below depends
+on DH.
 
 Bodies (links 1..n, then the payload, link n+1 of (2.31)) are fixed to a link frame with a
 placement `X` (identity for spec bodies); their parameters are expressed in the body frame.
@@ -19,23 +20,23 @@ from dataclasses import dataclass, field
 
 import sympy as sp
 
+from regdyn.model import chain as neutral
+
 from .program import Program
-from .spec import RobotSpec
 from .symbols import exact, exact_angle
 
-__all__ = ["Frame", "Joint", "Body", "Chain", "chain_from_spec", "Motion", "Geometry"]
+__all__ = ["Frame", "Joint", "Body", "Chain", "exact_chain", "Motion", "Geometry"]
 
 EZ = sp.Matrix([0, 0, 1])
 
 
-def rot_x(a: sp.Expr) -> sp.Matrix:
+def rot(axis: str, a: sp.Expr) -> sp.Matrix:
+    """3x3 rotation about `axis` in {'x', 'y', 'z'} by `a`."""
     c, s = sp.cos(a), sp.sin(a)
-    return sp.Matrix([[1, 0, 0], [0, c, -s], [0, s, c]])
-
-
-def rot_z(a: sp.Expr) -> sp.Matrix:
-    c, s = sp.cos(a), sp.sin(a)
-    return sp.Matrix([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+    i, j = {"x": (1, 2), "y": (2, 0), "z": (0, 1)}[axis]
+    R = sp.eye(3)
+    R[i, i], R[i, j], R[j, i], R[j, j] = c, -s, s, c
+    return R
 
 
 def cross(a: sp.Matrix, b: sp.Matrix) -> sp.Matrix:
@@ -59,24 +60,18 @@ class Frame:
         return self.R == sp.eye(3) and self.p == sp.zeros(3, 1)
 
     @staticmethod
-    def rx(a: sp.Expr) -> Frame:
-        return Frame(R=rot_x(a))
-
-    @staticmethod
-    def rz(a: sp.Expr) -> Frame:
-        return Frame(R=rot_z(a))
-
-    @staticmethod
-    def tx(x: sp.Expr) -> Frame:
-        return Frame(p=sp.Matrix([x, 0, 0]))
-
-    @staticmethod
-    def tz(z: sp.Expr) -> Frame:
-        return Frame(p=sp.Matrix([0, 0, z]))
-
-    @staticmethod
-    def translation(p) -> Frame:
-        return Frame(p=sp.Matrix(p))
+    def exact(placement: neutral.Placement) -> Frame:
+        """A neutral placement with exact numbers: the product of its steps."""
+        F = Frame()
+        for st in placement.steps:
+            axis = st.kind[1]
+            if st.kind in neutral.ROTATIONS:
+                F = F * Frame(R=rot(axis, exact_angle(st.value, st.unit)))
+            else:
+                p = sp.zeros(3, 1)
+                p["xyz".index(axis)] = exact(st.value)
+                F = F * Frame(p=p)
+        return F
 
 
 @dataclass(frozen=True)
@@ -98,38 +93,24 @@ class Body:
 
 @dataclass(frozen=True)
 class Chain:
-    """Serial chain: joints, bodies, gravity (3,) in the base frame."""
+    """Serial chain: joints, bodies, gravity (3,) in the base frame, tool frame in link n."""
 
     joints: tuple[Joint, ...]
     bodies: tuple[Body, ...]
     gravity: sp.Matrix
+    tool: Frame = field(default_factory=Frame)
 
     @property
     def n(self) -> int:
         return len(self.joints)
 
 
-def chain_from_spec(spec: RobotSpec) -> Chain:
-    """The chain of a spec, with exact SymPy numbers for the geometry."""
-    joints = []
-    for lk in spec.links:
-        alpha = exact_angle(lk.alpha, spec.angle_unit)
-        theta = exact_angle(lk.theta, spec.angle_unit)
-        a, d = exact(lk.a), exact(lk.d)
-        # the joint variable's offset (theta for revolute, d for prismatic) sits in the
-        # fixed placement next to the joint: Rz and Tz commute with the joint motion.
-        if spec.convention == "modified":
-            A = Frame.rx(alpha) * Frame.tx(a) * Frame.rz(theta) * Frame.tz(d)
-            B = Frame()
-        else:
-            A = Frame()
-            B = Frame.rz(theta) * Frame.tz(d) * Frame.tx(a) * Frame.rx(alpha)
-        joints.append(Joint(lk.joint, A, B))
-    bodies = [Body(i) for i in range(spec.n)]
-    if spec.payload is not None:
-        bodies.append(Body(spec.n - 1))
-    g = sp.Matrix([exact(v) for v in spec.gravity])
-    return Chain(tuple(joints), tuple(bodies), g)
+def exact_chain(chain: neutral.Chain) -> Chain:
+    """The neutral chain with exact SymPy numbers for its geometry."""
+    joints = tuple(Joint(j.kind, Frame.exact(j.A), Frame.exact(j.B)) for j in chain.joints)
+    bodies = tuple(Body(b.link, Frame.exact(b.X)) for b in chain.bodies)
+    g = sp.Matrix([exact(v) for v in chain.gravity])
+    return Chain(joints, bodies, g, Frame.exact(chain.tool))
 
 
 @dataclass
@@ -157,7 +138,7 @@ def geometry(prog: Program, chain: Chain, q: list[sp.Symbol]) -> Geometry:
     R, p, axis_own, arm_own = [], [], [], []
     for i, jt in enumerate(chain.joints):
         if jt.kind == "revolute":
-            M = Frame(R=rot_z(q[i]))
+            M = Frame(R=rot("z", q[i]))
         else:
             M = Frame(p=sp.Matrix([0, 0, q[i]]))
         T = jt.A * M * jt.B

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 import regdyn
-from regdyn.derive.spec import RobotSpec, load_spec
+from regdyn.model.spec import RobotSpec, load_spec
 from regdyn.runtime.controllers import DynamicsModel, Unknowns
 
 ROOT = Path(__file__).resolve().parent.parent

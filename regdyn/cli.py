@@ -16,7 +16,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     # the generator needs SymPy; import it only for this command
     from regdyn.derive.generate import GenerateError, generate
-    from regdyn.derive.spec import SpecError
+    from regdyn.model.spec import SpecError
 
     status = 0
     for spec in args.specs:

@@ -1,12 +1,13 @@
 """A Pinocchio model of a robot spec (the oracle for tests and the plant for simulations).
 
-Joint i of the model is the joint frame of :mod:`regdyn.runtime.dh` (z = joint axis): its placement
-in the parent joint frame is ``B_{i-1} A_i`` (``B_0 = I``), the joint is ``JointModelRZ`` or
-``JointModelPZ``. Link i's inertia (given in link frame i) is appended to joint i through ``B_i``;
-the payload is rigid in link frame n, so it is appended to joint n through ``B_n``. The operational
-frame ``"ee"`` is link frame n. ``model.armature`` holds the spec's armatures (Pinocchio's `rnea`
-and `crba` add ``armature * qdd``); viscous and Coulomb friction are not part of Pinocchio's
-dynamics: add :func:`viscous_coulomb`.
+Joint i of the model is the joint frame of :mod:`regdyn.model.chain` (z = joint axis): its
+placement in the parent joint frame is ``B_{i-1} A_i`` (``B_0 = I``), the joint is
+``JointModelRZ`` or ``JointModelPZ``. Link i's inertia (given in link frame i) is appended to
+joint i through ``B_i``; the payload is rigid in link frame n, so it is appended to joint n through
+``B_n``. Operational frames: ``"ee"`` is link frame n, ``"tool"`` the spec's tool frame (``"ee"``
+when it has none). ``model.armature`` holds the spec's armatures (Pinocchio's `rnea` and `crba`
+add ``armature * qdd``); viscous and Coulomb friction are not part of Pinocchio's dynamics: add
+:func:`viscous_coulomb`.
 """
 
 from __future__ import annotations
@@ -17,30 +18,16 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pinocchio as pin
 
-from .dh import joint_placements
+from regdyn.model.chain import chain_from_spec
+from regdyn.model.spec import inertia_matrix
 
 if TYPE_CHECKING:  # pragma: no cover
-    from regdyn.derive.spec import RobotSpec
+    from regdyn.model.spec import RobotSpec
 
-__all__ = ["build_model", "viscous_coulomb", "friction_coefficients", "EE_FRAME"]
+__all__ = ["build_model", "viscous_coulomb", "friction_coefficients", "EE_FRAME", "TOOL_FRAME"]
 
 EE_FRAME = "ee"
-
-
-def _inertia_matrix(v: Any, where: str) -> np.ndarray:
-    """[ixx, iyy, izz, ixy, ixz, iyz] tensor entries (or a 3x3 tensor) -> symmetric 3x3."""
-    a = np.asarray(v, dtype=float)
-    if a.shape == (3, 3):
-        if not np.allclose(a, a.T, rtol=0, atol=1e-12 * max(1.0, float(np.abs(a).max()))):
-            raise ValueError(f"{where}: inertia tensor is not symmetric")
-        return 0.5 * (a + a.T)
-    if a.shape != (6,):
-        raise ValueError(
-            f"{where}: expected 6 numbers [ixx, iyy, izz, ixy, ixz, iyz] or a 3x3 tensor, "
-            f"got shape {a.shape}"
-        )
-    ixx, iyy, izz, ixy, ixz, iyz = a
-    return np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+TOOL_FRAME = "tool"
 
 
 def _body(mass: Any, com: Any, inertia: Any, where: str) -> pin.Inertia:
@@ -48,7 +35,16 @@ def _body(mass: Any, com: Any, inertia: Any, where: str) -> pin.Inertia:
     c = np.asarray(com, dtype=float)
     if c.shape != (3,):
         raise ValueError(f"{where}.com: expected shape (3,), got {c.shape}")
-    Ic = _inertia_matrix(inertia, f"{where}.inertia")
+    Ic = np.asarray(inertia, dtype=float)
+    if Ic.shape == (6,):
+        Ic = inertia_matrix(Ic)
+    if Ic.shape != (3, 3) or not np.allclose(
+        Ic, Ic.T, rtol=0, atol=1e-12 * max(1.0, np.abs(Ic).max())
+    ):
+        raise ValueError(
+            f"{where}.inertia: expected 6 numbers [ixx, iyy, izz, ixy, ixz, iyz] or a symmetric "
+            f"3x3 tensor, got {np.array2string(Ic)}"
+        )
     if not (np.isfinite(m) and np.isfinite(c).all() and np.isfinite(Ic).all()):
         raise ValueError(f"{where}: non-finite mass, com or inertia")
     if m < 0:
@@ -82,26 +78,27 @@ def build_model(spec: RobotSpec, with_payload: bool = True, payload: Any = None)
         spec: the robot spec.
         with_payload: append the payload (the spec's, or `payload`) to the last joint.
         payload: overrides the spec's payload (e.g. to simulate a changed load): a
-            :class:`~regdyn.derive.spec.Payload`, a mapping ``{mass, com, inertia}`` or a tuple
+            :class:`~regdyn.model.spec.Payload`, a mapping ``{mass, com, inertia}`` or a tuple
             ``(mass, com, inertia)``; com (3,) m and inertia [ixx, iyy, izz, ixy, ixz, iyz]
             (tensor entries about the COM, kg m^2) in link frame n. Ignored when
             `with_payload` is False.
 
     Returns:
         The model: nq = nv = n, ``model.gravity.linear = spec.gravity``, armature set, and an
-        operational frame ``"ee"`` at link frame n.
+        operational frame ``"ee"`` at link frame n and ``"tool"`` at the spec's tool frame.
     """
-    placements = joint_placements(spec)
+    chain = chain_from_spec(spec)
+    placements = chain.joints
     model = pin.Model()
     model.name = spec.name
     parent = 0
     prev_B = np.eye(4)
     for i, (jp, lk) in enumerate(zip(placements, spec.links, strict=True)):
         joint = pin.JointModelRZ() if jp.revolute else pin.JointModelPZ()
-        parent = model.addJoint(parent, joint, pin.SE3(prev_B @ jp.A), f"joint{i + 1}")
+        parent = model.addJoint(parent, joint, pin.SE3(prev_B @ jp.A.matrix), f"joint{i + 1}")
         body = _body(lk.mass, lk.com, lk.inertia, f"{spec.source}: links[{i}]")
-        model.appendBodyToJoint(parent, body, pin.SE3(jp.B))
-        prev_B = jp.B
+        model.appendBodyToJoint(parent, body, pin.SE3(jp.B.matrix))
+        prev_B = jp.B.matrix
     if with_payload:
         src = payload if payload is not None else spec.payload
         if src is not None:
@@ -109,6 +106,8 @@ def build_model(spec: RobotSpec, with_payload: bool = True, payload: Any = None)
             body = _body(mass, com, inertia, "payload")
             model.appendBodyToJoint(parent, body, pin.SE3(prev_B))
     model.addFrame(pin.Frame(EE_FRAME, parent, pin.SE3(prev_B), pin.FrameType.OP_FRAME))
+    tool = pin.SE3(prev_B @ chain.tool.matrix)
+    model.addFrame(pin.Frame(TOOL_FRAME, parent, tool, pin.FrameType.OP_FRAME))
     model.armature = np.array([lk.armature for lk in spec.links], dtype=float)
     model.gravity.linear = np.asarray(spec.gravity, dtype=float)
     return model

@@ -6,10 +6,10 @@ dynamics including armature ``Ia qdd``, viscous ``Fv qd`` and Coulomb ``Fc sign(
 
 Columns: 16 per body in the order (2.97) (links 1..n, then the payload as body n+1), each block
 ``[theta2 (m, m p), theta4 (m p p), theta3 (I about the COM, signs (A.9))]``, then
-``[Ia_j, Fv_j, Fc_j]`` per joint (see :mod:`regdyn.derive.parameters`).
+``[Ia_j, Fv_j, Fc_j]`` per joint (see :mod:`regdyn.model.parameters`).
 
 Frames. The thesis recurses over link frames whose z axis is the joint axis (modified DH). Here
-every joint is ``T_{i-1,i} = A_i Joint(q_i) B_i`` (:mod:`regdyn.runtime.dh`); the recursion runs
+every joint is ``T_{i-1,i} = A_i Joint(q_i) B_i`` (:mod:`regdyn.model.chain`); the recursion runs
 over the *joint frames* J_i (after ``A_i Joint(q_i)``, before ``B_i``), whose z axis is the joint
 axis and whose origin lies on it, so (2.3)-(2.5), (2.103), (2.105), (2.106) hold as printed with
 ``R, P`` of ``B_{i-1} A_i Joint(q_i)``. A body's parameters live in its link frame L_i = J_i B_i:
@@ -31,10 +31,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .dh import joint_placements
+from regdyn.model.chain import chain_from_spec
 
 if TYPE_CHECKING:  # pragma: no cover
-    from regdyn.derive.spec import RobotSpec
+    from regdyn.model.spec import RobotSpec
 
 __all__ = ["RecursiveRegressor", "regressor", "skew", "B_of", "Psi_of"]
 
@@ -108,7 +108,7 @@ class RecursiveRegressor:
     """
 
     def __init__(self, spec: RobotSpec) -> None:
-        jps = joint_placements(spec)
+        jps = chain_from_spec(spec).joints
         n = len(jps)
         self.spec = spec
         self.n = n
@@ -124,8 +124,8 @@ class RecursiveRegressor:
         placements = []
         prev_B = np.eye(4)
         for jp in jps:
-            placements.append(prev_B @ jp.A)
-            prev_B = jp.B
+            placements.append(prev_B @ jp.A.matrix)
+            prev_B = jp.B.matrix
         C = np.array(placements)
         self._Rc = C[:, :3, :3].copy()
         self._tc = C[:, :3, 3].copy()
@@ -134,7 +134,7 @@ class RecursiveRegressor:
         link_of = [min(b, n - 1) for b in range(self.bodies)]
         self._link_of = np.array(link_of)
         self._payload = self.bodies > n
-        B = np.array([jps[k].B for k in link_of])
+        B = np.array([jps[k].B.matrix for k in link_of])
         Rb, tb = B[:, :3, :3], B[:, :3, 3]
         self._B_identity = bool(np.allclose(B, np.eye(4), rtol=0, atol=0))
         self._RbT = np.ascontiguousarray(Rb.transpose(0, 2, 1))

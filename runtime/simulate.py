@@ -40,7 +40,7 @@ import pinocchio as pin
 from .pin_model import build_model, friction_coefficients
 
 if TYPE_CHECKING:  # pragma: no cover
-    from regdyn.derive.spec import RobotSpec
+    from regdyn.model.spec import RobotSpec
 
     from .controllers import Controller
 

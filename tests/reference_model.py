@@ -31,9 +31,9 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from regdyn.derive.parameters import M_BODY, layout, theta16
-from regdyn.derive.spec import RobotSpec, load_spec
-from regdyn.runtime.dh import joint_placements
+from regdyn.model.chain import chain_from_spec
+from regdyn.model.parameters import M_BODY, layout, theta16
+from regdyn.model.spec import RobotSpec, load_spec
 from regdyn.runtime.pin_model import build_model
 from regdyn.runtime.recursive import RecursiveRegressor
 
@@ -82,7 +82,7 @@ class ReferenceModel:
         # a model whose inertias are rewritten from theta; body b lives on joint link_of(b)
         self._model = build_model(spec)
         self._data = self._model.createData()
-        self._B = [pin.SE3(jp.B) for jp in joint_placements(spec)]
+        self._B = [pin.SE3(jp.B.matrix) for jp in chain_from_spec(spec).joints]
         self._link_of = [min(b, self.n - 1) for b in range(self.bodies)]
         self._model_theta: bytes | None = None
         self._set_theta(self.theta)

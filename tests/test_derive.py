@@ -35,10 +35,10 @@ import pinocchio as pin
 import pytest
 
 from regdyn.derive.base import BaseParameters, base_parameters
-from regdyn.derive.functions import EMIT_METHOD, FUNCTIONS, model_from_spec
-from regdyn.derive.parameters import BODY16, JOINT_PARAMS, layout, map_10_to_16, theta10, theta16
-from regdyn.derive.spec import RobotSpec, load_spec
-from regdyn.runtime.pin_model import EE_FRAME, build_model, viscous_coulomb
+from regdyn.derive.functions import EMIT_METHOD, PROGRAMS, model_from_spec
+from regdyn.model.parameters import BODY16, JOINT_PARAMS, layout, map_10_to_16, theta10, theta16
+from regdyn.model.spec import RobotSpec, load_spec
+from regdyn.runtime.pin_model import TOOL_FRAME, build_model, viscous_coulomb
 from regdyn.runtime.recursive import RecursiveRegressor
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -76,7 +76,7 @@ def _fn(name: str, function: str, method: str):
     """Compiled evaluator of one derived function: derived once per session."""
     if function == "kin":
         method = "closed"  # the kinematics ignore the method
-    return FUNCTIONS[function](_model(name), method).finish().compile_python()
+    return PROGRAMS[function](_model(name), method).finish().compile_python()
 
 
 @cache
@@ -368,10 +368,11 @@ def test_random_parameters(name, method):
 
 @pytest.mark.parametrize("name", list(SPECS))
 def test_kinematics(name):
-    """fk, J, Jdot_qd == Pinocchio's frame "ee": placement, LOCAL_WORLD_ALIGNED J, classical acc."""
+    """fk, J, Jdot, Jdot_qd of the tool frame == Pinocchio's frame "tool": placement,
+    LOCAL_WORLD_ALIGNED J and its time variation, classical acceleration."""
     spec, kin = _spec(name), _fn(name, "kin", "closed")
     model, data = _pin(name)
-    fid = model.getFrameId(EE_FRAME)
+    fid = model.getFrameId(TOOL_FRAME)
     rng = _rng("kin", name)
     for k in range(N_STATES):
         q, qd, _ = _state(rng, spec.n)
@@ -381,14 +382,31 @@ def test_kinematics(name):
         T = data.oMf[fid].homogeneous.copy()
         acc = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED).vector
         J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)
+        pin.computeJointJacobiansTimeVariation(model, data, q, qd)
+        Jdot = pin.getFrameJacobianTimeVariation(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
         _close(out["fk"], T, f"state {k}: fk")
         _close(out["J"], J, f"state {k}: J")
+        _close(out["Jdot"], Jdot, f"state {k}: Jdot")
         _close(out["Jdot_qd"].ravel(), acc, f"state {k}: Jdot_qd")
+        _close(out["Jdot"] @ qd, acc, f"state {k}: Jdot qd")
         _close(
             out["J"] @ qd,
             pin.getFrameVelocity(model, data, fid, pin.LOCAL_WORLD_ALIGNED).vector,
             f"state {k}: J qd",
         )
+
+
+def test_Jdot_is_the_time_derivative_of_J():
+    """Independent of Pinocchio: Jdot == (J(q + h qd) - J(q - h qd)) / 2h, tool frame off axis."""
+    name = "stanford_like"
+    spec, kin = _spec(name), _fn(name, "kin", "closed")
+    assert not np.allclose(spec.tool.matrix, np.eye(4))
+    rng = _rng("Jdot-fd", name)
+    for k in range(10):
+        q, qd, _ = _state(rng, spec.n)
+        h = 1e-6
+        fd = (kin(q + h * qd, qd)["J"] - kin(q - h * qd, qd)["J"]) / (2 * h)
+        _close(kin(q, qd)["Jdot"], fd, f"state {k}: Jdot vs central difference", rtol=1e-7)
 
 
 # --- base parameters -------------------------------------------------------------------------

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import shutil
 from pathlib import Path
@@ -11,7 +12,8 @@ import pytest
 
 from regdyn.cli import main as cli_main
 from regdyn.derive import generate as gen
-from regdyn.derive.spec import SpecError
+from regdyn.derive.functions import PROGRAMS
+from regdyn.model.spec import SpecError
 
 ROOT = Path(__file__).resolve().parent.parent
 SMALL = "planar2_load"
@@ -41,9 +43,9 @@ def test_every_file_has_preamble_and_manifest_names_spec_hash(tmp_path):
     spec, out = _layout_like_repo(tmp_path, SMALL)
     folder = gen.generate(spec, out)
     man = json.loads((folder / "manifest.json").read_text())
-    assert man["spec"]["sha256"] == gen.spec_digest(spec)
+    assert man["spec"]["sha256"] == hashlib.sha256(spec.read_bytes()).hexdigest()
     assert man["versions"]["regdyn"]
-    for name in (f"{SMALL}_dynamics.c", f"{SMALL}_dynamics.h", "__init__.py"):
+    for name in (f"{SMALL}_dynamics.c", f"{SMALL}_dynamics.h", f"{SMALL}_pyext.c", "__init__.py"):
         head = (folder / name).read_text()[:400]
         assert "Do not edit" in head and man["spec"]["sha256"] in head, name
 
@@ -95,7 +97,7 @@ def test_progress_is_reported(tmp_path):
     seen: list[str] = []
     gen.generate(spec, out, progress=seen.append)
     text = "\n".join(seen)
-    for fn in ("Y", "Y_sl", "W", "H", "C", "g", "tau", "kin"):
+    for fn in PROGRAMS:
         assert f"derived {fn} " in text
     assert "base parameters" in text and "wrote" in text
 
@@ -121,7 +123,7 @@ C_MAIN = r"""
 int main(void) {
   double q[4] = {0.1, -0.4, 0.7, 0.2}, qd[4] = {0.3, 0.2, -0.1, 0.5}, qdd[4] = {1, -1, 0.5, 2};
   double theta[PUMA4_N_THETA], tau[4], H[16];
-  double q2[8], qd2[8], qdd2[8], theta2[2 * PUMA4_N_THETA], tau2[8];
+  double q2[8], qd2[8], qdd2[8], theta2[2 * PUMA4_N_THETA], tau2[8], tau3[8];
   int k;
   FILE* f = fopen("theta.txt", "r");
   for (k = 0; k < PUMA4_N_THETA; ++k) if (fscanf(f, "%lf", &theta[k]) != 1) return 3;
@@ -133,9 +135,13 @@ int main(void) {
   }
   for (k = 0; k < 2 * PUMA4_N_THETA; ++k) theta2[k] = theta[k % PUMA4_N_THETA];
   if (puma4_tau_batch(2, q2, qd2, qdd2, theta2, tau2)) return 1;
+  /* stride 0: the spec's theta (PUMA4_THETA) and one q for both samples */
+  if (puma4_tau_strided(2, q, 0, qd2, 4, qdd2, 4, PUMA4_THETA, 0, tau3)) return 1;
+  for (k = 0; k < PUMA4_N_THETA; ++k) if (PUMA4_THETA[k] != theta[k]) return 4;
   for (k = 0; k < 4; ++k) printf("%.17g\n", tau[k]);
   for (k = 0; k < 16; ++k) printf("%.17g\n", H[k]);
   for (k = 0; k < 8; ++k) printf("%.17g\n", tau2[k]);
+  for (k = 0; k < 8; ++k) printf("%.17g\n", tau3[k]);
   return 0;
 }
 """
@@ -158,7 +164,8 @@ def test_generated_c_is_usable_from_c_and_cpp(tmp_path, compiler):
     (tmp_path / "main.c").write_text(C_MAIN)
     (tmp_path / "theta.txt").write_text("\n".join(repr(float(v)) for v in r.theta))
     lang = ["-x", "c++"] if compiler == "c++" else ["-std=c99"]
-    cmd = [exe, *lang, "-O1", "-I", str(src), "main.c", str(src / "puma4_dynamics.c")]
+    warn = ["-Wall", "-Wextra", "-Werror", "-Wno-misleading-indentation"]
+    cmd = [exe, *lang, *warn, "-O1", "-I", str(src), "main.c", str(src / "puma4_dynamics.c")]
     if compiler == "c++":  # compile the generated C as C, link from C++
         subprocess.run([shutil.which("cc") or "cc", "-c", "-O1", str(src / "puma4_dynamics.c"),
                         "-o", "dyn.o"], cwd=tmp_path, check=True)  # fmt: skip
@@ -171,7 +178,8 @@ def test_generated_c_is_usable_from_c_and_cpp(tmp_path, compiler):
     # H is column-major in C
     np.testing.assert_allclose(vals[4:20].reshape(4, 4).T, r.H(q), rtol=1e-12, atol=1e-12)
     batch = r.tau([q, q], [qd, qd], [qdd, 2 * np.array(qdd)])
-    np.testing.assert_allclose(vals[20:].reshape(2, 4), batch, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(vals[20:28].reshape(2, 4), batch, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(vals[28:].reshape(2, 4), batch, rtol=1e-12, atol=1e-12)
 
 
 def test_two_robots_link_into_one_program(tmp_path):

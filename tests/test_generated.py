@@ -38,8 +38,8 @@ import pytest
 
 import regdyn
 from regdyn.derive.generate import generate
-from regdyn.derive.parameters import map_10_to_16
-from regdyn.derive.spec import RobotSpec, load_spec
+from regdyn.model.parameters import map_10_to_16
+from regdyn.model.spec import RobotSpec, load_spec
 from regdyn.runtime.loader import (
     GeneratedCodeError,
     SlowBackendWarning,
@@ -47,7 +47,7 @@ from regdyn.runtime.loader import (
     UnknownRobotError,
     load_folder,
 )
-from regdyn.runtime.pin_model import EE_FRAME, build_model, viscous_coulomb
+from regdyn.runtime.pin_model import TOOL_FRAME, build_model, viscous_coulomb
 from regdyn.runtime.recursive import RecursiveRegressor
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -240,7 +240,7 @@ def test_dynamics_match_pinocchio(case, which):
 @pytest.mark.parametrize("which", ["cpython", "ctypes", "casadi"])
 def test_kinematics_match_pinocchio(case, which):
     r, m, d = case.robots[which], case.model, case.data
-    fid = m.getFrameId(EE_FRAME)
+    fid = m.getFrameId(TOOL_FRAME)
     for k, (q, qd, _) in enumerate(case.states):
         at = f"{case.spec.name}/{which} state {k}"
         pin.forwardKinematics(m, d, q, qd, np.zeros(m.nv))
@@ -250,6 +250,9 @@ def test_kinematics_match_pinocchio(case, which):
         assert_close(r.fk(q), d.oMf[fid].homogeneous, f"{at}: fk")
         assert_close(r.J(q), pin.getFrameJacobian(m, d, fid, pin.LOCAL_WORLD_ALIGNED), f"{at}: J")
         assert_close(r.Jdot_qd(q, qd), np.r_[acc.linear, acc.angular], f"{at}: Jdot_qd")
+        pin.computeJointJacobiansTimeVariation(m, d, q, qd)
+        Jdot = pin.getFrameJacobianTimeVariation(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
+        assert_close(r.Jdot(q, qd), Jdot, f"{at}: Jdot")
 
 
 @pytest.mark.parametrize("which", ["cpython", "ctypes", "casadi"])

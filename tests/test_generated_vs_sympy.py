@@ -13,20 +13,20 @@ import numpy as np
 import pytest
 
 import regdyn
-from regdyn.derive.functions import EMIT_METHOD, FUNCTIONS, model_from_spec
-from regdyn.derive.spec import robots_dir
+from regdyn.derive.functions import EMIT_METHOD, PROGRAMS, model_from_spec
+from regdyn.model.spec import robots_dir
 
 SMALL = ["planar2_load", "planar2_pointmass", "planar3", "puma3_planar", "puma4"]
 #: the 6-DOF robot: the functions that are cheap to derive in the default suite
 PUMA = ("puma560", ("Y", "W", "H", "g", "tau", "kin"))
-CASES = [(r, fn) for r in SMALL for fn in FUNCTIONS] + [(PUMA[0], fn) for fn in PUMA[1]]
+CASES = [(r, fn) for r in SMALL for fn in PROGRAMS] + [(PUMA[0], fn) for fn in PUMA[1]]
 
 
 @cache
 def _program(robot: str, fn: str):
     robot_obj = regdyn.load(robot)
     model = model_from_spec(robot_obj.spec)
-    return FUNCTIONS[fn](model, EMIT_METHOD[fn]).finish().compile_python()
+    return PROGRAMS[fn](model, EMIT_METHOD[fn]).finish().compile_python()
 
 
 def _close(a, b, what):
@@ -62,3 +62,4 @@ def test_generated_equals_sympy(robot, fn):
             _close(r.fk(q), k["fk"], "fk")
             _close(r.J(q), k["J"], "J")
             _close(r.Jdot_qd(q, qd), k["Jdot_qd"], "Jdot_qd")
+            _close(r.Jdot(q, qd), k["Jdot"], "Jdot")

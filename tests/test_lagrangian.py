@@ -24,8 +24,8 @@ import numpy as np
 import pytest
 
 from regdyn.derive.functions import derive_W, derive_Y, model_from_spec
-from regdyn.derive.parameters import BODY16
-from regdyn.derive.spec import RobotSpec, load_spec
+from regdyn.model.parameters import BODY16
+from regdyn.model.spec import RobotSpec, load_spec
 
 ROOT = Path(__file__).resolve().parent.parent
 CASES = {

@@ -8,7 +8,7 @@ armature, payload), at seeded random states:
 * ``Y16 @ map_10_to_16 @ theta10 == tau`` too,
 * the mass matrix from the columns ``Y(q, 0, e_k)`` without gravity == ``pin.crba``.
 
-The kinematics (runtime/dh.py, shared by both sides) are checked separately against the
+The kinematics (regdyn/model/chain.py, shared by both sides) are checked separately against the
 textbook DH matrices written out below.
 """
 
@@ -23,9 +23,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from regdyn.derive.parameters import body_theta16, map_10_to_16, theta10, theta16
-from regdyn.derive.spec import Payload, RobotSpec, load_spec, parse_spec_text
-from regdyn.runtime.dh import link_frames
+from regdyn.model.chain import chain_from_spec
+from regdyn.model.parameters import body_theta16, map_10_to_16, theta10, theta16
+from regdyn.model.spec import Payload, RobotSpec, load_spec, parse_spec_text
 from regdyn.runtime.pin_model import EE_FRAME, build_model, viscous_coulomb
 from regdyn.runtime.recursive import RecursiveRegressor, regressor
 
@@ -194,7 +194,7 @@ def test_payload_override_and_columns():
         build_model(spec, payload=(1.0, (0.0, 0.0), (0.0,) * 6))
 
 
-# --- kinematics: runtime/dh.py against the textbook matrices -----------------------------------
+# --- kinematics: regdyn/model/chain.py against the textbook matrices ---------------------------
 
 
 def _dh_standard(theta, d, a, alpha):
@@ -247,7 +247,7 @@ def test_kinematics_textbook_and_pinocchio(robot):
     total = sum(b[0] for b in bodies)
     for q, _, _ in _states(spec, seed=6, count=20):
         ref = _textbook_frames(spec, q)
-        got = link_frames(spec, q)
+        got = chain_from_spec(spec).link_frames(q)
         for T_ref, T in zip(ref, got, strict=True):
             np.testing.assert_allclose(T, T_ref, rtol=0, atol=1e-12)
         pin.framesForwardKinematics(model, data, q)

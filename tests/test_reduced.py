@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import regdyn
-from regdyn.derive.parameters import layout, reduced_mask
-from regdyn.derive.spec import parse_spec_text, shipped_specs
+from regdyn.model.parameters import layout, reduced_mask
+from regdyn.model.spec import parse_spec_text, shipped_specs
 
 ARM = """
 name: arm

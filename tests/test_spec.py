@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 import yaml
 
-from regdyn.derive.spec import (
+from regdyn.model.spec import (
     SpecError,
     inertia_matrix,
     load_spec,
@@ -424,7 +424,7 @@ def test_parse_spec_text_names_source() -> None:
 
 def test_exponent_without_dot_is_a_number():
     """PyYAML reads `1e-3` as a string (YAML 1.1); the loader takes it as the number it is."""
-    from regdyn.derive.spec import parse_spec_text
+    from regdyn.model.spec import parse_spec_text
 
     text = (ROOT / "robots" / "planar2_pointmass.yaml").read_text()
     assert "mass: 2.0" in text

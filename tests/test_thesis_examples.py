@@ -19,7 +19,7 @@ import sympy as sp
 
 from regdyn.derive.functions import Model, derive_Y
 from regdyn.derive.kinematics import Body, Chain, Frame, Joint
-from regdyn.derive.parameters import BODY16, JOINT_PARAMS
+from regdyn.model.parameters import BODY16, JOINT_PARAMS
 
 l1, l2, g = sp.symbols("l1 l2 g", positive=True)
 q1, q2, qd1, qd2, qdd1, qdd2 = sp.symbols("q1 q2 qd1 qd2 qdd1 qdd2", real=True)
@@ -32,9 +32,13 @@ def fig21_model() -> Model:
     chain = Chain(
         joints=(
             Joint("revolute", Frame(), Frame()),
-            Joint("revolute", Frame.tx(l1), Frame()),
+            Joint("revolute", Frame(p=sp.Matrix([l1, 0, 0])), Frame()),
         ),
-        bodies=(Body(0), Body(1), Body(1, Frame.tx(l2))),  # the bar: frame {3} = {2} + l2 x2
+        bodies=(
+            Body(0),
+            Body(1),
+            Body(1, Frame(p=sp.Matrix([l2, 0, 0]))),
+        ),  # the bar: frame {3} = {2} + l2 x2
         gravity=sp.Matrix([0, -g, 0]),  # U = m2 g l1 s1 + ...: gravity along -y0
     )
     names = tuple(f"{k}_{b}" for b in (1, 2, 3) for k in BODY16)

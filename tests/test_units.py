@@ -10,8 +10,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from regdyn.derive.casadi_gen import Translator, function, to_sx
-from regdyn.derive.parameters import BODY10, M_BODY, N_BODY, body_theta10, body_theta16
 from regdyn.derive.program import Program
+from regdyn.model.parameters import BODY10, M_BODY, N_BODY, body_theta10, body_theta16
 
 x, y, z = sp.symbols("x y z", real=True)
 EXPRS = [

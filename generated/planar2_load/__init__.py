@@ -24,191 +24,313 @@ theta_base = robot.theta_base
 
 
 def Y(q, qd, qdd):
-    """regressor (2.21): Y theta = tau.
+    """Regressor (2.21), (2.106): Y theta = tau (planar2_load).
 
     Args:
-        q: shape (2,).
-        qd: shape (2,).
-        qdd: shape (2,).
+        q: joint positions, rad (m for prismatic joints), shape (2,) or (N, 2) [n = 2].
+        qd: joint velocities, rad/s (m/s), shape (2,) or (N, 2) [n = 2].
+        qdd: joint accelerations, rad/s^2 (m/s^2), shape (2,) or (N, 2) [n = 2].
 
     Returns:
-        Y, shape (2, 54).
+        Y: a fresh array of shape (2, 54), or (N, 2, 54) for batched inputs; entries in the
+            units that make Y theta a torque (N m / N).
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: planar2_load_Y_eval / planar2_load_Y_batch / planar2_load_Y_strided in
+        planar2_load_dynamics.c.
     """
     return robot.Y(q, qd, qdd)
 
 
 def Y_sl(q, qd, qd_r, qdd_r):
-    """Slotine-Li regressor (1.33): Y_sl theta = H qdd_r + C(q, qd) qd_r + g + Fv qd + Fc sign(qd) (friction at the measured qd).
+    """Slotine-Li regressor (1.33): Y_sl theta = H qdd_r + C(q, qd) qd_r + g + Fv qd + Fc sign(qd)
+        (friction at the measured qd) (planar2_load).
 
     Args:
-        q: shape (2,).
-        qd: shape (2,).
-        qd_r: shape (2,).
-        qdd_r: shape (2,).
+        q: joint positions, rad (m for prismatic joints), shape (2,) or (N, 2) [n = 2].
+        qd: joint velocities, rad/s (m/s), shape (2,) or (N, 2) [n = 2].
+        qd_r: reference velocities, rad/s (m/s), shape (2,) or (N, 2) [n = 2].
+        qdd_r: reference accelerations, rad/s^2 (m/s^2), shape (2,) or (N, 2) [n = 2].
 
     Returns:
-        Y_sl, shape (2, 54).
+        Y_sl: a fresh array of shape (2, 54), or (N, 2, 54) for batched inputs; entries in the
+            units that make Y theta a torque (N m / N).
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: planar2_load_Y_sl_eval / planar2_load_Y_sl_batch / planar2_load_Y_sl_strided in
+        planar2_load_dynamics.c.
     """
     return robot.Y_sl(q, qd, qd_r, qdd_r)
 
 
 def W(q, qd):
-    """momentum regressor (2.51): W theta = H qd.
+    """Momentum regressor (2.51): W theta = H qd (planar2_load).
 
     Args:
-        q: shape (2,).
-        qd: shape (2,).
+        q: joint positions, rad (m for prismatic joints), shape (2,) or (N, 2) [n = 2].
+        qd: joint velocities, rad/s (m/s), shape (2,) or (N, 2) [n = 2].
 
     Returns:
-        W, shape (2, 54).
+        W: a fresh array of shape (2, 54), or (N, 2, 54) for batched inputs; entries that make W
+            theta a momentum (kg m^2/s).
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: planar2_load_W_eval / planar2_load_W_batch / planar2_load_W_strided in
+        planar2_load_dynamics.c.
     """
     return robot.W(q, qd)
 
 
 def Y_base(q, qd, qdd):
-    """base regressor: Y_base theta_base = tau.
+    """Base regressor: Y_base theta_base = tau (planar2_load).
 
     Args:
-        q: shape (2,).
-        qd: shape (2,).
-        qdd: shape (2,).
+        q: joint positions, rad (m for prismatic joints), shape (2,) or (N, 2) [n = 2].
+        qd: joint velocities, rad/s (m/s), shape (2,) or (N, 2) [n = 2].
+        qdd: joint accelerations, rad/s^2 (m/s^2), shape (2,) or (N, 2) [n = 2].
 
     Returns:
-        Y_base, shape (2, 11).
+        Y_base: a fresh array of shape (2, 11), or (N, 2, 11) for batched inputs; entries in the
+            units that make Y theta a torque (N m / N).
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: planar2_load_Y_base_eval / planar2_load_Y_base_batch / planar2_load_Y_base_strided in
+        planar2_load_dynamics.c.
     """
     return robot.Y_base(q, qd, qdd)
 
 
 def Y_k(q, qd, qdd):
-    """columns of Y for the known parameters (2.39).
+    """Columns of Y for the known parameters (2.39) (planar2_load).
 
     Args:
-        q: shape (2,).
-        qd: shape (2,).
-        qdd: shape (2,).
+        q: joint positions, rad (m for prismatic joints), shape (2,) or (N, 2) [n = 2].
+        qd: joint velocities, rad/s (m/s), shape (2,) or (N, 2) [n = 2].
+        qdd: joint accelerations, rad/s^2 (m/s^2), shape (2,) or (N, 2) [n = 2].
 
     Returns:
-        Y_k, shape (2, 28).
+        Y_k: a fresh array of shape (2, 28), or (N, 2, 28) for batched inputs; entries in the
+            units that make Y theta a torque (N m / N).
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: planar2_load_Y_k_eval / planar2_load_Y_k_batch / planar2_load_Y_k_strided in
+        planar2_load_dynamics.c.
     """
     return robot.Y_k(q, qd, qdd)
 
 
 def Y_u(q, qd, qdd):
-    """columns of Y for the unknown parameters (2.40).
+    """Columns of Y for the unknown parameters (2.40) (planar2_load).
 
     Args:
-        q: shape (2,).
-        qd: shape (2,).
-        qdd: shape (2,).
+        q: joint positions, rad (m for prismatic joints), shape (2,) or (N, 2) [n = 2].
+        qd: joint velocities, rad/s (m/s), shape (2,) or (N, 2) [n = 2].
+        qdd: joint accelerations, rad/s^2 (m/s^2), shape (2,) or (N, 2) [n = 2].
 
     Returns:
-        Y_u, shape (2, 26).
+        Y_u: a fresh array of shape (2, 26), or (N, 2, 26) for batched inputs; entries in the
+            units that make Y theta a torque (N m / N).
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: planar2_load_Y_u_eval / planar2_load_Y_u_batch / planar2_load_Y_u_strided in
+        planar2_load_dynamics.c.
     """
     return robot.Y_u(q, qd, qdd)
 
 
 def H(q, theta=None):
-    """mass matrix (2.14).
+    """Mass matrix (2.14) (planar2_load).
 
     Args:
-        q: shape (2,).
-        theta: shape (54,), default: the spec's `theta`.
+        q: joint positions, rad (m for prismatic joints), shape (2,) or (N, 2) [n = 2].
+        theta: parameters in the thesis layout (2.97), order `theta_names`, SI units, shape
+            (54,) or (N, 54) [r = 54]; default None: the spec's `theta`.
 
     Returns:
-        H, shape (2, 2).
+        H: a fresh array of shape (2, 2), or (N, 2, 2) for batched inputs; kg m^2 (kg for
+            prismatic joints).
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: planar2_load_H_eval / planar2_load_H_batch / planar2_load_H_strided in
+        planar2_load_dynamics.c.
     """
     return robot.H(q, theta)
 
 
 def C(q, qd, theta=None):
-    """Coriolis matrix, Christoffel form (Hdot - 2C skew).
+    """Coriolis matrix, Christoffel form (2.20) (Hdot - 2C skew) (planar2_load).
 
     Args:
-        q: shape (2,).
-        qd: shape (2,).
-        theta: shape (54,), default: the spec's `theta`.
+        q: joint positions, rad (m for prismatic joints), shape (2,) or (N, 2) [n = 2].
+        qd: joint velocities, rad/s (m/s), shape (2,) or (N, 2) [n = 2].
+        theta: parameters in the thesis layout (2.97), order `theta_names`, SI units, shape
+            (54,) or (N, 54) [r = 54]; default None: the spec's `theta`.
 
     Returns:
-        C, shape (2, 2).
+        C: a fresh array of shape (2, 2), or (N, 2, 2) for batched inputs; N m s (N s for
+            prismatic joints).
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: planar2_load_C_eval / planar2_load_C_batch / planar2_load_C_strided in
+        planar2_load_dynamics.c.
     """
     return robot.C(q, qd, theta)
 
 
 def g(q, theta=None):
-    """gravity torque.
+    """Gravity torque (2.20) (planar2_load).
 
     Args:
-        q: shape (2,).
-        theta: shape (54,), default: the spec's `theta`.
+        q: joint positions, rad (m for prismatic joints), shape (2,) or (N, 2) [n = 2].
+        theta: parameters in the thesis layout (2.97), order `theta_names`, SI units, shape
+            (54,) or (N, 54) [r = 54]; default None: the spec's `theta`.
 
     Returns:
-        g, shape (2,).
+        g: a fresh array of shape (2,), or (N, 2) for batched inputs; N m (N).
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: planar2_load_g_eval / planar2_load_g_batch / planar2_load_g_strided in
+        planar2_load_dynamics.c.
     """
     return robot.g(q, theta)
 
 
 def tau(q, qd, qdd, theta=None):
-    """inverse dynamics: H qdd + C qd + g + friction.
+    """Inverse dynamics (2.20): H qdd + C qd + g + Fv qd + Fc sign(qd) (planar2_load).
 
     Args:
-        q: shape (2,).
-        qd: shape (2,).
-        qdd: shape (2,).
-        theta: shape (54,), default: the spec's `theta`.
+        q: joint positions, rad (m for prismatic joints), shape (2,) or (N, 2) [n = 2].
+        qd: joint velocities, rad/s (m/s), shape (2,) or (N, 2) [n = 2].
+        qdd: joint accelerations, rad/s^2 (m/s^2), shape (2,) or (N, 2) [n = 2].
+        theta: parameters in the thesis layout (2.97), order `theta_names`, SI units, shape
+            (54,) or (N, 54) [r = 54]; default None: the spec's `theta`.
 
     Returns:
-        tau, shape (2,).
+        tau: a fresh array of shape (2,), or (N, 2) for batched inputs; N m (N).
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: planar2_load_tau_eval / planar2_load_tau_batch / planar2_load_tau_strided in
+        planar2_load_dynamics.c.
     """
     return robot.tau(q, qd, qdd, theta)
 
 
 def qdd(q, qd, tau, theta=None):
-    """forward dynamics: solves H qdd = tau - C qd - g - friction.
+    """Forward dynamics: solves H qdd = tau - C qd - g - Fv qd + Fc sign(qd) (planar2_load).
 
     Args:
-        q: shape (2,).
-        qd: shape (2,).
-        tau: shape (2,).
-        theta: shape (54,), default: the spec's `theta`.
+        q: joint positions, rad (m for prismatic joints), shape (2,) or (N, 2) [n = 2].
+        qd: joint velocities, rad/s (m/s), shape (2,) or (N, 2) [n = 2].
+        tau: joint torques, N m (N for prismatic joints), shape (2,) or (N, 2) [n = 2].
+        theta: parameters in the thesis layout (2.97), order `theta_names`, SI units, shape
+            (54,) or (N, 54) [r = 54]; default None: the spec's `theta`.
 
     Returns:
-        qdd, shape (2,).
+        qdd: a fresh array of shape (2,), or (N, 2) for batched inputs; rad/s^2 (m/s^2).
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: planar2_load_qdd_eval / planar2_load_qdd_batch / planar2_load_qdd_strided in
+        planar2_load_dynamics.c.
     """
     return robot.qdd(q, qd, tau, theta)
 
 
 def fk(q):
-    """pose of the last link frame in the base frame (4x4 homogeneous).
+    """Pose of the tool frame in the base frame (4x4 homogeneous) (planar2_load).
 
     Args:
-        q: shape (2,).
+        q: joint positions, rad (m for prismatic joints), shape (2,) or (N, 2) [n = 2].
 
     Returns:
-        T, shape (4, 4).
+        T: a fresh array of shape (4, 4), or (N, 4, 4) for batched inputs; rotation and position
+            (m) of the tool frame, base frame.
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: planar2_load_fk_eval / planar2_load_fk_batch / planar2_load_fk_strided in
+        planar2_load_dynamics.c.
     """
     return robot.fk(q)
 
 
 def J(q):
-    """Jacobian [v; w] of the last link frame's origin, base axes.
+    """Jacobian [v; w] of the tool frame's origin, base axes (planar2_load).
 
     Args:
-        q: shape (2,).
+        q: joint positions, rad (m for prismatic joints), shape (2,) or (N, 2) [n = 2].
 
     Returns:
-        J, shape (6, 2).
+        J: a fresh array of shape (6, 2), or (N, 6, 2) for batched inputs; rows [v (m/s); w
+            (rad/s)] per unit joint velocity.
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: planar2_load_J_eval / planar2_load_J_batch / planar2_load_J_strided in
+        planar2_load_dynamics.c.
     """
     return robot.J(q)
 
 
-def Jdot_qd(q, qd):
-    """Jdot qd (classical acceleration at qdd = 0), base axes.
+def Jdot(q, qd):
+    """Time derivative of J along qd (xdd = J qdd + Jdot qd, (3.2)), base axes (planar2_load).
 
     Args:
-        q: shape (2,).
-        qd: shape (2,).
+        q: joint positions, rad (m for prismatic joints), shape (2,) or (N, 2) [n = 2].
+        qd: joint velocities, rad/s (m/s), shape (2,) or (N, 2) [n = 2].
 
     Returns:
-        Jdot_qd, shape (6,).
+        Jdot: a fresh array of shape (6, 2), or (N, 6, 2) for batched inputs; rows [m/s^2;
+            rad/s^2] per unit joint velocity.
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: planar2_load_Jdot_eval / planar2_load_Jdot_batch / planar2_load_Jdot_strided in
+        planar2_load_dynamics.c.
+    """
+    return robot.Jdot(q, qd)
+
+
+def Jdot_qd(q, qd):
+    """Jdot qd (classical acceleration of the tool frame's origin at qdd = 0), base axes
+        (planar2_load).
+
+    Args:
+        q: joint positions, rad (m for prismatic joints), shape (2,) or (N, 2) [n = 2].
+        qd: joint velocities, rad/s (m/s), shape (2,) or (N, 2) [n = 2].
+
+    Returns:
+        Jdot_qd: a fresh array of shape (6,), or (N, 6) for batched inputs; [linear (m/s^2);
+            angular (rad/s^2)].
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: planar2_load_Jdot_qd_eval / planar2_load_Jdot_qd_batch / planar2_load_Jdot_qd_strided in
+        planar2_load_dynamics.c.
     """
     return robot.Jdot_qd(q, qd)

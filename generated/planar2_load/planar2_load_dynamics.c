@@ -6,6 +6,11 @@
 #include "planar2_load_dynamics.h"
 
 /* ---- CasADi-generated evaluation code (casadi_real = double) ---- */
+/* CasADi's calling convention passes work arrays some functions do not use */
+#if defined(__GNUC__)
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wunused-parameter"
+#endif
 /* How to prefix internal symbols */
 #ifdef CASADI_CODEGEN_PREFIX
   #define CASADI_NAMESPACE_CONCAT(NS, ID) _CASADI_NAMESPACE_CONCAT(NS, ID)
@@ -32,6 +37,7 @@
 #define casadi_f11 CASADI_PREFIX(f11)
 #define casadi_f12 CASADI_PREFIX(f12)
 #define casadi_f13 CASADI_PREFIX(f13)
+#define casadi_f14 CASADI_PREFIX(f14)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -2345,8 +2351,124 @@ CASADI_SYMBOL_EXPORT int planar2_load_J_work_bytes(casadi_int *sz_arg, casadi_in
   return 0;
 }
 
-/* planar2_load_Jdot_qd:(q[2],qd[2])->(Jdot_qd[6]) */
+/* planar2_load_Jdot:(q[2],qd[2])->(Jdot[6x2]) */
 static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
+  a0=arg[0]? arg[0][1] : 0;
+  a1=sin(a0);
+  a2=5.0000000000000000e-01;
+  a3=arg[1]? arg[1][0] : 0;
+  a2=(a2*a3);
+  a3=(a1*a2);
+  a4=arg[0]? arg[0][0] : 0;
+  a5=cos(a4);
+  a6=(a5*a1);
+  a4=sin(a4);
+  a0=cos(a0);
+  a7=(a4*a0);
+  a6=(a6+a7);
+  a7=(a3*a6);
+  a2=(a0*a2);
+  a5=(a5*a0);
+  a4=(a4*a1);
+  a5=(a5-a4);
+  a4=(a2*a5);
+  a7=(a7+a4);
+  a7=(-a7);
+  if (res[0]!=0) res[0][0]=a7;
+  a3=(a3*a5);
+  a2=(a2*a6);
+  a3=(a3-a2);
+  if (res[0]!=0) res[0][1]=a3;
+  a3=0.;
+  if (res[0]!=0) res[0][2]=a3;
+  if (res[0]!=0) res[0][3]=a3;
+  if (res[0]!=0) res[0][4]=a3;
+  if (res[0]!=0) res[0][5]=a3;
+  if (res[0]!=0) res[0][6]=a3;
+  if (res[0]!=0) res[0][7]=a3;
+  if (res[0]!=0) res[0][8]=a3;
+  if (res[0]!=0) res[0][9]=a3;
+  if (res[0]!=0) res[0][10]=a3;
+  if (res[0]!=0) res[0][11]=a3;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int planar2_load_Jdot(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f13(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int planar2_load_Jdot_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void planar2_load_Jdot_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void planar2_load_Jdot_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void planar2_load_Jdot_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int planar2_load_Jdot_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int planar2_load_Jdot_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real planar2_load_Jdot_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* planar2_load_Jdot_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "qd";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* planar2_load_Jdot_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "Jdot";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* planar2_load_Jdot_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* planar2_load_Jdot_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s8;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int planar2_load_Jdot_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int planar2_load_Jdot_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* planar2_load_Jdot_qd:(q[2],qd[2])->(Jdot_qd[6]) */
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8;
   a0=5.0000000000000000e-01;
   a1=arg[0]? arg[0][1] : 0;
@@ -2385,7 +2507,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int planar2_load_Jdot_qd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int planar2_load_Jdot_qd_checkout(void) {
@@ -2459,243 +2581,435 @@ CASADI_SYMBOL_EXPORT int planar2_load_Jdot_qd_work_bytes(casadi_int *sz_arg, cas
 
 
 
+#if defined(__GNUC__)
+#pragma GCC diagnostic pop
+#endif
+
+/* ---- the spec's parameter values, in the order of PLANAR2_LOAD_THETA_NAMES ---- */
+const double PLANAR2_LOAD_THETA[PLANAR2_LOAD_N_THETA] = {
+  1,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0,
+  -0,
+  -0,
+  -0,
+  1,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0,
+  -0,
+  -0,
+  -0,
+  0.5,
+  0.29999999999999999,
+  0,
+  0,
+  0.17999999999999999,
+  0,
+  0,
+  0,
+  0,
+  0,
+  8.3333330000000006e-05,
+  0.001683333,
+  0.0017333330000000001,
+  -0,
+  -0,
+  -0,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0
+};
 
 /* ---- regdyn wrappers: plain arguments, stack work arrays, re-entrant ---- */
 int planar2_load_Y_eval(const double* q, const double* qd, const double* qdd, double* Y_out) {
-  const casadi_real* arg[3] = { q, qd, qdd };
-  casadi_real* res[1] = { Y_out };
+  const casadi_real* arg[3];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[14];
+  arg[0] = q;
+  arg[1] = qd;
+  arg[2] = qdd;
+  res[0] = Y_out;
   return planar2_load_Y(arg, res, iw, w, 0);
 }
 
-int planar2_load_Y_batch(long long N, const double* q, const double* qd, const double* qdd, double* Y_out) {
+int planar2_load_Y_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* qdd, long long qdd_stride, double* Y_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = planar2_load_Y_eval(q + k * 2, qd + k * 2, qdd + k * 2, Y_out + k * 108);
+    int ret = planar2_load_Y_eval(q + k * q_stride, qd + k * qd_stride, qdd + k * qdd_stride, Y_out + k * 108LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int planar2_load_Y_batch(long long N, const double* q, const double* qd, const double* qdd, double* Y_out) {
+  return planar2_load_Y_strided(N, q, 2LL, qd, 2LL, qdd, 2LL, Y_out);
 }
 
 int planar2_load_Y_sl_eval(const double* q, const double* qd, const double* qd_r, const double* qdd_r, double* Y_sl_out) {
-  const casadi_real* arg[4] = { q, qd, qd_r, qdd_r };
-  casadi_real* res[1] = { Y_sl_out };
+  const casadi_real* arg[4];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[14];
+  arg[0] = q;
+  arg[1] = qd;
+  arg[2] = qd_r;
+  arg[3] = qdd_r;
+  res[0] = Y_sl_out;
   return planar2_load_Y_sl(arg, res, iw, w, 0);
 }
 
-int planar2_load_Y_sl_batch(long long N, const double* q, const double* qd, const double* qd_r, const double* qdd_r, double* Y_sl_out) {
+int planar2_load_Y_sl_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* qd_r, long long qd_r_stride, const double* qdd_r, long long qdd_r_stride, double* Y_sl_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = planar2_load_Y_sl_eval(q + k * 2, qd + k * 2, qd_r + k * 2, qdd_r + k * 2, Y_sl_out + k * 108);
+    int ret = planar2_load_Y_sl_eval(q + k * q_stride, qd + k * qd_stride, qd_r + k * qd_r_stride, qdd_r + k * qdd_r_stride, Y_sl_out + k * 108LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int planar2_load_Y_sl_batch(long long N, const double* q, const double* qd, const double* qd_r, const double* qdd_r, double* Y_sl_out) {
+  return planar2_load_Y_sl_strided(N, q, 2LL, qd, 2LL, qd_r, 2LL, qdd_r, 2LL, Y_sl_out);
 }
 
 int planar2_load_W_eval(const double* q, const double* qd, double* W_out) {
-  const casadi_real* arg[2] = { q, qd };
-  casadi_real* res[1] = { W_out };
+  const casadi_real* arg[2];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[10];
+  arg[0] = q;
+  arg[1] = qd;
+  res[0] = W_out;
   return planar2_load_W(arg, res, iw, w, 0);
 }
 
-int planar2_load_W_batch(long long N, const double* q, const double* qd, double* W_out) {
+int planar2_load_W_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, double* W_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = planar2_load_W_eval(q + k * 2, qd + k * 2, W_out + k * 108);
+    int ret = planar2_load_W_eval(q + k * q_stride, qd + k * qd_stride, W_out + k * 108LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int planar2_load_W_batch(long long N, const double* q, const double* qd, double* W_out) {
+  return planar2_load_W_strided(N, q, 2LL, qd, 2LL, W_out);
 }
 
 int planar2_load_Y_base_eval(const double* q, const double* qd, const double* qdd, double* Y_base_out) {
-  const casadi_real* arg[3] = { q, qd, qdd };
-  casadi_real* res[1] = { Y_base_out };
+  const casadi_real* arg[3];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[15];
+  arg[0] = q;
+  arg[1] = qd;
+  arg[2] = qdd;
+  res[0] = Y_base_out;
   return planar2_load_Y_base(arg, res, iw, w, 0);
 }
 
-int planar2_load_Y_base_batch(long long N, const double* q, const double* qd, const double* qdd, double* Y_base_out) {
+int planar2_load_Y_base_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* qdd, long long qdd_stride, double* Y_base_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = planar2_load_Y_base_eval(q + k * 2, qd + k * 2, qdd + k * 2, Y_base_out + k * 22);
+    int ret = planar2_load_Y_base_eval(q + k * q_stride, qd + k * qd_stride, qdd + k * qdd_stride, Y_base_out + k * 22LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int planar2_load_Y_base_batch(long long N, const double* q, const double* qd, const double* qdd, double* Y_base_out) {
+  return planar2_load_Y_base_strided(N, q, 2LL, qd, 2LL, qdd, 2LL, Y_base_out);
 }
 
 int planar2_load_Y_k_eval(const double* q, const double* qd, const double* qdd, double* Y_k_out) {
-  const casadi_real* arg[3] = { q, qd, qdd };
-  casadi_real* res[1] = { Y_k_out };
+  const casadi_real* arg[3];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[4];
+  arg[0] = q;
+  arg[1] = qd;
+  arg[2] = qdd;
+  res[0] = Y_k_out;
   return planar2_load_Y_k(arg, res, iw, w, 0);
 }
 
-int planar2_load_Y_k_batch(long long N, const double* q, const double* qd, const double* qdd, double* Y_k_out) {
+int planar2_load_Y_k_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* qdd, long long qdd_stride, double* Y_k_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = planar2_load_Y_k_eval(q + k * 2, qd + k * 2, qdd + k * 2, Y_k_out + k * 56);
+    int ret = planar2_load_Y_k_eval(q + k * q_stride, qd + k * qd_stride, qdd + k * qdd_stride, Y_k_out + k * 56LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int planar2_load_Y_k_batch(long long N, const double* q, const double* qd, const double* qdd, double* Y_k_out) {
+  return planar2_load_Y_k_strided(N, q, 2LL, qd, 2LL, qdd, 2LL, Y_k_out);
 }
 
 int planar2_load_Y_u_eval(const double* q, const double* qd, const double* qdd, double* Y_u_out) {
-  const casadi_real* arg[3] = { q, qd, qdd };
-  casadi_real* res[1] = { Y_u_out };
+  const casadi_real* arg[3];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[10];
+  arg[0] = q;
+  arg[1] = qd;
+  arg[2] = qdd;
+  res[0] = Y_u_out;
   return planar2_load_Y_u(arg, res, iw, w, 0);
 }
 
-int planar2_load_Y_u_batch(long long N, const double* q, const double* qd, const double* qdd, double* Y_u_out) {
+int planar2_load_Y_u_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* qdd, long long qdd_stride, double* Y_u_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = planar2_load_Y_u_eval(q + k * 2, qd + k * 2, qdd + k * 2, Y_u_out + k * 52);
+    int ret = planar2_load_Y_u_eval(q + k * q_stride, qd + k * qd_stride, qdd + k * qdd_stride, Y_u_out + k * 52LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int planar2_load_Y_u_batch(long long N, const double* q, const double* qd, const double* qdd, double* Y_u_out) {
+  return planar2_load_Y_u_strided(N, q, 2LL, qd, 2LL, qdd, 2LL, Y_u_out);
 }
 
 int planar2_load_H_eval(const double* q, const double* theta, double* H_out) {
-  const casadi_real* arg[2] = { q, theta };
-  casadi_real* res[1] = { H_out };
+  const casadi_real* arg[2];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[16];
+  arg[0] = q;
+  arg[1] = theta;
+  res[0] = H_out;
   return planar2_load_H(arg, res, iw, w, 0);
 }
 
-int planar2_load_H_batch(long long N, const double* q, const double* theta, double* H_out) {
+int planar2_load_H_strided(long long N, const double* q, long long q_stride, const double* theta, long long theta_stride, double* H_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = planar2_load_H_eval(q + k * 2, theta + k * 54, H_out + k * 4);
+    int ret = planar2_load_H_eval(q + k * q_stride, theta + k * theta_stride, H_out + k * 4LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int planar2_load_H_batch(long long N, const double* q, const double* theta, double* H_out) {
+  return planar2_load_H_strided(N, q, 2LL, theta, 54LL, H_out);
 }
 
 int planar2_load_C_eval(const double* q, const double* qd, const double* theta, double* C_out) {
-  const casadi_real* arg[3] = { q, qd, theta };
-  casadi_real* res[1] = { C_out };
+  const casadi_real* arg[3];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[14];
+  arg[0] = q;
+  arg[1] = qd;
+  arg[2] = theta;
+  res[0] = C_out;
   return planar2_load_C(arg, res, iw, w, 0);
 }
 
-int planar2_load_C_batch(long long N, const double* q, const double* qd, const double* theta, double* C_out) {
+int planar2_load_C_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* theta, long long theta_stride, double* C_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = planar2_load_C_eval(q + k * 2, qd + k * 2, theta + k * 54, C_out + k * 4);
+    int ret = planar2_load_C_eval(q + k * q_stride, qd + k * qd_stride, theta + k * theta_stride, C_out + k * 4LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int planar2_load_C_batch(long long N, const double* q, const double* qd, const double* theta, double* C_out) {
+  return planar2_load_C_strided(N, q, 2LL, qd, 2LL, theta, 54LL, C_out);
 }
 
 int planar2_load_g_eval(const double* q, const double* theta, double* g_out) {
-  const casadi_real* arg[2] = { q, theta };
-  casadi_real* res[1] = { g_out };
+  const casadi_real* arg[2];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[11];
+  arg[0] = q;
+  arg[1] = theta;
+  res[0] = g_out;
   return planar2_load_g(arg, res, iw, w, 0);
 }
 
-int planar2_load_g_batch(long long N, const double* q, const double* theta, double* g_out) {
+int planar2_load_g_strided(long long N, const double* q, long long q_stride, const double* theta, long long theta_stride, double* g_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = planar2_load_g_eval(q + k * 2, theta + k * 54, g_out + k * 2);
+    int ret = planar2_load_g_eval(q + k * q_stride, theta + k * theta_stride, g_out + k * 2LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int planar2_load_g_batch(long long N, const double* q, const double* theta, double* g_out) {
+  return planar2_load_g_strided(N, q, 2LL, theta, 54LL, g_out);
 }
 
 int planar2_load_tau_eval(const double* q, const double* qd, const double* qdd, const double* theta, double* tau_out) {
-  const casadi_real* arg[4] = { q, qd, qdd, theta };
-  casadi_real* res[1] = { tau_out };
+  const casadi_real* arg[4];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[22];
+  arg[0] = q;
+  arg[1] = qd;
+  arg[2] = qdd;
+  arg[3] = theta;
+  res[0] = tau_out;
   return planar2_load_tau(arg, res, iw, w, 0);
 }
 
-int planar2_load_tau_batch(long long N, const double* q, const double* qd, const double* qdd, const double* theta, double* tau_out) {
+int planar2_load_tau_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* qdd, long long qdd_stride, const double* theta, long long theta_stride, double* tau_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = planar2_load_tau_eval(q + k * 2, qd + k * 2, qdd + k * 2, theta + k * 54, tau_out + k * 2);
+    int ret = planar2_load_tau_eval(q + k * q_stride, qd + k * qd_stride, qdd + k * qdd_stride, theta + k * theta_stride, tau_out + k * 2LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int planar2_load_tau_batch(long long N, const double* q, const double* qd, const double* qdd, const double* theta, double* tau_out) {
+  return planar2_load_tau_strided(N, q, 2LL, qd, 2LL, qdd, 2LL, theta, 54LL, tau_out);
 }
 
 int planar2_load_qdd_eval(const double* q, const double* qd, const double* tau, const double* theta, double* qdd_out) {
-  const casadi_real* arg[4] = { q, qd, tau, theta };
-  casadi_real* res[1] = { qdd_out };
+  const casadi_real* arg[4];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[24];
+  arg[0] = q;
+  arg[1] = qd;
+  arg[2] = tau;
+  arg[3] = theta;
+  res[0] = qdd_out;
   return planar2_load_qdd(arg, res, iw, w, 0);
 }
 
-int planar2_load_qdd_batch(long long N, const double* q, const double* qd, const double* tau, const double* theta, double* qdd_out) {
+int planar2_load_qdd_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* tau, long long tau_stride, const double* theta, long long theta_stride, double* qdd_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = planar2_load_qdd_eval(q + k * 2, qd + k * 2, tau + k * 2, theta + k * 54, qdd_out + k * 2);
+    int ret = planar2_load_qdd_eval(q + k * q_stride, qd + k * qd_stride, tau + k * tau_stride, theta + k * theta_stride, qdd_out + k * 2LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int planar2_load_qdd_batch(long long N, const double* q, const double* qd, const double* tau, const double* theta, double* qdd_out) {
+  return planar2_load_qdd_strided(N, q, 2LL, qd, 2LL, tau, 2LL, theta, 54LL, qdd_out);
 }
 
 int planar2_load_fk_eval(const double* q, double* T_out) {
-  const casadi_real* arg[1] = { q };
-  casadi_real* res[1] = { T_out };
+  const casadi_real* arg[1];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[6];
+  arg[0] = q;
+  res[0] = T_out;
   return planar2_load_fk(arg, res, iw, w, 0);
 }
 
-int planar2_load_fk_batch(long long N, const double* q, double* T_out) {
+int planar2_load_fk_strided(long long N, const double* q, long long q_stride, double* T_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = planar2_load_fk_eval(q + k * 2, T_out + k * 16);
+    int ret = planar2_load_fk_eval(q + k * q_stride, T_out + k * 16LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int planar2_load_fk_batch(long long N, const double* q, double* T_out) {
+  return planar2_load_fk_strided(N, q, 2LL, T_out);
 }
 
 int planar2_load_J_eval(const double* q, double* J_out) {
-  const casadi_real* arg[1] = { q };
-  casadi_real* res[1] = { J_out };
+  const casadi_real* arg[1];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[8];
+  arg[0] = q;
+  res[0] = J_out;
   return planar2_load_J(arg, res, iw, w, 0);
 }
 
-int planar2_load_J_batch(long long N, const double* q, double* J_out) {
+int planar2_load_J_strided(long long N, const double* q, long long q_stride, double* J_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = planar2_load_J_eval(q + k * 2, J_out + k * 12);
+    int ret = planar2_load_J_eval(q + k * q_stride, J_out + k * 12LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int planar2_load_J_batch(long long N, const double* q, double* J_out) {
+  return planar2_load_J_strided(N, q, 2LL, J_out);
+}
+
+int planar2_load_Jdot_eval(const double* q, const double* qd, double* Jdot_out) {
+  const casadi_real* arg[2];
+  casadi_real* res[1];
+  casadi_int iw[1];
+  casadi_real w[8];
+  arg[0] = q;
+  arg[1] = qd;
+  res[0] = Jdot_out;
+  return planar2_load_Jdot(arg, res, iw, w, 0);
+}
+
+int planar2_load_Jdot_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, double* Jdot_out) {
+  long long k;
+  for (k = 0; k < N; ++k) {
+    int ret = planar2_load_Jdot_eval(q + k * q_stride, qd + k * qd_stride, Jdot_out + k * 12LL);
+    if (ret) return ret;
+  }
+  return 0;
+}
+
+int planar2_load_Jdot_batch(long long N, const double* q, const double* qd, double* Jdot_out) {
+  return planar2_load_Jdot_strided(N, q, 2LL, qd, 2LL, Jdot_out);
 }
 
 int planar2_load_Jdot_qd_eval(const double* q, const double* qd, double* Jdot_qd_out) {
-  const casadi_real* arg[2] = { q, qd };
-  casadi_real* res[1] = { Jdot_qd_out };
+  const casadi_real* arg[2];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[9];
+  arg[0] = q;
+  arg[1] = qd;
+  res[0] = Jdot_qd_out;
   return planar2_load_Jdot_qd(arg, res, iw, w, 0);
 }
 
-int planar2_load_Jdot_qd_batch(long long N, const double* q, const double* qd, double* Jdot_qd_out) {
+int planar2_load_Jdot_qd_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, double* Jdot_qd_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = planar2_load_Jdot_qd_eval(q + k * 2, qd + k * 2, Jdot_qd_out + k * 6);
+    int ret = planar2_load_Jdot_qd_eval(q + k * q_stride, qd + k * qd_stride, Jdot_qd_out + k * 6LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int planar2_load_Jdot_qd_batch(long long N, const double* q, const double* qd, double* Jdot_qd_out) {
+  return planar2_load_Jdot_qd_strided(N, q, 2LL, qd, 2LL, Jdot_qd_out);
 }
 

@@ -6,6 +6,11 @@
 #include "planar3_dynamics.h"
 
 /* ---- CasADi-generated evaluation code (casadi_real = double) ---- */
+/* CasADi's calling convention passes work arrays some functions do not use */
+#if defined(__GNUC__)
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wunused-parameter"
+#endif
 /* How to prefix internal symbols */
 #ifdef CASADI_CODEGEN_PREFIX
   #define CASADI_NAMESPACE_CONCAT(NS, ID) _CASADI_NAMESPACE_CONCAT(NS, ID)
@@ -32,6 +37,7 @@
 #define casadi_f11 CASADI_PREFIX(f11)
 #define casadi_f12 CASADI_PREFIX(f12)
 #define casadi_f13 CASADI_PREFIX(f13)
+#define casadi_f14 CASADI_PREFIX(f14)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -3119,8 +3125,165 @@ CASADI_SYMBOL_EXPORT int planar3_J_work_bytes(casadi_int *sz_arg, casadi_int* sz
   return 0;
 }
 
-/* planar3_Jdot_qd:(q[3],qd[3])->(Jdot_qd[6]) */
+/* planar3_Jdot:(q[3],qd[3])->(Jdot[6x3]) */
 static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13;
+  a00=arg[0]? arg[0][0] : 0;
+  a01=cos(a00);
+  a02=arg[0]? arg[0][1] : 0;
+  a03=cos(a02);
+  a04=(a01*a03);
+  a00=sin(a00);
+  a02=sin(a02);
+  a05=(a00*a02);
+  a04=(a04-a05);
+  a05=arg[0]? arg[0][2] : 0;
+  a06=sin(a05);
+  a07=(a04*a06);
+  a01=(a01*a02);
+  a00=(a00*a03);
+  a01=(a01+a00);
+  a05=cos(a05);
+  a00=(a01*a05);
+  a08=(a07+a00);
+  a09=arg[1]? arg[1][0] : 0;
+  a10=(a02*a05);
+  a11=-1.;
+  a11=(a11-a03);
+  a03=(a06*a11);
+  a10=(a10-a03);
+  a03=(a09*a10);
+  a12=arg[1]? arg[1][1] : 0;
+  a13=(a12*a06);
+  a03=(a03+a13);
+  a13=(a08*a03);
+  a04=(a04*a05);
+  a01=(a01*a06);
+  a04=(a04-a01);
+  a12=(a12*a05);
+  a11=(a05*a11);
+  a02=(a02*a06);
+  a11=(a11+a02);
+  a02=(a09*a11);
+  a12=(a12-a02);
+  a02=(a04*a12);
+  a13=(a13+a02);
+  a13=(-a13);
+  if (res[0]!=0) res[0][0]=a13;
+  a13=(a04*a03);
+  a00=(a00+a07);
+  a07=(a00*a12);
+  a13=(a13-a07);
+  if (res[0]!=0) res[0][1]=a13;
+  a13=0.;
+  if (res[0]!=0) res[0][2]=a13;
+  if (res[0]!=0) res[0][3]=a13;
+  if (res[0]!=0) res[0][4]=a13;
+  if (res[0]!=0) res[0][5]=a13;
+  a05=(a05+a11);
+  a05=(a09*a05);
+  a05=(a05+a12);
+  a12=(a04*a05);
+  a10=(a10-a06);
+  a09=(a09*a10);
+  a03=(a03-a09);
+  a08=(a08*a03);
+  a12=(a12+a08);
+  a12=(-a12);
+  if (res[0]!=0) res[0][6]=a12;
+  a04=(a04*a03);
+  a00=(a00*a05);
+  a04=(a04-a00);
+  if (res[0]!=0) res[0][7]=a04;
+  if (res[0]!=0) res[0][8]=a13;
+  if (res[0]!=0) res[0][9]=a13;
+  if (res[0]!=0) res[0][10]=a13;
+  if (res[0]!=0) res[0][11]=a13;
+  if (res[0]!=0) res[0][12]=a13;
+  if (res[0]!=0) res[0][13]=a13;
+  if (res[0]!=0) res[0][14]=a13;
+  if (res[0]!=0) res[0][15]=a13;
+  if (res[0]!=0) res[0][16]=a13;
+  if (res[0]!=0) res[0][17]=a13;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int planar3_Jdot(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f13(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int planar3_Jdot_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void planar3_Jdot_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void planar3_Jdot_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void planar3_Jdot_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int planar3_Jdot_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int planar3_Jdot_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real planar3_Jdot_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* planar3_Jdot_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "qd";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* planar3_Jdot_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "Jdot";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* planar3_Jdot_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* planar3_Jdot_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s8;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int planar3_Jdot_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int planar3_Jdot_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* planar3_Jdot_qd:(q[3],qd[3])->(Jdot_qd[6]) */
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
   a0=arg[0]? arg[0][0] : 0;
   a1=cos(a0);
@@ -3175,7 +3338,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int planar3_Jdot_qd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int planar3_Jdot_qd_checkout(void) {
@@ -3249,243 +3412,438 @@ CASADI_SYMBOL_EXPORT int planar3_Jdot_qd_work_bytes(casadi_int *sz_arg, casadi_i
 
 
 
+#if defined(__GNUC__)
+#pragma GCC diagnostic pop
+#endif
+
+/* ---- the spec's parameter values, in the order of PLANAR3_THETA_NAMES ---- */
+const double PLANAR3_THETA[PLANAR3_N_THETA] = {
+  2,
+  1,
+  0,
+  0,
+  0.5,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0.00083333330000000001,
+  0.16708329999999999,
+  0.16708329999999999,
+  -0,
+  -0,
+  -0,
+  2,
+  1,
+  0,
+  0,
+  0.5,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0.00083333330000000001,
+  0.16708329999999999,
+  0.16708329999999999,
+  -0,
+  -0,
+  -0,
+  1,
+  0.25,
+  0,
+  0,
+  0.0625,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0.00041666670000000002,
+  0.021041669999999998,
+  0.021041669999999998,
+  -0,
+  -0,
+  -0,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0
+};
 
 /* ---- regdyn wrappers: plain arguments, stack work arrays, re-entrant ---- */
 int planar3_Y_eval(const double* q, const double* qd, const double* qdd, double* Y_out) {
-  const casadi_real* arg[3] = { q, qd, qdd };
-  casadi_real* res[1] = { Y_out };
+  const casadi_real* arg[3];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[17];
+  arg[0] = q;
+  arg[1] = qd;
+  arg[2] = qdd;
+  res[0] = Y_out;
   return planar3_Y(arg, res, iw, w, 0);
 }
 
-int planar3_Y_batch(long long N, const double* q, const double* qd, const double* qdd, double* Y_out) {
+int planar3_Y_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* qdd, long long qdd_stride, double* Y_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = planar3_Y_eval(q + k * 3, qd + k * 3, qdd + k * 3, Y_out + k * 171);
+    int ret = planar3_Y_eval(q + k * q_stride, qd + k * qd_stride, qdd + k * qdd_stride, Y_out + k * 171LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int planar3_Y_batch(long long N, const double* q, const double* qd, const double* qdd, double* Y_out) {
+  return planar3_Y_strided(N, q, 3LL, qd, 3LL, qdd, 3LL, Y_out);
 }
 
 int planar3_Y_sl_eval(const double* q, const double* qd, const double* qd_r, const double* qdd_r, double* Y_sl_out) {
-  const casadi_real* arg[4] = { q, qd, qd_r, qdd_r };
-  casadi_real* res[1] = { Y_sl_out };
+  const casadi_real* arg[4];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[17];
+  arg[0] = q;
+  arg[1] = qd;
+  arg[2] = qd_r;
+  arg[3] = qdd_r;
+  res[0] = Y_sl_out;
   return planar3_Y_sl(arg, res, iw, w, 0);
 }
 
-int planar3_Y_sl_batch(long long N, const double* q, const double* qd, const double* qd_r, const double* qdd_r, double* Y_sl_out) {
+int planar3_Y_sl_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* qd_r, long long qd_r_stride, const double* qdd_r, long long qdd_r_stride, double* Y_sl_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = planar3_Y_sl_eval(q + k * 3, qd + k * 3, qd_r + k * 3, qdd_r + k * 3, Y_sl_out + k * 171);
+    int ret = planar3_Y_sl_eval(q + k * q_stride, qd + k * qd_stride, qd_r + k * qd_r_stride, qdd_r + k * qdd_r_stride, Y_sl_out + k * 171LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int planar3_Y_sl_batch(long long N, const double* q, const double* qd, const double* qd_r, const double* qdd_r, double* Y_sl_out) {
+  return planar3_Y_sl_strided(N, q, 3LL, qd, 3LL, qd_r, 3LL, qdd_r, 3LL, Y_sl_out);
 }
 
 int planar3_W_eval(const double* q, const double* qd, double* W_out) {
-  const casadi_real* arg[2] = { q, qd };
-  casadi_real* res[1] = { W_out };
+  const casadi_real* arg[2];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[13];
+  arg[0] = q;
+  arg[1] = qd;
+  res[0] = W_out;
   return planar3_W(arg, res, iw, w, 0);
 }
 
-int planar3_W_batch(long long N, const double* q, const double* qd, double* W_out) {
+int planar3_W_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, double* W_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = planar3_W_eval(q + k * 3, qd + k * 3, W_out + k * 171);
+    int ret = planar3_W_eval(q + k * q_stride, qd + k * qd_stride, W_out + k * 171LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int planar3_W_batch(long long N, const double* q, const double* qd, double* W_out) {
+  return planar3_W_strided(N, q, 3LL, qd, 3LL, W_out);
 }
 
 int planar3_Y_base_eval(const double* q, const double* qd, const double* qdd, double* Y_base_out) {
-  const casadi_real* arg[3] = { q, qd, qdd };
-  casadi_real* res[1] = { Y_base_out };
+  const casadi_real* arg[3];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[17];
+  arg[0] = q;
+  arg[1] = qd;
+  arg[2] = qdd;
+  res[0] = Y_base_out;
   return planar3_Y_base(arg, res, iw, w, 0);
 }
 
-int planar3_Y_base_batch(long long N, const double* q, const double* qd, const double* qdd, double* Y_base_out) {
+int planar3_Y_base_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* qdd, long long qdd_stride, double* Y_base_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = planar3_Y_base_eval(q + k * 3, qd + k * 3, qdd + k * 3, Y_base_out + k * 51);
+    int ret = planar3_Y_base_eval(q + k * q_stride, qd + k * qd_stride, qdd + k * qdd_stride, Y_base_out + k * 51LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int planar3_Y_base_batch(long long N, const double* q, const double* qd, const double* qdd, double* Y_base_out) {
+  return planar3_Y_base_strided(N, q, 3LL, qd, 3LL, qdd, 3LL, Y_base_out);
 }
 
 int planar3_Y_k_eval(const double* q, const double* qd, const double* qdd, double* Y_k_out) {
-  const casadi_real* arg[3] = { q, qd, qdd };
-  casadi_real* res[1] = { Y_k_out };
+  const casadi_real* arg[3];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[13];
+  arg[0] = q;
+  arg[1] = qd;
+  arg[2] = qdd;
+  res[0] = Y_k_out;
   return planar3_Y_k(arg, res, iw, w, 0);
 }
 
-int planar3_Y_k_batch(long long N, const double* q, const double* qd, const double* qdd, double* Y_k_out) {
+int planar3_Y_k_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* qdd, long long qdd_stride, double* Y_k_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = planar3_Y_k_eval(q + k * 3, qd + k * 3, qdd + k * 3, Y_k_out + k * 141);
+    int ret = planar3_Y_k_eval(q + k * q_stride, qd + k * qd_stride, qdd + k * qdd_stride, Y_k_out + k * 141LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int planar3_Y_k_batch(long long N, const double* q, const double* qd, const double* qdd, double* Y_k_out) {
+  return planar3_Y_k_strided(N, q, 3LL, qd, 3LL, qdd, 3LL, Y_k_out);
 }
 
 int planar3_Y_u_eval(const double* q, const double* qd, const double* qdd, double* Y_u_out) {
-  const casadi_real* arg[3] = { q, qd, qdd };
-  casadi_real* res[1] = { Y_u_out };
+  const casadi_real* arg[3];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[13];
+  arg[0] = q;
+  arg[1] = qd;
+  arg[2] = qdd;
+  res[0] = Y_u_out;
   return planar3_Y_u(arg, res, iw, w, 0);
 }
 
-int planar3_Y_u_batch(long long N, const double* q, const double* qd, const double* qdd, double* Y_u_out) {
+int planar3_Y_u_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* qdd, long long qdd_stride, double* Y_u_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = planar3_Y_u_eval(q + k * 3, qd + k * 3, qdd + k * 3, Y_u_out + k * 30);
+    int ret = planar3_Y_u_eval(q + k * q_stride, qd + k * qd_stride, qdd + k * qdd_stride, Y_u_out + k * 30LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int planar3_Y_u_batch(long long N, const double* q, const double* qd, const double* qdd, double* Y_u_out) {
+  return planar3_Y_u_strided(N, q, 3LL, qd, 3LL, qdd, 3LL, Y_u_out);
 }
 
 int planar3_H_eval(const double* q, const double* theta, double* H_out) {
-  const casadi_real* arg[2] = { q, theta };
-  casadi_real* res[1] = { H_out };
+  const casadi_real* arg[2];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[17];
+  arg[0] = q;
+  arg[1] = theta;
+  res[0] = H_out;
   return planar3_H(arg, res, iw, w, 0);
 }
 
-int planar3_H_batch(long long N, const double* q, const double* theta, double* H_out) {
+int planar3_H_strided(long long N, const double* q, long long q_stride, const double* theta, long long theta_stride, double* H_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = planar3_H_eval(q + k * 3, theta + k * 57, H_out + k * 9);
+    int ret = planar3_H_eval(q + k * q_stride, theta + k * theta_stride, H_out + k * 9LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int planar3_H_batch(long long N, const double* q, const double* theta, double* H_out) {
+  return planar3_H_strided(N, q, 3LL, theta, 57LL, H_out);
 }
 
 int planar3_C_eval(const double* q, const double* qd, const double* theta, double* C_out) {
-  const casadi_real* arg[3] = { q, qd, theta };
-  casadi_real* res[1] = { C_out };
+  const casadi_real* arg[3];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[22];
+  arg[0] = q;
+  arg[1] = qd;
+  arg[2] = theta;
+  res[0] = C_out;
   return planar3_C(arg, res, iw, w, 0);
 }
 
-int planar3_C_batch(long long N, const double* q, const double* qd, const double* theta, double* C_out) {
+int planar3_C_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* theta, long long theta_stride, double* C_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = planar3_C_eval(q + k * 3, qd + k * 3, theta + k * 57, C_out + k * 9);
+    int ret = planar3_C_eval(q + k * q_stride, qd + k * qd_stride, theta + k * theta_stride, C_out + k * 9LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int planar3_C_batch(long long N, const double* q, const double* qd, const double* theta, double* C_out) {
+  return planar3_C_strided(N, q, 3LL, qd, 3LL, theta, 57LL, C_out);
 }
 
 int planar3_g_eval(const double* q, const double* theta, double* g_out) {
-  const casadi_real* arg[2] = { q, theta };
-  casadi_real* res[1] = { g_out };
+  const casadi_real* arg[2];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[15];
+  arg[0] = q;
+  arg[1] = theta;
+  res[0] = g_out;
   return planar3_g(arg, res, iw, w, 0);
 }
 
-int planar3_g_batch(long long N, const double* q, const double* theta, double* g_out) {
+int planar3_g_strided(long long N, const double* q, long long q_stride, const double* theta, long long theta_stride, double* g_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = planar3_g_eval(q + k * 3, theta + k * 57, g_out + k * 3);
+    int ret = planar3_g_eval(q + k * q_stride, theta + k * theta_stride, g_out + k * 3LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int planar3_g_batch(long long N, const double* q, const double* theta, double* g_out) {
+  return planar3_g_strided(N, q, 3LL, theta, 57LL, g_out);
 }
 
 int planar3_tau_eval(const double* q, const double* qd, const double* qdd, const double* theta, double* tau_out) {
-  const casadi_real* arg[4] = { q, qd, qdd, theta };
-  casadi_real* res[1] = { tau_out };
+  const casadi_real* arg[4];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[29];
+  arg[0] = q;
+  arg[1] = qd;
+  arg[2] = qdd;
+  arg[3] = theta;
+  res[0] = tau_out;
   return planar3_tau(arg, res, iw, w, 0);
 }
 
-int planar3_tau_batch(long long N, const double* q, const double* qd, const double* qdd, const double* theta, double* tau_out) {
+int planar3_tau_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* qdd, long long qdd_stride, const double* theta, long long theta_stride, double* tau_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = planar3_tau_eval(q + k * 3, qd + k * 3, qdd + k * 3, theta + k * 57, tau_out + k * 3);
+    int ret = planar3_tau_eval(q + k * q_stride, qd + k * qd_stride, qdd + k * qdd_stride, theta + k * theta_stride, tau_out + k * 3LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int planar3_tau_batch(long long N, const double* q, const double* qd, const double* qdd, const double* theta, double* tau_out) {
+  return planar3_tau_strided(N, q, 3LL, qd, 3LL, qdd, 3LL, theta, 57LL, tau_out);
 }
 
 int planar3_qdd_eval(const double* q, const double* qd, const double* tau, const double* theta, double* qdd_out) {
-  const casadi_real* arg[4] = { q, qd, tau, theta };
-  casadi_real* res[1] = { qdd_out };
+  const casadi_real* arg[4];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[37];
+  arg[0] = q;
+  arg[1] = qd;
+  arg[2] = tau;
+  arg[3] = theta;
+  res[0] = qdd_out;
   return planar3_qdd(arg, res, iw, w, 0);
 }
 
-int planar3_qdd_batch(long long N, const double* q, const double* qd, const double* tau, const double* theta, double* qdd_out) {
+int planar3_qdd_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* tau, long long tau_stride, const double* theta, long long theta_stride, double* qdd_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = planar3_qdd_eval(q + k * 3, qd + k * 3, tau + k * 3, theta + k * 57, qdd_out + k * 3);
+    int ret = planar3_qdd_eval(q + k * q_stride, qd + k * qd_stride, tau + k * tau_stride, theta + k * theta_stride, qdd_out + k * 3LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int planar3_qdd_batch(long long N, const double* q, const double* qd, const double* tau, const double* theta, double* qdd_out) {
+  return planar3_qdd_strided(N, q, 3LL, qd, 3LL, tau, 3LL, theta, 57LL, qdd_out);
 }
 
 int planar3_fk_eval(const double* q, double* T_out) {
-  const casadi_real* arg[1] = { q };
-  casadi_real* res[1] = { T_out };
+  const casadi_real* arg[1];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[8];
+  arg[0] = q;
+  res[0] = T_out;
   return planar3_fk(arg, res, iw, w, 0);
 }
 
-int planar3_fk_batch(long long N, const double* q, double* T_out) {
+int planar3_fk_strided(long long N, const double* q, long long q_stride, double* T_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = planar3_fk_eval(q + k * 3, T_out + k * 16);
+    int ret = planar3_fk_eval(q + k * q_stride, T_out + k * 16LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int planar3_fk_batch(long long N, const double* q, double* T_out) {
+  return planar3_fk_strided(N, q, 3LL, T_out);
 }
 
 int planar3_J_eval(const double* q, double* J_out) {
-  const casadi_real* arg[1] = { q };
-  casadi_real* res[1] = { J_out };
+  const casadi_real* arg[1];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[10];
+  arg[0] = q;
+  res[0] = J_out;
   return planar3_J(arg, res, iw, w, 0);
 }
 
-int planar3_J_batch(long long N, const double* q, double* J_out) {
+int planar3_J_strided(long long N, const double* q, long long q_stride, double* J_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = planar3_J_eval(q + k * 3, J_out + k * 18);
+    int ret = planar3_J_eval(q + k * q_stride, J_out + k * 18LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int planar3_J_batch(long long N, const double* q, double* J_out) {
+  return planar3_J_strided(N, q, 3LL, J_out);
+}
+
+int planar3_Jdot_eval(const double* q, const double* qd, double* Jdot_out) {
+  const casadi_real* arg[2];
+  casadi_real* res[1];
+  casadi_int iw[1];
+  casadi_real w[14];
+  arg[0] = q;
+  arg[1] = qd;
+  res[0] = Jdot_out;
+  return planar3_Jdot(arg, res, iw, w, 0);
+}
+
+int planar3_Jdot_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, double* Jdot_out) {
+  long long k;
+  for (k = 0; k < N; ++k) {
+    int ret = planar3_Jdot_eval(q + k * q_stride, qd + k * qd_stride, Jdot_out + k * 18LL);
+    if (ret) return ret;
+  }
+  return 0;
+}
+
+int planar3_Jdot_batch(long long N, const double* q, const double* qd, double* Jdot_out) {
+  return planar3_Jdot_strided(N, q, 3LL, qd, 3LL, Jdot_out);
 }
 
 int planar3_Jdot_qd_eval(const double* q, const double* qd, double* Jdot_qd_out) {
-  const casadi_real* arg[2] = { q, qd };
-  casadi_real* res[1] = { Jdot_qd_out };
+  const casadi_real* arg[2];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[10];
+  arg[0] = q;
+  arg[1] = qd;
+  res[0] = Jdot_qd_out;
   return planar3_Jdot_qd(arg, res, iw, w, 0);
 }
 
-int planar3_Jdot_qd_batch(long long N, const double* q, const double* qd, double* Jdot_qd_out) {
+int planar3_Jdot_qd_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, double* Jdot_qd_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = planar3_Jdot_qd_eval(q + k * 3, qd + k * 3, Jdot_qd_out + k * 6);
+    int ret = planar3_Jdot_qd_eval(q + k * q_stride, qd + k * qd_stride, Jdot_qd_out + k * 6LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int planar3_Jdot_qd_batch(long long N, const double* q, const double* qd, double* Jdot_qd_out) {
+  return planar3_Jdot_qd_strided(N, q, 3LL, qd, 3LL, Jdot_qd_out);
 }
 

@@ -24,191 +24,313 @@ theta_base = robot.theta_base
 
 
 def Y(q, qd, qdd):
-    """regressor (2.21): Y theta = tau.
+    """Regressor (2.21), (2.106): Y theta = tau (puma3_planar).
 
     Args:
-        q: shape (3,).
-        qd: shape (3,).
-        qdd: shape (3,).
+        q: joint positions, rad (m for prismatic joints), shape (3,) or (N, 3) [n = 3].
+        qd: joint velocities, rad/s (m/s), shape (3,) or (N, 3) [n = 3].
+        qdd: joint accelerations, rad/s^2 (m/s^2), shape (3,) or (N, 3) [n = 3].
 
     Returns:
-        Y, shape (3, 57).
+        Y: a fresh array of shape (3, 57), or (N, 3, 57) for batched inputs; entries in the
+            units that make Y theta a torque (N m / N).
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: puma3_planar_Y_eval / puma3_planar_Y_batch / puma3_planar_Y_strided in
+        puma3_planar_dynamics.c.
     """
     return robot.Y(q, qd, qdd)
 
 
 def Y_sl(q, qd, qd_r, qdd_r):
-    """Slotine-Li regressor (1.33): Y_sl theta = H qdd_r + C(q, qd) qd_r + g + Fv qd + Fc sign(qd) (friction at the measured qd).
+    """Slotine-Li regressor (1.33): Y_sl theta = H qdd_r + C(q, qd) qd_r + g + Fv qd + Fc sign(qd)
+        (friction at the measured qd) (puma3_planar).
 
     Args:
-        q: shape (3,).
-        qd: shape (3,).
-        qd_r: shape (3,).
-        qdd_r: shape (3,).
+        q: joint positions, rad (m for prismatic joints), shape (3,) or (N, 3) [n = 3].
+        qd: joint velocities, rad/s (m/s), shape (3,) or (N, 3) [n = 3].
+        qd_r: reference velocities, rad/s (m/s), shape (3,) or (N, 3) [n = 3].
+        qdd_r: reference accelerations, rad/s^2 (m/s^2), shape (3,) or (N, 3) [n = 3].
 
     Returns:
-        Y_sl, shape (3, 57).
+        Y_sl: a fresh array of shape (3, 57), or (N, 3, 57) for batched inputs; entries in the
+            units that make Y theta a torque (N m / N).
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: puma3_planar_Y_sl_eval / puma3_planar_Y_sl_batch / puma3_planar_Y_sl_strided in
+        puma3_planar_dynamics.c.
     """
     return robot.Y_sl(q, qd, qd_r, qdd_r)
 
 
 def W(q, qd):
-    """momentum regressor (2.51): W theta = H qd.
+    """Momentum regressor (2.51): W theta = H qd (puma3_planar).
 
     Args:
-        q: shape (3,).
-        qd: shape (3,).
+        q: joint positions, rad (m for prismatic joints), shape (3,) or (N, 3) [n = 3].
+        qd: joint velocities, rad/s (m/s), shape (3,) or (N, 3) [n = 3].
 
     Returns:
-        W, shape (3, 57).
+        W: a fresh array of shape (3, 57), or (N, 3, 57) for batched inputs; entries that make W
+            theta a momentum (kg m^2/s).
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: puma3_planar_W_eval / puma3_planar_W_batch / puma3_planar_W_strided in
+        puma3_planar_dynamics.c.
     """
     return robot.W(q, qd)
 
 
 def Y_base(q, qd, qdd):
-    """base regressor: Y_base theta_base = tau.
+    """Base regressor: Y_base theta_base = tau (puma3_planar).
 
     Args:
-        q: shape (3,).
-        qd: shape (3,).
-        qdd: shape (3,).
+        q: joint positions, rad (m for prismatic joints), shape (3,) or (N, 3) [n = 3].
+        qd: joint velocities, rad/s (m/s), shape (3,) or (N, 3) [n = 3].
+        qdd: joint accelerations, rad/s^2 (m/s^2), shape (3,) or (N, 3) [n = 3].
 
     Returns:
-        Y_base, shape (3, 17).
+        Y_base: a fresh array of shape (3, 17), or (N, 3, 17) for batched inputs; entries in the
+            units that make Y theta a torque (N m / N).
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: puma3_planar_Y_base_eval / puma3_planar_Y_base_batch / puma3_planar_Y_base_strided in
+        puma3_planar_dynamics.c.
     """
     return robot.Y_base(q, qd, qdd)
 
 
 def Y_k(q, qd, qdd):
-    """columns of Y for the known parameters (2.39).
+    """Columns of Y for the known parameters (2.39) (puma3_planar).
 
     Args:
-        q: shape (3,).
-        qd: shape (3,).
-        qdd: shape (3,).
+        q: joint positions, rad (m for prismatic joints), shape (3,) or (N, 3) [n = 3].
+        qd: joint velocities, rad/s (m/s), shape (3,) or (N, 3) [n = 3].
+        qdd: joint accelerations, rad/s^2 (m/s^2), shape (3,) or (N, 3) [n = 3].
 
     Returns:
-        Y_k, shape (3, 47).
+        Y_k: a fresh array of shape (3, 47), or (N, 3, 47) for batched inputs; entries in the
+            units that make Y theta a torque (N m / N).
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: puma3_planar_Y_k_eval / puma3_planar_Y_k_batch / puma3_planar_Y_k_strided in
+        puma3_planar_dynamics.c.
     """
     return robot.Y_k(q, qd, qdd)
 
 
 def Y_u(q, qd, qdd):
-    """columns of Y for the unknown parameters (2.40).
+    """Columns of Y for the unknown parameters (2.40) (puma3_planar).
 
     Args:
-        q: shape (3,).
-        qd: shape (3,).
-        qdd: shape (3,).
+        q: joint positions, rad (m for prismatic joints), shape (3,) or (N, 3) [n = 3].
+        qd: joint velocities, rad/s (m/s), shape (3,) or (N, 3) [n = 3].
+        qdd: joint accelerations, rad/s^2 (m/s^2), shape (3,) or (N, 3) [n = 3].
 
     Returns:
-        Y_u, shape (3, 10).
+        Y_u: a fresh array of shape (3, 10), or (N, 3, 10) for batched inputs; entries in the
+            units that make Y theta a torque (N m / N).
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: puma3_planar_Y_u_eval / puma3_planar_Y_u_batch / puma3_planar_Y_u_strided in
+        puma3_planar_dynamics.c.
     """
     return robot.Y_u(q, qd, qdd)
 
 
 def H(q, theta=None):
-    """mass matrix (2.14).
+    """Mass matrix (2.14) (puma3_planar).
 
     Args:
-        q: shape (3,).
-        theta: shape (57,), default: the spec's `theta`.
+        q: joint positions, rad (m for prismatic joints), shape (3,) or (N, 3) [n = 3].
+        theta: parameters in the thesis layout (2.97), order `theta_names`, SI units, shape
+            (57,) or (N, 57) [r = 57]; default None: the spec's `theta`.
 
     Returns:
-        H, shape (3, 3).
+        H: a fresh array of shape (3, 3), or (N, 3, 3) for batched inputs; kg m^2 (kg for
+            prismatic joints).
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: puma3_planar_H_eval / puma3_planar_H_batch / puma3_planar_H_strided in
+        puma3_planar_dynamics.c.
     """
     return robot.H(q, theta)
 
 
 def C(q, qd, theta=None):
-    """Coriolis matrix, Christoffel form (Hdot - 2C skew).
+    """Coriolis matrix, Christoffel form (2.20) (Hdot - 2C skew) (puma3_planar).
 
     Args:
-        q: shape (3,).
-        qd: shape (3,).
-        theta: shape (57,), default: the spec's `theta`.
+        q: joint positions, rad (m for prismatic joints), shape (3,) or (N, 3) [n = 3].
+        qd: joint velocities, rad/s (m/s), shape (3,) or (N, 3) [n = 3].
+        theta: parameters in the thesis layout (2.97), order `theta_names`, SI units, shape
+            (57,) or (N, 57) [r = 57]; default None: the spec's `theta`.
 
     Returns:
-        C, shape (3, 3).
+        C: a fresh array of shape (3, 3), or (N, 3, 3) for batched inputs; N m s (N s for
+            prismatic joints).
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: puma3_planar_C_eval / puma3_planar_C_batch / puma3_planar_C_strided in
+        puma3_planar_dynamics.c.
     """
     return robot.C(q, qd, theta)
 
 
 def g(q, theta=None):
-    """gravity torque.
+    """Gravity torque (2.20) (puma3_planar).
 
     Args:
-        q: shape (3,).
-        theta: shape (57,), default: the spec's `theta`.
+        q: joint positions, rad (m for prismatic joints), shape (3,) or (N, 3) [n = 3].
+        theta: parameters in the thesis layout (2.97), order `theta_names`, SI units, shape
+            (57,) or (N, 57) [r = 57]; default None: the spec's `theta`.
 
     Returns:
-        g, shape (3,).
+        g: a fresh array of shape (3,), or (N, 3) for batched inputs; N m (N).
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: puma3_planar_g_eval / puma3_planar_g_batch / puma3_planar_g_strided in
+        puma3_planar_dynamics.c.
     """
     return robot.g(q, theta)
 
 
 def tau(q, qd, qdd, theta=None):
-    """inverse dynamics: H qdd + C qd + g + friction.
+    """Inverse dynamics (2.20): H qdd + C qd + g + Fv qd + Fc sign(qd) (puma3_planar).
 
     Args:
-        q: shape (3,).
-        qd: shape (3,).
-        qdd: shape (3,).
-        theta: shape (57,), default: the spec's `theta`.
+        q: joint positions, rad (m for prismatic joints), shape (3,) or (N, 3) [n = 3].
+        qd: joint velocities, rad/s (m/s), shape (3,) or (N, 3) [n = 3].
+        qdd: joint accelerations, rad/s^2 (m/s^2), shape (3,) or (N, 3) [n = 3].
+        theta: parameters in the thesis layout (2.97), order `theta_names`, SI units, shape
+            (57,) or (N, 57) [r = 57]; default None: the spec's `theta`.
 
     Returns:
-        tau, shape (3,).
+        tau: a fresh array of shape (3,), or (N, 3) for batched inputs; N m (N).
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: puma3_planar_tau_eval / puma3_planar_tau_batch / puma3_planar_tau_strided in
+        puma3_planar_dynamics.c.
     """
     return robot.tau(q, qd, qdd, theta)
 
 
 def qdd(q, qd, tau, theta=None):
-    """forward dynamics: solves H qdd = tau - C qd - g - friction.
+    """Forward dynamics: solves H qdd = tau - C qd - g - Fv qd + Fc sign(qd) (puma3_planar).
 
     Args:
-        q: shape (3,).
-        qd: shape (3,).
-        tau: shape (3,).
-        theta: shape (57,), default: the spec's `theta`.
+        q: joint positions, rad (m for prismatic joints), shape (3,) or (N, 3) [n = 3].
+        qd: joint velocities, rad/s (m/s), shape (3,) or (N, 3) [n = 3].
+        tau: joint torques, N m (N for prismatic joints), shape (3,) or (N, 3) [n = 3].
+        theta: parameters in the thesis layout (2.97), order `theta_names`, SI units, shape
+            (57,) or (N, 57) [r = 57]; default None: the spec's `theta`.
 
     Returns:
-        qdd, shape (3,).
+        qdd: a fresh array of shape (3,), or (N, 3) for batched inputs; rad/s^2 (m/s^2).
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: puma3_planar_qdd_eval / puma3_planar_qdd_batch / puma3_planar_qdd_strided in
+        puma3_planar_dynamics.c.
     """
     return robot.qdd(q, qd, tau, theta)
 
 
 def fk(q):
-    """pose of the last link frame in the base frame (4x4 homogeneous).
+    """Pose of the tool frame in the base frame (4x4 homogeneous) (puma3_planar).
 
     Args:
-        q: shape (3,).
+        q: joint positions, rad (m for prismatic joints), shape (3,) or (N, 3) [n = 3].
 
     Returns:
-        T, shape (4, 4).
+        T: a fresh array of shape (4, 4), or (N, 4, 4) for batched inputs; rotation and position
+            (m) of the tool frame, base frame.
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: puma3_planar_fk_eval / puma3_planar_fk_batch / puma3_planar_fk_strided in
+        puma3_planar_dynamics.c.
     """
     return robot.fk(q)
 
 
 def J(q):
-    """Jacobian [v; w] of the last link frame's origin, base axes.
+    """Jacobian [v; w] of the tool frame's origin, base axes (puma3_planar).
 
     Args:
-        q: shape (3,).
+        q: joint positions, rad (m for prismatic joints), shape (3,) or (N, 3) [n = 3].
 
     Returns:
-        J, shape (6, 3).
+        J: a fresh array of shape (6, 3), or (N, 6, 3) for batched inputs; rows [v (m/s); w
+            (rad/s)] per unit joint velocity.
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: puma3_planar_J_eval / puma3_planar_J_batch / puma3_planar_J_strided in
+        puma3_planar_dynamics.c.
     """
     return robot.J(q)
 
 
-def Jdot_qd(q, qd):
-    """Jdot qd (classical acceleration at qdd = 0), base axes.
+def Jdot(q, qd):
+    """Time derivative of J along qd (xdd = J qdd + Jdot qd, (3.2)), base axes (puma3_planar).
 
     Args:
-        q: shape (3,).
-        qd: shape (3,).
+        q: joint positions, rad (m for prismatic joints), shape (3,) or (N, 3) [n = 3].
+        qd: joint velocities, rad/s (m/s), shape (3,) or (N, 3) [n = 3].
 
     Returns:
-        Jdot_qd, shape (6,).
+        Jdot: a fresh array of shape (6, 3), or (N, 6, 3) for batched inputs; rows [m/s^2;
+            rad/s^2] per unit joint velocity.
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: puma3_planar_Jdot_eval / puma3_planar_Jdot_batch / puma3_planar_Jdot_strided in
+        puma3_planar_dynamics.c.
+    """
+    return robot.Jdot(q, qd)
+
+
+def Jdot_qd(q, qd):
+    """Jdot qd (classical acceleration of the tool frame's origin at qdd = 0), base axes
+        (puma3_planar).
+
+    Args:
+        q: joint positions, rad (m for prismatic joints), shape (3,) or (N, 3) [n = 3].
+        qd: joint velocities, rad/s (m/s), shape (3,) or (N, 3) [n = 3].
+
+    Returns:
+        Jdot_qd: a fresh array of shape (6,), or (N, 6) for batched inputs; [linear (m/s^2);
+            angular (rad/s^2)].
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: puma3_planar_Jdot_qd_eval / puma3_planar_Jdot_qd_batch / puma3_planar_Jdot_qd_strided in
+        puma3_planar_dynamics.c.
     """
     return robot.Jdot_qd(q, qd)

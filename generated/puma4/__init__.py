@@ -24,191 +24,297 @@ theta_base = robot.theta_base
 
 
 def Y(q, qd, qdd):
-    """regressor (2.21): Y theta = tau.
+    """Regressor (2.21), (2.106): Y theta = tau (puma4).
 
     Args:
-        q: shape (4,).
-        qd: shape (4,).
-        qdd: shape (4,).
+        q: joint positions, rad (m for prismatic joints), shape (4,) or (N, 4) [n = 4].
+        qd: joint velocities, rad/s (m/s), shape (4,) or (N, 4) [n = 4].
+        qdd: joint accelerations, rad/s^2 (m/s^2), shape (4,) or (N, 4) [n = 4].
 
     Returns:
-        Y, shape (4, 92).
+        Y: a fresh array of shape (4, 92), or (N, 4, 92) for batched inputs; entries in the
+            units that make Y theta a torque (N m / N).
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: puma4_Y_eval / puma4_Y_batch / puma4_Y_strided in puma4_dynamics.c.
     """
     return robot.Y(q, qd, qdd)
 
 
 def Y_sl(q, qd, qd_r, qdd_r):
-    """Slotine-Li regressor (1.33): Y_sl theta = H qdd_r + C(q, qd) qd_r + g + Fv qd + Fc sign(qd) (friction at the measured qd).
+    """Slotine-Li regressor (1.33): Y_sl theta = H qdd_r + C(q, qd) qd_r + g + Fv qd + Fc sign(qd)
+        (friction at the measured qd) (puma4).
 
     Args:
-        q: shape (4,).
-        qd: shape (4,).
-        qd_r: shape (4,).
-        qdd_r: shape (4,).
+        q: joint positions, rad (m for prismatic joints), shape (4,) or (N, 4) [n = 4].
+        qd: joint velocities, rad/s (m/s), shape (4,) or (N, 4) [n = 4].
+        qd_r: reference velocities, rad/s (m/s), shape (4,) or (N, 4) [n = 4].
+        qdd_r: reference accelerations, rad/s^2 (m/s^2), shape (4,) or (N, 4) [n = 4].
 
     Returns:
-        Y_sl, shape (4, 92).
+        Y_sl: a fresh array of shape (4, 92), or (N, 4, 92) for batched inputs; entries in the
+            units that make Y theta a torque (N m / N).
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: puma4_Y_sl_eval / puma4_Y_sl_batch / puma4_Y_sl_strided in puma4_dynamics.c.
     """
     return robot.Y_sl(q, qd, qd_r, qdd_r)
 
 
 def W(q, qd):
-    """momentum regressor (2.51): W theta = H qd.
+    """Momentum regressor (2.51): W theta = H qd (puma4).
 
     Args:
-        q: shape (4,).
-        qd: shape (4,).
+        q: joint positions, rad (m for prismatic joints), shape (4,) or (N, 4) [n = 4].
+        qd: joint velocities, rad/s (m/s), shape (4,) or (N, 4) [n = 4].
 
     Returns:
-        W, shape (4, 92).
+        W: a fresh array of shape (4, 92), or (N, 4, 92) for batched inputs; entries that make W
+            theta a momentum (kg m^2/s).
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: puma4_W_eval / puma4_W_batch / puma4_W_strided in puma4_dynamics.c.
     """
     return robot.W(q, qd)
 
 
 def Y_base(q, qd, qdd):
-    """base regressor: Y_base theta_base = tau.
+    """Base regressor: Y_base theta_base = tau (puma4).
 
     Args:
-        q: shape (4,).
-        qd: shape (4,).
-        qdd: shape (4,).
+        q: joint positions, rad (m for prismatic joints), shape (4,) or (N, 4) [n = 4].
+        qd: joint velocities, rad/s (m/s), shape (4,) or (N, 4) [n = 4].
+        qdd: joint accelerations, rad/s^2 (m/s^2), shape (4,) or (N, 4) [n = 4].
 
     Returns:
-        Y_base, shape (4, 32).
+        Y_base: a fresh array of shape (4, 32), or (N, 4, 32) for batched inputs; entries in the
+            units that make Y theta a torque (N m / N).
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: puma4_Y_base_eval / puma4_Y_base_batch / puma4_Y_base_strided in puma4_dynamics.c.
     """
     return robot.Y_base(q, qd, qdd)
 
 
 def Y_k(q, qd, qdd):
-    """columns of Y for the known parameters (2.39).
+    """Columns of Y for the known parameters (2.39) (puma4).
 
     Args:
-        q: shape (4,).
-        qd: shape (4,).
-        qdd: shape (4,).
+        q: joint positions, rad (m for prismatic joints), shape (4,) or (N, 4) [n = 4].
+        qd: joint velocities, rad/s (m/s), shape (4,) or (N, 4) [n = 4].
+        qdd: joint accelerations, rad/s^2 (m/s^2), shape (4,) or (N, 4) [n = 4].
 
     Returns:
-        Y_k, shape (4, 82).
+        Y_k: a fresh array of shape (4, 82), or (N, 4, 82) for batched inputs; entries in the
+            units that make Y theta a torque (N m / N).
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: puma4_Y_k_eval / puma4_Y_k_batch / puma4_Y_k_strided in puma4_dynamics.c.
     """
     return robot.Y_k(q, qd, qdd)
 
 
 def Y_u(q, qd, qdd):
-    """columns of Y for the unknown parameters (2.40).
+    """Columns of Y for the unknown parameters (2.40) (puma4).
 
     Args:
-        q: shape (4,).
-        qd: shape (4,).
-        qdd: shape (4,).
+        q: joint positions, rad (m for prismatic joints), shape (4,) or (N, 4) [n = 4].
+        qd: joint velocities, rad/s (m/s), shape (4,) or (N, 4) [n = 4].
+        qdd: joint accelerations, rad/s^2 (m/s^2), shape (4,) or (N, 4) [n = 4].
 
     Returns:
-        Y_u, shape (4, 10).
+        Y_u: a fresh array of shape (4, 10), or (N, 4, 10) for batched inputs; entries in the
+            units that make Y theta a torque (N m / N).
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: puma4_Y_u_eval / puma4_Y_u_batch / puma4_Y_u_strided in puma4_dynamics.c.
     """
     return robot.Y_u(q, qd, qdd)
 
 
 def H(q, theta=None):
-    """mass matrix (2.14).
+    """Mass matrix (2.14) (puma4).
 
     Args:
-        q: shape (4,).
-        theta: shape (92,), default: the spec's `theta`.
+        q: joint positions, rad (m for prismatic joints), shape (4,) or (N, 4) [n = 4].
+        theta: parameters in the thesis layout (2.97), order `theta_names`, SI units, shape
+            (92,) or (N, 92) [r = 92]; default None: the spec's `theta`.
 
     Returns:
-        H, shape (4, 4).
+        H: a fresh array of shape (4, 4), or (N, 4, 4) for batched inputs; kg m^2 (kg for
+            prismatic joints).
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: puma4_H_eval / puma4_H_batch / puma4_H_strided in puma4_dynamics.c.
     """
     return robot.H(q, theta)
 
 
 def C(q, qd, theta=None):
-    """Coriolis matrix, Christoffel form (Hdot - 2C skew).
+    """Coriolis matrix, Christoffel form (2.20) (Hdot - 2C skew) (puma4).
 
     Args:
-        q: shape (4,).
-        qd: shape (4,).
-        theta: shape (92,), default: the spec's `theta`.
+        q: joint positions, rad (m for prismatic joints), shape (4,) or (N, 4) [n = 4].
+        qd: joint velocities, rad/s (m/s), shape (4,) or (N, 4) [n = 4].
+        theta: parameters in the thesis layout (2.97), order `theta_names`, SI units, shape
+            (92,) or (N, 92) [r = 92]; default None: the spec's `theta`.
 
     Returns:
-        C, shape (4, 4).
+        C: a fresh array of shape (4, 4), or (N, 4, 4) for batched inputs; N m s (N s for
+            prismatic joints).
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: puma4_C_eval / puma4_C_batch / puma4_C_strided in puma4_dynamics.c.
     """
     return robot.C(q, qd, theta)
 
 
 def g(q, theta=None):
-    """gravity torque.
+    """Gravity torque (2.20) (puma4).
 
     Args:
-        q: shape (4,).
-        theta: shape (92,), default: the spec's `theta`.
+        q: joint positions, rad (m for prismatic joints), shape (4,) or (N, 4) [n = 4].
+        theta: parameters in the thesis layout (2.97), order `theta_names`, SI units, shape
+            (92,) or (N, 92) [r = 92]; default None: the spec's `theta`.
 
     Returns:
-        g, shape (4,).
+        g: a fresh array of shape (4,), or (N, 4) for batched inputs; N m (N).
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: puma4_g_eval / puma4_g_batch / puma4_g_strided in puma4_dynamics.c.
     """
     return robot.g(q, theta)
 
 
 def tau(q, qd, qdd, theta=None):
-    """inverse dynamics: H qdd + C qd + g + friction.
+    """Inverse dynamics (2.20): H qdd + C qd + g + Fv qd + Fc sign(qd) (puma4).
 
     Args:
-        q: shape (4,).
-        qd: shape (4,).
-        qdd: shape (4,).
-        theta: shape (92,), default: the spec's `theta`.
+        q: joint positions, rad (m for prismatic joints), shape (4,) or (N, 4) [n = 4].
+        qd: joint velocities, rad/s (m/s), shape (4,) or (N, 4) [n = 4].
+        qdd: joint accelerations, rad/s^2 (m/s^2), shape (4,) or (N, 4) [n = 4].
+        theta: parameters in the thesis layout (2.97), order `theta_names`, SI units, shape
+            (92,) or (N, 92) [r = 92]; default None: the spec's `theta`.
 
     Returns:
-        tau, shape (4,).
+        tau: a fresh array of shape (4,), or (N, 4) for batched inputs; N m (N).
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: puma4_tau_eval / puma4_tau_batch / puma4_tau_strided in puma4_dynamics.c.
     """
     return robot.tau(q, qd, qdd, theta)
 
 
 def qdd(q, qd, tau, theta=None):
-    """forward dynamics: solves H qdd = tau - C qd - g - friction.
+    """Forward dynamics: solves H qdd = tau - C qd - g - Fv qd + Fc sign(qd) (puma4).
 
     Args:
-        q: shape (4,).
-        qd: shape (4,).
-        tau: shape (4,).
-        theta: shape (92,), default: the spec's `theta`.
+        q: joint positions, rad (m for prismatic joints), shape (4,) or (N, 4) [n = 4].
+        qd: joint velocities, rad/s (m/s), shape (4,) or (N, 4) [n = 4].
+        tau: joint torques, N m (N for prismatic joints), shape (4,) or (N, 4) [n = 4].
+        theta: parameters in the thesis layout (2.97), order `theta_names`, SI units, shape
+            (92,) or (N, 92) [r = 92]; default None: the spec's `theta`.
 
     Returns:
-        qdd, shape (4,).
+        qdd: a fresh array of shape (4,), or (N, 4) for batched inputs; rad/s^2 (m/s^2).
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: puma4_qdd_eval / puma4_qdd_batch / puma4_qdd_strided in puma4_dynamics.c.
     """
     return robot.qdd(q, qd, tau, theta)
 
 
 def fk(q):
-    """pose of the last link frame in the base frame (4x4 homogeneous).
+    """Pose of the tool frame in the base frame (4x4 homogeneous) (puma4).
 
     Args:
-        q: shape (4,).
+        q: joint positions, rad (m for prismatic joints), shape (4,) or (N, 4) [n = 4].
 
     Returns:
-        T, shape (4, 4).
+        T: a fresh array of shape (4, 4), or (N, 4, 4) for batched inputs; rotation and position
+            (m) of the tool frame, base frame.
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: puma4_fk_eval / puma4_fk_batch / puma4_fk_strided in puma4_dynamics.c.
     """
     return robot.fk(q)
 
 
 def J(q):
-    """Jacobian [v; w] of the last link frame's origin, base axes.
+    """Jacobian [v; w] of the tool frame's origin, base axes (puma4).
 
     Args:
-        q: shape (4,).
+        q: joint positions, rad (m for prismatic joints), shape (4,) or (N, 4) [n = 4].
 
     Returns:
-        J, shape (6, 4).
+        J: a fresh array of shape (6, 4), or (N, 6, 4) for batched inputs; rows [v (m/s); w
+            (rad/s)] per unit joint velocity.
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: puma4_J_eval / puma4_J_batch / puma4_J_strided in puma4_dynamics.c.
     """
     return robot.J(q)
 
 
-def Jdot_qd(q, qd):
-    """Jdot qd (classical acceleration at qdd = 0), base axes.
+def Jdot(q, qd):
+    """Time derivative of J along qd (xdd = J qdd + Jdot qd, (3.2)), base axes (puma4).
 
     Args:
-        q: shape (4,).
-        qd: shape (4,).
+        q: joint positions, rad (m for prismatic joints), shape (4,) or (N, 4) [n = 4].
+        qd: joint velocities, rad/s (m/s), shape (4,) or (N, 4) [n = 4].
 
     Returns:
-        Jdot_qd, shape (6,).
+        Jdot: a fresh array of shape (6, 4), or (N, 6, 4) for batched inputs; rows [m/s^2;
+            rad/s^2] per unit joint velocity.
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: puma4_Jdot_eval / puma4_Jdot_batch / puma4_Jdot_strided in puma4_dynamics.c.
+    """
+    return robot.Jdot(q, qd)
+
+
+def Jdot_qd(q, qd):
+    """Jdot qd (classical acceleration of the tool frame's origin at qdd = 0), base axes (puma4).
+
+    Args:
+        q: joint positions, rad (m for prismatic joints), shape (4,) or (N, 4) [n = 4].
+        qd: joint velocities, rad/s (m/s), shape (4,) or (N, 4) [n = 4].
+
+    Returns:
+        Jdot_qd: a fresh array of shape (6,), or (N, 6) for batched inputs; [linear (m/s^2);
+            angular (rad/s^2)].
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: puma4_Jdot_qd_eval / puma4_Jdot_qd_batch / puma4_Jdot_qd_strided in puma4_dynamics.c.
     """
     return robot.Jdot_qd(q, qd)

@@ -6,6 +6,11 @@
 #include "puma4_dynamics.h"
 
 /* ---- CasADi-generated evaluation code (casadi_real = double) ---- */
+/* CasADi's calling convention passes work arrays some functions do not use */
+#if defined(__GNUC__)
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wunused-parameter"
+#endif
 /* How to prefix internal symbols */
 #ifdef CASADI_CODEGEN_PREFIX
   #define CASADI_NAMESPACE_CONCAT(NS, ID) _CASADI_NAMESPACE_CONCAT(NS, ID)
@@ -32,6 +37,7 @@
 #define casadi_f11 CASADI_PREFIX(f11)
 #define casadi_f12 CASADI_PREFIX(f12)
 #define casadi_f13 CASADI_PREFIX(f13)
+#define casadi_f14 CASADI_PREFIX(f14)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -10530,31 +10536,30 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a12=(a12-a13);
   if (res[0]!=0) res[0][11]=a12;
   a13=casadi_sq(a09);
-  a15=(a15*a13);
-  a13=-2.0000000000000000e-02;
-  a16=casadi_sq(a10);
-  a13=(a13*a16);
-  a15=(a15-a13);
-  a13=(a07*a15);
+  a13=(a15*a13);
+  a15=(a15*a10);
+  a15=(a10*a15);
+  a13=(a13+a15);
+  a15=(a07*a13);
   a24=(a10*a24);
   a24=(a21*a24);
-  a13=(a13-a24);
+  a15=(a15-a24);
   a24=4.3300000000000000e-01;
   a08=(a08*a09);
   a08=(a24*a08);
-  a13=(a13+a08);
-  if (res[0]!=0) res[0][12]=a13;
-  a13=(a03*a15);
+  a15=(a15+a08);
+  if (res[0]!=0) res[0][12]=a15;
+  a15=(a03*a13);
   a10=(a10*a19);
   a10=(a21*a10);
-  a13=(a13+a10);
+  a15=(a15+a10);
   a01=(a01*a09);
   a01=(a24*a01);
-  a13=(a13+a01);
-  if (res[0]!=0) res[0][13]=a13;
+  a15=(a15+a01);
+  if (res[0]!=0) res[0][13]=a15;
   a21=(a21*a18);
-  a15=(a20*a15);
-  a21=(a21-a15);
+  a13=(a20*a13);
+  a21=(a21-a13);
   a11=(a11*a09);
   a24=(a24*a11);
   a21=(a21-a24);
@@ -10644,11 +10649,12 @@ CASADI_SYMBOL_EXPORT int puma4_J_work_bytes(casadi_int *sz_arg, casadi_int* sz_r
   return 0;
 }
 
-/* puma4_Jdot_qd:(q[4],qd[4])->(Jdot_qd[6]) */
+/* puma4_Jdot:(q[4],qd[4])->(Jdot[6x4]) */
 static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
-  casadi_real a24, a25, a26, a27, a28, a29, a30, a31;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41;
   a00=arg[0]? arg[0][0] : 0;
   a01=cos(a00);
   a02=arg[0]? arg[0][1] : 0;
@@ -10669,177 +10675,570 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a09=sin(a09);
   a12=(a00*a09);
   a11=(a11-a12);
-  a12=-2.3400000000000001e-01;
-  a13=arg[1]? arg[1][0] : 0;
-  a14=casadi_sq(a13);
-  a12=(a12*a14);
-  a14=-4.3200000000000000e-01;
-  a15=arg[1]? arg[1][1] : 0;
-  a16=(a13*a02);
-  a17=(a15*a16);
-  a18=(a14*a17);
-  a12=(a12+a18);
-  a18=9.4000000000000000e-02;
-  a13=(a13*a03);
-  a19=casadi_sq(a13);
-  a20=(a18*a19);
-  a12=(a12+a20);
-  a20=4.3200000000000000e-01;
-  a21=(a20*a15);
-  a22=(a18*a16);
-  a21=(a21-a22);
-  a22=(a16*a21);
-  a12=(a12-a22);
-  a22=-4.3300000000000000e-01;
-  a23=arg[1]? arg[1][2] : 0;
-  a24=(a16*a05);
-  a25=(a13*a06);
-  a24=(a24-a25);
-  a25=(a23*a24);
-  a26=(a15*a13);
-  a27=(a26*a06);
-  a25=(a25-a27);
-  a27=(a17*a05);
-  a25=(a25+a27);
-  a27=(a22*a25);
-  a12=(a12+a27);
-  a27=2.0000000000000000e-02;
-  a28=(a26*a05);
-  a29=(a17*a06);
-  a28=(a28+a29);
-  a29=(a16*a06);
-  a30=(a13*a05);
+  a12=(a02*a05);
+  a13=(a03*a06);
+  a12=(a12-a13);
+  a13=-4.3300000000000000e-01;
+  a14=arg[1]? arg[1][2] : 0;
+  a15=(a14*a09);
+  a16=(a13*a15);
+  a17=arg[1]? arg[1][0] : 0;
+  a18=-1.4000000000000001e-01;
+  a19=(a18*a09);
+  a20=2.0000000000000000e-02;
+  a21=-4.3200000000000000e-01;
+  a21=(a21*a06);
+  a21=(a20+a21);
+  a22=(a10*a21);
+  a19=(a19+a22);
+  a23=(a12*a19);
+  a24=(a02*a06);
+  a25=(a03*a05);
+  a24=(a24+a25);
+  a25=(a24*a10);
+  a26=4.3200000000000000e-01;
+  a26=(a26*a05);
+  a26=(a13-a26);
+  a27=(a25*a26);
+  a23=(a23-a27);
+  a23=(a17*a23);
+  a16=(a16+a23);
+  a23=arg[1]? arg[1][1] : 0;
+  a27=(a23*a09);
+  a28=(a26*a27);
+  a16=(a16+a28);
+  a28=(a12*a16);
+  a24=(a09*a24);
+  a29=(a24*a19);
+  a18=(a18*a10);
+  a21=(a09*a21);
+  a18=(a18-a21);
+  a30=(a25*a18);
   a29=(a29+a30);
-  a30=(a23*a29);
-  a28=(a28+a30);
-  a30=(a27*a28);
-  a12=(a12+a30);
-  a23=(a15+a23);
-  a30=(a24*a23);
-  a30=(a22*a30);
-  a12=(a12+a30);
-  a30=-2.0000000000000000e-02;
-  a31=(a29*a23);
-  a30=(a30*a31);
-  a12=(a12-a30);
-  a30=(a09*a12);
-  a14=(a14*a19);
-  a19=-9.4000000000000000e-02;
-  a17=(a19*a17);
-  a14=(a14+a17);
-  a15=(a15*a21);
-  a14=(a14-a15);
-  a15=(a06*a14);
-  a16=(a16*a13);
-  a20=(a20*a16);
-  a18=(a18*a26);
-  a19=(a19*a26);
-  a18=(a18+a19);
-  a20=(a20-a18);
-  a18=(a05*a20);
-  a15=(a15+a18);
-  a18=casadi_sq(a23);
-  a19=(a27*a18);
-  a15=(a15+a19);
-  a27=(a27*a24);
-  a19=(a22*a29);
-  a27=(a27-a19);
-  a24=(a24*a27);
-  a15=(a15+a24);
-  a24=(a10*a15);
-  a30=(a30+a24);
-  a24=(a11*a30);
-  a19=(a00*a10);
+  a29=(a17*a29);
+  a30=9.4000000000000000e-02;
+  a31=(a30*a09);
+  a31=(a31+a22);
+  a22=(a31*a10);
+  a30=(a30*a10);
+  a30=(a30-a21);
+  a21=(a09*a30);
+  a22=(a22-a21);
+  a22=(a23*a22);
+  a29=(a29+a22);
+  a22=casadi_sq(a10);
+  a22=(a20*a22);
+  a21=(a20*a09);
+  a32=(a09*a21);
+  a22=(a22+a32);
+  a22=(a14*a22);
+  a29=(a29+a22);
+  a22=(a24*a29);
+  a28=(a28+a22);
+  a22=(a11*a28);
+  a32=(a00*a10);
   a07=(a09*a07);
-  a19=(a19+a07);
-  a12=(a10*a12);
-  a15=(a09*a15);
-  a12=(a12-a15);
-  a15=(a19*a12);
-  a24=(a24-a15);
+  a32=(a32+a07);
+  a07=(a25*a29);
+  a33=4.3300000000000000e-01;
+  a14=(a14*a10);
+  a34=(a33*a14);
+  a35=(a12*a18);
+  a36=(a24*a26);
+  a35=(a35+a36);
+  a35=(a17*a35);
+  a34=(a34-a35);
+  a35=(a23*a10);
+  a36=(a26*a35);
+  a34=(a34-a36);
+  a36=(a12*a34);
+  a07=(a07-a36);
+  a36=(a32*a07);
+  a22=(a22-a36);
   a04=(a04*a05);
   a08=(a08*a06);
   a04=(a04+a08);
-  a22=(a22*a18);
-  a20=(a06*a20);
-  a14=(a05*a14);
-  a20=(a20-a14);
-  a22=(a22-a20);
-  a27=(a29*a27);
-  a22=(a22-a27);
-  a27=(a04*a22);
-  a24=(a24+a27);
-  if (res[0]!=0) res[0][0]=a24;
-  a24=(a01*a09);
-  a27=(a00*a03);
-  a20=(a27*a06);
+  a08=(a25*a16);
+  a36=(a24*a34);
+  a08=(a08+a36);
+  a36=(a04*a08);
+  a22=(a22-a36);
+  if (res[0]!=0) res[0][0]=a22;
+  a22=(a01*a09);
+  a03=(a00*a03);
+  a36=(a03*a06);
   a00=(a00*a02);
-  a14=(a00*a05);
-  a20=(a20-a14);
-  a14=(a20*a10);
-  a24=(a24+a14);
-  a14=(a24*a30);
+  a02=(a00*a05);
+  a36=(a36-a02);
+  a02=(a36*a10);
+  a22=(a22+a02);
+  a02=(a22*a28);
   a01=(a01*a10);
-  a20=(a09*a20);
-  a01=(a01-a20);
-  a20=(a01*a12);
-  a14=(a14+a20);
-  a27=(a27*a05);
+  a36=(a09*a36);
+  a01=(a01-a36);
+  a36=(a01*a07);
+  a02=(a02+a36);
+  a03=(a03*a05);
   a00=(a00*a06);
-  a27=(a27+a00);
-  a00=(a27*a22);
-  a14=(a14+a00);
-  if (res[0]!=0) res[0][1]=a14;
-  a14=(a02*a06);
-  a00=(a03*a05);
-  a14=(a14+a00);
-  a00=(a09*a14);
-  a12=(a00*a12);
-  a14=(a14*a10);
-  a30=(a14*a30);
-  a12=(a12-a30);
-  a02=(a02*a05);
-  a03=(a03*a06);
-  a02=(a02-a03);
-  a22=(a02*a22);
-  a12=(a12-a22);
-  if (res[0]!=0) res[0][2]=a12;
-  a12=arg[1]? arg[1][3] : 0;
-  a22=(a09*a29);
-  a03=(a23*a10);
-  a22=(a22+a03);
-  a22=(a12*a22);
-  a03=(a25*a10);
-  a22=(a22+a03);
-  a11=(a11*a22);
-  a04=(a04*a28);
-  a11=(a11-a04);
-  a25=(a09*a25);
-  a09=(a09*a23);
-  a29=(a29*a10);
-  a09=(a09-a29);
-  a12=(a12*a09);
-  a25=(a25+a12);
-  a19=(a19*a25);
-  a11=(a11+a19);
-  if (res[0]!=0) res[0][3]=a11;
-  a24=(a24*a22);
-  a27=(a27*a28);
-  a24=(a24-a27);
-  a01=(a01*a25);
-  a24=(a24-a01);
-  if (res[0]!=0) res[0][4]=a24;
-  a02=(a02*a28);
-  a14=(a14*a22);
-  a02=(a02-a14);
-  a00=(a00*a25);
+  a03=(a03+a00);
+  a00=(a03*a08);
   a02=(a02-a00);
-  if (res[0]!=0) res[0][5]=a02;
+  if (res[0]!=0) res[0][1]=a02;
+  a07=(a24*a07);
+  a28=(a25*a28);
+  a07=(a07-a28);
+  a08=(a12*a08);
+  a07=(a07+a08);
+  if (res[0]!=0) res[0][2]=a07;
+  a07=0.;
+  if (res[0]!=0) res[0][3]=a07;
+  if (res[0]!=0) res[0][4]=a07;
+  if (res[0]!=0) res[0][5]=a07;
+  a08=(a30-a18);
+  a28=(a25*a08);
+  a02=(a31-a19);
+  a00=(a24*a02);
+  a28=(a28+a00);
+  a28=(a17*a28);
+  a28=(a29+a28);
+  a00=(a10*a28);
+  a06=(a17*a25);
+  a05=(a06*a10);
+  a36=(a17*a24);
+  a37=(a09*a36);
+  a05=(a05+a37);
+  a37=(a30*a05);
+  a00=(a00-a37);
+  a37=(a17*a12);
+  a38=(a09*a37);
+  a39=(a26*a38);
+  a00=(a00+a39);
+  a39=(a11*a00);
+  a40=(a37*a10);
+  a41=(a26*a40);
+  a28=(a09*a28);
+  a41=(a41-a28);
+  a28=(a31*a05);
+  a41=(a41+a28);
+  a28=(a32*a41);
+  a39=(a39-a28);
+  a02=(a37*a02);
+  a02=(a16+a02);
+  a02=(a09*a02);
+  a28=(a31*a38);
+  a02=(a02-a28);
+  a28=(a30*a40);
+  a02=(a02-a28);
+  a37=(a37*a08);
+  a37=(a34-a37);
+  a37=(a10*a37);
+  a02=(a02-a37);
+  a37=(a04*a02);
+  a39=(a39+a37);
+  if (res[0]!=0) res[0][6]=a39;
+  a39=(a22*a00);
+  a37=(a01*a41);
+  a39=(a39+a37);
+  a37=(a03*a02);
+  a39=(a39+a37);
+  if (res[0]!=0) res[0][7]=a39;
+  a41=(a24*a41);
+  a00=(a25*a00);
+  a41=(a41-a00);
+  a02=(a12*a02);
+  a41=(a41-a02);
+  if (res[0]!=0) res[0][8]=a41;
+  a41=(a11*a40);
+  a02=(a32*a38);
+  a41=(a41+a02);
+  a02=(a04*a05);
+  a02=(a41-a02);
+  if (res[0]!=0) res[0][9]=a02;
+  a02=(a22*a40);
+  a00=(a01*a38);
+  a02=(a02-a00);
+  a00=(a03*a05);
+  a00=(a02-a00);
+  if (res[0]!=0) res[0][10]=a00;
+  a05=(a12*a05);
+  a00=(a25*a40);
+  a39=(a24*a38);
+  a00=(a00+a39);
+  a05=(a05-a00);
+  if (res[0]!=0) res[0][11]=a05;
+  a18=(a21+a18);
+  a05=(a25*a18);
+  a39=-2.0000000000000000e-02;
+  a37=(a39*a10);
+  a19=(a19+a37);
+  a08=(a24*a19);
+  a05=(a05+a08);
+  a05=(a17*a05);
+  a31=(a31+a37);
+  a31=(a10*a31);
+  a30=(a21+a30);
+  a30=(a09*a30);
+  a31=(a31-a30);
+  a23=(a23*a31);
+  a05=(a05+a23);
+  a29=(a29-a05);
+  a05=(a10*a29);
+  a33=(a33*a38);
+  a06=(a27-a06);
+  a23=(a06*a10);
+  a36=(a36+a35);
+  a31=(a09*a36);
+  a23=(a23-a31);
+  a31=(a23*a21);
+  a33=(a33+a31);
+  a05=(a05-a33);
+  a33=(a11*a05);
+  a31=(a13*a40);
+  a29=(a09*a29);
+  a31=(a31-a29);
+  a29=(a23*a10);
+  a39=(a39*a29);
+  a31=(a31+a39);
+  a39=(a32*a31);
+  a33=(a33-a39);
+  a19=(a12*a19);
+  a13=(a13-a26);
+  a26=(a25*a13);
+  a19=(a19+a26);
+  a19=(a17*a19);
+  a27=(a27*a13);
+  a19=(a19-a27);
+  a16=(a16-a19);
+  a09=(a09*a16);
+  a40=(a40*a21);
+  a09=(a09+a40);
+  a40=(a24*a13);
+  a18=(a12*a18);
+  a40=(a40-a18);
+  a17=(a17*a40);
+  a13=(a13*a35);
+  a17=(a17+a13);
+  a34=(a34-a17);
+  a34=(a10*a34);
+  a09=(a09-a34);
+  a38=(a38*a10);
+  a20=(a20*a38);
+  a09=(a09-a20);
+  a20=(a04*a09);
+  a33=(a33+a20);
+  if (res[0]!=0) res[0][12]=a33;
+  a33=(a22*a05);
+  a20=(a01*a31);
+  a33=(a33+a20);
+  a20=(a03*a09);
+  a33=(a33+a20);
+  if (res[0]!=0) res[0][13]=a33;
+  a31=(a24*a31);
+  a05=(a25*a05);
+  a31=(a31-a05);
+  a09=(a12*a09);
+  a31=(a31-a09);
+  if (res[0]!=0) res[0][14]=a31;
+  a04=(a04*a23);
+  a41=(a41+a04);
+  if (res[0]!=0) res[0][15]=a41;
+  a03=(a03*a23);
+  a02=(a02+a03);
+  if (res[0]!=0) res[0][16]=a02;
+  a12=(a12*a23);
+  a00=(a00+a12);
+  a00=(-a00);
+  if (res[0]!=0) res[0][17]=a00;
+  if (res[0]!=0) res[0][18]=a07;
+  if (res[0]!=0) res[0][19]=a07;
+  if (res[0]!=0) res[0][20]=a07;
+  a36=(a36+a14);
+  a11=(a11*a36);
+  a06=(a06+a15);
+  a32=(a32*a06);
+  a11=(a11+a32);
+  if (res[0]!=0) res[0][21]=a11;
+  a22=(a22*a36);
+  a01=(a01*a06);
+  a22=(a22-a01);
+  if (res[0]!=0) res[0][22]=a22;
+  a25=(a25*a36);
+  a24=(a24*a06);
+  a25=(a25+a24);
+  a25=(-a25);
+  if (res[0]!=0) res[0][23]=a25;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int puma4_Jdot(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f13(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int puma4_Jdot_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void puma4_Jdot_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void puma4_Jdot_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void puma4_Jdot_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int puma4_Jdot_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int puma4_Jdot_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real puma4_Jdot_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* puma4_Jdot_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "qd";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* puma4_Jdot_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "Jdot";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* puma4_Jdot_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* puma4_Jdot_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s7;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int puma4_Jdot_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int puma4_Jdot_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* puma4_Jdot_qd:(q[4],qd[4])->(Jdot_qd[6]) */
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25;
+  a00=arg[0]? arg[0][3] : 0;
+  a01=sin(a00);
+  a02=-2.3400000000000001e-01;
+  a03=arg[1]? arg[1][0] : 0;
+  a04=casadi_sq(a03);
+  a02=(a02*a04);
+  a04=-4.3200000000000000e-01;
+  a05=arg[1]? arg[1][1] : 0;
+  a06=arg[0]? arg[0][1] : 0;
+  a07=sin(a06);
+  a08=(a03*a07);
+  a09=(a05*a08);
+  a10=(a04*a09);
+  a02=(a02+a10);
+  a10=9.4000000000000000e-02;
+  a06=cos(a06);
+  a03=(a03*a06);
+  a11=casadi_sq(a03);
+  a12=(a10*a11);
+  a02=(a02+a12);
+  a12=4.3200000000000000e-01;
+  a13=(a12*a05);
+  a14=(a10*a08);
+  a13=(a13-a14);
+  a14=(a08*a13);
+  a02=(a02-a14);
+  a14=-4.3300000000000000e-01;
+  a15=arg[1]? arg[1][2] : 0;
+  a16=arg[0]? arg[0][2] : 0;
+  a17=sin(a16);
+  a18=(a17*a08);
+  a16=cos(a16);
+  a19=(a16*a03);
+  a18=(a18-a19);
+  a19=(a15*a18);
+  a20=(a05*a03);
+  a21=(a16*a20);
+  a19=(a19-a21);
+  a21=(a17*a09);
+  a19=(a19+a21);
+  a21=(a14*a19);
+  a02=(a02+a21);
+  a21=2.0000000000000000e-02;
+  a22=(a16*a09);
+  a23=(a17*a20);
+  a22=(a22+a23);
+  a23=(a16*a08);
+  a24=(a17*a03);
+  a23=(a23+a24);
+  a24=(a15*a23);
+  a22=(a22+a24);
+  a24=(a21*a22);
+  a02=(a02+a24);
+  a15=(a05+a15);
+  a24=(a18*a15);
+  a24=(a14*a24);
+  a02=(a02+a24);
+  a24=-2.0000000000000000e-02;
+  a25=(a23*a15);
+  a24=(a24*a25);
+  a02=(a02-a24);
+  a24=(a01*a02);
+  a00=cos(a00);
+  a04=(a04*a11);
+  a11=-9.4000000000000000e-02;
+  a09=(a11*a09);
+  a04=(a04+a09);
+  a05=(a05*a13);
+  a04=(a04-a05);
+  a05=(a16*a04);
+  a08=(a08*a03);
+  a12=(a12*a08);
+  a10=(a10*a20);
+  a11=(a11*a20);
+  a10=(a10+a11);
+  a12=(a12-a10);
+  a10=(a17*a12);
+  a05=(a05+a10);
+  a10=casadi_sq(a15);
+  a11=(a21*a10);
+  a05=(a05+a11);
+  a21=(a21*a18);
+  a11=(a14*a23);
+  a21=(a21-a11);
+  a18=(a18*a21);
+  a05=(a05+a18);
+  a18=(a00*a05);
+  a24=(a24+a18);
+  a18=arg[0]? arg[0][0] : 0;
+  a11=cos(a18);
+  a20=(a11*a06);
+  a08=(a20*a16);
+  a03=(a11*a07);
+  a13=(a03*a17);
+  a08=(a08-a13);
+  a13=(a08*a00);
+  a18=sin(a18);
+  a09=(a18*a01);
+  a13=(a13-a09);
+  a09=(a24*a13);
+  a02=(a00*a02);
+  a05=(a01*a05);
+  a02=(a02-a05);
+  a05=(a18*a00);
+  a08=(a01*a08);
+  a05=(a05+a08);
+  a08=(a02*a05);
+  a09=(a09-a08);
+  a14=(a14*a10);
+  a12=(a16*a12);
+  a04=(a17*a04);
+  a12=(a12-a04);
+  a14=(a14-a12);
+  a21=(a23*a21);
+  a14=(a14-a21);
+  a20=(a20*a17);
+  a03=(a03*a16);
+  a20=(a20+a03);
+  a03=(a14*a20);
+  a09=(a09+a03);
+  if (res[0]!=0) res[0][0]=a09;
+  a09=(a11*a01);
+  a03=(a18*a06);
+  a21=(a03*a16);
+  a18=(a18*a07);
+  a12=(a18*a17);
+  a21=(a21-a12);
+  a12=(a21*a00);
+  a09=(a09+a12);
+  a12=(a24*a09);
+  a11=(a11*a00);
+  a21=(a01*a21);
+  a11=(a11-a21);
+  a21=(a02*a11);
+  a12=(a12+a21);
+  a03=(a03*a17);
+  a18=(a18*a16);
+  a03=(a03+a18);
+  a18=(a14*a03);
+  a12=(a12+a18);
+  if (res[0]!=0) res[0][1]=a12;
+  a12=(a07*a16);
+  a18=(a06*a17);
+  a12=(a12+a18);
+  a18=(a01*a12);
+  a02=(a02*a18);
+  a12=(a12*a00);
+  a24=(a24*a12);
+  a02=(a02-a24);
+  a07=(a07*a17);
+  a06=(a06*a16);
+  a07=(a07-a06);
+  a14=(a14*a07);
+  a02=(a02-a14);
+  if (res[0]!=0) res[0][2]=a02;
+  a02=arg[1]? arg[1][3] : 0;
+  a14=(a01*a23);
+  a06=(a00*a15);
+  a14=(a14+a06);
+  a14=(a02*a14);
+  a06=(a19*a00);
+  a14=(a14+a06);
+  a13=(a14*a13);
+  a20=(a22*a20);
+  a13=(a13-a20);
+  a19=(a01*a19);
+  a01=(a01*a15);
+  a00=(a00*a23);
+  a01=(a01-a00);
+  a02=(a02*a01);
+  a19=(a19+a02);
+  a05=(a19*a05);
+  a13=(a13+a05);
+  if (res[0]!=0) res[0][3]=a13;
+  a09=(a14*a09);
+  a03=(a22*a03);
+  a09=(a09-a03);
+  a11=(a19*a11);
+  a09=(a09-a11);
+  if (res[0]!=0) res[0][4]=a09;
+  a22=(a22*a07);
+  a14=(a14*a12);
+  a22=(a22-a14);
+  a19=(a19*a18);
+  a22=(a22-a19);
+  if (res[0]!=0) res[0][5]=a22;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int puma4_Jdot_qd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma4_Jdot_qd_checkout(void) {
@@ -10913,243 +11312,473 @@ CASADI_SYMBOL_EXPORT int puma4_Jdot_qd_work_bytes(casadi_int *sz_arg, casadi_int
 
 
 
+#if defined(__GNUC__)
+#pragma GCC diagnostic pop
+#endif
+
+/* ---- the spec's parameter values, in the order of PUMA4_THETA_NAMES ---- */
+const double PUMA4_THETA[PUMA4_N_THETA] = {
+  2,
+  0,
+  0.23400000000000001,
+  0,
+  0,
+  0.027378000000000003,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0,
+  -0,
+  -0,
+  -0,
+  2,
+  0.432,
+  0,
+  -0.094,
+  0.093311999999999992,
+  0,
+  0.0044180000000000001,
+  0,
+  -0.020303999999999999,
+  -0,
+  0,
+  0,
+  0,
+  -0,
+  -0,
+  -0,
+  2,
+  -0.02,
+  -0.433,
+  0,
+  0.00020000000000000001,
+  0.093744499999999994,
+  0,
+  0.0043299999999999996,
+  -0,
+  -0,
+  0,
+  0,
+  0,
+  -0,
+  -0,
+  -0,
+  0.5,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0,
+  -0,
+  -0,
+  -0,
+  0.5,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0,
+  -0,
+  -0,
+  -0,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0.20000000000000001,
+  0,
+  0
+};
 
 /* ---- regdyn wrappers: plain arguments, stack work arrays, re-entrant ---- */
 int puma4_Y_eval(const double* q, const double* qd, const double* qdd, double* Y_out) {
-  const casadi_real* arg[3] = { q, qd, qdd };
-  casadi_real* res[1] = { Y_out };
+  const casadi_real* arg[3];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[67];
+  arg[0] = q;
+  arg[1] = qd;
+  arg[2] = qdd;
+  res[0] = Y_out;
   return puma4_Y(arg, res, iw, w, 0);
 }
 
-int puma4_Y_batch(long long N, const double* q, const double* qd, const double* qdd, double* Y_out) {
+int puma4_Y_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* qdd, long long qdd_stride, double* Y_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = puma4_Y_eval(q + k * 4, qd + k * 4, qdd + k * 4, Y_out + k * 368);
+    int ret = puma4_Y_eval(q + k * q_stride, qd + k * qd_stride, qdd + k * qdd_stride, Y_out + k * 368LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int puma4_Y_batch(long long N, const double* q, const double* qd, const double* qdd, double* Y_out) {
+  return puma4_Y_strided(N, q, 4LL, qd, 4LL, qdd, 4LL, Y_out);
 }
 
 int puma4_Y_sl_eval(const double* q, const double* qd, const double* qd_r, const double* qdd_r, double* Y_sl_out) {
-  const casadi_real* arg[4] = { q, qd, qd_r, qdd_r };
-  casadi_real* res[1] = { Y_sl_out };
+  const casadi_real* arg[4];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[68];
+  arg[0] = q;
+  arg[1] = qd;
+  arg[2] = qd_r;
+  arg[3] = qdd_r;
+  res[0] = Y_sl_out;
   return puma4_Y_sl(arg, res, iw, w, 0);
 }
 
-int puma4_Y_sl_batch(long long N, const double* q, const double* qd, const double* qd_r, const double* qdd_r, double* Y_sl_out) {
+int puma4_Y_sl_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* qd_r, long long qd_r_stride, const double* qdd_r, long long qdd_r_stride, double* Y_sl_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = puma4_Y_sl_eval(q + k * 4, qd + k * 4, qd_r + k * 4, qdd_r + k * 4, Y_sl_out + k * 368);
+    int ret = puma4_Y_sl_eval(q + k * q_stride, qd + k * qd_stride, qd_r + k * qd_r_stride, qdd_r + k * qdd_r_stride, Y_sl_out + k * 368LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int puma4_Y_sl_batch(long long N, const double* q, const double* qd, const double* qd_r, const double* qdd_r, double* Y_sl_out) {
+  return puma4_Y_sl_strided(N, q, 4LL, qd, 4LL, qd_r, 4LL, qdd_r, 4LL, Y_sl_out);
 }
 
 int puma4_W_eval(const double* q, const double* qd, double* W_out) {
-  const casadi_real* arg[2] = { q, qd };
-  casadi_real* res[1] = { W_out };
+  const casadi_real* arg[2];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[40];
+  arg[0] = q;
+  arg[1] = qd;
+  res[0] = W_out;
   return puma4_W(arg, res, iw, w, 0);
 }
 
-int puma4_W_batch(long long N, const double* q, const double* qd, double* W_out) {
+int puma4_W_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, double* W_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = puma4_W_eval(q + k * 4, qd + k * 4, W_out + k * 368);
+    int ret = puma4_W_eval(q + k * q_stride, qd + k * qd_stride, W_out + k * 368LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int puma4_W_batch(long long N, const double* q, const double* qd, double* W_out) {
+  return puma4_W_strided(N, q, 4LL, qd, 4LL, W_out);
 }
 
 int puma4_Y_base_eval(const double* q, const double* qd, const double* qdd, double* Y_base_out) {
-  const casadi_real* arg[3] = { q, qd, qdd };
-  casadi_real* res[1] = { Y_base_out };
+  const casadi_real* arg[3];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[47];
+  arg[0] = q;
+  arg[1] = qd;
+  arg[2] = qdd;
+  res[0] = Y_base_out;
   return puma4_Y_base(arg, res, iw, w, 0);
 }
 
-int puma4_Y_base_batch(long long N, const double* q, const double* qd, const double* qdd, double* Y_base_out) {
+int puma4_Y_base_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* qdd, long long qdd_stride, double* Y_base_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = puma4_Y_base_eval(q + k * 4, qd + k * 4, qdd + k * 4, Y_base_out + k * 128);
+    int ret = puma4_Y_base_eval(q + k * q_stride, qd + k * qd_stride, qdd + k * qdd_stride, Y_base_out + k * 128LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int puma4_Y_base_batch(long long N, const double* q, const double* qd, const double* qdd, double* Y_base_out) {
+  return puma4_Y_base_strided(N, q, 4LL, qd, 4LL, qdd, 4LL, Y_base_out);
 }
 
 int puma4_Y_k_eval(const double* q, const double* qd, const double* qdd, double* Y_k_out) {
-  const casadi_real* arg[3] = { q, qd, qdd };
-  casadi_real* res[1] = { Y_k_out };
+  const casadi_real* arg[3];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[47];
+  arg[0] = q;
+  arg[1] = qd;
+  arg[2] = qdd;
+  res[0] = Y_k_out;
   return puma4_Y_k(arg, res, iw, w, 0);
 }
 
-int puma4_Y_k_batch(long long N, const double* q, const double* qd, const double* qdd, double* Y_k_out) {
+int puma4_Y_k_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* qdd, long long qdd_stride, double* Y_k_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = puma4_Y_k_eval(q + k * 4, qd + k * 4, qdd + k * 4, Y_k_out + k * 328);
+    int ret = puma4_Y_k_eval(q + k * q_stride, qd + k * qd_stride, qdd + k * qdd_stride, Y_k_out + k * 328LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int puma4_Y_k_batch(long long N, const double* q, const double* qd, const double* qdd, double* Y_k_out) {
+  return puma4_Y_k_strided(N, q, 4LL, qd, 4LL, qdd, 4LL, Y_k_out);
 }
 
 int puma4_Y_u_eval(const double* q, const double* qd, const double* qdd, double* Y_u_out) {
-  const casadi_real* arg[3] = { q, qd, qdd };
-  casadi_real* res[1] = { Y_u_out };
+  const casadi_real* arg[3];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[38];
+  arg[0] = q;
+  arg[1] = qd;
+  arg[2] = qdd;
+  res[0] = Y_u_out;
   return puma4_Y_u(arg, res, iw, w, 0);
 }
 
-int puma4_Y_u_batch(long long N, const double* q, const double* qd, const double* qdd, double* Y_u_out) {
+int puma4_Y_u_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* qdd, long long qdd_stride, double* Y_u_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = puma4_Y_u_eval(q + k * 4, qd + k * 4, qdd + k * 4, Y_u_out + k * 40);
+    int ret = puma4_Y_u_eval(q + k * q_stride, qd + k * qd_stride, qdd + k * qdd_stride, Y_u_out + k * 40LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int puma4_Y_u_batch(long long N, const double* q, const double* qd, const double* qdd, double* Y_u_out) {
+  return puma4_Y_u_strided(N, q, 4LL, qd, 4LL, qdd, 4LL, Y_u_out);
 }
 
 int puma4_H_eval(const double* q, const double* theta, double* H_out) {
-  const casadi_real* arg[2] = { q, theta };
-  casadi_real* res[1] = { H_out };
+  const casadi_real* arg[2];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[84];
+  arg[0] = q;
+  arg[1] = theta;
+  res[0] = H_out;
   return puma4_H(arg, res, iw, w, 0);
 }
 
-int puma4_H_batch(long long N, const double* q, const double* theta, double* H_out) {
+int puma4_H_strided(long long N, const double* q, long long q_stride, const double* theta, long long theta_stride, double* H_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = puma4_H_eval(q + k * 4, theta + k * 92, H_out + k * 16);
+    int ret = puma4_H_eval(q + k * q_stride, theta + k * theta_stride, H_out + k * 16LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int puma4_H_batch(long long N, const double* q, const double* theta, double* H_out) {
+  return puma4_H_strided(N, q, 4LL, theta, 92LL, H_out);
 }
 
 int puma4_C_eval(const double* q, const double* qd, const double* theta, double* C_out) {
-  const casadi_real* arg[3] = { q, qd, theta };
-  casadi_real* res[1] = { C_out };
+  const casadi_real* arg[3];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[150];
+  arg[0] = q;
+  arg[1] = qd;
+  arg[2] = theta;
+  res[0] = C_out;
   return puma4_C(arg, res, iw, w, 0);
 }
 
-int puma4_C_batch(long long N, const double* q, const double* qd, const double* theta, double* C_out) {
+int puma4_C_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* theta, long long theta_stride, double* C_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = puma4_C_eval(q + k * 4, qd + k * 4, theta + k * 92, C_out + k * 16);
+    int ret = puma4_C_eval(q + k * q_stride, qd + k * qd_stride, theta + k * theta_stride, C_out + k * 16LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int puma4_C_batch(long long N, const double* q, const double* qd, const double* theta, double* C_out) {
+  return puma4_C_strided(N, q, 4LL, qd, 4LL, theta, 92LL, C_out);
 }
 
 int puma4_g_eval(const double* q, const double* theta, double* g_out) {
-  const casadi_real* arg[2] = { q, theta };
-  casadi_real* res[1] = { g_out };
+  const casadi_real* arg[2];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[28];
+  arg[0] = q;
+  arg[1] = theta;
+  res[0] = g_out;
   return puma4_g(arg, res, iw, w, 0);
 }
 
-int puma4_g_batch(long long N, const double* q, const double* theta, double* g_out) {
+int puma4_g_strided(long long N, const double* q, long long q_stride, const double* theta, long long theta_stride, double* g_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = puma4_g_eval(q + k * 4, theta + k * 92, g_out + k * 4);
+    int ret = puma4_g_eval(q + k * q_stride, theta + k * theta_stride, g_out + k * 4LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int puma4_g_batch(long long N, const double* q, const double* theta, double* g_out) {
+  return puma4_g_strided(N, q, 4LL, theta, 92LL, g_out);
 }
 
 int puma4_tau_eval(const double* q, const double* qd, const double* qdd, const double* theta, double* tau_out) {
-  const casadi_real* arg[4] = { q, qd, qdd, theta };
-  casadi_real* res[1] = { tau_out };
+  const casadi_real* arg[4];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[134];
+  arg[0] = q;
+  arg[1] = qd;
+  arg[2] = qdd;
+  arg[3] = theta;
+  res[0] = tau_out;
   return puma4_tau(arg, res, iw, w, 0);
 }
 
-int puma4_tau_batch(long long N, const double* q, const double* qd, const double* qdd, const double* theta, double* tau_out) {
+int puma4_tau_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* qdd, long long qdd_stride, const double* theta, long long theta_stride, double* tau_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = puma4_tau_eval(q + k * 4, qd + k * 4, qdd + k * 4, theta + k * 92, tau_out + k * 4);
+    int ret = puma4_tau_eval(q + k * q_stride, qd + k * qd_stride, qdd + k * qdd_stride, theta + k * theta_stride, tau_out + k * 4LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int puma4_tau_batch(long long N, const double* q, const double* qd, const double* qdd, const double* theta, double* tau_out) {
+  return puma4_tau_strided(N, q, 4LL, qd, 4LL, qdd, 4LL, theta, 92LL, tau_out);
 }
 
 int puma4_qdd_eval(const double* q, const double* qd, const double* tau, const double* theta, double* qdd_out) {
-  const casadi_real* arg[4] = { q, qd, tau, theta };
-  casadi_real* res[1] = { qdd_out };
+  const casadi_real* arg[4];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[147];
+  arg[0] = q;
+  arg[1] = qd;
+  arg[2] = tau;
+  arg[3] = theta;
+  res[0] = qdd_out;
   return puma4_qdd(arg, res, iw, w, 0);
 }
 
-int puma4_qdd_batch(long long N, const double* q, const double* qd, const double* tau, const double* theta, double* qdd_out) {
+int puma4_qdd_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* tau, long long tau_stride, const double* theta, long long theta_stride, double* qdd_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = puma4_qdd_eval(q + k * 4, qd + k * 4, tau + k * 4, theta + k * 92, qdd_out + k * 4);
+    int ret = puma4_qdd_eval(q + k * q_stride, qd + k * qd_stride, tau + k * tau_stride, theta + k * theta_stride, qdd_out + k * 4LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int puma4_qdd_batch(long long N, const double* q, const double* qd, const double* tau, const double* theta, double* qdd_out) {
+  return puma4_qdd_strided(N, q, 4LL, qd, 4LL, tau, 4LL, theta, 92LL, qdd_out);
 }
 
 int puma4_fk_eval(const double* q, double* T_out) {
-  const casadi_real* arg[1] = { q };
-  casadi_real* res[1] = { T_out };
+  const casadi_real* arg[1];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[18];
+  arg[0] = q;
+  res[0] = T_out;
   return puma4_fk(arg, res, iw, w, 0);
 }
 
-int puma4_fk_batch(long long N, const double* q, double* T_out) {
+int puma4_fk_strided(long long N, const double* q, long long q_stride, double* T_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = puma4_fk_eval(q + k * 4, T_out + k * 16);
+    int ret = puma4_fk_eval(q + k * q_stride, T_out + k * 16LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int puma4_fk_batch(long long N, const double* q, double* T_out) {
+  return puma4_fk_strided(N, q, 4LL, T_out);
 }
 
 int puma4_J_eval(const double* q, double* J_out) {
-  const casadi_real* arg[1] = { q };
-  casadi_real* res[1] = { J_out };
+  const casadi_real* arg[1];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[26];
+  arg[0] = q;
+  res[0] = J_out;
   return puma4_J(arg, res, iw, w, 0);
 }
 
-int puma4_J_batch(long long N, const double* q, double* J_out) {
+int puma4_J_strided(long long N, const double* q, long long q_stride, double* J_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = puma4_J_eval(q + k * 4, J_out + k * 24);
+    int ret = puma4_J_eval(q + k * q_stride, J_out + k * 24LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int puma4_J_batch(long long N, const double* q, double* J_out) {
+  return puma4_J_strided(N, q, 4LL, J_out);
+}
+
+int puma4_Jdot_eval(const double* q, const double* qd, double* Jdot_out) {
+  const casadi_real* arg[2];
+  casadi_real* res[1];
+  casadi_int iw[1];
+  casadi_real w[42];
+  arg[0] = q;
+  arg[1] = qd;
+  res[0] = Jdot_out;
+  return puma4_Jdot(arg, res, iw, w, 0);
+}
+
+int puma4_Jdot_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, double* Jdot_out) {
+  long long k;
+  for (k = 0; k < N; ++k) {
+    int ret = puma4_Jdot_eval(q + k * q_stride, qd + k * qd_stride, Jdot_out + k * 24LL);
+    if (ret) return ret;
+  }
+  return 0;
+}
+
+int puma4_Jdot_batch(long long N, const double* q, const double* qd, double* Jdot_out) {
+  return puma4_Jdot_strided(N, q, 4LL, qd, 4LL, Jdot_out);
 }
 
 int puma4_Jdot_qd_eval(const double* q, const double* qd, double* Jdot_qd_out) {
-  const casadi_real* arg[2] = { q, qd };
-  casadi_real* res[1] = { Jdot_qd_out };
+  const casadi_real* arg[2];
+  casadi_real* res[1];
   casadi_int iw[1];
-  casadi_real w[32];
+  casadi_real w[26];
+  arg[0] = q;
+  arg[1] = qd;
+  res[0] = Jdot_qd_out;
   return puma4_Jdot_qd(arg, res, iw, w, 0);
 }
 
-int puma4_Jdot_qd_batch(long long N, const double* q, const double* qd, double* Jdot_qd_out) {
+int puma4_Jdot_qd_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, double* Jdot_qd_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = puma4_Jdot_qd_eval(q + k * 4, qd + k * 4, Jdot_qd_out + k * 6);
+    int ret = puma4_Jdot_qd_eval(q + k * q_stride, qd + k * qd_stride, Jdot_qd_out + k * 6LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int puma4_Jdot_qd_batch(long long N, const double* q, const double* qd, double* Jdot_qd_out) {
+  return puma4_Jdot_qd_strided(N, q, 4LL, qd, 4LL, Jdot_qd_out);
 }
 

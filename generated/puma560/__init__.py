@@ -24,191 +24,299 @@ theta_base = robot.theta_base
 
 
 def Y(q, qd, qdd):
-    """regressor (2.21): Y theta = tau.
+    """Regressor (2.21), (2.106): Y theta = tau (puma560).
 
     Args:
-        q: shape (6,).
-        qd: shape (6,).
-        qdd: shape (6,).
+        q: joint positions, rad (m for prismatic joints), shape (6,) or (N, 6) [n = 6].
+        qd: joint velocities, rad/s (m/s), shape (6,) or (N, 6) [n = 6].
+        qdd: joint accelerations, rad/s^2 (m/s^2), shape (6,) or (N, 6) [n = 6].
 
     Returns:
-        Y, shape (6, 130).
+        Y: a fresh array of shape (6, 130), or (N, 6, 130) for batched inputs; entries in the
+            units that make Y theta a torque (N m / N).
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: puma560_Y_eval / puma560_Y_batch / puma560_Y_strided in puma560_dynamics.c.
     """
     return robot.Y(q, qd, qdd)
 
 
 def Y_sl(q, qd, qd_r, qdd_r):
-    """Slotine-Li regressor (1.33): Y_sl theta = H qdd_r + C(q, qd) qd_r + g + Fv qd + Fc sign(qd) (friction at the measured qd).
+    """Slotine-Li regressor (1.33): Y_sl theta = H qdd_r + C(q, qd) qd_r + g + Fv qd + Fc sign(qd)
+        (friction at the measured qd) (puma560).
 
     Args:
-        q: shape (6,).
-        qd: shape (6,).
-        qd_r: shape (6,).
-        qdd_r: shape (6,).
+        q: joint positions, rad (m for prismatic joints), shape (6,) or (N, 6) [n = 6].
+        qd: joint velocities, rad/s (m/s), shape (6,) or (N, 6) [n = 6].
+        qd_r: reference velocities, rad/s (m/s), shape (6,) or (N, 6) [n = 6].
+        qdd_r: reference accelerations, rad/s^2 (m/s^2), shape (6,) or (N, 6) [n = 6].
 
     Returns:
-        Y_sl, shape (6, 130).
+        Y_sl: a fresh array of shape (6, 130), or (N, 6, 130) for batched inputs; entries in the
+            units that make Y theta a torque (N m / N).
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: puma560_Y_sl_eval / puma560_Y_sl_batch / puma560_Y_sl_strided in puma560_dynamics.c.
     """
     return robot.Y_sl(q, qd, qd_r, qdd_r)
 
 
 def W(q, qd):
-    """momentum regressor (2.51): W theta = H qd.
+    """Momentum regressor (2.51): W theta = H qd (puma560).
 
     Args:
-        q: shape (6,).
-        qd: shape (6,).
+        q: joint positions, rad (m for prismatic joints), shape (6,) or (N, 6) [n = 6].
+        qd: joint velocities, rad/s (m/s), shape (6,) or (N, 6) [n = 6].
 
     Returns:
-        W, shape (6, 130).
+        W: a fresh array of shape (6, 130), or (N, 6, 130) for batched inputs; entries that make
+            W theta a momentum (kg m^2/s).
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: puma560_W_eval / puma560_W_batch / puma560_W_strided in puma560_dynamics.c.
     """
     return robot.W(q, qd)
 
 
 def Y_base(q, qd, qdd):
-    """base regressor: Y_base theta_base = tau.
+    """Base regressor: Y_base theta_base = tau (puma560).
 
     Args:
-        q: shape (6,).
-        qd: shape (6,).
-        qdd: shape (6,).
+        q: joint positions, rad (m for prismatic joints), shape (6,) or (N, 6) [n = 6].
+        qd: joint velocities, rad/s (m/s), shape (6,) or (N, 6) [n = 6].
+        qdd: joint accelerations, rad/s^2 (m/s^2), shape (6,) or (N, 6) [n = 6].
 
     Returns:
-        Y_base, shape (6, 52).
+        Y_base: a fresh array of shape (6, 52), or (N, 6, 52) for batched inputs; entries in the
+            units that make Y theta a torque (N m / N).
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: puma560_Y_base_eval / puma560_Y_base_batch / puma560_Y_base_strided in
+        puma560_dynamics.c.
     """
     return robot.Y_base(q, qd, qdd)
 
 
 def Y_k(q, qd, qdd):
-    """columns of Y for the known parameters (2.39).
+    """Columns of Y for the known parameters (2.39) (puma560).
 
     Args:
-        q: shape (6,).
-        qd: shape (6,).
-        qdd: shape (6,).
+        q: joint positions, rad (m for prismatic joints), shape (6,) or (N, 6) [n = 6].
+        qd: joint velocities, rad/s (m/s), shape (6,) or (N, 6) [n = 6].
+        qdd: joint accelerations, rad/s^2 (m/s^2), shape (6,) or (N, 6) [n = 6].
 
     Returns:
-        Y_k, shape (6, 120).
+        Y_k: a fresh array of shape (6, 120), or (N, 6, 120) for batched inputs; entries in the
+            units that make Y theta a torque (N m / N).
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: puma560_Y_k_eval / puma560_Y_k_batch / puma560_Y_k_strided in puma560_dynamics.c.
     """
     return robot.Y_k(q, qd, qdd)
 
 
 def Y_u(q, qd, qdd):
-    """columns of Y for the unknown parameters (2.40).
+    """Columns of Y for the unknown parameters (2.40) (puma560).
 
     Args:
-        q: shape (6,).
-        qd: shape (6,).
-        qdd: shape (6,).
+        q: joint positions, rad (m for prismatic joints), shape (6,) or (N, 6) [n = 6].
+        qd: joint velocities, rad/s (m/s), shape (6,) or (N, 6) [n = 6].
+        qdd: joint accelerations, rad/s^2 (m/s^2), shape (6,) or (N, 6) [n = 6].
 
     Returns:
-        Y_u, shape (6, 10).
+        Y_u: a fresh array of shape (6, 10), or (N, 6, 10) for batched inputs; entries in the
+            units that make Y theta a torque (N m / N).
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: puma560_Y_u_eval / puma560_Y_u_batch / puma560_Y_u_strided in puma560_dynamics.c.
     """
     return robot.Y_u(q, qd, qdd)
 
 
 def H(q, theta=None):
-    """mass matrix (2.14).
+    """Mass matrix (2.14) (puma560).
 
     Args:
-        q: shape (6,).
-        theta: shape (130,), default: the spec's `theta`.
+        q: joint positions, rad (m for prismatic joints), shape (6,) or (N, 6) [n = 6].
+        theta: parameters in the thesis layout (2.97), order `theta_names`, SI units, shape
+            (130,) or (N, 130) [r = 130]; default None: the spec's `theta`.
 
     Returns:
-        H, shape (6, 6).
+        H: a fresh array of shape (6, 6), or (N, 6, 6) for batched inputs; kg m^2 (kg for
+            prismatic joints).
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: puma560_H_eval / puma560_H_batch / puma560_H_strided in puma560_dynamics.c.
     """
     return robot.H(q, theta)
 
 
 def C(q, qd, theta=None):
-    """Coriolis matrix, Christoffel form (Hdot - 2C skew).
+    """Coriolis matrix, Christoffel form (2.20) (Hdot - 2C skew) (puma560).
 
     Args:
-        q: shape (6,).
-        qd: shape (6,).
-        theta: shape (130,), default: the spec's `theta`.
+        q: joint positions, rad (m for prismatic joints), shape (6,) or (N, 6) [n = 6].
+        qd: joint velocities, rad/s (m/s), shape (6,) or (N, 6) [n = 6].
+        theta: parameters in the thesis layout (2.97), order `theta_names`, SI units, shape
+            (130,) or (N, 130) [r = 130]; default None: the spec's `theta`.
 
     Returns:
-        C, shape (6, 6).
+        C: a fresh array of shape (6, 6), or (N, 6, 6) for batched inputs; N m s (N s for
+            prismatic joints).
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: puma560_C_eval / puma560_C_batch / puma560_C_strided in puma560_dynamics.c.
     """
     return robot.C(q, qd, theta)
 
 
 def g(q, theta=None):
-    """gravity torque.
+    """Gravity torque (2.20) (puma560).
 
     Args:
-        q: shape (6,).
-        theta: shape (130,), default: the spec's `theta`.
+        q: joint positions, rad (m for prismatic joints), shape (6,) or (N, 6) [n = 6].
+        theta: parameters in the thesis layout (2.97), order `theta_names`, SI units, shape
+            (130,) or (N, 130) [r = 130]; default None: the spec's `theta`.
 
     Returns:
-        g, shape (6,).
+        g: a fresh array of shape (6,), or (N, 6) for batched inputs; N m (N).
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: puma560_g_eval / puma560_g_batch / puma560_g_strided in puma560_dynamics.c.
     """
     return robot.g(q, theta)
 
 
 def tau(q, qd, qdd, theta=None):
-    """inverse dynamics: H qdd + C qd + g + friction.
+    """Inverse dynamics (2.20): H qdd + C qd + g + Fv qd + Fc sign(qd) (puma560).
 
     Args:
-        q: shape (6,).
-        qd: shape (6,).
-        qdd: shape (6,).
-        theta: shape (130,), default: the spec's `theta`.
+        q: joint positions, rad (m for prismatic joints), shape (6,) or (N, 6) [n = 6].
+        qd: joint velocities, rad/s (m/s), shape (6,) or (N, 6) [n = 6].
+        qdd: joint accelerations, rad/s^2 (m/s^2), shape (6,) or (N, 6) [n = 6].
+        theta: parameters in the thesis layout (2.97), order `theta_names`, SI units, shape
+            (130,) or (N, 130) [r = 130]; default None: the spec's `theta`.
 
     Returns:
-        tau, shape (6,).
+        tau: a fresh array of shape (6,), or (N, 6) for batched inputs; N m (N).
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: puma560_tau_eval / puma560_tau_batch / puma560_tau_strided in puma560_dynamics.c.
     """
     return robot.tau(q, qd, qdd, theta)
 
 
 def qdd(q, qd, tau, theta=None):
-    """forward dynamics: solves H qdd = tau - C qd - g - friction.
+    """Forward dynamics: solves H qdd = tau - C qd - g - Fv qd + Fc sign(qd) (puma560).
 
     Args:
-        q: shape (6,).
-        qd: shape (6,).
-        tau: shape (6,).
-        theta: shape (130,), default: the spec's `theta`.
+        q: joint positions, rad (m for prismatic joints), shape (6,) or (N, 6) [n = 6].
+        qd: joint velocities, rad/s (m/s), shape (6,) or (N, 6) [n = 6].
+        tau: joint torques, N m (N for prismatic joints), shape (6,) or (N, 6) [n = 6].
+        theta: parameters in the thesis layout (2.97), order `theta_names`, SI units, shape
+            (130,) or (N, 130) [r = 130]; default None: the spec's `theta`.
 
     Returns:
-        qdd, shape (6,).
+        qdd: a fresh array of shape (6,), or (N, 6) for batched inputs; rad/s^2 (m/s^2).
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: puma560_qdd_eval / puma560_qdd_batch / puma560_qdd_strided in puma560_dynamics.c.
     """
     return robot.qdd(q, qd, tau, theta)
 
 
 def fk(q):
-    """pose of the last link frame in the base frame (4x4 homogeneous).
+    """Pose of the tool frame in the base frame (4x4 homogeneous) (puma560).
 
     Args:
-        q: shape (6,).
+        q: joint positions, rad (m for prismatic joints), shape (6,) or (N, 6) [n = 6].
 
     Returns:
-        T, shape (4, 4).
+        T: a fresh array of shape (4, 4), or (N, 4, 4) for batched inputs; rotation and position
+            (m) of the tool frame, base frame.
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: puma560_fk_eval / puma560_fk_batch / puma560_fk_strided in puma560_dynamics.c.
     """
     return robot.fk(q)
 
 
 def J(q):
-    """Jacobian [v; w] of the last link frame's origin, base axes.
+    """Jacobian [v; w] of the tool frame's origin, base axes (puma560).
 
     Args:
-        q: shape (6,).
+        q: joint positions, rad (m for prismatic joints), shape (6,) or (N, 6) [n = 6].
 
     Returns:
-        J, shape (6, 6).
+        J: a fresh array of shape (6, 6), or (N, 6, 6) for batched inputs; rows [v (m/s); w
+            (rad/s)] per unit joint velocity.
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: puma560_J_eval / puma560_J_batch / puma560_J_strided in puma560_dynamics.c.
     """
     return robot.J(q)
 
 
-def Jdot_qd(q, qd):
-    """Jdot qd (classical acceleration at qdd = 0), base axes.
+def Jdot(q, qd):
+    """Time derivative of J along qd (xdd = J qdd + Jdot qd, (3.2)), base axes (puma560).
 
     Args:
-        q: shape (6,).
-        qd: shape (6,).
+        q: joint positions, rad (m for prismatic joints), shape (6,) or (N, 6) [n = 6].
+        qd: joint velocities, rad/s (m/s), shape (6,) or (N, 6) [n = 6].
 
     Returns:
-        Jdot_qd, shape (6,).
+        Jdot: a fresh array of shape (6, 6), or (N, 6, 6) for batched inputs; rows [m/s^2;
+            rad/s^2] per unit joint velocity.
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: puma560_Jdot_eval / puma560_Jdot_batch / puma560_Jdot_strided in puma560_dynamics.c.
+    """
+    return robot.Jdot(q, qd)
+
+
+def Jdot_qd(q, qd):
+    """Jdot qd (classical acceleration of the tool frame's origin at qdd = 0), base axes (puma560).
+
+    Args:
+        q: joint positions, rad (m for prismatic joints), shape (6,) or (N, 6) [n = 6].
+        qd: joint velocities, rad/s (m/s), shape (6,) or (N, 6) [n = 6].
+
+    Returns:
+        Jdot_qd: a fresh array of shape (6,), or (N, 6) for batched inputs; [linear (m/s^2);
+            angular (rad/s^2)].
+
+    Raises:
+        ValueError: an input has the wrong shape or is not finite (message names it).
+
+    C: puma560_Jdot_qd_eval / puma560_Jdot_qd_batch / puma560_Jdot_qd_strided in
+        puma560_dynamics.c.
     """
     return robot.Jdot_qd(q, qd)

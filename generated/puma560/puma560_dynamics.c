@@ -6,6 +6,11 @@
 #include "puma560_dynamics.h"
 
 /* ---- CasADi-generated evaluation code (casadi_real = double) ---- */
+/* CasADi's calling convention passes work arrays some functions do not use */
+#if defined(__GNUC__)
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wunused-parameter"
+#endif
 /* How to prefix internal symbols */
 #ifdef CASADI_CODEGEN_PREFIX
   #define CASADI_NAMESPACE_CONCAT(NS, ID) _CASADI_NAMESPACE_CONCAT(NS, ID)
@@ -32,6 +37,7 @@
 #define casadi_f11 CASADI_PREFIX(f11)
 #define casadi_f12 CASADI_PREFIX(f12)
 #define casadi_f13 CASADI_PREFIX(f13)
+#define casadi_f14 CASADI_PREFIX(f14)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -20698,292 +20704,890 @@ CASADI_SYMBOL_EXPORT int puma560_J_work_bytes(casadi_int *sz_arg, casadi_int* sz
   return 0;
 }
 
-/* puma560_Jdot_qd:(q[6],qd[6])->(Jdot_qd[6]) */
+/* puma560_Jdot:(q[6],qd[6])->(Jdot[6x6]) */
 static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
-  casadi_real a24, a25, a26;
-  a00=arg[0]? arg[0][3] : 0;
-  a01=sin(a00);
-  a02=-2.3400000000000001e-01;
-  a03=arg[1]? arg[1][0] : 0;
-  a04=casadi_sq(a03);
-  a02=(a02*a04);
-  a04=-4.3200000000000000e-01;
-  a05=arg[1]? arg[1][1] : 0;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44;
+  a00=arg[0]? arg[0][5] : 0;
+  a01=cos(a00);
+  a02=arg[0]? arg[0][4] : 0;
+  a03=cos(a02);
+  a04=arg[0]? arg[0][0] : 0;
+  a05=cos(a04);
   a06=arg[0]? arg[0][1] : 0;
-  a07=sin(a06);
-  a08=(a03*a07);
-  a09=(a05*a08);
-  a10=(a04*a09);
-  a02=(a02+a10);
-  a10=9.4000000000000000e-02;
-  a06=cos(a06);
-  a03=(a03*a06);
-  a11=casadi_sq(a03);
-  a12=(a10*a11);
-  a02=(a02+a12);
-  a12=4.3200000000000000e-01;
-  a13=(a12*a05);
-  a14=(a10*a08);
-  a13=(a13-a14);
-  a14=(a08*a13);
-  a02=(a02-a14);
-  a14=-4.3300000000000000e-01;
-  a15=arg[1]? arg[1][2] : 0;
-  a16=arg[0]? arg[0][2] : 0;
-  a17=sin(a16);
-  a18=(a17*a08);
-  a16=cos(a16);
-  a19=(a16*a03);
-  a18=(a18-a19);
-  a19=(a15*a18);
-  a20=(a05*a03);
-  a21=(a16*a20);
-  a19=(a19-a21);
-  a21=(a17*a09);
+  a07=cos(a06);
+  a08=(a05*a07);
+  a09=arg[0]? arg[0][2] : 0;
+  a10=cos(a09);
+  a11=(a08*a10);
+  a06=sin(a06);
+  a12=(a05*a06);
+  a09=sin(a09);
+  a13=(a12*a09);
+  a11=(a11-a13);
+  a13=arg[0]? arg[0][3] : 0;
+  a14=cos(a13);
+  a15=(a11*a14);
+  a04=sin(a04);
+  a13=sin(a13);
+  a16=(a04*a13);
+  a15=(a15-a16);
+  a16=(a03*a15);
+  a02=sin(a02);
+  a08=(a08*a09);
+  a12=(a12*a10);
+  a08=(a08+a12);
+  a12=(a02*a08);
+  a16=(a16-a12);
+  a12=(a01*a16);
+  a00=sin(a00);
+  a17=(a04*a14);
+  a11=(a13*a11);
+  a17=(a17+a11);
+  a11=(a00*a17);
+  a12=(a12-a11);
+  a11=(a06*a10);
+  a18=(a07*a09);
+  a11=(a11+a18);
+  a18=(a11*a14);
+  a19=(a02*a18);
+  a20=(a06*a09);
+  a21=(a07*a10);
+  a20=(a20-a21);
+  a21=(a03*a20);
   a19=(a19+a21);
-  a21=(a14*a19);
-  a02=(a02+a21);
-  a21=2.0000000000000000e-02;
-  a22=(a16*a09);
-  a23=(a17*a20);
-  a22=(a22+a23);
-  a23=(a16*a08);
-  a24=(a17*a03);
-  a23=(a23+a24);
-  a24=(a15*a23);
-  a22=(a22+a24);
-  a24=(a21*a22);
-  a02=(a02+a24);
-  a15=(a05+a15);
-  a24=(a18*a15);
-  a24=(a14*a24);
-  a02=(a02+a24);
-  a24=-2.0000000000000000e-02;
-  a25=(a23*a15);
-  a24=(a24*a25);
-  a02=(a02-a24);
-  a24=(a01*a02);
-  a00=cos(a00);
-  a04=(a04*a11);
-  a11=-9.4000000000000000e-02;
-  a09=(a11*a09);
-  a04=(a04+a09);
-  a05=(a05*a13);
-  a04=(a04-a05);
-  a05=(a16*a04);
-  a08=(a08*a03);
-  a12=(a12*a08);
-  a10=(a10*a20);
-  a11=(a11*a20);
-  a10=(a10+a11);
-  a12=(a12-a10);
-  a10=(a17*a12);
-  a05=(a05+a10);
-  a10=casadi_sq(a15);
-  a11=(a21*a10);
-  a05=(a05+a11);
-  a21=(a21*a18);
-  a11=(a14*a23);
-  a21=(a21-a11);
-  a11=(a18*a21);
-  a05=(a05+a11);
-  a11=(a00*a05);
-  a24=(a24+a11);
-  a11=arg[0]? arg[0][4] : 0;
-  a20=sin(a11);
-  a08=(a24*a20);
-  a14=(a14*a10);
-  a12=(a16*a12);
-  a04=(a17*a04);
-  a12=(a12-a04);
-  a14=(a14-a12);
-  a21=(a23*a21);
-  a14=(a14-a21);
-  a11=cos(a11);
-  a21=(a14*a11);
-  a08=(a08+a21);
-  a21=arg[0]? arg[0][0] : 0;
-  a12=cos(a21);
-  a04=(a12*a06);
-  a10=(a04*a16);
-  a03=(a12*a07);
-  a13=(a03*a17);
-  a10=(a10-a13);
-  a13=(a10*a00);
-  a21=sin(a21);
-  a09=(a21*a01);
-  a13=(a13-a09);
-  a09=(a20*a13);
-  a04=(a04*a17);
-  a03=(a03*a16);
-  a04=(a04+a03);
-  a03=(a11*a04);
-  a09=(a09+a03);
-  a03=(a08*a09);
-  a02=(a00*a02);
-  a05=(a01*a05);
-  a02=(a02-a05);
-  a05=arg[0]? arg[0][5] : 0;
-  a25=sin(a05);
-  a26=(a02*a25);
-  a24=(a24*a11);
-  a14=(a14*a20);
-  a24=(a24-a14);
-  a05=cos(a05);
-  a14=(a24*a05);
-  a26=(a26+a14);
-  a13=(a11*a13);
-  a04=(a20*a04);
-  a13=(a13-a04);
-  a04=(a05*a13);
-  a14=(a21*a00);
-  a10=(a01*a10);
-  a14=(a14+a10);
-  a10=(a25*a14);
-  a04=(a04-a10);
-  a10=(a26*a04);
-  a03=(a03+a10);
-  a02=(a02*a05);
-  a24=(a24*a25);
-  a02=(a02-a24);
-  a14=(a05*a14);
-  a13=(a25*a13);
-  a14=(a14+a13);
-  a13=(a02*a14);
-  a03=(a03-a13);
-  if (res[0]!=0) res[0][0]=a03;
-  a03=(a12*a01);
-  a13=(a21*a06);
-  a24=(a13*a16);
-  a21=(a21*a07);
-  a10=(a21*a17);
-  a24=(a24-a10);
-  a10=(a24*a00);
-  a03=(a03+a10);
-  a10=(a20*a03);
-  a13=(a13*a17);
-  a21=(a21*a16);
-  a13=(a13+a21);
-  a21=(a11*a13);
-  a10=(a10+a21);
-  a21=(a08*a10);
-  a03=(a11*a03);
-  a13=(a20*a13);
-  a03=(a03-a13);
-  a13=(a05*a03);
-  a12=(a12*a00);
+  a21=arg[1]? arg[1][0] : 0;
+  a22=-1.4000000000000001e-01;
+  a23=(a22*a13);
+  a24=2.0000000000000000e-02;
+  a25=-4.3200000000000000e-01;
+  a25=(a25*a10);
+  a25=(a24+a25);
+  a26=(a14*a25);
+  a23=(a23+a26);
+  a27=(a03*a23);
+  a28=-4.3300000000000000e-01;
+  a29=4.3200000000000000e-01;
+  a29=(a29*a09);
+  a29=(a28-a29);
+  a30=(a02*a29);
+  a27=(a27-a30);
+  a31=(a01*a27);
+  a22=(a22*a14);
+  a25=(a13*a25);
+  a22=(a22-a25);
+  a32=(a00*a22);
+  a31=(a31+a32);
+  a32=(a19*a31);
+  a29=(a03*a29);
+  a23=(a02*a23);
+  a23=(a29+a23);
+  a20=(a02*a20);
+  a18=(a03*a18);
+  a20=(a20-a18);
+  a18=(a01*a20);
+  a11=(a13*a11);
+  a33=(a00*a11);
+  a18=(a18+a33);
+  a33=(a23*a18);
+  a32=(a32+a33);
+  a32=(a21*a32);
+  a33=arg[1]? arg[1][1] : 0;
+  a34=9.4000000000000000e-02;
+  a35=(a34*a13);
+  a35=(a35+a26);
+  a26=(a02*a35);
+  a29=(a29+a26);
+  a26=(a13*a03);
+  a36=(a01*a26);
+  a37=(a00*a14);
+  a36=(a36+a37);
+  a37=(a29*a36);
+  a38=(a13*a02);
+  a35=(a03*a35);
+  a35=(a35-a30);
+  a30=(a01*a35);
+  a34=(a34*a14);
+  a34=(a34-a25);
+  a25=(a00*a34);
+  a30=(a30+a25);
+  a25=(a38*a30);
+  a37=(a37-a25);
+  a37=(a33*a37);
+  a32=(a32+a37);
+  a37=arg[1]? arg[1][2] : 0;
+  a25=(a28*a03);
+  a39=(a24*a14);
+  a40=(a02*a39);
+  a25=(a25+a40);
+  a40=(a25*a36);
+  a39=(a03*a39);
+  a28=(a28*a02);
+  a39=(a39-a28);
+  a28=(a01*a39);
+  a24=(a24*a13);
+  a41=(a00*a24);
+  a28=(a28-a41);
+  a41=(a38*a28);
+  a40=(a40-a41);
+  a40=(a37*a40);
+  a32=(a32+a40);
+  a40=(a19*a32);
+  a11=(a01*a11);
+  a20=(a00*a20);
+  a11=(a11-a20);
+  a20=(a11*a31);
+  a22=(a01*a22);
+  a27=(a00*a27);
+  a22=(a22-a27);
+  a27=(a18*a22);
+  a20=(a20-a27);
+  a20=(a21*a20);
+  a27=(a01*a14);
+  a26=(a00*a26);
+  a27=(a27-a26);
+  a26=(a27*a30);
+  a34=(a01*a34);
+  a35=(a00*a35);
+  a34=(a34-a35);
+  a35=(a36*a34);
+  a26=(a26-a35);
+  a26=(a33*a26);
+  a20=(a20+a26);
+  a26=(a27*a28);
   a24=(a01*a24);
-  a12=(a12-a24);
-  a24=(a25*a12);
-  a13=(a13+a24);
-  a24=(a26*a13);
-  a21=(a21+a24);
-  a12=(a05*a12);
-  a03=(a25*a03);
-  a12=(a12-a03);
-  a03=(a02*a12);
-  a21=(a21+a03);
-  if (res[0]!=0) res[0][1]=a21;
-  a21=(a07*a17);
-  a03=(a06*a16);
-  a21=(a21-a03);
-  a03=(a20*a21);
-  a07=(a07*a16);
-  a06=(a06*a17);
-  a07=(a07+a06);
-  a06=(a07*a00);
-  a17=(a11*a06);
-  a03=(a03-a17);
-  a17=(a05*a03);
-  a07=(a01*a07);
-  a16=(a25*a07);
+  a39=(a00*a39);
+  a24=(a24+a39);
+  a39=(a36*a24);
+  a26=(a26+a39);
+  a26=(a37*a26);
+  a20=(a20+a26);
+  a26=(a11*a20);
+  a40=(a40+a26);
+  a26=(a12*a40);
+  a17=(a01*a17);
+  a16=(a00*a16);
   a17=(a17+a16);
-  a26=(a26*a17);
-  a06=(a20*a06);
-  a21=(a11*a21);
-  a06=(a06+a21);
-  a08=(a08*a06);
-  a26=(a26-a08);
-  a07=(a05*a07);
-  a03=(a25*a03);
-  a07=(a07-a03);
-  a02=(a02*a07);
-  a26=(a26+a02);
-  if (res[0]!=0) res[0][2]=a26;
-  a26=arg[1]? arg[1][5] : 0;
-  a02=arg[1]? arg[1][4] : 0;
-  a03=(a01*a23);
-  a08=(a15*a00);
-  a03=(a03+a08);
-  a08=(a02+a03);
-  a21=(a08*a05);
-  a15=(a15*a01);
-  a23=(a23*a00);
-  a15=(a15-a23);
-  a23=(a15*a11);
-  a16=arg[1]? arg[1][3] : 0;
-  a18=(a16-a18);
-  a24=(a18*a20);
-  a23=(a23-a24);
-  a24=(a23*a25);
-  a21=(a21-a24);
-  a21=(a26*a21);
-  a01=(a01*a19);
-  a24=(a16*a15);
-  a01=(a01+a24);
-  a24=(a01*a25);
-  a21=(a21-a24);
-  a16=(a16*a03);
-  a19=(a19*a00);
-  a16=(a16+a19);
-  a19=(a16*a11);
-  a15=(a15*a20);
-  a18=(a18*a11);
-  a15=(a15+a18);
+  a16=(a38*a34);
+  a39=(a29*a27);
+  a16=(a16-a39);
+  a16=(a33*a16);
+  a39=(a23*a11);
+  a35=(a19*a22);
+  a39=(a39+a35);
+  a39=(a21*a39);
+  a16=(a16-a39);
+  a39=(a25*a27);
+  a35=(a38*a24);
+  a39=(a39+a35);
+  a39=(a37*a39);
+  a16=(a16-a39);
+  a39=(a19*a16);
+  a35=(a18*a20);
+  a39=(a39+a35);
+  a35=(a17*a39);
+  a26=(a26+a35);
   a15=(a02*a15);
-  a19=(a19-a15);
-  a15=(a22*a20);
-  a19=(a19+a15);
-  a15=(a19*a05);
-  a21=(a21+a15);
-  a04=(a21*a04);
-  a22=(a22*a11);
-  a16=(a16*a20);
-  a02=(a02*a23);
-  a16=(a16+a02);
-  a22=(a22-a16);
-  a09=(a22*a09);
-  a04=(a04-a09);
-  a01=(a01*a05);
-  a19=(a19*a25);
-  a01=(a01+a19);
-  a23=(a23*a05);
-  a08=(a08*a25);
-  a23=(a23+a08);
-  a26=(a26*a23);
-  a01=(a01+a26);
-  a14=(a01*a14);
+  a08=(a03*a08);
+  a15=(a15+a08);
+  a08=(a18*a32);
+  a35=(a11*a16);
+  a08=(a08-a35);
+  a35=(a15*a08);
+  a26=(a26+a35);
+  if (res[0]!=0) res[0][0]=a26;
+  a26=(a05*a13);
+  a07=(a04*a07);
+  a35=(a07*a10);
+  a04=(a04*a06);
+  a06=(a04*a09);
+  a35=(a35-a06);
+  a06=(a35*a14);
+  a26=(a26+a06);
+  a06=(a03*a26);
+  a07=(a07*a09);
+  a04=(a04*a10);
+  a07=(a07+a04);
+  a04=(a02*a07);
+  a06=(a06-a04);
+  a04=(a01*a06);
+  a05=(a05*a14);
+  a13=(a13*a35);
+  a05=(a05-a13);
+  a13=(a00*a05);
+  a04=(a04+a13);
+  a13=(a04*a40);
+  a05=(a01*a05);
+  a06=(a00*a06);
+  a05=(a05-a06);
+  a06=(a05*a39);
+  a13=(a13-a06);
+  a26=(a02*a26);
+  a07=(a03*a07);
+  a26=(a26+a07);
+  a07=(a26*a08);
+  a13=(a13+a07);
+  if (res[0]!=0) res[0][1]=a13;
+  a40=(a18*a40);
+  a39=(a11*a39);
+  a40=(a40-a39);
+  a08=(a19*a08);
+  a40=(a40-a08);
+  if (res[0]!=0) res[0][2]=a40;
+  a40=0.;
+  if (res[0]!=0) res[0][3]=a40;
+  if (res[0]!=0) res[0][4]=a40;
+  if (res[0]!=0) res[0][5]=a40;
+  a08=(a21*a18);
+  a39=(a38*a08);
+  a13=(a21*a19);
+  a07=(a36*a13);
+  a39=(a39+a07);
+  a07=(a29*a39);
+  a06=(a30-a31);
+  a35=(a19*a06);
+  a14=(a29-a23);
+  a10=(a18*a14);
+  a35=(a35+a10);
+  a35=(a21*a35);
+  a35=(a32+a35);
+  a10=(a38*a35);
+  a07=(a07-a10);
+  a10=(a34-a22);
+  a09=(a18*a10);
+  a06=(a11*a06);
+  a09=(a09-a06);
+  a09=(a21*a09);
+  a09=(a20-a09);
+  a06=(a27*a09);
+  a07=(a07+a06);
+  a06=(a27*a08);
+  a41=(a21*a11);
+  a42=(a36*a41);
+  a06=(a06-a42);
+  a42=(a34*a06);
+  a07=(a07+a42);
+  a42=(a12*a07);
+  a10=(a19*a10);
+  a14=(a11*a14);
+  a10=(a10+a14);
+  a10=(a21*a10);
+  a10=(a16-a10);
+  a14=(a38*a10);
+  a43=(a38*a41);
+  a44=(a27*a13);
+  a43=(a43+a44);
+  a44=(a29*a43);
+  a14=(a14+a44);
+  a09=(a36*a09);
+  a14=(a14-a09);
+  a09=(a30*a06);
+  a14=(a14-a09);
+  a09=(a17*a14);
+  a42=(a42-a09);
+  a35=(a36*a35);
+  a09=(a30*a39);
+  a35=(a35-a09);
+  a10=(a27*a10);
+  a35=(a35-a10);
+  a10=(a34*a43);
+  a35=(a35-a10);
+  a10=(a15*a35);
+  a42=(a42+a10);
+  if (res[0]!=0) res[0][6]=a42;
+  a42=(a04*a07);
+  a10=(a05*a14);
+  a42=(a42+a10);
+  a10=(a26*a35);
+  a42=(a42+a10);
+  if (res[0]!=0) res[0][7]=a42;
+  a07=(a18*a07);
+  a14=(a11*a14);
+  a07=(a07+a14);
+  a35=(a19*a35);
+  a07=(a07-a35);
+  if (res[0]!=0) res[0][8]=a07;
+  a07=(a12*a43);
+  a35=(a17*a39);
+  a07=(a07+a35);
+  a35=(a15*a06);
+  a07=(a07+a35);
+  if (res[0]!=0) res[0][9]=a07;
+  a07=(a04*a43);
+  a35=(a05*a39);
+  a07=(a07-a35);
+  a35=(a26*a06);
+  a07=(a07+a35);
+  if (res[0]!=0) res[0][10]=a07;
+  a43=(a18*a43);
+  a39=(a11*a39);
+  a43=(a43-a39);
+  a06=(a19*a06);
+  a43=(a43-a06);
+  if (res[0]!=0) res[0][11]=a43;
+  a22=(a22+a24);
+  a43=(a18*a22);
+  a31=(a28-a31);
+  a06=(a11*a31);
+  a43=(a43+a06);
+  a43=(a21*a43);
+  a34=(a34+a24);
+  a06=(a36*a34);
+  a30=(a28-a30);
+  a39=(a27*a30);
+  a06=(a06+a39);
+  a06=(a33*a06);
+  a43=(a43+a06);
+  a20=(a20+a43);
+  a43=(a27*a20);
+  a30=(a38*a30);
+  a29=(a25-a29);
+  a06=(a36*a29);
+  a30=(a30-a06);
+  a30=(a33*a30);
+  a31=(a19*a31);
+  a23=(a25-a23);
+  a06=(a18*a23);
+  a31=(a31+a06);
+  a31=(a21*a31);
+  a30=(a30-a31);
+  a32=(a32-a30);
+  a30=(a38*a32);
+  a31=(a33*a38);
+  a31=(a31-a13);
+  a13=(a36*a31);
+  a06=(a33*a36);
+  a08=(a08+a06);
+  a06=(a38*a08);
+  a13=(a13-a06);
+  a06=(a25*a13);
+  a30=(a30+a06);
+  a43=(a43-a30);
+  a30=(a27*a08);
+  a06=(a33*a27);
+  a41=(a41+a06);
+  a06=(a36*a41);
+  a30=(a30-a06);
+  a06=(a24*a30);
+  a43=(a43-a06);
+  a06=(a12*a43);
+  a23=(a11*a23);
+  a22=(a19*a22);
+  a23=(a23-a22);
+  a21=(a21*a23);
+  a34=(a38*a34);
+  a29=(a27*a29);
+  a34=(a34+a29);
+  a33=(a33*a34);
+  a21=(a21+a33);
+  a16=(a16-a21);
+  a21=(a38*a16);
+  a33=(a38*a41);
+  a34=(a27*a31);
+  a33=(a33-a34);
+  a25=(a25*a33);
+  a21=(a21+a25);
+  a20=(a36*a20);
+  a21=(a21-a20);
+  a20=(a28*a30);
+  a21=(a21-a20);
+  a20=(a17*a21);
+  a06=(a06-a20);
+  a32=(a36*a32);
+  a28=(a28*a13);
+  a32=(a32+a28);
+  a16=(a27*a16);
+  a32=(a32-a16);
+  a24=(a24*a33);
+  a32=(a32+a24);
+  a24=(a15*a32);
+  a06=(a06+a24);
+  if (res[0]!=0) res[0][12]=a06;
+  a06=(a04*a43);
+  a24=(a05*a21);
+  a06=(a06+a24);
+  a24=(a26*a32);
+  a06=(a06+a24);
+  if (res[0]!=0) res[0][13]=a06;
+  a43=(a18*a43);
+  a21=(a11*a21);
+  a43=(a43+a21);
+  a32=(a19*a32);
+  a43=(a43-a32);
+  if (res[0]!=0) res[0][14]=a43;
+  a43=(a12*a33);
+  a32=(a17*a13);
+  a43=(a43-a32);
+  a32=(a15*a30);
+  a43=(a43+a32);
+  if (res[0]!=0) res[0][15]=a43;
+  a43=(a04*a33);
+  a32=(a05*a13);
+  a43=(a43+a32);
+  a32=(a26*a30);
+  a43=(a43+a32);
+  if (res[0]!=0) res[0][16]=a43;
+  a33=(a18*a33);
+  a13=(a11*a13);
+  a33=(a33+a13);
+  a30=(a19*a30);
+  a33=(a33-a30);
+  if (res[0]!=0) res[0][17]=a33;
+  if (res[0]!=0) res[0][18]=a40;
+  if (res[0]!=0) res[0][19]=a40;
+  if (res[0]!=0) res[0][20]=a40;
+  a27=(a37*a27);
+  a41=(a41+a27);
+  a27=(a03*a41);
+  a33=(a02*a00);
+  a38=(a37*a38);
+  a31=(a31+a38);
+  a38=(a33*a31);
+  a27=(a27-a38);
+  a38=(a12*a27);
+  a37=(a37*a36);
+  a08=(a08+a37);
+  a37=(a03*a08);
+  a02=(a02*a01);
+  a36=(a02*a31);
+  a37=(a37+a36);
+  a36=(a17*a37);
+  a38=(a38+a36);
+  a36=(a33*a08);
+  a30=(a02*a41);
+  a36=(a36+a30);
+  a30=(a36*a15);
+  a38=(a38+a30);
+  if (res[0]!=0) res[0][21]=a38;
+  a38=(a04*a27);
+  a30=(a05*a37);
+  a38=(a38-a30);
+  a30=(a36*a26);
+  a38=(a38+a30);
+  if (res[0]!=0) res[0][22]=a38;
+  a27=(a18*a27);
+  a37=(a11*a37);
+  a27=(a27-a37);
+  a36=(a36*a19);
+  a27=(a27-a36);
+  if (res[0]!=0) res[0][23]=a27;
+  if (res[0]!=0) res[0][24]=a40;
+  if (res[0]!=0) res[0][25]=a40;
+  if (res[0]!=0) res[0][26]=a40;
+  a27=arg[1]? arg[1][3] : 0;
+  a02=(a27*a02);
+  a08=(a08-a02);
+  a02=(a08*a01);
+  a33=(a27*a33);
+  a41=(a41+a33);
+  a33=(a41*a00);
+  a02=(a02-a33);
+  a15=(a02*a15);
+  a27=(a27*a03);
+  a31=(a31+a27);
+  a27=(a31*a01);
+  a03=(a27*a12);
+  a31=(a31*a00);
+  a33=(a31*a17);
+  a03=(a03+a33);
+  a15=(a15-a03);
+  if (res[0]!=0) res[0][27]=a15;
+  a15=(a31*a05);
+  a03=(a27*a04);
+  a15=(a15-a03);
+  a26=(a02*a26);
+  a15=(a15+a26);
+  if (res[0]!=0) res[0][28]=a15;
+  a31=(a31*a11);
+  a27=(a27*a18);
+  a31=(a31-a27);
+  a02=(a02*a19);
+  a31=(a31-a02);
+  if (res[0]!=0) res[0][29]=a31;
+  if (res[0]!=0) res[0][30]=a40;
+  if (res[0]!=0) res[0][31]=a40;
+  if (res[0]!=0) res[0][32]=a40;
+  a40=arg[1]? arg[1][4] : 0;
+  a01=(a40*a01);
+  a41=(a41+a01);
+  a12=(a41*a12);
+  a40=(a40*a00);
+  a08=(a08+a40);
+  a17=(a08*a17);
+  a12=(a12+a17);
+  if (res[0]!=0) res[0][33]=a12;
+  a04=(a41*a04);
+  a05=(a08*a05);
+  a04=(a04-a05);
+  if (res[0]!=0) res[0][34]=a04;
+  a41=(a41*a18);
+  a08=(a08*a11);
+  a41=(a41-a08);
+  if (res[0]!=0) res[0][35]=a41;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int puma560_Jdot(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f13(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int puma560_Jdot_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void puma560_Jdot_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void puma560_Jdot_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void puma560_Jdot_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int puma560_Jdot_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int puma560_Jdot_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real puma560_Jdot_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* puma560_Jdot_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "qd";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* puma560_Jdot_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "Jdot";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* puma560_Jdot_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* puma560_Jdot_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int puma560_Jdot_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int puma560_Jdot_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* puma560_Jdot_qd:(q[6],qd[6])->(Jdot_qd[6]) */
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27;
+  a00=arg[0]? arg[0][4] : 0;
+  a01=sin(a00);
+  a02=arg[0]? arg[0][3] : 0;
+  a03=sin(a02);
+  a04=-2.3400000000000001e-01;
+  a05=arg[1]? arg[1][0] : 0;
+  a06=casadi_sq(a05);
+  a04=(a04*a06);
+  a06=-4.3200000000000000e-01;
+  a07=arg[1]? arg[1][1] : 0;
+  a08=arg[0]? arg[0][1] : 0;
+  a09=sin(a08);
+  a10=(a05*a09);
+  a11=(a07*a10);
+  a12=(a06*a11);
+  a04=(a04+a12);
+  a12=9.4000000000000000e-02;
+  a08=cos(a08);
+  a05=(a05*a08);
+  a13=casadi_sq(a05);
+  a14=(a12*a13);
   a04=(a04+a14);
-  if (res[0]!=0) res[0][3]=a04;
-  a13=(a21*a13);
-  a10=(a22*a10);
-  a13=(a13-a10);
-  a12=(a01*a12);
-  a13=(a13-a12);
-  if (res[0]!=0) res[0][4]=a13;
-  a22=(a22*a06);
-  a21=(a21*a17);
-  a22=(a22+a21);
-  a01=(a01*a07);
-  a22=(a22-a01);
-  if (res[0]!=0) res[0][5]=a22;
+  a14=4.3200000000000000e-01;
+  a15=(a14*a07);
+  a16=(a12*a10);
+  a15=(a15-a16);
+  a16=(a10*a15);
+  a04=(a04-a16);
+  a16=-4.3300000000000000e-01;
+  a17=arg[1]? arg[1][2] : 0;
+  a18=arg[0]? arg[0][2] : 0;
+  a19=sin(a18);
+  a20=(a10*a19);
+  a18=cos(a18);
+  a21=(a05*a18);
+  a20=(a20-a21);
+  a21=(a17*a20);
+  a22=(a07*a05);
+  a23=(a22*a18);
+  a21=(a21-a23);
+  a23=(a11*a19);
+  a21=(a21+a23);
+  a23=(a16*a21);
+  a04=(a04+a23);
+  a23=2.0000000000000000e-02;
+  a24=(a22*a19);
+  a25=(a11*a18);
+  a24=(a24+a25);
+  a25=(a10*a18);
+  a26=(a05*a19);
+  a25=(a25+a26);
+  a26=(a17*a25);
+  a24=(a24+a26);
+  a26=(a23*a24);
+  a04=(a04+a26);
+  a17=(a07+a17);
+  a26=(a20*a17);
+  a26=(a16*a26);
+  a04=(a04+a26);
+  a26=-2.0000000000000000e-02;
+  a27=(a25*a17);
+  a26=(a26*a27);
+  a04=(a04-a26);
+  a26=(a03*a04);
+  a02=cos(a02);
+  a06=(a06*a13);
+  a13=-9.4000000000000000e-02;
+  a11=(a13*a11);
+  a06=(a06+a11);
+  a07=(a07*a15);
+  a06=(a06-a07);
+  a07=(a18*a06);
+  a10=(a10*a05);
+  a14=(a14*a10);
+  a12=(a12*a22);
+  a13=(a13*a22);
+  a12=(a12+a13);
+  a14=(a14-a12);
+  a12=(a19*a14);
+  a07=(a07+a12);
+  a12=casadi_sq(a17);
+  a13=(a23*a12);
+  a07=(a07+a13);
+  a23=(a23*a20);
+  a13=(a16*a25);
+  a23=(a23-a13);
+  a13=(a20*a23);
+  a07=(a07+a13);
+  a13=(a02*a07);
+  a26=(a26+a13);
+  a13=(a01*a26);
+  a00=cos(a00);
+  a16=(a16*a12);
+  a14=(a18*a14);
+  a06=(a19*a06);
+  a14=(a14-a06);
+  a16=(a16-a14);
+  a23=(a25*a23);
+  a16=(a16-a23);
+  a23=(a00*a16);
+  a13=(a13+a23);
+  a23=arg[0]? arg[0][0] : 0;
+  a14=cos(a23);
+  a06=(a14*a08);
+  a12=(a06*a18);
+  a22=(a14*a09);
+  a10=(a22*a19);
+  a12=(a12-a10);
+  a10=(a12*a02);
+  a23=sin(a23);
+  a05=(a23*a03);
+  a10=(a10-a05);
+  a05=(a01*a10);
+  a06=(a06*a19);
+  a22=(a22*a18);
+  a06=(a06+a22);
+  a22=(a00*a06);
+  a05=(a05+a22);
+  a22=(a13*a05);
+  a15=arg[0]? arg[0][5] : 0;
+  a11=cos(a15);
+  a26=(a00*a26);
+  a16=(a01*a16);
+  a26=(a26-a16);
+  a16=(a11*a26);
+  a15=sin(a15);
+  a04=(a02*a04);
+  a07=(a03*a07);
+  a04=(a04-a07);
+  a07=(a15*a04);
+  a16=(a16+a07);
+  a10=(a00*a10);
+  a06=(a01*a06);
+  a10=(a10-a06);
+  a06=(a11*a10);
+  a07=(a23*a02);
+  a12=(a03*a12);
+  a07=(a07+a12);
+  a12=(a15*a07);
+  a06=(a06-a12);
+  a12=(a16*a06);
+  a22=(a22+a12);
+  a04=(a11*a04);
+  a26=(a15*a26);
+  a04=(a04-a26);
+  a07=(a11*a07);
+  a10=(a15*a10);
+  a07=(a07+a10);
+  a10=(a04*a07);
+  a22=(a22-a10);
+  if (res[0]!=0) res[0][0]=a22;
+  a22=(a14*a03);
+  a10=(a23*a08);
+  a26=(a10*a18);
+  a23=(a23*a09);
+  a12=(a23*a19);
+  a26=(a26-a12);
+  a12=(a26*a02);
+  a22=(a22+a12);
+  a12=(a01*a22);
+  a10=(a10*a19);
+  a23=(a23*a18);
+  a10=(a10+a23);
+  a23=(a00*a10);
+  a12=(a12+a23);
+  a23=(a13*a12);
+  a22=(a00*a22);
+  a10=(a01*a10);
+  a22=(a22-a10);
+  a10=(a11*a22);
+  a14=(a14*a02);
+  a26=(a03*a26);
+  a14=(a14-a26);
+  a26=(a15*a14);
+  a10=(a10+a26);
+  a26=(a16*a10);
+  a23=(a23+a26);
+  a14=(a11*a14);
+  a22=(a15*a22);
+  a14=(a14-a22);
+  a22=(a04*a14);
+  a23=(a23+a22);
+  if (res[0]!=0) res[0][1]=a23;
+  a23=(a09*a19);
+  a22=(a08*a18);
+  a23=(a23-a22);
+  a22=(a01*a23);
+  a09=(a09*a18);
+  a08=(a08*a19);
+  a09=(a09+a08);
+  a08=(a09*a02);
+  a19=(a00*a08);
+  a22=(a22-a19);
+  a19=(a11*a22);
+  a09=(a03*a09);
+  a18=(a15*a09);
+  a19=(a19+a18);
+  a16=(a16*a19);
+  a08=(a01*a08);
+  a23=(a00*a23);
+  a08=(a08+a23);
+  a13=(a13*a08);
+  a16=(a16-a13);
+  a09=(a11*a09);
+  a22=(a15*a22);
+  a09=(a09-a22);
+  a04=(a04*a09);
+  a16=(a16+a04);
+  if (res[0]!=0) res[0][2]=a16;
+  a16=arg[1]? arg[1][5] : 0;
+  a04=arg[1]? arg[1][4] : 0;
+  a22=(a03*a25);
+  a13=(a17*a02);
+  a22=(a22+a13);
+  a13=(a04+a22);
+  a23=(a11*a13);
+  a17=(a03*a17);
+  a25=(a25*a02);
+  a17=(a17-a25);
+  a25=(a00*a17);
+  a18=arg[1]? arg[1][3] : 0;
+  a20=(a18-a20);
+  a26=(a01*a20);
+  a25=(a25-a26);
+  a26=(a15*a25);
+  a23=(a23-a26);
+  a23=(a16*a23);
+  a22=(a18*a22);
+  a02=(a21*a02);
+  a22=(a22+a02);
+  a02=(a00*a22);
+  a26=(a01*a17);
+  a20=(a00*a20);
+  a26=(a26+a20);
+  a26=(a04*a26);
+  a02=(a02-a26);
+  a26=(a01*a24);
+  a02=(a02+a26);
+  a26=(a11*a02);
+  a23=(a23+a26);
+  a03=(a03*a21);
+  a18=(a18*a17);
+  a03=(a03+a18);
+  a18=(a15*a03);
+  a23=(a23-a18);
+  a06=(a23*a06);
+  a00=(a00*a24);
+  a01=(a01*a22);
+  a04=(a04*a25);
+  a01=(a01+a04);
+  a00=(a00-a01);
+  a05=(a00*a05);
+  a06=(a06-a05);
+  a03=(a11*a03);
+  a02=(a15*a02);
+  a03=(a03+a02);
+  a11=(a11*a25);
+  a15=(a15*a13);
+  a11=(a11+a15);
+  a16=(a16*a11);
+  a03=(a03+a16);
+  a07=(a03*a07);
+  a06=(a06+a07);
+  if (res[0]!=0) res[0][3]=a06;
+  a10=(a23*a10);
+  a12=(a00*a12);
+  a10=(a10-a12);
+  a14=(a03*a14);
+  a10=(a10-a14);
+  if (res[0]!=0) res[0][4]=a10;
+  a00=(a00*a08);
+  a23=(a23*a19);
+  a00=(a00+a23);
+  a03=(a03*a09);
+  a00=(a00-a03);
+  if (res[0]!=0) res[0][5]=a00;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int puma560_Jdot_qd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma560_Jdot_qd_checkout(void) {
@@ -21057,243 +21661,511 @@ CASADI_SYMBOL_EXPORT int puma560_Jdot_qd_work_bytes(casadi_int *sz_arg, casadi_i
 
 
 
+#if defined(__GNUC__)
+#pragma GCC diagnostic pop
+#endif
+
+/* ---- the spec's parameter values, in the order of PUMA560_THETA_NAMES ---- */
+const double PUMA560_THETA[PUMA560_N_THETA] = {
+  0,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0.34999999999999998,
+  -0,
+  -0,
+  -0,
+  16.800000000000001,
+  1.1424000000000001,
+  0.1008,
+  -0.26880000000000004,
+  0.077683200000000008,
+  0.00060480000000000006,
+  0.0043008000000000005,
+  0.0068544000000000009,
+  -0.0182784,
+  -0.0016128,
+  0.13,
+  0.52400000000000002,
+  0.53900000000000003,
+  -0,
+  -0,
+  -0,
+  5.7999999999999998,
+  0,
+  -0.40600000000000003,
+  0.081199999999999994,
+  0,
+  0.028420000000000004,
+  0.0011367999999999999,
+  -0,
+  0,
+  -0.0056840000000000007,
+  0.066000000000000003,
+  0.012999999999999999,
+  0.085999999999999993,
+  -0,
+  -0,
+  -0,
+  0.81999999999999995,
+  0,
+  0,
+  -0.015579999999999998,
+  0,
+  0,
+  0.00029601999999999997,
+  0,
+  -0,
+  -0,
+  0.0018,
+  0.0018,
+  0.0012999999999999999,
+  -0,
+  -0,
+  -0,
+  0.34000000000000002,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0.00029999999999999997,
+  0.00029999999999999997,
+  0.00040000000000000002,
+  -0,
+  -0,
+  -0,
+  0.089999999999999997,
+  0,
+  0,
+  0.0028799999999999997,
+  0,
+  0,
+  9.2159999999999999e-05,
+  0,
+  0,
+  0,
+  0.00014999999999999999,
+  0.00014999999999999999,
+  4.0000000000000003e-05,
+  -0,
+  -0,
+  -0,
+  6,
+  0,
+  0,
+  0.60000000000000009,
+  0,
+  0,
+  0.060000000000000012,
+  0,
+  0,
+  0,
+  0,
+  0,
+  0,
+  -0,
+  -0,
+  -0,
+  1.1399999999999999,
+  7.5,
+  25.98,
+  4.71,
+  27.629999999999999,
+  10.619999999999999,
+  0.82999999999999996,
+  4.5300000000000002,
+  6.3639999999999999,
+  0.20000000000000001,
+  0.41160000000000002,
+  1.0680000000000001,
+  0.20000000000000001,
+  0.42730000000000001,
+  0.85440000000000005,
+  0.20000000000000001,
+  0.21579999999999999,
+  0.5544
+};
 
 /* ---- regdyn wrappers: plain arguments, stack work arrays, re-entrant ---- */
 int puma560_Y_eval(const double* q, const double* qd, const double* qdd, double* Y_out) {
-  const casadi_real* arg[3] = { q, qd, qdd };
-  casadi_real* res[1] = { Y_out };
+  const casadi_real* arg[3];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[115];
+  arg[0] = q;
+  arg[1] = qd;
+  arg[2] = qdd;
+  res[0] = Y_out;
   return puma560_Y(arg, res, iw, w, 0);
 }
 
-int puma560_Y_batch(long long N, const double* q, const double* qd, const double* qdd, double* Y_out) {
+int puma560_Y_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* qdd, long long qdd_stride, double* Y_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = puma560_Y_eval(q + k * 6, qd + k * 6, qdd + k * 6, Y_out + k * 780);
+    int ret = puma560_Y_eval(q + k * q_stride, qd + k * qd_stride, qdd + k * qdd_stride, Y_out + k * 780LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int puma560_Y_batch(long long N, const double* q, const double* qd, const double* qdd, double* Y_out) {
+  return puma560_Y_strided(N, q, 6LL, qd, 6LL, qdd, 6LL, Y_out);
 }
 
 int puma560_Y_sl_eval(const double* q, const double* qd, const double* qd_r, const double* qdd_r, double* Y_sl_out) {
-  const casadi_real* arg[4] = { q, qd, qd_r, qdd_r };
-  casadi_real* res[1] = { Y_sl_out };
+  const casadi_real* arg[4];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[116];
+  arg[0] = q;
+  arg[1] = qd;
+  arg[2] = qd_r;
+  arg[3] = qdd_r;
+  res[0] = Y_sl_out;
   return puma560_Y_sl(arg, res, iw, w, 0);
 }
 
-int puma560_Y_sl_batch(long long N, const double* q, const double* qd, const double* qd_r, const double* qdd_r, double* Y_sl_out) {
+int puma560_Y_sl_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* qd_r, long long qd_r_stride, const double* qdd_r, long long qdd_r_stride, double* Y_sl_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = puma560_Y_sl_eval(q + k * 6, qd + k * 6, qd_r + k * 6, qdd_r + k * 6, Y_sl_out + k * 780);
+    int ret = puma560_Y_sl_eval(q + k * q_stride, qd + k * qd_stride, qd_r + k * qd_r_stride, qdd_r + k * qdd_r_stride, Y_sl_out + k * 780LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int puma560_Y_sl_batch(long long N, const double* q, const double* qd, const double* qd_r, const double* qdd_r, double* Y_sl_out) {
+  return puma560_Y_sl_strided(N, q, 6LL, qd, 6LL, qd_r, 6LL, qdd_r, 6LL, Y_sl_out);
 }
 
 int puma560_W_eval(const double* q, const double* qd, double* W_out) {
-  const casadi_real* arg[2] = { q, qd };
-  casadi_real* res[1] = { W_out };
+  const casadi_real* arg[2];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[67];
+  arg[0] = q;
+  arg[1] = qd;
+  res[0] = W_out;
   return puma560_W(arg, res, iw, w, 0);
 }
 
-int puma560_W_batch(long long N, const double* q, const double* qd, double* W_out) {
+int puma560_W_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, double* W_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = puma560_W_eval(q + k * 6, qd + k * 6, W_out + k * 780);
+    int ret = puma560_W_eval(q + k * q_stride, qd + k * qd_stride, W_out + k * 780LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int puma560_W_batch(long long N, const double* q, const double* qd, double* W_out) {
+  return puma560_W_strided(N, q, 6LL, qd, 6LL, W_out);
 }
 
 int puma560_Y_base_eval(const double* q, const double* qd, const double* qdd, double* Y_base_out) {
-  const casadi_real* arg[3] = { q, qd, qdd };
-  casadi_real* res[1] = { Y_base_out };
+  const casadi_real* arg[3];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[55];
+  arg[0] = q;
+  arg[1] = qd;
+  arg[2] = qdd;
+  res[0] = Y_base_out;
   return puma560_Y_base(arg, res, iw, w, 0);
 }
 
-int puma560_Y_base_batch(long long N, const double* q, const double* qd, const double* qdd, double* Y_base_out) {
+int puma560_Y_base_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* qdd, long long qdd_stride, double* Y_base_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = puma560_Y_base_eval(q + k * 6, qd + k * 6, qdd + k * 6, Y_base_out + k * 312);
+    int ret = puma560_Y_base_eval(q + k * q_stride, qd + k * qd_stride, qdd + k * qdd_stride, Y_base_out + k * 312LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int puma560_Y_base_batch(long long N, const double* q, const double* qd, const double* qdd, double* Y_base_out) {
+  return puma560_Y_base_strided(N, q, 6LL, qd, 6LL, qdd, 6LL, Y_base_out);
 }
 
 int puma560_Y_k_eval(const double* q, const double* qd, const double* qdd, double* Y_k_out) {
-  const casadi_real* arg[3] = { q, qd, qdd };
-  casadi_real* res[1] = { Y_k_out };
+  const casadi_real* arg[3];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[69];
+  arg[0] = q;
+  arg[1] = qd;
+  arg[2] = qdd;
+  res[0] = Y_k_out;
   return puma560_Y_k(arg, res, iw, w, 0);
 }
 
-int puma560_Y_k_batch(long long N, const double* q, const double* qd, const double* qdd, double* Y_k_out) {
+int puma560_Y_k_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* qdd, long long qdd_stride, double* Y_k_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = puma560_Y_k_eval(q + k * 6, qd + k * 6, qdd + k * 6, Y_k_out + k * 720);
+    int ret = puma560_Y_k_eval(q + k * q_stride, qd + k * qd_stride, qdd + k * qdd_stride, Y_k_out + k * 720LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int puma560_Y_k_batch(long long N, const double* q, const double* qd, const double* qdd, double* Y_k_out) {
+  return puma560_Y_k_strided(N, q, 6LL, qd, 6LL, qdd, 6LL, Y_k_out);
 }
 
 int puma560_Y_u_eval(const double* q, const double* qd, const double* qdd, double* Y_u_out) {
-  const casadi_real* arg[3] = { q, qd, qdd };
-  casadi_real* res[1] = { Y_u_out };
+  const casadi_real* arg[3];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[46];
+  arg[0] = q;
+  arg[1] = qd;
+  arg[2] = qdd;
+  res[0] = Y_u_out;
   return puma560_Y_u(arg, res, iw, w, 0);
 }
 
-int puma560_Y_u_batch(long long N, const double* q, const double* qd, const double* qdd, double* Y_u_out) {
+int puma560_Y_u_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* qdd, long long qdd_stride, double* Y_u_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = puma560_Y_u_eval(q + k * 6, qd + k * 6, qdd + k * 6, Y_u_out + k * 60);
+    int ret = puma560_Y_u_eval(q + k * q_stride, qd + k * qd_stride, qdd + k * qdd_stride, Y_u_out + k * 60LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int puma560_Y_u_batch(long long N, const double* q, const double* qd, const double* qdd, double* Y_u_out) {
+  return puma560_Y_u_strided(N, q, 6LL, qd, 6LL, qdd, 6LL, Y_u_out);
 }
 
 int puma560_H_eval(const double* q, const double* theta, double* H_out) {
-  const casadi_real* arg[2] = { q, theta };
-  casadi_real* res[1] = { H_out };
+  const casadi_real* arg[2];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[144];
+  arg[0] = q;
+  arg[1] = theta;
+  res[0] = H_out;
   return puma560_H(arg, res, iw, w, 0);
 }
 
-int puma560_H_batch(long long N, const double* q, const double* theta, double* H_out) {
+int puma560_H_strided(long long N, const double* q, long long q_stride, const double* theta, long long theta_stride, double* H_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = puma560_H_eval(q + k * 6, theta + k * 130, H_out + k * 36);
+    int ret = puma560_H_eval(q + k * q_stride, theta + k * theta_stride, H_out + k * 36LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int puma560_H_batch(long long N, const double* q, const double* theta, double* H_out) {
+  return puma560_H_strided(N, q, 6LL, theta, 130LL, H_out);
 }
 
 int puma560_C_eval(const double* q, const double* qd, const double* theta, double* C_out) {
-  const casadi_real* arg[3] = { q, qd, theta };
-  casadi_real* res[1] = { C_out };
+  const casadi_real* arg[3];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[257];
+  arg[0] = q;
+  arg[1] = qd;
+  arg[2] = theta;
+  res[0] = C_out;
   return puma560_C(arg, res, iw, w, 0);
 }
 
-int puma560_C_batch(long long N, const double* q, const double* qd, const double* theta, double* C_out) {
+int puma560_C_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* theta, long long theta_stride, double* C_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = puma560_C_eval(q + k * 6, qd + k * 6, theta + k * 130, C_out + k * 36);
+    int ret = puma560_C_eval(q + k * q_stride, qd + k * qd_stride, theta + k * theta_stride, C_out + k * 36LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int puma560_C_batch(long long N, const double* q, const double* qd, const double* theta, double* C_out) {
+  return puma560_C_strided(N, q, 6LL, qd, 6LL, theta, 130LL, C_out);
 }
 
 int puma560_g_eval(const double* q, const double* theta, double* g_out) {
-  const casadi_real* arg[2] = { q, theta };
-  casadi_real* res[1] = { g_out };
+  const casadi_real* arg[2];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[41];
+  arg[0] = q;
+  arg[1] = theta;
+  res[0] = g_out;
   return puma560_g(arg, res, iw, w, 0);
 }
 
-int puma560_g_batch(long long N, const double* q, const double* theta, double* g_out) {
+int puma560_g_strided(long long N, const double* q, long long q_stride, const double* theta, long long theta_stride, double* g_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = puma560_g_eval(q + k * 6, theta + k * 130, g_out + k * 6);
+    int ret = puma560_g_eval(q + k * q_stride, theta + k * theta_stride, g_out + k * 6LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int puma560_g_batch(long long N, const double* q, const double* theta, double* g_out) {
+  return puma560_g_strided(N, q, 6LL, theta, 130LL, g_out);
 }
 
 int puma560_tau_eval(const double* q, const double* qd, const double* qdd, const double* theta, double* tau_out) {
-  const casadi_real* arg[4] = { q, qd, qdd, theta };
-  casadi_real* res[1] = { tau_out };
+  const casadi_real* arg[4];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[186];
+  arg[0] = q;
+  arg[1] = qd;
+  arg[2] = qdd;
+  arg[3] = theta;
+  res[0] = tau_out;
   return puma560_tau(arg, res, iw, w, 0);
 }
 
-int puma560_tau_batch(long long N, const double* q, const double* qd, const double* qdd, const double* theta, double* tau_out) {
+int puma560_tau_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* qdd, long long qdd_stride, const double* theta, long long theta_stride, double* tau_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = puma560_tau_eval(q + k * 6, qd + k * 6, qdd + k * 6, theta + k * 130, tau_out + k * 6);
+    int ret = puma560_tau_eval(q + k * q_stride, qd + k * qd_stride, qdd + k * qdd_stride, theta + k * theta_stride, tau_out + k * 6LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int puma560_tau_batch(long long N, const double* q, const double* qd, const double* qdd, const double* theta, double* tau_out) {
+  return puma560_tau_strided(N, q, 6LL, qd, 6LL, qdd, 6LL, theta, 130LL, tau_out);
 }
 
 int puma560_qdd_eval(const double* q, const double* qd, const double* tau, const double* theta, double* qdd_out) {
-  const casadi_real* arg[4] = { q, qd, tau, theta };
-  casadi_real* res[1] = { qdd_out };
+  const casadi_real* arg[4];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[222];
+  arg[0] = q;
+  arg[1] = qd;
+  arg[2] = tau;
+  arg[3] = theta;
+  res[0] = qdd_out;
   return puma560_qdd(arg, res, iw, w, 0);
 }
 
-int puma560_qdd_batch(long long N, const double* q, const double* qd, const double* tau, const double* theta, double* qdd_out) {
+int puma560_qdd_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* tau, long long tau_stride, const double* theta, long long theta_stride, double* qdd_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = puma560_qdd_eval(q + k * 6, qd + k * 6, tau + k * 6, theta + k * 130, qdd_out + k * 6);
+    int ret = puma560_qdd_eval(q + k * q_stride, qd + k * qd_stride, tau + k * tau_stride, theta + k * theta_stride, qdd_out + k * 6LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int puma560_qdd_batch(long long N, const double* q, const double* qd, const double* tau, const double* theta, double* qdd_out) {
+  return puma560_qdd_strided(N, q, 6LL, qd, 6LL, tau, 6LL, theta, 130LL, qdd_out);
 }
 
 int puma560_fk_eval(const double* q, double* T_out) {
-  const casadi_real* arg[1] = { q };
-  casadi_real* res[1] = { T_out };
+  const casadi_real* arg[1];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[26];
+  arg[0] = q;
+  res[0] = T_out;
   return puma560_fk(arg, res, iw, w, 0);
 }
 
-int puma560_fk_batch(long long N, const double* q, double* T_out) {
+int puma560_fk_strided(long long N, const double* q, long long q_stride, double* T_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = puma560_fk_eval(q + k * 6, T_out + k * 16);
+    int ret = puma560_fk_eval(q + k * q_stride, T_out + k * 16LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int puma560_fk_batch(long long N, const double* q, double* T_out) {
+  return puma560_fk_strided(N, q, 6LL, T_out);
 }
 
 int puma560_J_eval(const double* q, double* J_out) {
-  const casadi_real* arg[1] = { q };
-  casadi_real* res[1] = { J_out };
+  const casadi_real* arg[1];
+  casadi_real* res[1];
   casadi_int iw[1];
   casadi_real w[32];
+  arg[0] = q;
+  res[0] = J_out;
   return puma560_J(arg, res, iw, w, 0);
 }
 
-int puma560_J_batch(long long N, const double* q, double* J_out) {
+int puma560_J_strided(long long N, const double* q, long long q_stride, double* J_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = puma560_J_eval(q + k * 6, J_out + k * 36);
+    int ret = puma560_J_eval(q + k * q_stride, J_out + k * 36LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int puma560_J_batch(long long N, const double* q, double* J_out) {
+  return puma560_J_strided(N, q, 6LL, J_out);
+}
+
+int puma560_Jdot_eval(const double* q, const double* qd, double* Jdot_out) {
+  const casadi_real* arg[2];
+  casadi_real* res[1];
+  casadi_int iw[1];
+  casadi_real w[45];
+  arg[0] = q;
+  arg[1] = qd;
+  res[0] = Jdot_out;
+  return puma560_Jdot(arg, res, iw, w, 0);
+}
+
+int puma560_Jdot_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, double* Jdot_out) {
+  long long k;
+  for (k = 0; k < N; ++k) {
+    int ret = puma560_Jdot_eval(q + k * q_stride, qd + k * qd_stride, Jdot_out + k * 36LL);
+    if (ret) return ret;
+  }
+  return 0;
+}
+
+int puma560_Jdot_batch(long long N, const double* q, const double* qd, double* Jdot_out) {
+  return puma560_Jdot_strided(N, q, 6LL, qd, 6LL, Jdot_out);
 }
 
 int puma560_Jdot_qd_eval(const double* q, const double* qd, double* Jdot_qd_out) {
-  const casadi_real* arg[2] = { q, qd };
-  casadi_real* res[1] = { Jdot_qd_out };
+  const casadi_real* arg[2];
+  casadi_real* res[1];
   casadi_int iw[1];
-  casadi_real w[27];
+  casadi_real w[28];
+  arg[0] = q;
+  arg[1] = qd;
+  res[0] = Jdot_qd_out;
   return puma560_Jdot_qd(arg, res, iw, w, 0);
 }
 
-int puma560_Jdot_qd_batch(long long N, const double* q, const double* qd, double* Jdot_qd_out) {
+int puma560_Jdot_qd_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, double* Jdot_qd_out) {
   long long k;
   for (k = 0; k < N; ++k) {
-    int ret = puma560_Jdot_qd_eval(q + k * 6, qd + k * 6, Jdot_qd_out + k * 6);
+    int ret = puma560_Jdot_qd_eval(q + k * q_stride, qd + k * qd_stride, Jdot_qd_out + k * 6LL);
     if (ret) return ret;
   }
   return 0;
+}
+
+int puma560_Jdot_qd_batch(long long N, const double* q, const double* qd, double* Jdot_qd_out) {
+  return puma560_Jdot_qd_strided(N, q, 6LL, qd, 6LL, Jdot_qd_out);
 }
 

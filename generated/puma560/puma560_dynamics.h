@@ -11,9 +11,14 @@
  * theta is the thesis parameter vector (2.97), 130 entries, order in manifest.json
  * ("theta.names"): per body [m, m px, m py, m pz, m px^2, m py^2, m pz^2, m px py, m px pz,
  * m py pz, Ixx, Iyy, Izz, Ixy, Ixz, Iyz] (inertia about the COM, (A.9) signs), then per joint
- * [Ia, Fv, Fc].
- * _batch variants evaluate N samples stored one after another (sample k of an input of
- * size s starts at k * s), in one C loop.
+ * [Ia, Fv, Fc]. PUMA560_THETA holds the spec's values.
+ * Three forms per function:
+ *   _eval(inputs..., out)              one sample;
+ *   _batch(N, inputs..., out)          N samples stored one after another (sample k of an
+ *                                      input of size s starts at k * s), in one C loop;
+ *   _strided(N, in, in_stride, ..., out)  sample k of each input starts at k * in_stride
+ *                                      doubles: a stride of 0 uses the same input for every
+ *                                      sample (e.g. one theta); out is written densely.
  */
 #ifndef REGDYN_PUMA560_DYNAMICS_H
 #define REGDYN_PUMA560_DYNAMICS_H
@@ -26,89 +31,113 @@ extern "C" {
 #define PUMA560_N_THETA 130
 #define PUMA560_N_BASE 52
 
-/* regressor (2.21): Y theta = tau.
+/* The spec's parameter values (theta), PUMA560_N_THETA entries. */
+extern const double PUMA560_THETA[PUMA560_N_THETA];
+
+/* regressor (2.21), (2.106): Y theta = tau.
  * Inputs: q[6], qd[6], qdd[6].
- * Output: Y (6 x 130, column-major). */
+ * Output: Y (6 x 130, column-major); entries in the units that make Y theta a torque (N m / N). */
 int puma560_Y_eval(const double* q, const double* qd, const double* qdd, double* Y_out);
 int puma560_Y_batch(long long N, const double* q, const double* qd, const double* qdd, double* Y_out);
+int puma560_Y_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* qdd, long long qdd_stride, double* Y_out);
 
 /* Slotine-Li regressor (1.33): Y_sl theta = H qdd_r + C(q, qd) qd_r + g + Fv qd + Fc sign(qd) (friction at the measured qd).
  * Inputs: q[6], qd[6], qd_r[6], qdd_r[6].
- * Output: Y_sl (6 x 130, column-major). */
+ * Output: Y_sl (6 x 130, column-major); entries in the units that make Y theta a torque (N m / N). */
 int puma560_Y_sl_eval(const double* q, const double* qd, const double* qd_r, const double* qdd_r, double* Y_sl_out);
 int puma560_Y_sl_batch(long long N, const double* q, const double* qd, const double* qd_r, const double* qdd_r, double* Y_sl_out);
+int puma560_Y_sl_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* qd_r, long long qd_r_stride, const double* qdd_r, long long qdd_r_stride, double* Y_sl_out);
 
 /* momentum regressor (2.51): W theta = H qd.
  * Inputs: q[6], qd[6].
- * Output: W (6 x 130, column-major). */
+ * Output: W (6 x 130, column-major); entries that make W theta a momentum (kg m^2/s). */
 int puma560_W_eval(const double* q, const double* qd, double* W_out);
 int puma560_W_batch(long long N, const double* q, const double* qd, double* W_out);
+int puma560_W_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, double* W_out);
 
 /* base regressor: Y_base theta_base = tau.
  * Inputs: q[6], qd[6], qdd[6].
- * Output: Y_base (6 x 52, column-major). */
+ * Output: Y_base (6 x 52, column-major); entries in the units that make Y theta a torque (N m / N). */
 int puma560_Y_base_eval(const double* q, const double* qd, const double* qdd, double* Y_base_out);
 int puma560_Y_base_batch(long long N, const double* q, const double* qd, const double* qdd, double* Y_base_out);
+int puma560_Y_base_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* qdd, long long qdd_stride, double* Y_base_out);
 
 /* columns of Y for the known parameters (2.39).
  * Inputs: q[6], qd[6], qdd[6].
- * Output: Y_k (6 x 120, column-major). */
+ * Output: Y_k (6 x 120, column-major); entries in the units that make Y theta a torque (N m / N). */
 int puma560_Y_k_eval(const double* q, const double* qd, const double* qdd, double* Y_k_out);
 int puma560_Y_k_batch(long long N, const double* q, const double* qd, const double* qdd, double* Y_k_out);
+int puma560_Y_k_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* qdd, long long qdd_stride, double* Y_k_out);
 
 /* columns of Y for the unknown parameters (2.40).
  * Inputs: q[6], qd[6], qdd[6].
- * Output: Y_u (6 x 10, column-major). */
+ * Output: Y_u (6 x 10, column-major); entries in the units that make Y theta a torque (N m / N). */
 int puma560_Y_u_eval(const double* q, const double* qd, const double* qdd, double* Y_u_out);
 int puma560_Y_u_batch(long long N, const double* q, const double* qd, const double* qdd, double* Y_u_out);
+int puma560_Y_u_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* qdd, long long qdd_stride, double* Y_u_out);
 
 /* mass matrix (2.14).
  * Inputs: q[6], theta[130].
- * Output: H (6 x 6, column-major). */
+ * Output: H (6 x 6, column-major); kg m^2 (kg for prismatic joints). */
 int puma560_H_eval(const double* q, const double* theta, double* H_out);
 int puma560_H_batch(long long N, const double* q, const double* theta, double* H_out);
+int puma560_H_strided(long long N, const double* q, long long q_stride, const double* theta, long long theta_stride, double* H_out);
 
-/* Coriolis matrix, Christoffel form (Hdot - 2C skew).
+/* Coriolis matrix, Christoffel form (2.20) (Hdot - 2C skew).
  * Inputs: q[6], qd[6], theta[130].
- * Output: C (6 x 6, column-major). */
+ * Output: C (6 x 6, column-major); N m s (N s for prismatic joints). */
 int puma560_C_eval(const double* q, const double* qd, const double* theta, double* C_out);
 int puma560_C_batch(long long N, const double* q, const double* qd, const double* theta, double* C_out);
+int puma560_C_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* theta, long long theta_stride, double* C_out);
 
-/* gravity torque.
+/* gravity torque (2.20).
  * Inputs: q[6], theta[130].
- * Output: g (6 x 1). */
+ * Output: g (6 x 1); N m (N). */
 int puma560_g_eval(const double* q, const double* theta, double* g_out);
 int puma560_g_batch(long long N, const double* q, const double* theta, double* g_out);
+int puma560_g_strided(long long N, const double* q, long long q_stride, const double* theta, long long theta_stride, double* g_out);
 
-/* inverse dynamics: H qdd + C qd + g + friction.
+/* inverse dynamics (2.20): H qdd + C qd + g + Fv qd + Fc sign(qd).
  * Inputs: q[6], qd[6], qdd[6], theta[130].
- * Output: tau (6 x 1). */
+ * Output: tau (6 x 1); N m (N). */
 int puma560_tau_eval(const double* q, const double* qd, const double* qdd, const double* theta, double* tau_out);
 int puma560_tau_batch(long long N, const double* q, const double* qd, const double* qdd, const double* theta, double* tau_out);
+int puma560_tau_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* qdd, long long qdd_stride, const double* theta, long long theta_stride, double* tau_out);
 
-/* forward dynamics: solves H qdd = tau - C qd - g - friction.
+/* forward dynamics: solves H qdd = tau - C qd - g - Fv qd + Fc sign(qd).
  * Inputs: q[6], qd[6], tau[6], theta[130].
- * Output: qdd (6 x 1). */
+ * Output: qdd (6 x 1); rad/s^2 (m/s^2). */
 int puma560_qdd_eval(const double* q, const double* qd, const double* tau, const double* theta, double* qdd_out);
 int puma560_qdd_batch(long long N, const double* q, const double* qd, const double* tau, const double* theta, double* qdd_out);
+int puma560_qdd_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* tau, long long tau_stride, const double* theta, long long theta_stride, double* qdd_out);
 
-/* pose of the last link frame in the base frame (4x4 homogeneous).
+/* pose of the tool frame in the base frame (4x4 homogeneous).
  * Inputs: q[6].
- * Output: T (4 x 4, column-major). */
+ * Output: T (4 x 4, column-major); rotation and position (m) of the tool frame, base frame. */
 int puma560_fk_eval(const double* q, double* T_out);
 int puma560_fk_batch(long long N, const double* q, double* T_out);
+int puma560_fk_strided(long long N, const double* q, long long q_stride, double* T_out);
 
-/* Jacobian [v; w] of the last link frame's origin, base axes.
+/* Jacobian [v; w] of the tool frame's origin, base axes.
  * Inputs: q[6].
- * Output: J (6 x 6, column-major). */
+ * Output: J (6 x 6, column-major); rows [v (m/s); w (rad/s)] per unit joint velocity. */
 int puma560_J_eval(const double* q, double* J_out);
 int puma560_J_batch(long long N, const double* q, double* J_out);
+int puma560_J_strided(long long N, const double* q, long long q_stride, double* J_out);
 
-/* Jdot qd (classical acceleration at qdd = 0), base axes.
+/* time derivative of J along qd (xdd = J qdd + Jdot qd, (3.2)), base axes.
  * Inputs: q[6], qd[6].
- * Output: Jdot_qd (6 x 1). */
+ * Output: Jdot (6 x 6, column-major); rows [m/s^2; rad/s^2] per unit joint velocity. */
+int puma560_Jdot_eval(const double* q, const double* qd, double* Jdot_out);
+int puma560_Jdot_batch(long long N, const double* q, const double* qd, double* Jdot_out);
+int puma560_Jdot_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, double* Jdot_out);
+
+/* Jdot qd (classical acceleration of the tool frame's origin at qdd = 0), base axes.
+ * Inputs: q[6], qd[6].
+ * Output: Jdot_qd (6 x 1); [linear (m/s^2); angular (rad/s^2)]. */
 int puma560_Jdot_qd_eval(const double* q, const double* qd, double* Jdot_qd_out);
 int puma560_Jdot_qd_batch(long long N, const double* q, const double* qd, double* Jdot_qd_out);
+int puma560_Jdot_qd_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, double* Jdot_qd_out);
 
 #ifdef __cplusplus
 }

@@ -7,8 +7,9 @@
 # (link 1: 0.22, 0.20, 0.05; link 2: 0.10, 0.09, 0.02; link 3: 0.004, 0.004, 0.0005;
 # link 4: 0.0009, 0.0006, 0.0005; payload: 0.0025, 0.0018, 0.0012 kg m^2); a theta offset on
 # joint 1 and a prismatic offset d3 = -0.1; armature and friction on every joint; a payload with
-# off-axis com and a full inertia tensor, entirely unknown.
+# off-axis com and a full inertia tensor, entirely unknown; a tool 0.12 m along -z4, yawed 30 deg.
 name: scara_std
+tool: {xyz: [0, 0, -0.12], rpy: [0, 0, 30]}
 convention: standard
 angle_unit: deg
 gravity: [0, 0, -9.81]

@@ -8,8 +8,10 @@
 # triangle inequality (link 1: 0.276, 0.255, 0.071; link 2: 0.108, 0.018, 0.100;
 # link 3: 2.51, 2.51, 0.006; link 4: 0.002, 0.0015, 0.001 kg m^2); a prismatic offset d3 = 0.3;
 # a theta offset on joint 4; armature, viscous and Coulomb friction on every joint; a slightly
-# tilted gravity vector (base mounted off-level); unknowns covering every parameter kind.
+# tilted gravity vector (base mounted off-level); unknowns covering every parameter kind; a tool
+# frame off every axis of link frame 4 (xyz and rpy), for the task-space functions.
 name: stanford_like
+tool: {xyz: [0.03, -0.02, 0.11], rpy: [0.3, -0.5, 1.1]}
 convention: standard
 angle_unit: rad
 gravity: [0.3, -0.2, -9.8]

@@ -1,7 +1,8 @@
 """Robot specs (`robots/*.yaml`): load, validate, and hold them as frozen data.
 
-This module imports neither SymPy nor jinja2, so the runtime may read specs too
-(the simulation plant builds its Pinocchio model from the spec).
+Shared by derive/ and runtime/ (the simulation plant builds its Pinocchio model from the spec);
+numpy and PyYAML only. :func:`regdyn.model.chain.chain_from_spec` turns a spec into the neutral
+chain.
 
 Every problem raises :class:`SpecError`, whose message names the file and the field::
 
@@ -20,6 +21,8 @@ from typing import Any
 import numpy as np
 import yaml
 
+from .chain import Placement
+
 __all__ = ["SpecError", "Link", "Payload", "RobotSpec", "load_spec", "parse_spec", "UNKNOWN_NAMES"]
 
 _EXP_FLOAT = re.compile(r"[-+]?(\d+(\.\d*)?|\.\d+)[eE][-+]?\d+")
@@ -32,7 +35,8 @@ UNKNOWN_NAMES = ("mass", "com", "inertia", "armature", "viscous", "coulomb")
 PAYLOAD_UNKNOWN = ("mass", "com", "inertia")
 
 _TOP_REQUIRED = ("name", "convention", "angle_unit", "gravity", "links")
-_TOP_OPTIONAL = ("payload",)
+_TOP_OPTIONAL = ("payload", "tool")
+_TOOL_OPTIONAL = ("xyz", "rpy")
 _LINK_REQUIRED = ("joint", "alpha", "a", "d", "theta")
 _LINK_OPTIONAL = ("mass", "com", "inertia", "armature", "friction", "unknown")
 _PAYLOAD_REQUIRED = ("mass",)
@@ -88,6 +92,8 @@ class RobotSpec:
     gravity: tuple[float, float, float]
     links: tuple[Link, ...]
     payload: Payload | None = None
+    #: the tool (task-space) frame in the last link frame; identity when the spec has none
+    tool: Placement = field(default_factory=Placement)
     source: str = "<string>"
     sha256: str = ""
     raw: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)
@@ -258,6 +264,13 @@ def parse_spec(data: Any, source: str = "<string>", sha256: str = "") -> RobotSp
             inertia=c.inertia(p.get("inertia", [0] * 6), "payload.inertia"),  # type: ignore[arg-type]
             unknown=c.unknown(p.get("unknown", []), "payload.unknown", PAYLOAD_UNKNOWN),
         )
+    tool = Placement()
+    if top.get("tool") is not None:
+        t = c.mapping(top["tool"], "tool")
+        c.keys(t, "tool", (), _TOOL_OPTIONAL)
+        xyz = c.numbers(t.get("xyz", [0, 0, 0]), "tool.xyz", 3)
+        rpy = c.numbers(t.get("rpy", [0, 0, 0]), "tool.rpy", 3)
+        tool = Placement.xyz_rpy(xyz, rpy, angle_unit)  # type: ignore[arg-type]
     return RobotSpec(
         name=name,
         convention=convention,
@@ -265,6 +278,7 @@ def parse_spec(data: Any, source: str = "<string>", sha256: str = "") -> RobotSp
         gravity=gravity,  # type: ignore[arg-type]
         links=tuple(links),
         payload=payload,
+        tool=tool,
         source=source,
         sha256=sha256,
         raw=top,
@@ -302,7 +316,7 @@ def load_spec(path: str | Path) -> RobotSpec:
 
 def robots_dir() -> Path:
     """The shipped `robots/` folder of this checkout."""
-    return Path(__file__).resolve().parent.parent / "robots"
+    return Path(__file__).resolve().parents[2] / "robots"
 
 
 def shipped_specs() -> list[Path]:

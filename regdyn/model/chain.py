@@ -1,0 +1,204 @@
+"""The neutral serial chain that every robot description becomes (numpy only).
+
+A joint is ``T_{i-1,i}(q_i) = A_i Joint(q_i) B_i``: a fixed placement ``A_i`` from link frame
+i-1 to the *joint frame* (at q_i = 0), the joint's motion about (``Rz(q_i)``, revolute) or along
+(``Tz(q_i)``, prismatic) the joint frame's z axis, and a fixed placement ``B_i`` from the joint
+frame to link frame i, where link i's COM and inertia are given. A placement is a product of
+elementary steps (rotations about, translations along x, y, z) that keep the numbers as written,
+so the symbolic side can make them exact (90 deg -> pi/2, cos = 0) and the numeric side uses
+floats: both evaluate the same chain.
+
+The DH conventions, written once here (theta_i, d_i are the table's offsets; the joint variable
+adds to theta_i or d_i, and Tz(q) Rz(theta) = Rz(theta) Tz(q), so one table serves both joint
+types)::
+
+    modified DH (Craig): A_i = Rx(alpha_{i-1}) Tx(a_{i-1}) Rz(theta_i) Tz(d_i),   B_i = I
+    standard DH:         A_i = I,   B_i = Rz(theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i)
+
+A URDF front end produces other ``A_i`` (origin xyz, rpy, and the rotation taking z onto the
+joint axis) and ``B_i``; nothing downstream depends on DH. Bodies: links 1..n (body i fixed to
+link frame i), then the payload (body n+1 of (2.31)) fixed to link frame n. The tool frame
+(chapter 3's contact point, the task-space frame) is a fixed placement in link frame n.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .spec import RobotSpec
+
+__all__ = [
+    "Step",
+    "Placement",
+    "Joint",
+    "Body",
+    "Chain",
+    "chain_from_spec",
+    "joint_motion",
+    "rot",
+    "trans",
+]
+
+ROTATIONS = ("rx", "ry", "rz")
+TRANSLATIONS = ("tx", "ty", "tz")
+
+
+def rot(axis: str, angle: float) -> np.ndarray:
+    """4x4 homogeneous rotation about `axis` in {'x', 'y', 'z'} by `angle` (rad)."""
+    c, s = math.cos(angle), math.sin(angle)
+    i, j = {"x": (1, 2), "y": (2, 0), "z": (0, 1)}[axis]
+    T = np.eye(4)
+    T[i, i], T[i, j], T[j, i], T[j, j] = c, -s, s, c
+    return T
+
+
+def trans(x: float = 0.0, y: float = 0.0, z: float = 0.0) -> np.ndarray:
+    """4x4 homogeneous translation (m)."""
+    T = np.eye(4)
+    T[:3, 3] = (x, y, z)
+    return T
+
+
+@dataclass(frozen=True)
+class Step:
+    """One elementary transform: `kind` in rx, ry, rz (angle `value` in `unit` 'deg' or 'rad')
+    or tx, ty, tz (`value` in m, `unit` 'm')."""
+
+    kind: str
+    value: float
+    unit: str = "m"
+
+    def matrix(self) -> np.ndarray:
+        axis = self.kind[1]
+        if self.kind in ROTATIONS:
+            angle = math.radians(self.value) if self.unit == "deg" else float(self.value)
+            return rot(axis, angle)
+        v = [0.0, 0.0, 0.0]
+        v["xyz".index(axis)] = float(self.value)
+        return trans(*v)
+
+
+@dataclass(frozen=True)
+class Placement:
+    """A fixed rigid placement: the product of its steps, left to right (identity if none)."""
+
+    steps: tuple[Step, ...] = ()
+
+    @cached_property
+    def matrix(self) -> np.ndarray:
+        """(4, 4) homogeneous transform."""
+        T = np.eye(4)
+        for s in self.steps:
+            T = T @ s.matrix()
+        return T
+
+    @staticmethod
+    def xyz_rpy(xyz: tuple[float, float, float], rpy: tuple[float, float, float], unit: str):
+        """Translation `xyz` (m), then fixed-axis roll-pitch-yaw `rpy` (R = Rz(y) Ry(p) Rx(r),
+        as URDF), angles in `unit`."""
+        steps = [Step(k, v) for k, v in zip(TRANSLATIONS, xyz) if v != 0]
+        steps += [Step(k, v, unit) for k, v in zip(("rz", "ry", "rx"), rpy[::-1]) if v != 0]
+        return Placement(tuple(steps))
+
+
+def joint_motion(kind: str, q: float) -> np.ndarray:
+    """4x4 joint motion: ``Rz(q)`` (revolute, rad) or ``Tz(q)`` (prismatic, m)."""
+    if kind == "revolute":
+        return rot("z", q)
+    if kind == "prismatic":
+        return trans(z=q)
+    raise ValueError(f"kind: expected 'revolute' or 'prismatic', got {kind!r}")
+
+
+@dataclass(frozen=True)
+class Joint:
+    """Joint i: ``T_{i-1,i}(q) = A Joint(q) B`` (see the module docstring)."""
+
+    kind: str
+    A: Placement
+    B: Placement
+
+    @property
+    def revolute(self) -> bool:
+        return self.kind == "revolute"
+
+    def transform(self, q: float) -> np.ndarray:
+        """(4, 4) ``T_{i-1,i}(q)``: link frame i in link frame i-1."""
+        return self.A.matrix @ joint_motion(self.kind, q) @ self.B.matrix
+
+
+@dataclass(frozen=True)
+class Body:
+    """A rigid body fixed to link frame `link` (0-based) with placement `X` in that frame:
+    mass (kg), com (m) and inertia [ixx, iyy, izz, ixy, ixz, iyz] (tensor entries about the
+    COM, kg m^2) in the body frame."""
+
+    link: int
+    mass: float
+    com: tuple[float, float, float]
+    inertia: tuple[float, float, float, float, float, float]
+    X: Placement = field(default_factory=Placement)
+
+
+@dataclass(frozen=True)
+class Chain:
+    """A serial chain: joints base to tip, bodies, gravity (3,) m/s^2 in the base frame, and
+    the tool frame's placement in link frame n."""
+
+    name: str
+    joints: tuple[Joint, ...]
+    bodies: tuple[Body, ...]
+    gravity: tuple[float, float, float]
+    tool: Placement = field(default_factory=Placement)
+
+    @property
+    def n(self) -> int:
+        return len(self.joints)
+
+    def link_frames(self, q) -> list[np.ndarray]:
+        """World poses ``T_{0,i}`` (4, 4) of link frames 1..n at `q` (n,) rad / m."""
+        q = np.asarray(q, dtype=float)
+        if q.shape != (self.n,):
+            raise ValueError(f"q: expected shape ({self.n},), got {q.shape}")
+        T = np.eye(4)
+        out = []
+        for jt, qi in zip(self.joints, q, strict=True):
+            T = T @ jt.transform(float(qi))
+            out.append(T)
+        return out
+
+    def tool_pose(self, q) -> np.ndarray:
+        """(4, 4) world pose of the tool frame at `q`."""
+        return self.link_frames(q)[-1] @ self.tool.matrix
+
+
+def _dh_joint(convention: str, kind: str, alpha: float, a: float, d: float, theta: float, unit):
+    rx, tx, rz, tz = Step("rx", alpha, unit), Step("tx", a), Step("rz", theta, unit), Step("tz", d)
+    if convention == "modified":
+        return Joint(
+            kind, Placement(tuple(s for s in (rx, tx, rz, tz) if s.value != 0)), Placement()
+        )
+    if convention == "standard":
+        return Joint(
+            kind, Placement(), Placement(tuple(s for s in (rz, tz, tx, rx) if s.value != 0))
+        )
+    raise ValueError(f"convention: unknown convention {convention!r}")
+
+
+def chain_from_spec(spec: RobotSpec) -> Chain:
+    """The chain of a DH spec: joints by the table above, bodies, gravity, tool frame."""
+    joints = tuple(
+        _dh_joint(spec.convention, lk.joint, lk.alpha, lk.a, lk.d, lk.theta, spec.angle_unit)
+        for lk in spec.links
+    )
+    bodies = [Body(i, lk.mass, lk.com, lk.inertia) for i, lk in enumerate(spec.links)]
+    if spec.payload is not None:
+        p = spec.payload
+        bodies.append(Body(spec.n - 1, p.mass, p.com, p.inertia))
+    return Chain(spec.name, joints, tuple(bodies), spec.gravity, spec.tool)

@@ -1,0 +1,102 @@
+"""Evaluation backends of a loaded robot: ``single(sig, arrays)`` and ``batch(sig, N, arrays,
+batched)`` on validated, native float64, C-contiguous arrays.
+
+* :class:`CBackend`: ctypes into the generated ``<c_name>_strided`` loops (every batch; single
+  calls when the CPython extension is not available, ~2.6 us);
+* :class:`CasadiBackend`: the CasADi-serialized functions, ~40 us per call, for machines without
+  a C compiler.
+
+(The fast single-sample path, the generated CPython extension, is called by :mod:`.robot`
+directly.)
+"""
+
+from __future__ import annotations
+
+import ctypes
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .manifest import Signature, fail
+
+__all__ = ["CBackend", "CasadiBackend"]
+
+
+class CBackend:
+    """ctypes into the generated strided loops (a stride of 0 broadcasts an input)."""
+
+    def __init__(self, lib: Path, sigs: dict[str, Signature]) -> None:
+        self.lib = ctypes.CDLL(str(lib))
+        self.fns: dict[str, Any] = {}
+        for key, s in sigs.items():
+            f = getattr(self.lib, f"{s.c_name}_strided")
+            f.argtypes = (
+                [ctypes.c_longlong]
+                + [ctypes.c_void_p, ctypes.c_longlong] * len(s.inputs)
+                + [ctypes.c_void_p]
+            )
+            f.restype = ctypes.c_int
+            self.fns[key] = f
+
+    def batch(
+        self, s: Signature, N: int, arrays: list[np.ndarray], batched: list[bool]
+    ) -> np.ndarray:
+        out = np.empty((N, s.rows) if s.vector else (N, s.cols, s.rows))
+        if N:
+            args: list[Any] = [N]
+            for a, b, (_, size) in zip(arrays, batched, s.inputs):
+                args += [a.ctypes.data, size if b else 0]
+            args.append(out.ctypes.data)
+            ret = self.fns[s.key](*args)
+            if ret:
+                raise RuntimeError(f"{s.c_name}: evaluation failed (code {ret})")
+        return out if s.vector else out.transpose(0, 2, 1)
+
+    def single(self, s: Signature, arrays: list[np.ndarray]) -> np.ndarray:
+        return self.batch(s, 1, arrays, [False] * len(arrays))[0]
+
+
+class CasadiBackend:
+    """The CasADi-serialized functions (no compiler needed; ~40 us per call)."""
+
+    def __init__(self, folder: Path, manifest: dict, sigs: dict[str, Signature]) -> None:
+        import casadi as ca
+
+        name = str(manifest.get("files", {}).get("casadi", f"{manifest['robot']}_functions.casadi"))
+        path = folder / name
+        try:
+            funcs = ca.StringDeserializer(path.read_text(encoding="utf-8")).unpack()
+        except OSError as exc:
+            raise fail(path, f"cannot read the CasADi functions ({exc.strerror})") from exc
+        except Exception as exc:  # CasADi raises RuntimeError for corrupt text
+            raise fail(path, f"corrupt CasADi functions ({exc})") from exc
+        if not isinstance(funcs, list):
+            funcs = [funcs]
+        by_name = {f.name(): f for f in funcs}
+        self.fns = {}
+        for key, s in sigs.items():
+            if s.c_name not in by_name:
+                raise fail(path, f"function {s.c_name!r} missing")
+            self.fns[key] = by_name[s.c_name]
+        self._maps: dict[tuple[str, int], Any] = {}
+
+    def single(self, s: Signature, arrays: list[np.ndarray]) -> np.ndarray:
+        res = self.fns[s.key](*arrays).full()
+        return res.reshape(s.rows) if s.vector else np.array(res, order="F")
+
+    def batch(
+        self, s: Signature, N: int, arrays: list[np.ndarray], batched: list[bool]
+    ) -> np.ndarray:
+        if N == 0:
+            return np.empty((0, s.rows) if s.vector else (0, s.rows, s.cols))
+        f = self._maps.get((s.key, N))
+        if f is None:
+            f = self.fns[s.key].map(N)
+            if len(self._maps) > 32:
+                self._maps.clear()
+            self._maps[(s.key, N)] = f
+        ins = [a.T if b else np.repeat(a[:, None], N, axis=1) for a, b in zip(arrays, batched)]
+        res = f(*ins).full()  # (rows, N * cols), sample k in columns k*cols .. (k+1)*cols
+        res = res.reshape(s.rows, N, s.cols).transpose(1, 0, 2)
+        return np.ascontiguousarray(res[:, :, 0]) if s.vector else res.copy()

@@ -1,0 +1,171 @@
+"""Compile a generated folder's C into the cache and load it; nothing here writes C.
+
+The generated ``<robot>_dynamics.c`` (and, when Python's and numpy's headers exist, the
+generated CPython extension ``<robot>_pyext.c``) is compiled with ``$CC`` (default ``cc``)
+``-O3 -march=native -shared -fPIC`` (retried without ``-march=native`` if that fails) into
+``$REGDYN_CACHE`` (default ``~/.cache/regdyn``) ``/<sha256 of the .c>/``. The library's name
+carries a hash of everything else that matters (header, extension source, flags, compiler,
+Python/numpy ABI, CPU flags). The compiler writes to a temporary name that is then renamed into
+place, so concurrent processes are safe: every rename installs a complete library. A second
+load reuses the library; generated/ is never written.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import sysconfig
+import threading
+import uuid
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .manifest import fail
+
+__all__ = [
+    "default_cache_dir",
+    "build",
+    "import_extension",
+    "NoCompilerError",
+    "CompileFailedError",
+]
+
+
+class NoCompilerError(Exception):
+    """No C compiler on the PATH (``$CC``)."""
+
+
+class CompileFailedError(Exception):
+    """The compiler ran and failed (the message holds the commands and their output)."""
+
+
+def default_cache_dir() -> Path:
+    """``$REGDYN_CACHE``, else ``$XDG_CACHE_HOME/regdyn``, else ``~/.cache/regdyn``."""
+    env = os.environ.get("REGDYN_CACHE")
+    if env:
+        return Path(env).expanduser()
+    base = os.environ.get("XDG_CACHE_HOME")
+    return (Path(base).expanduser() if base else Path.home() / ".cache") / "regdyn"
+
+
+def _cpu_tag() -> str:
+    """Identifies the CPU features `-march=native` depends on (a shared cache across machines)."""
+    tag = platform.machine()
+    try:
+        with open("/proc/cpuinfo", encoding="ascii", errors="replace") as fh:
+            for line in fh:
+                if line.startswith(("flags", "Features")):
+                    tag += line
+                    break
+    except OSError:
+        tag += platform.processor()
+    return tag
+
+
+def _ext_includes() -> list[str] | None:
+    """Include folders for a CPython extension, or None when Python.h / numpy headers lack."""
+    py_inc = sysconfig.get_paths().get("include")
+    np_inc = np.get_include()
+    if not py_inc or not (Path(py_inc) / "Python.h").is_file():
+        return None
+    if not (Path(np_inc) / "numpy" / "arrayobject.h").is_file():
+        return None
+    return [py_inc, np_inc]
+
+
+def _read(path: Path) -> bytes:
+    try:
+        return path.read_bytes()
+    except OSError as exc:
+        raise fail(path, f"cannot read generated C ({exc.strerror})") from exc
+
+
+def build(folder: Path, manifest: dict, cache: Path, want_ext: bool) -> tuple[Path, str | None]:
+    """Compile (or reuse) the library. Returns (path, extension module name or None)."""
+    files = manifest.get("files", {})
+    robot = str(manifest["robot"])
+    c_file = folder / str(files.get("c", f"{robot}_dynamics.c"))
+    h_file = folder / str(files.get("h", f"{robot}_dynamics.h"))
+    x_file = folder / str(files.get("pyext", f"{robot}_pyext.c"))
+    c_src = _read(c_file)
+    h_src = _read(h_file)
+    module = str(manifest.get("extension", ""))
+    x_src = _read(x_file) if want_ext and module and x_file.is_file() else None
+    cc_name = os.environ.get("CC", "cc")
+    cc = shutil.which(cc_name)
+    if cc is None:
+        raise NoCompilerError(f"no C compiler found (CC={cc_name!r})")
+    where = cache / hashlib.sha256(c_src).hexdigest()
+    try:
+        where.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise CompileFailedError(f"cannot create cache folder {where}: {exc}") from exc
+    includes = _ext_includes() if x_src is not None else None
+    safe = "".join(ch if ch.isalnum() else "_" for ch in robot)
+    suffix = sysconfig.get_config_var("EXT_SUFFIX") or ".so"
+    abi = f"{sys.implementation.cache_tag} {suffix} numpy {np.__version__} {_cpu_tag()}"
+    variants = [
+        (ext, native)
+        for ext in ((True, False) if includes else (False,))
+        for native in (True, False)
+    ]
+    log = []
+    for ext, native in variants:
+        flags = ["-O3"] + (["-march=native"] if native else []) + ["-shared", "-fPIC"]
+        sources = [str(c_file)]
+        if ext:
+            flags += [f"-I{p}" for p in includes or []]
+            if sys.platform == "darwin":
+                flags += ["-undefined", "dynamic_lookup"]
+            sources.append(str(x_file))
+        key = b"\0".join(
+            [
+                h_src,
+                x_src if ext and x_src else b"",
+                cc.encode(),
+                " ".join(flags).encode(),
+                abi.encode(),
+            ]
+        )
+        stem = f"_regdyn_{safe}_{hashlib.sha256(key).hexdigest()[:16]}"
+        lib = where / (stem + suffix if ext else f"lib{stem}.so")
+        if lib.is_file():
+            return lib, module if ext else None
+        tmp = where / f".{lib.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp"
+        cmd = [cc, *flags, *sources, "-o", str(tmp), "-lm"]
+        try:
+            r = subprocess.run(cmd, capture_output=True, text=True, timeout=1800)
+            ok, err = r.returncode == 0 and tmp.is_file(), r.stderr
+        except (OSError, subprocess.SubprocessError) as exc:
+            ok, err = False, str(exc)
+        if ok:
+            os.replace(tmp, lib)
+            return lib, module if ext else None
+        tmp.unlink(missing_ok=True)
+        log.append(f"$ {' '.join(cmd)}\n{err.strip()[-2000:]}")
+    raise CompileFailedError("compilation failed:\n" + "\n".join(log))
+
+
+_EXT_MODULES: dict[str, Any] = {}
+_EXT_LOCK = threading.Lock()
+
+
+def import_extension(lib: Path, module: str) -> Any:
+    """Import the compiled extension module `module` from `lib` (once per process and file)."""
+    with _EXT_LOCK:
+        mod = _EXT_MODULES.get(str(lib))
+        if mod is None:
+            spec = importlib.util.spec_from_file_location(module, lib)
+            if spec is None or spec.loader is None:  # pragma: no cover
+                raise ImportError(f"cannot import {lib}")
+            mod = importlib.util.module_from_spec(spec)
+            spec.loader.exec_module(mod)
+            _EXT_MODULES[str(lib)] = mod
+        return mod

@@ -1,0 +1,168 @@
+"""A generated folder's ``manifest.json``: reading, validating, the function signatures, and the
+staleness check against the spec it was generated from.
+
+The manifest carries the function table (:mod:`regdyn.model.functions`) resolved for the robot:
+per function its C name, inputs (name, size), output (name, rows, cols), unit and docstring.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import keyword
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from regdyn.model import functions as table
+
+__all__ = [
+    "GeneratedCodeError",
+    "UnknownRobotError",
+    "StaleGeneratedCode",
+    "SlowBackendWarning",
+    "Signature",
+    "read_manifest",
+    "signatures",
+    "get",
+    "fail",
+    "spec_path",
+    "stale",
+    "sha256_file",
+]
+
+
+class GeneratedCodeError(RuntimeError):
+    """A generated folder cannot be used: missing or corrupt manifest, missing files, compile
+    failure with ``backend="c"``."""
+
+
+class UnknownRobotError(GeneratedCodeError, LookupError):
+    """``regdyn.load(name)`` with a name that is not a generated robot."""
+
+
+class StaleGeneratedCode(UserWarning):
+    """The spec a generated folder was made from has changed since generation."""
+
+
+class SlowBackendWarning(RuntimeWarning):
+    """The compiled C is not available; the CasADi (pure Python) path is ~100x slower."""
+
+
+@dataclass(frozen=True)
+class Signature:
+    """One generated function: C name, inputs (name, size), output (name, rows, cols), docs."""
+
+    key: str
+    c_name: str
+    doc: str
+    docstring: str
+    inputs: tuple[tuple[str, int], ...]
+    out_name: str
+    rows: int
+    cols: int
+
+    @property
+    def vector(self) -> bool:
+        return self.cols == 1
+
+    @property
+    def out_size(self) -> int:
+        return self.rows * self.cols
+
+
+def fail(where: Path | str, msg: str) -> GeneratedCodeError:
+    return GeneratedCodeError(f"{where}: {msg}")
+
+
+def get(d: Any, key: str, where: str, mpath: Path) -> Any:
+    """``d[key]``, or a corrupt-manifest error naming ``where + key``."""
+    if not isinstance(d, dict) or key not in d:
+        raise fail(mpath, f"corrupt manifest: missing {where}{key!r}")
+    return d[key]
+
+
+def read_manifest(folder: Path) -> dict:
+    """The parsed manifest of `folder` (a JSON object), or a :class:`GeneratedCodeError`."""
+    mpath = folder / "manifest.json"
+    if not folder.is_dir():
+        raise fail(folder, "not a folder (expected a generated robot folder with manifest.json)")
+    if not mpath.is_file():
+        raise fail(folder, "no manifest.json here: not a generated robot folder (regenerate it)")
+    try:
+        manifest = json.loads(mpath.read_text(encoding="utf-8"))
+    except json.JSONDecodeError as exc:
+        raise fail(
+            mpath, f"corrupt manifest: invalid JSON at line {exc.lineno}: {exc.msg}"
+        ) from exc
+    except (OSError, UnicodeDecodeError) as exc:
+        raise fail(mpath, f"cannot read manifest ({exc})") from exc
+    if not isinstance(manifest, dict):
+        raise fail(mpath, "corrupt manifest: expected a JSON object")
+    return manifest
+
+
+def signatures(manifest: dict, mpath: Path) -> dict[str, Signature]:
+    """The functions of the table that the manifest holds (all but the optional ones required)."""
+    fns = get(manifest, "functions", "", mpath)
+    if not isinstance(fns, dict):
+        raise fail(mpath, "corrupt manifest: 'functions' is not an object")
+    sigs: dict[str, Signature] = {}
+    for entry in table.FUNCTIONS:
+        key = entry.name
+        if key not in fns:
+            if entry.optional:
+                continue
+            raise fail(mpath, f"corrupt manifest: functions: missing {key!r} (regenerate)")
+        f = fns[key]
+        where = f"functions.{key}."
+        try:
+            c_name = str(get(f, "c_name", where, mpath))
+            inputs = tuple(
+                (str(nm), int(r), int(c)) for nm, (r, c) in get(f, "inputs", where, mpath)
+            )
+            outputs = [(str(nm), int(r), int(c)) for nm, (r, c) in get(f, "outputs", where, mpath)]
+        except (TypeError, ValueError) as exc:
+            raise fail(mpath, f"corrupt manifest: {where[:-1]}: {exc}") from exc
+        if not c_name.isidentifier():
+            raise fail(mpath, f"corrupt manifest: {where}c_name: not a C name: {c_name!r}")
+        for nm, _r, c in inputs:
+            if c != 1 or not nm.isidentifier() or keyword.iskeyword(nm) or nm.startswith("_"):
+                raise fail(mpath, f"corrupt manifest: {where}inputs: bad input {nm!r}")
+        if len(outputs) != 1:
+            raise fail(mpath, f"corrupt manifest: {where}outputs: expected one output")
+        out_name, rows, cols = outputs[0]
+        doc = str(f.get("doc", key))
+        sigs[key] = Signature(
+            key,
+            c_name,
+            doc,
+            str(f.get("docstring", doc)),
+            tuple((nm, r) for nm, r, _c in inputs),
+            out_name,
+            rows,
+            cols,
+        )
+    return sigs
+
+
+def sha256_file(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def spec_path(folder: Path, manifest: dict) -> Path | None:
+    """The spec file the manifest names (relative paths are relative to the folder)."""
+    spec = manifest.get("spec")
+    if not isinstance(spec, dict) or not isinstance(spec.get("file"), str):
+        return None
+    p = Path(spec["file"])
+    return p if p.is_absolute() else folder / p
+
+
+def stale(folder: Path, manifest: dict) -> tuple[bool | None, Path | None, str]:
+    """(stale?, spec path, actual hash); (None, path, "") when the spec file is not found."""
+    p = spec_path(folder, manifest)
+    if p is None or not p.is_file():
+        return None, p, ""
+    actual = sha256_file(p)
+    return actual != manifest["spec"].get("sha256"), p, actual

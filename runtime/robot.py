@@ -1,0 +1,267 @@
+"""The :class:`Robot` object: a generated robot's parameter vectors and its functions.
+
+Every method is a generated function of the table :mod:`regdyn.model.functions`, with the
+docstring the generator wrote into the manifest. A call takes the generated CPython extension's
+fast path when every argument is a ready float64 vector, else converts and checks its arguments
+here (shape, dtype, finiteness; errors name the function and the argument) and evaluates one
+sample or a batch in one C loop (or through CasADi).
+"""
+
+from __future__ import annotations
+
+import inspect
+import math
+from collections.abc import Callable
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from .manifest import Signature, fail, get, spec_path, stale
+
+if TYPE_CHECKING:  # pragma: no cover
+    from regdyn.model.spec import RobotSpec
+
+__all__ = ["Robot"]
+
+_F8 = np.dtype(np.float64)  # native byte order
+
+
+def _as_float(x: Any, where: str) -> np.ndarray:
+    try:
+        a = np.asarray(x)
+    except Exception as exc:
+        raise ValueError(f"{where}: expected an array of real numbers ({exc})") from exc
+    if a.dtype.kind not in "biuf":
+        raise ValueError(f"{where}: expected real numbers, got dtype {a.dtype}")
+    return a.astype(np.float64, copy=False)
+
+
+def _ro(x: Any, dtype: Any = float) -> np.ndarray:
+    a = np.array(x, dtype=dtype)
+    a.flags.writeable = False
+    return a
+
+
+class Robot:
+    """A generated robot: parameter vectors and the compiled dynamics functions.
+
+    Attributes:
+        name: robot name; n: number of joints.
+        theta, theta_names: the spec's parameters in the thesis layout (2.97), (r,), so that
+            ``Y(q, qd, qdd) @ theta == tau(q, qd, qdd)``.
+        theta10, theta10_names: standard layout (10 per body about the link frame origin,
+            then [Ia, Fv, Fc] per joint).
+        theta_base, theta_base_names, base_columns, K: base parameters ``theta_base = K @ theta``,
+            ``Y_base = Y[:, base_columns]``, ``Y == Y_base @ K``.
+        unknown (bool (r,)), k_columns, u_columns, theta_k, theta_u: the known/unknown split,
+            ``Y_k @ theta_k + Y_u @ theta_u == Y @ theta``.
+        reduced_columns, theta_reduced: the entries the spec's bodies have ((2.70)-(2.72):
+            point masses, principal axes, mass centre on an axis), ``Y[:, reduced_columns] @
+            theta_reduced == tau``.
+        functions: the names of the generated functions (the table's order).
+        manifest: the manifest (dict); folder: the generated folder.
+        backend: ``"c"`` (compiled) or ``"casadi"`` (pure Python fallback).
+        binding: ``"cpython"`` (extension module), ``"ctypes"`` or None (casadi backend).
+        library: the compiled library in the cache, or None.
+
+    Every method is a generated function (its docstring gives shapes and units); ``theta=None``
+    means the spec's ``theta``. All arrays are read-only views of the manifest's values.
+    """
+
+    n: int
+    name: str
+
+    def __init__(
+        self,
+        folder: Path,
+        manifest: dict,
+        sigs: dict[str, Signature],
+        backend: str,
+        binding: str | None,
+        library: Path | None,
+        impl: Any,
+        ext: Any,
+    ) -> None:
+        mpath = folder / "manifest.json"
+        self.folder = folder
+        self.manifest = manifest
+        self.name = str(get(manifest, "robot", "", mpath))
+        self.n = int(get(manifest, "n", "", mpath))
+        self.backend = backend
+        self.binding = binding
+        self.library = library
+        th = get(manifest, "theta", "", mpath)
+        th10 = get(manifest, "theta10", "", mpath)
+        base = get(manifest, "base", "", mpath)
+        unk = get(manifest, "unknown", "", mpath)
+        try:
+            self.theta = _ro(get(th, "values", "theta.", mpath))
+            self.theta_names = tuple(get(th, "names", "theta.", mpath))
+            self.theta10 = _ro(get(th10, "values", "theta10.", mpath))
+            self.theta10_names = tuple(get(th10, "names", "theta10.", mpath))
+            self.theta_base = _ro(get(base, "values", "base.", mpath))
+            self.theta_base_names = tuple(get(base, "names", "base.", mpath))
+            self.base_columns = _ro(get(base, "columns", "base.", mpath), np.intp)
+            self.K = _ro(get(base, "K", "base.", mpath))
+            self.unknown = _ro(get(unk, "mask", "unknown.", mpath), bool)
+            self.k_columns = _ro(get(unk, "k_columns", "unknown.", mpath), np.intp)
+            self.u_columns = _ro(get(unk, "u_columns", "unknown.", mpath), np.intp)
+            red = get(manifest, "reduced", "", mpath)
+            self.reduced_columns = _ro(get(red, "columns", "reduced.", mpath), np.intp)
+        except (TypeError, ValueError) as exc:
+            raise fail(mpath, f"corrupt manifest: {exc}") from exc
+        r = len(self.theta_names)
+        nb = len(self.theta_base_names)
+        checks = [
+            (self.theta.shape == (r,), "theta.values and theta.names differ in length"),
+            (self.K.shape == (nb, r), f"base.K: expected shape ({nb}, {r}), got {self.K.shape}"),
+            (self.unknown.shape == (r,), "unknown.mask: wrong length"),
+            (sigs["Y"].cols == r and sigs["Y"].rows == self.n, "functions.Y: wrong output shape"),
+        ]
+        for ok, msg in checks:
+            if not ok:
+                raise fail(mpath, f"corrupt manifest: {msg}")
+        self.theta_k = _ro(self.theta[self.k_columns])
+        self.theta_u = _ro(self.theta[self.u_columns])
+        self.theta_reduced = _ro(self.theta[self.reduced_columns])
+        self._impl = impl
+        if "Y_u" not in sigs:  # no unknown parameters: an (n, 0) matrix, not a C function
+            y = sigs["Y_k"]
+            doc = "Columns of Y for the unknown parameters (2.40): none in this spec."
+            sigs = {**sigs, "Y_u": Signature("Y_u", "", doc, doc, y.inputs, "Y_u", y.rows, 0)}
+        self._sigs = sigs
+        self.functions = tuple(sigs)
+        for key, s in sigs.items():
+            fast = getattr(ext, key, None) if ext is not None and s.c_name else None
+            setattr(self, key, self._method(s, fast))
+
+    # ----------------------------------------------------------------------------------------
+    def _method(self, s: Signature, fast: Any) -> Callable[..., np.ndarray]:
+        """The public function: the fast path, else the converting one; theta defaults."""
+        slow = self._slow_caller(s, fast)
+        k = len(s.inputs)
+        names = [nm for nm, _ in s.inputs]
+        has_theta = names[-1] == "theta"
+        theta0 = self.theta
+        where = f"{self.name}.{s.key}"
+        post = self._check_qdd if s.key == "qdd" else None
+
+        def call(*args: Any, theta: Any = None) -> np.ndarray:
+            if has_theta:
+                if len(args) == k - 1:
+                    args = (*args, theta0 if theta is None else theta)
+                elif theta is not None:
+                    raise TypeError(f"{where}: theta given twice")
+                elif len(args) == k and args[-1] is None:
+                    args = (*args[:-1], theta0)
+            elif theta is not None:
+                raise TypeError(f"{where}: unexpected keyword argument 'theta'")
+            if len(args) != k:
+                raise TypeError(
+                    f"{where}() takes {k} arguments ({', '.join(names)}), got {len(args)}"
+                )
+            r = fast(*args) if fast is not None else None
+            if r is None:
+                r = slow(*args)
+            return post(r) if post is not None else r
+
+        params = [inspect.Parameter(nm, inspect.Parameter.POSITIONAL_OR_KEYWORD) for nm in names]
+        if has_theta:
+            params[-1] = params[-1].replace(default=None)
+        call.__signature__ = inspect.Signature(params)  # type: ignore[attr-defined]
+        call.__doc__ = s.docstring
+        call.__name__ = s.key
+        call.__qualname__ = f"{type(self).__name__}.{s.key}"
+        return call
+
+    def _check_qdd(self, r: np.ndarray) -> np.ndarray:
+        # the inputs are finite, so a non-finite result means H is singular
+        if not math.isfinite(float(r.sum())):
+            raise np.linalg.LinAlgError(
+                f"{self.name}.qdd: H(q, theta) is singular at this q and theta, "
+                "so H qdd = tau - C qd - g has no solution (is theta physical?)"
+            )
+        return r
+
+    def _slow_caller(self, s: Signature, fast: Any = None) -> Callable[..., np.ndarray]:
+        """The converting, checking, batching path (and the only one without the extension)."""
+        where = f"{self.name}.{s.key}"
+        impl = self._impl
+        inputs = s.inputs
+        empty = s.cols == 0
+
+        def slow(*args: Any) -> np.ndarray:
+            arrays: list[np.ndarray] = []
+            batched: list[bool] = []
+            N = None
+            first = ""
+            for (nm, size), x in zip(inputs, args):
+                a = (
+                    x
+                    if type(x) is np.ndarray and x.dtype == _F8  # '>f8' != '<f8' here
+                    else _as_float(x, f"{where}: {nm}")
+                )
+                if a.shape == (size,):
+                    batched.append(False)
+                elif a.ndim == 2 and a.shape[1] == size:
+                    if N is None:
+                        N, first = a.shape[0], nm
+                    elif a.shape[0] != N:
+                        raise ValueError(
+                            f"{where}: {nm}: batch of {a.shape[0]} samples, but {first} has {N}"
+                        )
+                    batched.append(True)
+                else:
+                    raise ValueError(
+                        f"{where}: {nm}: expected shape ({size},) or (N, {size}), got {a.shape}"
+                    )
+                fin = np.isfinite(a)
+                if not fin.all():
+                    idx = tuple(int(i) for i in np.argwhere(~fin)[0])
+                    raise ValueError(
+                        f"{where}: {nm}: non-finite value {a[idx]} at index "
+                        f"{idx[0] if len(idx) == 1 else idx}"
+                    )
+                # native order, C-contiguous, aligned: what the C reads as double[]
+                arrays.append(np.require(a, np.float64, ("C", "A")))
+            if empty:
+                return np.zeros((s.rows, 0) if N is None else (N, s.rows, 0))
+            if N is None:
+                if fast is not None:
+                    r = fast(*arrays)
+                    if r is not None:
+                        return r
+                return impl.single(s, arrays)
+            return impl.batch(s, N, arrays, batched)
+
+        return slow
+
+    # ----------------------------------------------------------------------------------------
+    def is_stale(self) -> bool | None:
+        """True if the spec file the manifest names changed since generation (sha256 differs),
+        False if it matches, None if that file is not found (nothing to compare with)."""
+        return stale(self.folder, self.manifest)[0]
+
+    @property
+    def spec_file(self) -> Path | None:
+        """The spec file the manifest names (may not exist)."""
+        return spec_path(self.folder, self.manifest)
+
+    @property
+    def spec(self) -> RobotSpec:
+        """The spec this code was generated from: the copy kept in the generated folder.
+
+        (Use it to build a simulation plant, e.g. `regdyn.runtime.pin_model.build_model`.)
+        """
+        from regdyn.model.spec import load_spec
+
+        return load_spec(self.folder / self.manifest["files"]["spec"])
+
+    def __repr__(self) -> str:
+        return (
+            f"<regdyn.Robot {self.name!r}: n={self.n}, {len(self.theta)} parameters, "
+            f"{len(self.theta_base)} base, backend={self.backend!r}"
+            + (f" ({self.binding})" if self.binding else "")
+            + f", folder={str(self.folder)!r}>"
+        )
