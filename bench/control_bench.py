@@ -20,8 +20,8 @@ import numpy as np
 import regdyn
 from experiments.common import payload_mass_unknowns
 from experiments.timing import step_timings
-from regdyn.runtime import controllers as ctl
-from regdyn.runtime.simulate import Sinusoids, simulate
+from regdyn.runtime import control as ctl
+from regdyn.runtime.sim import Sinusoids, simulate
 
 ROOT = Path(__file__).resolve().parent.parent
 THESIS_STEP_US = 2800.0

@@ -34,8 +34,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from regdyn.runtime import controllers as ctl
-from regdyn.runtime.simulate import SimResult, Sinusoids, simulate
+from regdyn.runtime import control as ctl
+from regdyn.runtime.sim import SimResult, Sinusoids, simulate
 
 from .common import model_for, payload_mass_unknowns, settling_time, spec_for
 from .results import Claim, Experiment

@@ -16,7 +16,7 @@ import numpy as np
 
 import regdyn
 from regdyn.model.spec import RobotSpec, load_spec
-from regdyn.runtime.controllers import DynamicsModel, Unknowns
+from regdyn.runtime.control import DynamicsModel, Unknowns
 
 ROOT = Path(__file__).resolve().parent.parent
 ROBOTS = ROOT / "robots"
@@ -42,7 +42,7 @@ def spec_for(name: str) -> RobotSpec:
 def model_for(name: str) -> DynamicsModel:
     """The controllers' dynamics model of robot `name`: its generated code (spec values as theta).
 
-    The plant never uses it (:mod:`regdyn.runtime.simulate` integrates Pinocchio's `aba`).
+    The plant never uses it (:mod:`regdyn.runtime.sim` integrates Pinocchio's `aba`).
     """
     return regdyn.load(name)
 

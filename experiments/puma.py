@@ -31,8 +31,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from regdyn.runtime import controllers as ctl
-from regdyn.runtime.simulate import PayloadChange, SimResult, Sinusoids, simulate
+from regdyn.runtime import control as ctl
+from regdyn.runtime.sim import PayloadChange, SimResult, Sinusoids, simulate
 
 from .common import (
     model_for,

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from regdyn.runtime.simulate import SimResult
+from regdyn.runtime.sim import SimResult
 
 __all__ = ["Claim", "Experiment"]
 

@@ -14,9 +14,9 @@ from collections.abc import Callable
 
 import numpy as np
 
-from regdyn.runtime import controllers as ctl
-from regdyn.runtime.controllers import DynamicsModel
-from regdyn.runtime.simulate import Plant
+from regdyn.runtime import control as ctl
+from regdyn.runtime.control import DynamicsModel, JointReference, JointState
+from regdyn.runtime.sim import PinocchioPlant
 
 from .common import model_for, payload_mass_unknowns, spec_for
 
@@ -58,10 +58,11 @@ def step_timings(name: str = "puma560", model: DynamicsModel | None = None) -> d
     }
     out = {}
     for label, c in ctrls.items():
-        out[label] = _median_us(lambda c=c: c.step(q, qd, q_des, qd_des, qdd_des, qdd=qdd))
+        x, ref = JointState(q, qd, qdd), JointReference(q_des, qd_des, qdd_des)
+        out[label] = _median_us(lambda c=c, x=x, ref=ref: c.step(x, ref))
         c.reset()
     out["model Y(q, qd, qdd)"] = _median_us(lambda: model.Y(q, qd, qdd))
-    plant = Plant(spec_for(name))
+    plant = PinocchioPlant(spec_for(name))
     tau = rng.normal(size=n)
     out["plant RK4 step (4 x aba + friction)"] = _median_us(lambda: plant.rk4(q, qd, tau, 1e-3))
     return out

@@ -1,6 +1,6 @@
-"""Closed-loop physics of the controllers (runtime/controllers.py) on the simulated plant.
+"""Closed-loop physics of the controllers (runtime/control/) on the simulated plant.
 
-The plant (runtime/simulate.py) is Pinocchio's forward dynamics of the spec; the controllers see
+The plant (runtime/sim/) is Pinocchio's forward dynamics of the spec; the controllers see
 the dynamics through the generated code (`regdyn.load`) and, as a cross-check independent of the
 code generator, through the Pinocchio-backed reference model (tests/reference_model.py). Short
 horizons and small robots keep the file fast.
@@ -28,11 +28,12 @@ from reference_model import reference_model
 from scipy.optimize import fsolve
 
 import regdyn
-from regdyn.runtime import controllers as ctl
-from regdyn.runtime.simulate import (
+from regdyn.runtime import control as ctl
+from regdyn.runtime.control import JointReference, JointState
+from regdyn.runtime.sim import (
     Constant,
     PayloadChange,
-    Plant,
+    PinocchioPlant,
     SensorNoise,
     SimResult,
     Sinusoids,
@@ -88,7 +89,7 @@ def test_pd_settles_with_gravity_offset(planar2):
     q_des = np.array([0.4, 0.6])
     pd = ctl.PD(Kp, Kv, dt=0.005)
     r = simulate(planar2.spec, pd, Constant(q_des), 10.0, q0=np.zeros(n))
-    plant = Plant(planar2.spec)
+    plant = PinocchioPlant(planar2.spec)
     # equilibrium of (1.1) under (1.2): Kp (q_des - q) = g(q), i.e. offset Kp^-1 g(q)
     q_star = fsolve(lambda q: Kp * (q_des - q) - plant.g(q), q_des, xtol=1e-13)
     offset = q_des - q_star
@@ -113,11 +114,12 @@ def test_quasi_computed_torque_is_computed_torque_at_exact_parameters(puma3):
     qct = ctl.QuasiComputedTorque(puma3, lam, Gamma=1.0, unknown=puma3.unknown)
     for _ in range(5):
         q, qd, q_des, qd_des, qdd_des = rng.normal(size=(5, n))
-        t_ct = ct.step(q, qd, q_des, qd_des, qdd_des)
-        np.testing.assert_allclose(qct.step(q, qd, q_des, qd_des, qdd_des), t_ct, atol=1e-10)
+        x, ref = JointState(q, qd), JointReference(q_des, qd_des, qdd_des)
+        t_ct = ct.step(x, ref)
+        np.testing.assert_allclose(qct.step(x, ref), t_ct, atol=1e-10)
         qct.reset()
         msl = ctl.ModifiedSlotineLi(puma3, lam, lam * puma3.H(q), Gamma=1.0)
-        np.testing.assert_allclose(msl.step(q, qd, q_des, qd_des, qdd_des), t_ct, atol=1e-10)
+        np.testing.assert_allclose(msl.step(x, ref), t_ct, atol=1e-10)
 
 
 # -------------------------------------------------------------------------------------------
@@ -128,7 +130,7 @@ def _lyapunov_run(model, ctrl, p_true, T=0.5, dt=5e-4):
     traj = _exciting(model.n, 0.5)
     q0 = traj(0.0)[0] + np.array([0.2, -0.2, 0.1])
     r = simulate(model.spec, ctrl, traj, T, q0=q0, dt_sim=dt)
-    plant = Plant(model.spec)
+    plant = PinocchioPlant(model.spec)
     H = np.array([plant.H(q) for q in r.q])
     s = (r.qd - r.qd_des) + r.q_tilde @ ctrl.Lambda.T
     pt = p_true - r.p_hat
@@ -304,4 +306,4 @@ def test_craig_needs_acceleration(planar2):
     ctrl = ctl.Craig(planar2, 100.0, 20.0, 5.0, 1.0)
     z = np.zeros(2)
     with pytest.raises(ValueError, match="qdd: Craig's update"):
-        ctrl.step(z, z, z, z, z)
+        ctrl.step(JointState(z, z), JointReference(z, z, z))

@@ -43,6 +43,8 @@ __all__ = [
     "M_BODY",
     "N_BODY",
     "reduced_mask",
+    "body_slice",
+    "joint_index",
 ]
 
 BODY16 = (
@@ -155,11 +157,26 @@ class ParameterLayout:
 
     def body_slice(self, b: int) -> slice:
         """Entries of body b (0-based)."""
-        return slice(self.per_body * b, self.per_body * (b + 1))
+        return body_slice(b, self.per_body)
+
+    @property
+    def joints_start(self) -> int:
+        """Index of the first joint entry (after every body's block)."""
+        return self.per_body * self.bodies
 
     def joint_index(self, j: int, kind: str) -> int:
         """Index of joint j's (0-based) entry `kind` in {'Ia', 'Fv', 'Fc'}."""
-        return self.per_body * self.bodies + 3 * j + JOINT_PARAMS.index(kind)
+        return joint_index(self.bodies, j, kind, self.per_body)
+
+
+def body_slice(b: int, per_body: int = 16) -> slice:
+    """Entries of body b (0-based) in a layout of `per_body` entries per body."""
+    return slice(per_body * b, per_body * (b + 1))
+
+
+def joint_index(bodies: int, j: int, kind: str, per_body: int = 16) -> int:
+    """Index of joint j's (0-based) entry `kind` in {'Ia', 'Fv', 'Fc'}, after `bodies` blocks."""
+    return per_body * bodies + len(JOINT_PARAMS) * j + JOINT_PARAMS.index(kind)
 
 
 def _unknown_body_mask(marks: tuple[str, ...], per_body: int) -> np.ndarray:

@@ -1,0 +1,164 @@
+"""The control-law interface, the dynamics-model protocol and the adaptive base class.
+
+Every controller is an object with its own state (the parameter estimate, filters), a sample time
+``dt`` (s) and one method::
+
+    tau = ctrl.step(state, desired, wrench=None)      # JointState, JointReference; tau (n,) N m
+
+called once per sample; between samples the torque is held (zero-order hold, see
+:mod:`regdyn.runtime.sim`). Adaptive controllers compute the torque with the current estimate,
+then advance the estimate by one explicit Euler step ``p_hat += dt * p_hat_dot``, as the real
+robot's controller does at its own rate. Optional box bounds on ``p_hat`` keep the estimate
+physical; with a diagonal Gamma the clipping is the projection in the Gamma^-1 metric, which
+keeps the Lyapunov arguments valid.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any, Protocol
+
+import numpy as np
+
+from .gains import apply, check_dt, gain_matrix, is_diag
+from .records import JointReference, JointState
+from .unknowns import Unknowns
+
+__all__ = ["DynamicsModel", "Controller", "Adaptive"]
+
+
+class DynamicsModel(Protocol):
+    """What the laws need of a robot model: the generated robot of ``regdyn.load(name)``, the
+    numeric Algorithm 2.1 (:class:`regdyn.runtime.recursive.RecursiveModel`), or any object with
+    these attributes. Every method is a function of the generated-function table
+    (:mod:`regdyn.model.functions`); a test keeps the two in step."""
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        ...
+
+    @property
+    def theta(self) -> np.ndarray:
+        """(r,) nominal parameters in the thesis layout (2.97)."""
+        ...
+
+    @property
+    def theta_names(self) -> Sequence[str]:
+        """(r,) names of theta's entries."""
+        ...
+
+    @property
+    def unknown(self) -> np.ndarray:
+        """(r,) bool mask of the entries that involve the spec's unknown parameters."""
+        ...
+
+    def Y(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+        """(n, r) regressor: ``Y theta = H qdd + C(q, qd) qd + g + Fv qd + Fc sign(qd)``."""
+        ...
+
+    def Y_sl(
+        self, q: np.ndarray, qd: np.ndarray, qd_r: np.ndarray, qdd_r: np.ndarray
+    ) -> np.ndarray:
+        """(n, r) Slotine-Li regressor: ``H qdd_r + C(q, qd) qd_r + g + Fv qd + Fc sign(qd)``."""
+        ...
+
+    def H(self, q: np.ndarray, theta: np.ndarray | None = None) -> np.ndarray:
+        """(n, n) mass matrix at parameters theta (default: the spec's)."""
+        ...
+
+    def g(self, q: np.ndarray, theta: np.ndarray | None = None) -> np.ndarray:
+        """(n,) gravity torque at parameters theta (default: the spec's)."""
+        ...
+
+
+#: the functions of the protocol (kept equal to table names by a test)
+MODEL_FUNCTIONS = ("Y", "Y_sl", "H", "g")
+
+
+class Controller:
+    """Base class: sample time ``dt`` (s), ``n`` joints, ``step`` (see module docstring)."""
+
+    n: int
+    dt: float
+    #: True for controllers that adapt a parameter estimate
+    adaptive = False
+
+    def step(
+        self, state: JointState, desired: JointReference, wrench: np.ndarray | None = None
+    ) -> np.ndarray:
+        """One control sample: measured state and desired sample -> torque (n,) N m (N)."""
+        raise NotImplementedError
+
+    def reset(self) -> None:
+        """Back to the initial state (estimate, filters)."""
+
+
+class Adaptive(Controller):
+    """Holds ``p_hat`` (adapted coordinates), ``theta_hat``, Gamma and optional bounds."""
+
+    adaptive = True
+
+    def __init__(
+        self,
+        model: DynamicsModel,
+        Gamma: Any,
+        dt: float,
+        theta0: Any = None,
+        unknown: Unknowns | np.ndarray | None = None,
+        bounds: tuple[Any, Any] | None = None,
+    ) -> None:
+        self.model = model
+        self.n = int(model.n)
+        self.dt = check_dt(dt)
+        th0 = np.array(model.theta if theta0 is None else theta0, dtype=float)
+        if th0.shape != np.shape(model.theta):
+            raise ValueError(f"theta0: expected shape {np.shape(model.theta)}, got {th0.shape}")
+        if unknown is None:
+            unknown = Unknowns.from_mask(th0, np.asarray(model.unknown), model.theta_names)
+        elif not isinstance(unknown, Unknowns):
+            unknown = Unknowns.from_mask(th0, np.asarray(unknown), model.theta_names)
+        self.unknowns = unknown
+        p = unknown.p0.size
+        self.Gamma = gain_matrix("Gamma", Gamma, p)
+        # dt Gamma (diagonal: as a vector), with both signs, for the Euler step of _advance
+        step = self.dt * (np.diag(self.Gamma).copy() if is_diag(self.Gamma) else self.Gamma)
+        self._step_gain = {1: step, -1: -step}
+        if bounds is None:
+            self.bounds = None
+        else:
+            lo = np.broadcast_to(np.asarray(bounds[0], dtype=float), (p,)).copy()
+            hi = np.broadcast_to(np.asarray(bounds[1], dtype=float), (p,)).copy()
+            if np.any(lo > hi):
+                raise ValueError(f"bounds: lower bound above upper bound {lo} > {hi}")
+            if np.any(unknown.p0 < lo) or np.any(unknown.p0 > hi):
+                raise ValueError(f"bounds: initial estimate {unknown.p0} outside [{lo}, {hi}]")
+            self.bounds = (lo, hi)
+        self.reset()
+
+    def reset(self) -> None:
+        self.p_hat = self.unknowns.p0.copy()
+
+    @property
+    def theta_hat(self) -> np.ndarray:
+        """(r,) current full estimate ``offset + P p_hat`` (a new array)."""
+        return self.unknowns.theta(self.p_hat)
+
+    def _Yu(self, Y: np.ndarray) -> np.ndarray:
+        """(n, p) regressor of the adapted coordinates, Y P."""
+        idx = self.unknowns.index
+        return Y[:, idx] if idx is not None else Y @ self.unknowns.P
+
+    def _torque(self, Y: np.ndarray, Yu: np.ndarray) -> np.ndarray:
+        """``Y theta_hat = Y offset + (Y P) p_hat``: known part plus adapted part (2.115)."""
+        return Y @ self.unknowns.offset + Yu @ self.p_hat
+
+    def _advance(self, grad: np.ndarray, sign: int) -> None:
+        """Explicit Euler ``p_hat += dt * sign * Gamma grad``, projected onto the bounds.
+
+        ``sign * Gamma grad`` is the continuous-time update law p_hat_dot.
+        """
+        p = self.p_hat + apply(self._step_gain[sign], grad)
+        if self.bounds is not None:
+            np.clip(p, self.bounds[0], self.bounds[1], out=p)
+        self.p_hat = p

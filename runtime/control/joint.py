@@ -1,0 +1,116 @@
+"""Non-adaptive joint-space laws of thesis Section 1.1: PD (1.2), PD with gravity compensation
+(1.8), computed torque (1.9)-(1.13) in the regressor form ``Y(q, qd, qdd_star) theta`` (3.6).
+
+Notation: ``e = q_des - q`` as in the thesis.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from .base import Controller, DynamicsModel
+from .gains import apply, check_dt, gain_matrix, mat_or_diag
+from .records import JointReference, JointState
+
+__all__ = ["PD", "PDGravity", "ComputedTorque"]
+
+
+class PD(Controller):
+    """(1.2) Independent joint PD: ``tau = Kp e + Kv de``, ``e = q_des - q``.
+
+    Without gravity compensation the arm settles with the offset ``e = Kp^-1 g(q)`` (Section
+    1.1.1) when the desired motion stops.
+
+    Args:
+        Kp: position gain (N m/rad), Kv: velocity gain (N m s/rad): scalar, (n,) or (n, n),
+            symmetric positive definite.
+        n: joints (needed when both gains are scalars).
+        dt: sample time (s).
+    """
+
+    def __init__(self, Kp: Any, Kv: Any, n: int | None = None, dt: float = 0.005) -> None:
+        if n is None:
+            sizes = [np.size(g) for g in (Kp, Kv) if np.ndim(g) > 0]
+            if not sizes:
+                raise ValueError("n: give the number of joints when Kp and Kv are scalars")
+            n = int(np.shape(Kp if np.ndim(Kp) > 0 else Kv)[0])
+        self.n = int(n)
+        self.dt = check_dt(dt)
+        self.Kp = gain_matrix("Kp", Kp, self.n)
+        self.Kv = gain_matrix("Kv", Kv, self.n)
+        self._kp, self._kv = mat_or_diag(self.Kp), mat_or_diag(self.Kv)
+
+    def step(
+        self, state: JointState, desired: JointReference, wrench: np.ndarray | None = None
+    ) -> np.ndarray:
+        """(1.2) torque (n,) N m from the errors e = q_des - q (rad), de (rad/s)."""
+        q, qd, _ = state
+        q_des, qd_des, _ = desired
+        e = np.subtract(q_des, q)
+        de = np.subtract(qd_des, qd)
+        return apply(self._kp, e) + apply(self._kv, de)
+
+
+class PDGravity(PD):
+    """(1.8) PD plus gravity compensation: ``tau = Kp e + Kv de + g(q)``.
+
+    Args:
+        model: dynamics model; theta: (r,) parameters for g (default: the model's).
+        Kp, Kv, dt: as :class:`PD`.
+    """
+
+    def __init__(
+        self, model: DynamicsModel, Kp: Any, Kv: Any, dt: float = 0.005, theta: Any = None
+    ) -> None:
+        super().__init__(Kp, Kv, n=model.n, dt=dt)
+        self.model = model
+        self.theta = np.array(model.theta if theta is None else theta, dtype=float)
+
+    def step(
+        self, state: JointState, desired: JointReference, wrench: np.ndarray | None = None
+    ) -> np.ndarray:
+        """(1.8) torque (n,) N m."""
+        return super().step(state, desired) + self.model.g(state.q, self.theta)
+
+
+class ComputedTorque(Controller):
+    """(1.9)-(1.13) Computed torque: ``tau = Y(q, qd, qdd_star) theta`` (the (3.6) form of
+    ``H qdd_star + C qd + g``, friction included), with (1.11)
+    ``qdd_star = qdd_des + Kv de + Kp e``. With exact parameters the error obeys (1.12)
+    ``de' + Kv de + Kp e = 0``.
+
+    Args:
+        model: dynamics model. theta: (r,) parameters used (default: the model's; pass wrong
+            ones to study model error).
+        Kp (1/s^2), Kv (1/s): scalar, (n,) or (n, n) symmetric positive definite; see
+            :func:`critically_damped` for (1.13).
+        dt: sample time (s).
+    """
+
+    def __init__(
+        self, model: DynamicsModel, Kp: Any, Kv: Any, dt: float = 0.005, theta: Any = None
+    ) -> None:
+        self.model = model
+        self.n = int(model.n)
+        self.dt = check_dt(dt)
+        self.Kp = gain_matrix("Kp", Kp, self.n)
+        self.Kv = gain_matrix("Kv", Kv, self.n)
+        self._kp, self._kv = mat_or_diag(self.Kp), mat_or_diag(self.Kv)
+        self.theta = np.array(model.theta if theta is None else theta, dtype=float)
+        if self.theta.shape != np.shape(model.theta):
+            raise ValueError(
+                f"theta: expected shape {np.shape(model.theta)}, got {self.theta.shape}"
+            )
+
+    def step(
+        self, state: JointState, desired: JointReference, wrench: np.ndarray | None = None
+    ) -> np.ndarray:
+        """(1.9) torque (n,) N m."""
+        q, qd, _ = state
+        q_des, qd_des, qdd_des = desired
+        e = np.subtract(q_des, q)
+        de = np.subtract(qd_des, qd)
+        qdd_star = qdd_des + apply(self._kv, de) + apply(self._kp, e)
+        return self.model.Y(q, qd, qdd_star) @ self.theta

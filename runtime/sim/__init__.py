@@ -1,0 +1,28 @@
+"""Simulation: plants, trajectories, the digital-control loop (numpy, Pinocchio).
+
+* :mod:`.plant`: the plant protocol and :class:`PinocchioPlant` (one arm, true parameters,
+  friction, an external wrench at the tool frame);
+* :mod:`.trajectory`: desired trajectories (``t -> JointReference``);
+* :mod:`.loop`: :func:`simulate`, one arm under a sampled controller;
+* :mod:`.multi`: several arms holding one object;
+* :mod:`.result`: :class:`SimResult`, the run's arrays.
+"""
+
+from .loop import Environment, PayloadChange, SensorNoise, simulate
+from .plant import PinocchioPlant, Plant, Wrench
+from .result import SimResult
+from .trajectory import Constant, Sinusoids, Trajectory
+
+__all__ = [
+    "Plant",
+    "PinocchioPlant",
+    "Wrench",
+    "Environment",
+    "PayloadChange",
+    "SensorNoise",
+    "Trajectory",
+    "Sinusoids",
+    "Constant",
+    "SimResult",
+    "simulate",
+]

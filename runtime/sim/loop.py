@@ -1,0 +1,236 @@
+"""The digital-control loop: a sampled controller on a plant (one arm).
+
+Digital control as on the real robot:
+
+* the plant (:class:`~.plant.PinocchioPlant` by default) is integrated by fixed-step RK4 with a
+  step ``dt_sim`` finer than the control period;
+* the controller runs every ``controller.dt`` s (200 Hz is the thesis default) and its torque is
+  held until the next sample (zero-order hold), optionally after ``delay_samples`` samples of
+  computation delay;
+* the applied torque is saturated at ``tau_limit`` (actuator limits);
+* the controller sees measured positions and velocities: exact, with seeded Gaussian noise, or
+  (``velocity="difference"``) velocities from the backward difference of the sampled positions
+  (a robot with position sensors only, like the thesis's PUMA); the measured acceleration in
+  ``JointState.qdd`` is the plant's acceleration just before the sample (torque of the previous
+  period);
+* an environment (a contact model) applies a wrench at the tool frame, evaluated at every
+  integration stage; the controller reads it at the sample;
+* payload changes at given times (rounded up to the next control sample) rebuild the plant
+  model; initial-state errors come from ``q0``, ``qd0``.
+
+Results are a :class:`~.result.SimResult` of plain numpy arrays.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ..control.records import JointState
+from .plant import PinocchioPlant
+from .result import SimResult
+from .trajectory import Trajectory
+
+if TYPE_CHECKING:  # pragma: no cover
+    from regdyn.model.spec import RobotSpec
+
+    from ..control.base import Controller
+
+__all__ = ["PayloadChange", "SensorNoise", "Environment", "simulate"]
+
+#: the environment's wrench on the tool: (q, qd) -> (6,) [f; m], base axes (a contact model)
+Environment = Callable[[np.ndarray, np.ndarray], np.ndarray]
+
+
+@dataclass(frozen=True)
+class PayloadChange:
+    """At time ``t`` (s) the plant's payload becomes ``payload``
+    (:meth:`~.plant.PinocchioPlant.set_payload`)."""
+
+    t: float
+    payload: Any
+
+
+@dataclass(frozen=True)
+class SensorNoise:
+    """Zero-mean Gaussian measurement noise: standard deviations (rad, rad/s), scalar or (n,)."""
+
+    q_std: Any = 0.0
+    qd_std: Any = 0.0
+
+
+def _vec_or_scalar(name: str, v: Any, n: int) -> np.ndarray:
+    a = np.broadcast_to(np.asarray(v, dtype=float), (n,)).copy()
+    if not np.isfinite(a).all():
+        raise ValueError(f"{name}: non-finite values")
+    return a
+
+
+def simulate(
+    spec: RobotSpec | PinocchioPlant,
+    controller: Controller,
+    trajectory: Trajectory,
+    t_final: float,
+    *,
+    q0: Any = None,
+    qd0: Any = None,
+    dt_sim: float | None = None,
+    tau_limit: Any = None,
+    noise: SensorNoise | None = None,
+    seed: int = 0,
+    payload: Any = None,
+    payload_changes: Sequence[PayloadChange] = (),
+    velocity: str = "measured",
+    delay_samples: int = 0,
+    environment: Environment | None = None,
+) -> SimResult:
+    """Run `controller` on the true plant of `spec` for ``0 <= t <= t_final``.
+
+    Args:
+        spec: robot spec with the TRUE parameters (the plant is built from it), or a plant.
+        controller: has ``dt`` (control period, s) and ``step``.
+        trajectory: t -> (q_des, qd_des, qdd_des).
+        t_final: duration (s), rounded to a whole number of control periods.
+        q0, qd0: initial state (n,) (default: the desired state at t = 0, at rest).
+        dt_sim: RK4 step (s); must divide the control period. Default: the largest step
+            <= 1 ms that divides it into at least 2 steps.
+        tau_limit: actuator limits |tau_j| <= tau_limit_j (N m), scalar or (n,); None: none.
+        noise: measurement noise (seeded by `seed`); None: exact sensors.
+        payload: plant payload at t = 0 (None: the spec's).
+        payload_changes: plant payload changes, applied at the first control sample >= t.
+        velocity: ``"measured"`` (velocity sensor) or ``"difference"`` (backward difference of
+            the measured positions, ``(q_k - q_{k-1}) / dt``; the first sample uses qd0).
+        delay_samples: computation delay; the torque computed at sample k is applied from
+            sample k + delay_samples (zero torque before the first one arrives).
+        environment: the environment's wrench on the tool, ``(q, qd) -> (6,)`` [f; m] in base
+            axes (a contact model), evaluated at every integration stage; the controller reads
+            its value at the sample (an exact wrench sensor) as ``step``'s `wrench`.
+
+    Returns:
+        SimResult at the control samples (N = t_final / dt + 1).
+    """
+    n = spec.n
+    dt = float(controller.dt)
+    if not (dt > 0 and math.isfinite(dt)):
+        raise ValueError(f"controller.dt: must be positive, got {dt}")
+    if dt_sim is None:
+        sub = max(2, math.ceil(dt / 1e-3 - 1e-9))
+    else:
+        if not dt_sim > 0:
+            raise ValueError(f"dt_sim: must be positive, got {dt_sim}")
+        sub = round(dt / dt_sim)
+        if sub < 1 or abs(sub * dt_sim - dt) > 1e-9 * dt:
+            raise ValueError(f"dt_sim: {dt_sim} s must divide the control period {dt} s")
+    h = dt / sub
+    if velocity not in ("measured", "difference"):
+        raise ValueError(f"velocity: expected 'measured' or 'difference', got {velocity!r}")
+    if delay_samples < 0:
+        raise ValueError(f"delay_samples: must be >= 0, got {delay_samples}")
+    N = round(t_final / dt)
+    limit = None if tau_limit is None else _vec_or_scalar("tau_limit", tau_limit, n)
+    if limit is not None and np.any(limit <= 0):
+        raise ValueError(f"tau_limit: must be positive, got {limit}")
+    rng = np.random.default_rng(seed)
+    q_std = _vec_or_scalar("noise.q_std", noise.q_std, n) if noise else np.zeros(n)
+    qd_std = _vec_or_scalar("noise.qd_std", noise.qd_std, n) if noise else np.zeros(n)
+
+    plant = spec if isinstance(spec, PinocchioPlant) else PinocchioPlant(spec, payload)
+    if isinstance(spec, PinocchioPlant) and payload is not None:
+        plant.set_payload(payload)
+    changes = sorted(payload_changes, key=lambda c: c.t)
+    qdes0, _, _ = trajectory(0.0)
+    q = np.array(qdes0 if q0 is None else q0, dtype=float)
+    qd = np.zeros(n) if qd0 is None else np.array(qd0, dtype=float)
+    if q.shape != (n,) or qd.shape != (n,):
+        raise ValueError(f"q0, qd0: expected shape ({n},)")
+    plant.reset(q, qd)
+
+    adaptive = bool(getattr(controller, "adaptive", False))
+    r = np.size(controller.theta_hat) if adaptive else 0  # type: ignore[attr-defined]
+    p = np.size(controller.p_hat) if adaptive else 0  # type: ignore[attr-defined]
+    out = {
+        k: np.zeros((N + 1, n))
+        for k in ("q", "qd", "q_meas", "qd_meas", "q_des", "qd_des", "qdd_des", "tau_cmd", "tau")
+    }
+    saturated = np.zeros((N + 1, n), dtype=bool)
+    theta_hist = np.zeros((N + 1, r))
+    p_hist = np.zeros((N + 1, p))
+    mass_hist = np.zeros(N + 1)
+    wrench_hist = np.zeros((N + 1, 6))
+    pending: list[np.ndarray] = [np.zeros(n)] * delay_samples
+    tau_applied = np.zeros(n)
+    q_meas_prev: np.ndarray | None = None
+    ci = 0
+    t_start = time.perf_counter()
+    for k in range(N + 1):
+        t = k * dt
+        while ci < len(changes) and changes[ci].t <= t + 1e-12:
+            plant.set_payload(changes[ci].payload)
+            ci += 1
+        # measurement: the plant's true state, then the sensors' view of it
+        w_now = None if environment is None else np.asarray(environment(plant.q, plant.qd))
+        q, qd, qdd_m = plant.sensors(tau_applied, w_now)
+        q_m = q + q_std * rng.standard_normal(n) if noise else q.copy()
+        if velocity == "difference":
+            qd_m = qd.copy() if q_meas_prev is None else (q_m - q_meas_prev) / dt
+        else:
+            qd_m = qd + qd_std * rng.standard_normal(n) if noise else qd.copy()
+        q_meas_prev = q_m
+        desired = trajectory(t)
+        q_des, qd_des, qdd_des = desired
+        if adaptive:
+            theta_hist[k] = controller.theta_hat  # type: ignore[attr-defined]
+            p_hist[k] = controller.p_hat  # type: ignore[attr-defined]
+        tau_cmd = np.asarray(controller.step(JointState(q_m, qd_m, qdd_m), desired, w_now))
+        if delay_samples:
+            pending.append(tau_cmd)
+            tau_next = pending.pop(0)
+        else:
+            tau_next = tau_cmd
+        if limit is not None:
+            tau_applied = np.clip(tau_next, -limit, limit)
+            saturated[k] = np.abs(tau_next) > limit
+        else:
+            tau_applied = np.array(tau_next, dtype=float)
+        for key, val in (
+            ("q", q),
+            ("qd", qd),
+            ("q_meas", q_m),
+            ("qd_meas", qd_m),
+            ("q_des", q_des),
+            ("qd_des", qd_des),
+            ("qdd_des", qdd_des),
+            ("tau_cmd", tau_cmd),
+            ("tau", tau_applied),
+        ):
+            out[key][k] = val
+        mass_hist[k] = plant.payload_mass
+        if w_now is not None:
+            wrench_hist[k] = w_now
+        if k == N:
+            break
+        for _ in range(sub):
+            plant.step(tau_applied, h, environment)
+        if not (np.isfinite(plant.q).all() and np.isfinite(plant.qd).all()):
+            raise FloatingPointError(f"simulation diverged at t = {t + dt:.4f} s")
+    wall = time.perf_counter() - t_start
+    unknowns = getattr(controller, "unknowns", None)
+    return SimResult(
+        t=np.arange(N + 1) * dt,
+        saturated=saturated,
+        theta_hat=theta_hist,
+        p_hat=p_hist,
+        payload_mass=mass_hist,
+        wrench=wrench_hist,
+        dt_control=dt,
+        dt_sim=h,
+        wall_time=wall,
+        controller=type(controller).__name__,
+        p_names=tuple(unknowns.names) if unknowns is not None else (),
+        **out,
+    )

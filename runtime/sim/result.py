@@ -1,0 +1,79 @@
+"""A simulation run as plain numpy arrays, saved to and read from ``.npz``."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["SimResult"]
+
+
+@dataclass
+class SimResult:
+    """A simulation run, sampled at the control instants ``t_k = k dt_control``.
+
+    Arrays (N samples, n joints, r parameters, p adapted coordinates):
+        t (N,) s; q, qd (N, n) true state; q_meas, qd_meas (N, n) what the controller saw;
+        q_des, qd_des, qdd_des (N, n); tau_cmd (N, n) controller output; tau (N, n) applied
+        (saturated, held over [t_k, t_k+1)); saturated (N, n) bool; theta_hat (N, r) and
+        p_hat (N, p): the estimate used at sample k (empty for non-adaptive controllers);
+        payload_mass (N,) true payload (kg); wrench (N, 6) the environment's wrench on the tool
+        at sample k ([f; m], base axes; zeros without an environment). Scalars: dt_control,
+        dt_sim (s), wall_time (s).
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    q_meas: np.ndarray
+    qd_meas: np.ndarray
+    q_des: np.ndarray
+    qd_des: np.ndarray
+    qdd_des: np.ndarray
+    tau_cmd: np.ndarray
+    tau: np.ndarray
+    saturated: np.ndarray
+    theta_hat: np.ndarray
+    p_hat: np.ndarray
+    payload_mass: np.ndarray
+    wrench: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
+    dt_control: float = 0.0
+    dt_sim: float = 0.0
+    wall_time: float = 0.0
+    controller: str = ""
+    p_names: tuple[str, ...] = field(default_factory=tuple)
+
+    @property
+    def q_tilde(self) -> np.ndarray:
+        """(N, n) position error ``q - q_des`` (rad)."""
+        return self.q - self.q_des
+
+    def save(self, path: str | Path) -> None:
+        """Write every field into an ``.npz`` file (plain arrays; strings as 0-d arrays)."""
+        arrays: dict[str, Any] = {}
+        for f in fields(self):
+            v = getattr(self, f.name)
+            arrays[f.name] = np.asarray(v)
+        np.savez(path, **arrays)
+
+    @classmethod
+    def load(cls, path: str | Path) -> SimResult:
+        """Read a file written by :meth:`save`."""
+        with np.load(path, allow_pickle=False) as z:
+            kw: dict[str, Any] = {}
+            for f in fields(cls):
+                if f.name not in z.files:  # written before the field existed
+                    continue
+                v = z[f.name]
+                if f.name in ("dt_control", "dt_sim", "wall_time"):
+                    kw[f.name] = float(v)
+                elif f.name == "controller":
+                    kw[f.name] = str(v)
+                elif f.name == "p_names":
+                    kw[f.name] = tuple(str(s) for s in v)
+                else:
+                    kw[f.name] = v
+        return cls(**kw)
