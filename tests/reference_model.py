@@ -1,22 +1,13 @@
 """A Pinocchio-backed model with the interface of the generated robot object (`regdyn.load(name)`).
 
-It implements the :class:`regdyn.runtime.controllers.DynamicsModel` protocol (and a little more:
+It implements the :class:`regdyn.runtime.control.DynamicsModel` protocol (and a little more:
 ``C``, ``tau``, ``qdd``). The controller tests run on it as well as on the generated code, so a
 closed-loop failure can be told apart from a code-generation one. It shares no code with the
 derivation or the controllers' maths:
 
-* ``Y(q, qd, qdd)``: the numeric Algorithm 2.1
-  (:class:`regdyn.runtime.recursive.RecursiveRegressor`), 16 columns per body in the order
-  (2.97), payload = body n+1, then ``[Ia, Fv, Fc]`` per joint.
-* ``Y_sl(q, qd, qd_r, qdd_r)``: by the polarization identity of the quadratic velocity term,
-  ``C(q, qd) qd_r = (c(qd + qd_r) - c(qd - qd_r)) / 4`` with ``c(v) = C(q, v) v`` (Christoffel C,
-  symmetric bilinear in its two velocity arguments)::
-
-      Y_sl = Y(q, 0, qdd_r)                                  # H qdd_r + g (+ Ia qdd_r)
-           + (Y_nog(q, qd + qd_r, 0) - Y_nog(q, qd - qd_r, 0)) / 4   # C(q, qd) qd_r
-      friction columns: Fv qd, Fc sign(qd) at the measured qd
-
-  so ``Y_sl theta = H qdd_r + C(q, qd) qd_r + g + Fv qd + Fc sign(qd)``.
+* ``Y`` and ``Y_sl``: the numeric Algorithm 2.1 through
+  :class:`regdyn.runtime.recursive_model.RecursiveModel` (Y_sl by polarization of the velocity
+  terms, friction at the measured qd);
 * ``H, C, g, tau, qdd`` with an arbitrary ``theta``: a Pinocchio model whose body inertias and
   armatures are rewritten from theta (theta16 -> standard 10 per body -> ``pin.Inertia``), so
   ``crba`` / ``computeCoriolisMatrix`` (Christoffel form) / ``computeGeneralizedGravity`` /
@@ -32,10 +23,10 @@ import numpy as np
 import pinocchio as pin
 
 from regdyn.model.chain import chain_from_spec
-from regdyn.model.parameters import M_BODY, layout, theta16
+from regdyn.model.parameters import M_BODY, layout
 from regdyn.model.spec import RobotSpec, load_spec
 from regdyn.runtime.pin_model import build_model
-from regdyn.runtime.recursive import RecursiveRegressor
+from regdyn.runtime.recursive_model import RecursiveModel
 
 ROBOTS = Path(__file__).resolve().parent.parent / "robots"
 
@@ -57,8 +48,9 @@ def _inertia(th10: np.ndarray) -> pin.Inertia:
     return pin.Inertia(0.0, np.zeros(3), Io)
 
 
-class ReferenceModel:
-    """Robot dynamics of one spec in the thesis parameter layout, evaluated with Pinocchio.
+class ReferenceModel(RecursiveModel):
+    """Robot dynamics of one spec in the thesis parameter layout: regressors by Algorithm 2.1,
+    the parameter-contracted functions by Pinocchio.
 
     Attributes:
         spec: the RobotSpec. n: joints. theta: (r,) spec parameters (16 layout).
@@ -66,19 +58,11 @@ class ReferenceModel:
     """
 
     def __init__(self, spec: RobotSpec) -> None:
-        self.spec = spec
-        self.n = spec.n
+        super().__init__(spec)
         lay = layout(spec)
-        self.theta = theta16(spec)
-        self.theta_names = lay.names
-        self.unknown = lay.unknown.copy()
         self.bodies = lay.bodies
-        self._rr = RecursiveRegressor(spec)
-        nb16 = 16 * self.bodies
-        self._ia = nb16 + 3 * np.arange(self.n)
-        self._fv = self._ia + 1
-        self._fc = self._ia + 2
-        self._fric_cols = np.concatenate((self._fv, self._fc))
+        self._ia = np.array([lay.joint_index(j, "Ia") for j in range(self.n)])
+        self._body = [lay.body_slice(b) for b in range(self.bodies)]
         # a model whose inertias are rewritten from theta; body b lives on joint link_of(b)
         self._model = build_model(spec)
         self._data = self._model.createData()
@@ -86,7 +70,6 @@ class ReferenceModel:
         self._link_of = [min(b, self.n - 1) for b in range(self.bodies)]
         self._model_theta: bytes | None = None
         self._set_theta(self.theta)
-        self._zeros = np.zeros(self.n)
 
     # -- parameters -> Pinocchio model ---------------------------------------------------------
     def _set_theta(self, theta: np.ndarray) -> None:
@@ -95,7 +78,7 @@ class ReferenceModel:
             return
         acc = [pin.Inertia.Zero() for _ in range(self.n)]
         for b in range(self.bodies):
-            th10 = M_BODY @ theta[16 * b : 16 * b + 16]
+            th10 = M_BODY @ theta[self._body[b]]
             j = self._link_of[b]
             acc[j] = acc[j] + self._B[j].act(_inertia(th10))
         for j in range(self.n):
@@ -104,33 +87,12 @@ class ReferenceModel:
         self._model_theta = key
 
     def _use(self, theta) -> np.ndarray:
-        th = self.theta if theta is None else np.asarray(theta, dtype=float)
-        if th.shape != self.theta.shape:
-            raise ValueError(f"theta: expected shape {self.theta.shape}, got {th.shape}")
+        th = self._theta(theta)
         self._set_theta(th)
         return th
 
     def _friction(self, th: np.ndarray, qd: np.ndarray) -> np.ndarray:
         return th[self._fv] * qd + th[self._fc] * np.sign(qd)
-
-    # -- regressors ----------------------------------------------------------------------------
-    def Y(self, q, qd, qdd) -> np.ndarray:
-        """(2.106) Y(q, qd, qdd), shape (n, r): ``Y theta = H qdd + C qd + g + friction(qd)``."""
-        return self._rr(q, qd, qdd)
-
-    def Y_sl(self, q, qd, qd_r, qdd_r) -> np.ndarray:
-        """(1.33) Y(q, qd, qd_r, qdd_r), shape (n, r): ``H qdd_r + C(q, qd) qd_r + g + F(qd)``."""
-        qd = np.asarray(qd, dtype=float)
-        qd_r = np.asarray(qd_r, dtype=float)
-        Y = self._rr(q, self._zeros, qdd_r)
-        Y += 0.25 * (
-            self._rr(q, qd + qd_r, self._zeros, gravity=False)
-            - self._rr(q, qd - qd_r, self._zeros, gravity=False)
-        )
-        n = self.n
-        Y.reshape(-1)[np.arange(n) * Y.shape[1] + self._fv] = qd
-        Y.reshape(-1)[np.arange(n) * Y.shape[1] + self._fc] = np.sign(qd)
-        return Y
 
     # -- dynamics with a given theta -----------------------------------------------------------
     def H(self, q, theta=None) -> np.ndarray:

@@ -30,6 +30,7 @@ from scipy.optimize import fsolve
 import regdyn
 from regdyn.runtime import control as ctl
 from regdyn.runtime.control import JointReference, JointState
+from regdyn.runtime.recursive_model import RecursiveModel
 from regdyn.runtime.sim import (
     Constant,
     PayloadChange,
@@ -40,7 +41,13 @@ from regdyn.runtime.sim import (
     simulate,
 )
 
-BACKENDS = {"generated": regdyn.load, "reference": reference_model}
+
+def _recursive(name: str) -> RecursiveModel:
+    """Algorithm 2.1 as the controllers' model: no generated code."""
+    return RecursiveModel(regdyn.load(name).spec)
+
+
+BACKENDS = {"generated": regdyn.load, "reference": reference_model, "recursive": _recursive}
 
 
 @pytest.fixture(scope="module", params=list(BACKENDS))

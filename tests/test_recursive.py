@@ -26,8 +26,9 @@ import pytest
 from regdyn.model.chain import chain_from_spec
 from regdyn.model.parameters import body_theta16, map_10_to_16, theta10, theta16
 from regdyn.model.spec import Payload, RobotSpec, load_spec, parse_spec_text
-from regdyn.runtime.pin_model import EE_FRAME, build_model, viscous_coulomb
+from regdyn.runtime.pin_model import EE_FRAME, build_model, friction_coefficients, viscous_coulomb
 from regdyn.runtime.recursive import RecursiveRegressor, regressor
+from regdyn.runtime.recursive_model import RecursiveModel
 
 ROOT = Path(__file__).resolve().parent.parent
 SPEC_FILES = sorted((ROOT / "robots").glob("*.yaml")) + sorted(
@@ -192,6 +193,37 @@ def test_payload_override_and_columns():
         build_model(spec, payload={"mass": 1.0, "colour": "red"})
     with pytest.raises(ValueError, match=r"payload\.com"):
         build_model(spec, payload=(1.0, (0.0, 0.0), (0.0,) * 6))
+
+
+# --- the recursive backend (the model protocol on Algorithm 2.1 alone) -------------------------
+
+
+def test_recursive_model_matches_pinocchio(robot):
+    """RecursiveModel's H, C, g, tau, qdd at a perturbed theta == Pinocchio's crba,
+    computeCoriolisMatrix, gravity, rnea, aba (+ friction); Y_sl by (1.33)."""
+    spec, model, data, _ = robot
+    rm = RecursiveModel(spec)
+    Fv, Fc = friction_coefficients(spec)
+    for k, (q, qd, qdd) in enumerate(_states(spec, seed=11, count=15)):
+        at = f"{spec.name} state {k}"
+        fric = Fv * qd + Fc * np.sign(qd)
+        H = _crba(model, data, q)
+        C = pin.computeCoriolisMatrix(model, data, q, qd)
+        g = pin.computeGeneralizedGravity(model, data, q)
+        tau = pin.rnea(model, data, q, qd, qdd) + fric
+        assert _rel(rm.H(q), H) < RTOL, f"{at}: H"
+        assert _rel(rm.C(q, qd), C) < RTOL, f"{at}: C"
+        assert _rel(rm.g(q), g) < RTOL, f"{at}: g"
+        assert _rel(rm.tau(q, qd, qdd), tau) < RTOL, f"{at}: tau"
+        assert _rel(rm.qdd(q, qd, tau), qdd) < 1e-8, f"{at}: qdd"
+        qd_r, qdd_r = np.roll(qd, 1) + 0.3, np.roll(qdd, 1) - 0.2
+        want = H @ qdd_r + C @ qd_r + g + fric
+        assert _rel(rm.Y_sl(q, qd, qd_r, qdd_r) @ rm.theta, want) < RTOL, f"{at}: Y_sl"
+        assert _rel(rm.Y_sl(q, qd, qd, qdd), rm.Y(q, qd, qdd)) < RTOL, f"{at}: Y_sl(qd, qd)"
+    th = rm.theta * np.linspace(0.5, 1.5, rm.theta.size)  # H at another theta: linear in it
+    q = next(_states(spec, seed=12, count=1))[0]
+    Y0 = [rm.Y(q, np.zeros(spec.n), e) - rm.Y(q, np.zeros(spec.n), 0 * e) for e in np.eye(spec.n)]
+    assert _rel(rm.H(q, th), np.column_stack([Y @ th for Y in Y0])) < RTOL
 
 
 # --- kinematics: regdyn/model/chain.py against the textbook matrices ---------------------------
