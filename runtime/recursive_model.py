@@ -50,9 +50,8 @@ class RecursiveModel:
         self.theta_names = lay.names
         self.unknown = lay.unknown.copy()
         self._rr = RecursiveRegressor(spec)
-        j = np.arange(self.n)
-        self._fv = np.array([lay.joint_index(k, "Fv") for k in j])
-        self._fc = np.array([lay.joint_index(k, "Fc") for k in j])
+        self._fv = np.array([lay.joint_index(k, "Fv") for k in range(self.n)])
+        self._fc = np.array([lay.joint_index(k, "Fc") for k in range(self.n)])
         self._zeros = np.zeros(self.n)
         self._eye = np.eye(self.n)
 

@@ -9,6 +9,15 @@
 """
 
 from .loop import Environment, PayloadChange, SensorNoise, simulate
+from .multi import (
+    ArmsAndObject,
+    Coordinator,
+    Grasp,
+    MultiResult,
+    ObjectState,
+    RigidObject,
+    simulate_arms,
+)
 from .plant import PinocchioPlant, Plant, Wrench
 from .result import SimResult
 from .trajectory import Constant, Sinusoids, Trajectory
@@ -25,4 +34,11 @@ __all__ = [
     "Constant",
     "SimResult",
     "simulate",
+    "RigidObject",
+    "Grasp",
+    "ObjectState",
+    "ArmsAndObject",
+    "Coordinator",
+    "MultiResult",
+    "simulate_arms",
 ]
