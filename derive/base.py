@@ -22,6 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from regdyn.model.parameters import JOINT_PARAMS, body_slice, joint_index
+
 __all__ = ["BaseParameters", "base_parameters", "preferred_order"]
 
 _BODY_ORDER = list(range(4)) + list(range(10, 16)) + list(range(4, 10))
@@ -29,8 +31,9 @@ _BODY_ORDER = list(range(4)) + list(range(10, 16)) + list(range(4, 10))
 
 def preferred_order(bodies: int, n: int) -> list[int]:
     """Column scan order: bodies base to tip (theta2, theta3, theta4), then joint terms."""
-    order = [16 * b + k for b in range(bodies) for k in _BODY_ORDER]
-    return order + list(range(16 * bodies, 16 * bodies + 3 * n))
+    order = [body_slice(b).start + k for b in range(bodies) for k in _BODY_ORDER]
+    start = joint_index(bodies, 0, JOINT_PARAMS[0])
+    return order + list(range(start, start + len(JOINT_PARAMS) * n))
 
 
 @dataclass(frozen=True)

@@ -2,7 +2,7 @@
 
 A memoized walk over each assignment's expression DAG: shared subexpressions stay shared
 (SX would not merge duplicates on its own; `lambdify` without CSE builds ~300,000
-instructions for the PUMA, see MEASURED.md). Only the operations the derivations produce
+instructions for the PUMA 560). Only the operations the derivations produce
 are supported; anything else is an error naming the operation.
 """
 

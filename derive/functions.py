@@ -28,7 +28,7 @@ import sympy as sp
 
 from regdyn.model import functions as table
 from regdyn.model.chain import chain_from_spec
-from regdyn.model.parameters import layout
+from regdyn.model.parameters import joint_index, layout
 from regdyn.model.spec import RobotSpec
 
 from .kinematics import Chain, Frame, cross, exact_chain, geometry, motion
@@ -115,7 +115,7 @@ def derive_H(model: Model, method: str = "closed") -> Program:
     for k in range(n):
         ek = [sp.Integer(int(i == k)) for i in range(n)]
         col = body_regressor(prog, model.chain, geo, _zeros(n), ek, False, method, th)
-        col[k] = col[k] + th[16 * model.bodies + 3 * k]  # armature
+        col[k] = col[k] + th[joint_index(model.bodies, k, "Ia")]  # armature
         cols.append(col)
     prog.outputs["H"] = sp.Matrix.hstack(*cols)
     return prog
@@ -153,7 +153,9 @@ def derive_tau(model: Model, method: str = "closed") -> Program:
     geo = geometry(prog, model.chain, s["q"])
     n, th = model.n, s["theta"]
     body = body_regressor(prog, model.chain, geo, s["qd"], s["qdd"], True, method, th)
-    joint = joint_columns(n, s["qd"], s["qdd"]) * sp.Matrix(th[16 * model.bodies :])
+    joint = joint_columns(n, s["qd"], s["qdd"]) * sp.Matrix(
+        th[joint_index(model.bodies, 0, "Ia") :]
+    )
     prog.outputs["tau"] = (body + joint).applyfunc(prog.let)
     return prog
 

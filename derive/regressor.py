@@ -25,6 +25,8 @@ from collections.abc import Sequence
 
 import sympy as sp
 
+from regdyn.model.parameters import body_slice
+
 from .kinematics import Chain, Geometry, Motion, cross, motion
 from .program import Program
 
@@ -137,7 +139,7 @@ def _contract(prog: Program, F: sp.Matrix, N: sp.Matrix, theta, b: int):
     """Body wrench itself, F theta^(b) and N theta^(b), when parameters are given."""
     if theta is None:
         return F, N
-    tb = sp.Matrix(theta[16 * b : 16 * b + 16])
+    tb = sp.Matrix(theta[body_slice(b)])
     return prog.letv(F * tb), prog.letv(N * tb)
 
 
@@ -175,7 +177,7 @@ def recursive_form(
     With `theta` the recursion carries wrenches instead of regressor blocks: (n, 1).
     """
     n, nb = chain.n, len(chain.bodies)
-    r = 16 * nb if theta is None else 1
+    r = body_slice(nb).start if theta is None else 1  # every body's columns
     f = sp.zeros(3, r)  # (2.98): f_{n+1} regressor, starts at zero (no contact)
     nn = sp.zeros(3, r)
     rows: list[sp.Matrix] = [sp.zeros(1, r)] * n
@@ -197,8 +199,8 @@ def recursive_form(
                 RX, pX = body.X.R, body.X.p
                 F, N = RX * F, RX * N + omega(pX) * (RX * F)
             if theta is None:
-                f[:, 16 * b : 16 * b + 16] = F
-                nn[:, 16 * b : 16 * b + 16] = N
+                f[:, body_slice(b)] = F
+                nn[:, body_slice(b)] = N
             else:
                 f, nn = f + F, nn + N
         z, o = geo.axis_own[i], -geo.arm_own[i]

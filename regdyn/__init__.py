@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING, Any
 if TYPE_CHECKING:  # pragma: no cover
     from regdyn.runtime.loader import Robot
 
-__version__ = "0.1.0"
+from regdyn.model import __version__
 
 __all__ = ["__version__", "load"]
 

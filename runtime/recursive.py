@@ -32,6 +32,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from regdyn.model.chain import chain_from_spec
+from regdyn.model.parameters import layout
 
 if TYPE_CHECKING:  # pragma: no cover
     from regdyn.model.spec import RobotSpec
@@ -112,8 +113,9 @@ class RecursiveRegressor:
         n = len(jps)
         self.spec = spec
         self.n = n
-        self.bodies = n + (1 if spec.payload is not None else 0)
-        self.ncols = 16 * self.bodies + 3 * n
+        lay = layout(spec)
+        self.bodies = lay.bodies
+        self.ncols = lay.size
         self.revolute = np.array([jp.revolute for jp in jps])
         self._rev = self.revolute.tolist()
         self._rev_f = self.revolute.astype(float)
@@ -150,9 +152,10 @@ class RecursiveRegressor:
         self._minus_g = (-self._g).tolist()
         # rows of the stacked [Pi~; A~] read by (2.106): e_z^T Pi~ (revolute) or e_z^T A~
         self._row = [2 if r else 5 for r in self._rev]
-        nb16 = 16 * self.bodies
         # flat indices of Y's joint entries: [Ia_j] rows j, then [Fv_j], then [Fc_j]
-        jflat = np.arange(n) * self.ncols + nb16 + 3 * np.arange(n)
+        jflat = np.arange(n) * self.ncols + np.array([lay.joint_index(j, "Ia") for j in range(n)])
+        self._nb = lay.joints_start  # the body columns: 16 per body (2.97)
+        self._start = [lay.body_slice(b).start for b in range(n + 1)]  # body b's first column
         self._jflat = np.concatenate((jflat, jflat + 1, jflat + 2))
 
     # ------------------------------------------------------------------------------------------
@@ -207,16 +210,16 @@ class RecursiveRegressor:
         # S holds every body's own block [Pi_b; A_b] in its columns from the start; after step i
         # its columns of bodies >= i are S_i (bodies < i are not yet part of it and not read).
         # The payload (body n+1) is rigid in L_n: R_{n,n+1} = I, P_{n,n+1} = 0.
-        nb16 = 16 * self.bodies
+        nb16 = self._nb
         Y = np.zeros((n, self.ncols))
         S = blk.transpose(1, 0, 2).reshape(6, nb16)  # a copy: [Pi_1 .. Pi_b; A_1 .. A_b]
         X = self._force_transforms(R, P)
         row = self._row
         for i in range(n - 1, -1, -1):
-            lo = 16 * (i + 1)
+            own, lo = self._start[i], self._start[i + 1]
             if i < n - 1:  # (2.103), (2.105): S_i = X_{i,i+1} S_{i+1} + [.. Pi_i; A_i ..]
                 S[:, lo:] = X[i + 1] @ S[:, lo:]
-            Y[i, lo - 16 : nb16] = S[row[i], lo - 16 :]  # (2.106)
+            Y[i, own:nb16] = S[row[i], own:]  # (2.106)
 
         # joint columns: Ia qdd, Fv qd, Fc sign(qd)
         Y.ravel()[self._jflat] = np.concatenate((qdd_a, qd_a, np.sign(qd_a)))

@@ -11,7 +11,19 @@ from hypothesis import strategies as st
 
 from regdyn.derive.casadi_gen import Translator, function, to_sx
 from regdyn.derive.program import Program
-from regdyn.model.parameters import BODY10, M_BODY, N_BODY, body_theta10, body_theta16
+from regdyn.model.parameters import (
+    BODY10,
+    M_BODY,
+    N_BODY,
+    body_theta10,
+    body_theta16,
+    layout,
+    map_10_to_16,
+    map_16_to_10,
+    theta10,
+    theta16,
+)
+from regdyn.model.spec import load_spec, shipped_specs
 
 x, y, z = sp.symbols("x y z", real=True)
 EXPRS = [
@@ -112,3 +124,14 @@ def test_parameter_maps_follow_the_parallel_axis_theorem(body):
     # N is a right inverse, and N theta10 is a thesis vector with the same standard image
     assert np.allclose(M_BODY @ N_BODY, np.eye(10))
     assert np.allclose(M_BODY @ (N_BODY @ th10), th10, atol=1e-12)
+
+
+@pytest.mark.parametrize("path", shipped_specs(), ids=lambda p: p.stem)
+def test_full_parameter_maps(path):
+    """theta10 = M theta16 for the whole vector (bodies and joint entries), and M N = I."""
+    spec = load_spec(path)
+    lay = layout(spec)
+    M, N = map_16_to_10(lay.bodies, spec.n), map_10_to_16(lay.bodies, spec.n)
+    np.testing.assert_allclose(M @ theta16(spec), theta10(spec), rtol=1e-13, atol=1e-15)
+    np.testing.assert_allclose(M @ N, np.eye(M.shape[0]), atol=1e-14)
+    assert M.shape == (len(theta10(spec)), lay.size)

@@ -249,22 +249,25 @@ def theta10(spec: RobotSpec) -> np.ndarray:
     return np.concatenate(parts + [_joint_entries(spec)])
 
 
+def _block_diagonal(block: np.ndarray, bodies: int, n: int) -> np.ndarray:
+    """`block` per body on the diagonal, then the identity on the 3 n joint entries."""
+    r, c = block.shape
+    nj = len(JOINT_PARAMS) * n
+    out = np.zeros((r * bodies + nj, c * bodies + nj))
+    for b in range(bodies):
+        out[body_slice(b, r), body_slice(b, c)] = block
+    out[r * bodies :, c * bodies :] = np.eye(nj)
+    return out
+
+
 def map_16_to_10(bodies: int, n: int) -> np.ndarray:
     """Full (10 b + 3n, 16 b + 3n) matrix M with theta10 = M theta16 (so Y16 = Y10 M)."""
-    M = np.zeros((10 * bodies + 3 * n, 16 * bodies + 3 * n))
-    for b in range(bodies):
-        M[10 * b : 10 * b + 10, 16 * b : 16 * b + 16] = M_BODY
-    M[10 * bodies :, 16 * bodies :] = np.eye(3 * n)
-    return M
+    return _block_diagonal(M_BODY, bodies, n)
 
 
 def map_10_to_16(bodies: int, n: int) -> np.ndarray:
     """Full right inverse N of `map_16_to_10` (so Y10 = Y16 N, theta16' = N theta10)."""
-    N = np.zeros((16 * bodies + 3 * n, 10 * bodies + 3 * n))
-    for b in range(bodies):
-        N[16 * b : 16 * b + 16, 10 * b : 10 * b + 10] = N_BODY
-    N[16 * bodies :, 10 * bodies :] = np.eye(3 * n)
-    return N
+    return _block_diagonal(N_BODY, bodies, n)
 
 
 def reduced_mask(spec: RobotSpec) -> np.ndarray:
