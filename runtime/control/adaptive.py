@@ -14,7 +14,7 @@ import numpy as np
 
 from .base import Adaptive, DynamicsModel
 from .gains import apply, gain_matrix, mat_or_diag
-from .records import JointReference, JointState
+from .records import JointReference, JointState, errors
 from .unknowns import Unknowns
 
 __all__ = ["Craig", "SlotineLi", "ModifiedSlotineLi", "QuasiComputedTorque"]
@@ -106,10 +106,8 @@ class Craig(Adaptive):
     ) -> np.ndarray:
         """(1.15) torque (n,) N m, then one Euler step of (1.30)."""
         q, qd, qdd = state
-        q_des, qd_des, qdd_des = desired
-        e = np.subtract(q_des, q)
-        de = np.subtract(qd_des, qd)
-        qdd_star = qdd_des + self._kv * de + self._kp * e
+        e, de = errors(state, desired)
+        qdd_star = desired.qdd + self._kv * de + self._kp * e
         theta_hat = self.theta_hat
         tau = self.model.Y(q, qd, qdd_star) @ theta_hat
         if self.qdd_source == "filtered":

@@ -12,7 +12,7 @@ import numpy as np
 
 from .base import Controller, DynamicsModel
 from .gains import apply, check_dt, gain_matrix, mat_or_diag
-from .records import JointReference, JointState
+from .records import JointReference, JointState, errors
 
 __all__ = ["PD", "PDGravity", "ComputedTorque"]
 
@@ -46,10 +46,7 @@ class PD(Controller):
         self, state: JointState, desired: JointReference, wrench: np.ndarray | None = None
     ) -> np.ndarray:
         """(1.2) torque (n,) N m from the errors e = q_des - q (rad), de (rad/s)."""
-        q, qd, _ = state
-        q_des, qd_des, _ = desired
-        e = np.subtract(q_des, q)
-        de = np.subtract(qd_des, qd)
+        e, de = errors(state, desired)
         return apply(self._kp, e) + apply(self._kv, de)
 
 
@@ -108,9 +105,6 @@ class ComputedTorque(Controller):
         self, state: JointState, desired: JointReference, wrench: np.ndarray | None = None
     ) -> np.ndarray:
         """(1.9) torque (n,) N m."""
-        q, qd, _ = state
-        q_des, qd_des, qdd_des = desired
-        e = np.subtract(q_des, q)
-        de = np.subtract(qd_des, qd)
-        qdd_star = qdd_des + apply(self._kv, de) + apply(self._kp, e)
-        return self.model.Y(q, qd, qdd_star) @ self.theta
+        e, de = errors(state, desired)
+        qdd_star = desired.qdd + apply(self._kv, de) + apply(self._kp, e)  # (1.11)
+        return self.model.Y(state.q, state.qd, qdd_star) @ self.theta

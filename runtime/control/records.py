@@ -12,7 +12,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["JointState", "JointReference", "TaskReference"]
+__all__ = ["JointState", "JointReference", "TaskReference", "errors"]
 
 
 class JointState(NamedTuple):
@@ -39,3 +39,8 @@ class TaskReference(NamedTuple):
     x: np.ndarray
     xd: np.ndarray
     xdd: np.ndarray
+
+
+def errors(state: JointState, desired: JointReference) -> tuple[np.ndarray, np.ndarray]:
+    """``(e, de) = (q_des - q, qd_des - qd)``, each (n,): the thesis's errors of (1.2), (1.11)."""
+    return np.subtract(desired.q, state.q), np.subtract(desired.qd, state.qd)
