@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 import sympy as sp
 
 from regdyn.model import chain as neutral
+from regdyn.model.placement import ROTATIONS, Placement
 
 from .program import Program
 from .symbols import exact, exact_angle
@@ -60,12 +61,12 @@ class Frame:
         return self.R == sp.eye(3) and self.p == sp.zeros(3, 1)
 
     @staticmethod
-    def exact(placement: neutral.Placement) -> Frame:
+    def exact(placement: Placement) -> Frame:
         """A neutral placement with exact numbers: the product of its steps."""
         F = Frame()
         for st in placement.steps:
             axis = st.kind[1]
-            if st.kind in neutral.ROTATIONS:
+            if st.kind in ROTATIONS:
                 F = F * Frame(R=rot(axis, exact_angle(st.value, st.unit)))
             else:
                 p = sp.zeros(3, 1)

@@ -107,7 +107,8 @@ def build_model(spec: RobotSpec, with_payload: bool = True, payload: Any = None)
             model.appendBodyToJoint(parent, body, pin.SE3(prev_B))
     model.addFrame(pin.Frame(EE_FRAME, parent, pin.SE3(prev_B), pin.FrameType.OP_FRAME))
     tool = pin.SE3(prev_B @ chain.tool.matrix)
-    model.addFrame(pin.Frame(TOOL_FRAME, parent, tool, pin.FrameType.OP_FRAME))
+    # no inertia to append: summing a zero inertia into the body would still round its numbers
+    model.addFrame(pin.Frame(TOOL_FRAME, parent, tool, pin.FrameType.OP_FRAME), False)
     model.armature = np.array([lk.armature for lk in spec.links], dtype=float)
     model.gravity.linear = np.asarray(spec.gravity, dtype=float)
     return model
