@@ -9,14 +9,26 @@ in the object. Modules:
   the adaptive base class;
 * :mod:`.joint`: PD (1.2), PD + gravity (1.8), computed torque (1.9)-(1.13);
 * :mod:`.adaptive`: Craig (1.15)-(1.30), Slotine-Li (1.32)-(1.36), modified Slotine-Li
-  (2.108)-(2.115), quasi-computed torque (2.116)-(2.119).
+  (2.108)-(2.115), quasi-computed torque (2.116)-(2.119);
+* :mod:`.task`: the tool frame's task space (x = L(q), J, Jdot on selected rows);
+* :mod:`.impedance`: target impedance (3.3), TIRT (3.8), Hogan's law (3.5)/(3.6), adaptive
+  Algorithms 3.1 and 3.2.
 """
 
 from .adaptive import Craig, ModifiedSlotineLi, QuasiComputedTorque, SlotineLi
 from .base import Adaptive, Controller, DynamicsModel
 from .gains import critically_damped, gain_matrix, physical_bounds
+from .impedance import (
+    TIRT,
+    Algorithm31,
+    Algorithm32,
+    ConventionalImpedance,
+    TargetImpedance,
+    spr_pair,
+)
 from .joint import PD, ComputedTorque, PDGravity
 from .records import JointReference, JointState, TaskReference
+from .task import SingularJacobianError, TaskSpace
 from .unknowns import Unknowns
 
 __all__ = [
@@ -37,4 +49,12 @@ __all__ = [
     "SlotineLi",
     "ModifiedSlotineLi",
     "QuasiComputedTorque",
+    "TaskSpace",
+    "SingularJacobianError",
+    "TargetImpedance",
+    "TIRT",
+    "ConventionalImpedance",
+    "Algorithm31",
+    "Algorithm32",
+    "spr_pair",
 ]

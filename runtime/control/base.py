@@ -21,10 +21,10 @@ from typing import Any, Protocol
 import numpy as np
 
 from .gains import apply, check_dt, gain_matrix, is_diag
-from .records import JointReference, JointState
+from .records import JointState
 from .unknowns import Unknowns
 
-__all__ = ["DynamicsModel", "Controller", "Adaptive"]
+__all__ = ["DynamicsModel", "TaskDynamicsModel", "Controller", "Adaptive"]
 
 
 class DynamicsModel(Protocol):
@@ -72,8 +72,25 @@ class DynamicsModel(Protocol):
         ...
 
 
-#: the functions of the protocol (kept equal to table names by a test)
+class TaskDynamicsModel(DynamicsModel, Protocol):
+    """What the impedance laws need besides: inverse dynamics and the tool frame's kinematics."""
+
+    def tau(
+        self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, theta: np.ndarray | None = None
+    ) -> np.ndarray: ...
+
+    def fk(self, q: np.ndarray) -> np.ndarray: ...
+
+    def J(self, q: np.ndarray) -> np.ndarray: ...
+
+    def Jdot(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray: ...
+
+    def Jdot_qd(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray: ...
+
+
+#: the functions of the protocols (kept equal to table names by a test)
 MODEL_FUNCTIONS = ("Y", "Y_sl", "H", "g")
+TASK_MODEL_FUNCTIONS = MODEL_FUNCTIONS + ("tau", "fk", "J", "Jdot", "Jdot_qd")
 
 
 class Controller:
@@ -85,9 +102,13 @@ class Controller:
     adaptive = False
 
     def step(
-        self, state: JointState, desired: JointReference, wrench: np.ndarray | None = None
+        self,
+        state: JointState,
+        desired: Any,
+        wrench: np.ndarray | None = None,
     ) -> np.ndarray:
-        """One control sample: measured state and desired sample -> torque (n,) N m (N)."""
+        """One control sample: measured state, desired sample (a JointReference, or a
+        TaskReference for the impedance laws) and the measured tool wrench -> torque (n,)."""
         raise NotImplementedError
 
     def reset(self) -> None:

@@ -4,10 +4,12 @@
   friction, an external wrench at the tool frame);
 * :mod:`.trajectory`: desired trajectories (``t -> JointReference``);
 * :mod:`.loop`: :func:`simulate`, one arm under a sampled controller;
+* :mod:`.contact`: a stiff wall and a wrist force sensor (chapter 3);
 * :mod:`.multi`: several arms holding one object;
 * :mod:`.result`: :class:`SimResult`, the run's arrays.
 """
 
+from .contact import ForceSensor, Wall
 from .loop import Environment, PayloadChange, SensorNoise, simulate
 from .multi import (
     ArmsAndObject,
@@ -25,6 +27,8 @@ from .trajectory import Constant, Sinusoids, Trajectory
 __all__ = [
     "Plant",
     "PinocchioPlant",
+    "Wall",
+    "ForceSensor",
     "Wrench",
     "Environment",
     "PayloadChange",

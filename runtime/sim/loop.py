@@ -32,6 +32,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..control.records import JointState
+from .contact import ForceSensor
 from .plant import PinocchioPlant
 from .result import SimResult
 from .trajectory import Trajectory
@@ -88,6 +89,7 @@ def simulate(
     velocity: str = "measured",
     delay_samples: int = 0,
     environment: Environment | None = None,
+    sensor: ForceSensor | None = None,
 ) -> SimResult:
     """Run `controller` on the true plant of `spec` for ``0 <= t <= t_final``.
 
@@ -109,7 +111,9 @@ def simulate(
             sample k + delay_samples (zero torque before the first one arrives).
         environment: the environment's wrench on the tool, ``(q, qd) -> (6,)`` [f; m] in base
             axes (a contact model), evaluated at every integration stage; the controller reads
-            its value at the sample (an exact wrench sensor) as ``step``'s `wrench`.
+            its value at the sample as ``step``'s `wrench` (exact, or through `sensor`).
+        sensor: the wrist force sensor between the environment and the controller (noise,
+            bias, its own rate); None: an exact reading.
 
     Returns:
         SimResult at the control samples (N = t_final / dt + 1).
@@ -162,6 +166,9 @@ def simulate(
     p_hist = np.zeros((N + 1, p))
     mass_hist = np.zeros(N + 1)
     wrench_hist = np.zeros((N + 1, 6))
+    reading_hist = np.zeros((N + 1, 6))
+    if sensor is not None:
+        sensor.reset()
     pending: list[np.ndarray] = [np.zeros(n)] * delay_samples
     tau_applied = np.zeros(n)
     q_meas_prev: np.ndarray | None = None
@@ -186,7 +193,8 @@ def simulate(
         if adaptive:
             theta_hist[k] = controller.theta_hat  # type: ignore[attr-defined]
             p_hist[k] = controller.p_hat  # type: ignore[attr-defined]
-        tau_cmd = np.asarray(controller.step(JointState(q_m, qd_m, qdd_m), desired, w_now))
+        w_read = w_now if sensor is None or w_now is None else sensor.read(t, w_now)
+        tau_cmd = np.asarray(controller.step(JointState(q_m, qd_m, qdd_m), desired, w_read))
         if delay_samples:
             pending.append(tau_cmd)
             tau_next = pending.pop(0)
@@ -211,7 +219,7 @@ def simulate(
             out[key][k] = val
         mass_hist[k] = plant.payload_mass
         if w_now is not None:
-            wrench_hist[k] = w_now
+            wrench_hist[k], reading_hist[k] = w_now, w_read
         if k == N:
             break
         for _ in range(sub):
@@ -227,6 +235,8 @@ def simulate(
         p_hat=p_hist,
         payload_mass=mass_hist,
         wrench=wrench_hist,
+        wrench_meas=reading_hist,
+        extra={k: np.asarray(v) for k, v in getattr(controller, "log", {}).items()},
         dt_control=dt,
         dt_sim=h,
         wall_time=wall,

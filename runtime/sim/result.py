@@ -21,7 +21,8 @@ class SimResult:
         (saturated, held over [t_k, t_k+1)); saturated (N, n) bool; theta_hat (N, r) and
         p_hat (N, p): the estimate used at sample k (empty for non-adaptive controllers);
         payload_mass (N,) true payload (kg); wrench (N, 6) the environment's wrench on the tool
-        at sample k ([f; m], base axes; zeros without an environment). Scalars: dt_control,
+        at sample k ([f; m], base axes; zeros without an environment), wrench_meas (N, 6) the
+        sensor's reading of it; extra: the controller's logged signals. Scalars: dt_control,
         dt_sim (s), wall_time (s).
     """
 
@@ -40,6 +41,9 @@ class SimResult:
     p_hat: np.ndarray
     payload_mass: np.ndarray
     wrench: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
+    wrench_meas: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
+    #: the controller's own per-sample signals (its ``log``: x, x_t, estimates, ...)
+    extra: dict[str, np.ndarray] = field(default_factory=dict)
     dt_control: float = 0.0
     dt_sim: float = 0.0
     wall_time: float = 0.0
@@ -56,7 +60,10 @@ class SimResult:
         arrays: dict[str, Any] = {}
         for f in fields(self):
             v = getattr(self, f.name)
-            arrays[f.name] = np.asarray(v)
+            if f.name == "extra":
+                arrays.update({f"extra.{k}": np.asarray(a) for k, a in v.items()})
+            else:
+                arrays[f.name] = np.asarray(v)
         np.savez(path, **arrays)
 
     @classmethod
@@ -64,6 +71,7 @@ class SimResult:
         """Read a file written by :meth:`save`."""
         with np.load(path, allow_pickle=False) as z:
             kw: dict[str, Any] = {}
+            kw["extra"] = {k[6:]: z[k] for k in z.files if k.startswith("extra.")}
             for f in fields(cls):
                 if f.name not in z.files:  # written before the field existed
                     continue

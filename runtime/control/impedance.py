@@ -1,0 +1,373 @@
+"""Impedance control of chapter 3: the target impedance (3.3), the TIRT (3.8), Hogan's law in both
+forms (3.5) and (3.6)-(3.7), and the adaptive Algorithms 3.1 (3.9)-(3.26) and 3.2 (3.29)-(3.36).
+
+Every law is ``tau = ctrl.step(state, desired, wrench)`` with ``desired`` a
+:class:`~.records.TaskReference` (the virtual trajectory ``x_v``) and ``wrench`` the sensor's
+reading of the environment's wrench on the tool ``[f; m]`` (base axes); the thesis's ``F_ext``
+(the force the end-effector exerts on the environment) is its negative on the task rows.
+
+Where the print is wrong (dimensions checked term by term):
+
+* (3.7) / (3.10) write ``- Jdot qd`` inside a bracket of forces; it must be ``- M Jdot qd``:
+  ``qdd* = J^-1 (xdd* - Jdot qd)`` with ``xdd* = xdd_v + M^-1 (K (x_v - x) + B (xd_v - xd) -
+  F_ext)``, the form that equals (3.5) (a test holds the two to 1e-9 for M != I).
+* (3.36) ``Y(q, qd, qdd_r)`` gives ``C(q, qd) qd`` where (3.32) needs ``C(q, qd) qd_r``: the
+  exact joint-space form of (3.32) is the Slotine-Li regressor ``Y_sl(q, qd, qd_r, qdd_r)`` with
+  ``qd_r = J^-1 xd_r``, ``qdd_r = J^-1 (xdd_r - Jdot qd_r)``; with it ``V_s`` of Section 3.5 has
+  ``V_s_dot = -s^T K_d s + s^T dF`` (no ``C_bar_x`` term, unlike (3.35), which is the bound of
+  the printed (3.36)). Both are offered (``regressor="slotine_li"`` / ``"modified"``).
+* ``V_s`` is printed with ``theta_hat``; it is ``theta_tilde``.
+
+The error analysis needs diagonal ``M, B, K`` for Algorithm 3.1 (one SPR filter per row).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import scipy.linalg
+
+from .base import Adaptive, Controller, TaskDynamicsModel
+from .gains import check_dt, gain_matrix
+from .records import JointState, TaskReference
+from .task import TaskSpace
+from .unknowns import Unknowns
+
+__all__ = [
+    "TargetImpedance",
+    "TIRT",
+    "ConventionalImpedance",
+    "Algorithm31",
+    "Algorithm32",
+    "spr_pair",
+]
+
+
+class TargetImpedance:
+    """(3.3) ``M (xdd - xdd_v) + B (xd - xd_v) + K (x - x_v) = -F_ext``: M (kg), B (N s/m),
+    K (N/m) on the m task rows, each a scalar, (m,) diagonal or (m, m) positive definite."""
+
+    def __init__(self, M: Any, B: Any, K: Any, m: int) -> None:
+        self.m = int(m)
+        self.M = gain_matrix("M", M, self.m)
+        self.B = gain_matrix("B", B, self.m)
+        self.K = gain_matrix("K", K, self.m)
+        self.M_inv = np.linalg.inv(self.M)
+
+    @property
+    def diagonal(self) -> bool:
+        return all(np.count_nonzero(A - np.diag(np.diag(A))) == 0 for A in (self.M, self.B, self.K))
+
+    def xdd_star(
+        self, x: np.ndarray, xd: np.ndarray, ref: TaskReference, F_ext: np.ndarray
+    ) -> np.ndarray:
+        """The acceleration (3.3) asks for: ``xdd_v + M^-1 (K (x_v - x) + B (xd_v - xd) - F)``."""
+        return ref.xdd + self.M_inv @ (self.K @ (ref.x - x) + self.B @ (ref.xd - xd) - F_ext)
+
+
+class TIRT:
+    """(3.8) the target impedance reference trajectory, one control sample at a time.
+
+    ``z = x_t - x_v`` obeys ``M zdd + B zd + K z = -F_hat`` with ``z(0) = zd(0) = 0``, whatever
+    x_v is, so the TIRT is advanced exactly over a sample with the zero-order-held reading
+    (``[z; zd]_{k+1} = Phi [z; zd]_k + Gam F_hat_k``, Phi and Gam from one matrix exponential);
+    without a force ``z`` stays 0 and ``x_t = x_v``.
+    """
+
+    def __init__(self, imp: TargetImpedance, dt: float) -> None:
+        m = imp.m
+        self.imp, self.dt = imp, check_dt(dt)
+        A = np.zeros((3 * m, 3 * m))  # [z; zd; F] with F held
+        A[:m, m : 2 * m] = np.eye(m)
+        A[m : 2 * m, :m] = -imp.M_inv @ imp.K
+        A[m : 2 * m, m : 2 * m] = -imp.M_inv @ imp.B
+        A[m : 2 * m, 2 * m :] = -imp.M_inv
+        E = scipy.linalg.expm(A * self.dt)
+        self._Phi, self._Gam = E[: 2 * m, : 2 * m], E[: 2 * m, 2 * m :]
+        self.reset()
+
+    def reset(self) -> None:
+        self.z = np.zeros(2 * self.imp.m)
+
+    def at(self, ref: TaskReference, F_hat: np.ndarray) -> TaskReference:
+        """``(x_t, xd_t, xdd_t)`` now, with the current reading F_hat (for ``xdd_t``)."""
+        m, imp = self.imp.m, self.imp
+        z, zd = self.z[:m], self.z[m:]
+        zdd = imp.M_inv @ (-F_hat - imp.B @ zd - imp.K @ z)
+        return TaskReference(ref.x + z, ref.xd + zd, ref.xdd + zdd)
+
+    def advance(self, F_hat: np.ndarray) -> None:
+        """To the next sample, F_hat held."""
+        self.z = self._Phi @ self.z + self._Gam @ F_hat
+
+
+def _F_ext(task: TaskSpace, wrench: np.ndarray | None) -> np.ndarray:
+    """The thesis's F_ext on the task rows: minus the environment's wrench on the tool."""
+    if wrench is None:
+        return np.zeros(task.m)
+    w = np.asarray(wrench, dtype=float)
+    if w.shape != (6,) or not np.isfinite(w).all():
+        raise ValueError(f"wrench: expected a finite reading of shape (6,) [f; m], got {w}")
+    return -w[task.index]
+
+
+class ConventionalImpedance(Controller):
+    """Hogan's impedance control with a known model (3.4)-(3.7).
+
+    ``form="regressor"`` (3.6): ``tau = Y(q, qd, qdd*) theta + J^T F_ext`` with the corrected
+    (3.7); ``form="mobility"`` (3.5): ``tau = J^T {W^-1 [M^-1 (K (x_v - L) + B (xd_v - J qd)) +
+    xdd_v + J H^-1 (C qd + g + f) - Jdot qd] + (I - W^-1 M^-1) F_ext}``, ``W = J H^-1 J^T``.
+
+    Args:
+        model: the generated robot. task: the task rows. imp: the target impedance.
+        dt: sample time (s). theta: (r,) model parameters (default: the model's; wrong ones
+            to study model error).
+    """
+
+    def __init__(
+        self,
+        model: TaskDynamicsModel,
+        task: TaskSpace,
+        imp: TargetImpedance,
+        dt: float,
+        theta: Any = None,
+        form: str = "regressor",
+    ) -> None:
+        if form not in ("regressor", "mobility"):
+            raise ValueError(f"form: expected 'regressor' or 'mobility', got {form!r}")
+        if imp.m != task.m:
+            raise ValueError(f"imp: {imp.m} rows, task: {task.m}")
+        self.model, self.task, self.imp, self.form = model, task, imp, form
+        self.n, self.dt = int(model.n), check_dt(dt)
+        self.theta = np.array(model.theta if theta is None else theta, dtype=float)
+        self.tirt = TIRT(imp, self.dt)  # reported, not used by the law
+        self.log: dict[str, list[np.ndarray]] = {"x": [], "x_t": [], "F_ext": []}
+
+    def reset(self) -> None:
+        self.tirt.reset()
+        self.log = {k: [] for k in self.log}
+
+    def step(
+        self, state: JointState, desired: TaskReference, wrench: np.ndarray | None = None
+    ) -> np.ndarray:
+        q, qd, _ = state
+        F = _F_ext(self.task, wrench)
+        x, xd, J, jdqd = self.task.state(q, qd)
+        imp, th = self.imp, self.theta
+        self.log["x"].append(x)
+        self.log["x_t"].append(self.tirt.at(desired, F).x)
+        self.log["F_ext"].append(F)
+        self.tirt.advance(F)
+        if self.form == "regressor":  # (3.6), (3.7) with M Jdot qd
+            qdd_star = np.linalg.solve(J, imp.xdd_star(x, xd, desired, F) - jdqd)
+            return self.model.Y(q, qd, qdd_star) @ th + J.T @ F
+        H = self.model.H(q, th)  # (3.5)
+        h = self.model.tau(q, qd, np.zeros(self.n), th)  # C qd + g + f
+        HiJt = np.linalg.solve(H, J.T)
+        W_inv = np.linalg.inv(J @ HiJt)
+        acc = imp.M_inv @ (imp.K @ (desired.x - x) + imp.B @ (desired.xd - xd)) + desired.xdd
+        acc = acc + J @ np.linalg.solve(H, h) - jdqd
+        return J.T @ (W_inv @ acc + (np.eye(self.task.m) - W_inv @ imp.M_inv) @ F)
+
+
+def spr_pair(k_n: float, b_n: float, psi: float) -> tuple[np.ndarray, np.ndarray]:
+    """Appendix B: (P, Q) of one row, ``A^T P + P A = -Q``, ``P b = c^T`` for
+    ``A = [[0, 1], [-k_n, -b_n]]``, ``b = [0, 1]``, ``c = [psi, 1]``, ``0 < psi < b_n``."""
+    P = np.array([[k_n + psi * b_n, psi], [psi, 1.0]])
+    Q = np.diag([2.0 * psi * k_n, 2.0 * (b_n - psi)])
+    return P, Q
+
+
+class _AdaptiveImpedance(Adaptive):
+    """Shared by Algorithms 3.1 and 3.2: task, target impedance, TIRT, the task-space errors."""
+
+    model: TaskDynamicsModel
+
+    def __init__(self, model, task, imp, Gamma, dt, theta0, unknown, bounds) -> None:
+        if imp.m != task.m:
+            raise ValueError(f"imp: {imp.m} rows, task: {task.m}")
+        self.task, self.imp = task, imp
+        self.tirt = TIRT(imp, dt)
+        self.log: dict[str, list[Any]] = {"x": [], "x_t": [], "F_ext": [], "e": [], "ed": []}
+        super().__init__(model, Gamma, dt, theta0, unknown, bounds)
+
+    def reset(self) -> None:
+        super().reset()
+        self.tirt.reset()
+        self.log = {k: [] for k in self.log}
+
+    def _errors(self, state: JointState, desired: TaskReference, wrench):
+        F = _F_ext(self.task, wrench)
+        x, xd, J, jdqd = self.task.state(state.q, state.qd)
+        ref_t = self.tirt.at(desired, F)
+        self.log["x"].append(x)
+        self.log["x_t"].append(ref_t.x)
+        self.log["F_ext"].append(F)
+        e, ed = x - ref_t.x, xd - ref_t.xd
+        self.log["e"].append(e)
+        self.log["ed"].append(ed)
+        return F, x, xd, J, jdqd, ref_t, e, ed
+
+
+class Algorithm31(_AdaptiveImpedance):
+    """Adaptive impedance control, Algorithm 3.1 (3.9)-(3.26) (Craig-type adaptation)::
+
+        e = x - x_t,  e* = ed + Psi_c e                                  (3.14)
+        tau = Y(q, qd, qdd*) theta_hat + J^T F_hat + J^T F_c              (3.9), (3.10)
+        F_c = -(gamma / 2) H_x_hat e*,  gamma from (3.25) for the bound delta  (3.22)
+        p_hat_dot = -Gamma_c (Y_c P)^T H_x_hat^-1 e*                      (3.19)
+
+    with ``Y_c = J^-T Y(q, qd, qdd)`` (so ``Y_c theta = H_x xdd + C_x xd + g_x + f_x``, (3.13))
+    at the measured acceleration, and ``Y_c^T H_x_hat^-1 = Y^T H_hat^-1 J^T``. ``gamma =
+    margin * max(0, (2 mu delta - alpha) / beta^2)`` with ``alpha = X^T Q X``, ``beta = |e*|``,
+    ``mu = |H_x_hat^-1 e*|`` and (P, Q) of :func:`spr_pair`.
+
+    Args:
+        model, task, imp: as :class:`ConventionalImpedance` (M, B, K diagonal).
+        Psi_c: (m,) or scalar, each in (0, b_n) with ``B_n = M^-1 B`` (SPR, Appendix B).
+        Gamma: adaptation gain (p, p). delta: noise bound (N) of (3.21); 0 disables F_c.
+        dt, theta0, unknown, bounds: as the joint-space laws.
+        fixed_theta: Remark 2: evaluate ``H_x_hat^-1`` of the update at these fixed parameters
+            (default: the current estimate). margin: gamma's factor over its bound (> 1).
+    """
+
+    def __init__(
+        self,
+        model: TaskDynamicsModel,
+        task: TaskSpace,
+        imp: TargetImpedance,
+        Psi_c: Any,
+        Gamma: Any,
+        dt: float,
+        delta: float = 0.0,
+        theta0: Any = None,
+        unknown: Unknowns | np.ndarray | None = None,
+        bounds: tuple[Any, Any] | None = None,
+        fixed_theta: Any = None,
+        margin: float = 1.1,
+    ) -> None:
+        if not imp.diagonal:
+            raise ValueError("imp: Algorithm 3.1 needs diagonal M, B, K (one SPR filter per row)")
+        b_n = np.diag(imp.M_inv @ imp.B)
+        k_n = np.diag(imp.M_inv @ imp.K)
+        psi = np.broadcast_to(np.asarray(Psi_c, dtype=float), (imp.m,)).copy()
+        bad = np.flatnonzero(~((psi > 0) & (psi < b_n)))
+        if bad.size:
+            j = int(bad[0])
+            raise ValueError(
+                f"Psi_c: psi_{j + 1} = {psi[j]:g} must lie in (0, b_n) = (0, {b_n[j]:g}), "
+                "b_n = B/M, for the SPR filter of (3.14)-(3.16)"
+            )
+        if not (np.isfinite(delta) and delta >= 0):
+            raise ValueError(f"delta: noise bound must be >= 0 (N), got {delta!r}")
+        if not margin > 1:
+            raise ValueError(
+                f"margin: gamma must exceed its bound (3.25): margin > 1, got {margin}"
+            )
+        self.psi, self.delta, self.margin = psi, float(delta), float(margin)
+        pairs = [spr_pair(k, b, p) for k, b, p in zip(k_n, b_n, psi)]
+        self.P_spr = scipy.linalg.block_diag(*[p for p, _ in pairs])
+        self.Q_spr = scipy.linalg.block_diag(*[q for _, q in pairs])
+        super().__init__(model, task, imp, Gamma, dt, theta0, unknown, bounds)
+        self.fixed_theta = None if fixed_theta is None else np.asarray(fixed_theta, dtype=float)
+        self.log.update({"gamma": []})
+
+    def step(
+        self, state: JointState, desired: TaskReference, wrench: np.ndarray | None = None
+    ) -> np.ndarray:
+        """(3.9) torque (n,), then one Euler step of (3.19) and the TIRT."""
+        q, qd, qdd = state
+        if qdd is None:
+            raise ValueError("qdd: Algorithm 3.1's update (3.19) needs the measured acceleration")
+        F, x, xd, J, jdqd, _, e, ed = self._errors(state, desired, wrench)
+        e_star = ed + self.psi * e  # (3.14)
+        theta_hat = self.theta_hat
+        H_hat = self.model.H(q, theta_hat)
+        Hi_Jt_e = np.linalg.solve(H_hat, J.T @ e_star)  # H_hat^-1 J^T e*
+        gamma = 0.0
+        beta = float(np.linalg.norm(e_star))
+        if self.delta > 0 and beta > 0:
+            X = np.column_stack((e, ed)).ravel()  # [e_1, ed_1, ..., e_m, ed_m]
+            alpha = float(X @ self.Q_spr @ X)
+            mu = float(np.linalg.norm(J @ Hi_Jt_e))  # |H_x_hat^-1 e*|
+            gamma = self.margin * max(0.0, (2.0 * mu * self.delta - alpha) / beta**2)  # (3.25)
+        self.log["gamma"].append(gamma)
+        # J^T F_c = -(gamma / 2) J^T H_x_hat e* = -(gamma / 2) H_hat J^-1 e*        (3.22)
+        Jt_Fc = -0.5 * gamma * (H_hat @ np.linalg.solve(J, e_star))
+        qdd_star = np.linalg.solve(J, self.imp.xdd_star(x, xd, desired, F) - jdqd)  # (3.10)
+        Y = self.model.Y(q, qd, qdd_star)
+        tau = self._torque(Y, self._Yu(Y)) + J.T @ F + Jt_Fc  # (3.9)
+        if self.fixed_theta is not None:  # Remark 2
+            Hi_Jt_e = np.linalg.solve(self.model.H(q, self.fixed_theta), J.T @ e_star)
+        self._advance(Hi_Jt_e @ self._Yu(self.model.Y(q, qd, qdd)), -1)  # (3.19)
+        self.tirt.advance(F)
+        return tau
+
+
+class Algorithm32(_AdaptiveImpedance):
+    """Adaptive impedance control, Algorithm 3.2 (3.29)-(3.36) (Slotine-Li-type adaptation)::
+
+        e = x - x_t,  s = ed + Psi_s e,  xd_r = xd - s = xd_t - Psi_s e,  xdd_r = xdd_t - Psi_s ed
+        qd_r = J^-1 xd_r,  qdd_r = J^-1 (xdd_r - Jdot qd_r)
+        tau = Y_sl(q, qd, qd_r, qdd_r) theta_hat - J^T K_d s + J^T F_hat    ((3.32) in joints)
+        p_hat_dot = -Gamma_s (Y_s P)^T s,  Y_s = J^-T Y_sl, Y_s^T s = Y_sl^T J^-1 s  (3.33)
+
+    ``regressor="modified"`` uses the printed (3.36), ``Y(q, qd, J^-1 (xdd_r - Jdot qd))``.
+    No acceleration is measured and no ``H_x_hat`` is inverted (Section 3.6).
+
+    Args:
+        model, task, imp: as :class:`ConventionalImpedance`. Psi_s: > 0 (scalar, (m,), (m, m)).
+        K_d: > 0 (N s/m), scalar, (m,) or (m, m). Gamma: (p, p). dt, theta0, unknown, bounds: as
+        the joint-space laws.
+    """
+
+    def __init__(
+        self,
+        model: TaskDynamicsModel,
+        task: TaskSpace,
+        imp: TargetImpedance,
+        Psi_s: Any,
+        K_d: Any,
+        Gamma: Any,
+        dt: float,
+        theta0: Any = None,
+        unknown: Unknowns | np.ndarray | None = None,
+        bounds: tuple[Any, Any] | None = None,
+        regressor: str = "slotine_li",
+    ) -> None:
+        if regressor not in ("slotine_li", "modified"):
+            raise ValueError(f"regressor: expected 'slotine_li' or 'modified', got {regressor!r}")
+        self.Psi = gain_matrix("Psi_s", Psi_s, task.m)
+        self.K_d = gain_matrix("K_d", K_d, task.m)
+        self.regressor = regressor
+        super().__init__(model, task, imp, Gamma, dt, theta0, unknown, bounds)
+        self.log.update({"s": []})
+
+    def step(
+        self, state: JointState, desired: TaskReference, wrench: np.ndarray | None = None
+    ) -> np.ndarray:
+        """(3.36) torque (n,), then one Euler step of (3.33) and the TIRT."""
+        q, qd, _ = state
+        F, x, xd, J, jdqd, ref_t, e, ed = self._errors(state, desired, wrench)
+        s = ed + self.Psi @ e  # (3.30)
+        self.log["s"].append(s)
+        xd_r = ref_t.xd - self.Psi @ e  # (3.31)
+        xdd_r = ref_t.xdd - self.Psi @ ed
+        qd_r = np.linalg.solve(J, xd_r)
+        if self.regressor == "slotine_li":
+            qdd_r = np.linalg.solve(J, xdd_r - self.task.Jdot(q, qd) @ qd_r)
+            Y = self.model.Y_sl(q, qd, qd_r, qdd_r)
+        else:
+            Y = self.model.Y(q, qd, np.linalg.solve(J, xdd_r - jdqd))
+        Yu = self._Yu(Y)
+        tau = self._torque(Y, Yu) - J.T @ (self.K_d @ s) + J.T @ F  # (3.36)
+        self._advance(np.linalg.solve(J, s) @ Yu, -1)  # (3.33): Y_s^T s = Y^T J^-1 s
+        self.tirt.advance(F)
+        return tau
+
+    def lyapunov(self, H: np.ndarray, J: np.ndarray, s: np.ndarray, p_true: np.ndarray) -> float:
+        """Section 3.5: ``V_s = 1/2 (s^T H_x s + p_tilde^T Gamma^-1 p_tilde)``, true H, J."""
+        Hx = np.linalg.solve(J.T, np.linalg.solve(J.T, H.T).T)  # J^-T H J^-1
+        pt = np.asarray(p_true, dtype=float) - self.p_hat
+        return 0.5 * float(s @ Hx @ s + pt @ np.linalg.solve(self.Gamma, pt))
