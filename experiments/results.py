@@ -17,11 +17,14 @@ class Claim:
         thesis: what the thesis says (with its section / figure).
         measured: the number(s) measured here, as text.
         holds: whether the measurement supports the claim (None: not a yes/no claim).
+        discriminates: whether the claim's control run fails the same check; False marks a
+            row as "does not discriminate" whatever `holds` says.
     """
 
     thesis: str
     measured: str
     holds: bool | None = None
+    discriminates: bool = True
 
 
 @dataclass

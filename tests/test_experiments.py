@@ -24,3 +24,21 @@ def test_puma_runs_are_bounded_and_respect_torque_limits():
         assert np.isfinite(r.q).all()
         assert np.abs(puma.err_deg(r))[r.t >= 0.5].max() < 5.0
         assert (np.abs(r.tau) <= np.asarray(puma.TAU_MAX) + 1e-9).all()
+
+
+def test_impedance_runs_contact_the_wall_and_stay_bounded():
+    """Section 3.7's set-up, 1.3 s (through the whole contact): the wall is hit at point a, the
+    sustained force sits near the statics K K_f delta / (K + K_f), the TIRT is x_v before it."""
+    from experiments import impedance as im
+
+    r = im.run(im.conventional(im.M2_TRUE), T=1.3)
+    m = im.metrics(r)
+    assert abs(m.t_contact - 0.795) < 0.01 and m.t_leave < 1.3
+    statics = im.K * im.K_F * im.DELTA / (im.K + im.K_F)
+    hold = (r.t > 1.0) & (r.t < 1.15)
+    assert np.abs(r.wrench[hold, 0] - statics).max() < 0.3 * statics
+    before = r.t < m.t_contact
+    assert np.array_equal(r.extra["x_t"][before], r.q_des[before])
+    sensor, _ = im._sensor(m.f_sustained)
+    r32 = im.run(im.algorithm32(), sensor, T=1.3)
+    assert np.isfinite(r32.q).all() and im.metrics(r32).e_max < im.ACCEPTABLE_M

@@ -1,0 +1,119 @@
+"""Figures 3.5-3.10 of Section 3.7 (called by ``python -m experiments.figures``)."""
+
+from __future__ import annotations
+
+import textwrap
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+from regdyn.runtime.sim import SimResult
+
+from . import impedance as im
+from .results import Experiment
+
+__all__ = ["impedance_figures"]
+
+
+def _save(fig, out: Path, name: str, written: list[Path]) -> None:
+    fig.tight_layout()
+    path = out / name
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    written.append(path)
+
+
+def _panels(r: SimResult, title: str, second: str, out: Path, name: str, written) -> None:
+    """(a) trajectories, (b) torques or the m2 estimate, (c) tracking error, (d) contact force."""
+    fig, axs = plt.subplots(2, 2, figsize=(10, 7.5))
+    x, x_t, x_v = r.extra["x"], r.extra["x_t"], r.q_des
+    ax = axs[0, 0]
+    ax.plot(x_v[:, 0], x_v[:, 1], "--", color="0.5", label="virtual x_v")
+    ax.plot(x_t[:, 0], x_t[:, 1], "-.", label="TIRT x_t")
+    ax.plot(x[:, 0], x[:, 1], "-", lw=1.2, label="actual x")
+    ax.axvline(im.X_WALL, color="k", lw=2, label="wall")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title("(a) trajectories")
+    ax.legend(fontsize=8, loc="upper right")
+    ax = axs[0, 1]
+    if second == "torque":
+        for j, ls in ((0, "-"), (1, "--")):
+            ax.plot(r.t, r.tau[:, j], ls, label=f"joint {j + 1}")
+        ax.set_ylabel("applied torque (N m)")
+        ax.set_title("(b) control torques")
+        ax.legend(fontsize=8)
+    else:
+        ax.plot(r.t, r.p_hat[:, 0], "-", label="estimated m2")
+        ax.axhline(im.M2_TRUE, color="k", ls="--", label="true m2 = 1 kg")
+        ax.axhspan(0.8, 1.2, color="g", alpha=0.12, label="20 %")
+        ax.set_ylabel("m2 (kg)")
+        ax.set_title("(b) estimated m2")
+        ax.legend(fontsize=8)
+    ax = axs[1, 0]
+    e = x - x_t
+    ax.plot(r.t, e[:, 0], "-", label="x - x_t")
+    ax.plot(r.t, e[:, 1], "--", label="y - y_t")
+    ax.set_ylabel("tracking error (m)")
+    ax.set_title("(c) tracking error against the TIRT")
+    ax.legend(fontsize=8)
+    ax = axs[1, 1]
+    ax.plot(r.t, r.wrench[:, 0], "-", label="true (wall on tool, x)")
+    if np.abs(r.wrench_meas - r.wrench).max() > 0:
+        ax.plot(r.t, r.wrench_meas[:, 0], ",", color="0.5", label="sensor reading")
+    ax.set_ylabel("contact force (N)")
+    ax.set_title("(d) contact force")
+    ax.legend(fontsize=8)
+    for a in (axs[0, 1], axs[1, 0], axs[1, 1]):
+        a.set_xlabel("t (s)")
+        a.grid(alpha=0.3)
+    axs[0, 0].grid(alpha=0.3)
+    fig.suptitle("\n".join(textwrap.wrap(title, 100)))
+    _save(fig, out, name, written)
+
+
+def impedance_figures(ex: Experiment, out: Path, written: list[Path]) -> None:
+    R = ex.runs
+    title = "Fig. 3.5: conventional impedance control (3.5), true m2 = 1 kg, perfect sensor"
+    _panels(R["conventional, m2 = 1 kg"], title, "torque", out, "fig3_5_conventional_true.png",
+            written)  # fmt: skip
+    r = R["conventional, m2 = 1 kg"]
+    fig, axs = plt.subplots(1, 2, figsize=(10, 4))
+    for j, (ax, lab) in enumerate(zip(axs, ("x", "y"))):
+        ax.plot(r.t, r.q_des[:, j], "-", label=f"virtual {lab}_v")
+        ax.plot(r.t, r.extra["x_t"][:, j], "--", label=f"TIRT {lab}_t")
+        ax.set_xlabel("t (s)")
+        ax.set_ylabel(f"{lab} (m)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle("Fig. 3.6: the TIRT versus the virtual trajectory (conventional, true m2)")
+    _save(fig, out, "fig3_6_tirt_vs_virtual.png", written)
+    title = "Fig. 3.7: conventional impedance control with m2 = 2.5 kg in the model"
+    _panels(R["conventional, m2 = 2.5 kg"], title, "torque", out,
+            "fig3_7_conventional_wrong_m2.png", written)  # fmt: skip
+    reading = "sustained"
+    for key, fig_no, what, slug in (
+        ("3.1", "3.8", "Algorithm 3.1 without saturation", "alg31"),
+        ("3.1 at 75 %", "3.9", "Algorithm 3.1, torques limited to 75 % of Fig. 3.8's peak",
+         "alg31_saturated"),
+        ("3.2 at 75 %", "3.10", "Algorithm 3.2, same torque limits", "alg32"),
+    ):  # fmt: skip
+        label = f"Algorithm {key}, noise of the {reading} peak"
+        if label in R:
+            _panels(R[label], f"Fig. {fig_no}: {what} (m2 guessed 2.5 kg, sensor noise 3 sigma = "
+                    f"15 % of the {reading} contact-force peak)", "m2", out,
+                    f"fig{fig_no.replace('.', '_')}_{slug}.png", written)  # fmt: skip
+    sw = ex.extra.get("sweep")
+    if sw:
+        fig, axs = plt.subplots(1, 2, figsize=(9, 3.8))
+        for ax, name in zip(axs, ("3.1", "3.2")):
+            ax.imshow(sw["ok"][name].astype(float), cmap="RdYlGn", vmin=0, vmax=1, aspect="auto")
+            ax.set_xticks(range(len(sw["gammas"])), [f"{g:g}" for g in sw["gammas"]])
+            ax.set_yticks(range(len(sw["fractions"])), [f"{f:g}" for f in sw["fractions"]])
+            ax.set_xlabel("Gamma")
+            ax.set_ylabel("Psi / b_n")
+            ax.set_title(f"Algorithm {name}: {int(sw['ok'][name].sum())} successes (green)")
+        fig.suptitle("Section 3.7 sensitivity remark: success over the same (Psi, Gamma) grid")
+        _save(fig, out, "fig3_sensitivity_psi_gamma.png", written)
