@@ -4,7 +4,7 @@ Writes ``figures/fig2_<k>_<what>.png`` (the thesis figure number in the file nam
 prints the thesis-claim vs measured table, and writes ``experiments/README_section.md`` with the
 table, the chosen values and the per-step controller timings measured in the same run.
 
-Options: ``--only case_study,payload,dynamics,sampling,impedance`` runs a subset;
+Options: ``--only case_study,payload,dynamics,sampling,impedance,puma_contact`` runs a subset;
 ``--no-timing`` skips the timings; ``--out DIR`` writes the PNGs elsewhere.
 """
 
@@ -23,9 +23,9 @@ matplotlib.use(os.environ.get("MPLBACKEND", "Agg"))
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from . import case_study, impedance, puma  # noqa: E402
+from . import case_study, impedance, puma, puma_contact  # noqa: E402
 from .common import FIGURES, ROOT  # noqa: E402
-from .impedance_figures import impedance_figures  # noqa: E402
+from .impedance_figures import impedance_figures, puma_contact_figures  # noqa: E402
 from .results import Experiment  # noqa: E402
 
 README_SECTION = ROOT / "experiments" / "README_section.md"
@@ -338,6 +338,7 @@ RUNNERS: dict[str, tuple[Callable[[], Experiment], Callable]] = {
     "dynamics": (puma.dynamics_experiment, dynamics_figures),
     "sampling": (puma.sampling_experiment, sampling_figures),
     "impedance": (impedance.experiment, impedance_figures),
+    "puma_contact": (puma_contact.experiment, puma_contact_figures),
 }
 
 

@@ -13,7 +13,7 @@ from regdyn.runtime.sim import SimResult
 from . import impedance as im
 from .results import Experiment
 
-__all__ = ["impedance_figures"]
+__all__ = ["impedance_figures", "puma_contact_figures"]
 
 
 def _save(fig, out: Path, name: str, written: list[Path]) -> None:
@@ -117,3 +117,73 @@ def impedance_figures(ex: Experiment, out: Path, written: list[Path]) -> None:
             ax.set_title(f"Algorithm {name}: {int(sw['ok'][name].sum())} successes (green)")
         fig.suptitle("Section 3.7 sensitivity remark: success over the same (Psi, Gamma) grid")
         _save(fig, out, "fig3_sensitivity_psi_gamma.png", written)
+
+
+def puma_contact_figures(ex: Experiment, out: Path, written: list[Path]) -> None:
+    """Figs. 3.12-3.16 of Section 3.8 for both algorithms."""
+    from . import puma_contact as pc
+
+    ts = np.linspace(0, pc.T_FINAL, 801)
+    path = np.array([pc.tip_path(t).x for t in ts])
+    fig, ax = plt.subplots(figsize=(6, 5))
+    half = ts <= 4.0
+    ax.plot(path[half, 0], path[half, 1], "-", label="out (0-4 s)")
+    ax.plot(path[~half, 0], path[~half, 1], "--", label="back (4-8 s)")
+    x0, x1 = pc.X_WALL - pc.HALF_WIDTH, pc.X_WALL + pc.HALF_WIDTH
+    ax.fill_between([x0, x1], pc.Y_WALL - 0.1, pc.Y_WALL, color="0.6", label="block")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title("Fig. 3.12: desired tip trajectory (puma3_planar, tool 0.25 m)")
+    _save(fig, out, "fig3_12_puma_tip_path.png", written)
+    names = ("Algorithm 3.1", "Algorithm 3.2")
+    fig, axs = plt.subplots(2, 2, figsize=(10, 6), sharex=True)
+    for c, name in enumerate(names):
+        r = ex.runs[name]
+        for row, (j, lab) in enumerate(((1, "Y (normal)"), (0, "X (tangent)"))):
+            axs[row, c].plot(r.t, r.wrench_meas[:, j], ",", color="0.5", label="sensor reading")
+            axs[row, c].plot(r.t, r.wrench[:, j], "-", label="true")
+            axs[row, c].set_title(f"{name}: contact force, {lab}")
+            axs[row, c].set_ylabel("N")
+            axs[row, c].grid(alpha=0.3)
+        axs[1, c].set_xlabel("t (s)")
+    axs[0, 0].legend(fontsize=8)
+    fig.suptitle("Fig. 3.13: contact forces (block top, 200 Hz sensor, 3 sigma = 10 N noise)")
+    _save(fig, out, "fig3_13_puma_contact_forces.png", written)
+    fig, axs = plt.subplots(2, 2, figsize=(10, 6), sharex=True)
+    for c, name in enumerate(names):
+        r = ex.runs[name]
+        e = r.extra["x"] - r.extra["x_t"]
+        for row, (j, lab) in enumerate(((1, "Y (normal)"), (0, "X (tangent)"))):
+            axs[row, c].plot(r.t, e[:, j] * 1e3, "-")
+            axs[row, c].set_title(f"{name}: tracking error, {lab}")
+            axs[row, c].set_ylabel("mm")
+            axs[row, c].grid(alpha=0.3)
+        axs[1, c].set_xlabel("t (s)")
+    fig.suptitle("Fig. 3.14: tip tracking errors against the TIRT")
+    _save(fig, out, "fig3_14_puma_tracking_errors.png", written)
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for k, name in enumerate((*names, "control: Gamma = 0")):
+        ax.plot(ex.runs[name].t, ex.runs[name].p_hat[:, 0], ("-", "--", ":")[k], label=name)
+    ax.axhline(pc.M3_TRUE, color="k", lw=0.8, label="true 1.36 kg")
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("m3 (kg)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title("Fig. 3.15: estimated mass of the third link (sensor included)")
+    _save(fig, out, "fig3_15_puma_mass_estimate.png", written)
+    fig, axs = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+    for j, ax in enumerate(axs):
+        for k, name in enumerate(names):
+            r = ex.runs[name]
+            ax.plot(r.t, 10.0 * r.tau[:, j] / pc.TAU_MAX[j], ("-", "--")[k], label=name)
+        ax.axhline(10, color="r", lw=0.6)
+        ax.axhline(-10, color="r", lw=0.6)
+        ax.set_ylabel(f"joint {j + 1} (V)")
+        ax.grid(alpha=0.3)
+    axs[0].legend(fontsize=8)
+    axs[-1].set_xlabel("t (s)")
+    fig.suptitle("Fig. 3.16: control voltages (applied, 10 V = the torque limit)")
+    _save(fig, out, "fig3_16_puma_voltages.png", written)

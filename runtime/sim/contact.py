@@ -27,7 +27,9 @@ __all__ = ["Wall", "ForceSensor"]
 @dataclass
 class Wall:
     """A stiff plane: ``point`` (3,) m on it, outward ``normal`` (3,) (into free space),
-    stiffness K_f (N/m), damping D_f (N s/m), friction coefficient mu (0: frictionless)."""
+    stiffness K_f (N/m), damping D_f (N s/m), friction coefficient mu (0: frictionless); a
+    finite ``half_width`` (m) limits it to the points within that in-plane distance of `point`
+    (a block's top face: the tool leaves it over the edge)."""
 
     point: Any
     normal: Any
@@ -35,6 +37,7 @@ class Wall:
     D_f: float = 0.0
     mu: float = 0.0
     v_slip: float = 1e-3
+    half_width: float = np.inf
 
     def __post_init__(self) -> None:
         self.point = np.asarray(self.point, dtype=float)
@@ -50,8 +53,9 @@ class Wall:
     def force(self, p: np.ndarray, v: np.ndarray) -> np.ndarray:
         """(3,) force of the wall on the tool point at position p, velocity v (base frame)."""
         n = self.normal
-        d = float((self.point - p) @ n)
-        if d <= 0:
+        r = self.point - p
+        d = float(r @ n)
+        if d <= 0 or np.linalg.norm(r - d * n) > self.half_width:
             return np.zeros(3)
         vn = float(v @ n)
         fn = self.K_f * d + self.D_f * max(0.0, -vn)
