@@ -32,6 +32,7 @@ bench: $(STAMP)
 	$(BIN)/python -m bench.derive_bench
 	$(BIN)/python -m bench.gen_bench
 	$(BIN)/python -m bench.control_bench
+	$(BIN)/python -m bench.impedance_bench
 
 # The thesis's simulation figures (chapter 2) as PNG in figures/
 figures: $(STAMP)

@@ -1,11 +1,12 @@
-"""``python -m experiments.figures``: run the four experiments, write the figures and the table.
+"""``python -m experiments.figures``: run the experiments, write the figures and the table.
 
-Writes ``figures/fig2_<k>_<what>.png`` (the thesis figure number in the file name and title),
+Writes ``figures/fig<c>_<k>_<what>.png`` (the thesis figure number in the file name and title),
 prints the thesis-claim vs measured table, and writes ``experiments/README_section.md`` with the
-table, the chosen values and the per-step controller timings measured in the same run.
+table and the chosen values: the same numbers on every run (no timings; those are `make
+bench`'s, in bench/results.json).
 
 Options: ``--only case_study,payload,dynamics,sampling,impedance,puma_contact`` runs a subset;
-``--no-timing`` skips the timings; ``--out DIR`` writes the PNGs elsewhere.
+``--out DIR`` writes the PNGs elsewhere.
 """
 
 from __future__ import annotations
@@ -346,7 +347,6 @@ def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--only", default=",".join(RUNNERS), help="comma-separated experiments")
     ap.add_argument("--out", default=str(FIGURES), help="folder for the PNGs")
-    ap.add_argument("--no-timing", action="store_true", help="skip the per-step timings")
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -368,12 +368,7 @@ def main(argv: list[str] | None = None) -> None:
         "on the model of `experiments.common.model_for`.\n",
         table_markdown(exps),
     ]
-    if not args.no_timing:
-        from .timing import all_timings, timings_markdown
-
-        table = timings_markdown(all_timings())
-        print("\n" + table)
-        text.append(table)
+    # measured timings are `make bench`'s (bench/results.json), not this tracked file's
     text.append("Figures: " + ", ".join(f"`{p.name}`" for p in written) + "\n")
     if args.only == ",".join(RUNNERS):
         README_SECTION.write_text("\n".join(text))

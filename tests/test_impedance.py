@@ -80,7 +80,7 @@ def test_hogan_law_two_forms_agree(puma3):
     b = ctl.ConventionalImpedance(r, task, imp, 1e-3, form="mobility")
     for k in range(10):
         q, qd, _ = _state(3, 10 + k)
-        x, xd, J, jdqd = task.state(q, qd)
+        x, xd, J, _, jdqd = task.state(q, qd)
         rng = np.random.default_rng(k)
         ref = TaskReference(x + 0.01 * rng.normal(size=3), xd + 0.1 * rng.normal(size=3),
                             rng.normal(size=3))  # fmt: skip

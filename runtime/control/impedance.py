@@ -153,14 +153,14 @@ class ConventionalImpedance(Controller):
     ) -> np.ndarray:
         q, qd, _ = state
         F = _F_ext(self.task, wrench)
-        x, xd, J, jdqd = self.task.state(q, qd)
+        x, xd, J, Ji, jdqd = self.task.state(q, qd)
         imp, th = self.imp, self.theta
         self.log["x"].append(x)
         self.log["x_t"].append(self.tirt.at(desired, F).x)
         self.log["F_ext"].append(F)
         self.tirt.advance(F)
         if self.form == "regressor":  # (3.6), (3.7) with M Jdot qd
-            qdd_star = np.linalg.solve(J, imp.xdd_star(x, xd, desired, F) - jdqd)
+            qdd_star = Ji @ (imp.xdd_star(x, xd, desired, F) - jdqd)
             return self.model.Y(q, qd, qdd_star) @ th + J.T @ F
         H = self.model.H(q, th)  # (3.5)
         h = self.model.tau(q, qd, np.zeros(self.n), th)  # C qd + g + f
@@ -199,7 +199,7 @@ class _AdaptiveImpedance(Adaptive):
 
     def _errors(self, state: JointState, desired: TaskReference, wrench):
         F = _F_ext(self.task, wrench)
-        x, xd, J, jdqd = self.task.state(state.q, state.qd)
+        x, xd, J, Ji, jdqd = self.task.state(state.q, state.qd)
         ref_t = self.tirt.at(desired, F)
         self.log["x"].append(x)
         self.log["x_t"].append(ref_t.x)
@@ -207,7 +207,7 @@ class _AdaptiveImpedance(Adaptive):
         e, ed = x - ref_t.x, xd - ref_t.xd
         self.log["e"].append(e)
         self.log["ed"].append(ed)
-        return F, x, xd, J, jdqd, ref_t, e, ed
+        return F, x, xd, J, Ji, jdqd, ref_t, e, ed
 
 
 class Algorithm31(_AdaptiveImpedance):
@@ -280,11 +280,11 @@ class Algorithm31(_AdaptiveImpedance):
         q, qd, qdd = state
         if qdd is None:
             raise ValueError("qdd: Algorithm 3.1's update (3.19) needs the measured acceleration")
-        F, x, xd, J, jdqd, _, e, ed = self._errors(state, desired, wrench)
+        F, x, xd, J, Ji, jdqd, _, e, ed = self._errors(state, desired, wrench)
         e_star = ed + self.psi * e  # (3.14)
         theta_hat = self.theta_hat
         H_hat = self.model.H(q, theta_hat)
-        Hi_Jt_e = np.linalg.solve(H_hat, J.T @ e_star)  # H_hat^-1 J^T e*
+        Hi_Jt_e = np.linalg.solve(H_hat, J.T @ e_star)  # H_hat^-1 J^T e* (symmetric PD)
         gamma = 0.0
         beta = float(np.linalg.norm(e_star))
         if self.delta > 0 and beta > 0:
@@ -294,8 +294,8 @@ class Algorithm31(_AdaptiveImpedance):
             gamma = self.margin * max(0.0, (2.0 * mu * self.delta - alpha) / beta**2)  # (3.25)
         self.log["gamma"].append(gamma)
         # J^T F_c = -(gamma / 2) J^T H_x_hat e* = -(gamma / 2) H_hat J^-1 e*        (3.22)
-        Jt_Fc = -0.5 * gamma * (H_hat @ np.linalg.solve(J, e_star))
-        qdd_star = np.linalg.solve(J, self.imp.xdd_star(x, xd, desired, F) - jdqd)  # (3.10)
+        Jt_Fc = -0.5 * gamma * (H_hat @ (Ji @ e_star))
+        qdd_star = Ji @ (self.imp.xdd_star(x, xd, desired, F) - jdqd)  # (3.10)
         Y = self.model.Y(q, qd, qdd_star)
         tau = self._torque(Y, self._Yu(Y)) + J.T @ F + Jt_Fc  # (3.9)
         if self.fixed_theta is not None:  # Remark 2
@@ -349,20 +349,20 @@ class Algorithm32(_AdaptiveImpedance):
     ) -> np.ndarray:
         """(3.36) torque (n,), then one Euler step of (3.33) and the TIRT."""
         q, qd, _ = state
-        F, x, xd, J, jdqd, ref_t, e, ed = self._errors(state, desired, wrench)
+        F, x, xd, J, Ji, jdqd, ref_t, e, ed = self._errors(state, desired, wrench)
         s = ed + self.Psi @ e  # (3.30)
         self.log["s"].append(s)
         xd_r = ref_t.xd - self.Psi @ e  # (3.31)
         xdd_r = ref_t.xdd - self.Psi @ ed
-        qd_r = np.linalg.solve(J, xd_r)
+        qd_r = Ji @ xd_r
         if self.regressor == "slotine_li":
-            qdd_r = np.linalg.solve(J, xdd_r - self.task.Jdot(q, qd) @ qd_r)
+            qdd_r = Ji @ (xdd_r - self.task.Jdot(q, qd) @ qd_r)
             Y = self.model.Y_sl(q, qd, qd_r, qdd_r)
         else:
-            Y = self.model.Y(q, qd, np.linalg.solve(J, xdd_r - jdqd))
+            Y = self.model.Y(q, qd, Ji @ (xdd_r - jdqd))
         Yu = self._Yu(Y)
         tau = self._torque(Y, Yu) - J.T @ (self.K_d @ s) + J.T @ F  # (3.36)
-        self._advance(np.linalg.solve(J, s) @ Yu, -1)  # (3.33): Y_s^T s = Y^T J^-1 s
+        self._advance((Ji @ s) @ Yu, -1)  # (3.33): Y_s^T s = Y^T J^-1 s
         self.tirt.advance(F)
         return tau
 

@@ -95,24 +95,34 @@ class TaskSpace:
         """(m, n) its time derivative: ``xdd = J qdd + Jdot qd``."""
         return self.model.Jdot(q, qd)[self.index]
 
-    def check(self, J: np.ndarray, q: np.ndarray) -> np.ndarray:
-        """J itself when square and well conditioned, else :class:`SingularJacobianError`."""
+    def inverse(self, J: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """``J^-1`` when J is square and well conditioned, else :class:`SingularJacobianError`.
+
+        The test is the Frobenius condition number ``|J| |J^-1|`` (between cond_2 and m cond_2,
+        cheaper than an SVD on every sample) against ``1 / tol``.
+        """
         if J.shape[0] != J.shape[1]:
             raise ValueError(
                 f"task rows {self.rows}: J is {J.shape[0]} x {J.shape[1]}; the impedance laws "
                 "need as many task rows as joints (a square J, (3.2))"
             )
-        sv = np.linalg.svd(J, compute_uv=False)
-        if not np.isfinite(sv).all() or sv[-1] <= self.tol * max(sv[0], 1e-300):
+        try:
+            Ji = np.linalg.inv(J)
+        except np.linalg.LinAlgError:
+            Ji = np.full_like(J, np.inf)
+        cond = float(np.linalg.norm(J) * np.linalg.norm(Ji))
+        if not np.isfinite(cond) or cond * self.tol >= 1.0:
+            sv = np.linalg.svd(J, compute_uv=False)
             raise SingularJacobianError(
                 f"task Jacobian singular at q = {np.array2string(np.asarray(q), precision=4)}: "
                 f"singular values {np.array2string(sv, precision=3)} (rows {self.rows})"
             )
-        return J
+        return Ji
 
     def state(
         self, q: np.ndarray, qd: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """``(x, xd, J, Jdot qd)`` at (q, qd), J checked: the per-sample quantities of every law."""
-        J = self.check(self.J(q), q)
-        return self.x(q), J @ qd, J, self.model.Jdot_qd(q, qd)[self.index]
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(x, xd, J, J^-1, Jdot qd)`` at (q, qd), J checked: what every law needs per sample."""
+        J = self.J(q)
+        Ji = self.inverse(J, q)
+        return self.x(q), J @ qd, J, Ji, self.model.Jdot_qd(q, qd)[self.index]
