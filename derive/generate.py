@@ -6,22 +6,33 @@ Phases, each callable on its own (`make generate` and `regdyn generate` call `ge
 2. `casadi_functions`: one CasADi SX Function per entry of the function table
    (:data:`regdyn.model.functions.FUNCTIONS`).
 3. `make_manifest`: names, shapes, parameter layouts, the spec's sha256, tool versions.
-4. `render`: the files, from jinja2 templates in `templates/` (preamble added here).
+4. `render`: the files, from jinja2 templates in `templates/` (preamble added here);
+   `seal`: the sha256 of every file (and of the manifest) into the manifest's integrity entry.
 5. `write_folder`: all files into a temporary folder, syntax-checked by the C compiler
-   when there is one, then renamed into place: nothing is ever half-written.
+   when there is one, then renamed into place: nothing is ever half-written. Writers of one
+   folder take turns (a lock file `OUT/.<name>.lock`); a writer removes the temporary folders
+   that a killed one left (`OUT/.<name>.*`); the folder gets the umask's permissions.
 
 Output is byte-deterministic: no timestamps, no absolute paths, sorted JSON, seeded sampling.
+Everything that can be checked before deriving is (the spec, the output folder: `check_output`),
+since deriving a large arm takes minutes.
 """
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
+import errno
+import hashlib
 import json
 import os
 import shutil
 import subprocess
+import sys
 import tempfile
 import time
-from collections.abc import Callable
+import warnings
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -31,14 +42,20 @@ import jinja2
 import numpy as np
 import sympy as sp
 
+try:
+    import fcntl
+except ImportError:  # pragma: no cover (not POSIX: writers are not serialized)
+    fcntl = None  # type: ignore[assignment]
+
 from regdyn.model import __version__ as regdyn_version
 from regdyn.model import functions as table
+from regdyn.model import integrity
 from regdyn.model.parameters import ParameterLayout, layout, reduced_mask, theta10, theta16
 from regdyn.model.spec import RobotSpec, SpecError, load_spec
 
 from .base import BaseParameters, base_parameters
 from .casadi_gen import function, to_sx
-from .compose import COMPOSED
+from .compose import COMPOSED, ComposeInputs
 from .functions import EMIT_METHOD, PROGRAMS, Model, model_from_spec, program_key
 from .program import Program
 
@@ -48,9 +65,13 @@ __all__ = [
     "casadi_functions",
     "make_manifest",
     "render",
+    "seal",
     "write_folder",
     "generate",
+    "check_output",
+    "previous_spec",
     "GenerateError",
+    "ReplacedFolderWarning",
 ]
 
 Progress = Callable[[str], None]
@@ -58,6 +79,10 @@ Progress = Callable[[str], None]
 
 class GenerateError(RuntimeError):
     """Generation failed; the output folder was left as it was."""
+
+
+class ReplacedFolderWarning(UserWarning):
+    """`generate` replaces a folder that was generated from another spec file."""
 
 
 def _quiet(_: str) -> None:
@@ -122,13 +147,14 @@ def casadi_functions(d: Derived) -> dict[str, ca.Function]:
     sx = {k: to_sx(p) for k, p in d.programs.items()}
     sizes = _sizes(d)
     out: dict[str, ca.Function] = {}
+    composed_from = ComposeInputs(d.model.n, tuple(d.base.columns), d.lay16.unknown)
     for f in table.FUNCTIONS:
         rows, cols = (table.resolve(v, sizes) for v in f.shape)
         if f.optional and rows * cols == 0:
             continue
         key = program_key(f)
         if key is None:
-            ins, expr = COMPOSED[f.name](sx, d)
+            ins, expr = COMPOSED[f.name](sx, composed_from)
         else:
             ins, outs = sx[key]
             expr = outs[f.name]
@@ -264,8 +290,15 @@ def render(d: Derived, fns: dict[str, ca.Function], manifest: dict) -> dict[str,
     ser = ca.StringSerializer()
     ser.pack(list(fns.values()))
     files[f"{spec.name}_functions.casadi"] = ser.encode().encode()
-    files["manifest.json"] = (json.dumps(manifest, indent=1, sort_keys=True) + "\n").encode()
+    files["manifest.json"] = integrity.manifest_bytes(manifest)
     return files
+
+
+def seal(files: dict[str, bytes], manifest: dict) -> dict[str, bytes]:
+    """Phase 4b: `files` with a manifest.json whose integrity entry holds the sha256 of every
+    other file and of the manifest itself (:mod:`regdyn.model.integrity`), checked on load."""
+    sealed = {**manifest, integrity.KEY: integrity.record(files, manifest)}
+    return {**files, "manifest.json": integrity.manifest_bytes(sealed)}
 
 
 def _syntax_check(folder: Path, c_name: str) -> None:
@@ -290,45 +323,184 @@ def _syntax_check(folder: Path, c_name: str) -> None:
         raise GenerateError(f"generated C does not compile: {r.stderr[:2000]}")
 
 
-def write_folder(files: dict[str, bytes], target: Path, c_name: str | None = None) -> Path:
-    """Phase 5: write atomically; the previous folder stays until the new one is complete."""
-    target = Path(target)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
+@contextlib.contextmanager
+def _locked(lock: Path) -> Iterator[float]:
+    """Hold an exclusive lock on the file `lock` (created, and removed when done, so no lock file
+    stays behind in `generated/`); yields the time it was acquired.
+
+    A waiter may wake up holding a lock file that its owner removed meanwhile: it checks that
+    the path still names the file it locked, else tries again.
+    """
+    if fcntl is None:  # pragma: no cover
+        yield time.time()
+        return
+    while True:
+        fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o666)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX)
+            st = os.fstat(fd)
+            try:
+                now = os.stat(lock)
+                same = (now.st_dev, now.st_ino) == (st.st_dev, st.st_ino)
+            except FileNotFoundError:
+                same = False
+        except BaseException:
+            os.close(fd)
+            raise
+        if same:
+            break
+        os.close(fd)
     try:
-        for name, data in sorted(files.items()):
-            (tmp / name).write_bytes(data)
-        if c_name is not None:
-            _syntax_check(tmp, c_name)
-        old = None
-        if target.exists():
-            old = target.with_name(f".{target.name}.old")
-            if old.exists():
-                shutil.rmtree(old)
-            target.rename(old)
-        tmp.rename(target)
-        if old is not None:
-            shutil.rmtree(old)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+        yield time.time()
+    finally:
+        os.unlink(lock)  # while locked: a waiter on this file sees that it is gone
+        os.close(fd)
+
+
+def _remove_stale(parent: Path, name: str, since: float) -> None:
+    """Remove what a killed writer of `parent/name` left: `.name.*` folders older than `since`
+    (the lock's time: a live writer holds the lock while its temporary folder exists)."""
+    for p in parent.glob(f".{name}.*"):
+        if p.name == f".{name}.lock" or not p.is_dir() or p.is_symlink():
+            continue
+        with contextlib.suppress(OSError):
+            if p.stat().st_mtime < since:
+                shutil.rmtree(p)
+
+
+def _umask() -> int:
+    # os.umask is the portable way to read it: set a value, then the old one back at once
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+_RENAME_EXCHANGE = 2
+_AT_FDCWD = -100
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Swap the two existing paths in one step (Linux ``renameat2(RENAME_EXCHANGE)``), so that
+    a reader never finds `b` missing; False where that is not supported."""
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        fn = ctypes.CDLL(None, use_errno=True).renameat2
+    except (OSError, AttributeError):  # glibc < 2.28, musl
+        return False
+    fn.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_uint]
+    if fn(_AT_FDCWD, os.fsencode(a), _AT_FDCWD, os.fsencode(b), _RENAME_EXCHANGE) == 0:
+        return True
+    err = ctypes.get_errno()
+    if err in (errno.EINVAL, errno.ENOSYS, errno.ENOTSUP, errno.EPERM):  # e.g. the filesystem
+        return False
+    raise OSError(err, os.strerror(err), str(a))
+
+
+def write_folder(files: dict[str, bytes], target: Path, c_name: str | None = None) -> Path:
+    """Phase 5: write atomically; the previous folder stays until the new one is complete.
+
+    Writers of one `target` are serialized by the lock file `.<name>.lock` next to it; the new
+    folder replaces the old one in one step (an exchange of the two, where the OS has it, else
+    two renames), and the previous one is removed. Leftovers of a killed writer
+    (`.<name>.<random>`, `.<name>.old`) are removed first. The folder's mode follows the umask.
+    """
+    target = Path(target)
+    parent = target.parent
+    parent.mkdir(parents=True, exist_ok=True)
+    with _locked(parent / f".{target.name}.lock") as since:
+        _remove_stale(parent, target.name, since)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=parent))
+        try:
+            tmp.chmod(0o777 & ~_umask())  # mkdtemp makes 0700
+            for name, data in sorted(files.items()):
+                (tmp / name).write_bytes(data)
+            if c_name is not None:
+                _syntax_check(tmp, c_name)
+            if target.is_dir() and not target.is_symlink() and _exchange(tmp, target):
+                shutil.rmtree(tmp)  # the previous folder now
+            else:
+                old = None
+                if target.exists():
+                    old = target.with_name(f".{target.name}.old")
+                    if old.exists():
+                        shutil.rmtree(old)
+                    target.rename(old)
+                tmp.rename(target)
+                if old is not None:
+                    shutil.rmtree(old)
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
     return target
+
+
+def check_output(out_root: str | Path, name: str) -> Path:
+    """The folder `out_root/name` that generating robot `name` will write, checked before
+    deriving: `out_root` (or the nearest existing folder above it) must be a writable folder and
+    `out_root/name`, if it exists, a folder.
+
+    Raises:
+        GenerateError: naming the path and the problem.
+    """
+    out = Path(out_root)
+    target = out / name
+    if out.exists() and not out.is_dir():
+        raise GenerateError(f"output folder {out}: exists and is not a folder")
+    if target.exists() and not target.is_dir():
+        raise GenerateError(f"{target}: exists and is not a folder (it would be replaced)")
+    probe = out
+    while not probe.exists() and probe.parent != probe:
+        probe = probe.parent
+    if not probe.is_dir():
+        raise GenerateError(f"output folder {out}: {probe} is not a folder")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise GenerateError(f"output folder {out}: {probe} is not writable")
+    return target
+
+
+def previous_spec(target: Path) -> Path | None:
+    """The spec file an existing generated folder `target` was made from (its manifest's
+    `spec.file`, resolved), or None when there is no readable manifest."""
+    try:
+        ref = json.loads((target / "manifest.json").read_text(encoding="utf-8"))["spec"]["file"]
+        return (target / str(ref)).resolve()
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+def _warn_replaced(msg: str) -> None:
+    warnings.warn(ReplacedFolderWarning(msg), stacklevel=3)
 
 
 def generate(
     spec_path: str | Path,
     out_root: str | Path,
     progress: Progress = _quiet,
+    notice: Progress = _warn_replaced,
 ) -> Path:
     """Generate `out_root/<name>/` from a spec file. Returns the folder.
 
+    `progress` receives the phase/function/elapsed lines; `notice` (default: a
+    :class:`ReplacedFolderWarning`) hears when the folder replaced came from another spec file,
+    e.g. a spec named like a shipped robot generated into `generated/`.
+
     Raises:
         SpecError: the spec is malformed (nothing is written).
-        GenerateError: a later phase failed (nothing is written).
+        GenerateError: the output folder cannot be written (checked before deriving), or a
+            later phase failed (nothing is written).
     """
     spec_path = Path(spec_path)
     spec = load_spec(spec_path)
-    target = Path(out_root) / spec.name
+    target = check_output(out_root, spec.name)
+    if target.exists():
+        before = previous_spec(target)
+        if before != spec_path.resolve():
+            notice(
+                f"{spec.name}: replacing {target}, generated from "
+                + (f"{before}" if before is not None else "an unknown spec (no readable manifest)")
+                + f", with the code of {spec_path.resolve()}"
+            )
     t0 = time.perf_counter()
     progress(f"{spec.name}: {spec.n} joints, deriving")
     try:
@@ -337,8 +509,11 @@ def generate(
         ref = os.path.relpath(spec_path.resolve(), target.resolve())
         manifest = make_manifest(d, fns, Path(ref).as_posix())
         files = render(d, fns, manifest)
-        files[f"{spec.name}.yaml"] = spec_path.read_bytes()
-        write_folder(files, target, f"{spec.name}_dynamics.c")
+        copy = spec_path.read_bytes()
+        if hashlib.sha256(copy).hexdigest() != spec.sha256:
+            raise GenerateError(f"{spec_path.name}: the spec changed while it was derived; rerun")
+        files[f"{spec.name}.yaml"] = copy
+        write_folder(seal(files, manifest), target, f"{spec.name}_dynamics.c")
     except (SpecError, GenerateError):
         raise
     except Exception as exc:  # any failure: report it with the robot's name

@@ -12,7 +12,9 @@
 # Chosen here: the thesis does not write the gravity vector; the base y-axis is taken as the
 # upward vertical of Fig. 3.4 (x horizontal), so gravity = [0, -9.81, 0]. m2 is kept as one
 # lumped link mass (as the thesis estimates it) rather than split into link + payload.
+# The end point (where the wall is touched) is the tool frame: [l2, 0, 0] in frame 2.
 name: planar2_pointmass
+tool: {xyz: [1.0, 0, 0]}
 convention: modified
 angle_unit: deg
 gravity: [0, -9.81, 0]

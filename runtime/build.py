@@ -8,19 +8,26 @@ carries a hash of everything else that matters (header, extension source, flags,
 Python/numpy ABI, CPU flags). The compiler writes to a temporary name that is then renamed into
 place, so concurrent processes are safe: every rename installs a complete library. A second
 load reuses the library; generated/ is never written.
+
+Next to each library a small JSON sidecar (``<library>.json``) records the hashes of its
+sources and the ABI, so that a machine that has lost its compiler (or a shared cache without
+one) still uses a library built from the same sources for the same ABI.
 """
 
 from __future__ import annotations
 
 import hashlib
 import importlib.util
+import json
 import os
 import platform
+import shlex
 import shutil
 import subprocess
 import sys
 import sysconfig
 import threading
+import time
 import uuid
 from pathlib import Path
 from typing import Any
@@ -43,7 +50,12 @@ class NoCompilerError(Exception):
 
 
 class CompileFailedError(Exception):
-    """The compiler ran and failed (the message holds the commands and their output)."""
+    """The compiler ran and failed. The message holds every command and its output; `last` the
+    last command and the last lines of its output (for a one-screen warning)."""
+
+    def __init__(self, msg: str, last: str = "") -> None:
+        super().__init__(msg)
+        self.last = last or msg
 
 
 def default_cache_dir() -> Path:
@@ -98,25 +110,36 @@ def build(folder: Path, manifest: dict, cache: Path, want_ext: bool) -> tuple[Pa
     h_src = _read(h_file)
     module = str(manifest.get("extension", ""))
     x_src = _read(x_file) if want_ext and module and x_file.is_file() else None
+    where = cache / hashlib.sha256(c_src).hexdigest()
+    suffix = sysconfig.get_config_var("EXT_SUFFIX") or ".so"
+    abi = f"{sys.implementation.cache_tag} {suffix} numpy {np.__version__} {_cpu_tag()}"
+    hashes = {
+        "h": hashlib.sha256(h_src).hexdigest(),
+        "pyext": hashlib.sha256(x_src).hexdigest() if x_src is not None else None,
+    }
     cc_name = os.environ.get("CC", "cc")
     cc = shutil.which(cc_name)
     if cc is None:
-        raise NoCompilerError(f"no C compiler found (CC={cc_name!r})")
-    where = cache / hashlib.sha256(c_src).hexdigest()
+        found = _cached(where, hashes, abi, want_ext=x_src is not None)
+        if found is not None:
+            return found[0], module if found[1] else None
+        raise NoCompilerError(
+            f"no C compiler found (CC={cc_name!r}), and no library built from these sources in "
+            f"the cache {cache}"
+        )
     try:
         where.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise CompileFailedError(f"cannot create cache folder {where}: {exc}") from exc
     includes = _ext_includes() if x_src is not None else None
     safe = "".join(ch if ch.isalnum() else "_" for ch in robot)
-    suffix = sysconfig.get_config_var("EXT_SUFFIX") or ".so"
-    abi = f"{sys.implementation.cache_tag} {suffix} numpy {np.__version__} {_cpu_tag()}"
     variants = [
         (ext, native)
         for ext in ((True, False) if includes else (False,))
         for native in (True, False)
     ]
-    log = []
+    log: list[str] = []
+    t0 = time.perf_counter()
     for ext, native in variants:
         flags = ["-O3"] + (["-march=native"] if native else []) + ["-shared", "-fPIC"]
         sources = [str(c_file)]
@@ -137,9 +160,13 @@ def build(folder: Path, manifest: dict, cache: Path, want_ext: bool) -> tuple[Pa
         stem = f"_regdyn_{safe}_{hashlib.sha256(key).hexdigest()[:16]}"
         lib = where / (stem + suffix if ext else f"lib{stem}.so")
         if lib.is_file():
+            if not _sidecar(lib).is_file():  # built before sidecars were written
+                _write_sidecar(lib, hashes, abi, ext, native)
             return lib, module if ext else None
         tmp = where / f".{lib.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp"
         cmd = [cc, *flags, *sources, "-o", str(tmp), "-lm"]
+        if not log:
+            _progress(f"regdyn: compiling {robot} once into {where} ...")
         try:
             r = subprocess.run(cmd, capture_output=True, text=True, timeout=1800)
             ok, err = r.returncode == 0 and tmp.is_file(), r.stderr
@@ -147,10 +174,62 @@ def build(folder: Path, manifest: dict, cache: Path, want_ext: bool) -> tuple[Pa
             ok, err = False, str(exc)
         if ok:
             os.replace(tmp, lib)
+            _write_sidecar(lib, hashes, abi, ext, native)
+            _progress(f"regdyn: compiled {robot} in {time.perf_counter() - t0:.1f} s")
             return lib, module if ext else None
         tmp.unlink(missing_ok=True)
-        log.append(f"$ {' '.join(cmd)}\n{err.strip()[-2000:]}")
-    raise CompileFailedError("compilation failed:\n" + "\n".join(log))
+        log.append(f"$ {shlex.join(cmd)}\n{err.strip()[-2000:]}")
+    tail = "\n".join(err.strip().splitlines()[-10:]) or "(no output)"
+    raise CompileFailedError(
+        f"compilation failed ({len(log)} attempts):\n" + "\n".join(log),
+        last=f"compilation failed ({len(log)} attempts, the last below)\n"
+        f"$ {shlex.join(cmd)}\n{tail}",
+    )
+
+
+def _progress(msg: str) -> None:
+    """A first compile of a large robot takes minutes: say so, on a terminal only."""
+    if sys.stderr is not None and sys.stderr.isatty():
+        print(msg, file=sys.stderr, flush=True)
+
+
+def _sidecar(lib: Path) -> Path:
+    return lib.with_name(lib.name + ".json")
+
+
+def _write_sidecar(lib: Path, sources: dict, abi: str, ext: bool, native: bool) -> None:
+    """Record what `lib` was built from (atomically; a failure only costs the no-compiler reuse)."""
+    info = {"sources": sources if ext else {**sources, "pyext": None}, "abi": abi, "ext": ext}
+    info["native"] = native
+    tmp = lib.with_name(f".{lib.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
+    try:
+        tmp.write_text(json.dumps(info, sort_keys=True) + "\n", encoding="utf-8")
+        os.replace(tmp, _sidecar(lib))
+    except OSError:
+        tmp.unlink(missing_ok=True)
+
+
+def _cached(where: Path, sources: dict, abi: str, want_ext: bool) -> tuple[Path, bool] | None:
+    """A library in the cache folder `where` (named by the .c's hash) built from `sources` for
+    `abi`, whatever compiler built it: (path, is the extension), the extension first when
+    wanted, -march=native first; None if there is none."""
+    found = []
+    for side in where.glob("*.json") if where.is_dir() else ():
+        try:
+            info = json.loads(side.read_text(encoding="utf-8"))
+            ext = bool(info["ext"])
+            ok = info["abi"] == abi and info["sources"]["h"] == sources["h"]
+            ok = ok and (not ext or info["sources"]["pyext"] == sources["pyext"])
+            native = bool(info.get("native"))
+        except (OSError, ValueError, KeyError, TypeError):
+            continue
+        lib = side.with_name(side.name[: -len(".json")])
+        if ok and lib.is_file() and (want_ext or not ext):
+            found.append((not ext, not native, lib.name, lib, ext))
+    if not found:
+        return None
+    best = min(found)
+    return best[3], best[4]
 
 
 _EXT_MODULES: dict[str, Any] = {}

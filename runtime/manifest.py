@@ -1,5 +1,6 @@
-"""A generated folder's ``manifest.json``: reading, validating, the function signatures, and the
-staleness check against the spec it was generated from.
+"""A generated folder's ``manifest.json``: reading, validating, the function signatures, the
+staleness check against the spec it was generated from, and the integrity check of the files
+against the hashes the generator recorded (:mod:`regdyn.model.integrity`).
 
 The manifest carries the function table (:mod:`regdyn.model.functions`) resolved for the robot:
 per function its C name, inputs (name, size), output (name, rows, cols), unit and docstring.
@@ -15,11 +16,13 @@ from pathlib import Path
 from typing import Any
 
 from regdyn.model import functions as table
+from regdyn.model import integrity
 
 __all__ = [
     "GeneratedCodeError",
     "UnknownRobotError",
     "StaleGeneratedCode",
+    "ModifiedGeneratedCode",
     "SlowBackendWarning",
     "Signature",
     "read_manifest",
@@ -27,7 +30,9 @@ __all__ = [
     "get",
     "fail",
     "spec_path",
+    "spec_copy",
     "stale",
+    "modified_files",
     "sha256_file",
 ]
 
@@ -43,6 +48,10 @@ class UnknownRobotError(GeneratedCodeError, LookupError):
 
 class StaleGeneratedCode(UserWarning):
     """The spec a generated folder was made from has changed since generation."""
+
+
+class ModifiedGeneratedCode(UserWarning):
+    """A generated folder's files (or its manifest) differ from what the generator wrote."""
 
 
 class SlowBackendWarning(RuntimeWarning):
@@ -159,10 +168,42 @@ def spec_path(folder: Path, manifest: dict) -> Path | None:
     return p if p.is_absolute() else folder / p
 
 
+def spec_copy(folder: Path, manifest: dict) -> Path | None:
+    """The copy of the spec kept in the generated folder (may not exist)."""
+    files = manifest.get("files")
+    name = files.get("spec") if isinstance(files, dict) else None
+    return folder / name if isinstance(name, str) and "/" not in name else None
+
+
 def stale(folder: Path, manifest: dict) -> tuple[bool | None, Path | None, str]:
-    """(stale?, spec path, actual hash); (None, path, "") when the spec file is not found."""
+    """(stale?, spec path compared, its hash): the spec file the manifest names against the hash
+    recorded at generation; when that file is gone (a moved or installed folder), the folder's
+    own spec copy; (None, path, "") when neither is found."""
+    recorded = manifest["spec"].get("sha256") if isinstance(manifest.get("spec"), dict) else None
     p = spec_path(folder, manifest)
-    if p is None or not p.is_file():
-        return None, p, ""
-    actual = sha256_file(p)
-    return actual != manifest["spec"].get("sha256"), p, actual
+    for cand in (p, spec_copy(folder, manifest)):
+        if cand is not None and cand.is_file():
+            actual = sha256_file(cand)
+            return actual != recorded, cand, actual
+    return None, p, ""
+
+
+def modified_files(folder: Path, manifest: dict) -> list[str] | None:
+    """The problems of the folder's files against the manifest's integrity record (empty: all
+    match), or None when the manifest records no hashes (generated before they were)."""
+    rec = manifest.get(integrity.KEY)
+    if rec is None:
+        return None
+    files = rec.get("files") if isinstance(rec, dict) else None
+    if not isinstance(files, dict):
+        return ["manifest.json: corrupt integrity entry"]
+    problems = []
+    if rec.get("manifest") != integrity.manifest_digest(manifest):
+        problems.append("manifest.json: edited since generation")
+    for name, digest in sorted(files.items()):
+        path = folder / str(name)
+        if "/" in str(name) or not path.is_file():
+            problems.append(f"{name}: missing")
+        elif sha256_file(path) != digest:
+            problems.append(f"{name}: edited since generation")
+    return problems

@@ -5,6 +5,12 @@ docstring the generator wrote into the manifest. A call takes the generated CPyt
 fast path when every argument is a ready float64 vector, else converts and checks its arguments
 here (shape, dtype, finiteness; errors name the function and the argument) and evaluates one
 sample or a batch in one C loop (or through CasADi).
+
+Outputs are checked too: finite inputs whose output is not finite (overflow, e.g. ``qd = 1e200``;
+a singular ``H`` in ``qdd``) raise :class:`ValueError` naming the function and, for a batch, the
+first bad sample. The extension checks its own output in C (a vectorized loop, 0.08 us for a
+PUMA 560 Y; on failure it declines and the converting path explains), the converting path in
+numpy (:func:`_all_finite`).
 """
 
 from __future__ import annotations
@@ -35,6 +41,19 @@ def _as_float(x: Any, where: str) -> np.ndarray:
     if a.dtype.kind not in "biuf":
         raise ValueError(f"{where}: expected real numbers, got dtype {a.dtype}")
     return a.astype(np.float64, copy=False)
+
+
+def _all_finite(r: np.ndarray) -> bool:
+    """Whether every entry of `r` is finite, with no numpy warning (a sum of NaN or inf warns).
+
+    Small arrays: ``isfinite`` (1.2 us for a 6 x 130 Y); large batches: one sum (memory-bound,
+    2.5 ms for 10,000 Y against 6 ms) inside ``errstate`` (2 us), and ``isfinite`` if the sum
+    of finite values overflowed.
+    """
+    if r.size < 8192:
+        return bool(np.isfinite(r).all())
+    with np.errstate(all="ignore"):
+        return math.isfinite(float(r.sum())) or bool(np.isfinite(r).all())
 
 
 def _ro(x: Any, dtype: Any = float) -> np.ndarray:
@@ -126,6 +145,7 @@ class Robot:
         self.theta_u = _ro(self.theta[self.u_columns])
         self.theta_reduced = _ro(self.theta[self.reduced_columns])
         self._impl = impl
+        self._ext = ext
         if "Y_u" not in sigs:  # no unknown parameters: an (n, 0) matrix, not a C function
             y = sigs["Y_k"]
             doc = "Columns of Y for the unknown parameters (2.40): none in this spec."
@@ -145,7 +165,8 @@ class Robot:
         has_theta = names[-1] == "theta"
         theta0 = self.theta
         where = f"{self.name}.{s.key}"
-        post = self._check_qdd if s.key == "qdd" else None
+        # an extension generated before outputs were checked in C returns non-finite ones
+        checked = fast is not None and getattr(self._ext, "checks_outputs", 0) == 1
 
         def call(*args: Any, theta: Any = None) -> np.ndarray:
             if has_theta:
@@ -162,9 +183,13 @@ class Robot:
                     f"{where}() takes {k} arguments ({', '.join(names)}), got {len(args)}"
                 )
             r = fast(*args) if fast is not None else None
+            if r is not None and checked:
+                return r  # finite: checked in C
             if r is None:
                 r = slow(*args)
-            return post(r) if post is not None else r
+            if not _all_finite(r):  # the inputs are finite here
+                raise self._non_finite(s, r, args)
+            return r
 
         params = [inspect.Parameter(nm, inspect.Parameter.POSITIONAL_OR_KEYWORD) for nm in names]
         if has_theta:
@@ -175,14 +200,35 @@ class Robot:
         call.__qualname__ = f"{type(self).__name__}.{s.key}"
         return call
 
-    def _check_qdd(self, r: np.ndarray) -> np.ndarray:
-        # the inputs are finite, so a non-finite result means H is singular
-        if not math.isfinite(float(r.sum())):
-            raise np.linalg.LinAlgError(
-                f"{self.name}.qdd: H(q, theta) is singular at this q and theta, "
-                "so H qdd = tau - C qd - g has no solution (is theta physical?)"
+    def _non_finite(self, s: Signature, r: np.ndarray, args: tuple) -> ValueError:
+        """The error for a non-finite output `r` of finite inputs `args` (the error path only)."""
+        where = f"{self.name}.{s.key}"
+        names = [nm for nm, _ in s.inputs]
+        arrays = [np.asarray(a, dtype=np.float64) for a in args]
+        at = ""
+        if r.ndim == (1 if s.vector else 2) + 1:  # a batch: name the first bad sample
+            k = int(np.flatnonzero(~np.isfinite(r.reshape(len(r), -1)).all(axis=1))[0])
+            arrays = [a[k] if a.ndim == 2 else a for a in arrays]
+            at = f" sample {k}:"
+        if s.key == "qdd" and self._singular_H(arrays[0], arrays[-1]):
+            return np.linalg.LinAlgError(
+                f"{where}:{at} H(q, theta) is singular at this q and theta, so "
+                "H qdd = tau - C qd - g has no solution (is theta physical?)"
             )
-        return r
+        big = max(range(len(arrays)), key=lambda i: float(np.abs(arrays[i]).max(initial=0.0)))
+        return ValueError(
+            f"{where}:{at} non-finite output from finite inputs: the arithmetic overflowed "
+            f"(largest input: {names[big]} with |{names[big]}| = "
+            f"{float(np.abs(arrays[big]).max(initial=0.0)):.3g})"
+        )
+
+    def _singular_H(self, q: np.ndarray, theta: np.ndarray) -> bool:
+        try:
+            H = self.__dict__["H"](q, theta)  # the generated method, set in __init__
+        except ValueError:  # H itself overflows: not a singularity
+            return False
+        sv = np.linalg.svd(H, compute_uv=False)
+        return bool(sv[-1] <= 1e-13 * sv[0]) or not sv[0] > 0
 
     def _slow_caller(self, s: Signature, fast: Any = None) -> Callable[..., np.ndarray]:
         """The converting, checking, batching path (and the only one without the extension)."""
@@ -240,7 +286,8 @@ class Robot:
     # ----------------------------------------------------------------------------------------
     def is_stale(self) -> bool | None:
         """True if the spec file the manifest names changed since generation (sha256 differs),
-        False if it matches, None if that file is not found (nothing to compare with)."""
+        False if it matches. When that file is gone (a moved folder, an installed package), the
+        folder's own spec copy is compared instead; None when neither is found."""
         return stale(self.folder, self.manifest)[0]
 
     @property

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import shutil
 from pathlib import Path
 
@@ -200,3 +201,187 @@ def test_two_robots_link_into_one_program(tmp_path):
            str(b / "puma4_dynamics.c"), "-lm", "-o", "m"]  # fmt: skip
     subprocess.run(cmd, cwd=tmp_path, check=True, capture_output=True)
     assert subprocess.run(["./m"], cwd=tmp_path).returncode == 0
+
+
+# --- issue 7: everything checkable is checked before deriving -----------------------------------
+
+
+@pytest.fixture
+def no_derivation(monkeypatch):
+    """Fails the test if a derivation starts (the checks must come first)."""
+
+    def derive(*args, **kwargs):
+        raise AssertionError("derivation started before the checks")
+
+    monkeypatch.setattr(gen, "derive_robot", derive)
+
+
+def test_long_name_is_refused_before_deriving(tmp_path, no_derivation):
+    spec, out = _layout_like_repo(tmp_path, SMALL)
+    long_name = "a" * 300
+    spec.write_text(spec.read_text().replace(f"name: {SMALL}", f"name: {long_name}", 1))
+    with pytest.raises(SpecError, match=r"planar2_load\.yaml: name: robot name of 300 characters"):
+        gen.generate(spec, out)
+    assert not out.exists()
+
+
+def test_out_that_is_a_file_is_refused_before_deriving(tmp_path, capsys, no_derivation):
+    spec, _ = _layout_like_repo(tmp_path, SMALL)
+    afile = tmp_path / "afile"
+    afile.write_text("not a folder")
+    with pytest.raises(
+        gen.GenerateError, match=r"output folder .*afile: exists and is not a folder"
+    ):
+        gen.generate(spec, afile)
+    (tmp_path / "out").mkdir()
+    (tmp_path / "out" / SMALL).write_text("a file where the robot's folder goes")
+    with pytest.raises(gen.GenerateError, match=rf"{SMALL}: exists and is not a folder"):
+        gen.generate(spec, tmp_path / "out")
+    assert cli_main(["generate", str(spec), "--out", str(afile / "sub")]) == 2
+    err = capsys.readouterr().err
+    assert "afile is not a folder" in err and "nothing generated" in err
+    assert afile.read_text() == "not a folder"
+
+
+def test_out_not_writable_is_refused_before_deriving(tmp_path, monkeypatch, no_derivation):
+    spec, _ = _layout_like_repo(tmp_path, SMALL)
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o555)
+    if os.geteuid() == 0:  # root may write anywhere: pretend it may not
+        real = os.access
+        monkeypatch.setattr(os, "access", lambda p, m: Path(p) != ro and real(p, m))
+    try:
+        with pytest.raises(gen.GenerateError, match=r"generated: .*ro is not writable"):
+            gen.generate(spec, ro / "generated")
+    finally:
+        ro.chmod(0o755)
+
+
+def test_cli_refuses_two_specs_with_one_name_before_deriving(tmp_path, capsys, no_derivation):
+    a = tmp_path / "a" / f"{SMALL}.yaml"
+    b = tmp_path / "b" / "other.yaml"
+    for p in (a, b):
+        p.parent.mkdir()
+        shutil.copy(ROOT / "robots" / f"{SMALL}.yaml", p)
+    out = tmp_path / "out"
+    assert cli_main(["generate", str(a), str(b), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert f"{b}: robot '{SMALL}' again (first in {a}): both would write" in err, err
+    assert "nothing generated" in err
+    assert not out.exists()
+
+
+def test_replacing_a_folder_from_another_spec_says_so(tmp_path, capsys, monkeypatch):
+    """Issue 7: a spec named like a shipped robot replaced generated/<name>/ without notice."""
+    spec, out = _layout_like_repo(tmp_path, SMALL)
+    assert cli_main(["generate", str(spec), "--out", str(out)]) == 0
+    assert "notice" not in capsys.readouterr().err
+    assert gen.previous_spec(out / SMALL) == spec.resolve()
+    other = tmp_path / "mine" / f"{SMALL}.yaml"
+    other.parent.mkdir()
+    shutil.copy(spec, other)
+    monkeypatch.setattr(gen, "derive_robot", lambda *a, **k: 1 / 0)  # the notice comes first
+    assert cli_main(["generate", str(spec), "--out", str(out)]) == 2  # same spec: no notice
+    assert "notice" not in capsys.readouterr().err
+    with pytest.warns(gen.ReplacedFolderWarning, match=rf"replacing .*{SMALL}, generated from"):
+        with pytest.raises(gen.GenerateError, match="division by zero"):
+            gen.generate(other, out)
+    assert cli_main(["generate", str(other), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert (
+        f"regdyn: notice: {SMALL}: replacing {out / SMALL}, generated from {spec.resolve()}, "
+        f"with the code of {other.resolve()}" in err
+    )
+
+
+# --- issue 7: the folder writer under faults and concurrency -----------------------------------
+
+
+def _write_many(target: str, writer: int, times: int, queue) -> None:
+    """Child process: write `target` `times` times; report the failures."""
+    errors = []
+    for k in range(times):
+        version = f"{writer}.{k}".encode()
+        files = {"a.txt": version, "b.txt": version, "manifest.json": b"{}"}
+        try:
+            gen.write_folder(files, Path(target))
+        except Exception as exc:  # reported to the parent
+            errors.append(f"{type(exc).__name__}: {exc}")
+    queue.put(errors)
+
+
+@pytest.mark.parametrize("exchange", [True, False], ids=["exchange", "two-renames"])
+def test_concurrent_writers_of_one_folder_take_turns(tmp_path, monkeypatch, exchange):
+    """Issue 7: two writers raced (`Directory not empty`, `FileNotFoundError: .robot.old`)."""
+    import multiprocessing
+
+    if not exchange:  # where the OS cannot swap two folders in one step
+        monkeypatch.setattr(gen, "_exchange", lambda a, b: False)
+    ctx = multiprocessing.get_context("fork")  # no re-import of SymPy/CasADi per process
+    queue = ctx.Queue()
+    target = tmp_path / "out" / "robot"
+    procs = [ctx.Process(target=_write_many, args=(str(target), w, 150, queue)) for w in range(3)]
+    for p in procs:
+        p.start()
+    errors = [e for _ in procs for e in queue.get(timeout=120)]
+    for p in procs:
+        p.join(timeout=60)
+    assert not errors, f"{len(errors)} of 450 writes failed, e.g. {errors[:3]}"
+    assert sorted(p.name for p in target.iterdir()) == ["a.txt", "b.txt", "manifest.json"]
+    assert (target / "a.txt").read_bytes() == (target / "b.txt").read_bytes()  # one version
+    assert [p.name for p in target.parent.iterdir()] == ["robot"]  # no lock, no temporaries
+
+
+def test_writer_removes_what_a_killed_writer_left(tmp_path):
+    """Issue 7: `kill -9` during the write left `.iiwa14.b9tjtsc9` folders forever."""
+    out = tmp_path / "out"
+    gen.write_folder({"a.txt": b"1"}, out / "robot")
+    for left in (".robot.b9tjtsc9", ".robot.old", ".robotic.x1y2z3w4"):  # the last: not ours
+        (out / left).mkdir()
+        (out / left / "a.txt").write_bytes(b"0")
+        os.utime(out / left, (1e9, 1e9))  # long ago
+    gen.write_folder({"a.txt": b"2"}, out / "robot")
+    assert sorted(p.name for p in out.iterdir()) == [".robotic.x1y2z3w4", "robot"]
+    assert (out / "robot" / "a.txt").read_bytes() == b"2"
+
+
+@pytest.mark.parametrize("umask", [0o022, 0o002, 0o077])
+def test_generated_folder_respects_the_umask(tmp_path, umask):
+    """Issue 7: folders were 0700 (tempfile.mkdtemp) whatever the umask."""
+    old = os.umask(umask)
+    try:
+        folder = gen.write_folder({"a.txt": b"1"}, tmp_path / "out" / "robot")
+    finally:
+        os.umask(old)
+    assert folder.stat().st_mode & 0o777 == 0o777 & ~umask
+    assert (folder / "a.txt").stat().st_mode & 0o777 == 0o666 & ~umask
+
+
+# --- issue 7: CLI paper cuts --------------------------------------------------------------------
+
+
+def test_cli_version_and_help_with_defaults(capsys):
+    import regdyn
+
+    with pytest.raises(SystemExit) as info:
+        cli_main(["--version"])
+    assert (
+        info.value.code == 0 and capsys.readouterr().out.strip() == f"regdyn {regdyn.__version__}"
+    )
+    with pytest.raises(SystemExit):
+        cli_main(["generate", "--help"])
+    assert "(default: generated)" in capsys.readouterr().out
+
+
+def test_cli_progress_only_on_a_terminal_or_verbose(tmp_path, capsys, monkeypatch):
+    spec, out = _layout_like_repo(tmp_path, SMALL)
+    monkeypatch.setattr(gen, "derive_robot", lambda *a, **k: 1 / 0)  # progress starts first
+    assert cli_main(["generate", str(spec), "--out", str(out)]) == 2
+    cap = capsys.readouterr()
+    assert cap.out == "" and "division by zero" in cap.err  # not a terminal: quiet
+    assert cli_main(["generate", str(spec), "--out", str(out), "--verbose"]) == 2
+    assert f"{SMALL}: 2 joints, deriving" in capsys.readouterr().out
+    monkeypatch.setattr("sys.stdout.isatty", lambda: True)
+    assert cli_main(["generate", str(spec), "--out", str(out)]) == 2
+    assert "deriving" in capsys.readouterr().out

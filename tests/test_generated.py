@@ -42,6 +42,7 @@ from regdyn.model.parameters import map_10_to_16
 from regdyn.model.spec import RobotSpec, load_spec
 from regdyn.runtime.loader import (
     GeneratedCodeError,
+    ModifiedGeneratedCode,
     SlowBackendWarning,
     StaleGeneratedCode,
     UnknownRobotError,
@@ -54,7 +55,12 @@ ROOT = Path(__file__).resolve().parent.parent
 N_STATES = 50
 RTOL = 1e-9
 TMP_ROBOTS = ("planar2_load", "puma3_planar", "puma4")
-COMMITTED = sorted(p.parent.name for p in (ROOT / "generated").glob("*/manifest.json"))
+# pathlib's `*` matches hidden folders too: a killed writer's `.puma560.x1y2z3w4` is no robot
+COMMITTED = sorted(
+    p.parent.name
+    for p in (ROOT / "generated").glob("*/manifest.json")
+    if not p.parent.name.startswith(".")
+)
 
 # Written here, shipped nowhere: 3 DOF standard DH, R-P-R, full inertia tensors (products of
 # inertia), armature, viscous and Coulomb friction, tilted gravity, unknowns of every kind and
@@ -458,7 +464,7 @@ def test_casadi_backend_checks_inputs_too(gen_root):
         r.qdd(np.zeros(2), np.zeros(2), np.array([np.nan, 0.0]))
 
 
-def test_stale_spec_warns(tmp_path, cache):
+def test_stale_spec_warns(tmp_path, cache, monkeypatch):
     spec = tmp_path / "specs" / "planar2_load.yaml"
     spec.parent.mkdir()
     shutil.copy(ROOT / "robots" / "planar2_load.yaml", spec)
@@ -468,13 +474,17 @@ def test_stale_spec_warns(tmp_path, cache):
         r = load_folder(folder, cache_dir=cache)
     assert r.is_stale() is False and r.spec_file.resolve() == spec.resolve()
     spec.write_text(spec.read_text().replace("mass: 0.5", "mass: 0.6", 1))
+    monkeypatch.chdir(tmp_path)
     with pytest.warns(
         StaleGeneratedCode, match=r"planar2_load: .* is stale: its spec .*planar2_load\.yaml"
-    ):
+    ) as rec:
         r2 = load_folder(folder, cache_dir=cache)
+    # issue 7: the command rewrites the folder the code came from (here not generated/)
+    assert str(rec[0].message).endswith("regdyn generate specs/planar2_load.yaml --out out")
+    assert rec[0].filename == __file__  # the warning points at the caller
     assert r2.is_stale() is True and r.is_stale() is True
     spec.unlink()
-    assert r.is_stale() is None  # nothing to compare with
+    assert r.is_stale() is False  # the source is gone: the folder's own spec copy is compared
 
 
 def test_no_compiler_falls_back_to_casadi(gen_root, tmp_path, monkeypatch):
@@ -573,7 +583,8 @@ def test_missing_and_corrupt_manifest(gen_root, tmp_path):
     del man["theta"]
     (bad / "manifest.json").write_text(json.dumps(man))
     with pytest.raises(GeneratedCodeError, match=r"missing 'theta'"):
-        load_folder(bad, "casadi")
+        with pytest.warns(ModifiedGeneratedCode, match="manifest.json: edited"):
+            load_folder(bad, "casadi")
     with pytest.raises(ValueError, match="backend: expected"):
         load_folder(gen_root / "planar2_load", "fortran")
 
@@ -609,9 +620,9 @@ def test_Y_sl_friction_documented_where_it_is_computed(small):
     header = (small.folder / small.manifest["files"]["h"]).read_text()
     block = header[header.index("Slotine-Li") : header.index("_Y_sl_eval")]
     assert term in block, block
-    for folder in sorted((ROOT / "generated").glob("*/manifest.json")):
-        h = (folder.parent / f"{folder.parent.name}_dynamics.h").read_text()
-        assert term in h, f"{folder.parent.name}: regenerate (make generate)"
+    for name in COMMITTED:
+        h = (ROOT / "generated" / name / f"{name}_dynamics.h").read_text()
+        assert term in h, f"{name}: regenerate (make generate)"
     glossary = (ROOT / "README.md").read_text().split("## Glossary")[1]
     row = next(line for line in glossary.splitlines() if line.startswith("| `Y_sl`"))
     assert term in row and "measured `qd`" in row, row
@@ -634,3 +645,172 @@ def test_loader_imports_no_sympy_or_jinja2():
         text=True,
     )
     assert light.stdout.strip() == "False", "import regdyn must stay light"
+
+
+def test_hidden_folders_are_not_robots(gen_root, tmp_path, monkeypatch):
+    """Issue 7: a killed writer's `.puma4.b9tjtsc9` (a complete copy) was listed and loaded."""
+    import regdyn.runtime.loader as loader
+
+    root = tmp_path / "generated"
+    root.mkdir()
+    shutil.copytree(gen_root / "planar2_load", root / "planar2_load")
+    shutil.copytree(gen_root / "planar2_load", root / ".planar2_load.b9tjtsc9")
+    monkeypatch.setattr(loader, "generated_root", lambda: root)
+    monkeypatch.chdir(tmp_path)
+    assert loader.available() == ["planar2_load"]
+    with pytest.raises(UnknownRobotError, match=r"available: planar2_load;"):
+        regdyn.load(".planar2_load.b9tjtsc9")
+
+
+# --- issue 7: integrity of the generated files ------------------------------------------------
+
+
+def test_manifest_records_the_hash_of_every_generated_file(gen_root):
+    folder = gen_root / "planar2_load"
+    man = json.loads((folder / "manifest.json").read_text())
+    files = man["integrity"]["files"]
+    assert set(files) == {p.name for p in folder.iterdir()} - {"manifest.json"}
+    for name, digest in files.items():
+        assert hashlib.sha256((folder / name).read_bytes()).hexdigest() == digest, name
+    assert files["planar2_load.yaml"] == man["spec"]["sha256"]
+
+
+@pytest.mark.parametrize(
+    ("name", "edit", "problem"),
+    [
+        ("planar2_load_dynamics.c", lambda s: s.replace("1.", "2.", 1), "planar2_load_dynamics.c"),
+        ("manifest.json", None, "manifest.json: edited since generation"),
+        (
+            "planar2_load.yaml",
+            lambda s: s.replace("mass: 0.5", "mass: 0.6", 1),
+            "planar2_load.yaml",
+        ),
+        ("__init__.py", lambda s: s + "# a comment\n", "__init__.py: edited"),
+    ],
+    ids=["c", "theta-in-manifest", "spec-copy", "module"],
+)
+def test_hand_edited_generated_files_warn_or_are_refused(gen_root, tmp_path, name, edit, problem):
+    """Issue 7: editing the C, theta in manifest.json or the spec copy changed results silently."""
+    folder = tmp_path / "planar2_load"
+    shutil.copytree(gen_root / "planar2_load", folder)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the unedited copy loads without a warning
+        load_folder(folder, "casadi", verify="strict")
+    path = folder / name
+    if edit is None:  # theta, in the manifest
+        man = json.loads(path.read_text())
+        man["theta"]["values"][0] *= 1.5
+        path.write_text(json.dumps(man, indent=1, sort_keys=True) + "\n")
+    else:
+        path.write_text(edit(path.read_text()))
+    with pytest.warns(ModifiedGeneratedCode, match=rf"was modified since generation \(.*{problem}"):
+        load_folder(folder, "casadi")
+    with pytest.raises(GeneratedCodeError, match=rf"modified since generation \(.*{problem}"):
+        load_folder(folder, "casadi", verify="strict")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ModifiedGeneratedCode)
+        load_folder(folder, "casadi", verify="off")
+
+
+def test_strict_refuses_a_folder_without_hashes_and_a_missing_file(gen_root, tmp_path):
+    folder = tmp_path / "planar2_load"
+    shutil.copytree(gen_root / "planar2_load", folder)
+    (folder / "planar2_load_pyext.c").unlink()
+    with pytest.warns(ModifiedGeneratedCode, match="planar2_load_pyext.c: missing"):
+        load_folder(folder, "casadi")
+    man = json.loads((folder / "manifest.json").read_text())
+    del man["integrity"]  # as written by an older generator
+    (folder / "manifest.json").write_text(json.dumps(man))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ModifiedGeneratedCode)
+        load_folder(folder, "casadi")  # nothing to verify: no warning
+    with pytest.raises(GeneratedCodeError, match="no integrity record"):
+        load_folder(folder, "casadi", verify="strict")
+    with pytest.raises(ValueError, match="verify: expected"):
+        load_folder(folder, "casadi", verify="yes")
+
+
+def test_moved_folder_compares_its_own_spec_copy(gen_root, tmp_path):
+    """Issue 7: a moved folder reported is_stale() -> None (its spec path no longer resolves)."""
+    folder = tmp_path / "elsewhere" / "deeper" / "planar2_load"
+    shutil.copytree(gen_root / "planar2_load", folder)
+    r = load_folder(folder, "casadi")
+    assert not r.spec_file.is_file()
+    assert r.is_stale() is False
+    copy = folder / "planar2_load.yaml"
+    copy.write_text(copy.read_text().replace("mass: 0.5", "mass: 0.6", 1))
+    assert r.is_stale() is True
+    copy.unlink()
+    assert r.is_stale() is None  # nothing left to compare with
+
+
+def test_cached_library_is_used_without_a_compiler(gen_root, tmp_path, monkeypatch):
+    """Issue 7: a missing compiler ignored a cache that held the library (the compiler was part
+    of the cache key); a sidecar records the sources and the ABI instead."""
+    folder = gen_root / "planar2_load"
+    cache = tmp_path / "cache"
+    built = {b: load_folder(folder, "c", binding=b, cache_dir=cache) for b in ("cpython", "ctypes")}
+    sidecar = json.loads(Path(str(built["cpython"].library) + ".json").read_text())
+    assert (
+        sidecar["ext"] is True
+        and sidecar["sources"]["h"]
+        == hashlib.sha256((folder / "planar2_load_dynamics.h").read_bytes()).hexdigest()
+    )
+    monkeypatch.setenv("CC", str(tmp_path / "no-such-cc"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", SlowBackendWarning)
+        for b, r0 in built.items():
+            r = load_folder(folder, binding=b, cache_dir=cache)
+            assert (r.backend, r.binding, r.library) == ("c", b, r0.library)
+    q = np.array([0.3, -0.2])
+    assert_close(r.Y(q, q, q) @ r.theta, r.tau(q, q, q), "cached library")
+    # another robot's sources (here: an edited header) are not taken for these
+    edited = tmp_path / "edited"
+    shutil.copytree(folder, edited)
+    h = edited / "planar2_load_dynamics.h"
+    h.write_text(h.read_text() + "/* edited */\n")
+    with pytest.raises(GeneratedCodeError, match="no library built from these sources"):
+        load_folder(edited, "c", cache_dir=cache, verify="off")
+
+
+def test_compile_failure_warning_shows_the_command_and_the_output_tail(
+    gen_root, tmp_path, monkeypatch
+):
+    """Issue 7: the warning said only `compilation failed:` (the first line of the log)."""
+    fake = tmp_path / "fakecc"
+    lines = "".join(f"echo 'line {k} of the compiler output' >&2\n" for k in range(30))
+    fake.write_text(f"#!/bin/sh\n{lines}echo 'fakecc: the real error' >&2\nexit 1\n")
+    fake.chmod(0o755)
+    monkeypatch.setenv("CC", str(fake))
+    with pytest.warns(SlowBackendWarning) as rec:
+        load_folder(gen_root / "planar2_load", cache_dir=tmp_path / "c")
+    msg = str(rec[0].message)
+    assert "compilation failed (" in msg and f"$ {fake} -O3" in msg, msg
+    assert "fakecc: the real error" in msg and "line 29 of" in msg and "line 3 of" not in msg
+    assert "using the CasADi functions" in msg
+
+
+def test_load_warnings_point_at_the_callers_line(gen_root, tmp_path, monkeypatch):
+    """Issue 7: warnings pointed at runtime/loader.py instead of the user's call."""
+    import importlib
+
+    folder = tmp_path / "planar2_load"
+    shutil.copytree(gen_root / "planar2_load", folder)
+    c = folder / "planar2_load_dynamics.c"
+    c.write_text(c.read_text() + "/* edited */\n")
+    monkeypatch.setenv("REGDYN_BACKEND", "casadi")
+    calls = [
+        lambda: regdyn.load(str(folder)),
+        lambda: load_folder(folder),
+        lambda: importlib.import_module("planar2_load"),  # the generated module, imported
+    ]
+    monkeypatch.syspath_prepend(str(tmp_path))
+    try:
+        for call in calls:
+            with warnings.catch_warnings(record=True) as rec:
+                warnings.simplefilter("always")
+                call()
+            mods = [w for w in rec if issubclass(w.category, ModifiedGeneratedCode)]
+            assert mods and all(w.filename == __file__ for w in mods), [w.filename for w in rec]
+    finally:
+        sys.modules.pop("planar2_load", None)

@@ -57,7 +57,8 @@ payload: {mass: 0.5, com: [0.02, 0.01, 0.05],
           inertia: [0.001, 0.002, 0.0015, 0.0001, 0.0002, -0.0001]}
 """
 
-# 4 DOF, modified DH, prismatic first and third joints, radians, no payload
+# 4 DOF, modified DH, prismatic first and third joints, radians, no payload (every inertia
+# physical: principal moments satisfy the triangle inequality, which the spec loader checks)
 MIXED_MODIFIED = """
 name: mixed_modified
 convention: modified
@@ -72,7 +73,7 @@ links:
   - {joint: prismatic, alpha: 1.2, a: 0.3, d: 0.0, theta: -0.4, mass: 1.0, com: [0.0, 0.04, 0.1],
      inertia: [0.008, 0.008, 0.002, 0.0001, 0.0, 0.0002], friction: {coulomb: 0.4}}
   - {joint: revolute, alpha: 0.7, a: 0.05, d: 0.12, theta: 1.0, mass: 0.5, com: [0.01, 0.02, 0.03],
-     inertia: [0.002, 0.003, 0.001, -0.0002, 0.0001, 0.0003], armature: 0.02,
+     inertia: [0.002, 0.003, 0.0015, -0.0002, 0.0001, 0.0003], armature: 0.02,
      friction: {viscous: 0.05}}
 """
 

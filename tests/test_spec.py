@@ -296,6 +296,66 @@ BAD = [
         "payload.inertia",
         "inertia is not positive semi-definite",
     ),
+    # principal moments breaking the triangle inequality (issue 7), and the opt-in's reason
+    (
+        "triangle",
+        ("links", 1, "inertia"),
+        [0.01, 0.01, 0.5, 0, 0, 0],
+        "links[1].inertia",
+        "body 2: principal moments 0.01, 0.01, 0.5 break the triangle inequality I1 + I2 >= I3",
+    ),
+    (
+        "triangle-rotated",  # products of inertia: the principal moments are checked
+        ("links", 3, "inertia"),
+        [0.255, 0.255, 0.01, 0.245, 0, 0],
+        "links[3].inertia",
+        "body 4: principal moments 0.01, 0.01, 0.5 break the triangle inequality",
+    ),
+    (
+        "triangle-payload",
+        ("payload", "inertia"),
+        [0.5, 0.01, 0.01, 0, 0, 0],
+        "payload.inertia",
+        "body 7 (the payload): principal moments",
+    ),
+    (
+        "triangle-without-reason",  # the shipped link 3 of Table 2.2 without its opt-in
+        ("links", 2, "allow_triangle_violation"),
+        DELETE,
+        "links[2].inertia",
+        "body 3: principal moments 0.013, 0.066, 0.086 break the triangle inequality I1 + I2 >= "
+        "I3 (0.079 < 0.086): no rigid body has this inertia (MuJoCo refuses it too). Fix the data, "
+        'or keep it and say why in links[2].allow_triangle_violation: "<reason>"',
+    ),
+    (
+        "triangle-empty-reason",
+        ("links", 2, "allow_triangle_violation"),
+        "  ",
+        "links[2].allow_triangle_violation",
+        "expected a non-empty reason (a string), got str '  '",
+    ),
+    (
+        "triangle-reason-bool",
+        ("links", 2, "allow_triangle_violation"),
+        True,
+        "links[2].allow_triangle_violation",
+        "expected a non-empty reason (a string), got bool True",
+    ),
+    (
+        "triangle-reason-not-needed",
+        ("links", 1, "allow_triangle_violation"),
+        "just in case",
+        "links[1].allow_triangle_violation",
+        "body 2: the inertia satisfies the triangle inequality; remove this field",
+    ),
+    # degrees written as radians
+    (
+        "rad-alpha-90",
+        ("angle_unit",),
+        "rad",
+        "links[1].alpha",
+        "-90 rad is outside [-2 pi, 2 pi]: degrees? (then set angle_unit: deg)",
+    ),
     # bad name
     ("name-upper", ("name",), "Puma560", "name", "bad robot name 'Puma560'"),
     ("name-digit", ("name",), "560puma", "name", "bad robot name"),
@@ -430,3 +490,111 @@ def test_exponent_without_dot_is_a_number():
     assert "mass: 2.0" in text
     spec = parse_spec_text(text.replace("mass: 2.0", "mass: 2e0", 1), "x.yaml")
     assert spec.links[0].mass == 2.0
+
+
+# ---------------------------------------------------------------------------------------------
+# Issue 7: duplicate keys, typos of required keys, radians, the triangle inequality's opt-in
+
+
+def _puma_text(tmp_path: Path, old: str, new: str) -> Path:
+    text = PUMA.read_text()
+    assert text.count(old) >= 1, old
+    out = tmp_path / "puma560.yaml"
+    out.write_text(text.replace(old, new, 1))
+    return out
+
+
+def _line_of(path: Path, needle: str, nth: int = 0) -> int:
+    lines = [i + 1 for i, ln in enumerate(path.read_text().splitlines()) if needle in ln]
+    return lines[nth]
+
+
+def test_duplicate_key_in_a_link_names_key_and_both_lines(tmp_path: Path) -> None:
+    p = _puma_text(tmp_path, "    mass: 16.8\n", "    mass: 16.8\n    mass: 3.0\n")
+    first, second = _line_of(p, "mass: 16.8"), _line_of(p, "mass: 3.0")
+    assert second == first + 1
+    with pytest.raises(SpecError) as info:
+        load_spec(p)
+    assert str(info.value) == (
+        f"puma560.yaml: links[1].mass: duplicate key 'mass' at lines {first} and {second} "
+        "(YAML would silently keep the last; remove one)"
+    )
+
+
+def test_duplicate_top_level_and_flow_mapping_keys(tmp_path: Path) -> None:
+    p = _puma_text(tmp_path, "convention: modified\n", "convention: modified\nname: other\n")
+    with pytest.raises(SpecError, match=r"^puma560\.yaml: name: duplicate key 'name' at lines "):
+        load_spec(p)
+    p = _puma_text(tmp_path, "{viscous: 27.63,", "{viscous: 27.63, viscous: 1,")
+    with pytest.raises(SpecError, match=r"links\[1\]\.friction\.viscous: duplicate key"):
+        load_spec(p)
+
+
+def test_anchors_and_merge_keys_are_not_duplicates(tmp_path: Path) -> None:
+    """A merge key (`<<: *base`) may override what it merges: that is YAML, not a mistake."""
+    src = ROOT / "robots" / "planar2_pointmass.yaml"
+    text = src.read_text()
+    links = text[text.index("links:\n") :]
+    merged = (
+        "links:\n"
+        "  - &first\n    joint: revolute\n    alpha: 0\n    a: 0\n    d: 0\n    theta: 0\n"
+        "    mass: 2.0\n    com: [1.0, 0, 0]\n    inertia: [0, 0, 0, 0, 0, 0]\n"
+        "  - <<: *first\n    a: 1.0\n    mass: 1.0\n    unknown: [mass]\n"
+    )
+    p = tmp_path / "planar2_pointmass.yaml"
+    p.write_text(text.replace(links, merged))
+    assert load_spec(p).links == load_spec(src).links
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "field", "suggestion"),
+    [
+        ("angle_unit: deg", "angle_units: deg", "angle_units", "angle_unit"),
+        ("gravity:", "gravitiy:", "gravitiy", "gravity"),
+        ("    theta: 0\n", "    thetta: 0\n", "links[0].thetta", "theta"),
+        ("  mass: 6.0", "  mas: 6.0", "payload.mas", "mass"),
+    ],
+    ids=["angle_units", "gravitiy", "thetta", "payload-mas"],
+)
+def test_typo_of_a_required_key_names_the_typo(
+    tmp_path: Path, old: str, new: str, field: str, suggestion: str
+) -> None:
+    """Issue 7: `angle_units` reported `angle_unit` as missing instead of naming the typo."""
+    p = _puma_text(tmp_path, old, new)
+    with pytest.raises(SpecError) as info:
+        load_spec(p)
+    assert str(info.value) == (
+        f"puma560.yaml: {field}: unknown field; did you mean {suggestion!r} (required, missing)?"
+    )
+
+
+def test_typo_of_an_optional_key_suggests_it(tmp_path: Path) -> None:
+    p = _puma_text(tmp_path, "    armature: 4.710", "    armatur: 4.710")
+    with pytest.raises(SpecError, match=r"links\[1\]\.armatur: unknown field; did you mean "
+                       r"'armature'\? \(allowed: joint, "):  # fmt: skip
+        load_spec(p)
+
+
+def test_radian_angles_outside_two_pi_are_refused(tmp_path: Path) -> None:
+    fixture = Path(__file__).resolve().parent / "specs" / "stanford_like.yaml"
+    spec = load_spec(fixture)
+    assert spec.angle_unit == "rad"
+    text = fixture.read_text()
+    rpy = "rpy: [0.3, -0.5, 1.1]"
+    assert rpy in text
+    p = tmp_path / "stanford_like.yaml"
+    p.write_text(text.replace(rpy, "rpy: [0.3, -0.5, 180]"))
+    with pytest.raises(
+        SpecError, match=r"^stanford_like\.yaml: tool\.rpy\[2\]: 180 rad is outside"
+    ):
+        load_spec(p)
+    p.write_text(text.replace(rpy, "rpy: [0.3, -0.5, -6.28]"))
+    assert load_spec(p).n == spec.n  # within 2 pi: fine
+
+
+def test_shipped_triangle_violations_carry_their_reason() -> None:
+    s = load_spec(PUMA)
+    assert "Table 2.2" in (s.links[2].allow_triangle_violation or "")
+    assert s.links[0].allow_triangle_violation and s.links[1].allow_triangle_violation is None
+    planar = load_spec(ROOT / "robots" / "puma3_planar.yaml")
+    assert "Table 3.2" in (planar.links[1].allow_triangle_violation or "")

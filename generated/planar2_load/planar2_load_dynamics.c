@@ -2645,14 +2645,10 @@ const double PLANAR2_LOAD_THETA[PLANAR2_LOAD_N_THETA] = {
 
 /* ---- regdyn wrappers: plain arguments, stack work arrays, re-entrant ---- */
 int planar2_load_Y_eval(const double* q, const double* qd, const double* qdd, double* Y_out) {
-  const casadi_real* arg[3];
-  casadi_real* res[1];
+  const casadi_real* arg[3] = { q, qd, qdd };
+  casadi_real* res[1] = { Y_out };
   casadi_int iw[1];
   casadi_real w[14];
-  arg[0] = q;
-  arg[1] = qd;
-  arg[2] = qdd;
-  res[0] = Y_out;
   return planar2_load_Y(arg, res, iw, w, 0);
 }
 
@@ -2670,15 +2666,10 @@ int planar2_load_Y_batch(long long N, const double* q, const double* qd, const d
 }
 
 int planar2_load_Y_sl_eval(const double* q, const double* qd, const double* qd_r, const double* qdd_r, double* Y_sl_out) {
-  const casadi_real* arg[4];
-  casadi_real* res[1];
+  const casadi_real* arg[4] = { q, qd, qd_r, qdd_r };
+  casadi_real* res[1] = { Y_sl_out };
   casadi_int iw[1];
   casadi_real w[14];
-  arg[0] = q;
-  arg[1] = qd;
-  arg[2] = qd_r;
-  arg[3] = qdd_r;
-  res[0] = Y_sl_out;
   return planar2_load_Y_sl(arg, res, iw, w, 0);
 }
 
@@ -2696,13 +2687,10 @@ int planar2_load_Y_sl_batch(long long N, const double* q, const double* qd, cons
 }
 
 int planar2_load_W_eval(const double* q, const double* qd, double* W_out) {
-  const casadi_real* arg[2];
-  casadi_real* res[1];
+  const casadi_real* arg[2] = { q, qd };
+  casadi_real* res[1] = { W_out };
   casadi_int iw[1];
   casadi_real w[10];
-  arg[0] = q;
-  arg[1] = qd;
-  res[0] = W_out;
   return planar2_load_W(arg, res, iw, w, 0);
 }
 
@@ -2720,14 +2708,10 @@ int planar2_load_W_batch(long long N, const double* q, const double* qd, double*
 }
 
 int planar2_load_Y_base_eval(const double* q, const double* qd, const double* qdd, double* Y_base_out) {
-  const casadi_real* arg[3];
-  casadi_real* res[1];
+  const casadi_real* arg[3] = { q, qd, qdd };
+  casadi_real* res[1] = { Y_base_out };
   casadi_int iw[1];
   casadi_real w[15];
-  arg[0] = q;
-  arg[1] = qd;
-  arg[2] = qdd;
-  res[0] = Y_base_out;
   return planar2_load_Y_base(arg, res, iw, w, 0);
 }
 
@@ -2745,14 +2729,10 @@ int planar2_load_Y_base_batch(long long N, const double* q, const double* qd, co
 }
 
 int planar2_load_Y_k_eval(const double* q, const double* qd, const double* qdd, double* Y_k_out) {
-  const casadi_real* arg[3];
-  casadi_real* res[1];
+  const casadi_real* arg[3] = { q, qd, qdd };
+  casadi_real* res[1] = { Y_k_out };
   casadi_int iw[1];
   casadi_real w[4];
-  arg[0] = q;
-  arg[1] = qd;
-  arg[2] = qdd;
-  res[0] = Y_k_out;
   return planar2_load_Y_k(arg, res, iw, w, 0);
 }
 
@@ -2770,14 +2750,10 @@ int planar2_load_Y_k_batch(long long N, const double* q, const double* qd, const
 }
 
 int planar2_load_Y_u_eval(const double* q, const double* qd, const double* qdd, double* Y_u_out) {
-  const casadi_real* arg[3];
-  casadi_real* res[1];
+  const casadi_real* arg[3] = { q, qd, qdd };
+  casadi_real* res[1] = { Y_u_out };
   casadi_int iw[1];
   casadi_real w[10];
-  arg[0] = q;
-  arg[1] = qd;
-  arg[2] = qdd;
-  res[0] = Y_u_out;
   return planar2_load_Y_u(arg, res, iw, w, 0);
 }
 
@@ -2795,13 +2771,10 @@ int planar2_load_Y_u_batch(long long N, const double* q, const double* qd, const
 }
 
 int planar2_load_H_eval(const double* q, const double* theta, double* H_out) {
-  const casadi_real* arg[2];
-  casadi_real* res[1];
+  const casadi_real* arg[2] = { q, theta };
+  casadi_real* res[1] = { H_out };
   casadi_int iw[1];
   casadi_real w[16];
-  arg[0] = q;
-  arg[1] = theta;
-  res[0] = H_out;
   return planar2_load_H(arg, res, iw, w, 0);
 }
 
@@ -2819,14 +2792,10 @@ int planar2_load_H_batch(long long N, const double* q, const double* theta, doub
 }
 
 int planar2_load_C_eval(const double* q, const double* qd, const double* theta, double* C_out) {
-  const casadi_real* arg[3];
-  casadi_real* res[1];
+  const casadi_real* arg[3] = { q, qd, theta };
+  casadi_real* res[1] = { C_out };
   casadi_int iw[1];
   casadi_real w[14];
-  arg[0] = q;
-  arg[1] = qd;
-  arg[2] = theta;
-  res[0] = C_out;
   return planar2_load_C(arg, res, iw, w, 0);
 }
 
@@ -2844,13 +2813,10 @@ int planar2_load_C_batch(long long N, const double* q, const double* qd, const d
 }
 
 int planar2_load_g_eval(const double* q, const double* theta, double* g_out) {
-  const casadi_real* arg[2];
-  casadi_real* res[1];
+  const casadi_real* arg[2] = { q, theta };
+  casadi_real* res[1] = { g_out };
   casadi_int iw[1];
   casadi_real w[11];
-  arg[0] = q;
-  arg[1] = theta;
-  res[0] = g_out;
   return planar2_load_g(arg, res, iw, w, 0);
 }
 
@@ -2868,15 +2834,10 @@ int planar2_load_g_batch(long long N, const double* q, const double* theta, doub
 }
 
 int planar2_load_tau_eval(const double* q, const double* qd, const double* qdd, const double* theta, double* tau_out) {
-  const casadi_real* arg[4];
-  casadi_real* res[1];
+  const casadi_real* arg[4] = { q, qd, qdd, theta };
+  casadi_real* res[1] = { tau_out };
   casadi_int iw[1];
   casadi_real w[22];
-  arg[0] = q;
-  arg[1] = qd;
-  arg[2] = qdd;
-  arg[3] = theta;
-  res[0] = tau_out;
   return planar2_load_tau(arg, res, iw, w, 0);
 }
 
@@ -2894,15 +2855,10 @@ int planar2_load_tau_batch(long long N, const double* q, const double* qd, const
 }
 
 int planar2_load_qdd_eval(const double* q, const double* qd, const double* tau, const double* theta, double* qdd_out) {
-  const casadi_real* arg[4];
-  casadi_real* res[1];
+  const casadi_real* arg[4] = { q, qd, tau, theta };
+  casadi_real* res[1] = { qdd_out };
   casadi_int iw[1];
   casadi_real w[24];
-  arg[0] = q;
-  arg[1] = qd;
-  arg[2] = tau;
-  arg[3] = theta;
-  res[0] = qdd_out;
   return planar2_load_qdd(arg, res, iw, w, 0);
 }
 
@@ -2920,12 +2876,10 @@ int planar2_load_qdd_batch(long long N, const double* q, const double* qd, const
 }
 
 int planar2_load_fk_eval(const double* q, double* T_out) {
-  const casadi_real* arg[1];
-  casadi_real* res[1];
+  const casadi_real* arg[1] = { q };
+  casadi_real* res[1] = { T_out };
   casadi_int iw[1];
   casadi_real w[6];
-  arg[0] = q;
-  res[0] = T_out;
   return planar2_load_fk(arg, res, iw, w, 0);
 }
 
@@ -2943,12 +2897,10 @@ int planar2_load_fk_batch(long long N, const double* q, double* T_out) {
 }
 
 int planar2_load_J_eval(const double* q, double* J_out) {
-  const casadi_real* arg[1];
-  casadi_real* res[1];
+  const casadi_real* arg[1] = { q };
+  casadi_real* res[1] = { J_out };
   casadi_int iw[1];
   casadi_real w[8];
-  arg[0] = q;
-  res[0] = J_out;
   return planar2_load_J(arg, res, iw, w, 0);
 }
 
@@ -2966,13 +2918,10 @@ int planar2_load_J_batch(long long N, const double* q, double* J_out) {
 }
 
 int planar2_load_Jdot_eval(const double* q, const double* qd, double* Jdot_out) {
-  const casadi_real* arg[2];
-  casadi_real* res[1];
+  const casadi_real* arg[2] = { q, qd };
+  casadi_real* res[1] = { Jdot_out };
   casadi_int iw[1];
   casadi_real w[8];
-  arg[0] = q;
-  arg[1] = qd;
-  res[0] = Jdot_out;
   return planar2_load_Jdot(arg, res, iw, w, 0);
 }
 
@@ -2990,13 +2939,10 @@ int planar2_load_Jdot_batch(long long N, const double* q, const double* qd, doub
 }
 
 int planar2_load_Jdot_qd_eval(const double* q, const double* qd, double* Jdot_qd_out) {
-  const casadi_real* arg[2];
-  casadi_real* res[1];
+  const casadi_real* arg[2] = { q, qd };
+  casadi_real* res[1] = { Jdot_qd_out };
   casadi_int iw[1];
   casadi_real w[9];
-  arg[0] = q;
-  arg[1] = qd;
-  res[0] = Jdot_qd_out;
   return planar2_load_Jdot_qd(arg, res, iw, w, 0);
 }
 

@@ -3479,14 +3479,10 @@ const double PLANAR3_THETA[PLANAR3_N_THETA] = {
 
 /* ---- regdyn wrappers: plain arguments, stack work arrays, re-entrant ---- */
 int planar3_Y_eval(const double* q, const double* qd, const double* qdd, double* Y_out) {
-  const casadi_real* arg[3];
-  casadi_real* res[1];
+  const casadi_real* arg[3] = { q, qd, qdd };
+  casadi_real* res[1] = { Y_out };
   casadi_int iw[1];
   casadi_real w[17];
-  arg[0] = q;
-  arg[1] = qd;
-  arg[2] = qdd;
-  res[0] = Y_out;
   return planar3_Y(arg, res, iw, w, 0);
 }
 
@@ -3504,15 +3500,10 @@ int planar3_Y_batch(long long N, const double* q, const double* qd, const double
 }
 
 int planar3_Y_sl_eval(const double* q, const double* qd, const double* qd_r, const double* qdd_r, double* Y_sl_out) {
-  const casadi_real* arg[4];
-  casadi_real* res[1];
+  const casadi_real* arg[4] = { q, qd, qd_r, qdd_r };
+  casadi_real* res[1] = { Y_sl_out };
   casadi_int iw[1];
   casadi_real w[17];
-  arg[0] = q;
-  arg[1] = qd;
-  arg[2] = qd_r;
-  arg[3] = qdd_r;
-  res[0] = Y_sl_out;
   return planar3_Y_sl(arg, res, iw, w, 0);
 }
 
@@ -3530,13 +3521,10 @@ int planar3_Y_sl_batch(long long N, const double* q, const double* qd, const dou
 }
 
 int planar3_W_eval(const double* q, const double* qd, double* W_out) {
-  const casadi_real* arg[2];
-  casadi_real* res[1];
+  const casadi_real* arg[2] = { q, qd };
+  casadi_real* res[1] = { W_out };
   casadi_int iw[1];
   casadi_real w[13];
-  arg[0] = q;
-  arg[1] = qd;
-  res[0] = W_out;
   return planar3_W(arg, res, iw, w, 0);
 }
 
@@ -3554,14 +3542,10 @@ int planar3_W_batch(long long N, const double* q, const double* qd, double* W_ou
 }
 
 int planar3_Y_base_eval(const double* q, const double* qd, const double* qdd, double* Y_base_out) {
-  const casadi_real* arg[3];
-  casadi_real* res[1];
+  const casadi_real* arg[3] = { q, qd, qdd };
+  casadi_real* res[1] = { Y_base_out };
   casadi_int iw[1];
   casadi_real w[17];
-  arg[0] = q;
-  arg[1] = qd;
-  arg[2] = qdd;
-  res[0] = Y_base_out;
   return planar3_Y_base(arg, res, iw, w, 0);
 }
 
@@ -3579,14 +3563,10 @@ int planar3_Y_base_batch(long long N, const double* q, const double* qd, const d
 }
 
 int planar3_Y_k_eval(const double* q, const double* qd, const double* qdd, double* Y_k_out) {
-  const casadi_real* arg[3];
-  casadi_real* res[1];
+  const casadi_real* arg[3] = { q, qd, qdd };
+  casadi_real* res[1] = { Y_k_out };
   casadi_int iw[1];
   casadi_real w[13];
-  arg[0] = q;
-  arg[1] = qd;
-  arg[2] = qdd;
-  res[0] = Y_k_out;
   return planar3_Y_k(arg, res, iw, w, 0);
 }
 
@@ -3604,14 +3584,10 @@ int planar3_Y_k_batch(long long N, const double* q, const double* qd, const doub
 }
 
 int planar3_Y_u_eval(const double* q, const double* qd, const double* qdd, double* Y_u_out) {
-  const casadi_real* arg[3];
-  casadi_real* res[1];
+  const casadi_real* arg[3] = { q, qd, qdd };
+  casadi_real* res[1] = { Y_u_out };
   casadi_int iw[1];
   casadi_real w[13];
-  arg[0] = q;
-  arg[1] = qd;
-  arg[2] = qdd;
-  res[0] = Y_u_out;
   return planar3_Y_u(arg, res, iw, w, 0);
 }
 
@@ -3629,13 +3605,10 @@ int planar3_Y_u_batch(long long N, const double* q, const double* qd, const doub
 }
 
 int planar3_H_eval(const double* q, const double* theta, double* H_out) {
-  const casadi_real* arg[2];
-  casadi_real* res[1];
+  const casadi_real* arg[2] = { q, theta };
+  casadi_real* res[1] = { H_out };
   casadi_int iw[1];
   casadi_real w[17];
-  arg[0] = q;
-  arg[1] = theta;
-  res[0] = H_out;
   return planar3_H(arg, res, iw, w, 0);
 }
 
@@ -3653,14 +3626,10 @@ int planar3_H_batch(long long N, const double* q, const double* theta, double* H
 }
 
 int planar3_C_eval(const double* q, const double* qd, const double* theta, double* C_out) {
-  const casadi_real* arg[3];
-  casadi_real* res[1];
+  const casadi_real* arg[3] = { q, qd, theta };
+  casadi_real* res[1] = { C_out };
   casadi_int iw[1];
   casadi_real w[22];
-  arg[0] = q;
-  arg[1] = qd;
-  arg[2] = theta;
-  res[0] = C_out;
   return planar3_C(arg, res, iw, w, 0);
 }
 
@@ -3678,13 +3647,10 @@ int planar3_C_batch(long long N, const double* q, const double* qd, const double
 }
 
 int planar3_g_eval(const double* q, const double* theta, double* g_out) {
-  const casadi_real* arg[2];
-  casadi_real* res[1];
+  const casadi_real* arg[2] = { q, theta };
+  casadi_real* res[1] = { g_out };
   casadi_int iw[1];
   casadi_real w[15];
-  arg[0] = q;
-  arg[1] = theta;
-  res[0] = g_out;
   return planar3_g(arg, res, iw, w, 0);
 }
 
@@ -3702,15 +3668,10 @@ int planar3_g_batch(long long N, const double* q, const double* theta, double* g
 }
 
 int planar3_tau_eval(const double* q, const double* qd, const double* qdd, const double* theta, double* tau_out) {
-  const casadi_real* arg[4];
-  casadi_real* res[1];
+  const casadi_real* arg[4] = { q, qd, qdd, theta };
+  casadi_real* res[1] = { tau_out };
   casadi_int iw[1];
   casadi_real w[29];
-  arg[0] = q;
-  arg[1] = qd;
-  arg[2] = qdd;
-  arg[3] = theta;
-  res[0] = tau_out;
   return planar3_tau(arg, res, iw, w, 0);
 }
 
@@ -3728,15 +3689,10 @@ int planar3_tau_batch(long long N, const double* q, const double* qd, const doub
 }
 
 int planar3_qdd_eval(const double* q, const double* qd, const double* tau, const double* theta, double* qdd_out) {
-  const casadi_real* arg[4];
-  casadi_real* res[1];
+  const casadi_real* arg[4] = { q, qd, tau, theta };
+  casadi_real* res[1] = { qdd_out };
   casadi_int iw[1];
   casadi_real w[37];
-  arg[0] = q;
-  arg[1] = qd;
-  arg[2] = tau;
-  arg[3] = theta;
-  res[0] = qdd_out;
   return planar3_qdd(arg, res, iw, w, 0);
 }
 
@@ -3754,12 +3710,10 @@ int planar3_qdd_batch(long long N, const double* q, const double* qd, const doub
 }
 
 int planar3_fk_eval(const double* q, double* T_out) {
-  const casadi_real* arg[1];
-  casadi_real* res[1];
+  const casadi_real* arg[1] = { q };
+  casadi_real* res[1] = { T_out };
   casadi_int iw[1];
   casadi_real w[8];
-  arg[0] = q;
-  res[0] = T_out;
   return planar3_fk(arg, res, iw, w, 0);
 }
 
@@ -3777,12 +3731,10 @@ int planar3_fk_batch(long long N, const double* q, double* T_out) {
 }
 
 int planar3_J_eval(const double* q, double* J_out) {
-  const casadi_real* arg[1];
-  casadi_real* res[1];
+  const casadi_real* arg[1] = { q };
+  casadi_real* res[1] = { J_out };
   casadi_int iw[1];
   casadi_real w[10];
-  arg[0] = q;
-  res[0] = J_out;
   return planar3_J(arg, res, iw, w, 0);
 }
 
@@ -3800,13 +3752,10 @@ int planar3_J_batch(long long N, const double* q, double* J_out) {
 }
 
 int planar3_Jdot_eval(const double* q, const double* qd, double* Jdot_out) {
-  const casadi_real* arg[2];
-  casadi_real* res[1];
+  const casadi_real* arg[2] = { q, qd };
+  casadi_real* res[1] = { Jdot_out };
   casadi_int iw[1];
   casadi_real w[14];
-  arg[0] = q;
-  arg[1] = qd;
-  res[0] = Jdot_out;
   return planar3_Jdot(arg, res, iw, w, 0);
 }
 
@@ -3824,13 +3773,10 @@ int planar3_Jdot_batch(long long N, const double* q, const double* qd, double* J
 }
 
 int planar3_Jdot_qd_eval(const double* q, const double* qd, double* Jdot_qd_out) {
-  const casadi_real* arg[2];
-  casadi_real* res[1];
+  const casadi_real* arg[2] = { q, qd };
+  casadi_real* res[1] = { Jdot_qd_out };
   casadi_int iw[1];
   casadi_real w[10];
-  arg[0] = q;
-  arg[1] = qd;
-  res[0] = Jdot_qd_out;
   return planar3_Jdot_qd(arg, res, iw, w, 0);
 }
 

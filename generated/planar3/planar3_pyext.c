@@ -4,31 +4,45 @@
  * Regenerate: make generate ROBOT=<spec.yaml>  (or: regdyn generate <spec.yaml>)
  */
 /* CPython extension: one METH_FASTCALL function per generated function of robot planar3.
- * A call returns None when an argument is not a ready float64 vector, and the Python side then
- * converts (or explains) and calls again; the output array is created here. */
+ * A call returns None when an argument is not a ready float64 vector or when the output is not
+ * finite, and the Python side then converts (or explains: names the argument, or the function
+ * whose output overflowed) and calls again; the output array is created here. */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 #define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION
 #include <numpy/arrayobject.h>
+#include <stdint.h>
+#include <string.h>
 
 #include "planar3_dynamics.h"
 
 /* fast-path argument: exact float64 ndarray in native byte order, 1-D of `size`, contiguous,
  * aligned, finite; anything else returns 0. The type number alone does not say the byte
  * order: '>f8' is NPY_DOUBLE too. */
+/* 1 if all `size` doubles are finite (IEEE 754: inf and NaN have all exponent bits set, and
+ * adding 1 to an all-ones exponent carries into the sign bit). An OR of integers vectorizes:
+ * 80 ns for the 780 doubles of a PUMA 560 Y here, a running floating-point sum 420 ns. */
+static int rd_finite(const double* d, npy_intp size) {
+  const uint64_t exp = 0x7ff0000000000000ULL, one = 0x0010000000000000ULL;
+  uint64_t bad = 0, u;
+  npy_intp i;
+  for (i = 0; i < size; ++i) {
+    memcpy(&u, d + i, sizeof u);
+    bad |= (u & exp) + one;
+  }
+  return !(bad & 0x8000000000000000ULL);
+}
+
 static int rd_get(PyObject* o, npy_intp size, const double** p) {
   PyArrayObject* a;
   const double* d;
-  double s = 0.0;
-  npy_intp i;
   if (!PyArray_CheckExact(o)) return 0;
   a = (PyArrayObject*)o;
   if (PyArray_TYPE(a) != NPY_DOUBLE || !PyArray_ISNOTSWAPPED(a) || PyArray_NDIM(a) != 1
       || PyArray_DIM(a, 0) != size || !PyArray_IS_C_CONTIGUOUS(a) || !PyArray_ISALIGNED(a))
     return 0;
   d = (const double*)PyArray_DATA(a);
-  for (i = 0; i < size; ++i) s += d[i] * 0.0; /* inf * 0 = nan, nan * 0 = nan */
-  if (s != 0.0) return 0;
+  if (!rd_finite(d, size)) return 0;
   *p = d;
   return 1;
 }
@@ -46,6 +60,10 @@ static PyObject* rd_Y(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
     PyErr_SetString(PyExc_RuntimeError, "planar3_Y: evaluation failed");
     return NULL;
   }
+  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)res), 171)) {
+    Py_DECREF(res); /* finite inputs, non-finite output: the Python side says which and where */
+    Py_RETURN_NONE;
+  }
   return res;
 }
 
@@ -61,6 +79,10 @@ static PyObject* rd_Y_sl(PyObject* self, PyObject* const* args, Py_ssize_t nargs
     Py_DECREF(res);
     PyErr_SetString(PyExc_RuntimeError, "planar3_Y_sl: evaluation failed");
     return NULL;
+  }
+  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)res), 171)) {
+    Py_DECREF(res); /* finite inputs, non-finite output: the Python side says which and where */
+    Py_RETURN_NONE;
   }
   return res;
 }
@@ -78,6 +100,10 @@ static PyObject* rd_W(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
     PyErr_SetString(PyExc_RuntimeError, "planar3_W: evaluation failed");
     return NULL;
   }
+  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)res), 171)) {
+    Py_DECREF(res); /* finite inputs, non-finite output: the Python side says which and where */
+    Py_RETURN_NONE;
+  }
   return res;
 }
 
@@ -93,6 +119,10 @@ static PyObject* rd_Y_base(PyObject* self, PyObject* const* args, Py_ssize_t nar
     Py_DECREF(res);
     PyErr_SetString(PyExc_RuntimeError, "planar3_Y_base: evaluation failed");
     return NULL;
+  }
+  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)res), 51)) {
+    Py_DECREF(res); /* finite inputs, non-finite output: the Python side says which and where */
+    Py_RETURN_NONE;
   }
   return res;
 }
@@ -110,6 +140,10 @@ static PyObject* rd_Y_k(PyObject* self, PyObject* const* args, Py_ssize_t nargs)
     PyErr_SetString(PyExc_RuntimeError, "planar3_Y_k: evaluation failed");
     return NULL;
   }
+  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)res), 141)) {
+    Py_DECREF(res); /* finite inputs, non-finite output: the Python side says which and where */
+    Py_RETURN_NONE;
+  }
   return res;
 }
 
@@ -125,6 +159,10 @@ static PyObject* rd_Y_u(PyObject* self, PyObject* const* args, Py_ssize_t nargs)
     Py_DECREF(res);
     PyErr_SetString(PyExc_RuntimeError, "planar3_Y_u: evaluation failed");
     return NULL;
+  }
+  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)res), 30)) {
+    Py_DECREF(res); /* finite inputs, non-finite output: the Python side says which and where */
+    Py_RETURN_NONE;
   }
   return res;
 }
@@ -142,6 +180,10 @@ static PyObject* rd_H(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
     PyErr_SetString(PyExc_RuntimeError, "planar3_H: evaluation failed");
     return NULL;
   }
+  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)res), 9)) {
+    Py_DECREF(res); /* finite inputs, non-finite output: the Python side says which and where */
+    Py_RETURN_NONE;
+  }
   return res;
 }
 
@@ -157,6 +199,10 @@ static PyObject* rd_C(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
     Py_DECREF(res);
     PyErr_SetString(PyExc_RuntimeError, "planar3_C: evaluation failed");
     return NULL;
+  }
+  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)res), 9)) {
+    Py_DECREF(res); /* finite inputs, non-finite output: the Python side says which and where */
+    Py_RETURN_NONE;
   }
   return res;
 }
@@ -174,6 +220,10 @@ static PyObject* rd_g(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
     PyErr_SetString(PyExc_RuntimeError, "planar3_g: evaluation failed");
     return NULL;
   }
+  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)res), 3)) {
+    Py_DECREF(res); /* finite inputs, non-finite output: the Python side says which and where */
+    Py_RETURN_NONE;
+  }
   return res;
 }
 
@@ -189,6 +239,10 @@ static PyObject* rd_tau(PyObject* self, PyObject* const* args, Py_ssize_t nargs)
     Py_DECREF(res);
     PyErr_SetString(PyExc_RuntimeError, "planar3_tau: evaluation failed");
     return NULL;
+  }
+  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)res), 3)) {
+    Py_DECREF(res); /* finite inputs, non-finite output: the Python side says which and where */
+    Py_RETURN_NONE;
   }
   return res;
 }
@@ -206,6 +260,10 @@ static PyObject* rd_qdd(PyObject* self, PyObject* const* args, Py_ssize_t nargs)
     PyErr_SetString(PyExc_RuntimeError, "planar3_qdd: evaluation failed");
     return NULL;
   }
+  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)res), 3)) {
+    Py_DECREF(res); /* finite inputs, non-finite output: the Python side says which and where */
+    Py_RETURN_NONE;
+  }
   return res;
 }
 
@@ -221,6 +279,10 @@ static PyObject* rd_fk(PyObject* self, PyObject* const* args, Py_ssize_t nargs) 
     Py_DECREF(res);
     PyErr_SetString(PyExc_RuntimeError, "planar3_fk: evaluation failed");
     return NULL;
+  }
+  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)res), 16)) {
+    Py_DECREF(res); /* finite inputs, non-finite output: the Python side says which and where */
+    Py_RETURN_NONE;
   }
   return res;
 }
@@ -238,6 +300,10 @@ static PyObject* rd_J(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
     PyErr_SetString(PyExc_RuntimeError, "planar3_J: evaluation failed");
     return NULL;
   }
+  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)res), 18)) {
+    Py_DECREF(res); /* finite inputs, non-finite output: the Python side says which and where */
+    Py_RETURN_NONE;
+  }
   return res;
 }
 
@@ -254,6 +320,10 @@ static PyObject* rd_Jdot(PyObject* self, PyObject* const* args, Py_ssize_t nargs
     PyErr_SetString(PyExc_RuntimeError, "planar3_Jdot: evaluation failed");
     return NULL;
   }
+  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)res), 18)) {
+    Py_DECREF(res); /* finite inputs, non-finite output: the Python side says which and where */
+    Py_RETURN_NONE;
+  }
   return res;
 }
 
@@ -269,6 +339,10 @@ static PyObject* rd_Jdot_qd(PyObject* self, PyObject* const* args, Py_ssize_t na
     Py_DECREF(res);
     PyErr_SetString(PyExc_RuntimeError, "planar3_Jdot_qd: evaluation failed");
     return NULL;
+  }
+  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)res), 6)) {
+    Py_DECREF(res); /* finite inputs, non-finite output: the Python side says which and where */
+    Py_RETURN_NONE;
   }
   return res;
 }
@@ -298,6 +372,13 @@ static struct PyModuleDef rd_module = {
 };
 
 PyMODINIT_FUNC PyInit__regdyn_planar3(void) {
+  PyObject* m;
   import_array();
-  return PyModule_Create(&rd_module);
+  m = PyModule_Create(&rd_module);
+  /* tells the runtime that this extension returns only finite outputs (older ones did not) */
+  if (m != NULL && PyModule_AddIntConstant(m, "checks_outputs", 1) < 0) {
+    Py_DECREF(m);
+    return NULL;
+  }
+  return m;
 }

@@ -21,7 +21,10 @@
 #   - viscous friction of the third joint (PUMA joint 5, "-" in Table 3.2): 0.4273 N m s/rad, the
 #     same Corke & Armstrong-Helouvry 1994 value (B G^2 = 82.6e-6 * 71.923^2) as in puma560.yaml.
 #   - no Coulomb friction (Table 3.2 gives none).
+#   - the tool (task-space) frame, the tip touching the wall of Fig. 3.11: 0.25 m along x of
+#     link frame 3 (the thesis gives no tool length; with it the tip reaches 1.115 m).
 name: puma3_planar
+tool: {xyz: [0.25, 0, 0]}
 convention: modified
 angle_unit: deg
 gravity: [0, -9.81, 0]
@@ -44,6 +47,7 @@ links:
     mass: 5.80
     com: [0.433, 0, 0]
     inertia: [0.066, 0.013, 0.086, 0, 0, 0]
+    allow_triangle_violation: "thesis Table 3.2 as printed (PUMA link 3, as Table 2.2)"
     armature: 0.830
     friction: {viscous: 4.53}
   - joint: revolute

@@ -11414,14 +11414,10 @@ const double PUMA4_THETA[PUMA4_N_THETA] = {
 
 /* ---- regdyn wrappers: plain arguments, stack work arrays, re-entrant ---- */
 int puma4_Y_eval(const double* q, const double* qd, const double* qdd, double* Y_out) {
-  const casadi_real* arg[3];
-  casadi_real* res[1];
+  const casadi_real* arg[3] = { q, qd, qdd };
+  casadi_real* res[1] = { Y_out };
   casadi_int iw[1];
   casadi_real w[67];
-  arg[0] = q;
-  arg[1] = qd;
-  arg[2] = qdd;
-  res[0] = Y_out;
   return puma4_Y(arg, res, iw, w, 0);
 }
 
@@ -11439,15 +11435,10 @@ int puma4_Y_batch(long long N, const double* q, const double* qd, const double* 
 }
 
 int puma4_Y_sl_eval(const double* q, const double* qd, const double* qd_r, const double* qdd_r, double* Y_sl_out) {
-  const casadi_real* arg[4];
-  casadi_real* res[1];
+  const casadi_real* arg[4] = { q, qd, qd_r, qdd_r };
+  casadi_real* res[1] = { Y_sl_out };
   casadi_int iw[1];
   casadi_real w[68];
-  arg[0] = q;
-  arg[1] = qd;
-  arg[2] = qd_r;
-  arg[3] = qdd_r;
-  res[0] = Y_sl_out;
   return puma4_Y_sl(arg, res, iw, w, 0);
 }
 
@@ -11465,13 +11456,10 @@ int puma4_Y_sl_batch(long long N, const double* q, const double* qd, const doubl
 }
 
 int puma4_W_eval(const double* q, const double* qd, double* W_out) {
-  const casadi_real* arg[2];
-  casadi_real* res[1];
+  const casadi_real* arg[2] = { q, qd };
+  casadi_real* res[1] = { W_out };
   casadi_int iw[1];
   casadi_real w[40];
-  arg[0] = q;
-  arg[1] = qd;
-  res[0] = W_out;
   return puma4_W(arg, res, iw, w, 0);
 }
 
@@ -11489,14 +11477,10 @@ int puma4_W_batch(long long N, const double* q, const double* qd, double* W_out)
 }
 
 int puma4_Y_base_eval(const double* q, const double* qd, const double* qdd, double* Y_base_out) {
-  const casadi_real* arg[3];
-  casadi_real* res[1];
+  const casadi_real* arg[3] = { q, qd, qdd };
+  casadi_real* res[1] = { Y_base_out };
   casadi_int iw[1];
   casadi_real w[47];
-  arg[0] = q;
-  arg[1] = qd;
-  arg[2] = qdd;
-  res[0] = Y_base_out;
   return puma4_Y_base(arg, res, iw, w, 0);
 }
 
@@ -11514,14 +11498,10 @@ int puma4_Y_base_batch(long long N, const double* q, const double* qd, const dou
 }
 
 int puma4_Y_k_eval(const double* q, const double* qd, const double* qdd, double* Y_k_out) {
-  const casadi_real* arg[3];
-  casadi_real* res[1];
+  const casadi_real* arg[3] = { q, qd, qdd };
+  casadi_real* res[1] = { Y_k_out };
   casadi_int iw[1];
   casadi_real w[47];
-  arg[0] = q;
-  arg[1] = qd;
-  arg[2] = qdd;
-  res[0] = Y_k_out;
   return puma4_Y_k(arg, res, iw, w, 0);
 }
 
@@ -11539,14 +11519,10 @@ int puma4_Y_k_batch(long long N, const double* q, const double* qd, const double
 }
 
 int puma4_Y_u_eval(const double* q, const double* qd, const double* qdd, double* Y_u_out) {
-  const casadi_real* arg[3];
-  casadi_real* res[1];
+  const casadi_real* arg[3] = { q, qd, qdd };
+  casadi_real* res[1] = { Y_u_out };
   casadi_int iw[1];
   casadi_real w[38];
-  arg[0] = q;
-  arg[1] = qd;
-  arg[2] = qdd;
-  res[0] = Y_u_out;
   return puma4_Y_u(arg, res, iw, w, 0);
 }
 
@@ -11564,13 +11540,10 @@ int puma4_Y_u_batch(long long N, const double* q, const double* qd, const double
 }
 
 int puma4_H_eval(const double* q, const double* theta, double* H_out) {
-  const casadi_real* arg[2];
-  casadi_real* res[1];
+  const casadi_real* arg[2] = { q, theta };
+  casadi_real* res[1] = { H_out };
   casadi_int iw[1];
   casadi_real w[84];
-  arg[0] = q;
-  arg[1] = theta;
-  res[0] = H_out;
   return puma4_H(arg, res, iw, w, 0);
 }
 
@@ -11588,14 +11561,10 @@ int puma4_H_batch(long long N, const double* q, const double* theta, double* H_o
 }
 
 int puma4_C_eval(const double* q, const double* qd, const double* theta, double* C_out) {
-  const casadi_real* arg[3];
-  casadi_real* res[1];
+  const casadi_real* arg[3] = { q, qd, theta };
+  casadi_real* res[1] = { C_out };
   casadi_int iw[1];
   casadi_real w[150];
-  arg[0] = q;
-  arg[1] = qd;
-  arg[2] = theta;
-  res[0] = C_out;
   return puma4_C(arg, res, iw, w, 0);
 }
 
@@ -11613,13 +11582,10 @@ int puma4_C_batch(long long N, const double* q, const double* qd, const double* 
 }
 
 int puma4_g_eval(const double* q, const double* theta, double* g_out) {
-  const casadi_real* arg[2];
-  casadi_real* res[1];
+  const casadi_real* arg[2] = { q, theta };
+  casadi_real* res[1] = { g_out };
   casadi_int iw[1];
   casadi_real w[28];
-  arg[0] = q;
-  arg[1] = theta;
-  res[0] = g_out;
   return puma4_g(arg, res, iw, w, 0);
 }
 
@@ -11637,15 +11603,10 @@ int puma4_g_batch(long long N, const double* q, const double* theta, double* g_o
 }
 
 int puma4_tau_eval(const double* q, const double* qd, const double* qdd, const double* theta, double* tau_out) {
-  const casadi_real* arg[4];
-  casadi_real* res[1];
+  const casadi_real* arg[4] = { q, qd, qdd, theta };
+  casadi_real* res[1] = { tau_out };
   casadi_int iw[1];
   casadi_real w[134];
-  arg[0] = q;
-  arg[1] = qd;
-  arg[2] = qdd;
-  arg[3] = theta;
-  res[0] = tau_out;
   return puma4_tau(arg, res, iw, w, 0);
 }
 
@@ -11663,15 +11624,10 @@ int puma4_tau_batch(long long N, const double* q, const double* qd, const double
 }
 
 int puma4_qdd_eval(const double* q, const double* qd, const double* tau, const double* theta, double* qdd_out) {
-  const casadi_real* arg[4];
-  casadi_real* res[1];
+  const casadi_real* arg[4] = { q, qd, tau, theta };
+  casadi_real* res[1] = { qdd_out };
   casadi_int iw[1];
   casadi_real w[147];
-  arg[0] = q;
-  arg[1] = qd;
-  arg[2] = tau;
-  arg[3] = theta;
-  res[0] = qdd_out;
   return puma4_qdd(arg, res, iw, w, 0);
 }
 
@@ -11689,12 +11645,10 @@ int puma4_qdd_batch(long long N, const double* q, const double* qd, const double
 }
 
 int puma4_fk_eval(const double* q, double* T_out) {
-  const casadi_real* arg[1];
-  casadi_real* res[1];
+  const casadi_real* arg[1] = { q };
+  casadi_real* res[1] = { T_out };
   casadi_int iw[1];
   casadi_real w[18];
-  arg[0] = q;
-  res[0] = T_out;
   return puma4_fk(arg, res, iw, w, 0);
 }
 
@@ -11712,12 +11666,10 @@ int puma4_fk_batch(long long N, const double* q, double* T_out) {
 }
 
 int puma4_J_eval(const double* q, double* J_out) {
-  const casadi_real* arg[1];
-  casadi_real* res[1];
+  const casadi_real* arg[1] = { q };
+  casadi_real* res[1] = { J_out };
   casadi_int iw[1];
   casadi_real w[26];
-  arg[0] = q;
-  res[0] = J_out;
   return puma4_J(arg, res, iw, w, 0);
 }
 
@@ -11735,13 +11687,10 @@ int puma4_J_batch(long long N, const double* q, double* J_out) {
 }
 
 int puma4_Jdot_eval(const double* q, const double* qd, double* Jdot_out) {
-  const casadi_real* arg[2];
-  casadi_real* res[1];
+  const casadi_real* arg[2] = { q, qd };
+  casadi_real* res[1] = { Jdot_out };
   casadi_int iw[1];
   casadi_real w[42];
-  arg[0] = q;
-  arg[1] = qd;
-  res[0] = Jdot_out;
   return puma4_Jdot(arg, res, iw, w, 0);
 }
 
@@ -11759,13 +11708,10 @@ int puma4_Jdot_batch(long long N, const double* q, const double* qd, double* Jdo
 }
 
 int puma4_Jdot_qd_eval(const double* q, const double* qd, double* Jdot_qd_out) {
-  const casadi_real* arg[2];
-  casadi_real* res[1];
+  const casadi_real* arg[2] = { q, qd };
+  casadi_real* res[1] = { Jdot_qd_out };
   casadi_int iw[1];
   casadi_real w[26];
-  arg[0] = q;
-  arg[1] = qd;
-  res[0] = Jdot_qd_out;
   return puma4_Jdot_qd(arg, res, iw, w, 0);
 }
 

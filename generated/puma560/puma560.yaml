@@ -30,7 +30,9 @@
 #     point mass at [0, 0, 0.1] m in frame 6 (the thesis gives no location; 0.1 m along z6 is just
 #     beyond the PUMA's tool flange, 56 mm from the wrist centre).
 # Notes: Table 2.2's link 3 inertia (0.066, 0.013, 0.086) violates the triangle inequality
-# (Ixx + Iyy < Izz), as AKB's data does; it is positive definite and kept as published.
+# (Ixx + Iyy < Izz), as AKB's data does; it is positive definite and kept as published
+# (`allow_triangle_violation` says so; the loader refuses such a body otherwise, as MuJoCo does
+# without `balanceinertia`). Link 1's Ixx1 = Iyy1 = 0 < Izz1 breaks it too (see above).
 # Gravity along -z0 (z0 up). Angles in degrees; theta offsets 0 (Table 2.1).
 name: puma560
 convention: modified
@@ -45,6 +47,7 @@ links:
     mass: 0.0
     com: [0, 0, 0]
     inertia: [0, 0, 0.350, 0, 0, 0]
+    allow_triangle_violation: "AKB's Ixx1 = Iyy1 = 0: only Izz1 acts about the vertical joint 1"
     armature: 1.140
     friction: {viscous: 7.50, coulomb: 25.98}
   - joint: revolute
@@ -65,6 +68,7 @@ links:
     mass: 5.80
     com: [0, -0.070, 0.014]
     inertia: [0.066, 0.013, 0.086, 0, 0, 0]
+    allow_triangle_violation: "thesis Table 2.2 as printed (AKB's link 3 data breaks it too)"
     armature: 0.830
     friction: {viscous: 4.53, coulomb: 6.364}
   - joint: revolute

@@ -7,6 +7,13 @@ chain.
 Every problem raises :class:`SpecError`, whose message names the file and the field::
 
     puma560.yaml: links[3].inertia: expected 6 numbers, got 5
+
+Beyond types and shapes: duplicate YAML keys are refused (YAML would keep the last), an
+inertia must be positive semi-definite and its principal moments must satisfy the triangle
+inequality (as for every rigid body) unless the link or payload says why not
+(``allow_triangle_violation: "reason"``), angles in radians must lie in [-2 pi, 2 pi] (degrees
+written with ``angle_unit: rad``), and an unknown key close to a missing required one is named
+as a typo.
 """
 
 from __future__ import annotations
@@ -18,15 +25,27 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import yaml
 
-from .chain import Placement
+from .placement import Placement
+from .spec_fields import ALLOW_TRIANGLE, Checks, SpecError, inertia_matrix
+from .spec_yaml import DuplicateKeyError, SpecLoader
 
-__all__ = ["SpecError", "Link", "Payload", "RobotSpec", "load_spec", "parse_spec", "UNKNOWN_NAMES"]
+__all__ = [
+    "SpecError",
+    "Link",
+    "Payload",
+    "RobotSpec",
+    "load_spec",
+    "parse_spec",
+    "inertia_matrix",
+    "UNKNOWN_NAMES",
+    "ALLOW_TRIANGLE",
+]
 
-_EXP_FLOAT = re.compile(r"[-+]?(\d+(\.\d*)?|\.\d+)[eE][-+]?\d+")
 NAME_RE = re.compile(r"^[a-z][a-z0-9_]*$")
+#: the longest robot name: it names files (`<name>_functions.casadi`), C symbols and a module
+MAX_NAME = 64
 JOINTS = ("revolute", "prismatic")
 CONVENTIONS = ("modified", "standard")
 ANGLE_UNITS = ("deg", "rad")
@@ -38,15 +57,9 @@ _TOP_REQUIRED = ("name", "convention", "angle_unit", "gravity", "links")
 _TOP_OPTIONAL = ("payload", "tool")
 _TOOL_OPTIONAL = ("xyz", "rpy")
 _LINK_REQUIRED = ("joint", "alpha", "a", "d", "theta")
-_LINK_OPTIONAL = ("mass", "com", "inertia", "armature", "friction", "unknown")
+_LINK_OPTIONAL = ("mass", "com", "inertia", "armature", "friction", "unknown", ALLOW_TRIANGLE)
 _PAYLOAD_REQUIRED = ("mass",)
-_PAYLOAD_OPTIONAL = ("com", "inertia", "unknown")
-# PSD check tolerance, relative to the largest principal moment
-_PSD_TOL = 1e-9
-
-
-class SpecError(ValueError):
-    """A robot spec is malformed. The message names the file and the field."""
+_PAYLOAD_OPTIONAL = ("com", "inertia", "unknown", ALLOW_TRIANGLE)
 
 
 @dataclass(frozen=True)
@@ -55,7 +68,8 @@ class Link:
 
     Lengths in m, angles as written in the spec (`RobotSpec.angle_unit`), mass in kg,
     `com` in the link frame (m), `inertia` = [ixx, iyy, izz, ixy, ixz, iyz] tensor entries
-    about the COM in link-frame axes (kg m^2).
+    about the COM in link-frame axes (kg m^2). `allow_triangle_violation`: the spec's reason for
+    principal moments that break the triangle inequality, else None.
     """
 
     joint: str
@@ -70,6 +84,7 @@ class Link:
     viscous: float = 0.0
     coulomb: float = 0.0
     unknown: tuple[str, ...] = ()
+    allow_triangle_violation: str | None = None
 
 
 @dataclass(frozen=True)
@@ -80,6 +95,7 @@ class Payload:
     com: tuple[float, float, float] = (0.0, 0.0, 0.0)
     inertia: tuple[float, float, float, float, float, float] = (0.0,) * 6
     unknown: tuple[str, ...] = ()
+    allow_triangle_violation: str | None = None
 
 
 @dataclass(frozen=True)
@@ -108,95 +124,6 @@ class RobotSpec:
         return math.radians(angle) if self.angle_unit == "deg" else float(angle)
 
 
-def inertia_matrix(inertia: tuple[float, ...] | np.ndarray) -> np.ndarray:
-    """[ixx, iyy, izz, ixy, ixz, iyz] tensor entries -> symmetric 3x3 tensor (kg m^2)."""
-    ixx, iyy, izz, ixy, ixz, iyz = (float(v) for v in inertia)
-    return np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
-
-
-class _Ctx:
-    """Carries the file name so every error names file and field."""
-
-    def __init__(self, source: str) -> None:
-        self.source = source
-
-    def fail(self, where: str, msg: str) -> SpecError:
-        return SpecError(f"{self.source}: {where}: {msg}" if where else f"{self.source}: {msg}")
-
-    def mapping(self, value: Any, where: str) -> dict[str, Any]:
-        if not isinstance(value, dict):
-            raise self.fail(where, f"expected a mapping, got {type(value).__name__}")
-        return value
-
-    def keys(
-        self, m: dict[str, Any], where: str, required: tuple[str, ...], optional: tuple[str, ...]
-    ) -> None:
-        for key in required:
-            if key not in m:
-                raise self.fail(f"{where}.{key}" if where else key, "missing required field")
-        for key in m:
-            if key not in required and key not in optional:
-                allowed = ", ".join(required + optional)
-                raise self.fail(
-                    f"{where}.{key}" if where else str(key), f"unknown field (allowed: {allowed})"
-                )
-
-    def number(self, value: Any, where: str) -> float:
-        # PyYAML (YAML 1.1) reads 1e-3 (no dot) as a string; YAML 1.2 and people say number
-        if isinstance(value, str) and _EXP_FLOAT.fullmatch(value.strip()):
-            value = float(value)
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.fail(where, f"expected a number, got {type(value).__name__} {value!r}")
-        if not math.isfinite(value):
-            raise self.fail(where, f"expected a finite number, got {value!r}")
-        return float(value)
-
-    def numbers(self, value: Any, where: str, count: int) -> tuple[float, ...]:
-        if not isinstance(value, (list, tuple)):
-            raise self.fail(where, f"expected {count} numbers, got {type(value).__name__}")
-        if len(value) != count:
-            raise self.fail(where, f"expected {count} numbers, got {len(value)}")
-        return tuple(self.number(v, f"{where}[{k}]") for k, v in enumerate(value))
-
-    def choice(self, value: Any, where: str, choices: tuple[str, ...], what: str) -> str:
-        if value not in choices:
-            raise self.fail(
-                where, f"unknown {what} {value!r} (expected one of {', '.join(choices)})"
-            )
-        return str(value)
-
-    def mass(self, value: Any, where: str) -> float:
-        m = self.number(value, where)
-        if m < 0:
-            raise self.fail(where, f"negative mass {m}")
-        return m
-
-    def inertia(self, value: Any, where: str) -> tuple[float, ...]:
-        vals = self.numbers(value, where, 6)
-        eig = np.linalg.eigvalsh(inertia_matrix(vals))
-        scale = max(1.0, float(np.max(np.abs(eig))))
-        if eig[0] < -_PSD_TOL * scale:
-            raise self.fail(
-                where, f"inertia is not positive semi-definite (eigenvalues {np.round(eig, 12)})"
-            )
-        return vals
-
-    def unknown(self, value: Any, where: str, allowed: tuple[str, ...]) -> tuple[str, ...]:
-        if not isinstance(value, list):
-            raise self.fail(where, f"expected a list of names, got {type(value).__name__}")
-        out = []
-        for k, name in enumerate(value):
-            if name not in allowed:
-                raise self.fail(
-                    f"{where}[{k}]",
-                    f"unknown parameter {name!r} (expected one of {', '.join(allowed)})",
-                )
-            if name in out:
-                raise self.fail(f"{where}[{k}]", f"parameter {name!r} listed twice")
-            out.append(str(name))
-        return tuple(out)
-
-
 def parse_spec(data: Any, source: str = "<string>", sha256: str = "") -> RobotSpec:
     """Validate a spec already read from YAML.
 
@@ -208,12 +135,18 @@ def parse_spec(data: Any, source: str = "<string>", sha256: str = "") -> RobotSp
     Raises:
         SpecError: naming the file and field of the first problem found.
     """
-    c = _Ctx(source)
+    c = Checks(source)
     top = c.mapping(data, "")
     c.keys(top, "", _TOP_REQUIRED, _TOP_OPTIONAL)
     name = top["name"]
     if not isinstance(name, str) or not NAME_RE.fullmatch(name):  # `$` would accept "ab\n"
         raise c.fail("name", f"bad robot name {name!r} (expected [a-z][a-z0-9_]*)")
+    if len(name) > MAX_NAME:
+        raise c.fail(
+            "name",
+            f"robot name of {len(name)} characters {name[:16]!r}...: at most {MAX_NAME} (it names "
+            "the generated files, C symbols and the Python module)",
+        )
     convention = c.choice(top["convention"], "convention", CONVENTIONS, "convention")
     angle_unit = c.choice(top["angle_unit"], "angle_unit", ANGLE_UNITS, "angle unit")
     gravity = c.numbers(top["gravity"], "gravity", 3)
@@ -238,31 +171,37 @@ def parse_spec(data: Any, source: str = "<string>", sha256: str = "") -> RobotSp
         armature = c.number(lk.get("armature", 0.0), f"{w}.armature")
         if armature < 0:
             raise c.fail(f"{w}.armature", f"negative armature {armature}")
+        allow = c.reason(lk.get(ALLOW_TRIANGLE), f"{w}.{ALLOW_TRIANGLE}")
+        inertia = c.inertia(lk.get("inertia", [0] * 6), f"{w}.inertia", f"body {i + 1}", allow)
         links.append(
             Link(
                 joint=joint,
-                alpha=c.number(lk["alpha"], f"{w}.alpha"),
+                alpha=c.angle(lk["alpha"], f"{w}.alpha", angle_unit),
                 a=c.number(lk["a"], f"{w}.a"),
                 d=c.number(lk["d"], f"{w}.d"),
-                theta=c.number(lk["theta"], f"{w}.theta"),
+                theta=c.angle(lk["theta"], f"{w}.theta", angle_unit),
                 mass=c.mass(lk.get("mass", 0.0), f"{w}.mass"),
                 com=c.numbers(lk.get("com", [0, 0, 0]), f"{w}.com", 3),  # type: ignore[arg-type]
-                inertia=c.inertia(lk.get("inertia", [0] * 6), f"{w}.inertia"),  # type: ignore[arg-type]
+                inertia=inertia,  # type: ignore[arg-type]
                 armature=armature,
                 viscous=viscous,
                 coulomb=coulomb,
                 unknown=c.unknown(lk.get("unknown", []), f"{w}.unknown", UNKNOWN_NAMES),
+                allow_triangle_violation=allow,
             )
         )
     payload = None
     if top.get("payload") is not None:
         p = c.mapping(top["payload"], "payload")
         c.keys(p, "payload", _PAYLOAD_REQUIRED, _PAYLOAD_OPTIONAL)
+        allow = c.reason(p.get(ALLOW_TRIANGLE), f"payload.{ALLOW_TRIANGLE}")
+        body = f"body {len(links) + 1} (the payload)"
         payload = Payload(
             mass=c.mass(p["mass"], "payload.mass"),
             com=c.numbers(p.get("com", [0, 0, 0]), "payload.com", 3),  # type: ignore[arg-type]
-            inertia=c.inertia(p.get("inertia", [0] * 6), "payload.inertia"),  # type: ignore[arg-type]
+            inertia=c.inertia(p.get("inertia", [0] * 6), "payload.inertia", body, allow),  # type: ignore[arg-type]
             unknown=c.unknown(p.get("unknown", []), "payload.unknown", PAYLOAD_UNKNOWN),
+            allow_triangle_violation=allow,
         )
     tool = Placement()
     if top.get("tool") is not None:
@@ -270,6 +209,8 @@ def parse_spec(data: Any, source: str = "<string>", sha256: str = "") -> RobotSp
         c.keys(t, "tool", (), _TOOL_OPTIONAL)
         xyz = c.numbers(t.get("xyz", [0, 0, 0]), "tool.xyz", 3)
         rpy = c.numbers(t.get("rpy", [0, 0, 0]), "tool.rpy", 3)
+        for k, v in enumerate(rpy):
+            c.angle(v, f"tool.rpy[{k}]", angle_unit)
         tool = Placement.xyz_rpy(xyz, rpy, angle_unit)  # type: ignore[arg-type]
     return RobotSpec(
         name=name,
@@ -292,7 +233,13 @@ def parse_spec_text(text: str, source: str = "<string>") -> RobotSpec:
 
 def _parse_bytes(raw: bytes, source: str) -> RobotSpec:
     try:
-        data = yaml.safe_load(raw)
+        data = yaml.load(raw, Loader=SpecLoader)  # a SafeLoader: plain data only
+    except DuplicateKeyError as exc:
+        field = f"{exc.where}.{exc.key}" if exc.where else exc.key
+        raise SpecError(
+            f"{source}: {field}: duplicate key {exc.key!r} at lines {exc.first} and "
+            f"{exc.second} (YAML would silently keep the last; remove one)"
+        ) from exc
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}" if mark is not None else ""
