@@ -1,0 +1,128 @@
+"""Property-based fuzzing of the spec loader (issue 7): mutated valid specs and random YAML.
+
+Whatever the input, loading either raises :class:`SpecError` whose message names the file and a
+field (``<file>: <field>: ...``, or ``<file>: line N`` for YAML syntax), or returns a spec whose
+dynamics are sound: the numeric Algorithm 2.1 (the model interface without generated code)
+matches Pinocchio built from the same spec. Never any other exception. The default suite runs a
+bounded number of examples; ``-m slow`` runs many more.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+import pytest
+import yaml
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from regdyn.model.spec import SpecError, parse_spec_text
+from regdyn.runtime.pin_model import build_model, viscous_coulomb
+from regdyn.runtime.recursive_model import RecursiveModel
+
+ROOT = Path(__file__).resolve().parent.parent
+BASES = {
+    p.stem: yaml.safe_load(p.read_text())
+    for p in (ROOT / "robots" / "planar2_load.yaml", ROOT / "tests" / "specs" / "scara_std.yaml")
+}
+SOURCE = "fuzz.yaml"
+
+VALUES = st.one_of(
+    st.none(),
+    st.booleans(),
+    st.integers(-5, 5),
+    st.floats(allow_nan=True, allow_infinity=True, width=64),
+    st.text(max_size=8),
+    st.lists(st.floats(-10, 10), max_size=7),
+    st.dictionaries(st.text(max_size=6), st.integers(-2, 2), max_size=2),
+)
+
+
+def _paths(d: Any, prefix: tuple = ()) -> list[tuple]:
+    """Every path to a value in the nested spec."""
+    out = [prefix] if prefix else []
+    if isinstance(d, dict):
+        for k, v in d.items():
+            out += _paths(v, (*prefix, k))
+    elif isinstance(d, list):
+        for i, v in enumerate(d):
+            out += _paths(v, (*prefix, i))
+    return out
+
+
+@st.composite
+def mutated(draw) -> str:
+    base = copy.deepcopy(BASES[draw(st.sampled_from(sorted(BASES)))])
+    for _ in range(draw(st.integers(1, 3))):
+        paths = _paths(base)
+        path = draw(st.sampled_from(paths))
+        parent = base
+        for k in path[:-1]:
+            parent = parent[k]
+        action = draw(st.sampled_from(("set", "delete", "add", "scale")))
+        key = path[-1]
+        if action == "set":
+            parent[key] = draw(VALUES)
+        elif action == "delete" and isinstance(parent, dict):
+            del parent[key]
+        elif action == "add" and isinstance(parent, dict):
+            parent[draw(st.text(min_size=1, max_size=8))] = draw(VALUES)
+        elif action == "scale" and isinstance(parent[key], (int, float)):
+            parent[key] = parent[key] * draw(st.sampled_from((-1.0, 0.0, 1e-9, 1e9, 3.0)))
+    return yaml.safe_dump(base, sort_keys=False)
+
+
+def _check(text: str) -> None:
+    try:
+        spec = parse_spec_text(text, source=SOURCE)
+    except SpecError as exc:
+        msg = str(exc)
+        assert msg.startswith(f"{SOURCE}: "), msg
+        assert len(msg) > len(SOURCE) + 4, msg
+        return
+    # a spec that loads has sound dynamics: Algorithm 2.1 == Pinocchio at a random state
+    model = build_model(spec)
+    data = model.createData()
+    rm = RecursiveModel(spec)
+    rng = np.random.default_rng(0)
+    q, qd, qdd = rng.uniform(-1, 1, (3, spec.n))
+    tau = pin.rnea(model, data, q, qd, qdd) + viscous_coulomb(spec, qd)
+    got = rm.tau(q, qd, qdd)
+    scale = max(1.0, float(np.abs(tau).max()))
+    assert np.isfinite(got).all() and np.abs(got - tau).max() <= 1e-8 * scale
+    assert math.isfinite(float(rm.H(q).sum()))
+
+
+FUZZ = settings(max_examples=60, deadline=None, suppress_health_check=list(HealthCheck))
+FUZZ_LONG = settings(max_examples=1500, deadline=None, suppress_health_check=list(HealthCheck))
+
+
+@FUZZ
+@given(mutated())
+def test_mutated_specs_give_spec_error_or_sound_dynamics(text):
+    _check(text)
+
+
+@FUZZ
+@given(st.text(max_size=200))
+def test_random_text_gives_spec_error_or_a_spec(text):
+    _check(text)
+
+
+@pytest.mark.slow
+@FUZZ_LONG
+@given(mutated())
+def test_mutated_specs_long(text):
+    _check(text)
+
+
+@pytest.mark.slow
+@FUZZ_LONG
+@given(st.text(alphabet=st.characters(codec="utf-8"), max_size=400))
+def test_random_text_long(text):
+    _check(text)
