@@ -34,6 +34,11 @@ DEG = 180.0 / np.pi
 STYLES = ("-", "--", "-.", ":")
 
 
+def _width(k: int) -> float:
+    """Line width of the k-th compared curve: the first widest, each later one drawn on top."""
+    return max(0.7, 2.6 - 0.6 * k)
+
+
 def _save(fig, out: Path, name: str, written: list[Path]) -> None:
     fig.tight_layout()
     path = out / name
@@ -116,7 +121,10 @@ def _error_panels(
             e = puma.err_deg(r)[:, j]
             z = r.t >= 2.0
             last = marker_last and k == len(runs) - 1
-            kw = dict(ls="none", marker="+", markevery=40, ms=5) if last else dict(ls=STYLES[k % 4])
+            # later curves thinner and on top, so none hides an earlier one (issue 7)
+            kw: dict = dict(ls=STYLES[k % 4], lw=_width(k), zorder=2 + k, alpha=0.9)
+            if last:
+                kw.update(ls="-", marker="+", markevery=250, ms=7)
             axs[0, c].plot(r.t, e, label=label, **kw)
             axs[1, c].plot(r.t[z], e[z], label=label, **kw)
         axs[0, c].set_title(f"joint {j + 1}")
@@ -133,7 +141,8 @@ def _error_panels(
 def _voltage(runs: dict, title: str, out: Path, name: str, written) -> None:
     fig, ax = plt.subplots(figsize=(8, 4))
     for k, (label, r) in enumerate(runs.items()):
-        ax.plot(r.t, puma.voltage_norm(r), ls=STYLES[k % 4], label=label)
+        v = puma.voltage_norm(r)
+        ax.plot(r.t, v, ls=STYLES[k % 4], lw=_width(k), zorder=2 + k, alpha=0.85, label=label)
     ax.set_xlabel("t (s)")
     ax.set_ylabel("|v| (V), v = 10 V tau / tau_max")
     ax.grid(alpha=0.3)
