@@ -97,14 +97,22 @@ def _theta_m2(m2: float) -> np.ndarray:
     return ctl.Unknowns.body_masses(model.theta, [1], [m2]).theta(np.array([m2]))
 
 
-def run(ctrl: ctl.Controller, sensor: ForceSensor | None = None, tau_limit=None, T=T_FINAL):
-    """One run of `ctrl` on the plant against the wall."""
+def run(ctrl: ctl.Controller, sensor: ForceSensor | None = None, tau_limit=None, T=T_FINAL,
+        plant: str = "pinocchio"):  # fmt: skip
+    """One run of `ctrl` against the wall on the Pinocchio plant (or ``plant="mujoco"``: the
+    wall a MuJoCo geom with the same stiffness, MuJoCo's own contact)."""
     _, task = _setup()
-    plant = PinocchioPlant(spec_for(ROBOT))
     wall = Wall([X_WALL, 0.0, 0.0], [1.0, 0.0, 0.0], K_f=K_F)
     qd0 = np.linalg.solve(task.J(Q0), virtual(0.0).xd)
-    return simulate(plant, ctrl, virtual, T, q0=Q0, qd0=qd0, dt_sim=DT_SIM, tau_limit=tau_limit,
-                    environment=wall.environment(plant), sensor=sensor)  # fmt: skip
+    if plant == "mujoco":
+        from regdyn.runtime.sim.mujoco_plant import MujocoPlant
+
+        mj = MujocoPlant(spec_for(ROBOT), h=DT_SIM, wall=wall)
+        return simulate(mj, ctrl, virtual, T, q0=Q0, qd0=qd0, dt_sim=DT_SIM,
+                        tau_limit=tau_limit, sensor=sensor)  # fmt: skip
+    pn = PinocchioPlant(spec_for(ROBOT))
+    return simulate(pn, ctrl, virtual, T, q0=Q0, qd0=qd0, dt_sim=DT_SIM, tau_limit=tau_limit,
+                    environment=wall.environment(pn), sensor=sensor)  # fmt: skip
 
 
 def conventional(m2: float) -> ctl.ConventionalImpedance:
@@ -283,6 +291,7 @@ def experiment(sweep: bool = True) -> Experiment:
             discriminates=bool(s.saturated > 0.0),
         ))  # fmt: skip
     ex.extra["metrics"] = {"run1": m1, "wrong": m2w, "small": m2s, **out}
+    _mujoco_check(ex, m1, out["sustained"]["a32"], peaks["sustained"])
     ex.notes.append(
         "Fig. 3.7 by a metric read after the runs (not the row's): the free-motion part alone "
         f"degrades clearly, max |x - x_t| before contact {m1.e_max_free * 1e3:.3f} mm (true m2) "
@@ -326,3 +335,29 @@ def _sensitivity(ex: Experiment, peak: float) -> None:
         holds=bool(n32 > n31),
         discriminates=bool(n31 < grid["3.1"].size),
     ))  # fmt: skip
+
+
+def _mujoco_check(ex: Experiment, m1: Metrics, m32: Metrics, peak: float) -> None:
+    """Runs 1 and 5 again on MuJoCo (wall geom of the same stiffness): the same conclusions?"""
+    r1 = run(conventional(M2_TRUE), plant="mujoco")
+    r5 = _try_mujoco(algorithm32(), _sensor(peak)[0])
+    ex.runs["MuJoCo: conventional, m2 = 1 kg"] = r1
+    a, b = metrics(r1), metrics(r5)
+    if r5 is not None:
+        ex.runs["MuJoCo: Algorithm 3.2, noise of the sustained peak"] = r5
+    ex.claims.append(Claim(
+        "(same runs on MuJoCo, not a thesis claim: do both plants tell the same story?)",
+        f"conventional, true m2: contact {a.t_contact:.3f}-{a.t_leave:.3f} s (Pinocchio "
+        f"{m1.t_contact:.3f}-{m1.t_leave:.3f}), impact peak {a.f_peak:.0f} N ({m1.f_peak:.0f}), "
+        f"sustained {a.f_sustained:.0f} N ({m1.f_sustained:.0f}), RMS |x - x_t| "
+        f"{a.e_rms * 1e3:.2f} mm ({m1.e_rms * 1e3:.2f}); Algorithm 3.2: m2_hat(2 s) "
+        f"{b.m2_end:.3f} kg ({m32.m2_end:.3f}), RMS error {b.e_rms * 1e3:.2f} mm "
+        f"({m32.e_rms * 1e3:.2f})",
+    ))  # fmt: skip
+
+
+def _try_mujoco(ctrl, sensor) -> SimResult | None:
+    try:
+        return run(ctrl, sensor, plant="mujoco")
+    except (FloatingPointError, np.linalg.LinAlgError, ctl.SingularJacobianError):
+        return None

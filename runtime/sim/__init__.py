@@ -5,6 +5,7 @@
 * :mod:`.trajectory`: desired trajectories (``t -> JointReference``);
 * :mod:`.loop`: :func:`simulate`, one arm under a sampled controller;
 * :mod:`.contact`: a stiff wall and a wrist force sensor (chapter 3);
+* :mod:`.mujoco_plant`: MuJoCo as a second plant built from the same spec (import it directly);
 * :mod:`.multi`: several arms holding one object;
 * :mod:`.result`: :class:`SimResult`, the run's arrays.
 """

@@ -31,6 +31,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from regdyn.model.spec import RobotSpec
+
 from ..control.records import JointState
 from .contact import ForceSensor
 from .plant import PinocchioPlant
@@ -38,8 +40,6 @@ from .result import SimResult
 from .trajectory import Trajectory
 
 if TYPE_CHECKING:  # pragma: no cover
-    from regdyn.model.spec import RobotSpec
-
     from ..control.base import Controller
 
 __all__ = ["PayloadChange", "SensorNoise", "Environment", "simulate"]
@@ -73,7 +73,7 @@ def _vec_or_scalar(name: str, v: Any, n: int) -> np.ndarray:
 
 
 def simulate(
-    spec: RobotSpec | PinocchioPlant,
+    spec: RobotSpec | Any,
     controller: Controller,
     trajectory: Trajectory,
     t_final: float,
@@ -94,7 +94,8 @@ def simulate(
     """Run `controller` on the true plant of `spec` for ``0 <= t <= t_final``.
 
     Args:
-        spec: robot spec with the TRUE parameters (the plant is built from it), or a plant.
+        spec: robot spec with the TRUE parameters (a Pinocchio plant is built from it), or a
+            plant (:class:`~.plant.Plant`: Pinocchio, MuJoCo).
         controller: has ``dt`` (control period, s) and ``step``.
         trajectory: t -> (q_des, qd_des, qdd_des).
         t_final: duration (s), rounded to a whole number of control periods.
@@ -143,9 +144,11 @@ def simulate(
     q_std = _vec_or_scalar("noise.q_std", noise.q_std, n) if noise else np.zeros(n)
     qd_std = _vec_or_scalar("noise.qd_std", noise.qd_std, n) if noise else np.zeros(n)
 
-    plant = spec if isinstance(spec, PinocchioPlant) else PinocchioPlant(spec, payload)
-    if isinstance(spec, PinocchioPlant) and payload is not None:
+    own = isinstance(spec, RobotSpec)
+    plant: Any = PinocchioPlant(spec, payload) if own else spec
+    if not own and payload is not None:
         plant.set_payload(payload)
+    spec = plant.spec
     changes = sorted(payload_changes, key=lambda c: c.t)
     qdes0, _, _ = trajectory(0.0)
     q = np.array(qdes0 if q0 is None else q0, dtype=float)
@@ -180,8 +183,14 @@ def simulate(
             plant.set_payload(changes[ci].payload)
             ci += 1
         # measurement: the plant's true state, then the sensors' view of it
-        w_now = None if environment is None else np.asarray(environment(plant.q, plant.qd))
-        q, qd, qdd_m = plant.sensors(tau_applied, w_now)
+        w_now: np.ndarray | None = None
+        if environment is not None:
+            w_now = np.asarray(environment(plant.q, plant.qd))
+            q, qd, qdd_m = plant.sensors(tau_applied, w_now)
+        else:  # a plant that models its own contacts reports them (MuJoCo)
+            q, qd, qdd_m = plant.sensors(tau_applied)
+            if hasattr(plant, "contact_wrench"):
+                w_now = plant.contact_wrench()
         q_m = q + q_std * rng.standard_normal(n) if noise else q.copy()
         if velocity == "difference":
             qd_m = qd.copy() if q_meas_prev is None else (q_m - q_meas_prev) / dt
@@ -217,7 +226,7 @@ def simulate(
             ("tau", tau_applied),
         ):
             out[key][k] = val
-        mass_hist[k] = plant.payload_mass
+        mass_hist[k] = getattr(plant, "payload_mass", 0.0)
         if w_now is not None:
             wrench_hist[k], reading_hist[k] = w_now, w_read
         if k == N:
