@@ -177,9 +177,14 @@ class MujocoPlant:
         k = round(h / self.h)
         if k < 1 or abs(k * self.h - h) > 1e-9 * h:
             raise ValueError(f"h: {h} s must be a multiple of the MuJoCo step {self.h} s")
+        bad = self._mj.mjtWarning.mjWARN_BADQACC
         for _ in range(k):
             self._apply(tau, wrench)
             self._mj.mj_step(self.model, self.data)
+            if self.data.warning[bad].number:  # MuJoCo resets the state instead of failing
+                raise FloatingPointError(
+                    f"MuJoCo: unstable simulation (bad qacc) at t = {self.data.time:.4f} s"
+                )
         self.q, self.qd = self.data.qpos.copy(), self.data.qvel.copy()
 
     def qdd(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray, wrench: Wrench = None):

@@ -1,0 +1,317 @@
+"""Optimal load distribution among K arms holding one object, Section 4.3.
+
+Each arm k needs ``tau_hat_k = p_hat_k + J_k^T Lambda_k f`` (4.22) to move itself (``p_hat_k``)
+and to apply its share ``Lambda_k f`` of the object's load f (m,); the shares sum to the load,
+``sum_k lambda_k = e`` (4.24), ``Lambda_k = diag(lambda_k)``. Normalized by the torque bounds,
+``p_k + Q_k lambda_k = tau_k`` with ``Q_k = B_k^-1 J_k^T diag(f)`` (4.25), the best distribution
+minimizes ``|tau|_inf``; admissible when it is <= 1 (4.26).
+
+* :func:`pnorm_distribution` (Algorithm 4.1, general K): Newton's method on the modified
+  problem (4.28)-(4.34), ``v(x) = |r + Q x|_{2p}^{2p}`` over ``x = [lambda_1; ...;
+  lambda_{K-1}]``, gradient ``2p Q^T s^{2p-1}`` and Hessian ``W^T W``, ``W = sqrt(2p(2p-1))
+  S^{p-1} Q``. Load components below ``eps`` are split equally (``1/K``) and dropped from the
+  problem (else ``diag(f)`` is singular), zero ``s_i`` rows dropped, ``H + mu I`` optional, warm
+  start from the previous solution. Beyond the thesis: a backtracking (Armijo) line search
+  keeps every step a descent step; the result says whether it was needed.
+* :func:`scalar_distribution` (Algorithm 4.2, K = 2): one factor for all components; the unique
+  real root of the odd polynomial (4.40) by bisection in an interval around the previous
+  solution, widened until it brackets the root.
+* :func:`lp_distribution` (beyond the thesis): the exact problem, ``min t`` subject to
+  ``-t <= r + Q x <= t``, a linear program, solved by SciPy's HiGHS: the reference the p-norm
+  solutions are measured against.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.optimize
+
+__all__ = [
+    "LoadProblem",
+    "Distribution",
+    "pnorm_distribution",
+    "scalar_distribution",
+    "lp_distribution",
+    "SingularLoadProblemError",
+    "objective",
+    "assemble",
+]
+
+
+class SingularLoadProblemError(np.linalg.LinAlgError, ValueError):
+    """The Newton Hessian is singular (``rank [J_1 ... J_K] < m``, (4.36)) and no ``mu`` given."""
+
+
+@dataclass(frozen=True)
+class LoadProblem:
+    """One sample's distribution problem (4.25).
+
+    Args:
+        f: (m,) the load (the object's required force, (4.20)).
+        J: per arm, (m, n_k) the gripper's Jacobian rows matching f (``J_k^T`` maps a gripper
+            force to joint torques).
+        p_hat: per arm, (n_k,) the torque for the arm's own motion (4.22).
+        b: per arm, (n_k,) positive torque bounds (4.18).
+    """
+
+    f: np.ndarray
+    J: Sequence[np.ndarray]
+    p_hat: Sequence[np.ndarray]
+    b: Sequence[np.ndarray]
+
+    def __post_init__(self) -> None:
+        f = np.asarray(self.f, dtype=float)
+        K = len(self.J)
+        if K < 2 or not (len(self.p_hat) == len(self.b) == K):
+            raise ValueError(f"J, p_hat, b: one per arm, K >= 2; got {len(self.J)}, "
+                             f"{len(self.p_hat)}, {len(self.b)}")  # fmt: skip
+        if f.ndim != 1 or not np.isfinite(f).all():
+            raise ValueError(f"f: expected a finite load vector (m,), got {f}")
+        for k, (J, p, b) in enumerate(zip(self.J, self.p_hat, self.b)):
+            J, p, b = np.asarray(J), np.asarray(p), np.asarray(b)
+            if J.shape != (f.size, p.size) or b.shape != p.shape:
+                raise ValueError(
+                    f"arm {k + 1}: J must be (m, n) = ({f.size}, {p.size}) and b (n,), got "
+                    f"J {J.shape}, p_hat {p.shape}, b {b.shape}"
+                )
+            if not (b > 0).all():
+                raise ValueError(f"b[{k}]: torque bounds must be > 0, got {b}")
+
+    @property
+    def K(self) -> int:
+        return len(self.J)
+
+    @property
+    def m(self) -> int:
+        return int(np.size(self.f))
+
+    def normalized(self, cols: np.ndarray | None = None) -> tuple[list, list]:
+        """(p_k, Q_k) of (4.25) on the load components `cols` (default all)."""
+        f = np.asarray(self.f, dtype=float)
+        cols = np.arange(f.size) if cols is None else cols
+        ps = [np.asarray(p) / np.asarray(b) for p, b in zip(self.p_hat, self.b)]
+        Qs = [(np.asarray(J)[cols].T * f[cols]) / np.asarray(b)[:, None]
+              for J, b in zip(self.J, self.b)]  # fmt: skip
+        return ps, Qs
+
+    def torques(self, lam: np.ndarray) -> list[np.ndarray]:
+        """Normalized joint torques tau_k (n_k,) of the shares lam (K, m)."""
+        ps, Qs = self.normalized()
+        return [p + Q @ l for p, Q, l in zip(ps, Qs, lam)]
+
+
+@dataclass
+class Distribution:
+    """A solution: lam (K, m) the factors (rows sum to... columns sum to 1), tau_inf per arm,
+    admissible (all <= 1), iterations, converged, line_search (a step was shortened), seconds."""
+
+    lam: np.ndarray
+    tau_inf: np.ndarray
+    iterations: int = 0
+    converged: bool = True
+    line_search: bool = False
+    seconds: float = 0.0
+    method: str = ""
+    info: dict = field(default_factory=dict)
+
+    @property
+    def admissible(self) -> bool:
+        return bool(self.tau_inf.max() <= 1.0)
+
+    @property
+    def tau_max(self) -> float:
+        return float(self.tau_inf.max())
+
+
+def assemble(ps: list, Qs: list, fixed: np.ndarray, free: np.ndarray):
+    """r, Q of (4.28) over x = [lambda_1 ... lambda_{K-1}] on the free components; the fixed
+    components carry their equal share 1/K inside r."""
+    K = len(ps)
+    m = free.size
+    r_parts, rows = [], []
+    for k in range(K):
+        Qk = Qs[k]
+        rk = ps[k] + Qk[:, fixed].sum(axis=1) / K if fixed.size else ps[k].copy()
+        Qf = Qk[:, free]
+        if k < K - 1:
+            row = np.zeros((Qf.shape[0], (K - 1) * m))
+            row[:, k * m : (k + 1) * m] = Qf
+        else:
+            rk = rk + Qf.sum(axis=1)  # p_bar_K = p_K + Q_K e (4.27)
+            row = np.hstack([-Qf] * (K - 1))
+        r_parts.append(rk)
+        rows.append(row)
+    return np.concatenate(r_parts), np.vstack(rows)
+
+
+def objective(
+    r: np.ndarray, Q: np.ndarray, x: np.ndarray, p: int
+) -> tuple[float, np.ndarray, np.ndarray]:
+    """(4.31)-(4.34): ``v = sum s_i^{2p}``, its gradient ``2p Q^T s^{2p-1}`` and Hessian
+    ``W^T W`` with ``W = sqrt(2p(2p-1)) S^{p-1} Q``, at x; rows with ``s_i = 0`` dropped."""
+    s = r + Q @ x
+    nz = s != 0.0  # (Steps 4, 5) rows with s_i = 0 do not act
+    Qn, sn = Q[nz], s[nz]
+    two_p = 2 * p
+    W = np.sqrt(two_p * (two_p - 1)) * (sn ** (p - 1))[:, None] * Qn  # (4.33)
+    return float(np.sum(sn**two_p)), two_p * Qn.T @ sn ** (two_p - 1), W.T @ W  # (4.32)
+
+
+def _split(problem: LoadProblem, eps: float) -> tuple[np.ndarray, np.ndarray]:
+    f = np.abs(np.asarray(problem.f, dtype=float))
+    return np.flatnonzero(f <= eps), np.flatnonzero(f > eps)
+
+
+def _result(problem, lam, t0, **kw) -> Distribution:
+    tau = problem.torques(lam)
+    return Distribution(lam, np.array([np.abs(t).max() for t in tau]),
+                        seconds=time.perf_counter() - t0, **kw)  # fmt: skip
+
+
+def pnorm_distribution(
+    problem: LoadProblem,
+    p: int = 6,
+    eps: float = 0.0,
+    mu: float = 0.0,
+    x0: np.ndarray | None = None,
+    tol: float = 1e-10,
+    max_iter: int = 50,
+    line_search: bool = True,
+) -> Distribution:
+    """Algorithm 4.1 for K arms: minimize ``|r + Q x|_{2p}^{2p}`` (4.30) by Newton's method.
+
+    Args:
+        problem: the sample's problem. p: the norm's half order (2p-norm). eps: threshold on
+            |f_i| (components at or below it are split equally). mu: the ``H + mu I`` variant.
+        x0: warm start, (K-1, m) factors of arms 1..K-1 (default 1/K each).
+        tol: stop when the Newton decrement ``g^T H^-1 g / v`` falls below it (scale-free).
+        line_search: backtrack when a full step does not decrease v.
+
+    Returns:
+        The :class:`Distribution` (``converged`` False when max_iter is reached: never a silent
+        wrong answer).
+
+    Raises:
+        SingularLoadProblemError: a singular Hessian with mu = 0.
+    """
+    t0 = time.perf_counter()
+    K, m = problem.K, problem.m
+    fixed, free = _split(problem, eps)
+    lam = np.full((K, m), 1.0 / K)
+    if free.size == 0:
+        return _result(problem, lam, t0, method="equal split", iterations=0)
+    ps, Qs = problem.normalized()
+    r, Q = assemble(ps, Qs, fixed, free)
+    if mu == 0 and np.linalg.matrix_rank(Q) < Q.shape[1]:
+        raise SingularLoadProblemError(
+            "the Newton Hessian is singular: rank [J_1 ... J_K] < m at this configuration "
+            "(4.36), or a load component is near zero; set eps or mu"
+        )
+    x = np.full((K - 1) * free.size, 1.0 / K)
+    if x0 is not None:
+        x = np.asarray(x0, dtype=float).reshape(K - 1, m)[:, free].ravel().copy()
+    two_p = 2 * p
+
+    def v_of(x):
+        return float(np.sum((r + Q @ x) ** two_p))
+
+    shortened, converged, steps = False, False, 0
+    v = v_of(x)
+    while steps <= max_iter:
+        _, grad, H = objective(r, Q, x, p)
+        H = H + mu * np.eye(x.size)
+        try:
+            step = np.linalg.solve(H, grad)
+        except np.linalg.LinAlgError:  # numerically singular (large p): the minimum-norm step
+            step = np.linalg.lstsq(H, grad, rcond=None)[0]
+        if grad @ step <= tol * max(v, 1e-300):
+            converged = True
+            break
+        if steps == max_iter:
+            break
+        steps += 1
+        a = 1.0
+        while True:
+            x_new = x - a * step
+            v_new = v_of(x_new)
+            if v_new < v or not line_search or a < 1e-8:
+                break
+            a *= 0.5
+            shortened = True
+        x, v = x_new, v_new
+    X = x.reshape(K - 1, free.size)
+    lam[: K - 1, free] = X
+    lam[K - 1, free] = 1.0 - X.sum(axis=0)
+    return _result(problem, lam, t0, method=f"Algorithm 4.1, p = {p}", iterations=steps,
+                   converged=converged, line_search=shortened)  # fmt: skip
+
+
+def scalar_distribution(
+    problem: LoadProblem,
+    p: int = 6,
+    center: float = 0.5,
+    width: float = 0.02,
+    tol: float = 1e-6,
+    max_iter: int = 100,
+) -> Distribution:
+    """Algorithm 4.2 (K = 2): ``lambda_1`` scalar, the root of (4.40) by bisection.
+
+    The search starts on ``[center - width/2, center + width/2]`` (the previous solution as the
+    center) and doubles the width until the derivative (4.38) changes sign; bisection then halves
+    the bracket until it is shorter than `tol`. ``iterations`` counts the bisection steps.
+    """
+    t0 = time.perf_counter()
+    if problem.K != 2:
+        raise ValueError(f"Algorithm 4.2 is for K = 2 arms, got {problem.K}")
+    ps, Qs = problem.normalized()
+    e = np.ones(problem.m)
+    r = np.concatenate((ps[0], ps[1] + Qs[1] @ e))
+    q = np.concatenate((Qs[0] @ e, -(Qs[1] @ e)))
+    two_p = 2 * p
+
+    def dv(lam1: float) -> float:  # (4.38) / 2p
+        return float(np.sum((r + lam1 * q) ** (two_p - 1) * q))
+
+    lo, hi = center - width / 2, center + width / 2
+    widenings = 0
+    while dv(lo) * dv(hi) > 0 and widenings < 60:
+        lo, hi = center - (center - lo) * 2, center + (hi - center) * 2
+        widenings += 1
+    it = 0
+    while hi - lo > tol and it < max_iter:
+        mid = 0.5 * (lo + hi)
+        if dv(lo) * dv(mid) <= 0:
+            hi = mid
+        else:
+            lo = mid
+        it += 1
+    lam1 = 0.5 * (lo + hi)
+    lam = np.vstack((np.full(problem.m, lam1), np.full(problem.m, 1.0 - lam1)))
+    return _result(problem, lam, t0, method=f"Algorithm 4.2, p = {p}", iterations=it,
+                   converged=hi - lo <= tol, info={"widenings": widenings})  # fmt: skip
+
+
+def lp_distribution(problem: LoadProblem) -> Distribution:
+    """The exact problem: minimize ``|tau|_inf`` over the factors, a linear program (HiGHS)."""
+    t0 = time.perf_counter()
+    K, m = problem.K, problem.m
+    ps, Qs = problem.normalized()
+    r, Q = assemble(ps, Qs, np.array([], dtype=int), np.arange(m))
+    N, M = Q.shape
+    # variables [x (M), t]; rows: r + Q x <= t, -(r + Q x) <= t
+    A = np.block([[Q, -np.ones((N, 1))], [-Q, -np.ones((N, 1))]])
+    bnd = np.concatenate((-r, r))
+    c = np.zeros(M + 1)
+    c[-1] = 1.0
+    res = scipy.optimize.linprog(c, A_ub=A, b_ub=bnd, bounds=[(None, None)] * (M + 1),
+                                 method="highs")  # fmt: skip
+    if not res.success:
+        return Distribution(np.full((K, m), np.nan), np.full(K, np.inf), converged=False,
+                            seconds=time.perf_counter() - t0, method="LP (HiGHS)")  # fmt: skip
+    X = res.x[:M].reshape(K - 1, m)
+    lam = np.vstack((X, 1.0 - X.sum(axis=0)))
+    return _result(problem, lam, t0, method="LP (HiGHS)", iterations=int(res.nit))

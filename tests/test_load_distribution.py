@@ -1,0 +1,126 @@
+"""Load distribution of Section 4.3: the p-norm Newton method (Algorithm 4.1, K arms), the scalar
+bisection (Algorithm 4.2) and the LP reference.
+
+* the factors sum to one per load component (4.24), for K = 2 and 3;
+* gradient and Hessian (4.32)-(4.34) == central finite differences of v (4.31);
+* as p grows the p-norm solution's |tau|_inf approaches the LP optimum, and never beats it;
+* two identical arms under the same load share it equally; one arm twice as strong takes more;
+* the threshold eps splits small components equally; bad input and a singular problem give
+  clear errors; an iteration limit gives a flagged, unconverged result.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from regdyn.runtime.control.load_distribution import (
+    LoadProblem,
+    SingularLoadProblemError,
+    assemble,
+    lp_distribution,
+    objective,
+    pnorm_distribution,
+    scalar_distribution,
+)
+
+
+def _problem(K: int = 2, m: int = 3, n: int = 3, seed: int = 0, scale_b=None) -> LoadProblem:
+    rng = np.random.default_rng(seed)
+    J = [rng.normal(size=(m, n)) for _ in range(K)]
+    p_hat = [rng.normal(size=n) * 5 for _ in range(K)]
+    b = [np.full(n, 60.0) * (1.0 if scale_b is None else scale_b[k]) for k in range(K)]
+    return LoadProblem(rng.normal(size=m) * 40 + 20, J, p_hat, b)
+
+
+@pytest.mark.parametrize("K", [2, 3])
+def test_factors_sum_to_one_and_torques_match(K):
+    pr = _problem(K=K, seed=K)
+    d = pnorm_distribution(pr, p=6)
+    assert d.converged
+    np.testing.assert_allclose(d.lam.sum(axis=0), 1.0, atol=1e-12)
+    for k, tau in enumerate(pr.torques(d.lam)):
+        direct = (pr.p_hat[k] + pr.J[k].T @ (d.lam[k] * pr.f)) / pr.b[k]  # (4.22), (4.25)
+        np.testing.assert_allclose(tau, direct, atol=1e-12)
+
+
+def test_gradient_and_hessian_match_finite_differences():
+    pr = _problem(K=3, seed=4)
+    ps, Qs = pr.normalized()
+    r, Q = assemble(ps, Qs, np.array([], dtype=int), np.arange(pr.m))
+    x = np.random.default_rng(1).uniform(0.2, 0.6, Q.shape[1])
+    v, g, H = objective(r, Q, x, 4)
+    h = 1e-6
+    E = np.eye(x.size)
+    g_fd = np.array(
+        [(objective(r, Q, x + h * e, 4)[0] - objective(r, Q, x - h * e, 4)[0]) / (2 * h) for e in E]
+    )
+    H_fd = np.array(
+        [(objective(r, Q, x + h * e, 4)[1] - objective(r, Q, x - h * e, 4)[1]) / (2 * h) for e in E]
+    )
+    np.testing.assert_allclose(g, g_fd, rtol=1e-6, atol=1e-6 * np.abs(g).max())
+    np.testing.assert_allclose(H, H_fd, rtol=1e-6, atol=1e-6 * np.abs(H).max())
+    assert v == pytest.approx(np.sum((r + Q @ x) ** 8))
+
+
+def test_large_p_approaches_the_lp_optimum():
+    for seed in range(5):
+        pr = _problem(seed=seed)
+        lp = lp_distribution(pr)
+        gaps = []
+        for p in (1, 3, 8, 20):
+            d = pnorm_distribution(pr, p=p, max_iter=200)
+            assert d.tau_max >= lp.tau_max - 1e-9  # the LP is the true optimum
+            gaps.append(d.tau_max / lp.tau_max - 1)
+        assert gaps[-1] < 0.05 and gaps[-1] <= gaps[0] + 1e-12, gaps
+
+
+def test_symmetric_arms_share_equally_and_a_stronger_arm_takes_more():
+    rng = np.random.default_rng(2)
+    J, p_hat = rng.normal(size=(3, 3)), rng.normal(size=3)
+    f = np.array([30.0, -50.0, 10.0])
+    same = LoadProblem(f, [J, J], [p_hat, p_hat], [np.full(3, 60.0)] * 2)
+    for d in (pnorm_distribution(same, p=6), scalar_distribution(same, p=6)):
+        np.testing.assert_allclose(d.lam, 0.5, atol=1e-6)
+    strong = LoadProblem(f, [J, J], [p_hat, p_hat], [np.full(3, 120.0), np.full(3, 60.0)])
+    assert (pnorm_distribution(strong, p=6).lam[0] > 0.55).all()
+
+
+def test_threshold_splits_small_components_equally():
+    pr = _problem(seed=3)
+    f = pr.f.copy()
+    f[1] = 2.0
+    pr2 = LoadProblem(f, pr.J, pr.p_hat, pr.b)
+    d = pnorm_distribution(pr2, p=6, eps=5.0)
+    assert d.lam[0, 1] == 0.5 and d.lam[1, 1] == 0.5
+    np.testing.assert_allclose(d.lam.sum(axis=0), 1.0)
+
+
+def test_scalar_algorithm_bisection_brackets_and_converges():
+    pr = _problem(seed=6)
+    d = scalar_distribution(pr, p=6, center=0.5, width=0.02, tol=1e-6)
+    bracket = 0.02 * 2 ** d.info["widenings"]
+    assert d.converged and d.iterations == int(np.ceil(np.log2(bracket / 1e-6)))
+    ps, Qs = pr.normalized()
+    e = np.ones(pr.m)
+    r = np.concatenate((ps[0], ps[1] + Qs[1] @ e))
+    q = np.concatenate((Qs[0] @ e, -(Qs[1] @ e)))
+    lam1 = d.lam[0, 0]
+    dv = lambda a: np.sum((r + a * q) ** 11 * q)  # noqa: E731
+    assert dv(lam1 - 1e-5) * dv(lam1 + 1e-5) <= 0  # (4.40) changes sign at the answer
+
+
+def test_bad_input_singular_and_unconverged():
+    pr = _problem()
+    with pytest.raises(ValueError, match=r"b\[1\]: torque bounds must be > 0"):
+        LoadProblem(pr.f, pr.J, pr.p_hat, [pr.b[0], -pr.b[1]])
+    with pytest.raises(ValueError, match="J must be"):
+        LoadProblem(np.ones(4), pr.J, pr.p_hat, pr.b)
+    zero_J = [np.zeros((3, 3)), np.zeros((3, 3))]
+    singular = LoadProblem(pr.f, zero_J, pr.p_hat, pr.b)
+    with pytest.raises(SingularLoadProblemError, match=r"rank \[J_1 ... J_K\] < m"):
+        pnorm_distribution(singular, p=6)
+    ok = pnorm_distribution(singular, p=6, mu=0.02)  # the H + mu I variant copes
+    assert ok.converged
+    d = pnorm_distribution(pr, p=10, max_iter=1)
+    assert not d.converged and d.iterations == 1
