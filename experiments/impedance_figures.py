@@ -1,4 +1,4 @@
-"""Figures 3.5-3.10 of Section 3.7 (called by ``python -m experiments.figures``)."""
+"""Figures of chapters 3 and 4 (called by ``python -m experiments.figures``)."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from regdyn.runtime.sim import SimResult
 from . import impedance as im
 from .results import Experiment
 
-__all__ = ["impedance_figures", "puma_contact_figures"]
+__all__ = ["impedance_figures", "puma_contact_figures", "load_sharing_figures"]
 
 
 def _save(fig, out: Path, name: str, written: list[Path]) -> None:
@@ -187,3 +187,75 @@ def puma_contact_figures(ex: Experiment, out: Path, written: list[Path]) -> None
     axs[-1].set_xlabel("t (s)")
     fig.suptitle("Fig. 3.16: control voltages (applied, 10 V = the torque limit)")
     _save(fig, out, "fig3_16_puma_voltages.png", written)
+
+
+def load_sharing_figures(ex: Experiment, out: Path, written: list[Path]) -> None:
+    """Figs. 4.3-4.7, 4.9-4.10 of Section 4.3.4."""
+    from . import load_sharing as ls
+
+    def four(motion, dists, title, name):
+        t = motion.t
+        fig, axs = plt.subplots(2, 2, figsize=(10, 7), sharex=True)
+        for j, lab in enumerate("xyz"[: motion.f.shape[1]]):
+            axs[0, 0].plot(t, motion.f[:, j], ("-", "--", ":")[j], label=f"f_{lab}")
+            axs[0, 1].plot(t, [d.lam[0, j] for d in dists], ("-", "--", ":")[j],
+                           label=f"lambda_1 ({lab})")  # fmt: skip
+        axs[0, 0].set_title("(a) load to distribute (N)")
+        axs[0, 1].set_title("(b) distribution factor of arm 1")
+        b = ls.bounds(motion)
+        for k in range(2):
+            tau = np.array([motion.problem(i, b).torques(d.lam)[k] for i, d in enumerate(dists)])
+            for j in range(tau.shape[1]):
+                axs[1, k].plot(t, tau[:, j], ("-", "--", ":")[j], label=f"joint {j + 1}")
+            axs[1, k].axhspan(-1, 1, color="g", alpha=0.08)
+            axs[1, k].set_title(f"({'cd'[k]}) normalized joint forces, arm {k + 1}")
+        for ax in axs.flat:
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=8)
+        for ax in axs[1]:
+            ax.set_xlabel("t (s)")
+        fig.suptitle(title)
+        _save(fig, out, name, written)
+
+    mo, sp = ex.extra["planar"], ex.extra["spatial"]
+    four(mo, ex.extra["a41"], "Fig. 4.3: load distribution by Algorithm 4.1, p = 6, eps = 15",
+         "fig4_3_alg41_p6.png")  # fmt: skip
+    four(mo, ex.extra["ls"], "Fig. 4.4: Algorithm 4.1 with p = 1 (least squares), eps = 15",
+         "fig4_4_alg41_p1.png")  # fmt: skip
+    four(mo, ex.extra["a42"], "Fig. 4.5: load distribution by Algorithm 4.2 (scalar), p = 6",
+         "fig4_5_alg42_p6.png")  # fmt: skip
+    fig, ax = plt.subplots(figsize=(8, 4))
+    cases = (("a41", "Algorithm 4.1, p = 6"), ("ls", "p = 1"), ("a42", "Algorithm 4.2, p = 6"),
+             ("lp", "LP optimum"))  # fmt: skip
+    for k, (key, lab) in enumerate(cases):
+        ax.plot(mo.t, [d.tau_max for d in ex.extra[key]], ("-", "--", "-.", ":")[k], label=lab)
+    ax.axhline(1.0, color="r", lw=0.8)
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("|tau|_inf (normalized)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title("Fig. 4.6: |tau|_inf for the three cases (and the LP optimum)")
+    _save(fig, out, "fig4_6_norms.png", written)
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for k in range(2):
+        ax.plot(mo.t, [d.tau_inf[k] for d in ex.extra["heavy"]], ("-", "--")[k],
+                label=f"arm {k + 1}")  # fmt: skip
+    ax.axhline(1.0, color="r", lw=0.8)
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("|tau_k|_inf")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    ax.set_title("Fig. 4.7: Algorithm 4.1, p = 6, eps = 15, plate 5.5 kg")
+    _save(fig, out, "fig4_7_heavy_plate.png", written)
+    four(sp, ex.extra["s41"], "Fig. 4.9: spatial arms, Algorithm 4.1 with p = 6 and mu = 0.02",
+         "fig4_9_spatial_alg41.png")  # fmt: skip
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for k in range(2):
+        ax.plot(sp.t, [d.tau_inf[k] for d in ex.extra["s41"]], ("-", "--")[k], label=f"arm {k + 1}")
+    ax.axhline(1.0, color="r", lw=0.8)
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("|tau_k|_inf")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    ax.set_title("Fig. 4.10: |tau_1|_inf and |tau_2|_inf, spatial arms")
+    _save(fig, out, "fig4_10_spatial_norms.png", written)

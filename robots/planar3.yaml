@@ -15,6 +15,7 @@
 #   - modified DH, z out of the plane, joint angles from the x-axis; base y-axis up, so
 #     gravity = [0, -9.81, 0] ("the third link ... kept vertical to the ground").
 name: planar3
+tool: {xyz: [0.5, 0, 0]}  # the gripper at the end of link 3 (length 0.5 m)
 convention: modified
 angle_unit: deg
 gravity: [0, -9.81, 0]
