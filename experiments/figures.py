@@ -24,9 +24,17 @@ matplotlib.use(os.environ.get("MPLBACKEND", "Agg"))
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from . import case_study, impedance, load_sharing, puma, puma_contact  # noqa: E402
+from . import (  # noqa: E402
+    case_study,
+    coordination,
+    impedance,
+    load_sharing,
+    puma,
+    puma_contact,
+)
 from .common import FIGURES, ROOT  # noqa: E402
 from .impedance_figures import (  # noqa: E402
+    coordination_figures,
     impedance_figures,
     load_sharing_figures,
     puma_contact_figures,
@@ -354,6 +362,7 @@ RUNNERS: dict[str, tuple[Callable[[], Experiment], Callable]] = {
     "impedance": (impedance.experiment, impedance_figures),
     "puma_contact": (puma_contact.experiment, puma_contact_figures),
     "load_sharing": (load_sharing.experiment, load_sharing_figures),
+    "coordination": (coordination.experiment, coordination_figures),
 }
 
 

@@ -13,7 +13,12 @@ from regdyn.runtime.sim import SimResult
 from . import impedance as im
 from .results import Experiment
 
-__all__ = ["impedance_figures", "puma_contact_figures", "load_sharing_figures"]
+__all__ = [
+    "impedance_figures",
+    "puma_contact_figures",
+    "load_sharing_figures",
+    "coordination_figures",
+]
 
 
 def _save(fig, out: Path, name: str, written: list[Path]) -> None:
@@ -259,3 +264,50 @@ def load_sharing_figures(ex: Experiment, out: Path, written: list[Path]) -> None
     ax.legend()
     ax.set_title("Fig. 4.10: |tau_1|_inf and |tau_2|_inf, spatial arms")
     _save(fig, out, "fig4_10_spatial_norms.png", written)
+
+
+def coordination_figures(ex: Experiment, out: Path, written: list[Path]) -> None:
+    """Figs. 4.12 (the proposed scheme) and 4.13 (internal forces of the three schemes)."""
+    from . import coordination as co
+
+    runs = ex.extra["runs"]
+    res, coord = runs["proposed"]
+    ref = np.array([co.object_path(t).x for t in res.t])
+    fig, axs = plt.subplots(2, 2, figsize=(10, 7))
+    axs[0, 0].plot(ref[:, 0], ref[:, 1], "--", label="desired")
+    axs[0, 0].plot(res.p[:, 0], res.p[:, 1], "-", label="actual")
+    axs[0, 0].set_title("(a) object tracking (m)")
+    axs[0, 0].set_aspect("equal")
+    axs[0, 1].plot(res.t, 1e3 * (res.p[:, 0] - ref[:, 0]), "-", label="x")
+    axs[0, 1].plot(res.t, 1e3 * (res.p[:, 1] - ref[:, 1]), "--", label="y")
+    axs[0, 1].set_title("(b) object tracking error (mm)")
+    lam = np.array(coord.log["lam"])
+    axs[1, 0].plot(res.t, lam[:, 0], "-", label="lambda_1 (x)")
+    axs[1, 0].plot(res.t, lam[:, 1], "--", label="lambda_1 (y)")
+    axs[1, 0].plot(res.t, 1 - lam[:, 1], ":", label="lambda_2 (y)")
+    axs[1, 0].set_title("(c, d) load sharing")
+    for k, arm in enumerate(coord.arms):
+        des = np.array([arm.desired(co.object_path(t)).x[:2] for t in res.t])
+        act = np.array([arm.task.x(q)[:2] for q in res.q[k]])
+        axs[1, 1].plot(res.t, 1e3 * np.linalg.norm(act - des, axis=1), ("-", "--")[k],
+                       label=f"arm {k + 1}")  # fmt: skip
+    axs[1, 1].set_title("(f, h) gripper tracking error (mm)")
+    for ax in axs.flat:
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    for ax in (axs[0, 1], axs[1, 0], axs[1, 1]):
+        ax.set_xlabel("t (s)")
+    fig.suptitle("Fig. 4.12: coordination results, proposed two-level scheme (10 kg plate)")
+    _save(fig, out, "fig4_12_coordination.png", written)
+    fig, axs = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+    for ax, (name, (r, _)) in zip(axs, runs.items()):
+        f = np.array([0.5 * (w1[:2] - w2[:2]) for w1, w2 in zip(r.wrench[0], r.wrench[1])])
+        ax.plot(r.t, f[:, 0], "-", label="x")
+        ax.plot(r.t, f[:, 1], "--", label="y")
+        ax.set_title(f"internal force, {name} (object stiffness 1000 N/m)")
+        ax.set_ylabel("N")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    axs[-1].set_xlabel("t (s)")
+    fig.suptitle("Fig. 4.13: internal force comparison")
+    _save(fig, out, "fig4_13_internal_forces.png", written)

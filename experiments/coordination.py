@@ -1,0 +1,162 @@
+"""Section 4.4.2: two planar arms carrying a 10 kg plate along the upper half circle in 1 s,
+the proposed two-level scheme against master-slave and parallel control (Figs. 4.12, 4.13).
+
+Plant: two ``planar3`` arms (Pinocchio) and the plate (:class:`regdyn.runtime.sim.multi`
+RigidObject) held at its ends by grasp springs of the thesis's object stiffness 1000 N/m, all
+integrated together; controllers on the generated code (:mod:`regdyn.runtime.control.coordination`).
+
+Chosen here, before any run (the same for the three schemes):
+
+* geometry as Section 4.3.4's (``experiments.load_sharing``): bases (0, 0), (2, 0); plate 0.5 m
+  wide, centre on the upper half circle r = 0.3 m about (1.0, 0.6), quintic in 1 s, third links
+  vertical down; the plate's rotational inertia 0.21 kg m^2 (a 10 kg, 0.5 m bar);
+* grasps: 1000 N/m and 20 N s/m per grasp point (translation), none in rotation (the two
+  points hold the plate's angle);
+* control at 1 kHz, RK4 0.25 ms; task-level gains Kp = 900, Kv = 60 (critical, 30 rad/s);
+  object level Kop = 400, Kov = 40; Algorithm 4.1 with p = 6, eps = 5 N, bounds by Section
+  4.3.4's rule for this plate (the peak torques of each arm carrying half of 1.05 x 10 kg);
+* internal force: ``(f_1 - f_2) / 2`` of the two grasp forces on the plate, norm (N); the claim's
+  metrics are its peak and RMS over the run.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from regdyn.runtime import control as ctl
+from regdyn.runtime.control import TaskReference
+from regdyn.runtime.control.coordination import Arm, MasterSlave, ParallelControl, TwoLevel
+from regdyn.runtime.sim import PinocchioPlant
+from regdyn.runtime.sim.multi import ArmsAndObject, Grasp, RigidObject, simulate_arms
+
+from . import load_sharing as ls
+from .common import model_for, rms
+from .results import Claim, Experiment
+
+__all__ = ["experiment", "object_path"]
+
+MASS, I_Z = 10.0, 0.21
+K_GRASP, D_GRASP = 1000.0, 20.0
+DT, SUBSTEPS, T_FINAL = 1e-3, 4, 1.0
+CHOSEN = {
+    "coordination set-up": "Section 4.3.4's arms and path; 10 kg plate, I = 0.21 kg m^2; grasps "
+    "1000 N/m, 20 N s/m",
+    "coordination gains": "1 kHz; arms Kp = 900, Kv = 60; object Kop = 400, Kov = 40; "
+    "Algorithm 4.1 p = 6, eps = 5 N",
+}
+
+
+def object_path(t: float) -> TaskReference:
+    s, sd, sdd = ls._quintic(t)
+    a, ad, add = math.pi * s, math.pi * sd, math.pi * sdd
+    c, sn = math.cos(a), math.sin(a)
+    r = ls.RADIUS
+    return TaskReference(
+        ls.CENTER + r * np.array([c, sn]),
+        r * ad * np.array([-sn, c]),
+        r * (add * np.array([-sn, c]) - ad * ad * np.array([c, sn])),
+    )
+
+
+def _arms() -> list[Arm]:
+    model = model_for("planar3")
+    b = ls.bounds(ls.planar_motion(MASS))  # the 4.3.4 rule with M_REF = 5.25 kg ...
+    b = [bk * (1.05 * MASS / ls.M_REF) for bk in b]  # ... rescaled to this plate
+    arms = []
+    task = ctl.TaskSpace(model, ("x", "y", "rz"))
+    for k, side in enumerate((-1, 1)):
+        offset = np.array([side * ls.PLATE_HALF, 0.0])
+        arms.append(Arm(model, task, ls.BASES_PLANAR[k], offset, -math.pi / 2, 900.0, 60.0, b[k]))
+    return arms
+
+
+def _system(arms: list[Arm]) -> ArmsAndObject:
+    plants, bases, grasps = [], [], []
+    ref = object_path(0.0)
+    for arm, q0 in zip(arms, ([0.2, 1.6, -3.4], [2.9, -1.6, -2.87])):
+        plant = PinocchioPlant(model_for("planar3").spec)
+        q = ls._ik(arm.task, arm.desired(ref).x, np.array(q0))
+        plant.reset(q, np.zeros(3))
+        plants.append(plant)
+        base = np.eye(4)
+        base[:2, 3] = arm.base
+        bases.append(base)
+        Tg = np.eye(4)
+        Tg[:2, 3] = arm.offset
+        Tg[:3, :3] = plant.tool_pose(q)[:3, :3]
+        grasps.append(Grasp(Tg, k_lin=K_GRASP, d_lin=D_GRASP, k_rot=0.0, d_rot=0.0))
+    obj = RigidObject(MASS, (1e-3, 1e-3, I_Z), gravity=(0.0, -9.81, 0.0))
+    system = ArmsAndObject(plants, bases, obj, grasps)
+    system.grasp_at_rest()
+    return system
+
+
+def run(scheme: str, eps: float = 5.0):
+    arms = _arms()
+    system = _system(arms)
+    make = {
+        "proposed": lambda: TwoLevel(arms, MASS, object_path, DT, eps=eps),
+        "master-slave": lambda: MasterSlave(arms, MASS, object_path, DT),
+        "parallel": lambda: ParallelControl(arms, MASS, object_path, DT),
+    }
+    coordinator = make[scheme]()
+    res = simulate_arms(system, coordinator, T_FINAL, substeps=SUBSTEPS)
+    return res, coordinator
+
+
+def _internal(res) -> np.ndarray:
+    return np.array([np.linalg.norm(0.5 * (w1[:2] - w2[:2]))
+                     for w1, w2 in zip(res.wrench[0], res.wrench[1])])  # fmt: skip
+
+
+def experiment() -> Experiment:
+    ex = Experiment("coordination", "4.4.2 (Figs. 4.12, 4.13)", chosen=dict(CHOSEN))
+    out = {}
+    for name in ("proposed", "master-slave", "parallel"):
+        res, coord = run(name)
+        out[name] = (res, coord)
+    equal, _ = run("proposed", eps=1e9)  # control: the two-level scheme with equal shares
+    ex.extra["runs"] = out
+    fint = {k: _internal(r) for k, (r, _) in out.items()}
+    f_eq = _internal(equal)
+    peak = {k: float(v.max()) for k, v in fint.items()}
+    rmsv = {k: float(rms(v)) for k, v in fint.items()}
+    wins = all(peak["proposed"] < peak[k] and rmsv["proposed"] < rmsv[k]
+               for k in ("master-slave", "parallel"))  # fmt: skip
+    eq_wins = all(
+        f_eq.max() < peak[k] and rms(f_eq) < rmsv[k] for k in ("master-slave", "parallel")
+    )
+    ex.claims.append(Claim(
+        "Fig. 4.13: the proposed scheme gives the lowest internal forces (object stiffness 1000)",
+        "internal force peak / RMS (N): " + "; ".join(f"{k} {peak[k]:.2f} / {rmsv[k]:.2f}"
+                                                        for k in peak)
+        + f"; control, the two-level scheme with equal shares: {f_eq.max():.2f} / "
+        f"{rms(f_eq):.2f}",
+        holds=bool(wins), discriminates=bool(not eq_wins),
+    ))  # fmt: skip
+    res = out["proposed"][0]
+    ref = np.array([object_path(t).x for t in res.t])
+    e_obj = np.linalg.norm(res.p[:, :2] - ref, axis=1)
+    ex.claims.append(Claim(
+        "Fig. 4.12: the proposed scheme tracks the object and both arms satisfactorily "
+        "(read: object error < 10 mm)",
+        f"object tracking error max {1e3 * e_obj.max():.2f} mm, RMS {1e3 * rms(e_obj):.2f} mm; "
+        + "; ".join(f"{k}: object max {1e3 * np.linalg.norm(r.p[:, :2] - ref, axis=1).max():.2f} mm"
+                    for k, (r, _) in out.items() if k != "proposed"),
+        holds=bool(e_obj.max() < 0.01),
+        discriminates=bool(all(np.linalg.norm(r.p[:, :2] - ref, axis=1).max() >= 0.01
+                               for k, (r, _) in out.items() if k != "proposed")),
+    ))  # fmt: skip
+    sag = MASS * 9.81 / (2 * K_GRASP)
+    ex.notes.append(
+        f"The grasps' compliance (1000 N/m each) lets the plate hang ~{1e3 * sag:.0f} mm below "
+        "the grippers under its weight, so no scheme tracks the object within centimetres. The "
+        "internal force of the proposed scheme comes from the distribution, not from the "
+        "object-level loop: the same two-level scheme with equal shares (the control row) "
+        "stays near master-slave's level, while Algorithm 4.1's unequal shares, fed forward to "
+        "two arms that also position-track their nominal gripper paths, are taken up by the "
+        "compliant grasps as squeeze."
+    )
+    return ex
