@@ -42,3 +42,38 @@ def test_impedance_runs_contact_the_wall_and_stay_bounded():
     sensor, _ = im._sensor(m.f_sustained)
     r32 = im.run(im.algorithm32(), sensor, T=1.3)
     assert np.isfinite(r32.q).all() and im.metrics(r32).e_max < im.ACCEPTABLE_M
+
+
+def test_load_sharing_along_the_planar_motion():
+    """Section 4.3.4's set-up: the factors sum to one at every sample, Algorithm 4.1 is never
+    better than the LP optimum, and p = 6 is admissible where the bounds' rule says it should be
+    (half of 5.25 kg each is within the bounds, so 5 kg optimally shared must be)."""
+    from experiments import load_sharing as ls
+
+    mo = ls.planar_motion()
+    a41 = ls.solve_along(mo, "newton", p=6, eps=15.0)
+    lp = ls.solve_along(mo, "lp")
+    for d, ref in zip(a41, lp):
+        assert np.allclose(d.lam.sum(axis=0), 1.0)
+        assert d.converged and d.tau_max >= ref.tau_max - 1e-9
+    assert max(d.tau_max for d in a41) <= 1.0
+
+
+def test_coordination_schemes_run_bounded():
+    from experiments import coordination as co
+    from regdyn.runtime.control.coordination import internal_force
+
+    assert np.array_equal(internal_force([np.ones(6), np.ones(6)]), np.zeros(2))
+    for name in ("proposed", "parallel"):
+        arms = co._arms()
+        system = co._system(arms)
+        make = co.TwoLevel if name == "proposed" else co.ParallelControl
+        coord = make(arms, co.MASS, co.object_path, co.DT)
+        res = co.simulate_arms(system, coord, 0.2, substeps=co.SUBSTEPS)
+        assert np.isfinite(res.p).all()
+        sag = co.MASS * 9.81 / (2 * co.K_GRASP)
+        ref = np.array([co.object_path(t).x for t in res.t])
+        assert np.abs(res.p[:, :2] - ref).max() < 3 * sag  # compliance-limited, bounded
+        if name == "proposed":  # one distribution per sample, finite shares
+            lam = np.array(coord.log["lam"])
+            assert lam.shape == (len(res.t), 2) and np.isfinite(lam).all()

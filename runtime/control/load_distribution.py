@@ -166,8 +166,9 @@ def _split(problem: LoadProblem, eps: float) -> tuple[np.ndarray, np.ndarray]:
     return np.flatnonzero(f <= eps), np.flatnonzero(f > eps)
 
 
-def _result(problem, lam, t0, **kw) -> Distribution:
-    tau = problem.torques(lam)
+def _result(problem, lam, t0, normalized=None, **kw) -> Distribution:
+    ps, Qs = problem.normalized() if normalized is None else normalized
+    tau = [p + Q @ lk for p, Q, lk in zip(ps, Qs, lam)]
     return Distribution(lam, np.array([np.abs(t).max() for t in tau]),
                         seconds=time.perf_counter() - t0, **kw)  # fmt: skip
 
@@ -206,11 +207,6 @@ def pnorm_distribution(
         return _result(problem, lam, t0, method="equal split", iterations=0)
     ps, Qs = problem.normalized()
     r, Q = assemble(ps, Qs, fixed, free)
-    if mu == 0 and np.linalg.matrix_rank(Q) < Q.shape[1]:
-        raise SingularLoadProblemError(
-            "the Newton Hessian is singular: rank [J_1 ... J_K] < m at this configuration "
-            "(4.36), or a load component is near zero; set eps or mu"
-        )
     x = np.full((K - 1) * free.size, 1.0 / K)
     if x0 is not None:
         x = np.asarray(x0, dtype=float).reshape(K - 1, m)[:, free].ravel().copy()
@@ -226,8 +222,15 @@ def pnorm_distribution(
         H = H + mu * np.eye(x.size)
         try:
             step = np.linalg.solve(H, grad)
-        except np.linalg.LinAlgError:  # numerically singular (large p): the minimum-norm step
-            step = np.linalg.lstsq(H, grad, rcond=None)[0]
+        except np.linalg.LinAlgError:
+            step = np.full_like(x, np.nan)
+        if not np.isfinite(step).all():
+            if mu == 0 and np.linalg.matrix_rank(Q) < Q.shape[1]:  # structurally singular
+                raise SingularLoadProblemError(
+                    "the Newton Hessian is singular: rank [J_1 ... J_K] < m at this "
+                    "configuration (4.36), or a load component is near zero; set eps or mu"
+                )
+            step = np.linalg.lstsq(H, grad, rcond=None)[0]  # numerically (large p)
         if grad @ step <= tol * max(v, 1e-300):
             converged = True
             break
@@ -246,7 +249,7 @@ def pnorm_distribution(
     X = x.reshape(K - 1, free.size)
     lam[: K - 1, free] = X
     lam[K - 1, free] = 1.0 - X.sum(axis=0)
-    return _result(problem, lam, t0, method=f"Algorithm 4.1, p = {p}", iterations=steps,
+    return _result(problem, lam, t0, (ps, Qs), method=f"Algorithm 4.1, p = {p}", iterations=steps,
                    converged=converged, line_search=shortened)  # fmt: skip
 
 
