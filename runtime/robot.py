@@ -168,7 +168,18 @@ class Robot:
         # an extension generated before outputs were checked in C returns non-finite ones
         checked = fast is not None and getattr(self._ext, "checks_outputs", 0) == 1
 
-        def call(*args: Any, theta: Any = None) -> np.ndarray:
+        def finish(r: np.ndarray | None, args: tuple) -> np.ndarray:
+            """The converting path when the fast one declined; outputs checked."""
+            if r is not None and checked:
+                return r  # finite: checked in C
+            if r is None:
+                r = slow(*args)
+            if not _all_finite(r):  # the inputs are finite here
+                raise self._non_finite(s, r, args)
+            return r
+
+        def general(args: tuple, theta: Any) -> tuple:
+            """The argument tuple of any accepted call form (theta by position, None, keyword)."""
             if has_theta:
                 if len(args) == k - 1:
                     args = (*args, theta0 if theta is None else theta)
@@ -182,14 +193,34 @@ class Robot:
                 raise TypeError(
                     f"{where}() takes {k} arguments ({', '.join(names)}), got {len(args)}"
                 )
-            r = fast(*args) if fast is not None else None
-            if r is not None and checked:
-                return r  # finite: checked in C
-            if r is None:
-                r = slow(*args)
-            if not _all_finite(r):  # the inputs are finite here
-                raise self._non_finite(s, r, args)
-            return r
+            return args
+
+        # the common call forms go straight to the extension: every Python operation on this
+        # path costs ~0.05 us against ~0.3 us of arithmetic (tau of the PUMA 560)
+        if fast is not None and checked and has_theta:
+
+            def call(*args: Any, theta: Any = None) -> np.ndarray:
+                if len(args) == k - 1:
+                    r = fast(*args, theta0 if theta is None else theta)
+                    if r is not None:
+                        return r
+                args = general(args, theta)
+                return finish(fast(*args), args)
+
+        elif fast is not None and checked:
+
+            def call(*args: Any, theta: Any = None) -> np.ndarray:
+                r = fast(*args)
+                if r is not None and theta is None:
+                    return r
+                args = general(args, theta)
+                return finish(fast(*args), args)
+
+        else:
+
+            def call(*args: Any, theta: Any = None) -> np.ndarray:
+                args = general(args, theta)
+                return finish(fast(*args) if fast is not None else None, args)
 
         params = [inspect.Parameter(nm, inspect.Parameter.POSITIONAL_OR_KEYWORD) for nm in names]
         if has_theta:
