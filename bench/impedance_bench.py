@@ -10,14 +10,13 @@ needed < 3 ms). Merged into bench/results.json under "impedance".
 from __future__ import annotations
 
 import json
-import time
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
 import regdyn
+from experiments.timing import median_us
 from regdyn.runtime import control as ctl
 from regdyn.runtime.control import JointState, TaskReference
 from regdyn.runtime.pin_model import build_model
@@ -26,17 +25,6 @@ from regdyn.runtime.sim import PinocchioPlant, Wall
 ROOT = Path(__file__).resolve().parent.parent
 THESIS_STEP_US = 3000.0
 TARGET_US = 15.0
-
-
-def _median_us(fn: Callable[[], object], n: int = 2000, repeats: int = 7) -> float:
-    fn()
-    best = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        for _ in range(n):
-            fn()
-        best.append((time.perf_counter() - t0) / n * 1e6)
-    return float(np.median(best))
 
 
 def laws(name: str, rows: tuple[str, ...], q: np.ndarray) -> dict[str, float]:
@@ -66,11 +54,11 @@ def laws(name: str, rows: tuple[str, ...], q: np.ndarray) -> dict[str, float]:
     out = {}
     for label, mk in make.items():
         c = mk()
-        out[label] = _median_us(lambda c=c: c.step(state, ref, w), n=1000)
+        out[label] = median_us(lambda c=c: c.step(state, ref, w), n=1000)
         c.log = {k: [] for k in c.log}
     model = build_model(robot.spec)
     data = model.createData()
-    out["Pinocchio rnea (yardstick)"] = _median_us(lambda: pin.rnea(model, data, q, qd, qdd))
+    out["Pinocchio rnea (yardstick)"] = median_us(lambda: pin.rnea(model, data, q, qd, qdd))
     return out
 
 
@@ -83,8 +71,8 @@ def plant_steps() -> dict[str, float]:
     env = wall.environment(plant)
     qd, tau = np.zeros(3), np.zeros(3)
     return {
-        "RK4 step, free": _median_us(lambda: plant.rk4(q, qd, tau, 2.5e-4), n=500),
-        "RK4 step, in contact (wall wrench at each stage)": _median_us(
+        "RK4 step, free": median_us(lambda: plant.rk4(q, qd, tau, 2.5e-4), n=500),
+        "RK4 step, in contact (wall wrench at each stage)": median_us(
             lambda: plant.rk4(q, qd, tau, 2.5e-4, env), n=500
         ),
     }

@@ -30,6 +30,7 @@ __all__ = [
     "theta_with_payload_mass",
     "settling_time",
     "rms",
+    "save_figure",
 ]
 
 
@@ -86,3 +87,14 @@ def settling_time(t: np.ndarray, err: np.ndarray, tol: float) -> float:
 def rms(x: np.ndarray, axis: int = 0) -> Any:
     """Root mean square along `axis`."""
     return np.sqrt(np.mean(np.square(x), axis=axis))
+
+
+def save_figure(fig: Any, out: Path, name: str, written: list[Path]) -> None:
+    """Write `fig` as `out/name` (PNG, 110 dpi), close it, and note the path in `written`."""
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    path = out / name
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    written.append(path)

@@ -33,6 +33,7 @@ from . import (  # noqa: E402
     puma_contact,
 )
 from .common import FIGURES, ROOT  # noqa: E402
+from .common import save_figure as _save  # noqa: E402
 from .impedance_figures import (  # noqa: E402
     coordination_figures,
     impedance_figures,
@@ -49,14 +50,6 @@ STYLES = ("-", "--", "-.", ":")
 def _width(k: int) -> float:
     """Line width of the k-th compared curve: the first widest, each later one drawn on top."""
     return max(0.7, 2.6 - 0.6 * k)
-
-
-def _save(fig, out: Path, name: str, written: list[Path]) -> None:
-    fig.tight_layout()
-    path = out / name
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    written.append(path)
 
 
 # ---------------------------------------------------------------------------------------------

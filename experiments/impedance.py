@@ -350,9 +350,14 @@ def _mujoco_check(ex: Experiment, m1: Metrics, m32: Metrics, peak: float) -> Non
         f"conventional, true m2: contact {a.t_contact:.3f}-{a.t_leave:.3f} s (Pinocchio "
         f"{m1.t_contact:.3f}-{m1.t_leave:.3f}), impact peak {a.f_peak:.0f} N ({m1.f_peak:.0f}), "
         f"sustained {a.f_sustained:.0f} N ({m1.f_sustained:.0f}), RMS |x - x_t| "
-        f"{a.e_rms * 1e3:.2f} mm ({m1.e_rms * 1e3:.2f}); Algorithm 3.2: m2_hat(2 s) "
-        f"{b.m2_end:.3f} kg ({m32.m2_end:.3f}), RMS error {b.e_rms * 1e3:.2f} mm "
-        f"({m32.e_rms * 1e3:.2f})",
+        f"{a.e_rms * 1e3:.2f} mm ({m1.e_rms * 1e3:.2f}); Algorithm 3.2: "
+        + (
+            f"m2_hat(2 s) {b.m2_end:.3f} kg ({m32.m2_end:.3f}), RMS error {b.e_rms * 1e3:.2f} mm "
+            f"({m32.e_rms * 1e3:.2f})"
+            if r5 is not None
+            else "diverged on MuJoCo at the impact (its stiffer impact spike, ~1.9 kN, drives "
+            f"the noisy adaptive loop unstable); on Pinocchio m2_hat(2 s) {m32.m2_end:.3f} kg"
+        ),
     ))  # fmt: skip
 
 

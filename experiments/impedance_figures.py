@@ -11,6 +11,7 @@ import numpy as np
 from regdyn.runtime.sim import SimResult
 
 from . import impedance as im
+from .common import save_figure as _save
 from .results import Experiment
 
 __all__ = [
@@ -19,14 +20,6 @@ __all__ = [
     "load_sharing_figures",
     "coordination_figures",
 ]
-
-
-def _save(fig, out: Path, name: str, written: list[Path]) -> None:
-    fig.tight_layout()
-    path = out / name
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    written.append(path)
 
 
 def _panels(r: SimResult, title: str, second: str, out: Path, name: str, written) -> None:
@@ -194,6 +187,20 @@ def puma_contact_figures(ex: Experiment, out: Path, written: list[Path]) -> None
     _save(fig, out, "fig3_16_puma_voltages.png", written)
 
 
+def _arm_norms(t, dists, title: str, out: Path, name: str, written: list[Path]) -> None:
+    """|tau_k|_inf of both arms over time, the admissibility line at 1."""
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for k in range(2):
+        ax.plot(t, [d.tau_inf[k] for d in dists], ("-", "--")[k], label=f"arm {k + 1}")
+    ax.axhline(1.0, color="r", lw=0.8)
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("|tau_k|_inf")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    ax.set_title(title)
+    _save(fig, out, name, written)
+
+
 def load_sharing_figures(ex: Experiment, out: Path, written: list[Path]) -> None:
     """Figs. 4.3-4.7, 4.9-4.10 of Section 4.3.4."""
     from . import load_sharing as ls
@@ -241,29 +248,12 @@ def load_sharing_figures(ex: Experiment, out: Path, written: list[Path]) -> None
     ax.legend(fontsize=8)
     ax.set_title("Fig. 4.6: |tau|_inf for the three cases (and the LP optimum)")
     _save(fig, out, "fig4_6_norms.png", written)
-    fig, ax = plt.subplots(figsize=(8, 4))
-    for k in range(2):
-        ax.plot(mo.t, [d.tau_inf[k] for d in ex.extra["heavy"]], ("-", "--")[k],
-                label=f"arm {k + 1}")  # fmt: skip
-    ax.axhline(1.0, color="r", lw=0.8)
-    ax.set_xlabel("t (s)")
-    ax.set_ylabel("|tau_k|_inf")
-    ax.grid(alpha=0.3)
-    ax.legend()
-    ax.set_title("Fig. 4.7: Algorithm 4.1, p = 6, eps = 15, plate 5.5 kg")
-    _save(fig, out, "fig4_7_heavy_plate.png", written)
+    _arm_norms(mo.t, ex.extra["heavy"], "Fig. 4.7: Algorithm 4.1, p = 6, eps = 15, plate 5.5 kg",
+               out, "fig4_7_heavy_plate.png", written)  # fmt: skip
     four(sp, ex.extra["s41"], "Fig. 4.9: spatial arms, Algorithm 4.1 with p = 6 and mu = 0.02",
          "fig4_9_spatial_alg41.png")  # fmt: skip
-    fig, ax = plt.subplots(figsize=(8, 4))
-    for k in range(2):
-        ax.plot(sp.t, [d.tau_inf[k] for d in ex.extra["s41"]], ("-", "--")[k], label=f"arm {k + 1}")
-    ax.axhline(1.0, color="r", lw=0.8)
-    ax.set_xlabel("t (s)")
-    ax.set_ylabel("|tau_k|_inf")
-    ax.grid(alpha=0.3)
-    ax.legend()
-    ax.set_title("Fig. 4.10: |tau_1|_inf and |tau_2|_inf, spatial arms")
-    _save(fig, out, "fig4_10_spatial_norms.png", written)
+    _arm_norms(sp.t, ex.extra["s41"], "Fig. 4.10: |tau_1|_inf and |tau_2|_inf, spatial arms",
+               out, "fig4_10_spatial_norms.png", written)  # fmt: skip
 
 
 def coordination_figures(ex: Experiment, out: Path, written: list[Path]) -> None:

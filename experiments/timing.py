@@ -20,10 +20,10 @@ from regdyn.runtime.sim import PinocchioPlant
 
 from .common import model_for, payload_mass_unknowns, spec_for
 
-__all__ = ["step_timings", "timings_markdown"]
+__all__ = ["step_timings", "timings_markdown", "median_us"]
 
 
-def _median_us(fn: Callable[[], object], n: int = 2000, repeats: int = 7) -> float:
+def median_us(fn: Callable[[], object], n: int = 2000, repeats: int = 7) -> float:
     fn()
     best = []
     for _ in range(repeats):
@@ -59,12 +59,12 @@ def step_timings(name: str = "puma560", model: DynamicsModel | None = None) -> d
     out = {}
     for label, c in ctrls.items():
         x, ref = JointState(q, qd, qdd), JointReference(q_des, qd_des, qdd_des)
-        out[label] = _median_us(lambda c=c, x=x, ref=ref: c.step(x, ref))
+        out[label] = median_us(lambda c=c, x=x, ref=ref: c.step(x, ref))
         c.reset()
-    out["model Y(q, qd, qdd)"] = _median_us(lambda: model.Y(q, qd, qdd))
+    out["model Y(q, qd, qdd)"] = median_us(lambda: model.Y(q, qd, qdd))
     plant = PinocchioPlant(spec_for(name))
     tau = rng.normal(size=n)
-    out["plant RK4 step (4 x aba + friction)"] = _median_us(lambda: plant.rk4(q, qd, tau, 1e-3))
+    out["plant RK4 step (4 x aba + friction)"] = median_us(lambda: plant.rk4(q, qd, tau, 1e-3))
     return out
 
 
