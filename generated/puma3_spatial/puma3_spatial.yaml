@@ -10,7 +10,8 @@
 # Chosen here (the thesis gives no inertial data): uniform rods, 10 kg column (COM mid-height,
 # [0, 0, -0.5] in frame 1), 8 kg upper arm and 4 kg forearm (COMs at mid-length), inertias of
 # slender rods about their COMs (m L^2 / 12 across, a small value along); no armature, no
-# friction; gravity along -z0.
+# friction; gravity along -z0; link 3 (forearm, carrying the gripper) `unknown: [mass]`, as in
+# planar3, so the arm can also exercise adaptation.
 name: puma3_spatial
 convention: modified
 angle_unit: deg
@@ -41,3 +42,4 @@ links:
     mass: 4.0
     com: [0.25, 0, 0]
     inertia: [0.005, 0.0833, 0.0833, 0, 0, 0]
+    unknown: [mass]
