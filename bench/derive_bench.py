@@ -9,7 +9,10 @@ robot and the machine it ran on. The kinematics ignore the method: measured once
 
 SymPy's global cache is cleared before every timed derivation, so no derivation profits from
 one measured before it. Targets (issue 2): the PUMA 560 closed-form Y is derived in <= 10 s,
-and its operation count is <= 1.5x that of the recursive Y.
+and its operation count is <= 1.5x that of the recursive Y. Issue 11: the Panda from its URDF
+(``example-robot-data``, link0 to link7, i.e. without the flange like the DH table) has
+closed-form Y, H and tau operation counts <= 1.2x those of the Panda from its DH table
+(``bench/specs/panda7.yaml``).
 """
 
 from __future__ import annotations
@@ -36,6 +39,35 @@ OUT = Path(__file__).resolve().parent / "derive.json"
 TARGET_ROBOT = "puma560"
 TARGET_TIME_S = 10.0
 TARGET_OPS_RATIO = 1.5
+TARGET_URDF_RATIO = 1.2
+PANDA_DH = Path(__file__).resolve().parent / "specs" / "panda7.yaml"
+
+
+def urdf_vs_dh() -> list[dict]:
+    """Closed-form ops of the URDF Panda over those of the DH Panda, per function."""
+    import importlib.metadata
+
+    from regdyn.urdf import spec_from_urdf
+
+    robots = importlib.metadata.distribution("example-robot-data").locate_file(
+        "cmeel.prefix/share/example-robot-data/robots"
+    )
+    urdf = Path(str(robots)) / "panda_description/urdf/panda.urdf"
+    _, su = spec_from_urdf(urdf, "panda_link0", "panda_link7", "panda_urdf")
+    mu, md = model_from_spec(su), model_from_spec(load_spec(PANDA_DH))
+    out = []
+    for fname in ("Y", "H", "tau"):
+        ou = PROGRAMS[fname](mu, "closed").finish().ops()
+        od = PROGRAMS[fname](md, "closed").finish().ops()
+        out.append(
+            {
+                "name": f"Panda URDF / DH closed-form {fname} ops ({ou} / {od})",
+                "value": round(ou / od, 4),
+                "limit": TARGET_URDF_RATIO,
+                "passed": ou <= TARGET_URDF_RATIO * od,
+            }
+        )
+    return out
 
 
 def _cpu_model() -> str:
@@ -190,7 +222,7 @@ def main(argv: list[str] | None = None) -> int:
 
     t0 = time.perf_counter()
     results = {p.stem: bench_robot(p, max(1, args.repeat), log) for p in paths}
-    checks = targets(results)
+    checks = targets(results) + urdf_vs_dh()
     print(table(results))
     for c in checks:
         verdict = "PASS" if c["passed"] else "FAIL"

@@ -1,4 +1,6 @@
-"""Command line: `regdyn generate SPEC.yaml [SPEC.yaml ...] --out DIR`, `regdyn --version`.
+"""Command line: `regdyn generate SPEC.yaml [SPEC.yaml ...] --out DIR`,
+`regdyn urdf ARM.urdf --base LINK --tip LINK [-o SPEC.yaml]` (a URDF chain as a spec),
+`regdyn --version`.
 
 Progress (phase, function, elapsed) goes to stdout when it is a terminal, or with `--verbose`;
 errors and notices always go to stderr.
@@ -31,7 +33,23 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="print progress even when stdout is not a terminal (it is printed on a terminal)",
     )
+    u = sub.add_parser(
+        "urdf",
+        help="write the base-to-tip chain of a URDF as a robot spec (then: regdyn generate it)",
+        formatter_class=fmt,
+    )
+    u.add_argument("urdf", type=Path, help="URDF file")
+    u.add_argument("--base", required=True, help="base link (the chain's fixed frame)")
+    u.add_argument("--tip", required=True, help="tip link (the tool frame of the spec)")
+    u.add_argument("--name", help="robot name (default: the file's stem)")
+    u.add_argument(
+        "--gravity", type=float, nargs=3, default=(0.0, 0.0, -9.81), help="in the base link frame"
+    )
+    u.add_argument("--allow-massless", action="store_true", help="moving links without mass")
+    u.add_argument("-o", "--output", type=Path, help="spec file to write (default: stdout)")
     args = ap.parse_args(argv)
+    if args.cmd == "urdf":
+        return _urdf(args)
     show = args.verbose or (sys.stdout is not None and sys.stdout.isatty())
     # the generator needs SymPy; import it only for this command
     from regdyn.derive.generate import GenerateError, check_output, generate
@@ -80,3 +98,32 @@ def main(argv: list[str] | None = None) -> int:
 
 if __name__ == "__main__":  # pragma: no cover
     raise SystemExit(main())
+
+
+def _urdf(args: argparse.Namespace) -> int:
+    from regdyn.urdf import UrdfError, spec_from_urdf
+
+    try:
+        text, spec = spec_from_urdf(
+            args.urdf,
+            args.base,
+            args.tip,
+            args.name,
+            tuple(args.gravity),
+            allow_massless=args.allow_massless,
+        )
+    except UrdfError as exc:
+        print(f"regdyn: error: {exc}", file=sys.stderr)
+        return 2
+    locked = text.split("neutral position (bodies merged into the link they hang from): ")[1]
+    print(
+        f"regdyn: notice: {spec.name}: {spec.n} joints; locked: {locked.splitlines()[0]}",
+        file=sys.stderr,
+    )
+    if args.output is None:
+        sys.stdout.write(text)
+    else:
+        tmp = args.output.with_name(f".{args.output.name}.tmp")
+        tmp.write_text(text)
+        tmp.replace(args.output)  # never a half-written spec
+    return 0

@@ -15,14 +15,17 @@ types)::
     modified DH (Craig): A_i = Rx(alpha_{i-1}) Tx(a_{i-1}) Rz(theta_i) Tz(d_i),   B_i = I
     standard DH:         A_i = I,   B_i = Rz(theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i)
 
-A URDF front end produces other ``A_i`` (origin xyz, rpy, and the rotation taking z onto the
-joint axis) and ``B_i``; nothing downstream depends on DH. Bodies: links 1..n (body i fixed to
+A URDF joint (``convention: urdf``) is ``A_i = Txyz(origin) Rrpy(origin) R_a``, ``B_i = R_a^T``,
+where ``R_a`` takes z onto the joint axis (one exact quarter or half turn for a coordinate axis,
+``Rz(phi) Ry(beta)`` otherwise), so link frame i is the URDF child link frame; nothing
+downstream depends on DH. Bodies: links 1..n (body i fixed to
 link frame i), then the payload (body n+1 of (2.31)) fixed to link frame n. The tool frame
 (chapter 3's contact point, the task-space frame) is a fixed placement in link frame n.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
@@ -130,12 +133,48 @@ def _dh_joint(convention: str, kind: str, alpha: float, a: float, d: float, thet
     raise ValueError(f"convention: unknown convention {convention!r}")
 
 
+#: z onto a coordinate axis by one exact step (deg), and back
+_AXIS_STEPS = {
+    (0.0, 0.0, 1.0): (),
+    (0.0, 0.0, -1.0): (("rx", 180.0),),
+    (1.0, 0.0, 0.0): (("ry", 90.0),),
+    (-1.0, 0.0, 0.0): (("ry", -90.0),),
+    (0.0, 1.0, 0.0): (("rx", -90.0),),
+    (0.0, -1.0, 0.0): (("rx", 90.0),),
+}
+
+
+def _axis_alignment(axis: tuple[float, float, float]) -> tuple[Placement, Placement]:
+    """(R_a, R_a^T): R_a maps z onto the unit vector `axis`."""
+    key = tuple(float(v) + 0.0 for v in axis)  # + 0.0: -0.0 -> 0.0
+    if key in _AXIS_STEPS:
+        steps = [Step(k, v, "deg") for k, v in _AXIS_STEPS[key]]  # type: ignore[index]
+    else:
+        beta = math.acos(max(-1.0, min(1.0, key[2])))
+        phi = math.atan2(key[1], key[0])
+        steps = [Step(k, v, "rad") for k, v in (("rz", phi), ("ry", beta)) if v != 0]
+    inverse = [Step(st.kind, -st.value, st.unit) for st in reversed(steps)]
+    return Placement(tuple(steps)), Placement(tuple(inverse))
+
+
+def _urdf_joint(kind: str, origin: Placement, axis: tuple[float, float, float]) -> Joint:
+    align, back = _axis_alignment(axis)
+    return Joint(kind, Placement(origin.steps + align.steps), back)
+
+
 def chain_from_spec(spec: RobotSpec) -> Chain:
-    """The chain of a DH spec: joints by the table above, bodies, gravity, tool frame."""
-    joints = tuple(
-        _dh_joint(spec.convention, lk.joint, lk.alpha, lk.a, lk.d, lk.theta, spec.angle_unit)
-        for lk in spec.links
-    )
+    """The chain of a spec: joints by the DH table or the URDF origins above, bodies, gravity,
+    tool frame."""
+    if spec.convention == "urdf":
+        joints = tuple(
+            _urdf_joint(lk.joint, lk.origin or Placement(), lk.axis or (0.0, 0.0, 1.0))
+            for lk in spec.links
+        )
+    else:
+        joints = tuple(
+            _dh_joint(spec.convention, lk.joint, lk.alpha, lk.a, lk.d, lk.theta, spec.angle_unit)
+            for lk in spec.links
+        )
     bodies = [Body(i, lk.mass, lk.com, lk.inertia) for i, lk in enumerate(spec.links)]
     if spec.payload is not None:
         p = spec.payload

@@ -14,6 +14,13 @@ inequality (as for every rigid body) unless the link or payload says why not
 (``allow_triangle_violation: "reason"``), angles in radians must lie in [-2 pi, 2 pi] (degrees
 written with ``angle_unit: rad``), and an unknown key close to a missing required one is named
 as a typo.
+
+Two ways to place the joints (``convention``): a DH table (``modified``, Craig's, or ``standard``;
+each link has ``alpha, a, d, theta``), or ``urdf``: each link has the URDF joint's ``origin``
+(``xyz`` m, ``rpy`` in ``angle_unit``: the child frame in the parent link frame at q = 0) and its
+``axis`` (unit vector in the child frame), and the link's COM and inertia are given in that child
+frame. ``regdyn urdf`` writes such a spec from a URDF file. Every link may keep its ``limits``
+(``lower``/``upper`` rad or m, ``velocity``, ``effort``), carried into the generated folder.
 """
 
 from __future__ import annotations
@@ -47,7 +54,7 @@ NAME_RE = re.compile(r"^[a-z][a-z0-9_]*$")
 #: the longest robot name: it names files (`<name>_functions.casadi`), C symbols and a module
 MAX_NAME = 64
 JOINTS = ("revolute", "prismatic")
-CONVENTIONS = ("modified", "standard")
+CONVENTIONS = ("modified", "standard", "urdf")
 ANGLE_UNITS = ("deg", "rad")
 #: names a spec's `unknown` list may hold, per link (payload: the first three only)
 UNKNOWN_NAMES = ("mass", "com", "inertia", "armature", "viscous", "coulomb")
@@ -57,19 +64,32 @@ _TOP_REQUIRED = ("name", "convention", "angle_unit", "gravity", "links")
 _TOP_OPTIONAL = ("payload", "tool")
 _TOOL_OPTIONAL = ("xyz", "rpy")
 _LINK_REQUIRED = ("joint", "alpha", "a", "d", "theta")
-_LINK_OPTIONAL = ("mass", "com", "inertia", "armature", "friction", "unknown", ALLOW_TRIANGLE)
+_URDF_LINK_REQUIRED = ("joint", "origin", "axis")
+_LIMIT_KEYS = ("lower", "upper", "velocity", "effort")
+_LINK_OPTIONAL = (
+    "mass",
+    "com",
+    "inertia",
+    "armature",
+    "friction",
+    "unknown",
+    "limits",
+    ALLOW_TRIANGLE,
+)
 _PAYLOAD_REQUIRED = ("mass",)
 _PAYLOAD_OPTIONAL = ("com", "inertia", "unknown", ALLOW_TRIANGLE)
 
 
 @dataclass(frozen=True)
 class Link:
-    """One row of the DH table plus the link's inertial data.
+    """One joint's placement (a DH row, or a URDF origin and axis) plus the link's inertial data.
 
     Lengths in m, angles as written in the spec (`RobotSpec.angle_unit`), mass in kg,
     `com` in the link frame (m), `inertia` = [ixx, iyy, izz, ixy, ixz, iyz] tensor entries
     about the COM in link-frame axes (kg m^2). `allow_triangle_violation`: the spec's reason for
-    principal moments that break the triangle inequality, else None.
+    principal moments that break the triangle inequality, else None. DH specs set
+    alpha/a/d/theta; ``urdf`` specs set `origin` (xyz, rpy) and `axis` (unit (3,)) instead.
+    `limits`: the spec's (name, value) pairs (lower, upper, velocity, effort), else empty.
     """
 
     joint: str
@@ -85,6 +105,9 @@ class Link:
     coulomb: float = 0.0
     unknown: tuple[str, ...] = ()
     allow_triangle_violation: str | None = None
+    origin: Placement | None = None
+    axis: tuple[float, float, float] | None = None
+    limits: tuple[tuple[str, float], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -157,7 +180,8 @@ def parse_spec(data: Any, source: str = "<string>", sha256: str = "") -> RobotSp
     for i, lk in enumerate(links_raw):
         w = f"links[{i}]"
         lk = c.mapping(lk, w)
-        c.keys(lk, w, _LINK_REQUIRED, _LINK_OPTIONAL)
+        urdf = convention == "urdf"
+        c.keys(lk, w, _URDF_LINK_REQUIRED if urdf else _LINK_REQUIRED, _LINK_OPTIONAL)
         joint = c.choice(lk["joint"], f"{w}.joint", JOINTS, "joint type")
         fr = lk.get("friction")
         fr = {} if fr is None else fr  # not `or {}`: `friction: 0` / `[]` must be rejected
@@ -173,13 +197,24 @@ def parse_spec(data: Any, source: str = "<string>", sha256: str = "") -> RobotSp
             raise c.fail(f"{w}.armature", f"negative armature {armature}")
         allow = c.reason(lk.get(ALLOW_TRIANGLE), f"{w}.{ALLOW_TRIANGLE}")
         inertia = c.inertia(lk.get("inertia", [0] * 6), f"{w}.inertia", f"body {i + 1}", allow)
-        links.append(
-            Link(
-                joint=joint,
+        if urdf:
+            placement = _xyz_rpy(c, lk["origin"], f"{w}.origin", angle_unit, required=True)
+            axis = c.numbers(lk["axis"], f"{w}.axis", 3)
+            norm = math.sqrt(sum(v * v for v in axis))
+            if abs(norm - 1.0) > 1e-9:
+                raise c.fail(f"{w}.axis", f"expected a unit vector, got norm {norm:.12g}")
+            dh = dict(alpha=0.0, a=0.0, d=0.0, theta=0.0, origin=placement, axis=axis)
+        else:
+            dh = dict(
                 alpha=c.angle(lk["alpha"], f"{w}.alpha", angle_unit),
                 a=c.number(lk["a"], f"{w}.a"),
                 d=c.number(lk["d"], f"{w}.d"),
                 theta=c.angle(lk["theta"], f"{w}.theta", angle_unit),
+            )
+        links.append(
+            Link(
+                joint=joint,
+                **dh,  # type: ignore[arg-type]
                 mass=c.mass(lk.get("mass", 0.0), f"{w}.mass"),
                 com=c.numbers(lk.get("com", [0, 0, 0]), f"{w}.com", 3),  # type: ignore[arg-type]
                 inertia=inertia,  # type: ignore[arg-type]
@@ -188,6 +223,7 @@ def parse_spec(data: Any, source: str = "<string>", sha256: str = "") -> RobotSp
                 coulomb=coulomb,
                 unknown=c.unknown(lk.get("unknown", []), f"{w}.unknown", UNKNOWN_NAMES),
                 allow_triangle_violation=allow,
+                limits=_limits(c, lk.get("limits"), f"{w}.limits"),
             )
         )
     payload = None
@@ -205,13 +241,7 @@ def parse_spec(data: Any, source: str = "<string>", sha256: str = "") -> RobotSp
         )
     tool = Placement()
     if top.get("tool") is not None:
-        t = c.mapping(top["tool"], "tool")
-        c.keys(t, "tool", (), _TOOL_OPTIONAL)
-        xyz = c.numbers(t.get("xyz", [0, 0, 0]), "tool.xyz", 3)
-        rpy = c.numbers(t.get("rpy", [0, 0, 0]), "tool.rpy", 3)
-        for k, v in enumerate(rpy):
-            c.angle(v, f"tool.rpy[{k}]", angle_unit)
-        tool = Placement.xyz_rpy(xyz, rpy, angle_unit)  # type: ignore[arg-type]
+        tool = _xyz_rpy(c, top["tool"], "tool", angle_unit, required=False)
     return RobotSpec(
         name=name,
         convention=convention,
@@ -224,6 +254,32 @@ def parse_spec(data: Any, source: str = "<string>", sha256: str = "") -> RobotSp
         sha256=sha256,
         raw=top,
     )
+
+
+def _xyz_rpy(c: Checks, value: Any, where: str, unit: str, required: bool) -> Placement:
+    """A ``{xyz, rpy}`` mapping (both required for a URDF origin) as a placement."""
+    t = c.mapping(value, where)
+    c.keys(t, where, _TOOL_OPTIONAL if required else (), () if required else _TOOL_OPTIONAL)
+    xyz = c.numbers(t.get("xyz", [0, 0, 0]), f"{where}.xyz", 3)
+    rpy = c.numbers(t.get("rpy", [0, 0, 0]), f"{where}.rpy", 3)
+    for k, v in enumerate(rpy):
+        c.angle(v, f"{where}.rpy[{k}]", unit)
+    return Placement.xyz_rpy(xyz, rpy, unit)  # type: ignore[arg-type]
+
+
+def _limits(c: Checks, value: Any, where: str) -> tuple[tuple[str, float], ...]:
+    if value is None:
+        return ()
+    lim = c.mapping(value, where)
+    c.keys(lim, where, (), _LIMIT_KEYS)
+    out = tuple((k, c.number(lim[k], f"{where}.{k}")) for k in _LIMIT_KEYS if k in lim)
+    d = dict(out)
+    if "lower" in d and "upper" in d and d["lower"] > d["upper"]:
+        raise c.fail(where, f"lower {d['lower']} > upper {d['upper']}")
+    for k in ("velocity", "effort"):
+        if d.get(k, 1.0) < 0:
+            raise c.fail(f"{where}.{k}", f"negative limit {d[k]}")
+    return out
 
 
 def parse_spec_text(text: str, source: str = "<string>") -> RobotSpec:
