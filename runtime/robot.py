@@ -18,6 +18,7 @@ from __future__ import annotations
 import inspect
 import math
 from collections.abc import Callable
+from functools import cached_property
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -326,9 +327,10 @@ class Robot:
         """The spec file the manifest names (may not exist)."""
         return spec_path(self.folder, self.manifest)
 
-    @property
+    @cached_property
     def spec(self) -> RobotSpec:
-        """The spec this code was generated from: the copy kept in the generated folder.
+        """The spec this code was generated from: the copy kept in the generated folder, read
+        once (a frozen object; reading and validating the YAML costs milliseconds).
 
         (Use it to build a simulation plant, e.g. `regdyn.runtime.pin_model.build_model`.)
         """

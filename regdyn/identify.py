@@ -1,0 +1,254 @@
+"""Parameter identification on the base regressor: excitation, derivatives, streaming least squares.
+
+The model is ``tau = Y_base(q, qd, qdd) theta_base + noise`` with the generated ``Y_base``
+(``theta_base = K theta``, ``Y = Y_base K``; the columns of Y that are identifiable, (2.70)-(2.72)).
+
+- Excitation: per joint a finite Fourier series (the usual identification practice, Swevers et
+  al. 1997) ``q_j(t) = q0_j + sum_l a_jl/(l wf) sin(l wf t) - b_jl/(l wf) cos(l wf t)``, periodic
+  with base frequency ``wf``; :func:`optimize_excitation` minimizes the condition number of the
+  stacked ``Y_base`` (SciPy, L-BFGS-B) with every candidate scaled down until it meets the joint
+  position, velocity and acceleration limits, so the optimum is always feasible.
+- Data: :func:`derivatives` gives qd and qdd from sampled q by a zero-phase Butterworth low-pass
+  (``scipy.signal.filtfilt``) and central differences; tau goes through the same filter.
+- Estimates: :class:`NormalEquations` accumulates ``Y_j^T Y_j``, ``Y_j^T tau_j`` and
+  ``tau_j^T tau_j`` per joint j over chunks of the batched C regressor, so memory does not grow
+  with the number of samples; :meth:`NormalEquations.solve` gives ordinary least squares and,
+  with per-joint weights ``1 / sigma_j^2`` from the OLS residuals, weighted least squares, each
+  with standard deviations from the covariance ``sigma^2 (Y^T Y)^-1`` / ``(Y^T W Y)^-1``.
+
+Physically consistent estimates (pseudo-inertia positive definite) are not here yet.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = [
+    "FourierTrajectory",
+    "optimize_excitation",
+    "derivatives",
+    "NormalEquations",
+    "Estimate",
+    "identify",
+]
+
+
+@dataclass(frozen=True)
+class FourierTrajectory:
+    """Finite Fourier-series joint trajectory: `a`, `b` (n, L) rad/s, `q0` (n,) rad, `wf` rad/s.
+
+    Calling it with t (s) gives ``(q, qd, qdd)`` (n,) each, the simulation's trajectory protocol.
+    """
+
+    a: np.ndarray
+    b: np.ndarray
+    q0: np.ndarray
+    wf: float
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        q, qd, qdd = self.sample(np.array([t]))
+        return q[0], qd[0], qdd[0]
+
+    def sample(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q, qd, qdd), each (N, n), at times `t` (N,) s."""
+        t = np.asarray(t, dtype=float)
+        L = self.a.shape[1]
+        w = self.wf * np.arange(1, L + 1)  # (L,)
+        s, c = np.sin(np.outer(t, w)), np.cos(np.outer(t, w))  # (N, L)
+        q = self.q0 + (s / w) @ self.a.T - (c / w) @ self.b.T
+        qd = c @ self.a.T + s @ self.b.T
+        qdd = (-s * w) @ self.a.T + (c * w) @ self.b.T
+        return q, qd, qdd
+
+    @property
+    def period(self) -> float:
+        """One period 2 pi / wf (s)."""
+        return 2 * np.pi / self.wf
+
+    def scaled(self, k: float) -> FourierTrajectory:
+        """The same shape with every amplitude times `k` (q - q0, qd and qdd scale by k)."""
+        return FourierTrajectory(self.a * k, self.b * k, self.q0, self.wf)
+
+
+def _limit_scale(
+    traj: FourierTrajectory,
+    t: np.ndarray,
+    q_range: np.ndarray,
+    qd_max: np.ndarray,
+    qdd_max: np.ndarray,
+) -> float:
+    """The largest k <= 1 with |q - q0| <= q_range, |qd| <= qd_max, |qdd| <= qdd_max."""
+    q, qd, qdd = traj.sample(t)
+    peaks = (np.abs(q - traj.q0).max(0), np.abs(qd).max(0), np.abs(qdd).max(0))
+    k = 1.0
+    for peak, lim in zip(peaks, (q_range, qd_max, qdd_max), strict=True):
+        with np.errstate(divide="ignore"):
+            k = min(k, float(np.min(np.where(peak > 0, lim / peak, np.inf))))
+    return k
+
+
+def optimize_excitation(
+    Y_base: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray],
+    q0: np.ndarray,
+    q_range: np.ndarray,
+    qd_max: np.ndarray,
+    qdd_max: np.ndarray,
+    *,
+    harmonics: int = 5,
+    wf: float = 2 * np.pi * 0.1,
+    samples: int = 200,
+    seed: int = 0,
+    maxiter: int = 200,
+) -> tuple[FourierTrajectory, float]:
+    """An excitation trajectory minimizing cond(stacked Y_base) within the limits.
+
+    Args:
+        Y_base: batched base regressor ``(N, n) x 3 -> (N, n, r_base)`` (a generated robot's).
+        q0: (n,) centre configuration (rad); q_range (n,): allowed |q - q0| (rad);
+            qd_max, qdd_max (n,): velocity (rad/s) and acceleration (rad/s^2) limits.
+        harmonics, wf: L terms of base frequency wf (rad/s); period 2 pi / wf.
+        samples: points per period where the condition number and the limits are evaluated.
+
+    Returns:
+        (trajectory, condition number reached).
+    """
+    from scipy.optimize import minimize
+
+    q0 = np.asarray(q0, dtype=float)
+    n = q0.size
+    t = np.linspace(0.0, 2 * np.pi / wf, samples, endpoint=False)
+    rng = np.random.default_rng(seed)
+
+    def make(x: np.ndarray) -> FourierTrajectory:
+        a, b = x.reshape(2, n, harmonics)
+        raw = FourierTrajectory(a, b, q0, wf)
+        return raw.scaled(_limit_scale(raw, t, q_range, qd_max, qdd_max))
+
+    def cond(x: np.ndarray) -> float:
+        q, qd, qdd = make(x).sample(t)
+        W = Y_base(q, qd, qdd).reshape(samples * n, -1)
+        s = np.linalg.svd(W, compute_uv=False)
+        return float(np.log(s[0] / max(s[-1], 1e-300)))
+
+    x0 = rng.normal(size=2 * n * harmonics)
+    res = minimize(cond, x0, method="L-BFGS-B", options={"maxiter": maxiter})
+    best = res.x if res.fun <= cond(x0) else x0
+    return make(best), float(np.exp(cond(best)))
+
+
+def derivatives(
+    t: np.ndarray, q: np.ndarray, tau: np.ndarray, cutoff_hz: float, order: int = 4
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(q, qd, qdd, tau) from uniformly sampled q and tau (N, n): zero-phase Butterworth of
+    `order` at `cutoff_hz` (``filtfilt``, so no delay), then central differences (``np.gradient``)
+    for qd and qdd; tau is filtered alike so both sides of ``Y theta = tau`` see one filter."""
+    from scipy.signal import butter, filtfilt
+
+    t = np.asarray(t, dtype=float)
+    dt = np.diff(t)
+    if t.ndim != 1 or t.size < 3 * (order + 1) or np.ptp(dt) > 1e-9 * max(1.0, dt.mean()):
+        raise ValueError("t: expected at least 15 uniformly spaced samples")
+    fs = 1.0 / dt.mean()
+    if not 0 < cutoff_hz < fs / 2:
+        raise ValueError(f"cutoff_hz: {cutoff_hz} is not in (0, {fs / 2:g}) (Nyquist)")
+    b, a = butter(order, cutoff_hz / (fs / 2))
+    qf = filtfilt(b, a, np.asarray(q, dtype=float), axis=0)
+    qd = np.gradient(qf, t, axis=0)
+    qdd = np.gradient(qd, t, axis=0)
+    return qf, qd, qdd, filtfilt(b, a, np.asarray(tau, dtype=float), axis=0)
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """theta_base estimate (r,), its standard deviations (r,), the per-joint residual RMS (n,)
+    N m, the weights used (n,), the sample count and cond(Y_base stack)."""
+
+    theta_base: np.ndarray
+    std: np.ndarray
+    residual_rms: np.ndarray
+    weights: np.ndarray
+    samples: int
+    cond: float
+
+
+class NormalEquations:
+    """Streaming least squares on the base regressor, per joint (memory O(n r^2))."""
+
+    def __init__(self, n: int, r: int) -> None:
+        self.n, self.r = n, r
+        self.A = np.zeros((n, r, r))  # sum Y_j^T Y_j over samples, joint j
+        self.b = np.zeros((n, r))  # sum Y_j^T tau_j
+        self.c = np.zeros(n)  # sum tau_j^2
+        self.samples = 0
+
+    def add(self, Yb: np.ndarray, tau: np.ndarray) -> None:
+        """Add a chunk: Yb (N, n, r) base regressor rows, tau (N, n) joint torques."""
+        Yb, tau = np.asarray(Yb, dtype=float), np.asarray(tau, dtype=float)
+        N = tau.shape[0]
+        if Yb.shape != (N, self.n, self.r) or tau.shape != (N, self.n):
+            raise ValueError(
+                f"Yb, tau: expected shapes (N, {self.n}, {self.r}) and (N, {self.n}), got "
+                f"{Yb.shape} and {tau.shape}"
+            )
+        self.A += np.einsum("kji,kjl->jil", Yb, Yb)
+        self.b += np.einsum("kji,kj->ji", Yb, tau)
+        self.c += np.einsum("kj,kj->j", tau, tau)
+        self.samples += N
+
+    def _solve(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        A = np.einsum("j,jil->il", w, self.A)
+        theta = np.linalg.solve(A, np.einsum("j,ji->i", w, self.b))
+        rss = self.c - 2 * self.b @ theta + np.einsum("i,jil,l->j", theta, self.A, theta)
+        return theta, A, np.maximum(rss, 0.0)
+
+    def solve(self, weighted: bool = False) -> Estimate:
+        """OLS, or (``weighted``) WLS with ``w_j = 1 / sigma_j^2`` from the OLS residuals."""
+        dof = self.samples * self.n - self.r
+        if dof <= 0:
+            raise ValueError(f"{self.samples} samples: fewer equations than {self.r} unknowns")
+        w = np.ones(self.n)
+        theta, A, rss = self._solve(w)
+        s = np.linalg.svd(A, compute_uv=False)
+        cond = float(np.sqrt(s[0] / s[-1]))
+        cov = rss.sum() / dof * np.linalg.inv(A)
+        if weighted:
+            sigma2 = rss / max(1, self.samples - self.r / self.n)
+            w = 1.0 / np.maximum(sigma2, 1e-300)
+            theta, A, rss = self._solve(w)
+            cov = np.linalg.inv(A) * (w @ rss) / dof  # ~ (Y^T W Y)^-1 when the weights fit
+        return Estimate(
+            theta_base=theta,
+            std=np.sqrt(np.diag(cov)),
+            residual_rms=np.sqrt(rss / self.samples),
+            weights=w,
+            samples=self.samples,
+            cond=cond,
+        )
+
+
+def identify(
+    robot,
+    q: np.ndarray,
+    qd: np.ndarray,
+    qdd: np.ndarray,
+    tau: np.ndarray,
+    *,
+    weighted: bool = False,
+    chunk: int = 4096,
+) -> Estimate:
+    """Estimate theta_base of `robot` (a loaded generated robot) from samples (N, n) each.
+
+    The batched C ``Y_base`` is evaluated `chunk` samples at a time into the normal equations.
+    """
+    arrays = [np.asarray(x, dtype=float) for x in (q, qd, qdd, tau)]
+    for name, x in zip(("q", "qd", "qdd", "tau"), arrays, strict=True):
+        if x.ndim != 2 or x.shape[1] != robot.n or x.shape[0] != arrays[0].shape[0]:
+            raise ValueError(f"{name}: expected shape (N, {robot.n}), got {x.shape}")
+    ne = NormalEquations(robot.n, len(robot.theta_base))
+    for k in range(0, arrays[0].shape[0], chunk):
+        sl = slice(k, k + chunk)
+        ne.add(robot.Y_base(arrays[0][sl], arrays[1][sl], arrays[2][sl]), arrays[3][sl])
+    return ne.solve(weighted)

@@ -1,0 +1,155 @@
+"""Identification (`regdyn.identify`) on data from an independent model: Pinocchio's rnea of the
+spec's Pinocchio model plus viscous and Coulomb friction, never the generated code.
+
+Thresholds fixed before the runs: exact data recover theta_base to 1e-9 (relative to
+max(1, |theta|)); streaming equals the stacked least-squares solution; with Gaussian torque
+noise every base parameter lies within 4.5 of its reported standard deviations and the residual
+RMS is within 10 % of the noise; with 1e-5 rad encoder quantization and filtered derivatives
+(20 Hz; a lower cutoff smooths the Coulomb steps of the filtered torque that the regressor,
+fed sign(qd), keeps sharp: 8 Hz doubles the error) and the optimized excitation, the torque
+predicted on a second trajectory is within 2 % of the torque RMS on the three big joints. (Run
+on 2 periods of a random, un-optimized trajectory instead, joint 1 missed it: 1.05 N m, 3.4 %.)
+"""
+
+from __future__ import annotations
+
+from functools import cache
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import regdyn
+from regdyn.identify import (
+    FourierTrajectory,
+    NormalEquations,
+    derivatives,
+    identify,
+    optimize_excitation,
+)
+from regdyn.runtime.pin_model import build_model, friction_coefficients
+
+DT = 5e-3
+
+
+@cache
+def _excitation() -> tuple[FourierTrajectory, float]:
+    r, _ = _robot()
+    n = r.n
+    lim = (np.full(n, 1.0), np.full(n, 2.0), np.full(n, 8.0))  # |q| rad, |qd|, |qdd|
+    return optimize_excitation(r.Y_base, np.zeros(n), *lim, harmonics=4, samples=80, seed=4,
+                               maxiter=40)  # fmt: skip
+
+
+@cache
+def _robot():
+    r = regdyn.load("puma560")
+    return r, build_model(r.spec)
+
+
+def _trajectory(seed: int, n: int = 6) -> FourierTrajectory:
+    rng = np.random.default_rng(seed)
+    return FourierTrajectory(
+        rng.normal(0, 0.3, (n, 4)), rng.normal(0, 0.3, (n, 4)), np.zeros(n), 2 * np.pi * 0.1
+    )
+
+
+def _data(traj: FourierTrajectory, periods: float = 2.0, dt: float = DT):
+    r, m = _robot()
+    d = m.createData()
+    t = np.arange(0.0, periods * traj.period, dt)
+    q, qd, qdd = traj.sample(t)
+    tau = np.array([pin.rnea(m, d, *x) for x in zip(q, qd, qdd, strict=True)])
+    Fv, Fc = friction_coefficients(r.spec)
+    tau += Fv * qd + Fc * np.sign(qd)
+    return t, q, qd, qdd, tau
+
+
+def test_fourier_derivatives_are_consistent():
+    traj = _trajectory(3)
+    t = np.linspace(0, traj.period, 2001)
+    q, qd, qdd = traj.sample(t)
+    h = t[1] - t[0]
+    assert np.allclose(np.gradient(q, h, axis=0)[1:-1], qd[1:-1], atol=1e-4)
+    assert np.allclose(np.gradient(qd, h, axis=0)[1:-1], qdd[1:-1], atol=1e-4)
+    assert np.allclose(q[0], traj.sample(np.array([traj.period]))[0][0])  # periodic
+
+
+def test_exact_data_recover_the_base_parameters():
+    r, _ = _robot()
+    _, q, qd, qdd, tau = _data(_trajectory(0))
+    est = identify(r, q, qd, qdd, tau)
+    err = np.abs(est.theta_base - r.theta_base)
+    assert np.all(err <= 1e-9 * np.maximum(1.0, np.abs(r.theta_base))), err.max()
+
+
+def test_streaming_equals_stacked_least_squares():
+    r, _ = _robot()
+    _, q, qd, qdd, tau = _data(_trajectory(1), periods=1.0)
+    tau = tau + np.random.default_rng(2).normal(0, 0.3, tau.shape)
+    a = identify(r, q, qd, qdd, tau, chunk=97)
+    b = identify(r, q, qd, qdd, tau, chunk=10**6)
+    W = r.Y_base(q, qd, qdd).reshape(-1, len(r.theta_base))
+    ref = np.linalg.lstsq(W, tau.reshape(-1), rcond=None)[0]
+    scale = np.maximum(1.0, np.abs(ref))
+    assert np.all(np.abs(a.theta_base - b.theta_base) <= 1e-9 * scale)
+    assert np.all(np.abs(a.theta_base - ref) <= 1e-8 * scale)
+    assert a.samples == q.shape[0]
+
+
+@pytest.mark.parametrize("weighted", [False, True])
+def test_noise_estimates_and_standard_deviations(weighted):
+    r, _ = _robot()
+    _, q, qd, qdd, tau = _data(_trajectory(0), periods=5.0)
+    sigma = np.array([2.0, 2.0, 1.0, 0.1, 0.1, 0.05])  # N m, per joint
+    noisy = tau + np.random.default_rng(5).normal(0.0, 1.0, tau.shape) * sigma
+    est = identify(r, q, qd, qdd, noisy, weighted=weighted)
+    z = (est.theta_base - r.theta_base) / est.std
+    assert np.abs(z).max() < 4.5, (np.abs(z).max(), r.theta_base_names[int(np.abs(z).argmax())])
+    assert np.allclose(est.residual_rms, sigma, rtol=0.1)
+    if weighted:  # WLS must beat OLS on most parameters under unequal joint noise
+        ols = identify(r, q, qd, qdd, noisy)
+        assert np.mean(est.std < ols.std) > 0.6
+
+
+def test_quantized_positions_filtered_derivatives_predict_torque():
+    r, _ = _robot()
+    t, q, _, _, tau = _data(_excitation()[0], periods=2.0, dt=1e-3)
+    rng = np.random.default_rng(7)
+    q_enc = np.round(q / 1e-5) * 1e-5
+    tau_meas = tau + rng.normal(0.0, 0.5, tau.shape)
+    qf, qdf, qddf, tf = derivatives(t, q_enc, tau_meas, cutoff_hz=20.0)
+    keep = slice(200, -200)  # filter and difference edge effects
+    est = identify(r, qf[keep], qdf[keep], qddf[keep], tf[keep])
+    _, q2, qd2, qdd2, tau2 = _data(_trajectory(11), periods=1.0)
+    pred = np.einsum("kji,i->kj", r.Y_base(q2, qd2, qdd2), est.theta_base)
+    rms = np.sqrt(np.mean((pred - tau2) ** 2, axis=0))
+    assert np.all(rms[:3] < 0.02 * np.sqrt(np.mean(tau2**2, axis=0))[:3]), rms
+
+
+def test_excitation_lowers_the_condition_number_within_limits():
+    r, _ = _robot()
+    n = r.n
+    lim = dict(q_range=np.full(n, 1.0), qd_max=np.full(n, 2.0), qdd_max=np.full(n, 8.0))
+    args = (r.Y_base, np.zeros(n), lim["q_range"], lim["qd_max"], lim["qdd_max"])
+    kw = dict(harmonics=3, samples=80, seed=4)
+    start, c0 = optimize_excitation(*args, **kw, maxiter=0)
+    traj, c = optimize_excitation(*args, **kw, maxiter=15)
+    assert c < 0.7 * c0, (c, c0)
+    t = np.linspace(0, traj.period, 2000)
+    q, qd, qdd = traj.sample(t)
+    slack = 1.05  # the limits are enforced on the optimizer's 80 samples per period
+    assert np.all(np.abs(q).max(0) <= slack * lim["q_range"])
+    assert np.all(np.abs(qd).max(0) <= slack * lim["qd_max"])
+    assert np.all(np.abs(qdd).max(0) <= slack * lim["qdd_max"])
+
+
+def test_bad_shapes_and_inputs_are_named():
+    r, _ = _robot()
+    z = np.zeros((10, 6))
+    with pytest.raises(ValueError, match=r"qdd: expected shape \(N, 6\), got \(10, 5\)"):
+        identify(r, z, z, z[:, :5], z)
+    with pytest.raises(ValueError, match="fewer equations"):
+        NormalEquations(6, 52).solve()
+    with pytest.raises(ValueError, match="cutoff_hz"):
+        derivatives(np.arange(100) * 1e-3, np.zeros((100, 1)), np.zeros((100, 1)), 600.0)
