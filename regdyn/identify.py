@@ -193,8 +193,9 @@ class NormalEquations:
                 f"Yb, tau: expected shapes (N, {self.n}, {self.r}) and (N, {self.n}), got "
                 f"{Yb.shape} and {tau.shape}"
             )
-        self.A += np.einsum("kji,kjl->jil", Yb, Yb)
-        self.b += np.einsum("kji,kj->ji", Yb, tau)
+        X = np.ascontiguousarray(Yb.transpose(1, 2, 0))  # (n, r, N): one BLAS product per joint
+        self.A += X @ X.transpose(0, 2, 1)
+        self.b += (X @ tau.T[:, :, None])[:, :, 0]
         self.c += np.einsum("kj,kj->j", tau, tau)
         self.samples += N
 
