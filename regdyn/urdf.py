@@ -164,7 +164,10 @@ def urdf_chain(path: str | Path, base: str, tip: str, *, allow_massless: bool = 
     pin.updateFramePlacements(model, data)
     pin.computeJointJacobians(model, data, q0)
     n = model.njoints - 1
-    assert n == len(path_ids) and all(model.parents[j] == j - 1 for j in range(1, n + 1))
+    if n != len(path_ids) or any(model.parents[j] != j - 1 for j in range(1, n + 1)):
+        raise UrdfError(  # Pinocchio's reduced model is expected to keep the path in order
+            f"{source}: the reduced model is not the chain {[full.names[j] for j in path_ids]}"
+        )
     base_pose = data.oMf[model.getFrameId(base, pin.BODY)]
     kinds, origins, axes, inertias, limits, links = [], [], [], [], [], []
     for j in range(1, n + 1):
