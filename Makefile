@@ -10,7 +10,7 @@ PYTEST_ARGS ?=
 $(STAMP): pyproject.toml setup.py
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[derive,dev]'
+	$(BIN)/pip install --quiet -e '.[derive,dev,identify]'
 	touch $(STAMP)
 
 install: $(STAMP)

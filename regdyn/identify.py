@@ -16,7 +16,11 @@ The model is ``tau = Y_base(q, qd, qdd) theta_base + noise`` with the generated 
   with per-joint weights ``1 / sigma_j^2`` from the OLS residuals, weighted least squares, each
   with standard deviations from the covariance ``sigma^2 (Y^T Y)^-1`` / ``(Y^T W Y)^-1``.
 
-Physically consistent estimates (pseudo-inertia positive definite) are not here yet.
+- Physically consistent estimates: :func:`consistent` solves the same least squares over the
+  full standard parameters (10 per body, then armature, viscous, Coulomb per joint) mapped to
+  the base ones, ``theta_base = K N theta10``, with every body's 4x4 pseudo-inertia positive
+  semi-definite (which implies m >= 0 and the triangle inequality) and the joint terms >= 0:
+  a semidefinite program in CVXPY, solved by Clarabel.
 """
 
 from __future__ import annotations
@@ -33,6 +37,8 @@ __all__ = [
     "NormalEquations",
     "Estimate",
     "identify",
+    "consistent",
+    "pseudo_inertia",
 ]
 
 
@@ -253,3 +259,55 @@ def identify(
         sl = slice(k, k + chunk)
         ne.add(robot.Y_base(arrays[0][sl], arrays[1][sl], arrays[2][sl]), arrays[3][sl])
     return ne.solve(weighted)
+
+
+def pseudo_inertia(p10):
+    """4x4 pseudo-inertia [[tr(I)/2 1 - I, h], [h^T, m]] of one body's standard parameters
+    ``p10 = [m, hx, hy, hz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz]`` (inertia about the frame origin);
+    works on numpy arrays and on CVXPY expressions."""
+    import cvxpy as cp
+
+    m, hx, hy, hz, ixx, ixy, iyy, ixz, iyz, izz = (p10[k] for k in range(10))
+    half = (ixx + iyy + izz) / 2
+    rows = [
+        [half - ixx, -ixy, -ixz, hx],
+        [-ixy, half - iyy, -iyz, hy],
+        [-ixz, -iyz, half - izz, hz],
+        [hx, hy, hz, m],
+    ]
+    if isinstance(p10, np.ndarray):
+        return np.array(rows, dtype=float)
+    return cp.bmat(rows)
+
+
+def consistent(robot, ne: NormalEquations, weighted: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Physically consistent least squares from accumulated normal equations `ne`.
+
+    Returns:
+        (theta_base (r,), theta10 (10 b + 3 n,)): the base estimate and one full standard
+        parameter vector realizing it, whose bodies have PSD pseudo-inertias and whose joint
+        terms are >= 0.
+
+    Raises:
+        ValueError: the solver did not reach an optimum (its status is named).
+    """
+    import cvxpy as cp
+
+    from regdyn.model.parameters import map_10_to_16
+
+    bodies = int(robot.manifest["bodies"])
+    w = ne.solve(weighted).weights
+    A = np.einsum("j,jil->il", w, ne.A)
+    b = np.einsum("j,ji->i", w, ne.b)
+    KN = np.asarray(robot.K) @ map_10_to_16(bodies, robot.n)
+    # scale the columns so the quadratic is well conditioned for the interior-point solver
+    L = np.linalg.cholesky(A + 1e-12 * np.trace(A) / len(A) * np.eye(len(A)))
+    z = np.linalg.solve(L, b)
+    x = cp.Variable(KN.shape[1])
+    cons = [pseudo_inertia(x[10 * i : 10 * i + 10]) >> 0 for i in range(bodies)]
+    cons.append(x[10 * bodies :] >= 0)
+    prob = cp.Problem(cp.Minimize(cp.sum_squares(L.T @ KN @ x - z)), cons)
+    prob.solve(solver=cp.CLARABEL)
+    if prob.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or x.value is None:
+        raise ValueError(f"consistent: the SDP solver ended with status {prob.status!r}")
+    return KN @ x.value, np.asarray(x.value)

@@ -23,9 +23,11 @@ import regdyn
 from regdyn.identify import (
     FourierTrajectory,
     NormalEquations,
+    consistent,
     derivatives,
     identify,
     optimize_excitation,
+    pseudo_inertia,
 )
 from regdyn.runtime.pin_model import build_model, friction_coefficients
 
@@ -153,3 +155,57 @@ def test_bad_shapes_and_inputs_are_named():
         NormalEquations(6, 52).solve()
     with pytest.raises(ValueError, match="cutoff_hz"):
         derivatives(np.arange(100) * 1e-3, np.zeros((100, 1)), np.zeros((100, 1)), 600.0)
+
+
+def _spatial_data(theta_base=None, noise: float = 0.0):
+    """puma3_spatial (every body physically consistent) on a random Fourier trajectory: tau
+    from Pinocchio, or from Y_base @ `theta_base` when given (a model Pinocchio cannot hold)."""
+    r = regdyn.load("puma3_spatial")
+    m = build_model(r.spec)
+    d = m.createData()
+    rng = np.random.default_rng(0)
+    traj = FourierTrajectory(
+        rng.normal(0, 0.3, (3, 4)), rng.normal(0, 0.3, (3, 4)), np.zeros(3), 0.6
+    )
+    q, qd, qdd = traj.sample(np.arange(0, 2 * traj.period, 5e-3))
+    if theta_base is None:
+        tau = np.array([pin.rnea(m, d, *x) for x in zip(q, qd, qdd, strict=True)])
+        Fv, Fc = friction_coefficients(r.spec)
+        tau += Fv * qd + Fc * np.sign(qd)
+    else:
+        tau = np.einsum("kji,i->kj", r.Y_base(q, qd, qdd), theta_base)
+    tau = tau + rng.normal(0, noise, tau.shape)
+    ne = NormalEquations(3, len(r.theta_base))
+    ne.add(r.Y_base(q, qd, qdd), tau)
+    Yq = r.Y_base(q, qd, qdd)
+
+    def rms(th: np.ndarray) -> float:
+        return float(np.sqrt(np.mean((np.einsum("kji,i->kj", Yq, th) - tau) ** 2)))
+
+    return r, ne, rms
+
+
+def test_consistent_estimate_is_physical_and_fits_like_ols():
+    r, ne, _ = _spatial_data()
+    tb, x = consistent(r, ne)
+    assert np.all(np.abs(tb - r.theta_base) <= 1e-5 * np.maximum(1.0, np.abs(r.theta_base)))
+    for i in range(3):
+        assert np.linalg.eigvalsh(pseudo_inertia(x[10 * i : 10 * i + 10])).min() >= -1e-8
+    assert np.all(x[30:] >= -1e-9)
+    r, ne, rms = _spatial_data(noise=0.5)
+    tb, _ = consistent(r, ne)
+    assert rms(tb) <= 1.01 * rms(ne.solve().theta_base)
+
+
+def test_consistent_estimate_rejects_an_unphysical_model():
+    """Control: torques of a model whose forearm has mass -2 kg. OLS fits them exactly; no
+    physical parameter vector can, so the consistent fit must leave a clear residual."""
+    from regdyn.model.parameters import map_10_to_16
+
+    r = regdyn.load("puma3_spatial")
+    th10 = np.array(r.theta10)
+    th10[20:30] *= -0.5  # body 3: mass 4 -> -2 kg, first moments and inertias alike
+    bad = np.asarray(r.K) @ map_10_to_16(3, 3) @ th10
+    _, ne, rms = _spatial_data(theta_base=bad)
+    assert rms(ne.solve().theta_base) < 1e-9
+    assert rms(consistent(r, ne)[0]) > 0.01
