@@ -1,5 +1,6 @@
 """Command line: `regdyn generate SPEC.yaml [SPEC.yaml ...] --out DIR`,
 `regdyn urdf ARM.urdf --base LINK --tip LINK [-o SPEC.yaml]` (a URDF chain as a spec),
+`regdyn identify ROBOT DATA [--cutoff HZ] [--weighted] [--consistent -o SPEC.yaml]`,
 `regdyn --version`.
 
 Progress (phase, function, elapsed) goes to stdout when it is a terminal, or with `--verbose`;
@@ -47,9 +48,23 @@ def main(argv: list[str] | None = None) -> int:
     )
     u.add_argument("--allow-massless", action="store_true", help="moving links without mass")
     u.add_argument("-o", "--output", type=Path, help="spec file to write (default: stdout)")
+    i = sub.add_parser(
+        "identify",
+        help="estimate a generated robot's base parameters from measured q, tau",
+        formatter_class=fmt,
+    )
+    i.add_argument("robot", help="shipped robot name or generated folder")
+    i.add_argument("data", type=Path, help=".npz (t, q, tau[, qd, qdd]) or .csv (t, q1.., tau1..)")
+    i.add_argument("--cutoff", type=float, help="Hz: filter q, tau and differentiate (no qd, qdd)")
+    i.add_argument("--weighted", action="store_true", help="WLS, per-joint noise from OLS")
+    i.add_argument("--consistent", action="store_true", help="physically consistent (SDP)")
+    i.add_argument("-o", "--output", type=Path, help="write the identified spec (--consistent)")
+    i.add_argument("--name", help="name of the written spec (default: <robot>_identified)")
     args = ap.parse_args(argv)
     if args.cmd == "urdf":
         return _urdf(args)
+    if args.cmd == "identify":
+        return _identify(args)
     show = args.verbose or (sys.stdout is not None and sys.stdout.isatty())
     # the generator needs SymPy; import it only for this command
     from regdyn.derive.generate import GenerateError, check_output, generate
@@ -126,4 +141,62 @@ def _urdf(args: argparse.Namespace) -> int:
         tmp = args.output.with_name(f".{args.output.name}.tmp")
         tmp.write_text(text)
         tmp.replace(args.output)  # never a half-written spec
+    return 0
+
+
+def _identify(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    import regdyn
+    from regdyn.identify import NormalEquations, consistent, derivatives
+    from regdyn.identify_io import read_data, spec_with_parameters
+    from regdyn.runtime.loader import UnknownRobotError
+
+    def fail(msg: object) -> int:
+        print(f"regdyn: error: {msg}", file=sys.stderr)
+        return 2
+
+    if args.output is not None and not args.consistent:
+        return fail("-o/--output writes physical parameters: add --consistent")
+    try:
+        robot = regdyn.load(args.robot)
+        d = read_data(args.data, robot.n)
+        if "qd" in d and "qdd" in d and args.cutoff is None:
+            q, qd, qdd, tau = d["q"], d["qd"], d["qdd"], d["tau"]
+            how = "measured qd, qdd"
+        elif args.cutoff is None:
+            return fail(f"{args.data.name}: no qd, qdd: give --cutoff HZ to derive them from q")
+        else:
+            q, qd, qdd, tau = derivatives(d["t"], d["q"], d["tau"], args.cutoff)
+            edge = min(len(q) // 10, int(round(3.0 / (args.cutoff * np.mean(np.diff(d["t"]))))))
+            q, qd, qdd, tau = (x[edge : len(x) - edge] for x in (q, qd, qdd, tau))
+            how = f"4th-order Butterworth {args.cutoff:g} Hz (filtfilt) + central differences"
+        ne = NormalEquations(robot.n, len(robot.theta_base))
+        for k in range(0, len(q), 4096):
+            s = slice(k, k + 4096)
+            ne.add(robot.Y_base(q[s], qd[s], qdd[s]), tau[s])
+        est = ne.solve(args.weighted)
+        theta, theta10 = consistent(robot, ne, args.weighted) if args.consistent else (None, None)
+    except (ValueError, OSError, UnknownRobotError) as exc:
+        return fail(exc)
+    kind = "WLS" if args.weighted else "OLS"
+    print(f"{robot.name}: {est.samples} samples ({how}), cond(Y_base) {est.cond:.3g}")
+    print(f"residual RMS per joint: {np.array2string(est.residual_rms, precision=4)}")
+    print(f"{'base parameter':60s} {kind:>12s} {'std':>10s}" + ("  consistent" * args.consistent))
+    for k, nm in enumerate(robot.theta_base_names):
+        extra = f" {theta[k]:12.6g}" if theta is not None else ""
+        print(f"{nm[:60]:60s} {est.theta_base[k]:12.6g} {est.std[k]:10.3g}{extra}")
+    if args.output is not None and theta10 is not None:  # -o requires --consistent
+        name = args.name or f"{robot.name}_identified"
+        note = (
+            f"{name}: {robot.name} with physically consistent parameters identified by `regdyn "
+            f"identify` from {args.data.name} ({est.samples} samples, {how}, {kind}).\n"
+            "Only theta_base is determined by the data; the full parameters are one physical "
+            "realization of it."
+        )
+        text = spec_with_parameters(robot, theta10, name, note)
+        tmp = args.output.with_name(f".{args.output.name}.tmp")
+        tmp.write_text(text)
+        tmp.replace(args.output)
+        print(f"wrote {args.output}")
     return 0

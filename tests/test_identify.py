@@ -209,3 +209,79 @@ def test_consistent_estimate_rejects_an_unphysical_model():
     _, ne, rms = _spatial_data(theta_base=bad)
     assert rms(ne.solve().theta_base) < 1e-9
     assert rms(consistent(r, ne)[0]) > 0.01
+
+
+def _write_measurements(tmp_path, fmt: str):
+    r = regdyn.load("puma3_spatial")
+    m = build_model(r.spec)
+    d = m.createData()
+    rng = np.random.default_rng(0)
+    traj = FourierTrajectory(
+        rng.normal(0, 0.3, (3, 4)), rng.normal(0, 0.3, (3, 4)), np.zeros(3), 0.6
+    )
+    t = np.arange(0, 2 * traj.period, 1e-3)
+    q, qd, qdd = traj.sample(t)
+    Fv, Fc = friction_coefficients(r.spec)
+    tau = np.array([pin.rnea(m, d, *x) for x in zip(q, qd, qdd, strict=True)])
+    tau += Fv * qd + Fc * np.sign(qd) + rng.normal(0, 0.2, tau.shape)
+    q_enc = np.round(q / 1e-5) * 1e-5
+    path = tmp_path / f"arm.{fmt}"
+    if fmt == "npz":
+        np.savez(path, t=t, q=q_enc, tau=tau)
+    else:
+        header = ",".join(["t"] + [f"q{j}" for j in (1, 2, 3)] + [f"tau{j}" for j in (1, 2, 3)])
+        np.savetxt(
+            path, np.column_stack([t, q_enc, tau]), delimiter=",", header=header, comments=""
+        )
+    return r, path
+
+
+@pytest.mark.parametrize("fmt", ["npz", "csv"])
+def test_cli_identifies_and_writes_a_spec_that_predicts_torque(tmp_path, capsys, fmt):
+    """`regdyn identify ... --consistent -o`: the written spec loads, and Pinocchio's model of
+    it predicts the torque of another trajectory within 2 % of its RMS on every joint."""
+    from regdyn.cli import main as cli
+    from regdyn.model.spec import load_spec
+
+    r, data = _write_measurements(tmp_path, fmt)
+    out = tmp_path / "ident.yaml"
+    argv = [
+        "identify",
+        "puma3_spatial",
+        str(data),
+        "--cutoff",
+        "20",
+        "--consistent",
+        "-o",
+        str(out),
+    ]
+    assert cli(argv) == 0
+    assert "cond(Y_base)" in capsys.readouterr().out
+    spec = load_spec(out)
+    assert spec.name == "puma3_spatial_identified"
+    m = build_model(spec)
+    d = m.createData()
+    Fv, Fc = friction_coefficients(spec)
+    other = _trajectory(11, n=3)
+    q2, qd2, qdd2 = other.sample(np.arange(0.0, other.period, 5e-3))
+    true_m = build_model(r.spec)
+    td = true_m.createData()
+    Fv0, Fc0 = friction_coefficients(r.spec)
+    pred = np.array([pin.rnea(m, d, *x) for x in zip(q2, qd2, qdd2, strict=True)])
+    pred += Fv * qd2 + Fc * np.sign(qd2)
+    tau2 = np.array([pin.rnea(true_m, td, *x) for x in zip(q2, qd2, qdd2, strict=True)])
+    tau2 += Fv0 * qd2 + Fc0 * np.sign(qd2)
+    rms = np.sqrt(np.mean((pred - tau2) ** 2, axis=0))
+    assert np.all(rms < 0.02 * np.sqrt(np.mean(tau2**2, axis=0))), rms
+
+
+def test_cli_identify_errors_are_named(tmp_path, capsys):
+    from regdyn.cli import main as cli
+
+    _, data = _write_measurements(tmp_path, "npz")
+    assert cli(["identify", "puma3_spatial", str(data)]) == 2
+    assert "arm.npz: no qd, qdd: give --cutoff" in capsys.readouterr().err
+    assert cli(["identify", "puma3_spatial", str(data), "--cutoff", "20", "-o", "x.yaml"]) == 2
+    assert "add --consistent" in capsys.readouterr().err
+    assert cli(["identify", "puma560", str(data), "--cutoff", "20"]) == 2
+    assert "arm.npz: q: expected shape (" in capsys.readouterr().err
