@@ -30,6 +30,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from regdyn.runtime.control.records import JointReference
+
 __all__ = [
     "FourierTrajectory",
     "optimize_excitation",
@@ -46,7 +48,8 @@ __all__ = [
 class FourierTrajectory:
     """Finite Fourier-series joint trajectory: `a`, `b` (n, L) rad/s, `q0` (n,) rad, `wf` rad/s.
 
-    Calling it with t (s) gives ``(q, qd, qdd)`` (n,) each, the simulation's trajectory protocol.
+    Calling it with t (s) gives a ``JointReference(q, qd, qdd)``, (n,) each: the simulation's
+    trajectory protocol (:func:`regdyn.runtime.sim.simulate`).
     """
 
     a: np.ndarray
@@ -54,9 +57,9 @@ class FourierTrajectory:
     q0: np.ndarray
     wf: float
 
-    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def __call__(self, t: float) -> JointReference:
         q, qd, qdd = self.sample(np.array([t]))
-        return q[0], qd[0], qdd[0]
+        return JointReference(q[0], qd[0], qdd[0])
 
     def sample(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(q, qd, qdd), each (N, n), at times `t` (N,) s."""

@@ -211,8 +211,8 @@ def test_consistent_estimate_rejects_an_unphysical_model():
     assert rms(consistent(r, ne)[0]) > 0.01
 
 
-def _write_measurements(tmp_path, fmt: str):
-    r = regdyn.load("puma3_spatial")
+def _measurements(r):
+    """(t, quantized q, noisy tau) of puma3_spatial on a random Fourier trajectory at 1 kHz."""
     m = build_model(r.spec)
     d = m.createData()
     rng = np.random.default_rng(0)
@@ -224,7 +224,12 @@ def _write_measurements(tmp_path, fmt: str):
     Fv, Fc = friction_coefficients(r.spec)
     tau = np.array([pin.rnea(m, d, *x) for x in zip(q, qd, qdd, strict=True)])
     tau += Fv * qd + Fc * np.sign(qd) + rng.normal(0, 0.2, tau.shape)
-    q_enc = np.round(q / 1e-5) * 1e-5
+    return t, np.round(q / 1e-5) * 1e-5, None, None, tau
+
+
+def _write_measurements(tmp_path, fmt: str):
+    r = regdyn.load("puma3_spatial")
+    t, q_enc, _, _, tau = _measurements(r)
     path = tmp_path / f"arm.{fmt}"
     if fmt == "npz":
         np.savez(path, t=t, q=q_enc, tau=tau)
@@ -285,3 +290,30 @@ def test_cli_identify_errors_are_named(tmp_path, capsys):
     assert "add --consistent" in capsys.readouterr().err
     assert cli(["identify", "puma560", str(data), "--cutoff", "20"]) == 2
     assert "arm.npz: q: expected shape (" in capsys.readouterr().err
+
+
+def test_identified_model_improves_computed_torque_tracking():
+    """Computed torque on puma3_spatial with a catalog model 50 % too heavy, then with the
+    model identified from logged excitation data (consistent fit of noisy, quantized data).
+    Threshold fixed before the run: the identified model's RMS tracking error on another
+    trajectory is at most 0.2 of the wrong model's."""
+    from regdyn.model.parameters import map_10_to_16
+    from regdyn.runtime.control import ComputedTorque
+    from regdyn.runtime.control.gains import critically_damped
+    from regdyn.runtime.sim import simulate
+
+    r = regdyn.load("puma3_spatial")
+    t, q, _, _, tau = _measurements(r)
+    qf, qdf, qddf, tf = derivatives(t, q, tau, cutoff_hz=20.0)
+    ne = NormalEquations(3, len(r.theta_base))
+    ne.add(r.Y_base(qf[150:-150], qdf[150:-150], qddf[150:-150]), tf[150:-150])
+    _, theta10 = consistent(r, ne)
+    identified = map_10_to_16(3, 3) @ theta10  # a full theta realizing the estimate
+    wrong = np.array(r.theta) * 1.5
+    Kp, Kv = critically_damped(10.0, 3)
+    test_traj = _trajectory(21, n=3)
+    errors = {}
+    for label, theta in (("wrong", wrong), ("identified", identified)):
+        res = simulate(r.spec, ComputedTorque(r, Kp, Kv, dt=0.005, theta=theta), test_traj, 5.0)
+        errors[label] = float(np.sqrt(np.mean((res.q - res.q_des) ** 2)))
+    assert errors["identified"] <= 0.2 * errors["wrong"], errors
