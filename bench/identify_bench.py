@@ -18,26 +18,16 @@ arrays), which must not grow with N.
 from __future__ import annotations
 
 import argparse
-import statistics
 import sys
-import time
 import tracemalloc
 
 import numpy as np
 import pinocchio as pin
 
 import regdyn
+from bench.gen_bench import median_time
 from regdyn.identify import FourierTrajectory, identify
 from regdyn.runtime.pin_model import build_model
-
-
-def _median(fn, repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -55,8 +45,8 @@ def main(argv: list[str] | None = None) -> int:
     q, qd, qdd = traj.sample(np.linspace(0, 10 * traj.period, N))
     tau = np.einsum("kji,i->kj", r.Y_base(q, qd, qdd), r.theta_base)
 
-    t_ours = _median(lambda: identify(r, q, qd, qdd, tau), args.repeat)
-    t_eval = _median(lambda: r.Y_base(q, qd, qdd), args.repeat)
+    t_ours = median_time(lambda: identify(r, q, qd, qdd, tau), args.repeat)
+    t_eval = median_time(lambda: r.Y_base(q, qd, qdd), args.repeat)
 
     model = build_model(r.spec, with_payload=False)
     data = model.createData()
@@ -72,7 +62,7 @@ def main(argv: list[str] | None = None) -> int:
         # minimum-norm least squares (SVD) copes with the unidentifiable columns itself
         return np.linalg.lstsq(rows.reshape(N * n, -1), tau.reshape(-1), rcond=None)[0]
 
-    t_pin = _median(pinocchio_pipeline, max(1, args.repeat // 3))
+    t_pin = median_time(pinocchio_pipeline, max(1, args.repeat // 3))
     tracemalloc.start()
     identify(r, q, qd, qdd, tau)
     peak = tracemalloc.get_traced_memory()[1]
