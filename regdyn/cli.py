@@ -148,7 +148,7 @@ def _identify(args: argparse.Namespace) -> int:
     import numpy as np
 
     import regdyn
-    from regdyn.identify import NormalEquations, consistent, derivatives
+    from regdyn.identify import consistent, derivatives, normal_equations
     from regdyn.identify_io import read_data, spec_with_parameters
     from regdyn.runtime.loader import UnknownRobotError
 
@@ -171,10 +171,7 @@ def _identify(args: argparse.Namespace) -> int:
             edge = min(len(q) // 10, int(round(3.0 / (args.cutoff * np.mean(np.diff(d["t"]))))))
             q, qd, qdd, tau = (x[edge : len(x) - edge] for x in (q, qd, qdd, tau))
             how = f"4th-order Butterworth {args.cutoff:g} Hz (filtfilt) + central differences"
-        ne = NormalEquations(robot.n, len(robot.theta_base))
-        for k in range(0, len(q), 4096):
-            s = slice(k, k + 4096)
-            ne.add(robot.Y_base(q[s], qd[s], qdd[s]), tau[s])
+        ne = normal_equations(robot, q, qd, qdd, tau)
         est = ne.solve(args.weighted)
         theta, theta10 = consistent(robot, ne, args.weighted) if args.consistent else (None, None)
     except (ValueError, OSError, UnknownRobotError) as exc:

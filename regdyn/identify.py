@@ -39,6 +39,7 @@ __all__ = [
     "NormalEquations",
     "Estimate",
     "identify",
+    "normal_equations",
     "consistent",
     "pseudo_inertia",
 ]
@@ -239,6 +240,22 @@ class NormalEquations:
         )
 
 
+def normal_equations(
+    robot, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, tau: np.ndarray, chunk: int = 4096
+) -> NormalEquations:
+    """The normal equations of `robot` (a loaded generated robot) over samples (N, n) each: the
+    batched C ``Y_base`` is evaluated `chunk` samples at a time, so memory is O(chunk)."""
+    arrays = [np.asarray(x, dtype=float) for x in (q, qd, qdd, tau)]
+    for name, x in zip(("q", "qd", "qdd", "tau"), arrays, strict=True):
+        if x.ndim != 2 or x.shape[1] != robot.n or x.shape[0] != arrays[0].shape[0]:
+            raise ValueError(f"{name}: expected shape (N, {robot.n}), got {x.shape}")
+    ne = NormalEquations(robot.n, len(robot.theta_base))
+    for k in range(0, arrays[0].shape[0], chunk):
+        sl = slice(k, k + chunk)
+        ne.add(robot.Y_base(arrays[0][sl], arrays[1][sl], arrays[2][sl]), arrays[3][sl])
+    return ne
+
+
 def identify(
     robot,
     q: np.ndarray,
@@ -249,19 +266,8 @@ def identify(
     weighted: bool = False,
     chunk: int = 4096,
 ) -> Estimate:
-    """Estimate theta_base of `robot` (a loaded generated robot) from samples (N, n) each.
-
-    The batched C ``Y_base`` is evaluated `chunk` samples at a time into the normal equations.
-    """
-    arrays = [np.asarray(x, dtype=float) for x in (q, qd, qdd, tau)]
-    for name, x in zip(("q", "qd", "qdd", "tau"), arrays, strict=True):
-        if x.ndim != 2 or x.shape[1] != robot.n or x.shape[0] != arrays[0].shape[0]:
-            raise ValueError(f"{name}: expected shape (N, {robot.n}), got {x.shape}")
-    ne = NormalEquations(robot.n, len(robot.theta_base))
-    for k in range(0, arrays[0].shape[0], chunk):
-        sl = slice(k, k + chunk)
-        ne.add(robot.Y_base(arrays[0][sl], arrays[1][sl], arrays[2][sl]), arrays[3][sl])
-    return ne.solve(weighted)
+    """Estimate theta_base of `robot` from samples (N, n) each (OLS, or WLS if `weighted`)."""
+    return normal_equations(robot, q, qd, qdd, tau, chunk).solve(weighted)
 
 
 def pseudo_inertia(p10):
