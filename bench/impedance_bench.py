@@ -3,8 +3,8 @@
 From Python, on the generated code: Hogan's law (3.5) and (3.6), Algorithm 3.1 and Algorithm 3.2
 on ``puma3_planar`` (task rows x, y, rz) and on the 6-DOF ``puma560`` with the full 6-row task;
 one RK4 step of the Pinocchio plant with and without a wall in contact. Pinocchio's ``rnea`` is
-timed in the same run as the yardstick; Algorithm 3.2 also on its generated fused step
-(``fused=True``, both regressor forms) with the fused / NumPy ratio of the same run. Target:
+timed in the same run as the yardstick; every law also on its generated fused step
+(``fused=True``, every form) with the fused / NumPy ratio of the same run. Target:
 Algorithm 3.2 step <= 15 us (the thesis's 486 needed < 3 ms). Merged into bench/results.json
 under "impedance".
 """
@@ -47,11 +47,20 @@ def laws(name: str, rows: tuple[str, ...], q: np.ndarray) -> dict[str, float]:
     w = np.r_[5.0, -3.0, 2.0, 0.1, 0.0, 0.2]
     make = {
         "Hogan (3.6) regressor form": lambda: ctl.ConventionalImpedance(robot, task, imp, 1e-3),
+        "Hogan (3.6) regressor form, fused": lambda: ctl.ConventionalImpedance(
+            robot, task, imp, 1e-3, fused=True
+        ),
         "Hogan (3.5) mobility form": lambda: ctl.ConventionalImpedance(
             robot, task, imp, 1e-3, form="mobility"
         ),
+        "Hogan (3.5) mobility form, fused": lambda: ctl.ConventionalImpedance(
+            robot, task, imp, 1e-3, form="mobility", fused=True
+        ),
         "Algorithm 3.1": lambda: ctl.Algorithm31(
             robot, task, imp, 85.0, 1.0, 1e-3, delta=5.0, unknown=unk
+        ),
+        "Algorithm 3.1 fused": lambda: ctl.Algorithm31(
+            robot, task, imp, 85.0, 1.0, 1e-3, delta=5.0, unknown=unk, fused=True
         ),
         "Algorithm 3.2": lambda: ctl.Algorithm32(
             robot, task, imp, 30.0, 100.0, 1.0, 1e-3, unknown=unk
@@ -180,8 +189,14 @@ def main() -> int:
         ],
     }
     pairs = {
-        "Y_sl": ("Algorithm 3.2 fused", "Algorithm 3.2"),
-        "modified": ("Algorithm 3.2 modified, fused", "Algorithm 3.2 modified (printed 3.36)"),
+        "Hogan (3.6)": ("Hogan (3.6) regressor form, fused", "Hogan (3.6) regressor form"),
+        "Hogan (3.5)": ("Hogan (3.5) mobility form, fused", "Hogan (3.5) mobility form"),
+        "Algorithm 3.1": ("Algorithm 3.1 fused", "Algorithm 3.1"),
+        "Algorithm 3.2, Y_sl": ("Algorithm 3.2 fused", "Algorithm 3.2"),
+        "Algorithm 3.2, modified": (
+            "Algorithm 3.2 modified, fused",
+            "Algorithm 3.2 modified (printed 3.36)",
+        ),
     }
     res["fused / NumPy, same run"] = {
         f"{group}: {form}": res[group][fk] / res[group][nk]
@@ -201,7 +216,7 @@ def main() -> int:
             )
             print(f"  {k:<52} {v:8.2f} us{extra}")
     for k, ratio in res["fused / NumPy, same run"].items():
-        print(f"  fused / NumPy Algorithm 3.2 step, {k}: {ratio:.3f} ({1 / ratio:.1f}x faster)")
+        print(f"  fused / NumPy step, {k}: {ratio:.3f} ({1 / ratio:.1f}x faster)")
     for k, (v, ok) in res["targets"].items():
         print(f"  target {k}: {v:.1f} us {'PASS' if ok else 'FAIL'}")
     path = ROOT / "bench" / "results.json"

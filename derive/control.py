@@ -1,10 +1,10 @@
-"""The fused control steps (table :data:`regdyn.model.functions.STEPS`) as CasADi functions.
+"""The fused control steps (table :data:`regdyn.model.steps.STEPS`) as CasADi functions.
 
-Each law of chapter 2 (and Algorithm 3.2 of chapter 3) becomes one SX function of the measured
-state, the desired sample, the gains, the estimate and the sample time: the torque and, for the
-adaptive laws, the estimate of the next sample, with the regressor inlined, so that one CSE pass
-covers the regressor, the torque and the update. The arithmetic is that of
-:mod:`regdyn.runtime.control` term by term (same errors, same reference signals, the same
+Each law of chapter 2 (and Hogan's law, Algorithms 3.1 and 3.2 of chapter 3) becomes one SX
+function of the measured state, the desired sample, the gains, the estimate and the sample time:
+the torque and, for the adaptive laws, the estimate of the next sample, with the regressor
+inlined, so that one CSE pass covers the regressor, the torque and the update. The arithmetic is
+that of :mod:`regdyn.runtime.control` term by term (same errors, same reference signals, the same
 explicit Euler step and clipping), which is what lets a test hold the two to 1e-12.
 
 The unknowns map is a constant of the function: the update acts on the spec's unknown entries
@@ -19,6 +19,7 @@ from collections.abc import Callable, Sequence
 import casadi as ca
 
 from regdyn.model import functions as table
+from regdyn.model import steps as step_table
 
 __all__ = ["step_functions"]
 
@@ -145,6 +146,68 @@ def _algorithm32(f: Fn, a: Expr, u: Sequence[int], modified: bool) -> list[ca.SX
     return [tau, nxt, x, e, ed, s, cond]
 
 
+def _xdd_star(a: Expr, x: ca.SX, xd: ca.SX) -> ca.SX:
+    """(3.3) solved for the acceleration: xdd_v + M^-1 (K (x_v - x) + B (xd_v - xd) - F_hat),
+    as ``TargetImpedance.xdd_star``."""
+    force = ca.mtimes(a["K_imp"], a["x_v"] - x) + ca.mtimes(a["B_imp"], a["xd_v"] - xd)
+    return a["xdd_v"] + ca.mtimes(a["M_inv"], force - a["F_hat"])
+
+
+def _impedance(f: Fn, a: Expr, u: Sequence[int], mobility: bool) -> list[ca.SX]:
+    """Hogan's law as ``ConventionalImpedance.step``: (3.6) with the corrected (3.7)
+    (``- M Jdot qd``), or the mobility form (3.5); plus x and cond(J) for the caller."""
+    q, qd, th, F, S = a["q"], a["qd"], a["theta"], a["F_hat"], a["S_task"]
+    x, xd, J, Ji = _task(f, a)
+    jdqd = ca.mtimes(S, f["Jdot_qd"](q, qd))
+    cond = ca.norm_fro(J) * ca.norm_fro(Ji)
+    if not mobility:
+        qdd_star = ca.mtimes(Ji, _xdd_star(a, x, xd) - jdqd)
+        return [ca.mtimes(f["Y"](q, qd, qdd_star), th) + ca.mtimes(J.T, F), x, cond]
+    H = f["H"](q, th)
+    h = f["tau"](q, qd, ca.SX.zeros(q.shape), th)  # C qd + g + f
+    W = ca.mtimes(J, ca.solve(H, J.T))
+    W_inv = ca.solve(W, ca.SX.eye(W.shape[0]))
+    force = ca.mtimes(a["K_imp"], a["x_v"] - x) + ca.mtimes(a["B_imp"], a["xd_v"] - xd)
+    acc = ca.mtimes(a["M_inv"], force) + a["xdd_v"]
+    acc = acc + ca.mtimes(J, ca.solve(H, h)) - jdqd
+    eye = ca.SX.eye(W.shape[0])
+    wrench = ca.mtimes(W_inv, acc) + ca.mtimes(eye - ca.mtimes(W_inv, a["M_inv"]), F)
+    return [ca.mtimes(J.T, wrench), x, cond]
+
+
+def _algorithm31(f: Fn, a: Expr, u: Sequence[int], fixed: bool) -> list[ca.SX]:
+    """Algorithm 3.1 (3.9)-(3.26) as ``Algorithm31.step``: e* (3.14), gamma (3.25), J^T F_c
+    = -(gamma / 2) H_hat J^-1 e* (3.22), the torque (3.9)-(3.10) and the Euler step of (3.19)
+    with Y(q, qd, qdd) at the measured acceleration and H_x_hat^-1 e* = J H_hat^-1 J^T e* (at
+    ``theta_fixed`` with Remark 2); plus x, e, ed, gamma and cond(J) for the caller."""
+    q, qd, th, F, S = a["q"], a["qd"], a["theta_hat"], a["F_hat"], a["S_task"]
+    x, xd, J, Ji = _task(f, a)
+    jdqd = ca.mtimes(S, f["Jdot_qd"](q, qd))
+    e, ed = x - a["x_t"], xd - a["xd_t"]
+    e_star = ed + a["psi_c"] * e  # (3.14)
+    H_hat = f["H"](q, th)
+    Jt_e = ca.mtimes(J.T, e_star)
+    Hi_Jt_e = ca.solve(H_hat, Jt_e)
+    beta = ca.norm_2(e_star)
+    X = ca.vec(ca.horzcat(e, ed).T)  # [e_1, ed_1, ..., e_m, ed_m]
+    alpha = ca.mtimes(X.T, ca.mtimes(a["Q_spr"], X))
+    mu = ca.norm_2(ca.mtimes(J, Hi_Jt_e))  # |H_x_hat^-1 e*|
+    bound = (2.0 * mu * a["delta"] - alpha) / (beta * beta)
+    # C's ternary: the untaken 0/0 at e* = 0 never reaches gamma
+    gamma = ca.if_else(
+        ca.logic_and(a["delta"] > 0, beta > 0), a["margin"] * ca.fmax(0.0, bound), 0.0
+    )
+    Jt_Fc = -0.5 * gamma * ca.mtimes(H_hat, ca.mtimes(Ji, e_star))  # (3.22)
+    qdd_star = ca.mtimes(Ji, _xdd_star(a, x, xd) - jdqd)  # (3.10)
+    tau = ca.mtimes(f["Y"](q, qd, qdd_star), th) + ca.mtimes(J.T, F) + Jt_Fc  # (3.9)
+    if fixed:  # Remark 2
+        Hi_Jt_e = ca.solve(f["H"](q, a["theta_fixed"]), Jt_e)
+    Yu = f["Y"](q, qd, a["qdd"])[:, list(u)]
+    nxt = _update(a, Yu, Hi_Jt_e, -1, u)  # (3.19)
+    cond = ca.norm_fro(J) * ca.norm_fro(Ji)
+    return [tau, nxt, x, e, ed, gamma, cond]
+
+
 _BUILDERS: dict[str, Callable[[Fn, Expr, Sequence[int]], list[ca.SX]]] = {
     "pd_gravity": _pd_gravity,
     "computed_torque": _computed_torque,
@@ -154,6 +217,10 @@ _BUILDERS: dict[str, Callable[[Fn, Expr, Sequence[int]], list[ca.SX]]] = {
     "quasi_computed_torque": _quasi_computed_torque,
     "algorithm32": lambda f, a, u: _algorithm32(f, a, u, modified=False),
     "algorithm32_modified": lambda f, a, u: _algorithm32(f, a, u, modified=True),
+    "impedance": lambda f, a, u: _impedance(f, a, u, mobility=False),
+    "impedance_mobility": lambda f, a, u: _impedance(f, a, u, mobility=True),
+    "algorithm31": lambda f, a, u: _algorithm31(f, a, u, fixed=False),
+    "algorithm31_fixed": lambda f, a, u: _algorithm31(f, a, u, fixed=True),
 }
 
 
@@ -168,12 +235,12 @@ def step_functions(
         u_columns: theta's unknown entries (2.40); without any, no adaptive step is emitted.
     """
     out: dict[str, ca.Function] = {}
-    for st in table.STEPS:
+    for st in step_table.STEPS:
         if (st.adaptive and not u_columns) or (st.task and sizes["n"] > 6):
             continue  # nothing to adapt; no square task of the 6-row tool frame
         args = {}
         for nm in st.inputs:
-            rows, cols = (table.resolve(v, sizes) for v in table.STEP_ARGS[nm].shape)
+            rows, cols = (table.resolve(v, sizes) for v in step_table.STEP_ARGS[nm].shape)
             args[nm] = ca.SX.sym(nm, rows, cols)
         res = _BUILDERS[st.name](fns, args, [int(j) for j in u_columns])
         out[st.name] = ca.Function(

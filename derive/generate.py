@@ -58,6 +58,7 @@ except ImportError:  # pragma: no cover (an optional speed-up, see derive_robot)
 from regdyn.model import __version__ as regdyn_version
 from regdyn.model import functions as table
 from regdyn.model import integrity
+from regdyn.model import steps as step_table
 from regdyn.model.parameters import ParameterLayout, layout, reduced_mask, theta10, theta16
 from regdyn.model.spec import RobotSpec, SpecError
 from regdyn.sources import SpecSource, read_spec
@@ -173,6 +174,7 @@ def _sizes(d: Derived) -> dict[str, int]:
     unknown = d.lay16.unknown
     return {
         "n": d.model.n,
+        "2n": 2 * d.model.n,  # the SPR filter states [e; ed] of Algorithm 3.1
         "r": d.lay16.size,
         "r_base": d.base.rank,
         "r_k": int((~unknown).sum()),
@@ -319,14 +321,14 @@ def _step_entries(robot: str, steps: dict[str, ca.Function]) -> dict:
     """The manifest's ``steps``: per fused step its C name, arguments, outputs, docs."""
     out = {}
     for nm, f in steps.items():
-        st = table.step_by_name(nm)
+        st = step_table.step_by_name(nm)
         out[nm] = {
             "c_name": f"{robot}_step_{nm}",
             "casadi_name": f.name(),
             "law": st.law,
             "doc": st.doc,
             "inputs": [[f.name_in(i), list(f.size_in(i))] for i in range(f.n_in())],
-            "input_docs": [table.STEP_ARGS[a].doc for a in st.inputs],
+            "input_docs": [step_table.STEP_ARGS[a].doc for a in st.inputs],
             "outputs": [[f.name_out(i), list(f.size_out(i))] for i in range(f.n_out())],
             "output_docs": [o[2] for o in st.outputs],
             "work": [int(f.sz_arg()), int(f.sz_res()), int(f.sz_iw()), int(f.sz_w())],
@@ -478,7 +480,9 @@ def render(
     cg = ca.CodeGenerator(f"{spec.name}_control.c", {"with_header": False})
     for f in (steps or {}).values():
         cg.add(f)
-    ctx["steps_code"] = cg.dump()
+    sparts = compile_parts(steps) if steps else {}  # two objects at once, as the dynamics
+    ctx["steps_code"] = guard_parts(cg.dump(), steps, sparts) if steps else cg.dump()
+    ctx["step_parts"] = sparts
     files: dict[str, bytes] = {}
     for tname, fname, style in (
         ("c/ROBOT_dynamics.c.jinja", f"{spec.name}_dynamics.c", "c"),

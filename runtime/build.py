@@ -159,8 +159,8 @@ def build(
     t0 = time.perf_counter()
     for ext, native in variants:
         flags = ["-O3"] + (["-march=native"] if native else []) + ["-shared", "-fPIC"]
-        # a dynamics C generated in two parts compiles as two objects at once (both cores)
-        parted = part != "control" and b"REGDYN_IN_PART" in c_src
+        # a C file generated in two parts compiles as two objects at once (both cores)
+        parted = b"REGDYN_IN_PART" in c_src
         sources = (
             [(str(c_file), ["-DREGDYN_PART=1"]), (str(c_file), ["-DREGDYN_PART=2"])]
             if parted

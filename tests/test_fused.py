@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 
 import regdyn
-from regdyn.model.functions import STEPS
+from regdyn.model.steps import STEPS
 from regdyn.runtime import control as ctl
-from regdyn.runtime.control import JointReference, JointState, Unknowns
+from regdyn.runtime.control import JointReference, JointState, Unknowns, impedance
 from regdyn.runtime.recursive_model import RecursiveModel
 from regdyn.runtime.sim import Sinusoids, simulate
 
@@ -47,13 +47,20 @@ def _close(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def test_every_law_has_a_step():
-    """The chapter-2 laws here; Algorithm 3.2's two steps in tests/test_fused_impedance.py."""
+    """The chapter-2 laws here; the chapter-3 laws' steps (every form) in
+    tests/test_fused_impedance.py."""
     joint = [st for st in STEPS if not st.task]
     assert {st.name for st in joint} == set(_laws(regdyn.load("planar2_load"), False))
     assert {st.law for st in joint} == {type(c).__name__ for c in _laws(
         regdyn.load("planar2_load"), False).values()}  # fmt: skip
     assert {(st.name, st.law) for st in STEPS if st.task} == {
+        ("impedance", "ConventionalImpedance"), ("impedance_mobility", "ConventionalImpedance"),
+        ("algorithm31", "Algorithm31"), ("algorithm31_fixed", "Algorithm31"),
         ("algorithm32", "Algorithm32"), ("algorithm32_modified", "Algorithm32")}  # fmt: skip
+    laws = {c.__name__ for c in vars(impedance).values()
+            if isinstance(c, type) and issubclass(c, ctl.Controller)
+            and c.__module__ == impedance.__name__ and not c.__name__.startswith("_")}  # fmt: skip
+    assert laws == {st.law for st in STEPS if st.task}  # every chapter-3 law is fused
 
 
 @pytest.mark.parametrize("name", ["puma560", "planar2_load", "puma3_spatial"])
@@ -192,10 +199,23 @@ def test_sanitizers(tmp_path):
         args = []
         for a, (rows, cols) in st["inputs"]:
             v = rng.normal(size=rows * cols)
-            if a in ("Kp", "Kv", "Lambda", "K", "Gamma_u", "Psi_s", "K_d", "R_ref"):
+            if a in (
+                "Kp",
+                "Kv",
+                "Lambda",
+                "K",
+                "Gamma_u",
+                "Psi_s",
+                "K_d",
+                "R_ref",
+                "M_inv",
+                "B_imp",
+                "K_imp",
+                "Q_spr",
+            ):
                 v = (np.eye(rows) * (2 + rng.random(rows))).ravel()
             v = np.abs(v) + 1e-3 if a in ("dt", "lam", "kp", "kv") else v
-            v = r.theta * (1 + 0.1 * v) if a in ("theta", "theta_hat") else v
+            v = r.theta * (1 + 0.1 * v) if a in ("theta", "theta_hat", "theta_fixed") else v
             v = np.eye(6)[[0, 5]].ravel(order="F") if a == "S_task" else v  # rows x, rz
             v = -np.abs(v) - 5 if a == "theta_u_min" else np.abs(v) + 5 if a == "theta_u_max" else v
             args.append(v)

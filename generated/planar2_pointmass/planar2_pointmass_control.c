@@ -7,10 +7,23 @@
 
 #include <string.h>
 
+/* Compile this file whole, or as two objects at once with -DREGDYN_PART=1 and -DREGDYN_PART=2
+   (regdyn does, to use two cores), then link both. */
+#if !defined(REGDYN_PART)
+#define REGDYN_IN_PART(k) 1
+#else
+#define REGDYN_IN_PART(k) (REGDYN_PART == (k))
+#endif
+
 /* ---- CasADi-generated evaluation code of the fused steps (casadi_real = double) ---- */
 #if defined(__GNUC__)
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wunused-parameter"
+#if defined(REGDYN_PART)
+#pragma GCC diagnostic ignored "-Wunused-function"
+#pragma GCC diagnostic ignored "-Wunused-const-variable"
+#pragma GCC diagnostic ignored "-Wunused-variable"
+#endif
 #endif
 /* How to prefix internal symbols */
 #ifdef CASADI_CODEGEN_PREFIX
@@ -34,12 +47,16 @@
 /* Add prefix to internal symbols */
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_f1 CASADI_PREFIX(f1)
+#define casadi_f10 CASADI_PREFIX(f10)
+#define casadi_f11 CASADI_PREFIX(f11)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
 #define casadi_f5 CASADI_PREFIX(f5)
 #define casadi_f6 CASADI_PREFIX(f6)
 #define casadi_f7 CASADI_PREFIX(f7)
+#define casadi_f8 CASADI_PREFIX(f8)
+#define casadi_f9 CASADI_PREFIX(f9)
 #define casadi_fmax CASADI_PREFIX(fmax)
 #define casadi_fmin CASADI_PREFIX(fmin)
 #define casadi_s0 CASADI_PREFIX(s0)
@@ -50,6 +67,7 @@
 #define casadi_s5 CASADI_PREFIX(s5)
 #define casadi_s6 CASADI_PREFIX(s6)
 #define casadi_s7 CASADI_PREFIX(s7)
+#define casadi_s8 CASADI_PREFIX(s8)
 #define casadi_sign CASADI_PREFIX(sign)
 #define casadi_sq CASADI_PREFIX(sq)
 
@@ -68,11 +86,11 @@
   #endif
 #endif
 
-casadi_real casadi_sq(casadi_real x) { return x*x;}
+static casadi_real casadi_sq(casadi_real x) { return x*x;}
 
-casadi_real casadi_sign(casadi_real x) { return x<0 ? -1 : x>0 ? 1 : x;}
+static casadi_real casadi_sign(casadi_real x) { return x<0 ? -1 : x>0 ? 1 : x;}
 
-casadi_real casadi_fmax(casadi_real x, casadi_real y) {
+static casadi_real casadi_fmax(casadi_real x, casadi_real y) {
 /* Pre-c99 compatibility */
 #if __STDC_VERSION__ < 199901L
   return x>y ? x : y;
@@ -81,7 +99,7 @@ casadi_real casadi_fmax(casadi_real x, casadi_real y) {
 #endif
 }
 
-casadi_real casadi_fmin(casadi_real x, casadi_real y) {
+static casadi_real casadi_fmin(casadi_real x, casadi_real y) {
 /* Pre-c99 compatibility */
 #if __STDC_VERSION__ < 199901L
   return x<y ? x : y;
@@ -90,6 +108,7 @@ casadi_real casadi_fmin(casadi_real x, casadi_real y) {
 #endif
 }
 
+#if REGDYN_IN_PART(1)
 /* Configuration this file was compiled with */
 CASADI_SYMBOL_EXPORT void planar2_pointmass_control_casadi_version(int* major, int* minor, int* patch) {
   *major = 3;
@@ -99,6 +118,7 @@ CASADI_SYMBOL_EXPORT void planar2_pointmass_control_casadi_version(int* major, i
 CASADI_SYMBOL_EXPORT int planar2_pointmass_control_casadi_int_size(void) { return (int) sizeof(casadi_int); }
 CASADI_SYMBOL_EXPORT int planar2_pointmass_control_casadi_real_size(void) { return (int) sizeof(casadi_real); }
 
+#endif
 static const casadi_int casadi_s0[3] = {2, 1, 1};
 static const casadi_int casadi_s1[3] = {2, 2, 1};
 static const casadi_int casadi_s2[3] = {38, 1, 1};
@@ -107,7 +127,9 @@ static const casadi_int casadi_s4[3] = {10, 1, 1};
 static const casadi_int casadi_s5[3] = {1, 1, 1};
 static const casadi_int casadi_s6[3] = {2, 6, 1};
 static const casadi_int casadi_s7[3] = {3, 3, 1};
+static const casadi_int casadi_s8[3] = {4, 4, 1};
 
+#if REGDYN_IN_PART(2)
 /* planar2_pointmass_fused_pd_gravity:(q[2],qd[2],q_des[2],qd_des[2],Kp[2x2],Kv[2x2],theta[38])->(tau[2]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -267,6 +289,8 @@ CASADI_SYMBOL_EXPORT int planar2_pointmass_fused_pd_gravity_work_bytes(casadi_in
   return 0;
 }
 
+#endif
+#if REGDYN_IN_PART(1)
 /* planar2_pointmass_fused_computed_torque:(q[2],qd[2],q_des[2],qd_des[2],qdd_des[2],Kp[2x2],Kv[2x2],theta[38])->(tau[2]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -488,6 +512,8 @@ CASADI_SYMBOL_EXPORT int planar2_pointmass_fused_computed_torque_work_bytes(casa
   return 0;
 }
 
+#endif
+#if REGDYN_IN_PART(2)
 /* planar2_pointmass_fused_craig:(q[2],qd[2],qdd[2],q_des[2],qd_des[2],qdd_des[2],kp[2],kv[2],psi[2],theta_hat[38],Gamma_u[10x10],theta_u_min[10],theta_u_max[10],dt)->(tau[2],theta_hat_next[38]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -1038,6 +1064,8 @@ CASADI_SYMBOL_EXPORT int planar2_pointmass_fused_craig_work_bytes(casadi_int *sz
   return 0;
 }
 
+#endif
+#if REGDYN_IN_PART(1)
 /* planar2_pointmass_fused_slotine_li:(q[2],qd[2],q_des[2],qd_des[2],qdd_des[2],Lambda[2x2],K[2x2],theta_hat[38],Gamma_u[10x10],theta_u_min[10],theta_u_max[10],dt)->(tau[2],theta_hat_next[38]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -1551,6 +1579,8 @@ CASADI_SYMBOL_EXPORT int planar2_pointmass_fused_slotine_li_work_bytes(casadi_in
   return 0;
 }
 
+#endif
+#if REGDYN_IN_PART(1)
 /* planar2_pointmass_fused_modified_slotine_li:(q[2],qd[2],q_des[2],qd_des[2],qdd_des[2],Lambda[2x2],K[2x2],theta_hat[38],Gamma_u[10x10],theta_u_min[10],theta_u_max[10],dt)->(tau[2],theta_hat_next[38]) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -2061,6 +2091,8 @@ CASADI_SYMBOL_EXPORT int planar2_pointmass_fused_modified_slotine_li_work_bytes(
   return 0;
 }
 
+#endif
+#if REGDYN_IN_PART(2)
 /* planar2_pointmass_fused_quasi_computed_torque:(q[2],qd[2],q_des[2],qd_des[2],qdd_des[2],lam,theta_hat[38],Gamma_u[10x10],theta_u_min[10],theta_u_max[10],dt)->(tau[2],theta_hat_next[38]) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -2552,6 +2584,8 @@ CASADI_SYMBOL_EXPORT int planar2_pointmass_fused_quasi_computed_torque_work_byte
   return 0;
 }
 
+#endif
+#if REGDYN_IN_PART(2)
 /* planar2_pointmass_fused_algorithm32:(q[2],qd[2],x_t[2],xd_t[2],xdd_t[2],F_hat[2],S_task[2x6],R_ref[3x3],Psi_s[2x2],K_d[2x2],theta_hat[38],Gamma_u[10x10],theta_u_min[10],theta_u_max[10],dt)->(tau[2],theta_hat_next[38],x[2],e[2],ed[2],s[2],cond) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -3310,6 +3344,8 @@ CASADI_SYMBOL_EXPORT int planar2_pointmass_fused_algorithm32_work_bytes(casadi_i
   return 0;
 }
 
+#endif
+#if REGDYN_IN_PART(1)
 /* planar2_pointmass_fused_algorithm32_modified:(q[2],qd[2],x_t[2],xd_t[2],xdd_t[2],F_hat[2],S_task[2x6],R_ref[3x3],Psi_s[2x2],K_d[2x2],theta_hat[38],Gamma_u[10x10],theta_u_min[10],theta_u_max[10],dt)->(tau[2],theta_hat_next[38],x[2],e[2],ed[2],s[2],cond) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -4044,15 +4080,2824 @@ CASADI_SYMBOL_EXPORT int planar2_pointmass_fused_algorithm32_modified_work_bytes
   return 0;
 }
 
+#endif
+#if REGDYN_IN_PART(1)
+/* planar2_pointmass_fused_impedance:(q[2],qd[2],x_v[2],xd_v[2],xdd_v[2],F_hat[2],S_task[2x6],R_ref[3x3],M_inv[2x2],B_imp[2x2],K_imp[2x2],theta[38])->(tau[2],x[2],cond) */
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39;
+  a00=9.8100000000000005e+00;
+  a01=arg[0]? arg[0][0] : 0;
+  a02=cos(a01);
+  a00=(a00*a02);
+  a03=arg[11]? arg[11][1] : 0;
+  a03=(a00*a03);
+  a04=-9.8100000000000005e+00;
+  a01=sin(a01);
+  a04=(a04*a01);
+  a05=arg[11]? arg[11][2] : 0;
+  a05=(a04*a05);
+  a03=(a03+a05);
+  a05=arg[6]? arg[6][3] : 0;
+  a06=arg[0]? arg[0][1] : 0;
+  a07=cos(a06);
+  a08=(a02*a07);
+  a06=sin(a06);
+  a09=(a01*a06);
+  a08=(a08-a09);
+  a09=(a05*a08);
+  a10=arg[6]? arg[6][1] : 0;
+  a11=(a02*a06);
+  a12=(a01*a07);
+  a11=(a11+a12);
+  a12=(a10*a11);
+  a09=(a09-a12);
+  a12=arg[6]? arg[6][11] : 0;
+  a09=(a09+a12);
+  a13=arg[6]? arg[6][0] : 0;
+  a14=(a06*a08);
+  a15=1.;
+  a16=(a15+a07);
+  a17=(a11*a16);
+  a14=(a14-a17);
+  a17=(a13*a14);
+  a18=arg[6]? arg[6][2] : 0;
+  a16=(a08*a16);
+  a19=(a06*a11);
+  a16=(a16+a19);
+  a19=(a18*a16);
+  a17=(a17+a19);
+  a19=arg[6]? arg[6][10] : 0;
+  a17=(a17+a19);
+  a20=(a17*a09);
+  a21=(a18*a08);
+  a22=(a13*a11);
+  a21=(a21-a22);
+  a21=(a21+a19);
+  a14=(a10*a14);
+  a16=(a05*a16);
+  a14=(a14+a16);
+  a14=(a14+a12);
+  a16=(a21*a14);
+  a20=(a20-a16);
+  a16=(a09/a20);
+  a22=arg[4]? arg[4][0] : 0;
+  a23=arg[8]? arg[8][0] : 0;
+  a24=arg[10]? arg[10][0] : 0;
+  a25=arg[2]? arg[2][0] : 0;
+  a02=(a02+a08);
+  a26=(a13*a02);
+  a01=(a01+a11);
+  a27=(a18*a01);
+  a26=(a26+a27);
+  a27=arg[6]? arg[6][6] : 0;
+  a28=-1.;
+  a29=arg[7]? arg[7][0] : 0;
+  a30=(a29*a08);
+  a31=arg[7]? arg[7][1] : 0;
+  a32=(a31*a11);
+  a30=(a30+a32);
+  a32=arg[7]? arg[7][4] : 0;
+  a33=(a32*a08);
+  a34=arg[7]? arg[7][3] : 0;
+  a35=(a34*a11);
+  a33=(a33-a35);
+  a30=(a30+a33);
+  a33=arg[7]? arg[7][8] : 0;
+  a30=(a30+a33);
+  a30=(a30-a15);
+  a33=2.;
+  a30=(a30/a33);
+  a15=casadi_fmin(a15,a30);
+  a28=casadi_fmax(a28,a15);
+  a28=acos(a28);
+  a15=9.9999999999999998e-13;
+  a15=(a28<a15);
+  a30=5.0000000000000000e-01;
+  a33=arg[7]? arg[7][7] : 0;
+  a35=(a33*a08);
+  a36=arg[7]? arg[7][6] : 0;
+  a37=(a36*a11);
+  a35=(a35-a37);
+  a37=arg[7]? arg[7][5] : 0;
+  a35=(a35-a37);
+  a37=(a30*a35);
+  a37=(a15?a37:0);
+  a38=(!a15);
+  a39=sin(a28);
+  a39=(2.*a39);
+  a28=(a28/a39);
+  a35=(a28*a35);
+  a35=(a38?a35:0);
+  a37=(a37+a35);
+  a27=(a27*a37);
+  a26=(a26+a27);
+  a27=arg[6]? arg[6][8] : 0;
+  a35=arg[7]? arg[7][2] : 0;
+  a36=(a36*a08);
+  a33=(a33*a11);
+  a36=(a36+a33);
+  a35=(a35-a36);
+  a36=(a30*a35);
+  a36=(a15?a36:0);
+  a35=(a28*a35);
+  a35=(a38?a35:0);
+  a36=(a36+a35);
+  a27=(a27*a36);
+  a26=(a26+a27);
+  a34=(a34*a08);
+  a32=(a32*a11);
+  a34=(a34+a32);
+  a31=(a31*a08);
+  a29=(a29*a11);
+  a31=(a31-a29);
+  a34=(a34-a31);
+  a30=(a30*a34);
+  a15=(a15?a30:0);
+  a28=(a28*a34);
+  a38=(a38?a28:0);
+  a15=(a15+a38);
+  a19=(a19*a15);
+  a26=(a26+a19);
+  a25=(a25-a26);
+  a24=(a24*a25);
+  a19=arg[10]? arg[10][2] : 0;
+  a38=arg[2]? arg[2][1] : 0;
+  a02=(a10*a02);
+  a01=(a05*a01);
+  a02=(a02+a01);
+  a01=arg[6]? arg[6][7] : 0;
+  a01=(a01*a37);
+  a02=(a02+a01);
+  a01=arg[6]? arg[6][9] : 0;
+  a01=(a01*a36);
+  a02=(a02+a01);
+  a12=(a12*a15);
+  a02=(a02+a12);
+  a38=(a38-a02);
+  a19=(a19*a38);
+  a24=(a24+a19);
+  a19=arg[9]? arg[9][0] : 0;
+  a12=arg[3]? arg[3][0] : 0;
+  a15=arg[1]? arg[1][0] : 0;
+  a01=(a17*a15);
+  a36=arg[1]? arg[1][1] : 0;
+  a37=(a21*a36);
+  a01=(a01+a37);
+  a12=(a12-a01);
+  a19=(a19*a12);
+  a01=arg[9]? arg[9][2] : 0;
+  a37=arg[3]? arg[3][1] : 0;
+  a28=(a14*a15);
+  a34=(a09*a36);
+  a28=(a28+a34);
+  a37=(a37-a28);
+  a01=(a01*a37);
+  a19=(a19+a01);
+  a24=(a24+a19);
+  a19=arg[5]? arg[5][0] : 0;
+  a24=(a24-a19);
+  a23=(a23*a24);
+  a01=arg[8]? arg[8][2] : 0;
+  a28=arg[10]? arg[10][1] : 0;
+  a28=(a28*a25);
+  a25=arg[10]? arg[10][3] : 0;
+  a25=(a25*a38);
+  a28=(a28+a25);
+  a25=arg[9]? arg[9][1] : 0;
+  a25=(a25*a12);
+  a12=arg[9]? arg[9][3] : 0;
+  a12=(a12*a37);
+  a25=(a25+a12);
+  a28=(a28+a25);
+  a25=arg[5]? arg[5][1] : 0;
+  a28=(a28-a25);
+  a01=(a01*a28);
+  a23=(a23+a01);
+  a22=(a22+a23);
+  a23=casadi_sq(a15);
+  a01=(a06*a23);
+  a12=(a01*a08);
+  a37=(a07*a23);
+  a38=(a15+a36);
+  a38=casadi_sq(a38);
+  a37=(a37+a38);
+  a34=(a11*a37);
+  a12=(a12-a34);
+  a18=(a18*a12);
+  a01=(a01*a11);
+  a08=(a08*a37);
+  a01=(a01+a08);
+  a13=(a13*a01);
+  a18=(a18-a13);
+  a22=(a22-a18);
+  a18=(a16*a22);
+  a13=(a21/a20);
+  a08=arg[4]? arg[4][1] : 0;
+  a37=arg[8]? arg[8][1] : 0;
+  a37=(a37*a24);
+  a24=arg[8]? arg[8][3] : 0;
+  a24=(a24*a28);
+  a37=(a37+a24);
+  a08=(a08+a37);
+  a05=(a05*a12);
+  a10=(a10*a01);
+  a05=(a05-a10);
+  a08=(a08-a05);
+  a05=(a13*a08);
+  a18=(a18-a05);
+  a05=arg[11]? arg[11][4] : 0;
+  a05=(a18*a05);
+  a03=(a03+a05);
+  a05=arg[11]? arg[11][5] : 0;
+  a05=(a18*a05);
+  a03=(a03+a05);
+  a05=arg[11]? arg[11][12] : 0;
+  a05=(a18*a05);
+  a03=(a03+a05);
+  a00=(a18+a00);
+  a05=(a07*a00);
+  a04=(a04+a23);
+  a23=(a06*a04);
+  a05=(a05+a23);
+  a23=(a07*a05);
+  a00=(a06*a00);
+  a04=(a07*a04);
+  a00=(a00-a04);
+  a04=(a06*a00);
+  a23=(a23+a04);
+  a04=arg[11]? arg[11][16] : 0;
+  a23=(a23*a04);
+  a03=(a03+a23);
+  a23=(a17/a20);
+  a08=(a23*a08);
+  a20=(a14/a20);
+  a22=(a20*a22);
+  a08=(a08-a22);
+  a22=(a18+a08);
+  a04=(a07*a22);
+  a04=(a05+a04);
+  a10=(a38*a06);
+  a04=(a04-a10);
+  a10=arg[11]? arg[11][17] : 0;
+  a04=(a04*a10);
+  a03=(a03+a04);
+  a38=(a38*a07);
+  a38=(a00+a38);
+  a06=(a06*a22);
+  a38=(a38+a06);
+  a06=arg[11]? arg[11][18] : 0;
+  a38=(a38*a06);
+  a03=(a03-a38);
+  a38=arg[11]? arg[11][20] : 0;
+  a38=(a22*a38);
+  a03=(a03+a38);
+  a07=arg[11]? arg[11][21] : 0;
+  a07=(a22*a07);
+  a03=(a03+a07);
+  a04=arg[11]? arg[11][28] : 0;
+  a22=(a22*a04);
+  a03=(a03+a22);
+  a04=arg[11]? arg[11][32] : 0;
+  a18=(a18*a04);
+  a03=(a03+a18);
+  a18=arg[11]? arg[11][33] : 0;
+  a18=(a15*a18);
+  a03=(a03+a18);
+  a15=casadi_sign(a15);
+  a18=arg[11]? arg[11][34] : 0;
+  a15=(a15*a18);
+  a03=(a03+a15);
+  a15=(a17*a19);
+  a18=(a14*a25);
+  a15=(a15+a18);
+  a03=(a03+a15);
+  if (res[0]!=0) res[0][0]=a03;
+  a05=(a05*a10);
+  a00=(a00*a06);
+  a05=(a05-a00);
+  a05=(a05+a38);
+  a05=(a05+a07);
+  a05=(a05+a22);
+  a22=arg[11]? arg[11][35] : 0;
+  a08=(a08*a22);
+  a05=(a05+a08);
+  a08=arg[11]? arg[11][36] : 0;
+  a08=(a36*a08);
+  a05=(a05+a08);
+  a36=casadi_sign(a36);
+  a08=arg[11]? arg[11][37] : 0;
+  a36=(a36*a08);
+  a05=(a05+a36);
+  a19=(a21*a19);
+  a25=(a09*a25);
+  a19=(a19+a25);
+  a05=(a05+a19);
+  if (res[0]!=0) res[0][1]=a05;
+  if (res[1]!=0) res[1][0]=a26;
+  if (res[1]!=0) res[1][1]=a02;
+  a17=casadi_sq(a17);
+  a14=casadi_sq(a14);
+  a17=(a17+a14);
+  a21=casadi_sq(a21);
+  a17=(a17+a21);
+  a09=casadi_sq(a09);
+  a17=(a17+a09);
+  a17=sqrt(a17);
+  a16=casadi_sq(a16);
+  a20=casadi_sq(a20);
+  a16=(a16+a20);
+  a13=casadi_sq(a13);
+  a16=(a16+a13);
+  a23=casadi_sq(a23);
+  a16=(a16+a23);
+  a16=sqrt(a16);
+  a17=(a17*a16);
+  if (res[2]!=0) res[2][0]=a17;
+  return 0;
+}
 
+CASADI_SYMBOL_EXPORT int planar2_pointmass_fused_impedance(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f8(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int planar2_pointmass_fused_impedance_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void planar2_pointmass_fused_impedance_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void planar2_pointmass_fused_impedance_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void planar2_pointmass_fused_impedance_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int planar2_pointmass_fused_impedance_n_in(void) { return 12;}
+
+CASADI_SYMBOL_EXPORT casadi_int planar2_pointmass_fused_impedance_n_out(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_real planar2_pointmass_fused_impedance_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* planar2_pointmass_fused_impedance_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "qd";
+    case 2: return "x_v";
+    case 3: return "xd_v";
+    case 4: return "xdd_v";
+    case 5: return "F_hat";
+    case 6: return "S_task";
+    case 7: return "R_ref";
+    case 8: return "M_inv";
+    case 9: return "B_imp";
+    case 10: return "K_imp";
+    case 11: return "theta";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* planar2_pointmass_fused_impedance_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "tau";
+    case 1: return "x";
+    case 2: return "cond";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* planar2_pointmass_fused_impedance_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s0;
+    case 3: return casadi_s0;
+    case 4: return casadi_s0;
+    case 5: return casadi_s0;
+    case 6: return casadi_s6;
+    case 7: return casadi_s7;
+    case 8: return casadi_s1;
+    case 9: return casadi_s1;
+    case 10: return casadi_s1;
+    case 11: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* planar2_pointmass_fused_impedance_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int planar2_pointmass_fused_impedance_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 12;
+  if (sz_res) *sz_res = 3;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int planar2_pointmass_fused_impedance_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 12*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 3*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+#endif
+#if REGDYN_IN_PART(2)
+/* planar2_pointmass_fused_impedance_mobility:(q[2],qd[2],x_v[2],xd_v[2],xdd_v[2],F_hat[2],S_task[2x6],R_ref[3x3],M_inv[2x2],B_imp[2x2],K_imp[2x2],theta[38])->(tau[2],x[2],cond) */
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48;
+  a00=arg[6]? arg[6][0] : 0;
+  a01=arg[0]? arg[0][1] : 0;
+  a02=sin(a01);
+  a03=arg[0]? arg[0][0] : 0;
+  a04=cos(a03);
+  a01=cos(a01);
+  a05=(a04*a01);
+  a03=sin(a03);
+  a06=(a03*a02);
+  a05=(a05-a06);
+  a06=(a02*a05);
+  a07=(a04*a02);
+  a08=(a03*a01);
+  a07=(a07+a08);
+  a08=1.;
+  a09=(a08+a01);
+  a10=(a07*a09);
+  a06=(a06-a10);
+  a10=(a00*a06);
+  a11=arg[6]? arg[6][2] : 0;
+  a09=(a05*a09);
+  a12=(a02*a07);
+  a09=(a09+a12);
+  a12=(a11*a09);
+  a10=(a10+a12);
+  a12=arg[6]? arg[6][10] : 0;
+  a10=(a10+a12);
+  a13=arg[6]? arg[6][1] : 0;
+  a06=(a13*a06);
+  a14=arg[6]? arg[6][3] : 0;
+  a09=(a14*a09);
+  a06=(a06+a09);
+  a09=arg[6]? arg[6][11] : 0;
+  a06=(a06+a09);
+  a15=arg[11]? arg[11][35] : 0;
+  a16=arg[11]? arg[11][28] : 0;
+  a17=arg[11]? arg[11][20] : 0;
+  a16=(a16+a17);
+  a17=arg[11]? arg[11][21] : 0;
+  a16=(a16+a17);
+  a15=(a15+a16);
+  a17=arg[11]? arg[11][32] : 0;
+  a18=arg[11]? arg[11][17] : 0;
+  a19=(a18*a01);
+  a20=arg[11]? arg[11][18] : 0;
+  a21=(a20*a02);
+  a19=(a19-a21);
+  a21=(a19+a16);
+  a22=arg[11]? arg[11][16] : 0;
+  a23=(a22*a01);
+  a23=(a18+a23);
+  a23=(a01*a23);
+  a24=(a22*a02);
+  a24=(a24-a20);
+  a24=(a02*a24);
+  a23=(a23+a24);
+  a23=(a21+a23);
+  a24=arg[11]? arg[11][12] : 0;
+  a25=arg[11]? arg[11][4] : 0;
+  a24=(a24+a25);
+  a25=arg[11]? arg[11][5] : 0;
+  a24=(a24+a25);
+  a23=(a23+a24);
+  a17=(a17+a23);
+  a23=(a17*a15);
+  a16=(a16+a19);
+  a19=casadi_sq(a16);
+  a23=(a23-a19);
+  a15=(a15/a23);
+  a19=(a15*a06);
+  a16=(a16/a23);
+  a24=(a14*a05);
+  a25=(a13*a07);
+  a24=(a24-a25);
+  a24=(a24+a09);
+  a25=(a16*a24);
+  a19=(a19-a25);
+  a25=(a06*a19);
+  a17=(a17/a23);
+  a26=(a17*a24);
+  a21=(a21/a23);
+  a23=(a21*a06);
+  a26=(a26-a23);
+  a23=(a24*a26);
+  a25=(a25+a23);
+  a23=(a15*a10);
+  a27=(a11*a05);
+  a28=(a00*a07);
+  a27=(a27-a28);
+  a27=(a27+a12);
+  a28=(a16*a27);
+  a23=(a23-a28);
+  a28=(a10*a23);
+  a29=(a17*a27);
+  a30=(a21*a10);
+  a29=(a29-a30);
+  a30=(a27*a29);
+  a28=(a28+a30);
+  a30=(a28*a25);
+  a19=(a10*a19);
+  a26=(a27*a26);
+  a19=(a19+a26);
+  a23=(a06*a23);
+  a29=(a24*a29);
+  a23=(a23+a29);
+  a29=(a19*a23);
+  a30=(a30-a29);
+  a25=(a25/a30);
+  a29=arg[8]? arg[8][0] : 0;
+  a26=arg[10]? arg[10][0] : 0;
+  a31=arg[2]? arg[2][0] : 0;
+  a32=(a04+a05);
+  a33=(a00*a32);
+  a34=(a03+a07);
+  a35=(a11*a34);
+  a33=(a33+a35);
+  a35=arg[6]? arg[6][6] : 0;
+  a36=-1.;
+  a37=arg[7]? arg[7][0] : 0;
+  a38=(a37*a05);
+  a39=arg[7]? arg[7][1] : 0;
+  a40=(a39*a07);
+  a38=(a38+a40);
+  a40=arg[7]? arg[7][4] : 0;
+  a41=(a40*a05);
+  a42=arg[7]? arg[7][3] : 0;
+  a43=(a42*a07);
+  a41=(a41-a43);
+  a38=(a38+a41);
+  a41=arg[7]? arg[7][8] : 0;
+  a38=(a38+a41);
+  a38=(a38-a08);
+  a41=2.;
+  a38=(a38/a41);
+  a38=casadi_fmin(a08,a38);
+  a36=casadi_fmax(a36,a38);
+  a36=acos(a36);
+  a38=9.9999999999999998e-13;
+  a38=(a36<a38);
+  a41=5.0000000000000000e-01;
+  a43=arg[7]? arg[7][7] : 0;
+  a44=(a43*a05);
+  a45=arg[7]? arg[7][6] : 0;
+  a46=(a45*a07);
+  a44=(a44-a46);
+  a46=arg[7]? arg[7][5] : 0;
+  a44=(a44-a46);
+  a46=(a41*a44);
+  a46=(a38?a46:0);
+  a47=(!a38);
+  a48=sin(a36);
+  a48=(2.*a48);
+  a36=(a36/a48);
+  a44=(a36*a44);
+  a44=(a47?a44:0);
+  a46=(a46+a44);
+  a35=(a35*a46);
+  a33=(a33+a35);
+  a35=arg[6]? arg[6][8] : 0;
+  a44=arg[7]? arg[7][2] : 0;
+  a45=(a45*a05);
+  a43=(a43*a07);
+  a45=(a45+a43);
+  a44=(a44-a45);
+  a45=(a41*a44);
+  a45=(a38?a45:0);
+  a44=(a36*a44);
+  a44=(a47?a44:0);
+  a45=(a45+a44);
+  a35=(a35*a45);
+  a33=(a33+a35);
+  a42=(a42*a05);
+  a40=(a40*a07);
+  a42=(a42+a40);
+  a39=(a39*a05);
+  a37=(a37*a07);
+  a39=(a39-a37);
+  a42=(a42-a39);
+  a41=(a41*a42);
+  a38=(a38?a41:0);
+  a36=(a36*a42);
+  a47=(a47?a36:0);
+  a38=(a38+a47);
+  a12=(a12*a38);
+  a33=(a33+a12);
+  a31=(a31-a33);
+  a26=(a26*a31);
+  a12=arg[10]? arg[10][2] : 0;
+  a47=arg[2]? arg[2][1] : 0;
+  a32=(a13*a32);
+  a34=(a14*a34);
+  a32=(a32+a34);
+  a34=arg[6]? arg[6][7] : 0;
+  a34=(a34*a46);
+  a32=(a32+a34);
+  a34=arg[6]? arg[6][9] : 0;
+  a34=(a34*a45);
+  a32=(a32+a34);
+  a09=(a09*a38);
+  a32=(a32+a09);
+  a47=(a47-a32);
+  a12=(a12*a47);
+  a26=(a26+a12);
+  a12=arg[9]? arg[9][0] : 0;
+  a09=arg[3]? arg[3][0] : 0;
+  a38=arg[1]? arg[1][0] : 0;
+  a34=(a10*a38);
+  a45=arg[1]? arg[1][1] : 0;
+  a46=(a27*a45);
+  a34=(a34+a46);
+  a09=(a09-a34);
+  a12=(a12*a09);
+  a34=arg[9]? arg[9][2] : 0;
+  a46=arg[3]? arg[3][1] : 0;
+  a36=(a06*a38);
+  a42=(a24*a45);
+  a36=(a36+a42);
+  a46=(a46-a36);
+  a34=(a34*a46);
+  a12=(a12+a34);
+  a26=(a26+a12);
+  a12=(a29*a26);
+  a34=arg[8]? arg[8][2] : 0;
+  a36=arg[10]? arg[10][1] : 0;
+  a36=(a36*a31);
+  a31=arg[10]? arg[10][3] : 0;
+  a31=(a31*a47);
+  a36=(a36+a31);
+  a31=arg[9]? arg[9][1] : 0;
+  a31=(a31*a09);
+  a09=arg[9]? arg[9][3] : 0;
+  a09=(a09*a46);
+  a31=(a31+a09);
+  a36=(a36+a31);
+  a31=(a34*a36);
+  a12=(a12+a31);
+  a31=arg[4]? arg[4][0] : 0;
+  a12=(a12+a31);
+  a31=9.8100000000000005e+00;
+  a04=(a31*a04);
+  a09=(a01*a04);
+  a31=(a31*a03);
+  a46=casadi_sq(a38);
+  a31=(a31-a46);
+  a47=(a02*a31);
+  a09=(a09-a47);
+  a47=(a18*a09);
+  a31=(a01*a31);
+  a42=(a02*a04);
+  a31=(a31+a42);
+  a42=(a20*a31);
+  a47=(a47-a42);
+  a31=(a22*a31);
+  a42=(a38+a45);
+  a42=casadi_sq(a42);
+  a18=(a18*a42);
+  a31=(a31-a18);
+  a31=(a31*a02);
+  a22=(a22*a09);
+  a20=(a20*a42);
+  a22=(a22-a20);
+  a22=(a22*a01);
+  a31=(a31+a22);
+  a31=(a47+a31);
+  a22=arg[11]? arg[11][1] : 0;
+  a22=(a22*a04);
+  a04=-9.8100000000000005e+00;
+  a20=arg[11]? arg[11][2] : 0;
+  a20=(a20*a03);
+  a04=(a04*a20);
+  a22=(a22+a04);
+  a31=(a31+a22);
+  a22=arg[11]? arg[11][33] : 0;
+  a22=(a38*a22);
+  a31=(a31+a22);
+  a22=arg[11]? arg[11][34] : 0;
+  a38=casadi_sign(a38);
+  a22=(a22*a38);
+  a31=(a31+a22);
+  a15=(a15*a31);
+  a22=arg[11]? arg[11][36] : 0;
+  a22=(a45*a22);
+  a47=(a47+a22);
+  a22=arg[11]? arg[11][37] : 0;
+  a45=casadi_sign(a45);
+  a22=(a22*a45);
+  a47=(a47+a22);
+  a16=(a16*a47);
+  a15=(a15-a16);
+  a16=(a10*a15);
+  a17=(a17*a47);
+  a21=(a21*a31);
+  a17=(a17-a21);
+  a21=(a27*a17);
+  a16=(a16+a21);
+  a12=(a12+a16);
+  a02=(a02*a46);
+  a16=(a02*a05);
+  a01=(a01*a46);
+  a01=(a01+a42);
+  a42=(a07*a01);
+  a16=(a16-a42);
+  a11=(a11*a16);
+  a02=(a02*a07);
+  a05=(a05*a01);
+  a02=(a02+a05);
+  a00=(a00*a02);
+  a11=(a11-a00);
+  a12=(a12-a11);
+  a11=(a25*a12);
+  a19=(a19/a30);
+  a00=arg[8]? arg[8][1] : 0;
+  a26=(a00*a26);
+  a05=arg[8]? arg[8][3] : 0;
+  a36=(a05*a36);
+  a26=(a26+a36);
+  a36=arg[4]? arg[4][1] : 0;
+  a26=(a26+a36);
+  a15=(a06*a15);
+  a17=(a24*a17);
+  a15=(a15+a17);
+  a26=(a26+a15);
+  a14=(a14*a16);
+  a13=(a13*a02);
+  a14=(a14-a13);
+  a26=(a26-a14);
+  a14=(a19*a26);
+  a11=(a11-a14);
+  a14=(a25*a29);
+  a13=(a19*a00);
+  a14=(a14-a13);
+  a14=(a08-a14);
+  a13=arg[5]? arg[5][0] : 0;
+  a14=(a14*a13);
+  a25=(a25*a34);
+  a19=(a19*a05);
+  a25=(a25-a19);
+  a19=arg[5]? arg[5][1] : 0;
+  a25=(a25*a19);
+  a14=(a14-a25);
+  a11=(a11+a14);
+  a14=(a10*a11);
+  a28=(a28/a30);
+  a26=(a28*a26);
+  a23=(a23/a30);
+  a12=(a23*a12);
+  a26=(a26-a12);
+  a05=(a28*a05);
+  a34=(a23*a34);
+  a05=(a05-a34);
+  a08=(a08-a05);
+  a08=(a08*a19);
+  a28=(a28*a00);
+  a23=(a23*a29);
+  a28=(a28-a23);
+  a28=(a28*a13);
+  a08=(a08-a28);
+  a26=(a26+a08);
+  a08=(a06*a26);
+  a14=(a14+a08);
+  if (res[0]!=0) res[0][0]=a14;
+  a11=(a27*a11);
+  a26=(a24*a26);
+  a11=(a11+a26);
+  if (res[0]!=0) res[0][1]=a11;
+  if (res[1]!=0) res[1][0]=a33;
+  if (res[1]!=0) res[1][1]=a32;
+  a32=casadi_sq(a10);
+  a33=casadi_sq(a06);
+  a32=(a32+a33);
+  a33=casadi_sq(a27);
+  a32=(a32+a33);
+  a33=casadi_sq(a24);
+  a32=(a32+a33);
+  a32=sqrt(a32);
+  a33=(a10*a24);
+  a11=(a27*a06);
+  a33=(a33-a11);
+  a24=(a24/a33);
+  a24=casadi_sq(a24);
+  a06=(a06/a33);
+  a06=casadi_sq(a06);
+  a24=(a24+a06);
+  a27=(a27/a33);
+  a27=casadi_sq(a27);
+  a24=(a24+a27);
+  a10=(a10/a33);
+  a10=casadi_sq(a10);
+  a24=(a24+a10);
+  a24=sqrt(a24);
+  a32=(a32*a24);
+  if (res[2]!=0) res[2][0]=a32;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int planar2_pointmass_fused_impedance_mobility(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f9(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int planar2_pointmass_fused_impedance_mobility_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void planar2_pointmass_fused_impedance_mobility_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void planar2_pointmass_fused_impedance_mobility_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void planar2_pointmass_fused_impedance_mobility_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int planar2_pointmass_fused_impedance_mobility_n_in(void) { return 12;}
+
+CASADI_SYMBOL_EXPORT casadi_int planar2_pointmass_fused_impedance_mobility_n_out(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_real planar2_pointmass_fused_impedance_mobility_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* planar2_pointmass_fused_impedance_mobility_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "qd";
+    case 2: return "x_v";
+    case 3: return "xd_v";
+    case 4: return "xdd_v";
+    case 5: return "F_hat";
+    case 6: return "S_task";
+    case 7: return "R_ref";
+    case 8: return "M_inv";
+    case 9: return "B_imp";
+    case 10: return "K_imp";
+    case 11: return "theta";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* planar2_pointmass_fused_impedance_mobility_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "tau";
+    case 1: return "x";
+    case 2: return "cond";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* planar2_pointmass_fused_impedance_mobility_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s0;
+    case 3: return casadi_s0;
+    case 4: return casadi_s0;
+    case 5: return casadi_s0;
+    case 6: return casadi_s6;
+    case 7: return casadi_s7;
+    case 8: return casadi_s1;
+    case 9: return casadi_s1;
+    case 10: return casadi_s1;
+    case 11: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* planar2_pointmass_fused_impedance_mobility_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int planar2_pointmass_fused_impedance_mobility_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 12;
+  if (sz_res) *sz_res = 3;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int planar2_pointmass_fused_impedance_mobility_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 12*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 3*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+#endif
+#if REGDYN_IN_PART(2)
+/* planar2_pointmass_fused_algorithm31:(q[2],qd[2],qdd[2],x_v[2],xd_v[2],xdd_v[2],x_t[2],xd_t[2],F_hat[2],S_task[2x6],R_ref[3x3],M_inv[2x2],B_imp[2x2],K_imp[2x2],psi_c[2],Q_spr[4x4],delta,margin,theta_hat[38],Gamma_u[10x10],theta_u_min[10],theta_u_max[10],dt)->(tau[2],theta_hat_next[38],x[2],e[2],ed[2],gamma,cond) */
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
+  casadi_real a60, a61, a62, a63;
+  a00=9.8100000000000005e+00;
+  a01=arg[0]? arg[0][0] : 0;
+  a02=cos(a01);
+  a00=(a00*a02);
+  a03=arg[18]? arg[18][1] : 0;
+  a04=(a00*a03);
+  a05=-9.8100000000000005e+00;
+  a01=sin(a01);
+  a05=(a05*a01);
+  a06=arg[18]? arg[18][2] : 0;
+  a07=(a05*a06);
+  a04=(a04+a07);
+  a07=arg[9]? arg[9][3] : 0;
+  a08=arg[0]? arg[0][1] : 0;
+  a09=cos(a08);
+  a10=(a02*a09);
+  a08=sin(a08);
+  a11=(a01*a08);
+  a10=(a10-a11);
+  a11=(a07*a10);
+  a12=arg[9]? arg[9][1] : 0;
+  a13=(a02*a08);
+  a14=(a01*a09);
+  a13=(a13+a14);
+  a14=(a12*a13);
+  a11=(a11-a14);
+  a14=arg[9]? arg[9][11] : 0;
+  a11=(a11+a14);
+  a15=arg[9]? arg[9][0] : 0;
+  a16=(a08*a10);
+  a17=1.;
+  a18=(a17+a09);
+  a19=(a13*a18);
+  a16=(a16-a19);
+  a19=(a15*a16);
+  a20=arg[9]? arg[9][2] : 0;
+  a18=(a10*a18);
+  a21=(a08*a13);
+  a18=(a18+a21);
+  a21=(a20*a18);
+  a19=(a19+a21);
+  a21=arg[9]? arg[9][10] : 0;
+  a19=(a19+a21);
+  a22=(a19*a11);
+  a23=(a20*a10);
+  a24=(a15*a13);
+  a23=(a23-a24);
+  a23=(a23+a21);
+  a16=(a12*a16);
+  a18=(a07*a18);
+  a16=(a16+a18);
+  a16=(a16+a14);
+  a18=(a23*a16);
+  a22=(a22-a18);
+  a18=(a11/a22);
+  a24=arg[5]? arg[5][0] : 0;
+  a25=arg[11]? arg[11][0] : 0;
+  a26=arg[13]? arg[13][0] : 0;
+  a27=arg[3]? arg[3][0] : 0;
+  a02=(a02+a10);
+  a28=(a15*a02);
+  a01=(a01+a13);
+  a29=(a20*a01);
+  a28=(a28+a29);
+  a29=arg[9]? arg[9][6] : 0;
+  a30=-1.;
+  a31=arg[10]? arg[10][0] : 0;
+  a32=(a31*a10);
+  a33=arg[10]? arg[10][1] : 0;
+  a34=(a33*a13);
+  a32=(a32+a34);
+  a34=arg[10]? arg[10][4] : 0;
+  a35=(a34*a10);
+  a36=arg[10]? arg[10][3] : 0;
+  a37=(a36*a13);
+  a35=(a35-a37);
+  a32=(a32+a35);
+  a35=arg[10]? arg[10][8] : 0;
+  a32=(a32+a35);
+  a32=(a32-a17);
+  a35=2.;
+  a32=(a32/a35);
+  a17=casadi_fmin(a17,a32);
+  a30=casadi_fmax(a30,a17);
+  a30=acos(a30);
+  a17=9.9999999999999998e-13;
+  a17=(a30<a17);
+  a32=5.0000000000000000e-01;
+  a35=arg[10]? arg[10][7] : 0;
+  a37=(a35*a10);
+  a38=arg[10]? arg[10][6] : 0;
+  a39=(a38*a13);
+  a37=(a37-a39);
+  a39=arg[10]? arg[10][5] : 0;
+  a37=(a37-a39);
+  a39=(a32*a37);
+  a39=(a17?a39:0);
+  a40=(!a17);
+  a41=sin(a30);
+  a41=(2.*a41);
+  a30=(a30/a41);
+  a37=(a30*a37);
+  a37=(a40?a37:0);
+  a39=(a39+a37);
+  a29=(a29*a39);
+  a28=(a28+a29);
+  a29=arg[9]? arg[9][8] : 0;
+  a37=arg[10]? arg[10][2] : 0;
+  a38=(a38*a10);
+  a35=(a35*a13);
+  a38=(a38+a35);
+  a37=(a37-a38);
+  a38=(a32*a37);
+  a38=(a17?a38:0);
+  a37=(a30*a37);
+  a37=(a40?a37:0);
+  a38=(a38+a37);
+  a29=(a29*a38);
+  a28=(a28+a29);
+  a36=(a36*a10);
+  a34=(a34*a13);
+  a36=(a36+a34);
+  a33=(a33*a10);
+  a31=(a31*a13);
+  a33=(a33-a31);
+  a36=(a36-a33);
+  a32=(a32*a36);
+  a17=(a17?a32:0);
+  a30=(a30*a36);
+  a40=(a40?a30:0);
+  a17=(a17+a40);
+  a21=(a21*a17);
+  a28=(a28+a21);
+  a27=(a27-a28);
+  a26=(a26*a27);
+  a21=arg[13]? arg[13][2] : 0;
+  a40=arg[3]? arg[3][1] : 0;
+  a02=(a12*a02);
+  a01=(a07*a01);
+  a02=(a02+a01);
+  a01=arg[9]? arg[9][7] : 0;
+  a01=(a01*a39);
+  a02=(a02+a01);
+  a01=arg[9]? arg[9][9] : 0;
+  a01=(a01*a38);
+  a02=(a02+a01);
+  a14=(a14*a17);
+  a02=(a02+a14);
+  a40=(a40-a02);
+  a21=(a21*a40);
+  a26=(a26+a21);
+  a21=arg[12]? arg[12][0] : 0;
+  a14=arg[4]? arg[4][0] : 0;
+  a17=arg[1]? arg[1][0] : 0;
+  a01=(a19*a17);
+  a38=arg[1]? arg[1][1] : 0;
+  a39=(a23*a38);
+  a01=(a01+a39);
+  a14=(a14-a01);
+  a21=(a21*a14);
+  a39=arg[12]? arg[12][2] : 0;
+  a30=arg[4]? arg[4][1] : 0;
+  a36=(a16*a17);
+  a32=(a11*a38);
+  a36=(a36+a32);
+  a30=(a30-a36);
+  a39=(a39*a30);
+  a21=(a21+a39);
+  a26=(a26+a21);
+  a21=arg[8]? arg[8][0] : 0;
+  a26=(a26-a21);
+  a25=(a25*a26);
+  a39=arg[11]? arg[11][2] : 0;
+  a32=arg[13]? arg[13][1] : 0;
+  a32=(a32*a27);
+  a27=arg[13]? arg[13][3] : 0;
+  a27=(a27*a40);
+  a32=(a32+a27);
+  a27=arg[12]? arg[12][1] : 0;
+  a27=(a27*a14);
+  a14=arg[12]? arg[12][3] : 0;
+  a14=(a14*a30);
+  a27=(a27+a14);
+  a32=(a32+a27);
+  a27=arg[8]? arg[8][1] : 0;
+  a32=(a32-a27);
+  a39=(a39*a32);
+  a25=(a25+a39);
+  a24=(a24+a25);
+  a25=casadi_sq(a17);
+  a39=(a08*a25);
+  a14=(a39*a10);
+  a30=(a09*a25);
+  a40=(a17+a38);
+  a40=casadi_sq(a40);
+  a30=(a30+a40);
+  a33=(a13*a30);
+  a14=(a14-a33);
+  a20=(a20*a14);
+  a39=(a39*a13);
+  a10=(a10*a30);
+  a39=(a39+a10);
+  a15=(a15*a39);
+  a20=(a20-a15);
+  a24=(a24-a20);
+  a20=(a18*a24);
+  a15=(a23/a22);
+  a10=arg[5]? arg[5][1] : 0;
+  a30=arg[11]? arg[11][1] : 0;
+  a30=(a30*a26);
+  a26=arg[11]? arg[11][3] : 0;
+  a26=(a26*a32);
+  a30=(a30+a26);
+  a10=(a10+a30);
+  a07=(a07*a14);
+  a12=(a12*a39);
+  a07=(a07-a12);
+  a10=(a10-a07);
+  a07=(a15*a10);
+  a20=(a20-a07);
+  a07=arg[18]? arg[18][4] : 0;
+  a12=(a20*a07);
+  a04=(a04+a12);
+  a12=arg[18]? arg[18][5] : 0;
+  a39=(a20*a12);
+  a04=(a04+a39);
+  a39=arg[18]? arg[18][12] : 0;
+  a14=(a20*a39);
+  a04=(a04+a14);
+  a14=(a20+a00);
+  a30=(a09*a14);
+  a05=(a05+a25);
+  a25=(a08*a05);
+  a30=(a30+a25);
+  a26=(a09*a30);
+  a14=(a08*a14);
+  a05=(a09*a05);
+  a14=(a14-a05);
+  a32=(a08*a14);
+  a26=(a26+a32);
+  a32=arg[18]? arg[18][16] : 0;
+  a26=(a26*a32);
+  a04=(a04+a26);
+  a26=(a19/a22);
+  a10=(a26*a10);
+  a22=(a16/a22);
+  a24=(a22*a24);
+  a10=(a10-a24);
+  a24=(a20+a10);
+  a13=(a09*a24);
+  a13=(a30+a13);
+  a33=(a40*a08);
+  a13=(a13-a33);
+  a31=arg[18]? arg[18][17] : 0;
+  a13=(a13*a31);
+  a04=(a04+a13);
+  a40=(a40*a09);
+  a13=(a14+a40);
+  a34=(a08*a24);
+  a13=(a13+a34);
+  a34=arg[18]? arg[18][18] : 0;
+  a13=(a13*a34);
+  a04=(a04-a13);
+  a13=arg[18]? arg[18][20] : 0;
+  a29=(a24*a13);
+  a04=(a04+a29);
+  a37=arg[18]? arg[18][21] : 0;
+  a35=(a24*a37);
+  a04=(a04+a35);
+  a41=arg[18]? arg[18][28] : 0;
+  a24=(a24*a41);
+  a04=(a04+a24);
+  a42=arg[18]? arg[18][32] : 0;
+  a20=(a20*a42);
+  a04=(a04+a20);
+  a20=arg[18]? arg[18][33] : 0;
+  a43=(a17*a20);
+  a04=(a04+a43);
+  a17=casadi_sign(a17);
+  a43=arg[18]? arg[18][34] : 0;
+  a17=(a17*a43);
+  a04=(a04+a17);
+  a17=(a19*a21);
+  a44=(a16*a27);
+  a17=(a17+a44);
+  a04=(a04+a17);
+  a17=0.;
+  a44=arg[16]? arg[16][0] : 0;
+  a45=(a17<a44);
+  a46=arg[7]? arg[7][0] : 0;
+  a01=(a01-a46);
+  a46=arg[14]? arg[14][0] : 0;
+  a47=arg[6]? arg[6][0] : 0;
+  a47=(a28-a47);
+  a46=(a46*a47);
+  a46=(a01+a46);
+  a48=casadi_sq(a46);
+  a49=arg[7]? arg[7][1] : 0;
+  a36=(a36-a49);
+  a49=arg[14]? arg[14][1] : 0;
+  a50=arg[6]? arg[6][1] : 0;
+  a50=(a02-a50);
+  a49=(a49*a50);
+  a49=(a36+a49);
+  a51=casadi_sq(a49);
+  a48=(a48+a51);
+  a51=sqrt(a48);
+  a51=(a17<a51);
+  a45=(a45&&a51);
+  a51=-5.0000000000000000e-01;
+  a52=arg[17]? arg[17][0] : 0;
+  a53=arg[18]? arg[18][35] : 0;
+  a54=(a41+a13);
+  a54=(a54+a37);
+  a55=(a53+a54);
+  a56=(a31*a09);
+  a57=(a34*a08);
+  a56=(a56-a57);
+  a57=(a56+a54);
+  a58=(a32*a09);
+  a58=(a31+a58);
+  a58=(a09*a58);
+  a59=(a32*a08);
+  a59=(a59-a34);
+  a59=(a08*a59);
+  a58=(a58+a59);
+  a58=(a57+a58);
+  a59=(a39+a07);
+  a59=(a59+a12);
+  a58=(a58+a59);
+  a58=(a42+a58);
+  a59=(a58*a55);
+  a54=(a54+a56);
+  a56=casadi_sq(a54);
+  a59=(a59-a56);
+  a56=(a55/a59);
+  a60=(a19*a46);
+  a61=(a16*a49);
+  a60=(a60+a61);
+  a56=(a56*a60);
+  a61=(a54/a59);
+  a62=(a23*a46);
+  a63=(a11*a49);
+  a62=(a62+a63);
+  a61=(a61*a62);
+  a56=(a56-a61);
+  a61=(a19*a56);
+  a63=(a58/a59);
+  a63=(a63*a62);
+  a59=(a57/a59);
+  a59=(a59*a60);
+  a63=(a63-a59);
+  a59=(a23*a63);
+  a61=(a61+a59);
+  a61=casadi_sq(a61);
+  a59=(a16*a56);
+  a60=(a11*a63);
+  a59=(a59+a60);
+  a59=casadi_sq(a59);
+  a61=(a61+a59);
+  a61=sqrt(a61);
+  a61=(2.*a61);
+  a61=(a61*a44);
+  a44=arg[15]? arg[15][0] : 0;
+  a44=(a44*a47);
+  a59=arg[15]? arg[15][4] : 0;
+  a59=(a59*a01);
+  a44=(a44+a59);
+  a59=arg[15]? arg[15][8] : 0;
+  a59=(a59*a50);
+  a44=(a44+a59);
+  a59=arg[15]? arg[15][12] : 0;
+  a59=(a59*a36);
+  a44=(a44+a59);
+  a44=(a47*a44);
+  a59=arg[15]? arg[15][1] : 0;
+  a59=(a59*a47);
+  a60=arg[15]? arg[15][5] : 0;
+  a60=(a60*a01);
+  a59=(a59+a60);
+  a60=arg[15]? arg[15][9] : 0;
+  a60=(a60*a50);
+  a59=(a59+a60);
+  a60=arg[15]? arg[15][13] : 0;
+  a60=(a60*a36);
+  a59=(a59+a60);
+  a59=(a01*a59);
+  a44=(a44+a59);
+  a59=arg[15]? arg[15][2] : 0;
+  a59=(a59*a47);
+  a60=arg[15]? arg[15][6] : 0;
+  a60=(a60*a01);
+  a59=(a59+a60);
+  a60=arg[15]? arg[15][10] : 0;
+  a60=(a60*a50);
+  a59=(a59+a60);
+  a60=arg[15]? arg[15][14] : 0;
+  a60=(a60*a36);
+  a59=(a59+a60);
+  a59=(a50*a59);
+  a44=(a44+a59);
+  a59=arg[15]? arg[15][3] : 0;
+  a59=(a59*a47);
+  a60=arg[15]? arg[15][7] : 0;
+  a60=(a60*a01);
+  a59=(a59+a60);
+  a60=arg[15]? arg[15][11] : 0;
+  a60=(a60*a50);
+  a59=(a59+a60);
+  a60=arg[15]? arg[15][15] : 0;
+  a60=(a60*a36);
+  a59=(a59+a60);
+  a59=(a36*a59);
+  a44=(a44+a59);
+  a61=(a61-a44);
+  a61=(a61/a48);
+  a17=casadi_fmax(a17,a61);
+  a52=(a52*a17);
+  a51=(a51*a52);
+  a17=(a18*a46);
+  a61=(a15*a49);
+  a17=(a17-a61);
+  a58=(a58*a17);
+  a49=(a26*a49);
+  a46=(a22*a46);
+  a49=(a49-a46);
+  a54=(a54*a49);
+  a58=(a58+a54);
+  a58=(a51*a58);
+  a58=(a45?a58:0);
+  a04=(a04+a58);
+  if (res[0]!=0) res[0][0]=a04;
+  a30=(a30*a31);
+  a14=(a14*a34);
+  a30=(a30-a14);
+  a30=(a30+a29);
+  a30=(a30+a35);
+  a30=(a30+a24);
+  a10=(a10*a53);
+  a30=(a30+a10);
+  a10=arg[18]? arg[18][36] : 0;
+  a24=(a38*a10);
+  a30=(a30+a24);
+  a38=casadi_sign(a38);
+  a24=arg[18]? arg[18][37] : 0;
+  a38=(a38*a24);
+  a30=(a30+a38);
+  a21=(a23*a21);
+  a27=(a11*a27);
+  a21=(a21+a27);
+  a30=(a30+a21);
+  a57=(a57*a17);
+  a55=(a55*a49);
+  a57=(a57+a55);
+  a51=(a51*a57);
+  a51=(a45?a51:0);
+  a30=(a30+a51);
+  if (res[0]!=0) res[0][1]=a30;
+  a30=arg[18]? arg[18][0] : 0;
+  if (res[1]!=0) res[1][0]=a30;
+  if (res[1]!=0) res[1][1]=a03;
+  if (res[1]!=0) res[1][2]=a06;
+  a06=arg[18]? arg[18][3] : 0;
+  if (res[1]!=0) res[1][3]=a06;
+  if (res[1]!=0) res[1][4]=a07;
+  if (res[1]!=0) res[1][5]=a12;
+  a12=arg[18]? arg[18][6] : 0;
+  if (res[1]!=0) res[1][6]=a12;
+  a12=arg[18]? arg[18][7] : 0;
+  if (res[1]!=0) res[1][7]=a12;
+  a12=arg[18]? arg[18][8] : 0;
+  if (res[1]!=0) res[1][8]=a12;
+  a12=arg[18]? arg[18][9] : 0;
+  if (res[1]!=0) res[1][9]=a12;
+  a12=arg[18]? arg[18][10] : 0;
+  if (res[1]!=0) res[1][10]=a12;
+  a12=arg[18]? arg[18][11] : 0;
+  if (res[1]!=0) res[1][11]=a12;
+  if (res[1]!=0) res[1][12]=a39;
+  a39=arg[18]? arg[18][13] : 0;
+  if (res[1]!=0) res[1][13]=a39;
+  a39=arg[18]? arg[18][14] : 0;
+  if (res[1]!=0) res[1][14]=a39;
+  a39=arg[18]? arg[18][15] : 0;
+  if (res[1]!=0) res[1][15]=a39;
+  a39=arg[22]? arg[22][0] : 0;
+  a12=arg[19]? arg[19][0] : 0;
+  a07=arg[2]? arg[2][0] : 0;
+  a00=(a07+a00);
+  a06=(a09*a00);
+  a06=(a06+a25);
+  a25=(a09*a06);
+  a00=(a08*a00);
+  a00=(a00-a05);
+  a05=(a08*a00);
+  a25=(a25+a05);
+  a25=(a25*a56);
+  a12=(a12*a25);
+  a05=arg[19]? arg[19][10] : 0;
+  a03=arg[2]? arg[2][1] : 0;
+  a07=(a07+a03);
+  a09=(a09*a07);
+  a09=(a06+a09);
+  a09=(a09-a33);
+  a09=(a09*a56);
+  a06=(a06*a63);
+  a09=(a09+a06);
+  a05=(a05*a09);
+  a12=(a12+a05);
+  a05=arg[19]? arg[19][20] : 0;
+  a40=(a00+a40);
+  a08=(a08*a07);
+  a40=(a40+a08);
+  a40=(a40*a56);
+  a00=(a00*a63);
+  a40=(a40+a00);
+  a05=(a05*a40);
+  a12=(a12-a05);
+  a05=arg[19]? arg[19][40] : 0;
+  a56=(a07*a56);
+  a07=(a07*a63);
+  a56=(a56+a07);
+  a05=(a05*a56);
+  a12=(a12+a05);
+  a05=arg[19]? arg[19][50] : 0;
+  a05=(a05*a56);
+  a12=(a12+a05);
+  a12=(a39*a12);
+  a32=(a32-a12);
+  a12=arg[20]? arg[20][0] : 0;
+  a32=casadi_fmax(a32,a12);
+  a12=arg[21]? arg[21][0] : 0;
+  a32=casadi_fmin(a32,a12);
+  if (res[1]!=0) res[1][16]=a32;
+  a32=arg[19]? arg[19][1] : 0;
+  a32=(a32*a25);
+  a12=arg[19]? arg[19][11] : 0;
+  a12=(a12*a09);
+  a32=(a32+a12);
+  a12=arg[19]? arg[19][21] : 0;
+  a12=(a12*a40);
+  a32=(a32-a12);
+  a12=arg[19]? arg[19][41] : 0;
+  a12=(a12*a56);
+  a32=(a32+a12);
+  a12=arg[19]? arg[19][51] : 0;
+  a12=(a12*a56);
+  a32=(a32+a12);
+  a32=(a39*a32);
+  a31=(a31-a32);
+  a32=arg[20]? arg[20][1] : 0;
+  a31=casadi_fmax(a31,a32);
+  a32=arg[21]? arg[21][1] : 0;
+  a31=casadi_fmin(a31,a32);
+  if (res[1]!=0) res[1][17]=a31;
+  a31=arg[19]? arg[19][2] : 0;
+  a31=(a31*a25);
+  a32=arg[19]? arg[19][12] : 0;
+  a32=(a32*a09);
+  a31=(a31+a32);
+  a32=arg[19]? arg[19][22] : 0;
+  a32=(a32*a40);
+  a31=(a31-a32);
+  a32=arg[19]? arg[19][42] : 0;
+  a32=(a32*a56);
+  a31=(a31+a32);
+  a32=arg[19]? arg[19][52] : 0;
+  a32=(a32*a56);
+  a31=(a31+a32);
+  a31=(a39*a31);
+  a34=(a34-a31);
+  a31=arg[20]? arg[20][2] : 0;
+  a34=casadi_fmax(a34,a31);
+  a31=arg[21]? arg[21][2] : 0;
+  a34=casadi_fmin(a34,a31);
+  if (res[1]!=0) res[1][18]=a34;
+  a34=arg[18]? arg[18][19] : 0;
+  a31=arg[19]? arg[19][3] : 0;
+  a31=(a31*a25);
+  a32=arg[19]? arg[19][13] : 0;
+  a32=(a32*a09);
+  a31=(a31+a32);
+  a32=arg[19]? arg[19][23] : 0;
+  a32=(a32*a40);
+  a31=(a31-a32);
+  a32=arg[19]? arg[19][43] : 0;
+  a32=(a32*a56);
+  a31=(a31+a32);
+  a32=arg[19]? arg[19][53] : 0;
+  a32=(a32*a56);
+  a31=(a31+a32);
+  a31=(a39*a31);
+  a34=(a34-a31);
+  a31=arg[20]? arg[20][3] : 0;
+  a34=casadi_fmax(a34,a31);
+  a31=arg[21]? arg[21][3] : 0;
+  a34=casadi_fmin(a34,a31);
+  if (res[1]!=0) res[1][19]=a34;
+  a34=arg[19]? arg[19][4] : 0;
+  a34=(a34*a25);
+  a31=arg[19]? arg[19][14] : 0;
+  a31=(a31*a09);
+  a34=(a34+a31);
+  a31=arg[19]? arg[19][24] : 0;
+  a31=(a31*a40);
+  a34=(a34-a31);
+  a31=arg[19]? arg[19][44] : 0;
+  a31=(a31*a56);
+  a34=(a34+a31);
+  a31=arg[19]? arg[19][54] : 0;
+  a31=(a31*a56);
+  a34=(a34+a31);
+  a34=(a39*a34);
+  a13=(a13-a34);
+  a34=arg[20]? arg[20][4] : 0;
+  a13=casadi_fmax(a13,a34);
+  a34=arg[21]? arg[21][4] : 0;
+  a13=casadi_fmin(a13,a34);
+  if (res[1]!=0) res[1][20]=a13;
+  a13=arg[19]? arg[19][5] : 0;
+  a13=(a13*a25);
+  a34=arg[19]? arg[19][15] : 0;
+  a34=(a34*a09);
+  a13=(a13+a34);
+  a34=arg[19]? arg[19][25] : 0;
+  a34=(a34*a40);
+  a13=(a13-a34);
+  a34=arg[19]? arg[19][45] : 0;
+  a34=(a34*a56);
+  a13=(a13+a34);
+  a34=arg[19]? arg[19][55] : 0;
+  a34=(a34*a56);
+  a13=(a13+a34);
+  a13=(a39*a13);
+  a37=(a37-a13);
+  a13=arg[20]? arg[20][5] : 0;
+  a37=casadi_fmax(a37,a13);
+  a13=arg[21]? arg[21][5] : 0;
+  a37=casadi_fmin(a37,a13);
+  if (res[1]!=0) res[1][21]=a37;
+  a37=arg[18]? arg[18][22] : 0;
+  a13=arg[19]? arg[19][6] : 0;
+  a13=(a13*a25);
+  a34=arg[19]? arg[19][16] : 0;
+  a34=(a34*a09);
+  a13=(a13+a34);
+  a34=arg[19]? arg[19][26] : 0;
+  a34=(a34*a40);
+  a13=(a13-a34);
+  a34=arg[19]? arg[19][46] : 0;
+  a34=(a34*a56);
+  a13=(a13+a34);
+  a34=arg[19]? arg[19][56] : 0;
+  a34=(a34*a56);
+  a13=(a13+a34);
+  a13=(a39*a13);
+  a37=(a37-a13);
+  a13=arg[20]? arg[20][6] : 0;
+  a37=casadi_fmax(a37,a13);
+  a13=arg[21]? arg[21][6] : 0;
+  a37=casadi_fmin(a37,a13);
+  if (res[1]!=0) res[1][22]=a37;
+  a37=arg[18]? arg[18][23] : 0;
+  a13=arg[19]? arg[19][7] : 0;
+  a13=(a13*a25);
+  a34=arg[19]? arg[19][17] : 0;
+  a34=(a34*a09);
+  a13=(a13+a34);
+  a34=arg[19]? arg[19][27] : 0;
+  a34=(a34*a40);
+  a13=(a13-a34);
+  a34=arg[19]? arg[19][47] : 0;
+  a34=(a34*a56);
+  a13=(a13+a34);
+  a34=arg[19]? arg[19][57] : 0;
+  a34=(a34*a56);
+  a13=(a13+a34);
+  a13=(a39*a13);
+  a37=(a37-a13);
+  a13=arg[20]? arg[20][7] : 0;
+  a37=casadi_fmax(a37,a13);
+  a13=arg[21]? arg[21][7] : 0;
+  a37=casadi_fmin(a37,a13);
+  if (res[1]!=0) res[1][23]=a37;
+  a37=arg[18]? arg[18][24] : 0;
+  a13=arg[19]? arg[19][8] : 0;
+  a13=(a13*a25);
+  a34=arg[19]? arg[19][18] : 0;
+  a34=(a34*a09);
+  a13=(a13+a34);
+  a34=arg[19]? arg[19][28] : 0;
+  a34=(a34*a40);
+  a13=(a13-a34);
+  a34=arg[19]? arg[19][48] : 0;
+  a34=(a34*a56);
+  a13=(a13+a34);
+  a34=arg[19]? arg[19][58] : 0;
+  a34=(a34*a56);
+  a13=(a13+a34);
+  a13=(a39*a13);
+  a37=(a37-a13);
+  a13=arg[20]? arg[20][8] : 0;
+  a37=casadi_fmax(a37,a13);
+  a13=arg[21]? arg[21][8] : 0;
+  a37=casadi_fmin(a37,a13);
+  if (res[1]!=0) res[1][24]=a37;
+  a37=arg[18]? arg[18][25] : 0;
+  a13=arg[19]? arg[19][9] : 0;
+  a13=(a13*a25);
+  a25=arg[19]? arg[19][19] : 0;
+  a25=(a25*a09);
+  a13=(a13+a25);
+  a25=arg[19]? arg[19][29] : 0;
+  a25=(a25*a40);
+  a13=(a13-a25);
+  a25=arg[19]? arg[19][49] : 0;
+  a25=(a25*a56);
+  a13=(a13+a25);
+  a25=arg[19]? arg[19][59] : 0;
+  a25=(a25*a56);
+  a13=(a13+a25);
+  a39=(a39*a13);
+  a37=(a37-a39);
+  a39=arg[20]? arg[20][9] : 0;
+  a37=casadi_fmax(a37,a39);
+  a39=arg[21]? arg[21][9] : 0;
+  a37=casadi_fmin(a37,a39);
+  if (res[1]!=0) res[1][25]=a37;
+  a37=arg[18]? arg[18][26] : 0;
+  if (res[1]!=0) res[1][26]=a37;
+  a37=arg[18]? arg[18][27] : 0;
+  if (res[1]!=0) res[1][27]=a37;
+  if (res[1]!=0) res[1][28]=a41;
+  a41=arg[18]? arg[18][29] : 0;
+  if (res[1]!=0) res[1][29]=a41;
+  a41=arg[18]? arg[18][30] : 0;
+  if (res[1]!=0) res[1][30]=a41;
+  a41=arg[18]? arg[18][31] : 0;
+  if (res[1]!=0) res[1][31]=a41;
+  if (res[1]!=0) res[1][32]=a42;
+  if (res[1]!=0) res[1][33]=a20;
+  if (res[1]!=0) res[1][34]=a43;
+  if (res[1]!=0) res[1][35]=a53;
+  if (res[1]!=0) res[1][36]=a10;
+  if (res[1]!=0) res[1][37]=a24;
+  if (res[2]!=0) res[2][0]=a28;
+  if (res[2]!=0) res[2][1]=a02;
+  if (res[3]!=0) res[3][0]=a47;
+  if (res[3]!=0) res[3][1]=a50;
+  if (res[4]!=0) res[4][0]=a01;
+  if (res[4]!=0) res[4][1]=a36;
+  a45=(a45?a52:0);
+  if (res[5]!=0) res[5][0]=a45;
+  a19=casadi_sq(a19);
+  a16=casadi_sq(a16);
+  a19=(a19+a16);
+  a23=casadi_sq(a23);
+  a19=(a19+a23);
+  a11=casadi_sq(a11);
+  a19=(a19+a11);
+  a19=sqrt(a19);
+  a18=casadi_sq(a18);
+  a22=casadi_sq(a22);
+  a18=(a18+a22);
+  a15=casadi_sq(a15);
+  a18=(a18+a15);
+  a26=casadi_sq(a26);
+  a18=(a18+a26);
+  a18=sqrt(a18);
+  a19=(a19*a18);
+  if (res[6]!=0) res[6][0]=a19;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int planar2_pointmass_fused_algorithm31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f10(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int planar2_pointmass_fused_algorithm31_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void planar2_pointmass_fused_algorithm31_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void planar2_pointmass_fused_algorithm31_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void planar2_pointmass_fused_algorithm31_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int planar2_pointmass_fused_algorithm31_n_in(void) { return 23;}
+
+CASADI_SYMBOL_EXPORT casadi_int planar2_pointmass_fused_algorithm31_n_out(void) { return 7;}
+
+CASADI_SYMBOL_EXPORT casadi_real planar2_pointmass_fused_algorithm31_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* planar2_pointmass_fused_algorithm31_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "qd";
+    case 2: return "qdd";
+    case 3: return "x_v";
+    case 4: return "xd_v";
+    case 5: return "xdd_v";
+    case 6: return "x_t";
+    case 7: return "xd_t";
+    case 8: return "F_hat";
+    case 9: return "S_task";
+    case 10: return "R_ref";
+    case 11: return "M_inv";
+    case 12: return "B_imp";
+    case 13: return "K_imp";
+    case 14: return "psi_c";
+    case 15: return "Q_spr";
+    case 16: return "delta";
+    case 17: return "margin";
+    case 18: return "theta_hat";
+    case 19: return "Gamma_u";
+    case 20: return "theta_u_min";
+    case 21: return "theta_u_max";
+    case 22: return "dt";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* planar2_pointmass_fused_algorithm31_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "tau";
+    case 1: return "theta_hat_next";
+    case 2: return "x";
+    case 3: return "e";
+    case 4: return "ed";
+    case 5: return "gamma";
+    case 6: return "cond";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* planar2_pointmass_fused_algorithm31_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s0;
+    case 3: return casadi_s0;
+    case 4: return casadi_s0;
+    case 5: return casadi_s0;
+    case 6: return casadi_s0;
+    case 7: return casadi_s0;
+    case 8: return casadi_s0;
+    case 9: return casadi_s6;
+    case 10: return casadi_s7;
+    case 11: return casadi_s1;
+    case 12: return casadi_s1;
+    case 13: return casadi_s1;
+    case 14: return casadi_s0;
+    case 15: return casadi_s8;
+    case 16: return casadi_s5;
+    case 17: return casadi_s5;
+    case 18: return casadi_s2;
+    case 19: return casadi_s3;
+    case 20: return casadi_s4;
+    case 21: return casadi_s4;
+    case 22: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* planar2_pointmass_fused_algorithm31_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s2;
+    case 2: return casadi_s0;
+    case 3: return casadi_s0;
+    case 4: return casadi_s0;
+    case 5: return casadi_s5;
+    case 6: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int planar2_pointmass_fused_algorithm31_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 23;
+  if (sz_res) *sz_res = 7;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int planar2_pointmass_fused_algorithm31_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 23*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 7*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+#endif
+#if REGDYN_IN_PART(1)
+/* planar2_pointmass_fused_algorithm31_fixed:(q[2],qd[2],qdd[2],x_v[2],xd_v[2],xdd_v[2],x_t[2],xd_t[2],F_hat[2],S_task[2x6],R_ref[3x3],M_inv[2x2],B_imp[2x2],K_imp[2x2],psi_c[2],Q_spr[4x4],delta,margin,theta_fixed[38],theta_hat[38],Gamma_u[10x10],theta_u_min[10],theta_u_max[10],dt)->(tau[2],theta_hat_next[38],x[2],e[2],ed[2],gamma,cond) */
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
+  casadi_real a60, a61, a62, a63;
+  a00=9.8100000000000005e+00;
+  a01=arg[0]? arg[0][0] : 0;
+  a02=cos(a01);
+  a00=(a00*a02);
+  a03=arg[19]? arg[19][1] : 0;
+  a04=(a00*a03);
+  a05=-9.8100000000000005e+00;
+  a01=sin(a01);
+  a05=(a05*a01);
+  a06=arg[19]? arg[19][2] : 0;
+  a07=(a05*a06);
+  a04=(a04+a07);
+  a07=arg[9]? arg[9][3] : 0;
+  a08=arg[0]? arg[0][1] : 0;
+  a09=cos(a08);
+  a10=(a02*a09);
+  a08=sin(a08);
+  a11=(a01*a08);
+  a10=(a10-a11);
+  a11=(a07*a10);
+  a12=arg[9]? arg[9][1] : 0;
+  a13=(a02*a08);
+  a14=(a01*a09);
+  a13=(a13+a14);
+  a14=(a12*a13);
+  a11=(a11-a14);
+  a14=arg[9]? arg[9][11] : 0;
+  a11=(a11+a14);
+  a15=arg[9]? arg[9][0] : 0;
+  a16=(a08*a10);
+  a17=1.;
+  a18=(a17+a09);
+  a19=(a13*a18);
+  a16=(a16-a19);
+  a19=(a15*a16);
+  a20=arg[9]? arg[9][2] : 0;
+  a18=(a10*a18);
+  a21=(a08*a13);
+  a18=(a18+a21);
+  a21=(a20*a18);
+  a19=(a19+a21);
+  a21=arg[9]? arg[9][10] : 0;
+  a19=(a19+a21);
+  a22=(a19*a11);
+  a23=(a20*a10);
+  a24=(a15*a13);
+  a23=(a23-a24);
+  a23=(a23+a21);
+  a16=(a12*a16);
+  a18=(a07*a18);
+  a16=(a16+a18);
+  a16=(a16+a14);
+  a18=(a23*a16);
+  a22=(a22-a18);
+  a18=(a11/a22);
+  a24=arg[5]? arg[5][0] : 0;
+  a25=arg[11]? arg[11][0] : 0;
+  a26=arg[13]? arg[13][0] : 0;
+  a27=arg[3]? arg[3][0] : 0;
+  a02=(a02+a10);
+  a28=(a15*a02);
+  a01=(a01+a13);
+  a29=(a20*a01);
+  a28=(a28+a29);
+  a29=arg[9]? arg[9][6] : 0;
+  a30=-1.;
+  a31=arg[10]? arg[10][0] : 0;
+  a32=(a31*a10);
+  a33=arg[10]? arg[10][1] : 0;
+  a34=(a33*a13);
+  a32=(a32+a34);
+  a34=arg[10]? arg[10][4] : 0;
+  a35=(a34*a10);
+  a36=arg[10]? arg[10][3] : 0;
+  a37=(a36*a13);
+  a35=(a35-a37);
+  a32=(a32+a35);
+  a35=arg[10]? arg[10][8] : 0;
+  a32=(a32+a35);
+  a32=(a32-a17);
+  a35=2.;
+  a32=(a32/a35);
+  a17=casadi_fmin(a17,a32);
+  a30=casadi_fmax(a30,a17);
+  a30=acos(a30);
+  a17=9.9999999999999998e-13;
+  a17=(a30<a17);
+  a32=5.0000000000000000e-01;
+  a35=arg[10]? arg[10][7] : 0;
+  a37=(a35*a10);
+  a38=arg[10]? arg[10][6] : 0;
+  a39=(a38*a13);
+  a37=(a37-a39);
+  a39=arg[10]? arg[10][5] : 0;
+  a37=(a37-a39);
+  a39=(a32*a37);
+  a39=(a17?a39:0);
+  a40=(!a17);
+  a41=sin(a30);
+  a41=(2.*a41);
+  a30=(a30/a41);
+  a37=(a30*a37);
+  a37=(a40?a37:0);
+  a39=(a39+a37);
+  a29=(a29*a39);
+  a28=(a28+a29);
+  a29=arg[9]? arg[9][8] : 0;
+  a37=arg[10]? arg[10][2] : 0;
+  a38=(a38*a10);
+  a35=(a35*a13);
+  a38=(a38+a35);
+  a37=(a37-a38);
+  a38=(a32*a37);
+  a38=(a17?a38:0);
+  a37=(a30*a37);
+  a37=(a40?a37:0);
+  a38=(a38+a37);
+  a29=(a29*a38);
+  a28=(a28+a29);
+  a36=(a36*a10);
+  a34=(a34*a13);
+  a36=(a36+a34);
+  a33=(a33*a10);
+  a31=(a31*a13);
+  a33=(a33-a31);
+  a36=(a36-a33);
+  a32=(a32*a36);
+  a17=(a17?a32:0);
+  a30=(a30*a36);
+  a40=(a40?a30:0);
+  a17=(a17+a40);
+  a21=(a21*a17);
+  a28=(a28+a21);
+  a27=(a27-a28);
+  a26=(a26*a27);
+  a21=arg[13]? arg[13][2] : 0;
+  a40=arg[3]? arg[3][1] : 0;
+  a02=(a12*a02);
+  a01=(a07*a01);
+  a02=(a02+a01);
+  a01=arg[9]? arg[9][7] : 0;
+  a01=(a01*a39);
+  a02=(a02+a01);
+  a01=arg[9]? arg[9][9] : 0;
+  a01=(a01*a38);
+  a02=(a02+a01);
+  a14=(a14*a17);
+  a02=(a02+a14);
+  a40=(a40-a02);
+  a21=(a21*a40);
+  a26=(a26+a21);
+  a21=arg[12]? arg[12][0] : 0;
+  a14=arg[4]? arg[4][0] : 0;
+  a17=arg[1]? arg[1][0] : 0;
+  a01=(a19*a17);
+  a38=arg[1]? arg[1][1] : 0;
+  a39=(a23*a38);
+  a01=(a01+a39);
+  a14=(a14-a01);
+  a21=(a21*a14);
+  a39=arg[12]? arg[12][2] : 0;
+  a30=arg[4]? arg[4][1] : 0;
+  a36=(a16*a17);
+  a32=(a11*a38);
+  a36=(a36+a32);
+  a30=(a30-a36);
+  a39=(a39*a30);
+  a21=(a21+a39);
+  a26=(a26+a21);
+  a21=arg[8]? arg[8][0] : 0;
+  a26=(a26-a21);
+  a25=(a25*a26);
+  a39=arg[11]? arg[11][2] : 0;
+  a32=arg[13]? arg[13][1] : 0;
+  a32=(a32*a27);
+  a27=arg[13]? arg[13][3] : 0;
+  a27=(a27*a40);
+  a32=(a32+a27);
+  a27=arg[12]? arg[12][1] : 0;
+  a27=(a27*a14);
+  a14=arg[12]? arg[12][3] : 0;
+  a14=(a14*a30);
+  a27=(a27+a14);
+  a32=(a32+a27);
+  a27=arg[8]? arg[8][1] : 0;
+  a32=(a32-a27);
+  a39=(a39*a32);
+  a25=(a25+a39);
+  a24=(a24+a25);
+  a25=casadi_sq(a17);
+  a39=(a08*a25);
+  a14=(a39*a10);
+  a30=(a09*a25);
+  a40=(a17+a38);
+  a40=casadi_sq(a40);
+  a30=(a30+a40);
+  a33=(a13*a30);
+  a14=(a14-a33);
+  a20=(a20*a14);
+  a39=(a39*a13);
+  a10=(a10*a30);
+  a39=(a39+a10);
+  a15=(a15*a39);
+  a20=(a20-a15);
+  a24=(a24-a20);
+  a20=(a18*a24);
+  a15=(a23/a22);
+  a10=arg[5]? arg[5][1] : 0;
+  a30=arg[11]? arg[11][1] : 0;
+  a30=(a30*a26);
+  a26=arg[11]? arg[11][3] : 0;
+  a26=(a26*a32);
+  a30=(a30+a26);
+  a10=(a10+a30);
+  a07=(a07*a14);
+  a12=(a12*a39);
+  a07=(a07-a12);
+  a10=(a10-a07);
+  a07=(a15*a10);
+  a20=(a20-a07);
+  a07=arg[19]? arg[19][4] : 0;
+  a12=(a20*a07);
+  a04=(a04+a12);
+  a12=arg[19]? arg[19][5] : 0;
+  a39=(a20*a12);
+  a04=(a04+a39);
+  a39=arg[19]? arg[19][12] : 0;
+  a14=(a20*a39);
+  a04=(a04+a14);
+  a14=(a20+a00);
+  a30=(a09*a14);
+  a05=(a05+a25);
+  a25=(a08*a05);
+  a30=(a30+a25);
+  a26=(a09*a30);
+  a14=(a08*a14);
+  a05=(a09*a05);
+  a14=(a14-a05);
+  a32=(a08*a14);
+  a26=(a26+a32);
+  a32=arg[19]? arg[19][16] : 0;
+  a26=(a26*a32);
+  a04=(a04+a26);
+  a26=(a19/a22);
+  a10=(a26*a10);
+  a22=(a16/a22);
+  a24=(a22*a24);
+  a10=(a10-a24);
+  a24=(a20+a10);
+  a13=(a09*a24);
+  a13=(a30+a13);
+  a33=(a40*a08);
+  a13=(a13-a33);
+  a31=arg[19]? arg[19][17] : 0;
+  a13=(a13*a31);
+  a04=(a04+a13);
+  a40=(a40*a09);
+  a13=(a14+a40);
+  a34=(a08*a24);
+  a13=(a13+a34);
+  a34=arg[19]? arg[19][18] : 0;
+  a13=(a13*a34);
+  a04=(a04-a13);
+  a13=arg[19]? arg[19][20] : 0;
+  a29=(a24*a13);
+  a04=(a04+a29);
+  a37=arg[19]? arg[19][21] : 0;
+  a35=(a24*a37);
+  a04=(a04+a35);
+  a41=arg[19]? arg[19][28] : 0;
+  a24=(a24*a41);
+  a04=(a04+a24);
+  a42=arg[19]? arg[19][32] : 0;
+  a20=(a20*a42);
+  a04=(a04+a20);
+  a20=arg[19]? arg[19][33] : 0;
+  a43=(a17*a20);
+  a04=(a04+a43);
+  a17=casadi_sign(a17);
+  a43=arg[19]? arg[19][34] : 0;
+  a17=(a17*a43);
+  a04=(a04+a17);
+  a17=(a19*a21);
+  a44=(a16*a27);
+  a17=(a17+a44);
+  a04=(a04+a17);
+  a17=0.;
+  a44=arg[16]? arg[16][0] : 0;
+  a45=(a17<a44);
+  a46=arg[7]? arg[7][0] : 0;
+  a01=(a01-a46);
+  a46=arg[14]? arg[14][0] : 0;
+  a47=arg[6]? arg[6][0] : 0;
+  a47=(a28-a47);
+  a46=(a46*a47);
+  a46=(a01+a46);
+  a48=casadi_sq(a46);
+  a49=arg[7]? arg[7][1] : 0;
+  a36=(a36-a49);
+  a49=arg[14]? arg[14][1] : 0;
+  a50=arg[6]? arg[6][1] : 0;
+  a50=(a02-a50);
+  a49=(a49*a50);
+  a49=(a36+a49);
+  a51=casadi_sq(a49);
+  a48=(a48+a51);
+  a51=sqrt(a48);
+  a51=(a17<a51);
+  a45=(a45&&a51);
+  a51=-5.0000000000000000e-01;
+  a52=arg[17]? arg[17][0] : 0;
+  a53=arg[19]? arg[19][35] : 0;
+  a54=(a41+a13);
+  a54=(a54+a37);
+  a55=(a53+a54);
+  a56=(a31*a09);
+  a57=(a34*a08);
+  a56=(a56-a57);
+  a57=(a56+a54);
+  a58=(a32*a09);
+  a58=(a31+a58);
+  a58=(a09*a58);
+  a59=(a32*a08);
+  a59=(a59-a34);
+  a59=(a08*a59);
+  a58=(a58+a59);
+  a58=(a57+a58);
+  a59=(a39+a07);
+  a59=(a59+a12);
+  a58=(a58+a59);
+  a58=(a42+a58);
+  a59=(a58*a55);
+  a54=(a54+a56);
+  a56=casadi_sq(a54);
+  a59=(a59-a56);
+  a56=(a55/a59);
+  a60=(a19*a46);
+  a61=(a16*a49);
+  a60=(a60+a61);
+  a56=(a56*a60);
+  a61=(a54/a59);
+  a62=(a23*a46);
+  a63=(a11*a49);
+  a62=(a62+a63);
+  a61=(a61*a62);
+  a56=(a56-a61);
+  a61=(a19*a56);
+  a63=(a58/a59);
+  a63=(a63*a62);
+  a59=(a57/a59);
+  a59=(a59*a60);
+  a63=(a63-a59);
+  a59=(a23*a63);
+  a61=(a61+a59);
+  a61=casadi_sq(a61);
+  a56=(a16*a56);
+  a63=(a11*a63);
+  a56=(a56+a63);
+  a56=casadi_sq(a56);
+  a61=(a61+a56);
+  a61=sqrt(a61);
+  a61=(2.*a61);
+  a61=(a61*a44);
+  a44=arg[15]? arg[15][0] : 0;
+  a44=(a44*a47);
+  a56=arg[15]? arg[15][4] : 0;
+  a56=(a56*a01);
+  a44=(a44+a56);
+  a56=arg[15]? arg[15][8] : 0;
+  a56=(a56*a50);
+  a44=(a44+a56);
+  a56=arg[15]? arg[15][12] : 0;
+  a56=(a56*a36);
+  a44=(a44+a56);
+  a44=(a47*a44);
+  a56=arg[15]? arg[15][1] : 0;
+  a56=(a56*a47);
+  a63=arg[15]? arg[15][5] : 0;
+  a63=(a63*a01);
+  a56=(a56+a63);
+  a63=arg[15]? arg[15][9] : 0;
+  a63=(a63*a50);
+  a56=(a56+a63);
+  a63=arg[15]? arg[15][13] : 0;
+  a63=(a63*a36);
+  a56=(a56+a63);
+  a56=(a01*a56);
+  a44=(a44+a56);
+  a56=arg[15]? arg[15][2] : 0;
+  a56=(a56*a47);
+  a63=arg[15]? arg[15][6] : 0;
+  a63=(a63*a01);
+  a56=(a56+a63);
+  a63=arg[15]? arg[15][10] : 0;
+  a63=(a63*a50);
+  a56=(a56+a63);
+  a63=arg[15]? arg[15][14] : 0;
+  a63=(a63*a36);
+  a56=(a56+a63);
+  a56=(a50*a56);
+  a44=(a44+a56);
+  a56=arg[15]? arg[15][3] : 0;
+  a56=(a56*a47);
+  a63=arg[15]? arg[15][7] : 0;
+  a63=(a63*a01);
+  a56=(a56+a63);
+  a63=arg[15]? arg[15][11] : 0;
+  a63=(a63*a50);
+  a56=(a56+a63);
+  a63=arg[15]? arg[15][15] : 0;
+  a63=(a63*a36);
+  a56=(a56+a63);
+  a56=(a36*a56);
+  a44=(a44+a56);
+  a61=(a61-a44);
+  a61=(a61/a48);
+  a17=casadi_fmax(a17,a61);
+  a52=(a52*a17);
+  a51=(a51*a52);
+  a17=(a18*a46);
+  a61=(a15*a49);
+  a17=(a17-a61);
+  a58=(a58*a17);
+  a49=(a26*a49);
+  a46=(a22*a46);
+  a49=(a49-a46);
+  a54=(a54*a49);
+  a58=(a58+a54);
+  a58=(a51*a58);
+  a58=(a45?a58:0);
+  a04=(a04+a58);
+  if (res[0]!=0) res[0][0]=a04;
+  a30=(a30*a31);
+  a14=(a14*a34);
+  a30=(a30-a14);
+  a30=(a30+a29);
+  a30=(a30+a35);
+  a30=(a30+a24);
+  a10=(a10*a53);
+  a30=(a30+a10);
+  a10=arg[19]? arg[19][36] : 0;
+  a24=(a38*a10);
+  a30=(a30+a24);
+  a38=casadi_sign(a38);
+  a24=arg[19]? arg[19][37] : 0;
+  a38=(a38*a24);
+  a30=(a30+a38);
+  a21=(a23*a21);
+  a27=(a11*a27);
+  a21=(a21+a27);
+  a30=(a30+a21);
+  a57=(a57*a17);
+  a55=(a55*a49);
+  a57=(a57+a55);
+  a51=(a51*a57);
+  a51=(a45?a51:0);
+  a30=(a30+a51);
+  if (res[0]!=0) res[0][1]=a30;
+  a30=arg[19]? arg[19][0] : 0;
+  if (res[1]!=0) res[1][0]=a30;
+  if (res[1]!=0) res[1][1]=a03;
+  if (res[1]!=0) res[1][2]=a06;
+  a06=arg[19]? arg[19][3] : 0;
+  if (res[1]!=0) res[1][3]=a06;
+  if (res[1]!=0) res[1][4]=a07;
+  if (res[1]!=0) res[1][5]=a12;
+  a12=arg[19]? arg[19][6] : 0;
+  if (res[1]!=0) res[1][6]=a12;
+  a12=arg[19]? arg[19][7] : 0;
+  if (res[1]!=0) res[1][7]=a12;
+  a12=arg[19]? arg[19][8] : 0;
+  if (res[1]!=0) res[1][8]=a12;
+  a12=arg[19]? arg[19][9] : 0;
+  if (res[1]!=0) res[1][9]=a12;
+  a12=arg[19]? arg[19][10] : 0;
+  if (res[1]!=0) res[1][10]=a12;
+  a12=arg[19]? arg[19][11] : 0;
+  if (res[1]!=0) res[1][11]=a12;
+  if (res[1]!=0) res[1][12]=a39;
+  a39=arg[19]? arg[19][13] : 0;
+  if (res[1]!=0) res[1][13]=a39;
+  a39=arg[19]? arg[19][14] : 0;
+  if (res[1]!=0) res[1][14]=a39;
+  a39=arg[19]? arg[19][15] : 0;
+  if (res[1]!=0) res[1][15]=a39;
+  a39=arg[23]? arg[23][0] : 0;
+  a12=arg[20]? arg[20][0] : 0;
+  a07=arg[2]? arg[2][0] : 0;
+  a00=(a07+a00);
+  a06=(a09*a00);
+  a06=(a06+a25);
+  a25=(a09*a06);
+  a00=(a08*a00);
+  a00=(a00-a05);
+  a05=(a08*a00);
+  a25=(a25+a05);
+  a05=arg[18]? arg[18][35] : 0;
+  a03=arg[18]? arg[18][28] : 0;
+  a30=arg[18]? arg[18][20] : 0;
+  a03=(a03+a30);
+  a30=arg[18]? arg[18][21] : 0;
+  a03=(a03+a30);
+  a05=(a05+a03);
+  a30=arg[18]? arg[18][32] : 0;
+  a51=arg[18]? arg[18][17] : 0;
+  a57=(a51*a09);
+  a55=arg[18]? arg[18][18] : 0;
+  a49=(a55*a08);
+  a57=(a57-a49);
+  a49=(a57+a03);
+  a17=arg[18]? arg[18][16] : 0;
+  a21=(a17*a09);
+  a51=(a51+a21);
+  a51=(a09*a51);
+  a17=(a17*a08);
+  a17=(a17-a55);
+  a17=(a08*a17);
+  a51=(a51+a17);
+  a51=(a49+a51);
+  a17=arg[18]? arg[18][12] : 0;
+  a55=arg[18]? arg[18][4] : 0;
+  a17=(a17+a55);
+  a55=arg[18]? arg[18][5] : 0;
+  a17=(a17+a55);
+  a51=(a51+a17);
+  a30=(a30+a51);
+  a51=(a30*a05);
+  a03=(a03+a57);
+  a57=casadi_sq(a03);
+  a51=(a51-a57);
+  a05=(a05/a51);
+  a05=(a05*a60);
+  a03=(a03/a51);
+  a03=(a03*a62);
+  a05=(a05-a03);
+  a25=(a25*a05);
+  a12=(a12*a25);
+  a03=arg[20]? arg[20][10] : 0;
+  a57=arg[2]? arg[2][1] : 0;
+  a07=(a07+a57);
+  a09=(a09*a07);
+  a09=(a06+a09);
+  a09=(a09-a33);
+  a09=(a09*a05);
+  a30=(a30/a51);
+  a30=(a30*a62);
+  a49=(a49/a51);
+  a49=(a49*a60);
+  a30=(a30-a49);
+  a06=(a06*a30);
+  a09=(a09+a06);
+  a03=(a03*a09);
+  a12=(a12+a03);
+  a03=arg[20]? arg[20][20] : 0;
+  a40=(a00+a40);
+  a08=(a08*a07);
+  a40=(a40+a08);
+  a40=(a40*a05);
+  a00=(a00*a30);
+  a40=(a40+a00);
+  a03=(a03*a40);
+  a12=(a12-a03);
+  a03=arg[20]? arg[20][40] : 0;
+  a05=(a07*a05);
+  a07=(a07*a30);
+  a05=(a05+a07);
+  a03=(a03*a05);
+  a12=(a12+a03);
+  a03=arg[20]? arg[20][50] : 0;
+  a03=(a03*a05);
+  a12=(a12+a03);
+  a12=(a39*a12);
+  a32=(a32-a12);
+  a12=arg[21]? arg[21][0] : 0;
+  a32=casadi_fmax(a32,a12);
+  a12=arg[22]? arg[22][0] : 0;
+  a32=casadi_fmin(a32,a12);
+  if (res[1]!=0) res[1][16]=a32;
+  a32=arg[20]? arg[20][1] : 0;
+  a32=(a32*a25);
+  a12=arg[20]? arg[20][11] : 0;
+  a12=(a12*a09);
+  a32=(a32+a12);
+  a12=arg[20]? arg[20][21] : 0;
+  a12=(a12*a40);
+  a32=(a32-a12);
+  a12=arg[20]? arg[20][41] : 0;
+  a12=(a12*a05);
+  a32=(a32+a12);
+  a12=arg[20]? arg[20][51] : 0;
+  a12=(a12*a05);
+  a32=(a32+a12);
+  a32=(a39*a32);
+  a31=(a31-a32);
+  a32=arg[21]? arg[21][1] : 0;
+  a31=casadi_fmax(a31,a32);
+  a32=arg[22]? arg[22][1] : 0;
+  a31=casadi_fmin(a31,a32);
+  if (res[1]!=0) res[1][17]=a31;
+  a31=arg[20]? arg[20][2] : 0;
+  a31=(a31*a25);
+  a32=arg[20]? arg[20][12] : 0;
+  a32=(a32*a09);
+  a31=(a31+a32);
+  a32=arg[20]? arg[20][22] : 0;
+  a32=(a32*a40);
+  a31=(a31-a32);
+  a32=arg[20]? arg[20][42] : 0;
+  a32=(a32*a05);
+  a31=(a31+a32);
+  a32=arg[20]? arg[20][52] : 0;
+  a32=(a32*a05);
+  a31=(a31+a32);
+  a31=(a39*a31);
+  a34=(a34-a31);
+  a31=arg[21]? arg[21][2] : 0;
+  a34=casadi_fmax(a34,a31);
+  a31=arg[22]? arg[22][2] : 0;
+  a34=casadi_fmin(a34,a31);
+  if (res[1]!=0) res[1][18]=a34;
+  a34=arg[19]? arg[19][19] : 0;
+  a31=arg[20]? arg[20][3] : 0;
+  a31=(a31*a25);
+  a32=arg[20]? arg[20][13] : 0;
+  a32=(a32*a09);
+  a31=(a31+a32);
+  a32=arg[20]? arg[20][23] : 0;
+  a32=(a32*a40);
+  a31=(a31-a32);
+  a32=arg[20]? arg[20][43] : 0;
+  a32=(a32*a05);
+  a31=(a31+a32);
+  a32=arg[20]? arg[20][53] : 0;
+  a32=(a32*a05);
+  a31=(a31+a32);
+  a31=(a39*a31);
+  a34=(a34-a31);
+  a31=arg[21]? arg[21][3] : 0;
+  a34=casadi_fmax(a34,a31);
+  a31=arg[22]? arg[22][3] : 0;
+  a34=casadi_fmin(a34,a31);
+  if (res[1]!=0) res[1][19]=a34;
+  a34=arg[20]? arg[20][4] : 0;
+  a34=(a34*a25);
+  a31=arg[20]? arg[20][14] : 0;
+  a31=(a31*a09);
+  a34=(a34+a31);
+  a31=arg[20]? arg[20][24] : 0;
+  a31=(a31*a40);
+  a34=(a34-a31);
+  a31=arg[20]? arg[20][44] : 0;
+  a31=(a31*a05);
+  a34=(a34+a31);
+  a31=arg[20]? arg[20][54] : 0;
+  a31=(a31*a05);
+  a34=(a34+a31);
+  a34=(a39*a34);
+  a13=(a13-a34);
+  a34=arg[21]? arg[21][4] : 0;
+  a13=casadi_fmax(a13,a34);
+  a34=arg[22]? arg[22][4] : 0;
+  a13=casadi_fmin(a13,a34);
+  if (res[1]!=0) res[1][20]=a13;
+  a13=arg[20]? arg[20][5] : 0;
+  a13=(a13*a25);
+  a34=arg[20]? arg[20][15] : 0;
+  a34=(a34*a09);
+  a13=(a13+a34);
+  a34=arg[20]? arg[20][25] : 0;
+  a34=(a34*a40);
+  a13=(a13-a34);
+  a34=arg[20]? arg[20][45] : 0;
+  a34=(a34*a05);
+  a13=(a13+a34);
+  a34=arg[20]? arg[20][55] : 0;
+  a34=(a34*a05);
+  a13=(a13+a34);
+  a13=(a39*a13);
+  a37=(a37-a13);
+  a13=arg[21]? arg[21][5] : 0;
+  a37=casadi_fmax(a37,a13);
+  a13=arg[22]? arg[22][5] : 0;
+  a37=casadi_fmin(a37,a13);
+  if (res[1]!=0) res[1][21]=a37;
+  a37=arg[19]? arg[19][22] : 0;
+  a13=arg[20]? arg[20][6] : 0;
+  a13=(a13*a25);
+  a34=arg[20]? arg[20][16] : 0;
+  a34=(a34*a09);
+  a13=(a13+a34);
+  a34=arg[20]? arg[20][26] : 0;
+  a34=(a34*a40);
+  a13=(a13-a34);
+  a34=arg[20]? arg[20][46] : 0;
+  a34=(a34*a05);
+  a13=(a13+a34);
+  a34=arg[20]? arg[20][56] : 0;
+  a34=(a34*a05);
+  a13=(a13+a34);
+  a13=(a39*a13);
+  a37=(a37-a13);
+  a13=arg[21]? arg[21][6] : 0;
+  a37=casadi_fmax(a37,a13);
+  a13=arg[22]? arg[22][6] : 0;
+  a37=casadi_fmin(a37,a13);
+  if (res[1]!=0) res[1][22]=a37;
+  a37=arg[19]? arg[19][23] : 0;
+  a13=arg[20]? arg[20][7] : 0;
+  a13=(a13*a25);
+  a34=arg[20]? arg[20][17] : 0;
+  a34=(a34*a09);
+  a13=(a13+a34);
+  a34=arg[20]? arg[20][27] : 0;
+  a34=(a34*a40);
+  a13=(a13-a34);
+  a34=arg[20]? arg[20][47] : 0;
+  a34=(a34*a05);
+  a13=(a13+a34);
+  a34=arg[20]? arg[20][57] : 0;
+  a34=(a34*a05);
+  a13=(a13+a34);
+  a13=(a39*a13);
+  a37=(a37-a13);
+  a13=arg[21]? arg[21][7] : 0;
+  a37=casadi_fmax(a37,a13);
+  a13=arg[22]? arg[22][7] : 0;
+  a37=casadi_fmin(a37,a13);
+  if (res[1]!=0) res[1][23]=a37;
+  a37=arg[19]? arg[19][24] : 0;
+  a13=arg[20]? arg[20][8] : 0;
+  a13=(a13*a25);
+  a34=arg[20]? arg[20][18] : 0;
+  a34=(a34*a09);
+  a13=(a13+a34);
+  a34=arg[20]? arg[20][28] : 0;
+  a34=(a34*a40);
+  a13=(a13-a34);
+  a34=arg[20]? arg[20][48] : 0;
+  a34=(a34*a05);
+  a13=(a13+a34);
+  a34=arg[20]? arg[20][58] : 0;
+  a34=(a34*a05);
+  a13=(a13+a34);
+  a13=(a39*a13);
+  a37=(a37-a13);
+  a13=arg[21]? arg[21][8] : 0;
+  a37=casadi_fmax(a37,a13);
+  a13=arg[22]? arg[22][8] : 0;
+  a37=casadi_fmin(a37,a13);
+  if (res[1]!=0) res[1][24]=a37;
+  a37=arg[19]? arg[19][25] : 0;
+  a13=arg[20]? arg[20][9] : 0;
+  a13=(a13*a25);
+  a25=arg[20]? arg[20][19] : 0;
+  a25=(a25*a09);
+  a13=(a13+a25);
+  a25=arg[20]? arg[20][29] : 0;
+  a25=(a25*a40);
+  a13=(a13-a25);
+  a25=arg[20]? arg[20][49] : 0;
+  a25=(a25*a05);
+  a13=(a13+a25);
+  a25=arg[20]? arg[20][59] : 0;
+  a25=(a25*a05);
+  a13=(a13+a25);
+  a39=(a39*a13);
+  a37=(a37-a39);
+  a39=arg[21]? arg[21][9] : 0;
+  a37=casadi_fmax(a37,a39);
+  a39=arg[22]? arg[22][9] : 0;
+  a37=casadi_fmin(a37,a39);
+  if (res[1]!=0) res[1][25]=a37;
+  a37=arg[19]? arg[19][26] : 0;
+  if (res[1]!=0) res[1][26]=a37;
+  a37=arg[19]? arg[19][27] : 0;
+  if (res[1]!=0) res[1][27]=a37;
+  if (res[1]!=0) res[1][28]=a41;
+  a41=arg[19]? arg[19][29] : 0;
+  if (res[1]!=0) res[1][29]=a41;
+  a41=arg[19]? arg[19][30] : 0;
+  if (res[1]!=0) res[1][30]=a41;
+  a41=arg[19]? arg[19][31] : 0;
+  if (res[1]!=0) res[1][31]=a41;
+  if (res[1]!=0) res[1][32]=a42;
+  if (res[1]!=0) res[1][33]=a20;
+  if (res[1]!=0) res[1][34]=a43;
+  if (res[1]!=0) res[1][35]=a53;
+  if (res[1]!=0) res[1][36]=a10;
+  if (res[1]!=0) res[1][37]=a24;
+  if (res[2]!=0) res[2][0]=a28;
+  if (res[2]!=0) res[2][1]=a02;
+  if (res[3]!=0) res[3][0]=a47;
+  if (res[3]!=0) res[3][1]=a50;
+  if (res[4]!=0) res[4][0]=a01;
+  if (res[4]!=0) res[4][1]=a36;
+  a45=(a45?a52:0);
+  if (res[5]!=0) res[5][0]=a45;
+  a19=casadi_sq(a19);
+  a16=casadi_sq(a16);
+  a19=(a19+a16);
+  a23=casadi_sq(a23);
+  a19=(a19+a23);
+  a11=casadi_sq(a11);
+  a19=(a19+a11);
+  a19=sqrt(a19);
+  a18=casadi_sq(a18);
+  a22=casadi_sq(a22);
+  a18=(a18+a22);
+  a15=casadi_sq(a15);
+  a18=(a18+a15);
+  a26=casadi_sq(a26);
+  a18=(a18+a26);
+  a18=sqrt(a18);
+  a19=(a19*a18);
+  if (res[6]!=0) res[6][0]=a19;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int planar2_pointmass_fused_algorithm31_fixed(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f11(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int planar2_pointmass_fused_algorithm31_fixed_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void planar2_pointmass_fused_algorithm31_fixed_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void planar2_pointmass_fused_algorithm31_fixed_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void planar2_pointmass_fused_algorithm31_fixed_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int planar2_pointmass_fused_algorithm31_fixed_n_in(void) { return 24;}
+
+CASADI_SYMBOL_EXPORT casadi_int planar2_pointmass_fused_algorithm31_fixed_n_out(void) { return 7;}
+
+CASADI_SYMBOL_EXPORT casadi_real planar2_pointmass_fused_algorithm31_fixed_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* planar2_pointmass_fused_algorithm31_fixed_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "qd";
+    case 2: return "qdd";
+    case 3: return "x_v";
+    case 4: return "xd_v";
+    case 5: return "xdd_v";
+    case 6: return "x_t";
+    case 7: return "xd_t";
+    case 8: return "F_hat";
+    case 9: return "S_task";
+    case 10: return "R_ref";
+    case 11: return "M_inv";
+    case 12: return "B_imp";
+    case 13: return "K_imp";
+    case 14: return "psi_c";
+    case 15: return "Q_spr";
+    case 16: return "delta";
+    case 17: return "margin";
+    case 18: return "theta_fixed";
+    case 19: return "theta_hat";
+    case 20: return "Gamma_u";
+    case 21: return "theta_u_min";
+    case 22: return "theta_u_max";
+    case 23: return "dt";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* planar2_pointmass_fused_algorithm31_fixed_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "tau";
+    case 1: return "theta_hat_next";
+    case 2: return "x";
+    case 3: return "e";
+    case 4: return "ed";
+    case 5: return "gamma";
+    case 6: return "cond";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* planar2_pointmass_fused_algorithm31_fixed_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s0;
+    case 3: return casadi_s0;
+    case 4: return casadi_s0;
+    case 5: return casadi_s0;
+    case 6: return casadi_s0;
+    case 7: return casadi_s0;
+    case 8: return casadi_s0;
+    case 9: return casadi_s6;
+    case 10: return casadi_s7;
+    case 11: return casadi_s1;
+    case 12: return casadi_s1;
+    case 13: return casadi_s1;
+    case 14: return casadi_s0;
+    case 15: return casadi_s8;
+    case 16: return casadi_s5;
+    case 17: return casadi_s5;
+    case 18: return casadi_s2;
+    case 19: return casadi_s2;
+    case 20: return casadi_s3;
+    case 21: return casadi_s4;
+    case 22: return casadi_s4;
+    case 23: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* planar2_pointmass_fused_algorithm31_fixed_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s2;
+    case 2: return casadi_s0;
+    case 3: return casadi_s0;
+    case 4: return casadi_s0;
+    case 5: return casadi_s5;
+    case 6: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int planar2_pointmass_fused_algorithm31_fixed_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 24;
+  if (sz_res) *sz_res = 7;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int planar2_pointmass_fused_algorithm31_fixed_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 24*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 7*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+
+#endif
 
 #if defined(__GNUC__)
 #pragma GCC diagnostic pop
 #endif
 
+#if REGDYN_IN_PART(1)
 const int PLANAR2_POINTMASS_U_COLUMNS[PLANAR2_POINTMASS_N_U] = { 16, 17, 18, 19, 20, 21, 22, 23, 24, 25 };
+#endif
 
 /* ---- regdyn wrappers: plain arguments, stack work arrays, re-entrant ---- */
+#if REGDYN_IN_PART(2)
 int planar2_pointmass_step_pd_gravity(const double* q, const double* qd, const double* q_des, const double* qd_des, const double* Kp, const double* Kv, const double* theta, double* tau) {
   const casadi_real* arg[7] = { q, qd, q_des, qd_des, Kp, Kv, theta };
   casadi_real* res[1] = { tau };
@@ -4060,7 +6905,9 @@ int planar2_pointmass_step_pd_gravity(const double* q, const double* qd, const d
   casadi_real w[14];
   return planar2_pointmass_fused_pd_gravity(arg, res, iw, w, 0);
 }
+#endif
 
+#if REGDYN_IN_PART(1)
 int planar2_pointmass_step_computed_torque(const double* q, const double* qd, const double* q_des, const double* qd_des, const double* qdd_des, const double* Kp, const double* Kv, const double* theta, double* tau) {
   const casadi_real* arg[8] = { q, qd, q_des, qd_des, qdd_des, Kp, Kv, theta };
   casadi_real* res[1] = { tau };
@@ -4068,7 +6915,9 @@ int planar2_pointmass_step_computed_torque(const double* q, const double* qd, co
   casadi_real w[14];
   return planar2_pointmass_fused_computed_torque(arg, res, iw, w, 0);
 }
+#endif
 
+#if REGDYN_IN_PART(2)
 int planar2_pointmass_step_craig(const double* q, const double* qd, const double* qdd, const double* q_des, const double* qd_des, const double* qdd_des, const double* kp, const double* kv, const double* psi, const double* theta_hat, const double* Gamma_u, const double* theta_u_min, const double* theta_u_max, const double* dt, double* tau, double* theta_hat_next) {
   double th[PLANAR2_POINTMASS_N_THETA]; /* theta_hat_next may alias theta_hat */
   const casadi_real* arg[14] = { q, qd, qdd, q_des, qd_des, qdd_des, kp, kv, psi, th, Gamma_u, theta_u_min, theta_u_max, dt };
@@ -4078,7 +6927,9 @@ int planar2_pointmass_step_craig(const double* q, const double* qd, const double
   memcpy(th, theta_hat, sizeof th);
   return planar2_pointmass_fused_craig(arg, res, iw, w, 0);
 }
+#endif
 
+#if REGDYN_IN_PART(1)
 int planar2_pointmass_step_slotine_li(const double* q, const double* qd, const double* q_des, const double* qd_des, const double* qdd_des, const double* Lambda, const double* K, const double* theta_hat, const double* Gamma_u, const double* theta_u_min, const double* theta_u_max, const double* dt, double* tau, double* theta_hat_next) {
   double th[PLANAR2_POINTMASS_N_THETA]; /* theta_hat_next may alias theta_hat */
   const casadi_real* arg[12] = { q, qd, q_des, qd_des, qdd_des, Lambda, K, th, Gamma_u, theta_u_min, theta_u_max, dt };
@@ -4088,7 +6939,9 @@ int planar2_pointmass_step_slotine_li(const double* q, const double* qd, const d
   memcpy(th, theta_hat, sizeof th);
   return planar2_pointmass_fused_slotine_li(arg, res, iw, w, 0);
 }
+#endif
 
+#if REGDYN_IN_PART(1)
 int planar2_pointmass_step_modified_slotine_li(const double* q, const double* qd, const double* q_des, const double* qd_des, const double* qdd_des, const double* Lambda, const double* K, const double* theta_hat, const double* Gamma_u, const double* theta_u_min, const double* theta_u_max, const double* dt, double* tau, double* theta_hat_next) {
   double th[PLANAR2_POINTMASS_N_THETA]; /* theta_hat_next may alias theta_hat */
   const casadi_real* arg[12] = { q, qd, q_des, qd_des, qdd_des, Lambda, K, th, Gamma_u, theta_u_min, theta_u_max, dt };
@@ -4098,7 +6951,9 @@ int planar2_pointmass_step_modified_slotine_li(const double* q, const double* qd
   memcpy(th, theta_hat, sizeof th);
   return planar2_pointmass_fused_modified_slotine_li(arg, res, iw, w, 0);
 }
+#endif
 
+#if REGDYN_IN_PART(2)
 int planar2_pointmass_step_quasi_computed_torque(const double* q, const double* qd, const double* q_des, const double* qd_des, const double* qdd_des, const double* lam, const double* theta_hat, const double* Gamma_u, const double* theta_u_min, const double* theta_u_max, const double* dt, double* tau, double* theta_hat_next) {
   double th[PLANAR2_POINTMASS_N_THETA]; /* theta_hat_next may alias theta_hat */
   const casadi_real* arg[11] = { q, qd, q_des, qd_des, qdd_des, lam, th, Gamma_u, theta_u_min, theta_u_max, dt };
@@ -4108,7 +6963,9 @@ int planar2_pointmass_step_quasi_computed_torque(const double* q, const double* 
   memcpy(th, theta_hat, sizeof th);
   return planar2_pointmass_fused_quasi_computed_torque(arg, res, iw, w, 0);
 }
+#endif
 
+#if REGDYN_IN_PART(2)
 int planar2_pointmass_step_algorithm32(const double* q, const double* qd, const double* x_t, const double* xd_t, const double* xdd_t, const double* F_hat, const double* S_task, const double* R_ref, const double* Psi_s, const double* K_d, const double* theta_hat, const double* Gamma_u, const double* theta_u_min, const double* theta_u_max, const double* dt, double* tau, double* theta_hat_next, double* x, double* e, double* ed, double* s, double* cond) {
   double th[PLANAR2_POINTMASS_N_THETA]; /* theta_hat_next may alias theta_hat */
   const casadi_real* arg[15] = { q, qd, x_t, xd_t, xdd_t, F_hat, S_task, R_ref, Psi_s, K_d, th, Gamma_u, theta_u_min, theta_u_max, dt };
@@ -4118,7 +6975,9 @@ int planar2_pointmass_step_algorithm32(const double* q, const double* qd, const 
   memcpy(th, theta_hat, sizeof th);
   return planar2_pointmass_fused_algorithm32(arg, res, iw, w, 0);
 }
+#endif
 
+#if REGDYN_IN_PART(1)
 int planar2_pointmass_step_algorithm32_modified(const double* q, const double* qd, const double* x_t, const double* xd_t, const double* xdd_t, const double* F_hat, const double* S_task, const double* R_ref, const double* Psi_s, const double* K_d, const double* theta_hat, const double* Gamma_u, const double* theta_u_min, const double* theta_u_max, const double* dt, double* tau, double* theta_hat_next, double* x, double* e, double* ed, double* s, double* cond) {
   double th[PLANAR2_POINTMASS_N_THETA]; /* theta_hat_next may alias theta_hat */
   const casadi_real* arg[15] = { q, qd, x_t, xd_t, xdd_t, F_hat, S_task, R_ref, Psi_s, K_d, th, Gamma_u, theta_u_min, theta_u_max, dt };
@@ -4128,4 +6987,49 @@ int planar2_pointmass_step_algorithm32_modified(const double* q, const double* q
   memcpy(th, theta_hat, sizeof th);
   return planar2_pointmass_fused_algorithm32_modified(arg, res, iw, w, 0);
 }
+#endif
+
+#if REGDYN_IN_PART(1)
+int planar2_pointmass_step_impedance(const double* q, const double* qd, const double* x_v, const double* xd_v, const double* xdd_v, const double* F_hat, const double* S_task, const double* R_ref, const double* M_inv, const double* B_imp, const double* K_imp, const double* theta, double* tau, double* x, double* cond) {
+  const casadi_real* arg[12] = { q, qd, x_v, xd_v, xdd_v, F_hat, S_task, R_ref, M_inv, B_imp, K_imp, theta };
+  casadi_real* res[3] = { tau, x, cond };
+  casadi_int iw[1];
+  casadi_real w[40];
+  return planar2_pointmass_fused_impedance(arg, res, iw, w, 0);
+}
+#endif
+
+#if REGDYN_IN_PART(2)
+int planar2_pointmass_step_impedance_mobility(const double* q, const double* qd, const double* x_v, const double* xd_v, const double* xdd_v, const double* F_hat, const double* S_task, const double* R_ref, const double* M_inv, const double* B_imp, const double* K_imp, const double* theta, double* tau, double* x, double* cond) {
+  const casadi_real* arg[12] = { q, qd, x_v, xd_v, xdd_v, F_hat, S_task, R_ref, M_inv, B_imp, K_imp, theta };
+  casadi_real* res[3] = { tau, x, cond };
+  casadi_int iw[1];
+  casadi_real w[49];
+  return planar2_pointmass_fused_impedance_mobility(arg, res, iw, w, 0);
+}
+#endif
+
+#if REGDYN_IN_PART(2)
+int planar2_pointmass_step_algorithm31(const double* q, const double* qd, const double* qdd, const double* x_v, const double* xd_v, const double* xdd_v, const double* x_t, const double* xd_t, const double* F_hat, const double* S_task, const double* R_ref, const double* M_inv, const double* B_imp, const double* K_imp, const double* psi_c, const double* Q_spr, const double* delta, const double* margin, const double* theta_hat, const double* Gamma_u, const double* theta_u_min, const double* theta_u_max, const double* dt, double* tau, double* theta_hat_next, double* x, double* e, double* ed, double* gamma, double* cond) {
+  double th[PLANAR2_POINTMASS_N_THETA]; /* theta_hat_next may alias theta_hat */
+  const casadi_real* arg[23] = { q, qd, qdd, x_v, xd_v, xdd_v, x_t, xd_t, F_hat, S_task, R_ref, M_inv, B_imp, K_imp, psi_c, Q_spr, delta, margin, th, Gamma_u, theta_u_min, theta_u_max, dt };
+  casadi_real* res[7] = { tau, theta_hat_next, x, e, ed, gamma, cond };
+  casadi_int iw[1];
+  casadi_real w[64];
+  memcpy(th, theta_hat, sizeof th);
+  return planar2_pointmass_fused_algorithm31(arg, res, iw, w, 0);
+}
+#endif
+
+#if REGDYN_IN_PART(1)
+int planar2_pointmass_step_algorithm31_fixed(const double* q, const double* qd, const double* qdd, const double* x_v, const double* xd_v, const double* xdd_v, const double* x_t, const double* xd_t, const double* F_hat, const double* S_task, const double* R_ref, const double* M_inv, const double* B_imp, const double* K_imp, const double* psi_c, const double* Q_spr, const double* delta, const double* margin, const double* theta_fixed, const double* theta_hat, const double* Gamma_u, const double* theta_u_min, const double* theta_u_max, const double* dt, double* tau, double* theta_hat_next, double* x, double* e, double* ed, double* gamma, double* cond) {
+  double th[PLANAR2_POINTMASS_N_THETA]; /* theta_hat_next may alias theta_hat */
+  const casadi_real* arg[24] = { q, qd, qdd, x_v, xd_v, xdd_v, x_t, xd_t, F_hat, S_task, R_ref, M_inv, B_imp, K_imp, psi_c, Q_spr, delta, margin, theta_fixed, th, Gamma_u, theta_u_min, theta_u_max, dt };
+  casadi_real* res[7] = { tau, theta_hat_next, x, e, ed, gamma, cond };
+  casadi_int iw[1];
+  casadi_real w[64];
+  memcpy(th, theta_hat, sizeof th);
+  return planar2_pointmass_fused_algorithm31_fixed(arg, res, iw, w, 0);
+}
+#endif
 

@@ -6,8 +6,9 @@
 /* Fused control steps of robot planar3 (3 joints): standalone C99, defined in
  * planar3_control.c (compile it with planar3_dynamics.c; no CasADi, no Python needed).
  *
- * One function per control law of the thesis's chapter 2, and Algorithm 3.2 of chapter 3 (adaptive
- * impedance control, both regressor forms; robots with n <= 6): law and adaptation in one straight-line
+ * One function per control law of the thesis's chapter 2, and of chapter 3 (robots with n <= 6):
+ * Hogan's impedance control in both forms (3.5), (3.6)-(3.7), Algorithm 3.1 (with and without
+ * Remark 2) and Algorithm 3.2 (both regressor forms): law and adaptation in one straight-line
  * function (regressor, torque and update share one common-subexpression pass). Call it once per
  * sample, with the measured state and the desired sample of that instant; it returns 0 and writes
  * the torque to hold over the sample and, for the adaptive laws, the estimate for the next
@@ -18,11 +19,14 @@
  * matrices dense and COLUMN-MAJOR (entry (i, j) at [i + j * rows]); a diagonal gain is passed as
  * the matrix with that diagonal. Errors: e = q_des - q (PD, computed torque, Craig);
  * q_tilde = q - q_des, s = qd - qd_r (Slotine-Li family).
- * Algorithm 3.2: a square task of m = n rows of the tool frame's [x, y, z, rx, ry, rz] chosen by
+ * Chapter 3: a square task of m = n rows of the tool frame's [x, y, z, rx, ry, rz] chosen by
  * S_task (n x 6); orientation rows are the rotation vector of R_ref^T R (as regdyn's TaskSpace);
- * e = x - x_t, s = ed + Psi_s e; the TIRT x_t (3.8) is the caller's (integrated outside). It also
- * writes x, e, ed, s (for logging) and cond = |J|_F |J^-1|_F: refuse the sample (do not apply
- * tau) when cond is not finite or cond * tol >= 1 (regdyn: tol = 1e-6), a singular task J.
+ * x_v is the virtual trajectory, the target impedance (3.3) is M (as M^-1), B, K; the TIRT x_t
+ * (3.8) is the caller's (integrated outside); e = x - x_t; s = ed + Psi_s e (Algorithm 3.2),
+ * e* = ed + Psi_c e (Algorithm 3.1, whose update needs the measured qdd). Each also writes x
+ * (and the adaptive ones e, ed, s or gamma, for logging) and cond = |J|_F |J^-1|_F: refuse the
+ * sample (do not apply tau) when cond is not finite or cond * tol >= 1 (regdyn: tol = 1e-6), a
+ * singular task J.
  * theta / theta_hat: the thesis layout (2.97), PLANAR3_N_THETA entries, order in
  * manifest.json "theta.names".
  * The unknowns map is a constant of these functions: the update acts on the
@@ -34,8 +38,8 @@
  * Bounds may be -INFINITY / INFINITY. theta_hat_next may be the same buffer as theta_hat (it is
  * read before anything is written); no other output may alias an input.
  * Inputs must be finite (the bounds excepted): the Python side checks them; C does not.
- * A non-finite output means overflow or, for Craig, a singular H_hat(q) = H(q, theta_hat), or,
- * for Algorithm 3.2, a singular task Jacobian.
+ * A non-finite output means overflow or, for Craig, Algorithm 3.1 and the mobility form, a
+ * singular H(q, theta) (theta_hat, theta_fixed), or, for chapter 3, a singular task Jacobian.
  */
 #ifndef REGDYN_PLANAR3_CONTROL_H
 #define REGDYN_PLANAR3_CONTROL_H
@@ -223,6 +227,125 @@ int planar3_step_algorithm32(const double* q, const double* qd, const double* x_
  *   cond         double[1]: Frobenius condition number |J| |J^-1| of the task Jacobian (singular: not finite or huge; the caller refuses the sample, as regdyn's TaskSpace.inverse does)
  * Returns 0. */
 int planar3_step_algorithm32_modified(const double* q, const double* qd, const double* x_t, const double* xd_t, const double* xdd_t, const double* F_hat, const double* S_task, const double* R_ref, const double* Psi_s, const double* K_d, const double* theta_hat, const double* Gamma_u, const double* theta_u_min, const double* theta_u_max, const double* dt, double* tau, double* theta_hat_next, double* x, double* e, double* ed, double* s, double* cond);
+
+/* Hogan's impedance control, form='regressor' (3.6) with the corrected (3.7): tau = Y(q, qd, J^-1 (xdd* - Jdot qd)) theta + J^T F_hat, xdd* = xdd_v + M^-1 (K (x_v - x) + B (xd_v - xd) - F_hat).
+ * Regdyn law: regdyn.runtime.control.ConventionalImpedance.
+ * Inputs:
+ *   q            double[3]: measured joint positions, rad (m)
+ *   qd           double[3]: measured joint velocities, rad/s (m/s)
+ *   x_v          double[3]: virtual trajectory x_v (3.3) on the task rows, m (rad)
+ *   xd_v         double[3]: virtual velocity xd_v on the task rows, m/s (rad/s)
+ *   xdd_v        double[3]: virtual acceleration xdd_v on the task rows, m/s^2 (rad/s^2)
+ *   F_hat        double[3]: F_ext on the task rows: the force the tool exerts on the environment (minus the sensor's reading of the environment's wrench on the tool), N (N m)
+ *   S_task       double[18] (3 x 6): task-row selection: row k is the unit row picking task row k out of the tool frame's [x, y, z, rx, ry, rz] (J's rows [v; w])
+ *   R_ref        double[9] (3 x 3): reference orientation of the rotation-vector rows rx, ry, rz
+ *   M_inv        double[9] (3 x 3): inverse target inertia M^-1 of (3.3), 1/kg (1/(kg m^2))
+ *   B_imp        double[9] (3 x 3): target damping B of (3.3), N s/m (N m s/rad)
+ *   K_imp        double[9] (3 x 3): target stiffness K of (3.3), N/m (N m/rad)
+ *   theta        double[57]: parameters used by the law, thesis layout (2.97), SI units
+ * Outputs:
+ *   tau          double[3]: joint torque to apply over the next sample, N m (N)
+ *   x            double[3]: task coordinates L(q) (orientation rows: rotation vector of R_ref^T R), m (rad)
+ *   cond         double[1]: Frobenius condition number |J| |J^-1| of the task Jacobian (singular: not finite or huge; the caller refuses the sample, as regdyn's TaskSpace.inverse does)
+ * Returns 0. */
+int planar3_step_impedance(const double* q, const double* qd, const double* x_v, const double* xd_v, const double* xdd_v, const double* F_hat, const double* S_task, const double* R_ref, const double* M_inv, const double* B_imp, const double* K_imp, const double* theta, double* tau, double* x, double* cond);
+
+/* Hogan's impedance control, form='mobility' (3.5): tau = J^T {W^-1 [M^-1 (K (x_v - x) + B (xd_v - xd)) + xdd_v + J H^-1 (C qd + g + f) - Jdot qd] + (I - W^-1 M^-1) F_hat}, W = J H^-1 J^T.
+ * Regdyn law: regdyn.runtime.control.ConventionalImpedance.
+ * Inputs:
+ *   q            double[3]: measured joint positions, rad (m)
+ *   qd           double[3]: measured joint velocities, rad/s (m/s)
+ *   x_v          double[3]: virtual trajectory x_v (3.3) on the task rows, m (rad)
+ *   xd_v         double[3]: virtual velocity xd_v on the task rows, m/s (rad/s)
+ *   xdd_v        double[3]: virtual acceleration xdd_v on the task rows, m/s^2 (rad/s^2)
+ *   F_hat        double[3]: F_ext on the task rows: the force the tool exerts on the environment (minus the sensor's reading of the environment's wrench on the tool), N (N m)
+ *   S_task       double[18] (3 x 6): task-row selection: row k is the unit row picking task row k out of the tool frame's [x, y, z, rx, ry, rz] (J's rows [v; w])
+ *   R_ref        double[9] (3 x 3): reference orientation of the rotation-vector rows rx, ry, rz
+ *   M_inv        double[9] (3 x 3): inverse target inertia M^-1 of (3.3), 1/kg (1/(kg m^2))
+ *   B_imp        double[9] (3 x 3): target damping B of (3.3), N s/m (N m s/rad)
+ *   K_imp        double[9] (3 x 3): target stiffness K of (3.3), N/m (N m/rad)
+ *   theta        double[57]: parameters used by the law, thesis layout (2.97), SI units
+ * Outputs:
+ *   tau          double[3]: joint torque to apply over the next sample, N m (N)
+ *   x            double[3]: task coordinates L(q) (orientation rows: rotation vector of R_ref^T R), m (rad)
+ *   cond         double[1]: Frobenius condition number |J| |J^-1| of the task Jacobian (singular: not finite or huge; the caller refuses the sample, as regdyn's TaskSpace.inverse does)
+ * Returns 0. */
+int planar3_step_impedance_mobility(const double* q, const double* qd, const double* x_v, const double* xd_v, const double* xdd_v, const double* F_hat, const double* S_task, const double* R_ref, const double* M_inv, const double* B_imp, const double* K_imp, const double* theta, double* tau, double* x, double* cond);
+
+/* adaptive impedance control, Algorithm 3.1 (3.9)-(3.26): tau = Y(q, qd, qdd*) theta_hat + J^T F_hat - (gamma / 2) H_hat J^-1 e*, e* = ed + Psi_c e; theta_u -= dt Gamma_u Y_u(q, qd, qdd)^T H_hat^-1 J^T e* (3.19).
+ * Regdyn law: regdyn.runtime.control.Algorithm31.
+ * Inputs:
+ *   q            double[3]: measured joint positions, rad (m)
+ *   qd           double[3]: measured joint velocities, rad/s (m/s)
+ *   qdd          double[3]: measured (or filtered) joint accelerations, rad/s^2 (m/s^2)
+ *   x_v          double[3]: virtual trajectory x_v (3.3) on the task rows, m (rad)
+ *   xd_v         double[3]: virtual velocity xd_v on the task rows, m/s (rad/s)
+ *   xdd_v        double[3]: virtual acceleration xdd_v on the task rows, m/s^2 (rad/s^2)
+ *   x_t          double[3]: TIRT sample x_t (3.8) on the m = n task rows, m (rad)
+ *   xd_t         double[3]: TIRT velocity xd_t on the task rows, m/s (rad/s)
+ *   F_hat        double[3]: F_ext on the task rows: the force the tool exerts on the environment (minus the sensor's reading of the environment's wrench on the tool), N (N m)
+ *   S_task       double[18] (3 x 6): task-row selection: row k is the unit row picking task row k out of the tool frame's [x, y, z, rx, ry, rz] (J's rows [v; w])
+ *   R_ref        double[9] (3 x 3): reference orientation of the rotation-vector rows rx, ry, rz
+ *   M_inv        double[9] (3 x 3): inverse target inertia M^-1 of (3.3), 1/kg (1/(kg m^2))
+ *   B_imp        double[9] (3 x 3): target damping B of (3.3), N s/m (N m s/rad)
+ *   K_imp        double[9] (3 x 3): target stiffness K of (3.3), N/m (N m/rad)
+ *   psi_c        double[3]: diagonal of Psi_c (3.14), 1/s, 0 < psi_j < b_n,j = B_jj / M_jj
+ *   Q_spr        double[36] (6 x 6): Q of the SPR filters (Appendix B) on X = [e_1, ed_1, ..., e_m, ed_m] (alpha = X^T Q X of (3.25))
+ *   delta        double[1]: bound delta of the force noise (3.21), N; 0 switches F_c off
+ *   margin       double[1]: gamma's factor over its bound (3.25), > 1
+ *   theta_hat    double[57]: current estimate, thesis layout (2.97), SI units
+ *   Gamma_u      double[100] (10 x 10): adaptation gain (symmetric, positive semidefinite) in the coordinates theta_u of the spec's unknown entries (2.40): Gamma_u = P_u Gamma P_u^T for theta_hat = offset + P p_hat; a zero row keeps that entry fixed
+ *   theta_u_min  double[10]: lower bounds of the updated theta_u (-inf: none)
+ *   theta_u_max  double[10]: upper bounds of the updated theta_u (+inf: none)
+ *   dt           double[1]: sample time, s (the update is one explicit Euler step)
+ * Outputs:
+ *   tau          double[3]: joint torque to apply over the next sample, N m (N)
+ *   theta_hat_next double[57]: estimate for the next sample: theta_u entries advanced, clipped to the bounds; the other entries copied
+ *   x            double[3]: task coordinates L(q) (orientation rows: rotation vector of R_ref^T R), m (rad)
+ *   e            double[3]: task error x - x_t, m (rad)
+ *   ed           double[3]: task velocity error J qd - xd_t, m/s (rad/s)
+ *   gamma        double[1]: gain gamma of F_c (3.22), from (3.25); 0 when delta = 0 or e* = 0
+ *   cond         double[1]: Frobenius condition number |J| |J^-1| of the task Jacobian (singular: not finite or huge; the caller refuses the sample, as regdyn's TaskSpace.inverse does)
+ * Returns 0. */
+int planar3_step_algorithm31(const double* q, const double* qd, const double* qdd, const double* x_v, const double* xd_v, const double* xdd_v, const double* x_t, const double* xd_t, const double* F_hat, const double* S_task, const double* R_ref, const double* M_inv, const double* B_imp, const double* K_imp, const double* psi_c, const double* Q_spr, const double* delta, const double* margin, const double* theta_hat, const double* Gamma_u, const double* theta_u_min, const double* theta_u_max, const double* dt, double* tau, double* theta_hat_next, double* x, double* e, double* ed, double* gamma, double* cond);
+
+/* Algorithm 3.1 with Remark 2: as algorithm31, with H_x_hat^-1 of the update (3.19) at the fixed parameters theta_fixed.
+ * Regdyn law: regdyn.runtime.control.Algorithm31.
+ * Inputs:
+ *   q            double[3]: measured joint positions, rad (m)
+ *   qd           double[3]: measured joint velocities, rad/s (m/s)
+ *   qdd          double[3]: measured (or filtered) joint accelerations, rad/s^2 (m/s^2)
+ *   x_v          double[3]: virtual trajectory x_v (3.3) on the task rows, m (rad)
+ *   xd_v         double[3]: virtual velocity xd_v on the task rows, m/s (rad/s)
+ *   xdd_v        double[3]: virtual acceleration xdd_v on the task rows, m/s^2 (rad/s^2)
+ *   x_t          double[3]: TIRT sample x_t (3.8) on the m = n task rows, m (rad)
+ *   xd_t         double[3]: TIRT velocity xd_t on the task rows, m/s (rad/s)
+ *   F_hat        double[3]: F_ext on the task rows: the force the tool exerts on the environment (minus the sensor's reading of the environment's wrench on the tool), N (N m)
+ *   S_task       double[18] (3 x 6): task-row selection: row k is the unit row picking task row k out of the tool frame's [x, y, z, rx, ry, rz] (J's rows [v; w])
+ *   R_ref        double[9] (3 x 3): reference orientation of the rotation-vector rows rx, ry, rz
+ *   M_inv        double[9] (3 x 3): inverse target inertia M^-1 of (3.3), 1/kg (1/(kg m^2))
+ *   B_imp        double[9] (3 x 3): target damping B of (3.3), N s/m (N m s/rad)
+ *   K_imp        double[9] (3 x 3): target stiffness K of (3.3), N/m (N m/rad)
+ *   psi_c        double[3]: diagonal of Psi_c (3.14), 1/s, 0 < psi_j < b_n,j = B_jj / M_jj
+ *   Q_spr        double[36] (6 x 6): Q of the SPR filters (Appendix B) on X = [e_1, ed_1, ..., e_m, ed_m] (alpha = X^T Q X of (3.25))
+ *   delta        double[1]: bound delta of the force noise (3.21), N; 0 switches F_c off
+ *   margin       double[1]: gamma's factor over its bound (3.25), > 1
+ *   theta_fixed  double[57]: fixed parameters of H_x_hat^-1 in the update (Remark 2 of Algorithm 3.1), thesis layout (2.97)
+ *   theta_hat    double[57]: current estimate, thesis layout (2.97), SI units
+ *   Gamma_u      double[100] (10 x 10): adaptation gain (symmetric, positive semidefinite) in the coordinates theta_u of the spec's unknown entries (2.40): Gamma_u = P_u Gamma P_u^T for theta_hat = offset + P p_hat; a zero row keeps that entry fixed
+ *   theta_u_min  double[10]: lower bounds of the updated theta_u (-inf: none)
+ *   theta_u_max  double[10]: upper bounds of the updated theta_u (+inf: none)
+ *   dt           double[1]: sample time, s (the update is one explicit Euler step)
+ * Outputs:
+ *   tau          double[3]: joint torque to apply over the next sample, N m (N)
+ *   theta_hat_next double[57]: estimate for the next sample: theta_u entries advanced, clipped to the bounds; the other entries copied
+ *   x            double[3]: task coordinates L(q) (orientation rows: rotation vector of R_ref^T R), m (rad)
+ *   e            double[3]: task error x - x_t, m (rad)
+ *   ed           double[3]: task velocity error J qd - xd_t, m/s (rad/s)
+ *   gamma        double[1]: gain gamma of F_c (3.22), from (3.25); 0 when delta = 0 or e* = 0
+ *   cond         double[1]: Frobenius condition number |J| |J^-1| of the task Jacobian (singular: not finite or huge; the caller refuses the sample, as regdyn's TaskSpace.inverse does)
+ * Returns 0. */
+int planar3_step_algorithm31_fixed(const double* q, const double* qd, const double* qdd, const double* x_v, const double* xd_v, const double* xdd_v, const double* x_t, const double* xd_t, const double* F_hat, const double* S_task, const double* R_ref, const double* M_inv, const double* B_imp, const double* K_imp, const double* psi_c, const double* Q_spr, const double* delta, const double* margin, const double* theta_fixed, const double* theta_hat, const double* Gamma_u, const double* theta_u_min, const double* theta_u_max, const double* dt, double* tau, double* theta_hat_next, double* x, double* e, double* ed, double* gamma, double* cond);
 
 #ifdef __cplusplus
 }

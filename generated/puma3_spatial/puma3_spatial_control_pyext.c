@@ -422,6 +422,278 @@ static PyObject* rd_step_algorithm32_modified(PyObject* self, PyObject* const* a
   }
 }
 
+/* puma3_spatial_step_impedance: arguments as in puma3_spatial_control.h, each a 1-D float64 array (matrices
+ * flattened column-major); returns (tau, x, cond), or None (the Python side explains). */
+static PyObject* rd_step_impedance(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
+  const double* p[12];
+  npy_intp dims0[1] = { 3 };
+  PyObject* out0;
+  npy_intp dims1[1] = { 3 };
+  PyObject* out1;
+  npy_intp dims2[1] = { 1 };
+  PyObject* out2;
+  (void)self;
+  if (nargs != 12 || !rd_get(args[0], 3, &p[0]) || !rd_get(args[1], 3, &p[1]) || !rd_get(args[2], 3, &p[2]) || !rd_get(args[3], 3, &p[3]) || !rd_get(args[4], 3, &p[4]) || !rd_get(args[5], 3, &p[5]) || !rd_get(args[6], 18, &p[6]) || !rd_get(args[7], 9, &p[7]) || !rd_get(args[8], 9, &p[8]) || !rd_get(args[9], 9, &p[9]) || !rd_get(args[10], 9, &p[10]) || !rd_get(args[11], 57, &p[11])) Py_RETURN_NONE;
+  out0 = PyArray_New(&PyArray_Type, 1, dims0, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out0 == NULL) {
+    return NULL;
+  }
+  out1 = PyArray_New(&PyArray_Type, 1, dims1, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out1 == NULL) {
+    Py_DECREF(out0);
+    return NULL;
+  }
+  out2 = PyArray_New(&PyArray_Type, 1, dims2, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out2 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    return NULL;
+  }
+  puma3_spatial_step_impedance(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], (double*)PyArray_DATA((PyArrayObject*)out0), (double*)PyArray_DATA((PyArrayObject*)out1), (double*)PyArray_DATA((PyArrayObject*)out2));
+  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)out0), 3) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out1), 3) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out2), 1)) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_RETURN_NONE;
+  }
+  {
+    PyObject* t = PyTuple_Pack(3, out0, out1, out2); /* takes its own references */
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    return t;
+  }
+}
+
+/* puma3_spatial_step_impedance_mobility: arguments as in puma3_spatial_control.h, each a 1-D float64 array (matrices
+ * flattened column-major); returns (tau, x, cond), or None (the Python side explains). */
+static PyObject* rd_step_impedance_mobility(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
+  const double* p[12];
+  npy_intp dims0[1] = { 3 };
+  PyObject* out0;
+  npy_intp dims1[1] = { 3 };
+  PyObject* out1;
+  npy_intp dims2[1] = { 1 };
+  PyObject* out2;
+  (void)self;
+  if (nargs != 12 || !rd_get(args[0], 3, &p[0]) || !rd_get(args[1], 3, &p[1]) || !rd_get(args[2], 3, &p[2]) || !rd_get(args[3], 3, &p[3]) || !rd_get(args[4], 3, &p[4]) || !rd_get(args[5], 3, &p[5]) || !rd_get(args[6], 18, &p[6]) || !rd_get(args[7], 9, &p[7]) || !rd_get(args[8], 9, &p[8]) || !rd_get(args[9], 9, &p[9]) || !rd_get(args[10], 9, &p[10]) || !rd_get(args[11], 57, &p[11])) Py_RETURN_NONE;
+  out0 = PyArray_New(&PyArray_Type, 1, dims0, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out0 == NULL) {
+    return NULL;
+  }
+  out1 = PyArray_New(&PyArray_Type, 1, dims1, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out1 == NULL) {
+    Py_DECREF(out0);
+    return NULL;
+  }
+  out2 = PyArray_New(&PyArray_Type, 1, dims2, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out2 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    return NULL;
+  }
+  puma3_spatial_step_impedance_mobility(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], (double*)PyArray_DATA((PyArrayObject*)out0), (double*)PyArray_DATA((PyArrayObject*)out1), (double*)PyArray_DATA((PyArrayObject*)out2));
+  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)out0), 3) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out1), 3) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out2), 1)) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_RETURN_NONE;
+  }
+  {
+    PyObject* t = PyTuple_Pack(3, out0, out1, out2); /* takes its own references */
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    return t;
+  }
+}
+
+/* puma3_spatial_step_algorithm31: arguments as in puma3_spatial_control.h, each a 1-D float64 array (matrices
+ * flattened column-major); returns (tau, theta_hat_next, x, e, ed, gamma, cond), or None (the Python side explains). */
+static PyObject* rd_step_algorithm31(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
+  const double* p[23];
+  npy_intp dims0[1] = { 3 };
+  PyObject* out0;
+  npy_intp dims1[1] = { 57 };
+  PyObject* out1;
+  npy_intp dims2[1] = { 3 };
+  PyObject* out2;
+  npy_intp dims3[1] = { 3 };
+  PyObject* out3;
+  npy_intp dims4[1] = { 3 };
+  PyObject* out4;
+  npy_intp dims5[1] = { 1 };
+  PyObject* out5;
+  npy_intp dims6[1] = { 1 };
+  PyObject* out6;
+  (void)self;
+  if (nargs != 23 || !rd_get(args[0], 3, &p[0]) || !rd_get(args[1], 3, &p[1]) || !rd_get(args[2], 3, &p[2]) || !rd_get(args[3], 3, &p[3]) || !rd_get(args[4], 3, &p[4]) || !rd_get(args[5], 3, &p[5]) || !rd_get(args[6], 3, &p[6]) || !rd_get(args[7], 3, &p[7]) || !rd_get(args[8], 3, &p[8]) || !rd_get(args[9], 18, &p[9]) || !rd_get(args[10], 9, &p[10]) || !rd_get(args[11], 9, &p[11]) || !rd_get(args[12], 9, &p[12]) || !rd_get(args[13], 9, &p[13]) || !rd_get(args[14], 3, &p[14]) || !rd_get(args[15], 36, &p[15]) || !rd_get(args[16], 1, &p[16]) || !rd_get(args[17], 1, &p[17]) || !rd_get(args[18], 57, &p[18]) || !rd_get(args[19], 100, &p[19]) || !rd_get_bound(args[20], 10, &p[20]) || !rd_get_bound(args[21], 10, &p[21]) || !rd_get(args[22], 1, &p[22])) Py_RETURN_NONE;
+  out0 = PyArray_New(&PyArray_Type, 1, dims0, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out0 == NULL) {
+    return NULL;
+  }
+  out1 = PyArray_New(&PyArray_Type, 1, dims1, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out1 == NULL) {
+    Py_DECREF(out0);
+    return NULL;
+  }
+  out2 = PyArray_New(&PyArray_Type, 1, dims2, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out2 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    return NULL;
+  }
+  out3 = PyArray_New(&PyArray_Type, 1, dims3, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out3 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    return NULL;
+  }
+  out4 = PyArray_New(&PyArray_Type, 1, dims4, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out4 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    return NULL;
+  }
+  out5 = PyArray_New(&PyArray_Type, 1, dims5, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out5 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    return NULL;
+  }
+  out6 = PyArray_New(&PyArray_Type, 1, dims6, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out6 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    Py_DECREF(out5);
+    return NULL;
+  }
+  puma3_spatial_step_algorithm31(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], p[12], p[13], p[14], p[15], p[16], p[17], p[18], p[19], p[20], p[21], p[22], (double*)PyArray_DATA((PyArrayObject*)out0), (double*)PyArray_DATA((PyArrayObject*)out1), (double*)PyArray_DATA((PyArrayObject*)out2), (double*)PyArray_DATA((PyArrayObject*)out3), (double*)PyArray_DATA((PyArrayObject*)out4), (double*)PyArray_DATA((PyArrayObject*)out5), (double*)PyArray_DATA((PyArrayObject*)out6));
+  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)out0), 3) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out1), 57) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out2), 3) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out3), 3) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out4), 3) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out5), 1) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out6), 1)) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    Py_DECREF(out5);
+    Py_DECREF(out6);
+    Py_RETURN_NONE;
+  }
+  {
+    PyObject* t = PyTuple_Pack(7, out0, out1, out2, out3, out4, out5, out6); /* takes its own references */
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    Py_DECREF(out5);
+    Py_DECREF(out6);
+    return t;
+  }
+}
+
+/* puma3_spatial_step_algorithm31_fixed: arguments as in puma3_spatial_control.h, each a 1-D float64 array (matrices
+ * flattened column-major); returns (tau, theta_hat_next, x, e, ed, gamma, cond), or None (the Python side explains). */
+static PyObject* rd_step_algorithm31_fixed(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
+  const double* p[24];
+  npy_intp dims0[1] = { 3 };
+  PyObject* out0;
+  npy_intp dims1[1] = { 57 };
+  PyObject* out1;
+  npy_intp dims2[1] = { 3 };
+  PyObject* out2;
+  npy_intp dims3[1] = { 3 };
+  PyObject* out3;
+  npy_intp dims4[1] = { 3 };
+  PyObject* out4;
+  npy_intp dims5[1] = { 1 };
+  PyObject* out5;
+  npy_intp dims6[1] = { 1 };
+  PyObject* out6;
+  (void)self;
+  if (nargs != 24 || !rd_get(args[0], 3, &p[0]) || !rd_get(args[1], 3, &p[1]) || !rd_get(args[2], 3, &p[2]) || !rd_get(args[3], 3, &p[3]) || !rd_get(args[4], 3, &p[4]) || !rd_get(args[5], 3, &p[5]) || !rd_get(args[6], 3, &p[6]) || !rd_get(args[7], 3, &p[7]) || !rd_get(args[8], 3, &p[8]) || !rd_get(args[9], 18, &p[9]) || !rd_get(args[10], 9, &p[10]) || !rd_get(args[11], 9, &p[11]) || !rd_get(args[12], 9, &p[12]) || !rd_get(args[13], 9, &p[13]) || !rd_get(args[14], 3, &p[14]) || !rd_get(args[15], 36, &p[15]) || !rd_get(args[16], 1, &p[16]) || !rd_get(args[17], 1, &p[17]) || !rd_get(args[18], 57, &p[18]) || !rd_get(args[19], 57, &p[19]) || !rd_get(args[20], 100, &p[20]) || !rd_get_bound(args[21], 10, &p[21]) || !rd_get_bound(args[22], 10, &p[22]) || !rd_get(args[23], 1, &p[23])) Py_RETURN_NONE;
+  out0 = PyArray_New(&PyArray_Type, 1, dims0, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out0 == NULL) {
+    return NULL;
+  }
+  out1 = PyArray_New(&PyArray_Type, 1, dims1, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out1 == NULL) {
+    Py_DECREF(out0);
+    return NULL;
+  }
+  out2 = PyArray_New(&PyArray_Type, 1, dims2, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out2 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    return NULL;
+  }
+  out3 = PyArray_New(&PyArray_Type, 1, dims3, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out3 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    return NULL;
+  }
+  out4 = PyArray_New(&PyArray_Type, 1, dims4, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out4 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    return NULL;
+  }
+  out5 = PyArray_New(&PyArray_Type, 1, dims5, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out5 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    return NULL;
+  }
+  out6 = PyArray_New(&PyArray_Type, 1, dims6, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out6 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    Py_DECREF(out5);
+    return NULL;
+  }
+  puma3_spatial_step_algorithm31_fixed(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], p[12], p[13], p[14], p[15], p[16], p[17], p[18], p[19], p[20], p[21], p[22], p[23], (double*)PyArray_DATA((PyArrayObject*)out0), (double*)PyArray_DATA((PyArrayObject*)out1), (double*)PyArray_DATA((PyArrayObject*)out2), (double*)PyArray_DATA((PyArrayObject*)out3), (double*)PyArray_DATA((PyArrayObject*)out4), (double*)PyArray_DATA((PyArrayObject*)out5), (double*)PyArray_DATA((PyArrayObject*)out6));
+  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)out0), 3) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out1), 57) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out2), 3) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out3), 3) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out4), 3) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out5), 1) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out6), 1)) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    Py_DECREF(out5);
+    Py_DECREF(out6);
+    Py_RETURN_NONE;
+  }
+  {
+    PyObject* t = PyTuple_Pack(7, out0, out1, out2, out3, out4, out5, out6); /* takes its own references */
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    Py_DECREF(out5);
+    Py_DECREF(out6);
+    return t;
+  }
+}
+
 static PyMethodDef rd_methods[] = {
   {"step_pd_gravity", (PyCFunction)(void (*)(void))rd_step_pd_gravity, METH_FASTCALL, "puma3_spatial_step_pd_gravity"},
   {"step_computed_torque", (PyCFunction)(void (*)(void))rd_step_computed_torque, METH_FASTCALL, "puma3_spatial_step_computed_torque"},
@@ -431,6 +703,10 @@ static PyMethodDef rd_methods[] = {
   {"step_quasi_computed_torque", (PyCFunction)(void (*)(void))rd_step_quasi_computed_torque, METH_FASTCALL, "puma3_spatial_step_quasi_computed_torque"},
   {"step_algorithm32", (PyCFunction)(void (*)(void))rd_step_algorithm32, METH_FASTCALL, "puma3_spatial_step_algorithm32"},
   {"step_algorithm32_modified", (PyCFunction)(void (*)(void))rd_step_algorithm32_modified, METH_FASTCALL, "puma3_spatial_step_algorithm32_modified"},
+  {"step_impedance", (PyCFunction)(void (*)(void))rd_step_impedance, METH_FASTCALL, "puma3_spatial_step_impedance"},
+  {"step_impedance_mobility", (PyCFunction)(void (*)(void))rd_step_impedance_mobility, METH_FASTCALL, "puma3_spatial_step_impedance_mobility"},
+  {"step_algorithm31", (PyCFunction)(void (*)(void))rd_step_algorithm31, METH_FASTCALL, "puma3_spatial_step_algorithm31"},
+  {"step_algorithm31_fixed", (PyCFunction)(void (*)(void))rd_step_algorithm31_fixed, METH_FASTCALL, "puma3_spatial_step_algorithm31_fixed"},
   {NULL, NULL, 0, NULL}
 };
 

@@ -27,7 +27,16 @@ __all__ = ["FusedStep", "FusedUpdate", "fused_step"]
 
 #: the per-sample arguments (everything else is a constant of the controller)
 LIVE: tuple[str, ...] = ("q", "qd", "qdd", "q_des", "qd_des", "qdd_des", "theta_hat")
-LIVE += ("x_t", "xd_t", "xdd_t", "F_hat")  # Algorithm 3.2 (:mod:`.fused_impedance`)
+LIVE += ("x_v", "xd_v", "xdd_v", "x_t", "xd_t", "xdd_t", "F_hat")  # :mod:`.fused_impedance`
+#: the steps that solve with H(q, .), and at which parameter arguments: a non-finite output of
+#: finite inputs is a singular H there (or a singular task J), else an overflow
+_SOLVES_H = {
+    "craig": ("theta_hat",),
+    "impedance_mobility": ("theta",),
+    "algorithm31": ("theta_hat",),
+    "algorithm31_fixed": ("theta_hat", "theta_fixed"),
+}
+_LAW = {"craig": "Craig", "impedance_mobility": "ConventionalImpedance (mobility form)"}
 
 
 class FusedStep:
@@ -51,6 +60,7 @@ class FusedStep:
                 "C extension (binding 'cpython'), generated with the fused steps (regenerate)"
             )
         entry = steps[name]
+        self.name = name
         self.where = f"{model.name}.step_{name}"
         self.fn = fn
         self.names = [str(a) for a, _ in entry["inputs"]]
@@ -71,6 +81,7 @@ class FusedStep:
         self.gains = tuple(prepared[a] for a in self.names[:split] if a not in LIVE)
         self.adapt = tuple(prepared[a] for a in self.names[split + 1 :])
         self.model = model
+        self._consts = prepared
 
     def explain(self, args: tuple) -> Any:
         """The call declined (None): convert the per-sample arguments and retry, or raise.
@@ -78,7 +89,8 @@ class FusedStep:
         Raises:
             ValueError: an argument has the wrong shape or is not finite (named), or the
                 output is not finite (overflow).
-            numpy.linalg.LinAlgError: Craig's H_hat(q) = H(q, theta_hat) is singular.
+            numpy.linalg.LinAlgError: the step solves with a singular H(q, theta) (Craig's
+                H_hat(q) = H(q, theta_hat); Algorithm 3.1; Hogan's mobility form).
         """
         fixed = []
         for nm, x in zip(self.names, args):
@@ -96,13 +108,14 @@ class FusedStep:
         r = self.fn(*fixed)
         if r is not None:
             return r
-        if "psi" in self.names:  # Craig: H_hat^-1 e1
-            H = self.model.H(fixed[0], fixed[self.names.index("theta_hat")])
-            sv = np.linalg.svd(H, compute_uv=False)
+        for nm in _SOLVES_H.get(self.name, ()):
+            th = fixed[self.names.index(nm)] if nm in LIVE else self._consts[nm]
+            sv = np.linalg.svd(self.model.H(fixed[0], th), compute_uv=False)
             if not sv[-1] > 1e-13 * sv[0]:
                 raise np.linalg.LinAlgError(
-                    "Craig: the estimated mass matrix H(q, theta_hat) is singular, so (1.30) is "
-                    "undefined; keep the estimates physical (bounds=...) or lower Gamma"
+                    f"{_LAW.get(self.name, 'Algorithm 3.1')}: the mass matrix H(q, {nm}) is "
+                    "singular, so the step is undefined; keep the estimates physical "
+                    "(bounds=...) or lower Gamma"
                 )
         raise ValueError(f"{self.where}: non-finite output from finite inputs (overflow)")
 

@@ -1,5 +1,6 @@
-"""Impedance control of chapter 3: the target impedance (3.3), the TIRT (3.8), Hogan's law in both
-forms (3.5) and (3.6)-(3.7), and the adaptive Algorithms 3.1 (3.9)-(3.26) and 3.2 (3.29)-(3.36).
+"""Impedance control of chapter 3: Hogan's law in both forms (3.5) and (3.6)-(3.7), and the adaptive
+Algorithms 3.1 (3.9)-(3.26) and 3.2 (3.29)-(3.36), on the target impedance (3.3) and the TIRT (3.8)
+of :mod:`.target`.
 
 Every law is ``tau = ctrl.step(state, desired, wrench)`` with ``desired`` a
 :class:`~.records.TaskReference` (the virtual trajectory ``x_v``) and ``wrench`` the sensor's
@@ -29,9 +30,17 @@ import numpy as np
 import scipy.linalg
 
 from .base import Adaptive, Controller, TaskDynamicsModel
-from .fused_impedance import fuse_algorithm32, step_algorithm32
+from .fused_impedance import (
+    fuse_algorithm31,
+    fuse_algorithm32,
+    fuse_impedance,
+    step_algorithm31,
+    step_algorithm32,
+    step_impedance,
+)
 from .gains import check_dt, gain_matrix
 from .records import JointState, TaskReference
+from .target import TIRT, TargetImpedance, spr_pair
 from .task import TaskSpace
 from .unknowns import Unknowns
 
@@ -43,64 +52,6 @@ __all__ = [
     "Algorithm32",
     "spr_pair",
 ]
-
-
-class TargetImpedance:
-    """(3.3) ``M (xdd - xdd_v) + B (xd - xd_v) + K (x - x_v) = -F_ext``: M (kg), B (N s/m),
-    K (N/m) on the m task rows, each a scalar, (m,) diagonal or (m, m) positive definite."""
-
-    def __init__(self, M: Any, B: Any, K: Any, m: int) -> None:
-        self.m = int(m)
-        self.M = gain_matrix("M", M, self.m)
-        self.B = gain_matrix("B", B, self.m)
-        self.K = gain_matrix("K", K, self.m)
-        self.M_inv = np.linalg.inv(self.M)
-
-    @property
-    def diagonal(self) -> bool:
-        return all(np.count_nonzero(A - np.diag(np.diag(A))) == 0 for A in (self.M, self.B, self.K))
-
-    def xdd_star(
-        self, x: np.ndarray, xd: np.ndarray, ref: TaskReference, F_ext: np.ndarray
-    ) -> np.ndarray:
-        """The acceleration (3.3) asks for: ``xdd_v + M^-1 (K (x_v - x) + B (xd_v - xd) - F)``."""
-        return ref.xdd + self.M_inv @ (self.K @ (ref.x - x) + self.B @ (ref.xd - xd) - F_ext)
-
-
-class TIRT:
-    """(3.8) the target impedance reference trajectory, one control sample at a time.
-
-    ``z = x_t - x_v`` obeys ``M zdd + B zd + K z = -F_hat`` with ``z(0) = zd(0) = 0``, whatever
-    x_v is, so the TIRT is advanced exactly over a sample with the zero-order-held reading
-    (``[z; zd]_{k+1} = Phi [z; zd]_k + Gam F_hat_k``, Phi and Gam from one matrix exponential);
-    without a force ``z`` stays 0 and ``x_t = x_v``.
-    """
-
-    def __init__(self, imp: TargetImpedance, dt: float) -> None:
-        m = imp.m
-        self.imp, self.dt = imp, check_dt(dt)
-        A = np.zeros((3 * m, 3 * m))  # [z; zd; F] with F held
-        A[:m, m : 2 * m] = np.eye(m)
-        A[m : 2 * m, :m] = -imp.M_inv @ imp.K
-        A[m : 2 * m, m : 2 * m] = -imp.M_inv @ imp.B
-        A[m : 2 * m, 2 * m :] = -imp.M_inv
-        E = scipy.linalg.expm(A * self.dt)
-        self._Phi, self._Gam = E[: 2 * m, : 2 * m], E[: 2 * m, 2 * m :]
-        self.reset()
-
-    def reset(self) -> None:
-        self.z = np.zeros(2 * self.imp.m)
-
-    def at(self, ref: TaskReference, F_hat: np.ndarray) -> TaskReference:
-        """``(x_t, xd_t, xdd_t)`` now, with the current reading F_hat (for ``xdd_t``)."""
-        m, imp = self.imp.m, self.imp
-        z, zd = self.z[:m], self.z[m:]
-        zdd = imp.M_inv @ (-F_hat - imp.B @ zd - imp.K @ z)
-        return TaskReference(ref.x + z, ref.xd + zd, ref.xdd + zdd)
-
-    def advance(self, F_hat: np.ndarray) -> None:
-        """To the next sample, F_hat held."""
-        self.z = self._Phi @ self.z + self._Gam @ F_hat
 
 
 def _F_ext(task: TaskSpace, wrench: np.ndarray | None) -> np.ndarray:
@@ -124,6 +75,8 @@ class ConventionalImpedance(Controller):
         model: the generated robot. task: the task rows. imp: the target impedance.
         dt: sample time (s). theta: (r,) model parameters (default: the model's; wrong ones
             to study model error).
+        fused: run on the robot's generated step ``impedance`` / ``impedance_mobility``
+            (square tasks, n <= 6: :mod:`.fused_impedance`).
     """
 
     def __init__(
@@ -134,6 +87,7 @@ class ConventionalImpedance(Controller):
         dt: float,
         theta: Any = None,
         form: str = "regressor",
+        fused: bool = False,
     ) -> None:
         if form not in ("regressor", "mobility"):
             raise ValueError(f"form: expected 'regressor' or 'mobility', got {form!r}")
@@ -144,6 +98,12 @@ class ConventionalImpedance(Controller):
         self.theta = np.array(model.theta if theta is None else theta, dtype=float)
         self.tirt = TIRT(imp, self.dt)  # reported, not used by the law
         self.log: dict[str, list[np.ndarray]] = {"x": [], "x_t": [], "F_ext": []}
+        if self.theta.shape != np.shape(model.theta):
+            raise ValueError(
+                f"theta: expected shape {np.shape(model.theta)}, got {self.theta.shape}"
+            )
+        if fused:
+            fuse_impedance(self)
 
     def reset(self) -> None:
         self.tirt.reset()
@@ -152,8 +112,10 @@ class ConventionalImpedance(Controller):
     def step(
         self, state: JointState, desired: TaskReference, wrench: np.ndarray | None = None
     ) -> np.ndarray:
-        q, qd, _ = state
         F = _F_ext(self.task, wrench)
+        if self._fused is not None:
+            return step_impedance(self, self._fused, state, desired, F)
+        q, qd, _ = state
         x, xd, J, Ji, jdqd = self.task.state(q, qd)
         imp, th = self.imp, self.theta
         self.log["x"].append(x)
@@ -170,14 +132,6 @@ class ConventionalImpedance(Controller):
         acc = imp.M_inv @ (imp.K @ (desired.x - x) + imp.B @ (desired.xd - xd)) + desired.xdd
         acc = acc + J @ np.linalg.solve(H, h) - jdqd
         return J.T @ (W_inv @ acc + (np.eye(self.task.m) - W_inv @ imp.M_inv) @ F)
-
-
-def spr_pair(k_n: float, b_n: float, psi: float) -> tuple[np.ndarray, np.ndarray]:
-    """Appendix B: (P, Q) of one row, ``A^T P + P A = -Q``, ``P b = c^T`` for
-    ``A = [[0, 1], [-k_n, -b_n]]``, ``b = [0, 1]``, ``c = [psi, 1]``, ``0 < psi < b_n``."""
-    P = np.array([[k_n + psi * b_n, psi], [psi, 1.0]])
-    Q = np.diag([2.0 * psi * k_n, 2.0 * (b_n - psi)])
-    return P, Q
 
 
 class _AdaptiveImpedance(Adaptive):
@@ -231,6 +185,8 @@ class Algorithm31(_AdaptiveImpedance):
         dt, theta0, unknown, bounds: as the joint-space laws.
         fixed_theta: Remark 2: evaluate ``H_x_hat^-1`` of the update at these fixed parameters
             (default: the current estimate). margin: gamma's factor over its bound (> 1).
+        fused: run on the robot's generated step ``algorithm31`` / ``algorithm31_fixed``
+            (square tasks, n <= 6: :mod:`.fused_impedance`).
     """
 
     def __init__(
@@ -247,6 +203,7 @@ class Algorithm31(_AdaptiveImpedance):
         bounds: tuple[Any, Any] | None = None,
         fixed_theta: Any = None,
         margin: float = 1.1,
+        fused: bool = False,
     ) -> None:
         if not imp.diagonal:
             raise ValueError("imp: Algorithm 3.1 needs diagonal M, B, K (one SPR filter per row)")
@@ -272,12 +229,20 @@ class Algorithm31(_AdaptiveImpedance):
         self.Q_spr = scipy.linalg.block_diag(*[q for _, q in pairs])
         super().__init__(model, task, imp, Gamma, dt, theta0, unknown, bounds)
         self.fixed_theta = None if fixed_theta is None else np.asarray(fixed_theta, dtype=float)
+        if self.fixed_theta is not None and self.fixed_theta.shape != np.shape(model.theta):
+            raise ValueError(
+                f"fixed_theta: expected shape {np.shape(model.theta)}, got {self.fixed_theta.shape}"
+            )
         self.log.update({"gamma": []})
+        if fused:
+            fuse_algorithm31(self)
 
     def step(
         self, state: JointState, desired: TaskReference, wrench: np.ndarray | None = None
     ) -> np.ndarray:
         """(3.9) torque (n,), then one Euler step of (3.19) and the TIRT."""
+        if self._fused is not None:
+            return step_algorithm31(self, self._fused, state, desired, _F_ext(self.task, wrench))
         q, qd, qdd = state
         if qdd is None:
             raise ValueError("qdd: Algorithm 3.1's update (3.19) needs the measured acceleration")

@@ -1,0 +1,260 @@
+"""The fused control steps: one C function ``<robot>_step_<name>`` per control law (chapter 2's
+laws, Hogan's law and Algorithms 3.1 and 3.2 of chapter 3), law and update in one function. The
+derivation (``derive/control.py``), the manifest, the templates and the controllers' ``fused=True``
+all read this table; sizes are the symbols of :mod:`regdyn.model.functions` (``n``, ``r``, ...).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+__all__ = ["Arg", "STEP_ARGS", "Step", "STEPS", "step_by_name"]
+
+
+@dataclass(frozen=True)
+class Arg:
+    """An argument of a fused control step: its shape (size symbols), unit and meaning."""
+
+    name: str
+    shape: tuple[str | int, str | int]
+    doc: str
+
+
+_ARGS = (
+    Arg("q", ("n", 1), "measured joint positions, rad (m)"),
+    Arg("qd", ("n", 1), "measured joint velocities, rad/s (m/s)"),
+    Arg("qdd", ("n", 1), "measured (or filtered) joint accelerations, rad/s^2 (m/s^2)"),
+    Arg("q_des", ("n", 1), "desired joint positions, rad (m)"),
+    Arg("qd_des", ("n", 1), "desired joint velocities, rad/s (m/s)"),
+    Arg("qdd_des", ("n", 1), "desired joint accelerations, rad/s^2 (m/s^2)"),
+    Arg("Kp", ("n", "n"), "position gain, symmetric positive definite (N m/rad or 1/s^2)"),
+    Arg("Kv", ("n", "n"), "velocity gain, symmetric positive definite (N m s/rad or 1/s)"),
+    Arg("kp", ("n", 1), "diagonal of the position gain Kp, 1/s^2"),
+    Arg("kv", ("n", 1), "diagonal of the velocity gain Kv, 1/s"),
+    Arg("psi", ("n", 1), "diagonal of the error filter Psi (1.20), 1/s, 0 < psi_j < kv_j"),
+    Arg("Lambda", ("n", "n"), "reference gain Lambda (1.32), positive definite, 1/s"),
+    Arg("K", ("n", "n"), "feedback gain K on s, positive definite, N m s/rad"),
+    Arg("lam", (1, 1), "scalar lambda of Lambda = lam I, K = lam H_hat (2.116), 1/s"),
+    Arg("theta", ("r", 1), "parameters used by the law, thesis layout (2.97), SI units"),
+    Arg("theta_hat", ("r", 1), "current estimate, thesis layout (2.97), SI units"),
+    Arg(
+        "Gamma_u",
+        ("r_u", "r_u"),
+        "adaptation gain (symmetric, positive semidefinite) in the coordinates theta_u of the "
+        "spec's unknown entries (2.40): Gamma_u = P_u Gamma P_u^T for theta_hat = offset + P "
+        "p_hat; a zero row keeps that entry fixed",
+    ),
+    Arg("theta_u_min", ("r_u", 1), "lower bounds of the updated theta_u (-inf: none)"),
+    Arg("theta_u_max", ("r_u", 1), "upper bounds of the updated theta_u (+inf: none)"),
+    Arg("dt", (1, 1), "sample time, s (the update is one explicit Euler step)"),
+    # Algorithm 3.2: square task (m = n rows of the tool frame, so J is n x n)
+    Arg("x_t", ("n", 1), "TIRT sample x_t (3.8) on the m = n task rows, m (rad)"),
+    Arg("xd_t", ("n", 1), "TIRT velocity xd_t on the task rows, m/s (rad/s)"),
+    Arg("xdd_t", ("n", 1), "TIRT acceleration xdd_t on the task rows, m/s^2 (rad/s^2)"),
+    Arg(
+        "F_hat",
+        ("n", 1),
+        "F_ext on the task rows: the force the tool exerts on the environment (minus the "
+        "sensor's reading of the environment's wrench on the tool), N (N m)",
+    ),
+    Arg(
+        "S_task",
+        ("n", 6),
+        "task-row selection: row k is the unit row picking task row k out of the tool "
+        "frame's [x, y, z, rx, ry, rz] (J's rows [v; w])",
+    ),
+    Arg("R_ref", (3, 3), "reference orientation of the rotation-vector rows rx, ry, rz"),
+    Arg("Psi_s", ("n", "n"), "error filter Psi_s (3.30), positive definite, 1/s"),
+    Arg("K_d", ("n", "n"), "task-space damping K_d (3.32), positive definite, N s/m (N m s/rad)"),
+    # Hogan's law (3.5)-(3.7) and Algorithm 3.1: the virtual trajectory and the target impedance
+    Arg("x_v", ("n", 1), "virtual trajectory x_v (3.3) on the task rows, m (rad)"),
+    Arg("xd_v", ("n", 1), "virtual velocity xd_v on the task rows, m/s (rad/s)"),
+    Arg("xdd_v", ("n", 1), "virtual acceleration xdd_v on the task rows, m/s^2 (rad/s^2)"),
+    Arg("M_inv", ("n", "n"), "inverse target inertia M^-1 of (3.3), 1/kg (1/(kg m^2))"),
+    Arg("B_imp", ("n", "n"), "target damping B of (3.3), N s/m (N m s/rad)"),
+    Arg("K_imp", ("n", "n"), "target stiffness K of (3.3), N/m (N m/rad)"),
+    Arg("psi_c", ("n", 1), "diagonal of Psi_c (3.14), 1/s, 0 < psi_j < b_n,j = B_jj / M_jj"),
+    Arg(
+        "Q_spr",
+        ("2n", "2n"),
+        "Q of the SPR filters (Appendix B) on X = [e_1, ed_1, ..., e_m, ed_m] (alpha = X^T Q X "
+        "of (3.25))",
+    ),
+    Arg("delta", (1, 1), "bound delta of the force noise (3.21), N; 0 switches F_c off"),
+    Arg("margin", (1, 1), "gamma's factor over its bound (3.25), > 1"),
+    Arg(
+        "theta_fixed",
+        ("r", 1),
+        "fixed parameters of H_x_hat^-1 in the update (Remark 2 of Algorithm 3.1), thesis "
+        "layout (2.97)",
+    ),
+)
+STEP_ARGS: dict[str, Arg] = {a.name: a for a in _ARGS}
+
+_ADAPT = ("theta_hat", "Gamma_u", "theta_u_min", "theta_u_max", "dt")
+_TAU = ("tau", ("n", 1), "joint torque to apply over the next sample, N m (N)")
+_NEXT = (
+    "theta_hat_next",
+    ("r", 1),
+    "estimate for the next sample: theta_u entries advanced, clipped to the bounds; the other "
+    "entries copied",
+)
+
+
+_A32_IN = ("q", "qd", "x_t", "xd_t", "xdd_t", "F_hat", "S_task", "R_ref", "Psi_s", "K_d", *_ADAPT)
+_A32_OUT = (
+    _TAU,
+    _NEXT,
+    (
+        "x",
+        ("n", 1),
+        "task coordinates L(q) (orientation rows: rotation vector of R_ref^T R), m (rad)",
+    ),
+    ("e", ("n", 1), "task error x - x_t, m (rad)"),
+    ("ed", ("n", 1), "task velocity error J qd - xd_t, m/s (rad/s)"),
+    ("s", ("n", 1), "s = ed + Psi_s e (3.30), m/s (rad/s)"),
+    (
+        "cond",
+        (1, 1),
+        "Frobenius condition number |J| |J^-1| of the task Jacobian (singular: not finite "
+        "or huge; the caller refuses the sample, as regdyn's TaskSpace.inverse does)",
+    ),
+)
+
+
+_IMP_IN: tuple[str, ...] = ("q", "qd", "x_v", "xd_v", "xdd_v", "F_hat", "S_task", "R_ref")
+_IMP_IN += ("M_inv", "B_imp", "K_imp", "theta")
+_X = (
+    "x",
+    ("n", 1),
+    "task coordinates L(q) (orientation rows: rotation vector of R_ref^T R), m (rad)",
+)
+_COND = (
+    "cond",
+    (1, 1),
+    "Frobenius condition number |J| |J^-1| of the task Jacobian (singular: not finite "
+    "or huge; the caller refuses the sample, as regdyn's TaskSpace.inverse does)",
+)
+_A31_IN: tuple[str, ...] = ("q", "qd", "qdd", "x_v", "xd_v", "xdd_v", "x_t", "xd_t", "F_hat")
+_A31_IN += ("S_task", "R_ref", "M_inv", "B_imp", "K_imp", "psi_c", "Q_spr", "delta", "margin")
+_A31_OUT = (
+    _TAU,
+    _NEXT,
+    _X,
+    ("e", ("n", 1), "task error x - x_t, m (rad)"),
+    ("ed", ("n", 1), "task velocity error J qd - xd_t, m/s (rad/s)"),
+    ("gamma", (1, 1), "gain gamma of F_c (3.22), from (3.25); 0 when delta = 0 or e* = 0"),
+    _COND,
+)
+
+
+@dataclass(frozen=True)
+class Step:
+    """One fused control step: ``<robot>_step_<name>`` in C, ``step_<name>`` in the extension.
+
+    Attributes:
+        name: short name; law: the controller class of :mod:`regdyn.runtime.control` it fuses.
+        inputs: argument names (keys of :data:`STEP_ARGS`), in C order.
+        outputs: (name, shape, doc) per output, in C order.
+        doc: one line naming the thesis equations; adaptive: has an update.
+        task: a square task-space law (m = n task rows of the 6 x n tool-frame J): emitted for
+            robots with n <= 6 only.
+    """
+
+    name: str
+    law: str
+    inputs: tuple[str, ...]
+    outputs: tuple[tuple[str, tuple[str | int, str | int], str], ...]
+    doc: str
+    task: bool = False
+
+    @property
+    def adaptive(self) -> bool:
+        return any(o[0] == _NEXT[0] for o in self.outputs)
+
+
+STEPS: tuple[Step, ...] = (
+    Step(
+        "pd_gravity", "PDGravity", ("q", "qd", "q_des", "qd_des", "Kp", "Kv", "theta"),
+        (_TAU,), "PD with gravity compensation (1.8): tau = Kp e + Kv de + g(q), e = q_des - q",
+    ),
+    Step(
+        "computed_torque", "ComputedTorque",
+        ("q", "qd", "q_des", "qd_des", "qdd_des", "Kp", "Kv", "theta"), (_TAU,),
+        "computed torque (1.9)-(1.11) as (3.6): tau = Y(q, qd, qdd_des + Kv de + Kp e) theta",
+    ),
+    Step(
+        "craig", "Craig",
+        ("q", "qd", "qdd", "q_des", "qd_des", "qdd_des", "kp", "kv", "psi", *_ADAPT),
+        (_TAU, _NEXT),
+        "Craig's adaptive law (1.15), (1.20), (1.30): tau = Y(q, qd, qdd_star) theta_hat; "
+        "theta_u += dt Gamma_u Y_u(q, qd, qdd)^T H_hat(q)^-1 (de + Psi e)",
+    ),
+    Step(
+        "slotine_li", "SlotineLi",
+        ("q", "qd", "q_des", "qd_des", "qdd_des", "Lambda", "K", *_ADAPT),
+        (_TAU, _NEXT),
+        "Slotine-Li (1.32)-(1.35): tau = Y_sl(q, qd, qd_r, qdd_r) theta_hat - K s; "
+        "theta_u -= dt Gamma_u Y_sl,u^T s",
+    ),
+    Step(
+        "modified_slotine_li", "ModifiedSlotineLi",
+        ("q", "qd", "q_des", "qd_des", "qdd_des", "Lambda", "K", *_ADAPT), (_TAU, _NEXT),
+        "modified Slotine-Li (2.108)-(2.115): tau = Y(q, qd, qdd_r) theta_hat - K s; "
+        "theta_u -= dt Gamma_u Y_u(q, qd, qdd_r)^T s",
+    ),
+    Step(
+        "quasi_computed_torque", "QuasiComputedTorque",
+        ("q", "qd", "q_des", "qd_des", "qdd_des", "lam", *_ADAPT), (_TAU, _NEXT),
+        "quasi-computed torque (2.116)-(2.119): tau = Y(q, qd, qdd_des - 2 lam dq_tilde - lam^2 "
+        "q_tilde) theta_hat; theta_u -= dt Gamma_u Y_u^T (dq_tilde + lam q_tilde)",
+    ),
+    Step(
+        "algorithm32", "Algorithm32", _A32_IN, _A32_OUT,
+        "adaptive impedance control, Algorithm 3.2 (3.29)-(3.36), regressor='slotine_li': "
+        "tau = Y_sl(q, qd, qd_r, qdd_r) theta_hat - J^T K_d s + J^T F_hat, qd_r = J^-1 xd_r, "
+        "qdd_r = J^-1 (xdd_r - Jdot qd_r); theta_u -= dt Gamma_u Y_sl,u^T J^-1 s (3.33)",
+        task=True,
+    ),
+    Step(
+        "algorithm32_modified", "Algorithm32", _A32_IN, _A32_OUT,
+        "adaptive impedance control, Algorithm 3.2 (3.29)-(3.36), regressor='modified' (the "
+        "printed (3.36)): tau = Y(q, qd, J^-1 (xdd_r - Jdot qd)) theta_hat - J^T K_d s + "
+        "J^T F_hat; theta_u -= dt Gamma_u Y_u^T J^-1 s (3.33)",
+        task=True,
+    ),
+    Step(
+        "impedance", "ConventionalImpedance", _IMP_IN, (_TAU, _X, _COND),
+        "Hogan's impedance control, form='regressor' (3.6) with the corrected (3.7): tau = "
+        "Y(q, qd, J^-1 (xdd* - Jdot qd)) theta + J^T F_hat, xdd* = xdd_v + M^-1 (K (x_v - x) + "
+        "B (xd_v - xd) - F_hat)",
+        task=True,
+    ),
+    Step(
+        "impedance_mobility", "ConventionalImpedance", _IMP_IN, (_TAU, _X, _COND),
+        "Hogan's impedance control, form='mobility' (3.5): tau = J^T {W^-1 [M^-1 (K (x_v - x) + "
+        "B (xd_v - xd)) + xdd_v + J H^-1 (C qd + g + f) - Jdot qd] + (I - W^-1 M^-1) F_hat}, "
+        "W = J H^-1 J^T",
+        task=True,
+    ),
+    Step(
+        "algorithm31", "Algorithm31", (*_A31_IN, *_ADAPT), _A31_OUT,
+        "adaptive impedance control, Algorithm 3.1 (3.9)-(3.26): tau = Y(q, qd, qdd*) theta_hat "
+        "+ J^T F_hat - (gamma / 2) H_hat J^-1 e*, e* = ed + Psi_c e; theta_u -= dt Gamma_u "
+        "Y_u(q, qd, qdd)^T H_hat^-1 J^T e* (3.19)",
+        task=True,
+    ),
+    Step(
+        "algorithm31_fixed", "Algorithm31", (*_A31_IN, "theta_fixed", *_ADAPT), _A31_OUT,
+        "Algorithm 3.1 with Remark 2: as algorithm31, with H_x_hat^-1 of the update (3.19) at "
+        "the fixed parameters theta_fixed",
+        task=True,
+    ),
+)  # fmt: skip
+
+
+def step_by_name(name: str) -> Step:
+    for st in STEPS:
+        if st.name == name:
+            return st
+    raise KeyError(f"no fused step {name!r} (known: {', '.join(st.name for st in STEPS)})")
