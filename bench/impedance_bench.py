@@ -99,12 +99,15 @@ int main(int argc, char** argv) {
   long calls = atol(argv[1]), k; int i, j, rep, f;
   enum { n = @U@_N, r = @U@_N_THETA, ru = @U@_N_U };
   static double x[S][6][n], Sel[n * 6], Rr[9], P[n * n], Kd[n * n], G[ru * ru], lo[ru], hi[ru],
-      th[r], th2[r], tau[n], xo[n], e[n], ed[n], s[n], cond[1];
+      th[r], th2[r], tau[n], xo[n], xt[n], e[n], ed[n], s[n], cond[1], z[2 * n], z2[2 * n],
+      Mi[n * n], B[n * n], K[n * n], Phi[4 * n * n], Gam[2 * n * n];
   double dt = 1e-3, best[2] = {1e9, 1e9}, sink = 0;
   srand(1);
   for (i = 0; i < S; ++i) for (j = 0; j < 6; ++j) for (k = 0; k < n; ++k)
     x[i][j][k] = (j == 0 ? 0.5 : 0.1) * (2.0 * rand() / RAND_MAX - 1.0) + (j == 0 ? 0.4 : 0.0);
-  for (j = 0; j < n; ++j) { Sel[j + j * n] = 1; P[j + j * n] = 30; Kd[j + j * n] = 100; }
+  for (j = 0; j < n; ++j) { Sel[j + j * n] = 1; P[j + j * n] = 30; Kd[j + j * n] = 100;
+    Mi[j + j * n] = 0.5; B[j + j * n] = 340; K[j + j * n] = 4000; }
+  for (j = 0; j < 2 * n; ++j) { Phi[j + j * 2 * n] = 1; z[j] = 1e-3; }
   for (j = 0; j < 3; ++j) Rr[j + 3 * j] = 1;
   for (j = 0; j < ru; ++j) { G[j + j * ru] = 1; lo[j] = -INFINITY; hi[j] = INFINITY; }
   for (j = 0; j < r; ++j) th[j] = @U@_THETA[j];
@@ -114,11 +117,12 @@ int main(int argc, char** argv) {
       for (k = 0; k < calls; ++k) {
         double (*a)[n] = x[k & (S - 1)];
         if (f == 0)
-          @R@_step_algorithm32(a[0], a[1], a[2], a[3], a[4], a[5], Sel, Rr, P, Kd, th, G, lo, hi,
-                               &dt, tau, th2, xo, e, ed, s, cond);
+          @R@_step_algorithm32(a[0], a[1], a[2], a[3], a[4], z, a[5], Sel, Rr, Mi, B, K, Phi, Gam,
+                               P, Kd, th, G, lo, hi, &dt, tau, th2, xo, xt, e, ed, s, z2, cond);
         else
-          @R@_step_algorithm32_modified(a[0], a[1], a[2], a[3], a[4], a[5], Sel, Rr, P, Kd, th, G,
-                                        lo, hi, &dt, tau, th2, xo, e, ed, s, cond);
+          @R@_step_algorithm32_modified(a[0], a[1], a[2], a[3], a[4], z, a[5], Sel, Rr, Mi, B, K,
+                                        Phi, Gam, P, Kd, th, G, lo, hi, &dt, tau, th2, xo, xt, e,
+                                        ed, s, z2, cond);
         sink += tau[0];
       }
       t1 = now();

@@ -121,17 +121,28 @@ def _task(f: Fn, a: Expr) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
     return ca.mtimes(S, full), ca.mtimes(J, a["qd"]), J, Ji
 
 
+def _tirt(a: Expr) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
+    """(3.8) as ``TIRT.at`` and ``TIRT.advance``: x_t, xd_t, xdd_t from the state [z; zd] and
+    the reading, and the next state ``Phi_t [z; zd] + Gam_t F_hat``."""
+    m = a["x_v"].shape[0]
+    z, zd, F = a["z_t"][:m], a["z_t"][m:], a["F_hat"]
+    zdd = ca.mtimes(a["M_inv"], -F - ca.mtimes(a["B_imp"], zd) - ca.mtimes(a["K_imp"], z))
+    nxt = ca.mtimes(a["Phi_t"], a["z_t"]) + ca.mtimes(a["Gam_t"], F)
+    return a["x_v"] + z, a["xd_v"] + zd, a["xdd_v"] + zdd, nxt
+
+
 def _algorithm32(f: Fn, a: Expr, u: Sequence[int], modified: bool) -> list[ca.SX]:
     """Algorithm 3.2 (3.29)-(3.36) as ``Algorithm32.step``: e, s, xd_r, xdd_r, qd_r, the torque
     with Y_sl(q, qd, qd_r, qdd_r) (or, modified, the printed Y(q, qd, J^-1 (xdd_r - Jdot qd))),
     the Euler step of (3.33) with Y_s^T s = Y^T J^-1 s; plus x, e, ed, s and cond(J) for the
-    caller's log and singularity check."""
+    caller's log and singularity check, the TIRT sample and its next state."""
     q, qd, Psi, S = a["q"], a["qd"], a["Psi_s"], a["S_task"]
     x, xd, J, Ji = _task(f, a)
-    e, ed = x - a["x_t"], xd - a["xd_t"]
+    x_t, xd_t, xdd_t, z_next = _tirt(a)
+    e, ed = x - x_t, xd - xd_t
     s = ed + ca.mtimes(Psi, e)  # (3.30)
-    xd_r = a["xd_t"] - ca.mtimes(Psi, e)  # (3.31)
-    xdd_r = a["xdd_t"] - ca.mtimes(Psi, ed)
+    xd_r = xd_t - ca.mtimes(Psi, e)  # (3.31)
+    xdd_r = xdd_t - ca.mtimes(Psi, ed)
     qd_r = ca.mtimes(Ji, xd_r)
     if modified:  # the printed (3.36)
         jdqd = ca.mtimes(S, f["Jdot_qd"](q, qd))
@@ -143,7 +154,7 @@ def _algorithm32(f: Fn, a: Expr, u: Sequence[int], modified: bool) -> list[ca.SX
     tau = tau + ca.mtimes(J.T, a["F_hat"])  # (3.36)
     nxt = _update(a, Y[:, list(u)], ca.mtimes(Ji, s), -1, u)  # (3.33)
     cond = ca.norm_fro(J) * ca.norm_fro(Ji)
-    return [tau, nxt, x, e, ed, s, cond]
+    return [tau, nxt, x, x_t, e, ed, s, z_next, cond]
 
 
 def _xdd_star(a: Expr, x: ca.SX, xd: ca.SX) -> ca.SX:
@@ -155,14 +166,17 @@ def _xdd_star(a: Expr, x: ca.SX, xd: ca.SX) -> ca.SX:
 
 def _impedance(f: Fn, a: Expr, u: Sequence[int], mobility: bool) -> list[ca.SX]:
     """Hogan's law as ``ConventionalImpedance.step``: (3.6) with the corrected (3.7)
-    (``- M Jdot qd``), or the mobility form (3.5); plus x and cond(J) for the caller."""
+    (``- M Jdot qd``), or the mobility form (3.5); plus x, the TIRT sample x_t and its next
+    state (logged; the law does not use them) and cond(J) for the caller."""
     q, qd, th, F, S = a["q"], a["qd"], a["theta"], a["F_hat"], a["S_task"]
     x, xd, J, Ji = _task(f, a)
+    x_t, _, _, z_next = _tirt(a)  # reported, not used by the law
     jdqd = ca.mtimes(S, f["Jdot_qd"](q, qd))
     cond = ca.norm_fro(J) * ca.norm_fro(Ji)
     if not mobility:
         qdd_star = ca.mtimes(Ji, _xdd_star(a, x, xd) - jdqd)
-        return [ca.mtimes(f["Y"](q, qd, qdd_star), th) + ca.mtimes(J.T, F), x, cond]
+        tau = ca.mtimes(f["Y"](q, qd, qdd_star), th) + ca.mtimes(J.T, F)
+        return [tau, x, x_t, z_next, cond]
     H = f["H"](q, th)
     h = f["tau"](q, qd, ca.SX.zeros(q.shape), th)  # C qd + g + f
     W = ca.mtimes(J, ca.solve(H, J.T))
@@ -172,18 +186,20 @@ def _impedance(f: Fn, a: Expr, u: Sequence[int], mobility: bool) -> list[ca.SX]:
     acc = acc + ca.mtimes(J, ca.solve(H, h)) - jdqd
     eye = ca.SX.eye(W.shape[0])
     wrench = ca.mtimes(W_inv, acc) + ca.mtimes(eye - ca.mtimes(W_inv, a["M_inv"]), F)
-    return [ca.mtimes(J.T, wrench), x, cond]
+    return [ca.mtimes(J.T, wrench), x, x_t, z_next, cond]
 
 
 def _algorithm31(f: Fn, a: Expr, u: Sequence[int], fixed: bool) -> list[ca.SX]:
     """Algorithm 3.1 (3.9)-(3.26) as ``Algorithm31.step``: e* (3.14), gamma (3.25), J^T F_c
     = -(gamma / 2) H_hat J^-1 e* (3.22), the torque (3.9)-(3.10) and the Euler step of (3.19)
     with Y(q, qd, qdd) at the measured acceleration and H_x_hat^-1 e* = J H_hat^-1 J^T e* (at
-    ``theta_fixed`` with Remark 2); plus x, e, ed, gamma and cond(J) for the caller."""
+    ``theta_fixed`` with Remark 2); plus x, x_t, e, ed, gamma, the TIRT's next state and
+    cond(J) for the caller."""
     q, qd, th, F, S = a["q"], a["qd"], a["theta_hat"], a["F_hat"], a["S_task"]
     x, xd, J, Ji = _task(f, a)
+    x_t, xd_t, _, z_next = _tirt(a)
     jdqd = ca.mtimes(S, f["Jdot_qd"](q, qd))
-    e, ed = x - a["x_t"], xd - a["xd_t"]
+    e, ed = x - x_t, xd - xd_t
     e_star = ed + a["psi_c"] * e  # (3.14)
     H_hat = f["H"](q, th)
     Jt_e = ca.mtimes(J.T, e_star)
@@ -205,7 +221,7 @@ def _algorithm31(f: Fn, a: Expr, u: Sequence[int], fixed: bool) -> list[ca.SX]:
     Yu = f["Y"](q, qd, a["qdd"])[:, list(u)]
     nxt = _update(a, Yu, Hi_Jt_e, -1, u)  # (3.19)
     cond = ca.norm_fro(J) * ca.norm_fro(Ji)
-    return [tau, nxt, x, e, ed, gamma, cond]
+    return [tau, nxt, x, x_t, e, ed, gamma, z_next, cond]
 
 
 _BUILDERS: dict[str, Callable[[Fn, Expr, Sequence[int]], list[ca.SX]]] = {

@@ -188,7 +188,7 @@ def test_rejected_before_c():
     q = np.array([0.5, -1.0, 0.5])
     with pytest.raises(ValueError, match=r"step_algorithm32: qd: expected shape \(3,\)"):
         c.step(JointState(q, np.zeros(4)), _ref(3))
-    with pytest.raises(ValueError, match=r"step_algorithm32: x_t: non-finite value nan"):
+    with pytest.raises(ValueError, match=r"step_algorithm32: x_v: non-finite value nan"):
         c.step(JointState(q, q), TaskReference(np.array([0, np.nan, 0]), q, q))
     with pytest.raises(ValueError, match=r"wrench: expected a finite reading of shape \(6,\)"):
         c.step(JointState(q, q), _ref(3), np.r_[np.zeros(5), np.inf])

@@ -21,12 +21,14 @@
  * q_tilde = q - q_des, s = qd - qd_r (Slotine-Li family).
  * Chapter 3: a square task of m = n rows of the tool frame's [x, y, z, rx, ry, rz] chosen by
  * S_task (n x 6); orientation rows are the rotation vector of R_ref^T R (as regdyn's TaskSpace);
- * x_v is the virtual trajectory, the target impedance (3.3) is M (as M^-1), B, K; the TIRT x_t
- * (3.8) is the caller's (integrated outside); e = x - x_t; s = ed + Psi_s e (Algorithm 3.2),
- * e* = ed + Psi_c e (Algorithm 3.1, whose update needs the measured qdd). Each also writes x
- * (and the adaptive ones e, ed, s or gamma, for logging) and cond = |J|_F |J^-1|_F: refuse the
- * sample (do not apply tau) when cond is not finite or cond * tol >= 1 (regdyn: tol = 1e-6), a
- * singular task J.
+ * x_v is the virtual trajectory, the target impedance (3.3) is M (as M^-1), B, K. The TIRT
+ * (3.8) x_t = x_v + z runs inside: pass its state z_t = [z; zd] (zeros at the start) and
+ * Phi_t, Gam_t (its exact step over one sample with F_hat held; regdyn's TIRT(imp, dt).Phi,
+ * .Gam), and keep z_t_next for the next sample (do not advance it for a refused sample).
+ * e = x - x_t; s = ed + Psi_s e (Algorithm 3.2), e* = ed + Psi_c e (Algorithm 3.1, whose update
+ * needs the measured qdd). Each also writes x, x_t (and the adaptive ones e, ed, s or gamma,
+ * for logging) and cond = |J|_F |J^-1|_F: refuse the sample (do not apply tau) when cond is
+ * not finite or cond * tol >= 1 (regdyn: tol = 1e-6), a singular task J.
  * theta / theta_hat: the thesis layout (2.97), PUMA4_N_THETA entries, order in
  * manifest.json "theta.names".
  * The unknowns map is a constant of these functions: the update acts on the
@@ -175,12 +177,18 @@ int puma4_step_quasi_computed_torque(const double* q, const double* qd, const do
  * Inputs:
  *   q            double[4]: measured joint positions, rad (m)
  *   qd           double[4]: measured joint velocities, rad/s (m/s)
- *   x_t          double[4]: TIRT sample x_t (3.8) on the m = n task rows, m (rad)
- *   xd_t         double[4]: TIRT velocity xd_t on the task rows, m/s (rad/s)
- *   xdd_t        double[4]: TIRT acceleration xdd_t on the task rows, m/s^2 (rad/s^2)
+ *   x_v          double[4]: virtual trajectory x_v (3.3) on the task rows, m (rad)
+ *   xd_v         double[4]: virtual velocity xd_v on the task rows, m/s (rad/s)
+ *   xdd_v        double[4]: virtual acceleration xdd_v on the task rows, m/s^2 (rad/s^2)
+ *   z_t          double[8]: TIRT state [z; zd] = [x_t - x_v; xd_t - xd_v] (3.8) at this sample (zero at the start)
  *   F_hat        double[4]: F_ext on the task rows: the force the tool exerts on the environment (minus the sensor's reading of the environment's wrench on the tool), N (N m)
  *   S_task       double[24] (4 x 6): task-row selection: row k is the unit row picking task row k out of the tool frame's [x, y, z, rx, ry, rz] (J's rows [v; w])
  *   R_ref        double[9] (3 x 3): reference orientation of the rotation-vector rows rx, ry, rz
+ *   M_inv        double[16] (4 x 4): inverse target inertia M^-1 of (3.3), 1/kg (1/(kg m^2))
+ *   B_imp        double[16] (4 x 4): target damping B of (3.3), N s/m (N m s/rad)
+ *   K_imp        double[16] (4 x 4): target stiffness K of (3.3), N/m (N m/rad)
+ *   Phi_t        double[64] (8 x 8): TIRT transition over one sample: the [z; zd] block of expm(A dt), A = [[0, I, 0], [-M^-1 K, -M^-1 B, -M^-1], [0, 0, 0]] on [z; zd; F_hat] (regdyn: TIRT(imp, dt).Phi)
+ *   Gam_t        double[32] (8 x 4): TIRT input over one sample, F_hat held: the [z; zd] x F block of the same expm (regdyn: TIRT(imp, dt).Gam)
  *   Psi_s        double[16] (4 x 4): error filter Psi_s (3.30), positive definite, 1/s
  *   K_d          double[16] (4 x 4): task-space damping K_d (3.32), positive definite, N s/m (N m s/rad)
  *   theta_hat    double[92]: current estimate, thesis layout (2.97), SI units
@@ -192,24 +200,32 @@ int puma4_step_quasi_computed_torque(const double* q, const double* qd, const do
  *   tau          double[4]: joint torque to apply over the next sample, N m (N)
  *   theta_hat_next double[92]: estimate for the next sample: theta_u entries advanced, clipped to the bounds; the other entries copied
  *   x            double[4]: task coordinates L(q) (orientation rows: rotation vector of R_ref^T R), m (rad)
+ *   x_t          double[4]: TIRT sample x_t = x_v + z (3.8) on the task rows, m (rad)
  *   e            double[4]: task error x - x_t, m (rad)
  *   ed           double[4]: task velocity error J qd - xd_t, m/s (rad/s)
  *   s            double[4]: s = ed + Psi_s e (3.30), m/s (rad/s)
+ *   z_t_next     double[8]: TIRT state of the next sample, Phi_t z_t + Gam_t F_hat (F_hat held over the sample)
  *   cond         double[1]: Frobenius condition number |J| |J^-1| of the task Jacobian (singular: not finite or huge; the caller refuses the sample, as regdyn's TaskSpace.inverse does)
  * Returns 0. */
-int puma4_step_algorithm32(const double* q, const double* qd, const double* x_t, const double* xd_t, const double* xdd_t, const double* F_hat, const double* S_task, const double* R_ref, const double* Psi_s, const double* K_d, const double* theta_hat, const double* Gamma_u, const double* theta_u_min, const double* theta_u_max, const double* dt, double* tau, double* theta_hat_next, double* x, double* e, double* ed, double* s, double* cond);
+int puma4_step_algorithm32(const double* q, const double* qd, const double* x_v, const double* xd_v, const double* xdd_v, const double* z_t, const double* F_hat, const double* S_task, const double* R_ref, const double* M_inv, const double* B_imp, const double* K_imp, const double* Phi_t, const double* Gam_t, const double* Psi_s, const double* K_d, const double* theta_hat, const double* Gamma_u, const double* theta_u_min, const double* theta_u_max, const double* dt, double* tau, double* theta_hat_next, double* x, double* x_t, double* e, double* ed, double* s, double* z_t_next, double* cond);
 
 /* adaptive impedance control, Algorithm 3.2 (3.29)-(3.36), regressor='modified' (the printed (3.36)): tau = Y(q, qd, J^-1 (xdd_r - Jdot qd)) theta_hat - J^T K_d s + J^T F_hat; theta_u -= dt Gamma_u Y_u^T J^-1 s (3.33).
  * Regdyn law: regdyn.runtime.control.Algorithm32.
  * Inputs:
  *   q            double[4]: measured joint positions, rad (m)
  *   qd           double[4]: measured joint velocities, rad/s (m/s)
- *   x_t          double[4]: TIRT sample x_t (3.8) on the m = n task rows, m (rad)
- *   xd_t         double[4]: TIRT velocity xd_t on the task rows, m/s (rad/s)
- *   xdd_t        double[4]: TIRT acceleration xdd_t on the task rows, m/s^2 (rad/s^2)
+ *   x_v          double[4]: virtual trajectory x_v (3.3) on the task rows, m (rad)
+ *   xd_v         double[4]: virtual velocity xd_v on the task rows, m/s (rad/s)
+ *   xdd_v        double[4]: virtual acceleration xdd_v on the task rows, m/s^2 (rad/s^2)
+ *   z_t          double[8]: TIRT state [z; zd] = [x_t - x_v; xd_t - xd_v] (3.8) at this sample (zero at the start)
  *   F_hat        double[4]: F_ext on the task rows: the force the tool exerts on the environment (minus the sensor's reading of the environment's wrench on the tool), N (N m)
  *   S_task       double[24] (4 x 6): task-row selection: row k is the unit row picking task row k out of the tool frame's [x, y, z, rx, ry, rz] (J's rows [v; w])
  *   R_ref        double[9] (3 x 3): reference orientation of the rotation-vector rows rx, ry, rz
+ *   M_inv        double[16] (4 x 4): inverse target inertia M^-1 of (3.3), 1/kg (1/(kg m^2))
+ *   B_imp        double[16] (4 x 4): target damping B of (3.3), N s/m (N m s/rad)
+ *   K_imp        double[16] (4 x 4): target stiffness K of (3.3), N/m (N m/rad)
+ *   Phi_t        double[64] (8 x 8): TIRT transition over one sample: the [z; zd] block of expm(A dt), A = [[0, I, 0], [-M^-1 K, -M^-1 B, -M^-1], [0, 0, 0]] on [z; zd; F_hat] (regdyn: TIRT(imp, dt).Phi)
+ *   Gam_t        double[32] (8 x 4): TIRT input over one sample, F_hat held: the [z; zd] x F block of the same expm (regdyn: TIRT(imp, dt).Gam)
  *   Psi_s        double[16] (4 x 4): error filter Psi_s (3.30), positive definite, 1/s
  *   K_d          double[16] (4 x 4): task-space damping K_d (3.32), positive definite, N s/m (N m s/rad)
  *   theta_hat    double[92]: current estimate, thesis layout (2.97), SI units
@@ -221,12 +237,14 @@ int puma4_step_algorithm32(const double* q, const double* qd, const double* x_t,
  *   tau          double[4]: joint torque to apply over the next sample, N m (N)
  *   theta_hat_next double[92]: estimate for the next sample: theta_u entries advanced, clipped to the bounds; the other entries copied
  *   x            double[4]: task coordinates L(q) (orientation rows: rotation vector of R_ref^T R), m (rad)
+ *   x_t          double[4]: TIRT sample x_t = x_v + z (3.8) on the task rows, m (rad)
  *   e            double[4]: task error x - x_t, m (rad)
  *   ed           double[4]: task velocity error J qd - xd_t, m/s (rad/s)
  *   s            double[4]: s = ed + Psi_s e (3.30), m/s (rad/s)
+ *   z_t_next     double[8]: TIRT state of the next sample, Phi_t z_t + Gam_t F_hat (F_hat held over the sample)
  *   cond         double[1]: Frobenius condition number |J| |J^-1| of the task Jacobian (singular: not finite or huge; the caller refuses the sample, as regdyn's TaskSpace.inverse does)
  * Returns 0. */
-int puma4_step_algorithm32_modified(const double* q, const double* qd, const double* x_t, const double* xd_t, const double* xdd_t, const double* F_hat, const double* S_task, const double* R_ref, const double* Psi_s, const double* K_d, const double* theta_hat, const double* Gamma_u, const double* theta_u_min, const double* theta_u_max, const double* dt, double* tau, double* theta_hat_next, double* x, double* e, double* ed, double* s, double* cond);
+int puma4_step_algorithm32_modified(const double* q, const double* qd, const double* x_v, const double* xd_v, const double* xdd_v, const double* z_t, const double* F_hat, const double* S_task, const double* R_ref, const double* M_inv, const double* B_imp, const double* K_imp, const double* Phi_t, const double* Gam_t, const double* Psi_s, const double* K_d, const double* theta_hat, const double* Gamma_u, const double* theta_u_min, const double* theta_u_max, const double* dt, double* tau, double* theta_hat_next, double* x, double* x_t, double* e, double* ed, double* s, double* z_t_next, double* cond);
 
 /* Hogan's impedance control, form='regressor' (3.6) with the corrected (3.7): tau = Y(q, qd, J^-1 (xdd* - Jdot qd)) theta + J^T F_hat, xdd* = xdd_v + M^-1 (K (x_v - x) + B (xd_v - xd) - F_hat).
  * Regdyn law: regdyn.runtime.control.ConventionalImpedance.
@@ -236,19 +254,24 @@ int puma4_step_algorithm32_modified(const double* q, const double* qd, const dou
  *   x_v          double[4]: virtual trajectory x_v (3.3) on the task rows, m (rad)
  *   xd_v         double[4]: virtual velocity xd_v on the task rows, m/s (rad/s)
  *   xdd_v        double[4]: virtual acceleration xdd_v on the task rows, m/s^2 (rad/s^2)
+ *   z_t          double[8]: TIRT state [z; zd] = [x_t - x_v; xd_t - xd_v] (3.8) at this sample (zero at the start)
  *   F_hat        double[4]: F_ext on the task rows: the force the tool exerts on the environment (minus the sensor's reading of the environment's wrench on the tool), N (N m)
  *   S_task       double[24] (4 x 6): task-row selection: row k is the unit row picking task row k out of the tool frame's [x, y, z, rx, ry, rz] (J's rows [v; w])
  *   R_ref        double[9] (3 x 3): reference orientation of the rotation-vector rows rx, ry, rz
  *   M_inv        double[16] (4 x 4): inverse target inertia M^-1 of (3.3), 1/kg (1/(kg m^2))
  *   B_imp        double[16] (4 x 4): target damping B of (3.3), N s/m (N m s/rad)
  *   K_imp        double[16] (4 x 4): target stiffness K of (3.3), N/m (N m/rad)
+ *   Phi_t        double[64] (8 x 8): TIRT transition over one sample: the [z; zd] block of expm(A dt), A = [[0, I, 0], [-M^-1 K, -M^-1 B, -M^-1], [0, 0, 0]] on [z; zd; F_hat] (regdyn: TIRT(imp, dt).Phi)
+ *   Gam_t        double[32] (8 x 4): TIRT input over one sample, F_hat held: the [z; zd] x F block of the same expm (regdyn: TIRT(imp, dt).Gam)
  *   theta        double[92]: parameters used by the law, thesis layout (2.97), SI units
  * Outputs:
  *   tau          double[4]: joint torque to apply over the next sample, N m (N)
  *   x            double[4]: task coordinates L(q) (orientation rows: rotation vector of R_ref^T R), m (rad)
+ *   x_t          double[4]: TIRT sample x_t = x_v + z (3.8) on the task rows, m (rad)
+ *   z_t_next     double[8]: TIRT state of the next sample, Phi_t z_t + Gam_t F_hat (F_hat held over the sample)
  *   cond         double[1]: Frobenius condition number |J| |J^-1| of the task Jacobian (singular: not finite or huge; the caller refuses the sample, as regdyn's TaskSpace.inverse does)
  * Returns 0. */
-int puma4_step_impedance(const double* q, const double* qd, const double* x_v, const double* xd_v, const double* xdd_v, const double* F_hat, const double* S_task, const double* R_ref, const double* M_inv, const double* B_imp, const double* K_imp, const double* theta, double* tau, double* x, double* cond);
+int puma4_step_impedance(const double* q, const double* qd, const double* x_v, const double* xd_v, const double* xdd_v, const double* z_t, const double* F_hat, const double* S_task, const double* R_ref, const double* M_inv, const double* B_imp, const double* K_imp, const double* Phi_t, const double* Gam_t, const double* theta, double* tau, double* x, double* x_t, double* z_t_next, double* cond);
 
 /* Hogan's impedance control, form='mobility' (3.5): tau = J^T {W^-1 [M^-1 (K (x_v - x) + B (xd_v - xd)) + xdd_v + J H^-1 (C qd + g + f) - Jdot qd] + (I - W^-1 M^-1) F_hat}, W = J H^-1 J^T.
  * Regdyn law: regdyn.runtime.control.ConventionalImpedance.
@@ -258,19 +281,24 @@ int puma4_step_impedance(const double* q, const double* qd, const double* x_v, c
  *   x_v          double[4]: virtual trajectory x_v (3.3) on the task rows, m (rad)
  *   xd_v         double[4]: virtual velocity xd_v on the task rows, m/s (rad/s)
  *   xdd_v        double[4]: virtual acceleration xdd_v on the task rows, m/s^2 (rad/s^2)
+ *   z_t          double[8]: TIRT state [z; zd] = [x_t - x_v; xd_t - xd_v] (3.8) at this sample (zero at the start)
  *   F_hat        double[4]: F_ext on the task rows: the force the tool exerts on the environment (minus the sensor's reading of the environment's wrench on the tool), N (N m)
  *   S_task       double[24] (4 x 6): task-row selection: row k is the unit row picking task row k out of the tool frame's [x, y, z, rx, ry, rz] (J's rows [v; w])
  *   R_ref        double[9] (3 x 3): reference orientation of the rotation-vector rows rx, ry, rz
  *   M_inv        double[16] (4 x 4): inverse target inertia M^-1 of (3.3), 1/kg (1/(kg m^2))
  *   B_imp        double[16] (4 x 4): target damping B of (3.3), N s/m (N m s/rad)
  *   K_imp        double[16] (4 x 4): target stiffness K of (3.3), N/m (N m/rad)
+ *   Phi_t        double[64] (8 x 8): TIRT transition over one sample: the [z; zd] block of expm(A dt), A = [[0, I, 0], [-M^-1 K, -M^-1 B, -M^-1], [0, 0, 0]] on [z; zd; F_hat] (regdyn: TIRT(imp, dt).Phi)
+ *   Gam_t        double[32] (8 x 4): TIRT input over one sample, F_hat held: the [z; zd] x F block of the same expm (regdyn: TIRT(imp, dt).Gam)
  *   theta        double[92]: parameters used by the law, thesis layout (2.97), SI units
  * Outputs:
  *   tau          double[4]: joint torque to apply over the next sample, N m (N)
  *   x            double[4]: task coordinates L(q) (orientation rows: rotation vector of R_ref^T R), m (rad)
+ *   x_t          double[4]: TIRT sample x_t = x_v + z (3.8) on the task rows, m (rad)
+ *   z_t_next     double[8]: TIRT state of the next sample, Phi_t z_t + Gam_t F_hat (F_hat held over the sample)
  *   cond         double[1]: Frobenius condition number |J| |J^-1| of the task Jacobian (singular: not finite or huge; the caller refuses the sample, as regdyn's TaskSpace.inverse does)
  * Returns 0. */
-int puma4_step_impedance_mobility(const double* q, const double* qd, const double* x_v, const double* xd_v, const double* xdd_v, const double* F_hat, const double* S_task, const double* R_ref, const double* M_inv, const double* B_imp, const double* K_imp, const double* theta, double* tau, double* x, double* cond);
+int puma4_step_impedance_mobility(const double* q, const double* qd, const double* x_v, const double* xd_v, const double* xdd_v, const double* z_t, const double* F_hat, const double* S_task, const double* R_ref, const double* M_inv, const double* B_imp, const double* K_imp, const double* Phi_t, const double* Gam_t, const double* theta, double* tau, double* x, double* x_t, double* z_t_next, double* cond);
 
 /* adaptive impedance control, Algorithm 3.1 (3.9)-(3.26): tau = Y(q, qd, qdd*) theta_hat + J^T F_hat - (gamma / 2) H_hat J^-1 e*, e* = ed + Psi_c e; theta_u -= dt Gamma_u Y_u(q, qd, qdd)^T H_hat^-1 J^T e* (3.19).
  * Regdyn law: regdyn.runtime.control.Algorithm31.
@@ -281,14 +309,15 @@ int puma4_step_impedance_mobility(const double* q, const double* qd, const doubl
  *   x_v          double[4]: virtual trajectory x_v (3.3) on the task rows, m (rad)
  *   xd_v         double[4]: virtual velocity xd_v on the task rows, m/s (rad/s)
  *   xdd_v        double[4]: virtual acceleration xdd_v on the task rows, m/s^2 (rad/s^2)
- *   x_t          double[4]: TIRT sample x_t (3.8) on the m = n task rows, m (rad)
- *   xd_t         double[4]: TIRT velocity xd_t on the task rows, m/s (rad/s)
+ *   z_t          double[8]: TIRT state [z; zd] = [x_t - x_v; xd_t - xd_v] (3.8) at this sample (zero at the start)
  *   F_hat        double[4]: F_ext on the task rows: the force the tool exerts on the environment (minus the sensor's reading of the environment's wrench on the tool), N (N m)
  *   S_task       double[24] (4 x 6): task-row selection: row k is the unit row picking task row k out of the tool frame's [x, y, z, rx, ry, rz] (J's rows [v; w])
  *   R_ref        double[9] (3 x 3): reference orientation of the rotation-vector rows rx, ry, rz
  *   M_inv        double[16] (4 x 4): inverse target inertia M^-1 of (3.3), 1/kg (1/(kg m^2))
  *   B_imp        double[16] (4 x 4): target damping B of (3.3), N s/m (N m s/rad)
  *   K_imp        double[16] (4 x 4): target stiffness K of (3.3), N/m (N m/rad)
+ *   Phi_t        double[64] (8 x 8): TIRT transition over one sample: the [z; zd] block of expm(A dt), A = [[0, I, 0], [-M^-1 K, -M^-1 B, -M^-1], [0, 0, 0]] on [z; zd; F_hat] (regdyn: TIRT(imp, dt).Phi)
+ *   Gam_t        double[32] (8 x 4): TIRT input over one sample, F_hat held: the [z; zd] x F block of the same expm (regdyn: TIRT(imp, dt).Gam)
  *   psi_c        double[4]: diagonal of Psi_c (3.14), 1/s, 0 < psi_j < b_n,j = B_jj / M_jj
  *   Q_spr        double[64] (8 x 8): Q of the SPR filters (Appendix B) on X = [e_1, ed_1, ..., e_m, ed_m] (alpha = X^T Q X of (3.25))
  *   delta        double[1]: bound delta of the force noise (3.21), N; 0 switches F_c off
@@ -302,12 +331,14 @@ int puma4_step_impedance_mobility(const double* q, const double* qd, const doubl
  *   tau          double[4]: joint torque to apply over the next sample, N m (N)
  *   theta_hat_next double[92]: estimate for the next sample: theta_u entries advanced, clipped to the bounds; the other entries copied
  *   x            double[4]: task coordinates L(q) (orientation rows: rotation vector of R_ref^T R), m (rad)
+ *   x_t          double[4]: TIRT sample x_t = x_v + z (3.8) on the task rows, m (rad)
  *   e            double[4]: task error x - x_t, m (rad)
  *   ed           double[4]: task velocity error J qd - xd_t, m/s (rad/s)
  *   gamma        double[1]: gain gamma of F_c (3.22), from (3.25); 0 when delta = 0 or e* = 0
+ *   z_t_next     double[8]: TIRT state of the next sample, Phi_t z_t + Gam_t F_hat (F_hat held over the sample)
  *   cond         double[1]: Frobenius condition number |J| |J^-1| of the task Jacobian (singular: not finite or huge; the caller refuses the sample, as regdyn's TaskSpace.inverse does)
  * Returns 0. */
-int puma4_step_algorithm31(const double* q, const double* qd, const double* qdd, const double* x_v, const double* xd_v, const double* xdd_v, const double* x_t, const double* xd_t, const double* F_hat, const double* S_task, const double* R_ref, const double* M_inv, const double* B_imp, const double* K_imp, const double* psi_c, const double* Q_spr, const double* delta, const double* margin, const double* theta_hat, const double* Gamma_u, const double* theta_u_min, const double* theta_u_max, const double* dt, double* tau, double* theta_hat_next, double* x, double* e, double* ed, double* gamma, double* cond);
+int puma4_step_algorithm31(const double* q, const double* qd, const double* qdd, const double* x_v, const double* xd_v, const double* xdd_v, const double* z_t, const double* F_hat, const double* S_task, const double* R_ref, const double* M_inv, const double* B_imp, const double* K_imp, const double* Phi_t, const double* Gam_t, const double* psi_c, const double* Q_spr, const double* delta, const double* margin, const double* theta_hat, const double* Gamma_u, const double* theta_u_min, const double* theta_u_max, const double* dt, double* tau, double* theta_hat_next, double* x, double* x_t, double* e, double* ed, double* gamma, double* z_t_next, double* cond);
 
 /* Algorithm 3.1 with Remark 2: as algorithm31, with H_x_hat^-1 of the update (3.19) at the fixed parameters theta_fixed.
  * Regdyn law: regdyn.runtime.control.Algorithm31.
@@ -318,14 +349,15 @@ int puma4_step_algorithm31(const double* q, const double* qd, const double* qdd,
  *   x_v          double[4]: virtual trajectory x_v (3.3) on the task rows, m (rad)
  *   xd_v         double[4]: virtual velocity xd_v on the task rows, m/s (rad/s)
  *   xdd_v        double[4]: virtual acceleration xdd_v on the task rows, m/s^2 (rad/s^2)
- *   x_t          double[4]: TIRT sample x_t (3.8) on the m = n task rows, m (rad)
- *   xd_t         double[4]: TIRT velocity xd_t on the task rows, m/s (rad/s)
+ *   z_t          double[8]: TIRT state [z; zd] = [x_t - x_v; xd_t - xd_v] (3.8) at this sample (zero at the start)
  *   F_hat        double[4]: F_ext on the task rows: the force the tool exerts on the environment (minus the sensor's reading of the environment's wrench on the tool), N (N m)
  *   S_task       double[24] (4 x 6): task-row selection: row k is the unit row picking task row k out of the tool frame's [x, y, z, rx, ry, rz] (J's rows [v; w])
  *   R_ref        double[9] (3 x 3): reference orientation of the rotation-vector rows rx, ry, rz
  *   M_inv        double[16] (4 x 4): inverse target inertia M^-1 of (3.3), 1/kg (1/(kg m^2))
  *   B_imp        double[16] (4 x 4): target damping B of (3.3), N s/m (N m s/rad)
  *   K_imp        double[16] (4 x 4): target stiffness K of (3.3), N/m (N m/rad)
+ *   Phi_t        double[64] (8 x 8): TIRT transition over one sample: the [z; zd] block of expm(A dt), A = [[0, I, 0], [-M^-1 K, -M^-1 B, -M^-1], [0, 0, 0]] on [z; zd; F_hat] (regdyn: TIRT(imp, dt).Phi)
+ *   Gam_t        double[32] (8 x 4): TIRT input over one sample, F_hat held: the [z; zd] x F block of the same expm (regdyn: TIRT(imp, dt).Gam)
  *   psi_c        double[4]: diagonal of Psi_c (3.14), 1/s, 0 < psi_j < b_n,j = B_jj / M_jj
  *   Q_spr        double[64] (8 x 8): Q of the SPR filters (Appendix B) on X = [e_1, ed_1, ..., e_m, ed_m] (alpha = X^T Q X of (3.25))
  *   delta        double[1]: bound delta of the force noise (3.21), N; 0 switches F_c off
@@ -340,12 +372,14 @@ int puma4_step_algorithm31(const double* q, const double* qd, const double* qdd,
  *   tau          double[4]: joint torque to apply over the next sample, N m (N)
  *   theta_hat_next double[92]: estimate for the next sample: theta_u entries advanced, clipped to the bounds; the other entries copied
  *   x            double[4]: task coordinates L(q) (orientation rows: rotation vector of R_ref^T R), m (rad)
+ *   x_t          double[4]: TIRT sample x_t = x_v + z (3.8) on the task rows, m (rad)
  *   e            double[4]: task error x - x_t, m (rad)
  *   ed           double[4]: task velocity error J qd - xd_t, m/s (rad/s)
  *   gamma        double[1]: gain gamma of F_c (3.22), from (3.25); 0 when delta = 0 or e* = 0
+ *   z_t_next     double[8]: TIRT state of the next sample, Phi_t z_t + Gam_t F_hat (F_hat held over the sample)
  *   cond         double[1]: Frobenius condition number |J| |J^-1| of the task Jacobian (singular: not finite or huge; the caller refuses the sample, as regdyn's TaskSpace.inverse does)
  * Returns 0. */
-int puma4_step_algorithm31_fixed(const double* q, const double* qd, const double* qdd, const double* x_v, const double* xd_v, const double* xdd_v, const double* x_t, const double* xd_t, const double* F_hat, const double* S_task, const double* R_ref, const double* M_inv, const double* B_imp, const double* K_imp, const double* psi_c, const double* Q_spr, const double* delta, const double* margin, const double* theta_fixed, const double* theta_hat, const double* Gamma_u, const double* theta_u_min, const double* theta_u_max, const double* dt, double* tau, double* theta_hat_next, double* x, double* e, double* ed, double* gamma, double* cond);
+int puma4_step_algorithm31_fixed(const double* q, const double* qd, const double* qdd, const double* x_v, const double* xd_v, const double* xdd_v, const double* z_t, const double* F_hat, const double* S_task, const double* R_ref, const double* M_inv, const double* B_imp, const double* K_imp, const double* Phi_t, const double* Gam_t, const double* psi_c, const double* Q_spr, const double* delta, const double* margin, const double* theta_fixed, const double* theta_hat, const double* Gamma_u, const double* theta_u_min, const double* theta_u_max, const double* dt, double* tau, double* theta_hat_next, double* x, double* x_t, double* e, double* ed, double* gamma, double* z_t_next, double* cond);
 
 #ifdef __cplusplus
 }

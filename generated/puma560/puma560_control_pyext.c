@@ -237,9 +237,9 @@ static PyObject* rd_step_quasi_computed_torque(PyObject* self, PyObject* const* 
 }
 
 /* puma560_step_algorithm32: arguments as in puma560_control.h, each a 1-D float64 array (matrices
- * flattened column-major); returns (tau, theta_hat_next, x, e, ed, s, cond), or None (the Python side explains). */
+ * flattened column-major); returns (tau, theta_hat_next, x, x_t, e, ed, s, z_t_next, cond), or None (the Python side explains). */
 static PyObject* rd_step_algorithm32(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
-  const double* p[15];
+  const double* p[21];
   npy_intp dims0[1] = { 6 };
   PyObject* out0;
   npy_intp dims1[1] = { 130 };
@@ -252,10 +252,14 @@ static PyObject* rd_step_algorithm32(PyObject* self, PyObject* const* args, Py_s
   PyObject* out4;
   npy_intp dims5[1] = { 6 };
   PyObject* out5;
-  npy_intp dims6[1] = { 1 };
+  npy_intp dims6[1] = { 6 };
   PyObject* out6;
+  npy_intp dims7[1] = { 12 };
+  PyObject* out7;
+  npy_intp dims8[1] = { 1 };
+  PyObject* out8;
   (void)self;
-  if (nargs != 15 || !rd_get(args[0], 6, &p[0]) || !rd_get(args[1], 6, &p[1]) || !rd_get(args[2], 6, &p[2]) || !rd_get(args[3], 6, &p[3]) || !rd_get(args[4], 6, &p[4]) || !rd_get(args[5], 6, &p[5]) || !rd_get(args[6], 36, &p[6]) || !rd_get(args[7], 9, &p[7]) || !rd_get(args[8], 36, &p[8]) || !rd_get(args[9], 36, &p[9]) || !rd_get(args[10], 130, &p[10]) || !rd_get(args[11], 100, &p[11]) || !rd_get_bound(args[12], 10, &p[12]) || !rd_get_bound(args[13], 10, &p[13]) || !rd_get(args[14], 1, &p[14])) Py_RETURN_NONE;
+  if (nargs != 21 || !rd_get(args[0], 6, &p[0]) || !rd_get(args[1], 6, &p[1]) || !rd_get(args[2], 6, &p[2]) || !rd_get(args[3], 6, &p[3]) || !rd_get(args[4], 6, &p[4]) || !rd_get(args[5], 12, &p[5]) || !rd_get(args[6], 6, &p[6]) || !rd_get(args[7], 36, &p[7]) || !rd_get(args[8], 9, &p[8]) || !rd_get(args[9], 36, &p[9]) || !rd_get(args[10], 36, &p[10]) || !rd_get(args[11], 36, &p[11]) || !rd_get(args[12], 144, &p[12]) || !rd_get(args[13], 72, &p[13]) || !rd_get(args[14], 36, &p[14]) || !rd_get(args[15], 36, &p[15]) || !rd_get(args[16], 130, &p[16]) || !rd_get(args[17], 100, &p[17]) || !rd_get_bound(args[18], 10, &p[18]) || !rd_get_bound(args[19], 10, &p[19]) || !rd_get(args[20], 1, &p[20])) Py_RETURN_NONE;
   out0 = PyArray_New(&PyArray_Type, 1, dims0, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
   if (out0 == NULL) {
     return NULL;
@@ -305,8 +309,8 @@ static PyObject* rd_step_algorithm32(PyObject* self, PyObject* const* args, Py_s
     Py_DECREF(out5);
     return NULL;
   }
-  puma560_step_algorithm32(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], p[12], p[13], p[14], (double*)PyArray_DATA((PyArrayObject*)out0), (double*)PyArray_DATA((PyArrayObject*)out1), (double*)PyArray_DATA((PyArrayObject*)out2), (double*)PyArray_DATA((PyArrayObject*)out3), (double*)PyArray_DATA((PyArrayObject*)out4), (double*)PyArray_DATA((PyArrayObject*)out5), (double*)PyArray_DATA((PyArrayObject*)out6));
-  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)out0), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out1), 130) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out2), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out3), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out4), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out5), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out6), 1)) {
+  out7 = PyArray_New(&PyArray_Type, 1, dims7, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out7 == NULL) {
     Py_DECREF(out0);
     Py_DECREF(out1);
     Py_DECREF(out2);
@@ -314,10 +318,35 @@ static PyObject* rd_step_algorithm32(PyObject* self, PyObject* const* args, Py_s
     Py_DECREF(out4);
     Py_DECREF(out5);
     Py_DECREF(out6);
+    return NULL;
+  }
+  out8 = PyArray_New(&PyArray_Type, 1, dims8, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out8 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    Py_DECREF(out5);
+    Py_DECREF(out6);
+    Py_DECREF(out7);
+    return NULL;
+  }
+  puma560_step_algorithm32(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], p[12], p[13], p[14], p[15], p[16], p[17], p[18], p[19], p[20], (double*)PyArray_DATA((PyArrayObject*)out0), (double*)PyArray_DATA((PyArrayObject*)out1), (double*)PyArray_DATA((PyArrayObject*)out2), (double*)PyArray_DATA((PyArrayObject*)out3), (double*)PyArray_DATA((PyArrayObject*)out4), (double*)PyArray_DATA((PyArrayObject*)out5), (double*)PyArray_DATA((PyArrayObject*)out6), (double*)PyArray_DATA((PyArrayObject*)out7), (double*)PyArray_DATA((PyArrayObject*)out8));
+  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)out0), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out1), 130) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out2), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out3), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out4), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out5), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out6), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out7), 12) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out8), 1)) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    Py_DECREF(out5);
+    Py_DECREF(out6);
+    Py_DECREF(out7);
+    Py_DECREF(out8);
     Py_RETURN_NONE;
   }
   {
-    PyObject* t = PyTuple_Pack(7, out0, out1, out2, out3, out4, out5, out6); /* takes its own references */
+    PyObject* t = PyTuple_Pack(9, out0, out1, out2, out3, out4, out5, out6, out7, out8); /* takes its own references */
     Py_DECREF(out0);
     Py_DECREF(out1);
     Py_DECREF(out2);
@@ -325,14 +354,16 @@ static PyObject* rd_step_algorithm32(PyObject* self, PyObject* const* args, Py_s
     Py_DECREF(out4);
     Py_DECREF(out5);
     Py_DECREF(out6);
+    Py_DECREF(out7);
+    Py_DECREF(out8);
     return t;
   }
 }
 
 /* puma560_step_algorithm32_modified: arguments as in puma560_control.h, each a 1-D float64 array (matrices
- * flattened column-major); returns (tau, theta_hat_next, x, e, ed, s, cond), or None (the Python side explains). */
+ * flattened column-major); returns (tau, theta_hat_next, x, x_t, e, ed, s, z_t_next, cond), or None (the Python side explains). */
 static PyObject* rd_step_algorithm32_modified(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
-  const double* p[15];
+  const double* p[21];
   npy_intp dims0[1] = { 6 };
   PyObject* out0;
   npy_intp dims1[1] = { 130 };
@@ -345,10 +376,14 @@ static PyObject* rd_step_algorithm32_modified(PyObject* self, PyObject* const* a
   PyObject* out4;
   npy_intp dims5[1] = { 6 };
   PyObject* out5;
-  npy_intp dims6[1] = { 1 };
+  npy_intp dims6[1] = { 6 };
   PyObject* out6;
+  npy_intp dims7[1] = { 12 };
+  PyObject* out7;
+  npy_intp dims8[1] = { 1 };
+  PyObject* out8;
   (void)self;
-  if (nargs != 15 || !rd_get(args[0], 6, &p[0]) || !rd_get(args[1], 6, &p[1]) || !rd_get(args[2], 6, &p[2]) || !rd_get(args[3], 6, &p[3]) || !rd_get(args[4], 6, &p[4]) || !rd_get(args[5], 6, &p[5]) || !rd_get(args[6], 36, &p[6]) || !rd_get(args[7], 9, &p[7]) || !rd_get(args[8], 36, &p[8]) || !rd_get(args[9], 36, &p[9]) || !rd_get(args[10], 130, &p[10]) || !rd_get(args[11], 100, &p[11]) || !rd_get_bound(args[12], 10, &p[12]) || !rd_get_bound(args[13], 10, &p[13]) || !rd_get(args[14], 1, &p[14])) Py_RETURN_NONE;
+  if (nargs != 21 || !rd_get(args[0], 6, &p[0]) || !rd_get(args[1], 6, &p[1]) || !rd_get(args[2], 6, &p[2]) || !rd_get(args[3], 6, &p[3]) || !rd_get(args[4], 6, &p[4]) || !rd_get(args[5], 12, &p[5]) || !rd_get(args[6], 6, &p[6]) || !rd_get(args[7], 36, &p[7]) || !rd_get(args[8], 9, &p[8]) || !rd_get(args[9], 36, &p[9]) || !rd_get(args[10], 36, &p[10]) || !rd_get(args[11], 36, &p[11]) || !rd_get(args[12], 144, &p[12]) || !rd_get(args[13], 72, &p[13]) || !rd_get(args[14], 36, &p[14]) || !rd_get(args[15], 36, &p[15]) || !rd_get(args[16], 130, &p[16]) || !rd_get(args[17], 100, &p[17]) || !rd_get_bound(args[18], 10, &p[18]) || !rd_get_bound(args[19], 10, &p[19]) || !rd_get(args[20], 1, &p[20])) Py_RETURN_NONE;
   out0 = PyArray_New(&PyArray_Type, 1, dims0, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
   if (out0 == NULL) {
     return NULL;
@@ -398,8 +433,8 @@ static PyObject* rd_step_algorithm32_modified(PyObject* self, PyObject* const* a
     Py_DECREF(out5);
     return NULL;
   }
-  puma560_step_algorithm32_modified(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], p[12], p[13], p[14], (double*)PyArray_DATA((PyArrayObject*)out0), (double*)PyArray_DATA((PyArrayObject*)out1), (double*)PyArray_DATA((PyArrayObject*)out2), (double*)PyArray_DATA((PyArrayObject*)out3), (double*)PyArray_DATA((PyArrayObject*)out4), (double*)PyArray_DATA((PyArrayObject*)out5), (double*)PyArray_DATA((PyArrayObject*)out6));
-  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)out0), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out1), 130) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out2), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out3), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out4), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out5), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out6), 1)) {
+  out7 = PyArray_New(&PyArray_Type, 1, dims7, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out7 == NULL) {
     Py_DECREF(out0);
     Py_DECREF(out1);
     Py_DECREF(out2);
@@ -407,10 +442,35 @@ static PyObject* rd_step_algorithm32_modified(PyObject* self, PyObject* const* a
     Py_DECREF(out4);
     Py_DECREF(out5);
     Py_DECREF(out6);
+    return NULL;
+  }
+  out8 = PyArray_New(&PyArray_Type, 1, dims8, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out8 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    Py_DECREF(out5);
+    Py_DECREF(out6);
+    Py_DECREF(out7);
+    return NULL;
+  }
+  puma560_step_algorithm32_modified(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], p[12], p[13], p[14], p[15], p[16], p[17], p[18], p[19], p[20], (double*)PyArray_DATA((PyArrayObject*)out0), (double*)PyArray_DATA((PyArrayObject*)out1), (double*)PyArray_DATA((PyArrayObject*)out2), (double*)PyArray_DATA((PyArrayObject*)out3), (double*)PyArray_DATA((PyArrayObject*)out4), (double*)PyArray_DATA((PyArrayObject*)out5), (double*)PyArray_DATA((PyArrayObject*)out6), (double*)PyArray_DATA((PyArrayObject*)out7), (double*)PyArray_DATA((PyArrayObject*)out8));
+  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)out0), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out1), 130) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out2), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out3), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out4), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out5), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out6), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out7), 12) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out8), 1)) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    Py_DECREF(out5);
+    Py_DECREF(out6);
+    Py_DECREF(out7);
+    Py_DECREF(out8);
     Py_RETURN_NONE;
   }
   {
-    PyObject* t = PyTuple_Pack(7, out0, out1, out2, out3, out4, out5, out6); /* takes its own references */
+    PyObject* t = PyTuple_Pack(9, out0, out1, out2, out3, out4, out5, out6, out7, out8); /* takes its own references */
     Py_DECREF(out0);
     Py_DECREF(out1);
     Py_DECREF(out2);
@@ -418,116 +478,28 @@ static PyObject* rd_step_algorithm32_modified(PyObject* self, PyObject* const* a
     Py_DECREF(out4);
     Py_DECREF(out5);
     Py_DECREF(out6);
+    Py_DECREF(out7);
+    Py_DECREF(out8);
     return t;
   }
 }
 
 /* puma560_step_impedance: arguments as in puma560_control.h, each a 1-D float64 array (matrices
- * flattened column-major); returns (tau, x, cond), or None (the Python side explains). */
+ * flattened column-major); returns (tau, x, x_t, z_t_next, cond), or None (the Python side explains). */
 static PyObject* rd_step_impedance(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
-  const double* p[12];
+  const double* p[15];
   npy_intp dims0[1] = { 6 };
   PyObject* out0;
   npy_intp dims1[1] = { 6 };
-  PyObject* out1;
-  npy_intp dims2[1] = { 1 };
-  PyObject* out2;
-  (void)self;
-  if (nargs != 12 || !rd_get(args[0], 6, &p[0]) || !rd_get(args[1], 6, &p[1]) || !rd_get(args[2], 6, &p[2]) || !rd_get(args[3], 6, &p[3]) || !rd_get(args[4], 6, &p[4]) || !rd_get(args[5], 6, &p[5]) || !rd_get(args[6], 36, &p[6]) || !rd_get(args[7], 9, &p[7]) || !rd_get(args[8], 36, &p[8]) || !rd_get(args[9], 36, &p[9]) || !rd_get(args[10], 36, &p[10]) || !rd_get(args[11], 130, &p[11])) Py_RETURN_NONE;
-  out0 = PyArray_New(&PyArray_Type, 1, dims0, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
-  if (out0 == NULL) {
-    return NULL;
-  }
-  out1 = PyArray_New(&PyArray_Type, 1, dims1, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
-  if (out1 == NULL) {
-    Py_DECREF(out0);
-    return NULL;
-  }
-  out2 = PyArray_New(&PyArray_Type, 1, dims2, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
-  if (out2 == NULL) {
-    Py_DECREF(out0);
-    Py_DECREF(out1);
-    return NULL;
-  }
-  puma560_step_impedance(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], (double*)PyArray_DATA((PyArrayObject*)out0), (double*)PyArray_DATA((PyArrayObject*)out1), (double*)PyArray_DATA((PyArrayObject*)out2));
-  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)out0), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out1), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out2), 1)) {
-    Py_DECREF(out0);
-    Py_DECREF(out1);
-    Py_DECREF(out2);
-    Py_RETURN_NONE;
-  }
-  {
-    PyObject* t = PyTuple_Pack(3, out0, out1, out2); /* takes its own references */
-    Py_DECREF(out0);
-    Py_DECREF(out1);
-    Py_DECREF(out2);
-    return t;
-  }
-}
-
-/* puma560_step_impedance_mobility: arguments as in puma560_control.h, each a 1-D float64 array (matrices
- * flattened column-major); returns (tau, x, cond), or None (the Python side explains). */
-static PyObject* rd_step_impedance_mobility(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
-  const double* p[12];
-  npy_intp dims0[1] = { 6 };
-  PyObject* out0;
-  npy_intp dims1[1] = { 6 };
-  PyObject* out1;
-  npy_intp dims2[1] = { 1 };
-  PyObject* out2;
-  (void)self;
-  if (nargs != 12 || !rd_get(args[0], 6, &p[0]) || !rd_get(args[1], 6, &p[1]) || !rd_get(args[2], 6, &p[2]) || !rd_get(args[3], 6, &p[3]) || !rd_get(args[4], 6, &p[4]) || !rd_get(args[5], 6, &p[5]) || !rd_get(args[6], 36, &p[6]) || !rd_get(args[7], 9, &p[7]) || !rd_get(args[8], 36, &p[8]) || !rd_get(args[9], 36, &p[9]) || !rd_get(args[10], 36, &p[10]) || !rd_get(args[11], 130, &p[11])) Py_RETURN_NONE;
-  out0 = PyArray_New(&PyArray_Type, 1, dims0, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
-  if (out0 == NULL) {
-    return NULL;
-  }
-  out1 = PyArray_New(&PyArray_Type, 1, dims1, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
-  if (out1 == NULL) {
-    Py_DECREF(out0);
-    return NULL;
-  }
-  out2 = PyArray_New(&PyArray_Type, 1, dims2, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
-  if (out2 == NULL) {
-    Py_DECREF(out0);
-    Py_DECREF(out1);
-    return NULL;
-  }
-  puma560_step_impedance_mobility(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], (double*)PyArray_DATA((PyArrayObject*)out0), (double*)PyArray_DATA((PyArrayObject*)out1), (double*)PyArray_DATA((PyArrayObject*)out2));
-  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)out0), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out1), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out2), 1)) {
-    Py_DECREF(out0);
-    Py_DECREF(out1);
-    Py_DECREF(out2);
-    Py_RETURN_NONE;
-  }
-  {
-    PyObject* t = PyTuple_Pack(3, out0, out1, out2); /* takes its own references */
-    Py_DECREF(out0);
-    Py_DECREF(out1);
-    Py_DECREF(out2);
-    return t;
-  }
-}
-
-/* puma560_step_algorithm31: arguments as in puma560_control.h, each a 1-D float64 array (matrices
- * flattened column-major); returns (tau, theta_hat_next, x, e, ed, gamma, cond), or None (the Python side explains). */
-static PyObject* rd_step_algorithm31(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
-  const double* p[23];
-  npy_intp dims0[1] = { 6 };
-  PyObject* out0;
-  npy_intp dims1[1] = { 130 };
   PyObject* out1;
   npy_intp dims2[1] = { 6 };
   PyObject* out2;
-  npy_intp dims3[1] = { 6 };
+  npy_intp dims3[1] = { 12 };
   PyObject* out3;
-  npy_intp dims4[1] = { 6 };
+  npy_intp dims4[1] = { 1 };
   PyObject* out4;
-  npy_intp dims5[1] = { 1 };
-  PyObject* out5;
-  npy_intp dims6[1] = { 1 };
-  PyObject* out6;
   (void)self;
-  if (nargs != 23 || !rd_get(args[0], 6, &p[0]) || !rd_get(args[1], 6, &p[1]) || !rd_get(args[2], 6, &p[2]) || !rd_get(args[3], 6, &p[3]) || !rd_get(args[4], 6, &p[4]) || !rd_get(args[5], 6, &p[5]) || !rd_get(args[6], 6, &p[6]) || !rd_get(args[7], 6, &p[7]) || !rd_get(args[8], 6, &p[8]) || !rd_get(args[9], 36, &p[9]) || !rd_get(args[10], 9, &p[10]) || !rd_get(args[11], 36, &p[11]) || !rd_get(args[12], 36, &p[12]) || !rd_get(args[13], 36, &p[13]) || !rd_get(args[14], 6, &p[14]) || !rd_get(args[15], 144, &p[15]) || !rd_get(args[16], 1, &p[16]) || !rd_get(args[17], 1, &p[17]) || !rd_get(args[18], 130, &p[18]) || !rd_get(args[19], 100, &p[19]) || !rd_get_bound(args[20], 10, &p[20]) || !rd_get_bound(args[21], 10, &p[21]) || !rd_get(args[22], 1, &p[22])) Py_RETURN_NONE;
+  if (nargs != 15 || !rd_get(args[0], 6, &p[0]) || !rd_get(args[1], 6, &p[1]) || !rd_get(args[2], 6, &p[2]) || !rd_get(args[3], 6, &p[3]) || !rd_get(args[4], 6, &p[4]) || !rd_get(args[5], 12, &p[5]) || !rd_get(args[6], 6, &p[6]) || !rd_get(args[7], 36, &p[7]) || !rd_get(args[8], 9, &p[8]) || !rd_get(args[9], 36, &p[9]) || !rd_get(args[10], 36, &p[10]) || !rd_get(args[11], 36, &p[11]) || !rd_get(args[12], 144, &p[12]) || !rd_get(args[13], 72, &p[13]) || !rd_get(args[14], 130, &p[14])) Py_RETURN_NONE;
   out0 = PyArray_New(&PyArray_Type, 1, dims0, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
   if (out0 == NULL) {
     return NULL;
@@ -558,52 +530,95 @@ static PyObject* rd_step_algorithm31(PyObject* self, PyObject* const* args, Py_s
     Py_DECREF(out3);
     return NULL;
   }
-  out5 = PyArray_New(&PyArray_Type, 1, dims5, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
-  if (out5 == NULL) {
+  puma560_step_impedance(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], p[12], p[13], p[14], (double*)PyArray_DATA((PyArrayObject*)out0), (double*)PyArray_DATA((PyArrayObject*)out1), (double*)PyArray_DATA((PyArrayObject*)out2), (double*)PyArray_DATA((PyArrayObject*)out3), (double*)PyArray_DATA((PyArrayObject*)out4));
+  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)out0), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out1), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out2), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out3), 12) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out4), 1)) {
     Py_DECREF(out0);
     Py_DECREF(out1);
     Py_DECREF(out2);
     Py_DECREF(out3);
     Py_DECREF(out4);
-    return NULL;
-  }
-  out6 = PyArray_New(&PyArray_Type, 1, dims6, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
-  if (out6 == NULL) {
-    Py_DECREF(out0);
-    Py_DECREF(out1);
-    Py_DECREF(out2);
-    Py_DECREF(out3);
-    Py_DECREF(out4);
-    Py_DECREF(out5);
-    return NULL;
-  }
-  puma560_step_algorithm31(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], p[12], p[13], p[14], p[15], p[16], p[17], p[18], p[19], p[20], p[21], p[22], (double*)PyArray_DATA((PyArrayObject*)out0), (double*)PyArray_DATA((PyArrayObject*)out1), (double*)PyArray_DATA((PyArrayObject*)out2), (double*)PyArray_DATA((PyArrayObject*)out3), (double*)PyArray_DATA((PyArrayObject*)out4), (double*)PyArray_DATA((PyArrayObject*)out5), (double*)PyArray_DATA((PyArrayObject*)out6));
-  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)out0), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out1), 130) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out2), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out3), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out4), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out5), 1) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out6), 1)) {
-    Py_DECREF(out0);
-    Py_DECREF(out1);
-    Py_DECREF(out2);
-    Py_DECREF(out3);
-    Py_DECREF(out4);
-    Py_DECREF(out5);
-    Py_DECREF(out6);
     Py_RETURN_NONE;
   }
   {
-    PyObject* t = PyTuple_Pack(7, out0, out1, out2, out3, out4, out5, out6); /* takes its own references */
+    PyObject* t = PyTuple_Pack(5, out0, out1, out2, out3, out4); /* takes its own references */
     Py_DECREF(out0);
     Py_DECREF(out1);
     Py_DECREF(out2);
     Py_DECREF(out3);
     Py_DECREF(out4);
-    Py_DECREF(out5);
-    Py_DECREF(out6);
     return t;
   }
 }
 
-/* puma560_step_algorithm31_fixed: arguments as in puma560_control.h, each a 1-D float64 array (matrices
- * flattened column-major); returns (tau, theta_hat_next, x, e, ed, gamma, cond), or None (the Python side explains). */
-static PyObject* rd_step_algorithm31_fixed(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
+/* puma560_step_impedance_mobility: arguments as in puma560_control.h, each a 1-D float64 array (matrices
+ * flattened column-major); returns (tau, x, x_t, z_t_next, cond), or None (the Python side explains). */
+static PyObject* rd_step_impedance_mobility(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
+  const double* p[15];
+  npy_intp dims0[1] = { 6 };
+  PyObject* out0;
+  npy_intp dims1[1] = { 6 };
+  PyObject* out1;
+  npy_intp dims2[1] = { 6 };
+  PyObject* out2;
+  npy_intp dims3[1] = { 12 };
+  PyObject* out3;
+  npy_intp dims4[1] = { 1 };
+  PyObject* out4;
+  (void)self;
+  if (nargs != 15 || !rd_get(args[0], 6, &p[0]) || !rd_get(args[1], 6, &p[1]) || !rd_get(args[2], 6, &p[2]) || !rd_get(args[3], 6, &p[3]) || !rd_get(args[4], 6, &p[4]) || !rd_get(args[5], 12, &p[5]) || !rd_get(args[6], 6, &p[6]) || !rd_get(args[7], 36, &p[7]) || !rd_get(args[8], 9, &p[8]) || !rd_get(args[9], 36, &p[9]) || !rd_get(args[10], 36, &p[10]) || !rd_get(args[11], 36, &p[11]) || !rd_get(args[12], 144, &p[12]) || !rd_get(args[13], 72, &p[13]) || !rd_get(args[14], 130, &p[14])) Py_RETURN_NONE;
+  out0 = PyArray_New(&PyArray_Type, 1, dims0, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out0 == NULL) {
+    return NULL;
+  }
+  out1 = PyArray_New(&PyArray_Type, 1, dims1, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out1 == NULL) {
+    Py_DECREF(out0);
+    return NULL;
+  }
+  out2 = PyArray_New(&PyArray_Type, 1, dims2, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out2 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    return NULL;
+  }
+  out3 = PyArray_New(&PyArray_Type, 1, dims3, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out3 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    return NULL;
+  }
+  out4 = PyArray_New(&PyArray_Type, 1, dims4, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out4 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    return NULL;
+  }
+  puma560_step_impedance_mobility(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], p[12], p[13], p[14], (double*)PyArray_DATA((PyArrayObject*)out0), (double*)PyArray_DATA((PyArrayObject*)out1), (double*)PyArray_DATA((PyArrayObject*)out2), (double*)PyArray_DATA((PyArrayObject*)out3), (double*)PyArray_DATA((PyArrayObject*)out4));
+  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)out0), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out1), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out2), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out3), 12) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out4), 1)) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    Py_RETURN_NONE;
+  }
+  {
+    PyObject* t = PyTuple_Pack(5, out0, out1, out2, out3, out4); /* takes its own references */
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    return t;
+  }
+}
+
+/* puma560_step_algorithm31: arguments as in puma560_control.h, each a 1-D float64 array (matrices
+ * flattened column-major); returns (tau, theta_hat_next, x, x_t, e, ed, gamma, z_t_next, cond), or None (the Python side explains). */
+static PyObject* rd_step_algorithm31(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
   const double* p[24];
   npy_intp dims0[1] = { 6 };
   PyObject* out0;
@@ -615,12 +630,16 @@ static PyObject* rd_step_algorithm31_fixed(PyObject* self, PyObject* const* args
   PyObject* out3;
   npy_intp dims4[1] = { 6 };
   PyObject* out4;
-  npy_intp dims5[1] = { 1 };
+  npy_intp dims5[1] = { 6 };
   PyObject* out5;
   npy_intp dims6[1] = { 1 };
   PyObject* out6;
+  npy_intp dims7[1] = { 12 };
+  PyObject* out7;
+  npy_intp dims8[1] = { 1 };
+  PyObject* out8;
   (void)self;
-  if (nargs != 24 || !rd_get(args[0], 6, &p[0]) || !rd_get(args[1], 6, &p[1]) || !rd_get(args[2], 6, &p[2]) || !rd_get(args[3], 6, &p[3]) || !rd_get(args[4], 6, &p[4]) || !rd_get(args[5], 6, &p[5]) || !rd_get(args[6], 6, &p[6]) || !rd_get(args[7], 6, &p[7]) || !rd_get(args[8], 6, &p[8]) || !rd_get(args[9], 36, &p[9]) || !rd_get(args[10], 9, &p[10]) || !rd_get(args[11], 36, &p[11]) || !rd_get(args[12], 36, &p[12]) || !rd_get(args[13], 36, &p[13]) || !rd_get(args[14], 6, &p[14]) || !rd_get(args[15], 144, &p[15]) || !rd_get(args[16], 1, &p[16]) || !rd_get(args[17], 1, &p[17]) || !rd_get(args[18], 130, &p[18]) || !rd_get(args[19], 130, &p[19]) || !rd_get(args[20], 100, &p[20]) || !rd_get_bound(args[21], 10, &p[21]) || !rd_get_bound(args[22], 10, &p[22]) || !rd_get(args[23], 1, &p[23])) Py_RETURN_NONE;
+  if (nargs != 24 || !rd_get(args[0], 6, &p[0]) || !rd_get(args[1], 6, &p[1]) || !rd_get(args[2], 6, &p[2]) || !rd_get(args[3], 6, &p[3]) || !rd_get(args[4], 6, &p[4]) || !rd_get(args[5], 6, &p[5]) || !rd_get(args[6], 12, &p[6]) || !rd_get(args[7], 6, &p[7]) || !rd_get(args[8], 36, &p[8]) || !rd_get(args[9], 9, &p[9]) || !rd_get(args[10], 36, &p[10]) || !rd_get(args[11], 36, &p[11]) || !rd_get(args[12], 36, &p[12]) || !rd_get(args[13], 144, &p[13]) || !rd_get(args[14], 72, &p[14]) || !rd_get(args[15], 6, &p[15]) || !rd_get(args[16], 144, &p[16]) || !rd_get(args[17], 1, &p[17]) || !rd_get(args[18], 1, &p[18]) || !rd_get(args[19], 130, &p[19]) || !rd_get(args[20], 100, &p[20]) || !rd_get_bound(args[21], 10, &p[21]) || !rd_get_bound(args[22], 10, &p[22]) || !rd_get(args[23], 1, &p[23])) Py_RETURN_NONE;
   out0 = PyArray_New(&PyArray_Type, 1, dims0, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
   if (out0 == NULL) {
     return NULL;
@@ -670,8 +689,8 @@ static PyObject* rd_step_algorithm31_fixed(PyObject* self, PyObject* const* args
     Py_DECREF(out5);
     return NULL;
   }
-  puma560_step_algorithm31_fixed(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], p[12], p[13], p[14], p[15], p[16], p[17], p[18], p[19], p[20], p[21], p[22], p[23], (double*)PyArray_DATA((PyArrayObject*)out0), (double*)PyArray_DATA((PyArrayObject*)out1), (double*)PyArray_DATA((PyArrayObject*)out2), (double*)PyArray_DATA((PyArrayObject*)out3), (double*)PyArray_DATA((PyArrayObject*)out4), (double*)PyArray_DATA((PyArrayObject*)out5), (double*)PyArray_DATA((PyArrayObject*)out6));
-  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)out0), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out1), 130) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out2), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out3), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out4), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out5), 1) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out6), 1)) {
+  out7 = PyArray_New(&PyArray_Type, 1, dims7, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out7 == NULL) {
     Py_DECREF(out0);
     Py_DECREF(out1);
     Py_DECREF(out2);
@@ -679,10 +698,35 @@ static PyObject* rd_step_algorithm31_fixed(PyObject* self, PyObject* const* args
     Py_DECREF(out4);
     Py_DECREF(out5);
     Py_DECREF(out6);
+    return NULL;
+  }
+  out8 = PyArray_New(&PyArray_Type, 1, dims8, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out8 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    Py_DECREF(out5);
+    Py_DECREF(out6);
+    Py_DECREF(out7);
+    return NULL;
+  }
+  puma560_step_algorithm31(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], p[12], p[13], p[14], p[15], p[16], p[17], p[18], p[19], p[20], p[21], p[22], p[23], (double*)PyArray_DATA((PyArrayObject*)out0), (double*)PyArray_DATA((PyArrayObject*)out1), (double*)PyArray_DATA((PyArrayObject*)out2), (double*)PyArray_DATA((PyArrayObject*)out3), (double*)PyArray_DATA((PyArrayObject*)out4), (double*)PyArray_DATA((PyArrayObject*)out5), (double*)PyArray_DATA((PyArrayObject*)out6), (double*)PyArray_DATA((PyArrayObject*)out7), (double*)PyArray_DATA((PyArrayObject*)out8));
+  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)out0), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out1), 130) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out2), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out3), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out4), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out5), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out6), 1) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out7), 12) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out8), 1)) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    Py_DECREF(out5);
+    Py_DECREF(out6);
+    Py_DECREF(out7);
+    Py_DECREF(out8);
     Py_RETURN_NONE;
   }
   {
-    PyObject* t = PyTuple_Pack(7, out0, out1, out2, out3, out4, out5, out6); /* takes its own references */
+    PyObject* t = PyTuple_Pack(9, out0, out1, out2, out3, out4, out5, out6, out7, out8); /* takes its own references */
     Py_DECREF(out0);
     Py_DECREF(out1);
     Py_DECREF(out2);
@@ -690,6 +734,132 @@ static PyObject* rd_step_algorithm31_fixed(PyObject* self, PyObject* const* args
     Py_DECREF(out4);
     Py_DECREF(out5);
     Py_DECREF(out6);
+    Py_DECREF(out7);
+    Py_DECREF(out8);
+    return t;
+  }
+}
+
+/* puma560_step_algorithm31_fixed: arguments as in puma560_control.h, each a 1-D float64 array (matrices
+ * flattened column-major); returns (tau, theta_hat_next, x, x_t, e, ed, gamma, z_t_next, cond), or None (the Python side explains). */
+static PyObject* rd_step_algorithm31_fixed(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
+  const double* p[25];
+  npy_intp dims0[1] = { 6 };
+  PyObject* out0;
+  npy_intp dims1[1] = { 130 };
+  PyObject* out1;
+  npy_intp dims2[1] = { 6 };
+  PyObject* out2;
+  npy_intp dims3[1] = { 6 };
+  PyObject* out3;
+  npy_intp dims4[1] = { 6 };
+  PyObject* out4;
+  npy_intp dims5[1] = { 6 };
+  PyObject* out5;
+  npy_intp dims6[1] = { 1 };
+  PyObject* out6;
+  npy_intp dims7[1] = { 12 };
+  PyObject* out7;
+  npy_intp dims8[1] = { 1 };
+  PyObject* out8;
+  (void)self;
+  if (nargs != 25 || !rd_get(args[0], 6, &p[0]) || !rd_get(args[1], 6, &p[1]) || !rd_get(args[2], 6, &p[2]) || !rd_get(args[3], 6, &p[3]) || !rd_get(args[4], 6, &p[4]) || !rd_get(args[5], 6, &p[5]) || !rd_get(args[6], 12, &p[6]) || !rd_get(args[7], 6, &p[7]) || !rd_get(args[8], 36, &p[8]) || !rd_get(args[9], 9, &p[9]) || !rd_get(args[10], 36, &p[10]) || !rd_get(args[11], 36, &p[11]) || !rd_get(args[12], 36, &p[12]) || !rd_get(args[13], 144, &p[13]) || !rd_get(args[14], 72, &p[14]) || !rd_get(args[15], 6, &p[15]) || !rd_get(args[16], 144, &p[16]) || !rd_get(args[17], 1, &p[17]) || !rd_get(args[18], 1, &p[18]) || !rd_get(args[19], 130, &p[19]) || !rd_get(args[20], 130, &p[20]) || !rd_get(args[21], 100, &p[21]) || !rd_get_bound(args[22], 10, &p[22]) || !rd_get_bound(args[23], 10, &p[23]) || !rd_get(args[24], 1, &p[24])) Py_RETURN_NONE;
+  out0 = PyArray_New(&PyArray_Type, 1, dims0, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out0 == NULL) {
+    return NULL;
+  }
+  out1 = PyArray_New(&PyArray_Type, 1, dims1, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out1 == NULL) {
+    Py_DECREF(out0);
+    return NULL;
+  }
+  out2 = PyArray_New(&PyArray_Type, 1, dims2, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out2 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    return NULL;
+  }
+  out3 = PyArray_New(&PyArray_Type, 1, dims3, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out3 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    return NULL;
+  }
+  out4 = PyArray_New(&PyArray_Type, 1, dims4, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out4 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    return NULL;
+  }
+  out5 = PyArray_New(&PyArray_Type, 1, dims5, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out5 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    return NULL;
+  }
+  out6 = PyArray_New(&PyArray_Type, 1, dims6, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out6 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    Py_DECREF(out5);
+    return NULL;
+  }
+  out7 = PyArray_New(&PyArray_Type, 1, dims7, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out7 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    Py_DECREF(out5);
+    Py_DECREF(out6);
+    return NULL;
+  }
+  out8 = PyArray_New(&PyArray_Type, 1, dims8, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out8 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    Py_DECREF(out5);
+    Py_DECREF(out6);
+    Py_DECREF(out7);
+    return NULL;
+  }
+  puma560_step_algorithm31_fixed(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], p[12], p[13], p[14], p[15], p[16], p[17], p[18], p[19], p[20], p[21], p[22], p[23], p[24], (double*)PyArray_DATA((PyArrayObject*)out0), (double*)PyArray_DATA((PyArrayObject*)out1), (double*)PyArray_DATA((PyArrayObject*)out2), (double*)PyArray_DATA((PyArrayObject*)out3), (double*)PyArray_DATA((PyArrayObject*)out4), (double*)PyArray_DATA((PyArrayObject*)out5), (double*)PyArray_DATA((PyArrayObject*)out6), (double*)PyArray_DATA((PyArrayObject*)out7), (double*)PyArray_DATA((PyArrayObject*)out8));
+  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)out0), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out1), 130) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out2), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out3), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out4), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out5), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out6), 1) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out7), 12) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out8), 1)) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    Py_DECREF(out5);
+    Py_DECREF(out6);
+    Py_DECREF(out7);
+    Py_DECREF(out8);
+    Py_RETURN_NONE;
+  }
+  {
+    PyObject* t = PyTuple_Pack(9, out0, out1, out2, out3, out4, out5, out6, out7, out8); /* takes its own references */
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    Py_DECREF(out5);
+    Py_DECREF(out6);
+    Py_DECREF(out7);
+    Py_DECREF(out8);
     return t;
   }
 }

@@ -47,10 +47,24 @@ _ARGS = (
     Arg("theta_u_min", ("r_u", 1), "lower bounds of the updated theta_u (-inf: none)"),
     Arg("theta_u_max", ("r_u", 1), "upper bounds of the updated theta_u (+inf: none)"),
     Arg("dt", (1, 1), "sample time, s (the update is one explicit Euler step)"),
-    # Algorithm 3.2: square task (m = n rows of the tool frame, so J is n x n)
-    Arg("x_t", ("n", 1), "TIRT sample x_t (3.8) on the m = n task rows, m (rad)"),
-    Arg("xd_t", ("n", 1), "TIRT velocity xd_t on the task rows, m/s (rad/s)"),
-    Arg("xdd_t", ("n", 1), "TIRT acceleration xdd_t on the task rows, m/s^2 (rad/s^2)"),
+    # chapter 3: square task (m = n rows of the tool frame, so J is n x n)
+    Arg(
+        "z_t",
+        ("2n", 1),
+        "TIRT state [z; zd] = [x_t - x_v; xd_t - xd_v] (3.8) at this sample (zero at the start)",
+    ),
+    Arg(
+        "Phi_t",
+        ("2n", "2n"),
+        "TIRT transition over one sample: the [z; zd] block of expm(A dt), A = [[0, I, 0], "
+        "[-M^-1 K, -M^-1 B, -M^-1], [0, 0, 0]] on [z; zd; F_hat] (regdyn: TIRT(imp, dt).Phi)",
+    ),
+    Arg(
+        "Gam_t",
+        ("2n", "n"),
+        "TIRT input over one sample, F_hat held: the [z; zd] x F block of the same expm "
+        "(regdyn: TIRT(imp, dt).Gam)",
+    ),
     Arg(
         "F_hat",
         ("n", 1),
@@ -101,33 +115,16 @@ _NEXT = (
 )
 
 
-_A32_IN = ("q", "qd", "x_t", "xd_t", "xdd_t", "F_hat", "S_task", "R_ref", "Psi_s", "K_d", *_ADAPT)
-_A32_OUT = (
-    _TAU,
-    _NEXT,
-    (
-        "x",
-        ("n", 1),
-        "task coordinates L(q) (orientation rows: rotation vector of R_ref^T R), m (rad)",
-    ),
-    ("e", ("n", 1), "task error x - x_t, m (rad)"),
-    ("ed", ("n", 1), "task velocity error J qd - xd_t, m/s (rad/s)"),
-    ("s", ("n", 1), "s = ed + Psi_s e (3.30), m/s (rad/s)"),
-    (
-        "cond",
-        (1, 1),
-        "Frobenius condition number |J| |J^-1| of the task Jacobian (singular: not finite "
-        "or huge; the caller refuses the sample, as regdyn's TaskSpace.inverse does)",
-    ),
-)
-
-
-_IMP_IN: tuple[str, ...] = ("q", "qd", "x_v", "xd_v", "xdd_v", "F_hat", "S_task", "R_ref")
-_IMP_IN += ("M_inv", "B_imp", "K_imp", "theta")
 _X = (
     "x",
     ("n", 1),
     "task coordinates L(q) (orientation rows: rotation vector of R_ref^T R), m (rad)",
+)
+_X_T = ("x_t", ("n", 1), "TIRT sample x_t = x_v + z (3.8) on the task rows, m (rad)")
+_Z_NEXT = (
+    "z_t_next",
+    ("2n", 1),
+    "TIRT state of the next sample, Phi_t z_t + Gam_t F_hat (F_hat held over the sample)",
 )
 _COND = (
     "cond",
@@ -135,15 +132,35 @@ _COND = (
     "Frobenius condition number |J| |J^-1| of the task Jacobian (singular: not finite "
     "or huge; the caller refuses the sample, as regdyn's TaskSpace.inverse does)",
 )
-_A31_IN: tuple[str, ...] = ("q", "qd", "qdd", "x_v", "xd_v", "xdd_v", "x_t", "xd_t", "F_hat")
-_A31_IN += ("S_task", "R_ref", "M_inv", "B_imp", "K_imp", "psi_c", "Q_spr", "delta", "margin")
+_E = (
+    ("e", ("n", 1), "task error x - x_t, m (rad)"),
+    ("ed", ("n", 1), "task velocity error J qd - xd_t, m/s (rad/s)"),
+)
+#: every chapter 3 step: state, virtual trajectory, TIRT state, reading, task, target impedance
+_TASK_IN: tuple[str, ...] = ("q", "qd", "x_v", "xd_v", "xdd_v", "z_t", "F_hat", "S_task")
+_TASK_IN += ("R_ref", "M_inv", "B_imp", "K_imp", "Phi_t", "Gam_t")
+_IMP_IN = (*_TASK_IN, "theta")
+_IMP_OUT = (_TAU, _X, _X_T, _Z_NEXT, _COND)
+_A31_IN = (*_TASK_IN[:2], "qdd", *_TASK_IN[2:], "psi_c", "Q_spr", "delta", "margin")
 _A31_OUT = (
     _TAU,
     _NEXT,
     _X,
-    ("e", ("n", 1), "task error x - x_t, m (rad)"),
-    ("ed", ("n", 1), "task velocity error J qd - xd_t, m/s (rad/s)"),
+    _X_T,
+    *_E,
     ("gamma", (1, 1), "gain gamma of F_c (3.22), from (3.25); 0 when delta = 0 or e* = 0"),
+    _Z_NEXT,
+    _COND,
+)
+_A32_IN = (*_TASK_IN, "Psi_s", "K_d", *_ADAPT)
+_A32_OUT = (
+    _TAU,
+    _NEXT,
+    _X,
+    _X_T,
+    *_E,
+    ("s", ("n", 1), "s = ed + Psi_s e (3.30), m/s (rad/s)"),
+    _Z_NEXT,
     _COND,
 )
 
@@ -224,14 +241,14 @@ STEPS: tuple[Step, ...] = (
         task=True,
     ),
     Step(
-        "impedance", "ConventionalImpedance", _IMP_IN, (_TAU, _X, _COND),
+        "impedance", "ConventionalImpedance", _IMP_IN, _IMP_OUT,
         "Hogan's impedance control, form='regressor' (3.6) with the corrected (3.7): tau = "
         "Y(q, qd, J^-1 (xdd* - Jdot qd)) theta + J^T F_hat, xdd* = xdd_v + M^-1 (K (x_v - x) + "
         "B (xd_v - xd) - F_hat)",
         task=True,
     ),
     Step(
-        "impedance_mobility", "ConventionalImpedance", _IMP_IN, (_TAU, _X, _COND),
+        "impedance_mobility", "ConventionalImpedance", _IMP_IN, _IMP_OUT,
         "Hogan's impedance control, form='mobility' (3.5): tau = J^T {W^-1 [M^-1 (K (x_v - x) + "
         "B (xd_v - xd)) + xdd_v + J H^-1 (C qd + g + f) - Jdot qd] + (I - W^-1 M^-1) F_hat}, "
         "W = J H^-1 J^T",

@@ -27,7 +27,7 @@ __all__ = ["FusedStep", "FusedUpdate", "fused_step"]
 
 #: the per-sample arguments (everything else is a constant of the controller)
 LIVE: tuple[str, ...] = ("q", "qd", "qdd", "q_des", "qd_des", "qdd_des", "theta_hat")
-LIVE += ("x_v", "xd_v", "xdd_v", "x_t", "xd_t", "xdd_t", "F_hat")  # :mod:`.fused_impedance`
+LIVE += ("x_v", "xd_v", "xdd_v", "z_t", "F_hat")  # chapter 3: :mod:`.fused_impedance`
 #: the steps that solve with H(q, .), and at which parameter arguments: a non-finite output of
 #: finite inputs is a singular H there (or a singular task J), else an overflow
 _SOLVES_H = {

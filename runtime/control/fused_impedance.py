@@ -4,14 +4,17 @@ fused=True)``, Algorithm 3.1 (``step_algorithm31``, ``step_algorithm31_fixed``) 
 ``Algorithm31(..., fused=True)`` and Algorithm 3.2 (``step_algorithm32``,
 ``step_algorithm32_modified``) behind ``Algorithm32(..., fused=True)``.
 
-In C, per sample: the task rows' J (rows ``task.index`` of the generated 6 x n J), J^-1, x, xd,
-Jdot qd (or Jdot), the errors, the reference signals, the regressor, the torque and the Euler
-step of the update: the arithmetic of the NumPy ``step`` of each law. In Python, what is stateful
-or branchy: the TIRT (3.8) (its sample goes in, its advance stays NumPy), the log (x, e, ed, s or
-gamma come back from C) and the singular-Jacobian check: the step returns ``cond = |J|_F
-|J^-1|_F``, and wherever that is not clearly below ``1 / task.tol`` (or the outputs are not
-finite) :meth:`TaskSpace.inverse` decides on the NumPy J exactly as the NumPy law does, raising
-:class:`~.task.SingularJacobianError`, so a singular J never yields a torque.
+In C, per sample: the TIRT (3.8) sample x_t, xd_t, xdd_t from its state ``[z; zd]`` and the
+reading, and its exact step to the next sample (``Phi_t``, ``Gam_t`` of :class:`~.target.TIRT`),
+the task rows' J (rows ``task.index`` of the generated 6 x n J), J^-1, x, xd, Jdot qd (or
+Jdot), the errors, the reference signals, the regressor, the torque and the Euler step of the
+update: the arithmetic of the NumPy ``step`` of each law. In Python: the wrench check, the log
+(x, x_t, e, ed, s or gamma come back from C), the TIRT state (``ctrl.tirt.z``, written back) and
+the singular-Jacobian check: the step returns ``cond = |J|_F |J^-1|_F``, and wherever that is
+not clearly below ``1 / task.tol`` (or the outputs are not finite) :meth:`TaskSpace.inverse`
+decides on the NumPy J exactly as the NumPy law does, raising
+:class:`~.task.SingularJacobianError`, so a singular J never yields a torque (and nothing is
+logged or advanced).
 
 Supported: square tasks (m = n rows of ``x, y, z, rx, ry, rz``, any order, position and
 rotation-vector rows, any ``R_ref``) on a robot of ``regdyn.load`` with n <= 6; the task must be
@@ -38,9 +41,9 @@ __all__ = [
 ]
 
 #: the per-sample arguments of each family's steps, in C order
-LIVE_IMP = ("q", "qd", "x_v", "xd_v", "xdd_v", "F_hat")
-LIVE_A31 = ("q", "qd", "qdd", "x_v", "xd_v", "xdd_v", "x_t", "xd_t", "F_hat", "theta_hat")
-LIVE_A32 = ("q", "qd", "x_t", "xd_t", "xdd_t", "F_hat", "theta_hat")
+LIVE_IMP = ("q", "qd", "x_v", "xd_v", "xdd_v", "z_t", "F_hat")
+LIVE_A31 = ("q", "qd", "qdd", "x_v", "xd_v", "xdd_v", "z_t", "F_hat", "theta_hat")
+LIVE_A32 = (*LIVE_IMP, "theta_hat")
 #: C's cond and NumPy's differ by about n cond eps (two inverses of J): within that of the
 #: threshold NumPy decides, so the verdict is the NumPy law's
 _REL = 1e-9
@@ -61,12 +64,9 @@ def _check_task(ctrl: Any) -> dict[str, np.ndarray]:
             "of `model` (build the TaskSpace on it, or use fused=False)"
         )
     S = np.eye(6)[task.index]  # (n, 6) row selection, exact in C (products with 0 and 1)
-    return {"S_task": S, "R_ref": task.R_ref}
-
-
-def _impedance_consts(imp: Any) -> dict[str, np.ndarray]:
-    """The target impedance (3.3) as the steps take it: M^-1 (the NumPy law's own), B, K."""
-    return {"M_inv": imp.M_inv, "B_imp": imp.B, "K_imp": imp.K}
+    imp, tirt = ctrl.imp, ctrl.tirt  # (3.3) with the NumPy law's own M^-1, and the TIRT's step
+    return {"S_task": S, "R_ref": task.R_ref, "M_inv": imp.M_inv, "B_imp": imp.B,
+            "K_imp": imp.K, "Phi_t": tirt.Phi, "Gam_t": tirt.Gam}  # fmt: skip
 
 
 def fuse_impedance(ctrl: Any) -> None:
@@ -74,14 +74,14 @@ def fuse_impedance(ctrl: Any) -> None:
     (``form="regressor"``) or ``step_impedance_mobility``; ValueError as
     :func:`fuse_algorithm32`."""
     name = "impedance" if ctrl.form == "regressor" else "impedance_mobility"
-    consts = {**_check_task(ctrl), **_impedance_consts(ctrl.imp), "theta": ctrl.theta}
+    consts = {**_check_task(ctrl), "theta": ctrl.theta}
     ctrl._fuse(ctrl.model, name, LIVE_IMP, consts)
 
 
 def fuse_algorithm31(ctrl: Any) -> None:
     """Bind ``ctrl`` (an :class:`~.impedance.Algorithm31`) to ``step_algorithm31`` (or, with
     ``fixed_theta``, ``step_algorithm31_fixed``); ValueError as :func:`fuse_algorithm32`."""
-    gains = {**_check_task(ctrl), **_impedance_consts(ctrl.imp)}
+    gains = _check_task(ctrl)
     gains.update(psi_c=ctrl.psi, Q_spr=ctrl.Q_spr, delta=ctrl.delta, margin=ctrl.margin)
     name = "algorithm31"
     if ctrl.fixed_theta is not None:
@@ -132,13 +132,13 @@ def step_impedance(
 ) -> np.ndarray:
     """One sample of Hogan's law on the fused step: torque (n,) N m; log and TIRT as
     :meth:`~.impedance.ConventionalImpedance.step`. ``F``: (m,) F_ext on the task rows (N)."""
-    args = (state.q, state.qd, desired.x, desired.xd, desired.xdd, F, *f.gains)
-    tau, x, _ = _call(ctrl, f, args)
+    tirt = ctrl.tirt
+    args = (state.q, state.qd, desired.x, desired.xd, desired.xdd, tirt.z, F, *f.gains)
+    tau, x, x_t, tirt.z, _ = _call(ctrl, f, args)
     log = ctrl.log
     log["x"].append(x)
-    log["x_t"].append(ctrl.tirt.at(desired, F).x)
+    log["x_t"].append(x_t)
     log["F_ext"].append(F)
-    ctrl.tirt.advance(F)
     return tau
 
 
@@ -149,19 +149,18 @@ def step_algorithm31(
     advance as :meth:`~.impedance.Algorithm31.step`. ``F``: (m,) F_ext on the task rows (N)."""
     if state.qdd is None:
         raise ValueError("qdd: Algorithm 3.1's update (3.19) needs the measured acceleration")
-    ref_t = ctrl.tirt.at(desired, F)
-    args = (state.q, state.qd, state.qdd, desired.x, desired.xd, desired.xdd, ref_t.x, ref_t.xd)
-    args = (*args, F, *f.gains, ctrl._th, *f.adapt)
-    tau, th, x, e, ed, gamma, _ = _call(ctrl, f, args)
+    tirt = ctrl.tirt
+    args = (state.q, state.qd, state.qdd, desired.x, desired.xd, desired.xdd, tirt.z, F)
+    args = (*args, *f.gains, ctrl._th, *f.adapt)
+    tau, th, x, x_t, e, ed, gamma, z, _ = _call(ctrl, f, args)
     log = ctrl.log
     log["x"].append(x)
-    log["x_t"].append(ref_t.x)
+    log["x_t"].append(x_t)
     log["F_ext"].append(F)
     log["e"].append(e)
     log["ed"].append(ed)
     log["gamma"].append(float(gamma[0]))
-    ctrl._th = th
-    ctrl.tirt.advance(F)
+    ctrl._th, tirt.z = th, z
     return tau
 
 
@@ -170,16 +169,15 @@ def step_algorithm32(
 ) -> np.ndarray:
     """One sample of Algorithm 3.2 on the fused step: torque (n,) N m; estimate, log, TIRT
     advance as :meth:`~.impedance.Algorithm32.step`. ``F``: (m,) F_ext on the task rows (N)."""
-    ref_t = ctrl.tirt.at(desired, F)
-    args = (state.q, state.qd, ref_t.x, ref_t.xd, ref_t.xdd, F, *f.gains, ctrl._th, *f.adapt)
-    tau, th, x, e, ed, s, _ = _call(ctrl, f, args)
+    tirt = ctrl.tirt
+    args = (state.q, state.qd, desired.x, desired.xd, desired.xdd, tirt.z, F, *f.gains)
+    tau, th, x, x_t, e, ed, s, z, _ = _call(ctrl, f, (*args, ctrl._th, *f.adapt))
     log = ctrl.log
     log["x"].append(x)
-    log["x_t"].append(ref_t.x)
+    log["x_t"].append(x_t)
     log["F_ext"].append(F)
     log["e"].append(e)
     log["ed"].append(ed)
     log["s"].append(s)
-    ctrl._th = th
-    ctrl.tirt.advance(F)
+    ctrl._th, tirt.z = th, z
     return tau

@@ -57,6 +57,16 @@ class TIRT:
         self._Phi, self._Gam = E[: 2 * m, : 2 * m], E[: 2 * m, 2 * m :]
         self.reset()
 
+    @property
+    def Phi(self) -> np.ndarray:
+        """(2m, 2m) the exact transition of ``[z; zd]`` over one sample (a copy)."""
+        return self._Phi.copy()
+
+    @property
+    def Gam(self) -> np.ndarray:
+        """(2m, m) the input matrix of the held reading F_hat over one sample (a copy)."""
+        return self._Gam.copy()
+
     def reset(self) -> None:
         self.z = np.zeros(2 * self.imp.m)
 
