@@ -224,11 +224,19 @@ class Robot:
         if has_theta:
             params[-1] = params[-1].replace(default=None)
         params.append(inspect.Parameter("out", inspect.Parameter.KEYWORD_ONLY, default=None))
-        call.__signature__ = inspect.Signature(params)  # type: ignore[attr-defined]
-        call.__doc__ = s.docstring
-        call.__name__ = s.key
-        call.__qualname__ = f"{type(self).__name__}.{s.key}"
-        return call
+        method: Any = call
+        if fast is not None and checked and hasattr(self._ext, "bind"):
+            # a C-level callable: the common call forms (every argument a ready float64
+            # vector, theta left out or by keyword) never run Python bytecode; any other
+            # call goes to `call` with the same arguments
+            method = self._ext.bind(s.key, theta0 if has_theta else None, call)
+        for f in {id(call): call, id(method): method}.values():
+            f.__signature__ = inspect.Signature(params)
+            f.__doc__ = s.docstring
+            f.__name__ = s.key
+            f.__qualname__ = f"{type(self).__name__}.{s.key}"
+            f.__module__ = __name__
+        return method
 
     def _non_finite(self, s: Signature, r: np.ndarray, args: tuple) -> ValueError:
         """The error for a non-finite output `r` of finite inputs `args` (the error path only)."""

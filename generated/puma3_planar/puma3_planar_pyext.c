@@ -3,25 +3,45 @@
  * Robot puma3_planar, spec sha256 8b8ef91297c99cd4205378c6de5eadf9a5a52cd2ce55a8a423e05d14f94c555e.
  * Regenerate: make generate ROBOT=<spec.yaml>  (or: regdyn generate <spec.yaml>)
  */
-/* CPython extension: one METH_FASTCALL function per generated function of robot puma3_planar.
- * A call returns None when an argument is not a ready float64 vector or when the output is not
- * finite, and the Python side then converts (or explains: names the argument, or the function
- * whose output overflowed) and calls again; the output array is created here. */
+/* CPython extension of robot puma3_planar: per generated function a METH_FASTCALL function of
+ * the module, and `bind(name, theta, fallback)`, which makes the C-level callable that
+ * regdyn.load installs as the Robot's method (vectorcall: the common call never runs Python
+ * bytecode).
+ *
+ * A call evaluates only when every argument is a ready float64 vector (exact ndarray, native
+ * byte order, 1-D of the right size, contiguous, aligned, finite): the function's nonzeros go
+ * into a private buffer whose structural zeros are never written, which is then copied into
+ * the fresh output while the copy checks that the output is finite. Anything else (lists,
+ * batches, wrong shapes, non-finite inputs or outputs, keywords other than theta) declines:
+ * the module functions return None, a bound callable calls its fallback (the runtime's
+ * converting path, which names the bad argument or the overflowing function).
+ *
+ * The output arrays are ordinary owning ndarrays whose data buffers come from a small
+ * per-function free list (a numpy memory handler: numpy returns a buffer there when the array
+ * is freed), which saves a malloc/free pair of 6 KB per call. The buffers and the free lists
+ * are only touched with the GIL held. */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 #define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION
 #include <numpy/arrayobject.h>
+#include <stddef.h>
 #include <stdint.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "puma3_planar_dynamics.h"
 
-/* fast-path argument: exact float64 ndarray in native byte order, 1-D of `size`, contiguous,
- * aligned, finite; anything else returns 0. The type number alone does not say the byte
- * order: '>f8' is NPY_DOUBLE too. */
+/* per-array memory handlers need numpy >= 1.22 headers; a build without the GIL gets none */
+#if NPY_FEATURE_VERSION >= NPY_1_22_API_VERSION && !defined(Py_GIL_DISABLED)
+#define RD_POOL 4
+#else
+#define RD_POOL 0
+#endif
+#define RD_MAX_IN 4
+
 /* 1 if all `size` doubles are finite (IEEE 754: inf and NaN have all exponent bits set, and
- * adding 1 to an all-ones exponent carries into the sign bit). An OR of integers vectorizes:
- * 80 ns for the 780 doubles of a PUMA 560 Y here, a running floating-point sum 420 ns. */
+ * adding 1 to an all-ones exponent carries into the sign bit). An OR of integers vectorizes
+ * and does not depend on the compiler's floating-point flags (-ffast-math cannot remove it). */
 static int rd_finite(const double* d, npy_intp size) {
   const uint64_t exp = 0x7ff0000000000000ULL, one = 0x0010000000000000ULL;
   uint64_t bad = 0, u;
@@ -33,6 +53,22 @@ static int rd_finite(const double* d, npy_intp size) {
   return !(bad & 0x8000000000000000ULL);
 }
 
+/* copies `size` doubles and returns rd_finite of them, in one pass */
+static int rd_copy_finite(double* restrict dst, const double* restrict src, npy_intp size) {
+  const uint64_t exp = 0x7ff0000000000000ULL, one = 0x0010000000000000ULL;
+  uint64_t bad = 0, u;
+  npy_intp i;
+  for (i = 0; i < size; ++i) {
+    memcpy(&u, src + i, sizeof u);
+    bad |= (u & exp) + one;
+    memcpy(dst + i, &u, sizeof u);
+  }
+  return !(bad & 0x8000000000000000ULL);
+}
+
+/* fast-path argument: exact float64 ndarray in native byte order, 1-D of `size`, contiguous,
+ * aligned, finite; anything else returns 0. The type number alone does not say the byte
+ * order: '>f8' is NPY_DOUBLE too. */
 static int rd_get(PyObject* o, npy_intp size, const double** p) {
   PyArrayObject* a;
   const double* d;
@@ -47,304 +83,507 @@ static int rd_get(PyObject* o, npy_intp size, const double** p) {
   return 1;
 }
 
-static PyObject* rd_Y(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
-  const double* p[3];
-  npy_intp dims[2] = { 3, 57 };
+/* ---- output buffers: a free list per function, behind a numpy memory handler ---- */
+typedef struct {
+  size_t bytes; /* the function's output size; other sizes (a resized array) are freed */
+  int count;
+  void* slot[RD_POOL > 0 ? RD_POOL : 1];
+} rd_pool;
+
+#if RD_POOL > 0
+static void* rd_h_malloc(void* ctx, size_t size) {
+  (void)ctx;
+  return malloc(size ? size : 1);
+}
+
+static void* rd_h_calloc(void* ctx, size_t nelem, size_t elsize) {
+  (void)ctx;
+  return calloc(nelem ? nelem : 1, elsize ? elsize : 1);
+}
+
+static void* rd_h_realloc(void* ctx, void* ptr, size_t size) {
+  (void)ctx;
+  return realloc(ptr, size ? size : 1);
+}
+
+static void rd_h_free(void* ctx, void* ptr, size_t size) {
+  rd_pool* pool = (rd_pool*)ctx;
+  if (ptr != NULL && size == pool->bytes && pool->count < RD_POOL) {
+    pool->slot[pool->count++] = ptr;
+  } else {
+    free(ptr);
+  }
+}
+#endif
+
+/* ---- the functions ---- */
+typedef struct {
+  const char* name;
+  const char* c_name;
+  int (*eval_nz)(const double* const* p, double* out);
+  int n_in;
+  int theta_last; /* the last input is theta (it has a default) */
+  npy_intp in_size[RD_MAX_IN];
+  int ndim;
+  npy_intp dims[2];
+  npy_intp strides[2]; /* column-major, in bytes */
+  npy_intp size;       /* doubles */
+  double* scratch;     /* zero where the output is structurally zero, always */
+  rd_pool pool;
+#if RD_POOL > 0
+  PyDataMem_Handler handler;
+#endif
+  PyObject* capsule; /* the handler, for numpy */
+} rd_info;
+
+static double rd_scratch_Y[171];
+
+static int rd_eval_Y(const double* const* p, double* out) {
+  return puma3_planar_Y_eval_nz(p[0], p[1], p[2], out);
+}
+
+static double rd_scratch_Y_sl[171];
+
+static int rd_eval_Y_sl(const double* const* p, double* out) {
+  return puma3_planar_Y_sl_eval_nz(p[0], p[1], p[2], p[3], out);
+}
+
+static double rd_scratch_W[171];
+
+static int rd_eval_W(const double* const* p, double* out) {
+  return puma3_planar_W_eval_nz(p[0], p[1], out);
+}
+
+static double rd_scratch_Y_base[51];
+
+static int rd_eval_Y_base(const double* const* p, double* out) {
+  return puma3_planar_Y_base_eval_nz(p[0], p[1], p[2], out);
+}
+
+static double rd_scratch_Y_k[141];
+
+static int rd_eval_Y_k(const double* const* p, double* out) {
+  return puma3_planar_Y_k_eval_nz(p[0], p[1], p[2], out);
+}
+
+static double rd_scratch_Y_u[30];
+
+static int rd_eval_Y_u(const double* const* p, double* out) {
+  return puma3_planar_Y_u_eval_nz(p[0], p[1], p[2], out);
+}
+
+static double rd_scratch_H[9];
+
+static int rd_eval_H(const double* const* p, double* out) {
+  return puma3_planar_H_eval_nz(p[0], p[1], out);
+}
+
+static double rd_scratch_C[9];
+
+static int rd_eval_C(const double* const* p, double* out) {
+  return puma3_planar_C_eval_nz(p[0], p[1], p[2], out);
+}
+
+static double rd_scratch_g[3];
+
+static int rd_eval_g(const double* const* p, double* out) {
+  return puma3_planar_g_eval_nz(p[0], p[1], out);
+}
+
+static double rd_scratch_tau[3];
+
+static int rd_eval_tau(const double* const* p, double* out) {
+  return puma3_planar_tau_eval_nz(p[0], p[1], p[2], p[3], out);
+}
+
+static double rd_scratch_qdd[3];
+
+static int rd_eval_qdd(const double* const* p, double* out) {
+  return puma3_planar_qdd_eval_nz(p[0], p[1], p[2], p[3], out);
+}
+
+static double rd_scratch_fk[16];
+
+static int rd_eval_fk(const double* const* p, double* out) {
+  return puma3_planar_fk_eval_nz(p[0], out);
+}
+
+static double rd_scratch_J[18];
+
+static int rd_eval_J(const double* const* p, double* out) {
+  return puma3_planar_J_eval_nz(p[0], out);
+}
+
+static double rd_scratch_Jdot[18];
+
+static int rd_eval_Jdot(const double* const* p, double* out) {
+  return puma3_planar_Jdot_eval_nz(p[0], p[1], out);
+}
+
+static double rd_scratch_Jdot_qd[6];
+
+static int rd_eval_Jdot_qd(const double* const* p, double* out) {
+  return puma3_planar_Jdot_qd_eval_nz(p[0], p[1], out);
+}
+
+#if RD_POOL > 0
+#define RD_HANDLER(fn) , { "regdyn_puma3_planar_" fn, 1, { NULL, rd_h_malloc, rd_h_calloc, rd_h_realloc, rd_h_free } }
+#else
+#define RD_HANDLER(fn)
+#endif
+
+static rd_info rd_table[15] = {
+  { "Y", "puma3_planar_Y", rd_eval_Y, 3, 0,
+    { 3, 3, 3 },
+    2, { 3, 57 }, { 8, 24 }, 171,
+    rd_scratch_Y, { 1368, 0, { NULL } } RD_HANDLER("Y"), NULL },
+  { "Y_sl", "puma3_planar_Y_sl", rd_eval_Y_sl, 4, 0,
+    { 3, 3, 3, 3 },
+    2, { 3, 57 }, { 8, 24 }, 171,
+    rd_scratch_Y_sl, { 1368, 0, { NULL } } RD_HANDLER("Y_sl"), NULL },
+  { "W", "puma3_planar_W", rd_eval_W, 2, 0,
+    { 3, 3 },
+    2, { 3, 57 }, { 8, 24 }, 171,
+    rd_scratch_W, { 1368, 0, { NULL } } RD_HANDLER("W"), NULL },
+  { "Y_base", "puma3_planar_Y_base", rd_eval_Y_base, 3, 0,
+    { 3, 3, 3 },
+    2, { 3, 17 }, { 8, 24 }, 51,
+    rd_scratch_Y_base, { 408, 0, { NULL } } RD_HANDLER("Y_base"), NULL },
+  { "Y_k", "puma3_planar_Y_k", rd_eval_Y_k, 3, 0,
+    { 3, 3, 3 },
+    2, { 3, 47 }, { 8, 24 }, 141,
+    rd_scratch_Y_k, { 1128, 0, { NULL } } RD_HANDLER("Y_k"), NULL },
+  { "Y_u", "puma3_planar_Y_u", rd_eval_Y_u, 3, 0,
+    { 3, 3, 3 },
+    2, { 3, 10 }, { 8, 24 }, 30,
+    rd_scratch_Y_u, { 240, 0, { NULL } } RD_HANDLER("Y_u"), NULL },
+  { "H", "puma3_planar_H", rd_eval_H, 2, 1,
+    { 3, 57 },
+    2, { 3, 3 }, { 8, 24 }, 9,
+    rd_scratch_H, { 72, 0, { NULL } } RD_HANDLER("H"), NULL },
+  { "C", "puma3_planar_C", rd_eval_C, 3, 1,
+    { 3, 3, 57 },
+    2, { 3, 3 }, { 8, 24 }, 9,
+    rd_scratch_C, { 72, 0, { NULL } } RD_HANDLER("C"), NULL },
+  { "g", "puma3_planar_g", rd_eval_g, 2, 1,
+    { 3, 57 },
+    1, { 3, 1 }, { 8, 24 }, 3,
+    rd_scratch_g, { 24, 0, { NULL } } RD_HANDLER("g"), NULL },
+  { "tau", "puma3_planar_tau", rd_eval_tau, 4, 1,
+    { 3, 3, 3, 57 },
+    1, { 3, 1 }, { 8, 24 }, 3,
+    rd_scratch_tau, { 24, 0, { NULL } } RD_HANDLER("tau"), NULL },
+  { "qdd", "puma3_planar_qdd", rd_eval_qdd, 4, 1,
+    { 3, 3, 3, 57 },
+    1, { 3, 1 }, { 8, 24 }, 3,
+    rd_scratch_qdd, { 24, 0, { NULL } } RD_HANDLER("qdd"), NULL },
+  { "fk", "puma3_planar_fk", rd_eval_fk, 1, 0,
+    { 3 },
+    2, { 4, 4 }, { 8, 32 }, 16,
+    rd_scratch_fk, { 128, 0, { NULL } } RD_HANDLER("fk"), NULL },
+  { "J", "puma3_planar_J", rd_eval_J, 1, 0,
+    { 3 },
+    2, { 6, 3 }, { 8, 48 }, 18,
+    rd_scratch_J, { 144, 0, { NULL } } RD_HANDLER("J"), NULL },
+  { "Jdot", "puma3_planar_Jdot", rd_eval_Jdot, 2, 0,
+    { 3, 3 },
+    2, { 6, 3 }, { 8, 48 }, 18,
+    rd_scratch_Jdot, { 144, 0, { NULL } } RD_HANDLER("Jdot"), NULL },
+  { "Jdot_qd", "puma3_planar_Jdot_qd", rd_eval_Jdot_qd, 2, 0,
+    { 3, 3 },
+    1, { 6, 1 }, { 8, 48 }, 6,
+    rd_scratch_Jdot_qd, { 48, 0, { NULL } } RD_HANDLER("Jdot_qd"), NULL }
+};
+
+static PyArray_Descr* rd_f8;
+
+/* a fresh owning (rows,) or column-major (rows, cols) float64 array, data from the pool */
+static PyObject* rd_new(rd_info* f) {
   PyObject* res;
-  (void)self;
-  if (nargs != 3 || !rd_get(args[0], 3, &p[0]) || !rd_get(args[1], 3, &p[1]) || !rd_get(args[2], 3, &p[2])) Py_RETURN_NONE;
-  res = PyArray_New(&PyArray_Type, 2, dims, NPY_DOUBLE, NULL, NULL, 0, 1, NULL);
-  if (res == NULL) return NULL;
-  if (puma3_planar_Y_eval(p[0], p[1], p[2], (double*)PyArray_DATA((PyArrayObject*)res))) {
-    Py_DECREF(res);
-    PyErr_SetString(PyExc_RuntimeError, "puma3_planar_Y: evaluation failed");
+#if RD_POOL > 0
+  void* data = f->pool.count ? f->pool.slot[--f->pool.count] : malloc(f->pool.bytes ? f->pool.bytes : 1);
+  if (data == NULL) return PyErr_NoMemory();
+  Py_INCREF(rd_f8); /* stolen */
+  res = PyArray_NewFromDescr(&PyArray_Type, rd_f8, f->ndim, f->dims, f->strides, data,
+                             NPY_ARRAY_WRITEABLE, NULL);
+  if (res == NULL) {
+    free(data);
     return NULL;
   }
-  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)res), 171)) {
+  /* numpy frees the data through the handler (into the pool) when the array goes */
+  PyArray_ENABLEFLAGS((PyArrayObject*)res, NPY_ARRAY_OWNDATA);
+  Py_INCREF(f->capsule);
+  ((PyArrayObject_fields*)res)->mem_handler = f->capsule;
+#else
+  res = PyArray_New(&PyArray_Type, f->ndim, f->dims, NPY_DOUBLE, NULL, NULL, 0, 1, NULL);
+#endif
+  return res;
+}
+
+/* evaluates f at the checked inputs p: the output, None if it is not finite, NULL on error */
+static PyObject* rd_run(rd_info* f, const double* const* p) {
+  PyObject* res;
+  if (f->eval_nz(p, f->scratch)) {
+    PyErr_Format(PyExc_RuntimeError, "%s: evaluation failed", f->c_name);
+    return NULL;
+  }
+  res = rd_new(f);
+  if (res == NULL) return NULL;
+  if (!rd_copy_finite((double*)PyArray_DATA((PyArrayObject*)res), f->scratch, f->size)) {
     Py_DECREF(res); /* finite inputs, non-finite output: the Python side says which and where */
     Py_RETURN_NONE;
   }
   return res;
+}
+
+/* 1 and the data pointers if all `args` are ready inputs of f (theta: `theta` when given
+ * NULL or None); else 0 */
+static int rd_ready(const rd_info* f, PyObject* const* args, Py_ssize_t nargs, PyObject* theta,
+                    const double** p) {
+  Py_ssize_t i;
+  if (nargs != f->n_in) return 0;
+  for (i = 0; i < nargs; ++i) {
+    PyObject* a = args[i];
+    if (i == nargs - 1 && f->theta_last && theta != NULL && (a == NULL || a == Py_None)) {
+      a = theta;
+    }
+    if (a == NULL || !rd_get(a, f->in_size[i], &p[i])) return 0;
+  }
+  return 1;
+}
+
+static PyObject* rd_Y(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
+  const double* p[RD_MAX_IN];
+  (void)self;
+  if (!rd_ready(&rd_table[0], args, nargs, NULL, p)) Py_RETURN_NONE;
+  return rd_run(&rd_table[0], p);
 }
 
 static PyObject* rd_Y_sl(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
-  const double* p[4];
-  npy_intp dims[2] = { 3, 57 };
-  PyObject* res;
+  const double* p[RD_MAX_IN];
   (void)self;
-  if (nargs != 4 || !rd_get(args[0], 3, &p[0]) || !rd_get(args[1], 3, &p[1]) || !rd_get(args[2], 3, &p[2]) || !rd_get(args[3], 3, &p[3])) Py_RETURN_NONE;
-  res = PyArray_New(&PyArray_Type, 2, dims, NPY_DOUBLE, NULL, NULL, 0, 1, NULL);
-  if (res == NULL) return NULL;
-  if (puma3_planar_Y_sl_eval(p[0], p[1], p[2], p[3], (double*)PyArray_DATA((PyArrayObject*)res))) {
-    Py_DECREF(res);
-    PyErr_SetString(PyExc_RuntimeError, "puma3_planar_Y_sl: evaluation failed");
-    return NULL;
-  }
-  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)res), 171)) {
-    Py_DECREF(res); /* finite inputs, non-finite output: the Python side says which and where */
-    Py_RETURN_NONE;
-  }
-  return res;
+  if (!rd_ready(&rd_table[1], args, nargs, NULL, p)) Py_RETURN_NONE;
+  return rd_run(&rd_table[1], p);
 }
 
 static PyObject* rd_W(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
-  const double* p[2];
-  npy_intp dims[2] = { 3, 57 };
-  PyObject* res;
+  const double* p[RD_MAX_IN];
   (void)self;
-  if (nargs != 2 || !rd_get(args[0], 3, &p[0]) || !rd_get(args[1], 3, &p[1])) Py_RETURN_NONE;
-  res = PyArray_New(&PyArray_Type, 2, dims, NPY_DOUBLE, NULL, NULL, 0, 1, NULL);
-  if (res == NULL) return NULL;
-  if (puma3_planar_W_eval(p[0], p[1], (double*)PyArray_DATA((PyArrayObject*)res))) {
-    Py_DECREF(res);
-    PyErr_SetString(PyExc_RuntimeError, "puma3_planar_W: evaluation failed");
-    return NULL;
-  }
-  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)res), 171)) {
-    Py_DECREF(res); /* finite inputs, non-finite output: the Python side says which and where */
-    Py_RETURN_NONE;
-  }
-  return res;
+  if (!rd_ready(&rd_table[2], args, nargs, NULL, p)) Py_RETURN_NONE;
+  return rd_run(&rd_table[2], p);
 }
 
 static PyObject* rd_Y_base(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
-  const double* p[3];
-  npy_intp dims[2] = { 3, 17 };
-  PyObject* res;
+  const double* p[RD_MAX_IN];
   (void)self;
-  if (nargs != 3 || !rd_get(args[0], 3, &p[0]) || !rd_get(args[1], 3, &p[1]) || !rd_get(args[2], 3, &p[2])) Py_RETURN_NONE;
-  res = PyArray_New(&PyArray_Type, 2, dims, NPY_DOUBLE, NULL, NULL, 0, 1, NULL);
-  if (res == NULL) return NULL;
-  if (puma3_planar_Y_base_eval(p[0], p[1], p[2], (double*)PyArray_DATA((PyArrayObject*)res))) {
-    Py_DECREF(res);
-    PyErr_SetString(PyExc_RuntimeError, "puma3_planar_Y_base: evaluation failed");
-    return NULL;
-  }
-  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)res), 51)) {
-    Py_DECREF(res); /* finite inputs, non-finite output: the Python side says which and where */
-    Py_RETURN_NONE;
-  }
-  return res;
+  if (!rd_ready(&rd_table[3], args, nargs, NULL, p)) Py_RETURN_NONE;
+  return rd_run(&rd_table[3], p);
 }
 
 static PyObject* rd_Y_k(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
-  const double* p[3];
-  npy_intp dims[2] = { 3, 47 };
-  PyObject* res;
+  const double* p[RD_MAX_IN];
   (void)self;
-  if (nargs != 3 || !rd_get(args[0], 3, &p[0]) || !rd_get(args[1], 3, &p[1]) || !rd_get(args[2], 3, &p[2])) Py_RETURN_NONE;
-  res = PyArray_New(&PyArray_Type, 2, dims, NPY_DOUBLE, NULL, NULL, 0, 1, NULL);
-  if (res == NULL) return NULL;
-  if (puma3_planar_Y_k_eval(p[0], p[1], p[2], (double*)PyArray_DATA((PyArrayObject*)res))) {
-    Py_DECREF(res);
-    PyErr_SetString(PyExc_RuntimeError, "puma3_planar_Y_k: evaluation failed");
-    return NULL;
-  }
-  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)res), 141)) {
-    Py_DECREF(res); /* finite inputs, non-finite output: the Python side says which and where */
-    Py_RETURN_NONE;
-  }
-  return res;
+  if (!rd_ready(&rd_table[4], args, nargs, NULL, p)) Py_RETURN_NONE;
+  return rd_run(&rd_table[4], p);
 }
 
 static PyObject* rd_Y_u(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
-  const double* p[3];
-  npy_intp dims[2] = { 3, 10 };
-  PyObject* res;
+  const double* p[RD_MAX_IN];
   (void)self;
-  if (nargs != 3 || !rd_get(args[0], 3, &p[0]) || !rd_get(args[1], 3, &p[1]) || !rd_get(args[2], 3, &p[2])) Py_RETURN_NONE;
-  res = PyArray_New(&PyArray_Type, 2, dims, NPY_DOUBLE, NULL, NULL, 0, 1, NULL);
-  if (res == NULL) return NULL;
-  if (puma3_planar_Y_u_eval(p[0], p[1], p[2], (double*)PyArray_DATA((PyArrayObject*)res))) {
-    Py_DECREF(res);
-    PyErr_SetString(PyExc_RuntimeError, "puma3_planar_Y_u: evaluation failed");
-    return NULL;
-  }
-  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)res), 30)) {
-    Py_DECREF(res); /* finite inputs, non-finite output: the Python side says which and where */
-    Py_RETURN_NONE;
-  }
-  return res;
+  if (!rd_ready(&rd_table[5], args, nargs, NULL, p)) Py_RETURN_NONE;
+  return rd_run(&rd_table[5], p);
 }
 
 static PyObject* rd_H(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
-  const double* p[2];
-  npy_intp dims[2] = { 3, 3 };
-  PyObject* res;
+  const double* p[RD_MAX_IN];
   (void)self;
-  if (nargs != 2 || !rd_get(args[0], 3, &p[0]) || !rd_get(args[1], 57, &p[1])) Py_RETURN_NONE;
-  res = PyArray_New(&PyArray_Type, 2, dims, NPY_DOUBLE, NULL, NULL, 0, 1, NULL);
-  if (res == NULL) return NULL;
-  if (puma3_planar_H_eval(p[0], p[1], (double*)PyArray_DATA((PyArrayObject*)res))) {
-    Py_DECREF(res);
-    PyErr_SetString(PyExc_RuntimeError, "puma3_planar_H: evaluation failed");
-    return NULL;
-  }
-  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)res), 9)) {
-    Py_DECREF(res); /* finite inputs, non-finite output: the Python side says which and where */
-    Py_RETURN_NONE;
-  }
-  return res;
+  if (!rd_ready(&rd_table[6], args, nargs, NULL, p)) Py_RETURN_NONE;
+  return rd_run(&rd_table[6], p);
 }
 
 static PyObject* rd_C(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
-  const double* p[3];
-  npy_intp dims[2] = { 3, 3 };
-  PyObject* res;
+  const double* p[RD_MAX_IN];
   (void)self;
-  if (nargs != 3 || !rd_get(args[0], 3, &p[0]) || !rd_get(args[1], 3, &p[1]) || !rd_get(args[2], 57, &p[2])) Py_RETURN_NONE;
-  res = PyArray_New(&PyArray_Type, 2, dims, NPY_DOUBLE, NULL, NULL, 0, 1, NULL);
-  if (res == NULL) return NULL;
-  if (puma3_planar_C_eval(p[0], p[1], p[2], (double*)PyArray_DATA((PyArrayObject*)res))) {
-    Py_DECREF(res);
-    PyErr_SetString(PyExc_RuntimeError, "puma3_planar_C: evaluation failed");
-    return NULL;
-  }
-  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)res), 9)) {
-    Py_DECREF(res); /* finite inputs, non-finite output: the Python side says which and where */
-    Py_RETURN_NONE;
-  }
-  return res;
+  if (!rd_ready(&rd_table[7], args, nargs, NULL, p)) Py_RETURN_NONE;
+  return rd_run(&rd_table[7], p);
 }
 
 static PyObject* rd_g(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
-  const double* p[2];
-  npy_intp dims[1] = { 3 };
-  PyObject* res;
+  const double* p[RD_MAX_IN];
   (void)self;
-  if (nargs != 2 || !rd_get(args[0], 3, &p[0]) || !rd_get(args[1], 57, &p[1])) Py_RETURN_NONE;
-  res = PyArray_New(&PyArray_Type, 1, dims, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
-  if (res == NULL) return NULL;
-  if (puma3_planar_g_eval(p[0], p[1], (double*)PyArray_DATA((PyArrayObject*)res))) {
-    Py_DECREF(res);
-    PyErr_SetString(PyExc_RuntimeError, "puma3_planar_g: evaluation failed");
-    return NULL;
-  }
-  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)res), 3)) {
-    Py_DECREF(res); /* finite inputs, non-finite output: the Python side says which and where */
-    Py_RETURN_NONE;
-  }
-  return res;
+  if (!rd_ready(&rd_table[8], args, nargs, NULL, p)) Py_RETURN_NONE;
+  return rd_run(&rd_table[8], p);
 }
 
 static PyObject* rd_tau(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
-  const double* p[4];
-  npy_intp dims[1] = { 3 };
-  PyObject* res;
+  const double* p[RD_MAX_IN];
   (void)self;
-  if (nargs != 4 || !rd_get(args[0], 3, &p[0]) || !rd_get(args[1], 3, &p[1]) || !rd_get(args[2], 3, &p[2]) || !rd_get(args[3], 57, &p[3])) Py_RETURN_NONE;
-  res = PyArray_New(&PyArray_Type, 1, dims, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
-  if (res == NULL) return NULL;
-  if (puma3_planar_tau_eval(p[0], p[1], p[2], p[3], (double*)PyArray_DATA((PyArrayObject*)res))) {
-    Py_DECREF(res);
-    PyErr_SetString(PyExc_RuntimeError, "puma3_planar_tau: evaluation failed");
-    return NULL;
-  }
-  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)res), 3)) {
-    Py_DECREF(res); /* finite inputs, non-finite output: the Python side says which and where */
-    Py_RETURN_NONE;
-  }
-  return res;
+  if (!rd_ready(&rd_table[9], args, nargs, NULL, p)) Py_RETURN_NONE;
+  return rd_run(&rd_table[9], p);
 }
 
 static PyObject* rd_qdd(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
-  const double* p[4];
-  npy_intp dims[1] = { 3 };
-  PyObject* res;
+  const double* p[RD_MAX_IN];
   (void)self;
-  if (nargs != 4 || !rd_get(args[0], 3, &p[0]) || !rd_get(args[1], 3, &p[1]) || !rd_get(args[2], 3, &p[2]) || !rd_get(args[3], 57, &p[3])) Py_RETURN_NONE;
-  res = PyArray_New(&PyArray_Type, 1, dims, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
-  if (res == NULL) return NULL;
-  if (puma3_planar_qdd_eval(p[0], p[1], p[2], p[3], (double*)PyArray_DATA((PyArrayObject*)res))) {
-    Py_DECREF(res);
-    PyErr_SetString(PyExc_RuntimeError, "puma3_planar_qdd: evaluation failed");
-    return NULL;
-  }
-  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)res), 3)) {
-    Py_DECREF(res); /* finite inputs, non-finite output: the Python side says which and where */
-    Py_RETURN_NONE;
-  }
-  return res;
+  if (!rd_ready(&rd_table[10], args, nargs, NULL, p)) Py_RETURN_NONE;
+  return rd_run(&rd_table[10], p);
 }
 
 static PyObject* rd_fk(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
-  const double* p[1];
-  npy_intp dims[2] = { 4, 4 };
-  PyObject* res;
+  const double* p[RD_MAX_IN];
   (void)self;
-  if (nargs != 1 || !rd_get(args[0], 3, &p[0])) Py_RETURN_NONE;
-  res = PyArray_New(&PyArray_Type, 2, dims, NPY_DOUBLE, NULL, NULL, 0, 1, NULL);
-  if (res == NULL) return NULL;
-  if (puma3_planar_fk_eval(p[0], (double*)PyArray_DATA((PyArrayObject*)res))) {
-    Py_DECREF(res);
-    PyErr_SetString(PyExc_RuntimeError, "puma3_planar_fk: evaluation failed");
-    return NULL;
-  }
-  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)res), 16)) {
-    Py_DECREF(res); /* finite inputs, non-finite output: the Python side says which and where */
-    Py_RETURN_NONE;
-  }
-  return res;
+  if (!rd_ready(&rd_table[11], args, nargs, NULL, p)) Py_RETURN_NONE;
+  return rd_run(&rd_table[11], p);
 }
 
 static PyObject* rd_J(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
-  const double* p[1];
-  npy_intp dims[2] = { 6, 3 };
-  PyObject* res;
+  const double* p[RD_MAX_IN];
   (void)self;
-  if (nargs != 1 || !rd_get(args[0], 3, &p[0])) Py_RETURN_NONE;
-  res = PyArray_New(&PyArray_Type, 2, dims, NPY_DOUBLE, NULL, NULL, 0, 1, NULL);
-  if (res == NULL) return NULL;
-  if (puma3_planar_J_eval(p[0], (double*)PyArray_DATA((PyArrayObject*)res))) {
-    Py_DECREF(res);
-    PyErr_SetString(PyExc_RuntimeError, "puma3_planar_J: evaluation failed");
-    return NULL;
-  }
-  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)res), 18)) {
-    Py_DECREF(res); /* finite inputs, non-finite output: the Python side says which and where */
-    Py_RETURN_NONE;
-  }
-  return res;
+  if (!rd_ready(&rd_table[12], args, nargs, NULL, p)) Py_RETURN_NONE;
+  return rd_run(&rd_table[12], p);
 }
 
 static PyObject* rd_Jdot(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
-  const double* p[2];
-  npy_intp dims[2] = { 6, 3 };
-  PyObject* res;
+  const double* p[RD_MAX_IN];
   (void)self;
-  if (nargs != 2 || !rd_get(args[0], 3, &p[0]) || !rd_get(args[1], 3, &p[1])) Py_RETURN_NONE;
-  res = PyArray_New(&PyArray_Type, 2, dims, NPY_DOUBLE, NULL, NULL, 0, 1, NULL);
-  if (res == NULL) return NULL;
-  if (puma3_planar_Jdot_eval(p[0], p[1], (double*)PyArray_DATA((PyArrayObject*)res))) {
-    Py_DECREF(res);
-    PyErr_SetString(PyExc_RuntimeError, "puma3_planar_Jdot: evaluation failed");
-    return NULL;
-  }
-  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)res), 18)) {
-    Py_DECREF(res); /* finite inputs, non-finite output: the Python side says which and where */
-    Py_RETURN_NONE;
-  }
-  return res;
+  if (!rd_ready(&rd_table[13], args, nargs, NULL, p)) Py_RETURN_NONE;
+  return rd_run(&rd_table[13], p);
 }
 
 static PyObject* rd_Jdot_qd(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
-  const double* p[2];
-  npy_intp dims[1] = { 6 };
-  PyObject* res;
+  const double* p[RD_MAX_IN];
   (void)self;
-  if (nargs != 2 || !rd_get(args[0], 3, &p[0]) || !rd_get(args[1], 3, &p[1])) Py_RETURN_NONE;
-  res = PyArray_New(&PyArray_Type, 1, dims, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
-  if (res == NULL) return NULL;
-  if (puma3_planar_Jdot_qd_eval(p[0], p[1], (double*)PyArray_DATA((PyArrayObject*)res))) {
+  if (!rd_ready(&rd_table[14], args, nargs, NULL, p)) Py_RETURN_NONE;
+  return rd_run(&rd_table[14], p);
+}
+
+/* ---- the bound callable: robot.<fn>(...) ---- */
+typedef struct {
+  PyObject_HEAD
+  vectorcallfunc vectorcall;
+  rd_info* info;
+  PyObject* theta;    /* the default theta (a ready array), or NULL */
+  PyObject* fallback; /* called with the same arguments whenever the fast path declines */
+  PyObject* dict;     /* __doc__, __name__, __qualname__, __signature__, ... */
+} rd_function;
+
+static PyObject* rd_function_call(PyObject* self, PyObject* const* args, size_t nargsf,
+                                  PyObject* kwnames) {
+  rd_function* fn = (rd_function*)self;
+  rd_info* f = fn->info;
+  Py_ssize_t nargs = PyVectorcall_NARGS(nargsf);
+  const double* p[RD_MAX_IN];
+  PyObject* a[RD_MAX_IN];
+  PyObject* const* use = args;
+  Py_ssize_t i, n = nargs;
+  int ok;
+  if (fn->theta != NULL && nargs == f->n_in - 1) {
+    /* theta left out, or given as the one keyword */
+    if (kwnames != NULL && !(PyTuple_GET_SIZE(kwnames) == 1
+                             && PyUnicode_CompareWithASCIIString(PyTuple_GET_ITEM(kwnames, 0),
+                                                                 "theta") == 0)) {
+      goto fallback;
+    }
+    for (i = 0; i < nargs; ++i) a[i] = args[i];
+    a[nargs] = kwnames != NULL ? args[nargs] : NULL;
+    use = a;
+    n = nargs + 1;
+  } else if (kwnames != NULL) {
+    goto fallback;
+  }
+  ok = rd_ready(f, use, n, fn->theta, p);
+  if (ok) {
+    PyObject* res = rd_run(f, p);
+    if (res != Py_None) return res; /* the output, or NULL with the error set */
     Py_DECREF(res);
-    PyErr_SetString(PyExc_RuntimeError, "puma3_planar_Jdot_qd: evaluation failed");
+  }
+fallback:
+  return PyObject_Vectorcall(fn->fallback, args, nargsf, kwnames);
+}
+
+static int rd_function_traverse(PyObject* self, visitproc visit, void* arg) {
+  rd_function* fn = (rd_function*)self;
+  Py_VISIT(fn->theta);
+  Py_VISIT(fn->fallback);
+  Py_VISIT(fn->dict);
+  return 0;
+}
+
+static int rd_function_clear(PyObject* self) {
+  rd_function* fn = (rd_function*)self;
+  Py_CLEAR(fn->theta);
+  Py_CLEAR(fn->fallback);
+  Py_CLEAR(fn->dict);
+  return 0;
+}
+
+static void rd_function_dealloc(PyObject* self) {
+  PyObject_GC_UnTrack(self);
+  rd_function_clear(self);
+  PyObject_GC_Del(self);
+}
+
+static PyObject* rd_function_repr(PyObject* self) {
+  return PyUnicode_FromFormat("<generated function puma3_planar.%s>", ((rd_function*)self)->info->name);
+}
+
+static PyTypeObject rd_function_type = {
+  PyVarObject_HEAD_INIT(NULL, 0)
+  .tp_name = "_regdyn_puma3_planar.function",
+  .tp_basicsize = sizeof(rd_function),
+  .tp_dealloc = rd_function_dealloc,
+  .tp_vectorcall_offset = offsetof(rd_function, vectorcall),
+  .tp_repr = rd_function_repr,
+  .tp_call = PyVectorcall_Call,
+  .tp_flags = Py_TPFLAGS_DEFAULT | Py_TPFLAGS_HAVE_GC | Py_TPFLAGS_HAVE_VECTORCALL,
+  .tp_doc = "a generated function of puma3_planar (see its __doc__)",
+  .tp_traverse = rd_function_traverse,
+  .tp_clear = rd_function_clear,
+  .tp_dictoffset = offsetof(rd_function, dict),
+};
+
+/* bind(name, theta, fallback): the callable of function `name`; `theta` (the default of a
+ * function whose last input is theta: a ready float64 array, or None) */
+static PyObject* rd_bind(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
+  const char* name;
+  rd_function* fn;
+  size_t k;
+  const double* check;
+  (void)self;
+  if (nargs != 3) {
+    PyErr_SetString(PyExc_TypeError, "bind(name, theta, fallback): 3 arguments");
     return NULL;
   }
-  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)res), 6)) {
-    Py_DECREF(res); /* finite inputs, non-finite output: the Python side says which and where */
-    Py_RETURN_NONE;
+  name = PyUnicode_AsUTF8(args[0]);
+  if (name == NULL) return NULL;
+  for (k = 0; k < sizeof rd_table / sizeof rd_table[0]; ++k) {
+    if (strcmp(rd_table[k].name, name) == 0) break;
   }
-  return res;
+  if (k == sizeof rd_table / sizeof rd_table[0]) {
+    PyErr_Format(PyExc_KeyError, "no generated function %s", name);
+    return NULL;
+  }
+  if (!PyCallable_Check(args[2])) {
+    PyErr_SetString(PyExc_TypeError, "bind: fallback is not callable");
+    return NULL;
+  }
+  if (args[1] != Py_None
+      && (!rd_table[k].theta_last
+          || !rd_get(args[1], rd_table[k].in_size[rd_table[k].n_in - 1], &check))) {
+    PyErr_Format(PyExc_ValueError, "bind: %s: theta is not a ready default", name);
+    return NULL;
+  }
+  fn = PyObject_GC_New(rd_function, &rd_function_type);
+  if (fn == NULL) return NULL;
+  fn->vectorcall = rd_function_call;
+  fn->info = &rd_table[k];
+  fn->theta = args[1] != Py_None ? args[1] : NULL;
+  Py_XINCREF(fn->theta);
+  fn->fallback = args[2];
+  Py_INCREF(fn->fallback);
+  fn->dict = NULL;
+  PyObject_GC_Track((PyObject*)fn);
+  return (PyObject*)fn;
 }
 
 static PyMethodDef rd_methods[] = {
@@ -363,6 +602,8 @@ static PyMethodDef rd_methods[] = {
   {"J", (PyCFunction)(void (*)(void))rd_J, METH_FASTCALL, "puma3_planar_J"},
   {"Jdot", (PyCFunction)(void (*)(void))rd_Jdot, METH_FASTCALL, "puma3_planar_Jdot"},
   {"Jdot_qd", (PyCFunction)(void (*)(void))rd_Jdot_qd, METH_FASTCALL, "puma3_planar_Jdot_qd"},
+  {"bind", (PyCFunction)(void (*)(void))rd_bind, METH_FASTCALL,
+   "bind(name, theta, fallback): the C-level callable of a generated function"},
   {NULL, NULL, 0, NULL}
 };
 
@@ -373,7 +614,17 @@ static struct PyModuleDef rd_module = {
 
 PyMODINIT_FUNC PyInit__regdyn_puma3_planar(void) {
   PyObject* m;
+  size_t k;
   import_array();
+  rd_f8 = PyArray_DescrFromType(NPY_DOUBLE);
+  if (rd_f8 == NULL || PyType_Ready(&rd_function_type) < 0) return NULL;
+  for (k = 0; k < sizeof rd_table / sizeof rd_table[0]; ++k) {
+#if RD_POOL > 0
+    rd_table[k].handler.allocator.ctx = &rd_table[k].pool;
+    rd_table[k].capsule = PyCapsule_New(&rd_table[k].handler, "mem_handler", NULL);
+    if (rd_table[k].capsule == NULL) return NULL;
+#endif
+  }
   m = PyModule_Create(&rd_module);
   /* tells the runtime that this extension returns only finite outputs (older ones did not) */
   if (m != NULL && PyModule_AddIntConstant(m, "checks_outputs", 1) < 0) {
