@@ -53,17 +53,32 @@ static int rd_finite(const double* d, npy_intp size) {
   return !(bad & 0x8000000000000000ULL);
 }
 
-/* copies `size` doubles and returns rd_finite of them, in one pass */
+/* copies `size` doubles and returns rd_finite of them, in one pass. x * 0 is +-0 for a finite
+ * x and NaN for inf or NaN, and a sum stays NaN once it is: one multiply-add per element into
+ * 32 independent sums (8 vectors of 4; about 0.06 us for the 780 doubles of a PUMA 560 Y
+ * against 0.08 us for the integer test, bound by the stores). A compiler that may assume
+ * finite values (-ffinite-math-only, -ffast-math) could fold it away: then the integer test. */
 static int rd_copy_finite(double* restrict dst, const double* restrict src, npy_intp size) {
-  const uint64_t exp = 0x7ff0000000000000ULL, one = 0x0010000000000000ULL;
-  uint64_t bad = 0, u;
+#if defined(__FINITE_MATH_ONLY__) && __FINITE_MATH_ONLY__
+  memcpy(dst, src, (size_t)size * sizeof(double));
+  return rd_finite(dst, size);
+#else
+  double acc[32] = {0.0};
   npy_intp i;
-  for (i = 0; i < size; ++i) {
-    memcpy(&u, src + i, sizeof u);
-    bad |= (u & exp) + one;
-    memcpy(dst + i, &u, sizeof u);
+  int j;
+  for (i = 0; i + 32 <= size; i += 32) {
+    for (j = 0; j < 32; ++j) {
+      acc[j] += src[i + j] * 0.0;
+      dst[i + j] = src[i + j];
+    }
   }
-  return !(bad & 0x8000000000000000ULL);
+  for (; i < size; ++i) {
+    acc[0] += src[i] * 0.0;
+    dst[i] = src[i];
+  }
+  for (j = 1; j < 32; ++j) acc[0] += acc[j];
+  return acc[0] == acc[0];
+#endif
 }
 
 /* fast-path argument: exact float64 ndarray in native byte order, 1-D of `size`, contiguous,
@@ -125,8 +140,7 @@ typedef struct {
   int theta_last; /* the last input is theta (it has a default) */
   npy_intp in_size[RD_MAX_IN];
   int ndim;
-  npy_intp dims[2];
-  npy_intp strides[2]; /* column-major, in bytes */
+  npy_intp dims[2];    /* column-major */
   npy_intp size;       /* doubles */
   double* scratch;     /* zero where the output is structurally zero, always */
   rd_pool pool;
@@ -235,63 +249,63 @@ static int rd_eval_Jdot_qd(const double* const* p, double* out) {
 static rd_info rd_table[15] = {
   { "Y", "planar2_pointmass_Y", rd_eval_Y, 3, 0,
     { 2, 2, 2 },
-    2, { 2, 38 }, { 8, 16 }, 76,
+    2, { 2, 38 }, 76,
     rd_scratch_Y, { 608, 0, { NULL } } RD_HANDLER("Y"), NULL },
   { "Y_sl", "planar2_pointmass_Y_sl", rd_eval_Y_sl, 4, 0,
     { 2, 2, 2, 2 },
-    2, { 2, 38 }, { 8, 16 }, 76,
+    2, { 2, 38 }, 76,
     rd_scratch_Y_sl, { 608, 0, { NULL } } RD_HANDLER("Y_sl"), NULL },
   { "W", "planar2_pointmass_W", rd_eval_W, 2, 0,
     { 2, 2 },
-    2, { 2, 38 }, { 8, 16 }, 76,
+    2, { 2, 38 }, 76,
     rd_scratch_W, { 608, 0, { NULL } } RD_HANDLER("W"), NULL },
   { "Y_base", "planar2_pointmass_Y_base", rd_eval_Y_base, 3, 0,
     { 2, 2, 2 },
-    2, { 2, 11 }, { 8, 16 }, 22,
+    2, { 2, 11 }, 22,
     rd_scratch_Y_base, { 176, 0, { NULL } } RD_HANDLER("Y_base"), NULL },
   { "Y_k", "planar2_pointmass_Y_k", rd_eval_Y_k, 3, 0,
     { 2, 2, 2 },
-    2, { 2, 28 }, { 8, 16 }, 56,
+    2, { 2, 28 }, 56,
     rd_scratch_Y_k, { 448, 0, { NULL } } RD_HANDLER("Y_k"), NULL },
   { "Y_u", "planar2_pointmass_Y_u", rd_eval_Y_u, 3, 0,
     { 2, 2, 2 },
-    2, { 2, 10 }, { 8, 16 }, 20,
+    2, { 2, 10 }, 20,
     rd_scratch_Y_u, { 160, 0, { NULL } } RD_HANDLER("Y_u"), NULL },
   { "H", "planar2_pointmass_H", rd_eval_H, 2, 1,
     { 2, 38 },
-    2, { 2, 2 }, { 8, 16 }, 4,
+    2, { 2, 2 }, 4,
     rd_scratch_H, { 32, 0, { NULL } } RD_HANDLER("H"), NULL },
   { "C", "planar2_pointmass_C", rd_eval_C, 3, 1,
     { 2, 2, 38 },
-    2, { 2, 2 }, { 8, 16 }, 4,
+    2, { 2, 2 }, 4,
     rd_scratch_C, { 32, 0, { NULL } } RD_HANDLER("C"), NULL },
   { "g", "planar2_pointmass_g", rd_eval_g, 2, 1,
     { 2, 38 },
-    1, { 2, 1 }, { 8, 16 }, 2,
+    1, { 2, 1 }, 2,
     rd_scratch_g, { 16, 0, { NULL } } RD_HANDLER("g"), NULL },
   { "tau", "planar2_pointmass_tau", rd_eval_tau, 4, 1,
     { 2, 2, 2, 38 },
-    1, { 2, 1 }, { 8, 16 }, 2,
+    1, { 2, 1 }, 2,
     rd_scratch_tau, { 16, 0, { NULL } } RD_HANDLER("tau"), NULL },
   { "qdd", "planar2_pointmass_qdd", rd_eval_qdd, 4, 1,
     { 2, 2, 2, 38 },
-    1, { 2, 1 }, { 8, 16 }, 2,
+    1, { 2, 1 }, 2,
     rd_scratch_qdd, { 16, 0, { NULL } } RD_HANDLER("qdd"), NULL },
   { "fk", "planar2_pointmass_fk", rd_eval_fk, 1, 0,
     { 2 },
-    2, { 4, 4 }, { 8, 32 }, 16,
+    2, { 4, 4 }, 16,
     rd_scratch_fk, { 128, 0, { NULL } } RD_HANDLER("fk"), NULL },
   { "J", "planar2_pointmass_J", rd_eval_J, 1, 0,
     { 2 },
-    2, { 6, 2 }, { 8, 48 }, 12,
+    2, { 6, 2 }, 12,
     rd_scratch_J, { 96, 0, { NULL } } RD_HANDLER("J"), NULL },
   { "Jdot", "planar2_pointmass_Jdot", rd_eval_Jdot, 2, 0,
     { 2, 2 },
-    2, { 6, 2 }, { 8, 48 }, 12,
+    2, { 6, 2 }, 12,
     rd_scratch_Jdot, { 96, 0, { NULL } } RD_HANDLER("Jdot"), NULL },
   { "Jdot_qd", "planar2_pointmass_Jdot_qd", rd_eval_Jdot_qd, 2, 0,
     { 2, 2 },
-    1, { 6, 1 }, { 8, 48 }, 6,
+    1, { 6, 1 }, 6,
     rd_scratch_Jdot_qd, { 48, 0, { NULL } } RD_HANDLER("Jdot_qd"), NULL }
 };
 
@@ -304,8 +318,8 @@ static PyObject* rd_new(rd_info* f) {
   void* data = f->pool.count ? f->pool.slot[--f->pool.count] : malloc(f->pool.bytes ? f->pool.bytes : 1);
   if (data == NULL) return PyErr_NoMemory();
   Py_INCREF(rd_f8); /* stolen */
-  res = PyArray_NewFromDescr(&PyArray_Type, rd_f8, f->ndim, f->dims, f->strides, data,
-                             NPY_ARRAY_WRITEABLE, NULL);
+  res = PyArray_NewFromDescr(&PyArray_Type, rd_f8, f->ndim, f->dims, NULL, data,
+                             NPY_ARRAY_F_CONTIGUOUS | NPY_ARRAY_WRITEABLE, NULL);
   if (res == NULL) {
     free(data);
     return NULL;
