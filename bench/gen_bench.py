@@ -15,7 +15,7 @@ generated into a temporary folder and compiled into a temporary cache:
 
 Every call loops over the same 256 seeded random states on both sides; times are medians over
 repetitions. Ratios are against Pinocchio measured in this run, with the targets
-C Y <= 0.25x Pinocchio C++, Python robot.Y <= 0.5x Pinocchio Python, batched >= 20x.
+C Y <= 0.25x Pinocchio C++, Python robot.Y <= 0.15x Pinocchio Python (issue 13), batched >= 20x.
 Results go to bench/results.json and a printed table. Nothing is hard-coded.
 """
 
@@ -51,7 +51,7 @@ SPECS = {
 TARGETS = {  # ratio name -> (comparison, bound)
     "c_Y_vs_pin_cpp": ("<=", 0.25),
     "c_Y_nz_vs_pin_cpp": ("<=", 0.15),  # issue 13: nonzeros into a pre-zeroed buffer
-    "py_Y_vs_pin_py": ("<=", 0.5),
+    "py_Y_vs_pin_py": ("<=", 0.15),  # issue 13: the Python call of the extension
     "batch_Y_speedup_vs_pin_loop": (">=", 20.0),
 }
 N_STATES = 256

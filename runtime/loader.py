@@ -7,9 +7,10 @@ standard library and (for the fallback) CasADi are imported: never SymPy, jinja2
 ``regdyn.derive``.
 
 Call paths (measured on this machine for the PUMA 560 regressor Y, 6 x 130, per call)
-    * the generated CPython extension (``binding == "cpython"``): arguments checked in C (exact
-      native float64 ndarray, shape, contiguity, alignment, finiteness), output created in C,
-      ~0.5 us including ~0.3 us of arithmetic;
+    * the generated CPython extension (``binding == "cpython"``): the Robot's method is a
+      C-level callable (vectorcall); arguments checked in C (exact native float64 ndarray,
+      shape, contiguity, alignment, finiteness), output created and checked in C, ~0.34 us
+      including ~0.2 us of arithmetic;
     * ctypes into ``<c_name>_strided`` (``binding == "ctypes"``, when the Python or numpy headers
       are missing; it is the batched path of both bindings): ~2.6 us;
     * ``casadi.Function.__call__`` with numpy arrays: ~40 us (never on the hot path; it is the

@@ -1,16 +1,18 @@
 """The :class:`Robot` object: a generated robot's parameter vectors and its functions.
 
 Every method is a generated function of the table :mod:`regdyn.model.functions`, with the
-docstring the generator wrote into the manifest. A call takes the generated CPython extension's
-fast path when every argument is a ready float64 vector, else converts and checks its arguments
-here (shape, dtype, finiteness; errors name the function and the argument) and evaluates one
-sample or a batch in one C loop (or through CasADi).
+docstring the generator wrote into the manifest. With the CPython binding a method is a C-level
+callable of the generated extension (``bind``): when every argument is a ready float64 vector
+(theta left out or given by keyword) it evaluates without running any Python bytecode; any
+other call goes, with the same arguments, to the converting path here, which converts and
+checks its arguments (shape, dtype, finiteness; errors name the function and the argument) and
+evaluates one sample or a batch in one C loop (or through CasADi).
 
 Outputs are checked too: finite inputs whose output is not finite (overflow, e.g. ``qd = 1e200``;
 a singular ``H`` in ``qdd``) raise :class:`ValueError` naming the function and, for a batch, the
-first bad sample. The extension checks its own output in C (a vectorized loop, 0.08 us for a
-PUMA 560 Y; on failure it declines and the converting path explains), the converting path in
-numpy (:func:`regdyn.runtime.arguments.all_finite`).
+first bad sample. The extension checks its own output in C, in the copy into the fresh array
+(on failure it declines and the converting path explains), the converting path in numpy
+(:func:`regdyn.runtime.arguments.all_finite`).
 
 Batched calls take ``out=``: a caller-owned array of the output's shape, any non-negative
 strides, written in place by the C loop (no output allocation, no copy); :meth:`Robot.scatter`
@@ -186,8 +188,8 @@ class Robot:
                 raise self._non_finite(s, np.array(out), args)
             return out
 
-        # the common call forms go straight to the extension: every Python operation on this
-        # path costs ~0.05 us against ~0.3 us of arithmetic (tau of the PUMA 560)
+        # without `bind` (an extension generated before it) the common call forms go straight
+        # to the extension from here: every Python operation on this path costs ~0.05 us
         if fast is not None and checked and has_theta:
 
             def call(*args: Any, theta: Any = None, out: Any = None) -> np.ndarray:
