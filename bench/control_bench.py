@@ -25,6 +25,7 @@ import regdyn
 from experiments.common import payload_mass_unknowns
 from experiments.timing import median_us, step_timings
 from regdyn.runtime import control as ctl
+from regdyn.runtime.build import CFLAGS
 from regdyn.runtime.sim import Sinusoids, simulate
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -110,7 +111,7 @@ def fused_c_loop(calls: int = 200_000) -> dict[str, float]:
         c.write_text(src)
         exe = Path(tmp) / "drv"
         srcs = [str(robot.folder / f"puma560_{k}.c") for k in ("dynamics", "control")]
-        cmd = [cc, "-O3", "-march=native", f"-I{robot.folder}", str(c), *srcs, "-o", str(exe)]
+        cmd = [cc, *CFLAGS, "-march=native", f"-I{robot.folder}", str(c), *srcs, "-o", str(exe)]
         subprocess.run([*cmd, "-lm"], check=True, capture_output=True)
         out = subprocess.run([str(exe), str(calls)], check=True, capture_output=True, text=True)
     res = json.loads(out.stdout)

@@ -40,6 +40,7 @@ import pinocchio as pin
 
 from regdyn.derive.generate import generate
 from regdyn.model.spec import load_spec
+from regdyn.runtime.build import CFLAGS
 from regdyn.runtime.loader import default_cache_dir, load_folder
 from regdyn.runtime.pin_model import build_model
 
@@ -373,7 +374,8 @@ def bench_robot(name: str, work: Path, pin_exe: Path | None, args, log) -> dict:
     src.write_text(C_DRIVER.replace("@ROBOT@", name).replace("@N@", str(n)).replace("@R@", str(r)))
     exe = drv_dir / "driver"
     cc = shutil.which(os.environ.get("CC", "cc")) or "cc"
-    cmd = [cc, "-O3", "-march=native", f"-I{folder}", str(src), str(folder / man["files"]["c"])]
+    # the generated C with the library's own flags (runtime/build.py), -march=native
+    cmd = [cc, *CFLAGS, "-march=native", f"-I{folder}", str(src), str(folder / man["files"]["c"])]
     subprocess.run([*cmd, "-o", str(exe), "-lm"], check=True, capture_output=True)
     out = json.loads(
         subprocess.run(

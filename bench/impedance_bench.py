@@ -24,6 +24,7 @@ import pinocchio as pin
 import regdyn
 from experiments.timing import median_us
 from regdyn.runtime import control as ctl
+from regdyn.runtime.build import CFLAGS
 from regdyn.runtime.control import JointState, TaskReference
 from regdyn.runtime.pin_model import build_model
 from regdyn.runtime.sim import PinocchioPlant, Wall
@@ -133,7 +134,7 @@ def a32_c_loop(name: str = "puma560", calls: int = 100_000) -> dict[str, float]:
         c.write_text(src)
         exe = Path(tmp) / "drv"
         srcs = [str(robot.folder / f"{name}_{k}.c") for k in ("dynamics", "control")]
-        cmd = [cc, "-O3", "-march=native", f"-I{robot.folder}", str(c), *srcs, "-o", str(exe)]
+        cmd = [cc, *CFLAGS, "-march=native", f"-I{robot.folder}", str(c), *srcs, "-o", str(exe)]
         subprocess.run([*cmd, "-lm"], check=True, capture_output=True)
         out = subprocess.run([str(exe), str(calls)], check=True, capture_output=True, text=True)
     res = json.loads(out.stdout)

@@ -261,6 +261,59 @@ def dense_offsets(code: str, fns: dict[str, ca.Function]) -> str:
     return "".join(out)
 
 
+_TRIG = re.compile(r"  (a\d+)=(sin|cos)\((a\d+)\);")
+_ASSIGN = re.compile(r"  (a\d+)=(.*);")
+_READ = re.compile(r"arg\[(\d+)\]\? arg\[\1\]\[(\d+)\] : 0")
+
+
+def hoist_trig(code: str) -> str:
+    """CasADi's C with every ``sin``/``cos`` of an input entry (a joint angle, read as
+    ``aK=arg[i]? arg[i][j] : 0``) computed once at the top of its function body, before any
+    other statement, and read from a local there. A libm call clobbers every vector register
+    (all are caller-saved): where CasADi places the calls, in the middle of the straight-line
+    body, the values live across each were spilled and reloaded (PUMA 560 ``Y``: ~20 % of
+    its time in a tight C loop). Together at the top, gcc also pairs each sin with its cos
+    into one ``sincos`` call. Values are unchanged (the same libm calls; a null input reads
+    as zeros: sin 0, cos 1). Trigonometry of any other expression stays where it is."""
+    out = []
+    for chunk in re.split(r"(?=^static int casadi_f\d+\()", code, flags=re.M):
+        if not chunk.startswith("static int casadi_f"):
+            out.append(chunk)
+            continue
+        end = chunk.index("\n}\n")
+        lines = chunk[:end].split("\n")
+        last: dict[str, str] = {}  # variable -> the expression last assigned (straight-line)
+        used: dict[tuple[int, int], set[str]] = {}  # (arg, entry) -> {"sin", "cos"}
+        for k, ln in enumerate(lines):
+            trig = _TRIG.fullmatch(ln)
+            read = _READ.fullmatch(last.get(trig.group(3), "")) if trig else None
+            if trig and read:
+                at = (int(read.group(1)), int(read.group(2)))
+                used.setdefault(at, set()).add(trig.group(2))
+                lines[k] = f"  {trig.group(1)}={trig.group(2)}_{at[0]}_{at[1]};"
+            a = _ASSIGN.fullmatch(lines[k])
+            if a:
+                last[a.group(1)] = a.group(2)
+        if not used:
+            out.append(chunk)
+            continue
+        top = max(k for k, ln in enumerate(lines) if ln.startswith("  casadi_real a")) + 1
+        names = [f"{fn}_{i}_{j}" for (i, j), fns in sorted(used.items()) for fn in sorted(fns)]
+        hoisted = ["  /* regdyn: sin and cos of the inputs first (no libm call in the body) */"]
+        hoisted.append(f"  casadi_real {', '.join(names)};")
+        for i in sorted({i for i, _ in used}):
+            ats = [(j, fn) for (a, j), fns in sorted(used.items()) if a == i for fn in sorted(fns)]
+            some = [f"{fn}_{i}_{j}={fn}(arg[{i}][{j}]);" for j, fn in ats]
+            none = [f"{fn}_{i}_{j}={'1' if fn == 'cos' else '0'};" for j, fn in ats]
+            hoisted.append(f"  if (arg[{i}]) {{")
+            hoisted += [f"    {s}" for s in some]
+            hoisted.append("  } else {")
+            hoisted += [f"    {s}" for s in none]
+            hoisted.append("  }")
+        out.append("\n".join(lines[:top] + hoisted + lines[top:]) + chunk[end:])
+    return "".join(out)
+
+
 def compile_parts(emitted: dict[str, ca.Function]) -> dict[str, int]:
     """Function name -> part 1 or 2: the dynamics C is compiled as two objects at once
     (``-DREGDYN_PART=1`` / ``=2``, by the loader) so both cores share gcc's work on its
@@ -472,13 +525,13 @@ def render(
     for f in emitted.values():
         cg.add(f)
     parts = compile_parts(emitted)
-    ctx["casadi_code"] = guard_parts(dense_offsets(cg.dump(), emitted), emitted, parts)
+    ctx["casadi_code"] = guard_parts(hoist_trig(dense_offsets(cg.dump(), emitted)), emitted, parts)
     ctx["parts"] = {fn: parts[fn] for fn in emitted}
     # the fused steps in a file of their own, compiled on first use (as large as the rest)
     cg = ca.CodeGenerator(f"{spec.name}_control.c", {"with_header": False})
     for f in (steps or {}).values():
         cg.add(f)
-    ctx["steps_code"] = cg.dump()
+    ctx["steps_code"] = hoist_trig(cg.dump())
     files: dict[str, bytes] = {}
     for tname, fname, style in (
         ("c/ROBOT_dynamics.c.jinja", f"{spec.name}_dynamics.c", "c"),

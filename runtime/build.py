@@ -2,10 +2,10 @@
 
 The generated ``<robot>_dynamics.c`` (and, when Python's and numpy's headers exist, the
 generated CPython extension ``<robot>_pyext.c``) is compiled with ``$CC`` (default ``cc``)
-``-O3 -march=native -fPIC``, one object per file in parallel, then linked ``-shared`` (retried
-without ``-march=native`` if that fails) into ``$REGDYN_CACHE`` (default ``~/.cache/regdyn``)
-``/<sha256 of the .c>/``; the fused control steps (``<robot>_control.c`` with
-``<robot>_control_pyext.c``) the same way, on first use. The library's name
+:data:`CFLAGS` ``-march=native -fPIC``, one object per file in parallel, then linked
+``-shared`` (retried without ``-march=native`` if that fails) into ``$REGDYN_CACHE`` (default
+``~/.cache/regdyn``) ``/<sha256 of the .c>/``; the fused control steps (``<robot>_control.c``
+with ``<robot>_control_pyext.c``) the same way, on first use. The library's name
 carries a hash of everything else that matters (header, extension source, flags, compiler,
 Python/numpy ABI, CPU flags). The compiler writes to a temporary name that is then renamed into
 place, so concurrent processes are safe: every rename installs a complete library. A second
@@ -39,12 +39,22 @@ import numpy as np
 from .manifest import fail
 
 __all__ = [
+    "CFLAGS",
     "default_cache_dir",
     "build",
     "import_extension",
     "NoCompilerError",
     "CompileFailedError",
 ]
+
+
+# Optimization flags of every build (``-march=native`` comes after them, when it works). Safe:
+# no -ffast-math (results stay IEEE; it measured no faster either); the generated code never
+# reads errno or the FP exception flags. PUMA 560 Y in a C loop ~2-3 % faster with the two
+# (same-run A/B). Not -fno-semantic-interposition: it lets gcc inline a function's body into
+# each wrapper, each copy contracted into FMAs its own way, so that ``Y`` and ``Y_strided``
+# differed in the last bit. -O1/-O2 measured slower.
+CFLAGS = ("-O3", "-fno-math-errno", "-fno-trapping-math")
 
 
 class NoCompilerError(Exception):
@@ -158,7 +168,7 @@ def build(
     log: list[str] = []
     t0 = time.perf_counter()
     for ext, native in variants:
-        flags = ["-O3"] + (["-march=native"] if native else []) + ["-shared", "-fPIC"]
+        flags = [*CFLAGS] + (["-march=native"] if native else []) + ["-shared", "-fPIC"]
         # a dynamics C generated in two parts compiles as two objects at once (both cores)
         parted = part != "control" and b"REGDYN_IN_PART" in c_src
         sources = (

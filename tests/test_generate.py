@@ -385,3 +385,54 @@ def test_cli_progress_only_on_a_terminal_or_verbose(tmp_path, capsys, monkeypatc
     monkeypatch.setattr("sys.stdout.isatty", lambda: True)
     assert cli_main(["generate", str(spec), "--out", str(out)]) == 2
     assert "deriving" in capsys.readouterr().out
+
+
+def test_hoist_trig_computes_input_trigonometry_once_at_the_top(tmp_path):
+    """sin/cos of input entries move before the body (same values, a null input reads as
+    zeros); trigonometry of any other expression stays where CasADi put it."""
+    import ctypes
+    import subprocess
+
+    import casadi as ca
+    import numpy as np
+
+    cc = shutil.which(os.environ.get("CC", "cc"))
+    if cc is None:
+        pytest.skip("no C compiler")
+    q, x = ca.SX.sym("q", 3), ca.SX.sym("x", 2)
+    y = ca.vertcat(
+        ca.sin(q[0]) * x[0] + ca.cos(q[0]),
+        ca.sin(q[2] + x[1]),  # not an input entry: stays in the body
+        ca.cos(q[2]) * ca.sin(x[0]),
+        x[0] * x[1],
+    )
+    f = ca.Function("hoisted", [q, x], [y], {"cse": True})
+    cg = ca.CodeGenerator("hoisted.c", {"with_header": False})
+    cg.add(f)
+    code = gen.hoist_trig(cg.dump())
+    assert gen.hoist_trig(code) == code  # idempotent
+    body = code[code.index("static int casadi_f0(") :]
+    body = body[: body.index("\n}\n")]
+    mark = body.index("/* regdyn: sin and cos")
+    top, rest = body[:mark] + body[mark:].split("\n  a", 1)[0], body[mark:].split("\n  a", 1)[1]
+    assert "sin_0_0=sin(arg[0][0]);" in top and "cos_0_2=cos(arg[0][2]);" in top
+    assert "sin_1_0=sin(arg[1][0]);" in top
+    assert "sin_0_2" not in top and "cos_0_1" not in top  # only what the body reads
+    assert rest.count("sin(") == 1 and "cos(" not in rest
+    (tmp_path / "hoisted.c").write_text(code)
+    lib = tmp_path / "libhoisted.so"
+    subprocess.run([cc, "-std=c99", "-Wall", "-Wextra", "-Werror", "-Wno-unused-parameter",
+                    "-O2", "-shared", "-fPIC", "hoisted.c", "-o", str(lib), "-lm"],
+                   cwd=tmp_path, check=True, capture_output=True)  # fmt: skip
+    dll = ctypes.CDLL(str(lib))
+    P = ctypes.POINTER(ctypes.c_double)
+    for qv in ([0.3, -1.2, 2.5], None):
+        xv = np.array([0.7, -0.4])
+        arg = (P * 2)(np.array(qv).ctypes.data_as(P) if qv else None, xv.ctypes.data_as(P))
+        out = np.zeros(4)
+        res = (P * 1)(out.ctypes.data_as(P))
+        w = np.zeros(64)
+        iw = (ctypes.c_longlong * 8)()
+        assert dll.hoisted(arg, res, iw, w.ctypes.data_as(P), 0) == 0
+        want = np.array(f(np.zeros(3) if qv is None else qv, xv)).ravel()
+        np.testing.assert_array_equal(out, want)

@@ -112,6 +112,19 @@ static const casadi_int casadi_s7[3] = {3, 3, 1};
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+  }
   a00=arg[4]? arg[4][0] : 0;
   a01=arg[2]? arg[2][0] : 0;
   a02=arg[0]? arg[0][0] : 0;
@@ -136,13 +149,13 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a03=(a03+a07);
   a00=(a00+a03);
   a03=arg[6]? arg[6][17] : 0;
-  a07=cos(a05);
+  a07=cos_0_1;
   a09=9.8100000000000005e+00;
-  a10=cos(a02);
+  a10=cos_0_0;
   a10=(a09*a10);
   a11=(a07*a10);
-  a05=sin(a05);
-  a02=sin(a02);
+  a05=sin_0_1;
+  a02=sin_0_0;
   a09=(a09*a02);
   a02=(a05*a09);
   a11=(a11-a02);
@@ -284,14 +297,27 @@ CASADI_SYMBOL_EXPORT int planar2_load_fused_pd_gravity_work_bytes(casadi_int *sz
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+  }
   a00=9.8100000000000005e+00;
   a01=arg[0]? arg[0][0] : 0;
-  a02=cos(a01);
+  a02=cos_0_0;
   a00=(a00*a02);
   a02=arg[7]? arg[7][1] : 0;
   a02=(a00*a02);
   a03=-9.8100000000000005e+00;
-  a04=sin(a01);
+  a04=sin_0_0;
   a03=(a03*a04);
   a04=arg[7]? arg[7][2] : 0;
   a04=(a03*a04);
@@ -329,12 +355,12 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a05=arg[7]? arg[7][12] : 0;
   a05=(a04*a05);
   a02=(a02+a05);
-  a05=cos(a12);
+  a05=cos_0_1;
   a01=5.0000000000000000e-01;
   a13=(a01*a04);
   a00=(a00+a13);
   a13=(a05*a00);
-  a12=sin(a12);
+  a12=sin_0_1;
   a14=-5.0000000000000000e-01;
   a15=casadi_sq(a07);
   a14=(a14*a15);
@@ -538,14 +564,27 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
   casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+  }
   a00=9.8100000000000005e+00;
   a01=arg[0]? arg[0][0] : 0;
-  a02=cos(a01);
+  a02=cos_0_0;
   a00=(a00*a02);
   a02=arg[9]? arg[9][1] : 0;
   a03=(a00*a02);
   a04=-9.8100000000000005e+00;
-  a05=sin(a01);
+  a05=sin_0_0;
   a04=(a04*a05);
   a05=arg[9]? arg[9][2] : 0;
   a06=(a04*a05);
@@ -572,12 +611,12 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a12=(a06*a11);
   a03=(a03+a12);
   a12=arg[0]? arg[0][1] : 0;
-  a13=cos(a12);
+  a13=cos_0_1;
   a14=5.0000000000000000e-01;
   a15=(a14*a06);
   a15=(a00+a15);
   a16=(a13*a15);
-  a17=sin(a12);
+  a17=sin_0_1;
   a18=-5.0000000000000000e-01;
   a19=casadi_sq(a09);
   a18=(a18*a19);
@@ -1957,14 +1996,27 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
   casadi_real a36, a37, a38, a39;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+  }
   a00=9.8100000000000005e+00;
   a01=arg[0]? arg[0][0] : 0;
-  a02=cos(a01);
+  a02=cos_0_0;
   a00=(a00*a02);
   a02=arg[7]? arg[7][1] : 0;
   a03=(a00*a02);
   a04=-9.8100000000000005e+00;
-  a05=sin(a01);
+  a05=sin_0_0;
   a04=(a04*a05);
   a05=arg[7]? arg[7][2] : 0;
   a06=(a04*a05);
@@ -1992,12 +2044,12 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a18=(a06*a17);
   a03=(a03+a18);
   a18=arg[0]? arg[0][1] : 0;
-  a19=cos(a18);
+  a19=cos_0_1;
   a20=5.0000000000000000e-01;
   a21=(a20*a06);
   a00=(a00+a21);
   a21=(a19*a00);
-  a22=sin(a18);
+  a22=sin_0_1;
   a23=-5.0000000000000000e-01;
   a24=arg[2]? arg[2][0] : 0;
   a01=(a01-a24);
@@ -3316,14 +3368,27 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
   casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+  }
   a00=9.8100000000000005e+00;
   a01=arg[0]? arg[0][0] : 0;
-  a02=cos(a01);
+  a02=cos_0_0;
   a00=(a00*a02);
   a02=arg[7]? arg[7][1] : 0;
   a03=(a00*a02);
   a04=-9.8100000000000005e+00;
-  a05=sin(a01);
+  a05=sin_0_0;
   a04=(a04*a05);
   a05=arg[7]? arg[7][2] : 0;
   a06=(a04*a05);
@@ -3351,12 +3416,12 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a16=(a06*a15);
   a03=(a03+a16);
   a16=arg[0]? arg[0][1] : 0;
-  a17=cos(a16);
+  a17=cos_0_1;
   a18=5.0000000000000000e-01;
   a19=(a18*a06);
   a00=(a00+a19);
   a19=(a17*a00);
-  a20=sin(a16);
+  a20=sin_0_1;
   a21=-5.0000000000000000e-01;
   a22=casadi_sq(a08);
   a21=(a21*a22);
@@ -4672,14 +4737,27 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
   casadi_real a36, a37, a38, a39, a40;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+  }
   a00=9.8100000000000005e+00;
   a01=arg[0]? arg[0][0] : 0;
-  a02=cos(a01);
+  a02=cos_0_0;
   a00=(a00*a02);
   a02=arg[6]? arg[6][1] : 0;
   a03=(a00*a02);
   a04=-9.8100000000000005e+00;
-  a05=sin(a01);
+  a05=sin_0_0;
   a04=(a04*a05);
   a05=arg[6]? arg[6][2] : 0;
   a06=(a04*a05);
@@ -4707,12 +4785,12 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a15=(a06*a14);
   a03=(a03+a15);
   a15=arg[0]? arg[0][1] : 0;
-  a16=cos(a15);
+  a16=cos_0_1;
   a17=5.0000000000000000e-01;
   a18=(a17*a06);
   a00=(a00+a18);
   a18=(a16*a00);
-  a19=sin(a15);
+  a19=sin_0_1;
   a20=-5.0000000000000000e-01;
   a21=casadi_sq(a09);
   a20=(a20*a21);
@@ -6010,14 +6088,27 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
   casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
   casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+  }
   a00=9.8100000000000005e+00;
   a01=arg[0]? arg[0][0] : 0;
-  a02=cos(a01);
+  a02=cos_0_0;
   a00=(a00*a02);
   a03=arg[10]? arg[10][1] : 0;
   a04=(a00*a03);
   a05=-9.8100000000000005e+00;
-  a01=sin(a01);
+  a01=sin_0_0;
   a05=(a05*a01);
   a06=arg[10]? arg[10][2] : 0;
   a07=(a05*a06);
@@ -6025,9 +6116,9 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a07=arg[6]? arg[6][11] : 0;
   a08=arg[6]? arg[6][0] : 0;
   a09=arg[0]? arg[0][1] : 0;
-  a10=cos(a09);
+  a10=cos_0_1;
   a11=(a02*a10);
-  a09=sin(a09);
+  a09=sin_0_1;
   a12=(a01*a09);
   a11=(a11-a12);
   a12=5.0000000000000000e-01;
@@ -7590,14 +7681,27 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
   casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
   casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+  }
   a00=9.8100000000000005e+00;
   a01=arg[0]? arg[0][0] : 0;
-  a02=cos(a01);
+  a02=cos_0_0;
   a00=(a00*a02);
   a03=arg[10]? arg[10][1] : 0;
   a04=(a00*a03);
   a05=-9.8100000000000005e+00;
-  a01=sin(a01);
+  a01=sin_0_0;
   a05=(a05*a01);
   a06=arg[10]? arg[10][2] : 0;
   a07=(a05*a06);
@@ -7605,9 +7709,9 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a07=arg[6]? arg[6][11] : 0;
   a08=arg[6]? arg[6][0] : 0;
   a09=arg[0]? arg[0][1] : 0;
-  a10=cos(a09);
+  a10=cos_0_1;
   a11=(a02*a10);
-  a09=sin(a09);
+  a09=sin_0_1;
   a12=(a01*a09);
   a11=(a11-a12);
   a12=5.0000000000000000e-01;

@@ -171,13 +171,26 @@ static const casadi_int casadi_s12[6] = {6, 1, 0, 2, 0, 1};
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+  }
   a00=9.8100000000000005e+00;
   a01=arg[0]? arg[0][0] : 0;
-  a02=cos(a01);
+  a02=cos_0_0;
   a00=(a00*a02);
   if (res[0]!=0) res[0][2]=a00;
   a02=-9.8100000000000005e+00;
-  a01=sin(a01);
+  a01=sin_0_0;
   a02=(a02*a01);
   if (res[0]!=0) res[0][4]=a02;
   a01=arg[2]? arg[2][0] : 0;
@@ -185,12 +198,12 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][10]=a01;
   if (res[0]!=0) res[0][24]=a01;
   a03=arg[0]? arg[0][1] : 0;
-  a04=cos(a03);
+  a04=cos_0_1;
   a05=5.0000000000000000e-01;
   a06=(a05*a01);
   a00=(a00+a06);
   a06=(a04*a00);
-  a03=sin(a03);
+  a03=sin_0_1;
   a07=-5.0000000000000000e-01;
   a08=arg[1]? arg[1][0] : 0;
   a09=casadi_sq(a08);
@@ -335,13 +348,26 @@ CASADI_SYMBOL_EXPORT int planar2_load_Y_work_bytes(casadi_int *sz_arg, casadi_in
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+  }
   a00=9.8100000000000005e+00;
   a01=arg[0]? arg[0][0] : 0;
-  a02=cos(a01);
+  a02=cos_0_0;
   a00=(a00*a02);
   if (res[0]!=0) res[0][2]=a00;
   a02=-9.8100000000000005e+00;
-  a01=sin(a01);
+  a01=sin_0_0;
   a02=(a02*a01);
   if (res[0]!=0) res[0][4]=a02;
   a01=arg[3]? arg[3][0] : 0;
@@ -349,12 +375,12 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][10]=a01;
   if (res[0]!=0) res[0][24]=a01;
   a03=arg[0]? arg[0][1] : 0;
-  a04=cos(a03);
+  a04=cos_0_1;
   a05=5.0000000000000000e-01;
   a06=(a05*a01);
   a00=(a00+a06);
   a06=(a04*a00);
-  a03=sin(a03);
+  a03=sin_0_1;
   a07=-5.0000000000000000e-01;
   a08=arg[1]? arg[1][0] : 0;
   a09=arg[2]? arg[2][0] : 0;
@@ -503,19 +529,28 @@ CASADI_SYMBOL_EXPORT int planar2_load_Y_sl_work_bytes(casadi_int *sz_arg, casadi
 /* planar2_load_W:(q[2],qd[2])->(W[2x54,27nz]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_1, sin_0_1;
+  if (arg[0]) {
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+  } else {
+    cos_0_1=1;
+    sin_0_1=0;
+  }
   a0=arg[1]? arg[1][0] : 0;
   if (res[0]!=0) res[0][8]=a0;
   if (res[0]!=0) res[0][10]=a0;
   if (res[0]!=0) res[0][24]=a0;
   a1=5.0000000000000000e-01;
   a2=arg[0]? arg[0][1] : 0;
-  a3=cos(a2);
+  a3=cos_0_1;
   a4=(a1*a0);
   a5=(a3*a4);
   a6=(a3*a5);
   a6=(a1*a6);
   a7=-5.0000000000000000e-01;
-  a2=sin(a2);
+  a2=sin_0_1;
   a4=(a2*a4);
   a8=(a2*a4);
   a7=(a7*a8);
@@ -635,24 +670,37 @@ CASADI_SYMBOL_EXPORT int planar2_load_W_work_bytes(casadi_int *sz_arg, casadi_in
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+  }
   a00=9.8100000000000005e+00;
   a01=arg[0]? arg[0][0] : 0;
-  a02=cos(a01);
+  a02=cos_0_0;
   a00=(a00*a02);
   if (res[0]!=0) res[0][0]=a00;
   a02=-9.8100000000000005e+00;
-  a01=sin(a01);
+  a01=sin_0_0;
   a02=(a02*a01);
   if (res[0]!=0) res[0][2]=a02;
   a01=arg[2]? arg[2][0] : 0;
   if (res[0]!=0) res[0][4]=a01;
   a03=arg[0]? arg[0][1] : 0;
-  a04=cos(a03);
+  a04=cos_0_1;
   a05=5.0000000000000000e-01;
   a06=(a05*a01);
   a00=(a00+a06);
   a06=(a04*a00);
-  a03=sin(a03);
+  a03=sin_0_1;
   a07=-5.0000000000000000e-01;
   a08=arg[1]? arg[1][0] : 0;
   a09=casadi_sq(a08);
@@ -776,13 +824,22 @@ CASADI_SYMBOL_EXPORT int planar2_load_Y_base_work_bytes(casadi_int *sz_arg, casa
 /* planar2_load_Y_k:(q[2],qd[2],qdd[2])->(Y_k[2x28,13nz]) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+  }
   a0=9.8100000000000005e+00;
   a1=arg[0]? arg[0][0] : 0;
-  a2=cos(a1);
+  a2=cos_0_0;
   a0=(a0*a2);
   if (res[0]!=0) res[0][2]=a0;
   a0=-9.8100000000000005e+00;
-  a1=sin(a1);
+  a1=sin_0_0;
   a0=(a0*a1);
   if (res[0]!=0) res[0][4]=a0;
   a0=arg[2]? arg[2][0] : 0;
@@ -886,24 +943,37 @@ CASADI_SYMBOL_EXPORT int planar2_load_Y_k_work_bytes(casadi_int *sz_arg, casadi_
 /* planar2_load_Y_u:(q[2],qd[2],qdd[2])->(Y_u[2x26,20nz]) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+  }
   a0=arg[0]? arg[0][1] : 0;
-  a1=cos(a0);
+  a1=cos_0_1;
   a2=9.8100000000000005e+00;
   a3=arg[0]? arg[0][0] : 0;
-  a4=cos(a3);
+  a4=cos_0_0;
   a2=(a2*a4);
   a4=5.0000000000000000e-01;
   a5=arg[2]? arg[2][0] : 0;
   a6=(a4*a5);
   a2=(a2+a6);
   a6=(a1*a2);
-  a0=sin(a0);
+  a0=sin_0_1;
   a7=-5.0000000000000000e-01;
   a8=arg[1]? arg[1][0] : 0;
   a9=casadi_sq(a8);
   a7=(a7*a9);
   a9=-9.8100000000000005e+00;
-  a3=sin(a3);
+  a3=sin_0_0;
   a9=(a9*a3);
   a7=(a7-a9);
   a9=(a0*a7);
@@ -1035,6 +1105,15 @@ CASADI_SYMBOL_EXPORT int planar2_load_Y_u_work_bytes(casadi_int *sz_arg, casadi_
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_1, sin_0_1;
+  if (arg[0]) {
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+  } else {
+    cos_0_1=1;
+    sin_0_1=0;
+  }
   a00=arg[1]? arg[1][48] : 0;
   a01=arg[1]? arg[1][28] : 0;
   a02=arg[1]? arg[1][20] : 0;
@@ -1044,12 +1123,12 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a02=arg[1]? arg[1][17] : 0;
   a03=5.0000000000000000e-01;
   a04=arg[0]? arg[0][1] : 0;
-  a05=cos(a04);
+  a05=cos_0_1;
   a06=(a03*a05);
   a07=(a02*a06);
   a07=(a01+a07);
   a08=arg[1]? arg[1][18] : 0;
-  a04=sin(a04);
+  a04=sin_0_1;
   a09=(a03*a04);
   a10=(a08*a09);
   a07=(a07-a10);
@@ -1186,16 +1265,25 @@ CASADI_SYMBOL_EXPORT int planar2_load_H_work_bytes(casadi_int *sz_arg, casadi_in
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_1, sin_0_1;
+  if (arg[0]) {
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+  } else {
+    cos_0_1=1;
+    sin_0_1=0;
+  }
   a00=arg[2]? arg[2][17] : 0;
   a01=arg[0]? arg[0][1] : 0;
-  a02=sin(a01);
+  a02=sin_0_1;
   a03=5.0000000000000000e-01;
   a04=arg[1]? arg[1][0] : 0;
   a05=(a03*a04);
   a06=(a02*a05);
   a07=(a00*a06);
   a08=arg[2]? arg[2][18] : 0;
-  a01=cos(a01);
+  a01=cos_0_1;
   a05=(a01*a05);
   a09=(a08*a05);
   a07=(a07+a09);
@@ -1321,16 +1409,29 @@ CASADI_SYMBOL_EXPORT int planar2_load_C_work_bytes(casadi_int *sz_arg, casadi_in
 /* planar2_load_g:(q[2],theta[54])->(g[2]) */
 static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+  }
   a00=arg[1]? arg[1][17] : 0;
   a01=arg[0]? arg[0][1] : 0;
-  a02=cos(a01);
+  a02=cos_0_1;
   a03=9.8100000000000005e+00;
   a04=arg[0]? arg[0][0] : 0;
-  a05=cos(a04);
+  a05=cos_0_0;
   a05=(a03*a05);
   a06=(a02*a05);
-  a01=sin(a01);
-  a04=sin(a04);
+  a01=sin_0_1;
+  a04=sin_0_0;
   a03=(a03*a04);
   a04=(a01*a03);
   a06=(a06-a04);
@@ -1451,6 +1552,19 @@ CASADI_SYMBOL_EXPORT int planar2_load_g_work_bytes(casadi_int *sz_arg, casadi_in
 static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+  }
   a00=arg[3]? arg[3][28] : 0;
   a01=arg[2]? arg[2][0] : 0;
   a02=arg[2]? arg[2][1] : 0;
@@ -1458,21 +1572,21 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a00=(a00*a03);
   a04=arg[3]? arg[3][17] : 0;
   a05=arg[0]? arg[0][1] : 0;
-  a06=cos(a05);
+  a06=cos_0_1;
   a07=9.8100000000000005e+00;
   a08=arg[0]? arg[0][0] : 0;
-  a09=cos(a08);
+  a09=cos_0_0;
   a09=(a07*a09);
   a10=5.0000000000000000e-01;
   a11=(a10*a01);
   a11=(a09+a11);
   a12=(a06*a11);
-  a05=sin(a05);
+  a05=sin_0_1;
   a13=-5.0000000000000000e-01;
   a14=arg[1]? arg[1][0] : 0;
   a15=casadi_sq(a14);
   a13=(a13*a15);
-  a08=sin(a08);
+  a08=sin_0_0;
   a07=(a07*a08);
   a13=(a13+a07);
   a07=(a05*a13);
@@ -1663,6 +1777,19 @@ CASADI_SYMBOL_EXPORT int planar2_load_tau_work_bytes(casadi_int *sz_arg, casadi_
 static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+  }
   a00=arg[3]? arg[3][51] : 0;
   a01=arg[3]? arg[3][28] : 0;
   a02=arg[3]? arg[3][20] : 0;
@@ -1680,12 +1807,12 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a05=arg[3]? arg[3][17] : 0;
   a06=5.0000000000000000e-01;
   a07=arg[0]? arg[0][1] : 0;
-  a08=cos(a07);
+  a08=cos_0_1;
   a09=(a06*a08);
   a10=(a05*a09);
   a01=(a01+a10);
   a10=arg[3]? arg[3][18] : 0;
-  a07=sin(a07);
+  a07=sin_0_1;
   a11=(a06*a07);
   a12=(a10*a11);
   a01=(a01-a12);
@@ -1735,14 +1862,14 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a11=arg[2]? arg[2][0] : 0;
   a15=9.8100000000000005e+00;
   a16=arg[0]? arg[0][0] : 0;
-  a17=cos(a16);
+  a17=cos_0_0;
   a17=(a15*a17);
   a18=(a08*a17);
   a19=-5.0000000000000000e-01;
   a20=arg[1]? arg[1][0] : 0;
   a21=casadi_sq(a20);
   a19=(a19*a21);
-  a16=sin(a16);
+  a16=sin_0_0;
   a15=(a15*a16);
   a19=(a19+a15);
   a15=(a07*a19);
@@ -1900,13 +2027,26 @@ CASADI_SYMBOL_EXPORT int planar2_load_qdd_work_bytes(casadi_int *sz_arg, casadi_
 /* planar2_load_fk:(q[2])->(T[4x4,8nz]) */
 static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+  }
   a0=arg[0]? arg[0][0] : 0;
-  a1=cos(a0);
+  a1=cos_0_0;
   a2=arg[0]? arg[0][1] : 0;
-  a3=cos(a2);
+  a3=cos_0_1;
   a4=(a1*a3);
-  a0=sin(a0);
-  a2=sin(a2);
+  a0=sin_0_0;
+  a2=sin_0_1;
   a5=(a0*a2);
   a4=(a4-a5);
   if (res[0]!=0) res[0][0]=a4;
@@ -2004,13 +2144,26 @@ CASADI_SYMBOL_EXPORT int planar2_load_fk_work_bytes(casadi_int *sz_arg, casadi_i
 /* planar2_load_J:(q[2])->(J[6x2,4nz]) */
 static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+  }
   a0=arg[0]? arg[0][0] : 0;
-  a1=cos(a0);
+  a1=cos_0_0;
   a2=arg[0]? arg[0][1] : 0;
-  a3=cos(a2);
+  a3=cos_0_1;
   a4=(a1*a3);
-  a0=sin(a0);
-  a2=sin(a2);
+  a0=sin_0_0;
+  a2=sin_0_1;
   a5=(a0*a2);
   a4=(a4-a5);
   a5=5.0000000000000000e-01;
@@ -2109,17 +2262,30 @@ CASADI_SYMBOL_EXPORT int planar2_load_J_work_bytes(casadi_int *sz_arg, casadi_in
 /* planar2_load_Jdot:(q[2],qd[2])->(Jdot[6x2,2nz]) */
 static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+  }
   a0=arg[0]? arg[0][1] : 0;
-  a1=sin(a0);
+  a1=sin_0_1;
   a2=5.0000000000000000e-01;
   a3=arg[1]? arg[1][0] : 0;
   a2=(a2*a3);
   a3=(a1*a2);
   a4=arg[0]? arg[0][0] : 0;
-  a5=cos(a4);
+  a5=cos_0_0;
   a6=(a5*a1);
-  a4=sin(a4);
-  a0=cos(a0);
+  a4=sin_0_0;
+  a0=cos_0_1;
   a7=(a4*a0);
   a6=(a6+a7);
   a7=(a3*a6);
@@ -2216,18 +2382,31 @@ CASADI_SYMBOL_EXPORT int planar2_load_Jdot_work_bytes(casadi_int *sz_arg, casadi
 /* planar2_load_Jdot_qd:(q[2],qd[2])->(Jdot_qd[6x1,2nz]) */
 static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+  }
   a0=5.0000000000000000e-01;
   a1=arg[0]? arg[0][1] : 0;
-  a2=cos(a1);
+  a2=cos_0_1;
   a3=(a0*a2);
   a4=arg[1]? arg[1][0] : 0;
   a4=casadi_sq(a4);
   a3=(a3*a4);
   a5=arg[0]? arg[0][0] : 0;
-  a6=cos(a5);
+  a6=cos_0_0;
   a7=(a6*a2);
-  a5=sin(a5);
-  a1=sin(a1);
+  a5=sin_0_0;
+  a1=sin_0_1;
   a8=(a5*a1);
   a7=(a7-a8);
   a8=(a3*a7);

@@ -112,6 +112,19 @@ static const casadi_int casadi_s7[3] = {3, 3, 1};
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+  }
   a00=arg[4]? arg[4][0] : 0;
   a01=arg[2]? arg[2][0] : 0;
   a02=arg[0]? arg[0][0] : 0;
@@ -136,13 +149,13 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a03=(a03+a07);
   a00=(a00+a03);
   a03=arg[6]? arg[6][17] : 0;
-  a07=cos(a05);
+  a07=cos_0_1;
   a09=9.8100000000000005e+00;
-  a10=cos(a02);
+  a10=cos_0_0;
   a10=(a09*a10);
   a11=(a07*a10);
-  a05=sin(a05);
-  a02=sin(a02);
+  a05=sin_0_1;
+  a02=sin_0_0;
   a09=(a09*a02);
   a02=(a05*a09);
   a11=(a11-a02);
@@ -271,14 +284,27 @@ CASADI_SYMBOL_EXPORT int planar2_pointmass_fused_pd_gravity_work_bytes(casadi_in
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+  }
   a00=9.8100000000000005e+00;
   a01=arg[0]? arg[0][0] : 0;
-  a02=cos(a01);
+  a02=cos_0_0;
   a00=(a00*a02);
   a02=arg[7]? arg[7][1] : 0;
   a02=(a00*a02);
   a03=-9.8100000000000005e+00;
-  a04=sin(a01);
+  a04=sin_0_0;
   a03=(a03*a04);
   a04=arg[7]? arg[7][2] : 0;
   a04=(a03*a04);
@@ -316,10 +342,10 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a05=arg[7]? arg[7][12] : 0;
   a05=(a04*a05);
   a02=(a02+a05);
-  a05=cos(a12);
+  a05=cos_0_1;
   a00=(a04+a00);
   a01=(a05*a00);
-  a12=sin(a12);
+  a12=sin_0_1;
   a13=casadi_sq(a07);
   a03=(a03+a13);
   a13=(a12*a03);
@@ -493,14 +519,27 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+  }
   a00=9.8100000000000005e+00;
   a01=arg[0]? arg[0][0] : 0;
-  a02=cos(a01);
+  a02=cos_0_0;
   a00=(a00*a02);
   a02=arg[9]? arg[9][1] : 0;
   a03=(a00*a02);
   a04=-9.8100000000000005e+00;
-  a05=sin(a01);
+  a05=sin_0_0;
   a04=(a04*a05);
   a05=arg[9]? arg[9][2] : 0;
   a06=(a04*a05);
@@ -527,10 +566,10 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a12=(a06*a11);
   a03=(a03+a12);
   a12=arg[0]? arg[0][1] : 0;
-  a13=cos(a12);
+  a13=cos_0_1;
   a14=(a06+a00);
   a15=(a13*a14);
-  a16=sin(a12);
+  a16=sin_0_1;
   a17=casadi_sq(a09);
   a04=(a04+a17);
   a17=(a16*a04);
@@ -1043,14 +1082,27 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+  }
   a00=9.8100000000000005e+00;
   a01=arg[0]? arg[0][0] : 0;
-  a02=cos(a01);
+  a02=cos_0_0;
   a00=(a00*a02);
   a02=arg[7]? arg[7][1] : 0;
   a03=(a00*a02);
   a04=-9.8100000000000005e+00;
-  a05=sin(a01);
+  a05=sin_0_0;
   a04=(a04*a05);
   a05=arg[7]? arg[7][2] : 0;
   a06=(a04*a05);
@@ -1078,10 +1130,10 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a18=(a06*a17);
   a03=(a03+a18);
   a18=arg[0]? arg[0][1] : 0;
-  a19=cos(a18);
+  a19=cos_0_1;
   a00=(a06+a00);
   a20=(a19*a00);
-  a21=sin(a18);
+  a21=sin_0_1;
   a22=arg[2]? arg[2][0] : 0;
   a01=(a01-a22);
   a07=(a07*a01);
@@ -1556,14 +1608,27 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+  }
   a00=9.8100000000000005e+00;
   a01=arg[0]? arg[0][0] : 0;
-  a02=cos(a01);
+  a02=cos_0_0;
   a00=(a00*a02);
   a02=arg[7]? arg[7][1] : 0;
   a03=(a00*a02);
   a04=-9.8100000000000005e+00;
-  a05=sin(a01);
+  a05=sin_0_0;
   a04=(a04*a05);
   a05=arg[7]? arg[7][2] : 0;
   a06=(a04*a05);
@@ -1591,10 +1656,10 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a16=(a06*a15);
   a03=(a03+a16);
   a16=arg[0]? arg[0][1] : 0;
-  a17=cos(a16);
+  a17=cos_0_1;
   a00=(a06+a00);
   a18=(a17*a00);
-  a19=sin(a16);
+  a19=sin_0_1;
   a20=casadi_sq(a08);
   a04=(a04+a20);
   a20=(a19*a04);
@@ -2066,14 +2131,27 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+  }
   a00=9.8100000000000005e+00;
   a01=arg[0]? arg[0][0] : 0;
-  a02=cos(a01);
+  a02=cos_0_0;
   a00=(a00*a02);
   a02=arg[6]? arg[6][1] : 0;
   a03=(a00*a02);
   a04=-9.8100000000000005e+00;
-  a05=sin(a01);
+  a05=sin_0_0;
   a04=(a04*a05);
   a05=arg[6]? arg[6][2] : 0;
   a06=(a04*a05);
@@ -2101,10 +2179,10 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a15=(a06*a14);
   a03=(a03+a15);
   a15=arg[0]? arg[0][1] : 0;
-  a16=cos(a15);
+  a16=cos_0_1;
   a00=(a06+a00);
   a17=(a16*a00);
-  a18=sin(a15);
+  a18=sin_0_1;
   a19=casadi_sq(a09);
   a04=(a04+a19);
   a19=(a18*a04);
@@ -2559,23 +2637,36 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
   casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
   casadi_real a48, a49, a50;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+  }
   a00=9.8100000000000005e+00;
   a01=arg[0]? arg[0][0] : 0;
-  a02=cos(a01);
+  a02=cos_0_0;
   a00=(a00*a02);
   a03=arg[10]? arg[10][1] : 0;
   a04=(a00*a03);
   a05=-9.8100000000000005e+00;
-  a01=sin(a01);
+  a01=sin_0_0;
   a05=(a05*a01);
   a06=arg[10]? arg[10][2] : 0;
   a07=(a05*a06);
   a04=(a04+a07);
   a07=arg[6]? arg[6][3] : 0;
   a08=arg[0]? arg[0][1] : 0;
-  a09=cos(a08);
+  a09=cos_0_1;
   a10=(a02*a09);
-  a08=sin(a08);
+  a08=sin_0_1;
   a11=(a01*a08);
   a10=(a10-a11);
   a11=(a07*a10);
@@ -3318,23 +3409,36 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
   casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
   casadi_real a60, a61, a62, a63;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+  }
   a00=9.8100000000000005e+00;
   a01=arg[0]? arg[0][0] : 0;
-  a02=cos(a01);
+  a02=cos_0_0;
   a00=(a00*a02);
   a03=arg[10]? arg[10][1] : 0;
   a04=(a00*a03);
   a05=-9.8100000000000005e+00;
-  a01=sin(a01);
+  a01=sin_0_0;
   a05=(a05*a01);
   a06=arg[10]? arg[10][2] : 0;
   a07=(a05*a06);
   a04=(a04+a07);
   a07=arg[6]? arg[6][3] : 0;
   a08=arg[0]? arg[0][1] : 0;
-  a09=cos(a08);
+  a09=cos_0_1;
   a10=(a02*a09);
-  a08=sin(a08);
+  a08=sin_0_1;
   a11=(a01*a08);
   a10=(a10-a11);
   a11=(a07*a10);

@@ -161,13 +161,26 @@ static const casadi_int casadi_s12[6] = {6, 1, 0, 2, 0, 1};
 /* planar2_pointmass_Y:(q[2],qd[2],qdd[2])->(Y[2x38,22nz]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+  }
   a00=9.8100000000000005e+00;
   a01=arg[0]? arg[0][0] : 0;
-  a02=cos(a01);
+  a02=cos_0_0;
   a00=(a00*a02);
   if (res[0]!=0) res[0][2]=a00;
   a02=-9.8100000000000005e+00;
-  a01=sin(a01);
+  a01=sin_0_0;
   a02=(a02*a01);
   if (res[0]!=0) res[0][4]=a02;
   a01=arg[2]? arg[2][0] : 0;
@@ -175,10 +188,10 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][10]=a01;
   if (res[0]!=0) res[0][24]=a01;
   a03=arg[0]? arg[0][1] : 0;
-  a04=cos(a03);
+  a04=cos_0_1;
   a00=(a01+a00);
   a05=(a04*a00);
-  a03=sin(a03);
+  a03=sin_0_1;
   a06=arg[1]? arg[1][0] : 0;
   a07=casadi_sq(a06);
   a02=(a02+a07);
@@ -307,13 +320,26 @@ CASADI_SYMBOL_EXPORT int planar2_pointmass_Y_work_bytes(casadi_int *sz_arg, casa
 /* planar2_pointmass_Y_sl:(q[2],qd[2],qd_r[2],qdd_r[2])->(Y_sl[2x38,22nz]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+  }
   a00=9.8100000000000005e+00;
   a01=arg[0]? arg[0][0] : 0;
-  a02=cos(a01);
+  a02=cos_0_0;
   a00=(a00*a02);
   if (res[0]!=0) res[0][2]=a00;
   a02=-9.8100000000000005e+00;
-  a01=sin(a01);
+  a01=sin_0_0;
   a02=(a02*a01);
   if (res[0]!=0) res[0][4]=a02;
   a01=arg[3]? arg[3][0] : 0;
@@ -321,10 +347,10 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][10]=a01;
   if (res[0]!=0) res[0][24]=a01;
   a03=arg[0]? arg[0][1] : 0;
-  a04=cos(a03);
+  a04=cos_0_1;
   a00=(a01+a00);
   a05=(a04*a00);
-  a03=sin(a03);
+  a03=sin_0_1;
   a06=arg[1]? arg[1][0] : 0;
   a07=arg[2]? arg[2][0] : 0;
   a08=(a06*a07);
@@ -458,15 +484,24 @@ CASADI_SYMBOL_EXPORT int planar2_pointmass_Y_sl_work_bytes(casadi_int *sz_arg, c
 /* planar2_pointmass_W:(q[2],qd[2])->(W[2x38,16nz]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_1, sin_0_1;
+  if (arg[0]) {
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+  } else {
+    cos_0_1=1;
+    sin_0_1=0;
+  }
   a0=arg[1]? arg[1][0] : 0;
   if (res[0]!=0) res[0][8]=a0;
   if (res[0]!=0) res[0][10]=a0;
   if (res[0]!=0) res[0][24]=a0;
   a1=arg[0]? arg[0][1] : 0;
-  a2=cos(a1);
+  a2=cos_0_1;
   a3=(a0*a2);
   a4=(a2*a3);
-  a1=sin(a1);
+  a1=sin_0_1;
   a5=(a0*a1);
   a6=(a1*a5);
   a4=(a4+a6);
@@ -572,22 +607,35 @@ CASADI_SYMBOL_EXPORT int planar2_pointmass_W_work_bytes(casadi_int *sz_arg, casa
 /* planar2_pointmass_Y_base:(q[2],qd[2],qdd[2])->(Y_base[2x11,14nz]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+  }
   a00=9.8100000000000005e+00;
   a01=arg[0]? arg[0][0] : 0;
-  a02=cos(a01);
+  a02=cos_0_0;
   a00=(a00*a02);
   if (res[0]!=0) res[0][0]=a00;
   a02=-9.8100000000000005e+00;
-  a01=sin(a01);
+  a01=sin_0_0;
   a02=(a02*a01);
   if (res[0]!=0) res[0][2]=a02;
   a01=arg[2]? arg[2][0] : 0;
   if (res[0]!=0) res[0][4]=a01;
   a03=arg[0]? arg[0][1] : 0;
-  a04=cos(a03);
+  a04=cos_0_1;
   a00=(a01+a00);
   a05=(a04*a00);
-  a03=sin(a03);
+  a03=sin_0_1;
   a06=arg[1]? arg[1][0] : 0;
   a07=casadi_sq(a06);
   a02=(a02+a07);
@@ -707,13 +755,22 @@ CASADI_SYMBOL_EXPORT int planar2_pointmass_Y_base_work_bytes(casadi_int *sz_arg,
 /* planar2_pointmass_Y_k:(q[2],qd[2],qdd[2])->(Y_k[2x28,13nz]) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+  }
   a0=9.8100000000000005e+00;
   a1=arg[0]? arg[0][0] : 0;
-  a2=cos(a1);
+  a2=cos_0_0;
   a0=(a0*a2);
   if (res[0]!=0) res[0][2]=a0;
   a0=-9.8100000000000005e+00;
-  a1=sin(a1);
+  a1=sin_0_0;
   a0=(a0*a1);
   if (res[0]!=0) res[0][4]=a0;
   a0=arg[2]? arg[2][0] : 0;
@@ -817,18 +874,31 @@ CASADI_SYMBOL_EXPORT int planar2_pointmass_Y_k_work_bytes(casadi_int *sz_arg, ca
 /* planar2_pointmass_Y_u:(q[2],qd[2],qdd[2])->(Y_u[2x10,9nz]) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+  }
   a0=arg[0]? arg[0][1] : 0;
-  a1=cos(a0);
+  a1=cos_0_1;
   a2=arg[2]? arg[2][0] : 0;
   a3=9.8100000000000005e+00;
   a4=arg[0]? arg[0][0] : 0;
-  a5=cos(a4);
+  a5=cos_0_0;
   a3=(a3*a5);
   a3=(a2+a3);
   a5=(a1*a3);
-  a0=sin(a0);
+  a0=sin_0_1;
   a6=-9.8100000000000005e+00;
-  a4=sin(a4);
+  a4=sin_0_0;
   a6=(a6*a4);
   a4=arg[1]? arg[1][0] : 0;
   a7=casadi_sq(a4);
@@ -948,13 +1018,22 @@ CASADI_SYMBOL_EXPORT int planar2_pointmass_Y_u_work_bytes(casadi_int *sz_arg, ca
 /* planar2_pointmass_H:(q[2],theta[38])->(H[2x2]) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_1, sin_0_1;
+  if (arg[0]) {
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+  } else {
+    cos_0_1=1;
+    sin_0_1=0;
+  }
   a0=arg[1]? arg[1][32] : 0;
   a1=arg[1]? arg[1][17] : 0;
   a2=arg[0]? arg[0][1] : 0;
-  a3=cos(a2);
+  a3=cos_0_1;
   a4=(a1*a3);
   a5=arg[1]? arg[1][18] : 0;
-  a2=sin(a2);
+  a2=sin_0_1;
   a6=(a5*a2);
   a4=(a4-a6);
   a6=arg[1]? arg[1][28] : 0;
@@ -1067,14 +1146,23 @@ CASADI_SYMBOL_EXPORT int planar2_pointmass_H_work_bytes(casadi_int *sz_arg, casa
 /* planar2_pointmass_C:(q[2],qd[2],theta[38])->(C[2x2,3nz]) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_1, sin_0_1;
+  if (arg[0]) {
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+  } else {
+    cos_0_1=1;
+    sin_0_1=0;
+  }
   a0=arg[2]? arg[2][17] : 0;
   a1=arg[1]? arg[1][0] : 0;
   a2=arg[0]? arg[0][1] : 0;
-  a3=sin(a2);
+  a3=sin_0_1;
   a4=(a1*a3);
   a5=(a0*a4);
   a6=arg[2]? arg[2][18] : 0;
-  a2=cos(a2);
+  a2=cos_0_1;
   a7=(a1*a2);
   a8=(a6*a7);
   a5=(a5+a8);
@@ -1181,16 +1269,29 @@ CASADI_SYMBOL_EXPORT int planar2_pointmass_C_work_bytes(casadi_int *sz_arg, casa
 /* planar2_pointmass_g:(q[2],theta[38])->(g[2]) */
 static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+  }
   a0=arg[1]? arg[1][17] : 0;
   a1=arg[0]? arg[0][1] : 0;
-  a2=cos(a1);
+  a2=cos_0_1;
   a3=9.8100000000000005e+00;
   a4=arg[0]? arg[0][0] : 0;
-  a5=cos(a4);
+  a5=cos_0_0;
   a5=(a3*a5);
   a6=(a2*a5);
-  a1=sin(a1);
-  a4=sin(a4);
+  a1=sin_0_1;
+  a4=sin_0_0;
   a3=(a3*a4);
   a4=(a1*a3);
   a6=(a6-a4);
@@ -1298,6 +1399,19 @@ CASADI_SYMBOL_EXPORT int planar2_pointmass_g_work_bytes(casadi_int *sz_arg, casa
 static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+  }
   a00=arg[3]? arg[3][28] : 0;
   a01=arg[2]? arg[2][0] : 0;
   a02=arg[2]? arg[2][1] : 0;
@@ -1305,15 +1419,15 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a00=(a00*a03);
   a04=arg[3]? arg[3][17] : 0;
   a05=arg[0]? arg[0][1] : 0;
-  a06=cos(a05);
+  a06=cos_0_1;
   a07=9.8100000000000005e+00;
   a08=arg[0]? arg[0][0] : 0;
-  a09=cos(a08);
+  a09=cos_0_0;
   a09=(a07*a09);
   a10=(a01+a09);
   a11=(a06*a10);
-  a05=sin(a05);
-  a08=sin(a08);
+  a05=sin_0_1;
+  a08=sin_0_0;
   a07=(a07*a08);
   a12=arg[1]? arg[1][0] : 0;
   a13=casadi_sq(a12);
@@ -1477,6 +1591,19 @@ CASADI_SYMBOL_EXPORT int planar2_pointmass_tau_work_bytes(casadi_int *sz_arg, ca
 static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+  }
   a00=arg[3]? arg[3][35] : 0;
   a01=arg[3]? arg[3][28] : 0;
   a02=arg[3]? arg[3][20] : 0;
@@ -1487,10 +1614,10 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a02=arg[3]? arg[3][32] : 0;
   a03=arg[3]? arg[3][17] : 0;
   a04=arg[0]? arg[0][1] : 0;
-  a05=cos(a04);
+  a05=cos_0_1;
   a06=(a03*a05);
   a07=arg[3]? arg[3][18] : 0;
-  a04=sin(a04);
+  a04=sin_0_1;
   a08=(a07*a04);
   a06=(a06-a08);
   a08=(a06+a01);
@@ -1518,10 +1645,10 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a06=arg[2]? arg[2][0] : 0;
   a11=9.8100000000000005e+00;
   a12=arg[0]? arg[0][0] : 0;
-  a13=cos(a12);
+  a13=cos_0_0;
   a13=(a11*a13);
   a14=(a05*a13);
-  a12=sin(a12);
+  a12=sin_0_0;
   a11=(a11*a12);
   a15=arg[1]? arg[1][0] : 0;
   a16=casadi_sq(a15);
@@ -1668,13 +1795,26 @@ CASADI_SYMBOL_EXPORT int planar2_pointmass_qdd_work_bytes(casadi_int *sz_arg, ca
 /* planar2_pointmass_fk:(q[2])->(T[4x4,8nz]) */
 static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+  }
   a0=arg[0]? arg[0][0] : 0;
-  a1=cos(a0);
+  a1=cos_0_0;
   a2=arg[0]? arg[0][1] : 0;
-  a3=cos(a2);
+  a3=cos_0_1;
   a4=(a1*a3);
-  a0=sin(a0);
-  a2=sin(a2);
+  a0=sin_0_0;
+  a2=sin_0_1;
   a5=(a0*a2);
   a4=(a4-a5);
   if (res[0]!=0) res[0][0]=a4;
@@ -1771,13 +1911,26 @@ CASADI_SYMBOL_EXPORT int planar2_pointmass_fk_work_bytes(casadi_int *sz_arg, cas
 /* planar2_pointmass_J:(q[2])->(J[6x2,6nz]) */
 static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+  }
   a0=arg[0]? arg[0][1] : 0;
-  a1=sin(a0);
+  a1=sin_0_1;
   a2=arg[0]? arg[0][0] : 0;
-  a3=cos(a2);
-  a0=cos(a0);
+  a3=cos_0_0;
+  a0=cos_0_1;
   a4=(a3*a0);
-  a2=sin(a2);
+  a2=sin_0_0;
   a5=(a2*a1);
   a4=(a4-a5);
   a5=(a1*a4);
@@ -1877,15 +2030,28 @@ CASADI_SYMBOL_EXPORT int planar2_pointmass_J_work_bytes(casadi_int *sz_arg, casa
 /* planar2_pointmass_Jdot:(q[2],qd[2])->(Jdot[6x2,4nz]) */
 static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+  }
   a0=arg[1]? arg[1][0] : 0;
   a1=arg[0]? arg[0][1] : 0;
-  a2=sin(a1);
+  a2=sin_0_1;
   a3=(a0*a2);
   a4=arg[0]? arg[0][0] : 0;
-  a5=cos(a4);
+  a5=cos_0_0;
   a6=(a5*a2);
-  a4=sin(a4);
-  a1=cos(a1);
+  a4=sin_0_0;
+  a1=cos_0_1;
   a7=(a4*a1);
   a6=(a6+a7);
   a7=(a3*a6);
@@ -1992,16 +2158,29 @@ CASADI_SYMBOL_EXPORT int planar2_pointmass_Jdot_work_bytes(casadi_int *sz_arg, c
 /* planar2_pointmass_Jdot_qd:(q[2],qd[2])->(Jdot_qd[6x1,2nz]) */
 static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+  }
   a0=arg[0]? arg[0][1] : 0;
-  a1=sin(a0);
+  a1=sin_0_1;
   a2=arg[1]? arg[1][0] : 0;
   a3=casadi_sq(a2);
   a4=(a1*a3);
   a5=arg[0]? arg[0][0] : 0;
-  a6=cos(a5);
+  a6=cos_0_0;
   a7=(a6*a1);
-  a5=sin(a5);
-  a0=cos(a0);
+  a5=sin_0_0;
+  a0=cos_0_1;
   a8=(a5*a0);
   a7=(a7+a8);
   a8=(a4*a7);

@@ -110,6 +110,23 @@ static const casadi_int casadi_s6[3] = {3, 6, 1};
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=arg[4]? arg[4][0] : 0;
   a01=arg[2]? arg[2][0] : 0;
   a02=arg[0]? arg[0][0] : 0;
@@ -145,23 +162,23 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a09=(a09*a11);
   a03=(a03+a09);
   a00=(a00+a03);
-  a03=cos(a05);
+  a03=cos_0_1;
   a09=arg[6]? arg[6][32] : 0;
   a12=9.8100000000000005e+00;
-  a13=sin(a02);
+  a13=sin_0_0;
   a13=(a12*a13);
   a14=(a03*a13);
-  a05=sin(a05);
-  a02=cos(a02);
+  a05=sin_0_1;
+  a02=cos_0_0;
   a12=(a12*a02);
   a02=(a05*a12);
   a14=(a14+a02);
-  a02=cos(a07);
+  a02=cos_0_2;
   a15=(a14*a02);
   a16=(a03*a12);
   a17=(a05*a13);
   a16=(a16-a17);
-  a07=sin(a07);
+  a07=sin_0_2;
   a17=(a16*a07);
   a15=(a15+a17);
   a17=(a09*a15);
@@ -333,14 +350,31 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=9.8100000000000005e+00;
   a01=arg[0]? arg[0][0] : 0;
-  a02=cos(a01);
+  a02=cos_0_0;
   a00=(a00*a02);
   a02=arg[7]? arg[7][1] : 0;
   a02=(a00*a02);
   a03=-9.8100000000000005e+00;
-  a04=sin(a01);
+  a04=sin_0_0;
   a03=(a03*a04);
   a04=arg[7]? arg[7][2] : 0;
   a04=(a03*a04);
@@ -390,10 +424,10 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a05=arg[7]? arg[7][12] : 0;
   a05=(a04*a05);
   a02=(a02+a05);
-  a05=cos(a14);
+  a05=cos_0_1;
   a00=(a04+a00);
   a01=(a05*a00);
-  a14=sin(a14);
+  a14=sin_0_1;
   a17=casadi_sq(a07);
   a03=(a03+a17);
   a17=(a14*a03);
@@ -452,9 +486,9 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a24=arg[7]? arg[7][28] : 0;
   a24=(a03*a24);
   a02=(a02+a24);
-  a25=cos(a16);
+  a25=cos_0_2;
   a26=(a14*a25);
-  a16=sin(a16);
+  a16=sin_0_2;
   a27=-1.;
   a27=(a27-a05);
   a05=(a16*a27);
@@ -681,14 +715,31 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
   casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
   casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=9.8100000000000005e+00;
   a01=arg[0]? arg[0][0] : 0;
-  a02=cos(a01);
+  a02=cos_0_0;
   a00=(a00*a02);
   a02=arg[9]? arg[9][1] : 0;
   a03=(a00*a02);
   a04=-9.8100000000000005e+00;
-  a05=sin(a01);
+  a05=sin_0_0;
   a04=(a04*a05);
   a05=arg[9]? arg[9][2] : 0;
   a06=(a04*a05);
@@ -715,10 +766,10 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a12=(a06*a11);
   a03=(a03+a12);
   a12=arg[0]? arg[0][1] : 0;
-  a13=cos(a12);
+  a13=cos_0_1;
   a14=(a06+a00);
   a15=(a13*a14);
-  a16=sin(a12);
+  a16=sin_0_1;
   a17=casadi_sq(a09);
   a04=(a04+a17);
   a17=(a16*a04);
@@ -771,9 +822,9 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a32=(a20*a31);
   a03=(a03+a32);
   a33=arg[0]? arg[0][2] : 0;
-  a34=cos(a33);
+  a34=cos_0_2;
   a35=(a16*a34);
-  a36=sin(a33);
+  a36=sin_0_2;
   a37=-1.;
   a37=(a37-a13);
   a38=(a36*a37);
@@ -1489,14 +1540,31 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
   casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
   casadi_real a48;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=9.8100000000000005e+00;
   a01=arg[0]? arg[0][0] : 0;
-  a02=cos(a01);
+  a02=cos_0_0;
   a00=(a00*a02);
   a02=arg[7]? arg[7][1] : 0;
   a03=(a00*a02);
   a04=-9.8100000000000005e+00;
-  a05=sin(a01);
+  a05=sin_0_0;
   a04=(a04*a05);
   a05=arg[7]? arg[7][2] : 0;
   a06=(a04*a05);
@@ -1530,10 +1598,10 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a22=(a06*a21);
   a03=(a03+a22);
   a22=arg[0]? arg[0][1] : 0;
-  a23=cos(a22);
+  a23=cos_0_1;
   a00=(a06+a00);
   a24=(a23*a00);
-  a25=sin(a22);
+  a25=sin_0_1;
   a26=arg[2]? arg[2][0] : 0;
   a01=(a01-a26);
   a07=(a07*a01);
@@ -1603,9 +1671,9 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a36=arg[7]? arg[7][28] : 0;
   a37=(a28*a36);
   a03=(a03+a37);
-  a38=cos(a12);
+  a38=cos_0_2;
   a39=(a25*a38);
-  a12=sin(a12);
+  a12=sin_0_2;
   a40=-1.;
   a40=(a40-a23);
   a23=(a12*a40);
@@ -2177,14 +2245,31 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
   casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
   casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=9.8100000000000005e+00;
   a01=arg[0]? arg[0][0] : 0;
-  a02=cos(a01);
+  a02=cos_0_0;
   a00=(a00*a02);
   a02=arg[7]? arg[7][1] : 0;
   a03=(a00*a02);
   a04=-9.8100000000000005e+00;
-  a05=sin(a01);
+  a05=sin_0_0;
   a04=(a04*a05);
   a05=arg[7]? arg[7][2] : 0;
   a06=(a04*a05);
@@ -2218,10 +2303,10 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a19=(a06*a18);
   a03=(a03+a19);
   a19=arg[0]? arg[0][1] : 0;
-  a20=cos(a19);
+  a20=cos_0_1;
   a00=(a06+a00);
   a21=(a20*a00);
-  a22=sin(a19);
+  a22=sin_0_1;
   a23=casadi_sq(a08);
   a04=(a04+a23);
   a23=(a22*a04);
@@ -2272,9 +2357,9 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a37=(a25*a36);
   a03=(a03+a37);
   a38=arg[0]? arg[0][2] : 0;
-  a39=cos(a38);
+  a39=cos_0_2;
   a40=(a22*a39);
-  a41=sin(a38);
+  a41=sin_0_2;
   a42=-1.;
   a42=(a42-a20);
   a20=(a41*a42);
@@ -2860,14 +2945,31 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
   casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
   casadi_real a48, a49;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=9.8100000000000005e+00;
   a01=arg[0]? arg[0][0] : 0;
-  a02=cos(a01);
+  a02=cos_0_0;
   a00=(a00*a02);
   a02=arg[6]? arg[6][1] : 0;
   a03=(a00*a02);
   a04=-9.8100000000000005e+00;
-  a05=sin(a01);
+  a05=sin_0_0;
   a04=(a04*a05);
   a05=arg[6]? arg[6][2] : 0;
   a06=(a04*a05);
@@ -2895,10 +2997,10 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a15=(a06*a14);
   a03=(a03+a15);
   a15=arg[0]? arg[0][1] : 0;
-  a16=cos(a15);
+  a16=cos_0_1;
   a00=(a06+a00);
   a17=(a16*a00);
-  a18=sin(a15);
+  a18=sin_0_1;
   a19=casadi_sq(a09);
   a04=(a04+a19);
   a19=(a18*a04);
@@ -2949,9 +3051,9 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a32=(a22*a31);
   a03=(a03+a32);
   a33=arg[0]? arg[0][2] : 0;
-  a34=cos(a33);
+  a34=cos_0_2;
   a35=(a18*a34);
-  a36=sin(a33);
+  a36=sin_0_2;
   a37=-1.;
   a37=(a37-a16);
   a16=(a36*a37);
@@ -3492,32 +3594,49 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
   casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70, a71;
   casadi_real a72, a73, a74, a75, a76, a77, a78, a79;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=9.8100000000000005e+00;
   a01=arg[0]? arg[0][0] : 0;
-  a02=cos(a01);
+  a02=cos_0_0;
   a00=(a00*a02);
   a03=arg[10]? arg[10][1] : 0;
   a04=(a00*a03);
   a05=-9.8100000000000005e+00;
-  a01=sin(a01);
+  a01=sin_0_0;
   a05=(a05*a01);
   a06=arg[10]? arg[10][2] : 0;
   a07=(a05*a06);
   a04=(a04+a07);
   a07=arg[6]? arg[6][1] : 0;
   a08=arg[0]? arg[0][1] : 0;
-  a09=cos(a08);
+  a09=cos_0_1;
   a10=(a02*a09);
-  a08=sin(a08);
+  a08=sin_0_1;
   a11=(a01*a08);
   a10=(a10-a11);
   a11=arg[0]? arg[0][2] : 0;
-  a12=cos(a11);
+  a12=cos_0_2;
   a13=(a10*a12);
   a14=(a02*a08);
   a15=(a01*a09);
   a14=(a14+a15);
-  a11=sin(a11);
+  a11=sin_0_2;
   a15=(a14*a11);
   a13=(a13-a15);
   a15=(a13*a11);
@@ -4637,32 +4756,49 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a72, a73, a74, a75, a76, a77, a78, a79, a80, a81, a82, a83;
   casadi_real a84, a85, a86, a87, a88, a89, a90, a91, a92, a93, a94, a95;
   casadi_real a96, a97, a98, a99;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=9.8100000000000005e+00;
   a01=arg[0]? arg[0][0] : 0;
-  a02=cos(a01);
+  a02=cos_0_0;
   a00=(a00*a02);
   a03=arg[10]? arg[10][1] : 0;
   a04=(a00*a03);
   a05=-9.8100000000000005e+00;
-  a01=sin(a01);
+  a01=sin_0_0;
   a05=(a05*a01);
   a06=arg[10]? arg[10][2] : 0;
   a07=(a05*a06);
   a04=(a04+a07);
   a07=arg[6]? arg[6][1] : 0;
   a08=arg[0]? arg[0][1] : 0;
-  a09=cos(a08);
+  a09=cos_0_1;
   a10=(a02*a09);
-  a08=sin(a08);
+  a08=sin_0_1;
   a11=(a01*a08);
   a10=(a10-a11);
   a11=arg[0]? arg[0][2] : 0;
-  a12=cos(a11);
+  a12=cos_0_2;
   a13=(a10*a12);
   a14=(a02*a08);
   a15=(a01*a09);
   a14=(a14+a15);
-  a11=sin(a11);
+  a11=sin_0_2;
   a15=(a14*a11);
   a13=(a13-a15);
   a15=(a13*a11);

@@ -180,13 +180,30 @@ static const casadi_int casadi_s12[6] = {6, 1, 0, 2, 0, 1};
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=9.8100000000000005e+00;
   a01=arg[0]? arg[0][0] : 0;
-  a02=cos(a01);
+  a02=cos_0_0;
   a00=(a00*a02);
   if (res[0]!=0) res[0][3]=a00;
   a02=-9.8100000000000005e+00;
-  a01=sin(a01);
+  a01=sin_0_0;
   a02=(a02*a01);
   if (res[0]!=0) res[0][6]=a02;
   a01=arg[2]? arg[2][0] : 0;
@@ -194,10 +211,10 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][15]=a01;
   if (res[0]!=0) res[0][36]=a01;
   a03=arg[0]? arg[0][1] : 0;
-  a04=cos(a03);
+  a04=cos_0_1;
   a00=(a01+a00);
   a05=(a04*a00);
-  a03=sin(a03);
+  a03=sin_0_1;
   a06=arg[1]? arg[1][0] : 0;
   a07=casadi_sq(a06);
   a02=(a02+a07);
@@ -236,9 +253,9 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][84]=a02;
   if (res[0]!=0) res[0][85]=a02;
   a08=arg[0]? arg[0][2] : 0;
-  a12=cos(a08);
+  a12=cos_0_2;
   a13=(a03*a12);
-  a08=sin(a08);
+  a08=sin_0_2;
   a14=-1.;
   a14=(a14-a04);
   a04=(a08*a14);
@@ -396,13 +413,30 @@ CASADI_SYMBOL_EXPORT int planar3_Y_work_bytes(casadi_int *sz_arg, casadi_int* sz
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=9.8100000000000005e+00;
   a01=arg[0]? arg[0][0] : 0;
-  a02=cos(a01);
+  a02=cos_0_0;
   a00=(a00*a02);
   if (res[0]!=0) res[0][3]=a00;
   a02=-9.8100000000000005e+00;
-  a01=sin(a01);
+  a01=sin_0_0;
   a02=(a02*a01);
   if (res[0]!=0) res[0][6]=a02;
   a01=arg[3]? arg[3][0] : 0;
@@ -410,10 +444,10 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][15]=a01;
   if (res[0]!=0) res[0][36]=a01;
   a03=arg[0]? arg[0][1] : 0;
-  a04=cos(a03);
+  a04=cos_0_1;
   a00=(a01+a00);
   a05=(a04*a00);
-  a03=sin(a03);
+  a03=sin_0_1;
   a06=arg[1]? arg[1][0] : 0;
   a07=arg[2]? arg[2][0] : 0;
   a08=(a06*a07);
@@ -455,9 +489,9 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][84]=a02;
   if (res[0]!=0) res[0][85]=a02;
   a09=arg[0]? arg[0][2] : 0;
-  a13=cos(a09);
+  a13=cos_0_2;
   a14=(a03*a13);
-  a09=sin(a09);
+  a09=sin_0_2;
   a15=-1.;
   a15=(a15-a04);
   a04=(a09*a15);
@@ -618,15 +652,28 @@ CASADI_SYMBOL_EXPORT int planar3_Y_sl_work_bytes(casadi_int *sz_arg, casadi_int*
 /* planar3_W:(q[3],qd[3])->(W[3x57,34nz]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=arg[1]? arg[1][0] : 0;
   if (res[0]!=0) res[0][12]=a00;
   if (res[0]!=0) res[0][15]=a00;
   if (res[0]!=0) res[0][36]=a00;
   a01=arg[0]? arg[0][1] : 0;
-  a02=cos(a01);
+  a02=cos_0_1;
   a03=(a00*a02);
   a04=(a03*a02);
-  a01=sin(a01);
+  a01=sin_0_1;
   a05=(a00*a01);
   a06=(a05*a01);
   a04=(a04+a06);
@@ -650,9 +697,9 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][84]=a06;
   if (res[0]!=0) res[0][85]=a06;
   a07=arg[0]? arg[0][2] : 0;
-  a08=cos(a07);
+  a08=cos_0_2;
   a09=(a01*a08);
-  a07=sin(a07);
+  a07=sin_0_2;
   a10=-1.;
   a10=(a10-a02);
   a02=(a07*a10);
@@ -788,22 +835,39 @@ CASADI_SYMBOL_EXPORT int planar3_W_work_bytes(casadi_int *sz_arg, casadi_int* sz
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=9.8100000000000005e+00;
   a01=arg[0]? arg[0][0] : 0;
-  a02=cos(a01);
+  a02=cos_0_0;
   a00=(a00*a02);
   if (res[0]!=0) res[0][0]=a00;
   a02=-9.8100000000000005e+00;
-  a01=sin(a01);
+  a01=sin_0_0;
   a02=(a02*a01);
   if (res[0]!=0) res[0][3]=a02;
   a01=arg[2]? arg[2][0] : 0;
   if (res[0]!=0) res[0][6]=a01;
   a03=arg[0]? arg[0][1] : 0;
-  a04=cos(a03);
+  a04=cos_0_1;
   a00=(a01+a00);
   a05=(a04*a00);
-  a03=sin(a03);
+  a03=sin_0_1;
   a06=arg[1]? arg[1][0] : 0;
   a07=casadi_sq(a06);
   a02=(a02+a07);
@@ -834,10 +898,10 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][15]=a01;
   if (res[0]!=0) res[0][16]=a01;
   a02=arg[0]? arg[0][2] : 0;
-  a08=cos(a02);
+  a08=cos_0_2;
   a05=(a01+a05);
   a12=(a08*a05);
-  a02=sin(a02);
+  a02=sin_0_2;
   a00=(a00-a11);
   a11=(a02*a00);
   a12=(a12-a11);
@@ -978,13 +1042,26 @@ CASADI_SYMBOL_EXPORT int planar3_Y_base_work_bytes(casadi_int *sz_arg, casadi_in
 /* planar3_Y_k:(q[3],qd[3],qdd[3])->(Y_k[3x47,28nz]) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+  }
   a00=9.8100000000000005e+00;
   a01=arg[0]? arg[0][0] : 0;
-  a02=cos(a01);
+  a02=cos_0_0;
   a00=(a00*a02);
   if (res[0]!=0) res[0][3]=a00;
   a02=-9.8100000000000005e+00;
-  a01=sin(a01);
+  a01=sin_0_0;
   a02=(a02*a01);
   if (res[0]!=0) res[0][6]=a02;
   a01=arg[2]? arg[2][0] : 0;
@@ -992,10 +1069,10 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][15]=a01;
   if (res[0]!=0) res[0][36]=a01;
   a03=arg[0]? arg[0][1] : 0;
-  a04=cos(a03);
+  a04=cos_0_1;
   a00=(a01+a00);
   a05=(a04*a00);
-  a03=sin(a03);
+  a03=sin_0_1;
   a06=arg[1]? arg[1][0] : 0;
   a07=casadi_sq(a06);
   a02=(a02+a07);
@@ -1135,26 +1212,43 @@ CASADI_SYMBOL_EXPORT int planar3_Y_k_work_bytes(casadi_int *sz_arg, casadi_int* 
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=arg[0]? arg[0][1] : 0;
-  a01=sin(a00);
+  a01=sin_0_1;
   a02=arg[0]? arg[0][2] : 0;
-  a03=cos(a02);
+  a03=cos_0_2;
   a04=(a01*a03);
-  a02=sin(a02);
+  a02=sin_0_2;
   a05=-1.;
-  a00=cos(a00);
+  a00=cos_0_1;
   a05=(a05-a00);
   a06=(a02*a05);
   a04=(a04-a06);
   a06=arg[2]? arg[2][0] : 0;
   a07=9.8100000000000005e+00;
   a08=arg[0]? arg[0][0] : 0;
-  a09=cos(a08);
+  a09=cos_0_0;
   a07=(a07*a09);
   a07=(a06+a07);
   a09=(a01*a07);
   a10=-9.8100000000000005e+00;
-  a08=sin(a08);
+  a08=sin_0_0;
   a10=(a10*a08);
   a08=arg[1]? arg[1][0] : 0;
   a11=casadi_sq(a08);
@@ -1307,15 +1401,28 @@ CASADI_SYMBOL_EXPORT int planar3_Y_u_work_bytes(casadi_int *sz_arg, casadi_int* 
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=arg[1]? arg[1][48] : 0;
   a01=arg[0]? arg[0][1] : 0;
-  a02=cos(a01);
+  a02=cos_0_1;
   a03=arg[1]? arg[1][32] : 0;
-  a01=sin(a01);
+  a01=sin_0_1;
   a04=arg[0]? arg[0][2] : 0;
-  a05=cos(a04);
+  a05=cos_0_2;
   a06=(a01*a05);
-  a04=sin(a04);
+  a04=sin_0_2;
   a07=1.;
   a07=(a07+a02);
   a08=(a04*a07);
@@ -1499,16 +1606,29 @@ CASADI_SYMBOL_EXPORT int planar3_H_work_bytes(casadi_int *sz_arg, casadi_int* sz
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=arg[0]? arg[0][1] : 0;
-  a01=cos(a00);
+  a01=cos_0_1;
   a02=arg[2]? arg[2][32] : 0;
   a03=arg[1]? arg[1][0] : 0;
-  a00=sin(a00);
+  a00=sin_0_1;
   a04=(a03*a00);
   a05=arg[0]? arg[0][2] : 0;
-  a06=sin(a05);
+  a06=sin_0_2;
   a07=(a04*a06);
-  a05=cos(a05);
+  a05=cos_0_2;
   a08=(a03*a01);
   a09=arg[1]? arg[1][1] : 0;
   a03=(a03+a09);
@@ -1682,26 +1802,43 @@ CASADI_SYMBOL_EXPORT int planar3_C_work_bytes(casadi_int *sz_arg, casadi_int* sz
 static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=arg[0]? arg[0][1] : 0;
-  a01=cos(a00);
+  a01=cos_0_1;
   a02=arg[1]? arg[1][32] : 0;
   a03=9.8100000000000005e+00;
   a04=arg[0]? arg[0][0] : 0;
-  a05=sin(a04);
+  a05=sin_0_0;
   a05=(a03*a05);
   a06=(a01*a05);
-  a00=sin(a00);
-  a04=cos(a04);
+  a00=sin_0_1;
+  a04=cos_0_0;
   a03=(a03*a04);
   a04=(a00*a03);
   a06=(a06+a04);
   a04=arg[0]? arg[0][2] : 0;
-  a07=cos(a04);
+  a07=cos_0_2;
   a08=(a06*a07);
   a09=(a01*a03);
   a10=(a00*a05);
   a09=(a09-a10);
-  a04=sin(a04);
+  a04=sin_0_2;
   a10=(a09*a04);
   a08=(a08+a10);
   a10=(a02*a08);
@@ -1828,22 +1965,39 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=arg[0]? arg[0][1] : 0;
-  a01=cos(a00);
+  a01=cos_0_1;
   a02=arg[3]? arg[3][32] : 0;
   a03=arg[0]? arg[0][2] : 0;
-  a04=cos(a03);
+  a04=cos_0_2;
   a05=9.8100000000000005e+00;
   a06=arg[0]? arg[0][0] : 0;
-  a07=sin(a06);
+  a07=sin_0_0;
   a08=(a05*a07);
   a09=arg[1]? arg[1][0] : 0;
   a10=casadi_sq(a09);
   a08=(a08-a10);
   a10=(a01*a08);
-  a00=sin(a00);
+  a00=sin_0_1;
   a11=arg[2]? arg[2][0] : 0;
-  a06=cos(a06);
+  a06=cos_0_0;
   a05=(a05*a06);
   a06=(a11+a05);
   a12=(a00*a06);
@@ -1853,7 +2007,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a14=casadi_sq(a13);
   a15=(a10-a14);
   a16=(a04*a15);
-  a03=sin(a03);
+  a03=sin_0_2;
   a17=arg[2]? arg[2][1] : 0;
   a18=(a11+a17);
   a06=(a01*a06);
@@ -2071,6 +2225,23 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
   casadi_real a36;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=arg[3]? arg[3][51] : 0;
   a01=arg[3]? arg[3][44] : 0;
   a02=arg[3]? arg[3][36] : 0;
@@ -2079,10 +2250,10 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a01=(a01+a02);
   a02=arg[3]? arg[3][33] : 0;
   a03=arg[0]? arg[0][2] : 0;
-  a04=cos(a03);
+  a04=cos_0_2;
   a05=(a02*a04);
   a06=arg[3]? arg[3][34] : 0;
-  a03=sin(a03);
+  a03=sin_0_2;
   a07=(a06*a03);
   a05=(a05-a07);
   a07=(a01+a05);
@@ -2109,8 +2280,8 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a15=(a15-a16);
   a16=arg[3]? arg[3][48] : 0;
   a17=arg[0]? arg[0][1] : 0;
-  a18=cos(a17);
-  a17=sin(a17);
+  a18=cos_0_1;
+  a17=sin_0_1;
   a19=(a17*a04);
   a20=1.;
   a20=(a20+a18);
@@ -2190,13 +2361,13 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a11=arg[2]? arg[2][0] : 0;
   a13=9.8100000000000005e+00;
   a19=arg[0]? arg[0][0] : 0;
-  a20=sin(a19);
+  a20=sin_0_0;
   a21=(a13*a20);
   a23=arg[1]? arg[1][0] : 0;
   a28=casadi_sq(a23);
   a21=(a21-a28);
   a28=(a18*a21);
-  a19=cos(a19);
+  a19=cos_0_0;
   a13=(a13*a19);
   a19=(a17*a13);
   a28=(a28+a19);
@@ -2410,22 +2581,39 @@ CASADI_SYMBOL_EXPORT int planar3_qdd_work_bytes(casadi_int *sz_arg, casadi_int* 
 /* planar3_fk:(q[3])->(T[4x4,8nz]) */
 static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a0=arg[0]? arg[0][0] : 0;
-  a1=cos(a0);
+  a1=cos_0_0;
   a2=arg[0]? arg[0][1] : 0;
-  a3=cos(a2);
+  a3=cos_0_1;
   a4=(a1*a3);
-  a0=sin(a0);
-  a2=sin(a2);
+  a0=sin_0_0;
+  a2=sin_0_1;
   a5=(a0*a2);
   a4=(a4-a5);
   a5=arg[0]? arg[0][2] : 0;
-  a6=cos(a5);
+  a6=cos_0_2;
   a7=(a4*a6);
   a2=(a1*a2);
   a3=(a0*a3);
   a2=(a2+a3);
-  a5=sin(a5);
+  a5=sin_0_2;
   a3=(a2*a5);
   a7=(a7-a3);
   if (res[0]!=0) res[0][0]=a7;
@@ -2528,21 +2716,38 @@ CASADI_SYMBOL_EXPORT int planar3_fk_work_bytes(casadi_int *sz_arg, casadi_int* s
 /* planar3_J:(q[3])->(J[6x3,9nz]) */
 static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=arg[0]? arg[0][1] : 0;
-  a01=sin(a00);
+  a01=sin_0_1;
   a02=arg[0]? arg[0][2] : 0;
-  a03=cos(a02);
+  a03=cos_0_2;
   a04=(a01*a03);
-  a02=sin(a02);
+  a02=sin_0_2;
   a05=-1.;
-  a00=cos(a00);
+  a00=cos_0_1;
   a05=(a05-a00);
   a06=(a02*a05);
   a04=(a04-a06);
   a06=arg[0]? arg[0][0] : 0;
-  a07=cos(a06);
+  a07=cos_0_0;
   a08=(a07*a00);
-  a06=sin(a06);
+  a06=sin_0_0;
   a09=(a06*a01);
   a08=(a08-a09);
   a09=(a08*a03);
@@ -2666,22 +2871,39 @@ CASADI_SYMBOL_EXPORT int planar3_J_work_bytes(casadi_int *sz_arg, casadi_int* sz
 static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=arg[0]? arg[0][0] : 0;
-  a01=cos(a00);
+  a01=cos_0_0;
   a02=arg[0]? arg[0][1] : 0;
-  a03=cos(a02);
+  a03=cos_0_1;
   a04=(a01*a03);
-  a00=sin(a00);
-  a02=sin(a02);
+  a00=sin_0_0;
+  a02=sin_0_1;
   a05=(a00*a02);
   a04=(a04-a05);
   a05=arg[0]? arg[0][2] : 0;
-  a06=sin(a05);
+  a06=sin_0_2;
   a07=(a04*a06);
   a01=(a01*a02);
   a00=(a00*a03);
   a01=(a01+a00);
-  a05=cos(a05);
+  a05=cos_0_2;
   a00=(a01*a05);
   a08=(a07+a00);
   a09=arg[1]? arg[1][0] : 0;
@@ -2823,22 +3045,39 @@ CASADI_SYMBOL_EXPORT int planar3_Jdot_work_bytes(casadi_int *sz_arg, casadi_int*
 /* planar3_Jdot_qd:(q[3],qd[3])->(Jdot_qd[6x1,2nz]) */
 static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=arg[0]? arg[0][0] : 0;
-  a01=cos(a00);
+  a01=cos_0_0;
   a02=arg[0]? arg[0][1] : 0;
-  a03=cos(a02);
+  a03=cos_0_1;
   a04=(a01*a03);
-  a00=sin(a00);
-  a02=sin(a02);
+  a00=sin_0_0;
+  a02=sin_0_1;
   a05=(a00*a02);
   a04=(a04-a05);
   a05=arg[0]? arg[0][2] : 0;
-  a06=cos(a05);
+  a06=cos_0_2;
   a07=(a04*a06);
   a01=(a01*a02);
   a00=(a00*a03);
   a01=(a01+a00);
-  a05=sin(a05);
+  a05=sin_0_2;
   a00=(a01*a05);
   a07=(a07-a00);
   a00=arg[1]? arg[1][0] : 0;

@@ -110,6 +110,23 @@ static const casadi_int casadi_s6[3] = {3, 6, 1};
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=arg[4]? arg[4][0] : 0;
   a01=arg[2]? arg[2][0] : 0;
   a02=arg[0]? arg[0][0] : 0;
@@ -146,22 +163,22 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a03=(a03+a09);
   a00=(a00+a03);
   a03=arg[6]? arg[6][33] : 0;
-  a09=cos(a05);
+  a09=cos_0_1;
   a12=9.8100000000000005e+00;
-  a13=cos(a02);
+  a13=cos_0_0;
   a13=(a12*a13);
   a14=(a09*a13);
-  a05=sin(a05);
-  a02=sin(a02);
+  a05=sin_0_1;
+  a02=sin_0_0;
   a12=(a12*a02);
   a02=(a05*a12);
   a14=(a14-a02);
-  a02=cos(a07);
+  a02=cos_0_2;
   a15=(a14*a02);
   a16=(a09*a12);
   a17=(a05*a13);
   a16=(a16+a17);
-  a07=sin(a07);
+  a07=sin_0_2;
   a17=(a16*a07);
   a15=(a15-a17);
   a03=(a03*a15);
@@ -337,14 +354,31 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=9.8100000000000005e+00;
   a01=arg[0]? arg[0][0] : 0;
-  a02=cos(a01);
+  a02=cos_0_0;
   a00=(a00*a02);
   a02=arg[7]? arg[7][1] : 0;
   a02=(a00*a02);
   a03=-9.8100000000000005e+00;
-  a04=sin(a01);
+  a04=sin_0_0;
   a03=(a03*a04);
   a04=arg[7]? arg[7][2] : 0;
   a04=(a03*a04);
@@ -394,13 +428,13 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a05=arg[7]? arg[7][12] : 0;
   a05=(a04*a05);
   a02=(a02+a05);
-  a05=cos(a14);
+  a05=cos_0_1;
   a01=-4.3200000000000000e-01;
   a17=casadi_sq(a07);
   a01=(a01*a17);
   a01=(a01-a03);
   a03=(a05*a01);
-  a14=sin(a14);
+  a14=sin_0_1;
   a17=4.3200000000000000e-01;
   a18=(a17*a04);
   a00=(a00+a18);
@@ -463,9 +497,9 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a24=arg[7]? arg[7][28] : 0;
   a24=(a14*a24);
   a02=(a02+a24);
-  a25=cos(a16);
+  a25=cos_0_2;
   a26=(a25*a18);
-  a16=sin(a16);
+  a16=sin_0_2;
   a27=-4.3300000000000000e-01;
   a17=(a27-a17);
   a28=(a16*a17);
@@ -699,14 +733,31 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
   casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
   casadi_real a60, a61, a62, a63, a64, a65;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=9.8100000000000005e+00;
   a01=arg[0]? arg[0][0] : 0;
-  a02=cos(a01);
+  a02=cos_0_0;
   a00=(a00*a02);
   a02=arg[9]? arg[9][1] : 0;
   a03=(a00*a02);
   a04=-9.8100000000000005e+00;
-  a05=sin(a01);
+  a05=sin_0_0;
   a04=(a04*a05);
   a05=arg[9]? arg[9][2] : 0;
   a06=(a04*a05);
@@ -733,13 +784,13 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a12=(a06*a11);
   a03=(a03+a12);
   a12=arg[0]? arg[0][1] : 0;
-  a13=cos(a12);
+  a13=cos_0_1;
   a14=-4.3200000000000000e-01;
   a15=casadi_sq(a09);
   a14=(a14*a15);
   a14=(a14-a04);
   a04=(a13*a14);
-  a15=sin(a12);
+  a15=sin_0_1;
   a16=4.3200000000000000e-01;
   a17=(a16*a06);
   a17=(a00+a17);
@@ -796,9 +847,9 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a35=(a22*a34);
   a03=(a03+a35);
   a36=arg[0]? arg[0][2] : 0;
-  a37=cos(a36);
+  a37=cos_0_2;
   a38=(a37*a19);
-  a39=sin(a36);
+  a39=sin_0_2;
   a40=-4.3300000000000000e-01;
   a41=(a40-a12);
   a42=(a39*a41);
@@ -1534,14 +1585,31 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
   casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
   casadi_real a48, a49;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=9.8100000000000005e+00;
   a01=arg[0]? arg[0][0] : 0;
-  a02=cos(a01);
+  a02=cos_0_0;
   a00=(a00*a02);
   a02=arg[7]? arg[7][1] : 0;
   a03=(a00*a02);
   a04=-9.8100000000000005e+00;
-  a05=sin(a01);
+  a05=sin_0_0;
   a04=(a04*a05);
   a05=arg[7]? arg[7][2] : 0;
   a06=(a04*a05);
@@ -1575,7 +1643,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a22=(a06*a21);
   a03=(a03+a22);
   a22=arg[0]? arg[0][1] : 0;
-  a23=cos(a22);
+  a23=cos_0_1;
   a24=-4.3200000000000000e-01;
   a25=arg[2]? arg[2][0] : 0;
   a01=(a01-a25);
@@ -1594,7 +1662,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a24=(a24*a16);
   a24=(a24-a04);
   a04=(a23*a24);
-  a22=sin(a22);
+  a22=sin_0_1;
   a16=4.3200000000000000e-01;
   a27=(a16*a06);
   a00=(a00+a27);
@@ -1655,9 +1723,9 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a36=arg[7]? arg[7][28] : 0;
   a37=(a29*a36);
   a03=(a03+a37);
-  a38=cos(a12);
+  a38=cos_0_2;
   a39=(a38*a27);
-  a12=sin(a12);
+  a12=sin_0_2;
   a40=-4.3300000000000000e-01;
   a16=(a40-a16);
   a41=(a12*a16);
@@ -2235,14 +2303,31 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
   casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
   casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=9.8100000000000005e+00;
   a01=arg[0]? arg[0][0] : 0;
-  a02=cos(a01);
+  a02=cos_0_0;
   a00=(a00*a02);
   a02=arg[7]? arg[7][1] : 0;
   a03=(a00*a02);
   a04=-9.8100000000000005e+00;
-  a05=sin(a01);
+  a05=sin_0_0;
   a04=(a04*a05);
   a05=arg[7]? arg[7][2] : 0;
   a06=(a04*a05);
@@ -2276,13 +2361,13 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a19=(a06*a18);
   a03=(a03+a19);
   a19=arg[0]? arg[0][1] : 0;
-  a20=cos(a19);
+  a20=cos_0_1;
   a21=-4.3200000000000000e-01;
   a22=casadi_sq(a08);
   a21=(a21*a22);
   a21=(a21-a04);
   a04=(a20*a21);
-  a22=sin(a19);
+  a22=sin_0_1;
   a23=4.3200000000000000e-01;
   a24=(a23*a06);
   a00=(a00+a24);
@@ -2337,9 +2422,9 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a37=(a26*a36);
   a03=(a03+a37);
   a38=arg[0]? arg[0][2] : 0;
-  a39=cos(a38);
+  a39=cos_0_2;
   a40=(a39*a24);
-  a41=sin(a38);
+  a41=sin_0_2;
   a42=-4.3300000000000000e-01;
   a23=(a42-a23);
   a43=(a41*a23);
@@ -2931,14 +3016,31 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
   casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
   casadi_real a48, a49, a50;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=9.8100000000000005e+00;
   a01=arg[0]? arg[0][0] : 0;
-  a02=cos(a01);
+  a02=cos_0_0;
   a00=(a00*a02);
   a02=arg[6]? arg[6][1] : 0;
   a03=(a00*a02);
   a04=-9.8100000000000005e+00;
-  a05=sin(a01);
+  a05=sin_0_0;
   a04=(a04*a05);
   a05=arg[6]? arg[6][2] : 0;
   a06=(a04*a05);
@@ -2966,13 +3068,13 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a15=(a06*a14);
   a03=(a03+a15);
   a15=arg[0]? arg[0][1] : 0;
-  a16=cos(a15);
+  a16=cos_0_1;
   a17=-4.3200000000000000e-01;
   a18=casadi_sq(a09);
   a17=(a17*a18);
   a17=(a17-a04);
   a04=(a16*a17);
-  a18=sin(a15);
+  a18=sin_0_1;
   a19=4.3200000000000000e-01;
   a20=(a19*a06);
   a00=(a00+a20);
@@ -3027,9 +3129,9 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a32=(a23*a31);
   a03=(a03+a32);
   a33=arg[0]? arg[0][2] : 0;
-  a34=cos(a33);
+  a34=cos_0_2;
   a35=(a34*a20);
-  a36=sin(a33);
+  a36=sin_0_2;
   a37=-4.3300000000000000e-01;
   a19=(a37-a19);
   a38=(a36*a19);
@@ -3576,32 +3678,49 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
   casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70, a71;
   casadi_real a72, a73, a74, a75, a76, a77, a78, a79, a80, a81;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=9.8100000000000005e+00;
   a01=arg[0]? arg[0][0] : 0;
-  a02=cos(a01);
+  a02=cos_0_0;
   a00=(a00*a02);
   a03=arg[10]? arg[10][1] : 0;
   a04=(a00*a03);
   a05=-9.8100000000000005e+00;
-  a01=sin(a01);
+  a01=sin_0_0;
   a05=(a05*a01);
   a06=arg[10]? arg[10][2] : 0;
   a07=(a05*a06);
   a04=(a04+a07);
   a07=arg[6]? arg[6][1] : 0;
   a08=arg[0]? arg[0][1] : 0;
-  a09=cos(a08);
+  a09=cos_0_1;
   a10=(a02*a09);
-  a08=sin(a08);
+  a08=sin_0_1;
   a11=(a01*a08);
   a10=(a10-a11);
   a11=arg[0]? arg[0][2] : 0;
-  a12=cos(a11);
+  a12=cos_0_2;
   a13=(a10*a12);
   a14=(a02*a08);
   a15=(a01*a09);
   a14=(a14+a15);
-  a11=sin(a11);
+  a11=sin_0_2;
   a15=(a14*a11);
   a13=(a13-a15);
   a15=4.3300000000000000e-01;
@@ -4751,32 +4870,49 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a072, a073, a074, a075, a076, a077, a078, a079, a080, a081, a082, a083;
   casadi_real a084, a085, a086, a087, a088, a089, a090, a091, a092, a093, a094, a095;
   casadi_real a096, a097, a098, a099, a100, a101, a102;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a000=9.8100000000000005e+00;
   a001=arg[0]? arg[0][0] : 0;
-  a002=cos(a001);
+  a002=cos_0_0;
   a000=(a000*a002);
   a003=arg[10]? arg[10][1] : 0;
   a004=(a000*a003);
   a005=-9.8100000000000005e+00;
-  a001=sin(a001);
+  a001=sin_0_0;
   a005=(a005*a001);
   a006=arg[10]? arg[10][2] : 0;
   a007=(a005*a006);
   a004=(a004+a007);
   a007=arg[6]? arg[6][1] : 0;
   a008=arg[0]? arg[0][1] : 0;
-  a009=cos(a008);
+  a009=cos_0_1;
   a010=(a002*a009);
-  a008=sin(a008);
+  a008=sin_0_1;
   a011=(a001*a008);
   a010=(a010-a011);
   a011=arg[0]? arg[0][2] : 0;
-  a012=cos(a011);
+  a012=cos_0_2;
   a013=(a010*a012);
   a014=(a002*a008);
   a015=(a001*a009);
   a014=(a014+a015);
-  a011=sin(a011);
+  a011=sin_0_2;
   a015=(a014*a011);
   a013=(a013-a015);
   a015=4.3300000000000000e-01;

@@ -180,13 +180,30 @@ static const casadi_int casadi_s12[6] = {6, 1, 0, 2, 0, 1};
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=9.8100000000000005e+00;
   a01=arg[0]? arg[0][0] : 0;
-  a02=cos(a01);
+  a02=cos_0_0;
   a00=(a00*a02);
   if (res[0]!=0) res[0][3]=a00;
   a02=-9.8100000000000005e+00;
-  a01=sin(a01);
+  a01=sin_0_0;
   a02=(a02*a01);
   if (res[0]!=0) res[0][6]=a02;
   a01=arg[2]? arg[2][0] : 0;
@@ -194,14 +211,14 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][15]=a01;
   if (res[0]!=0) res[0][36]=a01;
   a03=arg[0]? arg[0][1] : 0;
-  a04=cos(a03);
+  a04=cos_0_1;
   a05=-4.3200000000000000e-01;
   a06=arg[1]? arg[1][0] : 0;
   a07=casadi_sq(a06);
   a05=(a05*a07);
   a05=(a05-a02);
   a02=(a04*a05);
-  a03=sin(a03);
+  a03=sin_0_1;
   a07=4.3200000000000000e-01;
   a08=(a07*a01);
   a00=(a00+a08);
@@ -243,9 +260,9 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][84]=a03;
   if (res[0]!=0) res[0][85]=a03;
   a04=arg[0]? arg[0][2] : 0;
-  a12=cos(a04);
+  a12=cos_0_2;
   a13=(a12*a08);
-  a04=sin(a04);
+  a04=sin_0_2;
   a14=-4.3300000000000000e-01;
   a07=(a14-a07);
   a15=(a04*a07);
@@ -409,13 +426,30 @@ CASADI_SYMBOL_EXPORT int puma3_planar_Y_work_bytes(casadi_int *sz_arg, casadi_in
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=9.8100000000000005e+00;
   a01=arg[0]? arg[0][0] : 0;
-  a02=cos(a01);
+  a02=cos_0_0;
   a00=(a00*a02);
   if (res[0]!=0) res[0][3]=a00;
   a02=-9.8100000000000005e+00;
-  a01=sin(a01);
+  a01=sin_0_0;
   a02=(a02*a01);
   if (res[0]!=0) res[0][6]=a02;
   a01=arg[3]? arg[3][0] : 0;
@@ -423,7 +457,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][15]=a01;
   if (res[0]!=0) res[0][36]=a01;
   a03=arg[0]? arg[0][1] : 0;
-  a04=cos(a03);
+  a04=cos_0_1;
   a05=-4.3200000000000000e-01;
   a06=arg[1]? arg[1][0] : 0;
   a07=arg[2]? arg[2][0] : 0;
@@ -431,7 +465,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a05=(a05*a08);
   a05=(a05-a02);
   a02=(a04*a05);
-  a03=sin(a03);
+  a03=sin_0_1;
   a08=4.3200000000000000e-01;
   a09=(a08*a01);
   a00=(a00+a09);
@@ -475,9 +509,9 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][84]=a03;
   if (res[0]!=0) res[0][85]=a03;
   a04=arg[0]? arg[0][2] : 0;
-  a13=cos(a04);
+  a13=cos_0_2;
   a14=(a13*a09);
-  a04=sin(a04);
+  a04=sin_0_2;
   a15=-4.3300000000000000e-01;
   a08=(a15-a08);
   a16=(a04*a08);
@@ -645,18 +679,31 @@ CASADI_SYMBOL_EXPORT int puma3_planar_Y_sl_work_bytes(casadi_int *sz_arg, casadi
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=arg[1]? arg[1][0] : 0;
   if (res[0]!=0) res[0][12]=a00;
   if (res[0]!=0) res[0][15]=a00;
   if (res[0]!=0) res[0][36]=a00;
   a01=4.3200000000000000e-01;
   a02=arg[0]? arg[0][1] : 0;
-  a03=sin(a02);
+  a03=sin_0_1;
   a04=(a00*a03);
   a04=(a01*a04);
   a03=(a01*a03);
   a05=(a04*a03);
-  a02=cos(a02);
+  a02=cos_0_1;
   a06=(a01*a02);
   a07=(a00*a06);
   a02=(a07*a02);
@@ -682,9 +729,9 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][84]=a01;
   if (res[0]!=0) res[0][85]=a01;
   a02=arg[0]? arg[0][2] : 0;
-  a08=cos(a02);
+  a08=cos_0_2;
   a09=(a08*a03);
-  a02=sin(a02);
+  a02=sin_0_2;
   a10=-4.3300000000000000e-01;
   a06=(a10-a06);
   a11=(a02*a06);
@@ -825,24 +872,41 @@ CASADI_SYMBOL_EXPORT int puma3_planar_W_work_bytes(casadi_int *sz_arg, casadi_in
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=9.8100000000000005e+00;
   a01=arg[0]? arg[0][0] : 0;
-  a02=cos(a01);
+  a02=cos_0_0;
   a00=(a00*a02);
   if (res[0]!=0) res[0][0]=a00;
   a02=-9.8100000000000005e+00;
-  a01=sin(a01);
+  a01=sin_0_0;
   a02=(a02*a01);
   if (res[0]!=0) res[0][3]=a02;
   a01=arg[2]? arg[2][0] : 0;
   if (res[0]!=0) res[0][6]=a01;
   a03=arg[0]? arg[0][1] : 0;
-  a04=cos(a03);
+  a04=cos_0_1;
   a05=4.3200000000000000e-01;
   a06=(a05*a01);
   a00=(a00+a06);
   a06=(a04*a00);
-  a03=sin(a03);
+  a03=sin_0_1;
   a07=-4.3200000000000000e-01;
   a08=arg[1]? arg[1][0] : 0;
   a09=casadi_sq(a08);
@@ -877,12 +941,12 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][15]=a01;
   if (res[0]!=0) res[0][16]=a01;
   a03=arg[0]? arg[0][2] : 0;
-  a00=cos(a03);
+  a00=cos_0_2;
   a07=4.3300000000000000e-01;
   a10=(a07*a01);
   a06=(a06+a10);
   a10=(a00*a06);
-  a03=sin(a03);
+  a03=sin_0_2;
   a14=-4.3300000000000000e-01;
   a13=(a14*a13);
   a04=(a04+a13);
@@ -1026,13 +1090,26 @@ CASADI_SYMBOL_EXPORT int puma3_planar_Y_base_work_bytes(casadi_int *sz_arg, casa
 /* puma3_planar_Y_k:(q[3],qd[3],qdd[3])->(Y_k[3x47,28nz]) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+  }
   a00=9.8100000000000005e+00;
   a01=arg[0]? arg[0][0] : 0;
-  a02=cos(a01);
+  a02=cos_0_0;
   a00=(a00*a02);
   if (res[0]!=0) res[0][3]=a00;
   a02=-9.8100000000000005e+00;
-  a01=sin(a01);
+  a01=sin_0_0;
   a02=(a02*a01);
   if (res[0]!=0) res[0][6]=a02;
   a01=arg[2]? arg[2][0] : 0;
@@ -1040,14 +1117,14 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][15]=a01;
   if (res[0]!=0) res[0][36]=a01;
   a03=arg[0]? arg[0][1] : 0;
-  a04=cos(a03);
+  a04=cos_0_1;
   a05=-4.3200000000000000e-01;
   a06=arg[1]? arg[1][0] : 0;
   a07=casadi_sq(a06);
   a05=(a05*a07);
   a05=(a05-a02);
   a02=(a04*a05);
-  a03=sin(a03);
+  a03=sin_0_1;
   a07=4.3200000000000000e-01;
   a08=(a07*a01);
   a00=(a00+a08);
@@ -1190,16 +1267,33 @@ CASADI_SYMBOL_EXPORT int puma3_planar_Y_k_work_bytes(casadi_int *sz_arg, casadi_
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=arg[0]? arg[0][2] : 0;
-  a01=cos(a00);
+  a01=cos_0_2;
   a02=4.3200000000000000e-01;
   a03=arg[0]? arg[0][1] : 0;
-  a04=sin(a03);
+  a04=sin_0_1;
   a05=(a02*a04);
   a06=(a01*a05);
-  a00=sin(a00);
+  a00=sin_0_2;
   a07=-4.3300000000000000e-01;
-  a03=cos(a03);
+  a03=cos_0_1;
   a08=(a02*a03);
   a08=(a07-a08);
   a09=(a00*a08);
@@ -1210,12 +1304,12 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a09=(a09*a11);
   a11=-9.8100000000000005e+00;
   a12=arg[0]? arg[0][0] : 0;
-  a13=sin(a12);
+  a13=sin_0_0;
   a11=(a11*a13);
   a09=(a09-a11);
   a11=(a03*a09);
   a13=9.8100000000000005e+00;
-  a12=cos(a12);
+  a12=cos_0_0;
   a13=(a13*a12);
   a12=arg[2]? arg[2][0] : 0;
   a02=(a02*a12);
@@ -1374,6 +1468,19 @@ CASADI_SYMBOL_EXPORT int puma3_planar_Y_u_work_bytes(casadi_int *sz_arg, casadi_
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=arg[1]? arg[1][48] : 0;
   a01=arg[1]? arg[1][44] : 0;
   a02=arg[1]? arg[1][36] : 0;
@@ -1382,16 +1489,16 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a01=(a01+a02);
   a02=arg[1]? arg[1][33] : 0;
   a03=arg[0]? arg[0][2] : 0;
-  a04=cos(a03);
+  a04=cos_0_2;
   a05=4.3300000000000000e-01;
   a06=4.3200000000000000e-01;
   a07=arg[0]? arg[0][1] : 0;
-  a08=cos(a07);
+  a08=cos_0_1;
   a09=(a06*a08);
   a10=(a05+a09);
   a11=(a04*a10);
-  a03=sin(a03);
-  a07=sin(a07);
+  a03=sin_0_2;
+  a07=sin_0_1;
   a12=(a06*a07);
   a13=(a03*a12);
   a11=(a11-a13);
@@ -1581,18 +1688,31 @@ CASADI_SYMBOL_EXPORT int puma3_planar_H_work_bytes(casadi_int *sz_arg, casadi_in
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=arg[2]? arg[2][33] : 0;
   a01=arg[0]? arg[0][1] : 0;
-  a02=sin(a01);
+  a02=sin_0_1;
   a03=4.3200000000000000e-01;
   a04=arg[1]? arg[1][0] : 0;
   a05=(a03*a04);
   a06=(a02*a05);
   a07=arg[0]? arg[0][2] : 0;
-  a08=cos(a07);
+  a08=cos_0_2;
   a09=(a06*a08);
-  a07=sin(a07);
-  a01=cos(a01);
+  a07=sin_0_2;
+  a01=cos_0_1;
   a05=(a01*a05);
   a10=4.3300000000000000e-01;
   a11=arg[1]? arg[1][1] : 0;
@@ -1774,26 +1894,43 @@ CASADI_SYMBOL_EXPORT int puma3_planar_C_work_bytes(casadi_int *sz_arg, casadi_in
 static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=arg[1]? arg[1][33] : 0;
   a01=arg[0]? arg[0][1] : 0;
-  a02=cos(a01);
+  a02=cos_0_1;
   a03=9.8100000000000005e+00;
   a04=arg[0]? arg[0][0] : 0;
-  a05=cos(a04);
+  a05=cos_0_0;
   a05=(a03*a05);
   a06=(a02*a05);
-  a01=sin(a01);
-  a04=sin(a04);
+  a01=sin_0_1;
+  a04=sin_0_0;
   a03=(a03*a04);
   a04=(a01*a03);
   a06=(a06-a04);
   a04=arg[0]? arg[0][2] : 0;
-  a07=cos(a04);
+  a07=cos_0_2;
   a08=(a06*a07);
   a09=(a02*a03);
   a10=(a01*a05);
   a09=(a09+a10);
-  a04=sin(a04);
+  a04=sin_0_2;
   a10=(a09*a04);
   a08=(a08-a10);
   a00=(a00*a08);
@@ -1924,6 +2061,23 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=arg[3]? arg[3][44] : 0;
   a01=arg[2]? arg[2][2] : 0;
   a02=arg[2]? arg[2][0] : 0;
@@ -1933,23 +2087,23 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a00=(a00*a05);
   a06=arg[3]? arg[3][33] : 0;
   a07=arg[0]? arg[0][2] : 0;
-  a08=cos(a07);
+  a08=cos_0_2;
   a09=arg[0]? arg[0][1] : 0;
-  a10=cos(a09);
+  a10=cos_0_1;
   a11=9.8100000000000005e+00;
   a12=arg[0]? arg[0][0] : 0;
-  a13=cos(a12);
+  a13=cos_0_0;
   a13=(a11*a13);
   a14=4.3200000000000000e-01;
   a15=(a14*a02);
   a15=(a13+a15);
   a16=(a10*a15);
-  a09=sin(a09);
+  a09=sin_0_1;
   a17=-4.3200000000000000e-01;
   a18=arg[1]? arg[1][0] : 0;
   a19=casadi_sq(a18);
   a17=(a17*a19);
-  a12=sin(a12);
+  a12=sin_0_0;
   a11=(a11*a12);
   a17=(a17+a11);
   a11=(a09*a17);
@@ -1958,7 +2112,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a19=(a11*a04);
   a19=(a16+a19);
   a20=(a08*a19);
-  a07=sin(a07);
+  a07=sin_0_2;
   a17=(a10*a17);
   a15=(a09*a15);
   a17=(a17+a15);
@@ -2177,6 +2331,23 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
   casadi_real a36, a37;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=arg[3]? arg[3][51] : 0;
   a01=arg[3]? arg[3][44] : 0;
   a02=arg[3]? arg[3][36] : 0;
@@ -2186,13 +2357,13 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a02=-4.3300000000000000e-01;
   a03=arg[3]? arg[3][34] : 0;
   a04=arg[0]? arg[0][2] : 0;
-  a05=sin(a04);
+  a05=sin_0_2;
   a06=(a03*a05);
   a07=(a02*a06);
   a07=(a01+a07);
   a08=4.3300000000000000e-01;
   a09=arg[3]? arg[3][33] : 0;
-  a04=cos(a04);
+  a04=cos_0_2;
   a10=(a09*a04);
   a11=(a08*a10);
   a07=(a07+a11);
@@ -2225,11 +2396,11 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a19=arg[3]? arg[3][48] : 0;
   a20=4.3200000000000000e-01;
   a21=arg[0]? arg[0][1] : 0;
-  a22=cos(a21);
+  a22=cos_0_1;
   a23=(a20*a22);
   a24=(a08+a23);
   a25=(a04*a24);
-  a21=sin(a21);
+  a21=sin_0_1;
   a26=(a20*a21);
   a27=(a05*a26);
   a25=(a25-a27);
@@ -2311,14 +2482,14 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a12=arg[2]? arg[2][0] : 0;
   a27=9.8100000000000005e+00;
   a26=arg[0]? arg[0][0] : 0;
-  a25=cos(a26);
+  a25=cos_0_0;
   a25=(a27*a25);
   a23=(a22*a25);
   a31=-4.3200000000000000e-01;
   a32=arg[1]? arg[1][0] : 0;
   a33=casadi_sq(a32);
   a31=(a31*a33);
-  a26=sin(a26);
+  a26=sin_0_0;
   a27=(a27*a26);
   a31=(a31+a27);
   a27=(a21*a31);
@@ -2537,22 +2708,39 @@ CASADI_SYMBOL_EXPORT int puma3_planar_qdd_work_bytes(casadi_int *sz_arg, casadi_
 /* puma3_planar_fk:(q[3])->(T[4x4,9nz]) */
 static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a0=arg[0]? arg[0][0] : 0;
-  a1=cos(a0);
+  a1=cos_0_0;
   a2=arg[0]? arg[0][1] : 0;
-  a3=cos(a2);
+  a3=cos_0_1;
   a4=(a1*a3);
-  a0=sin(a0);
-  a2=sin(a2);
+  a0=sin_0_0;
+  a2=sin_0_1;
   a5=(a0*a2);
   a4=(a4-a5);
   a5=arg[0]? arg[0][2] : 0;
-  a6=cos(a5);
+  a6=cos_0_2;
   a7=(a4*a6);
   a2=(a1*a2);
   a3=(a0*a3);
   a2=(a2+a3);
-  a5=sin(a5);
+  a5=sin_0_2;
   a3=(a2*a5);
   a7=(a7-a3);
   if (res[0]!=0) res[0][0]=a7;
@@ -2663,24 +2851,41 @@ CASADI_SYMBOL_EXPORT int puma3_planar_fk_work_bytes(casadi_int *sz_arg, casadi_i
 /* puma3_planar_J:(q[3])->(J[6x3,9nz]) */
 static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=arg[0]? arg[0][2] : 0;
-  a01=cos(a00);
+  a01=cos_0_2;
   a02=4.3200000000000000e-01;
   a03=arg[0]? arg[0][1] : 0;
-  a04=sin(a03);
+  a04=sin_0_1;
   a05=(a02*a04);
   a06=(a01*a05);
-  a00=sin(a00);
+  a00=sin_0_2;
   a07=-4.3300000000000000e-01;
-  a03=cos(a03);
+  a03=cos_0_1;
   a02=(a02*a03);
   a07=(a07-a02);
   a02=(a00*a07);
   a06=(a06-a02);
   a02=arg[0]? arg[0][0] : 0;
-  a08=cos(a02);
+  a08=cos_0_0;
   a09=(a08*a03);
-  a02=sin(a02);
+  a02=sin_0_0;
   a10=(a02*a04);
   a09=(a09-a10);
   a10=(a09*a01);
@@ -2807,22 +3012,39 @@ CASADI_SYMBOL_EXPORT int puma3_planar_J_work_bytes(casadi_int *sz_arg, casadi_in
 static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=arg[0]? arg[0][0] : 0;
-  a01=cos(a00);
+  a01=cos_0_0;
   a02=arg[0]? arg[0][1] : 0;
-  a03=cos(a02);
+  a03=cos_0_1;
   a04=(a01*a03);
-  a00=sin(a00);
-  a02=sin(a02);
+  a00=sin_0_0;
+  a02=sin_0_1;
   a05=(a00*a02);
   a04=(a04-a05);
   a05=arg[0]? arg[0][2] : 0;
-  a06=sin(a05);
+  a06=sin_0_2;
   a07=(a04*a06);
   a01=(a01*a02);
   a00=(a00*a03);
   a01=(a01+a00);
-  a05=cos(a05);
+  a05=cos_0_2;
   a00=(a01*a05);
   a08=(a07+a00);
   a09=arg[1]? arg[1][0] : 0;
@@ -2972,22 +3194,39 @@ CASADI_SYMBOL_EXPORT int puma3_planar_Jdot_work_bytes(casadi_int *sz_arg, casadi
 static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=arg[0]? arg[0][0] : 0;
-  a01=cos(a00);
+  a01=cos_0_0;
   a02=arg[0]? arg[0][1] : 0;
-  a03=cos(a02);
+  a03=cos_0_1;
   a04=(a01*a03);
-  a00=sin(a00);
-  a02=sin(a02);
+  a00=sin_0_0;
+  a02=sin_0_1;
   a05=(a00*a02);
   a04=(a04-a05);
   a05=arg[0]? arg[0][2] : 0;
-  a06=cos(a05);
+  a06=cos_0_2;
   a07=(a04*a06);
   a01=(a01*a02);
   a00=(a00*a03);
   a01=(a01+a00);
-  a05=sin(a05);
+  a05=sin_0_2;
   a00=(a01*a05);
   a07=(a07-a00);
   a00=arg[1]? arg[1][0] : 0;

@@ -110,6 +110,19 @@ static const casadi_int casadi_s6[3] = {3, 6, 1};
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=arg[4]? arg[4][0] : 0;
   a01=arg[2]? arg[2][0] : 0;
   a02=arg[0]? arg[0][0] : 0;
@@ -145,14 +158,14 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a08=(a08*a10);
   a02=(a02+a08);
   a00=(a00+a02);
-  a02=cos(a04);
+  a02=cos_0_1;
   a08=arg[6]? arg[6][35] : 0;
-  a11=cos(a06);
+  a11=cos_0_2;
   a12=9.8100000000000005e+00;
-  a04=sin(a04);
+  a04=sin_0_1;
   a13=(a12*a04);
   a14=(a11*a13);
-  a06=sin(a06);
+  a06=sin_0_2;
   a12=(a12*a02);
   a15=(a06*a12);
   a14=(a14+a15);
@@ -327,6 +340,19 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
   casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
   casadi_real a60, a61, a62, a63;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=arg[4]? arg[4][0] : 0;
   a01=arg[6]? arg[6][0] : 0;
   a02=arg[3]? arg[3][0] : 0;
@@ -372,10 +398,10 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a09=arg[7]? arg[7][12] : 0;
   a09=(a00*a09);
   a01=(a01+a09);
-  a09=sin(a11);
+  a09=sin_0_1;
   a14=(a03*a09);
   a15=(a06*a14);
-  a11=cos(a11);
+  a11=cos_0_1;
   a16=(a00*a11);
   a17=(a16-a15);
   a18=(a15-a17);
@@ -477,9 +503,9 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a30=arg[7]? arg[7][31] : 0;
   a38=(a38*a30);
   a01=(a01+a38);
-  a38=sin(a13);
+  a38=sin_0_2;
   a25=(a11*a38);
-  a13=cos(a13);
+  a13=cos_0_2;
   a29=(a09*a13);
   a25=(a25+a29);
   a29=(a38*a25);
@@ -861,6 +887,19 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70, a71;
   casadi_real a72, a73, a74, a75, a76, a77, a78, a79, a80, a81, a82, a83;
   casadi_real a84, a85, a86, a87;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=arg[5]? arg[5][0] : 0;
   a01=arg[7]? arg[7][0] : 0;
   a02=arg[4]? arg[4][0] : 0;
@@ -884,10 +923,10 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a05=(a05+a08);
   a08=arg[1]? arg[1][1] : 0;
   a09=arg[0]? arg[0][1] : 0;
-  a10=sin(a09);
+  a10=sin_0_1;
   a11=(a03*a10);
   a12=(a08*a11);
-  a13=cos(a09);
+  a13=cos_0_1;
   a14=(a00*a13);
   a15=(a14-a12);
   a16=(a12-a15);
@@ -982,9 +1021,9 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a38=(a38*a29);
   a05=(a05+a38);
   a38=arg[0]? arg[0][2] : 0;
-  a23=sin(a38);
+  a23=sin_0_2;
   a28=(a13*a23);
-  a45=cos(a38);
+  a45=cos_0_2;
   a46=(a10*a45);
   a28=(a28+a46);
   a46=(a23*a28);
@@ -2096,6 +2135,19 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
   casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70, a71;
   casadi_real a72, a73, a74, a75, a76, a77, a78, a79, a80, a81, a82;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=arg[4]? arg[4][0] : 0;
   a01=arg[5]? arg[5][0] : 0;
   a02=arg[1]? arg[1][0] : 0;
@@ -2139,7 +2191,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a10=(a10*a21);
   a01=(a01+a10);
   a03=(a03-a01);
-  a10=sin(a19);
+  a10=sin_0_1;
   a22=(a03*a10);
   a23=(a17*a22);
   a24=(a07*a23);
@@ -2156,7 +2208,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a30=(a17*a29);
   a31=(a08*a30);
   a24=(a24+a31);
-  a19=cos(a19);
+  a19=cos_0_1;
   a31=(a00*a19);
   a32=(a17*a08);
   a33=(a29*a32);
@@ -2259,9 +2311,9 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a46=arg[7]? arg[7][31] : 0;
   a27=(a27*a46);
   a14=(a14+a27);
-  a27=sin(a06);
+  a27=sin_0_2;
   a40=(a19*a27);
-  a06=cos(a06);
+  a06=cos_0_2;
   a45=(a10*a06);
   a40=(a40+a45);
   a45=(a27*a40);
@@ -3168,6 +3220,19 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70, a71;
   casadi_real a72, a73, a74, a75, a76, a77, a78, a79, a80, a81, a82, a83;
   casadi_real a84, a85, a86, a87, a88, a89, a90;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=arg[4]? arg[4][0] : 0;
   a01=arg[5]? arg[5][0] : 0;
   a02=arg[1]? arg[1][0] : 0;
@@ -3196,10 +3261,10 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a14=(a00*a13);
   a11=(a11+a14);
   a14=arg[0]? arg[0][1] : 0;
-  a15=sin(a14);
+  a15=sin_0_1;
   a16=(a02*a15);
   a17=(a06*a16);
-  a18=cos(a14);
+  a18=cos_0_1;
   a19=(a00*a18);
   a20=(a19-a17);
   a21=(a17-a20);
@@ -3293,9 +3358,9 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a45=(a45*a34);
   a11=(a11+a45);
   a45=arg[0]? arg[0][2] : 0;
-  a28=sin(a45);
+  a28=sin_0_2;
   a33=(a18*a28);
-  a50=cos(a45);
+  a50=cos_0_2;
   a51=(a15*a50);
   a33=(a33+a51);
   a51=(a28*a33);
@@ -4194,6 +4259,19 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
   casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70, a71;
   casadi_real a72, a73, a74, a75, a76, a77, a78, a79, a80, a81, a82, a83;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=arg[4]? arg[4][0] : 0;
   a01=arg[5]? arg[5][0] : 0;
   a02=(2.*a01);
@@ -4218,10 +4296,10 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a08=(a08+a11);
   a11=arg[1]? arg[1][1] : 0;
   a12=arg[0]? arg[0][1] : 0;
-  a13=sin(a12);
+  a13=sin_0_1;
   a14=(a03*a13);
   a15=(a11*a14);
-  a16=cos(a12);
+  a16=cos_0_1;
   a17=(a00*a16);
   a18=(a17-a15);
   a19=(a15-a18);
@@ -4314,9 +4392,9 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a41=(a41*a32);
   a08=(a08+a41);
   a41=arg[0]? arg[0][2] : 0;
-  a26=sin(a41);
+  a26=sin_0_2;
   a31=(a16*a26);
-  a46=cos(a41);
+  a46=cos_0_2;
   a47=(a13*a46);
   a31=(a31+a47);
   a47=(a26*a31);
@@ -5170,18 +5248,35 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a084, a085, a086, a087, a088, a089, a090, a091, a092, a093, a094, a095;
   casadi_real a096, a097, a098, a099, a100, a101, a102, a103, a104, a105, a106, a107;
   casadi_real a108, a109, a110, a111;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a000=arg[6]? arg[6][1] : 0;
   a001=arg[0]? arg[0][0] : 0;
-  a002=cos(a001);
+  a002=cos_0_0;
   a003=arg[0]? arg[0][1] : 0;
-  a004=cos(a003);
+  a004=cos_0_1;
   a005=(a002*a004);
   a006=arg[0]? arg[0][2] : 0;
-  a007=cos(a006);
+  a007=cos_0_2;
   a008=(a005*a007);
-  a003=sin(a003);
+  a003=sin_0_1;
   a009=(a002*a003);
-  a006=sin(a006);
+  a006=sin_0_2;
   a010=(a009*a006);
   a008=(a008-a010);
   a010=(a008*a006);
@@ -5194,7 +5289,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a010=(a010-a013);
   a013=(a000*a010);
   a014=arg[6]? arg[6][4] : 0;
-  a001=sin(a001);
+  a001=sin_0_0;
   a015=(a001*a004);
   a016=(a015*a007);
   a017=(a001*a003);
@@ -6844,18 +6939,35 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a120, a121, a122, a123, a124, a125, a126, a127, a128, a129, a130, a131;
   casadi_real a132, a133, a134, a135, a136, a137, a138, a139, a140, a141, a142, a143;
   casadi_real a144, a145, a146, a147;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a000=arg[6]? arg[6][1] : 0;
   a001=arg[0]? arg[0][0] : 0;
-  a002=cos(a001);
+  a002=cos_0_0;
   a003=arg[0]? arg[0][1] : 0;
-  a004=cos(a003);
+  a004=cos_0_1;
   a005=(a002*a004);
   a006=arg[0]? arg[0][2] : 0;
-  a007=cos(a006);
+  a007=cos_0_2;
   a008=(a005*a007);
-  a003=sin(a003);
+  a003=sin_0_1;
   a009=(a002*a003);
-  a006=sin(a006);
+  a006=sin_0_2;
   a010=(a009*a006);
   a008=(a008-a010);
   a010=(a008*a006);
@@ -6868,7 +6980,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a010=(a010-a013);
   a013=(a000*a010);
   a014=arg[6]? arg[6][4] : 0;
-  a001=sin(a001);
+  a001=sin_0_0;
   a015=(a001*a004);
   a016=(a015*a007);
   a017=(a001*a003);

@@ -196,17 +196,30 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=arg[2]? arg[2][0] : 0;
   if (res[0]!=0) res[0][12]=a00;
   if (res[0]!=0) res[0][15]=a00;
   if (res[0]!=0) res[0][36]=a00;
   a01=9.8100000000000005e+00;
   a02=arg[0]? arg[0][1] : 0;
-  a03=cos(a02);
+  a03=cos_0_1;
   a01=(a01*a03);
   if (res[0]!=0) res[0][52]=a01;
   a04=-9.8100000000000005e+00;
-  a02=sin(a02);
+  a02=sin_0_1;
   a04=(a04*a02);
   if (res[0]!=0) res[0][55]=a04;
   a05=arg[1]? arg[1][1] : 0;
@@ -291,9 +304,9 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][93]=a20;
   if (res[0]!=0) res[0][94]=a09;
   a09=arg[0]? arg[0][2] : 0;
-  a20=sin(a09);
+  a20=sin_0_2;
   a19=(a03*a20);
-  a09=cos(a09);
+  a09=cos_0_2;
   a22=(a02*a09);
   a19=(a19+a22);
   a22=(a20*a19);
@@ -550,17 +563,30 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=arg[3]? arg[3][0] : 0;
   if (res[0]!=0) res[0][12]=a00;
   if (res[0]!=0) res[0][15]=a00;
   if (res[0]!=0) res[0][36]=a00;
   a01=9.8100000000000005e+00;
   a02=arg[0]? arg[0][1] : 0;
-  a03=cos(a02);
+  a03=cos_0_1;
   a01=(a01*a03);
   if (res[0]!=0) res[0][52]=a01;
   a04=-9.8100000000000005e+00;
-  a02=sin(a02);
+  a02=sin_0_1;
   a04=(a04*a02);
   if (res[0]!=0) res[0][55]=a04;
   a05=arg[1]? arg[1][1] : 0;
@@ -665,9 +691,9 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][93]=a22;
   if (res[0]!=0) res[0][94]=a23;
   a23=arg[0]? arg[0][2] : 0;
-  a22=sin(a23);
+  a22=sin_0_2;
   a17=(a03*a22);
-  a23=cos(a23);
+  a23=cos_0_2;
   a26=(a02*a23);
   a17=(a17+a26);
   a26=(a22*a17);
@@ -949,18 +975,31 @@ CASADI_SYMBOL_EXPORT int puma3_spatial_Y_sl_work_bytes(casadi_int *sz_arg, casad
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=arg[1]? arg[1][0] : 0;
   if (res[0]!=0) res[0][12]=a00;
   if (res[0]!=0) res[0][15]=a00;
   if (res[0]!=0) res[0][36]=a00;
   a01=arg[0]? arg[0][1] : 0;
-  a02=cos(a01);
+  a02=cos_0_1;
   a03=(a00*a02);
   a04=(a03*a02);
   if (res[0]!=0) res[0][60]=a04;
   a05=arg[1]? arg[1][1] : 0;
   if (res[0]!=0) res[0][61]=a05;
-  a01=sin(a01);
+  a01=sin_0_1;
   a06=(a00*a01);
   a07=(a06*a01);
   if (res[0]!=0) res[0][63]=a07;
@@ -991,9 +1030,9 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][93]=a11;
   if (res[0]!=0) res[0][94]=a12;
   a12=arg[0]? arg[0][2] : 0;
-  a11=sin(a12);
+  a11=sin_0_2;
   a10=(a02*a11);
-  a12=cos(a12);
+  a12=cos_0_2;
   a09=(a01*a12);
   a10=(a10+a09);
   a09=(a11*a10);
@@ -1169,15 +1208,28 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=arg[2]? arg[2][0] : 0;
   if (res[0]!=0) res[0][0]=a00;
   a01=9.8100000000000005e+00;
   a02=arg[0]? arg[0][1] : 0;
-  a03=cos(a02);
+  a03=cos_0_1;
   a01=(a01*a03);
   if (res[0]!=0) res[0][4]=a01;
   a04=-9.8100000000000005e+00;
-  a02=sin(a02);
+  a02=sin_0_1;
   a04=(a04*a02);
   if (res[0]!=0) res[0][7]=a04;
   a05=arg[1]? arg[1][1] : 0;
@@ -1230,9 +1282,9 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a00=(-a00);
   if (res[0]!=0) res[0][22]=a00;
   a00=arg[0]? arg[0][2] : 0;
-  a11=cos(a00);
+  a11=cos_0_2;
   a09=(a12*a11);
-  a00=sin(a00);
+  a00=sin_0_2;
   a08=(a07*a00);
   a09=(a09+a08);
   a08=arg[1]? arg[1][2] : 0;
@@ -1434,17 +1486,30 @@ CASADI_SYMBOL_EXPORT int puma3_spatial_Y_base_work_bytes(casadi_int *sz_arg, cas
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=arg[2]? arg[2][0] : 0;
   if (res[0]!=0) res[0][12]=a00;
   if (res[0]!=0) res[0][15]=a00;
   if (res[0]!=0) res[0][36]=a00;
   a01=9.8100000000000005e+00;
   a02=arg[0]? arg[0][1] : 0;
-  a03=cos(a02);
+  a03=cos_0_1;
   a01=(a01*a03);
   if (res[0]!=0) res[0][52]=a01;
   a01=-9.8100000000000005e+00;
-  a02=sin(a02);
+  a02=sin_0_1;
   a01=(a01*a02);
   if (res[0]!=0) res[0][55]=a01;
   a01=arg[1]? arg[1][1] : 0;
@@ -1529,9 +1594,9 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][93]=a18;
   if (res[0]!=0) res[0][94]=a07;
   a07=arg[0]? arg[0][2] : 0;
-  a18=cos(a07);
+  a18=cos_0_2;
   a17=(a03*a18);
-  a07=sin(a07);
+  a07=sin_0_2;
   a19=(a02*a07);
   a17=(a17-a19);
   a19=(a05*a18);
@@ -1705,21 +1770,34 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=arg[1]? arg[1][1] : 0;
   a01=arg[1]? arg[1][0] : 0;
   a02=arg[0]? arg[0][1] : 0;
-  a03=sin(a02);
+  a03=sin_0_1;
   a04=(a01*a03);
   a05=(a00*a04);
   a06=arg[2]? arg[2][0] : 0;
-  a02=cos(a02);
+  a02=cos_0_1;
   a07=(a06*a02);
   a07=(a07-a05);
   a05=(a05-a07);
   a08=arg[0]? arg[0][2] : 0;
-  a09=sin(a08);
+  a09=sin_0_2;
   a10=(a02*a09);
-  a08=cos(a08);
+  a08=cos_0_2;
   a11=(a03*a08);
   a10=(a10+a11);
   a11=(a09*a10);
@@ -1944,15 +2022,28 @@ CASADI_SYMBOL_EXPORT int puma3_spatial_Y_u_work_bytes(casadi_int *sz_arg, casadi
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=arg[1]? arg[1][48] : 0;
   a01=arg[0]? arg[0][1] : 0;
-  a02=cos(a01);
+  a02=cos_0_1;
   a03=arg[1]? arg[1][42] : 0;
   a04=arg[0]? arg[0][2] : 0;
-  a05=sin(a04);
+  a05=sin_0_2;
   a06=(a02*a05);
-  a01=sin(a01);
-  a04=cos(a04);
+  a01=sin_0_1;
+  a04=cos_0_2;
   a07=(a01*a04);
   a06=(a06+a07);
   a03=(a03*a06);
@@ -2216,19 +2307,32 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
   casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
   casadi_real a60, a61;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=arg[0]? arg[0][1] : 0;
-  a01=cos(a00);
+  a01=cos_0_1;
   a02=arg[2]? arg[2][42] : 0;
   a03=5.0000000000000000e-01;
   a04=arg[1]? arg[1][1] : 0;
   a05=(a03*a04);
   a06=(a01*a05);
   a07=arg[0]? arg[0][2] : 0;
-  a08=cos(a07);
+  a08=cos_0_2;
   a09=(a06*a08);
-  a00=sin(a00);
+  a00=sin_0_1;
   a05=(a00*a05);
-  a07=sin(a07);
+  a07=sin_0_2;
   a10=(a05*a07);
   a09=(a09-a10);
   a10=arg[1]? arg[1][2] : 0;
@@ -2763,16 +2867,29 @@ CASADI_SYMBOL_EXPORT int puma3_spatial_C_work_bytes(casadi_int *sz_arg, casadi_i
 static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=arg[0]? arg[0][1] : 0;
-  a01=cos(a00);
+  a01=cos_0_1;
   a02=arg[1]? arg[1][35] : 0;
   a03=arg[0]? arg[0][2] : 0;
-  a04=cos(a03);
+  a04=cos_0_2;
   a05=9.8100000000000005e+00;
-  a00=sin(a00);
+  a00=sin_0_1;
   a06=(a05*a00);
   a07=(a04*a06);
-  a03=sin(a03);
+  a03=sin_0_2;
   a05=(a05*a01);
   a08=(a03*a05);
   a07=(a07+a08);
@@ -2902,6 +3019,19 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
   casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
   casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=arg[2]? arg[2][0] : 0;
   a01=arg[3]? arg[3][12] : 0;
   a01=(a00*a01);
@@ -2912,17 +3042,17 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a02=(a00*a02);
   a01=(a01+a02);
   a02=arg[0]? arg[0][1] : 0;
-  a03=cos(a02);
+  a03=cos_0_1;
   a04=arg[3]? arg[3][42] : 0;
   a05=arg[1]? arg[1][2] : 0;
   a06=arg[1]? arg[1][0] : 0;
   a07=(a06*a03);
   a08=arg[0]? arg[0][2] : 0;
-  a09=cos(a08);
+  a09=cos_0_2;
   a10=(a07*a09);
-  a02=sin(a02);
+  a02=sin_0_1;
   a11=(a06*a02);
-  a08=sin(a08);
+  a08=sin_0_2;
   a12=(a11*a08);
   a10=(a10-a12);
   a12=(a05*a10);
@@ -3337,13 +3467,26 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
   casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70, a71;
   casadi_real a72, a73, a74, a75;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=arg[3]? arg[3][51] : 0;
   a01=arg[3]? arg[3][33] : 0;
   a02=arg[0]? arg[0][2] : 0;
-  a03=cos(a02);
+  a03=cos_0_2;
   a04=(a01*a03);
   a05=arg[3]? arg[3][34] : 0;
-  a02=sin(a02);
+  a02=sin_0_2;
   a06=(a05*a02);
   a04=(a04-a06);
   a06=arg[3]? arg[3][44] : 0;
@@ -3376,10 +3519,10 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a15=(a15-a04);
   a04=arg[3]? arg[3][48] : 0;
   a17=arg[0]? arg[0][1] : 0;
-  a18=cos(a17);
+  a18=cos_0_1;
   a19=arg[3]? arg[3][42] : 0;
   a20=(a18*a02);
-  a17=sin(a17);
+  a17=sin_0_1;
   a21=(a17*a03);
   a20=(a20+a21);
   a21=(a19*a20);
@@ -3925,21 +4068,38 @@ CASADI_SYMBOL_EXPORT int puma3_spatial_qdd_work_bytes(casadi_int *sz_arg, casadi
 static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=arg[0]? arg[0][0] : 0;
-  a01=cos(a00);
+  a01=cos_0_0;
   a02=arg[0]? arg[0][1] : 0;
-  a03=cos(a02);
+  a03=cos_0_1;
   a04=(a01*a03);
   a05=arg[0]? arg[0][2] : 0;
-  a06=cos(a05);
+  a06=cos_0_2;
   a07=(a04*a06);
-  a02=sin(a02);
+  a02=sin_0_1;
   a08=(a01*a02);
-  a05=sin(a05);
+  a05=sin_0_2;
   a09=(a08*a05);
   a07=(a07-a09);
   if (res[0]!=0) res[0][0]=a07;
-  a00=sin(a00);
+  a00=sin_0_0;
   a09=(a00*a03);
   a10=(a09*a06);
   a11=(a00*a02);
@@ -4060,15 +4220,32 @@ CASADI_SYMBOL_EXPORT int puma3_spatial_fk_work_bytes(casadi_int *sz_arg, casadi_
 static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=arg[0]? arg[0][0] : 0;
-  a01=sin(a00);
+  a01=sin_0_0;
   a02=arg[0]? arg[0][1] : 0;
-  a03=cos(a02);
+  a03=cos_0_1;
   a04=arg[0]? arg[0][2] : 0;
-  a05=cos(a04);
+  a05=cos_0_2;
   a06=(a03*a05);
-  a02=sin(a02);
-  a04=sin(a04);
+  a02=sin_0_1;
+  a04=sin_0_2;
   a07=(a02*a04);
   a06=(a06-a07);
   a07=5.0000000000000000e-01;
@@ -4082,7 +4259,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a11=(a01*a09);
   a11=(-a11);
   if (res[0]!=0) res[0][0]=a11;
-  a00=cos(a00);
+  a00=cos_0_0;
   a11=(a00*a09);
   if (res[0]!=0) res[0][1]=a11;
   a11=(a00*a03);
@@ -4215,15 +4392,32 @@ CASADI_SYMBOL_EXPORT int puma3_spatial_J_work_bytes(casadi_int *sz_arg, casadi_i
 static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=arg[0]? arg[0][0] : 0;
-  a01=sin(a00);
+  a01=sin_0_0;
   a02=arg[0]? arg[0][1] : 0;
-  a03=cos(a02);
+  a03=cos_0_1;
   a04=arg[0]? arg[0][2] : 0;
-  a05=cos(a04);
+  a05=cos_0_2;
   a06=(a03*a05);
-  a02=sin(a02);
-  a04=sin(a04);
+  a02=sin_0_1;
+  a04=sin_0_2;
   a07=(a02*a04);
   a06=(a06-a07);
   a07=arg[1]? arg[1][1] : 0;
@@ -4241,7 +4435,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a14=(a11*a13);
   a09=(a09-a14);
   a14=(a01*a09);
-  a00=cos(a00);
+  a00=cos_0_0;
   a15=(a00*a03);
   a16=(a15*a04);
   a17=(a00*a02);
@@ -4407,17 +4601,34 @@ CASADI_SYMBOL_EXPORT int puma3_spatial_Jdot_work_bytes(casadi_int *sz_arg, casad
 static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
   a00=arg[0]? arg[0][0] : 0;
-  a01=cos(a00);
+  a01=cos_0_0;
   a02=arg[0]? arg[0][1] : 0;
-  a03=cos(a02);
+  a03=cos_0_1;
   a04=(a01*a03);
   a05=arg[0]? arg[0][2] : 0;
-  a06=cos(a05);
+  a06=cos_0_2;
   a07=(a04*a06);
-  a02=sin(a02);
+  a02=sin_0_1;
   a08=(a01*a02);
-  a05=sin(a05);
+  a05=sin_0_2;
   a09=(a08*a05);
   a07=(a07-a09);
   a09=arg[1]? arg[1][0] : 0;
@@ -4458,7 +4669,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a20=(a20+a11);
   a11=(a04*a20);
   a19=(a19-a11);
-  a00=sin(a00);
+  a00=sin_0_0;
   a10=(a13*a10);
   a11=(2.*a10);
   a13=(a13*a09);

@@ -114,6 +114,23 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
   casadi_real a36;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_1, sin_0_1, cos_0_2, sin_0_2, cos_0_3, sin_0_3;
+  if (arg[0]) {
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+    cos_0_3=cos(arg[0][3]);
+    sin_0_3=sin(arg[0][3]);
+  } else {
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+    cos_0_3=1;
+    sin_0_3=0;
+  }
   a00=arg[4]? arg[4][0] : 0;
   a01=arg[2]? arg[2][0] : 0;
   a02=arg[0]? arg[0][0] : 0;
@@ -162,15 +179,15 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a02=(a02+a10);
   a00=(a00+a02);
   a02=-2.3400000000000001e-01;
-  a10=cos(a04);
-  a14=cos(a06);
-  a15=sin(a08);
+  a10=cos_0_1;
+  a14=cos_0_2;
+  a15=sin_0_3;
   a16=arg[6]? arg[6][48] : 0;
   a17=9.8100000000000005e+00;
-  a04=sin(a04);
+  a04=sin_0_1;
   a18=(a17*a04);
   a19=(a14*a18);
-  a06=sin(a06);
+  a06=sin_0_2;
   a17=(a17*a10);
   a20=(a06*a17);
   a19=(a19+a20);
@@ -180,7 +197,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a23=(a22*a20);
   a21=(a21+a23);
   a23=(a15*a21);
-  a08=cos(a08);
+  a08=cos_0_3;
   a24=(a19*a08);
   a25=(a16*a24);
   a26=(a22*a24);
@@ -482,6 +499,23 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a108, a109, a110, a111, a112, a113, a114, a115, a116, a117, a118, a119;
   casadi_real a120, a121, a122, a123, a124, a125, a126, a127, a128, a129, a130, a131;
   casadi_real a132;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_1, sin_0_1, cos_0_2, sin_0_2, cos_0_3, sin_0_3;
+  if (arg[0]) {
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+    cos_0_3=cos(arg[0][3]);
+    sin_0_3=sin(arg[0][3]);
+  } else {
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+    cos_0_3=1;
+    sin_0_3=0;
+  }
   a000=arg[4]? arg[4][0] : 0;
   a001=arg[6]? arg[6][0] : 0;
   a002=arg[3]? arg[3][0] : 0;
@@ -540,11 +574,11 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a011=(a000*a011);
   a001=(a001+a011);
   a011=-2.3400000000000001e-01;
-  a018=sin(a013);
+  a018=sin_0_1;
   a019=(a000*a018);
   a020=(a011*a019);
   a021=9.8100000000000005e+00;
-  a013=cos(a013);
+  a013=cos_0_1;
   a022=(a021*a013);
   a020=(a020+a022);
   a022=(a020*a018);
@@ -697,9 +731,9 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a041=(a041*a035);
   a001=(a001-a041);
   a041=1.4000000000000001e-01;
-  a033=sin(a015);
+  a033=sin_0_2;
   a022=(a018*a033);
-  a015=cos(a015);
+  a015=cos_0_2;
   a052=(a013*a015);
   a022=(a022-a052);
   a052=-4.3200000000000000e-01;
@@ -912,7 +946,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a070=arg[7]? arg[7][47] : 0;
   a076=(a076*a070);
   a001=(a001-a076);
-  a076=cos(a017);
+  a076=cos_0_3;
   a085=-4.3300000000000000e-01;
   a087=(a085*a066);
   a023=(a023+a087);
@@ -925,7 +959,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a087=(a069*a067);
   a023=(a023+a087);
   a087=(a076*a023);
-  a017=sin(a017);
+  a017=sin_0_3;
   a088=(a069*a071);
   a088=(a058+a088);
   a089=4.3300000000000000e-01;
@@ -1691,6 +1725,23 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a180, a181, a182, a183, a184, a185, a186, a187, a188, a189, a190, a191;
   casadi_real a192, a193, a194, a195, a196, a197, a198, a199, a200, a201, a202, a203;
   casadi_real a204, a205, a206, a207, a208, a209, a210, a211, a212, a213, a214;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_1, sin_0_1, cos_0_2, sin_0_2, cos_0_3, sin_0_3;
+  if (arg[0]) {
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+    cos_0_3=cos(arg[0][3]);
+    sin_0_3=sin(arg[0][3]);
+  } else {
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+    cos_0_3=1;
+    sin_0_3=0;
+  }
   a000=arg[5]? arg[5][0] : 0;
   a001=arg[7]? arg[7][0] : 0;
   a002=arg[4]? arg[4][0] : 0;
@@ -1714,11 +1765,11 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a005=(a005+a008);
   a008=-2.3400000000000001e-01;
   a009=arg[0]? arg[0][1] : 0;
-  a010=sin(a009);
+  a010=sin_0_1;
   a011=(a000*a010);
   a012=(a008*a011);
   a013=9.8100000000000005e+00;
-  a014=cos(a009);
+  a014=cos_0_1;
   a015=(a013*a014);
   a012=(a012+a015);
   a016=(a012*a010);
@@ -1859,9 +1910,9 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a005=(a005-a039);
   a039=1.4000000000000001e-01;
   a031=arg[0]? arg[0][2] : 0;
-  a016=sin(a031);
+  a016=sin_0_2;
   a055=(a010*a016);
-  a056=cos(a031);
+  a056=cos_0_2;
   a057=(a014*a056);
   a057=(a055-a057);
   a058=-4.3200000000000000e-01;
@@ -2062,7 +2113,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a100=(a100*a092);
   a005=(a005-a100);
   a100=arg[0]? arg[0][3] : 0;
-  a110=cos(a100);
+  a110=cos_0_3;
   a112=-4.3300000000000000e-01;
   a113=(a112*a046);
   a075=(a075+a113);
@@ -2075,7 +2126,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a115=(a114*a088);
   a075=(a075+a115);
   a115=(a110*a075);
-  a116=sin(a100);
+  a116=sin_0_3;
   a117=(a114*a093);
   a118=(a066+a117);
   a119=4.3300000000000000e-01;
@@ -4388,6 +4439,23 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a144, a145, a146, a147, a148, a149, a150, a151, a152, a153, a154, a155;
   casadi_real a156, a157, a158, a159, a160, a161, a162, a163, a164, a165, a166, a167;
   casadi_real a168, a169, a170;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_1, sin_0_1, cos_0_2, sin_0_2, cos_0_3, sin_0_3;
+  if (arg[0]) {
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+    cos_0_3=cos(arg[0][3]);
+    sin_0_3=sin(arg[0][3]);
+  } else {
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+    cos_0_3=1;
+    sin_0_3=0;
+  }
   a000=arg[4]? arg[4][0] : 0;
   a001=arg[5]? arg[5][0] : 0;
   a002=arg[1]? arg[1][0] : 0;
@@ -4423,11 +4491,11 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a018=(a018+a021);
   a021=-2.3400000000000001e-01;
   a022=arg[0]? arg[0][1] : 0;
-  a023=sin(a022);
+  a023=sin_0_1;
   a024=(a000*a023);
   a025=(a021*a024);
   a026=9.8100000000000005e+00;
-  a027=cos(a022);
+  a027=cos_0_1;
   a028=(a026*a027);
   a025=(a025+a028);
   a028=(a025*a023);
@@ -4617,9 +4685,9 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a055=(a055*a042);
   a018=(a018-a055);
   a055=1.4000000000000001e-01;
-  a050=sin(a006);
+  a050=sin_0_2;
   a061=(a023*a050);
-  a006=cos(a006);
+  a006=cos_0_2;
   a069=(a027*a006);
   a061=(a061-a069);
   a069=-4.3200000000000000e-01;
@@ -4865,7 +4933,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a088=arg[7]? arg[7][47] : 0;
   a094=(a094*a088);
   a018=(a018-a094);
-  a094=cos(a010);
+  a094=cos_0_3;
   a103=-4.3300000000000000e-01;
   a104=(a103*a021);
   a014=(a014+a104);
@@ -4883,7 +4951,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a087=(a024*a085);
   a014=(a014+a087);
   a087=(a094*a014);
-  a010=sin(a010);
+  a010=sin_0_3;
   a012=(a024*a089);
   a012=(a073+a012);
   a079=4.3300000000000000e-01;
@@ -6256,6 +6324,23 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a144, a145, a146, a147, a148, a149, a150, a151, a152, a153, a154, a155;
   casadi_real a156, a157, a158, a159, a160, a161, a162, a163, a164, a165, a166, a167;
   casadi_real a168, a169, a170, a171, a172, a173;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_1, sin_0_1, cos_0_2, sin_0_2, cos_0_3, sin_0_3;
+  if (arg[0]) {
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+    cos_0_3=cos(arg[0][3]);
+    sin_0_3=sin(arg[0][3]);
+  } else {
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+    cos_0_3=1;
+    sin_0_3=0;
+  }
   a000=arg[4]? arg[4][0] : 0;
   a001=arg[5]? arg[5][0] : 0;
   a002=arg[1]? arg[1][0] : 0;
@@ -6291,11 +6376,11 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a014=(a014+a017);
   a017=-2.3400000000000001e-01;
   a018=arg[0]? arg[0][1] : 0;
-  a019=sin(a018);
+  a019=sin_0_1;
   a020=(a000*a019);
   a021=(a017*a020);
   a022=9.8100000000000005e+00;
-  a023=cos(a018);
+  a023=cos_0_1;
   a024=(a022*a023);
   a021=(a021+a024);
   a024=(a021*a019);
@@ -6437,9 +6522,9 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a014=(a014-a048);
   a048=1.4000000000000001e-01;
   a040=arg[0]? arg[0][2] : 0;
-  a024=sin(a040);
+  a024=sin_0_2;
   a061=(a019*a024);
-  a062=cos(a040);
+  a062=cos_0_2;
   a063=(a023*a062);
   a061=(a061-a063);
   a063=-4.3200000000000000e-01;
@@ -6641,7 +6726,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a091=(a091*a085);
   a014=(a014-a091);
   a091=arg[0]? arg[0][3] : 0;
-  a101=cos(a091);
+  a101=cos_0_3;
   a103=-4.3300000000000000e-01;
   a104=(a103*a081);
   a025=(a025+a104);
@@ -6654,7 +6739,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a104=(a084*a082);
   a025=(a025+a104);
   a104=(a101*a025);
-  a105=sin(a091);
+  a105=sin_0_3;
   a106=(a084*a086);
   a106=(a069+a106);
   a107=4.3300000000000000e-01;
@@ -8024,6 +8109,23 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a144, a145, a146, a147, a148, a149, a150, a151, a152, a153, a154, a155;
   casadi_real a156, a157, a158, a159, a160, a161, a162, a163, a164, a165, a166, a167;
   casadi_real a168, a169, a170, a171, a172, a173, a174, a175;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_1, sin_0_1, cos_0_2, sin_0_2, cos_0_3, sin_0_3;
+  if (arg[0]) {
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+    cos_0_3=cos(arg[0][3]);
+    sin_0_3=sin(arg[0][3]);
+  } else {
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+    cos_0_3=1;
+    sin_0_3=0;
+  }
   a000=arg[4]? arg[4][0] : 0;
   a001=arg[5]? arg[5][0] : 0;
   a002=(2.*a001);
@@ -8048,11 +8150,11 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a008=(a008+a011);
   a011=-2.3400000000000001e-01;
   a012=arg[0]? arg[0][1] : 0;
-  a013=sin(a012);
+  a013=sin_0_1;
   a014=(a000*a013);
   a015=(a011*a014);
   a016=9.8100000000000005e+00;
-  a017=cos(a012);
+  a017=cos_0_1;
   a018=(a016*a017);
   a015=(a015+a018);
   a018=(a015*a013);
@@ -8191,9 +8293,9 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a008=(a008-a040);
   a040=1.4000000000000001e-01;
   a032=arg[0]? arg[0][2] : 0;
-  a018=sin(a032);
+  a018=sin_0_2;
   a053=(a013*a018);
-  a054=cos(a032);
+  a054=cos_0_2;
   a055=(a017*a054);
   a053=(a053-a055);
   a055=-4.3200000000000000e-01;
@@ -8392,7 +8494,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a081=(a081*a075);
   a008=(a008-a081);
   a081=arg[0]? arg[0][3] : 0;
-  a091=cos(a081);
+  a091=cos_0_3;
   a093=-4.3300000000000000e-01;
   a094=(a093*a071);
   a019=(a019+a094);
@@ -8405,7 +8507,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a094=(a074*a072);
   a019=(a019+a094);
   a094=(a091*a019);
-  a095=sin(a081);
+  a095=sin_0_3;
   a096=(a074*a076);
   a096=(a061+a096);
   a097=4.3300000000000000e-01;
@@ -9693,29 +9795,50 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a192, a193, a194, a195, a196, a197, a198, a199, a200, a201, a202, a203;
   casadi_real a204, a205, a206, a207, a208, a209, a210, a211, a212, a213, a214, a215;
   casadi_real a216, a217, a218, a219, a220;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2, cos_0_3, sin_0_3;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+    cos_0_3=cos(arg[0][3]);
+    sin_0_3=sin(arg[0][3]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+    cos_0_3=1;
+    sin_0_3=0;
+  }
   a000=arg[6]? arg[6][0] : 0;
   a001=arg[0]? arg[0][0] : 0;
-  a002=cos(a001);
+  a002=cos_0_0;
   a003=arg[0]? arg[0][1] : 0;
-  a004=cos(a003);
+  a004=cos_0_1;
   a005=(a002*a004);
   a006=arg[0]? arg[0][2] : 0;
-  a007=sin(a006);
+  a007=sin_0_2;
   a008=(a005*a007);
-  a003=sin(a003);
+  a003=sin_0_1;
   a009=(a002*a003);
-  a006=cos(a006);
+  a006=cos_0_2;
   a010=(a009*a006);
   a008=(a008+a010);
   a010=arg[0]? arg[0][3] : 0;
-  a011=sin(a010);
+  a011=sin_0_3;
   a012=(a003*a006);
   a013=(a004*a007);
   a012=(a012+a013);
   a013=(a011*a012);
   a014=-1.4000000000000001e-01;
   a015=(a014*a011);
-  a010=cos(a010);
+  a010=cos_0_3;
   a016=2.0000000000000000e-02;
   a017=-4.3200000000000000e-01;
   a018=(a017*a006);
@@ -9734,7 +9857,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a009=(a009*a007);
   a026=(a026-a009);
   a009=(a026*a010);
-  a001=sin(a001);
+  a001=sin_0_0;
   a027=(a001*a011);
   a009=(a009-a027);
   a027=(a003*a007);
@@ -12836,29 +12959,50 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a228, a229, a230, a231, a232, a233, a234, a235, a236, a237, a238, a239;
   casadi_real a240, a241, a242, a243, a244, a245, a246, a247, a248, a249, a250, a251;
   casadi_real a252;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2, cos_0_3, sin_0_3;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+    cos_0_3=cos(arg[0][3]);
+    sin_0_3=sin(arg[0][3]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+    cos_0_3=1;
+    sin_0_3=0;
+  }
   a000=arg[6]? arg[6][0] : 0;
   a001=arg[0]? arg[0][0] : 0;
-  a002=cos(a001);
+  a002=cos_0_0;
   a003=arg[0]? arg[0][1] : 0;
-  a004=cos(a003);
+  a004=cos_0_1;
   a005=(a002*a004);
   a006=arg[0]? arg[0][2] : 0;
-  a007=sin(a006);
+  a007=sin_0_2;
   a008=(a005*a007);
-  a003=sin(a003);
+  a003=sin_0_1;
   a009=(a002*a003);
-  a006=cos(a006);
+  a006=cos_0_2;
   a010=(a009*a006);
   a008=(a008+a010);
   a010=arg[0]? arg[0][3] : 0;
-  a011=sin(a010);
+  a011=sin_0_3;
   a012=(a003*a006);
   a013=(a004*a007);
   a012=(a012+a013);
   a013=(a011*a012);
   a014=-1.4000000000000001e-01;
   a015=(a014*a011);
-  a010=cos(a010);
+  a010=cos_0_3;
   a016=2.0000000000000000e-02;
   a017=-4.3200000000000000e-01;
   a018=(a017*a006);
@@ -12877,7 +13021,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a009=(a009*a007);
   a026=(a026-a009);
   a009=(a026*a010);
-  a001=sin(a001);
+  a001=sin_0_0;
   a027=(a001*a011);
   a009=(a009-a027);
   a027=(a003*a007);

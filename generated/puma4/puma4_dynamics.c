@@ -267,17 +267,34 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
   casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
   casadi_real a60, a61, a62, a63, a64, a65;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_1, sin_0_1, cos_0_2, sin_0_2, cos_0_3, sin_0_3;
+  if (arg[0]) {
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+    cos_0_3=cos(arg[0][3]);
+    sin_0_3=sin(arg[0][3]);
+  } else {
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+    cos_0_3=1;
+    sin_0_3=0;
+  }
   a00=arg[2]? arg[2][0] : 0;
   if (res[0]!=0) res[0][16]=a00;
   if (res[0]!=0) res[0][20]=a00;
   if (res[0]!=0) res[0][48]=a00;
   a01=-2.3400000000000001e-01;
   a02=arg[0]? arg[0][1] : 0;
-  a03=sin(a02);
+  a03=sin_0_1;
   a04=(a00*a03);
   a05=(a01*a04);
   a06=9.8100000000000005e+00;
-  a02=cos(a02);
+  a02=cos_0_1;
   a07=(a06*a02);
   a05=(a05+a07);
   a07=(a05*a03);
@@ -402,9 +419,9 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][125]=a25;
   a25=1.4000000000000001e-01;
   a27=arg[0]? arg[0][2] : 0;
-  a22=sin(a27);
+  a22=sin_0_2;
   a04=(a03*a22);
-  a27=cos(a27);
+  a27=cos_0_2;
   a19=(a02*a27);
   a04=(a04-a19);
   a19=-4.3200000000000000e-01;
@@ -618,7 +635,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][189]=a20;
   if (res[0]!=0) res[0][190]=a20;
   a20=arg[0]? arg[0][3] : 0;
-  a39=cos(a20);
+  a39=cos_0_3;
   a36=-4.3300000000000000e-01;
   a11=(a36*a26);
   a12=(a12+a11);
@@ -631,7 +648,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a11=(a33*a30);
   a12=(a12+a11);
   a11=(a39*a12);
-  a20=sin(a20);
+  a20=sin_0_3;
   a07=(a33*a35);
   a24=(a24+a07);
   a07=4.3300000000000000e-01;
@@ -1117,17 +1134,34 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
   casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
   casadi_real a60, a61, a62, a63, a64, a65, a66;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_1, sin_0_1, cos_0_2, sin_0_2, cos_0_3, sin_0_3;
+  if (arg[0]) {
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+    cos_0_3=cos(arg[0][3]);
+    sin_0_3=sin(arg[0][3]);
+  } else {
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+    cos_0_3=1;
+    sin_0_3=0;
+  }
   a00=arg[3]? arg[3][0] : 0;
   if (res[0]!=0) res[0][16]=a00;
   if (res[0]!=0) res[0][20]=a00;
   if (res[0]!=0) res[0][48]=a00;
   a01=-2.3400000000000001e-01;
   a02=arg[0]? arg[0][1] : 0;
-  a03=sin(a02);
+  a03=sin_0_1;
   a04=(a00*a03);
   a05=(a01*a04);
   a06=9.8100000000000005e+00;
-  a02=cos(a02);
+  a02=cos_0_1;
   a07=(a06*a02);
   a05=(a05+a07);
   a07=(a05*a03);
@@ -1276,9 +1310,9 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][125]=a31;
   a31=1.4000000000000001e-01;
   a33=arg[0]? arg[0][2] : 0;
-  a28=sin(a33);
+  a28=sin_0_2;
   a37=(a03*a28);
-  a33=cos(a33);
+  a33=cos_0_2;
   a24=(a02*a33);
   a37=(a37-a24);
   a24=-4.3200000000000000e-01;
@@ -1530,7 +1564,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][189]=a06;
   if (res[0]!=0) res[0][190]=a06;
   a06=arg[0]? arg[0][3] : 0;
-  a47=cos(a06);
+  a47=cos_0_3;
   a44=-4.3300000000000000e-01;
   a11=(a44*a01);
   a13=(a13+a11);
@@ -1548,7 +1582,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a41=(a04*a29);
   a13=(a13+a41);
   a41=(a47*a13);
-  a06=sin(a06);
+  a06=sin_0_3;
   a38=(a04*a43);
   a35=(a35+a38);
   a38=4.3300000000000000e-01;
@@ -2067,19 +2101,36 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
   casadi_real a36, a37, a38;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_1, sin_0_1, cos_0_2, sin_0_2, cos_0_3, sin_0_3;
+  if (arg[0]) {
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+    cos_0_3=cos(arg[0][3]);
+    sin_0_3=sin(arg[0][3]);
+  } else {
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+    cos_0_3=1;
+    sin_0_3=0;
+  }
   a00=arg[1]? arg[1][0] : 0;
   if (res[0]!=0) res[0][16]=a00;
   if (res[0]!=0) res[0][20]=a00;
   if (res[0]!=0) res[0][48]=a00;
   a01=-2.3400000000000001e-01;
   a02=arg[0]? arg[0][1] : 0;
-  a03=sin(a02);
+  a03=sin_0_1;
   a04=(a00*a03);
   a05=(a01*a04);
   a06=(a05*a03);
   a07=(a01*a06);
   a08=2.3400000000000001e-01;
-  a02=cos(a02);
+  a02=cos_0_1;
   a09=(a00*a02);
   a10=(a01*a09);
   a11=(a10*a02);
@@ -2133,9 +2184,9 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a13=4.3200000000000000e-01;
   a12=(a13*a09);
   a14=arg[0]? arg[0][2] : 0;
-  a11=cos(a14);
+  a11=cos_0_2;
   a01=(a03*a11);
-  a14=sin(a14);
+  a14=sin_0_2;
   a08=(a02*a14);
   a01=(a01+a08);
   a08=(a13*a14);
@@ -2253,7 +2304,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][189]=a17;
   if (res[0]!=0) res[0][190]=a17;
   a17=arg[0]? arg[0][3] : 0;
-  a23=cos(a17);
+  a23=cos_0_3;
   a22=-4.3300000000000000e-01;
   a19=(a22*a04);
   a12=(a12-a19);
@@ -2261,7 +2312,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a06=(a19*a24);
   a12=(a12+a06);
   a06=(a23*a12);
-  a17=sin(a17);
+  a17=sin_0_3;
   a13=4.3300000000000000e-01;
   a20=(a13*a21);
   a10=(a10+a20);
@@ -2608,6 +2659,23 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
   casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_1, sin_0_1, cos_0_2, sin_0_2, cos_0_3, sin_0_3;
+  if (arg[0]) {
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+    cos_0_3=cos(arg[0][3]);
+    sin_0_3=sin(arg[0][3]);
+  } else {
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+    cos_0_3=1;
+    sin_0_3=0;
+  }
   a00=arg[2]? arg[2][0] : 0;
   if (res[0]!=0) res[0][0]=a00;
   a01=-2.3400000000000001e-01;
@@ -2615,9 +2683,9 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a03=casadi_sq(a02);
   a03=(a01*a03);
   a04=arg[0]? arg[0][1] : 0;
-  a05=cos(a04);
+  a05=cos_0_1;
   a06=(a03*a05);
-  a04=sin(a04);
+  a04=sin_0_1;
   a07=arg[2]? arg[2][1] : 0;
   a08=(a02*a04);
   a09=(a02*a05);
@@ -2696,9 +2764,9 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][29]=a21;
   a21=-1.4000000000000001e-01;
   a20=arg[0]? arg[0][2] : 0;
-  a15=cos(a20);
+  a15=cos_0_2;
   a06=(a04*a15);
-  a20=sin(a20);
+  a20=sin_0_2;
   a11=(a05*a20);
   a06=(a06+a11);
   a11=arg[2]? arg[2][2] : 0;
@@ -2848,9 +2916,9 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][57]=a24;
   if (res[0]!=0) res[0][58]=a24;
   a24=arg[0]? arg[0][3] : 0;
-  a37=sin(a24);
+  a37=sin_0_3;
   a23=(a37*a12);
-  a24=cos(a24);
+  a24=cos_0_3;
   a08=(a27*a24);
   a23=(a23+a08);
   a08=casadi_sq(a23);
@@ -3169,17 +3237,34 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
   casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_1, sin_0_1, cos_0_2, sin_0_2, cos_0_3, sin_0_3;
+  if (arg[0]) {
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+    cos_0_3=cos(arg[0][3]);
+    sin_0_3=sin(arg[0][3]);
+  } else {
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+    cos_0_3=1;
+    sin_0_3=0;
+  }
   a00=arg[2]? arg[2][0] : 0;
   if (res[0]!=0) res[0][16]=a00;
   if (res[0]!=0) res[0][20]=a00;
   if (res[0]!=0) res[0][48]=a00;
   a01=-2.3400000000000001e-01;
   a02=arg[0]? arg[0][1] : 0;
-  a03=sin(a02);
+  a03=sin_0_1;
   a04=(a00*a03);
   a05=(a01*a04);
   a06=9.8100000000000005e+00;
-  a02=cos(a02);
+  a02=cos_0_1;
   a07=(a06*a02);
   a05=(a05+a07);
   a07=(a05*a03);
@@ -3304,9 +3389,9 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][125]=a25;
   a25=1.4000000000000001e-01;
   a27=arg[0]? arg[0][2] : 0;
-  a22=sin(a27);
+  a22=sin_0_2;
   a04=(a03*a22);
-  a27=cos(a27);
+  a27=cos_0_2;
   a19=(a02*a27);
   a04=(a04-a19);
   a19=-4.3200000000000000e-01;
@@ -3520,7 +3605,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][189]=a20;
   if (res[0]!=0) res[0][190]=a20;
   a20=arg[0]? arg[0][3] : 0;
-  a39=cos(a20);
+  a39=cos_0_3;
   a36=-4.3300000000000000e-01;
   a11=(a36*a26);
   a12=(a12+a11);
@@ -3533,7 +3618,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a11=(a33*a30);
   a12=(a12+a11);
   a11=(a39*a12);
-  a20=sin(a20);
+  a20=sin_0_3;
   a07=(a33*a35);
   a24=(a24+a07);
   a07=4.3300000000000000e-01;
@@ -3980,8 +4065,25 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
   casadi_real a36;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_1, sin_0_1, cos_0_2, sin_0_2, cos_0_3, sin_0_3;
+  if (arg[0]) {
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+    cos_0_3=cos(arg[0][3]);
+    sin_0_3=sin(arg[0][3]);
+  } else {
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+    cos_0_3=1;
+    sin_0_3=0;
+  }
   a00=arg[0]? arg[0][3] : 0;
-  a01=cos(a00);
+  a01=cos_0_3;
   a02=-2.3400000000000001e-01;
   a03=arg[1]? arg[1][0] : 0;
   a04=casadi_sq(a03);
@@ -3989,11 +4091,11 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a05=-4.3200000000000000e-01;
   a06=arg[1]? arg[1][1] : 0;
   a07=arg[0]? arg[0][1] : 0;
-  a08=sin(a07);
+  a08=sin_0_1;
   a09=(a03*a08);
   a10=(a06*a09);
   a11=arg[2]? arg[2][0] : 0;
-  a07=cos(a07);
+  a07=cos_0_1;
   a12=(a11*a07);
   a10=(a10-a12);
   a13=(a05*a10);
@@ -4012,9 +4114,9 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a17=-4.3300000000000000e-01;
   a18=arg[1]? arg[1][2] : 0;
   a19=arg[0]? arg[0][2] : 0;
-  a20=sin(a19);
+  a20=sin_0_2;
   a21=(a09*a20);
-  a19=cos(a19);
+  a19=cos_0_2;
   a22=(a03*a19);
   a21=(a21-a22);
   a22=(a18*a21);
@@ -4047,7 +4149,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a18=(a28*a29);
   a04=(a04+a18);
   a18=(a01*a04);
-  a00=sin(a00);
+  a00=sin_0_3;
   a12=(a02*a12);
   a30=9.8100000000000005e+00;
   a31=(a30*a08);
@@ -4436,22 +4538,39 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
   casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70, a71;
   casadi_real a72, a73, a74, a75, a76, a77, a78, a79, a80, a81, a82, a83;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_1, sin_0_1, cos_0_2, sin_0_2, cos_0_3, sin_0_3;
+  if (arg[0]) {
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+    cos_0_3=cos(arg[0][3]);
+    sin_0_3=sin(arg[0][3]);
+  } else {
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+    cos_0_3=1;
+    sin_0_3=0;
+  }
   a00=arg[1]? arg[1][80] : 0;
   a01=-2.3400000000000001e-01;
   a02=arg[0]? arg[0][1] : 0;
-  a03=cos(a02);
+  a03=cos_0_1;
   a04=arg[0]? arg[0][2] : 0;
-  a05=cos(a04);
+  a05=cos_0_2;
   a06=arg[0]? arg[0][3] : 0;
-  a07=cos(a06);
+  a07=cos_0_3;
   a08=arg[1]? arg[1][48] : 0;
-  a06=sin(a06);
+  a06=sin_0_3;
   a09=4.3200000000000000e-01;
   a10=(a09*a03);
   a11=-4.3300000000000000e-01;
-  a02=sin(a02);
+  a02=sin_0_1;
   a12=(a02*a05);
-  a04=sin(a04);
+  a04=sin_0_2;
   a13=(a03*a04);
   a13=(a12+a13);
   a14=(a11*a13);
@@ -5303,11 +5422,28 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a120, a121, a122, a123, a124, a125, a126, a127, a128, a129, a130, a131;
   casadi_real a132, a133, a134, a135, a136, a137, a138, a139, a140, a141, a142, a143;
   casadi_real a144, a145, a146, a147, a148, a149;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_1, sin_0_1, cos_0_2, sin_0_2, cos_0_3, sin_0_3;
+  if (arg[0]) {
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+    cos_0_3=cos(arg[0][3]);
+    sin_0_3=sin(arg[0][3]);
+  } else {
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+    cos_0_3=1;
+    sin_0_3=0;
+  }
   a000=-2.3400000000000001e-01;
   a001=arg[0]? arg[0][1] : 0;
-  a002=cos(a001);
+  a002=cos_0_1;
   a003=arg[0]? arg[0][2] : 0;
-  a004=cos(a003);
+  a004=cos_0_2;
   a005=arg[2]? arg[2][32] : 0;
   a006=-4.3200000000000000e-01;
   a007=arg[1]? arg[1][0] : 0;
@@ -5315,7 +5451,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a009=(a008*a002);
   a010=(a006*a009);
   a011=-9.4000000000000000e-02;
-  a001=sin(a001);
+  a001=sin_0_1;
   a012=5.0000000000000000e-01;
   a013=arg[1]? arg[1][1] : 0;
   a014=(a012*a013);
@@ -5327,7 +5463,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a018=(a001*a017);
   a010=(a010+a018);
   a018=(a004*a010);
-  a003=sin(a003);
+  a003=sin_0_2;
   a017=(a002*a017);
   a019=9.4000000000000000e-02;
   a014=(a002*a014);
@@ -5383,9 +5519,9 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a043=(a036*a042);
   a020=(a020+a043);
   a043=arg[0]? arg[0][3] : 0;
-  a044=cos(a043);
+  a044=cos_0_3;
   a045=arg[2]? arg[2][48] : 0;
-  a043=sin(a043);
+  a043=sin_0_3;
   a046=(a006*a015);
   a047=2.3400000000000001e-01;
   a047=(a047*a007);
@@ -6941,19 +7077,36 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_1, sin_0_1, cos_0_2, sin_0_2, cos_0_3, sin_0_3;
+  if (arg[0]) {
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+    cos_0_3=cos(arg[0][3]);
+    sin_0_3=sin(arg[0][3]);
+  } else {
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+    cos_0_3=1;
+    sin_0_3=0;
+  }
   a00=-2.3400000000000001e-01;
   a01=arg[0]? arg[0][1] : 0;
-  a02=cos(a01);
+  a02=cos_0_1;
   a03=arg[0]? arg[0][2] : 0;
-  a04=cos(a03);
+  a04=cos_0_2;
   a05=arg[0]? arg[0][3] : 0;
-  a06=sin(a05);
+  a06=sin_0_3;
   a07=arg[1]? arg[1][48] : 0;
   a08=9.8100000000000005e+00;
-  a01=sin(a01);
+  a01=sin_0_1;
   a09=(a08*a01);
   a10=(a04*a09);
-  a03=sin(a03);
+  a03=sin_0_2;
   a08=(a08*a02);
   a11=(a03*a08);
   a10=(a10+a11);
@@ -6963,7 +7116,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a14=(a13*a11);
   a12=(a12+a14);
   a14=(a06*a12);
-  a05=cos(a05);
+  a05=cos_0_3;
   a15=(a10*a05);
   a16=(a07*a15);
   a17=(a13*a15);
@@ -7185,17 +7338,34 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a108, a109, a110, a111, a112, a113, a114, a115, a116, a117, a118, a119;
   casadi_real a120, a121, a122, a123, a124, a125, a126, a127, a128, a129, a130, a131;
   casadi_real a132, a133;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_1, sin_0_1, cos_0_2, sin_0_2, cos_0_3, sin_0_3;
+  if (arg[0]) {
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+    cos_0_3=cos(arg[0][3]);
+    sin_0_3=sin(arg[0][3]);
+  } else {
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+    cos_0_3=1;
+    sin_0_3=0;
+  }
   a000=-2.3400000000000001e-01;
   a001=arg[0]? arg[0][1] : 0;
-  a002=cos(a001);
+  a002=cos_0_1;
   a003=arg[0]? arg[0][2] : 0;
-  a004=cos(a003);
+  a004=cos_0_2;
   a005=arg[3]? arg[3][32] : 0;
   a006=arg[2]? arg[2][0] : 0;
   a007=(a006*a002);
   a008=(a000*a007);
   a009=9.8100000000000005e+00;
-  a001=sin(a001);
+  a001=sin_0_1;
   a010=(a009*a001);
   a008=(a008-a010);
   a010=-4.3200000000000000e-01;
@@ -7219,7 +7389,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a022=(a016*a020);
   a014=(a014-a022);
   a022=(a004*a014);
-  a003=sin(a003);
+  a003=sin_0_2;
   a023=arg[2]? arg[2][1] : 0;
   a024=(a019*a023);
   a025=(a006*a001);
@@ -7271,9 +7441,9 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a046=(a042*a045);
   a029=(a029+a046);
   a046=arg[0]? arg[0][3] : 0;
-  a047=cos(a046);
+  a047=cos_0_3;
   a048=arg[3]? arg[3][48] : 0;
-  a046=sin(a046);
+  a046=sin_0_3;
   a049=casadi_sq(a011);
   a049=(a000*a049);
   a050=(a010*a007);
@@ -8038,22 +8208,39 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   casadi_real a120, a121, a122, a123, a124, a125, a126, a127, a128, a129, a130, a131;
   casadi_real a132, a133, a134, a135, a136, a137, a138, a139, a140, a141, a142, a143;
   casadi_real a144, a145, a146;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_1, sin_0_1, cos_0_2, sin_0_2, cos_0_3, sin_0_3;
+  if (arg[0]) {
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+    cos_0_3=cos(arg[0][3]);
+    sin_0_3=sin(arg[0][3]);
+  } else {
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+    cos_0_3=1;
+    sin_0_3=0;
+  }
   a000=arg[3]? arg[3][80] : 0;
   a001=-2.3400000000000001e-01;
   a002=arg[0]? arg[0][1] : 0;
-  a003=cos(a002);
+  a003=cos_0_1;
   a004=arg[0]? arg[0][2] : 0;
-  a005=cos(a004);
+  a005=cos_0_2;
   a006=arg[0]? arg[0][3] : 0;
-  a007=cos(a006);
+  a007=cos_0_3;
   a008=arg[3]? arg[3][48] : 0;
-  a006=sin(a006);
+  a006=sin_0_3;
   a009=4.3200000000000000e-01;
   a010=(a009*a003);
   a011=-4.3300000000000000e-01;
-  a002=sin(a002);
+  a002=sin_0_1;
   a012=(a002*a005);
-  a004=sin(a004);
+  a004=sin_0_2;
   a013=(a003*a004);
   a013=(a012+a013);
   a014=(a011*a013);
@@ -9672,24 +9859,45 @@ CASADI_SYMBOL_EXPORT int puma4_qdd_work_bytes(casadi_int *sz_arg, casadi_int* sz
 static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2, cos_0_3, sin_0_3;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+    cos_0_3=cos(arg[0][3]);
+    sin_0_3=sin(arg[0][3]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+    cos_0_3=1;
+    sin_0_3=0;
+  }
   a00=arg[0]? arg[0][0] : 0;
-  a01=cos(a00);
+  a01=cos_0_0;
   a02=arg[0]? arg[0][1] : 0;
-  a03=cos(a02);
+  a03=cos_0_1;
   a04=(a01*a03);
   a05=arg[0]? arg[0][2] : 0;
-  a06=cos(a05);
+  a06=cos_0_2;
   a07=(a04*a06);
-  a02=sin(a02);
+  a02=sin_0_1;
   a08=(a01*a02);
-  a05=sin(a05);
+  a05=sin_0_2;
   a09=(a08*a05);
   a07=(a07-a09);
   a09=arg[0]? arg[0][3] : 0;
-  a10=cos(a09);
+  a10=cos_0_3;
   a11=(a07*a10);
-  a00=sin(a00);
-  a09=sin(a09);
+  a00=sin_0_0;
+  a09=sin_0_3;
   a12=(a00*a09);
   a11=(a11-a12);
   if (res[0]!=0) res[0][0]=a11;
@@ -9841,28 +10049,49 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2, cos_0_3, sin_0_3;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+    cos_0_3=cos(arg[0][3]);
+    sin_0_3=sin(arg[0][3]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+    cos_0_3=1;
+    sin_0_3=0;
+  }
   a00=arg[0]? arg[0][0] : 0;
-  a01=cos(a00);
+  a01=cos_0_0;
   a02=arg[0]? arg[0][1] : 0;
-  a03=cos(a02);
+  a03=cos_0_1;
   a04=(a01*a03);
   a05=arg[0]? arg[0][2] : 0;
-  a06=sin(a05);
+  a06=sin_0_2;
   a07=(a04*a06);
-  a02=sin(a02);
+  a02=sin_0_1;
   a08=(a01*a02);
-  a05=cos(a05);
+  a05=cos_0_2;
   a09=(a08*a05);
   a07=(a07+a09);
   a09=arg[0]? arg[0][3] : 0;
-  a10=sin(a09);
+  a10=sin_0_3;
   a11=(a02*a05);
   a12=(a03*a06);
   a11=(a11+a12);
   a12=(a10*a11);
   a13=-1.4000000000000001e-01;
   a14=(a13*a10);
-  a09=cos(a09);
+  a09=cos_0_3;
   a15=2.0000000000000000e-02;
   a16=-4.3200000000000000e-01;
   a16=(a16*a05);
@@ -9881,7 +10110,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a08=(a08*a06);
   a04=(a04-a08);
   a08=(a04*a09);
-  a00=sin(a00);
+  a00=sin_0_0;
   a20=(a00*a10);
   a08=(a08-a20);
   a20=(a02*a06);
@@ -10110,24 +10339,45 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
   casadi_real a36, a37, a38, a39, a40;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2, cos_0_3, sin_0_3;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+    cos_0_3=cos(arg[0][3]);
+    sin_0_3=sin(arg[0][3]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+    cos_0_3=1;
+    sin_0_3=0;
+  }
   a00=arg[0]? arg[0][0] : 0;
-  a01=cos(a00);
+  a01=cos_0_0;
   a02=arg[0]? arg[0][1] : 0;
-  a03=cos(a02);
+  a03=cos_0_1;
   a04=(a01*a03);
   a05=arg[0]? arg[0][2] : 0;
-  a06=cos(a05);
+  a06=cos_0_2;
   a07=(a04*a06);
-  a02=sin(a02);
+  a02=sin_0_1;
   a08=(a01*a02);
-  a05=sin(a05);
+  a05=sin_0_2;
   a09=(a08*a05);
   a07=(a07-a09);
   a09=arg[0]? arg[0][3] : 0;
-  a10=cos(a09);
+  a10=cos_0_3;
   a11=(a07*a10);
-  a00=sin(a00);
-  a09=sin(a09);
+  a00=sin_0_0;
+  a09=sin_0_3;
   a12=(a00*a09);
   a11=(a11-a12);
   a12=(a02*a05);
@@ -10498,8 +10748,29 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2, cos_0_3, sin_0_3;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+    cos_0_3=cos(arg[0][3]);
+    sin_0_3=sin(arg[0][3]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+    cos_0_3=1;
+    sin_0_3=0;
+  }
   a00=arg[0]? arg[0][3] : 0;
-  a01=sin(a00);
+  a01=sin_0_3;
   a02=-2.3400000000000001e-01;
   a03=arg[1]? arg[1][0] : 0;
   a04=casadi_sq(a03);
@@ -10507,13 +10778,13 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a04=-4.3200000000000000e-01;
   a05=arg[1]? arg[1][1] : 0;
   a06=arg[0]? arg[0][1] : 0;
-  a07=sin(a06);
+  a07=sin_0_1;
   a08=(a03*a07);
   a09=(a05*a08);
   a10=(a04*a09);
   a02=(a02+a10);
   a10=9.4000000000000000e-02;
-  a06=cos(a06);
+  a06=cos_0_1;
   a03=(a03*a06);
   a11=casadi_sq(a03);
   a12=(a10*a11);
@@ -10527,9 +10798,9 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a14=-4.3300000000000000e-01;
   a15=arg[1]? arg[1][2] : 0;
   a16=arg[0]? arg[0][2] : 0;
-  a17=sin(a16);
+  a17=sin_0_2;
   a18=(a17*a08);
-  a16=cos(a16);
+  a16=cos_0_2;
   a19=(a16*a03);
   a18=(a18-a19);
   a19=(a15*a18);
@@ -10560,7 +10831,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a24=(a24*a25);
   a02=(a02-a24);
   a24=(a01*a02);
-  a00=cos(a00);
+  a00=cos_0_3;
   a04=(a04*a11);
   a11=-9.4000000000000000e-02;
   a09=(a11*a09);
@@ -10587,14 +10858,14 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a18=(a00*a05);
   a24=(a24+a18);
   a18=arg[0]? arg[0][0] : 0;
-  a11=cos(a18);
+  a11=cos_0_0;
   a20=(a11*a06);
   a08=(a20*a16);
   a03=(a11*a07);
   a13=(a03*a17);
   a08=(a08-a13);
   a13=(a08*a00);
-  a18=sin(a18);
+  a18=sin_0_0;
   a09=(a18*a01);
   a13=(a13-a09);
   a09=(a24*a13);
