@@ -1,7 +1,8 @@
 """Generated code against Pinocchio, measured side by side in one run (`python -m bench.gen_bench`).
 
-For the PUMA 560 (robots/puma560.yaml) and a 7-DOF Franka Panda (bench/specs/panda7.yaml), each
-generated into a temporary folder and compiled into a temporary cache:
+For the PUMA 560 (robots/puma560.yaml), a 7-DOF Franka Panda (bench/specs/panda7.yaml) and the
+16-joint random chain of bench/growth_bench.py (``rand16``, its spec written into the temporary
+folder), each generated into a temporary folder and compiled into a temporary cache:
 
 (a) the generated C ``Y`` in a tight C loop (a driver written here, linked with the generated .c)
     against Pinocchio's ``computeJointTorqueRegressor`` in C++ (a driver built here against the
@@ -15,7 +16,8 @@ generated into a temporary folder and compiled into a temporary cache:
 
 Every call loops over the same 256 seeded random states on both sides; times are medians over
 repetitions. Ratios are against Pinocchio measured in this run, with the targets
-C Y <= 0.25x Pinocchio C++, Python robot.Y <= 0.5x Pinocchio Python, batched >= 20x.
+C Y <= 0.25x Pinocchio C++ (its nonzeros into a pre-zeroed buffer: <= 0.15x; 16 joints: <= 0.2x),
+Python robot.Y <= 0.5x Pinocchio Python, batched >= 20x.
 Results go to bench/results.json and a printed table. Nothing is hard-coded.
 """
 
@@ -38,6 +40,7 @@ import casadi
 import numpy as np
 import pinocchio as pin
 
+from bench.growth_bench import random_chain_text
 from regdyn.derive.generate import generate
 from regdyn.model.spec import load_spec
 from regdyn.runtime.build import CFLAGS
@@ -45,9 +48,10 @@ from regdyn.runtime.loader import default_cache_dir, load_folder
 from regdyn.runtime.pin_model import build_model
 
 ROOT = Path(__file__).resolve().parent.parent
-SPECS = {
+SPECS: dict[str, Path | None] = {  # None: growth_bench's random chain of that many joints
     "puma560": ROOT / "robots" / "puma560.yaml",
     "panda7": ROOT / "bench" / "specs" / "panda7.yaml",
+    "rand16": None,
 }
 TARGETS = {  # ratio name -> (comparison, bound)
     "c_Y_vs_pin_cpp": ("<=", 0.25),
@@ -55,6 +59,7 @@ TARGETS = {  # ratio name -> (comparison, bound)
     "py_Y_vs_pin_py": ("<=", 0.5),
     "batch_Y_speedup_vs_pin_loop": (">=", 20.0),
 }
+TARGETS_BY_ROBOT = {"rand16": {"c_Y_nz_vs_pin_cpp": ("<=", 0.2)}}  # issue 13: 16 joints
 N_STATES = 256
 
 # --- C driver for the generated code -------------------------------------------------------------
@@ -330,6 +335,9 @@ def _states(spec, count: int, seed: int):
 
 def bench_robot(name: str, work: Path, pin_exe: Path | None, args, log) -> dict:
     spec_path = SPECS[name]
+    if spec_path is None:
+        spec_path = work / f"{name}.yaml"
+        spec_path.write_text(random_chain_text(int(name.removeprefix("rand"))))
     spec = load_spec(spec_path)
     log(f"{name}: generating ({spec.n} joints)")
     t0 = time.perf_counter()
@@ -469,7 +477,7 @@ def bench_robot(name: str, work: Path, pin_exe: Path | None, args, log) -> dict:
         "batch_Y_base_speedup_vs_pin_loop": (b["pin_loop_per_sample_s"] / b["Y_base_per_sample_s"]),
     }
     res["targets"] = {}
-    for key, (op, bound) in TARGETS.items():
+    for key, (op, bound) in {**TARGETS, **TARGETS_BY_ROBOT.get(name, {})}.items():
         val = res["ratios"][key]
         met = None if val is None else (val <= bound if op == "<=" else val >= bound)
         res["targets"][key] = {"target": f"{op} {bound:g}", "value": val, "met": met}

@@ -27,6 +27,11 @@ FIT_FROM = 6
 
 def random_chain(n: int, seed: int = 0) -> RobotSpec:
     """A seeded random n-joint revolute chain (physical inertias, friction on every joint)."""
+    return parse_spec_text(random_chain_text(n, seed), f"rand{n}.yaml")
+
+
+def random_chain_text(n: int, seed: int = 0) -> str:
+    """The spec YAML of :func:`random_chain` (``rand<n>``)."""
     rng = np.random.default_rng(seed + 1000 * n)
     lines = [f"name: rand{n}", "convention: standard", "angle_unit: deg",
              "gravity: [0, 0, -9.81]", "links:"]  # fmt: skip
@@ -44,7 +49,7 @@ def random_chain(n: int, seed: int = 0) -> RobotSpec:
             f"    inertia: [{inertia[0]:.4f}, {inertia[1]:.4f}, {inertia[2]:.4f}, 0, 0, 0]",
             "    friction: {viscous: 0.1, coulomb: 0.2}",
         ]
-    return parse_spec_text("\n".join(lines) + "\n", f"rand{n}.yaml")
+    return "\n".join(lines) + "\n"
 
 
 def exponent(ns: list[int], values: list[float]) -> float:

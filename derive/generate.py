@@ -262,6 +262,11 @@ def dense_offsets(code: str, fns: dict[str, ca.Function]) -> str:
 
 
 _TRIG = re.compile(r"  (a\d+)=(sin|cos)\((a\d+)\);")
+# above this many statements a body is left as CasADi wrote it: measured (same-run A/B, random
+# chains, ``Y``) ~20 % faster at 6-10 joints (1,700-5,200 statements), +-5 % at 12-14
+# (7,400-9,600), ~10 % slower at 16 (12,600: code past the L1i, where gcc's code without the
+# calls was larger and slower)
+HOIST_MAX_STATEMENTS = 10_000
 _ASSIGN = re.compile(r"  (a\d+)=(.*);")
 _READ = re.compile(r"arg\[(\d+)\]\? arg\[\1\]\[(\d+)\] : 0")
 
@@ -274,7 +279,8 @@ def hoist_trig(code: str) -> str:
     body, the values live across each were spilled and reloaded (PUMA 560 ``Y``: ~20 % of
     its time in a tight C loop). Together at the top, gcc also pairs each sin with its cos
     into one ``sincos`` call. Values are unchanged (the same libm calls; a null input reads
-    as zeros: sin 0, cos 1). Trigonometry of any other expression stays where it is."""
+    as zeros: sin 0, cos 1). Trigonometry of any other expression stays where it is, and so
+    does a body longer than :data:`HOIST_MAX_STATEMENTS`."""
     out = []
     for chunk in re.split(r"(?=^static int casadi_f\d+\()", code, flags=re.M):
         if not chunk.startswith("static int casadi_f"):
@@ -282,6 +288,9 @@ def hoist_trig(code: str) -> str:
             continue
         end = chunk.index("\n}\n")
         lines = chunk[:end].split("\n")
+        if len(lines) > HOIST_MAX_STATEMENTS:
+            out.append(chunk)
+            continue
         last: dict[str, str] = {}  # variable -> the expression last assigned (straight-line)
         used: dict[tuple[int, int], set[str]] = {}  # (arg, entry) -> {"sin", "cos"}
         for k, ln in enumerate(lines):
