@@ -15,7 +15,8 @@ folder), each generated into a temporary folder and compiled into a temporary ca
 (e) ``generate`` wall time (and compile time) per robot; (f) operation counts from the manifest.
 
 Every call loops over the same 256 seeded random states on both sides; times are medians over
-repetitions. Ratios are against Pinocchio measured in this run, with the targets
+repetitions ((a): the C and C++ drivers take turns, ``--rounds`` times, and each time is the
+median of the rounds). Ratios are against Pinocchio measured in this run, with the targets
 C Y <= 0.25x Pinocchio C++ (its nonzeros into a pre-zeroed buffer: <= 0.15x; 16 joints: <= 0.2x),
 Python robot.Y <= 0.5x Pinocchio Python, batched >= 20x.
 Results go to bench/results.json and a printed table. Nothing is hard-coded.
@@ -385,31 +386,30 @@ def bench_robot(name: str, work: Path, pin_exe: Path | None, args, log) -> dict:
     # the generated C with the library's own flags (runtime/build.py), -march=native
     cmd = [cc, *CFLAGS, "-march=native", f"-I{folder}", str(src), str(folder / man["files"]["c"])]
     subprocess.run([*cmd, "-o", str(exe), "-lm"], check=True, capture_output=True)
-    out = json.loads(
-        subprocess.run(
-            [str(exe), str(st_file), str(args.c_calls), str(args.reps)],
-            check=True,
-            capture_output=True,
-            text=True,
-        ).stdout
-    )
-    Y0 = np.array(out.pop("Y0")).reshape(r, n).T
-    assert np.allclose(Y0, robot.Y(q0, qd0, qdd0), rtol=0, atol=1e-12), "C driver Y0"
-    res["c"] = {k: out[k] for k in ("Y_s", "Y_sl_s", "tau_s", "Y_nz_s")}
+
+    def run(cmd: list[str]) -> dict:
+        return json.loads(subprocess.run(cmd, check=True, capture_output=True, text=True).stdout)
+
+    # the two drivers take turns, `rounds` times, and each time is the median over rounds: on a
+    # shared machine a burst of load then hits both sides, not one
+    c_cmd = [str(exe), str(st_file), str(args.c_calls), str(args.reps)]
+    c_keys, pin_keys = ("Y_s", "Y_sl_s", "tau_s", "Y_nz_s"), ("regressor_s", "rnea_s")
+    c_runs: list[dict] = []
+    pin_runs: list[dict] = []
     if pin_exe is not None:
         mfile = drv_dir / "model.txt"
         write_pin_model(model, states, mfile)
-        pout = json.loads(
-            subprocess.run(
-                [str(pin_exe), str(mfile), str(args.c_calls), str(args.reps)],
-                check=True,
-                capture_output=True,
-                text=True,
-            ).stdout
-        )
-        Yc = np.array(pout.pop("Y0")).reshape(-1, n).T
+    for _ in range(args.rounds):
+        c_runs.append(run(c_cmd))
+        if pin_exe is not None:
+            pin_runs.append(run([str(pin_exe), str(mfile), str(args.c_calls), str(args.reps)]))
+    Y0 = np.array(c_runs[0]["Y0"]).reshape(r, n).T
+    assert np.allclose(Y0, robot.Y(q0, qd0, qdd0), rtol=0, atol=1e-12), "C driver Y0"
+    res["c"] = {k: float(np.median([o[k] for o in c_runs])) for k in c_keys}
+    if pin_runs:
+        Yc = np.array(pin_runs[0]["Y0"]).reshape(-1, n).T
         assert np.allclose(Yc, Yp, rtol=1e-12, atol=1e-12), "C++ model differs from Python's"
-        res["pin_cpp"] = {"regressor_s": pout["regressor_s"], "rnea_s": pout["rnea_s"]}
+        res["pin_cpp"] = {k: float(np.median([o[k] for o in pin_runs])) for k in pin_keys}
 
     # (b), (d) from Python
     reps = args.reps
@@ -629,6 +629,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--robots", nargs="+", default=list(SPECS), choices=list(SPECS))
     ap.add_argument("--reps", type=int, default=9, help="repetitions (median)")
     ap.add_argument("--c-calls", type=int, default=200_000, help="calls per C repetition")
+    ap.add_argument("--rounds", type=int, default=3, help="turns of the C and C++ drivers")
     ap.add_argument("--batch", type=int, default=10_000, help="states in the batched call")
     ap.add_argument("--out", type=Path, default=ROOT / "bench" / "results.json")
     args = ap.parse_args(argv)
@@ -656,6 +657,7 @@ def main(argv: list[str] | None = None) -> int:
             "states": N_STATES,
             "reps": args.reps,
             "c_calls": args.c_calls,
+            "rounds": args.rounds,
             "batch": args.batch,
         },
         "pin_cpp_note": reason,
