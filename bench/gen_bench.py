@@ -1,7 +1,8 @@
 """Generated code against Pinocchio, measured side by side in one run (`python -m bench.gen_bench`).
 
-For the PUMA 560 (robots/puma560.yaml) and a 7-DOF Franka Panda (bench/specs/panda7.yaml), each
-generated into a temporary folder and compiled into a temporary cache:
+For the PUMA 560 (robots/puma560.yaml), a 7-DOF Franka Panda (bench/specs/panda7.yaml) and the
+16-joint random chain of bench/growth_bench.py (``rand16``, its spec written into the temporary
+folder), each generated into a temporary folder and compiled into a temporary cache:
 
 (a) the generated C ``Y`` in a tight C loop (a driver written here, linked with the generated .c)
     against Pinocchio's ``computeJointTorqueRegressor`` in C++ (a driver built here against the
@@ -14,8 +15,10 @@ generated into a temporary folder and compiled into a temporary cache:
 (e) ``generate`` wall time (and compile time) per robot; (f) operation counts from the manifest.
 
 Every call loops over the same 256 seeded random states on both sides; times are medians over
-repetitions. Ratios are against Pinocchio measured in this run, with the targets
-C Y <= 0.25x Pinocchio C++, Python robot.Y <= 0.15x Pinocchio Python (issue 13), batched >= 20x.
+repetitions ((a): the C and C++ drivers take turns, ``--rounds`` times, and each time is the
+median of the rounds). Ratios are against Pinocchio measured in this run, with the targets
+C Y <= 0.25x Pinocchio C++ (its nonzeros into a pre-zeroed buffer: <= 0.15x; 16 joints: <= 0.2x),
+Python robot.Y <= 0.15x Pinocchio Python (issue 13), batched >= 20x.
 Results go to bench/results.json and a printed table. Nothing is hard-coded.
 """
 
@@ -38,15 +41,18 @@ import casadi
 import numpy as np
 import pinocchio as pin
 
+from bench.growth_bench import random_chain_text
 from regdyn.derive.generate import generate
 from regdyn.model.spec import load_spec
+from regdyn.runtime.build import CFLAGS
 from regdyn.runtime.loader import default_cache_dir, load_folder
 from regdyn.runtime.pin_model import build_model
 
 ROOT = Path(__file__).resolve().parent.parent
-SPECS = {
+SPECS: dict[str, Path | None] = {  # None: growth_bench's random chain of that many joints
     "puma560": ROOT / "robots" / "puma560.yaml",
     "panda7": ROOT / "bench" / "specs" / "panda7.yaml",
+    "rand16": None,
 }
 TARGETS = {  # ratio name -> (comparison, bound)
     "c_Y_vs_pin_cpp": ("<=", 0.25),
@@ -54,6 +60,7 @@ TARGETS = {  # ratio name -> (comparison, bound)
     "py_Y_vs_pin_py": ("<=", 0.15),  # issue 13: the Python call of the extension
     "batch_Y_speedup_vs_pin_loop": (">=", 20.0),
 }
+TARGETS_BY_ROBOT = {"rand16": {"c_Y_nz_vs_pin_cpp": ("<=", 0.2)}}  # issue 13: 16 joints
 N_STATES = 256
 
 # --- C driver for the generated code -------------------------------------------------------------
@@ -329,6 +336,9 @@ def _states(spec, count: int, seed: int):
 
 def bench_robot(name: str, work: Path, pin_exe: Path | None, args, log) -> dict:
     spec_path = SPECS[name]
+    if spec_path is None:
+        spec_path = work / f"{name}.yaml"
+        spec_path.write_text(random_chain_text(int(name.removeprefix("rand"))))
     spec = load_spec(spec_path)
     log(f"{name}: generating ({spec.n} joints)")
     t0 = time.perf_counter()
@@ -373,33 +383,33 @@ def bench_robot(name: str, work: Path, pin_exe: Path | None, args, log) -> dict:
     src.write_text(C_DRIVER.replace("@ROBOT@", name).replace("@N@", str(n)).replace("@R@", str(r)))
     exe = drv_dir / "driver"
     cc = shutil.which(os.environ.get("CC", "cc")) or "cc"
-    cmd = [cc, "-O3", "-march=native", f"-I{folder}", str(src), str(folder / man["files"]["c"])]
+    # the generated C with the library's own flags (runtime/build.py), -march=native
+    cmd = [cc, *CFLAGS, "-march=native", f"-I{folder}", str(src), str(folder / man["files"]["c"])]
     subprocess.run([*cmd, "-o", str(exe), "-lm"], check=True, capture_output=True)
-    out = json.loads(
-        subprocess.run(
-            [str(exe), str(st_file), str(args.c_calls), str(args.reps)],
-            check=True,
-            capture_output=True,
-            text=True,
-        ).stdout
-    )
-    Y0 = np.array(out.pop("Y0")).reshape(r, n).T
-    assert np.allclose(Y0, robot.Y(q0, qd0, qdd0), rtol=0, atol=1e-12), "C driver Y0"
-    res["c"] = {k: out[k] for k in ("Y_s", "Y_sl_s", "tau_s", "Y_nz_s")}
+
+    def run(cmd: list[str]) -> dict:
+        return json.loads(subprocess.run(cmd, check=True, capture_output=True, text=True).stdout)
+
+    # the two drivers take turns, `rounds` times, and each time is the median over rounds: on a
+    # shared machine a burst of load then hits both sides, not one
+    c_cmd = [str(exe), str(st_file), str(args.c_calls), str(args.reps)]
+    c_keys, pin_keys = ("Y_s", "Y_sl_s", "tau_s", "Y_nz_s"), ("regressor_s", "rnea_s")
+    c_runs: list[dict] = []
+    pin_runs: list[dict] = []
     if pin_exe is not None:
         mfile = drv_dir / "model.txt"
         write_pin_model(model, states, mfile)
-        pout = json.loads(
-            subprocess.run(
-                [str(pin_exe), str(mfile), str(args.c_calls), str(args.reps)],
-                check=True,
-                capture_output=True,
-                text=True,
-            ).stdout
-        )
-        Yc = np.array(pout.pop("Y0")).reshape(-1, n).T
+    for _ in range(args.rounds):
+        c_runs.append(run(c_cmd))
+        if pin_exe is not None:
+            pin_runs.append(run([str(pin_exe), str(mfile), str(args.c_calls), str(args.reps)]))
+    Y0 = np.array(c_runs[0]["Y0"]).reshape(r, n).T
+    assert np.allclose(Y0, robot.Y(q0, qd0, qdd0), rtol=0, atol=1e-12), "C driver Y0"
+    res["c"] = {k: float(np.median([o[k] for o in c_runs])) for k in c_keys}
+    if pin_runs:
+        Yc = np.array(pin_runs[0]["Y0"]).reshape(-1, n).T
         assert np.allclose(Yc, Yp, rtol=1e-12, atol=1e-12), "C++ model differs from Python's"
-        res["pin_cpp"] = {"regressor_s": pout["regressor_s"], "rnea_s": pout["rnea_s"]}
+        res["pin_cpp"] = {k: float(np.median([o[k] for o in pin_runs])) for k in pin_keys}
 
     # (b), (d) from Python
     reps = args.reps
@@ -467,7 +477,7 @@ def bench_robot(name: str, work: Path, pin_exe: Path | None, args, log) -> dict:
         "batch_Y_base_speedup_vs_pin_loop": (b["pin_loop_per_sample_s"] / b["Y_base_per_sample_s"]),
     }
     res["targets"] = {}
-    for key, (op, bound) in TARGETS.items():
+    for key, (op, bound) in {**TARGETS, **TARGETS_BY_ROBOT.get(name, {})}.items():
         val = res["ratios"][key]
         met = None if val is None else (val <= bound if op == "<=" else val >= bound)
         res["targets"][key] = {"target": f"{op} {bound:g}", "value": val, "met": met}
@@ -619,6 +629,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--robots", nargs="+", default=list(SPECS), choices=list(SPECS))
     ap.add_argument("--reps", type=int, default=9, help="repetitions (median)")
     ap.add_argument("--c-calls", type=int, default=200_000, help="calls per C repetition")
+    ap.add_argument("--rounds", type=int, default=3, help="turns of the C and C++ drivers")
     ap.add_argument("--batch", type=int, default=10_000, help="states in the batched call")
     ap.add_argument("--out", type=Path, default=ROOT / "bench" / "results.json")
     args = ap.parse_args(argv)
@@ -646,6 +657,7 @@ def main(argv: list[str] | None = None) -> int:
             "states": N_STATES,
             "reps": args.reps,
             "c_calls": args.c_calls,
+            "rounds": args.rounds,
             "batch": args.batch,
         },
         "pin_cpp_note": reason,
