@@ -671,8 +671,11 @@ def main(argv: list[str] | None = None) -> int:
             results["robots"][name] = bench_robot(name, work, pin_exe, args, log)
     text = table(results)
     print(text)
-    args.out.write_text(json.dumps(results, indent=1, sort_keys=True) + "\n")
-    print(f"wrote {args.out}")
+    # the other benches keep their sections of the same file ("control", "impedance", ...)
+    merged = json.loads(args.out.read_text()) if args.out.exists() else {}
+    merged.update(results)
+    args.out.write_text(json.dumps(merged, indent=1, sort_keys=True) + "\n")
+    print(f"merged into {args.out}")
     return 0
 
 
