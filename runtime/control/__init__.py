@@ -11,8 +11,10 @@ in the object. Modules:
 * :mod:`.adaptive`: Craig (1.15)-(1.30), Slotine-Li (1.32)-(1.36), modified Slotine-Li
   (2.108)-(2.115), quasi-computed torque (2.116)-(2.119);
 * :mod:`.task`: the tool frame's task space (x = L(q), J, Jdot on selected rows);
-* :mod:`.impedance`: target impedance (3.3), TIRT (3.8), Hogan's law (3.5)/(3.6), adaptive
-  Algorithms 3.1 and 3.2.
+* :mod:`.target`: target impedance (3.3), TIRT (3.8), the SPR pair of Appendix B;
+* :mod:`.impedance`: Hogan's law (3.5)/(3.6), adaptive Algorithms 3.1 and 3.2;
+* :mod:`.fused`, :mod:`.fused_impedance`: every law but plain PD on its generated C step
+  (``fused=True``).
 """
 
 from .adaptive import Craig, ModifiedSlotineLi, QuasiComputedTorque, SlotineLi
