@@ -105,6 +105,21 @@ def to_sx(prog: Program) -> tuple[dict[str, ca.SX], dict[str, ca.SX]]:
     return sx_in, outs
 
 
+def program_function(prog: Program, name: str) -> ca.Function:
+    """The program's SX graph as a Function (no CSE: the graph as :func:`to_sx` builds it), to
+    carry it out of a worker process (``serialize``) without pickling SymPy trees."""
+    sx_in, outs = to_sx(prog)
+    return ca.Function(name, list(sx_in.values()), list(outs.values()), list(sx_in), list(outs))
+
+
+def function_sx(f: ca.Function) -> tuple[dict[str, ca.SX], dict[str, ca.SX]]:
+    """:func:`to_sx`'s pair from a :func:`program_function`: fresh SX inputs, the graph on
+    them."""
+    sx_in = {f.name_in(i): ca.SX.sym(f.name_in(i), f.size1_in(i)) for i in range(f.n_in())}
+    res = f.call(sx_in)
+    return sx_in, {f.name_out(i): res[f.name_out(i)] for i in range(f.n_out())}
+
+
 def function(
     name: str,
     inputs: Sequence[tuple[str, ca.SX]],

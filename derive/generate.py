@@ -64,11 +64,10 @@ from regdyn.model.spec import RobotSpec, SpecError
 from regdyn.sources import SpecSource, read_spec
 
 from .base import BaseParameters, base_parameters
-from .casadi_gen import function, to_sx
+from .casadi_gen import function, function_sx, program_function
 from .compose import COMPOSED, ComposeInputs
 from .control import step_functions
 from .functions import EMIT_METHOD, PROGRAMS, Model, model_from_spec, program_key
-from .program import Program
 
 __all__ = [
     "Derived",
@@ -107,7 +106,8 @@ class Derived:
 
     spec: RobotSpec
     model: Model
-    programs: dict[str, Program]
+    #: per program its SX graph (:func:`~regdyn.derive.casadi_gen.program_function`)
+    programs: dict[str, ca.Function]
     base: BaseParameters
     lay16: ParameterLayout
     lay10: ParameterLayout
@@ -116,13 +116,17 @@ class Derived:
     ops: dict[str, int] = field(default_factory=dict)
 
 
-def _derive_one(model: Model, name: str) -> tuple[Program, float, int]:
+def _derive_one(model: Model, name: str) -> tuple[str, float, int]:
+    """One program, derived and translated to CasADi: its serialized graph (a worker returns
+    it: unpickling the SymPy trees cost the main process 0.26 s for the PUMA 560), seconds,
+    SymPy operation count."""
     t0 = time.perf_counter()
     prog = PROGRAMS[name](model, EMIT_METHOD[name]).finish()
-    return prog, time.perf_counter() - t0, prog.ops()
+    graph = program_function(prog, name).serialize()
+    return graph, time.perf_counter() - t0, prog.ops()
 
 
-def _derive_all(model: Model) -> dict[str, tuple[Program, float, int]]:
+def _derive_all(model: Model) -> dict[str, tuple[str, float, int]]:
     """Every program of the table, on two forked processes when this process is
     single-threaded (forking a threaded one could copy a held lock) and the platform forks,
     else here. The programs are independent, and each is the same either way (the generated
@@ -144,15 +148,15 @@ def _derive_all(model: Model) -> dict[str, tuple[Program, float, int]]:
 def derive_robot(spec: RobotSpec, progress: Progress = _quiet) -> Derived:
     """Phase 1: derive every program with its emitted method (`EMIT_METHOD`)."""
     model = model_from_spec(spec)
-    programs: dict[str, Program] = {}
+    programs: dict[str, ca.Function] = {}
     seconds: dict[str, float] = {}
     ops: dict[str, int] = {}
-    for name, (prog, sec, nops) in _derive_all(model).items():
-        programs[name], seconds[name], ops[name] = prog, sec, nops
+    for name, (graph, sec, nops) in _derive_all(model).items():
+        programs[name], seconds[name], ops[name] = ca.Function.deserialize(graph), sec, nops
         method = EMIT_METHOD[name]
         progress(f"  derived {name:<5} ({method:<9}) {sec:6.2f} s, {nops:6d} ops")
     t0 = time.perf_counter()
-    Yf = to_sx(programs["Y"])
+    Yf = function_sx(programs["Y"])
     fY = function("Y", list(Yf[0].items()), [("Y", Yf[1]["Y"])])
 
     def Ynum(q, qd, qdd):
@@ -185,7 +189,7 @@ def _sizes(d: Derived) -> dict[str, int]:
 def casadi_functions(d: Derived) -> dict[str, ca.Function]:
     """Phase 2: one CasADi Function `<robot>_<name>` per entry of the function table."""
     robot = d.spec.name
-    sx = {k: to_sx(p) for k, p in d.programs.items()}
+    sx = {k: function_sx(p) for k, p in d.programs.items()}
     sizes = _sizes(d)
     out: dict[str, ca.Function] = {}
     composed_from = ComposeInputs(d.model.n, tuple(d.base.columns), d.lay16.unknown)
@@ -435,7 +439,7 @@ def make_manifest(
         }
         key = program_key(entry)
         if key is not None:
-            functions[fn]["sympy_ops"] = d.ops[key] if key in d.ops else d.programs[key].ops()
+            functions[fn]["sympy_ops"] = d.ops[key]
     tb = d.base.K @ th16
     return {
         "robot": spec.name,
