@@ -11,21 +11,17 @@ needed 2.8 ms per step (350 Hz). The results are merged into bench/results.json 
 from __future__ import annotations
 
 import json
-import os
 import platform
-import shutil
-import subprocess
-import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
 import regdyn
+from bench.cdriver import run_c_driver
 from experiments.common import payload_mass_unknowns
 from experiments.timing import median_us, step_timings
 from regdyn.runtime import control as ctl
-from regdyn.runtime.build import CFLAGS
 from regdyn.runtime.sim import Sinusoids, simulate
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -104,17 +100,8 @@ def fused_c_loop(calls: int = 200_000) -> dict[str, float]:
     """Best-of-7 seconds per call in a C loop (-O3 -march=native): the PUMA 560's fused
     modified Slotine-Li step and, in the same run, its regressor Y alone."""
     robot = regdyn.load("puma560")
-    cc = shutil.which(os.environ.get("CC", "cc")) or "cc"
     src = FUSED_DRIVER.replace("@R@", "puma560").replace("@U@", "PUMA560")
-    with tempfile.TemporaryDirectory() as tmp:
-        c = Path(tmp) / "drv.c"
-        c.write_text(src)
-        exe = Path(tmp) / "drv"
-        srcs = [str(robot.folder / f"puma560_{k}.c") for k in ("dynamics", "control")]
-        cmd = [cc, *CFLAGS, "-march=native", f"-I{robot.folder}", str(c), *srcs, "-o", str(exe)]
-        subprocess.run([*cmd, "-lm"], check=True, capture_output=True)
-        out = subprocess.run([str(exe), str(calls)], check=True, capture_output=True, text=True)
-    res = json.loads(out.stdout)
+    res = run_c_driver(robot, src, calls)
     return {"step_us": res["step_s"] * 1e6, "Y_us": res["Y_s"] * 1e6}
 
 

@@ -12,19 +12,15 @@ under "impedance".
 from __future__ import annotations
 
 import json
-import os
-import shutil
-import subprocess
-import tempfile
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
 import regdyn
+from bench.cdriver import run_c_driver
 from experiments.timing import median_us
 from regdyn.runtime import control as ctl
-from regdyn.runtime.build import CFLAGS
 from regdyn.runtime.control import JointState, TaskReference
 from regdyn.runtime.pin_model import build_model
 from regdyn.runtime.sim import PinocchioPlant, Wall
@@ -140,17 +136,8 @@ def a32_c_loop(name: str = "puma560", calls: int = 100_000) -> dict[str, float]:
     """Best-of-7 microseconds per call of the fused Algorithm 3.2 steps in a C loop (-O3
     -march=native), the full square task (S_task = I), random states near a regular pose."""
     robot = regdyn.load(name)
-    cc = shutil.which(os.environ.get("CC", "cc")) or "cc"
     src = A32_DRIVER.replace("@R@", name).replace("@U@", name.upper())
-    with tempfile.TemporaryDirectory() as tmp:
-        c = Path(tmp) / "drv.c"
-        c.write_text(src)
-        exe = Path(tmp) / "drv"
-        srcs = [str(robot.folder / f"{name}_{k}.c") for k in ("dynamics", "control")]
-        cmd = [cc, *CFLAGS, "-march=native", f"-I{robot.folder}", str(c), *srcs, "-o", str(exe)]
-        subprocess.run([*cmd, "-lm"], check=True, capture_output=True)
-        out = subprocess.run([str(exe), str(calls)], check=True, capture_output=True, text=True)
-    res = json.loads(out.stdout)
+    res = run_c_driver(robot, src, calls)
     return {
         "Algorithm 3.2 fused step, C loop": res["sl_s"] * 1e6,
         "Algorithm 3.2 modified fused step, C loop": res["mod_s"] * 1e6,

@@ -232,16 +232,6 @@ def _window(r: SimResult, t0: float, t1: float = np.inf) -> np.ndarray:
     return (r.t >= t0) & (r.t <= t1)
 
 
-COMMON_CHOSEN = {
-    "plant": "6-DOF puma560.yaml + point payload at [0, 0, 0.1] m in frame 6; wrist held at 0",
-    "start": "at rest at q_des(0); 20 s",
-    "sampling": "200 Hz ZOH, RK4 1 ms, q exact, qd by backward difference, no delay, no noise",
-    "torque limits": "[100, 190, 90, 25, 20, 20] N m; voltage = 10 V tau / limit",
-    "adaptive": f"modified Slotine-Li (2.111), lam = {LAM} 1/s, K = lam diag H_hat(q_des(0)), "
-    f"Gamma = {GAMMA}, payload mass only",
-}
-
-
 def summary(r: SimResult) -> dict[str, float]:
     """The scalar metrics every claim below reads (deg, %, kg).
 

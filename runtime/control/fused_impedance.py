@@ -127,6 +127,15 @@ def _call(ctrl: Any, f: FusedStep, args: tuple) -> Any:
     return r
 
 
+def _record(ctrl: Any, F: np.ndarray, **logged: Any) -> None:
+    """The sample in the controller's log, as its NumPy law logs it: F_ext and the step's
+    logged outputs."""
+    log = ctrl.log
+    log["F_ext"].append(F)
+    for k, v in logged.items():
+        log[k].append(v)
+
+
 def step_impedance(
     ctrl: Any, f: FusedStep, state: JointState, desired: TaskReference, F: np.ndarray
 ) -> np.ndarray:
@@ -135,10 +144,7 @@ def step_impedance(
     tirt = ctrl.tirt
     args = (state.q, state.qd, desired.x, desired.xd, desired.xdd, tirt.z, F, *f.gains)
     tau, x, x_t, tirt.z, _ = _call(ctrl, f, args)
-    log = ctrl.log
-    log["x"].append(x)
-    log["x_t"].append(x_t)
-    log["F_ext"].append(F)
+    _record(ctrl, F, x=x, x_t=x_t)
     return tau
 
 
@@ -153,13 +159,7 @@ def step_algorithm31(
     args = (state.q, state.qd, state.qdd, desired.x, desired.xd, desired.xdd, tirt.z, F)
     args = (*args, *f.gains, ctrl._th, *f.adapt)
     tau, th, x, x_t, e, ed, gamma, z, _ = _call(ctrl, f, args)
-    log = ctrl.log
-    log["x"].append(x)
-    log["x_t"].append(x_t)
-    log["F_ext"].append(F)
-    log["e"].append(e)
-    log["ed"].append(ed)
-    log["gamma"].append(float(gamma[0]))
+    _record(ctrl, F, x=x, x_t=x_t, e=e, ed=ed, gamma=float(gamma[0]))
     ctrl._th, tirt.z = th, z
     return tau
 
@@ -172,12 +172,6 @@ def step_algorithm32(
     tirt = ctrl.tirt
     args = (state.q, state.qd, desired.x, desired.xd, desired.xdd, tirt.z, F, *f.gains)
     tau, th, x, x_t, e, ed, s, z, _ = _call(ctrl, f, (*args, ctrl._th, *f.adapt))
-    log = ctrl.log
-    log["x"].append(x)
-    log["x_t"].append(x_t)
-    log["F_ext"].append(F)
-    log["e"].append(e)
-    log["ed"].append(ed)
-    log["s"].append(s)
+    _record(ctrl, F, x=x, x_t=x_t, e=e, ed=ed, s=s)
     ctrl._th, tirt.z = th, z
     return tau
