@@ -128,9 +128,12 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _urdf(args: argparse.Namespace) -> int:
+    from regdyn.outputs import OutputError, check_destination, write_file
     from regdyn.urdf import UrdfError, spec_from_urdf
 
     try:
+        if args.output is not None:  # before the work: a bad destination costs nothing
+            check_destination(args.output, [args.urdf])
         text, spec = spec_from_urdf(
             args.urdf,
             args.base,
@@ -139,7 +142,7 @@ def _urdf(args: argparse.Namespace) -> int:
             tuple(args.gravity),
             allow_massless=args.allow_massless,
         )
-    except UrdfError as exc:
+    except (UrdfError, OutputError) as exc:
         print(f"regdyn: error: {exc}", file=sys.stderr)
         return 2
     locked = text.split("neutral position (bodies merged into the link they hang from): ")[1]
@@ -149,10 +152,12 @@ def _urdf(args: argparse.Namespace) -> int:
     )
     if args.output is None:
         sys.stdout.write(text)
-    else:
-        tmp = args.output.with_name(f".{args.output.name}.tmp")
-        tmp.write_text(text)
-        tmp.replace(args.output)  # never a half-written spec
+        return 0
+    try:
+        write_file(args.output, text, inputs=[args.urdf])  # never a half-written spec
+    except OutputError as exc:
+        print(f"regdyn: error: {exc}", file=sys.stderr)
+        return 2
     return 0
 
 
@@ -162,6 +167,7 @@ def _identify(args: argparse.Namespace) -> int:
     import regdyn
     from regdyn.identify import consistent, derivatives, normal_equations
     from regdyn.identify_io import read_data, spec_with_parameters
+    from regdyn.outputs import OutputError, check_destination, write_file
     from regdyn.runtime.loader import UnknownRobotError
 
     def fail(msg: object) -> int:
@@ -172,6 +178,9 @@ def _identify(args: argparse.Namespace) -> int:
         return fail("-o/--output writes physical parameters: add --consistent")
     try:
         robot = regdyn.load(args.robot)
+        inputs, folders = [args.data], [robot.folder]  # nor into the robot's folder
+        if args.output is not None:  # before the fit: a bad destination costs nothing
+            check_destination(args.output, inputs, folders)
         d = read_data(args.data, robot.n)
         if "qd" in d and "qdd" in d and args.cutoff is None:
             q, qd, qdd, tau = d["q"], d["qd"], d["qdd"], d["tau"]
@@ -189,7 +198,7 @@ def _identify(args: argparse.Namespace) -> int:
         ne = normal_equations(robot, q, qd, qdd, tau)
         est = ne.solve(args.weighted)
         theta, theta10 = consistent(robot, ne, args.weighted) if args.consistent else (None, None)
-    except (ValueError, OSError, UnknownRobotError) as exc:
+    except (ValueError, OSError, UnknownRobotError, OutputError) as exc:
         return fail(exc)
     kind = "WLS" if args.weighted else "OLS"
     print(f"{robot.name}: {est.samples} samples ({how}), cond(Y_base) {est.cond:.3g}")
@@ -207,9 +216,10 @@ def _identify(args: argparse.Namespace) -> int:
             "realization of it."
         )
         text = spec_with_parameters(robot, theta10, name, note)
-        tmp = args.output.with_name(f".{args.output.name}.tmp")
-        tmp.write_text(text)
-        tmp.replace(args.output)
+        try:
+            write_file(args.output, text, inputs=inputs, folders=folders)
+        except OutputError as exc:
+            return fail(exc)
         print(f"wrote {args.output}")
     return 0
 
