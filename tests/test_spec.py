@@ -401,6 +401,170 @@ BAD = [
         "payload.unknown[1]",
         "unknown parameter 'armature'",
     ),
+    # motor-side data (issue 23): named fields, G != 0, values >= 0, symmetric Coulomb only
+    (
+        "motor-not-mapping",
+        ("links", 2, "motor"),
+        53.7,
+        "links[2].motor",
+        "expected a mapping, got float",
+    ),
+    (
+        "motor-without-gear-ratio",
+        ("links", 2, "motor"),
+        {"inertia": 2e-4},
+        "links[2].motor.gear_ratio",
+        "missing required field",
+    ),
+    (
+        "motor-gear-ratio-zero",
+        ("links", 2, "motor"),
+        {"gear_ratio": 0, "inertia": 2e-4},
+        "links[2].motor.gear_ratio",
+        "gear ratio 0: expected a non-zero motor/joint ratio",
+    ),
+    (
+        "motor-gear-ratio-str",
+        ("links", 2, "motor"),
+        {"gear_ratio": "53.7:1"},
+        "links[2].motor.gear_ratio",
+        "expected a number, got str",
+    ),
+    (
+        "motor-gear-ratio-inf",
+        ("links", 2, "motor"),
+        {"gear_ratio": float("inf")},
+        "links[2].motor.gear_ratio",
+        "expected a finite number",
+    ),
+    (
+        "motor-negative-inertia",
+        ("links", 2, "motor"),
+        {"gear_ratio": -53.7, "inertia": -2e-4},
+        "links[2].motor.inertia",
+        "negative motor inertia -0.0002",
+    ),
+    (
+        "motor-negative-viscous",
+        ("links", 2, "motor"),
+        {"gear_ratio": -53.7, "viscous": -1e-3},
+        "links[2].motor.viscous",
+        "negative friction coefficient",
+    ),
+    (
+        "motor-negative-coulomb",
+        ("links", 2, "motor"),
+        {"gear_ratio": -53.7, "coulomb": -0.1},
+        "links[2].motor.coulomb",
+        "negative friction coefficient",
+    ),
+    (
+        "motor-asymmetric-coulomb",  # the toolbox's Puma560 joint 3, as given
+        ("links", 2, "motor"),
+        {"gear_ratio": -53.7063, "coulomb": [0.132, -0.105]},
+        "links[2].motor.coulomb",
+        "asymmetric Coulomb friction [Tc_plus, Tc_minus] = [0.132, -0.105] (Tc_plus != -Tc_minus) "
+        "is not supported yet (issue 23, part 2); write one number, e.g. the symmetric part 0.1185",
+    ),
+    (
+        "motor-coulomb-pair-reversed",
+        ("links", 2, "motor"),
+        {"gear_ratio": 10, "coulomb": [-0.1, 0.1]},
+        "links[2].motor.coulomb",
+        "[Tc_plus, Tc_minus] = [-0.1, 0.1]: Tc_plus must be >= 0",
+    ),
+    (
+        "motor-coulomb-three",
+        ("links", 2, "motor"),
+        {"gear_ratio": 10, "coulomb": [0.1, -0.1, 0]},
+        "links[2].motor.coulomb",
+        "expected 2 numbers, got 3",
+    ),
+    (
+        "motor-typo",
+        ("links", 2, "motor"),
+        {"gear_ratio": 10, "inertai": 1e-4},
+        "links[2].motor.inertai",
+        "unknown field; did you mean 'inertia'?",
+    ),
+    (
+        "motor-typo-of-gear-ratio",
+        ("links", 2, "motor"),
+        {"gear_ration": 10},
+        "links[2].motor.gear_ration",
+        "unknown field; did you mean 'gear_ratio' (required, missing)?",
+    ),
+    (
+        "motor-reflected-overflow",
+        ("links", 2, "motor"),
+        {"gear_ratio": 1e9, "inertia": 1.0},
+        "links[2].motor",
+        "joint-side armature G^2 Jm = 1e+18 is larger than 1e+09",
+    ),
+    (
+        "friction-asymmetric-coulomb",
+        ("links", 3, "friction", "coulomb"),
+        [1.0, -2.0],
+        "links[3].friction.coulomb",
+        "asymmetric Coulomb friction",
+    ),
+    # inertia as a mapping or a 3x3 matrix (issue 23)
+    (
+        "inertia-named-missing",
+        ("links", 1, "inertia"),
+        {"ixx": 0.13, "iyy": 0.524, "izz": 0.539, "ixy": 0, "ixz": 0},
+        "links[1].inertia.iyz",
+        "missing required field",
+    ),
+    (
+        "inertia-named-toolbox-key",
+        ("links", 1, "inertia"),
+        {"Ixx": 0.13, "iyy": 0.524, "izz": 0.539, "ixy": 0, "ixz": 0, "iyz": 0},
+        "links[1].inertia.Ixx",
+        "unknown field; did you mean 'ixx' (required, missing)?",
+    ),
+    (
+        "inertia-named-str",
+        ("links", 1, "inertia"),
+        {"ixx": "0.13", "iyy": 0.524, "izz": 0.539, "ixy": 0, "ixz": 0, "iyz": 0},
+        "links[1].inertia.ixx",
+        "expected a number, got str",
+    ),
+    (
+        "inertia-matrix-asymmetric",
+        ("links", 1, "inertia"),
+        [[0.13, 0.01, 0], [0.02, 0.524, 0], [0, 0, 0.539]],
+        "links[1].inertia",
+        "3x3 inertia matrix is not symmetric: [0][1] = 0.01 but [1][0] = 0.02",
+    ),
+    (
+        "inertia-matrix-short-row",
+        ("links", 1, "inertia"),
+        [[0.13, 0, 0], [0, 0.524], [0, 0, 0.539]],
+        "links[1].inertia[1]",
+        "expected 3 numbers, got 2",
+    ),
+    (
+        "inertia-matrix-number-row",
+        ("links", 1, "inertia"),
+        [[0.13, 0, 0], 0.524, [0, 0, 0.539]],
+        "links[1].inertia[1]",
+        "expected 3 numbers, got float",
+    ),
+    (
+        "inertia-matrix-indefinite",
+        ("links", 1, "inertia"),
+        [[0.1, 0.5, 0], [0.5, 0.1, 0], [0, 0, 0.1]],
+        "links[1].inertia",
+        "inertia is not positive semi-definite",
+    ),
+    (
+        "inertia-mapping-payload-triangle",
+        ("payload", "inertia"),
+        {"ixx": 0.5, "iyy": 0.01, "izz": 0.01, "ixy": 0, "ixz": 0, "iyz": 0},
+        "payload.inertia",
+        "body 7 (the payload): principal moments",
+    ),
     # empty links
     ("links-empty", ("links",), [], "links", "expected a non-empty list of links"),
     ("links-mapping", ("links",), {"joint": "revolute"}, "links", "expected a non-empty list"),
@@ -607,3 +771,102 @@ def test_shipped_triangle_violations_carry_their_reason() -> None:
     assert s.links[0].allow_triangle_violation and s.links[1].allow_triangle_violation is None
     planar = load_spec(ROOT / "robots" / "puma3_planar.yaml")
     assert "Table 3.2" in (planar.links[1].allow_triangle_violation or "")
+
+
+# ---------------------------------------------------------------------------------------------
+# Issue 23: motor-side data, the inertia's named and matrix forms
+
+# the toolbox's Puma560 joint 1 (roboticstoolbox-python 1.5, Corke & Armstrong-Helouvry 1994):
+# a negative gear ratio; Tc made symmetric (its Tc- is -0.435)
+JM, G, B, TC = 200e-6, -62.6111, 1.48e-3, 0.395
+
+
+def test_motor_block_reflected_to_the_joint_side(tmp_path: Path) -> None:
+    """Joint side = the link's own value + G^2 Jm, G^2 B, |G| Tc (the toolbox's Link.friction
+    and rne); the motor-side numbers stay on `Link.motor`."""
+    motor = {"gear_ratio": G, "inertia": JM, "viscous": B, "coulomb": [TC, -TC]}
+    spec = load_spec(_puma_copy(tmp_path, ("links", 0, "motor"), motor))
+    base = load_spec(PUMA).links[0]
+    lk = spec.links[0]
+    assert lk.motor is not None
+    assert (lk.motor.gear_ratio, lk.motor.inertia, lk.motor.viscous) == (G, JM, B)
+    assert lk.motor.coulomb == (TC, -TC)
+    assert lk.armature == base.armature + G * G * JM
+    assert lk.viscous == base.viscous + G * G * B
+    assert lk.coulomb == base.coulomb + abs(G) * TC
+    assert lk.coulomb > base.coulomb  # a negative G must not subtract friction
+    assert spec.links[1].motor is None and spec.links[1] == load_spec(PUMA).links[1]
+
+
+@pytest.mark.parametrize("gear", [G, -G], ids=["negative", "positive"])
+def test_motor_block_alone_equals_hand_converted_joint_side(tmp_path: Path, gear: float) -> None:
+    doc = yaml.safe_load(PUMA.read_text())
+    for lk in doc["links"]:
+        lk.pop("armature"), lk.pop("friction")
+    doc["links"][2]["motor"] = {"gear_ratio": gear, "inertia": JM, "viscous": B, "coulomb": TC}
+    p = tmp_path / "puma560.yaml"
+    p.write_text(yaml.safe_dump(doc))
+    lk = load_spec(p).links[2]
+    hand = (gear**2 * JM, gear**2 * B, abs(gear) * TC)
+    assert (lk.armature, lk.viscous, lk.coulomb) == hand
+    assert all(v > 0 for v in hand)
+    assert [x.armature for x in load_spec(p).links] == [0, 0, hand[0], 0, 0, 0]
+
+
+def test_motor_block_defaults_and_one_number_coulomb(tmp_path: Path) -> None:
+    spec = load_spec(_puma_copy(tmp_path, ("links", 3, "motor"), {"gear_ratio": 76.0}))
+    lk, base = spec.links[3], load_spec(PUMA).links[3]
+    assert lk.motor is not None and lk.motor.coulomb == (0.0, 0.0) and lk.motor.inertia == 0
+    assert (lk.armature, lk.viscous, lk.coulomb) == (base.armature, base.viscous, base.coulomb)
+    assert load_spec(_puma_copy(tmp_path, ("links", 3, "motor"), None)).links[3].motor is None
+
+
+def test_symmetric_coulomb_pair_on_the_joint_side(tmp_path: Path) -> None:
+    spec = load_spec(_puma_copy(tmp_path, ("links", 3, "friction", "coulomb"), [1.25, -1.25]))
+    assert spec.links[3].coulomb == 1.25
+
+
+def test_motor_data_changes_the_dynamics_as_the_joint_side_does(tmp_path: Path) -> None:
+    """A motor block and its hand-converted joint-side values give the same torques."""
+    from regdyn.runtime.recursive_model import RecursiveModel
+
+    motor = {"gear_ratio": G, "inertia": JM, "viscous": B, "coulomb": TC}
+    with_motor = load_spec(_puma_copy(tmp_path, ("links", 0, "motor"), motor))
+    hand = copy.deepcopy(yaml.safe_load(PUMA.read_text()))
+    hand["links"][0]["armature"] += G * G * JM
+    hand["links"][0]["friction"] = {
+        "viscous": hand["links"][0]["friction"]["viscous"] + G * G * B,
+        "coulomb": hand["links"][0]["friction"]["coulomb"] + abs(G) * TC,
+    }
+    by_hand = parse_spec_text(yaml.safe_dump(hand), "puma560.yaml")
+    rng = np.random.default_rng(3)
+    q, qd, qdd = rng.uniform(-1, 1, (3, 6))
+    got = RecursiveModel(with_motor).tau(q, qd, qdd)
+    want = RecursiveModel(by_hand).tau(q, qd, qdd)
+    plain = RecursiveModel(load_spec(PUMA)).tau(q, qd, qdd)
+    np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-12)
+    assert abs(got[0] - plain[0]) > 0.1  # the motor does change joint 1
+
+
+def _inertia_forms() -> list[Any]:
+    ixx, iyy, izz, ixy, ixz, iyz = 0.255, 0.26, 0.3, 0.01, -0.02, 0.03
+    return [
+        [ixx, iyy, izz, ixy, ixz, iyz],
+        {"iyz": iyz, "ixx": ixx, "ixy": ixy, "izz": izz, "iyy": iyy, "ixz": ixz},
+        [[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]],
+    ]
+
+
+@pytest.mark.parametrize("form", _inertia_forms(), ids=["list", "mapping", "matrix"])
+def test_inertia_forms_agree(tmp_path: Path, form: Any) -> None:
+    spec = load_spec(_puma_copy(tmp_path, ("links", 1, "inertia"), form))
+    assert spec.links[1].inertia == (0.255, 0.26, 0.3, 0.01, -0.02, 0.03)
+    payload = load_spec(_puma_copy(tmp_path, ("payload", "inertia"), form)).payload
+    assert payload is not None and payload.inertia == spec.links[1].inertia
+
+
+def test_inertia_matrix_round_off_is_symmetrised(tmp_path: Path) -> None:
+    m = [[0.255, 0.01, -0.02], [0.01 * (1 + 1e-14), 0.26, 0.03], [-0.02, 0.03, 0.3]]
+    lk = load_spec(_puma_copy(tmp_path, ("links", 1, "inertia"), m)).links[1]
+    assert lk.inertia[3] == (m[0][1] + m[1][0]) / 2
+    assert np.allclose(inertia_matrix(lk.inertia), np.array(m), rtol=1e-13)

@@ -35,12 +35,13 @@ from typing import Any
 import yaml
 
 from .placement import Placement
-from .spec_fields import ALLOW_TRIANGLE, Checks, SpecError, inertia_matrix
+from .spec_fields import ALLOW_TRIANGLE, MAX_MAGNITUDE, Checks, SpecError, inertia_matrix
 from .spec_yaml import DuplicateKeyError, SpecLoader
 
 __all__ = [
     "SpecError",
     "Link",
+    "Motor",
     "Payload",
     "RobotSpec",
     "load_spec",
@@ -73,12 +74,54 @@ _LINK_OPTIONAL = (
     "inertia",
     "armature",
     "friction",
+    "motor",
     "unknown",
     "limits",
     ALLOW_TRIANGLE,
 )
+_MOTOR_REQUIRED = ("gear_ratio",)
+_MOTOR_OPTIONAL = ("inertia", "viscous", "coulomb")
 _PAYLOAD_REQUIRED = ("mass",)
 _PAYLOAD_OPTIONAL = ("com", "inertia", "unknown", ALLOW_TRIANGLE)
+
+
+@dataclass(frozen=True)
+class Motor:
+    """One joint's drive on the motor side, as datasheets and roboticstoolbox-python give it.
+
+    Reflected to the joint exactly as the toolbox's ``rne`` does (its ``Link.friction``):
+    armature ``G^2 Jm``, viscous ``G^2 B``, Coulomb ``|G| Tc``, by the sign of the joint
+    velocity. The spec's :class:`Link` holds those joint-side values (plus the link's own
+    ``armature`` and ``friction``); this record keeps the motor-side numbers as written.
+
+    Attributes:
+        gear_ratio: G, motor angle per joint angle (rad/rad; rad/m for a prismatic joint);
+            non-zero, negative when the motor turns the other way (Puma560 joints 1 and 3).
+        inertia: Jm, rotor inertia about the motor shaft, kg m^2.
+        viscous: B, viscous friction at the motor, N m s/rad.
+        coulomb: (Tc_plus, Tc_minus), Coulomb friction at the motor for qd > 0 and qd < 0, N m;
+            symmetric (Tc_minus = -Tc_plus) for now.
+    """
+
+    gear_ratio: float
+    inertia: float = 0.0
+    viscous: float = 0.0
+    coulomb: tuple[float, float] = (0.0, -0.0)
+
+    @property
+    def joint_armature(self) -> float:
+        """``G^2 Jm``: the rotor inertia seen at the joint (kg m^2, or kg when prismatic)."""
+        return self.gear_ratio**2 * self.inertia
+
+    @property
+    def joint_viscous(self) -> float:
+        """``G^2 B``: viscous friction at the joint (N m s/rad, or N s/m when prismatic)."""
+        return self.gear_ratio**2 * self.viscous
+
+    @property
+    def joint_coulomb(self) -> float:
+        """``|G| Tc_plus``: Coulomb friction at the joint (N m, or N when prismatic)."""
+        return abs(self.gear_ratio) * self.coulomb[0]
 
 
 @dataclass(frozen=True)
@@ -91,6 +134,8 @@ class Link:
     principal moments that break the triangle inequality, else None. DH specs set
     alpha/a/d/theta; ``urdf`` specs set `origin` (xyz, rpy) and `axis` (unit (3,)) instead.
     `limits`: the spec's (name, value) pairs (lower, upper, velocity, effort), else empty.
+    `armature` (kg m^2), `viscous` (N m s/rad) and `coulomb` (N m) are joint-side (kg, N s/m, N
+    for a prismatic joint) and include the reflected `motor` (motor-side data, else None).
     """
 
     joint: str
@@ -109,6 +154,7 @@ class Link:
     origin: Placement | None = None
     axis: tuple[float, float, float] | None = None
     limits: tuple[tuple[str, float], ...] = ()
+    motor: Motor | None = None
 
 
 @dataclass(frozen=True)
@@ -189,13 +235,24 @@ def parse_spec(data: Any, source: str = "<string>", sha256: str = "") -> RobotSp
         fr = c.mapping(fr, f"{w}.friction")
         c.keys(fr, f"{w}.friction", (), ("viscous", "coulomb"))
         viscous = c.number(fr.get("viscous", 0.0), f"{w}.friction.viscous")
-        coulomb = c.number(fr.get("coulomb", 0.0), f"{w}.friction.coulomb")
-        for key, val in (("viscous", viscous), ("coulomb", coulomb)):
-            if val < 0:
-                raise c.fail(f"{w}.friction.{key}", f"negative friction coefficient {val}")
+        if viscous < 0:
+            raise c.fail(f"{w}.friction.viscous", f"negative friction coefficient {viscous}")
+        coulomb = c.coulomb(fr.get("coulomb", 0.0), f"{w}.friction.coulomb")
         armature = c.number(lk.get("armature", 0.0), f"{w}.armature")
         if armature < 0:
             raise c.fail(f"{w}.armature", f"negative armature {armature}")
+        motor = None
+        if lk.get("motor") is not None:
+            motor = _motor(c, lk["motor"], f"{w}.motor")
+            # the joint-side fields the derivation reads hold the totals
+            armature, viscous, coulomb = (
+                _joint_total(c, f"{w}.motor", what, own, extra)
+                for what, own, extra in (
+                    ("armature G^2 Jm", armature, motor.joint_armature),
+                    ("viscous friction G^2 B", viscous, motor.joint_viscous),
+                    ("Coulomb friction |G| Tc", coulomb, motor.joint_coulomb),
+                )
+            )
         allow = c.reason(lk.get(ALLOW_TRIANGLE), f"{w}.{ALLOW_TRIANGLE}")
         inertia = c.inertia(lk.get("inertia", [0] * 6), f"{w}.inertia", f"body {i + 1}", allow)
         if urdf:
@@ -225,6 +282,7 @@ def parse_spec(data: Any, source: str = "<string>", sha256: str = "") -> RobotSp
                 unknown=c.unknown(lk.get("unknown", []), f"{w}.unknown", UNKNOWN_NAMES),
                 allow_triangle_violation=allow,
                 limits=_limits(c, lk.get("limits"), f"{w}.limits"),
+                motor=motor,
             )
         )
     payload = None
@@ -255,6 +313,35 @@ def parse_spec(data: Any, source: str = "<string>", sha256: str = "") -> RobotSp
         sha256=sha256,
         raw=top,
     )
+
+
+def _motor(c: Checks, value: Any, where: str) -> Motor:
+    """A link's ``motor`` block (motor side): gear ratio required, the rest default to 0."""
+    m = c.mapping(value, where)
+    c.keys(m, where, _MOTOR_REQUIRED, _MOTOR_OPTIONAL)
+    gear = c.number(m["gear_ratio"], f"{where}.gear_ratio")
+    if gear == 0:
+        raise c.fail(f"{where}.gear_ratio", "gear ratio 0: expected a non-zero motor/joint ratio")
+    jm = c.number(m.get("inertia", 0.0), f"{where}.inertia")
+    if jm < 0:
+        raise c.fail(f"{where}.inertia", f"negative motor inertia {jm}")
+    b = c.number(m.get("viscous", 0.0), f"{where}.viscous")
+    if b < 0:
+        raise c.fail(f"{where}.viscous", f"negative friction coefficient {b}")
+    tc = c.coulomb(m.get("coulomb", 0.0), f"{where}.coulomb")
+    return Motor(gear_ratio=gear, inertia=jm, viscous=b, coulomb=(tc, -tc))
+
+
+def _joint_total(c: Checks, where: str, what: str, own: float, reflected: float) -> float:
+    """The link's own joint-side value plus the motor's reflected one, bounded like a field."""
+    total = own + reflected
+    if total > MAX_MAGNITUDE:
+        raise c.fail(
+            where,
+            f"joint-side {what} = {reflected:.6g} is larger than {MAX_MAGNITUDE:g}: not a "
+            "physical value of a robot (motor-side SI units: kg m^2, N m s/rad, N m)",
+        )
+    return total
 
 
 def _xyz_rpy(c: Checks, value: Any, where: str, unit: str, required: bool) -> Placement:

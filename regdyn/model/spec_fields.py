@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["SpecError", "Checks", "inertia_matrix", "ALLOW_TRIANGLE"]
+__all__ = ["SpecError", "Checks", "inertia_matrix", "ALLOW_TRIANGLE", "INERTIA_NAMES"]
 
 _EXP_FLOAT = re.compile(r"[-+]?(\d+(\.\d*)?|\.\d+)[eE][-+]?\d+")
 #: per link / payload: accept principal moments that break the triangle inequality (the
@@ -23,6 +23,11 @@ ALLOW_TRIANGLE = "allow_triangle_violation"
 _PSD_TOL = 1e-9
 # triangle inequality tolerance, relative to the largest principal moment
 _TRIANGLE_TOL = 1e-9
+# symmetry of a 3x3 inertia (relative to its largest entry) and of a [Tc_plus, Tc_minus] pair:
+# round-off only, a real difference is a typo (or, for friction, asymmetry)
+_SYMMETRY_TOL = 1e-12
+#: the names of the six tensor entries of an inertia, in the order of the spec's list form
+INERTIA_NAMES = ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")
 # angles in radians beyond this are almost surely degrees
 _MAX_RAD = 2 * math.pi
 #: the largest magnitude of a spec's physical number (m, kg, kg m^2, m/s^2, N m s/rad, ...):
@@ -124,8 +129,16 @@ class Checks:
 
     def inertia(self, value: Any, where: str, body: str, allow: str | None) -> tuple[float, ...]:
         """A PSD inertia whose principal moments satisfy the triangle inequality, unless
-        `allow` (the spec's reason) accepts a violation; `body` names the body in messages."""
-        vals = self.numbers(value, where, 6)
+        `allow` (the spec's reason) accepts a violation; `body` names the body in messages.
+
+        `value` is one of three forms (kg m^2, tensor entries about the COM): the list
+        ``[ixx, iyy, izz, ixy, ixz, iyz]``, the mapping ``{ixx: .., iyy: .., izz: .., ixy: ..,
+        ixz: .., iyz: ..}`` (all six), or the 3x3 matrix ``[[..], [..], [..]]`` (symmetric).
+
+        Returns:
+            (6,) ``(ixx, iyy, izz, ixy, ixz, iyz)``.
+        """
+        vals = self._inertia_entries(value, where)
         eig = np.linalg.eigvalsh(inertia_matrix(vals))  # ascending
         scale = max(1.0, float(np.max(np.abs(eig))))
         if eig[0] < -_PSD_TOL * scale:
@@ -149,6 +162,68 @@ class Checks:
                 f"{body}: the inertia satisfies the triangle inequality; remove this field",
             )
         return vals
+
+    def _inertia_entries(self, value: Any, where: str) -> tuple[float, ...]:
+        """The six tensor entries of an inertia in any of its three forms."""
+        if isinstance(value, dict):
+            # named: the order cannot be mixed up (roboticstoolbox-python's 6-vector is
+            # [Ixx, Iyy, Izz, Ixy, Iyz, Ixz], the spec's list ends ixz, iyz)
+            self.keys(value, where, INERTIA_NAMES, ())
+            return tuple(self.number(value[k], f"{where}.{k}") for k in INERTIA_NAMES)
+        if (
+            isinstance(value, (list, tuple))
+            and len(value) == 3
+            and any(isinstance(row, (list, tuple)) for row in value)
+        ):
+            rows = [self.numbers(row, f"{where}[{i}]", 3) for i, row in enumerate(value)]
+            scale = max(abs(v) for row in rows for v in row)
+            for i, j in ((0, 1), (0, 2), (1, 2)):
+                if abs(rows[i][j] - rows[j][i]) > _SYMMETRY_TOL * scale:
+                    raise self.fail(
+                        where,
+                        f"3x3 inertia matrix is not symmetric: [{i}][{j}] = {rows[i][j]!r} but "
+                        f"[{j}][{i}] = {rows[j][i]!r}",
+                    )
+            # within the tolerance: the mean of the two, so neither triangle wins
+            off = [(rows[i][j] + rows[j][i]) / 2 for i, j in ((0, 1), (0, 2), (1, 2))]
+            return (rows[0][0], rows[1][1], rows[2][2], *off)
+        if not isinstance(value, (list, tuple)):
+            raise self.fail(
+                where,
+                f"expected 6 numbers [ixx, iyy, izz, ixy, ixz, iyz], a mapping of them or a 3x3 "
+                f"matrix, got {type(value).__name__}",
+            )
+        return self.numbers(value, where, 6)
+
+    def coulomb(self, value: Any, where: str) -> float:
+        """A Coulomb friction coefficient >= 0 (N m or N): one number ``Tc``, or the pair
+        ``[Tc_plus, Tc_minus]`` (the torque for qd > 0 and for qd < 0, as roboticstoolbox-python
+        writes it) when it is symmetric, ``Tc_plus == -Tc_minus``.
+
+        Raises:
+            SpecError: a negative coefficient, or an asymmetric pair (not supported yet).
+        """
+        if isinstance(value, (list, tuple)):
+            tc_plus, tc_minus = self.numbers(value, where, 2)
+            if not math.isclose(tc_plus, -tc_minus, rel_tol=_SYMMETRY_TOL, abs_tol=0.0):
+                raise self.fail(
+                    where,
+                    f"asymmetric Coulomb friction [Tc_plus, Tc_minus] = [{tc_plus!r}, "
+                    f"{tc_minus!r}] (Tc_plus != -Tc_minus) is not supported yet (issue 23, part "
+                    f"2); write one number, e.g. the symmetric part "
+                    f"{(abs(tc_plus) + abs(tc_minus)) / 2:.6g}",
+                )
+            if tc_plus < 0:
+                raise self.fail(
+                    where,
+                    f"[Tc_plus, Tc_minus] = [{tc_plus!r}, {tc_minus!r}]: Tc_plus must be >= 0 "
+                    "(friction opposes the motion)",
+                )
+            return abs(tc_plus)  # abs: -0.0 -> 0.0
+        tc = self.number(value, where)
+        if tc < 0:
+            raise self.fail(where, f"negative friction coefficient {tc}")
+        return tc
 
     def reason(self, value: Any, where: str) -> str | None:
         """None when absent; else a non-empty string."""
