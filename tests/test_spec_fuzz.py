@@ -32,6 +32,29 @@ BASES = {
 }
 SOURCE = "fuzz.yaml"
 
+
+def _motor_base() -> dict:
+    """scara_std with issue 23's forms: motor blocks (one with a negative gear ratio, a
+    symmetric [Tc+, Tc-] pair) and the named and matrix forms of the inertia."""
+    doc = copy.deepcopy(BASES["scara_std"])
+    doc["name"] = "scara_motor"
+    doc["links"][0]["motor"] = {
+        "gear_ratio": -62.6,
+        "inertia": 2e-4,
+        "viscous": 1.5e-3,
+        "coulomb": [0.4, -0.4],
+    }
+    doc["links"][1]["motor"] = {"gear_ratio": 100.0, "inertia": 3e-5, "coulomb": 0.01}
+    ixx, iyy, izz, ixy, ixz, iyz = doc["links"][0]["inertia"]
+    doc["links"][0]["inertia"] = {"ixx": ixx, "iyy": iyy, "izz": izz, "ixy": ixy, "ixz": ixz}
+    doc["links"][0]["inertia"]["iyz"] = iyz
+    ixx, iyy, izz, ixy, ixz, iyz = doc["links"][1]["inertia"]
+    doc["links"][1]["inertia"] = [[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]]
+    return doc
+
+
+BASES["scara_motor"] = _motor_base()
+
 VALUES = st.one_of(
     st.none(),
     st.booleans(),
@@ -112,6 +135,73 @@ def test_mutated_specs_give_spec_error_or_sound_dynamics(text):
 @given(st.text(max_size=200))
 def test_random_text_gives_spec_error_or_a_spec(text):
     _check(text)
+
+
+NUMBERS = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True, width=64),
+    st.floats(-1e3, 1e3),
+    st.sampled_from((0, 0.0, -0.0, 1, -1, 1e-300, 1e9, 1e10)),
+    st.text(max_size=4),
+    st.none(),
+)
+
+
+@st.composite
+def motor_blocks(draw) -> dict:
+    """A motor block: random values (some malformed) for random subsets of its fields."""
+    block = {}
+    for key in ("gear_ratio", "inertia", "viscous", "coulomb"):
+        if draw(st.integers(0, 4)):  # mostly present
+            block[key] = draw(NUMBERS)
+    if "coulomb" in block and draw(st.booleans()):
+        tc = draw(NUMBERS)
+        # mostly a symmetric pair, sometimes asymmetric or malformed
+        block["coulomb"] = draw(
+            st.sampled_from(([tc, -tc] if isinstance(tc, float) else [tc], [tc, 0.5], [tc]))
+        )
+    return block
+
+
+def _motor_check(block: dict, own: tuple[float, float, float]) -> None:
+    doc = copy.deepcopy(BASES["scara_std"])
+    doc["links"][2]["motor"] = block
+    try:
+        spec = parse_spec_text(yaml.safe_dump(doc, sort_keys=False), source=SOURCE)
+    except SpecError as exc:
+        assert str(exc).startswith(f"{SOURCE}: links[2].motor"), str(exc)
+        return
+    lk = spec.links[2]
+    assert lk.motor is not None
+    g = float(block["gear_ratio"])
+    tc = block.get("coulomb", 0.0)
+    tc = float(tc[0] if isinstance(tc, list) else tc)
+    jm, b = float(block.get("inertia", 0.0)), float(block.get("viscous", 0.0))
+    assert g != 0 and min(jm, b, tc) >= 0
+    # the toolbox's reflection (Link.friction, rne's G^2 Jm qdd), written out independently
+    assert lk.armature == own[0] + g * g * jm
+    assert lk.viscous == own[1] + g * g * b
+    assert lk.coulomb == own[2] + abs(g) * tc
+    assert all(math.isfinite(v) for v in (lk.armature, lk.viscous, lk.coulomb))
+
+
+SCARA_LINK2 = (
+    float(BASES["scara_std"]["links"][2].get("armature", 0.0)),
+    float(BASES["scara_std"]["links"][2].get("friction", {}).get("viscous", 0.0)),
+    float(BASES["scara_std"]["links"][2].get("friction", {}).get("coulomb", 0.0)),
+)
+
+
+@FUZZ
+@given(motor_blocks())
+def test_motor_block_gives_spec_error_or_the_toolbox_reflection(block):
+    _motor_check(block, SCARA_LINK2)
+
+
+@pytest.mark.slow
+@FUZZ_LONG
+@given(motor_blocks())
+def test_motor_block_long(block):
+    _motor_check(block, SCARA_LINK2)
 
 
 @pytest.mark.slow
