@@ -36,15 +36,18 @@ import yaml
 
 from .placement import Placement
 from .spec_fields import ALLOW_TRIANGLE, MAX_MAGNITUDE, Checks, SpecError, inertia_matrix
+from .spec_plausible import SpecWarning, warn_implausible
 from .spec_yaml import DuplicateKeyError, SpecLoader
 
 __all__ = [
     "SpecError",
+    "SpecWarning",
     "Link",
     "Motor",
     "Payload",
     "RobotSpec",
     "load_spec",
+    "motor_records",
     "read_yaml",
     "parse_spec",
     "inertia_matrix",
@@ -122,6 +125,22 @@ class Motor:
     def joint_coulomb(self) -> float:
         """``|G| Tc_plus``: Coulomb friction at the joint (N m, or N when prismatic)."""
         return abs(self.gear_ratio) * self.coulomb[0]
+
+    def record(self) -> dict[str, dict[str, Any]]:
+        """JSON-ready: the motor side as written and its reflection to the joint side."""
+        return {
+            "motor": {
+                "gear_ratio": self.gear_ratio,
+                "inertia": self.inertia,
+                "viscous": self.viscous,
+                "coulomb": list(self.coulomb),
+            },
+            "joint": {
+                "armature": self.joint_armature,
+                "viscous": self.joint_viscous,
+                "coulomb": self.joint_coulomb,
+            },
+        }
 
 
 @dataclass(frozen=True)
@@ -301,7 +320,7 @@ def parse_spec(data: Any, source: str = "<string>", sha256: str = "") -> RobotSp
     tool = Placement()
     if top.get("tool") is not None:
         tool = _xyz_rpy(c, top["tool"], "tool", angle_unit, required=False)
-    return RobotSpec(
+    spec = RobotSpec(
         name=name,
         convention=convention,
         angle_unit=angle_unit,
@@ -313,6 +332,24 @@ def parse_spec(data: Any, source: str = "<string>", sha256: str = "") -> RobotSp
         sha256=sha256,
         raw=top,
     )
+    warn_implausible(spec, stacklevel=2)  # possible but implausible: warn, do not refuse
+    return spec
+
+
+def motor_records(spec: RobotSpec) -> list[dict[str, Any] | None]:
+    """Per joint the motor block (motor side as written, SI: kg m^2, N m s/rad, N m), its
+    reflection to the joint side (G^2 Jm, G^2 B, |G| Tc) and the joint-side totals the model
+    uses (``armature``, ``viscous``, ``coulomb``, the link's own values included); None for a
+    joint without a motor block. The manifest records it (``motors``)."""
+    out: list[dict[str, Any] | None] = []
+    for lk in spec.links:
+        if lk.motor is None:
+            out.append(None)
+            continue
+        rec: dict[str, Any] = lk.motor.record()
+        rec["total"] = {"armature": lk.armature, "viscous": lk.viscous, "coulomb": lk.coulomb}
+        out.append(rec)
+    return out
 
 
 def _motor(c: Checks, value: Any, where: str) -> Motor:
