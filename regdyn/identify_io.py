@@ -87,6 +87,7 @@ def spec_with_parameters(robot, theta10: np.ndarray, name: str, note: str) -> st
         )
         lk["armature"] = ia
         lk["friction"] = {"viscous": fv, "coulomb": fc}
+        lk.pop("motor", None)  # the estimates are joint-side totals: a motor would add twice
     if bodies > robot.n and raw.get("payload") is not None:
         raw["payload"].update(body_fields(theta10[10 * robot.n : 10 * robot.n + 10]))
         raw["payload"].pop("allow_triangle_violation", None)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import copy
 import hashlib
+import json
 import math
 import re
 from pathlib import Path
@@ -20,8 +21,10 @@ import yaml
 
 from regdyn.model.spec import (
     SpecError,
+    SpecWarning,
     inertia_matrix,
     load_spec,
+    parse_spec,
     parse_spec_text,
     robots_dir,
     shipped_specs,
@@ -870,3 +873,57 @@ def test_inertia_matrix_round_off_is_symmetrised(tmp_path: Path) -> None:
     lk = load_spec(_puma_copy(tmp_path, ("links", 1, "inertia"), m)).links[1]
     assert lk.inertia[3] == (m[0][1] + m[1][0]) / 2
     assert np.allclose(inertia_matrix(lk.inertia), np.array(m), rtol=1e-13)
+
+
+def test_manifest_records_motor_data_in_both_forms(tmp_path: Path) -> None:
+    """The manifest's ``motors``: per joint the motor side as written, its reflection and the
+    joint-side totals the model uses; absent when no link has a motor block."""
+    pytest.importorskip("sympy")
+    from regdyn.derive.generate import casadi_functions, derive_robot, make_manifest
+
+    doc = yaml.safe_load((ROOT / "robots" / "planar2_load.yaml").read_text())
+    doc["links"][1]["motor"] = {"gear_ratio": G, "inertia": JM, "viscous": B, "coulomb": TC}
+    doc["links"][1]["armature"] = 0.01
+    with pytest.warns(SpecWarning, match="friction.coulomb"):  # a PUMA motor on a 2.5 kg arm
+        spec = parse_spec(doc, "p.yaml")
+    d = derive_robot(spec)
+    man = make_manifest(d, casadi_functions(d), "p.yaml")
+    assert man["motors"][0] is None
+    rec = man["motors"][1]
+    assert rec["motor"] == {"gear_ratio": G, "inertia": JM, "viscous": B, "coulomb": [TC, -TC]}
+    assert rec["joint"] == {"armature": G * G * JM, "viscous": G * G * B, "coulomb": abs(G) * TC}
+    assert rec["total"] == {"armature": 0.01 + G * G * JM, "viscous": G * G * B,
+                            "coulomb": abs(G) * TC}  # fmt: skip
+    names = man["theta"]["names"]
+    assert man["theta"]["values"][names.index("Ia_2")] == rec["total"]["armature"]
+    json.dumps(man)  # JSON-ready
+    assert "motors" not in _manifest_without_motor()
+
+
+def _manifest_without_motor() -> dict:
+    from regdyn.derive.generate import casadi_functions, derive_robot, make_manifest
+
+    d = derive_robot(load_spec(ROOT / "robots" / "planar2_load.yaml"))
+    return make_manifest(d, casadi_functions(d), "planar2_load.yaml")
+
+
+def test_identified_spec_drops_the_motor_block(tmp_path: Path) -> None:
+    """regdyn identify writes joint-side totals back: the motor block must go, or loading the
+    identified spec would reflect the motor a second time."""
+    from types import SimpleNamespace
+
+    from regdyn.identify_io import spec_with_parameters
+    from regdyn.model.parameters import theta10
+
+    motor = {"gear_ratio": G, "inertia": JM, "viscous": B, "coulomb": TC}
+    doc = yaml.safe_load((ROOT / "tests" / "specs" / "scara_std.yaml").read_text())
+    doc["links"][0]["motor"] = motor  # scara: no triangle exceptions, which identify drops
+    spec = parse_spec(doc, "scara_std.yaml")
+    robot = SimpleNamespace(spec=spec, n=spec.n, manifest={"bodies": spec.n + 1})
+    text = spec_with_parameters(robot, theta10(spec), "puma_id", "identified")
+    again = parse_spec_text(text, "puma_id.yaml")
+    assert again.links[0].motor is None
+    for a, b in zip(again.links, spec.links):
+        assert (a.armature, a.viscous, a.coulomb) == pytest.approx(
+            (b.armature, b.viscous, b.coulomb)
+        )
