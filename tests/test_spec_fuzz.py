@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import copy
 import math
+import re
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -21,7 +23,7 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from regdyn.model.spec import SpecError, parse_spec_text
+from regdyn.model.spec import SpecError, SpecWarning, parse_spec_text
 from regdyn.runtime.pin_model import build_model, viscous_coulomb
 from regdyn.runtime.recursive_model import RecursiveModel
 
@@ -100,9 +102,28 @@ def mutated(draw) -> str:
     return yaml.safe_dump(base, sort_keys=False)
 
 
+WARNED = re.compile(
+    r"^(links\[\d+\]|payload)\.(com|inertia|armature|friction\.viscous|friction\.coulomb)$"
+)
+
+
+def _parse_warned(text: str) -> Any:
+    """parse_spec_text; every warning it gives must be a SpecWarning naming the file and a
+    field of a link or the payload (plausibility checks never raise or warn otherwise)."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            return parse_spec_text(text, source=SOURCE)
+        finally:
+            for w in caught:
+                assert isinstance(w.message, SpecWarning), repr(w.message)
+                assert WARNED.match(w.message.where), str(w.message)
+                assert str(w.message).startswith(f"{SOURCE}: {w.message.where}: ")
+
+
 def _check(text: str) -> None:
     try:
-        spec = parse_spec_text(text, source=SOURCE)
+        spec = _parse_warned(text)
     except SpecError as exc:
         msg = str(exc)
         assert msg.startswith(f"{SOURCE}: "), msg
@@ -166,7 +187,7 @@ def _motor_check(block: dict, own: tuple[float, float, float]) -> None:
     doc = copy.deepcopy(BASES["scara_std"])
     doc["links"][2]["motor"] = block
     try:
-        spec = parse_spec_text(yaml.safe_dump(doc, sort_keys=False), source=SOURCE)
+        spec = _parse_warned(yaml.safe_dump(doc, sort_keys=False))
     except SpecError as exc:
         assert str(exc).startswith(f"{SOURCE}: links[2].motor"), str(exc)
         return
@@ -202,6 +223,56 @@ def test_motor_block_gives_spec_error_or_the_toolbox_reflection(block):
 @given(motor_blocks())
 def test_motor_block_long(block):
     _motor_check(block, SCARA_LINK2)
+
+
+INERTIA_VALUES = st.one_of(
+    st.floats(-0.05, 0.3),
+    st.sampled_from((0, 0.0, -0.0, 1e-12, 1e9, 1e10, float("nan"))),
+    st.text(max_size=3),
+    st.none(),
+)
+
+
+@st.composite
+def inertia_entries(draw) -> list:
+    """Six tensor entries: mostly a plausible body (diagonal dominant), sometimes malformed."""
+    if draw(st.booleans()):
+        d = draw(st.lists(st.floats(0.01, 0.3), min_size=3, max_size=3))
+        off = draw(st.lists(st.floats(-0.004, 0.004), min_size=3, max_size=3))
+        return [*d, *off]
+    return draw(st.lists(INERTIA_VALUES, min_size=6, max_size=6))
+
+
+def _inertia_outcome(value: Any) -> tuple[str, Any]:
+    doc = copy.deepcopy(BASES["scara_std"])
+    doc["links"][1]["inertia"] = value
+    try:
+        spec = _parse_warned(yaml.safe_dump(doc, sort_keys=False))
+    except SpecError as exc:
+        assert str(exc).startswith(f"{SOURCE}: links[1].inertia"), str(exc)
+        return "error", None
+    return "ok", spec.links[1].inertia
+
+
+def _inertia_forms_check(vals: list, form: str) -> None:
+    """The named and 3x3 forms of the same six entries load exactly as the list form does
+    (both refused, or the same tensor), never another exception."""
+    ixx, iyy, izz, ixy, ixz, iyz = vals
+    if form == "mapping":
+        value: Any = dict(zip(("ixx", "iyy", "izz", "ixy", "ixz", "iyz"), vals))
+    else:
+        value = [[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]]
+    want = _inertia_outcome(list(vals))
+    got = _inertia_outcome(value)
+    assert got[0] == want[0], (got, want)
+    if got[0] == "ok":
+        assert got[1] == want[1]
+
+
+@FUZZ
+@given(inertia_entries(), st.sampled_from(("mapping", "matrix")))
+def test_inertia_forms_load_as_the_list_form(vals, form):
+    _inertia_forms_check(vals, form)
 
 
 @pytest.mark.slow
