@@ -1,0 +1,218 @@
+"""roboticstoolbox-python's DH models with dynamics as an oracle (issue 23).
+
+Each model (Puma560, Stanford, Panda (modified DH), IRB140, P8, UR3/5/10, TwoLink) is converted
+here into a regdyn spec as a user would write it: the DH rows, masses, COMs, the inertia as the
+toolbox's 3x3 matrix, and the drive as the new ``motor`` block (Jm, G, B, [Tc+, Tc-] motor side,
+negative gear ratios as given). regdyn's numpy reference dynamics (Algorithm 2.1 behind the model
+protocol, :class:`regdyn.runtime.recursive_model.RecursiveModel`, no generated code) and its chain
+(``tool_pose``) are compared with the toolbox's pure-Python ``rne_python``, its compiled ``rne``,
+``inertia``, ``gravload`` and ``fkine`` at seeded random states, to 1e-12 relative.
+
+Not compared yet (issue 23 part 2, other items): asymmetric Coulomb friction and a base
+transform. The Puma560's and P8's ``Tc+ != -Tc-`` are made symmetric (``tc = (Tc+ - Tc-) / 2``)
+on *both* sides, and the P8's and TwoLink's base transforms are set to the identity on the
+toolbox's side (the spec has none), with gravity as the toolbox gives it.
+
+The compiled ``rne`` of the P8 (a prismatic first joint) with its base transform disagrees with
+``rne_python`` (relative difference ~5): a toolbox bug, recorded below as an expected failure.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from typing import Any
+
+import numpy as np
+import pytest
+
+from regdyn.model.chain import chain_from_spec
+from regdyn.model.spec import SpecWarning, parse_spec
+from regdyn.runtime.recursive_model import RecursiveModel
+
+rtb = pytest.importorskip("roboticstoolbox")
+SE3 = pytest.importorskip("spatialmath").SE3
+
+MODELS = ("Puma560", "Stanford", "Panda", "IRB140", "P8", "UR3", "UR5", "UR10", "TwoLink")
+WITH_BASE = ("P8", "TwoLink")
+RTOL = 1e-12
+STATES = 4
+
+
+def _toolbox(name: str) -> Any:
+    """The toolbox's model, with the parts regdyn does not take yet made neutral (see above)."""
+    robot = getattr(rtb.models.DH, name)()
+    if name in WITH_BASE:
+        robot.base = SE3()
+    for lk in robot.links:
+        tc_plus, tc_minus = (float(v) for v in lk.Tc)
+        tc = (tc_plus - tc_minus) / 2
+        lk.Tc = [tc, -tc]
+    return robot
+
+
+def _rpy(R: np.ndarray) -> list[float]:
+    """URDF's fixed-axis roll, pitch, yaw of R = Rz(y) Ry(p) Rx(r)."""
+    return [
+        math.atan2(R[2, 1], R[2, 2]),
+        math.asin(max(-1.0, min(1.0, -R[2, 0]))),
+        math.atan2(R[1, 0], R[0, 0]),
+    ]
+
+
+def _triangle_ok(I: np.ndarray) -> bool:
+    e = np.linalg.eigvalsh(I)
+    return bool(e[0] + e[1] >= e[2] * (1 - 1e-9))
+
+
+def to_spec(robot: Any, name: str) -> dict[str, Any]:
+    """The regdyn spec (as YAML would give it) of a toolbox DH model."""
+    links = []
+    for lk in robot.links:
+        prismatic = bool(lk.isprismatic)
+        I = np.asarray(lk.I, dtype=float)
+        row: dict[str, Any] = {
+            "joint": "prismatic" if prismatic else "revolute",
+            "alpha": float(lk.alpha),
+            "a": float(lk.a),
+            # the toolbox adds q to theta + offset (revolute) or d + offset (prismatic)
+            "d": float(lk.offset) if prismatic else float(lk.d),
+            "theta": float(lk.theta) if prismatic else float(lk.offset),
+            "mass": float(lk.m),
+            "com": [float(v) for v in lk.r],
+            "inertia": I.tolist(),
+            "motor": {
+                "gear_ratio": float(lk.G),
+                "inertia": float(lk.Jm),
+                "viscous": float(lk.B),
+                "coulomb": [float(v) for v in lk.Tc],
+            },
+        }
+        if not _triangle_ok(I):
+            row["allow_triangle_violation"] = "roboticstoolbox-python's data as published"
+        if lk.qlim is not None:
+            row["limits"] = {"lower": float(lk.qlim[0]), "upper": float(lk.qlim[1])}
+        links.append(row)
+    T = robot.tool.A
+    return {
+        "name": name.lower(),
+        "convention": "modified" if robot.mdh else "standard",
+        "angle_unit": "rad",
+        "gravity": [float(v) for v in robot.gravity],
+        "links": links,
+        "tool": {"xyz": [float(v) for v in T[:3, 3]], "rpy": _rpy(T[:3, :3])},
+    }
+
+
+def _load(name: str) -> tuple[Any, Any]:
+    robot = _toolbox(name)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        spec = parse_spec(to_spec(robot, name), f"{name.lower()}.yaml")
+    warned = sorted({w.message.where for w in caught if isinstance(w.message, SpecWarning)})
+    if name == "IRB140":  # its links 2 and 3 have COMs in km and in m where mm were meant
+        assert warned == ["links[1].com", "links[2].com"]
+    return robot, spec
+
+
+def _states(robot: Any, seed: int) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    rng = np.random.default_rng(seed)
+    lo = np.array([lk.qlim[0] if lk.qlim is not None else -np.pi for lk in robot.links])
+    hi = np.array([lk.qlim[1] if lk.qlim is not None else np.pi for lk in robot.links])
+    return [
+        (rng.uniform(lo, hi), rng.uniform(-2, 2, robot.n), rng.uniform(-3, 3, robot.n))
+        for _ in range(STATES)
+    ]
+
+
+def _close(got: np.ndarray, want: np.ndarray, scale: float, what: str) -> None:
+    """max |got - want| <= RTOL * max(max |want|, scale): relative, with the model's own scale
+    as the floor where the quantity is zero (TwoLink's gravity along its joint axes)."""
+    err = float(np.abs(np.asarray(got) - np.asarray(want)).max())
+    ref = max(float(np.abs(want).max()), scale)
+    assert err <= RTOL * ref, f"{what}: |error| {err:.3g} > {RTOL:g} * {ref:.3g}"
+
+
+def _scales(robot: Any) -> tuple[float, float, float]:
+    """Torque (N m), inertia (kg m^2) and length (m) scales of the model."""
+    M = max(sum(float(lk.m) for lk in robot.links), 1.0)
+    L = max(sum(abs(float(lk.a)) + abs(float(lk.d)) for lk in robot.links), 0.1)
+    return M * 9.81 * L, M * L * L, L
+
+
+@pytest.fixture(scope="module", params=MODELS)
+def pair(request: pytest.FixtureRequest) -> tuple[str, Any, Any, RecursiveModel]:
+    robot, spec = _load(request.param)
+    return request.param, robot, spec, RecursiveModel(spec)
+
+
+def test_inverse_dynamics_matches_rne_python_and_rne(pair) -> None:
+    name, robot, _, model = pair
+    t_scale = _scales(robot)[0]
+    for k, (q, qd, qdd) in enumerate(_states(robot, 1)):
+        tau = model.tau(q, qd, qdd)
+        _close(tau, robot.rne_python(q, qd, qdd), t_scale, f"{name} rne_python, state {k}")
+        _close(tau, robot.rne(q, qd, qdd), t_scale, f"{name} rne (compiled), state {k}")
+
+
+def test_mass_matrix_matches_inertia(pair) -> None:
+    name, robot, _, model = pair
+    j_scale = _scales(robot)[1]
+    for k, (q, _, _) in enumerate(_states(robot, 2)):
+        _close(model.H(q), robot.inertia(q), j_scale, f"{name} inertia, state {k}")
+
+
+def test_gravity_matches_gravload(pair) -> None:
+    name, robot, _, model = pair
+    t_scale = _scales(robot)[0]
+    for k, (q, _, _) in enumerate(_states(robot, 3)):
+        _close(model.g(q), robot.gravload(q), t_scale, f"{name} gravload, state {k}")
+
+
+def test_velocity_terms_match(pair) -> None:
+    """C(q, qd) qd (Christoffel C) and the friction: rne_python at qdd = 0 less gravload, less
+    the toolbox's own friction (``Link.friction`` returns it with the sign of a reaction)."""
+    name, robot, _, model = pair
+    t_scale = _scales(robot)[0]
+    z = np.zeros(robot.n)
+    for k, (q, qd, _) in enumerate(_states(robot, 4)):
+        want = robot.rne_python(q, qd, z) - robot.gravload(q)
+        friction = -np.array([lk.friction(v) for lk, v in zip(robot.links, qd)])
+        _close(model.tau(q, qd, z) - model.g(q), want, t_scale, f"{name} C qd + F, state {k}")
+        _close(model.C(q, qd) @ qd, want - friction, t_scale, f"{name} C qd, state {k}")
+
+
+def test_tool_pose_matches_fkine(pair) -> None:
+    name, robot, spec, _ = pair
+    chain = chain_from_spec(spec)
+    L = _scales(robot)[2]
+    for k, (q, _, _) in enumerate(_states(robot, 5)):
+        got, want = chain.tool_pose(q), robot.fkine(q).A
+        _close(got[:3, :3], want[:3, :3], 1.0, f"{name} fkine rotation, state {k}")
+        _close(got[:3, 3], want[:3, 3], L, f"{name} fkine position, state {k}")
+
+
+def test_motor_block_is_what_the_toolbox_adds() -> None:
+    """Without the motor blocks the Puma560 misses exactly the toolbox's G^2 Jm qdd and friction
+    (the drive matters: the test cannot pass with the motor data ignored)."""
+    robot, spec = _load("Puma560")
+    doc = to_spec(robot, "Puma560")
+    for lk in doc["links"]:
+        del lk["motor"]
+    bare = RecursiveModel(parse_spec(doc, "puma560.yaml"))
+    q, qd, qdd = _states(robot, 6)[0]
+    drive = np.array(
+        [
+            lk.G**2 * lk.Jm * a - lk.friction(v, coulomb=True)
+            for lk, v, a in zip(robot.links, qd, qdd)
+        ]
+    )
+    _close(RecursiveModel(spec).tau(q, qd, qdd) - bare.tau(q, qd, qdd), drive, 1.0, "drive")
+    assert np.abs(drive).max() > 0.1 * np.abs(robot.rne_python(q, qd, qdd)).max()
+
+
+@pytest.mark.xfail(reason="toolbox bug: compiled rne with a prismatic first joint and a base")
+def test_toolbox_compiled_rne_of_p8_with_its_base() -> None:
+    robot = rtb.models.DH.P8()
+    q, qd, qdd = _states(robot, 7)[0]
+    _close(robot.rne(q, qd, qdd), robot.rne_python(q, qd, qdd), 1.0, "P8 rne vs rne_python")
