@@ -502,7 +502,22 @@ BAD = [
         ("links", 2, "motor"),
         {"gear_ratio": 1e9, "inertia": 1.0},
         "links[2].motor",
-        "joint-side armature G^2 Jm = 1e+18 is larger than 1e+09",
+        "joint-side armature G^2 Jm: 0.83 (the link's own) + 1e+18 (reflected) = 1e+18 is larger",
+    ),
+    (
+        "motor-reflected-plus-own-overflow",  # each part within the bound, their sum not
+        ("links", 2),
+        {
+            "joint": "revolute",
+            "alpha": -90,
+            "a": 0,
+            "d": 0,
+            "theta": 0,
+            "armature": 6e8,
+            "motor": {"gear_ratio": 1e4, "inertia": 6.0},
+        },
+        "links[2].motor",
+        "joint-side armature G^2 Jm: 6e+08 (the link's own) + 6e+08 (reflected) = 1.2e+09 is",
     ),
     (
         "friction-asymmetric-coulomb",

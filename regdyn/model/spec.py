@@ -375,8 +375,9 @@ def _joint_total(c: Checks, where: str, what: str, own: float, reflected: float)
     if total > MAX_MAGNITUDE:
         raise c.fail(
             where,
-            f"joint-side {what} = {reflected:.6g} is larger than {MAX_MAGNITUDE:g}: not a "
-            "physical value of a robot (motor-side SI units: kg m^2, N m s/rad, N m)",
+            f"joint-side {what}: {own:.6g} (the link's own) + {reflected:.6g} (reflected) = "
+            f"{total:.6g} is larger than {MAX_MAGNITUDE:g}: not a physical value of a robot "
+            "(motor-side SI units: kg m^2, N m s/rad, N m)",
         )
     return total
 
