@@ -277,6 +277,13 @@ def test_inertia_forms_load_as_the_list_form(vals, form):
 
 @pytest.mark.slow
 @FUZZ_LONG
+@given(inertia_entries(), st.sampled_from(("mapping", "matrix")))
+def test_inertia_forms_long(vals, form):
+    _inertia_forms_check(vals, form)
+
+
+@pytest.mark.slow
+@FUZZ_LONG
 @given(mutated())
 def test_mutated_specs_long(text):
     _check(text)
