@@ -124,3 +124,69 @@ def test_bad_input_singular_and_unconverged():
     assert ok.converged
     d = pnorm_distribution(pr, p=10, max_iter=1)
     assert not d.converged and d.iterations == 1
+
+
+# --- issue 18: bad arguments and bad data are named, never an equal split marked converged ---
+
+
+@pytest.mark.parametrize(
+    "kw, name",
+    [
+        (dict(mu=-1.0), "mu"),
+        (dict(mu=float("nan")), "mu"),
+        (dict(p=0), "p"),
+        (dict(p=-2), "p"),
+        (dict(p=2.5), "p"),
+        (dict(p=True), "p"),
+        (dict(eps=float("nan")), "eps"),
+        (dict(eps=-1.0), "eps"),
+        (dict(tol=0.0), "tol"),
+        (dict(tol=float("inf")), "tol"),
+        (dict(max_iter=-1), "max_iter"),
+        (dict(x0=np.full((2, 3), 0.5)), "x0"),  # K = 2: (1, 3) expected
+        (dict(x0=np.full(3, 0.5)), "x0"),
+        (dict(x0=np.array([[0.5, np.nan, 0.5]])), "x0"),
+    ],
+)
+def test_pnorm_refuses_bad_arguments_naming_them(kw, name):
+    with pytest.raises(ValueError, match=rf"^{name}: "):
+        pnorm_distribution(_problem(), **kw)
+
+
+@pytest.mark.parametrize(
+    "kw, name",
+    [
+        (dict(p=0), "p"),
+        (dict(width=0.0), "width"),
+        (dict(width=-0.1), "width"),
+        (dict(center=float("nan")), "center"),
+        (dict(tol=float("nan")), "tol"),
+        (dict(max_iter=1.5), "max_iter"),
+    ],
+)
+def test_scalar_refuses_bad_arguments_naming_them(kw, name):
+    with pytest.raises(ValueError, match=rf"^{name}: "):
+        scalar_distribution(_problem(), **kw)
+
+
+@pytest.mark.parametrize("field, k", [("p_hat", 0), ("p_hat", 1), ("J", 1), ("b", 0)])
+@pytest.mark.parametrize("bad", [np.nan, np.inf])
+def test_problem_refuses_non_finite_data_naming_the_field(field, k, bad):
+    pr = _problem()
+    data = {"J": list(pr.J), "p_hat": list(pr.p_hat), "b": list(pr.b)}
+    a = np.array(data[field][k], dtype=float)
+    a.flat[1] = bad
+    data[field][k] = a
+    with pytest.raises(ValueError, match=rf"^{field}\[{k}\]: not finite"):
+        LoadProblem(pr.f, data["J"], data["p_hat"], data["b"])
+
+
+def test_a_nan_answer_is_never_converged():
+    """The solvers' own guard, past the problem's checks (data altered after construction):
+    a NaN in the data gives converged=False, never a NaN or an equal split marked converged."""
+    pr = _problem()
+    bad_p = [np.array([np.nan, 1.0, 1.0]), pr.p_hat[1]]
+    object.__setattr__(pr, "p_hat", bad_p)  # what __post_init__ now refuses
+    with np.errstate(invalid="ignore"):
+        for d in (pnorm_distribution(pr, p=6), scalar_distribution(pr, p=6)):
+            assert not d.converged, d.method

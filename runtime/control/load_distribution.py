@@ -46,6 +46,38 @@ class SingularLoadProblemError(np.linalg.LinAlgError, ValueError):
     """The Newton Hessian is singular (``rank [J_1 ... J_K] < m``, (4.36)) and no ``mu`` given."""
 
 
+def _real(name: str, v: object) -> np.ndarray:
+    """`v` as a float array; a one-line ValueError naming `name` if it is not all finite numbers
+    (a NaN in the data would otherwise come back as a NaN share marked converged)."""
+    try:
+        a = np.asarray(v, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name}: expected numbers, got {v!r}") from exc
+    bad = np.flatnonzero(~np.isfinite(a))
+    if bad.size:
+        raise ValueError(f"{name}: not finite ({a.ravel()[bad[0]]} at flat index {bad[0]})")
+    return a
+
+
+def _int_at_least(name: str, v: object, low: int) -> int:
+    """`v` as an int >= `low` (bools and non-integral numbers refused)."""
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer)) or v < low:
+        raise ValueError(f"{name}: expected an integer >= {low}, got {v!r}")
+    return int(v)
+
+
+def _number(name: str, v: object, low: float, strict: bool = False) -> float:
+    """`v` as a finite float >= `low` (> `low` if `strict`)."""
+    try:
+        x = float(v)  # type: ignore[arg-type]
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name}: expected a number, got {v!r}") from exc
+    if not np.isfinite(x) or x < low or (strict and x == low):
+        raise ValueError(f"{name}: expected a finite number {'>' if strict else '>='} {low:g}, "
+                         f"got {v!r}")  # fmt: skip
+    return x
+
+
 @dataclass(frozen=True)
 class LoadProblem:
     """One sample's distribution problem (4.25).
@@ -72,8 +104,8 @@ class LoadProblem:
         if f.ndim != 1 or not np.isfinite(f).all():
             raise ValueError(f"f: expected a finite load vector (m,), got {f}")
         for k, (J, p, b) in enumerate(zip(self.J, self.p_hat, self.b)):
-            J, p, b = np.asarray(J), np.asarray(p), np.asarray(b)
-            if J.shape != (f.size, p.size) or b.shape != p.shape:
+            J, p, b = (_real(f"{name}[{k}]", v) for name, v in (("J", J), ("p_hat", p), ("b", b)))
+            if J.shape != (f.size, p.size) or b.shape != p.shape or p.ndim != 1:
                 raise ValueError(
                     f"arm {k + 1}: J must be (m, n) = ({f.size}, {p.size}) and b (n,), got "
                     f"J {J.shape}, p_hat {p.shape}, b {b.shape}"
@@ -168,9 +200,10 @@ def _split(problem: LoadProblem, eps: float) -> tuple[np.ndarray, np.ndarray]:
 
 def _result(problem, lam, t0, normalized=None, **kw) -> Distribution:
     ps, Qs = problem.normalized() if normalized is None else normalized
-    tau = [p + Q @ lk for p, Q, lk in zip(ps, Qs, lam)]
-    return Distribution(lam, np.array([np.abs(t).max() for t in tau]),
-                        seconds=time.perf_counter() - t0, **kw)  # fmt: skip
+    tau = np.array([np.abs(p + Q @ lk).max() for p, Q, lk in zip(ps, Qs, lam)])
+    if not (np.isfinite(lam).all() and np.isfinite(tau).all()):
+        kw["converged"] = False  # a NaN or inf answer is never a converged one
+    return Distribution(lam, tau, seconds=time.perf_counter() - t0, **kw)
 
 
 def pnorm_distribution(
@@ -198,9 +231,21 @@ def pnorm_distribution(
 
     Raises:
         SingularLoadProblemError: a singular Hessian with mu = 0.
+        ValueError: an argument out of range (``p`` an integer >= 1, ``eps`` and ``mu`` finite
+            and >= 0, ``tol`` finite and > 0, ``max_iter`` an integer >= 0, ``x0`` finite of
+            shape (K-1, m)); the message names it.
     """
     t0 = time.perf_counter()
     K, m = problem.K, problem.m
+    p = _int_at_least("p", p, 1)
+    eps = _number("eps", eps, 0.0)
+    mu = _number("mu", mu, 0.0)
+    tol = _number("tol", tol, 0.0, strict=True)
+    max_iter = _int_at_least("max_iter", max_iter, 0)
+    if x0 is not None:
+        x0 = _real("x0", x0)
+        if x0.shape != (K - 1, m):
+            raise ValueError(f"x0: expected shape (K-1, m) = ({K - 1}, {m}), got {x0.shape}")
     fixed, free = _split(problem, eps)
     lam = np.full((K, m), 1.0 / K)
     if free.size == 0:
@@ -209,7 +254,7 @@ def pnorm_distribution(
     r, Q = assemble(ps, Qs, fixed, free)
     x = np.full((K - 1) * free.size, 1.0 / K)
     if x0 is not None:
-        x = np.asarray(x0, dtype=float).reshape(K - 1, m)[:, free].ravel().copy()
+        x = x0[:, free].ravel().copy()
     two_p = 2 * p
 
     def v_of(x):
@@ -230,7 +275,10 @@ def pnorm_distribution(
                     "the Newton Hessian is singular: rank [J_1 ... J_K] < m at this "
                     "configuration (4.36), or a load component is near zero; set eps or mu"
                 )
-            step = np.linalg.lstsq(H, grad, rcond=None)[0]  # numerically (large p)
+            try:
+                step = np.linalg.lstsq(H, grad, rcond=None)[0]  # numerically (large p)
+            except np.linalg.LinAlgError:  # overflow in H: report, do not pretend
+                break
         if grad @ step <= tol * max(v, 1e-300):
             converged = True
             break
@@ -266,10 +314,21 @@ def scalar_distribution(
     The search starts on ``[center - width/2, center + width/2]`` (the previous solution as the
     center) and doubles the width until the derivative (4.38) changes sign; bisection then halves
     the bracket until it is shorter than `tol`. ``iterations`` counts the bisection steps.
+    ``converged`` is False when no sign change was bracketed (60 widenings) or the bracket is
+    still longer than `tol` after `max_iter` steps.
+
+    Raises:
+        ValueError: K != 2, or an argument out of range (``p`` an integer >= 1, ``center``
+            finite, ``width`` and ``tol`` finite and > 0, ``max_iter`` an integer >= 0).
     """
     t0 = time.perf_counter()
     if problem.K != 2:
         raise ValueError(f"Algorithm 4.2 is for K = 2 arms, got {problem.K}")
+    p = _int_at_least("p", p, 1)
+    center = _number("center", center, -np.inf)
+    width = _number("width", width, 0.0, strict=True)
+    tol = _number("tol", tol, 0.0, strict=True)
+    max_iter = _int_at_least("max_iter", max_iter, 0)
     ps, Qs = problem.normalized()
     e = np.ones(problem.m)
     r = np.concatenate((ps[0], ps[1] + Qs[1] @ e))
@@ -279,13 +338,17 @@ def scalar_distribution(
     def dv(lam1: float) -> float:  # (4.38) / 2p
         return float(np.sum((r + lam1 * q) ** (two_p - 1) * q))
 
+    def brackets(lo: float, hi: float) -> bool:  # False on NaN too: never a false bracket
+        return bool(dv(lo) * dv(hi) <= 0)
+
     lo, hi = center - width / 2, center + width / 2
     widenings = 0
-    while dv(lo) * dv(hi) > 0 and widenings < 60:
+    while not brackets(lo, hi) and widenings < 60:
         lo, hi = center - (center - lo) * 2, center + (hi - center) * 2
         widenings += 1
+    bracketed = brackets(lo, hi)
     it = 0
-    while hi - lo > tol and it < max_iter:
+    while bracketed and hi - lo > tol and it < max_iter:
         mid = 0.5 * (lo + hi)
         if dv(lo) * dv(mid) <= 0:
             hi = mid
@@ -294,8 +357,9 @@ def scalar_distribution(
         it += 1
     lam1 = 0.5 * (lo + hi)
     lam = np.vstack((np.full(problem.m, lam1), np.full(problem.m, 1.0 - lam1)))
+    done = bracketed and hi - lo <= tol
     return _result(problem, lam, t0, method=f"Algorithm 4.2, p = {p}", iterations=it,
-                   converged=hi - lo <= tol, info={"widenings": widenings})  # fmt: skip
+                   converged=done, info={"widenings": widenings})  # fmt: skip
 
 
 def lp_distribution(problem: LoadProblem) -> Distribution:
