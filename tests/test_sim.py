@@ -197,3 +197,66 @@ def test_bad_multi_arm_input_is_rejected():
         ArmsAndObject(system.arms, bases[:1], system.obj, system.grasps)
     with pytest.raises(ValueError, match="object mass: must be positive"):
         RigidObject(0.0, (0.1, 0.1, 0.1))
+
+
+# --- issue 18: a trajectory may return the documented tuple (q_des, qd_des, qdd_des) ---
+
+
+class _TrackPD(Controller):
+    """tau = g(q) + Kp (q_des - q) + Kd (qd_des - qd); reads the sample by field name."""
+
+    def __init__(self, plant: PinocchioPlant, dt: float) -> None:
+        self.plant, self.n, self.dt = plant, plant.n, dt
+        self.kinds: set[type] = set()
+
+    def step(self, state: JointState, desired: JointReference, wrench=None) -> np.ndarray:
+        self.kinds.add(type(desired))
+        e, de = desired.q - state.q, desired.qd - state.qd
+        return self.plant.g(state.q) + 200.0 * e + 20.0 * de
+
+
+def _sines(n: int):
+    from regdyn.runtime.sim import Sinusoids
+
+    return Sinusoids(np.full(n, 0.2), np.full(n, 0.3), np.linspace(1.0, 2.0, n), np.zeros(n))
+
+
+def test_a_tuple_trajectory_runs_as_its_joint_reference():
+    plant = PinocchioPlant(SPEC3D)
+    traj = _sines(plant.n)
+    as_tuple = lambda t: tuple(np.asarray(x) for x in traj(t))  # noqa: E731
+    as_list = lambda t: [list(x) for x in traj(t)]  # noqa: E731
+    ref = simulate(plant, _TrackPD(plant, 0.005), traj, 0.3)
+    for tr in (as_tuple, as_list):
+        ctrl = _TrackPD(plant, 0.005)
+        r = simulate(plant, ctrl, tr, 0.3)
+        assert ctrl.kinds == {JointReference}  # the controller gets the record
+        np.testing.assert_array_equal(r.q, ref.q)
+        np.testing.assert_array_equal(r.q_des, ref.q_des)
+    assert np.abs(ref.q_des - ref.q).max() < 0.1  # it tracks: the check can fail
+
+
+@pytest.mark.parametrize(
+    "sample, match",
+    [
+        (lambda z: (z, z[:2], z), r"trajectory\(0\)\[1\] \(qd_des\): expected shape \(4,\), got"),
+        (lambda z: (z, z, z.reshape(4, 1)), r"\[2\] \(qdd_des\): expected shape \(4,\)"),
+        (lambda z: (z, z), r"trajectory\(0\): expected a JointReference .* of 2 entries"),
+        (lambda z: z, r"trajectory\(0\): expected a JointReference .*got ndarray"),
+        (lambda z: (z + np.nan, z, z), r"\[0\] \(q_des\): not finite"),
+        (lambda z: (z, z, ["a"] * 4), r"\[2\] \(qdd_des\): expected numbers"),
+    ],
+)
+def test_a_bad_trajectory_sample_names_its_entry(sample, match):
+    plant = PinocchioPlant(SPEC3D)
+    z = np.zeros(plant.n)
+    with pytest.raises(ValueError, match=match):
+        simulate(plant, _TrackPD(plant, 0.005), lambda t: sample(z), 0.05, q0=z)
+
+
+def test_a_bad_sample_later_in_the_run_names_its_time():
+    plant = PinocchioPlant(SPEC3D)
+    traj = _sines(plant.n)
+    late = lambda t: traj(t) if t < 0.02 else (traj(t).q, traj(t).qd)  # noqa: E731
+    with pytest.raises(ValueError, match=r"trajectory\(0.02\): expected"):
+        simulate(plant, _TrackPD(plant, 0.005), late, 0.05)

@@ -34,7 +34,7 @@ import numpy as np
 
 from regdyn.model.spec import RobotSpec
 
-from ..control.records import JointState
+from ..control.records import JointReference, JointState, TaskReference
 from .contact import ForceSensor
 from .plant import PinocchioPlant
 from .result import SimResult
@@ -73,6 +73,41 @@ def _vec_or_scalar(name: str, v: Any, n: int) -> np.ndarray:
     return a
 
 
+_NAMES = ("q_des", "qd_des", "qdd_des")
+
+
+def _reference(desired: Any, t: float, n: int) -> JointReference | TaskReference:
+    """The trajectory's sample at `t` as a record: a :class:`JointReference` (also from a plain
+    3-tuple ``(q_des, qd_des, qdd_des)``, each (n,)) or a :class:`TaskReference` as given.
+
+    Raises:
+        ValueError: not a 3-element sample, or a joint sample with an entry of another shape or
+            not finite; the message names the entry and the time.
+    """
+    if isinstance(desired, TaskReference):  # task-space laws read x, xd, xdd themselves
+        return desired
+    if not isinstance(desired, (tuple, list)) or len(desired) != 3:
+        raise ValueError(
+            f"trajectory({t:g}): expected a JointReference or a tuple (q_des, qd_des, qdd_des), "
+            f"got {type(desired).__name__}"
+            + (f" of {len(desired)} entries" if isinstance(desired, (tuple, list)) else "")
+        )
+    parts = []
+    for i, (name, v) in enumerate(zip(_NAMES, desired)):
+        try:
+            a = np.asarray(v, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"trajectory({t:g})[{i}] ({name}): expected numbers") from None
+        if a.shape != (n,):
+            raise ValueError(
+                f"trajectory({t:g})[{i}] ({name}): expected shape ({n},), got {a.shape}"
+            )
+        if not np.isfinite(a).all():  # worded apart from the loop's divergence message
+            raise ValueError(f"trajectory({t:g})[{i}] ({name}): not finite: {a}")
+        parts.append(a)
+    return desired if isinstance(desired, JointReference) else JointReference(*parts)
+
+
 def simulate(
     spec: RobotSpec | Any,
     controller: Controller,
@@ -98,7 +133,10 @@ def simulate(
         spec: robot spec with the TRUE parameters (a Pinocchio plant is built from it), or a
             plant (:class:`~.plant.Plant`: Pinocchio, MuJoCo).
         controller: has ``dt`` (control period, s) and ``step``.
-        trajectory: t -> (q_des, qd_des, qdd_des).
+        trajectory: ``t -> JointReference(q_des, qd_des, qdd_des)`` (each (n,): rad, rad/s,
+            rad/s^2); a plain tuple ``(q_des, qd_des, qdd_des)`` is converted to one, after a
+            shape check naming the entry; a task-space law's ``TaskReference`` is passed as is.
+            The controller's ``step`` receives the record.
         t_final: duration (s), rounded to a whole number of control periods.
         q0, qd0: initial state (n,) (default: the desired state at t = 0, at rest).
         dt_sim: RK4 step (s); must divide the control period. Default: the largest step
@@ -152,7 +190,7 @@ def simulate(
     spec = plant.spec
     encoders = getattr(plant, "read_encoders", None)
     changes = sorted(payload_changes, key=lambda c: c.t)
-    qdes0, _, _ = trajectory(0.0)
+    qdes0 = _reference(trajectory(0.0), 0.0, n)[0]
     q = np.array(qdes0 if q0 is None else q0, dtype=float)
     qd = np.zeros(n) if qd0 is None else np.array(qd0, dtype=float)
     if q.shape != (n,) or qd.shape != (n,):
@@ -201,7 +239,7 @@ def simulate(
         else:
             qd_m = qd + qd_std * rng.standard_normal(n) if noise else qd.copy()
         q_meas_prev = q_m
-        desired = trajectory(t)
+        desired = _reference(trajectory(t), t, n)
         q_des, qd_des, qdd_des = desired
         if adaptive:
             theta_hist[k] = controller.theta_hat  # type: ignore[attr-defined]
