@@ -198,6 +198,8 @@ def experiment(scheduler: str | None = None, parquet: Path | None = SWEEPS) -> E
     """Run the case study's sweep (:func:`sweep_grid`, on `scheduler`, rows written to
     `parquet`) and judge the claims."""
     ex = Experiment(name="case_study", section="2.3.10 (Figs. 2.3-2.8)")
+    if parquet is not None:
+        parquet.parent.mkdir(parents=True, exist_ok=True)  # run_sweep refuses a missing folder
     rows = sw.run_sweep(sweep_task, sweep_grid(), scheduler=scheduler, label="2.3.10", path=parquet)
     bad = sw.failures(rows)
     if bad:

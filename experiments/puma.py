@@ -353,6 +353,7 @@ SWEEPS = ROOT / "build" / "sweeps"
 def results(realistic: bool = False) -> dict[tuple, dict]:
     """All runs of :func:`grid` (one sweep, shared by the three experiments), by inputs."""
     name = "puma_realistic" if realistic else "puma"
+    SWEEPS.mkdir(parents=True, exist_ok=True)  # run_sweep refuses a missing folder
     rows = sw.run_sweep(sweep_task, grid(realistic), label=name, path=SWEEPS / f"{name}.parquet")
     bad = sw.failures(rows)
     if bad:
