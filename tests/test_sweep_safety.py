@@ -403,3 +403,82 @@ def test_fuzz_rows_of_mixed_kinds_survive_parquet_and_journal(tmp_path_factory, 
 @given(rows=_ROWS)
 def test_fuzz_rows_of_mixed_kinds_survive_parquet_and_journal_long(tmp_path_factory, rows):
     _round_trips(rows, tmp_path_factory.mktemp("fuzz"))
+
+
+# --- fuzz: the readers give the rows or a SweepError for any mutated file ---------------------
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory) -> dict[str, bytes]:
+    """A real sweep's journal (interrupted after 3 runs) and Parquet file, as bytes."""
+    folder = tmp_path_factory.mktemp("files")
+    with pytest.raises(KeyboardInterrupt):
+        _sweep(folder / "j.parquet", task=_numbers, values=(0, 1, 2, 99))
+    _sweep(folder / "p.parquet", task=_squares)
+    return {
+        "journal": sw.journal_path(folder / "j.parquet").read_bytes(),
+        "parquet": (folder / "p.parquet").read_bytes(),
+    }
+
+
+_MUTATION = st.tuples(
+    st.sampled_from(["truncate", "flip", "insert", "delete"]),
+    st.floats(0.0, 1.0),
+    st.binary(min_size=1, max_size=8),
+)
+
+
+def _mutate(data: bytes, mutations) -> bytes:
+    for kind, where, chunk in mutations:
+        i = int(where * len(data))
+        if kind == "truncate":
+            data = data[:i]
+        elif kind == "flip" and data:
+            i = min(i, len(data) - 1)
+            data = data[:i] + bytes([data[i] ^ chunk[0]]) + data[i + 1 :]
+        elif kind == "insert":
+            data = data[:i] + chunk + data[i:]
+        else:
+            data = data[:i] + data[i + len(chunk) :]
+    return data
+
+
+def _read_mutated(kind: str, data: bytes, folder) -> None:
+    path = folder / ("f.parquet.journal.jsonl" if kind == "journal" else "f.parquet")
+    path.write_bytes(data)
+    reader = sw.read_journal if kind == "journal" else sw.read_parquet
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # a cut-short last line
+            rows = reader(path)
+    except sw.SweepError as exc:
+        assert "\n" not in str(exc) and str(path) in str(exc)
+        return
+    assert isinstance(rows, list) and all(isinstance(r, dict) for r in rows)
+    if kind == "journal":  # every row it returns is a numbered run, once each
+        runs = [r["run"] for r in rows]
+        assert runs == sorted(set(runs)) and all(type(k) is int and k >= 0 for k in runs)
+
+
+@pytest.mark.parametrize("kind", ["journal", "parquet"])
+@settings(max_examples=40, deadline=None)
+@given(mutations=st.lists(_MUTATION, min_size=1, max_size=3))
+def test_fuzz_a_mutated_file_gives_rows_or_a_named_error(files, tmp_path_factory, kind, mutations):
+    _read_mutated(kind, _mutate(files[kind], mutations), tmp_path_factory.mktemp("m"))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kind", ["journal", "parquet"])
+@settings(max_examples=2000, deadline=None)
+@given(mutations=st.lists(_MUTATION, min_size=1, max_size=6))
+def test_fuzz_a_mutated_file_gives_rows_or_a_named_error_long(files, tmp_path_factory, kind,
+                                                               mutations):  # fmt: skip
+    _read_mutated(kind, _mutate(files[kind], mutations), tmp_path_factory.mktemp("m"))
+
+
+def test_the_readers_name_a_missing_file_and_a_folder(tmp_path):
+    for reader in (sw.read_journal, sw.read_parquet):
+        with pytest.raises(sw.SweepError, match="no.parquet"):
+            reader(tmp_path / "no.parquet")
+    with pytest.raises(sw.SweepError, match="is a folder"):
+        sw.read_parquet(tmp_path)
