@@ -16,6 +16,7 @@ import pytest
 
 from regdyn.runtime.control.load_distribution import (
     LoadProblem,
+    LoadProblemError,
     SingularLoadProblemError,
     assemble,
     lp_distribution,
@@ -143,13 +144,15 @@ def test_bad_input_singular_and_unconverged():
         (dict(tol=0.0), "tol"),
         (dict(tol=float("inf")), "tol"),
         (dict(max_iter=-1), "max_iter"),
+        (dict(mu="1"), "mu"),
+        (dict(eps=True), "eps"),
         (dict(x0=np.full((2, 3), 0.5)), "x0"),  # K = 2: (1, 3) expected
         (dict(x0=np.full(3, 0.5)), "x0"),
         (dict(x0=np.array([[0.5, np.nan, 0.5]])), "x0"),
     ],
 )
 def test_pnorm_refuses_bad_arguments_naming_them(kw, name):
-    with pytest.raises(ValueError, match=rf"^{name}: "):
+    with pytest.raises(LoadProblemError, match=rf"^{name}: "):
         pnorm_distribution(_problem(), **kw)
 
 
@@ -165,7 +168,7 @@ def test_pnorm_refuses_bad_arguments_naming_them(kw, name):
     ],
 )
 def test_scalar_refuses_bad_arguments_naming_them(kw, name):
-    with pytest.raises(ValueError, match=rf"^{name}: "):
+    with pytest.raises(LoadProblemError, match=rf"^{name}: "):
         scalar_distribution(_problem(), **kw)
 
 
@@ -177,7 +180,7 @@ def test_problem_refuses_non_finite_data_naming_the_field(field, k, bad):
     a = np.array(data[field][k], dtype=float)
     a.flat[1] = bad
     data[field][k] = a
-    with pytest.raises(ValueError, match=rf"^{field}\[{k}\]: not finite"):
+    with pytest.raises(LoadProblemError, match=rf"^{field}\[{k}\]: not finite"):
         LoadProblem(pr.f, data["J"], data["p_hat"], data["b"])
 
 
@@ -190,3 +193,46 @@ def test_a_nan_answer_is_never_converged():
     with np.errstate(invalid="ignore"):
         for d in (pnorm_distribution(pr, p=6), scalar_distribution(pr, p=6)):
             assert not d.converged, d.method
+
+
+@pytest.mark.parametrize("solver", [pnorm_distribution, scalar_distribution, lp_distribution])
+def test_a_problem_that_is_not_a_load_problem_is_named(solver):
+    with pytest.raises(LoadProblemError, match=r"^problem: expected a LoadProblem, got dict"):
+        solver({"f": [1.0]})
+
+
+def test_scalar_distribution_names_k_and_nan_p_hat():
+    with pytest.raises(LoadProblemError, match=r"^problem: Algorithm 4.2 is for K = 2 arms, got 3"):
+        scalar_distribution(_problem(K=3))
+    pr = _problem()
+    with pytest.raises(LoadProblemError, match=r"^p_hat\[1\]: not finite \(nan at flat index 2\)"):
+        LoadProblem(pr.f, pr.J, [pr.p_hat[0], np.array([1.0, 2.0, np.nan])], pr.b)
+
+
+@pytest.mark.parametrize(
+    "change, match",
+    [
+        (dict(f=np.ones((3, 1))), r"^f: expected a load vector \(m,\), got shape \(3, 1\)"),
+        (dict(f=["a", "b", "c"]), r"^f: expected numbers"),
+        (dict(f=[1.0, np.inf, 0.0]), r"^f: not finite"),
+        (dict(J=5), r"^J, p_hat, b: expected one entry per arm each"),
+        (dict(b=[np.full(3, 60.0), -np.ones(3)]), r"^b\[1\]: torque bounds must be > 0"),
+        (dict(J=[np.zeros((3, 3)), np.zeros((2, 3))]), r"^arm 2: J must be \(m, n\) = \(3, 3\)"),
+    ],
+)
+def test_bad_problem_data_is_named_on_one_line(change, match):
+    pr = _problem()
+    data = {"f": pr.f, "J": pr.J, "p_hat": pr.p_hat, "b": pr.b, **change}
+    with pytest.raises(LoadProblemError, match=match) as info:
+        LoadProblem(**data)
+    assert "\n" not in str(info.value)
+
+
+def test_a_long_array_in_a_message_stays_on_one_line():
+    n = 40  # numpy would wrap this array over several lines
+    rng = np.random.default_rng(1)
+    J = [rng.normal(size=(3, n)) for _ in range(2)]
+    b = [np.full(n, 60.0), np.linspace(-1.0, 1.0, n)]
+    with pytest.raises(LoadProblemError, match=r"^b\[1\]: torque bounds must be > 0") as info:
+        LoadProblem(np.ones(3), J, [np.zeros(n)] * 2, b)
+    assert "\n" not in str(info.value) and "(shape (40,))" in str(info.value)

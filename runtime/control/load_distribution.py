@@ -37,6 +37,7 @@ __all__ = [
     "scalar_distribution",
     "lp_distribution",
     "SingularLoadProblemError",
+    "LoadProblemError",
     "objective",
     "assemble",
 ]
@@ -46,36 +47,56 @@ class SingularLoadProblemError(np.linalg.LinAlgError, ValueError):
     """The Newton Hessian is singular (``rank [J_1 ... J_K] < m``, (4.36)) and no ``mu`` given."""
 
 
+class LoadProblemError(ValueError):
+    """A bad argument or bad problem data; the one-line message names the argument or field."""
+
+
+def _show(v: object) -> str:
+    """`v` in a message, on one line and short (numpy wraps and elides long arrays)."""
+    if isinstance(v, np.ndarray) or isinstance(v, (list, tuple)) and len(v) > 6:
+        a = np.asarray(v, dtype=object).ravel()
+        items = ", ".join(repr(x) for x in a[:6]) + (", ..." if a.size > 6 else "")
+        return f"[{items}] (shape {np.shape(v)})"
+    return " ".join(repr(v).split())[:120]
+
+
 def _real(name: str, v: object) -> np.ndarray:
-    """`v` as a float array; a one-line ValueError naming `name` if it is not all finite numbers
-    (a NaN in the data would otherwise come back as a NaN share marked converged)."""
+    """`v` as a float array; a one-line LoadProblemError naming `name` if it is not all finite
+    numbers (a NaN in the data would otherwise come back as a NaN share marked converged)."""
     try:
         a = np.asarray(v, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name}: expected numbers, got {v!r}") from exc
+    except (TypeError, ValueError):
+        raise LoadProblemError(f"{name}: expected numbers, got {_show(v)}") from None
     bad = np.flatnonzero(~np.isfinite(a))
     if bad.size:
-        raise ValueError(f"{name}: not finite ({a.ravel()[bad[0]]} at flat index {bad[0]})")
+        raise LoadProblemError(f"{name}: not finite ({a.ravel()[bad[0]]} at flat index {bad[0]})")
     return a
 
 
 def _int_at_least(name: str, v: object, low: int) -> int:
     """`v` as an int >= `low` (bools and non-integral numbers refused)."""
     if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer)) or v < low:
-        raise ValueError(f"{name}: expected an integer >= {low}, got {v!r}")
+        raise LoadProblemError(f"{name}: expected an integer >= {low}, got {_show(v)}")
     return int(v)
 
 
 def _number(name: str, v: object, low: float, strict: bool = False) -> float:
-    """`v` as a finite float >= `low` (> `low` if `strict`)."""
+    """`v` as a finite float >= `low` (> `low` if `strict`); bools refused."""
     try:
+        if isinstance(v, (bool, np.bool_, str, bytes)):
+            raise TypeError
         x = float(v)  # type: ignore[arg-type]
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name}: expected a number, got {v!r}") from exc
+    except (TypeError, ValueError):
+        raise LoadProblemError(f"{name}: expected a number, got {_show(v)}") from None
     if not np.isfinite(x) or x < low or (strict and x == low):
-        raise ValueError(f"{name}: expected a finite number {'>' if strict else '>='} {low:g}, "
-                         f"got {v!r}")  # fmt: skip
+        raise LoadProblemError(f"{name}: expected a finite number {'>' if strict else '>='} "
+                               f"{low:g}, got {_show(v)}")  # fmt: skip
     return x
+
+
+def _check_problem(problem: object) -> None:
+    if not isinstance(problem, LoadProblem):
+        raise LoadProblemError(f"problem: expected a LoadProblem, got {type(problem).__name__}")
 
 
 @dataclass(frozen=True)
@@ -96,22 +117,26 @@ class LoadProblem:
     b: Sequence[np.ndarray]
 
     def __post_init__(self) -> None:
-        f = np.asarray(self.f, dtype=float)
-        K = len(self.J)
-        if K < 2 or not (len(self.p_hat) == len(self.b) == K):
-            raise ValueError(f"J, p_hat, b: one per arm, K >= 2; got {len(self.J)}, "
-                             f"{len(self.p_hat)}, {len(self.b)}")  # fmt: skip
-        if f.ndim != 1 or not np.isfinite(f).all():
-            raise ValueError(f"f: expected a finite load vector (m,), got {f}")
+        f = _real("f", self.f)
+        try:
+            sizes = [len(self.J), len(self.p_hat), len(self.b)]  # type: ignore[arg-type]
+        except TypeError:
+            raise LoadProblemError("J, p_hat, b: expected one entry per arm each") from None
+        K = sizes[0]
+        if K < 2 or not (sizes[1] == sizes[2] == K):
+            raise LoadProblemError(f"J, p_hat, b: one per arm, K >= 2; got {sizes[0]}, "
+                                   f"{sizes[1]}, {sizes[2]}")  # fmt: skip
+        if f.ndim != 1:
+            raise LoadProblemError(f"f: expected a load vector (m,), got shape {f.shape}")
         for k, (J, p, b) in enumerate(zip(self.J, self.p_hat, self.b)):
             J, p, b = (_real(f"{name}[{k}]", v) for name, v in (("J", J), ("p_hat", p), ("b", b)))
             if J.shape != (f.size, p.size) or b.shape != p.shape or p.ndim != 1:
-                raise ValueError(
+                raise LoadProblemError(
                     f"arm {k + 1}: J must be (m, n) = ({f.size}, {p.size}) and b (n,), got "
                     f"J {J.shape}, p_hat {p.shape}, b {b.shape}"
                 )
             if not (b > 0).all():
-                raise ValueError(f"b[{k}]: torque bounds must be > 0, got {b}")
+                raise LoadProblemError(f"b[{k}]: torque bounds must be > 0, got {_show(b)}")
 
     @property
     def K(self) -> int:
@@ -231,11 +256,12 @@ def pnorm_distribution(
 
     Raises:
         SingularLoadProblemError: a singular Hessian with mu = 0.
-        ValueError: an argument out of range (``p`` an integer >= 1, ``eps`` and ``mu`` finite
-            and >= 0, ``tol`` finite and > 0, ``max_iter`` an integer >= 0, ``x0`` finite of
-            shape (K-1, m)); the message names it.
+        LoadProblemError: an argument out of range (``p`` an integer >= 1, ``eps`` and ``mu``
+            finite and >= 0, ``tol`` finite and > 0, ``max_iter`` an integer >= 0, ``x0``
+            finite of shape (K-1, m)); the message names it.
     """
     t0 = time.perf_counter()
+    _check_problem(problem)
     K, m = problem.K, problem.m
     p = _int_at_least("p", p, 1)
     eps = _number("eps", eps, 0.0)
@@ -245,7 +271,7 @@ def pnorm_distribution(
     if x0 is not None:
         x0 = _real("x0", x0)
         if x0.shape != (K - 1, m):
-            raise ValueError(f"x0: expected shape (K-1, m) = ({K - 1}, {m}), got {x0.shape}")
+            raise LoadProblemError(f"x0: expected shape (K-1, m) = ({K - 1}, {m}), got {x0.shape}")
     fixed, free = _split(problem, eps)
     lam = np.full((K, m), 1.0 / K)
     if free.size == 0:
@@ -318,12 +344,13 @@ def scalar_distribution(
     still longer than `tol` after `max_iter` steps.
 
     Raises:
-        ValueError: K != 2, or an argument out of range (``p`` an integer >= 1, ``center``
+        LoadProblemError: K != 2, or an argument out of range (``p`` an integer >= 1, ``center``
             finite, ``width`` and ``tol`` finite and > 0, ``max_iter`` an integer >= 0).
     """
     t0 = time.perf_counter()
+    _check_problem(problem)
     if problem.K != 2:
-        raise ValueError(f"Algorithm 4.2 is for K = 2 arms, got {problem.K}")
+        raise LoadProblemError(f"problem: Algorithm 4.2 is for K = 2 arms, got {problem.K}")
     p = _int_at_least("p", p, 1)
     center = _number("center", center, -np.inf)
     width = _number("width", width, 0.0, strict=True)
@@ -365,6 +392,7 @@ def scalar_distribution(
 def lp_distribution(problem: LoadProblem) -> Distribution:
     """The exact problem: minimize ``|tau|_inf`` over the factors, a linear program (HiGHS)."""
     t0 = time.perf_counter()
+    _check_problem(problem)
     K, m = problem.K, problem.m
     ps, Qs = problem.normalized()
     r, Q = assemble(ps, Qs, np.array([], dtype=int), np.arange(m))
