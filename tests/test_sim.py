@@ -23,6 +23,7 @@ from regdyn.model.chain import Placement
 from regdyn.model.spec import load_spec
 from regdyn.runtime.control import Controller, JointReference, JointState
 from regdyn.runtime.sim import Constant, PinocchioPlant, simulate
+from regdyn.runtime.sim.loop import SimInputError
 from regdyn.runtime.sim.multi import ArmsAndObject, Grasp, RigidObject, simulate_arms
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -250,7 +251,7 @@ def test_a_tuple_trajectory_runs_as_its_joint_reference():
 def test_a_bad_trajectory_sample_names_its_entry(sample, match):
     plant = PinocchioPlant(SPEC3D)
     z = np.zeros(plant.n)
-    with pytest.raises(ValueError, match=match):
+    with pytest.raises(SimInputError, match=match):
         simulate(plant, _TrackPD(plant, 0.005), lambda t: sample(z), 0.05, q0=z)
 
 
@@ -258,5 +259,35 @@ def test_a_bad_sample_later_in_the_run_names_its_time():
     plant = PinocchioPlant(SPEC3D)
     traj = _sines(plant.n)
     late = lambda t: traj(t) if t < 0.02 else (traj(t).q, traj(t).qd)  # noqa: E731
-    with pytest.raises(ValueError, match=r"trajectory\(0.02\): expected"):
+    with pytest.raises(SimInputError, match=r"trajectory\(0.02\): expected"):
         simulate(plant, _TrackPD(plant, 0.005), late, 0.05)
+
+
+@pytest.mark.parametrize(
+    "kw, match",
+    [
+        (dict(t_final=float("nan")), r"^t_final: expected a finite duration"),
+        (dict(t_final=float("inf")), r"^t_final: expected a finite duration"),
+        (dict(t_final=-1.0), r"^t_final: expected a finite duration"),
+        (dict(t_final="1"), r"^t_final: expected a finite duration"),
+        (dict(t_final=None), r"^t_final: expected a number of seconds"),
+        (dict(q0=[0.0, np.nan, 0.0, 0.0]), r"^q0: not finite \(nan at joint 2\)"),
+        (dict(qd0=[0.0, 0.0, 0.0, np.inf]), r"^qd0: not finite \(inf at joint 4\)"),
+        (dict(q0=["a"] * 4), r"^q0, qd0: expected numbers"),
+    ],
+)
+def test_bad_simulate_arguments_are_named(kw, match):
+    plant = PinocchioPlant(SPEC3D)
+    args = {"t_final": 0.05, **kw}
+    with pytest.raises(SimInputError, match=match) as info:
+        simulate(plant, _TrackPD(plant, 0.005), _sines(plant.n), args.pop("t_final"), **args)
+    assert "\n" not in str(info.value)
+
+
+def test_a_long_non_finite_sample_is_named_on_one_line():
+    plant = PinocchioPlant(SPEC3D)
+    z = np.full(plant.n, 0.123456789)
+    bad = z.copy()
+    bad[-1] = np.nan
+    with pytest.raises(SimInputError, match=rf"\(q_des\): not finite \(nan at joint {plant.n}\)$"):
+        simulate(plant, _TrackPD(plant, 0.005), lambda t: (bad, z, z), 0.05, q0=z)

@@ -43,7 +43,13 @@ from .trajectory import Trajectory
 if TYPE_CHECKING:  # pragma: no cover
     from ..control.base import Controller
 
-__all__ = ["PayloadChange", "SensorNoise", "Environment", "simulate"]
+__all__ = ["PayloadChange", "SensorNoise", "Environment", "simulate", "SimInputError"]
+
+
+class SimInputError(ValueError):
+    """A bad argument of :func:`simulate` or a bad trajectory sample; the one-line message
+    names the argument (or the sample's entry and time)."""
+
 
 #: the environment's wrench on the tool: (q, qd) -> (6,) [f; m], base axes (a contact model)
 Environment = Callable[[np.ndarray, np.ndarray], np.ndarray]
@@ -69,7 +75,7 @@ class SensorNoise:
 def _vec_or_scalar(name: str, v: Any, n: int) -> np.ndarray:
     a = np.broadcast_to(np.asarray(v, dtype=float), (n,)).copy()
     if not np.isfinite(a).all():
-        raise ValueError(f"{name}: non-finite values")
+        raise SimInputError(f"{name}: non-finite values")
     return a
 
 
@@ -81,13 +87,13 @@ def _reference(desired: Any, t: float, n: int) -> JointReference | TaskReference
     3-tuple ``(q_des, qd_des, qdd_des)``, each (n,)) or a :class:`TaskReference` as given.
 
     Raises:
-        ValueError: not a 3-element sample, or a joint sample with an entry of another shape or
+        SimInputError: not a 3-element sample, or a joint sample with an entry of another shape or
             not finite; the message names the entry and the time.
     """
     if isinstance(desired, TaskReference):  # task-space laws read x, xd, xdd themselves
         return desired
     if not isinstance(desired, (tuple, list)) or len(desired) != 3:
-        raise ValueError(
+        raise SimInputError(
             f"trajectory({t:g}): expected a JointReference or a tuple (q_des, qd_des, qdd_des), "
             f"got {type(desired).__name__}"
             + (f" of {len(desired)} entries" if isinstance(desired, (tuple, list)) else "")
@@ -97,13 +103,16 @@ def _reference(desired: Any, t: float, n: int) -> JointReference | TaskReference
         try:
             a = np.asarray(v, dtype=float)
         except (TypeError, ValueError):
-            raise ValueError(f"trajectory({t:g})[{i}] ({name}): expected numbers") from None
+            raise SimInputError(f"trajectory({t:g})[{i}] ({name}): expected numbers") from None
         if a.shape != (n,):
-            raise ValueError(
+            raise SimInputError(
                 f"trajectory({t:g})[{i}] ({name}): expected shape ({n},), got {a.shape}"
             )
-        if not np.isfinite(a).all():  # worded apart from the loop's divergence message
-            raise ValueError(f"trajectory({t:g})[{i}] ({name}): not finite: {a}")
+        bad = np.flatnonzero(~np.isfinite(a))
+        if bad.size:  # worded apart from the loop's divergence message ("non-finite")
+            raise SimInputError(
+                f"trajectory({t:g})[{i}] ({name}): not finite ({a[bad[0]]} at joint {bad[0] + 1})"
+            )
         parts.append(a)
     return desired if isinstance(desired, JointReference) else JointReference(*parts)
 
@@ -157,28 +166,38 @@ def simulate(
 
     Returns:
         SimResult at the control samples (N = t_final / dt + 1).
+
+    Raises:
+        SimInputError: a bad argument (named) or a bad trajectory sample (entry and time named).
+        FloatingPointError: the simulation diverged (the time named).
     """
     n = spec.n
     dt = float(controller.dt)
     if not (dt > 0 and math.isfinite(dt)):
-        raise ValueError(f"controller.dt: must be positive, got {dt}")
+        raise SimInputError(f"controller.dt: must be positive, got {dt}")
     if dt_sim is None:
         sub = max(2, math.ceil(dt / 1e-3 - 1e-9))
     else:
         if not dt_sim > 0:
-            raise ValueError(f"dt_sim: must be positive, got {dt_sim}")
+            raise SimInputError(f"dt_sim: must be positive, got {dt_sim}")
         sub = round(dt / dt_sim)
         if sub < 1 or abs(sub * dt_sim - dt) > 1e-9 * dt:
-            raise ValueError(f"dt_sim: {dt_sim} s must divide the control period {dt} s")
+            raise SimInputError(f"dt_sim: {dt_sim} s must divide the control period {dt} s")
     h = dt / sub
     if velocity not in ("measured", "difference"):
-        raise ValueError(f"velocity: expected 'measured' or 'difference', got {velocity!r}")
+        raise SimInputError(f"velocity: expected 'measured' or 'difference', got {velocity!r}")
     if delay_samples < 0:
-        raise ValueError(f"delay_samples: must be >= 0, got {delay_samples}")
-    N = round(t_final / dt)
+        raise SimInputError(f"delay_samples: must be >= 0, got {delay_samples}")
+    try:
+        t_end = float(t_final)
+    except (TypeError, ValueError):
+        raise SimInputError(f"t_final: expected a number of seconds, got {t_final!r}") from None
+    if isinstance(t_final, (bool, str, bytes)) or not (math.isfinite(t_end) and t_end >= 0):
+        raise SimInputError(f"t_final: expected a finite duration >= 0 s, got {t_final!r}")
+    N = round(t_end / dt)
     limit = None if tau_limit is None else _vec_or_scalar("tau_limit", tau_limit, n)
     if limit is not None and np.any(limit <= 0):
-        raise ValueError(f"tau_limit: must be positive, got {limit}")
+        raise SimInputError(f"tau_limit: must be positive, got {limit}")
     rng = np.random.default_rng(seed)
     q_std = _vec_or_scalar("noise.q_std", noise.q_std, n) if noise else np.zeros(n)
     qd_std = _vec_or_scalar("noise.qd_std", noise.qd_std, n) if noise else np.zeros(n)
@@ -191,10 +210,17 @@ def simulate(
     encoders = getattr(plant, "read_encoders", None)
     changes = sorted(payload_changes, key=lambda c: c.t)
     qdes0 = _reference(trajectory(0.0), 0.0, n)[0]
-    q = np.array(qdes0 if q0 is None else q0, dtype=float)
-    qd = np.zeros(n) if qd0 is None else np.array(qd0, dtype=float)
+    try:
+        q = np.array(qdes0 if q0 is None else q0, dtype=float)
+        qd = np.zeros(n) if qd0 is None else np.array(qd0, dtype=float)
+    except (TypeError, ValueError):
+        raise SimInputError(f"q0, qd0: expected numbers, shape ({n},)") from None
     if q.shape != (n,) or qd.shape != (n,):
-        raise ValueError(f"q0, qd0: expected shape ({n},)")
+        raise SimInputError(f"q0, qd0: expected shape ({n},)")
+    for name, v in (("q0", q), ("qd0", qd)):
+        if not np.isfinite(v).all():
+            raise SimInputError(f"{name}: not finite ({v[~np.isfinite(v)][0]} at joint "
+                                f"{int(np.flatnonzero(~np.isfinite(v))[0]) + 1})")  # fmt: skip
     plant.reset(q, qd)
 
     adaptive = bool(getattr(controller, "adaptive", False))
