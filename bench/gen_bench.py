@@ -16,16 +16,18 @@ folder), each generated into a temporary folder and compiled into a temporary ca
 
 Every call loops over the same 256 seeded random states on both sides; times are medians over
 repetitions ((a): the C and C++ drivers take turns, ``--rounds`` times, and each time is the
-median of the rounds). Ratios are against Pinocchio measured in this run, with the targets
-C Y <= 0.25x Pinocchio C++ (its nonzeros into a pre-zeroed buffer: <= 0.15x; 16 joints: <= 0.2x),
-Python robot.Y <= 0.15x Pinocchio Python (issue 13), batched >= 20x.
+median of the rounds; (b), (d): both sides written as a user writes the call, plain
+``robot.Y(q, qd, qdd)`` and ``pin.computeJointTorqueRegressor(model, data, q, qd, qdd)`` in the
+same loop, the loops taking turns ``--reps`` times). Ratios are against Pinocchio measured in
+this run, with the targets C Y <= 0.25x Pinocchio C++ (its nonzeros into a pre-zeroed buffer:
+<= 0.15x; 16 joints: <= 0.2x), Python robot.Y <= 0.15x Pinocchio Python (issue 13), batched
+>= 20x.
 Results go to bench/results.json and a printed table. Nothing is hard-coded.
 """
 
 from __future__ import annotations
 
 import argparse
-import functools
 import hashlib
 import json
 import os
@@ -289,27 +291,72 @@ def _states_text(states) -> list[str]:
 # --- timing helpers ------------------------------------------------------------------------------
 
 
-def per_call(fn, states, reps: int, min_time: float = 0.05) -> float:
-    """Median seconds per call of fn(*state), looping over the states (same loop on both sides)."""
+def interleaved(loops: dict, calls: int, reps: int, min_time: float = 0.05) -> dict[str, float]:
+    """Median seconds per call of each loop ``passes -> None`` (`calls` calls per pass).
+
+    Each loop is calibrated to `min_time`, then the loops take turns `reps` times (the order
+    rotated each round), so a burst of load on a shared machine hits every side, not one.
+    """
+    passes = {}
+    for key, loop in loops.items():
+        k = 1
+        while True:
+            t0 = time.perf_counter()
+            loop(k)
+            if time.perf_counter() - t0 >= min_time:
+                break
+            k *= 2
+        passes[key] = k
+    keys = list(loops)
+    times: dict[str, list[float]] = {k: [] for k in keys}
+    for i in range(reps):
+        for key in keys[i % len(keys) :] + keys[: i % len(keys)]:
+            t0 = time.perf_counter()
+            loops[key](passes[key])
+            times[key].append((time.perf_counter() - t0) / (passes[key] * calls))
+    return {k: float(np.median(v)) for k, v in times.items()}
+
+
+def python_calls(robot, model, data, states, reps: int) -> dict[str, float]:
+    """(b), (d): per-call times from Python, each side written as a user writes the call.
+
+    ``robot.Y(q, qd, qdd)`` against ``pin.computeJointTorqueRegressor(model, data, q, qd, qdd)``
+    (and ``robot.tau`` against ``pin.rnea``): plain calls, one attribute look-up each, the same
+    loop over the same states; no ``functools.partial`` or bound-method shortcut on one side
+    (that moves a 0.3-0.5 us call by 40-100 ns, ~20 % of the ratio, MEASURED.md).
+    """
     calls = list(zip(*states))
-    passes = 1
-    while True:
-        t0 = time.perf_counter()
+
+    def regdyn_Y(passes: int) -> None:
         for _ in range(passes):
-            for args in calls:
-                fn(*args)
-        dt = time.perf_counter() - t0
-        if dt >= min_time:
-            break
-        passes *= 2
-    times = []
-    for _ in range(reps):
-        t0 = time.perf_counter()
+            for q, qd, qdd in calls:
+                robot.Y(q, qd, qdd)
+
+    def pin_Y(passes: int) -> None:
         for _ in range(passes):
-            for args in calls:
-                fn(*args)
-        times.append((time.perf_counter() - t0) / (passes * len(calls)))
-    return float(np.median(times))
+            for q, qd, qdd in calls:
+                pin.computeJointTorqueRegressor(model, data, q, qd, qdd)
+
+    def regdyn_Y_sl(passes: int) -> None:
+        for _ in range(passes):
+            for q, qd, qdd in calls:
+                robot.Y_sl(q, qd, qd, qdd)
+
+    def regdyn_tau(passes: int) -> None:
+        for _ in range(passes):
+            for q, qd, qdd in calls:
+                robot.tau(q, qd, qdd)
+
+    def pin_rnea(passes: int) -> None:
+        for _ in range(passes):
+            for q, qd, qdd in calls:
+                pin.rnea(model, data, q, qd, qdd)
+
+    loops = {"Y_s": regdyn_Y, "pin_regressor_s": pin_Y}
+    out = interleaved(loops, len(calls), reps)
+    out.update(interleaved({"tau_s": regdyn_tau, "pin_rnea_s": pin_rnea}, len(calls), reps))
+    out.update(interleaved({"Y_sl_s": regdyn_Y_sl}, len(calls), reps))
+    return out
 
 
 def median_time(fn, reps: int) -> float:
@@ -413,15 +460,7 @@ def bench_robot(name: str, work: Path, pin_exe: Path | None, args, log) -> dict:
 
     # (b), (d) from Python
     reps = args.reps
-    res["python"] = {
-        "Y_s": per_call(robot.Y, states, reps),
-        "Y_sl_s": per_call(lambda q, qd, qdd: robot.Y_sl(q, qd, qd, qdd), states, reps),
-        "tau_s": per_call(robot.tau, states, reps),
-        "pin_regressor_s": per_call(
-            functools.partial(pin.computeJointTorqueRegressor, model, data), states, reps
-        ),
-        "pin_rnea_s": per_call(functools.partial(pin.rnea, model, data), states, reps),
-    }
+    res["python"] = python_calls(robot, model, data, states, reps)
 
     # (c) batched
     N = args.batch
