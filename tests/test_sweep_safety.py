@@ -75,7 +75,17 @@ def _read_only(folder) -> bool:
 
 
 @pytest.mark.parametrize(
-    "case", ["folder", "missing_parent", "not_ours", "foreign_parquet", "ro", "proc", "input"]
+    "case",
+    [
+        "folder",
+        "missing_parent",
+        "not_ours",
+        "foreign_parquet",
+        "ro",
+        "proc",
+        "input",
+        "parent_file",
+    ],
 )
 def test_a_bad_destination_is_refused_before_any_run(tmp_path, case):
     dest = tmp_path / "out.parquet"
@@ -87,6 +97,7 @@ def test_a_bad_destination_is_refused_before_any_run(tmp_path, case):
         "ro": "cannot write in",
         "proc": "cannot write in",
         "input": "not a sweep's Parquet file",
+        "parent_file": "notes.txt: is not a folder",
     }[case]
     if case == "folder":
         dest.mkdir()
@@ -98,6 +109,9 @@ def test_a_bad_destination_is_refused_before_any_run(tmp_path, case):
         pq.write_table(pa.table({"a": [1, 2]}), dest)
     elif case == "proc":  # a place nobody writes in, root included
         dest = Path("/proc/self/out.parquet")
+    elif case == "parent_file":  # its folder is a file
+        (tmp_path / "notes.txt").write_text("x")
+        dest = tmp_path / "notes.txt" / "out.parquet"
     elif case == "input":  # the file the task reads: a sweep's output never replaces it
         dest = tmp_path / "robot.yaml"
         dest.write_text("name: arm\n")
