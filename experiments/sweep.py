@@ -484,7 +484,7 @@ def run_sweep(
             picklable object (kept in the returned rows, not in the journal or Parquet).
         params: the grid (dicts of scalar inputs), e.g. from :func:`grid`; an axis named like
             a sweep column is refused before any run.
-        seed: the sweep's seed; run i gets :func:`run_seed` (seed, i).
+        seed: the sweep's seed (an integer >= 0); run i gets :func:`run_seed` (seed, i).
         scheduler: None (local cluster on all cores), an address, or ``"serial"``.
         progress: a progress bar on stderr.
         label: the bar's label.
@@ -507,6 +507,9 @@ def run_sweep(
     """
     if scheduler is None:
         scheduler = os.environ.get("REGDYN_SCHEDULER") or None
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise SweepError(f"seed: expected an integer >= 0, got {seed!r}")
+    seed = int(seed)
     points = _check_points(params)
     seeds = [run_seed(seed, i) for i in range(len(points))]
     rows: list[dict[str, Any] | None] = [None] * len(points)

@@ -297,6 +297,13 @@ def test_an_axis_named_like_a_sweep_column_is_refused_before_any_run(axis):
     assert CALLS == []
 
 
+@pytest.mark.parametrize("seed", [-1, 1.5, "1", True, None])
+def test_a_bad_seed_is_refused_before_any_run(tmp_path, seed):
+    with pytest.raises(sw.SweepError, match=r"^seed: expected an integer >= 0"):
+        _sweep(tmp_path / "s.parquet", seed=seed)
+    assert CALLS == [] and list(tmp_path.iterdir()) == []
+
+
 def _returns(p: dict) -> dict:
     CALLS.append(p["value"])
     return {"t": 1.0, p["name"]: p["value"]} if p["value"] == "bad" else {"t": 1.0}
