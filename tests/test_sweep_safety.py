@@ -503,3 +503,59 @@ def test_the_readers_name_a_missing_file_and_a_folder(tmp_path):
             reader(tmp_path / "no.parquet")
     with pytest.raises(sw.SweepError, match="is a folder"):
         sw.read_parquet(tmp_path)
+
+
+# --- fuzz: any names and values in the grid and the metrics: the right rows or a named error ----
+
+_NAME = st.one_of(st.sampled_from([*sw.RESERVED, "v_x", "_x", "a", "b"]), st.text(max_size=6))
+_SCALAR = st.one_of(st.none(), st.booleans(), st.integers(-5, 5), st.floats(), st.text(max_size=4))
+METRICS: dict = {}  # what _fuzz_task returns (serial: this process)
+
+
+def _fuzz_task(p: dict) -> dict:
+    return dict(METRICS)
+
+
+def _sweep_fuzz(axes, metrics, folder) -> None:
+    METRICS.clear()
+    METRICS.update(metrics)
+    dest = folder / "f.parquet"
+    bad_axis = [k for k in axes if k.startswith("_") or k in sw.RESERVED or k.startswith("v_")]
+    bad_metric = [
+        k
+        for k in metrics
+        if not k.startswith("_") and (k in sw.RESERVED or k.startswith("v_") or k in axes)
+    ]
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # mixed kinds written as text
+            rows = sw.run_sweep(_fuzz_task, [axes, axes], scheduler="serial", progress=False,
+                                path=dest)  # fmt: skip
+    except sw.SweepError as exc:
+        msg = str(exc)
+        assert "\n" not in msg
+        if bad_axis:
+            assert "axis" in msg and not sw.journal_path(dest).exists()
+        else:
+            assert bad_metric and f"metric {bad_metric[0]!r}" in msg, msg
+        assert not dest.exists()
+        return
+    assert not bad_axis and not bad_metric
+    for i, r in enumerate(rows):  # the sweep's own columns are its own
+        assert r["run"] == i and r["seed"] == sw.run_seed(0, i) and r["error"] == ""
+        assert all(_same(v, r[k]) for k, v in axes.items())
+        assert all(_same(v, r[k]) for k, v in metrics.items())
+    back = sw.read_parquet(dest)
+    assert [r["run"] for r in back] == [0, 1] and [r["seed"] for r in back] == [
+        sw.run_seed(0, 0),
+        sw.run_seed(0, 1),
+    ]
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    axes=st.dictionaries(_NAME, _SCALAR, max_size=3),
+    metrics=st.dictionaries(_NAME, _SCALAR, max_size=3),
+)
+def test_fuzz_names_never_overwrite_the_sweeps_columns(tmp_path_factory, axes, metrics):
+    _sweep_fuzz(axes, metrics, tmp_path_factory.mktemp("n"))
