@@ -34,7 +34,7 @@ import numpy as np
 
 from regdyn.model.spec import RobotSpec
 
-from ..control.records import JointState
+from ..control.records import JointReference, JointState, TaskReference
 from .contact import ForceSensor
 from .plant import PinocchioPlant
 from .result import SimResult
@@ -43,7 +43,13 @@ from .trajectory import Trajectory
 if TYPE_CHECKING:  # pragma: no cover
     from ..control.base import Controller
 
-__all__ = ["PayloadChange", "SensorNoise", "Environment", "simulate"]
+__all__ = ["PayloadChange", "SensorNoise", "Environment", "simulate", "SimInputError"]
+
+
+class SimInputError(ValueError):
+    """A bad argument of :func:`simulate` or a bad trajectory sample; the one-line message
+    names the argument (or the sample's entry and time)."""
+
 
 #: the environment's wrench on the tool: (q, qd) -> (6,) [f; m], base axes (a contact model)
 Environment = Callable[[np.ndarray, np.ndarray], np.ndarray]
@@ -69,8 +75,46 @@ class SensorNoise:
 def _vec_or_scalar(name: str, v: Any, n: int) -> np.ndarray:
     a = np.broadcast_to(np.asarray(v, dtype=float), (n,)).copy()
     if not np.isfinite(a).all():
-        raise ValueError(f"{name}: non-finite values")
+        raise SimInputError(f"{name}: non-finite values")
     return a
+
+
+_NAMES = ("q_des", "qd_des", "qdd_des")
+
+
+def _reference(desired: Any, t: float, n: int) -> JointReference | TaskReference:
+    """The trajectory's sample at `t` as a record: a :class:`JointReference` (also from a plain
+    3-tuple ``(q_des, qd_des, qdd_des)``, each (n,)) or a :class:`TaskReference` as given.
+
+    Raises:
+        SimInputError: not a 3-element sample, or a joint sample with an entry of another shape or
+            not finite; the message names the entry and the time.
+    """
+    if isinstance(desired, TaskReference):  # task-space laws read x, xd, xdd themselves
+        return desired
+    if not isinstance(desired, (tuple, list)) or len(desired) != 3:
+        raise SimInputError(
+            f"trajectory({t:g}): expected a JointReference or a tuple (q_des, qd_des, qdd_des), "
+            f"got {type(desired).__name__}"
+            + (f" of {len(desired)} entries" if isinstance(desired, (tuple, list)) else "")
+        )
+    parts = []
+    for i, (name, v) in enumerate(zip(_NAMES, desired)):
+        try:
+            a = np.asarray(v, dtype=float)
+        except (TypeError, ValueError):
+            raise SimInputError(f"trajectory({t:g})[{i}] ({name}): expected numbers") from None
+        if a.shape != (n,):
+            raise SimInputError(
+                f"trajectory({t:g})[{i}] ({name}): expected shape ({n},), got {a.shape}"
+            )
+        bad = np.flatnonzero(~np.isfinite(a))
+        if bad.size:  # worded apart from the loop's divergence message ("non-finite")
+            raise SimInputError(
+                f"trajectory({t:g})[{i}] ({name}): not finite ({a[bad[0]]} at joint {bad[0] + 1})"
+            )
+        parts.append(a)
+    return desired if isinstance(desired, JointReference) else JointReference(*parts)
 
 
 def simulate(
@@ -98,7 +142,10 @@ def simulate(
         spec: robot spec with the TRUE parameters (a Pinocchio plant is built from it), or a
             plant (:class:`~.plant.Plant`: Pinocchio, MuJoCo).
         controller: has ``dt`` (control period, s) and ``step``.
-        trajectory: t -> (q_des, qd_des, qdd_des).
+        trajectory: ``t -> JointReference(q_des, qd_des, qdd_des)`` (each (n,): rad, rad/s,
+            rad/s^2); a plain tuple ``(q_des, qd_des, qdd_des)`` is converted to one, after a
+            shape check naming the entry; a task-space law's ``TaskReference`` is passed as is.
+            The controller's ``step`` receives the record.
         t_final: duration (s), rounded to a whole number of control periods.
         q0, qd0: initial state (n,) (default: the desired state at t = 0, at rest).
         dt_sim: RK4 step (s); must divide the control period. Default: the largest step
@@ -119,28 +166,38 @@ def simulate(
 
     Returns:
         SimResult at the control samples (N = t_final / dt + 1).
+
+    Raises:
+        SimInputError: a bad argument (named) or a bad trajectory sample (entry and time named).
+        FloatingPointError: the simulation diverged (the time named).
     """
     n = spec.n
     dt = float(controller.dt)
     if not (dt > 0 and math.isfinite(dt)):
-        raise ValueError(f"controller.dt: must be positive, got {dt}")
+        raise SimInputError(f"controller.dt: must be positive, got {dt}")
     if dt_sim is None:
         sub = max(2, math.ceil(dt / 1e-3 - 1e-9))
     else:
         if not dt_sim > 0:
-            raise ValueError(f"dt_sim: must be positive, got {dt_sim}")
+            raise SimInputError(f"dt_sim: must be positive, got {dt_sim}")
         sub = round(dt / dt_sim)
         if sub < 1 or abs(sub * dt_sim - dt) > 1e-9 * dt:
-            raise ValueError(f"dt_sim: {dt_sim} s must divide the control period {dt} s")
+            raise SimInputError(f"dt_sim: {dt_sim} s must divide the control period {dt} s")
     h = dt / sub
     if velocity not in ("measured", "difference"):
-        raise ValueError(f"velocity: expected 'measured' or 'difference', got {velocity!r}")
+        raise SimInputError(f"velocity: expected 'measured' or 'difference', got {velocity!r}")
     if delay_samples < 0:
-        raise ValueError(f"delay_samples: must be >= 0, got {delay_samples}")
-    N = round(t_final / dt)
+        raise SimInputError(f"delay_samples: must be >= 0, got {delay_samples}")
+    try:
+        t_end = float(t_final)
+    except (TypeError, ValueError):
+        raise SimInputError(f"t_final: expected a number of seconds, got {t_final!r}") from None
+    if isinstance(t_final, (bool, str, bytes)) or not (math.isfinite(t_end) and t_end >= 0):
+        raise SimInputError(f"t_final: expected a finite duration >= 0 s, got {t_final!r}")
+    N = round(t_end / dt)
     limit = None if tau_limit is None else _vec_or_scalar("tau_limit", tau_limit, n)
     if limit is not None and np.any(limit <= 0):
-        raise ValueError(f"tau_limit: must be positive, got {limit}")
+        raise SimInputError(f"tau_limit: must be positive, got {limit}")
     rng = np.random.default_rng(seed)
     q_std = _vec_or_scalar("noise.q_std", noise.q_std, n) if noise else np.zeros(n)
     qd_std = _vec_or_scalar("noise.qd_std", noise.qd_std, n) if noise else np.zeros(n)
@@ -152,11 +209,18 @@ def simulate(
     spec = plant.spec
     encoders = getattr(plant, "read_encoders", None)
     changes = sorted(payload_changes, key=lambda c: c.t)
-    qdes0, _, _ = trajectory(0.0)
-    q = np.array(qdes0 if q0 is None else q0, dtype=float)
-    qd = np.zeros(n) if qd0 is None else np.array(qd0, dtype=float)
+    qdes0 = _reference(trajectory(0.0), 0.0, n)[0]
+    try:
+        q = np.array(qdes0 if q0 is None else q0, dtype=float)
+        qd = np.zeros(n) if qd0 is None else np.array(qd0, dtype=float)
+    except (TypeError, ValueError):
+        raise SimInputError(f"q0, qd0: expected numbers, shape ({n},)") from None
     if q.shape != (n,) or qd.shape != (n,):
-        raise ValueError(f"q0, qd0: expected shape ({n},)")
+        raise SimInputError(f"q0, qd0: expected shape ({n},)")
+    for name, v in (("q0", q), ("qd0", qd)):
+        if not np.isfinite(v).all():
+            raise SimInputError(f"{name}: not finite ({v[~np.isfinite(v)][0]} at joint "
+                                f"{int(np.flatnonzero(~np.isfinite(v))[0]) + 1})")  # fmt: skip
     plant.reset(q, qd)
 
     adaptive = bool(getattr(controller, "adaptive", False))
@@ -201,7 +265,7 @@ def simulate(
         else:
             qd_m = qd + qd_std * rng.standard_normal(n) if noise else qd.copy()
         q_meas_prev = q_m
-        desired = trajectory(t)
+        desired = _reference(trajectory(t), t, n)
         q_des, qd_des, qdd_des = desired
         if adaptive:
             theta_hist[k] = controller.theta_hat  # type: ignore[attr-defined]
