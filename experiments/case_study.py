@@ -200,6 +200,8 @@ def experiment(scheduler: str | None = None, parquet: Path | None = SWEEPS) -> E
     ex = Experiment(name="case_study", section="2.3.10 (Figs. 2.3-2.8)")
     if parquet is not None:
         parquet.parent.mkdir(parents=True, exist_ok=True)  # run_sweep refuses a missing folder
+        if parquet == SWEEPS:  # make figures' own build/ file: a stale journal is recomputed here
+            sw.journal_path(parquet).unlink(missing_ok=True)
     rows = sw.run_sweep(sweep_task, sweep_grid(), scheduler=scheduler, label="2.3.10", path=parquet)
     bad = sw.failures(rows)
     if bad:

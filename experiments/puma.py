@@ -354,7 +354,11 @@ def results(realistic: bool = False) -> dict[tuple, dict]:
     """All runs of :func:`grid` (one sweep, shared by the three experiments), by inputs."""
     name = "puma_realistic" if realistic else "puma"
     SWEEPS.mkdir(parents=True, exist_ok=True)  # run_sweep refuses a missing folder
-    rows = sw.run_sweep(sweep_task, grid(realistic), label=name, path=SWEEPS / f"{name}.parquet")
+    path = SWEEPS / f"{name}.parquet"
+    # make figures recomputes every (seeded) row into its own build/ folder: a journal left by an
+    # interrupted run holds nothing that this run does not recompute, and would stop it
+    sw.journal_path(path).unlink(missing_ok=True)
+    rows = sw.run_sweep(sweep_task, grid(realistic), label=name, path=path)
     bad = sw.failures(rows)
     if bad:
         raise RuntimeError(f"{name}: {len(bad)} runs failed, first: {bad[0]['traceback']}")
