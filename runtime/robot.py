@@ -44,6 +44,14 @@ def _ro(x: Any, dtype: Any = float) -> np.ndarray:
     return a
 
 
+def _overlap(a: np.ndarray, b: np.ndarray) -> bool:
+    """Whether `a` and `b` share a byte (exact; undecided within the work bound: True)."""
+    try:
+        return bool(np.shares_memory(a, b, max_work=1_000_000))
+    except np.exceptions.TooHardError:  # pragma: no cover - needs a pathological layout
+        return True
+
+
 class Robot:
     """A generated robot: parameter vectors and the compiled dynamics functions.
 
@@ -308,7 +316,9 @@ class Robot:
         if len(args) != len(s.inputs):
             raise TypeError(f"{where}: expected {len(s.inputs)} inputs, got {len(args)}")
         arrays, batched, N = inputs(where, s, args)
-        out, off = check_scatter(where, s, out, 1 if N is None else N, out_stride, offsets)
+        out, off, out_stride = check_scatter(
+            where, s, out, 1 if N is None else N, out_stride, offsets
+        )
         if not self._write(s, where, arrays, batched, N, out, out_stride, off):
             raise ValueError(f"{where}: non-finite output in out (overflowed arithmetic)")
         return out
@@ -325,8 +335,10 @@ class Robot:
         offsets: np.ndarray,
     ) -> bool:
         """Evaluate into the caller's `out` (layout checked); False if `out` is not finite."""
-        if any(np.may_share_memory(a, out) for a in arrays):
-            raise ValueError(f"{where}: out: shares memory with an input")
+        for (nm, _), a in zip(s.inputs, arrays):
+            # the C reads each input sample after writing earlier outputs: no overlap at all
+            if np.may_share_memory(a, out) and _overlap(a, out):
+                raise ValueError(f"{where}: out: shares memory with an input ({nm})")
         if not s.out_size:
             return True
         b = batched if N is not None else [False] * len(arrays)

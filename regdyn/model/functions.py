@@ -130,7 +130,7 @@ FUNCTIONS: tuple[Function, ...] = (
     ),
     Function(
         "qdd", ("q", "qd", "tau", "theta"), "qdd", ("n", 1), "rad/s^2 (m/s^2)",
-        f"forward dynamics: solves H qdd = tau - C qd - g - {_FRICTION}", "composed",
+        f"forward dynamics: solves H qdd = tau - C qd - g - ({_FRICTION})", "composed",
     ),
     Function(
         "fk", ("q",), "T", (4, 4), "rotation and position (m) of the tool frame, base frame",
@@ -184,11 +184,15 @@ def docstring(f: Function, sizes: Mapping[str, int], robot: str, c_file: str) ->
         "",
         "Returns:",
         f"    {f.output}: a fresh array of shape {shape}, or {bshape} for batched inputs "
-        f"(or `out`, a caller's float64 array of that shape, any strides >= 0, written in "
+        f"(or `out`, a caller's float64 array of that shape, e.g. a np.memmap, any strides "
+        f">= 0 whose entries do not overlap, sharing no memory with an input, written in "
         f"place); {f.unit}.",
         "",
         "Raises:",
-        "    ValueError: an input has the wrong shape or is not finite (message names it).",
+        "    ValueError: an input has the wrong shape, is boolean or is not finite, or `out` is "
+        "read-only, byte-swapped or self-overlapping (the message names it).",
+        "    TypeError: a masked array (numpy.ma; its mask would be ignored), or an `out` that "
+        "is not a float64 array.",
         "",
         f"C: {robot}_{f.name}_eval / _batch / _strided / _scatter in {c_file}.",
     ]
