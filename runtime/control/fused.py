@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from .gains import refuse_bool
 from .unknowns import Unknowns
 
 __all__ = ["FusedStep", "FusedUpdate", "fused_step"]
@@ -37,6 +38,22 @@ _SOLVES_H = {
     "algorithm31_fixed": ("theta_hat", "theta_fixed"),
 }
 _LAW = {"craig": "Craig", "impedance_mobility": "ConventionalImpedance (mobility form)"}
+
+
+def _as_float(where: str, x: Any) -> np.ndarray:
+    """`x` as a float array, or ValueError naming the argument: booleans, strings (also inside
+    a list, which ``np.asarray(x, dtype=float)`` would parse), masked arrays and other
+    non-numbers are refused."""
+    refuse_bool(where, x)
+    try:
+        a = np.asarray(x)
+    except (TypeError, ValueError) as exc:  # ragged
+        raise ValueError(f"{where}: expected real numbers, got {type(x).__name__}") from exc
+    if a.dtype.kind not in "iuf":
+        raise ValueError(
+            f"{where}: expected real numbers, got {type(x).__name__} of dtype {a.dtype}"
+        )
+    return a.astype(float, copy=False)
 
 
 class FusedStep:
@@ -72,7 +89,7 @@ class FusedStep:
         for nm in self.names:
             if nm in LIVE:
                 continue
-            a = np.asarray(consts[nm], dtype=float)
+            a = _as_float(f"{where}: {nm}", consts[nm])
             flat = np.ascontiguousarray(a.ravel(order="F"))  # column-major, as the C reads it
             if flat.size != self.sizes[nm]:
                 raise ValueError(f"{where}: {nm}: expected {self.sizes[nm]} numbers, got {a.shape}")
@@ -94,7 +111,7 @@ class FusedStep:
         """
         fixed = []
         for nm, x in zip(self.names, args):
-            a = np.asarray(x, dtype=float) if nm in LIVE else x
+            a = _as_float(f"{self.where}: {nm}", x) if nm in LIVE else x
             if nm in LIVE:
                 if a.shape != (self.sizes[nm],):
                     raise ValueError(

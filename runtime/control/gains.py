@@ -20,7 +20,27 @@ __all__ = [
     "is_diag",
     "mat_or_diag",
     "apply",
+    "refuse_bool",
 ]
+
+
+def refuse_bool(name: str, value: Any) -> None:
+    """Raise ValueError if `value` is a boolean (``True``, ``np.bool_``, a bool array): numpy
+    reads ``True`` as 1.0, so ``dt=True`` would silently be a 1 s sample and ``Kp=True`` a
+    unit gain."""
+    if isinstance(value, (bool, np.bool_)) or getattr(value, "dtype", None) == np.bool_:
+        raise ValueError(f"{name}: expected a number, got a boolean ({value!r})")
+    if isinstance(value, (list, tuple)):
+        try:
+            kind = np.asarray(value).dtype.kind
+        except (TypeError, ValueError):  # ragged: the caller's conversion names it
+            return
+        if kind == "b":
+            raise ValueError(f"{name}: expected numbers, got booleans ({value!r})")
+    if isinstance(value, np.ma.MaskedArray):
+        raise ValueError(
+            f"{name}: a masked array (numpy.ma) is not accepted: its mask would be ignored"
+        )
 
 
 def gain_matrix(
@@ -36,8 +56,9 @@ def gain_matrix(
         definite: require symmetric positive definite (else only finite).
 
     Raises:
-        ValueError: naming the gain and what is wrong with it.
+        ValueError: naming the gain and what is wrong with it (booleans are refused).
     """
+    refuse_bool(name, value)
     try:
         a = np.array(value, dtype=float)
     except (TypeError, ValueError) as exc:
@@ -99,15 +120,24 @@ def physical_bounds(names: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
 
 
 def check_dt(dt: Any) -> float:
-    """A sample time (s): finite and positive."""
-    d = float(dt)
+    """A sample time (s): a finite positive number (not a boolean)."""
+    refuse_bool("dt", dt)
+    try:
+        d = float(dt)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"dt: sample time must be a positive number (s), got {dt!r}") from exc
     if not (np.isfinite(d) and d > 0):
         raise ValueError(f"dt: sample time must be positive (s), got {dt!r}")
     return d
 
 
 def as_vec(x: Any, n: int, name: str) -> np.ndarray:
-    a = np.asarray(x, dtype=float)
+    """`x` as an (n,) float array; ValueError naming `name` (booleans and strings refused)."""
+    refuse_bool(name, x)
+    try:
+        a = np.asarray(x, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name}: expected {n} real numbers, got {x!r}") from exc
     if a.shape != (n,):
         raise ValueError(f"{name}: expected shape ({n},), got {a.shape}")
     return a
