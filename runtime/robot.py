@@ -306,7 +306,8 @@ class Robot:
         skipping ``offsets[e] < 0``; `out` is a C-contiguous float64 buffer, every write is
         bounds-checked first. The primitive behind ``out=``, for layouts no strides describe
         (the compact per-joint blocks of :func:`regdyn.identify.normal_equations`). Returns
-        `out`; raises ValueError on a non-finite value anywhere in `out` afterwards."""
+        `out`; raises ValueError on a non-finite value written (the rest of `out` may hold
+        anything, NaN included)."""
         if fn not in self._sigs:
             raise ValueError(f"{self.name}.scatter: unknown function {fn!r}")
         s = self._sigs[fn]
@@ -319,7 +320,10 @@ class Robot:
         out, off, out_stride = check_scatter(
             where, s, out, 1 if N is None else N, out_stride, offsets
         )
-        if not self._write(s, where, arrays, batched, N, out, out_stride, off):
+        self._write(s, where, arrays, batched, N, out, out_stride, off)
+        kept = off[off >= 0]
+        written = (np.arange(1 if N is None else N)[:, None] * out_stride + kept).ravel()
+        if not all_finite(out.reshape(-1)[written]):  # C-contiguous: a view
             raise ValueError(f"{where}: non-finite output in out (overflowed arithmetic)")
         return out
 
