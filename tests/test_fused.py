@@ -214,7 +214,7 @@ def test_sanitizers(tmp_path):
                 "Q_spr",
             ):
                 v = (np.eye(rows) * (2 + rng.random(rows))).ravel()
-            v = np.abs(v) + 1e-3 if a in ("dt", "lam", "kp", "kv") else v
+            v = np.abs(v) + 1e-3 if a in ("dt", "lam", "kp", "kv", "psi") else v  # C checks > 0
             v = r.theta * (1 + 0.1 * v) if a in ("theta", "theta_hat", "theta_fixed") else v
             v = np.eye(6)[[0, 5]].ravel(order="F") if a == "S_task" else v  # rows x, rz
             v = -np.abs(v) - 5 if a == "theta_u_min" else np.abs(v) + 5 if a == "theta_u_max" else v

@@ -8,7 +8,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["Arg", "STEP_ARGS", "Step", "STEPS", "step_by_name"]
+__all__ = ["Arg", "CHECK_POSITIVE", "CHECK_SPD", "STEP_ARGS", "Step", "STEPS", "step_by_name"]
+
+#: the rules a generated step checks on its gain arguments (the rule of the Python classes,
+#: :func:`regdyn.runtime.control.gains.gain_matrix`): the marker ends the argument's doc, the
+#: templates emit the check where they read it, and a step refuses a bad gain by returning
+#: the argument's 1-based position, nothing written
+CHECK_SPD = "[checked: symmetric positive definite]"
+CHECK_POSITIVE = "[checked: every entry > 0]"
 
 
 @dataclass(frozen=True)
@@ -27,14 +34,23 @@ _ARGS = (
     Arg("q_des", ("n", 1), "desired joint positions, rad (m)"),
     Arg("qd_des", ("n", 1), "desired joint velocities, rad/s (m/s)"),
     Arg("qdd_des", ("n", 1), "desired joint accelerations, rad/s^2 (m/s^2)"),
-    Arg("Kp", ("n", "n"), "position gain, symmetric positive definite (N m/rad or 1/s^2)"),
-    Arg("Kv", ("n", "n"), "velocity gain, symmetric positive definite (N m s/rad or 1/s)"),
-    Arg("kp", ("n", 1), "diagonal of the position gain Kp, 1/s^2"),
-    Arg("kv", ("n", 1), "diagonal of the velocity gain Kv, 1/s"),
-    Arg("psi", ("n", 1), "diagonal of the error filter Psi (1.20), 1/s, 0 < psi_j < kv_j"),
-    Arg("Lambda", ("n", "n"), "reference gain Lambda (1.32), positive definite, 1/s"),
-    Arg("K", ("n", "n"), "feedback gain K on s, positive definite, N m s/rad"),
-    Arg("lam", (1, 1), "scalar lambda of Lambda = lam I, K = lam H_hat (2.116), 1/s"),
+    Arg("Kp", ("n", "n"), f"position gain (N m/rad or 1/s^2) {CHECK_SPD}"),
+    Arg("Kv", ("n", "n"), f"velocity gain (N m s/rad or 1/s) {CHECK_SPD}"),
+    Arg("kp", ("n", 1), f"diagonal of the position gain Kp, 1/s^2 {CHECK_POSITIVE}"),
+    Arg("kv", ("n", 1), f"diagonal of the velocity gain Kv, 1/s {CHECK_POSITIVE}"),
+    Arg(
+        "psi",
+        ("n", 1),
+        f"diagonal of the error filter Psi (1.20), 1/s, 0 < psi_j < kv_j {CHECK_POSITIVE} "
+        "(psi_j < kv_j: checked by the Python class only)",
+    ),
+    Arg("Lambda", ("n", "n"), f"reference gain Lambda (1.32), 1/s {CHECK_SPD}"),
+    Arg("K", ("n", "n"), f"feedback gain K on s, N m s/rad {CHECK_SPD}"),
+    Arg(
+        "lam",
+        (1, 1),
+        f"scalar lambda of Lambda = lam I, K = lam H_hat (2.116), 1/s {CHECK_POSITIVE}",
+    ),
     Arg("theta", ("r", 1), "parameters used by the law, thesis layout (2.97), SI units"),
     Arg("theta_hat", ("r", 1), "current estimate, thesis layout (2.97), SI units"),
     Arg(
@@ -46,7 +62,7 @@ _ARGS = (
     ),
     Arg("theta_u_min", ("r_u", 1), "lower bounds of the updated theta_u (-inf: none)"),
     Arg("theta_u_max", ("r_u", 1), "upper bounds of the updated theta_u (+inf: none)"),
-    Arg("dt", (1, 1), "sample time, s (the update is one explicit Euler step)"),
+    Arg("dt", (1, 1), f"sample time, s (the update is one explicit Euler step) {CHECK_POSITIVE}"),
     # chapter 3: square task (m = n rows of the tool frame, so J is n x n)
     Arg(
         "z_t",
@@ -78,8 +94,8 @@ _ARGS = (
         "frame's [x, y, z, rx, ry, rz] (J's rows [v; w])",
     ),
     Arg("R_ref", (3, 3), "reference orientation of the rotation-vector rows rx, ry, rz"),
-    Arg("Psi_s", ("n", "n"), "error filter Psi_s (3.30), positive definite, 1/s"),
-    Arg("K_d", ("n", "n"), "task-space damping K_d (3.32), positive definite, N s/m (N m s/rad)"),
+    Arg("Psi_s", ("n", "n"), f"error filter Psi_s (3.30), 1/s {CHECK_SPD}"),
+    Arg("K_d", ("n", "n"), f"task-space damping K_d (3.32), N s/m (N m s/rad) {CHECK_SPD}"),
     # Hogan's law (3.5)-(3.7) and Algorithm 3.1: the virtual trajectory and the target impedance
     Arg("x_v", ("n", 1), "virtual trajectory x_v (3.3) on the task rows, m (rad)"),
     Arg("xd_v", ("n", 1), "virtual velocity xd_v on the task rows, m/s (rad/s)"),

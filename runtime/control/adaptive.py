@@ -147,7 +147,8 @@ class Craig(Adaptive):
 
 
 class _SlotineLiBase(Adaptive):
-    """Common reference signals (1.32), (1.36) / (2.108): Lambda (1/s) positive definite."""
+    """Common reference signals (1.32), (1.36) / (2.108): Lambda (1/s) symmetric positive
+    definite (:func:`.gains.gain_matrix`: symmetric to 1e-12, positive Cholesky pivots)."""
 
     def __init__(
         self,
@@ -218,8 +219,10 @@ class SlotineLi(_SlotineLiK):
     has ``V_dot = -s^T K s <= 0`` (1.39).
 
     Args:
-        model: dynamics model (needs ``Y_sl``). Lambda (1/s), K (N m s/rad): positive definite
-            (scalar, (n,) or (n, n)). Gamma: (p, p) positive definite. dt: sample time (s).
+        model: dynamics model (needs ``Y_sl``). Lambda (1/s), K (N m s/rad): symmetric
+            positive definite (scalar, (n,) or (n, n); the rule of :func:`.gains.gain_matrix`,
+            which the fused C step checks too). Gamma: (p, p) positive definite. dt: sample
+            time (s), a positive number.
         theta0, unknown, bounds, fused: as :class:`Craig` (step ``slotine_li``).
     """
 

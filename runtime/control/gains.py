@@ -1,11 +1,16 @@
 """Gains: checked conversion of scalars, diagonals and matrices, and their cheap application.
 
 A gain is given as a scalar (times I), an (n,) diagonal or an (n, n) matrix; positive definite
-unless said otherwise. Errors name the gain (``Kp: diagonal entries must be positive ...``).
+unless said otherwise. A positive definite matrix must be symmetric to ``SPD_SYMMETRY_TOL``
+(1e-12) times max(1, max |G_ij|) and its Cholesky factorization meet only positive pivots: the
+rule the generated C steps check on the same arguments (``[checked: symmetric positive
+definite]`` in ``<robot>_control.h``). Errors name the gain (``Kp: diagonal entries must be
+positive ...``).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -21,6 +26,7 @@ __all__ = [
     "mat_or_diag",
     "apply",
     "refuse_bool",
+    "SPD_SYMMETRY_TOL",
 ]
 
 
@@ -29,14 +35,14 @@ def refuse_bool(name: str, value: Any) -> None:
     reads ``True`` as 1.0, so ``dt=True`` would silently be a 1 s sample and ``Kp=True`` a
     unit gain."""
     if isinstance(value, (bool, np.bool_)) or getattr(value, "dtype", None) == np.bool_:
-        raise ValueError(f"{name}: expected a number, got a boolean ({value!r})")
+        raise ValueError(f"{name}: expected numbers, got booleans ({value!r:.80})")
     if isinstance(value, (list, tuple)):
         try:
             kind = np.asarray(value).dtype.kind
         except (TypeError, ValueError):  # ragged: the caller's conversion names it
             return
         if kind == "b":
-            raise ValueError(f"{name}: expected numbers, got booleans ({value!r})")
+            raise ValueError(f"{name}: expected numbers, got booleans ({value!r:.80})")
     if isinstance(value, np.ma.MaskedArray):
         raise ValueError(
             f"{name}: a masked array (numpy.ma) is not accepted: its mask would be ignored"
@@ -83,16 +89,47 @@ def gain_matrix(
     if diagonal and np.any(off != 0):
         raise ValueError(f"{name}: must be diagonal (one gain per joint), got off-diagonal entries")
     if definite:
-        scale = max(1.0, float(np.abs(a).max()))
-        if not np.allclose(a, a.T, rtol=0, atol=1e-12 * scale):
+        tol = SPD_SYMMETRY_TOL * max(1.0, float(np.abs(a).max()))
+        asym = float(np.abs(a - a.T).max())
+        if not asym <= tol:
             raise ValueError(
-                f"{name}: must be symmetric positive definite, got a non-symmetric matrix"
+                f"{name}: must be symmetric positive definite, got a non-symmetric matrix "
+                f"(max |{name} - {name}^T| = {asym:.3g} > {tol:.3g})"
             )
-        eig = np.linalg.eigvalsh(0.5 * (a + a.T))
-        if eig[0] <= 0:
-            raise ValueError(f"{name}: must be positive definite, smallest eigenvalue {eig[0]:.6g}")
         a = 0.5 * (a + a.T)
+        j = _cholesky_fails(a)
+        if j >= 0:
+            eig = np.linalg.eigvalsh(a)[0]
+            raise ValueError(
+                f"{name}: must be positive definite, smallest eigenvalue {eig:.6g} "
+                f"(Cholesky pivot {j} not > 0)"
+            )
     return a
+
+
+#: symmetry tolerance of a positive definite gain matrix, relative to max(1, max |G_ij|): the
+#: generated C steps (``rd_spd`` in ``<robot>_control.c``) check the same number
+SPD_SYMMETRY_TOL = 1e-12
+
+
+def _cholesky_fails(a: np.ndarray) -> int:
+    """-1 if the Cholesky factorization of the symmetric `a` meets only positive pivots, else
+    the first failing pivot: the loop of the generated C's ``rd_spd``, in the same order, so
+    the Python classes and a C caller accept the same matrices."""
+    n = a.shape[0]
+    L = [[0.0] * n for _ in range(n)]
+    for j in range(n):
+        for i in range(j, n):
+            s = float(a[i, j])
+            for k in range(j):
+                s -= L[i][k] * L[j][k]
+            if i == j:
+                if not s > 0.0:
+                    return j
+                L[j][j] = math.sqrt(s)
+            else:
+                L[i][j] = s / L[j][j]
+    return -1
 
 
 def critically_damped(omega: Any, n: int) -> tuple[np.ndarray, np.ndarray]:
