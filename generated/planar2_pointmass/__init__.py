@@ -10,6 +10,11 @@ CasADi-serialized functions are used instead, with a warning.
 
 Parameter vector `theta`: the thesis layout (2.97), 38 entries, names in
 `theta_names`; `theta` holds the spec's values, so Y(q, qd, qdd) @ theta == tau.
+
+Fused control steps (planar2_pointmass_control.h; the controllers' fused=True): 12,
+algorithm31, algorithm31_fixed, algorithm32, algorithm32_modified, computed_torque,
+craig, impedance, impedance_mobility, modified_slotine_li, pd_gravity,
+quasi_computed_torque, slotine_li.
 """
 
 from pathlib import Path as _Path
@@ -33,11 +38,15 @@ def Y(q, qd, qdd):
 
     Returns:
         Y: a fresh array of shape (2, 38), or (N, 2, 38) for batched inputs (or `out`, a
-            caller's float64 array of that shape, any strides >= 0, written in place); entries
+            caller's float64 array of that shape, e.g. a np.memmap, any strides >= 0 whose
+            entries do not overlap, sharing no memory with an input, written in place); entries
             in the units that make Y theta a torque (N m / N).
 
     Raises:
-        ValueError: an input has the wrong shape or is not finite (message names it).
+        ValueError: an input has the wrong shape, is boolean or is not finite, or `out` is
+            read-only, byte-swapped or self-overlapping (the message names it).
+        TypeError: a masked array (numpy.ma; its mask would be ignored), or an `out` that is not
+            a float64 array.
 
     C: planar2_pointmass_Y_eval / _batch / _strided / _scatter in planar2_pointmass_dynamics.c.
     """
@@ -56,11 +65,15 @@ def Y_sl(q, qd, qd_r, qdd_r):
 
     Returns:
         Y_sl: a fresh array of shape (2, 38), or (N, 2, 38) for batched inputs (or `out`, a
-            caller's float64 array of that shape, any strides >= 0, written in place); entries
+            caller's float64 array of that shape, e.g. a np.memmap, any strides >= 0 whose
+            entries do not overlap, sharing no memory with an input, written in place); entries
             in the units that make Y theta a torque (N m / N).
 
     Raises:
-        ValueError: an input has the wrong shape or is not finite (message names it).
+        ValueError: an input has the wrong shape, is boolean or is not finite, or `out` is
+            read-only, byte-swapped or self-overlapping (the message names it).
+        TypeError: a masked array (numpy.ma; its mask would be ignored), or an `out` that is not
+            a float64 array.
 
     C: planar2_pointmass_Y_sl_eval / _batch / _strided / _scatter in
         planar2_pointmass_dynamics.c.
@@ -77,11 +90,15 @@ def W(q, qd):
 
     Returns:
         W: a fresh array of shape (2, 38), or (N, 2, 38) for batched inputs (or `out`, a
-            caller's float64 array of that shape, any strides >= 0, written in place); entries
+            caller's float64 array of that shape, e.g. a np.memmap, any strides >= 0 whose
+            entries do not overlap, sharing no memory with an input, written in place); entries
             that make W theta a momentum (kg m^2/s).
 
     Raises:
-        ValueError: an input has the wrong shape or is not finite (message names it).
+        ValueError: an input has the wrong shape, is boolean or is not finite, or `out` is
+            read-only, byte-swapped or self-overlapping (the message names it).
+        TypeError: a masked array (numpy.ma; its mask would be ignored), or an `out` that is not
+            a float64 array.
 
     C: planar2_pointmass_W_eval / _batch / _strided / _scatter in planar2_pointmass_dynamics.c.
     """
@@ -98,11 +115,15 @@ def Y_base(q, qd, qdd):
 
     Returns:
         Y_base: a fresh array of shape (2, 11), or (N, 2, 11) for batched inputs (or `out`, a
-            caller's float64 array of that shape, any strides >= 0, written in place); entries
+            caller's float64 array of that shape, e.g. a np.memmap, any strides >= 0 whose
+            entries do not overlap, sharing no memory with an input, written in place); entries
             in the units that make Y theta a torque (N m / N).
 
     Raises:
-        ValueError: an input has the wrong shape or is not finite (message names it).
+        ValueError: an input has the wrong shape, is boolean or is not finite, or `out` is
+            read-only, byte-swapped or self-overlapping (the message names it).
+        TypeError: a masked array (numpy.ma; its mask would be ignored), or an `out` that is not
+            a float64 array.
 
     C: planar2_pointmass_Y_base_eval / _batch / _strided / _scatter in
         planar2_pointmass_dynamics.c.
@@ -120,11 +141,15 @@ def Y_k(q, qd, qdd):
 
     Returns:
         Y_k: a fresh array of shape (2, 28), or (N, 2, 28) for batched inputs (or `out`, a
-            caller's float64 array of that shape, any strides >= 0, written in place); entries
+            caller's float64 array of that shape, e.g. a np.memmap, any strides >= 0 whose
+            entries do not overlap, sharing no memory with an input, written in place); entries
             in the units that make Y theta a torque (N m / N).
 
     Raises:
-        ValueError: an input has the wrong shape or is not finite (message names it).
+        ValueError: an input has the wrong shape, is boolean or is not finite, or `out` is
+            read-only, byte-swapped or self-overlapping (the message names it).
+        TypeError: a masked array (numpy.ma; its mask would be ignored), or an `out` that is not
+            a float64 array.
 
     C: planar2_pointmass_Y_k_eval / _batch / _strided / _scatter in
         planar2_pointmass_dynamics.c.
@@ -142,11 +167,15 @@ def Y_u(q, qd, qdd):
 
     Returns:
         Y_u: a fresh array of shape (2, 10), or (N, 2, 10) for batched inputs (or `out`, a
-            caller's float64 array of that shape, any strides >= 0, written in place); entries
+            caller's float64 array of that shape, e.g. a np.memmap, any strides >= 0 whose
+            entries do not overlap, sharing no memory with an input, written in place); entries
             in the units that make Y theta a torque (N m / N).
 
     Raises:
-        ValueError: an input has the wrong shape or is not finite (message names it).
+        ValueError: an input has the wrong shape, is boolean or is not finite, or `out` is
+            read-only, byte-swapped or self-overlapping (the message names it).
+        TypeError: a masked array (numpy.ma; its mask would be ignored), or an `out` that is not
+            a float64 array.
 
     C: planar2_pointmass_Y_u_eval / _batch / _strided / _scatter in
         planar2_pointmass_dynamics.c.
@@ -164,11 +193,15 @@ def H(q, theta=None):
 
     Returns:
         H: a fresh array of shape (2, 2), or (N, 2, 2) for batched inputs (or `out`, a caller's
-            float64 array of that shape, any strides >= 0, written in place); kg m^2 (kg for
+            float64 array of that shape, e.g. a np.memmap, any strides >= 0 whose entries do not
+            overlap, sharing no memory with an input, written in place); kg m^2 (kg for
             prismatic joints).
 
     Raises:
-        ValueError: an input has the wrong shape or is not finite (message names it).
+        ValueError: an input has the wrong shape, is boolean or is not finite, or `out` is
+            read-only, byte-swapped or self-overlapping (the message names it).
+        TypeError: a masked array (numpy.ma; its mask would be ignored), or an `out` that is not
+            a float64 array.
 
     C: planar2_pointmass_H_eval / _batch / _strided / _scatter in planar2_pointmass_dynamics.c.
     """
@@ -186,11 +219,15 @@ def C(q, qd, theta=None):
 
     Returns:
         C: a fresh array of shape (2, 2), or (N, 2, 2) for batched inputs (or `out`, a caller's
-            float64 array of that shape, any strides >= 0, written in place); N m s (N s for
+            float64 array of that shape, e.g. a np.memmap, any strides >= 0 whose entries do not
+            overlap, sharing no memory with an input, written in place); N m s (N s for
             prismatic joints).
 
     Raises:
-        ValueError: an input has the wrong shape or is not finite (message names it).
+        ValueError: an input has the wrong shape, is boolean or is not finite, or `out` is
+            read-only, byte-swapped or self-overlapping (the message names it).
+        TypeError: a masked array (numpy.ma; its mask would be ignored), or an `out` that is not
+            a float64 array.
 
     C: planar2_pointmass_C_eval / _batch / _strided / _scatter in planar2_pointmass_dynamics.c.
     """
@@ -207,10 +244,14 @@ def g(q, theta=None):
 
     Returns:
         g: a fresh array of shape (2,), or (N, 2) for batched inputs (or `out`, a caller's
-            float64 array of that shape, any strides >= 0, written in place); N m (N).
+            float64 array of that shape, e.g. a np.memmap, any strides >= 0 whose entries do not
+            overlap, sharing no memory with an input, written in place); N m (N).
 
     Raises:
-        ValueError: an input has the wrong shape or is not finite (message names it).
+        ValueError: an input has the wrong shape, is boolean or is not finite, or `out` is
+            read-only, byte-swapped or self-overlapping (the message names it).
+        TypeError: a masked array (numpy.ma; its mask would be ignored), or an `out` that is not
+            a float64 array.
 
     C: planar2_pointmass_g_eval / _batch / _strided / _scatter in planar2_pointmass_dynamics.c.
     """
@@ -229,10 +270,14 @@ def tau(q, qd, qdd, theta=None):
 
     Returns:
         tau: a fresh array of shape (2,), or (N, 2) for batched inputs (or `out`, a caller's
-            float64 array of that shape, any strides >= 0, written in place); N m (N).
+            float64 array of that shape, e.g. a np.memmap, any strides >= 0 whose entries do not
+            overlap, sharing no memory with an input, written in place); N m (N).
 
     Raises:
-        ValueError: an input has the wrong shape or is not finite (message names it).
+        ValueError: an input has the wrong shape, is boolean or is not finite, or `out` is
+            read-only, byte-swapped or self-overlapping (the message names it).
+        TypeError: a masked array (numpy.ma; its mask would be ignored), or an `out` that is not
+            a float64 array.
 
     C: planar2_pointmass_tau_eval / _batch / _strided / _scatter in
         planar2_pointmass_dynamics.c.
@@ -241,7 +286,7 @@ def tau(q, qd, qdd, theta=None):
 
 
 def qdd(q, qd, tau, theta=None):
-    """Forward dynamics: solves H qdd = tau - C qd - g - Fv qd + Fc sign(qd) (planar2_pointmass).
+    """Forward dynamics: solves H qdd = tau - C qd - g - (Fv qd + Fc sign(qd)) (planar2_pointmass).
 
     Args:
         q: joint positions, rad (m for prismatic joints), shape (2,) or (N, 2) [n = 2].
@@ -252,10 +297,14 @@ def qdd(q, qd, tau, theta=None):
 
     Returns:
         qdd: a fresh array of shape (2,), or (N, 2) for batched inputs (or `out`, a caller's
-            float64 array of that shape, any strides >= 0, written in place); rad/s^2 (m/s^2).
+            float64 array of that shape, e.g. a np.memmap, any strides >= 0 whose entries do not
+            overlap, sharing no memory with an input, written in place); rad/s^2 (m/s^2).
 
     Raises:
-        ValueError: an input has the wrong shape or is not finite (message names it).
+        ValueError: an input has the wrong shape, is boolean or is not finite, or `out` is
+            read-only, byte-swapped or self-overlapping (the message names it).
+        TypeError: a masked array (numpy.ma; its mask would be ignored), or an `out` that is not
+            a float64 array.
 
     C: planar2_pointmass_qdd_eval / _batch / _strided / _scatter in
         planar2_pointmass_dynamics.c.
@@ -271,11 +320,15 @@ def fk(q):
 
     Returns:
         T: a fresh array of shape (4, 4), or (N, 4, 4) for batched inputs (or `out`, a caller's
-            float64 array of that shape, any strides >= 0, written in place); rotation and
-            position (m) of the tool frame, base frame.
+            float64 array of that shape, e.g. a np.memmap, any strides >= 0 whose entries do not
+            overlap, sharing no memory with an input, written in place); rotation and position
+            (m) of the tool frame, base frame.
 
     Raises:
-        ValueError: an input has the wrong shape or is not finite (message names it).
+        ValueError: an input has the wrong shape, is boolean or is not finite, or `out` is
+            read-only, byte-swapped or self-overlapping (the message names it).
+        TypeError: a masked array (numpy.ma; its mask would be ignored), or an `out` that is not
+            a float64 array.
 
     C: planar2_pointmass_fk_eval / _batch / _strided / _scatter in planar2_pointmass_dynamics.c.
     """
@@ -290,11 +343,15 @@ def J(q):
 
     Returns:
         J: a fresh array of shape (6, 2), or (N, 6, 2) for batched inputs (or `out`, a caller's
-            float64 array of that shape, any strides >= 0, written in place); rows [v (m/s); w
+            float64 array of that shape, e.g. a np.memmap, any strides >= 0 whose entries do not
+            overlap, sharing no memory with an input, written in place); rows [v (m/s); w
             (rad/s)] per unit joint velocity.
 
     Raises:
-        ValueError: an input has the wrong shape or is not finite (message names it).
+        ValueError: an input has the wrong shape, is boolean or is not finite, or `out` is
+            read-only, byte-swapped or self-overlapping (the message names it).
+        TypeError: a masked array (numpy.ma; its mask would be ignored), or an `out` that is not
+            a float64 array.
 
     C: planar2_pointmass_J_eval / _batch / _strided / _scatter in planar2_pointmass_dynamics.c.
     """
@@ -310,11 +367,15 @@ def Jdot(q, qd):
 
     Returns:
         Jdot: a fresh array of shape (6, 2), or (N, 6, 2) for batched inputs (or `out`, a
-            caller's float64 array of that shape, any strides >= 0, written in place); rows
+            caller's float64 array of that shape, e.g. a np.memmap, any strides >= 0 whose
+            entries do not overlap, sharing no memory with an input, written in place); rows
             [m/s^2; rad/s^2] per unit joint velocity.
 
     Raises:
-        ValueError: an input has the wrong shape or is not finite (message names it).
+        ValueError: an input has the wrong shape, is boolean or is not finite, or `out` is
+            read-only, byte-swapped or self-overlapping (the message names it).
+        TypeError: a masked array (numpy.ma; its mask would be ignored), or an `out` that is not
+            a float64 array.
 
     C: planar2_pointmass_Jdot_eval / _batch / _strided / _scatter in
         planar2_pointmass_dynamics.c.
@@ -332,11 +393,15 @@ def Jdot_qd(q, qd):
 
     Returns:
         Jdot_qd: a fresh array of shape (6,), or (N, 6) for batched inputs (or `out`, a caller's
-            float64 array of that shape, any strides >= 0, written in place); [linear (m/s^2);
+            float64 array of that shape, e.g. a np.memmap, any strides >= 0 whose entries do not
+            overlap, sharing no memory with an input, written in place); [linear (m/s^2);
             angular (rad/s^2)].
 
     Raises:
-        ValueError: an input has the wrong shape or is not finite (message names it).
+        ValueError: an input has the wrong shape, is boolean or is not finite, or `out` is
+            read-only, byte-swapped or self-overlapping (the message names it).
+        TypeError: a masked array (numpy.ma; its mask would be ignored), or an `out` that is not
+            a float64 array.
 
     C: planar2_pointmass_Jdot_qd_eval / _batch / _strided / _scatter in
         planar2_pointmass_dynamics.c.

@@ -9,11 +9,17 @@
  * One function per control law of the thesis's chapter 2, and of chapter 3 (robots with n <= 6):
  * Hogan's impedance control in both forms (3.5), (3.6)-(3.7), Algorithm 3.1 (with and without
  * Remark 2) and Algorithm 3.2 (both regressor forms): law and adaptation in one straight-line
- * function (regressor, torque and update share one common-subexpression pass). Call it once per
- * sample, with the measured state and the desired sample of that instant; it returns 0 and writes
- * the torque to hold over the sample and, for the adaptive laws, the estimate for the next
- * sample (one explicit Euler step of the update law, clipped to the bounds). The regdyn Python
- * controllers with fused=True call the same functions.
+ * function (regressor, torque and update share one common-subexpression pass). The adaptive
+ * laws (Craig, the Slotine-Li family, Algorithms 3.1 and 3.2) exist only for a spec that marks
+ * parameters `unknown` (there is nothing to adapt otherwise), the chapter 3 laws only for
+ * n <= 6. This robot has 12: pd_gravity, computed_torque, craig, slotine_li, modified_slotine_li,
+ * quasi_computed_torque, algorithm32, algorithm32_modified, impedance,
+ * impedance_mobility, algorithm31, algorithm31_fixed.
+ * Call a step once per sample, with the measured state and the desired sample of that instant;
+ * it returns 0 (or the position of a refused gain, see Gains below) and writes the torque to
+ * hold over the sample and, for the adaptive laws, the estimate for the next sample (one
+ * explicit Euler step of the update law, clipped to the bounds). The regdyn Python controllers
+ * with fused=True call the same functions.
  *
  * Conventions (as planar2_pointmass_dynamics.h): SI units, angles in rad; vectors double[size];
  * matrices dense and COLUMN-MAJOR (entry (i, j) at [i + j * rows]); a diagonal gain is passed as
@@ -40,6 +46,13 @@
  * Bounds may be -INFINITY / INFINITY. theta_hat_next may be the same buffer as theta_hat (it is
  * read before anything is written); no other output may alias an input.
  * Inputs must be finite (the bounds excepted): the Python side checks them; C does not.
+ * Gains: the rule of the regdyn Python classes (regdyn.runtime.control.gains.gain_matrix),
+ * checked here too, so a C or C++ caller gets the same answer. An argument whose doc ends with
+ * [checked: symmetric positive definite] must be symmetric to 1e-12 max(1, max |G_ij|), and
+ * (G + G^T) / 2 must be positive definite (its Cholesky factorization meets only positive
+ * pivots); one marked [checked: every entry > 0] must be positive. A step given a gain that
+ * breaks its rule returns that argument's 1-based position and writes nothing. Other arguments (Gamma_u, the bounds, M_inv, B_imp,
+ * K_imp, Q_spr, ...) are not checked in C: the Python classes check what they build them from.
  * A non-finite output means overflow or, for Craig, Algorithm 3.1 and the mobility form, a
  * singular H(q, theta) (theta_hat, theta_fixed), or, for chapter 3, a singular task Jacobian.
  */
@@ -63,12 +76,13 @@ extern const int PLANAR2_POINTMASS_U_COLUMNS[PLANAR2_POINTMASS_N_U];
  *   qd           double[2]: measured joint velocities, rad/s (m/s)
  *   q_des        double[2]: desired joint positions, rad (m)
  *   qd_des       double[2]: desired joint velocities, rad/s (m/s)
- *   Kp           double[4] (2 x 2): position gain, symmetric positive definite (N m/rad or 1/s^2)
- *   Kv           double[4] (2 x 2): velocity gain, symmetric positive definite (N m s/rad or 1/s)
+ *   Kp           double[4] (2 x 2): position gain (N m/rad or 1/s^2) [checked: symmetric positive definite]
+ *   Kv           double[4] (2 x 2): velocity gain (N m s/rad or 1/s) [checked: symmetric positive definite]
  *   theta        double[38]: parameters used by the law, thesis layout (2.97), SI units
  * Outputs:
  *   tau          double[2]: joint torque to apply over the next sample, N m (N)
- * Returns 0. */
+ * Returns 0; or k > 0 when input k (1-based, in the order above) breaks the rule its doc ends
+ * with ([checked: ...]), and then nothing is written. */
 int planar2_pointmass_step_pd_gravity(const double* q, const double* qd, const double* q_des, const double* qd_des, const double* Kp, const double* Kv, const double* theta, double* tau);
 
 /* computed torque (1.9)-(1.11) as (3.6): tau = Y(q, qd, qdd_des + Kv de + Kp e) theta.
@@ -79,12 +93,13 @@ int planar2_pointmass_step_pd_gravity(const double* q, const double* qd, const d
  *   q_des        double[2]: desired joint positions, rad (m)
  *   qd_des       double[2]: desired joint velocities, rad/s (m/s)
  *   qdd_des      double[2]: desired joint accelerations, rad/s^2 (m/s^2)
- *   Kp           double[4] (2 x 2): position gain, symmetric positive definite (N m/rad or 1/s^2)
- *   Kv           double[4] (2 x 2): velocity gain, symmetric positive definite (N m s/rad or 1/s)
+ *   Kp           double[4] (2 x 2): position gain (N m/rad or 1/s^2) [checked: symmetric positive definite]
+ *   Kv           double[4] (2 x 2): velocity gain (N m s/rad or 1/s) [checked: symmetric positive definite]
  *   theta        double[38]: parameters used by the law, thesis layout (2.97), SI units
  * Outputs:
  *   tau          double[2]: joint torque to apply over the next sample, N m (N)
- * Returns 0. */
+ * Returns 0; or k > 0 when input k (1-based, in the order above) breaks the rule its doc ends
+ * with ([checked: ...]), and then nothing is written. */
 int planar2_pointmass_step_computed_torque(const double* q, const double* qd, const double* q_des, const double* qd_des, const double* qdd_des, const double* Kp, const double* Kv, const double* theta, double* tau);
 
 /* Craig's adaptive law (1.15), (1.20), (1.30): tau = Y(q, qd, qdd_star) theta_hat; theta_u += dt Gamma_u Y_u(q, qd, qdd)^T H_hat(q)^-1 (de + Psi e).
@@ -96,18 +111,19 @@ int planar2_pointmass_step_computed_torque(const double* q, const double* qd, co
  *   q_des        double[2]: desired joint positions, rad (m)
  *   qd_des       double[2]: desired joint velocities, rad/s (m/s)
  *   qdd_des      double[2]: desired joint accelerations, rad/s^2 (m/s^2)
- *   kp           double[2]: diagonal of the position gain Kp, 1/s^2
- *   kv           double[2]: diagonal of the velocity gain Kv, 1/s
- *   psi          double[2]: diagonal of the error filter Psi (1.20), 1/s, 0 < psi_j < kv_j
+ *   kp           double[2]: diagonal of the position gain Kp, 1/s^2 [checked: every entry > 0]
+ *   kv           double[2]: diagonal of the velocity gain Kv, 1/s [checked: every entry > 0]
+ *   psi          double[2]: diagonal of the error filter Psi (1.20), 1/s, 0 < psi_j < kv_j [checked: every entry > 0] (psi_j < kv_j: checked by the Python class only)
  *   theta_hat    double[38]: current estimate, thesis layout (2.97), SI units
  *   Gamma_u      double[100] (10 x 10): adaptation gain (symmetric, positive semidefinite) in the coordinates theta_u of the spec's unknown entries (2.40): Gamma_u = P_u Gamma P_u^T for theta_hat = offset + P p_hat; a zero row keeps that entry fixed
  *   theta_u_min  double[10]: lower bounds of the updated theta_u (-inf: none)
  *   theta_u_max  double[10]: upper bounds of the updated theta_u (+inf: none)
- *   dt           double[1]: sample time, s (the update is one explicit Euler step)
+ *   dt           double[1]: sample time, s (the update is one explicit Euler step) [checked: every entry > 0]
  * Outputs:
  *   tau          double[2]: joint torque to apply over the next sample, N m (N)
  *   theta_hat_next double[38]: estimate for the next sample: theta_u entries advanced, clipped to the bounds; the other entries copied
- * Returns 0. */
+ * Returns 0; or k > 0 when input k (1-based, in the order above) breaks the rule its doc ends
+ * with ([checked: ...]), and then nothing is written. */
 int planar2_pointmass_step_craig(const double* q, const double* qd, const double* qdd, const double* q_des, const double* qd_des, const double* qdd_des, const double* kp, const double* kv, const double* psi, const double* theta_hat, const double* Gamma_u, const double* theta_u_min, const double* theta_u_max, const double* dt, double* tau, double* theta_hat_next);
 
 /* Slotine-Li (1.32)-(1.35): tau = Y_sl(q, qd, qd_r, qdd_r) theta_hat - K s; theta_u -= dt Gamma_u Y_sl,u^T s.
@@ -118,17 +134,18 @@ int planar2_pointmass_step_craig(const double* q, const double* qd, const double
  *   q_des        double[2]: desired joint positions, rad (m)
  *   qd_des       double[2]: desired joint velocities, rad/s (m/s)
  *   qdd_des      double[2]: desired joint accelerations, rad/s^2 (m/s^2)
- *   Lambda       double[4] (2 x 2): reference gain Lambda (1.32), positive definite, 1/s
- *   K            double[4] (2 x 2): feedback gain K on s, positive definite, N m s/rad
+ *   Lambda       double[4] (2 x 2): reference gain Lambda (1.32), 1/s [checked: symmetric positive definite]
+ *   K            double[4] (2 x 2): feedback gain K on s, N m s/rad [checked: symmetric positive definite]
  *   theta_hat    double[38]: current estimate, thesis layout (2.97), SI units
  *   Gamma_u      double[100] (10 x 10): adaptation gain (symmetric, positive semidefinite) in the coordinates theta_u of the spec's unknown entries (2.40): Gamma_u = P_u Gamma P_u^T for theta_hat = offset + P p_hat; a zero row keeps that entry fixed
  *   theta_u_min  double[10]: lower bounds of the updated theta_u (-inf: none)
  *   theta_u_max  double[10]: upper bounds of the updated theta_u (+inf: none)
- *   dt           double[1]: sample time, s (the update is one explicit Euler step)
+ *   dt           double[1]: sample time, s (the update is one explicit Euler step) [checked: every entry > 0]
  * Outputs:
  *   tau          double[2]: joint torque to apply over the next sample, N m (N)
  *   theta_hat_next double[38]: estimate for the next sample: theta_u entries advanced, clipped to the bounds; the other entries copied
- * Returns 0. */
+ * Returns 0; or k > 0 when input k (1-based, in the order above) breaks the rule its doc ends
+ * with ([checked: ...]), and then nothing is written. */
 int planar2_pointmass_step_slotine_li(const double* q, const double* qd, const double* q_des, const double* qd_des, const double* qdd_des, const double* Lambda, const double* K, const double* theta_hat, const double* Gamma_u, const double* theta_u_min, const double* theta_u_max, const double* dt, double* tau, double* theta_hat_next);
 
 /* modified Slotine-Li (2.108)-(2.115): tau = Y(q, qd, qdd_r) theta_hat - K s; theta_u -= dt Gamma_u Y_u(q, qd, qdd_r)^T s.
@@ -139,17 +156,18 @@ int planar2_pointmass_step_slotine_li(const double* q, const double* qd, const d
  *   q_des        double[2]: desired joint positions, rad (m)
  *   qd_des       double[2]: desired joint velocities, rad/s (m/s)
  *   qdd_des      double[2]: desired joint accelerations, rad/s^2 (m/s^2)
- *   Lambda       double[4] (2 x 2): reference gain Lambda (1.32), positive definite, 1/s
- *   K            double[4] (2 x 2): feedback gain K on s, positive definite, N m s/rad
+ *   Lambda       double[4] (2 x 2): reference gain Lambda (1.32), 1/s [checked: symmetric positive definite]
+ *   K            double[4] (2 x 2): feedback gain K on s, N m s/rad [checked: symmetric positive definite]
  *   theta_hat    double[38]: current estimate, thesis layout (2.97), SI units
  *   Gamma_u      double[100] (10 x 10): adaptation gain (symmetric, positive semidefinite) in the coordinates theta_u of the spec's unknown entries (2.40): Gamma_u = P_u Gamma P_u^T for theta_hat = offset + P p_hat; a zero row keeps that entry fixed
  *   theta_u_min  double[10]: lower bounds of the updated theta_u (-inf: none)
  *   theta_u_max  double[10]: upper bounds of the updated theta_u (+inf: none)
- *   dt           double[1]: sample time, s (the update is one explicit Euler step)
+ *   dt           double[1]: sample time, s (the update is one explicit Euler step) [checked: every entry > 0]
  * Outputs:
  *   tau          double[2]: joint torque to apply over the next sample, N m (N)
  *   theta_hat_next double[38]: estimate for the next sample: theta_u entries advanced, clipped to the bounds; the other entries copied
- * Returns 0. */
+ * Returns 0; or k > 0 when input k (1-based, in the order above) breaks the rule its doc ends
+ * with ([checked: ...]), and then nothing is written. */
 int planar2_pointmass_step_modified_slotine_li(const double* q, const double* qd, const double* q_des, const double* qd_des, const double* qdd_des, const double* Lambda, const double* K, const double* theta_hat, const double* Gamma_u, const double* theta_u_min, const double* theta_u_max, const double* dt, double* tau, double* theta_hat_next);
 
 /* quasi-computed torque (2.116)-(2.119): tau = Y(q, qd, qdd_des - 2 lam dq_tilde - lam^2 q_tilde) theta_hat; theta_u -= dt Gamma_u Y_u^T (dq_tilde + lam q_tilde).
@@ -160,16 +178,17 @@ int planar2_pointmass_step_modified_slotine_li(const double* q, const double* qd
  *   q_des        double[2]: desired joint positions, rad (m)
  *   qd_des       double[2]: desired joint velocities, rad/s (m/s)
  *   qdd_des      double[2]: desired joint accelerations, rad/s^2 (m/s^2)
- *   lam          double[1]: scalar lambda of Lambda = lam I, K = lam H_hat (2.116), 1/s
+ *   lam          double[1]: scalar lambda of Lambda = lam I, K = lam H_hat (2.116), 1/s [checked: every entry > 0]
  *   theta_hat    double[38]: current estimate, thesis layout (2.97), SI units
  *   Gamma_u      double[100] (10 x 10): adaptation gain (symmetric, positive semidefinite) in the coordinates theta_u of the spec's unknown entries (2.40): Gamma_u = P_u Gamma P_u^T for theta_hat = offset + P p_hat; a zero row keeps that entry fixed
  *   theta_u_min  double[10]: lower bounds of the updated theta_u (-inf: none)
  *   theta_u_max  double[10]: upper bounds of the updated theta_u (+inf: none)
- *   dt           double[1]: sample time, s (the update is one explicit Euler step)
+ *   dt           double[1]: sample time, s (the update is one explicit Euler step) [checked: every entry > 0]
  * Outputs:
  *   tau          double[2]: joint torque to apply over the next sample, N m (N)
  *   theta_hat_next double[38]: estimate for the next sample: theta_u entries advanced, clipped to the bounds; the other entries copied
- * Returns 0. */
+ * Returns 0; or k > 0 when input k (1-based, in the order above) breaks the rule its doc ends
+ * with ([checked: ...]), and then nothing is written. */
 int planar2_pointmass_step_quasi_computed_torque(const double* q, const double* qd, const double* q_des, const double* qd_des, const double* qdd_des, const double* lam, const double* theta_hat, const double* Gamma_u, const double* theta_u_min, const double* theta_u_max, const double* dt, double* tau, double* theta_hat_next);
 
 /* adaptive impedance control, Algorithm 3.2 (3.29)-(3.36), regressor='slotine_li': tau = Y_sl(q, qd, qd_r, qdd_r) theta_hat - J^T K_d s + J^T F_hat, qd_r = J^-1 xd_r, qdd_r = J^-1 (xdd_r - Jdot qd_r); theta_u -= dt Gamma_u Y_sl,u^T J^-1 s (3.33).
@@ -189,13 +208,13 @@ int planar2_pointmass_step_quasi_computed_torque(const double* q, const double* 
  *   K_imp        double[4] (2 x 2): target stiffness K of (3.3), N/m (N m/rad)
  *   Phi_t        double[16] (4 x 4): TIRT transition over one sample: the [z; zd] block of expm(A dt), A = [[0, I, 0], [-M^-1 K, -M^-1 B, -M^-1], [0, 0, 0]] on [z; zd; F_hat] (regdyn: TIRT(imp, dt).Phi)
  *   Gam_t        double[8] (4 x 2): TIRT input over one sample, F_hat held: the [z; zd] x F block of the same expm (regdyn: TIRT(imp, dt).Gam)
- *   Psi_s        double[4] (2 x 2): error filter Psi_s (3.30), positive definite, 1/s
- *   K_d          double[4] (2 x 2): task-space damping K_d (3.32), positive definite, N s/m (N m s/rad)
+ *   Psi_s        double[4] (2 x 2): error filter Psi_s (3.30), 1/s [checked: symmetric positive definite]
+ *   K_d          double[4] (2 x 2): task-space damping K_d (3.32), N s/m (N m s/rad) [checked: symmetric positive definite]
  *   theta_hat    double[38]: current estimate, thesis layout (2.97), SI units
  *   Gamma_u      double[100] (10 x 10): adaptation gain (symmetric, positive semidefinite) in the coordinates theta_u of the spec's unknown entries (2.40): Gamma_u = P_u Gamma P_u^T for theta_hat = offset + P p_hat; a zero row keeps that entry fixed
  *   theta_u_min  double[10]: lower bounds of the updated theta_u (-inf: none)
  *   theta_u_max  double[10]: upper bounds of the updated theta_u (+inf: none)
- *   dt           double[1]: sample time, s (the update is one explicit Euler step)
+ *   dt           double[1]: sample time, s (the update is one explicit Euler step) [checked: every entry > 0]
  * Outputs:
  *   tau          double[2]: joint torque to apply over the next sample, N m (N)
  *   theta_hat_next double[38]: estimate for the next sample: theta_u entries advanced, clipped to the bounds; the other entries copied
@@ -206,7 +225,8 @@ int planar2_pointmass_step_quasi_computed_torque(const double* q, const double* 
  *   s            double[2]: s = ed + Psi_s e (3.30), m/s (rad/s)
  *   z_t_next     double[4]: TIRT state of the next sample, Phi_t z_t + Gam_t F_hat (F_hat held over the sample)
  *   cond         double[1]: Frobenius condition number |J| |J^-1| of the task Jacobian (singular: not finite or huge; the caller refuses the sample, as regdyn's TaskSpace.inverse does)
- * Returns 0. */
+ * Returns 0; or k > 0 when input k (1-based, in the order above) breaks the rule its doc ends
+ * with ([checked: ...]), and then nothing is written. */
 int planar2_pointmass_step_algorithm32(const double* q, const double* qd, const double* x_v, const double* xd_v, const double* xdd_v, const double* z_t, const double* F_hat, const double* S_task, const double* R_ref, const double* M_inv, const double* B_imp, const double* K_imp, const double* Phi_t, const double* Gam_t, const double* Psi_s, const double* K_d, const double* theta_hat, const double* Gamma_u, const double* theta_u_min, const double* theta_u_max, const double* dt, double* tau, double* theta_hat_next, double* x, double* x_t, double* e, double* ed, double* s, double* z_t_next, double* cond);
 
 /* adaptive impedance control, Algorithm 3.2 (3.29)-(3.36), regressor='modified' (the printed (3.36)): tau = Y(q, qd, J^-1 (xdd_r - Jdot qd)) theta_hat - J^T K_d s + J^T F_hat; theta_u -= dt Gamma_u Y_u^T J^-1 s (3.33).
@@ -226,13 +246,13 @@ int planar2_pointmass_step_algorithm32(const double* q, const double* qd, const 
  *   K_imp        double[4] (2 x 2): target stiffness K of (3.3), N/m (N m/rad)
  *   Phi_t        double[16] (4 x 4): TIRT transition over one sample: the [z; zd] block of expm(A dt), A = [[0, I, 0], [-M^-1 K, -M^-1 B, -M^-1], [0, 0, 0]] on [z; zd; F_hat] (regdyn: TIRT(imp, dt).Phi)
  *   Gam_t        double[8] (4 x 2): TIRT input over one sample, F_hat held: the [z; zd] x F block of the same expm (regdyn: TIRT(imp, dt).Gam)
- *   Psi_s        double[4] (2 x 2): error filter Psi_s (3.30), positive definite, 1/s
- *   K_d          double[4] (2 x 2): task-space damping K_d (3.32), positive definite, N s/m (N m s/rad)
+ *   Psi_s        double[4] (2 x 2): error filter Psi_s (3.30), 1/s [checked: symmetric positive definite]
+ *   K_d          double[4] (2 x 2): task-space damping K_d (3.32), N s/m (N m s/rad) [checked: symmetric positive definite]
  *   theta_hat    double[38]: current estimate, thesis layout (2.97), SI units
  *   Gamma_u      double[100] (10 x 10): adaptation gain (symmetric, positive semidefinite) in the coordinates theta_u of the spec's unknown entries (2.40): Gamma_u = P_u Gamma P_u^T for theta_hat = offset + P p_hat; a zero row keeps that entry fixed
  *   theta_u_min  double[10]: lower bounds of the updated theta_u (-inf: none)
  *   theta_u_max  double[10]: upper bounds of the updated theta_u (+inf: none)
- *   dt           double[1]: sample time, s (the update is one explicit Euler step)
+ *   dt           double[1]: sample time, s (the update is one explicit Euler step) [checked: every entry > 0]
  * Outputs:
  *   tau          double[2]: joint torque to apply over the next sample, N m (N)
  *   theta_hat_next double[38]: estimate for the next sample: theta_u entries advanced, clipped to the bounds; the other entries copied
@@ -243,7 +263,8 @@ int planar2_pointmass_step_algorithm32(const double* q, const double* qd, const 
  *   s            double[2]: s = ed + Psi_s e (3.30), m/s (rad/s)
  *   z_t_next     double[4]: TIRT state of the next sample, Phi_t z_t + Gam_t F_hat (F_hat held over the sample)
  *   cond         double[1]: Frobenius condition number |J| |J^-1| of the task Jacobian (singular: not finite or huge; the caller refuses the sample, as regdyn's TaskSpace.inverse does)
- * Returns 0. */
+ * Returns 0; or k > 0 when input k (1-based, in the order above) breaks the rule its doc ends
+ * with ([checked: ...]), and then nothing is written. */
 int planar2_pointmass_step_algorithm32_modified(const double* q, const double* qd, const double* x_v, const double* xd_v, const double* xdd_v, const double* z_t, const double* F_hat, const double* S_task, const double* R_ref, const double* M_inv, const double* B_imp, const double* K_imp, const double* Phi_t, const double* Gam_t, const double* Psi_s, const double* K_d, const double* theta_hat, const double* Gamma_u, const double* theta_u_min, const double* theta_u_max, const double* dt, double* tau, double* theta_hat_next, double* x, double* x_t, double* e, double* ed, double* s, double* z_t_next, double* cond);
 
 /* Hogan's impedance control, form='regressor' (3.6) with the corrected (3.7): tau = Y(q, qd, J^-1 (xdd* - Jdot qd)) theta + J^T F_hat, xdd* = xdd_v + M^-1 (K (x_v - x) + B (xd_v - xd) - F_hat).
@@ -270,7 +291,8 @@ int planar2_pointmass_step_algorithm32_modified(const double* q, const double* q
  *   x_t          double[2]: TIRT sample x_t = x_v + z (3.8) on the task rows, m (rad)
  *   z_t_next     double[4]: TIRT state of the next sample, Phi_t z_t + Gam_t F_hat (F_hat held over the sample)
  *   cond         double[1]: Frobenius condition number |J| |J^-1| of the task Jacobian (singular: not finite or huge; the caller refuses the sample, as regdyn's TaskSpace.inverse does)
- * Returns 0. */
+ * Returns 0; or k > 0 when input k (1-based, in the order above) breaks the rule its doc ends
+ * with ([checked: ...]), and then nothing is written. */
 int planar2_pointmass_step_impedance(const double* q, const double* qd, const double* x_v, const double* xd_v, const double* xdd_v, const double* z_t, const double* F_hat, const double* S_task, const double* R_ref, const double* M_inv, const double* B_imp, const double* K_imp, const double* Phi_t, const double* Gam_t, const double* theta, double* tau, double* x, double* x_t, double* z_t_next, double* cond);
 
 /* Hogan's impedance control, form='mobility' (3.5): tau = J^T {W^-1 [M^-1 (K (x_v - x) + B (xd_v - xd)) + xdd_v + J H^-1 (C qd + g + f) - Jdot qd] + (I - W^-1 M^-1) F_hat}, W = J H^-1 J^T.
@@ -297,7 +319,8 @@ int planar2_pointmass_step_impedance(const double* q, const double* qd, const do
  *   x_t          double[2]: TIRT sample x_t = x_v + z (3.8) on the task rows, m (rad)
  *   z_t_next     double[4]: TIRT state of the next sample, Phi_t z_t + Gam_t F_hat (F_hat held over the sample)
  *   cond         double[1]: Frobenius condition number |J| |J^-1| of the task Jacobian (singular: not finite or huge; the caller refuses the sample, as regdyn's TaskSpace.inverse does)
- * Returns 0. */
+ * Returns 0; or k > 0 when input k (1-based, in the order above) breaks the rule its doc ends
+ * with ([checked: ...]), and then nothing is written. */
 int planar2_pointmass_step_impedance_mobility(const double* q, const double* qd, const double* x_v, const double* xd_v, const double* xdd_v, const double* z_t, const double* F_hat, const double* S_task, const double* R_ref, const double* M_inv, const double* B_imp, const double* K_imp, const double* Phi_t, const double* Gam_t, const double* theta, double* tau, double* x, double* x_t, double* z_t_next, double* cond);
 
 /* adaptive impedance control, Algorithm 3.1 (3.9)-(3.26): tau = Y(q, qd, qdd*) theta_hat + J^T F_hat - (gamma / 2) H_hat J^-1 e*, e* = ed + Psi_c e; theta_u -= dt Gamma_u Y_u(q, qd, qdd)^T H_hat^-1 J^T e* (3.19).
@@ -326,7 +349,7 @@ int planar2_pointmass_step_impedance_mobility(const double* q, const double* qd,
  *   Gamma_u      double[100] (10 x 10): adaptation gain (symmetric, positive semidefinite) in the coordinates theta_u of the spec's unknown entries (2.40): Gamma_u = P_u Gamma P_u^T for theta_hat = offset + P p_hat; a zero row keeps that entry fixed
  *   theta_u_min  double[10]: lower bounds of the updated theta_u (-inf: none)
  *   theta_u_max  double[10]: upper bounds of the updated theta_u (+inf: none)
- *   dt           double[1]: sample time, s (the update is one explicit Euler step)
+ *   dt           double[1]: sample time, s (the update is one explicit Euler step) [checked: every entry > 0]
  * Outputs:
  *   tau          double[2]: joint torque to apply over the next sample, N m (N)
  *   theta_hat_next double[38]: estimate for the next sample: theta_u entries advanced, clipped to the bounds; the other entries copied
@@ -337,7 +360,8 @@ int planar2_pointmass_step_impedance_mobility(const double* q, const double* qd,
  *   gamma        double[1]: gain gamma of F_c (3.22), from (3.25); 0 when delta = 0 or e* = 0
  *   z_t_next     double[4]: TIRT state of the next sample, Phi_t z_t + Gam_t F_hat (F_hat held over the sample)
  *   cond         double[1]: Frobenius condition number |J| |J^-1| of the task Jacobian (singular: not finite or huge; the caller refuses the sample, as regdyn's TaskSpace.inverse does)
- * Returns 0. */
+ * Returns 0; or k > 0 when input k (1-based, in the order above) breaks the rule its doc ends
+ * with ([checked: ...]), and then nothing is written. */
 int planar2_pointmass_step_algorithm31(const double* q, const double* qd, const double* qdd, const double* x_v, const double* xd_v, const double* xdd_v, const double* z_t, const double* F_hat, const double* S_task, const double* R_ref, const double* M_inv, const double* B_imp, const double* K_imp, const double* Phi_t, const double* Gam_t, const double* psi_c, const double* Q_spr, const double* delta, const double* margin, const double* theta_hat, const double* Gamma_u, const double* theta_u_min, const double* theta_u_max, const double* dt, double* tau, double* theta_hat_next, double* x, double* x_t, double* e, double* ed, double* gamma, double* z_t_next, double* cond);
 
 /* Algorithm 3.1 with Remark 2: as algorithm31, with H_x_hat^-1 of the update (3.19) at the fixed parameters theta_fixed.
@@ -367,7 +391,7 @@ int planar2_pointmass_step_algorithm31(const double* q, const double* qd, const 
  *   Gamma_u      double[100] (10 x 10): adaptation gain (symmetric, positive semidefinite) in the coordinates theta_u of the spec's unknown entries (2.40): Gamma_u = P_u Gamma P_u^T for theta_hat = offset + P p_hat; a zero row keeps that entry fixed
  *   theta_u_min  double[10]: lower bounds of the updated theta_u (-inf: none)
  *   theta_u_max  double[10]: upper bounds of the updated theta_u (+inf: none)
- *   dt           double[1]: sample time, s (the update is one explicit Euler step)
+ *   dt           double[1]: sample time, s (the update is one explicit Euler step) [checked: every entry > 0]
  * Outputs:
  *   tau          double[2]: joint torque to apply over the next sample, N m (N)
  *   theta_hat_next double[38]: estimate for the next sample: theta_u entries advanced, clipped to the bounds; the other entries copied
@@ -378,7 +402,8 @@ int planar2_pointmass_step_algorithm31(const double* q, const double* qd, const 
  *   gamma        double[1]: gain gamma of F_c (3.22), from (3.25); 0 when delta = 0 or e* = 0
  *   z_t_next     double[4]: TIRT state of the next sample, Phi_t z_t + Gam_t F_hat (F_hat held over the sample)
  *   cond         double[1]: Frobenius condition number |J| |J^-1| of the task Jacobian (singular: not finite or huge; the caller refuses the sample, as regdyn's TaskSpace.inverse does)
- * Returns 0. */
+ * Returns 0; or k > 0 when input k (1-based, in the order above) breaks the rule its doc ends
+ * with ([checked: ...]), and then nothing is written. */
 int planar2_pointmass_step_algorithm31_fixed(const double* q, const double* qd, const double* qdd, const double* x_v, const double* xd_v, const double* xdd_v, const double* z_t, const double* F_hat, const double* S_task, const double* R_ref, const double* M_inv, const double* B_imp, const double* K_imp, const double* Phi_t, const double* Gam_t, const double* psi_c, const double* Q_spr, const double* delta, const double* margin, const double* theta_fixed, const double* theta_hat, const double* Gamma_u, const double* theta_u_min, const double* theta_u_max, const double* dt, double* tau, double* theta_hat_next, double* x, double* x_t, double* e, double* ed, double* gamma, double* z_t_next, double* cond);
 
 #ifdef __cplusplus

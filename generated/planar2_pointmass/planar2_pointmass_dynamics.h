@@ -133,7 +133,7 @@ int planar2_pointmass_tau_batch(long long N, const double* q, const double* qd, 
 int planar2_pointmass_tau_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* qdd, long long qdd_stride, const double* theta, long long theta_stride, double* tau_out);
 int planar2_pointmass_tau_scatter(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* qdd, long long qdd_stride, const double* theta, long long theta_stride, double* tau_out, long long out_stride, const long long* offsets);
 
-/* forward dynamics: solves H qdd = tau - C qd - g - Fv qd + Fc sign(qd).
+/* forward dynamics: solves H qdd = tau - C qd - g - (Fv qd + Fc sign(qd)).
  * Inputs: q[2], qd[2], tau[2], theta[38].
  * Output: qdd (2 x 1); rad/s^2 (m/s^2). */
 int planar2_pointmass_qdd_eval(const double* q, const double* qd, const double* tau, const double* theta, double* qdd_out);

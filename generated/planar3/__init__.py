@@ -10,6 +10,11 @@ CasADi-serialized functions are used instead, with a warning.
 
 Parameter vector `theta`: the thesis layout (2.97), 57 entries, names in
 `theta_names`; `theta` holds the spec's values, so Y(q, qd, qdd) @ theta == tau.
+
+Fused control steps (planar3_control.h; the controllers' fused=True): 12,
+algorithm31, algorithm31_fixed, algorithm32, algorithm32_modified, computed_torque,
+craig, impedance, impedance_mobility, modified_slotine_li, pd_gravity,
+quasi_computed_torque, slotine_li.
 """
 
 from pathlib import Path as _Path
@@ -33,11 +38,15 @@ def Y(q, qd, qdd):
 
     Returns:
         Y: a fresh array of shape (3, 57), or (N, 3, 57) for batched inputs (or `out`, a
-            caller's float64 array of that shape, any strides >= 0, written in place); entries
+            caller's float64 array of that shape, e.g. a np.memmap, any strides >= 0 whose
+            entries do not overlap, sharing no memory with an input, written in place); entries
             in the units that make Y theta a torque (N m / N).
 
     Raises:
-        ValueError: an input has the wrong shape or is not finite (message names it).
+        ValueError: an input has the wrong shape, is boolean or is not finite, or `out` is
+            read-only, byte-swapped or self-overlapping (the message names it).
+        TypeError: a masked array (numpy.ma; its mask would be ignored), or an `out` that is not
+            a float64 array.
 
     C: planar3_Y_eval / _batch / _strided / _scatter in planar3_dynamics.c.
     """
@@ -56,11 +65,15 @@ def Y_sl(q, qd, qd_r, qdd_r):
 
     Returns:
         Y_sl: a fresh array of shape (3, 57), or (N, 3, 57) for batched inputs (or `out`, a
-            caller's float64 array of that shape, any strides >= 0, written in place); entries
+            caller's float64 array of that shape, e.g. a np.memmap, any strides >= 0 whose
+            entries do not overlap, sharing no memory with an input, written in place); entries
             in the units that make Y theta a torque (N m / N).
 
     Raises:
-        ValueError: an input has the wrong shape or is not finite (message names it).
+        ValueError: an input has the wrong shape, is boolean or is not finite, or `out` is
+            read-only, byte-swapped or self-overlapping (the message names it).
+        TypeError: a masked array (numpy.ma; its mask would be ignored), or an `out` that is not
+            a float64 array.
 
     C: planar3_Y_sl_eval / _batch / _strided / _scatter in planar3_dynamics.c.
     """
@@ -76,11 +89,15 @@ def W(q, qd):
 
     Returns:
         W: a fresh array of shape (3, 57), or (N, 3, 57) for batched inputs (or `out`, a
-            caller's float64 array of that shape, any strides >= 0, written in place); entries
+            caller's float64 array of that shape, e.g. a np.memmap, any strides >= 0 whose
+            entries do not overlap, sharing no memory with an input, written in place); entries
             that make W theta a momentum (kg m^2/s).
 
     Raises:
-        ValueError: an input has the wrong shape or is not finite (message names it).
+        ValueError: an input has the wrong shape, is boolean or is not finite, or `out` is
+            read-only, byte-swapped or self-overlapping (the message names it).
+        TypeError: a masked array (numpy.ma; its mask would be ignored), or an `out` that is not
+            a float64 array.
 
     C: planar3_W_eval / _batch / _strided / _scatter in planar3_dynamics.c.
     """
@@ -97,11 +114,15 @@ def Y_base(q, qd, qdd):
 
     Returns:
         Y_base: a fresh array of shape (3, 17), or (N, 3, 17) for batched inputs (or `out`, a
-            caller's float64 array of that shape, any strides >= 0, written in place); entries
+            caller's float64 array of that shape, e.g. a np.memmap, any strides >= 0 whose
+            entries do not overlap, sharing no memory with an input, written in place); entries
             in the units that make Y theta a torque (N m / N).
 
     Raises:
-        ValueError: an input has the wrong shape or is not finite (message names it).
+        ValueError: an input has the wrong shape, is boolean or is not finite, or `out` is
+            read-only, byte-swapped or self-overlapping (the message names it).
+        TypeError: a masked array (numpy.ma; its mask would be ignored), or an `out` that is not
+            a float64 array.
 
     C: planar3_Y_base_eval / _batch / _strided / _scatter in planar3_dynamics.c.
     """
@@ -118,11 +139,15 @@ def Y_k(q, qd, qdd):
 
     Returns:
         Y_k: a fresh array of shape (3, 47), or (N, 3, 47) for batched inputs (or `out`, a
-            caller's float64 array of that shape, any strides >= 0, written in place); entries
+            caller's float64 array of that shape, e.g. a np.memmap, any strides >= 0 whose
+            entries do not overlap, sharing no memory with an input, written in place); entries
             in the units that make Y theta a torque (N m / N).
 
     Raises:
-        ValueError: an input has the wrong shape or is not finite (message names it).
+        ValueError: an input has the wrong shape, is boolean or is not finite, or `out` is
+            read-only, byte-swapped or self-overlapping (the message names it).
+        TypeError: a masked array (numpy.ma; its mask would be ignored), or an `out` that is not
+            a float64 array.
 
     C: planar3_Y_k_eval / _batch / _strided / _scatter in planar3_dynamics.c.
     """
@@ -139,11 +164,15 @@ def Y_u(q, qd, qdd):
 
     Returns:
         Y_u: a fresh array of shape (3, 10), or (N, 3, 10) for batched inputs (or `out`, a
-            caller's float64 array of that shape, any strides >= 0, written in place); entries
+            caller's float64 array of that shape, e.g. a np.memmap, any strides >= 0 whose
+            entries do not overlap, sharing no memory with an input, written in place); entries
             in the units that make Y theta a torque (N m / N).
 
     Raises:
-        ValueError: an input has the wrong shape or is not finite (message names it).
+        ValueError: an input has the wrong shape, is boolean or is not finite, or `out` is
+            read-only, byte-swapped or self-overlapping (the message names it).
+        TypeError: a masked array (numpy.ma; its mask would be ignored), or an `out` that is not
+            a float64 array.
 
     C: planar3_Y_u_eval / _batch / _strided / _scatter in planar3_dynamics.c.
     """
@@ -160,11 +189,15 @@ def H(q, theta=None):
 
     Returns:
         H: a fresh array of shape (3, 3), or (N, 3, 3) for batched inputs (or `out`, a caller's
-            float64 array of that shape, any strides >= 0, written in place); kg m^2 (kg for
+            float64 array of that shape, e.g. a np.memmap, any strides >= 0 whose entries do not
+            overlap, sharing no memory with an input, written in place); kg m^2 (kg for
             prismatic joints).
 
     Raises:
-        ValueError: an input has the wrong shape or is not finite (message names it).
+        ValueError: an input has the wrong shape, is boolean or is not finite, or `out` is
+            read-only, byte-swapped or self-overlapping (the message names it).
+        TypeError: a masked array (numpy.ma; its mask would be ignored), or an `out` that is not
+            a float64 array.
 
     C: planar3_H_eval / _batch / _strided / _scatter in planar3_dynamics.c.
     """
@@ -182,11 +215,15 @@ def C(q, qd, theta=None):
 
     Returns:
         C: a fresh array of shape (3, 3), or (N, 3, 3) for batched inputs (or `out`, a caller's
-            float64 array of that shape, any strides >= 0, written in place); N m s (N s for
+            float64 array of that shape, e.g. a np.memmap, any strides >= 0 whose entries do not
+            overlap, sharing no memory with an input, written in place); N m s (N s for
             prismatic joints).
 
     Raises:
-        ValueError: an input has the wrong shape or is not finite (message names it).
+        ValueError: an input has the wrong shape, is boolean or is not finite, or `out` is
+            read-only, byte-swapped or self-overlapping (the message names it).
+        TypeError: a masked array (numpy.ma; its mask would be ignored), or an `out` that is not
+            a float64 array.
 
     C: planar3_C_eval / _batch / _strided / _scatter in planar3_dynamics.c.
     """
@@ -203,10 +240,14 @@ def g(q, theta=None):
 
     Returns:
         g: a fresh array of shape (3,), or (N, 3) for batched inputs (or `out`, a caller's
-            float64 array of that shape, any strides >= 0, written in place); N m (N).
+            float64 array of that shape, e.g. a np.memmap, any strides >= 0 whose entries do not
+            overlap, sharing no memory with an input, written in place); N m (N).
 
     Raises:
-        ValueError: an input has the wrong shape or is not finite (message names it).
+        ValueError: an input has the wrong shape, is boolean or is not finite, or `out` is
+            read-only, byte-swapped or self-overlapping (the message names it).
+        TypeError: a masked array (numpy.ma; its mask would be ignored), or an `out` that is not
+            a float64 array.
 
     C: planar3_g_eval / _batch / _strided / _scatter in planar3_dynamics.c.
     """
@@ -225,10 +266,14 @@ def tau(q, qd, qdd, theta=None):
 
     Returns:
         tau: a fresh array of shape (3,), or (N, 3) for batched inputs (or `out`, a caller's
-            float64 array of that shape, any strides >= 0, written in place); N m (N).
+            float64 array of that shape, e.g. a np.memmap, any strides >= 0 whose entries do not
+            overlap, sharing no memory with an input, written in place); N m (N).
 
     Raises:
-        ValueError: an input has the wrong shape or is not finite (message names it).
+        ValueError: an input has the wrong shape, is boolean or is not finite, or `out` is
+            read-only, byte-swapped or self-overlapping (the message names it).
+        TypeError: a masked array (numpy.ma; its mask would be ignored), or an `out` that is not
+            a float64 array.
 
     C: planar3_tau_eval / _batch / _strided / _scatter in planar3_dynamics.c.
     """
@@ -236,7 +281,7 @@ def tau(q, qd, qdd, theta=None):
 
 
 def qdd(q, qd, tau, theta=None):
-    """Forward dynamics: solves H qdd = tau - C qd - g - Fv qd + Fc sign(qd) (planar3).
+    """Forward dynamics: solves H qdd = tau - C qd - g - (Fv qd + Fc sign(qd)) (planar3).
 
     Args:
         q: joint positions, rad (m for prismatic joints), shape (3,) or (N, 3) [n = 3].
@@ -247,10 +292,14 @@ def qdd(q, qd, tau, theta=None):
 
     Returns:
         qdd: a fresh array of shape (3,), or (N, 3) for batched inputs (or `out`, a caller's
-            float64 array of that shape, any strides >= 0, written in place); rad/s^2 (m/s^2).
+            float64 array of that shape, e.g. a np.memmap, any strides >= 0 whose entries do not
+            overlap, sharing no memory with an input, written in place); rad/s^2 (m/s^2).
 
     Raises:
-        ValueError: an input has the wrong shape or is not finite (message names it).
+        ValueError: an input has the wrong shape, is boolean or is not finite, or `out` is
+            read-only, byte-swapped or self-overlapping (the message names it).
+        TypeError: a masked array (numpy.ma; its mask would be ignored), or an `out` that is not
+            a float64 array.
 
     C: planar3_qdd_eval / _batch / _strided / _scatter in planar3_dynamics.c.
     """
@@ -265,11 +314,15 @@ def fk(q):
 
     Returns:
         T: a fresh array of shape (4, 4), or (N, 4, 4) for batched inputs (or `out`, a caller's
-            float64 array of that shape, any strides >= 0, written in place); rotation and
-            position (m) of the tool frame, base frame.
+            float64 array of that shape, e.g. a np.memmap, any strides >= 0 whose entries do not
+            overlap, sharing no memory with an input, written in place); rotation and position
+            (m) of the tool frame, base frame.
 
     Raises:
-        ValueError: an input has the wrong shape or is not finite (message names it).
+        ValueError: an input has the wrong shape, is boolean or is not finite, or `out` is
+            read-only, byte-swapped or self-overlapping (the message names it).
+        TypeError: a masked array (numpy.ma; its mask would be ignored), or an `out` that is not
+            a float64 array.
 
     C: planar3_fk_eval / _batch / _strided / _scatter in planar3_dynamics.c.
     """
@@ -284,11 +337,15 @@ def J(q):
 
     Returns:
         J: a fresh array of shape (6, 3), or (N, 6, 3) for batched inputs (or `out`, a caller's
-            float64 array of that shape, any strides >= 0, written in place); rows [v (m/s); w
+            float64 array of that shape, e.g. a np.memmap, any strides >= 0 whose entries do not
+            overlap, sharing no memory with an input, written in place); rows [v (m/s); w
             (rad/s)] per unit joint velocity.
 
     Raises:
-        ValueError: an input has the wrong shape or is not finite (message names it).
+        ValueError: an input has the wrong shape, is boolean or is not finite, or `out` is
+            read-only, byte-swapped or self-overlapping (the message names it).
+        TypeError: a masked array (numpy.ma; its mask would be ignored), or an `out` that is not
+            a float64 array.
 
     C: planar3_J_eval / _batch / _strided / _scatter in planar3_dynamics.c.
     """
@@ -304,11 +361,15 @@ def Jdot(q, qd):
 
     Returns:
         Jdot: a fresh array of shape (6, 3), or (N, 6, 3) for batched inputs (or `out`, a
-            caller's float64 array of that shape, any strides >= 0, written in place); rows
+            caller's float64 array of that shape, e.g. a np.memmap, any strides >= 0 whose
+            entries do not overlap, sharing no memory with an input, written in place); rows
             [m/s^2; rad/s^2] per unit joint velocity.
 
     Raises:
-        ValueError: an input has the wrong shape or is not finite (message names it).
+        ValueError: an input has the wrong shape, is boolean or is not finite, or `out` is
+            read-only, byte-swapped or self-overlapping (the message names it).
+        TypeError: a masked array (numpy.ma; its mask would be ignored), or an `out` that is not
+            a float64 array.
 
     C: planar3_Jdot_eval / _batch / _strided / _scatter in planar3_dynamics.c.
     """
@@ -324,11 +385,15 @@ def Jdot_qd(q, qd):
 
     Returns:
         Jdot_qd: a fresh array of shape (6,), or (N, 6) for batched inputs (or `out`, a caller's
-            float64 array of that shape, any strides >= 0, written in place); [linear (m/s^2);
+            float64 array of that shape, e.g. a np.memmap, any strides >= 0 whose entries do not
+            overlap, sharing no memory with an input, written in place); [linear (m/s^2);
             angular (rad/s^2)].
 
     Raises:
-        ValueError: an input has the wrong shape or is not finite (message names it).
+        ValueError: an input has the wrong shape, is boolean or is not finite, or `out` is
+            read-only, byte-swapped or self-overlapping (the message names it).
+        TypeError: a masked array (numpy.ma; its mask would be ignored), or an `out` that is not
+            a float64 array.
 
     C: planar3_Jdot_qd_eval / _batch / _strided / _scatter in planar3_dynamics.c.
     """

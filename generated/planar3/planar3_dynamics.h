@@ -133,7 +133,7 @@ int planar3_tau_batch(long long N, const double* q, const double* qd, const doub
 int planar3_tau_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* qdd, long long qdd_stride, const double* theta, long long theta_stride, double* tau_out);
 int planar3_tau_scatter(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* qdd, long long qdd_stride, const double* theta, long long theta_stride, double* tau_out, long long out_stride, const long long* offsets);
 
-/* forward dynamics: solves H qdd = tau - C qd - g - Fv qd + Fc sign(qd).
+/* forward dynamics: solves H qdd = tau - C qd - g - (Fv qd + Fc sign(qd)).
  * Inputs: q[3], qd[3], tau[3], theta[57].
  * Output: qdd (3 x 1); rad/s^2 (m/s^2). */
 int planar3_qdd_eval(const double* q, const double* qd, const double* tau, const double* theta, double* qdd_out);

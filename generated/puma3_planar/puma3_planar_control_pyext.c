@@ -6,7 +6,9 @@
 /* CPython extension of the fused control steps of robot puma3_planar: one METH_FASTCALL function
  * step_<law> per step of puma3_planar_control.h. A call returns None when an argument is not a
  * ready float64 vector of its size (finite; the bounds may be +-inf) or when an output is not
- * finite; the Python side (regdyn.runtime.control.fused) then names the argument or the cause. */
+ * finite; the Python side (regdyn.runtime.control.fused) then names the argument or the cause.
+ * A gain that breaks the rule the C step checks (symmetric positive definite, or positive)
+ * raises ValueError naming it. */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 #define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION
@@ -66,8 +68,19 @@ static int rd_get_bound(PyObject* o, npy_intp size, const double** p) {
 
 /* puma3_planar_step_pd_gravity: arguments as in puma3_planar_control.h, each a 1-D float64 array (matrices
  * flattened column-major); returns tau, or None (the Python side explains). */
+static const char* const rd_rule_pd_gravity[7] = {
+  "puma3_planar_step_pd_gravity: q: refused",
+  "puma3_planar_step_pd_gravity: qd: refused",
+  "puma3_planar_step_pd_gravity: q_des: refused",
+  "puma3_planar_step_pd_gravity: qd_des: refused",
+  "puma3_planar_step_pd_gravity: Kp: must be symmetric positive definite (symmetric to 1e-12 max(1, max |Kp|), positive Cholesky pivots)",
+  "puma3_planar_step_pd_gravity: Kv: must be symmetric positive definite (symmetric to 1e-12 max(1, max |Kv|), positive Cholesky pivots)",
+  "puma3_planar_step_pd_gravity: theta: refused"
+};
+
 static PyObject* rd_step_pd_gravity(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
   const double* p[7];
+  int rc;
   npy_intp dims0[1] = { 3 };
   PyObject* out0;
   (void)self;
@@ -76,7 +89,12 @@ static PyObject* rd_step_pd_gravity(PyObject* self, PyObject* const* args, Py_ss
   if (out0 == NULL) {
     return NULL;
   }
-  puma3_planar_step_pd_gravity(p[0], p[1], p[2], p[3], p[4], p[5], p[6], (double*)PyArray_DATA((PyArrayObject*)out0));
+  rc = puma3_planar_step_pd_gravity(p[0], p[1], p[2], p[3], p[4], p[5], p[6], (double*)PyArray_DATA((PyArrayObject*)out0));
+  if (rc != 0) {
+    Py_DECREF(out0);
+    PyErr_SetString(PyExc_ValueError, rc > 0 && rc <= 7 ? rd_rule_pd_gravity[rc - 1] : "puma3_planar_step_pd_gravity: failed");
+    return NULL;
+  }
   if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)out0), 3)) {
     Py_DECREF(out0);
     Py_RETURN_NONE;
@@ -86,8 +104,20 @@ static PyObject* rd_step_pd_gravity(PyObject* self, PyObject* const* args, Py_ss
 
 /* puma3_planar_step_computed_torque: arguments as in puma3_planar_control.h, each a 1-D float64 array (matrices
  * flattened column-major); returns tau, or None (the Python side explains). */
+static const char* const rd_rule_computed_torque[8] = {
+  "puma3_planar_step_computed_torque: q: refused",
+  "puma3_planar_step_computed_torque: qd: refused",
+  "puma3_planar_step_computed_torque: q_des: refused",
+  "puma3_planar_step_computed_torque: qd_des: refused",
+  "puma3_planar_step_computed_torque: qdd_des: refused",
+  "puma3_planar_step_computed_torque: Kp: must be symmetric positive definite (symmetric to 1e-12 max(1, max |Kp|), positive Cholesky pivots)",
+  "puma3_planar_step_computed_torque: Kv: must be symmetric positive definite (symmetric to 1e-12 max(1, max |Kv|), positive Cholesky pivots)",
+  "puma3_planar_step_computed_torque: theta: refused"
+};
+
 static PyObject* rd_step_computed_torque(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
   const double* p[8];
+  int rc;
   npy_intp dims0[1] = { 3 };
   PyObject* out0;
   (void)self;
@@ -96,7 +126,12 @@ static PyObject* rd_step_computed_torque(PyObject* self, PyObject* const* args, 
   if (out0 == NULL) {
     return NULL;
   }
-  puma3_planar_step_computed_torque(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], (double*)PyArray_DATA((PyArrayObject*)out0));
+  rc = puma3_planar_step_computed_torque(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], (double*)PyArray_DATA((PyArrayObject*)out0));
+  if (rc != 0) {
+    Py_DECREF(out0);
+    PyErr_SetString(PyExc_ValueError, rc > 0 && rc <= 8 ? rd_rule_computed_torque[rc - 1] : "puma3_planar_step_computed_torque: failed");
+    return NULL;
+  }
   if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)out0), 3)) {
     Py_DECREF(out0);
     Py_RETURN_NONE;
@@ -106,8 +141,26 @@ static PyObject* rd_step_computed_torque(PyObject* self, PyObject* const* args, 
 
 /* puma3_planar_step_craig: arguments as in puma3_planar_control.h, each a 1-D float64 array (matrices
  * flattened column-major); returns (tau, theta_hat_next), or None (the Python side explains). */
+static const char* const rd_rule_craig[14] = {
+  "puma3_planar_step_craig: q: refused",
+  "puma3_planar_step_craig: qd: refused",
+  "puma3_planar_step_craig: qdd: refused",
+  "puma3_planar_step_craig: q_des: refused",
+  "puma3_planar_step_craig: qd_des: refused",
+  "puma3_planar_step_craig: qdd_des: refused",
+  "puma3_planar_step_craig: kp: every entry must be > 0",
+  "puma3_planar_step_craig: kv: every entry must be > 0",
+  "puma3_planar_step_craig: psi: every entry must be > 0",
+  "puma3_planar_step_craig: theta_hat: refused",
+  "puma3_planar_step_craig: Gamma_u: refused",
+  "puma3_planar_step_craig: theta_u_min: refused",
+  "puma3_planar_step_craig: theta_u_max: refused",
+  "puma3_planar_step_craig: dt: every entry must be > 0"
+};
+
 static PyObject* rd_step_craig(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
   const double* p[14];
+  int rc;
   npy_intp dims0[1] = { 3 };
   PyObject* out0;
   npy_intp dims1[1] = { 57 };
@@ -123,7 +176,13 @@ static PyObject* rd_step_craig(PyObject* self, PyObject* const* args, Py_ssize_t
     Py_DECREF(out0);
     return NULL;
   }
-  puma3_planar_step_craig(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], p[12], p[13], (double*)PyArray_DATA((PyArrayObject*)out0), (double*)PyArray_DATA((PyArrayObject*)out1));
+  rc = puma3_planar_step_craig(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], p[12], p[13], (double*)PyArray_DATA((PyArrayObject*)out0), (double*)PyArray_DATA((PyArrayObject*)out1));
+  if (rc != 0) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    PyErr_SetString(PyExc_ValueError, rc > 0 && rc <= 14 ? rd_rule_craig[rc - 1] : "puma3_planar_step_craig: failed");
+    return NULL;
+  }
   if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)out0), 3) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out1), 57)) {
     Py_DECREF(out0);
     Py_DECREF(out1);
@@ -139,8 +198,24 @@ static PyObject* rd_step_craig(PyObject* self, PyObject* const* args, Py_ssize_t
 
 /* puma3_planar_step_slotine_li: arguments as in puma3_planar_control.h, each a 1-D float64 array (matrices
  * flattened column-major); returns (tau, theta_hat_next), or None (the Python side explains). */
+static const char* const rd_rule_slotine_li[12] = {
+  "puma3_planar_step_slotine_li: q: refused",
+  "puma3_planar_step_slotine_li: qd: refused",
+  "puma3_planar_step_slotine_li: q_des: refused",
+  "puma3_planar_step_slotine_li: qd_des: refused",
+  "puma3_planar_step_slotine_li: qdd_des: refused",
+  "puma3_planar_step_slotine_li: Lambda: must be symmetric positive definite (symmetric to 1e-12 max(1, max |Lambda|), positive Cholesky pivots)",
+  "puma3_planar_step_slotine_li: K: must be symmetric positive definite (symmetric to 1e-12 max(1, max |K|), positive Cholesky pivots)",
+  "puma3_planar_step_slotine_li: theta_hat: refused",
+  "puma3_planar_step_slotine_li: Gamma_u: refused",
+  "puma3_planar_step_slotine_li: theta_u_min: refused",
+  "puma3_planar_step_slotine_li: theta_u_max: refused",
+  "puma3_planar_step_slotine_li: dt: every entry must be > 0"
+};
+
 static PyObject* rd_step_slotine_li(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
   const double* p[12];
+  int rc;
   npy_intp dims0[1] = { 3 };
   PyObject* out0;
   npy_intp dims1[1] = { 57 };
@@ -156,7 +231,13 @@ static PyObject* rd_step_slotine_li(PyObject* self, PyObject* const* args, Py_ss
     Py_DECREF(out0);
     return NULL;
   }
-  puma3_planar_step_slotine_li(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], (double*)PyArray_DATA((PyArrayObject*)out0), (double*)PyArray_DATA((PyArrayObject*)out1));
+  rc = puma3_planar_step_slotine_li(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], (double*)PyArray_DATA((PyArrayObject*)out0), (double*)PyArray_DATA((PyArrayObject*)out1));
+  if (rc != 0) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    PyErr_SetString(PyExc_ValueError, rc > 0 && rc <= 12 ? rd_rule_slotine_li[rc - 1] : "puma3_planar_step_slotine_li: failed");
+    return NULL;
+  }
   if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)out0), 3) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out1), 57)) {
     Py_DECREF(out0);
     Py_DECREF(out1);
@@ -172,8 +253,24 @@ static PyObject* rd_step_slotine_li(PyObject* self, PyObject* const* args, Py_ss
 
 /* puma3_planar_step_modified_slotine_li: arguments as in puma3_planar_control.h, each a 1-D float64 array (matrices
  * flattened column-major); returns (tau, theta_hat_next), or None (the Python side explains). */
+static const char* const rd_rule_modified_slotine_li[12] = {
+  "puma3_planar_step_modified_slotine_li: q: refused",
+  "puma3_planar_step_modified_slotine_li: qd: refused",
+  "puma3_planar_step_modified_slotine_li: q_des: refused",
+  "puma3_planar_step_modified_slotine_li: qd_des: refused",
+  "puma3_planar_step_modified_slotine_li: qdd_des: refused",
+  "puma3_planar_step_modified_slotine_li: Lambda: must be symmetric positive definite (symmetric to 1e-12 max(1, max |Lambda|), positive Cholesky pivots)",
+  "puma3_planar_step_modified_slotine_li: K: must be symmetric positive definite (symmetric to 1e-12 max(1, max |K|), positive Cholesky pivots)",
+  "puma3_planar_step_modified_slotine_li: theta_hat: refused",
+  "puma3_planar_step_modified_slotine_li: Gamma_u: refused",
+  "puma3_planar_step_modified_slotine_li: theta_u_min: refused",
+  "puma3_planar_step_modified_slotine_li: theta_u_max: refused",
+  "puma3_planar_step_modified_slotine_li: dt: every entry must be > 0"
+};
+
 static PyObject* rd_step_modified_slotine_li(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
   const double* p[12];
+  int rc;
   npy_intp dims0[1] = { 3 };
   PyObject* out0;
   npy_intp dims1[1] = { 57 };
@@ -189,7 +286,13 @@ static PyObject* rd_step_modified_slotine_li(PyObject* self, PyObject* const* ar
     Py_DECREF(out0);
     return NULL;
   }
-  puma3_planar_step_modified_slotine_li(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], (double*)PyArray_DATA((PyArrayObject*)out0), (double*)PyArray_DATA((PyArrayObject*)out1));
+  rc = puma3_planar_step_modified_slotine_li(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], (double*)PyArray_DATA((PyArrayObject*)out0), (double*)PyArray_DATA((PyArrayObject*)out1));
+  if (rc != 0) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    PyErr_SetString(PyExc_ValueError, rc > 0 && rc <= 12 ? rd_rule_modified_slotine_li[rc - 1] : "puma3_planar_step_modified_slotine_li: failed");
+    return NULL;
+  }
   if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)out0), 3) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out1), 57)) {
     Py_DECREF(out0);
     Py_DECREF(out1);
@@ -205,8 +308,23 @@ static PyObject* rd_step_modified_slotine_li(PyObject* self, PyObject* const* ar
 
 /* puma3_planar_step_quasi_computed_torque: arguments as in puma3_planar_control.h, each a 1-D float64 array (matrices
  * flattened column-major); returns (tau, theta_hat_next), or None (the Python side explains). */
+static const char* const rd_rule_quasi_computed_torque[11] = {
+  "puma3_planar_step_quasi_computed_torque: q: refused",
+  "puma3_planar_step_quasi_computed_torque: qd: refused",
+  "puma3_planar_step_quasi_computed_torque: q_des: refused",
+  "puma3_planar_step_quasi_computed_torque: qd_des: refused",
+  "puma3_planar_step_quasi_computed_torque: qdd_des: refused",
+  "puma3_planar_step_quasi_computed_torque: lam: every entry must be > 0",
+  "puma3_planar_step_quasi_computed_torque: theta_hat: refused",
+  "puma3_planar_step_quasi_computed_torque: Gamma_u: refused",
+  "puma3_planar_step_quasi_computed_torque: theta_u_min: refused",
+  "puma3_planar_step_quasi_computed_torque: theta_u_max: refused",
+  "puma3_planar_step_quasi_computed_torque: dt: every entry must be > 0"
+};
+
 static PyObject* rd_step_quasi_computed_torque(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
   const double* p[11];
+  int rc;
   npy_intp dims0[1] = { 3 };
   PyObject* out0;
   npy_intp dims1[1] = { 57 };
@@ -222,7 +340,13 @@ static PyObject* rd_step_quasi_computed_torque(PyObject* self, PyObject* const* 
     Py_DECREF(out0);
     return NULL;
   }
-  puma3_planar_step_quasi_computed_torque(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], (double*)PyArray_DATA((PyArrayObject*)out0), (double*)PyArray_DATA((PyArrayObject*)out1));
+  rc = puma3_planar_step_quasi_computed_torque(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], (double*)PyArray_DATA((PyArrayObject*)out0), (double*)PyArray_DATA((PyArrayObject*)out1));
+  if (rc != 0) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    PyErr_SetString(PyExc_ValueError, rc > 0 && rc <= 11 ? rd_rule_quasi_computed_torque[rc - 1] : "puma3_planar_step_quasi_computed_torque: failed");
+    return NULL;
+  }
   if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)out0), 3) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out1), 57)) {
     Py_DECREF(out0);
     Py_DECREF(out1);
@@ -238,8 +362,33 @@ static PyObject* rd_step_quasi_computed_torque(PyObject* self, PyObject* const* 
 
 /* puma3_planar_step_algorithm32: arguments as in puma3_planar_control.h, each a 1-D float64 array (matrices
  * flattened column-major); returns (tau, theta_hat_next, x, x_t, e, ed, s, z_t_next, cond), or None (the Python side explains). */
+static const char* const rd_rule_algorithm32[21] = {
+  "puma3_planar_step_algorithm32: q: refused",
+  "puma3_planar_step_algorithm32: qd: refused",
+  "puma3_planar_step_algorithm32: x_v: refused",
+  "puma3_planar_step_algorithm32: xd_v: refused",
+  "puma3_planar_step_algorithm32: xdd_v: refused",
+  "puma3_planar_step_algorithm32: z_t: refused",
+  "puma3_planar_step_algorithm32: F_hat: refused",
+  "puma3_planar_step_algorithm32: S_task: refused",
+  "puma3_planar_step_algorithm32: R_ref: refused",
+  "puma3_planar_step_algorithm32: M_inv: refused",
+  "puma3_planar_step_algorithm32: B_imp: refused",
+  "puma3_planar_step_algorithm32: K_imp: refused",
+  "puma3_planar_step_algorithm32: Phi_t: refused",
+  "puma3_planar_step_algorithm32: Gam_t: refused",
+  "puma3_planar_step_algorithm32: Psi_s: must be symmetric positive definite (symmetric to 1e-12 max(1, max |Psi_s|), positive Cholesky pivots)",
+  "puma3_planar_step_algorithm32: K_d: must be symmetric positive definite (symmetric to 1e-12 max(1, max |K_d|), positive Cholesky pivots)",
+  "puma3_planar_step_algorithm32: theta_hat: refused",
+  "puma3_planar_step_algorithm32: Gamma_u: refused",
+  "puma3_planar_step_algorithm32: theta_u_min: refused",
+  "puma3_planar_step_algorithm32: theta_u_max: refused",
+  "puma3_planar_step_algorithm32: dt: every entry must be > 0"
+};
+
 static PyObject* rd_step_algorithm32(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
   const double* p[21];
+  int rc;
   npy_intp dims0[1] = { 3 };
   PyObject* out0;
   npy_intp dims1[1] = { 57 };
@@ -332,7 +481,20 @@ static PyObject* rd_step_algorithm32(PyObject* self, PyObject* const* args, Py_s
     Py_DECREF(out7);
     return NULL;
   }
-  puma3_planar_step_algorithm32(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], p[12], p[13], p[14], p[15], p[16], p[17], p[18], p[19], p[20], (double*)PyArray_DATA((PyArrayObject*)out0), (double*)PyArray_DATA((PyArrayObject*)out1), (double*)PyArray_DATA((PyArrayObject*)out2), (double*)PyArray_DATA((PyArrayObject*)out3), (double*)PyArray_DATA((PyArrayObject*)out4), (double*)PyArray_DATA((PyArrayObject*)out5), (double*)PyArray_DATA((PyArrayObject*)out6), (double*)PyArray_DATA((PyArrayObject*)out7), (double*)PyArray_DATA((PyArrayObject*)out8));
+  rc = puma3_planar_step_algorithm32(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], p[12], p[13], p[14], p[15], p[16], p[17], p[18], p[19], p[20], (double*)PyArray_DATA((PyArrayObject*)out0), (double*)PyArray_DATA((PyArrayObject*)out1), (double*)PyArray_DATA((PyArrayObject*)out2), (double*)PyArray_DATA((PyArrayObject*)out3), (double*)PyArray_DATA((PyArrayObject*)out4), (double*)PyArray_DATA((PyArrayObject*)out5), (double*)PyArray_DATA((PyArrayObject*)out6), (double*)PyArray_DATA((PyArrayObject*)out7), (double*)PyArray_DATA((PyArrayObject*)out8));
+  if (rc != 0) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    Py_DECREF(out5);
+    Py_DECREF(out6);
+    Py_DECREF(out7);
+    Py_DECREF(out8);
+    PyErr_SetString(PyExc_ValueError, rc > 0 && rc <= 21 ? rd_rule_algorithm32[rc - 1] : "puma3_planar_step_algorithm32: failed");
+    return NULL;
+  }
   if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)out0), 3) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out1), 57) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out2), 3) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out3), 3) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out4), 3) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out5), 3) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out6), 3) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out7), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out8), 1)) {
     Py_DECREF(out0);
     Py_DECREF(out1);
@@ -362,8 +524,33 @@ static PyObject* rd_step_algorithm32(PyObject* self, PyObject* const* args, Py_s
 
 /* puma3_planar_step_algorithm32_modified: arguments as in puma3_planar_control.h, each a 1-D float64 array (matrices
  * flattened column-major); returns (tau, theta_hat_next, x, x_t, e, ed, s, z_t_next, cond), or None (the Python side explains). */
+static const char* const rd_rule_algorithm32_modified[21] = {
+  "puma3_planar_step_algorithm32_modified: q: refused",
+  "puma3_planar_step_algorithm32_modified: qd: refused",
+  "puma3_planar_step_algorithm32_modified: x_v: refused",
+  "puma3_planar_step_algorithm32_modified: xd_v: refused",
+  "puma3_planar_step_algorithm32_modified: xdd_v: refused",
+  "puma3_planar_step_algorithm32_modified: z_t: refused",
+  "puma3_planar_step_algorithm32_modified: F_hat: refused",
+  "puma3_planar_step_algorithm32_modified: S_task: refused",
+  "puma3_planar_step_algorithm32_modified: R_ref: refused",
+  "puma3_planar_step_algorithm32_modified: M_inv: refused",
+  "puma3_planar_step_algorithm32_modified: B_imp: refused",
+  "puma3_planar_step_algorithm32_modified: K_imp: refused",
+  "puma3_planar_step_algorithm32_modified: Phi_t: refused",
+  "puma3_planar_step_algorithm32_modified: Gam_t: refused",
+  "puma3_planar_step_algorithm32_modified: Psi_s: must be symmetric positive definite (symmetric to 1e-12 max(1, max |Psi_s|), positive Cholesky pivots)",
+  "puma3_planar_step_algorithm32_modified: K_d: must be symmetric positive definite (symmetric to 1e-12 max(1, max |K_d|), positive Cholesky pivots)",
+  "puma3_planar_step_algorithm32_modified: theta_hat: refused",
+  "puma3_planar_step_algorithm32_modified: Gamma_u: refused",
+  "puma3_planar_step_algorithm32_modified: theta_u_min: refused",
+  "puma3_planar_step_algorithm32_modified: theta_u_max: refused",
+  "puma3_planar_step_algorithm32_modified: dt: every entry must be > 0"
+};
+
 static PyObject* rd_step_algorithm32_modified(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
   const double* p[21];
+  int rc;
   npy_intp dims0[1] = { 3 };
   PyObject* out0;
   npy_intp dims1[1] = { 57 };
@@ -456,7 +643,20 @@ static PyObject* rd_step_algorithm32_modified(PyObject* self, PyObject* const* a
     Py_DECREF(out7);
     return NULL;
   }
-  puma3_planar_step_algorithm32_modified(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], p[12], p[13], p[14], p[15], p[16], p[17], p[18], p[19], p[20], (double*)PyArray_DATA((PyArrayObject*)out0), (double*)PyArray_DATA((PyArrayObject*)out1), (double*)PyArray_DATA((PyArrayObject*)out2), (double*)PyArray_DATA((PyArrayObject*)out3), (double*)PyArray_DATA((PyArrayObject*)out4), (double*)PyArray_DATA((PyArrayObject*)out5), (double*)PyArray_DATA((PyArrayObject*)out6), (double*)PyArray_DATA((PyArrayObject*)out7), (double*)PyArray_DATA((PyArrayObject*)out8));
+  rc = puma3_planar_step_algorithm32_modified(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], p[12], p[13], p[14], p[15], p[16], p[17], p[18], p[19], p[20], (double*)PyArray_DATA((PyArrayObject*)out0), (double*)PyArray_DATA((PyArrayObject*)out1), (double*)PyArray_DATA((PyArrayObject*)out2), (double*)PyArray_DATA((PyArrayObject*)out3), (double*)PyArray_DATA((PyArrayObject*)out4), (double*)PyArray_DATA((PyArrayObject*)out5), (double*)PyArray_DATA((PyArrayObject*)out6), (double*)PyArray_DATA((PyArrayObject*)out7), (double*)PyArray_DATA((PyArrayObject*)out8));
+  if (rc != 0) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    Py_DECREF(out5);
+    Py_DECREF(out6);
+    Py_DECREF(out7);
+    Py_DECREF(out8);
+    PyErr_SetString(PyExc_ValueError, rc > 0 && rc <= 21 ? rd_rule_algorithm32_modified[rc - 1] : "puma3_planar_step_algorithm32_modified: failed");
+    return NULL;
+  }
   if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)out0), 3) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out1), 57) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out2), 3) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out3), 3) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out4), 3) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out5), 3) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out6), 3) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out7), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out8), 1)) {
     Py_DECREF(out0);
     Py_DECREF(out1);
@@ -486,8 +686,27 @@ static PyObject* rd_step_algorithm32_modified(PyObject* self, PyObject* const* a
 
 /* puma3_planar_step_impedance: arguments as in puma3_planar_control.h, each a 1-D float64 array (matrices
  * flattened column-major); returns (tau, x, x_t, z_t_next, cond), or None (the Python side explains). */
+static const char* const rd_rule_impedance[15] = {
+  "puma3_planar_step_impedance: q: refused",
+  "puma3_planar_step_impedance: qd: refused",
+  "puma3_planar_step_impedance: x_v: refused",
+  "puma3_planar_step_impedance: xd_v: refused",
+  "puma3_planar_step_impedance: xdd_v: refused",
+  "puma3_planar_step_impedance: z_t: refused",
+  "puma3_planar_step_impedance: F_hat: refused",
+  "puma3_planar_step_impedance: S_task: refused",
+  "puma3_planar_step_impedance: R_ref: refused",
+  "puma3_planar_step_impedance: M_inv: refused",
+  "puma3_planar_step_impedance: B_imp: refused",
+  "puma3_planar_step_impedance: K_imp: refused",
+  "puma3_planar_step_impedance: Phi_t: refused",
+  "puma3_planar_step_impedance: Gam_t: refused",
+  "puma3_planar_step_impedance: theta: refused"
+};
+
 static PyObject* rd_step_impedance(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
   const double* p[15];
+  int rc;
   npy_intp dims0[1] = { 3 };
   PyObject* out0;
   npy_intp dims1[1] = { 3 };
@@ -530,7 +749,16 @@ static PyObject* rd_step_impedance(PyObject* self, PyObject* const* args, Py_ssi
     Py_DECREF(out3);
     return NULL;
   }
-  puma3_planar_step_impedance(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], p[12], p[13], p[14], (double*)PyArray_DATA((PyArrayObject*)out0), (double*)PyArray_DATA((PyArrayObject*)out1), (double*)PyArray_DATA((PyArrayObject*)out2), (double*)PyArray_DATA((PyArrayObject*)out3), (double*)PyArray_DATA((PyArrayObject*)out4));
+  rc = puma3_planar_step_impedance(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], p[12], p[13], p[14], (double*)PyArray_DATA((PyArrayObject*)out0), (double*)PyArray_DATA((PyArrayObject*)out1), (double*)PyArray_DATA((PyArrayObject*)out2), (double*)PyArray_DATA((PyArrayObject*)out3), (double*)PyArray_DATA((PyArrayObject*)out4));
+  if (rc != 0) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    PyErr_SetString(PyExc_ValueError, rc > 0 && rc <= 15 ? rd_rule_impedance[rc - 1] : "puma3_planar_step_impedance: failed");
+    return NULL;
+  }
   if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)out0), 3) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out1), 3) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out2), 3) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out3), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out4), 1)) {
     Py_DECREF(out0);
     Py_DECREF(out1);
@@ -552,8 +780,27 @@ static PyObject* rd_step_impedance(PyObject* self, PyObject* const* args, Py_ssi
 
 /* puma3_planar_step_impedance_mobility: arguments as in puma3_planar_control.h, each a 1-D float64 array (matrices
  * flattened column-major); returns (tau, x, x_t, z_t_next, cond), or None (the Python side explains). */
+static const char* const rd_rule_impedance_mobility[15] = {
+  "puma3_planar_step_impedance_mobility: q: refused",
+  "puma3_planar_step_impedance_mobility: qd: refused",
+  "puma3_planar_step_impedance_mobility: x_v: refused",
+  "puma3_planar_step_impedance_mobility: xd_v: refused",
+  "puma3_planar_step_impedance_mobility: xdd_v: refused",
+  "puma3_planar_step_impedance_mobility: z_t: refused",
+  "puma3_planar_step_impedance_mobility: F_hat: refused",
+  "puma3_planar_step_impedance_mobility: S_task: refused",
+  "puma3_planar_step_impedance_mobility: R_ref: refused",
+  "puma3_planar_step_impedance_mobility: M_inv: refused",
+  "puma3_planar_step_impedance_mobility: B_imp: refused",
+  "puma3_planar_step_impedance_mobility: K_imp: refused",
+  "puma3_planar_step_impedance_mobility: Phi_t: refused",
+  "puma3_planar_step_impedance_mobility: Gam_t: refused",
+  "puma3_planar_step_impedance_mobility: theta: refused"
+};
+
 static PyObject* rd_step_impedance_mobility(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
   const double* p[15];
+  int rc;
   npy_intp dims0[1] = { 3 };
   PyObject* out0;
   npy_intp dims1[1] = { 3 };
@@ -596,7 +843,16 @@ static PyObject* rd_step_impedance_mobility(PyObject* self, PyObject* const* arg
     Py_DECREF(out3);
     return NULL;
   }
-  puma3_planar_step_impedance_mobility(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], p[12], p[13], p[14], (double*)PyArray_DATA((PyArrayObject*)out0), (double*)PyArray_DATA((PyArrayObject*)out1), (double*)PyArray_DATA((PyArrayObject*)out2), (double*)PyArray_DATA((PyArrayObject*)out3), (double*)PyArray_DATA((PyArrayObject*)out4));
+  rc = puma3_planar_step_impedance_mobility(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], p[12], p[13], p[14], (double*)PyArray_DATA((PyArrayObject*)out0), (double*)PyArray_DATA((PyArrayObject*)out1), (double*)PyArray_DATA((PyArrayObject*)out2), (double*)PyArray_DATA((PyArrayObject*)out3), (double*)PyArray_DATA((PyArrayObject*)out4));
+  if (rc != 0) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    PyErr_SetString(PyExc_ValueError, rc > 0 && rc <= 15 ? rd_rule_impedance_mobility[rc - 1] : "puma3_planar_step_impedance_mobility: failed");
+    return NULL;
+  }
   if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)out0), 3) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out1), 3) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out2), 3) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out3), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out4), 1)) {
     Py_DECREF(out0);
     Py_DECREF(out1);
@@ -618,8 +874,36 @@ static PyObject* rd_step_impedance_mobility(PyObject* self, PyObject* const* arg
 
 /* puma3_planar_step_algorithm31: arguments as in puma3_planar_control.h, each a 1-D float64 array (matrices
  * flattened column-major); returns (tau, theta_hat_next, x, x_t, e, ed, gamma, z_t_next, cond), or None (the Python side explains). */
+static const char* const rd_rule_algorithm31[24] = {
+  "puma3_planar_step_algorithm31: q: refused",
+  "puma3_planar_step_algorithm31: qd: refused",
+  "puma3_planar_step_algorithm31: qdd: refused",
+  "puma3_planar_step_algorithm31: x_v: refused",
+  "puma3_planar_step_algorithm31: xd_v: refused",
+  "puma3_planar_step_algorithm31: xdd_v: refused",
+  "puma3_planar_step_algorithm31: z_t: refused",
+  "puma3_planar_step_algorithm31: F_hat: refused",
+  "puma3_planar_step_algorithm31: S_task: refused",
+  "puma3_planar_step_algorithm31: R_ref: refused",
+  "puma3_planar_step_algorithm31: M_inv: refused",
+  "puma3_planar_step_algorithm31: B_imp: refused",
+  "puma3_planar_step_algorithm31: K_imp: refused",
+  "puma3_planar_step_algorithm31: Phi_t: refused",
+  "puma3_planar_step_algorithm31: Gam_t: refused",
+  "puma3_planar_step_algorithm31: psi_c: refused",
+  "puma3_planar_step_algorithm31: Q_spr: refused",
+  "puma3_planar_step_algorithm31: delta: refused",
+  "puma3_planar_step_algorithm31: margin: refused",
+  "puma3_planar_step_algorithm31: theta_hat: refused",
+  "puma3_planar_step_algorithm31: Gamma_u: refused",
+  "puma3_planar_step_algorithm31: theta_u_min: refused",
+  "puma3_planar_step_algorithm31: theta_u_max: refused",
+  "puma3_planar_step_algorithm31: dt: every entry must be > 0"
+};
+
 static PyObject* rd_step_algorithm31(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
   const double* p[24];
+  int rc;
   npy_intp dims0[1] = { 3 };
   PyObject* out0;
   npy_intp dims1[1] = { 57 };
@@ -712,7 +996,20 @@ static PyObject* rd_step_algorithm31(PyObject* self, PyObject* const* args, Py_s
     Py_DECREF(out7);
     return NULL;
   }
-  puma3_planar_step_algorithm31(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], p[12], p[13], p[14], p[15], p[16], p[17], p[18], p[19], p[20], p[21], p[22], p[23], (double*)PyArray_DATA((PyArrayObject*)out0), (double*)PyArray_DATA((PyArrayObject*)out1), (double*)PyArray_DATA((PyArrayObject*)out2), (double*)PyArray_DATA((PyArrayObject*)out3), (double*)PyArray_DATA((PyArrayObject*)out4), (double*)PyArray_DATA((PyArrayObject*)out5), (double*)PyArray_DATA((PyArrayObject*)out6), (double*)PyArray_DATA((PyArrayObject*)out7), (double*)PyArray_DATA((PyArrayObject*)out8));
+  rc = puma3_planar_step_algorithm31(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], p[12], p[13], p[14], p[15], p[16], p[17], p[18], p[19], p[20], p[21], p[22], p[23], (double*)PyArray_DATA((PyArrayObject*)out0), (double*)PyArray_DATA((PyArrayObject*)out1), (double*)PyArray_DATA((PyArrayObject*)out2), (double*)PyArray_DATA((PyArrayObject*)out3), (double*)PyArray_DATA((PyArrayObject*)out4), (double*)PyArray_DATA((PyArrayObject*)out5), (double*)PyArray_DATA((PyArrayObject*)out6), (double*)PyArray_DATA((PyArrayObject*)out7), (double*)PyArray_DATA((PyArrayObject*)out8));
+  if (rc != 0) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    Py_DECREF(out5);
+    Py_DECREF(out6);
+    Py_DECREF(out7);
+    Py_DECREF(out8);
+    PyErr_SetString(PyExc_ValueError, rc > 0 && rc <= 24 ? rd_rule_algorithm31[rc - 1] : "puma3_planar_step_algorithm31: failed");
+    return NULL;
+  }
   if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)out0), 3) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out1), 57) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out2), 3) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out3), 3) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out4), 3) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out5), 3) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out6), 1) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out7), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out8), 1)) {
     Py_DECREF(out0);
     Py_DECREF(out1);
@@ -742,8 +1039,37 @@ static PyObject* rd_step_algorithm31(PyObject* self, PyObject* const* args, Py_s
 
 /* puma3_planar_step_algorithm31_fixed: arguments as in puma3_planar_control.h, each a 1-D float64 array (matrices
  * flattened column-major); returns (tau, theta_hat_next, x, x_t, e, ed, gamma, z_t_next, cond), or None (the Python side explains). */
+static const char* const rd_rule_algorithm31_fixed[25] = {
+  "puma3_planar_step_algorithm31_fixed: q: refused",
+  "puma3_planar_step_algorithm31_fixed: qd: refused",
+  "puma3_planar_step_algorithm31_fixed: qdd: refused",
+  "puma3_planar_step_algorithm31_fixed: x_v: refused",
+  "puma3_planar_step_algorithm31_fixed: xd_v: refused",
+  "puma3_planar_step_algorithm31_fixed: xdd_v: refused",
+  "puma3_planar_step_algorithm31_fixed: z_t: refused",
+  "puma3_planar_step_algorithm31_fixed: F_hat: refused",
+  "puma3_planar_step_algorithm31_fixed: S_task: refused",
+  "puma3_planar_step_algorithm31_fixed: R_ref: refused",
+  "puma3_planar_step_algorithm31_fixed: M_inv: refused",
+  "puma3_planar_step_algorithm31_fixed: B_imp: refused",
+  "puma3_planar_step_algorithm31_fixed: K_imp: refused",
+  "puma3_planar_step_algorithm31_fixed: Phi_t: refused",
+  "puma3_planar_step_algorithm31_fixed: Gam_t: refused",
+  "puma3_planar_step_algorithm31_fixed: psi_c: refused",
+  "puma3_planar_step_algorithm31_fixed: Q_spr: refused",
+  "puma3_planar_step_algorithm31_fixed: delta: refused",
+  "puma3_planar_step_algorithm31_fixed: margin: refused",
+  "puma3_planar_step_algorithm31_fixed: theta_fixed: refused",
+  "puma3_planar_step_algorithm31_fixed: theta_hat: refused",
+  "puma3_planar_step_algorithm31_fixed: Gamma_u: refused",
+  "puma3_planar_step_algorithm31_fixed: theta_u_min: refused",
+  "puma3_planar_step_algorithm31_fixed: theta_u_max: refused",
+  "puma3_planar_step_algorithm31_fixed: dt: every entry must be > 0"
+};
+
 static PyObject* rd_step_algorithm31_fixed(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
   const double* p[25];
+  int rc;
   npy_intp dims0[1] = { 3 };
   PyObject* out0;
   npy_intp dims1[1] = { 57 };
@@ -836,7 +1162,20 @@ static PyObject* rd_step_algorithm31_fixed(PyObject* self, PyObject* const* args
     Py_DECREF(out7);
     return NULL;
   }
-  puma3_planar_step_algorithm31_fixed(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], p[12], p[13], p[14], p[15], p[16], p[17], p[18], p[19], p[20], p[21], p[22], p[23], p[24], (double*)PyArray_DATA((PyArrayObject*)out0), (double*)PyArray_DATA((PyArrayObject*)out1), (double*)PyArray_DATA((PyArrayObject*)out2), (double*)PyArray_DATA((PyArrayObject*)out3), (double*)PyArray_DATA((PyArrayObject*)out4), (double*)PyArray_DATA((PyArrayObject*)out5), (double*)PyArray_DATA((PyArrayObject*)out6), (double*)PyArray_DATA((PyArrayObject*)out7), (double*)PyArray_DATA((PyArrayObject*)out8));
+  rc = puma3_planar_step_algorithm31_fixed(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], p[12], p[13], p[14], p[15], p[16], p[17], p[18], p[19], p[20], p[21], p[22], p[23], p[24], (double*)PyArray_DATA((PyArrayObject*)out0), (double*)PyArray_DATA((PyArrayObject*)out1), (double*)PyArray_DATA((PyArrayObject*)out2), (double*)PyArray_DATA((PyArrayObject*)out3), (double*)PyArray_DATA((PyArrayObject*)out4), (double*)PyArray_DATA((PyArrayObject*)out5), (double*)PyArray_DATA((PyArrayObject*)out6), (double*)PyArray_DATA((PyArrayObject*)out7), (double*)PyArray_DATA((PyArrayObject*)out8));
+  if (rc != 0) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    Py_DECREF(out5);
+    Py_DECREF(out6);
+    Py_DECREF(out7);
+    Py_DECREF(out8);
+    PyErr_SetString(PyExc_ValueError, rc > 0 && rc <= 25 ? rd_rule_algorithm31_fixed[rc - 1] : "puma3_planar_step_algorithm31_fixed: failed");
+    return NULL;
+  }
   if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)out0), 3) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out1), 57) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out2), 3) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out3), 3) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out4), 3) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out5), 3) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out6), 1) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out7), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out8), 1)) {
     Py_DECREF(out0);
     Py_DECREF(out1);

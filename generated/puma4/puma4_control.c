@@ -5,6 +5,8 @@
  */
 #include "puma4_control.h"
 
+#include <float.h>
+#include <math.h>
 #include <string.h>
 
 /* Compile this file whole, or as two objects at once with -DREGDYN_PART=1 and -DREGDYN_PART=2
@@ -32990,13 +32992,72 @@ CASADI_SYMBOL_EXPORT int puma4_fused_algorithm31_fixed_work_bytes(casadi_int *sz
 const int PUMA4_U_COLUMNS[PUMA4_N_U] = { 64, 65, 66, 67, 68, 69, 70, 71, 72, 73 };
 #endif
 
-/* ---- regdyn wrappers: plain arguments, stack work arrays, re-entrant ---- */
+/* ---- gain checks: the rule of the regdyn Python classes (gains.gain_matrix) ---- */
+#if defined(__GNUC__)
+#define RD_MAYBE_UNUSED __attribute__((unused)) /* a part may call neither */
+#else
+#define RD_MAYBE_UNUSED
+#endif
+
+/* 1 if the n x n column-major A is symmetric to 1e-12 max(1, max |A_ij|) and its symmetric
+ * part (A + A^T) / 2 is positive definite (a Cholesky factorization meets only positive
+ * pivots); NaN or inf entries fail. The loop of regdyn.runtime.control.gains (the Python
+ * classes' check) in the same order, without FMA contraction, so both accept the same
+ * matrices to the last bit. */
+#if defined(__GNUC__) && !defined(__clang__)
+__attribute__((optimize("fp-contract=off")))
+#endif
+static RD_MAYBE_UNUSED int rd_spd(const double* A, int n) {
+#if defined(__clang__)
+#pragma clang fp contract(off)
+#endif
+  double L[PUMA4_N * PUMA4_N];
+  double scale = 1.0, tol;
+  int i, j, k;
+  for (i = 0; i < n * n; ++i) {
+    if (!(fabs(A[i]) <= DBL_MAX)) return 0; /* NaN or inf */
+    if (fabs(A[i]) > scale) scale = fabs(A[i]);
+  }
+  tol = 1e-12 * scale;
+  for (j = 0; j < n; ++j) {
+    for (i = j + 1; i < n; ++i) {
+      if (!(fabs(A[i + j * n] - A[j + i * n]) <= tol)) return 0;
+    }
+  }
+  for (j = 0; j < n; ++j) {
+    for (i = j; i < n; ++i) {
+      double s = 0.5 * (A[i + j * n] + A[j + i * n]);
+      for (k = 0; k < j; ++k) s -= L[i + k * n] * L[j + k * n];
+      if (i == j) {
+        if (!(s > 0.0)) return 0;
+        L[j + j * n] = sqrt(s);
+      } else {
+        L[i + j * n] = s / L[j + j * n];
+      }
+    }
+  }
+  return 1;
+}
+
+/* 1 if every one of the `size` entries of a is > 0 (NaN fails) */
+static RD_MAYBE_UNUSED int rd_positive(const double* a, int size) {
+  int i;
+  for (i = 0; i < size; ++i) {
+    if (!(a[i] > 0.0)) return 0;
+  }
+  return 1;
+}
+
+/* ---- regdyn wrappers: plain arguments, stack work arrays, re-entrant; a gain that breaks
+ * its rule returns its 1-based position, before anything is written ---- */
 #if REGDYN_IN_PART(2)
 int puma4_step_pd_gravity(const double* q, const double* qd, const double* q_des, const double* qd_des, const double* Kp, const double* Kv, const double* theta, double* tau) {
   const casadi_real* arg[7] = { q, qd, q_des, qd_des, Kp, Kv, theta };
   casadi_real* res[1] = { tau };
   casadi_int iw[1];
   casadi_real w[37];
+  if (!rd_spd(Kp, 4)) return 5;
+  if (!rd_spd(Kv, 4)) return 6;
   return puma4_fused_pd_gravity(arg, res, iw, w, 0);
 }
 #endif
@@ -33007,6 +33068,8 @@ int puma4_step_computed_torque(const double* q, const double* qd, const double* 
   casadi_real* res[1] = { tau };
   casadi_int iw[1];
   casadi_real w[133];
+  if (!rd_spd(Kp, 4)) return 6;
+  if (!rd_spd(Kv, 4)) return 7;
   return puma4_fused_computed_torque(arg, res, iw, w, 0);
 }
 #endif
@@ -33018,6 +33081,10 @@ int puma4_step_craig(const double* q, const double* qd, const double* qdd, const
   casadi_real* res[2] = { tau, theta_hat_next };
   casadi_int iw[1];
   casadi_real w[215];
+  if (!rd_positive(kp, 4)) return 7;
+  if (!rd_positive(kv, 4)) return 8;
+  if (!rd_positive(psi, 4)) return 9;
+  if (!rd_positive(dt, 1)) return 14;
   memcpy(th, theta_hat, sizeof th);
   return puma4_fused_craig(arg, res, iw, w, 0);
 }
@@ -33030,6 +33097,9 @@ int puma4_step_slotine_li(const double* q, const double* qd, const double* q_des
   casadi_real* res[2] = { tau, theta_hat_next };
   casadi_int iw[1];
   casadi_real w[171];
+  if (!rd_spd(Lambda, 4)) return 6;
+  if (!rd_spd(K, 4)) return 7;
+  if (!rd_positive(dt, 1)) return 12;
   memcpy(th, theta_hat, sizeof th);
   return puma4_fused_slotine_li(arg, res, iw, w, 0);
 }
@@ -33042,6 +33112,9 @@ int puma4_step_modified_slotine_li(const double* q, const double* qd, const doub
   casadi_real* res[2] = { tau, theta_hat_next };
   casadi_int iw[1];
   casadi_real w[174];
+  if (!rd_spd(Lambda, 4)) return 6;
+  if (!rd_spd(K, 4)) return 7;
+  if (!rd_positive(dt, 1)) return 12;
   memcpy(th, theta_hat, sizeof th);
   return puma4_fused_modified_slotine_li(arg, res, iw, w, 0);
 }
@@ -33054,6 +33127,8 @@ int puma4_step_quasi_computed_torque(const double* q, const double* qd, const do
   casadi_real* res[2] = { tau, theta_hat_next };
   casadi_int iw[1];
   casadi_real w[176];
+  if (!rd_positive(lam, 1)) return 6;
+  if (!rd_positive(dt, 1)) return 11;
   memcpy(th, theta_hat, sizeof th);
   return puma4_fused_quasi_computed_torque(arg, res, iw, w, 0);
 }
@@ -33066,6 +33141,9 @@ int puma4_step_algorithm32(const double* q, const double* qd, const double* x_v,
   casadi_real* res[9] = { tau, theta_hat_next, x, x_t, e, ed, s, z_t_next, cond };
   casadi_int iw[1];
   casadi_real w[233];
+  if (!rd_spd(Psi_s, 4)) return 15;
+  if (!rd_spd(K_d, 4)) return 16;
+  if (!rd_positive(dt, 1)) return 21;
   memcpy(th, theta_hat, sizeof th);
   return puma4_fused_algorithm32(arg, res, iw, w, 0);
 }
@@ -33078,6 +33156,9 @@ int puma4_step_algorithm32_modified(const double* q, const double* qd, const dou
   casadi_real* res[9] = { tau, theta_hat_next, x, x_t, e, ed, s, z_t_next, cond };
   casadi_int iw[1];
   casadi_real w[265];
+  if (!rd_spd(Psi_s, 4)) return 15;
+  if (!rd_spd(K_d, 4)) return 16;
+  if (!rd_positive(dt, 1)) return 21;
   memcpy(th, theta_hat, sizeof th);
   return puma4_fused_algorithm32_modified(arg, res, iw, w, 0);
 }
@@ -33110,6 +33191,7 @@ int puma4_step_algorithm31(const double* q, const double* qd, const double* qdd,
   casadi_real* res[9] = { tau, theta_hat_next, x, x_t, e, ed, gamma, z_t_next, cond };
   casadi_int iw[1];
   casadi_real w[309];
+  if (!rd_positive(dt, 1)) return 24;
   memcpy(th, theta_hat, sizeof th);
   return puma4_fused_algorithm31(arg, res, iw, w, 0);
 }
@@ -33122,6 +33204,7 @@ int puma4_step_algorithm31_fixed(const double* q, const double* qd, const double
   casadi_real* res[9] = { tau, theta_hat_next, x, x_t, e, ed, gamma, z_t_next, cond };
   casadi_int iw[1];
   casadi_real w[321];
+  if (!rd_positive(dt, 1)) return 25;
   memcpy(th, theta_hat, sizeof th);
   return puma4_fused_algorithm31_fixed(arg, res, iw, w, 0);
 }

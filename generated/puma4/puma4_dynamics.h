@@ -133,7 +133,7 @@ int puma4_tau_batch(long long N, const double* q, const double* qd, const double
 int puma4_tau_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* qdd, long long qdd_stride, const double* theta, long long theta_stride, double* tau_out);
 int puma4_tau_scatter(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* qdd, long long qdd_stride, const double* theta, long long theta_stride, double* tau_out, long long out_stride, const long long* offsets);
 
-/* forward dynamics: solves H qdd = tau - C qd - g - Fv qd + Fc sign(qd).
+/* forward dynamics: solves H qdd = tau - C qd - g - (Fv qd + Fc sign(qd)).
  * Inputs: q[4], qd[4], tau[4], theta[92].
  * Output: qdd (4 x 1); rad/s^2 (m/s^2). */
 int puma4_qdd_eval(const double* q, const double* qd, const double* tau, const double* theta, double* qdd_out);
