@@ -320,11 +320,13 @@ class Robot:
         out, off, out_stride = check_scatter(
             where, s, out, 1 if N is None else N, out_stride, offsets
         )
-        self._write(s, where, arrays, batched, N, out, out_stride, off)
-        kept = off[off >= 0]
-        written = (np.arange(1 if N is None else N)[:, None] * out_stride + kept).ravel()
-        if not all_finite(out.reshape(-1)[written]):  # C-contiguous: a view
-            raise ValueError(f"{where}: non-finite output in out (overflowed arithmetic)")
+        if not self._write(s, where, arrays, batched, N, out, out_stride, off):
+            # the buffer holds a NaN or inf somewhere: look at the written entries only (the
+            # index array costs N x entries, so not on the common path)
+            kept = off[off >= 0]
+            written = (np.arange(1 if N is None else N)[:, None] * out_stride + kept).ravel()
+            if not all_finite(out.reshape(-1)[written]):  # C-contiguous: a view
+                raise ValueError(f"{where}: non-finite output in out (overflowed arithmetic)")
         return out
 
     def _write(
