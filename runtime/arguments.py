@@ -200,7 +200,7 @@ def out_layout(where: str, s: Signature, out: Any, N: int | None) -> tuple[int, 
     i = np.arange(s.rows)[:, None] * st_e[0]
     j = np.arange(s.cols)[None, :] * (st_e[1] if len(st_e) > 1 else 0)
     off = np.ascontiguousarray((i + j).T.reshape(-1), dtype=np.int64)  # column-major e
-    if not _non_overlapping(out.shape, st):
+    if not _non_overlapping(out.shape, tuple(st)):
         distinct_targets(where, 1 if N is None else N, st_k, off)
     return st_k, off
 

@@ -47,7 +47,8 @@ def _ro(x: Any, dtype: Any = float) -> np.ndarray:
 def _overlap(a: np.ndarray, b: np.ndarray) -> bool:
     """Whether `a` and `b` share a byte (exact; undecided within the work bound: True)."""
     try:
-        return bool(np.shares_memory(a, b, max_work=1_000_000))
+        # a bounded exact test (numpy's stubs only know the -1 / 0 presets)
+        return bool(np.shares_memory(a, b, max_work=1_000_000))  # type: ignore[arg-type]
     except np.exceptions.TooHardError:  # pragma: no cover - needs a pathological layout
         return True
 

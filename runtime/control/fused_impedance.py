@@ -156,8 +156,8 @@ def step_algorithm31(
     if state.qdd is None:
         raise ValueError("qdd: Algorithm 3.1's update (3.19) needs the measured acceleration")
     tirt = ctrl.tirt
-    args = (state.q, state.qd, state.qdd, desired.x, desired.xd, desired.xdd, tirt.z, F)
-    args = (*args, *f.gains, ctrl._th, *f.adapt)
+    args: tuple[Any, ...] = (state.q, state.qd, state.qdd, desired.x, desired.xd, desired.xdd)
+    args = (*args, tirt.z, F, *f.gains, ctrl._th, *f.adapt)
     tau, th, x, x_t, e, ed, gamma, z, _ = _call(ctrl, f, args)
     _record(ctrl, F, x=x, x_t=x_t, e=e, ed=ed, gamma=float(gamma[0]))
     ctrl._th, tirt.z = th, z
