@@ -44,6 +44,15 @@ def _ro(x: Any, dtype: Any = float) -> np.ndarray:
     return a
 
 
+def _overlap(a: np.ndarray, b: np.ndarray) -> bool:
+    """Whether `a` and `b` share a byte (exact; undecided within the work bound: True)."""
+    try:
+        # a bounded exact test (numpy's stubs only know the -1 / 0 presets)
+        return bool(np.shares_memory(a, b, max_work=1_000_000))  # type: ignore[arg-type]
+    except np.exceptions.TooHardError:  # pragma: no cover - needs a pathological layout
+        return True
+
+
 class Robot:
     """A generated robot: parameter vectors and the compiled dynamics functions.
 
@@ -298,7 +307,8 @@ class Robot:
         skipping ``offsets[e] < 0``; `out` is a C-contiguous float64 buffer, every write is
         bounds-checked first. The primitive behind ``out=``, for layouts no strides describe
         (the compact per-joint blocks of :func:`regdyn.identify.normal_equations`). Returns
-        `out`; raises ValueError on a non-finite value anywhere in `out` afterwards."""
+        `out`; raises ValueError on a non-finite value written (the rest of `out` may hold
+        anything, NaN included)."""
         if fn not in self._sigs:
             raise ValueError(f"{self.name}.scatter: unknown function {fn!r}")
         s = self._sigs[fn]
@@ -308,9 +318,16 @@ class Robot:
         if len(args) != len(s.inputs):
             raise TypeError(f"{where}: expected {len(s.inputs)} inputs, got {len(args)}")
         arrays, batched, N = inputs(where, s, args)
-        out, off = check_scatter(where, s, out, 1 if N is None else N, out_stride, offsets)
+        out, off, out_stride = check_scatter(
+            where, s, out, 1 if N is None else N, out_stride, offsets
+        )
         if not self._write(s, where, arrays, batched, N, out, out_stride, off):
-            raise ValueError(f"{where}: non-finite output in out (overflowed arithmetic)")
+            # the buffer holds a NaN or inf somewhere: look at the written entries only (the
+            # index array costs N x entries, so not on the common path)
+            kept = off[off >= 0]
+            written = (np.arange(1 if N is None else N)[:, None] * out_stride + kept).ravel()
+            if not all_finite(out.reshape(-1)[written]):  # C-contiguous: a view
+                raise ValueError(f"{where}: non-finite output in out (overflowed arithmetic)")
         return out
 
     def _write(
@@ -325,8 +342,10 @@ class Robot:
         offsets: np.ndarray,
     ) -> bool:
         """Evaluate into the caller's `out` (layout checked); False if `out` is not finite."""
-        if any(np.may_share_memory(a, out) for a in arrays):
-            raise ValueError(f"{where}: out: shares memory with an input")
+        for (nm, _), a in zip(s.inputs, arrays):
+            # the C reads each input sample after writing earlier outputs: no overlap at all
+            if np.may_share_memory(a, out) and _overlap(a, out):
+                raise ValueError(f"{where}: out: shares memory with an input ({nm})")
         if not s.out_size:
             return True
         b = batched if N is not None else [False] * len(arrays)
