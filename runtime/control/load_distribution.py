@@ -13,6 +13,8 @@ minimizes ``|tau|_inf``; admissible when it is <= 1 (4.26).
   problem (else ``diag(f)`` is singular), zero ``s_i`` rows dropped, ``H + mu I`` optional, warm
   start from the previous solution. Beyond the thesis: a backtracking (Armijo) line search
   keeps every step a descent step; the result says whether it was needed.
+  :func:`pnorm_objective` gives the same sample's objective, gradient, start and stopping
+  measure to another minimizer (the Q-A / conjugate-gradient comparison of Fig. 4.3).
 * :func:`scalar_distribution` (Algorithm 4.2, K = 2): one factor for all components; the unique
   real root of the odd polynomial (4.40) by bisection in an interval around the previous
   solution, widened until it brackets the root.
@@ -40,6 +42,8 @@ __all__ = [
     "LoadProblemError",
     "objective",
     "assemble",
+    "PnormObjective",
+    "pnorm_objective",
 ]
 
 
@@ -218,6 +222,83 @@ def objective(
     return float(np.sum(sn**two_p)), two_p * Qn.T @ sn ** (two_p - 1), W.T @ W  # (4.32)
 
 
+@dataclass(frozen=True)
+class PnormObjective:
+    """One sample's Algorithm 4.1 objective ``v(x) = |r + Q x|_{2p}^{2p}`` (4.30) on the free
+    load components, with the start and the stopping measure :func:`pnorm_distribution` uses,
+    so that another minimizer solves exactly Newton's problem from Newton's start.
+
+    Attributes:
+        problem: the sample. p: the half order. r: (N,), Q: (N, M) of (4.28) on the free
+            components. fixed, free: indices of the load components split equally / optimized.
+        x0: (M,) the start (the warm start's free components, else 1/K).
+        normalized: (p_k, Q_k) of (4.25) on all components (for the torques of an answer).
+    """
+
+    problem: LoadProblem
+    p: int
+    r: np.ndarray
+    Q: np.ndarray
+    fixed: np.ndarray
+    free: np.ndarray
+    x0: np.ndarray
+    normalized: tuple[list, list]
+
+    def value_and_gradient(self, x: np.ndarray) -> tuple[float, np.ndarray]:
+        """(4.31) v and its gradient ``2p Q^T s^{2p-1}`` at x (M,), without the Hessian."""
+        s = self.r + self.Q @ x
+        two_p = 2 * self.p
+        return float(np.sum(s**two_p)), two_p * (self.Q.T @ s ** (two_p - 1))
+
+    def decrement(self, x: np.ndarray, mu: float = 0.0) -> float:
+        """The Newton decrement relative to v, ``g^T (H + mu I)^-1 g / v``, at x (M,):
+        pnorm_distribution stops when it is <= tol. inf where it cannot be evaluated."""
+        v, g, H = objective(self.r, self.Q, x, self.p)
+        H = H + mu * np.eye(x.size)
+        try:
+            step = np.linalg.solve(H, g)
+        except np.linalg.LinAlgError:
+            try:
+                step = np.linalg.lstsq(H, g, rcond=None)[0]
+            except np.linalg.LinAlgError:  # overflow in H
+                return np.inf
+        d = float(g @ step) / max(v, 1e-300)
+        return d if np.isfinite(d) else np.inf
+
+    def factors(self, x: np.ndarray) -> np.ndarray:
+        """The factors lam (K, m) of x (M,): free components from x, fixed ones 1/K."""
+        K = self.problem.K
+        lam = np.full((K, self.problem.m), 1.0 / K)
+        X = np.asarray(x, dtype=float).reshape(K - 1, self.free.size)
+        lam[: K - 1, self.free] = X
+        lam[K - 1, self.free] = 1.0 - X.sum(axis=0)
+        return lam
+
+
+def pnorm_objective(
+    problem: LoadProblem, p: int = 6, eps: float = 0.0, x0: np.ndarray | None = None
+) -> PnormObjective:
+    """The objective Algorithm 4.1 minimizes on `problem` (arguments as :func:`pnorm_distribution`).
+
+    Raises:
+        LoadProblemError: `problem` not a LoadProblem, ``p`` not an integer >= 1, ``eps`` not
+            finite and >= 0, ``x0`` not finite of shape (K-1, m); the message names it.
+    """
+    _check_problem(problem)
+    K, m = problem.K, problem.m
+    p = _int_at_least("p", p, 1)
+    eps = _number("eps", eps, 0.0)
+    if x0 is not None:
+        x0 = _real("x0", x0)
+        if x0.shape != (K - 1, m):
+            raise LoadProblemError(f"x0: expected shape (K-1, m) = ({K - 1}, {m}), got {x0.shape}")
+    fixed, free = _split(problem, eps)
+    ps, Qs = problem.normalized()
+    r, Q = assemble(ps, Qs, fixed, free)
+    x = np.full((K - 1) * free.size, 1.0 / K) if x0 is None else x0[:, free].ravel().copy()
+    return PnormObjective(problem, p, r, Q, fixed, free, x, (ps, Qs))
+
+
 def _split(problem: LoadProblem, eps: float) -> tuple[np.ndarray, np.ndarray]:
     f = np.abs(np.asarray(problem.f, dtype=float))
     return np.flatnonzero(f <= eps), np.flatnonzero(f > eps)
@@ -262,25 +343,13 @@ def pnorm_distribution(
     """
     t0 = time.perf_counter()
     _check_problem(problem)
-    K, m = problem.K, problem.m
-    p = _int_at_least("p", p, 1)
-    eps = _number("eps", eps, 0.0)
     mu = _number("mu", mu, 0.0)
     tol = _number("tol", tol, 0.0, strict=True)
     max_iter = _int_at_least("max_iter", max_iter, 0)
-    if x0 is not None:
-        x0 = _real("x0", x0)
-        if x0.shape != (K - 1, m):
-            raise LoadProblemError(f"x0: expected shape (K-1, m) = ({K - 1}, {m}), got {x0.shape}")
-    fixed, free = _split(problem, eps)
-    lam = np.full((K, m), 1.0 / K)
-    if free.size == 0:
-        return _result(problem, lam, t0, method="equal split", iterations=0)
-    ps, Qs = problem.normalized()
-    r, Q = assemble(ps, Qs, fixed, free)
-    x = np.full((K - 1) * free.size, 1.0 / K)
-    if x0 is not None:
-        x = x0[:, free].ravel().copy()
+    obj = pnorm_objective(problem, p, eps, x0)  # checks p, eps, x0
+    p, r, Q, x = obj.p, obj.r, obj.Q, obj.x0
+    if obj.free.size == 0:
+        return _result(problem, obj.factors(x), t0, method="equal split", iterations=0)
     two_p = 2 * p
 
     def v_of(x):
@@ -320,11 +389,8 @@ def pnorm_distribution(
             a *= 0.5
             shortened = True
         x, v = x_new, v_new
-    X = x.reshape(K - 1, free.size)
-    lam[: K - 1, free] = X
-    lam[K - 1, free] = 1.0 - X.sum(axis=0)
-    return _result(problem, lam, t0, (ps, Qs), method=f"Algorithm 4.1, p = {p}", iterations=steps,
-                   converged=converged, line_search=shortened)  # fmt: skip
+    return _result(problem, obj.factors(x), t0, obj.normalized, method=f"Algorithm 4.1, p = {p}",
+                   iterations=steps, converged=converged, line_search=shortened)  # fmt: skip
 
 
 def scalar_distribution(
