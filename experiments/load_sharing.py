@@ -24,32 +24,51 @@ Chosen here, before any distribution was computed (the thesis gives no geometry 
 * thresholds: "about 3 iterations": median <= 4; "slightly greater": ratio of peaks in (1, 1.2];
   "fairly uniformly": mean |tau_1|_inf / mean |tau_2|_inf in [0.8, 1.25].
 
-Not implemented: the quadratic-approximation conjugate-gradient method the thesis compares with
-(~30 iterations); the comparison row reports Newton's iterations and the LP instead.
+The Q-A comparison of Fig. 4.3 (the thesis: Newton "usually after 3 iterations ... as compared to
+about 30 iterations to achieve the same solution if the Q-A method is employed"), fixed before its
+first run: the conjugate-gradient method through SciPy (``scipy.optimize.minimize(method="CG")``,
+Polak-Ribiere+ with a Wolfe line search; the thesis's Q-A variant needs none) minimizes the same
+objective as Newton (``pnorm_objective``: same samples, p = 6, eps = 15, same analytic gradient,
+same warm or cold start) and stops by Newton's own rule, at the first iterate whose Newton
+decrement ``g^T H^-1 g / v`` is <= 1e-10 (a callback; SciPy's own gradient test is off, gtol = 0).
+Below that decrement an answer lies within ``sqrt(1e-10 v)`` of the optimum in the H-norm, so the
+two methods stop at the same relative optimality. Checks: "about 30" = median CG iterations per
+sample (SciPy's ``nit``, warm start, a sample where CG stops short of the rule counts as never) in
+[15, 60], a factor 2 either side; its control, Newton's own median, must fail it. "The same
+solution" = ``|x_cg - x_newton|_H <= 2 sqrt(1e-10 v)`` on every sample where CG met the rule; its
+control, CG stopped at half its iterations, must fail it. Wall times are measured but kept out of
+the rows (the README table holds the same numbers on every run): ``python -m
+experiments.load_sharing`` prints them.
 """
 
 from __future__ import annotations
 
 import math
+import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cache
 
 import numpy as np
+import scipy.optimize
 
 from regdyn.runtime import control as ctl
 from regdyn.runtime.control.load_distribution import (
     Distribution,
     LoadProblem,
+    LoadProblemError,
     lp_distribution,
+    objective,
     pnorm_distribution,
+    pnorm_objective,
     scalar_distribution,
 )
 
 from .claims import Check, judge
 from .common import model_for
-from .results import Experiment
+from .results import Claim, Experiment
 
-__all__ = ["experiment", "Motion"]
+__all__ = ["experiment", "Motion", "cg_distribution", "qa_comparison"]
 
 RATE = 200.0
 G = 9.81
@@ -67,7 +86,16 @@ CHOSEN = {
     "sampling / tolerances": "200 Hz; Newton decrement < 1e-10 v; bisection to 1e-6 in 0.02",
     "thresholds": "about 3 iterations: median <= 4; slightly greater: peak ratio in (1, 1.2]; "
     "fairly even: mean ratio in [0.8, 1.25]",
+    "Q-A comparison": "SciPy CG on Algorithm 4.1's objective (same samples, p = 6, eps = 15, "
+    "start), stopped by Newton's rule (decrement <= 1e-10 v); about 30: median in [15, 60]; "
+    "same solution: H-distance <= 2 sqrt(1e-10 v)",
 }
+
+# Fig. 4.3's Q-A comparison (the module docstring), fixed before its first run
+NEWTON_TOL = 1e-10  # pnorm_distribution's default: the one stopping rule for both methods
+CG_MAX_ITER = 1000  # far above "about 30": a cap that never decides the verdict by itself
+ABOUT_30 = (15.0, 60.0)  # 'about 30' = median iterations within a factor 2 of 30
+SAME_SOLUTION = 2.0  # each answer within sqrt(tol v) of the optimum (H-norm): 2 apart at most
 
 
 def _quintic(t: float) -> tuple[float, float, float]:
@@ -185,6 +213,161 @@ def solve_along(motion: Motion, method: str, mass: float | None = None, **kw) ->
     return out
 
 
+def cg_distribution(
+    problem: LoadProblem,
+    p: int = 6,
+    eps: float = 15.0,
+    x0: np.ndarray | None = None,
+    tol: float = NEWTON_TOL,
+    max_iter: int = CG_MAX_ITER,
+) -> Distribution:
+    """Fig. 4.3's Q-A comparison: Algorithm 4.1's objective (4.30) minimized by SciPy's CG.
+
+    The problem, start and stopping rule are :func:`pnorm_distribution`'s (arguments alike): CG
+    stops at the first iterate whose Newton decrement ``g^T H^-1 g / v`` is <= `tol`.
+
+    Returns:
+        A :class:`Distribution`; ``iterations`` is SciPy's ``nit``, ``converged`` whether the rule
+        was met (False where SciPy's line search stopped first, or at `max_iter`); ``info`` holds
+        ``nfev``, ``njev``, SciPy's ``message`` and ``path`` (the start and every iterate, (M,)).
+
+    Raises:
+        LoadProblemError: a bad argument (``tol`` finite and > 0, ``max_iter`` an integer >= 0,
+            and those :func:`pnorm_objective` checks); the message names it.
+    """
+    t0 = time.perf_counter()
+    if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not 0 < tol < math.inf:
+        raise LoadProblemError(f"tol: expected a finite number > 0, got {tol!r}")
+    if isinstance(max_iter, bool) or not isinstance(max_iter, int) or max_iter < 0:
+        raise LoadProblemError(f"max_iter: expected an integer >= 0, got {max_iter!r}")
+    obj = pnorm_objective(problem, p, eps, x0)
+    path = [obj.x0.copy()]
+    info: dict = {"nfev": 0, "njev": 0, "message": "the start meets the rule", "path": path}
+    x, nit, met = obj.x0, 0, True
+    with np.errstate(over="ignore", invalid="ignore"):  # a wild trial step: inf, then refused
+        if obj.free.size and obj.decrement(x) > tol:
+
+            def stop(intermediate_result: scipy.optimize.OptimizeResult) -> None:
+                path.append(intermediate_result.x.copy())
+                if obj.decrement(intermediate_result.x) <= tol:
+                    raise StopIteration  # Newton's rule met: SciPy returns this iterate
+
+            res = scipy.optimize.minimize(obj.value_and_gradient, x, jac=True, method="CG",
+                                          callback=stop, options={"gtol": 0.0,
+                                                                  "maxiter": max_iter})  # fmt: skip
+            x, nit = res.x, int(res.nit)
+            met = obj.decrement(x) <= tol
+            info.update(nfev=int(res.nfev), njev=int(res.njev), message=str(res.message))
+        lam = obj.factors(x)
+        tau = np.array([np.abs(t).max() for t in problem.torques(lam)])
+    ok = met and bool(np.isfinite(lam).all() and np.isfinite(tau).all())
+    return Distribution(lam, tau, iterations=nit, converged=ok, method=f"SciPy CG, p = {p}",
+                        seconds=time.perf_counter() - t0, info=info)  # fmt: skip
+
+
+def _h_distance(problem: LoadProblem, a: Distribution, b: Distribution, tol: float) -> float:
+    """``|x_a - x_b|_H / sqrt(tol v)`` with H and v at b's answer (Newton's): answers that both
+    meet the decrement rule lie within 1 of the optimum, so within 2 of each other."""
+    ob = pnorm_objective(problem, 6, 15.0, b.lam[:-1])
+    if ob.free.size == 0:
+        return 0.0
+    d = pnorm_objective(problem, 6, 15.0, a.lam[:-1]).x0 - ob.x0
+    v, _, H = objective(ob.r, ob.Q, ob.x0, ob.p)
+    return float(np.sqrt(max(d @ H @ d, 0.0) / (tol * max(v, 1e-300))))
+
+
+def _halfway(problem: LoadProblem, d: Distribution) -> Distribution:
+    """The CG run `d` stopped at half its iterations (the control of the same-solution check)."""
+    x = d.info["path"][d.iterations // 2]
+    return Distribution(pnorm_objective(problem, 6, 15.0).factors(x), d.tau_inf,
+                        iterations=d.iterations // 2, converged=False)  # fmt: skip
+
+
+def qa_comparison(motion: Motion, samples: Sequence[int] | None = None) -> tuple[list[Claim], dict]:
+    """Fig. 4.3's Q-A rows: Newton (Algorithm 4.1) and SciPy's CG, warm- and cold-started.
+
+    Args:
+        motion: the planar motion. samples: consecutive sample indices (default all); the warm
+            chains start from the equal split at the first.
+
+    Returns:
+        The two judged rows ("about 30 iterations", "the same solution") and the runs: ``runs``
+        (name -> Distributions), ``seconds`` (name -> median wall time per sample, not in a row).
+    """
+    idx = list(range(len(motion.t))) if samples is None else list(samples)
+    b = bounds(motion)
+    names = ("newton warm", "cg warm", "newton cold", "cg cold")
+    runs: dict[str, list[Distribution]] = {k: [] for k in names}
+    problems = [motion.problem(i, b) for i in idx]
+    for pr in problems:  # interleaved per sample, so a busy machine slows all four alike
+        for name in names:
+            prev = runs[name][-1] if runs[name] and name.endswith("warm") else None
+            solve = pnorm_distribution if name.startswith("newton") else cg_distribution
+            runs[name].append(solve(pr, p=6, eps=15.0, x0=None if prev is None else prev.lam[:-1],
+                                    tol=NEWTON_TOL))  # fmt: skip
+
+    def its(name: str) -> np.ndarray:  # a sample short of the rule never got there: inf
+        return np.array([d.iterations if d.converged else np.inf for d in runs[name]])
+
+    def med(name: str) -> float:
+        return float(np.median(its(name)))
+
+    cg, nw = runs["cg warm"], runs["newton warm"]
+    free = np.array([pnorm_objective(pr, 6, 15.0).free.size for pr in problems])
+    short = {k: int(sum(not d.converged for d in runs[k])) for k in names}
+    by_size = ", ".join(f"{n}-variable samples {np.median(its('cg warm')[free == n]):g}"
+                        for n in (2, 1) if (free == n).any())  # fmt: skip
+    fin = its("cg warm")[np.isfinite(its("cg warm"))]
+    ev = {}
+    for k in ("cg warm", "cg cold"):
+        nfev = [d.info["nfev"] for d in runs[k]]
+        ev[k] = (np.median(nfev), max(nfev), np.median([d.info["njev"] for d in runs[k]]))
+    one_var_short = int(sum(not d.converged for d, n in zip(cg, free) if n == 1))
+    rows = [judge(
+        "Fig. 4.3: the Q-A (conjugate-gradient) method needs about 30 iterations per sample "
+        "where Newton needs about 3 (SciPy's CG, same samples and tolerance)",
+        [Check("median SciPy CG iterations per sample, warm start", ">=", ABOUT_30[0]),
+         Check("median SciPy CG iterations per sample, warm start", "<=", ABOUT_30[1])],
+        [med("cg warm")] * 2,
+        {"Newton (Algorithm 4.1), warm start": [med("newton warm")] * 2,
+         "Newton, cold start": [med("newton cold")] * 2},
+        interpretation="'about 30' = within a factor 2 of 30; SciPy's nit (one line search "
+        "each); both stop at Newton decrement <= 1e-10 v; a sample where CG stopped short of "
+        "that counts as never (inf)",
+        measured=f"{by_size}; max {fin.max() if fin.size else float('nan'):g} where met; "
+        f"function / gradient evaluations median {ev['cg warm'][0]:g} / {ev['cg warm'][2]:g} "
+        f"(max {ev['cg warm'][1]:g}); stopped short of the rule in {short['cg warm']} of "
+        f"{len(cg)} samples ({one_var_short} with one variable: SciPy's Polak-Ribiere+ descent "
+        "test accepts only steps that stop short of the line minimum, its line search then "
+        f"reports precision loss); cold start: median {med('cg cold'):g}, evaluations "
+        f"{ev['cg cold'][0]:g} / {ev['cg cold'][2]:g}, short in {short['cg cold']}; Newton "
+        f"median {med('newton warm'):g} warm, {med('newton cold'):g} cold",
+    )]  # fmt: skip
+    met = [i for i, d in enumerate(cg) if d.converged and nw[i].converged]
+    dist = [_h_distance(problems[i], cg[i], nw[i], NEWTON_TOL) for i in met]
+    half = [_h_distance(problems[i], _halfway(problems[i], cg[i]), nw[i], NEWTON_TOL) for i in met
+            if cg[i].iterations >= 1]  # fmt: skip
+    cold_met = [i for i, d in enumerate(runs["cg cold"]) if d.converged and nw[i].converged]
+    cold = [_h_distance(problems[i], runs["cg cold"][i], nw[i], NEWTON_TOL) for i in cold_met]
+    dlam = max((np.abs(cg[i].lam - nw[i].lam).max() for i in met), default=float("nan"))
+    miss = max((np.abs(d.lam - nw[i].lam).max() for i, d in enumerate(cg) if not d.converged),
+               default=0.0)  # fmt: skip
+    rows.append(judge(
+        "Fig. 4.3: the Q-A method achieves the same solution as Newton's (where SciPy's CG met "
+        "the stopping rule)",
+        Check("max |x_cg - x_newton|_H / sqrt(1e-10 v) over those samples", "<=", SAME_SOLUTION),
+        max(dist, default=float("nan")),
+        {"CG stopped at half its iterations": max(half, default=float("nan"))},
+        interpretation="each answer within sqrt(tol v) of the optimum in the H-norm, so 2 apart "
+        "at most",
+        measured=f"{len(met)} of {len(cg)} samples; max |lambda_cg - lambda_newton| {dlam:.2g}; "
+        f"cold start {max(cold, default=float('nan')):.3g} on {len(cold_met)}; where CG stopped "
+        f"short: max |lambda_cg - lambda_newton| {miss:.2g}",
+    ))  # fmt: skip
+    seconds = {k: float(np.median([d.seconds for d in v])) for k, v in runs.items()}
+    return rows, {"runs": runs, "seconds": seconds, "free": free}
+
+
 def _intervals(t: np.ndarray, mask: np.ndarray) -> str:
     if not mask.any():
         return "none"
@@ -229,8 +412,11 @@ def experiment() -> Experiment:
         interpretation="'about 3' = at most 4",
         measured=f"max {its.max()} (warm start; line search needed in "
         f"{sum(d.line_search for d in a41)} of {len(a41)} samples); cold start max "
-        f"{its_cold.max()}; Q-A not implemented",
+        f"{its_cold.max()}; the Q-A method: the next two rows",
     ))  # fmt: skip
+    qa_rows, qa = qa_comparison(mo)
+    ex.claims += qa_rows
+    ex.extra.update(qa=qa)
     bad = tmax["ls"] > 1.0
     ex.claims.append(judge(
         "Fig. 4.4: p = 1 (least squares) not admissible on t in [0, 0.09] and [0.69, 1]",
@@ -291,3 +477,13 @@ def experiment() -> Experiment:
         f"max |tau|_inf {share.max():.3f} (LP {max(d.tau_max for d in sl):.3f})",
     ))  # fmt: skip
     return ex
+
+
+if __name__ == "__main__":  # the Q-A comparison with its wall times (kept out of the README rows)
+    rows, qa = qa_comparison(planar_motion())
+    for c in rows:
+        print(f"{c.thesis}\n  check: {c.check}\n  measured: {c.measured}\n  control: {c.control}")
+    print(
+        "median wall time per sample (us):",
+        ", ".join(f"{k} {1e6 * v:.0f}" for k, v in qa["seconds"].items()),
+    )
