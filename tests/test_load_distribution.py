@@ -236,3 +236,40 @@ def test_a_long_array_in_a_message_stays_on_one_line():
     with pytest.raises(LoadProblemError, match=r"^b\[1\]: torque bounds must be > 0") as info:
         LoadProblem(np.ones(3), J, [np.zeros(n)] * 2, b)
     assert "\n" not in str(info.value) and "(shape (40,))" in str(info.value)
+
+
+# --- issue 22: Algorithm 4.1's objective for another minimizer (the Q-A comparison) ---
+
+
+@pytest.mark.parametrize("K, eps", [(2, 0.0), (3, 0.0), (2, 25.0)])
+def test_pnorm_objective_is_the_problem_newton_solves(K, eps):
+    """Same v and gradient as (4.31)-(4.32), Newton's start, and its stopping measure: Newton's
+    answer meets decrement <= tol, its start does not; factors sum to one."""
+    from regdyn.runtime.control.load_distribution import pnorm_objective
+
+    pr = _problem(K=K, seed=7)
+    obj = pnorm_objective(pr, 6, eps)
+    assert obj.free.size + obj.fixed.size == pr.m and obj.free.size > 0
+    np.testing.assert_allclose(obj.x0, 1.0 / K)
+    v, g = obj.value_and_gradient(obj.x0)
+    v_ref, g_ref, _ = objective(obj.r, obj.Q, obj.x0, 6)
+    assert v == pytest.approx(v_ref, rel=1e-14)
+    np.testing.assert_allclose(g, g_ref, rtol=1e-12, atol=1e-14 * np.abs(g_ref).max())
+    d = pnorm_distribution(pr, p=6, eps=eps, tol=1e-10)
+    at = pnorm_objective(pr, 6, eps, d.lam[:-1])
+    assert d.converged and at.decrement(at.x0) <= 1e-10 < obj.decrement(obj.x0)
+    np.testing.assert_allclose(at.factors(at.x0), d.lam, atol=1e-15)
+    np.testing.assert_allclose(obj.factors(obj.x0).sum(axis=0), 1.0)
+
+
+@pytest.mark.parametrize(
+    "kw, name",
+    [(dict(p=0), "p"), (dict(eps=float("nan")), "eps"), (dict(x0=np.ones(3)), "x0"),
+     (dict(problem={"f": 1}), "problem")],  # fmt: skip
+)
+def test_pnorm_objective_refuses_bad_arguments_naming_them(kw, name):
+    from regdyn.runtime.control.load_distribution import pnorm_objective
+
+    args = {"problem": _problem(), **kw}
+    with pytest.raises(LoadProblemError, match=rf"^{name}: "):
+        pnorm_objective(**args)
