@@ -96,6 +96,7 @@ NEWTON_TOL = 1e-10  # pnorm_distribution's default: the one stopping rule for bo
 CG_MAX_ITER = 1000  # far above "about 30": a cap that never decides the verdict by itself
 ABOUT_30 = (15.0, 60.0)  # 'about 30' = median iterations within a factor 2 of 30
 SAME_SOLUTION = 2.0  # each answer within sqrt(tol v) of the optimum (H-norm): 2 apart at most
+QA_P, QA_EPS = 6, 15.0  # Fig. 4.3's row: Algorithm 4.1 with p = 6, eps = 15
 
 
 def _quintic(t: float) -> tuple[float, float, float]:
@@ -238,7 +239,7 @@ def cg_distribution(
     t0 = time.perf_counter()
     if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not 0 < tol < math.inf:
         raise LoadProblemError(f"tol: expected a finite number > 0, got {tol!r}")
-    if isinstance(max_iter, bool) or not isinstance(max_iter, int) or max_iter < 0:
+    if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 0:
         raise LoadProblemError(f"max_iter: expected an integer >= 0, got {max_iter!r}")
     obj = pnorm_objective(problem, p, eps, x0)
     path = [obj.x0.copy()]
@@ -252,9 +253,10 @@ def cg_distribution(
                 if obj.decrement(intermediate_result.x) <= tol:
                     raise StopIteration  # Newton's rule met: SciPy returns this iterate
 
-            res = scipy.optimize.minimize(obj.value_and_gradient, x, jac=True, method="CG",
-                                          callback=stop, options={"gtol": 0.0,
-                                                                  "maxiter": max_iter})  # fmt: skip
+            opts = {"gtol": 0.0, "maxiter": int(max_iter)}  # SciPy's own test off: Newton's rule
+            res = scipy.optimize.minimize(
+                obj.value_and_gradient, x, jac=True, method="CG", callback=stop, options=opts
+            )
             x, nit = res.x, int(res.nit)
             met = obj.decrement(x) <= tol
             info.update(nfev=int(res.nfev), njev=int(res.njev), message=str(res.message))
@@ -268,10 +270,10 @@ def cg_distribution(
 def _h_distance(problem: LoadProblem, a: Distribution, b: Distribution, tol: float) -> float:
     """``|x_a - x_b|_H / sqrt(tol v)`` with H and v at b's answer (Newton's): answers that both
     meet the decrement rule lie within 1 of the optimum, so within 2 of each other."""
-    ob = pnorm_objective(problem, 6, 15.0, b.lam[:-1])
+    ob = pnorm_objective(problem, QA_P, QA_EPS, b.lam[:-1])
     if ob.free.size == 0:
         return 0.0
-    d = pnorm_objective(problem, 6, 15.0, a.lam[:-1]).x0 - ob.x0
+    d = pnorm_objective(problem, QA_P, QA_EPS, a.lam[:-1]).x0 - ob.x0
     v, _, H = objective(ob.r, ob.Q, ob.x0, ob.p)
     return float(np.sqrt(max(d @ H @ d, 0.0) / (tol * max(v, 1e-300))))
 
@@ -279,7 +281,7 @@ def _h_distance(problem: LoadProblem, a: Distribution, b: Distribution, tol: flo
 def _halfway(problem: LoadProblem, d: Distribution) -> Distribution:
     """The CG run `d` stopped at half its iterations (the control of the same-solution check)."""
     x = d.info["path"][d.iterations // 2]
-    return Distribution(pnorm_objective(problem, 6, 15.0).factors(x), d.tau_inf,
+    return Distribution(pnorm_objective(problem, QA_P, QA_EPS).factors(x), d.tau_inf,
                         iterations=d.iterations // 2, converged=False)  # fmt: skip
 
 
@@ -303,8 +305,8 @@ def qa_comparison(motion: Motion, samples: Sequence[int] | None = None) -> tuple
         for name in names:
             prev = runs[name][-1] if runs[name] and name.endswith("warm") else None
             solve = pnorm_distribution if name.startswith("newton") else cg_distribution
-            runs[name].append(solve(pr, p=6, eps=15.0, x0=None if prev is None else prev.lam[:-1],
-                                    tol=NEWTON_TOL))  # fmt: skip
+            x0 = None if prev is None else prev.lam[:-1]
+            runs[name].append(solve(pr, p=QA_P, eps=QA_EPS, x0=x0, tol=NEWTON_TOL))
 
     def its(name: str) -> np.ndarray:  # a sample short of the rule never got there: inf
         return np.array([d.iterations if d.converged else np.inf for d in runs[name]])
@@ -313,7 +315,7 @@ def qa_comparison(motion: Motion, samples: Sequence[int] | None = None) -> tuple
         return float(np.median(its(name)))
 
     cg, nw = runs["cg warm"], runs["newton warm"]
-    free = np.array([pnorm_objective(pr, 6, 15.0).free.size for pr in problems])
+    free = np.array([pnorm_objective(pr, QA_P, QA_EPS).free.size for pr in problems])
     short = {k: int(sum(not d.converged for d in runs[k])) for k in names}
     by_size = ", ".join(f"{n}-variable samples {np.median(its('cg warm')[free == n]):g}"
                         for n in (2, 1) if (free == n).any())  # fmt: skip
