@@ -6,7 +6,8 @@
   an answer marked converged;
 * the experiment's rows are produced on a few samples, and their controls are really rejected
   (and a check widened until the control passes is reported as not discriminating);
-* bad arguments are named on one line; random problems give a result or a named error.
+* bad arguments are named on one line; on random problems (fuzz) a converged answer meets
+  Newton's rule, never an exception.
 """
 
 from __future__ import annotations
@@ -146,8 +147,7 @@ def test_cg_refuses_bad_arguments_naming_them(kw, name):
     assert "\n" not in str(info.value)
 
 
-@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(
+_PROBLEMS = dict(
     K=st.integers(2, 3),
     m=st.integers(1, 3),
     n=st.integers(1, 4),
@@ -155,7 +155,9 @@ def test_cg_refuses_bad_arguments_naming_them(kw, name):
     scale=st.sampled_from([1e-3, 1.0, 1e3]),
     eps=st.sampled_from([0.0, 15.0]),
 )
-def test_fuzz_cg_gives_a_flagged_result_or_a_named_error(K, m, n, seed, scale, eps):
+
+
+def _cg_flagged_or_right(K, m, n, seed, scale, eps):
     rng = np.random.default_rng(seed)
     J = [rng.normal(size=(m, n)) * scale for _ in range(K)]
     pr = LoadProblem(rng.normal(size=m) * 40, J, [rng.normal(size=n) for _ in range(K)],
@@ -165,3 +167,16 @@ def test_fuzz_cg_gives_a_flagged_result_or_a_named_error(K, m, n, seed, scale, e
     if d.converged:  # a converged answer meets Newton's rule
         obj = pnorm_objective(pr, 6, eps, d.lam[:-1])
         assert obj.free.size == 0 or obj.decrement(obj.x0) <= TOL
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(**_PROBLEMS)
+def test_fuzz_cg_meets_newtons_rule_or_says_it_did_not(K, m, n, seed, scale, eps):
+    _cg_flagged_or_right(K, m, n, seed, scale, eps)
+
+
+@pytest.mark.slow
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(**_PROBLEMS)
+def test_fuzz_cg_many_problems(K, m, n, seed, scale, eps):
+    _cg_flagged_or_right(K, m, n, seed, scale, eps)
