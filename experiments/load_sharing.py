@@ -36,9 +36,10 @@ two methods stop at the same relative optimality. Checks: "about 30" = median CG
 sample (SciPy's ``nit``, warm start, a sample where CG stops short of the rule counts as never) in
 [15, 60], a factor 2 either side; its control, Newton's own median, must fail it. "The same
 solution" = ``|x_cg - x_newton|_H <= 2 sqrt(1e-10 v)`` on every sample where CG met the rule; its
-control, CG stopped at half its iterations, must fail it. Wall times are measured but kept out of
-the rows (the README table holds the same numbers on every run): ``python -m
-experiments.load_sharing`` prints them.
+control, CG stopped at half its iterations, must fail it. Wall times (each call's own, CG's with
+its stopping test, one 2x2 Hessian solve per iteration that Newton gets from its step) are
+measured but kept out of the rows (the README table holds the same numbers on every run):
+``python -m experiments.load_sharing`` prints them.
 """
 
 from __future__ import annotations
