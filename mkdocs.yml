@@ -47,9 +47,15 @@ plugins:
       default_handler: python
       handlers:
         python:
-          paths: ["."]
+          paths: [build/api-src]  # written by docs/hooks.py: the installed layout
           options:
             docstring_style: google
+            docstring_options:
+              # the code documents related arguments together ("q0, qd0: initial state") and
+              # takes types from the annotations, which griffe's Google parser would flag
+              warn_unknown_params: false
+              warn_missing_types: false
+              warnings: false
             show_source: false
             show_root_heading: true
             show_submodules: false
@@ -93,5 +99,7 @@ nav:
       - Identification in detail: explanation/identification.md
       - Glossary: explanation/glossary.md
   - Reproduced experiments: experiments.md
-  - Performance: performance.md
+  - Performance:
+      - performance.md
+      - Measurement log: performance-log.md
   - Developer guide: developer.md

@@ -230,7 +230,37 @@ def figure_names() -> list[str]:
     return sorted(p.name for p in FIGURES.glob("*.png"))
 
 
+# ---------------------------------------------------------------- API sources
+
+API_SRC = ROOT / "build" / "api-src"
+# setup.py installs derive/, runtime/, templates/, generated/ as regdyn.<folder>; mkdocstrings'
+# static reader (griffe) looks for regdyn.runtime inside regdyn/, so it reads a mirror of the
+# installed layout made of symbolic links (nothing is copied, nothing in the source tree changes)
+MAPPED = ("derive", "runtime", "templates", "generated")
+
+
+def api_sources() -> Path:
+    """``build/api-src/regdyn/``: links to regdyn/'s entries and to the mapped folders."""
+    pkg = API_SRC / "regdyn"
+    pkg.mkdir(parents=True, exist_ok=True)
+    targets = {p.name: p for p in (ROOT / "regdyn").iterdir() if p.name != "__pycache__"}
+    targets.update({name: ROOT / name for name in MAPPED})
+    for old in pkg.iterdir():
+        if old.name not in targets or old.resolve() != targets[old.name]:
+            old.unlink()
+    for name, target in targets.items():
+        link = pkg / name
+        if not link.is_symlink():
+            link.symlink_to(target)
+    return API_SRC
+
+
 # ---------------------------------------------------------------- MkDocs entry point
+
+
+def on_startup(**kwargs: Any) -> None:
+    api_sources()
+
 
 
 def on_files(files: Any, config: Any) -> Any:

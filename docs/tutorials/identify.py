@@ -24,6 +24,7 @@ from regdyn.runtime.sim import Sinusoids
 robot = regdyn.load("puma3_spatial")
 n = robot.n
 
+# --8<-- [start:api]
 # 1. an exciting trajectory within the joint limits (few iterations: this is a tutorial)
 with threadpool_limits(1):  # one BLAS thread: small SVDs, see MEASURED.md
     traj, cond = optimize_excitation(
@@ -56,6 +57,7 @@ q_log = np.round(q_true / 1e-5) * 1e-5
 q, qd, qdd, tau = derivatives(t, q_log, tau_log, cutoff_hz=20.0)
 keep = slice(500, -500)  # the zero-phase filter's start and end transients
 est = identify(robot, q[keep], qd[keep], qdd[keep], tau[keep], weighted=True)
+# --8<-- [end:api]
 print(f"{est.theta_base.size} base parameters, residual RMS {est.residual_rms.round(3)} N m")
 
 # 4. check it where it was not fitted: another trajectory's torque, from exact states
