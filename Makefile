@@ -5,7 +5,7 @@ BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 PYTEST_ARGS ?=
 
-.PHONY: install generate test test-all bench lint figures clean
+.PHONY: install generate test test-all bench lint figures docs clean
 
 $(STAMP): pyproject.toml setup.py
 	$(PY) -m venv $(VENV)
@@ -44,6 +44,12 @@ bench: $(STAMP)
 figures: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/python -m experiments.figures
 	MPLBACKEND=Agg $(BIN)/python -m experiments.identification
+
+# The documentation site, strictly (a broken link or a warning fails), into build/site/.
+# Needs the docs extra (installed on first use).
+docs: $(STAMP)
+	$(BIN)/python -c "import mkdocs, mkdocstrings, material" 2>/dev/null || $(BIN)/python -m pip install --quiet -e '.[docs]'
+	NO_MKDOCS_2_WARNING=1 $(BIN)/python -m mkdocs build --strict
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
