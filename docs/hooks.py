@@ -129,9 +129,15 @@ def _targets(d: Any, where: str = "") -> list[tuple[str, Any]]:
     return rows
 
 
+def _dict(x: Any) -> dict[str, Any]:
+    """x if it is a mapping, else empty: a page shows what the JSON holds, never crashes on it."""
+    return x if isinstance(x, dict) else {}
+
+
 def _target_cell(t: Any) -> str:
     if isinstance(t, dict) and {"target", "value", "met"} <= t.keys():
-        return f"{_fmt(t['value'])} (target {t['target']}: {'met' if t['met'] else 'not met'})"
+        met = "met" if t["met"] else "not met"
+        return f"{_fmt(t['value'])} (target {_fmt(t['target'])}: {met})"
     if isinstance(t, list) and len(t) == 2 and isinstance(t[1], bool):
         return f"{_fmt(t[0])} ({'met' if t[1] else 'not met'})"
     return _fmt(t)
@@ -149,12 +155,12 @@ def performance_markdown(results: dict[str, Any], derive: dict[str, Any] | None)
         "",
     ]
     if isinstance(results.get("what"), str):
-        lines += [f"What: {results['what']}.", ""]
+        lines += [f"What: {_fmt(results['what'])}.", ""]
     if "machine" in results:
         lines += ["## Machine", ""] + _table(_flatten(results["machine"])) + [""]
-    targets = [
-        (k, t) for k, t in _targets(results) if not (isinstance(t, str) and k in results["targets"])
-    ]
+    # the top-level "targets" only restate the thresholds that the sections report as met or not
+    restated = _dict(results.get("targets"))
+    targets = [(k, t) for k, t in _targets(results) if not (isinstance(t, str) and k in restated)]
     if targets:
         lines += ["## Targets", ""]
         lines += [
@@ -166,30 +172,33 @@ def performance_markdown(results: dict[str, Any], derive: dict[str, Any] | None)
     for key, value in results.items():
         if key in ("machine", "what", "targets") or not isinstance(value, dict):
             continue
-        lines += [f"## {key}", ""]
+        lines += [f"## {_fmt(key)}", ""]
         if key == "robots":
             for robot, data in value.items():
-                lines += [f"### {robot}", ""] + _table(_flatten(data)) + [""]
+                lines += [f"### {_fmt(robot)}", ""] + _table(_flatten(data)) + [""]
         else:
             lines += _table(_flatten(value)) + [""]
     notes = [(k, v) for k, v in results.items() if isinstance(v, str) and k != "what" and v]
     for k, v in notes:
-        lines += [f"Note ({k}): {v}", ""]
+        lines += [f"Note ({_fmt(k)}): {_fmt(v)}", ""]
     if derive:
         lines += ["## Derivation (`bench/derive.json`)", ""]
         lines += ["| robot | function | emitted | closed form: ops, s | recursive: ops, s |"]
         lines += ["|---|---|---|---|---|"]
-        for robot, data in derive.get("robots", {}).items():
-            for fn, f in data.get("functions", {}).items():
+        robots = _dict(derive.get("robots"))
+        for robot, data in robots.items():
+            for fn, f in _dict(_dict(data).get("functions")).items():
+                f = _dict(f)
                 cells = []
                 for form in ("closed", "recursive"):
-                    x = f.get(form) or {}
-                    cells.append(f"{x.get('ops', '-')}, {_fmt(x.get('time_s', '-'))}")
-                lines.append(f"| {robot} | `{fn}` | {f.get('emitted', '-')} | {' | '.join(cells)} |")
+                    x = _dict(f.get(form))
+                    cells.append(f"{_fmt(x.get('ops', '-'))}, {_fmt(x.get('time_s', '-'))}")
+                emitted = _fmt(f.get("emitted", "-"))
+                lines.append(f"| {_fmt(robot)} | `{_fmt(fn)}` | {emitted} | {' | '.join(cells)} |")
         lines.append("")
-        for robot, data in derive.get("robots", {}).items():
-            rest = {k: v for k, v in data.items() if k != "functions"}
-            lines += [f"### {robot}", ""] + _table(_flatten(rest)) + [""]
+        for robot, data in robots.items():
+            rest = {k: v for k, v in _dict(data).items() if k != "functions"}
+            lines += [f"### {_fmt(robot)}", ""] + _table(_flatten(rest)) + [""]
     return "\n".join(lines)
 
 
