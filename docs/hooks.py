@@ -29,7 +29,7 @@ BENCH = ROOT / "bench"
 # ---------------------------------------------------------------- CLI
 
 
-class _Captured(Exception):
+class _CapturedError(Exception):
     def __init__(self, parser: argparse.ArgumentParser) -> None:
         self.parser = parser
 
@@ -39,13 +39,13 @@ def cli_parser() -> argparse.ArgumentParser:
     from regdyn import cli
 
     def capture(self: argparse.ArgumentParser, *args: Any, **kwargs: Any) -> Any:
-        raise _Captured(self)
+        raise _CapturedError(self)
 
     original = argparse.ArgumentParser.parse_args
     argparse.ArgumentParser.parse_args = capture  # type: ignore[method-assign]
     try:
         cli.main([])
-    except _Captured as c:
+    except _CapturedError as c:
         return c.parser
     finally:
         argparse.ArgumentParser.parse_args = original  # type: ignore[method-assign]
@@ -269,7 +269,6 @@ def api_sources() -> Path:
 
 def on_startup(**kwargs: Any) -> None:
     api_sources()
-
 
 
 def on_files(files: Any, config: Any) -> Any:

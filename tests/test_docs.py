@@ -148,8 +148,12 @@ def test_performance_page_reflects_results():
         "what": "w",
         "machine": {"cpus": 2},
         "targets": {"ratio_a": "<= 0.5"},
-        "robots": {"arm": {"c": {"Y_s": 1.25e-7}, "targets": {
-            "ratio_a": {"met": False, "target": "<= 0.5", "value": 0.75}}}},
+        "robots": {
+            "arm": {
+                "c": {"Y_s": 1.25e-7},
+                "targets": {"ratio_a": {"met": False, "target": "<= 0.5", "value": 0.75}},
+            }
+        },
         "control": {"targets": {"step_us <= 10": [7.5, True]}, "step_us": {"PD": 1.5}},
     }
     text = hooks.performance_markdown(results, None)
@@ -165,12 +169,16 @@ def test_performance_page_reflects_results():
 
 def test_experiments_page_links_and_embeds_figures():
     hooks = _hooks()
-    text = hooks.experiments_markdown("## Title\n\nFigures: `fig_a.png`, `fig_b.png`.\n", ["fig_a.png"])
+    text = hooks.experiments_markdown(
+        "## Title\n\nFigures: `fig_a.png`, `fig_b.png`.\n", ["fig_a.png"]
+    )
     assert text.startswith("# Title")
     assert "[`fig_a.png`](figures/fig_a.png)" in text
     assert "[`fig_b.png`](figures/fig_b.png)" in text  # missing: a broken link fails the build
     assert "![fig_a.png](figures/fig_a.png)" in text
-    named = set(re.findall(r"`([\w\-]+\.png)`", (ROOT / "experiments/README_section.md").read_text()))
+    named = set(
+        re.findall(r"`([\w\-]+\.png)`", (ROOT / "experiments/README_section.md").read_text())
+    )
     assert named <= set(hooks.figure_names()), named - set(hooks.figure_names())
 
 

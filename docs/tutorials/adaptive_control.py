@@ -38,6 +38,8 @@ late = res.t > 4.0
 err = np.abs(res.q_tilde[late]).max()
 err_ct = np.abs(res_ct.q_tilde[late]).max()
 print(f"estimated masses at t = {T} s: {res.p_hat[-1].round(3).tolist()} (true {true.tolist()})")
-print(f"max |q - q_des| over the last second: adaptive {err:.2e} rad, fixed wrong model {err_ct:.2e}")
+print(
+    f"max |q - q_des| over the last second: adaptive {err:.2e} rad, fixed wrong model {err_ct:.2e}"
+)
 assert np.abs(res.p_hat[late].mean(axis=0) - true).max() < 0.05 * true.min()
 assert err < 1e-3 and err < 0.1 * err_ct
