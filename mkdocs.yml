@@ -72,10 +72,12 @@ nav:
   - Tutorials:
       - tutorials/index.md
       - A DH robot from scratch: tutorials/dh-robot.md
+      - A vendor URDF arm: tutorials/urdf-arm.md
       - Calling the generated code from Python and C: tutorials/calling-code.md
       - Adaptive position control: tutorials/adaptive-control.md
       - Identifying an arm from a log: tutorials/identify.md
       - Impedance control against a wall: tutorials/impedance.md
+      - Two arms sharing a load: tutorials/two-arms.md
   - How-to guides:
       - Troubleshooting: howto/troubleshooting.md
       - Regenerate after a spec change: howto/regenerate.md
