@@ -1,10 +1,11 @@
 """Tutorial: two arms sharing a load (thesis section 4.3, Algorithms 4.1 and 4.2).
 
 Two shipped `planar3` arms (bases 2 m apart, the second with weaker motors) hold a 10 kg plate
-at rest, gripping it 0.25 m either side of its centre. How much of the plate's weight should each carry? The shares lam_k (columns
-sum to 1) decide each arm's joint torques `p_k + J_k^T (lam_k * f)`; the best shares minimize the
-largest torque relative to each joint's bound. Equal shares are the comparison; the LP gives the
-exact optimum. Run: `.venv/bin/python docs/tutorials/two_arms.py`.
+at rest, gripping it 0.25 m either side of its centre. How much of the plate's weight should
+each carry? The shares lam_k (columns sum to 1) decide each arm's joint torques
+`p_k + J_k^T (lam_k * f)`; the best shares minimize the largest torque relative to each joint's
+bound. Equal shares are the comparison; the LP gives the exact optimum. Run:
+`.venv/bin/python docs/tutorials/two_arms.py`.
 """
 
 from __future__ import annotations
