@@ -88,6 +88,7 @@ nav:
   - Reference:
       - Robot spec format: reference/spec.md
       - Generated folder: reference/generated-folder.md
+      - Generated C API: reference/c-api.md
       - Command line: reference/cli.md
       - Python API:
           - regdyn: reference/api/regdyn.md
@@ -98,6 +99,7 @@ nav:
   - Explanation:
       - How the regressor is derived: explanation/derivation.md
       - Parameter vectors: explanation/parameters.md
+      - Thesis map: explanation/thesis-map.md
       - Identification in detail: explanation/identification.md
       - Glossary: explanation/glossary.md
   - Reproduced experiments: experiments.md

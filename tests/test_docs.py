@@ -200,3 +200,39 @@ def test_performance_renderer_takes_any_json(results, derive):
     """Whatever `make bench` writes, the page renders (a wrong shape is shown, not a crash)."""
     text = _hooks().performance_markdown(results, derive)
     assert text.startswith("# Performance")
+
+
+def test_c_api_page_lists_every_function_and_step():
+    from regdyn.model.functions import FUNCTIONS
+    from regdyn.model.steps import STEPS
+
+    text = _hooks().c_api_markdown()
+    for f in FUNCTIONS:
+        args = ", ".join(f"const double* {i}" for i in f.inputs)
+        assert f"<robot>_{f.name}_eval({args}, double* {f.output}_out)" in text, f.name
+    for step in STEPS:
+        assert f"| `{step.name}` | `{step.law}` |" in text, step.name
+
+
+def test_c_api_signatures_match_a_generated_header():
+    """The page's eval signatures are those the shipped planar2_load header declares."""
+    from regdyn.model.functions import FUNCTIONS
+
+    header = (ROOT / "generated/planar2_load/planar2_load_dynamics.h").read_text()
+    text = _hooks().c_api_markdown()
+    for f in FUNCTIONS:
+        sig = re.search(rf"`<robot>_{f.name}_eval\(([^`]*)\)`", text)
+        assert sig, f.name
+        if f.optional and f"planar2_load_{f.name}_eval(" not in header:
+            continue
+        assert f"int planar2_load_{f.name}_eval({sig.group(1)});" in header, f.name
+
+
+def test_thesis_map_cites_the_tables_equations():
+    from regdyn.model.functions import FUNCTIONS
+
+    text = _hooks().thesis_map_markdown()
+    for f in FUNCTIONS:
+        for eq in re.findall(r"\(([1-4AB]\.\d+)\)", f.doc):
+            row = re.search(rf"^\| \({re.escape(eq)}\) \|(.*)$", text, re.M)
+            assert row and f"generated `{f.name}`" in row.group(1), (eq, f.name)
