@@ -10,7 +10,7 @@ PYTEST_ARGS ?=
 $(STAMP): pyproject.toml setup.py
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[derive,dev,identify,sweep]'
+	$(BIN)/pip install --quiet -e '.[derive,dev,identify,sweep,docs]'
 	touch $(STAMP)
 
 install: $(STAMP)
@@ -46,7 +46,8 @@ figures: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/python -m experiments.identification
 
 # The documentation site, strictly (a broken link or a warning fails), into build/site/.
-# Needs the docs extra (installed on first use).
+# The docs extra is part of `make install`, so that CI's `make test` runs the strict build
+# (tests/test_docs.py); an older .venv gets it here on first use.
 docs: $(STAMP)
 	$(BIN)/python -c "import mkdocs, mkdocstrings, material" 2>/dev/null || $(BIN)/python -m pip install --quiet -e '.[docs]'
 	NO_MKDOCS_2_WARNING=1 $(BIN)/python -m mkdocs build --strict
