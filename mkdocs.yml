@@ -81,6 +81,7 @@ nav:
   - How-to guides:
       - Troubleshooting: howto/troubleshooting.md
       - Regenerate after a spec change: howto/regenerate.md
+      - Choose gains: howto/gains.md
       - Run sweeps on a cluster: howto/sweeps.md
       - Controllers in C/C++ (fused steps): howto/fused-steps.md
       - Robots from a URDF: howto/urdf.md
