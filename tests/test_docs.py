@@ -236,3 +236,27 @@ def test_thesis_map_cites_the_tables_equations():
         for eq in re.findall(r"\(([1-4AB]\.\d+)\)", f.doc):
             row = re.search(rf"^\| \({re.escape(eq)}\) \|(.*)$", text, re.M)
             assert row and f"generated `{f.name}`" in row.group(1), (eq, f.name)
+
+
+def test_yaml_blocks_parse():
+    import yaml
+
+    for page in DOCS.rglob("*.md"):
+        for block in re.findall(r"```yaml\n(.*?)\n```", page.read_text(), re.S):
+            assert isinstance(yaml.safe_load(block), dict), page
+
+
+def test_spec_pages_name_every_field_the_reader_accepts():
+    """The spec format reference cannot fall behind the reader's lists of fields."""
+    from regdyn import sources
+    from regdyn.model import spec
+
+    text = (DOCS / "reference/spec.md").read_text() + (DOCS / "howto/urdf.md").read_text()
+    fields = {
+        *spec._TOP_REQUIRED, *spec._TOP_OPTIONAL, *spec._TOOL_OPTIONAL, *spec._LINK_REQUIRED,
+        *spec._URDF_LINK_REQUIRED, *spec._LINK_OPTIONAL, *spec._LIMIT_KEYS,
+        *spec._PAYLOAD_REQUIRED, *spec._PAYLOAD_OPTIONAL, *spec.UNKNOWN_NAMES,
+        *sources._REQUIRED, *sources._OPTIONAL, "viscous", "coulomb",
+    }  # fmt: skip
+    missing = sorted(f for f in fields if not re.search(rf"(`|\b){re.escape(f)}(`|:)", text))
+    assert not missing, f"fields of the spec reader not in the spec pages: {missing}"
