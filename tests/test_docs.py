@@ -260,3 +260,14 @@ def test_spec_pages_name_every_field_the_reader_accepts():
     }  # fmt: skip
     missing = sorted(f for f in fields if not re.search(rf"(`|\b){re.escape(f)}(`|:)", text))
     assert not missing, f"fields of the spec reader not in the spec pages: {missing}"
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.text(alphabet=st.sampled_from("## `fig_a.png`\n|x"), max_size=80),
+    st.lists(st.sampled_from(["fig_a.png", "b.png"]), unique=True),
+)
+def test_experiments_renderer_takes_any_text(section, figures):
+    """Whatever `make figures` writes, the page renders and embeds every figure it is given."""
+    text = _hooks().experiments_markdown(section, figures)
+    assert all(f"![{f}](figures/{f})" in text for f in figures)
