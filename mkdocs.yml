@@ -93,6 +93,7 @@ nav:
       - Command line: reference/cli.md
       - Python API:
           - regdyn: reference/api/regdyn.md
+          - regdyn.generated: reference/api/generated.md
           - regdyn.identify: reference/api/identify.md
           - regdyn.runtime: reference/api/runtime.md
           - regdyn.runtime.control: reference/api/control.md

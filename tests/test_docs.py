@@ -61,7 +61,14 @@ def test_strict_build(tmp_path):
     site = tmp_path / "site"
     r = _run([sys.executable, "-m", "mkdocs", "build", "--strict", "-d", str(site)], ROOT)
     assert r.returncode == 0, r.stdout + r.stderr
-    for page in ("reference/cli", "performance", "experiments", "reference/api/control"):
+    pages = (
+        "reference/cli",
+        "reference/c-api",
+        "performance",
+        "experiments",
+        "reference/api/control",
+    )
+    for page in pages:
         assert (site / page / "index.html").is_file(), page
 
 
