@@ -143,6 +143,32 @@ def _target_cell(t: Any) -> str:
     return _fmt(t)
 
 
+# (label, regdyn's entry, Pinocchio's entry) of a robot's results: per-call times in seconds
+_HEADLINE = (
+    ("`Y`: C loop vs C++ `computeJointTorqueRegressor`", ("c", "Y_s"), ("pin_cpp", "regressor_s")),
+    ("`Y`: into a pre-zeroed buffer (`Y_eval_nz`)", ("c", "Y_nz_s"), ("pin_cpp", "regressor_s")),
+    ("`Y`: from Python, both", ("python", "Y_s"), ("python", "pin_regressor_s")),
+    ("`tau`: C loop vs C++ `rnea`", ("c", "tau_s"), ("pin_cpp", "rnea_s")),
+    ("`tau`: from Python, both", ("python", "tau_s"), ("python", "pin_rnea_s")),
+)
+
+
+def _get(d: Any, path: tuple[str, str]) -> float | None:
+    v = _dict(_dict(d).get(path[0])).get(path[1])
+    return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else None
+
+
+def headline_rows(robot: Any) -> list[str]:
+    """Per-call times of one robot against Pinocchio's, measured in the same run."""
+    rows = []
+    for label, ours, theirs in _HEADLINE:
+        a, b = _get(robot, ours), _get(robot, theirs)
+        if a is None or b is None or b == 0:
+            continue
+        rows.append(f"| {label} | {a * 1e6:.3f} us | {b * 1e6:.3f} us | {a / b:.3f}x |")
+    return rows
+
+
 def performance_markdown(results: dict[str, Any], derive: dict[str, Any] | None) -> str:
     """The Performance page from ``make bench``'s JSON: targets first, then every number."""
     lines = [
@@ -151,11 +177,17 @@ def performance_markdown(results: dict[str, Any], derive: dict[str, Any] | None)
         "Generated when the site is built from `bench/results.json` and `bench/derive.json`, the",
         "files `make bench` writes; no number on this page is typed by hand. Timings are medians",
         "on the machine named below and noisy: only ratios measured in the same run count.",
-        "`make bench` re-measures (see `bench/*.py` for what each entry is).",
+        "`make bench` re-measures (see `bench/*.py` for what each entry is). The first tables",
+        "are computed from the entries below them; every entry follows.",
         "",
     ]
     if isinstance(results.get("what"), str):
         lines += [f"What: {_fmt(results['what'])}.", ""]
+    for robot, data in _dict(results.get("robots")).items():
+        rows = headline_rows(data)
+        if rows:
+            lines += [f"## {_fmt(robot)}: regdyn against Pinocchio, per call", ""]
+            lines += ["| what | regdyn | Pinocchio | ratio |", "|---|---|---|---|", *rows, ""]
     if "machine" in results:
         lines += ["## Machine", ""] + _table(_flatten(results["machine"])) + [""]
     # the top-level "targets" only restate the thresholds that the sections report as met or not

@@ -158,6 +158,7 @@ def test_performance_page_reflects_results():
         "robots": {
             "arm": {
                 "c": {"Y_s": 1.25e-7},
+                "pin_cpp": {"regressor_s": 5e-7},
                 "targets": {"ratio_a": {"met": False, "target": "<= 0.5", "value": 0.75}},
             }
         },
@@ -166,6 +167,7 @@ def test_performance_page_reflects_results():
     text = hooks.performance_markdown(results, None)
     assert "1.25e-07" in text and "| PD | 1.5 |" in text.replace("step_us / ", "")
     assert "0.75 (target <= 0.5: not met)" in text
+    assert "| 0.125 us | 0.500 us | 0.250x |" in text  # the ratio, computed from the entries
     assert "7.5 (met)" in text
     real = json.loads((ROOT / "bench" / "results.json").read_text())
     page = hooks.performance_markdown(real, None)
