@@ -262,8 +262,14 @@ def experiments_markdown(section: str, figures: list[str]) -> str:
         "## Figures",
         "",
     ]
+    groups: dict[str, list[str]] = {}
     for name in figures:
-        lines += [f"### {name}", "", f"![{name}](figures/{name})", ""]
+        m = re.match(r"fig(\d)_", name)
+        groups.setdefault(f"Chapter {m.group(1)}" if m else "Other figures", []).append(name)
+    for group, names in groups.items():
+        lines += [f"### {group}", ""]
+        for name in names:
+            lines += [f"![{name}](figures/{name})", "", f"*{name}*", ""]
     return "\n".join(lines)
 
 
