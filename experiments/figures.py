@@ -476,9 +476,10 @@ def main(argv: list[str] | None = None) -> None:
     # measured timings are `make bench`'s (bench/results.json), not this tracked file's
     text.append("Figures: " + ", ".join(f"`{p.name}`" for p in written) + "\n")
     if args.only == ",".join(RUNNERS):
+        # the docs page "Reproduced experiments" is generated from this file (docs/hooks.py);
+        # the README no longer carries the section (issue 21)
         README_SECTION.write_text("\n".join(text))
-        splice_readme("\n".join(text))
-        print(f"\nwrote {len(written)} figures to {out}, {README_SECTION} and {README}")
+        print(f"\nwrote {len(written)} figures to {out} and {README_SECTION}")
 
 
 def splice_readme(section: str) -> None:

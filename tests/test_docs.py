@@ -280,3 +280,56 @@ def test_experiments_renderer_takes_any_text(section, figures):
     """Whatever `make figures` writes, the page renders and embeds every figure it is given."""
     text = _hooks().experiments_markdown(section, figures)
     assert all(f"![{f}](figures/{f})" in text for f in figures)
+
+
+# ------------------------------------------------------------------------ the README
+
+README = ROOT / "README.md"
+
+
+def test_readme_is_short_and_links_into_the_docs():
+    text = README.read_text()
+    assert len(text.splitlines()) <= 250
+    links = re.findall(r"\]\(([^)#:]+)", text)  # relative links (no scheme)
+    assert any(link.startswith("docs/") for link in links), "the README links into the docs"
+    missing = [link for link in links if not (ROOT / link).is_file()]
+    assert not missing, missing
+
+
+def test_readme_python_examples_run(tmp_path):
+    blocks = re.findall(r"```python\n(.*?)\n```", README.read_text(), re.S)
+    assert blocks
+    script = tmp_path / "readme.py"
+    script.write_text("\n\n".join(blocks) + "\n")
+    r = _run([sys.executable, str(script)], tmp_path)
+    assert r.returncode == 0, r.stdout + r.stderr
+
+
+def test_readme_c_example_builds_runs_and_agrees_with_python(tmp_path):
+    """The README's C program, built with the README's gcc line, prints tau and diag(H)."""
+    import shutil
+
+    import numpy as np
+
+    import regdyn
+
+    cc = shutil.which("gcc")
+    if cc is None:
+        pytest.skip("no gcc")
+    text = README.read_text()
+    (tmp_path / "main.c").write_text(re.search(r"```c\n(.*?)\n```", text, re.S).group(1))
+    line = re.search(r"^gcc .*$", text, re.M).group(0).split()
+    # the README's paths are relative to the repository's root; main.c is the example
+    args = [str(ROOT / a) if a.startswith("generated/") else a for a in line]
+    args = [
+        a.replace("generated/", str(ROOT / "generated") + "/") if a == "-I" else a for a in args
+    ]
+    r = subprocess.run(args, cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    out = subprocess.run(["./main"], cwd=tmp_path, capture_output=True, text=True, timeout=30)
+    assert out.returncode == 0, out.stderr
+    got = np.array([[float(x) for x in ln.split()] for ln in out.stdout.splitlines()])
+    robot = regdyn.load("puma560")
+    q, qd, qdd = np.zeros(6), np.zeros(6), np.ones(6)
+    assert np.allclose(got[:, 0], robot.tau(q, qd, qdd), rtol=1e-12, atol=1e-12)
+    assert np.allclose(got[:, 1], np.diag(robot.H(q)), rtol=1e-12, atol=1e-12)
