@@ -333,3 +333,44 @@ def test_readme_c_example_builds_runs_and_agrees_with_python(tmp_path):
     q, qd, qdd = np.zeros(6), np.zeros(6), np.ones(6)
     assert np.allclose(got[:, 0], robot.tau(q, qd, qdd), rtol=1e-12, atol=1e-12)
     assert np.allclose(got[:, 1], np.diag(robot.H(q)), rtol=1e-12, atol=1e-12)
+
+
+# ------------------------------------------------------------------------ shell blocks
+
+_SHELL = re.compile(r"```(?:sh|bash)\n(.*?)\n```", re.S)
+
+
+def _commands() -> list[tuple[str, list[str]]]:
+    """Every command line of the shell blocks (README and docs), comments included as commands
+    where they follow `# or:`, split like a shell would."""
+    import shlex
+
+    out = []
+    for page in [README, *DOCS.rglob("*.md")]:
+        for block in _SHELL.findall(page.read_text()):
+            for line in block.splitlines():
+                code, _, comment = line.partition("#")
+                parts = [code]
+                if comment.strip().startswith("or:"):
+                    parts.append(comment.strip()[3:])
+                out += [(page.name, shlex.split(p)) for p in parts if p.strip()]
+    return out
+
+
+def test_shell_blocks_use_real_commands_and_targets():
+    """`regdyn ...` lines parse with the real CLI parser, `make X` names a Makefile target."""
+    parser = _hooks().cli_parser()
+    targets = set(re.findall(r"^([\w-]+):", (ROOT / "Makefile").read_text(), re.M))
+    seen = 0
+    for page, words in _commands():
+        if Path(words[0]).name == "regdyn":
+            try:
+                parser.parse_args(words[1:])
+            except SystemExit:
+                pytest.fail(f"{page}: {' '.join(words)}: not a valid regdyn command line")
+            seen += 1
+        elif words[0] == "make":
+            names = [w for w in words[1:] if "=" not in w] or ["all"]
+            assert set(names) <= targets, f"{page}: {' '.join(words)}: unknown make target"
+            seen += 1
+    assert seen >= 5
