@@ -9,6 +9,7 @@ site_dir: build/site
 strict: true
 exclude_docs: |
   hooks.py
+  docgen/
   tutorials/*.py
   __pycache__/
 validation:
