@@ -9,8 +9,8 @@ PYTEST_ARGS ?=
 
 $(STAMP): pyproject.toml setup.py
 	$(PY) -m venv $(VENV)
-	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[derive,dev,identify,sweep,docs]'
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[derive,dev,identify,sweep,docs]'
 	touch $(STAMP)
 
 install: $(STAMP)
