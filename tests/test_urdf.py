@@ -182,7 +182,12 @@ def _tiny(tmp_path: Path, j2: str = "revolute", extra: str = "", m2: str = "1.0"
             r"tiny.urdf: joint 'j2': mimic joint in the chain",
         ),
         ({"m2": "none"}, "base", "l2", r"tiny.urdf: link 'l2' .*no mass.*--allow-massless"),
-        ({"ixx": "0.05"}, "base", "l2", r"tiny.urdf: link 'l2' \(joint 'j2'\): .*triangle"),
+        (
+            {"ixx": "0.05"},
+            "base",
+            "l2",
+            r"tiny.urdf: link 'l2' \(moved by joint 'j2'\): <inertial><inertia>: .*triangle",
+        ),
     ],
 )
 def test_bad_urdf_is_refused_naming_file_and_element(tmp_path, kw, base, tip, match):
