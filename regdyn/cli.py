@@ -129,12 +129,12 @@ def main(argv: list[str] | None = None) -> int:
 
 def _urdf(args: argparse.Namespace) -> int:
     from regdyn.outputs import OutputError, check_destination, write_file
-    from regdyn.urdf import UrdfError, spec_from_urdf
+    from regdyn.urdf import UrdfError, UrdfOptionError, urdf_spec
 
     try:
         if args.output is not None:  # before the work: a bad destination costs nothing
             check_destination(args.output, [args.urdf])
-        text, spec = spec_from_urdf(
+        u = urdf_spec(
             args.urdf,
             args.base,
             args.tip,
@@ -142,19 +142,19 @@ def _urdf(args: argparse.Namespace) -> int:
             tuple(args.gravity),
             allow_massless=args.allow_massless,
         )
+    except UrdfOptionError as exc:  # --name, --gravity: the flag the user gave
+        print(f"regdyn: error: {args.urdf.name}: --{exc.field}: {exc.detail}", file=sys.stderr)
+        return 2
     except (UrdfError, OutputError) as exc:
         print(f"regdyn: error: {exc}", file=sys.stderr)
         return 2
-    locked = text.split("neutral position (bodies merged into the link they hang from): ")[1]
-    print(
-        f"regdyn: notice: {spec.name}: {spec.n} joints; locked: {locked.splitlines()[0]}",
-        file=sys.stderr,
-    )
+    locked = ", ".join(u.chain.locked) or "none"
+    print(f"regdyn: notice: {u.spec.name}: {u.spec.n} joints; locked: {locked}", file=sys.stderr)
     if args.output is None:
-        sys.stdout.write(text)
+        sys.stdout.write(u.text)
         return 0
     try:
-        write_file(args.output, text, inputs=[args.urdf])  # never a half-written spec
+        write_file(args.output, u.text, inputs=[args.urdf])  # never a half-written spec
     except OutputError as exc:
         print(f"regdyn: error: {exc}", file=sys.stderr)
         return 2

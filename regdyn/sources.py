@@ -144,33 +144,35 @@ def _from_urdf(
     urdf: Path,
     base: str | None,
     tip: str | None,
-    name: str | None,
+    name: Any,
     gravity: Any,
     allow_massless: bool,
     unknown: dict | None,
     payload: dict | None,
     files: tuple[tuple[Path, bytes], ...],
 ) -> SpecSource:
-    from regdyn.urdf import UrdfError, spec_from_urdf
+    from regdyn.urdf import UrdfError, UrdfOptionError, urdf_spec
 
     assert base is not None and tip is not None
     try:
-        text, spec = spec_from_urdf(
+        u = urdf_spec(
             urdf,
             base,
             tip,
-            name or p.stem.lower().replace("-", "_"),
+            p.stem.lower().replace("-", "_") if name is None else name,
             tuple(gravity) if gravity is not None else (0.0, 0.0, -9.81),
             allow_massless=allow_massless,
             unknown=unknown,
             payload=payload,
+            raw=urdf_raw,  # the bytes hashed below: the URDF is read once
         )
+    except UrdfOptionError as exc:  # the option as the user wrote it: a YAML field or a flag
+        field = exc.field if p != urdf else f"--{exc.field}"
+        raise SpecError(f"{p.name}: {field}: {exc.detail}") from None
     except UrdfError as exc:
         where = f"{p.name}: " if p != urdf else ""
-        raise SpecError(f"{where}{exc}") from exc
-    except SpecError as exc:  # unknown marks or payload refused by the spec validator
-        raise SpecError(f"{p.name}: {exc}") from exc
-    locked = text.split("neutral position (bodies merged into the link they hang from): ")[1]
-    notice = f"{spec.name}: {spec.n} joints from {urdf.name}; locked: {locked.splitlines()[0]}"
+        raise SpecError(f"{where}{exc}") from None
+    spec, locked = u.spec, ", ".join(u.chain.locked) or "none"
+    notice = f"{spec.name}: {spec.n} joints from {u.chain.source}; locked: {locked}"
     sources = tuple((f, hashlib.sha256(b).hexdigest()) for f, b in files)
-    return SpecSource(spec, text.encode(), p, sources, urdf, (notice,))
+    return SpecSource(spec, u.text.encode(), p, sources, urdf, (notice,))
