@@ -190,7 +190,8 @@ class _Xml:
                 raise self.fail(what, f"<{el.tag}>: missing attribute {attr}")
             text = default
         shown = f'<{el.tag} {attr}="{_show(text)}">'
-        parts = text.split()
+        # urdfdom splits vectors at spaces only: "0 0\t1" is one (bad) component there
+        parts = [p for p in text.split(" ") if p]
         if len(parts) != count:
             got = f"got {len(parts)}" if parts else "got none"
             raise self.fail(what, f"{shown}: expected {count} number{'s' * (count > 1)}, {got}")
@@ -236,10 +237,13 @@ class _Xml:
             table[name] = link
         self._origin(el, what)
         axis = self._one(el, "axis", what)
-        if axis is not None:
-            xyz = self.numbers(axis, "xyz", what, 3, default="1 0 0")
-            if kind in ("revolute", "continuous", "prismatic") and not any(xyz):
-                raise self.fail(what, f'<axis xyz="{axis.get("xyz")}">: zero vector (no direction)')
+        if axis is not None and kind not in ("fixed", "floating"):  # urdfdom ignores it there
+            # no <axis> means (1, 0, 0); an <axis> without xyz is urdfdom's zero vector
+            xyz = self.numbers(axis, "xyz", what, 3)
+            if not math.fsum(v * v for v in xyz) > 1e-200:  # its unit vector would be inf/nan
+                shown = _show(axis.get("xyz"))
+                why = "zero vector" if not any(xyz) else "too short to normalize"
+                raise self.fail(what, f'<axis xyz="{shown}">: {why} (no direction)')
         limit = self._one(el, "limit", what, required=kind in ("revolute", "prismatic"))
         if limit is not None:
             lo = self.numbers(limit, "lower", what, 1, default="0", bound=None)[0]
@@ -251,6 +255,8 @@ class _Xml:
             if kind in ("revolute", "prismatic") and lo > hi:
                 raise self.fail(what, f"<limit>: lower {lo:g} > upper {hi:g}")
         dyn = self._one(el, "dynamics", what)
+        if dyn is not None and dyn.get("damping") is None and dyn.get("friction") is None:
+            raise self.fail(what, "<dynamics> without damping and friction (give one of them)")
         if dyn is not None:
             for attr in ("damping", "friction"):
                 v = self.numbers(dyn, attr, what, 1, default="0")[0]
@@ -258,17 +264,31 @@ class _Xml:
                     raise self.fail(
                         what, f'<dynamics {attr}="{dyn.get(attr)}">: negative {attr} coefficient'
                     )
+        # urdfdom reads these too and refuses the whole file (without naming the joint) if bad
+        cal = self._one(el, "calibration", what)
+        if cal is not None:
+            for attr in ("rising", "falling"):
+                if cal.get(attr) is not None:
+                    self.numbers(cal, attr, what, 1, bound=None)
+        safety = self._one(el, "safety_controller", what)
+        if safety is not None:
+            for attr in ("soft_lower_limit", "soft_upper_limit", "k_position"):
+                self.numbers(safety, attr, what, 1, default="0", bound=None)
+            self.numbers(safety, "k_velocity", what, 1, bound=None)
         mimic = self._one(el, "mimic", what)
         if mimic is not None:
-            other = mimic.get("joint")
-            if other not in self.joints:
-                shown = "missing attribute joint" if other is None else f"no joint {_show(other)!r}"
-                raise self.fail(what, f"<mimic>: {shown}")
+            # urdfdom needs the attribute, not the joint (vendor files name missing ones); a
+            # mimic joint in the chain is refused anyway
+            if mimic.get("joint") is None:
+                raise self.fail(what, "<mimic>: missing attribute joint")
             self.numbers(mimic, "multiplier", what, 1, default="1")
             self.numbers(mimic, "offset", what, 1, default="0")
 
     def _link(self, name: str, el: Any) -> None:
         what = f"link {name!r}"
+        for tag in ("visual", "collision"):  # urdfdom refuses the file for a bad one
+            for k, shape in enumerate(el.findall(tag)):
+                self._shape(shape, f"{what}: <{tag}> {k + 1}")
         inertial = self._one(el, "inertial", what)
         if inertial is None:  # a massless link (refused later if it is a moving chain body)
             return
@@ -281,6 +301,26 @@ class _Xml:
         inertia = self._one(inertial, "inertia", what, required=True)
         for attr in _INERTIA:
             self.numbers(inertia, attr, what, 1)
+
+    def _shape(self, el: Any, what: str) -> None:
+        """A <visual> or <collision>: its origin and geometry as urdfdom reads them."""
+        self._origin(el, what)
+        geometry = self._one(el, "geometry", what, required=True)
+        shapes = [g for g in geometry if g.tag in ("box", "cylinder", "sphere", "mesh")]
+        if len(shapes) != 1:
+            raise self.fail(what, f"<geometry>: {len(shapes)} shapes (expected one)")
+        g = shapes[0]
+        if g.tag == "box":
+            self.numbers(g, "size", what, 3, bound=None)
+        elif g.tag == "sphere":
+            self.numbers(g, "radius", what, 1, bound=None)
+        elif g.tag == "cylinder":
+            self.numbers(g, "radius", what, 1, bound=None)
+            self.numbers(g, "length", what, 1, bound=None)
+        else:
+            if not g.get("filename"):
+                raise self.fail(what, "<mesh>: missing attribute filename")
+            self.numbers(g, "scale", what, 3, default="1 1 1", bound=None)
 
     def _tree(self) -> None:
         for joint, link in self.child.items():
@@ -548,7 +588,9 @@ def _build(
         M = model.jointPlacements[j]
         if j == 1:  # the first joint's parent is the base link frame, not the URDF root
             M = base_pose.inverse() * data.oMi[1]
-        S = pin.getJointJacobian(model, data, j, pin.LOCAL)[:, model.joints[j].idx_v]
+        # (6, nv); Pinocchio's binding returns a (6,) array for a one-joint model
+        S = np.reshape(pin.getJointJacobian(model, data, j, pin.LOCAL), (6, -1))
+        S = S[:, model.joints[j].idx_v]
         axis = S[3:] if kind == "revolute" else S[:3]
         inertia = model.inertias[j]
         link = children[j - 1]
