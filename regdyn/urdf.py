@@ -463,10 +463,31 @@ def _pinocchio_model(text: str, source: str) -> Any:
     return model
 
 
-def _body_frame(model: Any, name: str) -> int:
+def _body_frame(model: Any, name: str, source: str) -> int:
     import pinocchio as pin
 
-    return next(i for i, f in enumerate(model.frames) if f.name == name and f.type == pin.BODY)
+    ids = [i for i, f in enumerate(model.frames) if f.name == name and f.type == pin.BODY]
+    if not ids:  # the XML check found the link: the two readers disagree (cannot happen)
+        raise UrdfError(f"{source}: link {_show(name)!r}: not in Pinocchio's model")
+    return ids[0]
+
+
+def _same_names(model: Any, xml: _Xml) -> None:
+    """Pinocchio (tinyxml2) read the names the XML check read: a tab, line break or carriage
+    return written literally in a name, or an encoding declaration other than UTF-8, makes the
+    two parsers disagree, and names select the chain."""
+    import pinocchio as pin
+
+    kinds = {pin.BODY: ("link", xml.links), pin.JOINT: ("joint", xml.joints),
+             pin.FIXED_JOINT: ("joint", xml.joints)}  # fmt: skip
+    for f in model.frames[1:]:  # frames[0] is Pinocchio's "universe"
+        kind, names = kinds.get(f.type, ("", None))
+        if names is not None and f.name not in names:
+            raise UrdfError(
+                f"{xml.source}: {kind} {_show(f.name)!r}: the name holds a tab, line break or "
+                "carriage return written literally, or the file is not UTF-8 as declared "
+                "(Pinocchio's reader sees another name than the XML's)"
+            )
 
 
 def _joint_kind(model: Any, jid: int, source: str) -> str:
@@ -549,7 +570,8 @@ def _build(
     except UnicodeDecodeError as exc:
         raise UrdfError(f"{source}: byte {exc.start}: not UTF-8 text") from None
     full = _pinocchio_model(text, source)
-    fb, ft = _body_frame(full, base), _body_frame(full, tip)
+    _same_names(full, xml)
+    fb, ft = _body_frame(full, base, source), _body_frame(full, tip, source)
     jb, jt = full.frames[fb].parentJoint, full.frames[ft].parentJoint
     support = list(full.supports[jt])
     path_ids = support[support.index(jb) + 1 :] if jb in support else []

@@ -163,6 +163,20 @@ def test_names_with_line_breaks_or_control_characters_are_refused(tmp_path, kind
              tip="tool" if old != "tool" else "l2")  # fmt: skip
 
 
+@pytest.mark.parametrize("old", ['"l2"', '"j2"', '"tj"', '"tool"'])
+@pytest.mark.parametrize("ws", ["\n", "\t", "\r", "\n    armature: 7.0"])
+def test_names_with_literal_line_breaks_or_tabs_are_refused(tmp_path, old, ws):
+    """Written literally (not as &#10;), the XML check reads a space, Pinocchio's reader the
+    character itself: the two readers would see different names."""
+    text = ARM.replace(old, old[:-1] + ws + '"')
+    _refused(tmp_path, text, f"'{old[1:-1]}", "written literally", tip="l1")
+
+
+def test_a_file_not_in_its_declared_encoding_is_refused(tmp_path):
+    text = '<?xml version="1.0" encoding="ISO-8859-1"?>\n' + ARM.replace('"tool"', '"toolé"')
+    _refused(tmp_path, text, "link 'toolé'", "not UTF-8 as declared", tip="l1")
+
+
 _YAML_LOOKING = ["l2: {armature: 7.0}", "l2 # armature: 7", "*l2 &a !!python/object", "'l2\"",
                  "l2, [x]", "--- l2", "l2 ... %YAML", "é€𝄞", "l2 | > "]  # fmt: skip
 
