@@ -352,3 +352,14 @@ def test_one_joint_chain_matches_pinocchio(tmp_path):
         a = pin.rnea(mine, mine.createData(), q, qd, qdd)
         b = pin.rnea(ref, ref.createData(), q, qd, qdd)
         np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("dest", ["arm.urdf", ".", "missing/arm.yaml"])
+def test_cli_output_onto_its_input_or_a_bad_path_is_one_line(tmp_path, capsys, dest):
+    p = _write(tmp_path, ARM)
+    before = sorted(tmp_path.iterdir())
+    argv = ["urdf", str(p), "--base", "base", "--tip", "tool", "-o", str(tmp_path / dest)]
+    assert cli(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("regdyn: error: ") and err.count("\n") == 1, err
+    assert p.read_text() == ARM and sorted(tmp_path.iterdir()) == before
