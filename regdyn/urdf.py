@@ -66,7 +66,7 @@ _REFUSED = {
 _SNAP = 1e-9  # rad
 #: the derived spec's own Pinocchio model against Pinocchio's model of the URDF chain,
 #: relative to the largest torque: far above the 1e-9 rad snapping, far below any real slip
-_AGREE_RTOL = 1e-6
+_AGREE_RTOL = 1e-7
 
 
 class UrdfError(ValueError):
@@ -676,11 +676,13 @@ def _angle(v: float) -> float:
 
 
 def _unit(v: np.ndarray) -> list[float]:
-    """Snap an axis within 1e-9 of a coordinate axis onto it; else normalize."""
+    """Snap an axis within 1e-9 rad of a coordinate axis onto it; else normalize."""
     v = np.asarray(v, dtype=float) / np.linalg.norm(v)
     v[np.abs(v) < 1e-15] = 0.0  # rounding of the rotation Pinocchio applied
     k = int(np.argmax(np.abs(v)))
-    if abs(abs(v[k]) - 1.0) < _SNAP:
+    # the other components are the angle off the axis; |v[k]| - 1 is only its square
+    # (an axis 1e-6 rad off would pass a test on |v[k]| within 1e-9 of 1)
+    if np.abs(np.delete(v, k)).max() < _SNAP:
         e = np.zeros(3)
         e[k] = math.copysign(1.0, v[k])
         return [_f(x) for x in e]

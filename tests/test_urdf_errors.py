@@ -363,3 +363,22 @@ def test_cli_output_onto_its_input_or_a_bad_path_is_one_line(tmp_path, capsys, d
     err = capsys.readouterr().err
     assert err.startswith("regdyn: error: ") and err.count("\n") == 1, err
     assert p.read_text() == ARM and sorted(tmp_path.iterdir()) == before
+
+
+@pytest.mark.parametrize("off", [1e-5, 1e-6, 1e-7, 1e-8])
+@pytest.mark.parametrize("axis", ["0 1 {e}", "{e} 1 0", "0 -1 {e}", "1 {e} {e}"])
+def test_an_axis_slightly_off_a_coordinate_axis_keeps_its_direction(tmp_path, off, axis):
+    """Only axes within 1e-9 rad of a coordinate axis are snapped onto it (an axis 1e-6 rad
+    off used to be snapped: its torque moved by 1e-7 relative, silently)."""
+    from regdyn.runtime.pin_model import build_model
+
+    p = _write(tmp_path, _edit('<axis xyz="0 1 0"/>', f'<axis xyz="{axis.format(e=off)}"/>'))
+    _, spec = spec_from_urdf(p, "base", "l2")
+    ref = pin.buildModelFromUrdf(str(p))
+    mine = build_model(spec)
+    rng = np.random.default_rng(2)
+    for _ in range(3):
+        q, qd, qdd = rng.uniform(-1, 1, (3, 2))
+        a = pin.rnea(mine, mine.createData(), q, qd, qdd)
+        b = pin.rnea(ref, ref.createData(), q, qd, qdd)
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * max(1.0, np.abs(b).max()))
