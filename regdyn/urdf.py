@@ -91,9 +91,10 @@ class UrdfOptionError(UrdfError):
 
 #: URDF joint types (urdfdom's list); floating and planar are refused later only on the chain
 _TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
-#: a decimal number as URDF writes it; Python's float() also takes "nan", "inf", "1_0", which
-#: urdfdom reads differently (or as 0), so the text is matched first
-_NUMBER = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?")
+#: a decimal number as URDF writes it; Python's float() also takes "nan", "inf", "1_0" and
+#: "١" (a Unicode digit, as does \d), which urdfdom reads differently (or as 0), so the text
+#: is matched first, with ASCII digits
+_NUMBER = re.compile(r"[-+]?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][-+]?[0-9]+)?")
 _NONFINITE = ("nan", "inf", "infinity")
 _INERTIA = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
 

@@ -71,7 +71,7 @@ NUMERIC = {
     ("dynamics", "friction"): 1,
     ("box", "size"): 3,
 }
-_DECIMAL = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?")
+_DECIMAL = re.compile(r"[-+]?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][-+]?[0-9]+)?")  # not \d: "١"
 GARBAGE = ["nan", "inf", "-inf", "NaN", "0.0l", "1_0", "0x1f", "", " ", "abc", "1e400", "1,5",
            "1 2", "0 0 0 0", "--1", "1e", ".", "+", "1.2.3", "½", "١"]  # fmt: skip
 NUMBERS = st.one_of(
