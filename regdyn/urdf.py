@@ -193,6 +193,8 @@ class _Xml:
         shown = f'<{el.tag} {attr}="{_show(text)}">'
         # urdfdom splits vectors at spaces only: "0 0\t1" is one (bad) component there
         parts = [p for p in text.split(" ") if p]
+        if count == 1 and len(parts) == 1 and parts[0] != text:  # urdfdom refuses "1.0 "
+            raise self.fail(what, f"{shown}: spaces around the number")
         if len(parts) != count:
             got = f"got {len(parts)}" if parts else "got none"
             raise self.fail(what, f"{shown}: expected {count} number{'s' * (count > 1)}, {got}")

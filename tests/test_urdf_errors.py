@@ -73,7 +73,7 @@ def test_the_unchanged_arm_converts(tmp_path):
 # ---- silent wrong results: inertial data urdfdom reads as something else ----
 
 _BAD_NUMBERS = ["0.0l", "inf", "-inf", "nan", "NaN", "1_0", "0x10", "1e400", "", "1 2", "1,5",
-                "١", "٠.٥"]  # fmt: skip
+                "١", "٠.٥", "0.01 "]  # fmt: skip
 
 
 @pytest.mark.parametrize("attr", ["ixx", "iyy", "izz", "ixy", "ixz", "iyz"])
