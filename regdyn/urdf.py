@@ -876,6 +876,12 @@ def _translate(exc: SpecError, chain: UrdfChain) -> UrdfError:
         return UrdfOptionError(
             chain.source, f"unknown.{chain.links[int(m.group(1))]}{m.group(3)}", detail
         )
+    if field.startswith("tool"):  # the tip link frame: the fixed joints below the last link
+        return UrdfError(
+            f"{chain.source}: link {chain.tip!r} (the tip): its placement in link "
+            f"{chain.links[-1]!r}, from the <origin> of the fixed joints between them: "
+            f"{field.removeprefix('tool.')}: {detail}"
+        )
     if re.match(r"(payload|name|gravity)\b", field):
         return UrdfOptionError(chain.source, field, detail)
     return UrdfError(f"{chain.source}: the derived spec is refused: {msg}")

@@ -307,6 +307,14 @@ def test_errors_of_the_derived_spec_point_at_the_urdf_element(tmp_path):
         assert not re.search(r"line \d|links\[|derived spec", msg), msg
 
 
+def test_a_tip_placement_the_spec_refuses_names_the_tip_link(tmp_path):
+    text = _edit('<origin xyz="0 0 0.3"/></joint>\n</robot>',
+                 '<origin xyz="0 0 9e8"/></joint><link name="t2"/><joint name="tj2" type="fixed">'
+                 '<parent link="tool"/><child link="t2"/><origin xyz="0 0 9e8"/></joint></robot>')
+    msg = _refused(tmp_path, text, "link 't2' (the tip)", "fixed joints", "xyz[2]", tip="t2")
+    assert "derived spec" not in msg
+
+
 def test_merged_body_errors_name_the_links_it_was_merged_from(tmp_path):
     """The tool hangs from l2 by a fixed joint: its bad inertia is reported on l2's body,
     naming both links (the merged body breaks the triangle inequality)."""
