@@ -391,3 +391,14 @@ def test_an_axis_slightly_off_a_coordinate_axis_keeps_its_direction(tmp_path, of
         a = pin.rnea(mine, mine.createData(), q, qd, qdd)
         b = pin.rnea(ref, ref.createData(), q, qd, qdd)
         np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * max(1.0, np.abs(b).max()))
+
+
+def test_a_file_name_with_a_line_break_stays_in_its_comment(tmp_path):
+    p = _write(tmp_path, ARM, name="a\n  armature: 7.0\n#.urdf")
+    text, spec = spec_from_urdf(p, "base", "tool", "arm")
+    assert [lk.armature for lk in spec.links] == [0.0, 0.0]
+    assert yaml.safe_load(text)["links"] == yaml.safe_load(
+        spec_from_urdf(_write(tmp_path, ARM), "base", "tool", "arm")[0]
+    )["links"]
+    with pytest.raises(UrdfError, match=r"name: bad robot name"):
+        spec_from_urdf(p, "base", "tool")  # the default name is the file's stem
