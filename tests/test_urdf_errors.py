@@ -254,37 +254,60 @@ _J2_ORIGIN, _J2_AXIS = '<origin xyz="0.1 0 0.2"/>', '<axis xyz="0.6 0 0.8"/>'
         (_J2_AXIS, '<axis xyz="1e-300 0 0"/>', ["joint 'j2'", "too short"]),
         (_J2_AXIS, "<axis/>", ["joint 'j2'", "<axis>: missing attribute xyz"]),
         (_J2_AXIS, '<axis xyz="nan 0 1"/>', ["joint 'j2'", "finite"]),
-        ('lower="-1" upper="1" effort="10" velocity="2"/></joint>\n<joint name="tj"',
-         'lower="-1.0.0" upper="1" effort="10" velocity="2"/></joint>\n<joint name="tj"',
-         ["joint 'j2'", '<limit lower="-1.0.0">']),
-        ('upper="1" effort="10" velocity="2"/></joint>\n<joint name="tj"',
-         'upper="1" effort="nan" velocity="2"/></joint>\n<joint name="tj"',
-         ["joint 'j2'", '<limit effort="nan">']),
-        ('upper="1" effort="10" velocity="2"/></joint>\n<joint name="tj"',
-         'upper="1" effort="10" velocity="-2"/></joint>\n<joint name="tj"',
-         ["joint 'j2'", "velocity", "negative"]),
-        ('upper="1" effort="10" velocity="2"/></joint>\n<joint name="tj"',
-         'upper="1" effort="10"/></joint>\n<joint name="tj"',
-         ["joint 'j2'", "missing attribute velocity"]),
-        ('<limit lower="-1" upper="1" effort="10" velocity="2"/><dynamics',
-         '<limit lower="1" upper="-1" effort="10" velocity="2"/><dynamics',
-         ["joint 'j1'", "lower 1 > upper -1"]),
-        ('<dynamics damping="0.1"/>', '<dynamics damping="-0.1"/>',
-         ["joint 'j1'", '<dynamics damping="-0.1">', "negative damping"]),
-        ('<dynamics damping="0.1"/>', '<dynamics friction="-2"/>',
-         ["joint 'j1'", '<dynamics friction="-2">', "negative friction"]),
+        (
+            'lower="-1" upper="1" effort="10" velocity="2"/></joint>\n<joint name="tj"',
+            'lower="-1.0.0" upper="1" effort="10" velocity="2"/></joint>\n<joint name="tj"',
+            ["joint 'j2'", '<limit lower="-1.0.0">'],
+        ),
+        (
+            'upper="1" effort="10" velocity="2"/></joint>\n<joint name="tj"',
+            'upper="1" effort="nan" velocity="2"/></joint>\n<joint name="tj"',
+            ["joint 'j2'", '<limit effort="nan">'],
+        ),
+        (
+            'upper="1" effort="10" velocity="2"/></joint>\n<joint name="tj"',
+            'upper="1" effort="10" velocity="-2"/></joint>\n<joint name="tj"',
+            ["joint 'j2'", "velocity", "negative"],
+        ),
+        (
+            'upper="1" effort="10" velocity="2"/></joint>\n<joint name="tj"',
+            'upper="1" effort="10"/></joint>\n<joint name="tj"',
+            ["joint 'j2'", "missing attribute velocity"],
+        ),
+        (
+            '<limit lower="-1" upper="1" effort="10" velocity="2"/><dynamics',
+            '<limit lower="1" upper="-1" effort="10" velocity="2"/><dynamics',
+            ["joint 'j1'", "lower 1 > upper -1"],
+        ),
+        (
+            '<dynamics damping="0.1"/>',
+            '<dynamics damping="-0.1"/>',
+            ["joint 'j1'", '<dynamics damping="-0.1">', "negative damping"],
+        ),
+        (
+            '<dynamics damping="0.1"/>',
+            '<dynamics friction="-2"/>',
+            ["joint 'j1'", '<dynamics friction="-2">', "negative friction"],
+        ),
         ('<dynamics damping="0.1"/>', '<dynamics damping="1,5"/>', ["joint 'j1'", "damping"]),
         ('<dynamics damping="0.1"/>', "<dynamics/>", ["joint 'j1'", "without damping"]),
-        ('type="revolute"><parent link="l1"/>', 'type="revolut"><parent link="l1"/>',
-         ["joint 'j2'", "unknown type 'revolut'"]),
+        (
+            'type="revolute"><parent link="l1"/>',
+            'type="revolut"><parent link="l1"/>',
+            ["joint 'j2'", "unknown type 'revolut'"],
+        ),
         ('type="revolute"><parent link="l1"/>', '><parent link="l1"/>', ["joint 'j2'", "no type"]),
         ('<child link="l2"/>', '<child link="l3"/>', ["joint 'j2'", "<child", "no link 'l3'"]),
         ('<parent link="l1"/>', '<parent link="L1"/>', ["joint 'j2'", "<parent", "no link 'L1'"]),
         ('<parent link="l1"/>', "", ["joint 'j2'", "no <parent> element"]),
         ('<box size="0.1 0.1 0.3"/>', '<box size="0.1 0.1"/>', ["link 'l2'", "<visual>", "size"]),
         ('<link name="tool"/>', '<link name="tool"/><link name="l1"/>', ["'l1' defined twice"]),
-        ('<joint name="tj"', '<joint name="j1" type="fixed"><parent link="l2"/>'
-         '<child link="x"/></joint><link name="x"/><joint name="tj"', ["joint 'j1' defined twice"]),
+        (
+            '<joint name="tj"',
+            '<joint name="j1" type="fixed"><parent link="l2"/>'
+            '<child link="x"/></joint><link name="x"/><joint name="tj"',
+            ["joint 'j1' defined twice"],
+        ),
         ('<robot name="arm">', '<robot name="arm"><!DOCTYPE x>', ["not well-formed XML"]),
         ('name="arm">', 'name="arm"><bad', ["line", "not well-formed XML"]),
     ],
@@ -308,9 +331,11 @@ def test_errors_of_the_derived_spec_point_at_the_urdf_element(tmp_path):
 
 
 def test_a_tip_placement_the_spec_refuses_names_the_tip_link(tmp_path):
-    text = _edit('<origin xyz="0 0 0.3"/></joint>\n</robot>',
-                 '<origin xyz="0 0 9e8"/></joint><link name="t2"/><joint name="tj2" type="fixed">'
-                 '<parent link="tool"/><child link="t2"/><origin xyz="0 0 9e8"/></joint></robot>')
+    text = _edit(
+        '<origin xyz="0 0 0.3"/></joint>\n</robot>',
+        '<origin xyz="0 0 9e8"/></joint><link name="t2"/><joint name="tj2" type="fixed">'
+        '<parent link="tool"/><child link="t2"/><origin xyz="0 0 9e8"/></joint></robot>',
+    )
     msg = _refused(tmp_path, text, "link 't2' (the tip)", "fixed joints", "xyz[2]", tip="t2")
     assert "derived spec" not in msg
 
@@ -318,8 +343,11 @@ def test_a_tip_placement_the_spec_refuses_names_the_tip_link(tmp_path):
 def test_merged_body_errors_name_the_links_it_was_merged_from(tmp_path):
     """The tool hangs from l2 by a fixed joint: its bad inertia is reported on l2's body,
     naming both links (the merged body breaks the triangle inequality)."""
-    text = _edit('<link name="tool"/>', '<link name="tool"><inertial><mass value="1"/>'
-                 '<inertia ixx="1" iyy="1" izz="5" ixy="0" ixz="0" iyz="0"/></inertial></link>')
+    text = _edit(
+        '<link name="tool"/>',
+        '<link name="tool"><inertial><mass value="1"/>'
+        '<inertia ixx="1" iyy="1" izz="5" ixy="0" ixz="0" iyz="0"/></inertial></link>',
+    )
     _refused(tmp_path, text, "link 'l2'", "merged from links 'l2', 'tool'")
 
 
@@ -329,7 +357,7 @@ def test_merged_body_errors_name_the_links_it_was_merged_from(tmp_path):
 @pytest.mark.parametrize(
     "old, new, piece",
     [
-        ('ixx="0.01"', 'ixx="0.0l"', "<inertia ixx=\"0.0l\">"),
+        ('ixx="0.01"', 'ixx="0.0l"', '<inertia ixx="0.0l">'),
         ('"l2"', '"l2&#10;  armature: 7.0"', "control character"),
         ('<child link="l2"/>', '<child link="l1"/>', "child of two joints"),
     ],
@@ -397,8 +425,9 @@ def test_a_file_name_with_a_line_break_stays_in_its_comment(tmp_path):
     p = _write(tmp_path, ARM, name="a\n  armature: 7.0\n#.urdf")
     text, spec = spec_from_urdf(p, "base", "tool", "arm")
     assert [lk.armature for lk in spec.links] == [0.0, 0.0]
-    assert yaml.safe_load(text)["links"] == yaml.safe_load(
-        spec_from_urdf(_write(tmp_path, ARM), "base", "tool", "arm")[0]
-    )["links"]
+    assert (
+        yaml.safe_load(text)["links"]
+        == yaml.safe_load(spec_from_urdf(_write(tmp_path, ARM), "base", "tool", "arm")[0])["links"]
+    )
     with pytest.raises(UrdfError, match=r"name: bad robot name"):
         spec_from_urdf(p, "base", "tool")  # the default name is the file's stem

@@ -58,6 +58,7 @@ BASES = {
 }
 SOURCE = "fuzz.urdf"
 RTOL = 1e-9
+MUTATIONS = 2  # at most, per example
 
 #: (element tag, attribute) -> how many numbers urdfdom reads from it
 NUMERIC = {
@@ -80,8 +81,23 @@ NUMBERS = st.one_of(
 )
 NAMES = st.one_of(
     st.text(max_size=6),
-    st.sampled_from(["a\nb", "x\r", "t\tab", "n\x85", "l\u2028", "k: {armature: 7}", "# c",
-                     "é", "'\"", "&", "*a", "!!python/object:os.system", ""]),  # fmt: skip
+    st.sampled_from(
+        [
+            "a\nb",
+            "x\r",
+            "t\tab",
+            "n\x85",
+            "l\u2028",
+            "k: {armature: 7}",
+            "# c",
+            "é",
+            "'\"",
+            "&",
+            "*a",
+            "!!python/object:os.system",
+            "",
+        ]
+    ),  # fmt: skip
 )
 
 
@@ -151,7 +167,7 @@ def mutated(draw) -> Case:
     # `meant` is the file a successful conversion must equal Pinocchio's model of
     root, meant = ET.fromstring(original), ET.fromstring(original)
     garbage: list[tuple[ET.Element, str, str]] = []
-    for _ in range(draw(st.integers(1, 2))):
+    for _ in range(draw(st.integers(1, MUTATIONS))):
         pairs, twins = _elements(root), _elements(meant)
         numeric = [
             i for i, (_, c) in enumerate(pairs) if any((c.tag, a) in NUMERIC for a in c.attrib)
