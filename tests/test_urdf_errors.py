@@ -402,11 +402,13 @@ def test_cli_output_onto_its_input_or_a_bad_path_is_one_line(tmp_path, capsys, d
     assert p.read_text() == ARM and sorted(tmp_path.iterdir()) == before
 
 
-@pytest.mark.parametrize("off", [1e-5, 1e-6, 1e-7, 1e-8])
-@pytest.mark.parametrize("axis", ["0 1 {e}", "{e} 1 0", "0 -1 {e}", "1 {e} {e}"])
+@pytest.mark.parametrize("off", [1e-5, 1e-6, 1e-7, 1e-8, 3e-9])
+@pytest.mark.parametrize("axis", ["0 1 {e}", "{e} 1 0", "0 -1 {e}", "1 {e} {e}", "{e} 0 1",
+                                  "0 {e} -1"])  # fmt: skip
 def test_an_axis_slightly_off_a_coordinate_axis_keeps_its_direction(tmp_path, off, axis):
     """Only axes within 1e-9 rad of a coordinate axis are snapped onto it (an axis 1e-6 rad
-    off used to be snapped: its torque moved by 1e-7 relative, silently)."""
+    off used to be snapped: its torque moved by 1e-7 relative, silently), and a small tilt off
+    z survives the spec's axis alignment (acos(z) lost tilts below ~1e-8 rad)."""
     from regdyn.runtime.pin_model import build_model
 
     p = _write(tmp_path, _edit('<axis xyz="0 1 0"/>', f'<axis xyz="{axis.format(e=off)}"/>'))

@@ -150,7 +150,8 @@ def _axis_alignment(axis: tuple[float, float, float]) -> tuple[Placement, Placem
     if key in _AXIS_STEPS:
         steps = [Step(k, v, "deg") for k, v in _AXIS_STEPS[key]]  # type: ignore[index]
     else:
-        beta = math.acos(max(-1.0, min(1.0, key[2])))
+        # not acos(z): near a coordinate axis z rounds to 1 and a 1e-8 rad tilt is lost
+        beta = math.atan2(math.hypot(key[0], key[1]), key[2])
         phi = math.atan2(key[1], key[0])
         steps = [Step(k, v, "rad") for k, v in (("rz", phi), ("ry", beta)) if v != 0]
     inverse = [Step(st.kind, -st.value, st.unit) for st in reversed(steps)]
