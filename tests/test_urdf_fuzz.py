@@ -3,7 +3,8 @@ example-robot-data (Panda, UR5) and of the small in-repo arm of ``test_urdf_erro
 
 Mutations: drop an attribute or an element, set an attribute to garbage or to another number,
 rewrite a number in another spelling of the same value, duplicate an element, rename a link or
-joint (without or with its references), inject names with control characters or YAML syntax.
+joint (without or with its references), inject names with control characters or YAML syntax,
+change a joint's type.
 
 Whatever the mutation, :func:`regdyn.urdf.urdf_spec` either raises :class:`UrdfError` with one
 line that starts with the file's name, or returns a spec equal to Pinocchio's model of the file
@@ -75,6 +76,7 @@ NUMERIC = {
 _DECIMAL = re.compile(r"[-+]?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][-+]?[0-9]+)?")  # not \d: "١"
 GARBAGE = ["nan", "inf", "-inf", "NaN", "0.0l", "1_0", "0x1f", "", " ", "abc", "1e400", "1,5",
            "1 2", "0 0 0 0", "--1", "1e", ".", "+", "1.2.3", "½", "١"]  # fmt: skip
+TYPES = ["revolute", "continuous", "prismatic", "fixed", "floating", "planar"]
 NUMBERS = st.one_of(
     st.sampled_from([0.0, -0.0, 1.0, -1.0, 1e-12, 1e9, 2e9, -3.5, 0.5]),
     st.floats(-10, 10, allow_nan=False),
@@ -177,12 +179,16 @@ def mutated(draw) -> Case:
         (parent, el), (parent2, el2) = pairs[i], twins[i]
         action = draw(st.sampled_from(
             ("drop_attr", "drop_el", "garbage", "number", "respell", "duplicate", "rename",
-             "rename_all")
+             "rename_all", "retype")
         ))  # fmt: skip
         attrs = sorted(el.attrib)
         if action == "drop_el":
             parent.remove(el)
             parent2.remove(el2)
+        elif action == "retype" and el.tag == "joint":  # another joint type, same elements
+            kind = draw(st.sampled_from(TYPES))
+            el.set("type", kind)
+            el2.set("type", kind)
         elif action == "duplicate":
             parent.insert(list(parent).index(el), copy.deepcopy(el))
             parent2.insert(list(parent2).index(el2), copy.deepcopy(el2))
