@@ -297,7 +297,7 @@ def test_unmutated_vendor_files_match_pinocchio():
         assert n == (2 if name == "arm" else 3)
 
 
-FUZZ = settings(max_examples=60, deadline=None, suppress_health_check=list(HealthCheck))
+FUZZ = settings(max_examples=100, deadline=None, suppress_health_check=list(HealthCheck))
 FUZZ_LONG = settings(max_examples=2000, deadline=None, suppress_health_check=list(HealthCheck))
 
 
