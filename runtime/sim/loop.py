@@ -35,6 +35,7 @@ import numpy as np
 from regdyn.model.spec import RobotSpec
 
 from ..control.records import JointReference, JointState, TaskReference
+from . import c_engine
 from .contact import ForceSensor
 from .plant import PinocchioPlant
 from .result import SimResult
@@ -43,12 +44,23 @@ from .trajectory import Trajectory
 if TYPE_CHECKING:  # pragma: no cover
     from ..control.base import Controller
 
-__all__ = ["PayloadChange", "SensorNoise", "Environment", "simulate", "SimInputError"]
+__all__ = [
+    "PayloadChange",
+    "SensorNoise",
+    "Environment",
+    "simulate",
+    "SimInputError",
+    "SimEngineError",
+]
 
 
 class SimInputError(ValueError):
     """A bad argument of :func:`simulate` or a bad trajectory sample; the one-line message
     names the argument (or the sample's entry and time)."""
+
+
+class SimEngineError(SimInputError):
+    """``engine="c"`` asked for a run the C loop does not support; the message says why."""
 
 
 #: the environment's wrench on the tool: (q, qd) -> (6,) [f; m], base axes (a contact model)
@@ -135,6 +147,7 @@ def simulate(
     delay_samples: int = 0,
     environment: Environment | None = None,
     sensor: ForceSensor | None = None,
+    engine: str = "auto",
 ) -> SimResult:
     """Run `controller` on the true plant of `spec` for ``0 <= t <= t_final``.
 
@@ -163,14 +176,21 @@ def simulate(
             its value at the sample as ``step``'s `wrench` (exact, or through `sensor`).
         sensor: the wrist force sensor between the environment and the controller (noise,
             bias, its own rate); None: an exact reading.
+        engine: ``"python"`` (this loop), ``"c"`` (the same run in the robot's generated C,
+            :mod:`.c_engine`: joint-space laws with a fused step on the spec's own plant,
+            without environment or sensor) or ``"auto"``: C when supported, else Python with
+            the reason in ``result.engine_reason``.
 
     Returns:
         SimResult at the control samples (N = t_final / dt + 1).
 
     Raises:
         SimInputError: a bad argument (named) or a bad trajectory sample (entry and time named).
+        SimEngineError: engine="c" for a run the C loop does not support (the reason).
         FloatingPointError: the simulation diverged (the time named).
     """
+    if engine not in ("auto", "python", "c"):
+        raise SimInputError(f"engine: expected 'auto', 'python' or 'c', got {engine!r}")
     n = spec.n
     dt = float(controller.dt)
     if not (dt > 0 and math.isfinite(dt)):
@@ -222,6 +242,21 @@ def simulate(
             raise SimInputError(f"{name}: not finite ({v[~np.isfinite(v)][0]} at joint "
                                 f"{int(np.flatnonzero(~np.isfinite(v))[0]) + 1})")  # fmt: skip
     plant.reset(q, qd)
+
+    reason = "engine='python' asked for"
+    if engine != "python":
+        cplan, reason = c_engine.plan(
+            spec if own else plant, controller, payload=payload, payload_changes=changes,
+            environment=environment, sensor=sensor,
+        )  # fmt: skip
+        if cplan is not None:
+            reason = c_engine.same_model(cplan, plant, controller._fused.model)
+        if reason and engine == "c":
+            raise SimEngineError(f"engine='c': {reason}")
+        if not reason:
+            assert cplan is not None
+            return _run_c(cplan, controller, plant, trajectory, q, qd, N, dt, sub, h, limit,
+                          noise, rng, q_std, qd_std, velocity, delay_samples, payload, changes)  # fmt: skip
 
     adaptive = bool(getattr(controller, "adaptive", False))
     r = np.size(controller.theta_hat) if adaptive else 0  # type: ignore[attr-defined]
@@ -319,5 +354,38 @@ def simulate(
         wall_time=wall,
         controller=type(controller).__name__,
         p_names=tuple(unknowns.names) if unknowns is not None else (),
+        engine="python",
+        engine_reason=reason if engine == "auto" else "",
         **out,
     )
+
+
+def _run_c(
+    cplan: Any, controller: Any, plant: Any, trajectory: Trajectory, q: np.ndarray,
+    qd: np.ndarray, N: int, dt: float, sub: int, h: float, limit: np.ndarray | None,
+    noise: SensorNoise | None, rng: np.random.Generator, q_std: np.ndarray, qd_std: np.ndarray,
+    velocity: str, delay_samples: int, payload: Any, changes: list[PayloadChange],
+) -> SimResult:  # fmt: skip
+    """The run in C (:mod:`.c_engine`): the trajectory's samples, the noise (in this loop's
+    order of draws) and the payload changes' samples evaluated here first."""
+    n = plant.n
+    refs = np.zeros((3, N + 1, n))
+    for k in range(N + 1):
+        t = k * dt
+        refs[:, k] = _reference(trajectory(t), t, n)
+    nq = nqd = None
+    if noise:
+        z = rng.standard_normal((N + 1, n if velocity == "difference" else 2 * n))
+        nq = q_std * z[:, :n]
+        nqd = None if velocity == "difference" else qd_std * z[:, n:]
+    at: list[tuple[int, Any]] = []
+    ci = 0
+    for k in range(N + 1):  # the first sample at which the Python loop applies each change
+        while ci < len(changes) and changes[ci].t <= k * dt + 1e-12:
+            at.append((k, changes[ci].payload))
+            ci += 1
+    return c_engine.run(
+        cplan, controller, plant, (refs[0], refs[1], refs[2]), q=q, qd=qd, N=N, dt=dt,
+        sub=sub, h=h, limit=limit, noise_q=nq, noise_qd=nqd, velocity=velocity,
+        delay_samples=delay_samples, payload0=payload, change_samples=at,
+    )  # fmt: skip

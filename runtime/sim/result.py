@@ -23,7 +23,8 @@ class SimResult:
         payload_mass (N,) true payload (kg); wrench (N, 6) the environment's wrench on the tool
         at sample k ([f; m], base axes; zeros without an environment), wrench_meas (N, 6) the
         sensor's reading of it; extra: the controller's logged signals. Scalars: dt_control,
-        dt_sim (s), wall_time (s).
+        dt_sim (s), wall_time (s); engine ("python" or "c") and engine_reason (why "auto"
+        chose the Python loop; "" otherwise).
     """
 
     t: np.ndarray
@@ -49,6 +50,10 @@ class SimResult:
     wall_time: float = 0.0
     controller: str = ""
     p_names: tuple[str, ...] = field(default_factory=tuple)
+    #: which loop ran: "python" or "c" (``simulate(engine=...)``), and with engine="auto" why
+    #: the Python loop ran ("" when C did)
+    engine: str = "python"
+    engine_reason: str = ""
 
     @property
     def q_tilde(self) -> np.ndarray:
@@ -78,7 +83,7 @@ class SimResult:
                 v = z[f.name]
                 if f.name in ("dt_control", "dt_sim", "wall_time"):
                     kw[f.name] = float(v)
-                elif f.name == "controller":
+                elif f.name in ("controller", "engine", "engine_reason"):
                     kw[f.name] = str(v)
                 elif f.name == "p_names":
                     kw[f.name] = tuple(str(s) for s in v)

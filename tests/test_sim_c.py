@@ -1,0 +1,201 @@
+"""The closed-loop simulation in generated C (``simulate(engine="c")``, runtime/sim/c_engine.py)
+against the Python loop: the generated forward dynamics against Pinocchio's ABA first, then
+whole runs of every joint-space law with a fused step, with and without noise, payload change,
+delay, torque limits and velocity="difference", equal to 1e-12; the engine choice of "auto" and
+its reasons; engine="c" refusing what it does not support; and a control run that must differ.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import regdyn
+from regdyn.model.parameters import body_slice, body_theta16, theta16
+from regdyn.runtime import control as ctl
+from regdyn.runtime.sim import PayloadChange, SensorNoise, Sinusoids, simulate
+from regdyn.runtime.sim.contact import Wall
+from regdyn.runtime.sim.loop import SimEngineError, SimInputError
+from regdyn.runtime.sim.plant import PinocchioPlant
+
+TOL = 1e-12
+LAWS = (
+    "pd_gravity",
+    "computed_torque",
+    "craig",
+    "slotine_li",
+    "modified_slotine_li",
+    "quasi_computed_torque",
+)
+LOAD = {"mass": 2.5, "com": [0.6, 0.05, 0.0], "inertia": [0.01, 0.02, 0.03, 0.0, 0.0, 0.0]}
+OPTIONS = {
+    "plain": {},
+    "noise": {"noise": SensorNoise(2e-4, 3e-3), "seed": 7},
+    "payload": {"payload_changes": [PayloadChange(0.25, LOAD)]},
+    "delay_limit": {"delay_samples": 2, "tau_limit": 4.0},
+    "difference": {"velocity": "difference", "noise": SensorNoise(1e-5), "seed": 3},
+}
+
+
+def _law(r, key: str, fused: bool = True, **extra) -> ctl.Controller:
+    n = r.n
+    Kp, Kv = ctl.critically_damped(np.linspace(8.0, 14.0, n), n)
+    Lam = np.diag(np.linspace(6.0, 9.0, n)) + 0.5
+    K = np.diag(np.linspace(10.0, 20.0, n))
+    kw = {"fused": fused, "dt": 2e-3, **extra}
+    make = {
+        "pd_gravity": lambda: ctl.PDGravity(r, Kp + 0.3, Kv, **kw),
+        "computed_torque": lambda: ctl.ComputedTorque(r, Kp, Kv + 0.2, **kw),
+        "craig": lambda: ctl.Craig(r, Kp, Kv, 0.5 * np.diag(Kv), 0.7, **kw),
+        "slotine_li": lambda: ctl.SlotineLi(r, Lam, K, 0.8, **kw),
+        "modified_slotine_li": lambda: ctl.ModifiedSlotineLi(r, Lam, 30.0, 0.8, **kw),
+        "quasi_computed_torque": lambda: ctl.QuasiComputedTorque(r, 7.0, 0.8, **kw),
+    }
+    return make[key]()
+
+
+def _traj(n: int) -> Sinusoids:
+    return Sinusoids(
+        c=np.zeros(n), a=np.full(n, 0.4), w=np.linspace(1.5, 2.5, n), phi=np.zeros(n)
+    )
+
+
+def _close(a: np.ndarray, b: np.ndarray) -> float:
+    """Largest difference relative to max(1, |b|)."""
+    if a.shape != b.shape:
+        return np.inf
+    if a.size == 0:
+        return 0.0
+    return float(np.abs(a - b).max() / max(1.0, float(np.abs(b).max())))
+
+
+def _pair(r, key: str, t_final: float = 0.6, **kw):
+    args = (r.spec, None, _traj(r.n), t_final)
+    a = simulate(args[0], _law(r, key), *args[2:], q0=np.full(r.n, 0.05), engine="python", **kw)
+    cb = _law(r, key)
+    b = simulate(args[0], cb, *args[2:], q0=np.full(r.n, 0.05), engine="c", **kw)
+    return a, b, cb
+
+
+FIELDS = ("q", "qd", "q_meas", "qd_meas", "tau_cmd", "tau", "theta_hat", "p_hat", "q_des")
+
+
+@pytest.mark.parametrize("name", ["puma560", "planar2_load", "puma3_spatial"])
+def test_generated_fd_is_the_plant(name):
+    """The generated forward dynamics with the spec's theta (another payload in the payload
+    body) equal Pinocchio's ABA plant (friction, armature) at random states."""
+    r = regdyn.load(name)
+    rng = np.random.default_rng(1)
+    for load in (None, LOAD):
+        plant = PinocchioPlant(r.spec, load)
+        th = theta16(r.spec)
+        if load is not None:
+            th[body_slice(r.n)] = body_theta16(load["mass"], load["com"], load["inertia"])
+        worst = 0.0
+        for _ in range(30):
+            q, qd, tau = rng.normal(size=(3, r.n))
+            worst = max(worst, _close(r.qdd(q, qd, tau, th), plant.qdd(q, qd, tau)))
+        assert worst <= 1e-12, (name, load is not None, worst)
+
+
+@pytest.mark.parametrize("opt", list(OPTIONS))
+@pytest.mark.parametrize("key", LAWS)
+def test_engines_agree(key, opt):
+    """Every joint-space law, every option: C and Python runs equal to 1e-12 (state, what the
+    controller saw, commanded and applied torque, estimates, saturation, payload mass)."""
+    r = regdyn.load("planar2_load")
+    a, b, cb = _pair(r, key, **OPTIONS[opt])
+    assert (a.engine, b.engine) == ("python", "c")
+    errs = {f: _close(getattr(b, f), getattr(a, f)) for f in FIELDS}
+    assert max(errs.values()) <= TOL, (key, opt, errs)
+    assert np.array_equal(a.saturated, b.saturated)
+    assert np.array_equal(a.payload_mass, b.payload_mass)
+    assert a.extra.keys() == b.extra.keys()
+    if cb.adaptive:  # the controller is left with the run's last estimate
+        assert _close(cb.theta_hat, a.theta_hat[-1]) < 1.0  # moved by one more update
+    if opt == "delay_limit":
+        assert a.saturated.any()  # the option did something
+    if opt == "payload":
+        assert len(set(a.payload_mass)) == 2
+
+
+@pytest.mark.parametrize("key", ["modified_slotine_li", "craig", "computed_torque"])
+def test_engines_agree_puma560(key):
+    """The 6-DOF PUMA 560 with a payload change and noise."""
+    r = regdyn.load("puma560")
+    kw = {"payload_changes": [PayloadChange(0.2, LOAD)], "noise": SensorNoise(1e-5, 1e-4)}
+    a, b, _ = _pair(r, key, 0.4, **kw)
+    errs = {f: _close(getattr(b, f), getattr(a, f)) for f in FIELDS}
+    assert max(errs.values()) <= TOL, (key, errs)
+
+
+def test_control_run_differs():
+    """The equality check rejects a different run: another dt_sim, or another seed."""
+    r = regdyn.load("planar2_load")
+    base = {"noise": SensorNoise(1e-3, 1e-2), "seed": 1}
+    a = simulate(r.spec, _law(r, "slotine_li"), _traj(2), 0.6, engine="python", **base)
+    b = simulate(r.spec, _law(r, "slotine_li"), _traj(2), 0.6, engine="c", dt_sim=1e-3, **base)
+    c = simulate(r.spec, _law(r, "slotine_li"), _traj(2), 0.6, engine="c", noise=base["noise"],
+                 seed=2)  # fmt: skip
+    assert _close(b.q, a.q) > 1e-9 and _close(c.q, a.q) > 1e-9
+
+
+def test_auto_chooses_c_when_supported():
+    r = regdyn.load("planar2_load")
+    res = simulate(r.spec, _law(r, "slotine_li"), _traj(2), 0.1)
+    assert (res.engine, res.engine_reason) == ("c", "")
+
+
+def _unsupported(r):
+    """(controller, extra simulate arguments, a word the reason must contain) per class."""
+    wall = Wall(point=[5.0, 0.0, 0.0], normal=[-1.0, 0.0, 0.0], K_f=1e3)
+    return {
+        "not fused": (_law(r, "slotine_li", fused=False), {}, "no fused step"),
+        "plant object": (_law(r, "slotine_li"), {"plant": PinocchioPlant(r.spec)}, "plant"),
+        "environment": (_law(r, "slotine_li"), {"environment": wall}, "environment"),
+        "filtered qdd": (_law(r, "craig", qdd_source="filtered"), {}, "filtered"),
+        "PD": (ctl.PD(5.0, 2.0, n=r.n, dt=2e-3), {}, "no fused step"),
+    }
+
+
+@pytest.mark.parametrize("case", ["not fused", "plant object", "environment", "filtered qdd", "PD"])
+def test_auto_falls_back_with_reason_and_c_refuses(case):
+    r = regdyn.load("planar2_load")
+    c, extra, word = _unsupported(r)[case]
+    plant = extra.pop("plant", r.spec)
+    res = simulate(plant, c, _traj(2), 0.05, **extra)
+    assert res.engine == "python" and word in res.engine_reason, res.engine_reason
+    c2, extra2, _ = _unsupported(r)[case]
+    plant2 = extra2.pop("plant", r.spec)
+    with pytest.raises(SimEngineError, match=f"engine='c': .*{word}"):
+        simulate(plant2, c2, _traj(2), 0.05, engine="c", **extra2)
+    forced = simulate(plant2, c2, _traj(2), 0.05, engine="python", **extra2)
+    assert (forced.engine, forced.engine_reason) == ("python", "")
+
+
+def test_bad_engine_name():
+    r = regdyn.load("planar2_load")
+    with pytest.raises(SimInputError, match="engine: expected 'auto', 'python' or 'c'"):
+        simulate(r.spec, _law(r, "slotine_li"), _traj(2), 0.05, engine="C++")
+
+
+def test_divergence_named_like_python():
+    """A run that blows up stops with the Python loop's message and time."""
+    r = regdyn.load("planar2_load")
+    kw = {"q0": np.full(2, 0.05)}
+    msgs = []
+    for engine in ("python", "c"):
+        c = ctl.PDGravity(r, 1e9, 1e7, dt=0.02, fused=True)
+        with pytest.raises(FloatingPointError, match="simulation diverged at t =") as exc:
+            simulate(r.spec, c, _traj(2), 5.0, engine=engine, **kw)
+        msgs.append(str(exc.value))
+    assert msgs[0] == msgs[1]
+
+
+def test_result_roundtrip_keeps_engine(tmp_path):
+    r = regdyn.load("planar2_load")
+    res = simulate(r.spec, _law(r, "pd_gravity", fused=False), _traj(2), 0.02)
+    res.save(tmp_path / "run.npz")
+    back = type(res).load(tmp_path / "run.npz")
+    assert (back.engine, back.engine_reason) == (res.engine, res.engine_reason)
+    assert "no fused step" in back.engine_reason
