@@ -1203,6 +1203,209 @@ static PyObject* rd_step_algorithm31_fixed(PyObject* self, PyObject* const* args
   }
 }
 
+/* ---- closed-loop simulation in C (regdyn.runtime.sim.c_engine): the loop of
+ * regdyn.runtime.sim.loop.simulate for the joint-space steps, operation for operation (no FMA
+ * contraction, so both engines round alike): zero-order hold, computation delay, torque limits,
+ * noise (drawn in NumPy, passed in), velocity by backward difference, RK4 sub-steps on the
+ * generated forward dynamics (a function pointer into the dynamics library: the very
+ * puma4_qdd_eval) with the plant's theta switched per sample. ---- */
+typedef int (*rd_fd_fn)(const double* q, const double* qd, const double* tau, const double* theta,
+                        double* qdd);
+
+#define RD_N 4
+
+/* a buffer of at least `size` doubles: exact float64 ndarray, C-contiguous, aligned,
+ * writeable when asked; no finiteness check (outputs, state) */
+static int rd_buf(PyObject* o, npy_intp size, double** p, int writable) {
+  PyArrayObject* a;
+  if (!PyArray_CheckExact(o)) return 0;
+  a = (PyArrayObject*)o;
+  if (PyArray_TYPE(a) != NPY_DOUBLE || !PyArray_ISNOTSWAPPED(a) || !PyArray_IS_C_CONTIGUOUS(a)
+      || !PyArray_ISALIGNED(a) || PyArray_SIZE(a) < size || (writable && !PyArray_ISWRITEABLE(a)))
+    return 0;
+  *p = (double*)PyArray_DATA(a);
+  return 1;
+}
+
+#if defined(__GNUC__) && !defined(__clang__)
+#define RD_NOFMA __attribute__((optimize("fp-contract=off")))
+#else
+#define RD_NOFMA
+#endif
+
+/* one classical RK4 step of length h, as PinocchioPlant.rk4 (same operation order) */
+static RD_NOFMA int rd_rk4(rd_fd_fn fd, double* q, double* qd, const double* tau,
+                           const double* theta, double h) {
+#if defined(__clang__)
+#pragma clang fp contract(off)
+#endif
+  double a1[RD_N], a2[RD_N], a3[RD_N], a4[RD_N], v2[RD_N], v3[RD_N], v4[RD_N], x[RD_N];
+  const double hh = 0.5 * h, h6 = h / 6.0;
+  int i;
+  if (fd(q, qd, tau, theta, a1)) return 1;
+  for (i = 0; i < RD_N; ++i) { v2[i] = qd[i] + hh * a1[i]; x[i] = q[i] + hh * qd[i]; }
+  if (fd(x, v2, tau, theta, a2)) return 1;
+  for (i = 0; i < RD_N; ++i) { v3[i] = qd[i] + hh * a2[i]; x[i] = q[i] + hh * v2[i]; }
+  if (fd(x, v3, tau, theta, a3)) return 1;
+  for (i = 0; i < RD_N; ++i) { v4[i] = qd[i] + h * a3[i]; x[i] = q[i] + h * v3[i]; }
+  if (fd(x, v4, tau, theta, a4)) return 1;
+  for (i = 0; i < RD_N; ++i) {
+    q[i] = q[i] + h6 * (((qd[i] + 2.0 * v2[i]) + 2.0 * v3[i]) + v4[i]);
+    qd[i] = qd[i] + h6 * (((a1[i] + 2.0 * a2[i]) + 2.0 * a3[i]) + a4[i]);
+  }
+  return 0;
+}
+
+/* the law `law` (index into rd_sim_laws) at one sample; 0, or nonzero when the step refused */
+static int rd_sim_step(int law, const double* q, const double* qd, const double* qdd,
+                       const double* q_des, const double* qd_des, const double* qdd_des,
+                       const double* const* g, const double* const* ad, double* th,
+                       double* tau) {
+  (void)qdd; (void)q_des; (void)qd_des; (void)qdd_des; (void)g; (void)ad; (void)th;
+  switch (law) {
+  case 0: /* pd_gravity */
+    return puma4_step_pd_gravity(q, qd, q_des, qd_des, g[0], g[1], g[2], tau);
+  case 1: /* computed_torque */
+    return puma4_step_computed_torque(q, qd, q_des, qd_des, qdd_des, g[0], g[1], g[2], tau);
+  case 2: /* craig */
+    return puma4_step_craig(q, qd, qdd, q_des, qd_des, qdd_des, g[0], g[1], g[2], th, ad[0], ad[1], ad[2], ad[3], tau, th);
+  case 3: /* slotine_li */
+    return puma4_step_slotine_li(q, qd, q_des, qd_des, qdd_des, g[0], g[1], th, ad[0], ad[1], ad[2], ad[3], tau, th);
+  case 4: /* modified_slotine_li */
+    return puma4_step_modified_slotine_li(q, qd, q_des, qd_des, qdd_des, g[0], g[1], th, ad[0], ad[1], ad[2], ad[3], tau, th);
+  case 5: /* quasi_computed_torque */
+    return puma4_step_quasi_computed_torque(q, qd, q_des, qd_des, qdd_des, g[0], th, ad[0], ad[1], ad[2], ad[3], tau, th);
+  default:
+    return -1;
+  }
+}
+
+/* the joint-space laws of rd_sim_step, in its order */
+static const char* const rd_sim_laws[7] = { "pd_gravity", "computed_torque", "craig", "slotine_li", "modified_slotine_li", "quasi_computed_torque", NULL };
+/* whether the law reads the measured acceleration (the plant's, under the held torque) */
+static const int rd_sim_needs_qdd[7] = { 0, 0, 1, 0, 0, 0, 0 };
+
+/* options bits of sim_run */
+#define RD_NOISE_Q 1
+#define RD_NOISE_QD 2
+#define RD_DIFF 4
+#define RD_LIMIT 8
+
+/* sim_run(law, fd, k0, k1, N, sub, h, dt, opts, delay, state, ring, theta_hat, gains, adapt,
+ *         ref, noise, thetas, theta_idx, limit, out, sat, th_hist) -> (status, k)
+ * Samples k0 <= k < k1 of a run of N + 1 samples. state = [q, qd, tau_applied, q_meas_prev,
+ * has_prev, ring_pos] (4n + 2, updated); ring: delay x n pending torques (updated);
+ * theta_hat (r, updated; adaptive laws); gains, adapt: tuples of the step's constants in C order;
+ * ref (N + 1, 3n) [q_des, qd_des, qdd_des]; noise (N + 1, 2n) [q, qd] already scaled;
+ * thetas (m, R) plant parameters, theta_idx (N + 1) the row per sample; limit (n);
+ * out (N + 1, 6n) [q, qd, q_meas, qd_meas, tau_cmd, tau]; sat (N + 1, n) 0/1;
+ * th_hist (N + 1, r). status 0: done up to k = k1; 1: the step refused sample k (outputs of
+ * k written up to qd_meas); 2: the state is not finite after integrating from sample k;
+ * 3: the forward dynamics failed at sample k. None: an argument is not what is expected. */
+static RD_NOFMA PyObject* rd_sim_run(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
+#if defined(__clang__)
+#pragma clang fp contract(off)
+#endif
+  long law, k0, k1, N, sub, opts, delay, m, R, r, ng, na, k, i, j, s;
+  double h, dt;
+  rd_fd_fn fd;
+  double *state, *ring, *th, *ref, *noise, *thetas, *tidx, *limit, *out, *sat, *th_hist;
+  const double* g[32];
+  const double* ad[32];
+  PyObject *gains, *adapt;
+  double* q;
+  double* qd;
+  double* tau_app;
+  double* prev;
+  int status = 0;
+  (void)self;
+  if (nargs != 23) Py_RETURN_NONE;
+  law = PyLong_AsLong(args[0]);
+  fd = (rd_fd_fn)PyLong_AsVoidPtr(args[1]);
+  k0 = PyLong_AsLong(args[2]); k1 = PyLong_AsLong(args[3]); N = PyLong_AsLong(args[4]);
+  sub = PyLong_AsLong(args[5]); h = PyFloat_AsDouble(args[6]); dt = PyFloat_AsDouble(args[7]);
+  opts = PyLong_AsLong(args[8]); delay = PyLong_AsLong(args[9]);
+  if (PyErr_Occurred()) return NULL;
+  if (law < 0 || law >= 6 || fd == NULL || k0 < 0 || k1 < k0 || k1 > N + 1
+      || sub < 1 || delay < 0 || !PyTuple_Check(args[13]) || !PyTuple_Check(args[14])
+      || !PyArray_Check(args[17]) || PyArray_NDIM((PyArrayObject*)args[17]) != 2)
+    Py_RETURN_NONE;
+  gains = args[13]; adapt = args[14];
+  ng = (long)PyTuple_GET_SIZE(gains); na = (long)PyTuple_GET_SIZE(adapt);
+  if (ng > 32 || na > 32) Py_RETURN_NONE;
+  for (i = 0; i < ng; ++i)
+    if (!rd_buf(PyTuple_GET_ITEM(gains, i), 1, (double**)&g[i], 0)) Py_RETURN_NONE;
+  for (i = 0; i < na; ++i)
+    if (!rd_buf(PyTuple_GET_ITEM(adapt, i), 1, (double**)&ad[i], 0)) Py_RETURN_NONE;
+  m = (long)PyArray_DIM((PyArrayObject*)args[17], 0);
+  R = (long)PyArray_DIM((PyArrayObject*)args[17], 1);
+  r = (long)PyArray_SIZE((PyArrayObject*)args[12]);
+  if (R != PUMA4_N_THETA || m < 1) Py_RETURN_NONE;
+  if (!rd_buf(args[10], 4 * RD_N + 2, &state, 1) || !rd_buf(args[11], delay * RD_N, &ring, 1)
+      || !rd_buf(args[12], 1, &th, 1) || !rd_buf(args[15], (N + 1) * 3 * RD_N, &ref, 0)
+      || !rd_buf(args[16], (N + 1) * 2 * RD_N, &noise, 0) || !rd_buf(args[17], m * R, &thetas, 0)
+      || !rd_buf(args[18], N + 1, &tidx, 0) || !rd_buf(args[19], RD_N, &limit, 0)
+      || !rd_buf(args[20], (N + 1) * 6 * RD_N, &out, 1) || !rd_buf(args[21], (N + 1) * RD_N, &sat, 1)
+      || !rd_buf(args[22], (N + 1) * r, &th_hist, 1))
+    Py_RETURN_NONE;
+  for (k = 0; k <= N; ++k) {
+    double t = tidx[k];
+    if (!(t >= 0.0 && t < (double)m)) Py_RETURN_NONE;
+  }
+  q = state; qd = state + RD_N; tau_app = state + 2 * RD_N; prev = state + 3 * RD_N;
+  for (k = k0; k < k1; ++k) {
+    const double* theta = thetas + (long)tidx[k] * R;
+    const double* rf = ref + k * 3 * RD_N;
+    const double* nz = noise + k * 2 * RD_N;
+    double* o = out + k * 6 * RD_N;
+    double *q_m = o + 2 * RD_N, *qd_m = o + 3 * RD_N, *tau_cmd = o + 4 * RD_N;
+    double qdd_m[RD_N], tau_next[RD_N];
+    long pos = (long)state[4 * RD_N + 1];
+    if (rd_sim_needs_qdd[law] && fd(q, qd, tau_app, theta, qdd_m)) { status = 3; break; }
+    for (i = 0; i < RD_N; ++i) {
+      o[i] = q[i];
+      o[RD_N + i] = qd[i];
+      q_m[i] = (opts & RD_NOISE_Q) ? q[i] + nz[i] : q[i];
+    }
+    for (i = 0; i < RD_N; ++i) {
+      if (opts & RD_DIFF)
+        qd_m[i] = state[4 * RD_N] != 0.0 ? (q_m[i] - prev[i]) / dt : qd[i];
+      else
+        qd_m[i] = (opts & RD_NOISE_QD) ? qd[i] + nz[RD_N + i] : qd[i];
+    }
+    for (i = 0; i < RD_N; ++i) prev[i] = q_m[i];
+    state[4 * RD_N] = 1.0;
+    for (j = 0; j < r; ++j) th_hist[k * r + j] = th[j];
+    if (rd_sim_step((int)law, q_m, qd_m, qdd_m, rf, rf + RD_N, rf + 2 * RD_N, g, ad, th, tau_cmd)
+        != 0) { status = 1; break; }
+    if (delay > 0) {
+      double* slot = ring + pos * RD_N;
+      for (i = 0; i < RD_N; ++i) { tau_next[i] = slot[i]; slot[i] = tau_cmd[i]; }
+      state[4 * RD_N + 1] = (double)((pos + 1) % delay);
+    } else {
+      for (i = 0; i < RD_N; ++i) tau_next[i] = tau_cmd[i];
+    }
+    for (i = 0; i < RD_N; ++i) {
+      double v = tau_next[i];
+      if (opts & RD_LIMIT) {
+        double lim = limit[i];
+        sat[k * RD_N + i] = fabs(v) > lim ? 1.0 : 0.0;
+        v = v > lim ? lim : (v < -lim ? -lim : v);
+      }
+      tau_app[i] = v;
+      o[5 * RD_N + i] = v;
+    }
+    if (k == N) { k += 1; break; }
+    for (s = 0; s < sub; ++s)
+      if (rd_rk4(fd, q, qd, tau_app, theta, h)) { status = 3; break; }
+    if (status) break;
+    for (i = 0; i < RD_N; ++i)
+      if (!isfinite(q[i]) || !isfinite(qd[i])) { status = 2; break; }
+    if (status) break;
+  }
+  return Py_BuildValue("(il)", status, k);
+}
+
 static PyMethodDef rd_methods[] = {
   {"step_pd_gravity", (PyCFunction)(void (*)(void))rd_step_pd_gravity, METH_FASTCALL, "puma4_step_pd_gravity"},
   {"step_computed_torque", (PyCFunction)(void (*)(void))rd_step_computed_torque, METH_FASTCALL, "puma4_step_computed_torque"},
@@ -1216,6 +1419,7 @@ static PyMethodDef rd_methods[] = {
   {"step_impedance_mobility", (PyCFunction)(void (*)(void))rd_step_impedance_mobility, METH_FASTCALL, "puma4_step_impedance_mobility"},
   {"step_algorithm31", (PyCFunction)(void (*)(void))rd_step_algorithm31, METH_FASTCALL, "puma4_step_algorithm31"},
   {"step_algorithm31_fixed", (PyCFunction)(void (*)(void))rd_step_algorithm31_fixed, METH_FASTCALL, "puma4_step_algorithm31_fixed"},
+  {"sim_run", (PyCFunction)(void (*)(void))rd_sim_run, METH_FASTCALL, "closed-loop simulation of the joint-space steps"},
   {NULL, NULL, 0, NULL}
 };
 
@@ -1226,5 +1430,15 @@ static struct PyModuleDef rd_module = {
 
 PyMODINIT_FUNC PyInit__regdyn_puma4_control(void) {
   import_array();
-  return PyModule_Create(&rd_module);
+  {
+    PyObject* mod = PyModule_Create(&rd_module);
+    PyObject* laws;
+    int i;
+    if (mod == NULL) return NULL;
+    laws = PyTuple_New(6);
+    if (laws == NULL) { Py_DECREF(mod); return NULL; }
+    for (i = 0; i < 6; ++i) PyTuple_SET_ITEM(laws, i, PyUnicode_FromString(rd_sim_laws[i]));
+    if (PyModule_AddObject(mod, "sim_laws", laws) < 0) { Py_DECREF(laws); Py_DECREF(mod); return NULL; }
+    return mod;
+  }
 }
