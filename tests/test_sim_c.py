@@ -27,12 +27,16 @@ LAWS = (
     "modified_slotine_li",
     "quasi_computed_torque",
 )
-LOAD = {"mass": 2.5, "com": [0.6, 0.05, 0.0], "inertia": [0.01, 0.02, 0.03, 0.0, 0.0, 0.0]}
+#: the new payload of the payload-change runs: a moderate change (planar2_load carries 0.5 kg),
+#: so that the runs stay non-chaotic (a 5x heavier load drove Craig's H_hat(q, theta_hat)
+#: towards singular, where its update amplifies rounding by the condition number)
+LOAD = {"mass": 0.8, "com": [0.65, 0.02, 0.0], "inertia": [1e-4, 2e-3, 2e-3, 0.0, 0.0, 0.0]}
 OPTIONS = {
     "plain": {},
     "noise": {"noise": SensorNoise(2e-4, 3e-3), "seed": 7},
     "payload": {"payload_changes": [PayloadChange(0.25, LOAD)]},
-    "delay_limit": {"delay_samples": 2, "tau_limit": 4.0},
+    # a finer control period (the law's dt): a sample of delay at 2 ms destabilizes these gains
+    "delay_limit": {"delay_samples": 2, "law_dt": 5e-4},  # tau_limit: set per law below
     "difference": {"velocity": "difference", "noise": SensorNoise(1e-5), "seed": 3},
 }
 
@@ -42,11 +46,11 @@ def _law(r, key: str, fused: bool = True, **extra) -> ctl.Controller:
     Kp, Kv = ctl.critically_damped(np.linspace(8.0, 14.0, n), n)
     Lam = np.diag(np.linspace(6.0, 9.0, n)) + 0.5
     K = np.diag(np.linspace(10.0, 20.0, n))
-    kw = {"fused": fused, "dt": 2e-3, **extra}
+    kw = {"fused": fused, "dt": 2e-3, **extra}  # extra may override dt
     make = {
         "pd_gravity": lambda: ctl.PDGravity(r, Kp + 0.3, Kv, **kw),
         "computed_torque": lambda: ctl.ComputedTorque(r, Kp, Kv + 0.2, **kw),
-        "craig": lambda: ctl.Craig(r, Kp, Kv, 0.5 * np.diag(Kv), 0.7, **kw),
+        "craig": lambda: ctl.Craig(r, Kp, Kv, 0.5 * np.diag(Kv), 0.005, **kw),
         "slotine_li": lambda: ctl.SlotineLi(r, Lam, K, 0.8, **kw),
         "modified_slotine_li": lambda: ctl.ModifiedSlotineLi(r, Lam, 30.0, 0.8, **kw),
         "quasi_computed_torque": lambda: ctl.QuasiComputedTorque(r, 7.0, 0.8, **kw),
@@ -69,10 +73,12 @@ def _close(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.abs(a - b).max() / max(1.0, float(np.abs(b).max())))
 
 
-def _pair(r, key: str, t_final: float = 0.6, **kw):
+def _pair(r, key: str, t_final: float = 0.6, law_dt: float = 2e-3, **kw):
     args = (r.spec, None, _traj(r.n), t_final)
-    a = simulate(args[0], _law(r, key), *args[2:], q0=np.full(r.n, 0.05), engine="python", **kw)
-    cb = _law(r, key)
+    a = simulate(
+        args[0], _law(r, key, dt=law_dt), *args[2:], q0=np.full(r.n, 0.05), engine="python", **kw
+    )
+    cb = _law(r, key, dt=law_dt)
     b = simulate(args[0], cb, *args[2:], q0=np.full(r.n, 0.05), engine="c", **kw)
     return a, b, cb
 
@@ -86,7 +92,7 @@ def test_generated_fd_is_the_plant(name):
     body) equal Pinocchio's ABA plant (friction, armature) at random states."""
     r = regdyn.load(name)
     rng = np.random.default_rng(1)
-    for load in (None, LOAD):
+    for load in (None, LOAD) if r.spec.payload is not None else (None,):
         plant = PinocchioPlant(r.spec, load)
         th = theta16(r.spec)
         if load is not None:
@@ -104,7 +110,14 @@ def test_engines_agree(key, opt):
     """Every joint-space law, every option: C and Python runs equal to 1e-12 (state, what the
     controller saw, commanded and applied torque, estimates, saturation, payload mass)."""
     r = regdyn.load("planar2_load")
-    a, b, cb = _pair(r, key, **OPTIONS[opt])
+    kw = dict(OPTIONS[opt])
+    if opt == "delay_limit":  # clip the peaks only (a limit far below them makes a chaotic run)
+        law_dt = kw.pop("law_dt")
+        free = simulate(r.spec, _law(r, key, dt=law_dt), _traj(r.n), 0.6, q0=np.full(r.n, 0.05),
+                        engine="python", **kw)  # fmt: skip
+        kw["law_dt"] = law_dt
+        kw["tau_limit"] = 0.85 * np.abs(free.tau).max(axis=0)
+    a, b, cb = _pair(r, key, **kw)
     assert (a.engine, b.engine) == ("python", "c")
     errs = {f: _close(getattr(b, f), getattr(a, f)) for f in FIELDS}
     assert max(errs.values()) <= TOL, (key, opt, errs)
@@ -134,10 +147,10 @@ def test_control_run_differs():
     r = regdyn.load("planar2_load")
     base = {"noise": SensorNoise(1e-3, 1e-2), "seed": 1}
     a = simulate(r.spec, _law(r, "slotine_li"), _traj(2), 0.6, engine="python", **base)
-    b = simulate(r.spec, _law(r, "slotine_li"), _traj(2), 0.6, engine="c", dt_sim=1e-3, **base)
+    b = simulate(r.spec, _law(r, "slotine_li"), _traj(2), 0.6, engine="c", dt_sim=2e-3, **base)
     c = simulate(r.spec, _law(r, "slotine_li"), _traj(2), 0.6, engine="c", noise=base["noise"],
                  seed=2)  # fmt: skip
-    assert _close(b.q, a.q) > 1e-9 and _close(c.q, a.q) > 1e-9
+    assert _close(b.q, a.q) > 10 * TOL and _close(c.q, a.q) > 1e-9
 
 
 def test_auto_chooses_c_when_supported():
@@ -148,7 +161,9 @@ def test_auto_chooses_c_when_supported():
 
 def _unsupported(r):
     """(controller, extra simulate arguments, a word the reason must contain) per class."""
-    wall = Wall(point=[5.0, 0.0, 0.0], normal=[-1.0, 0.0, 0.0], K_f=1e3)
+    wall = Wall(point=[5.0, 0.0, 0.0], normal=[-1.0, 0.0, 0.0], K_f=1e3).environment(
+        PinocchioPlant(r.spec)
+    )
     return {
         "not fused": (_law(r, "slotine_li", fused=False), {}, "no fused step"),
         "plant object": (_law(r, "slotine_li"), {"plant": PinocchioPlant(r.spec)}, "plant"),

@@ -255,8 +255,10 @@ def simulate(
             raise SimEngineError(f"engine='c': {reason}")
         if not reason:
             assert cplan is not None
-            return _run_c(cplan, controller, plant, trajectory, q, qd, N, dt, sub, h, limit,
-                          noise, rng, q_std, qd_std, velocity, delay_samples, payload, changes)  # fmt: skip
+            return _run_c(
+                cplan, controller, plant, trajectory, q, qd, N, dt, sub, h, limit, noise, rng,
+                q_std, qd_std, velocity, delay_samples, payload, changes,
+            )  # fmt: skip
 
     adaptive = bool(getattr(controller, "adaptive", False))
     r = np.size(controller.theta_hat) if adaptive else 0  # type: ignore[attr-defined]
