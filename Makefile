@@ -35,6 +35,7 @@ bench: $(STAMP)
 	$(BIN)/python -m bench.gen_bench
 	$(BIN)/python -m bench.control_bench
 	$(BIN)/python -m bench.impedance_bench
+	$(BIN)/python -m bench.sim_bench
 	$(BIN)/python -m bench.load_bench
 	$(BIN)/python -m bench.identify_bench
 	$(BIN)/python -m bench.growth_bench

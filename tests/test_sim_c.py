@@ -214,3 +214,28 @@ def test_result_roundtrip_keeps_engine(tmp_path):
     back = type(res).load(tmp_path / "run.npz")
     assert (back.engine, back.engine_reason) == (res.engine, res.engine_reason)
     assert "no fused step" in back.engine_reason
+
+
+def test_trajectory_samples_as_python():
+    """The references the C loop gets: Sinusoids vectorized, bit for bit; any other callable
+    sampled per sample; a bad sample named as the Python loop names it."""
+    r = regdyn.load("planar2_load")
+    traj = _traj(2)
+    a = simulate(r.spec, _law(r, "slotine_li"), traj, 0.3, engine="python")
+    b = simulate(r.spec, _law(r, "slotine_li"), traj, 0.3, engine="c")
+    c = simulate(r.spec, _law(r, "slotine_li"), lambda t: tuple(traj(t)), 0.3, engine="c")
+    for f in ("q_des", "qd_des", "qdd_des"):
+        assert np.array_equal(getattr(a, f), getattr(b, f))
+        assert np.array_equal(getattr(a, f), getattr(c, f))
+    assert _close(c.q, a.q) <= TOL
+
+    def bad(t: float):
+        q = traj(t)
+        return (q[0], q[1], np.array([np.nan, 0.0]) if t > 0.1 else q[2])
+
+    msgs = []
+    for engine in ("python", "c"):
+        with pytest.raises(SimInputError, match=r"\[2\] \(qdd_des\): not finite") as exc:
+            simulate(r.spec, _law(r, "slotine_li"), bad, 0.3, engine=engine)
+        msgs.append(str(exc.value))
+    assert msgs[0] == msgs[1]

@@ -242,9 +242,10 @@ def run(
         ("q", "qd", "q_meas", "qd_meas", "tau_cmd", "tau"))}  # fmt: skip
     if adaptive:
         upd = controller._fupd
-        p_hist = np.array([upd.p_of(t) for t in th_hist]) if upd.index is None else (
-            th_hist[:, upd.index].copy())  # fmt: skip
-        p_hist = p_hist.reshape(N + 1, -1)
+        if upd.index is not None:
+            p_hist = th_hist[:, upd.index].copy()
+        else:  # FusedUpdate.p_of for every sample at once
+            p_hist = (th_hist - upd.offset) @ np.asarray(upd._pinv).T
     else:
         th_hist, p_hist = np.zeros((N + 1, 0)), np.zeros((N + 1, 0))
     unknowns = getattr(controller, "unknowns", None)

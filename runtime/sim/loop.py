@@ -39,7 +39,7 @@ from . import c_engine
 from .contact import ForceSensor
 from .plant import PinocchioPlant
 from .result import SimResult
-from .trajectory import Trajectory
+from .trajectory import Sinusoids, Trajectory
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..control.base import Controller
@@ -371,10 +371,22 @@ def _run_c(
     """The run in C (:mod:`.c_engine`): the trajectory's samples, the noise (in this loop's
     order of draws) and the payload changes' samples evaluated here first."""
     n = plant.n
-    refs = np.zeros((3, N + 1, n))
-    for k in range(N + 1):
-        t = k * dt
-        refs[:, k] = _reference(trajectory(t), t, n)
+    ts = np.arange(N + 1) * dt  # k * dt, as the Python loop's t
+    if type(trajectory) is Sinusoids:  # vectorized, the same operations element by element
+        arg = trajectory.w * ts[:, None] + trajectory.phi
+        sn, cs = np.sin(arg), np.cos(arg)
+        a, w = trajectory.a, trajectory.w
+        refs = np.stack([trajectory.c + a * sn, a * w * cs, -a * w * w * sn])
+    else:
+        try:
+            refs = np.array([tuple(trajectory(float(t))) for t in ts], dtype=float)
+            refs = refs.transpose(1, 0, 2) if refs.shape == (N + 1, 3, n) else None
+        except (TypeError, ValueError):
+            refs = None
+        if refs is None or not np.isfinite(refs).all():  # let _reference name the sample
+            refs = np.zeros((3, N + 1, n))
+            for k, t in enumerate(ts):
+                refs[:, k] = _reference(trajectory(float(t)), float(t), n)
     nq = nqd = None
     if noise:
         z = rng.standard_normal((N + 1, n if velocity == "difference" else 2 * n))
