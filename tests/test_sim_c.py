@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import regdyn
 from regdyn.model.parameters import body_slice, body_theta16, theta16
@@ -239,3 +241,49 @@ def test_trajectory_samples_as_python():
             simulate(r.spec, _law(r, "slotine_li"), bad, 0.3, engine=engine)
         msgs.append(str(exc.value))
     assert msgs[0] == msgs[1]
+
+
+def test_blocks_do_not_change_the_run(monkeypatch):
+    """The run is cut into blocks of samples (so Python handles signals between them): any
+    block size gives the same arrays bit for bit (delay ring, previous measurement, estimate and
+    payload switch carried over)."""
+    from regdyn.runtime.sim import c_engine
+
+    r = regdyn.load("planar2_load")
+    kw = {"delay_samples": 2, "velocity": "difference", "noise": SensorNoise(1e-5), "seed": 4,
+          "payload_changes": [PayloadChange(0.1, LOAD)]}  # fmt: skip
+    runs = []
+    for block in (1000, 7, 1):
+        monkeypatch.setattr(c_engine, "BLOCK", block)
+        runs.append(simulate(r.spec, _law(r, "slotine_li", dt=5e-4), _traj(2), 0.2, **kw))
+    for f in FIELDS:
+        assert np.array_equal(getattr(runs[0], f), getattr(runs[1], f)), f
+        assert np.array_equal(getattr(runs[0], f), getattr(runs[2], f)), f
+
+
+@settings(max_examples=6, deadline=None)
+@given(
+    key=st.sampled_from(LAWS),
+    delay=st.integers(0, 2),
+    difference=st.booleans(),
+    noisy=st.booleans(),
+    clip=st.booleans(),
+    change=st.floats(0.0, 0.3),
+)
+def test_engines_agree_property(key, delay, difference, noisy, clip, change):
+    """Any combination of the supported options: the two engines agree to 1e-12."""
+    r = regdyn.load("planar2_load")
+    kw: dict = {"delay_samples": delay, "law_dt": 5e-4, "seed": 11}
+    kw["velocity"] = "difference" if difference else "measured"
+    kw["payload_changes"] = [PayloadChange(change, LOAD)]
+    if noisy:
+        kw["noise"] = SensorNoise(1e-5, 1e-4)
+    if clip:  # clip the peaks (far below them the run is chaotic: Craig's H_hat^-1)
+        rest = {k: v for k, v in kw.items() if k != "law_dt"}
+        free = simulate(r.spec, _law(r, key, dt=5e-4), _traj(2), 0.3, q0=np.full(2, 0.05),
+                        engine="python", **rest)  # fmt: skip
+        kw["tau_limit"] = 0.85 * np.abs(free.tau).max(axis=0)
+    a, b, _ = _pair(r, key, 0.3, **kw)
+    errs = {f: _close(getattr(b, f), getattr(a, f)) for f in FIELDS}
+    assert max(errs.values()) <= TOL, (errs, kw)
+    assert np.array_equal(a.saturated, b.saturated)
