@@ -287,3 +287,19 @@ def test_engines_agree_property(key, delay, difference, noisy, clip, change):
     errs = {f: _close(getattr(b, f), getattr(a, f)) for f in FIELDS}
     assert max(errs.values()) <= TOL, (errs, kw)
     assert np.array_equal(a.saturated, b.saturated)
+
+
+def test_payload_change_samples_as_python():
+    """Payload changes on a sample, between samples, before 0, after the end, several at once:
+    applied at the sample the Python loop applies them."""
+    r = regdyn.load("planar2_load")
+    other = {**LOAD, "mass": 0.6}
+    changes = [PayloadChange(t, LOAD if i % 2 else other) for i, t in enumerate(
+        (-1.0, 0.004, 0.0050000000001, 0.0071, 0.0071, 0.02 - 1e-13, 0.5))]  # fmt: skip
+    a = simulate(r.spec, _law(r, "computed_torque"), _traj(2), 0.03, payload_changes=changes,
+                 engine="python")  # fmt: skip
+    b = simulate(r.spec, _law(r, "computed_torque"), _traj(2), 0.03, payload_changes=changes,
+                 engine="c")  # fmt: skip
+    assert np.array_equal(a.payload_mass, b.payload_mass)
+    assert len(set(a.payload_mass)) == 2
+    assert _close(b.q, a.q) <= TOL

@@ -186,7 +186,9 @@ def run(
         mass[k:] = masses[i]
     q_des, qd_des, qdd_des = trajectory_samples
     ref = np.ascontiguousarray(np.concatenate([q_des, qd_des, qdd_des], axis=1))
-    noise = np.zeros((N + 1, 2 * n))
+    # arrays the C writes whole (or reads only under its option bit) are left uninitialized
+    noise = np.empty((N + 1, 2 * n)) if (noise_q is None and noise_qd is None) else (
+        np.zeros((N + 1, 2 * n)))  # fmt: skip
     opts = 0
     if noise_q is not None:
         noise[:, :n] = noise_q
@@ -205,9 +207,9 @@ def run(
     state = np.zeros(4 * n + 2)
     state[:n], state[n : 2 * n] = q, qd
     ring = np.zeros(max(1, delay_samples) * n)
-    out = np.zeros((N + 1, 6 * n))
+    out = np.empty((N + 1, 6 * n))
     sat = np.zeros((N + 1, n))
-    th_hist = np.zeros((N + 1, r))
+    th_hist = np.empty((N + 1, r))
     thetas_a = np.ascontiguousarray(np.stack(thetas))
     gains = tuple(np.ascontiguousarray(g, dtype=float) for g in f.gains)
     adapt = tuple(np.ascontiguousarray(a, dtype=float) for a in f.adapt)

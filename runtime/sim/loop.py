@@ -393,11 +393,14 @@ def _run_c(
         nq = q_std * z[:, :n]
         nqd = None if velocity == "difference" else qd_std * z[:, n:]
     at: list[tuple[int, Any]] = []
-    ci = 0
-    for k in range(N + 1):  # the first sample at which the Python loop applies each change
-        while ci < len(changes) and changes[ci].t <= k * dt + 1e-12:
-            at.append((k, changes[ci].payload))
-            ci += 1
+    for ch in changes:  # its first sample k: t <= k dt + 1e-12, where the Python loop applies it
+        t = float(ch.t)
+        k = max(0, math.ceil((t - 1e-12) / dt) - 2) if math.isfinite(t) else N + 1
+        k = 0 if t == -math.inf else k  # NaN and +inf: never, as the loop's comparison
+        while k <= N and not ch.t <= k * dt + 1e-12:
+            k += 1
+        if k <= N:
+            at.append((k, ch.payload))
     return c_engine.run(
         cplan, controller, plant, (refs[0], refs[1], refs[2]), q=q, qd=qd, N=N, dt=dt,
         sub=sub, h=h, limit=limit, noise_q=nq, noise_qd=nqd, velocity=velocity,
