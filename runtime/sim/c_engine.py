@@ -57,6 +57,7 @@ class CPlan:
     fd: int
     theta0: np.ndarray
     fd_lib: Any  # keeps the ctypes handle (and so the address) alive
+    model: Any  # the controller's generated robot
 
 
 def _theta_of(spec: RobotSpec, payload: Any, r: int) -> np.ndarray:
@@ -118,14 +119,14 @@ def plan(
         return None, "payload changes need a robot generated with a payload body"
     lib = ctypes.CDLL(str(lib_path))
     addr = ctypes.cast(getattr(lib, f"{fd_entry['c_name']}_eval"), ctypes.c_void_p).value
-    return CPlan(ext, laws.index(f.name), int(addr or 0), th, lib), ""
+    return CPlan(ext, laws.index(f.name), int(addr or 0), th, lib, model), ""
 
 
-def same_model(plan_: CPlan, plant: PinocchioPlant, model: Any) -> str:
+def same_model(plan_: CPlan, plant: PinocchioPlant) -> str:
     """"" when the generated forward dynamics with the plant's theta equal the Pinocchio plant's
     at three seeded states (relative 1e-9: the same kinematics and layout), else the reason."""
     rng = np.random.default_rng(12345)
-    th = plan_.theta0
+    th, model = plan_.theta0, plan_.model
     for _ in range(3):
         q, qd, tau = rng.uniform(-1.0, 1.0, size=(3, plant.n))
         a, b = model.qdd(q, qd, tau, th), plant.qdd(q, qd, tau)
@@ -240,8 +241,7 @@ def run(
     wall = time.perf_counter() - t0
     if adaptive:
         controller._th = th  # the estimate after the run, as the Python loop leaves it
-    blocks = {nm: out[:, i * n : (i + 1) * n].copy() for i, nm in enumerate(
-        ("q", "qd", "q_meas", "qd_meas", "tau_cmd", "tau"))}  # fmt: skip
+    q_o, qd_o, q_m, qd_m, tau_cmd, tau = (out[:, i * n : (i + 1) * n].copy() for i in range(6))
     if adaptive:
         upd = controller._fupd
         if upd.index is not None:
@@ -269,5 +269,10 @@ def run(
         controller=type(controller).__name__,
         p_names=tuple(unknowns.names) if unknowns is not None else (),
         engine="c",
-        **blocks,
+        q=q_o,
+        qd=qd_o,
+        q_meas=q_m,
+        qd_meas=qd_m,
+        tau_cmd=tau_cmd,
+        tau=tau,
     )

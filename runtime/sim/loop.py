@@ -250,7 +250,7 @@ def simulate(
             environment=environment, sensor=sensor,
         )  # fmt: skip
         if cplan is not None:
-            reason = c_engine.same_model(cplan, plant, controller._fused.model)
+            reason = c_engine.same_model(cplan, plant)
         if reason and engine == "c":
             raise SimEngineError(f"engine='c': {reason}")
         if not reason:
@@ -378,16 +378,19 @@ def _run_c(
         a, w = trajectory.a, trajectory.w
         refs = np.stack([trajectory.c + a * sn, a * w * cs, -a * w * w * sn])
     else:
+        got: np.ndarray | None
         try:
-            refs = np.array([tuple(trajectory(float(t))) for t in ts], dtype=float)
-            refs = refs.transpose(1, 0, 2) if refs.shape == (N + 1, 3, n) else None
+            got = np.array([tuple(trajectory(float(t))) for t in ts], dtype=float)
+            got = got.transpose(1, 0, 2) if got.shape == (N + 1, 3, n) else None
         except (TypeError, ValueError):
-            refs = None
-        if refs is None or not np.isfinite(refs).all():  # let _reference name the sample
-            refs = np.zeros((3, N + 1, n))
+            got = None
+        if got is None or not np.isfinite(got).all():  # let _reference name the sample
+            got = np.zeros((3, N + 1, n))
             for k, t in enumerate(ts):
-                refs[:, k] = _reference(trajectory(float(t)), float(t), n)
-    nq = nqd = None
+                got[:, k] = _reference(trajectory(float(t)), float(t), n)
+        refs = got
+    nq: np.ndarray | None = None
+    nqd: np.ndarray | None = None
     if noise:
         z = rng.standard_normal((N + 1, n if velocity == "difference" else 2 * n))
         nq = q_std * z[:, :n]
