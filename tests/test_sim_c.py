@@ -303,3 +303,15 @@ def test_payload_change_samples_as_python():
     assert np.array_equal(a.payload_mass, b.payload_mass)
     assert len(set(a.payload_mass)) == 2
     assert _close(b.q, a.q) <= TOL
+
+
+def test_payload_at_start():
+    """simulate(payload=...) at t = 0: the C plant carries it as the Python plant does."""
+    r = regdyn.load("planar2_load")
+    a = simulate(r.spec, _law(r, "slotine_li"), _traj(2), 0.2, payload=LOAD, engine="python")
+    b = simulate(r.spec, _law(r, "slotine_li"), _traj(2), 0.2, payload=LOAD)
+    assert b.engine == "c", b.engine_reason
+    assert _close(b.q, a.q) <= TOL and _close(b.theta_hat, a.theta_hat) <= TOL
+    assert np.all(a.payload_mass == LOAD["mass"]) and np.array_equal(a.payload_mass, b.payload_mass)
+    plain = simulate(r.spec, _law(r, "slotine_li"), _traj(2), 0.2)
+    assert _close(plain.q, b.q) > 1e-9  # the payload made a difference

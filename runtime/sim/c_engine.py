@@ -117,6 +117,7 @@ def plan(
         )
     if (payload is not None or payload_changes) and spec.payload is None:
         return None, "payload changes need a robot generated with a payload body"
+    th = _theta_of(spec, payload, r)  # the plant at t = 0
     lib = ctypes.CDLL(str(lib_path))
     addr = ctypes.cast(getattr(lib, f"{fd_entry['c_name']}_eval"), ctypes.c_void_p).value
     return CPlan(ext, laws.index(f.name), int(addr or 0), th, lib, model), ""
