@@ -171,10 +171,11 @@ def _tip(prog: Program, model: Model, geo) -> Frame:
 def derive_kinematics(model: Model) -> Program:
     """The tool frame's fk(q) (4, 4), J(q) (6, n), Jdot(q, qd) (6, n), Jdot_qd(q, qd) (6,).
 
-    J maps qd to [v; w]: the velocity of the tool frame's origin and the angular velocity,
-    both in base axes (Pinocchio's LOCAL_WORLD_ALIGNED). Jdot qd is the classical acceleration
-    of the origin and the angular acceleration at qdd = 0, same axes, so that the task-space
-    acceleration of (3.2) is xdd = J qdd + Jdot qd.
+    fk is the tool pose in the world frame (the spec's base composed in; the base frame
+    without one). J maps qd to [v; w]: the velocity of the tool frame's origin and the angular
+    velocity, both in world axes (Pinocchio's LOCAL_WORLD_ALIGNED). Jdot qd is the classical
+    acceleration of the origin and the angular acceleration at qdd = 0, same axes, so that the
+    task-space acceleration of (3.2) is xdd = J qdd + Jdot qd.
 
     Jdot column by column, without `diff`: in link frame n's axes (derivatives taken in the
     base), with z_k, o_k joint k's axis and axis point, p_t the tool origin, w_k the angular
@@ -188,10 +189,14 @@ def derive_kinematics(model: Model) -> Program:
     chain, n, qd = model.chain, model.n, s["qd"]
     geo = geometry(prog, chain, s["q"])
     Tn = _tip(prog, model, geo)
+    if not chain.base.is_identity:  # world frame: the base composed in (constant, so the
+        # derivatives below only rotate with it); skipped without one (byte-identical output)
+        B = chain.base
+        Tn = Frame(prog.letv(B.R * Tn.R).reshape(3, 3), prog.letv(B.p + B.R * Tn.p))
     T = Tn * chain.tool if not chain.tool.is_identity else Tn
     fk = T.R.applyfunc(prog.let).row_join(T.p.applyfunc(prog.let))
     fk = fk.col_join(sp.Matrix([[0, 0, 0, 1]]))
-    Rn = Tn.R  # link frame n in the base: rotates J's columns into base axes
+    Rn = Tn.R  # link frame n in the world: rotates J's columns into world axes
     pt = chain.tool.p  # tool origin in link frame n
     z = [geo.axis[n - 1][j] for j in range(n)]
     o = [geo.origin[n - 1][j] for j in range(n)]

@@ -60,7 +60,7 @@ from regdyn.model import functions as table
 from regdyn.model import integrity
 from regdyn.model import steps as step_table
 from regdyn.model.parameters import ParameterLayout, layout, reduced_mask, theta10, theta16
-from regdyn.model.spec import RobotSpec, SpecError, motor_records
+from regdyn.model.spec import RobotSpec, SpecError, base_record, motor_records
 from regdyn.sources import SpecSource, read_spec
 
 from .base import BaseParameters, base_parameters
@@ -456,6 +456,8 @@ def make_manifest(
         # per joint the motor block as written and reflected (None without one); only when a
         # link has one, so the committed folders of specs without motors stay byte-identical
         **({"motors": motor_records(spec)} if any(lk.motor for lk in spec.links) else {}),
+        # the spec's base transform and gravity in both frames; only when it has one (as motors)
+        **({"base_frame": base_record(spec)} if spec.base.steps else {}),
         "versions": _versions(),
         "layout": "column-major (Fortran) for every matrix, as CasADi",
         "theta": {"names": list(d.lay16.names), "values": [float(v) for v in th16]},

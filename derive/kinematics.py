@@ -94,12 +94,14 @@ class Body:
 
 @dataclass(frozen=True)
 class Chain:
-    """Serial chain: joints, bodies, gravity (3,) in the base frame, tool frame in link n."""
+    """Serial chain: joints, bodies, gravity (3,) in the BASE frame (what the recursion uses),
+    tool frame in link n, base frame in the world (fk and J are composed with it)."""
 
     joints: tuple[Joint, ...]
     bodies: tuple[Body, ...]
     gravity: sp.Matrix
     tool: Frame = field(default_factory=Frame)
+    base: Frame = field(default_factory=Frame)
 
     @property
     def n(self) -> int:
@@ -107,11 +109,19 @@ class Chain:
 
 
 def exact_chain(chain: neutral.Chain) -> Chain:
-    """The neutral chain with exact SymPy numbers for its geometry."""
+    """The neutral chain with exact SymPy numbers for its geometry.
+
+    The neutral chain's gravity is in the world frame; here it is rotated into the base frame
+    exactly (``R_base^T g``: a wall mount's quarter turn leaves exact zeros, not 6e-17), so
+    every dynamics function picks the base up through gravity alone.
+    """
     joints = tuple(Joint(j.kind, Frame.exact(j.A), Frame.exact(j.B)) for j in chain.joints)
     bodies = tuple(Body(b.link, Frame.exact(b.X)) for b in chain.bodies)
     g = sp.Matrix([exact(v) for v in chain.gravity])
-    return Chain(joints, bodies, g, Frame.exact(chain.tool))
+    base = Frame.exact(chain.base)
+    if not base.is_identity:
+        g = base.R.T * g
+    return Chain(joints, bodies, g, Frame.exact(chain.tool), base)
 
 
 @dataclass

@@ -2,12 +2,14 @@
 
 Joint i of the model is the joint frame of :mod:`regdyn.model.chain` (z = joint axis): its
 placement in the parent joint frame is ``B_{i-1} A_i`` (``B_0 = I``), the joint is
-``JointModelRZ`` or ``JointModelPZ``. Link i's inertia (given in link frame i) is appended to
-joint i through ``B_i``; the payload is rigid in link frame n, so it is appended to joint n through
-``B_n``. Operational frames: ``"ee"`` is link frame n, ``"tool"`` the spec's tool frame (``"ee"``
-when it has none). ``model.armature`` holds the spec's armatures (Pinocchio's `rnea` and `crba`
-add ``armature * qdd``); viscous and Coulomb friction are not part of Pinocchio's dynamics: add
-:func:`viscous_coulomb`.
+``JointModelRZ`` or ``JointModelPZ``; joint 1 is placed at ``T_base A_1`` in the universe
+(the spec's base in the world frame, gravity in the world frame as the spec gives it), so poses
+and LOCAL_WORLD_ALIGNED Jacobians are in the world frame. Link i's inertia (given in link frame
+i) is appended to joint i through ``B_i``; the payload is rigid in link frame n, so it is
+appended to joint n through ``B_n``. Operational frames: ``"ee"`` is link frame n, ``"tool"``
+the spec's tool frame (``"ee"`` when it has none). ``model.armature`` holds the spec's armatures
+(Pinocchio's `rnea` and `crba` add ``armature * qdd``); viscous and Coulomb friction are not
+part of Pinocchio's dynamics: add :func:`viscous_coulomb`.
 """
 
 from __future__ import annotations
@@ -84,7 +86,8 @@ def build_model(spec: RobotSpec, with_payload: bool = True, payload: Any = None)
             `with_payload` is False.
 
     Returns:
-        The model: nq = nv = n, ``model.gravity.linear = spec.gravity``, armature set, and an
+        The model: nq = nv = n, ``model.gravity.linear = spec.gravity`` (world frame; joint 1
+        placed at the spec's base), armature set, and an
         operational frame ``"ee"`` at link frame n and ``"tool"`` at the spec's tool frame.
     """
     chain = chain_from_spec(spec)
@@ -92,7 +95,7 @@ def build_model(spec: RobotSpec, with_payload: bool = True, payload: Any = None)
     model = pin.Model()
     model.name = spec.name
     parent = 0
-    prev_B = np.eye(4)
+    prev_B = chain.base.matrix  # joint 1 sits at the base in the world (universe) frame
     for i, (jp, lk) in enumerate(zip(placements, spec.links, strict=True)):
         joint = pin.JointModelRZ() if jp.revolute else pin.JointModelPZ()
         parent = model.addJoint(parent, joint, pin.SE3(prev_B @ jp.A.matrix), f"joint{i + 1}")

@@ -109,7 +109,8 @@ class RecursiveRegressor:
     """
 
     def __init__(self, spec: RobotSpec) -> None:
-        jps = chain_from_spec(spec).joints
+        chain = chain_from_spec(spec)
+        jps = chain.joints
         n = len(jps)
         self.spec = spec
         self.n = n
@@ -148,7 +149,7 @@ class RecursiveRegressor:
         XB[:, 3:, 3:] = Rb
         XB[:, :3, 3:] = _skew_b(tb) @ Rb
         self._XB = XB
-        self._g = np.asarray(spec.gravity, dtype=float)
+        self._g = chain.base_gravity  # the spec's world gravity in the base frame, R_base^T g
         self._minus_g = (-self._g).tolist()
         # rows of the stacked [Pi~; A~] read by (2.106): e_z^T Pi~ (revolute) or e_z^T A~
         self._row = [2 if r else 5 for r in self._rev]

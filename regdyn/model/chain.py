@@ -90,25 +90,31 @@ class Body:
 
 @dataclass(frozen=True)
 class Chain:
-    """A serial chain: joints base to tip, bodies, gravity (3,) m/s^2 in the base frame, and
-    the tool frame's placement in link frame n."""
+    """A serial chain: joints base to tip, bodies, gravity (3,) m/s^2 in the world frame, the
+    tool frame's placement in link frame n and the base frame's in the world frame."""
 
     name: str
     joints: tuple[Joint, ...]
     bodies: tuple[Body, ...]
     gravity: tuple[float, float, float]
     tool: Placement = field(default_factory=Placement)
+    base: Placement = field(default_factory=Placement)
 
     @property
     def n(self) -> int:
         return len(self.joints)
 
+    @property
+    def base_gravity(self) -> np.ndarray:
+        """(3,) gravity in the base frame, ``R_base^T g`` (m/s^2)."""
+        return self.base.matrix[:3, :3].T @ np.asarray(self.gravity, dtype=float)
+
     def link_frames(self, q) -> list[np.ndarray]:
-        """World poses ``T_{0,i}`` (4, 4) of link frames 1..n at `q` (n,) rad / m."""
+        """World poses ``T_base T_{0,i}`` (4, 4) of link frames 1..n at `q` (n,) rad / m."""
         q = np.asarray(q, dtype=float)
         if q.shape != (self.n,):
             raise ValueError(f"q: expected shape ({self.n},), got {q.shape}")
-        T = np.eye(4)
+        T = self.base.matrix.copy()
         out = []
         for jt, qi in zip(self.joints, q, strict=True):
             T = T @ jt.transform(float(qi))
@@ -163,8 +169,8 @@ def _urdf_joint(kind: str, origin: Placement, axis: tuple[float, float, float]) 
 
 
 def chain_from_spec(spec: RobotSpec) -> Chain:
-    """The chain of a spec: joints by the DH table or the URDF origins above, bodies, gravity,
-    tool frame."""
+    """The chain of a spec: joints by the DH table or the URDF origins above, bodies, gravity
+    (world frame), tool frame, base frame."""
     if spec.convention == "urdf":
         joints = tuple(
             _urdf_joint(lk.joint, lk.origin or Placement(), lk.axis or (0.0, 0.0, 1.0))
@@ -179,4 +185,4 @@ def chain_from_spec(spec: RobotSpec) -> Chain:
     if spec.payload is not None:
         p = spec.payload
         bodies.append(Body(spec.n - 1, p.mass, p.com, p.inertia))
-    return Chain(spec.name, joints, tuple(bodies), spec.gravity, spec.tool)
+    return Chain(spec.name, joints, tuple(bodies), spec.gravity, spec.tool, spec.base)

@@ -21,6 +21,13 @@ each link has ``alpha, a, d, theta``), or ``urdf``: each link has the URDF joint
 ``axis`` (unit vector in the child frame), and the link's COM and inertia are given in that child
 frame. ``regdyn urdf`` writes such a spec from a URDF file. Every link may keep its ``limits``
 (``lower``/``upper`` rad or m, ``velocity``, ``effort``), carried into the generated folder.
+
+``base: {xyz, rpy}`` (optional, any convention) places the robot's base frame (link frame 0) in
+the world frame (m, and URDF's roll-pitch-yaw ``R = Rz(yaw) Ry(pitch) Rx(roll)`` in
+``angle_unit``); ``gravity`` is then in the world frame. The dynamics see it only through
+gravity, ``R^T g`` in the base frame (:attr:`RobotSpec.base_gravity`); ``fk``, ``J`` and the
+task space are in the world frame (the base composed in). Without ``base`` the two frames are
+one.
 """
 
 from __future__ import annotations
@@ -32,6 +39,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
 from .placement import Placement
@@ -48,6 +56,7 @@ __all__ = [
     "RobotSpec",
     "load_spec",
     "motor_records",
+    "base_record",
     "read_yaml",
     "parse_spec",
     "inertia_matrix",
@@ -66,7 +75,7 @@ UNKNOWN_NAMES = ("mass", "com", "inertia", "armature", "viscous", "coulomb")
 PAYLOAD_UNKNOWN = ("mass", "com", "inertia")
 
 _TOP_REQUIRED = ("name", "convention", "angle_unit", "gravity", "links")
-_TOP_OPTIONAL = ("payload", "tool")
+_TOP_OPTIONAL = ("payload", "tool", "base")
 _TOOL_OPTIONAL = ("xyz", "rpy")
 _LINK_REQUIRED = ("joint", "alpha", "a", "d", "theta")
 _URDF_LINK_REQUIRED = ("joint", "origin", "axis")
@@ -189,7 +198,11 @@ class Payload:
 
 @dataclass(frozen=True)
 class RobotSpec:
-    """A validated robot spec. `sha256` is the hash of the file's bytes."""
+    """A validated robot spec. `sha256` is the hash of the file's bytes.
+
+    `gravity` (m/s^2) is in the world frame, `base` the base frame (link frame 0) in the world
+    frame (identity when the spec has none, and then the two frames are one).
+    """
 
     name: str
     convention: str
@@ -199,6 +212,8 @@ class RobotSpec:
     payload: Payload | None = None
     #: the tool (task-space) frame in the last link frame; identity when the spec has none
     tool: Placement = field(default_factory=Placement)
+    #: the base frame in the world frame; identity when the spec has none
+    base: Placement = field(default_factory=Placement)
     source: str = "<string>"
     sha256: str = ""
     raw: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)
@@ -207,6 +222,18 @@ class RobotSpec:
     def n(self) -> int:
         """Number of joints."""
         return len(self.links)
+
+    @property
+    def base_gravity(self) -> tuple[float, float, float]:
+        """Gravity (3,) m/s^2 in the base frame, ``R_base^T g``: what the dynamics use.
+
+        Numeric (the derivation rotates it exactly, see derive/kinematics.py); `gravity`
+        itself when the spec has no base.
+        """
+        if not self.base.steps:
+            return self.gravity
+        g = self.base.matrix[:3, :3].T @ np.asarray(self.gravity, dtype=float)
+        return (float(g[0]), float(g[1]), float(g[2]))
 
     def to_rad(self, angle: float) -> float:
         """An angle of this spec (alpha or theta) in radians."""
@@ -320,6 +347,9 @@ def parse_spec(data: Any, source: str = "<string>", sha256: str = "") -> RobotSp
     tool = Placement()
     if top.get("tool") is not None:
         tool = _xyz_rpy(c, top["tool"], "tool", angle_unit, required=False)
+    base = Placement()
+    if top.get("base") is not None:
+        base = _xyz_rpy(c, top["base"], "base", angle_unit, required=False)
     spec = RobotSpec(
         name=name,
         convention=convention,
@@ -328,6 +358,7 @@ def parse_spec(data: Any, source: str = "<string>", sha256: str = "") -> RobotSp
         links=tuple(links),
         payload=payload,
         tool=tool,
+        base=base,
         source=source,
         sha256=sha256,
         raw=top,
@@ -350,6 +381,24 @@ def motor_records(spec: RobotSpec) -> list[dict[str, Any] | None]:
         rec["total"] = {"armature": lk.armature, "viscous": lk.viscous, "coulomb": lk.coulomb}
         out.append(rec)
     return out
+
+
+def base_record(spec: RobotSpec) -> dict[str, Any] | None:
+    """The spec's base transform, JSON-ready (None without one): ``xyz`` m and ``rpy`` as
+    written (``angle_unit``), the 4x4 ``matrix`` (base frame in the world frame, row-major),
+    ``gravity_world`` (the spec's) and ``gravity_base`` (``R^T g``, what the dynamics use),
+    m/s^2. The manifest records it (``base_frame``)."""
+    if not spec.base.steps:
+        return None
+    raw = spec.raw.get("base") or {}
+    return {
+        "xyz": [float(v) for v in raw.get("xyz", [0, 0, 0])],
+        "rpy": [float(v) for v in raw.get("rpy", [0, 0, 0])],
+        "angle_unit": spec.angle_unit,
+        "matrix": [[float(v) for v in row] for row in spec.base.matrix],
+        "gravity_world": [float(v) for v in spec.gravity],
+        "gravity_base": [float(v) for v in spec.base_gravity],
+    }
 
 
 def _motor(c: Checks, value: Any, where: str) -> Motor:

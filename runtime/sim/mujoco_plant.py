@@ -4,7 +4,8 @@ The neutral chain becomes an MJCF model: body i's frame is the joint frame of jo
 placed in its parent's by ``B_{i-1} A_i`` (as :mod:`regdyn.runtime.pin_model`), with a hinge
 (revolute) or slide (prismatic) joint along its z axis; link i's mass, centre and full inertia
 tensor sit in an ``inertial`` placed by ``B_i``; the payload is a jointless child of the last
-body; armature is the joint's ``armature``, viscous friction its ``damping`` (Coulomb friction
+body; the first body is placed at the spec's ``base`` (world frame, gravity as the spec gives
+it); armature is the joint's ``armature``, viscous friction its ``damping`` (Coulomb friction
 is not modelled: MuJoCo's ``frictionloss`` is a constraint, not ``Fc sign(qd)``, so a spec with
 Coulomb friction is refused). Gravity as the spec's; RK4 with the step given.
 
@@ -82,7 +83,7 @@ def mjcf(spec: RobotSpec, h: float, wall: Wall | None = None, tool_radius: float
             f'friction="{wall.mu!r} 0 0" condim="{3 if wall.mu > 0 else 1}"/>'
         )
     indent = "    "
-    prev_B = np.eye(4)
+    prev_B = chain.base.matrix  # body 1 at T_base A_1: the spec's base in the world frame
     bodies = list(chain.bodies)
     for i, jt in enumerate(chain.joints):
         T = prev_B @ jt.A.matrix
