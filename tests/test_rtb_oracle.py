@@ -8,13 +8,17 @@ protocol, :class:`regdyn.runtime.recursive_model.RecursiveModel`, no generated c
 (``tool_pose``) are compared with the toolbox's pure-Python ``rne_python``, its compiled ``rne``,
 ``inertia``, ``gravload`` and ``fkine`` at seeded random states, to 1e-12 relative.
 
-Not compared yet (issue 23 part 2, other items): asymmetric Coulomb friction and a base
-transform. The Puma560's and P8's ``Tc+ != -Tc-`` are made symmetric (``tc = (Tc+ - Tc-) / 2``)
-on *both* sides, and the P8's and TwoLink's base transforms are set to the identity on the
-toolbox's side (the spec has none), with gravity as the toolbox gives it.
+The P8 (base Ry(90 deg), a prismatic first joint) and the TwoLink (base Rx(90 deg)) keep their
+base transforms on both sides: the spec's ``base: {xyz, rpy}`` with the toolbox's gravity in the
+world frame, so the torques, the gravity and ``fkine`` (a world pose) exercise the base; a
+control test shows the same specs without ``base`` fail. Not compared yet (issue 23, another
+item): asymmetric Coulomb friction; the Puma560's and P8's ``Tc+ != -Tc-`` are made symmetric
+(``tc = (Tc+ - Tc-) / 2``) on *both* sides.
 
-The compiled ``rne`` of the P8 (a prismatic first joint) with its base transform disagrees with
-``rne_python`` (relative difference ~5): a toolbox bug, recorded below as an expected failure.
+The compiled ``rne`` of the P8 with its base transform disagrees with ``rne_python`` (relative
+difference ~5), and so does ``gravload``, which calls it: a toolbox bug, recorded below as an
+expected failure; the P8 is compared with ``rne_python`` alone (its gravity: ``rne_python`` at
+rest).
 """
 
 from __future__ import annotations
@@ -31,19 +35,18 @@ from regdyn.model.spec import SpecWarning, parse_spec
 from regdyn.runtime.recursive_model import RecursiveModel
 
 rtb = pytest.importorskip("roboticstoolbox")
-SE3 = pytest.importorskip("spatialmath").SE3
 
 MODELS = ("Puma560", "Stanford", "Panda", "IRB140", "P8", "UR3", "UR5", "UR10", "TwoLink")
 WITH_BASE = ("P8", "TwoLink")
+#: the toolbox's compiled rne (and gravload, which calls it) is wrong for these (see above)
+RNE_BUG = ("P8",)
 RTOL = 1e-12
 STATES = 4
 
 
 def _toolbox(name: str) -> Any:
-    """The toolbox's model, with the parts regdyn does not take yet made neutral (see above)."""
+    """The toolbox's model, with the part regdyn does not take yet made neutral (see above)."""
     robot = getattr(rtb.models.DH, name)()
-    if name in WITH_BASE:
-        robot.base = SE3()
     for lk in robot.links:
         tc_plus, tc_minus = (float(v) for v in lk.Tc)
         tc = (tc_plus - tc_minus) / 2
@@ -94,21 +97,28 @@ def to_spec(robot: Any, name: str) -> dict[str, Any]:
             row["limits"] = {"lower": float(lk.qlim[0]), "upper": float(lk.qlim[1])}
         links.append(row)
     T = robot.tool.A
-    return {
+    doc = {
         "name": name.lower(),
         "convention": "modified" if robot.mdh else "standard",
         "angle_unit": "rad",
-        "gravity": [float(v) for v in robot.gravity],
+        "gravity": [float(v) for v in robot.gravity],  # the world frame's
         "links": links,
         "tool": {"xyz": [float(v) for v in T[:3, 3]], "rpy": _rpy(T[:3, :3])},
     }
+    Tb = robot.base.A
+    if not np.array_equal(Tb, np.eye(4)):
+        doc["base"] = {"xyz": [float(v) for v in Tb[:3, 3]], "rpy": _rpy(Tb[:3, :3])}
+    return doc
 
 
-def _load(name: str) -> tuple[Any, Any]:
+def _load(name: str, without_base: bool = False) -> tuple[Any, Any]:
     robot = _toolbox(name)
+    doc = to_spec(robot, name)
+    if without_base:
+        doc.pop("base", None)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        spec = parse_spec(to_spec(robot, name), f"{name.lower()}.yaml")
+        spec = parse_spec(doc, f"{name.lower()}.yaml")
     warned = sorted({w.message.where for w in caught if isinstance(w.message, SpecWarning)})
     if name == "IRB140":  # its links 2 and 3 have COMs in km and in m where mm were meant
         assert warned == ["links[1].com", "links[2].com"]
@@ -133,6 +143,15 @@ def _close(got: np.ndarray, want: np.ndarray, scale: float, what: str) -> None:
     assert err <= RTOL * ref, f"{what}: |error| {err:.3g} > {RTOL:g} * {ref:.3g}"
 
 
+def _gravload(name: str, robot: Any, q: np.ndarray) -> np.ndarray:
+    """The toolbox's gravity torque: ``gravload``, or ``rne_python`` at rest where the compiled
+    rne behind ``gravload`` is wrong (friction is zero at rest: sign(0) = 0)."""
+    if name in RNE_BUG:
+        z = np.zeros(robot.n)
+        return robot.rne_python(q, z, z)
+    return robot.gravload(q)
+
+
 def _scales(robot: Any) -> tuple[float, float, float]:
     """Torque (N m), inertia (kg m^2) and length (m) scales of the model."""
     M = max(sum(float(lk.m) for lk in robot.links), 1.0)
@@ -152,7 +171,8 @@ def test_inverse_dynamics_matches_rne_python_and_rne(pair) -> None:
     for k, (q, qd, qdd) in enumerate(_states(robot, 1)):
         tau = model.tau(q, qd, qdd)
         _close(tau, robot.rne_python(q, qd, qdd), t_scale, f"{name} rne_python, state {k}")
-        _close(tau, robot.rne(q, qd, qdd), t_scale, f"{name} rne (compiled), state {k}")
+        if name not in RNE_BUG:
+            _close(tau, robot.rne(q, qd, qdd), t_scale, f"{name} rne (compiled), state {k}")
 
 
 def test_mass_matrix_matches_inertia(pair) -> None:
@@ -166,7 +186,8 @@ def test_gravity_matches_gravload(pair) -> None:
     name, robot, _, model = pair
     t_scale = _scales(robot)[0]
     for k, (q, _, _) in enumerate(_states(robot, 3)):
-        _close(model.g(q), robot.gravload(q), t_scale, f"{name} gravload, state {k}")
+        want = _gravload(name, robot, q)
+        _close(model.g(q), want, t_scale, f"{name} gravload, state {k}")
 
 
 def test_velocity_terms_match(pair) -> None:
@@ -176,7 +197,7 @@ def test_velocity_terms_match(pair) -> None:
     t_scale = _scales(robot)[0]
     z = np.zeros(robot.n)
     for k, (q, qd, _) in enumerate(_states(robot, 4)):
-        want = robot.rne_python(q, qd, z) - robot.gravload(q)
+        want = robot.rne_python(q, qd, z) - _gravload(name, robot, q)
         friction = -np.array([lk.friction(v) for lk, v in zip(robot.links, qd)])
         _close(model.tau(q, qd, z) - model.g(q), want, t_scale, f"{name} C qd + F, state {k}")
         _close(model.C(q, qd) @ qd, want - friction, t_scale, f"{name} C qd, state {k}")
@@ -209,6 +230,21 @@ def test_motor_block_is_what_the_toolbox_adds() -> None:
     )
     _close(RecursiveModel(spec).tau(q, qd, qdd) - bare.tau(q, qd, qdd), drive, 1.0, "drive")
     assert np.abs(drive).max() > 0.1 * np.abs(robot.rne_python(q, qd, qdd)).max()
+
+
+@pytest.mark.parametrize("name", WITH_BASE)
+def test_without_its_base_the_comparison_fails(name: str) -> None:
+    """Control: the same spec without ``base`` (gravity unrotated, fk in the base frame) misses
+    the toolbox's gravity and pose by far more than the tolerance: the base is what passes."""
+    robot, spec = _load(name, without_base=True)
+    assert spec.base.steps == ()
+    model, chain = RecursiveModel(spec), chain_from_spec(spec)
+    t_scale, _, L = _scales(robot)
+    g_err = pose_err = 0.0
+    for q, _, _ in _states(robot, 3):
+        g_err = max(g_err, float(np.abs(model.g(q) - _gravload(name, robot, q)).max()) / t_scale)
+        pose_err = max(pose_err, float(np.abs(chain.tool_pose(q) - robot.fkine(q).A).max()) / L)
+    assert g_err > 1e3 * RTOL and pose_err > 1e3 * RTOL, (g_err, pose_err)
 
 
 @pytest.mark.xfail(reason="toolbox bug: compiled rne with a prismatic first joint and a base")
