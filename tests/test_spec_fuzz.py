@@ -57,6 +57,17 @@ def _motor_base() -> dict:
 
 BASES["scara_motor"] = _motor_base()
 
+
+def _mounted_base() -> dict:
+    """scara_std mounted on a tilted wall: a base transform (issue 23) for the mutations."""
+    doc = copy.deepcopy(BASES["scara_std"])
+    doc["name"] = "scara_mounted"
+    doc["base"] = {"xyz": [0.3, -0.1, 1.2], "rpy": [90, -30, 45]}
+    return doc
+
+
+BASES["scara_mounted"] = _mounted_base()
+
 VALUES = st.one_of(
     st.none(),
     st.booleans(),
@@ -223,6 +234,73 @@ def test_motor_block_gives_spec_error_or_the_toolbox_reflection(block):
 @given(motor_blocks())
 def test_motor_block_long(block):
     _motor_check(block, SCARA_LINK2)
+
+
+def _rpy_matrix(rpy_deg: list[float]) -> np.ndarray:
+    """URDF's R = Rz(yaw) Ry(pitch) Rx(roll), written out here independently of regdyn."""
+    r, p, y = (math.radians(v) for v in rpy_deg)
+    Rx = np.array([[1, 0, 0], [0, math.cos(r), -math.sin(r)], [0, math.sin(r), math.cos(r)]])
+    Ry = np.array([[math.cos(p), 0, math.sin(p)], [0, 1, 0], [-math.sin(p), 0, math.cos(p)]])
+    Rz = np.array([[math.cos(y), -math.sin(y), 0], [math.sin(y), math.cos(y), 0], [0, 0, 1]])
+    return Rz @ Ry @ Rx
+
+
+@st.composite
+def base_blocks(draw) -> Any:
+    """A base transform: mostly valid (xyz m, rpy deg), sometimes malformed in one field, or not
+    a mapping at all."""
+    if not draw(st.integers(0, 6)):
+        return draw(VALUES)
+    block: dict[str, Any] = {}
+    for key in ("xyz", "rpy"):
+        if draw(st.integers(0, 3)):
+            if draw(st.integers(0, 4)):
+                block[key] = draw(st.lists(st.floats(-400, 400), min_size=3, max_size=3))
+            else:
+                block[key] = draw(st.lists(NUMBERS, min_size=0, max_size=4))
+    if not draw(st.integers(0, 8)):
+        block[draw(st.text(min_size=1, max_size=5))] = draw(VALUES)
+    return block
+
+
+def _base_check(block: Any) -> None:
+    """A base loads (then its dynamics are those of the unmounted robot with gravity R^T g, by
+    the numeric recursion and by Pinocchio placed at the base) or gives a SpecError naming
+    ``base``; never another exception."""
+    doc = copy.deepcopy(BASES["scara_std"])
+    doc["base"] = block
+    try:
+        spec = _parse_warned(yaml.safe_dump(doc, sort_keys=False))
+    except SpecError as exc:
+        assert str(exc).startswith(f"{SOURCE}: base"), str(exc)
+        return
+    assert block is None or isinstance(block, dict)
+    block = block or {}
+    R = _rpy_matrix(block.get("rpy", [0, 0, 0]))
+    twin = copy.deepcopy(BASES["scara_std"])
+    twin["gravity"] = [float(v) for v in R.T @ np.array(twin["gravity"], dtype=float)]
+    flat = _parse_warned(yaml.safe_dump(twin, sort_keys=False))
+    rng = np.random.default_rng(1)
+    q, qd, qdd = rng.uniform(-1, 1, (3, spec.n))
+    want = RecursiveModel(flat).tau(q, qd, qdd)
+    model = build_model(spec)
+    pin_tau = pin.rnea(model, model.createData(), q, qd, qdd) + viscous_coulomb(spec, qd)
+    scale = max(1.0, float(np.abs(want).max()))
+    for got in (RecursiveModel(spec).tau(q, qd, qdd), pin_tau):
+        assert np.abs(got - want).max() <= 1e-12 * scale, (got, want)
+
+
+@FUZZ
+@given(base_blocks())
+def test_base_gives_spec_error_or_the_dynamics_with_rotated_gravity(block):
+    _base_check(block)
+
+
+@pytest.mark.slow
+@FUZZ_LONG
+@given(base_blocks())
+def test_base_long(block):
+    _base_check(block)
 
 
 INERTIA_VALUES = st.one_of(
