@@ -116,6 +116,13 @@ def read_spec(
     c.keys(data, "", _REQUIRED, _OPTIONAL)
     if extra:
         raise SpecError(f"{p.name}: {', '.join(extra)}: give them in the file, not on the line")
+    if isinstance(data["base"], dict):  # a spec's base transform, written in the wrong file
+        raise c.fail(
+            "base",
+            "in a URDF spec file `base` names the chain's base link (a string), not a base "
+            "transform; to place the robot in the world, write its spec with `regdyn urdf ... -o "
+            "arm.yaml` and add `base: {xyz, rpy}` there",
+        )
     for key in ("urdf", "base", "tip"):
         if not isinstance(data[key], str) or not data[key]:
             raise c.fail(key, f"expected a non-empty string, got {data[key]!r}")

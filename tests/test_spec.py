@@ -592,7 +592,13 @@ BAD = [
     ("base-rpy-inf", ("base",), {"rpy": [float("-inf"), 0, 0]}, "base.rpy[0]", "expected a finite"),
     ("base-rpy-str", ("base",), {"rpy": [0, "90deg", 0]}, "base.rpy[1]", "expected a number"),
     ("base-xyz-bool", ("base",), {"xyz": [True, 0, 0]}, "base.xyz[0]", "expected a number"),
-    ("base-xyz-huge", ("base",), {"xyz": [0, 0, 1e10]}, "base.xyz[2]", "10000000000.0 is larger than 1e+09"),
+    (
+        "base-xyz-huge",
+        ("base",),
+        {"xyz": [0, 0, 1e10]},
+        "base.xyz[2]",
+        "10000000000.0 is larger than 1e+09",
+    ),
     (
         "base-typo",
         ("base",),
