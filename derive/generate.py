@@ -424,6 +424,8 @@ def make_manifest(
     emitted = emitted or fns
     for fn, f in fns.items():
         entry = table.by_name(fn)
+        if spec.base.steps:  # fk, J, ... are in the world frame (see README, base transform)
+            entry = table.in_world_frame(entry)
         c = emitted[fn]  # the C's function: its work arrays, instructions and nonzeros
         functions[fn] = {
             "c_name": f.name(),

@@ -287,9 +287,14 @@ def test_manifest_records_the_base(gen) -> None:
     assert _rel(rec["matrix"], _T(TILT, deg=True)) <= RTOL
     assert rec["gravity_world"] == G_WORLD
     assert _rel(rec["gravity_base"], _rpy_matrix(np.radians(TILT["rpy"])).T @ G_WORLD) <= RTOL
+    # the kinematics are documented in the world frame
+    for fn in ("fk", "J", "Jdot", "Jdot_qd"):
+        doc = man["functions"][fn]["docstring"]
+        assert "world" in doc and "base frame" not in doc and "base axes" not in doc, fn
     # a spec without a base records none (the shipped folders stay byte-identical)
     shipped = json.loads((ROOT / "generated" / "planar2_pointmass" / "manifest.json").read_text())
     assert "base_frame" not in shipped
+    assert "base frame" in shipped["functions"]["fk"]["docstring"]
 
 
 @pytest.mark.parametrize(

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import textwrap
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 __all__ = [
     "Input",
@@ -29,6 +29,7 @@ __all__ = [
     "by_name",
     "resolve",
     "docstring",
+    "in_world_frame",
 ]
 
 
@@ -164,6 +165,18 @@ def by_name(name: str) -> Function:
 def resolve(size: str | int, sizes: Mapping[str, int]) -> int:
     """A size symbol (``n``, ``r``, ...) or integer -> the robot's integer."""
     return size if isinstance(size, int) else int(sizes[size])
+
+
+def in_world_frame(f: Function) -> Function:
+    """`f` as documented for a spec with a ``base``: the kinematics are then in the world
+    frame (the base composed in), which the table's "base frame" / "base axes" stand for only
+    when the spec has none (so the table's text, and every generated folder without a base,
+    stay as they are)."""
+
+    def world(text: str) -> str:
+        return text.replace("base frame", "world frame").replace("base axes", "world axes")
+
+    return replace(f, unit=world(f.unit), doc=world(f.doc))
 
 
 def docstring(f: Function, sizes: Mapping[str, int], robot: str, c_file: str) -> str:
