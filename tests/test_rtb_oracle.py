@@ -10,8 +10,9 @@ protocol, :class:`regdyn.runtime.recursive_model.RecursiveModel`, no generated c
 
 The P8 (base Ry(90 deg), a prismatic first joint) and the TwoLink (base Rx(90 deg)) keep their
 base transforms on both sides: the spec's ``base: {xyz, rpy}`` with the toolbox's gravity in the
-world frame, so the torques, the gravity and ``fkine`` (a world pose) exercise the base; a
-control test shows the same specs without ``base`` fail. Not compared yet (issue 23, another
+world frame, so the torques, the gravity, ``fkine`` (a world pose) and ``jacob0`` (world axes,
+against the spec's Pinocchio model) exercise the base, and the generated code of the TwoLink is
+compared too; a control test shows the same specs without ``base`` fail. Not compared yet (issue 23, another
 item): asymmetric Coulomb friction; the Puma560's and P8's ``Tc+ != -Tc-`` are made symmetric
 (``tc = (Tc+ - Tc-) / 2``) on *both* sides.
 
@@ -28,10 +29,15 @@ import warnings
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 import pytest
+import yaml
 
+from regdyn.derive.generate import generate
 from regdyn.model.chain import chain_from_spec
 from regdyn.model.spec import SpecWarning, parse_spec
+from regdyn.runtime.loader import load_folder
+from regdyn.runtime.pin_model import TOOL_FRAME, build_model
 from regdyn.runtime.recursive_model import RecursiveModel
 
 rtb = pytest.importorskip("roboticstoolbox")
@@ -211,6 +217,39 @@ def test_tool_pose_matches_fkine(pair) -> None:
         got, want = chain.tool_pose(q), robot.fkine(q).A
         _close(got[:3, :3], want[:3, :3], 1.0, f"{name} fkine rotation, state {k}")
         _close(got[:3, 3], want[:3, 3], L, f"{name} fkine position, state {k}")
+
+
+def test_world_jacobian_matches_jacob0(pair) -> None:
+    """The Pinocchio model of the spec (joint 1 placed at the base) and the toolbox's jacob0:
+    the tool Jacobian in world axes, base rotation included."""
+    name, robot, spec, _ = pair
+    model = build_model(spec)
+    data = model.createData()
+    fid = model.getFrameId(TOOL_FRAME)
+    L = _scales(robot)[2]
+    for k, (q, _, _) in enumerate(_states(robot, 8)):
+        J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)
+        want = robot.jacob0(q)
+        _close(J[:3], want[:3], L, f"{name} jacob0 v rows, state {k}")
+        _close(J[3:], want[3:], 1.0, f"{name} jacob0 w rows, state {k}")
+
+
+def test_generated_two_link_with_its_base(tmp_path) -> None:
+    """The generated code of the TwoLink (base Rx(90 deg)): tau, g, fk and J against
+    rne_python, gravload, fkine and jacob0."""
+    robot, spec = _load("TwoLink")
+    path = tmp_path / "twolink.yaml"
+    path.write_text(yaml.safe_dump(to_spec(robot, "TwoLink"), sort_keys=False))
+    gen = load_folder(generate(path, tmp_path / "gen"))
+    assert gen.spec.base.steps
+    t_scale, _, L = _scales(robot)
+    for k, (q, qd, qdd) in enumerate(_states(robot, 9)):
+        _close(gen.tau(q, qd, qdd), robot.rne_python(q, qd, qdd), t_scale, f"tau, state {k}")
+        _close(gen.g(q), robot.gravload(q), t_scale, f"g, state {k}")
+        T = robot.fkine(q).A
+        _close(gen.fk(q)[:3, :3], T[:3, :3], 1.0, f"fk rotation, state {k}")
+        _close(gen.fk(q)[:3, 3], T[:3, 3], L, f"fk position, state {k}")
+        _close(gen.J(q), robot.jacob0(q), L, f"J, state {k}")
 
 
 def test_motor_block_is_what_the_toolbox_adds() -> None:
