@@ -145,6 +145,30 @@ def test_wall_mount_equals_the_unmounted_arm_with_rotated_gravity(gen) -> None:
     assert _dynamics_gap(RecursiveModel(wall.spec), flat, 2) <= RTOL
 
 
+def test_fused_steps_pick_the_base_up(gen) -> None:
+    """The generated control steps (gravity compensation, computed torque) of the wall mount
+    give the unmounted arm's torques; control: they are not those of the arm without the base
+    (no gravity torque in its plane)."""
+    wall, flat = gen["planar2_wall"], regdyn.load("planar2_pointmass")
+    laws = [
+        (ctl.PDGravity(m, 50.0, 10.0, fused=True), ctl.ComputedTorque(m, 50.0, 10.0, fused=True))
+        for m in (wall, flat)
+    ]
+    z = np.zeros(2)
+    doc = _planar_wall_doc()
+    del doc["base"]
+    bare = RecursiveModel(parse_spec(doc, "planar2_wall.yaml"))
+    for q, qd, qdd in _states(2, 17):
+        state, ref = ctl.JointState(q, qd), ctl.JointReference(qdd, qd[::-1].copy(), q)
+        for a, b in zip(*laws):
+            assert _rel(a.step(state, ref), b.step(state, ref)) <= RTOL
+        # control: at rest on target, gravity compensation alone is g, zero without the base
+        rest = ctl.JointState(q, z)
+        tau = laws[0][0].step(rest, ctl.JointReference(q, z, z))
+        assert _rel(tau, wall.g(q)) <= RTOL and np.abs(tau).max() > 1.0
+        assert np.abs(bare.g(q)).max() < 1e-9
+
+
 def test_tilted_scara_equals_its_unmounted_twin(gen) -> None:
     tilt = gen["scara_tilt"]
     R = _rpy_matrix(np.radians(TILT["rpy"]))
