@@ -141,6 +141,11 @@ def test_wall_mount_equals_the_unmounted_arm_with_rotated_gravity(gen) -> None:
         qd_r = qd[::-1].copy()
         assert _rel(wall.Y_sl(q, qd, qd_r, qdd), flat.Y_sl(q, qd, qd_r, qdd)) <= RTOL
         assert _rel(wall.W(q, qd), flat.W(q, qd)) <= RTOL
+    # the base parameters (what identification fits) are the same too
+    assert wall.theta_base_names == flat.theta_base_names
+    assert _rel(wall.theta_base, flat.theta_base) <= RTOL
+    for q, qd, qdd in _states(2, 18, 2):
+        assert _rel(wall.Y_base(q, qd, qdd), flat.Y_base(q, qd, qdd)) <= RTOL
     # the numeric recursion takes the base the same way
     assert _dynamics_gap(RecursiveModel(wall.spec), flat, 2) <= RTOL
 
