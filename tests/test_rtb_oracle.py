@@ -12,9 +12,9 @@ The P8 (base Ry(90 deg), a prismatic first joint) and the TwoLink (base Rx(90 de
 base transforms on both sides: the spec's ``base: {xyz, rpy}`` with the toolbox's gravity in the
 world frame, so the torques, the gravity, ``fkine`` (a world pose) and ``jacob0`` (world axes,
 against the spec's Pinocchio model) exercise the base, and the generated code of the TwoLink is
-compared too; a control test shows the same specs without ``base`` fail. Not compared yet (issue 23, another
-item): asymmetric Coulomb friction; the Puma560's and P8's ``Tc+ != -Tc-`` are made symmetric
-(``tc = (Tc+ - Tc-) / 2``) on *both* sides.
+compared too; a control test shows the same specs without ``base`` fail. Not compared yet
+(issue 23, another item): asymmetric Coulomb friction; the Puma560's and P8's
+``Tc+ != -Tc-`` are made symmetric (``tc = (Tc+ - Tc-) / 2``) on *both* sides.
 
 The compiled ``rne`` of the P8 with its base transform disagrees with ``rne_python`` (relative
 difference ~5), and so does ``gravload``, which calls it: a toolbox bug, recorded below as an
