@@ -80,6 +80,7 @@ __all__ = [
     "write_folder",
     "generate",
     "check_output",
+    "replace_problem",
     "previous_spec",
     "GenerateError",
     "ReplacedFolderWarning",
@@ -126,6 +127,31 @@ def _derive_one(model: Model, name: str) -> tuple[str, float, int]:
     return graph, time.perf_counter() - t0, prog.ops()
 
 
+_PR_SET_PDEATHSIG = 1
+
+
+def _die_with(parent: int) -> None:
+    """Worker initializer: end this worker when `parent` (the generator) dies, e.g. of
+    ``kill -9``; a worker blocked on the pool's queue would otherwise wait forever (~80 MB
+    each). On Linux the kernel sends SIGKILL (``prctl(PR_SET_PDEATHSIG)``); elsewhere, and
+    as a second line, a thread watches for the parent to change (the worker is re-parented)."""
+    import signal
+
+    if sys.platform.startswith("linux"):
+        with contextlib.suppress(OSError, AttributeError):
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+    if os.getppid() != parent:  # died before the prctl took effect
+        os._exit(1)
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="regdyn-parent-watch", daemon=True).start()
+
+
 def _derive_all(model: Model) -> dict[str, tuple[str, float, int]]:
     """Every program of the table, on two forked processes when this process is
     single-threaded (forking a threaded one could copy a held lock) and the platform forks,
@@ -137,7 +163,9 @@ def _derive_all(model: Model) -> dict[str, tuple[str, float, int]]:
     if workers >= 2 and forks and threading.active_count() == 1:
         ctx = multiprocessing.get_context("fork")
         try:
-            with concurrent.futures.ProcessPoolExecutor(workers, mp_context=ctx) as pool:
+            with concurrent.futures.ProcessPoolExecutor(
+                workers, mp_context=ctx, initializer=_die_with, initargs=(os.getpid(),)
+            ) as pool:
                 futs = {nm: pool.submit(_derive_one, model, nm) for nm in names}
                 return {nm: futs[nm].result() for nm in names}
         except (OSError, concurrent.futures.process.BrokenProcessPool):
@@ -633,15 +661,90 @@ def _locked(lock: Path) -> Iterator[float]:
         os.close(fd)
 
 
+#: the infix of a writer's temporary folders next to the target (``.<name>.regdyn-*``): only
+#: these are removed as a killed writer's leftovers, never a user's ``.<name>.backup``
+_TMP = "regdyn-"
+
+
 def _remove_stale(parent: Path, name: str, since: float) -> None:
-    """Remove what a killed writer of `parent/name` left: `.name.*` folders older than `since`
-    (the lock's time: a live writer holds the lock while its temporary folder exists)."""
-    for p in parent.glob(f".{name}.*"):
-        if p.name == f".{name}.lock" or not p.is_dir() or p.is_symlink():
+    """Remove what a killed writer of `parent/name` left: `.name.regdyn-*` folders older than
+    `since` (the lock's time: a live writer holds the lock while its temporary folder exists)."""
+    for p in parent.glob(f".{name}.{_TMP}*"):
+        if not p.is_dir() or p.is_symlink():
             continue
         with contextlib.suppress(OSError):
             if p.stat().st_mtime < since:
                 shutil.rmtree(p)
+
+
+def _listed_files(target: Path) -> set[str] | None:
+    """The files a regdyn folder's manifest says regdyn wrote (its integrity record's and
+    manifest.json), or None when `target` has no readable manifest with that record."""
+    try:
+        man = json.loads((target / "manifest.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    rec = man.get(integrity.KEY) if isinstance(man, dict) else None
+    files = rec.get("files") if isinstance(rec, dict) else None
+    if not isinstance(files, dict) or not all(isinstance(k, str) for k in files):
+        return None
+    return {*files, "manifest.json"}
+
+
+def _foreign(target: Path, listed: set[str]) -> list[str]:
+    """The entries of `target` that regdyn did not write: not listed in its manifest (a
+    ``__pycache__`` of the generated module's ``.pyc`` files excepted), or not a regular file."""
+    out = []
+    for p in sorted(target.iterdir()):
+        if p.name in listed and p.is_file() and not p.is_symlink():
+            continue
+        if p.name == "__pycache__" and p.is_dir() and not p.is_symlink():
+            if all(c.suffix == ".pyc" and c.is_file() for c in p.iterdir()):
+                continue
+        out.append(p.name + ("/" if p.is_dir() else ""))
+    return out
+
+
+def replace_problem(target: Path, inputs: tuple[Path, ...] = (), force: bool = False) -> str | None:
+    """Why generating must not replace `target` (None: it may). Replacing deletes what is in
+    it, so it must be a folder regdyn wrote: a readable manifest.json with its integrity
+    record, and no file that the record does not list (`force` skips these two checks). No
+    input (a spec file, a URDF) may lie inside it, even with `force`: it would be deleted
+    while it is being read."""
+    resolved = target.resolve()
+    for p in inputs:
+        rp = Path(p).resolve()
+        if rp == resolved or resolved in rp.parents:
+            return (
+                f"{target}: would be replaced, and it holds the input {p}; "
+                "move the input out or write elsewhere (--out)"
+            )
+    if not target.exists() and not target.is_symlink():
+        return None
+    if target.is_symlink():
+        if force:
+            return None
+        return f"{target}: is a symbolic link, not a folder regdyn generated; --force replaces it"
+    if not target.is_dir():
+        return f"{target}: exists and is not a folder (it would be replaced)"
+    if force:
+        return None
+    listed = _listed_files(target)
+    if listed is None:
+        return (
+            f"{target}: exists and is not a folder regdyn generated (no readable manifest.json "
+            "with its integrity record); generating would delete it: move it, or --force"
+        )
+    foreign = _foreign(target, listed)
+    if foreign:
+        shown = ", ".join(foreign[:5]) + (
+            f" and {len(foreign) - 5} more" if len(foreign) > 5 else ""
+        )
+        return (
+            f"{target}: holds files regdyn did not write ({shown}); generating would delete "
+            "them: move them out, or --force"
+        )
+    return None
 
 
 def _umask() -> int:
@@ -674,49 +777,70 @@ def _exchange(a: Path, b: Path) -> bool:
 
 
 def write_folder(
-    files: dict[str, bytes], target: Path, c_name: str | list[str] | None = None
+    files: dict[str, bytes],
+    target: Path,
+    c_name: str | list[str] | None = None,
+    *,
+    inputs: tuple[Path, ...] = (),
+    force: bool = False,
 ) -> Path:
     """Phase 5: write atomically; the previous folder stays until the new one is complete.
 
     Writers of one `target` are serialized by the lock file `.<name>.lock` next to it; the new
     folder replaces the old one in one step (an exchange of the two, where the OS has it, else
     two renames), and the previous one is removed. Leftovers of a killed writer
-    (`.<name>.<random>`, `.<name>.old`) are removed first. The folder's mode follows the umask.
+    (`.<name>.regdyn-*`) are removed first. The folder's mode follows the umask. Right before
+    the swap, under the lock, the folder to be replaced is checked again
+    (:func:`replace_problem`: a regdyn folder, no input inside; `force` as there).
+
+    Raises:
+        GenerateError: `target` must not be replaced (nothing is written).
     """
     target = Path(target)
     parent = target.parent
     parent.mkdir(parents=True, exist_ok=True)
     with _locked(parent / f".{target.name}.lock") as since:
         _remove_stale(parent, target.name, since)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=parent))
+        tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.{_TMP}", dir=parent))
         try:
             tmp.chmod(0o777 & ~_umask())  # mkdtemp makes 0700
             for name, data in sorted(files.items()):
                 (tmp / name).write_bytes(data)
             if c_name is not None:
                 _syntax_check(tmp, [c_name] if isinstance(c_name, str) else c_name)
+            problem = replace_problem(target, inputs, force)  # it may have changed meanwhile
+            if problem is not None:
+                raise GenerateError(problem)
             if target.is_dir() and not target.is_symlink() and _exchange(tmp, target):
                 shutil.rmtree(tmp)  # the previous folder now
             else:
                 old = None
-                if target.exists():
-                    old = target.with_name(f".{target.name}.old")
-                    if old.exists():
+                if target.exists() or target.is_symlink():
+                    old = target.with_name(f".{target.name}.{_TMP}old")
+                    if old.is_symlink() or old.is_file():
+                        old.unlink()
+                    elif old.exists():
                         shutil.rmtree(old)
                     target.rename(old)
                 tmp.rename(target)
                 if old is not None:
-                    shutil.rmtree(old)
+                    if old.is_symlink():  # --force over a link: the link goes, not its target
+                        old.unlink()
+                    else:
+                        shutil.rmtree(old)
         except BaseException:
             shutil.rmtree(tmp, ignore_errors=True)
             raise
     return target
 
 
-def check_output(out_root: str | Path, name: str) -> Path:
+def check_output(
+    out_root: str | Path, name: str, inputs: tuple[Path, ...] = (), force: bool = False
+) -> Path:
     """The folder `out_root/name` that generating robot `name` will write, checked before
-    deriving: `out_root` (or the nearest existing folder above it) must be a writable folder and
-    `out_root/name`, if it exists, a folder.
+    deriving: `out_root` (or the nearest existing folder above it) must be a writable folder,
+    and `out_root/name`, if it exists, a folder regdyn generated that holds none of `inputs`
+    (:func:`replace_problem`; `force` replaces a folder that regdyn did not generate).
 
     Raises:
         GenerateError: naming the path and the problem.
@@ -725,8 +849,9 @@ def check_output(out_root: str | Path, name: str) -> Path:
     target = out / name
     if out.exists() and not out.is_dir():
         raise GenerateError(f"output folder {out}: exists and is not a folder")
-    if target.exists() and not target.is_dir():
-        raise GenerateError(f"{target}: exists and is not a folder (it would be replaced)")
+    problem = replace_problem(target, tuple(inputs), force)
+    if problem is not None:
+        raise GenerateError(problem)
     probe = out
     while not probe.exists() and probe.parent != probe:
         probe = probe.parent
@@ -756,6 +881,7 @@ def generate(
     out_root: str | Path,
     progress: Progress = _quiet,
     notice: Progress = _warn_replaced,
+    force: bool = False,
 ) -> Path:
     """Generate `out_root/<name>/` from a spec file (a spec YAML or a URDF spec YAML, see
     :mod:`regdyn.sources`) or a spec already read (:func:`regdyn.sources.read_spec`, e.g. of a
@@ -763,7 +889,9 @@ def generate(
 
     `progress` receives the phase/function/elapsed lines; `notice` (default: a
     :class:`ReplacedFolderWarning`) hears when the folder replaced came from another spec file,
-    e.g. a spec named like a shipped robot generated into `generated/`.
+    e.g. a spec named like a shipped robot generated into `generated/`. An existing folder is
+    replaced only when regdyn generated it and it holds no other file (`force`: whatever it
+    holds), and never when an input (the spec file, its URDF) lies inside it.
 
     Raises:
         SpecError: the spec is malformed (nothing is written).
@@ -772,8 +900,9 @@ def generate(
     """
     source = spec_path if isinstance(spec_path, SpecSource) else read_spec(spec_path)
     spec, spec_path = source.spec, source.path
-    target = check_output(out_root, spec.name)
-    if target.exists():
+    inputs = tuple(p for p, _ in source.sources)
+    target = check_output(out_root, spec.name, inputs, force)
+    if target.is_dir():
         before = previous_spec(target)
         if before != spec_path.resolve():
             notice(
@@ -800,7 +929,7 @@ def generate(
             raise GenerateError(f"{moved.name}: changed while the spec was derived; rerun")
         files[f"{spec.name}.yaml"] = source.text
         c_files = [f"{spec.name}_dynamics.c", f"{spec.name}_control.c"]
-        write_folder(seal(files, manifest), target, c_files)
+        write_folder(seal(files, manifest), target, c_files, inputs=inputs, force=force)
     except (SpecError, GenerateError):
         raise
     except Exception as exc:  # any failure: report it with the robot's name

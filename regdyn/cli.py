@@ -1,5 +1,5 @@
-"""Command line: `regdyn generate SPEC.yaml [SPEC.yaml ...] --out DIR` (a spec, a URDF spec, or
-`ARM.urdf --base LINK --tip LINK [--name NAME] [--gravity X Y Z]`),
+"""Command line: `regdyn generate SPEC.yaml [SPEC.yaml ...] --out DIR [--force]` (a spec, a URDF
+spec, or `ARM.urdf --base LINK --tip LINK [--name NAME] [--gravity X Y Z]`),
 `regdyn urdf ARM.urdf --base LINK --tip LINK [-o SPEC.yaml]` (a URDF chain as a spec),
 `regdyn identify ROBOT DATA [--cutoff HZ] [--weighted] [--consistent -o SPEC.yaml]`,
 `regdyn --version`.
@@ -31,6 +31,12 @@ def main(argv: list[str] | None = None) -> int:
         "specs", nargs="+", type=Path, help="robot spec YAML file(s), URDF spec YAML or .urdf"
     )
     g.add_argument("--out", type=Path, default=Path("generated"), help="writes OUT/<name>/")
+    g.add_argument(
+        "--force",
+        action="store_true",
+        help="replace OUT/<name>/ even when regdyn did not generate it or it holds other files "
+        "(never when an input lies inside it)",
+    )
     _urdf_options(g, required=False)
     g.add_argument(
         "-v",
@@ -92,7 +98,7 @@ def main(argv: list[str] | None = None) -> int:
             else:
                 src = read_spec(path)
             name = src.spec.name
-            check_output(args.out, name)
+            check_output(args.out, name, tuple(p for p, _ in src.sources), args.force)
         except (SpecError, GenerateError) as exc:
             problems.append(str(exc))
             continue
@@ -120,6 +126,7 @@ def main(argv: list[str] | None = None) -> int:
                 args.out,
                 progress=(lambda m: print(m, flush=True)) if show else (lambda m: None),
                 notice=lambda m: print(f"regdyn: notice: {m}", file=sys.stderr, flush=True),
+                force=args.force,
             )
         except (SpecError, GenerateError) as exc:
             error(exc)

@@ -303,7 +303,7 @@ def _write_many(target: str, writer: int, times: int, queue) -> None:
     errors = []
     for k in range(times):
         version = f"{writer}.{k}".encode()
-        files = {"a.txt": version, "b.txt": version, "manifest.json": b"{}"}
+        files = gen.seal({"a.txt": version, "b.txt": version, "manifest.json": b""}, {})
         try:
             gen.write_folder(files, Path(target))
         except Exception as exc:  # reported to the parent
@@ -336,13 +336,13 @@ def test_concurrent_writers_of_one_folder_take_turns(tmp_path, monkeypatch, exch
 def test_writer_removes_what_a_killed_writer_left(tmp_path):
     """Issue 7: `kill -9` during the write left `.iiwa14.b9tjtsc9` folders forever."""
     out = tmp_path / "out"
-    gen.write_folder({"a.txt": b"1"}, out / "robot")
-    for left in (".robot.b9tjtsc9", ".robot.old", ".robotic.x1y2z3w4"):  # the last: not ours
+    gen.write_folder(gen.seal({"a.txt": b"1"}, {}), out / "robot")
+    for left in (".robot.regdyn-b9tjtsc9", ".robot.regdyn-old", ".robotic.regdyn-x1y2z3w4"):
         (out / left).mkdir()
         (out / left / "a.txt").write_bytes(b"0")
         os.utime(out / left, (1e9, 1e9))  # long ago
-    gen.write_folder({"a.txt": b"2"}, out / "robot")
-    assert sorted(p.name for p in out.iterdir()) == [".robotic.x1y2z3w4", "robot"]
+    gen.write_folder(gen.seal({"a.txt": b"2"}, {}), out / "robot")
+    assert sorted(p.name for p in out.iterdir()) == [".robotic.regdyn-x1y2z3w4", "robot"]
     assert (out / "robot" / "a.txt").read_bytes() == b"2"
 
 

@@ -1,0 +1,206 @@
+"""Issue 18 (hardening II), the generated folder and the build cache: `regdyn generate` never
+deletes what regdyn did not write (nor an input), the cache is verified before it is loaded,
+a folder without its integrity record warns, derivation workers die with the generator, a
+reader never mixes two versions of a folder, the stale hint is a command that works."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import textwrap
+import threading
+import time
+import warnings
+from pathlib import Path
+
+import pytest
+
+from regdyn.cli import main as cli_main
+from regdyn.derive import generate as gen
+from regdyn.runtime.loader import load_folder
+from regdyn.runtime.manifest import GeneratedCodeError, ModifiedGeneratedCode
+
+ROOT = Path(__file__).resolve().parent.parent
+SMALL = "planar2_load"
+PY = sys.executable
+
+_INERT = (
+    '<inertial><origin xyz="0.05 0 0.1"/><mass value="1.0"/><inertia ixx="0.01" iyy="0.02" '
+    'izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial>'
+)
+TINY_URDF = f"""<robot name="tiny">
+<link name="base"/>
+<link name="l1">{_INERT}</link>
+<link name="tool">{_INERT}</link>
+<joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><axis xyz="0 1 0"/>
+<origin xyz="0 0 0.3"/><limit lower="-1" upper="1" effort="10" velocity="2"/></joint>
+<joint name="j2" type="revolute"><parent link="l1"/><child link="tool"/><axis xyz="0 0 1"/>
+<origin xyz="0.1 0 0.2"/><limit lower="-1" upper="1" effort="10" velocity="2"/></joint>
+</robot>
+"""
+
+
+@pytest.fixture
+def no_derivation(monkeypatch):
+    """Fails the test if a derivation starts (the checks must come first)."""
+
+    def derive(*args, **kwargs):
+        raise AssertionError("derivation started before the checks")
+
+    monkeypatch.setattr(gen, "derive_robot", derive)
+
+
+def _spec(tmp_path: Path) -> Path:
+    spec = tmp_path / "robots" / f"{SMALL}.yaml"
+    spec.parent.mkdir(exist_ok=True)
+    shutil.copy(ROOT / "robots" / f"{SMALL}.yaml", spec)
+    return spec
+
+
+def _tree(folder: Path) -> dict[str, bytes]:
+    return {
+        str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()
+    }
+
+
+# --- data loss: only a regdyn folder is replaced, never one holding an input ----------------
+
+
+def test_issue_example_urdf_inside_the_folder_is_refused_even_with_force(tmp_path, capsys):
+    """`mkdir -p d/arms && cp arm3.urdf d/arms/ && regdyn generate d/arms/arm3.urdf --base base
+    --tip tool --name arms --out d` deleted d/arms (the URDF with it) and exited 0."""
+    d = tmp_path / "d"
+    (d / "arms").mkdir(parents=True)
+    urdf = d / "arms" / "arm3.urdf"
+    urdf.write_text(TINY_URDF)
+    argv = ["generate", str(urdf), "--base", "base", "--tip", "tool", "--name", "arms"]
+    for extra in ([], ["--force"]):
+        assert cli_main([*argv, "--out", str(d), *extra]) == 2
+        err = capsys.readouterr().err
+        assert f"{d / 'arms'}: would be replaced, and it holds the input {urdf}" in err, err
+        assert "nothing generated" in err and len(err.strip().splitlines()) == 2
+        assert urdf.read_text() == TINY_URDF
+
+
+def test_urdf_of_a_urdf_spec_inside_the_folder_is_refused(tmp_path, no_derivation):
+    out = tmp_path / "out"
+    (out / "tiny").mkdir(parents=True)
+    (out / "tiny" / "tiny.urdf").write_text(TINY_URDF)
+    spec = tmp_path / "tiny.yaml"
+    spec.write_text("urdf: out/tiny/tiny.urdf\nbase: base\ntip: tool\n")
+    with pytest.raises(gen.GenerateError, match=r"holds the input .*tiny\.urdf"):
+        gen.generate(spec, out, force=True)
+    assert (out / "tiny" / "tiny.urdf").read_text() == TINY_URDF
+
+
+def test_spec_inside_its_own_generated_folder_is_refused(tmp_path, capsys):
+    """Regenerating from the folder's own spec copy would delete the spec being read."""
+    spec = _spec(tmp_path)
+    out = tmp_path / "gen"
+    folder = gen.generate(spec, out)
+    copy = folder / f"{SMALL}.yaml"
+    before = _tree(folder)
+    assert cli_main(["generate", str(copy), "--out", str(out), "--force"]) == 2
+    assert f"holds the input {copy}" in capsys.readouterr().err
+    assert _tree(folder) == before
+
+
+def test_folder_regdyn_did_not_write_is_refused_unless_force(tmp_path, capsys, monkeypatch):
+    spec = _spec(tmp_path)
+    out = tmp_path / "out"
+    mine = out / SMALL
+    (mine / "sub").mkdir(parents=True)
+    (mine / "notes.txt").write_text("my notes")
+    (mine / "sub" / "data.csv").write_text("1,2")
+    before = _tree(mine)
+    real = gen.derive_robot
+    monkeypatch.setattr(gen, "derive_robot", lambda *a, **k: 1 / 0)  # refused before this
+    assert cli_main(["generate", str(spec), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert f"{mine}: exists and is not a folder regdyn generated (no readable manifest" in err
+    assert "--force" in err and _tree(mine) == before
+    with pytest.raises(gen.GenerateError, match="not a folder regdyn generated"):
+        gen.generate(spec, out)
+    monkeypatch.setattr(gen, "derive_robot", real)
+    assert cli_main(["generate", str(spec), "--out", str(out), "--force"]) == 0
+    assert not (mine / "notes.txt").exists() and (mine / "manifest.json").is_file()
+
+
+@pytest.mark.parametrize("stray", ["{}", "not json", None])
+def test_manifest_with_user_files_is_not_a_regdyn_folder(tmp_path, no_derivation, stray):
+    """A stray manifest.json (or a real one) next to files its record does not list."""
+    spec = _spec(tmp_path)
+    out = tmp_path / "out"
+    mine = out / SMALL
+    if stray is None:  # a real generated folder, plus a user's file
+        shutil.copytree(ROOT / "generated" / SMALL, mine, ignore=shutil.ignore_patterns("__py*"))
+        match = r"holds files regdyn did not write \(results\.npz, runs/\)"
+    else:
+        mine.mkdir(parents=True)
+        (mine / "manifest.json").write_text(stray)
+        match = "not a folder regdyn generated"
+    (mine / "results.npz").write_bytes(b"precious")
+    (mine / "runs").mkdir()
+    before = _tree(mine)
+    with pytest.raises(gen.GenerateError, match=match):
+        gen.generate(spec, out)
+    assert _tree(mine) == before
+
+
+def test_regdyn_folder_with_its_pycache_is_replaced_without_force(tmp_path):
+    spec = _spec(tmp_path)
+    out = tmp_path / "out"
+    folder = gen.generate(spec, out)
+    (folder / "__pycache__").mkdir()
+    (folder / "__pycache__" / "__init__.cpython-311.pyc").write_bytes(b"pyc")
+    assert gen.generate(spec, out) == folder  # what a `import regdyn.generated.X` leaves
+    assert sorted(p.name for p in out.iterdir()) == [SMALL]
+
+
+def test_a_file_dropped_in_during_derivation_is_kept(tmp_path, monkeypatch):
+    """The check is repeated under the lock, right before the swap."""
+    spec = _spec(tmp_path)
+    out = tmp_path / "out"
+    folder = gen.generate(spec, out)
+    real = gen.render
+
+    def render(*args, **kwargs):
+        (folder / "late.txt").write_text("written while deriving")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(gen, "render", render)
+    with pytest.raises(gen.GenerateError, match=r"holds files regdyn did not write \(late\.txt\)"):
+        gen.generate(spec, out)
+    assert (folder / "late.txt").read_text() == "written while deriving"
+    assert sorted(p.name for p in out.iterdir()) == [SMALL]  # no temporary left
+
+
+def test_symlink_target_is_refused_unless_force_and_its_target_kept(tmp_path, no_derivation):
+    spec = _spec(tmp_path)
+    out = tmp_path / "out"
+    out.mkdir()
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    (elsewhere / "keep.txt").write_text("keep")
+    (out / SMALL).symlink_to(elsewhere)
+    with pytest.raises(gen.GenerateError, match="is a symbolic link"):
+        gen.generate(spec, out)
+    sealed = gen.seal({"a.txt": b"1", "manifest.json": b""}, {"robot": "x"})
+    gen.write_folder(sealed, out / SMALL, force=True)
+    assert (out / SMALL).is_dir() and not (out / SMALL).is_symlink()
+    assert (elsewhere / "keep.txt").read_text() == "keep"
+
+
+def test_a_users_dot_folder_next_to_the_target_is_not_a_leftover(tmp_path):
+    out = tmp_path / "out"
+    sealed = gen.seal({"a.txt": b"1", "manifest.json": b""}, {"robot": "x"})
+    gen.write_folder(sealed, out / "robot")
+    (out / ".robot.backup").mkdir()
+    (out / ".robot.backup" / "a.txt").write_bytes(b"mine")
+    os.utime(out / ".robot.backup", (1e9, 1e9))  # long ago, as a killed writer's
+    gen.write_folder(sealed, out / "robot")
+    assert (out / ".robot.backup" / "a.txt").read_bytes() == b"mine"
