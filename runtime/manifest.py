@@ -24,6 +24,7 @@ __all__ = [
     "StaleGeneratedCode",
     "ModifiedGeneratedCode",
     "SlowBackendWarning",
+    "CorruptCacheWarning",
     "Signature",
     "read_manifest",
     "signatures",
@@ -56,6 +57,11 @@ class ModifiedGeneratedCode(UserWarning):
 
 class SlowBackendWarning(RuntimeWarning):
     """The compiled C is not available; the CasADi (pure Python) path is ~100x slower."""
+
+
+class CorruptCacheWarning(RuntimeWarning):
+    """A library in the build cache differs from what was built (truncated, patched, another
+    robot's) or cannot be loaded: it is rebuilt, or without a compiler not used."""
 
 
 @dataclass(frozen=True)

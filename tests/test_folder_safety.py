@@ -204,3 +204,145 @@ def test_a_users_dot_folder_next_to_the_target_is_not_a_leftover(tmp_path):
     os.utime(out / ".robot.backup", (1e9, 1e9))  # long ago, as a killed writer's
     gen.write_folder(sealed, out / "robot")
     assert (out / ".robot.backup" / "a.txt").read_bytes() == b"mine"
+
+
+# --- the build cache is verified before it is loaded ----------------------------------------
+
+_LOAD = """
+import json, sys, warnings
+import numpy as np
+from regdyn.runtime.loader import load_folder
+folder, cache = sys.argv[1], sys.argv[2]
+with warnings.catch_warnings(record=True) as seen:
+    warnings.simplefilter("always")
+    r = load_folder(folder, cache_dir=cache)
+ref = load_folder(folder, "casadi")
+q = np.linspace(0.3, 0.7, r.n)
+err = float(np.max(np.abs(r.tau(q, q, q) - ref.tau(q, q, q))))
+print(json.dumps({"backend": r.backend, "library": str(r.library), "err": err,
+                  "warnings": [f"{w.category.__name__}: {w.message}" for w in seen]}))
+"""
+
+
+@pytest.fixture(scope="module")
+def built_cache(tmp_path_factory) -> dict[str, Path]:
+    """A cache holding the compiled libraries of two small committed robots."""
+    cache = tmp_path_factory.mktemp("cache")
+    libs = {}
+    for name in (SMALL, "planar2_pointmass"):
+        libs[name] = load_folder(ROOT / "generated" / name, "c", cache_dir=cache).library
+    return {"cache": cache, **libs}
+
+
+def _run_load(cache: Path, env: dict | None = None) -> dict:
+    """`load_folder` of the small robot in a fresh process (a SIGBUS would kill pytest)."""
+    proc = subprocess.run(
+        [PY, "-c", _LOAD, str(ROOT / "generated" / SMALL), str(cache)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={**os.environ, **(env or {})},
+    )
+    assert proc.returncode == 0, f"exit {proc.returncode}: {proc.stderr[-2000:]}"
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def _copy_cache(built: dict[str, Path], tmp_path: Path) -> tuple[Path, Path, Path]:
+    cache = tmp_path / "cache"
+    shutil.copytree(built["cache"], cache)
+    rel = lambda p: cache / Path(p).relative_to(built["cache"])  # noqa: E731
+    return cache, rel(built[SMALL]), rel(built["planar2_pointmass"])
+
+
+def _truncate(lib: Path) -> None:
+    os.truncate(lib, lib.stat().st_size // 2)
+
+
+def _patch_byte(lib: Path) -> None:
+    data = bytearray(lib.read_bytes())
+    data[len(data) // 2] ^= 0x5A
+    lib.write_bytes(bytes(data))
+
+
+def _other_robots(lib: Path, other: Path) -> None:
+    shutil.copy(other, lib)
+
+
+def _other_robots_with_sidecar(lib: Path, other: Path) -> None:
+    """Its sidecar too: the hashes match, the symbols do not."""
+    shutil.copy(other, lib)
+    shutil.copy(str(other) + ".json", str(lib) + ".json")
+
+
+@pytest.mark.parametrize(
+    "damage, problem",
+    [
+        (_truncate, r"bytes, \d+ when it was built \(truncated"),
+        (_patch_byte, "sha256 differs from the one recorded"),
+        (_other_robots, r"bytes, \d+ when it was built|sha256 differs"),
+        (_other_robots_with_sidecar, "sidecar records other sources"),
+    ],
+    ids=["truncated", "one-byte", "other-robot", "other-robot-and-sidecar"],
+)
+def test_damaged_cached_library_is_rebuilt_with_a_warning(built_cache, tmp_path, damage, problem):
+    """A truncated cached `.so` killed every later load with SIGBUS (exit 135); a patched one
+    loaded silently with wrong numbers; another robot's gave a raw 'undefined symbol'."""
+    import re
+
+    cache, lib, other = _copy_cache(built_cache, tmp_path)
+    good = lib.read_bytes()
+    if damage is _other_robots or damage is _other_robots_with_sidecar:
+        damage(lib, other)
+    else:
+        damage(lib)
+    out = _run_load(cache)
+    corrupt = [w for w in out["warnings"] if w.startswith("CorruptCacheWarning")]
+    assert len(corrupt) == 1 and str(lib) in corrupt[0], out["warnings"]
+    assert re.search(problem, corrupt[0]) and "rebuilding it" in corrupt[0], corrupt[0]
+    assert out["backend"] == "c" and out["library"] == str(lib) and out["err"] < 1e-12
+    assert lib.read_bytes() == good  # rebuilt (the compiler is deterministic)
+    again = _run_load(cache)  # the rebuilt library is used as it is
+    assert not again["warnings"] and again["backend"] == "c"
+
+
+@pytest.mark.parametrize("damage", [_truncate, _patch_byte], ids=["truncated", "one-byte"])
+def test_damaged_cached_library_without_a_compiler_falls_back(built_cache, tmp_path, damage):
+    cache, lib, _ = _copy_cache(built_cache, tmp_path)
+    damage(lib)
+    out = _run_load(cache, {"CC": str(tmp_path / "no-such-cc")})
+    names = [w.split(":", 1)[0] for w in out["warnings"]]
+    assert names == ["CorruptCacheWarning", "SlowBackendWarning"], out["warnings"]
+    assert str(lib) in out["warnings"][0] and "no compiler to rebuild it" in out["warnings"][0]
+    assert out["backend"] == "casadi" and out["err"] < 1e-12
+
+
+def test_a_cached_library_that_fails_to_load_is_named_and_rebuilt(built_cache, tmp_path):
+    """What the checks cannot see (here: another robot's library, sidecar edited to match)
+    is a named warning and a rebuild, not a raw 'undefined symbol'; this process falls back
+    (the failed library stays mapped under its name), the next one uses the rebuilt one."""
+    cache, lib, other = _copy_cache(built_cache, tmp_path)
+    side = json.loads(Path(str(lib) + ".json").read_text())
+    _other_robots_with_sidecar(lib, other)
+    forged = json.loads(Path(str(lib) + ".json").read_text())
+    forged.update(sources=side["sources"], abi=side["abi"])
+    Path(str(lib) + ".json").write_text(json.dumps(forged))
+    out = _run_load(cache)
+    assert out["warnings"][0].startswith(f"CorruptCacheWarning: {lib}: cannot load it: "), out
+    assert "undefined symbol" in out["warnings"][0] and "rebuilding it" in out["warnings"][0]
+    assert out["err"] < 1e-12
+    again = _run_load(cache)
+    assert not again["warnings"] and again["backend"] == "c" and again["err"] < 1e-12
+
+
+def test_library_without_a_recorded_hash_is_not_trusted(built_cache, tmp_path):
+    """A sidecar of an older regdyn (no size, no sha256) vouches for nothing: rebuild."""
+    cache, lib, _ = _copy_cache(built_cache, tmp_path)
+    side = Path(str(lib) + ".json")
+    info = json.loads(side.read_text())
+    del info["sha256"], info["size"]
+    side.write_text(json.dumps(info))
+    _patch_byte(lib)
+    out = _run_load(cache)
+    assert "no readable size and sha256 in its sidecar" in out["warnings"][0], out["warnings"]
+    assert out["backend"] == "c" and out["err"] < 1e-12
+    assert json.loads(side.read_text())["sha256"]
