@@ -721,9 +721,12 @@ def test_strict_refuses_a_folder_without_hashes_and_a_missing_file(gen_root, tmp
     man = json.loads((folder / "manifest.json").read_text())
     del man["integrity"]  # as written by an older generator
     (folder / "manifest.json").write_text(json.dumps(man))
+    # issue 18: a missing record is itself a modification (it loaded without a word)
+    with pytest.warns(ModifiedGeneratedCode, match=r"\(manifest\.json: no integrity record"):
+        load_folder(folder, "casadi")
     with warnings.catch_warnings():
         warnings.simplefilter("error", ModifiedGeneratedCode)
-        load_folder(folder, "casadi")  # nothing to verify: no warning
+        load_folder(folder, "casadi", verify="off")
     with pytest.raises(GeneratedCodeError, match="no integrity record"):
         load_folder(folder, "casadi", verify="strict")
     with pytest.raises(ValueError, match="verify: expected"):
