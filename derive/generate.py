@@ -130,23 +130,27 @@ def _derive_one(model: Model, name: str) -> tuple[str, float, int]:
 _PR_SET_PDEATHSIG = 1
 
 
-def _die_with(parent: int) -> None:
+def _die_with(parent: int, watch_fd: int, write_fd: int) -> None:
     """Worker initializer: end this worker when `parent` (the generator) dies, e.g. of
     ``kill -9``; a worker blocked on the pool's queue would otherwise wait forever (~80 MB
-    each). On Linux the kernel sends SIGKILL (``prctl(PR_SET_PDEATHSIG)``); elsewhere, and
-    as a second line, a thread watches for the parent to change (the worker is re-parented)."""
+    each). On Linux the kernel sends SIGKILL (``prctl(PR_SET_PDEATHSIG)``); everywhere, and
+    as a second line, a thread blocks on the read end `watch_fd` of a pipe whose only write
+    end is the parent's (`write_fd`, closed here): end of file means the parent is gone."""
     import signal
 
     if sys.platform.startswith("linux"):
         with contextlib.suppress(OSError, AttributeError):
             libc = ctypes.CDLL(None, use_errno=True)
             libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+    with contextlib.suppress(OSError):
+        os.close(write_fd)  # else this worker's own copy would keep the pipe open
     if os.getppid() != parent:  # died before the prctl took effect
         os._exit(1)
 
     def watch() -> None:
-        while os.getppid() == parent:
-            time.sleep(0.5)
+        with contextlib.suppress(OSError):
+            while os.read(watch_fd, 1):
+                pass
         os._exit(1)
 
     threading.Thread(target=watch, name="regdyn-parent-watch", daemon=True).start()
@@ -156,20 +160,28 @@ def _derive_all(model: Model) -> dict[str, tuple[str, float, int]]:
     """Every program of the table, on two forked processes when this process is
     single-threaded (forking a threaded one could copy a held lock) and the platform forks,
     else here. The programs are independent, and each is the same either way (the generated
-    files are byte-identical); PUMA 560 generate 3.4-3.5 s -> 2.7-2.8 s."""
+    files are byte-identical); PUMA 560 generate 3.4-3.5 s -> 2.7-2.8 s. The workers die
+    with this process (:func:`_die_with`)."""
     names = list(PROGRAMS)
     workers = min(2, os.cpu_count() or 1)
     forks = "fork" in multiprocessing.get_all_start_methods()
     if workers >= 2 and forks and threading.active_count() == 1:
         ctx = multiprocessing.get_context("fork")
+        watch_fd, write_fd = os.pipe()
         try:
             with concurrent.futures.ProcessPoolExecutor(
-                workers, mp_context=ctx, initializer=_die_with, initargs=(os.getpid(),)
+                workers,
+                mp_context=ctx,
+                initializer=_die_with,
+                initargs=(os.getpid(), watch_fd, write_fd),
             ) as pool:
                 futs = {nm: pool.submit(_derive_one, model, nm) for nm in names}
                 return {nm: futs[nm].result() for nm in names}
         except (OSError, concurrent.futures.process.BrokenProcessPool):
             pass  # no processes to be had: derive here
+        finally:  # after the pool's shutdown joined its workers: their watch may end now
+            os.close(write_fd)
+            os.close(watch_fd)
     return {nm: _derive_one(model, nm) for nm in names}
 
 

@@ -5,6 +5,7 @@ reader never mixes two versions of a folder, the stale hint is a command that wo
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
@@ -346,3 +347,87 @@ def test_library_without_a_recorded_hash_is_not_trusted(built_cache, tmp_path):
     assert "no readable size and sha256 in its sidecar" in out["warnings"][0], out["warnings"]
     assert out["backend"] == "c" and out["err"] < 1e-12
     assert json.loads(side.read_text())["sha256"]
+
+
+# --- derivation workers die with the generator ----------------------------------------------
+
+
+def _state(pid: int) -> str | None:
+    """The process state letter of `pid` (None: gone); a zombie ('Z') is dead."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return None
+    return stat.rsplit(")", 1)[1].split()[0]
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            fields = (d / "stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid and fields[0] != "Z":
+            out.append(int(d.name))
+    return out
+
+
+def _kill_and_watch(proc: subprocess.Popen, want: int) -> list[int]:
+    """Wait for `want` children of `proc`, kill -9 it, and return those alive 10 s later."""
+    deadline = time.monotonic() + 240
+    workers: list[int] = []
+    while len(workers) < want and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.02)
+        workers = _children(proc.pid)
+    assert len(workers) >= want, f"no workers seen (exit {proc.poll()})"
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait(timeout=60)
+    deadline = time.monotonic() + 10
+    alive = workers
+    while alive and time.monotonic() < deadline:
+        time.sleep(0.1)
+        alive = [w for w in alive if _state(w) not in (None, "Z")]
+    for w in alive:  # do not leak them from the test either
+        with contextlib.suppress(OSError):
+            os.kill(w, signal.SIGKILL)
+    return alive
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_kill_9_of_generate_during_derivation_takes_its_workers_along(tmp_path):
+    """12 kills of `regdyn generate` left 12 pairs of workers (~80 MB each), blocked forever."""
+    proc = subprocess.Popen(
+        [PY, "-m", "regdyn.cli", "generate", str(ROOT / "robots" / "puma560.yaml")]
+        + ["--out", str(tmp_path / "out")],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    assert _kill_and_watch(proc, 2) == []
+    assert not (tmp_path / "out" / "puma560").exists()
+
+
+_POOL = """
+import concurrent.futures, multiprocessing, os, sys, time
+from regdyn.derive import generate as gen
+
+def init(*args):
+    sys.platform = "other"  # no prctl: the pipe alone must end the worker
+    gen._die_with(*args)
+
+watch_fd, write_fd = os.pipe()
+pool = concurrent.futures.ProcessPoolExecutor(
+    2, mp_context=multiprocessing.get_context("fork"), initializer=init,
+    initargs=(os.getpid(), watch_fd, write_fd))
+futs = [pool.submit(time.sleep, 600) for _ in range(2)]
+time.sleep(600)
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_workers_watch_the_parent_where_there_is_no_pdeathsig():
+    """The portable line of defence: the workers' read end of the parent's pipe."""
+    proc = subprocess.Popen([PY, "-c", _POOL])
+    assert _kill_and_watch(proc, 2) == []
