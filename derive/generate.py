@@ -450,12 +450,15 @@ def make_manifest(
     sources: dict[str, str] | None = None,
     steps: dict[str, ca.Function] | None = None,
     emitted: dict[str, ca.Function] | None = None,
+    options: tuple[str, ...] = (),
 ) -> dict:
     """Phase 3: everything a user (or the runtime loader) needs to know, JSON-ready.
 
     `sources`: for a spec made from a URDF, every file read (path relative to the folder ->
     sha256), which the staleness check compares instead of the spec text's hash. `steps`: the
-    fused control steps (:mod:`regdyn.derive.control`)."""
+    fused control steps (:mod:`regdyn.derive.control`). `options`: the command-line options
+    that read the spec file (``--base/--tip/--name`` of a ``.urdf``), for the command that
+    regenerates the folder."""
     spec, n = d.spec, d.model.n
     unknown = d.lay16.unknown
     th16 = theta16(spec)
@@ -490,6 +493,7 @@ def make_manifest(
             "file": spec_ref,
             "sha256": spec.sha256,
             **({"sources": sources} if sources else {}),
+            **({"options": list(options)} if options else {}),
         },
         # per joint the spec's limits (rad or m, rad/s or m/s, N m or N); {} where it has none
         "limits": [dict(lk.limits) for lk in spec.links],
@@ -934,7 +938,7 @@ def generate(
             return Path(os.path.relpath(p.resolve(), target.resolve())).as_posix()
 
         sources = None if source.urdf is None else {rel(p): h for p, h in source.sources}
-        manifest = make_manifest(d, fns, rel(spec_path), sources, steps, emitted)
+        manifest = make_manifest(d, fns, rel(spec_path), sources, steps, emitted, source.options)
         files = render(d, fns, manifest, steps, emitted)
         moved = source.changed()
         if moved is not None:

@@ -21,7 +21,7 @@ A URDF spec file (YAML)::
 from __future__ import annotations
 
 import hashlib
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -48,6 +48,8 @@ class SpecSource:
             and the runtime's staleness check compares them.
         urdf: the URDF file, or None for a spec YAML.
         notices: what the user should know (the joints a URDF chain locked).
+        options: for a ``.urdf`` file, the command-line options that read it so
+            (``--base L --tip L --name N ...``): the manifest keeps them for the stale hint.
     """
 
     spec: RobotSpec
@@ -56,6 +58,7 @@ class SpecSource:
     sources: tuple[tuple[Path, str], ...]
     urdf: Path | None = None
     notices: tuple[str, ...] = ()
+    options: tuple[str, ...] = ()
 
     def changed(self) -> Path | None:
         """The first source file whose bytes differ from when it was read (or is gone)."""
@@ -100,9 +103,13 @@ def read_spec(
         for key in ("base", "tip"):
             if given[key] is None:
                 raise SpecError(f"{p.name}: a URDF needs --{key} LINK (the chain's {key} link)")
-        return _from_urdf(
+        src = _from_urdf(
             p, raw, p, base, tip, name, gravity, allow_massless, None, None, ((p, raw),)
         )
+        opts = ("--base", str(base), "--tip", str(tip), "--name", src.spec.name)
+        if gravity is not None:
+            opts += ("--gravity", *(repr(float(v)) for v in gravity))
+        return replace(src, options=opts + ("--allow-massless",) * allow_massless)
     extra = [f"--{k}" for k, v in given.items() if v is not None] + (
         ["--allow-massless"] * allow_massless
     )

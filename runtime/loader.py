@@ -73,6 +73,7 @@ from .manifest import (
     read_manifest,
     signatures,
     spec_copy,
+    spec_path,
     stale,
 )
 from .robot import Robot
@@ -161,7 +162,7 @@ def load_folder(
                 f"{manifest['robot']}: generated code in {folder} is stale: its spec {spec_p} "
                 f"changed since generation (sha256 {actual[:12]}..., manifest "
                 f"{str(manifest['spec'].get('sha256'))[:12]}...); regenerate it in place: "
-                f"regdyn generate {_shown(spec_p)} --out {_shown(folder.parent)}"
+                + regenerate_command(folder, manifest)
             ),
             stacklevel=_caller(folder),
         )
@@ -276,6 +277,19 @@ def _caller(folder: Path) -> int:
             break
         f = f.f_back
     return level
+
+
+def regenerate_command(folder: Path, manifest: dict) -> str:
+    """The command line that regenerates `folder` in place: ``regdyn generate`` of the spec
+    file its manifest names (a spec YAML, a URDF spec YAML, or a ``.urdf`` with the options
+    the manifest recorded: ``--base/--tip/--name``), ``--out`` the folder's parent."""
+    spec_p = spec_path(folder, manifest)
+    opts = manifest["spec"].get("options") if isinstance(manifest.get("spec"), dict) else None
+    words = [str(o) for o in opts] if isinstance(opts, list) else []
+    shown = _shown(spec_p.resolve()) if spec_p is not None else "SPEC.yaml"
+    return " ".join(
+        ["regdyn generate", shown, *map(shlex.quote, words), "--out", _shown(folder.parent)]
+    )
 
 
 def _shown(p: Path) -> str:

@@ -8,6 +8,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import shlex
 import shutil
 import signal
 import subprocess
@@ -23,7 +24,11 @@ import pytest
 from regdyn.cli import main as cli_main
 from regdyn.derive import generate as gen
 from regdyn.runtime.loader import load_folder
-from regdyn.runtime.manifest import GeneratedCodeError, ModifiedGeneratedCode
+from regdyn.runtime.manifest import (
+    GeneratedCodeError,
+    ModifiedGeneratedCode,
+    StaleGeneratedCode,
+)
 
 ROOT = Path(__file__).resolve().parent.parent
 SMALL = "planar2_load"
@@ -431,3 +436,49 @@ def test_workers_watch_the_parent_where_there_is_no_pdeathsig():
     """The portable line of defence: the workers' read end of the parent's pipe."""
     proc = subprocess.Popen([PY, "-c", _POOL])
     assert _kill_and_watch(proc, 2) == []
+
+
+# --- the stale hint is a command that regenerates the folder ---------------------------------
+
+
+def _hint_of(folder: Path) -> str:
+    with pytest.warns(StaleGeneratedCode) as seen:
+        load_folder(folder, "casadi")
+    msg = str(next(w.message for w in seen if w.category is StaleGeneratedCode))
+    return msg.split("regenerate it in place: ", 1)[1]
+
+
+@pytest.mark.parametrize("kind", ["urdf", "urdf-spec", "spec"])
+def test_stale_hint_is_a_command_that_regenerates_the_folder(tmp_path, monkeypatch, kind):
+    """For `regdyn generate arm.urdf --base .. --tip .. --name ..` the hint said
+    `regdyn generate arm.urdf --out ...`, which fails without --base/--tip."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "in").mkdir()
+    urdf = tmp_path / "in" / "arm3.urdf"
+    urdf.write_text(TINY_URDF)
+    if kind == "urdf":
+        name, edited = "arms", urdf
+        argv = [str(urdf), "--base", "base", "--tip", "tool", "--name", name]
+        argv += ["--gravity", "0", "-9.81", "0"]
+    elif kind == "urdf-spec":
+        name, edited = "tiny", urdf
+        spec = tmp_path / "in" / "tiny.yaml"
+        spec.write_text("urdf: arm3.urdf\nbase: base\ntip: tool\n")
+        argv = [str(spec)]
+    else:
+        name = SMALL
+        edited = _spec(tmp_path)
+        argv = [str(edited)]
+    assert cli_main(["generate", *argv, "--out", "out dir"]) == 0
+    folder = tmp_path / "out dir" / name
+    comment = "<!-- edited -->" if edited.suffix == ".urdf" else "# edited"
+    edited.write_text(edited.read_text() + comment + "\n")
+    hint = _hint_of(folder)
+    words = shlex.split(hint)
+    assert words[:2] == ["regdyn", "generate"], hint
+    assert cli_main(words[1:]) == 0, hint
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", StaleGeneratedCode)
+        load_folder(folder, "casadi")
+    if kind == "urdf":
+        assert load_folder(folder, "casadi").manifest["spec"]["options"][:6] == argv[1:7]
