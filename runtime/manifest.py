@@ -217,6 +217,10 @@ def modified_files(folder: Path, manifest: dict) -> list[str] | None:
     problems = []
     if rec.get("manifest") != integrity.manifest_digest(manifest):
         problems.append("manifest.json: edited since generation")
+    listed = manifest.get("files")
+    for name in sorted(listed.values() if isinstance(listed, dict) else ()):
+        if str(name) not in files:  # an entry deleted from the record vouches for nothing
+            problems.append(f"{name}: no hash in the integrity record")
     for name, digest in sorted(files.items()):
         path = folder / str(name)
         if "/" in str(name) or not path.is_file():

@@ -482,3 +482,57 @@ def test_stale_hint_is_a_command_that_regenerates_the_folder(tmp_path, monkeypat
         load_folder(folder, "casadi")
     if kind == "urdf":
         assert load_folder(folder, "casadi").manifest["spec"]["options"][:6] == argv[1:7]
+
+
+# --- a missing integrity record is itself a modification ------------------------------------
+
+
+def _drop_record(man: dict) -> None:
+    del man["integrity"]
+
+
+def _null_record(man: dict) -> None:
+    man["integrity"] = None
+
+
+def _empty_record(man: dict) -> None:
+    man["integrity"] = {}
+
+
+def _no_file_hashes(man: dict) -> None:
+    man["integrity"]["files"] = {}
+
+
+def _one_hash_dropped(man: dict) -> None:
+    del man["integrity"]["files"][man["files"]["c"]]
+
+
+def _no_manifest_hash(man: dict) -> None:
+    del man["integrity"]["manifest"]
+
+
+@pytest.mark.parametrize(
+    "strip, problem",
+    [
+        (_drop_record, r"manifest\.json: no integrity record"),
+        (_null_record, r"manifest\.json: no integrity record"),
+        (_empty_record, r"manifest\.json: corrupt integrity entry"),
+        (_no_file_hashes, r"_dynamics\.c: no hash in the integrity record"),
+        (_one_hash_dropped, r"_dynamics\.c: no hash in the integrity record"),
+        (_no_manifest_hash, r"manifest\.json: edited since generation"),
+    ],
+    ids=["deleted", "null", "empty", "no-file-hashes", "one-hash-dropped", "no-manifest-hash"],
+)
+def test_a_stripped_integrity_record_warns_and_strict_refuses(tmp_path, strip, problem):
+    """With the record (or a file's hash in it) deleted, an edited C loaded without a word."""
+    folder = tmp_path / SMALL
+    shutil.copytree(ROOT / "generated" / SMALL, folder, ignore=shutil.ignore_patterns("__py*"))
+    c = folder / f"{SMALL}_dynamics.c"
+    c.write_text(c.read_text() + "/* edited */\n")
+    man = json.loads((folder / "manifest.json").read_text())
+    strip(man)
+    (folder / "manifest.json").write_text(json.dumps(man, indent=1, sort_keys=True) + "\n")
+    with pytest.warns(ModifiedGeneratedCode, match=problem):
+        load_folder(folder, "casadi")
+    with pytest.raises(GeneratedCodeError, match="no integrity record|modified since generation"):
+        load_folder(folder, "casadi", verify="strict")
