@@ -14,6 +14,7 @@ directly.)
 from __future__ import annotations
 
 import ctypes
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -110,13 +111,20 @@ def scatter_copy(r: np.ndarray, out: np.ndarray, out_stride: int, offsets: np.nd
 class CasadiBackend:
     """The CasADi-serialized functions (no compiler needed; ~40 us per call)."""
 
-    def __init__(self, folder: Path, manifest: dict, sigs: dict[str, Signature]) -> None:
+    def __init__(
+        self,
+        folder: Path,
+        manifest: dict,
+        sigs: dict[str, Signature],
+        read: Callable[[str], bytes] | None = None,
+    ) -> None:
         import casadi as ca
 
         name = str(manifest.get("files", {}).get("casadi", f"{manifest['robot']}_functions.casadi"))
         path = folder / name
-        try:
-            funcs = ca.StringDeserializer(path.read_text(encoding="utf-8")).unpack()
+        try:  # `read`: the folder's version whose manifest was read (a Snapshot), else by path
+            raw = read(name) if read is not None else path.read_bytes()
+            funcs = ca.StringDeserializer(raw.decode("utf-8")).unpack()
         except OSError as exc:
             raise fail(path, f"cannot read the CasADi functions ({exc.strerror})") from exc
         except Exception as exc:  # CasADi raises RuntimeError for corrupt text

@@ -36,6 +36,7 @@ import threading
 import time
 import uuid
 import warnings
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -111,22 +112,37 @@ def _ext_includes() -> list[str] | None:
     return [py_inc, np_inc]
 
 
-def _read(path: Path) -> bytes:
+def _read(path: Path, read: Callable[[str], bytes] | None) -> bytes:
     try:
-        return path.read_bytes()
+        return read(path.name) if read is not None else path.read_bytes()
     except OSError as exc:
-        raise fail(path, f"cannot read generated C ({exc.strerror})") from exc
+        raise fail(path, f"cannot read generated C ({exc.strerror or exc})") from exc
+
+
+def _read_optional(path: Path, read: Callable[[str], bytes] | None) -> bytes | None:
+    try:
+        return read(path.name) if read is not None else path.read_bytes()
+    except OSError:  # (an extension source is optional)
+        return None
 
 
 def build(
-    folder: Path, manifest: dict, cache: Path, want_ext: bool, part: str = "dynamics"
+    folder: Path,
+    manifest: dict,
+    cache: Path,
+    want_ext: bool,
+    part: str = "dynamics",
+    read: Callable[[str], bytes] | None = None,
 ) -> tuple[Path, str | None]:
     """Compile (or reuse) the library. Returns (path, extension module name or None).
 
     `part` ``"dynamics"``: the generated functions (``<robot>_dynamics.c``, ``_pyext.c``);
     ``"control"``: the fused control steps (``<robot>_control.c``, ``_control_pyext.c``), an
     extension of its own, built the first time a controller asks for it (``fused=True``), so
-    that loading a robot does not compile code as large again.
+    that loading a robot does not compile code as large again. `read` gives a folder file's
+    bytes by name (:meth:`~.manifest.Snapshot.read`: the version whose manifest was read;
+    default: by path). The compiler reads a private copy of exactly those bytes, so a folder
+    regenerated meanwhile cannot mix into the library.
     """
     files = manifest.get("files", {})
     robot = str(manifest["robot"])
@@ -136,14 +152,18 @@ def build(
         c_file, h_file = folder / str(files["control_c"]), folder / str(files["control_h"])
         x_file = folder / str(files["control_pyext"])
         module = str(manifest.get("control_extension", ""))
+        # the control header includes the dynamics header: part of the sources, and of the key
+        dyn_h = folder / str(files.get("h", f"{robot}_dynamics.h"))
+        extra = {dyn_h.name: _read(dyn_h, read)}
     else:
+        extra = {}
         c_file = folder / str(files.get("c", f"{robot}_dynamics.c"))
         h_file = folder / str(files.get("h", f"{robot}_dynamics.h"))
         x_file = folder / str(files.get("pyext", f"{robot}_pyext.c"))
         module = str(manifest.get("extension", ""))
-    c_src = _read(c_file)
-    h_src = _read(h_file)
-    x_src = _read(x_file) if want_ext and module and x_file.is_file() else None
+    c_src = _read(c_file, read)
+    h_src = _read(h_file, read)
+    x_src = _read_optional(x_file, read) if want_ext and module else None
     where = cache / hashlib.sha256(c_src).hexdigest()
     suffix = sysconfig.get_config_var("EXT_SUFFIX") or ".so"
     abi = f"{sys.implementation.cache_tag} {suffix} numpy {np.__version__} {_cpu_tag()}"
@@ -179,18 +199,19 @@ def build(
         # a C file generated in two parts compiles as two objects at once (both cores)
         parted = b"REGDYN_IN_PART" in c_src
         sources = (
-            [(str(c_file), ["-DREGDYN_PART=1"]), (str(c_file), ["-DREGDYN_PART=2"])]
+            [(c_file.name, ["-DREGDYN_PART=1"]), (c_file.name, ["-DREGDYN_PART=2"])]
             if parted
-            else [(str(c_file), [])]
+            else [(c_file.name, [])]
         )
         if ext:
             flags += [f"-I{p}" for p in includes or []]
             if sys.platform == "darwin":
                 flags += ["-undefined", "dynamic_lookup"]
-            sources.append((str(x_file), []))
+            sources.append((x_file.name, []))
         key = b"\0".join(
             [
                 h_src,
+                *extra.values(),
                 x_src if ext and x_src else b"",
                 cc.encode(),
                 " ".join(flags).encode(),
@@ -208,7 +229,10 @@ def build(
         tmp = where / f".{lib.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp"
         if not log:
             _progress(f"regdyn: compiling {robot} once into {where} ...")
-        ok, err, cmd = _compile(cc, flags, sources, tmp)
+        texts = {c_file.name: c_src, h_file.name: h_src, **extra}
+        if ext and x_src is not None:
+            texts[x_file.name] = x_src
+        ok, err, cmd = _compile(cc, flags, sources, tmp, texts)
         if ok:
             digest = _digest(tmp)  # of what is installed, before another process can touch it
             os.replace(tmp, lib)
@@ -226,24 +250,35 @@ def build(
 
 
 def _compile(
-    cc: str, flags: list[str], sources: list[tuple[str, list[str]]], out: Path
+    cc: str,
+    flags: list[str],
+    sources: list[tuple[str, list[str]]],
+    out: Path,
+    texts: dict[str, bytes],
 ) -> tuple[bool, str, list]:
-    """Compile `sources` (path, extra flags) into the shared library `out`: each to an object
+    """Compile `sources` (name, extra flags) into the shared library `out`: each to an object
     file, all at once (the generated C's parts and its extension; cores are idle otherwise),
-    then one link. Returns (ok, the failing command's stderr, that command)."""
+    then one link. The files (`texts`: name -> bytes) are written to a private folder next to
+    `out` and compiled there by name: the library depends on these bytes only (not on a
+    folder that may be regenerated meanwhile, nor on its path). Returns (ok, the failing
+    command's stderr, that command)."""
     link_only = {"-shared", "-undefined", "dynamic_lookup"}
     cflags = [f for f in flags if f not in link_only]
     objs = [out.with_name(f"{out.name}.{k}.o") for k in range(len(sources))]
     logs = [o.with_suffix(".log") for o in objs]
+    src_dir = out.with_name(out.name + ".src")
     cmds = [
         [cc, *cflags, *extra, "-c", src, "-o", str(o)] for (src, extra), o in zip(sources, objs)
     ]
     link = [cc, *flags, *map(str, objs), "-o", str(out), "-lm"]
+    procs: list[subprocess.Popen] = []
     try:
-        procs = []
+        src_dir.mkdir()
+        for name, data in texts.items():
+            (src_dir / name).write_bytes(data)
         for c, lg in zip(cmds, logs):
             with open(lg, "w") as fh:  # files, not pipes: a full pipe would block a compiler
-                procs.append(subprocess.Popen(c, stdout=subprocess.DEVNULL, stderr=fh))
+                procs.append(subprocess.Popen(c, cwd=src_dir, stdout=subprocess.DEVNULL, stderr=fh))
         codes = [p.wait(timeout=1800) for p in procs]
         for c, code, lg in zip(cmds, codes, logs):
             if code != 0:
@@ -257,6 +292,7 @@ def _compile(
     finally:
         for f in (*objs, *logs):
             f.unlink(missing_ok=True)
+        shutil.rmtree(src_dir, ignore_errors=True)
 
 
 def _progress(msg: str) -> None:

@@ -11,6 +11,9 @@ from __future__ import annotations
 import hashlib
 import json
 import keyword
+import os
+import stat
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -26,6 +29,7 @@ __all__ = [
     "SlowBackendWarning",
     "CorruptCacheWarning",
     "Signature",
+    "Snapshot",
     "read_manifest",
     "signatures",
     "get",
@@ -97,20 +101,99 @@ def get(d: Any, key: str, where: str, mpath: Path) -> Any:
     return d[key]
 
 
-def read_manifest(folder: Path) -> dict:
-    """The parsed manifest of `folder` (a JSON object), or a :class:`GeneratedCodeError`."""
+_NOT_A_FOLDER = "not a folder (expected a generated robot folder with manifest.json)"
+_NO_MANIFEST = "no manifest.json here: not a generated robot folder (regenerate it)"
+# where the OS reads relative to a folder handle (Linux, macOS): else by path, and the swap
+# check compares the folder's identity before and after
+_DIR_FD = os.open in os.supports_dir_fd and hasattr(os, "O_DIRECTORY")
+
+
+class Snapshot:
+    """One version of a generated folder: the folder is opened once and every file is read
+    relative to that handle (``dir_fd``) and kept, so the manifest and the files it hashes
+    come from one directory even while a regenerate swaps a new one in under its name.
+    :meth:`current` tells whether the name still refers to the directory read (the writer
+    never changes a folder in place: it exchanges a complete new one for it); while the
+    handle is open, the directory's inode cannot be reused by a new one."""
+
+    def __init__(self, folder: Path) -> None:
+        self.folder = folder
+        self.files: dict[str, bytes] = {}
+        self._fd: int | None = None
+        try:
+            if _DIR_FD:
+                flags = os.O_RDONLY | os.O_DIRECTORY | getattr(os, "O_CLOEXEC", 0)
+                self._fd = os.open(folder, flags)
+                st = os.fstat(self._fd)
+            else:  # pragma: no cover (not POSIX)
+                st = os.stat(folder)
+        except (FileNotFoundError, NotADirectoryError) as exc:
+            raise fail(folder, _NOT_A_FOLDER) from exc
+        except OSError as exc:
+            raise fail(folder, f"cannot open the folder ({exc.strerror})") from exc
+        if not stat.S_ISDIR(st.st_mode):  # pragma: no cover (O_DIRECTORY refuses it)
+            raise fail(folder, _NOT_A_FOLDER)
+        self._id = (st.st_dev, st.st_ino)
+
+    def read(self, name: str) -> bytes:
+        """The bytes of the folder's file `name` (a plain name), read once (OSError as open)."""
+        data = self.files.get(name)
+        if data is not None:
+            return data
+        if "/" in name or name in ("", ".", ".."):
+            raise FileNotFoundError(f"{name}: not a file of the folder")
+        if self._fd is None:
+            if not _DIR_FD:  # pragma: no cover
+                data = (self.folder / name).read_bytes()
+            else:  # closed: only what was read while open is part of the snapshot
+                raise FileNotFoundError(f"{name}: not read while the folder was open")
+        else:
+            fd = os.open(name, os.O_RDONLY | getattr(os, "O_CLOEXEC", 0), dir_fd=self._fd)
+            with os.fdopen(fd, "rb") as fh:
+                data = fh.read()
+        self.files[name] = data
+        return data
+
+    def current(self) -> bool:
+        """Whether the folder's path still names the directory this snapshot reads."""
+        try:
+            st = os.stat(self.folder)
+        except OSError:
+            return False
+        return (st.st_dev, st.st_ino) == self._id
+
+    def close(self) -> None:
+        """Release the folder (what was read stays readable)."""
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+
+    def __enter__(self) -> Snapshot:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def read_manifest(folder: Path, snap: Snapshot | None = None) -> dict:
+    """The parsed manifest of `folder` (a JSON object; read from `snap` when given), or a
+    :class:`GeneratedCodeError`."""
     mpath = folder / "manifest.json"
-    if not folder.is_dir():
-        raise fail(folder, "not a folder (expected a generated robot folder with manifest.json)")
-    if not mpath.is_file():
-        raise fail(folder, "no manifest.json here: not a generated robot folder (regenerate it)")
+    if snap is None and not folder.is_dir():
+        raise fail(folder, _NOT_A_FOLDER)
     try:
-        manifest = json.loads(mpath.read_text(encoding="utf-8"))
+        raw = snap.read("manifest.json") if snap is not None else mpath.read_bytes()
+    except (FileNotFoundError, IsADirectoryError) as exc:
+        raise fail(folder, _NO_MANIFEST) from exc
+    except OSError as exc:
+        raise fail(mpath, f"cannot read manifest ({exc})") from exc
+    try:
+        manifest = json.loads(raw.decode("utf-8"))
     except json.JSONDecodeError as exc:
         raise fail(
             mpath, f"corrupt manifest: invalid JSON at line {exc.lineno}: {exc.msg}"
         ) from exc
-    except (OSError, UnicodeDecodeError) as exc:
+    except UnicodeDecodeError as exc:
         raise fail(mpath, f"cannot read manifest ({exc})") from exc
     if not isinstance(manifest, dict):
         raise fail(mpath, "corrupt manifest: expected a JSON object")
@@ -181,11 +264,25 @@ def spec_copy(folder: Path, manifest: dict) -> Path | None:
     return folder / name if isinstance(name, str) and "/" not in name else None
 
 
-def stale(folder: Path, manifest: dict) -> tuple[bool | None, Path | None, str]:
+def _digest_of(path: Path, folder: Path, snap: Snapshot | None) -> str | None:
+    """sha256 of `path` (a file of the folder through `snap`), None when it cannot be read."""
+    try:
+        if snap is not None and path.parent == folder:
+            return hashlib.sha256(snap.read(path.name)).hexdigest()
+        if not path.is_file():
+            return None
+        return sha256_file(path)
+    except OSError:
+        return None
+
+
+def stale(
+    folder: Path, manifest: dict, snap: Snapshot | None = None
+) -> tuple[bool | None, Path | None, str]:
     """(stale?, spec path compared, its hash): the spec file the manifest names against the hash
     recorded at generation (for a URDF robot, the URDF spec file and the URDF against theirs);
-    when a file is gone (a moved or installed folder), the folder's own spec copy; (None,
-    path, "") when neither is found."""
+    when a file is gone (a moved or installed folder), the folder's own spec copy (through
+    `snap` when given); (None, path, "") when neither is found."""
     recorded = manifest["spec"].get("sha256") if isinstance(manifest.get("spec"), dict) else None
     p = spec_path(folder, manifest)
     sources = manifest["spec"].get("sources") if recorded is not None else None
@@ -199,15 +296,19 @@ def stale(folder: Path, manifest: dict) -> tuple[bool | None, Path | None, str]:
             return False, found[0][0], found[0][1]
         p = None  # the spec file alone is not the spec text: compare the folder's copy
     for cand in (p, spec_copy(folder, manifest)):
-        if cand is not None and cand.is_file():
-            actual = sha256_file(cand)
+        actual = _digest_of(cand, folder, snap) if cand is not None else None
+        if actual is not None:
             return actual != recorded, cand, actual
     return None, p, ""
 
 
-def modified_files(folder: Path, manifest: dict) -> list[str] | None:
+def modified_files(
+    folder: Path, manifest: dict, read: Callable[[str], bytes] | None = None
+) -> list[str] | None:
     """The problems of the folder's files against the manifest's integrity record (empty: all
-    match), or None when the manifest records no hashes (generated before they were)."""
+    match), or None when the manifest records no hashes (generated before they were). `read`
+    (e.g. :meth:`Snapshot.read`) gives a file's bytes by name (default: read by path)."""
+    read = read or (lambda name: (folder / name).read_bytes())
     rec = manifest.get(integrity.KEY)
     if rec is None:
         return None
@@ -222,9 +323,13 @@ def modified_files(folder: Path, manifest: dict) -> list[str] | None:
         if str(name) not in files:  # an entry deleted from the record vouches for nothing
             problems.append(f"{name}: no hash in the integrity record")
     for name, digest in sorted(files.items()):
-        path = folder / str(name)
-        if "/" in str(name) or not path.is_file():
+        try:
+            if "/" in str(name):
+                raise FileNotFoundError(name)
+            data = read(str(name))
+        except OSError:  # gone, or a folder
             problems.append(f"{name}: missing")
-        elif sha256_file(path) != digest:
+            continue
+        if hashlib.sha256(data).hexdigest() != digest:
             problems.append(f"{name}: edited since generation")
     return problems

@@ -13,12 +13,11 @@ import shutil
 import signal
 import subprocess
 import sys
-import textwrap
-import threading
 import time
 import warnings
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from regdyn.cli import main as cli_main
@@ -536,3 +535,112 @@ def test_a_stripped_integrity_record_warns_and_strict_refuses(tmp_path, strip, p
         load_folder(folder, "casadi")
     with pytest.raises(GeneratedCodeError, match="no integrity record|modified since generation"):
         load_folder(folder, "casadi", verify="strict")
+
+
+# --- a reader sees one version of a folder that is being regenerated -------------------------
+
+
+def _files(folder: Path) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file()}
+
+
+@pytest.fixture(scope="module")
+def two_versions(tmp_path_factory) -> dict[str, Path]:
+    """The committed small robot (A) and the same robot generated with another gravity (B)."""
+    root = tmp_path_factory.mktemp("versions")
+    shutil.copytree(ROOT / "generated" / SMALL, root / "A", ignore=shutil.ignore_patterns("__py*"))
+    spec = root / "spec" / f"{SMALL}.yaml"
+    spec.parent.mkdir()
+    text = (ROOT / "robots" / f"{SMALL}.yaml").read_text()
+    assert "gravity: [0, -9.81, 0]" in text
+    spec.write_text(text.replace("gravity: [0, -9.81, 0]", "gravity: [0, -9.5, 0]"))
+    folder = gen.generate(spec, root / "gen")
+    shutil.copytree(folder, root / "B")
+    return {"A": root / "A", "B": root / "B"}
+
+
+def _tau(r) -> np.ndarray:
+    q = np.linspace(0.3, 0.7, r.n)
+    return r.tau(q, q, q)
+
+
+@pytest.mark.parametrize(
+    "hook, verify, backend",
+    [
+        ("read_manifest", "strict", "casadi"),
+        ("modified_files", "strict", "casadi"),
+        ("stale", "warn", "casadi"),
+        ("read_manifest", "off", "c"),
+    ],
+)
+def test_a_swap_while_the_folder_is_read_gives_the_new_version_whole(
+    two_versions, tmp_path, monkeypatch, hook, verify, backend
+):
+    """The reader saw the old manifest with the new files (spurious ModifiedGeneratedCode,
+    strict refused it): the folder is read as one snapshot, and read again after a swap."""
+    import regdyn.runtime.loader as loader_mod
+
+    target = tmp_path / "out" / SMALL
+    gen.write_folder(_files(two_versions["A"]), target)
+    new = load_folder(two_versions["B"], "casadi")
+    real = getattr(loader_mod, hook)
+    swaps = []
+
+    def then_swap(*args, **kwargs):
+        out = real(*args, **kwargs)
+        if not swaps:  # once: the regenerate lands between two reads of the loader
+            swaps.append(gen.write_folder(_files(two_versions["B"]), target))
+        return out
+
+    monkeypatch.setattr(loader_mod, hook, then_swap)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        r = load_folder(target, backend, verify=verify, cache_dir=tmp_path / "cache")
+    assert swaps and r.backend == backend
+    assert r.manifest == new.manifest
+    np.testing.assert_array_equal(_tau(r), _tau(new))
+
+
+_SWAPPER = """
+import sys
+from pathlib import Path
+from regdyn.derive import generate as gen
+a, b, target, times = Path(sys.argv[1]), Path(sys.argv[2]), Path(sys.argv[3]), int(sys.argv[4])
+files = [{p.name: p.read_bytes() for p in d.iterdir() if p.is_file()} for d in (a, b)]
+for k in range(times):
+    gen.write_folder(files[k % 2], target)
+"""
+
+
+def test_readers_during_a_regenerate_loop_see_whole_versions(two_versions, tmp_path):
+    """A bounded loop of regenerates (swaps between two versions) in another process while
+    this one loads the folder again and again: every load is one version, checked strictly,
+    and its numbers are that version's."""
+    target = tmp_path / "out" / SMALL
+    gen.write_folder(_files(two_versions["A"]), target)
+    expect = {}
+    for v in ("A", "B"):
+        r = load_folder(two_versions[v], "casadi")
+        expect[r.manifest["spec"]["sha256"]] = _tau(r)
+    cache = tmp_path / "cache"
+    for v in ("A", "B"):  # compiled once, outside the loop
+        load_folder(two_versions[v], "c", cache_dir=cache)
+    writer = subprocess.Popen(
+        [PY, "-c", _SWAPPER, *(str(two_versions[v]) for v in "AB"), str(target), "300"]
+    )
+    loads, seen = 0, set()
+    try:
+        while writer.poll() is None and loads < 5000:
+            with warnings.catch_warnings():
+                warnings.simplefilter("error")
+                r = load_folder(
+                    target, ("casadi", "c")[loads % 2], verify="strict", cache_dir=cache
+                )
+            sha = r.manifest["spec"]["sha256"]
+            np.testing.assert_array_equal(_tau(r), expect[sha])
+            seen.add(sha)
+            loads += 1
+    finally:
+        writer.kill() if writer.poll() is None else None
+        writer.wait()
+    assert writer.returncode == 0 and loads > 20 and len(seen) == 2, (loads, len(seen))
