@@ -332,8 +332,8 @@ def _write_sidecar(
         tmp.unlink(missing_ok=True)
 
 
-# libraries verified in this process: path -> (device, inode, size, mtime) when it was checked
-_VERIFIED: dict[str, tuple[int, int, int, int]] = {}
+# libraries verified in this process: path -> (device, inode, size, mtime, ctime) when checked
+_VERIFIED: dict[str, tuple[int, int, int, int, int]] = {}
 
 
 def verify_library(lib: Path, sources: dict | None = None, abi: str | None = None) -> str | None:
@@ -345,7 +345,8 @@ def verify_library(lib: Path, sources: dict | None = None, abi: str | None = Non
         st = os.stat(lib)
         if not os.path.isfile(lib) or os.path.islink(lib):
             return "not a regular file"
-        key = (st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns)
+        # ctime too: a write in place changes it even when the mtime is set back
+        key = (st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns)
         if _VERIFIED.get(str(lib)) == key and sources is None:
             return None
         info = json.loads(_sidecar(lib).read_text(encoding="utf-8"))
@@ -356,7 +357,7 @@ def verify_library(lib: Path, sources: dict | None = None, abi: str | None = Non
             return None
     except FileNotFoundError:
         return "no sidecar recording its hash"
-    except (OSError, ValueError, KeyError, TypeError):
+    except (OSError, ValueError, KeyError, TypeError, OverflowError, RecursionError):
         return "no readable size and sha256 in its sidecar (built by an older regdyn?)"
     if st.st_size != size:
         return f"{st.st_size} bytes, {size} when it was built (truncated or replaced)"
@@ -397,7 +398,7 @@ def _cached(where: Path, sources: dict, abi: str, want_ext: bool) -> tuple[Path,
             ok = info["abi"] == abi and info["sources"]["h"] == sources["h"]
             ok = ok and (not ext or info["sources"]["pyext"] == sources["pyext"])
             native = bool(info.get("native"))
-        except (OSError, ValueError, KeyError, TypeError):
+        except (OSError, ValueError, KeyError, TypeError, AttributeError, RecursionError):
             continue
         lib = side.with_name(side.name[: -len(".json")])
         if ok and lib.is_file() and (want_ext or not ext):

@@ -71,8 +71,8 @@ from .manifest import (
     Snapshot,
     StaleGeneratedCode,
     UnknownRobotError,
+    check_shape,
     fail,
-    get,
     modified_files,
     read_manifest,
     signatures,
@@ -198,9 +198,13 @@ def load_folder(
                 stacklevel=_caller(folder),
             )
             backend, lib, used_binding = "casadi", None, None
-    if backend == "casadi":
-        impl = CasadiBackend(folder, manifest, sigs, snap.read)
-    return Robot(folder, manifest, sigs, backend, used_binding, lib, impl, ext, control)
+    try:
+        if backend == "casadi":
+            impl = CasadiBackend(folder, manifest, sigs, snap.read)
+        return Robot(folder, manifest, sigs, backend, used_binding, lib, impl, ext, control)
+    except (KeyError, IndexError, TypeError, ValueError, AttributeError) as exc:
+        # a field the robot reads is missing or of the wrong kind: a hand-edited manifest
+        raise fail(mpath, f"corrupt manifest: {type(exc).__name__}: {exc}") from exc
 
 
 #: attempts at reading one version of a folder that is being regenerated
@@ -230,7 +234,7 @@ def _read_snapshot(
             try:
                 mpath = folder / "manifest.json"
                 manifest = read_manifest(folder, snap)
-                get(manifest, "robot", "", mpath)
+                check_shape(manifest, mpath)
                 sigs = signatures(manifest, mpath)
                 problems = modified_files(folder, manifest, snap.read) if verify != "off" else []
                 staleness = stale(folder, manifest, snap)

@@ -32,6 +32,7 @@ __all__ = [
     "Snapshot",
     "read_manifest",
     "signatures",
+    "check_shape",
     "get",
     "fail",
     "spec_path",
@@ -195,9 +196,42 @@ def read_manifest(folder: Path, snap: Snapshot | None = None) -> dict:
         ) from exc
     except UnicodeDecodeError as exc:
         raise fail(mpath, f"cannot read manifest ({exc})") from exc
+    except RecursionError as exc:
+        raise fail(mpath, "corrupt manifest: nested too deeply") from exc
     if not isinstance(manifest, dict):
         raise fail(mpath, "corrupt manifest: expected a JSON object")
     return manifest
+
+
+def check_shape(manifest: dict, mpath: Path) -> None:
+    """The top-level entries the runtime reads have their kinds (a hand-edited manifest gets
+    a named error here, not a TypeError deep inside the loader): `robot` a name, `n` a whole
+    number, `files` names of files, the other entries objects or names where present."""
+    robot = get(manifest, "robot", "", mpath)
+    if not isinstance(robot, str) or not robot.isidentifier():
+        raise fail(mpath, f"corrupt manifest: robot: expected a name, got {robot!r}")
+    try:
+        _whole(get(manifest, "n", "", mpath))
+    except ValueError as exc:
+        raise fail(mpath, f"corrupt manifest: n: {exc}") from exc
+    files = manifest.get("files", {})
+    if not isinstance(files, dict) or not all(
+        isinstance(v, str) and v and "/" not in v for v in files.values()
+    ):
+        raise fail(mpath, "corrupt manifest: files: expected an object of file names")
+    for key in ("spec", "functions", "theta", "theta10", "base", "unknown", "integrity"):
+        if key in manifest and manifest[key] is not None and not isinstance(manifest[key], dict):
+            raise fail(mpath, f"corrupt manifest: {key}: expected an object")
+    for key in ("extension", "control_extension"):
+        if key in manifest and not isinstance(manifest[key], str):
+            raise fail(mpath, f"corrupt manifest: {key}: expected a name")
+
+
+def _whole(v: Any, least: int = 1) -> int:
+    """A size in the manifest: a whole number >= `least` (not a float, bool or string)."""
+    if type(v) is not int or not least <= v <= 1 << 24:
+        raise ValueError(f"size {v!r}: expected a whole number >= {least}")
+    return v
 
 
 def signatures(manifest: dict, mpath: Path) -> dict[str, Signature]:
@@ -217,9 +251,12 @@ def signatures(manifest: dict, mpath: Path) -> dict[str, Signature]:
         try:
             c_name = str(get(f, "c_name", where, mpath))
             inputs = tuple(
-                (str(nm), int(r), int(c)) for nm, (r, c) in get(f, "inputs", where, mpath)
+                (str(nm), _whole(r), _whole(c)) for nm, (r, c) in get(f, "inputs", where, mpath)
             )
-            outputs = [(str(nm), int(r), int(c)) for nm, (r, c) in get(f, "outputs", where, mpath)]
+            outputs = [
+                (str(nm), _whole(r, 0), _whole(c, 0))
+                for nm, (r, c) in get(f, "outputs", where, mpath)
+            ]
         except (TypeError, ValueError) as exc:
             raise fail(mpath, f"corrupt manifest: {where[:-1]}: {exc}") from exc
         if not c_name.isidentifier():
@@ -227,8 +264,15 @@ def signatures(manifest: dict, mpath: Path) -> dict[str, Signature]:
         for nm, _r, c in inputs:
             if c != 1 or not nm.isidentifier() or keyword.iskeyword(nm) or nm.startswith("_"):
                 raise fail(mpath, f"corrupt manifest: {where}inputs: bad input {nm!r}")
-        if len(outputs) != 1:
-            raise fail(mpath, f"corrupt manifest: {where}outputs: expected one output")
+        # the table fixes the arguments and the output (a manifest's own may not differ)
+        if tuple(nm for nm, _r, _c in inputs) != tuple(entry.inputs):
+            got = ", ".join(nm for nm, _r, _c in inputs) or "none"
+            raise fail(
+                mpath,
+                f"corrupt manifest: {where}inputs: expected {', '.join(entry.inputs)}, got {got}",
+            )
+        if len(outputs) != 1 or outputs[0][0] != entry.output:
+            raise fail(mpath, f"corrupt manifest: {where}outputs: expected one, {entry.output!r}")
         out_name, rows, cols = outputs[0]
         doc = str(f.get("doc", key))
         sigs[key] = Signature(
@@ -319,7 +363,7 @@ def modified_files(
     if rec.get("manifest") != integrity.manifest_digest(manifest):
         problems.append("manifest.json: edited since generation")
     listed = manifest.get("files")
-    for name in sorted(listed.values() if isinstance(listed, dict) else ()):
+    for name in sorted(map(str, listed.values()) if isinstance(listed, dict) else ()):
         if str(name) not in files:  # an entry deleted from the record vouches for nothing
             problems.append(f"{name}: no hash in the integrity record")
     for name, digest in sorted(files.items()):
