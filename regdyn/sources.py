@@ -106,7 +106,7 @@ def read_spec(
         src = _from_urdf(
             p, raw, p, base, tip, name, gravity, allow_massless, None, None, ((p, raw),)
         )
-        opts = ("--base", str(base), "--tip", str(tip), "--name", src.spec.name)
+        opts: tuple[str, ...] = ("--base", str(base), "--tip", str(tip), "--name", src.spec.name)
         if gravity is not None:
             opts += ("--gravity", *(repr(float(v)) for v in gravity))
         return replace(src, options=opts + ("--allow-massless",) * allow_massless)

@@ -321,7 +321,8 @@ def _write_sidecar(
 ) -> None:
     """Record what `lib` was built from and its size and sha256 (atomically; a failure costs
     the no-compiler reuse and, on the next load, a rebuild)."""
-    info = {"sources": sources if ext else {**sources, "pyext": None}, "abi": abi, "ext": ext}
+    info: dict[str, Any] = {"sources": sources if ext else {**sources, "pyext": None}}
+    info["abi"], info["ext"] = abi, ext
     info["native"] = native
     info["size"], info["sha256"] = digest
     tmp = lib.with_name(f".{lib.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")

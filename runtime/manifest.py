@@ -340,9 +340,9 @@ def stale(
             return False, found[0][0], found[0][1]
         p = None  # the spec file alone is not the spec text: compare the folder's copy
     for cand in (p, spec_copy(folder, manifest)):
-        actual = _digest_of(cand, folder, snap) if cand is not None else None
-        if actual is not None:
-            return actual != recorded, cand, actual
+        got = _digest_of(cand, folder, snap) if cand is not None else None
+        if got is not None:
+            return got != recorded, cand, got
     return None, p, ""
 
 
