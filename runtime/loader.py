@@ -40,7 +40,6 @@ Staleness and integrity
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import importlib.util
 import os
@@ -217,9 +216,14 @@ def _read_snapshot(
     """Read the folder as one version (:class:`~.manifest.Snapshot`): the manifest, its
     signatures, the integrity problems (None: no record), the staleness, the sha256 of the
     fused steps' sources (checked when they are built, later), and the sources that
-    building and the CasADi fallback read. A regenerate that swapped a new folder in
-    meanwhile is detected (the name no longer refers to the directory read) and the reading
-    starts over: a reader saw the old manifest with the new files."""
+    building and the CasADi fallback read.
+
+    Every file comes from the one directory opened, which the writer never changes in place:
+    it exchanges a complete new folder for it, then deletes the old one. So what was read
+    whole is one version, even if a regenerate swapped a new folder in meanwhile (a reader
+    saw the old manifest with the new files). A file found missing or a problem found while
+    the name no longer refers to the directory read is the writer's deletion, not the
+    folder's state: read again (bounded)."""
     lock = folder.with_name(f".{folder.name}.lock")
     for attempt in range(SNAPSHOT_TRIES):
         try:
@@ -240,9 +244,12 @@ def _read_snapshot(
                 staleness = stale(folder, manifest, snap)
                 names = manifest.get("files")
                 names = names if isinstance(names, dict) else {}
+                unread = []
                 for key in ("c", "h", "pyext", "casadi", "control_c", "control_h", "control_pyext"):
-                    with contextlib.suppress(OSError):
+                    try:
                         snap.read(str(names.get(key, "")))
+                    except OSError:
+                        unread.append(key)
                 seen = {
                     str(names[k]): hashlib.sha256(snap.files[str(names[k])]).hexdigest()
                     for k in ("h", "control_c", "control_h", "control_pyext")
@@ -252,10 +259,12 @@ def _read_snapshot(
                 if snap.current():
                     raise
                 continue
-            if snap.current():
+            whole = snap.pinned and not problems and not any(k in names for k in unread)
+            if whole or snap.current():
                 for key in ("control_c", "control_h", "control_pyext"):  # kept as hashes
                     snap.files.pop(str(names.get(key)), None)
                 return snap, manifest, sigs, problems, staleness, seen
+        time.sleep(0.001 * attempt)  # a writer deleting the old folder: let it finish
     raise fail(folder, f"changed while it was read, {SNAPSHOT_TRIES} times: try again")
 
 

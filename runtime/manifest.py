@@ -155,6 +155,11 @@ class Snapshot:
         self.files[name] = data
         return data
 
+    @property
+    def pinned(self) -> bool:
+        """Whether every file is read relative to the one directory handle (not by path)."""
+        return _DIR_FD
+
     def current(self) -> bool:
         """Whether the folder's path still names the directory this snapshot reads."""
         try:

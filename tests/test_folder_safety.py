@@ -573,16 +573,17 @@ def _tau(r) -> np.ndarray:
         ("read_manifest", "off", "c"),
     ],
 )
-def test_a_swap_while_the_folder_is_read_gives_the_new_version_whole(
+def test_a_swap_while_the_folder_is_read_gives_one_version_whole(
     two_versions, tmp_path, monkeypatch, hook, verify, backend
 ):
     """The reader saw the old manifest with the new files (spurious ModifiedGeneratedCode,
-    strict refused it): the folder is read as one snapshot, and read again after a swap."""
+    strict refused it): the folder is read as one snapshot (the old version, if it was read
+    whole before the writer deleted it, else the new one read again)."""
     import regdyn.runtime.loader as loader_mod
 
     target = tmp_path / "out" / SMALL
     gen.write_folder(_files(two_versions["A"]), target)
-    new = load_folder(two_versions["B"], "casadi")
+    versions = [load_folder(two_versions[v], "casadi") for v in "AB"]
     real = getattr(loader_mod, hook)
     swaps = []
 
@@ -597,8 +598,10 @@ def test_a_swap_while_the_folder_is_read_gives_the_new_version_whole(
         warnings.simplefilter("error")
         r = load_folder(target, backend, verify=verify, cache_dir=tmp_path / "cache")
     assert swaps and r.backend == backend
-    assert r.manifest == new.manifest
-    np.testing.assert_array_equal(_tau(r), _tau(new))
+    (same,) = (v for v in versions if v.manifest == r.manifest)
+    np.testing.assert_array_equal(_tau(r), _tau(same))
+    if hook == "read_manifest":  # the old folder was deleted before its files were read
+        assert same is versions[1]
 
 
 _SWAPPER = """
