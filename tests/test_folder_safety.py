@@ -647,3 +647,18 @@ def test_readers_during_a_regenerate_loop_see_whole_versions(two_versions, tmp_p
         writer.kill() if writer.poll() is None else None
         writer.wait()
     assert writer.returncode == 0 and loads > 20 and len(seen) == 2, (loads, len(seen))
+
+
+def test_fused_steps_of_a_folder_regenerated_after_load_are_refused(two_versions, tmp_path):
+    """The fused steps are built on first use, maybe long after the load: from the sources
+    the folder held when it was loaded, else a named error (not the new steps under the old
+    manifest)."""
+    target = tmp_path / "out" / SMALL
+    cache = tmp_path / "cache"
+    gen.write_folder(_files(two_versions["A"]), target)
+    r = load_folder(target, "c", cache_dir=cache)
+    gen.write_folder(_files(two_versions["B"]), target)
+    with pytest.raises(GeneratedCodeError, match="changed since the robot was loaded"):
+        r.control_extension()
+    again = load_folder(target, "c", cache_dir=cache)
+    assert again.control_extension() is not None
