@@ -898,6 +898,7 @@ def generate(
     progress: Progress = _quiet,
     notice: Progress = _warn_replaced,
     force: bool = False,
+    keep: tuple[Path, ...] = (),
 ) -> Path:
     """Generate `out_root/<name>/` from a spec file (a spec YAML or a URDF spec YAML, see
     :mod:`regdyn.sources`) or a spec already read (:func:`regdyn.sources.read_spec`, e.g. of a
@@ -907,7 +908,8 @@ def generate(
     :class:`ReplacedFolderWarning`) hears when the folder replaced came from another spec file,
     e.g. a spec named like a shipped robot generated into `generated/`. An existing folder is
     replaced only when regdyn generated it and it holds no other file (`force`: whatever it
-    holds), and never when an input (the spec file, its URDF) lies inside it.
+    holds), and never when an input (the spec file, its URDF) or a file of `keep` (e.g. the
+    other specs of one command) lies inside it.
 
     Raises:
         SpecError: the spec is malformed (nothing is written).
@@ -916,7 +918,7 @@ def generate(
     """
     source = spec_path if isinstance(spec_path, SpecSource) else read_spec(spec_path)
     spec, spec_path = source.spec, source.path
-    inputs = tuple(p for p, _ in source.sources)
+    inputs = tuple(p for p, _ in source.sources) + tuple(keep)
     target = check_output(out_root, spec.name, inputs, force)
     if target.is_dir():
         before = previous_spec(target)

@@ -112,6 +112,13 @@ def main(argv: list[str] | None = None) -> int:
             )
         else:
             first[name] = path
+    # every input of the command survives every folder it replaces (not only its own)
+    keep = tuple(p for src in sources for p, _ in src.sources)
+    for src in sources if len(sources) > 1 else ():
+        try:
+            check_output(args.out, src.spec.name, keep, args.force)
+        except GenerateError as exc:
+            problems.append(str(exc))
     if problems:
         for msg in problems:
             error(msg)
@@ -127,6 +134,7 @@ def main(argv: list[str] | None = None) -> int:
                 progress=(lambda m: print(m, flush=True)) if show else (lambda m: None),
                 notice=lambda m: print(f"regdyn: notice: {m}", file=sys.stderr, flush=True),
                 force=args.force,
+                keep=keep,
             )
         except (SpecError, GenerateError) as exc:
             error(exc)

@@ -662,3 +662,16 @@ def test_fused_steps_of_a_folder_regenerated_after_load_are_refused(two_versions
         r.control_extension()
     again = load_folder(target, "c", cache_dir=cache)
     assert again.control_extension() is not None
+
+
+def test_an_input_of_another_spec_of_the_command_is_kept_too(tmp_path, capsys, no_derivation):
+    """`regdyn generate a.yaml out/a/b.yaml --out out --force` deleted b.yaml with out/a."""
+    out = tmp_path / "out"
+    (out / SMALL).mkdir(parents=True)
+    other = out / SMALL / "planar2_pointmass.yaml"
+    shutil.copy(ROOT / "robots" / "planar2_pointmass.yaml", other)
+    argv = ["generate", str(_spec(tmp_path)), str(other), "--out", str(out), "--force"]
+    assert cli_main(argv) == 2
+    err = capsys.readouterr().err
+    assert f"{out / SMALL}: would be replaced, and it holds the input {other}" in err, err
+    assert other.is_file()
