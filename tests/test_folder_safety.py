@@ -6,6 +6,7 @@ reader never mixes two versions of a folder, the stale hint is a command that wo
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import json
 import os
 import shlex
@@ -675,3 +676,35 @@ def test_an_input_of_another_spec_of_the_command_is_kept_too(tmp_path, capsys, n
     err = capsys.readouterr().err
     assert f"{out / SMALL}: would be replaced, and it holds the input {other}" in err, err
     assert other.is_file()
+
+
+_LOAD_CONTROL = """
+import sys, warnings
+from regdyn.runtime.loader import load_folder
+with warnings.catch_warnings(record=True) as seen:
+    warnings.simplefilter("always")
+    r = load_folder(sys.argv[1], "c", cache_dir=sys.argv[2])
+    ext = r.control_extension()
+print(ext is not None)
+for w in seen:
+    print(f"{w.category.__name__}: {w.message}")
+"""
+
+
+def test_a_truncated_control_library_is_rebuilt_too(tmp_path):
+    """The fused steps' extension goes through the same check (built on first use)."""
+    cache = tmp_path / "cache"
+    run = [PY, "-c", _LOAD_CONTROL, str(ROOT / "generated" / SMALL), str(cache)]
+    first = subprocess.run(run, capture_output=True, text=True, timeout=900)
+    assert first.returncode == 0 and first.stdout.startswith("True"), first.stderr[-2000:]
+    # the cache folder of a library is the sha256 of its .c
+    slot = hashlib.sha256((ROOT / "generated" / SMALL / f"{SMALL}_control.c").read_bytes())
+    (lib,) = (p for p in (cache / slot.hexdigest()).glob("*.so") if not p.name.startswith("."))
+    good = lib.read_bytes()
+    _truncate(lib)
+    again = subprocess.run(run, capture_output=True, text=True, timeout=900)
+    assert again.returncode == 0, f"exit {again.returncode}: {again.stderr[-2000:]}"
+    lines = again.stdout.splitlines()
+    assert lines[0] == "True" and len(lines) == 2, lines
+    assert lines[1].startswith(f"CorruptCacheWarning: {lib}: cached library not used: ")
+    assert "truncated" in lines[1] and lib.read_bytes() == good
