@@ -202,6 +202,8 @@ def load_folder(
             impl = CasadiBackend(folder, manifest, sigs, snap.read)
         return Robot(folder, manifest, sigs, backend, used_binding, lib, impl, ext, control)
     except (KeyError, IndexError, TypeError, ValueError, AttributeError) as exc:
+        if verify != "off" and not problems:
+            raise  # the manifest is the generator's own: a bug, not the user's file
         # a field the robot reads is missing or of the wrong kind: a hand-edited manifest
         raise fail(mpath, f"corrupt manifest: {type(exc).__name__}: {exc}") from exc
 
