@@ -80,6 +80,7 @@ __all__ = [
     "write_folder",
     "generate",
     "check_output",
+    "replace_problem",
     "previous_spec",
     "GenerateError",
     "ReplacedFolderWarning",
@@ -126,22 +127,61 @@ def _derive_one(model: Model, name: str) -> tuple[str, float, int]:
     return graph, time.perf_counter() - t0, prog.ops()
 
 
+_PR_SET_PDEATHSIG = 1
+
+
+def _die_with(parent: int, watch_fd: int, write_fd: int) -> None:
+    """Worker initializer: end this worker when `parent` (the generator) dies, e.g. of
+    ``kill -9``; a worker blocked on the pool's queue would otherwise wait forever (~80 MB
+    each). On Linux the kernel sends SIGKILL (``prctl(PR_SET_PDEATHSIG)``); everywhere, and
+    as a second line, a thread blocks on the read end `watch_fd` of a pipe whose only write
+    end is the parent's (`write_fd`, closed here): end of file means the parent is gone."""
+    import signal
+
+    if sys.platform.startswith("linux"):
+        with contextlib.suppress(OSError, AttributeError):
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+    with contextlib.suppress(OSError):
+        os.close(write_fd)  # else this worker's own copy would keep the pipe open
+    if os.getppid() != parent:  # died before the prctl took effect
+        os._exit(1)
+
+    def watch() -> None:
+        with contextlib.suppress(OSError):
+            while os.read(watch_fd, 1):
+                pass
+        os._exit(1)
+
+    threading.Thread(target=watch, name="regdyn-parent-watch", daemon=True).start()
+
+
 def _derive_all(model: Model) -> dict[str, tuple[str, float, int]]:
     """Every program of the table, on two forked processes when this process is
     single-threaded (forking a threaded one could copy a held lock) and the platform forks,
     else here. The programs are independent, and each is the same either way (the generated
-    files are byte-identical); PUMA 560 generate 3.4-3.5 s -> 2.7-2.8 s."""
+    files are byte-identical); PUMA 560 generate 3.4-3.5 s -> 2.7-2.8 s. The workers die
+    with this process (:func:`_die_with`)."""
     names = list(PROGRAMS)
     workers = min(2, os.cpu_count() or 1)
     forks = "fork" in multiprocessing.get_all_start_methods()
     if workers >= 2 and forks and threading.active_count() == 1:
         ctx = multiprocessing.get_context("fork")
+        watch_fd, write_fd = os.pipe()
         try:
-            with concurrent.futures.ProcessPoolExecutor(workers, mp_context=ctx) as pool:
+            with concurrent.futures.ProcessPoolExecutor(
+                workers,
+                mp_context=ctx,
+                initializer=_die_with,
+                initargs=(os.getpid(), watch_fd, write_fd),
+            ) as pool:
                 futs = {nm: pool.submit(_derive_one, model, nm) for nm in names}
                 return {nm: futs[nm].result() for nm in names}
         except (OSError, concurrent.futures.process.BrokenProcessPool):
             pass  # no processes to be had: derive here
+        finally:  # after the pool's shutdown joined its workers: their watch may end now
+            os.close(write_fd)
+            os.close(watch_fd)
     return {nm: _derive_one(model, nm) for nm in names}
 
 
@@ -410,12 +450,15 @@ def make_manifest(
     sources: dict[str, str] | None = None,
     steps: dict[str, ca.Function] | None = None,
     emitted: dict[str, ca.Function] | None = None,
+    options: tuple[str, ...] = (),
 ) -> dict:
     """Phase 3: everything a user (or the runtime loader) needs to know, JSON-ready.
 
     `sources`: for a spec made from a URDF, every file read (path relative to the folder ->
     sha256), which the staleness check compares instead of the spec text's hash. `steps`: the
-    fused control steps (:mod:`regdyn.derive.control`)."""
+    fused control steps (:mod:`regdyn.derive.control`). `options`: the command-line options
+    that read the spec file (``--base/--tip/--name`` of a ``.urdf``), for the command that
+    regenerates the folder."""
     spec, n = d.spec, d.model.n
     unknown = d.lay16.unknown
     th16 = theta16(spec)
@@ -452,6 +495,7 @@ def make_manifest(
             "file": spec_ref,
             "sha256": spec.sha256,
             **({"sources": sources} if sources else {}),
+            **({"options": list(options)} if options else {}),
         },
         # per joint the spec's limits (rad or m, rad/s or m/s, N m or N); {} where it has none
         "limits": [dict(lk.limits) for lk in spec.links],
@@ -640,15 +684,90 @@ def _locked(lock: Path) -> Iterator[float]:
         os.close(fd)
 
 
+#: the infix of a writer's temporary folders next to the target (``.<name>.regdyn-*``): only
+#: these are removed as a killed writer's leftovers, never a user's ``.<name>.backup``
+_TMP = "regdyn-"
+
+
 def _remove_stale(parent: Path, name: str, since: float) -> None:
-    """Remove what a killed writer of `parent/name` left: `.name.*` folders older than `since`
-    (the lock's time: a live writer holds the lock while its temporary folder exists)."""
-    for p in parent.glob(f".{name}.*"):
-        if p.name == f".{name}.lock" or not p.is_dir() or p.is_symlink():
+    """Remove what a killed writer of `parent/name` left: `.name.regdyn-*` folders older than
+    `since` (the lock's time: a live writer holds the lock while its temporary folder exists)."""
+    for p in parent.glob(f".{name}.{_TMP}*"):
+        if not p.is_dir() or p.is_symlink():
             continue
         with contextlib.suppress(OSError):
             if p.stat().st_mtime < since:
                 shutil.rmtree(p)
+
+
+def _listed_files(target: Path) -> set[str] | None:
+    """The files a regdyn folder's manifest says regdyn wrote (its integrity record's and
+    manifest.json), or None when `target` has no readable manifest with that record."""
+    try:
+        man = json.loads((target / "manifest.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    rec = man.get(integrity.KEY) if isinstance(man, dict) else None
+    files = rec.get("files") if isinstance(rec, dict) else None
+    if not isinstance(files, dict) or not all(isinstance(k, str) for k in files):
+        return None
+    return {*files, "manifest.json"}
+
+
+def _foreign(target: Path, listed: set[str]) -> list[str]:
+    """The entries of `target` that regdyn did not write: not listed in its manifest (a
+    ``__pycache__`` of the generated module's ``.pyc`` files excepted), or not a regular file."""
+    out = []
+    for p in sorted(target.iterdir()):
+        if p.name in listed and p.is_file() and not p.is_symlink():
+            continue
+        if p.name == "__pycache__" and p.is_dir() and not p.is_symlink():
+            if all(c.suffix == ".pyc" and c.is_file() for c in p.iterdir()):
+                continue
+        out.append(p.name + ("/" if p.is_dir() else ""))
+    return out
+
+
+def replace_problem(target: Path, inputs: tuple[Path, ...] = (), force: bool = False) -> str | None:
+    """Why generating must not replace `target` (None: it may). Replacing deletes what is in
+    it, so it must be a folder regdyn wrote: a readable manifest.json with its integrity
+    record, and no file that the record does not list (`force` skips these two checks). No
+    input (a spec file, a URDF) may lie inside it, even with `force`: it would be deleted
+    while it is being read."""
+    resolved = target.resolve()
+    for p in inputs:
+        rp = Path(p).resolve()
+        if rp == resolved or resolved in rp.parents:
+            return (
+                f"{target}: would be replaced, and it holds the input {p}; "
+                "move the input out or write elsewhere (--out)"
+            )
+    if not target.exists() and not target.is_symlink():
+        return None
+    if target.is_symlink():
+        if force:
+            return None
+        return f"{target}: is a symbolic link, not a folder regdyn generated; --force replaces it"
+    if not target.is_dir():
+        return f"{target}: exists and is not a folder (it would be replaced)"
+    if force:
+        return None
+    listed = _listed_files(target)
+    if listed is None:
+        return (
+            f"{target}: exists and is not a folder regdyn generated (no readable manifest.json "
+            "with its integrity record); generating would delete it: move it, or --force"
+        )
+    foreign = _foreign(target, listed)
+    if foreign:
+        shown = ", ".join(foreign[:5]) + (
+            f" and {len(foreign) - 5} more" if len(foreign) > 5 else ""
+        )
+        return (
+            f"{target}: holds files regdyn did not write ({shown}); generating would delete "
+            "them: move them out, or --force"
+        )
+    return None
 
 
 def _umask() -> int:
@@ -681,49 +800,70 @@ def _exchange(a: Path, b: Path) -> bool:
 
 
 def write_folder(
-    files: dict[str, bytes], target: Path, c_name: str | list[str] | None = None
+    files: dict[str, bytes],
+    target: Path,
+    c_name: str | list[str] | None = None,
+    *,
+    inputs: tuple[Path, ...] = (),
+    force: bool = False,
 ) -> Path:
     """Phase 5: write atomically; the previous folder stays until the new one is complete.
 
     Writers of one `target` are serialized by the lock file `.<name>.lock` next to it; the new
     folder replaces the old one in one step (an exchange of the two, where the OS has it, else
     two renames), and the previous one is removed. Leftovers of a killed writer
-    (`.<name>.<random>`, `.<name>.old`) are removed first. The folder's mode follows the umask.
+    (`.<name>.regdyn-*`) are removed first. The folder's mode follows the umask. Right before
+    the swap, under the lock, the folder to be replaced is checked again
+    (:func:`replace_problem`: a regdyn folder, no input inside; `force` as there).
+
+    Raises:
+        GenerateError: `target` must not be replaced (nothing is written).
     """
     target = Path(target)
     parent = target.parent
     parent.mkdir(parents=True, exist_ok=True)
     with _locked(parent / f".{target.name}.lock") as since:
         _remove_stale(parent, target.name, since)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=parent))
+        tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.{_TMP}", dir=parent))
         try:
             tmp.chmod(0o777 & ~_umask())  # mkdtemp makes 0700
             for name, data in sorted(files.items()):
                 (tmp / name).write_bytes(data)
             if c_name is not None:
                 _syntax_check(tmp, [c_name] if isinstance(c_name, str) else c_name)
+            problem = replace_problem(target, inputs, force)  # it may have changed meanwhile
+            if problem is not None:
+                raise GenerateError(problem)
             if target.is_dir() and not target.is_symlink() and _exchange(tmp, target):
                 shutil.rmtree(tmp)  # the previous folder now
             else:
                 old = None
-                if target.exists():
-                    old = target.with_name(f".{target.name}.old")
-                    if old.exists():
+                if target.exists() or target.is_symlink():
+                    old = target.with_name(f".{target.name}.{_TMP}old")
+                    if old.is_symlink() or old.is_file():
+                        old.unlink()
+                    elif old.exists():
                         shutil.rmtree(old)
                     target.rename(old)
                 tmp.rename(target)
                 if old is not None:
-                    shutil.rmtree(old)
+                    if old.is_symlink():  # --force over a link: the link goes, not its target
+                        old.unlink()
+                    else:
+                        shutil.rmtree(old)
         except BaseException:
             shutil.rmtree(tmp, ignore_errors=True)
             raise
     return target
 
 
-def check_output(out_root: str | Path, name: str) -> Path:
+def check_output(
+    out_root: str | Path, name: str, inputs: tuple[Path, ...] = (), force: bool = False
+) -> Path:
     """The folder `out_root/name` that generating robot `name` will write, checked before
-    deriving: `out_root` (or the nearest existing folder above it) must be a writable folder and
-    `out_root/name`, if it exists, a folder.
+    deriving: `out_root` (or the nearest existing folder above it) must be a writable folder,
+    and `out_root/name`, if it exists, a folder regdyn generated that holds none of `inputs`
+    (:func:`replace_problem`; `force` replaces a folder that regdyn did not generate).
 
     Raises:
         GenerateError: naming the path and the problem.
@@ -732,8 +872,9 @@ def check_output(out_root: str | Path, name: str) -> Path:
     target = out / name
     if out.exists() and not out.is_dir():
         raise GenerateError(f"output folder {out}: exists and is not a folder")
-    if target.exists() and not target.is_dir():
-        raise GenerateError(f"{target}: exists and is not a folder (it would be replaced)")
+    problem = replace_problem(target, tuple(inputs), force)
+    if problem is not None:
+        raise GenerateError(problem)
     probe = out
     while not probe.exists() and probe.parent != probe:
         probe = probe.parent
@@ -763,6 +904,8 @@ def generate(
     out_root: str | Path,
     progress: Progress = _quiet,
     notice: Progress = _warn_replaced,
+    force: bool = False,
+    keep: tuple[Path, ...] = (),
 ) -> Path:
     """Generate `out_root/<name>/` from a spec file (a spec YAML or a URDF spec YAML, see
     :mod:`regdyn.sources`) or a spec already read (:func:`regdyn.sources.read_spec`, e.g. of a
@@ -770,7 +913,10 @@ def generate(
 
     `progress` receives the phase/function/elapsed lines; `notice` (default: a
     :class:`ReplacedFolderWarning`) hears when the folder replaced came from another spec file,
-    e.g. a spec named like a shipped robot generated into `generated/`.
+    e.g. a spec named like a shipped robot generated into `generated/`. An existing folder is
+    replaced only when regdyn generated it and it holds no other file (`force`: whatever it
+    holds), and never when an input (the spec file, its URDF) or a file of `keep` (e.g. the
+    other specs of one command) lies inside it.
 
     Raises:
         SpecError: the spec is malformed (nothing is written).
@@ -779,8 +925,9 @@ def generate(
     """
     source = spec_path if isinstance(spec_path, SpecSource) else read_spec(spec_path)
     spec, spec_path = source.spec, source.path
-    target = check_output(out_root, spec.name)
-    if target.exists():
+    inputs = tuple(p for p, _ in source.sources) + tuple(keep)
+    target = check_output(out_root, spec.name, inputs, force)
+    if target.is_dir():
         before = previous_spec(target)
         if before != spec_path.resolve():
             notice(
@@ -800,14 +947,14 @@ def generate(
             return Path(os.path.relpath(p.resolve(), target.resolve())).as_posix()
 
         sources = None if source.urdf is None else {rel(p): h for p, h in source.sources}
-        manifest = make_manifest(d, fns, rel(spec_path), sources, steps, emitted)
+        manifest = make_manifest(d, fns, rel(spec_path), sources, steps, emitted, source.options)
         files = render(d, fns, manifest, steps, emitted)
         moved = source.changed()
         if moved is not None:
             raise GenerateError(f"{moved.name}: changed while the spec was derived; rerun")
         files[f"{spec.name}.yaml"] = source.text
         c_files = [f"{spec.name}_dynamics.c", f"{spec.name}_control.c"]
-        write_folder(seal(files, manifest), target, c_files)
+        write_folder(seal(files, manifest), target, c_files, inputs=inputs, force=force)
     except (SpecError, GenerateError):
         raise
     except Exception as exc:  # any failure: report it with the robot's name

@@ -13,7 +13,11 @@ load reuses the library; generated/ is never written.
 
 Next to each library a small JSON sidecar (``<library>.json``) records the hashes of its
 sources and the ABI, so that a machine that has lost its compiler (or a shared cache without
-one) still uses a library built from the same sources for the same ABI.
+one) still uses a library built from the same sources for the same ABI; and the library's own
+size and sha256, checked before it is loaded: a truncated library would kill the process with
+SIGBUS inside ``dlopen``, a patched one give wrong numbers silently. A library that fails the
+check (or has no recorded hash) is rebuilt, or, without a compiler, not used, with a
+:class:`~.manifest.CorruptCacheWarning` naming it.
 """
 
 from __future__ import annotations
@@ -31,12 +35,14 @@ import sysconfig
 import threading
 import time
 import uuid
+import warnings
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .manifest import fail
+from .manifest import CorruptCacheWarning, fail
 
 __all__ = [
     "CFLAGS",
@@ -45,6 +51,8 @@ __all__ = [
     "import_extension",
     "NoCompilerError",
     "CompileFailedError",
+    "verify_library",
+    "discard",
 ]
 
 
@@ -104,22 +112,37 @@ def _ext_includes() -> list[str] | None:
     return [py_inc, np_inc]
 
 
-def _read(path: Path) -> bytes:
+def _read(path: Path, read: Callable[[str], bytes] | None) -> bytes:
     try:
-        return path.read_bytes()
+        return read(path.name) if read is not None else path.read_bytes()
     except OSError as exc:
-        raise fail(path, f"cannot read generated C ({exc.strerror})") from exc
+        raise fail(path, f"cannot read generated C ({exc.strerror or exc})") from exc
+
+
+def _read_optional(path: Path, read: Callable[[str], bytes] | None) -> bytes | None:
+    try:
+        return read(path.name) if read is not None else path.read_bytes()
+    except OSError:  # (an extension source is optional)
+        return None
 
 
 def build(
-    folder: Path, manifest: dict, cache: Path, want_ext: bool, part: str = "dynamics"
+    folder: Path,
+    manifest: dict,
+    cache: Path,
+    want_ext: bool,
+    part: str = "dynamics",
+    read: Callable[[str], bytes] | None = None,
 ) -> tuple[Path, str | None]:
     """Compile (or reuse) the library. Returns (path, extension module name or None).
 
     `part` ``"dynamics"``: the generated functions (``<robot>_dynamics.c``, ``_pyext.c``);
     ``"control"``: the fused control steps (``<robot>_control.c``, ``_control_pyext.c``), an
     extension of its own, built the first time a controller asks for it (``fused=True``), so
-    that loading a robot does not compile code as large again.
+    that loading a robot does not compile code as large again. `read` gives a folder file's
+    bytes by name (:meth:`~.manifest.Snapshot.read`: the version whose manifest was read;
+    default: by path). The compiler reads a private copy of exactly those bytes, so a folder
+    regenerated meanwhile cannot mix into the library.
     """
     files = manifest.get("files", {})
     robot = str(manifest["robot"])
@@ -129,14 +152,18 @@ def build(
         c_file, h_file = folder / str(files["control_c"]), folder / str(files["control_h"])
         x_file = folder / str(files["control_pyext"])
         module = str(manifest.get("control_extension", ""))
+        # the control header includes the dynamics header: part of the sources, and of the key
+        dyn_h = folder / str(files.get("h", f"{robot}_dynamics.h"))
+        extra = {dyn_h.name: _read(dyn_h, read)}
     else:
+        extra = {}
         c_file = folder / str(files.get("c", f"{robot}_dynamics.c"))
         h_file = folder / str(files.get("h", f"{robot}_dynamics.h"))
         x_file = folder / str(files.get("pyext", f"{robot}_pyext.c"))
         module = str(manifest.get("extension", ""))
-    c_src = _read(c_file)
-    h_src = _read(h_file)
-    x_src = _read(x_file) if want_ext and module and x_file.is_file() else None
+    c_src = _read(c_file, read)
+    h_src = _read(h_file, read)
+    x_src = _read_optional(x_file, read) if want_ext and module else None
     where = cache / hashlib.sha256(c_src).hexdigest()
     suffix = sysconfig.get_config_var("EXT_SUFFIX") or ".so"
     abi = f"{sys.implementation.cache_tag} {suffix} numpy {np.__version__} {_cpu_tag()}"
@@ -172,18 +199,19 @@ def build(
         # a C file generated in two parts compiles as two objects at once (both cores)
         parted = b"REGDYN_IN_PART" in c_src
         sources = (
-            [(str(c_file), ["-DREGDYN_PART=1"]), (str(c_file), ["-DREGDYN_PART=2"])]
+            [(c_file.name, ["-DREGDYN_PART=1"]), (c_file.name, ["-DREGDYN_PART=2"])]
             if parted
-            else [(str(c_file), [])]
+            else [(c_file.name, [])]
         )
         if ext:
             flags += [f"-I{p}" for p in includes or []]
             if sys.platform == "darwin":
                 flags += ["-undefined", "dynamic_lookup"]
-            sources.append((str(x_file), []))
+            sources.append((x_file.name, []))
         key = b"\0".join(
             [
                 h_src,
+                *extra.values(),
                 x_src if ext and x_src else b"",
                 cc.encode(),
                 " ".join(flags).encode(),
@@ -192,17 +220,23 @@ def build(
         )
         stem = f"_regdyn_{safe}_{hashlib.sha256(key).hexdigest()[:16]}"
         lib = where / (stem + suffix if ext else f"lib{stem}.so")
-        if lib.is_file():
-            if not _sidecar(lib).is_file():  # built before sidecars were written
-                _write_sidecar(lib, hashes, abi, ext, native)
-            return lib, module if ext else None
+        if lib.is_file() or lib.is_symlink():
+            problem = verify_library(lib, hashes if ext else {**hashes, "pyext": None}, abi)
+            if problem is None:
+                return lib, module if ext else None
+            _warn_corrupt(lib, problem, "rebuilding it")
+            discard(lib)
         tmp = where / f".{lib.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp"
         if not log:
             _progress(f"regdyn: compiling {robot} once into {where} ...")
-        ok, err, cmd = _compile(cc, flags, sources, tmp)
+        texts = {c_file.name: c_src, h_file.name: h_src, **extra}
+        if ext and x_src is not None:
+            texts[x_file.name] = x_src
+        ok, err, cmd = _compile(cc, flags, sources, tmp, texts)
         if ok:
+            digest = _digest(tmp)  # of what is installed, before another process can touch it
             os.replace(tmp, lib)
-            _write_sidecar(lib, hashes, abi, ext, native)
+            _write_sidecar(lib, hashes, abi, ext, native, digest)
             _progress(f"regdyn: compiled {robot} in {time.perf_counter() - t0:.1f} s")
             return lib, module if ext else None
         tmp.unlink(missing_ok=True)
@@ -216,24 +250,35 @@ def build(
 
 
 def _compile(
-    cc: str, flags: list[str], sources: list[tuple[str, list[str]]], out: Path
+    cc: str,
+    flags: list[str],
+    sources: list[tuple[str, list[str]]],
+    out: Path,
+    texts: dict[str, bytes],
 ) -> tuple[bool, str, list]:
-    """Compile `sources` (path, extra flags) into the shared library `out`: each to an object
+    """Compile `sources` (name, extra flags) into the shared library `out`: each to an object
     file, all at once (the generated C's parts and its extension; cores are idle otherwise),
-    then one link. Returns (ok, the failing command's stderr, that command)."""
+    then one link. The files (`texts`: name -> bytes) are written to a private folder next to
+    `out` and compiled there by name: the library depends on these bytes only (not on a
+    folder that may be regenerated meanwhile, nor on its path). Returns (ok, the failing
+    command's stderr, that command)."""
     link_only = {"-shared", "-undefined", "dynamic_lookup"}
     cflags = [f for f in flags if f not in link_only]
     objs = [out.with_name(f"{out.name}.{k}.o") for k in range(len(sources))]
     logs = [o.with_suffix(".log") for o in objs]
+    src_dir = out.with_name(out.name + ".src")
     cmds = [
         [cc, *cflags, *extra, "-c", src, "-o", str(o)] for (src, extra), o in zip(sources, objs)
     ]
     link = [cc, *flags, *map(str, objs), "-o", str(out), "-lm"]
+    procs: list[subprocess.Popen] = []
     try:
-        procs = []
+        src_dir.mkdir()
+        for name, data in texts.items():
+            (src_dir / name).write_bytes(data)
         for c, lg in zip(cmds, logs):
             with open(lg, "w") as fh:  # files, not pipes: a full pipe would block a compiler
-                procs.append(subprocess.Popen(c, stdout=subprocess.DEVNULL, stderr=fh))
+                procs.append(subprocess.Popen(c, cwd=src_dir, stdout=subprocess.DEVNULL, stderr=fh))
         codes = [p.wait(timeout=1800) for p in procs]
         for c, code, lg in zip(cmds, codes, logs):
             if code != 0:
@@ -247,6 +292,7 @@ def _compile(
     finally:
         for f in (*objs, *logs):
             f.unlink(missing_ok=True)
+        shutil.rmtree(src_dir, ignore_errors=True)
 
 
 def _progress(msg: str) -> None:
@@ -259,10 +305,26 @@ def _sidecar(lib: Path) -> Path:
     return lib.with_name(lib.name + ".json")
 
 
-def _write_sidecar(lib: Path, sources: dict, abi: str, ext: bool, native: bool) -> None:
-    """Record what `lib` was built from (atomically; a failure only costs the no-compiler reuse)."""
-    info = {"sources": sources if ext else {**sources, "pyext": None}, "abi": abi, "ext": ext}
+def _digest(path: Path) -> tuple[int, str]:
+    """(size in bytes, sha256) of the file `path`."""
+    h = hashlib.sha256()
+    size = 0
+    with open(path, "rb") as fh:
+        while chunk := fh.read(1 << 20):
+            h.update(chunk)
+            size += len(chunk)
+    return size, h.hexdigest()
+
+
+def _write_sidecar(
+    lib: Path, sources: dict, abi: str, ext: bool, native: bool, digest: tuple[int, str]
+) -> None:
+    """Record what `lib` was built from and its size and sha256 (atomically; a failure costs
+    the no-compiler reuse and, on the next load, a rebuild)."""
+    info: dict[str, Any] = {"sources": sources if ext else {**sources, "pyext": None}}
+    info["abi"], info["ext"] = abi, ext
     info["native"] = native
+    info["size"], info["sha256"] = digest
     tmp = lib.with_name(f".{lib.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
     try:
         tmp.write_text(json.dumps(info, sort_keys=True) + "\n", encoding="utf-8")
@@ -271,10 +333,64 @@ def _write_sidecar(lib: Path, sources: dict, abi: str, ext: bool, native: bool) 
         tmp.unlink(missing_ok=True)
 
 
+# libraries verified in this process: path -> (device, inode, size, mtime, ctime) when checked
+_VERIFIED: dict[str, tuple[int, int, int, int, int]] = {}
+
+
+def verify_library(lib: Path, sources: dict | None = None, abi: str | None = None) -> str | None:
+    """Why the cached library `lib` must not be loaded (None: it matches the size and sha256
+    its sidecar recorded when it was built, and the sidecar records `sources` and `abi` when
+    given: another robot's library and sidecar in this slot are caught before ``dlopen``).
+    Checked once per process and file version."""
+    try:
+        st = os.stat(lib)
+        if not os.path.isfile(lib) or os.path.islink(lib):
+            return "not a regular file"
+        # ctime too: a write in place changes it even when the mtime is set back
+        key = (st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns)
+        if _VERIFIED.get(str(lib)) == key and sources is None:
+            return None
+        info = json.loads(_sidecar(lib).read_text(encoding="utf-8"))
+        size, digest = int(info["size"]), str(info["sha256"])
+        if sources is not None and (info["sources"] != sources or info["abi"] != abi):
+            return "its sidecar records other sources or another ABI (another robot's library?)"
+        if _VERIFIED.get(str(lib)) == key:
+            return None
+    except FileNotFoundError:
+        return "no sidecar recording its hash"
+    except (OSError, ValueError, KeyError, TypeError, OverflowError, RecursionError):
+        return "no readable size and sha256 in its sidecar (built by an older regdyn?)"
+    if st.st_size != size:
+        return f"{st.st_size} bytes, {size} when it was built (truncated or replaced)"
+    try:
+        if _digest(lib)[1] != digest:
+            return "sha256 differs from the one recorded when it was built (modified)"
+    except OSError as exc:
+        return f"cannot read it ({exc.strerror})"
+    _VERIFIED[str(lib)] = key
+    return None
+
+
+def discard(lib: Path) -> None:
+    """Remove the cached library `lib` and its sidecar (a bad one: it is rebuilt)."""
+    _VERIFIED.pop(str(lib), None)
+    for f in (lib, _sidecar(lib)):
+        try:
+            f.unlink(missing_ok=True)
+        except OSError:
+            pass  # a read-only shared cache: verify_library keeps refusing it
+
+
+def _warn_corrupt(lib: Path, problem: str, action: str) -> None:
+    warnings.warn(
+        CorruptCacheWarning(f"{lib}: cached library not used: {problem}; {action}"), stacklevel=2
+    )
+
+
 def _cached(where: Path, sources: dict, abi: str, want_ext: bool) -> tuple[Path, bool] | None:
     """A library in the cache folder `where` (named by the .c's hash) built from `sources` for
-    `abi`, whatever compiler built it: (path, is the extension), the extension first when
-    wanted, -march=native first; None if there is none."""
+    `abi`, whatever compiler built it, that passes :func:`verify_library`: (path, is the
+    extension), the extension first when wanted, -march=native first; None if there is none."""
     found = []
     for side in where.glob("*.json") if where.is_dir() else ():
         try:
@@ -283,15 +399,17 @@ def _cached(where: Path, sources: dict, abi: str, want_ext: bool) -> tuple[Path,
             ok = info["abi"] == abi and info["sources"]["h"] == sources["h"]
             ok = ok and (not ext or info["sources"]["pyext"] == sources["pyext"])
             native = bool(info.get("native"))
-        except (OSError, ValueError, KeyError, TypeError):
+        except (OSError, ValueError, KeyError, TypeError, AttributeError, RecursionError):
             continue
         lib = side.with_name(side.name[: -len(".json")])
         if ok and lib.is_file() and (want_ext or not ext):
             found.append((not ext, not native, lib.name, lib, ext))
-    if not found:
-        return None
-    best = min(found)
-    return best[3], best[4]
+    for *_, lib, ext in sorted(found):
+        problem = verify_library(lib)
+        if problem is None:
+            return lib, ext
+        _warn_corrupt(lib, problem, "no compiler to rebuild it")
+    return None
 
 
 _EXT_MODULES: dict[str, Any] = {}
