@@ -2,7 +2,8 @@
 
 * runtime/ (and the shared regdyn.model) never import SymPy, jinja2 or regdyn.derive, neither
   in their source nor at run time;
-* no runtime module outgrows one responsibility (about 400 lines);
+* no module of any package outside tests/ and generated/ outgrows one responsibility (about
+  400 lines), with one named, dated exception;
 * the controllers' model protocol asks only for functions of the generated-function table.
 """
 
@@ -31,6 +32,12 @@ def _modules(folder: str, package: str) -> list[tuple[Path, str]]:
 
 
 SHARED = _modules("runtime", "regdyn.runtime") + _modules("regdyn/model", "regdyn.model")
+#: the folders whose modules the 400-line rule does not cover: tests, and what the generator writes
+NOT_SOURCE = ("tests", "generated", ".venv", "build")
+#: the one module allowed over MAX_LINES, until issue 21's split of derive/generate.py by phase
+#: (orchestration, CasADi C rewriting, manifest, folder writer) lands; added 2026-12-20. Remove
+#: the entry with the split: any other module over the limit fails the test.
+OVER_LIMIT = {"derive/generate.py": "2026-12-20, issue 21: split by phase"}
 
 
 def _imports(path: Path, module: str) -> set[str]:
@@ -70,13 +77,35 @@ def test_runtime_modules_import_neither_sympy_nor_jinja2_at_run_time():
     subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT)
 
 
-def test_no_runtime_module_is_over_400_lines():
+def _source_files() -> list[Path]:
+    """Every Python file of the checkout outside NOT_SOURCE (packages, scripts, setup.py)."""
+    return sorted(
+        p
+        for p in ROOT.rglob("*.py")
+        if p.relative_to(ROOT).parts[0] not in NOT_SOURCE and "egg-info" not in str(p)
+    )
+
+
+def test_no_module_outside_tests_and_generated_is_over_400_lines():
+    files = _source_files()
+    folders = {p.relative_to(ROOT).parts[0] for p in files}
+    assert {"runtime", "regdyn", "derive", "experiments", "bench"} <= folders, folders
     long = {
-        str(p.relative_to(ROOT)): n
-        for p, _ in SHARED
+        rel: n
+        for p in files
         if (n := len(p.read_text().splitlines())) > MAX_LINES
+        and (rel := p.relative_to(ROOT).as_posix()) not in OVER_LIMIT
     }
-    assert not long, f"split by responsibility: {long}"
+    assert not long, f"split by responsibility (at most {MAX_LINES} lines): {long}"
+
+
+def test_the_exceptions_are_still_needed():
+    """An exception that is no longer over the limit (or gone) must leave OVER_LIMIT."""
+    for rel in OVER_LIMIT:
+        p = ROOT / rel
+        assert p.exists() and len(p.read_text().splitlines()) > MAX_LINES, (
+            f"{rel} is no longer over {MAX_LINES} lines: remove it from OVER_LIMIT"
+        )
 
 
 def test_model_protocol_functions_are_table_functions():
