@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from .base import Adaptive, DynamicsModel
+from .fused import FusedStep
 from .gains import apply, gain_matrix, mat_or_diag
 from .records import JointReference, JointState, errors
 from .unknowns import Unknowns
@@ -107,32 +108,32 @@ class Craig(Adaptive):
         self._qd_prev = np.array(qd, dtype=float)
         return self._qdd_est
 
-    def step(
-        self, state: JointState, desired: JointReference, wrench: np.ndarray | None = None
-    ) -> np.ndarray:
-        """(1.15) torque (n,) N m, then one Euler step of (1.30)."""
+    def _with_qdd(self, state: JointState) -> JointState:
+        """The state with the acceleration (1.30) reads: measured, or filtered from qd."""
         q, qd, qdd = state
-        f = self._fused
-        if f is not None:
-            if self.qdd_source == "filtered":
-                qdd = self._estimate_qdd(np.asarray(qd, dtype=float))
-            elif qdd is None:
-                raise ValueError(
-                    "qdd: Craig's update (1.30) needs the measured acceleration "
-                    "(or qdd_source='filtered')"
-                )
-            return self._step_fused(f, (q, qd, qdd, desired.q, desired.qd, desired.qdd))
-        e, de = errors(state, desired)
-        qdd_star = desired.qdd + self._kv * de + self._kp * e
-        theta_hat = self.theta_hat
-        tau = self.model.Y(q, qd, qdd_star) @ theta_hat
         if self.qdd_source == "filtered":
-            qdd = self._estimate_qdd(np.asarray(qd, dtype=float))
-        elif qdd is None:
+            return JointState(q, qd, self._estimate_qdd(np.asarray(qd, dtype=float)))
+        if qdd is None:
             raise ValueError(
                 "qdd: Craig's update (1.30) needs the measured acceleration "
                 "(or qdd_source='filtered')"
             )
+        return state
+
+    def _step_fused(
+        self, f: FusedStep, state: JointState, desired: Any, wrench: np.ndarray | None
+    ) -> np.ndarray:
+        return super()._step_fused(f, self._with_qdd(state), desired, wrench)
+
+    def equations(
+        self, state: JointState, desired: JointReference, wrench: np.ndarray | None = None
+    ) -> np.ndarray:
+        """(1.15) torque (n,) N m, then one Euler step of (1.30)."""
+        q, qd, qdd = self._with_qdd(state)
+        e, de = errors(state, desired)
+        qdd_star = desired.qdd + self._kv * de + self._kp * e
+        theta_hat = self.theta_hat
+        tau = self.model.Y(q, qd, qdd_star) @ theta_hat
         e1 = de + self._psi * e  # (1.20)
         try:
             w = np.linalg.solve(self.model.H(q, theta_hat), e1)
@@ -176,6 +177,17 @@ class _SlotineLiBase(Adaptive):
         qdd_r = qdd_des - apply(self._lam, dq_tilde)
         s = dq_tilde + apply(self._lam, q_tilde)  # = qd - qd_r
         return qd_r, qdd_r, s
+
+    def _adapt(self, Y: np.ndarray, s: np.ndarray, Ks: np.ndarray | None = None) -> np.ndarray:
+        """The Slotine-Li laws' common end: torque ``Y theta_hat - K s`` (n,) (no feedback
+        term when Ks is None), then one Euler step of ``p_hat_dot = -Gamma (Y P)^T s`` ((1.35),
+        (2.112), (2.117))."""
+        Yu = self._Yu(Y)
+        tau = self._torque(Y, Yu)
+        if Ks is not None:
+            tau = tau - Ks
+        self._advance(s @ Yu, -1)
+        return tau
 
     def lyapunov(self, H: np.ndarray, s: np.ndarray, p_true: np.ndarray) -> float:
         """(1.37)/(2.113) ``V = 1/2 (s^T H s + p_tilde^T Gamma^-1 p_tilde)`` with the *true* H."""
@@ -228,20 +240,13 @@ class SlotineLi(_SlotineLiK):
 
     _step_name = "slotine_li"
 
-    def step(
+    def equations(
         self, state: JointState, desired: JointReference, wrench: np.ndarray | None = None
     ) -> np.ndarray:
         """(1.34) torque (n,) N m, then one Euler step of (1.35)."""
-        f = self._fused
-        if f is not None:
-            return self._step_fused(f, (state.q, state.qd, desired.q, desired.qd, desired.qdd))
-        q, qd, _ = state
         qd_r, qdd_r, s = self.reference(state, desired)
-        Y = self.model.Y_sl(q, qd, qd_r, qdd_r)
-        Yu = self._Yu(Y)
-        tau = self._torque(Y, Yu) - apply(self._k, s)
-        self._advance(s @ Yu, -1)
-        return tau
+        Y = self.model.Y_sl(state.q, state.qd, qd_r, qdd_r)
+        return self._adapt(Y, s, apply(self._k, s))
 
 
 class ModifiedSlotineLi(_SlotineLiK):
@@ -259,23 +264,13 @@ class ModifiedSlotineLi(_SlotineLiK):
 
     _step_name = "modified_slotine_li"
 
-    def step(
+    def equations(
         self, state: JointState, desired: JointReference, wrench: np.ndarray | None = None
     ) -> np.ndarray:
         """(2.115) torque (n,) N m, then one Euler step of (2.112)."""
-        f = self._fused
-        if f is not None:
-            return self._step_fused(f, (state.q, state.qd, desired.q, desired.qd, desired.qdd))
-        q, qd, _ = state
-        q_des, qd_des, qdd_des = desired
-        dq_tilde = np.subtract(qd, qd_des)
-        s = dq_tilde + apply(self._lam, np.subtract(q, q_des))  # (1.36)
-        qdd_r = qdd_des - apply(self._lam, dq_tilde)
-        Y = self.model.Y(q, qd, qdd_r)
-        Yu = self._Yu(Y)
-        tau = self._torque(Y, Yu) - apply(self._k, s)
-        self._advance(s @ Yu, -1)
-        return tau
+        _, qdd_r, s = self.reference(state, desired)  # (1.36)
+        Y = self.model.Y(state.q, state.qd, qdd_r)
+        return self._adapt(Y, s, apply(self._k, s))
 
 
 class QuasiComputedTorque(_SlotineLiBase):
@@ -320,13 +315,10 @@ class QuasiComputedTorque(_SlotineLiBase):
             live = ("q", "qd", "q_des", "qd_des", "qdd_des", "theta_hat")
             self._fuse_adaptive("quasi_computed_torque", live, {"lam": self.lam})
 
-    def step(
+    def equations(
         self, state: JointState, desired: JointReference, wrench: np.ndarray | None = None
     ) -> np.ndarray:
         """(2.118) torque (n,) N m, then one Euler step of (2.117)."""
-        f = self._fused
-        if f is not None:
-            return self._step_fused(f, (state.q, state.qd, desired.q, desired.qd, desired.qdd))
         q, qd, _ = state
         q_des, qd_des, qdd_des = desired
         lam = self.lam
@@ -334,8 +326,4 @@ class QuasiComputedTorque(_SlotineLiBase):
         dq_tilde = np.subtract(qd, qd_des)
         s = dq_tilde + lam * q_tilde
         qdd_star = qdd_des - 2.0 * lam * dq_tilde - (lam * lam) * q_tilde
-        Y = self.model.Y(q, qd, qdd_star)
-        Yu = self._Yu(Y)
-        tau = self._torque(Y, Yu)
-        self._advance(s @ Yu, -1)
-        return tau
+        return self._adapt(self.model.Y(q, qd, qdd_star), s)

@@ -6,9 +6,15 @@ Every controller is an object with its own state (the parameter estimate, filter
     tau = ctrl.step(state, desired, wrench=None)      # JointState, JointReference; tau (n,) N m
 
 called once per sample; between samples the torque is held (zero-order hold, see
-:mod:`regdyn.runtime.sim`). Adaptive controllers compute the torque with the current estimate,
-then advance the estimate by one explicit Euler step ``p_hat += dt * p_hat_dot``, as the real
-robot's controller does at its own rate. Optional box bounds on ``p_hat`` keep the estimate
+:mod:`regdyn.runtime.sim`). :meth:`Controller.step` is the one dispatch: with ``fused=True`` it
+calls the law's generated step (:mod:`.fused`), else the law's :meth:`~Controller.equations`
+in NumPy. A law is its constructor (gains, and which generated step it fuses) and its
+equations; the per-sample arguments of a joint-space step (the leading entries of the state and
+of the desired sample, then the constants) are assembled here.
+
+Adaptive controllers compute the torque with the current estimate, then advance the estimate
+by one explicit Euler step ``p_hat += dt * p_hat_dot``, as the real robot's controller does at
+its own rate. Optional box bounds on ``p_hat`` keep the estimate
 physical; with a diagonal Gamma the clipping is the projection in the Gamma^-1 metric, which
 keeps the Lyapunov arguments valid.
 """
@@ -25,7 +31,7 @@ from .gains import apply, check_dt, gain_matrix, is_diag
 from .records import JointState
 from .unknowns import Unknowns
 
-__all__ = ["DynamicsModel", "TaskDynamicsModel", "Controller", "Adaptive"]
+__all__ = ["DynamicsModel", "TaskDynamicsModel", "Controller", "Adaptive", "model_theta"]
 
 
 class DynamicsModel(Protocol):
@@ -94,8 +100,32 @@ MODEL_FUNCTIONS = ("Y", "Y_sl", "H", "g")
 TASK_MODEL_FUNCTIONS = MODEL_FUNCTIONS + ("tau", "fk", "J", "Jdot", "Jdot_qd")
 
 
+def model_theta(model: DynamicsModel, theta: Any, name: str = "theta") -> np.ndarray:
+    """(r,) float copy of `theta` (default: the model's), or ValueError naming `name`."""
+    th = np.array(model.theta if theta is None else theta, dtype=float)
+    if th.shape != np.shape(model.theta):
+        raise ValueError(f"{name}: expected shape {np.shape(model.theta)}, got {th.shape}")
+    return th
+
+
+_STATE = ("q", "qd", "qdd")
+_DESIRED = ("q_des", "qd_des", "qdd_des")
+
+
+def _prefix(live: tuple[str, ...], names: tuple[str, ...]) -> int:
+    """How many of `names` lead `live`, in order."""
+    k = 0
+    while k < len(names) and k < len(live) and live[k] == names[k]:
+        k += 1
+    return k
+
+
 class Controller:
-    """Base class: sample time ``dt`` (s), ``n`` joints, ``step`` (see module docstring)."""
+    """Base class: sample time ``dt`` (s), ``n`` joints, ``step`` (see module docstring).
+
+    A subclass writes :meth:`equations` (and, to run on a generated step, calls :meth:`_fuse`
+    in its constructor); :meth:`step` chooses between the two.
+    """
 
     n: int
     dt: float
@@ -109,7 +139,22 @@ class Controller:
         wrench: np.ndarray | None = None,
     ) -> np.ndarray:
         """One control sample: measured state, desired sample (a JointReference, or a
-        TaskReference for the impedance laws) and the measured tool wrench -> torque (n,)."""
+        TaskReference for the impedance laws) and the measured tool wrench -> torque (n,) N m.
+
+        The generated step when the law was built with ``fused=True``, else :meth:`equations`.
+        """
+        f = self._fused
+        if f is not None:
+            return self._step_fused(f, state, desired, wrench)
+        return self.equations(state, desired, wrench)
+
+    def equations(
+        self,
+        state: JointState,
+        desired: Any,
+        wrench: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """The law in NumPy: arguments and result as :meth:`step`."""
         raise NotImplementedError
 
     def reset(self) -> None:
@@ -117,10 +162,22 @@ class Controller:
 
     #: the generated fused step behind :meth:`step` (``fused=True``), else None
     _fused: FusedStep | None = None
+    #: how many leading entries of the state and of the desired sample the fused step reads
+    _n_state = _n_desired = 0
 
     def _fuse(self, model: DynamicsModel, name: str, live: tuple[str, ...], consts: dict) -> None:
         """Run :meth:`step` on the generated step `name` (:mod:`.fused`), constants bound."""
         self._fused = fused_step(model, name, live, consts)
+        self._n_state = ns = _prefix(live, _STATE)
+        self._n_desired = _prefix(live[ns:], _DESIRED)
+
+    def _step_fused(
+        self, f: FusedStep, state: JointState, desired: Any, wrench: np.ndarray | None
+    ) -> np.ndarray:
+        """One sample of a joint-space step: state and desired sample, then the constants."""
+        args = (*state[: self._n_state], *desired[: self._n_desired], *f.gains)
+        r = f.fn(*args)
+        return r if r is not None else f.explain(args)
 
 
 class Adaptive(Controller):
@@ -146,9 +203,7 @@ class Adaptive(Controller):
         self.model = model
         self.n = int(model.n)
         self.dt = check_dt(dt)
-        th0 = np.array(model.theta if theta0 is None else theta0, dtype=float)
-        if th0.shape != np.shape(model.theta):
-            raise ValueError(f"theta0: expected shape {np.shape(model.theta)}, got {th0.shape}")
+        th0 = model_theta(model, theta0, "theta0")
         if unknown is None:
             unknown = Unknowns.from_mask(th0, np.asarray(model.unknown), model.theta_names)
         elif not isinstance(unknown, Unknowns):
@@ -210,10 +265,12 @@ class Adaptive(Controller):
         self._fupd = upd
         self.reset()
 
-    def _step_fused(self, f: FusedStep, pre: tuple) -> np.ndarray:
-        """One fused sample: `pre` (state and desired sample, in C order), then the gains, the
-        estimate and the update's constants; the estimate advances."""
-        args = (*pre, *f.gains, self._th, *f.adapt)
+    def _step_fused(
+        self, f: FusedStep, state: JointState, desired: Any, wrench: np.ndarray | None
+    ) -> np.ndarray:
+        """One fused sample: state and desired sample (C order), then the gains, the estimate
+        and the update's constants; the estimate advances."""
+        args = (*state[: self._n_state], *desired[: self._n_desired], *f.gains, self._th, *f.adapt)
         r = f.fn(*args)
         if r is None:
             r = f.explain(args)

@@ -24,12 +24,14 @@ The error analysis needs diagonal ``M, B, K`` for Algorithm 3.1 (one SPR filter 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 import scipy.linalg
 
-from .base import Adaptive, Controller, TaskDynamicsModel
+from .base import Adaptive, Controller, TaskDynamicsModel, model_theta
+from .fused import FusedStep
 from .fused_impedance import (
     fuse_algorithm31,
     fuse_algorithm32,
@@ -64,7 +66,21 @@ def _F_ext(task: TaskSpace, wrench: np.ndarray | None) -> np.ndarray:
     return -w[task.index]
 
 
-class ConventionalImpedance(Controller):
+class _TaskLaw:
+    """The chapter 3 laws' fused sample: F_ext from the wrench, then the family's step of
+    :mod:`.fused_impedance` (:meth:`Controller.step` dispatches to it)."""
+
+    task: TaskSpace
+    #: step_impedance, step_algorithm31 or step_algorithm32
+    _fused_sample: Callable[..., np.ndarray]
+
+    def _step_fused(
+        self, f: FusedStep, state: JointState, desired: TaskReference, wrench: np.ndarray | None
+    ) -> np.ndarray:
+        return type(self)._fused_sample(self, f, state, desired, _F_ext(self.task, wrench))
+
+
+class ConventionalImpedance(_TaskLaw, Controller):
     """Hogan's impedance control with a known model (3.4)-(3.7).
 
     ``form="regressor"`` (3.6): ``tau = Y(q, qd, qdd*) theta + J^T F_ext`` with the corrected
@@ -95,13 +111,9 @@ class ConventionalImpedance(Controller):
             raise ValueError(f"imp: {imp.m} rows, task: {task.m}")
         self.model, self.task, self.imp, self.form = model, task, imp, form
         self.n, self.dt = int(model.n), check_dt(dt)
-        self.theta = np.array(model.theta if theta is None else theta, dtype=float)
+        self.theta = model_theta(model, theta)
         self.tirt = TIRT(imp, self.dt)  # reported, not used by the law
         self.log: dict[str, list[np.ndarray]] = {"x": [], "x_t": [], "F_ext": []}
-        if self.theta.shape != np.shape(model.theta):
-            raise ValueError(
-                f"theta: expected shape {np.shape(model.theta)}, got {self.theta.shape}"
-            )
         if fused:
             fuse_impedance(self)
 
@@ -109,12 +121,13 @@ class ConventionalImpedance(Controller):
         self.tirt.reset()
         self.log = {k: [] for k in self.log}
 
-    def step(
+    _fused_sample = step_impedance
+
+    def equations(
         self, state: JointState, desired: TaskReference, wrench: np.ndarray | None = None
     ) -> np.ndarray:
+        """(3.6) or (3.5) torque (n,) N m; the TIRT advances (reported)."""
         F = _F_ext(self.task, wrench)
-        if self._fused is not None:
-            return step_impedance(self, self._fused, state, desired, F)
         q, qd, _ = state
         x, xd, J, Ji, jdqd = self.task.state(q, qd)
         imp, th = self.imp, self.theta
@@ -134,7 +147,7 @@ class ConventionalImpedance(Controller):
         return J.T @ (W_inv @ acc + (np.eye(self.task.m) - W_inv @ imp.M_inv) @ F)
 
 
-class _AdaptiveImpedance(Adaptive):
+class _AdaptiveImpedance(_TaskLaw, Adaptive):
     """Shared by Algorithms 3.1 and 3.2: task, target impedance, TIRT, the task-space errors."""
 
     model: TaskDynamicsModel
@@ -228,21 +241,19 @@ class Algorithm31(_AdaptiveImpedance):
         self.P_spr = scipy.linalg.block_diag(*[p for p, _ in pairs])
         self.Q_spr = scipy.linalg.block_diag(*[q for _, q in pairs])
         super().__init__(model, task, imp, Gamma, dt, theta0, unknown, bounds)
-        self.fixed_theta = None if fixed_theta is None else np.asarray(fixed_theta, dtype=float)
-        if self.fixed_theta is not None and self.fixed_theta.shape != np.shape(model.theta):
-            raise ValueError(
-                f"fixed_theta: expected shape {np.shape(model.theta)}, got {self.fixed_theta.shape}"
-            )
+        self.fixed_theta = (
+            None if fixed_theta is None else model_theta(model, fixed_theta, "fixed_theta")
+        )
         self.log.update({"gamma": []})
         if fused:
             fuse_algorithm31(self)
 
-    def step(
+    _fused_sample = step_algorithm31
+
+    def equations(
         self, state: JointState, desired: TaskReference, wrench: np.ndarray | None = None
     ) -> np.ndarray:
         """(3.9) torque (n,), then one Euler step of (3.19) and the TIRT."""
-        if self._fused is not None:
-            return step_algorithm31(self, self._fused, state, desired, _F_ext(self.task, wrench))
         q, qd, qdd = state
         if qdd is None:
             raise ValueError("qdd: Algorithm 3.1's update (3.19) needs the measured acceleration")
@@ -315,12 +326,12 @@ class Algorithm32(_AdaptiveImpedance):
         if fused:
             fuse_algorithm32(self)
 
-    def step(
+    _fused_sample = step_algorithm32
+
+    def equations(
         self, state: JointState, desired: TaskReference, wrench: np.ndarray | None = None
     ) -> np.ndarray:
         """(3.36) torque (n,), then one Euler step of (3.33) and the TIRT."""
-        if self._fused is not None:
-            return step_algorithm32(self, self._fused, state, desired, _F_ext(self.task, wrench))
         q, qd, _ = state
         F, x, xd, J, Ji, jdqd, ref_t, e, ed = self._errors(state, desired, wrench)
         s = ed + self.Psi @ e  # (3.30)

@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from .base import Controller, DynamicsModel
+from .base import Controller, DynamicsModel, model_theta
 from .gains import apply, check_dt, gain_matrix, mat_or_diag
 from .records import JointReference, JointState, errors
 
@@ -42,7 +42,7 @@ class PD(Controller):
         self.Kv = gain_matrix("Kv", Kv, self.n)
         self._kp, self._kv = mat_or_diag(self.Kp), mat_or_diag(self.Kv)
 
-    def step(
+    def equations(
         self, state: JointState, desired: JointReference, wrench: np.ndarray | None = None
     ) -> np.ndarray:
         """(1.2) torque (n,) N m from the errors e = q_des - q (rad), de (rad/s)."""
@@ -70,27 +70,18 @@ class PDGravity(PD):
     ) -> None:
         super().__init__(Kp, Kv, n=model.n, dt=dt)
         self.model = model
-        self.theta = np.array(model.theta if theta is None else theta, dtype=float)
-        if self.theta.shape != np.shape(model.theta):
-            raise ValueError(
-                f"theta: expected shape {np.shape(model.theta)}, got {self.theta.shape}"
-            )
+        self.theta = model_theta(model, theta)
         if fused:
             live = ("q", "qd", "q_des", "qd_des")
             self._fuse(
                 model, "pd_gravity", live, {"Kp": self.Kp, "Kv": self.Kv, "theta": self.theta}
             )
 
-    def step(
+    def equations(
         self, state: JointState, desired: JointReference, wrench: np.ndarray | None = None
     ) -> np.ndarray:
         """(1.8) torque (n,) N m."""
-        f = self._fused
-        if f is not None:
-            args = (state.q, state.qd, desired.q, desired.qd, *f.gains)
-            r = f.fn(*args)
-            return r if r is not None else f.explain(args)
-        return super().step(state, desired) + self.model.g(state.q, self.theta)
+        return super().equations(state, desired) + self.model.g(state.q, self.theta)
 
 
 class ComputedTorque(Controller):
@@ -123,25 +114,16 @@ class ComputedTorque(Controller):
         self.Kp = gain_matrix("Kp", Kp, self.n)
         self.Kv = gain_matrix("Kv", Kv, self.n)
         self._kp, self._kv = mat_or_diag(self.Kp), mat_or_diag(self.Kv)
-        self.theta = np.array(model.theta if theta is None else theta, dtype=float)
-        if self.theta.shape != np.shape(model.theta):
-            raise ValueError(
-                f"theta: expected shape {np.shape(model.theta)}, got {self.theta.shape}"
-            )
+        self.theta = model_theta(model, theta)
         if fused:
             live = ("q", "qd", "q_des", "qd_des", "qdd_des")
             consts = {"Kp": self.Kp, "Kv": self.Kv, "theta": self.theta}
             self._fuse(model, "computed_torque", live, consts)
 
-    def step(
+    def equations(
         self, state: JointState, desired: JointReference, wrench: np.ndarray | None = None
     ) -> np.ndarray:
         """(1.9) torque (n,) N m."""
-        f = self._fused
-        if f is not None:
-            args = (state.q, state.qd, desired.q, desired.qd, desired.qdd, *f.gains)
-            r = f.fn(*args)
-            return r if r is not None else f.explain(args)
         e, de = errors(state, desired)
         qdd_star = desired.qdd + apply(self._kv, de) + apply(self._kp, e)  # (1.11)
         return self.model.Y(state.q, state.qd, qdd_star) @ self.theta
