@@ -4,7 +4,9 @@
   in their source nor at run time;
 * no module of any package outside tests/ and generated/ outgrows one responsibility (about
   400 lines), with one named, dated exception;
-* the controllers' model protocol asks only for functions of the generated-function table.
+* the controllers' model protocol asks only for functions of the generated-function table;
+* a control law is its equations: the one dispatch (fused step or NumPy) is
+  ``Controller.step``, which no law overrides.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ import sys
 from pathlib import Path
 
 from regdyn.model import functions as table
+from regdyn.runtime import control
 from regdyn.runtime.control import base
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -114,3 +117,17 @@ def test_model_protocol_functions_are_table_functions():
     }
     assert protocol == set(base.MODEL_FUNCTIONS)
     assert protocol <= set(table.NAMES), protocol - set(table.NAMES)
+
+
+def test_control_laws_write_equations_and_inherit_the_one_dispatch():
+    laws = [
+        c
+        for c in vars(control).values()
+        if isinstance(c, type) and issubclass(c, base.Controller) and c not in (
+            base.Controller, base.Adaptive)
+    ]  # fmt: skip
+    assert len(laws) >= 10, laws
+    for law in laws:
+        own = {k for klass in law.__mro__ if klass is not base.Controller for k in vars(klass)}
+        assert "step" not in own, f"{law.__name__} overrides step: write equations instead"
+        assert law.equations is not base.Controller.equations, f"{law.__name__}: no equations"

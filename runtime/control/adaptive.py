@@ -13,7 +13,6 @@ from typing import Any
 import numpy as np
 
 from .base import Adaptive, DynamicsModel
-from .fused import FusedStep
 from .gains import apply, gain_matrix, mat_or_diag
 from .records import JointReference, JointState, errors
 from .unknowns import Unknowns
@@ -108,28 +107,30 @@ class Craig(Adaptive):
         self._qd_prev = np.array(qd, dtype=float)
         return self._qdd_est
 
-    def _with_qdd(self, state: JointState) -> JointState:
-        """The state with the acceleration (1.30) reads: measured, or filtered from qd."""
-        q, qd, qdd = state
+    def _qdd(self, state: JointState) -> np.ndarray:
+        """The acceleration (1.30) reads: measured, or filtered from qd (both paths)."""
         if self.qdd_source == "filtered":
-            return JointState(q, qd, self._estimate_qdd(np.asarray(qd, dtype=float)))
-        if qdd is None:
+            return self._estimate_qdd(np.asarray(state.qd, dtype=float))
+        if state.qdd is None:
             raise ValueError(
                 "qdd: Craig's update (1.30) needs the measured acceleration "
                 "(or qdd_source='filtered')"
             )
-        return state
+        return state.qdd
 
     def _step_fused(
-        self, f: FusedStep, state: JointState, desired: Any, wrench: np.ndarray | None
+        self, state: JointState, desired: Any, wrench: np.ndarray | None = None
     ) -> np.ndarray:
-        return super()._step_fused(f, self._with_qdd(state), desired, wrench)
+        if self.qdd_source == "filtered" or state.qdd is None:
+            state = JointState(state.q, state.qd, self._qdd(state))
+        return super()._step_fused(state, desired, wrench)
 
     def equations(
         self, state: JointState, desired: JointReference, wrench: np.ndarray | None = None
     ) -> np.ndarray:
         """(1.15) torque (n,) N m, then one Euler step of (1.30)."""
-        q, qd, qdd = self._with_qdd(state)
+        q, qd, _ = state
+        qdd = self._qdd(state)
         e, de = errors(state, desired)
         qdd_star = desired.qdd + self._kv * de + self._kp * e
         theta_hat = self.theta_hat

@@ -143,9 +143,8 @@ class Controller:
 
         The generated step when the law was built with ``fused=True``, else :meth:`equations`.
         """
-        f = self._fused
-        if f is not None:
-            return self._step_fused(f, state, desired, wrench)
+        if self._fused is not None:
+            return self._step_fused(state, desired, wrench)
         return self.equations(state, desired, wrench)
 
     def equations(
@@ -170,12 +169,17 @@ class Controller:
         self._fused = fused_step(model, name, live, consts)
         self._n_state = ns = _prefix(live, _STATE)
         self._n_desired = _prefix(live[ns:], _DESIRED)
+        # the fused sample is this instance's step itself: no dispatch frame per call (~0.1 us,
+        # a quarter of PDGravity's fused step); step() through the class dispatches the same
+        self.step = self._step_fused  # type: ignore[method-assign]
 
     def _step_fused(
-        self, f: FusedStep, state: JointState, desired: Any, wrench: np.ndarray | None
+        self, state: JointState, desired: Any, wrench: np.ndarray | None = None
     ) -> np.ndarray:
-        """One sample of a joint-space step: state and desired sample, then the constants."""
-        args = (*state[: self._n_state], *desired[: self._n_desired], *f.gains)
+        """:meth:`step` on a joint-space fused step: state and desired sample, the constants."""
+        f: FusedStep = self._fused  # type: ignore[assignment]  # set by _fuse
+        # tuple concatenation: as fast as naming the fields (star-unpacking is ~30 % slower)
+        args = state[: self._n_state] + desired[: self._n_desired] + f.gains
         r = f.fn(*args)
         return r if r is not None else f.explain(args)
 
@@ -266,11 +270,13 @@ class Adaptive(Controller):
         self.reset()
 
     def _step_fused(
-        self, f: FusedStep, state: JointState, desired: Any, wrench: np.ndarray | None
+        self, state: JointState, desired: Any, wrench: np.ndarray | None = None
     ) -> np.ndarray:
-        """One fused sample: state and desired sample (C order), then the gains, the estimate
-        and the update's constants; the estimate advances."""
-        args = (*state[: self._n_state], *desired[: self._n_desired], *f.gains, self._th, *f.adapt)
+        """:meth:`step` on an adaptive fused step: state and desired sample (C order), the
+        gains, the estimate and the update's constants; the estimate advances."""
+        f: FusedStep = self._fused  # type: ignore[assignment]  # set by _fuse
+        pre = state[: self._n_state] + desired[: self._n_desired]
+        args = pre + f.gains + (self._th,) + f.adapt
         r = f.fn(*args)
         if r is None:
             r = f.explain(args)

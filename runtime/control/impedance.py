@@ -74,10 +74,13 @@ class _TaskLaw:
     #: step_impedance, step_algorithm31 or step_algorithm32
     _fused_sample: Callable[..., np.ndarray]
 
+    _fused: FusedStep | None
+
     def _step_fused(
-        self, f: FusedStep, state: JointState, desired: TaskReference, wrench: np.ndarray | None
+        self, state: JointState, desired: TaskReference, wrench: np.ndarray | None = None
     ) -> np.ndarray:
-        return type(self)._fused_sample(self, f, state, desired, _F_ext(self.task, wrench))
+        F = _F_ext(self.task, wrench)
+        return type(self)._fused_sample(self, self._fused, state, desired, F)
 
 
 class ConventionalImpedance(_TaskLaw, Controller):
