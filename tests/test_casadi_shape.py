@@ -161,12 +161,13 @@ def test_the_rewritten_c_computes_what_casadi_computes(code: str, tmp_path: Path
     c = guard_parts(hoist_trig(dense_offsets(code, fns)), fns, compile_parts(fns))
     rng = np.random.default_rng(3)
     q, qd = rng.uniform(-2, 2, 2), rng.uniform(-2, 2, 2)
+    qs, qds = ", ".join(repr(float(x)) for x in q), ", ".join(repr(float(x)) for x in qd)
     main = f"""
 #include <stdio.h>
 #define REGDYN_IN_PART(k) 1
 {c}
 int main(void) {{
-  const double q[2] = {{{float(q[0])!r}, {float(q[1])!r}}}, qd[2] = {{{float(qd[0])!r}, {float(qd[1])!r}}};
+  const double q[2] = {{{qs}}}, qd[2] = {{{qds}}};
   double Y[9] = {{0}}, g[2];
   const double* arg[2] = {{q, qd}};
   double* res[1] = {{Y}};
