@@ -1,7 +1,7 @@
 """Command line: `regdyn generate SPEC.yaml [SPEC.yaml ...] --out DIR` (a spec, a URDF spec, or
 `ARM.urdf --base LINK --tip LINK [--name NAME] [--gravity X Y Z]`),
 `regdyn urdf ARM.urdf --base LINK --tip LINK [-o SPEC.yaml]` (a URDF chain as a spec),
-`regdyn identify ROBOT DATA [--cutoff HZ] [--weighted] [--consistent -o SPEC.yaml]`,
+`regdyn identify ROBOT DATA [--cutoff HZ] [--weighted] [--consistent -o SPEC.yaml [--name N]]`,
 `regdyn --version`.
 
 Progress (phase, function, elapsed) goes to stdout when it is a terminal, or with `--verbose`;
@@ -162,13 +162,19 @@ def _urdf(args: argparse.Namespace) -> int:
 
 
 def _identify(args: argparse.Namespace) -> int:
+    """`regdyn identify`: every check before any work, in the order arguments, robot, output,
+    data file (time, then columns), fit (excitation, finite statistics), solver; the first
+    problem is one ``regdyn: error:`` line naming the argument, folder or file, exit 2."""
+    import math
+
     import numpy as np
 
     import regdyn
-    from regdyn.identify import consistent, derivatives, normal_equations
+    from regdyn.identify import consistent, derivatives, filter_samples, normal_equations
     from regdyn.identify_io import read_data, spec_with_parameters
+    from regdyn.model.spec import SpecError, parse_spec, parse_spec_text
     from regdyn.outputs import OutputError, check_destination, write_file
-    from regdyn.runtime.loader import UnknownRobotError
+    from regdyn.runtime.manifest import GeneratedCodeError
 
     def fail(msg: object) -> int:
         print(f"regdyn: error: {msg}", file=sys.stderr)
@@ -176,30 +182,49 @@ def _identify(args: argparse.Namespace) -> int:
 
     if args.output is not None and not args.consistent:
         return fail("-o/--output writes physical parameters: add --consistent")
+    if args.name is not None and args.output is None:
+        return fail("--name names the written spec: add --consistent -o SPEC.yaml")
+    if args.cutoff is not None and not (math.isfinite(args.cutoff) and args.cutoff > 0):
+        return fail(f"--cutoff: expected a positive frequency in Hz, got {args.cutoff:g}")
     try:
         robot = regdyn.load(args.robot)
-        inputs, folders = [args.data], [robot.folder]  # nor into the robot's folder
-        if args.output is not None:  # before the fit: a bad destination costs nothing
-            check_destination(args.output, inputs, folders)
-        d = read_data(args.data, robot.n)
-        if "qd" in d and "qdd" in d and args.cutoff is None:
-            q, qd, qdd, tau = d["q"], d["qd"], d["qdd"], d["tau"]
-            how = "measured qd, qdd"
-        elif args.cutoff is None:
-            return fail(f"{args.data.name}: no qd, qdd: give --cutoff HZ to derive them from q")
-        else:
-            q, qd, qdd, tau = derivatives(d["t"], d["q"], d["tau"], args.cutoff)
-            edge = min(len(q) // 10, int(round(3.0 / (args.cutoff * np.mean(np.diff(d["t"]))))))
-            q, qd, qdd, tau = (x[edge : len(x) - edge] for x in (q, qd, qdd, tau))
-            how = (
-                f"q: 4th-order Butterworth {args.cutoff:g} Hz (filtfilt) + central differences; "
-                "tau unfiltered"
-            )
-        ne = normal_equations(robot, q, qd, qdd, tau)
-        est = ne.solve(args.weighted)
-        theta, theta10 = consistent(robot, ne, args.weighted) if args.consistent else (None, None)
-    except (ValueError, OSError, UnknownRobotError, OutputError) as exc:
+    except (GeneratedCodeError, OSError, ValueError) as exc:  # UnknownRobotError is one
         return fail(exc)
+    data = args.data.name
+    name = args.name or f"{robot.name}_identified"
+    inputs, folders = [args.data], [robot.folder]  # nor into the robot's folder
+    try:
+        if args.output is not None:  # before the work: a bad name or destination costs nothing
+            # the spec's own name rule, on the spec that will be written
+            parse_spec(dict(robot.spec.raw, name=name), source="--name")
+            check_destination(args.output, inputs, folders)
+        d = read_data(args.data, robot.n, args.cutoff)
+    except SpecError as exc:
+        return fail(str(exc).replace("--name: name: ", "--name: ", 1))
+    except (ValueError, OSError) as exc:  # DataError and OutputError are ValueErrors
+        return fail(exc)
+    if "qd" in d and "qdd" in d and args.cutoff is None:
+        q, qd, qdd, tau = d["q"], d["qd"], d["qdd"], d["tau"]
+        how = "measured qd, qdd"
+    elif args.cutoff is None:
+        return fail(f"{data}: no qd, qdd: give --cutoff HZ to derive them from q")
+    else:
+        with np.errstate(all="ignore"):  # read_data bounded the values; the fit checks the rest
+            q, qd, qdd, tau = derivatives(d["t"], d["q"], d["tau"], args.cutoff)
+        edge = filter_samples(args.cutoff, float(np.mean(np.diff(d["t"]))))[1]
+        q, qd, qdd, tau = (x[edge : len(x) - edge] for x in (q, qd, qdd, tau))
+        how = (
+            f"q: 4th-order Butterworth {args.cutoff:g} Hz (filtfilt) + central differences; "
+            "tau unfiltered"
+        )
+    try:
+        with np.errstate(all="ignore"):
+            ne = normal_equations(robot, q, qd, qdd, tau)
+            est = ne.solve(args.weighted)
+            fit = consistent(robot, ne, args.weighted) if args.consistent else None
+    except ValueError as exc:  # np.linalg.LinAlgError is one
+        return fail(f"{data}: {exc}")
+    theta, theta10 = fit if fit is not None else (None, None)
     kind = "WLS" if args.weighted else "OLS"
     print(f"{robot.name}: {est.samples} samples ({how}), cond(Y_base) {est.cond:.3g}")
     print(f"residual RMS per joint: {np.array2string(est.residual_rms, precision=4)}")
@@ -208,16 +233,18 @@ def _identify(args: argparse.Namespace) -> int:
         extra = f" {theta[k]:12.6g}" if theta is not None else ""
         print(f"{nm[:60]:60s} {est.theta_base[k]:12.6g} {est.std[k]:10.3g}{extra}")
     if args.output is not None and theta10 is not None:  # -o requires --consistent
-        name = args.name or f"{robot.name}_identified"
         note = (
             f"{name}: {robot.name} with physically consistent parameters identified by `regdyn "
-            f"identify` from {args.data.name} ({est.samples} samples, {how}, {kind}).\n"
+            f"identify` from {data} ({est.samples} samples, {how}, {kind}).\n"
             "Only theta_base is determined by the data; the full parameters are one physical "
             "realization of it."
         )
         text = spec_with_parameters(robot, theta10, name, note)
-        try:
+        try:  # never write a spec that `regdyn generate` would refuse
+            parse_spec_text(text, source=str(args.output))
             write_file(args.output, text, inputs=inputs, folders=folders)
+        except SpecError as exc:
+            return fail(f"the identified spec does not load, not written: {exc}")
         except OutputError as exc:
             return fail(exc)
         print(f"wrote {args.output}")

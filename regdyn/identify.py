@@ -26,7 +26,8 @@ The model is ``tau = Y_base(q, qd, qdd) theta_base + noise`` with the generated 
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -39,6 +40,7 @@ __all__ = [
     "optimize_excitation",
     "limit_scale",
     "derivatives",
+    "filter_samples",
     "NormalEquations",
     "Estimate",
     "identify",
@@ -175,6 +177,19 @@ def optimize_excitation(
     return make(best), float(np.exp(cond(best)))
 
 
+def filter_samples(cutoff_hz: float, dt: float, order: int = 4) -> tuple[int, int]:
+    """(samples needed, samples to drop at each end) for :func:`derivatives` at `cutoff_hz`
+    (Hz) on samples `dt` (s) apart.
+
+    The zero-phase filter's transient lasts about 3 / cutoff s at each end: those samples are
+    dropped, and at least as many must remain in the middle, so a log needs 12 / cutoff s (and
+    ``filtfilt``'s 3 (order + 1) samples). Without this a cutoff of 1e-9 Hz kept only the
+    transient and fitted 1e61 to a joint's armature, silently.
+    """
+    edge = math.ceil(min(3.0 / (cutoff_hz * dt), 1e15))
+    return max(3 * (order + 1) + 1, 4 * edge), edge
+
+
 def derivatives(
     t: np.ndarray,
     q: np.ndarray,
@@ -191,13 +206,27 @@ def derivatives(
     tau is returned as measured unless `filter_tau`: its noise enters least squares linearly and
     averages out, while the filter would smooth the Coulomb steps that ``Y``'s ``sign(qd)``
     keeps sharp, a bias of 2.2 % of the predicted torque on the PUMA 560 at 20 Hz, 100x the
-    unfiltered fit's (``experiments/identification.py``)."""
+    unfiltered fit's (``experiments/identification.py``).
+
+    The filter's transient is not removed here: drop :func:`filter_samples`' edge at each end.
+
+    Raises:
+        ValueError: t not finite, not strictly increasing or not uniform, too few samples, or
+            `cutoff_hz` not in (0, Nyquist) (each named).
+    """
     from scipy.signal import butter, filtfilt
 
     t = np.asarray(t, dtype=float)
+    if t.ndim != 1 or not np.isfinite(t).all():
+        raise ValueError(f"t: expected finite times (N,), got shape {t.shape}")
     dt = np.diff(t)
-    if t.ndim != 1 or t.size < 3 * (order + 1) or np.ptp(dt) > 1e-9 * max(1.0, dt.mean()):
-        raise ValueError("t: expected at least 15 uniformly spaced samples")
+    if t.size < 3 * (order + 1) + 1:
+        raise ValueError(f"t: {t.size} samples; the filter needs at least {3 * (order + 1) + 1}")
+    if not (dt > 0).all():
+        k = int(np.flatnonzero(dt <= 0)[0])
+        raise ValueError(f"t: not strictly increasing (t[{k + 1}] = {t[k + 1]:g} s after {t[k]:g})")
+    if np.ptp(dt) > 1e-6 * dt.mean() + 8 * np.finfo(float).eps * float(np.abs(t).max()):
+        raise ValueError(f"t: not uniformly spaced (steps {dt.min():g} to {dt.max():g} s)")
     fs = 1.0 / dt.mean()
     if not 0 < cutoff_hz < fs / 2:
         raise ValueError(f"cutoff_hz: {cutoff_hz} is not in (0, {fs / 2:g}) (Nyquist)")
@@ -225,12 +254,18 @@ class Estimate:
 class NormalEquations:
     """Streaming least squares on the base regressor, per joint (memory O(n r^2))."""
 
-    def __init__(self, n: int, r: int) -> None:
+    def __init__(self, n: int, r: int, names: Sequence[str] | None = None) -> None:
         self.n, self.r = n, r
         self.A = np.zeros((n, r, r))  # sum Y_j^T Y_j over samples, joint j
         self.b = np.zeros((n, r))  # sum Y_j^T tau_j
         self.c = np.zeros(n)  # sum tau_j^2
         self.samples = 0
+        #: the base parameters' names, for the errors of :meth:`solve`
+        self.names = (
+            tuple(names) if names is not None else tuple(f"theta_base[{k}]" for k in range(r))
+        )
+        #: 0-based joints whose q never changed in the data (:func:`normal_equations` sets them)
+        self.still: list[int] = []
 
     def add(self, Yb: np.ndarray, tau: np.ndarray) -> None:
         """Add a chunk: Yb (N, n, r) base regressor rows, tau (N, n) joint torques."""
@@ -266,29 +301,95 @@ class NormalEquations:
         rss = self.c - 2 * self.b @ theta + np.einsum("i,jil,l->j", theta, self.A, theta)
         return theta, A, np.maximum(rss, 0.0)
 
+    def unexcited(self) -> str | None:
+        """Why the data do not determine every base parameter, or None when they do.
+
+        The stacked ``Y_base`` is rank deficient when its Gram matrix, with columns scaled to
+        unit norm (so units do not matter), has an eigenvalue below 1e-12 of the largest:
+        ``cond(Y_base)`` above 1e6 after scaling, where the normal equations lose all but 4
+        digits. Names the joints that never moved and the parameters that span the deficiency.
+        """
+        A = self.A.sum(axis=0)
+        d = np.diag(A).copy()
+        live = np.flatnonzero(d > 0)
+        bad = set(np.flatnonzero(d <= 0).tolist())  # a column of zeros: never excited at all
+        rank = 0
+        if live.size:
+            s = np.sqrt(d[live])
+            ev, V = np.linalg.eigh(A[np.ix_(live, live)] / np.outer(s, s))
+            small = ev < 1e-12 * ev.max()
+            rank = int((~small).sum())
+            if small.any():  # the parameters with a large share in the null directions
+                share = np.abs(V[:, small]).max(axis=1)
+                bad |= set(live[share > 0.3].tolist()) or {int(live[np.argmax(share)])}
+        if not bad:
+            return None
+        names = [self.names[k] for k in sorted(bad)]
+        shown = ", ".join(names[:6]) + (f" and {len(names) - 6} more" if len(names) > 6 else "")
+        still = "".join(f"q{j + 1} is constant; " for j in self.still)
+        return (
+            f"the data do not excite every base parameter: {still}rank {rank} of {self.r}; not "
+            f"determined: {shown} (move every joint, over a richer trajectory)"
+        )
+
     def solve(self, weighted: bool = False) -> Estimate:
-        """OLS, or (``weighted``) WLS with ``w_j = 1 / sigma_j^2`` from the OLS residuals."""
+        """OLS, or (``weighted``) WLS with ``w_j = sigma_max^2 / sigma_j^2`` from the OLS
+        residuals. Only the ratios matter; a sigma below 1e-8 of the torques' RMS counts as that
+        (so noise-free data, with zero residuals, give equal weights instead of infinite ones,
+        which made the SDP solver fail) and the ratios are capped at 1e8.
+
+        Raises:
+            ValueError: fewer equations than unknowns; sums that overflowed (the data's
+                magnitudes); parameters the data do not excite (:meth:`unexcited`); or any
+                statistic (estimate, standard deviation, residual, condition number) that is
+                not finite.
+        """
         dof = self.samples * self.n - self.r
         if dof <= 0:
             raise ValueError(f"{self.samples} samples: fewer equations than {self.r} unknowns")
-        w = np.ones(self.n)
-        theta, A, rss = self._solve(w)
-        s = np.linalg.svd(A, compute_uv=False)
-        cond = float(np.sqrt(s[0] / s[-1]))
-        cov = rss.sum() / dof * np.linalg.inv(A)
-        if weighted:
-            sigma2 = rss / max(1, self.samples - self.r / self.n)
-            w = 1.0 / np.maximum(sigma2, 1e-300)
+        if not all(np.isfinite(x).all() for x in (self.A, self.b, self.c)):
+            raise ValueError(
+                "the sums Y^T Y, Y^T tau, tau^T tau overflowed: the data's magnitudes are far "
+                "too large (units rad, rad/s, N m expected)"
+            )
+        why = self.unexcited()
+        if why is not None:
+            raise ValueError(why)
+        with np.errstate(all="ignore"):  # whatever overflows is caught by the check below
+            w = np.ones(self.n)
             theta, A, rss = self._solve(w)
-            cov = np.linalg.inv(A) * (w @ rss) / dof  # ~ (Y^T W Y)^-1 when the weights fit
-        return Estimate(
-            theta_base=theta,
-            std=np.sqrt(np.diag(cov)),
-            residual_rms=np.sqrt(rss / self.samples),
-            weights=w,
-            samples=self.samples,
-            cond=cond,
-        )
+            s = np.linalg.svd(A, compute_uv=False)
+            cond = float(np.sqrt(s[0] / s[-1])) if s[-1] > 0 else math.inf
+            cov = rss.sum() / dof * np.linalg.inv(A)
+            if weighted:
+                sigma2 = rss / max(1, self.samples - self.r / self.n)
+                # a residual below 1e-8 of the torques' RMS is round-off (noise-free data),
+                # not noise; and weight ratios above 1e8 only break the solvers
+                floor = 1e-16 * float(self.c.max()) / self.samples
+                top = max(float(sigma2.max()), floor)
+                w = top / np.maximum(sigma2, max(1e-8 * top, floor)) if top > 0 else np.ones(self.n)
+                theta, A, rss = self._solve(w)
+                cov = np.linalg.inv(A) * (w @ rss) / dof  # ~ (Y^T W Y)^-1 when the weights fit
+            est = Estimate(
+                theta_base=theta,
+                std=np.sqrt(np.diag(cov)),
+                residual_rms=np.sqrt(rss / self.samples),
+                weights=w,
+                samples=self.samples,
+                cond=cond,
+            )
+        bad = [
+            self.names[k]
+            for k in range(self.r)
+            if not (np.isfinite(est.theta_base[k]) and np.isfinite(est.std[k]))
+        ]
+        if bad or not math.isfinite(cond) or not np.isfinite(est.residual_rms).all():
+            raise ValueError(
+                f"the fit's statistics are not finite (cond(Y_base) {cond:.3g}"
+                + (f"; estimate or std of {', '.join(bad[:4])}" if bad else "")
+                + "): the data's magnitudes or excitation are unusable"
+            )
+        return est
 
 
 def joint_columns(robot, probes: int = 32, seed: int = 0) -> list[np.ndarray]:
@@ -330,7 +431,9 @@ def normal_equations(
         if x.ndim != 2 or x.shape[1] != n or x.shape[0] != arrays[0].shape[0]:
             raise ValueError(f"{name}: expected shape (N, {n}), got {x.shape}")
     r = len(robot.theta_base)
-    ne = NormalEquations(n, r)
+    ne = NormalEquations(n, r, robot.theta_base_names)
+    if arrays[0].shape[0]:
+        ne.still = [j for j in range(n) if np.ptp(arrays[0][:, j]) == 0]
     cols = joint_columns(robot)
     start = np.concatenate([[0], np.cumsum([len(c) for c in cols])])
     offsets = np.full(n * r, -1, dtype=np.int64)  # entry (j, c) of a sample: index j + c n
@@ -416,25 +519,47 @@ def consistent(robot, ne: NormalEquations, weighted: bool = False) -> tuple[np.n
         terms are >= 0.
 
     Raises:
-        ValueError: the solver did not reach an optimum (its status is named).
+        ValueError: from :meth:`NormalEquations.solve` (overflow, no excitation, statistics
+            not finite), or the solver failed or did not reach an optimum (its status is
+            named, with a hint).
     """
     import cvxpy as cp
 
     from regdyn.model.parameters import map_10_to_16
 
     bodies = int(robot.manifest["bodies"])
-    w = ne.solve(weighted).weights
+    w = ne.solve(weighted).weights  # raises first on data no solver should see
     A = np.einsum("j,jil->il", w, ne.A)
     b = np.einsum("j,ji->i", w, ne.b)
     KN = np.asarray(robot.K) @ map_10_to_16(bodies, robot.n)
     # scale the columns so the quadratic is well conditioned for the interior-point solver
     L = np.linalg.cholesky(A + 1e-12 * np.trace(A) / len(A) * np.eye(len(A)))
     z = np.linalg.solve(L, b)
+    # the constraints are cones, so x scales with z: an extreme |z| (torques of 1e300 made
+    # Clarabel panic) is brought to 1e3 and the solution scaled back. Not always: the solver's
+    # absolute tolerances make |z| ~ 1 less accurate (2e-4 instead of 2e-7 on exact data)
+    top = float(np.abs(z).max())
+    if not (np.isfinite(L).all() and math.isfinite(top)):
+        raise ValueError("consistent: the scaled normal equations are not finite")
+    scale = 1.0 if 1e-2 <= top <= 1e6 or top == 0 else top / 1e3
     x = cp.Variable(KN.shape[1])
     cons = [pseudo_inertia(x[10 * i : 10 * i + 10]) >> 0 for i in range(bodies)]
     cons.append(x[10 * bodies :] >= 0)
-    prob = cp.Problem(cp.Minimize(cp.sum_squares(L.T @ KN @ x - z)), cons)
-    prob.solve(solver=cp.CLARABEL)
+    prob = cp.Problem(cp.Minimize(cp.sum_squares(L.T @ KN @ x - z / scale)), cons)
+    hint = "check the data's units and magnitudes, or fit without --consistent"
+    try:
+        prob.solve(solver=cp.CLARABEL)
+    except (KeyboardInterrupt, SystemExit):
+        raise
+    # Clarabel's Rust panics arrive as pyo3's PanicException, a BaseException: catch it too
+    except BaseException as exc:  # noqa: BLE001
+        first = (str(exc).splitlines() or [""])[0]
+        raise ValueError(
+            f"consistent: the SDP solver Clarabel failed ({type(exc).__name__}: {first}); {hint}"
+        ) from None
     if prob.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or x.value is None:
-        raise ValueError(f"consistent: the SDP solver ended with status {prob.status!r}")
-    return KN @ x.value, np.asarray(x.value)
+        raise ValueError(f"consistent: the SDP solver ended with status {prob.status!r}; {hint}")
+    theta10 = np.asarray(x.value) * scale
+    if not np.isfinite(theta10).all():
+        raise ValueError(f"consistent: the SDP solution is not finite; {hint}")
+    return KN @ theta10, theta10
