@@ -14,7 +14,6 @@ from __future__ import annotations
 import copy
 import math
 import re
-import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -209,7 +208,9 @@ def _parse_rows(name: str, names: list[str], rows: list[tuple[int, str]]) -> np.
     """(N, len(names)) floats of the data lines; a short or long row or a cell that is not a
     number is named by line and column."""
     try:  # the fast path; the loop below only finds what went wrong
-        table = np.loadtxt([ln for _, ln in rows], delimiter=",", ndmin=2, dtype=float)
+        table = np.loadtxt(
+            [ln for _, ln in rows], delimiter=",", ndmin=2, dtype=float, comments=None
+        )
         if table.shape == (len(rows), len(names)):
             return table
     except ValueError:
