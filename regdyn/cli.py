@@ -214,7 +214,7 @@ def _identify(args: argparse.Namespace) -> int:
         edge = filter_samples(args.cutoff, float(np.mean(np.diff(d["t"]))))[1]
         q, qd, qdd, tau = (x[edge : len(x) - edge] for x in (q, qd, qdd, tau))
         how = (
-            f"q: 4th-order Butterworth {args.cutoff:g} Hz (filtfilt) + central differences; "
+            f"q: 4th-order Butterworth {args.cutoff:g} Hz (sosfiltfilt) + central differences; "
             "tau unfiltered"
         )
     try:

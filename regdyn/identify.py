@@ -9,7 +9,7 @@ The model is ``tau = Y_base(q, qd, qdd) theta_base + noise`` with the generated 
   stacked ``Y_base`` (SciPy, L-BFGS-B) with every candidate scaled down until it meets the joint
   position, velocity and acceleration limits, so the optimum is always feasible.
 - Data: :func:`derivatives` gives qd and qdd from sampled q by a zero-phase Butterworth low-pass
-  (``scipy.signal.filtfilt``) and central differences; tau stays as measured (filtering it
+  (``scipy.signal.sosfiltfilt``) and central differences; tau stays as measured (filtering it
   biases the Coulomb terms).
 - Estimates: :class:`NormalEquations` accumulates ``Y_j^T Y_j``, ``Y_j^T tau_j`` and
   ``tau_j^T tau_j`` per joint j over chunks of the batched C regressor, so memory does not grow
@@ -183,7 +183,7 @@ def filter_samples(cutoff_hz: float, dt: float, order: int = 4) -> tuple[int, in
 
     The zero-phase filter's transient lasts about 3 / cutoff s at each end: those samples are
     dropped, and at least as many must remain in the middle, so a log needs 12 / cutoff s (and
-    ``filtfilt``'s 3 (order + 1) samples). Without this a cutoff of 1e-9 Hz kept only the
+    ``sosfiltfilt``'s 3 (order + 1) samples). Without this a cutoff of 1e-9 Hz kept only the
     transient and fitted 1e61 to a joint's armature, silently.
     """
     edge = math.ceil(min(3.0 / (cutoff_hz * dt), 1e15))
@@ -200,7 +200,7 @@ def derivatives(
     filter_tau: bool = False,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(q, qd, qdd, tau) from uniformly sampled q and tau (N, n): zero-phase Butterworth of
-    `order` at `cutoff_hz` (``filtfilt``, so no delay) on q, then central differences
+    `order` at `cutoff_hz` (``sosfiltfilt``, so no delay) on q, then central differences
     (``np.gradient``) for qd and qdd.
 
     tau is returned as measured unless `filter_tau`: its noise enters least squares linearly and
@@ -214,7 +214,7 @@ def derivatives(
         ValueError: t not finite, not strictly increasing or not uniform, too few samples, or
             `cutoff_hz` not in (0, Nyquist) (each named).
     """
-    from scipy.signal import butter, filtfilt
+    from scipy.signal import butter, sosfiltfilt
 
     t = np.asarray(t, dtype=float)
     if t.ndim != 1 or not np.isfinite(t).all():
@@ -230,12 +230,14 @@ def derivatives(
     fs = 1.0 / dt.mean()
     if not 0 < cutoff_hz < fs / 2:
         raise ValueError(f"cutoff_hz: {cutoff_hz} is not in (0, {fs / 2:g}) (Nyquist)")
-    b, a = butter(order, cutoff_hz / (fs / 2))
-    qf = filtfilt(b, a, np.asarray(q, dtype=float), axis=0)
+    # second-order sections: the (b, a) form loses every digit at low cutoffs (0.01 Hz at 1 kHz
+    # turned a unit sine into 6e10, silently); the sections give the same filter, stably
+    sos = butter(order, cutoff_hz / (fs / 2), output="sos")
+    qf = sosfiltfilt(sos, np.asarray(q, dtype=float), axis=0)
     qd = np.gradient(qf, t, axis=0)
     qdd = np.gradient(qd, t, axis=0)
     tau = np.asarray(tau, dtype=float)
-    return qf, qd, qdd, filtfilt(b, a, tau, axis=0) if filter_tau else tau
+    return qf, qd, qdd, sosfiltfilt(sos, tau, axis=0) if filter_tau else tau
 
 
 @dataclass(frozen=True)
