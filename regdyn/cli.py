@@ -166,6 +166,7 @@ def _identify(args: argparse.Namespace) -> int:
     data file (time, then columns), fit (excitation, finite statistics), solver; the first
     problem is one ``regdyn: error:`` line naming the argument, folder or file, exit 2."""
     import math
+    import warnings
 
     import numpy as np
 
@@ -177,8 +178,15 @@ def _identify(args: argparse.Namespace) -> int:
     from regdyn.runtime.manifest import GeneratedCodeError
 
     def fail(msg: object) -> int:
-        print(f"regdyn: error: {msg}", file=sys.stderr)
+        # one line, whatever the message (a YAML parser's spans three)
+        print(f"regdyn: error: {' '.join(str(msg).split())}", file=sys.stderr)
         return 2
+
+    def notices(caught: list[warnings.WarningMessage]) -> None:
+        # a warning (stale or modified generated code, an inaccurate SDP solution) is one line
+        for w in caught:
+            first = (str(w.message).splitlines() or [""])[0]
+            print(f"regdyn: notice: {first}", file=sys.stderr)
 
     if args.output is not None and not args.consistent:
         return fail("-o/--output writes physical parameters: add --consistent")
@@ -187,12 +195,17 @@ def _identify(args: argparse.Namespace) -> int:
     if args.cutoff is not None and not (math.isfinite(args.cutoff) and args.cutoff > 0):
         return fail(f"--cutoff: expected a positive frequency in Hz, got {args.cutoff:g}")
     try:
-        robot = regdyn.load(args.robot)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            robot = regdyn.load(args.robot)
     except (GeneratedCodeError, OSError, ValueError) as exc:  # UnknownRobotError is one
-        return fail(exc)
+        return fail(exc)  # the loader's messages name the folder or the name
+    notices(caught)
     data = args.data.name
-    name = args.name or f"{robot.name}_identified"
-    inputs, folders = [args.data], [robot.folder]  # nor into the robot's folder
+    name = args.name if args.name is not None else f"{robot.name}_identified"
+    # nor over the spec the robot was generated from, nor into the robot's folder
+    inputs = [args.data] + [f for f in [robot.spec_file] if f is not None and f.is_file()]
+    folders = [robot.folder]
     try:
         if args.output is not None:  # before the work: a bad name or destination costs nothing
             # the spec's own name rule, on the spec that will be written
@@ -218,12 +231,14 @@ def _identify(args: argparse.Namespace) -> int:
             "tau unfiltered"
         )
     try:
-        with np.errstate(all="ignore"):
+        with np.errstate(all="ignore"), warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
             ne = normal_equations(robot, q, qd, qdd, tau)
             est = ne.solve(args.weighted)
             fit = consistent(robot, ne, args.weighted) if args.consistent else None
     except ValueError as exc:  # np.linalg.LinAlgError is one
         return fail(f"{data}: {exc}")
+    notices(caught)
     theta, theta10 = fit if fit is not None else (None, None)
     kind = "WLS" if args.weighted else "OLS"
     print(f"{robot.name}: {est.samples} samples ({how}), cond(Y_base) {est.cond:.3g}")

@@ -27,6 +27,7 @@ The model is ``tau = Y_base(q, qd, qdd) theta_base + noise`` with the generated 
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -47,7 +48,12 @@ __all__ = [
     "normal_equations",
     "consistent",
     "pseudo_inertia",
+    "InaccurateSolution",
 ]
+
+
+class InaccurateSolution(UserWarning):
+    """:func:`consistent`: the SDP solver ended near, not at, its tolerances."""
 
 
 @dataclass(frozen=True)
@@ -524,6 +530,9 @@ def consistent(robot, ne: NormalEquations, weighted: bool = False) -> tuple[np.n
         ValueError: from :meth:`NormalEquations.solve` (overflow, no excitation, statistics
             not finite), or the solver failed or did not reach an optimum (its status is
             named, with a hint).
+
+    Warns:
+        InaccurateSolution: the solver's status is ``optimal_inaccurate``.
     """
     import cvxpy as cp
 
@@ -550,7 +559,9 @@ def consistent(robot, ne: NormalEquations, weighted: bool = False) -> tuple[np.n
     prob = cp.Problem(cp.Minimize(cp.sum_squares(L.T @ KN @ x - z / scale)), cons)
     hint = "check the data's units and magnitudes, or fit without --consistent"
     try:
-        prob.solve(solver=cp.CLARABEL)
+        with warnings.catch_warnings():  # cvxpy's generic advice; the status is reported below
+            warnings.filterwarnings("ignore", message="Solution may be inaccurate")
+            prob.solve(solver=cp.CLARABEL)
     except (KeyboardInterrupt, SystemExit):
         raise
     # Clarabel's Rust panics arrive as pyo3's PanicException, a BaseException: catch it too
@@ -564,4 +575,11 @@ def consistent(robot, ne: NormalEquations, weighted: bool = False) -> tuple[np.n
     theta10 = np.asarray(x.value) * scale
     if not np.isfinite(theta10).all():
         raise ValueError(f"consistent: the SDP solution is not finite; {hint}")
+    if prob.status == cp.OPTIMAL_INACCURATE:  # usual on noise-free data (zero residual)
+        warnings.warn(
+            "consistent: the SDP solver Clarabel stopped at status 'optimal_inaccurate' (its "
+            "tolerances not all met); compare the consistent column with OLS",
+            InaccurateSolution,
+            stacklevel=2,
+        )
     return KN @ theta10, theta10

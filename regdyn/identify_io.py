@@ -32,6 +32,12 @@ MAX_ABS_T = 1e11
 _KEYS = ("t", "q", "qd", "qdd", "tau")
 _COLUMN = re.compile(r"(qdd|qd|q|tau)([1-9][0-9]*)")
 _ZIP_MAGIC = (b"PK\x03\x04", b"PK\x05\x06")
+_UTF16_32_BOMS = (
+    (b"\xff\xfe\x00\x00", "UTF-32"),
+    (b"\x00\x00\xfe\xff", "UTF-32"),
+    (b"\xff\xfe", "UTF-16"),
+    (b"\xfe\xff", "UTF-16"),
+)
 
 
 class DataError(ValueError):
@@ -138,6 +144,11 @@ def _read_npz(p: Path, raw: bytes, n: int) -> tuple[dict[str, np.ndarray], dict[
 
 
 def _read_csv(name: str, raw: bytes, n: int) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    for bom, enc in _UTF16_32_BOMS:  # UTF-32 first: its LE mark starts like UTF-16's
+        if raw.startswith(bom):
+            raise DataError(
+                f"{name}: a {enc} byte-order mark: save the CSV as UTF-8 (a UTF-8 mark is fine)"
+            )
     try:
         text = raw.decode("utf-8-sig")  # a byte-order mark (spreadsheet exports) is dropped
     except UnicodeDecodeError as exc:
