@@ -22,7 +22,7 @@ import pytest
 import regdyn
 from regdyn.cli import main as cli
 from regdyn.identify import FourierTrajectory, NormalEquations, consistent, derivatives
-from regdyn.identify_io import DataError, read_data
+from regdyn.identify_io import read_data
 
 ROBOT = "planar3"
 N = 3
@@ -134,23 +134,27 @@ def test_output_is_never_one_of_the_inputs(tmp_path, capsys, case):
 
 
 def test_output_never_over_the_robots_spec_or_into_its_folder(tmp_path, capsys):
+    """A copy of the shipped folder and of the spec it names (``../../robots/planar3.yaml``),
+    so that a regression overwrites nothing tracked."""
     import shutil
 
+    shipped = regdyn.load(ROBOT)
     folder = tmp_path / "gen" / ROBOT
-    shutil.copytree(Path(regdyn.load(ROBOT).folder), folder)
+    shutil.copytree(Path(shipped.folder), folder)
+    (tmp_path / "robots").mkdir()
+    shutil.copy(shipped.spec_file, tmp_path / "robots" / f"{ROBOT}.yaml")
     data = _write_npz(tmp_path / "d.npz")
-    spec = folder / f"{ROBOT}.yaml"
-    before = spec.read_bytes()
-    for out in (spec, folder / "other.yaml"):
+    copy = folder / f"{ROBOT}.yaml"
+    src = regdyn.load(folder).spec_file
+    assert src is not None and src.resolve() == (tmp_path / "robots" / f"{ROBOT}.yaml")
+    before = {p: p.read_bytes() for p in (copy, src)}
+    for out in (copy, folder / "other.yaml"):
         _refused(capsys, [str(folder), str(data), "--consistent", "-o", str(out)], str(out))
-    assert spec.read_bytes() == before
+    _refused(
+        capsys, [str(folder), str(data), "--consistent", "-o", str(src.resolve())], "is an input"
+    )
+    assert {p: p.read_bytes() for p in (copy, src)} == before
     assert not (folder / "other.yaml").exists()
-    src = regdyn.load(ROBOT).spec_file  # the spec the shipped robot was generated from
-    src = src.resolve() if src is not None else src
-    assert src is not None and src.is_file()
-    before = src.read_bytes()
-    _refused(capsys, [ROBOT, str(data), "--consistent", "-o", str(src)], "is an input of this")
-    assert src.read_bytes() == before
 
 
 def test_output_written_when_it_is_no_input(tmp_path, capsys):
@@ -611,5 +615,7 @@ def test_argument_combinations_are_named(tmp_path, capsys):
 
 def test_read_data_raises_data_error_only():
     """The reader's own contract: DataError (a ValueError) with the file's name first."""
+    from regdyn.identify_io import DataError
+
     with pytest.raises(DataError, match=r"^x\.csv: cannot read"):
         read_data("/nonexistent/x.csv", N)
