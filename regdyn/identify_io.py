@@ -99,6 +99,9 @@ def _read_npz(p: Path, raw: bytes, n: int) -> tuple[dict[str, np.ndarray], dict[
     key = ""
     try:
         with np.load(p, allow_pickle=False) as f:
+            twice = sorted({k for k in f.files if f.files.count(k) > 1})
+            if twice:  # np.savez never writes this; which copy is meant cannot be known
+                raise DataError(f"{name}: array {twice[0]!r} twice in the archive")
             unknown = [k for k in f.files if k not in _KEYS]
             if unknown:
                 raise DataError(
@@ -106,7 +109,10 @@ def _read_npz(p: Path, raw: bytes, n: int) -> tuple[dict[str, np.ndarray], dict[
                     "wrong file or robot?)"
                 )
             for key in f.files:
-                data[key] = f[key]
+                arr = f[key]
+                if not isinstance(arr, np.ndarray):  # NpzFile returns a non-.npy member's bytes
+                    raise DataError(f"{name}: {key}: not a .npy array (damaged or not np.savez's)")
+                data[key] = arr
     except DataError:
         raise
     except ValueError as exc:

@@ -9,8 +9,10 @@ the handling of the file, not the model, which tests/test_identify.py checks aga
 
 from __future__ import annotations
 
+import io
 import os
 import pickle
+import warnings
 import zipfile
 from collections.abc import Callable
 from functools import cache
@@ -187,6 +189,22 @@ def _zip_foreign(p: Path) -> None:
         z.writestr("readme.txt", "not arrays")
 
 
+def _zip_members(members: list[tuple[str, bytes]]) -> Callable[[Path], None]:
+    def write(p: Path) -> None:
+        with zipfile.ZipFile(p, "w") as z, warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # zipfile's "Duplicate name": wanted here
+            for name, data in members:
+                z.writestr(name, data)
+
+    return write
+
+
+def _npy_bytes(x: np.ndarray) -> bytes:
+    buf = io.BytesIO()
+    np.save(buf, x)
+    return buf.getvalue()
+
+
 def _npy(p: Path) -> None:
     with open(p, "wb") as f:
         np.save(f, _log()["q"])
@@ -211,6 +229,11 @@ NOT_A_LOG = {
     "garbled.npz": (_zip_garbled, "damaged .npz"),
     "foreign.npz": (_zip_foreign, "unknown array 'readme.txt'"),
     "single.npz": (_npy, "a single .npy array"),
+    "raw_member.npz": (_zip_members([("t.npy", b""), ("q.npy", b"x")]), "t: not a .npy array"),
+    "twice.npz": (
+        _zip_members([("t.npy", _npy_bytes(np.arange(3.0))), ("t.npy", _npy_bytes(np.ones(3)))]),
+        "array 't' twice",
+    ),
     "pickle.npz": (_pickle, "a pickle"),
     "empty.csv": (_text(b""), "empty file"),
     "blank.csv": (_text("\n \n\t\n"), "empty file"),
