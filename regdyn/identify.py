@@ -438,6 +438,13 @@ def normal_equations(
     for name, x in zip(("q", "qd", "qdd", "tau"), arrays, strict=True):
         if x.ndim != 2 or x.shape[1] != n or x.shape[0] != arrays[0].shape[0]:
             raise ValueError(f"{name}: expected shape (N, {n}), got {x.shape}")
+        bad = ~np.isfinite(x)
+        if bad.any():  # named here, not as LAPACK's "SVD did not converge" later
+            k, j = (int(v) for v in np.argwhere(bad)[0])
+            raise ValueError(
+                f"{name}[{k}, {j}] (joint {j + 1}): {x[k, j]:g} is not finite "
+                f"({int(bad.sum())} such values)"
+            )
     r = len(robot.theta_base)
     ne = NormalEquations(n, r, robot.theta_base_names)
     if arrays[0].shape[0]:

@@ -528,6 +528,22 @@ def test_overflowing_normal_equations_are_an_error_not_a_panic():
             consistent(r, ne, weighted=True)
 
 
+@pytest.mark.parametrize("key", ["q", "qd", "qdd", "tau"])
+@pytest.mark.parametrize("value", [np.nan, np.inf, -np.inf])
+def test_library_fit_names_a_non_finite_sample(key, value):
+    """`identify` on arrays (no reader in between): a NaN once came out as LAPACK's "SVD did
+    not converge" (or as "overflowed"); it is named by array, sample and joint."""
+    from regdyn.identify import identify
+
+    r = regdyn.load(ROBOT)
+    d = {k: v.copy() for k, v in _log().items()}
+    d[key][17, 2] = value
+    with pytest.raises(
+        ValueError, match=rf"^{key}\[17, 2\] \(joint 3\): -?(nan|inf) is not finite"
+    ):
+        identify(r, d["q"], d["qd"], d["qdd"], d["tau"])
+
+
 @pytest.mark.parametrize("scale", [1e-300, 1e-100, 1e-5, 1.0, 1e5, 1e8])
 def test_statistics_are_finite_or_the_fit_is_refused(scale):
     """Across magnitudes the fit either has finite statistics that recover the scaled
