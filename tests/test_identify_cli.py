@@ -658,3 +658,36 @@ def test_read_data_raises_data_error_only():
 
     with pytest.raises(DataError, match=r"^x\.csv: cannot read"):
         read_data("/nonexistent/x.csv", N)
+
+
+@pytest.mark.parametrize(
+    ("t", "why"),
+    [
+        (np.arange(100)[::-1] * 1e-3, "t: not strictly increasing"),
+        (np.zeros(100), "t: not strictly increasing"),
+        (np.r_[np.arange(50), np.arange(50) + 50.5] * 1e-3, "t: not uniformly spaced"),
+        (np.arange(5) * 1e-3, "t: 5 samples"),
+        (np.r_[np.arange(99), np.nan] * 1e-3, "t: expected finite times"),
+    ],
+)
+def test_derivatives_name_the_time_before_the_cutoff(t, why):
+    """Reversed time once surfaced as "cutoff_hz: 20.0 is not in (0, -500)"."""
+    x = np.zeros((t.size, 1))
+    with pytest.raises(ValueError, match=f"^{why}"):
+        derivatives(t, x, x, cutoff_hz=20.0)
+
+
+def test_output_destinations_that_cannot_be_written(tmp_path, capsys):
+    """Checked before the fit; one line naming the path; nothing left behind."""
+    p = _write_npz(tmp_path / "log.npz")
+    (tmp_path / "dir").mkdir()
+    cases = {
+        str(tmp_path / "dir"): "is a folder",
+        str(tmp_path / "no" / "s.yaml"): "no such folder",
+        str(tmp_path / "log.npz" / "s.yaml"): "is not a folder",
+        "/proc/version": "cannot write",
+    }
+    for out, why in cases.items():
+        _refused(capsys, [ROBOT, str(p), "--consistent", "-o", out], out, why)
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["dir", "log.npz"]
+    assert list((tmp_path / "dir").iterdir()) == []
