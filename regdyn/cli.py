@@ -184,9 +184,16 @@ def _identify(args: argparse.Namespace) -> int:
 
     def notices(caught: list[warnings.WarningMessage]) -> None:
         # a warning (stale or modified generated code, an inaccurate SDP solution) is one line
+        shown: set[str] = set()
         for w in caught:
+            if issubclass(
+                w.category, (DeprecationWarning, PendingDeprecationWarning, FutureWarning)
+            ):
+                continue  # a library's, not the user's concern
             first = (str(w.message).splitlines() or [""])[0]
-            print(f"regdyn: notice: {first}", file=sys.stderr)
+            if first not in shown:
+                shown.add(first)
+                print(f"regdyn: notice: {first}", file=sys.stderr)
 
     if args.output is not None and not args.consistent:
         return fail("-o/--output writes physical parameters: add --consistent")
@@ -222,10 +229,6 @@ def _identify(args: argparse.Namespace) -> int:
     elif args.cutoff is None:
         return fail(f"{data}: no qd, qdd: give --cutoff HZ to derive them from q")
     else:
-        with np.errstate(all="ignore"):  # read_data bounded the values; the fit checks the rest
-            q, qd, qdd, tau = derivatives(d["t"], d["q"], d["tau"], args.cutoff)
-        edge = filter_samples(args.cutoff, float(np.mean(np.diff(d["t"]))))[1]
-        q, qd, qdd, tau = (x[edge : len(x) - edge] for x in (q, qd, qdd, tau))
         how = (
             f"q: 4th-order Butterworth {args.cutoff:g} Hz (sosfiltfilt) + central differences; "
             "tau unfiltered"
@@ -233,6 +236,10 @@ def _identify(args: argparse.Namespace) -> int:
     try:
         with np.errstate(all="ignore"), warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
+            if args.cutoff is not None:  # read_data checked the time for this filter
+                q, qd, qdd, tau = derivatives(d["t"], d["q"], d["tau"], args.cutoff)
+                edge = filter_samples(args.cutoff, float(np.mean(np.diff(d["t"]))))[1]
+                q, qd, qdd, tau = (x[edge : len(x) - edge] for x in (q, qd, qdd, tau))
             ne = normal_equations(robot, q, qd, qdd, tau)
             est = ne.solve(args.weighted)
             fit = consistent(robot, ne, args.weighted) if args.consistent else None

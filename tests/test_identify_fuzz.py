@@ -244,6 +244,9 @@ def mutated_npz(draw) -> tuple[bytes, bool]:
         if key not in d:
             continue
         x = d[key]
+        t_ok = "t" in d and d["t"].ndim == 1 and d["t"].size >= 2 and d["t"].dtype.kind == "f"
+        if kind in ("swap t", "dup t", "reverse t") and not t_ok:
+            continue
         if kind == "drop":
             del d[key]
         elif kind == "add":
