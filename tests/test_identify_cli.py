@@ -691,3 +691,21 @@ def test_output_destinations_that_cannot_be_written(tmp_path, capsys):
         _refused(capsys, [ROBOT, str(p), "--consistent", "-o", out], out, why)
     assert sorted(x.name for x in tmp_path.iterdir()) == ["dir", "log.npz"]
     assert list((tmp_path / "dir").iterdir()) == []
+
+
+def test_warnings_are_one_notice_line(tmp_path, capsys):
+    """A modified generated folder still fits (rc 0) and says so in one `regdyn: notice:` line,
+    not in Python's two-line warning format."""
+    import shutil
+
+    folder = tmp_path / ROBOT
+    shutil.copytree(Path(regdyn.load(ROBOT).folder), folder)
+    with open(folder / f"{ROBOT}.yaml", "a") as f:
+        f.write("# edited\n")
+    p = _write_npz(tmp_path / "log.npz")
+    rc, out, err = _run(capsys, str(folder), str(p))
+    assert rc == 0, err
+    lines = err.strip().splitlines()
+    assert lines and all(ln.startswith("regdyn: notice: ") for ln in lines), err
+    assert any("modified" in ln for ln in lines), err
+    _finite_output(out)
