@@ -255,9 +255,11 @@ def _identify(args: argparse.Namespace) -> int:
         extra = f" {theta[k]:12.6g}" if theta is not None else ""
         print(f"{nm[:60]:60s} {est.theta_base[k]:12.6g} {est.std[k]:10.3g}{extra}")
     if args.output is not None and theta10 is not None:  # -o requires --consistent
+        # the file's name goes into a YAML comment: control characters would break the YAML
+        shown = data if data.isprintable() else ascii(data)
         note = (
             f"{name}: {robot.name} with physically consistent parameters identified by `regdyn "
-            f"identify` from {data} ({est.samples} samples, {how}, {kind}).\n"
+            f"identify` from {shown} ({est.samples} samples, {how}, {kind}).\n"
             "Only theta_base is determined by the data; the full parameters are one physical "
             "realization of it."
         )

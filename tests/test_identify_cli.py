@@ -709,3 +709,21 @@ def test_warnings_are_one_notice_line(tmp_path, capsys):
     assert lines and all(ln.startswith("regdyn: notice: ") for ln in lines), err
     assert any("modified" in ln for ln in lines), err
     _finite_output(out)
+
+
+@pytest.mark.parametrize(
+    "fname", ["a\nname: evil.npz", "b\x07.npz", "c\u2028x: 1.npz", "d\x1b.npz"]
+)
+def test_data_file_names_cannot_break_or_inject_into_the_written_spec(tmp_path, capsys, fname):
+    from regdyn.model.spec import load_spec
+
+    p = _write_npz(tmp_path / fname)
+    out = tmp_path / "s.yaml"
+    rc, _, err = _run(capsys, ROBOT, str(p), "--consistent", "-o", str(out))
+    assert rc == 0, err
+    spec = load_spec(out)
+    assert spec.name == f"{ROBOT}_identified"
+    assert all(ln.startswith("# ") for ln in out.read_text().splitlines()[:2])
+    import yaml
+
+    assert "x" not in yaml.safe_load(out.read_text()) and spec.raw["name"] != "evil.npz"
