@@ -35,7 +35,8 @@ from regdyn.identify_io import MAX_ABS, DataError, read_data
 ROBOT = "planar2_pointmass"
 N_JOINTS = 2
 SAMPLES = 240  # 1.2 s at 200 Hz: --cutoff 20 needs 0.6 s
-FLAGS = ([], [], ["--weighted"], ["--cutoff", "20"], ["--consistent"])
+OUT = "<out>"  # replaced by a spec path in the example's folder
+FLAGS = ([], [], ["--weighted"], ["--cutoff", "20"], ["--consistent"], ["--consistent", "-o", OUT])
 
 
 @cache
@@ -71,7 +72,8 @@ def _reference(flags: tuple[str, ...]) -> str:
     with tempfile.TemporaryDirectory() as tmp:
         p = Path(tmp) / "log.csv"
         p.write_text(_join(_names(), _cells()))
-        rc, out, err = _run([ROBOT, str(p), *flags])
+        spec = str(Path(tmp) / "s.yaml")
+        rc, out, err = _run([ROBOT, str(p), *(spec if f == OUT else f for f in flags)])
     assert rc == 0, err
     return out
 
@@ -302,21 +304,31 @@ def mutated_npz(draw) -> tuple[bytes, bool]:
 
 
 def _check(raw: bytes, suffix: str, flags: list[str], same: bool) -> None:
+    from regdyn.model.spec import load_spec
+
     with tempfile.TemporaryDirectory() as tmp:
         p = Path(tmp) / f"log{suffix}"
         p.write_bytes(raw)
         _check_reader(p, suffix)
-        rc, out, err = _run([ROBOT, str(p), *flags])
-    if rc == 2:
-        lines = err.strip().splitlines()
-        assert len(lines) == 1 and lines[0].startswith(f"regdyn: error: log{suffix}: "), err
-        assert not same, err  # the data are fine
-        return
-    assert rc == 0, (rc, err)
+        spec = Path(tmp) / "s.yaml"
+        rc, out, err = _run([ROBOT, str(p), *(str(spec) if f == OUT else f for f in flags)])
+        if rc == 2:
+            lines = err.strip().splitlines()
+            assert len(lines) == 1 and lines[0].startswith(f"regdyn: error: log{suffix}: "), err
+            assert not same, err  # the data are fine
+            assert sorted(x.name for x in Path(tmp).iterdir()) == [p.name]  # nothing written
+            return
+        assert rc == 0, (rc, err)
+        if OUT in flags:  # the written spec is one `regdyn generate` accepts
+            assert load_spec(spec).n == N_JOINTS
     words = out.replace("[", " ").replace("]", " ").split()
     assert not any(w.lower() in ("nan", "inf", "-inf") for w in words), out
     if same:
-        assert out == _reference(tuple(flags)), "the same data gave another fit"
+        assert _table(out) == _table(_reference(tuple(flags))), "the same data gave another fit"
+
+
+def _table(out: str) -> list[str]:
+    return [ln for ln in out.splitlines() if not ln.startswith("wrote ")]
 
 
 def _check_reader(p: Path, suffix: str) -> None:
