@@ -78,7 +78,7 @@ def read_data(
         data, where = _read_npz(p, raw, n)
     else:
         data, where = _read_csv(p.name, raw, n)
-    _check_time(p.name, data["t"], where["t"], cutoff_hz, order)
+    _check_time(p.name, data["t"], where["t"], cutoff_hz, order, "qd" in data)
     for key in _KEYS[1:]:
         if key in data:
             _check_values(p.name, key, data[key], where[key])
@@ -269,7 +269,9 @@ def _check_values(name: str, key: str, arr: np.ndarray, where: Any) -> None:
         )
 
 
-def _check_time(name: str, t: np.ndarray, where: Any, cutoff_hz: float | None, order: int) -> None:
+def _check_time(
+    name: str, t: np.ndarray, where: Any, cutoff_hz: float | None, order: int, logged: bool
+) -> None:
     from regdyn.identify import filter_samples
 
     N = t.shape[0]
@@ -297,7 +299,12 @@ def _check_time(name: str, t: np.ndarray, where: Any, cutoff_hz: float | None, o
         k = int(np.argmax(np.abs(step - dt)))
         raise DataError(
             f"{name}: {_place('t', where, k + 1, None)}: step {step[k]:g} s, the mean is {dt:g} "
-            "s: --cutoff filters uniformly sampled data (resample it, or log qd, qdd)"
+            "s: --cutoff filters uniformly sampled data ("
+            + (
+                "resample it, or drop --cutoff to use the logged qd, qdd)"
+                if logged
+                else "resample it, or log qd, qdd)"
+            )
         )
     fs = 1.0 / dt
     if not cutoff_hz < fs / 2:

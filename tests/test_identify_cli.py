@@ -467,7 +467,11 @@ def test_cutoff_needs_uniform_time(tmp_path, capsys):
     t = _log()["t"].copy()
     t[100:] += 1e-3
     p = _write_npz(tmp_path / "log.npz", t=t, qd=None, qdd=None)
-    _refused(capsys, [ROBOT, str(p), "--cutoff", "20"], "t[100]: step", "uniformly sampled")
+    _refused(capsys, [ROBOT, str(p), "--cutoff", "20"], "t[100]: step", "or log qd, qdd")
+    p = _write_npz(tmp_path / "log.npz", t=t)  # qd, qdd logged: they need no filter
+    _refused(capsys, [ROBOT, str(p), "--cutoff", "20"], "uniformly", "drop --cutoff to use")
+    rc, out, err = _run(capsys, ROBOT, str(p))
+    assert rc == 0, err
 
 
 def test_low_cutoffs_filter_correctly():
