@@ -48,8 +48,11 @@ def check_destination(
             folder.
     """
     p = Path(path)
+    # the folders the file would really land in: `..` and symlinked folders resolved, so that
+    # `robot/../x.yaml` is not inside `robot` and a link into `robot` is
+    real = Path(os.path.realpath(p.parent if str(p.parent) else "."))
     for f in folders:
-        if Path(f).is_dir() and any(_same(a, Path(f)) for a in p.absolute().parents):
+        if Path(f).is_dir() and any(_same(a, Path(f)) for a in (real, *real.parents)):
             raise OutputError(f"{p}: lies inside {f}, an input of this command; write it elsewhere")
     for src in inputs:
         if _same(p, Path(src)):

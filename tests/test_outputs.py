@@ -112,3 +112,17 @@ def test_urdf_cli_bad_output_is_one_line(tmp_path: Path, capsys, dest: str, arm:
     assert rc == 2 and err.startswith("regdyn: error: ") and err.count("\n") == 1
     assert sorted(p.name for p in tmp_path.iterdir()) == ["folder"]
     assert list((tmp_path / "folder").iterdir()) == []
+
+
+def test_a_folder_is_judged_by_where_the_file_really_lands(tmp_path):
+    """`robot/../x.yaml` is beside the robot folder, not inside it; a symlink into it is inside."""
+    robot = tmp_path / "gen" / "arm"
+    robot.mkdir(parents=True)
+    outside = robot / ".." / ".." / "x.yaml"
+    check_destination(outside, folders=[robot])  # no error: it lands in tmp_path
+    (tmp_path / "link").symlink_to(robot)
+    with pytest.raises(OutputError, match="lies inside"):
+        check_destination(tmp_path / "link" / "x.yaml", folders=[robot])
+    (robot / "sub").mkdir()
+    with pytest.raises(OutputError, match="lies inside"):
+        check_destination(robot / "sub" / ".." / "x.yaml", folders=[robot])
