@@ -12,6 +12,7 @@ import jinja2
 import pytest
 
 from regdyn.cli import main as cli_main
+from regdyn.derive import folder_write
 from regdyn.derive import generate as gen
 from regdyn.derive.functions import PROGRAMS
 from regdyn.model.spec import SpecError
@@ -317,7 +318,7 @@ def test_concurrent_writers_of_one_folder_take_turns(tmp_path, monkeypatch, exch
     import multiprocessing
 
     if not exchange:  # where the OS cannot swap two folders in one step
-        monkeypatch.setattr(gen, "_exchange", lambda a, b: False)
+        monkeypatch.setattr(folder_write, "_exchange", lambda a, b: False)
     ctx = multiprocessing.get_context("fork")  # no re-import of SymPy/CasADi per process
     queue = ctx.Queue()
     target = tmp_path / "out" / "robot"
