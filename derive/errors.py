@@ -1,6 +1,6 @@
 """The generator's error and warning, shared by all its phases (:mod:`regdyn.derive.generate`).
 
-Relies on nothing: every phase module imports it, so it must import none of them.
+Relies on nothing: the phase modules import it, so it must import none of them.
 """
 
 from __future__ import annotations

@@ -10,7 +10,7 @@ Phases, each callable on its own (`make generate` and `regdyn generate` call `ge
    (:mod:`regdyn.derive.derivation`).
 3. `make_manifest`: names, shapes, parameter layouts, the spec's sha256, tool versions
    (:mod:`regdyn.derive.manifest_write`).
-4. `render`: the files, from jinja2 templates in `templates/` (preamble added here), with
+4. `render`: the files, from jinja2 templates in `templates/` (preamble added by the renderer), with
    CasADi's C post-processed as text (:mod:`regdyn.derive.render`,
    :mod:`regdyn.derive.c_rewrite`); `seal`: the sha256 of every file (and of the manifest) into
    the manifest's integrity entry (:mod:`regdyn.derive.manifest_write`).
