@@ -1,6 +1,6 @@
 """Pins the shape of CasADi's C that the generator's text rewriting relies on.
 
-The generator (derive/generate.py: ``dense_offsets``, ``hoist_trig``, ``guard_parts``) edits the
+The generator (derive/c_rewrite.py: ``dense_offsets``, ``hoist_trig``, ``guard_parts``) edits the
 C that ``casadi.CodeGenerator(..., {"with_header": False}).dump()`` returns, with regular
 expressions over its text, in three passes:
 
@@ -100,7 +100,7 @@ def _dump(fns: dict[str, ca.Function]) -> str:
 def _shape_changed(name: str, regex: str, why: str) -> str:
     return (
         f"CasADi {ca.__version__} changed the shape of its C: pattern {name!r} ({regex}) no "
-        f"longer matches; {why}. Update the rewriting in derive/generate.py (and this test)."
+        f"longer matches; {why}. Update the rewriting in derive/c_rewrite.py (and this test)."
     )
 
 

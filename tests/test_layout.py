@@ -41,7 +41,6 @@ NOT_SOURCE = ("tests", "generated", ".venv", "build")
 #: to split); remove an entry with its split: any other module over the limit fails the test,
 #: and an entry no longer needed fails test_the_exceptions_are_still_needed.
 OVER_LIMIT = {
-    "derive/generate.py": "2026-12-20, issue 21: split by phase",
     "regdyn/urdf.py": "2026-12-20, issue 21: XML checks apart from the chain builder",
     "regdyn/identify.py": "2026-12-20, issue 21: fit, statistics and excitation apart",
     "regdyn/model/spec.py": "2026-12-20, issue 21: field readers apart from the spec record",
