@@ -32,7 +32,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from regdyn.derive.generate import compile_parts, dense_offsets, guard_parts, hoist_trig
+from regdyn.derive.c_rewrite import compile_parts, dense_offsets, guard_parts, hoist_trig
 
 #: every pattern the rewriting relies on: name -> (regex, flags, what needs it)
 PATTERNS: dict[str, tuple[str, int, str]] = {
@@ -91,7 +91,7 @@ def _tiny() -> dict[str, ca.Function]:
 
 
 def _dump(fns: dict[str, ca.Function]) -> str:
-    cg = ca.CodeGenerator("tiny.c", {"with_header": False})  # as derive/generate.py emits
+    cg = ca.CodeGenerator("tiny.c", {"with_header": False})  # as derive/derivation.py emits
     for f in fns.values():
         cg.add(f)
     return cg.dump()
