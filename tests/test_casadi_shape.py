@@ -91,7 +91,7 @@ def _tiny() -> dict[str, ca.Function]:
 
 
 def _dump(fns: dict[str, ca.Function]) -> str:
-    cg = ca.CodeGenerator("tiny.c", {"with_header": False})  # as derive/derivation.py emits
+    cg = ca.CodeGenerator("tiny.c", {"with_header": False})  # as derive/render.py emits
     for f in fns.values():
         cg.add(f)
     return cg.dump()
