@@ -73,7 +73,13 @@ def _arms() -> list[Arm]:
     return arms
 
 
-def _system(arms: list[Arm]) -> ArmsAndObject:
+def grasp_damping(k_grasp: float) -> float:
+    """The grasp damping at stiffness `k_grasp`: the chosen 20 N s/m at 1000 N/m, scaled by
+    sqrt(k / 1000) so that every stiffness of the sensitivity sweep has the same damping ratio."""
+    return D_GRASP * math.sqrt(k_grasp / K_GRASP)
+
+
+def _system(arms: list[Arm], k_grasp: float = K_GRASP) -> ArmsAndObject:
     plants, bases, grasps = [], [], []
     ref = object_path(0.0)
     for arm, q0 in zip(arms, ([0.2, 1.6, -3.4], [2.9, -1.6, -2.87])):
@@ -87,16 +93,18 @@ def _system(arms: list[Arm]) -> ArmsAndObject:
         Tg = np.eye(4)
         Tg[:2, 3] = arm.offset
         Tg[:3, :3] = plant.tool_pose(q)[:3, :3]
-        grasps.append(Grasp(Tg, k_lin=K_GRASP, d_lin=D_GRASP, k_rot=0.0, d_rot=0.0))
+        d = grasp_damping(k_grasp)
+        grasps.append(Grasp(Tg, k_lin=k_grasp, d_lin=d, k_rot=0.0, d_rot=0.0))
     obj = RigidObject(MASS, (1e-3, 1e-3, I_Z), gravity=(0.0, -9.81, 0.0))
     system = ArmsAndObject(plants, bases, obj, grasps)
     system.grasp_at_rest()
     return system
 
 
-def run(scheme: str, eps: float = 5.0):
+def run(scheme: str, eps: float = 5.0, k_grasp: float = K_GRASP):
+    """One 1 s run of `scheme` with grasp stiffness `k_grasp` (N/m, per grasp point)."""
     arms = _arms()
-    system = _system(arms)
+    system = _system(arms, k_grasp)
     make = {
         "proposed": lambda: TwoLevel(arms, MASS, object_path, DT, eps=eps),
         "master-slave": lambda: MasterSlave(arms, MASS, object_path, DT),
@@ -112,25 +120,32 @@ def _internal(res) -> np.ndarray:
                      for w1, w2 in zip(res.wrench[0], res.wrench[1])])  # fmt: skip
 
 
-def experiment() -> Experiment:
+def experiment(k_grasp: float = K_GRASP) -> Experiment:
+    """Section 4.4.2's rows with grasp stiffness `k_grasp` (the chosen 1000 N/m by default; the
+    sweep over it is :func:`experiments.ch4_fidelity.stiffness_sweep`)."""
     ex = Experiment("coordination", "4.4.2 (Figs. 4.12, 4.13)", chosen=dict(CHOSEN))
     out = {}
     for name in ("proposed", "master-slave", "parallel"):
-        res, coord = run(name)
+        res, coord = run(name, k_grasp=k_grasp)
         out[name] = (res, coord)
-    equal, _ = run("proposed", eps=1e9)  # control: the two-level scheme with equal shares
+    # control: the two-level scheme with equal shares
+    equal, _ = run("proposed", eps=1e9, k_grasp=k_grasp)
     ex.extra["runs"] = out
     fint = {k: _internal(r) for k, (r, _) in out.items()}
     f_eq = _internal(equal)
     peak = {k: float(v.max()) for k, v in fint.items()}
     rmsv = {k: float(rms(v)) for k, v in fint.items()}
+    ex.extra.update(
+        peak=dict(peak, equal=float(f_eq.max())), rms=dict(rmsv, equal=float(rms(f_eq)))
+    )
     others = ("master-slave", "parallel")
 
     def lowest(pk: float, rm: float) -> float:  # min over the other schemes of their / this
         return float(min(min(peak[k] / pk, rmsv[k] / rm) for k in others))
 
     ex.claims.append(judge(
-        "Fig. 4.13: the proposed scheme gives the lowest internal forces (object stiffness 1000)",
+        f"Fig. 4.13: the proposed scheme gives the lowest internal forces (object stiffness "
+        f"{k_grasp:g})",
         Check("min over the other schemes of their peak or RMS internal force / this one's",
               ">", 1.0),
         lowest(peak["proposed"], rmsv["proposed"]),
@@ -142,6 +157,8 @@ def experiment() -> Experiment:
     res = out["proposed"][0]
     ref = np.array([object_path(t).x for t in res.t])
     e_obj = np.linalg.norm(res.p[:, :2] - ref, axis=1)
+    ex.extra["e_obj"] = {k: float(np.linalg.norm(r.p[:, :2] - ref, axis=1).max())
+                         for k, (r, _) in out.items()}  # fmt: skip
     ex.claims.append(judge(
         "Fig. 4.12: the proposed scheme tracks the object and both arms satisfactorily",
         Check("max object tracking error (m)", "<", 0.01),
@@ -151,11 +168,11 @@ def experiment() -> Experiment:
         interpretation="'satisfactorily' = within 10 mm",
         measured=f"RMS {1e3 * rms(e_obj):.2f} mm",
     ))  # fmt: skip
-    sag = MASS * 9.81 / (2 * K_GRASP)
+    sag = MASS * 9.81 / (2 * k_grasp)
     ex.notes.append(
-        f"The grasps' compliance (1000 N/m each) lets the plate hang ~{1e3 * sag:.0f} mm below "
-        "the grippers under its weight, so no scheme tracks the object within centimetres. The "
-        "internal force of the proposed scheme comes from the distribution, not from the "
+        f"The grasps' compliance ({k_grasp:g} N/m each) lets the plate hang ~{1e3 * sag:.0f} mm "
+        "below the grippers under its weight, so no scheme tracks the object within centimetres. "
+        "The internal force of the proposed scheme comes from the distribution, not from the "
         "object-level loop: the same two-level scheme with equal shares (the control row) "
         "stays near master-slave's level, while Algorithm 4.1's unequal shares, fed forward to "
         "two arms that also position-track their nominal gripper paths, are taken up by the "

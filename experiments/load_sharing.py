@@ -189,17 +189,20 @@ def spatial_motion(mass: float = 5.0) -> Motion:
     return Motion(t, f, J, P, mass)
 
 
-def bounds(motion: Motion) -> list[np.ndarray]:
-    """Per joint, the peak torque of either arm carrying half of M_REF (the docstring's rule)."""
+def bounds(motion: Motion, scale: float = 1.0) -> list[np.ndarray]:
+    """Per joint, the peak torque of either arm carrying half of M_REF (the docstring's rule),
+    times `scale` (the sensitivity sweep's torque-bound scale, :mod:`experiments.ch4_fidelity`)."""
     half = 0.5 * M_REF / motion.mass
     peaks = [np.abs(P + np.einsum("nmj,nm->nj", J, half * motion.f)).max(axis=0)
              for P, J in zip(motion.p_hat, motion.J)]  # fmt: skip
-    b = np.maximum(*peaks)
+    b = scale * np.maximum(*peaks)
     return [b, b]
 
 
-def solve_along(motion: Motion, method: str, mass: float | None = None, **kw) -> list[Distribution]:
-    b = bounds(motion)
+def solve_along(
+    motion: Motion, method: str, mass: float | None = None, scale: float = 1.0, **kw
+) -> list[Distribution]:
+    b = bounds(motion, scale)
     out: list[Distribution] = []
     prev = None
     for i in range(len(motion.t)):
@@ -286,19 +289,21 @@ def _halfway(problem: LoadProblem, d: Distribution) -> Distribution:
                         iterations=d.iterations // 2, converged=False)  # fmt: skip
 
 
-def qa_comparison(motion: Motion, samples: Sequence[int] | None = None) -> tuple[list[Claim], dict]:
+def qa_comparison(
+    motion: Motion, samples: Sequence[int] | None = None, scale: float = 1.0
+) -> tuple[list[Claim], dict]:
     """Fig. 4.3's Q-A rows: Newton (Algorithm 4.1) and SciPy's CG, warm- and cold-started.
 
     Args:
         motion: the planar motion. samples: consecutive sample indices (default all); the warm
-            chains start from the equal split at the first.
+            chains start from the equal split at the first. scale: the torque-bound scale.
 
     Returns:
         The two judged rows ("about 30 iterations", "the same solution") and the runs: ``runs``
         (name -> Distributions), ``seconds`` (name -> median wall time per sample, not in a row).
     """
     idx = list(range(len(motion.t))) if samples is None else list(samples)
-    b = bounds(motion)
+    b = bounds(motion, scale)
     names = ("newton warm", "cg warm", "newton cold", "cg cold")
     runs: dict[str, list[Distribution]] = {k: [] for k in names}
     problems = [motion.problem(i, b) for i in idx]
@@ -384,16 +389,19 @@ def _intervals(t: np.ndarray, mask: np.ndarray) -> str:
     return ", ".join(out)
 
 
-def experiment() -> Experiment:
+def experiment(scale: float = 1.0) -> Experiment:
+    """Section 4.3.4's rows with the torque bounds times `scale` (1: the chosen bounds; the
+    sweep over `scale` is :func:`experiments.ch4_fidelity.bound_scale_sweep`)."""
     ex = Experiment("load_sharing", "4.3.4 (Figs. 4.3-4.10)", chosen=dict(CHOSEN))
     mo = planar_motion()
     t = mo.t
-    a41 = solve_along(mo, "newton", p=6, eps=15.0)
-    cold = [pnorm_distribution(mo.problem(i, bounds(mo)), p=6, eps=15.0) for i in range(len(t))]
-    ls = solve_along(mo, "newton", p=1, eps=15.0)
-    a42 = solve_along(mo, "scalar", p=6)
-    lp = solve_along(mo, "lp")
-    heavy = solve_along(mo, "newton", mass=5.5, p=6, eps=15.0)
+    b = bounds(mo, scale)
+    a41 = solve_along(mo, "newton", scale=scale, p=6, eps=15.0)
+    cold = [pnorm_distribution(mo.problem(i, b), p=6, eps=15.0) for i in range(len(t))]
+    ls = solve_along(mo, "newton", scale=scale, p=1, eps=15.0)
+    a42 = solve_along(mo, "scalar", scale=scale, p=6)
+    lp = solve_along(mo, "lp", scale=scale)
+    heavy = solve_along(mo, "newton", mass=5.5, scale=scale, p=6, eps=15.0)
     ex.extra.update(planar=mo, a41=a41, ls=ls, a42=a42, lp=lp, heavy=heavy)
     tmax = {k: np.array([d.tau_max for d in v]) for k, v in
             {"a41": a41, "ls": ls, "a42": a42, "lp": lp, "heavy": heavy}.items()}  # fmt: skip
@@ -417,7 +425,7 @@ def experiment() -> Experiment:
         f"{sum(d.line_search for d in a41)} of {len(a41)} samples); cold start max "
         f"{its_cold.max()}; the Q-A method: the next two rows",
     ))  # fmt: skip
-    qa_rows, qa = qa_comparison(mo)
+    qa_rows, qa = qa_comparison(mo, scale=scale)
     ex.claims += qa_rows
     ex.extra.update(qa=qa)
     bad = tmax["ls"] > 1.0
@@ -456,13 +464,14 @@ def experiment() -> Experiment:
         measured=f"both above 1 on {_intervals(t, over)}; 5 kg: {_intervals(t, over5)}",
     ))  # fmt: skip
     sp = spatial_motion()
-    sa = solve_along(sp, "newton", p=6, mu=0.02)
-    sl = solve_along(sp, "lp")
+    sa = solve_along(sp, "newton", scale=scale, p=6, mu=0.02)
+    sl = solve_along(sp, "lp", scale=scale)
     ex.extra.update(spatial=sp, s41=sa, slp=sl)
     sits = np.array([d.iterations for d in sa])
     share = np.array([d.tau_inf for d in sa])
     r12 = share[:, 0].mean() / share[:, 1].mean()
-    cold = [pnorm_distribution(sp.problem(i, bounds(sp)), p=6, mu=0.02) for i in range(len(sp.t))]
+    sb = bounds(sp, scale)
+    cold = [pnorm_distribution(sp.problem(i, sb), p=6, mu=0.02) for i in range(len(sp.t))]
     cits = np.array([d.iterations for d in cold])
     ex.claims.append(judge(
         "Figs. 4.9-4.10: spatial arms, mu = 0.02, p = 6: 6 iterations for the first sample, then "
