@@ -30,14 +30,10 @@ from __future__ import annotations
 
 import hashlib
 import importlib.metadata
-import math
 import shutil
-from dataclasses import dataclass
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
-
-import numpy as np
 
 import numpy as np
 
