@@ -263,3 +263,60 @@ def experiment(scheduler: str | None = None, parquet: bool = True) -> Experiment
     )  # fmt: skip
     return ex
 
+
+
+_CODE = {"yes": 2.0, "does not discriminate": 1.0, "no": 0.0}
+
+
+def _verdict_map(ax, rows, col: str, fmt: str, title: str) -> None:
+    """Claims (rows) x settings (columns): green yes, yellow does not discriminate, red no,
+    grey where the setting fails the baseline (not judged)."""
+    from matplotlib.colors import ListedColormap
+
+    first = next((r for r in rows if r.get("n_claims")), None)
+    n = first["n_claims"] if first else 0
+    z = np.full((n, len(rows)), np.nan)
+    for j, r in enumerate(rows):
+        for i in range(n):
+            w = r.get(f"claim{i}")
+            if r.get("baseline") and w in _CODE:
+                z[i, j] = _CODE[w]
+    cmap = ListedColormap(["#d9534f", "#f0ad4e", "#5cb85c"])
+    ax.imshow(z, cmap=cmap, vmin=-0.5, vmax=2.5, aspect="auto")
+    ax.set_facecolor("0.8")
+    ax.set_xticks(range(len(rows)), [fmt.format(r[col]) for r in rows], rotation=45, fontsize=8)
+    labels = [first[f"claim{i}_thesis"].split(":")[0] + f" #{i}" for i in range(n)] if first else []
+    ax.set_yticks(range(n), labels, fontsize=8)
+    for j, r in enumerate(rows):
+        for i in range(n):
+            w = r.get(f"claim{i}") if r.get("baseline") else "base-\nline"
+            ax.text(j, i, {"yes": "yes", "no": "no", "does not discriminate": "dnd"}.get(w, w),
+                    ha="center", va="center", fontsize=6)  # fmt: skip
+    ax.set_title(title, fontsize=10)
+
+
+def figures(ex: Experiment, out: Path, written: list[Path]) -> None:
+    """The two sweeps' verdict maps and 4.4.2's internal forces against the grasp stiffness."""
+    import matplotlib.pyplot as plt
+
+    from .common import save_figure
+
+    rb, rk = ex.extra["bound_rows"], ex.extra["stiffness_rows"]
+    fig, ax = plt.subplots(figsize=(10, 4.5))
+    _verdict_map(ax, rb, "scale", "{:.2f}", "Sec. 4.3.4 (Figs. 4.3-4.10): verdicts against the "
+                 "torque-bound scale s (grey: Fig. 4.3's baseline fails)")  # fmt: skip
+    ax.set_xlabel("torque-bound scale s")
+    save_figure(fig, out, "fig4_3_sensitivity_bound_scale.png", written)
+    fig, axs = plt.subplots(1, 2, figsize=(11, 4))
+    ks = [r["k_grasp"] for r in rk]
+    for k, name in enumerate(("proposed", "master_slave", "parallel", "equal")):
+        axs[0].loglog(ks, [r.get(f"peak_{name}", np.nan) for r in rk], ("o-", "s--", "^-.",
+                      "x:")[k], label=f"{name} (peak)")  # fmt: skip
+    axs[0].set_xlabel("grasp stiffness k (N/m)")
+    axs[0].set_ylabel("internal force (N)")
+    axs[0].grid(alpha=0.3, which="both")
+    axs[0].legend(fontsize=8)
+    axs[0].set_title("Fig. 4.13: peak internal force against k", fontsize=10)
+    _verdict_map(axs[1], rk, "k_grasp", "{:.0e}", "Sec. 4.4.2 verdicts against k")
+    fig.suptitle("Sec. 4.4.2 (Figs. 4.12-4.13) sensitivity to the grasp stiffness")
+    save_figure(fig, out, "fig4_13_sensitivity_grasp_stiffness.png", written)

@@ -26,9 +26,11 @@ import numpy as np  # noqa: E402
 
 from . import (  # noqa: E402
     case_study,
+    ch4_fidelity,
     coordination,
     impedance,
     load_sharing,
+    pr2_dual,
     puma,
     puma_contact,
 )
@@ -432,6 +434,8 @@ RUNNERS: dict[str, tuple[Callable[[], Experiment], Callable]] = {
     "puma_contact": (puma_contact.experiment, puma_contact_figures),
     "load_sharing": (load_sharing.experiment, load_sharing_figures),
     "coordination": (coordination.experiment, coordination_figures),
+    "ch4_sensitivity": (ch4_fidelity.experiment, ch4_fidelity.figures),
+    "pr2_dual": (pr2_dual.experiment, pr2_dual.figures),
 }
 
 
