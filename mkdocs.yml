@@ -103,6 +103,7 @@ nav:
       - How the regressor is derived: explanation/derivation.md
       - Parameter vectors: explanation/parameters.md
       - Thesis map: explanation/thesis-map.md
+      - "Chapter 4: sensitivity and the PR2": explanation/chapter4-fidelity.md
       - Identification in detail: explanation/identification.md
       - Glossary: explanation/glossary.md
   - Reproduced experiments: experiments.md
