@@ -139,3 +139,13 @@ def test_pr2_bounds_from_efforts_and_a_static_distribution_admissible(pr2):
     np.testing.assert_allclose(d.lam.sum(axis=0), 1.0, atol=1e-9)  # the shares carry the load
     # the control: the efforts at a fifth make the same static problem inadmissible
     assert pnorm_distribution(mo.problem(0, scale=0.2), p=6, eps=5.0).tau_max > 1.0
+
+
+def test_pr2_coordination_plant_starts_at_rest_holding_the_box(pr2):
+    res, _ = pr2.coordination_run("proposed", t_final=0.02)
+    f = pr2.internal_force(res)
+    assert np.isfinite(f).all() and np.isfinite(res.p).all()
+    # the box starts where the grippers hold it: the desired start, within the grasps' sag
+    assert pr2.object_error(res)[0] < 1e-6
+    with pytest.raises(pr2.Pr2Error, match="scheme"):
+        pr2.SpatialScheme([], "leader-follower")
