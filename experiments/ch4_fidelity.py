@@ -260,6 +260,10 @@ def experiment(scheduler: str | None = None, parquet: bool = True) -> Experiment
         + "; ".join(f"{r['k_grasp']:.0e}: " + ", ".join(
             f"{n} {r.get('peak_' + n, float('nan')):.2f} / {r.get('rms_' + n, float('nan')):.2f}"
             for n in ("proposed", "master_slave", "parallel")) for r in rk)
+        + ". Max object tracking error (mm): "
+        + "; ".join(f"{r['k_grasp']:.0e}: " + ", ".join(
+            f"{n} {1e3 * r.get('e_obj_' + n, float('nan')):.1f}"
+            for n in ("proposed", "master_slave", "parallel")) for r in rk)
     )  # fmt: skip
     return ex
 
