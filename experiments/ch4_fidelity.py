@@ -110,6 +110,7 @@ def stiffness_task(p: Mapping[str, Any]) -> dict[str, Any]:
         key = name.replace("-", "_")
         out[f"peak_{key}"] = peaks[name]
         out[f"rms_{key}"] = ex.extra["rms"][name]
+        out[f"squeeze_{key}"] = ex.extra["squeeze_peak"][name]
         if name in ex.extra["e_obj"]:
             out[f"e_obj_{key}"] = ex.extra["e_obj"][name]
     return {**out, **_claim_metrics(ex.claims)}
@@ -259,6 +260,10 @@ def experiment(scheduler: str | None = None, parquet: bool = True) -> Experiment
         "Internal force peak / RMS (N) per grasp stiffness: "
         + "; ".join(f"{r['k_grasp']:.0e}: " + ", ".join(
             f"{n} {r.get('peak_' + n, float('nan')):.2f} / {r.get('rms_' + n, float('nan')):.2f}"
+            for n in ("proposed", "master_slave", "parallel")) for r in rk)
+        + ". Peak squeeze along the grasp line (N): "
+        + "; ".join(f"{r['k_grasp']:.0e}: " + ", ".join(
+            f"{n} {r.get('squeeze_' + n, float('nan')):.2f}"
             for n in ("proposed", "master_slave", "parallel")) for r in rk)
         + ". Max object tracking error (mm): "
         + "; ".join(f"{r['k_grasp']:.0e}: " + ", ".join(

@@ -120,6 +120,17 @@ def _internal(res) -> np.ndarray:
                      for w1, w2 in zip(res.wrench[0], res.wrench[1])])  # fmt: skip
 
 
+def _squeeze(res) -> np.ndarray:
+    """(N,) the squeeze: ``(f_1 - f_2) / 2`` along the grasp line (the plate's x axis), N.
+
+    Unequal shares of the load put ``(lambda_1 - lambda_2) f / 2`` into ``(f_1 - f_2) / 2``
+    without squeezing the plate; only the part along the line through the two grasp points
+    is internal to the object (the null space of the two point grasps' grasp matrix)."""
+    e = res.R[:, :2, 0]  # the grasp points lie on the plate's x axis (the grasp offsets)
+    f = 0.5 * (np.array(res.wrench[0])[:, :2] - np.array(res.wrench[1])[:, :2])
+    return np.abs(np.sum(f * e, axis=1))
+
+
 def experiment(k_grasp: float = K_GRASP) -> Experiment:
     """Section 4.4.2's rows with grasp stiffness `k_grasp` (the chosen 1000 N/m by default; the
     sweep over it is :func:`experiments.ch4_fidelity.stiffness_sweep`)."""
@@ -154,6 +165,28 @@ def experiment(k_grasp: float = K_GRASP) -> Experiment:
         + "; ".join(f"{k} {peak[k]:.2f} / {rmsv[k]:.2f}" for k in peak)
         + f"; equal shares {f_eq.max():.2f} / {rms(f_eq):.2f}",
     ))  # fmt: skip
+    sq = {k: _squeeze(r) for k, (r, _) in out.items()}
+    sq_eq = _squeeze(equal)
+    sq_peak = {k: float(v.max()) for k, v in sq.items()}
+    sq_rms = {k: float(rms(v)) for k, v in sq.items()}
+
+    def lowest_sq(pk: float, rm: float) -> float:
+        return float(min(min(sq_peak[k] / pk, sq_rms[k] / rm) for k in others))
+
+    ex.claims.append(judge(
+        f"Fig. 4.13: the proposed scheme gives the lowest internal forces, read as the squeeze "
+        f"along the grasp line (object stiffness {k_grasp:g})",
+        Check("min over the other schemes of their peak or RMS squeeze / this one's", ">", 1.0),
+        lowest_sq(sq_peak["proposed"], sq_rms["proposed"]),
+        {"two-level scheme with equal shares": lowest_sq(float(sq_eq.max()),
+                                                         float(rms(sq_eq)))},
+        interpretation="unequal shares are not internal force: only (f_1 - f_2) / 2 along the "
+        "line through the grasp points squeezes the plate",
+        measured="squeeze peak / RMS (N): "
+        + "; ".join(f"{k} {sq_peak[k]:.2f} / {sq_rms[k]:.2f}" for k in sq_peak)
+        + f"; equal shares {sq_eq.max():.2f} / {rms(sq_eq):.2f}",
+    ))  # fmt: skip
+    ex.extra.update(squeeze_peak=dict(sq_peak, equal=float(sq_eq.max())))
     res = out["proposed"][0]
     ref = np.array([object_path(t).x for t in res.t])
     e_obj = np.linalg.norm(res.p[:, :2] - ref, axis=1)
