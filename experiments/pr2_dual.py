@@ -355,7 +355,10 @@ def _coordination_rows(ex: Experiment) -> None:
                                                       float(np.sqrt(np.mean(f_eq**2))))},
         measured="internal force peak / RMS (N): "
         + "; ".join(f"{k} {peak[k]:.2f} / {rmsv[k]:.2f}" for k in peak)
-        + f"; equal shares {f_eq.max():.2f} / {np.sqrt(np.mean(f_eq**2)):.2f}",
+        + f"; equal shares {f_eq.max():.2f} / {np.sqrt(np.mean(f_eq**2)):.2f}; peak squeeze "
+        "along the grasp line: "
+        + ", ".join(f"{k} {squeeze(r).max():.2f}" for k, (r, _) in runs.items())
+        + f", equal shares {squeeze(equal).max():.2f}",
     ))  # fmt: skip
     e = {k: object_error(r) for k, (r, _) in runs.items()}
     ex.claims.append(judge(
@@ -544,6 +547,13 @@ def coordination_run(scheme: str, t_final: float = T_MOVE, eps: float = EPS):
 def internal_force(res) -> np.ndarray:
     """(N,) |(f_1 - f_2) / 2| of the two grasp forces (N)."""
     return np.linalg.norm(0.5 * (res.wrench[0][:, :3] - res.wrench[1][:, :3]), axis=1)
+
+
+def squeeze(res) -> np.ndarray:
+    """(N,) the part of ``(f_1 - f_2) / 2`` along the grasp line (the box's y axis), N: unequal
+    shares of the load are not internal force, only this squeezes the box."""
+    f = 0.5 * (res.wrench[0][:, :3] - res.wrench[1][:, :3])
+    return np.abs(np.sum(f * res.R[:, :, 1], axis=1))
 
 
 def object_error(res) -> np.ndarray:
