@@ -73,7 +73,13 @@ def _arms() -> list[Arm]:
     return arms
 
 
-def _system(arms: list[Arm]) -> ArmsAndObject:
+def grasp_damping(k_grasp: float) -> float:
+    """The grasp damping at stiffness `k_grasp`: the chosen 20 N s/m at 1000 N/m, scaled by
+    sqrt(k / 1000) so that every stiffness of the sensitivity sweep has the same damping ratio."""
+    return D_GRASP * math.sqrt(k_grasp / K_GRASP)
+
+
+def _system(arms: list[Arm], k_grasp: float = K_GRASP) -> ArmsAndObject:
     plants, bases, grasps = [], [], []
     ref = object_path(0.0)
     for arm, q0 in zip(arms, ([0.2, 1.6, -3.4], [2.9, -1.6, -2.87])):
@@ -87,16 +93,18 @@ def _system(arms: list[Arm]) -> ArmsAndObject:
         Tg = np.eye(4)
         Tg[:2, 3] = arm.offset
         Tg[:3, :3] = plant.tool_pose(q)[:3, :3]
-        grasps.append(Grasp(Tg, k_lin=K_GRASP, d_lin=D_GRASP, k_rot=0.0, d_rot=0.0))
+        d = grasp_damping(k_grasp)
+        grasps.append(Grasp(Tg, k_lin=k_grasp, d_lin=d, k_rot=0.0, d_rot=0.0))
     obj = RigidObject(MASS, (1e-3, 1e-3, I_Z), gravity=(0.0, -9.81, 0.0))
     system = ArmsAndObject(plants, bases, obj, grasps)
     system.grasp_at_rest()
     return system
 
 
-def run(scheme: str, eps: float = 5.0):
+def run(scheme: str, eps: float = 5.0, k_grasp: float = K_GRASP):
+    """One 1 s run of `scheme` with grasp stiffness `k_grasp` (N/m, per grasp point)."""
     arms = _arms()
-    system = _system(arms)
+    system = _system(arms, k_grasp)
     make = {
         "proposed": lambda: TwoLevel(arms, MASS, object_path, DT, eps=eps),
         "master-slave": lambda: MasterSlave(arms, MASS, object_path, DT),
@@ -112,25 +120,43 @@ def _internal(res) -> np.ndarray:
                      for w1, w2 in zip(res.wrench[0], res.wrench[1])])  # fmt: skip
 
 
-def experiment() -> Experiment:
+def _squeeze(res) -> np.ndarray:
+    """(N,) the squeeze: ``(f_1 - f_2) / 2`` along the grasp line (the plate's x axis), N.
+
+    Unequal shares of the load put ``(lambda_1 - lambda_2) f / 2`` into ``(f_1 - f_2) / 2``
+    without squeezing the plate; only the part along the line through the two grasp points
+    is internal to the object (the null space of the two point grasps' grasp matrix)."""
+    e = res.R[:, :2, 0]  # the grasp points lie on the plate's x axis (the grasp offsets)
+    f = 0.5 * (np.array(res.wrench[0])[:, :2] - np.array(res.wrench[1])[:, :2])
+    return np.abs(np.sum(f * e, axis=1))
+
+
+def experiment(k_grasp: float = K_GRASP) -> Experiment:
+    """Section 4.4.2's rows with grasp stiffness `k_grasp` (the chosen 1000 N/m by default; the
+    sweep over it is :func:`experiments.ch4_fidelity.stiffness_sweep`)."""
     ex = Experiment("coordination", "4.4.2 (Figs. 4.12, 4.13)", chosen=dict(CHOSEN))
     out = {}
     for name in ("proposed", "master-slave", "parallel"):
-        res, coord = run(name)
+        res, coord = run(name, k_grasp=k_grasp)
         out[name] = (res, coord)
-    equal, _ = run("proposed", eps=1e9)  # control: the two-level scheme with equal shares
+    # control: the two-level scheme with equal shares
+    equal, _ = run("proposed", eps=1e9, k_grasp=k_grasp)
     ex.extra["runs"] = out
     fint = {k: _internal(r) for k, (r, _) in out.items()}
     f_eq = _internal(equal)
     peak = {k: float(v.max()) for k, v in fint.items()}
     rmsv = {k: float(rms(v)) for k, v in fint.items()}
+    ex.extra.update(
+        peak=dict(peak, equal=float(f_eq.max())), rms=dict(rmsv, equal=float(rms(f_eq)))
+    )
     others = ("master-slave", "parallel")
 
     def lowest(pk: float, rm: float) -> float:  # min over the other schemes of their / this
         return float(min(min(peak[k] / pk, rmsv[k] / rm) for k in others))
 
     ex.claims.append(judge(
-        "Fig. 4.13: the proposed scheme gives the lowest internal forces (object stiffness 1000)",
+        f"Fig. 4.13: the proposed scheme gives the lowest internal forces (object stiffness "
+        f"{k_grasp:g})",
         Check("min over the other schemes of their peak or RMS internal force / this one's",
               ">", 1.0),
         lowest(peak["proposed"], rmsv["proposed"]),
@@ -139,9 +165,33 @@ def experiment() -> Experiment:
         + "; ".join(f"{k} {peak[k]:.2f} / {rmsv[k]:.2f}" for k in peak)
         + f"; equal shares {f_eq.max():.2f} / {rms(f_eq):.2f}",
     ))  # fmt: skip
+    sq = {k: _squeeze(r) for k, (r, _) in out.items()}
+    sq_eq = _squeeze(equal)
+    sq_peak = {k: float(v.max()) for k, v in sq.items()}
+    sq_rms = {k: float(rms(v)) for k, v in sq.items()}
+
+    def lowest_sq(pk: float, rm: float) -> float:
+        return float(min(min(sq_peak[k] / pk, sq_rms[k] / rm) for k in others))
+
+    ex.claims.append(judge(
+        f"Fig. 4.13: the proposed scheme gives the lowest internal forces, read as the squeeze "
+        f"along the grasp line (object stiffness {k_grasp:g})",
+        Check("min over the other schemes of their peak or RMS squeeze / this one's", ">", 1.0),
+        lowest_sq(sq_peak["proposed"], sq_rms["proposed"]),
+        {"two-level scheme with equal shares": lowest_sq(float(sq_eq.max()),
+                                                         float(rms(sq_eq)))},
+        interpretation="unequal shares are not internal force: only (f_1 - f_2) / 2 along the "
+        "line through the grasp points squeezes the plate",
+        measured="squeeze peak / RMS (N): "
+        + "; ".join(f"{k} {sq_peak[k]:.2f} / {sq_rms[k]:.2f}" for k in sq_peak)
+        + f"; equal shares {sq_eq.max():.2f} / {rms(sq_eq):.2f}",
+    ))  # fmt: skip
+    ex.extra.update(squeeze_peak=dict(sq_peak, equal=float(sq_eq.max())))
     res = out["proposed"][0]
     ref = np.array([object_path(t).x for t in res.t])
     e_obj = np.linalg.norm(res.p[:, :2] - ref, axis=1)
+    ex.extra["e_obj"] = {k: float(np.linalg.norm(r.p[:, :2] - ref, axis=1).max())
+                         for k, (r, _) in out.items()}  # fmt: skip
     ex.claims.append(judge(
         "Fig. 4.12: the proposed scheme tracks the object and both arms satisfactorily",
         Check("max object tracking error (m)", "<", 0.01),
@@ -151,11 +201,11 @@ def experiment() -> Experiment:
         interpretation="'satisfactorily' = within 10 mm",
         measured=f"RMS {1e3 * rms(e_obj):.2f} mm",
     ))  # fmt: skip
-    sag = MASS * 9.81 / (2 * K_GRASP)
+    sag = MASS * 9.81 / (2 * k_grasp)
     ex.notes.append(
-        f"The grasps' compliance (1000 N/m each) lets the plate hang ~{1e3 * sag:.0f} mm below "
-        "the grippers under its weight, so no scheme tracks the object within centimetres. The "
-        "internal force of the proposed scheme comes from the distribution, not from the "
+        f"The grasps' compliance ({k_grasp:g} N/m each) lets the plate hang ~{1e3 * sag:.0f} mm "
+        "below the grippers under its weight, so no scheme tracks the object within centimetres. "
+        "The internal force of the proposed scheme comes from the distribution, not from the "
         "object-level loop: the same two-level scheme with equal shares (the control row) "
         "stays near master-slave's level, while Algorithm 4.1's unequal shares, fed forward to "
         "two arms that also position-track their nominal gripper paths, are taken up by the "
