@@ -1,13 +1,17 @@
 """The closed-loop simulation in generated C (``simulate(..., engine="c")``).
 
-The loop of :func:`~.loop.simulate` for the joint-space laws with a fused step (PD with gravity,
-computed torque, Craig, Slotine-Li, modified Slotine-Li, quasi-computed torque), run by
-``sim_run`` of the robot's control extension (``templates/c/ROBOT_control_pyext.c.jinja``):
-zero-order hold, delay, torque limits, noise, backward-difference velocity and RK4 sub-steps on
-the generated forward dynamics ``<robot>_qdd_eval`` (called through its address in the dynamics
-library) with the plant's TRUE theta, the payload a body of theta, switched at the sample the
-Python loop changes it. Everything random or Python-side (noise, the trajectory) is evaluated in
-NumPy before, in the Python loop's order, so both engines compute the same run.
+The loop of :func:`~.loop.simulate` for every law with a fused step: the joint-space laws (PD
+with gravity, computed torque, Craig (its filtered qdd too), Slotine-Li, modified Slotine-Li,
+quasi-computed torque) and chapter 3's (Hogan's impedance in both forms, Algorithms 3.1 and 3.2
+with their TIRT), run by ``sim_run`` of the robot's control extension
+(``templates/c/ROBOT_control_pyext.c.jinja``): zero-order hold, delay, torque limits, noise,
+backward-difference velocity and RK4 sub-steps on the generated forward dynamics
+``<robot>_qdd_eval`` (called through its address in the dynamics library) with the plant's TRUE
+theta, the payload a body of theta, switched at the sample the Python loop changes it; a
+:class:`~.contact.Wall` at the tool frame (the generated ``fk`` and ``J``) at every RK4 stage,
+and a :class:`~.contact.ForceSensor` between it and the law. Everything random or Python-side
+(noise, the sensor's noise, the trajectory) is evaluated in NumPy before, in the Python loop's
+order, so both engines compute the same run.
 
 :func:`plan` says whether a run can go to C (and why not); :func:`run` runs it in blocks of
 samples, so that KeyboardInterrupt still stops a long run between blocks.
@@ -18,18 +22,19 @@ from __future__ import annotations
 import ctypes
 import time
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from regdyn.model.parameters import body_slice, body_theta16, theta16
 from regdyn.model.spec import RobotSpec
 
+from ..control.fused_impedance import _explain as _explain_task
 from ..pin_model import _payload_fields
+from .contact import ForceSensor, WallEnvironment
+from .plant import PinocchioPlant
+from .realistic import RealisticPlant
 from .result import SimResult
-
-if TYPE_CHECKING:  # pragma: no cover
-    from .plant import PinocchioPlant
 
 __all__ = ["CPlan", "plan", "run", "BLOCK"]
 
@@ -44,8 +49,19 @@ _LAWS = {
     "SlotineLi": ("slotine_li",),
     "ModifiedSlotineLi": ("modified_slotine_li",),
     "QuasiComputedTorque": ("quasi_computed_torque",),
+    # chapter 3: the state is the estimate and the TIRT's z; the log comes back from C
+    "ConventionalImpedance": ("impedance", "impedance_mobility"),
+    "Algorithm31": ("algorithm31", "algorithm31_fixed"),
+    "Algorithm32": ("algorithm32", "algorithm32_modified"),
 }
+_TASK = ("ConventionalImpedance", "Algorithm31", "Algorithm32")
 _OPT_NOISE_Q, _OPT_NOISE_QD, _OPT_DIFF, _OPT_LIMIT = 1, 2, 4, 8
+_OPT_ENV, _OPT_SENSOR, _OPT_ACCEPT0, _OPT_QDD_FILTER = 16, 32, 64, 128
+#: the realistic plant's imperfections, named in the fallback reason
+_REALISTIC = (
+    "encoder quantization, amplifier lag, Coulomb friction per direction with Stribeck, "
+    "torque noise"
+)
 
 
 @dataclass
@@ -58,6 +74,8 @@ class CPlan:
     theta0: np.ndarray
     fd_lib: Any  # keeps the ctypes handle (and so the address) alive
     model: Any  # the controller's generated robot
+    fk: int = 0  # the tool frame's fk and J (a wall's contact point), 0 without an environment
+    J: int = 0
 
 
 def _theta_of(spec: RobotSpec, payload: Any, r: int) -> np.ndarray:
@@ -79,33 +97,48 @@ def plan(
     environment: Any,
     sensor: Any,
 ) -> tuple[CPlan | None, str]:
-    """(plan, "") when this run can go to C, else (None, the reason, one line)."""
+    """(plan, "") when this run can go to C, else (None, the reason, one line). `spec` is the
+    spec, or the plant object given to simulate (a plain :class:`~.plant.PinocchioPlant`)."""
+    if isinstance(spec, RealisticPlant):
+        return None, (
+            f"the plant is a RealisticPlant ({_REALISTIC}); its imperfections are not in the C "
+            "loop yet"
+        )
+    if type(spec) is PinocchioPlant:  # the spec's own rigid model, as an object
+        payload = None if spec.payload is spec.spec.payload else spec.payload
+        spec = spec.spec
     if not isinstance(spec, RobotSpec):
         return None, (
             f"the plant is a {type(spec).__name__}, not the spec's own rigid model (the C loop "
             "integrates the generated forward dynamics)"
         )
-    if environment is not None or sensor is not None:
-        return None, "an environment (contact) or force sensor is not in the C loop yet"
+    if environment is not None and not isinstance(environment, WallEnvironment):
+        return None, (
+            f"the environment is a {type(environment).__name__}, not a Wall's (Wall.environment"
+            "(plant)): the C loop evaluates the wall contact model only"
+        )
+    if sensor is not None and type(sensor) is not ForceSensor:
+        return None, f"the force sensor is a {type(sensor).__name__}, not a ForceSensor"
     f = getattr(controller, "_fused", None)
     name = type(controller).__name__
     if f is None:
         return None, f"{name} has no fused step (fused=True on a generated robot)"
     if f.name not in _LAWS.get(name, ()):
-        return None, f"{name}'s fused step {f.name!r} is not in the C loop yet (joint-space laws)"
-    if name == "Craig" and getattr(controller, "qdd_source", "measured") != "measured":
-        return None, "Craig with qdd_source='filtered' (its filter state) is not in the C loop"
-    if getattr(controller, "log", None):
+        return None, f"{name}'s fused step {f.name!r} is not in the C loop yet"
+    if name not in _TASK and getattr(controller, "log", None):
         return None, f"{name} logs signals the C loop does not write"
     model = f.model
     ext = model.control_extension()
     laws = tuple(getattr(ext, "sim_laws", ()))
     if f.name not in laws or not hasattr(ext, "sim_run"):
-        return None, f"{model.name}'s control extension has no C loop (regenerate the robot)"
-    fd_entry = model.manifest.get("functions", {}).get("qdd")
+        return None, f"{model.name}'s control extension has no C loop for {f.name!r} (regenerate)"
+    funcs = model.manifest.get("functions", {})
+    fd_entry = funcs.get("qdd")
     lib_path = getattr(model, "library", None)
     if fd_entry is None or lib_path is None:
         return None, f"{model.name} has no compiled forward dynamics qdd"
+    if environment is not None and ("fk" not in funcs or "J" not in funcs):
+        return None, f"{model.name} has no compiled tool-frame fk and J for the wall"
     r = int(np.size(model.theta))
     if spec.n != model.n:
         return None, f"the spec has {spec.n} joints, the controller's model {model.n}"
@@ -119,13 +152,21 @@ def plan(
         return None, "payload changes need a robot generated with a payload body"
     th = _theta_of(spec, payload, r)  # the plant at t = 0
     lib = ctypes.CDLL(str(lib_path))
-    addr = ctypes.cast(getattr(lib, f"{fd_entry['c_name']}_eval"), ctypes.c_void_p).value
-    return CPlan(ext, laws.index(f.name), int(addr or 0), th, lib, model), ""
+
+    def addr(key: str) -> int:
+        fn = getattr(lib, f"{funcs[key]['c_name']}_eval")
+        return int(ctypes.cast(fn, ctypes.c_void_p).value or 0)
+
+    cp = CPlan(ext, laws.index(f.name), addr("qdd"), th, lib, model)
+    if environment is not None:
+        cp.fk, cp.J = addr("fk"), addr("J")
+    return cp, ""
 
 
-def same_model(plan_: CPlan, plant: PinocchioPlant) -> str:
+def same_model(plan_: CPlan, plant: PinocchioPlant, environment: Any = None) -> str:
     """"" when the generated forward dynamics with the plant's theta equal the Pinocchio plant's
-    at three seeded states (relative 1e-9: the same kinematics and layout), else the reason."""
+    at three seeded states (relative 1e-9: the same kinematics and layout), and, with a wall,
+    the generated tool frame (fk, J) is the wall's plant's; else the reason."""
     rng = np.random.default_rng(12345)
     th, model = plan_.theta0, plan_.model
     for _ in range(3):
@@ -136,7 +177,45 @@ def same_model(plan_: CPlan, plant: PinocchioPlant) -> str:
                 f"the generated forward dynamics of {model.name} differ from this spec's plant "
                 "(another kinematics or parameter layout)"
             )
+        if environment is not None:
+            wp = environment.plant
+            pa, pb = model.fk(q)[:3, 3], wp.tool_pose(q)[:3, 3]
+            Ja, Jb = model.J(q), wp.tool_jacobian(q)
+            if not (np.allclose(pa, pb, rtol=0, atol=1e-9) and np.allclose(Ja, Jb, atol=1e-9)):
+                return (
+                    f"the wall's plant has another tool frame than {model.name}'s generated "
+                    "fk and J"
+                )
     return ""
+
+
+def _sensor_draws(sensor: ForceSensor, ts: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """The samples where `sensor` takes a reading (1.0), its noise there (N + 1, 6) drawn from
+    its own generator in the order ForceSensor.read draws it, and its next reading time."""
+    sensor.reset()
+    N1 = ts.size
+    nxt = -np.inf
+    if sensor.period > 0:
+        fresh = np.zeros(N1)
+        for k, t in enumerate(ts.tolist()):  # ForceSensor.read's comparison, sample by sample
+            if t >= nxt - 1e-12:
+                fresh[k] = 1.0
+                nxt = t + sensor.period
+    else:
+        fresh = np.ones(N1)
+    noise = np.zeros((N1, 6))
+    if sensor.std.any():
+        sel = fresh != 0.0
+        noise[sel] = sensor.std * sensor._rng.standard_normal((int(sel.sum()), 6))
+    return fresh, noise, nxt
+
+
+def _log_split(f: Any) -> list[tuple[str, int]]:
+    """The logged outputs of a chapter 3 step (name, size), in C order: what sim_run writes
+    after F_ext in each log row."""
+    steps = f.model.manifest["steps"][f.name]["outputs"]
+    skip = ("tau", "theta_hat_next", "z_t_next", "cond")
+    return [(str(o), int(r) * int(c)) for o, (r, c) in steps if o not in skip]
 
 
 def run(
@@ -158,19 +237,24 @@ def run(
     delay_samples: int,
     payload0: Any,
     change_samples: list[tuple[int, Any]],
+    environment: WallEnvironment | None = None,
+    sensor: ForceSensor | None = None,
 ) -> SimResult:
     """The run in C; the arguments as :func:`~.loop.simulate` prepared them (references and
     scaled noise per sample, the payload at t = 0 (None: the spec's), payload changes as
-    (first sample, payload)).
+    (first sample, payload)), the wall's environment and the force sensor.
 
     Raises:
         FloatingPointError: the simulation diverged (the time named), as the Python engine.
         ValueError, numpy.linalg.LinAlgError: the step refused a sample (named by the fused
-            step's own explanation).
+            step's own explanation; a singular task J as
+            :class:`~regdyn.runtime.control.task.SingularJacobianError`).
     """
     n = plant.n
     f = controller._fused
     spec = plant.spec
+    name = type(controller).__name__
+    task_law = name in _TASK
     r_th = int(np.size(plan_.theta0))
     # plant thetas per sample, and the payload mass the Python engine logs
     thetas = [_theta_of(spec, payload0, r_th)]
@@ -215,33 +299,84 @@ def run(
     thetas_a = np.ascontiguousarray(np.stack(thetas))
     gains = tuple(np.ascontiguousarray(g, dtype=float) for g in f.gains)
     adapt = tuple(np.ascontiguousarray(a, dtype=float) for a in f.adapt)
+    # contact, sensor, chapter 3 state (TIRT z, held reading), Craig's qdd filter
+    wall = np.zeros(11)
+    fresh, snoise, bias = np.zeros(N + 1), np.zeros((N + 1, 6)), np.zeros(6)
+    nxt = -np.inf
+    wrench = np.zeros((N + 1, 6))
+    reading = np.zeros((N + 1, 6))
+    if sensor is not None:
+        sensor.reset()  # as the Python loop, also without an environment (never read then)
+    if environment is not None:
+        opts |= _OPT_ENV
+        wall = np.ascontiguousarray(environment.wall.params())
+        if sensor is not None:
+            opts |= _OPT_SENSOR
+            fresh, snoise, nxt = _sensor_draws(sensor, np.arange(N + 1) * dt)
+            bias = np.ascontiguousarray(sensor.bias, dtype=float)
+    aux = np.zeros(4 * n + 9)
+    rows = np.zeros(n)
+    tol = 1.0
+    logged = _log_split(f) if task_law else []
+    L = n + sum(sz for _, sz in logged) if task_law else 0
+    log = np.empty((N + 1, L)) if task_law else np.zeros(1)
+    if task_law:
+        rows = np.asarray(controller.task.index, dtype=float)
+        tol = float(controller.task.tol)
+        aux[: 2 * n] = controller.tirt.z
+    filtered = name == "Craig" and getattr(controller, "qdd_source", "measured") == "filtered"
+    if filtered:
+        opts |= _OPT_QDD_FILTER
+        prev = getattr(controller, "_qd_prev", None)
+        o = 2 * n + 6
+        if prev is not None:
+            aux[o : o + n], aux[o + 2 * n] = prev, 1.0
+        aux[o + n : o + 2 * n] = controller._qdd_est
+        aux[o + 2 * n + 1] = controller.dt / (controller.qdd_filter_tc + controller.dt)
+        aux[o + 2 * n + 2] = controller.dt
     t0 = time.perf_counter()
     k = 0
+    accept = 0
     while k <= N:
         k1 = min(N + 1, k + BLOCK)
         res = plan_.ext.sim_run(
-            plan_.law, plan_.fd, k, k1, N, sub, h, dt, opts, delay_samples, state, ring, th,
-            gains, adapt, ref, noise, thetas_a, tidx, lim, out, sat, th_hist,
+            plan_.law, plan_.fd, k, k1, N, sub, h, dt, opts | accept, delay_samples, state, ring,
+            th, gains, adapt, ref, noise, thetas_a, tidx, lim, out, sat, th_hist, wall,
+            plan_.fk, plan_.J, fresh, snoise, bias, rows, tol, aux, log, wrench, reading,
         )  # fmt: skip
         if res is None:  # an argument the C declined: a bug of this module, not of the user
             raise RuntimeError("sim_run declined its arguments")
         status, k = res
+        accept = 0
+        if status == 4:  # the task J near the threshold: NumPy's TaskSpace decides
+            q_m = out[k, 2 * n : 3 * n]
+            controller.task.inverse(controller.task.J(q_m), q_m)  # raises if singular
+            accept = _OPT_ACCEPT0
+            continue
         if status == 1:  # let the fused step name the problem
-            o = out[k]
-            live = [o[2 * n : 3 * n], o[3 * n : 4 * n]]
-            if "qdd" in f.names:
-                live.append(plant.qdd(o[:n], o[n : 2 * n], state[2 * n : 3 * n]))
-            live += [q_des[k], qd_des[k], qdd_des[k]]
-            args = (*live, *gains, th, *adapt) if adaptive else (*live, *gains)
-            f.explain(tuple(args))
+            _refused(plan_, controller, f, k, out[k], state, aux, reading[k], wrench[k], th,
+                     (q_des[k], qd_des[k], qdd_des[k]), thetas_a[int(tidx[k])], gains, adapt,
+                     filtered)  # fmt: skip
             raise ValueError(f"{f.where}: refused sample {k} (t = {k * dt:g} s)")
         if status == 2:
             raise FloatingPointError(f"simulation diverged at t = {(k + 1) * dt:.4f} s")
         if status == 3:
             raise FloatingPointError(f"forward dynamics failed at t = {k * dt:.4f} s")
-    wall = time.perf_counter() - t0
+    wall_time = time.perf_counter() - t0
+    plant.q, plant.qd = state[:n].copy(), state[n : 2 * n].copy()
     if adaptive:
         controller._th = th  # the estimate after the run, as the Python loop leaves it
+    extra: dict[str, np.ndarray] = {}
+    if task_law:
+        controller.tirt.z = aux[: 2 * n].copy()
+        extra = _write_log(controller, log, logged, n)
+    if filtered:
+        o = 2 * n + 6
+        if aux[o + 2 * n] != 0.0:
+            controller._qd_prev = aux[o : o + n].copy()
+        controller._qdd_est = aux[o + n : o + 2 * n].copy()
+    if sensor is not None and environment is not None and N >= 0:
+        sensor._next, sensor._held = nxt, aux[2 * n : 2 * n + 6].copy()
     q_o, qd_o, q_m, qd_m, tau_cmd, tau = (out[:, i * n : (i + 1) * n].copy() for i in range(6))
     if adaptive:
         upd = controller._fupd
@@ -261,13 +396,13 @@ def run(
         theta_hat=th_hist,
         p_hat=p_hist,
         payload_mass=mass,
-        wrench=np.zeros((N + 1, 6)),
-        wrench_meas=np.zeros((N + 1, 6)),
-        extra={},
+        wrench=wrench,
+        wrench_meas=reading,
+        extra=extra,
         dt_control=dt,
         dt_sim=h,
-        wall_time=wall,
-        controller=type(controller).__name__,
+        wall_time=wall_time,
+        controller=name,
         p_names=tuple(unknowns.names) if unknowns is not None else (),
         engine="c",
         q=q_o,
@@ -277,3 +412,51 @@ def run(
         tau_cmd=tau_cmd,
         tau=tau,
     )
+
+
+def _write_log(ctrl: Any, log: np.ndarray, logged: list[tuple[str, int]], n: int) -> dict:
+    """The chapter 3 law's log after the run, as its Python steps append it (F_ext, then the
+    step's logged outputs; gamma a float per sample), and ``result.extra`` made from it."""
+    cols: dict[str, np.ndarray] = {"F_ext": log[:, :n]}
+    o = n
+    for nm, sz in logged:
+        cols[nm] = log[:, o] if nm == "gamma" else log[:, o : o + sz]
+        o += sz
+    extra = {}
+    for key, lst in ctrl.log.items():
+        new = cols[key]
+        if lst:  # a controller run before: the Python loop's result holds the whole log
+            lst.extend(new.tolist() if new.ndim == 1 else list(new.copy()))
+            extra[key] = np.asarray(lst)
+        else:
+            extra[key] = new.copy()
+            lst.extend(extra[key].tolist() if new.ndim == 1 else list(extra[key]))
+    return extra
+
+
+def _refused(
+    plan_: CPlan, ctrl: Any, f: Any, k: int, o: np.ndarray, state: np.ndarray, aux: np.ndarray,
+    reading: np.ndarray, wrench: np.ndarray, th: np.ndarray, ref: tuple, theta: np.ndarray,
+    gains: tuple, adapt: tuple, filtered: bool,
+) -> None:  # fmt: skip
+    """Sample k was refused in C: the fused step's own explanation raises the Python engine's
+    error (a bad gain or argument, a singular H, a singular task J)."""
+    n = ctrl.n if hasattr(ctrl, "n") else plan_.model.n
+    model = plan_.model
+    live: list[Any] = [o[2 * n : 3 * n], o[3 * n : 4 * n]]
+    if "qdd" in f.names:
+        if filtered:
+            live.append(aux[3 * n + 6 : 4 * n + 6])
+        else:
+            q, qd, tau = o[:n], o[n : 2 * n], state[2 * n : 3 * n]
+            ext = model.J(q).T @ wrench if wrench.any() else 0.0
+            live.append(model.qdd(q, qd, tau + ext, theta))
+    if type(ctrl).__name__ in _TASK:
+        F = -reading[ctrl.task.index]
+        live += [*ref, aux[: 2 * n], F]
+        args = (*live, *gains, th, *adapt) if "theta_hat" in f.names else (*live, *gains)
+        _explain_task(ctrl, f, tuple(args))
+        return
+    live += list(ref)
+    args = (*live, *gains, th, *adapt) if "theta_hat" in f.names else (*live, *gains)
+    f.explain(tuple(args))

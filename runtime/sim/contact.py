@@ -21,7 +21,7 @@ import numpy as np
 
 from .plant import PinocchioPlant
 
-__all__ = ["Wall", "ForceSensor"]
+__all__ = ["Wall", "WallEnvironment", "ForceSensor"]
 
 
 @dataclass
@@ -67,15 +67,28 @@ class Wall:
                 f = f - self.mu * fn * vt / max(speed, self.v_slip)
         return f
 
-    def environment(self, plant: PinocchioPlant):
+    def environment(self, plant: PinocchioPlant) -> WallEnvironment:
         """The environment of :func:`~.loop.simulate` for this plant: (q, qd) -> wrench (6,)."""
+        return WallEnvironment(self, plant)
 
-        def wrench(q: np.ndarray, qd: np.ndarray) -> np.ndarray:
-            p = plant.tool_pose(q)[:3, 3]
-            v = (plant.tool_jacobian(q) @ qd)[:3]
-            return np.concatenate((self.force(p, v), np.zeros(3)))
+    def params(self) -> np.ndarray:
+        """(11,) [point, normal, K_f, D_f, mu, v_slip, half_width]: what the C loop reads."""
+        scal = [self.K_f, self.D_f, self.mu, self.v_slip, self.half_width]
+        return np.concatenate((self.point, self.normal, np.array(scal, dtype=float)))
 
-        return wrench
+
+class WallEnvironment:
+    """A :class:`Wall` acting on the tool frame of `plant`: ``(q, qd) -> (6,)`` [f; 0], base
+    axes. A class (not a closure), so that ``simulate(engine="c")`` recognizes the wall and
+    evaluates the same force in C."""
+
+    def __init__(self, wall: Wall, plant: PinocchioPlant) -> None:
+        self.wall, self.plant = wall, plant
+
+    def __call__(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        p = self.plant.tool_pose(q)[:3, 3]
+        v = (self.plant.tool_jacobian(q) @ qd)[:3]
+        return np.concatenate((self.wall.force(p, v), np.zeros(3)))
 
 
 @dataclass

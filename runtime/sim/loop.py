@@ -250,14 +250,16 @@ def simulate(
             environment=environment, sensor=sensor,
         )  # fmt: skip
         if cplan is not None:
-            reason = c_engine.same_model(cplan, plant)
+            reason = c_engine.same_model(cplan, plant, environment)
         if reason and engine == "c":
             raise SimEngineError(f"engine='c': {reason}")
         if not reason:
             assert cplan is not None
+            if not own:  # the plant object's payload at t = 0 (None: the spec's)
+                payload = None if plant.payload is spec.payload else plant.payload
             return _run_c(
                 cplan, controller, plant, trajectory, q, qd, N, dt, sub, h, limit, noise, rng,
-                q_std, qd_std, velocity, delay_samples, payload, changes,
+                q_std, qd_std, velocity, delay_samples, payload, changes, environment, sensor,
             )  # fmt: skip
 
     adaptive = bool(getattr(controller, "adaptive", False))
@@ -367,6 +369,7 @@ def _run_c(
     qd: np.ndarray, N: int, dt: float, sub: int, h: float, limit: np.ndarray | None,
     noise: SensorNoise | None, rng: np.random.Generator, q_std: np.ndarray, qd_std: np.ndarray,
     velocity: str, delay_samples: int, payload: Any, changes: list[PayloadChange],
+    environment: Any = None, sensor: ForceSensor | None = None,
 ) -> SimResult:  # fmt: skip
     """The run in C (:mod:`.c_engine`): the trajectory's samples, the noise (in this loop's
     order of draws) and the payload changes' samples evaluated here first."""
@@ -408,4 +411,5 @@ def _run_c(
         cplan, controller, plant, (refs[0], refs[1], refs[2]), q=q, qd=qd, N=N, dt=dt,
         sub=sub, h=h, limit=limit, noise_q=nq, noise_qd=nqd, velocity=velocity,
         delay_samples=delay_samples, payload0=payload, change_samples=at,
+        environment=environment, sensor=sensor,
     )  # fmt: skip
