@@ -203,10 +203,14 @@ def _sensor_draws(sensor: ForceSensor, ts: np.ndarray) -> tuple[np.ndarray, np.n
                 nxt = t + sensor.period
     else:
         fresh = np.ones(N1)
-    noise = np.zeros((N1, 6))
-    if sensor.std.any():
+    if not sensor.std.any():
+        noise = np.zeros((N1, 6))
+    elif sensor.period > 0:
+        noise = np.zeros((N1, 6))
         sel = fresh != 0.0
         noise[sel] = sensor.std * sensor._rng.standard_normal((int(sel.sum()), 6))
+    else:  # a reading at every sample
+        noise = sensor.std * sensor._rng.standard_normal((N1, 6))
     return fresh, noise, nxt
 
 
@@ -375,7 +379,7 @@ def run(
         if aux[o + 2 * n] != 0.0:
             controller._qd_prev = aux[o : o + n].copy()
         controller._qdd_est = aux[o + n : o + 2 * n].copy()
-    if sensor is not None and environment is not None and N >= 0:
+    if sensor is not None and environment is not None:
         sensor._next, sensor._held = nxt, aux[2 * n : 2 * n + 6].copy()
     q_o, qd_o, q_m, qd_m, tau_cmd, tau = (out[:, i * n : (i + 1) * n].copy() for i in range(6))
     if adaptive:
@@ -383,7 +387,8 @@ def run(
         if upd.index is not None:
             p_hist = th_hist[:, upd.index].copy()
         else:  # FusedUpdate.p_of for every sample at once
-            p_hist = (th_hist - upd.offset) @ np.asarray(upd._pinv).T
+            pinv = np.asarray(upd._pinv)
+            p_hist = th_hist @ pinv.T - pinv @ upd.offset
     else:
         th_hist, p_hist = np.zeros((N + 1, 0)), np.zeros((N + 1, 0))
     unknowns = getattr(controller, "unknowns", None)
@@ -415,8 +420,10 @@ def run(
 
 
 def _write_log(ctrl: Any, log: np.ndarray, logged: list[tuple[str, int]], n: int) -> dict:
-    """The chapter 3 law's log after the run, as its Python steps append it (F_ext, then the
-    step's logged outputs; gamma a float per sample), and ``result.extra`` made from it."""
+    """``result.extra`` of a chapter 3 law as the Python engine makes it from the law's log
+    (its earlier entries, then this run's F_ext and the step's logged outputs; gamma a float
+    per sample). The controller's own log lists are left as they were: appending 40,000 rows
+    per key as Python objects would cost more than the C run itself (~10 ms per key)."""
     cols: dict[str, np.ndarray] = {"F_ext": log[:, :n]}
     o = n
     for nm, sz in logged:
@@ -425,12 +432,8 @@ def _write_log(ctrl: Any, log: np.ndarray, logged: list[tuple[str, int]], n: int
     extra = {}
     for key, lst in ctrl.log.items():
         new = cols[key]
-        if lst:  # a controller run before: the Python loop's result holds the whole log
-            lst.extend(new.tolist() if new.ndim == 1 else list(new.copy()))
-            extra[key] = np.asarray(lst)
-        else:
-            extra[key] = new.copy()
-            lst.extend(extra[key].tolist() if new.ndim == 1 else list(extra[key]))
+        extra[key] = np.concatenate((np.asarray(lst).reshape(-1, *new.shape[1:]), new)) if (
+            lst) else new.copy()  # fmt: skip
     return extra
 
 

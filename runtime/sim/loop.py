@@ -39,7 +39,7 @@ from . import c_engine
 from .contact import ForceSensor
 from .plant import PinocchioPlant
 from .result import SimResult
-from .trajectory import Sinusoids, Trajectory
+from .trajectory import Trajectory
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..control.base import Controller
@@ -375,23 +375,26 @@ def _run_c(
     order of draws) and the payload changes' samples evaluated here first."""
     n = plant.n
     ts = np.arange(N + 1) * dt  # k * dt, as the Python loop's t
-    if type(trajectory) is Sinusoids:  # vectorized, the same operations element by element
-        arg = trajectory.w * ts[:, None] + trajectory.phi
-        sn, cs = np.sin(arg), np.cos(arg)
-        a, w = trajectory.a, trajectory.w
-        refs = np.stack([trajectory.c + a * sn, a * w * cs, -a * w * w * sn])
-    else:
-        got: np.ndarray | None
+    got: np.ndarray | None = None
+    batch = getattr(trajectory, "samples", None)
+    if callable(batch):  # the whole run in one call (trajectory.py); checked, else per sample
+        try:
+            got = np.array(batch(ts), dtype=float)
+        except (TypeError, ValueError):
+            got = None
+        if got is not None and (got.shape != (3, N + 1, n) or not np.isfinite(got).all()):
+            got = None
+    if got is None:
         try:
             got = np.array([tuple(trajectory(float(t))) for t in ts], dtype=float)
             got = got.transpose(1, 0, 2) if got.shape == (N + 1, 3, n) else None
         except (TypeError, ValueError):
             got = None
-        if got is None or not np.isfinite(got).all():  # let _reference name the sample
-            got = np.zeros((3, N + 1, n))
-            for k, t in enumerate(ts):
-                got[:, k] = _reference(trajectory(float(t)), float(t), n)
-        refs = got
+    if got is None or not np.isfinite(got).all():  # let _reference name the sample
+        got = np.zeros((3, N + 1, n))
+        for k, t in enumerate(ts):
+            got[:, k] = _reference(trajectory(float(t)), float(t), n)
+    refs = got
     nq: np.ndarray | None = None
     nqd: np.ndarray | None = None
     if noise:
