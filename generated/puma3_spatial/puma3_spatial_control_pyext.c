@@ -1204,15 +1204,20 @@ static PyObject* rd_step_algorithm31_fixed(PyObject* self, PyObject* const* args
 }
 
 /* ---- closed-loop simulation in C (regdyn.runtime.sim.c_engine): the loop of
- * regdyn.runtime.sim.loop.simulate for the joint-space steps, operation for operation (no FMA
+ * regdyn.runtime.sim.loop.simulate for every fused step, operation for operation (no FMA
  * contraction, so both engines round alike): zero-order hold, computation delay, torque limits,
  * noise (drawn in NumPy, passed in), velocity by backward difference, RK4 sub-steps on the
  * generated forward dynamics (a function pointer into the dynamics library: the very
- * puma3_spatial_qdd_eval) with the plant's theta switched per sample. ---- */
+ * puma3_spatial_qdd_eval) with the plant's theta switched per sample; the wall contact
+ * (regdyn.runtime.sim.contact.Wall) at the tool frame (the generated fk and J) at every RK4
+ * stage, and the force sensor's reading (its noise drawn in NumPy) for the chapter 3 steps,
+ * whose TIRT state, estimate and logged outputs the loop carries. ---- */
 typedef int (*rd_fd_fn)(const double* q, const double* qd, const double* tau, const double* theta,
                         double* qdd);
+typedef int (*rd_fk_fn)(const double* q, double* T);
 
 #define RD_N 3
+#define RD_SC 82
 
 /* a buffer of at least `size` doubles: exact float64 ndarray, C-contiguous, aligned,
  * writeable when asked; no finiteness check (outputs, state) */
@@ -1233,8 +1238,75 @@ static int rd_buf(PyObject* o, npy_intp size, double** p, int writable) {
 #define RD_NOFMA
 #endif
 
+/* the environment: a Wall (point, normal, K_f, D_f, mu, v_slip, half_width) on the tool point,
+ * or none (on == 0) */
+typedef struct {
+  int on;
+  rd_fk_fn fk, J;
+  const double* w; /* 11 parameters */
+} rd_env;
+
+/* the wall's wrench [f; 0] (6) at (q, qd), as Wall.force at the tool point (fk) with velocity
+ * (J qd)[:3]; Jm (6 x n, column-major) is left for J^T w */
+static RD_NOFMA int rd_wrench(const rd_env* E, const double* q, const double* qd, double* w,
+                              double* Jm) {
+#if defined(__clang__)
+#pragma clang fp contract(off)
+#endif
+  double T[16], r[3], v[3], d, vn, fn, rt, sp;
+  const double *pt = E->w, *nv = E->w + 3;
+  int i, j;
+  if (E->fk(q, T) || E->J(q, Jm)) return 1;
+  for (i = 0; i < 6; ++i) w[i] = 0.0;
+  for (i = 0; i < 3; ++i) {
+    double s = 0.0;
+    for (j = 0; j < RD_N; ++j) s += Jm[i + 6 * j] * qd[j];
+    v[i] = s;
+    r[i] = pt[i] - T[12 + i];
+  }
+  d = (r[0] * nv[0] + r[1] * nv[1]) + r[2] * nv[2];
+  if (d <= 0.0) return 0;
+  rt = 0.0;
+  for (i = 0; i < 3; ++i) { double u = r[i] - d * nv[i]; rt += u * u; }
+  if (sqrt(rt) > E->w[10]) return 0;
+  vn = (v[0] * nv[0] + v[1] * nv[1]) + v[2] * nv[2];
+  fn = E->w[6] * d + E->w[7] * (-vn > 0.0 ? -vn : 0.0);
+  for (i = 0; i < 3; ++i) w[i] = fn * nv[i];
+  if (E->w[8] > 0.0) {
+    double vt[3], mx;
+    sp = 0.0;
+    for (i = 0; i < 3; ++i) { vt[i] = v[i] - vn * nv[i]; sp += vt[i] * vt[i]; }
+    sp = sqrt(sp);
+    if (sp > 0.0) {
+      mx = E->w[9] > sp ? E->w[9] : sp;
+      for (i = 0; i < 3; ++i) w[i] = w[i] - E->w[8] * fn * vt[i] / mx;
+    }
+  }
+  return 0;
+}
+
+/* the plant's acceleration under tau and the environment's wrench (J^T w added to tau); the
+ * wrench to `wout` when given */
+static RD_NOFMA int rd_qdd(const rd_env* E, rd_fd_fn fd, const double* q, const double* qd,
+                           const double* tau, const double* theta, double* out, double* wout) {
+#if defined(__clang__)
+#pragma clang fp contract(off)
+#endif
+  double w[6], Jm[6 * RD_N], tn[RD_N];
+  int i, j;
+  if (!E->on) return fd(q, qd, tau, theta, out);
+  if (rd_wrench(E, q, qd, w, Jm)) return 1;
+  for (j = 0; j < RD_N; ++j) {
+    double s = 0.0;
+    for (i = 0; i < 6; ++i) s += Jm[i + 6 * j] * w[i];
+    tn[j] = tau[j] + s;
+  }
+  if (wout != NULL) for (i = 0; i < 6; ++i) wout[i] = w[i];
+  return fd(q, qd, tn, theta, out);
+}
+
 /* one classical RK4 step of length h, as PinocchioPlant.rk4 (same operation order) */
-static RD_NOFMA int rd_rk4(rd_fd_fn fd, double* q, double* qd, const double* tau,
+static RD_NOFMA int rd_rk4(const rd_env* E, rd_fd_fn fd, double* q, double* qd, const double* tau,
                            const double* theta, double h) {
 #if defined(__clang__)
 #pragma clang fp contract(off)
@@ -1242,13 +1314,13 @@ static RD_NOFMA int rd_rk4(rd_fd_fn fd, double* q, double* qd, const double* tau
   double a1[RD_N], a2[RD_N], a3[RD_N], a4[RD_N], v2[RD_N], v3[RD_N], v4[RD_N], x[RD_N];
   const double hh = 0.5 * h, h6 = h / 6.0;
   int i;
-  if (fd(q, qd, tau, theta, a1)) return 1;
+  if (rd_qdd(E, fd, q, qd, tau, theta, a1, NULL)) return 1;
   for (i = 0; i < RD_N; ++i) { v2[i] = qd[i] + hh * a1[i]; x[i] = q[i] + hh * qd[i]; }
-  if (fd(x, v2, tau, theta, a2)) return 1;
+  if (rd_qdd(E, fd, x, v2, tau, theta, a2, NULL)) return 1;
   for (i = 0; i < RD_N; ++i) { v3[i] = qd[i] + hh * a2[i]; x[i] = q[i] + hh * v2[i]; }
-  if (fd(x, v3, tau, theta, a3)) return 1;
+  if (rd_qdd(E, fd, x, v3, tau, theta, a3, NULL)) return 1;
   for (i = 0; i < RD_N; ++i) { v4[i] = qd[i] + h * a3[i]; x[i] = q[i] + h * v3[i]; }
-  if (fd(x, v4, tau, theta, a4)) return 1;
+  if (rd_qdd(E, fd, x, v4, tau, theta, a4, NULL)) return 1;
   for (i = 0; i < RD_N; ++i) {
     q[i] = q[i] + h6 * (((qd[i] + 2.0 * v2[i]) + 2.0 * v3[i]) + v4[i]);
     qd[i] = qd[i] + h6 * (((a1[i] + 2.0 * a2[i]) + 2.0 * a3[i]) + a4[i]);
@@ -1256,60 +1328,103 @@ static RD_NOFMA int rd_rk4(rd_fd_fn fd, double* q, double* qd, const double* tau
   return 0;
 }
 
-/* the law `law` (index into rd_sim_laws) at one sample; 0, or nonzero when the step refused */
+/* the step `law` (index into rd_sim_laws) at one sample, its outputs into sc (in the step's
+ * order); 0, or the step's nonzero return (a refused gain) */
 static int rd_sim_step(int law, const double* q, const double* qd, const double* qdd,
-                       const double* q_des, const double* qd_des, const double* qdd_des,
-                       const double* const* g, const double* const* ad, double* th,
-                       double* tau) {
-  (void)qdd; (void)q_des; (void)qd_des; (void)qdd_des; (void)g; (void)ad; (void)th;
+                       const double* r0, const double* r1, const double* r2, const double* z,
+                       const double* F, const double* const* g, const double* const* ad,
+                       const double* th, double* sc) {
+  (void)qdd; (void)r0; (void)r1; (void)r2; (void)z; (void)F; (void)g; (void)ad; (void)th;
   switch (law) {
   case 0: /* pd_gravity */
-    return puma3_spatial_step_pd_gravity(q, qd, q_des, qd_des, g[0], g[1], g[2], tau);
+    return puma3_spatial_step_pd_gravity(q, qd, r0, r1, g[0], g[1], g[2], sc + 0);
   case 1: /* computed_torque */
-    return puma3_spatial_step_computed_torque(q, qd, q_des, qd_des, qdd_des, g[0], g[1], g[2], tau);
+    return puma3_spatial_step_computed_torque(q, qd, r0, r1, r2, g[0], g[1], g[2], sc + 0);
   case 2: /* craig */
-    return puma3_spatial_step_craig(q, qd, qdd, q_des, qd_des, qdd_des, g[0], g[1], g[2], th, ad[0], ad[1], ad[2], ad[3], tau, th);
+    return puma3_spatial_step_craig(q, qd, qdd, r0, r1, r2, g[0], g[1], g[2], th, ad[0], ad[1], ad[2], ad[3], sc + 0, sc + 3);
   case 3: /* slotine_li */
-    return puma3_spatial_step_slotine_li(q, qd, q_des, qd_des, qdd_des, g[0], g[1], th, ad[0], ad[1], ad[2], ad[3], tau, th);
+    return puma3_spatial_step_slotine_li(q, qd, r0, r1, r2, g[0], g[1], th, ad[0], ad[1], ad[2], ad[3], sc + 0, sc + 3);
   case 4: /* modified_slotine_li */
-    return puma3_spatial_step_modified_slotine_li(q, qd, q_des, qd_des, qdd_des, g[0], g[1], th, ad[0], ad[1], ad[2], ad[3], tau, th);
+    return puma3_spatial_step_modified_slotine_li(q, qd, r0, r1, r2, g[0], g[1], th, ad[0], ad[1], ad[2], ad[3], sc + 0, sc + 3);
   case 5: /* quasi_computed_torque */
-    return puma3_spatial_step_quasi_computed_torque(q, qd, q_des, qd_des, qdd_des, g[0], th, ad[0], ad[1], ad[2], ad[3], tau, th);
+    return puma3_spatial_step_quasi_computed_torque(q, qd, r0, r1, r2, g[0], th, ad[0], ad[1], ad[2], ad[3], sc + 0, sc + 3);
+  case 6: /* algorithm32 */
+    return puma3_spatial_step_algorithm32(q, qd, r0, r1, r2, z, F, g[0], g[1], g[2], g[3], g[4], g[5], g[6], g[7], g[8], th, ad[0], ad[1], ad[2], ad[3], sc + 0, sc + 3, sc + 60, sc + 63, sc + 66, sc + 69, sc + 72, sc + 75, sc + 81);
+  case 7: /* algorithm32_modified */
+    return puma3_spatial_step_algorithm32_modified(q, qd, r0, r1, r2, z, F, g[0], g[1], g[2], g[3], g[4], g[5], g[6], g[7], g[8], th, ad[0], ad[1], ad[2], ad[3], sc + 0, sc + 3, sc + 60, sc + 63, sc + 66, sc + 69, sc + 72, sc + 75, sc + 81);
+  case 8: /* impedance */
+    return puma3_spatial_step_impedance(q, qd, r0, r1, r2, z, F, g[0], g[1], g[2], g[3], g[4], g[5], g[6], g[7], sc + 0, sc + 3, sc + 6, sc + 9, sc + 15);
+  case 9: /* impedance_mobility */
+    return puma3_spatial_step_impedance_mobility(q, qd, r0, r1, r2, z, F, g[0], g[1], g[2], g[3], g[4], g[5], g[6], g[7], sc + 0, sc + 3, sc + 6, sc + 9, sc + 15);
+  case 10: /* algorithm31 */
+    return puma3_spatial_step_algorithm31(q, qd, qdd, r0, r1, r2, z, F, g[0], g[1], g[2], g[3], g[4], g[5], g[6], g[7], g[8], g[9], g[10], th, ad[0], ad[1], ad[2], ad[3], sc + 0, sc + 3, sc + 60, sc + 63, sc + 66, sc + 69, sc + 72, sc + 73, sc + 79);
+  case 11: /* algorithm31_fixed */
+    return puma3_spatial_step_algorithm31_fixed(q, qd, qdd, r0, r1, r2, z, F, g[0], g[1], g[2], g[3], g[4], g[5], g[6], g[7], g[8], g[9], g[10], g[11], th, ad[0], ad[1], ad[2], ad[3], sc + 0, sc + 3, sc + 60, sc + 63, sc + 66, sc + 69, sc + 72, sc + 73, sc + 79);
   default:
     return -1;
   }
 }
 
-/* the joint-space laws of rd_sim_step, in its order */
-static const char* const rd_sim_laws[7] = { "pd_gravity", "computed_torque", "craig", "slotine_li", "modified_slotine_li", "quasi_computed_torque", NULL };
-/* whether the law reads the measured acceleration (the plant's, under the held torque) */
-static const int rd_sim_needs_qdd[7] = { 0, 0, 1, 0, 0, 0, 0 };
+/* the steps of rd_sim_step, in its order */
+static const char* const rd_sim_laws[13] = { "pd_gravity", "computed_torque", "craig", "slotine_li", "modified_slotine_li", "quasi_computed_torque", "algorithm32", "algorithm32_modified", "impedance", "impedance_mobility", "algorithm31", "algorithm31_fixed", NULL };
+/* per step: reads the measured acceleration (the plant's, under the held torque); a chapter 3
+ * step (x_v, z_t, F_hat); its outputs' size; the offsets in them of theta_hat_next, z_t_next,
+ * cond (-1: none) and of the logged ones [lo, hi) (x, x_t, e, ed, gamma or s) */
+static const int rd_sim_needs_qdd[13] = { 0, 0, 1, 0, 0, 0, 0, 0, 0, 0, 1, 1, 0 };
+static const int rd_sim_task[13] = { 0, 0, 0, 0, 0, 0, 1, 1, 1, 1, 1, 1, 0 };
+static const int rd_sim_nout[13] = { 3, 3, 60, 60, 60, 60, 82, 82, 16, 16, 80, 80, 0 };
+static const int rd_sim_off_th[13] = { -1, -1, 3, 3, 3, 3, 3, 3, -1, -1, 3, 3, -1 };
+static const int rd_sim_off_z[13] = { -1, -1, -1, -1, -1, -1, 75, 75, 9, 9, 73, 73, -1 };
+static const int rd_sim_off_cond[13] = { -1, -1, -1, -1, -1, -1, 81, 81, 15, 15, 79, 79, -1 };
+static const int rd_sim_log_lo[13] = { 0, 0, 0, 0, 0, 0, 60, 60, 3, 3, 60, 60, 0 };
+static const int rd_sim_log_hi[13] = { 0, 0, 0, 0, 0, 0, 75, 75, 9, 9, 73, 73, 0 };
 
 /* options bits of sim_run */
 #define RD_NOISE_Q 1
 #define RD_NOISE_QD 2
 #define RD_DIFF 4
 #define RD_LIMIT 8
+#define RD_ENV 16
+#define RD_SENSOR 32
+#define RD_ACCEPT0 64 /* accept sample k0's task J (Python's TaskSpace.inverse accepted it) */
+#define RD_QDD_FILTER 128 /* the measured qdd is Craig's filtered velocity difference */
+
+/* regdyn.runtime.control.fused_impedance: cond clearly below 1 / tol, else NumPy decides */
+#define RD_COND_REL 1e-9
+#define RD_COND_PER 1e-13
 
 /* sim_run(law, fd, k0, k1, N, sub, h, dt, opts, delay, state, ring, theta_hat, gains, adapt,
- *         ref, noise, thetas, theta_idx, limit, out, sat, th_hist) -> (status, k)
+ *         ref, noise, thetas, theta_idx, limit, out, sat, th_hist,
+ *         wall, fk, J, fresh, snoise, bias, rows, tol, aux, log, wrench, reading)
+ *         -> (status, k)
  * Samples k0 <= k < k1 of a run of N + 1 samples. state = [q, qd, tau_applied, q_meas_prev,
  * has_prev, ring_pos] (4n + 2, updated); ring: delay x n pending torques (updated);
  * theta_hat (r, updated; adaptive laws); gains, adapt: tuples of the step's constants in C order;
- * ref (N + 1, 3n) [q_des, qd_des, qdd_des]; noise (N + 1, 2n) [q, qd] already scaled;
- * thetas (m, R) plant parameters, theta_idx (N + 1) the row per sample; limit (n);
- * out (N + 1, 6n) [q, qd, q_meas, qd_meas, tau_cmd, tau]; sat (N + 1, n) 0/1;
- * th_hist (N + 1, r). status 0: done up to k = k1; 1: the step refused sample k (outputs of
- * k written up to qd_meas); 2: the state is not finite after integrating from sample k;
- * 3: the forward dynamics failed at sample k. None: an argument is not what is expected. */
+ * ref (N + 1, 3n) [q_des, qd_des, qdd_des] (or [x_v, xd_v, xdd_v]); noise (N + 1, 2n) [q, qd]
+ * already scaled; thetas (m, R) plant parameters, theta_idx (N + 1) the row per sample;
+ * limit (n); out (N + 1, 6n) [q, qd, q_meas, qd_meas, tau_cmd, tau]; sat (N + 1, n) 0/1;
+ * th_hist (N + 1, r). Contact (opts RD_ENV): wall (11) [point, normal, K_f, D_f, mu, v_slip,
+ * half_width], fk and J the addresses of the generated tool-frame functions; the sensor
+ * (RD_SENSOR): fresh (N + 1) 1 where it takes a reading, snoise (N + 1, 6) its noise there,
+ * bias (6). Chapter 3 steps: rows (n) the task rows' indices into [f; m], tol the task's
+ * singularity threshold, aux (4n + 9) [z_t, held reading, the qdd filter's qd_prev, qdd_est,
+ * has_prev, gain dt / (tf + dt), dt] (updated), log (N + 1, n + logged)
+ * [F_ext, the step's logged outputs]; wrench, reading (N + 1, 6) the environment's wrench and
+ * the sensor's reading per sample. status 0: done up to k = k1; 1: the step refused sample k
+ * (outputs of k written up to qd_meas); 2: the state is not finite after integrating from
+ * sample k; 3: the forward dynamics failed at sample k; 4: the task J at sample k is at or
+ * near the singularity threshold (Python decides, then continues with RD_ACCEPT0). None: an
+ * argument is not what is expected. */
 static RD_NOFMA PyObject* rd_sim_run(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
 #if defined(__clang__)
 #pragma clang fp contract(off)
 #endif
-  long law, k0, k1, N, sub, opts, delay, m, R, r, ng, na, k, i, j, s;
-  double h, dt;
+  long law, k0, k1, N, sub, opts, delay, m, R, r, ng, na, k, i, j, s, L;
+  double h, dt, tol;
   rd_fd_fn fd;
+  rd_env E;
   double *state, *ring, *th, *ref, *noise, *thetas, *tidx, *limit, *out, *sat, *th_hist;
+  double *wall, *fresh, *snoise, *bias, *rows, *aux, *logb, *wr_h, *rd_h;
   const double* g[32];
   const double* ad[32];
   PyObject *gains, *adapt;
@@ -1317,19 +1432,26 @@ static RD_NOFMA PyObject* rd_sim_run(PyObject* self, PyObject* const* args, Py_s
   double* qd;
   double* tau_app;
   double* prev;
-  int status = 0;
+  int status = 0, task;
   (void)self;
-  if (nargs != 23) Py_RETURN_NONE;
+  if (nargs != 35) Py_RETURN_NONE;
   law = PyLong_AsLong(args[0]);
   fd = (rd_fd_fn)PyLong_AsVoidPtr(args[1]);
   k0 = PyLong_AsLong(args[2]); k1 = PyLong_AsLong(args[3]); N = PyLong_AsLong(args[4]);
   sub = PyLong_AsLong(args[5]); h = PyFloat_AsDouble(args[6]); dt = PyFloat_AsDouble(args[7]);
   opts = PyLong_AsLong(args[8]); delay = PyLong_AsLong(args[9]);
+  E.on = (opts & RD_ENV) != 0;
+  E.fk = (rd_fk_fn)PyLong_AsVoidPtr(args[24]);
+  E.J = (rd_fk_fn)PyLong_AsVoidPtr(args[25]);
+  tol = PyFloat_AsDouble(args[30]);
   if (PyErr_Occurred()) return NULL;
-  if (law < 0 || law >= 6 || fd == NULL || k0 < 0 || k1 < k0 || k1 > N + 1
+  if (law < 0 || law >= 12 || fd == NULL || k0 < 0 || k1 < k0 || k1 > N + 1
       || sub < 1 || delay < 0 || !PyTuple_Check(args[13]) || !PyTuple_Check(args[14])
-      || !PyArray_Check(args[17]) || PyArray_NDIM((PyArrayObject*)args[17]) != 2)
+      || !PyArray_Check(args[17]) || PyArray_NDIM((PyArrayObject*)args[17]) != 2
+      || (E.on && (E.fk == NULL || E.J == NULL)))
     Py_RETURN_NONE;
+  task = rd_sim_task[law];
+  L = task ? RD_N + rd_sim_log_hi[law] - rd_sim_log_lo[law] : 0;
   gains = args[13]; adapt = args[14];
   ng = (long)PyTuple_GET_SIZE(gains); na = (long)PyTuple_GET_SIZE(adapt);
   if (ng > 32 || na > 32) Py_RETURN_NONE;
@@ -1340,18 +1462,27 @@ static RD_NOFMA PyObject* rd_sim_run(PyObject* self, PyObject* const* args, Py_s
   m = (long)PyArray_DIM((PyArrayObject*)args[17], 0);
   R = (long)PyArray_DIM((PyArrayObject*)args[17], 1);
   r = (long)PyArray_SIZE((PyArrayObject*)args[12]);
-  if (R != PUMA3_SPATIAL_N_THETA || m < 1) Py_RETURN_NONE;
+  if (R != PUMA3_SPATIAL_N_THETA || m < 1
+      || (rd_sim_off_th[law] >= 0 && r != PUMA3_SPATIAL_N_THETA))
+    Py_RETURN_NONE;
   if (!rd_buf(args[10], 4 * RD_N + 2, &state, 1) || !rd_buf(args[11], delay * RD_N, &ring, 1)
       || !rd_buf(args[12], 1, &th, 1) || !rd_buf(args[15], (N + 1) * 3 * RD_N, &ref, 0)
       || !rd_buf(args[16], (N + 1) * 2 * RD_N, &noise, 0) || !rd_buf(args[17], m * R, &thetas, 0)
       || !rd_buf(args[18], N + 1, &tidx, 0) || !rd_buf(args[19], RD_N, &limit, 0)
       || !rd_buf(args[20], (N + 1) * 6 * RD_N, &out, 1) || !rd_buf(args[21], (N + 1) * RD_N, &sat, 1)
-      || !rd_buf(args[22], (N + 1) * r, &th_hist, 1))
+      || !rd_buf(args[22], (N + 1) * r, &th_hist, 1) || !rd_buf(args[23], 11, &wall, 0)
+      || !rd_buf(args[26], N + 1, &fresh, 0) || !rd_buf(args[27], (N + 1) * 6, &snoise, 0)
+      || !rd_buf(args[28], 6, &bias, 0) || !rd_buf(args[29], RD_N, &rows, 0)
+      || !rd_buf(args[31], 4 * RD_N + 9, &aux, 1) || !rd_buf(args[32], (N + 1) * L, &logb, 1)
+      || !rd_buf(args[33], (N + 1) * 6, &wr_h, 1) || !rd_buf(args[34], (N + 1) * 6, &rd_h, 1))
     Py_RETURN_NONE;
+  E.w = wall;
   for (k = 0; k <= N; ++k) {
     double t = tidx[k];
     if (!(t >= 0.0 && t < (double)m)) Py_RETURN_NONE;
   }
+  for (i = 0; i < RD_N; ++i)
+    if (!(rows[i] >= 0.0 && rows[i] < 6.0)) Py_RETURN_NONE;
   q = state; qd = state + RD_N; tau_app = state + 2 * RD_N; prev = state + 3 * RD_N;
   for (k = k0; k < k1; ++k) {
     const double* theta = thetas + (long)tidx[k] * R;
@@ -1359,9 +1490,28 @@ static RD_NOFMA PyObject* rd_sim_run(PyObject* self, PyObject* const* args, Py_s
     const double* nz = noise + k * 2 * RD_N;
     double* o = out + k * 6 * RD_N;
     double *q_m = o + 2 * RD_N, *qd_m = o + 3 * RD_N, *tau_cmd = o + 4 * RD_N;
-    double qdd_m[RD_N], tau_next[RD_N];
+    double *w = wr_h + k * 6, *wr = rd_h + k * 6, *held = aux + 2 * RD_N, *z = aux;
+    double qdd_m[RD_N], tau_next[RD_N], F[RD_N], sc[RD_SC];
     long pos = (long)state[4 * RD_N + 1];
-    if (rd_sim_needs_qdd[law] && fd(q, qd, tau_app, theta, qdd_m)) { status = 3; break; }
+    if (E.on) {
+      double Jm[6 * RD_N];
+      if (rd_wrench(&E, q, qd, w, Jm)) { status = 3; break; }
+      if (opts & RD_SENSOR) {
+        if (fresh[k] != 0.0)
+          for (i = 0; i < 6; ++i) held[i] = (w[i] + bias[i]) + snoise[k * 6 + i];
+        for (i = 0; i < 6; ++i) wr[i] = held[i];
+      } else {
+        for (i = 0; i < 6; ++i) wr[i] = w[i];
+      }
+      for (i = 0; i < RD_N; ++i) F[i] = -wr[(long)rows[i]];
+    } else {
+      for (i = 0; i < RD_N; ++i) F[i] = 0.0;
+    }
+    if (rd_sim_needs_qdd[law] && !(opts & RD_QDD_FILTER)
+        && rd_qdd(&E, fd, q, qd, tau_app, theta, qdd_m, NULL)) {
+      status = 3;
+      break;
+    }
     for (i = 0; i < RD_N; ++i) {
       o[i] = q[i];
       o[RD_N + i] = qd[i];
@@ -1373,11 +1523,34 @@ static RD_NOFMA PyObject* rd_sim_run(PyObject* self, PyObject* const* args, Py_s
       else
         qd_m[i] = (opts & RD_NOISE_QD) ? qd[i] + nz[RD_N + i] : qd[i];
     }
+    if (opts & RD_QDD_FILTER) { /* Craig's qdd_source="filtered": its filter, as _estimate_qdd */
+      double *qd_p = aux + 2 * RD_N + 6, *est = qd_p + RD_N, *fs = est + RD_N;
+      if (fs[0] != 0.0)
+        for (i = 0; i < RD_N; ++i) est[i] = est[i] + fs[1] * ((qd_m[i] - qd_p[i]) / fs[2] - est[i]);
+      for (i = 0; i < RD_N; ++i) { qd_p[i] = qd_m[i]; qdd_m[i] = est[i]; }
+      fs[0] = 1.0;
+    }
+    if (rd_sim_step((int)law, q_m, qd_m, qdd_m, rf, rf + RD_N, rf + 2 * RD_N, z, F, g, ad, th,
+                    sc) != 0
+        || !rd_finite(sc, rd_sim_nout[law])) { status = 1; break; }
+    if (task && !(k == k0 && (opts & RD_ACCEPT0))) {
+      double c = sc[rd_sim_off_cond[law]];
+      if (!(c * tol < 1.0 - RD_COND_REL - RD_COND_PER * c)) { status = 4; break; }
+    }
+    /* the sample is accepted: commit the step's state */
     for (i = 0; i < RD_N; ++i) prev[i] = q_m[i];
     state[4 * RD_N] = 1.0;
     for (j = 0; j < r; ++j) th_hist[k * r + j] = th[j];
-    if (rd_sim_step((int)law, q_m, qd_m, qdd_m, rf, rf + RD_N, rf + 2 * RD_N, g, ad, th, tau_cmd)
-        != 0) { status = 1; break; }
+    if (rd_sim_off_th[law] >= 0)
+      for (j = 0; j < r; ++j) th[j] = sc[rd_sim_off_th[law] + j];
+    if (task) {
+      double* lg = logb + k * L;
+      for (i = 0; i < 2 * RD_N; ++i) z[i] = sc[rd_sim_off_z[law] + i];
+      for (i = 0; i < RD_N; ++i) lg[i] = F[i];
+      for (i = rd_sim_log_lo[law]; i < rd_sim_log_hi[law]; ++i)
+        lg[RD_N + i - rd_sim_log_lo[law]] = sc[i];
+    }
+    for (i = 0; i < RD_N; ++i) tau_cmd[i] = sc[i];
     if (delay > 0) {
       double* slot = ring + pos * RD_N;
       for (i = 0; i < RD_N; ++i) { tau_next[i] = slot[i]; slot[i] = tau_cmd[i]; }
@@ -1397,7 +1570,7 @@ static RD_NOFMA PyObject* rd_sim_run(PyObject* self, PyObject* const* args, Py_s
     }
     if (k == N) { k += 1; break; }
     for (s = 0; s < sub; ++s)
-      if (rd_rk4(fd, q, qd, tau_app, theta, h)) { status = 3; break; }
+      if (rd_rk4(&E, fd, q, qd, tau_app, theta, h)) { status = 3; break; }
     if (status) break;
     for (i = 0; i < RD_N; ++i)
       if (!isfinite(q[i]) || !isfinite(qd[i])) { status = 2; break; }
@@ -1419,7 +1592,7 @@ static PyMethodDef rd_methods[] = {
   {"step_impedance_mobility", (PyCFunction)(void (*)(void))rd_step_impedance_mobility, METH_FASTCALL, "puma3_spatial_step_impedance_mobility"},
   {"step_algorithm31", (PyCFunction)(void (*)(void))rd_step_algorithm31, METH_FASTCALL, "puma3_spatial_step_algorithm31"},
   {"step_algorithm31_fixed", (PyCFunction)(void (*)(void))rd_step_algorithm31_fixed, METH_FASTCALL, "puma3_spatial_step_algorithm31_fixed"},
-  {"sim_run", (PyCFunction)(void (*)(void))rd_sim_run, METH_FASTCALL, "closed-loop simulation of the joint-space steps"},
+  {"sim_run", (PyCFunction)(void (*)(void))rd_sim_run, METH_FASTCALL, "closed-loop simulation of the fused steps"},
   {NULL, NULL, 0, NULL}
 };
 
@@ -1435,9 +1608,9 @@ PyMODINIT_FUNC PyInit__regdyn_puma3_spatial_control(void) {
     PyObject* laws;
     int i;
     if (mod == NULL) return NULL;
-    laws = PyTuple_New(6);
+    laws = PyTuple_New(12);
     if (laws == NULL) { Py_DECREF(mod); return NULL; }
-    for (i = 0; i < 6; ++i) PyTuple_SET_ITEM(laws, i, PyUnicode_FromString(rd_sim_laws[i]));
+    for (i = 0; i < 12; ++i) PyTuple_SET_ITEM(laws, i, PyUnicode_FromString(rd_sim_laws[i]));
     if (PyModule_AddObject(mod, "sim_laws", laws) < 0) { Py_DECREF(laws); Py_DECREF(mod); return NULL; }
     return mod;
   }
