@@ -7,6 +7,13 @@ is those 80,000 calls of the generated ``puma560_qdd`` in one C loop (its ``_str
 theta), timed in the same run. Targets (issue 24): C engine <= 1.5x the floor, >= 8x faster than
 the Python engine. Best of a few interleaved rounds; the ratios are of the same run. The results
 are merged into bench/results.json under "sim".
+
+Section 3.7's 2 s run at 20 kHz control (:func:`contact`): Algorithm 3.1 (fused) on the 2-DOF
+arm against the K_f = 1e5 N/m wall, RK4 at 5e-5 s, sensor noise (sigma 5 N on f_x, f_y, delta =
+3 sigma sqrt 2), through both engines; with the experiment's scalar ``virtual(t)`` (40,001
+Python calls that both engines pay) and with the same trajectory offering ``samples(t)`` (one
+vectorized call, trajectory.py). Target (issue 24): >= 50x faster than the Python engine.
+Results under "sim_contact".
 """
 
 from __future__ import annotations
@@ -20,9 +27,11 @@ from pathlib import Path
 import numpy as np
 
 import regdyn
-from experiments.common import payload_mass_unknowns
+from experiments import impedance as sec37
+from experiments.common import payload_mass_unknowns, spec_for
 from regdyn.runtime import control as ctl
-from regdyn.runtime.sim import Sinusoids, simulate
+from regdyn.runtime.control import TaskReference
+from regdyn.runtime.sim import ForceSensor, PinocchioPlant, Sinusoids, Wall, simulate
 
 ROOT = Path(__file__).resolve().parent.parent
 T_FINAL, DT, DT_SIM = 10.0, 1e-3, 5e-4
@@ -95,5 +104,87 @@ def main(rounds: int = 3) -> dict:
     return result
 
 
+class _Virtual:
+    """Section 3.7's virtual trajectory (experiments.impedance.virtual) with ``samples(t)``:
+    the same formula on arrays (NumPy's cos/sin may differ from math's in the last bit)."""
+
+    def __call__(self, t: float) -> TaskReference:
+        return sec37.virtual(t)
+
+    def samples(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        w = np.pi
+        c, s = np.cos(w * t), np.sin(w * t)
+        x1, xd1, xdd1 = 1.5 * c, -1.5 * w * s, -1.5 * w * w * c
+        seg = x1 < sec37.X_WALL - sec37.DELTA
+        x1 = np.where(seg, sec37.X_WALL - sec37.DELTA, x1)
+        xd1, xdd1 = np.where(seg, 0.0, xd1), np.where(seg, 0.0, xdd1)
+        return (np.stack([x1, s], 1), np.stack([xd1, w * c], 1),
+                np.stack([xdd1, -w * w * s], 1))  # fmt: skip
+
+
+C_DT, C_T, SIGMA = 5e-5, 2.0, 5.0
+
+
+def contact(rounds: int = 2) -> dict:
+    """Section 3.7's 2 s run at 20 kHz (see the module docstring): both engines, same run."""
+    model = regdyn.load(sec37.ROBOT)
+    task = ctl.TaskSpace(model, ("x", "y"))
+    spec = spec_for(sec37.ROBOT)
+    qd0 = np.linalg.solve(task.J(sec37.Q0), sec37.virtual(0.0).xd)
+    delta = 3.0 * SIGMA * np.sqrt(2.0)
+
+    def run(engine: str, traj) -> tuple[float, object]:
+        unk = ctl.Unknowns.body_masses(model.theta, [1], [sec37.M2_WRONG], names=["m2"])
+        imp = ctl.TargetImpedance(sec37.M, sec37.B_ADAPT, sec37.K, 2)
+        c = ctl.Algorithm31(model, task, imp, sec37.PSI_C, sec37.GAMMA_C, C_DT, delta=delta,
+                            unknown=unk, fused=True)  # fmt: skip
+        plant = PinocchioPlant(spec)
+        wall = Wall([sec37.X_WALL, 0.0, 0.0], [1.0, 0.0, 0.0], K_f=sec37.K_F)
+        sensor = ForceSensor(std=[SIGMA, SIGMA, 0, 0, 0, 0], seed=7)
+        t0 = time.perf_counter()
+        env = wall.environment(plant)
+        res = simulate(plant, c, traj, C_T, q0=sec37.Q0, qd0=qd0, dt_sim=C_DT,
+                       environment=env, sensor=sensor, engine=engine)  # fmt: skip
+        wall_s = time.perf_counter() - t0
+        assert res.engine == engine, res.engine_reason
+        return wall_s, res
+
+    vec = _Virtual()
+    run("c", vec)  # compile/warm up
+    best = {"c": np.inf, "c_scalar": np.inf, "python": np.inf}
+    diff = 0.0
+    for _ in range(rounds):
+        tc, rc = run("c", vec)
+        ts, _ = run("c", sec37.virtual)
+        tp, rp = run("python", sec37.virtual)
+        best["c"], best["c_scalar"] = min(best["c"], tc), min(best["c_scalar"], ts)
+        best["python"] = min(best["python"], tp)
+        diff = float(np.abs(rc.q - rp.q).max())
+    result = {
+        "what": f"Section 3.7, Algorithm 3.1, {C_T:g} s at {1 / C_DT:g} Hz, RK4 {C_DT:g} s, "
+        f"wall K_f = {sec37.K_F:g} N/m, sensor sigma {SIGMA:g} N",
+        "c_engine_s": best["c"],
+        "c_engine_scalar_trajectory_s": best["c_scalar"],
+        "python_engine_s": best["python"],
+        "python_over_c": best["python"] / best["c"],
+        "python_over_c_scalar_trajectory": best["python"] / best["c_scalar"],
+        "max_q_difference_rad": diff,
+    }
+    print(f"sim_bench: {result['what']}")
+    print(f"  C engine      {best['c'] * 1e3:8.1f} ms (trajectory.samples)")
+    print(f"  C engine      {best['c_scalar'] * 1e3:8.1f} ms (scalar virtual(t), 40,001 calls)")
+    print(f"  Python engine {best['python'] * 1e3:8.1f} ms")
+    print(f"  Python / C    {result['python_over_c']:8.1f}x  (target >= 50x)")
+    print(f"  Python / C    {result['python_over_c_scalar_trajectory']:8.1f}x  (scalar trajectory)")
+    print(f"  |q_C - q_Python| max {diff:.2e} rad (the 1e-5 rad trajectory differences of "
+          "NumPy's vs math's cos)")  # fmt: skip
+    path = ROOT / "bench" / "results.json"
+    data = json.loads(path.read_text()) if path.exists() else {}
+    data["sim_contact"] = result
+    path.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
+    return result
+
+
 if __name__ == "__main__":
     main()
+    contact()

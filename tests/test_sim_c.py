@@ -16,7 +16,6 @@ import regdyn
 from regdyn.model.parameters import body_slice, body_theta16, theta16
 from regdyn.runtime import control as ctl
 from regdyn.runtime.sim import PayloadChange, SensorNoise, Sinusoids, simulate
-from regdyn.runtime.sim.contact import Wall
 from regdyn.runtime.sim.loop import SimEngineError, SimInputError
 from regdyn.runtime.sim.plant import PinocchioPlant
 
@@ -161,21 +160,35 @@ def test_auto_chooses_c_when_supported():
     assert (res.engine, res.engine_reason) == ("c", "")
 
 
+def test_plant_object_runs_in_c():
+    """A plain PinocchioPlant object (with its own payload) is the spec's rigid model: C, equal
+    to the Python engine on the same kind of plant."""
+    r = regdyn.load("planar2_load")
+    runs = []
+    for engine in ("python", "c"):
+        plant = PinocchioPlant(r.spec, LOAD)
+        runs.append(simulate(plant, _law(r, "slotine_li"), _traj(2), 0.3, engine=engine))
+    a, b = runs
+    assert b.engine == "c"
+    assert max(_close(getattr(b, f), getattr(a, f)) for f in FIELDS) <= TOL
+    assert np.all(b.payload_mass == LOAD["mass"])
+
+
 def _unsupported(r):
     """(controller, extra simulate arguments, a word the reason must contain) per class."""
-    wall = Wall(point=[5.0, 0.0, 0.0], normal=[-1.0, 0.0, 0.0], K_f=1e3).environment(
-        PinocchioPlant(r.spec)
-    )
+    from regdyn.runtime.sim.realistic import Imperfections, RealisticPlant
+
+    realistic = RealisticPlant(r.spec, Imperfections(amp_time_constant=1e-3))
     return {
         "not fused": (_law(r, "slotine_li", fused=False), {}, "no fused step"),
-        "plant object": (_law(r, "slotine_li"), {"plant": PinocchioPlant(r.spec)}, "plant"),
-        "environment": (_law(r, "slotine_li"), {"environment": wall}, "environment"),
-        "filtered qdd": (_law(r, "craig", qdd_source="filtered"), {}, "filtered"),
+        "plant object": (_law(r, "slotine_li"), {"plant": realistic}, "RealisticPlant"),
+        "environment": (_law(r, "slotine_li"), {"environment": lambda q, qd: np.zeros(6)},
+                        "environment"),  # fmt: skip
         "PD": (ctl.PD(5.0, 2.0, n=r.n, dt=2e-3), {}, "no fused step"),
     }
 
 
-@pytest.mark.parametrize("case", ["not fused", "plant object", "environment", "filtered qdd", "PD"])
+@pytest.mark.parametrize("case", ["not fused", "plant object", "environment", "PD"])
 def test_auto_falls_back_with_reason_and_c_refuses(case):
     r = regdyn.load("planar2_load")
     c, extra, word = _unsupported(r)[case]

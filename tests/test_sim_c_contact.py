@@ -16,8 +16,7 @@ from hypothesis import strategies as st
 import regdyn
 from regdyn.runtime import control as ctl
 from regdyn.runtime.control import TaskReference
-from regdyn.runtime.sim import ForceSensor, PinocchioPlant, Sinusoids, Wall, simulate
-from regdyn.runtime.sim import c_engine
+from regdyn.runtime.sim import ForceSensor, PinocchioPlant, Sinusoids, Wall, c_engine, simulate
 from regdyn.runtime.sim.loop import SimEngineError
 from regdyn.runtime.sim.realistic import Imperfections, RealisticPlant
 
@@ -227,7 +226,7 @@ def test_near_threshold_jacobian_decided_by_numpy():
         ctrl = _law(r, task, "algorithm32")
         inverse = task.inverse
 
-        def counting(J_, q_, inverse=inverse):
+        def counting(J_, q_, inverse=inverse, engine=engine):
             calls.append(engine)
             return inverse(J_, q_)
 
