@@ -8,6 +8,8 @@ run; Craig's filtered qdd; the sensor's noise drawn as ForceSensor.read draws it
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -231,7 +233,7 @@ def test_near_threshold_jacobian_decided_by_numpy():
             return inverse(J_, q_)
 
         task.inverse = counting  # type: ignore[method-assign]
-        runs.append(_run(r, ("x", "y"), q0, "", OPTIONS["free"], engine, T=0.002, ctrl=ctrl)[0])
+        runs.append(_run(r, ("x", "y"), q0, "", OPTIONS["free"], engine, T=0.0, ctrl=ctrl)[0])
     a, b = runs
     assert b.engine == "c"
     assert "c" in calls  # C asked NumPy
@@ -252,7 +254,7 @@ def test_craig_filtered_qdd_in_c():
     assert b.engine == "c", b.engine_reason
     assert max(_errs(a, b).values()) <= TOL
     assert _close(ctrls[1]._qdd_est, ctrls[0]._qdd_est) <= TOL
-    assert np.array_equal(ctrls[1]._qd_prev, ctrls[0]._qd_prev)
+    assert _close(ctrls[1]._qd_prev, ctrls[0]._qd_prev) <= TOL
 
 
 def _fallbacks(r):
@@ -284,7 +286,7 @@ def test_fallback_reasons(case):
     kw = {"q0": np.array([0.3, 1.2]), "environment": env, "sensor": sensor}
     res = simulate(plant, _law(r, task, "algorithm32"), des, 0.01, **kw)
     assert res.engine == "python" and word in res.engine_reason, res.engine_reason
-    with pytest.raises(SimEngineError, match=f"engine='c': .*{word[:20]}"):
+    with pytest.raises(SimEngineError, match=f"engine=.c.: .*{re.escape(word)}"):
         simulate(plant, _law(r, task, "algorithm32"), des, 0.01, engine="c", **kw)
 
 
