@@ -154,12 +154,12 @@ def contact(rounds: int = 2) -> dict:
     best = {"c": np.inf, "c_scalar": np.inf, "python": np.inf}
     diff = 0.0
     for _ in range(rounds):
-        tc, rc = run("c", vec)
-        ts, _ = run("c", sec37.virtual)
+        tc, _ = run("c", vec)
+        ts, rs = run("c", sec37.virtual)
         tp, rp = run("python", sec37.virtual)
         best["c"], best["c_scalar"] = min(best["c"], tc), min(best["c_scalar"], ts)
         best["python"] = min(best["python"], tp)
-        diff = float(np.abs(rc.q - rp.q).max())
+        diff = float(np.abs(rs.q - rp.q).max())  # the same trajectory values in both
     result = {
         "what": f"Section 3.7, Algorithm 3.1, {C_T:g} s at {1 / C_DT:g} Hz, RK4 {C_DT:g} s, "
         f"wall K_f = {sec37.K_F:g} N/m, sensor sigma {SIGMA:g} N",
@@ -176,8 +176,7 @@ def contact(rounds: int = 2) -> dict:
     print(f"  Python engine {best['python'] * 1e3:8.1f} ms")
     print(f"  Python / C    {result['python_over_c']:8.1f}x  (target >= 50x)")
     print(f"  Python / C    {result['python_over_c_scalar_trajectory']:8.1f}x  (scalar trajectory)")
-    print(f"  |q_C - q_Python| max {diff:.2e} rad (the 1e-5 rad trajectory differences of "
-          "NumPy's vs math's cos)")  # fmt: skip
+    print(f"  |q_C - q_Python| max {diff:.2e} rad (scalar trajectory in both)")
     path = ROOT / "bench" / "results.json"
     data = json.loads(path.read_text()) if path.exists() else {}
     data["sim_contact"] = result
