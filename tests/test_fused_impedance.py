@@ -91,7 +91,9 @@ def _wall_run(r, task, ctrl, q0, T, seed, K_f=1e5):
         return TaskReference(target, zeros, zeros)
 
     sensor = ForceSensor(std=[2.0, 2.0, 2.0, 0, 0, 0], seed=seed)
-    return simulate(plant, ctrl, des, T, q0=q0, dt_sim=2.5e-4,
+    # the Python loop for both (the fused step against the NumPy law; C vs Python loop is
+    # tests/test_sim_c_contact.py)
+    return simulate(plant, ctrl, des, T, q0=q0, dt_sim=2.5e-4, engine="python",
                     environment=wall.environment(plant), sensor=sensor)  # fmt: skip
 
 

@@ -176,12 +176,13 @@ def test_plant_object_runs_in_c():
 
 def _unsupported(r):
     """(controller, extra simulate arguments, a word the reason must contain) per class."""
-    from regdyn.runtime.sim.realistic import Imperfections, RealisticPlant
 
-    realistic = RealisticPlant(r.spec, Imperfections(amp_time_constant=1e-3))
+    class Plant(PinocchioPlant):  # another plant: its own dynamics, for all C knows
+        pass
+
     return {
         "not fused": (_law(r, "slotine_li", fused=False), {}, "no fused step"),
-        "plant object": (_law(r, "slotine_li"), {"plant": realistic}, "RealisticPlant"),
+        "plant object": (_law(r, "slotine_li"), {"plant": Plant(r.spec)}, "plant"),
         "environment": (_law(r, "slotine_li"), {"environment": lambda q, qd: np.zeros(6)},
                         "environment"),  # fmt: skip
         "PD": (ctl.PD(5.0, 2.0, n=r.n, dt=2e-3), {}, "no fused step"),

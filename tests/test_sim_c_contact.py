@@ -265,15 +265,17 @@ def _fallbacks(r):
     class Sensor(ForceSensor):
         pass
 
+    class Plant(PinocchioPlant):
+        pass
+
     return {
-        "realistic": (RealisticPlant(r.spec, Imperfections(encoder_counts=4096)), None, None,
-                      "RealisticPlant (encoder quantization"),  # fmt: skip
+        "plant subclass": (Plant(r.spec), None, None, "not the spec's own rigid model"),
         "callable environment": (plant, lambda q, qd: np.zeros(6), None, "not a Wall's"),
         "sensor subclass": (plant, wall.environment(plant), Sensor(std=1.0), "not a ForceSensor"),
     }
 
 
-@pytest.mark.parametrize("case", ["realistic", "callable environment", "sensor subclass"])
+@pytest.mark.parametrize("case", ["plant subclass", "callable environment", "sensor subclass"])
 def test_fallback_reasons(case):
     """What stays in Python says why under "auto" and is refused by engine="c"."""
     r = regdyn.load("planar2_pointmass")
@@ -328,3 +330,52 @@ def test_sensor_draws_as_read(period, std, n, seed):
             assert prev is not None and np.array_equal(got, prev)
         prev = got
     assert s1._next == nxt
+
+
+#: RealisticPlant's imperfections one at a time, then all at once (each joint's own values)
+IMPERFECTIONS = {
+    "none": Imperfections(),
+    "encoders": Imperfections(encoder_counts=16384),
+    "amplifier": Imperfections(amp_time_constant=2e-3),
+    "coulomb_stribeck": Imperfections(coulomb_pos=[0.3, 0.1], coulomb_neg=[0.2, 0.15],
+                                      stiction=1.5, stribeck_velocity=0.05),  # fmt: skip
+    "torque_noise": Imperfections(torque_noise=0.05, seed=3),
+    "all": Imperfections(encoder_counts=[20000, 30000], amp_time_constant=1e-3, coulomb_pos=0.2,
+                         coulomb_neg=0.1, viscous=[0.5, 0.2], stiction=1.3, torque_noise=0.02,
+                         seed=1),  # fmt: skip
+}
+
+
+@pytest.mark.parametrize("case", list(IMPERFECTIONS))
+def test_realistic_plant_in_c(case):
+    """A RealisticPlant (encoder quantization, amplifier lag, Coulomb per direction with
+    Stribeck, torque noise) with velocity from encoder differences and a sample of delay: C and
+    Python to 1e-12; the plant is left with the same amplifier state and generator."""
+    r = regdyn.load("planar2_load")
+    traj = Sinusoids(c=np.zeros(2), a=np.full(2, 0.4), w=np.array([1.5, 2.5]), phi=np.zeros(2))
+    runs, plants = [], []
+    for engine in ("python", "c"):
+        plant = RealisticPlant(r.spec, IMPERFECTIONS[case])
+        c = ctl.SlotineLi(r, np.diag([6.0, 9.0]), np.diag([10.0, 20.0]), 0.8, dt=1e-3, fused=True)
+        runs.append(simulate(plant, c, traj, 0.5, q0=np.full(2, 0.05), velocity="difference",
+                             delay_samples=1, engine=engine))  # fmt: skip
+        plants.append(plant)
+    a, b = runs
+    assert b.engine == "c", b.engine_reason
+    assert max(_errs(a, b).values()) <= TOL, _errs(a, b)
+    assert _close(plants[1].tau_applied, plants[0].tau_applied) <= TOL
+    assert plants[0].rng.standard_normal() == plants[1].rng.standard_normal()
+    if IMPERFECTIONS[case].encoder_counts is not None:  # whole counts, as the Python encoders
+        res = plants[0].resolution
+        assert np.allclose(b.q_meas / res, np.round(b.q_meas / res), rtol=0, atol=1e-6)
+
+
+def test_realistic_plant_differs_from_ideal():
+    """The control run: the imperfections change the C run (so the test above can fail)."""
+    r = regdyn.load("planar2_load")
+    traj = Sinusoids(c=np.zeros(2), a=np.full(2, 0.4), w=np.array([1.5, 2.5]), phi=np.zeros(2))
+    runs = []
+    for im in (IMPERFECTIONS["none"], IMPERFECTIONS["all"]):
+        c = ctl.SlotineLi(r, np.diag([6.0, 9.0]), np.diag([10.0, 20.0]), 0.8, dt=1e-3, fused=True)
+        runs.append(simulate(RealisticPlant(r.spec, im), c, traj, 0.5, engine="c"))
+    assert _close(runs[1].q, runs[0].q) > 1e-6

@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from regdyn.model.parameters import body_slice, body_theta16, theta16
+from regdyn.model.parameters import body_slice, body_theta16, joint_index, theta16
 from regdyn.model.spec import RobotSpec
 
 from ..control.fused_impedance import _explain as _explain_task
@@ -57,11 +57,7 @@ _LAWS = {
 _TASK = ("ConventionalImpedance", "Algorithm31", "Algorithm32")
 _OPT_NOISE_Q, _OPT_NOISE_QD, _OPT_DIFF, _OPT_LIMIT = 1, 2, 4, 8
 _OPT_ENV, _OPT_SENSOR, _OPT_ACCEPT0, _OPT_QDD_FILTER = 16, 32, 64, 128
-#: the realistic plant's imperfections, named in the fallback reason
-_REALISTIC = (
-    "encoder quantization, amplifier lag, Coulomb friction per direction with Stribeck, "
-    "torque noise"
-)
+_OPT_REAL, _OPT_ENC, _OPT_TNOISE = 256, 512, 1024
 
 
 @dataclass
@@ -76,6 +72,7 @@ class CPlan:
     model: Any  # the controller's generated robot
     fk: int = 0  # the tool frame's fk and J (a wall's contact point), 0 without an environment
     J: int = 0
+    realistic: bool = False  # a RealisticPlant: its friction replaces theta's (see _plant_theta)
 
 
 def _theta_of(spec: RobotSpec, payload: Any, r: int) -> np.ndarray:
@@ -85,6 +82,18 @@ def _theta_of(spec: RobotSpec, payload: Any, r: int) -> np.ndarray:
     if payload is not None:
         th = th.copy()
         th[body_slice(spec.n)] = body_theta16(*_payload_fields(payload))
+    return th
+
+
+def _plant_theta(spec: RobotSpec, payload: Any, r: int, plant: Any) -> np.ndarray:
+    """The plant's theta; a RealisticPlant's viscous friction in it and its Coulomb entries
+    zero (sim_run subtracts RealisticPlant.coulomb itself, as its qdd does)."""
+    th = _theta_of(spec, payload, r)
+    if isinstance(plant, RealisticPlant):
+        bodies = (r - 3 * spec.n) // 16
+        for j in range(spec.n):
+            th[joint_index(bodies, j, "Fv")] = plant.Fv[j]
+            th[joint_index(bodies, j, "Fc")] = 0.0
     return th
 
 
@@ -99,14 +108,10 @@ def plan(
 ) -> tuple[CPlan | None, str]:
     """(plan, "") when this run can go to C, else (None, the reason, one line). `spec` is the
     spec, or the plant object given to simulate (a plain :class:`~.plant.PinocchioPlant`)."""
-    if isinstance(spec, RealisticPlant):
-        return None, (
-            f"the plant is a RealisticPlant ({_REALISTIC}); its imperfections are not in the C "
-            "loop yet"
-        )
-    if type(spec) is PinocchioPlant:  # the spec's own rigid model, as an object
-        payload = None if spec.payload is spec.spec.payload else spec.payload
-        spec = spec.spec
+    plant = spec if type(spec) in (PinocchioPlant, RealisticPlant) else None
+    if plant is not None:  # the spec's own rigid model (with imperfections), as an object
+        payload = None if plant.payload is plant.spec.payload else plant.payload
+        spec = plant.spec
     if not isinstance(spec, RobotSpec):
         return None, (
             f"the plant is a {type(spec).__name__}, not the spec's own rigid model (the C loop "
@@ -150,14 +155,15 @@ def plan(
         )
     if (payload is not None or payload_changes) and spec.payload is None:
         return None, "payload changes need a robot generated with a payload body"
-    th = _theta_of(spec, payload, r)  # the plant at t = 0
+    th = _plant_theta(spec, payload, r, plant)  # the plant at t = 0
     lib = ctypes.CDLL(str(lib_path))
 
     def addr(key: str) -> int:
         fn = getattr(lib, f"{funcs[key]['c_name']}_eval")
         return int(ctypes.cast(fn, ctypes.c_void_p).value or 0)
 
-    cp = CPlan(ext, laws.index(f.name), addr("qdd"), th, lib, model)
+    cp = CPlan(ext, laws.index(f.name), addr("qdd"), th, lib, model,
+               realistic=isinstance(plant, RealisticPlant))  # fmt: skip
     if environment is not None:
         cp.fk, cp.J = addr("fk"), addr("J")
     return cp, ""
@@ -171,7 +177,8 @@ def same_model(plan_: CPlan, plant: PinocchioPlant, environment: Any = None) -> 
     th, model = plan_.theta0, plan_.model
     for _ in range(3):
         q, qd, tau = rng.uniform(-1.0, 1.0, size=(3, plant.n))
-        a, b = model.qdd(q, qd, tau, th), plant.qdd(q, qd, tau)
+        tau_c = tau - plant.coulomb(qd) if plan_.realistic else tau  # type: ignore[attr-defined]
+        a, b = model.qdd(q, qd, tau_c, th), plant.qdd(q, qd, tau)
         if not np.all(np.abs(a - b) <= 1e-9 * max(1.0, float(np.abs(b).max()))):
             return (
                 f"the generated forward dynamics of {model.name} differ from this spec's plant "
@@ -261,14 +268,14 @@ def run(
     task_law = name in _TASK
     r_th = int(np.size(plan_.theta0))
     # plant thetas per sample, and the payload mass the Python engine logs
-    thetas = [_theta_of(spec, payload0, r_th)]
+    thetas = [_plant_theta(spec, payload0, r_th, plant)]
     mass = np.zeros(N + 1)
     tidx = np.zeros(N + 1)
     masses = [plant.payload_mass]
     starts = [0]
     for k, pl in change_samples:
         plant.set_payload(pl)
-        thetas.append(_theta_of(spec, pl, r_th))
+        thetas.append(_plant_theta(spec, pl, r_th, plant))
         masses.append(plant.payload_mass)
         starts.append(k)
     for i, k in enumerate(starts):
@@ -318,7 +325,27 @@ def run(
             opts |= _OPT_SENSOR
             fresh, snoise, nxt = _sensor_draws(sensor, np.arange(N + 1) * dt)
             bias = np.ascontiguousarray(sensor.bias, dtype=float)
-    aux = np.zeros(4 * n + 9)
+    aux = np.zeros(5 * n + 9)
+    real, tnoise = np.zeros(3 * n + 6), np.zeros(1)
+    if plan_.realistic:  # RealisticPlant: friction, amplifier, encoders, torque noise
+        opts |= _OPT_REAL
+        im = plant.imperfections  # type: ignore[attr-defined]
+        T = float(im.amp_time_constant)
+        if T > 0:
+            a = np.exp(-h / T)  # as RealisticPlant.step computes them
+            real[:4] = 1.0, T / h, 1 - a, a
+        real[4:6] = im.stiction, im.stribeck_velocity
+        real[6 : 6 + n] = plant.Fc_pos  # type: ignore[attr-defined]
+        real[6 + n : 6 + 2 * n] = plant.Fc_neg  # type: ignore[attr-defined]
+        res_ = plant.resolution  # type: ignore[attr-defined]
+        if res_ is not None:
+            opts |= _OPT_ENC
+            real[6 + 2 * n :] = res_
+        std = plant.noise_std  # type: ignore[attr-defined]
+        if np.any(std > 0):  # drawn per integration step, in RealisticPlant.step's order
+            opts |= _OPT_TNOISE
+            tnoise = np.ascontiguousarray(std * plant.rng.standard_normal((N * sub, n)))  # type: ignore[attr-defined]
+        aux[4 * n + 9 :] = plant.tau_applied  # type: ignore[attr-defined]
     rows = np.zeros(n)
     tol = 1.0
     logged = _log_split(f) if task_law else []
@@ -346,7 +373,8 @@ def run(
         res = plan_.ext.sim_run(
             plan_.law, plan_.fd, k, k1, N, sub, h, dt, opts | accept, delay_samples, state, ring,
             th, gains, adapt, ref, noise, thetas_a, tidx, lim, out, sat, th_hist, wall,
-            plan_.fk, plan_.J, fresh, snoise, bias, rows, tol, aux, log, wrench, reading,
+            plan_.fk, plan_.J, fresh, snoise, bias, rows, tol, aux, log, wrench, reading, real,
+            tnoise,
         )  # fmt: skip
         if res is None:  # an argument the C declined: a bug of this module, not of the user
             raise RuntimeError("sim_run declined its arguments")
@@ -368,6 +396,8 @@ def run(
             raise FloatingPointError(f"forward dynamics failed at t = {k * dt:.4f} s")
     wall_time = time.perf_counter() - t0
     plant.q, plant.qd = state[:n].copy(), state[n : 2 * n].copy()
+    if plan_.realistic:
+        plant.tau_applied = aux[4 * n + 9 :].copy()  # type: ignore[attr-defined]
     if adaptive:
         controller._th = th  # the estimate after the run, as the Python loop leaves it
     extra: dict[str, np.ndarray] = {}
