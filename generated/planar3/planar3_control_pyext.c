@@ -1244,7 +1244,25 @@ typedef struct {
   int on;
   rd_fk_fn fk, J;
   const double* w; /* 11 parameters */
+  const double* rp; /* the realistic plant's parameters (see sim_run), or NULL */
 } rd_env;
+
+/* the realistic plant's Coulomb friction per direction with the Stribeck rise near rest, as
+ * RealisticPlant.coulomb: rp = [amp on, T/h, 1 - a, a, k_s, v_s, Fc_pos (n), Fc_neg (n), ...] */
+static RD_NOFMA void rd_coulomb(const double* rp, const double* qd, double* f) {
+#if defined(__clang__)
+#pragma clang fp contract(off)
+#endif
+  int i;
+  for (i = 0; i < RD_N; ++i) {
+    double mag = qd[i] >= 0.0 ? rp[6 + i] : rp[6 + RD_N + i];
+    if (rp[4] > 1.0) {
+      double x = qd[i] / rp[5];
+      mag = mag * (1.0 + (rp[4] - 1.0) * exp(-(x * x)));
+    }
+    f[i] = mag * (qd[i] > 0.0 ? 1.0 : (qd[i] < 0.0 ? -1.0 : 0.0));
+  }
+}
 
 /* the wall's wrench [f; 0] (6) at (q, qd), as Wall.force at the tool point (fk) with velocity
  * (J qd)[:3]; Jm (6 x n, column-major) is left for J^T w */
@@ -1292,14 +1310,20 @@ static RD_NOFMA int rd_qdd(const rd_env* E, rd_fd_fn fd, const double* q, const 
 #if defined(__clang__)
 #pragma clang fp contract(off)
 #endif
-  double w[6], Jm[6 * RD_N], tn[RD_N];
+  double w[6], Jm[6 * RD_N], tn[RD_N], cf[RD_N];
+  const double* tq = tau;
   int i, j;
-  if (!E->on) return fd(q, qd, tau, theta, out);
+  if (E->rp != NULL) { /* RealisticPlant.qdd: the applied torque less its Coulomb friction */
+    rd_coulomb(E->rp, qd, cf);
+    for (j = 0; j < RD_N; ++j) tn[j] = tau[j] - cf[j];
+    tq = tn;
+  }
+  if (!E->on) return fd(q, qd, tq, theta, out);
   if (rd_wrench(E, q, qd, w, Jm)) return 1;
   for (j = 0; j < RD_N; ++j) {
     double s = 0.0;
     for (i = 0; i < 6; ++i) s += Jm[i + 6 * j] * w[i];
-    tn[j] = tau[j] + s;
+    tn[j] = tq[j] + s;
   }
   if (wout != NULL) for (i = 0; i < 6; ++i) wout[i] = w[i];
   return fd(q, qd, tn, theta, out);
@@ -1388,6 +1412,9 @@ static const int rd_sim_log_hi[13] = { 0, 0, 0, 0, 0, 0, 75, 75, 9, 9, 73, 73, 0
 #define RD_SENSOR 32
 #define RD_ACCEPT0 64 /* accept sample k0's task J (Python's TaskSpace.inverse accepted it) */
 #define RD_QDD_FILTER 128 /* the measured qdd is Craig's filtered velocity difference */
+#define RD_REAL 256 /* a RealisticPlant: Coulomb per direction with Stribeck, amplifier lag */
+#define RD_ENC 512 /* its encoders quantize the measured positions */
+#define RD_TNOISE 1024 /* its torque noise, per integration step */
 
 /* regdyn.runtime.control.fused_impedance: cond clearly below 1 / tol, else NumPy decides */
 #define RD_COND_REL 1e-9
@@ -1395,8 +1422,8 @@ static const int rd_sim_log_hi[13] = { 0, 0, 0, 0, 0, 0, 75, 75, 9, 9, 73, 73, 0
 
 /* sim_run(law, fd, k0, k1, N, sub, h, dt, opts, delay, state, ring, theta_hat, gains, adapt,
  *         ref, noise, thetas, theta_idx, limit, out, sat, th_hist,
- *         wall, fk, J, fresh, snoise, bias, rows, tol, aux, log, wrench, reading)
- *         -> (status, k)
+ *         wall, fk, J, fresh, snoise, bias, rows, tol, aux, log, wrench, reading, real,
+ *         tnoise) -> (status, k)
  * Samples k0 <= k < k1 of a run of N + 1 samples. state = [q, qd, tau_applied, q_meas_prev,
  * has_prev, ring_pos] (4n + 2, updated); ring: delay x n pending torques (updated);
  * theta_hat (r, updated; adaptive laws); gains, adapt: tuples of the step's constants in C order;
@@ -1410,7 +1437,10 @@ static const int rd_sim_log_hi[13] = { 0, 0, 0, 0, 0, 0, 75, 75, 9, 9, 73, 73, 0
  * singularity threshold, aux (4n + 9) [z_t, held reading, the qdd filter's qd_prev, qdd_est,
  * has_prev, gain dt / (tf + dt), dt] (updated), log (N + 1, n + logged)
  * [F_ext, the step's logged outputs]; wrench, reading (N + 1, 6) the environment's wrench and
- * the sensor's reading per sample. status 0: done up to k = k1; 1: the step refused sample k
+ * the sensor's reading per sample. A RealisticPlant (RD_REAL): real (3n + 6) [amplifier on,
+ * T/h, 1 - a, a = exp(-h/T), k_s, v_s, Fc_pos, Fc_neg, encoder resolution], its amplifier's
+ * applied torque at aux[4n + 9 :] (n, updated), tnoise (N sub, n) the torque noise per
+ * integration step (RD_TNOISE). status 0: done up to k = k1; 1: the step refused sample k
  * (outputs of k written up to qd_meas); 2: the state is not finite after integrating from
  * sample k; 3: the forward dynamics failed at sample k; 4: the task J at sample k is at or
  * near the singularity threshold (Python decides, then continues with RD_ACCEPT0). None: an
@@ -1424,7 +1454,7 @@ static RD_NOFMA PyObject* rd_sim_run(PyObject* self, PyObject* const* args, Py_s
   rd_fd_fn fd;
   rd_env E;
   double *state, *ring, *th, *ref, *noise, *thetas, *tidx, *limit, *out, *sat, *th_hist;
-  double *wall, *fresh, *snoise, *bias, *rows, *aux, *logb, *wr_h, *rd_h;
+  double *wall, *fresh, *snoise, *bias, *rows, *aux, *logb, *wr_h, *rd_h, *real, *tnoise;
   const double* g[32];
   const double* ad[32];
   PyObject *gains, *adapt;
@@ -1434,7 +1464,7 @@ static RD_NOFMA PyObject* rd_sim_run(PyObject* self, PyObject* const* args, Py_s
   double* prev;
   int status = 0, task;
   (void)self;
-  if (nargs != 35) Py_RETURN_NONE;
+  if (nargs != 37) Py_RETURN_NONE;
   law = PyLong_AsLong(args[0]);
   fd = (rd_fd_fn)PyLong_AsVoidPtr(args[1]);
   k0 = PyLong_AsLong(args[2]); k1 = PyLong_AsLong(args[3]); N = PyLong_AsLong(args[4]);
@@ -1473,10 +1503,12 @@ static RD_NOFMA PyObject* rd_sim_run(PyObject* self, PyObject* const* args, Py_s
       || !rd_buf(args[22], (N + 1) * r, &th_hist, 1) || !rd_buf(args[23], 11, &wall, 0)
       || !rd_buf(args[26], N + 1, &fresh, 0) || !rd_buf(args[27], (N + 1) * 6, &snoise, 0)
       || !rd_buf(args[28], 6, &bias, 0) || !rd_buf(args[29], RD_N, &rows, 0)
-      || !rd_buf(args[31], 4 * RD_N + 9, &aux, 1) || !rd_buf(args[32], (N + 1) * L, &logb, 1)
+      || !rd_buf(args[31], 5 * RD_N + 9, &aux, 1) || !rd_buf(args[35], 3 * RD_N + 6, &real, 0)
+      || !rd_buf(args[36], (opts & RD_TNOISE) ? N * sub * RD_N : 0, &tnoise, 0) || !rd_buf(args[32], (N + 1) * L, &logb, 1)
       || !rd_buf(args[33], (N + 1) * 6, &wr_h, 1) || !rd_buf(args[34], (N + 1) * 6, &rd_h, 1))
     Py_RETURN_NONE;
   E.w = wall;
+  E.rp = (opts & RD_REAL) ? real : NULL;
   for (k = 0; k <= N; ++k) {
     double t = tidx[k];
     if (!(t >= 0.0 && t < (double)m)) Py_RETURN_NONE;
@@ -1516,6 +1548,10 @@ static RD_NOFMA PyObject* rd_sim_run(PyObject* self, PyObject* const* args, Py_s
       o[i] = q[i];
       o[RD_N + i] = qd[i];
       q_m[i] = (opts & RD_NOISE_Q) ? q[i] + nz[i] : q[i];
+      if (opts & RD_ENC) { /* RealisticPlant.read_encoders: whole counts (half to even) */
+        double res = real[6 + 2 * RD_N + i];
+        q_m[i] = nearbyint(q_m[i] / res) * res;
+      }
     }
     for (i = 0; i < RD_N; ++i) {
       if (opts & RD_DIFF)
@@ -1569,8 +1605,25 @@ static RD_NOFMA PyObject* rd_sim_run(PyObject* self, PyObject* const* args, Py_s
       o[5 * RD_N + i] = v;
     }
     if (k == N) { k += 1; break; }
-    for (s = 0; s < sub; ++s)
-      if (rd_rk4(&E, fd, q, qd, tau_app, theta, h)) { status = 3; break; }
+    for (s = 0; s < sub; ++s) {
+      const double* tq = tau_app;
+      double mean[RD_N];
+      if (opts & RD_REAL) { /* RealisticPlant.step: the amplifier's mean over the step, noise */
+        double* ta = aux + 4 * RD_N + 9;
+        for (i = 0; i < RD_N; ++i) {
+          if (real[0] != 0.0) {
+            double d = ta[i] - tau_app[i];
+            mean[i] = tau_app[i] + (d * real[1]) * real[2];
+            ta[i] = tau_app[i] + d * real[3];
+          } else {
+            mean[i] = ta[i] = tau_app[i];
+          }
+          if (opts & RD_TNOISE) mean[i] = mean[i] + tnoise[(k * sub + s) * RD_N + i];
+        }
+        tq = mean;
+      }
+      if (rd_rk4(&E, fd, q, qd, tq, theta, h)) { status = 3; break; }
+    }
     if (status) break;
     for (i = 0; i < RD_N; ++i)
       if (!isfinite(q[i]) || !isfinite(qd[i])) { status = 2; break; }
