@@ -9,9 +9,12 @@ backward-difference velocity and RK4 sub-steps on the generated forward dynamics
 ``<robot>_qdd_eval`` (called through its address in the dynamics library) with the plant's TRUE
 theta, the payload a body of theta, switched at the sample the Python loop changes it; a
 :class:`~.contact.Wall` at the tool frame (the generated ``fk`` and ``J``) at every RK4 stage,
-and a :class:`~.contact.ForceSensor` between it and the law. Everything random or Python-side
-(noise, the sensor's noise, the trajectory) is evaluated in NumPy before, in the Python loop's
-order, so both engines compute the same run.
+a :class:`~.contact.ForceSensor` between it and the law, and a
+:class:`~.realistic.RealisticPlant`'s imperfections (encoder quantization, amplifier lag,
+Coulomb per direction with Stribeck, torque noise). Everything random or Python-side (noise,
+the sensor's and the plant's torque noise, the trajectory) is evaluated in NumPy before, in the
+Python loop's order, so both engines compute the same run. A chapter 3 law's log comes back in
+``result.extra``; the controller's own log lists are not appended to (see :func:`_write_log`).
 
 :func:`plan` says whether a run can go to C (and why not); :func:`run` runs it in blocks of
 samples, so that KeyboardInterrupt still stops a long run between blocks.
@@ -344,7 +347,8 @@ def run(
         std = plant.noise_std  # type: ignore[attr-defined]
         if np.any(std > 0):  # drawn per integration step, in RealisticPlant.step's order
             opts |= _OPT_TNOISE
-            tnoise = np.ascontiguousarray(std * plant.rng.standard_normal((N * sub, n)))  # type: ignore[attr-defined]
+            z = plant.rng.standard_normal((N * sub, n))  # type: ignore[attr-defined]
+            tnoise = np.ascontiguousarray(std * z)
         aux[4 * n + 9 :] = plant.tau_applied  # type: ignore[attr-defined]
     rows = np.zeros(n)
     tol = 1.0

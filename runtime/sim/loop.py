@@ -177,8 +177,9 @@ def simulate(
         sensor: the wrist force sensor between the environment and the controller (noise,
             bias, its own rate); None: an exact reading.
         engine: ``"python"`` (this loop), ``"c"`` (the same run in the robot's generated C,
-            :mod:`.c_engine`: joint-space laws with a fused step on the spec's own plant,
-            without environment or sensor) or ``"auto"``: C when supported, else Python with
+            :mod:`.c_engine`: every law with a fused step, joint-space and chapter 3, on the
+            spec's own plant (a spec, a PinocchioPlant or a RealisticPlant), with a Wall's
+            environment and a ForceSensor) or ``"auto"``: C when supported, else Python with
             the reason in ``result.engine_reason``.
 
     Returns:
