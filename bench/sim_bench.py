@@ -4,9 +4,10 @@
 10 s of the modified Slotine-Li PUMA 560 at 1 kHz (RK4 0.5 ms: 2 sub-steps, 4 forward-dynamics
 calls each, so 80,000 calls), through ``simulate(engine="c")`` and ``engine="python"``; the floor
 is those 80,000 calls of the generated ``puma560_qdd`` in one C loop (its ``_strided`` form, one
-theta), timed in the same run. Targets (issue 24): C engine <= 1.5x the floor, >= 8x faster than
-the Python engine. Best of a few interleaved rounds; the ratios are of the same run. The results
-are merged into bench/results.json under "sim".
+theta), timed in the same run; and the same run on a RealisticPlant (every imperfection on,
+velocity by difference, one sample of delay) through both engines. Targets (issue 24): C engine
+<= 1.5x the floor, >= 8x faster than the Python engine. Best of a few interleaved rounds; the
+ratios are of the same run. The results are merged into bench/results.json under "sim".
 
 Section 3.7's 2 s run at 20 kHz control (:func:`contact`): Algorithm 3.1 (fused) on the 2-DOF
 arm against the K_f = 1e5 N/m wall, RK4 at 5e-5 s, sensor noise (sigma 5 N on f_x, f_y, delta =
@@ -32,9 +33,14 @@ from experiments.common import payload_mass_unknowns, spec_for
 from regdyn.runtime import control as ctl
 from regdyn.runtime.control import TaskReference
 from regdyn.runtime.sim import ForceSensor, PinocchioPlant, Sinusoids, Wall, simulate
+from regdyn.runtime.sim.realistic import Imperfections, RealisticPlant
 
 ROOT = Path(__file__).resolve().parent.parent
 T_FINAL, DT, DT_SIM = 10.0, 1e-3, 5e-4
+#: the same run on a RealisticPlant with every imperfection on (bench values, not the thesis's)
+REALISTIC = Imperfections(encoder_counts=4096 * 4, amp_time_constant=1e-3, stiction=1.5,
+                          torque_noise=0.05, seed=1)  # fmt: skip
+REALISTIC_WHAT = "16384 counts/rev, 1 ms amplifier, Stribeck 1.5, 0.05 N m torque noise"
 CALLS = round(T_FINAL / DT) * round(DT / DT_SIM) * 4
 
 
@@ -49,12 +55,14 @@ def main(rounds: int = 3) -> dict:
         phi=np.zeros(n),
     )
 
-    def run(engine: str) -> float:
+    def run(engine: str, realistic: bool = False) -> float:
         c = ctl.ModifiedSlotineLi(robot, 20.0, 10.0, 1.0, dt=DT, unknown=unk, fused=True)
+        plant = RealisticPlant(spec, REALISTIC) if realistic else spec
+        kw = {"velocity": "difference", "delay_samples": 1} if realistic else {}
         t0 = time.perf_counter()
-        res = simulate(spec, c, traj, T_FINAL, dt_sim=DT_SIM, engine=engine)
+        res = simulate(plant, c, traj, T_FINAL, dt_sim=DT_SIM, engine=engine, **kw)
         wall = time.perf_counter() - t0
-        assert res.engine == engine
+        assert res.engine == engine, res.engine_reason
         return wall
 
     lib = ctypes.CDLL(str(robot.library))
@@ -76,11 +84,13 @@ def main(rounds: int = 3) -> dict:
         return wall
 
     run("c")  # compile/warm up
-    best = {"c": np.inf, "python": np.inf, "floor": np.inf}
+    best = {"c": np.inf, "python": np.inf, "floor": np.inf, "c_real": np.inf, "py_real": np.inf}
     for _ in range(rounds):
         best["floor"] = min(best["floor"], floor())
         best["c"] = min(best["c"], run("c"))
         best["python"] = min(best["python"], run("python"))
+        best["c_real"] = min(best["c_real"], run("c", True))
+        best["py_real"] = min(best["py_real"], run("python", True))
     result = {
         "machine": platform.machine(),
         "what": f"{T_FINAL:g} s PUMA 560 modified Slotine-Li, {1 / DT:g} Hz, RK4 {DT_SIM:g} s",
@@ -90,6 +100,9 @@ def main(rounds: int = 3) -> dict:
         "fd_calls": CALLS,
         "c_over_floor": best["c"] / best["floor"],
         "python_over_c": best["python"] / best["c"],
+        "realistic_c_engine_s": best["c_real"],
+        "realistic_python_engine_s": best["py_real"],
+        "realistic_python_over_c": best["py_real"] / best["c_real"],
     }
     print(f"sim_bench: {result['what']}")
     print(f"  C engine      {best['c'] * 1e3:8.1f} ms")
@@ -97,6 +110,9 @@ def main(rounds: int = 3) -> dict:
     print(f"  FD floor      {best['floor'] * 1e3:8.1f} ms ({CALLS} generated qdd calls in C)")
     print(f"  C / floor     {result['c_over_floor']:8.2f}x  (target <= 1.5x)")
     print(f"  Python / C    {result['python_over_c']:8.1f}x  (target >= 8x)")
+    print(f"  RealisticPlant ({REALISTIC_WHAT}), velocity by difference, 1 sample of delay:")
+    print(f"    C {best['c_real'] * 1e3:.1f} ms, Python {best['py_real'] * 1e3:.1f} ms, "
+          f"{result['realistic_python_over_c']:.1f}x")  # fmt: skip
     path = ROOT / "bench" / "results.json"
     data = json.loads(path.read_text()) if path.exists() else {}
     data["sim"] = result
