@@ -201,14 +201,15 @@ def test_log_continues_a_used_controller():
     assert max(_close(b.extra[k], a.extra[k]) for k in a.extra) <= TOL
 
 
-def test_singular_task_jacobian_named_like_python():
+@pytest.mark.parametrize("key", ["algorithm32", "algorithm31", "impedance_mobility"])
+def test_singular_task_jacobian_named_like_python(key):
     """The arm starts stretched (q2 = 0, J singular): both engines refuse the first sample with
     the same SingularJacobianError; nothing diverges into NaN."""
     r = regdyn.load("planar2_pointmass")
     msgs = []
     for engine in ("python", "c"):
         with pytest.raises(ctl.SingularJacobianError) as exc:
-            _run(r, ("x", "y"), [0.3, 0.0], "algorithm32", OPTIONS["wall"], engine, T=0.01)
+            _run(r, ("x", "y"), [0.3, 0.0], key, OPTIONS["wall"], engine, T=0.01)
         msgs.append(str(exc.value))
     assert msgs[0] == msgs[1]
 
@@ -379,3 +380,38 @@ def test_realistic_plant_differs_from_ideal():
         c = ctl.SlotineLi(r, np.diag([6.0, 9.0]), np.diag([10.0, 20.0]), 0.8, dt=1e-3, fused=True)
         runs.append(simulate(RealisticPlant(r.spec, im), c, traj, 0.5, engine="c"))
     assert _close(runs[1].q, runs[0].q) > 1e-6
+
+
+@settings(max_examples=5, deadline=None)
+@given(
+    key=st.sampled_from(LAWS),
+    K_f=st.sampled_from([3e3, 1e4]),
+    D_f=st.sampled_from([0.0, 30.0]),
+    mu=st.sampled_from([0.0, 0.2]),
+    period=st.sampled_from([0.0, 2e-3]),
+    bias=st.floats(-1.0, 1.0),
+    delay=st.integers(0, 1),
+    amp=st.sampled_from([0.0, 1e-3]),
+)
+def test_engines_agree_property(key, K_f, D_f, mu, period, bias, delay, amp):
+    """Any combination of wall, sensor, delay and an amplifier lag: C and Python to 1e-12."""
+    r = regdyn.load("planar2_pointmass")
+    opt = {"wall": {"K_f": K_f, "D_f": D_f, "mu": mu},
+           "sensor": {"std": 1.0, "bias": bias, "period": period, "seed": 3}}  # fmt: skip
+    runs = []
+    for engine in ("python", "c"):
+        plant = RealisticPlant(r.spec, Imperfections(amp_time_constant=amp))
+        task = ctl.TaskSpace(r, ("x", "y"))
+        p0 = plant.tool_pose(np.array([0.3, 1.2]))[:3, 3]
+        x0 = task.x(np.array([0.3, 1.2]))
+
+        def des(t: float, x0=x0) -> TaskReference:
+            return TaskReference(x0 + [0.1 * t, -0.03], np.array([0.1, 0.0]), np.zeros(2))
+
+        env = Wall(p0, [0.0, 1.0, 0.0], **opt["wall"]).environment(plant)
+        runs.append(simulate(plant, _law(r, task, key), des, 0.08, q0=np.array([0.3, 1.2]),
+                             dt_sim=2.5e-4, environment=env, sensor=ForceSensor(**opt["sensor"]),
+                             delay_samples=delay, engine=engine))  # fmt: skip
+    a, b = runs
+    assert b.engine == "c", b.engine_reason
+    assert max(_errs(a, b).values()) <= TOL, (_errs(a, b), opt)

@@ -390,7 +390,7 @@ def run(
             accept = _OPT_ACCEPT0
             continue
         if status == 1:  # let the fused step name the problem
-            _refused(plan_, controller, f, k, out[k], state, aux, reading[k], wrench[k], th,
+            _refused(plan_, controller, plant, f, out[k], state, aux, reading[k], wrench[k], th,
                      (q_des[k], qd_des[k], qdd_des[k]), thetas_a[int(tidx[k])], gains, adapt,
                      filtered)  # fmt: skip
             raise ValueError(f"{f.where}: refused sample {k} (t = {k * dt:g} s)")
@@ -472,12 +472,12 @@ def _write_log(ctrl: Any, log: np.ndarray, logged: list[tuple[str, int]], n: int
 
 
 def _refused(
-    plan_: CPlan, ctrl: Any, f: Any, k: int, o: np.ndarray, state: np.ndarray, aux: np.ndarray,
+    plan_: CPlan, ctrl: Any, plant: Any, f: Any, o: np.ndarray, state: np.ndarray, aux: np.ndarray,
     reading: np.ndarray, wrench: np.ndarray, th: np.ndarray, ref: tuple, theta: np.ndarray,
     gains: tuple, adapt: tuple, filtered: bool,
 ) -> None:  # fmt: skip
-    """Sample k was refused in C: the fused step's own explanation raises the Python engine's
-    error (a bad gain or argument, a singular H, a singular task J)."""
+    """A sample was refused in C (`o` its outputs row): the fused step's own explanation raises
+    the Python engine's error (a bad gain or argument, a singular H, a singular task J)."""
     n = ctrl.n if hasattr(ctrl, "n") else plan_.model.n
     model = plan_.model
     live: list[Any] = [o[2 * n : 3 * n], o[3 * n : 4 * n]]
@@ -487,6 +487,8 @@ def _refused(
         else:
             q, qd, tau = o[:n], o[n : 2 * n], state[2 * n : 3 * n]
             ext = model.J(q).T @ wrench if wrench.any() else 0.0
+            if plan_.realistic:  # RealisticPlant.qdd: less its Coulomb friction
+                ext = ext - plant.coulomb(qd)
             live.append(model.qdd(q, qd, tau + ext, theta))
     if type(ctrl).__name__ in _TASK:
         F = -reading[ctrl.task.index]
