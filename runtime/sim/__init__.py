@@ -12,7 +12,7 @@
 * :mod:`.result`: :class:`SimResult`, the run's arrays.
 """
 
-from .contact import ForceSensor, Wall
+from .contact import ForceSensor, Wall, WallEnvironment
 from .loop import Environment, PayloadChange, SensorNoise, simulate
 from .multi import (
     ArmsAndObject,
@@ -34,6 +34,7 @@ __all__ = [
     "RealisticPlant",
     "Imperfections",
     "Wall",
+    "WallEnvironment",
     "ForceSensor",
     "Wrench",
     "Environment",
