@@ -420,9 +420,9 @@ def run(
         upd = controller._fupd
         if upd.index is not None:
             p_hist = th_hist[:, upd.index].copy()
-        else:  # FusedUpdate.p_of for every sample at once
-            pinv = np.asarray(upd._pinv)
-            p_hist = th_hist @ pinv.T - pinv @ upd.offset
+        else:  # FusedUpdate.p_of for every sample at once; einsum, not a BLAS matmul, whose
+            # threads on a busy 2-core machine took 10-40 ms here against einsum's 0.3 ms
+            p_hist = np.einsum("kr,pr->kp", th_hist - upd.offset, np.asarray(upd._pinv))
     else:
         th_hist, p_hist = np.zeros((N + 1, 0)), np.zeros((N + 1, 0))
     unknowns = getattr(controller, "unknowns", None)
