@@ -39,7 +39,7 @@ from . import c_engine
 from .contact import ForceSensor
 from .plant import PinocchioPlant
 from .result import SimResult
-from .trajectory import Sinusoids, Trajectory
+from .trajectory import Trajectory
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..control.base import Controller
@@ -177,8 +177,9 @@ def simulate(
         sensor: the wrist force sensor between the environment and the controller (noise,
             bias, its own rate); None: an exact reading.
         engine: ``"python"`` (this loop), ``"c"`` (the same run in the robot's generated C,
-            :mod:`.c_engine`: joint-space laws with a fused step on the spec's own plant,
-            without environment or sensor) or ``"auto"``: C when supported, else Python with
+            :mod:`.c_engine`: every law with a fused step, joint-space and chapter 3, on the
+            spec's own plant (a spec, a PinocchioPlant or a RealisticPlant), with a Wall's
+            environment and a ForceSensor) or ``"auto"``: C when supported, else Python with
             the reason in ``result.engine_reason``.
 
     Returns:
@@ -250,14 +251,16 @@ def simulate(
             environment=environment, sensor=sensor,
         )  # fmt: skip
         if cplan is not None:
-            reason = c_engine.same_model(cplan, plant)
+            reason = c_engine.same_model(cplan, plant, environment)
         if reason and engine == "c":
             raise SimEngineError(f"engine='c': {reason}")
         if not reason:
             assert cplan is not None
+            if not own:  # the plant object's payload at t = 0 (None: the spec's)
+                payload = None if plant.payload is spec.payload else plant.payload
             return _run_c(
                 cplan, controller, plant, trajectory, q, qd, N, dt, sub, h, limit, noise, rng,
-                q_std, qd_std, velocity, delay_samples, payload, changes,
+                q_std, qd_std, velocity, delay_samples, payload, changes, environment, sensor,
             )  # fmt: skip
 
     adaptive = bool(getattr(controller, "adaptive", False))
@@ -367,28 +370,32 @@ def _run_c(
     qd: np.ndarray, N: int, dt: float, sub: int, h: float, limit: np.ndarray | None,
     noise: SensorNoise | None, rng: np.random.Generator, q_std: np.ndarray, qd_std: np.ndarray,
     velocity: str, delay_samples: int, payload: Any, changes: list[PayloadChange],
+    environment: Any = None, sensor: ForceSensor | None = None,
 ) -> SimResult:  # fmt: skip
     """The run in C (:mod:`.c_engine`): the trajectory's samples, the noise (in this loop's
     order of draws) and the payload changes' samples evaluated here first."""
     n = plant.n
     ts = np.arange(N + 1) * dt  # k * dt, as the Python loop's t
-    if type(trajectory) is Sinusoids:  # vectorized, the same operations element by element
-        arg = trajectory.w * ts[:, None] + trajectory.phi
-        sn, cs = np.sin(arg), np.cos(arg)
-        a, w = trajectory.a, trajectory.w
-        refs = np.stack([trajectory.c + a * sn, a * w * cs, -a * w * w * sn])
-    else:
-        got: np.ndarray | None
+    got: np.ndarray | None = None
+    batch = getattr(trajectory, "samples", None)
+    if callable(batch):  # the whole run in one call (trajectory.py); checked, else per sample
+        try:
+            got = np.array(batch(ts), dtype=float)
+        except (TypeError, ValueError):
+            got = None
+        if got is not None and (got.shape != (3, N + 1, n) or not np.isfinite(got).all()):
+            got = None
+    if got is None:
         try:
             got = np.array([tuple(trajectory(float(t))) for t in ts], dtype=float)
             got = got.transpose(1, 0, 2) if got.shape == (N + 1, 3, n) else None
         except (TypeError, ValueError):
             got = None
-        if got is None or not np.isfinite(got).all():  # let _reference name the sample
-            got = np.zeros((3, N + 1, n))
-            for k, t in enumerate(ts):
-                got[:, k] = _reference(trajectory(float(t)), float(t), n)
-        refs = got
+    if got is None or not np.isfinite(got).all():  # let _reference name the sample
+        got = np.zeros((3, N + 1, n))
+        for k, t in enumerate(ts):
+            got[:, k] = _reference(trajectory(float(t)), float(t), n)
+    refs = got
     nq: np.ndarray | None = None
     nqd: np.ndarray | None = None
     if noise:
@@ -408,4 +415,5 @@ def _run_c(
         cplan, controller, plant, (refs[0], refs[1], refs[2]), q=q, qd=qd, N=N, dt=dt,
         sub=sub, h=h, limit=limit, noise_q=nq, noise_qd=nqd, velocity=velocity,
         delay_samples=delay_samples, payload0=payload, change_samples=at,
+        environment=environment, sensor=sensor,
     )  # fmt: skip
