@@ -33,6 +33,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from experiments import sweep as sw
+from experiments import sweep_table
 
 CALLS: list[int] = []  # the runs that started (serial sweeps: this process)
 
@@ -178,7 +179,7 @@ def test_a_failing_writer_keeps_the_rows_and_resume_writes_them(tmp_path, monkey
         def bad(table):
             raise pa.ArrowInvalid("Could not convert 'x' with type str: tried to convert to double")
 
-        monkeypatch.setattr(sw, "_table_bytes", bad)
+        monkeypatch.setattr(sweep_table, "_table_bytes", bad)
         cause = "ArrowInvalid"
     else:
         DEST[:] = [dest]
