@@ -94,6 +94,7 @@ THESIS_MODULES = (
     "regdyn.runtime.control.target",
     "regdyn.runtime.control.impedance",
     "regdyn.runtime.control.task",
+    "regdyn.runtime.control.load_problem",
     "regdyn.runtime.control.load_distribution",
     "regdyn.runtime.control.coordination",
     "regdyn.runtime.recursive",
