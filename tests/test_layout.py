@@ -41,16 +41,12 @@ NOT_SOURCE = ("tests", "generated", ".venv", "build")
 #: to split); remove an entry with its split: any other module over the limit fails the test,
 #: and an entry no longer needed fails test_the_exceptions_are_still_needed.
 OVER_LIMIT = {
-    "regdyn/urdf.py": "2026-12-20, issue 21: XML checks apart from the chain builder",
-    "regdyn/identify.py": "2026-12-20, issue 21: fit, statistics and excitation apart",
-    "regdyn/model/spec.py": "2026-12-20, issue 21: field readers apart from the spec record",
-    "experiments/sweep.py": "2026-12-20, issue 21: journal and destination apart from the runner",
     "experiments/figures.py": "2026-12-20, issue 21: per-chapter figure modules",
     "experiments/load_sharing.py": "2026-12-20, issue 21: the Q-A comparison apart",
-    "experiments/case_study.py": "2026-12-20, issue 21: sweep task apart from the claims",
-    "runtime/control/load_distribution.py": "2026-12-20, issue 21: LP and checks apart",
-    "runtime/loader.py": "2026-12-20, issue 21: snapshot reading apart",
-    "runtime/build.py": "2026-12-20, issue 21: cache verification apart",
+    "experiments/pr2_dual.py": "2026-12-20, issue 21: split by responsibility",
+    "regdyn/identify.py": "2026-12-20, issue 21: fit, statistics and excitation apart",
+    "regdyn/model/spec.py": "2026-12-20, issue 21: field readers apart from the spec record",
+    "runtime/sim/c_engine.py": "2026-12-20, issue 21: split by responsibility",
     "runtime/sim/loop.py": "2026-12-20, issue 21: argument checks apart from the loop",
 }
 
