@@ -4,6 +4,7 @@ Slotine-Li (2.108)-(2.115) and its quasi-computed-torque variant (2.116)-(2.119)
 Notation (STYLE.md): ``q_tilde = q - q_des`` (Slotine-Li), ``e = q_des - q`` (Craig, as in the
 thesis), ``qd_r = qd_des - Lambda q_tilde``, ``s = qd - qd_r``. Adaptation acts on the unknown
 parameters only (2.115): ``theta_hat = offset + P p_hat`` (:class:`~.unknowns.Unknowns`).
+``geometry="natural"`` on every law: the update in the pseudo-inertia geometry (:mod:`.natural`).
 """
 
 from __future__ import annotations
@@ -14,13 +15,82 @@ import numpy as np
 
 from .base import Adaptive, DynamicsModel
 from .gains import apply, gain_matrix, mat_or_diag
+from .natural import NaturalGeometry, body_pseudo_inertia
 from .records import JointReference, JointState, errors
 from .unknowns import Unknowns
 
 __all__ = ["Craig", "SlotineLi", "ModifiedSlotineLi", "QuasiComputedTorque"]
 
 
-class Craig(Adaptive):
+#: the update geometries of the adaptive laws
+GEOMETRIES = ("euclidean", "natural")
+
+
+class _GeometryAdaptive(Adaptive):
+    """:class:`~.base.Adaptive` with the choice of the update's geometry.
+
+    ``geometry="euclidean"``: the Euler step of ``p_hat_dot = sign Gamma g``, optionally clipped
+    to `bounds` (the thesis's laws). ``geometry="natural"``: the same law in the geometry of the
+    bodies' pseudo-inertias, one exponential-map step per sample (:mod:`.natural`, which states
+    which unknown sets it accepts): every estimate stays physical by construction, so `bounds`
+    must be None and Gamma diagonal with one gain per body / joint entry.
+    """
+
+    _nat: NaturalGeometry | None = None
+
+    def _init_geometry(self, geometry: str, fused: bool) -> None:
+        if geometry not in GEOMETRIES:
+            raise ValueError(f"geometry: expected one of {GEOMETRIES}, got {geometry!r}")
+        self.geometry = geometry
+        if geometry == "euclidean":
+            return
+        if self.bounds is not None:
+            raise ValueError(
+                "bounds: geometry='natural' keeps the estimate physical itself; pass bounds=None"
+            )
+        if fused:
+            raise ValueError("fused: geometry='natural' has no generated step yet; use fused=False")
+        n = self.n
+        bodies = (np.size(self.model.theta) - 3 * n) // 16
+        names = tuple(self.model.theta_names)
+        self._nat = NaturalGeometry(self.unknowns, bodies, self.Gamma, names)
+        self.reset()
+
+    def reset(self) -> None:
+        super().reset()
+        if self._nat is not None:
+            self._nat.reset(self.unknowns.p0)
+
+    def _advance(self, grad: np.ndarray, sign: int) -> None:
+        if self._nat is None:
+            super()._advance(grad, sign)
+        else:
+            self.p_hat = self._nat.advance(sign * np.asarray(grad, dtype=float), self.dt)
+
+    def bregman(self, p_true: Any) -> float:
+        """The adaptation term of the Lyapunov function at the true coordinates `p_true` (p,):
+        ``p_tilde^T Gamma^-1 p_tilde / 2`` (1.37) (Euclidean), ``sum_b D_b / gamma_b``
+        (natural, :meth:`.natural.NaturalGeometry.divergence`)."""
+        pt = np.asarray(p_true, dtype=float)
+        if self._nat is not None:
+            return self._nat.divergence(pt)
+        e = pt - self.p_hat
+        return 0.5 * float(e @ np.linalg.solve(self.Gamma, e))
+
+    def pseudo_inertia_min_eig(self) -> np.ndarray:
+        """(bodies,) smallest eigenvalue of each body's pseudo-inertia at ``theta_hat``
+        (> 0: physical; Wensing, Kim & Slotine 2018)."""
+        th = self.theta_hat
+        bodies = (th.size - 3 * self.n) // 16
+        return np.array(
+            [
+                np.linalg.eigvalsh(body_pseudo_inertia(th[16 * b : 16 * b + 16])).min()
+                for b in range(bodies)
+            ]
+        )
+
+
+class Craig(_GeometryAdaptive):
     """Craig's adaptive computed torque, (1.15)-(1.30).
 
     Control (1.15)/(1.16): ``tau = Y(q, qd, qdd_star) theta_hat``, ``qdd_star = qdd_des + Kv de
@@ -49,6 +119,8 @@ class Craig(Adaptive):
         bounds: optional (lo, hi) box on the adapted coordinates, e.g. :func:`physical_bounds`.
         qdd_source: ``"measured"`` (qdd must be passed) or ``"filtered"``. qdd_filter_tc: tf (s).
         fused: run on the robot's generated step ``craig`` (:mod:`.fused`).
+        geometry: ``"euclidean"`` (default, the thesis's update) or ``"natural"``: adapt each
+            body's pseudo-inertia on its cone (:mod:`.natural`; no bounds, no fused step yet).
 
     Raises:
         ValueError: a gain is not positive/diagonal, or Psi violates 0 < psi_j < kv_j.
@@ -68,6 +140,7 @@ class Craig(Adaptive):
         qdd_source: str = "measured",
         qdd_filter_tc: float = 0.02,
         fused: bool = False,
+        geometry: str = "euclidean",
     ) -> None:
         n = int(model.n)
         self.Kp = gain_matrix("Kp", Kp, n, diagonal=True)
@@ -89,6 +162,7 @@ class Craig(Adaptive):
             raise ValueError(f"qdd_filter_tc: must be >= 0 (s), got {qdd_filter_tc!r}")
         self.qdd_filter_tc = float(qdd_filter_tc)
         super().__init__(model, Gamma, dt, theta0, unknown, bounds)
+        self._init_geometry(geometry, fused)
         if fused:
             live = ("q", "qd", "qdd", "q_des", "qd_des", "qdd_des", "theta_hat")
             gains = {"kp": self._kp, "kv": self._kv, "psi": self._psi}
@@ -148,7 +222,7 @@ class Craig(Adaptive):
         return tau
 
 
-class _SlotineLiBase(Adaptive):
+class _SlotineLiBase(_GeometryAdaptive):
     """Common reference signals (1.32), (1.36) / (2.108): Lambda (1/s) symmetric positive
     definite (:func:`.gains.gain_matrix`: symmetric to 1e-12, positive Cholesky pivots)."""
 
@@ -161,8 +235,11 @@ class _SlotineLiBase(Adaptive):
         theta0: Any,
         unknown: Unknowns | np.ndarray | None,
         bounds: tuple[Any, Any] | None,
+        geometry: str = "euclidean",
+        fused: bool = False,
     ) -> None:
         super().__init__(model, Gamma, dt, theta0, unknown, bounds)
+        self._init_geometry(geometry, fused)
         self.Lambda = gain_matrix("Lambda", Lambda, self.n)
         self._lam = mat_or_diag(self.Lambda)
 
@@ -191,9 +268,10 @@ class _SlotineLiBase(Adaptive):
         return tau
 
     def lyapunov(self, H: np.ndarray, s: np.ndarray, p_true: np.ndarray) -> float:
-        """(1.37)/(2.113) ``V = 1/2 (s^T H s + p_tilde^T Gamma^-1 p_tilde)`` with the *true* H."""
-        pt = np.asarray(p_true, dtype=float) - self.p_hat
-        return 0.5 * float(s @ H @ s + pt @ np.linalg.solve(self.Gamma, pt))
+        """(1.37)/(2.113) ``V = 1/2 (s^T H s + p_tilde^T Gamma^-1 p_tilde)`` with the *true* H;
+        with ``geometry="natural"`` the Bregman divergence replaces the quadratic term,
+        ``V = 1/2 s^T H s + sum_b D(P_b || P_hat_b) / gamma_b`` (:mod:`.natural`)."""
+        return 0.5 * float(s @ H @ s) + self.bregman(p_true)
 
 
 class _SlotineLiK(_SlotineLiBase):
@@ -210,8 +288,9 @@ class _SlotineLiK(_SlotineLiBase):
         unknown: Unknowns | np.ndarray | None = None,
         bounds: tuple[Any, Any] | None = None,
         fused: bool = False,
+        geometry: str = "euclidean",
     ) -> None:
-        super().__init__(model, Lambda, Gamma, dt, theta0, unknown, bounds)
+        super().__init__(model, Lambda, Gamma, dt, theta0, unknown, bounds, geometry, fused)
         self.K = gain_matrix("K", K, self.n)
         self._k = mat_or_diag(self.K)
         if fused:
@@ -236,7 +315,7 @@ class SlotineLi(_SlotineLiK):
             positive definite (scalar, (n,) or (n, n); the rule of :func:`.gains.gain_matrix`,
             which the fused C step checks too). Gamma: (p, p) positive definite. dt: sample
             time (s), a positive number.
-        theta0, unknown, bounds, fused: as :class:`Craig` (step ``slotine_li``).
+        theta0, unknown, bounds, fused, geometry: as :class:`Craig` (step ``slotine_li``).
     """
 
     _step_name = "slotine_li"
@@ -291,7 +370,8 @@ class QuasiComputedTorque(_SlotineLiBase):
 
     Args:
         model: dynamics model. lam: positive scalar (1/s). Gamma: (p, p) positive definite.
-        dt, theta0, unknown, bounds, fused: as :class:`Craig` (step ``quasi_computed_torque``).
+        dt, theta0, unknown, bounds, fused, geometry: as :class:`Craig` (step
+            ``quasi_computed_torque``).
     """
 
     def __init__(
@@ -304,13 +384,14 @@ class QuasiComputedTorque(_SlotineLiBase):
         unknown: Unknowns | np.ndarray | None = None,
         bounds: tuple[Any, Any] | None = None,
         fused: bool = False,
+        geometry: str = "euclidean",
     ) -> None:
         if np.ndim(lam) != 0:
             raise ValueError(
                 f"lam: the quasi-computed-torque variant needs Lambda = lam I (2.116), a scalar; "
                 f"got shape {np.shape(lam)}"
             )
-        super().__init__(model, lam, Gamma, dt, theta0, unknown, bounds)
+        super().__init__(model, lam, Gamma, dt, theta0, unknown, bounds, geometry, fused)
         self.lam = float(lam)
         if fused:
             live = ("q", "qd", "q_des", "qd_des", "qdd_des", "theta_hat")
