@@ -249,11 +249,16 @@ class NaturalGeometry:
         self.p = p
         return p
 
-    def divergence(self, p_true: np.ndarray) -> float:
-        """``sum_b D(S_b(p_true) || S_hat_b) / gamma_b``: the Bregman term of the Lyapunov
-        function (module docstring); inf when a true block is not positive definite."""
+    def divergence(self, p_true: np.ndarray, p_hat: np.ndarray | None = None) -> float:
+        """``sum_b D(S_b(p_true) || S_b(p_hat)) / gamma_b``: the Bregman term of the Lyapunov
+        function (module docstring), at the current estimate by default; inf when a true
+        block is not positive definite."""
         pt = np.asarray(p_true, dtype=float)
-        return sum(bregman(b.S_of(pt), S) / b.gamma for b, S in zip(self.blocks, self.S))
+        if p_hat is None:
+            hats = self.S
+        else:
+            hats = [b.S_of(np.asarray(p_hat, dtype=float)) for b in self.blocks]
+        return sum(bregman(b.S_of(pt), S) / b.gamma for b, S in zip(self.blocks, hats))
 
     def metric(self) -> np.ndarray:
         """(p, p) the linearized law's metric at the current estimate, gains included:

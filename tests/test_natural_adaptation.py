@@ -1,0 +1,293 @@
+"""Physically consistent adaptation (runtime/control/natural.py, ``geometry="natural"``).
+
+What is asserted (thresholds fixed before the runs):
+
+* the exponential-map step keeps a positive definite matrix positive definite for any gradient
+  (hypothesis, huge gradients included), where the Euler step does not (the control), and it is
+  the continuous law ``S_dot = gamma S G S`` to first order;
+* on a run where the Euclidean law with box bounds leaves the physical set (the payload's 10
+  inertial parameters unknown, a gain the box cannot hold: its pseudo-inertia goes indefinite),
+  the natural law keeps every body's pseudo-inertia positive definite at every sample and tracks
+  no worse than 1.2x the Euclidean law's RMS error (issue 20's threshold), with the metric
+  fixed first: the natural metric at the initial estimate has the Euclidean Gamma's largest
+  eigenvalue (never faster than the Euclidean law in any direction at the start);
+* the Bregman Lyapunov function ``V = 1/2 s^T H s + D(P || P_hat) / gamma`` does not increase
+  (per sample, up to 1e-5 V(0) of discretization), its decrease matches the integral of
+  ``-s^T K s`` (1.39) within 2 %, and a wrong-sign update (the control) makes it grow;
+* the rule of which unknown sets are accepted, and the errors for the others.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import regdyn
+from regdyn.model.parameters import body_theta16
+from regdyn.runtime import control as ctl
+from regdyn.runtime.control.natural import body_pseudo_inertia, exp_step
+from regdyn.runtime.sim import PinocchioPlant, Sinusoids, simulate
+
+
+@pytest.fixture(scope="module")
+def load2():
+    return regdyn.load("planar2_load")  # payload (body 3) with a real inertia: P_true > 0
+
+
+PAYLOAD = slice(32, 48)  # planar2_load: bodies 1, 2, payload 3 (16 entries each, (2.97))
+
+
+def _payload_unknowns(model, sl=PAYLOAD):
+    """All 16 thesis entries (the 10 inertial parameters) of the last body unknown; the
+    initial guess a different physical body (1 kg box, com off the true one)."""
+    mask = np.zeros(model.theta.size, dtype=bool)
+    mask[sl] = True
+    th0 = model.theta.copy()
+    com = [0.02, 0.03, 0.05] if model.n == 6 else [0.5, 0.05, 0.02]
+    th0[sl] = body_theta16(1.0, com, [2e-3, 3e-3, 2.5e-3, 0, 0, 0])
+    return ctl.Unknowns.from_mask(th0, mask, model.theta_names), model.theta[mask]
+
+
+def _traj(n: int, amp: float) -> Sinusoids:
+    w = np.array([2.1, 3.3, 1.7, 2.9, 1.3, 3.7])[:n]
+    return Sinusoids(c=np.full(n, 0.3), a=np.full(n, amp), w=w, phi=np.arange(n) * 0.7)
+
+
+def _min_eig(theta_hist: np.ndarray, sl: slice) -> np.ndarray:
+    return np.array([np.linalg.eigvalsh(body_pseudo_inertia(th[sl])).min() for th in theta_hist])
+
+
+def _spd(draw_vals, d):
+    """A positive definite (d, d) matrix with eigenvalues in [1e-4, 1e2]."""
+    lam = 10.0 ** np.asarray(draw_vals[:d])
+    A = np.asarray(draw_vals[d : d + d * d]).reshape(d, d)
+    Q, _ = np.linalg.qr(A + 3 * np.eye(d))
+    return (Q * lam) @ Q.T
+
+
+# ------------------------------------------------------------------------- the one step
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    d=st.sampled_from([1, 3, 4]),
+    vals=st.lists(st.floats(-4, 2), min_size=20, max_size=20),
+    gvals=st.lists(st.floats(-1, 1), min_size=16, max_size=16),
+    log_scale=st.floats(-3, 15),
+    sign=st.sampled_from([-1.0, 1.0]),
+)
+def test_exp_step_stays_positive_definite_for_any_gradient(d, vals, gvals, log_scale, sign):
+    S = _spd(vals, d)
+    G = np.asarray(gvals[: d * d]).reshape(d, d) * 10.0**log_scale
+    G = G + G.T
+    S1 = exp_step(S, G, sign * 1e-3)
+    assert np.all(np.isfinite(S1))
+    np.linalg.cholesky(S1)  # raises LinAlgError unless positive definite
+    assert np.linalg.eigvalsh(S1).min() > 0
+
+
+def test_euler_step_leaves_the_cone_where_the_exponential_map_does_not():
+    """The control: the same huge gradient, Euler ``S + h S G S`` goes indefinite."""
+    S = np.diag([1e-3, 2e-3, 5e-3, 1.0])
+    G = np.diag([1e7, 0.0, 0.0, 0.0])
+    h = -1e-3
+    assert np.linalg.eigvalsh(S + h * S @ G @ S).min() < 0
+    np.linalg.cholesky(exp_step(S, G, h))
+
+
+def test_exp_step_is_the_continuous_law_to_first_order():
+    rng = np.random.default_rng(0)
+    S = _spd(rng.uniform(-2, 1, 20).tolist(), 4)
+    G = rng.normal(size=(4, 4))
+    G = G + G.T
+    errs = []
+    for h in (1e-3, 5e-4):
+        errs.append(np.abs((exp_step(S, G, h) - S) / h - S @ G @ S).max())
+    assert errs[0] < 1e-2 * np.abs(S @ G @ S).max()
+    assert errs[1] == pytest.approx(errs[0] / 2, rel=0.05)  # O(h): second-order step error
+
+
+# ------------------------------------------------------------------ closed-loop physics
+
+
+def _natural_with_matched_metric(make, model, unk, Gamma):
+    """The natural law whose metric at the initial estimate has Gamma's largest eigenvalue."""
+    probe = make(model, unk, 1.0, "natural")
+    M = probe._nat.metric()
+    return make(model, unk, Gamma / np.linalg.eigvalsh(0.5 * (M + M.T)).max(), "natural")
+
+
+LAWS = {
+    "slotine_li": lambda m, u, G, geo, **kw: ctl.SlotineLi(
+        m, 5.0, 20.0, Gamma=G, dt=1e-3, unknown=u, geometry=geo, **kw
+    ),
+    "craig": lambda m, u, G, geo, **kw: ctl.Craig(
+        m, 64.0, 16.0, 8.0, Gamma=G, dt=1e-3, unknown=u, geometry=geo, **kw
+    ),
+}
+
+
+def _compare(model, law, Gamma, T, amp, sl):
+    unk, _ = _payload_unknowns(model, sl)
+    make = LAWS[law]
+    lo, hi = ctl.physical_bounds(unk.names)
+    euc = make(model, unk, Gamma, "euclidean", bounds=(lo, hi))
+    nat = _natural_with_matched_metric(make, model, unk, Gamma)
+    traj = _traj(model.n, amp)
+    r_e = simulate(model.spec, euc, traj, T, qd0=traj(0.0)[1])
+    r_n = simulate(model.spec, nat, traj, T, qd0=traj(0.0)[1])
+    rms = [float(np.sqrt(np.mean(r.q_tilde**2))) for r in (r_e, r_n)]
+    return r_e, r_n, rms
+
+
+# Euclidean gains at which the boxed estimate leaves the set on this run (Craig at 2.0: the
+# Euclidean closed loop diverges at t = 0.87 s, the natural one tracks to 0.018 rad RMS)
+AGGRESSIVE = {"slotine_li": 2.0, "craig": 0.5}
+
+
+@pytest.mark.parametrize("law", sorted(LAWS))
+def test_natural_law_stays_physical_where_the_box_does_not(load2, law):
+    r_e, r_n, (rms_e, rms_n) = _compare(load2, law, AGGRESSIVE[law], 3.0, 0.8, PAYLOAD)
+    eig_e = _min_eig(r_e.theta_hat, PAYLOAD)
+    assert eig_e.min() < 0, "the control: the boxed Euclidean estimate must leave the set"
+    # the adapted body at every sample (links 1, 2 are known point masses: P fixed, singular)
+    assert _min_eig(r_n.theta_hat, PAYLOAD).min() > 0
+    assert rms_n <= 1.2 * rms_e, (rms_n, rms_e)
+
+
+@pytest.mark.slow
+def test_puma560_payload_natural_law_stays_physical():
+    """Issue 20's check on the PUMA 560 (Section 2.4.1): payload's 10 parameters unknown."""
+    puma = regdyn.load("puma560")
+    sl = slice(16 * 6, 16 * 7)
+    r_e, r_n, (rms_e, rms_n) = _compare(puma, "slotine_li", 0.5, 2.0, 0.3, sl)
+    assert _min_eig(r_e.theta_hat, sl).min() < 0
+    assert _min_eig(r_n.theta_hat, sl).min() > 0
+    assert rms_n <= 1.2 * rms_e, (rms_n, rms_e)
+
+
+def _bregman_lyapunov(model, flip: bool):
+    unk, p_true = _payload_unknowns(model)
+    ctrl = ctl.SlotineLi(model, 5.0, 20.0, Gamma=2.0, dt=1e-3, unknown=unk, geometry="natural")
+    if flip:  # the control: the update with the wrong sign
+        right = ctrl._advance
+        ctrl._advance = lambda grad, sign: right(grad, -sign)  # type: ignore[method-assign]
+    traj = _traj(model.n, 0.5)
+    r = simulate(model.spec, ctrl, traj, 2.0, qd0=traj(0.0)[1], dt_sim=1e-3)
+    plant = PinocchioPlant(model.spec)
+    H = np.array([plant.H(q) for q in r.q])
+    s = (r.qd - r.qd_des) + r.q_tilde @ ctrl.Lambda.T
+    D = np.array([ctrl._nat.divergence(p_true, p) for p in r.p_hat])
+    V = 0.5 * np.einsum("ki,kij,kj->k", s, H, s) + D
+    vdot = -np.einsum("ki,ij,kj->k", s, ctrl.K, s)  # (1.39)
+    predicted = np.sum(0.5 * (vdot[1:] + vdot[:-1]) * np.diff(r.t))
+    return V, predicted
+
+
+def test_bregman_lyapunov_function_decreases(load2):
+    V, predicted = _bregman_lyapunov(load2, flip=False)
+    assert np.all(np.isfinite(V)) and V[0] > 0
+    assert np.diff(V).max() <= 1e-5 * V[0]
+    assert V[-1] < V[0]
+    assert V[-1] - V[0] == pytest.approx(predicted, rel=0.02)
+    Vw, _ = _bregman_lyapunov(load2, flip=True)
+    assert np.diff(Vw).max() > 1e-5 * Vw[0]
+    assert Vw[-1] > 2 * Vw[0]
+
+
+# --------------------------------------------------------------- the rule, the errors
+
+
+def _mask(model, rows):
+    m = np.zeros(model.theta.size, dtype=bool)
+    m[rows] = True
+    return m
+
+
+def test_subsets_inertia_only_mass_only_and_friction(load2):
+    """Rotational inertia only (3x3 Schur block), a mass with a known com (1x1) and friction
+    entries (1x1, multiplicative) are accepted and stay physical at a gain (100) where the
+    Euclidean law's estimates leave the set (the controls)."""
+    th = load2.theta.copy()
+    fv = [load2.theta_names.index("Fv_1"), load2.theta_names.index("Fv_2")]
+    th[fv] = 0.05
+    unk = ctl.Unknowns.from_mask(th, _mask(load2, list(range(42, 48)) + fv), load2.theta_names)
+    traj = _traj(2, 0.8)
+    runs = {}
+    for geo in ("natural", "euclidean"):
+        ctrl = ctl.SlotineLi(load2, 5.0, 20.0, 100.0, 1e-3, unknown=unk, geometry=geo)
+        runs[geo] = simulate(load2.spec, ctrl, traj, 0.5, qd0=traj(0.0)[1]).theta_hat
+        if geo == "natural":
+            assert [b.d for b in ctrl._nat.blocks] == [3, 1, 1]
+    assert _min_eig(runs["natural"], PAYLOAD).min() > 0
+    assert runs["natural"][:, fv].min() > 0
+    assert _min_eig(runs["euclidean"], PAYLOAD).min() < 0
+    assert runs["euclidean"][:, fv].min() < 0
+    masses = ctl.Unknowns.body_masses(load2.theta, [2], [0.2])
+    p_min = {}
+    for geo in ("natural", "euclidean"):
+        ctrl = ctl.SlotineLi(load2, 5.0, 20.0, 100.0, 1e-3, unknown=masses, geometry=geo)
+        if geo == "natural":
+            assert [b.d for b in ctrl._nat.blocks] == [1]
+        p_min[geo] = simulate(load2.spec, ctrl, traj, 0.5, q0=traj(0)[0] + 0.3).p_hat.min()
+    assert p_min["natural"] > 0 > p_min["euclidean"]
+
+
+REFUSED = {
+    "com only": (lambda m: {"unknown": _mask(m, range(33, 42))}, "body 3's unknowns"),
+    "mixing bodies": (
+        lambda m: {
+            "unknown": ctl.Unknowns.linear(
+                _mask(m, [0, 16]).astype(float), np.where(_mask(m, [0, 16]), 0, m.theta), [1.0]
+            )
+        },
+        "mixes bodies",
+    ),
+    "bounds": (
+        lambda m: {"unknown": _mask(m, PAYLOAD), "bounds": (0.0, np.inf)},
+        "bounds: geometry='natural'",
+    ),
+    "fused": (lambda m: {"unknown": _mask(m, PAYLOAD), "fused": True}, "fused: geometry"),
+    "gain per block": (
+        lambda m: {"unknown": _mask(m, PAYLOAD), "Gamma": np.arange(1.0, 17.0)},
+        "one gain per block; body 3",
+    ),
+    "full Gamma": (
+        lambda m: {"unknown": _mask(m, PAYLOAD), "Gamma": np.eye(16) + 0.01},
+        "diagonal Gamma",
+    ),
+    "unphysical theta0": (
+        lambda m: {
+            "unknown": _mask(m, PAYLOAD),
+            "theta0": np.where(_mask(m, [32]), -1.0, m.theta),
+        },
+        "theta0: geometry='natural' needs a physical initial estimate; body 3",
+    ),
+    "zero friction": (
+        lambda m: {"unknown": _mask(m, [m.theta_names.index("Fv_1")])},
+        "joint entry Fv_1",
+    ),
+    "geometry name": (lambda m: {"unknown": _mask(m, PAYLOAD), "geometry": "riemann"}, "geometry"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(REFUSED))
+def test_refused_unknown_sets_and_options_name_the_cause(load2, case):
+    make, match = REFUSED[case]
+    kw = {"Gamma": 1.0, "geometry": "natural", **make(load2)}
+    with pytest.raises(ValueError, match=match.replace("(", r"\(")):
+        ctl.SlotineLi(load2, 5.0, 20.0, dt=1e-3, **kw)
+
+
+def test_euclidean_default_is_unchanged(load2):
+    """The default geometry is the thesis's Euler step: equal to the explicit option."""
+    unk, _ = _payload_unknowns(load2)
+    traj = _traj(2, 0.5)
+    a = ctl.SlotineLi(load2, 5.0, 20.0, 2.0, 1e-3, unknown=unk)
+    b = ctl.SlotineLi(load2, 5.0, 20.0, 2.0, 1e-3, unknown=unk, geometry="euclidean")
+    ra = simulate(load2.spec, a, traj, 0.2)
+    rb = simulate(load2.spec, b, traj, 0.2)
+    assert np.array_equal(ra.p_hat, rb.p_hat)
+    assert a.geometry == "euclidean" and a._nat is None
