@@ -104,6 +104,7 @@ nav:
       - Parameter vectors: explanation/parameters.md
       - Thesis map: explanation/thesis-map.md
       - Identification in detail: explanation/identification.md
+      - Physically consistent adaptation: explanation/natural-adaptation.md
       - Glossary: explanation/glossary.md
   - Reproduced experiments: experiments.md
   - Performance:
