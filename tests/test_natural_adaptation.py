@@ -109,6 +109,40 @@ def test_exp_step_is_the_continuous_law_to_first_order():
     assert errs[1] == pytest.approx(errs[0] / 2, rel=0.05)  # O(h): second-order step error
 
 
+@pytest.fixture(scope="module")
+def payload_geometry(load2):
+    unk, _ = _payload_unknowns(load2)
+    ctrl = ctl.SlotineLi(load2, 5.0, 20.0, 1.0, 1e-3, unknown=unk, geometry="natural")
+    return ctrl._nat
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    g=st.lists(st.floats(-1.0, 1.0), min_size=16, max_size=16),
+    log_scale=st.floats(-3, 18),
+    steps=st.integers(1, 5),
+)
+def test_body_block_step_stays_physical_and_consistent(payload_geometry, g, log_scale, steps):
+    """Whole 16-coordinate body block, any gradient: the pseudo-inertia of theta_hat (read
+    from the coordinates p, as the torque uses them) stays positive definite and equal to the
+    block's state."""
+    nat = payload_geometry
+    nat.reset(nat.p0)
+    blk = nat.blocks[0]
+    for _ in range(steps):
+        p = nat.advance(np.asarray(g) * 10.0**log_scale, 1e-3)
+    S = blk.S_of(p)
+    assert np.allclose(S, nat.S[0], rtol=0, atol=1e-9 * np.abs(nat.S[0]).max())
+    np.linalg.cholesky(nat.S[0])
+    assert np.linalg.eigvalsh(nat.S[0]).min() > 0
+
+
+def test_non_finite_gradient_is_a_named_error(payload_geometry):
+    payload_geometry.reset(payload_geometry.p0)
+    with pytest.raises(FloatingPointError, match="non-finite adaptation gradient"):
+        payload_geometry.advance(np.full(16, np.nan), 1e-3)
+
+
 # ------------------------------------------------------------------ closed-loop physics
 
 
@@ -168,9 +202,10 @@ def test_puma560_payload_natural_law_stays_physical():
     assert rms_n <= 1.2 * rms_e, (rms_n, rms_e)
 
 
-def _bregman_lyapunov(model, flip: bool):
+def _bregman_lyapunov(model, law: str, flip: bool):
     unk, p_true = _payload_unknowns(model)
-    ctrl = ctl.SlotineLi(model, 5.0, 20.0, Gamma=2.0, dt=1e-3, unknown=unk, geometry="natural")
+    make = ctl.SlotineLi if law == "slotine_li (1.39)" else ctl.ModifiedSlotineLi
+    ctrl = make(model, 5.0, 20.0, Gamma=2.0, dt=1e-3, unknown=unk, geometry="natural")
     if flip:  # the control: the update with the wrong sign
         right = ctrl._advance
         ctrl._advance = lambda grad, sign: right(grad, -sign)  # type: ignore[method-assign]
@@ -181,18 +216,23 @@ def _bregman_lyapunov(model, flip: bool):
     s = (r.qd - r.qd_des) + r.q_tilde @ ctrl.Lambda.T
     D = np.array([ctrl._nat.divergence(p_true, p) for p in r.p_hat])
     V = 0.5 * np.einsum("ki,kij,kj->k", s, H, s) + D
-    vdot = -np.einsum("ki,ij,kj->k", s, ctrl.K, s)  # (1.39)
+    M = np.broadcast_to(ctrl.K, H.shape)  # (1.39)
+    if law != "slotine_li (1.39)":  # (2.114): K - C_bar
+        Cb = np.array([model.C(q, qd) for q, qd in zip(r.q, r.qd)])
+        M = M - 0.5 * (Cb + Cb.transpose(0, 2, 1))
+    vdot = -np.einsum("ki,kij,kj->k", s, M, s)
     predicted = np.sum(0.5 * (vdot[1:] + vdot[:-1]) * np.diff(r.t))
     return V, predicted
 
 
-def test_bregman_lyapunov_function_decreases(load2):
-    V, predicted = _bregman_lyapunov(load2, flip=False)
+@pytest.mark.parametrize("law", ["slotine_li (1.39)", "modified (2.114)"])
+def test_bregman_lyapunov_function_decreases(load2, law):
+    V, predicted = _bregman_lyapunov(load2, law, flip=False)
     assert np.all(np.isfinite(V)) and V[0] > 0
     assert np.diff(V).max() <= 1e-5 * V[0]
     assert V[-1] < V[0]
     assert V[-1] - V[0] == pytest.approx(predicted, rel=0.02)
-    Vw, _ = _bregman_lyapunov(load2, flip=True)
+    Vw, _ = _bregman_lyapunov(load2, law, flip=True)
     assert np.diff(Vw).max() > 1e-5 * Vw[0]
     assert Vw[-1] > 2 * Vw[0]
 

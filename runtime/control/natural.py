@@ -191,7 +191,6 @@ class NaturalGeometry:
             else:
                 C, E = np.array([[off[i]]]), P[i : i + 1, c]
             self.blocks.append(_Block(what, c, C, E, np.linalg.pinv(E), float(g[0])))
-        self.p0 = unknowns.p0.copy()
         self.reset(unknowns.p0)
 
     @staticmethod
@@ -222,8 +221,8 @@ class NaturalGeometry:
 
     def reset(self, p0: np.ndarray) -> None:
         """States S of every block at coordinates p0; ValueError when one is not PD."""
-        self.p = np.asarray(p0, dtype=float).copy()
-        self.S = []
+        self.p0 = self.p = np.asarray(p0, dtype=float).copy()
+        self.S: list[np.ndarray] = []
         for b in self.blocks:
             S = b.S_of(self.p)
             if np.linalg.eigvalsh(S).min() <= 0:
@@ -233,18 +232,24 @@ class NaturalGeometry:
                     f"{np.linalg.eigvalsh(S).round(12).tolist()} (need all > 0)"
                 )
             self.S.append(S)
+        self._S0 = [S.copy() for S in self.S]
 
     def advance(self, g: np.ndarray, step: float) -> np.ndarray:
         """One sample of every block for the Euclidean direction `g` (p,) (the law's
         ``sign * gradient``), step ``dt`` (s); returns the new coordinates (p,)."""
+        g = np.asarray(g, dtype=float)
+        if not np.all(np.isfinite(g)):
+            raise FloatingPointError(
+                "geometry='natural': non-finite adaptation gradient (has the closed loop diverged?)"
+            )
         p = self.p.copy()
         for k, b in enumerate(self.blocks):
             d = b.d
             G = (b.E_pinv.T @ g[b.cols]).reshape(d, d)  # <G, E_j> = g_j
             S = exp_step(self.S[k], G, step * b.gamma)
-            dS = (S - self.S[k]).ravel()
-            # minimum-norm change of the (possibly redundant) coordinates: S(p) = S exactly
-            p[b.cols] = p[b.cols] + b.E_pinv @ dS
+            # the minimum-norm change of the (possibly redundant) coordinates since reset, so
+            # that S(p) = S without accumulating rounding from step to step
+            p[b.cols] = self.p0[b.cols] + b.E_pinv @ (S - self._S0[k]).ravel()
             self.S[k] = S
         self.p = p
         return p
