@@ -23,7 +23,10 @@ congruence of a matrix exponential)::
 
 It agrees with the Euler step to O(dt^2). The exponent's eigenvalues are clipped to
 +-``MAX_LOG_STEP`` (a factor e^2 per sample along any direction): never active at sane gains,
-it keeps floats finite and positive for absurd ones.
+it keeps one step finite and positive for absurd ones. The metric grows with P^2: under a
+persistent one-signed gradient (an open loop) the continuous law escapes like ``x_dot = x^2``,
+and the sampled one grows geometrically; an estimate that overflows raises FloatingPointError
+naming the body.
 
 Lyapunov function. The Bregman divergence of F, ``D(A || B) = tr(B^-1 A) - log det(B^-1 A) - d``,
 replaces the quadratic term of (1.37)/(2.113)::
@@ -247,6 +250,11 @@ class NaturalGeometry:
             d = b.d
             G = (b.E_pinv.T @ g[b.cols]).reshape(d, d)  # <G, E_j> = g_j
             S = exp_step(self.S[k], G, step * b.gamma)
+            if not np.all(np.isfinite(S)):  # a persistent one-signed gradient (docstring)
+                raise FloatingPointError(
+                    f"geometry='natural': {b.what}'s estimate overflowed (an open loop or a "
+                    f"diverged closed loop drives it without bound; lower Gamma)"
+                )
             # the minimum-norm change of the (possibly redundant) coordinates since reset, so
             # that S(p) = S without accumulating rounding from step to step
             p[b.cols] = self.p0[b.cols] + b.E_pinv @ (S - self._S0[k]).ravel()
