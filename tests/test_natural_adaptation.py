@@ -242,6 +242,39 @@ def test_bregman_lyapunov_function_decreases(load2, law):
     assert Vw[-1] > 2 * Vw[0]
 
 
+def test_task_space_algorithms_take_the_option():
+    """Algorithms 3.1 and 3.2 (free motion on the ellipse of tests/test_impedance.py): the
+    natural Algorithm 3.2 identifies the mass (guess 2.5 kg, true 1) within 5 %, as the
+    Euclidean one does there;
+    setting p_hat from outside re-bases the natural state (and is checked physical)."""
+    r = regdyn.load("planar2_pointmass")
+    task = ctl.TaskSpace(r, ("x", "y"))
+    imp = ctl.TargetImpedance(2.0, 340.0, 4000.0, 2)
+    unk = ctl.Unknowns.body_masses(r.theta, [1], [2.5])
+
+    def ellipse(t: float) -> ctl.TaskReference:
+        c, s = np.cos(np.pi * t), np.sin(np.pi * t)
+        return ctl.TaskReference(
+            np.array([1.5 * c, s]),
+            np.pi * np.array([-1.5 * s, c]),
+            -(np.pi**2) * np.array([1.5 * c, s]),
+        )
+
+    q0 = np.array([-0.7227, 1.4454])  # tool at (1.5, 0)
+    # the metric fixed first: gamma m0^2 = the Euclidean Gamma 2.0 at the 2.5 kg guess (with
+    # gamma = 2.0 itself the transient pushes m up, the metric grows as m^2 and the loop escapes)
+    gamma = 2.0 / 2.5**2
+    a32 = ctl.Algorithm32(r, task, imp, 20.0, 60.0, gamma, 5e-4, unknown=unk, geometry="natural")
+    res = simulate(r.spec, a32, ellipse, 2.0, q0=q0, dt_sim=a32.dt / 2)
+    assert abs(res.p_hat[-1, 0] - 1.0) < 0.05
+    a31 = ctl.Algorithm31(r, task, imp, 50.0, 20.0, 1e-4, unknown=unk, geometry="natural")
+    assert a31._nat is not None and [b.d for b in a31._nat.blocks] == [1]
+    a31.p_hat = np.array([0.7])
+    assert a31._nat.S[0][0, 0] == 0.7
+    with pytest.raises(ValueError, match="theta0: geometry='natural' needs a physical"):
+        a31.p_hat = np.array([-0.1])
+
+
 # --------------------------------------------------------------- the rule, the errors
 
 

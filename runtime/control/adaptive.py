@@ -57,15 +57,26 @@ class _GeometryAdaptive(Adaptive):
         self.reset()
 
     def reset(self) -> None:
-        super().reset()
+        super().reset()  # sets p_hat = p0, which re-bases the natural state
+
+    @property
+    def p_hat(self) -> np.ndarray:
+        """(p,) adapted coordinates of the current estimate."""
+        return Adaptive.p_hat.fget(self)  # type: ignore[attr-defined]
+
+    @p_hat.setter
+    def p_hat(self, p: Any) -> None:
+        # an estimate set from outside re-bases the natural state there (checked physical)
+        Adaptive.p_hat.fset(self, p)  # type: ignore[attr-defined]
         if self._nat is not None:
-            self._nat.reset(self.unknowns.p0)
+            self._nat.reset(self._p)
 
     def _advance(self, grad: np.ndarray, sign: int) -> None:
         if self._nat is None:
             super()._advance(grad, sign)
         else:
-            self.p_hat = self._nat.advance(sign * np.asarray(grad, dtype=float), self.dt)
+            p = self._nat.advance(sign * np.asarray(grad, dtype=float), self.dt)
+            Adaptive.p_hat.fset(self, p)  # type: ignore[attr-defined]  # the state moved itself
 
     def bregman(self, p_true: Any) -> float:
         """The adaptation term of the Lyapunov function at the true coordinates `p_true` (p,):

@@ -30,7 +30,8 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 
-from .base import Adaptive, Controller, TaskDynamicsModel, model_theta
+from .adaptive import _GeometryAdaptive
+from .base import Controller, TaskDynamicsModel, model_theta
 from .fused import FusedStep
 from .fused_impedance import (
     fuse_algorithm31,
@@ -150,7 +151,7 @@ class ConventionalImpedance(_TaskLaw, Controller):
         return J.T @ (W_inv @ acc + (np.eye(self.task.m) - W_inv @ imp.M_inv) @ F)
 
 
-class _AdaptiveImpedance(_TaskLaw, Adaptive):
+class _AdaptiveImpedance(_TaskLaw, _GeometryAdaptive):
     """Shared by Algorithms 3.1 and 3.2: task, target impedance, TIRT, the task-space errors."""
 
     model: TaskDynamicsModel
@@ -220,6 +221,7 @@ class Algorithm31(_AdaptiveImpedance):
         fixed_theta: Any = None,
         margin: float = 1.1,
         fused: bool = False,
+        geometry: str = "euclidean",
     ) -> None:
         if not imp.diagonal:
             raise ValueError("imp: Algorithm 3.1 needs diagonal M, B, K (one SPR filter per row)")
@@ -244,6 +246,7 @@ class Algorithm31(_AdaptiveImpedance):
         self.P_spr = scipy.linalg.block_diag(*[p for p, _ in pairs])
         self.Q_spr = scipy.linalg.block_diag(*[q for _, q in pairs])
         super().__init__(model, task, imp, Gamma, dt, theta0, unknown, bounds)
+        self._init_geometry(geometry, fused)  # geometry="natural": .natural
         self.fixed_theta = (
             None if fixed_theta is None else model_theta(model, fixed_theta, "fixed_theta")
         )
@@ -318,6 +321,7 @@ class Algorithm32(_AdaptiveImpedance):
         bounds: tuple[Any, Any] | None = None,
         regressor: str = "slotine_li",
         fused: bool = False,
+        geometry: str = "euclidean",
     ) -> None:
         if regressor not in ("slotine_li", "modified"):
             raise ValueError(f"regressor: expected 'slotine_li' or 'modified', got {regressor!r}")
@@ -325,6 +329,7 @@ class Algorithm32(_AdaptiveImpedance):
         self.K_d = gain_matrix("K_d", K_d, task.m)
         self.regressor = regressor
         super().__init__(model, task, imp, Gamma, dt, theta0, unknown, bounds)
+        self._init_geometry(geometry, fused)  # geometry="natural": .natural
         self.log.update({"s": []})
         if fused:
             fuse_algorithm32(self)

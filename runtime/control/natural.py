@@ -50,7 +50,8 @@ positive definite matrix ``S = C + sum_j p_j E_j`` that the map above advances:
 * a body with only its rotational inertia unknown (``inertia``; m > 0 and m c known):
   ``S = Sigma - h h^T / m`` (3x3, the Schur complement: P > 0 iff S > 0), the known part fixed.
 * one coordinate scaling a body (:meth:`.unknowns.Unknowns.body_masses`: the mass with a known
-  centre of mass): ``S = [m]`` (1x1), when the body is physical for every m > 0.
+  centre of mass): ``S = [m]`` (1x1), when the body is physical (P >= 0, a point mass too) for
+  every m > 0.
 * a friction or armature entry: ``S = [x]`` (1x1): ``x+ = x exp(sign dt gamma x g)``, so x > 0.
 
 Anything else (a body with m known but its com unknown, a direction mixing bodies) is refused
@@ -213,8 +214,10 @@ class NaturalGeometry:
             return C, E
         if A.shape[1] == 1:  # one scale, e.g. the mass with a known com
             D = lin[:, 0].reshape(4, 4)
-            if np.linalg.eigvalsh(P0).min() >= -1e-12 and np.linalg.eigvalsh(P0 + D).min() > 0:
-                # P(p) = P0 + p D >= min(1, p) (P0 + D) > 0 for every p > 0
+            tol = 1e-12 * max(np.abs(D).max(), np.abs(P0).max())
+            if np.linalg.eigvalsh(P0).min() >= -tol and np.linalg.eigvalsh(D).min() >= -tol:
+                # P(p) = P0 + p D is positive semidefinite for every p > 0 (a point mass is on
+                # the cone's boundary, as the true body is), definite iff P0 + D is
                 return np.zeros((1, 1)), np.ones((1, 1))
         raise ValueError(
             f"unknown: geometry='natural' needs {what}'s unknowns to cover its 10 inertial "
@@ -249,7 +252,8 @@ class NaturalGeometry:
         for k, b in enumerate(self.blocks):
             d = b.d
             G = (b.E_pinv.T @ g[b.cols]).reshape(d, d)  # <G, E_j> = g_j
-            S = exp_step(self.S[k], G, step * b.gamma)
+            with np.errstate(over="ignore", invalid="ignore"):  # checked on the next line
+                S = exp_step(self.S[k], G, step * b.gamma)
             if not np.all(np.isfinite(S)):  # a persistent one-signed gradient (docstring)
                 raise FloatingPointError(
                     f"geometry='natural': {b.what}'s estimate overflowed (an open loop or a "
