@@ -141,10 +141,12 @@ def test_non_finite_gradient_is_a_named_error(payload_geometry):
     payload_geometry.reset(payload_geometry.p0)
     with pytest.raises(FloatingPointError, match="non-finite adaptation gradient"):
         payload_geometry.advance(np.full(16, np.nan), 1e-3)
-    # an open loop: the same gradient every sample grows the estimate until it overflows
+    # an open loop grows the estimate geometrically (~e^0.03 per sample here); near the top of
+    # the floats the next step overflows: a named error, not inf in theta_hat
     payload_geometry.reset(payload_geometry.p0)
+    payload_geometry.S[0] = payload_geometry.S[0] * 1e300
     with pytest.raises(FloatingPointError, match="body 3's estimate overflowed"):
-        for _ in range(10_000):
+        for _ in range(2000):
             payload_geometry.advance(np.full(16, 1e3), 1e-3)
 
 

@@ -21,12 +21,12 @@ congruence of a matrix exponential)::
 
     P+ = P^1/2 expm(sign dt gamma P^1/2 G P^1/2) P^1/2
 
-It agrees with the Euler step to O(dt^2). The exponent's eigenvalues are clipped to
-+-``MAX_LOG_STEP`` (a factor e^2 per sample along any direction): never active at sane gains,
-it keeps one step finite and positive for absurd ones. The metric grows with P^2: under a
-persistent one-signed gradient (an open loop) the continuous law escapes like ``x_dot = x^2``,
-and the sampled one grows geometrically; an estimate that overflows raises FloatingPointError
-naming the body.
+It agrees with the Euler step to O(dt^2). The exponent is scaled down to Frobenius norm
+``MAX_LOG_STEP`` when larger (at most a factor e^2 per sample along any direction): never
+active at sane gains, it keeps one step finite and positive for absurd ones. The metric grows
+with P^2: under a persistent one-signed gradient (an open loop) the continuous law escapes
+like ``x_dot = x^2``, and the sampled one grows geometrically; an estimate that overflows
+raises FloatingPointError naming the body.
 
 Lyapunov function. The Bregman divergence of F, ``D(A || B) = tr(B^-1 A) - log det(B^-1 A) - d``,
 replaces the quadratic term of (1.37)/(2.113)::
@@ -100,12 +100,24 @@ def _sqrt_psd(S: np.ndarray) -> np.ndarray:
 
 def exp_step(S: np.ndarray, G: np.ndarray, step: float) -> np.ndarray:
     """One sample of ``S_dot = step/dt S G S`` on the cone: ``S^1/2 expm(step S^1/2 G S^1/2)
-    S^1/2`` (positive definite for positive definite S), the exponent clipped to
-    +-MAX_LOG_STEP. S, G: (d, d) symmetric; step: dt * sign * gamma."""
+    S^1/2`` (positive definite for positive definite S), the exponent scaled down to Frobenius
+    norm MAX_LOG_STEP when it is larger. S, G: (d, d) symmetric; step: dt * sign * gamma.
+
+    ``L expm(step L^T G L) L^T`` with the Cholesky factor ``S = L L^T`` is the same matrix
+    (``L = S^1/2 Q``, Q orthogonal): the closed form of
+    :func:`regdyn.derive.control.natural_update`."""
     R = _sqrt_psd(S)
-    X = R @ (0.5 * (G + G.T)) @ R
-    mu, U = np.linalg.eigh(0.5 * (X + X.T))
-    W = (R @ U) * np.exp(0.5 * np.clip(step * mu, -MAX_LOG_STEP, MAX_LOG_STEP))
+    X = step * (R @ (0.5 * (G + G.T)) @ R)
+    X = 0.5 * (X + X.T)
+    big = np.abs(X).max()
+    if not np.isfinite(big):  # the gradient times the state overflowed: so does the step
+        return np.full_like(S, np.inf)
+    if big > 0:  # Frobenius >= spectral norm: every |eigenvalue| <= MAX_LOG_STEP
+        nrm = big * np.sqrt(np.sum((X / big) ** 2))  # scaled: no overflow in the squares
+        if nrm > MAX_LOG_STEP:
+            X = X * (MAX_LOG_STEP / nrm)
+    mu, U = np.linalg.eigh(X)
+    W = (R @ U) * np.exp(0.5 * mu)
     return W @ W.T  # a Gram matrix: symmetric, PD while W is nonsingular
 
 
