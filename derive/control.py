@@ -21,7 +21,7 @@ import casadi as ca
 from regdyn.model import functions as table
 from regdyn.model import steps as step_table
 
-__all__ = ["step_functions"]
+__all__ = ["step_functions", "natural_update"]
 
 Fn = dict[str, ca.Function]
 Expr = dict[str, ca.SX]
@@ -37,6 +37,80 @@ def _update(a: Expr, Yu: ca.SX, v: ca.SX, sign: int, u_columns: Sequence[int]) -
     for k, j in enumerate(u_columns):
         x = th[j] + inc[k] if sign > 0 else th[j] - inc[k]
         out[j] = ca.fmin(ca.fmax(x, a["theta_u_min"][k]), a["theta_u_max"][k])
+    return out
+
+
+#: as regdyn.runtime.control.natural.MAX_LOG_STEP (a test holds the two equal)
+MAX_LOG_STEP = 2.0
+
+
+def _cholesky(S: ca.SX) -> ca.SX:
+    """Lower Cholesky factor of a small symmetric positive definite S, in closed form."""
+    d = S.shape[0]
+    L = ca.SX.zeros(d, d)
+    for j in range(d):
+        acc = S[j, j]
+        for k in range(j):
+            acc = acc - L[j, k] * L[j, k]
+        L[j, j] = ca.sqrt(ca.fmax(acc, 0.0))
+        for i in range(j + 1, d):
+            acc = S[i, j]
+            for k in range(j):
+                acc = acc - L[i, k] * L[j, k]
+            L[i, j] = acc / L[j, j]
+    return L
+
+
+def _expm_small(X: ca.SX, squarings: int = 4, degree: int = 10) -> ca.SX:
+    """expm of a symmetric X with Frobenius norm <= MAX_LOG_STEP: Taylor of X / 2^squarings
+    (norm <= 0.125: remainder < 1e-17 relative), then squared. An even-degree Taylor
+    polynomial of exp has no real root, so the result is positive definite."""
+    d = X.shape[0]
+    Y = X / float(2**squarings)
+    term = ca.SX.eye(d)
+    E = ca.SX.eye(d)
+    for k in range(1, degree + 1):
+        term = ca.mtimes(term, Y) / float(k)
+        E = E + term
+    for _ in range(squarings):
+        E = ca.mtimes(E, E)
+    return 0.5 * (E + E.T)
+
+
+def natural_update(
+    theta_hat: ca.SX,
+    g: ca.SX,
+    dt: ca.SX,
+    blocks: Sequence[tuple[Sequence[int], object, object, object, float]],
+    u_columns: Sequence[int],
+) -> ca.SX:
+    """theta_hat after one exponential-map step of :mod:`regdyn.runtime.control.natural`.
+
+    Per block ``(cols, C, E, E_pinv, gamma)`` (numbers, as ``NaturalGeometry.blocks``): the
+    adapted coordinates ``p = theta_hat[u_columns]``, ``S = C + E p_b``, ``G = E_pinv^T g_b``,
+    ``S+ = L expm(dt gamma L^T G L) L^T`` with ``S = L L^T`` (the same matrix as the NumPy
+    ``S^1/2 expm(.) S^1/2``), the exponent limited to Frobenius norm MAX_LOG_STEP, and
+    ``p_b += E_pinv (S+ - S)``. g: (p,) the law's ``sign * gradient``.
+    """
+    out = ca.SX(theta_hat)
+    for cols, C, E, E_pinv, gamma in blocks:
+        Cm, Em, Ep = (ca.DM(x) for x in (C, E, E_pinv))
+        d = Cm.shape[0]
+        rows = [int(u_columns[c]) for c in cols]
+        p_b = ca.vertcat(*[theta_hat[j] for j in rows])
+        g_b = ca.vertcat(*[g[c] for c in cols])
+        S = Cm + ca.reshape(ca.mtimes(Em, p_b), d, d)  # symmetric: either vec order
+        G = ca.reshape(ca.mtimes(Ep.T, g_b), d, d)
+        L = _cholesky(S)
+        X = (dt * float(gamma)) * ca.mtimes(ca.mtimes(L.T, G), L)
+        X = 0.5 * (X + X.T)
+        big = ca.mmax(ca.fabs(X))
+        nrm = big * ca.sqrt(ca.sumsqr(X / ca.fmax(big, 1e-300)))
+        X = X * ca.if_else(nrm > MAX_LOG_STEP, MAX_LOG_STEP / nrm, 1.0)
+        S_next = ca.mtimes(ca.mtimes(L, _expm_small(X)), L.T)
+        dp = ca.mtimes(Ep, ca.reshape(0.5 * (S_next + S_next.T) - S, d * d, 1))
+        for k, j in enumerate(rows):
+            out[j] = theta_hat[j] + dp[k]
     return out
 
 

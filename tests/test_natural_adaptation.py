@@ -371,3 +371,58 @@ def test_euclidean_default_is_unchanged(load2):
     rb = simulate(load2.spec, b, traj, 0.2)
     assert np.array_equal(ra.p_hat, rb.p_hat)
     assert a.geometry == "euclidean" and a._nat is None
+
+
+# ------------------------------------------------------- the closed form for a fused C step
+
+
+def test_closed_form_update_in_c_equals_numpy(load2, tmp_path):
+    """derive/control.py's natural_update (Cholesky, Taylor + squaring), compiled to C, equals
+    NaturalGeometry.advance (eigh) to 1e-12: a 4x4 body block and a 1x1 friction entry, with
+    the exponent's limit inactive and active. (Not yet a step of the table: no fused=True.)"""
+    import shutil
+    import subprocess
+
+    import casadi as ca
+
+    from regdyn.derive.control import MAX_LOG_STEP, natural_update
+    from regdyn.runtime.control import natural
+
+    if shutil.which("gcc") is None:
+        pytest.skip("no C compiler")
+    assert MAX_LOG_STEP == natural.MAX_LOG_STEP
+    th = load2.theta.copy()
+    fv = load2.theta_names.index("Fv_1")
+    th[fv] = 0.05
+    unk0, _ = _payload_unknowns(load2)
+    mask = _mask(load2, list(range(32, 48)) + [fv])
+    theta0 = th.copy()
+    theta0[PAYLOAD] = unk0.offset[PAYLOAD] + unk0.P[PAYLOAD] @ unk0.p0
+    unk = ctl.Unknowns.from_mask(theta0, mask, load2.theta_names)
+    nat = ctl.SlotineLi(load2, 5.0, 20.0, 3.0, 1e-3, unknown=unk, geometry="natural")._nat
+    blocks = [(b.cols.tolist(), b.C, b.E, b.E_pinv, b.gamma) for b in nat.blocks]
+    r, p = th.size, unk.p0.size
+    th_s, g_s, dt_s = ca.SX.sym("theta_hat", r), ca.SX.sym("g", p), ca.SX.sym("dt")
+    out = natural_update(th_s, g_s, dt_s, blocks, unk.index.tolist())
+    f = ca.Function("nat_update", [th_s, g_s, dt_s], [out], {"cse": True})
+    src = f.generate("nat_update.c", {"with_header": False})
+    shutil.move(src, tmp_path / "nat_update.c")
+    lib = tmp_path / "nat_update.so"
+    subprocess.run(
+        ["gcc", "-O2", "-shared", "-fPIC", str(tmp_path / "nat_update.c"), "-o", str(lib), "-lm"],
+        check=True,
+    )
+    fc = ca.external("nat_update", str(lib))
+    rng = np.random.default_rng(3)
+    for scale in (1e-2, 1e4, 1e6):  # the last ones hit the exponent's limit
+        g = rng.normal(size=p) * scale
+        nat.reset(unk.p0)
+        R = np.linalg.cholesky(nat.S[0])
+        G = (nat.blocks[0].E_pinv.T @ g[nat.blocks[0].cols]).reshape(4, 4)
+        limited = np.linalg.norm(1e-3 * 3.0 * R.T @ G @ R) > MAX_LOG_STEP
+        assert limited == (scale > 1.0)
+        p_np = nat.advance(g, 1e-3)
+        th_np = unk.theta(p_np)
+        th_c = np.asarray(fc(unk.theta(unk.p0), g, 1e-3)).ravel()
+        assert np.abs(th_c - th_np).max() <= 1e-12 * max(1.0, np.abs(th_np).max()), scale
+        assert not np.allclose(th_np, unk.theta(unk.p0))  # the step moved
