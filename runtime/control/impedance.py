@@ -204,6 +204,7 @@ class Algorithm31(_AdaptiveImpedance):
             (default: the current estimate). margin: gamma's factor over its bound (> 1).
         fused: run on the robot's generated step ``algorithm31`` / ``algorithm31_fixed``
             (square tasks, n <= 6: :mod:`.fused_impedance`).
+        geometry: ``"euclidean"`` or ``"natural"`` (:mod:`.natural`), as the joint-space laws.
     """
 
     def __init__(
@@ -305,6 +306,7 @@ class Algorithm32(_AdaptiveImpedance):
         the joint-space laws.
         fused: run on the robot's generated step ``algorithm32`` / ``algorithm32_modified``
             (square tasks, n <= 6: :mod:`.fused_impedance`).
+        geometry: ``"euclidean"`` or ``"natural"`` (:mod:`.natural`), as the joint-space laws.
     """
 
     def __init__(
