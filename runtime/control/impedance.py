@@ -30,7 +30,6 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 
-from .adaptive import _GeometryAdaptive
 from .base import Controller, TaskDynamicsModel, model_theta
 from .fused import FusedStep
 from .fused_impedance import (
@@ -42,6 +41,7 @@ from .fused_impedance import (
     step_impedance,
 )
 from .gains import check_dt, gain_matrix
+from .natural import _GeometryAdaptive
 from .records import JointState, TaskReference
 from .target import TIRT, TargetImpedance, spr_pair
 from .task import TaskSpace

@@ -62,11 +62,13 @@ step that provably stays inside. Gamma must be diagonal with one gain per block.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from regdyn.model.parameters import M_BODY
 
+from .base import Adaptive
 from .unknowns import Unknowns
 
 __all__ = ["pseudo_inertia", "exp_step", "bregman", "NaturalGeometry", "MAX_LOG_STEP"]
@@ -305,3 +307,82 @@ class NaturalGeometry:
 
 def _name(names: tuple[str, ...], i: int) -> str:
     return names[i] if i < len(names) else f"theta[{i}]"
+
+
+#: the update geometries of the adaptive laws
+GEOMETRIES = ("euclidean", "natural")
+
+
+class _GeometryAdaptive(Adaptive):
+    """:class:`~.base.Adaptive` with the choice of the update's geometry.
+
+    ``geometry="euclidean"``: the Euler step of ``p_hat_dot = sign Gamma g``, optionally clipped
+    to `bounds` (the thesis's laws). ``geometry="natural"``: the same law in the geometry of the
+    bodies' pseudo-inertias, one exponential-map step per sample (:mod:`.natural`, which states
+    which unknown sets it accepts): every estimate stays physical by construction, so `bounds`
+    must be None and Gamma diagonal with one gain per body / joint entry.
+    """
+
+    _nat: NaturalGeometry | None = None
+
+    def _init_geometry(self, geometry: str, fused: bool) -> None:
+        if geometry not in GEOMETRIES:
+            raise ValueError(f"geometry: expected one of {GEOMETRIES}, got {geometry!r}")
+        self.geometry = geometry
+        if geometry == "euclidean":
+            return
+        if self.bounds is not None:
+            raise ValueError(
+                "bounds: geometry='natural' keeps the estimate physical itself; pass bounds=None"
+            )
+        if fused:
+            raise ValueError("fused: geometry='natural' has no generated step yet; use fused=False")
+        n = self.n
+        bodies = (np.size(self.model.theta) - 3 * n) // 16
+        names = tuple(self.model.theta_names)
+        self._nat = NaturalGeometry(self.unknowns, bodies, self.Gamma, names)
+        self.reset()
+
+    def reset(self) -> None:
+        super().reset()  # sets p_hat = p0, which re-bases the natural state
+
+    @property
+    def p_hat(self) -> np.ndarray:
+        """(p,) adapted coordinates of the current estimate."""
+        return Adaptive.p_hat.fget(self)  # type: ignore[attr-defined]
+
+    @p_hat.setter
+    def p_hat(self, p: Any) -> None:
+        # an estimate set from outside re-bases the natural state there (checked physical)
+        Adaptive.p_hat.fset(self, p)  # type: ignore[attr-defined]
+        if self._nat is not None:
+            self._nat.reset(self._p)
+
+    def _advance(self, grad: np.ndarray, sign: int) -> None:
+        if self._nat is None:
+            super()._advance(grad, sign)
+        else:
+            p = self._nat.advance(sign * np.asarray(grad, dtype=float), self.dt)
+            Adaptive.p_hat.fset(self, p)  # type: ignore[attr-defined]  # the state moved itself
+
+    def bregman(self, p_true: Any) -> float:
+        """The adaptation term of the Lyapunov function at the true coordinates `p_true` (p,):
+        ``p_tilde^T Gamma^-1 p_tilde / 2`` (1.37) (Euclidean), ``sum_b D_b / gamma_b``
+        (natural, :meth:`.natural.NaturalGeometry.divergence`)."""
+        pt = np.asarray(p_true, dtype=float)
+        if self._nat is not None:
+            return self._nat.divergence(pt)
+        e = pt - self.p_hat
+        return 0.5 * float(e @ np.linalg.solve(self.Gamma, e))
+
+    def pseudo_inertia_min_eig(self) -> np.ndarray:
+        """(bodies,) smallest eigenvalue of each body's pseudo-inertia at ``theta_hat``
+        (> 0: physical; Wensing, Kim & Slotine 2018)."""
+        th = self.theta_hat
+        bodies = (th.size - 3 * self.n) // 16
+        return np.array(
+            [
+                np.linalg.eigvalsh(body_pseudo_inertia(th[16 * b : 16 * b + 16])).min()
+                for b in range(bodies)
+            ]
+        )
