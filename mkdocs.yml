@@ -105,6 +105,7 @@ nav:
       - Thesis map: explanation/thesis-map.md
       - "Chapter 4: sensitivity and the PR2": explanation/chapter4-fidelity.md
       - Identification in detail: explanation/identification.md
+      - Physically consistent adaptation: explanation/natural-adaptation.md
       - Glossary: explanation/glossary.md
   - Reproduced experiments: experiments.md
   - Performance:
