@@ -29,11 +29,13 @@ __all__ = ["BaseParameters", "base_parameters", "preferred_order"]
 _BODY_ORDER = list(range(4)) + list(range(10, 16)) + list(range(4, 10))
 
 
-def preferred_order(bodies: int, n: int) -> list[int]:
-    """Column scan order: bodies base to tip (theta2, theta3, theta4), then joint terms."""
+def preferred_order(bodies: int, n: int, size: int | None = None) -> list[int]:
+    """Column scan order: bodies base to tip (theta2, theta3, theta4), then joint terms (and
+    any Coulomb offsets after them, up to `size` columns in all)."""
     order = [body_slice(b).start + k for b in range(bodies) for k in _BODY_ORDER]
     start = joint_index(bodies, 0, JOINT_PARAMS[0])
-    return order + list(range(start, start + len(JOINT_PARAMS) * n))
+    end = start + len(JOINT_PARAMS) * n if size is None else size
+    return order + list(range(start, end))
 
 
 @dataclass(frozen=True)
@@ -129,7 +131,7 @@ def base_parameters(
     tol = rtol * max(1.0, float(scale.max()))
     kept: list[int] = []
     Q = np.zeros((S.shape[0], 0))
-    for c in preferred_order(bodies, n):
+    for c in preferred_order(bodies, n, r):
         if scale[c] <= tol:
             continue
         col = S[:, c]

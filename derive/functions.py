@@ -46,6 +46,8 @@ class Model:
     name: str
     chain: Chain
     theta_names: tuple[str, ...]
+    #: joints (0-based) with a Coulomb offset parameter Fo_j (asymmetric Coulomb friction)
+    offsets: tuple[int, ...] = ()
 
     @property
     def n(self) -> int:
@@ -57,7 +59,8 @@ class Model:
 
 
 def model_from_spec(spec: RobotSpec) -> Model:
-    return Model(spec.name, exact_chain(chain_from_spec(spec)), layout(spec, 16).names)
+    lay = layout(spec, 16)
+    return Model(spec.name, exact_chain(chain_from_spec(spec)), lay.names, lay.offsets)
 
 
 def _new(model: Model, *names: str, theta: bool = False) -> tuple[Program, dict]:
@@ -75,11 +78,13 @@ def _zeros(n: int) -> list[sp.Expr]:
 
 
 def derive_Y(model: Model, method: str = "closed") -> Program:
-    """(2.21): Y(q, qd, qdd), shape (n, 16 bodies + 3n)."""
+    """(2.21): Y(q, qd, qdd), shape (n, 16 bodies + 3n (+ n Coulomb offsets))."""
     prog, s = _new(model, "q", "qd", "qdd")
     geo = geometry(prog, model.chain, s["q"])
     Yb = body_regressor(prog, model.chain, geo, s["qd"], s["qdd"], True, method)
-    prog.outputs["Y"] = Yb.row_join(joint_columns(model.n, s["qd"], s["qdd"]))
+    prog.outputs["Y"] = Yb.row_join(
+        joint_columns(model.n, s["qd"], s["qdd"], offsets=model.offsets)
+    )
     return prog
 
 
@@ -92,7 +97,9 @@ def derive_Y_sl(model: Model, method: str = "closed") -> Program:
     geo = geometry(prog, model.chain, s["q"])
     n = model.n
     Yb = body_regressor(prog, model.chain, geo, s["qd"], s["qdd_r"], True, method, qd2=s["qd_r"])
-    prog.outputs["Y_sl"] = Yb.row_join(joint_columns(n, s["qd"], s["qdd_r"]))
+    prog.outputs["Y_sl"] = Yb.row_join(
+        joint_columns(n, s["qd"], s["qdd_r"], offsets=model.offsets)
+    )
     return prog
 
 
@@ -102,7 +109,9 @@ def derive_W(model: Model, method: str = "closed") -> Program:
     geo = geometry(prog, model.chain, s["q"])
     n = model.n
     Yb = body_regressor(prog, model.chain, geo, _zeros(n), s["qd"], False, method)
-    prog.outputs["W"] = Yb.row_join(joint_columns(n, _zeros(n), s["qd"], friction=False))
+    prog.outputs["W"] = Yb.row_join(
+        joint_columns(n, _zeros(n), s["qd"], friction=False, offsets=model.offsets)
+    )
     return prog
 
 
@@ -153,7 +162,7 @@ def derive_tau(model: Model, method: str = "closed") -> Program:
     geo = geometry(prog, model.chain, s["q"])
     n, th = model.n, s["theta"]
     body = body_regressor(prog, model.chain, geo, s["qd"], s["qdd"], True, method, th)
-    joint = joint_columns(n, s["qd"], s["qdd"]) * sp.Matrix(
+    joint = joint_columns(n, s["qd"], s["qdd"], offsets=model.offsets) * sp.Matrix(
         th[joint_index(model.bodies, 0, "Ia") :]
     )
     prog.outputs["tau"] = (body + joint).applyfunc(prog.let)

@@ -213,15 +213,24 @@ def recursive_form(
 
 
 def joint_columns(
-    n: int, qd: Sequence[sp.Expr], qdd: Sequence[sp.Expr], friction: bool = True
+    n: int,
+    qd: Sequence[sp.Expr],
+    qdd: Sequence[sp.Expr],
+    friction: bool = True,
+    offsets: Sequence[int] = (),
 ) -> sp.Matrix:
-    """Columns of the joint parameters [Ia_j, Fv_j, Fc_j] per joint, shape (n, 3n)."""
-    Yj = sp.zeros(n, 3 * n)
+    """Columns of the joint parameters [Ia_j, Fv_j, Fc_j] per joint, then the Coulomb offsets
+    Fo_j of the joints `offsets` (their column is [qd_j != 0] = sign(qd_j)^2, exactly 0 or 1:
+    the offset acts while the joint moves), shape (n, 3n + len(offsets))."""
+    Yj = sp.zeros(n, 3 * n + len(offsets))
     for j in range(n):
         Yj[j, 3 * j] = qdd[j]
         if friction:
             Yj[j, 3 * j + 1] = qd[j]
             Yj[j, 3 * j + 2] = sp.sign(qd[j])
+    if friction:
+        for k, j in enumerate(offsets):
+            Yj[j, 3 * n + k] = sp.sign(qd[j]) ** 2
     return Yj
 
 

@@ -26,7 +26,14 @@ from regdyn.model.spec import inertia_matrix
 if TYPE_CHECKING:  # pragma: no cover
     from regdyn.model.spec import RobotSpec
 
-__all__ = ["build_model", "viscous_coulomb", "friction_coefficients", "EE_FRAME", "TOOL_FRAME"]
+__all__ = [
+    "build_model",
+    "viscous_coulomb",
+    "friction_coefficients",
+    "coulomb_offsets",
+    "EE_FRAME",
+    "TOOL_FRAME",
+]
 
 EE_FRAME = "ee"
 TOOL_FRAME = "tool"
@@ -124,8 +131,15 @@ def friction_coefficients(spec: RobotSpec) -> tuple[np.ndarray, np.ndarray]:
     return Fv, Fc
 
 
+def coulomb_offsets(spec: RobotSpec) -> np.ndarray:
+    """Fo (n,): the Coulomb offset ``(c_plus + c_minus) / 2`` per joint (N m, N); 0 where the
+    spec's Coulomb friction is symmetric."""
+    return np.array([lk.coulomb_offset for lk in spec.links], dtype=float)
+
+
 def viscous_coulomb(spec: RobotSpec, qd: Any) -> np.ndarray:
-    """Joint friction ``Fv * qd + Fc * sign(qd)``, shape (n,) (not included in `pin.rnea`).
+    """Joint friction ``Fv * qd + Fc * sign(qd) + Fo * [qd != 0]``, shape (n,) (not included in
+    `pin.rnea`): c_plus for qd > 0, c_minus for qd < 0, 0 at rest.
 
     Raises:
         ValueError: `qd` is not of shape (n,) or not finite.
@@ -139,4 +153,4 @@ def viscous_coulomb(spec: RobotSpec, qd: Any) -> np.ndarray:
     if not np.isfinite(v).all():
         raise ValueError("qd: non-finite values")
     Fv, Fc = friction_coefficients(spec)
-    return Fv * v + Fc * np.sign(v)
+    return Fv * v + Fc * np.sign(v) + coulomb_offsets(spec) * (v != 0)

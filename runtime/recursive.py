@@ -2,11 +2,13 @@
 
 This is the independent check of the symbolic derivation: it shares no code with ``derive/``
 beyond the spec and the parameter layout. ``Y @ theta16(spec) == tau`` where tau is the inverse
-dynamics including armature ``Ia qdd``, viscous ``Fv qd`` and Coulomb ``Fc sign(qd)`` friction.
+dynamics including armature ``Ia qdd``, viscous ``Fv qd`` and Coulomb ``Fc sign(qd)`` friction
+(plus the Coulomb offset ``Fo [qd != 0]`` when the spec's Coulomb friction is asymmetric).
 
 Columns: 16 per body in the order (2.97) (links 1..n, then the payload as body n+1), each block
 ``[theta2 (m, m p), theta4 (m p p), theta3 (I about the COM, signs (A.9))]``, then
-``[Ia_j, Fv_j, Fc_j]`` per joint (see :mod:`regdyn.model.parameters`).
+``[Ia_j, Fv_j, Fc_j]`` per joint, then ``Fo_j`` per joint for an asymmetric spec (see
+:mod:`regdyn.model.parameters`).
 
 Frames. The thesis recurses over link frames whose z axis is the joint axis (modified DH). Here
 every joint is ``T_{i-1,i} = A_i Joint(q_i) B_i`` (:mod:`regdyn.model.chain`); the recursion runs
@@ -105,7 +107,7 @@ class RecursiveRegressor:
     """Algorithm 2.1 for one spec; spec-dependent constants are precomputed.
 
     ``rr = RecursiveRegressor(spec); Y = rr(q, qd, qdd)`` with Y of shape
-    ``(n, 16 * bodies + 3 n)``; q in rad / m, qd, qdd likewise per s, s^2.
+    ``(n, 16 * bodies + 3 n)`` (+ n offset columns); q in rad / m, qd, qdd likewise per s, s^2.
     """
 
     def __init__(self, spec: RobotSpec) -> None:
@@ -158,6 +160,11 @@ class RecursiveRegressor:
         self._nb = lay.joints_start  # the body columns: 16 per body (2.97)
         self._start = [lay.body_slice(b).start for b in range(n + 1)]  # body b's first column
         self._jflat = np.concatenate((jflat, jflat + 1, jflat + 2))
+        # Coulomb offsets: [qd_j != 0] in row j, column Fo_j (asymmetric specs only)
+        self._oj = np.array(lay.offsets, dtype=int)
+        self._oflat = self._oj * self.ncols + np.array(
+            [lay.joint_index(j, "Fo") for j in lay.offsets], dtype=int
+        )
 
     # ------------------------------------------------------------------------------------------
     def __call__(self, q: Any, qd: Any, qdd: Any, gravity: bool = True) -> np.ndarray:
@@ -224,6 +231,8 @@ class RecursiveRegressor:
 
         # joint columns: Ia qdd, Fv qd, Fc sign(qd)
         Y.ravel()[self._jflat] = np.concatenate((qdd_a, qd_a, np.sign(qd_a)))
+        if self._oj.size:  # Fo [qd != 0]
+            Y.ravel()[self._oflat] = (qd_a[self._oj] != 0).astype(float)
         return Y
 
     # ------------------------------------------------------------------------------------------

@@ -52,6 +52,8 @@ class RecursiveModel:
         self._rr = RecursiveRegressor(spec)
         self._fv = np.array([lay.joint_index(k, "Fv") for k in range(self.n)])
         self._fc = np.array([lay.joint_index(k, "Fc") for k in range(self.n)])
+        self._oj = np.array(lay.offsets, dtype=int)
+        self._fo = np.array([lay.joint_index(k, "Fo") for k in lay.offsets], dtype=int)
         self._zeros = np.zeros(self.n)
         self._eye = np.eye(self.n)
 
@@ -69,6 +71,7 @@ class RecursiveModel:
         Yc = 0.25 * (self._rr(q, u + w, z, gravity=False) - self._rr(q, u - w, z, gravity=False))
         Yc[:, self._fv] = 0.0
         Yc[:, self._fc] = 0.0
+        Yc[:, self._fo] = 0.0
         return Yc
 
     # -- regressors -----------------------------------------------------------------------------
@@ -83,6 +86,7 @@ class RecursiveModel:
         rows = np.arange(self.n)
         Y[rows, self._fv] = qd
         Y[rows, self._fc] = np.sign(qd)
+        Y[self._oj, self._fo] = (qd[self._oj] != 0).astype(float)  # Fo [qd != 0], at qd
         return Y
 
     # -- parameter-contracted functions ------------------------------------------------------------

@@ -4,7 +4,15 @@ Numeric only (numpy): the runtime and the tests use these layouts too.
 
 Bodies are the links 1..n, then the payload as body n+1 of (2.31) when the spec has one.
 After the bodies come three joint entries per joint: armature `Ia_j` (kg m^2 or kg),
-viscous friction `Fv_j` and Coulomb friction `Fc_j`.
+viscous friction `Fv_j` and Coulomb friction `Fc_j`. A spec with asymmetric Coulomb friction
+(`coulomb: [c_plus, c_minus]`, c_plus != -c_minus on some joint) appends one Coulomb offset
+`Fo_j` per joint, for every joint (see :func:`offset_joints`), after all the `[Ia, Fv, Fc]`:
+
+    tau_j += Ia_j qdd_j + Fv_j qd_j + Fc_j sign(qd_j) + Fo_j [qd_j != 0]
+
+with `Fc = (c_plus - c_minus) / 2` and `Fo = (c_plus + c_minus) / 2` (N m or N), so the friction
+is c_plus for qd > 0 and c_minus for qd < 0. A symmetric spec has no `Fo` entries: its layout
+is the same as before the offset existed.
 
 Thesis layout per body, (2.97) with (A.5), (A.17), (A.10)::
 
@@ -45,6 +53,8 @@ __all__ = [
     "reduced_mask",
     "body_slice",
     "joint_index",
+    "OFFSET_PARAM",
+    "offset_joints",
 ]
 
 BODY16 = (
@@ -54,6 +64,22 @@ BODY16 = (
 )  # fmt: skip
 BODY10 = ("m", "mcx", "mcy", "mcz", "Ixx_o", "Ixy_o", "Iyy_o", "Ixz_o", "Iyz_o", "Izz_o")
 JOINT_PARAMS = ("Ia", "Fv", "Fc")
+#: the Coulomb offset's name stem (`Fo_j`), present only in layouts of asymmetric specs
+OFFSET_PARAM = "Fo"
+
+
+def offset_joints(spec: RobotSpec) -> tuple[int, ...]:
+    """Joints (0-based) that carry a Coulomb offset entry `Fo_j`: every joint once one has an
+    asymmetric Coulomb pair, else none.
+
+    Every joint rather than only the asymmetric ones: a robot with one direction-dependent
+    drive usually has more, and identification can then estimate each joint's offset (mark
+    `coulomb` unknown) with a layout that does not depend on which nominal values happen to be
+    symmetric. A symmetric spec keeps the layout it had before offsets existed.
+    """
+    if any(lk.coulomb_offset != 0.0 for lk in spec.links):
+        return tuple(range(spec.n))
+    return ()
 
 
 def _m_body() -> np.ndarray:
@@ -143,6 +169,8 @@ class ParameterLayout:
             (the payload is body n+1).
         unknown: boolean mask, True where an entry involves a parameter the spec marks
             unknown ((2.37): theta_u collects every entry that involves one).
+        offsets: joints (0-based) with a Coulomb offset entry `Fo_j`, in order after every
+            `[Ia, Fv, Fc]` (empty for a symmetric spec).
     """
 
     n: int
@@ -150,6 +178,7 @@ class ParameterLayout:
     per_body: int
     names: tuple[str, ...]
     unknown: np.ndarray
+    offsets: tuple[int, ...] = ()
 
     @property
     def size(self) -> int:
@@ -164,8 +193,21 @@ class ParameterLayout:
         """Index of the first joint entry (after every body's block)."""
         return self.per_body * self.bodies
 
+    @property
+    def offsets_start(self) -> int:
+        """Index of the first Coulomb offset entry (== size when there is none)."""
+        return self.joints_start + len(JOINT_PARAMS) * self.n
+
     def joint_index(self, j: int, kind: str) -> int:
-        """Index of joint j's (0-based) entry `kind` in {'Ia', 'Fv', 'Fc'}."""
+        """Index of joint j's (0-based) entry `kind` in {'Ia', 'Fv', 'Fc', 'Fo'}.
+
+        Raises:
+            ValueError: `kind` is 'Fo' and joint j has no offset entry in this layout.
+        """
+        if kind == OFFSET_PARAM:
+            if j not in self.offsets:
+                raise ValueError(f"joint {j + 1} has no Coulomb offset entry in this layout")
+            return self.offsets_start + self.offsets.index(j)
         return joint_index(self.bodies, j, kind, self.per_body)
 
 
@@ -217,12 +259,17 @@ def layout(spec: RobotSpec, per_body: int = 16) -> ParameterLayout:
         for k, mark in enumerate(("armature", "viscous", "coulomb")):
             jmask[3 * j + k] = mark in lk.unknown
     masks.append(jmask)
+    offsets = offset_joints(spec)
+    names += [f"{OFFSET_PARAM}_{j + 1}" for j in offsets]
+    # the offset is part of the Coulomb friction: unknown with it
+    masks.append(np.array(["coulomb" in spec.links[j].unknown for j in offsets], dtype=bool))
     return ParameterLayout(
         n=spec.n,
         bodies=len(marks),
         per_body=per_body,
         names=tuple(names),
         unknown=np.concatenate(masks),
+        offsets=offsets,
     )
 
 
@@ -234,25 +281,27 @@ def _bodies(spec: RobotSpec):
 
 
 def _joint_entries(spec: RobotSpec) -> np.ndarray:
-    return np.array([v for lk in spec.links for v in (lk.armature, lk.viscous, lk.coulomb)])
+    """[Ia, Fv, Fc] per joint, then Fo of the offset joints."""
+    joint = [v for lk in spec.links for v in (lk.armature, lk.viscous, lk.coulomb)]
+    return np.array(joint + [spec.links[j].coulomb_offset for j in offset_joints(spec)])
 
 
 def theta16(spec: RobotSpec) -> np.ndarray:
-    """The spec's parameters in the thesis layout, shape (16 * bodies + 3 n,)."""
+    """The spec's parameters in the thesis layout, shape (16 * bodies + 3 n (+ n offsets),)."""
     parts = [body_theta16(*b) for b in _bodies(spec)]
     return np.concatenate(parts + [_joint_entries(spec)])
 
 
 def theta10(spec: RobotSpec) -> np.ndarray:
-    """The spec's parameters in the standard layout, shape (10 * bodies + 3 n,)."""
+    """The spec's parameters in the standard layout, shape (10 * bodies + 3 n (+ n offsets),)."""
     parts = [body_theta10(*b) for b in _bodies(spec)]
     return np.concatenate(parts + [_joint_entries(spec)])
 
 
-def _block_diagonal(block: np.ndarray, bodies: int, n: int) -> np.ndarray:
-    """`block` per body on the diagonal, then the identity on the 3 n joint entries."""
+def _block_diagonal(block: np.ndarray, bodies: int, n: int, offsets: int = 0) -> np.ndarray:
+    """`block` per body on the diagonal, then the identity on the 3 n + offsets joint entries."""
     r, c = block.shape
-    nj = len(JOINT_PARAMS) * n
+    nj = len(JOINT_PARAMS) * n + offsets
     out = np.zeros((r * bodies + nj, c * bodies + nj))
     for b in range(bodies):
         out[body_slice(b, r), body_slice(b, c)] = block
@@ -260,14 +309,15 @@ def _block_diagonal(block: np.ndarray, bodies: int, n: int) -> np.ndarray:
     return out
 
 
-def map_16_to_10(bodies: int, n: int) -> np.ndarray:
-    """Full (10 b + 3n, 16 b + 3n) matrix M with theta10 = M theta16 (so Y16 = Y10 M)."""
-    return _block_diagonal(M_BODY, bodies, n)
+def map_16_to_10(bodies: int, n: int, offsets: int = 0) -> np.ndarray:
+    """Full (10 b + 3n + o, 16 b + 3n + o) matrix M with theta10 = M theta16 (so Y16 = Y10 M);
+    `offsets` o: the layout's number of Coulomb offset entries."""
+    return _block_diagonal(M_BODY, bodies, n, offsets)
 
 
-def map_10_to_16(bodies: int, n: int) -> np.ndarray:
+def map_10_to_16(bodies: int, n: int, offsets: int = 0) -> np.ndarray:
     """Full right inverse N of `map_16_to_10` (so Y10 = Y16 N, theta16' = N theta10)."""
-    return _block_diagonal(N_BODY, bodies, n)
+    return _block_diagonal(N_BODY, bodies, n, offsets)
 
 
 def reduced_mask(spec: RobotSpec) -> np.ndarray:
@@ -281,7 +331,8 @@ def reduced_mask(spec: RobotSpec) -> np.ndarray:
     a nominal zero mass; with `com` unknown every first and second moment stays.
 
     Returns:
-        bool (16 bodies + 3n,): True for the kept entries; Y[:, mask] @ theta16[mask] == tau.
+        bool (16 bodies + 3n (+ n offsets),): True for the kept entries;
+        Y[:, mask] @ theta16[mask] == tau.
     """
     bodies = [(lk.mass, lk.com, lk.inertia, lk.unknown) for lk in spec.links]
     if spec.payload is not None:
@@ -302,4 +353,7 @@ def reduced_mask(spec: RobotSpec) -> np.ndarray:
             (lk.coulomb, "coulomb"),
         ):
             keep.append(value != 0 or mark in lk.unknown)
+    for j in offset_joints(spec):
+        lk = spec.links[j]
+        keep.append(lk.coulomb_offset != 0 or "coulomb" in lk.unknown)
     return np.array(keep)

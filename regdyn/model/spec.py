@@ -43,7 +43,14 @@ import numpy as np
 import yaml
 
 from .placement import Placement
-from .spec_fields import ALLOW_TRIANGLE, MAX_MAGNITUDE, Checks, SpecError, inertia_matrix
+from .spec_fields import (
+    _SYMMETRY_TOL,
+    ALLOW_TRIANGLE,
+    MAX_MAGNITUDE,
+    Checks,
+    SpecError,
+    inertia_matrix,
+)
 from .spec_plausible import SpecWarning, warn_implausible
 from .spec_yaml import DuplicateKeyError, SpecLoader
 
@@ -102,8 +109,10 @@ class Motor:
     """One joint's drive on the motor side, as datasheets and roboticstoolbox-python give it.
 
     Reflected to the joint exactly as the toolbox's ``rne`` does (its ``Link.friction``):
-    armature ``G^2 Jm``, viscous ``G^2 B``, Coulomb ``|G| Tc``, by the sign of the joint
-    velocity. The spec's :class:`Link` holds those joint-side values (plus the link's own
+    armature ``G^2 Jm``, viscous ``G^2 B``, Coulomb ``|G| Tc``, chosen by the sign of the
+    *joint* velocity (``|G| Tc_plus`` for qd > 0, ``|G| Tc_minus`` for qd < 0, whatever the sign
+    of G: the toolbox's ``Link.friction`` uses ``|G|`` and the joint velocity, so a negative
+    gear ratio does not swap the pair). The spec's :class:`Link` holds those joint-side values (plus the link's own
     ``armature`` and ``friction``); this record keeps the motor-side numbers as written.
 
     Attributes:
@@ -111,8 +120,8 @@ class Motor:
             non-zero, negative when the motor turns the other way (Puma560 joints 1 and 3).
         inertia: Jm, rotor inertia about the motor shaft, kg m^2.
         viscous: B, viscous friction at the motor, N m s/rad.
-        coulomb: (Tc_plus, Tc_minus), Coulomb friction at the motor for qd > 0 and qd < 0, N m;
-            symmetric (Tc_minus = -Tc_plus) for now.
+        coulomb: (Tc_plus, Tc_minus), Coulomb friction at the motor for joint velocity qd > 0
+            and qd < 0, N m (Tc_plus >= 0 >= Tc_minus; asymmetric when Tc_plus != -Tc_minus).
     """
 
     gear_ratio: float
@@ -132,8 +141,15 @@ class Motor:
 
     @property
     def joint_coulomb(self) -> float:
-        """``|G| Tc_plus``: Coulomb friction at the joint (N m, or N when prismatic)."""
-        return abs(self.gear_ratio) * self.coulomb[0]
+        """``|G| (Tc_plus - Tc_minus) / 2``: the symmetric part of the Coulomb friction at the
+        joint, ``Fc`` (N m, or N when prismatic)."""
+        return abs(self.gear_ratio) * _symmetric_part(*self.coulomb)
+
+    @property
+    def joint_coulomb_offset(self) -> float:
+        """``|G| (Tc_plus + Tc_minus) / 2``: the offset of the Coulomb friction at the joint
+        while it moves, ``Fo`` (N m, or N when prismatic); 0 when symmetric."""
+        return abs(self.gear_ratio) * _offset_part(*self.coulomb)
 
     def record(self) -> dict[str, dict[str, Any]]:
         """JSON-ready: the motor side as written and its reflection to the joint side."""
@@ -148,6 +164,7 @@ class Motor:
                 "armature": self.joint_armature,
                 "viscous": self.joint_viscous,
                 "coulomb": self.joint_coulomb,
+                "coulomb_offset": self.joint_coulomb_offset,
             },
         }
 
@@ -164,6 +181,9 @@ class Link:
     `limits`: the spec's (name, value) pairs (lower, upper, velocity, effort), else empty.
     `armature` (kg m^2), `viscous` (N m s/rad) and `coulomb` (N m) are joint-side (kg, N s/m, N
     for a prismatic joint) and include the reflected `motor` (motor-side data, else None).
+    `coulomb` is the symmetric part ``Fc = (c_plus - c_minus) / 2`` of the Coulomb pair and
+    `coulomb_offset` its offset ``Fo = (c_plus + c_minus) / 2`` (0 for symmetric friction), so
+    the friction torque is ``Fc sign(qd) + Fo [qd != 0]``: c_plus for qd > 0, c_minus for qd < 0.
     """
 
     joint: str
@@ -179,6 +199,7 @@ class Link:
     coulomb: float = 0.0
     unknown: tuple[str, ...] = ()
     allow_triangle_violation: str | None = None
+    coulomb_offset: float = 0.0
     origin: Placement | None = None
     axis: tuple[float, float, float] | None = None
     limits: tuple[tuple[str, float], ...] = ()
@@ -283,7 +304,8 @@ def parse_spec(data: Any, source: str = "<string>", sha256: str = "") -> RobotSp
         viscous = c.number(fr.get("viscous", 0.0), f"{w}.friction.viscous")
         if viscous < 0:
             raise c.fail(f"{w}.friction.viscous", f"negative friction coefficient {viscous}")
-        coulomb = c.coulomb(fr.get("coulomb", 0.0), f"{w}.friction.coulomb")
+        pair = c.coulomb(fr.get("coulomb", 0.0), f"{w}.friction.coulomb")
+        coulomb, offset = _symmetric_part(*pair), _offset_part(*pair)
         armature = c.number(lk.get("armature", 0.0), f"{w}.armature")
         if armature < 0:
             raise c.fail(f"{w}.armature", f"negative armature {armature}")
@@ -291,12 +313,13 @@ def parse_spec(data: Any, source: str = "<string>", sha256: str = "") -> RobotSp
         if lk.get("motor") is not None:
             motor = _motor(c, lk["motor"], f"{w}.motor")
             # the joint-side fields the derivation reads hold the totals
-            armature, viscous, coulomb = (
+            armature, viscous, coulomb, offset = (
                 _joint_total(c, f"{w}.motor", what, own, extra)
                 for what, own, extra in (
                     ("armature G^2 Jm", armature, motor.joint_armature),
                     ("viscous friction G^2 B", viscous, motor.joint_viscous),
                     ("Coulomb friction |G| Tc", coulomb, motor.joint_coulomb),
+                    ("Coulomb offset |G| Tc", offset, motor.joint_coulomb_offset),
                 )
             )
         allow = c.reason(lk.get(ALLOW_TRIANGLE), f"{w}.{ALLOW_TRIANGLE}")
@@ -325,6 +348,7 @@ def parse_spec(data: Any, source: str = "<string>", sha256: str = "") -> RobotSp
                 armature=armature,
                 viscous=viscous,
                 coulomb=coulomb,
+                coulomb_offset=offset,
                 unknown=c.unknown(lk.get("unknown", []), f"{w}.unknown", UNKNOWN_NAMES),
                 allow_triangle_violation=allow,
                 limits=_limits(c, lk.get("limits"), f"{w}.limits"),
@@ -378,7 +402,12 @@ def motor_records(spec: RobotSpec) -> list[dict[str, Any] | None]:
             out.append(None)
             continue
         rec: dict[str, Any] = lk.motor.record()
-        rec["total"] = {"armature": lk.armature, "viscous": lk.viscous, "coulomb": lk.coulomb}
+        rec["total"] = {
+            "armature": lk.armature,
+            "viscous": lk.viscous,
+            "coulomb": lk.coulomb,
+            "coulomb_offset": lk.coulomb_offset,
+        }
         out.append(rec)
     return out
 
@@ -414,14 +443,29 @@ def _motor(c: Checks, value: Any, where: str) -> Motor:
     b = c.number(m.get("viscous", 0.0), f"{where}.viscous")
     if b < 0:
         raise c.fail(f"{where}.viscous", f"negative friction coefficient {b}")
-    tc = c.coulomb(m.get("coulomb", 0.0), f"{where}.coulomb")
-    return Motor(gear_ratio=gear, inertia=jm, viscous=b, coulomb=(tc, -tc))
+    pair = c.coulomb(m.get("coulomb", 0.0), f"{where}.coulomb")
+    return Motor(gear_ratio=gear, inertia=jm, viscous=b, coulomb=pair)
+
+
+def _symmetric(c_plus: float, c_minus: float) -> bool:
+    """A pair written as symmetric (to the last digits): it keeps the symmetric layout."""
+    return math.isclose(c_plus, -c_minus, rel_tol=_SYMMETRY_TOL, abs_tol=0.0)
+
+
+def _symmetric_part(c_plus: float, c_minus: float) -> float:
+    """``Fc = (c_plus - c_minus) / 2`` (exactly c_plus for a symmetric pair)."""
+    return c_plus if _symmetric(c_plus, c_minus) else (c_plus - c_minus) / 2
+
+
+def _offset_part(c_plus: float, c_minus: float) -> float:
+    """``Fo = (c_plus + c_minus) / 2``: 0.0 for a symmetric pair (no offset parameter)."""
+    return 0.0 if _symmetric(c_plus, c_minus) else (c_plus + c_minus) / 2
 
 
 def _joint_total(c: Checks, where: str, what: str, own: float, reflected: float) -> float:
     """The link's own joint-side value plus the motor's reflected one, bounded like a field."""
     total = own + reflected
-    if total > MAX_MAGNITUDE:
+    if abs(total) > MAX_MAGNITUDE:  # abs: the Coulomb offset may be negative
         raise c.fail(
             where,
             f"joint-side {what}: {own:.6g} (the link's own) + {reflected:.6g} (reflected) = "

@@ -195,35 +195,31 @@ class Checks:
             )
         return self.numbers(value, where, 6)
 
-    def coulomb(self, value: Any, where: str) -> float:
-        """A Coulomb friction coefficient >= 0 (N m or N): one number ``Tc``, or the pair
-        ``[Tc_plus, Tc_minus]`` (the torque for qd > 0 and for qd < 0, as roboticstoolbox-python
-        writes it) when it is symmetric, ``Tc_plus == -Tc_minus``.
+    def coulomb(self, value: Any, where: str) -> tuple[float, float]:
+        """Coulomb friction (N m or N) as ``(c_plus, c_minus)``, the torque for qd > 0 and for
+        qd < 0: one number ``Tc >= 0`` (symmetric, ``(Tc, -Tc)``), or the pair
+        ``[c_plus, c_minus]`` as roboticstoolbox-python writes ``Tc``, with ``c_plus >= 0`` and
+        ``c_minus <= 0`` (friction opposes the motion in both directions; the pair may be
+        asymmetric).
 
         Raises:
-            SpecError: a negative coefficient, or an asymmetric pair (not supported yet).
+            SpecError: a negative coefficient, or a pair that aids the motion.
         """
         if isinstance(value, (list, tuple)):
-            tc_plus, tc_minus = self.numbers(value, where, 2)
-            if not math.isclose(tc_plus, -tc_minus, rel_tol=_SYMMETRY_TOL, abs_tol=0.0):
+            c_plus, c_minus = self.numbers(value, where, 2)
+            if c_plus < 0 or c_minus > 0:
                 raise self.fail(
                     where,
-                    f"asymmetric Coulomb friction [Tc_plus, Tc_minus] = [{tc_plus!r}, "
-                    f"{tc_minus!r}] (Tc_plus != -Tc_minus) is not supported yet (issue 23, part "
-                    f"2); write one number, e.g. the symmetric part "
-                    f"{(abs(tc_plus) + abs(tc_minus)) / 2:.6g}",
+                    f"[Tc_plus, Tc_minus] = [{c_plus!r}, {c_minus!r}]: expected Tc_plus >= 0 and "
+                    "Tc_minus <= 0 (the friction torque for qd > 0 and for qd < 0: it opposes "
+                    "the motion)",
                 )
-            if tc_plus < 0:
-                raise self.fail(
-                    where,
-                    f"[Tc_plus, Tc_minus] = [{tc_plus!r}, {tc_minus!r}]: Tc_plus must be >= 0 "
-                    "(friction opposes the motion)",
-                )
-            return abs(tc_plus)  # abs: -0.0 -> 0.0
+            # + 0.0: -0.0 -> 0.0, so a zero pair equals the default
+            return (c_plus + 0.0, c_minus + 0.0)
         tc = self.number(value, where)
         if tc < 0:
             raise self.fail(where, f"negative friction coefficient {tc}")
-        return tc
+        return (tc, -tc + 0.0)
 
     def reason(self, value: Any, where: str) -> str | None:
         """None when absent; else a non-empty string."""

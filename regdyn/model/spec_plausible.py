@@ -123,7 +123,8 @@ def plausibility_problems(spec: RobotSpec) -> list[tuple[str, str]]:
              f"{ARMATURE_SCALES:g} M L^2" if lk.joint == "revolute" else f"{ARMATURE_SCALES:g} M"),
             ("friction.viscous", lk.viscous, t_scale, fv_unit,
              "M g L at 1 rad/s" if lk.joint == "revolute" else "M g at 1 m/s"),
-            ("friction.coulomb", lk.coulomb, t_scale, t_unit,
+            # the larger of |c_plus|, |c_minus|: Fc + |Fo|
+            ("friction.coulomb", lk.coulomb + abs(lk.coulomb_offset), t_scale, t_unit,
              "M g L" if lk.joint == "revolute" else "M g"),
         )  # fmt: skip
         for key, value, bound, unit, what in checks:

@@ -6,7 +6,7 @@ parameters (payload included, :func:`regdyn.runtime.pin_model.build_model`), plu
 Coulomb friction and an external wrench ``w = [f; m]`` (N, N m) that the environment applies at
 the tool frame's origin, in base axes::
 
-    H(q) qdd + C(q, qd) qd + g(q) + Fv qd + Fc sign(qd) = tau + J(q)^T w      (1.1), (3.1)
+    H qdd + C qd + g + Fv qd + Fc sign(qd) + Fo [qd != 0] = tau + J(q)^T w      (1.1), (3.1)
 
 with J the tool frame's Jacobian in base axes (the generated ``J``). The wrench is a constant
 over a step or a function ``w(q, qd)`` evaluated at every integration stage (a contact model).
@@ -21,7 +21,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..control.records import JointState
-from ..pin_model import TOOL_FRAME, build_model, friction_coefficients
+from ..pin_model import TOOL_FRAME, build_model, coulomb_offsets, friction_coefficients
 
 if TYPE_CHECKING:  # pragma: no cover
     from regdyn.model.spec import RobotSpec
@@ -67,6 +67,7 @@ class PinocchioPlant:
         self.spec = spec
         self.n = spec.n
         self.Fv, self.Fc = friction_coefficients(spec)
+        self.Fo = coulomb_offsets(spec)  # asymmetric Coulomb friction: c_plus / c_minus
         self.q = np.zeros(self.n)
         self.qd = np.zeros(self.n)
         self.set_payload(payload)
@@ -123,7 +124,7 @@ class PinocchioPlant:
         self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray, wrench: Wrench = None
     ) -> np.ndarray:
         """Forward dynamics (n,) (rad/s^2) under torque tau (n,) N m, friction and the wrench."""
-        tau_net = tau - self.Fv * qd - self.Fc * np.sign(qd)
+        tau_net = tau - self.Fv * qd - self.Fc * np.sign(qd) - self.Fo * (qd != 0)
         ext = self.wrench_torque(q, qd, wrench)
         if ext is not None:
             tau_net = tau_net + ext
