@@ -462,19 +462,32 @@ BAD = [
         "negative friction coefficient",
     ),
     (
-        "motor-asymmetric-coulomb",  # the toolbox's Puma560 joint 3, as given
-        ("links", 2, "motor"),
-        {"gear_ratio": -53.7063, "coulomb": [0.132, -0.105]},
-        "links[2].motor.coulomb",
-        "asymmetric Coulomb friction [Tc_plus, Tc_minus] = [0.132, -0.105] (Tc_plus != -Tc_minus) "
-        "is not supported yet (issue 23, part 2); write one number, e.g. the symmetric part 0.1185",
-    ),
-    (
         "motor-coulomb-pair-reversed",
         ("links", 2, "motor"),
         {"gear_ratio": 10, "coulomb": [-0.1, 0.1]},
         "links[2].motor.coulomb",
-        "[Tc_plus, Tc_minus] = [-0.1, 0.1]: Tc_plus must be >= 0",
+        "[Tc_plus, Tc_minus] = [-0.1, 0.1]: expected Tc_plus >= 0 and Tc_minus <= 0",
+    ),
+    (  # asymmetric pairs are accepted, but each side must oppose the motion
+        "motor-coulomb-pair-minus-positive",
+        ("links", 2, "motor"),
+        {"gear_ratio": 10, "coulomb": [0.3, 0.1]},
+        "links[2].motor.coulomb",
+        "[Tc_plus, Tc_minus] = [0.3, 0.1]: expected Tc_plus >= 0 and Tc_minus <= 0",
+    ),
+    (
+        "motor-coulomb-pair-plus-negative",
+        ("links", 2, "motor"),
+        {"gear_ratio": -10, "coulomb": [-0.3, -0.1]},
+        "links[2].motor.coulomb",
+        "[Tc_plus, Tc_minus] = [-0.3, -0.1]: expected Tc_plus >= 0 and Tc_minus <= 0",
+    ),
+    (
+        "motor-coulomb-pair-not-numbers",
+        ("links", 2, "motor"),
+        {"gear_ratio": 10, "coulomb": [0.3, "x"]},
+        "links[2].motor.coulomb[1]",
+        "expected a number, got str 'x'",
     ),
     (
         "motor-coulomb-three",
@@ -520,11 +533,25 @@ BAD = [
         "joint-side armature G^2 Jm: 6e+08 (the link's own) + 6e+08 (reflected) = 1.2e+09 is",
     ),
     (
-        "friction-asymmetric-coulomb",
+        "friction-coulomb-pair-aids-motion",
         ("links", 3, "friction", "coulomb"),
-        [1.0, -2.0],
+        [1.0, 2.0],
         "links[3].friction.coulomb",
-        "asymmetric Coulomb friction",
+        "[Tc_plus, Tc_minus] = [1.0, 2.0]: expected Tc_plus >= 0 and Tc_minus <= 0",
+    ),
+    (
+        "friction-coulomb-pair-infinite",
+        ("links", 3, "friction", "coulomb"),
+        [1.0, float("-inf")],
+        "links[3].friction.coulomb[1]",
+        "expected a finite number",
+    ),
+    (
+        "friction-coulomb-pair-one",
+        ("links", 3, "friction", "coulomb"),
+        [1.0],
+        "links[3].friction.coulomb",
+        "expected 2 numbers, got 1",
     ),
     # inertia as a mapping or a 3x3 matrix (issue 23)
     (
@@ -936,9 +963,10 @@ def test_manifest_records_motor_data_in_both_forms(tmp_path: Path) -> None:
     assert man["motors"][0] is None
     rec = man["motors"][1]
     assert rec["motor"] == {"gear_ratio": G, "inertia": JM, "viscous": B, "coulomb": [TC, -TC]}
-    assert rec["joint"] == {"armature": G * G * JM, "viscous": G * G * B, "coulomb": abs(G) * TC}
+    assert rec["joint"] == {"armature": G * G * JM, "viscous": G * G * B, "coulomb": abs(G) * TC,
+                            "coulomb_offset": 0.0}  # fmt: skip
     assert rec["total"] == {"armature": 0.01 + G * G * JM, "viscous": G * G * B,
-                            "coulomb": abs(G) * TC}  # fmt: skip
+                            "coulomb": abs(G) * TC, "coulomb_offset": 0.0}  # fmt: skip
     names = man["theta"]["names"]
     assert man["theta"]["values"][names.index("Ia_2")] == rec["total"]["armature"]
     json.dumps(man)  # JSON-ready
