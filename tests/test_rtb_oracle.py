@@ -12,9 +12,13 @@ The P8 (base Ry(90 deg), a prismatic first joint) and the TwoLink (base Rx(90 de
 base transforms on both sides: the spec's ``base: {xyz, rpy}`` with the toolbox's gravity in the
 world frame, so the torques, the gravity, ``fkine`` (a world pose) and ``jacob0`` (world axes,
 against the spec's Pinocchio model) exercise the base, and the generated code of the TwoLink is
-compared too; a control test shows the same specs without ``base`` fail. Not compared yet
-(issue 23, another item): asymmetric Coulomb friction; the Puma560's and P8's
-``Tc+ != -Tc-`` are made symmetric (``tc = (Tc+ - Tc-) / 2``) on *both* sides.
+compared too; a control test shows the same specs without ``base`` fail.
+
+Coulomb friction is compared as the toolbox has it: the Puma560's and P8's ``Tc+ != -Tc-`` go
+into the motor block as the pair, regdyn carries it as ``Fc sign(qd) + Fo [qd != 0]``, and the
+states include qd of both signs and qd = 0 entries. A test checks on the toolbox itself that it
+applies ``|G| Tc+`` for qd > 0 and ``|G| Tc-`` for qd < 0 (joint velocity, also for a negative
+gear ratio), and a control shows that the symmetric part alone misses the Puma560's torque.
 
 The compiled ``rne`` of the P8 with its base transform disagrees with ``rne_python`` (relative
 difference ~5), and so does ``gravload``, which calls it: a toolbox bug, recorded below as an
@@ -51,13 +55,16 @@ STATES = 4
 
 
 def _toolbox(name: str) -> Any:
-    """The toolbox's model, with the part regdyn does not take yet made neutral (see above)."""
-    robot = getattr(rtb.models.DH, name)()
-    for lk in robot.links:
-        tc_plus, tc_minus = (float(v) for v in lk.Tc)
-        tc = (tc_plus - tc_minus) / 2
-        lk.Tc = [tc, -tc]
-    return robot
+    """The toolbox's model as shipped (asymmetric Coulomb friction included)."""
+    return getattr(rtb.models.DH, name)()
+
+
+def _symmetrized(doc: dict[str, Any]) -> dict[str, Any]:
+    """The spec with each motor's Coulomb pair replaced by its symmetric part (the control)."""
+    for lk in doc["links"]:
+        tc_plus, tc_minus = lk["motor"]["coulomb"]
+        lk["motor"]["coulomb"] = (tc_plus - tc_minus) / 2
+    return doc
 
 
 def _rpy(R: np.ndarray) -> list[float]:
@@ -117,11 +124,13 @@ def to_spec(robot: Any, name: str) -> dict[str, Any]:
     return doc
 
 
-def _load(name: str, without_base: bool = False) -> tuple[Any, Any]:
+def _load(name: str, without_base: bool = False, symmetric: bool = False) -> tuple[Any, Any]:
     robot = _toolbox(name)
     doc = to_spec(robot, name)
     if without_base:
         doc.pop("base", None)
+    if symmetric:
+        _symmetrized(doc)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         spec = parse_spec(doc, f"{name.lower()}.yaml")
@@ -135,10 +144,13 @@ def _states(robot: Any, seed: int) -> list[tuple[np.ndarray, np.ndarray, np.ndar
     rng = np.random.default_rng(seed)
     lo = np.array([lk.qlim[0] if lk.qlim is not None else -np.pi for lk in robot.links])
     hi = np.array([lk.qlim[1] if lk.qlim is not None else np.pi for lk in robot.links])
-    return [
-        (rng.uniform(lo, hi), rng.uniform(-2, 2, robot.n), rng.uniform(-3, 3, robot.n))
-        for _ in range(STATES)
-    ]
+    out = []
+    for k in range(STATES):
+        q, qd, qdd = rng.uniform(lo, hi), rng.uniform(-2, 2, robot.n), rng.uniform(-3, 3, robot.n)
+        qd[k % robot.n] = 0.0  # at rest: no Coulomb term (neither Tc+ nor Tc-)
+        qd[(k + 1) % robot.n] = (-1.0) ** k * abs(qd[(k + 1) % robot.n])  # both signs, surely
+        out.append((q, qd, qdd))
+    return out
 
 
 def _close(got: np.ndarray, want: np.ndarray, scale: float, what: str) -> None:
@@ -291,3 +303,55 @@ def test_toolbox_compiled_rne_of_p8_with_its_base() -> None:
     robot = rtb.models.DH.P8()
     q, qd, qdd = _states(robot, 7)[0]
     _close(robot.rne(q, qd, qdd), robot.rne_python(q, qd, qdd), 1.0, "P8 rne vs rne_python")
+
+
+@pytest.mark.parametrize("name", ("Puma560", "P8"))
+def test_toolbox_applies_tc_plus_for_positive_joint_velocity(name: str) -> None:
+    """On the toolbox itself, not through regdyn: a tiny joint velocity +eps (-eps) adds
+    ``|G| Tc+`` (``|G| Tc-``) to rne_python's torque at rest, by the joint velocity's sign, for
+    negative gear ratios too (Puma560 joints 1 and 3). This is the convention the spec's
+    ``coulomb: [Tc_plus, Tc_minus]`` follows."""
+    robot = _toolbox(name)
+    q = _states(robot, 10)[0][0]
+    z = np.zeros(robot.n)
+    rest = robot.rne_python(q, z, z)
+    eps = 1e-9  # velocity terms O(eps): far below the tolerance
+    asymmetric = 0
+    for j, lk in enumerate(robot.links):
+        e = np.zeros(robot.n)
+        e[j] = eps
+        up = robot.rne_python(q, e, z) - rest
+        down = robot.rne_python(q, -e, z) - rest
+        tc_plus, tc_minus = (abs(float(lk.G)) * float(v) for v in lk.Tc)
+        assert abs(up[j] - tc_plus) <= 1e-6 * max(1.0, abs(tc_plus)), (j, up[j], tc_plus)
+        assert abs(down[j] - tc_minus) <= 1e-6 * max(1.0, abs(tc_minus)), (j, down[j], tc_minus)
+        asymmetric += tc_plus != -tc_minus
+    assert asymmetric == robot.n - (2 if name == "P8" else 0)  # P8: 2 joints without a drive
+
+
+def test_asymmetric_coulomb_is_its_own_parameter() -> None:
+    """The Puma560's spec carries the asymmetry as Fo_j (one per joint) and its values are the
+    toolbox's ``|G| (Tc+ + Tc-) / 2``."""
+    robot, spec = _load("Puma560")
+    model = RecursiveModel(spec)
+    names = list(model.theta_names)
+    for j, lk in enumerate(robot.links):
+        fo = abs(float(lk.G)) * (float(lk.Tc[0]) + float(lk.Tc[1])) / 2
+        fc = abs(float(lk.G)) * (float(lk.Tc[0]) - float(lk.Tc[1])) / 2
+        assert model.theta[names.index(f"Fo_{j + 1}")] == pytest.approx(fo, rel=1e-14)
+        assert model.theta[names.index(f"Fc_{j + 1}")] == pytest.approx(fc, rel=1e-14)
+
+
+def test_symmetric_coulomb_alone_fails_the_puma560() -> None:
+    """Control: the same Puma560 spec with each motor's Coulomb pair replaced by its symmetric
+    part (the only form regdyn took before) misses rne_python by far more than the tolerance,
+    while the asymmetric spec passes (test_inverse_dynamics_matches_rne_python_and_rne)."""
+    robot, spec = _load("Puma560", symmetric=True)
+    assert "Fo_1" not in RecursiveModel(spec).theta_names  # the symmetric layout
+    model = RecursiveModel(spec)
+    t_scale = _scales(robot)[0]
+    err = max(
+        float(np.abs(model.tau(q, qd, qdd) - robot.rne_python(q, qd, qdd)).max())
+        for q, qd, qdd in _states(robot, 1)
+    )
+    assert err > 1e6 * RTOL * t_scale, err
