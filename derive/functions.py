@@ -97,9 +97,7 @@ def derive_Y_sl(model: Model, method: str = "closed") -> Program:
     geo = geometry(prog, model.chain, s["q"])
     n = model.n
     Yb = body_regressor(prog, model.chain, geo, s["qd"], s["qdd_r"], True, method, qd2=s["qd_r"])
-    prog.outputs["Y_sl"] = Yb.row_join(
-        joint_columns(n, s["qd"], s["qdd_r"], offsets=model.offsets)
-    )
+    prog.outputs["Y_sl"] = Yb.row_join(joint_columns(n, s["qd"], s["qdd_r"], offsets=model.offsets))
     return prog
 
 

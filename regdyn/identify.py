@@ -411,9 +411,10 @@ def consistent(robot, ne: NormalEquations, weighted: bool = False) -> tuple[np.n
     """Physically consistent least squares from accumulated normal equations `ne`.
 
     Returns:
-        (theta_base (r,), theta10 (10 b + 3 n,)): the base estimate and one full standard
+        (theta_base (r,), theta10 (10 b + 3 n (+ n),)): the base estimate and one full standard
         parameter vector realizing it, whose bodies have PSD pseudo-inertias and whose joint
-        terms are >= 0.
+        terms [Ia, Fv, Fc] are >= 0 (the Coulomb offsets Fo of an asymmetric spec are free in
+        sign, within |Fo| <= Fc).
 
     Raises:
         ValueError: the solver did not reach an optimum (its status is named).
@@ -426,13 +427,19 @@ def consistent(robot, ne: NormalEquations, weighted: bool = False) -> tuple[np.n
     w = ne.solve(weighted).weights
     A = np.einsum("j,jil->il", w, ne.A)
     b = np.einsum("j,ji->i", w, ne.b)
-    KN = np.asarray(robot.K) @ map_10_to_16(bodies, robot.n)
+    offsets = np.asarray(robot.K).shape[1] - 16 * bodies - 3 * robot.n  # Fo_j entries, if any
+    KN = np.asarray(robot.K) @ map_10_to_16(bodies, robot.n, offsets)
     # scale the columns so the quadratic is well conditioned for the interior-point solver
     L = np.linalg.cholesky(A + 1e-12 * np.trace(A) / len(A) * np.eye(len(A)))
     z = np.linalg.solve(L, b)
     x = cp.Variable(KN.shape[1])
     cons = [pseudo_inertia(x[10 * i : 10 * i + 10]) >> 0 for i in range(bodies)]
-    cons.append(x[10 * bodies :] >= 0)
+    j0, n = 10 * bodies, robot.n
+    cons.append(x[j0 : j0 + 3 * n] >= 0)
+    if offsets:  # one Fo_j per joint (regdyn.model.parameters.offset_joints), free in sign, but
+        # c_plus = Fc + Fo >= 0 >= c_minus = Fo - Fc: friction opposes the motion both ways
+        fc, fo = x[j0 + 2 : j0 + 3 * n : 3], x[j0 + 3 * n :]
+        cons += [fc - fo >= 0, fc + fo >= 0]
     prob = cp.Problem(cp.Minimize(cp.sum_squares(L.T @ KN @ x - z)), cons)
     prob.solve(solver=cp.CLARABEL)
     if prob.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or x.value is None:

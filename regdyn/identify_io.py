@@ -87,6 +87,10 @@ def spec_with_parameters(robot, theta10: np.ndarray, name: str, note: str) -> st
         )
         lk["armature"] = ia
         lk["friction"] = {"viscous": fv, "coulomb": fc}
+        if len(theta10) > 10 * bodies + 3 * robot.n:  # asymmetric: Fo_j per joint after them
+            fo = float(theta10[10 * bodies + 3 * robot.n + i])
+            # the pair c_plus = Fc + Fo, c_minus = Fo - Fc; clipped: solver round-off
+            lk["friction"]["coulomb"] = [max(fc + fo, 0.0), min(fo - fc, 0.0)]
         lk.pop("motor", None)  # the estimates are joint-side totals: a motor would add twice
     if bodies > robot.n and raw.get("payload") is not None:
         raw["payload"].update(body_fields(theta10[10 * robot.n : 10 * robot.n + 10]))

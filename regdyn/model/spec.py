@@ -112,8 +112,9 @@ class Motor:
     armature ``G^2 Jm``, viscous ``G^2 B``, Coulomb ``|G| Tc``, chosen by the sign of the
     *joint* velocity (``|G| Tc_plus`` for qd > 0, ``|G| Tc_minus`` for qd < 0, whatever the sign
     of G: the toolbox's ``Link.friction`` uses ``|G|`` and the joint velocity, so a negative
-    gear ratio does not swap the pair). The spec's :class:`Link` holds those joint-side values (plus the link's own
-    ``armature`` and ``friction``); this record keeps the motor-side numbers as written.
+    gear ratio does not swap the pair). The spec's :class:`Link` holds those joint-side values
+    (plus the link's own ``armature`` and ``friction``); this record keeps the motor-side numbers
+    as written.
 
     Attributes:
         gear_ratio: G, motor angle per joint angle (rad/rad; rad/m for a prismatic joint);
