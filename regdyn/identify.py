@@ -20,7 +20,8 @@ The model is ``tau = Y_base(q, qd, qdd) theta_base + noise`` with the generated 
 - Physically consistent estimates: :func:`consistent` solves the same least squares over the
   full standard parameters (10 per body, then armature, viscous, Coulomb per joint) mapped to
   the base ones, ``theta_base = K N theta10``, with every body's 4x4 pseudo-inertia positive
-  semi-definite (which implies m >= 0 and the triangle inequality) and the joint terms >= 0:
+  semi-definite (which implies m >= 0 and the triangle inequality) and the joint terms >= 0
+  (a Coulomb offset ``Fo`` of an asymmetric spec: any sign, ``|Fo| <= Fc``):
   a semidefinite program in CVXPY, solved by Clarabel.
 """
 

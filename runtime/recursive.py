@@ -168,7 +168,7 @@ class RecursiveRegressor:
 
     # ------------------------------------------------------------------------------------------
     def __call__(self, q: Any, qd: Any, qdd: Any, gravity: bool = True) -> np.ndarray:
-        """Y(q, qd, qdd) of (2.106) plus the joint columns, shape (n, 16 * bodies + 3 n).
+        """Y(q, qd, qdd) of (2.106) plus the joint columns, shape (n, 16 * bodies + 3 n (+ n)).
 
         Args:
             q, qd, qdd: joint positions, velocities, accelerations, shape (n,).
@@ -316,7 +316,7 @@ def regressor(
     qdd: Any,
     gravity: bool = True,
 ) -> np.ndarray:
-    """(2.106) Y16(q, qd, qdd), shape (n, 16 * bodies + 3 n), with ``Y16 @ theta16(spec) = tau``.
+    """(2.106) Y16(q, qd, qdd), shape (n, layout size), with ``Y16 @ theta16(spec) = tau``.
 
     Args:
         spec_or_regressor: a RobotSpec (its RecursiveRegressor is built once and cached) or a

@@ -323,6 +323,28 @@ def test_identification_recovers_the_offsets_from_exact_data(generated) -> None:
     assert x[-3:] == pytest.approx([0.2, -0.25, 0.0], abs=1e-4)
 
 
+def test_identified_spec_keeps_the_asymmetric_pair(generated) -> None:
+    """`regdyn identify -o` writes joint-side totals back: the pair [Fc + Fo, Fo - Fc], so the
+    identified spec has the same friction (the motor block is dropped, its share included)."""
+    from regdyn.identify_io import spec_with_parameters
+    from regdyn.model.spec import parse_spec_text
+
+    text = spec_with_parameters(generated, theta10(generated.spec), "asym3_id", "identified")
+    back = parse_spec_text(text, "asym3_id.yaml")
+    for lk, (cp, cm) in zip(back.links, PAIRS, strict=True):
+        assert lk.motor is None
+        assert lk.coulomb == pytest.approx((cp - cm) / 2, rel=1e-14)
+        assert lk.coulomb_offset == pytest.approx((cp + cm) / 2, abs=1e-14)
+
+
+def test_adaptive_bounds_leave_the_offset_free_in_sign() -> None:
+    """The adaptive laws' physical box bounds: Fc >= 0, Fo unbounded (it may be negative)."""
+    from regdyn.runtime.control.gains import physical_bounds
+
+    lo, hi = physical_bounds(["Fc_2", "Fo_2"])
+    assert lo.tolist() == [0.0, -np.inf] and np.isinf(hi).all()
+
+
 def test_symmetric_layout_cannot_fit_asymmetric_data(tmp_path: Path) -> None:
     """Control: the same data fitted by the robot without offsets (symmetric layout) leaves a
     residual of the order of the offsets: the new parameter is what makes the fit exact."""

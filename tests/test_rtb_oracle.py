@@ -355,3 +355,30 @@ def test_symmetric_coulomb_alone_fails_the_puma560() -> None:
         for q, qd, qdd in _states(robot, 1)
     )
     assert err > 1e6 * RTOL * t_scale, err
+
+
+@pytest.mark.slow  # a 6-DOF derivation: ~40 s here; the 3-DOF tests/test_coulomb_asym.py runs in CI
+def test_generated_puma560_with_asymmetric_coulomb(tmp_path) -> None:
+    """The generated code of the toolbox's Puma560 (motor blocks, asymmetric Tc, negative gear
+    ratios): tau, Y theta, Y_base theta_base (1e-10) and Y_sl(q, qd, qd, qdd) theta against
+    rne_python, and qdd inverts it, at states with qd of both signs and at rest."""
+    robot, spec = _load("Puma560")
+    path = tmp_path / "puma560_rtb.yaml"
+    doc = to_spec(robot, "Puma560")
+    doc["name"] = "puma560_rtb"
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    gen = load_folder(generate(path, tmp_path / "gen"))
+    assert [n for n in gen.theta_names if n.startswith("Fo_")] == [f"Fo_{j}" for j in range(1, 7)]
+    t_scale = _scales(robot)[0]
+    for k, (q, qd, qdd) in enumerate(_states(robot, 11)):
+        want = robot.rne_python(q, qd, qdd)
+        _close(gen.tau(q, qd, qdd), want, t_scale, f"tau, state {k}")
+        _close(gen.Y(q, qd, qdd) @ gen.theta, want, t_scale, f"Y theta, state {k}")
+        # base parameters: K's coefficients are snapped to decimals within 1e-11 (derive/base.py),
+        # which costs 1.6e-9 N m here with or without the offsets: held to 1e-10 relative
+        yb = gen.Y_base(q, qd, qdd) @ gen.theta_base
+        assert float(np.abs(yb - want).max()) <= 1e-10 * t_scale, f"Y_base, state {k}"
+        _close(gen.Y_sl(q, qd, qd, qdd) @ gen.theta, want, t_scale, f"Y_sl, state {k}")
+        # forward dynamics solves with H (cond ~1e3 here): 1e-9
+        err = float(np.abs(gen.qdd(q, qd, want) - qdd).max())
+        assert err <= 1e-9 * max(1.0, float(np.abs(qdd).max())), (k, err)

@@ -187,9 +187,10 @@ def motor_blocks(draw) -> dict:
             block[key] = draw(NUMBERS)
     if "coulomb" in block and draw(st.booleans()):
         tc = draw(NUMBERS)
-        # mostly a symmetric pair, sometimes asymmetric or malformed
+        # a symmetric pair, an asymmetric one (valid or aiding the motion) or malformed
+        asym = [tc, -tc / 3] if isinstance(tc, float) else [tc, -0.5]
         block["coulomb"] = draw(
-            st.sampled_from(([tc, -tc] if isinstance(tc, float) else [tc], [tc, 0.5], [tc]))
+            st.sampled_from(([tc, -tc] if isinstance(tc, float) else [tc], asym, [tc, 0.5], [tc]))
         )
     return block
 
@@ -206,14 +207,20 @@ def _motor_check(block: dict, own: tuple[float, float, float]) -> None:
     assert lk.motor is not None
     g = float(block["gear_ratio"])
     tc = block.get("coulomb", 0.0)
-    tc = float(tc[0] if isinstance(tc, list) else tc)
+    tp, tm = (float(tc[0]), float(tc[1])) if isinstance(tc, list) else (float(tc), -float(tc))
     jm, b = float(block.get("inertia", 0.0)), float(block.get("viscous", 0.0))
-    assert g != 0 and min(jm, b, tc) >= 0
-    # the toolbox's reflection (Link.friction, rne's G^2 Jm qdd), written out independently
+    assert g != 0 and min(jm, b, tp, -tm) >= 0
+    # the toolbox's reflection (Link.friction, rne's G^2 Jm qdd), written out independently:
+    # |G| Tc+ for qd > 0, |G| Tc- for qd < 0, as Fc sign(qd) + Fo [qd != 0]
     assert lk.armature == own[0] + g * g * jm
     assert lk.viscous == own[1] + g * g * b
-    assert lk.coulomb == own[2] + abs(g) * tc
-    assert all(math.isfinite(v) for v in (lk.armature, lk.viscous, lk.coulomb))
+    if math.isclose(tp, -tm, rel_tol=1e-12, abs_tol=0.0):  # symmetric: no offset
+        assert lk.coulomb == own[2] + abs(g) * tp and lk.coulomb_offset == 0.0
+    else:
+        assert lk.coulomb == own[2] + abs(g) * ((tp - tm) / 2)
+        assert lk.coulomb_offset == abs(g) * ((tp + tm) / 2)
+    values = (lk.armature, lk.viscous, lk.coulomb, lk.coulomb_offset)
+    assert all(math.isfinite(v) for v in values)
 
 
 SCARA_LINK2 = (
