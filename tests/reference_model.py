@@ -92,7 +92,9 @@ class ReferenceModel(RecursiveModel):
         return th
 
     def _friction(self, th: np.ndarray, qd: np.ndarray) -> np.ndarray:
-        return th[self._fv] * qd + th[self._fc] * np.sign(qd)
+        f = th[self._fv] * qd + th[self._fc] * np.sign(qd)
+        f[self._oj] += th[self._fo] * (qd[self._oj] != 0)  # asymmetric Coulomb: Fo [qd != 0]
+        return f
 
     # -- dynamics with a given theta -----------------------------------------------------------
     def H(self, q, theta=None) -> np.ndarray:

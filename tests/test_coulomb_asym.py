@@ -189,6 +189,21 @@ def test_reference_friction_by_direction() -> None:
         assert _close(rm.tau(q, qd, qdd), want) <= TOL
 
 
+def test_controller_reference_model_feels_the_offset() -> None:
+    """tests/reference_model.py (the controller tests' Pinocchio-backed model) at theta: its
+    friction includes Fo, so tau and qdd agree with the spec's friction by direction."""
+    from reference_model import reference_model
+
+    spec = _spec()
+    ref = reference_model(spec)
+    model = build_model(spec)
+    data = model.createData()
+    for q, qd, qdd in _states(3, 6):
+        want = pin.rnea(model, data, q, qd, qdd) + _friction(qd)
+        assert _close(ref.tau(q, qd, qdd), want) <= TOL
+        assert _close(ref.qdd(q, qd, want), qdd) <= 1e-10
+
+
 @pytest.fixture(scope="module")
 def generated(tmp_path_factory: pytest.TempPathFactory):
     pytest.importorskip("sympy")
