@@ -19,7 +19,7 @@ from regdyn.model import __version__ as regdyn_version
 from regdyn.model import functions as table
 from regdyn.model import integrity
 from regdyn.model import steps as step_table
-from regdyn.model.parameters import reduced_mask, theta10, theta16
+from regdyn.model.parameters import offset_joints, reduced_mask, theta10, theta16
 from regdyn.model.spec import base_record, motor_records
 
 from .derivation import Derived, _sizes
@@ -83,6 +83,8 @@ def make_manifest(
         entry = table.by_name(fn)
         if spec.base.steps:  # fk, J, ... are in the world frame (see README, base transform)
             entry = table.in_world_frame(entry)
+        if offset_joints(spec):  # the friction terms have the Coulomb offsets Fo_j
+            entry = table.with_coulomb_offset(entry)
         c = emitted[fn]  # the C's function: its work arrays, instructions and nonzeros
         functions[fn] = {
             "c_name": f.name(),

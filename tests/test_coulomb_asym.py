@@ -426,3 +426,16 @@ def test_coulomb_values_give_spec_error_or_the_friction_by_direction(joint, moto
     c = rm.C(np.zeros(3), qd) @ qd
     want0 = c_plus + spec.links[0].viscous
     assert fr[0] - c[0] == pytest.approx(want0, rel=1e-9, abs=1e-9)
+
+
+def test_generated_docs_name_the_offset(generated) -> None:
+    """The friction formula in the manifest, the Python docstrings and the C header has the
+    offset term for an asymmetric spec (a shipped symmetric robot's text has none: checked by
+    generated/ staying byte-identical)."""
+    folder = Path(generated.folder)
+    docs = {k: v["doc"] for k, v in generated.manifest["functions"].items()}
+    for fn in ("tau", "qdd", "Y_sl"):
+        assert "Fo [qd != 0]" in docs[fn], (fn, docs[fn])
+    header = (folder / f"{generated.spec.name}_dynamics.h").read_text()
+    assert "Coulomb offset Fo" in header
+    assert "Fo [qd != 0]" in header

@@ -30,6 +30,7 @@ __all__ = [
     "resolve",
     "docstring",
     "in_world_frame",
+    "with_coulomb_offset",
 ]
 
 
@@ -177,6 +178,16 @@ def in_world_frame(f: Function) -> Function:
         return text.replace("base frame", "world frame").replace("base axes", "world axes")
 
     return replace(f, unit=world(f.unit), doc=world(f.doc))
+
+
+_FRICTION_OFFSET = "Fv qd + Fc sign(qd) + Fo [qd != 0]"
+
+
+def with_coulomb_offset(f: Function) -> Function:
+    """`f` as documented for a spec with asymmetric Coulomb friction: its joints' torque has the
+    offset ``Fo_j`` that acts while joint j moves (regdyn.model.parameters.offset_joints); the
+    table's text, and every folder without offsets, stay as they are."""
+    return replace(f, doc=f.doc.replace(_FRICTION, _FRICTION_OFFSET))
 
 
 def docstring(f: Function, sizes: Mapping[str, int], robot: str, c_file: str) -> str:
