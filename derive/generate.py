@@ -504,6 +504,12 @@ def make_manifest(
         **({"motors": motor_records(spec)} if any(lk.motor for lk in spec.links) else {}),
         # the spec's base transform and gravity in both frames; only when it has one (as motors)
         **({"base_frame": base_record(spec)} if spec.base.steps else {}),
+        # per joint the spec's joint_name (URDF names, for logs); only when the spec gives them
+        **(
+            {"joint_names": [lk.joint_name for lk in spec.links]}
+            if any(lk.joint_name for lk in spec.links)
+            else {}
+        ),
         "versions": _versions(),
         "layout": "column-major (Fortran) for every matrix, as CasADi",
         "theta": {"names": list(d.lay16.names), "values": [float(v) for v in th16]},

@@ -797,6 +797,7 @@ def spec_text_from_urdf(
         m, c, Ic = chain.inertias[i]
         lk: dict[str, Any] = {
             "joint": chain.kinds[i],
+            "joint_name": chain.joints[i],  # the URDF's: what JointState logs name
             "origin": _xyz_rpy(chain.origins[i]),
             "axis": _unit(chain.axes[i]),
             "mass": _f(m),
@@ -852,6 +853,7 @@ _ELEMENT = {
     "axis": "<axis>",
     "friction": "<dynamics>",
     "limits": "<limit>",
+    "joint_name": "the joint's name",
 }
 
 

@@ -227,6 +227,13 @@ def check_shape(manifest: dict, mpath: Path) -> None:
     for key in ("spec", "functions", "theta", "theta10", "base", "unknown", "integrity"):
         if key in manifest and manifest[key] is not None and not isinstance(manifest[key], dict):
             raise fail(mpath, f"corrupt manifest: {key}: expected an object")
+    names = manifest.get("joint_names")
+    if names is not None and not (
+        isinstance(names, list)
+        and len(names) == manifest["n"]
+        and all(v is None or (isinstance(v, str) and v) for v in names)
+    ):
+        raise fail(mpath, "corrupt manifest: joint_names: expected n names (strings or null)")
     for key in ("extension", "control_extension"):
         if key in manifest and not isinstance(manifest[key], str):
             raise fail(mpath, f"corrupt manifest: {key}: expected a name")

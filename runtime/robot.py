@@ -376,6 +376,13 @@ class Robot:
         return tuple(dict(d) for d in lim)
 
     @property
+    def joint_names(self) -> tuple[str | None, ...] | None:
+        """Per joint its name in URDFs and logs (the spec's ``joint_name``; a URDF spec has
+        them all), None for a joint without one; None when the spec names no joint."""
+        names = self.manifest.get("joint_names")
+        return None if names is None else tuple(names)
+
+    @property
     def spec_file(self) -> Path | None:
         """The spec file the manifest names (may not exist)."""
         return spec_path(self.folder, self.manifest)

@@ -89,6 +89,7 @@ _LINK_OPTIONAL = (
     "motor",
     "unknown",
     "limits",
+    "joint_name",
     ALLOW_TRIANGLE,
 )
 _MOTOR_REQUIRED = ("gear_ratio",)
@@ -183,6 +184,8 @@ class Link:
     axis: tuple[float, float, float] | None = None
     limits: tuple[tuple[str, float], ...] = ()
     motor: Motor | None = None
+    #: the joint's name in URDFs and logs (``joint_name``, e.g. a JointState's), else None
+    joint_name: str | None = None
 
 
 @dataclass(frozen=True)
@@ -270,6 +273,7 @@ def parse_spec(data: Any, source: str = "<string>", sha256: str = "") -> RobotSp
     if not isinstance(links_raw, list) or not links_raw:
         raise c.fail("links", "expected a non-empty list of links")
     links = []
+    joint_names: dict[str, int] = {}
     for i, lk in enumerate(links_raw):
         w = f"links[{i}]"
         lk = c.mapping(lk, w)
@@ -329,8 +333,11 @@ def parse_spec(data: Any, source: str = "<string>", sha256: str = "") -> RobotSp
                 allow_triangle_violation=allow,
                 limits=_limits(c, lk.get("limits"), f"{w}.limits"),
                 motor=motor,
+                joint_name=c.joint_name(lk.get("joint_name"), f"{w}.joint_name", joint_names),
             )
         )
+        if links[-1].joint_name is not None:
+            joint_names[links[-1].joint_name] = i
     payload = None
     if top.get("payload") is not None:
         p = c.mapping(top["payload"], "payload")

@@ -236,6 +236,23 @@ class Checks:
             )
         return value.strip()
 
+    def joint_name(self, value: Any, where: str, seen: dict[str, int]) -> str | None:
+        """None when absent; else the joint's name in logs and URDFs (``joint_name``): the URDF
+        reader's rule (a non-empty string without control characters or line breaks), and no
+        two links with one name (`seen` maps the names so far to their link index)."""
+        if value is None:
+            return None
+        if not isinstance(value, str) or not value:
+            raise self.fail(
+                where, f"expected a joint name (a non-empty string), got {type(value).__name__} "
+                f"{value!r}"
+            )
+        if not value.isprintable():  # names go into comments, messages and bag mappings
+            raise self.fail(where, f"{value!r}: the name holds a control character or line break")
+        if value in seen:
+            raise self.fail(where, f"joint name {value!r} again (first at links[{seen[value]}])")
+        return value
+
     def unknown(self, value: Any, where: str, allowed: tuple[str, ...]) -> tuple[str, ...]:
         if not isinstance(value, list):
             raise self.fail(where, f"expected a list of names, got {type(value).__name__}")
