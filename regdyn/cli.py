@@ -1,7 +1,8 @@
 """Command line: `regdyn generate SPEC.yaml [SPEC.yaml ...] --out DIR [--force]` (a spec, a URDF
 spec, or `ARM.urdf --base LINK --tip LINK [--name NAME] [--gravity X Y Z]`),
 `regdyn urdf ARM.urdf --base LINK --tip LINK [-o SPEC.yaml]` (a URDF chain as a spec),
-`regdyn identify ROBOT DATA [--cutoff HZ] [--weighted] [--consistent -o SPEC.yaml [--name N]]`,
+`regdyn identify ROBOT DATA [--topic T] [--cutoff HZ] [--weighted] [--consistent -o SPEC.yaml
+[--name N]]` (DATA: .npz, .csv, or a ROS 1 / rosbag2 log of sensor_msgs/JointState),
 `regdyn --version`.
 
 Progress (phase, function, elapsed) goes to stdout when it is a terminal, or with `--verbose`;
@@ -58,7 +59,15 @@ def main(argv: list[str] | None = None) -> int:
         formatter_class=fmt,
     )
     i.add_argument("robot", help="shipped robot name or generated folder")
-    i.add_argument("data", type=Path, help=".npz (t, q, tau[, qd, qdd]) or .csv (t, q1.., tau1..)")
+    i.add_argument(
+        "data",
+        type=Path,
+        help=".npz (t, q, tau[, qd, qdd]), .csv (t, q1.., tau1..), or a ROS log of "
+        "sensor_msgs/JointState: ROS 1 .bag, rosbag2 folder (sqlite3 or MCAP)",
+    )
+    i.add_argument(
+        "--topic", help="the JointState topic of a ROS log (default /joint_states, else the only)"
+    )
     i.add_argument("--cutoff", type=float, help="Hz: filter q and differentiate (no qd, qdd)")
     i.add_argument("--weighted", action="store_true", help="WLS, per-joint noise from OLS")
     i.add_argument("--consistent", action="store_true", help="physically consistent (SDP)")
@@ -187,6 +196,7 @@ def _identify(args: argparse.Namespace) -> int:
 
     import regdyn
     from regdyn.identify import consistent, derivatives, filter_samples, normal_equations
+    from regdyn.identify_bag import is_bag, read_bag
     from regdyn.identify_io import read_data, spec_with_parameters
     from regdyn.model.spec import SpecError, parse_spec, parse_spec_text
     from regdyn.outputs import OutputError, check_destination, write_file
@@ -233,7 +243,12 @@ def _identify(args: argparse.Namespace) -> int:
             # the spec's own name rule, on the spec that will be written
             parse_spec(dict(robot.spec.raw, name=name), source="--name")
             check_destination(args.output, inputs, folders)
-        d = read_data(args.data, robot.n, args.cutoff)
+        if is_bag(args.data):  # names mapped by robot.joint_names, resampled onto a grid
+            d = read_bag(args.data, robot.joint_names, args.topic, args.cutoff)
+        elif args.topic is not None:
+            return fail(f"--topic: {data} is not a ROS log (.bag, rosbag2 folder, .db3, .mcap)")
+        else:
+            d = read_data(args.data, robot.n, args.cutoff)
     except SpecError as exc:
         return fail(str(exc).replace("--name: name: ", "--name: ", 1))
     except (ValueError, OSError) as exc:  # DataError and OutputError are ValueErrors

@@ -244,8 +244,8 @@ class Checks:
             return None
         if not isinstance(value, str) or not value:
             raise self.fail(
-                where, f"expected a joint name (a non-empty string), got {type(value).__name__} "
-                f"{value!r}"
+                where,
+                f"expected a joint name (a non-empty string), got {type(value).__name__} {value!r}",
             )
         if not value.isprintable():  # names go into comments, messages and bag mappings
             raise self.fail(where, f"{value!r}: the name holds a control character or line break")
