@@ -178,9 +178,12 @@ def optimize_excitation(
         return float(np.log(s[0] / max(s[-1], 1e-300)))
 
     x0 = rng.normal(size=2 * n * harmonics)
-    res = minimize(cond, x0, method="L-BFGS-B", options={"maxiter": maxiter})
-    best = res.x if res.fun <= cond(x0) else x0
-    return make(best), float(np.exp(cond(best)))
+    # one SVD of a (samples n, r) matrix per evaluation: threaded OpenBLAS only adds contention
+    # (0.28 s instead of 1.6 ms per SVD on a busy 2-core machine), as in normal_equations
+    with threadpool_limits(1, user_api="blas"):
+        res = minimize(cond, x0, method="L-BFGS-B", options={"maxiter": maxiter})
+        best = res.x if res.fun <= cond(x0) else x0
+        return make(best), float(np.exp(cond(best)))
 
 
 def filter_samples(cutoff_hz: float, dt: float, order: int = 4) -> tuple[int, int]:
