@@ -122,7 +122,7 @@ def main(argv: list[str] | None = None) -> int:
     problems: list[str] = []
     first: dict[str, Path] = {}
     sources: list[SpecSource] = []
-    urdf_given = {k: getattr(args, k) for k in ("base", "tip", "name", "gravity")}
+    urdf_given = {k: getattr(args, k) for k in ("base", "tip", "name", "gravity", "snap_angles")}
     for path in args.specs:
         try:
             if path.suffix.lower() == ".urdf":
@@ -132,8 +132,8 @@ def main(argv: list[str] | None = None) -> int:
                 src = read_spec(path, **opts)
             elif any(v is not None for v in urdf_given.values()) or args.allow_massless:
                 raise SpecError(
-                    f"{path.name}: --base/--tip/--name/--gravity/--allow-massless apply to a "
-                    ".urdf file (a URDF spec YAML gives them as fields)"
+                    f"{path.name}: --base/--tip/--name/--gravity/--allow-massless/--snap-angles "
+                    "apply to a .urdf file (a URDF spec YAML gives them as fields)"
                 )
             else:
                 src = read_spec(path)
@@ -196,6 +196,7 @@ def _urdf(args: argparse.Namespace) -> int:
             args.name,
             tuple(args.gravity),
             allow_massless=args.allow_massless,
+            snap_angles=args.snap_angles,
         )
     except UrdfOptionError as exc:  # --name, --gravity: the flag the user gave
         print(f"regdyn: error: {args.urdf.name}: --{exc.field}: {exc.detail}", file=sys.stderr)
@@ -205,6 +206,8 @@ def _urdf(args: argparse.Namespace) -> int:
         return 2
     locked = ", ".join(u.chain.locked) or "none"
     print(f"regdyn: notice: {u.spec.name}: {u.spec.n} joints; locked: {locked}", file=sys.stderr)
+    for msg in u.notices:  # angles near 90 deg left unsnapped
+        print(f"regdyn: warning: {msg}", file=sys.stderr)
     if args.output is None:
         sys.stdout.write(u.text)
         return 0
@@ -488,6 +491,13 @@ def _urdf_options(p: argparse.ArgumentParser, required: bool) -> None:
         help="m/s^2 in the base link frame (default [0, 0, -9.81])" + when,
     )
     p.add_argument("--allow-massless", action="store_true", help="moving links without mass")
+    p.add_argument(
+        "--snap-angles",
+        type=float,
+        metavar="TOL",
+        help="rad: write angles within TOL of a multiple of 90 deg as that multiple (default "
+        "1e-9; angles within 1e-4 but not TOL are warned about)" + when,
+    )
 
 
 if __name__ == "__main__":  # pragma: no cover

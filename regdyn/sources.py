@@ -86,6 +86,7 @@ def read_spec(
     name: str | None = None,
     gravity: tuple[float, float, float] | None = None,
     allow_massless: bool = False,
+    snap_angles: float | None = None,
 ) -> SpecSource:
     """The spec in `path`: a spec YAML, a URDF spec YAML (``urdf:`` key), or a ``.urdf`` file
     (then `base` and `tip` are required; `name`, `gravity`, `allow_massless` as in the YAML).
@@ -98,17 +99,20 @@ def read_spec(
     """
     p = Path(path)
     raw = _read(p, "spec")
-    given = {"base": base, "tip": tip, "name": name, "gravity": gravity}
+    given = {"base": base, "tip": tip, "name": name, "gravity": gravity, "snap-angles": snap_angles}
     if p.suffix.lower() == ".urdf":
         for key in ("base", "tip"):
             if given[key] is None:
                 raise SpecError(f"{p.name}: a URDF needs --{key} LINK (the chain's {key} link)")
         src = _from_urdf(
-            p, raw, p, base, tip, name, gravity, allow_massless, None, None, ((p, raw),)
-        )
+            p, raw, p, base, tip, name, gravity, allow_massless, None, None, ((p, raw),),
+            snap_angles,
+        )  # fmt: skip
         opts: tuple[str, ...] = ("--base", str(base), "--tip", str(tip), "--name", src.spec.name)
         if gravity is not None:
             opts += ("--gravity", *(repr(float(v)) for v in gravity))
+        if snap_angles is not None:
+            opts += ("--snap-angles", repr(float(snap_angles)))
         return replace(src, options=opts + ("--allow-massless",) * allow_massless)
     extra = [f"--{k}" for k, v in given.items() if v is not None] + (
         ["--allow-massless"] * allow_massless
@@ -164,6 +168,7 @@ def _from_urdf(
     unknown: dict | None,
     payload: dict | None,
     files: tuple[tuple[Path, bytes], ...],
+    snap_angles: float | None = None,
 ) -> SpecSource:
     from regdyn.urdf import UrdfError, UrdfOptionError, urdf_spec
 
@@ -179,6 +184,7 @@ def _from_urdf(
             unknown=unknown,
             payload=payload,
             raw=urdf_raw,  # the bytes hashed below: the URDF is read once
+            snap_angles=snap_angles,
         )
     except UrdfOptionError as exc:  # the option as the user wrote it: a YAML field or a flag
         field = exc.field if p != urdf else f"--{exc.field}"
@@ -189,4 +195,4 @@ def _from_urdf(
     spec, locked = u.spec, ", ".join(u.chain.locked) or "none"
     notice = f"{spec.name}: {spec.n} joints from {u.chain.source}; locked: {locked}"
     sources = tuple((f, hashlib.sha256(b).hexdigest()) for f, b in files)
-    return SpecSource(spec, u.text.encode(), p, sources, urdf, (notice,))
+    return SpecSource(spec, u.text.encode(), p, sources, urdf, (notice, *u.notices))

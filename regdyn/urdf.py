@@ -49,6 +49,7 @@ __all__ = [
     "urdf_spec",
     "spec_text_from_urdf",
     "spec_from_urdf",
+    "near_right_angles",
 ]
 
 #: Pinocchio joint models a chain joint may have (their short names start with one of these)
@@ -64,6 +65,12 @@ _REFUSED = {
     "JointModelComposite": "composite",
 }
 _SNAP = 1e-9  # rad
+#: angles this close to a multiple of 90 deg (rad), but not snapped, are warned about: almost
+#: surely a rounded pi/2 (xArm7's 1.5708), which costs exact trig folding and can leave a base
+#: parameter barely identifiable
+NEAR_RIGHT = 1e-4
+#: the largest --snap-angles (rad): snapping moves the geometry by up to this much
+MAX_SNAP = 1e-2
 #: the derived spec's own Pinocchio model against Pinocchio's model of the URDF chain,
 #: relative to the largest torque: far above the 1e-9 rad snapping, far below any real slip
 _AGREE_RTOL = 1e-7
@@ -424,6 +431,8 @@ class UrdfSpec:
     chain: UrdfChain
     text: str
     spec: RobotSpec
+    #: warnings: angles near a multiple of 90 deg left unsnapped (:func:`near_right_angles`)
+    notices: tuple[str, ...] = ()
 
 
 @contextlib.contextmanager
@@ -673,19 +682,19 @@ def _f(v: float) -> float:
     return float(v) + 0.0  # no -0.0 in the text
 
 
-def _angle(v: float) -> float:
+def _angle(v: float, snap: float = _SNAP) -> float:
     k = round(v / (math.pi / 2))
-    return _f(k * (math.pi / 2)) if abs(v - k * math.pi / 2) < _SNAP else _f(v)
+    return _f(k * (math.pi / 2)) if abs(v - k * math.pi / 2) < snap else _f(v)
 
 
-def _unit(v: np.ndarray) -> list[float]:
-    """Snap an axis within 1e-9 rad of a coordinate axis onto it; else normalize."""
+def _unit(v: np.ndarray, snap: float = _SNAP) -> list[float]:
+    """Snap an axis within `snap` rad of a coordinate axis onto it; else normalize."""
     v = np.asarray(v, dtype=float) / np.linalg.norm(v)
     v[np.abs(v) < 1e-15] = 0.0  # rounding of the rotation Pinocchio applied
     k = int(np.argmax(np.abs(v)))
     # the other components are the angle off the axis; |v[k]| - 1 is only its square
     # (an axis 1e-6 rad off would pass a test on |v[k]| within 1e-9 of 1)
-    if np.abs(np.delete(v, k)).max() < _SNAP:
+    if np.abs(np.delete(v, k)).max() < snap:
         e = np.zeros(3)
         e[k] = math.copysign(1.0, v[k])
         return [_f(x) for x in e]
@@ -698,11 +707,41 @@ def _rpy(R: np.ndarray) -> np.ndarray:
     return np.asarray(pin.rpy.matrixToRpy(R))
 
 
-def _xyz_rpy(T: np.ndarray) -> dict[str, list[float]]:
+def _xyz_rpy(T: np.ndarray, snap: float = _SNAP) -> dict[str, list[float]]:
     return {
         "xyz": [_f(0.0 if abs(x) < 1e-15 else x) for x in T[:3, 3]],
-        "rpy": [_angle(a) for a in _rpy(T[:3, :3])],
+        "rpy": [_angle(a, snap) for a in _rpy(T[:3, :3])],
     }
+
+
+def near_right_angles(chain: UrdfChain, snap: float = _SNAP) -> list[str]:
+    """One warning per angle of the chain (joint origin rpy, joint axis, tip placement rpy)
+    within :data:`NEAR_RIGHT` rad of a multiple of 90 deg but not within `snap`, naming the
+    joint, the value and how far it is off."""
+    out = []
+    places = [(f"joint {j!r}: origin", T) for j, T in zip(chain.joints, chain.origins)]
+    places.append((f"tip link {chain.tip!r}: placement", chain.tool))
+    for what, T in places:
+        for k, a in enumerate(_rpy(T[:3, :3])):
+            m = round(a / (math.pi / 2))
+            off = a - m * math.pi / 2
+            if snap <= abs(off) < NEAR_RIGHT:
+                out.append(
+                    f"{chain.source}: {what} rpy[{k}] = {float(a):.10g} rad is {off:+.3g} rad from "
+                    f"{90 * m} deg, outside the snap tolerance {snap:g}: kept as written "
+                    "(no exact trig folding; a base parameter may be barely identifiable); "
+                    f"--snap-angles {NEAR_RIGHT:g} writes it as {90 * m} deg"
+                )
+    for j, axis in zip(chain.joints, chain.axes):
+        v = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
+        off = float(np.abs(np.delete(v, int(np.argmax(np.abs(v))))).max())
+        if snap <= off < NEAR_RIGHT:
+            out.append(
+                f"{chain.source}: joint {j!r}: axis {[float(x) for x in v]} is {off:.3g} rad "
+                f"off a coordinate axis, outside the snap tolerance {snap:g}: kept as written; "
+                f"--snap-angles {NEAR_RIGHT:g} snaps it"
+            )
+    return out
 
 
 def _scalar(v: object) -> bool:
@@ -762,6 +801,7 @@ def spec_text_from_urdf(
     *,
     unknown: dict[str, list[str]] | None = None,
     payload: dict | None = None,
+    snap: float = _SNAP,
 ) -> str:
     """The ``convention: urdf`` spec YAML of `chain` (deterministic: same URDF, same text).
 
@@ -770,7 +810,8 @@ def spec_text_from_urdf(
 
     `unknown` maps URDF link names of the chain to the spec's unknown marks of that link
     (``mass``, ``com``, ``inertia``, ...); `payload` is a spec ``payload`` mapping, written as
-    given (the spec validator checks both).
+    given (the spec validator checks both). Angles (rpy, axes) within `snap` rad of a multiple
+    of 90 deg are written as that multiple.
 
     Raises:
         UrdfOptionError: `unknown` names a link that is not a moving link of the chain.
@@ -790,7 +831,7 @@ def spec_text_from_urdf(
         "convention": "urdf",
         "angle_unit": "rad",
         "gravity": [_f(g) for g in gravity],
-        "tool": _xyz_rpy(chain.tool),
+        "tool": _xyz_rpy(chain.tool, snap),
     }
     links, notes = [], []
     for i in range(len(chain.joints)):
@@ -798,8 +839,8 @@ def spec_text_from_urdf(
         lk: dict[str, Any] = {
             "joint": chain.kinds[i],
             "joint_name": chain.joints[i],  # the URDF's: what JointState logs name
-            "origin": _xyz_rpy(chain.origins[i]),
-            "axis": _unit(chain.axes[i]),
+            "origin": _xyz_rpy(chain.origins[i], snap),
+            "axis": _unit(chain.axes[i], snap),
             "mass": _f(m),
             "com": [_f(x) for x in c],
             "inertia": [_f(Ic[a, b]) for a, b in ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))],
@@ -818,12 +859,13 @@ def spec_text_from_urdf(
     if payload is not None:
         data["payload"] = _sorted(payload)
     locked = ", ".join(chain.locked) if chain.locked else "none"
+    tol = "1e-9" if snap == _SNAP else f"{snap:g}"
     header = [
         f"{name}: generated by `regdyn urdf` from {chain.source} (sha256 {chain.sha256[:16]}),",
         f"serial chain from link {chain.base!r} to link {chain.tip!r}.",
         f"Chain joints: {', '.join(chain.joints)}.",
         f"Locked at their neutral position (bodies merged into the link they hang from): {locked}.",
-        "Chosen: gravity in the base link frame; angles within 1e-9 rad of a multiple of 90 deg",
+        f"Chosen: gravity in the base link frame; angles within {tol} rad of a multiple of 90 deg",
         "written as that multiple; <dynamics> damping -> viscous, friction -> Coulomb; no",
         "armature (URDF has none). Edit the inertial data here to use identified parameters.",
     ]
@@ -889,7 +931,9 @@ def _translate(exc: SpecError, chain: UrdfChain) -> UrdfError:
     return UrdfError(f"{chain.source}: the derived spec is refused: {msg}")
 
 
-def _check_agrees(chain: UrdfChain, model: Any, base_pose: Any, spec: RobotSpec) -> None:
+def _check_agrees(
+    chain: UrdfChain, model: Any, base_pose: Any, spec: RobotSpec, rtol: float = _AGREE_RTOL
+) -> None:
     """Hold the spec's own Pinocchio model to Pinocchio's model of the URDF chain (torques at
     two seeded random states, the tip pose): a conversion slip is refused, never shipped."""
     import pinocchio as pin
@@ -915,7 +959,7 @@ def _check_agrees(chain: UrdfChain, model: Any, base_pose: Any, spec: RobotSpec)
         pose_mine = md.oMf[mine.getFrameId(TOOL_FRAME)].homogeneous
         err = float(np.abs(got - ref).max()) / max(1.0, float(np.abs(ref).max()))
         err_pose = float(np.abs(pose_mine - pose).max()) / max(1.0, float(np.abs(pose).max()))
-        if not (err <= _AGREE_RTOL and err_pose <= _AGREE_RTOL):
+        if not (err <= rtol and err_pose <= rtol):
             raise UrdfError(
                 f"{chain.source}: internal error: the derived spec disagrees with Pinocchio's "
                 f"model of the chain (relative torque error {err:.3g}, tip pose {err_pose:.3g}); "
@@ -934,6 +978,7 @@ def urdf_spec(
     unknown: dict[str, list[str]] | None = None,
     payload: dict | None = None,
     raw: bytes | None = None,
+    snap_angles: float | None = None,
 ) -> UrdfSpec:
     """The chain, spec text and validated spec of the base-to-tip chain of a URDF.
 
@@ -942,23 +987,34 @@ def urdf_spec(
         name: the robot name (default: the file's stem, lower case, ``-`` -> ``_``).
         gravity: (3,) m/s^2 in the base link frame.
         unknown, payload: see :func:`spec_text_from_urdf`.
+        snap_angles: write angles within this many rad (at most :data:`MAX_SNAP`) of a
+            multiple of 90 deg as that multiple (default 1e-9); the others within
+            :data:`NEAR_RIGHT` become `notices` (warnings).
 
     Raises:
         UrdfError: see :func:`urdf_chain`; also a chain whose inertial data the spec validator
             refuses (inertia not positive semi-definite or breaking the triangle inequality),
             naming the URDF link and element.
-        UrdfOptionError: `name`, `gravity`, `unknown` or `payload` refused (naming the field).
+        UrdfOptionError: `name`, `gravity`, `unknown`, `payload` or `snap_angles` refused
+            (naming the field).
     """
+    snap = _SNAP if snap_angles is None else snap_angles
+    if not (isinstance(snap, (int, float)) and _SNAP <= snap <= MAX_SNAP):
+        raise UrdfOptionError(
+            str(path), "snap-angles", f"expected {_SNAP:g} to {MAX_SNAP:g} rad, got {snap!r}"
+        )
     chain, model, base_pose = _build(path, base, tip, allow_massless, raw)
     if name is None:
         name = Path(path).stem.lower().replace("-", "_")
-    text = spec_text_from_urdf(chain, name, gravity, unknown=unknown, payload=payload)
+    text = spec_text_from_urdf(chain, name, gravity, unknown=unknown, payload=payload, snap=snap)
     try:
         spec = parse_spec_text(text, _DERIVED)
     except SpecError as exc:
         raise _translate(exc, chain) from None
-    _check_agrees(chain, model, base_pose, spec)
-    return UrdfSpec(chain, text, spec)
+    # a snapped angle moves the model by up to `snap` rad: the check then allows for it (a
+    # conversion slip is still orders larger)
+    _check_agrees(chain, model, base_pose, spec, max(_AGREE_RTOL, 100 * snap * (snap > _SNAP)))
+    return UrdfSpec(chain, text, spec, tuple(near_right_angles(chain, snap)))
 
 
 def spec_from_urdf(
