@@ -47,7 +47,9 @@ class BagError(DataError):
 def is_bag(path: str | Path) -> bool:
     """Whether `path` is meant as a ROS log: a ``.bag``/``.db3``/``.mcap`` file or a folder."""
     p = Path(path)
-    return p.suffix.lower() in (".bag", *_ROS2_FILES) or p.is_dir()
+    suffix = p.suffix.lower()
+    # a folder named like a table (`x.npz/`) is a mistaken table, named as such by read_data
+    return suffix in (".bag", *_ROS2_FILES) or (p.is_dir() and suffix not in (".npz", ".csv"))
 
 
 def _bag_path(p: Path) -> Path:

@@ -163,6 +163,10 @@ def test_bag_identifies_as_the_npz_of_the_same_samples(arm, kind, tmp_path, caps
     assert rc == 0, err
     truth = np.asarray(load_folder(folder).theta_base)
     e_bag, e_npz = (np.abs(_estimates(o) - truth).max() for o in (out_bag, out_npz))
+    with capsys.disabled():
+        print(
+            f"\n{kind}: max |error| bag {e_bag:.3g}, npz {e_npz:.3g} (|theta_b| {truth.max():.3g})"
+        )
     assert e_npz < 1e-2 * np.abs(truth).max()  # the filter's error, the reference
     assert e_bag <= 1.5 * e_npz + 1e-5, (e_bag, e_npz)
 
@@ -184,10 +188,13 @@ def test_jittered_stamps_are_resampled_to_the_same_accuracy(arm, tmp_path, capsy
     rc, out_npz, err = _identify(capsys, folder, _npz(tmp_path / "u.npz", tu, q_u, tau_u))
     truth = np.asarray(load_folder(folder).theta_base)
     e_bag, e_npz = (np.abs(_estimates(o) - truth).max() for o in (out_bag, out_npz))
-    assert e_bag <= 2 * e_npz + 1e-4 * np.abs(truth).max(), (e_bag, e_npz)
     # control: the same jittered samples taken as uniform are visibly worse
     rc, out_bad, _ = _identify(capsys, folder, _npz(tmp_path / "j.npz", tu, q, tau))
-    assert np.abs(_estimates(out_bad) - truth).max() > 3 * e_bag
+    e_bad = np.abs(_estimates(out_bad) - truth).max()
+    with capsys.disabled():
+        print(f"\njitter: max |error| bag {e_bag:.3g}, npz {e_npz:.3g}, as uniform {e_bad:.3g}")
+    assert e_bag <= 2 * e_npz + 1e-4 * np.abs(truth).max(), (e_bag, e_npz)
+    assert e_bad > 3 * e_bag
 
 
 def test_extra_log_joints_are_ignored_and_order_follows_the_robot(arm, tmp_path):

@@ -192,11 +192,17 @@ def test_printable_names_that_look_like_yaml_change_nothing(tmp_path, name):
         text = text.replace(f'"{old}"', quoteattr(f"{old}{name}"))
     ref_text, ref = spec_from_urdf(_write(tmp_path, ARM), "base", "tool")
     got_text, got = spec_from_urdf(_write(tmp_path, text), "base", f"tool{name}")
-    assert yaml.safe_load(got_text)["links"] == yaml.safe_load(ref_text)["links"]
+    def unnamed(text):  # joint_name is the one field that holds a name (issue 19)
+        return [{k: v for k, v in lk.items() if k != "joint_name"} for lk in
+                yaml.safe_load(text)["links"]]  # fmt: skip
+
+    assert unnamed(got_text) == unnamed(ref_text)
     assert [(lk.mass, lk.armature) for lk in got.links] == [(2.0, 0.0), (1.0, 0.0)]
+    assert [lk.joint_name for lk in got.links] == [f"j1{name}", f"j2{name}"]  # read back as is
     # comments stay comments: every line is a comment or data, none holds the injected text
     for line in got_text.splitlines():
-        assert line.lstrip().startswith("#") or name not in line, line
+        data = line.lstrip().startswith("joint_name: ")  # the name, dumped as a YAML scalar
+        assert line.lstrip().startswith("#") or data or name not in line, line
 
 
 # ---- non-trees: two parents, cycles, roots ----
