@@ -379,3 +379,58 @@ def test_fuzzed_bag_is_named_error_or_read(small_bags, tmp_path, kind, which, ed
 @given(**_FUZZ)
 def test_fuzzed_bag_is_named_error_or_read_long(small_bags, tmp_path, kind, which, edits, cut):
     _fuzz_one(small_bags, tmp_path, kind, which, edits, cut)
+
+
+# ---- a vendor arm: the UR5 of example-robot-data, whole chain (base_link -> tool0) ----
+
+
+@pytest.mark.parametrize(
+    "kind, offset",
+    [  # ~8 s each (the 6-DOF derivation): one in the default run
+        ("mcap", 1e-4),
+        pytest.param("mcap", 0.0, marks=pytest.mark.slow),
+        pytest.param("sqlite3", 0.0, marks=pytest.mark.slow),
+    ],
+)
+def test_ur5_bag_identifies_as_the_npz(tmp_path, capsys, kind, offset):
+    from tests.test_urdf import UR5, Reference
+
+    text, spec = spec_from_urdf(UR5, "base_link", "tool0", "ur5")
+    (tmp_path / "ur5.yaml").write_text(text)
+    folder = generate(tmp_path / "ur5.yaml", tmp_path / "gen")
+    robot = load_folder(folder)
+    names = robot.joint_names
+    assert names is not None and len(names) == 6
+    ref = Reference(UR5, "base_link", "tool0")
+    m, d = ref.model, ref.data
+    rng = np.random.default_rng(3)
+    traj = FourierTrajectory(
+        rng.normal(0, 0.3, (6, 4)), rng.normal(0, 0.3, (6, 4)), np.zeros(6), 2 * np.pi * 0.5
+    )
+    t = np.arange(int(RATE * SECONDS)) / RATE
+
+    def sample(ts):
+        q, qd, qdd = traj.sample(ts)
+        return q, np.array([pin.rnea(m, d, *x) for x in zip(q, qd, qdd)]) + ref.friction(qd)
+
+    # two messages per sample (shoulder, wrist), as some drivers publish; the wrist's `offset`
+    # s later (then its joints are sampled then, and the shoulder's are interpolated)
+    q, tau = sample(t)
+    qw, tauw = sample(t + offset)
+    msgs = []
+    for k in range(len(t)):
+        msgs.append((t[k], list(names[:3]), q[k, :3], tau[k, :3]))
+        msgs.append((t[k] + offset, list(names[3:]), qw[k, 3:], tauw[k, 3:]))
+    bag = write_bag(tmp_path / "run", kind, msgs, base_sec=1_700_000_000)
+    rc, out_bag, err = _identify(capsys, folder, bag)
+    assert rc == 0, err
+    # the NPZ of exact samples at the bag's grid (the latest first stamp: the wrist's)
+    tg = read_bag(bag, names)["t"]
+    rc, out_npz, err = _identify(capsys, folder, _npz(tmp_path / "run.npz", tg, *sample(tg)))
+    assert rc == 0, err
+    truth = np.asarray(robot.theta_base)
+    e_bag, e_npz = (np.abs(_estimates(o) - truth).max() for o in (out_bag, out_npz))
+    with capsys.disabled():
+        print(f"\nur5 {kind} {offset}: max |error| bag {e_bag:.3g}, npz {e_npz:.3g} (|theta_b| "
+              f"{np.abs(truth).max():.3g})")  # fmt: skip
+    assert e_bag <= 1.5 * e_npz + 1e-6 * np.abs(truth).max(), (e_bag, e_npz)
