@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import re
 import shutil
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -346,7 +347,7 @@ _FIXTURE = [HealthCheck.function_scoped_fixture]
 
 def _fuzz_one(small_bags, tmp_path, kind, which, edits, cut) -> None:
     src = small_bags[kind]
-    dst = tmp_path / f"f_{kind}_{which}_{abs(hash((tuple(edits), cut)))}"
+    dst = Path(tempfile.mkdtemp(dir=tmp_path)) / "run"
     if src.is_file():
         dst = dst.with_suffix(".bag")
         shutil.copy(src, dst)
@@ -434,3 +435,47 @@ def test_ur5_bag_identifies_as_the_npz(tmp_path, capsys, kind, offset):
         print(f"\nur5 {kind} {offset}: max |error| bag {e_bag:.3g}, npz {e_npz:.3g} (|theta_b| "
               f"{np.abs(truth).max():.3g})")  # fmt: skip
     assert e_bag <= 1.5 * e_npz + 1e-6 * np.abs(truth).max(), (e_bag, e_npz)
+
+
+# ---- fuzz: well-formed bags of arbitrary JointState content ----
+
+_VALUES = st.one_of(
+    st.floats(-2.0, 2.0),
+    st.sampled_from([float("nan"), float("inf"), -float("inf"), 1e12, 0.0]),
+)
+_MSG = st.tuples(
+    st.one_of(st.floats(0.0, 2.0), st.sampled_from([0.0, 1.0])),  # stamp s (0: unstamped)
+    st.lists(st.sampled_from(["j1", "j2", "finger", "J1", "j1 "]), max_size=3),
+    st.lists(_VALUES, max_size=4),
+    st.lists(_VALUES, max_size=4),
+)
+_CONTENT = dict(
+    kind=st.sampled_from(KINDS),
+    msgs=st.lists(_MSG, max_size=40),
+    topic=st.sampled_from([None, "/joint_states", "/other"]),
+)
+
+
+def _content_one(tmp_path, kind, msgs, topic) -> None:
+    d = Path(tempfile.mkdtemp(dir=tmp_path)) / "run"  # hypothesis repeats examples
+    bag = write_bag(d, kind, [(1.0 + s, nm, p, e) for s, nm, p, e in msgs])
+    try:
+        got = read_bag(bag, NAMES, topic)
+    except DataError as exc:
+        assert "\n" not in str(exc) and str(exc).startswith(bag.name), exc
+    else:
+        assert got["q"].shape == got["tau"].shape == (len(got["t"]), 2)
+        assert np.isfinite(got["q"]).all() and (np.diff(got["t"]) > 0).all()
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=_FIXTURE)
+@given(**_CONTENT)
+def test_arbitrary_joint_states_are_named_error_or_read(tmp_path, kind, msgs, topic):
+    _content_one(tmp_path, kind, msgs, topic)
+
+
+@pytest.mark.slow
+@settings(max_examples=300, deadline=None, suppress_health_check=_FIXTURE)
+@given(**_CONTENT)
+def test_arbitrary_joint_states_are_named_error_or_read_long(tmp_path, kind, msgs, topic):
+    _content_one(tmp_path, kind, msgs, topic)
