@@ -95,10 +95,16 @@ def read_bag(
     """
     p = Path(path)
     name = p.name or str(p)
-    if joint_names is None or any(j is None for j in joint_names):
+    if joint_names is None:
         raise BagError(
             f"{name}: the robot has no joint names to map the log's onto (a URDF spec has them; "
             "a DH spec gives joint_name per link)"
+        )
+    unnamed = [str(k + 1) for k, j in enumerate(joint_names) if j is None]
+    if unnamed:
+        raise BagError(
+            f"{name}: the robot's joint(s) {', '.join(unnamed)} have no name to find in the log "
+            "(give joint_name on those links of its spec)"
         )
     want = list(joint_names)
     bag = _bag_path(p)

@@ -320,6 +320,8 @@ def test_paths_and_robots_without_names(arm, tmp_path, capsys):
     rc = cli(["identify", "planar3", str(bag), "--cutoff", "5"])
     err = capsys.readouterr().err
     assert rc == 2 and "the robot has no joint names" in err and "joint_name" in err, err
+    with pytest.raises(BagError, match=r"joint\(s\) 2 have no name to find in the log"):
+        read_bag(bag, ("j1", None))
 
 
 # ---- fuzz: damaged bags are a named error or a correct read, never another exception ----
