@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -106,7 +107,7 @@ def read_bag(
             f"{name}: the robot's joint(s) {', '.join(unnamed)} have no name to find in the log "
             "(give joint_name on those links of its spec)"
         )
-    want = list(joint_names)
+    want = [str(j) for j in joint_names]
     bag = _bag_path(p)
     series = _read_series(name, bag, want, topic)
     t, q, tau = _resample(name, want, series)
@@ -116,7 +117,7 @@ def read_bag(
 
 def _read_series(
     name: str, bag: Path, want: list[str], topic: str | None
-) -> dict[str, list[tuple[float, float, float]]]:
+) -> dict[str, list[tuple[int, float, float]]]:
     """Per robot joint the (t, q, tau) samples of the topic, in the bag's order."""
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
@@ -153,7 +154,7 @@ def _read_series(
             conns = [c for c in conns if c.msgtype == _JOINT_STATE]
             for conn, stamp_ns, raw in reader.messages(connections=conns):
                 where = f"topic {topic}, message {count + 1}"
-                msg = reader.deserialize(raw, conn.msgtype)
+                msg: Any = reader.deserialize(raw, conn.msgtype)
                 count += 1
                 st = msg.header.stamp
                 # integer ns: a Unix time in float s keeps only ~0.2 us, 1e-4 of a 2 ms period
@@ -161,8 +162,8 @@ def _read_series(
                 if t == 0:  # an unstamped driver: the time the recorder got it
                     t = int(stamp_ns)
                 names = list(msg.name)
-                pos = np.asarray(msg.position, dtype=float)
-                eff = np.asarray(msg.effort, dtype=float)
+                pos = np.asarray(msg.position, dtype=np.float64)
+                eff = np.asarray(msg.effort, dtype=np.float64)
                 if len(pos) != len(names):
                     raise BagError(f"{name}: {where}: {len(names)} names but {len(pos)} positions")
                 if len(eff) != len(names):
