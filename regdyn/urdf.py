@@ -40,7 +40,7 @@ from regdyn.model.spec import RobotSpec, SpecError, parse_spec_text
 
 # re-exported: the front end's public names stay importable from regdyn.urdf
 from regdyn.urdf_model import UrdfChain, _build, urdf_chain
-from regdyn.urdf_text import spec_text_from_urdf
+from regdyn.urdf_text import _SNAP, MAX_SNAP, NEAR_RIGHT, near_right_angles, spec_text_from_urdf
 from regdyn.urdf_xml import UrdfError, UrdfOptionError, _links
 
 __all__ = [
@@ -52,6 +52,9 @@ __all__ = [
     "urdf_spec",
     "spec_text_from_urdf",
     "spec_from_urdf",
+    "near_right_angles",
+    "NEAR_RIGHT",
+    "MAX_SNAP",
 ]
 
 #: the derived spec's own Pinocchio model against Pinocchio's model of the URDF chain,
@@ -72,6 +75,8 @@ class UrdfSpec:
     chain: UrdfChain
     text: str
     spec: RobotSpec
+    #: warnings: angles near a multiple of 90 deg left unsnapped (:func:`near_right_angles`)
+    notices: tuple[str, ...] = ()
 
 
 _DERIVED = "<derived spec>"
@@ -84,6 +89,7 @@ _ELEMENT = {
     "axis": "<axis>",
     "friction": "<dynamics>",
     "limits": "<limit>",
+    "joint_name": "the joint's name",
 }
 
 
@@ -119,7 +125,9 @@ def _translate(exc: SpecError, chain: UrdfChain) -> UrdfError:
     return UrdfError(f"{chain.source}: the derived spec is refused: {msg}")
 
 
-def _check_agrees(chain: UrdfChain, model: Any, base_pose: Any, spec: RobotSpec) -> None:
+def _check_agrees(
+    chain: UrdfChain, model: Any, base_pose: Any, spec: RobotSpec, rtol: float = _AGREE_RTOL
+) -> None:
     """Hold the spec's own Pinocchio model to Pinocchio's model of the URDF chain (torques at
     two seeded random states, the tip pose): a conversion slip is refused, never shipped."""
     import pinocchio as pin
@@ -145,7 +153,7 @@ def _check_agrees(chain: UrdfChain, model: Any, base_pose: Any, spec: RobotSpec)
         pose_mine = md.oMf[mine.getFrameId(TOOL_FRAME)].homogeneous
         err = float(np.abs(got - ref).max()) / max(1.0, float(np.abs(ref).max()))
         err_pose = float(np.abs(pose_mine - pose).max()) / max(1.0, float(np.abs(pose).max()))
-        if not (err <= _AGREE_RTOL and err_pose <= _AGREE_RTOL):
+        if not (err <= rtol and err_pose <= rtol):
             raise UrdfError(
                 f"{chain.source}: internal error: the derived spec disagrees with Pinocchio's "
                 f"model of the chain (relative torque error {err:.3g}, tip pose {err_pose:.3g}); "
@@ -164,6 +172,7 @@ def urdf_spec(
     unknown: dict[str, list[str]] | None = None,
     payload: dict | None = None,
     raw: bytes | None = None,
+    snap_angles: float | None = None,
 ) -> UrdfSpec:
     """The chain, spec text and validated spec of the base-to-tip chain of a URDF.
 
@@ -172,23 +181,34 @@ def urdf_spec(
         name: the robot name (default: the file's stem, lower case, ``-`` -> ``_``).
         gravity: (3,) m/s^2 in the base link frame.
         unknown, payload: see :func:`spec_text_from_urdf`.
+        snap_angles: write angles within this many rad (at most :data:`MAX_SNAP`) of a
+            multiple of 90 deg as that multiple (default 1e-9); the others within
+            :data:`NEAR_RIGHT` become `notices` (warnings).
 
     Raises:
         UrdfError: see :func:`urdf_chain`; also a chain whose inertial data the spec validator
             refuses (inertia not positive semi-definite or breaking the triangle inequality),
             naming the URDF link and element.
-        UrdfOptionError: `name`, `gravity`, `unknown` or `payload` refused (naming the field).
+        UrdfOptionError: `name`, `gravity`, `unknown`, `payload` or `snap_angles` refused
+            (naming the field).
     """
+    snap = _SNAP if snap_angles is None else snap_angles
+    if not (isinstance(snap, (int, float)) and _SNAP <= snap <= MAX_SNAP):
+        raise UrdfOptionError(
+            str(path), "snap-angles", f"expected {_SNAP:g} to {MAX_SNAP:g} rad, got {snap!r}"
+        )
     chain, model, base_pose = _build(path, base, tip, allow_massless, raw)
     if name is None:
         name = Path(path).stem.lower().replace("-", "_")
-    text = spec_text_from_urdf(chain, name, gravity, unknown=unknown, payload=payload)
+    text = spec_text_from_urdf(chain, name, gravity, unknown=unknown, payload=payload, snap=snap)
     try:
         spec = parse_spec_text(text, _DERIVED)
     except SpecError as exc:
         raise _translate(exc, chain) from None
-    _check_agrees(chain, model, base_pose, spec)
-    return UrdfSpec(chain, text, spec)
+    # a snapped angle moves the model by up to `snap` rad: the check then allows for it (a
+    # conversion slip is still orders larger)
+    _check_agrees(chain, model, base_pose, spec, max(_AGREE_RTOL, 100 * snap * (snap > _SNAP)))
+    return UrdfSpec(chain, text, spec, tuple(near_right_angles(chain, snap)))
 
 
 def spec_from_urdf(

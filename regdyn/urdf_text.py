@@ -19,25 +19,31 @@ from regdyn.urdf_model import UrdfChain
 from regdyn.urdf_xml import UrdfError, UrdfOptionError, _show
 
 _SNAP = 1e-9  # rad
+#: angles this close to a multiple of 90 deg (rad), but not snapped, are warned about: almost
+#: surely a rounded pi/2 (xArm7's 1.5708), which costs exact trig folding and can leave a base
+#: parameter barely identifiable
+NEAR_RIGHT = 1e-4
+#: the largest --snap-angles (rad): snapping moves the geometry by up to this much
+MAX_SNAP = 1e-2
 
 
 def _f(v: float) -> float:
     return float(v) + 0.0  # no -0.0 in the text
 
 
-def _angle(v: float) -> float:
+def _angle(v: float, snap: float = _SNAP) -> float:
     k = round(v / (math.pi / 2))
-    return _f(k * (math.pi / 2)) if abs(v - k * math.pi / 2) < _SNAP else _f(v)
+    return _f(k * (math.pi / 2)) if abs(v - k * math.pi / 2) < snap else _f(v)
 
 
-def _unit(v: np.ndarray) -> list[float]:
-    """Snap an axis within 1e-9 rad of a coordinate axis onto it; else normalize."""
+def _unit(v: np.ndarray, snap: float = _SNAP) -> list[float]:
+    """Snap an axis within `snap` rad of a coordinate axis onto it; else normalize."""
     v = np.asarray(v, dtype=float) / np.linalg.norm(v)
     v[np.abs(v) < 1e-15] = 0.0  # rounding of the rotation Pinocchio applied
     k = int(np.argmax(np.abs(v)))
     # the other components are the angle off the axis; |v[k]| - 1 is only its square
     # (an axis 1e-6 rad off would pass a test on |v[k]| within 1e-9 of 1)
-    if np.abs(np.delete(v, k)).max() < _SNAP:
+    if np.abs(np.delete(v, k)).max() < snap:
         e = np.zeros(3)
         e[k] = math.copysign(1.0, v[k])
         return [_f(x) for x in e]
@@ -50,11 +56,41 @@ def _rpy(R: np.ndarray) -> np.ndarray:
     return np.asarray(pin.rpy.matrixToRpy(R))
 
 
-def _xyz_rpy(T: np.ndarray) -> dict[str, list[float]]:
+def _xyz_rpy(T: np.ndarray, snap: float = _SNAP) -> dict[str, list[float]]:
     return {
         "xyz": [_f(0.0 if abs(x) < 1e-15 else x) for x in T[:3, 3]],
-        "rpy": [_angle(a) for a in _rpy(T[:3, :3])],
+        "rpy": [_angle(a, snap) for a in _rpy(T[:3, :3])],
     }
+
+
+def near_right_angles(chain: UrdfChain, snap: float = _SNAP) -> list[str]:
+    """One warning per angle of the chain (joint origin rpy, joint axis, tip placement rpy)
+    within :data:`NEAR_RIGHT` rad of a multiple of 90 deg but not within `snap`, naming the
+    joint, the value and how far it is off."""
+    out = []
+    places = [(f"joint {j!r}: origin", T) for j, T in zip(chain.joints, chain.origins)]
+    places.append((f"tip link {chain.tip!r}: placement", chain.tool))
+    for what, T in places:
+        for k, a in enumerate(_rpy(T[:3, :3])):
+            m = round(a / (math.pi / 2))
+            off = a - m * math.pi / 2
+            if snap <= abs(off) < NEAR_RIGHT:
+                out.append(
+                    f"{chain.source}: {what} rpy[{k}] = {float(a):.10g} rad is {off:+.3g} rad from "
+                    f"{90 * m} deg, outside the snap tolerance {snap:g}: kept as written "
+                    "(no exact trig folding; a base parameter may be barely identifiable); "
+                    f"--snap-angles {NEAR_RIGHT:g} writes it as {90 * m} deg"
+                )
+    for j, axis in zip(chain.joints, chain.axes):
+        v = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
+        off = float(np.abs(np.delete(v, int(np.argmax(np.abs(v))))).max())
+        if snap <= off < NEAR_RIGHT:
+            out.append(
+                f"{chain.source}: joint {j!r}: axis {[float(x) for x in v]} is {off:.3g} rad "
+                f"off a coordinate axis, outside the snap tolerance {snap:g}: kept as written; "
+                f"--snap-angles {NEAR_RIGHT:g} snaps it"
+            )
+    return out
 
 
 def _scalar(v: object) -> bool:
@@ -114,6 +150,7 @@ def spec_text_from_urdf(
     *,
     unknown: dict[str, list[str]] | None = None,
     payload: dict | None = None,
+    snap: float = _SNAP,
 ) -> str:
     """The ``convention: urdf`` spec YAML of `chain` (deterministic: same URDF, same text).
 
@@ -122,7 +159,8 @@ def spec_text_from_urdf(
 
     `unknown` maps URDF link names of the chain to the spec's unknown marks of that link
     (``mass``, ``com``, ``inertia``, ...); `payload` is a spec ``payload`` mapping, written as
-    given (the spec validator checks both).
+    given (the spec validator checks both). Angles (rpy, axes) within `snap` rad of a multiple
+    of 90 deg are written as that multiple.
 
     Raises:
         UrdfOptionError: `unknown` names a link that is not a moving link of the chain.
@@ -142,15 +180,16 @@ def spec_text_from_urdf(
         "convention": "urdf",
         "angle_unit": "rad",
         "gravity": [_f(g) for g in gravity],
-        "tool": _xyz_rpy(chain.tool),
+        "tool": _xyz_rpy(chain.tool, snap),
     }
     links, notes = [], []
     for i in range(len(chain.joints)):
         m, c, Ic = chain.inertias[i]
         lk: dict[str, Any] = {
             "joint": chain.kinds[i],
-            "origin": _xyz_rpy(chain.origins[i]),
-            "axis": _unit(chain.axes[i]),
+            "joint_name": chain.joints[i],  # the URDF's: what JointState logs name
+            "origin": _xyz_rpy(chain.origins[i], snap),
+            "axis": _unit(chain.axes[i], snap),
             "mass": _f(m),
             "com": [_f(x) for x in c],
             "inertia": [_f(Ic[a, b]) for a, b in ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))],
@@ -169,12 +208,13 @@ def spec_text_from_urdf(
     if payload is not None:
         data["payload"] = _sorted(payload)
     locked = ", ".join(chain.locked) if chain.locked else "none"
+    tol = "1e-9" if snap == _SNAP else f"{snap:g}"
     header = [
         f"{name}: generated by `regdyn urdf` from {chain.source} (sha256 {chain.sha256[:16]}),",
         f"serial chain from link {chain.base!r} to link {chain.tip!r}.",
         f"Chain joints: {', '.join(chain.joints)}.",
         f"Locked at their neutral position (bodies merged into the link they hang from): {locked}.",
-        "Chosen: gravity in the base link frame; angles within 1e-9 rad of a multiple of 90 deg",
+        f"Chosen: gravity in the base link frame; angles within {tol} rad of a multiple of 90 deg",
         "written as that multiple; <dynamics> damping -> viscous, friction -> Coulomb; no",
         "armature (URDF has none). Edit the inertial data here to use identified parameters.",
     ]
@@ -192,3 +232,5 @@ def spec_text_from_urdf(
     if canonical(yaml.safe_load(text)) != canonical(data):  # cannot happen; never ship it
         raise UrdfError(f"{chain.source}: internal error: the derived spec text does not read back")
     return text
+
+
