@@ -48,6 +48,7 @@ OVER_LIMIT = {
     "regdyn/identify.py": "2026-12-20, issue 21: fit, statistics and excitation apart",
     "regdyn/model/spec.py": "2026-12-20, issue 21: field readers apart from the spec record",
     "runtime/sim/c_engine.py": "2026-12-20, issue 21: split by responsibility",
+    "runtime/robot.py": "2026-12-20, issue 21: argument helpers apart from the Robot object",
     "runtime/sim/loop.py": "2026-12-20, issue 21: argument checks apart from the loop",
 }
 
