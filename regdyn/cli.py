@@ -1,7 +1,8 @@
 """Command line: `regdyn generate SPEC.yaml [SPEC.yaml ...] --out DIR [--force]` (a spec, a URDF
 spec, or `ARM.urdf --base LINK --tip LINK [--name NAME] [--gravity X Y Z]`),
 `regdyn urdf ARM.urdf --base LINK --tip LINK [-o SPEC.yaml]` (a URDF chain as a spec),
-`regdyn identify ROBOT DATA [--cutoff HZ] [--weighted] [--consistent -o SPEC.yaml [--name N]]`,
+`regdyn identify ROBOT DATA [--cutoff HZ] [--ols] [--consistent [--prior spec|none]
+[--prior-weight W] -o SPEC.yaml [--name N]] [--json R.json] [--csv R.csv]`,
 `regdyn --version`.
 
 Progress (phase, function, elapsed) goes to stdout when it is a terminal, or with `--verbose`;
@@ -60,10 +61,29 @@ def main(argv: list[str] | None = None) -> int:
     i.add_argument("robot", help="shipped robot name or generated folder")
     i.add_argument("data", type=Path, help=".npz (t, q, tau[, qd, qdd]) or .csv (t, q1.., tau1..)")
     i.add_argument("--cutoff", type=float, help="Hz: filter q and differentiate (no qd, qdd)")
-    i.add_argument("--weighted", action="store_true", help="WLS, per-joint noise from OLS")
+    est = i.add_mutually_exclusive_group()
+    est.add_argument(
+        "--weighted", action="store_true", help="WLS (the default): per-joint noise from OLS"
+    )
+    est.add_argument("--ols", action="store_true", help="OLS: one pooled noise for all joints")
     i.add_argument("--consistent", action="store_true", help="physically consistent (SDP)")
+    i.add_argument(
+        "--prior",
+        choices=("spec", "none"),
+        help="--consistent: regularize toward the spec's own parameters (log-det divergence; "
+        "the default), or none (any consistent optimum: masses arbitrary where the data say "
+        "nothing)",
+    )
+    i.add_argument(
+        "--prior-weight",
+        type=float,
+        help="--consistent: weight W of the prior against the fit's chi-square (default 1: "
+        "like one sample's)",
+    )
     i.add_argument("-o", "--output", type=Path, help="write the identified spec (--consistent)")
     i.add_argument("--name", help="name of the written spec (default: <robot>_identified)")
+    i.add_argument("--json", type=Path, help="write the results (estimates, std, ...) as JSON")
+    i.add_argument("--csv", type=Path, help="write the table of estimates as CSV")
     args = ap.parse_args(argv)
     if args.cmd == "urdf":
         return _urdf(args)
@@ -180,14 +200,23 @@ def _identify(args: argparse.Namespace) -> int:
     """`regdyn identify`: every check before any work, in the order arguments, robot, output,
     data file (time, then columns), fit (excitation, finite statistics), solver; the first
     problem is one ``regdyn: error:`` line naming the argument, folder or file, exit 2."""
+    import json
     import math
     import warnings
 
     import numpy as np
 
     import regdyn
-    from regdyn.identify import consistent, derivatives, filter_samples, normal_equations
+    from regdyn.identify import (
+        PRIOR_WEIGHT,
+        consistent,
+        derivatives,
+        filter_samples,
+        normal_equations,
+    )
+    from regdyn.identify_consistent import prior_report
     from regdyn.identify_io import read_data, spec_with_parameters
+    from regdyn.identify_report import identifiability, results, results_csv
     from regdyn.model.spec import SpecError, parse_spec, parse_spec_text
     from regdyn.outputs import OutputError, check_destination, write_file
     from regdyn.runtime.manifest import GeneratedCodeError
@@ -214,8 +243,20 @@ def _identify(args: argparse.Namespace) -> int:
         return fail("-o/--output writes physical parameters: add --consistent")
     if args.name is not None and args.output is None:
         return fail("--name names the written spec: add --consistent -o SPEC.yaml")
+    if (args.prior is not None or args.prior_weight is not None) and not args.consistent:
+        return fail("--prior/--prior-weight regularize the consistent fit: add --consistent")
+    weight = PRIOR_WEIGHT if args.prior_weight is None else args.prior_weight
+    if not (math.isfinite(weight) and weight >= 0):
+        return fail(f"--prior-weight: expected a finite number >= 0, got {weight:g}")
+    prior = "spec" if args.prior in (None, "spec") else None
     if args.cutoff is not None and not (math.isfinite(args.cutoff) and args.cutoff > 0):
         return fail(f"--cutoff: expected a positive frequency in Hz, got {args.cutoff:g}")
+    outs = [(f, p) for f, p in (("-o", args.output), ("--json", args.json), ("--csv", args.csv))]
+    outs = [(f, p) for f, p in outs if p is not None]
+    for k, (f, p) in enumerate(outs):  # two outputs to one file: the second would replace it
+        for g, p2 in outs[:k]:
+            if p.resolve() == p2.resolve():
+                return fail(f"{f} {p}: the same file as {g}; give each output its own file")
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
@@ -232,7 +273,8 @@ def _identify(args: argparse.Namespace) -> int:
         if args.output is not None:  # before the work: a bad name or destination costs nothing
             # the spec's own name rule, on the spec that will be written
             parse_spec(dict(robot.spec.raw, name=name), source="--name")
-            check_destination(args.output, inputs, folders)
+        for _, p in outs:
+            check_destination(p, inputs, folders)
         d = read_data(args.data, robot.n, args.cutoff)
     except SpecError as exc:
         return fail(str(exc).replace("--name: name: ", "--name: ", 1))
@@ -248,6 +290,7 @@ def _identify(args: argparse.Namespace) -> int:
             f"q: 4th-order Butterworth {args.cutoff:g} Hz (sosfiltfilt) + central differences; "
             "tau unfiltered"
         )
+    weighted = not args.ols
     try:
         with np.errstate(all="ignore"), warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
@@ -256,27 +299,45 @@ def _identify(args: argparse.Namespace) -> int:
                 edge = filter_samples(args.cutoff, float(np.mean(np.diff(d["t"]))))[1]
                 q, qd, qdd, tau = (x[edge : len(x) - edge] for x in (q, qd, qdd, tau))
             ne = normal_equations(robot, q, qd, qdd, tau)
-            est = ne.solve(args.weighted)
-            fit = consistent(robot, ne, args.weighted) if args.consistent else None
+            est = ne.solve(weighted)
+            fit = (
+                consistent(robot, ne, weighted, prior=prior, prior_weight=weight)
+                if args.consistent
+                else None
+            )
+            poor = identifiability(ne, est, robot.theta_base_names)
     except ValueError as exc:  # np.linalg.LinAlgError is one
         return fail(f"{data}: {exc}")
     notices(caught)
     theta, theta10 = fit if fit is not None else (None, None)
-    kind = "WLS" if args.weighted else "OLS"
+    kind = est.estimator
     print(f"{robot.name}: {est.samples} samples ({how}), cond(Y_base) {est.cond:.3g}")
     print(f"residual RMS per joint: {np.array2string(est.residual_rms, precision=4)}")
     print(f"{'base parameter':60s} {kind:>12s} {'std':>10s}" + ("  consistent" * args.consistent))
     for k, nm in enumerate(robot.theta_base_names):
         extra = f" {theta[k]:12.6g}" if theta is not None else ""
         print(f"{nm[:60]:60s} {est.theta_base[k]:12.6g} {est.std[k]:10.3g}{extra}")
+    for msg in poor:
+        print(f"regdyn: warning: {msg}", file=sys.stderr)
+    moved = None
+    if theta10 is not None:
+        moved = prior_report(robot, theta10)
+        what = f"prior: the spec's, weight {weight:g}" if prior else "no prior"
+        print(f"consistent fit ({what}); per body, mass and log-det divergence from the spec:")
+        for b in moved:
+            print(
+                f"  {b['body']:>10s}: {b['mass']:.6g} kg (spec {b['spec_mass']:.6g} kg), "
+                f"divergence {b['divergence']:.3g}"
+            )
     if args.output is not None and theta10 is not None:  # -o requires --consistent
         # the file's name goes into a YAML comment: control characters would break the YAML
         shown = data if data.isprintable() else ascii(data)
         note = (
             f"{name}: {robot.name} with physically consistent parameters identified by `regdyn "
-            f"identify` from {shown} ({est.samples} samples, {how}, {kind}).\n"
-            "Only theta_base is determined by the data; the full parameters are one physical "
-            "realization of it."
+            f"identify` from {shown} ({est.samples} samples, {how}, {kind}, "
+            + (f"prior the spec's, weight {weight:g}" if prior else "no prior")
+            + ").\nOnly theta_base is determined by the data; the full parameters are one "
+            "physical realization of it."
         )
         text = spec_with_parameters(robot, theta10, name, note)
         try:  # never write a spec that `regdyn generate` would refuse
@@ -287,6 +348,25 @@ def _identify(args: argparse.Namespace) -> int:
         except OutputError as exc:
             return fail(exc)
         print(f"wrote {args.output}")
+    try:
+        if args.json is not None:
+            extra_c = None
+            if theta10 is not None:
+                extra_c = {
+                    "prior": "spec" if prior else "none",
+                    "prior_weight": weight if prior else 0.0,
+                    "theta_base": [float(v) for v in theta],
+                    "theta10": dict(zip(robot.theta10_names, map(float, theta10), strict=True)),
+                    "bodies": moved,
+                }
+            res = results(robot, ne, est, args.data, warnings=poor, consistent=extra_c)
+            write_file(args.json, json.dumps(res, indent=1) + "\n", inputs=inputs, folders=folders)
+            print(f"wrote {args.json}")
+        if args.csv is not None:
+            write_file(args.csv, results_csv(robot, est, theta), inputs=inputs, folders=folders)
+            print(f"wrote {args.csv}")
+    except OutputError as exc:
+        return fail(exc)
     return 0
 
 

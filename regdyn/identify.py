@@ -16,6 +16,8 @@ The model is ``tau = Y_base(q, qd, qdd) theta_base + noise`` with the generated 
   with the number of samples; :meth:`NormalEquations.solve` gives ordinary least squares and,
   with per-joint weights ``1 / sigma_j^2`` from the OLS residuals, weighted least squares, each
   with standard deviations from the covariance ``sigma^2 (Y^T Y)^-1`` / ``(Y^T W Y)^-1``.
+  WLS is the default: one pooled sigma weighs every joint's N m alike, so the small wrist
+  torques are fitted to a few tens of % on a UR3; WLS fits them like the others.
 
 - Physically consistent estimates: :func:`consistent` solves the same least squares over the
   full standard parameters (10 per body, then armature, viscous, Coulomb per joint) mapped to
@@ -27,7 +29,6 @@ The model is ``tau = Y_base(q, qd, qdd) theta_base + noise`` with the generated 
 from __future__ import annotations
 
 import math
-import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -48,12 +49,11 @@ __all__ = [
     "normal_equations",
     "consistent",
     "pseudo_inertia",
+    "divergence",
     "InaccurateSolution",
+    "MARGIN",
+    "PRIOR_WEIGHT",
 ]
-
-
-class InaccurateSolution(UserWarning):
-    """:func:`consistent`: the SDP solver ended near, not at, its tolerances."""
 
 
 @dataclass(frozen=True)
@@ -249,7 +249,9 @@ def derivatives(
 @dataclass(frozen=True)
 class Estimate:
     """theta_base estimate (r,), its standard deviations (r,), the per-joint residual RMS (n,)
-    N m, the weights used (n,), the sample count and cond(Y_base stack)."""
+    N m, the weights used (n,), the sample count and cond(Y_base stack); the covariance (r, r)
+    the standard deviations come from, each joint's noise estimate (n,) N m (its residual RMS
+    with the degrees of freedom counted) and the estimator, ``"WLS"`` or ``"OLS"``."""
 
     theta_base: np.ndarray
     std: np.ndarray
@@ -257,6 +259,9 @@ class Estimate:
     weights: np.ndarray
     samples: int
     cond: float
+    cov: np.ndarray | None = None
+    noise: np.ndarray | None = None
+    estimator: str = "WLS"
 
 
 class NormalEquations:
@@ -340,11 +345,19 @@ class NormalEquations:
             f"determined: {shown} (move every joint, over a richer trajectory)"
         )
 
-    def solve(self, weighted: bool = False) -> Estimate:
-        """OLS, or (``weighted``) WLS with ``w_j = sigma_max^2 / sigma_j^2`` from the OLS
-        residuals. Only the ratios matter; a sigma below 1e-8 of the torques' RMS counts as that
-        (so noise-free data, with zero residuals, give equal weights instead of infinite ones,
-        which made the SDP solver fail) and the ratios are capped at 1e8.
+    def solve(self, weighted: bool = True) -> Estimate:
+        """WLS (the default), or OLS with ``weighted=False``.
+
+        WLS is two-step feasible generalized least squares with exactly one reweighting: OLS
+        first, then each joint's noise ``sigma_j^2 = RSS_j / (N - r / n)`` from the OLS
+        residuals, then one fit weighted by ``w_j = sigma_max^2 / sigma_j^2``. (Iterating
+        further changes the estimate only at second order in the noise-estimate error, and can
+        chase a joint's residual towards zero.) The covariance is then ``s^2 (Y^T W Y)^-1`` with
+        ``s^2 = sum_j w_j RSS_j / dof``; for OLS ``sigma^2 (Y^T Y)^-1`` with one pooled sigma,
+        right only when every joint's torque noise is alike. Only the weights' ratios matter; a
+        sigma below 1e-8 of the torques' RMS counts as that (so noise-free data, with zero
+        residuals, give equal weights instead of infinite ones, which made the SDP solver fail)
+        and the ratios are capped at 1e8.
 
         Raises:
             ValueError: fewer equations than unknowns; sums that overflowed (the data's
@@ -385,6 +398,9 @@ class NormalEquations:
                 weights=w,
                 samples=self.samples,
                 cond=cond,
+                cov=cov,
+                noise=np.sqrt(rss / max(1.0, self.samples - self.r / self.n)),
+                estimator="WLS" if weighted else "OLS",
             )
         bad = [
             self.names[k]
@@ -499,94 +515,20 @@ def identify(
     qdd: np.ndarray,
     tau: np.ndarray,
     *,
-    weighted: bool = False,
+    weighted: bool = True,
     chunk: int = 2048,
 ) -> Estimate:
-    """Estimate theta_base of `robot` from samples (N, n) each (OLS, or WLS if `weighted`)."""
+    """Estimate theta_base of `robot` from samples (N, n) each (WLS, or OLS if not `weighted`;
+    :meth:`NormalEquations.solve`)."""
     return normal_equations(robot, q, qd, qdd, tau, chunk).solve(weighted)
 
 
-def pseudo_inertia(p10):
-    """4x4 pseudo-inertia [[tr(I)/2 1 - I, h], [h^T, m]] of one body's standard parameters
-    ``p10 = [m, hx, hy, hz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz]`` (inertia about the frame origin);
-    works on numpy arrays and on CVXPY expressions."""
-    import cvxpy as cp
-
-    m, hx, hy, hz, ixx, ixy, iyy, ixz, iyz, izz = (p10[k] for k in range(10))
-    half = (ixx + iyy + izz) / 2
-    rows = [
-        [half - ixx, -ixy, -ixz, hx],
-        [-ixy, half - iyy, -iyz, hy],
-        [-ixz, -iyz, half - izz, hz],
-        [hx, hy, hz, m],
-    ]
-    if isinstance(p10, np.ndarray):
-        return np.array(rows, dtype=float)
-    return cp.bmat(rows)
-
-
-def consistent(robot, ne: NormalEquations, weighted: bool = False) -> tuple[np.ndarray, np.ndarray]:
-    """Physically consistent least squares from accumulated normal equations `ne`.
-
-    Returns:
-        (theta_base (r,), theta10 (10 b + 3 n,)): the base estimate and one full standard
-        parameter vector realizing it, whose bodies have PSD pseudo-inertias and whose joint
-        terms are >= 0.
-
-    Raises:
-        ValueError: from :meth:`NormalEquations.solve` (overflow, no excitation, statistics
-            not finite), or the solver failed or did not reach an optimum (its status is
-            named, with a hint).
-
-    Warns:
-        InaccurateSolution: the solver's status is ``optimal_inaccurate``.
-    """
-    import cvxpy as cp
-
-    from regdyn.model.parameters import map_10_to_16
-
-    bodies = int(robot.manifest["bodies"])
-    w = ne.solve(weighted).weights  # raises first on data no solver should see
-    A = np.einsum("j,jil->il", w, ne.A)
-    b = np.einsum("j,ji->i", w, ne.b)
-    KN = np.asarray(robot.K) @ map_10_to_16(bodies, robot.n)
-    # scale the columns so the quadratic is well conditioned for the interior-point solver
-    L = np.linalg.cholesky(A + 1e-12 * np.trace(A) / len(A) * np.eye(len(A)))
-    z = np.linalg.solve(L, b)
-    # the constraints are cones, so x scales with z: an extreme |z| (torques of 1e300 made
-    # Clarabel panic) is brought to 1e3 and the solution scaled back. Not always: the solver's
-    # absolute tolerances make |z| ~ 1 less accurate (2e-4 instead of 2e-7 on exact data)
-    top = float(np.abs(z).max())
-    if not (np.isfinite(L).all() and math.isfinite(top)):
-        raise ValueError("consistent: the scaled normal equations are not finite")
-    scale = 1.0 if 1e-2 <= top <= 1e6 or top == 0 else top / 1e3
-    x = cp.Variable(KN.shape[1])
-    cons = [pseudo_inertia(x[10 * i : 10 * i + 10]) >> 0 for i in range(bodies)]
-    cons.append(x[10 * bodies :] >= 0)
-    prob = cp.Problem(cp.Minimize(cp.sum_squares(L.T @ KN @ x - z / scale)), cons)
-    hint = "check the data's units and magnitudes, or fit without --consistent"
-    try:
-        with warnings.catch_warnings():  # cvxpy's generic advice; the status is reported below
-            warnings.filterwarnings("ignore", message="Solution may be inaccurate")
-            prob.solve(solver=cp.CLARABEL)
-    except (KeyboardInterrupt, SystemExit):
-        raise
-    # Clarabel's Rust panics arrive as pyo3's PanicException, a BaseException: catch it too
-    except BaseException as exc:  # noqa: BLE001
-        first = (str(exc).splitlines() or [""])[0]
-        raise ValueError(
-            f"consistent: the SDP solver Clarabel failed ({type(exc).__name__}: {first}); {hint}"
-        ) from None
-    if prob.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or x.value is None:
-        raise ValueError(f"consistent: the SDP solver ended with status {prob.status!r}; {hint}")
-    theta10 = np.asarray(x.value) * scale
-    if not np.isfinite(theta10).all():
-        raise ValueError(f"consistent: the SDP solution is not finite; {hint}")
-    if prob.status == cp.OPTIMAL_INACCURATE:  # usual on noise-free data (zero residual)
-        warnings.warn(
-            "consistent: the SDP solver Clarabel stopped at status 'optimal_inaccurate' (its "
-            "tolerances not all met); compare the consistent column with OLS",
-            InaccurateSolution,
-            stacklevel=2,
-        )
-    return KN @ theta10, theta10
+# the consistent fit and its prior live in their own module (this one's size); re-exported here
+from regdyn.identify_consistent import (  # noqa: E402
+    MARGIN,
+    PRIOR_WEIGHT,
+    InaccurateSolution,
+    consistent,
+    divergence,
+    pseudo_inertia,
+)

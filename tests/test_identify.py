@@ -91,8 +91,8 @@ def test_streaming_equals_stacked_least_squares():
     r, _ = _robot()
     _, q, qd, qdd, tau = _data(_trajectory(1), periods=1.0)
     tau = tau + np.random.default_rng(2).normal(0, 0.3, tau.shape)
-    a = identify(r, q, qd, qdd, tau, chunk=97)
-    b = identify(r, q, qd, qdd, tau, chunk=10**6)
+    a = identify(r, q, qd, qdd, tau, chunk=97, weighted=False)  # OLS: lstsq's estimator
+    b = identify(r, q, qd, qdd, tau, chunk=10**6, weighted=False)
     W = r.Y_base(q, qd, qdd).reshape(-1, len(r.theta_base))
     ref = np.linalg.lstsq(W, tau.reshape(-1), rcond=None)[0]
     scale = np.maximum(1.0, np.abs(ref))
@@ -112,7 +112,8 @@ def test_noise_estimates_and_standard_deviations(weighted):
     assert np.abs(z).max() < 4.5, (np.abs(z).max(), r.theta_base_names[int(np.abs(z).argmax())])
     assert np.allclose(est.residual_rms, sigma, rtol=0.1)
     if weighted:  # WLS must beat OLS on most parameters under unequal joint noise
-        ols = identify(r, q, qd, qdd, noisy)
+        ols = identify(r, q, qd, qdd, noisy, weighted=False)
+        assert (est.estimator, ols.estimator) == ("WLS", "OLS")
         assert np.mean(est.std < ols.std) > 0.6
 
 
