@@ -149,3 +149,31 @@ def test_every_written_spec_regenerates_and_predicts_as_the_estimate(ur3_3, tmp_
         for i in range(int(again.manifest["bodies"])):
             P = pseudo_inertia(np.asarray(again.theta10[10 * i : 10 * i + 10]))
             assert np.linalg.eigvalsh(P).min() >= 0.5 * MARGIN * np.trace(P), (k, i)
+
+
+@pytest.mark.parametrize("prior", [None, "spec"])
+def test_a_fit_on_the_cone_boundary_is_written_strictly_inside(prior):
+    """Torques of a puma3_spatial whose forearm has a negative mass push the consistent fit
+    onto the PSD cone's boundary; the spec written from it, read back, keeps every
+    pseudo-inertia >= MARGIN / 2 times its trace (without the margin: ~0, or negative after
+    the digits written)."""
+    import regdyn
+    from regdyn.identify import NormalEquations
+    from regdyn.identify_io import spec_with_parameters
+    from regdyn.model.parameters import map_10_to_16, theta10
+    from regdyn.model.spec import parse_spec_text
+
+    r = regdyn.load("puma3_spatial")
+    th10 = np.array(r.theta10)
+    th10[20:30] *= -0.5
+    g = np.random.default_rng(4)
+    q, qd, qdd = (g.uniform(-2, 2, (400, 3)) for _ in range(3))
+    tau = r.Y_base(q, qd, qdd) @ (np.asarray(r.K) @ map_10_to_16(3, 3) @ th10)
+    ne = NormalEquations(3, len(r.theta_base))
+    ne.add(r.Y_base(q, qd, qdd), tau + g.normal(0, 0.01, tau.shape))
+    _, x = consistent(r, ne, prior=prior)
+    spec = parse_spec_text(spec_with_parameters(r, x, "back", "note"), source="back.yaml")
+    back = theta10(spec)
+    for i in range(3):
+        P = pseudo_inertia(back[10 * i : 10 * i + 10])
+        assert np.linalg.eigvalsh(P).min() >= 0.5 * MARGIN * np.trace(P), (prior, i)
