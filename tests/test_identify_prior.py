@@ -33,13 +33,16 @@ from regdyn.identify_consistent import prior_report
 from regdyn.runtime.loader import load_folder
 from regdyn.urdf import spec_from_urdf
 
-UR3 = Path(
-    str(
-        importlib.metadata.distribution("example-robot-data").locate_file(
-            "cmeel.prefix/share/example-robot-data/robots"
+UR3 = (
+    Path(
+        str(
+            importlib.metadata.distribution("example-robot-data").locate_file(
+                "cmeel.prefix/share/example-robot-data/robots"
+            )
         )
     )
-) / "ur_description/urdf/ur3_robot.urdf"
+    / "ur_description/urdf/ur3_robot.urdf"
+)
 FV, FC = 0.05, 0.1  # N m s/rad, N m: friction added to Pinocchio's torque
 
 
