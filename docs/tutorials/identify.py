@@ -8,6 +8,7 @@ would be, then identified from Python and with `regdyn identify`. Run:
 
 from __future__ import annotations
 
+import json
 import tempfile
 from pathlib import Path
 
@@ -69,14 +70,26 @@ rel = np.sqrt(((pred - tau2) ** 2).mean(axis=0) / (tau2**2).mean(axis=0))
 print("prediction error on another trajectory, % of each joint's RMS:", (100 * rel).round(3))
 assert rel.max() < 0.01
 
-# 5. the same from the command line, on the log file
+# 5. the same from the command line, on the log file: WLS (the default), the physically
+# consistent fit regularized toward the spec's own parameters, results as JSON for a program
 with tempfile.TemporaryDirectory() as tmp:
     log = Path(tmp) / "arm.npz"
     np.savez(log, t=t, q=q_log, tau=tau_log)
-    out = Path(tmp) / "arm_identified.yaml"
+    out, res = Path(tmp) / "arm_identified.yaml", Path(tmp) / "results.json"
     status = regdyn_cli(
-        ["identify", "puma3_spatial", str(log), "--cutoff", "20", "--weighted",
-         "--consistent", "-o", str(out)]
+        ["identify", "puma3_spatial", str(log), "--cutoff", "20", "--consistent",
+         "-o", str(out), "--json", str(res)]
     )  # fmt: skip
     assert status == 0 and out.exists()
     print(f"regdyn identify wrote {out.name} ({len(out.read_text().splitlines())} lines)")
+    # --8<-- [start:json]
+    results = json.loads(res.read_text())
+    data = results["data"]
+    print(f"{results['estimator']}, cond {results['cond']:.3g}, {data['file']} {data['sha256']}")
+    for p in results["base_parameters"][:3]:
+        print(f"  {p['name']} = {p['estimate']:.5g} +- {p['std']:.2g}")
+    for b in results["consistent"]["bodies"]:  # how far the fit moved from the spec
+        print(f"  {b['body']}: {b['mass']:.4g} kg (spec {b['spec_mass']:.4g} kg)")
+    # --8<-- [end:json]
+    assert results["estimator"] == "WLS"
+    assert len(results["base_parameters"]) == len(est.theta_base)
