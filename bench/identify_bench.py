@@ -13,6 +13,10 @@ shipped robot with ``--robot``) and N samples of a Fourier trajectory, times (me
   10-per-body regressor, friction columns appended), the stacked array, ``numpy.linalg.lstsq``
   (minimum norm, which handles the unidentifiable columns).
 
+- the physically consistent fit (SDP) on the same normal equations, without a prior
+  (``prior=None``) and regularized toward the spec (the default log-det prior, issue 19): the
+  solver's time only, the normal equations being shared.
+
 Targets (issue 11): regdyn >= 10x faster than the Pinocchio pipeline, and within 2x of the C
 evaluation alone. Also printed: the peak of traced Python allocations (numpy arrays, inputs
 excluded) of `identify` at N and at ``--big`` samples (1e6), which must not grow with N.
@@ -31,7 +35,7 @@ import pinocchio as pin
 
 import regdyn
 from bench.gen_bench import median_time
-from regdyn.identify import FourierTrajectory, identify
+from regdyn.identify import FourierTrajectory, consistent, identify, normal_equations
 from regdyn.runtime.pin_model import build_model
 
 
@@ -118,6 +122,9 @@ def _run(r, args: argparse.Namespace) -> int:
         return np.linalg.lstsq(rows.reshape(N * n, -1), tau.reshape(-1), rcond=None)[0]
 
     t_pin = median_time(pinocchio_pipeline, max(1, args.repeat // 3))
+    ne = normal_equations(r, q, qd, qdd, tau)
+    t_sdp = median_time(lambda: consistent(r, ne, prior=None), 1)
+    t_prior = median_time(lambda: consistent(r, ne), 1)
     peak = _peak(lambda: identify(r, q, qd, qdd, tau))
     M = args.big
     peak_big, t_big = _big(r, M)
@@ -128,6 +135,8 @@ def _run(r, args: argparse.Namespace) -> int:
     print(f"  C Y_base evaluation alone, fresh dense batch:          {t_eval:8.3f} s")
     print(f"  C Y_base evaluation alone, into a reused out= buffer:  {t_into:8.3f} s")
     print(f"  Pinocchio regressor loop + numpy lstsq:                {t_pin:8.3f} s")
+    print(f"  consistent fit (SDP) without a prior:                  {t_sdp:8.3f} s")
+    print(f"  consistent fit regularized toward the spec (log-det):  {t_prior:8.3f} s")
     print(f"  peak traced allocation of identify, inputs excluded: {peak:.1f} MiB at {N} samples,"
           f" {peak_big:.1f} MiB at {M} samples (identified in {t_big:.2f} s)")  # fmt: skip
     for ok, what in (
