@@ -245,6 +245,8 @@ def _identify(args: argparse.Namespace) -> int:
         return fail("--name names the written spec: add --consistent -o SPEC.yaml")
     if (args.prior is not None or args.prior_weight is not None) and not args.consistent:
         return fail("--prior/--prior-weight regularize the consistent fit: add --consistent")
+    if args.prior == "none" and args.prior_weight is not None:
+        return fail("--prior-weight weighs the prior: --prior none has none")
     weight = PRIOR_WEIGHT if args.prior_weight is None else args.prior_weight
     if not (math.isfinite(weight) and weight >= 0):
         return fail(f"--prior-weight: expected a finite number >= 0, got {weight:g}")

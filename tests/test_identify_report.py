@@ -118,6 +118,7 @@ def test_json_and_csv_hold_the_fit_at_full_precision(log, tmp_path, capsys, flag
     [
         (["--prior", "none"], "--prior/--prior-weight"),
         (["--prior-weight", "2"], "--prior/--prior-weight"),
+        (["--consistent", "--prior", "none", "--prior-weight", "1"], "--prior none has none"),
         (["--consistent", "--prior-weight", "-1"], "--prior-weight: expected"),
         (["--consistent", "--prior-weight", "nan"], "--prior-weight: expected"),
         (["--json", "{d}/log.npz"], "is an input"),
