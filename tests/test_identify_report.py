@@ -143,3 +143,34 @@ def test_weighted_and_ols_exclude_each_other(log, capsys):
     with pytest.raises(SystemExit) as exc:
         cli(["identify", ROBOT, str(p), "--weighted", "--ols"])
     assert exc.value.code == 2 and "not allowed with" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_wls_is_the_default_and_each_std_follows_its_estimator(seed):
+    """Against a stacked reference: OLS with one pooled sigma; WLS with each joint's noise from
+    the OLS residuals and one reweighting, its covariance s^2 (Y^T W Y)^-1."""
+    from regdyn.identify import identify
+
+    r = regdyn.load(ROBOT)
+    _, q, qd, qdd, tau = _traj_data(r, 0.5, seed)
+    N, n, nb = q.shape[0], r.n, len(r.theta_base)
+    Y = r.Y_base(q, qd, qdd)
+    W, y = Y.reshape(-1, nb), tau.reshape(-1)
+    ols = np.linalg.lstsq(W, y, rcond=None)[0]
+    res = (y - W @ ols).reshape(N, n)
+    dof = N * n - nb
+    std_ols = np.sqrt(np.diag(np.linalg.inv(W.T @ W)) * (res**2).sum() / dof)
+    s2 = (res**2).sum(axis=0) / (N - nb / n)
+    w = np.tile(s2.max() / s2, N)
+    wls = np.linalg.solve(W.T @ (w[:, None] * W), W.T @ (w * y))
+    rw = (y - W @ wls) ** 2
+    std_wls = np.sqrt(np.diag(np.linalg.inv(W.T @ (w[:, None] * W))) * (w @ rw) / dof)
+    default = identify(r, q, qd, qdd, tau)
+    assert default.estimator == "WLS"
+    assert np.allclose(default.theta_base, wls, rtol=1e-7, atol=1e-9)
+    assert np.allclose(default.std, std_wls, rtol=1e-6)
+    o = identify(r, q, qd, qdd, tau, weighted=False)
+    assert o.estimator == "OLS"
+    assert np.allclose(o.theta_base, ols, rtol=1e-7, atol=1e-9)
+    assert np.allclose(o.std, std_ols, rtol=1e-6)
+    assert not np.allclose(default.std, o.std, rtol=0.05)  # the two really differ here
