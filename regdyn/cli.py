@@ -369,6 +369,8 @@ def _identify(args: argparse.Namespace) -> int:
             print(f"wrote {args.csv}")
     except OutputError as exc:
         return fail(exc)
+    except OSError as exc:  # the data file, hashed for the JSON, vanished or became unreadable
+        return fail(f"{data}: cannot read for its hash ({exc.strerror or exc})")
     return 0
 
 

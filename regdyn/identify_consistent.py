@@ -118,9 +118,10 @@ def consistent(
         margin: the strict margin inside the PSD cone, :data:`MARGIN`.
 
     Returns:
-        (theta_base (r,), theta10 (10 b + 3 n,)): the base estimate and one full standard
-        parameter vector realizing it, whose bodies have pseudo-inertias >= margin * trace and
-        whose joint terms are >= 0.
+        (theta_base (r,), theta10 (10 b + 3 n (+ n),)): the base estimate and one full
+        standard parameter vector realizing it, whose bodies have pseudo-inertias >= margin *
+        trace and whose joint terms [Ia, Fv, Fc] are >= 0 (the Coulomb offsets Fo of an
+        asymmetric spec are free in sign, within |Fo| <= Fc).
 
     Raises:
         ValueError: from :meth:`NormalEquations.solve` (overflow, no excitation, statistics
@@ -140,7 +141,11 @@ def consistent(
         raise ValueError(f"prior_weight: expected a finite number >= 0, got {prior_weight!r}")
     A = np.einsum("j,jil->il", w, ne.A)
     b = np.einsum("j,ji->i", w, ne.b)
-    KN = np.asarray(robot.K) @ map_10_to_16(bodies, robot.n)
+    # Fo_j entries of an asymmetric-friction spec, if any (main's issue-20 layout: after the
+    # 3 n joint terms); map_10_to_16 takes their count there
+    offsets = np.asarray(robot.K).shape[1] - 16 * bodies - 3 * robot.n
+    args = (bodies, robot.n, offsets) if offsets else (bodies, robot.n)
+    KN = np.asarray(robot.K) @ map_10_to_16(*args)
     prior10 = None
     if isinstance(prior, str) and prior == "spec":
         prior10 = np.asarray(robot.theta10, dtype=float)
@@ -170,7 +175,12 @@ def consistent(
     x = cp.Variable(KN.shape[1])
     Ps = [pseudo_inertia(x[10 * i : 10 * i + 10]) for i in range(bodies)]
     cons = [P - margin * cp.trace(P) * np.eye(4) >> 0 for P in Ps]
-    cons.append(x[10 * bodies :] >= 0)
+    j0, n = 10 * bodies, robot.n
+    cons.append(x[j0 : j0 + 3 * n] >= 0)
+    if offsets:  # one Fo_j per joint, free in sign, but c_plus = Fc + Fo >= 0 >= c_minus =
+        # Fo - Fc: friction opposes the motion both ways
+        fc, fo = x[j0 + 2 : j0 + 3 * n : 3], x[j0 + 3 * n :]
+        cons += [fc - fo >= 0, fc + fo >= 0]
     cost = cp.sum_squares(L.T @ KN @ x - z / scale)
     if prior10 is not None and prior_weight > 0:
         P0s = _positive([prior10[10 * i : 10 * i + 10] / scale for i in range(bodies)])

@@ -174,3 +174,18 @@ def test_wls_is_the_default_and_each_std_follows_its_estimator(seed):
     assert np.allclose(o.theta_base, ols, rtol=1e-7, atol=1e-9)
     assert np.allclose(o.std, std_ols, rtol=1e-6)
     assert not np.allclose(default.std, o.std, rtol=0.05)  # the two really differ here
+
+
+def test_a_folder_log_is_hashed_by_its_files(tmp_path):
+    """A rosbag2 log is a folder: its hash covers each file's name and bytes."""
+    from regdyn.identify_report import sha256
+
+    d = tmp_path / "run"
+    d.mkdir()
+    (d / "a.db3").write_bytes(b"x")
+    (d / "metadata.yaml").write_text("y")
+    h = sha256(d)
+    (d / "a.db3").write_bytes(b"z")
+    assert sha256(d) != h
+    (d / "a.db3").rename(d / "b.db3")
+    assert len({h, sha256(d)}) == 2
