@@ -45,7 +45,6 @@ OVER_LIMIT = {
     "experiments/figures.py": "2026-12-20, issue 21: per-chapter figure modules",
     "experiments/load_sharing.py": "2026-12-20, issue 21: the Q-A comparison apart",
     "experiments/pr2_dual.py": "2026-12-20, issue 21: split by responsibility",
-    "regdyn/identify.py": "2026-12-20, issue 21: fit, statistics and excitation apart",
     "regdyn/model/spec.py": "2026-12-20, issue 21: field readers apart from the spec record",
     "runtime/sim/c_engine.py": "2026-12-20, issue 21: split by responsibility",
     "runtime/robot.py": "2026-12-20, issue 21: argument helpers apart from the Robot object",
