@@ -323,7 +323,7 @@ def test_identification_recovers_the_offsets_from_exact_data(generated) -> None:
 
     r = generated
     q, qd, qdd, tau = _identification_data(r.spec)
-    est = identify(r, q, qd, qdd, tau)
+    est = identify(r, q, qd, qdd, tau, weighted=False)
     err = np.abs(est.theta_base - r.theta_base)
     assert np.all(err <= 1e-9 * np.maximum(1.0, np.abs(r.theta_base))), err.max()
     names = list(r.theta_base_names)
@@ -374,7 +374,9 @@ def test_symmetric_layout_cannot_fit_asymmetric_data(tmp_path: Path) -> None:
     sym = load_folder(generate(path, tmp_path / "gen"))
     assert not any(n.startswith("Fo_") for n in sym.theta_names)
     q, qd, qdd, tau = _identification_data(_spec())
-    est = identify(sym, q, qd, qdd, tau)
+    # OLS: one pooled noise, so each joint's residual is its own misfit (WLS would trade the
+    # joints' residuals against their estimated noise)
+    est = identify(sym, q, qd, qdd, tau, weighted=False)
     # measured: [0.198, 0.012, 0.001] N m; joint 1 has no gravity to absorb Fo_1 = 0.2
     assert est.residual_rms[0] > 0.5 * 0.2 and est.residual_rms[1] > 0.01 * 0.25, est.residual_rms
 

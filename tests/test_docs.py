@@ -348,7 +348,7 @@ def _commands() -> list[tuple[str, list[str]]]:
     out = []
     for page in [README, *DOCS.rglob("*.md")]:
         for block in _SHELL.findall(page.read_text()):
-            for line in block.splitlines():
+            for line in block.replace("\\\n", " ").splitlines():  # a shell's continuations
                 code, _, comment = line.partition("#")
                 parts = [code]
                 if comment.strip().startswith("or:"):
