@@ -31,6 +31,7 @@ import numpy as np
 
 from .arguments import all_finite, check_scatter, inputs, out_layout
 from .manifest import Signature, fail, get, spec_path, stale
+from .robot_errors import non_finite, overlap
 
 if TYPE_CHECKING:  # pragma: no cover
     from regdyn.model.spec import RobotSpec
@@ -42,15 +43,6 @@ def _ro(x: Any, dtype: Any = float) -> np.ndarray:
     a = np.array(x, dtype=dtype)
     a.flags.writeable = False
     return a
-
-
-def _overlap(a: np.ndarray, b: np.ndarray) -> bool:
-    """Whether `a` and `b` share a byte (exact; undecided within the work bound: True)."""
-    try:
-        # a bounded exact test (numpy's stubs only know the -1 / 0 presets)
-        return bool(np.shares_memory(a, b, max_work=1_000_000))  # type: ignore[arg-type]
-    except np.exceptions.TooHardError:  # pragma: no cover - needs a pathological layout
-        return True
 
 
 class Robot:
@@ -251,33 +243,9 @@ class Robot:
 
     def _non_finite(self, s: Signature, r: np.ndarray, args: tuple) -> ValueError:
         """The error for a non-finite output `r` of finite inputs `args` (the error path only)."""
-        where = f"{self.name}.{s.key}"
-        names = [nm for nm, _ in s.inputs]
-        arrays = [np.asarray(a, dtype=np.float64) for a in args]
-        at = ""
-        if r.ndim == (1 if s.vector else 2) + 1:  # a batch: name the first bad sample
-            k = int(np.flatnonzero(~np.isfinite(r.reshape(len(r), -1)).all(axis=1))[0])
-            arrays = [a[k] if a.ndim == 2 else a for a in arrays]
-            at = f" sample {k}:"
-        if s.key == "qdd" and self._singular_H(arrays[0], arrays[-1]):
-            return np.linalg.LinAlgError(
-                f"{where}:{at} H(q, theta) is singular at this q and theta, so "
-                "H qdd = tau - C qd - g has no solution (is theta physical?)"
-            )
-        big = max(range(len(arrays)), key=lambda i: float(np.abs(arrays[i]).max(initial=0.0)))
-        return ValueError(
-            f"{where}:{at} non-finite output from finite inputs: the arithmetic overflowed "
-            f"(largest input: {names[big]} with |{names[big]}| = "
-            f"{float(np.abs(arrays[big]).max(initial=0.0)):.3g})"
-        )
-
-    def _singular_H(self, q: np.ndarray, theta: np.ndarray) -> bool:
-        try:
-            H = self.__dict__["H"](q, theta)  # the generated method, set in __init__
-        except ValueError:  # H itself overflows: not a singularity
-            return False
-        sv = np.linalg.svd(H, compute_uv=False)
-        return bool(sv[-1] <= 1e-13 * sv[0]) or not sv[0] > 0
+        # H: the generated method, set in __init__ (looked up only on this error path)
+        H = lambda q, th: self.__dict__["H"](q, th)  # noqa: E731
+        return non_finite(f"{self.name}.{s.key}", s, r, args, H)
 
     def _slow_caller(self, s: Signature, fast: Any = None) -> Callable[..., np.ndarray]:
         """The converting, checking, batching path (and the only one without the extension)."""
@@ -344,7 +312,7 @@ class Robot:
         """Evaluate into the caller's `out` (layout checked); False if `out` is not finite."""
         for (nm, _), a in zip(s.inputs, arrays):
             # the C reads each input sample after writing earlier outputs: no overlap at all
-            if np.may_share_memory(a, out) and _overlap(a, out):
+            if np.may_share_memory(a, out) and overlap(a, out):
                 raise ValueError(f"{where}: out: shares memory with an input ({nm})")
         if not s.out_size:
             return True
