@@ -46,7 +46,6 @@ OVER_LIMIT = {
     "experiments/pr2_dual.py": "2026-12-20, issue 21: split by responsibility",
     "regdyn/model/spec.py": "2026-12-20, issue 21: field readers apart from the spec record",
     "runtime/sim/c_engine.py": "2026-12-20, issue 21: split by responsibility",
-    "runtime/sim/loop.py": "2026-12-20, issue 21: argument checks apart from the loop",
 }
 
 
