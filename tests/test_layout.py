@@ -45,7 +45,6 @@ OVER_LIMIT = {
     "experiments/load_sharing.py": "2026-12-20, issue 21: the Q-A comparison apart",
     "experiments/pr2_dual.py": "2026-12-20, issue 21: split by responsibility",
     "regdyn/model/spec.py": "2026-12-20, issue 21: field readers apart from the spec record",
-    "runtime/sim/c_engine.py": "2026-12-20, issue 21: split by responsibility",
 }
 
 
