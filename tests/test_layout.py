@@ -44,7 +44,6 @@ OVER_LIMIT = {
     "experiments/figures.py": "2026-12-20, issue 21: per-chapter figure modules",
     "experiments/load_sharing.py": "2026-12-20, issue 21: the Q-A comparison apart",
     "experiments/pr2_dual.py": "2026-12-20, issue 21: split by responsibility",
-    "regdyn/model/spec.py": "2026-12-20, issue 21: field readers apart from the spec record",
 }
 
 
