@@ -39,37 +39,34 @@ solution" = ``|x_cg - x_newton|_H <= 2 sqrt(1e-10 v)`` on every sample where CG 
 control, CG stopped at half its iterations, must fail it. Wall times (each call's own, CG's with
 its stopping test, one 2x2 Hessian solve per iteration that Newton gets from its step) are
 measured but kept out of the rows (the README table holds the same numbers on every run):
-``python -m experiments.load_sharing`` prints them.
+``python -m experiments.load_sharing`` prints them. The comparison's code is
+:mod:`experiments.qa_comparison`.
 """
 
 from __future__ import annotations
 
 import math
-import time
-from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cache
+from typing import Any
 
 import numpy as np
-import scipy.optimize
 
 from regdyn.runtime import control as ctl
 from regdyn.runtime.control.load_distribution import (
     Distribution,
     LoadProblem,
-    LoadProblemError,
     lp_distribution,
-    objective,
     pnorm_distribution,
-    pnorm_objective,
     scalar_distribution,
 )
 
 from .claims import Check, judge
 from .common import model_for
-from .results import Claim, Experiment
+from .results import Experiment
 
-__all__ = ["experiment", "Motion", "cg_distribution", "qa_comparison"]
+# cg_distribution, qa_comparison: from experiments.qa_comparison through __getattr__ below
+__all__ = ["experiment", "Motion", "cg_distribution", "qa_comparison"]  # noqa: F822
 
 RATE = 200.0
 G = 9.81
@@ -92,12 +89,24 @@ CHOSEN = {
     "same solution: H-distance <= 2 sqrt(1e-10 v)",
 }
 
-# Fig. 4.3's Q-A comparison (the module docstring), fixed before its first run
+
+# Fig. 4.3's Q-A comparison (the module docstring; its code is experiments/qa_comparison.py),
+# fixed before its first run
 NEWTON_TOL = 1e-10  # pnorm_distribution's default: the one stopping rule for both methods
 CG_MAX_ITER = 1000  # far above "about 30": a cap that never decides the verdict by itself
 ABOUT_30 = (15.0, 60.0)  # 'about 30' = median iterations within a factor 2 of 30
 SAME_SOLUTION = 2.0  # each answer within sqrt(tol v) of the optimum (H-norm): 2 apart at most
 QA_P, QA_EPS = 6, 15.0  # Fig. 4.3's row: Algorithm 4.1 with p = 6, eps = 15
+
+
+def __getattr__(name: str) -> Any:
+    """``cg_distribution`` and ``qa_comparison``, which live in :mod:`experiments.qa_comparison`
+    (imported on first use: it imports this module's motion and choices)."""
+    if name in ("cg_distribution", "qa_comparison"):
+        from . import qa_comparison as qa
+
+        return getattr(qa, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def _quintic(t: float) -> tuple[float, float, float]:
@@ -218,164 +227,6 @@ def solve_along(
     return out
 
 
-def cg_distribution(
-    problem: LoadProblem,
-    p: int = 6,
-    eps: float = 15.0,
-    x0: np.ndarray | None = None,
-    tol: float = NEWTON_TOL,
-    max_iter: int = CG_MAX_ITER,
-) -> Distribution:
-    """Fig. 4.3's Q-A comparison: Algorithm 4.1's objective (4.30) minimized by SciPy's CG.
-
-    The problem, start and stopping rule are :func:`pnorm_distribution`'s (arguments alike): CG
-    stops at the first iterate whose Newton decrement ``g^T H^-1 g / v`` is <= `tol`.
-
-    Returns:
-        A :class:`Distribution`; ``iterations`` is SciPy's ``nit``, ``converged`` whether the rule
-        was met (False where SciPy's line search stopped first, or at `max_iter`); ``info`` holds
-        ``nfev``, ``njev``, SciPy's ``message`` and ``path`` (the start and every iterate, (M,)).
-
-    Raises:
-        LoadProblemError: a bad argument (``tol`` finite and > 0, ``max_iter`` an integer >= 0,
-            and those :func:`pnorm_objective` checks); the message names it.
-    """
-    t0 = time.perf_counter()
-    if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not 0 < tol < math.inf:
-        raise LoadProblemError(f"tol: expected a finite number > 0, got {tol!r}")
-    if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 0:
-        raise LoadProblemError(f"max_iter: expected an integer >= 0, got {max_iter!r}")
-    obj = pnorm_objective(problem, p, eps, x0)
-    path = [obj.x0.copy()]
-    info: dict = {"nfev": 0, "njev": 0, "message": "the start meets the rule", "path": path}
-    x, nit, met = obj.x0, 0, True
-    with np.errstate(over="ignore", invalid="ignore"):  # a wild trial step: inf, then refused
-        if obj.free.size and obj.decrement(x) > tol:
-
-            def stop(intermediate_result: scipy.optimize.OptimizeResult) -> None:
-                path.append(intermediate_result.x.copy())
-                if obj.decrement(intermediate_result.x) <= tol:
-                    raise StopIteration  # Newton's rule met: SciPy returns this iterate
-
-            opts = {"gtol": 0.0, "maxiter": int(max_iter)}  # SciPy's own test off: Newton's rule
-            res = scipy.optimize.minimize(
-                obj.value_and_gradient, x, jac=True, method="CG", callback=stop, options=opts
-            )
-            x, nit = res.x, int(res.nit)
-            met = obj.decrement(x) <= tol
-            info.update(nfev=int(res.nfev), njev=int(res.njev), message=str(res.message))
-        lam = obj.factors(x)
-        tau = np.array([np.abs(t).max() for t in problem.torques(lam)])
-    ok = met and bool(np.isfinite(lam).all() and np.isfinite(tau).all())
-    return Distribution(lam, tau, iterations=nit, converged=ok, method=f"SciPy CG, p = {p}",
-                        seconds=time.perf_counter() - t0, info=info)  # fmt: skip
-
-
-def _h_distance(problem: LoadProblem, a: Distribution, b: Distribution, tol: float) -> float:
-    """``|x_a - x_b|_H / sqrt(tol v)`` with H and v at b's answer (Newton's): answers that both
-    meet the decrement rule lie within 1 of the optimum, so within 2 of each other."""
-    ob = pnorm_objective(problem, QA_P, QA_EPS, b.lam[:-1])
-    if ob.free.size == 0:
-        return 0.0
-    d = pnorm_objective(problem, QA_P, QA_EPS, a.lam[:-1]).x0 - ob.x0
-    v, _, H = objective(ob.r, ob.Q, ob.x0, ob.p)
-    return float(np.sqrt(max(d @ H @ d, 0.0) / (tol * max(v, 1e-300))))
-
-
-def _halfway(problem: LoadProblem, d: Distribution) -> Distribution:
-    """The CG run `d` stopped at half its iterations (the control of the same-solution check)."""
-    x = d.info["path"][d.iterations // 2]
-    return Distribution(pnorm_objective(problem, QA_P, QA_EPS).factors(x), d.tau_inf,
-                        iterations=d.iterations // 2, converged=False)  # fmt: skip
-
-
-def qa_comparison(
-    motion: Motion, samples: Sequence[int] | None = None, scale: float = 1.0
-) -> tuple[list[Claim], dict]:
-    """Fig. 4.3's Q-A rows: Newton (Algorithm 4.1) and SciPy's CG, warm- and cold-started.
-
-    Args:
-        motion: the planar motion. samples: consecutive sample indices (default all); the warm
-            chains start from the equal split at the first. scale: the torque-bound scale.
-
-    Returns:
-        The two judged rows ("about 30 iterations", "the same solution") and the runs: ``runs``
-        (name -> Distributions), ``seconds`` (name -> median wall time per sample, not in a row).
-    """
-    idx = list(range(len(motion.t))) if samples is None else list(samples)
-    b = bounds(motion, scale)
-    names = ("newton warm", "cg warm", "newton cold", "cg cold")
-    runs: dict[str, list[Distribution]] = {k: [] for k in names}
-    problems = [motion.problem(i, b) for i in idx]
-    for pr in problems:  # interleaved per sample, so a busy machine slows all four alike
-        for name in names:
-            prev = runs[name][-1] if runs[name] and name.endswith("warm") else None
-            solve = pnorm_distribution if name.startswith("newton") else cg_distribution
-            x0 = None if prev is None else prev.lam[:-1]
-            runs[name].append(solve(pr, p=QA_P, eps=QA_EPS, x0=x0, tol=NEWTON_TOL))
-
-    def its(name: str) -> np.ndarray:  # a sample short of the rule never got there: inf
-        return np.array([d.iterations if d.converged else np.inf for d in runs[name]])
-
-    def med(name: str) -> float:
-        return float(np.median(its(name)))
-
-    cg, nw = runs["cg warm"], runs["newton warm"]
-    free = np.array([pnorm_objective(pr, QA_P, QA_EPS).free.size for pr in problems])
-    short = {k: int(sum(not d.converged for d in runs[k])) for k in names}
-    by_size = ", ".join(f"{n}-variable samples {np.median(its('cg warm')[free == n]):g}"
-                        for n in (2, 1) if (free == n).any())  # fmt: skip
-    fin = its("cg warm")[np.isfinite(its("cg warm"))]
-    ev = {}
-    for k in ("cg warm", "cg cold"):
-        nfev = [d.info["nfev"] for d in runs[k]]
-        ev[k] = (np.median(nfev), max(nfev), np.median([d.info["njev"] for d in runs[k]]))
-    one_var_short = int(sum(not d.converged for d, n in zip(cg, free) if n == 1))
-    rows = [judge(
-        "Fig. 4.3: the Q-A (conjugate-gradient) method needs about 30 iterations per sample "
-        "where Newton needs about 3 (SciPy's CG, same samples and tolerance)",
-        [Check("median SciPy CG iterations per sample, warm start", ">=", ABOUT_30[0]),
-         Check("median SciPy CG iterations per sample, warm start", "<=", ABOUT_30[1])],
-        [med("cg warm")] * 2,
-        {"Newton (Algorithm 4.1), warm start": [med("newton warm")] * 2,
-         "Newton, cold start": [med("newton cold")] * 2},
-        interpretation="'about 30' = within a factor 2 of 30; SciPy's nit (one line search "
-        "each); both stop at Newton decrement <= 1e-10 v; a sample where CG stopped short of "
-        "that counts as never (inf)",
-        measured=f"{by_size}; max {fin.max() if fin.size else float('nan'):g} where met; "
-        f"function / gradient evaluations median {ev['cg warm'][0]:g} / {ev['cg warm'][2]:g} "
-        f"(max {ev['cg warm'][1]:g}); stopped short of the rule in {short['cg warm']} of "
-        f"{len(cg)} samples ({one_var_short} with one variable: SciPy's Polak-Ribiere+ descent "
-        "test accepts only steps that stop short of the line minimum, its line search then "
-        f"reports precision loss); cold start: median {med('cg cold'):g}, evaluations "
-        f"{ev['cg cold'][0]:g} / {ev['cg cold'][2]:g}, short in {short['cg cold']}; Newton "
-        f"median {med('newton warm'):g} warm, {med('newton cold'):g} cold",
-    )]  # fmt: skip
-    met = [i for i, d in enumerate(cg) if d.converged and nw[i].converged]
-    dist = [_h_distance(problems[i], cg[i], nw[i], NEWTON_TOL) for i in met]
-    half = [_h_distance(problems[i], _halfway(problems[i], cg[i]), nw[i], NEWTON_TOL) for i in met
-            if cg[i].iterations >= 1]  # fmt: skip
-    cold_met = [i for i, d in enumerate(runs["cg cold"]) if d.converged and nw[i].converged]
-    cold = [_h_distance(problems[i], runs["cg cold"][i], nw[i], NEWTON_TOL) for i in cold_met]
-    dlam = max((np.abs(cg[i].lam - nw[i].lam).max() for i in met), default=float("nan"))
-    miss = max((np.abs(d.lam - nw[i].lam).max() for i, d in enumerate(cg) if not d.converged),
-               default=0.0)  # fmt: skip
-    rows.append(judge(
-        "Fig. 4.3: the Q-A method achieves the same solution as Newton's (where SciPy's CG met "
-        "the stopping rule)",
-        Check("max |x_cg - x_newton|_H / sqrt(1e-10 v) over those samples", "<=", SAME_SOLUTION),
-        max(dist, default=float("nan")),
-        {"CG stopped at half its iterations": max(half, default=float("nan"))},
-        interpretation="each answer within sqrt(tol v) of the optimum in the H-norm, so 2 apart "
-        "at most",
-        measured=f"{len(met)} of {len(cg)} samples; max |lambda_cg - lambda_newton| {dlam:.2g}; "
-        f"cold start {max(cold, default=float('nan')):.3g} on {len(cold_met)}; where CG stopped "
-        f"short: max |lambda_cg - lambda_newton| {miss:.2g}",
-    ))  # fmt: skip
-    seconds = {k: float(np.median([d.seconds for d in v])) for k, v in runs.items()}
-    return rows, {"runs": runs, "seconds": seconds, "free": free}
-
-
 def _intervals(t: np.ndarray, mask: np.ndarray) -> str:
     if not mask.any():
         return "none"
@@ -425,6 +276,8 @@ def experiment(scale: float = 1.0) -> Experiment:
         f"{sum(d.line_search for d in a41)} of {len(a41)} samples); cold start max "
         f"{its_cold.max()}; the Q-A method: the next two rows",
     ))  # fmt: skip
+    from .qa_comparison import qa_comparison
+
     qa_rows, qa = qa_comparison(mo, scale=scale)
     ex.claims += qa_rows
     ex.extra.update(qa=qa)
@@ -492,6 +345,8 @@ def experiment(scale: float = 1.0) -> Experiment:
 
 
 if __name__ == "__main__":  # the Q-A comparison with its wall times (kept out of the README rows)
+    from experiments.qa_comparison import qa_comparison
+
     rows, qa = qa_comparison(planar_motion())
     for c in rows:
         print(f"{c.thesis}\n  check: {c.check}\n  measured: {c.measured}\n  control: {c.control}")

@@ -42,7 +42,6 @@ NOT_SOURCE = ("tests", "generated", ".venv", "build")
 #: and an entry no longer needed fails test_the_exceptions_are_still_needed.
 OVER_LIMIT = {
     "experiments/figures.py": "2026-12-20, issue 21: per-chapter figure modules",
-    "experiments/load_sharing.py": "2026-12-20, issue 21: the Q-A comparison apart",
     "experiments/pr2_dual.py": "2026-12-20, issue 21: split by responsibility",
 }
 
