@@ -41,7 +41,6 @@ NOT_SOURCE = ("tests", "generated", ".venv", "build")
 #: to split); remove an entry with its split: any other module over the limit fails the test,
 #: and an entry no longer needed fails test_the_exceptions_are_still_needed.
 OVER_LIMIT = {
-    "experiments/figures.py": "2026-12-20, issue 21: per-chapter figure modules",
     "experiments/pr2_dual.py": "2026-12-20, issue 21: split by responsibility",
 }
 
