@@ -40,9 +40,7 @@ NOT_SOURCE = ("tests", "generated", ".venv", "build")
 #: modules allowed over MAX_LINES until issue 21's splits land (added 2026-12-20, each with what
 #: to split); remove an entry with its split: any other module over the limit fails the test,
 #: and an entry no longer needed fails test_the_exceptions_are_still_needed.
-OVER_LIMIT = {
-    "experiments/pr2_dual.py": "2026-12-20, issue 21: split by responsibility",
-}
+OVER_LIMIT: dict[str, str] = {}
 
 
 def _imports(path: Path, module: str) -> set[str]:
