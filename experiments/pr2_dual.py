@@ -84,8 +84,9 @@ def pr2_urdf() -> Path:
     try:
         dist = importlib.metadata.distribution("example-robot-data")
     except importlib.metadata.PackageNotFoundError:
-        raise Pr2Error("example-robot-data is not installed (pip install example-robot-data)") \
-            from None
+        raise Pr2Error(
+            "example-robot-data is not installed (pip install example-robot-data)"
+        ) from None
     root = Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data/robots")))
     path = root / "pr2_description" / "urdf" / "pr2.urdf"
     if not path.is_file():
