@@ -192,9 +192,11 @@ def contact(rounds: int = 2) -> dict:
     print(f"  Python engine {best['python'] * 1e3:8.1f} ms")
     print(f"  Python / C    {result['python_over_c']:8.1f}x  (target >= 50x)")
     print(f"  Python / C    {result['python_over_c_scalar_trajectory']:8.1f}x  (scalar trajectory)")
-    print(f"  |q_C - q_Python| max {diff:.2e} rad (scalar trajectory in both; gamma (3.25) "
-          "divides by |e*|^2 at the noise level, so this run amplifies rounding: 4.6e-7 rad "
-          "from t = 0.41 s when measured, while Algorithm 3.2 and delta = 0 agree to 1e-15)")
+    print(
+        f"  |q_C - q_Python| max {diff:.2e} rad (scalar trajectory in both; gamma (3.25) "
+        "divides by |e*|^2 at the noise level, so this run amplifies rounding: 4.6e-7 rad "
+        "from t = 0.41 s when measured, while Algorithm 3.2 and delta = 0 agree to 1e-15)"
+    )
     path = ROOT / "bench" / "results.json"
     data = json.loads(path.read_text()) if path.exists() else {}
     data["sim_contact"] = result

@@ -247,10 +247,12 @@ def experiment(scheduler: str | None = None, parquet: bool = True) -> Experiment
         "4.4.2 baseline": "all four runs of the setting stay finite (the thesis shows no "
         "baseline run for 4.4.2)",
     }
-    rb = bound_scale_sweep(scheduler=scheduler,
-                           parquet=SWEEPS / "ch4_bound_scale.parquet" if parquet else None)
-    rk = stiffness_sweep(scheduler=scheduler,
-                         parquet=SWEEPS / "ch4_grasp_stiffness.parquet" if parquet else None)
+    rb = bound_scale_sweep(
+        scheduler=scheduler, parquet=SWEEPS / "ch4_bound_scale.parquet" if parquet else None
+    )
+    rk = stiffness_sweep(
+        scheduler=scheduler, parquet=SWEEPS / "ch4_grasp_stiffness.parquet" if parquet else None
+    )
     ex.extra.update(bound_rows=rb, stiffness_rows=rk)
     ex.claims += sweep_rows(rb, "s", "scale", "{:.2f}",
                             f"baseline {BASELINE.text()}, then the row's own check")  # fmt: skip
@@ -271,7 +273,6 @@ def experiment(scheduler: str | None = None, parquet: bool = True) -> Experiment
             for n in ("proposed", "master_slave", "parallel")) for r in rk)
     )  # fmt: skip
     return ex
-
 
 
 _CODE = {"yes": 2.0, "does not discriminate": 1.0, "no": 0.0}

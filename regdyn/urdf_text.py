@@ -232,5 +232,3 @@ def spec_text_from_urdf(
     if canonical(yaml.safe_load(text)) != canonical(data):  # cannot happen; never ship it
         raise UrdfError(f"{chain.source}: internal error: the derived spec text does not read back")
     return text
-
-

@@ -118,8 +118,7 @@ def _writable(where: str, out: Any) -> np.ndarray:
         raise TypeError(f"{where}: out: expected a native float64 numpy array, got {out.dtype}")
     if not out.dtype.isnative:
         raise ValueError(
-            f"{where}: out: byte-swapped ({out.dtype.str}): expected native byte order "
-            f"({F8.str})"
+            f"{where}: out: byte-swapped ({out.dtype.str}): expected native byte order ({F8.str})"
         )
     if not out.flags.writeable:
         raise ValueError(f"{where}: out: the array is read-only")
@@ -228,9 +227,7 @@ def check_scatter(
             "64-bit offset (it would wrap to a negative one, which skips the entry)"
         )
     off = np.ascontiguousarray(off, dtype=np.int64)
-    if isinstance(out_stride, (bool, np.bool_)) or not isinstance(
-        out_stride, (int, np.integer)
-    ):
+    if isinstance(out_stride, (bool, np.bool_)) or not isinstance(out_stride, (int, np.integer)):
         raise TypeError(
             f"{where}: out_stride: expected an integer, got {type(out_stride).__name__}"
         )

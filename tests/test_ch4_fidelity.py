@@ -93,6 +93,7 @@ def test_a_diverged_stiffness_setting_fails_the_baseline(monkeypatch):
 
 # --- the PR2 problem ---------------------------------------------------------------------------
 
+
 @pytest.fixture(scope="module")
 def pr2():
     from experiments import pr2_dual

@@ -264,8 +264,12 @@ def test_pnorm_objective_is_the_problem_newton_solves(K, eps):
 
 @pytest.mark.parametrize(
     "kw, name",
-    [(dict(p=0), "p"), (dict(eps=float("nan")), "eps"), (dict(x0=np.ones(3)), "x0"),
-     (dict(problem={"f": 1}), "problem")],  # fmt: skip
+    [
+        (dict(p=0), "p"),
+        (dict(eps=float("nan")), "eps"),
+        (dict(x0=np.ones(3)), "x0"),
+        (dict(problem={"f": 1}), "problem"),
+    ],  # fmt: skip
 )
 def test_pnorm_objective_refuses_bad_arguments_naming_them(kw, name):
     from regdyn.runtime.control.load_distribution import pnorm_objective

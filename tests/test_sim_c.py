@@ -60,9 +60,7 @@ def _law(r, key: str, fused: bool = True, **extra) -> ctl.Controller:
 
 
 def _traj(n: int) -> Sinusoids:
-    return Sinusoids(
-        c=np.zeros(n), a=np.full(n, 0.4), w=np.linspace(1.5, 2.5, n), phi=np.zeros(n)
-    )
+    return Sinusoids(c=np.zeros(n), a=np.full(n, 0.4), w=np.linspace(1.5, 2.5, n), phi=np.zeros(n))
 
 
 def _close(a: np.ndarray, b: np.ndarray) -> float:
@@ -183,8 +181,11 @@ def _unsupported(r):
     return {
         "not fused": (_law(r, "slotine_li", fused=False), {}, "no fused step"),
         "plant object": (_law(r, "slotine_li"), {"plant": Plant(r.spec)}, "plant"),
-        "environment": (_law(r, "slotine_li"), {"environment": lambda q, qd: np.zeros(6)},
-                        "environment"),  # fmt: skip
+        "environment": (
+            _law(r, "slotine_li"),
+            {"environment": lambda q, qd: np.zeros(6)},
+            "environment",
+        ),  # fmt: skip
         "PD": (ctl.PD(5.0, 2.0, n=r.n, dt=2e-3), {}, "no fused step"),
     }
 

@@ -338,12 +338,20 @@ IMPERFECTIONS = {
     "none": Imperfections(),
     "encoders": Imperfections(encoder_counts=16384),
     "amplifier": Imperfections(amp_time_constant=2e-3),
-    "coulomb_stribeck": Imperfections(coulomb_pos=[0.3, 0.1], coulomb_neg=[0.2, 0.15],
-                                      stiction=1.5, stribeck_velocity=0.05),  # fmt: skip
+    "coulomb_stribeck": Imperfections(
+        coulomb_pos=[0.3, 0.1], coulomb_neg=[0.2, 0.15], stiction=1.5, stribeck_velocity=0.05
+    ),  # fmt: skip
     "torque_noise": Imperfections(torque_noise=0.05, seed=3),
-    "all": Imperfections(encoder_counts=[20000, 30000], amp_time_constant=1e-3, coulomb_pos=0.2,
-                         coulomb_neg=0.1, viscous=[0.5, 0.2], stiction=1.3, torque_noise=0.02,
-                         seed=1),  # fmt: skip
+    "all": Imperfections(
+        encoder_counts=[20000, 30000],
+        amp_time_constant=1e-3,
+        coulomb_pos=0.2,
+        coulomb_neg=0.1,
+        viscous=[0.5, 0.2],
+        stiction=1.3,
+        torque_noise=0.02,
+        seed=1,
+    ),  # fmt: skip
 }
 
 

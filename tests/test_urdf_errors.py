@@ -192,6 +192,7 @@ def test_printable_names_that_look_like_yaml_change_nothing(tmp_path, name):
         text = text.replace(f'"{old}"', quoteattr(f"{old}{name}"))
     ref_text, ref = spec_from_urdf(_write(tmp_path, ARM), "base", "tool")
     got_text, got = spec_from_urdf(_write(tmp_path, text), "base", f"tool{name}")
+
     def unnamed(text):  # joint_name is the one field that holds a name (issue 19)
         return [{k: v for k, v in lk.items() if k != "joint_name"} for lk in
                 yaml.safe_load(text)["links"]]  # fmt: skip
