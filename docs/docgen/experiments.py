@@ -19,6 +19,12 @@ def experiments_markdown(section: str, figures: list[str]) -> str:
     A figure the section names but ``figures/`` lacks becomes a broken link, which fails the
     strict build: the page cannot name a figure that ``make figures`` no longer writes.
     """
+    # brackets in the tables' text ("[swept: s]", "[1.00, 1.10]") are text, not references:
+    # escaped, or two in a row read as a reference link (a strict-build warning)
+    section = "\n".join(
+        re.sub(r"(?<!\\)([\[\]])", r"\\\1", ln) if ln.startswith("|") else ln
+        for ln in section.split("\n")
+    )
     body = _FIGURE.sub(lambda m: f"[`{m.group(1)}`](figures/{m.group(1)})", section)
     body = re.sub(r"^## ", "# ", body, count=1, flags=re.M)
     lines = [
