@@ -72,10 +72,14 @@ class NormalEquations:
         """Add joint j's rows in compact form: X (m, N) holds the columns `cols` (m,) of its
         base regressor rows, the others being structurally zero; tau_j (N,). Call
         :meth:`count` once per chunk after its joints."""
-        G = X @ X.T  # (m, m): one BLAS product of the nonzero columns only
+        self.add_gram(j, cols, X @ X.T, X @ tau_j, float(tau_j @ tau_j))  # nonzero columns only
+
+    def add_gram(self, j: int, cols: np.ndarray, G: np.ndarray, g: np.ndarray, c: float) -> None:
+        """Add joint j's sums over rows whose only nonzero columns are `cols` (m,): G (m, m)
+        their ``X X^T``, g (m,) ``X tau_j``, c ``tau_j^T tau_j``."""
         self.A[j][np.ix_(cols, cols)] += G
-        self.b[j, cols] += X @ tau_j
-        self.c[j] += float(tau_j @ tau_j)
+        self.b[j, cols] += g
+        self.c[j] += c
 
     def count(self, N: int) -> None:
         """Record that a chunk of N samples was added through :meth:`add_rows`."""
@@ -241,10 +245,14 @@ def normal_equations(
     cols = joint_columns(robot)
     start = np.concatenate([[0], np.cumsum([len(c) for c in cols])])
     offsets = np.full(n * r, -1, dtype=np.int64)  # entry (j, c) of a sample: index j + c n
+    # rows one cache line longer than a chunk: at a power-of-two row length (2048 doubles,
+    # 16 KiB) the rows a sample writes all fall into the same L1 sets and each of its stores
+    # missed (the Panda's scatter took 2.6 us per sample against 0.5 us of evaluation)
+    ld = chunk + 8
     for j, c in enumerate(cols):
-        offsets[j + c * n] = (start[j] + np.arange(len(c))) * chunk
-    buf = np.zeros(int(start[-1]) * chunk)
-    blocks = [buf[start[j] * chunk : start[j + 1] * chunk].reshape(-1, chunk) for j in range(n)]
+        offsets[j + c * n] = (start[j] + np.arange(len(c))) * ld
+    buf = np.zeros(int(start[-1]) * ld)
+    blocks = [buf[start[j] * ld : start[j + 1] * ld].reshape(-1, ld) for j in range(n)]
     N = arrays[0].shape[0]
     if N:
         head = robot.Y_base(*(x[:chunk] for x in arrays[:3]))
@@ -271,14 +279,24 @@ def _accumulate(
     chunk: int,
 ) -> None:
     N, n = arrays[0].shape
+    # each joint's sums over its nonzero columns, added into `ne` once at the end (not one
+    # fancy-indexed update of the (r, r) matrix per joint and chunk)
+    G = [np.zeros((len(c), len(c))) for c in cols]
+    g = [np.zeros(len(c)) for c in cols]
+    c2 = np.zeros(n)
     for k in range(0, N, chunk):
         sl = slice(k, k + chunk)
         m = min(chunk, N - k)
         robot.scatter("Y_base", tuple(x[sl] for x in arrays[:3]), buf, 1, offsets)
         tau_t = arrays[3][sl].T
         for j in range(n):
-            ne.add_rows(j, cols[j], blocks[j][:, :m], tau_t[j])
+            X = blocks[j][:, :m]
+            G[j] += X @ X.T  # one BLAS product of the nonzero columns only
+            g[j] += X @ tau_t[j]
+            c2[j] += float(tau_t[j] @ tau_t[j])
         ne.count(m)
+    for j in range(n):
+        ne.add_gram(j, cols[j], G[j], g[j], float(c2[j]))
 
 
 def identify(

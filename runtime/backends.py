@@ -28,8 +28,11 @@ __all__ = ["CBackend", "CasadiBackend", "scatter_copy"]
 class CBackend:
     """ctypes into the generated strided loops (a stride of 0 broadcasts an input)."""
 
-    def __init__(self, lib: Path, sigs: dict[str, Signature]) -> None:
+    def __init__(self, lib: Path, sigs: dict[str, Signature], robot: str = "") -> None:
         self.lib = ctypes.CDLL(str(lib))
+        #: the ``_scatter`` loops return -1 for a non-finite value written (folders generated
+        #: since issue 24; an older one's output is checked by the caller instead)
+        self.scatter_checks = hasattr(self.lib, f"{robot.upper()}_SCATTER_CHECKS_FINITE")
         self.fns: dict[str, Any] = {}
         self.scatters: dict[str, Any] = {}
         for key, s in sigs.items():
@@ -71,13 +74,20 @@ class CBackend:
         out: np.ndarray,
         out_stride: int,
         offsets: np.ndarray,
-    ) -> None:
+    ) -> bool | None:
+        """Write the batch into `out`; True / False when the C loop checked that the values
+        written are finite (they are / are not), None when the caller must check `out`."""
         g = self.scatters.get(s.key)
         if g is None:
             return scatter_copy(self.batch(s, N, arrays, batched), out, out_stride, offsets)
-        if N:
-            args = _strided_args(s, N, arrays, batched)
-            _check(s, g(*args, out.ctypes.data, out_stride, offsets.ctypes.data))
+        if not N:
+            return True
+        args = _strided_args(s, N, arrays, batched)
+        ret = g(*args, out.ctypes.data, out_stride, offsets.ctypes.data)
+        if ret == -1 and self.scatter_checks:
+            return False
+        _check(s, ret)
+        return True if self.scatter_checks else None
 
 
 def _strided_args(s: Signature, N: int, arrays: list[np.ndarray], batched: list[bool]) -> list:

@@ -36,7 +36,7 @@ def _open_built(
         if binding == "cpython" and module is None:
             raise CompileFailedError("the CPython extension could not be built (headers?)")
         try:
-            impl = CBackend(lib, sigs)
+            impl = CBackend(lib, sigs, str(manifest["robot"]))
             ext = import_extension(lib, module) if module is not None else None
             return lib, module, impl, ext
         except (OSError, ImportError, AttributeError) as exc:

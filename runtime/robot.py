@@ -317,8 +317,8 @@ class Robot:
         if not s.out_size:
             return True
         b = batched if N is not None else [False] * len(arrays)
-        self._impl.scatter(s, 1 if N is None else N, arrays, b, out, stride, offsets)
-        return all_finite(out)
+        ok = self._impl.scatter(s, 1 if N is None else N, arrays, b, out, stride, offsets)
+        return all_finite(out) if ok is None else ok  # None: the loop did not check
 
     def control_extension(self) -> Any:
         """The compiled extension of the fused control steps (``step_<law>``, see
