@@ -5,6 +5,8 @@
  */
 #include "planar2_load_dynamics.h"
 
+#include <stdint.h>
+#include <stdlib.h>
 #include <string.h>
 
 /* Compile this file whole, or as two objects at once with -DREGDYN_PART=1 and -DREGDYN_PART=2
@@ -2566,6 +2568,100 @@ const double PLANAR2_LOAD_THETA[PLANAR2_LOAD_N_THETA] = {
 };
 #endif
 
+/* ---- the scatter loops' copy plan (shared by every function; static inline: a part that
+   does not use them emits nothing) ---- */
+#if REGDYN_IN_PART(1)
+/* Read by the runtime: the _scatter loops check the values they write (see the header). */
+const int PLANAR2_LOAD_SCATTER_CHECKS_FINITE = 1;
+#endif
+
+/* One run of a copy plan: out[d0 + i * ds] = buf[s0 + i * ss] for i < len. */
+typedef struct {
+  long long d0, ds;
+  int s0, ss, len;
+} regdyn_run;
+
+/* Sift-down of a heap of (dst, src) pairs ordered by dst. */
+static inline void regdyn_sift(long long* dst, int* src, int root, int end) {
+  while (2 * root + 1 < end) {
+    int c = 2 * root + 1;
+    long long d;
+    int e;
+    if (c + 1 < end && dst[c + 1] > dst[c]) ++c;
+    if (dst[root] >= dst[c]) return;
+    d = dst[root], dst[root] = dst[c], dst[c] = d;
+    e = src[root], src[root] = src[c], src[c] = e;
+    root = c;
+  }
+}
+
+/* The copy plan of `offsets` (size entries, < 0 skipped) into `runs`; returns their count.
+   With `sorted` the entries go in the order of their destination (heap sort, O(size log
+   size)): a sample's stores then sweep its memory once, instead of visiting each cache line
+   once per output column (a row-major out= was 2-3x slower than a dense batch that way);
+   runs of equal source and destination steps copy without index loads. */
+static inline int regdyn_plan(const long long* offsets, int size, int sorted, regdyn_run* runs,
+                              long long* dst, int* src) {
+  int m = 0, e, i, nr = 0;
+  for (e = 0; e < size; ++e)
+    if (offsets[e] >= 0) dst[m] = offsets[e], src[m] = e, ++m;
+  if (sorted) {
+    for (i = m / 2 - 1; i >= 0; --i) regdyn_sift(dst, src, i, m);
+    for (i = m - 1; i > 0; --i) {
+      long long d = dst[0];
+      int t = src[0];
+      dst[0] = dst[i], dst[i] = d, src[0] = src[i], src[i] = t;
+      regdyn_sift(dst, src, 0, i);
+    }
+  }
+  for (i = 0; i < m;) {
+    regdyn_run r;
+    r.d0 = dst[i], r.s0 = src[i], r.ds = 1, r.ss = 1, r.len = 1;
+    if (i + 1 < m) r.ds = dst[i + 1] - dst[i], r.ss = src[i + 1] - src[i];
+    while (i + r.len < m && dst[i + r.len] - dst[i + r.len - 1] == r.ds
+           && src[i + r.len] - src[i + r.len - 1] == r.ss)
+      ++r.len;
+    runs[nr++] = r;
+    i += r.len;
+  }
+  return nr;
+}
+
+/* Copies one sample by the plan; returns the OR over the values written of an integer that
+   has its top bit set for inf or NaN (all exponent bits set, plus one carries into the sign). */
+static inline uint64_t regdyn_copy(double* restrict out, const double* restrict buf,
+                                   const regdyn_run* runs, int nr) {
+  const uint64_t exp = 0x7ff0000000000000ULL, one = 0x0010000000000000ULL;
+  uint64_t bad = 0, u;
+  int t, i;
+  for (t = 0; t < nr; ++t) {
+    double* d = out + runs[t].d0;
+    const double* s = buf + runs[t].s0;
+    const long long ds = runs[t].ds;
+    const int ss = runs[t].ss, len = runs[t].len;
+    if (ds == 1 && ss == 1) {
+      for (i = 0; i < len; ++i) {
+        memcpy(&u, s + i, sizeof u);
+        bad |= (u & exp) + one;
+        d[i] = s[i];
+      }
+    } else if (ds == 1) {
+      for (i = 0; i < len; ++i) {
+        memcpy(&u, s + i * ss, sizeof u);
+        bad |= (u & exp) + one;
+        d[i] = s[i * ss];
+      }
+    } else {
+      for (i = 0; i < len; ++i) {
+        memcpy(&u, s + i * ss, sizeof u);
+        bad |= (u & exp) + one;
+        d[i * ds] = s[i * ss];
+      }
+    }
+  }
+  return bad;
+}
+
 /* ---- regdyn wrappers: plain arguments, stack work arrays, re-entrant ---- */
 #if REGDYN_IN_PART(1)
 int planar2_load_Y_eval_nz(const double* q, const double* qd, const double* qdd, double* Y_out) {
@@ -2594,17 +2690,26 @@ int planar2_load_Y_strided(long long N, const double* q, long long q_stride, con
 
 int planar2_load_Y_scatter(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* qdd, long long qdd_stride, double* Y_out, long long out_stride, const long long* offsets) {
   double buf[108] = {0};  /* the structural zeros stay zero across samples */
+  uint64_t bad = 0;
   long long k;
-  int e;
+  int nr;
+  /* the plan: runs, then the (dst, src) pairs it is made from */
+  char* work = (char*)malloc(108 * (sizeof(regdyn_run) + sizeof(long long) + sizeof(int)));
+  regdyn_run* runs = (regdyn_run*)work;
+  if (work == NULL) return -2;
+  /* sorting costs about one sample's evaluation: worth it from a few samples on */
+  nr = regdyn_plan(offsets, 108, N >= 8, runs, (long long*)(runs + 108),
+                   (int*)((long long*)(runs + 108) + 108));
   for (k = 0; k < N; ++k) {
-    double* dst = Y_out + k * out_stride;
     int ret = planar2_load_Y_eval_nz(q + k * q_stride, qd + k * qd_stride, qdd + k * qdd_stride, buf);
-    if (ret) return ret;
-    for (e = 0; e < 108; ++e) {
-      if (offsets[e] >= 0) dst[offsets[e]] = buf[e];
+    if (ret) {
+      free(work);
+      return ret;
     }
+    bad |= regdyn_copy(Y_out + k * out_stride, buf, runs, nr);
   }
-  return 0;
+  free(work);
+  return (bad & 0x8000000000000000ULL) ? -1 : 0;
 }
 
 int planar2_load_Y_batch(long long N, const double* q, const double* qd, const double* qdd, double* Y_out) {
@@ -2639,17 +2744,26 @@ int planar2_load_Y_sl_strided(long long N, const double* q, long long q_stride, 
 
 int planar2_load_Y_sl_scatter(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* qd_r, long long qd_r_stride, const double* qdd_r, long long qdd_r_stride, double* Y_sl_out, long long out_stride, const long long* offsets) {
   double buf[108] = {0};  /* the structural zeros stay zero across samples */
+  uint64_t bad = 0;
   long long k;
-  int e;
+  int nr;
+  /* the plan: runs, then the (dst, src) pairs it is made from */
+  char* work = (char*)malloc(108 * (sizeof(regdyn_run) + sizeof(long long) + sizeof(int)));
+  regdyn_run* runs = (regdyn_run*)work;
+  if (work == NULL) return -2;
+  /* sorting costs about one sample's evaluation: worth it from a few samples on */
+  nr = regdyn_plan(offsets, 108, N >= 8, runs, (long long*)(runs + 108),
+                   (int*)((long long*)(runs + 108) + 108));
   for (k = 0; k < N; ++k) {
-    double* dst = Y_sl_out + k * out_stride;
     int ret = planar2_load_Y_sl_eval_nz(q + k * q_stride, qd + k * qd_stride, qd_r + k * qd_r_stride, qdd_r + k * qdd_r_stride, buf);
-    if (ret) return ret;
-    for (e = 0; e < 108; ++e) {
-      if (offsets[e] >= 0) dst[offsets[e]] = buf[e];
+    if (ret) {
+      free(work);
+      return ret;
     }
+    bad |= regdyn_copy(Y_sl_out + k * out_stride, buf, runs, nr);
   }
-  return 0;
+  free(work);
+  return (bad & 0x8000000000000000ULL) ? -1 : 0;
 }
 
 int planar2_load_Y_sl_batch(long long N, const double* q, const double* qd, const double* qd_r, const double* qdd_r, double* Y_sl_out) {
@@ -2684,17 +2798,26 @@ int planar2_load_W_strided(long long N, const double* q, long long q_stride, con
 
 int planar2_load_W_scatter(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, double* W_out, long long out_stride, const long long* offsets) {
   double buf[108] = {0};  /* the structural zeros stay zero across samples */
+  uint64_t bad = 0;
   long long k;
-  int e;
+  int nr;
+  /* the plan: runs, then the (dst, src) pairs it is made from */
+  char* work = (char*)malloc(108 * (sizeof(regdyn_run) + sizeof(long long) + sizeof(int)));
+  regdyn_run* runs = (regdyn_run*)work;
+  if (work == NULL) return -2;
+  /* sorting costs about one sample's evaluation: worth it from a few samples on */
+  nr = regdyn_plan(offsets, 108, N >= 8, runs, (long long*)(runs + 108),
+                   (int*)((long long*)(runs + 108) + 108));
   for (k = 0; k < N; ++k) {
-    double* dst = W_out + k * out_stride;
     int ret = planar2_load_W_eval_nz(q + k * q_stride, qd + k * qd_stride, buf);
-    if (ret) return ret;
-    for (e = 0; e < 108; ++e) {
-      if (offsets[e] >= 0) dst[offsets[e]] = buf[e];
+    if (ret) {
+      free(work);
+      return ret;
     }
+    bad |= regdyn_copy(W_out + k * out_stride, buf, runs, nr);
   }
-  return 0;
+  free(work);
+  return (bad & 0x8000000000000000ULL) ? -1 : 0;
 }
 
 int planar2_load_W_batch(long long N, const double* q, const double* qd, double* W_out) {
@@ -2729,17 +2852,26 @@ int planar2_load_Y_base_strided(long long N, const double* q, long long q_stride
 
 int planar2_load_Y_base_scatter(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* qdd, long long qdd_stride, double* Y_base_out, long long out_stride, const long long* offsets) {
   double buf[22] = {0};  /* the structural zeros stay zero across samples */
+  uint64_t bad = 0;
   long long k;
-  int e;
+  int nr;
+  /* the plan: runs, then the (dst, src) pairs it is made from */
+  char* work = (char*)malloc(22 * (sizeof(regdyn_run) + sizeof(long long) + sizeof(int)));
+  regdyn_run* runs = (regdyn_run*)work;
+  if (work == NULL) return -2;
+  /* sorting costs about one sample's evaluation: worth it from a few samples on */
+  nr = regdyn_plan(offsets, 22, N >= 8, runs, (long long*)(runs + 22),
+                   (int*)((long long*)(runs + 22) + 22));
   for (k = 0; k < N; ++k) {
-    double* dst = Y_base_out + k * out_stride;
     int ret = planar2_load_Y_base_eval_nz(q + k * q_stride, qd + k * qd_stride, qdd + k * qdd_stride, buf);
-    if (ret) return ret;
-    for (e = 0; e < 22; ++e) {
-      if (offsets[e] >= 0) dst[offsets[e]] = buf[e];
+    if (ret) {
+      free(work);
+      return ret;
     }
+    bad |= regdyn_copy(Y_base_out + k * out_stride, buf, runs, nr);
   }
-  return 0;
+  free(work);
+  return (bad & 0x8000000000000000ULL) ? -1 : 0;
 }
 
 int planar2_load_Y_base_batch(long long N, const double* q, const double* qd, const double* qdd, double* Y_base_out) {
@@ -2774,17 +2906,26 @@ int planar2_load_Y_k_strided(long long N, const double* q, long long q_stride, c
 
 int planar2_load_Y_k_scatter(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* qdd, long long qdd_stride, double* Y_k_out, long long out_stride, const long long* offsets) {
   double buf[56] = {0};  /* the structural zeros stay zero across samples */
+  uint64_t bad = 0;
   long long k;
-  int e;
+  int nr;
+  /* the plan: runs, then the (dst, src) pairs it is made from */
+  char* work = (char*)malloc(56 * (sizeof(regdyn_run) + sizeof(long long) + sizeof(int)));
+  regdyn_run* runs = (regdyn_run*)work;
+  if (work == NULL) return -2;
+  /* sorting costs about one sample's evaluation: worth it from a few samples on */
+  nr = regdyn_plan(offsets, 56, N >= 8, runs, (long long*)(runs + 56),
+                   (int*)((long long*)(runs + 56) + 56));
   for (k = 0; k < N; ++k) {
-    double* dst = Y_k_out + k * out_stride;
     int ret = planar2_load_Y_k_eval_nz(q + k * q_stride, qd + k * qd_stride, qdd + k * qdd_stride, buf);
-    if (ret) return ret;
-    for (e = 0; e < 56; ++e) {
-      if (offsets[e] >= 0) dst[offsets[e]] = buf[e];
+    if (ret) {
+      free(work);
+      return ret;
     }
+    bad |= regdyn_copy(Y_k_out + k * out_stride, buf, runs, nr);
   }
-  return 0;
+  free(work);
+  return (bad & 0x8000000000000000ULL) ? -1 : 0;
 }
 
 int planar2_load_Y_k_batch(long long N, const double* q, const double* qd, const double* qdd, double* Y_k_out) {
@@ -2819,17 +2960,26 @@ int planar2_load_Y_u_strided(long long N, const double* q, long long q_stride, c
 
 int planar2_load_Y_u_scatter(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* qdd, long long qdd_stride, double* Y_u_out, long long out_stride, const long long* offsets) {
   double buf[52] = {0};  /* the structural zeros stay zero across samples */
+  uint64_t bad = 0;
   long long k;
-  int e;
+  int nr;
+  /* the plan: runs, then the (dst, src) pairs it is made from */
+  char* work = (char*)malloc(52 * (sizeof(regdyn_run) + sizeof(long long) + sizeof(int)));
+  regdyn_run* runs = (regdyn_run*)work;
+  if (work == NULL) return -2;
+  /* sorting costs about one sample's evaluation: worth it from a few samples on */
+  nr = regdyn_plan(offsets, 52, N >= 8, runs, (long long*)(runs + 52),
+                   (int*)((long long*)(runs + 52) + 52));
   for (k = 0; k < N; ++k) {
-    double* dst = Y_u_out + k * out_stride;
     int ret = planar2_load_Y_u_eval_nz(q + k * q_stride, qd + k * qd_stride, qdd + k * qdd_stride, buf);
-    if (ret) return ret;
-    for (e = 0; e < 52; ++e) {
-      if (offsets[e] >= 0) dst[offsets[e]] = buf[e];
+    if (ret) {
+      free(work);
+      return ret;
     }
+    bad |= regdyn_copy(Y_u_out + k * out_stride, buf, runs, nr);
   }
-  return 0;
+  free(work);
+  return (bad & 0x8000000000000000ULL) ? -1 : 0;
 }
 
 int planar2_load_Y_u_batch(long long N, const double* q, const double* qd, const double* qdd, double* Y_u_out) {
@@ -2863,17 +3013,26 @@ int planar2_load_H_strided(long long N, const double* q, long long q_stride, con
 
 int planar2_load_H_scatter(long long N, const double* q, long long q_stride, const double* theta, long long theta_stride, double* H_out, long long out_stride, const long long* offsets) {
   double buf[4] = {0};  /* the structural zeros stay zero across samples */
+  uint64_t bad = 0;
   long long k;
-  int e;
+  int nr;
+  /* the plan: runs, then the (dst, src) pairs it is made from */
+  char* work = (char*)malloc(4 * (sizeof(regdyn_run) + sizeof(long long) + sizeof(int)));
+  regdyn_run* runs = (regdyn_run*)work;
+  if (work == NULL) return -2;
+  /* sorting costs about one sample's evaluation: worth it from a few samples on */
+  nr = regdyn_plan(offsets, 4, N >= 8, runs, (long long*)(runs + 4),
+                   (int*)((long long*)(runs + 4) + 4));
   for (k = 0; k < N; ++k) {
-    double* dst = H_out + k * out_stride;
     int ret = planar2_load_H_eval_nz(q + k * q_stride, theta + k * theta_stride, buf);
-    if (ret) return ret;
-    for (e = 0; e < 4; ++e) {
-      if (offsets[e] >= 0) dst[offsets[e]] = buf[e];
+    if (ret) {
+      free(work);
+      return ret;
     }
+    bad |= regdyn_copy(H_out + k * out_stride, buf, runs, nr);
   }
-  return 0;
+  free(work);
+  return (bad & 0x8000000000000000ULL) ? -1 : 0;
 }
 
 int planar2_load_H_batch(long long N, const double* q, const double* theta, double* H_out) {
@@ -2908,17 +3067,26 @@ int planar2_load_C_strided(long long N, const double* q, long long q_stride, con
 
 int planar2_load_C_scatter(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* theta, long long theta_stride, double* C_out, long long out_stride, const long long* offsets) {
   double buf[4] = {0};  /* the structural zeros stay zero across samples */
+  uint64_t bad = 0;
   long long k;
-  int e;
+  int nr;
+  /* the plan: runs, then the (dst, src) pairs it is made from */
+  char* work = (char*)malloc(4 * (sizeof(regdyn_run) + sizeof(long long) + sizeof(int)));
+  regdyn_run* runs = (regdyn_run*)work;
+  if (work == NULL) return -2;
+  /* sorting costs about one sample's evaluation: worth it from a few samples on */
+  nr = regdyn_plan(offsets, 4, N >= 8, runs, (long long*)(runs + 4),
+                   (int*)((long long*)(runs + 4) + 4));
   for (k = 0; k < N; ++k) {
-    double* dst = C_out + k * out_stride;
     int ret = planar2_load_C_eval_nz(q + k * q_stride, qd + k * qd_stride, theta + k * theta_stride, buf);
-    if (ret) return ret;
-    for (e = 0; e < 4; ++e) {
-      if (offsets[e] >= 0) dst[offsets[e]] = buf[e];
+    if (ret) {
+      free(work);
+      return ret;
     }
+    bad |= regdyn_copy(C_out + k * out_stride, buf, runs, nr);
   }
-  return 0;
+  free(work);
+  return (bad & 0x8000000000000000ULL) ? -1 : 0;
 }
 
 int planar2_load_C_batch(long long N, const double* q, const double* qd, const double* theta, double* C_out) {
@@ -2952,17 +3120,26 @@ int planar2_load_g_strided(long long N, const double* q, long long q_stride, con
 
 int planar2_load_g_scatter(long long N, const double* q, long long q_stride, const double* theta, long long theta_stride, double* g_out, long long out_stride, const long long* offsets) {
   double buf[2] = {0};  /* the structural zeros stay zero across samples */
+  uint64_t bad = 0;
   long long k;
-  int e;
+  int nr;
+  /* the plan: runs, then the (dst, src) pairs it is made from */
+  char* work = (char*)malloc(2 * (sizeof(regdyn_run) + sizeof(long long) + sizeof(int)));
+  regdyn_run* runs = (regdyn_run*)work;
+  if (work == NULL) return -2;
+  /* sorting costs about one sample's evaluation: worth it from a few samples on */
+  nr = regdyn_plan(offsets, 2, N >= 8, runs, (long long*)(runs + 2),
+                   (int*)((long long*)(runs + 2) + 2));
   for (k = 0; k < N; ++k) {
-    double* dst = g_out + k * out_stride;
     int ret = planar2_load_g_eval_nz(q + k * q_stride, theta + k * theta_stride, buf);
-    if (ret) return ret;
-    for (e = 0; e < 2; ++e) {
-      if (offsets[e] >= 0) dst[offsets[e]] = buf[e];
+    if (ret) {
+      free(work);
+      return ret;
     }
+    bad |= regdyn_copy(g_out + k * out_stride, buf, runs, nr);
   }
-  return 0;
+  free(work);
+  return (bad & 0x8000000000000000ULL) ? -1 : 0;
 }
 
 int planar2_load_g_batch(long long N, const double* q, const double* theta, double* g_out) {
@@ -2996,17 +3173,26 @@ int planar2_load_tau_strided(long long N, const double* q, long long q_stride, c
 
 int planar2_load_tau_scatter(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* qdd, long long qdd_stride, const double* theta, long long theta_stride, double* tau_out, long long out_stride, const long long* offsets) {
   double buf[2] = {0};  /* the structural zeros stay zero across samples */
+  uint64_t bad = 0;
   long long k;
-  int e;
+  int nr;
+  /* the plan: runs, then the (dst, src) pairs it is made from */
+  char* work = (char*)malloc(2 * (sizeof(regdyn_run) + sizeof(long long) + sizeof(int)));
+  regdyn_run* runs = (regdyn_run*)work;
+  if (work == NULL) return -2;
+  /* sorting costs about one sample's evaluation: worth it from a few samples on */
+  nr = regdyn_plan(offsets, 2, N >= 8, runs, (long long*)(runs + 2),
+                   (int*)((long long*)(runs + 2) + 2));
   for (k = 0; k < N; ++k) {
-    double* dst = tau_out + k * out_stride;
     int ret = planar2_load_tau_eval_nz(q + k * q_stride, qd + k * qd_stride, qdd + k * qdd_stride, theta + k * theta_stride, buf);
-    if (ret) return ret;
-    for (e = 0; e < 2; ++e) {
-      if (offsets[e] >= 0) dst[offsets[e]] = buf[e];
+    if (ret) {
+      free(work);
+      return ret;
     }
+    bad |= regdyn_copy(tau_out + k * out_stride, buf, runs, nr);
   }
-  return 0;
+  free(work);
+  return (bad & 0x8000000000000000ULL) ? -1 : 0;
 }
 
 int planar2_load_tau_batch(long long N, const double* q, const double* qd, const double* qdd, const double* theta, double* tau_out) {
@@ -3040,17 +3226,26 @@ int planar2_load_qdd_strided(long long N, const double* q, long long q_stride, c
 
 int planar2_load_qdd_scatter(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* tau, long long tau_stride, const double* theta, long long theta_stride, double* qdd_out, long long out_stride, const long long* offsets) {
   double buf[2] = {0};  /* the structural zeros stay zero across samples */
+  uint64_t bad = 0;
   long long k;
-  int e;
+  int nr;
+  /* the plan: runs, then the (dst, src) pairs it is made from */
+  char* work = (char*)malloc(2 * (sizeof(regdyn_run) + sizeof(long long) + sizeof(int)));
+  regdyn_run* runs = (regdyn_run*)work;
+  if (work == NULL) return -2;
+  /* sorting costs about one sample's evaluation: worth it from a few samples on */
+  nr = regdyn_plan(offsets, 2, N >= 8, runs, (long long*)(runs + 2),
+                   (int*)((long long*)(runs + 2) + 2));
   for (k = 0; k < N; ++k) {
-    double* dst = qdd_out + k * out_stride;
     int ret = planar2_load_qdd_eval_nz(q + k * q_stride, qd + k * qd_stride, tau + k * tau_stride, theta + k * theta_stride, buf);
-    if (ret) return ret;
-    for (e = 0; e < 2; ++e) {
-      if (offsets[e] >= 0) dst[offsets[e]] = buf[e];
+    if (ret) {
+      free(work);
+      return ret;
     }
+    bad |= regdyn_copy(qdd_out + k * out_stride, buf, runs, nr);
   }
-  return 0;
+  free(work);
+  return (bad & 0x8000000000000000ULL) ? -1 : 0;
 }
 
 int planar2_load_qdd_batch(long long N, const double* q, const double* qd, const double* tau, const double* theta, double* qdd_out) {
@@ -3085,17 +3280,26 @@ int planar2_load_fk_strided(long long N, const double* q, long long q_stride, do
 
 int planar2_load_fk_scatter(long long N, const double* q, long long q_stride, double* T_out, long long out_stride, const long long* offsets) {
   double buf[16] = {0};  /* the structural zeros stay zero across samples */
+  uint64_t bad = 0;
   long long k;
-  int e;
+  int nr;
+  /* the plan: runs, then the (dst, src) pairs it is made from */
+  char* work = (char*)malloc(16 * (sizeof(regdyn_run) + sizeof(long long) + sizeof(int)));
+  regdyn_run* runs = (regdyn_run*)work;
+  if (work == NULL) return -2;
+  /* sorting costs about one sample's evaluation: worth it from a few samples on */
+  nr = regdyn_plan(offsets, 16, N >= 8, runs, (long long*)(runs + 16),
+                   (int*)((long long*)(runs + 16) + 16));
   for (k = 0; k < N; ++k) {
-    double* dst = T_out + k * out_stride;
     int ret = planar2_load_fk_eval_nz(q + k * q_stride, buf);
-    if (ret) return ret;
-    for (e = 0; e < 16; ++e) {
-      if (offsets[e] >= 0) dst[offsets[e]] = buf[e];
+    if (ret) {
+      free(work);
+      return ret;
     }
+    bad |= regdyn_copy(T_out + k * out_stride, buf, runs, nr);
   }
-  return 0;
+  free(work);
+  return (bad & 0x8000000000000000ULL) ? -1 : 0;
 }
 
 int planar2_load_fk_batch(long long N, const double* q, double* T_out) {
@@ -3130,17 +3334,26 @@ int planar2_load_J_strided(long long N, const double* q, long long q_stride, dou
 
 int planar2_load_J_scatter(long long N, const double* q, long long q_stride, double* J_out, long long out_stride, const long long* offsets) {
   double buf[12] = {0};  /* the structural zeros stay zero across samples */
+  uint64_t bad = 0;
   long long k;
-  int e;
+  int nr;
+  /* the plan: runs, then the (dst, src) pairs it is made from */
+  char* work = (char*)malloc(12 * (sizeof(regdyn_run) + sizeof(long long) + sizeof(int)));
+  regdyn_run* runs = (regdyn_run*)work;
+  if (work == NULL) return -2;
+  /* sorting costs about one sample's evaluation: worth it from a few samples on */
+  nr = regdyn_plan(offsets, 12, N >= 8, runs, (long long*)(runs + 12),
+                   (int*)((long long*)(runs + 12) + 12));
   for (k = 0; k < N; ++k) {
-    double* dst = J_out + k * out_stride;
     int ret = planar2_load_J_eval_nz(q + k * q_stride, buf);
-    if (ret) return ret;
-    for (e = 0; e < 12; ++e) {
-      if (offsets[e] >= 0) dst[offsets[e]] = buf[e];
+    if (ret) {
+      free(work);
+      return ret;
     }
+    bad |= regdyn_copy(J_out + k * out_stride, buf, runs, nr);
   }
-  return 0;
+  free(work);
+  return (bad & 0x8000000000000000ULL) ? -1 : 0;
 }
 
 int planar2_load_J_batch(long long N, const double* q, double* J_out) {
@@ -3175,17 +3388,26 @@ int planar2_load_Jdot_strided(long long N, const double* q, long long q_stride, 
 
 int planar2_load_Jdot_scatter(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, double* Jdot_out, long long out_stride, const long long* offsets) {
   double buf[12] = {0};  /* the structural zeros stay zero across samples */
+  uint64_t bad = 0;
   long long k;
-  int e;
+  int nr;
+  /* the plan: runs, then the (dst, src) pairs it is made from */
+  char* work = (char*)malloc(12 * (sizeof(regdyn_run) + sizeof(long long) + sizeof(int)));
+  regdyn_run* runs = (regdyn_run*)work;
+  if (work == NULL) return -2;
+  /* sorting costs about one sample's evaluation: worth it from a few samples on */
+  nr = regdyn_plan(offsets, 12, N >= 8, runs, (long long*)(runs + 12),
+                   (int*)((long long*)(runs + 12) + 12));
   for (k = 0; k < N; ++k) {
-    double* dst = Jdot_out + k * out_stride;
     int ret = planar2_load_Jdot_eval_nz(q + k * q_stride, qd + k * qd_stride, buf);
-    if (ret) return ret;
-    for (e = 0; e < 12; ++e) {
-      if (offsets[e] >= 0) dst[offsets[e]] = buf[e];
+    if (ret) {
+      free(work);
+      return ret;
     }
+    bad |= regdyn_copy(Jdot_out + k * out_stride, buf, runs, nr);
   }
-  return 0;
+  free(work);
+  return (bad & 0x8000000000000000ULL) ? -1 : 0;
 }
 
 int planar2_load_Jdot_batch(long long N, const double* q, const double* qd, double* Jdot_out) {
@@ -3220,17 +3442,26 @@ int planar2_load_Jdot_qd_strided(long long N, const double* q, long long q_strid
 
 int planar2_load_Jdot_qd_scatter(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, double* Jdot_qd_out, long long out_stride, const long long* offsets) {
   double buf[6] = {0};  /* the structural zeros stay zero across samples */
+  uint64_t bad = 0;
   long long k;
-  int e;
+  int nr;
+  /* the plan: runs, then the (dst, src) pairs it is made from */
+  char* work = (char*)malloc(6 * (sizeof(regdyn_run) + sizeof(long long) + sizeof(int)));
+  regdyn_run* runs = (regdyn_run*)work;
+  if (work == NULL) return -2;
+  /* sorting costs about one sample's evaluation: worth it from a few samples on */
+  nr = regdyn_plan(offsets, 6, N >= 8, runs, (long long*)(runs + 6),
+                   (int*)((long long*)(runs + 6) + 6));
   for (k = 0; k < N; ++k) {
-    double* dst = Jdot_qd_out + k * out_stride;
     int ret = planar2_load_Jdot_qd_eval_nz(q + k * q_stride, qd + k * qd_stride, buf);
-    if (ret) return ret;
-    for (e = 0; e < 6; ++e) {
-      if (offsets[e] >= 0) dst[offsets[e]] = buf[e];
+    if (ret) {
+      free(work);
+      return ret;
     }
+    bad |= regdyn_copy(Jdot_qd_out + k * out_stride, buf, runs, nr);
   }
-  return 0;
+  free(work);
+  return (bad & 0x8000000000000000ULL) ? -1 : 0;
 }
 
 int planar2_load_Jdot_qd_batch(long long N, const double* q, const double* qd, double* Jdot_qd_out) {

@@ -28,6 +28,8 @@
  *                                      out[k * out_stride + offsets[e]], skipped where
  *                                      offsets[e] < 0: any output layout (strided, transposed,
  *                                      joint-major for least squares) without a copy.
+ *                                      Returns -1 when a value written is inf or NaN (every
+ *                                      sample is still written), -2 when out of memory.
  */
 #ifndef REGDYN_PUMA3_PLANAR_DYNAMICS_H
 #define REGDYN_PUMA3_PLANAR_DYNAMICS_H
@@ -42,6 +44,9 @@ extern "C" {
 
 /* The spec's parameter values (theta), PUMA3_PLANAR_N_THETA entries. */
 extern const double PUMA3_PLANAR_THETA[PUMA3_PLANAR_N_THETA];
+
+/* 1: the _scatter loops return -1 for a non-finite value written (older folders lack it). */
+extern const int PUMA3_PLANAR_SCATTER_CHECKS_FINITE;
 
 /* regressor (2.21), (2.106): Y theta = tau.
  * Inputs: q[3], qd[3], qdd[3].

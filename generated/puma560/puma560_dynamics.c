@@ -5,6 +5,8 @@
  */
 #include "puma560_dynamics.h"
 
+#include <stdint.h>
+#include <stdlib.h>
 #include <string.h>
 
 /* Compile this file whole, or as two objects at once with -DREGDYN_PART=1 and -DREGDYN_PART=2
@@ -20785,6 +20787,100 @@ const double PUMA560_THETA[PUMA560_N_THETA] = {
 };
 #endif
 
+/* ---- the scatter loops' copy plan (shared by every function; static inline: a part that
+   does not use them emits nothing) ---- */
+#if REGDYN_IN_PART(1)
+/* Read by the runtime: the _scatter loops check the values they write (see the header). */
+const int PUMA560_SCATTER_CHECKS_FINITE = 1;
+#endif
+
+/* One run of a copy plan: out[d0 + i * ds] = buf[s0 + i * ss] for i < len. */
+typedef struct {
+  long long d0, ds;
+  int s0, ss, len;
+} regdyn_run;
+
+/* Sift-down of a heap of (dst, src) pairs ordered by dst. */
+static inline void regdyn_sift(long long* dst, int* src, int root, int end) {
+  while (2 * root + 1 < end) {
+    int c = 2 * root + 1;
+    long long d;
+    int e;
+    if (c + 1 < end && dst[c + 1] > dst[c]) ++c;
+    if (dst[root] >= dst[c]) return;
+    d = dst[root], dst[root] = dst[c], dst[c] = d;
+    e = src[root], src[root] = src[c], src[c] = e;
+    root = c;
+  }
+}
+
+/* The copy plan of `offsets` (size entries, < 0 skipped) into `runs`; returns their count.
+   With `sorted` the entries go in the order of their destination (heap sort, O(size log
+   size)): a sample's stores then sweep its memory once, instead of visiting each cache line
+   once per output column (a row-major out= was 2-3x slower than a dense batch that way);
+   runs of equal source and destination steps copy without index loads. */
+static inline int regdyn_plan(const long long* offsets, int size, int sorted, regdyn_run* runs,
+                              long long* dst, int* src) {
+  int m = 0, e, i, nr = 0;
+  for (e = 0; e < size; ++e)
+    if (offsets[e] >= 0) dst[m] = offsets[e], src[m] = e, ++m;
+  if (sorted) {
+    for (i = m / 2 - 1; i >= 0; --i) regdyn_sift(dst, src, i, m);
+    for (i = m - 1; i > 0; --i) {
+      long long d = dst[0];
+      int t = src[0];
+      dst[0] = dst[i], dst[i] = d, src[0] = src[i], src[i] = t;
+      regdyn_sift(dst, src, 0, i);
+    }
+  }
+  for (i = 0; i < m;) {
+    regdyn_run r;
+    r.d0 = dst[i], r.s0 = src[i], r.ds = 1, r.ss = 1, r.len = 1;
+    if (i + 1 < m) r.ds = dst[i + 1] - dst[i], r.ss = src[i + 1] - src[i];
+    while (i + r.len < m && dst[i + r.len] - dst[i + r.len - 1] == r.ds
+           && src[i + r.len] - src[i + r.len - 1] == r.ss)
+      ++r.len;
+    runs[nr++] = r;
+    i += r.len;
+  }
+  return nr;
+}
+
+/* Copies one sample by the plan; returns the OR over the values written of an integer that
+   has its top bit set for inf or NaN (all exponent bits set, plus one carries into the sign). */
+static inline uint64_t regdyn_copy(double* restrict out, const double* restrict buf,
+                                   const regdyn_run* runs, int nr) {
+  const uint64_t exp = 0x7ff0000000000000ULL, one = 0x0010000000000000ULL;
+  uint64_t bad = 0, u;
+  int t, i;
+  for (t = 0; t < nr; ++t) {
+    double* d = out + runs[t].d0;
+    const double* s = buf + runs[t].s0;
+    const long long ds = runs[t].ds;
+    const int ss = runs[t].ss, len = runs[t].len;
+    if (ds == 1 && ss == 1) {
+      for (i = 0; i < len; ++i) {
+        memcpy(&u, s + i, sizeof u);
+        bad |= (u & exp) + one;
+        d[i] = s[i];
+      }
+    } else if (ds == 1) {
+      for (i = 0; i < len; ++i) {
+        memcpy(&u, s + i * ss, sizeof u);
+        bad |= (u & exp) + one;
+        d[i] = s[i * ss];
+      }
+    } else {
+      for (i = 0; i < len; ++i) {
+        memcpy(&u, s + i * ss, sizeof u);
+        bad |= (u & exp) + one;
+        d[i * ds] = s[i * ss];
+      }
+    }
+  }
+  return bad;
+}
+
 /* ---- regdyn wrappers: plain arguments, stack work arrays, re-entrant ---- */
 #if REGDYN_IN_PART(2)
 int puma560_Y_eval_nz(const double* q, const double* qd, const double* qdd, double* Y_out) {
@@ -20813,17 +20909,26 @@ int puma560_Y_strided(long long N, const double* q, long long q_stride, const do
 
 int puma560_Y_scatter(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* qdd, long long qdd_stride, double* Y_out, long long out_stride, const long long* offsets) {
   double buf[780] = {0};  /* the structural zeros stay zero across samples */
+  uint64_t bad = 0;
   long long k;
-  int e;
+  int nr;
+  /* the plan: runs, then the (dst, src) pairs it is made from */
+  char* work = (char*)malloc(780 * (sizeof(regdyn_run) + sizeof(long long) + sizeof(int)));
+  regdyn_run* runs = (regdyn_run*)work;
+  if (work == NULL) return -2;
+  /* sorting costs about one sample's evaluation: worth it from a few samples on */
+  nr = regdyn_plan(offsets, 780, N >= 8, runs, (long long*)(runs + 780),
+                   (int*)((long long*)(runs + 780) + 780));
   for (k = 0; k < N; ++k) {
-    double* dst = Y_out + k * out_stride;
     int ret = puma560_Y_eval_nz(q + k * q_stride, qd + k * qd_stride, qdd + k * qdd_stride, buf);
-    if (ret) return ret;
-    for (e = 0; e < 780; ++e) {
-      if (offsets[e] >= 0) dst[offsets[e]] = buf[e];
+    if (ret) {
+      free(work);
+      return ret;
     }
+    bad |= regdyn_copy(Y_out + k * out_stride, buf, runs, nr);
   }
-  return 0;
+  free(work);
+  return (bad & 0x8000000000000000ULL) ? -1 : 0;
 }
 
 int puma560_Y_batch(long long N, const double* q, const double* qd, const double* qdd, double* Y_out) {
@@ -20858,17 +20963,26 @@ int puma560_Y_sl_strided(long long N, const double* q, long long q_stride, const
 
 int puma560_Y_sl_scatter(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* qd_r, long long qd_r_stride, const double* qdd_r, long long qdd_r_stride, double* Y_sl_out, long long out_stride, const long long* offsets) {
   double buf[780] = {0};  /* the structural zeros stay zero across samples */
+  uint64_t bad = 0;
   long long k;
-  int e;
+  int nr;
+  /* the plan: runs, then the (dst, src) pairs it is made from */
+  char* work = (char*)malloc(780 * (sizeof(regdyn_run) + sizeof(long long) + sizeof(int)));
+  regdyn_run* runs = (regdyn_run*)work;
+  if (work == NULL) return -2;
+  /* sorting costs about one sample's evaluation: worth it from a few samples on */
+  nr = regdyn_plan(offsets, 780, N >= 8, runs, (long long*)(runs + 780),
+                   (int*)((long long*)(runs + 780) + 780));
   for (k = 0; k < N; ++k) {
-    double* dst = Y_sl_out + k * out_stride;
     int ret = puma560_Y_sl_eval_nz(q + k * q_stride, qd + k * qd_stride, qd_r + k * qd_r_stride, qdd_r + k * qdd_r_stride, buf);
-    if (ret) return ret;
-    for (e = 0; e < 780; ++e) {
-      if (offsets[e] >= 0) dst[offsets[e]] = buf[e];
+    if (ret) {
+      free(work);
+      return ret;
     }
+    bad |= regdyn_copy(Y_sl_out + k * out_stride, buf, runs, nr);
   }
-  return 0;
+  free(work);
+  return (bad & 0x8000000000000000ULL) ? -1 : 0;
 }
 
 int puma560_Y_sl_batch(long long N, const double* q, const double* qd, const double* qd_r, const double* qdd_r, double* Y_sl_out) {
@@ -20903,17 +21017,26 @@ int puma560_W_strided(long long N, const double* q, long long q_stride, const do
 
 int puma560_W_scatter(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, double* W_out, long long out_stride, const long long* offsets) {
   double buf[780] = {0};  /* the structural zeros stay zero across samples */
+  uint64_t bad = 0;
   long long k;
-  int e;
+  int nr;
+  /* the plan: runs, then the (dst, src) pairs it is made from */
+  char* work = (char*)malloc(780 * (sizeof(regdyn_run) + sizeof(long long) + sizeof(int)));
+  regdyn_run* runs = (regdyn_run*)work;
+  if (work == NULL) return -2;
+  /* sorting costs about one sample's evaluation: worth it from a few samples on */
+  nr = regdyn_plan(offsets, 780, N >= 8, runs, (long long*)(runs + 780),
+                   (int*)((long long*)(runs + 780) + 780));
   for (k = 0; k < N; ++k) {
-    double* dst = W_out + k * out_stride;
     int ret = puma560_W_eval_nz(q + k * q_stride, qd + k * qd_stride, buf);
-    if (ret) return ret;
-    for (e = 0; e < 780; ++e) {
-      if (offsets[e] >= 0) dst[offsets[e]] = buf[e];
+    if (ret) {
+      free(work);
+      return ret;
     }
+    bad |= regdyn_copy(W_out + k * out_stride, buf, runs, nr);
   }
-  return 0;
+  free(work);
+  return (bad & 0x8000000000000000ULL) ? -1 : 0;
 }
 
 int puma560_W_batch(long long N, const double* q, const double* qd, double* W_out) {
@@ -20948,17 +21071,26 @@ int puma560_Y_base_strided(long long N, const double* q, long long q_stride, con
 
 int puma560_Y_base_scatter(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* qdd, long long qdd_stride, double* Y_base_out, long long out_stride, const long long* offsets) {
   double buf[312] = {0};  /* the structural zeros stay zero across samples */
+  uint64_t bad = 0;
   long long k;
-  int e;
+  int nr;
+  /* the plan: runs, then the (dst, src) pairs it is made from */
+  char* work = (char*)malloc(312 * (sizeof(regdyn_run) + sizeof(long long) + sizeof(int)));
+  regdyn_run* runs = (regdyn_run*)work;
+  if (work == NULL) return -2;
+  /* sorting costs about one sample's evaluation: worth it from a few samples on */
+  nr = regdyn_plan(offsets, 312, N >= 8, runs, (long long*)(runs + 312),
+                   (int*)((long long*)(runs + 312) + 312));
   for (k = 0; k < N; ++k) {
-    double* dst = Y_base_out + k * out_stride;
     int ret = puma560_Y_base_eval_nz(q + k * q_stride, qd + k * qd_stride, qdd + k * qdd_stride, buf);
-    if (ret) return ret;
-    for (e = 0; e < 312; ++e) {
-      if (offsets[e] >= 0) dst[offsets[e]] = buf[e];
+    if (ret) {
+      free(work);
+      return ret;
     }
+    bad |= regdyn_copy(Y_base_out + k * out_stride, buf, runs, nr);
   }
-  return 0;
+  free(work);
+  return (bad & 0x8000000000000000ULL) ? -1 : 0;
 }
 
 int puma560_Y_base_batch(long long N, const double* q, const double* qd, const double* qdd, double* Y_base_out) {
@@ -20993,17 +21125,26 @@ int puma560_Y_k_strided(long long N, const double* q, long long q_stride, const 
 
 int puma560_Y_k_scatter(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* qdd, long long qdd_stride, double* Y_k_out, long long out_stride, const long long* offsets) {
   double buf[720] = {0};  /* the structural zeros stay zero across samples */
+  uint64_t bad = 0;
   long long k;
-  int e;
+  int nr;
+  /* the plan: runs, then the (dst, src) pairs it is made from */
+  char* work = (char*)malloc(720 * (sizeof(regdyn_run) + sizeof(long long) + sizeof(int)));
+  regdyn_run* runs = (regdyn_run*)work;
+  if (work == NULL) return -2;
+  /* sorting costs about one sample's evaluation: worth it from a few samples on */
+  nr = regdyn_plan(offsets, 720, N >= 8, runs, (long long*)(runs + 720),
+                   (int*)((long long*)(runs + 720) + 720));
   for (k = 0; k < N; ++k) {
-    double* dst = Y_k_out + k * out_stride;
     int ret = puma560_Y_k_eval_nz(q + k * q_stride, qd + k * qd_stride, qdd + k * qdd_stride, buf);
-    if (ret) return ret;
-    for (e = 0; e < 720; ++e) {
-      if (offsets[e] >= 0) dst[offsets[e]] = buf[e];
+    if (ret) {
+      free(work);
+      return ret;
     }
+    bad |= regdyn_copy(Y_k_out + k * out_stride, buf, runs, nr);
   }
-  return 0;
+  free(work);
+  return (bad & 0x8000000000000000ULL) ? -1 : 0;
 }
 
 int puma560_Y_k_batch(long long N, const double* q, const double* qd, const double* qdd, double* Y_k_out) {
@@ -21038,17 +21179,26 @@ int puma560_Y_u_strided(long long N, const double* q, long long q_stride, const 
 
 int puma560_Y_u_scatter(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* qdd, long long qdd_stride, double* Y_u_out, long long out_stride, const long long* offsets) {
   double buf[60] = {0};  /* the structural zeros stay zero across samples */
+  uint64_t bad = 0;
   long long k;
-  int e;
+  int nr;
+  /* the plan: runs, then the (dst, src) pairs it is made from */
+  char* work = (char*)malloc(60 * (sizeof(regdyn_run) + sizeof(long long) + sizeof(int)));
+  regdyn_run* runs = (regdyn_run*)work;
+  if (work == NULL) return -2;
+  /* sorting costs about one sample's evaluation: worth it from a few samples on */
+  nr = regdyn_plan(offsets, 60, N >= 8, runs, (long long*)(runs + 60),
+                   (int*)((long long*)(runs + 60) + 60));
   for (k = 0; k < N; ++k) {
-    double* dst = Y_u_out + k * out_stride;
     int ret = puma560_Y_u_eval_nz(q + k * q_stride, qd + k * qd_stride, qdd + k * qdd_stride, buf);
-    if (ret) return ret;
-    for (e = 0; e < 60; ++e) {
-      if (offsets[e] >= 0) dst[offsets[e]] = buf[e];
+    if (ret) {
+      free(work);
+      return ret;
     }
+    bad |= regdyn_copy(Y_u_out + k * out_stride, buf, runs, nr);
   }
-  return 0;
+  free(work);
+  return (bad & 0x8000000000000000ULL) ? -1 : 0;
 }
 
 int puma560_Y_u_batch(long long N, const double* q, const double* qd, const double* qdd, double* Y_u_out) {
@@ -21082,17 +21232,26 @@ int puma560_H_strided(long long N, const double* q, long long q_stride, const do
 
 int puma560_H_scatter(long long N, const double* q, long long q_stride, const double* theta, long long theta_stride, double* H_out, long long out_stride, const long long* offsets) {
   double buf[36] = {0};  /* the structural zeros stay zero across samples */
+  uint64_t bad = 0;
   long long k;
-  int e;
+  int nr;
+  /* the plan: runs, then the (dst, src) pairs it is made from */
+  char* work = (char*)malloc(36 * (sizeof(regdyn_run) + sizeof(long long) + sizeof(int)));
+  regdyn_run* runs = (regdyn_run*)work;
+  if (work == NULL) return -2;
+  /* sorting costs about one sample's evaluation: worth it from a few samples on */
+  nr = regdyn_plan(offsets, 36, N >= 8, runs, (long long*)(runs + 36),
+                   (int*)((long long*)(runs + 36) + 36));
   for (k = 0; k < N; ++k) {
-    double* dst = H_out + k * out_stride;
     int ret = puma560_H_eval_nz(q + k * q_stride, theta + k * theta_stride, buf);
-    if (ret) return ret;
-    for (e = 0; e < 36; ++e) {
-      if (offsets[e] >= 0) dst[offsets[e]] = buf[e];
+    if (ret) {
+      free(work);
+      return ret;
     }
+    bad |= regdyn_copy(H_out + k * out_stride, buf, runs, nr);
   }
-  return 0;
+  free(work);
+  return (bad & 0x8000000000000000ULL) ? -1 : 0;
 }
 
 int puma560_H_batch(long long N, const double* q, const double* theta, double* H_out) {
@@ -21126,17 +21285,26 @@ int puma560_C_strided(long long N, const double* q, long long q_stride, const do
 
 int puma560_C_scatter(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* theta, long long theta_stride, double* C_out, long long out_stride, const long long* offsets) {
   double buf[36] = {0};  /* the structural zeros stay zero across samples */
+  uint64_t bad = 0;
   long long k;
-  int e;
+  int nr;
+  /* the plan: runs, then the (dst, src) pairs it is made from */
+  char* work = (char*)malloc(36 * (sizeof(regdyn_run) + sizeof(long long) + sizeof(int)));
+  regdyn_run* runs = (regdyn_run*)work;
+  if (work == NULL) return -2;
+  /* sorting costs about one sample's evaluation: worth it from a few samples on */
+  nr = regdyn_plan(offsets, 36, N >= 8, runs, (long long*)(runs + 36),
+                   (int*)((long long*)(runs + 36) + 36));
   for (k = 0; k < N; ++k) {
-    double* dst = C_out + k * out_stride;
     int ret = puma560_C_eval_nz(q + k * q_stride, qd + k * qd_stride, theta + k * theta_stride, buf);
-    if (ret) return ret;
-    for (e = 0; e < 36; ++e) {
-      if (offsets[e] >= 0) dst[offsets[e]] = buf[e];
+    if (ret) {
+      free(work);
+      return ret;
     }
+    bad |= regdyn_copy(C_out + k * out_stride, buf, runs, nr);
   }
-  return 0;
+  free(work);
+  return (bad & 0x8000000000000000ULL) ? -1 : 0;
 }
 
 int puma560_C_batch(long long N, const double* q, const double* qd, const double* theta, double* C_out) {
@@ -21170,17 +21338,26 @@ int puma560_g_strided(long long N, const double* q, long long q_stride, const do
 
 int puma560_g_scatter(long long N, const double* q, long long q_stride, const double* theta, long long theta_stride, double* g_out, long long out_stride, const long long* offsets) {
   double buf[6] = {0};  /* the structural zeros stay zero across samples */
+  uint64_t bad = 0;
   long long k;
-  int e;
+  int nr;
+  /* the plan: runs, then the (dst, src) pairs it is made from */
+  char* work = (char*)malloc(6 * (sizeof(regdyn_run) + sizeof(long long) + sizeof(int)));
+  regdyn_run* runs = (regdyn_run*)work;
+  if (work == NULL) return -2;
+  /* sorting costs about one sample's evaluation: worth it from a few samples on */
+  nr = regdyn_plan(offsets, 6, N >= 8, runs, (long long*)(runs + 6),
+                   (int*)((long long*)(runs + 6) + 6));
   for (k = 0; k < N; ++k) {
-    double* dst = g_out + k * out_stride;
     int ret = puma560_g_eval_nz(q + k * q_stride, theta + k * theta_stride, buf);
-    if (ret) return ret;
-    for (e = 0; e < 6; ++e) {
-      if (offsets[e] >= 0) dst[offsets[e]] = buf[e];
+    if (ret) {
+      free(work);
+      return ret;
     }
+    bad |= regdyn_copy(g_out + k * out_stride, buf, runs, nr);
   }
-  return 0;
+  free(work);
+  return (bad & 0x8000000000000000ULL) ? -1 : 0;
 }
 
 int puma560_g_batch(long long N, const double* q, const double* theta, double* g_out) {
@@ -21214,17 +21391,26 @@ int puma560_tau_strided(long long N, const double* q, long long q_stride, const 
 
 int puma560_tau_scatter(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* qdd, long long qdd_stride, const double* theta, long long theta_stride, double* tau_out, long long out_stride, const long long* offsets) {
   double buf[6] = {0};  /* the structural zeros stay zero across samples */
+  uint64_t bad = 0;
   long long k;
-  int e;
+  int nr;
+  /* the plan: runs, then the (dst, src) pairs it is made from */
+  char* work = (char*)malloc(6 * (sizeof(regdyn_run) + sizeof(long long) + sizeof(int)));
+  regdyn_run* runs = (regdyn_run*)work;
+  if (work == NULL) return -2;
+  /* sorting costs about one sample's evaluation: worth it from a few samples on */
+  nr = regdyn_plan(offsets, 6, N >= 8, runs, (long long*)(runs + 6),
+                   (int*)((long long*)(runs + 6) + 6));
   for (k = 0; k < N; ++k) {
-    double* dst = tau_out + k * out_stride;
     int ret = puma560_tau_eval_nz(q + k * q_stride, qd + k * qd_stride, qdd + k * qdd_stride, theta + k * theta_stride, buf);
-    if (ret) return ret;
-    for (e = 0; e < 6; ++e) {
-      if (offsets[e] >= 0) dst[offsets[e]] = buf[e];
+    if (ret) {
+      free(work);
+      return ret;
     }
+    bad |= regdyn_copy(tau_out + k * out_stride, buf, runs, nr);
   }
-  return 0;
+  free(work);
+  return (bad & 0x8000000000000000ULL) ? -1 : 0;
 }
 
 int puma560_tau_batch(long long N, const double* q, const double* qd, const double* qdd, const double* theta, double* tau_out) {
@@ -21258,17 +21444,26 @@ int puma560_qdd_strided(long long N, const double* q, long long q_stride, const 
 
 int puma560_qdd_scatter(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, const double* tau, long long tau_stride, const double* theta, long long theta_stride, double* qdd_out, long long out_stride, const long long* offsets) {
   double buf[6] = {0};  /* the structural zeros stay zero across samples */
+  uint64_t bad = 0;
   long long k;
-  int e;
+  int nr;
+  /* the plan: runs, then the (dst, src) pairs it is made from */
+  char* work = (char*)malloc(6 * (sizeof(regdyn_run) + sizeof(long long) + sizeof(int)));
+  regdyn_run* runs = (regdyn_run*)work;
+  if (work == NULL) return -2;
+  /* sorting costs about one sample's evaluation: worth it from a few samples on */
+  nr = regdyn_plan(offsets, 6, N >= 8, runs, (long long*)(runs + 6),
+                   (int*)((long long*)(runs + 6) + 6));
   for (k = 0; k < N; ++k) {
-    double* dst = qdd_out + k * out_stride;
     int ret = puma560_qdd_eval_nz(q + k * q_stride, qd + k * qd_stride, tau + k * tau_stride, theta + k * theta_stride, buf);
-    if (ret) return ret;
-    for (e = 0; e < 6; ++e) {
-      if (offsets[e] >= 0) dst[offsets[e]] = buf[e];
+    if (ret) {
+      free(work);
+      return ret;
     }
+    bad |= regdyn_copy(qdd_out + k * out_stride, buf, runs, nr);
   }
-  return 0;
+  free(work);
+  return (bad & 0x8000000000000000ULL) ? -1 : 0;
 }
 
 int puma560_qdd_batch(long long N, const double* q, const double* qd, const double* tau, const double* theta, double* qdd_out) {
@@ -21303,17 +21498,26 @@ int puma560_fk_strided(long long N, const double* q, long long q_stride, double*
 
 int puma560_fk_scatter(long long N, const double* q, long long q_stride, double* T_out, long long out_stride, const long long* offsets) {
   double buf[16] = {0};  /* the structural zeros stay zero across samples */
+  uint64_t bad = 0;
   long long k;
-  int e;
+  int nr;
+  /* the plan: runs, then the (dst, src) pairs it is made from */
+  char* work = (char*)malloc(16 * (sizeof(regdyn_run) + sizeof(long long) + sizeof(int)));
+  regdyn_run* runs = (regdyn_run*)work;
+  if (work == NULL) return -2;
+  /* sorting costs about one sample's evaluation: worth it from a few samples on */
+  nr = regdyn_plan(offsets, 16, N >= 8, runs, (long long*)(runs + 16),
+                   (int*)((long long*)(runs + 16) + 16));
   for (k = 0; k < N; ++k) {
-    double* dst = T_out + k * out_stride;
     int ret = puma560_fk_eval_nz(q + k * q_stride, buf);
-    if (ret) return ret;
-    for (e = 0; e < 16; ++e) {
-      if (offsets[e] >= 0) dst[offsets[e]] = buf[e];
+    if (ret) {
+      free(work);
+      return ret;
     }
+    bad |= regdyn_copy(T_out + k * out_stride, buf, runs, nr);
   }
-  return 0;
+  free(work);
+  return (bad & 0x8000000000000000ULL) ? -1 : 0;
 }
 
 int puma560_fk_batch(long long N, const double* q, double* T_out) {
@@ -21348,17 +21552,26 @@ int puma560_J_strided(long long N, const double* q, long long q_stride, double* 
 
 int puma560_J_scatter(long long N, const double* q, long long q_stride, double* J_out, long long out_stride, const long long* offsets) {
   double buf[36] = {0};  /* the structural zeros stay zero across samples */
+  uint64_t bad = 0;
   long long k;
-  int e;
+  int nr;
+  /* the plan: runs, then the (dst, src) pairs it is made from */
+  char* work = (char*)malloc(36 * (sizeof(regdyn_run) + sizeof(long long) + sizeof(int)));
+  regdyn_run* runs = (regdyn_run*)work;
+  if (work == NULL) return -2;
+  /* sorting costs about one sample's evaluation: worth it from a few samples on */
+  nr = regdyn_plan(offsets, 36, N >= 8, runs, (long long*)(runs + 36),
+                   (int*)((long long*)(runs + 36) + 36));
   for (k = 0; k < N; ++k) {
-    double* dst = J_out + k * out_stride;
     int ret = puma560_J_eval_nz(q + k * q_stride, buf);
-    if (ret) return ret;
-    for (e = 0; e < 36; ++e) {
-      if (offsets[e] >= 0) dst[offsets[e]] = buf[e];
+    if (ret) {
+      free(work);
+      return ret;
     }
+    bad |= regdyn_copy(J_out + k * out_stride, buf, runs, nr);
   }
-  return 0;
+  free(work);
+  return (bad & 0x8000000000000000ULL) ? -1 : 0;
 }
 
 int puma560_J_batch(long long N, const double* q, double* J_out) {
@@ -21393,17 +21606,26 @@ int puma560_Jdot_strided(long long N, const double* q, long long q_stride, const
 
 int puma560_Jdot_scatter(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, double* Jdot_out, long long out_stride, const long long* offsets) {
   double buf[36] = {0};  /* the structural zeros stay zero across samples */
+  uint64_t bad = 0;
   long long k;
-  int e;
+  int nr;
+  /* the plan: runs, then the (dst, src) pairs it is made from */
+  char* work = (char*)malloc(36 * (sizeof(regdyn_run) + sizeof(long long) + sizeof(int)));
+  regdyn_run* runs = (regdyn_run*)work;
+  if (work == NULL) return -2;
+  /* sorting costs about one sample's evaluation: worth it from a few samples on */
+  nr = regdyn_plan(offsets, 36, N >= 8, runs, (long long*)(runs + 36),
+                   (int*)((long long*)(runs + 36) + 36));
   for (k = 0; k < N; ++k) {
-    double* dst = Jdot_out + k * out_stride;
     int ret = puma560_Jdot_eval_nz(q + k * q_stride, qd + k * qd_stride, buf);
-    if (ret) return ret;
-    for (e = 0; e < 36; ++e) {
-      if (offsets[e] >= 0) dst[offsets[e]] = buf[e];
+    if (ret) {
+      free(work);
+      return ret;
     }
+    bad |= regdyn_copy(Jdot_out + k * out_stride, buf, runs, nr);
   }
-  return 0;
+  free(work);
+  return (bad & 0x8000000000000000ULL) ? -1 : 0;
 }
 
 int puma560_Jdot_batch(long long N, const double* q, const double* qd, double* Jdot_out) {
@@ -21437,17 +21659,26 @@ int puma560_Jdot_qd_strided(long long N, const double* q, long long q_stride, co
 
 int puma560_Jdot_qd_scatter(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, double* Jdot_qd_out, long long out_stride, const long long* offsets) {
   double buf[6] = {0};  /* the structural zeros stay zero across samples */
+  uint64_t bad = 0;
   long long k;
-  int e;
+  int nr;
+  /* the plan: runs, then the (dst, src) pairs it is made from */
+  char* work = (char*)malloc(6 * (sizeof(regdyn_run) + sizeof(long long) + sizeof(int)));
+  regdyn_run* runs = (regdyn_run*)work;
+  if (work == NULL) return -2;
+  /* sorting costs about one sample's evaluation: worth it from a few samples on */
+  nr = regdyn_plan(offsets, 6, N >= 8, runs, (long long*)(runs + 6),
+                   (int*)((long long*)(runs + 6) + 6));
   for (k = 0; k < N; ++k) {
-    double* dst = Jdot_qd_out + k * out_stride;
     int ret = puma560_Jdot_qd_eval_nz(q + k * q_stride, qd + k * qd_stride, buf);
-    if (ret) return ret;
-    for (e = 0; e < 6; ++e) {
-      if (offsets[e] >= 0) dst[offsets[e]] = buf[e];
+    if (ret) {
+      free(work);
+      return ret;
     }
+    bad |= regdyn_copy(Jdot_qd_out + k * out_stride, buf, runs, nr);
   }
-  return 0;
+  free(work);
+  return (bad & 0x8000000000000000ULL) ? -1 : 0;
 }
 
 int puma560_Jdot_qd_batch(long long N, const double* q, const double* qd, double* Jdot_qd_out) {
