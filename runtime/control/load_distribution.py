@@ -191,6 +191,7 @@ def pnorm_distribution(
     tol: float = 1e-10,
     max_iter: int = 50,
     line_search: bool = True,
+    fused: bool = False,
 ) -> Distribution:
     """Algorithm 4.1 for K arms: minimize ``|r + Q x|_{2p}^{2p}`` (4.30) by Newton's method.
 
@@ -200,6 +201,9 @@ def pnorm_distribution(
         x0: warm start, (K-1, m) factors of arms 1..K-1 (default 1/K each).
         tol: stop when the Newton decrement ``g^T H^-1 g / v`` falls below it (scale-free).
         line_search: backtrack when a full step does not decrease v.
+        fused: evaluate each iterate's v, Newton step and decrement in one compiled C call
+            (:mod:`.load_newton`; p >= 2): the same iterates to rounding, ~3x faster. Falls
+            back to NumPy where it cannot be built, and on a step that is not finite.
 
     Returns:
         The :class:`Distribution` (``converged`` False when max_iter is reached: never a silent
@@ -216,6 +220,12 @@ def pnorm_distribution(
     mu = _number("mu", mu, 0.0)
     tol = _number("tol", tol, 0.0, strict=True)
     max_iter = _int_at_least("max_iter", max_iter, 0)
+    if fused:
+        from .load_newton import fused_distribution
+
+        done = fused_distribution(problem, p, eps, mu, x0, tol, max_iter, line_search, t0)
+        if done is not None:
+            return done
     obj = pnorm_objective(problem, p, eps, x0)  # checks p, eps, x0
     p, r, Q, x = obj.p, obj.r, obj.Q, obj.x0
     if obj.free.size == 0:
