@@ -2,8 +2,10 @@
 
 K = 2 arms of n = 3 joints, load sizes m = 3 and m = 6, random well-posed problems: Algorithm 4.1
 (p = 6) cold and warm-started (from the solution of a slightly different load, as along a
-200 Hz path), Algorithm 4.2, and the LP reference (HiGHS) on the same problems. Target: one
-warm-started Algorithm 4.1 solve <= 50 us, so the scheme runs at 1 kHz. Merged into
+200 Hz path), on the NumPy Newton and on the compiled one (``fused=True``, one C call per
+iterate, :mod:`regdyn.runtime.control.load_newton`; its ratio to the NumPy solve is printed),
+Algorithm 4.2, and the LP reference (HiGHS) on the same problems. Target (issue 24): one
+warm-started Algorithm 4.1 solve <= 50 us from Python, so the scheme runs at 1 kHz. Merged into
 bench/results.json under "load_distribution".
 """
 
@@ -51,10 +53,11 @@ def main() -> int:
     for m in (3, 6):
         probs = _problems(m)
 
-        def warm(ps):
+        def warm(ps, fused=False):
             prev = None
             for pr in ps:
-                prev = pnorm_distribution(pr, p=6, x0=None if prev is None else prev.lam[:-1])
+                x0 = None if prev is None else prev.lam[:-1]
+                prev = pnorm_distribution(pr, p=6, x0=x0, fused=fused)
 
         def scalar(ps):
             c = 0.5
@@ -66,12 +69,16 @@ def main() -> int:
                 lambda ps: [pnorm_distribution(q, p=6) for q in ps], probs
             ),
             "Algorithm 4.1, warm (us)": _us(warm, probs),
+            "Algorithm 4.1, fused, cold (us)": _us(
+                lambda ps: [pnorm_distribution(q, p=6, fused=True) for q in ps], probs
+            ),
+            "Algorithm 4.1, fused, warm (us)": _us(lambda ps: warm(ps, True), probs),
             "Algorithm 4.2, warm (us)": _us(scalar, probs),
             "LP, HiGHS (us)": _us(lambda ps: [lp_distribution(q) for q in ps], probs),
         }
-    warm3 = res["K = 2, n = 3, m = 3"]["Algorithm 4.1, warm (us)"]
+    warm3 = res["K = 2, n = 3, m = 3"]["Algorithm 4.1, fused, warm (us)"]
     res["targets"] = {
-        f"Algorithm 4.1 warm solve (m = 3) <= {TARGET_US:g} us": [warm3, warm3 <= TARGET_US]
+        f"Algorithm 4.1 warm solve (m = 3, fused) <= {TARGET_US:g} us": [warm3, warm3 <= TARGET_US]
     }
     for group, vals in res.items():
         if group == "targets":
@@ -79,7 +86,14 @@ def main() -> int:
         print(group)
         lp = vals["LP, HiGHS (us)"]
         for k, v in vals.items():
-            print(f"  {k:<28} {v:8.1f}   ({lp / v:5.1f}x faster than the LP)")
+            print(f"  {k:<32} {v:8.1f}   ({lp / v:5.1f}x faster than the LP)")
+        for how in ("cold", "warm"):
+            numpy, fused = (
+                vals[f"Algorithm 4.1, {how} (us)"],
+                vals[f"Algorithm 4.1, fused, {how} (us)"],
+            )
+            vals[f"fused / NumPy, {how}"] = fused / numpy
+            print(f"  Algorithm 4.1 {how}: fused / NumPy solve = {fused / numpy:.2f} (same run)")
     for k, (v, ok) in res["targets"].items():
         print(f"  target {k}: {v:.1f} us {'PASS' if ok else 'FAIL'}")
     path = ROOT / "bench" / "results.json"

@@ -2,9 +2,10 @@
 
 :func:`pnorm_distribution` with ``fused=True`` runs its Newton loop on :class:`NewtonKernel`:
 per problem shape (the arms' joint counts, the load size m, the half order p) one CasADi SX
-function of the raw sample, ``(f, J_k^T, p_hat_k, b_k, free mask, x, mu) -> (v, g^T step, step,
-tau_inf)``, written by CasADi's code generator, compiled once into the regdyn cache
-(:func:`regdyn.runtime.build.build`) and called through ctypes on preallocated buffers (~1 us).
+function of the raw sample, ``(f, J_k^T, p_hat_k, b_k, x, mu, eps) -> (v, g^T step, the free
+count, step, lambda, tau_inf)``, written by CasADi's code generator, compiled once into the
+regdyn cache (:func:`regdyn.runtime.build.build`) and called through ctypes on preallocated
+buffers (~1 us a call).
 
 The function is the same mathematics as the NumPy path: the normalized torques (4.25)
 ``s_k = p_k + Q_k lambda_k``, ``Q_k = B_k^-1 J_k^T diag(f)``, with ``lambda_K = e - sum_{k<K}
@@ -19,6 +20,7 @@ from __future__ import annotations
 import ctypes
 import math
 import tempfile
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -34,13 +36,13 @@ _KERNELS: dict[tuple, NewtonKernel | None] = {}
 
 def _graph(sizes: tuple[int, ...], m: int, p: int) -> Any:
     """The CasADi function ``newton(z) -> out`` of one sample (see the module docstring):
-    z = [f (m), J_k^T (n_k x m, column-major) per arm, p_hat_k, b_k per arm, mask (m), x, mu],
-    out = [v, g^T step, step ((K-1) m), tau_inf (K)]."""
+    z = [f (m), J_k^T (n_k x m, column-major) per arm, p_hat_k, b_k per arm, x, mu, eps],
+    out = [v, g^T step, free components, step ((K-1) m), lam (K m, arm by arm), tau_inf (K)]."""
     import casadi as ca
 
     K = len(sizes)
     nx = (K - 1) * m
-    size = m + sum(n * m for n in sizes) + 2 * sum(sizes) + m + nx + 1
+    size = m + sum(n * m for n in sizes) + 2 * sum(sizes) + nx + 2
     z = ca.SX.sym("z", size)
     at = 0
 
@@ -53,9 +55,9 @@ def _graph(sizes: tuple[int, ...], m: int, p: int) -> Any:
     Jt = [ca.reshape(take(n * m), n, m) for n in sizes]
     ph = [take(n) for n in sizes]
     b = [take(n) for n in sizes]
-    mask = take(m)
     x = take(nx)
     mu = take(1)
+    mask = ca.if_else(ca.fabs(f) > take(1), 1, 0)  # the free components (|f_i| > eps)
     lam = [mask * x[k * m : (k + 1) * m] + (1 - mask) / K for k in range(K - 1)]
     lam.append(1 - sum(lam[1:], lam[0]))  # (4.24)
     s = [(ph[k] + ca.mtimes(Jt[k], f * lam[k])) / b[k] for k in range(K)]  # (4.25)
@@ -66,7 +68,7 @@ def _graph(sizes: tuple[int, ...], m: int, p: int) -> Any:
     H = ca.hessian(v, x)[0] + ca.diag(fixed + mu * (1 - fixed))  # (4.33), + mu I on the free
     step = _cholesky_solve(H, g, nx)  # (4.34)
     tau = ca.vertcat(*[ca.mmax(ca.fabs(sk)) for sk in s])
-    out = ca.vertcat(v, ca.dot(g, step), step, tau)
+    out = ca.vertcat(v, ca.dot(g, step), ca.sum1(mask), step, *lam, tau)
     return ca.Function("regdyn_load_newton", [z], [out], {"cse": True})
 
 
@@ -116,7 +118,7 @@ class NewtonKernel:
         self.nx = (self.K - 1) * m
         self.z = np.zeros(fn.nnz_in(0))
         self.out = np.zeros(fn.nnz_out(0))
-        self._x = self.z[-1 - self.nx : -1]
+        self._x = self.z[-2 - self.nx : -2]
         self._iw = (ctypes.c_longlong * max(1, fn.sz_iw()))()
         self._w = (ctypes.c_double * max(1, fn.sz_w()))()
         args = (ctypes.c_void_p * max(1, fn.sz_arg()))(self.z.ctypes.data)
@@ -125,15 +127,17 @@ class NewtonKernel:
         self._call.restype = ctypes.c_int
         self._call.argtypes = [ctypes.c_void_p] * 4 + [ctypes.c_int]
         self._args = (args, res, self._iw, self._w, 0)
+        #: held for a whole solve: the buffers are the kernel's, and ctypes releases the GIL
+        self.lock = threading.Lock()
 
-    def load(self, f: np.ndarray, J: list, p_hat: list, b: list, free: np.ndarray, mu: float):
-        """Set the sample's data: f (m,), per arm J (m, n_k), p_hat (n_k,), b (n_k,); `free`
-        (m,) bool, the components optimized; mu the Hessian shift."""
-        self.z[:] = np.concatenate([f, *(np.ravel(j) for j in J), *p_hat, *b, free, self._x, [mu]])
+    def load(self, f: Any, J: list, p_hat: list, b: list, mu: float, eps: float) -> None:
+        """Set the sample's data: f (m,), per arm J (m, n_k), p_hat (n_k,), b (n_k,); mu the
+        Hessian shift, eps the threshold of the free components."""
+        self.z[:] = np.concatenate([f, *(np.ravel(j) for j in J), *p_hat, *b, self._x, (mu, eps)])
 
     def at(self, x: np.ndarray) -> np.ndarray:
-        """[v, g^T step, step ((K-1) m), tau_inf (K)] at the iterate x ((K-1) m,) (a view of
-        the kernel's output buffer, overwritten by the next call)."""
+        """[v, g^T step, free count, step ((K-1) m), lam (K m), tau_inf (K)] at x ((K-1) m,)
+        (the kernel's output buffer, overwritten by the next call)."""
         self._x[:] = x
         if self._call(*self._args):
             raise RuntimeError("regdyn_load_newton: evaluation failed")
@@ -171,38 +175,40 @@ def fused_distribution(
     p = _int_at_least("p", p, 1)
     eps = _number("eps", eps, 0.0)
     K, m = problem.K, problem.m
-    f = np.asarray(problem.f, dtype=float)
-    free = np.abs(f) > eps
-    ker = kernel(tuple(np.shape(j)[1] for j in problem.J), m, p) if p >= 2 else None
-    if ker is None or not free.any():
+    ker = kernel(tuple(len(b) for b in problem.b), m, p) if p >= 2 else None
+    if ker is None:
         return None
     n = (K - 1) * m
     if x0 is None:
         x = np.full(n, 1.0 / K)
-    else:
-        x0 = np.asarray(x0, dtype=float) if isinstance(x0, np.ndarray) else _real("x0", x0)
+    else:  # a non-finite x0 gives a non-finite v: the NumPy path then names it
+        x0 = x0 if isinstance(x0, np.ndarray) and x0.dtype == np.float64 else _real("x0", x0)
         if x0.shape != (K - 1, m):
             raise LoadProblemError(f"x0: expected shape (K-1, m) = ({K - 1}, {m}), got {x0.shape}")
-        if not math.isfinite(float(x0.sum())):
-            _real("x0", x0)  # names the bad entry (an overflowing sum of finite ones passes)
-        x = x0.reshape(n).copy()
-        if not free.all():
-            x[np.tile(~free, K - 1)] = 1.0 / K
-    ker.load(f, problem.J, problem.p_hat, problem.b, free, mu)
+        x = x0.reshape(n)  # the fixed components' entries are not read (mask 0)
+    with ker.lock:
+        return _newton(ker, problem, p, x, mu, eps, tol, max_iter, line_search, t0)
+
+
+def _newton(ker, problem, p, x, mu, eps, tol, max_iter, line_search, t0) -> Distribution | None:
+    """The loop of :func:`fused_distribution` (its arguments checked, `x` the start)."""
+    K, m, n = problem.K, problem.m, x.size
+    ker.load(problem.f, problem.J, problem.p_hat, problem.b, mu, eps)
     out = ker.at(x)
+    if out[2] == 0:
+        return None  # no free component: the NumPy path's equal split
     v = float(out[0])
     shortened, converged, steps = False, False, 0
     while steps <= max_iter:  # the NumPy loop's steps, on the kernel's values at x
-        dec, step = float(out[1]), out[2 : 2 + n].copy()
-        if not math.isfinite(dec + float(step.sum())):
-            return None
-        if dec <= tol * max(v, 1e-300):
+        if not math.isfinite(out[0] + out[1]):
+            return None  # v or g^T step (so the step) not finite: the NumPy path's handling
+        if out[1] <= tol * max(v, 1e-300):
             converged = True
             break
         if steps == max_iter:
             break
         steps += 1
-        a = 1.0
+        a, step = 1.0, out[3 : 3 + n].copy()
         while True:
             x_new = x - a * step
             out = ker.at(x_new)
@@ -212,13 +218,6 @@ def fused_distribution(
             a *= 0.5
             shortened = True
         x, v = x_new, v_new
-    X = x.reshape(K - 1, m)
-    lam = np.empty((K, m))
-    lam[: K - 1] = X
-    lam[K - 1] = 1.0 - X.sum(axis=0)
-    if not free.all():
-        lam[:, ~free] = 1.0 / K
-    tau = out[2 + n :].copy()
-    ok = converged and math.isfinite(float(lam.sum() + tau.sum()))
-    return Distribution(lam, tau, steps, ok, shortened, time.perf_counter() - t0,
-                        f"Algorithm 4.1, p = {p}")  # fmt: skip
+    lam = out[3 + n : 3 + n + K * m].reshape(K, m).copy()
+    return Distribution(lam, out[3 + n + K * m :].copy(), steps, converged, shortened,
+                        time.perf_counter() - t0, f"Algorithm 4.1, p = {p}")  # fmt: skip
