@@ -79,7 +79,8 @@ class CBackend:
         written are finite (they are / are not), None when the caller must check `out`."""
         g = self.scatters.get(s.key)
         if g is None:
-            return scatter_copy(self.batch(s, N, arrays, batched), out, out_stride, offsets)
+            scatter_copy(self.batch(s, N, arrays, batched), out, out_stride, offsets)
+            return None
         if not N:
             return True
         args = _strided_args(s, N, arrays, batched)

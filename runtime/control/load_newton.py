@@ -79,16 +79,17 @@ def _cholesky_solve(H: Any, g: Any, n: int) -> Any:
     ``cond * eps``). A non-positive pivot gives NaN (the caller then runs the NumPy path)."""
     import casadi as ca
 
-    L = [[None] * n for _ in range(n)]
+    zero = ca.SX(0)
+    L: list[list[Any]] = [[zero] * n for _ in range(n)]
     for j in range(n):
         d = H[j, j] - sum((L[j][k] ** 2 for k in range(j)), ca.SX(0))
         L[j][j] = ca.sqrt(ca.if_else(d > 0, d, np.nan))
         for i in range(j + 1, n):
             L[i][j] = (H[i, j] - sum((L[i][k] * L[j][k] for k in range(j)), ca.SX(0))) / L[j][j]
-    y = [None] * n
+    y: list[Any] = [zero] * n
     for i in range(n):
         y[i] = (g[i] - sum((L[i][k] * y[k] for k in range(i)), ca.SX(0))) / L[i][i]
-    x = [None] * n
+    x: list[Any] = [zero] * n
     for i in reversed(range(n)):
         x[i] = (y[i] - sum((L[k][i] * x[k] for k in range(i + 1, n)), ca.SX(0))) / L[i][i]
     return ca.vertcat(*x)
