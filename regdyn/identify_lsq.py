@@ -216,11 +216,11 @@ def normal_equations(
 ) -> NormalEquations:
     """The normal equations of `robot` (a loaded generated robot) over samples (N, n) each.
 
-    The batched C ``Y_base`` writes `chunk` samples at a time straight into per-joint blocks of
-    only its structurally nonzero columns (:func:`joint_columns`, through
-    :meth:`~regdyn.runtime.robot.Robot.scatter`): each block is a contiguous (m_j, chunk)
-    matrix, so every Gram product is one BLAS call on no zero column, with no copy or transpose
-    of the regressor. Memory is O(chunk), whatever N.
+    The batched C ``Y_base`` writes `chunk` samples at a time straight into a (chunk, M)
+    buffer of only its structurally nonzero entries (:func:`joint_columns`, through
+    :meth:`~regdyn.runtime.robot.Robot.scatter`), joint by joint: joint j's block is a column
+    slice (chunk, m_j), so every Gram product is one BLAS call on no zero column, with no copy
+    or transpose of the regressor. Memory is O(chunk), whatever N.
 
     Raises:
         ValueError: shapes differ, a value is not finite, or (never expected) an entry taken
@@ -245,14 +245,17 @@ def normal_equations(
     cols = joint_columns(robot)
     start = np.concatenate([[0], np.cumsum([len(c) for c in cols])])
     offsets = np.full(n * r, -1, dtype=np.int64)  # entry (j, c) of a sample: index j + c n
-    # rows one cache line longer than a chunk: at a power-of-two row length (2048 doubles,
-    # 16 KiB) the rows a sample writes all fall into the same L1 sets and each of its stores
-    # missed (the Panda's scatter took 2.6 us per sample against 0.5 us of evaluation)
-    ld = chunk + 8
+    # sample-major: a sample's nonzeros are one contiguous row of M, so the C loop's stores
+    # sweep memory once (joint-major rows `chunk` doubles apart sent each of a sample's stores
+    # to another cache line, all in the same L1 sets at chunk 2048: the Panda's scatter took
+    # 2.6 us per sample against 0.2-0.5 us of evaluation; now ~0.3 us); joint j's block is
+    # then a column slice, which BLAS reads with its leading dimension M
+    M = int(start[-1])
     for j, c in enumerate(cols):
-        offsets[j + c * n] = (start[j] + np.arange(len(c))) * ld
-    buf = np.zeros(int(start[-1]) * ld)
-    blocks = [buf[start[j] * ld : start[j + 1] * ld].reshape(-1, ld) for j in range(n)]
+        offsets[j + c * n] = start[j] + np.arange(len(c))
+    buf = np.zeros(M * chunk)
+    rows = buf.reshape(chunk, M)
+    blocks = [rows[:, start[j] : start[j + 1]].T for j in range(n)]  # (m_j, chunk) views
     N = arrays[0].shape[0]
     if N:
         head = robot.Y_base(*(x[:chunk] for x in arrays[:3]))
@@ -264,7 +267,7 @@ def normal_equations(
     # small (m, chunk) products: threaded OpenBLAS only adds contention (20x on a busy 2-core
     # machine), so one thread; the evaluation itself is one C loop anyway
     with threadpool_limits(1, user_api="blas"):
-        _accumulate(robot, arrays, ne, cols, blocks, buf, offsets, chunk)
+        _accumulate(robot, arrays, ne, cols, blocks, buf, offsets, chunk, M)
     return ne
 
 
@@ -277,6 +280,7 @@ def _accumulate(
     buf: np.ndarray,
     offsets: np.ndarray,
     chunk: int,
+    stride: int,
 ) -> None:
     N, n = arrays[0].shape
     # each joint's sums over its nonzero columns, added into `ne` once at the end (not one
@@ -287,7 +291,7 @@ def _accumulate(
     for k in range(0, N, chunk):
         sl = slice(k, k + chunk)
         m = min(chunk, N - k)
-        robot.scatter("Y_base", tuple(x[sl] for x in arrays[:3]), buf, 1, offsets)
+        robot.scatter("Y_base", tuple(x[sl] for x in arrays[:3]), buf, stride, offsets)
         tau_t = arrays[3][sl].T
         for j in range(n):
             X = blocks[j][:, :m]

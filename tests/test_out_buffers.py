@@ -33,8 +33,8 @@ def _inputs(robot, N, seed=0):
     return out
 
 
-def test_out_equals_fresh_result_in_every_layout(robot):
-    N = 5
+@pytest.mark.parametrize("N", [5, 40])  # the C copy plan in entry order / sorted (N >= 8)
+def test_out_equals_fresh_result_in_every_layout(robot, N):
     for key, args in _inputs(robot, N).items():
         fn = getattr(robot, key)
         ref = fn(*args)
@@ -170,3 +170,24 @@ def test_eval_nz_writes_exactly_the_structural_nonzeros():
         np.testing.assert_array_equal(dense, (ref.T if ref.ndim == 2 else ref).reshape(-1))
         sparse += int((~written).any())
     assert sparse >= 6  # Y, Y_sl, W, Y_base, Y_k, Y_u at least have structural zeros
+
+
+def test_the_c_scatter_checks_only_the_values_it_writes():
+    """The regenerated loops check finiteness in C (no pass over the whole out): a non-finite
+    entry that the offsets skip is no error, one that is written is."""
+    r = regdyn.load(ROBOT)
+    assert r._impl.scatter_checks
+    s = r._sigs["Y"]
+    q = np.zeros((12, r.n))
+    qd = np.zeros((12, r.n))
+    qd[5] = 1e200  # Coriolis entries overflow, gravity ones do not
+    raw = r._impl.batch(s, 12, [q, qd, q], [True] * 3).transpose(0, 2, 1).reshape(12, -1)
+    finite = np.isfinite(raw).all(axis=0)  # entries (column-major) finite in every sample
+    assert finite.any() and not finite.all()
+    size = s.out_size
+    offsets = np.where(finite, np.arange(size), -1)
+    out = np.zeros(12 * size)
+    r.scatter("Y", (q, qd, q), out, size, offsets)
+    np.testing.assert_array_equal(out.reshape(12, size)[:, finite], raw[:, finite])
+    with pytest.raises(ValueError, match="non-finite output in out"):
+        r.scatter("Y", (q, qd, q), out, size, np.arange(size))
