@@ -59,7 +59,7 @@ from .build import (
 )
 from .c_library import _caller, _control_builder, _open_built
 from .manifest import (
-    CorruptCacheWarning,
+    PROBLEMS,
     GeneratedCodeError,
     ModifiedGeneratedCode,
     SlowBackendWarning,
@@ -75,6 +75,7 @@ from .manifest import (
     spec_path,
     stale,
 )
+from .manifest import CorruptCacheWarning as CorruptCacheWarning  # re-exported (PROBLEMS)
 from .robot import Robot
 
 __all__ = [
@@ -84,12 +85,7 @@ __all__ = [
     "available",
     "generated_root",
     "default_cache_dir",
-    "GeneratedCodeError",
-    "UnknownRobotError",
-    "StaleGeneratedCode",
-    "ModifiedGeneratedCode",
-    "SlowBackendWarning",
-    "CorruptCacheWarning",
+    *PROBLEMS,
     "FUNCTION_NAMES",
 ]
 

@@ -21,13 +21,18 @@ from typing import Any
 from regdyn.model import functions as table
 from regdyn.model import integrity
 
-__all__ = [
+#: The errors and warnings of loading a generated folder; :mod:`.loader` re-exports them.
+PROBLEMS = (
     "GeneratedCodeError",
     "UnknownRobotError",
     "StaleGeneratedCode",
     "ModifiedGeneratedCode",
     "SlowBackendWarning",
     "CorruptCacheWarning",
+)
+
+__all__ = [
+    *PROBLEMS,
     "Signature",
     "Snapshot",
     "read_manifest",

@@ -17,17 +17,11 @@ in the object. Modules:
   (``fused=True``).
 """
 
+from . import impedance
 from .adaptive import Craig, ModifiedSlotineLi, QuasiComputedTorque, SlotineLi
 from .base import Adaptive, Controller, DynamicsModel
 from .gains import critically_damped, gain_matrix, physical_bounds
-from .impedance import (
-    TIRT,
-    Algorithm31,
-    Algorithm32,
-    ConventionalImpedance,
-    TargetImpedance,
-    spr_pair,
-)
+from .impedance import *  # noqa: F403 (its __all__, re-exported below)
 from .joint import PD, ComputedTorque, PDGravity
 from .records import JointReference, JointState, TaskReference
 from .task import SingularJacobianError, TaskSpace
@@ -53,10 +47,5 @@ __all__ = [
     "QuasiComputedTorque",
     "TaskSpace",
     "SingularJacobianError",
-    "TargetImpedance",
-    "TIRT",
-    "ConventionalImpedance",
-    "Algorithm31",
-    "Algorithm32",
-    "spr_pair",
+    *impedance.__all__,
 ]

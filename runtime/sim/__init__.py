@@ -12,17 +12,10 @@
 * :mod:`.result`: :class:`SimResult`, the run's arrays.
 """
 
+from . import multi
 from .contact import ForceSensor, Wall, WallEnvironment
 from .loop import Environment, PayloadChange, SensorNoise, simulate
-from .multi import (
-    ArmsAndObject,
-    Coordinator,
-    Grasp,
-    MultiResult,
-    ObjectState,
-    RigidObject,
-    simulate_arms,
-)
+from .multi import *  # noqa: F403 (its __all__, re-exported below)
 from .plant import PinocchioPlant, Plant, Wrench
 from .realistic import Imperfections, RealisticPlant
 from .result import SimResult
@@ -45,11 +38,5 @@ __all__ = [
     "Constant",
     "SimResult",
     "simulate",
-    "RigidObject",
-    "Grasp",
-    "ObjectState",
-    "ArmsAndObject",
-    "Coordinator",
-    "MultiResult",
-    "simulate_arms",
+    *multi.__all__,
 ]
