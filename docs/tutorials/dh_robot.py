@@ -80,8 +80,5 @@ def main(out: Path) -> None:
 
 
 if __name__ == "__main__":
-    if len(sys.argv) > 1:
-        main(Path(sys.argv[1]))
-    else:
-        with tempfile.TemporaryDirectory() as tmp:
-            main(Path(tmp))
+    with tempfile.TemporaryDirectory() as tmp:  # the output folder: OUT_DIR, or a temporary one
+        main(Path(sys.argv[1] if len(sys.argv) > 1 else tmp))
