@@ -25,7 +25,38 @@ from .manifest import Signature, fail
 __all__ = ["CBackend", "CasadiBackend", "scatter_copy"]
 
 
-class CBackend:
+class _Backend:
+    """What the backends share: ``scatter`` through the backend's compiled ``_scatter`` loop of
+    a function where it has one (``scatters``, by key: the C backend's), else the batch copied
+    by :func:`scatter_copy`."""
+
+    scatters: dict[str, Any] = {}
+
+    def scatter(
+        self,
+        s: Signature,
+        N: int,
+        arrays: list[np.ndarray],
+        batched: list[bool],
+        out: np.ndarray,
+        out_stride: int,
+        offsets: np.ndarray,
+    ) -> None:
+        g = self.scatters.get(s.key)
+        if g is None:
+            return scatter_copy(self.batch(s, N, arrays, batched), out, out_stride, offsets)
+        if N:
+            args = _strided_args(s, N, arrays, batched)
+            _check(s, g(*args, out.ctypes.data, out_stride, offsets.ctypes.data))
+
+    def batch(
+        self, s: Signature, N: int, arrays: list[np.ndarray], batched: list[bool]
+    ) -> np.ndarray:
+        """(N, rows) or (N, rows, cols) outputs of N samples: each backend's own."""
+        raise NotImplementedError
+
+
+class CBackend(_Backend):
     """ctypes into the generated strided loops (a stride of 0 broadcasts an input)."""
 
     def __init__(self, lib: Path, sigs: dict[str, Signature]) -> None:
@@ -62,23 +93,6 @@ class CBackend:
     def single(self, s: Signature, arrays: list[np.ndarray]) -> np.ndarray:
         return self.batch(s, 1, arrays, [False] * len(arrays))[0]
 
-    def scatter(
-        self,
-        s: Signature,
-        N: int,
-        arrays: list[np.ndarray],
-        batched: list[bool],
-        out: np.ndarray,
-        out_stride: int,
-        offsets: np.ndarray,
-    ) -> None:
-        g = self.scatters.get(s.key)
-        if g is None:
-            return scatter_copy(self.batch(s, N, arrays, batched), out, out_stride, offsets)
-        if N:
-            args = _strided_args(s, N, arrays, batched)
-            _check(s, g(*args, out.ctypes.data, out_stride, offsets.ctypes.data))
-
 
 def _strided_args(s: Signature, N: int, arrays: list[np.ndarray], batched: list[bool]) -> list:
     """N, then (pointer, stride) per input: a stride of 0 repeats an unbatched input."""
@@ -108,7 +122,7 @@ def scatter_copy(r: np.ndarray, out: np.ndarray, out_stride: int, offsets: np.nd
     flat[idx] = vals[:, keep]
 
 
-class CasadiBackend:
+class CasadiBackend(_Backend):
     """The CasADi-serialized functions (no compiler needed; ~40 us per call)."""
 
     def __init__(
@@ -158,15 +172,3 @@ class CasadiBackend:
         res = f(*ins).full()  # (rows, N * cols), sample k in columns k*cols .. (k+1)*cols
         res = res.reshape(s.rows, N, s.cols).transpose(1, 0, 2)
         return np.ascontiguousarray(res[:, :, 0]) if s.vector else res.copy()
-
-    def scatter(
-        self,
-        s: Signature,
-        N: int,
-        arrays: list[np.ndarray],
-        batched: list[bool],
-        out: np.ndarray,
-        out_stride: int,
-        offsets: np.ndarray,
-    ) -> None:
-        scatter_copy(self.batch(s, N, arrays, batched), out, out_stride, offsets)
