@@ -212,19 +212,9 @@ def urdf_spec(
 
 
 def spec_from_urdf(
-    path: str | Path,
-    base: str,
-    tip: str,
-    name: str | None = None,
-    gravity: tuple[float, float, float] = (0.0, 0.0, -9.81),
-    *,
-    allow_massless: bool = False,
-    unknown: dict[str, list[str]] | None = None,
-    payload: dict | None = None,
+    path: str | Path, base: str, tip: str, *args: Any, **options: Any
 ) -> tuple[str, RobotSpec]:
-    """(YAML text, validated spec) of the base-to-tip chain of a URDF: :func:`urdf_spec`."""
-    u = urdf_spec(
-        path, base, tip, name, gravity, allow_massless=allow_massless, unknown=unknown,
-        payload=payload,
-    )  # fmt: skip
+    """(YAML text, validated spec) of the base-to-tip chain of a URDF: :func:`urdf_spec` (the
+    same arguments, errors included)."""
+    u = urdf_spec(path, base, tip, *args, **options)
     return u.text, u.spec
