@@ -36,6 +36,8 @@ import numpy as np
 from regdyn.model.chain import chain_from_spec
 from regdyn.model.parameters import layout
 
+from .control.gains import as_vec
+
 if TYPE_CHECKING:  # pragma: no cover
     from regdyn.model.spec import RobotSpec
 
@@ -90,13 +92,9 @@ def _skew_b(x: np.ndarray) -> np.ndarray:
 
 
 def _vector(name: str, value: Any, n: int) -> tuple[np.ndarray, list[float]]:
-    """`value` as a finite float array of shape (n,) (and as a list); ValueError naming `name`."""
-    try:
-        a = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name}: expected {n} numbers ({exc})") from exc
-    if a.shape != (n,):
-        raise ValueError(f"{name}: expected shape ({n},), got {a.shape}")
+    """`value` as a finite float array of shape (n,) (:func:`.control.gains.as_vec`) and as a
+    list; ValueError naming `name`."""
+    a = as_vec(value, n, name)
     lst = a.tolist()
     if not math.isfinite(sum(lst)) and not all(map(math.isfinite, lst)):
         raise ValueError(f"{name}: non-finite values {lst}")

@@ -311,7 +311,7 @@ def test_regressor_function_accepts_spec_or_instance():
         ((np.zeros(4), np.zeros(4), 0.0), r"qdd: expected shape \(4,\), got \(\)"),
         ((np.zeros(4), np.zeros(4), [0, 0, np.nan, 0]), r"qdd: non-finite"),
         ((np.zeros(4), [0, np.inf, 0, 0], np.zeros(4)), r"qd: non-finite"),
-        ((["a", "b", "c", "d"], np.zeros(4), np.zeros(4)), r"q: expected 4 numbers"),
+        ((["a", "b", "c", "d"], np.zeros(4), np.zeros(4)), r"q: expected 4 real numbers"),
     ],
 )
 def test_wrong_inputs_name_the_argument(args, message):
