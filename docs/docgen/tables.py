@@ -9,6 +9,11 @@ from typing import Any
 from .common import _fmt
 
 
+def _head(*columns: str) -> list[str]:
+    """A markdown table's header row and rule."""
+    return ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
+
+
 def _shape(shape: tuple[Any, Any]) -> str:
     rows, cols = shape
     return f"({rows},)" if cols == 1 else f"({rows} x {cols})"
@@ -44,8 +49,7 @@ def c_api_markdown() -> str:
         "- `<robot>_fn_scatter(N, in, in_stride, ..., out, out_stride, offsets)`: each output "
         "entry written at its own offset.",
         "",
-        "| function | C (one sample) | output | unit | what | optional |",
-        "|---|---|---|---|---|---|",
+        *_head("function", "C (one sample)", "output", "unit", "what", "optional"),
     ]
     for f in FUNCTIONS:
         args = ", ".join(f"const double* {i}" for i in f.inputs)
@@ -55,7 +59,7 @@ def c_api_markdown() -> str:
             f"| `{f.name}` | `{sig}` | `{f.output}` {_shape(f.shape)} | {_fmt(f.unit)} | "
             f"{_fmt(f.doc)} | {opt} |"
         )
-    lines += ["", "Inputs:", "", "| input | size | meaning |", "|---|---|---|"]
+    lines += ["", "Inputs:", "", *_head("input", "size", "meaning")]
     lines += [f"| `{i.name}` | {i.size} | {_fmt(i.doc)} |" for i in INPUTS.values()]
     lines += [
         "",
@@ -65,22 +69,21 @@ def c_api_markdown() -> str:
         "steps (chapter 3) are emitted for robots with n <= 6 (`m` = n task rows). See",
         "[Controllers in C/C++](../howto/fused-steps.md).",
         "",
-        "| step | Python law | what | inputs (C order) | outputs |",
-        "|---|---|---|---|---|",
+        *_head("step", "Python law", "what", "inputs (C order)", "outputs"),
     ]
     for st in STEPS:
         ins = ", ".join(f"`{a}`" for a in st.inputs)
         outs = ", ".join(f"`{o[0]}` {_shape(o[1])}" for o in st.outputs)
         lines.append(f"| `{st.name}` | `{st.law}` | {_fmt(st.doc)} | {ins} | {outs} |")
     used = {a for st in STEPS for a in st.inputs}
-    lines += ["", "Step arguments:", "", "| argument | shape | meaning |", "|---|---|---|"]
+    lines += ["", "Step arguments:", "", *_head("argument", "shape", "meaning")]
     lines += [
         f"| `{a.name}` | {_shape(a.shape)} | {_fmt(a.doc)} |"
         for a in STEP_ARGS.values()
         if a.name in used
     ]
     outputs = {o[0]: o for st in STEPS for o in st.outputs}
-    lines += ["", "Step outputs:", "", "| output | shape | meaning |", "|---|---|---|"]
+    lines += ["", "Step outputs:", "", *_head("output", "shape", "meaning")]
     lines += [f"| `{n}` | {_shape(o[1])} | {_fmt(o[2])} |" for n, o in outputs.items()]
     return "\n".join(lines) + "\n"
 
@@ -146,8 +149,7 @@ def thesis_map_markdown() -> str:
         "docstring names its equation), so an equation the code stops citing leaves the page.",
         "A range such as (1.32)-(1.36) is listed at its two ends.",
         "",
-        "| equation | where |",
-        "|---|---|",
+        *_head("equation", "where"),
     ]
     for eq in sorted(where, key=_equation_key):
         lines.append(f"| ({eq}) | {', '.join(where[eq])} |")
