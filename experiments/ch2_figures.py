@@ -11,6 +11,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from . import case_study, puma
+from .common import label_axes
 from .common import save_figure as _save
 from .results import Experiment
 
@@ -186,10 +187,7 @@ def _voltage(runs: dict, title: str, out: Path, name: str, written) -> None:
     for k, (label, r) in enumerate(runs.items()):
         v = puma.voltage_norm(r)
         ax.plot(r.t, v, ls=STYLES[k % 4], lw=_width(k), zorder=2 + k, alpha=0.85, label=label)
-    ax.set_xlabel("t (s)")
-    ax.set_ylabel("|v| (V), v = 10 V tau / tau_max")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    label_axes(ax, "t (s)", "|v| (V), v = 10 V tau / tau_max")
     ax.set_title(title)
     _save(fig, out, name, written)
 
@@ -202,10 +200,7 @@ def _estimate(runs: dict, truth: list[float], title: str, out: Path, name: str, 
         ax.axhline(m, color="k", lw=0.6, ls=":")
     if ylim is not None:
         ax.set_ylim(*ylim)
-    ax.set_xlabel("t (s)")
-    ax.set_ylabel("payload estimate (kg)")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    label_axes(ax, "t (s)", "payload estimate (kg)")
     ax.set_title(title)
     _save(fig, out, name, written)
 
@@ -254,10 +249,7 @@ def payload_figures(ex: Experiment, out: Path, written: list[Path]) -> None:
     axs[1].set_ylim(4, 12)
     axs[1].set_title("one run, payload changed at t = 20 s and 40 s (not a thesis run)")
     for ax in axs:
-        ax.set_xlabel("t (s)")
-        ax.set_ylabel("payload (kg)")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
+        label_axes(ax, "t (s)", "payload (kg)")
     fig.suptitle("Fig. 2.12: estimation of the payload weight")
     _save(fig, out, "fig2_12_payload_estimate.png", written)
 

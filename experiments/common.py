@@ -89,6 +89,14 @@ def rms(x: np.ndarray, axis: int = 0) -> Any:
     return np.sqrt(np.mean(np.square(x), axis=axis))
 
 
+def label_axes(ax: Any, xlabel: str, ylabel: str) -> None:
+    """The figures' axes finish: axis labels, a light grid and a small legend."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+
+
 def save_figure(fig: Any, out: Path, name: str, written: list[Path]) -> None:
     """Write `fig` as `out/name` (PNG, 110 dpi), close it, and note the path in `written`."""
     import matplotlib.pyplot as plt

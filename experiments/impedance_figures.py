@@ -11,6 +11,7 @@ import numpy as np
 from regdyn.runtime.sim import SimResult
 
 from . import impedance as im
+from .common import label_axes
 from .common import save_figure as _save
 from .results import Experiment
 
@@ -82,10 +83,7 @@ def impedance_figures(ex: Experiment, out: Path, written: list[Path]) -> None:
     for j, (ax, lab) in enumerate(zip(axs, ("x", "y"))):
         ax.plot(r.t, r.q_des[:, j], "-", label=f"virtual {lab}_v")
         ax.plot(r.t, r.extra["x_t"][:, j], "--", label=f"TIRT {lab}_t")
-        ax.set_xlabel("t (s)")
-        ax.set_ylabel(f"{lab} (m)")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
+        label_axes(ax, "t (s)", f"{lab} (m)")
     fig.suptitle("Fig. 3.6: the TIRT versus the virtual trajectory (conventional, true m2)")
     _save(fig, out, "fig3_6_tirt_vs_virtual.png", written)
     title = "Fig. 3.7: conventional impedance control with m2 = 2.5 kg in the model"
@@ -130,10 +128,7 @@ def puma_contact_figures(ex: Experiment, out: Path, written: list[Path]) -> None
     x0, x1 = pc.X_WALL - pc.HALF_WIDTH, pc.X_WALL + pc.HALF_WIDTH
     ax.fill_between([x0, x1], pc.Y_WALL - 0.1, pc.Y_WALL, color="0.6", label="block")
     ax.set_aspect("equal")
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    label_axes(ax, "x (m)", "y (m)")
     ax.set_title("Fig. 3.12: desired tip trajectory (puma3_planar, tool 0.25 m)")
     _save(fig, out, "fig3_12_puma_tip_path.png", written)
     names = ("Algorithm 3.1", "Algorithm 3.2")
@@ -166,10 +161,7 @@ def puma_contact_figures(ex: Experiment, out: Path, written: list[Path]) -> None
     for k, name in enumerate((*names, "control: Gamma = 0")):
         ax.plot(ex.runs[name].t, ex.runs[name].p_hat[:, 0], ("-", "--", ":")[k], label=name)
     ax.axhline(pc.M3_TRUE, color="k", lw=0.8, label="true 1.36 kg")
-    ax.set_xlabel("t (s)")
-    ax.set_ylabel("m3 (kg)")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    label_axes(ax, "t (s)", "m3 (kg)")
     ax.set_title("Fig. 3.15: estimated mass of the third link (sensor included)")
     _save(fig, out, "fig3_15_puma_mass_estimate.png", written)
     fig, axs = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
@@ -242,10 +234,7 @@ def load_sharing_figures(ex: Experiment, out: Path, written: list[Path]) -> None
     for k, (key, lab) in enumerate(cases):
         ax.plot(mo.t, [d.tau_max for d in ex.extra[key]], ("-", "--", "-.", ":")[k], label=lab)
     ax.axhline(1.0, color="r", lw=0.8)
-    ax.set_xlabel("t (s)")
-    ax.set_ylabel("|tau|_inf (normalized)")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    label_axes(ax, "t (s)", "|tau|_inf (normalized)")
     ax.set_title("Fig. 4.6: |tau|_inf for the three cases (and the LP optimum)")
     _save(fig, out, "fig4_6_norms.png", written)
     _arm_norms(mo.t, ex.extra["heavy"], "Fig. 4.7: Algorithm 4.1, p = 6, eps = 15, plate 5.5 kg",
