@@ -50,14 +50,13 @@ class PD(Controller):
         return apply(self._kp, e) + apply(self._kv, de)
 
 
-class PDGravity(PD):
-    """(1.8) PD plus gravity compensation: ``tau = Kp e + Kv de + g(q)``.
+class _ModelPD(PD):
+    """The PD gains of :class:`PD` with a dynamics model and fixed parameters theta: the
+    laws (1.8) and (1.9)-(1.13), fused on their generated step ``_step_name`` (inputs
+    ``_live``, constants Kp, Kv and theta)."""
 
-    Args:
-        model: dynamics model; theta: (r,) parameters for g (default: the model's).
-        Kp, Kv, dt: as :class:`PD`.
-        fused: run on the robot's generated step ``pd_gravity`` (:mod:`.fused`).
-    """
+    _step_name = ""
+    _live: tuple[str, ...] = ()
 
     def __init__(
         self,
@@ -72,10 +71,21 @@ class PDGravity(PD):
         self.model = model
         self.theta = model_theta(model, theta)
         if fused:
-            live = ("q", "qd", "q_des", "qd_des")
-            self._fuse(
-                model, "pd_gravity", live, {"Kp": self.Kp, "Kv": self.Kv, "theta": self.theta}
-            )
+            consts = {"Kp": self.Kp, "Kv": self.Kv, "theta": self.theta}
+            self._fuse(model, self._step_name, self._live, consts)
+
+
+class PDGravity(_ModelPD):
+    """(1.8) PD plus gravity compensation: ``tau = Kp e + Kv de + g(q)``.
+
+    Args:
+        model: dynamics model; theta: (r,) parameters for g (default: the model's).
+        Kp, Kv, dt: as :class:`PD`.
+        fused: run on the robot's generated step ``pd_gravity`` (:mod:`.fused`).
+    """
+
+    _step_name = "pd_gravity"
+    _live = ("q", "qd", "q_des", "qd_des")
 
     def equations(
         self, state: JointState, desired: JointReference, wrench: np.ndarray | None = None
@@ -84,7 +94,7 @@ class PDGravity(PD):
         return super().equations(state, desired) + self.model.g(state.q, self.theta)
 
 
-class ComputedTorque(Controller):
+class ComputedTorque(_ModelPD):
     """(1.9)-(1.13) Computed torque: ``tau = Y(q, qd, qdd_star) theta`` (the (3.6) form of
     ``H qdd_star + C qd + g``, friction included), with (1.11)
     ``qdd_star = qdd_des + Kv de + Kp e``. With exact parameters the error obeys (1.12)
@@ -99,26 +109,8 @@ class ComputedTorque(Controller):
         fused: run on the robot's generated step ``computed_torque`` (:mod:`.fused`).
     """
 
-    def __init__(
-        self,
-        model: DynamicsModel,
-        Kp: Any,
-        Kv: Any,
-        dt: float = 0.005,
-        theta: Any = None,
-        fused: bool = False,
-    ) -> None:
-        self.model = model
-        self.n = int(model.n)
-        self.dt = check_dt(dt)
-        self.Kp = gain_matrix("Kp", Kp, self.n)
-        self.Kv = gain_matrix("Kv", Kv, self.n)
-        self._kp, self._kv = mat_or_diag(self.Kp), mat_or_diag(self.Kv)
-        self.theta = model_theta(model, theta)
-        if fused:
-            live = ("q", "qd", "q_des", "qd_des", "qdd_des")
-            consts = {"Kp": self.Kp, "Kv": self.Kv, "theta": self.theta}
-            self._fuse(model, "computed_torque", live, consts)
+    _step_name = "computed_torque"
+    _live = ("q", "qd", "q_des", "qd_des", "qdd_des")
 
     def equations(
         self, state: JointState, desired: JointReference, wrench: np.ndarray | None = None
