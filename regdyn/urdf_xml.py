@@ -14,7 +14,7 @@ import math
 import re
 from typing import Any
 
-from regdyn.model.spec_fields import MAX_MAGNITUDE
+from regdyn.model.spec_fields import MAX_MAGNITUDE, beyond_bound
 
 
 class UrdfError(ValueError):
@@ -154,12 +154,9 @@ class _Xml:
             v = float(p)
             if not math.isfinite(v):
                 raise self.fail(what, f"{shown}: {_show(p)} overflows a float64")
-            if bound is not None and abs(v) > bound:
-                raise self.fail(
-                    what,
-                    f"{shown}: {_show(p)} is larger than {bound:g} in magnitude (not a physical "
-                    "value of a robot in SI units)",
-                )
+            too_large = beyond_bound(v, _show(p), bound)
+            if too_large:
+                raise self.fail(what, f"{shown}: {too_large}")
             out.append(v)
         return out
 

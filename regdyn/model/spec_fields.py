@@ -36,6 +36,17 @@ _MAX_RAD = 2 * math.pi
 MAX_MAGNITUDE = 1e9
 
 
+def beyond_bound(value: float, shown: str, bound: float | None = MAX_MAGNITUDE) -> str:
+    """Why the finite `value` (written `shown`) is not a physical value of a robot: its magnitude
+    exceeds `bound` (None: no bound); '' when it does not (specs and URDFs alike)."""
+    if bound is None or abs(value) <= bound:
+        return ""
+    return (
+        f"{shown} is larger than {bound:g} in magnitude: not a physical value of a robot (SI "
+        "units: m, kg, kg m^2); the dynamics would overflow"
+    )
+
+
 class SpecError(ValueError):
     """A robot spec is malformed. The message names the file and the field."""
 
@@ -90,12 +101,9 @@ class Checks:
             raise self.fail(where, f"expected a number, got {type(value).__name__} {value!r}")
         if not math.isfinite(value):
             raise self.fail(where, f"expected a finite number, got {value!r}")
-        if bound is not None and abs(value) > bound:
-            raise self.fail(
-                where,
-                f"{value!r} is larger than {bound:g} in magnitude: not a physical value of a "
-                "robot (SI units: m, kg, kg m^2); the dynamics would overflow",
-            )
+        too_large = beyond_bound(value, repr(value), bound)
+        if too_large:
+            raise self.fail(where, too_large)
         return float(value)
 
     def numbers(self, value: Any, where: str, count: int) -> tuple[float, ...]:
