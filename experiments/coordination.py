@@ -32,7 +32,7 @@ from regdyn.runtime.sim import PinocchioPlant
 from regdyn.runtime.sim.multi import ArmsAndObject, Grasp, RigidObject, simulate_arms
 
 from . import load_sharing as ls
-from .claims import Check, judge
+from .claims import Check, Claim, judge
 from .common import model_for, rms
 from .results import Experiment
 
@@ -131,6 +131,40 @@ def _squeeze(res) -> np.ndarray:
     return np.abs(np.sum(f * e, axis=1))
 
 
+OTHERS = ("master-slave", "parallel")  # the schemes Fig. 4.13 compares the proposed one with
+
+
+def lowest_claim(
+    thesis: str,
+    what: str,
+    per_scheme: dict[str, np.ndarray],
+    equal: np.ndarray,
+    *,
+    interpretation: str = "",
+    more: str = "",
+) -> Claim:
+    """Fig. 4.13's row (Section 4.4.2): the proposed scheme's peak and RMS of `what` (N, a time
+    series per scheme in `per_scheme`) are both below every other scheme's; the control is the
+    two-level scheme with equal shares (`equal`). `more`: text appended to the measured column."""
+    peak = {k: float(v.max()) for k, v in per_scheme.items()}
+    rmsv = {k: float(rms(v)) for k, v in per_scheme.items()}
+
+    def lowest(pk: float, rm: float) -> float:  # min over the other schemes of their / this
+        return float(min(min(peak[k] / pk, rmsv[k] / rm) for k in OTHERS))
+
+    return judge(
+        thesis,
+        Check(f"min over the other schemes of their peak or RMS {what} / this one's", ">", 1.0),
+        lowest(peak["proposed"], rmsv["proposed"]),
+        {"two-level scheme with equal shares": lowest(float(equal.max()), float(rms(equal)))},
+        interpretation=interpretation,
+        measured=f"{what} peak / RMS (N): "
+        + "; ".join(f"{k} {peak[k]:.2f} / {rmsv[k]:.2f}" for k in peak)
+        + f"; equal shares {equal.max():.2f} / {rms(equal):.2f}"
+        + more,
+    )
+
+
 def experiment(k_grasp: float = K_GRASP) -> Experiment:
     """Section 4.4.2's rows with grasp stiffness `k_grasp` (the chosen 1000 N/m by default; the
     sweep over it is :func:`experiments.ch4_fidelity.stiffness_sweep`)."""
@@ -149,42 +183,18 @@ def experiment(k_grasp: float = K_GRASP) -> Experiment:
     ex.extra.update(
         peak=dict(peak, equal=float(f_eq.max())), rms=dict(rmsv, equal=float(rms(f_eq)))
     )
-    others = ("master-slave", "parallel")
-
-    def lowest(pk: float, rm: float) -> float:  # min over the other schemes of their / this
-        return float(min(min(peak[k] / pk, rmsv[k] / rm) for k in others))
-
-    ex.claims.append(judge(
+    ex.claims.append(lowest_claim(
         f"Fig. 4.13: the proposed scheme gives the lowest internal forces (object stiffness "
-        f"{k_grasp:g})",
-        Check("min over the other schemes of their peak or RMS internal force / this one's",
-              ">", 1.0),
-        lowest(peak["proposed"], rmsv["proposed"]),
-        {"two-level scheme with equal shares": lowest(float(f_eq.max()), float(rms(f_eq)))},
-        measured="internal force peak / RMS (N): "
-        + "; ".join(f"{k} {peak[k]:.2f} / {rmsv[k]:.2f}" for k in peak)
-        + f"; equal shares {f_eq.max():.2f} / {rms(f_eq):.2f}",
+        f"{k_grasp:g})", "internal force", fint, f_eq,
     ))  # fmt: skip
     sq = {k: _squeeze(r) for k, (r, _) in out.items()}
     sq_eq = _squeeze(equal)
     sq_peak = {k: float(v.max()) for k, v in sq.items()}
-    sq_rms = {k: float(rms(v)) for k, v in sq.items()}
-
-    def lowest_sq(pk: float, rm: float) -> float:
-        return float(min(min(sq_peak[k] / pk, sq_rms[k] / rm) for k in others))
-
-    ex.claims.append(judge(
+    ex.claims.append(lowest_claim(
         f"Fig. 4.13: the proposed scheme gives the lowest internal forces, read as the squeeze "
-        f"along the grasp line (object stiffness {k_grasp:g})",
-        Check("min over the other schemes of their peak or RMS squeeze / this one's", ">", 1.0),
-        lowest_sq(sq_peak["proposed"], sq_rms["proposed"]),
-        {"two-level scheme with equal shares": lowest_sq(float(sq_eq.max()),
-                                                         float(rms(sq_eq)))},
+        f"along the grasp line (object stiffness {k_grasp:g})", "squeeze", sq, sq_eq,
         interpretation="unequal shares are not internal force: only (f_1 - f_2) / 2 along the "
         "line through the grasp points squeezes the plate",
-        measured="squeeze peak / RMS (N): "
-        + "; ".join(f"{k} {sq_peak[k]:.2f} / {sq_rms[k]:.2f}" for k in sq_peak)
-        + f"; equal shares {sq_eq.max():.2f} / {rms(sq_eq):.2f}",
     ))  # fmt: skip
     ex.extra.update(squeeze_peak=dict(sq_peak, equal=float(sq_eq.max())))
     res = out["proposed"][0]

@@ -61,7 +61,7 @@ from regdyn.runtime.control.load_distribution import (
     scalar_distribution,
 )
 
-from .claims import Check, judge
+from .claims import Check, Claim, judge
 from .common import model_for
 from .results import Experiment
 
@@ -240,6 +240,50 @@ def _intervals(t: np.ndarray, mask: np.ndarray) -> str:
     return ", ".join(out)
 
 
+# Figs. 4.5-4.6's "joint forces slightly above Algorithm 4.1's": the peak ratio in (1, 1.2]
+SLIGHTLY_ABOVE = (
+    Check("peak |tau|_inf, Algorithm 4.2 / 4.1", ">", 1.0),
+    Check("peak |tau|_inf, Algorithm 4.2 / 4.1", "<=", 1.2),
+)
+SLIGHTLY_ABOVE_MEANS = "'slightly above' = within 20 % above"
+
+
+def admissible_claim(
+    thesis: str, tmax: dict[str, np.ndarray], control: str, key: str, more: str = ""
+) -> Claim:
+    """Fig. 4.3's admissibility row: Algorithm 4.1's ``|tau|_inf`` (`tmax["a41"]`, per sample)
+    stays <= 1 over the motion; the control `control` (its series `tmax[key]`) must exceed it.
+    The measured column gives the LP optimum (`tmax["lp"]`) and the gap to it, then `more`."""
+    gap = tmax["a41"] / tmax["lp"] - 1
+    return judge(
+        thesis,
+        Check("max |tau|_inf over the motion", "<=", 1.0),
+        float(tmax["a41"].max()),
+        {control: float(tmax[key].max())},
+        measured=f"LP optimum {tmax['lp'].max():.3f}; gap to it {100 * gap.max():.1f} % at most"
+        + more,
+    )
+
+
+def newton_claim(
+    thesis: str, warm: list, cold: list, cold_start: str, note: str = "", more: str = ""
+) -> Claim:
+    """Fig. 4.3's convergence row: the median Newton iterations per sample of Algorithm 4.1,
+    warm-started (`warm`, its per-sample results), is at most 4 ("about 3"); the control, every
+    sample cold-started (`cold`, from `cold_start`), must fail it. `note` follows the warm
+    maximum in the measured column, `more` ends it."""
+    its = np.array([d.iterations for d in warm])
+    cold_its = np.array([d.iterations for d in cold])
+    return judge(
+        thesis,
+        Check("median Newton iterations per sample", "<=", 4),
+        float(np.median(its)),
+        {cold_start: float(np.median(cold_its))},
+        interpretation="'about 3' = at most 4",
+        measured=f"max {its.max()}{note}; cold start max {cold_its.max()}{more}",
+    )
+
+
 def experiment(scale: float = 1.0) -> Experiment:
     """Section 4.3.4's rows with the torque bounds times `scale` (1: the chosen bounds; the
     sweep over `scale` is :func:`experiments.ch4_fidelity.bound_scale_sweep`)."""
@@ -256,25 +300,15 @@ def experiment(scale: float = 1.0) -> Experiment:
     ex.extra.update(planar=mo, a41=a41, ls=ls, a42=a42, lp=lp, heavy=heavy)
     tmax = {k: np.array([d.tau_max for d in v]) for k, v in
             {"a41": a41, "ls": ls, "a42": a42, "lp": lp, "heavy": heavy}.items()}  # fmt: skip
-    its = np.array([d.iterations for d in a41])
-    its_cold = np.array([d.iterations for d in cold])
-    gap = tmax["a41"] / tmax["lp"] - 1
-    ex.claims.append(judge(
+    ex.claims.append(admissible_claim(
         "Fig. 4.3: Algorithm 4.1 (p = 6, eps = 15): |tau|_inf <= 1 over the whole motion",
-        Check("max |tau|_inf over the motion", "<=", 1.0),
-        float(tmax["a41"].max()),
-        {"p = 1 (least squares)": float(tmax["ls"].max())},
-        measured=f"LP optimum {tmax['lp'].max():.3f}; gap to it {100 * gap.max():.1f} % at most",
+        tmax, "p = 1 (least squares)", "ls",
     ))  # fmt: skip
-    ex.claims.append(judge(
+    ex.claims.append(newton_claim(
         "Fig. 4.3: Newton converges in about 3 iterations at 200 Hz (Q-A method: about 30)",
-        Check("median Newton iterations per sample", "<=", 4),
-        float(np.median(its)),
-        {"cold start from 0.5": float(np.median(its_cold))},
-        interpretation="'about 3' = at most 4",
-        measured=f"max {its.max()} (warm start; line search needed in "
-        f"{sum(d.line_search for d in a41)} of {len(a41)} samples); cold start max "
-        f"{its_cold.max()}; the Q-A method: the next two rows",
+        a41, cold, "cold start from 0.5",
+        f" (warm start; line search needed in {sum(d.line_search for d in a41)} of {len(a41)} "
+        "samples)", "; the Q-A method: the next two rows",
     ))  # fmt: skip
     from .qa_comparison import qa_comparison
 
@@ -297,13 +331,11 @@ def experiment(scale: float = 1.0) -> Experiment:
         "Figs. 4.5-4.6: Algorithm 4.2 (p = 6) admissible; 3 iterations in a 0.02 interval give "
         "an error < 1e-6; joint forces slightly above Algorithm 4.1's",
         [Check("max |tau|_inf of Algorithm 4.2", "<=", 1.0),
-         Check("median bisection steps to 1e-6", "<=", 3),
-         Check("peak |tau|_inf, Algorithm 4.2 / 4.1", ">", 1.0),
-         Check("peak |tau|_inf, Algorithm 4.2 / 4.1", "<=", 1.2)],
+         Check("median bisection steps to 1e-6", "<=", 3), *SLIGHTLY_ABOVE],
         [tmax["a42"].max(), float(np.median(its42)), ratio, ratio],
         {"the LP's distribution in place of Algorithm 4.2's (same steps)": [
             tmax["lp"].max(), float(np.median(its42)), lp_ratio, lp_ratio]},
-        interpretation="'slightly above' = within 20 % above",
+        interpretation=SLIGHTLY_ABOVE_MEANS,
         measured=f"bisection steps to 1e-6: median {np.median(its42):.0f} (a 0.02 bracket "
         "needs log2(0.02 / 1e-6) = 14.3 halvings; golden section 20.6)",
     ))  # fmt: skip

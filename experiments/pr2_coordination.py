@@ -173,31 +173,17 @@ def object_error(res) -> np.ndarray:
 def coordination_rows(ex: Experiment) -> None:
     """Figs. 4.12-4.13's rows on the PR2: the three schemes and the equal-share control."""
     from .claims import Check, judge
+    from .coordination import lowest_claim
 
     runs = {k: coordination_run(k) for k in SCHEMES}
     equal, _ = coordination_run("proposed", eps=1e9)  # the two-level scheme, equal shares
     ex.extra["coordination"] = runs
     fint = {k: internal_force(r) for k, (r, _) in runs.items()}
     f_eq = internal_force(equal)
-    peak = {k: float(v.max()) for k, v in fint.items()}
-    rmsv = {k: float(np.sqrt(np.mean(v**2))) for k, v in fint.items()}
-    others = ("master-slave", "parallel")
-
-    def lowest(pk: float, rm: float) -> float:  # min over the other schemes of their / this
-        return float(min(min(peak[k] / pk, rmsv[k] / rm) for k in others))
-
-    ex.claims.append(judge(
+    ex.claims.append(lowest_claim(
         f"Fig. 4.13 on the PR2: the proposed scheme gives the lowest internal forces (grasps "
-        f"{K_GRASP:g} N/m)",
-        Check("min over the other schemes of their peak or RMS internal force / this one's",
-              ">", 1.0),
-        lowest(peak["proposed"], rmsv["proposed"]),
-        {"two-level scheme with equal shares": lowest(float(f_eq.max()),
-                                                      float(np.sqrt(np.mean(f_eq**2))))},
-        measured="internal force peak / RMS (N): "
-        + "; ".join(f"{k} {peak[k]:.2f} / {rmsv[k]:.2f}" for k in peak)
-        + f"; equal shares {f_eq.max():.2f} / {np.sqrt(np.mean(f_eq**2)):.2f}; peak squeeze "
-        "along the grasp line: "
+        f"{K_GRASP:g} N/m)", "internal force", fint, f_eq,
+        more="; peak squeeze along the grasp line: "
         + ", ".join(f"{k} {squeeze(r).max():.2f}" for k, (r, _) in runs.items())
         + f", equal shares {squeeze(equal).max():.2f}",
     ))  # fmt: skip

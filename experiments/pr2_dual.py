@@ -277,6 +277,7 @@ def experiment(samples: int | None = None, coordination: bool = True) -> Experim
     """The PR2 rows (`samples`: the first samples only, for a short test run; `coordination`:
     also the three schemes on the multi-arm plant, Figs. 4.12-4.13's rows)."""
     from .claims import Check, judge
+    from .load_sharing import SLIGHTLY_ABOVE, SLIGHTLY_ABOVE_MEANS, admissible_claim, newton_claim
 
     ex = Experiment("pr2_dual", "4.3 on the PR2's two arms (example-robot-data URDF)")
     ex.chosen = {
@@ -298,26 +299,15 @@ def experiment(samples: int | None = None, coordination: bool = True) -> Experim
     ex.extra.update(motion=mo, a41=a41, a42=a42, lp=lp, ls=ls1)
     tm = {k: np.array([d.tau_max for d in v]) for k, v in
           {"a41": a41, "a42": a42, "lp": lp, "ls": ls1, "half": half}.items()}  # fmt: skip
-    gap = tm["a41"] / tm["lp"] - 1
-    ex.claims.append(judge(
+    ex.claims.append(admissible_claim(
         "Fig. 4.3 on the PR2: Algorithm 4.1 (p = 6) keeps |tau|_inf <= 1 along the motion",
-        Check("max |tau|_inf over the motion", "<=", 1.0),
-        float(tm["a41"].max()),
-        {f"bounds x {CONTROL_SCALE:g} (the URDF's efforts halved)": float(tm["half"].max())},
-        measured=f"LP optimum {tm['lp'].max():.3f}; gap to it {100 * gap.max():.1f} % at most; "
-        f"p = 1 (least squares) {tm['ls'].max():.3f}; equal split "
-        f"{_equal_split(mo).max():.3f}",
+        tm, f"bounds x {CONTROL_SCALE:g} (the URDF's efforts halved)", "half",
+        f"; p = 1 (least squares) {tm['ls'].max():.3f}; equal split {_equal_split(mo).max():.3f}",
     ))  # fmt: skip
-    its = np.array([d.iterations for d in a41])
-    cits = np.array([d.iterations for d in cold])
-    ex.claims.append(judge(
+    ex.claims.append(newton_claim(
         "Fig. 4.3 on the PR2: Newton converges in about 3 iterations per sample",
-        Check("median Newton iterations per sample", "<=", 4),
-        float(np.median(its)),
-        {"cold start from the equal split": float(np.median(cits))},
-        interpretation="'about 3' = at most 4",
-        measured=f"max {its.max()}; cold start max {cits.max()}; unconverged "
-        f"{sum(not d.converged for d in a41)} of {len(a41)}",
+        a41, cold, "cold start from the equal split",
+        more=f"; unconverged {sum(not d.converged for d in a41)} of {len(a41)}",
     ))  # fmt: skip
     ratio = tm["a42"].max() / tm["a41"].max()
     lp_ratio = tm["lp"].max() / tm["a41"].max()
@@ -325,13 +315,11 @@ def experiment(samples: int | None = None, coordination: bool = True) -> Experim
     ex.claims.append(judge(
         "Figs. 4.5-4.6 on the PR2: Algorithm 4.2 admissible, joint forces slightly above "
         "Algorithm 4.1's",
-        [Check("max |tau|_inf of Algorithm 4.2", "<=", 1.0),
-         Check("peak |tau|_inf, Algorithm 4.2 / 4.1", ">", 1.0),
-         Check("peak |tau|_inf, Algorithm 4.2 / 4.1", "<=", 1.2)],
+        [Check("max |tau|_inf of Algorithm 4.2", "<=", 1.0), *SLIGHTLY_ABOVE],
         [tm["a42"].max(), ratio, ratio],
         {"the LP's distribution in place of Algorithm 4.2's": [tm["lp"].max(), lp_ratio,
                                                                lp_ratio]},
-        interpretation="'slightly above' = within 20 % above",
+        interpretation=SLIGHTLY_ABOVE_MEANS,
         measured=f"median bisection steps {np.median(its42):.0f}",
     ))  # fmt: skip
     ex.notes.append(
