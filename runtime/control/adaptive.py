@@ -9,15 +9,17 @@ parameters only (2.115): ``theta_hat = offset + P p_hat`` (:class:`~.unknowns.Un
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .base import DynamicsModel
+from .base import Adaptation, DynamicsModel
 from .gains import apply, gain_matrix, mat_or_diag
 from .natural import _GeometryAdaptive
 from .records import JointReference, JointState, errors
-from .unknowns import Unknowns
+
+if TYPE_CHECKING:  # pragma: no cover
+    from typing_extensions import Unpack  # Python >= 3.11: typing.Unpack
 
 __all__ = ["Craig", "SlotineLi", "ModifiedSlotineLi", "QuasiComputedTorque"]
 
@@ -66,13 +68,9 @@ class Craig(_GeometryAdaptive):
         Psi: Any,
         Gamma: Any,
         dt: float = 0.005,
-        theta0: Any = None,
-        unknown: Unknowns | np.ndarray | None = None,
-        bounds: tuple[Any, Any] | None = None,
         qdd_source: str = "measured",
         qdd_filter_tc: float = 0.02,
-        fused: bool = False,
-        geometry: str = "euclidean",
+        **adaptation: Unpack[Adaptation],
     ) -> None:
         n = int(model.n)
         self.Kp = gain_matrix("Kp", Kp, n, diagonal=True)
@@ -93,9 +91,8 @@ class Craig(_GeometryAdaptive):
         if not (np.isfinite(qdd_filter_tc) and qdd_filter_tc >= 0):
             raise ValueError(f"qdd_filter_tc: must be >= 0 (s), got {qdd_filter_tc!r}")
         self.qdd_filter_tc = float(qdd_filter_tc)
-        super().__init__(model, Gamma, dt, theta0, unknown, bounds)
-        self._init_geometry(geometry, fused)
-        if fused:
+        super().__init__(model, Gamma, dt, **adaptation)
+        if adaptation.get("fused", False):
             live = ("q", "qd", "qdd", "q_des", "qd_des", "qdd_des", "theta_hat")
             gains = {"kp": self._kp, "kv": self._kv, "psi": self._psi}
             self._fuse_adaptive("craig", live, gains)
@@ -164,14 +161,9 @@ class _SlotineLiBase(_GeometryAdaptive):
         Lambda: Any,
         Gamma: Any,
         dt: float,
-        theta0: Any,
-        unknown: Unknowns | np.ndarray | None,
-        bounds: tuple[Any, Any] | None,
-        geometry: str = "euclidean",
-        fused: bool = False,
+        **adaptation: Unpack[Adaptation],
     ) -> None:
-        super().__init__(model, Gamma, dt, theta0, unknown, bounds)
-        self._init_geometry(geometry, fused)
+        super().__init__(model, Gamma, dt, **adaptation)
         self.Lambda = gain_matrix("Lambda", Lambda, self.n)
         self._lam = mat_or_diag(self.Lambda)
 
@@ -216,16 +208,12 @@ class _SlotineLiK(_SlotineLiBase):
         K: Any,
         Gamma: Any,
         dt: float = 0.005,
-        theta0: Any = None,
-        unknown: Unknowns | np.ndarray | None = None,
-        bounds: tuple[Any, Any] | None = None,
-        fused: bool = False,
-        geometry: str = "euclidean",
+        **adaptation: Unpack[Adaptation],
     ) -> None:
-        super().__init__(model, Lambda, Gamma, dt, theta0, unknown, bounds, geometry, fused)
+        super().__init__(model, Lambda, Gamma, dt, **adaptation)
         self.K = gain_matrix("K", K, self.n)
         self._k = mat_or_diag(self.K)
-        if fused:
+        if adaptation.get("fused", False):
             live = ("q", "qd", "q_des", "qd_des", "qdd_des", "theta_hat")
             self._fuse_adaptive(self._step_name, live, {"Lambda": self.Lambda, "K": self.K})
 
@@ -312,20 +300,16 @@ class QuasiComputedTorque(_SlotineLiBase):
         lam: Any,
         Gamma: Any,
         dt: float = 0.005,
-        theta0: Any = None,
-        unknown: Unknowns | np.ndarray | None = None,
-        bounds: tuple[Any, Any] | None = None,
-        fused: bool = False,
-        geometry: str = "euclidean",
+        **adaptation: Unpack[Adaptation],
     ) -> None:
         if np.ndim(lam) != 0:
             raise ValueError(
                 f"lam: the quasi-computed-torque variant needs Lambda = lam I (2.116), a scalar; "
                 f"got shape {np.shape(lam)}"
             )
-        super().__init__(model, lam, Gamma, dt, theta0, unknown, bounds, geometry, fused)
+        super().__init__(model, lam, Gamma, dt, **adaptation)
         self.lam = float(lam)
-        if fused:
+        if adaptation.get("fused", False):
             live = ("q", "qd", "q_des", "qd_des", "qdd_des", "theta_hat")
             self._fuse_adaptive("quasi_computed_torque", live, {"lam": self.lam})
 

@@ -22,7 +22,7 @@ keeps the Lyapunov arguments valid.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any, Protocol
+from typing import Any, Protocol, TypedDict
 
 import numpy as np
 
@@ -31,7 +31,14 @@ from .gains import apply, check_dt, gain_matrix, is_diag
 from .records import JointState
 from .unknowns import Unknowns
 
-__all__ = ["DynamicsModel", "TaskDynamicsModel", "Controller", "Adaptive", "model_theta"]
+__all__ = [
+    "DynamicsModel",
+    "TaskDynamicsModel",
+    "Controller",
+    "Adaptive",
+    "Adaptation",
+    "model_theta",
+]
 
 
 class DynamicsModel(Protocol):
@@ -184,6 +191,24 @@ class Controller:
         return r if r is not None else f.explain(args)
 
 
+class Adaptation(TypedDict, total=False):
+    """The keyword settings every adaptive law takes after its gains, Gamma and dt (one place:
+    each law's constructor passes them on as ``**adaptation``).
+
+    theta0: (r,) initial estimate (default: the model's theta). unknown: :class:`Unknowns`, a
+    bool mask (r,), or None (the model's ``unknown``). bounds: optional (lo, hi) box on the
+    adapted coordinates, e.g. :func:`.gains.physical_bounds`. fused: run on the robot's
+    generated step (:mod:`.fused`). geometry: ``"euclidean"`` (default, the thesis's update) or
+    ``"natural"`` (:mod:`.natural`).
+    """
+
+    theta0: Any
+    unknown: Unknowns | np.ndarray | None
+    bounds: tuple[Any, Any] | None
+    fused: bool
+    geometry: str
+
+
 class Adaptive(Controller):
     """Holds ``p_hat`` (adapted coordinates), ``theta_hat``, Gamma and optional bounds.
 
@@ -203,6 +228,8 @@ class Adaptive(Controller):
         theta0: Any = None,
         unknown: Unknowns | np.ndarray | None = None,
         bounds: tuple[Any, Any] | None = None,
+        fused: bool = False,
+        geometry: str = "euclidean",
     ) -> None:
         self.model = model
         self.n = int(model.n)
@@ -229,6 +256,13 @@ class Adaptive(Controller):
                 raise ValueError(f"bounds: initial estimate {unknown.p0} outside [{lo}, {hi}]")
             self.bounds = (lo, hi)
         self.reset()
+        self._init_geometry(geometry, fused)  # `fused` only checked here: the law fuses its step
+
+    def _init_geometry(self, geometry: str, fused: bool) -> None:
+        """The update's geometry: Euclidean here (:class:`.natural._GeometryAdaptive` adds
+        ``"natural"``)."""
+        if geometry != "euclidean":
+            raise ValueError(f"geometry: expected 'euclidean', got {geometry!r}")
 
     def reset(self) -> None:
         self.p_hat = self.unknowns.p0.copy()

@@ -25,12 +25,12 @@ The error analysis needs diagonal ``M, B, K`` for Algorithm 3.1 (one SPR filter 
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import scipy.linalg
 
-from .base import Controller, TaskDynamicsModel, model_theta
+from .base import Adaptation, Controller, TaskDynamicsModel, model_theta
 from .fused import FusedStep
 from .fused_impedance import (
     fuse_algorithm31,
@@ -45,7 +45,9 @@ from .natural import _GeometryAdaptive
 from .records import JointState, TaskReference
 from .target import TIRT, TargetImpedance, spr_pair
 from .task import TaskSpace
-from .unknowns import Unknowns
+
+if TYPE_CHECKING:  # pragma: no cover
+    from typing_extensions import Unpack  # Python >= 3.11: typing.Unpack
 
 __all__ = [
     "TargetImpedance",
@@ -152,17 +154,33 @@ class ConventionalImpedance(_TaskLaw, Controller):
 
 
 class _AdaptiveImpedance(_TaskLaw, _GeometryAdaptive):
-    """Shared by Algorithms 3.1 and 3.2: task, target impedance, TIRT, the task-space errors."""
+    """Shared by Algorithms 3.1 and 3.2: task, target impedance, TIRT, the task-space errors,
+    the law's own log entries (`_logged`) and, with ``fused=True``, binding its generated step
+    (`_fuse_law`, after the law has set its gains)."""
 
     model: TaskDynamicsModel
+    #: fuse_algorithm31 or fuse_algorithm32
+    _fuse_law: Callable[..., None]
+    _logged: tuple[str, ...] = ()
 
-    def __init__(self, model, task, imp, Gamma, dt, theta0, unknown, bounds) -> None:
+    def __init__(
+        self,
+        model: TaskDynamicsModel,
+        task: TaskSpace,
+        imp: TargetImpedance,
+        Gamma: Any,
+        dt: float,
+        **adaptation: Unpack[Adaptation],
+    ) -> None:
         if imp.m != task.m:
             raise ValueError(f"imp: {imp.m} rows, task: {task.m}")
         self.task, self.imp = task, imp
         self.tirt = TIRT(imp, dt)
         self.log: dict[str, list[Any]] = {"x": [], "x_t": [], "F_ext": [], "e": [], "ed": []}
-        super().__init__(model, Gamma, dt, theta0, unknown, bounds)
+        self.log.update({k: [] for k in self._logged})
+        super().__init__(model, Gamma, dt, **adaptation)
+        if adaptation.get("fused", False):
+            type(self)._fuse_law(self)
 
     def reset(self) -> None:
         super().reset()
@@ -207,6 +225,10 @@ class Algorithm31(_AdaptiveImpedance):
         geometry: ``"euclidean"`` or ``"natural"`` (:mod:`.natural`), as the joint-space laws.
     """
 
+    _fused_sample = step_algorithm31
+    _fuse_law = fuse_algorithm31
+    _logged = ("gamma",)
+
     def __init__(
         self,
         model: TaskDynamicsModel,
@@ -216,13 +238,9 @@ class Algorithm31(_AdaptiveImpedance):
         Gamma: Any,
         dt: float,
         delta: float = 0.0,
-        theta0: Any = None,
-        unknown: Unknowns | np.ndarray | None = None,
-        bounds: tuple[Any, Any] | None = None,
         fixed_theta: Any = None,
         margin: float = 1.1,
-        fused: bool = False,
-        geometry: str = "euclidean",
+        **adaptation: Unpack[Adaptation],
     ) -> None:
         if not imp.diagonal:
             raise ValueError("imp: Algorithm 3.1 needs diagonal M, B, K (one SPR filter per row)")
@@ -246,16 +264,10 @@ class Algorithm31(_AdaptiveImpedance):
         pairs = [spr_pair(k, b, p) for k, b, p in zip(k_n, b_n, psi)]
         self.P_spr = scipy.linalg.block_diag(*[p for p, _ in pairs])
         self.Q_spr = scipy.linalg.block_diag(*[q for _, q in pairs])
-        super().__init__(model, task, imp, Gamma, dt, theta0, unknown, bounds)
-        self._init_geometry(geometry, fused)  # geometry="natural": .natural
         self.fixed_theta = (
             None if fixed_theta is None else model_theta(model, fixed_theta, "fixed_theta")
         )
-        self.log.update({"gamma": []})
-        if fused:
-            fuse_algorithm31(self)
-
-    _fused_sample = step_algorithm31
+        super().__init__(model, task, imp, Gamma, dt, **adaptation)
 
     def equations(
         self, state: JointState, desired: TaskReference, wrench: np.ndarray | None = None
@@ -302,12 +314,14 @@ class Algorithm32(_AdaptiveImpedance):
 
     Args:
         model, task, imp: as :class:`ConventionalImpedance`. Psi_s: > 0 (scalar, (m,), (m, m)).
-        K_d: > 0 (N s/m), scalar, (m,) or (m, m). Gamma: (p, p). dt, theta0, unknown, bounds: as
-        the joint-space laws.
-        fused: run on the robot's generated step ``algorithm32`` / ``algorithm32_modified``
-            (square tasks, n <= 6: :mod:`.fused_impedance`).
-        geometry: ``"euclidean"`` or ``"natural"`` (:mod:`.natural`), as the joint-space laws.
+        K_d: > 0 (N s/m), scalar, (m,) or (m, m). Gamma: (p, p). dt, theta0, unknown, bounds,
+        geometry: as :class:`Algorithm31`; fused: likewise, on the step ``algorithm32`` /
+        ``algorithm32_modified``.
     """
+
+    _fused_sample = step_algorithm32
+    _fuse_law = fuse_algorithm32
+    _logged = ("s",)
 
     def __init__(
         self,
@@ -318,25 +332,15 @@ class Algorithm32(_AdaptiveImpedance):
         K_d: Any,
         Gamma: Any,
         dt: float,
-        theta0: Any = None,
-        unknown: Unknowns | np.ndarray | None = None,
-        bounds: tuple[Any, Any] | None = None,
         regressor: str = "slotine_li",
-        fused: bool = False,
-        geometry: str = "euclidean",
+        **adaptation: Unpack[Adaptation],
     ) -> None:
         if regressor not in ("slotine_li", "modified"):
             raise ValueError(f"regressor: expected 'slotine_li' or 'modified', got {regressor!r}")
         self.Psi = gain_matrix("Psi_s", Psi_s, task.m)
         self.K_d = gain_matrix("K_d", K_d, task.m)
         self.regressor = regressor
-        super().__init__(model, task, imp, Gamma, dt, theta0, unknown, bounds)
-        self._init_geometry(geometry, fused)  # geometry="natural": .natural
-        self.log.update({"s": []})
-        if fused:
-            fuse_algorithm32(self)
-
-    _fused_sample = step_algorithm32
+        super().__init__(model, task, imp, Gamma, dt, **adaptation)
 
     def equations(
         self, state: JointState, desired: TaskReference, wrench: np.ndarray | None = None
