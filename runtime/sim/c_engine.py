@@ -31,7 +31,7 @@ from ..control.fused_impedance import _explain as _explain_task
 from .c_plan import _TASK, CPlan, _plant_theta, plan, same_model
 from .contact import ForceSensor, WallEnvironment
 from .plant import PinocchioPlant
-from .result import SimResult
+from .result import SimResult, run_result
 
 __all__ = ["CPlan", "plan", "same_model", "run", "BLOCK"]
 
@@ -259,7 +259,8 @@ def run(
         controller._qdd_est = aux[o + n : o + 2 * n].copy()
     if sensor is not None and environment is not None:
         sensor._next, sensor._held = nxt, aux[2 * n : 2 * n + 6].copy()
-    q_o, qd_o, q_m, qd_m, tau_cmd, tau = (out[:, i * n : (i + 1) * n].copy() for i in range(6))
+    blocks = ("q", "qd", "q_meas", "qd_meas", "tau_cmd", "tau")  # out's column blocks of n
+    arrays = {k: out[:, i * n : (i + 1) * n].copy() for i, k in enumerate(blocks)}
     if adaptive:
         upd = controller._fupd
         if upd.index is not None:
@@ -269,32 +270,10 @@ def run(
             p_hist = np.einsum("kr,pr->kp", th_hist - upd.offset, np.asarray(upd._pinv))
     else:
         th_hist, p_hist = np.zeros((N + 1, 0)), np.zeros((N + 1, 0))
-    unknowns = getattr(controller, "unknowns", None)
-    return SimResult(
-        t=np.arange(N + 1) * dt,
-        q_des=np.array(q_des),
-        qd_des=np.array(qd_des),
-        qdd_des=np.array(qdd_des),
-        saturated=sat != 0.0,
-        theta_hat=th_hist,
-        p_hat=p_hist,
-        payload_mass=mass,
-        wrench=wrench,
-        wrench_meas=reading,
-        extra=extra,
-        dt_control=dt,
-        dt_sim=h,
-        wall_time=wall_time,
-        controller=name,
-        p_names=tuple(unknowns.names) if unknowns is not None else (),
-        engine="c",
-        q=q_o,
-        qd=qd_o,
-        q_meas=q_m,
-        qd_meas=qd_m,
-        tau_cmd=tau_cmd,
-        tau=tau,
-    )
+    arrays.update(q_des=np.array(q_des), qd_des=np.array(qd_des), qdd_des=np.array(qdd_des))
+    arrays.update(saturated=sat != 0.0, theta_hat=th_hist, p_hat=p_hist, payload_mass=mass)
+    arrays.update(wrench=wrench, wrench_meas=reading)
+    return run_result(controller, dt, h, wall_time, arrays, extra=extra, engine="c")
 
 
 def _write_log(ctrl: Any, log: np.ndarray, logged: list[tuple[str, int]], n: int) -> dict:

@@ -46,7 +46,7 @@ from .loop_inputs import (
     _vec_or_scalar,
 )
 from .plant import PinocchioPlant
-from .result import SimResult
+from .result import SimResult, run_result
 from .trajectory import Trajectory
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -277,24 +277,12 @@ def simulate(
         if not (np.isfinite(plant.q).all() and np.isfinite(plant.qd).all()):
             raise FloatingPointError(f"simulation diverged at t = {t + dt:.4f} s")
     wall = time.perf_counter() - t_start
-    unknowns = getattr(controller, "unknowns", None)
-    return SimResult(
-        t=np.arange(N + 1) * dt,
-        saturated=saturated,
-        theta_hat=theta_hist,
-        p_hat=p_hist,
-        payload_mass=mass_hist,
-        wrench=wrench_hist,
-        wrench_meas=reading_hist,
-        extra={k: np.asarray(v) for k, v in getattr(controller, "log", {}).items()},
-        dt_control=dt,
-        dt_sim=h,
-        wall_time=wall,
-        controller=type(controller).__name__,
-        p_names=tuple(unknowns.names) if unknowns is not None else (),
-        engine="python",
-        engine_reason=reason if engine == "auto" else "",
-        **out,
+    out.update(saturated=saturated, theta_hat=theta_hist, p_hat=p_hist, payload_mass=mass_hist)
+    out.update(wrench=wrench_hist, wrench_meas=reading_hist)
+    extra = {k: np.asarray(v) for k, v in getattr(controller, "log", {}).items()}
+    shown = reason if engine == "auto" else ""
+    return run_result(
+        controller, dt, h, wall, out, extra=extra, engine="python", engine_reason=shown
     )
 
 

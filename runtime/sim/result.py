@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["SimResult"]
+__all__ = ["SimResult", "run_result"]
 
 
 @dataclass
@@ -90,3 +90,23 @@ class SimResult:
                 else:
                     kw[f.name] = v
         return cls(**kw)
+
+
+def run_result(
+    controller: Any, dt: float, h: float, wall_time: float, arrays: dict, **more: Any
+) -> SimResult:
+    """A finished run of either engine as a :class:`SimResult`: its arrays (`arrays`, by field
+    name; ``t`` follows from their length and the control period `dt`), the sub-step `h` (s),
+    the wall time (s), the controller's name and the names of its adapted coordinates; `more`:
+    the other fields (extra, engine, engine_reason)."""
+    unknowns = getattr(controller, "unknowns", None)
+    return SimResult(
+        t=np.arange(len(arrays["q"])) * dt,
+        dt_control=dt,
+        dt_sim=h,
+        wall_time=wall_time,
+        controller=type(controller).__name__,
+        p_names=tuple(unknowns.names) if unknowns is not None else (),
+        **arrays,
+        **more,
+    )
