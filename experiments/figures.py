@@ -23,6 +23,7 @@ matplotlib.use(os.environ.get("MPLBACKEND", "Agg"))
 
 from . import (  # noqa: E402
     case_study,
+    ch3_fidelity_puma,
     ch4_fidelity,
     coordination,
     impedance,
@@ -152,6 +153,7 @@ RUNNERS: dict[str, tuple[Callable[[], Experiment], Callable]] = {
     "sampling": (puma.sampling_experiment, sampling_figures),
     "impedance": (impedance.experiment, impedance_figures),
     "puma_contact": (puma_contact.experiment, puma_contact_figures),
+    "ch3_sensitivity": (ch3_fidelity_puma.experiment, ch3_fidelity_puma.figures),
     "load_sharing": (load_sharing.experiment, load_sharing_figures),
     "coordination": (coordination.experiment, coordination_figures),
     "ch4_sensitivity": (ch4_fidelity.experiment, ch4_fidelity.figures),
