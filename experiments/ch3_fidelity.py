@@ -297,7 +297,7 @@ def summarize2(
 
     Returns:
         (text, holds, discriminates): "holds for all N judged settings", "fails for ...", or
-        "depends on X: yes for X = ..; no for .." when the verdict is a function of one setting
+        "depends on X: yes for [a0, a1]; no for a2" when the verdict is a function of one setting
         (the first such), else "depends on X and Y: yes for (a, b), ..; ..", with "; baseline
         fails for (a, b), .. (not judged)"; holds None when the verdict depends or nothing is
         judged.
@@ -322,8 +322,7 @@ def summarize2(
             by.setdefault(k[d], set()).add(w)
         if all(len(s) == 1 for s in by.values()):
             where = {w: [v for v, s in by.items() if w in s] for w in words}
-            parts = [f"{w} for {names[d]} = {_ranges(_runs(grids[d], where[w]), fmts[d])}"
-                     for w in words]  # fmt: skip
+            parts = [f"{w} for {_ranges(_runs(grids[d], where[w]), fmts[d])}" for w in words]
             return f"depends on {names[d]}: " + "; ".join(parts) + tail, None, True
     parts = [f"{w} for {_cells([k for k in judged if judged[k] == w], fmts)}" for w in words]
     return f"depends on {names[0]} and {names[1]}: " + "; ".join(parts) + tail, None, True

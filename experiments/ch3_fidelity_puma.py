@@ -26,6 +26,8 @@ writes one summary row per claim; :func:`figures` draws the verdict heat maps.
 from __future__ import annotations
 
 import math
+import re
+import textwrap
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -36,7 +38,7 @@ from regdyn.runtime import control as ctl
 
 from . import ch3_fidelity as c37
 from . import puma_contact as pc
-from .ch4_fidelity import SWEEPS, _claim_metrics, _sweep
+from .ch4_fidelity import _CODE, SWEEPS, _claim_metrics, _sweep
 from .claims import Check, judge
 from .common import rms
 from .results import Claim, Experiment
@@ -282,9 +284,6 @@ def experiment(scheduler: str | None = None, parquet: bool = True) -> Experiment
     return ex
 
 
-_CODE = {"yes": 2.0, "does not discriminate": 1.0, "no": 0.0}
-
-
 def _heat(ax, cells, i: int, grids, fmts, names) -> None:
     """One claim's verdicts over the two settings (grey: baseline fails)."""
     from matplotlib.colors import ListedColormap
@@ -305,7 +304,8 @@ def _heat(ax, cells, i: int, grids, fmts, names) -> None:
         ax.text(grids[1].index(b), grids[0].index(a), {"does not discriminate": "dnd"}.get(w, w),
                 ha="center", va="center", fontsize=6)  # fmt: skip
     thesis = next(iter(cells.values()))[f"claim{i}_thesis"]
-    ax.set_title(thesis.split(":")[0] + f" #{i}", fontsize=7)
+    short = re.sub(r" \[noise: 15 % of the (\w+) peak\]", r" (\1 noise)", thesis)
+    ax.set_title("\n".join(textwrap.wrap(f"#{i} {short}", 48)[:3]), fontsize=6)
 
 
 def figures(ex: Experiment, out: Path, written: list[Path]) -> None:
@@ -318,7 +318,7 @@ def figures(ex: Experiment, out: Path, written: list[Path]) -> None:
         (ex.extra["cells37"], ([r / 1e3 for r in c37.RATES], list(c37.WALLS)), ("{:g}", "{:.0e}"),
          ("rate (kHz)", "K_f (N/m)"), "Sec. 3.7 (Figs. 3.5-3.10): verdicts against the control "
          "rate and the wall stiffness (grey: Fig. 3.5's baseline fails; #1-5 impact-peak noise, "
-         "#6-10 sustained)", "fig3_7_sensitivity_rate_wall.png"),
+         "#6-10 sustained-force noise)", "fig3_7_sensitivity_rate_wall.png"),
         (ex.extra["cells38"], (list(M_SCALES), list(EPS)), ("{:g}", "{:g}"),
          ("M / M_0", "eps (N)"), "Sec. 3.8 (Figs. 3.13-3.16): verdicts against the target "
          "inertia and the contact threshold (grey: Figs. 3.12-3.13's baseline fails)",
@@ -326,7 +326,7 @@ def figures(ex: Experiment, out: Path, written: list[Path]) -> None:
     ):  # fmt: skip
         n = next(iter(cells.values()))["n_claims"]
         cols = 4
-        fig, axs = plt.subplots(-(-n // cols), cols, figsize=(12, 2.6 * -(-n // cols)))
+        fig, axs = plt.subplots(-(-n // cols), cols, figsize=(12, 2.9 * -(-n // cols)))
         for i, ax in enumerate(np.ravel(axs)):
             if i < n:
                 _heat(ax, cells, i, grids, fmts, names)
