@@ -213,9 +213,9 @@ def _summary_rows(cells: Mapping[tuple[float, float], Mapping[str, Any]], names,
         verdicts = {k: str(c[f"claim{i}"]) for k, c in cells.items()}
         passes = {k: bool(c["baseline"]) for k, c in cells.items()}
         text, holds, disc = c37.summarize2(names, grids, verdicts, passes, fmts)
-        per = ", ".join(f"({fmts[0].format(a)}, {fmts[1].format(b)}) "
-                        f"{verdicts[a, b] if passes[a, b] else '(baseline fails)'}"
-                        for a, b in cells)  # fmt: skip
+        per = ", ".join(f"({fmts[0].format(a)}, {fmts[1].format(b)}) " + (
+            f"{verdicts[a, b]} [{str(c[f'claim{i}_measured']).removeprefix('metric = ')}]"
+            if passes[a, b] else "(baseline fails)") for (a, b), c in cells.items())  # fmt: skip
         out.append(Claim(f"{first[f'claim{i}_thesis']} [swept: {names[0]}, {names[1]}]",
                          f"{text}. Per setting: {per}", holds, discriminates=disc, check=check,
                          control="the row's own controls, in every judged setting"))  # fmt: skip
@@ -272,6 +272,12 @@ def experiment(scheduler: str | None = None, parquet: bool = True) -> Experiment
         (M_SCALES, EPS),
         ("{:g}", "{:g}"),
         "baseline (Figs. 3.12-3.13) first, then the row's own check",
+    )
+    ex.notes.append(
+        "Fig. 3.7 reads 'no' in Section 3.7's own row (RMS |x - x_t|, 1 kHz) and is judged "
+        "here against the ideal x_i: x - x_t carries the target impedance's response to x_v's "
+        "velocity jump at the segment's kink (t = 0.799 s), the same with the true or the wrong "
+        "m2, which hides the model error in a whole-run RMS."
     )
     ex.notes.append("Baseline metrics per 3.7 setting (" + " / ".join(c.metric for c in
                     c37.BASELINE) + "): " + "; ".join(
