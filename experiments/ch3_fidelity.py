@@ -262,7 +262,8 @@ def setting_task(p: Mapping[str, Any]) -> dict[str, Any]:
         claims += _estimate_claims(tag, ma, mb, frozen)
         claims += _torque_claims(tag, ma, ms, mb, wrong)
         out[f"peak_{reading}"] = peak
-    return {**out, **_claim_metrics(claims)}
+    return {**out, **_claim_metrics(claims), **{f"claim{i}_check": c.check
+                                                for i, c in enumerate(claims)}}  # fmt: skip
 
 
 def sweep_rate_wall(

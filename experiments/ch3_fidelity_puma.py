@@ -192,6 +192,7 @@ def puma_task(p: Mapping[str, Any]) -> dict[str, Any]:
             for c in _claims(f"Algorithm {name}", m[name], m["frozen"], m["stiff"])
         ]
         out.update({f"e{j}_{k}": v for k, v in _claim_metrics(claims).items()})
+        out.update({f"e{j}_claim{i}_check": c.check for i, c in enumerate(claims)})
     return out
 
 
@@ -217,7 +218,8 @@ def _summary_rows(cells: Mapping[tuple[float, float], Mapping[str, Any]], names,
             f"{verdicts[a, b]} [{str(c[f'claim{i}_measured']).removeprefix('metric = ')}]"
             if passes[a, b] else "(baseline fails)") for (a, b), c in cells.items())  # fmt: skip
         out.append(Claim(f"{first[f'claim{i}_thesis']} [swept: {names[0]}, {names[1]}]",
-                         f"{text}. Per setting: {per}", holds, discriminates=disc, check=check,
+                         f"{text}. Per setting: {per}", holds, discriminates=disc,
+                         check=f"{check}: {first[f'claim{i}_check']}",
                          control="the row's own controls, in every judged setting"))  # fmt: skip
     return out
 
@@ -264,14 +266,14 @@ def experiment(scheduler: str | None = None, parquet: bool = True) -> Experiment
         ("rate (kHz)", "K_f (N/m)"),
         ([r / 1e3 for r in c37.RATES], c37.WALLS),
         ("{:g}", "{:.0e}"),
-        "baseline (Fig. 3.5) first, then the row's own check",
+        "the baseline (Fig. 3.5) first, then",
     )
     ex.claims += _summary_rows(
         cells38,
         ("s", "eps (N)"),
         (M_SCALES, EPS),
         ("{:g}", "{:g}"),
-        "baseline (Figs. 3.12-3.13) first, then the row's own check",
+        "the baseline (Figs. 3.12-3.13) first, then",
     )
     ex.notes.append(
         "Fig. 3.7 reads 'no' in Section 3.7's own row (RMS |x - x_t|, 1 kHz) and is judged "
