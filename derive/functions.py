@@ -33,7 +33,7 @@ from regdyn.model.spec import RobotSpec
 
 from .kinematics import Chain, Frame, cross, exact_chain, geometry, motion
 from .program import Program
-from .regressor import body_regressor, joint_columns
+from .regressor import body_regressor, joint_columns, momentum_partials
 from .symbols import joint_symbols, theta_symbols
 
 __all__ = ["Model", "model_from_spec", "PROGRAMS", "EMIT_METHOD", "program_key"]
@@ -110,6 +110,37 @@ def derive_W(model: Model, method: str = "closed") -> Program:
     prog.outputs["W"] = Yb.row_join(
         joint_columns(n, _zeros(n), s["qd"], friction=False, offsets=model.offsets)
     )
+    return prog
+
+
+def derive_Y_beta(model: Model, method: str = "closed") -> Program:
+    """Y_beta(q, qd) theta = g - C(q, qd)^T qd + F(qd): the regressor (2.68) without W_dot.
+
+    (2.43) with p = dK/dqd = H qd = W theta (2.51): tau = d/dt(W theta) - dK/dq + du/dq + F.
+    For the Christoffel C, (C^T qd)_k = 1/2 qd^T (dH/dq_k) qd = dK/dq_k, so p_dot =
+    H qdd + (C + C^T) qd gives the same: tau = d/dt(W theta) + Y_beta theta, and Y_beta is
+    (2.68)-(2.69)'s [Y_hat_1 Y_2] (gravity (2.64)-(2.67), the velocity products (2.54)-(2.63))
+    plus the friction columns at qd. No joint acceleration enters it.
+
+    ``closed``: dK/dq body by body without `diff` (:func:`.regressor.momentum_partials`).
+    ``recursive``: the polarization (C^T qd)_k = qd^T C(q, qd) e_k, one bilinear recursive pass
+    per joint (the C columns of :func:`derive_C`, uncontracted): an independent derivation.
+    """
+    prog, s = _new(model, "q", "qd")
+    geo = geometry(prog, model.chain, s["q"])
+    n, qd = model.n, s["qd"]
+    G = body_regressor(prog, model.chain, geo, _zeros(n), _zeros(n), True, method)
+    if method == "closed":
+        CTqd = momentum_partials(prog, model.chain, geo, qd)
+    else:
+        rows = []
+        for k in range(n):
+            ek = [sp.Integer(int(i == k)) for i in range(n)]
+            Ck = body_regressor(prog, model.chain, geo, qd, _zeros(n), False, method, qd2=ek)
+            rows.append((sp.Matrix([qd]) * Ck).applyfunc(prog.let))
+        CTqd = sp.Matrix.vstack(*rows)
+    body = (G - CTqd).applyfunc(prog.let)
+    prog.outputs["Y_beta"] = body.row_join(joint_columns(n, qd, _zeros(n), offsets=model.offsets))
     return prog
 
 
@@ -242,6 +273,7 @@ PROGRAMS: dict[str, Callable[..., Program]] = {
     "Y": derive_Y,
     "Y_sl": derive_Y_sl,
     "W": derive_W,
+    "Y_beta": derive_Y_beta,
     "H": derive_H,
     "C": derive_C,
     "g": derive_g,

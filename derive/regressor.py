@@ -41,6 +41,7 @@ __all__ = [
     "recursive_form",
     "joint_columns",
     "body_regressor",
+    "momentum_partials",
 ]
 
 
@@ -257,3 +258,44 @@ def body_regressor(
     if method == "recursive":
         return recursive_form(prog, chain, geo, mot, theta)
     raise ValueError(f"method: expected 'closed' or 'recursive', got {method!r}")
+
+
+def _ad(S: tuple[sp.Matrix, sp.Matrix], U: tuple[sp.Matrix, sp.Matrix]):
+    """Lie bracket of twists [v; w] (about one origin): ad_S U = [w_S x v_U + v_S x w_U;
+    w_S x w_U]."""
+    (vs, ws), (vu, wu) = S, U
+    return cross(ws, vu) + cross(vs, wu), cross(ws, wu)
+
+
+def momentum_partials(
+    prog: Program, chain: Chain, geo: Geometry, qd: Sequence[sp.Expr]
+) -> sp.Matrix:
+    """Body columns of dK/dq (= C(q, qd)^T qd, Christoffel C), shape (n, 16 * bodies).
+
+    Body i's kinetic energy K_i = 1/2 V^T M_i V, with V = [v; w] its twist in its own frame
+    (origin velocity, angular velocity: (2.45)-(2.46)) and M_i constant there, so
+    dK_i/dq_k = (M_i V) . dV/dq_k, and the momentum wrench M_i V = [F; N] theta^(i) is the
+    body blocks at (w = 0, wdot = w_i, vdot = v_i): the W pass of (2.51). In body i's frame
+    the joints k' >= k do not move with q_k and those before k turn (slide) about joint k's
+    twist S_k = [o_k x z_k; z_k] ([z_k; 0] for a prismatic joint) by -dq_k, so
+    dV/dq_k = -ad_{S_k} U_k with U_k = sum_{j<k} S_j qd_j the twist of link k-1 (cross
+    products only, no `diff`; the closed forms of MEASURED.md's Jacobian derivatives).
+    """
+    n = chain.n
+    zero = sp.zeros(3, 1)
+    mot = motion(prog, chain, geo, [sp.Integer(0)] * n, list(qd), gravity=False)
+    cols = []
+    for b in range(len(chain.bodies)):
+        _, wi, vi, _ = _body_motion(chain, mot, b)
+        F, N = body_blocks(prog, zero, wi, vi)  # momentum: linear, angular about the origin
+        axes, origins = _body_axes(chain, geo, b)
+        block = sp.zeros(n, 16)
+        Uv, Uw = zero, zero
+        for k, (z, o) in enumerate(zip(axes, origins)):
+            S = (cross(o, z), z) if chain.joints[k].kind == "revolute" else (z, zero)
+            dv, dw = _ad(S, (Uv, Uw))
+            block[k, :] = (-(dv.T * F) - dw.T * N).applyfunc(prog.let)
+            Uv = prog.letv(Uv + S[0] * qd[k])
+            Uw = prog.letv(Uw + S[1] * qd[k])
+        cols.append(block)
+    return sp.Matrix.hstack(*cols)

@@ -54,6 +54,7 @@
 #define casadi_f12 CASADI_PREFIX(f12)
 #define casadi_f13 CASADI_PREFIX(f13)
 #define casadi_f14 CASADI_PREFIX(f14)
+#define casadi_f15 CASADI_PREFIX(f15)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -67,6 +68,7 @@
 #define casadi_s10 CASADI_PREFIX(s10)
 #define casadi_s11 CASADI_PREFIX(s11)
 #define casadi_s12 CASADI_PREFIX(s12)
+#define casadi_s13 CASADI_PREFIX(s13)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
@@ -134,19 +136,30 @@ static const casadi_int casadi_s2[84] =
   1, 0, 1, 0, 1, 0, 1, 0,
   0, 1, 0, 1, 0, 1, 0, 1,
   0, 1, 0, 1};
-static const casadi_int casadi_s3[28] = 
+static const casadi_int casadi_s3[75] = 
+  {2, 54, 0, 0, 1, 2, 2, 2,
+  2, 2, 2, 2, 2, 2, 2, 2,
+  2, 2, 2, 4, 6, 8, 8, 8,
+  8, 8, 8, 8, 8, 8, 8, 8,
+  8, 8, 8, 10, 12, 14, 14, 14,
+  14, 14, 14, 14, 14, 14, 14, 14,
+  14, 14, 14, 14, 15, 16, 16, 17,
+  18, 0, 0, 0, 1, 0, 1, 0,
+  1, 0, 1, 0, 1, 0, 1, 0,
+  0, 1, 1};
+static const casadi_int casadi_s4[28] = 
   {2, 11, 0, 1, 2, 3, 5, 7,
   9, 10, 11, 12, 13, 14, 0, 0,
   0, 0, 1, 0, 1, 0, 1, 0,
   0, 1, 1, 1};
-static const casadi_int casadi_s4[44] = 
+static const casadi_int casadi_s5[44] = 
   {2, 28, 0, 0, 1, 2, 2, 3,
   4, 4, 4, 4, 4, 4, 4, 5,
   5, 5, 5, 5, 5, 7, 7, 7,
   7, 8, 9, 10, 11, 12, 13, 0,
   0, 0, 0, 0, 0, 1, 0, 0,
   0, 1, 1, 1};
-static const casadi_int casadi_s5[49] = 
+static const casadi_int casadi_s6[49] = 
   {2, 26, 0, 1, 3, 5, 5, 7,
   9, 9, 9, 9, 9, 10, 12, 14,
   14, 16, 18, 18, 18, 18, 18, 18,
@@ -154,17 +167,17 @@ static const casadi_int casadi_s5[49] =
   0, 1, 0, 1, 0, 1, 0, 0,
   1, 0, 1, 0, 1, 0, 1, 0,
   1};
-static const casadi_int casadi_s6[3] = {54, 1, 1};
-static const casadi_int casadi_s7[3] = {2, 2, 1};
-static const casadi_int casadi_s8[8] = {2, 2, 0, 2, 3, 0, 1, 0};
-static const casadi_int casadi_s9[15] = 
+static const casadi_int casadi_s7[3] = {54, 1, 1};
+static const casadi_int casadi_s8[3] = {2, 2, 1};
+static const casadi_int casadi_s9[8] = {2, 2, 0, 2, 3, 0, 1, 0};
+static const casadi_int casadi_s10[15] = 
   {4, 4, 0, 2, 4, 5, 8, 0,
   1, 0, 1, 2, 0, 1, 3};
-static const casadi_int casadi_s10[9] = 
+static const casadi_int casadi_s11[9] = 
   {6, 2, 0, 3, 4, 0, 1, 5,
   5};
-static const casadi_int casadi_s11[7] = {6, 2, 0, 2, 2, 0, 1};
-static const casadi_int casadi_s12[6] = {6, 1, 0, 2, 0, 1};
+static const casadi_int casadi_s12[7] = {6, 2, 0, 2, 2, 0, 1};
+static const casadi_int casadi_s13[6] = {6, 1, 0, 2, 0, 1};
 
 #if REGDYN_IN_PART(1)
 /* planar2_load_Y:(q[2],qd[2],qdd[2])->(Y[2x54,33nz]) */
@@ -525,7 +538,7 @@ CASADI_SYMBOL_EXPORT int planar2_load_Y_sl_work_bytes(casadi_int *sz_arg, casadi
 }
 
 #endif
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 /* planar2_load_W:(q[2],qd[2])->(W[2x54,27nz]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8;
@@ -665,9 +678,161 @@ CASADI_SYMBOL_EXPORT int planar2_load_W_work_bytes(casadi_int *sz_arg, casadi_in
 }
 
 #endif
+#if REGDYN_IN_PART(1)
+/* planar2_load_Y_beta:(q[2],qd[2])->(Y_beta[2x54,18nz]) */
+static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+  }
+  a0=9.8100000000000005e+00;
+  a1=arg[0]? arg[0][0] : 0;
+  a2=cos_0_0;
+  a2=(a0*a2);
+  if (res[0]!=0) res[0][2]=a2;
+  a1=sin_0_0;
+  a0=(a0*a1);
+  a1=(-a0);
+  if (res[0]!=0) res[0][4]=a1;
+  a1=arg[0]? arg[0][1] : 0;
+  a3=cos_0_1;
+  a4=(a3*a2);
+  a1=sin_0_1;
+  a5=(a1*a0);
+  a4=(a4-a5);
+  a5=5.0000000000000000e-01;
+  a6=(a5*a3);
+  a7=(a4*a6);
+  a3=(a3*a0);
+  a2=(a1*a2);
+  a3=(a3+a2);
+  a2=(a5*a1);
+  a0=(a3*a2);
+  a7=(a7+a0);
+  if (res[0]!=0) res[0][32]=a7;
+  a0=arg[1]? arg[1][0] : 0;
+  a1=(a0*a1);
+  a5=(a5*a1);
+  a6=(a0*a6);
+  a5=(a5*a6);
+  a2=(a0*a2);
+  a1=(a6*a2);
+  a5=(a5-a1);
+  a5=(-a5);
+  if (res[0]!=0) res[0][33]=a5;
+  if (res[0]!=0) res[0][34]=a4;
+  a1=arg[1]? arg[1][1] : 0;
+  a8=(a0+a1);
+  a2=(a2*a8);
+  a2=(a4+a2);
+  if (res[0]!=0) res[0][35]=a2;
+  a9=(-a3);
+  if (res[0]!=0) res[0][36]=a9;
+  a6=(a6*a8);
+  a6=(a6-a3);
+  if (res[0]!=0) res[0][37]=a6;
+  if (res[0]!=0) res[0][64]=a7;
+  if (res[0]!=0) res[0][65]=a5;
+  if (res[0]!=0) res[0][66]=a4;
+  if (res[0]!=0) res[0][67]=a2;
+  if (res[0]!=0) res[0][68]=a9;
+  if (res[0]!=0) res[0][69]=a6;
+  if (res[0]!=0) res[0][98]=a0;
+  a0=casadi_sign(a0);
+  if (res[0]!=0) res[0][100]=a0;
+  if (res[0]!=0) res[0][105]=a1;
+  a1=casadi_sign(a1);
+  if (res[0]!=0) res[0][107]=a1;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int planar2_load_Y_beta(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f3(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int planar2_load_Y_beta_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void planar2_load_Y_beta_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void planar2_load_Y_beta_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void planar2_load_Y_beta_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int planar2_load_Y_beta_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int planar2_load_Y_beta_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real planar2_load_Y_beta_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* planar2_load_Y_beta_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "qd";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* planar2_load_Y_beta_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "Y_beta";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* planar2_load_Y_beta_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* planar2_load_Y_beta_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int planar2_load_Y_beta_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int planar2_load_Y_beta_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+#endif
 #if REGDYN_IN_PART(2)
 /* planar2_load_Y_base:(q[2],qd[2],qdd[2])->(Y_base[2x11,14nz]) */
-static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
@@ -745,7 +910,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int planar2_load_Y_base(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f3(arg, res, iw, w, mem);
+  return casadi_f4(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int planar2_load_Y_base_checkout(void) {
@@ -798,7 +963,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar2_load_Y_base_sparsity_in(casadi_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* planar2_load_Y_base_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s4;
     default: return 0;
   }
 }
@@ -822,7 +987,7 @@ CASADI_SYMBOL_EXPORT int planar2_load_Y_base_work_bytes(casadi_int *sz_arg, casa
 #endif
 #if REGDYN_IN_PART(1)
 /* planar2_load_Y_k:(q[2],qd[2],qdd[2])->(Y_k[2x28,13nz]) */
-static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
   casadi_real cos_0_0, sin_0_0;
@@ -864,7 +1029,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int planar2_load_Y_k(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f4(arg, res, iw, w, mem);
+  return casadi_f5(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int planar2_load_Y_k_checkout(void) {
@@ -917,7 +1082,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar2_load_Y_k_sparsity_in(casadi_int i
 
 CASADI_SYMBOL_EXPORT const casadi_int* planar2_load_Y_k_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -941,7 +1106,7 @@ CASADI_SYMBOL_EXPORT int planar2_load_Y_k_work_bytes(casadi_int *sz_arg, casadi_
 #endif
 #if REGDYN_IN_PART(1)
 /* planar2_load_Y_u:(q[2],qd[2],qdd[2])->(Y_u[2x26,20nz]) */
-static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
   casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
@@ -1025,7 +1190,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int planar2_load_Y_u(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f5(arg, res, iw, w, mem);
+  return casadi_f6(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int planar2_load_Y_u_checkout(void) {
@@ -1078,7 +1243,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar2_load_Y_u_sparsity_in(casadi_int i
 
 CASADI_SYMBOL_EXPORT const casadi_int* planar2_load_Y_u_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s6;
     default: return 0;
   }
 }
@@ -1102,7 +1267,7 @@ CASADI_SYMBOL_EXPORT int planar2_load_Y_u_work_bytes(casadi_int *sz_arg, casadi_
 #endif
 #if REGDYN_IN_PART(2)
 /* planar2_load_H:(q[2],theta[54])->(H[2x2]) */
-static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
@@ -1187,7 +1352,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int planar2_load_H(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f6(arg, res, iw, w, mem);
+  return casadi_f7(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int planar2_load_H_checkout(void) {
@@ -1231,14 +1396,14 @@ CASADI_SYMBOL_EXPORT const char* planar2_load_H_name_out(casadi_int i) {
 CASADI_SYMBOL_EXPORT const casadi_int* planar2_load_H_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s6;
+    case 1: return casadi_s7;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* planar2_load_H_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s8;
     default: return 0;
   }
 }
@@ -1260,9 +1425,9 @@ CASADI_SYMBOL_EXPORT int planar2_load_H_work_bytes(casadi_int *sz_arg, casadi_in
 }
 
 #endif
-#if REGDYN_IN_PART(1)
+#if REGDYN_IN_PART(2)
 /* planar2_load_C:(q[2],qd[2],theta[54])->(C[2x2,3nz]) */
-static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
@@ -1330,7 +1495,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int planar2_load_C(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f7(arg, res, iw, w, mem);
+  return casadi_f8(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int planar2_load_C_checkout(void) {
@@ -1376,14 +1541,14 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar2_load_C_sparsity_in(casadi_int i) 
   switch (i) {
     case 0: return casadi_s0;
     case 1: return casadi_s0;
-    case 2: return casadi_s6;
+    case 2: return casadi_s7;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* planar2_load_C_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
+    case 0: return casadi_s9;
     default: return 0;
   }
 }
@@ -1405,9 +1570,9 @@ CASADI_SYMBOL_EXPORT int planar2_load_C_work_bytes(casadi_int *sz_arg, casadi_in
 }
 
 #endif
-#if REGDYN_IN_PART(1)
+#if REGDYN_IN_PART(2)
 /* planar2_load_g:(q[2],theta[54])->(g[2]) */
-static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
   casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
@@ -1474,7 +1639,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int planar2_load_g(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f9(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int planar2_load_g_checkout(void) {
@@ -1518,7 +1683,7 @@ CASADI_SYMBOL_EXPORT const char* planar2_load_g_name_out(casadi_int i) {
 CASADI_SYMBOL_EXPORT const casadi_int* planar2_load_g_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s6;
+    case 1: return casadi_s7;
     default: return 0;
   }
 }
@@ -1549,7 +1714,7 @@ CASADI_SYMBOL_EXPORT int planar2_load_g_work_bytes(casadi_int *sz_arg, casadi_in
 #endif
 #if REGDYN_IN_PART(2)
 /* planar2_load_tau:(q[2],qd[2],qdd[2],theta[54])->(tau[2]) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
@@ -1695,7 +1860,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int planar2_load_tau(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int planar2_load_tau_checkout(void) {
@@ -1743,7 +1908,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar2_load_tau_sparsity_in(casadi_int i
     case 0: return casadi_s0;
     case 1: return casadi_s0;
     case 2: return casadi_s0;
-    case 3: return casadi_s6;
+    case 3: return casadi_s7;
     default: return 0;
   }
 }
@@ -1774,7 +1939,7 @@ CASADI_SYMBOL_EXPORT int planar2_load_tau_work_bytes(casadi_int *sz_arg, casadi_
 #endif
 #if REGDYN_IN_PART(1)
 /* planar2_load_qdd:(q[2],qd[2],tau[2],theta[54])->(qdd[2]) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
@@ -1946,7 +2111,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int planar2_load_qdd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f11(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int planar2_load_qdd_checkout(void) {
@@ -1994,7 +2159,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar2_load_qdd_sparsity_in(casadi_int i
     case 0: return casadi_s0;
     case 1: return casadi_s0;
     case 2: return casadi_s0;
-    case 3: return casadi_s6;
+    case 3: return casadi_s7;
     default: return 0;
   }
 }
@@ -2025,7 +2190,7 @@ CASADI_SYMBOL_EXPORT int planar2_load_qdd_work_bytes(casadi_int *sz_arg, casadi_
 #endif
 #if REGDYN_IN_PART(2)
 /* planar2_load_fk:(q[2])->(T[4x4,8nz]) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
   casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
@@ -2069,7 +2234,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int planar2_load_fk(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int planar2_load_fk_checkout(void) {
@@ -2118,7 +2283,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar2_load_fk_sparsity_in(casadi_int i)
 
 CASADI_SYMBOL_EXPORT const casadi_int* planar2_load_fk_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }
@@ -2142,7 +2307,7 @@ CASADI_SYMBOL_EXPORT int planar2_load_fk_work_bytes(casadi_int *sz_arg, casadi_i
 #endif
 #if REGDYN_IN_PART(2)
 /* planar2_load_J:(q[2])->(J[6x2,4nz]) */
-static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
   casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
@@ -2187,7 +2352,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int planar2_load_J(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int planar2_load_J_checkout(void) {
@@ -2236,7 +2401,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar2_load_J_sparsity_in(casadi_int i) 
 
 CASADI_SYMBOL_EXPORT const casadi_int* planar2_load_J_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s11;
     default: return 0;
   }
 }
@@ -2260,7 +2425,7 @@ CASADI_SYMBOL_EXPORT int planar2_load_J_work_bytes(casadi_int *sz_arg, casadi_in
 #endif
 #if REGDYN_IN_PART(1)
 /* planar2_load_Jdot:(q[2],qd[2])->(Jdot[6x2,2nz]) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
   casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
@@ -2305,7 +2470,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int planar2_load_Jdot(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int planar2_load_Jdot_checkout(void) {
@@ -2356,7 +2521,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar2_load_Jdot_sparsity_in(casadi_int 
 
 CASADI_SYMBOL_EXPORT const casadi_int* planar2_load_Jdot_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -2378,9 +2543,9 @@ CASADI_SYMBOL_EXPORT int planar2_load_Jdot_work_bytes(casadi_int *sz_arg, casadi
 }
 
 #endif
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 /* planar2_load_Jdot_qd:(q[2],qd[2])->(Jdot_qd[6x1,2nz]) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
   casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
@@ -2427,7 +2592,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int planar2_load_Jdot_qd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int planar2_load_Jdot_qd_checkout(void) {
@@ -2478,7 +2643,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar2_load_Jdot_qd_sparsity_in(casadi_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* planar2_load_Jdot_qd_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s13;
     default: return 0;
   }
 }
@@ -2657,7 +2822,7 @@ int planar2_load_Y_sl_batch(long long N, const double* q, const double* qd, cons
 }
 #endif
 
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 int planar2_load_W_eval_nz(const double* q, const double* qd, double* W_out) {
   const casadi_real* arg[2] = { q, qd };
   casadi_real* res[1] = { W_out };
@@ -2699,6 +2864,51 @@ int planar2_load_W_scatter(long long N, const double* q, long long q_stride, con
 
 int planar2_load_W_batch(long long N, const double* q, const double* qd, double* W_out) {
   return planar2_load_W_strided(N, q, 2LL, qd, 2LL, W_out);
+}
+#endif
+
+#if REGDYN_IN_PART(1)
+int planar2_load_Y_beta_eval_nz(const double* q, const double* qd, double* Y_beta_out) {
+  const casadi_real* arg[2] = { q, qd };
+  casadi_real* res[1] = { Y_beta_out };
+  casadi_int iw[1];
+  casadi_real w[10];
+  return planar2_load_Y_beta(arg, res, iw, w, 0);
+}
+
+int planar2_load_Y_beta_eval(const double* q, const double* qd, double* Y_beta_out) {
+  memset(Y_beta_out, 0, 108 * sizeof(double));  /* 90 structural zeros */
+  return planar2_load_Y_beta_eval_nz(q, qd, Y_beta_out);
+}
+
+int planar2_load_Y_beta_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, double* Y_beta_out) {
+  long long k;
+  /* each sample zeroed just before its nonzeros are written, while it is in cache: zeroing
+     the whole batch first would send a large batch through memory twice */
+  for (k = 0; k < N; ++k) {
+    int ret = planar2_load_Y_beta_eval(q + k * q_stride, qd + k * qd_stride, Y_beta_out + k * 108LL);
+    if (ret) return ret;
+  }
+  return 0;
+}
+
+int planar2_load_Y_beta_scatter(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, double* Y_beta_out, long long out_stride, const long long* offsets) {
+  double buf[108] = {0};  /* the structural zeros stay zero across samples */
+  long long k;
+  int e;
+  for (k = 0; k < N; ++k) {
+    double* dst = Y_beta_out + k * out_stride;
+    int ret = planar2_load_Y_beta_eval_nz(q + k * q_stride, qd + k * qd_stride, buf);
+    if (ret) return ret;
+    for (e = 0; e < 108; ++e) {
+      if (offsets[e] >= 0) dst[offsets[e]] = buf[e];
+    }
+  }
+  return 0;
+}
+
+int planar2_load_Y_beta_batch(long long N, const double* q, const double* qd, double* Y_beta_out) {
+  return planar2_load_Y_beta_strided(N, q, 2LL, qd, 2LL, Y_beta_out);
 }
 #endif
 
@@ -2881,7 +3091,7 @@ int planar2_load_H_batch(long long N, const double* q, const double* theta, doub
 }
 #endif
 
-#if REGDYN_IN_PART(1)
+#if REGDYN_IN_PART(2)
 int planar2_load_C_eval_nz(const double* q, const double* qd, const double* theta, double* C_out) {
   const casadi_real* arg[3] = { q, qd, theta };
   casadi_real* res[1] = { C_out };
@@ -2926,7 +3136,7 @@ int planar2_load_C_batch(long long N, const double* q, const double* qd, const d
 }
 #endif
 
-#if REGDYN_IN_PART(1)
+#if REGDYN_IN_PART(2)
 int planar2_load_g_eval_nz(const double* q, const double* theta, double* g_out) {
   const casadi_real* arg[2] = { q, theta };
   casadi_real* res[1] = { g_out };
@@ -3193,7 +3403,7 @@ int planar2_load_Jdot_batch(long long N, const double* q, const double* qd, doub
 }
 #endif
 
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 int planar2_load_Jdot_qd_eval_nz(const double* q, const double* qd, double* Jdot_qd_out) {
   const casadi_real* arg[2] = { q, qd };
   casadi_real* res[1] = { Jdot_qd_out };

@@ -54,6 +54,7 @@
 #define casadi_f12 CASADI_PREFIX(f12)
 #define casadi_f13 CASADI_PREFIX(f13)
 #define casadi_f14 CASADI_PREFIX(f14)
+#define casadi_f15 CASADI_PREFIX(f15)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -67,6 +68,7 @@
 #define casadi_s10 CASADI_PREFIX(s10)
 #define casadi_s11 CASADI_PREFIX(s11)
 #define casadi_s12 CASADI_PREFIX(s12)
+#define casadi_s13 CASADI_PREFIX(s13)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
@@ -127,35 +129,43 @@ static const casadi_int casadi_s2[57] =
   16, 0, 0, 0, 0, 0, 1, 0,
   1, 0, 1, 0, 1, 0, 1, 0,
   1};
-static const casadi_int casadi_s3[28] = 
+static const casadi_int casadi_s3[52] = 
+  {2, 38, 0, 0, 1, 2, 2, 2,
+  2, 2, 2, 2, 2, 2, 2, 2,
+  2, 2, 2, 3, 5, 7, 7, 7,
+  7, 7, 7, 7, 7, 7, 7, 7,
+  7, 7, 7, 7, 8, 9, 9, 10,
+  11, 0, 0, 0, 0, 1, 0, 1,
+  0, 0, 1, 1};
+static const casadi_int casadi_s4[28] = 
   {2, 11, 0, 1, 2, 3, 5, 7,
   9, 10, 11, 12, 13, 14, 0, 0,
   0, 0, 1, 0, 1, 0, 1, 0,
   0, 1, 1, 1};
-static const casadi_int casadi_s4[44] = 
+static const casadi_int casadi_s5[44] = 
   {2, 28, 0, 0, 1, 2, 2, 3,
   4, 4, 4, 4, 4, 4, 4, 5,
   5, 5, 5, 5, 5, 7, 7, 7,
   7, 8, 9, 10, 11, 12, 13, 0,
   0, 0, 0, 0, 0, 1, 0, 0,
   0, 1, 1, 1};
-static const casadi_int casadi_s5[22] = 
+static const casadi_int casadi_s6[22] = 
   {2, 10, 0, 1, 3, 5, 5, 7,
   9, 9, 9, 9, 9, 0, 0, 1,
   0, 1, 0, 1, 0, 1};
-static const casadi_int casadi_s6[3] = {38, 1, 1};
-static const casadi_int casadi_s7[3] = {2, 2, 1};
-static const casadi_int casadi_s8[8] = {2, 2, 0, 2, 3, 0, 1, 0};
-static const casadi_int casadi_s9[15] = 
+static const casadi_int casadi_s7[3] = {38, 1, 1};
+static const casadi_int casadi_s8[3] = {2, 2, 1};
+static const casadi_int casadi_s9[8] = {2, 2, 0, 2, 3, 0, 1, 0};
+static const casadi_int casadi_s10[15] = 
   {4, 4, 0, 2, 4, 5, 8, 0,
   1, 0, 1, 2, 0, 1, 3};
-static const casadi_int casadi_s10[11] = 
+static const casadi_int casadi_s11[11] = 
   {6, 2, 0, 3, 6, 0, 1, 5,
   0, 1, 5};
-static const casadi_int casadi_s11[9] = 
+static const casadi_int casadi_s12[9] = 
   {6, 2, 0, 2, 4, 0, 1, 0,
   1};
-static const casadi_int casadi_s12[6] = {6, 1, 0, 2, 0, 1};
+static const casadi_int casadi_s13[6] = {6, 1, 0, 2, 0, 1};
 
 #if REGDYN_IN_PART(1)
 /* planar2_pointmass_Y:(q[2],qd[2],qdd[2])->(Y[2x38,22nz]) */
@@ -480,7 +490,7 @@ CASADI_SYMBOL_EXPORT int planar2_pointmass_Y_sl_work_bytes(casadi_int *sz_arg, c
 }
 
 #endif
-#if REGDYN_IN_PART(1)
+#if REGDYN_IN_PART(2)
 /* planar2_pointmass_W:(q[2],qd[2])->(W[2x38,16nz]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6;
@@ -604,8 +614,144 @@ CASADI_SYMBOL_EXPORT int planar2_pointmass_W_work_bytes(casadi_int *sz_arg, casa
 
 #endif
 #if REGDYN_IN_PART(2)
-/* planar2_pointmass_Y_base:(q[2],qd[2],qdd[2])->(Y_base[2x11,14nz]) */
+/* planar2_pointmass_Y_beta:(q[2],qd[2])->(Y_beta[2x38,11nz]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a0, a1, a2, a3, a4, a5, a6;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+  }
+  a0=9.8100000000000005e+00;
+  a1=arg[0]? arg[0][0] : 0;
+  a2=cos_0_0;
+  a2=(a0*a2);
+  if (res[0]!=0) res[0][2]=a2;
+  a1=sin_0_0;
+  a0=(a0*a1);
+  a1=(-a0);
+  if (res[0]!=0) res[0][4]=a1;
+  a1=arg[0]? arg[0][1] : 0;
+  a3=cos_0_1;
+  a4=(a3*a2);
+  a1=sin_0_1;
+  a5=(a1*a0);
+  a4=(a4-a5);
+  a5=(a3*a4);
+  a0=(a3*a0);
+  a2=(a1*a2);
+  a0=(a0+a2);
+  a2=(a1*a0);
+  a5=(a5+a2);
+  if (res[0]!=0) res[0][32]=a5;
+  if (res[0]!=0) res[0][34]=a4;
+  a5=arg[1]? arg[1][0] : 0;
+  a1=(a5*a1);
+  a2=arg[1]? arg[1][1] : 0;
+  a6=(a5+a2);
+  a1=(a1*a6);
+  a4=(a4+a1);
+  if (res[0]!=0) res[0][35]=a4;
+  a4=(-a0);
+  if (res[0]!=0) res[0][36]=a4;
+  a3=(a5*a3);
+  a3=(a3*a6);
+  a3=(a3-a0);
+  if (res[0]!=0) res[0][37]=a3;
+  if (res[0]!=0) res[0][66]=a5;
+  a5=casadi_sign(a5);
+  if (res[0]!=0) res[0][68]=a5;
+  if (res[0]!=0) res[0][73]=a2;
+  a2=casadi_sign(a2);
+  if (res[0]!=0) res[0][75]=a2;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int planar2_pointmass_Y_beta(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f3(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int planar2_pointmass_Y_beta_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void planar2_pointmass_Y_beta_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void planar2_pointmass_Y_beta_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void planar2_pointmass_Y_beta_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int planar2_pointmass_Y_beta_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int planar2_pointmass_Y_beta_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real planar2_pointmass_Y_beta_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* planar2_pointmass_Y_beta_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "qd";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* planar2_pointmass_Y_beta_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "Y_beta";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* planar2_pointmass_Y_beta_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* planar2_pointmass_Y_beta_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int planar2_pointmass_Y_beta_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int planar2_pointmass_Y_beta_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+#endif
+#if REGDYN_IN_PART(2)
+/* planar2_pointmass_Y_base:(q[2],qd[2],qdd[2])->(Y_base[2x11,14nz]) */
+static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
   casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
@@ -676,7 +822,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int planar2_pointmass_Y_base(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f3(arg, res, iw, w, mem);
+  return casadi_f4(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int planar2_pointmass_Y_base_checkout(void) {
@@ -729,7 +875,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar2_pointmass_Y_base_sparsity_in(casa
 
 CASADI_SYMBOL_EXPORT const casadi_int* planar2_pointmass_Y_base_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s4;
     default: return 0;
   }
 }
@@ -753,7 +899,7 @@ CASADI_SYMBOL_EXPORT int planar2_pointmass_Y_base_work_bytes(casadi_int *sz_arg,
 #endif
 #if REGDYN_IN_PART(2)
 /* planar2_pointmass_Y_k:(q[2],qd[2],qdd[2])->(Y_k[2x28,13nz]) */
-static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
   casadi_real cos_0_0, sin_0_0;
@@ -795,7 +941,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int planar2_pointmass_Y_k(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f4(arg, res, iw, w, mem);
+  return casadi_f5(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int planar2_pointmass_Y_k_checkout(void) {
@@ -848,7 +994,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar2_pointmass_Y_k_sparsity_in(casadi_
 
 CASADI_SYMBOL_EXPORT const casadi_int* planar2_pointmass_Y_k_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -872,7 +1018,7 @@ CASADI_SYMBOL_EXPORT int planar2_pointmass_Y_k_work_bytes(casadi_int *sz_arg, ca
 #endif
 #if REGDYN_IN_PART(1)
 /* planar2_pointmass_Y_u:(q[2],qd[2],qdd[2])->(Y_u[2x10,9nz]) */
-static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
   casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
@@ -939,7 +1085,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int planar2_pointmass_Y_u(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f5(arg, res, iw, w, mem);
+  return casadi_f6(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int planar2_pointmass_Y_u_checkout(void) {
@@ -992,7 +1138,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar2_pointmass_Y_u_sparsity_in(casadi_
 
 CASADI_SYMBOL_EXPORT const casadi_int* planar2_pointmass_Y_u_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s6;
     default: return 0;
   }
 }
@@ -1014,9 +1160,9 @@ CASADI_SYMBOL_EXPORT int planar2_pointmass_Y_u_work_bytes(casadi_int *sz_arg, ca
 }
 
 #endif
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 /* planar2_pointmass_H:(q[2],theta[38])->(H[2x2]) */
-static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
   casadi_real cos_0_1, sin_0_1;
@@ -1069,7 +1215,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int planar2_pointmass_H(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f6(arg, res, iw, w, mem);
+  return casadi_f7(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int planar2_pointmass_H_checkout(void) {
@@ -1113,14 +1259,14 @@ CASADI_SYMBOL_EXPORT const char* planar2_pointmass_H_name_out(casadi_int i) {
 CASADI_SYMBOL_EXPORT const casadi_int* planar2_pointmass_H_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s6;
+    case 1: return casadi_s7;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* planar2_pointmass_H_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s8;
     default: return 0;
   }
 }
@@ -1142,9 +1288,9 @@ CASADI_SYMBOL_EXPORT int planar2_pointmass_H_work_bytes(casadi_int *sz_arg, casa
 }
 
 #endif
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 /* planar2_pointmass_C:(q[2],qd[2],theta[38])->(C[2x2,3nz]) */
-static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
   casadi_real cos_0_1, sin_0_1;
@@ -1190,7 +1336,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int planar2_pointmass_C(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f7(arg, res, iw, w, mem);
+  return casadi_f8(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int planar2_pointmass_C_checkout(void) {
@@ -1236,14 +1382,14 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar2_pointmass_C_sparsity_in(casadi_in
   switch (i) {
     case 0: return casadi_s0;
     case 1: return casadi_s0;
-    case 2: return casadi_s6;
+    case 2: return casadi_s7;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* planar2_pointmass_C_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
+    case 0: return casadi_s9;
     default: return 0;
   }
 }
@@ -1265,9 +1411,9 @@ CASADI_SYMBOL_EXPORT int planar2_pointmass_C_work_bytes(casadi_int *sz_arg, casa
 }
 
 #endif
-#if REGDYN_IN_PART(1)
+#if REGDYN_IN_PART(2)
 /* planar2_pointmass_g:(q[2],theta[38])->(g[2]) */
-static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
   casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
@@ -1321,7 +1467,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int planar2_pointmass_g(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f9(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int planar2_pointmass_g_checkout(void) {
@@ -1365,7 +1511,7 @@ CASADI_SYMBOL_EXPORT const char* planar2_pointmass_g_name_out(casadi_int i) {
 CASADI_SYMBOL_EXPORT const casadi_int* planar2_pointmass_g_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s6;
+    case 1: return casadi_s7;
     default: return 0;
   }
 }
@@ -1396,7 +1542,7 @@ CASADI_SYMBOL_EXPORT int planar2_pointmass_g_work_bytes(casadi_int *sz_arg, casa
 #endif
 #if REGDYN_IN_PART(2)
 /* planar2_pointmass_tau:(q[2],qd[2],qdd[2],theta[38])->(tau[2]) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
@@ -1509,7 +1655,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int planar2_pointmass_tau(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int planar2_pointmass_tau_checkout(void) {
@@ -1557,7 +1703,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar2_pointmass_tau_sparsity_in(casadi_
     case 0: return casadi_s0;
     case 1: return casadi_s0;
     case 2: return casadi_s0;
-    case 3: return casadi_s6;
+    case 3: return casadi_s7;
     default: return 0;
   }
 }
@@ -1588,7 +1734,7 @@ CASADI_SYMBOL_EXPORT int planar2_pointmass_tau_work_bytes(casadi_int *sz_arg, ca
 #endif
 #if REGDYN_IN_PART(1)
 /* planar2_pointmass_qdd:(q[2],qd[2],tau[2],theta[38])->(qdd[2]) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
@@ -1714,7 +1860,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int planar2_pointmass_qdd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f11(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int planar2_pointmass_qdd_checkout(void) {
@@ -1762,7 +1908,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar2_pointmass_qdd_sparsity_in(casadi_
     case 0: return casadi_s0;
     case 1: return casadi_s0;
     case 2: return casadi_s0;
-    case 3: return casadi_s6;
+    case 3: return casadi_s7;
     default: return 0;
   }
 }
@@ -1793,7 +1939,7 @@ CASADI_SYMBOL_EXPORT int planar2_pointmass_qdd_work_bytes(casadi_int *sz_arg, ca
 #endif
 #if REGDYN_IN_PART(1)
 /* planar2_pointmass_fk:(q[2])->(T[4x4,8nz]) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
   casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
@@ -1836,7 +1982,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int planar2_pointmass_fk(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int planar2_pointmass_fk_checkout(void) {
@@ -1885,7 +2031,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar2_pointmass_fk_sparsity_in(casadi_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* planar2_pointmass_fk_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }
@@ -1907,9 +2053,9 @@ CASADI_SYMBOL_EXPORT int planar2_pointmass_fk_work_bytes(casadi_int *sz_arg, cas
 }
 
 #endif
-#if REGDYN_IN_PART(1)
+#if REGDYN_IN_PART(2)
 /* planar2_pointmass_J:(q[2])->(J[6x2,6nz]) */
-static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
   casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
@@ -1955,7 +2101,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int planar2_pointmass_J(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int planar2_pointmass_J_checkout(void) {
@@ -2004,7 +2150,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar2_pointmass_J_sparsity_in(casadi_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* planar2_pointmass_J_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s11;
     default: return 0;
   }
 }
@@ -2026,9 +2172,9 @@ CASADI_SYMBOL_EXPORT int planar2_pointmass_J_work_bytes(casadi_int *sz_arg, casa
 }
 
 #endif
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 /* planar2_pointmass_Jdot:(q[2],qd[2])->(Jdot[6x2,4nz]) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
   casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
@@ -2081,7 +2227,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int planar2_pointmass_Jdot(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int planar2_pointmass_Jdot_checkout(void) {
@@ -2132,7 +2278,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar2_pointmass_Jdot_sparsity_in(casadi
 
 CASADI_SYMBOL_EXPORT const casadi_int* planar2_pointmass_Jdot_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -2156,7 +2302,7 @@ CASADI_SYMBOL_EXPORT int planar2_pointmass_Jdot_work_bytes(casadi_int *sz_arg, c
 #endif
 #if REGDYN_IN_PART(1)
 /* planar2_pointmass_Jdot_qd:(q[2],qd[2])->(Jdot_qd[6x1,2nz]) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
   casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
@@ -2204,7 +2350,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int planar2_pointmass_Jdot_qd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int planar2_pointmass_Jdot_qd_checkout(void) {
@@ -2255,7 +2401,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar2_pointmass_Jdot_qd_sparsity_in(cas
 
 CASADI_SYMBOL_EXPORT const casadi_int* planar2_pointmass_Jdot_qd_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s13;
     default: return 0;
   }
 }
@@ -2418,7 +2564,7 @@ int planar2_pointmass_Y_sl_batch(long long N, const double* q, const double* qd,
 }
 #endif
 
-#if REGDYN_IN_PART(1)
+#if REGDYN_IN_PART(2)
 int planar2_pointmass_W_eval_nz(const double* q, const double* qd, double* W_out) {
   const casadi_real* arg[2] = { q, qd };
   casadi_real* res[1] = { W_out };
@@ -2460,6 +2606,51 @@ int planar2_pointmass_W_scatter(long long N, const double* q, long long q_stride
 
 int planar2_pointmass_W_batch(long long N, const double* q, const double* qd, double* W_out) {
   return planar2_pointmass_W_strided(N, q, 2LL, qd, 2LL, W_out);
+}
+#endif
+
+#if REGDYN_IN_PART(2)
+int planar2_pointmass_Y_beta_eval_nz(const double* q, const double* qd, double* Y_beta_out) {
+  const casadi_real* arg[2] = { q, qd };
+  casadi_real* res[1] = { Y_beta_out };
+  casadi_int iw[1];
+  casadi_real w[7];
+  return planar2_pointmass_Y_beta(arg, res, iw, w, 0);
+}
+
+int planar2_pointmass_Y_beta_eval(const double* q, const double* qd, double* Y_beta_out) {
+  memset(Y_beta_out, 0, 76 * sizeof(double));  /* 65 structural zeros */
+  return planar2_pointmass_Y_beta_eval_nz(q, qd, Y_beta_out);
+}
+
+int planar2_pointmass_Y_beta_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, double* Y_beta_out) {
+  long long k;
+  /* each sample zeroed just before its nonzeros are written, while it is in cache: zeroing
+     the whole batch first would send a large batch through memory twice */
+  for (k = 0; k < N; ++k) {
+    int ret = planar2_pointmass_Y_beta_eval(q + k * q_stride, qd + k * qd_stride, Y_beta_out + k * 76LL);
+    if (ret) return ret;
+  }
+  return 0;
+}
+
+int planar2_pointmass_Y_beta_scatter(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, double* Y_beta_out, long long out_stride, const long long* offsets) {
+  double buf[76] = {0};  /* the structural zeros stay zero across samples */
+  long long k;
+  int e;
+  for (k = 0; k < N; ++k) {
+    double* dst = Y_beta_out + k * out_stride;
+    int ret = planar2_pointmass_Y_beta_eval_nz(q + k * q_stride, qd + k * qd_stride, buf);
+    if (ret) return ret;
+    for (e = 0; e < 76; ++e) {
+      if (offsets[e] >= 0) dst[offsets[e]] = buf[e];
+    }
+  }
+  return 0;
+}
+
+int planar2_pointmass_Y_beta_batch(long long N, const double* q, const double* qd, double* Y_beta_out) {
+  return planar2_pointmass_Y_beta_strided(N, q, 2LL, qd, 2LL, Y_beta_out);
 }
 #endif
 
@@ -2598,7 +2789,7 @@ int planar2_pointmass_Y_u_batch(long long N, const double* q, const double* qd, 
 }
 #endif
 
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 int planar2_pointmass_H_eval_nz(const double* q, const double* theta, double* H_out) {
   const casadi_real* arg[2] = { q, theta };
   casadi_real* res[1] = { H_out };
@@ -2642,7 +2833,7 @@ int planar2_pointmass_H_batch(long long N, const double* q, const double* theta,
 }
 #endif
 
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 int planar2_pointmass_C_eval_nz(const double* q, const double* qd, const double* theta, double* C_out) {
   const casadi_real* arg[3] = { q, qd, theta };
   casadi_real* res[1] = { C_out };
@@ -2687,7 +2878,7 @@ int planar2_pointmass_C_batch(long long N, const double* q, const double* qd, co
 }
 #endif
 
-#if REGDYN_IN_PART(1)
+#if REGDYN_IN_PART(2)
 int planar2_pointmass_g_eval_nz(const double* q, const double* theta, double* g_out) {
   const casadi_real* arg[2] = { q, theta };
   casadi_real* res[1] = { g_out };
@@ -2864,7 +3055,7 @@ int planar2_pointmass_fk_batch(long long N, const double* q, double* T_out) {
 }
 #endif
 
-#if REGDYN_IN_PART(1)
+#if REGDYN_IN_PART(2)
 int planar2_pointmass_J_eval_nz(const double* q, double* J_out) {
   const casadi_real* arg[1] = { q };
   casadi_real* res[1] = { J_out };
@@ -2909,7 +3100,7 @@ int planar2_pointmass_J_batch(long long N, const double* q, double* J_out) {
 }
 #endif
 
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 int planar2_pointmass_Jdot_eval_nz(const double* q, const double* qd, double* Jdot_out) {
   const casadi_real* arg[2] = { q, qd };
   casadi_real* res[1] = { Jdot_out };

@@ -70,6 +70,15 @@ int planar2_pointmass_W_batch(long long N, const double* q, const double* qd, do
 int planar2_pointmass_W_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, double* W_out);
 int planar2_pointmass_W_scatter(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, double* W_out, long long out_stride, const long long* offsets);
 
+/* momentum-rate regressor (2.68) without W_dot: Y_beta theta = g - C^T qd + Fv qd + Fc sign(qd), so tau = d/dt(W theta) + Y_beta theta (no qdd).
+ * Inputs: q[2], qd[2].
+ * Output: Y_beta (2 x 38, column-major); entries in the units that make Y theta a torque (N m / N). */
+int planar2_pointmass_Y_beta_eval(const double* q, const double* qd, double* Y_beta_out);
+int planar2_pointmass_Y_beta_eval_nz(const double* q, const double* qd, double* Y_beta_out);  /* 11 nonzeros */
+int planar2_pointmass_Y_beta_batch(long long N, const double* q, const double* qd, double* Y_beta_out);
+int planar2_pointmass_Y_beta_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, double* Y_beta_out);
+int planar2_pointmass_Y_beta_scatter(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, double* Y_beta_out, long long out_stride, const long long* offsets);
+
 /* base regressor: Y_base theta_base = tau.
  * Inputs: q[2], qd[2], qdd[2].
  * Output: Y_base (2 x 11, column-major); entries in the units that make Y theta a torque (N m / N). */

@@ -54,6 +54,7 @@
 #define casadi_f12 CASADI_PREFIX(f12)
 #define casadi_f13 CASADI_PREFIX(f13)
 #define casadi_f14 CASADI_PREFIX(f14)
+#define casadi_f15 CASADI_PREFIX(f15)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -67,6 +68,7 @@
 #define casadi_s10 CASADI_PREFIX(s10)
 #define casadi_s11 CASADI_PREFIX(s11)
 #define casadi_s12 CASADI_PREFIX(s12)
+#define casadi_s13 CASADI_PREFIX(s13)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
@@ -136,14 +138,26 @@ static const casadi_int casadi_s2[94] =
   0, 1, 0, 1, 0, 1, 2, 0,
   1, 2, 0, 1, 2, 0, 1, 2,
   0, 1, 2, 0, 1, 2};
-static const casadi_int casadi_s3[46] = 
+static const casadi_int casadi_s3[82] = 
+  {3, 57, 0, 0, 1, 2, 2, 2,
+  2, 2, 2, 2, 2, 2, 2, 2,
+  2, 2, 2, 3, 5, 7, 7, 7,
+  7, 7, 7, 7, 7, 7, 7, 7,
+  7, 7, 7, 10, 13, 16, 16, 16,
+  16, 16, 16, 16, 16, 16, 16, 16,
+  16, 16, 16, 16, 17, 18, 18, 19,
+  20, 20, 21, 22, 0, 0, 0, 0,
+  1, 0, 1, 0, 1, 2, 0, 1,
+  2, 0, 1, 2, 0, 0, 1, 1,
+  2, 2};
+static const casadi_int casadi_s4[46] = 
   {3, 17, 0, 1, 2, 3, 5, 7,
   9, 12, 15, 18, 19, 20, 21, 22,
   23, 24, 25, 26, 0, 0, 0, 0,
   1, 0, 1, 0, 1, 0, 1, 2,
   0, 1, 2, 0, 1, 2, 0, 0,
   1, 1, 1, 2, 2, 2};
-static const casadi_int casadi_s4[78] = 
+static const casadi_int casadi_s5[78] = 
   {3, 47, 0, 0, 1, 2, 2, 3,
   4, 4, 4, 4, 4, 4, 4, 5,
   5, 5, 5, 6, 8, 10, 10, 12,
@@ -154,26 +168,26 @@ static const casadi_int casadi_s4[78] =
   0, 1, 0, 1, 0, 1, 0, 1,
   0, 1, 0, 1, 2, 0, 0, 0,
   1, 1, 1, 2, 2, 2};
-static const casadi_int casadi_s5[27] = 
+static const casadi_int casadi_s6[27] = 
   {3, 10, 0, 2, 5, 8, 8, 11,
   14, 14, 14, 14, 14, 0, 1, 0,
   1, 2, 0, 1, 2, 0, 1, 2,
   0, 1, 2};
-static const casadi_int casadi_s6[3] = {57, 1, 1};
-static const casadi_int casadi_s7[3] = {3, 3, 1};
-static const casadi_int casadi_s8[14] = 
+static const casadi_int casadi_s7[3] = {57, 1, 1};
+static const casadi_int casadi_s8[3] = {3, 3, 1};
+static const casadi_int casadi_s9[14] = 
   {3, 3, 0, 3, 6, 8, 0, 1,
   2, 0, 1, 2, 0, 1};
-static const casadi_int casadi_s9[15] = 
+static const casadi_int casadi_s10[15] = 
   {4, 4, 0, 2, 4, 5, 8, 0,
   1, 0, 1, 2, 0, 1, 3};
-static const casadi_int casadi_s10[15] = 
+static const casadi_int casadi_s11[15] = 
   {6, 3, 0, 3, 6, 9, 0, 1,
   5, 0, 1, 5, 0, 1, 5};
-static const casadi_int casadi_s11[12] = 
+static const casadi_int casadi_s12[12] = 
   {6, 3, 0, 2, 4, 6, 0, 1,
   0, 1, 0, 1};
-static const casadi_int casadi_s12[6] = {6, 1, 0, 2, 0, 1};
+static const casadi_int casadi_s13[6] = {6, 1, 0, 2, 0, 1};
 
 #if REGDYN_IN_PART(1)
 /* planar3_Y:(q[3],qd[3],qdd[3])->(Y[3x57,42nz]) */
@@ -648,7 +662,7 @@ CASADI_SYMBOL_EXPORT int planar3_Y_sl_work_bytes(casadi_int *sz_arg, casadi_int*
 }
 
 #endif
-#if REGDYN_IN_PART(1)
+#if REGDYN_IN_PART(2)
 /* planar3_W:(q[3],qd[3])->(W[3x57,34nz]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -830,9 +844,222 @@ CASADI_SYMBOL_EXPORT int planar3_W_work_bytes(casadi_int *sz_arg, casadi_int* sz
 }
 
 #endif
-#if REGDYN_IN_PART(1)
-/* planar3_Y_base:(q[3],qd[3],qdd[3])->(Y_base[3x17,26nz]) */
+#if REGDYN_IN_PART(2)
+/* planar3_Y_beta:(q[3],qd[3])->(Y_beta[3x57,22nz]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
+  a00=9.8100000000000005e+00;
+  a01=arg[0]? arg[0][0] : 0;
+  a02=cos_0_0;
+  a02=(a00*a02);
+  if (res[0]!=0) res[0][3]=a02;
+  a01=sin_0_0;
+  a00=(a00*a01);
+  a01=(-a00);
+  if (res[0]!=0) res[0][6]=a01;
+  a01=arg[0]? arg[0][1] : 0;
+  a03=cos_0_1;
+  a04=(a03*a02);
+  a01=sin_0_1;
+  a05=(a01*a00);
+  a04=(a04-a05);
+  a05=(a04*a03);
+  a00=(a03*a00);
+  a02=(a01*a02);
+  a00=(a00+a02);
+  a02=(a00*a01);
+  a05=(a05+a02);
+  if (res[0]!=0) res[0][48]=a05;
+  if (res[0]!=0) res[0][51]=a04;
+  a05=arg[1]? arg[1][0] : 0;
+  a02=arg[1]? arg[1][1] : 0;
+  a06=(a05+a02);
+  a07=(a05*a01);
+  a08=(a06*a07);
+  a08=(a04+a08);
+  if (res[0]!=0) res[0][52]=a08;
+  a08=(-a00);
+  if (res[0]!=0) res[0][54]=a08;
+  a08=(a05*a03);
+  a09=(a06*a08);
+  a09=(a09-a00);
+  if (res[0]!=0) res[0][55]=a09;
+  a09=arg[0]? arg[0][2] : 0;
+  a10=cos_0_2;
+  a11=(a01*a10);
+  a09=sin_0_2;
+  a12=-1.;
+  a12=(a12-a03);
+  a03=(a09*a12);
+  a11=(a11-a03);
+  a03=(a00*a10);
+  a13=(a04*a09);
+  a03=(a03+a13);
+  a13=(a11*a03);
+  a04=(a04*a10);
+  a00=(a00*a09);
+  a04=(a04-a00);
+  a12=(a10*a12);
+  a01=(a01*a09);
+  a12=(a12+a01);
+  a01=(a04*a12);
+  a13=(a13-a01);
+  if (res[0]!=0) res[0][96]=a13;
+  a13=(a04*a10);
+  a01=(a03*a09);
+  a13=(a13+a01);
+  a01=(a07*a10);
+  a08=(a06+a08);
+  a00=(a09*a08);
+  a01=(a01+a00);
+  a12=(a05*a12);
+  a00=(a05*a10);
+  a00=(a12+a00);
+  a14=(a01*a00);
+  a08=(a10*a08);
+  a07=(a07*a09);
+  a08=(a08-a07);
+  a11=(a05*a11);
+  a07=(a05*a09);
+  a07=(a11-a07);
+  a15=(a08*a07);
+  a14=(a14+a15);
+  a13=(a13+a14);
+  if (res[0]!=0) res[0][97]=a13;
+  a10=(a02*a10);
+  a10=(a10-a12);
+  a01=(a01*a10);
+  a09=(a02*a09);
+  a11=(a11+a09);
+  a08=(a08*a11);
+  a01=(a01-a08);
+  a01=(-a01);
+  if (res[0]!=0) res[0][98]=a01;
+  if (res[0]!=0) res[0][99]=a04;
+  a01=arg[1]? arg[1][2] : 0;
+  a06=(a01+a06);
+  a07=(a06*a07);
+  a07=(a04+a07);
+  if (res[0]!=0) res[0][100]=a07;
+  a11=(a06*a11);
+  a04=(a04+a11);
+  if (res[0]!=0) res[0][101]=a04;
+  a04=(-a03);
+  if (res[0]!=0) res[0][102]=a04;
+  a00=(a06*a00);
+  a00=(a03+a00);
+  a00=(-a00);
+  if (res[0]!=0) res[0][103]=a00;
+  a06=(a06*a10);
+  a06=(a06-a03);
+  if (res[0]!=0) res[0][104]=a06;
+  if (res[0]!=0) res[0][147]=a05;
+  a05=casadi_sign(a05);
+  if (res[0]!=0) res[0][150]=a05;
+  if (res[0]!=0) res[0][157]=a02;
+  a02=casadi_sign(a02);
+  if (res[0]!=0) res[0][160]=a02;
+  if (res[0]!=0) res[0][167]=a01;
+  a01=casadi_sign(a01);
+  if (res[0]!=0) res[0][170]=a01;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int planar3_Y_beta(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f3(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int planar3_Y_beta_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void planar3_Y_beta_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void planar3_Y_beta_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void planar3_Y_beta_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int planar3_Y_beta_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int planar3_Y_beta_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real planar3_Y_beta_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* planar3_Y_beta_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "qd";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* planar3_Y_beta_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "Y_beta";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* planar3_Y_beta_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* planar3_Y_beta_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int planar3_Y_beta_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int planar3_Y_beta_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+#endif
+#if REGDYN_IN_PART(2)
+/* planar3_Y_base:(q[3],qd[3],qdd[3])->(Y_base[3x17,26nz]) */
+static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
@@ -963,7 +1190,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int planar3_Y_base(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f3(arg, res, iw, w, mem);
+  return casadi_f4(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int planar3_Y_base_checkout(void) {
@@ -1016,7 +1243,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_Y_base_sparsity_in(casadi_int i) 
 
 CASADI_SYMBOL_EXPORT const casadi_int* planar3_Y_base_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s4;
     default: return 0;
   }
 }
@@ -1040,7 +1267,7 @@ CASADI_SYMBOL_EXPORT int planar3_Y_base_work_bytes(casadi_int *sz_arg, casadi_in
 #endif
 #if REGDYN_IN_PART(2)
 /* planar3_Y_k:(q[3],qd[3],qdd[3])->(Y_k[3x47,28nz]) */
-static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
   casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
@@ -1132,7 +1359,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int planar3_Y_k(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f4(arg, res, iw, w, mem);
+  return casadi_f5(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int planar3_Y_k_checkout(void) {
@@ -1185,7 +1412,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_Y_k_sparsity_in(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* planar3_Y_k_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -1207,9 +1434,9 @@ CASADI_SYMBOL_EXPORT int planar3_Y_k_work_bytes(casadi_int *sz_arg, casadi_int* 
 }
 
 #endif
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 /* planar3_Y_u:(q[3],qd[3],qdd[3])->(Y_u[3x10,14nz]) */
-static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
@@ -1321,7 +1548,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int planar3_Y_u(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f5(arg, res, iw, w, mem);
+  return casadi_f6(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int planar3_Y_u_checkout(void) {
@@ -1374,7 +1601,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_Y_u_sparsity_in(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* planar3_Y_u_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s6;
     default: return 0;
   }
 }
@@ -1396,9 +1623,9 @@ CASADI_SYMBOL_EXPORT int planar3_Y_u_work_bytes(casadi_int *sz_arg, casadi_int* 
 }
 
 #endif
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 /* planar3_H:(q[3],theta[57])->(H[3x3]) */
-static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
@@ -1528,7 +1755,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int planar3_H(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f6(arg, res, iw, w, mem);
+  return casadi_f7(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int planar3_H_checkout(void) {
@@ -1572,14 +1799,14 @@ CASADI_SYMBOL_EXPORT const char* planar3_H_name_out(casadi_int i) {
 CASADI_SYMBOL_EXPORT const casadi_int* planar3_H_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s6;
+    case 1: return casadi_s7;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* planar3_H_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s8;
     default: return 0;
   }
 }
@@ -1601,9 +1828,9 @@ CASADI_SYMBOL_EXPORT int planar3_H_work_bytes(casadi_int *sz_arg, casadi_int* sz
 }
 
 #endif
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 /* planar3_C:(q[3],qd[3],theta[57])->(C[3x3,8nz]) */
-static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
@@ -1722,7 +1949,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int planar3_C(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f7(arg, res, iw, w, mem);
+  return casadi_f8(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int planar3_C_checkout(void) {
@@ -1768,14 +1995,14 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_C_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
     case 1: return casadi_s0;
-    case 2: return casadi_s6;
+    case 2: return casadi_s7;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* planar3_C_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
+    case 0: return casadi_s9;
     default: return 0;
   }
 }
@@ -1799,7 +2026,7 @@ CASADI_SYMBOL_EXPORT int planar3_C_work_bytes(casadi_int *sz_arg, casadi_int* sz
 #endif
 #if REGDYN_IN_PART(1)
 /* planar3_g:(q[3],theta[57])->(g[3]) */
-static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
@@ -1886,7 +2113,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int planar3_g(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f9(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int planar3_g_checkout(void) {
@@ -1930,7 +2157,7 @@ CASADI_SYMBOL_EXPORT const char* planar3_g_name_out(casadi_int i) {
 CASADI_SYMBOL_EXPORT const casadi_int* planar3_g_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s6;
+    case 1: return casadi_s7;
     default: return 0;
   }
 }
@@ -1961,7 +2188,7 @@ CASADI_SYMBOL_EXPORT int planar3_g_work_bytes(casadi_int *sz_arg, casadi_int* sz
 #endif
 #if REGDYN_IN_PART(2)
 /* planar3_tau:(q[3],qd[3],qdd[3],theta[57])->(tau[3]) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28;
@@ -2141,7 +2368,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int planar3_tau(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int planar3_tau_checkout(void) {
@@ -2189,7 +2416,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_tau_sparsity_in(casadi_int i) {
     case 0: return casadi_s0;
     case 1: return casadi_s0;
     case 2: return casadi_s0;
-    case 3: return casadi_s6;
+    case 3: return casadi_s7;
     default: return 0;
   }
 }
@@ -2220,7 +2447,7 @@ CASADI_SYMBOL_EXPORT int planar3_tau_work_bytes(casadi_int *sz_arg, casadi_int* 
 #endif
 #if REGDYN_IN_PART(1)
 /* planar3_qdd:(q[3],qd[3],tau[3],theta[57])->(qdd[3]) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -2500,7 +2727,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int planar3_qdd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f11(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int planar3_qdd_checkout(void) {
@@ -2548,7 +2775,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_qdd_sparsity_in(casadi_int i) {
     case 0: return casadi_s0;
     case 1: return casadi_s0;
     case 2: return casadi_s0;
-    case 3: return casadi_s6;
+    case 3: return casadi_s7;
     default: return 0;
   }
 }
@@ -2579,7 +2806,7 @@ CASADI_SYMBOL_EXPORT int planar3_qdd_work_bytes(casadi_int *sz_arg, casadi_int* 
 #endif
 #if REGDYN_IN_PART(2)
 /* planar3_fk:(q[3])->(T[4x4,8nz]) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
   casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2;
@@ -2641,7 +2868,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int planar3_fk(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int planar3_fk_checkout(void) {
@@ -2690,7 +2917,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_fk_sparsity_in(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* planar3_fk_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }
@@ -2712,9 +2939,9 @@ CASADI_SYMBOL_EXPORT int planar3_fk_work_bytes(casadi_int *sz_arg, casadi_int* s
 }
 
 #endif
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 /* planar3_J:(q[3])->(J[6x3,9nz]) */
-static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
   casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2;
@@ -2795,7 +3022,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int planar3_J(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int planar3_J_checkout(void) {
@@ -2844,7 +3071,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_J_sparsity_in(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* planar3_J_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s11;
     default: return 0;
   }
 }
@@ -2866,9 +3093,9 @@ CASADI_SYMBOL_EXPORT int planar3_J_work_bytes(casadi_int *sz_arg, casadi_int* sz
 }
 
 #endif
-#if REGDYN_IN_PART(1)
+#if REGDYN_IN_PART(2)
 /* planar3_Jdot:(q[3],qd[3])->(Jdot[6x3,6nz]) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
@@ -2968,7 +3195,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int planar3_Jdot(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int planar3_Jdot_checkout(void) {
@@ -3019,7 +3246,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_Jdot_sparsity_in(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* planar3_Jdot_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -3041,9 +3268,9 @@ CASADI_SYMBOL_EXPORT int planar3_Jdot_work_bytes(casadi_int *sz_arg, casadi_int*
 }
 
 #endif
-#if REGDYN_IN_PART(1)
+#if REGDYN_IN_PART(2)
 /* planar3_Jdot_qd:(q[3],qd[3])->(Jdot_qd[6x1,2nz]) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
   casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2;
@@ -3116,7 +3343,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int planar3_Jdot_qd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int planar3_Jdot_qd_checkout(void) {
@@ -3167,7 +3394,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_Jdot_qd_sparsity_in(casadi_int i)
 
 CASADI_SYMBOL_EXPORT const casadi_int* planar3_Jdot_qd_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s13;
     default: return 0;
   }
 }
@@ -3349,7 +3576,7 @@ int planar3_Y_sl_batch(long long N, const double* q, const double* qd, const dou
 }
 #endif
 
-#if REGDYN_IN_PART(1)
+#if REGDYN_IN_PART(2)
 int planar3_W_eval_nz(const double* q, const double* qd, double* W_out) {
   const casadi_real* arg[2] = { q, qd };
   casadi_real* res[1] = { W_out };
@@ -3394,7 +3621,52 @@ int planar3_W_batch(long long N, const double* q, const double* qd, double* W_ou
 }
 #endif
 
-#if REGDYN_IN_PART(1)
+#if REGDYN_IN_PART(2)
+int planar3_Y_beta_eval_nz(const double* q, const double* qd, double* Y_beta_out) {
+  const casadi_real* arg[2] = { q, qd };
+  casadi_real* res[1] = { Y_beta_out };
+  casadi_int iw[1];
+  casadi_real w[16];
+  return planar3_Y_beta(arg, res, iw, w, 0);
+}
+
+int planar3_Y_beta_eval(const double* q, const double* qd, double* Y_beta_out) {
+  memset(Y_beta_out, 0, 171 * sizeof(double));  /* 149 structural zeros */
+  return planar3_Y_beta_eval_nz(q, qd, Y_beta_out);
+}
+
+int planar3_Y_beta_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, double* Y_beta_out) {
+  long long k;
+  /* each sample zeroed just before its nonzeros are written, while it is in cache: zeroing
+     the whole batch first would send a large batch through memory twice */
+  for (k = 0; k < N; ++k) {
+    int ret = planar3_Y_beta_eval(q + k * q_stride, qd + k * qd_stride, Y_beta_out + k * 171LL);
+    if (ret) return ret;
+  }
+  return 0;
+}
+
+int planar3_Y_beta_scatter(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, double* Y_beta_out, long long out_stride, const long long* offsets) {
+  double buf[171] = {0};  /* the structural zeros stay zero across samples */
+  long long k;
+  int e;
+  for (k = 0; k < N; ++k) {
+    double* dst = Y_beta_out + k * out_stride;
+    int ret = planar3_Y_beta_eval_nz(q + k * q_stride, qd + k * qd_stride, buf);
+    if (ret) return ret;
+    for (e = 0; e < 171; ++e) {
+      if (offsets[e] >= 0) dst[offsets[e]] = buf[e];
+    }
+  }
+  return 0;
+}
+
+int planar3_Y_beta_batch(long long N, const double* q, const double* qd, double* Y_beta_out) {
+  return planar3_Y_beta_strided(N, q, 3LL, qd, 3LL, Y_beta_out);
+}
+#endif
+
+#if REGDYN_IN_PART(2)
 int planar3_Y_base_eval_nz(const double* q, const double* qd, const double* qdd, double* Y_base_out) {
   const casadi_real* arg[3] = { q, qd, qdd };
   casadi_real* res[1] = { Y_base_out };
@@ -3484,7 +3756,7 @@ int planar3_Y_k_batch(long long N, const double* q, const double* qd, const doub
 }
 #endif
 
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 int planar3_Y_u_eval_nz(const double* q, const double* qd, const double* qdd, double* Y_u_out) {
   const casadi_real* arg[3] = { q, qd, qdd };
   casadi_real* res[1] = { Y_u_out };
@@ -3529,7 +3801,7 @@ int planar3_Y_u_batch(long long N, const double* q, const double* qd, const doub
 }
 #endif
 
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 int planar3_H_eval_nz(const double* q, const double* theta, double* H_out) {
   const casadi_real* arg[2] = { q, theta };
   casadi_real* res[1] = { H_out };
@@ -3573,7 +3845,7 @@ int planar3_H_batch(long long N, const double* q, const double* theta, double* H
 }
 #endif
 
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 int planar3_C_eval_nz(const double* q, const double* qd, const double* theta, double* C_out) {
   const casadi_real* arg[3] = { q, qd, theta };
   casadi_real* res[1] = { C_out };
@@ -3795,7 +4067,7 @@ int planar3_fk_batch(long long N, const double* q, double* T_out) {
 }
 #endif
 
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 int planar3_J_eval_nz(const double* q, double* J_out) {
   const casadi_real* arg[1] = { q };
   casadi_real* res[1] = { J_out };
@@ -3840,7 +4112,7 @@ int planar3_J_batch(long long N, const double* q, double* J_out) {
 }
 #endif
 
-#if REGDYN_IN_PART(1)
+#if REGDYN_IN_PART(2)
 int planar3_Jdot_eval_nz(const double* q, const double* qd, double* Jdot_out) {
   const casadi_real* arg[2] = { q, qd };
   casadi_real* res[1] = { Jdot_out };
@@ -3885,7 +4157,7 @@ int planar3_Jdot_batch(long long N, const double* q, const double* qd, double* J
 }
 #endif
 
-#if REGDYN_IN_PART(1)
+#if REGDYN_IN_PART(2)
 int planar3_Jdot_qd_eval_nz(const double* q, const double* qd, double* Jdot_qd_out) {
   const casadi_real* arg[2] = { q, qd };
   casadi_real* res[1] = { Jdot_qd_out };

@@ -54,6 +54,7 @@
 #define casadi_f12 CASADI_PREFIX(f12)
 #define casadi_f13 CASADI_PREFIX(f13)
 #define casadi_f14 CASADI_PREFIX(f14)
+#define casadi_f15 CASADI_PREFIX(f15)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -67,6 +68,7 @@
 #define casadi_s10 CASADI_PREFIX(s10)
 #define casadi_s11 CASADI_PREFIX(s11)
 #define casadi_s12 CASADI_PREFIX(s12)
+#define casadi_s13 CASADI_PREFIX(s13)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
@@ -136,14 +138,26 @@ static const casadi_int casadi_s2[94] =
   0, 1, 0, 1, 0, 1, 2, 0,
   1, 2, 0, 1, 2, 0, 1, 2,
   0, 1, 2, 0, 1, 2};
-static const casadi_int casadi_s3[46] = 
+static const casadi_int casadi_s3[83] = 
+  {3, 57, 0, 0, 1, 2, 2, 2,
+  2, 2, 2, 2, 2, 2, 2, 2,
+  2, 2, 2, 4, 6, 8, 8, 8,
+  8, 8, 8, 8, 8, 8, 8, 8,
+  8, 8, 8, 11, 14, 17, 17, 17,
+  17, 17, 17, 17, 17, 17, 17, 17,
+  17, 17, 17, 17, 18, 19, 19, 20,
+  21, 21, 22, 23, 0, 0, 0, 1,
+  0, 1, 0, 1, 0, 1, 2, 0,
+  1, 2, 0, 1, 2, 0, 0, 1,
+  1, 2, 2};
+static const casadi_int casadi_s4[46] = 
   {3, 17, 0, 1, 2, 3, 5, 7,
   9, 12, 15, 18, 19, 20, 21, 22,
   23, 24, 25, 26, 0, 0, 0, 0,
   1, 0, 1, 0, 1, 0, 1, 2,
   0, 1, 2, 0, 1, 2, 0, 0,
   1, 1, 1, 2, 2, 2};
-static const casadi_int casadi_s4[78] = 
+static const casadi_int casadi_s5[78] = 
   {3, 47, 0, 0, 1, 2, 2, 3,
   4, 4, 4, 4, 4, 4, 4, 5,
   5, 5, 5, 6, 8, 10, 10, 12,
@@ -154,26 +168,26 @@ static const casadi_int casadi_s4[78] =
   0, 1, 0, 1, 0, 1, 0, 1,
   0, 1, 0, 1, 2, 0, 0, 0,
   1, 1, 1, 2, 2, 2};
-static const casadi_int casadi_s5[27] = 
+static const casadi_int casadi_s6[27] = 
   {3, 10, 0, 2, 5, 8, 8, 11,
   14, 14, 14, 14, 14, 0, 1, 0,
   1, 2, 0, 1, 2, 0, 1, 2,
   0, 1, 2};
-static const casadi_int casadi_s6[3] = {57, 1, 1};
-static const casadi_int casadi_s7[3] = {3, 3, 1};
-static const casadi_int casadi_s8[14] = 
+static const casadi_int casadi_s7[3] = {57, 1, 1};
+static const casadi_int casadi_s8[3] = {3, 3, 1};
+static const casadi_int casadi_s9[14] = 
   {3, 3, 0, 3, 6, 8, 0, 1,
   2, 0, 1, 2, 0, 1};
-static const casadi_int casadi_s9[16] = 
+static const casadi_int casadi_s10[16] = 
   {4, 4, 0, 2, 4, 5, 9, 0,
   1, 0, 1, 2, 0, 1, 2, 3};
-static const casadi_int casadi_s10[15] = 
+static const casadi_int casadi_s11[15] = 
   {6, 3, 0, 3, 6, 9, 0, 1,
   5, 0, 1, 5, 0, 1, 5};
-static const casadi_int casadi_s11[12] = 
+static const casadi_int casadi_s12[12] = 
   {6, 3, 0, 2, 4, 6, 0, 1,
   0, 1, 0, 1};
-static const casadi_int casadi_s12[6] = {6, 1, 0, 2, 0, 1};
+static const casadi_int casadi_s13[6] = {6, 1, 0, 2, 0, 1};
 
 #if REGDYN_IN_PART(1)
 /* puma3_planar_Y:(q[3],qd[3],qdd[3])->(Y[3x57,42nz]) */
@@ -674,7 +688,7 @@ CASADI_SYMBOL_EXPORT int puma3_planar_Y_sl_work_bytes(casadi_int *sz_arg, casadi
 }
 
 #endif
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 /* puma3_planar_W:(q[3],qd[3])->(W[3x57,34nz]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -867,9 +881,238 @@ CASADI_SYMBOL_EXPORT int puma3_planar_W_work_bytes(casadi_int *sz_arg, casadi_in
 }
 
 #endif
-#if REGDYN_IN_PART(1)
-/* puma3_planar_Y_base:(q[3],qd[3],qdd[3])->(Y_base[3x17,26nz]) */
+#if REGDYN_IN_PART(2)
+/* puma3_planar_Y_beta:(q[3],qd[3])->(Y_beta[3x57,23nz]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_0=cos(arg[0][0]);
+    sin_0_0=sin(arg[0][0]);
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_0=1;
+    sin_0_0=0;
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
+  a00=9.8100000000000005e+00;
+  a01=arg[0]? arg[0][0] : 0;
+  a02=cos_0_0;
+  a02=(a00*a02);
+  if (res[0]!=0) res[0][3]=a02;
+  a01=sin_0_0;
+  a00=(a00*a01);
+  a01=(-a00);
+  if (res[0]!=0) res[0][6]=a01;
+  a01=arg[0]? arg[0][1] : 0;
+  a03=cos_0_1;
+  a04=(a03*a00);
+  a01=sin_0_1;
+  a05=(a01*a02);
+  a04=(a04+a05);
+  a05=4.3200000000000000e-01;
+  a06=(a05*a01);
+  a07=(a04*a06);
+  a02=(a03*a02);
+  a00=(a01*a00);
+  a02=(a02-a00);
+  a00=(a02*a03);
+  a00=(a05*a00);
+  a07=(a07+a00);
+  if (res[0]!=0) res[0][48]=a07;
+  a07=arg[1]? arg[1][0] : 0;
+  a01=(a07*a01);
+  a01=(a05*a01);
+  a05=(a05*a03);
+  a03=(a07*a05);
+  a00=(a01*a03);
+  a08=(a07*a06);
+  a09=(a03*a08);
+  a00=(a00-a09);
+  a00=(-a00);
+  if (res[0]!=0) res[0][49]=a00;
+  if (res[0]!=0) res[0][51]=a02;
+  a00=arg[1]? arg[1][1] : 0;
+  a09=(a07+a00);
+  a08=(a09*a08);
+  a08=(a02+a08);
+  if (res[0]!=0) res[0][52]=a08;
+  a08=(-a04);
+  if (res[0]!=0) res[0][54]=a08;
+  a08=(a09*a03);
+  a08=(a08-a04);
+  if (res[0]!=0) res[0][55]=a08;
+  a08=arg[0]? arg[0][2] : 0;
+  a10=cos_0_2;
+  a11=(a10*a06);
+  a08=sin_0_2;
+  a12=-4.3300000000000000e-01;
+  a12=(a12-a05);
+  a05=(a08*a12);
+  a11=(a11-a05);
+  a05=(a04*a10);
+  a13=(a02*a08);
+  a05=(a05+a13);
+  a13=(a11*a05);
+  a02=(a02*a10);
+  a04=(a04*a08);
+  a02=(a02-a04);
+  a12=(a10*a12);
+  a06=(a08*a06);
+  a12=(a12+a06);
+  a06=(a02*a12);
+  a13=(a13-a06);
+  if (res[0]!=0) res[0][96]=a13;
+  a13=4.3300000000000000e-01;
+  a06=(a13*a08);
+  a04=(a05*a06);
+  a14=(a02*a10);
+  a14=(a13*a14);
+  a04=(a04+a14);
+  a14=(a01*a10);
+  a15=(a13*a09);
+  a03=(a03+a15);
+  a15=(a08*a03);
+  a14=(a14+a15);
+  a12=(a07*a12);
+  a13=(a13*a10);
+  a15=(a07*a13);
+  a15=(a12+a15);
+  a16=(a14*a15);
+  a10=(a10*a03);
+  a01=(a01*a08);
+  a10=(a10-a01);
+  a11=(a07*a11);
+  a01=(a07*a06);
+  a01=(a11-a01);
+  a08=(a10*a01);
+  a16=(a16+a08);
+  a04=(a04+a16);
+  if (res[0]!=0) res[0][97]=a04;
+  a13=(a00*a13);
+  a13=(a13-a12);
+  a14=(a14*a13);
+  a06=(a00*a06);
+  a11=(a11+a06);
+  a10=(a10*a11);
+  a14=(a14-a10);
+  a14=(-a14);
+  if (res[0]!=0) res[0][98]=a14;
+  if (res[0]!=0) res[0][99]=a02;
+  a14=arg[1]? arg[1][2] : 0;
+  a09=(a14+a09);
+  a01=(a09*a01);
+  a01=(a02+a01);
+  if (res[0]!=0) res[0][100]=a01;
+  a11=(a09*a11);
+  a02=(a02+a11);
+  if (res[0]!=0) res[0][101]=a02;
+  a02=(-a05);
+  if (res[0]!=0) res[0][102]=a02;
+  a15=(a09*a15);
+  a15=(a05+a15);
+  a15=(-a15);
+  if (res[0]!=0) res[0][103]=a15;
+  a09=(a09*a13);
+  a09=(a09-a05);
+  if (res[0]!=0) res[0][104]=a09;
+  if (res[0]!=0) res[0][147]=a07;
+  a07=casadi_sign(a07);
+  if (res[0]!=0) res[0][150]=a07;
+  if (res[0]!=0) res[0][157]=a00;
+  a00=casadi_sign(a00);
+  if (res[0]!=0) res[0][160]=a00;
+  if (res[0]!=0) res[0][167]=a14;
+  a14=casadi_sign(a14);
+  if (res[0]!=0) res[0][170]=a14;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int puma3_planar_Y_beta(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f3(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int puma3_planar_Y_beta_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void puma3_planar_Y_beta_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void puma3_planar_Y_beta_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void puma3_planar_Y_beta_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int puma3_planar_Y_beta_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int puma3_planar_Y_beta_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real puma3_planar_Y_beta_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* puma3_planar_Y_beta_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "qd";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* puma3_planar_Y_beta_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "Y_beta";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* puma3_planar_Y_beta_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* puma3_planar_Y_beta_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int puma3_planar_Y_beta_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int puma3_planar_Y_beta_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+#endif
+#if REGDYN_IN_PART(2)
+/* puma3_planar_Y_base:(q[3],qd[3],qdd[3])->(Y_base[3x17,26nz]) */
+static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
@@ -1011,7 +1254,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int puma3_planar_Y_base(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f3(arg, res, iw, w, mem);
+  return casadi_f4(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma3_planar_Y_base_checkout(void) {
@@ -1064,7 +1307,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_planar_Y_base_sparsity_in(casadi_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* puma3_planar_Y_base_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s4;
     default: return 0;
   }
 }
@@ -1088,7 +1331,7 @@ CASADI_SYMBOL_EXPORT int puma3_planar_Y_base_work_bytes(casadi_int *sz_arg, casa
 #endif
 #if REGDYN_IN_PART(2)
 /* puma3_planar_Y_k:(q[3],qd[3],qdd[3])->(Y_k[3x47,28nz]) */
-static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
   casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
@@ -1187,7 +1430,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int puma3_planar_Y_k(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f4(arg, res, iw, w, mem);
+  return casadi_f5(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma3_planar_Y_k_checkout(void) {
@@ -1240,7 +1483,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_planar_Y_k_sparsity_in(casadi_int i
 
 CASADI_SYMBOL_EXPORT const casadi_int* puma3_planar_Y_k_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -1262,9 +1505,9 @@ CASADI_SYMBOL_EXPORT int puma3_planar_Y_k_work_bytes(casadi_int *sz_arg, casadi_
 }
 
 #endif
-#if REGDYN_IN_PART(1)
+#if REGDYN_IN_PART(2)
 /* puma3_planar_Y_u:(q[3],qd[3],qdd[3])->(Y_u[3x10,14nz]) */
-static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
@@ -1388,7 +1631,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int puma3_planar_Y_u(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f5(arg, res, iw, w, mem);
+  return casadi_f6(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma3_planar_Y_u_checkout(void) {
@@ -1441,7 +1684,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_planar_Y_u_sparsity_in(casadi_int i
 
 CASADI_SYMBOL_EXPORT const casadi_int* puma3_planar_Y_u_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s6;
     default: return 0;
   }
 }
@@ -1463,9 +1706,9 @@ CASADI_SYMBOL_EXPORT int puma3_planar_Y_u_work_bytes(casadi_int *sz_arg, casadi_
 }
 
 #endif
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 /* puma3_planar_H:(q[3],theta[57])->(H[3x3]) */
-static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
@@ -1610,7 +1853,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int puma3_planar_H(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f6(arg, res, iw, w, mem);
+  return casadi_f7(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma3_planar_H_checkout(void) {
@@ -1654,14 +1897,14 @@ CASADI_SYMBOL_EXPORT const char* puma3_planar_H_name_out(casadi_int i) {
 CASADI_SYMBOL_EXPORT const casadi_int* puma3_planar_H_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s6;
+    case 1: return casadi_s7;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* puma3_planar_H_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s8;
     default: return 0;
   }
 }
@@ -1683,9 +1926,9 @@ CASADI_SYMBOL_EXPORT int puma3_planar_H_work_bytes(casadi_int *sz_arg, casadi_in
 }
 
 #endif
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 /* puma3_planar_C:(q[3],qd[3],theta[57])->(C[3x3,8nz]) */
-static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
@@ -1814,7 +2057,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int puma3_planar_C(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f7(arg, res, iw, w, mem);
+  return casadi_f8(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma3_planar_C_checkout(void) {
@@ -1860,14 +2103,14 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_planar_C_sparsity_in(casadi_int i) 
   switch (i) {
     case 0: return casadi_s0;
     case 1: return casadi_s0;
-    case 2: return casadi_s6;
+    case 2: return casadi_s7;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* puma3_planar_C_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
+    case 0: return casadi_s9;
     default: return 0;
   }
 }
@@ -1891,7 +2134,7 @@ CASADI_SYMBOL_EXPORT int puma3_planar_C_work_bytes(casadi_int *sz_arg, casadi_in
 #endif
 #if REGDYN_IN_PART(1)
 /* puma3_planar_g:(q[3],theta[57])->(g[3]) */
-static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
@@ -1982,7 +2225,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int puma3_planar_g(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f9(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma3_planar_g_checkout(void) {
@@ -2026,7 +2269,7 @@ CASADI_SYMBOL_EXPORT const char* puma3_planar_g_name_out(casadi_int i) {
 CASADI_SYMBOL_EXPORT const casadi_int* puma3_planar_g_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s6;
+    case 1: return casadi_s7;
     default: return 0;
   }
 }
@@ -2057,7 +2300,7 @@ CASADI_SYMBOL_EXPORT int puma3_planar_g_work_bytes(casadi_int *sz_arg, casadi_in
 #endif
 #if REGDYN_IN_PART(2)
 /* puma3_planar_tau:(q[3],qd[3],qdd[3],theta[57])->(tau[3]) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26;
@@ -2247,7 +2490,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int puma3_planar_tau(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma3_planar_tau_checkout(void) {
@@ -2295,7 +2538,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_planar_tau_sparsity_in(casadi_int i
     case 0: return casadi_s0;
     case 1: return casadi_s0;
     case 2: return casadi_s0;
-    case 3: return casadi_s6;
+    case 3: return casadi_s7;
     default: return 0;
   }
 }
@@ -2326,7 +2569,7 @@ CASADI_SYMBOL_EXPORT int puma3_planar_tau_work_bytes(casadi_int *sz_arg, casadi_
 #endif
 #if REGDYN_IN_PART(1)
 /* puma3_planar_qdd:(q[3],qd[3],tau[3],theta[57])->(qdd[3]) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -2627,7 +2870,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int puma3_planar_qdd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f11(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma3_planar_qdd_checkout(void) {
@@ -2675,7 +2918,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_planar_qdd_sparsity_in(casadi_int i
     case 0: return casadi_s0;
     case 1: return casadi_s0;
     case 2: return casadi_s0;
-    case 3: return casadi_s6;
+    case 3: return casadi_s7;
     default: return 0;
   }
 }
@@ -2706,7 +2949,7 @@ CASADI_SYMBOL_EXPORT int puma3_planar_qdd_work_bytes(casadi_int *sz_arg, casadi_
 #endif
 #if REGDYN_IN_PART(2)
 /* puma3_planar_fk:(q[3])->(T[4x4,9nz]) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
   casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2;
@@ -2776,7 +3019,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int puma3_planar_fk(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma3_planar_fk_checkout(void) {
@@ -2825,7 +3068,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_planar_fk_sparsity_in(casadi_int i)
 
 CASADI_SYMBOL_EXPORT const casadi_int* puma3_planar_fk_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }
@@ -2847,9 +3090,9 @@ CASADI_SYMBOL_EXPORT int puma3_planar_fk_work_bytes(casadi_int *sz_arg, casadi_i
 }
 
 #endif
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 /* puma3_planar_J:(q[3])->(J[6x3,9nz]) */
-static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
   casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2;
@@ -2936,7 +3179,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int puma3_planar_J(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma3_planar_J_checkout(void) {
@@ -2985,7 +3228,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_planar_J_sparsity_in(casadi_int i) 
 
 CASADI_SYMBOL_EXPORT const casadi_int* puma3_planar_J_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s11;
     default: return 0;
   }
 }
@@ -3007,9 +3250,9 @@ CASADI_SYMBOL_EXPORT int puma3_planar_J_work_bytes(casadi_int *sz_arg, casadi_in
 }
 
 #endif
-#if REGDYN_IN_PART(1)
+#if REGDYN_IN_PART(2)
 /* puma3_planar_Jdot:(q[3],qd[3])->(Jdot[6x3,6nz]) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
@@ -3116,7 +3359,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int puma3_planar_Jdot(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma3_planar_Jdot_checkout(void) {
@@ -3167,7 +3410,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_planar_Jdot_sparsity_in(casadi_int 
 
 CASADI_SYMBOL_EXPORT const casadi_int* puma3_planar_Jdot_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -3189,9 +3432,9 @@ CASADI_SYMBOL_EXPORT int puma3_planar_Jdot_work_bytes(casadi_int *sz_arg, casadi
 }
 
 #endif
-#if REGDYN_IN_PART(1)
+#if REGDYN_IN_PART(2)
 /* puma3_planar_Jdot_qd:(q[3],qd[3])->(Jdot_qd[6x1,2nz]) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
@@ -3270,7 +3513,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int puma3_planar_Jdot_qd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma3_planar_Jdot_qd_checkout(void) {
@@ -3321,7 +3564,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_planar_Jdot_qd_sparsity_in(casadi_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* puma3_planar_Jdot_qd_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s13;
     default: return 0;
   }
 }
@@ -3503,7 +3746,7 @@ int puma3_planar_Y_sl_batch(long long N, const double* q, const double* qd, cons
 }
 #endif
 
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 int puma3_planar_W_eval_nz(const double* q, const double* qd, double* W_out) {
   const casadi_real* arg[2] = { q, qd };
   casadi_real* res[1] = { W_out };
@@ -3548,7 +3791,52 @@ int puma3_planar_W_batch(long long N, const double* q, const double* qd, double*
 }
 #endif
 
-#if REGDYN_IN_PART(1)
+#if REGDYN_IN_PART(2)
+int puma3_planar_Y_beta_eval_nz(const double* q, const double* qd, double* Y_beta_out) {
+  const casadi_real* arg[2] = { q, qd };
+  casadi_real* res[1] = { Y_beta_out };
+  casadi_int iw[1];
+  casadi_real w[17];
+  return puma3_planar_Y_beta(arg, res, iw, w, 0);
+}
+
+int puma3_planar_Y_beta_eval(const double* q, const double* qd, double* Y_beta_out) {
+  memset(Y_beta_out, 0, 171 * sizeof(double));  /* 148 structural zeros */
+  return puma3_planar_Y_beta_eval_nz(q, qd, Y_beta_out);
+}
+
+int puma3_planar_Y_beta_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, double* Y_beta_out) {
+  long long k;
+  /* each sample zeroed just before its nonzeros are written, while it is in cache: zeroing
+     the whole batch first would send a large batch through memory twice */
+  for (k = 0; k < N; ++k) {
+    int ret = puma3_planar_Y_beta_eval(q + k * q_stride, qd + k * qd_stride, Y_beta_out + k * 171LL);
+    if (ret) return ret;
+  }
+  return 0;
+}
+
+int puma3_planar_Y_beta_scatter(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, double* Y_beta_out, long long out_stride, const long long* offsets) {
+  double buf[171] = {0};  /* the structural zeros stay zero across samples */
+  long long k;
+  int e;
+  for (k = 0; k < N; ++k) {
+    double* dst = Y_beta_out + k * out_stride;
+    int ret = puma3_planar_Y_beta_eval_nz(q + k * q_stride, qd + k * qd_stride, buf);
+    if (ret) return ret;
+    for (e = 0; e < 171; ++e) {
+      if (offsets[e] >= 0) dst[offsets[e]] = buf[e];
+    }
+  }
+  return 0;
+}
+
+int puma3_planar_Y_beta_batch(long long N, const double* q, const double* qd, double* Y_beta_out) {
+  return puma3_planar_Y_beta_strided(N, q, 3LL, qd, 3LL, Y_beta_out);
+}
+#endif
+
+#if REGDYN_IN_PART(2)
 int puma3_planar_Y_base_eval_nz(const double* q, const double* qd, const double* qdd, double* Y_base_out) {
   const casadi_real* arg[3] = { q, qd, qdd };
   casadi_real* res[1] = { Y_base_out };
@@ -3638,7 +3926,7 @@ int puma3_planar_Y_k_batch(long long N, const double* q, const double* qd, const
 }
 #endif
 
-#if REGDYN_IN_PART(1)
+#if REGDYN_IN_PART(2)
 int puma3_planar_Y_u_eval_nz(const double* q, const double* qd, const double* qdd, double* Y_u_out) {
   const casadi_real* arg[3] = { q, qd, qdd };
   casadi_real* res[1] = { Y_u_out };
@@ -3683,7 +3971,7 @@ int puma3_planar_Y_u_batch(long long N, const double* q, const double* qd, const
 }
 #endif
 
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 int puma3_planar_H_eval_nz(const double* q, const double* theta, double* H_out) {
   const casadi_real* arg[2] = { q, theta };
   casadi_real* res[1] = { H_out };
@@ -3727,7 +4015,7 @@ int puma3_planar_H_batch(long long N, const double* q, const double* theta, doub
 }
 #endif
 
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 int puma3_planar_C_eval_nz(const double* q, const double* qd, const double* theta, double* C_out) {
   const casadi_real* arg[3] = { q, qd, theta };
   casadi_real* res[1] = { C_out };
@@ -3949,7 +4237,7 @@ int puma3_planar_fk_batch(long long N, const double* q, double* T_out) {
 }
 #endif
 
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 int puma3_planar_J_eval_nz(const double* q, double* J_out) {
   const casadi_real* arg[1] = { q };
   casadi_real* res[1] = { J_out };
@@ -3994,7 +4282,7 @@ int puma3_planar_J_batch(long long N, const double* q, double* J_out) {
 }
 #endif
 
-#if REGDYN_IN_PART(1)
+#if REGDYN_IN_PART(2)
 int puma3_planar_Jdot_eval_nz(const double* q, const double* qd, double* Jdot_out) {
   const casadi_real* arg[2] = { q, qd };
   casadi_real* res[1] = { Jdot_out };
@@ -4039,7 +4327,7 @@ int puma3_planar_Jdot_batch(long long N, const double* q, const double* qd, doub
 }
 #endif
 
-#if REGDYN_IN_PART(1)
+#if REGDYN_IN_PART(2)
 int puma3_planar_Jdot_qd_eval_nz(const double* q, const double* qd, double* Jdot_qd_out) {
   const casadi_real* arg[2] = { q, qd };
   casadi_real* res[1] = { Jdot_qd_out };

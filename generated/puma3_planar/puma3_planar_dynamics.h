@@ -70,6 +70,15 @@ int puma3_planar_W_batch(long long N, const double* q, const double* qd, double*
 int puma3_planar_W_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, double* W_out);
 int puma3_planar_W_scatter(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, double* W_out, long long out_stride, const long long* offsets);
 
+/* momentum-rate regressor (2.68) without W_dot: Y_beta theta = g - C^T qd + Fv qd + Fc sign(qd), so tau = d/dt(W theta) + Y_beta theta (no qdd).
+ * Inputs: q[3], qd[3].
+ * Output: Y_beta (3 x 57, column-major); entries in the units that make Y theta a torque (N m / N). */
+int puma3_planar_Y_beta_eval(const double* q, const double* qd, double* Y_beta_out);
+int puma3_planar_Y_beta_eval_nz(const double* q, const double* qd, double* Y_beta_out);  /* 23 nonzeros */
+int puma3_planar_Y_beta_batch(long long N, const double* q, const double* qd, double* Y_beta_out);
+int puma3_planar_Y_beta_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, double* Y_beta_out);
+int puma3_planar_Y_beta_scatter(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, double* Y_beta_out, long long out_stride, const long long* offsets);
+
 /* base regressor: Y_base theta_base = tau.
  * Inputs: q[3], qd[3], qdd[3].
  * Output: Y_base (3 x 17, column-major); entries in the units that make Y theta a torque (N m / N). */

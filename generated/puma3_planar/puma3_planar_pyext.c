@@ -168,6 +168,12 @@ static int rd_eval_W(const double* const* p, double* out) {
   return puma3_planar_W_eval_nz(p[0], p[1], out);
 }
 
+static double rd_scratch_Y_beta[171];
+
+static int rd_eval_Y_beta(const double* const* p, double* out) {
+  return puma3_planar_Y_beta_eval_nz(p[0], p[1], out);
+}
+
 static double rd_scratch_Y_base[51];
 
 static int rd_eval_Y_base(const double* const* p, double* out) {
@@ -246,7 +252,7 @@ static int rd_eval_Jdot_qd(const double* const* p, double* out) {
 #define RD_HANDLER(fn)
 #endif
 
-static rd_info rd_table[15] = {
+static rd_info rd_table[16] = {
   { "Y", "puma3_planar_Y", rd_eval_Y, 3, 0,
     { 3, 3, 3 },
     2, { 3, 57 }, 171,
@@ -259,6 +265,10 @@ static rd_info rd_table[15] = {
     { 3, 3 },
     2, { 3, 57 }, 171,
     rd_scratch_W, { 1368, 0, { NULL } } RD_HANDLER("W"), NULL },
+  { "Y_beta", "puma3_planar_Y_beta", rd_eval_Y_beta, 2, 0,
+    { 3, 3 },
+    2, { 3, 57 }, 171,
+    rd_scratch_Y_beta, { 1368, 0, { NULL } } RD_HANDLER("Y_beta"), NULL },
   { "Y_base", "puma3_planar_Y_base", rd_eval_Y_base, 3, 0,
     { 3, 3, 3 },
     2, { 3, 17 }, 51,
@@ -387,88 +397,95 @@ static PyObject* rd_W(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
   return rd_run(&rd_table[2], p);
 }
 
-static PyObject* rd_Y_base(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
+static PyObject* rd_Y_beta(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
   const double* p[RD_MAX_IN];
   (void)self;
   if (!rd_ready(&rd_table[3], args, nargs, NULL, p)) Py_RETURN_NONE;
   return rd_run(&rd_table[3], p);
 }
 
-static PyObject* rd_Y_k(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
+static PyObject* rd_Y_base(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
   const double* p[RD_MAX_IN];
   (void)self;
   if (!rd_ready(&rd_table[4], args, nargs, NULL, p)) Py_RETURN_NONE;
   return rd_run(&rd_table[4], p);
 }
 
-static PyObject* rd_Y_u(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
+static PyObject* rd_Y_k(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
   const double* p[RD_MAX_IN];
   (void)self;
   if (!rd_ready(&rd_table[5], args, nargs, NULL, p)) Py_RETURN_NONE;
   return rd_run(&rd_table[5], p);
 }
 
-static PyObject* rd_H(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
+static PyObject* rd_Y_u(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
   const double* p[RD_MAX_IN];
   (void)self;
   if (!rd_ready(&rd_table[6], args, nargs, NULL, p)) Py_RETURN_NONE;
   return rd_run(&rd_table[6], p);
 }
 
-static PyObject* rd_C(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
+static PyObject* rd_H(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
   const double* p[RD_MAX_IN];
   (void)self;
   if (!rd_ready(&rd_table[7], args, nargs, NULL, p)) Py_RETURN_NONE;
   return rd_run(&rd_table[7], p);
 }
 
-static PyObject* rd_g(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
+static PyObject* rd_C(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
   const double* p[RD_MAX_IN];
   (void)self;
   if (!rd_ready(&rd_table[8], args, nargs, NULL, p)) Py_RETURN_NONE;
   return rd_run(&rd_table[8], p);
 }
 
-static PyObject* rd_tau(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
+static PyObject* rd_g(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
   const double* p[RD_MAX_IN];
   (void)self;
   if (!rd_ready(&rd_table[9], args, nargs, NULL, p)) Py_RETURN_NONE;
   return rd_run(&rd_table[9], p);
 }
 
-static PyObject* rd_qdd(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
+static PyObject* rd_tau(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
   const double* p[RD_MAX_IN];
   (void)self;
   if (!rd_ready(&rd_table[10], args, nargs, NULL, p)) Py_RETURN_NONE;
   return rd_run(&rd_table[10], p);
 }
 
-static PyObject* rd_fk(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
+static PyObject* rd_qdd(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
   const double* p[RD_MAX_IN];
   (void)self;
   if (!rd_ready(&rd_table[11], args, nargs, NULL, p)) Py_RETURN_NONE;
   return rd_run(&rd_table[11], p);
 }
 
-static PyObject* rd_J(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
+static PyObject* rd_fk(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
   const double* p[RD_MAX_IN];
   (void)self;
   if (!rd_ready(&rd_table[12], args, nargs, NULL, p)) Py_RETURN_NONE;
   return rd_run(&rd_table[12], p);
 }
 
-static PyObject* rd_Jdot(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
+static PyObject* rd_J(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
   const double* p[RD_MAX_IN];
   (void)self;
   if (!rd_ready(&rd_table[13], args, nargs, NULL, p)) Py_RETURN_NONE;
   return rd_run(&rd_table[13], p);
 }
 
-static PyObject* rd_Jdot_qd(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
+static PyObject* rd_Jdot(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
   const double* p[RD_MAX_IN];
   (void)self;
   if (!rd_ready(&rd_table[14], args, nargs, NULL, p)) Py_RETURN_NONE;
   return rd_run(&rd_table[14], p);
+}
+
+static PyObject* rd_Jdot_qd(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
+  const double* p[RD_MAX_IN];
+  (void)self;
+  if (!rd_ready(&rd_table[15], args, nargs, NULL, p)) Py_RETURN_NONE;
+  return rd_run(&rd_table[15], p);
 }
 
 /* ---- the bound callable: robot.<fn>(...) ---- */
@@ -604,6 +621,7 @@ static PyMethodDef rd_methods[] = {
   {"Y", (PyCFunction)(void (*)(void))rd_Y, METH_FASTCALL, "puma3_planar_Y"},
   {"Y_sl", (PyCFunction)(void (*)(void))rd_Y_sl, METH_FASTCALL, "puma3_planar_Y_sl"},
   {"W", (PyCFunction)(void (*)(void))rd_W, METH_FASTCALL, "puma3_planar_W"},
+  {"Y_beta", (PyCFunction)(void (*)(void))rd_Y_beta, METH_FASTCALL, "puma3_planar_Y_beta"},
   {"Y_base", (PyCFunction)(void (*)(void))rd_Y_base, METH_FASTCALL, "puma3_planar_Y_base"},
   {"Y_k", (PyCFunction)(void (*)(void))rd_Y_k, METH_FASTCALL, "puma3_planar_Y_k"},
   {"Y_u", (PyCFunction)(void (*)(void))rd_Y_u, METH_FASTCALL, "puma3_planar_Y_u"},

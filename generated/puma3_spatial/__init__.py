@@ -104,6 +104,31 @@ def W(q, qd):
     return robot.W(q, qd)
 
 
+def Y_beta(q, qd):
+    """Momentum-rate regressor (2.68) without W_dot: Y_beta theta = g - C^T qd + Fv qd + Fc
+        sign(qd), so tau = d/dt(W theta) + Y_beta theta (no qdd) (puma3_spatial).
+
+    Args:
+        q: joint positions, rad (m for prismatic joints), shape (3,) or (N, 3) [n = 3].
+        qd: joint velocities, rad/s (m/s), shape (3,) or (N, 3) [n = 3].
+
+    Returns:
+        Y_beta: a fresh array of shape (3, 57), or (N, 3, 57) for batched inputs (or `out`, a
+            caller's float64 array of that shape, e.g. a np.memmap, any strides >= 0 whose
+            entries do not overlap, sharing no memory with an input, written in place); entries
+            in the units that make Y theta a torque (N m / N).
+
+    Raises:
+        ValueError: an input has the wrong shape, is boolean or is not finite, or `out` is
+            read-only, byte-swapped or self-overlapping (the message names it).
+        TypeError: a masked array (numpy.ma; its mask would be ignored), or an `out` that is not
+            a float64 array.
+
+    C: puma3_spatial_Y_beta_eval / _batch / _strided / _scatter in puma3_spatial_dynamics.c.
+    """
+    return robot.Y_beta(q, qd)
+
+
 def Y_base(q, qd, qdd):
     """Base regressor: Y_base theta_base = tau (puma3_spatial).
 

@@ -54,6 +54,7 @@
 #define casadi_f12 CASADI_PREFIX(f12)
 #define casadi_f13 CASADI_PREFIX(f13)
 #define casadi_f14 CASADI_PREFIX(f14)
+#define casadi_f15 CASADI_PREFIX(f15)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -66,6 +67,7 @@
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s10 CASADI_PREFIX(s10)
 #define casadi_s11 CASADI_PREFIX(s11)
+#define casadi_s12 CASADI_PREFIX(s12)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
@@ -143,7 +145,22 @@ static const casadi_int casadi_s2[119] =
   2, 0, 0, 0, 1, 2, 0, 1,
   2, 0, 0, 1, 2, 0, 0, 1,
   2, 0, 1, 2, 0, 1, 2};
-static const casadi_int casadi_s3[66] = 
+static const casadi_int casadi_s3[108] = 
+  {3, 57, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 1, 2, 2, 3,
+  4, 4, 5, 6, 7, 8, 9, 9,
+  10, 11, 12, 13, 15, 17, 20, 22,
+  24, 26, 28, 30, 32, 34, 36, 36,
+  38, 40, 42, 42, 43, 44, 44, 45,
+  46, 46, 47, 48, 1, 1, 1, 1,
+  1, 1, 1, 1, 1, 1, 1, 1,
+  1, 1, 2, 1, 2, 0, 1, 2,
+  1, 2, 1, 2, 1, 2, 1, 2,
+  1, 2, 1, 2, 1, 2, 1, 2,
+  1, 2, 1, 2, 1, 2, 0, 0,
+  1, 1, 2, 2};
+static const casadi_int casadi_s4[66] = 
   {3, 22, 0, 1, 2, 3, 5, 7,
   9, 11, 13, 16, 19, 22, 25, 28,
   31, 34, 35, 36, 37, 38, 39, 40,
@@ -153,7 +170,7 @@ static const casadi_int casadi_s3[66] =
   1, 2, 0, 1, 2, 0, 1, 2,
   0, 1, 2, 0, 0, 1, 1, 2,
   2, 2};
-static const casadi_int casadi_s4[105] = 
+static const casadi_int casadi_s5[105] = 
   {3, 47, 0, 0, 0, 0, 0, 1,
   2, 2, 2, 2, 2, 2, 2, 3,
   3, 3, 3, 3, 4, 5, 5, 7,
@@ -168,27 +185,27 @@ static const casadi_int casadi_s4[105] =
   1, 2, 0, 1, 2, 0, 1, 2,
   0, 0, 0, 1, 1, 1, 2, 2,
   2};
-static const casadi_int casadi_s5[39] = 
+static const casadi_int casadi_s6[39] = 
   {3, 10, 0, 2, 5, 8, 10, 13,
   16, 17, 20, 23, 26, 0, 1, 0,
   1, 2, 0, 1, 2, 0, 1, 0,
   1, 2, 0, 1, 2, 0, 0, 1,
   2, 0, 1, 2, 0, 1, 2};
-static const casadi_int casadi_s6[3] = {57, 1, 1};
-static const casadi_int casadi_s7[3] = {3, 3, 1};
-static const casadi_int casadi_s8[19] = 
+static const casadi_int casadi_s7[3] = {57, 1, 1};
+static const casadi_int casadi_s8[3] = {3, 3, 1};
+static const casadi_int casadi_s9[19] = 
   {4, 4, 0, 3, 6, 8, 12, 0,
   1, 2, 0, 1, 2, 0, 1, 0,
   1, 2, 3};
-static const casadi_int casadi_s9[21] = 
+static const casadi_int casadi_s10[21] = 
   {6, 3, 0, 5, 10, 15, 0, 1,
   3, 4, 5, 0, 1, 2, 3, 4,
   0, 1, 2, 3, 4};
-static const casadi_int casadi_s10[20] = 
+static const casadi_int casadi_s11[20] = 
   {6, 3, 0, 2, 8, 14, 0, 1,
   0, 1, 2, 3, 4, 5, 0, 1,
   2, 3, 4, 5};
-static const casadi_int casadi_s11[3] = {6, 1, 1};
+static const casadi_int casadi_s12[3] = {6, 1, 1};
 
 #if REGDYN_IN_PART(2)
 /* puma3_spatial_Y:(q[3],qd[3],qdd[3])->(Y[3x57,81nz]) */
@@ -970,7 +987,7 @@ CASADI_SYMBOL_EXPORT int puma3_spatial_Y_sl_work_bytes(casadi_int *sz_arg, casad
 }
 
 #endif
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 /* puma3_spatial_W:(q[3],qd[3])->(W[3x57,59nz]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -1203,8 +1220,246 @@ CASADI_SYMBOL_EXPORT int puma3_spatial_W_work_bytes(casadi_int *sz_arg, casadi_i
 
 #endif
 #if REGDYN_IN_PART(2)
-/* puma3_spatial_Y_base:(q[3],qd[3],qdd[3])->(Y_base[3x22,41nz]) */
+/* puma3_spatial_Y_beta:(q[3],qd[3])->(Y_beta[3x57,48nz]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_1, sin_0_1, cos_0_2, sin_0_2;
+  if (arg[0]) {
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+  } else {
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+  }
+  a00=9.8100000000000005e+00;
+  a01=arg[0]? arg[0][1] : 0;
+  a02=cos_0_1;
+  a03=(a00*a02);
+  if (res[0]!=0) res[0][52]=a03;
+  a03=-9.8100000000000005e+00;
+  a01=sin_0_1;
+  a03=(a03*a01);
+  if (res[0]!=0) res[0][55]=a03;
+  a03=arg[1]? arg[1][0] : 0;
+  a04=(a03*a01);
+  a05=(a03*a02);
+  a06=(a04*a05);
+  if (res[0]!=0) res[0][61]=a06;
+  a07=(-a06);
+  if (res[0]!=0) res[0][64]=a07;
+  a08=casadi_sq(a04);
+  a09=casadi_sq(a05);
+  a08=(a08-a09);
+  a08=(-a08);
+  if (res[0]!=0) res[0][70]=a08;
+  a09=arg[1]? arg[1][1] : 0;
+  a10=(a09*a05);
+  if (res[0]!=0) res[0][73]=a10;
+  a11=(a09*a04);
+  a11=(-a11);
+  if (res[0]!=0) res[0][76]=a11;
+  if (res[0]!=0) res[0][79]=a07;
+  if (res[0]!=0) res[0][82]=a06;
+  if (res[0]!=0) res[0][88]=a08;
+  if (res[0]!=0) res[0][91]=a10;
+  if (res[0]!=0) res[0][94]=a11;
+  a11=arg[0]? arg[0][2] : 0;
+  a10=cos_0_2;
+  a08=(a02*a10);
+  a06=(a00*a08);
+  a11=sin_0_2;
+  a07=(a01*a11);
+  a12=(a00*a07);
+  a06=(a06-a12);
+  a12=(a06*a10);
+  a02=(a02*a11);
+  a13=(a00*a02);
+  a01=(a01*a10);
+  a00=(a00*a01);
+  a13=(a13+a00);
+  a00=(a13*a11);
+  a12=(a12+a00);
+  a08=(a08-a07);
+  a07=(a03*a08);
+  a00=(a07*a11);
+  a02=(a02+a01);
+  a01=(a03*a02);
+  a14=(a01*a10);
+  a00=(a00-a14);
+  a14=(a05*a00);
+  a12=(a12-a14);
+  if (res[0]!=0) res[0][97]=a12;
+  a12=(a05*a10);
+  a14=(a04*a11);
+  a12=(a12-a14);
+  a14=(a12*a00);
+  a15=(a05*a01);
+  a14=(a14-a15);
+  a14=(a06-a14);
+  if (res[0]!=0) res[0][100]=a14;
+  a14=arg[1]? arg[1][2] : 0;
+  a16=(a09+a14);
+  a17=(a09*a11);
+  a18=(a16*a17);
+  a15=(a15+a18);
+  a15=(a06+a15);
+  if (res[0]!=0) res[0][101]=a15;
+  a15=(a05*a07);
+  a04=(a04*a10);
+  a05=(a05*a11);
+  a04=(a04+a05);
+  a00=(a04*a00);
+  a00=(a15+a00);
+  a00=(a00-a13);
+  if (res[0]!=0) res[0][103]=a00;
+  a10=(a09*a10);
+  a00=(a16*a10);
+  a15=(a15+a00);
+  a15=(a15-a13);
+  if (res[0]!=0) res[0][104]=a15;
+  a08=(a08*a13);
+  a06=(a06*a02);
+  a08=(a08-a06);
+  if (res[0]!=0) res[0][105]=a08;
+  a08=(a10*a07);
+  a06=(a17*a01);
+  a08=(a08+a06);
+  if (res[0]!=0) res[0][106]=a08;
+  a17=(a04*a17);
+  a17=(a17-a08);
+  a10=(a12*a10);
+  a17=(a17+a10);
+  a17=(-a17);
+  if (res[0]!=0) res[0][107]=a17;
+  a17=(a12*a01);
+  if (res[0]!=0) res[0][109]=a17;
+  if (res[0]!=0) res[0][110]=a17;
+  a10=(a04*a07);
+  a08=(-a10);
+  if (res[0]!=0) res[0][112]=a08;
+  if (res[0]!=0) res[0][113]=a08;
+  a10=(a10-a17);
+  a10=(-a10);
+  if (res[0]!=0) res[0][115]=a10;
+  if (res[0]!=0) res[0][116]=a10;
+  a04=(a04*a01);
+  a12=(a12*a07);
+  a04=(a04-a12);
+  a04=(-a04);
+  if (res[0]!=0) res[0][118]=a04;
+  if (res[0]!=0) res[0][119]=a04;
+  a07=(a16*a07);
+  if (res[0]!=0) res[0][121]=a07;
+  if (res[0]!=0) res[0][122]=a07;
+  a16=(a16*a01);
+  a16=(-a16);
+  if (res[0]!=0) res[0][124]=a16;
+  if (res[0]!=0) res[0][125]=a16;
+  if (res[0]!=0) res[0][127]=a08;
+  if (res[0]!=0) res[0][128]=a08;
+  if (res[0]!=0) res[0][130]=a17;
+  if (res[0]!=0) res[0][131]=a17;
+  if (res[0]!=0) res[0][136]=a04;
+  if (res[0]!=0) res[0][137]=a04;
+  if (res[0]!=0) res[0][139]=a07;
+  if (res[0]!=0) res[0][140]=a07;
+  if (res[0]!=0) res[0][142]=a16;
+  if (res[0]!=0) res[0][143]=a16;
+  if (res[0]!=0) res[0][147]=a03;
+  a03=casadi_sign(a03);
+  if (res[0]!=0) res[0][150]=a03;
+  if (res[0]!=0) res[0][157]=a09;
+  a09=casadi_sign(a09);
+  if (res[0]!=0) res[0][160]=a09;
+  if (res[0]!=0) res[0][167]=a14;
+  a14=casadi_sign(a14);
+  if (res[0]!=0) res[0][170]=a14;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int puma3_spatial_Y_beta(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f3(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int puma3_spatial_Y_beta_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void puma3_spatial_Y_beta_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void puma3_spatial_Y_beta_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void puma3_spatial_Y_beta_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int puma3_spatial_Y_beta_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int puma3_spatial_Y_beta_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real puma3_spatial_Y_beta_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* puma3_spatial_Y_beta_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "qd";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* puma3_spatial_Y_beta_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "Y_beta";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* puma3_spatial_Y_beta_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* puma3_spatial_Y_beta_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int puma3_spatial_Y_beta_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int puma3_spatial_Y_beta_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+#endif
+#if REGDYN_IN_PART(2)
+/* puma3_spatial_Y_base:(q[3],qd[3],qdd[3])->(Y_base[3x22,41nz]) */
+static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27;
@@ -1406,7 +1661,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int puma3_spatial_Y_base(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f3(arg, res, iw, w, mem);
+  return casadi_f4(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma3_spatial_Y_base_checkout(void) {
@@ -1459,7 +1714,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_spatial_Y_base_sparsity_in(casadi_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* puma3_spatial_Y_base_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s4;
     default: return 0;
   }
 }
@@ -1483,7 +1738,7 @@ CASADI_SYMBOL_EXPORT int puma3_spatial_Y_base_work_bytes(casadi_int *sz_arg, cas
 #endif
 #if REGDYN_IN_PART(1)
 /* puma3_spatial_Y_k:(q[3],qd[3],qdd[3])->(Y_k[3x47,55nz]) */
-static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
@@ -1689,7 +1944,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int puma3_spatial_Y_k(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f4(arg, res, iw, w, mem);
+  return casadi_f5(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma3_spatial_Y_k_checkout(void) {
@@ -1742,7 +1997,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_spatial_Y_k_sparsity_in(casadi_int 
 
 CASADI_SYMBOL_EXPORT const casadi_int* puma3_spatial_Y_k_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -1766,7 +2021,7 @@ CASADI_SYMBOL_EXPORT int puma3_spatial_Y_k_work_bytes(casadi_int *sz_arg, casadi
 #endif
 #if REGDYN_IN_PART(1)
 /* puma3_spatial_Y_u:(q[3],qd[3],qdd[3])->(Y_u[3x10,26nz]) */
-static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24;
@@ -1942,7 +2197,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int puma3_spatial_Y_u(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f5(arg, res, iw, w, mem);
+  return casadi_f6(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma3_spatial_Y_u_checkout(void) {
@@ -1995,7 +2250,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_spatial_Y_u_sparsity_in(casadi_int 
 
 CASADI_SYMBOL_EXPORT const casadi_int* puma3_spatial_Y_u_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s6;
     default: return 0;
   }
 }
@@ -2019,7 +2274,7 @@ CASADI_SYMBOL_EXPORT int puma3_spatial_Y_u_work_bytes(casadi_int *sz_arg, casadi
 #endif
 #if REGDYN_IN_PART(1)
 /* puma3_spatial_H:(q[3],theta[57])->(H[3x3]) */
-static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
@@ -2225,7 +2480,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int puma3_spatial_H(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f6(arg, res, iw, w, mem);
+  return casadi_f7(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma3_spatial_H_checkout(void) {
@@ -2269,14 +2524,14 @@ CASADI_SYMBOL_EXPORT const char* puma3_spatial_H_name_out(casadi_int i) {
 CASADI_SYMBOL_EXPORT const casadi_int* puma3_spatial_H_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s6;
+    case 1: return casadi_s7;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* puma3_spatial_H_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s8;
     default: return 0;
   }
 }
@@ -2300,7 +2555,7 @@ CASADI_SYMBOL_EXPORT int puma3_spatial_H_work_bytes(casadi_int *sz_arg, casadi_i
 #endif
 #if REGDYN_IN_PART(2)
 /* puma3_spatial_C:(q[3],qd[3],theta[57])->(C[3x3]) */
-static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -2787,7 +3042,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int puma3_spatial_C(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f7(arg, res, iw, w, mem);
+  return casadi_f8(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma3_spatial_C_checkout(void) {
@@ -2833,14 +3088,14 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_spatial_C_sparsity_in(casadi_int i)
   switch (i) {
     case 0: return casadi_s0;
     case 1: return casadi_s0;
-    case 2: return casadi_s6;
+    case 2: return casadi_s7;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* puma3_spatial_C_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s8;
     default: return 0;
   }
 }
@@ -2864,7 +3119,7 @@ CASADI_SYMBOL_EXPORT int puma3_spatial_C_work_bytes(casadi_int *sz_arg, casadi_i
 #endif
 #if REGDYN_IN_PART(1)
 /* puma3_spatial_g:(q[3],theta[57])->(g[3]) */
-static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
@@ -2937,7 +3192,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int puma3_spatial_g(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f9(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma3_spatial_g_checkout(void) {
@@ -2981,7 +3236,7 @@ CASADI_SYMBOL_EXPORT const char* puma3_spatial_g_name_out(casadi_int i) {
 CASADI_SYMBOL_EXPORT const casadi_int* puma3_spatial_g_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s6;
+    case 1: return casadi_s7;
     default: return 0;
   }
 }
@@ -3012,7 +3267,7 @@ CASADI_SYMBOL_EXPORT int puma3_spatial_g_work_bytes(casadi_int *sz_arg, casadi_i
 #endif
 #if REGDYN_IN_PART(2)
 /* puma3_spatial_tau:(q[3],qd[3],qdd[3],theta[57])->(tau[3]) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -3380,7 +3635,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int puma3_spatial_tau(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma3_spatial_tau_checkout(void) {
@@ -3428,7 +3683,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_spatial_tau_sparsity_in(casadi_int 
     case 0: return casadi_s0;
     case 1: return casadi_s0;
     case 2: return casadi_s0;
-    case 3: return casadi_s6;
+    case 3: return casadi_s7;
     default: return 0;
   }
 }
@@ -3459,7 +3714,7 @@ CASADI_SYMBOL_EXPORT int puma3_spatial_tau_work_bytes(casadi_int *sz_arg, casadi
 #endif
 #if REGDYN_IN_PART(1)
 /* puma3_spatial_qdd:(q[3],qd[3],tau[3],theta[57])->(qdd[3]) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -3986,7 +4241,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int puma3_spatial_qdd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f11(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma3_spatial_qdd_checkout(void) {
@@ -4034,7 +4289,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_spatial_qdd_sparsity_in(casadi_int 
     case 0: return casadi_s0;
     case 1: return casadi_s0;
     case 2: return casadi_s0;
-    case 3: return casadi_s6;
+    case 3: return casadi_s7;
     default: return 0;
   }
 }
@@ -4065,7 +4320,7 @@ CASADI_SYMBOL_EXPORT int puma3_spatial_qdd_work_bytes(casadi_int *sz_arg, casadi
 #endif
 #if REGDYN_IN_PART(2)
 /* puma3_spatial_fk:(q[3])->(T[4x4,12nz]) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
@@ -4144,7 +4399,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int puma3_spatial_fk(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma3_spatial_fk_checkout(void) {
@@ -4193,7 +4448,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_spatial_fk_sparsity_in(casadi_int i
 
 CASADI_SYMBOL_EXPORT const casadi_int* puma3_spatial_fk_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
+    case 0: return casadi_s9;
     default: return 0;
   }
 }
@@ -4215,9 +4470,9 @@ CASADI_SYMBOL_EXPORT int puma3_spatial_fk_work_bytes(casadi_int *sz_arg, casadi_
 }
 
 #endif
-#if REGDYN_IN_PART(1)
+#if REGDYN_IN_PART(2)
 /* puma3_spatial_J:(q[3])->(J[6x3,15nz]) */
-static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
@@ -4316,7 +4571,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int puma3_spatial_J(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma3_spatial_J_checkout(void) {
@@ -4365,7 +4620,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_spatial_J_sparsity_in(casadi_int i)
 
 CASADI_SYMBOL_EXPORT const casadi_int* puma3_spatial_J_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }
@@ -4387,9 +4642,9 @@ CASADI_SYMBOL_EXPORT int puma3_spatial_J_work_bytes(casadi_int *sz_arg, casadi_i
 }
 
 #endif
-#if REGDYN_IN_PART(1)
+#if REGDYN_IN_PART(2)
 /* puma3_spatial_Jdot:(q[3],qd[3])->(Jdot[6x3,14nz]) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
@@ -4523,7 +4778,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int puma3_spatial_Jdot(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma3_spatial_Jdot_checkout(void) {
@@ -4574,7 +4829,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_spatial_Jdot_sparsity_in(casadi_int
 
 CASADI_SYMBOL_EXPORT const casadi_int* puma3_spatial_Jdot_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s11;
     default: return 0;
   }
 }
@@ -4596,9 +4851,9 @@ CASADI_SYMBOL_EXPORT int puma3_spatial_Jdot_work_bytes(casadi_int *sz_arg, casad
 }
 
 #endif
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 /* puma3_spatial_Jdot_qd:(q[3],qd[3])->(Jdot_qd[6]) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
@@ -4730,7 +4985,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int puma3_spatial_Jdot_qd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma3_spatial_Jdot_qd_checkout(void) {
@@ -4781,7 +5036,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_spatial_Jdot_qd_sparsity_in(casadi_
 
 CASADI_SYMBOL_EXPORT const casadi_int* puma3_spatial_Jdot_qd_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -4963,7 +5218,7 @@ int puma3_spatial_Y_sl_batch(long long N, const double* q, const double* qd, con
 }
 #endif
 
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 int puma3_spatial_W_eval_nz(const double* q, const double* qd, double* W_out) {
   const casadi_real* arg[2] = { q, qd };
   casadi_real* res[1] = { W_out };
@@ -5005,6 +5260,51 @@ int puma3_spatial_W_scatter(long long N, const double* q, long long q_stride, co
 
 int puma3_spatial_W_batch(long long N, const double* q, const double* qd, double* W_out) {
   return puma3_spatial_W_strided(N, q, 3LL, qd, 3LL, W_out);
+}
+#endif
+
+#if REGDYN_IN_PART(2)
+int puma3_spatial_Y_beta_eval_nz(const double* q, const double* qd, double* Y_beta_out) {
+  const casadi_real* arg[2] = { q, qd };
+  casadi_real* res[1] = { Y_beta_out };
+  casadi_int iw[1];
+  casadi_real w[19];
+  return puma3_spatial_Y_beta(arg, res, iw, w, 0);
+}
+
+int puma3_spatial_Y_beta_eval(const double* q, const double* qd, double* Y_beta_out) {
+  memset(Y_beta_out, 0, 171 * sizeof(double));  /* 123 structural zeros */
+  return puma3_spatial_Y_beta_eval_nz(q, qd, Y_beta_out);
+}
+
+int puma3_spatial_Y_beta_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, double* Y_beta_out) {
+  long long k;
+  /* each sample zeroed just before its nonzeros are written, while it is in cache: zeroing
+     the whole batch first would send a large batch through memory twice */
+  for (k = 0; k < N; ++k) {
+    int ret = puma3_spatial_Y_beta_eval(q + k * q_stride, qd + k * qd_stride, Y_beta_out + k * 171LL);
+    if (ret) return ret;
+  }
+  return 0;
+}
+
+int puma3_spatial_Y_beta_scatter(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, double* Y_beta_out, long long out_stride, const long long* offsets) {
+  double buf[171] = {0};  /* the structural zeros stay zero across samples */
+  long long k;
+  int e;
+  for (k = 0; k < N; ++k) {
+    double* dst = Y_beta_out + k * out_stride;
+    int ret = puma3_spatial_Y_beta_eval_nz(q + k * q_stride, qd + k * qd_stride, buf);
+    if (ret) return ret;
+    for (e = 0; e < 171; ++e) {
+      if (offsets[e] >= 0) dst[offsets[e]] = buf[e];
+    }
+  }
+  return 0;
+}
+
+int puma3_spatial_Y_beta_batch(long long N, const double* q, const double* qd, double* Y_beta_out) {
+  return puma3_spatial_Y_beta_strided(N, q, 3LL, qd, 3LL, Y_beta_out);
 }
 #endif
 
@@ -5408,7 +5708,7 @@ int puma3_spatial_fk_batch(long long N, const double* q, double* T_out) {
 }
 #endif
 
-#if REGDYN_IN_PART(1)
+#if REGDYN_IN_PART(2)
 int puma3_spatial_J_eval_nz(const double* q, double* J_out) {
   const casadi_real* arg[1] = { q };
   casadi_real* res[1] = { J_out };
@@ -5453,7 +5753,7 @@ int puma3_spatial_J_batch(long long N, const double* q, double* J_out) {
 }
 #endif
 
-#if REGDYN_IN_PART(1)
+#if REGDYN_IN_PART(2)
 int puma3_spatial_Jdot_eval_nz(const double* q, const double* qd, double* Jdot_out) {
   const casadi_real* arg[2] = { q, qd };
   casadi_real* res[1] = { Jdot_out };
@@ -5498,7 +5798,7 @@ int puma3_spatial_Jdot_batch(long long N, const double* q, const double* qd, dou
 }
 #endif
 
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 int puma3_spatial_Jdot_qd_eval_nz(const double* q, const double* qd, double* Jdot_qd_out) {
   const casadi_real* arg[2] = { q, qd };
   casadi_real* res[1] = { Jdot_qd_out };

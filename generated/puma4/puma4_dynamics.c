@@ -54,6 +54,7 @@
 #define casadi_f12 CASADI_PREFIX(f12)
 #define casadi_f13 CASADI_PREFIX(f13)
 #define casadi_f14 CASADI_PREFIX(f14)
+#define casadi_f15 CASADI_PREFIX(f15)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -66,6 +67,7 @@
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s10 CASADI_PREFIX(s10)
 #define casadi_s11 CASADI_PREFIX(s11)
+#define casadi_s12 CASADI_PREFIX(s12)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
@@ -183,7 +185,40 @@ static const casadi_int casadi_s2[271] =
   0, 1, 2, 0, 1, 2, 0, 3,
   0, 1, 2, 0, 1, 2, 3, 0,
   1, 2, 3, 0, 1, 2, 3};
-static const casadi_int casadi_s3[109] = 
+static const casadi_int casadi_s3[251] = 
+  {4, 92, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 1, 2, 3, 4, 5,
+  6, 6, 7, 8, 9, 10, 11, 11,
+  12, 13, 14, 17, 19, 21, 24, 26,
+  28, 30, 32, 34, 36, 38, 40, 40,
+  42, 44, 46, 50, 54, 58, 62, 65,
+  68, 71, 74, 77, 80, 83, 86, 88,
+  91, 94, 97, 101, 105, 109, 113, 116,
+  119, 122, 125, 128, 131, 134, 137, 139,
+  142, 145, 148, 148, 149, 150, 150, 151,
+  152, 152, 153, 154, 154, 155, 156, 1,
+  1, 1, 1, 1, 1, 1, 1, 1,
+  1, 1, 1, 1, 1, 0, 1, 2,
+  1, 2, 1, 2, 0, 1, 2, 1,
+  2, 1, 2, 1, 2, 1, 2, 1,
+  2, 1, 2, 1, 2, 1, 2, 1,
+  2, 1, 2, 1, 2, 0, 1, 2,
+  3, 0, 1, 2, 3, 0, 1, 2,
+  3, 0, 1, 2, 3, 1, 2, 3,
+  1, 2, 3, 1, 2, 3, 1, 2,
+  3, 1, 2, 3, 1, 2, 3, 1,
+  2, 3, 1, 2, 3, 1, 2, 1,
+  2, 3, 1, 2, 3, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  1, 2, 3, 1, 2, 3, 1, 2,
+  3, 1, 2, 3, 1, 2, 3, 1,
+  2, 3, 1, 2, 3, 1, 2, 3,
+  1, 2, 1, 2, 3, 1, 2, 3,
+  1, 2, 3, 0, 0, 1, 1, 2,
+  2, 3, 3};
+static const casadi_int casadi_s4[109] = 
   {4, 32, 0, 1, 3, 5, 7, 9,
   11, 13, 15, 18, 21, 24, 27, 30,
   33, 36, 40, 44, 48, 52, 56, 60,
@@ -198,7 +233,7 @@ static const casadi_int casadi_s3[109] =
   1, 2, 3, 0, 1, 2, 3, 0,
   1, 2, 3, 0, 0, 1, 1, 2,
   2, 2, 3, 3, 3};
-static const casadi_int casadi_s4[258] = 
+static const casadi_int casadi_s5[258] = 
   {4, 82, 0, 0, 0, 0, 0, 1,
   2, 2, 2, 2, 2, 2, 2, 3,
   3, 3, 3, 4, 6, 8, 9, 11,
@@ -232,7 +267,7 @@ static const casadi_int casadi_s4[258] =
   2, 3, 0, 1, 2, 3, 0, 0,
   0, 1, 1, 1, 2, 2, 2, 3,
   3, 3};
-static const casadi_int casadi_s5[50] = 
+static const casadi_int casadi_s6[50] = 
   {4, 10, 0, 3, 7, 11, 14, 18,
   22, 25, 29, 33, 37, 0, 1, 2,
   0, 1, 2, 3, 0, 1, 2, 3,
@@ -240,23 +275,23 @@ static const casadi_int casadi_s5[50] =
   1, 2, 3, 0, 1, 2, 0, 1,
   2, 3, 0, 1, 2, 3, 0, 1,
   2, 3};
-static const casadi_int casadi_s6[3] = {92, 1, 1};
-static const casadi_int casadi_s7[3] = {4, 4, 1};
-static const casadi_int casadi_s8[20] = 
+static const casadi_int casadi_s7[3] = {92, 1, 1};
+static const casadi_int casadi_s8[3] = {4, 4, 1};
+static const casadi_int casadi_s9[20] = 
   {4, 4, 0, 3, 6, 9, 13, 0,
   1, 2, 0, 1, 2, 0, 1, 2,
   0, 1, 2, 3};
-static const casadi_int casadi_s9[28] = 
+static const casadi_int casadi_s10[28] = 
   {6, 4, 0, 6, 12, 18, 21, 0,
   1, 2, 3, 4, 5, 0, 1, 2,
   3, 4, 5, 0, 1, 2, 3, 4,
   5, 3, 4, 5};
-static const casadi_int casadi_s10[25] = 
+static const casadi_int casadi_s11[25] = 
   {6, 4, 0, 3, 9, 15, 18, 0,
   1, 2, 0, 1, 2, 3, 4, 5,
   0, 1, 2, 3, 4, 5, 3, 4,
   5};
-static const casadi_int casadi_s11[3] = {6, 1, 1};
+static const casadi_int casadi_s12[3] = {6, 1, 1};
 
 #if REGDYN_IN_PART(1)
 /* puma4_Y:(q[4],qd[4],qdd[4])->(Y[4x92,210nz]) */
@@ -2094,7 +2129,7 @@ CASADI_SYMBOL_EXPORT int puma4_Y_sl_work_bytes(casadi_int *sz_arg, casadi_int* s
 }
 
 #endif
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 /* puma4_W:(q[4],qd[4])->(W[4x92,176nz]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -2653,8 +2688,708 @@ CASADI_SYMBOL_EXPORT int puma4_W_work_bytes(casadi_int *sz_arg, casadi_int* sz_r
 
 #endif
 #if REGDYN_IN_PART(2)
-/* puma4_Y_base:(q[4],qd[4],qdd[4])->(Y_base[4x32,74nz]) */
+/* puma4_Y_beta:(q[4],qd[4])->(Y_beta[4x92,156nz]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  /* regdyn: sin and cos of the inputs first (no libm call in the body) */
+  casadi_real cos_0_1, sin_0_1, cos_0_2, sin_0_2, cos_0_3, sin_0_3;
+  if (arg[0]) {
+    cos_0_1=cos(arg[0][1]);
+    sin_0_1=sin(arg[0][1]);
+    cos_0_2=cos(arg[0][2]);
+    sin_0_2=sin(arg[0][2]);
+    cos_0_3=cos(arg[0][3]);
+    sin_0_3=sin(arg[0][3]);
+  } else {
+    cos_0_1=1;
+    sin_0_1=0;
+    cos_0_2=1;
+    sin_0_2=0;
+    cos_0_3=1;
+    sin_0_3=0;
+  }
+  a00=-2.3400000000000001e-01;
+  a01=arg[1]? arg[1][0] : 0;
+  a02=arg[0]? arg[0][1] : 0;
+  a03=cos_0_1;
+  a04=(a01*a03);
+  a05=(a00*a04);
+  a02=sin_0_1;
+  a06=(a01*a02);
+  a00=(a00*a06);
+  a07=(a05*a00);
+  a08=2.3400000000000001e-01;
+  a08=(a08*a04);
+  a09=(a00*a08);
+  a07=(a07+a09);
+  if (res[0]!=0) res[0][65]=a07;
+  a07=arg[1]? arg[1][1] : 0;
+  a09=(a07*a08);
+  a10=9.8100000000000005e+00;
+  a11=(a10*a03);
+  a09=(a09+a11);
+  a09=(-a09);
+  if (res[0]!=0) res[0][69]=a09;
+  a09=(a07*a00);
+  a11=-9.8100000000000005e+00;
+  a11=(a11*a02);
+  a09=(a09+a11);
+  a09=(-a09);
+  if (res[0]!=0) res[0][73]=a09;
+  a08=(a06*a08);
+  a09=(a06*a05);
+  a08=(a08+a09);
+  a08=(-a08);
+  if (res[0]!=0) res[0][77]=a08;
+  a08=(a06*a04);
+  if (res[0]!=0) res[0][81]=a08;
+  a09=(-a08);
+  if (res[0]!=0) res[0][85]=a09;
+  a11=casadi_sq(a06);
+  a12=casadi_sq(a04);
+  a11=(a11-a12);
+  a11=(-a11);
+  if (res[0]!=0) res[0][93]=a11;
+  a12=(a07*a04);
+  a12=(-a12);
+  if (res[0]!=0) res[0][97]=a12;
+  a13=(a07*a06);
+  if (res[0]!=0) res[0][101]=a13;
+  if (res[0]!=0) res[0][105]=a09;
+  if (res[0]!=0) res[0][109]=a08;
+  if (res[0]!=0) res[0][117]=a11;
+  if (res[0]!=0) res[0][121]=a12;
+  if (res[0]!=0) res[0][125]=a13;
+  a13=-1.4000000000000001e-01;
+  a12=arg[0]? arg[0][2] : 0;
+  a11=cos_0_2;
+  a08=(a02*a11);
+  a12=sin_0_2;
+  a09=(a03*a12);
+  a14=(a08+a09);
+  a02=(a02*a12);
+  a15=(a10*a02);
+  a03=(a03*a11);
+  a16=(a10*a03);
+  a15=(a15-a16);
+  a16=(a14*a15);
+  a17=(a13*a16);
+  a18=1.4000000000000001e-01;
+  a02=(a02-a03);
+  a08=(a10*a08);
+  a10=(a10*a09);
+  a08=(a08+a10);
+  a10=(a02*a08);
+  a09=(a18*a10);
+  a17=(a17+a09);
+  a17=(-a17);
+  if (res[0]!=0) res[0][128]=a17;
+  a17=4.3200000000000000e-01;
+  a09=(a15*a11);
+  a09=(a17*a09);
+  a03=(a17*a12);
+  a19=(a08*a03);
+  a09=(a09-a19);
+  a19=-9.4000000000000000e-02;
+  a19=(a19*a04);
+  a05=(a05-a19);
+  a19=(a11*a05);
+  a20=(a17*a07);
+  a21=9.4000000000000000e-02;
+  a22=(a21*a06);
+  a00=(a00+a22);
+  a20=(a20-a00);
+  a00=(a12*a20);
+  a19=(a19+a00);
+  a00=(a01*a14);
+  a22=(a13*a00);
+  a23=(a19*a22);
+  a24=(a17*a04);
+  a17=(a17*a11);
+  a25=(a00*a17);
+  a26=(a01*a02);
+  a27=(a26*a03);
+  a25=(a25+a27);
+  a27=(a24*a25);
+  a23=(a23+a27);
+  a20=(a11*a20);
+  a05=(a12*a05);
+  a20=(a20-a05);
+  a18=(a18*a26);
+  a05=(a20*a18);
+  a23=(a23+a05);
+  a09=(a09+a23);
+  if (res[0]!=0) res[0][129]=a09;
+  a09=(a07*a17);
+  a09=(a09-a22);
+  a23=(a19*a09);
+  a05=(a07*a03);
+  a05=(a18+a05);
+  a27=(a20*a05);
+  a23=(a23-a27);
+  a23=(-a23);
+  if (res[0]!=0) res[0][130]=a23;
+  a23=(a06*a12);
+  a27=(a04*a11);
+  a23=(a23-a27);
+  a27=(a23*a25);
+  a28=(a00*a24);
+  a27=(a27-a28);
+  a29=arg[1]? arg[1][2] : 0;
+  a30=(a07+a29);
+  a31=(a30*a18);
+  a27=(a27-a31);
+  a27=(a15-a27);
+  if (res[0]!=0) res[0][133]=a27;
+  a27=(a30*a05);
+  a28=(a28+a27);
+  a28=(a15+a28);
+  if (res[0]!=0) res[0][134]=a28;
+  a28=(a26*a24);
+  a06=(a06*a11);
+  a04=(a04*a12);
+  a06=(a06+a04);
+  a25=(a06*a25);
+  a25=(a28+a25);
+  a04=(a30*a22);
+  a25=(a25+a04);
+  a25=(a08-a25);
+  if (res[0]!=0) res[0][137]=a25;
+  a25=(a30*a09);
+  a28=(a28-a25);
+  a28=(a08-a28);
+  if (res[0]!=0) res[0][138]=a28;
+  a16=(a16-a10);
+  if (res[0]!=0) res[0][140]=a16;
+  a16=(a19*a00);
+  a10=(a20*a26);
+  a16=(a16-a10);
+  a18=(a06*a18);
+  a18=(a16-a18);
+  a22=(a23*a22);
+  a18=(a18-a22);
+  a18=(-a18);
+  if (res[0]!=0) res[0][141]=a18;
+  a05=(a06*a05);
+  a16=(a16-a05);
+  a09=(a23*a09);
+  a16=(a16+a09);
+  a16=(-a16);
+  if (res[0]!=0) res[0][142]=a16;
+  a16=(a23*a00);
+  a09=(-a16);
+  if (res[0]!=0) res[0][145]=a09;
+  if (res[0]!=0) res[0][146]=a09;
+  a05=(a06*a26);
+  if (res[0]!=0) res[0][149]=a05;
+  if (res[0]!=0) res[0][150]=a05;
+  a16=(a16-a05);
+  a16=(-a16);
+  if (res[0]!=0) res[0][153]=a16;
+  if (res[0]!=0) res[0][154]=a16;
+  a16=(a06*a00);
+  a18=(a23*a26);
+  a16=(a16-a18);
+  a16=(-a16);
+  if (res[0]!=0) res[0][157]=a16;
+  if (res[0]!=0) res[0][158]=a16;
+  a18=(a30*a26);
+  if (res[0]!=0) res[0][161]=a18;
+  if (res[0]!=0) res[0][162]=a18;
+  a00=(a30*a00);
+  if (res[0]!=0) res[0][165]=a00;
+  if (res[0]!=0) res[0][166]=a00;
+  if (res[0]!=0) res[0][169]=a05;
+  if (res[0]!=0) res[0][170]=a05;
+  if (res[0]!=0) res[0][173]=a09;
+  if (res[0]!=0) res[0][174]=a09;
+  if (res[0]!=0) res[0][181]=a16;
+  if (res[0]!=0) res[0][182]=a16;
+  if (res[0]!=0) res[0][185]=a18;
+  if (res[0]!=0) res[0][186]=a18;
+  if (res[0]!=0) res[0][189]=a00;
+  if (res[0]!=0) res[0][190]=a00;
+  a00=arg[0]? arg[0][3] : 0;
+  a18=cos_0_3;
+  a16=(a08*a18);
+  a09=(a13*a18);
+  a00=sin_0_3;
+  a05=2.0000000000000000e-02;
+  a17=(a05-a17);
+  a22=(a00*a17);
+  a09=(a09-a22);
+  a10=(a02*a09);
+  a28=(a00*a14);
+  a25=-4.3300000000000000e-01;
+  a03=(a25-a03);
+  a04=(a28*a03);
+  a10=(a10+a04);
+  a04=(a16*a10);
+  a08=(a00*a08);
+  a13=(a13*a00);
+  a17=(a18*a17);
+  a13=(a13+a17);
+  a12=(a02*a13);
+  a14=(a14*a18);
+  a11=(a14*a03);
+  a12=(a12-a11);
+  a11=(a08*a12);
+  a04=(a04+a11);
+  a13=(a28*a13);
+  a09=(a14*a09);
+  a13=(a13+a09);
+  a09=(a15*a13);
+  a04=(a04-a09);
+  if (res[0]!=0) res[0][192]=a04;
+  a09=(a00*a03);
+  a11=(a09*a08);
+  a27=(a21*a00);
+  a27=(a27+a17);
+  a27=(a27*a18);
+  a21=(a21*a18);
+  a21=(a21-a22);
+  a21=(a00*a21);
+  a27=(a27-a21);
+  a21=(a15*a27);
+  a11=(a11-a21);
+  a21=(a03*a16);
+  a21=(a21*a18);
+  a11=(a11+a21);
+  a21=(a25*a06);
+  a24=(a24-a21);
+  a21=(a05*a23);
+  a24=(a24+a21);
+  a21=(a18*a24);
+  a22=4.3300000000000000e-01;
+  a17=(a22*a30);
+  a19=(a19+a17);
+  a17=(a00*a19);
+  a21=(a21-a17);
+  a17=(a01*a14);
+  a31=(a17*a27);
+  a32=(a03*a18);
+  a33=(a26*a32);
+  a31=(a31+a33);
+  a13=(a01*a13);
+  a33=(a00*a13);
+  a31=(a31+a33);
+  a33=(a21*a31);
+  a24=(a00*a24);
+  a19=(a18*a19);
+  a24=(a24+a19);
+  a19=(a13*a18);
+  a34=(a26*a09);
+  a19=(a19-a34);
+  a34=(a01*a28);
+  a35=(a34*a27);
+  a19=(a19-a35);
+  a35=(a24*a19);
+  a33=(a33-a35);
+  a35=(a05*a30);
+  a35=(a35-a20);
+  a12=(a01*a12);
+  a20=(a00*a12);
+  a10=(a01*a10);
+  a36=(a10*a18);
+  a20=(a20+a36);
+  a09=(a17*a09);
+  a20=(a20+a09);
+  a32=(a34*a32);
+  a20=(a20-a32);
+  a32=(a35*a20);
+  a33=(a33-a32);
+  a11=(a11-a33);
+  if (res[0]!=0) res[0][193]=a11;
+  a33=(a00*a08);
+  a32=(a25*a33);
+  a09=casadi_sq(a18);
+  a05=(a05*a09);
+  a09=-2.0000000000000000e-02;
+  a36=casadi_sq(a00);
+  a09=(a09*a36);
+  a05=(a05-a09);
+  a09=(a15*a05);
+  a32=(a32-a09);
+  a09=(a16*a18);
+  a36=(a22*a09);
+  a32=(a32-a36);
+  a27=(a07*a27);
+  a13=(a13+a27);
+  a27=(a13*a18);
+  a36=(a00*a26);
+  a37=(a25*a36);
+  a27=(a27-a37);
+  a37=(a07*a18);
+  a38=(a34+a37);
+  a39=(a38*a05);
+  a27=(a27-a39);
+  a39=(a24*a27);
+  a40=(a07*a00);
+  a41=(a40-a17);
+  a05=(a41*a05);
+  a42=(a26*a18);
+  a43=(a25*a42);
+  a05=(a05-a43);
+  a13=(a13*a00);
+  a05=(a05-a13);
+  a13=(a21*a05);
+  a39=(a39+a13);
+  a40=(a03*a40);
+  a12=(a12+a40);
+  a40=(a12*a00);
+  a03=(a03*a37);
+  a10=(a10+a03);
+  a03=(a10*a18);
+  a40=(a40+a03);
+  a03=(a41*a00);
+  a03=(a22*a03);
+  a40=(a40+a03);
+  a03=(a38*a18);
+  a03=(a22*a03);
+  a40=(a40+a03);
+  a03=(a35*a40);
+  a39=(a39+a03);
+  a32=(a32+a39);
+  if (res[0]!=0) res[0][194]=a32;
+  a39=(a29*a00);
+  a25=(a25*a39);
+  a12=(a12+a25);
+  a25=(a12*a24);
+  a03=(a29*a18);
+  a22=(a22*a03);
+  a22=(a22-a10);
+  a10=(a22*a21);
+  a25=(a25-a10);
+  a25=(-a25);
+  if (res[0]!=0) res[0][195]=a25;
+  a10=(a28*a15);
+  a37=(a02*a08);
+  a10=(a10-a37);
+  if (res[0]!=0) res[0][196]=a10;
+  a37=(a15*a18);
+  a13=(a35*a26);
+  a43=(a00*a13);
+  a44=(a00*a06);
+  a45=(a30*a18);
+  a44=(a44+a45);
+  a45=(a44*a20);
+  a45=(a43+a45);
+  a46=arg[1]? arg[1][3] : 0;
+  a23=(a46-a23);
+  a47=(a23*a31);
+  a45=(a45+a47);
+  a34=(a00*a34);
+  a17=(a17*a18);
+  a34=(a34+a17);
+  a17=(a21*a34);
+  a45=(a45-a17);
+  a45=(a37-a45);
+  if (res[0]!=0) res[0][197]=a45;
+  a17=(a44*a40);
+  a43=(a43+a17);
+  a17=(a23*a05);
+  a43=(a43-a17);
+  a17=(a38*a00);
+  a47=(a41*a18);
+  a17=(a17-a47);
+  a47=(a21*a17);
+  a43=(a43-a47);
+  a37=(a37-a43);
+  if (res[0]!=0) res[0][198]=a37;
+  a41=(a41+a39);
+  a39=(a41*a35);
+  a43=(a22*a23);
+  a39=(a39-a43);
+  a39=(a08-a39);
+  if (res[0]!=0) res[0][199]=a39;
+  a43=(a14*a15);
+  a02=(a02*a16);
+  a43=(a43-a02);
+  if (res[0]!=0) res[0][200]=a43;
+  a15=(a00*a15);
+  a13=(a18*a13);
+  a02=(a23*a19);
+  a02=(a13+a02);
+  a47=(a24*a34);
+  a02=(a02+a47);
+  a00=(a00*a30);
+  a06=(a06*a18);
+  a00=(a00-a06);
+  a20=(a00*a20);
+  a02=(a02-a20);
+  a02=(a15+a02);
+  a02=(-a02);
+  if (res[0]!=0) res[0][201]=a02;
+  a20=(a23*a27);
+  a13=(a13+a20);
+  a20=(a24*a17);
+  a13=(a13+a20);
+  a40=(a00*a40);
+  a13=(a13-a40);
+  a15=(a15+a13);
+  a15=(-a15);
+  if (res[0]!=0) res[0][202]=a15;
+  a38=(a38+a03);
+  a35=(a38*a35);
+  a03=(a12*a23);
+  a35=(a35-a03);
+  a35=(a16-a35);
+  if (res[0]!=0) res[0][203]=a35;
+  a14=(a14*a08);
+  a28=(a28*a16);
+  a14=(a14-a28);
+  if (res[0]!=0) res[0][204]=a14;
+  a28=(a24*a36);
+  a16=(a21*a42);
+  a28=(a28+a16);
+  a31=(a00*a31);
+  a31=(a28+a31);
+  a19=(a44*a19);
+  a31=(a31+a19);
+  a33=(a33+a09);
+  a31=(a31-a33);
+  if (res[0]!=0) res[0][205]=a31;
+  a05=(a00*a05);
+  a05=(a05-a28);
+  a27=(a44*a27);
+  a05=(a05-a27);
+  a33=(a33+a05);
+  a33=(-a33);
+  if (res[0]!=0) res[0][206]=a33;
+  a22=(a22*a00);
+  a12=(a12*a44);
+  a22=(a22+a12);
+  a24=(a41*a24);
+  a22=(a22-a24);
+  a21=(a38*a21);
+  a22=(a22-a21);
+  a22=(-a22);
+  if (res[0]!=0) res[0][207]=a22;
+  a21=(a23*a34);
+  a24=(a44*a36);
+  a12=(a21+a24);
+  if (res[0]!=0) res[0][209]=a12;
+  a05=(a23*a17);
+  a27=(a24+a05);
+  if (res[0]!=0) res[0][210]=a27;
+  a28=(a41*a44);
+  if (res[0]!=0) res[0][211]=a28;
+  a09=(a00*a42);
+  a19=(a09-a21);
+  a19=(-a19);
+  if (res[0]!=0) res[0][213]=a19;
+  a16=(a09-a05);
+  a16=(-a16);
+  if (res[0]!=0) res[0][214]=a16;
+  a08=(a38*a00);
+  a03=(-a08);
+  if (res[0]!=0) res[0][215]=a03;
+  a13=(a09-a24);
+  a13=(-a13);
+  if (res[0]!=0) res[0][217]=a13;
+  if (res[0]!=0) res[0][218]=a13;
+  a08=(a08-a28);
+  a08=(-a08);
+  if (res[0]!=0) res[0][219]=a08;
+  a40=(a00*a36);
+  a26=(a44*a26);
+  a26=(a26*a18);
+  a40=(a40-a26);
+  a40=(-a40);
+  if (res[0]!=0) res[0][221]=a40;
+  if (res[0]!=0) res[0][222]=a40;
+  a26=(a41*a00);
+  a18=(a38*a44);
+  a26=(a26-a18);
+  a26=(-a26);
+  if (res[0]!=0) res[0][223]=a26;
+  a18=(a00*a34);
+  a42=(a23*a42);
+  a18=(a18-a42);
+  a18=(-a18);
+  if (res[0]!=0) res[0][225]=a18;
+  a00=(a00*a17);
+  a00=(a00-a42);
+  a00=(-a00);
+  if (res[0]!=0) res[0][226]=a00;
+  a38=(a38*a23);
+  if (res[0]!=0) res[0][227]=a38;
+  a36=(a23*a36);
+  a34=(a44*a34);
+  a34=(a36+a34);
+  a34=(-a34);
+  if (res[0]!=0) res[0][229]=a34;
+  a44=(a44*a17);
+  a36=(a36+a44);
+  a36=(-a36);
+  if (res[0]!=0) res[0][230]=a36;
+  a41=(a41*a23);
+  a41=(-a41);
+  if (res[0]!=0) res[0][231]=a41;
+  a09=(-a09);
+  if (res[0]!=0) res[0][233]=a09;
+  if (res[0]!=0) res[0][234]=a09;
+  if (res[0]!=0) res[0][235]=a03;
+  if (res[0]!=0) res[0][237]=a24;
+  if (res[0]!=0) res[0][238]=a24;
+  if (res[0]!=0) res[0][239]=a28;
+  if (res[0]!=0) res[0][241]=a21;
+  if (res[0]!=0) res[0][242]=a05;
+  if (res[0]!=0) res[0][245]=a40;
+  if (res[0]!=0) res[0][246]=a40;
+  if (res[0]!=0) res[0][247]=a26;
+  if (res[0]!=0) res[0][249]=a18;
+  if (res[0]!=0) res[0][250]=a00;
+  if (res[0]!=0) res[0][251]=a38;
+  if (res[0]!=0) res[0][253]=a34;
+  if (res[0]!=0) res[0][254]=a36;
+  if (res[0]!=0) res[0][255]=a41;
+  if (res[0]!=0) res[0][256]=a04;
+  if (res[0]!=0) res[0][257]=a11;
+  if (res[0]!=0) res[0][258]=a32;
+  if (res[0]!=0) res[0][259]=a25;
+  if (res[0]!=0) res[0][260]=a10;
+  if (res[0]!=0) res[0][261]=a45;
+  if (res[0]!=0) res[0][262]=a37;
+  if (res[0]!=0) res[0][263]=a39;
+  if (res[0]!=0) res[0][264]=a43;
+  if (res[0]!=0) res[0][265]=a02;
+  if (res[0]!=0) res[0][266]=a15;
+  if (res[0]!=0) res[0][267]=a35;
+  if (res[0]!=0) res[0][268]=a14;
+  if (res[0]!=0) res[0][269]=a31;
+  if (res[0]!=0) res[0][270]=a33;
+  if (res[0]!=0) res[0][271]=a22;
+  if (res[0]!=0) res[0][273]=a12;
+  if (res[0]!=0) res[0][274]=a27;
+  if (res[0]!=0) res[0][275]=a28;
+  if (res[0]!=0) res[0][277]=a19;
+  if (res[0]!=0) res[0][278]=a16;
+  if (res[0]!=0) res[0][279]=a03;
+  if (res[0]!=0) res[0][281]=a13;
+  if (res[0]!=0) res[0][282]=a13;
+  if (res[0]!=0) res[0][283]=a08;
+  if (res[0]!=0) res[0][285]=a40;
+  if (res[0]!=0) res[0][286]=a40;
+  if (res[0]!=0) res[0][287]=a26;
+  if (res[0]!=0) res[0][289]=a18;
+  if (res[0]!=0) res[0][290]=a00;
+  if (res[0]!=0) res[0][291]=a38;
+  if (res[0]!=0) res[0][293]=a34;
+  if (res[0]!=0) res[0][294]=a36;
+  if (res[0]!=0) res[0][295]=a41;
+  if (res[0]!=0) res[0][297]=a09;
+  if (res[0]!=0) res[0][298]=a09;
+  if (res[0]!=0) res[0][299]=a03;
+  if (res[0]!=0) res[0][301]=a24;
+  if (res[0]!=0) res[0][302]=a24;
+  if (res[0]!=0) res[0][303]=a28;
+  if (res[0]!=0) res[0][305]=a21;
+  if (res[0]!=0) res[0][306]=a05;
+  if (res[0]!=0) res[0][309]=a40;
+  if (res[0]!=0) res[0][310]=a40;
+  if (res[0]!=0) res[0][311]=a26;
+  if (res[0]!=0) res[0][313]=a18;
+  if (res[0]!=0) res[0][314]=a00;
+  if (res[0]!=0) res[0][315]=a38;
+  if (res[0]!=0) res[0][317]=a34;
+  if (res[0]!=0) res[0][318]=a36;
+  if (res[0]!=0) res[0][319]=a41;
+  if (res[0]!=0) res[0][324]=a01;
+  a01=casadi_sign(a01);
+  if (res[0]!=0) res[0][328]=a01;
+  if (res[0]!=0) res[0][337]=a07;
+  a07=casadi_sign(a07);
+  if (res[0]!=0) res[0][341]=a07;
+  if (res[0]!=0) res[0][350]=a29;
+  a29=casadi_sign(a29);
+  if (res[0]!=0) res[0][354]=a29;
+  if (res[0]!=0) res[0][363]=a46;
+  a46=casadi_sign(a46);
+  if (res[0]!=0) res[0][367]=a46;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int puma4_Y_beta(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f3(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int puma4_Y_beta_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void puma4_Y_beta_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void puma4_Y_beta_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void puma4_Y_beta_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int puma4_Y_beta_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int puma4_Y_beta_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real puma4_Y_beta_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* puma4_Y_beta_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "qd";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* puma4_Y_beta_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "Y_beta";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* puma4_Y_beta_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* puma4_Y_beta_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int puma4_Y_beta_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int puma4_Y_beta_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+#endif
+#if REGDYN_IN_PART(2)
+/* puma4_Y_base:(q[4],qd[4],qdd[4])->(Y_base[4x32,74nz]) */
+static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -3155,7 +3890,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int puma4_Y_base(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f3(arg, res, iw, w, mem);
+  return casadi_f4(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma4_Y_base_checkout(void) {
@@ -3208,7 +3943,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma4_Y_base_sparsity_in(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* puma4_Y_base_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s4;
     default: return 0;
   }
 }
@@ -3232,7 +3967,7 @@ CASADI_SYMBOL_EXPORT int puma4_Y_base_work_bytes(casadi_int *sz_arg, casadi_int*
 #endif
 #if REGDYN_IN_PART(1)
 /* puma4_Y_k:(q[4],qd[4],qdd[4])->(Y_k[4x82,173nz]) */
-static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -3983,7 +4718,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int puma4_Y_k(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f4(arg, res, iw, w, mem);
+  return casadi_f5(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma4_Y_k_checkout(void) {
@@ -4036,7 +4771,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma4_Y_k_sparsity_in(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* puma4_Y_k_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -4058,9 +4793,9 @@ CASADI_SYMBOL_EXPORT int puma4_Y_k_work_bytes(casadi_int *sz_arg, casadi_int* sz
 }
 
 #endif
-#if REGDYN_IN_PART(1)
+#if REGDYN_IN_PART(2)
 /* puma4_Y_u:(q[4],qd[4],qdd[4])->(Y_u[4x10,37nz]) */
-static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -4453,7 +5188,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int puma4_Y_u(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f5(arg, res, iw, w, mem);
+  return casadi_f6(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma4_Y_u_checkout(void) {
@@ -4506,7 +5241,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma4_Y_u_sparsity_in(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* puma4_Y_u_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s6;
     default: return 0;
   }
 }
@@ -4530,7 +5265,7 @@ CASADI_SYMBOL_EXPORT int puma4_Y_u_work_bytes(casadi_int *sz_arg, casadi_int* sz
 #endif
 #if REGDYN_IN_PART(1)
 /* puma4_H:(q[4],theta[92])->(H[4x4]) */
-static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -5333,7 +6068,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int puma4_H(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f6(arg, res, iw, w, mem);
+  return casadi_f7(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma4_H_checkout(void) {
@@ -5377,14 +6112,14 @@ CASADI_SYMBOL_EXPORT const char* puma4_H_name_out(casadi_int i) {
 CASADI_SYMBOL_EXPORT const casadi_int* puma4_H_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s6;
+    case 1: return casadi_s7;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* puma4_H_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s8;
     default: return 0;
   }
 }
@@ -5408,7 +6143,7 @@ CASADI_SYMBOL_EXPORT int puma4_H_work_bytes(casadi_int *sz_arg, casadi_int* sz_r
 #endif
 #if REGDYN_IN_PART(1)
 /* puma4_C:(q[4],qd[4],theta[92])->(C[4x4]) */
-static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
   casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
@@ -6996,7 +7731,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int puma4_C(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f7(arg, res, iw, w, mem);
+  return casadi_f8(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma4_C_checkout(void) {
@@ -7042,14 +7777,14 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma4_C_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
     case 1: return casadi_s0;
-    case 2: return casadi_s6;
+    case 2: return casadi_s7;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* puma4_C_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s8;
     default: return 0;
   }
 }
@@ -7071,9 +7806,9 @@ CASADI_SYMBOL_EXPORT int puma4_C_work_bytes(casadi_int *sz_arg, casadi_int* sz_r
 }
 
 #endif
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 /* puma4_g:(q[4],theta[92])->(g[4]) */
-static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27;
@@ -7250,7 +7985,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int puma4_g(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f9(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma4_g_checkout(void) {
@@ -7294,7 +8029,7 @@ CASADI_SYMBOL_EXPORT const char* puma4_g_name_out(casadi_int i) {
 CASADI_SYMBOL_EXPORT const casadi_int* puma4_g_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s6;
+    case 1: return casadi_s7;
     default: return 0;
   }
 }
@@ -7325,7 +8060,7 @@ CASADI_SYMBOL_EXPORT int puma4_g_work_bytes(casadi_int *sz_arg, casadi_int* sz_r
 #endif
 #if REGDYN_IN_PART(2)
 /* puma4_tau:(q[4],qd[4],qdd[4],theta[92])->(tau[4]) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
   casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
@@ -8115,7 +8850,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int puma4_tau(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma4_tau_checkout(void) {
@@ -8163,7 +8898,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma4_tau_sparsity_in(casadi_int i) {
     case 0: return casadi_s0;
     case 1: return casadi_s0;
     case 2: return casadi_s0;
-    case 3: return casadi_s6;
+    case 3: return casadi_s7;
     default: return 0;
   }
 }
@@ -8194,7 +8929,7 @@ CASADI_SYMBOL_EXPORT int puma4_tau_work_bytes(casadi_int *sz_arg, casadi_int* sz
 #endif
 #if REGDYN_IN_PART(2)
 /* puma4_qdd:(q[4],qd[4],tau[4],theta[92])->(qdd[4]) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
   casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
@@ -9777,7 +10512,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int puma4_qdd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f11(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma4_qdd_checkout(void) {
@@ -9825,7 +10560,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma4_qdd_sparsity_in(casadi_int i) {
     case 0: return casadi_s0;
     case 1: return casadi_s0;
     case 2: return casadi_s0;
-    case 3: return casadi_s6;
+    case 3: return casadi_s7;
     default: return 0;
   }
 }
@@ -9854,9 +10589,9 @@ CASADI_SYMBOL_EXPORT int puma4_qdd_work_bytes(casadi_int *sz_arg, casadi_int* sz
 }
 
 #endif
-#if REGDYN_IN_PART(1)
+#if REGDYN_IN_PART(2)
 /* puma4_fk:(q[4])->(T[4x4,13nz]) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
@@ -9972,7 +10707,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int puma4_fk(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma4_fk_checkout(void) {
@@ -10021,7 +10756,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma4_fk_sparsity_in(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* puma4_fk_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
+    case 0: return casadi_s9;
     default: return 0;
   }
 }
@@ -10045,7 +10780,7 @@ CASADI_SYMBOL_EXPORT int puma4_fk_work_bytes(casadi_int *sz_arg, casadi_int* sz_
 #endif
 #if REGDYN_IN_PART(1)
 /* puma4_J:(q[4])->(J[6x4,21nz]) */
-static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25;
@@ -10261,7 +10996,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int puma4_J(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma4_J_checkout(void) {
@@ -10310,7 +11045,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma4_J_sparsity_in(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* puma4_J_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }
@@ -10332,9 +11067,9 @@ CASADI_SYMBOL_EXPORT int puma4_J_work_bytes(casadi_int *sz_arg, casadi_int* sz_r
 }
 
 #endif
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 /* puma4_Jdot:(q[4],qd[4])->(Jdot[6x4,18nz]) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -10669,7 +11404,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int puma4_Jdot(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma4_Jdot_checkout(void) {
@@ -10720,7 +11455,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma4_Jdot_sparsity_in(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* puma4_Jdot_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s11;
     default: return 0;
   }
 }
@@ -10742,9 +11477,9 @@ CASADI_SYMBOL_EXPORT int puma4_Jdot_work_bytes(casadi_int *sz_arg, casadi_int* s
 }
 
 #endif
-#if REGDYN_IN_PART(1)
+#if REGDYN_IN_PART(2)
 /* puma4_Jdot_qd:(q[4],qd[4])->(Jdot_qd[6]) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25;
@@ -10959,7 +11694,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int puma4_Jdot_qd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int puma4_Jdot_qd_checkout(void) {
@@ -11010,7 +11745,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma4_Jdot_qd_sparsity_in(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* puma4_Jdot_qd_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -11227,7 +11962,7 @@ int puma4_Y_sl_batch(long long N, const double* q, const double* qd, const doubl
 }
 #endif
 
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 int puma4_W_eval_nz(const double* q, const double* qd, double* W_out) {
   const casadi_real* arg[2] = { q, qd };
   casadi_real* res[1] = { W_out };
@@ -11269,6 +12004,51 @@ int puma4_W_scatter(long long N, const double* q, long long q_stride, const doub
 
 int puma4_W_batch(long long N, const double* q, const double* qd, double* W_out) {
   return puma4_W_strided(N, q, 4LL, qd, 4LL, W_out);
+}
+#endif
+
+#if REGDYN_IN_PART(2)
+int puma4_Y_beta_eval_nz(const double* q, const double* qd, double* Y_beta_out) {
+  const casadi_real* arg[2] = { q, qd };
+  casadi_real* res[1] = { Y_beta_out };
+  casadi_int iw[1];
+  casadi_real w[48];
+  return puma4_Y_beta(arg, res, iw, w, 0);
+}
+
+int puma4_Y_beta_eval(const double* q, const double* qd, double* Y_beta_out) {
+  memset(Y_beta_out, 0, 368 * sizeof(double));  /* 212 structural zeros */
+  return puma4_Y_beta_eval_nz(q, qd, Y_beta_out);
+}
+
+int puma4_Y_beta_strided(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, double* Y_beta_out) {
+  long long k;
+  /* each sample zeroed just before its nonzeros are written, while it is in cache: zeroing
+     the whole batch first would send a large batch through memory twice */
+  for (k = 0; k < N; ++k) {
+    int ret = puma4_Y_beta_eval(q + k * q_stride, qd + k * qd_stride, Y_beta_out + k * 368LL);
+    if (ret) return ret;
+  }
+  return 0;
+}
+
+int puma4_Y_beta_scatter(long long N, const double* q, long long q_stride, const double* qd, long long qd_stride, double* Y_beta_out, long long out_stride, const long long* offsets) {
+  double buf[368] = {0};  /* the structural zeros stay zero across samples */
+  long long k;
+  int e;
+  for (k = 0; k < N; ++k) {
+    double* dst = Y_beta_out + k * out_stride;
+    int ret = puma4_Y_beta_eval_nz(q + k * q_stride, qd + k * qd_stride, buf);
+    if (ret) return ret;
+    for (e = 0; e < 368; ++e) {
+      if (offsets[e] >= 0) dst[offsets[e]] = buf[e];
+    }
+  }
+  return 0;
+}
+
+int puma4_Y_beta_batch(long long N, const double* q, const double* qd, double* Y_beta_out) {
+  return puma4_Y_beta_strided(N, q, 4LL, qd, 4LL, Y_beta_out);
 }
 #endif
 
@@ -11362,7 +12142,7 @@ int puma4_Y_k_batch(long long N, const double* q, const double* qd, const double
 }
 #endif
 
-#if REGDYN_IN_PART(1)
+#if REGDYN_IN_PART(2)
 int puma4_Y_u_eval_nz(const double* q, const double* qd, const double* qdd, double* Y_u_out) {
   const casadi_real* arg[3] = { q, qd, qdd };
   casadi_real* res[1] = { Y_u_out };
@@ -11495,7 +12275,7 @@ int puma4_C_batch(long long N, const double* q, const double* qd, const double* 
 }
 #endif
 
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 int puma4_g_eval_nz(const double* q, const double* theta, double* g_out) {
   const casadi_real* arg[2] = { q, theta };
   casadi_real* res[1] = { g_out };
@@ -11627,7 +12407,7 @@ int puma4_qdd_batch(long long N, const double* q, const double* qd, const double
 }
 #endif
 
-#if REGDYN_IN_PART(1)
+#if REGDYN_IN_PART(2)
 int puma4_fk_eval_nz(const double* q, double* T_out) {
   const casadi_real* arg[1] = { q };
   casadi_real* res[1] = { T_out };
@@ -11717,7 +12497,7 @@ int puma4_J_batch(long long N, const double* q, double* J_out) {
 }
 #endif
 
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 int puma4_Jdot_eval_nz(const double* q, const double* qd, double* Jdot_out) {
   const casadi_real* arg[2] = { q, qd };
   casadi_real* res[1] = { Jdot_out };
@@ -11762,7 +12542,7 @@ int puma4_Jdot_batch(long long N, const double* q, const double* qd, double* Jdo
 }
 #endif
 
-#if REGDYN_IN_PART(1)
+#if REGDYN_IN_PART(2)
 int puma4_Jdot_qd_eval_nz(const double* q, const double* qd, double* Jdot_qd_out) {
   const casadi_real* arg[2] = { q, qd };
   casadi_real* res[1] = { Jdot_qd_out };

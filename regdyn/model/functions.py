@@ -106,6 +106,12 @@ FUNCTIONS: tuple[Function, ...] = (
         "momentum regressor (2.51): W theta = H qd", "closed",
     ),
     Function(
+        "Y_beta", ("q", "qd"), "Y_beta", ("n", "r"), _Y_UNIT,
+        f"momentum-rate regressor (2.68) without W_dot: Y_beta theta = g - C^T qd + {_FRICTION},"
+        " so tau = d/dt(W theta) + Y_beta theta (no qdd)",
+        "closed",
+    ),
+    Function(
         "Y_base", ("q", "qd", "qdd"), "Y_base", ("n", "r_base"), _Y_UNIT,
         "base regressor: Y_base theta_base = tau", "composed",
     ),
