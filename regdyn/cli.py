@@ -1,7 +1,8 @@
 """Command line: `regdyn generate SPEC.yaml [SPEC.yaml ...] --out DIR [--force]` (a spec, a URDF
 spec, or `ARM.urdf --base LINK --tip LINK [--name NAME] [--gravity X Y Z]`),
 `regdyn urdf ARM.urdf --base LINK --tip LINK [-o SPEC.yaml]` (a URDF chain as a spec),
-`regdyn identify ROBOT DATA [--topic T] [--cutoff HZ] [--ols] [--consistent [--prior spec|none]
+`regdyn identify ROBOT DATA [--topic T] [--cutoff HZ] [--no-accel [--lambda L]] [--ols]
+[--consistent [--prior spec|none]
 [--prior-weight W] -o SPEC.yaml [--name N]] [--json R.json] [--csv R.csv]` (DATA: .npz, .csv, or
 a ROS 1 / rosbag2 log of sensor_msgs/JointState),
 `regdyn excite ROBOT -o TRAJ.csv [--duration S] [--rate HZ] [--harmonics L] [--seed K]`
@@ -75,6 +76,19 @@ def main(argv: list[str] | None = None) -> int:
         "--topic", help="the JointState topic of a ROS log (default /joint_states, else the only)"
     )
     i.add_argument("--cutoff", type=float, help="Hz: filter q and differentiate (no qd, qdd)")
+    i.add_argument(
+        "--no-accel",
+        action="store_true",
+        help="fit the filtered regressor Y_f theta = tau_f (lam / (s + lam) on the torque and "
+        "on lam (W - W_f) + Y_beta_f): no qdd, qd measured or one difference of filtered q",
+    )
+    i.add_argument(
+        "--lambda",
+        dest="lam",
+        type=float,
+        help="--no-accel: the filter's bandwidth in rad/s (default 2 pi x --cutoff, or "
+        "2 pi x 10 Hz with measured qd)",
+    )
     est = i.add_mutually_exclusive_group()
     est.add_argument(
         "--weighted", action="store_true", help="WLS (the default): per-joint noise from OLS"

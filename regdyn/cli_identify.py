@@ -26,6 +26,7 @@ def run(args: argparse.Namespace) -> int:
     )
     from regdyn.identify_bag import is_bag, read_bag
     from regdyn.identify_consistent import prior_report
+    from regdyn.identify_filtered import check_uniform, filtered_normal_equations
     from regdyn.identify_io import read_data, spec_with_parameters
     from regdyn.identify_report import identifiability, results, results_csv
     from regdyn.model.spec import SpecError, parse_spec, parse_spec_text
@@ -64,6 +65,11 @@ def run(args: argparse.Namespace) -> int:
     prior = "spec" if args.prior in (None, "spec") else None
     if args.cutoff is not None and not (math.isfinite(args.cutoff) and args.cutoff > 0):
         return fail(f"--cutoff: expected a positive frequency in Hz, got {args.cutoff:g}")
+    if args.lam is not None and not args.no_accel:
+        return fail("--lambda is the filtered regressor's bandwidth: add --no-accel")
+    if args.lam is not None and not (math.isfinite(args.lam) and args.lam > 0):
+        return fail(f"--lambda: expected a positive bandwidth in rad/s, got {args.lam:g}")
+    lam = args.lam if args.lam is not None else 2 * math.pi * (args.cutoff or 10.0)
     outs = [(f, p) for f, p in (("-o", args.output), ("--json", args.json), ("--csv", args.csv))]
     outs = [(f, p) for f, p in outs if p is not None]
     for k, (f, p) in enumerate(outs):  # two outputs to one file: the second would replace it
@@ -98,16 +104,21 @@ def run(args: argparse.Namespace) -> int:
         return fail(str(exc).replace("--name: name: ", "--name: ", 1))
     except (ValueError, OSError) as exc:  # DataError and OutputError are ValueErrors
         return fail(exc)
-    if "qd" in d and "qdd" in d and args.cutoff is None:
-        q, qd, qdd, tau = d["q"], d["qd"], d["qdd"], d["tau"]
-        how = "measured qd, qdd"
+    if "qd" in d and ("qdd" in d or args.no_accel) and args.cutoff is None:
+        q, qd, qdd, tau = d["q"], d["qd"], d.get("qdd"), d["tau"]
+        how = "measured qd" + ("" if args.no_accel else ", qdd")
     elif args.cutoff is None:
-        return fail(f"{data}: no qd, qdd: give --cutoff HZ to derive them from q")
+        what = "qd" if args.no_accel else "qd, qdd"
+        return fail(f"{data}: no {what}: give --cutoff HZ to derive {what} from q")
+    elif args.no_accel:
+        how = f"q: 4th-order Butterworth {args.cutoff:g} Hz (sosfiltfilt) + central difference"
     else:
         how = (
             f"q: 4th-order Butterworth {args.cutoff:g} Hz (sosfiltfilt) + central differences; "
             "tau unfiltered"
         )
+    if args.no_accel:
+        how += f"; no qdd: filtered regressor, lambda {lam:.4g} rad/s on Y_f and tau"
     weighted = not args.ols
     try:
         with np.errstate(all="ignore"), warnings.catch_warnings(record=True) as caught:
@@ -116,7 +127,11 @@ def run(args: argparse.Namespace) -> int:
                 q, qd, qdd, tau = derivatives(d["t"], d["q"], d["tau"], args.cutoff)
                 edge = filter_samples(args.cutoff, float(np.mean(np.diff(d["t"]))))[1]
                 q, qd, qdd, tau = (x[edge : len(x) - edge] for x in (q, qd, qdd, tau))
-            ne = normal_equations(robot, q, qd, qdd, tau)
+            if args.no_accel:  # the filtered regressor: qdd is not used
+                dt = check_uniform(d["t"])
+                ne = filtered_normal_equations(robot, q, qd, tau, dt, lam)
+            else:
+                ne = normal_equations(robot, q, qd, qdd, tau)
             est = ne.solve(weighted)
             fit = (
                 consistent(robot, ne, weighted, prior=prior, prior_weight=weight)

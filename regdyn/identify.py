@@ -231,18 +231,14 @@ def derivatives(
     """
     from scipy.signal import butter, sosfiltfilt
 
+    from regdyn.identify_filtered import check_uniform
+
     t = np.asarray(t, dtype=float)
     if t.ndim != 1 or not np.isfinite(t).all():
         raise ValueError(f"t: expected finite times (N,), got shape {t.shape}")
-    dt = np.diff(t)
     if t.size < 3 * (order + 1) + 1:
         raise ValueError(f"t: {t.size} samples; the filter needs at least {3 * (order + 1) + 1}")
-    if not (dt > 0).all():
-        k = int(np.flatnonzero(dt <= 0)[0])
-        raise ValueError(f"t: not strictly increasing (t[{k + 1}] = {t[k + 1]:g} s after {t[k]:g})")
-    if np.ptp(dt) > 1e-6 * dt.mean() + 8 * np.finfo(float).eps * float(np.abs(t).max()):
-        raise ValueError(f"t: not uniformly spaced (steps {dt.min():g} to {dt.max():g} s)")
-    fs = 1.0 / dt.mean()
+    fs = 1.0 / check_uniform(t)
     if not 0 < cutoff_hz < fs / 2:
         raise ValueError(f"cutoff_hz: {cutoff_hz} is not in (0, {fs / 2:g}) (Nyquist)")
     # second-order sections: the (b, a) form loses every digit at low cutoffs (0.01 Hz at 1 kHz
