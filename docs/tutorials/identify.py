@@ -93,3 +93,21 @@ with tempfile.TemporaryDirectory() as tmp:
     # --8<-- [end:json]
     assert results["estimator"] == "WLS"
     assert len(results["base_parameters"]) == len(est.theta_base)
+
+# 6. without accelerations: `--no-accel` fits the filtered regressor Y_f theta = tau_f
+# (lam / (s + lam) on the torque and on lam (W - W_f) + Y_beta_f), so qd is differentiated
+# never and qdd never formed; the same log, the same check on the other trajectory
+with tempfile.TemporaryDirectory() as tmp:
+    log, res = Path(tmp) / "arm.npz", Path(tmp) / "no_accel.json"
+    np.savez(log, t=t, q=q_log, tau=tau_log)
+    # --8<-- [start:no_accel]
+    status = regdyn_cli(
+        ["identify", "puma3_spatial", str(log), "--cutoff", "20", "--no-accel",
+         "--json", str(res)]
+    )  # fmt: skip
+    theta_f = np.array([p["estimate"] for p in json.loads(res.read_text())["base_parameters"]])
+    # --8<-- [end:no_accel]
+    assert status == 0
+rel_f = np.sqrt(((robot.Y_base(q2, qd2, qdd2) @ theta_f - tau2) ** 2).mean(0) / (tau2**2).mean(0))
+print("--no-accel: prediction error, % of each joint's RMS:", (100 * rel_f).round(3))
+assert rel_f.max() < 0.01
