@@ -24,6 +24,7 @@ matplotlib.use(os.environ.get("MPLBACKEND", "Agg"))
 from . import (  # noqa: E402
     case_study,
     ch4_fidelity,
+    composite,
     coordination,
     impedance,
     load_sharing,
@@ -156,6 +157,7 @@ RUNNERS: dict[str, tuple[Callable[[], Experiment], Callable]] = {
     "coordination": (coordination.experiment, coordination_figures),
     "ch4_sensitivity": (ch4_fidelity.experiment, ch4_fidelity.figures),
     "pr2_dual": (pr2_dual.experiment, pr2_dual.figures),
+    "composite": (composite.experiment, composite.figures),
 }
 
 

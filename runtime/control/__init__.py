@@ -9,7 +9,8 @@ in the object. Modules:
   the adaptive base class;
 * :mod:`.joint`: PD (1.2), PD + gravity (1.8), computed torque (1.9)-(1.13);
 * :mod:`.adaptive`: Craig (1.15)-(1.30), Slotine-Li (1.32)-(1.36), modified Slotine-Li
-  (2.108)-(2.115), quasi-computed torque (2.116)-(2.119);
+  (2.108)-(2.115), quasi-computed torque (2.116)-(2.119); :mod:`.composite`: composite
+  adaptation (Slotine & Li 1989) on the acceleration-free filtered regressor;
 * :mod:`.task`: the tool frame's task space (x = L(q), J, Jdot on selected rows);
 * :mod:`.target`: target impedance (3.3), TIRT (3.8), the SPR pair of Appendix B;
 * :mod:`.impedance`: Hogan's law (3.5)/(3.6), adaptive Algorithms 3.1 and 3.2;
@@ -19,6 +20,7 @@ in the object. Modules:
 
 from .adaptive import Craig, ModifiedSlotineLi, QuasiComputedTorque, SlotineLi
 from .base import Adaptive, Controller, DynamicsModel
+from .composite import CompositeSlotineLi
 from .gains import critically_damped, gain_matrix, physical_bounds
 from .impedance import (
     TIRT,
@@ -51,6 +53,7 @@ __all__ = [
     "SlotineLi",
     "ModifiedSlotineLi",
     "QuasiComputedTorque",
+    "CompositeSlotineLi",
     "TaskSpace",
     "SingularJacobianError",
     "TargetImpedance",

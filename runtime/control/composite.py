@@ -1,0 +1,129 @@
+"""Composite adaptive control (Slotine & Li 1989) on the modified Slotine-Li law (2.108)-(2.115).
+
+The plain law adapts on the tracking error s alone, (2.112). The composite law adds the
+prediction error of the acceleration-free filtered model, ``e = Y_f theta_hat - tau_f``
+(:mod:`regdyn.runtime.filtered`: ``Y_f = lam_f (W - W_f) + Y_beta_f`` with the generated W
+(2.51) and Y_beta, ``tau_f`` the filtered applied torque; ``Y_f theta = tau_f`` exactly, so
+``e = Y_f P p_tilde``), with a least-squares gain G(t) and bounded-gain forgetting::
+
+    tau = Y(q, qd, qdd_r) theta_hat - K s                                (2.111), (2.115)
+    p_hat_dot = -G ((Y P)^T s + (Y_f P)^T R e)
+    d/dt G^-1 = (Y_f P)^T R (Y_f P) - beta G^-1,   beta = beta0 (1 - ||G|| / k0)
+
+With ``V = 1/2 (s^T H s + p_tilde^T G^-1 p_tilde)`` (2.113 with G for Gamma):
+``V_dot = -s^T (K - C_bar) s - 1/2 e^T R e - beta/2 p_tilde^T G^-1 p_tilde`` (2.114 plus the
+two new terms, both <= 0): the prediction error is driven to zero too, which is what
+identifies the parameters sooner. ``G(0) = Gamma`` and ``k0 = ||Gamma||`` (spectral norm) by
+default, so ``||G|| <= k0`` throughout and beta >= 0 (the forgetting only restores the gain the
+information term took). With ``R = 0`` (``prediction=False``) G stays Gamma and the law is the
+plain modified Slotine-Li (tests/test_composite.py holds them equal to 1e-12 over a run).
+
+Discrete time (one sample ``dt``): the information form ``G^-1 <- (1 - dt beta) G^-1 +
+dt (Y_f P)^T R (Y_f P)`` stays positive definite for ``dt beta0 < 1``, then the Euler step of
+``p_hat`` and the bounds' projection as in :meth:`.base.Adaptive._advance`; the applied torque
+is held over the sample, so ``tau_f`` is filtered exactly (zero-order hold) and W, Y_beta by
+Tustin (second order).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from regdyn.runtime.filtered import FilteredRegressor
+
+from .adaptive import ModifiedSlotineLi
+from .base import DynamicsModel
+from .gains import apply
+from .records import JointReference, JointState
+from .unknowns import Unknowns
+
+__all__ = ["CompositeSlotineLi"]
+
+
+class CompositeSlotineLi(ModifiedSlotineLi):
+    """Composite modified Slotine-Li: the update driven by s and by ``Y_f theta_hat - tau_f``.
+
+    Args:
+        model: dynamics model (needs ``Y``, ``W``, ``Y_beta``: a generated robot). Lambda, K,
+            Gamma, dt, theta0, unknown, bounds: as :class:`.ModifiedSlotineLi` (Gamma is G(0)).
+        lam_f: the prediction filter's bandwidth lam / (s + lam) (1/s), positive.
+        R: weight of the prediction error ((rad/s) / (N m)^2 per N m: makes ``Y_f^T R e``
+            comparable to ``Y^T s``), a scalar or (n,) >= 0; 0 switches the prediction off.
+        beta0: forgetting rate (1/s), >= 0 with ``dt beta0 < 1``. k0: gain bound (default
+            ``||Gamma||``), at least ``||Gamma||``.
+        prediction: False sets R = 0 (the control: the plain law).
+
+    Raises:
+        ValueError: a gain out of range (named), ``geometry`` other than Euclidean, or
+            ``fused=True`` (no generated step for this law).
+    """
+
+    def __init__(
+        self,
+        model: DynamicsModel,
+        Lambda: Any,
+        K: Any,
+        Gamma: Any,
+        lam_f: float,
+        R: Any = 1.0,
+        beta0: float = 1.0,
+        k0: float | None = None,
+        prediction: bool = True,
+        dt: float = 0.005,
+        theta0: Any = None,
+        unknown: Unknowns | np.ndarray | None = None,
+        bounds: tuple[Any, Any] | None = None,
+    ) -> None:
+        super().__init__(model, Lambda, K, Gamma, dt, theta0, unknown, bounds)
+        R = np.broadcast_to(np.asarray(R, dtype=float), (self.n,)).copy()
+        if not (np.isfinite(R).all() and (R >= 0).all()):
+            raise ValueError(f"R: expected weights >= 0 (scalar or ({self.n},)), got {R}")
+        self.R = R if prediction else np.zeros(self.n)
+        if not (np.isfinite(beta0) and 0 <= beta0 and beta0 * self.dt < 1):
+            raise ValueError(f"beta0: expected 0 <= beta0 < 1 / dt (1/s), got {beta0!r}")
+        self.beta0 = float(beta0)
+        norm = float(np.linalg.norm(self.Gamma, 2))
+        self.k0 = norm if k0 is None else float(k0)
+        if not (np.isfinite(self.k0) and self.k0 >= norm * (1 - 1e-12)):
+            raise ValueError(f"k0: the gain bound must be >= ||Gamma|| = {norm:g}, got {k0!r}")
+        self._filter = FilteredRegressor(lam_f, self.dt)
+        self.reset()
+
+    def reset(self) -> None:
+        super().reset()
+        if not hasattr(self, "_filter"):
+            return  # the base constructor's reset, before the filter exists
+        self._filter.reset()
+        self.G = np.array(self.Gamma, dtype=float)
+        self._Ginv = np.linalg.inv(self.G)
+        self._tau_prev: np.ndarray | None = None
+        self.prediction_error = np.zeros(self.n)
+
+    def equations(
+        self, state: JointState, desired: JointReference, wrench: np.ndarray | None = None
+    ) -> np.ndarray:
+        """(2.115) torque (n,) N m, then one step of the composite update."""
+        q, qd = state.q, state.qd
+        _, qdd_r, s = self.reference(state, desired)  # (1.36)
+        Y = self.model.Y(q, qd, qdd_r)
+        Yu = self._Yu(Y)
+        tau = self._torque(Y, Yu) - apply(self._k, s)
+        model: Any = self.model
+        Yf, tau_f = self._filter.update(model.W(q, qd), model.Y_beta(q, qd), self._tau_prev)
+        Yfu = self._Yu(Yf)
+        e = self._torque(Yf, Yfu) - tau_f  # Y_f theta_hat - tau_f
+        self.prediction_error = e
+        Re = self.R * e
+        info = Yfu.T @ (self.R[:, None] * Yfu)
+        beta = self.beta0 * max(0.0, 1.0 - float(np.linalg.norm(self.G, 2)) / self.k0)
+        if info.any() or beta:  # with R = 0 and G at its bound, G stays Gamma exactly
+            self._Ginv = (1.0 - self.dt * beta) * self._Ginv + self.dt * info
+            self.G = np.linalg.inv(self._Ginv)
+        p = self.p_hat - self.dt * (self.G @ (s @ Yu + Re @ Yfu))
+        if self.bounds is not None:
+            np.clip(p, self.bounds[0], self.bounds[1], out=p)
+        self.p_hat = p
+        self._tau_prev = tau
+        return tau
