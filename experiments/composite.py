@@ -57,7 +57,8 @@ EQUAL_KG = 1e-9
 def controller(
     label: str, gamma: float, omega: float, R: float = 1.0, beta0: float = 1.0
 ) -> ctl.Controller:
-    """``plain``, ``frozen`` (plain, Gamma ~ 0), ``composite`` or ``composite_off`` on puma4."""
+    """``plain``, ``frozen`` (plain, Gamma ~ 0 at the 0 kg guess), ``true_frozen`` (plain's K,
+    estimate frozen at the true load), ``composite`` or ``composite_off`` on puma4."""
     if label == "plain":
         return cs.controller("slotine_li", gamma, omega=omega)
     if label == "frozen":
@@ -65,6 +66,11 @@ def controller(
     model = model_for(cs.ROBOT)
     unk = payload_mass_unknowns(model, 0.0)
     K = cs.LAM * np.diag(model.H(cs.trajectory(omega)(0.0)[0], unk.theta(unk.p0)))
+    if label == "true_frozen":  # the plain law's K, the estimate frozen at the TRUE load
+        true = payload_mass_unknowns(model, cs.M4_TRUE - cs.M4_LINK)
+        return ctl.ModifiedSlotineLi(
+            model, cs.LAM, K, cs.FROZEN, dt=1.0 / cs.RATE, unknown=true, bounds=(0.0, np.inf)
+        )
     return ctl.CompositeSlotineLi(
         model, cs.LAM, K, gamma, LAM_F, R=R, beta0=beta0, prediction=label == "composite",
         dt=1.0 / cs.RATE, unknown=unk, bounds=(0.0, np.inf),
@@ -101,7 +107,7 @@ def experiment() -> Experiment:
         g, _ = _best_gamma(om)
         traj = cs.trajectory(om)
         runs[om] = {"gamma": g}
-        for label in ("plain", "composite", "composite_off", "frozen"):
+        for label in ("plain", "composite", "composite_off", "frozen", "true_frozen"):
             r = cs.run(controller(label, g, om, R, b), traj)
             runs[om][label] = r
             ex.runs[f"{label} w={om:.4g}"] = r
@@ -159,7 +165,9 @@ def experiment() -> Experiment:
             measured=per_w(
                 lambda om: (
                     f"RMS {_tracking_rms(runs[om]['composite']):.3g} vs "
-                    f"{_tracking_rms(runs[om]['plain']):.3g} rad"
+                    f"{_tracking_rms(runs[om]['plain']):.3g} rad, time to 1 deg "
+                    f"{fmt_t(cs.metrics(runs[om]['composite'])['t_settle'])} vs "
+                    f"{fmt_t(cs.metrics(runs[om]['plain'])['t_settle'])}"
                 )
             ),
         )
@@ -174,11 +182,33 @@ def experiment() -> Experiment:
     )
     ex.claims.append(
         Claim(
+            "(context: the plain law's K with the estimate frozen at the TRUE load; not a claim)",
+            per_w(
+                lambda om: (
+                    f"RMS {_tracking_rms(runs[om]['true_frozen']):.3g} rad, time to 1 deg "
+                    f"{fmt_t(cs.metrics(runs[om]['true_frozen'])['t_settle'])}"
+                )
+            ),
+            None,
+        )
+    )
+    ex.claims.append(
+        Claim(
             "(tuning grid at w = 1.5 pi, Gamma = 1: t_id per (R, beta0); not a claim)",
             ", ".join(f"({k[0]:g}, {k[1]:g}): {fmt_t(v)}" for k, v in grid.items()),
             None,
         )
     )
+    ex.notes = [
+        "Row 2 fails because the composite law identifies the mass within milliseconds and "
+        "then behaves like the law that knows it: the context row (the same K, the estimate "
+        "frozen at the true load) tracks like the composite. The plain law tracks better than "
+        "knowing the true mass with this K: its adapting estimate (clipped at 0 kg, then "
+        "overshooting, Fig.) acts as extra feedback on s during the transient: a faster "
+        "identification does not buy tracking here.",
+        "R and beta0 were tuned on w = 1.5 pi for identification time only (the rule above); "
+        "the tracking check was not part of the rule.",
+    ]
     ex.chosen = {
         "plant, trajectory, lambda, K, rate, bounds": "the case study's (2.3.10)",
         "Gamma": "the plain law's best on the case study's grid, per w (both laws use it)",
