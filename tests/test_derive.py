@@ -325,10 +325,31 @@ def test_W_momentum(name, method):
         _close(W(q, qd)["W"] @ th, _crba(model, data, q) @ qd, f"state {k}")
 
 
+@pytest.mark.parametrize("name, method", _cases("Y_beta", "W", "Y"))
+def test_Y_beta(name, method):
+    """Y_beta(q, qd) theta == g - C^T qd + friction (Pinocchio), and column by column
+    Y(q, qd, qdd) == d/dt W(q, qd) + Y_beta(q, qd) with the derivative along (qd, qdd) by a
+    central difference (FD_RTOL): the filtered regressor's identity, no qdd in Y_beta."""
+    spec, Yb, W, Y = (_spec(name), *(_fn(name, f, method) for f in ("Y_beta", "W", "Y")))
+    th, model, data = theta16(spec), *_pin(name)
+    rng = _rng("Y_beta", name, method)
+    for k in range(N_STATES // 5):
+        q, qd, qdd = _state(rng, spec.n)
+        beta = (
+            pin.computeGeneralizedGravity(model, data, q)
+            - _coriolis(model, data, q, qd).T @ qd
+            + viscous_coulomb(spec, qd)
+        )
+        _close(Yb(q, qd)["Y_beta"] @ th, beta, f"state {k}: Y_beta theta")
+        h = FD_STEP
+        Wd = (W(q + h * qd, qd + h * qdd)["W"] - W(q - h * qd, qd - h * qdd)["W"]) / (2 * h)
+        _close(Wd + Yb(q, qd)["Y_beta"], Y(q, qd, qdd)["Y"], f"state {k}: Y", FD_RTOL)
+
+
 # --- random physical parameters --------------------------------------------------------------
 
 
-_ALL = ("Y", "Y_sl", "W", "H", "C", "g", "tau")
+_ALL = ("Y", "Y_sl", "W", "Y_beta", "H", "C", "g", "tau")
 
 
 @pytest.mark.parametrize("name, method", _cases(*_ALL, emitted=True))
@@ -359,6 +380,8 @@ def test_random_parameters(name, method):
             _close(f["C"](q, qd, th)["C"], C, f"{at}: C")
             _close(f["g"](q, th)["g"].ravel(), g, f"{at}: g")
             _close(f["W"](q, qd)["W"] @ th, H @ qd, f"{at}: W")
+            beta = g - C.T @ qd + viscous_coulomb(rs, qd)
+            _close(f["Y_beta"](q, qd)["Y_beta"] @ th, beta, f"{at}: Y_beta")
             ref = H @ qdd + C @ qd_r + g + viscous_coulomb(rs, qd)
             _close(f["Y_sl"](q, qd, qd_r, qdd)["Y_sl"] @ th, ref, f"{at}: Y_sl")
 
