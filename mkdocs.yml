@@ -106,6 +106,7 @@ nav:
       - "Chapter 4: sensitivity and the PR2": explanation/chapter4-fidelity.md
       - Identification in detail: explanation/identification.md
       - Physically consistent adaptation: explanation/natural-adaptation.md
+      - Composite adaptation: explanation/composite-adaptation.md
       - Glossary: explanation/glossary.md
   - Reproduced experiments: experiments.md
   - Performance:
