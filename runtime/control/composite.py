@@ -56,16 +56,15 @@ class CompositeSlotineLi(ModifiedSlotineLi):
         prediction: False sets R = 0 (the control: the plain law).
 
     Raises:
-        ValueError: a gain out of range (named), ``geometry`` other than Euclidean, or
-            ``fused=True`` (no generated step for this law).
+        ValueError: a gain out of range (named). (Euclidean geometry only; no fused step yet.)
     """
 
     def __init__(
         self,
         model: DynamicsModel,
-        Lambda: Any,
-        K: Any,
-        Gamma: Any,
+        Lambda: float | np.ndarray,
+        K: float | np.ndarray,
+        Gamma: float | np.ndarray,
         lam_f: float,
         R: Any = 1.0,
         beta0: float = 1.0,
