@@ -2,10 +2,11 @@
 
 Thresholds fixed before the runs: with the prediction term off (R = 0) the composite law equals
 the plain modified Slotine-Li over a closed-loop run (torques and estimates to 1e-12 relative);
-with it on, the prediction error of the filtered regressor at the TRUE parameters stays below
-1e-3 of the filtered torque (the identity Y_f theta = tau_f, up to the Tustin error), the
-least-squares gain stays positive definite and below its bound ||Gamma||, and the mass is
-within 5 % of the truth at the end of the 1 s run; bad gains are named errors.
+with it on, V = 1/2 (s^T H s + p_tilde^T G^-1 p_tilde) never increases from one sample to the
+next and falls below 1e-3 of V(0), the prediction error of the filtered regressor at the TRUE
+parameters stays below 1e-3 of the filtered torque (the identity Y_f theta = tau_f, up to the
+Tustin error), the least-squares gain stays positive definite and below its bound ||Gamma||,
+and the mass is within 5 % of the truth at the end of the 1 s run; bad gains are named errors.
 """
 
 from __future__ import annotations
@@ -47,10 +48,14 @@ def test_prediction_off_equals_the_plain_law():
 def test_prediction_error_gain_and_estimate():
     model, plain, comp = _laws(R=10.0, beta0=2.0)
     th_true = theta_with_payload_mass(model, cs.M4_TRUE - cs.M4_LINK)
-    errs, scale, eigs, norms = [], [], [], []
+    p_true = cs.M4_TRUE - cs.M4_LINK
+    errs, scale, eigs, norms, V = [], [], [], [], []
     step = comp.equations
 
     def spy(state, desired, wrench=None):
+        _, _, s = comp.reference(state, desired)
+        pt = p_true - comp.p_hat  # V = 1/2 (s^T H s + p_tilde^T G^-1 p_tilde), true H
+        V.append(0.5 * s @ model.H(state.q, th_true) @ s + 0.5 * pt @ comp._Ginv @ pt)
         tau = step(state, desired, wrench)
         f = comp._filter
         Yf = f.lam * (f._W - f.W_f) + f.Y_beta_f
@@ -63,6 +68,8 @@ def test_prediction_error_gain_and_estimate():
     comp.equations = spy  # type: ignore[method-assign]
     r = _run(comp)
     assert max(errs) <= 1e-3 * max(scale), (max(errs), max(scale))
+    assert np.all(np.diff(V) <= 0.0), np.diff(V).max()  # never increases, sample to sample
+    assert V[-1] < 1e-3 * V[0]
     assert min(eigs) > 0 and max(norms) <= np.linalg.norm(comp.Gamma, 2) * (1 + 1e-12)
     m4 = cs.M4_LINK + r.p_hat[-1, 0]
     assert abs(m4 - cs.M4_TRUE) <= 0.05 * cs.M4_TRUE, m4
