@@ -49,6 +49,8 @@ def test_generated_equals_sympy(robot, fn):
             _close(r.Y_sl(q, qd, x, y), f(q, qd, x, y)["Y_sl"], fn)
         elif fn == "W":
             _close(r.W(q, qd), f(q, qd)["W"], fn)
+        elif fn == "Y_beta":
+            _close(r.Y_beta(q, qd), f(q, qd)["Y_beta"], fn)
         elif fn == "H":
             _close(r.H(q, th), f(q, th)["H"], fn)
         elif fn == "C":
