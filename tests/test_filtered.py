@@ -1,8 +1,8 @@
 """The acceleration-free filtered regressor (issue 20 part 2): ``Y_beta`` and ``Y_f``.
 
-Held-out robots: vendor URDFs of ``example-robot-data`` (the sub-chains of tests/test_urdf.py),
-generated into a temporary folder; the oracle is Pinocchio's own model of the URDF, never
-regdyn's chain. Thresholds fixed before the runs:
+Held-out robots: vendor URDFs of ``example-robot-data`` (tests/test_urdf.py's sub-chains and
+the 6-DOF UR5), generated into a temporary folder; the oracle is Pinocchio's own model of the
+URDF, never regdyn's chain. Thresholds fixed before the runs:
 
 * ``Y_beta theta == g - C^T qd + friction`` (``computeGeneralizedGravity``,
   ``computeCoriolisMatrix``, the URDF's damping and friction) at seeded random states, 1e-9
@@ -29,7 +29,7 @@ from regdyn.urdf import spec_from_urdf
 from tests.test_urdf import CASES, Reference
 
 RTOL = 1e-9
-HELD_OUT = ("panda3", "ur5_3", "talos_arm4")
+HELD_OUT = ("panda3", "ur5_3", "talos_arm4", "ur5")
 LAM = 30.0  # 1/s, the filter's bandwidth
 
 
