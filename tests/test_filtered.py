@@ -33,14 +33,24 @@ HELD_OUT = ("panda3", "ur5_3", "talos_arm4", "ur5")
 LAM = 30.0  # 1/s, the filter's bandwidth
 
 
+def _held_out(name: str, tmp_path_factory):
+    urdf, base, tip = CASES[name]
+    out = tmp_path_factory.mktemp(name)
+    text, _ = spec_from_urdf(urdf, base, tip, name)
+    (out / f"{name}.yaml").write_text(text)
+    robot = load_folder(generate(out / f"{name}.yaml", out / "gen"))
+    return name, robot, Reference(urdf, base, tip)
+
+
 @pytest.fixture(scope="module", params=HELD_OUT)
 def case(request, tmp_path_factory):
-    urdf, base, tip = CASES[request.param]
-    out = tmp_path_factory.mktemp(request.param)
-    text, _ = spec_from_urdf(urdf, base, tip, request.param)
-    (out / f"{request.param}.yaml").write_text(text)
-    robot = load_folder(generate(out / f"{request.param}.yaml", out / "gen"))
-    return request.param, robot, Reference(urdf, base, tip)
+    return _held_out(request.param, tmp_path_factory)
+
+
+@pytest.fixture(scope="module")
+def ur5_3(tmp_path_factory):
+    """One held-out arm for the simulated run (the identity does not depend on the robot)."""
+    return _held_out("ur5_3", tmp_path_factory)
 
 
 def _rel(a: np.ndarray, b: np.ndarray) -> float:
@@ -94,10 +104,8 @@ def _simulate(ref: Reference, T: float, h: float):
     return t, q, qd, qdd, tau, tau_f
 
 
-def test_filtered_regressor_predicts_the_filtered_torque(case):
-    name, r, ref = case
-    if name != "ur5_3":
-        pytest.skip("one held-out arm for the simulated run (the identity is robot-agnostic)")
+def test_filtered_regressor_predicts_the_filtered_torque(ur5_3):
+    _, r, ref = ur5_3
     errs, bounds = [], []
     for h in (4e-3, 2e-3, 1e-3):
         t, q, qd, qdd, tau, tau_f = _simulate(ref, 2.0, h)
