@@ -25,6 +25,7 @@ from . import (  # noqa: E402
     case_study,
     ch3_fidelity_puma,
     ch4_fidelity,
+    composite,
     coordination,
     impedance,
     load_sharing,
@@ -158,6 +159,7 @@ RUNNERS: dict[str, tuple[Callable[[], Experiment], Callable]] = {
     "coordination": (coordination.experiment, coordination_figures),
     "ch4_sensitivity": (ch4_fidelity.experiment, ch4_fidelity.figures),
     "pr2_dual": (pr2_dual.experiment, pr2_dual.figures),
+    "composite": (composite.experiment, composite.figures),
 }
 
 
