@@ -27,17 +27,19 @@ Tustin (second order).
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from regdyn.runtime.filtered import FilteredRegressor
 
 from .adaptive import ModifiedSlotineLi
-from .base import DynamicsModel
+from .base import Adaptation, DynamicsModel
 from .gains import apply
 from .records import JointReference, JointState
-from .unknowns import Unknowns
+
+if TYPE_CHECKING:  # pragma: no cover
+    from typing_extensions import Unpack  # Python >= 3.11: typing.Unpack
 
 __all__ = ["CompositeSlotineLi"]
 
@@ -71,11 +73,9 @@ class CompositeSlotineLi(ModifiedSlotineLi):
         k0: float | None = None,
         prediction: bool = True,
         dt: float = 0.005,
-        theta0: Any = None,
-        unknown: Unknowns | np.ndarray | None = None,
-        bounds: tuple[Any, Any] | None = None,
+        **adaptation: Unpack[Adaptation],
     ) -> None:
-        super().__init__(model, Lambda, K, Gamma, dt, theta0, unknown, bounds)
+        super().__init__(model, Lambda, K, Gamma, dt, **adaptation)
         R = np.broadcast_to(np.asarray(R, dtype=float), (self.n,)).copy()
         if not (np.isfinite(R).all() and (R >= 0).all()):
             raise ValueError(f"R: expected weights >= 0 (scalar or ({self.n},)), got {R}")
