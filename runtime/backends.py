@@ -25,13 +25,53 @@ from .manifest import Signature, fail
 __all__ = ["CBackend", "CasadiBackend", "scatter_copy"]
 
 
-class CBackend:
+class _Backend:
+    """What the backends share: ``scatter`` through the backend's compiled ``_scatter`` loop of
+    a function where it has one (``scatters``, by key: the C backend's), else the batch copied
+    by :func:`scatter_copy`."""
+
+    scatters: dict[str, Any] = {}
+    #: the ``_scatter`` loops return -1 for a non-finite value written (folders generated
+    #: since issue 24; an older one's output is checked by the caller instead)
+    scatter_checks = False
+
+    def scatter(
+        self,
+        s: Signature,
+        N: int,
+        arrays: list[np.ndarray],
+        batched: list[bool],
+        out: np.ndarray,
+        out_stride: int,
+        offsets: np.ndarray,
+    ) -> bool | None:
+        """Write the batch into `out`; True / False when the C loop checked that the values
+        written are finite (they are / are not), None when the caller must check `out`."""
+        g = self.scatters.get(s.key)
+        if g is None:
+            scatter_copy(self.batch(s, N, arrays, batched), out, out_stride, offsets)
+            return None
+        if not N:
+            return True
+        args = _strided_args(s, N, arrays, batched)
+        ret = g(*args, out.ctypes.data, out_stride, offsets.ctypes.data)
+        if ret == -1 and self.scatter_checks:
+            return False
+        _check(s, ret)
+        return True if self.scatter_checks else None
+
+    def batch(
+        self, s: Signature, N: int, arrays: list[np.ndarray], batched: list[bool]
+    ) -> np.ndarray:
+        """(N, rows) or (N, rows, cols) outputs of N samples: each backend's own."""
+        raise NotImplementedError
+
+
+class CBackend(_Backend):
     """ctypes into the generated strided loops (a stride of 0 broadcasts an input)."""
 
     def __init__(self, lib: Path, sigs: dict[str, Signature], robot: str = "") -> None:
         self.lib = ctypes.CDLL(str(lib))
-        #: the ``_scatter`` loops return -1 for a non-finite value written (folders generated
-        #: since issue 24; an older one's output is checked by the caller instead)
         self.scatter_checks = hasattr(self.lib, f"{robot.upper()}_SCATTER_CHECKS_FINITE")
         self.fns: dict[str, Any] = {}
         self.scatters: dict[str, Any] = {}
@@ -65,31 +105,6 @@ class CBackend:
     def single(self, s: Signature, arrays: list[np.ndarray]) -> np.ndarray:
         return self.batch(s, 1, arrays, [False] * len(arrays))[0]
 
-    def scatter(
-        self,
-        s: Signature,
-        N: int,
-        arrays: list[np.ndarray],
-        batched: list[bool],
-        out: np.ndarray,
-        out_stride: int,
-        offsets: np.ndarray,
-    ) -> bool | None:
-        """Write the batch into `out`; True / False when the C loop checked that the values
-        written are finite (they are / are not), None when the caller must check `out`."""
-        g = self.scatters.get(s.key)
-        if g is None:
-            scatter_copy(self.batch(s, N, arrays, batched), out, out_stride, offsets)
-            return None
-        if not N:
-            return True
-        args = _strided_args(s, N, arrays, batched)
-        ret = g(*args, out.ctypes.data, out_stride, offsets.ctypes.data)
-        if ret == -1 and self.scatter_checks:
-            return False
-        _check(s, ret)
-        return True if self.scatter_checks else None
-
 
 def _strided_args(s: Signature, N: int, arrays: list[np.ndarray], batched: list[bool]) -> list:
     """N, then (pointer, stride) per input: a stride of 0 repeats an unbatched input."""
@@ -119,7 +134,7 @@ def scatter_copy(r: np.ndarray, out: np.ndarray, out_stride: int, offsets: np.nd
     flat[idx] = vals[:, keep]
 
 
-class CasadiBackend:
+class CasadiBackend(_Backend):
     """The CasADi-serialized functions (no compiler needed; ~40 us per call)."""
 
     def __init__(
@@ -169,15 +184,3 @@ class CasadiBackend:
         res = f(*ins).full()  # (rows, N * cols), sample k in columns k*cols .. (k+1)*cols
         res = res.reshape(s.rows, N, s.cols).transpose(1, 0, 2)
         return np.ascontiguousarray(res[:, :, 0]) if s.vector else res.copy()
-
-    def scatter(
-        self,
-        s: Signature,
-        N: int,
-        arrays: list[np.ndarray],
-        batched: list[bool],
-        out: np.ndarray,
-        out_stride: int,
-        offsets: np.ndarray,
-    ) -> None:
-        scatter_copy(self.batch(s, N, arrays, batched), out, out_stride, offsets)
