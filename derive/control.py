@@ -15,11 +15,14 @@ every other entry of theta_hat is copied.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import casadi as ca
+import numpy as np
 
 from regdyn.model import functions as table
 from regdyn.model import steps as step_table
+from regdyn.model.natural_blocks import fused_blocks
 
 __all__ = ["step_functions", "natural_update"]
 
@@ -29,9 +32,12 @@ Expr = dict[str, ca.SX]
 
 def _update(a: Expr, Yu: ca.SX, v: ca.SX, sign: int, u_columns: Sequence[int]) -> ca.SX:
     """theta_hat with theta_u <- clip(theta_u + sign dt Gamma_u Yu^T v): one Euler step of
-    (1.30) (sign +1) or (1.35)/(2.112)/(2.117) (sign -1), clipped as the NumPy laws clip."""
+    (1.30) (sign +1) or (1.35)/(2.112)/(2.117) (sign -1), clipped as the NumPy laws clip.
+    A natural step (argument ``gamma_b``): :func:`_natural_update` of the same gradient."""
     th = a["theta_hat"]
     grad = ca.mtimes(Yu.T, v)
+    if "gamma_b" in a:
+        return _natural_update(a, grad if sign > 0 else -grad, u_columns)
     inc = a["dt"] * ca.mtimes(a["Gamma_u"], grad)
     out = ca.SX(th)
     for k, j in enumerate(u_columns):
@@ -61,27 +67,63 @@ def _cholesky(S: ca.SX) -> ca.SX:
     return L
 
 
-def _expm_small(X: ca.SX, squarings: int = 4, degree: int = 10) -> ca.SX:
-    """expm of a symmetric X with Frobenius norm <= MAX_LOG_STEP: Taylor of X / 2^squarings
-    (norm <= 0.125: remainder < 1e-17 relative), then squared. An even-degree Taylor
-    polynomial of exp has no real root, so the result is positive definite."""
+def _expm1_small(X: ca.SX, squarings: int = 4, degree: int = 10) -> ca.SX:
+    """``expm(X) - I`` of a symmetric X with Frobenius norm <= MAX_LOG_STEP: Taylor of
+    ``Y = X / 2^squarings`` (norm <= 0.125: remainder < 1e-17 relative) without its 1, then
+    ``(I + F)^2 - I = F (2 I + F)`` per squaring (no I + small rounding). ``I + F`` is an
+    even-degree Taylor polynomial of exp (no real root) squared: positive definite."""
     d = X.shape[0]
     Y = X / float(2**squarings)
     term = ca.SX.eye(d)
-    E = ca.SX.eye(d)
+    F = ca.SX.zeros(d, d)
     for k in range(1, degree + 1):
         term = ca.mtimes(term, Y) / float(k)
-        E = E + term
+        F = F + term
     for _ in range(squarings):
-        E = ca.mtimes(E, E)
-    return 0.5 * (E + E.T)
+        F = 2.0 * F + ca.mtimes(F, F)
+    return 0.5 * (F + F.T)
+
+
+def _exp_map_change(S: ca.SX, G: ca.SX, step: ca.SX) -> ca.SX:
+    """``S+ - S`` for ``S+ = L expm(step L^T G L) L^T``, ``S = L L^T`` (the NumPy
+    ``S^1/2 expm(.) S^1/2`` of ``natural.exp_step``), the exponent limited to Frobenius norm
+    MAX_LOG_STEP; written ``L (expm(X) - I) L^T`` (:func:`_expm1_small`), zero for a zero step."""
+    L = _cholesky(S)
+    X = step * ca.mtimes(ca.mtimes(L.T, G), L)
+    X = 0.5 * (X + X.T)
+    big = ca.mmax(ca.fabs(X))
+    nrm = big * ca.sqrt(ca.sumsqr(X / ca.fmax(big, 1e-300)))
+    X = X * ca.if_else(nrm > MAX_LOG_STEP, MAX_LOG_STEP / nrm, 1.0)
+    dS = ca.mtimes(ca.mtimes(L, _expm1_small(X)), L.T)
+    return 0.5 * (dS + dS.T)
+
+
+def _natural_update(a: Expr, g: ca.SX, u_columns: Sequence[int]) -> ca.SX:
+    """theta_hat after one exponential-map step per block of
+    :func:`regdyn.model.natural_blocks.fused_blocks` (g (r_u,): the law's ``sign * gradient``
+    on theta_u): ``S = E_full theta_hat[base]``, ``G = E^+T g_b``, ``theta[rows] += E^+ vec(S+ -
+    S)`` (the minimum-norm change of redundant entries, as ``NaturalGeometry.advance``); a
+    block with ``gamma_b = 0`` is copied (C's ternary: a singular fixed S never reaches it)."""
+    th, u = a["theta_hat"], list(u_columns)
+    blocks = fused_blocks(u, th.shape[0], a["q"].shape[0])
+    assert blocks is not None  # step_functions emits natural steps only with blocks
+    out = ca.SX(th)
+    for k, b in enumerate(blocks):
+        d, gamma = b.d, a["gamma_b"][k]
+        Ep = ca.DM(np.linalg.pinv(b.E))
+        S = ca.reshape(ca.mtimes(ca.DM(b.E_full), ca.vertcat(*[th[j] for j in b.base])), d, d)
+        G = ca.reshape(ca.mtimes(Ep.T, ca.vertcat(*[g[u.index(j)] for j in b.rows])), d, d)
+        dp = ca.mtimes(Ep, ca.reshape(_exp_map_change(S, G, a["dt"] * gamma), d * d, 1))
+        for i, j in enumerate(b.rows):
+            out[j] = ca.if_else(gamma > 0, th[j] + dp[i], th[j])
+    return out
 
 
 def natural_update(
     theta_hat: ca.SX,
     g: ca.SX,
     dt: ca.SX,
-    blocks: Sequence[tuple[Sequence[int], object, object, object, float]],
+    blocks: Sequence[tuple[Sequence[int], Any, Any, Any, float]],
     u_columns: Sequence[int],
 ) -> ca.SX:
     """theta_hat after one exponential-map step of :mod:`regdyn.runtime.control.natural`.
@@ -101,14 +143,7 @@ def natural_update(
         g_b = ca.vertcat(*[g[c] for c in cols])
         S = Cm + ca.reshape(ca.mtimes(Em, p_b), d, d)  # symmetric: either vec order
         G = ca.reshape(ca.mtimes(Ep.T, g_b), d, d)
-        L = _cholesky(S)
-        X = (dt * float(gamma)) * ca.mtimes(ca.mtimes(L.T, G), L)
-        X = 0.5 * (X + X.T)
-        big = ca.mmax(ca.fabs(X))
-        nrm = big * ca.sqrt(ca.sumsqr(X / ca.fmax(big, 1e-300)))
-        X = X * ca.if_else(nrm > MAX_LOG_STEP, MAX_LOG_STEP / nrm, 1.0)
-        S_next = ca.mtimes(ca.mtimes(L, _expm_small(X)), L.T)
-        dp = ca.mtimes(Ep, ca.reshape(0.5 * (S_next + S_next.T) - S, d * d, 1))
+        dp = ca.mtimes(Ep, ca.reshape(_exp_map_change(S, G, dt * float(gamma)), d * d, 1))
         for k, j in enumerate(rows):
             out[j] = theta_hat[j] + dp[k]
     return out
@@ -328,11 +363,14 @@ def step_functions(
     for st in step_table.STEPS:
         if (st.adaptive and not u_columns) or (st.task and sizes["n"] > 6):
             continue  # nothing to adapt; no square task of the 6-row tool frame
+        if "gamma_b" in st.inputs and not sizes.get("b_u"):
+            continue  # theta_u has no natural blocks (regdyn.model.natural_blocks)
         args = {}
         for nm in st.inputs:
             rows, cols = (table.resolve(v, sizes) for v in step_table.STEP_ARGS[nm].shape)
             args[nm] = ca.SX.sym(nm, rows, cols)
-        res = _BUILDERS[st.name](fns, args, [int(j) for j in u_columns])
+        law = st.name.removesuffix("_natural")  # the same law; its update reads gamma_b
+        res = _BUILDERS[law](fns, args, [int(j) for j in u_columns])
         out[st.name] = ca.Function(
             f"{robot}_fused_{st.name}",  # CasADi's; the C wrapper is <robot>_step_<name>
             list(args.values()),

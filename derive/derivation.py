@@ -24,6 +24,7 @@ except ImportError:  # pragma: no cover (an optional speed-up, see derive_robot)
     threadpool_limits = None
 
 from regdyn.model import functions as table
+from regdyn.model.natural_blocks import fused_blocks
 from regdyn.model.parameters import ParameterLayout, layout
 from regdyn.model.spec import RobotSpec
 
@@ -92,6 +93,7 @@ def derive_robot(spec: RobotSpec, progress: Progress = _quiet) -> Derived:
 def _sizes(d: Derived) -> dict[str, int]:
     """The size symbols of the function table for this robot."""
     unknown = d.lay16.unknown
+    blocks = fused_blocks(np.flatnonzero(unknown), d.lay16.size, d.model.n)
     return {
         "n": d.model.n,
         "2n": 2 * d.model.n,  # the SPR filter states [e; ed] of Algorithm 3.1
@@ -99,6 +101,7 @@ def _sizes(d: Derived) -> dict[str, int]:
         "r_base": d.base.rank,
         "r_k": int((~unknown).sum()),
         "r_u": int(unknown.sum()),
+        "b_u": len(blocks) if blocks else 0,  # the natural steps' blocks; 0: none emitted
     }
 
 

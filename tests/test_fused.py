@@ -49,8 +49,10 @@ def _close(a: np.ndarray, b: np.ndarray) -> float:
 def test_every_law_has_a_step():
     """The chapter-2 laws here; the chapter-3 laws' steps (every form) in
     tests/test_fused_impedance.py."""
-    joint = [st for st in STEPS if not st.task]
+    joint = [st for st in STEPS if not st.task and not st.name.endswith("_natural")]
     assert {st.name for st in joint} == set(_laws(regdyn.load("planar2_load"), False))
+    natural = {st.name for st in STEPS if st.name.endswith("_natural")}  # test_fused_natural.py
+    assert natural == {f"{st.name}_natural" for st in joint if st.adaptive}
     assert {st.law for st in joint} == {type(c).__name__ for c in _laws(
         regdyn.load("planar2_load"), False).values()}  # fmt: skip
     assert {(st.name, st.law) for st in STEPS if st.task} == {
@@ -217,6 +219,10 @@ def test_sanitizers(tmp_path):
             v = np.abs(v) + 1e-3 if a in ("dt", "lam", "kp", "kv", "psi") else v  # C checks > 0
             v = r.theta * (1 + 0.1 * v) if a in ("theta", "theta_hat", "theta_fixed") else v
             v = np.eye(6)[[0, 5]].ravel(order="F") if a == "S_task" else v  # rows x, rz
+            if nm.endswith("_natural") and a == "theta_hat":
+                v = r.theta.copy()  # the payload's pseudo-inertia positive definite
+            if a == "gamma_b":  # link 2 (a point mass: singular P) fixed, the payload adapts
+                v = np.array([0.0, 1.0 + rng.random()])
             v = -np.abs(v) - 5 if a == "theta_u_min" else np.abs(v) + 5 if a == "theta_u_max" else v
             args.append(v)
         values += [x for v in args for x in v]

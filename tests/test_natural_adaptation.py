@@ -329,7 +329,14 @@ REFUSED = {
         lambda m: {"unknown": _mask(m, PAYLOAD), "bounds": (0.0, np.inf)},
         "bounds: geometry='natural'",
     ),
-    "fused": (lambda m: {"unknown": _mask(m, PAYLOAD), "fused": True}, "fused: geometry"),
+    "fused, part of a generated block": (  # the payload's 10 mass entries of its 16
+        lambda m: {"unknown": _mask(m, list(range(32, 42))), "fused": True},
+        "body 3's adapted entries theta.32, 33, 34, 35, 36, 37, 38, 39, 40, 41. are not one block",
+    ),
+    "fused, one direction": (
+        lambda m: {"unknown": ctl.Unknowns.body_masses(m.theta, [2], [0.7]), "fused": True},
+        "needs unknowns that select theta entries",
+    ),
     "gain per block": (
         lambda m: {"unknown": _mask(m, PAYLOAD), "Gamma": np.arange(1.0, 17.0)},
         "one gain per block; body 3",
@@ -379,7 +386,7 @@ def test_euclidean_default_is_unchanged(load2):
 def test_closed_form_update_in_c_equals_numpy(load2, tmp_path):
     """derive/control.py's natural_update (Cholesky, Taylor + squaring), compiled to C, equals
     NaturalGeometry.advance (eigh) to 1e-12: a 4x4 body block and a 1x1 friction entry, with
-    the exponent's limit inactive and active. (Not yet a step of the table: no fused=True.)"""
+    the exponent's limit inactive and active (the fused steps: tests/test_fused_natural.py)."""
     import shutil
     import subprocess
 

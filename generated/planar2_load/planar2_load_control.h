@@ -12,9 +12,10 @@
  * function (regressor, torque and update share one common-subexpression pass). The adaptive
  * laws (Craig, the Slotine-Li family, Algorithms 3.1 and 3.2) exist only for a spec that marks
  * parameters `unknown` (there is nothing to adapt otherwise), the chapter 3 laws only for
- * n <= 6. This robot has 12: pd_gravity, computed_torque, craig, slotine_li, modified_slotine_li,
+ * n <= 6. This robot has 16: pd_gravity, computed_torque, craig, slotine_li, modified_slotine_li,
  * quasi_computed_torque, algorithm32, algorithm32_modified, impedance,
- * impedance_mobility, algorithm31, algorithm31_fixed.
+ * impedance_mobility, algorithm31, algorithm31_fixed, craig_natural, slotine_li_natural,
+ * modified_slotine_li_natural, quasi_computed_torque_natural.
  * Call a step once per sample, with the measured state and the desired sample of that instant;
  * it returns 0 (or the position of a refused gain, see Gains below) and writes the torque to
  * hold over the sample and, for the adaptive laws, the estimate for the next sample (one
@@ -405,6 +406,87 @@ int planar2_load_step_algorithm31(const double* q, const double* qd, const doubl
  * Returns 0; or k > 0 when input k (1-based, in the order above) breaks the rule its doc ends
  * with ([checked: ...]), and then nothing is written. */
 int planar2_load_step_algorithm31_fixed(const double* q, const double* qd, const double* qdd, const double* x_v, const double* xd_v, const double* xdd_v, const double* z_t, const double* F_hat, const double* S_task, const double* R_ref, const double* M_inv, const double* B_imp, const double* K_imp, const double* Phi_t, const double* Gam_t, const double* psi_c, const double* Q_spr, const double* delta, const double* margin, const double* theta_fixed, const double* theta_hat, const double* Gamma_u, const double* theta_u_min, const double* theta_u_max, const double* dt, double* tau, double* theta_hat_next, double* x, double* x_t, double* e, double* ed, double* gamma, double* z_t_next, double* cond);
+
+/* Craig's adaptive law (1.15), (1.20), (1.30): tau = Y(q, qd, qdd_star) theta_hat; per block S of theta_u (a body's pseudo-inertia, a joint entry): S+ = L expm(dt gamma_b L^T G L) L^T, S = L L^T, G the Euclidean gradient on S.
+ * Regdyn law: regdyn.runtime.control.Craig.
+ * Inputs:
+ *   q            double[2]: measured joint positions, rad (m)
+ *   qd           double[2]: measured joint velocities, rad/s (m/s)
+ *   qdd          double[2]: measured (or filtered) joint accelerations, rad/s^2 (m/s^2)
+ *   q_des        double[2]: desired joint positions, rad (m)
+ *   qd_des       double[2]: desired joint velocities, rad/s (m/s)
+ *   qdd_des      double[2]: desired joint accelerations, rad/s^2 (m/s^2)
+ *   kp           double[2]: diagonal of the position gain Kp, 1/s^2 [checked: every entry > 0]
+ *   kv           double[2]: diagonal of the velocity gain Kv, 1/s [checked: every entry > 0]
+ *   psi          double[2]: diagonal of the error filter Psi (1.20), 1/s, 0 < psi_j < kv_j [checked: every entry > 0] (psi_j < kv_j: checked by the Python class only)
+ *   theta_hat    double[54]: current estimate, thesis layout (2.97), SI units
+ *   gamma_b      double[2]: natural adaptation gain per block of theta_u (regdyn.model.natural_blocks: a body with its 10 inertial parameters unknown, a friction or armature entry), in theta's order; 0 keeps the block fixed (>= 0: checked by the Python class only)
+ *   dt           double[1]: sample time, s (the update is one explicit Euler step) [checked: every entry > 0]
+ * Outputs:
+ *   tau          double[2]: joint torque to apply over the next sample, N m (N)
+ *   theta_hat_next double[54]: estimate for the next sample: each block of theta_u advanced by one exponential-map step (a body's pseudo-inertia stays positive definite, a joint entry positive); the other entries copied
+ * Returns 0; or k > 0 when input k (1-based, in the order above) breaks the rule its doc ends
+ * with ([checked: ...]), and then nothing is written. */
+int planar2_load_step_craig_natural(const double* q, const double* qd, const double* qdd, const double* q_des, const double* qd_des, const double* qdd_des, const double* kp, const double* kv, const double* psi, const double* theta_hat, const double* gamma_b, const double* dt, double* tau, double* theta_hat_next);
+
+/* Slotine-Li (1.32)-(1.35): tau = Y_sl(q, qd, qd_r, qdd_r) theta_hat - K s; per block S of theta_u (a body's pseudo-inertia, a joint entry): S+ = L expm(dt gamma_b L^T G L) L^T, S = L L^T, G the Euclidean gradient on S.
+ * Regdyn law: regdyn.runtime.control.SlotineLi.
+ * Inputs:
+ *   q            double[2]: measured joint positions, rad (m)
+ *   qd           double[2]: measured joint velocities, rad/s (m/s)
+ *   q_des        double[2]: desired joint positions, rad (m)
+ *   qd_des       double[2]: desired joint velocities, rad/s (m/s)
+ *   qdd_des      double[2]: desired joint accelerations, rad/s^2 (m/s^2)
+ *   Lambda       double[4] (2 x 2): reference gain Lambda (1.32), 1/s [checked: symmetric positive definite]
+ *   K            double[4] (2 x 2): feedback gain K on s, N m s/rad [checked: symmetric positive definite]
+ *   theta_hat    double[54]: current estimate, thesis layout (2.97), SI units
+ *   gamma_b      double[2]: natural adaptation gain per block of theta_u (regdyn.model.natural_blocks: a body with its 10 inertial parameters unknown, a friction or armature entry), in theta's order; 0 keeps the block fixed (>= 0: checked by the Python class only)
+ *   dt           double[1]: sample time, s (the update is one explicit Euler step) [checked: every entry > 0]
+ * Outputs:
+ *   tau          double[2]: joint torque to apply over the next sample, N m (N)
+ *   theta_hat_next double[54]: estimate for the next sample: each block of theta_u advanced by one exponential-map step (a body's pseudo-inertia stays positive definite, a joint entry positive); the other entries copied
+ * Returns 0; or k > 0 when input k (1-based, in the order above) breaks the rule its doc ends
+ * with ([checked: ...]), and then nothing is written. */
+int planar2_load_step_slotine_li_natural(const double* q, const double* qd, const double* q_des, const double* qd_des, const double* qdd_des, const double* Lambda, const double* K, const double* theta_hat, const double* gamma_b, const double* dt, double* tau, double* theta_hat_next);
+
+/* modified Slotine-Li (2.108)-(2.115): tau = Y(q, qd, qdd_r) theta_hat - K s; per block S of theta_u (a body's pseudo-inertia, a joint entry): S+ = L expm(dt gamma_b L^T G L) L^T, S = L L^T, G the Euclidean gradient on S.
+ * Regdyn law: regdyn.runtime.control.ModifiedSlotineLi.
+ * Inputs:
+ *   q            double[2]: measured joint positions, rad (m)
+ *   qd           double[2]: measured joint velocities, rad/s (m/s)
+ *   q_des        double[2]: desired joint positions, rad (m)
+ *   qd_des       double[2]: desired joint velocities, rad/s (m/s)
+ *   qdd_des      double[2]: desired joint accelerations, rad/s^2 (m/s^2)
+ *   Lambda       double[4] (2 x 2): reference gain Lambda (1.32), 1/s [checked: symmetric positive definite]
+ *   K            double[4] (2 x 2): feedback gain K on s, N m s/rad [checked: symmetric positive definite]
+ *   theta_hat    double[54]: current estimate, thesis layout (2.97), SI units
+ *   gamma_b      double[2]: natural adaptation gain per block of theta_u (regdyn.model.natural_blocks: a body with its 10 inertial parameters unknown, a friction or armature entry), in theta's order; 0 keeps the block fixed (>= 0: checked by the Python class only)
+ *   dt           double[1]: sample time, s (the update is one explicit Euler step) [checked: every entry > 0]
+ * Outputs:
+ *   tau          double[2]: joint torque to apply over the next sample, N m (N)
+ *   theta_hat_next double[54]: estimate for the next sample: each block of theta_u advanced by one exponential-map step (a body's pseudo-inertia stays positive definite, a joint entry positive); the other entries copied
+ * Returns 0; or k > 0 when input k (1-based, in the order above) breaks the rule its doc ends
+ * with ([checked: ...]), and then nothing is written. */
+int planar2_load_step_modified_slotine_li_natural(const double* q, const double* qd, const double* q_des, const double* qd_des, const double* qdd_des, const double* Lambda, const double* K, const double* theta_hat, const double* gamma_b, const double* dt, double* tau, double* theta_hat_next);
+
+/* quasi-computed torque (2.116)-(2.119): tau = Y(q, qd, qdd_des - 2 lam dq_tilde - lam^2 q_tilde) theta_hat; per block S of theta_u (a body's pseudo-inertia, a joint entry): S+ = L expm(dt gamma_b L^T G L) L^T, S = L L^T, G the Euclidean gradient on S.
+ * Regdyn law: regdyn.runtime.control.QuasiComputedTorque.
+ * Inputs:
+ *   q            double[2]: measured joint positions, rad (m)
+ *   qd           double[2]: measured joint velocities, rad/s (m/s)
+ *   q_des        double[2]: desired joint positions, rad (m)
+ *   qd_des       double[2]: desired joint velocities, rad/s (m/s)
+ *   qdd_des      double[2]: desired joint accelerations, rad/s^2 (m/s^2)
+ *   lam          double[1]: scalar lambda of Lambda = lam I, K = lam H_hat (2.116), 1/s [checked: every entry > 0]
+ *   theta_hat    double[54]: current estimate, thesis layout (2.97), SI units
+ *   gamma_b      double[2]: natural adaptation gain per block of theta_u (regdyn.model.natural_blocks: a body with its 10 inertial parameters unknown, a friction or armature entry), in theta's order; 0 keeps the block fixed (>= 0: checked by the Python class only)
+ *   dt           double[1]: sample time, s (the update is one explicit Euler step) [checked: every entry > 0]
+ * Outputs:
+ *   tau          double[2]: joint torque to apply over the next sample, N m (N)
+ *   theta_hat_next double[54]: estimate for the next sample: each block of theta_u advanced by one exponential-map step (a body's pseudo-inertia stays positive definite, a joint entry positive); the other entries copied
+ * Returns 0; or k > 0 when input k (1-based, in the order above) breaks the rule its doc ends
+ * with ([checked: ...]), and then nothing is written. */
+int planar2_load_step_quasi_computed_torque_natural(const double* q, const double* qd, const double* q_des, const double* qd_des, const double* qdd_des, const double* lam, const double* theta_hat, const double* gamma_b, const double* dt, double* tau, double* theta_hat_next);
 
 #ifdef __cplusplus
 }

@@ -1203,6 +1203,219 @@ static PyObject* rd_step_algorithm31_fixed(PyObject* self, PyObject* const* args
   }
 }
 
+/* puma3_spatial_step_craig_natural: arguments as in puma3_spatial_control.h, each a 1-D float64 array (matrices
+ * flattened column-major); returns (tau, theta_hat_next), or None (the Python side explains). */
+static const char* const rd_rule_craig_natural[12] = {
+  "puma3_spatial_step_craig_natural: q: refused",
+  "puma3_spatial_step_craig_natural: qd: refused",
+  "puma3_spatial_step_craig_natural: qdd: refused",
+  "puma3_spatial_step_craig_natural: q_des: refused",
+  "puma3_spatial_step_craig_natural: qd_des: refused",
+  "puma3_spatial_step_craig_natural: qdd_des: refused",
+  "puma3_spatial_step_craig_natural: kp: every entry must be > 0",
+  "puma3_spatial_step_craig_natural: kv: every entry must be > 0",
+  "puma3_spatial_step_craig_natural: psi: every entry must be > 0",
+  "puma3_spatial_step_craig_natural: theta_hat: refused",
+  "puma3_spatial_step_craig_natural: gamma_b: refused",
+  "puma3_spatial_step_craig_natural: dt: every entry must be > 0"
+};
+
+static PyObject* rd_step_craig_natural(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
+  const double* p[12];
+  int rc;
+  npy_intp dims0[1] = { 3 };
+  PyObject* out0;
+  npy_intp dims1[1] = { 57 };
+  PyObject* out1;
+  (void)self;
+  if (nargs != 12 || !rd_get(args[0], 3, &p[0]) || !rd_get(args[1], 3, &p[1]) || !rd_get(args[2], 3, &p[2]) || !rd_get(args[3], 3, &p[3]) || !rd_get(args[4], 3, &p[4]) || !rd_get(args[5], 3, &p[5]) || !rd_get(args[6], 3, &p[6]) || !rd_get(args[7], 3, &p[7]) || !rd_get(args[8], 3, &p[8]) || !rd_get(args[9], 57, &p[9]) || !rd_get(args[10], 1, &p[10]) || !rd_get(args[11], 1, &p[11])) Py_RETURN_NONE;
+  out0 = PyArray_New(&PyArray_Type, 1, dims0, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out0 == NULL) {
+    return NULL;
+  }
+  out1 = PyArray_New(&PyArray_Type, 1, dims1, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out1 == NULL) {
+    Py_DECREF(out0);
+    return NULL;
+  }
+  rc = puma3_spatial_step_craig_natural(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], (double*)PyArray_DATA((PyArrayObject*)out0), (double*)PyArray_DATA((PyArrayObject*)out1));
+  if (rc != 0) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    PyErr_SetString(PyExc_ValueError, rc > 0 && rc <= 12 ? rd_rule_craig_natural[rc - 1] : "puma3_spatial_step_craig_natural: failed");
+    return NULL;
+  }
+  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)out0), 3) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out1), 57)) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_RETURN_NONE;
+  }
+  {
+    PyObject* t = PyTuple_Pack(2, out0, out1); /* takes its own references */
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    return t;
+  }
+}
+
+/* puma3_spatial_step_slotine_li_natural: arguments as in puma3_spatial_control.h, each a 1-D float64 array (matrices
+ * flattened column-major); returns (tau, theta_hat_next), or None (the Python side explains). */
+static const char* const rd_rule_slotine_li_natural[10] = {
+  "puma3_spatial_step_slotine_li_natural: q: refused",
+  "puma3_spatial_step_slotine_li_natural: qd: refused",
+  "puma3_spatial_step_slotine_li_natural: q_des: refused",
+  "puma3_spatial_step_slotine_li_natural: qd_des: refused",
+  "puma3_spatial_step_slotine_li_natural: qdd_des: refused",
+  "puma3_spatial_step_slotine_li_natural: Lambda: must be symmetric positive definite (symmetric to 1e-12 max(1, max |Lambda|), positive Cholesky pivots)",
+  "puma3_spatial_step_slotine_li_natural: K: must be symmetric positive definite (symmetric to 1e-12 max(1, max |K|), positive Cholesky pivots)",
+  "puma3_spatial_step_slotine_li_natural: theta_hat: refused",
+  "puma3_spatial_step_slotine_li_natural: gamma_b: refused",
+  "puma3_spatial_step_slotine_li_natural: dt: every entry must be > 0"
+};
+
+static PyObject* rd_step_slotine_li_natural(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
+  const double* p[10];
+  int rc;
+  npy_intp dims0[1] = { 3 };
+  PyObject* out0;
+  npy_intp dims1[1] = { 57 };
+  PyObject* out1;
+  (void)self;
+  if (nargs != 10 || !rd_get(args[0], 3, &p[0]) || !rd_get(args[1], 3, &p[1]) || !rd_get(args[2], 3, &p[2]) || !rd_get(args[3], 3, &p[3]) || !rd_get(args[4], 3, &p[4]) || !rd_get(args[5], 9, &p[5]) || !rd_get(args[6], 9, &p[6]) || !rd_get(args[7], 57, &p[7]) || !rd_get(args[8], 1, &p[8]) || !rd_get(args[9], 1, &p[9])) Py_RETURN_NONE;
+  out0 = PyArray_New(&PyArray_Type, 1, dims0, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out0 == NULL) {
+    return NULL;
+  }
+  out1 = PyArray_New(&PyArray_Type, 1, dims1, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out1 == NULL) {
+    Py_DECREF(out0);
+    return NULL;
+  }
+  rc = puma3_spatial_step_slotine_li_natural(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], (double*)PyArray_DATA((PyArrayObject*)out0), (double*)PyArray_DATA((PyArrayObject*)out1));
+  if (rc != 0) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    PyErr_SetString(PyExc_ValueError, rc > 0 && rc <= 10 ? rd_rule_slotine_li_natural[rc - 1] : "puma3_spatial_step_slotine_li_natural: failed");
+    return NULL;
+  }
+  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)out0), 3) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out1), 57)) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_RETURN_NONE;
+  }
+  {
+    PyObject* t = PyTuple_Pack(2, out0, out1); /* takes its own references */
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    return t;
+  }
+}
+
+/* puma3_spatial_step_modified_slotine_li_natural: arguments as in puma3_spatial_control.h, each a 1-D float64 array (matrices
+ * flattened column-major); returns (tau, theta_hat_next), or None (the Python side explains). */
+static const char* const rd_rule_modified_slotine_li_natural[10] = {
+  "puma3_spatial_step_modified_slotine_li_natural: q: refused",
+  "puma3_spatial_step_modified_slotine_li_natural: qd: refused",
+  "puma3_spatial_step_modified_slotine_li_natural: q_des: refused",
+  "puma3_spatial_step_modified_slotine_li_natural: qd_des: refused",
+  "puma3_spatial_step_modified_slotine_li_natural: qdd_des: refused",
+  "puma3_spatial_step_modified_slotine_li_natural: Lambda: must be symmetric positive definite (symmetric to 1e-12 max(1, max |Lambda|), positive Cholesky pivots)",
+  "puma3_spatial_step_modified_slotine_li_natural: K: must be symmetric positive definite (symmetric to 1e-12 max(1, max |K|), positive Cholesky pivots)",
+  "puma3_spatial_step_modified_slotine_li_natural: theta_hat: refused",
+  "puma3_spatial_step_modified_slotine_li_natural: gamma_b: refused",
+  "puma3_spatial_step_modified_slotine_li_natural: dt: every entry must be > 0"
+};
+
+static PyObject* rd_step_modified_slotine_li_natural(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
+  const double* p[10];
+  int rc;
+  npy_intp dims0[1] = { 3 };
+  PyObject* out0;
+  npy_intp dims1[1] = { 57 };
+  PyObject* out1;
+  (void)self;
+  if (nargs != 10 || !rd_get(args[0], 3, &p[0]) || !rd_get(args[1], 3, &p[1]) || !rd_get(args[2], 3, &p[2]) || !rd_get(args[3], 3, &p[3]) || !rd_get(args[4], 3, &p[4]) || !rd_get(args[5], 9, &p[5]) || !rd_get(args[6], 9, &p[6]) || !rd_get(args[7], 57, &p[7]) || !rd_get(args[8], 1, &p[8]) || !rd_get(args[9], 1, &p[9])) Py_RETURN_NONE;
+  out0 = PyArray_New(&PyArray_Type, 1, dims0, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out0 == NULL) {
+    return NULL;
+  }
+  out1 = PyArray_New(&PyArray_Type, 1, dims1, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out1 == NULL) {
+    Py_DECREF(out0);
+    return NULL;
+  }
+  rc = puma3_spatial_step_modified_slotine_li_natural(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], (double*)PyArray_DATA((PyArrayObject*)out0), (double*)PyArray_DATA((PyArrayObject*)out1));
+  if (rc != 0) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    PyErr_SetString(PyExc_ValueError, rc > 0 && rc <= 10 ? rd_rule_modified_slotine_li_natural[rc - 1] : "puma3_spatial_step_modified_slotine_li_natural: failed");
+    return NULL;
+  }
+  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)out0), 3) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out1), 57)) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_RETURN_NONE;
+  }
+  {
+    PyObject* t = PyTuple_Pack(2, out0, out1); /* takes its own references */
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    return t;
+  }
+}
+
+/* puma3_spatial_step_quasi_computed_torque_natural: arguments as in puma3_spatial_control.h, each a 1-D float64 array (matrices
+ * flattened column-major); returns (tau, theta_hat_next), or None (the Python side explains). */
+static const char* const rd_rule_quasi_computed_torque_natural[9] = {
+  "puma3_spatial_step_quasi_computed_torque_natural: q: refused",
+  "puma3_spatial_step_quasi_computed_torque_natural: qd: refused",
+  "puma3_spatial_step_quasi_computed_torque_natural: q_des: refused",
+  "puma3_spatial_step_quasi_computed_torque_natural: qd_des: refused",
+  "puma3_spatial_step_quasi_computed_torque_natural: qdd_des: refused",
+  "puma3_spatial_step_quasi_computed_torque_natural: lam: every entry must be > 0",
+  "puma3_spatial_step_quasi_computed_torque_natural: theta_hat: refused",
+  "puma3_spatial_step_quasi_computed_torque_natural: gamma_b: refused",
+  "puma3_spatial_step_quasi_computed_torque_natural: dt: every entry must be > 0"
+};
+
+static PyObject* rd_step_quasi_computed_torque_natural(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
+  const double* p[9];
+  int rc;
+  npy_intp dims0[1] = { 3 };
+  PyObject* out0;
+  npy_intp dims1[1] = { 57 };
+  PyObject* out1;
+  (void)self;
+  if (nargs != 9 || !rd_get(args[0], 3, &p[0]) || !rd_get(args[1], 3, &p[1]) || !rd_get(args[2], 3, &p[2]) || !rd_get(args[3], 3, &p[3]) || !rd_get(args[4], 3, &p[4]) || !rd_get(args[5], 1, &p[5]) || !rd_get(args[6], 57, &p[6]) || !rd_get(args[7], 1, &p[7]) || !rd_get(args[8], 1, &p[8])) Py_RETURN_NONE;
+  out0 = PyArray_New(&PyArray_Type, 1, dims0, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out0 == NULL) {
+    return NULL;
+  }
+  out1 = PyArray_New(&PyArray_Type, 1, dims1, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out1 == NULL) {
+    Py_DECREF(out0);
+    return NULL;
+  }
+  rc = puma3_spatial_step_quasi_computed_torque_natural(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], (double*)PyArray_DATA((PyArrayObject*)out0), (double*)PyArray_DATA((PyArrayObject*)out1));
+  if (rc != 0) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    PyErr_SetString(PyExc_ValueError, rc > 0 && rc <= 9 ? rd_rule_quasi_computed_torque_natural[rc - 1] : "puma3_spatial_step_quasi_computed_torque_natural: failed");
+    return NULL;
+  }
+  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)out0), 3) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out1), 57)) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_RETURN_NONE;
+  }
+  {
+    PyObject* t = PyTuple_Pack(2, out0, out1); /* takes its own references */
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    return t;
+  }
+}
+
 /* ---- closed-loop simulation in C (regdyn.runtime.sim.c_engine): the loop of
  * regdyn.runtime.sim.loop.simulate for every fused step, operation for operation (no FMA
  * contraction, so both engines round alike): zero-order hold, computation delay, torque limits,
@@ -1384,24 +1597,32 @@ static int rd_sim_step(int law, const double* q, const double* qd, const double*
     return puma3_spatial_step_algorithm31(q, qd, qdd, r0, r1, r2, z, F, g[0], g[1], g[2], g[3], g[4], g[5], g[6], g[7], g[8], g[9], g[10], th, ad[0], ad[1], ad[2], ad[3], sc + 0, sc + 3, sc + 60, sc + 63, sc + 66, sc + 69, sc + 72, sc + 73, sc + 79);
   case 11: /* algorithm31_fixed */
     return puma3_spatial_step_algorithm31_fixed(q, qd, qdd, r0, r1, r2, z, F, g[0], g[1], g[2], g[3], g[4], g[5], g[6], g[7], g[8], g[9], g[10], g[11], th, ad[0], ad[1], ad[2], ad[3], sc + 0, sc + 3, sc + 60, sc + 63, sc + 66, sc + 69, sc + 72, sc + 73, sc + 79);
+  case 12: /* craig_natural */
+    return puma3_spatial_step_craig_natural(q, qd, qdd, r0, r1, r2, g[0], g[1], g[2], th, ad[0], ad[1], sc + 0, sc + 3);
+  case 13: /* slotine_li_natural */
+    return puma3_spatial_step_slotine_li_natural(q, qd, r0, r1, r2, g[0], g[1], th, ad[0], ad[1], sc + 0, sc + 3);
+  case 14: /* modified_slotine_li_natural */
+    return puma3_spatial_step_modified_slotine_li_natural(q, qd, r0, r1, r2, g[0], g[1], th, ad[0], ad[1], sc + 0, sc + 3);
+  case 15: /* quasi_computed_torque_natural */
+    return puma3_spatial_step_quasi_computed_torque_natural(q, qd, r0, r1, r2, g[0], th, ad[0], ad[1], sc + 0, sc + 3);
   default:
     return -1;
   }
 }
 
 /* the steps of rd_sim_step, in its order */
-static const char* const rd_sim_laws[13] = { "pd_gravity", "computed_torque", "craig", "slotine_li", "modified_slotine_li", "quasi_computed_torque", "algorithm32", "algorithm32_modified", "impedance", "impedance_mobility", "algorithm31", "algorithm31_fixed", NULL };
+static const char* const rd_sim_laws[17] = { "pd_gravity", "computed_torque", "craig", "slotine_li", "modified_slotine_li", "quasi_computed_torque", "algorithm32", "algorithm32_modified", "impedance", "impedance_mobility", "algorithm31", "algorithm31_fixed", "craig_natural", "slotine_li_natural", "modified_slotine_li_natural", "quasi_computed_torque_natural", NULL };
 /* per step: reads the measured acceleration (the plant's, under the held torque); a chapter 3
  * step (x_v, z_t, F_hat); its outputs' size; the offsets in them of theta_hat_next, z_t_next,
  * cond (-1: none) and of the logged ones [lo, hi) (x, x_t, e, ed, gamma or s) */
-static const int rd_sim_needs_qdd[13] = { 0, 0, 1, 0, 0, 0, 0, 0, 0, 0, 1, 1, 0 };
-static const int rd_sim_task[13] = { 0, 0, 0, 0, 0, 0, 1, 1, 1, 1, 1, 1, 0 };
-static const int rd_sim_nout[13] = { 3, 3, 60, 60, 60, 60, 82, 82, 16, 16, 80, 80, 0 };
-static const int rd_sim_off_th[13] = { -1, -1, 3, 3, 3, 3, 3, 3, -1, -1, 3, 3, -1 };
-static const int rd_sim_off_z[13] = { -1, -1, -1, -1, -1, -1, 75, 75, 9, 9, 73, 73, -1 };
-static const int rd_sim_off_cond[13] = { -1, -1, -1, -1, -1, -1, 81, 81, 15, 15, 79, 79, -1 };
-static const int rd_sim_log_lo[13] = { 0, 0, 0, 0, 0, 0, 60, 60, 3, 3, 60, 60, 0 };
-static const int rd_sim_log_hi[13] = { 0, 0, 0, 0, 0, 0, 75, 75, 9, 9, 73, 73, 0 };
+static const int rd_sim_needs_qdd[17] = { 0, 0, 1, 0, 0, 0, 0, 0, 0, 0, 1, 1, 1, 0, 0, 0, 0 };
+static const int rd_sim_task[17] = { 0, 0, 0, 0, 0, 0, 1, 1, 1, 1, 1, 1, 0, 0, 0, 0, 0 };
+static const int rd_sim_nout[17] = { 3, 3, 60, 60, 60, 60, 82, 82, 16, 16, 80, 80, 60, 60, 60, 60, 0 };
+static const int rd_sim_off_th[17] = { -1, -1, 3, 3, 3, 3, 3, 3, -1, -1, 3, 3, 3, 3, 3, 3, -1 };
+static const int rd_sim_off_z[17] = { -1, -1, -1, -1, -1, -1, 75, 75, 9, 9, 73, 73, -1, -1, -1, -1, -1 };
+static const int rd_sim_off_cond[17] = { -1, -1, -1, -1, -1, -1, 81, 81, 15, 15, 79, 79, -1, -1, -1, -1, -1 };
+static const int rd_sim_log_lo[17] = { 0, 0, 0, 0, 0, 0, 60, 60, 3, 3, 60, 60, 0, 0, 0, 0, 0 };
+static const int rd_sim_log_hi[17] = { 0, 0, 0, 0, 0, 0, 75, 75, 9, 9, 73, 73, 0, 0, 0, 0, 0 };
 
 /* options bits of sim_run */
 #define RD_NOISE_Q 1
@@ -1475,7 +1696,7 @@ static RD_NOFMA PyObject* rd_sim_run(PyObject* self, PyObject* const* args, Py_s
   E.J = (rd_fk_fn)PyLong_AsVoidPtr(args[25]);
   tol = PyFloat_AsDouble(args[30]);
   if (PyErr_Occurred()) return NULL;
-  if (law < 0 || law >= 12 || fd == NULL || k0 < 0 || k1 < k0 || k1 > N + 1
+  if (law < 0 || law >= 16 || fd == NULL || k0 < 0 || k1 < k0 || k1 > N + 1
       || sub < 1 || delay < 0 || !PyTuple_Check(args[13]) || !PyTuple_Check(args[14])
       || !PyArray_Check(args[17]) || PyArray_NDIM((PyArrayObject*)args[17]) != 2
       || (E.on && (E.fk == NULL || E.J == NULL)))
@@ -1645,6 +1866,10 @@ static PyMethodDef rd_methods[] = {
   {"step_impedance_mobility", (PyCFunction)(void (*)(void))rd_step_impedance_mobility, METH_FASTCALL, "puma3_spatial_step_impedance_mobility"},
   {"step_algorithm31", (PyCFunction)(void (*)(void))rd_step_algorithm31, METH_FASTCALL, "puma3_spatial_step_algorithm31"},
   {"step_algorithm31_fixed", (PyCFunction)(void (*)(void))rd_step_algorithm31_fixed, METH_FASTCALL, "puma3_spatial_step_algorithm31_fixed"},
+  {"step_craig_natural", (PyCFunction)(void (*)(void))rd_step_craig_natural, METH_FASTCALL, "puma3_spatial_step_craig_natural"},
+  {"step_slotine_li_natural", (PyCFunction)(void (*)(void))rd_step_slotine_li_natural, METH_FASTCALL, "puma3_spatial_step_slotine_li_natural"},
+  {"step_modified_slotine_li_natural", (PyCFunction)(void (*)(void))rd_step_modified_slotine_li_natural, METH_FASTCALL, "puma3_spatial_step_modified_slotine_li_natural"},
+  {"step_quasi_computed_torque_natural", (PyCFunction)(void (*)(void))rd_step_quasi_computed_torque_natural, METH_FASTCALL, "puma3_spatial_step_quasi_computed_torque_natural"},
   {"sim_run", (PyCFunction)(void (*)(void))rd_sim_run, METH_FASTCALL, "closed-loop simulation of the fused steps"},
   {NULL, NULL, 0, NULL}
 };
@@ -1661,9 +1886,9 @@ PyMODINIT_FUNC PyInit__regdyn_puma3_spatial_control(void) {
     PyObject* laws;
     int i;
     if (mod == NULL) return NULL;
-    laws = PyTuple_New(12);
+    laws = PyTuple_New(16);
     if (laws == NULL) { Py_DECREF(mod); return NULL; }
-    for (i = 0; i < 12; ++i) PyTuple_SET_ITEM(laws, i, PyUnicode_FromString(rd_sim_laws[i]));
+    for (i = 0; i < 16; ++i) PyTuple_SET_ITEM(laws, i, PyUnicode_FromString(rd_sim_laws[i]));
     if (PyModule_AddObject(mod, "sim_laws", laws) < 0) { Py_DECREF(laws); Py_DECREF(mod); return NULL; }
     return mod;
   }

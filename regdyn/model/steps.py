@@ -8,7 +8,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["Arg", "CHECK_POSITIVE", "CHECK_SPD", "STEP_ARGS", "Step", "STEPS", "step_by_name"]
+__all__ = [
+    "Arg", "CHECK_POSITIVE", "CHECK_SPD", "NATURAL_LAWS", "STEP_ARGS", "Step", "STEPS",
+    "step_by_name",
+]  # fmt: skip
 
 #: the rules a generated step checks on its gain arguments (the rule of the Python classes,
 #: :func:`regdyn.runtime.control.gains.gain_matrix`): the marker ends the argument's doc, the
@@ -63,6 +66,13 @@ _ARGS = (
     Arg("theta_u_min", ("r_u", 1), "lower bounds of the updated theta_u (-inf: none)"),
     Arg("theta_u_max", ("r_u", 1), "upper bounds of the updated theta_u (+inf: none)"),
     Arg("dt", (1, 1), f"sample time, s (the update is one explicit Euler step) {CHECK_POSITIVE}"),
+    Arg(
+        "gamma_b",
+        ("b_u", 1),
+        "natural adaptation gain per block of theta_u (regdyn.model.natural_blocks: a body with "
+        "its 10 inertial parameters unknown, a friction or armature entry), in theta's order; "
+        "0 keeps the block fixed (>= 0: checked by the Python class only)",
+    ),
     # chapter 3: square task (m = n rows of the tool frame, so J is n x n)
     Arg(
         "z_t",
@@ -122,6 +132,7 @@ _ARGS = (
 STEP_ARGS: dict[str, Arg] = {a.name: a for a in _ARGS}
 
 _ADAPT = ("theta_hat", "Gamma_u", "theta_u_min", "theta_u_max", "dt")
+_NATURAL = ("theta_hat", "gamma_b", "dt")  # geometry="natural": gains per block, no bounds
 _TAU = ("tau", ("n", 1), "joint torque to apply over the next sample, N m (N)")
 _NEXT = (
     "theta_hat_next",
@@ -284,6 +295,31 @@ STEPS: tuple[Step, ...] = (
         task=True,
     ),
 )  # fmt: skip
+
+
+def _natural(st: Step) -> Step:
+    """`st` with geometry="natural": the update one exponential-map step per block of theta_u
+    (the pseudo-inertia's cone, Lee, Kwon & Park 2018; regdyn.runtime.control.natural) in place
+    of the Euler step and the clipping."""
+    inputs = st.inputs[: st.inputs.index("theta_hat")] + _NATURAL
+    outputs = tuple(_NEXT_NATURAL if o[0] == _NEXT[0] else o for o in st.outputs)
+    doc = st.doc.split("; theta_u")[0] + (
+        "; per block S of theta_u (a body's pseudo-inertia, a joint entry): "
+        "S+ = L expm(dt gamma_b L^T G L) L^T, S = L L^T, G the Euclidean gradient on S"
+    )
+    return Step(f"{st.name}_natural", st.law, inputs, outputs, doc, st.task)
+
+
+_NEXT_NATURAL = (
+    _NEXT[0],
+    _NEXT[1],
+    "estimate for the next sample: each block of theta_u advanced by one exponential-map step "
+    "(a body's pseudo-inertia stays positive definite, a joint entry positive); the other "
+    "entries copied",
+)
+#: the laws with a natural fused step (their Euclidean steps' natural variants)
+NATURAL_LAWS = ("craig", "slotine_li", "modified_slotine_li", "quasi_computed_torque")
+STEPS += tuple(_natural(st) for st in STEPS if st.name in NATURAL_LAWS)
 
 
 def step_by_name(name: str) -> Step:

@@ -66,7 +66,9 @@ from typing import Any
 
 import numpy as np
 
+from regdyn.model.natural_blocks import fused_gains, pseudo_inertia, pseudo_lin
 from regdyn.model.parameters import M_BODY
+from regdyn.model.steps import NATURAL_LAWS
 
 from .base import Adaptive
 from .unknowns import Unknowns
@@ -76,18 +78,6 @@ __all__ = ["pseudo_inertia", "exp_step", "bregman", "NaturalGeometry", "MAX_LOG_
 #: bound on |eigenvalues| of the exponent of one step (see module docstring)
 MAX_LOG_STEP = 2.0
 _ABS = 1e-12  # entries below this (relative) count as structural zeros of a basis
-
-
-def pseudo_inertia(phi: np.ndarray) -> np.ndarray:
-    """(4, 4) pseudo-inertia of standard parameters `phi` (10,) (Pinocchio order, about the
-    frame origin: ``[m, m cx, m cy, m cz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz]``)."""
-    m, hx, hy, hz, ixx, ixy, iyy, ixz, iyz, izz = (float(v) for v in phi)
-    ibar = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
-    out = np.empty((4, 4))
-    out[:3, :3] = 0.5 * np.trace(ibar) * np.eye(3) - ibar
-    out[:3, 3] = out[3, :3] = (hx, hy, hz)
-    out[3, 3] = m
-    return out
 
 
 def body_pseudo_inertia(theta16_body: np.ndarray) -> np.ndarray:
@@ -153,11 +143,6 @@ class _Block:
         return self.C + (self.E @ p[self.cols]).reshape(d, d)
 
 
-def _pseudo_lin(A: np.ndarray) -> np.ndarray:
-    """(16, k) columns of phi-space directions -> (16, k) flattened pseudo-inertia directions."""
-    return np.stack([pseudo_inertia(a).ravel() for a in A.T], axis=1)
-
-
 class NaturalGeometry:
     """The blocks of an :class:`Unknowns`, their states S and the exponential-map step.
 
@@ -217,7 +202,7 @@ class NaturalGeometry:
         A = M_BODY @ B  # (10, k) directions in standard parameters
         phi0 = M_BODY @ o
         rank = np.linalg.matrix_rank(A, tol=1e-10 * max(np.abs(A).max(), 1.0))
-        lin = _pseudo_lin(A)  # (16, k)
+        lin = pseudo_lin(A)  # (16, k)
         P0 = pseudo_inertia(phi0)
         if rank == 10:  # the full pseudo-inertia
             return P0, lin
@@ -335,8 +320,6 @@ class _GeometryAdaptive(Adaptive):
             raise ValueError(
                 "bounds: geometry='natural' keeps the estimate physical itself; pass bounds=None"
             )
-        if fused:
-            raise ValueError("fused: geometry='natural' has no generated step yet; use fused=False")
         n = self.n
         bodies = (np.size(self.model.theta) - 3 * n) // 16
         names = tuple(self.model.theta_names)
@@ -345,6 +328,29 @@ class _GeometryAdaptive(Adaptive):
 
     def reset(self) -> None:
         super().reset()  # sets p_hat = p0, which re-bases the natural state
+
+    def _fuse_adaptive(self, name: str, live: tuple[str, ...], gains: dict) -> None:
+        """geometry="natural": the step ``<name>_natural`` (:mod:`regdyn.model.steps`), one
+        gain per block of :func:`~regdyn.model.natural_blocks.fused_blocks` (0: fixed)."""
+        if self._nat is None:
+            super()._fuse_adaptive(name, live, gains)
+            return
+        where = f"fused=True: {type(self).__name__}: geometry='natural'"
+        if name not in NATURAL_LAWS:
+            raise ValueError(f"{where} has no generated step for {name!r} yet; use fused=False")
+        super()._fuse_adaptive(f"{name}_natural", live, {**gains, "gamma_b": self._gains(where)})
+
+    def _gains(self, where: str) -> np.ndarray:
+        """(b_u,) gamma per generated block: this law's blocks must be blocks of the step."""
+        assert self._nat is not None
+        idx = self.unknowns.index
+        if idx is None:
+            raise ValueError(f"{where} needs unknowns that select theta entries (from_mask)")
+        u_cols = getattr(self.model, "u_columns", np.flatnonzero(self.model.unknown))
+        ours = [
+            (b.what, tuple(sorted(idx[b.cols].tolist())), b.d, b.gamma) for b in self._nat.blocks
+        ]
+        return fused_gains(where, u_cols, int(np.size(self.model.theta)), self.n, ours)
 
     @property
     def p_hat(self) -> np.ndarray:
@@ -370,8 +376,8 @@ class _GeometryAdaptive(Adaptive):
         ``p_tilde^T Gamma^-1 p_tilde / 2`` (1.37) (Euclidean), ``sum_b D_b / gamma_b``
         (natural, :meth:`.natural.NaturalGeometry.divergence`)."""
         pt = np.asarray(p_true, dtype=float)
-        if self._nat is not None:
-            return self._nat.divergence(pt)
+        if self._nat is not None:  # fused: the estimate lives in theta_hat, not in _nat.S
+            return self._nat.divergence(pt, self.p_hat if self._fupd is not None else None)
         e = pt - self.p_hat
         return 0.5 * float(e @ np.linalg.solve(self.Gamma, e))
 

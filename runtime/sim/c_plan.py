@@ -24,10 +24,10 @@ __all__ = ["CPlan", "plan", "same_model"]
 _LAWS = {
     "PDGravity": ("pd_gravity",),
     "ComputedTorque": ("computed_torque",),
-    "Craig": ("craig",),
-    "SlotineLi": ("slotine_li",),
-    "ModifiedSlotineLi": ("modified_slotine_li",),
-    "QuasiComputedTorque": ("quasi_computed_torque",),
+    "Craig": ("craig", "craig_natural"),  # geometry="natural": the *_natural steps
+    "SlotineLi": ("slotine_li", "slotine_li_natural"),
+    "ModifiedSlotineLi": ("modified_slotine_li", "modified_slotine_li_natural"),
+    "QuasiComputedTorque": ("quasi_computed_torque", "quasi_computed_torque_natural"),
     # chapter 3: the state is the estimate and the TIRT's z; the log comes back from C
     "ConventionalImpedance": ("impedance", "impedance_mobility"),
     "Algorithm31": ("algorithm31", "algorithm31_fixed"),
