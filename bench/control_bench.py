@@ -3,7 +3,8 @@
 For the 6-DOF PUMA 560 on its generated code (`regdyn.load`), from Python: each controller's
 `step`, the plant's RK4 step (4 Pinocchio `aba` calls plus friction), and the wall time of 10 s
 of simulation with a 1 kHz modified Slotine-Li controller (RK4 step 1 ms and 0.5 ms). Targets:
-modified Slotine-Li step <= 10 us; 10 s of 1 kHz simulation <= 1 s wall. The thesis's 486/33
+modified Slotine-Li step <= 10 us; 10 s of 1 kHz simulation <= 1 s wall; one natural step
+(geometry="natural", payload's 10 parameters unknown) <= 2 us in a C loop (issue 20). The thesis's 486/33
 needed 2.8 ms per step (350 Hz). The results are merged into bench/results.json under
 "control" (run after `bench.gen_bench`, which writes that file).
 """
@@ -15,12 +16,15 @@ import platform
 import time
 from pathlib import Path
 
+from typing import Any
+
 import numpy as np
 
 import regdyn
 from bench.cdriver import run_c_driver
 from experiments.common import payload_mass_unknowns
 from experiments.timing import median_us, step_timings
+from regdyn.model.parameters import body_theta16
 from regdyn.runtime import control as ctl
 from regdyn.runtime.sim import Sinusoids, simulate
 
@@ -63,7 +67,9 @@ int main(int argc, char** argv) {
   long calls = atol(argv[1]), k; int i, j, rep; enum { n = @U@_N, r = @U@_N_THETA, ru = @U@_N_U };
   static double x[S][6][n], L[n * n], K[n * n], G[ru * ru], lo[ru], hi[ru], th[r], th2[r], tau[n],
       Y[n * r];
-  double dt = 1e-3, best_step = 1e9, best_Y = 1e9, sink = 0;
+  static const double thn[r] = {@THN@}; /* a physical payload: the natural step's S > 0 */
+  static const double gb[] = {@GB@};
+  double dt = 1e-3, best_step = 1e9, best_Y = 1e9, best_nat = 1e9, sink = 0;
   srand(1);
   for (i = 0; i < S; ++i) for (j = 0; j < 6; ++j) for (k = 0; k < n; ++k)
     x[i][j][k] = 2.0 * rand() / RAND_MAX - 1.0;
@@ -88,21 +94,47 @@ int main(int argc, char** argv) {
     }
     t1 = now();
     if ((t1 - t0) / calls < best_Y) best_Y = (t1 - t0) / calls;
+    t0 = now();
+    for (k = 0; k < calls; ++k) {
+      double (*s)[n] = x[k & (S - 1)];
+      @R@_step_modified_slotine_li_natural(s[0], s[1], s[2], s[3], s[4], L, K, thn, gb, &dt,
+                                           tau, th2);
+      sink += tau[0] + th2[@U@_U_COLUMNS[0]];
+    }
+    t1 = now();
+    if ((t1 - t0) / calls < best_nat) best_nat = (t1 - t0) / calls;
   }
-  printf("{\"step_s\": %.6e, \"Y_s\": %.6e, \"sink\": %g}\n", best_step, best_Y,
-         sink != sink ? 0.0 : 1.0);
+  printf("{\"step_s\": %.6e, \"Y_s\": %.6e, \"natural_s\": %.6e, \"sink\": %g}\n",
+         best_step, best_Y, best_nat, sink != sink ? 0.0 : 1.0);
   return 0;
 }
 """
 
 
+def natural_law(robot: Any, fused: bool) -> ctl.ModifiedSlotineLi:
+    """Modified Slotine-Li with geometry="natural" on the PUMA 560, the payload's 10 inertial
+    parameters unknown (the spec's 10 entries), the initial guess a 1 kg box off the flange."""
+    mask = np.zeros(robot.theta.size, dtype=bool)
+    mask[robot.u_columns] = True
+    th0 = robot.theta.copy()
+    b = 16 * robot.n
+    th0[b : b + 16] = body_theta16(1.0, [0.02, 0.03, 0.05], [2e-3, 3e-3, 2.5e-3, 0, 0, 0])
+    unk = ctl.Unknowns.from_mask(th0, mask, robot.theta_names)
+    # a small gain: the random states of the timing loop must not drive the estimate far
+    return ctl.ModifiedSlotineLi(robot, 20.0, 10.0, 1e-6, unknown=unk, geometry="natural",
+                                 fused=fused)  # fmt: skip
+
+
 def fused_c_loop(calls: int = 200_000) -> dict[str, float]:
     """Best-of-7 seconds per call in a C loop (-O3 -march=native): the PUMA 560's fused
-    modified Slotine-Li step and, in the same run, its regressor Y alone."""
+    modified Slotine-Li step, its regressor Y alone and its natural step, in the same run."""
     robot = regdyn.load("puma560")
+    law = natural_law(robot, True)
+    thn = ", ".join(f"{v:.17g}" for v in law.theta_hat)
+    gb = ", ".join(f"{v:.17g}" for v in law._fused.adapt[0])  # type: ignore[union-attr]
     src = FUSED_DRIVER.replace("@R@", "puma560").replace("@U@", "PUMA560")
-    res = run_c_driver(robot, src, calls)
-    return {"step_us": res["step_s"] * 1e6, "Y_us": res["Y_s"] * 1e6}
+    res = run_c_driver(robot, src.replace("@THN@", thn).replace("@GB@", gb), calls)
+    return {k: res[f"{k}_s"] * 1e6 for k in ("step", "Y", "natural")}
 
 
 def fused_python() -> dict[str, dict[str, float]]:
@@ -129,6 +161,7 @@ def fused_python() -> dict[str, dict[str, float]]:
     }
     x = ctl.JointState(q, qd, qdd)
     d = ctl.JointReference(q_des, qd_des, qdd_des)
+    laws["modified Slotine-Li, natural"] = lambda f: natural_law(robot, f)
     out = {}
     for label, make in laws.items():
         a, b = make(False), make(True)
@@ -147,6 +180,12 @@ def main() -> int:
     print(
         f"  C loop: modified Slotine-Li step {cloop['step_us']:.3f} us, Y alone "
         f"{cloop['Y_us']:.3f} us (step / Y = {cloop['step_us'] / cloop['Y_us']:.2f})"
+    )
+    nat_f = fpy["modified Slotine-Li, natural"]
+    print(
+        f"  natural modified Slotine-Li (payload 10 unknown): C loop {cloop['natural_us']:.3f} us"
+        f" ({cloop['natural_us'] / cloop['step_us']:.2f}x the Euclidean step), from Python "
+        f"{nat_f['fused_us']:.2f} us ({nat_f['fused_us'] / msl_f['fused_us']:.2f}x)"
     )
     for k, v in fpy.items():
         print(
@@ -172,6 +211,10 @@ def main() -> int:
             "fused modified_slotine_li from Python us <= 2.0": [
                 msl_f["fused_us"],
                 msl_f["fused_us"] <= 2.0,
+            ],
+            "fused modified_slotine_li_natural C loop us <= 2.0": [
+                cloop["natural_us"],
+                cloop["natural_us"] <= 2.0,
             ],
             "modified_slotine_li_step_us <= 10": [msl, msl <= 10.0],
             "sim_10s_1kHz_wall_s <= 1 (1 ms RK4)": [

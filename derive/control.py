@@ -67,21 +67,34 @@ def _cholesky(S: ca.SX) -> ca.SX:
     return L
 
 
-def _expm1_small(X: ca.SX, squarings: int = 4, degree: int = 10) -> ca.SX:
+def _sym_mul(A: ca.SX, B: ca.SX) -> ca.SX:
+    """``A B`` when the product is known symmetric (powers of one symmetric matrix, a
+    congruence ``L^T G L`` of a symmetric G): the upper triangle, mirrored (40 of 64 products
+    at d = 4)."""
+    d = A.shape[0]
+    C = ca.SX.zeros(d, d)
+    for i in range(d):
+        for j in range(i, d):
+            C[i, j] = ca.dot(A[i, :].T, B[:, j])
+            C[j, i] = C[i, j]
+    return C
+
+
+def _expm1_small(X: ca.SX, squarings: int = 4, degree: int = 8) -> ca.SX:
     """``expm(X) - I`` of a symmetric X with Frobenius norm <= MAX_LOG_STEP: Taylor of
-    ``Y = X / 2^squarings`` (norm <= 0.125: remainder < 1e-17 relative) without its 1, then
-    ``(I + F)^2 - I = F (2 I + F)`` per squaring (no I + small rounding). ``I + F`` is an
-    even-degree Taylor polynomial of exp (no real root) squared: positive definite."""
+    ``Y = X / 2^squarings`` (norm <= 0.125: remainder < 3e-14 of one step's change) without
+    its 1, then ``(I + F)^2 - I = F (2 I + F)`` per squaring (no I + small rounding). ``I + F``
+    is an even-degree Taylor polynomial of exp (no real root) squared: positive definite."""
     d = X.shape[0]
     Y = X / float(2**squarings)
-    term = ca.SX.eye(d)
-    F = ca.SX.zeros(d, d)
-    for k in range(1, degree + 1):
-        term = ca.mtimes(term, Y) / float(k)
+    term = Y
+    F = Y
+    for k in range(2, degree + 1):
+        term = _sym_mul(term, Y) / float(k)
         F = F + term
     for _ in range(squarings):
-        F = 2.0 * F + ca.mtimes(F, F)
-    return 0.5 * (F + F.T)
+        F = 2.0 * F + _sym_mul(F, F)
+    return F
 
 
 def _exp_map_change(S: ca.SX, G: ca.SX, step: ca.SX) -> ca.SX:
@@ -89,13 +102,11 @@ def _exp_map_change(S: ca.SX, G: ca.SX, step: ca.SX) -> ca.SX:
     ``S^1/2 expm(.) S^1/2`` of ``natural.exp_step``), the exponent limited to Frobenius norm
     MAX_LOG_STEP; written ``L (expm(X) - I) L^T`` (:func:`_expm1_small`), zero for a zero step."""
     L = _cholesky(S)
-    X = step * ca.mtimes(ca.mtimes(L.T, G), L)
-    X = 0.5 * (X + X.T)
+    X = step * _sym_mul(L.T, ca.mtimes(0.5 * (G + G.T), L))
     big = ca.mmax(ca.fabs(X))
     nrm = big * ca.sqrt(ca.sumsqr(X / ca.fmax(big, 1e-300)))
     X = X * ca.if_else(nrm > MAX_LOG_STEP, MAX_LOG_STEP / nrm, 1.0)
-    dS = ca.mtimes(ca.mtimes(L, _expm1_small(X)), L.T)
-    return 0.5 * (dS + dS.T)
+    return _sym_mul(L, ca.mtimes(_expm1_small(X), L.T))
 
 
 def _natural_update(a: Expr, g: ca.SX, u_columns: Sequence[int]) -> ca.SX:
