@@ -27,6 +27,7 @@ from . import (  # noqa: E402
     coordination,
     impedance,
     load_sharing,
+    natural,
     pr2_dual,
     puma,
     puma_contact,
@@ -156,6 +157,7 @@ RUNNERS: dict[str, tuple[Callable[[], Experiment], Callable]] = {
     "coordination": (coordination.experiment, coordination_figures),
     "ch4_sensitivity": (ch4_fidelity.experiment, ch4_fidelity.figures),
     "pr2_dual": (pr2_dual.experiment, pr2_dual.figures),
+    "natural": (natural.experiment, natural.figures),
 }
 
 
