@@ -32,11 +32,20 @@ Chosen here, before any run (the thresholds are issue 20's):
   positive definite, so the Bregman term is finite): ``V = 1/2 s^T H s + D(P || P_hat) /
   gamma`` never rises by more than :data:`V_RISE` V(0) per sample and ends below V(0); the
   control, the update with the wrong sign, must fail.
+
+Amendments after the first run (committed separately, with its outcome): (1) a run that diverges
+keeps its history up to two samples before (when the Euclidean estimate left the set) and its
+tracking RMS counts as inf, a diverged wrong-sign control as an unbounded rise of V; (2) at
+2.4.1's Gamma = 20 both laws diverge (the natural one at 0.075 s, its metric growing as the mass
+estimate does), so the same case also runs at Euclidean Gamma :data:`PUMA_SWEEP`, every value a
+row of its own.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import re
+from collections.abc import Callable
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -82,6 +91,10 @@ CASES = {
                    case_study_runs.TRAJECTORY, case_study_runs.RATE, case_study_runs.LAM, 1.0,
                    case_study_runs.T_FINAL, 1.2),
 }  # fmt: skip
+#: amendment 2 (after the first run: at 2.4.1's Gamma = 20 both laws diverge, the natural one at
+#: 0.075 s): the same 2.4.1 case at lower Euclidean gains, every one reported, none selected
+PUMA_SWEEP = (0.02, 0.2, 2.0)
+CASES.update({f"2.4.1, Gamma {g:g}": replace(CASES["2.4.1"], gamma=g) for g in PUMA_SWEEP})
 
 CHOSEN = {
     "natural adaptation": "modified Slotine-Li, payload's 10 inertial parameters unknown, guess "
@@ -125,14 +138,22 @@ def law(case: Case, geometry: str, gamma_scale: float = 1.0) -> ctl.ModifiedSlot
     return ctl.ModifiedSlotineLi(model, case.lam, K, g, geometry="natural", **kw)
 
 
-def run(case: Case, ctrl: ctl.Controller) -> SimResult | None:
-    """The closed loop in C on the spec's plant; None when it diverged."""
+def run(case: Case, make: Callable[[], ctl.Controller]) -> tuple[SimResult | None, float]:
+    """The closed loop in C on the spec's plant, and the time it diverged (nan: it did not);
+    a diverged run is run again up to two samples before it diverged (its history then)."""
     q0, qd0, _ = case.trajectory(0.0)
-    try:
-        return simulate(spec_for(case.robot), ctrl, case.trajectory, case.t_final,
+
+    def sim(t_final: float) -> SimResult:
+        return simulate(spec_for(case.robot), make(), case.trajectory, t_final,
                         q0=case.q0_factor * q0, qd0=qd0, engine="c")  # fmt: skip
-    except FloatingPointError:
-        return None
+
+    try:
+        return sim(case.t_final), float("nan")
+    except FloatingPointError as exc:
+        found = re.search(r"diverged at t = ([0-9.eE+-]+) s", str(exc))
+        t_div = float(found.group(1)) if found else 0.0
+    t_keep = t_div - 2.0 / case.rate
+    return (sim(t_keep) if t_keep > 0 else None), t_div
 
 
 def min_eig(r: SimResult | None, n: int) -> np.ndarray:
@@ -144,24 +165,40 @@ def min_eig(r: SimResult | None, n: int) -> np.ndarray:
                      for th in r.theta_hat])  # fmt: skip
 
 
-def _rms(r: SimResult | None) -> float:
-    return float(np.sqrt(np.mean(r.q_tilde**2))) if r is not None else float("nan")
+def _rms(r: SimResult | None, t_div: float) -> float:
+    """Tracking RMS (rad) over the run; inf for a run that diverged (amendment 1)."""
+    if r is None or not np.isnan(t_div):
+        return float("inf")
+    return float(np.sqrt(np.mean(r.q_tilde**2)))
+
+
+def _min(eig: np.ndarray) -> float:
+    """The smallest eigenvalue over the samples; nan for a run that diverged before any."""
+    return float(np.min(eig)) if eig.size and np.all(np.isfinite(eig)) else float("nan")
+
+
+def _mass(r: SimResult | None, case: Case) -> str:
+    """The payload mass (kg) at the end of `r` (None: the plant's true one), as text."""
+    model = model_for(case.robot)
+    th = model.theta if r is None else r.theta_hat[-1]
+    return f"{th[16 * model.n]:.3g}"
 
 
 def compare(case: Case) -> dict:
     """The fallback rule, then the natural run at the chosen Gamma."""
     n = model_for(case.robot).n
     for scale in GAMMA_LADDER:
-        euc = run(case, law(case, "euclidean", scale))
+        euc, div_e = run(case, lambda s=scale: law(case, "euclidean", s))
         eig_e = min_eig(euc, n)
-        if not np.nanmin(eig_e) > 0:
+        if not _min(eig_e) > 0:
             break
-    nat = run(case, law(case, "natural", scale))
+    nat, div_n = run(case, lambda: law(case, "natural", scale))
     eig_n = min_eig(nat, n)
     bad = np.flatnonzero(~(eig_e > 0))
     t_out = float(euc.t[bad[0]]) if euc is not None and bad.size else float("nan")
     return {"scale": scale, "euclidean": euc, "natural": nat, "eig_e": eig_e, "eig_n": eig_n,
-            "t_out": t_out, "rms_e": _rms(euc), "rms_n": _rms(nat)}  # fmt: skip
+            "t_out": t_out, "div_e": div_e, "div_n": div_n, "rms_e": _rms(euc, div_e),
+            "rms_n": _rms(nat, div_n)}  # fmt: skip
 
 
 def lyapunov(flip: bool) -> tuple[float, float]:
@@ -177,7 +214,10 @@ def lyapunov(flip: bool) -> tuple[float, float]:
         ctrl._advance = lambda grad, sign: right(grad, -sign)  # type: ignore[method-assign]
     w = np.array([2.1, 3.3])
     traj = Sinusoids(c=np.full(2, 0.3), a=np.full(2, 0.5), w=w, phi=np.array([0.0, 0.7]))
-    r = simulate(model.spec, ctrl, traj, 2.0, qd0=traj(0.0)[1], dt_sim=1e-3)
+    try:
+        r = simulate(model.spec, ctrl, traj, 2.0, qd0=traj(0.0)[1], dt_sim=1e-3)
+    except (FloatingPointError, ValueError):  # V grew without bound (amendment 1)
+        return float("inf"), float("inf")
     plant = PinocchioPlant(model.spec)
     H = np.array([plant.H(q) for q in r.q])
     s = (r.qd - r.qd_des) + r.q_tilde @ ctrl.Lambda.T
@@ -192,19 +232,24 @@ def experiment() -> Experiment:
     for key, case in CASES.items():
         res = compare(case)
         ex.extra[key] = res
-        ratio = res["rms_n"] / res["rms_e"]
+        with np.errstate(invalid="ignore"):  # inf / inf: both diverged
+            ratio = res["rms_n"] / res["rms_e"]
         ex.claims.append(judge(
-            f"Sec. {case.section}: with the payload's 10 inertial parameters unknown, the natural "
+            f"Sec. {case.section}, Gamma {case.gamma:g}: with the payload's 10 inertial "
+            "parameters unknown, the natural "
             "law's estimate stays physical at every sample (the boxed Euclidean one does not), "
             f"tracking no worse than {RMS_RATIO:g}x",
             [Check("min over samples of min eig P_hat (kg m^2)", ">", 0.0),
              Check("RMS(q_tilde) natural / Euclidean", "<=", RMS_RATIO)],
-            [float(np.nanmin(res["eig_n"])), ratio],
-            {"boxed Euclidean law": [float(np.nanmin(res["eig_e"])), 1.0]},
-            interpretation="the control is the Euclidean law itself: it must leave the set",
-            measured=f"Euclidean Gamma x{res['scale']:g}; it leaves the set at t = "
-            f"{res['t_out']:.3g} s; RMS {res['rms_n']:.3g} rad (natural), {res['rms_e']:.3g} rad "
-            "(Euclidean)",
+            [_min(res["eig_n"]), ratio],
+            {"boxed Euclidean law": [_min(res["eig_e"]), 1.0]},
+            interpretation="the control is the Euclidean law itself: it must leave the set; a "
+            "diverged run's RMS is inf",
+            measured=f"Euclidean Gamma {case.gamma * res['scale']:g}; it leaves the set at t = "
+            f"{res['t_out']:.3g} s, diverges at {res['div_e']:.3g} s; natural diverges at "
+            f"{res['div_n']:.3g} s; RMS {res['rms_n']:.3g} rad (natural), {res['rms_e']:.3g} rad "
+            f"(Euclidean); payload mass at the end {_mass(res['natural'], case)} (natural), "
+            f"{_mass(res['euclidean'], case)} (Euclidean), true {_mass(None, case)} kg",
         ))  # fmt: skip
     rise, end = lyapunov(False)
     rise_w, end_w = lyapunov(True)
@@ -226,8 +271,12 @@ def figures(ex: Experiment, out: Path, written: list[Path]) -> None:
 
     from .common import save_figure
 
-    fig, axs = plt.subplots(1, len(CASES), figsize=(11, 4))
-    for ax, (key, case) in zip(np.atleast_1d(axs), CASES.items()):
+    cols = 3
+    rows = -(-len(CASES) // cols)
+    fig, axs = plt.subplots(rows, cols, figsize=(15, 4 * rows), squeeze=False)
+    for ax in axs.ravel()[len(CASES) :]:
+        ax.set_visible(False)
+    for ax, (key, case) in zip(axs.ravel(), CASES.items()):
         res = ex.extra[key]
         for name, style in (("euclidean", "r-"), ("natural", "b-")):
             r = res[name]
@@ -239,7 +288,8 @@ def figures(ex: Experiment, out: Path, written: list[Path]) -> None:
         ax.set_yscale("symlog", linthresh=1e-4)
         ax.set_xlabel("t (s)")
         ax.set_ylabel("min eig of the payload's P_hat (kg m^2)")
-        ax.set_title(f"Sec. {case.section}, Euclidean Gamma x{res['scale']:g}", fontsize=10)
+        ax.set_title(f"Sec. {case.section}, Euclidean Gamma {case.gamma * res['scale']:g}",
+                     fontsize=10)  # fmt: skip
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     fig.suptitle("Natural (log-det) vs boxed Euclidean adaptation: is the estimate a body?")
