@@ -4,9 +4,9 @@ For the 6-DOF PUMA 560 on its generated code (`regdyn.load`), from Python: each 
 `step`, the plant's RK4 step (4 Pinocchio `aba` calls plus friction), and the wall time of 10 s
 of simulation with a 1 kHz modified Slotine-Li controller (RK4 step 1 ms and 0.5 ms). Targets:
 modified Slotine-Li step <= 10 us; 10 s of 1 kHz simulation <= 1 s wall; one natural step
-(geometry="natural", payload's 10 parameters unknown) <= 2 us in a C loop (issue 20). The thesis's 486/33
-needed 2.8 ms per step (350 Hz). The results are merged into bench/results.json under
-"control" (run after `bench.gen_bench`, which writes that file).
+(geometry="natural", payload's 10 parameters unknown) <= 2 us in a C loop (issue 20). The
+thesis's 486/33 needed 2.8 ms per step (350 Hz). The results are merged into
+bench/results.json under "control" (run after `bench.gen_bench`, which writes that file).
 """
 
 from __future__ import annotations
@@ -15,7 +15,6 @@ import json
 import platform
 import time
 from pathlib import Path
-
 from typing import Any
 
 import numpy as np
@@ -134,7 +133,7 @@ def fused_c_loop(calls: int = 200_000) -> dict[str, float]:
     gb = ", ".join(f"{v:.17g}" for v in law._fused.adapt[0])  # type: ignore[union-attr]
     src = FUSED_DRIVER.replace("@R@", "puma560").replace("@U@", "PUMA560")
     res = run_c_driver(robot, src.replace("@THN@", thn).replace("@GB@", gb), calls)
-    return {k: res[f"{k}_s"] * 1e6 for k in ("step", "Y", "natural")}
+    return {f"{k}_us": res[f"{k}_s"] * 1e6 for k in ("step", "Y", "natural")}
 
 
 def fused_python() -> dict[str, dict[str, float]]:
