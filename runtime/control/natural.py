@@ -305,7 +305,8 @@ class _GeometryAdaptive(Adaptive):
     to `bounds` (the thesis's laws). ``geometry="natural"``: the same law in the geometry of the
     bodies' pseudo-inertias, one exponential-map step per sample (:mod:`.natural`, which states
     which unknown sets it accepts): every estimate stays physical by construction, so `bounds`
-    must be None and Gamma diagonal with one gain per body / joint entry.
+    must be None and Gamma diagonal with one gain per body / joint entry. With ``fused=True``
+    the law runs on its generated ``<step>_natural`` (:meth:`_fuse_adaptive`).
     """
 
     _nat: NaturalGeometry | None = None
