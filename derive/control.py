@@ -85,7 +85,6 @@ def _expm1_small(X: ca.SX, squarings: int = 4, degree: int = 8) -> ca.SX:
     ``Y = X / 2^squarings`` (norm <= 0.125: remainder < 3e-14 of one step's change) without
     its 1, then ``(I + F)^2 - I = F (2 I + F)`` per squaring (no I + small rounding). ``I + F``
     is an even-degree Taylor polynomial of exp (no real root) squared: positive definite."""
-    d = X.shape[0]
     Y = X / float(2**squarings)
     term = Y
     F = Y

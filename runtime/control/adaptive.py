@@ -52,7 +52,7 @@ class Craig(_GeometryAdaptive):
         qdd_source: ``"measured"`` (qdd must be passed) or ``"filtered"``. qdd_filter_tc: tf (s).
         fused: run on the robot's generated step ``craig`` (:mod:`.fused`).
         geometry: ``"euclidean"`` (default, the thesis's update) or ``"natural"``: adapt each
-            body's pseudo-inertia on its cone (:mod:`.natural`; no bounds; fused: ``<step>_natural``).
+            body's pseudo-inertia on its cone (:mod:`.natural`; no bounds; step ``craig_natural``).
 
     Raises:
         ValueError: a gain is not positive/diagonal, or Psi violates 0 < psi_j < kv_j.
