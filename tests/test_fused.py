@@ -52,10 +52,11 @@ def test_every_law_has_a_step():
     joint = [st for st in STEPS if not st.task and not st.name.endswith("_natural")]
     assert {st.name for st in joint} == set(_laws(regdyn.load("planar2_load"), False))
     natural = {st.name for st in STEPS if st.name.endswith("_natural")}  # test_fused_natural.py
-    assert natural == {f"{st.name}_natural" for st in joint if st.adaptive}
+    euclidean = [st for st in STEPS if st.adaptive and not st.name.endswith("_natural")]
+    assert natural == {f"{st.name}_natural" for st in euclidean}  # every adaptive step
     assert {st.law for st in joint} == {type(c).__name__ for c in _laws(
         regdyn.load("planar2_load"), False).values()}  # fmt: skip
-    assert {(st.name, st.law) for st in STEPS if st.task} == {
+    assert {(st.name, st.law) for st in STEPS if st.task and "natural" not in st.name} == {
         ("impedance", "ConventionalImpedance"), ("impedance_mobility", "ConventionalImpedance"),
         ("algorithm31", "Algorithm31"), ("algorithm31_fixed", "Algorithm31"),
         ("algorithm32", "Algorithm32"), ("algorithm32_modified", "Algorithm32")}  # fmt: skip

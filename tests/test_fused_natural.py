@@ -111,9 +111,50 @@ def test_blocks_and_refusals():
     assert fused_blocks([42, 43], r.theta.size, r.n) is None  # inertia only: no generated block
     law = _laws(r, _unknowns(r, list(range(32, 48))), 1.0, True)["slotine_li"]
     assert law._fused.adapt[0].tolist() == [0.0, 1.0]  # gamma_b: link 2 fixed, payload 1
-    task = ctl.TaskSpace(r, ("x", "y"))
-    imp = ctl.TargetImpedance(2.0, 340.0, 4000.0, 2)
-    unk = _unknowns(r, list(range(32, 48)))
-    with pytest.raises(ValueError, match="no generated step for 'algorithm32' yet"):
-        ctl.Algorithm32(r, task, imp, 20.0, 60.0, 1.0, 5e-4, unknown=unk, geometry="natural",
-                        fused=True)  # fmt: skip
+
+
+def _task_reference(task):
+    """A task reference from a joint sinusoid through the task map (no inverse kinematics)."""
+    js = Sinusoids(c=np.array([0.3, 0.9, 0.8]), a=np.full(3, 0.3), w=np.array([2.1, 3.3, 1.7]),
+                   phi=np.array([0.0, 0.7, 1.4]))  # fmt: skip
+
+    def ref(t: float) -> ctl.TaskReference:
+        q, qd, qdd = js(t)
+        J = task.J(q)
+        return ctl.TaskReference(task.x(q), J @ qd, J @ qdd + task.Jdot(q, qd) @ qd)
+
+    return js, ref
+
+
+@pytest.mark.parametrize("form", ["algorithm31", "algorithm31_fixed", "algorithm32",
+                                  "algorithm32_modified"])  # fmt: skip
+def test_task_space_natural_steps_equal_numpy(form):
+    """Algorithms 3.1 and 3.2 (planar3, rows x, y, rz, link 3's 10 parameters unknown from a
+    0.6 kg guess): the fused natural step, from Python and in the C loop, equals the NumPy law."""
+    r = regdyn.load("planar3")
+    th0 = r.theta.copy()
+    th0[32:48] = body_theta16(0.6, [0.2, 0.02, 0.01], [2e-4, 1e-2, 1e-2, 0, 0, 0])
+    mask = np.zeros(r.theta.size, dtype=bool)
+    mask[r.u_columns] = True
+    unk = ctl.Unknowns.from_mask(th0, mask, r.theta_names)
+    task = ctl.TaskSpace(r, ("x", "y", "rz"))
+    imp = ctl.TargetImpedance(2.0, 340.0, 4000.0, 3)
+    js, ref = _task_reference(task)
+    kw = {"unknown": unk, "geometry": "natural"}
+
+    def make(fused):
+        if form.startswith("algorithm31"):
+            fixed = {"fixed_theta": r.theta} if form.endswith("fixed") else {}
+            return ctl.Algorithm31(r, task, imp, 50.0, 20.0, 1e-3, fused=fused, **kw, **fixed)
+        reg = {"regressor": "modified"} if form.endswith("modified") else {}
+        return ctl.Algorithm32(r, task, imp, 20.0, 60.0, 2.0, 1e-3, fused=fused, **kw, **reg)
+
+    q0, qd0, _ = js(0.0)
+    a = simulate(r.spec, make(False), ref, 0.5, q0=q0, qd0=qd0, engine="python")
+    fused = make(True)
+    assert fused._fused.name == f"{form}_natural"
+    assert np.abs(a.theta_hat[-1] - a.theta_hat[0]).max() > 1e-2  # it adapts
+    for eng, law in (("python", fused), ("c", make(True))):
+        b = simulate(r.spec, law, ref, 0.5, q0=q0, qd0=qd0, engine=eng)
+        errs = [_rel(b.q, a.q), _rel(b.tau, a.tau), _rel(b.theta_hat, a.theta_hat)]
+        assert max(errs) <= TOL, (form, eng, errs)

@@ -12,10 +12,11 @@
  * function (regressor, torque and update share one common-subexpression pass). The adaptive
  * laws (Craig, the Slotine-Li family, Algorithms 3.1 and 3.2) exist only for a spec that marks
  * parameters `unknown` (there is nothing to adapt otherwise), the chapter 3 laws only for
- * n <= 6. This robot has 16: pd_gravity, computed_torque, craig, slotine_li, modified_slotine_li,
+ * n <= 6. This robot has 20: pd_gravity, computed_torque, craig, slotine_li, modified_slotine_li,
  * quasi_computed_torque, algorithm32, algorithm32_modified, impedance,
  * impedance_mobility, algorithm31, algorithm31_fixed, craig_natural, slotine_li_natural,
- * modified_slotine_li_natural, quasi_computed_torque_natural.
+ * modified_slotine_li_natural, quasi_computed_torque_natural, algorithm32_natural,
+ * algorithm32_modified_natural, algorithm31_natural, algorithm31_fixed_natural.
  * Call a step once per sample, with the measured state and the desired sample of that instant;
  * it returns 0 (or the position of a refused gain, see Gains below) and writes the torque to
  * hold over the sample and, for the adaptive laws, the estimate for the next sample (one
@@ -487,6 +488,157 @@ int planar2_load_step_modified_slotine_li_natural(const double* q, const double*
  * Returns 0; or k > 0 when input k (1-based, in the order above) breaks the rule its doc ends
  * with ([checked: ...]), and then nothing is written. */
 int planar2_load_step_quasi_computed_torque_natural(const double* q, const double* qd, const double* q_des, const double* qd_des, const double* qdd_des, const double* lam, const double* theta_hat, const double* gamma_b, const double* dt, double* tau, double* theta_hat_next);
+
+/* adaptive impedance control, Algorithm 3.2 (3.29)-(3.36), regressor='slotine_li': tau = Y_sl(q, qd, qd_r, qdd_r) theta_hat - J^T K_d s + J^T F_hat, qd_r = J^-1 xd_r, qdd_r = J^-1 (xdd_r - Jdot qd_r); per block S of theta_u (a body's pseudo-inertia, a joint entry): S+ = L expm(dt gamma_b L^T G L) L^T, S = L L^T, G the Euclidean gradient on S.
+ * Regdyn law: regdyn.runtime.control.Algorithm32.
+ * Inputs:
+ *   q            double[2]: measured joint positions, rad (m)
+ *   qd           double[2]: measured joint velocities, rad/s (m/s)
+ *   x_v          double[2]: virtual trajectory x_v (3.3) on the task rows, m (rad)
+ *   xd_v         double[2]: virtual velocity xd_v on the task rows, m/s (rad/s)
+ *   xdd_v        double[2]: virtual acceleration xdd_v on the task rows, m/s^2 (rad/s^2)
+ *   z_t          double[4]: TIRT state [z; zd] = [x_t - x_v; xd_t - xd_v] (3.8) at this sample (zero at the start)
+ *   F_hat        double[2]: F_ext on the task rows: the force the tool exerts on the environment (minus the sensor's reading of the environment's wrench on the tool), N (N m)
+ *   S_task       double[12] (2 x 6): task-row selection: row k is the unit row picking task row k out of the tool frame's [x, y, z, rx, ry, rz] (J's rows [v; w])
+ *   R_ref        double[9] (3 x 3): reference orientation of the rotation-vector rows rx, ry, rz
+ *   M_inv        double[4] (2 x 2): inverse target inertia M^-1 of (3.3), 1/kg (1/(kg m^2))
+ *   B_imp        double[4] (2 x 2): target damping B of (3.3), N s/m (N m s/rad)
+ *   K_imp        double[4] (2 x 2): target stiffness K of (3.3), N/m (N m/rad)
+ *   Phi_t        double[16] (4 x 4): TIRT transition over one sample: the [z; zd] block of expm(A dt), A = [[0, I, 0], [-M^-1 K, -M^-1 B, -M^-1], [0, 0, 0]] on [z; zd; F_hat] (regdyn: TIRT(imp, dt).Phi)
+ *   Gam_t        double[8] (4 x 2): TIRT input over one sample, F_hat held: the [z; zd] x F block of the same expm (regdyn: TIRT(imp, dt).Gam)
+ *   Psi_s        double[4] (2 x 2): error filter Psi_s (3.30), 1/s [checked: symmetric positive definite]
+ *   K_d          double[4] (2 x 2): task-space damping K_d (3.32), N s/m (N m s/rad) [checked: symmetric positive definite]
+ *   theta_hat    double[54]: current estimate, thesis layout (2.97), SI units
+ *   gamma_b      double[2]: natural adaptation gain per block of theta_u (regdyn.model.natural_blocks: a body with its 10 inertial parameters unknown, a friction or armature entry), in theta's order; 0 keeps the block fixed (>= 0: checked by the Python class only)
+ *   dt           double[1]: sample time, s (the update is one explicit Euler step) [checked: every entry > 0]
+ * Outputs:
+ *   tau          double[2]: joint torque to apply over the next sample, N m (N)
+ *   theta_hat_next double[54]: estimate for the next sample: each block of theta_u advanced by one exponential-map step (a body's pseudo-inertia stays positive definite, a joint entry positive); the other entries copied
+ *   x            double[2]: task coordinates L(q) (orientation rows: rotation vector of R_ref^T R), m (rad)
+ *   x_t          double[2]: TIRT sample x_t = x_v + z (3.8) on the task rows, m (rad)
+ *   e            double[2]: task error x - x_t, m (rad)
+ *   ed           double[2]: task velocity error J qd - xd_t, m/s (rad/s)
+ *   s            double[2]: s = ed + Psi_s e (3.30), m/s (rad/s)
+ *   z_t_next     double[4]: TIRT state of the next sample, Phi_t z_t + Gam_t F_hat (F_hat held over the sample)
+ *   cond         double[1]: Frobenius condition number |J| |J^-1| of the task Jacobian (singular: not finite or huge; the caller refuses the sample, as regdyn's TaskSpace.inverse does)
+ * Returns 0; or k > 0 when input k (1-based, in the order above) breaks the rule its doc ends
+ * with ([checked: ...]), and then nothing is written. */
+int planar2_load_step_algorithm32_natural(const double* q, const double* qd, const double* x_v, const double* xd_v, const double* xdd_v, const double* z_t, const double* F_hat, const double* S_task, const double* R_ref, const double* M_inv, const double* B_imp, const double* K_imp, const double* Phi_t, const double* Gam_t, const double* Psi_s, const double* K_d, const double* theta_hat, const double* gamma_b, const double* dt, double* tau, double* theta_hat_next, double* x, double* x_t, double* e, double* ed, double* s, double* z_t_next, double* cond);
+
+/* adaptive impedance control, Algorithm 3.2 (3.29)-(3.36), regressor='modified' (the printed (3.36)): tau = Y(q, qd, J^-1 (xdd_r - Jdot qd)) theta_hat - J^T K_d s + J^T F_hat; per block S of theta_u (a body's pseudo-inertia, a joint entry): S+ = L expm(dt gamma_b L^T G L) L^T, S = L L^T, G the Euclidean gradient on S.
+ * Regdyn law: regdyn.runtime.control.Algorithm32.
+ * Inputs:
+ *   q            double[2]: measured joint positions, rad (m)
+ *   qd           double[2]: measured joint velocities, rad/s (m/s)
+ *   x_v          double[2]: virtual trajectory x_v (3.3) on the task rows, m (rad)
+ *   xd_v         double[2]: virtual velocity xd_v on the task rows, m/s (rad/s)
+ *   xdd_v        double[2]: virtual acceleration xdd_v on the task rows, m/s^2 (rad/s^2)
+ *   z_t          double[4]: TIRT state [z; zd] = [x_t - x_v; xd_t - xd_v] (3.8) at this sample (zero at the start)
+ *   F_hat        double[2]: F_ext on the task rows: the force the tool exerts on the environment (minus the sensor's reading of the environment's wrench on the tool), N (N m)
+ *   S_task       double[12] (2 x 6): task-row selection: row k is the unit row picking task row k out of the tool frame's [x, y, z, rx, ry, rz] (J's rows [v; w])
+ *   R_ref        double[9] (3 x 3): reference orientation of the rotation-vector rows rx, ry, rz
+ *   M_inv        double[4] (2 x 2): inverse target inertia M^-1 of (3.3), 1/kg (1/(kg m^2))
+ *   B_imp        double[4] (2 x 2): target damping B of (3.3), N s/m (N m s/rad)
+ *   K_imp        double[4] (2 x 2): target stiffness K of (3.3), N/m (N m/rad)
+ *   Phi_t        double[16] (4 x 4): TIRT transition over one sample: the [z; zd] block of expm(A dt), A = [[0, I, 0], [-M^-1 K, -M^-1 B, -M^-1], [0, 0, 0]] on [z; zd; F_hat] (regdyn: TIRT(imp, dt).Phi)
+ *   Gam_t        double[8] (4 x 2): TIRT input over one sample, F_hat held: the [z; zd] x F block of the same expm (regdyn: TIRT(imp, dt).Gam)
+ *   Psi_s        double[4] (2 x 2): error filter Psi_s (3.30), 1/s [checked: symmetric positive definite]
+ *   K_d          double[4] (2 x 2): task-space damping K_d (3.32), N s/m (N m s/rad) [checked: symmetric positive definite]
+ *   theta_hat    double[54]: current estimate, thesis layout (2.97), SI units
+ *   gamma_b      double[2]: natural adaptation gain per block of theta_u (regdyn.model.natural_blocks: a body with its 10 inertial parameters unknown, a friction or armature entry), in theta's order; 0 keeps the block fixed (>= 0: checked by the Python class only)
+ *   dt           double[1]: sample time, s (the update is one explicit Euler step) [checked: every entry > 0]
+ * Outputs:
+ *   tau          double[2]: joint torque to apply over the next sample, N m (N)
+ *   theta_hat_next double[54]: estimate for the next sample: each block of theta_u advanced by one exponential-map step (a body's pseudo-inertia stays positive definite, a joint entry positive); the other entries copied
+ *   x            double[2]: task coordinates L(q) (orientation rows: rotation vector of R_ref^T R), m (rad)
+ *   x_t          double[2]: TIRT sample x_t = x_v + z (3.8) on the task rows, m (rad)
+ *   e            double[2]: task error x - x_t, m (rad)
+ *   ed           double[2]: task velocity error J qd - xd_t, m/s (rad/s)
+ *   s            double[2]: s = ed + Psi_s e (3.30), m/s (rad/s)
+ *   z_t_next     double[4]: TIRT state of the next sample, Phi_t z_t + Gam_t F_hat (F_hat held over the sample)
+ *   cond         double[1]: Frobenius condition number |J| |J^-1| of the task Jacobian (singular: not finite or huge; the caller refuses the sample, as regdyn's TaskSpace.inverse does)
+ * Returns 0; or k > 0 when input k (1-based, in the order above) breaks the rule its doc ends
+ * with ([checked: ...]), and then nothing is written. */
+int planar2_load_step_algorithm32_modified_natural(const double* q, const double* qd, const double* x_v, const double* xd_v, const double* xdd_v, const double* z_t, const double* F_hat, const double* S_task, const double* R_ref, const double* M_inv, const double* B_imp, const double* K_imp, const double* Phi_t, const double* Gam_t, const double* Psi_s, const double* K_d, const double* theta_hat, const double* gamma_b, const double* dt, double* tau, double* theta_hat_next, double* x, double* x_t, double* e, double* ed, double* s, double* z_t_next, double* cond);
+
+/* adaptive impedance control, Algorithm 3.1 (3.9)-(3.26): tau = Y(q, qd, qdd*) theta_hat + J^T F_hat - (gamma / 2) H_hat J^-1 e*, e* = ed + Psi_c e; per block S of theta_u (a body's pseudo-inertia, a joint entry): S+ = L expm(dt gamma_b L^T G L) L^T, S = L L^T, G the Euclidean gradient on S.
+ * Regdyn law: regdyn.runtime.control.Algorithm31.
+ * Inputs:
+ *   q            double[2]: measured joint positions, rad (m)
+ *   qd           double[2]: measured joint velocities, rad/s (m/s)
+ *   qdd          double[2]: measured (or filtered) joint accelerations, rad/s^2 (m/s^2)
+ *   x_v          double[2]: virtual trajectory x_v (3.3) on the task rows, m (rad)
+ *   xd_v         double[2]: virtual velocity xd_v on the task rows, m/s (rad/s)
+ *   xdd_v        double[2]: virtual acceleration xdd_v on the task rows, m/s^2 (rad/s^2)
+ *   z_t          double[4]: TIRT state [z; zd] = [x_t - x_v; xd_t - xd_v] (3.8) at this sample (zero at the start)
+ *   F_hat        double[2]: F_ext on the task rows: the force the tool exerts on the environment (minus the sensor's reading of the environment's wrench on the tool), N (N m)
+ *   S_task       double[12] (2 x 6): task-row selection: row k is the unit row picking task row k out of the tool frame's [x, y, z, rx, ry, rz] (J's rows [v; w])
+ *   R_ref        double[9] (3 x 3): reference orientation of the rotation-vector rows rx, ry, rz
+ *   M_inv        double[4] (2 x 2): inverse target inertia M^-1 of (3.3), 1/kg (1/(kg m^2))
+ *   B_imp        double[4] (2 x 2): target damping B of (3.3), N s/m (N m s/rad)
+ *   K_imp        double[4] (2 x 2): target stiffness K of (3.3), N/m (N m/rad)
+ *   Phi_t        double[16] (4 x 4): TIRT transition over one sample: the [z; zd] block of expm(A dt), A = [[0, I, 0], [-M^-1 K, -M^-1 B, -M^-1], [0, 0, 0]] on [z; zd; F_hat] (regdyn: TIRT(imp, dt).Phi)
+ *   Gam_t        double[8] (4 x 2): TIRT input over one sample, F_hat held: the [z; zd] x F block of the same expm (regdyn: TIRT(imp, dt).Gam)
+ *   psi_c        double[2]: diagonal of Psi_c (3.14), 1/s, 0 < psi_j < b_n,j = B_jj / M_jj
+ *   Q_spr        double[16] (4 x 4): Q of the SPR filters (Appendix B) on X = [e_1, ed_1, ..., e_m, ed_m] (alpha = X^T Q X of (3.25))
+ *   delta        double[1]: bound delta of the force noise (3.21), N; 0 switches F_c off
+ *   margin       double[1]: gamma's factor over its bound (3.25), > 1
+ *   theta_hat    double[54]: current estimate, thesis layout (2.97), SI units
+ *   gamma_b      double[2]: natural adaptation gain per block of theta_u (regdyn.model.natural_blocks: a body with its 10 inertial parameters unknown, a friction or armature entry), in theta's order; 0 keeps the block fixed (>= 0: checked by the Python class only)
+ *   dt           double[1]: sample time, s (the update is one explicit Euler step) [checked: every entry > 0]
+ * Outputs:
+ *   tau          double[2]: joint torque to apply over the next sample, N m (N)
+ *   theta_hat_next double[54]: estimate for the next sample: each block of theta_u advanced by one exponential-map step (a body's pseudo-inertia stays positive definite, a joint entry positive); the other entries copied
+ *   x            double[2]: task coordinates L(q) (orientation rows: rotation vector of R_ref^T R), m (rad)
+ *   x_t          double[2]: TIRT sample x_t = x_v + z (3.8) on the task rows, m (rad)
+ *   e            double[2]: task error x - x_t, m (rad)
+ *   ed           double[2]: task velocity error J qd - xd_t, m/s (rad/s)
+ *   gamma        double[1]: gain gamma of F_c (3.22), from (3.25); 0 when delta = 0 or e* = 0
+ *   z_t_next     double[4]: TIRT state of the next sample, Phi_t z_t + Gam_t F_hat (F_hat held over the sample)
+ *   cond         double[1]: Frobenius condition number |J| |J^-1| of the task Jacobian (singular: not finite or huge; the caller refuses the sample, as regdyn's TaskSpace.inverse does)
+ * Returns 0; or k > 0 when input k (1-based, in the order above) breaks the rule its doc ends
+ * with ([checked: ...]), and then nothing is written. */
+int planar2_load_step_algorithm31_natural(const double* q, const double* qd, const double* qdd, const double* x_v, const double* xd_v, const double* xdd_v, const double* z_t, const double* F_hat, const double* S_task, const double* R_ref, const double* M_inv, const double* B_imp, const double* K_imp, const double* Phi_t, const double* Gam_t, const double* psi_c, const double* Q_spr, const double* delta, const double* margin, const double* theta_hat, const double* gamma_b, const double* dt, double* tau, double* theta_hat_next, double* x, double* x_t, double* e, double* ed, double* gamma, double* z_t_next, double* cond);
+
+/* Algorithm 3.1 with Remark 2: as algorithm31, with H_x_hat^-1 of the update (3.19) at the fixed parameters theta_fixed; per block S of theta_u (a body's pseudo-inertia, a joint entry): S+ = L expm(dt gamma_b L^T G L) L^T, S = L L^T, G the Euclidean gradient on S.
+ * Regdyn law: regdyn.runtime.control.Algorithm31.
+ * Inputs:
+ *   q            double[2]: measured joint positions, rad (m)
+ *   qd           double[2]: measured joint velocities, rad/s (m/s)
+ *   qdd          double[2]: measured (or filtered) joint accelerations, rad/s^2 (m/s^2)
+ *   x_v          double[2]: virtual trajectory x_v (3.3) on the task rows, m (rad)
+ *   xd_v         double[2]: virtual velocity xd_v on the task rows, m/s (rad/s)
+ *   xdd_v        double[2]: virtual acceleration xdd_v on the task rows, m/s^2 (rad/s^2)
+ *   z_t          double[4]: TIRT state [z; zd] = [x_t - x_v; xd_t - xd_v] (3.8) at this sample (zero at the start)
+ *   F_hat        double[2]: F_ext on the task rows: the force the tool exerts on the environment (minus the sensor's reading of the environment's wrench on the tool), N (N m)
+ *   S_task       double[12] (2 x 6): task-row selection: row k is the unit row picking task row k out of the tool frame's [x, y, z, rx, ry, rz] (J's rows [v; w])
+ *   R_ref        double[9] (3 x 3): reference orientation of the rotation-vector rows rx, ry, rz
+ *   M_inv        double[4] (2 x 2): inverse target inertia M^-1 of (3.3), 1/kg (1/(kg m^2))
+ *   B_imp        double[4] (2 x 2): target damping B of (3.3), N s/m (N m s/rad)
+ *   K_imp        double[4] (2 x 2): target stiffness K of (3.3), N/m (N m/rad)
+ *   Phi_t        double[16] (4 x 4): TIRT transition over one sample: the [z; zd] block of expm(A dt), A = [[0, I, 0], [-M^-1 K, -M^-1 B, -M^-1], [0, 0, 0]] on [z; zd; F_hat] (regdyn: TIRT(imp, dt).Phi)
+ *   Gam_t        double[8] (4 x 2): TIRT input over one sample, F_hat held: the [z; zd] x F block of the same expm (regdyn: TIRT(imp, dt).Gam)
+ *   psi_c        double[2]: diagonal of Psi_c (3.14), 1/s, 0 < psi_j < b_n,j = B_jj / M_jj
+ *   Q_spr        double[16] (4 x 4): Q of the SPR filters (Appendix B) on X = [e_1, ed_1, ..., e_m, ed_m] (alpha = X^T Q X of (3.25))
+ *   delta        double[1]: bound delta of the force noise (3.21), N; 0 switches F_c off
+ *   margin       double[1]: gamma's factor over its bound (3.25), > 1
+ *   theta_fixed  double[54]: fixed parameters of H_x_hat^-1 in the update (Remark 2 of Algorithm 3.1), thesis layout (2.97)
+ *   theta_hat    double[54]: current estimate, thesis layout (2.97), SI units
+ *   gamma_b      double[2]: natural adaptation gain per block of theta_u (regdyn.model.natural_blocks: a body with its 10 inertial parameters unknown, a friction or armature entry), in theta's order; 0 keeps the block fixed (>= 0: checked by the Python class only)
+ *   dt           double[1]: sample time, s (the update is one explicit Euler step) [checked: every entry > 0]
+ * Outputs:
+ *   tau          double[2]: joint torque to apply over the next sample, N m (N)
+ *   theta_hat_next double[54]: estimate for the next sample: each block of theta_u advanced by one exponential-map step (a body's pseudo-inertia stays positive definite, a joint entry positive); the other entries copied
+ *   x            double[2]: task coordinates L(q) (orientation rows: rotation vector of R_ref^T R), m (rad)
+ *   x_t          double[2]: TIRT sample x_t = x_v + z (3.8) on the task rows, m (rad)
+ *   e            double[2]: task error x - x_t, m (rad)
+ *   ed           double[2]: task velocity error J qd - xd_t, m/s (rad/s)
+ *   gamma        double[1]: gain gamma of F_c (3.22), from (3.25); 0 when delta = 0 or e* = 0
+ *   z_t_next     double[4]: TIRT state of the next sample, Phi_t z_t + Gam_t F_hat (F_hat held over the sample)
+ *   cond         double[1]: Frobenius condition number |J| |J^-1| of the task Jacobian (singular: not finite or huge; the caller refuses the sample, as regdyn's TaskSpace.inverse does)
+ * Returns 0; or k > 0 when input k (1-based, in the order above) breaks the rule its doc ends
+ * with ([checked: ...]), and then nothing is written. */
+int planar2_load_step_algorithm31_fixed_natural(const double* q, const double* qd, const double* qdd, const double* x_v, const double* xd_v, const double* xdd_v, const double* z_t, const double* F_hat, const double* S_task, const double* R_ref, const double* M_inv, const double* B_imp, const double* K_imp, const double* Phi_t, const double* Gam_t, const double* psi_c, const double* Q_spr, const double* delta, const double* margin, const double* theta_fixed, const double* theta_hat, const double* gamma_b, const double* dt, double* tau, double* theta_hat_next, double* x, double* x_t, double* e, double* ed, double* gamma, double* z_t_next, double* cond);
 
 #ifdef __cplusplus
 }

@@ -1416,6 +1416,653 @@ static PyObject* rd_step_quasi_computed_torque_natural(PyObject* self, PyObject*
   }
 }
 
+/* planar2_pointmass_step_algorithm32_natural: arguments as in planar2_pointmass_control.h, each a 1-D float64 array (matrices
+ * flattened column-major); returns (tau, theta_hat_next, x, x_t, e, ed, s, z_t_next, cond), or None (the Python side explains). */
+static const char* const rd_rule_algorithm32_natural[19] = {
+  "planar2_pointmass_step_algorithm32_natural: q: refused",
+  "planar2_pointmass_step_algorithm32_natural: qd: refused",
+  "planar2_pointmass_step_algorithm32_natural: x_v: refused",
+  "planar2_pointmass_step_algorithm32_natural: xd_v: refused",
+  "planar2_pointmass_step_algorithm32_natural: xdd_v: refused",
+  "planar2_pointmass_step_algorithm32_natural: z_t: refused",
+  "planar2_pointmass_step_algorithm32_natural: F_hat: refused",
+  "planar2_pointmass_step_algorithm32_natural: S_task: refused",
+  "planar2_pointmass_step_algorithm32_natural: R_ref: refused",
+  "planar2_pointmass_step_algorithm32_natural: M_inv: refused",
+  "planar2_pointmass_step_algorithm32_natural: B_imp: refused",
+  "planar2_pointmass_step_algorithm32_natural: K_imp: refused",
+  "planar2_pointmass_step_algorithm32_natural: Phi_t: refused",
+  "planar2_pointmass_step_algorithm32_natural: Gam_t: refused",
+  "planar2_pointmass_step_algorithm32_natural: Psi_s: must be symmetric positive definite (symmetric to 1e-12 max(1, max |Psi_s|), positive Cholesky pivots)",
+  "planar2_pointmass_step_algorithm32_natural: K_d: must be symmetric positive definite (symmetric to 1e-12 max(1, max |K_d|), positive Cholesky pivots)",
+  "planar2_pointmass_step_algorithm32_natural: theta_hat: refused",
+  "planar2_pointmass_step_algorithm32_natural: gamma_b: refused",
+  "planar2_pointmass_step_algorithm32_natural: dt: every entry must be > 0"
+};
+
+static PyObject* rd_step_algorithm32_natural(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
+  const double* p[19];
+  int rc;
+  npy_intp dims0[1] = { 2 };
+  PyObject* out0;
+  npy_intp dims1[1] = { 38 };
+  PyObject* out1;
+  npy_intp dims2[1] = { 2 };
+  PyObject* out2;
+  npy_intp dims3[1] = { 2 };
+  PyObject* out3;
+  npy_intp dims4[1] = { 2 };
+  PyObject* out4;
+  npy_intp dims5[1] = { 2 };
+  PyObject* out5;
+  npy_intp dims6[1] = { 2 };
+  PyObject* out6;
+  npy_intp dims7[1] = { 4 };
+  PyObject* out7;
+  npy_intp dims8[1] = { 1 };
+  PyObject* out8;
+  (void)self;
+  if (nargs != 19 || !rd_get(args[0], 2, &p[0]) || !rd_get(args[1], 2, &p[1]) || !rd_get(args[2], 2, &p[2]) || !rd_get(args[3], 2, &p[3]) || !rd_get(args[4], 2, &p[4]) || !rd_get(args[5], 4, &p[5]) || !rd_get(args[6], 2, &p[6]) || !rd_get(args[7], 12, &p[7]) || !rd_get(args[8], 9, &p[8]) || !rd_get(args[9], 4, &p[9]) || !rd_get(args[10], 4, &p[10]) || !rd_get(args[11], 4, &p[11]) || !rd_get(args[12], 16, &p[12]) || !rd_get(args[13], 8, &p[13]) || !rd_get(args[14], 4, &p[14]) || !rd_get(args[15], 4, &p[15]) || !rd_get(args[16], 38, &p[16]) || !rd_get(args[17], 1, &p[17]) || !rd_get(args[18], 1, &p[18])) Py_RETURN_NONE;
+  out0 = PyArray_New(&PyArray_Type, 1, dims0, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out0 == NULL) {
+    return NULL;
+  }
+  out1 = PyArray_New(&PyArray_Type, 1, dims1, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out1 == NULL) {
+    Py_DECREF(out0);
+    return NULL;
+  }
+  out2 = PyArray_New(&PyArray_Type, 1, dims2, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out2 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    return NULL;
+  }
+  out3 = PyArray_New(&PyArray_Type, 1, dims3, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out3 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    return NULL;
+  }
+  out4 = PyArray_New(&PyArray_Type, 1, dims4, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out4 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    return NULL;
+  }
+  out5 = PyArray_New(&PyArray_Type, 1, dims5, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out5 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    return NULL;
+  }
+  out6 = PyArray_New(&PyArray_Type, 1, dims6, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out6 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    Py_DECREF(out5);
+    return NULL;
+  }
+  out7 = PyArray_New(&PyArray_Type, 1, dims7, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out7 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    Py_DECREF(out5);
+    Py_DECREF(out6);
+    return NULL;
+  }
+  out8 = PyArray_New(&PyArray_Type, 1, dims8, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out8 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    Py_DECREF(out5);
+    Py_DECREF(out6);
+    Py_DECREF(out7);
+    return NULL;
+  }
+  rc = planar2_pointmass_step_algorithm32_natural(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], p[12], p[13], p[14], p[15], p[16], p[17], p[18], (double*)PyArray_DATA((PyArrayObject*)out0), (double*)PyArray_DATA((PyArrayObject*)out1), (double*)PyArray_DATA((PyArrayObject*)out2), (double*)PyArray_DATA((PyArrayObject*)out3), (double*)PyArray_DATA((PyArrayObject*)out4), (double*)PyArray_DATA((PyArrayObject*)out5), (double*)PyArray_DATA((PyArrayObject*)out6), (double*)PyArray_DATA((PyArrayObject*)out7), (double*)PyArray_DATA((PyArrayObject*)out8));
+  if (rc != 0) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    Py_DECREF(out5);
+    Py_DECREF(out6);
+    Py_DECREF(out7);
+    Py_DECREF(out8);
+    PyErr_SetString(PyExc_ValueError, rc > 0 && rc <= 19 ? rd_rule_algorithm32_natural[rc - 1] : "planar2_pointmass_step_algorithm32_natural: failed");
+    return NULL;
+  }
+  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)out0), 2) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out1), 38) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out2), 2) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out3), 2) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out4), 2) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out5), 2) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out6), 2) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out7), 4) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out8), 1)) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    Py_DECREF(out5);
+    Py_DECREF(out6);
+    Py_DECREF(out7);
+    Py_DECREF(out8);
+    Py_RETURN_NONE;
+  }
+  {
+    PyObject* t = PyTuple_Pack(9, out0, out1, out2, out3, out4, out5, out6, out7, out8); /* takes its own references */
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    Py_DECREF(out5);
+    Py_DECREF(out6);
+    Py_DECREF(out7);
+    Py_DECREF(out8);
+    return t;
+  }
+}
+
+/* planar2_pointmass_step_algorithm32_modified_natural: arguments as in planar2_pointmass_control.h, each a 1-D float64 array (matrices
+ * flattened column-major); returns (tau, theta_hat_next, x, x_t, e, ed, s, z_t_next, cond), or None (the Python side explains). */
+static const char* const rd_rule_algorithm32_modified_natural[19] = {
+  "planar2_pointmass_step_algorithm32_modified_natural: q: refused",
+  "planar2_pointmass_step_algorithm32_modified_natural: qd: refused",
+  "planar2_pointmass_step_algorithm32_modified_natural: x_v: refused",
+  "planar2_pointmass_step_algorithm32_modified_natural: xd_v: refused",
+  "planar2_pointmass_step_algorithm32_modified_natural: xdd_v: refused",
+  "planar2_pointmass_step_algorithm32_modified_natural: z_t: refused",
+  "planar2_pointmass_step_algorithm32_modified_natural: F_hat: refused",
+  "planar2_pointmass_step_algorithm32_modified_natural: S_task: refused",
+  "planar2_pointmass_step_algorithm32_modified_natural: R_ref: refused",
+  "planar2_pointmass_step_algorithm32_modified_natural: M_inv: refused",
+  "planar2_pointmass_step_algorithm32_modified_natural: B_imp: refused",
+  "planar2_pointmass_step_algorithm32_modified_natural: K_imp: refused",
+  "planar2_pointmass_step_algorithm32_modified_natural: Phi_t: refused",
+  "planar2_pointmass_step_algorithm32_modified_natural: Gam_t: refused",
+  "planar2_pointmass_step_algorithm32_modified_natural: Psi_s: must be symmetric positive definite (symmetric to 1e-12 max(1, max |Psi_s|), positive Cholesky pivots)",
+  "planar2_pointmass_step_algorithm32_modified_natural: K_d: must be symmetric positive definite (symmetric to 1e-12 max(1, max |K_d|), positive Cholesky pivots)",
+  "planar2_pointmass_step_algorithm32_modified_natural: theta_hat: refused",
+  "planar2_pointmass_step_algorithm32_modified_natural: gamma_b: refused",
+  "planar2_pointmass_step_algorithm32_modified_natural: dt: every entry must be > 0"
+};
+
+static PyObject* rd_step_algorithm32_modified_natural(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
+  const double* p[19];
+  int rc;
+  npy_intp dims0[1] = { 2 };
+  PyObject* out0;
+  npy_intp dims1[1] = { 38 };
+  PyObject* out1;
+  npy_intp dims2[1] = { 2 };
+  PyObject* out2;
+  npy_intp dims3[1] = { 2 };
+  PyObject* out3;
+  npy_intp dims4[1] = { 2 };
+  PyObject* out4;
+  npy_intp dims5[1] = { 2 };
+  PyObject* out5;
+  npy_intp dims6[1] = { 2 };
+  PyObject* out6;
+  npy_intp dims7[1] = { 4 };
+  PyObject* out7;
+  npy_intp dims8[1] = { 1 };
+  PyObject* out8;
+  (void)self;
+  if (nargs != 19 || !rd_get(args[0], 2, &p[0]) || !rd_get(args[1], 2, &p[1]) || !rd_get(args[2], 2, &p[2]) || !rd_get(args[3], 2, &p[3]) || !rd_get(args[4], 2, &p[4]) || !rd_get(args[5], 4, &p[5]) || !rd_get(args[6], 2, &p[6]) || !rd_get(args[7], 12, &p[7]) || !rd_get(args[8], 9, &p[8]) || !rd_get(args[9], 4, &p[9]) || !rd_get(args[10], 4, &p[10]) || !rd_get(args[11], 4, &p[11]) || !rd_get(args[12], 16, &p[12]) || !rd_get(args[13], 8, &p[13]) || !rd_get(args[14], 4, &p[14]) || !rd_get(args[15], 4, &p[15]) || !rd_get(args[16], 38, &p[16]) || !rd_get(args[17], 1, &p[17]) || !rd_get(args[18], 1, &p[18])) Py_RETURN_NONE;
+  out0 = PyArray_New(&PyArray_Type, 1, dims0, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out0 == NULL) {
+    return NULL;
+  }
+  out1 = PyArray_New(&PyArray_Type, 1, dims1, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out1 == NULL) {
+    Py_DECREF(out0);
+    return NULL;
+  }
+  out2 = PyArray_New(&PyArray_Type, 1, dims2, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out2 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    return NULL;
+  }
+  out3 = PyArray_New(&PyArray_Type, 1, dims3, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out3 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    return NULL;
+  }
+  out4 = PyArray_New(&PyArray_Type, 1, dims4, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out4 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    return NULL;
+  }
+  out5 = PyArray_New(&PyArray_Type, 1, dims5, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out5 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    return NULL;
+  }
+  out6 = PyArray_New(&PyArray_Type, 1, dims6, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out6 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    Py_DECREF(out5);
+    return NULL;
+  }
+  out7 = PyArray_New(&PyArray_Type, 1, dims7, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out7 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    Py_DECREF(out5);
+    Py_DECREF(out6);
+    return NULL;
+  }
+  out8 = PyArray_New(&PyArray_Type, 1, dims8, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out8 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    Py_DECREF(out5);
+    Py_DECREF(out6);
+    Py_DECREF(out7);
+    return NULL;
+  }
+  rc = planar2_pointmass_step_algorithm32_modified_natural(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], p[12], p[13], p[14], p[15], p[16], p[17], p[18], (double*)PyArray_DATA((PyArrayObject*)out0), (double*)PyArray_DATA((PyArrayObject*)out1), (double*)PyArray_DATA((PyArrayObject*)out2), (double*)PyArray_DATA((PyArrayObject*)out3), (double*)PyArray_DATA((PyArrayObject*)out4), (double*)PyArray_DATA((PyArrayObject*)out5), (double*)PyArray_DATA((PyArrayObject*)out6), (double*)PyArray_DATA((PyArrayObject*)out7), (double*)PyArray_DATA((PyArrayObject*)out8));
+  if (rc != 0) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    Py_DECREF(out5);
+    Py_DECREF(out6);
+    Py_DECREF(out7);
+    Py_DECREF(out8);
+    PyErr_SetString(PyExc_ValueError, rc > 0 && rc <= 19 ? rd_rule_algorithm32_modified_natural[rc - 1] : "planar2_pointmass_step_algorithm32_modified_natural: failed");
+    return NULL;
+  }
+  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)out0), 2) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out1), 38) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out2), 2) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out3), 2) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out4), 2) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out5), 2) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out6), 2) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out7), 4) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out8), 1)) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    Py_DECREF(out5);
+    Py_DECREF(out6);
+    Py_DECREF(out7);
+    Py_DECREF(out8);
+    Py_RETURN_NONE;
+  }
+  {
+    PyObject* t = PyTuple_Pack(9, out0, out1, out2, out3, out4, out5, out6, out7, out8); /* takes its own references */
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    Py_DECREF(out5);
+    Py_DECREF(out6);
+    Py_DECREF(out7);
+    Py_DECREF(out8);
+    return t;
+  }
+}
+
+/* planar2_pointmass_step_algorithm31_natural: arguments as in planar2_pointmass_control.h, each a 1-D float64 array (matrices
+ * flattened column-major); returns (tau, theta_hat_next, x, x_t, e, ed, gamma, z_t_next, cond), or None (the Python side explains). */
+static const char* const rd_rule_algorithm31_natural[22] = {
+  "planar2_pointmass_step_algorithm31_natural: q: refused",
+  "planar2_pointmass_step_algorithm31_natural: qd: refused",
+  "planar2_pointmass_step_algorithm31_natural: qdd: refused",
+  "planar2_pointmass_step_algorithm31_natural: x_v: refused",
+  "planar2_pointmass_step_algorithm31_natural: xd_v: refused",
+  "planar2_pointmass_step_algorithm31_natural: xdd_v: refused",
+  "planar2_pointmass_step_algorithm31_natural: z_t: refused",
+  "planar2_pointmass_step_algorithm31_natural: F_hat: refused",
+  "planar2_pointmass_step_algorithm31_natural: S_task: refused",
+  "planar2_pointmass_step_algorithm31_natural: R_ref: refused",
+  "planar2_pointmass_step_algorithm31_natural: M_inv: refused",
+  "planar2_pointmass_step_algorithm31_natural: B_imp: refused",
+  "planar2_pointmass_step_algorithm31_natural: K_imp: refused",
+  "planar2_pointmass_step_algorithm31_natural: Phi_t: refused",
+  "planar2_pointmass_step_algorithm31_natural: Gam_t: refused",
+  "planar2_pointmass_step_algorithm31_natural: psi_c: refused",
+  "planar2_pointmass_step_algorithm31_natural: Q_spr: refused",
+  "planar2_pointmass_step_algorithm31_natural: delta: refused",
+  "planar2_pointmass_step_algorithm31_natural: margin: refused",
+  "planar2_pointmass_step_algorithm31_natural: theta_hat: refused",
+  "planar2_pointmass_step_algorithm31_natural: gamma_b: refused",
+  "planar2_pointmass_step_algorithm31_natural: dt: every entry must be > 0"
+};
+
+static PyObject* rd_step_algorithm31_natural(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
+  const double* p[22];
+  int rc;
+  npy_intp dims0[1] = { 2 };
+  PyObject* out0;
+  npy_intp dims1[1] = { 38 };
+  PyObject* out1;
+  npy_intp dims2[1] = { 2 };
+  PyObject* out2;
+  npy_intp dims3[1] = { 2 };
+  PyObject* out3;
+  npy_intp dims4[1] = { 2 };
+  PyObject* out4;
+  npy_intp dims5[1] = { 2 };
+  PyObject* out5;
+  npy_intp dims6[1] = { 1 };
+  PyObject* out6;
+  npy_intp dims7[1] = { 4 };
+  PyObject* out7;
+  npy_intp dims8[1] = { 1 };
+  PyObject* out8;
+  (void)self;
+  if (nargs != 22 || !rd_get(args[0], 2, &p[0]) || !rd_get(args[1], 2, &p[1]) || !rd_get(args[2], 2, &p[2]) || !rd_get(args[3], 2, &p[3]) || !rd_get(args[4], 2, &p[4]) || !rd_get(args[5], 2, &p[5]) || !rd_get(args[6], 4, &p[6]) || !rd_get(args[7], 2, &p[7]) || !rd_get(args[8], 12, &p[8]) || !rd_get(args[9], 9, &p[9]) || !rd_get(args[10], 4, &p[10]) || !rd_get(args[11], 4, &p[11]) || !rd_get(args[12], 4, &p[12]) || !rd_get(args[13], 16, &p[13]) || !rd_get(args[14], 8, &p[14]) || !rd_get(args[15], 2, &p[15]) || !rd_get(args[16], 16, &p[16]) || !rd_get(args[17], 1, &p[17]) || !rd_get(args[18], 1, &p[18]) || !rd_get(args[19], 38, &p[19]) || !rd_get(args[20], 1, &p[20]) || !rd_get(args[21], 1, &p[21])) Py_RETURN_NONE;
+  out0 = PyArray_New(&PyArray_Type, 1, dims0, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out0 == NULL) {
+    return NULL;
+  }
+  out1 = PyArray_New(&PyArray_Type, 1, dims1, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out1 == NULL) {
+    Py_DECREF(out0);
+    return NULL;
+  }
+  out2 = PyArray_New(&PyArray_Type, 1, dims2, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out2 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    return NULL;
+  }
+  out3 = PyArray_New(&PyArray_Type, 1, dims3, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out3 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    return NULL;
+  }
+  out4 = PyArray_New(&PyArray_Type, 1, dims4, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out4 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    return NULL;
+  }
+  out5 = PyArray_New(&PyArray_Type, 1, dims5, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out5 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    return NULL;
+  }
+  out6 = PyArray_New(&PyArray_Type, 1, dims6, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out6 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    Py_DECREF(out5);
+    return NULL;
+  }
+  out7 = PyArray_New(&PyArray_Type, 1, dims7, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out7 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    Py_DECREF(out5);
+    Py_DECREF(out6);
+    return NULL;
+  }
+  out8 = PyArray_New(&PyArray_Type, 1, dims8, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out8 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    Py_DECREF(out5);
+    Py_DECREF(out6);
+    Py_DECREF(out7);
+    return NULL;
+  }
+  rc = planar2_pointmass_step_algorithm31_natural(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], p[12], p[13], p[14], p[15], p[16], p[17], p[18], p[19], p[20], p[21], (double*)PyArray_DATA((PyArrayObject*)out0), (double*)PyArray_DATA((PyArrayObject*)out1), (double*)PyArray_DATA((PyArrayObject*)out2), (double*)PyArray_DATA((PyArrayObject*)out3), (double*)PyArray_DATA((PyArrayObject*)out4), (double*)PyArray_DATA((PyArrayObject*)out5), (double*)PyArray_DATA((PyArrayObject*)out6), (double*)PyArray_DATA((PyArrayObject*)out7), (double*)PyArray_DATA((PyArrayObject*)out8));
+  if (rc != 0) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    Py_DECREF(out5);
+    Py_DECREF(out6);
+    Py_DECREF(out7);
+    Py_DECREF(out8);
+    PyErr_SetString(PyExc_ValueError, rc > 0 && rc <= 22 ? rd_rule_algorithm31_natural[rc - 1] : "planar2_pointmass_step_algorithm31_natural: failed");
+    return NULL;
+  }
+  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)out0), 2) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out1), 38) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out2), 2) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out3), 2) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out4), 2) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out5), 2) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out6), 1) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out7), 4) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out8), 1)) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    Py_DECREF(out5);
+    Py_DECREF(out6);
+    Py_DECREF(out7);
+    Py_DECREF(out8);
+    Py_RETURN_NONE;
+  }
+  {
+    PyObject* t = PyTuple_Pack(9, out0, out1, out2, out3, out4, out5, out6, out7, out8); /* takes its own references */
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    Py_DECREF(out5);
+    Py_DECREF(out6);
+    Py_DECREF(out7);
+    Py_DECREF(out8);
+    return t;
+  }
+}
+
+/* planar2_pointmass_step_algorithm31_fixed_natural: arguments as in planar2_pointmass_control.h, each a 1-D float64 array (matrices
+ * flattened column-major); returns (tau, theta_hat_next, x, x_t, e, ed, gamma, z_t_next, cond), or None (the Python side explains). */
+static const char* const rd_rule_algorithm31_fixed_natural[23] = {
+  "planar2_pointmass_step_algorithm31_fixed_natural: q: refused",
+  "planar2_pointmass_step_algorithm31_fixed_natural: qd: refused",
+  "planar2_pointmass_step_algorithm31_fixed_natural: qdd: refused",
+  "planar2_pointmass_step_algorithm31_fixed_natural: x_v: refused",
+  "planar2_pointmass_step_algorithm31_fixed_natural: xd_v: refused",
+  "planar2_pointmass_step_algorithm31_fixed_natural: xdd_v: refused",
+  "planar2_pointmass_step_algorithm31_fixed_natural: z_t: refused",
+  "planar2_pointmass_step_algorithm31_fixed_natural: F_hat: refused",
+  "planar2_pointmass_step_algorithm31_fixed_natural: S_task: refused",
+  "planar2_pointmass_step_algorithm31_fixed_natural: R_ref: refused",
+  "planar2_pointmass_step_algorithm31_fixed_natural: M_inv: refused",
+  "planar2_pointmass_step_algorithm31_fixed_natural: B_imp: refused",
+  "planar2_pointmass_step_algorithm31_fixed_natural: K_imp: refused",
+  "planar2_pointmass_step_algorithm31_fixed_natural: Phi_t: refused",
+  "planar2_pointmass_step_algorithm31_fixed_natural: Gam_t: refused",
+  "planar2_pointmass_step_algorithm31_fixed_natural: psi_c: refused",
+  "planar2_pointmass_step_algorithm31_fixed_natural: Q_spr: refused",
+  "planar2_pointmass_step_algorithm31_fixed_natural: delta: refused",
+  "planar2_pointmass_step_algorithm31_fixed_natural: margin: refused",
+  "planar2_pointmass_step_algorithm31_fixed_natural: theta_fixed: refused",
+  "planar2_pointmass_step_algorithm31_fixed_natural: theta_hat: refused",
+  "planar2_pointmass_step_algorithm31_fixed_natural: gamma_b: refused",
+  "planar2_pointmass_step_algorithm31_fixed_natural: dt: every entry must be > 0"
+};
+
+static PyObject* rd_step_algorithm31_fixed_natural(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
+  const double* p[23];
+  int rc;
+  npy_intp dims0[1] = { 2 };
+  PyObject* out0;
+  npy_intp dims1[1] = { 38 };
+  PyObject* out1;
+  npy_intp dims2[1] = { 2 };
+  PyObject* out2;
+  npy_intp dims3[1] = { 2 };
+  PyObject* out3;
+  npy_intp dims4[1] = { 2 };
+  PyObject* out4;
+  npy_intp dims5[1] = { 2 };
+  PyObject* out5;
+  npy_intp dims6[1] = { 1 };
+  PyObject* out6;
+  npy_intp dims7[1] = { 4 };
+  PyObject* out7;
+  npy_intp dims8[1] = { 1 };
+  PyObject* out8;
+  (void)self;
+  if (nargs != 23 || !rd_get(args[0], 2, &p[0]) || !rd_get(args[1], 2, &p[1]) || !rd_get(args[2], 2, &p[2]) || !rd_get(args[3], 2, &p[3]) || !rd_get(args[4], 2, &p[4]) || !rd_get(args[5], 2, &p[5]) || !rd_get(args[6], 4, &p[6]) || !rd_get(args[7], 2, &p[7]) || !rd_get(args[8], 12, &p[8]) || !rd_get(args[9], 9, &p[9]) || !rd_get(args[10], 4, &p[10]) || !rd_get(args[11], 4, &p[11]) || !rd_get(args[12], 4, &p[12]) || !rd_get(args[13], 16, &p[13]) || !rd_get(args[14], 8, &p[14]) || !rd_get(args[15], 2, &p[15]) || !rd_get(args[16], 16, &p[16]) || !rd_get(args[17], 1, &p[17]) || !rd_get(args[18], 1, &p[18]) || !rd_get(args[19], 38, &p[19]) || !rd_get(args[20], 38, &p[20]) || !rd_get(args[21], 1, &p[21]) || !rd_get(args[22], 1, &p[22])) Py_RETURN_NONE;
+  out0 = PyArray_New(&PyArray_Type, 1, dims0, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out0 == NULL) {
+    return NULL;
+  }
+  out1 = PyArray_New(&PyArray_Type, 1, dims1, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out1 == NULL) {
+    Py_DECREF(out0);
+    return NULL;
+  }
+  out2 = PyArray_New(&PyArray_Type, 1, dims2, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out2 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    return NULL;
+  }
+  out3 = PyArray_New(&PyArray_Type, 1, dims3, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out3 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    return NULL;
+  }
+  out4 = PyArray_New(&PyArray_Type, 1, dims4, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out4 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    return NULL;
+  }
+  out5 = PyArray_New(&PyArray_Type, 1, dims5, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out5 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    return NULL;
+  }
+  out6 = PyArray_New(&PyArray_Type, 1, dims6, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out6 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    Py_DECREF(out5);
+    return NULL;
+  }
+  out7 = PyArray_New(&PyArray_Type, 1, dims7, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out7 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    Py_DECREF(out5);
+    Py_DECREF(out6);
+    return NULL;
+  }
+  out8 = PyArray_New(&PyArray_Type, 1, dims8, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out8 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    Py_DECREF(out5);
+    Py_DECREF(out6);
+    Py_DECREF(out7);
+    return NULL;
+  }
+  rc = planar2_pointmass_step_algorithm31_fixed_natural(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], p[12], p[13], p[14], p[15], p[16], p[17], p[18], p[19], p[20], p[21], p[22], (double*)PyArray_DATA((PyArrayObject*)out0), (double*)PyArray_DATA((PyArrayObject*)out1), (double*)PyArray_DATA((PyArrayObject*)out2), (double*)PyArray_DATA((PyArrayObject*)out3), (double*)PyArray_DATA((PyArrayObject*)out4), (double*)PyArray_DATA((PyArrayObject*)out5), (double*)PyArray_DATA((PyArrayObject*)out6), (double*)PyArray_DATA((PyArrayObject*)out7), (double*)PyArray_DATA((PyArrayObject*)out8));
+  if (rc != 0) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    Py_DECREF(out5);
+    Py_DECREF(out6);
+    Py_DECREF(out7);
+    Py_DECREF(out8);
+    PyErr_SetString(PyExc_ValueError, rc > 0 && rc <= 23 ? rd_rule_algorithm31_fixed_natural[rc - 1] : "planar2_pointmass_step_algorithm31_fixed_natural: failed");
+    return NULL;
+  }
+  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)out0), 2) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out1), 38) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out2), 2) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out3), 2) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out4), 2) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out5), 2) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out6), 1) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out7), 4) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out8), 1)) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    Py_DECREF(out5);
+    Py_DECREF(out6);
+    Py_DECREF(out7);
+    Py_DECREF(out8);
+    Py_RETURN_NONE;
+  }
+  {
+    PyObject* t = PyTuple_Pack(9, out0, out1, out2, out3, out4, out5, out6, out7, out8); /* takes its own references */
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_DECREF(out3);
+    Py_DECREF(out4);
+    Py_DECREF(out5);
+    Py_DECREF(out6);
+    Py_DECREF(out7);
+    Py_DECREF(out8);
+    return t;
+  }
+}
+
 /* ---- closed-loop simulation in C (regdyn.runtime.sim.c_engine): the loop of
  * regdyn.runtime.sim.loop.simulate for every fused step, operation for operation (no FMA
  * contraction, so both engines round alike): zero-order hold, computation delay, torque limits,
@@ -1605,24 +2252,32 @@ static int rd_sim_step(int law, const double* q, const double* qd, const double*
     return planar2_pointmass_step_modified_slotine_li_natural(q, qd, r0, r1, r2, g[0], g[1], th, ad[0], ad[1], sc + 0, sc + 2);
   case 15: /* quasi_computed_torque_natural */
     return planar2_pointmass_step_quasi_computed_torque_natural(q, qd, r0, r1, r2, g[0], th, ad[0], ad[1], sc + 0, sc + 2);
+  case 16: /* algorithm32_natural */
+    return planar2_pointmass_step_algorithm32_natural(q, qd, r0, r1, r2, z, F, g[0], g[1], g[2], g[3], g[4], g[5], g[6], g[7], g[8], th, ad[0], ad[1], sc + 0, sc + 2, sc + 40, sc + 42, sc + 44, sc + 46, sc + 48, sc + 50, sc + 54);
+  case 17: /* algorithm32_modified_natural */
+    return planar2_pointmass_step_algorithm32_modified_natural(q, qd, r0, r1, r2, z, F, g[0], g[1], g[2], g[3], g[4], g[5], g[6], g[7], g[8], th, ad[0], ad[1], sc + 0, sc + 2, sc + 40, sc + 42, sc + 44, sc + 46, sc + 48, sc + 50, sc + 54);
+  case 18: /* algorithm31_natural */
+    return planar2_pointmass_step_algorithm31_natural(q, qd, qdd, r0, r1, r2, z, F, g[0], g[1], g[2], g[3], g[4], g[5], g[6], g[7], g[8], g[9], g[10], th, ad[0], ad[1], sc + 0, sc + 2, sc + 40, sc + 42, sc + 44, sc + 46, sc + 48, sc + 49, sc + 53);
+  case 19: /* algorithm31_fixed_natural */
+    return planar2_pointmass_step_algorithm31_fixed_natural(q, qd, qdd, r0, r1, r2, z, F, g[0], g[1], g[2], g[3], g[4], g[5], g[6], g[7], g[8], g[9], g[10], g[11], th, ad[0], ad[1], sc + 0, sc + 2, sc + 40, sc + 42, sc + 44, sc + 46, sc + 48, sc + 49, sc + 53);
   default:
     return -1;
   }
 }
 
 /* the steps of rd_sim_step, in its order */
-static const char* const rd_sim_laws[17] = { "pd_gravity", "computed_torque", "craig", "slotine_li", "modified_slotine_li", "quasi_computed_torque", "algorithm32", "algorithm32_modified", "impedance", "impedance_mobility", "algorithm31", "algorithm31_fixed", "craig_natural", "slotine_li_natural", "modified_slotine_li_natural", "quasi_computed_torque_natural", NULL };
+static const char* const rd_sim_laws[21] = { "pd_gravity", "computed_torque", "craig", "slotine_li", "modified_slotine_li", "quasi_computed_torque", "algorithm32", "algorithm32_modified", "impedance", "impedance_mobility", "algorithm31", "algorithm31_fixed", "craig_natural", "slotine_li_natural", "modified_slotine_li_natural", "quasi_computed_torque_natural", "algorithm32_natural", "algorithm32_modified_natural", "algorithm31_natural", "algorithm31_fixed_natural", NULL };
 /* per step: reads the measured acceleration (the plant's, under the held torque); a chapter 3
  * step (x_v, z_t, F_hat); its outputs' size; the offsets in them of theta_hat_next, z_t_next,
  * cond (-1: none) and of the logged ones [lo, hi) (x, x_t, e, ed, gamma or s) */
-static const int rd_sim_needs_qdd[17] = { 0, 0, 1, 0, 0, 0, 0, 0, 0, 0, 1, 1, 1, 0, 0, 0, 0 };
-static const int rd_sim_task[17] = { 0, 0, 0, 0, 0, 0, 1, 1, 1, 1, 1, 1, 0, 0, 0, 0, 0 };
-static const int rd_sim_nout[17] = { 2, 2, 40, 40, 40, 40, 55, 55, 11, 11, 54, 54, 40, 40, 40, 40, 0 };
-static const int rd_sim_off_th[17] = { -1, -1, 2, 2, 2, 2, 2, 2, -1, -1, 2, 2, 2, 2, 2, 2, -1 };
-static const int rd_sim_off_z[17] = { -1, -1, -1, -1, -1, -1, 50, 50, 6, 6, 49, 49, -1, -1, -1, -1, -1 };
-static const int rd_sim_off_cond[17] = { -1, -1, -1, -1, -1, -1, 54, 54, 10, 10, 53, 53, -1, -1, -1, -1, -1 };
-static const int rd_sim_log_lo[17] = { 0, 0, 0, 0, 0, 0, 40, 40, 2, 2, 40, 40, 0, 0, 0, 0, 0 };
-static const int rd_sim_log_hi[17] = { 0, 0, 0, 0, 0, 0, 50, 50, 6, 6, 49, 49, 0, 0, 0, 0, 0 };
+static const int rd_sim_needs_qdd[21] = { 0, 0, 1, 0, 0, 0, 0, 0, 0, 0, 1, 1, 1, 0, 0, 0, 0, 0, 1, 1, 0 };
+static const int rd_sim_task[21] = { 0, 0, 0, 0, 0, 0, 1, 1, 1, 1, 1, 1, 0, 0, 0, 0, 1, 1, 1, 1, 0 };
+static const int rd_sim_nout[21] = { 2, 2, 40, 40, 40, 40, 55, 55, 11, 11, 54, 54, 40, 40, 40, 40, 55, 55, 54, 54, 0 };
+static const int rd_sim_off_th[21] = { -1, -1, 2, 2, 2, 2, 2, 2, -1, -1, 2, 2, 2, 2, 2, 2, 2, 2, 2, 2, -1 };
+static const int rd_sim_off_z[21] = { -1, -1, -1, -1, -1, -1, 50, 50, 6, 6, 49, 49, -1, -1, -1, -1, 50, 50, 49, 49, -1 };
+static const int rd_sim_off_cond[21] = { -1, -1, -1, -1, -1, -1, 54, 54, 10, 10, 53, 53, -1, -1, -1, -1, 54, 54, 53, 53, -1 };
+static const int rd_sim_log_lo[21] = { 0, 0, 0, 0, 0, 0, 40, 40, 2, 2, 40, 40, 0, 0, 0, 0, 40, 40, 40, 40, 0 };
+static const int rd_sim_log_hi[21] = { 0, 0, 0, 0, 0, 0, 50, 50, 6, 6, 49, 49, 0, 0, 0, 0, 50, 50, 49, 49, 0 };
 
 /* options bits of sim_run */
 #define RD_NOISE_Q 1
@@ -1696,7 +2351,7 @@ static RD_NOFMA PyObject* rd_sim_run(PyObject* self, PyObject* const* args, Py_s
   E.J = (rd_fk_fn)PyLong_AsVoidPtr(args[25]);
   tol = PyFloat_AsDouble(args[30]);
   if (PyErr_Occurred()) return NULL;
-  if (law < 0 || law >= 16 || fd == NULL || k0 < 0 || k1 < k0 || k1 > N + 1
+  if (law < 0 || law >= 20 || fd == NULL || k0 < 0 || k1 < k0 || k1 > N + 1
       || sub < 1 || delay < 0 || !PyTuple_Check(args[13]) || !PyTuple_Check(args[14])
       || !PyArray_Check(args[17]) || PyArray_NDIM((PyArrayObject*)args[17]) != 2
       || (E.on && (E.fk == NULL || E.J == NULL)))
@@ -1870,6 +2525,10 @@ static PyMethodDef rd_methods[] = {
   {"step_slotine_li_natural", (PyCFunction)(void (*)(void))rd_step_slotine_li_natural, METH_FASTCALL, "planar2_pointmass_step_slotine_li_natural"},
   {"step_modified_slotine_li_natural", (PyCFunction)(void (*)(void))rd_step_modified_slotine_li_natural, METH_FASTCALL, "planar2_pointmass_step_modified_slotine_li_natural"},
   {"step_quasi_computed_torque_natural", (PyCFunction)(void (*)(void))rd_step_quasi_computed_torque_natural, METH_FASTCALL, "planar2_pointmass_step_quasi_computed_torque_natural"},
+  {"step_algorithm32_natural", (PyCFunction)(void (*)(void))rd_step_algorithm32_natural, METH_FASTCALL, "planar2_pointmass_step_algorithm32_natural"},
+  {"step_algorithm32_modified_natural", (PyCFunction)(void (*)(void))rd_step_algorithm32_modified_natural, METH_FASTCALL, "planar2_pointmass_step_algorithm32_modified_natural"},
+  {"step_algorithm31_natural", (PyCFunction)(void (*)(void))rd_step_algorithm31_natural, METH_FASTCALL, "planar2_pointmass_step_algorithm31_natural"},
+  {"step_algorithm31_fixed_natural", (PyCFunction)(void (*)(void))rd_step_algorithm31_fixed_natural, METH_FASTCALL, "planar2_pointmass_step_algorithm31_fixed_natural"},
   {"sim_run", (PyCFunction)(void (*)(void))rd_sim_run, METH_FASTCALL, "closed-loop simulation of the fused steps"},
   {NULL, NULL, 0, NULL}
 };
@@ -1886,9 +2545,9 @@ PyMODINIT_FUNC PyInit__regdyn_planar2_pointmass_control(void) {
     PyObject* laws;
     int i;
     if (mod == NULL) return NULL;
-    laws = PyTuple_New(16);
+    laws = PyTuple_New(20);
     if (laws == NULL) { Py_DECREF(mod); return NULL; }
-    for (i = 0; i < 16; ++i) PyTuple_SET_ITEM(laws, i, PyUnicode_FromString(rd_sim_laws[i]));
+    for (i = 0; i < 20; ++i) PyTuple_SET_ITEM(laws, i, PyUnicode_FromString(rd_sim_laws[i]));
     if (PyModule_AddObject(mod, "sim_laws", laws) < 0) { Py_DECREF(laws); Py_DECREF(mod); return NULL; }
     return mod;
   }

@@ -11,10 +11,11 @@ CasADi-serialized functions are used instead, with a warning.
 Parameter vector `theta`: the thesis layout (2.97), 57 entries, names in
 `theta_names`; `theta` holds the spec's values, so Y(q, qd, qdd) @ theta == tau.
 
-Fused control steps (planar3_control.h; the controllers' fused=True): 16:
-algorithm31, algorithm31_fixed, algorithm32, algorithm32_modified, computed_torque,
-craig, craig_natural, impedance, impedance_mobility, modified_slotine_li,
-modified_slotine_li_natural, pd_gravity, quasi_computed_torque,
+Fused control steps (planar3_control.h; the controllers' fused=True): 20:
+algorithm31, algorithm31_fixed, algorithm31_fixed_natural, algorithm31_natural,
+algorithm32, algorithm32_modified, algorithm32_modified_natural, algorithm32_natural,
+computed_torque, craig, craig_natural, impedance, impedance_mobility,
+modified_slotine_li, modified_slotine_li_natural, pd_gravity, quasi_computed_torque,
 quasi_computed_torque_natural, slotine_li, slotine_li_natural.
 """
 

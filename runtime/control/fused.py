@@ -37,7 +37,9 @@ _SOLVES_H = {
     "algorithm31": ("theta_hat",),
     "algorithm31_fixed": ("theta_hat", "theta_fixed"),
 }
+_SOLVES_H.update({f"{k}_natural": v for k, v in _SOLVES_H.items() if k != "impedance_mobility"})
 _LAW = {"craig": "Craig", "impedance_mobility": "ConventionalImpedance (mobility form)"}
+_LAW["craig_natural"] = "Craig"
 
 
 def _as_float(where: str, x: Any) -> np.ndarray:

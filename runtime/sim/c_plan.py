@@ -30,8 +30,18 @@ _LAWS = {
     "QuasiComputedTorque": ("quasi_computed_torque", "quasi_computed_torque_natural"),
     # chapter 3: the state is the estimate and the TIRT's z; the log comes back from C
     "ConventionalImpedance": ("impedance", "impedance_mobility"),
-    "Algorithm31": ("algorithm31", "algorithm31_fixed"),
-    "Algorithm32": ("algorithm32", "algorithm32_modified"),
+    "Algorithm31": (
+        "algorithm31",
+        "algorithm31_fixed",
+        "algorithm31_natural",
+        "algorithm31_fixed_natural",
+    ),
+    "Algorithm32": (
+        "algorithm32",
+        "algorithm32_modified",
+        "algorithm32_natural",
+        "algorithm32_modified_natural",
+    ),
 }
 _TASK = ("ConventionalImpedance", "Algorithm31", "Algorithm32")
 
