@@ -23,7 +23,9 @@ matplotlib.use(os.environ.get("MPLBACKEND", "Agg"))
 
 from . import (  # noqa: E402
     case_study,
+    ch3_fidelity_puma,
     ch4_fidelity,
+    composite,
     coordination,
     impedance,
     load_sharing,
@@ -153,10 +155,12 @@ RUNNERS: dict[str, tuple[Callable[[], Experiment], Callable]] = {
     "sampling": (puma.sampling_experiment, sampling_figures),
     "impedance": (impedance.experiment, impedance_figures),
     "puma_contact": (puma_contact.experiment, puma_contact_figures),
+    "ch3_sensitivity": (ch3_fidelity_puma.experiment, ch3_fidelity_puma.figures),
     "load_sharing": (load_sharing.experiment, load_sharing_figures),
     "coordination": (coordination.experiment, coordination_figures),
     "ch4_sensitivity": (ch4_fidelity.experiment, ch4_fidelity.figures),
     "pr2_dual": (pr2_dual.experiment, pr2_dual.figures),
+    "composite": (composite.experiment, composite.figures),
     "natural": (natural.experiment, natural.figures),
 }
 

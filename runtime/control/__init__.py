@@ -9,7 +9,8 @@ in the object. Modules:
   the adaptive base class;
 * :mod:`.joint`: PD (1.2), PD + gravity (1.8), computed torque (1.9)-(1.13);
 * :mod:`.adaptive`: Craig (1.15)-(1.30), Slotine-Li (1.32)-(1.36), modified Slotine-Li
-  (2.108)-(2.115), quasi-computed torque (2.116)-(2.119);
+  (2.108)-(2.115), quasi-computed torque (2.116)-(2.119); :mod:`.composite`: composite
+  adaptation (Slotine & Li 1989) on the acceleration-free filtered regressor;
 * :mod:`.task`: the tool frame's task space (x = L(q), J, Jdot on selected rows);
 * :mod:`.target`: target impedance (3.3), TIRT (3.8), the SPR pair of Appendix B;
 * :mod:`.impedance`: Hogan's law (3.5)/(3.6), adaptive Algorithms 3.1 and 3.2;
@@ -17,17 +18,12 @@ in the object. Modules:
   (``fused=True``).
 """
 
+from . import impedance
 from .adaptive import Craig, ModifiedSlotineLi, QuasiComputedTorque, SlotineLi
 from .base import Adaptive, Controller, DynamicsModel
+from .composite import CompositeSlotineLi
 from .gains import critically_damped, gain_matrix, physical_bounds
-from .impedance import (
-    TIRT,
-    Algorithm31,
-    Algorithm32,
-    ConventionalImpedance,
-    TargetImpedance,
-    spr_pair,
-)
+from .impedance import *  # noqa: F403 (its __all__, re-exported below)
 from .joint import PD, ComputedTorque, PDGravity
 from .records import JointReference, JointState, TaskReference
 from .task import SingularJacobianError, TaskSpace
@@ -51,12 +47,8 @@ __all__ = [
     "SlotineLi",
     "ModifiedSlotineLi",
     "QuasiComputedTorque",
+    "CompositeSlotineLi",
     "TaskSpace",
     "SingularJacobianError",
-    "TargetImpedance",
-    "TIRT",
-    "ConventionalImpedance",
-    "Algorithm31",
-    "Algorithm32",
-    "spr_pair",
+    *impedance.__all__,
 ]
