@@ -318,8 +318,9 @@ _NEXT_NATURAL = (
     "entries copied",
 )
 #: the laws with a natural fused step (their Euclidean steps' natural variants)
-NATURAL_LAWS = ("craig", "slotine_li", "modified_slotine_li", "quasi_computed_torque")
-NATURAL_LAWS += ("algorithm31", "algorithm31_fixed", "algorithm32", "algorithm32_modified")
+NATURAL_LAWS: tuple[str, ...] = ("craig", "slotine_li", "modified_slotine_li")
+NATURAL_LAWS += ("quasi_computed_torque", "algorithm31", "algorithm31_fixed", "algorithm32")
+NATURAL_LAWS += ("algorithm32_modified",)
 STEPS += tuple(_natural(st) for st in STEPS if st.name in NATURAL_LAWS)
 
 
