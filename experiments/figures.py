@@ -29,6 +29,7 @@ from . import (  # noqa: E402
     coordination,
     impedance,
     load_sharing,
+    natural,
     pr2_dual,
     puma,
     puma_contact,
@@ -160,6 +161,7 @@ RUNNERS: dict[str, tuple[Callable[[], Experiment], Callable]] = {
     "ch4_sensitivity": (ch4_fidelity.experiment, ch4_fidelity.figures),
     "pr2_dual": (pr2_dual.experiment, pr2_dual.figures),
     "composite": (composite.experiment, composite.figures),
+    "natural": (natural.experiment, natural.figures),
 }
 
 
