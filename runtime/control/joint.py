@@ -28,9 +28,25 @@ class PD(Controller):
             symmetric positive definite.
         n: joints (needed when both gains are scalars).
         dt: sample time (s).
+        model: a generated robot, only for `fused` (its n is the law's).
+        fused: run on `model`'s generated step ``pd_gravity`` with theta = 0: g(q, 0) = 0, as
+            g is linear in theta ((3.6) at qd = qdd = 0), so (1.8) is (1.2) exactly; this lets
+            the C loop of :mod:`regdyn.runtime.sim` run a PD law.
     """
 
-    def __init__(self, Kp: Any, Kv: Any, n: int | None = None, dt: float = 0.005) -> None:
+    def __init__(
+        self,
+        Kp: Any,
+        Kv: Any,
+        n: int | None = None,
+        dt: float = 0.005,
+        model: DynamicsModel | None = None,
+        fused: bool = False,
+    ) -> None:
+        if fused and model is None:
+            raise ValueError("model: PD(fused=True) needs the generated robot of its step")
+        if n is None and model is not None:
+            n = int(model.n)
         if n is None:
             sizes = [np.size(g) for g in (Kp, Kv) if np.ndim(g) > 0]
             if not sizes:
@@ -41,6 +57,10 @@ class PD(Controller):
         self.Kp = gain_matrix("Kp", Kp, self.n)
         self.Kv = gain_matrix("Kv", Kv, self.n)
         self._kp, self._kv = mat_or_diag(self.Kp), mat_or_diag(self.Kv)
+        if fused and type(self) is PD:  # PDGravity binds its own theta
+            zero = np.zeros(np.size(model.theta))  # type: ignore[union-attr]
+            consts = {"Kp": self.Kp, "Kv": self.Kv, "theta": zero}
+            self._fuse(model, "pd_gravity", ("q", "qd", "q_des", "qd_des"), consts)  # type: ignore[arg-type]
 
     def equations(
         self, state: JointState, desired: JointReference, wrench: np.ndarray | None = None

@@ -22,6 +22,7 @@ __all__ = ["CPlan", "plan", "same_model"]
 
 #: the laws whose whole state is the estimate the fused step advances (class -> step names)
 _LAWS = {
+    "PD": ("pd_gravity",),  # PD(fused=True): the PD-with-gravity step at theta = 0
     "PDGravity": ("pd_gravity",),
     "ComputedTorque": ("computed_torque",),
     "Craig": ("craig",),
