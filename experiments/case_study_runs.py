@@ -90,18 +90,21 @@ def controller(
     dt = 1.0 / RATE
     if label == "ct":
         Kp, Kv = ctl.critically_damped(lam, model.n)
-        return ctl.ComputedTorque(model, Kp, Kv, dt=dt, theta=theta_with_payload_mass(model, load0))
+        th = theta_with_payload_mass(model, load0)
+        return ctl.ComputedTorque(model, Kp, Kv, dt=dt, theta=th, fused=True)
     unk = payload_mass_unknowns(model, load0)
     bounds = (0.0, np.inf)
     if label == "slotine_li":
         K = lam * np.diag(model.H(trajectory(omega)(0.0)[0], unk.theta(unk.p0)))
-        return ctl.ModifiedSlotineLi(model, lam, K, Gamma=gamma, dt=dt, unknown=unk, bounds=bounds)
+        return ctl.ModifiedSlotineLi(model, lam, K, Gamma=gamma, dt=dt, unknown=unk, bounds=bounds,
+                                     fused=True)  # fmt: skip
     if label == "craig":
         return ctl.Craig(
-            model, lam**2, 2 * lam, lam, Gamma=gamma, dt=dt, unknown=unk, bounds=bounds
+            model, lam**2, 2 * lam, lam, Gamma=gamma, dt=dt, unknown=unk, bounds=bounds, fused=True
         )
     if label == "quasi_ct":
-        return ctl.QuasiComputedTorque(model, lam, Gamma=gamma, dt=dt, unknown=unk, bounds=bounds)
+        return ctl.QuasiComputedTorque(model, lam, Gamma=gamma, dt=dt, unknown=unk, bounds=bounds,
+                                       fused=True)  # fmt: skip
     raise ValueError(f"controller: unknown label {label!r}, expected one of {LABELS}")
 
 

@@ -119,21 +119,22 @@ def run(ctrl: ctl.Controller, sensor: ForceSensor | None = None, tau_limit=None,
 def conventional(m2: float) -> ctl.ConventionalImpedance:
     model, task = _setup()
     imp = ctl.TargetImpedance(M, B_CONV, K, 2)
-    return ctl.ConventionalImpedance(model, task, imp, DT, theta=_theta_m2(m2), form="mobility")
+    return ctl.ConventionalImpedance(model, task, imp, DT, theta=_theta_m2(m2), form="mobility",
+                                     fused=True)  # fmt: skip
 
 
 def algorithm31(delta: float, psi=PSI_C, gamma=GAMMA_C) -> ctl.Algorithm31:
     model, task = _setup()
     unk = ctl.Unknowns.body_masses(model.theta, [1], [M2_WRONG], names=["m2"])
     imp = ctl.TargetImpedance(M, B_ADAPT, K, 2)
-    return ctl.Algorithm31(model, task, imp, psi, gamma, DT, delta=delta, unknown=unk)
+    return ctl.Algorithm31(model, task, imp, psi, gamma, DT, delta=delta, unknown=unk, fused=True)
 
 
 def algorithm32(psi=PSI_S, gamma=GAMMA_S) -> ctl.Algorithm32:
     model, task = _setup()
     unk = ctl.Unknowns.body_masses(model.theta, [1], [M2_WRONG], names=["m2"])
     imp = ctl.TargetImpedance(M, B_ADAPT, K, 2)
-    return ctl.Algorithm32(model, task, imp, psi, K_D, gamma, DT, unknown=unk)
+    return ctl.Algorithm32(model, task, imp, psi, K_D, gamma, DT, unknown=unk, fused=True)
 
 
 @dataclass

@@ -130,14 +130,14 @@ def algorithm31(gamma: float = 2.0) -> ctl.Algorithm31:
     imp = ctl.TargetImpedance(M, B, K, 3)
     delta = NOISE_3SIGMA * math.sqrt(2)
     return ctl.Algorithm31(model, task, imp, 0.5 * B / M, gamma, DT, delta=delta,
-                           unknown=_unknowns(model))  # fmt: skip
+                           unknown=_unknowns(model), fused=True)  # fmt: skip
 
 
 def algorithm32(gamma: float = 2.0, k_scale: float = 1.0, m=M) -> ctl.Algorithm32:
     model, task = _setup()
     imp = ctl.TargetImpedance(m, 2.0 * np.sqrt(m * K * k_scale), K * k_scale, 3)
     return ctl.Algorithm32(model, task, imp, 10.0, [100.0, 100.0, 2.0], gamma, DT,
-                           unknown=_unknowns(model))  # fmt: skip
+                           unknown=_unknowns(model), fused=True)  # fmt: skip
 
 
 def _stats(r: SimResult) -> dict:

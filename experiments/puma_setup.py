@@ -143,7 +143,7 @@ def adaptive(
     model = model_for(ROBOT)
     unk = payload_mass_unknowns(model, m0)
     K = lam * np.diag(model.H(TRAJECTORY(0.0)[0], unk.theta(unk.p0)))
-    return ctl.ModifiedSlotineLi(model, lam, K, Gamma=gamma, dt=1.0 / rate, unknown=unk)
+    return ctl.ModifiedSlotineLi(model, lam, K, Gamma=gamma, dt=1.0 / rate, unknown=unk, fused=True)
 
 
 def computed_torque(mass: float, rate: float = RATE, lam: float = LAM) -> ctl.ComputedTorque:
@@ -151,14 +151,14 @@ def computed_torque(mass: float, rate: float = RATE, lam: float = LAM) -> ctl.Co
     model = model_for(ROBOT)
     Kp, Kv = ctl.critically_damped(lam, model.n)
     theta = theta_with_payload_mass(model, mass)
-    return ctl.ComputedTorque(model, Kp, Kv, dt=1.0 / rate, theta=theta)
+    return ctl.ComputedTorque(model, Kp, Kv, dt=1.0 / rate, theta=theta, fused=True)
 
 
 def pd(rate: float = RATE, lam: float = LAM) -> ctl.PD:
     """(1.2) with the computed-torque poles at the start posture's inertia."""
     model = model_for(ROBOT)
     h = np.diag(model.H(TRAJECTORY(0.0)[0]))
-    return ctl.PD(lam**2 * h, 2 * lam * h, dt=1.0 / rate)
+    return ctl.PD(lam**2 * h, 2 * lam * h, dt=1.0 / rate, model=model, fused=True)
 
 
 def law(name: str, rate: float = RATE, lam: float = LAM, m0: float = NOMINAL_MASS):

@@ -134,9 +134,13 @@ def test_rejected_before_c():
     moved[0] = True  # link 1's mass: not one of the spec's unknown entries
     with pytest.raises(ValueError, match="move theta entry 0"):
         ctl.SlotineLi(r, 5.0, 10.0, 1.0, unknown=moved, fused=True)
-    masses = Unknowns.body_masses(r.theta, [int(r.u_columns[0]) // 16], [1.0])
-    with pytest.raises(ValueError, match="bounds need unknowns that select"):
-        ctl.SlotineLi(r, 5.0, 10.0, 1.0, unknown=masses, bounds=(0.0, 9.0), fused=True)
+    # bounds on p where one theta entry moves with two coordinates: not a box on theta_u
+    P = np.zeros((len(r.theta), 2))
+    P[r.u_columns[0], :] = 1.0
+    P[r.u_columns[1], 1] = 1.0
+    mixed = Unknowns.linear(P, np.asarray(r.theta, dtype=float), [0.5, 0.5])
+    with pytest.raises(ValueError, match="bounds need unknowns whose theta entries each move"):
+        ctl.SlotineLi(r, 5.0, 10.0, 1.0, unknown=mixed, bounds=(0.0, 9.0), fused=True)
 
 
 def test_craig_singular_estimate():

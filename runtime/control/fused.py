@@ -142,7 +142,8 @@ class FusedUpdate:
 
     Raises:
         ValueError: the unknowns move entries outside the spec's unknown ones, or bounds on a
-            basis that is not a column selection (a box on p is then not a box on theta_u).
+            basis where a theta entry moves with several coordinates (a box on p is then not
+            a box on theta_u).
     """
 
     def __init__(
@@ -167,14 +168,21 @@ class FusedUpdate:
         self.Gamma_u = Pu @ Gamma @ Pu.T
         ru = len(u_columns)
         lo, hi = np.full(ru, -np.inf), np.full(ru, np.inf)
-        if bounds is not None:
-            if unknowns.index is None:
-                raise ValueError(
-                    f"fused=True: {where}: bounds need unknowns that select theta entries "
-                    "(Unknowns.from_mask); use fused=False"
-                )
+        if bounds is not None and unknowns.index is not None:
             pos = np.searchsorted(u_columns, unknowns.index)
             lo[pos], hi[pos] = bounds
+        elif bounds is not None:  # theta_u = offset + P_u p, each entry moved by one p_k
+            rows, cols = np.nonzero(Pu)
+            if np.any(np.bincount(rows, minlength=ru) > 1):
+                raise ValueError(
+                    f"fused=True: {where}: bounds need unknowns whose theta entries each move "
+                    "with one coordinate (a column selection, Unknowns.body_masses with one "
+                    "body per entry): a box on p is not a box on theta_u; use fused=False"
+                )
+            # p_k in [lo_k, hi_k] <=> theta_i between offset_i + P_ik lo_k and offset_i + P_ik hi_k
+            c, off = Pu[rows, cols], unknowns.offset[u_columns][rows]
+            a, b = off + c * bounds[0][cols], off + c * bounds[1][cols]
+            lo[rows], hi[rows] = np.minimum(a, b), np.maximum(a, b)
         self.lo, self.hi = lo, hi
         self.index = unknowns.index
         self._pinv = None if self.index is not None else np.linalg.pinv(P)

@@ -14,6 +14,7 @@ from regdyn.runtime.control import JointReference, JointState
 from regdyn.runtime.sim import Imperfections, RealisticPlant, SensorNoise, Sinusoids, simulate
 
 TOL = 1e-12
+GAMMA = 2.0
 FIELDS = ("q", "qd", "q_meas", "qd_meas", "tau_cmd", "tau")
 
 
@@ -79,3 +80,29 @@ def test_pd_run_in_c_equals_python(plant):
 def test_pd_fused_needs_a_model():
     with pytest.raises(ValueError, match="model"):
         ctl.PD(1.0, 1.0, n=2, fused=True)
+
+
+def _bounded(r, fused: bool, bounded: bool = True) -> ctl.ModifiedSlotineLi:
+    """Section 2.3.10's law: the payload mass adapted (Unknowns.body_masses, com known) from
+    0 kg, bounded to [0, inf) kg."""
+    unk = ctl.Unknowns.body_masses(r.theta, [r.n], [0.0], names=["m_payload"])
+    return ctl.ModifiedSlotineLi(r, 6.0, 8.0, GAMMA, dt=2e-3, unknown=unk, fused=fused,
+                                 bounds=(0.0, np.inf) if bounded else None)  # fmt: skip
+
+
+def test_body_mass_bounds_fused_and_in_c():
+    """A bound on a body's mass (theta entries offset + P m, P not a selection) is a box on
+    each moved entry: the fused law and the C loop equal the NumPy law to 1e-12 over a run in
+    which the bound holds the estimate at 0 kg; without the bound the estimate goes negative
+    (the bound did something)."""
+    r = regdyn.load("planar2_load")
+    traj, kw = _traj(r.n), {"q0": np.full(r.n, 0.2)}
+    a = simulate(r.spec, _bounded(r, False), traj, 0.6, engine="python", **kw)
+    b = simulate(r.spec, _bounded(r, True), traj, 0.6, engine="python", **kw)
+    c = simulate(r.spec, _bounded(r, True), traj, 0.6, engine="c", **kw)
+    for other in (b, c):
+        errs = {f: _close(getattr(other, f), getattr(a, f)) for f in (*FIELDS, "p_hat")}
+        assert max(errs.values()) <= TOL, errs
+    assert (a.p_hat[:, 0] >= 0).all() and (a.p_hat[:, 0] == 0).any()
+    free = simulate(r.spec, _bounded(r, True, False), traj, 0.6, engine="c", **kw)
+    assert free.p_hat[:, 0].min() < 0
