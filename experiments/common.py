@@ -34,8 +34,13 @@ __all__ = [
 ]
 
 
+@cache
 def spec_for(name: str) -> RobotSpec:
-    """The shipped spec ``robots/<name>.yaml`` (true parameters, used by the plant)."""
+    """The shipped spec ``robots/<name>.yaml`` (true parameters, used by the plant).
+
+    Read once per process (a frozen record; the experiments change it with ``replace``): the
+    YAML parse was 0.14 s a run, half of the case study's sweep once its runs went to C.
+    """
     return load_spec(ROBOTS / f"{name}.yaml")
 
 
