@@ -41,10 +41,15 @@ bench: $(STAMP)
 	$(BIN)/python -m bench.growth_bench
 	$(BIN)/python -m bench.sweep_bench
 
-# The thesis's simulation figures (chapter 2) as PNG in figures/
+# The thesis's simulation figures (chapters 2-4) as PNG in figures/. The identification
+# experiment (one process, no sweep) runs beside the others, on the core their serial parts
+# leave idle; its table is printed after theirs, and either failing fails the target.
 figures: $(STAMP)
-	MPLBACKEND=Agg $(BIN)/python -m experiments.figures
-	MPLBACKEND=Agg $(BIN)/python -m experiments.identification
+	mkdir -p build
+	MPLBACKEND=Agg $(BIN)/python -m experiments.identification > build/identification.out 2>&1 & \
+	  ident=$$!; MPLBACKEND=Agg $(BIN)/python -m experiments.figures; rc=$$?; \
+	  wait $$ident; rc_ident=$$?; cat build/identification.out; \
+	  test $$rc -eq 0 && test $$rc_ident -eq 0
 
 # The documentation site, strictly (a broken link or a warning fails), into build/site/.
 # The docs extra is part of `make install`, so that CI's `make test` runs the strict build
