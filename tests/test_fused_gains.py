@@ -31,10 +31,11 @@ def _valid_args(r, st, rng) -> dict[str, np.ndarray]:
         if rows == cols and rows > 1 and a not in ("S_task",):
             v = (np.eye(rows) * (2 + rng.random(rows))).ravel()
         if a in ("theta", "theta_hat", "theta_fixed"):
-            v = r.theta * (1 + 0.1 * np.abs(v))
+            # a natural step refuses an estimate outside the pseudo-inertia cone: scale it whole
+            v = r.theta * (1 + 0.1 * np.abs(v[0] if "_natural" in st["c_name"] else v))
         if a in ("dt",):
             v = np.array([1e-3])
-        if a in ("lam", "kp", "kv", "psi", "delta", "margin"):
+        if a in ("lam", "kp", "kv", "psi", "delta", "margin", "gamma_b"):
             v = np.abs(v) + 0.1
         if a == "psi":
             v = np.full(rows, 0.5)
@@ -114,7 +115,7 @@ def test_every_spd_gain_of_every_step_follows_the_python_rule(robot):
     for nm, a in pairs:
         st = robot.manifest["steps"][nm]
         args = _valid_args(robot, st, rng)
-        getattr(ext, f"step_{nm}")(*args.values())  # the valid arguments pass
+        assert getattr(ext, f"step_{nm}")(*args.values()) is not None, nm  # valid ones pass
         for m in mats:
             py = _python_accepts(a, m)
             seen[py] += 1
