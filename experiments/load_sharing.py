@@ -217,7 +217,9 @@ def solve_along(
     for i in range(len(motion.t)):
         pr = motion.problem(i, b, mass)
         if method == "newton":
-            d = pnorm_distribution(pr, x0=None if prev is None else prev.lam[:-1], **kw)
+            d = pnorm_distribution(
+                pr, x0=None if prev is None else prev.lam[:-1], fused=True, **kw
+            )  # the compiled iterates (Algorithm 4.1 to rounding)
         elif method == "scalar":
             d = scalar_distribution(pr, center=0.5 if prev is None else prev.lam[0, 0], **kw)
         else:
@@ -292,7 +294,7 @@ def experiment(scale: float = 1.0) -> Experiment:
     t = mo.t
     b = bounds(mo, scale)
     a41 = solve_along(mo, "newton", scale=scale, p=6, eps=15.0)
-    cold = [pnorm_distribution(mo.problem(i, b), p=6, eps=15.0) for i in range(len(t))]
+    cold = [pnorm_distribution(mo.problem(i, b), p=6, eps=15.0, fused=True) for i in range(len(t))]
     ls = solve_along(mo, "newton", scale=scale, p=1, eps=15.0)
     a42 = solve_along(mo, "scalar", scale=scale, p=6)
     lp = solve_along(mo, "lp", scale=scale)
@@ -356,7 +358,9 @@ def experiment(scale: float = 1.0) -> Experiment:
     share = np.array([d.tau_inf for d in sa])
     r12 = share[:, 0].mean() / share[:, 1].mean()
     sb = bounds(sp, scale)
-    cold = [pnorm_distribution(sp.problem(i, sb), p=6, mu=0.02) for i in range(len(sp.t))]
+    cold = [
+        pnorm_distribution(sp.problem(i, sb), p=6, mu=0.02, fused=True) for i in range(len(sp.t))
+    ]
     cits = np.array([d.iterations for d in cold])
     ex.claims.append(judge(
         "Figs. 4.9-4.10: spatial arms, mu = 0.02, p = 6: 6 iterations for the first sample, then "

@@ -118,7 +118,7 @@ class SpatialScheme:
             return [tau + J.T @ f for tau, J in tj]
         f_o = BOX_MASS * (xdd + KOV * (xd - obj.v) + KOP * (x - obj.p) + self.g)  # (4.41)
         pr = LoadProblem(f_o, [J for _, J in tj], [tau for tau, _ in tj], [a.b for a in self.arms])
-        d = pnorm_distribution(pr, p=P, eps=self.eps,
+        d = pnorm_distribution(pr, p=P, eps=self.eps, fused=True,
                                x0=None if self._prev is None else self._prev[:-1])  # fmt: skip
         self._prev = d.lam
         self.log["lam"].append(d.lam[0].copy())

@@ -262,7 +262,7 @@ def solve(motion: DualMotion, method: str, scale: float = 1.0, **kw) -> list:
         pr = motion.problem(i, scale)
         if method == "newton":
             warm = kw.get("warm", True) and prev is not None
-            d = pnorm_distribution(pr, p=kw.get("p", P), eps=EPS,
+            d = pnorm_distribution(pr, p=kw.get("p", P), eps=EPS, fused=True,
                                    x0=prev.lam[:-1] if warm else None)  # fmt: skip
         elif method == "scalar":
             d = scalar_distribution(pr, p=P, center=0.5 if prev is None else prev.lam[0, 0])

@@ -104,11 +104,16 @@ class TwoLevel(_Scheme):
     Args:
         arms: the participating arms. mass: the object's mass (kg). trajectory: x_od(t).
         dt: sample time (s). Kop, Kov: object-level gains. p, eps, mu: Algorithm 4.1's.
+        fused: Algorithm 4.1's Newton iterates in compiled C (``pnorm_distribution(...,
+            fused=True)``: the NumPy iterates to rounding, 8-10x faster; NumPy where it cannot
+            be built).
     """
 
-    def __init__(self, arms, mass, trajectory, dt, Kop=400.0, Kov=40.0, p=6, eps=5.0, mu=0.0):
+    def __init__(self, arms, mass, trajectory, dt, Kop=400.0, Kov=40.0, p=6, eps=5.0, mu=0.0,
+                 fused=True):  # fmt: skip
         super().__init__(arms, mass, trajectory, dt)
         self.Kop, self.Kov, self.p, self.eps, self.mu = Kop, Kov, p, eps, mu
+        self.fused = bool(fused)
         self._prev: np.ndarray | None = None
 
     def step(self, t, states, wrenches, obj) -> list[np.ndarray]:
@@ -122,7 +127,7 @@ class TwoLevel(_Scheme):
             p_hat.append(tau)
             Js.append(Jxy)
         problem = LoadProblem(f_o, Js, p_hat, [a.b for a in self.arms])
-        d = pnorm_distribution(problem, p=self.p, eps=self.eps, mu=self.mu,
+        d = pnorm_distribution(problem, p=self.p, eps=self.eps, mu=self.mu, fused=self.fused,
                                x0=None if self._prev is None else self._prev[:-1])  # fmt: skip
         self._prev = d.lam
         self.log["lam"].append(d.lam[0].copy())
