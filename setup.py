@@ -28,5 +28,9 @@ setup(
     + _subpackages("templates")
     + _subpackages("generated"),
     package_dir={"regdyn": "regdyn", **{f"regdyn.{k}": k for k in FOLDERS}},
-    package_data={"regdyn.templates": ["**/*.jinja"], "regdyn.generated": ["**/*"]},
+    package_data={
+        "regdyn.templates": ["**/*.jinja"],
+        "regdyn.generated": ["**/*"],
+        "regdyn.runtime.sim": ["*.c"],  # multi_c.c, compiled on first use
+    },
 )

@@ -96,7 +96,8 @@ def _system(arms: list[Arm], k_grasp: float = K_GRASP) -> ArmsAndObject:
         d = grasp_damping(k_grasp)
         grasps.append(Grasp(Tg, k_lin=k_grasp, d_lin=d, k_rot=0.0, d_rot=0.0))
     obj = RigidObject(MASS, (1e-3, 1e-3, I_Z), gravity=(0.0, -9.81, 0.0))
-    system = ArmsAndObject(plants, bases, obj, grasps)
+    # the generated planar3 with the plants' theta: simulate_arms integrates in C (multi_c)
+    system = ArmsAndObject(plants, bases, obj, grasps, models=[model_for("planar3")] * 2)
     system.grasp_at_rest()
     return system
 

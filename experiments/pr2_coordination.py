@@ -146,8 +146,13 @@ def coordination_run(scheme: str, t_final: float = T_MOVE, eps: float = EPS):
     a, b, c = BOX_DIMS
     inertia = (BOX_MASS * (b * b + c * c) / 12, BOX_MASS * (a * a + c * c) / 12,
                BOX_MASS * (a * a + b * b) / 12)  # fmt: skip
-    system = ArmsAndObject(plants, [np.eye(4), np.eye(4)], RigidObject(BOX_MASS, inertia),
-                           grasps)  # fmt: skip
+    system = ArmsAndObject(
+        plants,
+        [np.eye(4), np.eye(4)],
+        RigidObject(BOX_MASS, inertia),
+        grasps,
+        models=[load_arm("r"), load_arm("l")],
+    )  # fmt: skip (C RK4)
     system.grasp_at_rest()
     coord = SpatialScheme(arms, scheme, eps)
     return simulate_arms(system, coord, t_final, substeps=SUBSTEPS), coord

@@ -22,7 +22,7 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import NamedTuple, Protocol
+from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 
@@ -128,6 +128,8 @@ class ArmsAndObject:
     Args:
         arms: the arm plants. bases: (4, 4) world pose of each arm's base frame.
         obj: the object. grasps: one per arm.
+        models: optional, the generated model of each arm (``regdyn.load``): with them
+            :func:`simulate_arms` integrates in C (:mod:`.multi_c`), where they are the plants.
     """
 
     def __init__(
@@ -136,6 +138,7 @@ class ArmsAndObject:
         bases: Sequence[np.ndarray],
         obj: RigidObject,
         grasps: Sequence[Grasp],
+        models: Sequence[Any] | None = None,
     ) -> None:
         if not (len(arms) == len(bases) == len(grasps)) or not arms:
             raise ValueError(
@@ -146,6 +149,9 @@ class ArmsAndObject:
         self.bases = [np.asarray(b, dtype=float) for b in bases]
         self.obj = obj
         self.grasps = list(grasps)
+        if models is not None and len(models) != len(self.arms):
+            raise ValueError(f"models: expected one per arm ({len(self.arms)}), got {len(models)}")
+        self.models = None if models is None else list(models)
         self._I = np.asarray(obj.inertia, dtype=float)
         self._g = np.asarray(obj.gravity, dtype=float)
         self.obj_state = ObjectState(np.zeros(3), np.eye(3), np.zeros(3), np.zeros(3))
@@ -301,18 +307,37 @@ class MultiResult:
     v: np.ndarray
     w: np.ndarray
     wall_time: float = 0.0
+    engine: str = "python"
+    engine_note: str = ""
 
 
 def simulate_arms(
-    system: ArmsAndObject, coordinator: Coordinator, t_final: float, substeps: int = 4
+    system: ArmsAndObject,
+    coordinator: Coordinator,
+    t_final: float,
+    substeps: int = 4,
+    engine: str = "auto",
 ) -> MultiResult:
     """Run the coordinator on the arms and object for ``0 <= t <= t_final``: sample, compute all
-    torques, hold them for one period (``substeps`` RK4 steps of ``dt / substeps``)."""
+    torques, hold them for one period (``substeps`` RK4 steps of ``dt / substeps``).
+
+    `engine`: ``"python"`` (:meth:`ArmsAndObject.step`), ``"c"`` (the same steps in C,
+    :mod:`.multi_c`; a ValueError saying why when it cannot) or ``"auto"`` (C when the system
+    has generated models that are its plants; the result's ``engine_note`` says why not)."""
     dt = float(coordinator.dt)
     if not (dt > 0 and math.isfinite(dt)):
         raise ValueError(f"coordinator.dt: must be positive, got {dt}")
     if substeps < 1:
         raise ValueError(f"substeps: must be >= 1, got {substeps}")
+    if engine not in ("auto", "c", "python"):
+        raise ValueError(f"engine: expected 'auto', 'c' or 'python', got {engine!r}")
+    stepper, note = None, "engine='python'"
+    if engine != "python":
+        from .multi_c import plan
+
+        stepper, note = plan(system)
+        if stepper is None and engine == "c":
+            raise ValueError(f"engine='c': {note}")
     N = round(t_final / dt)
     K = len(system.arms)
     hist: dict[str, list[list[np.ndarray]]] = {
@@ -335,8 +360,11 @@ def simulate_arms(
             obj_hist[key].append(val)
         if i == N:
             break
-        for _ in range(substeps):
-            system.step(taus, dt / substeps)
+        if stepper is not None:
+            stepper.steps(taus, dt / substeps, substeps)
+        else:
+            for _ in range(substeps):
+                system.step(taus, dt / substeps)
         if not np.isfinite(system.obj_state.p).all():
             raise FloatingPointError(f"multi-arm simulation diverged at t = {t + dt:.4f} s")
     arm_hist = {k: [np.array(x) for x in v] for k, v in hist.items()}
@@ -352,4 +380,6 @@ def simulate_arms(
         v=obj["v"],
         w=obj["w"],
         wall_time=time.perf_counter() - t0,
+        engine="python" if stepper is None else "c",
+        engine_note=note,
     )
