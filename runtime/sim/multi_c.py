@@ -64,8 +64,8 @@ def _same(model: Any, plant: Any, theta: np.ndarray) -> str:
         a, b = model.qdd(q, qd, tau, theta), plant.qdd(q, qd, tau)
         if not np.all(np.abs(a - b) <= 1e-9 * max(1.0, float(np.abs(b).max()))):
             return f"{model.name}'s forward dynamics differ from the plant's"
-        if not (np.allclose(model.fk(q), plant.tool_pose(q), rtol=0, atol=1e-9)
-                and np.allclose(model.J(q), plant.tool_jacobian(q), rtol=0, atol=1e-9)):  # fmt: skip
+        same_fk = np.allclose(model.fk(q), plant.tool_pose(q), rtol=0, atol=1e-9)
+        if not (same_fk and np.allclose(model.J(q), plant.tool_jacobian(q), rtol=0, atol=1e-9)):
             return f"{model.name}'s tool frame (fk, J) is not the plant's"
     return ""
 
@@ -108,7 +108,7 @@ class MultiStepper:
         from .multi import ObjectState
 
         sysm, x, at = self.system, self.x, 0
-        for arm, tau in zip(sysm.arms, taus):
+        for arm in sysm.arms:
             n = arm.n
             x[at : at + n], x[at + n : at + 2 * n] = arm.q, arm.qd
             at += 2 * n
@@ -130,8 +130,8 @@ class MultiStepper:
             n = arm.n
             arm.q, arm.qd = x[at : at + n].copy(), x[at + n : at + 2 * n].copy()
             at += 2 * n
-        sysm.obj_state = ObjectState(x[at : at + 3].copy(), x[at + 3 : at + 12].reshape(3, 3).copy(),
-                                     x[at + 12 : at + 15].copy(), x[at + 15 :].copy())  # fmt: skip
+        y = x[at:].copy()  # fresh arrays: the result's history holds the old ones
+        sysm.obj_state = ObjectState(y[:3], y[3:12].reshape(3, 3), y[12:15], y[15:])
 
 
 def plan(system: Any) -> tuple[MultiStepper | None, str]:
