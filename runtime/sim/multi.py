@@ -348,7 +348,7 @@ def simulate_arms(
     t0 = time.perf_counter()
     for i in range(N + 1):
         t = i * dt
-        states, wrenches = system.sensors(taus)
+        states, wrenches = (system if stepper is None else stepper).sensors(taus)
         o = system.obj_state
         taus = [np.asarray(x, dtype=float) for x in coordinator.step(t, states, wrenches, o)]
         for k in range(K):

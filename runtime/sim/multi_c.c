@@ -152,18 +152,18 @@ static int size_of(const rd_sys* S) {
   return s;
 }
 
-/* ArmsAndObject._accelerations and deriv of step: ds = d(state)/dt at state s, torques held.
- * wr (6 K): the wrench each grasp applies to the object (world axes), if not NULL. */
-static int deriv(const rd_sys* S, const double* s, const double* tau, double* ds, double* wr_out) {
+/* ArmsAndObject._accelerations at state s (per arm q, qd; then p, -, v, w as the stacked state)
+ * with the object's rotation R: ds's arm entries (qd, qdd), its p entries v, its v entries the
+ * object's acceleration, its w entries wd. wb (6 K, if not NULL): the object's wrench on each
+ * arm's tool in its base axes (ArmsAndObject.sensors). */
+static int accel(const rd_sys* S, const double* s, const double* R, const double* tau, double* ds,
+                 double* wb_out) {
   const double* p = s + size_of(S) - 13;
-  const double *qt = p + 3, *v = p + 7, *w = p + 10;
+  const double *v = p + 7, *w = p + 10;
   const double m = S->obj[0];
-  double qn[4], R[9], f[3], mom[3], Iw[9], tmp[9], Iww[3], rhs[3], wd[3];
+  double f[3], mom[3], Iw[9], tmp[9], Iww[3], rhs[3], wd[3];
   double wr[6 * RD_KMAX];
   int k, i, j, at = 0;
-  double nq = qnorm(qt);
-  for (i = 0; i < 4; ++i) qn[i] = qt[i] / nq;
-  quat_to_R(qn, R);
   for (k = 0; k < S->K; ++k) {
     const int n = S->n[k];
     const double *q = s + at, *qd = s + at + n, *B = S->base + 16 * k, *G = S->grasp + 20 * k;
@@ -211,6 +211,7 @@ static int deriv(const rd_sys* S, const double* s, const double* tau, double* ds
       wb[i] = fb[i];
       wb[3 + i] = mb[i];
     }
+    if (wb_out) memcpy(wb_out + 6 * k, wb, sizeof wb);
     for (j = 0; j < n; ++j) {
       double acc = 0.0;
       for (i = 0; i < 6; ++i) acc += Jm[i + 6 * j] * wb[i];
@@ -244,21 +245,34 @@ static int deriv(const rd_sys* S, const double* s, const double* tau, double* ds
   cross3(w, tmp, Iww);
   for (i = 0; i < 3; ++i) rhs[i] = mom[i] - Iww[i];
   if (solve3(Iw, rhs, wd)) return 2;
+  for (i = 0; i < 3; ++i) {
+    ds[at + i] = v[i];
+    ds[at + 7 + i] = f[i] / m;
+    ds[at + 10 + i] = wd[i];
+  }
+  return 0;
+}
+
+/* deriv of ArmsAndObject.step: ds = d(state)/dt at the stacked state s (quaternion at 3..6 of
+ * the object's part), torques held */
+static int deriv(const rd_sys* S, const double* s, const double* tau, double* ds) {
+  const int at = size_of(S) - 13;
+  const double *qt = s + at + 3, *w = s + at + 10;
+  double qn[4], R[9];
+  int i, rc;
+  double nq = qnorm(qt);
+  for (i = 0; i < 4; ++i) qn[i] = qt[i] / nq;
+  quat_to_R(qn, R);
+  if ((rc = accel(S, s, R, tau, ds, NULL))) return rc;
   {
     double* dp = ds + at;
     double wx = w[0], wy = w[1], wz = w[2];
-    for (i = 0; i < 3; ++i) {
-      dp[i] = v[i];
-      dp[7 + i] = f[i] / m;
-      dp[10 + i] = wd[i];
-    }
     /* quaternion rate (0, w) * quat / 2 */
     dp[3] = 0.5 * (-wx * qt[1] - wy * qt[2] - wz * qt[3]);
     dp[4] = 0.5 * (wx * qt[0] - wz * qt[2] + wy * qt[3]);
     dp[5] = 0.5 * (wy * qt[0] + wz * qt[1] - wx * qt[3]);
     dp[6] = 0.5 * (wz * qt[0] - wy * qt[1] + wx * qt[2]);
   }
-  if (wr_out) memcpy(wr_out, wr, sizeof(double) * 6 * S->K);
   return 0;
 }
 
@@ -286,13 +300,13 @@ int regdyn_multi_steps(int K, const int* n, void* const* fd, void* const* fk, vo
     memcpy(s0 + arms, X, sizeof(double) * 3);
     R_to_quat(X + 3, s0 + arms + 3);
     memcpy(s0 + arms + 7, X + 12, sizeof(double) * 6);
-    if ((rc = deriv(&S, s0, tau, k1, NULL))) return rc;
+    if ((rc = deriv(&S, s0, tau, k1))) return rc;
     for (i = 0; i < N; ++i) s1[i] = s0[i] + h / 2 * k1[i];
-    if ((rc = deriv(&S, s1, tau, k2, NULL))) return rc;
+    if ((rc = deriv(&S, s1, tau, k2))) return rc;
     for (i = 0; i < N; ++i) s1[i] = s0[i] + h / 2 * k2[i];
-    if ((rc = deriv(&S, s1, tau, k3, NULL))) return rc;
+    if ((rc = deriv(&S, s1, tau, k3))) return rc;
     for (i = 0; i < N; ++i) s1[i] = s0[i] + h * k3[i];
-    if ((rc = deriv(&S, s1, tau, k4, NULL))) return rc;
+    if ((rc = deriv(&S, s1, tau, k4))) return rc;
     for (i = 0; i < N; ++i) s1[i] = s0[i] + h / 6 * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i]);
     memcpy(x, s1, sizeof(double) * arms);
     memcpy(X, s1 + arms, sizeof(double) * 3);
@@ -300,6 +314,33 @@ int regdyn_multi_steps(int K, const int* n, void* const* fd, void* const* fk, vo
     for (i = 0; i < 4; ++i) qn[i] = s1[arms + 3 + i] / nq;
     quat_to_R(qn, X + 3);
     memcpy(X + 12, s1 + arms + 7, sizeof(double) * 6);
+  }
+  return 0;
+}
+
+/* ArmsAndObject.sensors at the state x (the layout of regdyn_multi_steps) under `tau`: each
+ * arm's qdd (stacked, sum n) and the object's wrench on each tool in its base axes (6 K). */
+int regdyn_multi_sensors(int K, const int* n, void* const* fd, void* const* fk, void* const* J,
+                         const double* const* theta, const double* base, const double* grasp,
+                         const double* obj, const double* x, const double* tau, double* qdd,
+                         double* wb) {
+  rd_sys S = {K, n, fd, fk, J, theta, base, grasp, obj};
+  double s[RD_SMAX], ds[RD_SMAX];
+  int k, at = 0, out = 0, rc;
+  if (K < 1 || K > RD_KMAX) return 3;
+  for (k = 0; k < K; ++k) {
+    if (n[k] < 1 || n[k] > RD_NMAX) return 3;
+    at += 2 * n[k];
+  }
+  memcpy(s, x, sizeof(double) * (at + 3));
+  memcpy(s + at + 7, x + at + 12, sizeof(double) * 6);
+  s[at + 3] = s[at + 4] = s[at + 5] = s[at + 6] = 0.0; /* the quaternion is not read */
+  if ((rc = accel(&S, s, x + at + 3, tau, ds, wb))) return rc;
+  at = 0;
+  for (k = 0; k < K; ++k) {
+    memcpy(qdd + out, ds + at + n[k], sizeof(double) * n[k]);
+    out += n[k];
+    at += 2 * n[k];
   }
   return 0;
 }

@@ -51,8 +51,11 @@ def _library() -> Any:
         fn = lib.regdyn_multi_steps
         fn.restype = ctypes.c_int
         fn.argtypes = [ctypes.c_int] + [ctypes.c_void_p] * 10 + [ctypes.c_double, ctypes.c_int]
-        _LIB.append(fn)
-    return _LIB[0]
+        sense = lib.regdyn_multi_sensors
+        sense.restype = ctypes.c_int
+        sense.argtypes = [ctypes.c_int] + [ctypes.c_void_p] * 12
+        _LIB.extend((fn, sense))
+    return _LIB
 
 
 def _same(model: Any, plant: Any, theta: np.ndarray) -> str:
@@ -78,7 +81,7 @@ class MultiStepper:
 
     def __init__(self, system: Any, models: Sequence[Any], thetas: list[np.ndarray]) -> None:
         self.system = system
-        self._fn = _library()
+        self._fn, self._sense = _library()
         K = len(system.arms)
         self.n = np.array([a.n for a in system.arms], dtype=np.intc)
         addr = {key: (ctypes.c_void_p * K)() for key in ("qdd", "fk", "J")}
@@ -101,30 +104,60 @@ class MultiStepper:
         self.arms = int(2 * self.n.sum())
         self.x = np.zeros(self.arms + 18)
         self.tau = np.zeros(int(self.n.sum()))
+        self.qdd = np.zeros(int(self.n.sum()))
+        self.wb = np.zeros(6 * K)
+
+    def _pack(self, taus: Sequence[np.ndarray]) -> None:
+        """The system's state into ``x`` (arms' q, qd; object p, R, v, w), `taus` into ``tau``."""
+        x, at = self.x, 0
+        for arm in self.system.arms:
+            n = arm.n
+            x[at : at + n], x[at + n : at + 2 * n] = arm.q, arm.qd
+            at += 2 * n
+        o = self.system.obj_state
+        x[at : at + 3], x[at + 3 : at + 12], x[at + 12 : at + 15], x[at + 15 :] = (
+            o.p, np.ravel(o.R), o.v, o.w)  # fmt: skip
+        self.tau[:] = np.concatenate(taus)
+
+    def _check(self, rc: int, name: str) -> None:
+        if rc:
+            raise (np.linalg.LinAlgError if rc == 2 else RuntimeError)(
+                f"{name}: {_ERRORS.get(rc, f'error {rc}')}"
+            )
+
+    def sensors(self, taus: Sequence[np.ndarray]) -> tuple[list[Any], list[np.ndarray]]:
+        """:meth:`ArmsAndObject.sensors` in C: each arm's exact state with its acceleration under
+        `taus`, and the object's wrench on its tool in its base axes."""
+        from ..control.records import JointState
+
+        self._pack(taus)
+        a = self._addr
+        self._check(self._sense(len(self.system.arms), self.n.ctypes.data, a["qdd"], a["fk"],
+                                a["J"], self._theta_ptrs, self.base.ctypes.data,
+                                self.grasp.ctypes.data, self.obj.ctypes.data, self.x.ctypes.data,
+                                self.tau.ctypes.data, self.qdd.ctypes.data, self.wb.ctypes.data),
+                    "regdyn_multi_sensors")  # fmt: skip
+        states, wrenches, at = [], [], 0
+        for k, arm in enumerate(self.system.arms):
+            n = arm.n
+            states.append(JointState(arm.q.copy(), arm.qd.copy(), self.qdd[at : at + n].copy()))
+            wrenches.append(self.wb[6 * k : 6 * k + 6].copy())
+            at += n
+        return states, wrenches
 
     def steps(self, taus: Sequence[np.ndarray], h: float, count: int) -> None:
         """Advance the system by `count` RK4 steps of h (s) with `taus` held (as `count` calls
         of :meth:`ArmsAndObject.step`); the arms' and object's state objects are replaced."""
         from .multi import ObjectState
 
-        sysm, x, at = self.system, self.x, 0
-        for arm in sysm.arms:
-            n = arm.n
-            x[at : at + n], x[at + n : at + 2 * n] = arm.q, arm.qd
-            at += 2 * n
-        o = sysm.obj_state
-        x[at : at + 3], x[at + 3 : at + 12], x[at + 12 : at + 15], x[at + 15 :] = (
-            o.p, np.ravel(o.R), o.v, o.w)  # fmt: skip
-        self.tau[:] = np.concatenate(taus)
+        sysm, x = self.system, self.x
+        self._pack(taus)
         a = self._addr
         rc = self._fn(len(sysm.arms), self.n.ctypes.data, a["qdd"], a["fk"], a["J"],
                       self._theta_ptrs, self.base.ctypes.data, self.grasp.ctypes.data,
                       self.obj.ctypes.data, x.ctypes.data, self.tau.ctypes.data, float(h),
                       int(count))  # fmt: skip
-        if rc:
-            raise (np.linalg.LinAlgError if rc == 2 else RuntimeError)(
-                f"regdyn_multi_steps: {_ERRORS.get(rc, f'error {rc}')}"
-            )
+        self._check(rc, "regdyn_multi_steps")
         at = 0
         for arm in sysm.arms:
             n = arm.n
