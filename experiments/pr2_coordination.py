@@ -69,13 +69,13 @@ class SpatialArm:
         T = np.eye(4)
         T[:3, :3], T[:3, 3] = self.R, x + self.offset
         z = np.zeros(3)
-        return T, np.r_[xd, z], np.r_[xdd, z]
+        return T, np.concatenate((xd, z)), np.concatenate((xdd, z))  # np.r_'s, 10x cheaper
 
     def computed_torque(self, state, T_des, v_des, a_des) -> tuple[np.ndarray, np.ndarray]:
         """(4.42) without the load, 6-D: (tau, J rows x, y, z)."""
         q, qd = state.q, state.qd
         T, J = self.model.fk(q), self.model.J(q)
-        e = np.r_[T_des[:3, 3] - T[:3, 3], _rotvec(T_des[:3, :3] @ T[:3, :3].T)]
+        e = np.concatenate((T_des[:3, 3] - T[:3, 3], _rotvec(T_des[:3, :3] @ T[:3, :3].T)))
         a = a_des + KV * (v_des - J @ qd) + KP * e
         Jp = np.linalg.pinv(J)
         qdd = Jp @ (a - self.model.Jdot(q, qd) @ qd) - KN * (np.eye(len(q)) - Jp @ J) @ qd

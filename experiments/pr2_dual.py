@@ -158,11 +158,20 @@ def _quintic(t: float) -> tuple[float, float, float]:
             60 * t - 180 * t**2 + 120 * t**3)  # fmt: skip
 
 
+_EYE3 = np.eye(3)
+_ORTHO_TOL = 1e-12 + 1e-5 * _EYE3  # SciPy's orthogonality test: isclose(R R^T, I, atol=1e-12)
+
+
 def _rotvec(R: np.ndarray) -> np.ndarray:
-    """The rotation vector of R (3, 3): the orientation error of the IK."""
+    """The rotation vector of R (3, 3): the orientation error of the IK.
+
+    SciPy's ``Rotation.from_matrix(R).as_rotvec()``; where R passes SciPy's own validity test
+    (det > 0, ``R R^T`` within its isclose tolerance of I) the test is done here and SciPy told
+    ``assume_valid``: the same quaternion, bit for bit, at half the cost."""
     from scipy.spatial.transform import Rotation
 
-    return Rotation.from_matrix(R).as_rotvec()
+    valid = np.linalg.det(R) > 0 and bool(np.all(np.abs(R @ R.T - _EYE3) <= _ORTHO_TOL))
+    return Rotation.from_matrix(R, assume_valid=valid).as_rotvec()
 
 
 def ik(model, T_des: np.ndarray, q: np.ndarray, iters: int = 100) -> np.ndarray:

@@ -59,7 +59,9 @@ class Arm:
         """The gripper's desired [x, y, rz] (base frame) for the object's desired motion."""
         z = np.zeros(1)
         return TaskReference(
-            np.r_[ref.x + self.offset - self.base, self.rz], np.r_[ref.xd, z], np.r_[ref.xdd, z]
+            np.concatenate((ref.x + self.offset - self.base, (self.rz,))),
+            np.concatenate((ref.xd, z)),
+            np.concatenate((ref.xdd, z)),
         )
 
     def computed_torque(
