@@ -85,8 +85,11 @@ def bound_scale_task(p: Mapping[str, Any]) -> dict[str, Any]:
     from . import load_sharing as ls
 
     s = float(p["scale"])
-    ok, value = baseline(s)
     ex = ls.experiment(scale=s)
+    # the baseline's distribution is the experiment's Algorithm 4.1 run (baseline(s)'s very
+    # call: solve_along(planar_motion(), "newton", scale=s, p=6, eps=15)), not solved again
+    value = float(max(x.tau_max for x in ex.extra["a41"]))
+    ok = BASELINE.passes(value)
     return {"baseline": ok, "baseline_value": value, **_claim_metrics(ex.claims)}
 
 
