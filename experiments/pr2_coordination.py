@@ -69,13 +69,13 @@ class SpatialArm:
         T = np.eye(4)
         T[:3, :3], T[:3, 3] = self.R, x + self.offset
         z = np.zeros(3)
-        return T, np.r_[xd, z], np.r_[xdd, z]
+        return T, np.concatenate((xd, z)), np.concatenate((xdd, z))  # np.r_'s, 10x cheaper
 
     def computed_torque(self, state, T_des, v_des, a_des) -> tuple[np.ndarray, np.ndarray]:
         """(4.42) without the load, 6-D: (tau, J rows x, y, z)."""
         q, qd = state.q, state.qd
         T, J = self.model.fk(q), self.model.J(q)
-        e = np.r_[T_des[:3, 3] - T[:3, 3], _rotvec(T_des[:3, :3] @ T[:3, :3].T)]
+        e = np.concatenate((T_des[:3, 3] - T[:3, 3], _rotvec(T_des[:3, :3] @ T[:3, :3].T)))
         a = a_des + KV * (v_des - J @ qd) + KP * e
         Jp = np.linalg.pinv(J)
         qdd = Jp @ (a - self.model.Jdot(q, qd) @ qd) - KN * (np.eye(len(q)) - Jp @ J) @ qd
@@ -118,7 +118,7 @@ class SpatialScheme:
             return [tau + J.T @ f for tau, J in tj]
         f_o = BOX_MASS * (xdd + KOV * (xd - obj.v) + KOP * (x - obj.p) + self.g)  # (4.41)
         pr = LoadProblem(f_o, [J for _, J in tj], [tau for tau, _ in tj], [a.b for a in self.arms])
-        d = pnorm_distribution(pr, p=P, eps=self.eps,
+        d = pnorm_distribution(pr, p=P, eps=self.eps, fused=True,
                                x0=None if self._prev is None else self._prev[:-1])  # fmt: skip
         self._prev = d.lam
         self.log["lam"].append(d.lam[0].copy())
@@ -146,8 +146,13 @@ def coordination_run(scheme: str, t_final: float = T_MOVE, eps: float = EPS):
     a, b, c = BOX_DIMS
     inertia = (BOX_MASS * (b * b + c * c) / 12, BOX_MASS * (a * a + c * c) / 12,
                BOX_MASS * (a * a + b * b) / 12)  # fmt: skip
-    system = ArmsAndObject(plants, [np.eye(4), np.eye(4)], RigidObject(BOX_MASS, inertia),
-                           grasps)  # fmt: skip
+    system = ArmsAndObject(
+        plants,
+        [np.eye(4), np.eye(4)],
+        RigidObject(BOX_MASS, inertia),
+        grasps,
+        models=[load_arm("r"), load_arm("l")],
+    )  # fmt: skip (C RK4)
     system.grasp_at_rest()
     coord = SpatialScheme(arms, scheme, eps)
     return simulate_arms(system, coord, t_final, substeps=SUBSTEPS), coord
