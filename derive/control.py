@@ -312,6 +312,15 @@ _BUILDERS: dict[str, Callable[[Fn, Expr, Sequence[int]], list[ca.SX]]] = {
     "algorithm31": lambda f, a, u: _algorithm31(f, a, u, fixed=False),
     "algorithm31_fixed": lambda f, a, u: _algorithm31(f, a, u, fixed=True),
 }
+_BUILDERS["composite_slotine_li"] = lambda f, a, u: _composite(f, a, u)
+
+
+def _composite(f: Fn, a: Expr, u: Sequence[int]) -> list[ca.SX]:
+    """The composite law's step (:mod:`.control_composite`, imported here: it uses this
+    module's reference signals and Cholesky factor)."""
+    from .control_composite import composite_slotine_li
+
+    return composite_slotine_li(f, a, u)
 
 
 def step_functions(
@@ -325,6 +334,8 @@ def step_functions(
         u_columns: theta's unknown entries (2.40); without any, no adaptive step is emitted.
     """
     out: dict[str, ca.Function] = {}
+    zc = step_table.composite_state_layout(sizes["n"], len(u_columns))["size"][1]
+    sizes = {**sizes, "n_zc": zc}  # the composite law's state vector
     for st in step_table.STEPS:
         if (st.adaptive and not u_columns) or (st.task and sizes["n"] > 6):
             continue  # nothing to adapt; no square task of the 6-row tool frame

@@ -5,7 +5,7 @@ the plain modified Slotine-Li over a closed-loop run (torques and estimates to 1
 with it on, V = 1/2 (s^T H s + p_tilde^T G^-1 p_tilde) never increases from one sample to the
 next and falls below 1e-3 of V(0), the prediction error of the filtered regressor at the TRUE
 parameters stays below 1e-3 of the filtered torque (the identity Y_f theta = tau_f, up to the
-Tustin error), the least-squares gain stays positive definite and below its bound ||Gamma||,
+Tustin error), the least-squares gain stays positive definite and below its bound ||Gamma||_F,
 and the mass is within 5 % of the truth at the end of the 1 s run; bad gains are named errors.
 """
 
@@ -62,7 +62,7 @@ def test_prediction_error_gain_and_estimate():
         errs.append(np.abs(Yf @ th_true - f.tau_f).max())
         scale.append(np.abs(f.tau_f).max())
         eigs.append(np.linalg.eigvalsh(comp.G).min())
-        norms.append(np.linalg.norm(comp.G, 2))
+        norms.append(np.linalg.norm(comp.G))
         return tau
 
     comp.equations = spy  # type: ignore[method-assign]
@@ -70,7 +70,7 @@ def test_prediction_error_gain_and_estimate():
     assert max(errs) <= 1e-3 * max(scale), (max(errs), max(scale))
     assert np.all(np.diff(V) <= 0.0), np.diff(V).max()  # never increases, sample to sample
     assert V[-1] < 1e-3 * V[0]
-    assert min(eigs) > 0 and max(norms) <= np.linalg.norm(comp.Gamma, 2) * (1 + 1e-12)
+    assert min(eigs) > 0 and max(norms) <= np.linalg.norm(comp.Gamma) * (1 + 1e-12)
     m4 = cs.M4_LINK + r.p_hat[-1, 0]
     assert abs(m4 - cs.M4_TRUE) <= 0.05 * cs.M4_TRUE, m4
     comp.reset()

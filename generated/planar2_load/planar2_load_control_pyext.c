@@ -1203,6 +1203,75 @@ static PyObject* rd_step_algorithm31_fixed(PyObject* self, PyObject* const* args
   }
 }
 
+/* planar2_load_step_composite_slotine_li: arguments as in planar2_load_control.h, each a 1-D float64 array (matrices
+ * flattened column-major); returns (tau, theta_hat_next, z_c_next), or None (the Python side explains). */
+static const char* const rd_rule_composite_slotine_li[15] = {
+  "planar2_load_step_composite_slotine_li: q: refused",
+  "planar2_load_step_composite_slotine_li: qd: refused",
+  "planar2_load_step_composite_slotine_li: q_des: refused",
+  "planar2_load_step_composite_slotine_li: qd_des: refused",
+  "planar2_load_step_composite_slotine_li: qdd_des: refused",
+  "planar2_load_step_composite_slotine_li: Lambda: must be symmetric positive definite (symmetric to 1e-12 max(1, max |Lambda|), positive Cholesky pivots)",
+  "planar2_load_step_composite_slotine_li: K: must be symmetric positive definite (symmetric to 1e-12 max(1, max |K|), positive Cholesky pivots)",
+  "planar2_load_step_composite_slotine_li: R_w: refused",
+  "planar2_load_step_composite_slotine_li: filt: refused",
+  "planar2_load_step_composite_slotine_li: forget: refused",
+  "planar2_load_step_composite_slotine_li: theta_hat: refused",
+  "planar2_load_step_composite_slotine_li: z_c: refused",
+  "planar2_load_step_composite_slotine_li: theta_u_min: refused",
+  "planar2_load_step_composite_slotine_li: theta_u_max: refused",
+  "planar2_load_step_composite_slotine_li: dt: every entry must be > 0"
+};
+
+static PyObject* rd_step_composite_slotine_li(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
+  const double* p[15];
+  int rc;
+  npy_intp dims0[1] = { 2 };
+  PyObject* out0;
+  npy_intp dims1[1] = { 54 };
+  PyObject* out1;
+  npy_intp dims2[1] = { 1573 };
+  PyObject* out2;
+  (void)self;
+  if (nargs != 15 || !rd_get(args[0], 2, &p[0]) || !rd_get(args[1], 2, &p[1]) || !rd_get(args[2], 2, &p[2]) || !rd_get(args[3], 2, &p[3]) || !rd_get(args[4], 2, &p[4]) || !rd_get(args[5], 4, &p[5]) || !rd_get(args[6], 4, &p[6]) || !rd_get(args[7], 2, &p[7]) || !rd_get(args[8], 5, &p[8]) || !rd_get(args[9], 2, &p[9]) || !rd_get(args[10], 54, &p[10]) || !rd_get(args[11], 1573, &p[11]) || !rd_get_bound(args[12], 26, &p[12]) || !rd_get_bound(args[13], 26, &p[13]) || !rd_get(args[14], 1, &p[14])) Py_RETURN_NONE;
+  out0 = PyArray_New(&PyArray_Type, 1, dims0, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out0 == NULL) {
+    return NULL;
+  }
+  out1 = PyArray_New(&PyArray_Type, 1, dims1, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out1 == NULL) {
+    Py_DECREF(out0);
+    return NULL;
+  }
+  out2 = PyArray_New(&PyArray_Type, 1, dims2, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out2 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    return NULL;
+  }
+  rc = planar2_load_step_composite_slotine_li(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], p[12], p[13], p[14], (double*)PyArray_DATA((PyArrayObject*)out0), (double*)PyArray_DATA((PyArrayObject*)out1), (double*)PyArray_DATA((PyArrayObject*)out2));
+  if (rc != 0) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    PyErr_SetString(PyExc_ValueError, rc > 0 && rc <= 15 ? rd_rule_composite_slotine_li[rc - 1] : "planar2_load_step_composite_slotine_li: failed");
+    return NULL;
+  }
+  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)out0), 2) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out1), 54) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out2), 1573)) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_RETURN_NONE;
+  }
+  {
+    PyObject* t = PyTuple_Pack(3, out0, out1, out2); /* takes its own references */
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    return t;
+  }
+}
+
 /* ---- closed-loop simulation in C (regdyn.runtime.sim.c_engine): the loop of
  * regdyn.runtime.sim.loop.simulate for every fused step, operation for operation (no FMA
  * contraction, so both engines round alike): zero-order hold, computation delay, torque limits,
@@ -1645,6 +1714,7 @@ static PyMethodDef rd_methods[] = {
   {"step_impedance_mobility", (PyCFunction)(void (*)(void))rd_step_impedance_mobility, METH_FASTCALL, "planar2_load_step_impedance_mobility"},
   {"step_algorithm31", (PyCFunction)(void (*)(void))rd_step_algorithm31, METH_FASTCALL, "planar2_load_step_algorithm31"},
   {"step_algorithm31_fixed", (PyCFunction)(void (*)(void))rd_step_algorithm31_fixed, METH_FASTCALL, "planar2_load_step_algorithm31_fixed"},
+  {"step_composite_slotine_li", (PyCFunction)(void (*)(void))rd_step_composite_slotine_li, METH_FASTCALL, "planar2_load_step_composite_slotine_li"},
   {"sim_run", (PyCFunction)(void (*)(void))rd_sim_run, METH_FASTCALL, "closed-loop simulation of the fused steps"},
   {NULL, NULL, 0, NULL}
 };

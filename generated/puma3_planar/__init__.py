@@ -11,9 +11,9 @@ CasADi-serialized functions are used instead, with a warning.
 Parameter vector `theta`: the thesis layout (2.97), 57 entries, names in
 `theta_names`; `theta` holds the spec's values, so Y(q, qd, qdd) @ theta == tau.
 
-Fused control steps (puma3_planar_control.h; the controllers' fused=True): 12:
-algorithm31, algorithm31_fixed, algorithm32, algorithm32_modified, computed_torque,
-craig, impedance, impedance_mobility, modified_slotine_li, pd_gravity,
+Fused control steps (puma3_planar_control.h; the controllers' fused=True): 13:
+algorithm31, algorithm31_fixed, algorithm32, algorithm32_modified, composite_slotine_li,
+computed_torque, craig, impedance, impedance_mobility, modified_slotine_li, pd_gravity,
 quasi_computed_torque, slotine_li.
 """
 

@@ -12,9 +12,9 @@
  * function (regressor, torque and update share one common-subexpression pass). The adaptive
  * laws (Craig, the Slotine-Li family, Algorithms 3.1 and 3.2) exist only for a spec that marks
  * parameters `unknown` (there is nothing to adapt otherwise), the chapter 3 laws only for
- * n <= 6. This robot has 12: pd_gravity, computed_torque, craig, slotine_li, modified_slotine_li,
+ * n <= 6. This robot has 13: pd_gravity, computed_torque, craig, slotine_li, modified_slotine_li,
  * quasi_computed_torque, algorithm32, algorithm32_modified, impedance,
- * impedance_mobility, algorithm31, algorithm31_fixed.
+ * impedance_mobility, algorithm31, algorithm31_fixed, composite_slotine_li.
  * Call a step once per sample, with the measured state and the desired sample of that instant;
  * it returns 0 (or the position of a refused gain, see Gains below) and writes the torque to
  * hold over the sample and, for the adaptive laws, the estimate for the next sample (one
@@ -405,6 +405,32 @@ int puma4_step_algorithm31(const double* q, const double* qd, const double* qdd,
  * Returns 0; or k > 0 when input k (1-based, in the order above) breaks the rule its doc ends
  * with ([checked: ...]), and then nothing is written. */
 int puma4_step_algorithm31_fixed(const double* q, const double* qd, const double* qdd, const double* x_v, const double* xd_v, const double* xdd_v, const double* z_t, const double* F_hat, const double* S_task, const double* R_ref, const double* M_inv, const double* B_imp, const double* K_imp, const double* Phi_t, const double* Gam_t, const double* psi_c, const double* Q_spr, const double* delta, const double* margin, const double* theta_fixed, const double* theta_hat, const double* Gamma_u, const double* theta_u_min, const double* theta_u_max, const double* dt, double* tau, double* theta_hat_next, double* x, double* x_t, double* e, double* ed, double* gamma, double* z_t_next, double* cond);
+
+/* composite modified Slotine-Li (Slotine & Li 1989 on (2.108)-(2.115)): tau = Y(q, qd, qdd_r) theta_hat - K s; e = Y_f theta_hat - tau_f, Y_f = lam_f (W - W_f) + Y_beta_f; G^-1 <- (1 - dt beta) G^-1 + dt Y_f,u^T R Y_f,u, beta = beta0 max(0, 1 - |G|_F / k0); theta_u -= dt G (Y_u^T s + Y_f,u^T R e).
+ * Regdyn law: regdyn.runtime.control.CompositeSlotineLi.
+ * Inputs:
+ *   q            double[4]: measured joint positions, rad (m)
+ *   qd           double[4]: measured joint velocities, rad/s (m/s)
+ *   q_des        double[4]: desired joint positions, rad (m)
+ *   qd_des       double[4]: desired joint velocities, rad/s (m/s)
+ *   qdd_des      double[4]: desired joint accelerations, rad/s^2 (m/s^2)
+ *   Lambda       double[16] (4 x 4): reference gain Lambda (1.32), 1/s [checked: symmetric positive definite]
+ *   K            double[16] (4 x 4): feedback gain K on s, N m s/rad [checked: symmetric positive definite]
+ *   R_w          double[4]: weights R of the prediction error, (rad/s) / (N m)^2, >= 0 (0: off)
+ *   filt         double[5]: prediction filter lam_f / (s + lam_f): [lam_f (1/s), Tustin a, Tustin b, exp(-lam_f dt), 1 - exp(-lam_f dt)] (regdyn.runtime.filtered's coefficients)
+ *   forget       double[2]: [beta0 (1/s), k0]: forgetting rate and bound of the gain's Frobenius norm
+ *   theta_hat    double[92]: current estimate, thesis layout (2.97), SI units
+ *   z_c          double[385]: the law's state at this sample (regdyn.model.steps.composite_state_layout: started flag, the filters of W and Y_beta, tau_f, the last torque, G, G^-1); pass z_c_next back
+ *   theta_u_min  double[10]: lower bounds of the updated theta_u (-inf: none)
+ *   theta_u_max  double[10]: upper bounds of the updated theta_u (+inf: none)
+ *   dt           double[1]: sample time, s (the update is one explicit Euler step) [checked: every entry > 0]
+ * Outputs:
+ *   tau          double[4]: joint torque to apply over the next sample, N m (N)
+ *   theta_hat_next double[92]: estimate for the next sample: theta_u entries advanced, clipped to the bounds; the other entries copied
+ *   z_c_next     double[385]: the law's state for the next sample
+ * Returns 0; or k > 0 when input k (1-based, in the order above) breaks the rule its doc ends
+ * with ([checked: ...]), and then nothing is written. */
+int puma4_step_composite_slotine_li(const double* q, const double* qd, const double* q_des, const double* qd_des, const double* qdd_des, const double* Lambda, const double* K, const double* R_w, const double* filt, const double* forget, const double* theta_hat, const double* z_c, const double* theta_u_min, const double* theta_u_max, const double* dt, double* tau, double* theta_hat_next, double* z_c_next);
 
 #ifdef __cplusplus
 }

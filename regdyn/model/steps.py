@@ -9,6 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 __all__ = ["Arg", "CHECK_POSITIVE", "CHECK_SPD", "STEP_ARGS", "Step", "STEPS", "step_by_name"]
+__all__ += ["composite_state_layout"]
 
 #: the rules a generated step checks on its gain arguments (the rule of the Python classes,
 #: :func:`regdyn.runtime.control.gains.gain_matrix`): the marker ends the argument's doc, the
@@ -119,7 +120,47 @@ _ARGS = (
         "layout (2.97)",
     ),
 )
+_ARGS += (  # the composite law (Slotine & Li 1989) on (2.108)-(2.115): regdyn CompositeSlotineLi
+    Arg("R_w", ("n", 1), "weights R of the prediction error, (rad/s) / (N m)^2, >= 0 (0: off)"),
+    Arg(
+        "filt",
+        (5, 1),
+        "prediction filter lam_f / (s + lam_f): [lam_f (1/s), Tustin a, Tustin b, exp(-lam_f dt), "
+        "1 - exp(-lam_f dt)] (regdyn.runtime.filtered's coefficients)",
+    ),
+    Arg(
+        "forget",
+        (2, 1),
+        "[beta0 (1/s), k0]: forgetting rate and bound of the gain's Frobenius norm",
+    ),
+    Arg(
+        "z_c",
+        ("n_zc", 1),
+        "the law's state at this sample (regdyn.model.steps.composite_state_layout: started flag, "
+        "the filters of W and Y_beta, tau_f, the last torque, G, G^-1); pass z_c_next back",
+    ),
+)
 STEP_ARGS: dict[str, Arg] = {a.name: a for a in _ARGS}
+
+
+def composite_state_layout(n: int, r_u: int) -> dict[str, tuple[int, int]]:
+    """The composite step's state vector z_c: name -> (offset, size), column-major blocks.
+
+    ``started`` (1: the filters hold a sample), then per filter its last input and its state:
+    the known part ``W theta_k`` and ``Y_beta theta_k`` (n each; theta_k: theta_hat with the
+    unknown entries zeroed), the unknown columns ``W_u``, ``Y_beta,u`` (n x r_u each), the
+    filtered torque ``tau_f`` and the last torque (n), then G and G^-1 (r_u x r_u).
+    """
+    blocks = [("started", 1), ("wk", n), ("wk_f", n), ("bk", n), ("bk_f", n)]
+    blocks += [("Wu", n * r_u), ("Wu_f", n * r_u), ("Bu", n * r_u), ("Bu_f", n * r_u)]
+    blocks += [("tau_f", n), ("tau_prev", n), ("G", r_u * r_u), ("G_inv", r_u * r_u)]
+    out, off = {}, 0
+    for name, size in blocks:
+        out[name] = (off, size)
+        off += size
+    out["size"] = (0, off)
+    return out
+
 
 _ADAPT = ("theta_hat", "Gamma_u", "theta_u_min", "theta_u_max", "dt")
 _TAU = ("tau", ("n", 1), "joint torque to apply over the next sample, N m (N)")
@@ -282,6 +323,18 @@ STEPS: tuple[Step, ...] = (
         "Algorithm 3.1 with Remark 2: as algorithm31, with H_x_hat^-1 of the update (3.19) at "
         "the fixed parameters theta_fixed",
         task=True,
+    ),
+)  # fmt: skip
+STEPS += (
+    Step(
+        "composite_slotine_li", "CompositeSlotineLi",
+        ("q", "qd", "q_des", "qd_des", "qdd_des", "Lambda", "K", "R_w", "filt", "forget",
+         "theta_hat", "z_c", "theta_u_min", "theta_u_max", "dt"),
+        (_TAU, _NEXT, ("z_c_next", ("n_zc", 1), "the law's state for the next sample")),
+        "composite modified Slotine-Li (Slotine & Li 1989 on (2.108)-(2.115)): tau = Y(q, qd, "
+        "qdd_r) theta_hat - K s; e = Y_f theta_hat - tau_f, Y_f = lam_f (W - W_f) + Y_beta_f; "
+        "G^-1 <- (1 - dt beta) G^-1 + dt Y_f,u^T R Y_f,u, beta = beta0 max(0, 1 - |G|_F / k0); "
+        "theta_u -= dt G (Y_u^T s + Y_f,u^T R e)",
     ),
 )  # fmt: skip
 

@@ -13,16 +13,24 @@ prediction error of the acceleration-free filtered model, ``e = Y_f theta_hat - 
 With ``V = 1/2 (s^T H s + p_tilde^T G^-1 p_tilde)`` (2.113 with G for Gamma):
 ``V_dot = -s^T (K - C_bar) s - 1/2 e^T R e - beta/2 p_tilde^T G^-1 p_tilde`` (2.114 plus the
 two new terms, both <= 0): the prediction error is driven to zero too, which is what
-identifies the parameters sooner. ``G(0) = Gamma`` and ``k0 = ||Gamma||`` (spectral norm) by
+identifies the parameters sooner. ``G(0) = Gamma`` and ``k0 = ||Gamma||`` (Frobenius) by
 default, so ``||G|| <= k0`` throughout and beta >= 0 (the forgetting only restores the gain the
 information term took). With ``R = 0`` (``prediction=False``) G stays Gamma and the law is the
 plain modified Slotine-Li (tests/test_composite.py holds them equal to 1e-12 over a run).
+The gain's norm is the Frobenius norm (closed form, as the fused C step computes it; it is
+monotone on positive semidefinite matrices, which is what keeps ``||G|| <= k0``).
 
 Discrete time (one sample ``dt``): the information form ``G^-1 <- (1 - dt beta) G^-1 +
 dt (Y_f P)^T R (Y_f P)`` stays positive definite for ``dt beta0 < 1``, then the Euler step of
 ``p_hat`` and the bounds' projection as in :meth:`.base.Adaptive._advance`; the applied torque
 is held over the sample, so ``tau_f`` is filtered exactly (zero-order hold) and W, Y_beta by
 Tustin (second order).
+
+``fused=True`` runs the generated step ``composite_slotine_li`` (``derive/control_composite.py``):
+one C call per sample advances the whole law state (estimate, filters, G) and returns tau. Its
+state vector ``z_c`` (:func:`regdyn.model.steps.composite_state_layout`) lives in the object;
+the adapted coordinates must then be the spec's unknown entries themselves (the default
+``unknown``), since G lives in those coordinates.
 """
 
 from __future__ import annotations
@@ -31,10 +39,12 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from regdyn.runtime.filtered import FilteredRegressor
+from regdyn.model.steps import composite_state_layout
+from regdyn.runtime.filtered import FilteredRegressor, tustin_coefficients, zoh_coefficients
 
 from .adaptive import ModifiedSlotineLi
 from .base import Adaptation, DynamicsModel
+from .fused import FusedStep, FusedUpdate
 from .gains import apply
 from .records import JointReference, JointState
 
@@ -58,8 +68,11 @@ class CompositeSlotineLi(ModifiedSlotineLi):
         prediction: False sets R = 0 (the control: the plain law).
 
     Raises:
-        ValueError: a gain out of range (named). (Euclidean geometry only; no fused step yet.)
+        ValueError: a gain out of range (named); ``fused=True`` with adapted coordinates
+            other than the spec's unknown entries. (Euclidean geometry only.)
     """
+
+    _zc: np.ndarray | None = None
 
     def __init__(
         self,
@@ -75,6 +88,7 @@ class CompositeSlotineLi(ModifiedSlotineLi):
         dt: float = 0.005,
         **adaptation: Unpack[Adaptation],
     ) -> None:
+        fused = bool(adaptation.pop("fused", False))  # not the plain law's step: ours below
         super().__init__(model, Lambda, K, Gamma, dt, **adaptation)
         R = np.broadcast_to(np.asarray(R, dtype=float), (self.n,)).copy()
         if not (np.isfinite(R).all() and (R >= 0).all()):
@@ -83,22 +97,74 @@ class CompositeSlotineLi(ModifiedSlotineLi):
         if not (np.isfinite(beta0) and 0 <= beta0 and beta0 * self.dt < 1):
             raise ValueError(f"beta0: expected 0 <= beta0 < 1 / dt (1/s), got {beta0!r}")
         self.beta0 = float(beta0)
-        norm = float(np.linalg.norm(self.Gamma, 2))
+        norm = float(np.linalg.norm(self.Gamma))
         self.k0 = norm if k0 is None else float(k0)
         if not (np.isfinite(self.k0) and self.k0 >= norm * (1 - 1e-12)):
             raise ValueError(f"k0: the gain bound must be >= ||Gamma|| = {norm:g}, got {k0!r}")
         self._filter = FilteredRegressor(lam_f, self.dt)
         self.reset()
+        if fused:
+            self._fuse_composite()
+
+    def _fuse_composite(self) -> None:
+        """Bind the generated step ``composite_slotine_li`` (its constants checked once)."""
+        model: Any = self.model
+        u_columns = np.asarray(getattr(model, "u_columns", np.flatnonzero(model.unknown)))
+        index = self.unknowns.index
+        if index is None or not np.array_equal(index, u_columns):
+            raise ValueError(
+                "fused=True: CompositeSlotineLi: the fused step adapts the spec's unknown "
+                f"entries {u_columns.tolist()} themselves (unknown=None), got other adapted "
+                "coordinates; use fused=False"
+            )
+        upd = FusedUpdate(self.unknowns, self.Gamma, self.bounds, u_columns, "CompositeSlotineLi")
+        lam, dt = self._filter.lam, self.dt
+        consts = {"Lambda": self.Lambda, "K": self.K, "R_w": self.R, "dt": dt}
+        consts["filt"] = np.array([lam, *tustin_coefficients(lam, dt), *zoh_coefficients(lam, dt)])
+        consts["forget"] = np.array([self.beta0, self.k0])
+        consts["theta_u_min"], consts["theta_u_max"] = upd.lo, upd.hi
+        live = ("q", "qd", "q_des", "qd_des", "qdd_des", "theta_hat", "z_c")
+        self._fuse(self.model, "composite_slotine_li", live, consts)
+        self._fupd = upd
+        self.reset()
+
+    @property
+    def G(self) -> np.ndarray:
+        """(p, p) the current least-squares gain (a copy when fused)."""
+        if self._zc is not None:
+            off, size = self._layout["G"]
+            return self._zc[off : off + size].reshape(self._G.shape, order="F").copy()
+        return self._G
+
+    def _step_fused(
+        self, state: JointState, desired: Any, wrench: np.ndarray | None = None
+    ) -> np.ndarray:
+        """:meth:`step` on the generated step: the estimate and the law's state advance."""
+        f: FusedStep = self._fused  # type: ignore[assignment]  # set by _fuse
+        pre = state[: self._n_state] + desired[: self._n_desired]
+        args = pre + f.gains + (self._th, self._zc) + f.adapt
+        r = f.fn(*args)
+        if r is None:
+            r = f.explain(args)
+        tau, self._th, self._zc = r
+        return tau
 
     def reset(self) -> None:
         super().reset()
         if not hasattr(self, "_filter"):
             return  # the base constructor's reset, before the filter exists
         self._filter.reset()
-        self.G = np.array(self.Gamma, dtype=float)
-        self._Ginv = np.linalg.inv(self.G)
+        self._G = np.array(self.Gamma, dtype=float)
+        self._Ginv = np.linalg.inv(self._G)
         self._tau_prev: np.ndarray | None = None
         self.prediction_error = np.zeros(self.n)
+        if self._fused is not None:  # the fused step's state: the same start
+            self._layout = lay = composite_state_layout(self.n, self._G.shape[0])
+            z = np.zeros(lay["size"][1])
+            for nm, m in (("G", self._G), ("G_inv", self._Ginv)):
+                off, size = lay[nm]
+                z[off : off + size] = m.ravel(order="F")
+            self._zc = z
 
     def equations(
         self, state: JointState, desired: JointReference, wrench: np.ndarray | None = None
@@ -116,11 +182,11 @@ class CompositeSlotineLi(ModifiedSlotineLi):
         self.prediction_error = e
         Re = self.R * e
         info = Yfu.T @ (self.R[:, None] * Yfu)
-        beta = self.beta0 * max(0.0, 1.0 - float(np.linalg.norm(self.G, 2)) / self.k0)
+        beta = self.beta0 * max(0.0, 1.0 - float(np.linalg.norm(self._G)) / self.k0)
         if info.any() or beta:  # with R = 0 and G at its bound, G stays Gamma exactly
             self._Ginv = (1.0 - self.dt * beta) * self._Ginv + self.dt * info
-            self.G = np.linalg.inv(self._Ginv)
-        p = self.p_hat - self.dt * (self.G @ (s @ Yu + Re @ Yfu))
+            self._G = np.linalg.inv(self._Ginv)
+        p = self.p_hat - self.dt * (self._G @ (s @ Yu + Re @ Yfu))
         if self.bounds is not None:
             np.clip(p, self.bounds[0], self.bounds[1], out=p)
         self.p_hat = p

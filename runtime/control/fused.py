@@ -29,6 +29,7 @@ __all__ = ["FusedStep", "FusedUpdate", "fused_step"]
 #: the per-sample arguments (everything else is a constant of the controller)
 LIVE: tuple[str, ...] = ("q", "qd", "qdd", "q_des", "qd_des", "qdd_des", "theta_hat")
 LIVE += ("x_v", "xd_v", "xdd_v", "z_t", "F_hat")  # chapter 3: :mod:`.fused_impedance`
+LIVE += ("z_c",)  # a law's own state vector, read and written per sample (:mod:`.composite`)
 #: the steps that solve with H(q, .), and at which parameter arguments: a non-finite output of
 #: finite inputs is a singular H there (or a singular task J), else an overflow
 _SOLVES_H = {
@@ -96,7 +97,7 @@ class FusedStep:
             prepared[nm] = flat
         split = self.names.index("theta_hat") if "theta_hat" in self.names else len(self.names)
         self.gains = tuple(prepared[a] for a in self.names[:split] if a not in LIVE)
-        self.adapt = tuple(prepared[a] for a in self.names[split + 1 :])
+        self.adapt = tuple(prepared[a] for a in self.names[split + 1 :] if a not in LIVE)
         self.model = model
         self._consts = prepared
 

@@ -1,0 +1,86 @@
+"""The fused C step of the composite law (``composite_slotine_li``) against its NumPy law.
+
+Thresholds fixed before the runs: on the case study's puma4 (Section 2.3.10, the payload's
+unknown entries of the spec adapted), the fused step equals CompositeSlotineLi's equations over
+a 1 s closed-loop run, with the prediction term on and off: torques, estimates, joint
+positions and the final gain G to 1e-12 relative; with it off, the fused composite equals the
+fused plain modified Slotine-Li step. Bad input is a named error: the law's state vector of
+the wrong size or not finite, a non-selection basis of the adapted coordinates.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from experiments import case_study_runs as cs
+from experiments.common import model_for, payload_mass_unknowns, spec_for
+from regdyn.runtime import control as ctl
+from regdyn.runtime.control import JointReference, JointState
+from regdyn.runtime.sim import simulate
+
+TOL = 1e-12
+GAMMA = 0.01  # the plain law with the 10 entries free diverges at 0.1 on this run
+
+
+def _law(fused: bool, **kw) -> ctl.CompositeSlotineLi:
+    model = model_for(cs.ROBOT)
+    K = cs.LAM * np.diag(model.H(cs.trajectory()(0.0)[0]))
+    return ctl.CompositeSlotineLi(model, cs.LAM, K, GAMMA, 20.0, dt=1e-3, fused=fused, **kw)
+
+
+def _run(c: ctl.Controller):
+    traj = cs.trajectory()
+    return simulate(spec_for(cs.ROBOT), c, traj, 1.0, q0=1.2 * traj(0.0)[0])
+
+
+def _rel(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.abs(a - b).max() / np.abs(b).max())
+
+
+@pytest.mark.parametrize("kw", [dict(R=10.0, beta0=2.0), dict(prediction=False, R=5.0)])
+def test_fused_equals_numpy_over_a_run(kw):
+    ref, fus = _law(False, **kw), _law(True, **kw)
+    a, b = _run(ref), _run(fus)
+    for nm in ("tau", "p_hat", "q"):
+        assert _rel(getattr(b, nm), getattr(a, nm)) <= TOL, nm
+    assert _rel(fus.G, ref.G) <= TOL
+    moved = np.abs(a.p_hat[-1] - a.p_hat[0]).max()
+    assert moved > 1e-3 * np.abs(a.p_hat[0]).max()  # the estimate did adapt
+    if kw.get("prediction", True):
+        assert not np.array_equal(ref.G, ref.Gamma)  # the gain moved
+    else:
+        assert np.array_equal(fus.G, fus.Gamma)
+        model = model_for(cs.ROBOT)
+        plain = ctl.ModifiedSlotineLi(model, cs.LAM, ref.K, GAMMA, dt=1e-3, fused=True)
+        c = _run(plain)
+        assert _rel(b.tau, c.tau) <= TOL and _rel(b.p_hat, c.p_hat) <= TOL
+    fus.reset()  # back to the start: the same run again
+    assert _rel(_run(fus).tau, b.tau) == 0.0
+
+
+def test_bad_input_is_named():
+    c = _law(True)
+    n = c.n
+    x = JointState(np.full(n, 0.3), np.zeros(n), None)
+    d = JointReference(np.zeros(n), np.zeros(n), np.zeros(n))
+    good = c._zc
+    c._zc = good[:-1]
+    with pytest.raises(
+        ValueError, match=rf"step_composite_slotine_li: z_c: expected shape \({good.size},\)"
+    ):
+        c.step(x, d)
+    c._zc = good.copy()
+    c._zc[3] = np.nan
+    with pytest.raises(ValueError, match="z_c: non-finite value nan at index 3"):
+        c.step(x, d)
+    c._zc = good
+    with pytest.raises(ValueError, match="q_des: non-finite value inf at index 0"):
+        c.step(x, JointReference(np.full(n, np.inf), np.zeros(n), np.zeros(n)))
+    assert np.isfinite(c.step(x, d)).all()  # the state was not touched by the refusals
+    model = model_for(cs.ROBOT)
+    with pytest.raises(ValueError, match="the fused step adapts the spec's unknown entries"):
+        ctl.CompositeSlotineLi(
+            model, cs.LAM, 1.0, 1.0, 20.0, dt=1e-3, fused=True,
+            unknown=payload_mass_unknowns(model, 0.0),
+        )  # fmt: skip
