@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 import regdyn
-from regdyn.model.steps import STEPS
+from regdyn.model.steps import STEPS, composite_state_layout
 from regdyn.runtime import control as ctl
 from regdyn.runtime.control import JointReference, JointState, Unknowns, impedance
 from regdyn.runtime.recursive_model import RecursiveModel
@@ -49,7 +49,9 @@ def _close(a: np.ndarray, b: np.ndarray) -> float:
 def test_every_law_has_a_step():
     """The chapter-2 laws here; the chapter-3 laws' steps (every form) in
     tests/test_fused_impedance.py."""
-    joint = [st for st in STEPS if not st.task]
+    joint = [
+        st for st in STEPS if not st.task and st.name != "composite_slotine_li"
+    ]  # its own file
     assert {st.name for st in joint} == set(_laws(regdyn.load("planar2_load"), False))
     assert {st.law for st in joint} == {type(c).__name__ for c in _laws(
         regdyn.load("planar2_load"), False).values()}  # fmt: skip
@@ -215,6 +217,13 @@ def test_sanitizers(tmp_path):
             ):
                 v = (np.eye(rows) * (2 + rng.random(rows))).ravel()
             v = np.abs(v) + 1e-3 if a in ("dt", "lam", "kp", "kv", "psi") else v  # C checks > 0
+            v = np.abs(v) if a in ("R_w", "filt", "forget") else v  # the composite law's
+            if a == "z_c":  # a started state with G = G^-1 = I
+                lay = composite_state_layout(r.n, len(man["unknown"]["u_columns"]))
+                v[0] = 1.0
+                for blk in ("G", "G_inv"):
+                    off, size = lay[blk]
+                    v[off : off + size] = np.eye(round(size**0.5)).ravel()
             v = r.theta * (1 + 0.1 * v) if a in ("theta", "theta_hat", "theta_fixed") else v
             v = np.eye(6)[[0, 5]].ravel(order="F") if a == "S_task" else v  # rows x, rz
             v = -np.abs(v) - 5 if a == "theta_u_min" else np.abs(v) + 5 if a == "theta_u_max" else v
