@@ -21,7 +21,9 @@ import regdyn
 from bench.cdriver import run_c_driver
 from experiments.common import payload_mass_unknowns
 from experiments.timing import median_us, step_timings
+from regdyn.model.steps import composite_state_layout
 from regdyn.runtime import control as ctl
+from regdyn.runtime.filtered import tustin_coefficients, zoh_coefficients
 from regdyn.runtime.sim import Sinusoids, simulate
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -63,13 +65,16 @@ int main(int argc, char** argv) {
   long calls = atol(argv[1]), k; int i, j, rep; enum { n = @U@_N, r = @U@_N_THETA, ru = @U@_N_U };
   static double x[S][6][n], L[n * n], K[n * n], G[ru * ru], lo[ru], hi[ru], th[r], th2[r], tau[n],
       Y[n * r];
-  double dt = 1e-3, best_step = 1e9, best_Y = 1e9, sink = 0;
+  static double z[2][@NZC@], Rw[n], filt[5] = {@FILT@}, forget[2] = {1.0, @K0@};
+  double dt = 1e-3, best_step = 1e9, best_Y = 1e9, best_comp = 1e9, sink = 0;
   srand(1);
   for (i = 0; i < S; ++i) for (j = 0; j < 6; ++j) for (k = 0; k < n; ++k)
     x[i][j][k] = 2.0 * rand() / RAND_MAX - 1.0;
   for (j = 0; j < n; ++j) { L[j + j * n] = 20; K[j + j * n] = 10; }
   for (j = 0; j < ru; ++j) { G[j + j * ru] = 1; lo[j] = -INFINITY; hi[j] = INFINITY; }
   for (j = 0; j < r; ++j) th[j] = @U@_THETA[j];
+  for (j = 0; j < n; ++j) Rw[j] = 1.0;
+  for (j = 0; j < ru; ++j) z[0][@ZG@ + j * (ru + 1)] = z[0][@ZGI@ + j * (ru + 1)] = 1.0;
   for (rep = 0; rep < 7; ++rep) {
     double t0 = now(), t1;
     for (k = 0; k < calls; ++k) {
@@ -88,9 +93,18 @@ int main(int argc, char** argv) {
     }
     t1 = now();
     if ((t1 - t0) / calls < best_Y) best_Y = (t1 - t0) / calls;
+    t0 = now();
+    for (k = 0; k < calls; ++k) { /* the composite step, its state fed back */
+      double (*s)[n] = x[k & (S - 1)];
+      @R@_step_composite_slotine_li(s[0], s[1], s[2], s[3], s[4], L, K, Rw, filt, forget, th,
+                                    z[k & 1], lo, hi, &dt, tau, th2, z[(k + 1) & 1]);
+      sink += tau[0];
+    }
+    t1 = now();
+    if ((t1 - t0) / calls < best_comp) best_comp = (t1 - t0) / calls;
   }
-  printf("{\"step_s\": %.6e, \"Y_s\": %.6e, \"sink\": %g}\n", best_step, best_Y,
-         sink != sink ? 0.0 : 1.0);
+  printf("{\"step_s\": %.6e, \"Y_s\": %.6e, \"comp_s\": %.6e, \"sink\": %g}\n", best_step,
+         best_Y, best_comp, sink != sink ? 0.0 : 1.0);
   return 0;
 }
 """
@@ -98,11 +112,37 @@ int main(int argc, char** argv) {
 
 def fused_c_loop(calls: int = 200_000) -> dict[str, float]:
     """Best-of-7 seconds per call in a C loop (-O3 -march=native): the PUMA 560's fused
-    modified Slotine-Li step and, in the same run, its regressor Y alone."""
+    modified Slotine-Li step and, in the same run, its regressor Y alone and the composite
+    step (its state fed back; the spec's payload-mass entries unknown in both, G(0) = I,
+    R = 1, lam_f = 20/s, beta0 = 1/s, k0 = ||I||_F)."""
     robot = regdyn.load("puma560")
+    lay = composite_state_layout(robot.n, len(robot.manifest["unknown"]["u_columns"]))
+    filt = [20.0, *tustin_coefficients(20.0, 1e-3), *zoh_coefficients(20.0, 1e-3)]
     src = FUSED_DRIVER.replace("@R@", "puma560").replace("@U@", "PUMA560")
+    src = src.replace("@NZC@", str(lay["size"][1])).replace("@FILT@", ", ".join(map(repr, filt)))
+    src = src.replace("@ZG@", str(lay["G"][0])).replace("@ZGI@", str(lay["G_inv"][0]))
+    src = src.replace("@K0@", repr(float(np.sqrt(lay["G"][1]))))
     res = run_c_driver(robot, src, calls)
-    return {"step_us": res["step_s"] * 1e6, "Y_us": res["Y_s"] * 1e6}
+    out = {"step_us": res["step_s"] * 1e6, "Y_us": res["Y_s"] * 1e6}
+    out["composite_us"] = res["comp_s"] * 1e6
+    return out
+
+
+def composite_python() -> dict[str, float]:
+    """Median us per ``step`` from Python, PUMA 560 with the spec's payload-mass entries
+    unknown (unknown=None: the fused composite step adapts those): the composite law (NumPy,
+    fused) and the plain modified Slotine-Li fused step, same run."""
+    robot = regdyn.load("puma560")
+    rng = np.random.default_rng(0)
+    q, qd, q_des, qd_des, qdd_des, qdd = rng.normal(size=(6, robot.n))
+    x, d = ctl.JointState(q, qd, qdd), ctl.JointReference(q_des, qd_des, qdd_des)
+    comp = {f: ctl.CompositeSlotineLi(robot, 20.0, 10.0, 1.0, 20.0, fused=f) for f in (0, 1)}
+    plain = ctl.ModifiedSlotineLi(robot, 20.0, 10.0, 1.0, fused=True)
+    return {
+        "composite_numpy_us": median_us(lambda: comp[0].step(x, d)),
+        "composite_fused_us": median_us(lambda: comp[1].step(x, d)),
+        "plain_fused_us": median_us(lambda: plain.step(x, d)),
+    }
 
 
 def fused_python() -> dict[str, dict[str, float]]:
@@ -148,6 +188,17 @@ def main() -> int:
         f"  C loop: modified Slotine-Li step {cloop['step_us']:.3f} us, Y alone "
         f"{cloop['Y_us']:.3f} us (step / Y = {cloop['step_us'] / cloop['Y_us']:.2f})"
     )
+    cpy = composite_python()
+    print(
+        f"  C loop: composite step {cloop['composite_us']:.3f} us "
+        f"({cloop['composite_us'] / cloop['step_us']:.2f}x the plain modified Slotine-Li step)"
+    )
+    print(
+        f"  from Python composite (unknown=None): NumPy {cpy['composite_numpy_us']:.2f} us, "
+        f"fused {cpy['composite_fused_us']:.2f} us "
+        f"({cpy['composite_fused_us'] / cpy['plain_fused_us']:.2f}x the plain fused step's "
+        f"{cpy['plain_fused_us']:.2f} us)"
+    )
     for k, v in fpy.items():
         print(
             f"  from Python {k:<30} NumPy {v['numpy_us']:6.2f} us, fused {v['fused_us']:6.2f} us"
@@ -163,7 +214,7 @@ def main() -> int:
         "thesis_step_us": THESIS_STEP_US,
         "speedup_vs_thesis_486": {k: THESIS_STEP_US / v for k, v in steps.items()},
         "sim_10s_1kHz_wall_s": walls,
-        "fused": {"c_loop_us": cloop, "python_us": fpy},
+        "fused": {"c_loop_us": cloop, "python_us": fpy, "composite_python_us": cpy},
         "targets": {
             "fused modified_slotine_li C loop us <= 1.0": [
                 cloop["step_us"],

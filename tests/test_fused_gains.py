@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import regdyn
-from regdyn.model.steps import CHECK_POSITIVE, CHECK_SPD
+from regdyn.model.steps import CHECK_POSITIVE, CHECK_SPD, composite_state_layout
 from regdyn.runtime import control as ctl
 from regdyn.runtime.control import JointReference, JointState
 from regdyn.runtime.control.gains import SPD_SYMMETRY_TOL, check_dt, gain_matrix
@@ -44,6 +44,14 @@ def _valid_args(r, st, rng) -> dict[str, np.ndarray]:
             v = np.full(rows, -np.inf)
         if a == "theta_u_max":
             v = np.full(rows, np.inf)
+        if a in ("R_w", "filt", "forget"):  # the composite law's weights, filter, forgetting
+            v = np.abs(v) + 0.1
+        if a == "z_c":  # the composite law's state: started, G = G^-1 = I
+            lay = composite_state_layout(r.n, len(r.manifest["unknown"]["u_columns"]))
+            v[0] = 1.0
+            for blk in ("G", "G_inv"):
+                off, size = lay[blk]
+                v[off : off + size] = np.eye(round(size**0.5)).ravel()
         args[a] = np.ascontiguousarray(v, dtype=float)
     return args
 
