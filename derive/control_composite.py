@@ -34,7 +34,7 @@ def spd_inverse(S: ca.SX) -> ca.SX:
     for j in range(d):
         Li[j, j] = 1.0 / L[j, j]
         for i in range(j + 1, d):
-            acc = 0.0
+            acc = ca.SX(0.0)
             for k in range(j, i):
                 acc = acc + L[i, k] * Li[k, j]
             Li[i, j] = -acc / L[i, i]

@@ -28,7 +28,7 @@ class Arg:
     doc: str
 
 
-_ARGS = (
+_ARGS: tuple[Arg, ...] = (
     Arg("q", ("n", 1), "measured joint positions, rad (m)"),
     Arg("qd", ("n", 1), "measured joint velocities, rad/s (m/s)"),
     Arg("qdd", ("n", 1), "measured (or filtered) joint accelerations, rad/s^2 (m/s^2)"),
