@@ -4,8 +4,11 @@ Thresholds fixed before the runs: on the case study's puma4 (Section 2.3.10, the
 unknown entries of the spec adapted), the fused step equals CompositeSlotineLi's equations over
 a 1 s closed-loop run, with the prediction term on and off: torques, estimates, joint
 positions and the final gain G to 1e-12 relative; with it off, the fused composite equals the
-fused plain modified Slotine-Li step. Bad input is a named error: the law's state vector of
-the wrong size or not finite, a non-selection basis of the adapted coordinates.
+fused plain modified Slotine-Li step. The C simulation loop runs the fused step with its law
+state and equals the Python loop to 1e-12 (state, torques, estimates, the law state left in
+the controller), plain and with noise, a velocity by difference and a torque limit. Bad input
+is a named error: the law's state vector of the wrong size or not finite, a non-selection
+basis of the adapted coordinates.
 """
 
 from __future__ import annotations
@@ -17,7 +20,7 @@ from experiments import case_study_runs as cs
 from experiments.common import model_for, payload_mass_unknowns, spec_for
 from regdyn.runtime import control as ctl
 from regdyn.runtime.control import JointReference, JointState
-from regdyn.runtime.sim import simulate
+from regdyn.runtime.sim import SensorNoise, simulate
 
 TOL = 1e-12
 GAMMA = 0.01  # the plain law with the 10 entries free diverges at 0.1 on this run
@@ -29,9 +32,11 @@ def _law(fused: bool, **kw) -> ctl.CompositeSlotineLi:
     return ctl.CompositeSlotineLi(model, cs.LAM, K, GAMMA, 20.0, dt=1e-3, fused=fused, **kw)
 
 
-def _run(c: ctl.Controller):
+def _run(c: ctl.Controller, engine: str = "python", t_final: float = 1.0, **kw):
     traj = cs.trajectory()
-    return simulate(spec_for(cs.ROBOT), c, traj, 1.0, q0=1.2 * traj(0.0)[0])
+    return simulate(
+        spec_for(cs.ROBOT), c, traj, t_final, q0=1.2 * traj(0.0)[0], engine=engine, **kw
+    )
 
 
 def _rel(a: np.ndarray, b: np.ndarray) -> float:
@@ -84,3 +89,27 @@ def test_bad_input_is_named():
             model, cs.LAM, 1.0, 1.0, 20.0, dt=1e-3, fused=True,
             unknown=payload_mass_unknowns(model, 0.0),
         )  # fmt: skip
+
+
+FIELDS = ("q", "qd", "q_meas", "qd_meas", "tau_cmd", "tau", "theta_hat", "p_hat")
+
+
+@pytest.mark.parametrize(
+    "kw",
+    [{}, dict(noise=SensorNoise(1e-5), velocity="difference", tau_limit=0.85)],
+)
+def test_c_loop_equals_python_loop(kw):
+    a_law, b_law = _law(True, R=10.0, beta0=2.0), _law(True, R=10.0, beta0=2.0)
+    if "tau_limit" in kw:  # clip the peaks only (a limit far below them makes a chaotic run)
+        free = _run(_law(True, R=10.0, beta0=2.0), "python", 0.5)
+        kw = dict(kw, tau_limit=kw["tau_limit"] * np.abs(free.tau).max(axis=0))
+    a = _run(a_law, "python", 0.5, seed=4, **kw)
+    b = _run(b_law, "c", 0.5, seed=4, **kw)
+    assert (a.engine, b.engine) == ("python", "c")
+    for nm in FIELDS:
+        x, y = getattr(b, nm), getattr(a, nm)
+        assert x.shape == y.shape and _rel(x, y) <= TOL, nm
+    assert _rel(b_law._zc, a_law._zc) <= TOL and _rel(b_law.G, a_law.G) <= TOL
+    assert _rel(b_law.theta_hat, a_law.theta_hat) <= TOL
+    if "tau_limit" in kw:
+        assert a.saturated.any()  # the limit acted

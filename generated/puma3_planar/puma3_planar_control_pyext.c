@@ -1286,7 +1286,7 @@ typedef int (*rd_fd_fn)(const double* q, const double* qd, const double* tau, co
 typedef int (*rd_fk_fn)(const double* q, double* T);
 
 #define RD_N 3
-#define RD_SC 82
+#define RD_SC 399
 
 /* a buffer of at least `size` doubles: exact float64 ndarray, C-contiguous, aligned,
  * writeable when asked; no finiteness check (outputs, state) */
@@ -1453,24 +1453,30 @@ static int rd_sim_step(int law, const double* q, const double* qd, const double*
     return puma3_planar_step_algorithm31(q, qd, qdd, r0, r1, r2, z, F, g[0], g[1], g[2], g[3], g[4], g[5], g[6], g[7], g[8], g[9], g[10], th, ad[0], ad[1], ad[2], ad[3], sc + 0, sc + 3, sc + 60, sc + 63, sc + 66, sc + 69, sc + 72, sc + 73, sc + 79);
   case 11: /* algorithm31_fixed */
     return puma3_planar_step_algorithm31_fixed(q, qd, qdd, r0, r1, r2, z, F, g[0], g[1], g[2], g[3], g[4], g[5], g[6], g[7], g[8], g[9], g[10], g[11], th, ad[0], ad[1], ad[2], ad[3], sc + 0, sc + 3, sc + 60, sc + 63, sc + 66, sc + 69, sc + 72, sc + 73, sc + 79);
+  case 12: /* composite_slotine_li */
+    return puma3_planar_step_composite_slotine_li(q, qd, r0, r1, r2, g[0], g[1], g[2], g[3], g[4], th, th + PUMA3_PLANAR_N_THETA, ad[0], ad[1], ad[2], sc + 0, sc + 3, sc + 60);
   default:
     return -1;
   }
 }
 
 /* the steps of rd_sim_step, in its order */
-static const char* const rd_sim_laws[13] = { "pd_gravity", "computed_torque", "craig", "slotine_li", "modified_slotine_li", "quasi_computed_torque", "algorithm32", "algorithm32_modified", "impedance", "impedance_mobility", "algorithm31", "algorithm31_fixed", NULL };
+static const char* const rd_sim_laws[14] = { "pd_gravity", "computed_torque", "craig", "slotine_li", "modified_slotine_li", "quasi_computed_torque", "algorithm32", "algorithm32_modified", "impedance", "impedance_mobility", "algorithm31", "algorithm31_fixed", "composite_slotine_li", NULL };
 /* per step: reads the measured acceleration (the plant's, under the held torque); a chapter 3
  * step (x_v, z_t, F_hat); its outputs' size; the offsets in them of theta_hat_next, z_t_next,
  * cond (-1: none) and of the logged ones [lo, hi) (x, x_t, e, ed, gamma or s) */
-static const int rd_sim_needs_qdd[13] = { 0, 0, 1, 0, 0, 0, 0, 0, 0, 0, 1, 1, 0 };
-static const int rd_sim_task[13] = { 0, 0, 0, 0, 0, 0, 1, 1, 1, 1, 1, 1, 0 };
-static const int rd_sim_nout[13] = { 3, 3, 60, 60, 60, 60, 82, 82, 16, 16, 80, 80, 0 };
-static const int rd_sim_off_th[13] = { -1, -1, 3, 3, 3, 3, 3, 3, -1, -1, 3, 3, -1 };
-static const int rd_sim_off_z[13] = { -1, -1, -1, -1, -1, -1, 75, 75, 9, 9, 73, 73, -1 };
-static const int rd_sim_off_cond[13] = { -1, -1, -1, -1, -1, -1, 81, 81, 15, 15, 79, 79, -1 };
-static const int rd_sim_log_lo[13] = { 0, 0, 0, 0, 0, 0, 60, 60, 3, 3, 60, 60, 0 };
-static const int rd_sim_log_hi[13] = { 0, 0, 0, 0, 0, 0, 75, 75, 9, 9, 73, 73, 0 };
+static const int rd_sim_needs_qdd[14] = { 0, 0, 1, 0, 0, 0, 0, 0, 0, 0, 1, 1, 0, 0 };
+static const int rd_sim_task[14] = { 0, 0, 0, 0, 0, 0, 1, 1, 1, 1, 1, 1, 0, 0 };
+static const int rd_sim_nout[14] = { 3, 3, 60, 60, 60, 60, 82, 82, 16, 16, 80, 80, 399, 0 };
+static const int rd_sim_off_th[14] = { -1, -1, 3, 3, 3, 3, 3, 3, -1, -1, 3, 3, 3, -1 };
+static const int rd_sim_off_z[14] = { -1, -1, -1, -1, -1, -1, 75, 75, 9, 9, 73, 73, -1, -1 };
+static const int rd_sim_off_cond[14] = { -1, -1, -1, -1, -1, -1, 81, 81, 15, 15, 79, 79, -1, -1 };
+static const int rd_sim_log_lo[14] = { 0, 0, 0, 0, 0, 0, 60, 60, 3, 3, 60, 60, 0, 0 };
+static const int rd_sim_log_hi[14] = { 0, 0, 0, 0, 0, 0, 75, 75, 9, 9, 73, 73, 0, 0 };
+/* per step: the offset of its law-state output z_c_next (-1: none) and its size; the state
+ * rides in theta_hat's buffer after the estimate (theta_hat (N_THETA), then z_c) */
+static const int rd_sim_off_zc[14] = { -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, 60, -1 };
+static const int rd_sim_nzc[14] = { 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 339, 0 };
 
 /* options bits of sim_run */
 #define RD_NOISE_Q 1
@@ -1499,7 +1505,8 @@ static const int rd_sim_log_hi[13] = { 0, 0, 0, 0, 0, 0, 75, 75, 9, 9, 73, 73, 0
  * ref (N + 1, 3n) [q_des, qd_des, qdd_des] (or [x_v, xd_v, xdd_v]); noise (N + 1, 2n) [q, qd]
  * already scaled; thetas (m, R) plant parameters, theta_idx (N + 1) the row per sample;
  * limit (n); out (N + 1, 6n) [q, qd, q_meas, qd_meas, tau_cmd, tau]; sat (N + 1, n) 0/1;
- * th_hist (N + 1, r). Contact (opts RD_ENV): wall (11) [point, normal, K_f, D_f, mu, v_slip,
+ * th_hist (N + 1, r); a step with a law state z_c takes theta_hat as [theta_hat; z_c] (r + n_zc
+ * doubles: both advance) and th_hist stays (N + 1, r). Contact (opts RD_ENV): wall (11) [point, normal, K_f, D_f, mu, v_slip,
  * half_width], fk and J the addresses of the generated tool-frame functions; the sensor
  * (RD_SENSOR): fresh (N + 1) 1 where it takes a reading, snoise (N + 1, 6) its noise there,
  * bias (6). Chapter 3 steps: rows (n) the task rows' indices into [f; m], tol the task's
@@ -1544,7 +1551,7 @@ static RD_NOFMA PyObject* rd_sim_run(PyObject* self, PyObject* const* args, Py_s
   E.J = (rd_fk_fn)PyLong_AsVoidPtr(args[25]);
   tol = PyFloat_AsDouble(args[30]);
   if (PyErr_Occurred()) return NULL;
-  if (law < 0 || law >= 12 || fd == NULL || k0 < 0 || k1 < k0 || k1 > N + 1
+  if (law < 0 || law >= 13 || fd == NULL || k0 < 0 || k1 < k0 || k1 > N + 1
       || sub < 1 || delay < 0 || !PyTuple_Check(args[13]) || !PyTuple_Check(args[14])
       || !PyArray_Check(args[17]) || PyArray_NDIM((PyArrayObject*)args[17]) != 2
       || (E.on && (E.fk == NULL || E.J == NULL)))
@@ -1562,14 +1569,14 @@ static RD_NOFMA PyObject* rd_sim_run(PyObject* self, PyObject* const* args, Py_s
   R = (long)PyArray_DIM((PyArrayObject*)args[17], 1);
   r = (long)PyArray_SIZE((PyArrayObject*)args[12]);
   if (R != PUMA3_PLANAR_N_THETA || m < 1
-      || (rd_sim_off_th[law] >= 0 && r != PUMA3_PLANAR_N_THETA))
+      || (rd_sim_off_th[law] >= 0 && r != PUMA3_PLANAR_N_THETA + rd_sim_nzc[law]))
     Py_RETURN_NONE;
   if (!rd_buf(args[10], 4 * RD_N + 2, &state, 1) || !rd_buf(args[11], delay * RD_N, &ring, 1)
       || !rd_buf(args[12], 1, &th, 1) || !rd_buf(args[15], (N + 1) * 3 * RD_N, &ref, 0)
       || !rd_buf(args[16], (N + 1) * 2 * RD_N, &noise, 0) || !rd_buf(args[17], m * R, &thetas, 0)
       || !rd_buf(args[18], N + 1, &tidx, 0) || !rd_buf(args[19], RD_N, &limit, 0)
       || !rd_buf(args[20], (N + 1) * 6 * RD_N, &out, 1) || !rd_buf(args[21], (N + 1) * RD_N, &sat, 1)
-      || !rd_buf(args[22], (N + 1) * r, &th_hist, 1) || !rd_buf(args[23], 11, &wall, 0)
+      || !rd_buf(args[22], (N + 1) * (r - rd_sim_nzc[law]), &th_hist, 1) || !rd_buf(args[23], 11, &wall, 0)
       || !rd_buf(args[26], N + 1, &fresh, 0) || !rd_buf(args[27], (N + 1) * 6, &snoise, 0)
       || !rd_buf(args[28], 6, &bias, 0) || !rd_buf(args[29], RD_N, &rows, 0)
       || !rd_buf(args[31], 5 * RD_N + 9, &aux, 1) || !rd_buf(args[35], 3 * RD_N + 6, &real, 0)
@@ -1645,9 +1652,10 @@ static RD_NOFMA PyObject* rd_sim_run(PyObject* self, PyObject* const* args, Py_s
     /* the sample is accepted: commit the step's state */
     for (i = 0; i < RD_N; ++i) prev[i] = q_m[i];
     state[4 * RD_N] = 1.0;
-    for (j = 0; j < r; ++j) th_hist[k * r + j] = th[j];
+    for (j = 0; j < r - rd_sim_nzc[law]; ++j) th_hist[k * (r - rd_sim_nzc[law]) + j] = th[j];
     if (rd_sim_off_th[law] >= 0)
-      for (j = 0; j < r; ++j) th[j] = sc[rd_sim_off_th[law] + j];
+      for (j = 0; j < r - rd_sim_nzc[law]; ++j) th[j] = sc[rd_sim_off_th[law] + j];
+    for (j = 0; j < rd_sim_nzc[law]; ++j) th[r - rd_sim_nzc[law] + j] = sc[rd_sim_off_zc[law] + j];
     if (task) {
       double* lg = logb + k * L;
       for (i = 0; i < 2 * RD_N; ++i) z[i] = sc[rd_sim_off_z[law] + i];
@@ -1731,9 +1739,9 @@ PyMODINIT_FUNC PyInit__regdyn_puma3_planar_control(void) {
     PyObject* laws;
     int i;
     if (mod == NULL) return NULL;
-    laws = PyTuple_New(12);
+    laws = PyTuple_New(13);
     if (laws == NULL) { Py_DECREF(mod); return NULL; }
-    for (i = 0; i < 12; ++i) PyTuple_SET_ITEM(laws, i, PyUnicode_FromString(rd_sim_laws[i]));
+    for (i = 0; i < 13; ++i) PyTuple_SET_ITEM(laws, i, PyUnicode_FromString(rd_sim_laws[i]));
     if (PyModule_AddObject(mod, "sim_laws", laws) < 0) { Py_DECREF(laws); Py_DECREF(mod); return NULL; }
     return mod;
   }

@@ -148,6 +148,9 @@ def run(
     adaptive = bool(getattr(controller, "adaptive", False))
     th = np.array(controller._th, dtype=float) if adaptive else np.zeros(1)
     r = th.size
+    zc = getattr(controller, "_zc", None)  # a law state (composite): rides after theta_hat
+    if zc is not None:
+        th = np.concatenate([th, zc])
     state = np.zeros(4 * n + 2)
     state[:n], state[n : 2 * n] = q, qd
     ring = np.zeros(max(1, delay_samples) * n)
@@ -247,7 +250,9 @@ def run(
     if plan_.realistic:
         plant.tau_applied = aux[4 * n + 9 :].copy()  # type: ignore[attr-defined]
     if adaptive:
-        controller._th = th  # the estimate after the run, as the Python loop leaves it
+        controller._th = th[:r].copy()  # the estimate after the run, as the Python loop leaves it
+        if zc is not None:
+            controller._zc = th[r:].copy()
     extra: dict[str, np.ndarray] = {}
     if task_law:
         controller.tirt.z = aux[: 2 * n].copy()
@@ -320,5 +325,6 @@ def _refused(
         _explain_task(ctrl, f, tuple(args))
         return
     live += list(ref)
-    args = (*live, *gains, th, *adapt) if "theta_hat" in f.names else (*live, *gains)
+    est = (th[: np.size(plan_.theta0)], th[np.size(plan_.theta0) :]) if "z_c" in f.names else (th,)
+    args = (*live, *gains, *est, *adapt) if "theta_hat" in f.names else (*live, *gains)
     f.explain(tuple(args))

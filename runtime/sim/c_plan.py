@@ -28,6 +28,7 @@ _LAWS = {
     "SlotineLi": ("slotine_li",),
     "ModifiedSlotineLi": ("modified_slotine_li",),
     "QuasiComputedTorque": ("quasi_computed_torque",),
+    "CompositeSlotineLi": ("composite_slotine_li",),  # and its law state z_c, after theta_hat
     # chapter 3: the state is the estimate and the TIRT's z; the log comes back from C
     "ConventionalImpedance": ("impedance", "impedance_mobility"),
     "Algorithm31": ("algorithm31", "algorithm31_fixed"),
