@@ -45,6 +45,11 @@
  * a diagonal Gamma on a subset of theta_u is Gamma_u = diag(gamma) with zeros elsewhere.
  * Bounds may be -INFINITY / INFINITY. theta_hat_next may be the same buffer as theta_hat (it is
  * read before anything is written); no other output may alias an input.
+ * The composite law (composite_slotine_li) carries its own state z_c besides the estimate:
+ * start from zeros with G = Gamma_u and G^-1 = Gamma_u^-1 (r_u x r_u, positive definite) at
+ * their offsets (regdyn.model.steps.composite_state_layout), pass z_c_next back as the next
+ * sample's z_c (not for a refused sample); it adapts all theta_u with the gain G in place of
+ * Gamma_u.
  * Inputs must be finite (the bounds excepted): the Python side checks them; C does not.
  * Gains: the rule of the regdyn Python classes (regdyn.runtime.control.gains.gain_matrix),
  * checked here too, so a C or C++ caller gets the same answer. An argument whose doc ends with
