@@ -72,10 +72,14 @@ class NormalEquations:
         """Add joint j's rows in compact form: X (m, N) holds the columns `cols` (m,) of its
         base regressor rows, the others being structurally zero; tau_j (N,). Call
         :meth:`count` once per chunk after its joints."""
-        G = X @ X.T  # (m, m): one BLAS product of the nonzero columns only
+        self.add_gram(j, cols, X @ X.T, X @ tau_j, float(tau_j @ tau_j))  # nonzero columns only
+
+    def add_gram(self, j: int, cols: np.ndarray, G: np.ndarray, g: np.ndarray, c: float) -> None:
+        """Add joint j's sums over rows whose only nonzero columns are `cols` (m,): G (m, m)
+        their ``X X^T``, g (m,) ``X tau_j``, c ``tau_j^T tau_j``."""
         self.A[j][np.ix_(cols, cols)] += G
-        self.b[j, cols] += X @ tau_j
-        self.c[j] += float(tau_j @ tau_j)
+        self.b[j, cols] += g
+        self.c[j] += c
 
     def count(self, N: int) -> None:
         """Record that a chunk of N samples was added through :meth:`add_rows`."""
@@ -212,11 +216,11 @@ def normal_equations(
 ) -> NormalEquations:
     """The normal equations of `robot` (a loaded generated robot) over samples (N, n) each.
 
-    The batched C ``Y_base`` writes `chunk` samples at a time straight into per-joint blocks of
-    only its structurally nonzero columns (:func:`joint_columns`, through
-    :meth:`~regdyn.runtime.robot.Robot.scatter`): each block is a contiguous (m_j, chunk)
-    matrix, so every Gram product is one BLAS call on no zero column, with no copy or transpose
-    of the regressor. Memory is O(chunk), whatever N.
+    The batched C ``Y_base`` writes `chunk` samples at a time straight into a (chunk, M)
+    buffer of only its structurally nonzero entries (:func:`joint_columns`, through
+    :meth:`~regdyn.runtime.robot.Robot.scatter`), joint by joint: joint j's block is a column
+    slice (chunk, m_j), so every Gram product is one BLAS call on no zero column, with no copy
+    or transpose of the regressor. Memory is O(chunk), whatever N.
 
     Raises:
         ValueError: shapes differ, a value is not finite, or (never expected) an entry taken
@@ -241,10 +245,17 @@ def normal_equations(
     cols = joint_columns(robot)
     start = np.concatenate([[0], np.cumsum([len(c) for c in cols])])
     offsets = np.full(n * r, -1, dtype=np.int64)  # entry (j, c) of a sample: index j + c n
+    # sample-major: a sample's nonzeros are one contiguous row of M, so the C loop's stores
+    # sweep memory once (joint-major rows `chunk` doubles apart sent each of a sample's stores
+    # to another cache line, all in the same L1 sets at chunk 2048: the Panda's scatter took
+    # 2.6 us per sample against 0.2-0.5 us of evaluation; now ~0.3 us); joint j's block is
+    # then a column slice, which BLAS reads with its leading dimension M
+    M = int(start[-1])
     for j, c in enumerate(cols):
-        offsets[j + c * n] = (start[j] + np.arange(len(c))) * chunk
-    buf = np.zeros(int(start[-1]) * chunk)
-    blocks = [buf[start[j] * chunk : start[j + 1] * chunk].reshape(-1, chunk) for j in range(n)]
+        offsets[j + c * n] = start[j] + np.arange(len(c))
+    buf = np.zeros(M * chunk)
+    rows = buf.reshape(chunk, M)
+    blocks = [rows[:, start[j] : start[j + 1]].T for j in range(n)]  # (m_j, chunk) views
     N = arrays[0].shape[0]
     if N:
         head = robot.Y_base(*(x[:chunk] for x in arrays[:3]))
@@ -256,7 +267,7 @@ def normal_equations(
     # small (m, chunk) products: threaded OpenBLAS only adds contention (20x on a busy 2-core
     # machine), so one thread; the evaluation itself is one C loop anyway
     with threadpool_limits(1, user_api="blas"):
-        _accumulate(robot, arrays, ne, cols, blocks, buf, offsets, chunk)
+        _accumulate(robot, arrays, ne, cols, blocks, buf, offsets, chunk, M)
     return ne
 
 
@@ -269,16 +280,27 @@ def _accumulate(
     buf: np.ndarray,
     offsets: np.ndarray,
     chunk: int,
+    stride: int,
 ) -> None:
     N, n = arrays[0].shape
+    # each joint's sums over its nonzero columns, added into `ne` once at the end (not one
+    # fancy-indexed update of the (r, r) matrix per joint and chunk)
+    G = [np.zeros((len(c), len(c))) for c in cols]
+    g = [np.zeros(len(c)) for c in cols]
+    c2 = np.zeros(n)
     for k in range(0, N, chunk):
         sl = slice(k, k + chunk)
         m = min(chunk, N - k)
-        robot.scatter("Y_base", tuple(x[sl] for x in arrays[:3]), buf, 1, offsets)
+        robot.scatter("Y_base", tuple(x[sl] for x in arrays[:3]), buf, stride, offsets)
         tau_t = arrays[3][sl].T
         for j in range(n):
-            ne.add_rows(j, cols[j], blocks[j][:, :m], tau_t[j])
+            X = blocks[j][:, :m]
+            G[j] += X @ X.T  # one BLAS product of the nonzero columns only
+            g[j] += X @ tau_t[j]
+            c2[j] += float(tau_t[j] @ tau_t[j])
         ne.count(m)
+    for j in range(n):
+        ne.add_gram(j, cols[j], G[j], g[j], float(c2[j]))
 
 
 def identify(

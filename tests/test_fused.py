@@ -49,13 +49,17 @@ def _close(a: np.ndarray, b: np.ndarray) -> float:
 def test_every_law_has_a_step():
     """The chapter-2 laws here; the chapter-3 laws' steps (every form) in
     tests/test_fused_impedance.py."""
-    joint = [
-        st for st in STEPS if not st.task and st.name != "composite_slotine_li"
-    ]  # its own file
+    comp = "composite_slotine_li"  # tests/test_fused_composite.py (no natural variant)
+    joint = [st for st in STEPS if not st.task and not st.name.endswith("_natural")]
+    joint = [st for st in joint if st.name != comp]
     assert {st.name for st in joint} == set(_laws(regdyn.load("planar2_load"), False))
+    natural = {st.name for st in STEPS if st.name.endswith("_natural")}  # test_fused_natural.py
+    euclidean = [st for st in STEPS if st.adaptive and not st.name.endswith("_natural")]
+    euclidean = [st for st in euclidean if st.name != comp]
+    assert natural == {f"{st.name}_natural" for st in euclidean}  # every adaptive step
     assert {st.law for st in joint} == {type(c).__name__ for c in _laws(
         regdyn.load("planar2_load"), False).values()}  # fmt: skip
-    assert {(st.name, st.law) for st in STEPS if st.task} == {
+    assert {(st.name, st.law) for st in STEPS if st.task and "natural" not in st.name} == {
         ("impedance", "ConventionalImpedance"), ("impedance_mobility", "ConventionalImpedance"),
         ("algorithm31", "Algorithm31"), ("algorithm31_fixed", "Algorithm31"),
         ("algorithm32", "Algorithm32"), ("algorithm32_modified", "Algorithm32")}  # fmt: skip
@@ -136,9 +140,13 @@ def test_rejected_before_c():
     moved[0] = True  # link 1's mass: not one of the spec's unknown entries
     with pytest.raises(ValueError, match="move theta entry 0"):
         ctl.SlotineLi(r, 5.0, 10.0, 1.0, unknown=moved, fused=True)
-    masses = Unknowns.body_masses(r.theta, [int(r.u_columns[0]) // 16], [1.0])
-    with pytest.raises(ValueError, match="bounds need unknowns that select"):
-        ctl.SlotineLi(r, 5.0, 10.0, 1.0, unknown=masses, bounds=(0.0, 9.0), fused=True)
+    # bounds on p where one theta entry moves with two coordinates: not a box on theta_u
+    P = np.zeros((len(r.theta), 2))
+    P[r.u_columns[0], :] = 1.0
+    P[r.u_columns[1], 1] = 1.0
+    mixed = Unknowns.linear(P, np.asarray(r.theta, dtype=float), [0.5, 0.5])
+    with pytest.raises(ValueError, match="bounds need unknowns whose theta entries each move"):
+        ctl.SlotineLi(r, 5.0, 10.0, 1.0, unknown=mixed, bounds=(0.0, 9.0), fused=True)
 
 
 def test_craig_singular_estimate():
@@ -226,6 +234,10 @@ def test_sanitizers(tmp_path):
                     v[off : off + size] = np.eye(round(size**0.5)).ravel()
             v = r.theta * (1 + 0.1 * v) if a in ("theta", "theta_hat", "theta_fixed") else v
             v = np.eye(6)[[0, 5]].ravel(order="F") if a == "S_task" else v  # rows x, rz
+            if nm.endswith("_natural") and a == "theta_hat":
+                v = r.theta.copy()  # the payload's pseudo-inertia positive definite
+            if a == "gamma_b":  # link 2 (a point mass: singular P) fixed, the payload adapts
+                v = np.array([0.0, 1.0 + rng.random()])
             v = -np.abs(v) - 5 if a == "theta_u_min" else np.abs(v) + 5 if a == "theta_u_max" else v
             args.append(v)
         values += [x for v in args for x in v]

@@ -8,7 +8,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["Arg", "CHECK_POSITIVE", "CHECK_SPD", "STEP_ARGS", "Step", "STEPS", "step_by_name"]
+__all__ = [
+    "Arg", "CHECK_POSITIVE", "CHECK_SPD", "NATURAL_LAWS", "STEP_ARGS", "Step", "STEPS",
+    "step_by_name",
+]  # fmt: skip
 __all__ += ["composite_state_layout"]
 
 #: the rules a generated step checks on its gain arguments (the rule of the Python classes,
@@ -64,6 +67,13 @@ _ARGS: tuple[Arg, ...] = (
     Arg("theta_u_min", ("r_u", 1), "lower bounds of the updated theta_u (-inf: none)"),
     Arg("theta_u_max", ("r_u", 1), "upper bounds of the updated theta_u (+inf: none)"),
     Arg("dt", (1, 1), f"sample time, s (the update is one explicit Euler step) {CHECK_POSITIVE}"),
+    Arg(
+        "gamma_b",
+        ("b_u", 1),
+        "natural adaptation gain per block of theta_u (regdyn.model.natural_blocks: a body with "
+        "its 10 inertial parameters unknown, a friction or armature entry), in theta's order; "
+        "0 keeps the block fixed (>= 0: checked by the Python class only)",
+    ),
     # chapter 3: square task (m = n rows of the tool frame, so J is n x n)
     Arg(
         "z_t",
@@ -163,6 +173,7 @@ def composite_state_layout(n: int, r_u: int) -> dict[str, tuple[int, int]]:
 
 
 _ADAPT = ("theta_hat", "Gamma_u", "theta_u_min", "theta_u_max", "dt")
+_NATURAL = ("theta_hat", "gamma_b", "dt")  # geometry="natural": gains per block, no bounds
 _TAU = ("tau", ("n", 1), "joint torque to apply over the next sample, N m (N)")
 _NEXT = (
     "theta_hat_next",
@@ -325,6 +336,33 @@ STEPS: tuple[Step, ...] = (
         task=True,
     ),
 )  # fmt: skip
+
+
+def _natural(st: Step) -> Step:
+    """`st` with geometry="natural": the update one exponential-map step per block of theta_u
+    (the pseudo-inertia's cone, Lee, Kwon & Park 2018; regdyn.runtime.control.natural) in place
+    of the Euler step and the clipping."""
+    inputs = st.inputs[: st.inputs.index("theta_hat")] + _NATURAL
+    outputs = tuple(_NEXT_NATURAL if o[0] == _NEXT[0] else o for o in st.outputs)
+    doc = st.doc.split("; theta_u")[0] + (
+        "; per block S of theta_u (a body's pseudo-inertia, a joint entry): "
+        "S+ = L expm(dt gamma_b L^T G L) L^T, S = L L^T, G the Euclidean gradient on S"
+    )
+    return Step(f"{st.name}_natural", st.law, inputs, outputs, doc, st.task)
+
+
+_NEXT_NATURAL = (
+    _NEXT[0],
+    _NEXT[1],
+    "estimate for the next sample: each block of theta_u advanced by one exponential-map step "
+    "(a body's pseudo-inertia stays positive definite, a joint entry positive); the other "
+    "entries copied",
+)
+#: the laws with a natural fused step (their Euclidean steps' natural variants)
+NATURAL_LAWS: tuple[str, ...] = ("craig", "slotine_li", "modified_slotine_li")
+NATURAL_LAWS += ("quasi_computed_torque", "algorithm31", "algorithm31_fixed", "algorithm32")
+NATURAL_LAWS += ("algorithm32_modified",)
+STEPS += tuple(_natural(st) for st in STEPS if st.name in NATURAL_LAWS)
 STEPS += (
     Step(
         "composite_slotine_li", "CompositeSlotineLi",

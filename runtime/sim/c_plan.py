@@ -22,17 +22,28 @@ __all__ = ["CPlan", "plan", "same_model"]
 
 #: the laws whose whole state is the estimate the fused step advances (class -> step names)
 _LAWS = {
+    "PD": ("pd_gravity",),  # PD(fused=True): the PD-with-gravity step at theta = 0
     "PDGravity": ("pd_gravity",),
     "ComputedTorque": ("computed_torque",),
-    "Craig": ("craig",),
-    "SlotineLi": ("slotine_li",),
-    "ModifiedSlotineLi": ("modified_slotine_li",),
-    "QuasiComputedTorque": ("quasi_computed_torque",),
+    "Craig": ("craig", "craig_natural"),  # geometry="natural": the *_natural steps
+    "SlotineLi": ("slotine_li", "slotine_li_natural"),
+    "ModifiedSlotineLi": ("modified_slotine_li", "modified_slotine_li_natural"),
+    "QuasiComputedTorque": ("quasi_computed_torque", "quasi_computed_torque_natural"),
     "CompositeSlotineLi": ("composite_slotine_li",),  # and its law state z_c, after theta_hat
     # chapter 3: the state is the estimate and the TIRT's z; the log comes back from C
     "ConventionalImpedance": ("impedance", "impedance_mobility"),
-    "Algorithm31": ("algorithm31", "algorithm31_fixed"),
-    "Algorithm32": ("algorithm32", "algorithm32_modified"),
+    "Algorithm31": (
+        "algorithm31",
+        "algorithm31_fixed",
+        "algorithm31_natural",
+        "algorithm31_fixed_natural",
+    ),
+    "Algorithm32": (
+        "algorithm32",
+        "algorithm32_modified",
+        "algorithm32_natural",
+        "algorithm32_modified_natural",
+    ),
 }
 _TASK = ("ConventionalImpedance", "Algorithm31", "Algorithm32")
 
