@@ -15,6 +15,7 @@ every other entry of theta_hat is copied.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from importlib import import_module
 from typing import Any
 
 import casadi as ca
@@ -357,6 +358,10 @@ _BUILDERS: dict[str, Callable[[Fn, Expr, Sequence[int]], list[ca.SX]]] = {
     "algorithm31": lambda f, a, u: _algorithm31(f, a, u, fixed=False),
     "algorithm31_fixed": lambda f, a, u: _algorithm31(f, a, u, fixed=True),
 }
+# the composite law's step (.control_composite imports this module: loaded on first use)
+_BUILDERS["composite_slotine_li"] = lambda f, a, u: import_module(
+    ".control_composite", __package__
+).composite_slotine_li(f, a, u)
 
 
 def step_functions(
@@ -370,6 +375,8 @@ def step_functions(
         u_columns: theta's unknown entries (2.40); without any, no adaptive step is emitted.
     """
     out: dict[str, ca.Function] = {}
+    zc = step_table.composite_state_layout(sizes["n"], len(u_columns))["size"][1]
+    sizes = {**sizes, "n_zc": zc}  # the composite law's state vector
     for st in step_table.STEPS:
         if (st.adaptive and not u_columns) or (st.task and sizes["n"] > 6):
             continue  # nothing to adapt; no square task of the 6-row tool frame

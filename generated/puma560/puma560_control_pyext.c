@@ -2063,6 +2063,75 @@ static PyObject* rd_step_algorithm31_fixed_natural(PyObject* self, PyObject* con
   }
 }
 
+/* puma560_step_composite_slotine_li: arguments as in puma560_control.h, each a 1-D float64 array (matrices
+ * flattened column-major); returns (tau, theta_hat_next, z_c_next), or None (the Python side explains). */
+static const char* const rd_rule_composite_slotine_li[15] = {
+  "puma560_step_composite_slotine_li: q: refused",
+  "puma560_step_composite_slotine_li: qd: refused",
+  "puma560_step_composite_slotine_li: q_des: refused",
+  "puma560_step_composite_slotine_li: qd_des: refused",
+  "puma560_step_composite_slotine_li: qdd_des: refused",
+  "puma560_step_composite_slotine_li: Lambda: must be symmetric positive definite (symmetric to 1e-12 max(1, max |Lambda|), positive Cholesky pivots)",
+  "puma560_step_composite_slotine_li: K: must be symmetric positive definite (symmetric to 1e-12 max(1, max |K|), positive Cholesky pivots)",
+  "puma560_step_composite_slotine_li: R_w: refused",
+  "puma560_step_composite_slotine_li: filt: refused",
+  "puma560_step_composite_slotine_li: forget: refused",
+  "puma560_step_composite_slotine_li: theta_hat: refused",
+  "puma560_step_composite_slotine_li: z_c: refused",
+  "puma560_step_composite_slotine_li: theta_u_min: refused",
+  "puma560_step_composite_slotine_li: theta_u_max: refused",
+  "puma560_step_composite_slotine_li: dt: every entry must be > 0"
+};
+
+static PyObject* rd_step_composite_slotine_li(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
+  const double* p[15];
+  int rc;
+  npy_intp dims0[1] = { 6 };
+  PyObject* out0;
+  npy_intp dims1[1] = { 130 };
+  PyObject* out1;
+  npy_intp dims2[1] = { 477 };
+  PyObject* out2;
+  (void)self;
+  if (nargs != 15 || !rd_get(args[0], 6, &p[0]) || !rd_get(args[1], 6, &p[1]) || !rd_get(args[2], 6, &p[2]) || !rd_get(args[3], 6, &p[3]) || !rd_get(args[4], 6, &p[4]) || !rd_get(args[5], 36, &p[5]) || !rd_get(args[6], 36, &p[6]) || !rd_get(args[7], 6, &p[7]) || !rd_get(args[8], 5, &p[8]) || !rd_get(args[9], 2, &p[9]) || !rd_get(args[10], 130, &p[10]) || !rd_get(args[11], 477, &p[11]) || !rd_get_bound(args[12], 10, &p[12]) || !rd_get_bound(args[13], 10, &p[13]) || !rd_get(args[14], 1, &p[14])) Py_RETURN_NONE;
+  out0 = PyArray_New(&PyArray_Type, 1, dims0, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out0 == NULL) {
+    return NULL;
+  }
+  out1 = PyArray_New(&PyArray_Type, 1, dims1, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out1 == NULL) {
+    Py_DECREF(out0);
+    return NULL;
+  }
+  out2 = PyArray_New(&PyArray_Type, 1, dims2, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
+  if (out2 == NULL) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    return NULL;
+  }
+  rc = puma560_step_composite_slotine_li(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], p[12], p[13], p[14], (double*)PyArray_DATA((PyArrayObject*)out0), (double*)PyArray_DATA((PyArrayObject*)out1), (double*)PyArray_DATA((PyArrayObject*)out2));
+  if (rc != 0) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    PyErr_SetString(PyExc_ValueError, rc > 0 && rc <= 15 ? rd_rule_composite_slotine_li[rc - 1] : "puma560_step_composite_slotine_li: failed");
+    return NULL;
+  }
+  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)out0), 6) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out1), 130) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out2), 477)) {
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    Py_RETURN_NONE;
+  }
+  {
+    PyObject* t = PyTuple_Pack(3, out0, out1, out2); /* takes its own references */
+    Py_DECREF(out0);
+    Py_DECREF(out1);
+    Py_DECREF(out2);
+    return t;
+  }
+}
+
 /* ---- closed-loop simulation in C (regdyn.runtime.sim.c_engine): the loop of
  * regdyn.runtime.sim.loop.simulate for every fused step, operation for operation (no FMA
  * contraction, so both engines round alike): zero-order hold, computation delay, torque limits,
@@ -2077,7 +2146,7 @@ typedef int (*rd_fd_fn)(const double* q, const double* qd, const double* tau, co
 typedef int (*rd_fk_fn)(const double* q, double* T);
 
 #define RD_N 6
-#define RD_SC 179
+#define RD_SC 613
 
 /* a buffer of at least `size` doubles: exact float64 ndarray, C-contiguous, aligned,
  * writeable when asked; no finiteness check (outputs, state) */
@@ -2260,24 +2329,30 @@ static int rd_sim_step(int law, const double* q, const double* qd, const double*
     return puma560_step_algorithm31_natural(q, qd, qdd, r0, r1, r2, z, F, g[0], g[1], g[2], g[3], g[4], g[5], g[6], g[7], g[8], g[9], g[10], th, ad[0], ad[1], sc + 0, sc + 6, sc + 136, sc + 142, sc + 148, sc + 154, sc + 160, sc + 161, sc + 173);
   case 19: /* algorithm31_fixed_natural */
     return puma560_step_algorithm31_fixed_natural(q, qd, qdd, r0, r1, r2, z, F, g[0], g[1], g[2], g[3], g[4], g[5], g[6], g[7], g[8], g[9], g[10], g[11], th, ad[0], ad[1], sc + 0, sc + 6, sc + 136, sc + 142, sc + 148, sc + 154, sc + 160, sc + 161, sc + 173);
+  case 20: /* composite_slotine_li */
+    return puma560_step_composite_slotine_li(q, qd, r0, r1, r2, g[0], g[1], g[2], g[3], g[4], th, th + PUMA560_N_THETA, ad[0], ad[1], ad[2], sc + 0, sc + 6, sc + 136);
   default:
     return -1;
   }
 }
 
 /* the steps of rd_sim_step, in its order */
-static const char* const rd_sim_laws[21] = { "pd_gravity", "computed_torque", "craig", "slotine_li", "modified_slotine_li", "quasi_computed_torque", "algorithm32", "algorithm32_modified", "impedance", "impedance_mobility", "algorithm31", "algorithm31_fixed", "craig_natural", "slotine_li_natural", "modified_slotine_li_natural", "quasi_computed_torque_natural", "algorithm32_natural", "algorithm32_modified_natural", "algorithm31_natural", "algorithm31_fixed_natural", NULL };
+static const char* const rd_sim_laws[22] = { "pd_gravity", "computed_torque", "craig", "slotine_li", "modified_slotine_li", "quasi_computed_torque", "algorithm32", "algorithm32_modified", "impedance", "impedance_mobility", "algorithm31", "algorithm31_fixed", "craig_natural", "slotine_li_natural", "modified_slotine_li_natural", "quasi_computed_torque_natural", "algorithm32_natural", "algorithm32_modified_natural", "algorithm31_natural", "algorithm31_fixed_natural", "composite_slotine_li", NULL };
 /* per step: reads the measured acceleration (the plant's, under the held torque); a chapter 3
  * step (x_v, z_t, F_hat); its outputs' size; the offsets in them of theta_hat_next, z_t_next,
  * cond (-1: none) and of the logged ones [lo, hi) (x, x_t, e, ed, gamma or s) */
-static const int rd_sim_needs_qdd[21] = { 0, 0, 1, 0, 0, 0, 0, 0, 0, 0, 1, 1, 1, 0, 0, 0, 0, 0, 1, 1, 0 };
-static const int rd_sim_task[21] = { 0, 0, 0, 0, 0, 0, 1, 1, 1, 1, 1, 1, 0, 0, 0, 0, 1, 1, 1, 1, 0 };
-static const int rd_sim_nout[21] = { 6, 6, 136, 136, 136, 136, 179, 179, 31, 31, 174, 174, 136, 136, 136, 136, 179, 179, 174, 174, 0 };
-static const int rd_sim_off_th[21] = { -1, -1, 6, 6, 6, 6, 6, 6, -1, -1, 6, 6, 6, 6, 6, 6, 6, 6, 6, 6, -1 };
-static const int rd_sim_off_z[21] = { -1, -1, -1, -1, -1, -1, 166, 166, 18, 18, 161, 161, -1, -1, -1, -1, 166, 166, 161, 161, -1 };
-static const int rd_sim_off_cond[21] = { -1, -1, -1, -1, -1, -1, 178, 178, 30, 30, 173, 173, -1, -1, -1, -1, 178, 178, 173, 173, -1 };
-static const int rd_sim_log_lo[21] = { 0, 0, 0, 0, 0, 0, 136, 136, 6, 6, 136, 136, 0, 0, 0, 0, 136, 136, 136, 136, 0 };
-static const int rd_sim_log_hi[21] = { 0, 0, 0, 0, 0, 0, 166, 166, 18, 18, 161, 161, 0, 0, 0, 0, 166, 166, 161, 161, 0 };
+static const int rd_sim_needs_qdd[22] = { 0, 0, 1, 0, 0, 0, 0, 0, 0, 0, 1, 1, 1, 0, 0, 0, 0, 0, 1, 1, 0, 0 };
+static const int rd_sim_task[22] = { 0, 0, 0, 0, 0, 0, 1, 1, 1, 1, 1, 1, 0, 0, 0, 0, 1, 1, 1, 1, 0, 0 };
+static const int rd_sim_nout[22] = { 6, 6, 136, 136, 136, 136, 179, 179, 31, 31, 174, 174, 136, 136, 136, 136, 179, 179, 174, 174, 613, 0 };
+static const int rd_sim_off_th[22] = { -1, -1, 6, 6, 6, 6, 6, 6, -1, -1, 6, 6, 6, 6, 6, 6, 6, 6, 6, 6, 6, -1 };
+static const int rd_sim_off_z[22] = { -1, -1, -1, -1, -1, -1, 166, 166, 18, 18, 161, 161, -1, -1, -1, -1, 166, 166, 161, 161, -1, -1 };
+static const int rd_sim_off_cond[22] = { -1, -1, -1, -1, -1, -1, 178, 178, 30, 30, 173, 173, -1, -1, -1, -1, 178, 178, 173, 173, -1, -1 };
+static const int rd_sim_log_lo[22] = { 0, 0, 0, 0, 0, 0, 136, 136, 6, 6, 136, 136, 0, 0, 0, 0, 136, 136, 136, 136, 0, 0 };
+static const int rd_sim_log_hi[22] = { 0, 0, 0, 0, 0, 0, 166, 166, 18, 18, 161, 161, 0, 0, 0, 0, 166, 166, 161, 161, 0, 0 };
+/* per step: the offset of its law-state output z_c_next (-1: none) and its size; the state
+ * rides in theta_hat's buffer after the estimate (theta_hat (N_THETA), then z_c) */
+static const int rd_sim_off_zc[22] = { -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, 136, -1 };
+static const int rd_sim_nzc[22] = { 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 477, 0 };
 
 /* options bits of sim_run */
 #define RD_NOISE_Q 1
@@ -2306,7 +2381,8 @@ static const int rd_sim_log_hi[21] = { 0, 0, 0, 0, 0, 0, 166, 166, 18, 18, 161, 
  * ref (N + 1, 3n) [q_des, qd_des, qdd_des] (or [x_v, xd_v, xdd_v]); noise (N + 1, 2n) [q, qd]
  * already scaled; thetas (m, R) plant parameters, theta_idx (N + 1) the row per sample;
  * limit (n); out (N + 1, 6n) [q, qd, q_meas, qd_meas, tau_cmd, tau]; sat (N + 1, n) 0/1;
- * th_hist (N + 1, r). Contact (opts RD_ENV): wall (11) [point, normal, K_f, D_f, mu, v_slip,
+ * th_hist (N + 1, r); a step with a law state z_c takes theta_hat as [theta_hat; z_c] (r + n_zc
+ * doubles: both advance) and th_hist stays (N + 1, r). Contact (opts RD_ENV): wall (11) [point, normal, K_f, D_f, mu, v_slip,
  * half_width], fk and J the addresses of the generated tool-frame functions; the sensor
  * (RD_SENSOR): fresh (N + 1) 1 where it takes a reading, snoise (N + 1, 6) its noise there,
  * bias (6). Chapter 3 steps: rows (n) the task rows' indices into [f; m], tol the task's
@@ -2351,7 +2427,7 @@ static RD_NOFMA PyObject* rd_sim_run(PyObject* self, PyObject* const* args, Py_s
   E.J = (rd_fk_fn)PyLong_AsVoidPtr(args[25]);
   tol = PyFloat_AsDouble(args[30]);
   if (PyErr_Occurred()) return NULL;
-  if (law < 0 || law >= 20 || fd == NULL || k0 < 0 || k1 < k0 || k1 > N + 1
+  if (law < 0 || law >= 21 || fd == NULL || k0 < 0 || k1 < k0 || k1 > N + 1
       || sub < 1 || delay < 0 || !PyTuple_Check(args[13]) || !PyTuple_Check(args[14])
       || !PyArray_Check(args[17]) || PyArray_NDIM((PyArrayObject*)args[17]) != 2
       || (E.on && (E.fk == NULL || E.J == NULL)))
@@ -2369,14 +2445,14 @@ static RD_NOFMA PyObject* rd_sim_run(PyObject* self, PyObject* const* args, Py_s
   R = (long)PyArray_DIM((PyArrayObject*)args[17], 1);
   r = (long)PyArray_SIZE((PyArrayObject*)args[12]);
   if (R != PUMA560_N_THETA || m < 1
-      || (rd_sim_off_th[law] >= 0 && r != PUMA560_N_THETA))
+      || (rd_sim_off_th[law] >= 0 && r != PUMA560_N_THETA + rd_sim_nzc[law]))
     Py_RETURN_NONE;
   if (!rd_buf(args[10], 4 * RD_N + 2, &state, 1) || !rd_buf(args[11], delay * RD_N, &ring, 1)
       || !rd_buf(args[12], 1, &th, 1) || !rd_buf(args[15], (N + 1) * 3 * RD_N, &ref, 0)
       || !rd_buf(args[16], (N + 1) * 2 * RD_N, &noise, 0) || !rd_buf(args[17], m * R, &thetas, 0)
       || !rd_buf(args[18], N + 1, &tidx, 0) || !rd_buf(args[19], RD_N, &limit, 0)
       || !rd_buf(args[20], (N + 1) * 6 * RD_N, &out, 1) || !rd_buf(args[21], (N + 1) * RD_N, &sat, 1)
-      || !rd_buf(args[22], (N + 1) * r, &th_hist, 1) || !rd_buf(args[23], 11, &wall, 0)
+      || !rd_buf(args[22], (N + 1) * (r - rd_sim_nzc[law]), &th_hist, 1) || !rd_buf(args[23], 11, &wall, 0)
       || !rd_buf(args[26], N + 1, &fresh, 0) || !rd_buf(args[27], (N + 1) * 6, &snoise, 0)
       || !rd_buf(args[28], 6, &bias, 0) || !rd_buf(args[29], RD_N, &rows, 0)
       || !rd_buf(args[31], 5 * RD_N + 9, &aux, 1) || !rd_buf(args[35], 3 * RD_N + 6, &real, 0)
@@ -2452,9 +2528,10 @@ static RD_NOFMA PyObject* rd_sim_run(PyObject* self, PyObject* const* args, Py_s
     /* the sample is accepted: commit the step's state */
     for (i = 0; i < RD_N; ++i) prev[i] = q_m[i];
     state[4 * RD_N] = 1.0;
-    for (j = 0; j < r; ++j) th_hist[k * r + j] = th[j];
+    for (j = 0; j < r - rd_sim_nzc[law]; ++j) th_hist[k * (r - rd_sim_nzc[law]) + j] = th[j];
     if (rd_sim_off_th[law] >= 0)
-      for (j = 0; j < r; ++j) th[j] = sc[rd_sim_off_th[law] + j];
+      for (j = 0; j < r - rd_sim_nzc[law]; ++j) th[j] = sc[rd_sim_off_th[law] + j];
+    for (j = 0; j < rd_sim_nzc[law]; ++j) th[r - rd_sim_nzc[law] + j] = sc[rd_sim_off_zc[law] + j];
     if (task) {
       double* lg = logb + k * L;
       for (i = 0; i < 2 * RD_N; ++i) z[i] = sc[rd_sim_off_z[law] + i];
@@ -2529,6 +2606,7 @@ static PyMethodDef rd_methods[] = {
   {"step_algorithm32_modified_natural", (PyCFunction)(void (*)(void))rd_step_algorithm32_modified_natural, METH_FASTCALL, "puma560_step_algorithm32_modified_natural"},
   {"step_algorithm31_natural", (PyCFunction)(void (*)(void))rd_step_algorithm31_natural, METH_FASTCALL, "puma560_step_algorithm31_natural"},
   {"step_algorithm31_fixed_natural", (PyCFunction)(void (*)(void))rd_step_algorithm31_fixed_natural, METH_FASTCALL, "puma560_step_algorithm31_fixed_natural"},
+  {"step_composite_slotine_li", (PyCFunction)(void (*)(void))rd_step_composite_slotine_li, METH_FASTCALL, "puma560_step_composite_slotine_li"},
   {"sim_run", (PyCFunction)(void (*)(void))rd_sim_run, METH_FASTCALL, "closed-loop simulation of the fused steps"},
   {NULL, NULL, 0, NULL}
 };
@@ -2545,9 +2623,9 @@ PyMODINIT_FUNC PyInit__regdyn_puma560_control(void) {
     PyObject* laws;
     int i;
     if (mod == NULL) return NULL;
-    laws = PyTuple_New(20);
+    laws = PyTuple_New(21);
     if (laws == NULL) { Py_DECREF(mod); return NULL; }
-    for (i = 0; i < 20; ++i) PyTuple_SET_ITEM(laws, i, PyUnicode_FromString(rd_sim_laws[i]));
+    for (i = 0; i < 21; ++i) PyTuple_SET_ITEM(laws, i, PyUnicode_FromString(rd_sim_laws[i]));
     if (PyModule_AddObject(mod, "sim_laws", laws) < 0) { Py_DECREF(laws); Py_DECREF(mod); return NULL; }
     return mod;
   }

@@ -29,6 +29,7 @@ _LAWS = {
     "SlotineLi": ("slotine_li", "slotine_li_natural"),
     "ModifiedSlotineLi": ("modified_slotine_li", "modified_slotine_li_natural"),
     "QuasiComputedTorque": ("quasi_computed_torque", "quasi_computed_torque_natural"),
+    "CompositeSlotineLi": ("composite_slotine_li",),  # and its law state z_c, after theta_hat
     # chapter 3: the state is the estimate and the TIRT's z; the log comes back from C
     "ConventionalImpedance": ("impedance", "impedance_mobility"),
     "Algorithm31": (
