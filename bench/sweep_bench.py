@@ -5,9 +5,9 @@ Slotine-Li, Craig) x 10 lambda x 10 Gamma, 2 s of puma4 at 1 kHz each
 (:func:`experiments.case_study.sweep_task`). Timed, in the same run:
 
 - serial: :func:`experiments.sweep.run_sweep` with ``scheduler="serial"`` (this process);
-- cluster: the same call on the local ``dask.distributed`` cluster (one worker process per
-  core), started and warmed up (each worker loads the generated code once) before the clock
-  starts; the start-up is printed separately.
+- cluster: the same call on the local ``dask.distributed`` cluster (``scheduler="local"``, one
+  worker process per core), started and warmed up (each worker loads the generated code once)
+  before the clock starts; the start-up is printed separately.
 
 Target (issue 12): cluster >= 1.8x faster than serial on 2 cores. Also checked: both give the
 same rows (wall times aside). Merged into bench/results.json under "sweep".
@@ -53,10 +53,10 @@ def main(argv: list[str] | None = None) -> int:
     t_serial = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    sw.run_sweep(cs.sweep_task, pts[:cores], progress=False)  # start + warm every worker
+    sw.run_sweep(cs.sweep_task, pts[:cores], scheduler="local", progress=False)  # start + warm
     t_start = time.perf_counter() - t0
     t0 = time.perf_counter()
-    parallel = sw.run_sweep(cs.sweep_task, pts, progress=False)
+    parallel = sw.run_sweep(cs.sweep_task, pts, scheduler="local", progress=False)
     t_cluster = time.perf_counter() - t0
     sw.close_cluster()
 

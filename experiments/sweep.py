@@ -7,9 +7,12 @@ versions of the software that ran it. :func:`write_parquet` stores the rows as P
 
 Where it runs (``scheduler``):
 
-* ``None``: the address in ``$REGDYN_SCHEDULER`` if set (``"serial"`` allowed), else a local
-  cluster, one single-threaded worker process per core (created on first use, shared by later
-  sweeps of the process, closed at exit);
+* ``None``: the address in ``$REGDYN_SCHEDULER`` if set (``"serial"``, ``"local"`` allowed),
+  else this process first, the runs left going to the local cluster once the timed runs say
+  they are worth it (:func:`.sweep_cluster.worth_a_cluster`: a small sweep never pays the
+  cluster's start and its workers' imports);
+* ``"local"``: a local cluster, one single-threaded worker process per core (created on first
+  use, shared by later sweeps of the process, closed at exit);
 * ``"tcp://host:8786"``: the same call on a running cluster (its workers need regdyn installed
   and, for the experiments' tasks, the repository's ``experiments`` on their path);
 * ``"serial"``: in this process, same wrapper, same seeds: a seeded sweep gives the same rows.
@@ -33,7 +36,6 @@ in :mod:`.sweep_table`; every public name is importable from here.
 
 from __future__ import annotations
 
-import atexit
 import os
 import platform
 import sys
@@ -45,6 +47,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from .sweep_cluster import _bar, _client, close_cluster, worth_a_cluster
 
 # re-exported: the sweep's public names stay importable from experiments.sweep
 from .sweep_journal import (
@@ -74,7 +78,6 @@ __all__ = [
 ]
 
 Task = Callable[[dict[str, Any]], Mapping[str, Any]]
-_CLIENT: Any = None
 
 #: columns the sweep writes itself (and every ``v_*`` versions column)
 RESERVED = ("run", "seed", "error", "traceback", "wall_s", "cpu_s")
@@ -180,55 +183,6 @@ def _one(task: Task, index: int, params: dict[str, Any], seed: int) -> dict[str,
     return row
 
 
-def _client(scheduler: str | None) -> Any:
-    """The shared local cluster (scheduler None) or a client of the cluster at `scheduler`."""
-    global _CLIENT
-    from distributed import Client, LocalCluster
-
-    if scheduler is not None:
-        return Client(scheduler)
-    if _CLIENT is None:
-        cluster = LocalCluster(
-            n_workers=os.cpu_count() or 1,
-            threads_per_worker=1,  # the plant and generated code are not shared across threads
-            processes=True,
-            dashboard_address=":0",  # a free port: other clusters may hold 8787
-            # one BLAS thread per worker: multi-threaded OpenBLAS on a busy 2-core machine is
-            # many times slower (MEASURED.md)
-            env={"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"},
-        )
-        _CLIENT = Client(cluster)
-        atexit.register(close_cluster)
-    return _CLIENT
-
-
-def close_cluster() -> None:
-    """Close the shared local cluster (a later sweep starts a new one)."""
-    global _CLIENT
-    if _CLIENT is not None:
-        cluster = _CLIENT.cluster
-        _CLIENT.close()
-        if cluster is not None:
-            cluster.close()
-        _CLIENT = None
-
-
-def _bar(done: int, total: int, failed: int, label: str) -> None:
-    """A text progress bar on stderr (redrawn on a terminal, every 10 % into a log)."""
-    width = 30
-    k = width * done // max(total, 1)
-    tty = sys.stderr.isatty()
-    if not tty and done != total and (10 * done // total) == (10 * (done - 1) // total):
-        return
-    sys.stderr.write(
-        ("\r" if tty else "")
-        + f"{label} [{'#' * k}{'.' * (width - k)}] {done}/{total}"
-        + (f", {failed} failed" if failed else "")
-        + ("\n" if done == total or not tty else "")
-    )
-    sys.stderr.flush()
-
-
 def _check_points(points: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
     """The grid as plain dicts of scalars; SweepError naming the first bad point and axis."""
     out = []
@@ -276,7 +230,8 @@ def run_sweep(
         params: the grid (dicts of scalar inputs), e.g. from :func:`grid`; an axis named like
             a sweep column is refused before any run.
         seed: the sweep's seed (an integer >= 0); run i gets :func:`run_seed` (seed, i).
-        scheduler: None (local cluster on all cores), an address, or ``"serial"``.
+        scheduler: None (this process, then the local cluster if worth it), ``"local"``
+            (local cluster on all cores), an address, or ``"serial"``.
         progress: a progress bar on stderr.
         label: the bar's label.
         path: also write the rows to this Parquet file; checked before the first run, every
@@ -350,10 +305,13 @@ def run_sweep(
             _bar(done, len(points), failed, label)
 
     try:
-        if scheduler == "serial":
-            for i in todo:
+        if scheduler in (None, "serial"):  # here: all of it, or until the cluster is worth it
+            cpu: list[float] = []
+            while todo and not (scheduler is None and worth_a_cluster(cpu, len(todo))):
+                i = todo.pop(0)
                 collect(i, _one(task, i, points[i], seeds[i]))
-        elif todo:
+                cpu.append(rows[i]["cpu_s"])
+        if todo:
             from distributed import as_completed
 
             client = _client(scheduler)
@@ -361,7 +319,7 @@ def run_sweep(
             index = {f.key: i for i, f in zip(todo, futures)}
             for fut in as_completed(futures):
                 collect(index[fut.key], fut.result())
-            if scheduler is not None:
+            if scheduler not in (None, "local"):
                 client.close()
     except BaseException as exc:  # interrupted or a worker lost: the finished rows stay journaled
         if journal is not None:

@@ -75,7 +75,7 @@ def test_seeded_sweep_serial_equals_parallel_and_failures_are_recorded(cluster, 
     pts = _grid()
     pts.insert(1, dict(controller="slotine_li", omega=cs.OMEGA, lam=20.0, gamma=-1.0))  # bad
     serial = sw.run_sweep(cs.sweep_task, pts, seed=7, scheduler="serial", progress=False)
-    parallel = sw.run_sweep(cs.sweep_task, pts, seed=7, progress=False)  # local cluster
+    parallel = sw.run_sweep(cs.sweep_task, pts, seed=7, scheduler="local", progress=False)
     assert sw.same_rows(serial, parallel) and len(_strip(serial)) == len(pts)
     assert [r["run"] for r in parallel] == list(range(len(pts)))
     bad = sw.failures(parallel)
@@ -94,6 +94,24 @@ def test_seeded_sweep_serial_equals_parallel_and_failures_are_recorded(cluster, 
         assert col in back[0]
     assert back[1]["t_settle"] is None and back[1]["error"] == parallel[1]["error"]
     assert back[0]["t_settle"] == parallel[0]["t_settle"]
+
+
+def test_auto_schedule_keeps_small_sweeps_here_and_hands_big_ones_over(cluster, monkeypatch):
+    from experiments import sweep_cluster as sc
+
+    assert not sc.worth_a_cluster([0.5], 100, cores=2)  # one timed run: the warm-up only
+    assert not sc.worth_a_cluster([0.5, 0.01, 0.01], 100, cores=2)  # 1 s left < the start
+    assert sc.worth_a_cluster([0.5, 0.2, 0.2], 100, cores=2)  # 20 s left
+    assert not sc.worth_a_cluster([0.5, 0.2, 0.2], 100, cores=1)
+    pts = _grid() * 2  # two timed here, four handed over
+    serial = sw.run_sweep(cs.sweep_task, pts, seed=7, scheduler="serial", progress=False)
+    sw.close_cluster()
+    small = sw.run_sweep(cs.sweep_task, pts, seed=7, progress=False)
+    assert not sc.cluster_running() and sw.same_rows(serial, small)
+    monkeypatch.setattr(sc, "START_COST_S", 0.0)  # every projection now pays for the cluster
+    handed = sw.run_sweep(cs.sweep_task, pts, seed=7, progress=False)
+    assert sc.cluster_running() and sw.same_rows(serial, handed)
+    assert [r["run"] for r in handed] == list(range(len(pts)))
 
 
 def test_heatmap_table_marks_missing_and_failed_cells():
