@@ -47,6 +47,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from .sweep_cluster import _bar, _client, close_cluster, worth_a_cluster
 
@@ -307,10 +308,13 @@ def run_sweep(
     try:
         if scheduler in (None, "serial"):  # here: all of it, or until the cluster is worth it
             cpu: list[float] = []
-            while todo and not (scheduler is None and worth_a_cluster(cpu, len(todo))):
-                i = todo.pop(0)
-                collect(i, _one(task, i, points[i], seeds[i]))
-                cpu.append(rows[i]["cpu_s"])
+            # one BLAS thread, as in the cluster's workers (MEASURED.md: many threads on a busy
+            # 2-core machine are many times slower)
+            with threadpool_limits(1, user_api="blas"):
+                while todo and not (scheduler is None and worth_a_cluster(cpu, len(todo))):
+                    i = todo.pop(0)
+                    collect(i, _one(task, i, points[i], seeds[i]))
+                    cpu.append(rows[i]["cpu_s"])
         if todo:
             from distributed import as_completed
 

@@ -26,8 +26,9 @@ _CLIENT: Any = None
 #: them: the cluster not started yet / already running (then only its workers' imports remain)
 START_COST_S = 10.0
 WARM_COST_S = 3.0
-#: runs timed before deciding (the first one carries the imports and C extension loads)
-TIMED = 2
+#: CPU seconds of a sweep's first run in a process that are not the run's own (imports, the
+#: generated code's load; measured 0.05-0.1 s for the case study and the PUMA sweeps)
+WARM_UP_S = 0.25
 
 
 def cluster_running() -> bool:
@@ -37,15 +38,19 @@ def cluster_running() -> bool:
 
 def worth_a_cluster(cpu_s: Sequence[float], left: int, cores: int | None = None) -> bool:
     """Whether the `left` runs still to do should go to the local cluster, given the CPU
-    seconds of the runs done in this process so far (the first one, a warm-up, not counted).
+    seconds of the runs done in this process so far.
 
-    Never with fewer than :data:`TIMED` runs timed, one core, or fewer than two runs left;
-    else when ``left x mean(cpu_s[1:])`` exceeds :data:`START_COST_S`
-    (:data:`WARM_COST_S` once the cluster is running)."""
+    A run's cost is the mean of the runs after the first, or with one run timed the first's
+    less :data:`WARM_UP_S` (so that one 3 s run is enough to decide, a 0.1 s one is not).
+    Never with no run timed, one core, or fewer than two runs left; else when ``left x cost``
+    exceeds :data:`START_COST_S` (:data:`WARM_COST_S` once the cluster is running)."""
     cores = (os.cpu_count() or 1) if cores is None else cores
-    if len(cpu_s) < TIMED or cores < 2 or left < 2:
+    if not cpu_s or cores < 2 or left < 2:
         return False
-    per_run = sum(cpu_s[1:]) / (len(cpu_s) - 1)
+    if len(cpu_s) == 1:
+        per_run = max(cpu_s[0] - WARM_UP_S, 0.0)
+    else:
+        per_run = sum(cpu_s[1:]) / (len(cpu_s) - 1)
     return left * per_run > (WARM_COST_S if cluster_running() else START_COST_S)
 
 

@@ -99,11 +99,14 @@ def test_seeded_sweep_serial_equals_parallel_and_failures_are_recorded(cluster, 
 def test_auto_schedule_keeps_small_sweeps_here_and_hands_big_ones_over(cluster, monkeypatch):
     from experiments import sweep_cluster as sc
 
-    assert not sc.worth_a_cluster([0.5], 100, cores=2)  # one timed run: the warm-up only
+    assert not sc.worth_a_cluster([], 100, cores=2)
+    assert not sc.worth_a_cluster([0.2], 100, cores=2)  # one timed run, within the warm-up
+    assert sc.worth_a_cluster([3.0], 8, cores=2)  # one long run is enough: 22 s left
+    assert not sc.worth_a_cluster([3.0], 1, cores=2)  # one run left: nothing to share
     assert not sc.worth_a_cluster([0.5, 0.01, 0.01], 100, cores=2)  # 1 s left < the start
     assert sc.worth_a_cluster([0.5, 0.2, 0.2], 100, cores=2)  # 20 s left
     assert not sc.worth_a_cluster([0.5, 0.2, 0.2], 100, cores=1)
-    pts = _grid() * 2  # two timed here, four handed over
+    pts = _grid() * 2  # two timed here (the first is within the warm-up), four handed over
     serial = sw.run_sweep(cs.sweep_task, pts, seed=7, scheduler="serial", progress=False)
     sw.close_cluster()
     small = sw.run_sweep(cs.sweep_task, pts, seed=7, progress=False)
