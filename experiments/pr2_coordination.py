@@ -4,10 +4,17 @@ two-level scheme, master-slave and parallel control of the two arms holding the 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from regdyn.runtime.control.coordination import (
+    MasterSlave,
+    ParallelControl,
+    SpatialArm,
+    TwoLevel,
+)
+from regdyn.runtime.control.records import TaskReference
 
 from .pr2_dual import (
     BOX_MASS,
@@ -20,7 +27,6 @@ from .pr2_dual import (
     P,
     Pr2Error,
     _quintic,
-    _rotvec,
     arm_spec,
     dual_motion,
     effort_bounds,
@@ -32,7 +38,7 @@ __all__ = [
     "coordination_run",
     "coordination_rows",
     "coordination_figure",
-    "SpatialScheme",
+    "scheme",
     "internal_force",
     "squeeze",
     "object_error",
@@ -54,79 +60,30 @@ BOX_DIMS = (0.3, 0.2, 0.2)  # m: the width along y, between the grippers
 SCHEMES = ("proposed", "master-slave", "parallel")
 
 
-@dataclass
-class SpatialArm:
-    """A PR2 arm in the scheme: its model, grasp offset (3,) (tool minus box centre, torso
-    frame), held tool orientation R (3, 3) and bounds b (7,)."""
-
-    model: object
-    offset: np.ndarray
-    R: np.ndarray
-    b: np.ndarray
-
-    def desired(self, x, xd, xdd) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The gripper's desired pose, twist and acceleration for the box's (x, xd, xdd)."""
-        T = np.eye(4)
-        T[:3, :3], T[:3, 3] = self.R, x + self.offset
-        z = np.zeros(3)
-        return T, np.concatenate((xd, z)), np.concatenate((xdd, z))  # np.r_'s, 10x cheaper
-
-    def computed_torque(self, state, T_des, v_des, a_des) -> tuple[np.ndarray, np.ndarray]:
-        """(4.42) without the load, 6-D: (tau, J rows x, y, z)."""
-        q, qd = state.q, state.qd
-        T, J = self.model.fk(q), self.model.J(q)
-        e = np.concatenate((T_des[:3, 3] - T[:3, 3], _rotvec(T_des[:3, :3] @ T[:3, :3].T)))
-        a = a_des + KV * (v_des - J @ qd) + KP * e
-        Jp = np.linalg.pinv(J)
-        qdd = Jp @ (a - self.model.Jdot(q, qd) @ qd) - KN * (np.eye(len(q)) - Jp @ J) @ qd
-        return self.model.tau(q, qd, qdd), J[:3]
-
-
-def box_path(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def box_path(t: float) -> TaskReference:
     """The box centre's desired (x, xd, xdd) at time t (torso frame)."""
     s, sd, sdd = _quintic(t / T_MOVE)
-    return (BOX_START + s * BOX_MOVE, sd / T_MOVE * BOX_MOVE, sdd / T_MOVE**2 * BOX_MOVE)
+    return TaskReference(BOX_START + s * BOX_MOVE, sd / T_MOVE * BOX_MOVE,
+                         sdd / T_MOVE**2 * BOX_MOVE)  # fmt: skip
 
 
-class SpatialScheme:
-    """Proposed (two-level with Algorithm 4.1), master-slave or parallel control of two arms."""
-
-    def __init__(self, arms: list[SpatialArm], scheme: str, eps: float = EPS) -> None:
-        if scheme not in SCHEMES:
-            raise Pr2Error(f"scheme: expected one of {SCHEMES}, got {scheme!r}")
-        self.arms, self.scheme, self.eps, self.dt = arms, scheme, eps, DT
-        self.g = np.array([0.0, 0.0, G])
-        self._prev = None
-        self.log: dict[str, list] = {"lam": []}
-
-    def step(self, t, states, wrenches, obj) -> list[np.ndarray]:
-        from regdyn.runtime.control.load_distribution import LoadProblem, pnorm_distribution
-
-        x, xd, xdd = box_path(t)
-        if self.scheme == "master-slave":  # arm 1 leads, arm 2 follows its actual gripper
-            m = self.arms[0]
-            q, qd = states[0].q, states[0].qd
-            xa = m.model.fk(q)[:3, 3] - m.offset
-            va = (m.model.J(q) @ qd)[:3]
-            refs = [m.desired(x, xd, xdd), self.arms[1].desired(xa, va, xdd)]
-        else:
-            refs = [a.desired(x, xd, xdd) for a in self.arms]
-        tj = [a.computed_torque(s, *r) for a, s, r in zip(self.arms, states, refs)]
-        if self.scheme != "proposed":  # equal shares of the nominal load
-            f = BOX_MASS * (xdd + self.g) / 2
-            self.log["lam"].append(np.full(3, 0.5))
-            return [tau + J.T @ f for tau, J in tj]
-        f_o = BOX_MASS * (xdd + KOV * (xd - obj.v) + KOP * (x - obj.p) + self.g)  # (4.41)
-        pr = LoadProblem(f_o, [J for _, J in tj], [tau for tau, _ in tj], [a.b for a in self.arms])
-        d = pnorm_distribution(pr, p=P, eps=self.eps, fused=True,
-                               x0=None if self._prev is None else self._prev[:-1])  # fmt: skip
-        self._prev = d.lam
-        self.log["lam"].append(d.lam[0].copy())
-        return [tau + J.T @ (lam * f_o) for (tau, J), lam in zip(tj, d.lam)]
+# --8<-- [start:schemes]
+def scheme(arms: list[SpatialArm], name: str, eps: float = EPS):
+    """The coordinator `name` of :data:`SCHEMES` (regdyn.runtime.control.coordination) for the
+    two PR2 arms and the box, with this study's gains."""
+    if name not in SCHEMES:
+        raise Pr2Error(f"scheme: expected one of {SCHEMES}, got {name!r}")
+    if name == "proposed":
+        return TwoLevel(arms, BOX_MASS, box_path, DT, Kop=KOP, Kov=KOV, p=P, eps=eps, gravity=G)
+    make = MasterSlave if name == "master-slave" else ParallelControl
+    return make(arms, BOX_MASS, box_path, DT, gravity=G)
 
 
-def coordination_run(scheme: str, t_final: float = T_MOVE, eps: float = EPS):
-    """One run of `scheme` on :class:`regdyn.runtime.sim.multi.ArmsAndObject` (two PR2 arm
+# --8<-- [end:schemes]
+
+
+def coordination_run(name: str, t_final: float = T_MOVE, eps: float = EPS):
+    """One run of scheme `name` on :class:`regdyn.runtime.sim.multi.ArmsAndObject` (two PR2 arm
     plants from the arms' specs, the box, compliant grasps); (MultiResult, scheme)."""
     from regdyn.runtime.sim import PinocchioPlant
     from regdyn.runtime.sim.multi import ArmsAndObject, Grasp, RigidObject, simulate_arms
@@ -136,7 +93,7 @@ def coordination_run(scheme: str, t_final: float = T_MOVE, eps: float = EPS):
     for k, (side, y) in enumerate((("r", -0.5), ("l", 0.5))):
         model = load_arm(side)
         offset = np.array([0.0, y * BOX_WIDTH, 0.0])
-        arms.append(SpatialArm(model, offset, np.eye(3), effort_bounds(model)))
+        arms.append(SpatialArm(model, offset, np.eye(3), effort_bounds(model), KP, KV, KN))
         plant = PinocchioPlant(arm_spec(side)[1])
         plant.reset(mo.q[k][0], np.zeros(7))
         plants.append(plant)
@@ -154,7 +111,7 @@ def coordination_run(scheme: str, t_final: float = T_MOVE, eps: float = EPS):
         models=[load_arm("r"), load_arm("l")],
     )  # fmt: skip (C RK4)
     system.grasp_at_rest()
-    coord = SpatialScheme(arms, scheme, eps)
+    coord = scheme(arms, name, eps)
     return simulate_arms(system, coord, t_final, substeps=SUBSTEPS), coord
 
 

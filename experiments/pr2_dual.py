@@ -26,8 +26,9 @@ Chosen here, before any distribution was computed (the thesis has no PR2):
   "slightly above" Algorithm 4.1 = peak ratio in (1, 1.2] (as Section 4.3.4's rows);
 * the coordination schemes (proposed two-level, master-slave, parallel) on
   :class:`regdyn.runtime.sim.multi.ArmsAndObject` with two PR2 arm plants built from the same
-  specs: gains, grasps and box below (before :class:`SpatialArm`); Section 4.4.2's checks
-  (lowest internal force, object within 10 mm), in :mod:`experiments.pr2_coordination`.
+  specs (arms: :class:`regdyn.runtime.control.coordination.SpatialArm`), gains, grasps and box
+  fixed there; Section 4.4.2's checks (lowest internal force, object within 10 mm), in
+  :mod:`experiments.pr2_coordination`.
 """
 
 from __future__ import annotations
@@ -41,6 +42,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from regdyn.runtime.control.coordination import rotation_error
 
 from .common import ROOT
 from .results import Experiment
@@ -64,7 +67,7 @@ G = 9.81
 
 
 #: the coordination schemes' names, in experiments/pr2_coordination.py (it imports this module)
-_COORDINATION = ("coordination_run", "SpatialScheme", "internal_force", "squeeze", "object_error")
+_COORDINATION = ("coordination_run", "scheme", "internal_force", "squeeze", "object_error")
 
 
 def __getattr__(name: str) -> Any:
@@ -158,27 +161,11 @@ def _quintic(t: float) -> tuple[float, float, float]:
             60 * t - 180 * t**2 + 120 * t**3)  # fmt: skip
 
 
-_EYE3 = np.eye(3)
-_ORTHO_TOL = 1e-12 + 1e-5 * _EYE3  # SciPy's orthogonality test: isclose(R R^T, I, atol=1e-12)
-
-
-def _rotvec(R: np.ndarray) -> np.ndarray:
-    """The rotation vector of R (3, 3): the orientation error of the IK.
-
-    SciPy's ``Rotation.from_matrix(R).as_rotvec()``; where R passes SciPy's own validity test
-    (det > 0, ``R R^T`` within its isclose tolerance of I) the test is done here and SciPy told
-    ``assume_valid``: the same quaternion, bit for bit, at half the cost."""
-    from scipy.spatial.transform import Rotation
-
-    valid = np.linalg.det(R) > 0 and bool(np.all(np.abs(R @ R.T - _EYE3) <= _ORTHO_TOL))
-    return Rotation.from_matrix(R, assume_valid=valid).as_rotvec()
-
-
 def ik(model, T_des: np.ndarray, q: np.ndarray, iters: int = 100) -> np.ndarray:
     """Damped least squares IK of the tool pose `T_des` (4, 4) from `q`; Pr2Error if it fails."""
     for _ in range(iters):
         T = model.fk(q)
-        e = np.concatenate([T_des[:3, 3] - T[:3, 3], _rotvec(T_des[:3, :3] @ T[:3, :3].T)])
+        e = np.concatenate([T_des[:3, 3] - T[:3, 3], rotation_error(T_des[:3, :3] @ T[:3, :3].T)])
         if np.abs(e).max() < 1e-11:
             return q
         J = model.J(q)

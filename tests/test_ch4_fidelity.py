@@ -149,4 +149,4 @@ def test_pr2_coordination_plant_starts_at_rest_holding_the_box(pr2):
     # the box starts where the grippers hold it: the desired start, within the grasps' sag
     assert pr2.object_error(res)[0] < 1e-6
     with pytest.raises(pr2.Pr2Error, match="scheme"):
-        pr2.SpatialScheme([], "leader-follower")
+        pr2.scheme([], "leader-follower")
