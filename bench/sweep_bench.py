@@ -6,8 +6,13 @@ Slotine-Li, Craig) x 10 lambda x 10 Gamma, 2 s of puma4 at 1 kHz each
 
 - serial: :func:`experiments.sweep.run_sweep` with ``scheduler="serial"`` (this process);
 - cluster: the same call on the local ``dask.distributed`` cluster (``scheduler="local"``, one
-  worker process per core), started and warmed up (each worker loads the generated code once)
-  before the clock starts; the start-up is printed separately.
+  worker process per core), started and warmed up (each worker runs the task once:
+  :func:`experiments.sweep_cluster.warm_workers`) before the clock starts; the start-up is
+  printed separately.
+
+Also printed: the CPU seconds of every process involved (this one, and on the cluster its
+workers and nannies) less the runs' own, i.e. what the schedule costs; unlike the wall times
+it hardly depends on the load from other work.
 
 Target (issue 12): cluster >= 1.8x faster than serial on 2 cores. Also checked: both give the
 same rows (wall times aside). Merged into bench/results.json under "sweep".
@@ -22,9 +27,11 @@ import time
 from pathlib import Path
 
 import numpy as np
+import psutil
 
 from experiments import case_study as cs
 from experiments import sweep as sw
+from experiments import sweep_cluster as sc
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -40,6 +47,19 @@ def bench_grid(n_lam: int = 10, n_gamma: int = 10) -> list[dict]:
     )
 
 
+def _cpu_s() -> float:
+    """CPU seconds (user + system) of this process and its children (the cluster's)."""
+    total = 0.0
+    me = psutil.Process()
+    for p in [me, *me.children(recursive=True)]:
+        try:
+            t = p.cpu_times()
+        except psutil.Error:  # ended meanwhile
+            continue
+        total += t.user + t.system
+    return total
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bench.sweep_bench", description=__doc__)
     ap.add_argument("--lam", type=int, default=10, help="lambda values (x 10 Gamma x 2 laws)")
@@ -48,23 +68,25 @@ def main(argv: list[str] | None = None) -> int:
     cores = os.cpu_count() or 1
 
     cs.sweep_task(pts[0])  # load the generated code here too, off the clock
-    t0 = time.perf_counter()
+    c0, t0 = _cpu_s(), time.perf_counter()
     serial = sw.run_sweep(cs.sweep_task, pts, scheduler="serial", progress=False)
-    t_serial = time.perf_counter() - t0
+    t_serial, c_serial = time.perf_counter() - t0, _cpu_s() - c0
 
     t0 = time.perf_counter()
-    sw.run_sweep(cs.sweep_task, pts[:cores], scheduler="local", progress=False)  # start + warm
+    sc.warm_workers(cs.sweep_task, pts[0])  # start, and every worker runs the task once
     t_start = time.perf_counter() - t0
-    t0 = time.perf_counter()
+    c0, t0 = _cpu_s(), time.perf_counter()
     parallel = sw.run_sweep(cs.sweep_task, pts, scheduler="local", progress=False)
-    t_cluster = time.perf_counter() - t0
+    t_cluster, c_cluster = time.perf_counter() - t0, _cpu_s() - c0
     sw.close_cluster()
 
     ratio = t_serial / t_cluster
     # how much CPU the runs got: on a machine shared with other work the workers wait for a
     # core, and the wall-clock ratio says more about the neighbours than about the engine
-    cpu_serial = sum(r["cpu_s"] for r in serial) / t_serial
-    cpu_cluster = sum(r["cpu_s"] for r in parallel) / t_cluster
+    runs_serial = sum(r["cpu_s"] for r in serial)
+    runs_cluster = sum(r["cpu_s"] for r in parallel)
+    cpu_serial, cpu_cluster = runs_serial / t_serial, runs_cluster / t_cluster
+    over_serial, over_cluster = c_serial - runs_serial, c_cluster - runs_cluster
     load = os.getloadavg()[0]
     same = sw.same_rows(serial, parallel)
     failed = len(sw.failures(serial)) + len(sw.failures(parallel))
@@ -78,6 +100,10 @@ def main(argv: list[str] | None = None) -> int:
         f"  cores busy with the runs: serial {cpu_serial:.2f}, cluster {cpu_cluster:.2f} "
         f"(of {cores}); 1-min load average at the end {load:.1f}"
     )
+    print(
+        f"  CPU s of the runs / of the schedule around them: serial {runs_serial:.2f} / "
+        f"{over_serial:.2f}, cluster {runs_cluster:.2f} / {over_cluster:.2f}"
+    )
     ok = ratio >= 1.8
     print(f"{'PASS' if ok else 'FAIL'}: serial / cluster = {ratio:.2f}x (>= 1.8x on 2 cores)")
     res = {
@@ -90,6 +116,10 @@ def main(argv: list[str] | None = None) -> int:
         "ratio": ratio,
         "cores_busy_serial": cpu_serial,
         "cores_busy_cluster": cpu_cluster,
+        "runs_cpu_s_serial": runs_serial,
+        "runs_cpu_s_cluster": runs_cluster,
+        "schedule_cpu_s_serial": over_serial,
+        "schedule_cpu_s_cluster": over_cluster,
         "load_average_1min": load,
         "same_rows": same,
         "target_ratio": 1.8,

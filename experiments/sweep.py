@@ -49,7 +49,7 @@ from typing import Any
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from .sweep_cluster import _bar, _client, close_cluster, worth_a_cluster
+from .sweep_cluster import _bar, _client, close_cluster, run_chunks, worth_a_cluster
 
 # re-exported: the sweep's public names stay importable from experiments.sweep
 from .sweep_journal import (
@@ -184,6 +184,25 @@ def _one(task: Task, index: int, params: dict[str, Any], seed: int) -> dict[str,
     return row
 
 
+_RAN: set[str] = set()  # the tasks this process has run (their first run paid a warm-up)
+
+
+def _chunk(task: Task, items: Sequence[tuple[int, dict[str, Any], int]]
+           ) -> tuple[list[dict[str, Any]], bool]:  # fmt: skip
+    """Run a chunk of grid points (index, point, seed) in a worker, stopping after a run whose
+    output the sweep refuses; (rows, whether the first run was this process's first of
+    `task`: its time includes the imports and loads that later runs are spared)."""
+    name = f"{getattr(task, '__module__', '')}.{getattr(task, '__qualname__', repr(task))}"
+    cold = name not in _RAN
+    _RAN.add(name)
+    rows = []
+    for i, p, s in items:
+        rows.append(_one(task, i, p, s))
+        if "_refused" in rows[-1]:
+            break
+    return rows, cold
+
+
 def _check_points(points: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
     """The grid as plain dicts of scalars; SweepError naming the first bad point and axis."""
     out = []
@@ -282,47 +301,51 @@ def run_sweep(
     failed = sum(bool(r["error"]) for r in rows if r is not None)
     done = len(points) - len(todo)
 
-    def collect(i: int, row: dict[str, Any]) -> None:
+    def collect(batch: list[dict[str, Any]]) -> None:
+        """Keep finished rows (one run here, a chunk from a worker) and journal them at once."""
         nonlocal failed, done
-        if "_refused" in row:  # the task's bug: every later run would have it too
-            kept_in = journal.path if journal is not None and done else None
-            where = f"; the {done} finished rows are in {kept_in}: {back}" if kept_in else ""
-            raise SweepError(f"{label}: run {i}: {row['_refused']}{where}", kept_in,
-                             [r for r in rows if r is not None])  # fmt: skip
-        rows[i] = row
-        if journal is not None:
+        refused = next((r for r in batch if "_refused" in r), None)
+        batch = batch[: batch.index(refused)] if refused is not None else batch
+        for row in batch:
+            rows[row["run"]] = row
+        if journal is not None and batch:
             try:
-                journal.write(row)
+                journal.write(*batch)
             except OSError as exc:
                 raise SweepError(
-                    f"{label}: appending run {i} to {journal.path} failed "
+                    f"{label}: appending run {batch[0]['run']} to {journal.path} failed "
                     f"({exc.strerror or exc}); the {done} rows before it are there: {back}",
                     journal.path,
                     [r for r in rows if r is not None],
                 ) from None
-        failed += bool(row["error"])
-        done += 1
-        if progress:
-            _bar(done, len(points), failed, label)
+        for row in batch:
+            failed += bool(row["error"])
+            done += 1
+            if progress:
+                _bar(done, len(points), failed, label)
+        if refused is not None:  # the task's bug: every later run would have it too
+            kept_in = journal.path if journal is not None and done else None
+            where = f"; the {done} finished rows are in {kept_in}: {back}" if kept_in else ""
+            raise SweepError(f"{label}: run {refused['run']}: {refused['_refused']}{where}",
+                             kept_in, [r for r in rows if r is not None])  # fmt: skip
 
+    cpu: list[float] = []  # CPU and wall seconds of the runs done here
+    wall: list[float] = []
     try:
         if scheduler in (None, "serial"):  # here: all of it, or until the cluster is worth it
-            cpu: list[float] = []
             # one BLAS thread, as in the cluster's workers (MEASURED.md: many threads on a busy
             # 2-core machine are many times slower)
             with threadpool_limits(1, user_api="blas"):
                 while todo and not (scheduler is None and worth_a_cluster(cpu, len(todo))):
                     i = todo.pop(0)
-                    collect(i, _one(task, i, points[i], seeds[i]))
+                    collect([_one(task, i, points[i], seeds[i])])
                     cpu.append(rows[i]["cpu_s"])
-        if todo:
-            from distributed import as_completed
-
+                    wall.append(rows[i]["wall_s"])
+        if todo:  # on a cluster, in chunks sized from the runs timed here (if any) and there
             client = _client(scheduler)
-            futures = [client.submit(_one, task, i, points[i], seeds[i], pure=False) for i in todo]
-            index = {f.key: i for i, f in zip(todo, futures)}
-            for fut in as_completed(futures):
-                collect(index[fut.key], fut.result())
+            per_run = sum(wall[1:]) / (len(wall) - 1) if len(wall) > 1 else None
+            items = [(i, points[i], seeds[i]) for i in todo]
+            run_chunks(client, _chunk, task, items, per_run, collect)
             if scheduler not in (None, "local"):
                 client.close()
     except BaseException as exc:  # interrupted or a worker lost: the finished rows stay journaled

@@ -8,17 +8,23 @@ its workers cost 3-5 s (9 s under load), while the case study's 166 runs take 2.
 in all and the PUMA payload sweeps' 61 runs 4.5 s, whose 127 MB of SimResults the cluster
 also has to ship back. Which process runs a point changes nothing in its row: its seed is
 fixed by its place in the grid (:func:`experiments.sweep.run_seed`).
+
+On a cluster the runs go in chunks (:func:`run_chunks`): a task per run cost ~7 ms of CPU
+over the scheduler, client and worker (measured, 2-core machine), a third of a 20 ms
+case-study run. Chunks are sized from the timed runs, largest first (guided scheduling), so
+that each task takes at least :data:`MIN_TASK_S` and the workers finish together.
 """
 
 from __future__ import annotations
 
 import atexit
+import math
 import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
-__all__ = ["close_cluster", "worth_a_cluster", "cluster_running"]
+__all__ = ["close_cluster", "worth_a_cluster", "cluster_running", "warm_workers", "chunk_size"]
 
 _CLIENT: Any = None
 
@@ -29,6 +35,23 @@ WARM_COST_S = 3.0
 #: CPU seconds of a sweep's first run in a process that are not the run's own (imports, the
 #: generated code's load; measured 0.05-0.1 s for the case study and the PUMA sweeps)
 WARM_UP_S = 0.25
+#: a task (a chunk of runs) takes at least this many seconds, so that the per-task cost
+#: (~7 ms of CPU) stays a few per cent, and at most MAX_TASK_S, so that the last one does not
+#: keep one core busy alone for long
+MIN_TASK_S = 0.1
+MAX_TASK_S = 0.5
+#: a chunk takes at most 1 / (GUIDE x workers) of the runs not handed out yet
+GUIDE = 4
+#: the local cluster's daemons, slowed where only the dashboard (not installed here) or a
+#: warning would notice: idle, the scheduler, nannies and workers took 0.10-0.13 of a core
+#: with dask's defaults (50 ticks/s per process, a 100 Hz profiler per worker), 0.015-0.017
+#: with these (measured in the same run, 2-core machine)
+QUIET = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.admin.system-monitor.interval": "2s",
+}
 
 
 def cluster_running() -> bool:
@@ -58,23 +81,101 @@ def _client(scheduler: str | None) -> Any:
     """The shared local cluster (scheduler None or "local") or a client of the cluster at
     `scheduler`."""
     global _CLIENT
+    import dask
     from distributed import Client, LocalCluster
 
     if scheduler not in (None, "local"):
         return Client(scheduler)
     if _CLIENT is None:
-        cluster = LocalCluster(
-            n_workers=os.cpu_count() or 1,
-            threads_per_worker=1,  # the plant and generated code are not shared across threads
-            processes=True,
-            dashboard_address=":0",  # a free port: other clusters may hold 8787
-            # one BLAS thread per worker: multi-threaded OpenBLAS on a busy 2-core machine is
-            # many times slower (MEASURED.md)
-            env={"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"},
-        )
-        _CLIENT = Client(cluster)
+        with dask.config.set(QUIET):  # read when the daemons start (the nannies pass it on)
+            cluster = LocalCluster(
+                n_workers=os.cpu_count() or 1,
+                threads_per_worker=1,  # the plant and generated code are not shared by threads
+                processes=True,
+                dashboard_address=":0",  # a free port: other clusters may hold 8787
+                # one BLAS thread per worker: multi-threaded OpenBLAS on a busy 2-core machine
+                # is many times slower (MEASURED.md)
+                env={"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"},
+            )
+            _CLIENT = Client(cluster)
         atexit.register(close_cluster)
     return _CLIENT
+
+
+def _slots(client: Any) -> int:
+    return max(1, sum(client.nthreads().values()))
+
+
+def warm_workers(task: Callable[[dict[str, Any]], Any], point: dict[str, Any],
+                 scheduler: str | None = "local") -> int:  # fmt: skip
+    """Run ``task(point)`` once in every worker of the cluster (`scheduler` as in
+    :func:`experiments.sweep.run_sweep`; the local one started if needed), the result dropped,
+    so that the runs timed next do not pay the imports and the generated code's first load.
+
+    Returns:
+        The number of workers warmed.
+    """
+    client = _client(scheduler)
+    workers = list(client.nthreads())
+    futures = [client.submit(task, dict(point), workers=[w], allow_other_workers=False,
+                             pure=False) for w in workers]  # fmt: skip
+    client.gather(futures)
+    if scheduler not in (None, "local"):
+        client.close()
+    return len(workers)
+
+
+def chunk_size(left: int, slots: int, per_run_s: float | None) -> int:
+    """Runs in the next chunk, with `left` runs not handed out yet, `slots` worker threads and
+    runs of `per_run_s` seconds (None: not timed yet, one run per task until they are).
+
+    ``left / (GUIDE x slots)``, kept within :data:`MIN_TASK_S` and :data:`MAX_TASK_S` of work."""
+    if per_run_s is None or left < 1:
+        return min(1, left)
+    per_run_s = max(per_run_s, 1e-4)
+    lo = math.ceil(MIN_TASK_S / per_run_s)
+    hi = max(lo, int(MAX_TASK_S / per_run_s))
+    return max(1, min(left, hi, max(lo, math.ceil(left / (GUIDE * slots)))))
+
+
+def run_chunks(
+    client: Any,
+    chunk: Callable[..., tuple[list[dict[str, Any]], bool]],
+    task: Callable[[dict[str, Any]], Any],
+    items: Sequence[tuple[int, dict[str, Any], int]],
+    per_run_s: float | None,
+    collect: Callable[[list[dict[str, Any]]], None],
+) -> None:
+    """Run `items` (index, point, seed), in order, on the cluster of `client` in chunks of
+    :func:`chunk_size`; ``collect(rows)`` gets each chunk's rows as it finishes.
+
+    ``chunk(task, items) -> (rows, cold)`` runs one chunk in a worker (`cold`: its first row
+    paid the worker's first run of `task`). Two tasks per worker thread are in flight, so a
+    worker never waits for the scheduler; each new chunk is sized from the wall times of the
+    warm runs so far (`per_run_s`, the runs timed in this process, until there are some; wall,
+    not CPU: a run may wait for a subprocess or a file)."""
+    from distributed import as_completed
+
+    slots = _slots(client)
+    left = list(items)
+    warm: list[float] = []
+
+    def submit() -> Any:
+        est = sum(warm) / len(warm) if warm else per_run_s
+        k = chunk_size(len(left), slots, est)
+        part = left[:k]
+        del left[:k]
+        return client.submit(chunk, task, part, pure=False)
+
+    flight = as_completed(with_results=True)
+    for _ in range(2 * slots):
+        if left:
+            flight.add(submit())
+    for _, (rows, cold) in flight:
+        warm += [r["wall_s"] for r in rows[int(cold) :]]
+        if left:
+            flight.add(submit())
+        collect(rows)
 
 
 def close_cluster() -> None:

@@ -4,7 +4,10 @@
   file, and an existing file there must be a Parquet file a sweep wrote (its metadata or its
   columns say so): a sweep never writes over a file it did not create (an input, notes, ...);
 * every finished run is appended to a journal beside it, ``<path>.journal.jsonl`` (one JSON line
-  per row, flushed and fsynced), so a crash, an interrupt or a failed write keeps what was done.
+  per row, flushed as it arrives: a chunk of rows from a worker in one write), so a crash, an
+  interrupt or a failed write keeps what was done. The journal is fsynced at most every
+  :data:`SYNC_S` and when closed: an fsync costs ~3.5 ms here, a sixth of a 20 ms run, and
+  the rows flushed meanwhile are lost only if the machine itself goes down.
   The journal is removed once the Parquet file is in place (written to a temporary file, then
   renamed: a reader never sees half a table);
 * a write that fails raises :class:`SweepError` naming the journal and the two ways back: the
@@ -19,6 +22,7 @@ from __future__ import annotations
 import json
 import os
 import tempfile
+import time
 import warnings
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -28,6 +32,8 @@ from regdyn.outputs import OutputError, check_destination
 
 _META_KEY = b"regdyn.sweep"  # Parquet schema metadata: marks a file a sweep wrote
 _JOURNAL_TAG = "regdyn_sweep_journal"
+#: seconds between two fsyncs of a journal (the rows are flushed to the system at once)
+SYNC_S = 0.1
 
 
 class SweepError(ValueError):
@@ -85,7 +91,8 @@ def _line(row: Mapping[str, Any]) -> str:
 
 
 class _Journal:
-    """One JSON line per finished row, appended, flushed and fsynced (see :func:`read_journal`).
+    """One JSON line per finished row, appended and flushed, fsynced at most every
+    :data:`SYNC_S` and on closing (see :func:`read_journal`).
 
     The first line is a header (the sweep's label, seed, number of runs, destination)."""
 
@@ -122,20 +129,31 @@ class _Journal:
         except OSError as exc:
             raise SweepError(f"{path}: cannot create the journal ({exc.strerror or exc})") from None
         self._f = os.fdopen(fd, "w", encoding="utf-8")
+        self._synced = -SYNC_S  # time.monotonic() of the last fsync
+        self._dirty = False  # written since then
         if kept is None:
             self._append(head)
 
-    def _append(self, line: str) -> None:
-        self._f.write(line)
+    def _append(self, text: str) -> None:
+        self._f.write(text)
         self._f.flush()
-        os.fsync(self._f.fileno())
+        self._dirty = True
+        if time.monotonic() - self._synced >= SYNC_S:
+            self._sync()
 
-    def write(self, row: Mapping[str, Any]) -> None:
-        self._append(_line(row))
-        self.count += 1
+    def _sync(self) -> None:
+        os.fsync(self._f.fileno())
+        self._synced, self._dirty = time.monotonic(), False
+
+    def write(self, *rows: Mapping[str, Any]) -> None:
+        """Append `rows` (one run, or a worker's chunk) in one write."""
+        self._append("".join(_line(r) for r in rows))
+        self.count += len(rows)
 
     def close(self) -> None:
         try:
+            if self._dirty:
+                self._sync()
             self._f.close()
         except OSError:  # the failed write is reported by the caller
             pass

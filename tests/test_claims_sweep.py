@@ -117,6 +117,37 @@ def test_auto_schedule_keeps_small_sweeps_here_and_hands_big_ones_over(cluster, 
     assert [r["run"] for r in handed] == list(range(len(pts)))
 
 
+def test_a_cluster_runs_chunks_journals_them_and_resumes_only_the_missing_runs(cluster, tmp_path):
+    from experiments import sweep_cluster as sc
+
+    pts = sw.grid(controller=["slotine_li", "craig"], omega=[cs.OMEGA],
+                  lam=[float(x) for x in np.linspace(10, 40, 12)], gamma=[1.0])  # fmt: skip
+    seeds = [sw.run_seed(5, i) for i in range(len(pts))]
+    assert sc.warm_workers(cs.sweep_task, pts[0]) == 2
+    batches: list[list[dict]] = []
+    items = [(i, p, s) for i, (p, s) in enumerate(zip(pts, seeds))]
+    sc.run_chunks(sc._client("local"), sw._chunk, cs.sweep_task, items, None, batches.append)
+    sizes = [len(b) for b in batches]
+    assert sizes[0] == 1 and max(sizes) > 1 and sum(sizes) == len(pts)  # timed, then chunks
+    assert all([r["run"] for r in b] == list(range(b[0]["run"], b[0]["run"] + len(b)))
+               for b in batches)  # fmt: skip
+    serial = sw.run_sweep(cs.sweep_task, pts, seed=5, scheduler="serial", progress=False)
+    by_run = sorted((r for b in batches for r in b), key=lambda r: r["run"])
+    assert sw.same_rows(serial, by_run)
+    # an earlier sweep that kept every third row: resumed on the cluster, only the rest run
+    dest = tmp_path / "s.parquet"
+    header = {"label": "sweep", "seed": 5, "runs": len(pts), "destination": str(dest)}
+    j = sw._Journal(sw.journal_path(dest), header)
+    j.write(*serial[::3])
+    j.close()
+    rows = sw.run_sweep(cs.sweep_task, pts, seed=5, scheduler="local", progress=False,
+                        path=dest, resume=True)  # fmt: skip
+    assert sw.same_rows(rows, serial) and sw.same_rows(sw.read_parquet(dest), serial)
+    assert [r["run"] for r in rows] == list(range(len(pts))) and not sw.journal_path(dest).exists()
+    kept = [r["wall_s"] for r in rows[::3]]
+    assert kept == [r["wall_s"] for r in serial[::3]]  # taken from the journal, not run again
+
+
 def test_heatmap_table_marks_missing_and_failed_cells():
     rows = [
         {"lam": 1.0, "gamma": 1.0, "t": 0.5, "error": ""},

@@ -33,6 +33,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from experiments import sweep as sw
+from experiments import sweep_journal as sw_journal
 from experiments import sweep_table
 
 CALLS: list[int] = []  # the runs that started (serial sweeps: this process)
@@ -560,3 +561,52 @@ def _sweep_fuzz(axes, metrics, folder) -> None:
 )
 def test_fuzz_names_never_overwrite_the_sweeps_columns(tmp_path_factory, axes, metrics):
     _sweep_fuzz(axes, metrics, tmp_path_factory.mktemp("n"))
+
+
+def test_a_chunk_stops_at_a_refused_run_and_says_whether_it_was_cold():
+    items = [(i, {"name": "error", "value": v}, i) for i, v in enumerate((1.0, "bad", 3.0))]
+    CALLS.clear()
+    sw._RAN.discard(f"{__name__}._returns")
+    rows, cold = sw._chunk(_returns, items)
+    assert cold and CALLS == [1.0, "bad"]  # the run after the refused one never started
+    assert [r["run"] for r in rows] == [0, 1] and "_refused" in rows[1]
+    assert "_refused" not in rows[0] and rows[0]["t"] == 1.0 and rows[0]["seed"] == 0
+    assert sw._chunk(_returns, items[:1])[1] is False  # this process has run it now
+
+
+def test_chunk_sizes_grow_with_cheap_runs_and_shrink_towards_the_end():
+    from experiments import sweep_cluster as sc
+
+    assert sc.chunk_size(200, 2, None) == 1 and sc.chunk_size(0, 2, 0.02) == 0  # untimed: one
+    assert sc.chunk_size(200, 2, 0.02) == 25  # 1/8 of what is left, within 0.5 s
+    assert sc.chunk_size(1000, 2, 0.02) == 25  # at most MAX_TASK_S of work
+    assert sc.chunk_size(12, 2, 0.02) == 5  # at least MIN_TASK_S of work near the end
+    assert sc.chunk_size(3, 2, 0.02) == 3 and sc.chunk_size(40, 2, 3.0) == 1  # long runs: one
+    assert sc.chunk_size(200, 2, 0.0) == 200  # instant runs: one task
+    left, sizes = 200, []
+    while left:
+        sizes.append(sc.chunk_size(left, 2, 0.02))
+        left -= sizes[-1]
+    assert sizes == sorted(sizes, reverse=True) and sizes[-1] <= 5 and len(sizes) < 30
+
+
+def test_the_journal_flushes_every_row_and_groups_its_fsyncs(tmp_path, monkeypatch):
+    synced: list[int] = []
+    monkeypatch.setattr(os, "fsync", lambda fd: synced.append(fd))
+    j = sw._Journal(tmp_path / "j.journal.jsonl", {"label": "x"})
+    assert len(synced) == 1  # the header
+    for i in range(50):  # 50 rows in far less than SYNC_S
+        j.write({"run": i, "x": float(i)})
+        assert len(sw.read_journal(j.path)) == i + 1  # on the system at once (a crash keeps it)
+    j.write({"run": 50, "x": 1.0}, {"run": 51, "x": 2.0})  # a worker's chunk: one write
+    assert len(synced) <= 3 and j.count == 52
+    j.close()
+    assert len(synced) <= 4 and [r["run"] for r in sw.read_journal(j.path)] == list(range(52))
+    now = len(synced)
+    j = sw._Journal(tmp_path / "k.journal.jsonl", {"label": "x"})
+    monkeypatch.setattr(sw_journal, "SYNC_S", 0.0)  # every write due: each one fsynced
+    j.write({"run": 0})
+    j.write({"run": 1})
+    assert len(synced) == now + 3
+    j.close()
+    assert len(synced) == now + 3  # nothing left to sync
