@@ -17,6 +17,9 @@ Where it runs (``scheduler``):
   and, for the experiments' tasks, the repository's ``experiments`` on their path);
 * ``"serial"``: in this process, same wrapper, same seeds: a seeded sweep gives the same rows.
 
+On a cluster the runs go in chunks sized from the timed runs (:func:`.sweep_cluster.run_chunks`:
+a task per 20 ms run cost a third of the run); the rows come back in grid order all the same.
+
 Each run's seed is ``SeedSequence([seed, index])``'s first word, so it depends on the run's place
 in the grid only, not on which worker runs it or when.
 

@@ -24,7 +24,14 @@ import sys
 from collections.abc import Callable, Sequence
 from typing import Any
 
-__all__ = ["close_cluster", "worth_a_cluster", "cluster_running", "warm_workers", "chunk_size"]
+__all__ = [
+    "close_cluster",
+    "worth_a_cluster",
+    "cluster_running",
+    "warm_workers",
+    "chunk_size",
+    "run_chunks",
+]
 
 _CLIENT: Any = None
 
