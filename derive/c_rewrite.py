@@ -44,6 +44,8 @@ __all__ = [
     "HOIST_MAX_STATEMENTS",
     "compile_parts",
     "guard_parts",
+    "instructions",
+    "bodies",
 ]
 
 
@@ -163,40 +165,94 @@ def hoist_trig(code: str) -> str:
     return "".join(out)
 
 
+def bodies(f: ca.Function) -> dict[str, int]:
+    """The C bodies `f` needs, name -> instructions: its own and, for an MX graph (an adaptive
+    step: its law's part and an update function, :mod:`regdyn.derive.control_natural`), those
+    of every function it calls."""
+    out = {f.name(): int(f.n_instructions())}
+    if f.is_a("MXFunction"):
+        for k in range(f.n_instructions()):
+            x = f.instruction_MX(k)
+            if x.is_call():
+                out.update(bodies(x.which_function()))
+    return out
+
+
+def instructions(f: ca.Function) -> int:
+    """Instructions of `f` with those of the functions it calls (:func:`bodies`)."""
+    return sum(bodies(f).values())
+
+
 def compile_parts(emitted: dict[str, ca.Function]) -> dict[str, int]:
-    """Function name -> part 1 or 2: the dynamics C is compiled as two objects at once
+    """Function name -> part 1 or 2: the C is compiled as two objects at once
     (``-DREGDYN_PART=1`` / ``=2``, by the loader) so both cores share gcc's work on its
-    straight-line code; parts balanced by instruction count, largest first (deterministic)."""
+    straight-line code. A body that two functions call (an adaptive law's part, called by its
+    Euclidean and natural steps) binds them into one unit; one that more call (a geometry's
+    update function) is compiled in each part that calls it (:func:`guard_parts`). Units
+    largest first (deterministic), each into the part whose instructions, with the bodies
+    it needs that the part does not hold yet, are fewer."""
+    need = {k: bodies(f) for k, f in emitted.items()}
+    users: dict[str, list[str]] = {}
+    for k in sorted(need):
+        for b in need[k]:
+            users.setdefault(b, []).append(k)
+    unit = {k: k for k in need}
+    for us in users.values():
+        if len(us) == 2:
+            a, b = sorted(unit[u] for u in us)
+            unit = {k: a if v == b else v for k, v in unit.items()}
+    units: dict[str, list[str]] = {}
+    for k in sorted(need):
+        units.setdefault(unit[k], []).append(k)
+    uneed = {u: {b: v for k in ks for b, v in need[k].items()} for u, ks in units.items()}
+    size = {u: sum(b.values()) for u, b in uneed.items()}
+    held: dict[int, set[str]] = {1: set(), 2: set()}
     load = {1: 0, 2: 0}
     parts: dict[str, int] = {}
-    for name in sorted(emitted, key=lambda k: (-emitted[k].n_instructions(), k)):
-        k = 1 if load[1] <= load[2] else 2
-        parts[name] = k
-        load[k] += int(emitted[name].n_instructions())
+    for u in sorted(units, key=lambda u: (-size[u], u)):
+        add = {p: sum(v for b, v in uneed[u].items() if b not in held[p]) for p in (1, 2)}
+        k = min((1, 2), key=lambda p: (load[p] + add[p], p))
+        parts.update({name: k for name in units[u]})
+        held[k].update(uneed[u])
+        load[k] += add[k]
     return parts
+
+
+def _guard(parts: set[int]) -> str:
+    return " || ".join(f"REGDYN_IN_PART({k})" for k in sorted(parts))
 
 
 def guard_parts(code: str, emitted: dict[str, ca.Function], parts: dict[str, int]) -> str:
     """CasADi's C with each function's section (from its ``/* <name>:(`` comment to the next)
     inside ``#if REGDYN_IN_PART(k)``; the shared preamble (helpers, sparsity patterns) stays
-    in both parts."""
+    in both parts. A section of a function that others call (an MX graph's dependency, emitted
+    before its first caller as a ``static`` body) goes into every part that calls it."""
     by_c = {f.name(): parts[k] for k, f in emitted.items()}
-    names = "|".join(re.escape(n) for n in sorted(by_c, key=len, reverse=True))
-    chunks = re.split(rf"(?=^/\* (?:{names}):\()", code, flags=re.M)
+    chunks = re.split(r"(?=^/\* \w+:\()", code, flags=re.M)
     pre = chunks[0]
     # the preamble's external definitions would be defined twice by two parts: its helpers
-    # (casadi_sq, ...) become static, its exported configuration functions part 1 only
-    pre = re.sub(r"^(casadi_real casadi_\w+\()", r"static \1", pre, flags=re.M)
+    # (casadi_sq, an MX graph's casadi_copy, ...) become static, its exported configuration
+    # functions part 1 only
+    pre = re.sub(r"^((?:casadi_real|casadi_int|void) casadi_\w+\()", r"static \1", pre, flags=re.M)
     head = "/* Configuration this file was compiled with */\n"
     if head in pre:
         i = pre.index(head)
         j = pre.find("\nstatic ", i)
         j = len(pre) if j < 0 else j + 1
         pre = pre[:i] + f"#if REGDYN_IN_PART(1)\n{pre[i:j]}#endif\n" + pre[j:]
+    body = [re.search(r"^static int (casadi_f\d+)\(", c, re.M) for c in chunks[1:]]
+    syms = [m.group(1) if m else "" for m in body]
+    calls = [set(re.findall(r"\b(casadi_f\d+)\(", c)) - {s} for c, s in zip(chunks[1:], syms)]
+    where: list[set[int]] = [set() for _ in syms]
+    for i in reversed(range(len(syms))):  # a dependency precedes its callers
+        name = re.match(r"/\* (\w+):\(", chunks[i + 1])
+        if name is not None and name.group(1) in by_c:
+            where[i] = {by_c[name.group(1)]}
+        else:
+            where[i] = {p for j in range(i + 1, len(syms)) if syms[i] in calls[j] for p in where[j]}
+        if not where[i] or not syms[i]:
+            raise GenerateError(f"unexpected section in CasADi's C: {chunks[i + 1][:60]!r}")
     out = [pre]
-    for chunk in chunks[1:]:
-        name = re.match(r"/\* (\w+):\(", chunk)
-        if name is None or name.group(1) not in by_c:
-            raise GenerateError(f"unexpected section in CasADi's C: {chunk[:60]!r}")
-        out.append(f"#if REGDYN_IN_PART({by_c[name.group(1)]})\n{chunk}#endif\n")
+    for chunk, w in zip(chunks[1:], where):
+        out.append(f"#if {_guard(w)}\n{chunk}#endif\n")
     return "".join(out)

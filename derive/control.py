@@ -7,6 +7,12 @@ inlined, so that one CSE pass covers the regressor, the torque and the update. T
 that of :mod:`regdyn.runtime.control` term by term (same errors, same reference signals, the same
 explicit Euler step and clipping), which is what lets a test hold the two to 1e-12.
 
+An adaptive step is an MX graph of two SX functions: the law's part (torque, outputs and the
+gradient on theta_u), shared by the law's Euclidean step and its ``<law>_natural`` twin, then
+the robot's one update function of that geometry (:func:`euclidean_update`,
+:func:`.control_natural.update_function`): CasADi's C holds each body once and calls it. The
+composite law's step is an MX graph of its own (:mod:`.control_composite`).
+
 The unknowns map is a constant of the function: the update acts on the spec's unknown entries
 theta_u (2.40) (the manifest's ``unknown.u_columns``) through ``Gamma_u = P_u Gamma P_u^T``;
 every other entry of theta_hat is copied.
@@ -16,148 +22,52 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from importlib import import_module
-from typing import Any
 
 import casadi as ca
-import numpy as np
 
 from regdyn.model import functions as table
 from regdyn.model import steps as step_table
-from regdyn.model.natural_blocks import fused_blocks
 
-__all__ = ["step_functions", "natural_update"]
+from .control_natural import MAX_LOG_STEP, compose, natural_update, update_function
+
+__all__ = ["step_functions", "euclidean_update", "natural_update", "MAX_LOG_STEP"]
 
 Fn = dict[str, ca.Function]
 Expr = dict[str, ca.SX]
 
 
+#: a step's inputs that only its estimate update reads (not its law part)
+UPDATE_ARGS = ("Gamma_u", "theta_u_min", "theta_u_max", "gamma_b", "dt")
+
+
 def _update(a: Expr, Yu: ca.SX, v: ca.SX, sign: int, u_columns: Sequence[int]) -> ca.SX:
-    """theta_hat with theta_u <- clip(theta_u + sign dt Gamma_u Yu^T v): one Euler step of
-    (1.30) (sign +1) or (1.35)/(2.112)/(2.117) (sign -1), clipped as the NumPy laws clip.
-    A natural step (argument ``gamma_b``): :func:`_natural_update` of the same gradient."""
-    th = a["theta_hat"]
+    """The law's side of its estimate update: ``sign Yu^T v`` (sign +1: (1.30); -1: (1.35),
+    (2.112), (2.117)) goes to ``a["g"]``, the input of the robot's update functions
+    (:func:`euclidean_update`, :func:`.control_natural.update_function`); theta_hat is
+    returned as the placeholder of theta_hat_next."""
     grad = ca.mtimes(Yu.T, v)
-    if "gamma_b" in a:
-        return _natural_update(a, grad if sign > 0 else -grad, u_columns)
-    inc = a["dt"] * ca.mtimes(a["Gamma_u"], grad)
+    a["g"] = grad if sign > 0 else -grad
+    return a["theta_hat"]
+
+
+def euclidean_update(robot: str, sizes: dict[str, int], u_columns: Sequence[int]) -> ca.Function:
+    """``<robot>_update(theta_hat, g, Gamma_u, theta_u_min, theta_u_max, dt) ->
+    theta_hat_next``: theta_u <- clip(theta_u + dt Gamma_u g) (g: the law's ``sign *
+    gradient``), one Euler step clipped as the NumPy laws clip; every other entry copied."""
+    r, ru = sizes["r"], len(u_columns)
+    a = {"theta_hat": ca.SX.sym("theta_hat", r), "g": ca.SX.sym("g", ru)}
+    a["Gamma_u"] = ca.SX.sym("Gamma_u", ru, ru)
+    a["theta_u_min"], a["theta_u_max"] = ca.SX.sym("theta_u_min", ru), ca.SX.sym("theta_u_max", ru)
+    a["dt"] = ca.SX.sym("dt")
+    th = a["theta_hat"]
+    inc = a["dt"] * ca.mtimes(a["Gamma_u"], a["g"])
     out = ca.SX(th)
     for k, j in enumerate(u_columns):
-        x = th[j] + inc[k] if sign > 0 else th[j] - inc[k]
-        out[j] = ca.fmin(ca.fmax(x, a["theta_u_min"][k]), a["theta_u_max"][k])
-    return out
-
-
-#: as regdyn.runtime.control.natural.MAX_LOG_STEP (a test holds the two equal)
-MAX_LOG_STEP = 2.0
-
-
-def _cholesky(S: ca.SX) -> ca.SX:
-    """Lower Cholesky factor of a small symmetric positive definite S, in closed form."""
-    d = S.shape[0]
-    L = ca.SX.zeros(d, d)
-    for j in range(d):
-        acc = S[j, j]
-        for k in range(j):
-            acc = acc - L[j, k] * L[j, k]
-        L[j, j] = ca.sqrt(ca.fmax(acc, 0.0))
-        for i in range(j + 1, d):
-            acc = S[i, j]
-            for k in range(j):
-                acc = acc - L[i, k] * L[j, k]
-            L[i, j] = acc / L[j, j]
-    return L
-
-
-def _sym_mul(A: ca.SX, B: ca.SX) -> ca.SX:
-    """``A B`` when the product is known symmetric (powers of one symmetric matrix, a
-    congruence ``L^T G L`` of a symmetric G): the upper triangle, mirrored (40 of 64 products
-    at d = 4)."""
-    d = A.shape[0]
-    C = ca.SX.zeros(d, d)
-    for i in range(d):
-        for j in range(i, d):
-            C[i, j] = ca.dot(A[i, :].T, B[:, j])
-            C[j, i] = C[i, j]
-    return C
-
-
-def _expm1_small(X: ca.SX, squarings: int = 4, degree: int = 8) -> ca.SX:
-    """``expm(X) - I`` of a symmetric X with Frobenius norm <= MAX_LOG_STEP: Taylor of
-    ``Y = X / 2^squarings`` (norm <= 0.125: remainder < 3e-14 of one step's change) without
-    its 1, then ``(I + F)^2 - I = F (2 I + F)`` per squaring (no I + small rounding). ``I + F``
-    is an even-degree Taylor polynomial of exp (no real root) squared: positive definite."""
-    Y = X / float(2**squarings)
-    term = Y
-    F = Y
-    for k in range(2, degree + 1):
-        term = _sym_mul(term, Y) / float(k)
-        F = F + term
-    for _ in range(squarings):
-        F = 2.0 * F + _sym_mul(F, F)
-    return F
-
-
-def _exp_map_change(S: ca.SX, G: ca.SX, step: ca.SX) -> ca.SX:
-    """``S+ - S`` for ``S+ = L expm(step L^T G L) L^T``, ``S = L L^T`` (the NumPy
-    ``S^1/2 expm(.) S^1/2`` of ``natural.exp_step``), the exponent limited to Frobenius norm
-    MAX_LOG_STEP; written ``L (expm(X) - I) L^T`` (:func:`_expm1_small`), zero for a zero step."""
-    L = _cholesky(S)
-    X = step * _sym_mul(L.T, ca.mtimes(0.5 * (G + G.T), L))
-    big = ca.mmax(ca.fabs(X))
-    nrm = big * ca.sqrt(ca.sumsqr(X / ca.fmax(big, 1e-300)))
-    X = X * ca.if_else(nrm > MAX_LOG_STEP, MAX_LOG_STEP / nrm, 1.0)
-    return _sym_mul(L, ca.mtimes(_expm1_small(X), L.T))
-
-
-def _natural_update(a: Expr, g: ca.SX, u_columns: Sequence[int]) -> ca.SX:
-    """theta_hat after one exponential-map step per block of
-    :func:`regdyn.model.natural_blocks.fused_blocks` (g (r_u,): the law's ``sign * gradient``
-    on theta_u): ``S = E_full theta_hat[base]``, ``G = E^+T g_b``, ``theta[rows] += E^+ vec(S+ -
-    S)`` (the minimum-norm change of redundant entries, as ``NaturalGeometry.advance``); a
-    block with ``gamma_b = 0`` is copied (C's ternary: a singular fixed S never reaches it)."""
-    th, u = a["theta_hat"], list(u_columns)
-    blocks = fused_blocks(u, th.shape[0], a["q"].shape[0])
-    assert blocks is not None  # step_functions emits natural steps only with blocks
-    out = ca.SX(th)
-    for k, b in enumerate(blocks):
-        d, gamma = b.d, a["gamma_b"][k]
-        Ep = ca.DM(np.linalg.pinv(b.E))
-        S = ca.reshape(ca.mtimes(ca.DM(b.E_full), ca.vertcat(*[th[j] for j in b.base])), d, d)
-        G = ca.reshape(ca.mtimes(Ep.T, ca.vertcat(*[g[u.index(j)] for j in b.rows])), d, d)
-        dp = ca.mtimes(Ep, ca.reshape(_exp_map_change(S, G, a["dt"] * gamma), d * d, 1))
-        for i, j in enumerate(b.rows):
-            out[j] = ca.if_else(gamma > 0, th[j] + dp[i], th[j])
-    return out
-
-
-def natural_update(
-    theta_hat: ca.SX,
-    g: ca.SX,
-    dt: ca.SX,
-    blocks: Sequence[tuple[Sequence[int], Any, Any, Any, float]],
-    u_columns: Sequence[int],
-) -> ca.SX:
-    """theta_hat after one exponential-map step of :mod:`regdyn.runtime.control.natural`.
-
-    Per block ``(cols, C, E, E_pinv, gamma)`` (numbers, as ``NaturalGeometry.blocks``): the
-    adapted coordinates ``p = theta_hat[u_columns]``, ``S = C + E p_b``, ``G = E_pinv^T g_b``,
-    ``S+ = L expm(dt gamma L^T G L) L^T`` with ``S = L L^T`` (the same matrix as the NumPy
-    ``S^1/2 expm(.) S^1/2``), the exponent limited to Frobenius norm MAX_LOG_STEP, and
-    ``p_b += E_pinv (S+ - S)``. g: (p,) the law's ``sign * gradient``.
-    """
-    out = ca.SX(theta_hat)
-    for cols, C, E, E_pinv, gamma in blocks:
-        Cm, Em, Ep = (ca.DM(x) for x in (C, E, E_pinv))
-        d = Cm.shape[0]
-        rows = [int(u_columns[c]) for c in cols]
-        p_b = ca.vertcat(*[theta_hat[j] for j in rows])
-        g_b = ca.vertcat(*[g[c] for c in cols])
-        S = Cm + ca.reshape(ca.mtimes(Em, p_b), d, d)  # symmetric: either vec order
-        G = ca.reshape(ca.mtimes(Ep.T, g_b), d, d)
-        dp = ca.mtimes(Ep, ca.reshape(_exp_map_change(S, G, dt * float(gamma)), d * d, 1))
-        for k, j in enumerate(rows):
-            out[j] = theta_hat[j] + dp[k]
-    return out
+        out[j] = ca.fmin(ca.fmax(th[j] + inc[k], a["theta_u_min"][k]), a["theta_u_max"][k])
+    return ca.Function(
+        f"{robot}_update", list(a.values()), [ca.densify(out)], list(a), ["theta_hat_next"],
+        {"cse": True},
+    )  # fmt: skip
 
 
 def _pd_gravity(f: Fn, a: Expr, u: Sequence[int]) -> list[ca.SX]:
@@ -358,10 +268,6 @@ _BUILDERS: dict[str, Callable[[Fn, Expr, Sequence[int]], list[ca.SX]]] = {
     "algorithm31": lambda f, a, u: _algorithm31(f, a, u, fixed=False),
     "algorithm31_fixed": lambda f, a, u: _algorithm31(f, a, u, fixed=True),
 }
-# the composite law's step (.control_composite imports this module: loaded on first use)
-_BUILDERS["composite_slotine_li"] = lambda f, a, u: import_module(
-    ".control_composite", __package__
-).composite_slotine_li(f, a, u)
 
 
 def step_functions(
@@ -377,6 +283,9 @@ def step_functions(
     out: dict[str, ca.Function] = {}
     zc = step_table.composite_state_layout(sizes["n"], len(u_columns))["size"][1]
     sizes = {**sizes, "n_zc": zc}  # the composite law's state vector
+    u = [int(j) for j in u_columns]
+    updates: dict[str, ca.Function] = {}  # "gamma_b" (natural) / "Gamma_u": on first use
+    laws: dict[str, ca.Function] = {}  # an adaptive law's part, shared by its two steps
     for st in step_table.STEPS:
         if (st.adaptive and not u_columns) or (st.task and sizes["n"] > 6):
             continue  # nothing to adapt; no square task of the 6-row tool frame
@@ -386,14 +295,34 @@ def step_functions(
         for nm in st.inputs:
             rows, cols = (table.resolve(v, sizes) for v in step_table.STEP_ARGS[nm].shape)
             args[nm] = ca.SX.sym(nm, rows, cols)
-        law = st.name.removesuffix("_natural")  # the same law; its update reads gamma_b
-        res = _BUILDERS[law](fns, args, [int(j) for j in u_columns])
-        out[st.name] = ca.Function(
-            f"{robot}_fused_{st.name}",  # CasADi's; the C wrapper is <robot>_step_<name>
-            list(args.values()),
-            [ca.densify(r) for r in res],
-            list(args),
-            [o[0] for o in st.outputs],
-            {"cse": True},
-        )
+        law = st.name.removesuffix("_natural")  # the same law, another update
+        name = f"{robot}_fused_{st.name}"  # CasADi's; the C wrapper is <robot>_step_<name>
+        names = [o[0] for o in st.outputs]
+        if law == "composite_slotine_li":  # an MX graph of its own (control_composite)
+            composite = import_module(".control_composite", __package__)  # imports this one
+            out[st.name] = composite.composite_step(name, fns, args, u)
+            continue
+        if "theta_hat_next" not in names:  # no estimate: one SX function
+            res = _BUILDERS[law](fns, args, u)
+            out[st.name] = ca.Function(
+                name, list(args.values()), [ca.densify(r) for r in res], list(args), names,
+                {"cse": True},
+            )  # fmt: skip
+            continue
+        at = names.index("theta_hat_next")
+        if law not in laws:
+            part = {k: v for k, v in args.items() if k not in UPDATE_ARGS}
+            a = dict(part)
+            res = _BUILDERS[law](fns, a, u)
+            res[at] = a["g"]
+            laws[law] = ca.Function(
+                f"{robot}_law_{law}", list(part.values()), [ca.densify(r) for r in res],
+                list(part), [*names[:at], "g", *names[at + 1 :]], {"cse": True},
+            )  # fmt: skip
+        kind = "gamma_b" if "gamma_b" in args else "Gamma_u"
+        if kind not in updates:
+            make = update_function if kind == "gamma_b" else euclidean_update
+            updates[kind] = make(robot, sizes, u)
+        sparsity = {k: v.sparsity() for k, v in args.items()}
+        out[st.name] = compose(name, sparsity, laws[law], updates[kind], at)
     return out

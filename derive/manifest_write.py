@@ -22,6 +22,7 @@ from regdyn.model import steps as step_table
 from regdyn.model.parameters import offset_joints, reduced_mask, theta10, theta16
 from regdyn.model.spec import base_record, motor_records
 
+from .c_rewrite import instructions
 from .derivation import Derived, _sizes
 from .functions import program_key
 
@@ -52,7 +53,7 @@ def _step_entries(robot: str, steps: dict[str, ca.Function]) -> dict:
             "outputs": [[f.name_out(i), list(f.size_out(i))] for i in range(f.n_out())],
             "output_docs": [o[2] for o in st.outputs],
             "work": [int(f.sz_arg()), int(f.sz_res()), int(f.sz_iw()), int(f.sz_w())],
-            "ops": int(f.n_instructions()),
+            "ops": instructions(f),  # a natural step's: its law part's and the update's
         }
     return out
 
