@@ -211,10 +211,10 @@ def compile_parts(emitted: dict[str, ca.Function]) -> dict[str, int]:
     parts: dict[str, int] = {}
     for u in sorted(units, key=lambda u: (-size[u], u)):
         add = {p: sum(v for b, v in uneed[u].items() if b not in held[p]) for p in (1, 2)}
-        k = min((1, 2), key=lambda p: (load[p] + add[p], p))
-        parts.update({name: k for name in units[u]})
-        held[k].update(uneed[u])
-        load[k] += add[k]
+        best = min((1, 2), key=lambda p: (load[p] + add[p], p))
+        parts.update({name: best for name in units[u]})
+        held[best].update(uneed[u])
+        load[best] += add[best]
     return parts
 
 

@@ -118,7 +118,9 @@ def update_function(robot: str, sizes: dict[str, int], u_columns: Sequence[int])
         "dt": ca.SX.sym("dt"),
         "gamma_b": ca.SX.sym("gamma_b", sizes["b_u"]),
     }
-    nxt = _blocks_update(*ins.values(), sizes["n"], u_columns)
+    nxt = _blocks_update(
+        ins["theta_hat"], ins["g"], ins["dt"], ins["gamma_b"], sizes["n"], u_columns
+    )
     return ca.Function(
         f"{robot}_natural_update", list(ins.values()), [ca.densify(nxt)], list(ins),
         ["theta_hat_next"], {"cse": True},

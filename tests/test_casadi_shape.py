@@ -187,3 +187,78 @@ int main(void) {{
     Y = np.asarray(fns["Y"](q, qd).full()).ravel(order="F")
     g = np.asarray(fns["g"](q).full()).ravel()
     np.testing.assert_allclose(out, np.r_[Y, g], rtol=0, atol=1e-15)
+
+
+def _graphs() -> dict[str, ca.Function]:
+    """Three MX graphs as the adaptive steps are built (derive/control_natural.py ``compose``):
+    ``a`` and ``b`` share a law part (called by two: one unit, one part), all three share an
+    update (called by more: emitted in each part that calls it); MX's helpers (casadi_copy)
+    come with them."""
+    x, g = ca.SX.sym("x", 3), ca.SX.sym("g", 3)
+    law = ca.Function("tiny_law", [x], [ca.sin(x) * x[0], ca.cos(x)], {"cse": True})
+    other = ca.Function("tiny_other", [x], [x * 2, x + 1], {"cse": True})
+    upd = ca.Function("tiny_update", [x, g], [x + 0.5 * g * g], {"cse": True})
+    out = {}
+    for nm, part in (("a", law), ("b", law), ("c", other)):
+        X = ca.MX.sym("x", 3)
+        tau, grad = part(X)
+        out[nm] = ca.Function(f"tiny_{nm}", [X], [tau, upd(X, grad)], ["x"], ["tau", "next"])
+    return out
+
+
+@pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler")
+def test_shared_bodies_go_into_each_part_that_calls_them(tmp_path: Path) -> None:
+    """compile_parts keeps the two callers of one law part together and guard_parts puts a
+    body called from both parts in both; the two parts compile separately and link into one
+    program that gives CasADi's numbers."""
+    fns = _graphs()
+    code = hoist_trig(_dump(fns))
+    parts = compile_parts(fns)
+    assert parts["a"] == parts["b"] != parts["c"]
+    guarded = guard_parts(code, fns, parts)
+    assert re.search(r"^static void casadi_copy\(", guarded, re.M), _shape_changed(
+        "MX helper", r"^void casadi_copy\(", "MX graphs' helpers must become static"
+    )
+    update = re.search(r"^#if (.*)\n/\* tiny_update:\(", guarded, re.M)
+    assert update is not None and update.group(1) == "REGDYN_IN_PART(1) || REGDYN_IN_PART(2)"
+    law = re.search(r"^#if (.*)\n/\* tiny_law:\(", guarded, re.M)
+    assert law is not None and law.group(1) == f"REGDYN_IN_PART({parts['a']})"
+    x = np.random.default_rng(4).uniform(-2, 2, 3)
+    xs = ", ".join(repr(float(v)) for v in x)
+    calls = "\n".join(
+        f"  res[0] = o; res[1] = o + 3; tiny_{k}(arg, res, iw, w, 0);\n"
+        '  for (int i = 0; i < 6; ++i) printf("%.17g\\n", o[i]);'
+        for k in fns
+    )
+    main = f"""
+#include <stdio.h>
+#include "casadi_types.h"
+int tiny_a(const double**, double**, long long*, double*, int);
+int tiny_b(const double**, double**, long long*, double*, int);
+int tiny_c(const double**, double**, long long*, double*, int);
+int main(void) {{
+  const double x[3] = {{{xs}}};
+  double o[6], w[64]; long long iw[8];
+  const double* arg[8] = {{x}};
+  double* res[8];
+{calls}
+  return 0;
+}}
+"""
+    pre = "#define REGDYN_IN_PART(k) (REGDYN_PART == (k))\n"
+    (tmp_path / "steps.c").write_text(pre + guarded)
+    (tmp_path / "main.c").write_text(main.replace('#include "casadi_types.h"\n', ""))
+    objs = []
+    for k in (1, 2):
+        obj = tmp_path / f"p{k}.o"
+        cmd = ["cc", "-O1", f"-DREGDYN_PART={k}", "-c", str(tmp_path / "steps.c"), "-o", str(obj)]
+        subprocess.run(cmd, check=True)
+        objs.append(str(obj))
+    exe = tmp_path / "main"
+    subprocess.run(["cc", "-o", str(exe), str(tmp_path / "main.c"), *objs, "-lm"], check=True)
+    got = np.array(subprocess.run([str(exe)], check=True, capture_output=True, text=True)
+                   .stdout.split(), dtype=float)  # fmt: skip
+    want = np.concatenate(
+        [np.concatenate([np.ravel(v.full()) for v in f(x)]) for f in fns.values()]
+    )
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-15)

@@ -20,7 +20,7 @@ from experiments import case_study_runs as cs
 from experiments.common import model_for, payload_mass_unknowns, spec_for
 from regdyn.runtime import control as ctl
 from regdyn.runtime.control import JointReference, JointState
-from regdyn.runtime.sim import SensorNoise, simulate
+from regdyn.runtime.sim import SensorNoise, Sinusoids, simulate
 
 TOL = 1e-12
 GAMMA = 0.01  # the plain law with the 10 entries free diverges at 0.1 on this run
@@ -113,3 +113,39 @@ def test_c_loop_equals_python_loop(kw):
     assert _rel(b_law.theta_hat, a_law.theta_hat) <= TOL
     if "tau_limit" in kw:
         assert a.saturated.any()  # the limit acted
+
+
+def test_gain_inverse_closed_form_and_ldl_equal_numpy():
+    """The gain's inverse in both forms (derive/control_composite.py: closed form up to
+    CLOSED_FORM_MAX unknowns, CasADi's LDL^T solve above) equals NumPy's on SPD matrices of
+    condition 100 to 1e-12 relative to the inverse's largest entry."""
+    from regdyn.derive.control_composite import CLOSED_FORM_MAX, inverse_function
+
+    rng = np.random.default_rng(8)
+    for d in (CLOSED_FORM_MAX, CLOSED_FORM_MAX + 1, 26):
+        f = inverse_function("inv", d)
+        assert f.is_a("SXFunction") == (d <= CLOSED_FORM_MAX)
+        Q = np.linalg.qr(rng.normal(size=(d, d)))[0]
+        S = (Q * np.logspace(-1, 1, d)) @ Q.T
+        S = 0.5 * (S + S.T)
+        want = np.linalg.inv(S)
+        assert _rel(np.asarray(f(S).full()), want) <= TOL
+
+
+def test_fused_equals_numpy_with_many_unknowns():
+    """planar2_load adapts 26 entries (its gain inverse is the LDL^T solve): the fused step
+    equals CompositeSlotineLi's equations over a 0.3 s closed-loop run to 1e-12 relative."""
+    robot = "planar2_load"
+    model = model_for(robot)
+    n = model.n
+    traj = Sinusoids(c=np.zeros(n), a=np.full(n, 0.5), w=np.full(n, 3.0), phi=np.zeros(n))
+    runs, laws = [], []
+    for fused in (False, True):
+        c = ctl.CompositeSlotineLi(model, 5.0, 2.0, GAMMA, 20.0, dt=1e-3, fused=fused, R=10.0)
+        laws.append(c)
+        runs.append(simulate(spec_for(robot), c, traj, 0.3, q0=np.full(n, 0.2)))
+    a, b = runs
+    for nm in ("tau", "p_hat", "q"):
+        assert _rel(getattr(b, nm), getattr(a, nm)) <= TOL, nm
+    assert _rel(laws[1].G, laws[0].G) <= TOL
+    assert not np.array_equal(laws[0].G, laws[0].Gamma)  # the gain moved
