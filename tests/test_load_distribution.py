@@ -13,7 +13,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import scipy.optimize
 
+from regdyn.runtime.control import highs_lp
 from regdyn.runtime.control.load_distribution import (
     LoadProblem,
     LoadProblemError,
@@ -74,6 +76,34 @@ def test_large_p_approaches_the_lp_optimum():
             assert d.tau_max >= lp.tau_max - 1e-9  # the LP is the true optimum
             gaps.append(d.tau_max / lp.tau_max - 1)
         assert gaps[-1] < 0.05 and gaps[-1] <= gaps[0] + 1e-12, gaps
+
+
+@pytest.mark.parametrize("sparse", [False, True])
+def test_direct_highs_call_is_linprogs_answer(sparse):
+    """solve_lp_ub = linprog(method="highs") bit for bit (x, iterations, success), zeros in A
+    (scipy's sparse conversion drops them), an infeasible and an unbounded LP included."""
+    rng = np.random.default_rng(7)
+    cases = []
+    for _ in range(40):
+        rows, n = rng.integers(2, 16), rng.integers(1, 8)
+        A = rng.normal(size=(rows, n))
+        if sparse:
+            A[rng.random(A.shape) < 0.4] = 0.0
+        cases.append((rng.normal(size=n), A, rng.normal(size=rows) + 1.0))
+    cases.append((np.array([1.0]), np.array([[1.0], [-1.0]]), np.array([-1.0, -1.0])))  # none
+    cases.append((np.array([-1.0]), np.array([[-1.0]]), np.array([0.0])))  # unbounded
+    assert highs_lp._FAST  # the direct call is what is tested here
+    outcomes = set()
+    for c, A, b in cases:
+        x, nit = highs_lp.solve_lp_ub(c, A, b)
+        ref = scipy.optimize.linprog(c, A_ub=A, b_ub=b, bounds=[(None, None)] * c.size,
+                                     method="highs")  # fmt: skip
+        assert (x is not None) == ref.success
+        if x is not None:
+            assert np.array_equal(x, ref.x)
+        assert nit == ref.nit
+        outcomes.add(ref.success)
+    assert outcomes == {True, False}
 
 
 def test_symmetric_arms_share_equally_and_a_stronger_arm_takes_more():

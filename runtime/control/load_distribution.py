@@ -29,7 +29,8 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.optimize
+
+from .highs_lp import solve_lp_ub
 
 # re-exported: the problem, its answer and the errors stay importable from here
 from .load_problem import (
@@ -348,11 +349,11 @@ def lp_distribution(problem: LoadProblem) -> Distribution:
     bnd = np.concatenate((-r, r))
     c = np.zeros(M + 1)
     c[-1] = 1.0
-    res = scipy.optimize.linprog(c, A_ub=A, b_ub=bnd, bounds=[(None, None)] * (M + 1),
-                                 method="highs")  # fmt: skip
-    if not res.success:
+    # linprog(c, A_ub=A, b_ub=bnd, bounds=(None, None), method="highs") without its wrapper
+    x, nit = solve_lp_ub(c, A, bnd)
+    if x is None:
         return Distribution(np.full((K, m), np.nan), np.full(K, np.inf), converged=False,
                             seconds=time.perf_counter() - t0, method="LP (HiGHS)")  # fmt: skip
-    X = res.x[:M].reshape(K - 1, m)
+    X = x[:M].reshape(K - 1, m)
     lam = np.vstack((X, 1.0 - X.sum(axis=0)))
-    return _result(problem, lam, t0, method="LP (HiGHS)", iterations=int(res.nit))
+    return _result(problem, lam, t0, method="LP (HiGHS)", iterations=nit)
