@@ -6,15 +6,21 @@ table and the chosen values: the same numbers on every run (no timings; those ar
 bench`'s, in bench/results.json).
 
 Options: ``--only case_study,payload,...,load_sharing`` (the keys of ``RUNNERS``) runs a subset;
-``--out DIR`` writes the PNGs elsewhere.
+``--out DIR`` writes the PNGs elsewhere; ``--jobs N`` runs the experiments in N processes (default:
+one per core; 1 runs them here, one after the other). The table and the section are assembled in
+``RUNNERS`` order whatever the schedule, and every run is seeded by its experiment, so the text
+is the same for any N.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import time
 from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
 from pathlib import Path
 
 import matplotlib
@@ -165,22 +171,66 @@ RUNNERS: dict[str, tuple[Callable[[], Experiment], Callable]] = {
 }
 
 
+#: the experiments' order in the process pool, longest first (CPU measured on the 2-core
+#: machine, issue 24: ch4 ~30 s, ch3 ~17 s, pr2_dual ~12 s, composite ~10 s, ...), so that
+#: the last one to start is a short one; only the schedule depends on it, not the output
+LONGEST_FIRST = (
+    "ch4_sensitivity", "ch3_sensitivity", "pr2_dual", "composite", "load_sharing", "payload",
+    "case_study", "impedance", "natural", "coordination", "puma_contact", "dynamics", "sampling",
+)  # fmt: skip
+
+
+def _run(name: str, out: Path) -> tuple[Experiment, list[Path]]:
+    """Run experiment `name` and draw its figures into `out`; the experiment without its runs
+    (the table needs the claims, chosen values and notes only) and the figures written."""
+    run, draw = RUNNERS[name]
+    t0 = time.perf_counter()
+    ex = run()
+    written: list[Path] = []
+    draw(ex, out, written)
+    print(f"{name}: {time.perf_counter() - t0:.1f} s", flush=True)
+    return dataclasses.replace(ex, runs={}, extra={}), written
+
+
+def _worker_init() -> None:
+    """A pool process: its sweeps run in it (the pool already holds every core; a local
+    cluster per process would only compete for them), with one BLAS thread each."""
+    from threadpoolctl import threadpool_limits
+
+    os.environ.setdefault("REGDYN_SCHEDULER", "serial")
+    threadpool_limits(1, user_api="blas")
+
+
+def _run_all(names: list[str], out: Path, jobs: int) -> list[tuple[Experiment, list[Path]]]:
+    """Every experiment of `names` (results in that order) in `jobs` processes."""
+    if jobs <= 1 or len(names) <= 1:
+        return [_run(name, out) for name in names]
+    order = sorted(names, key=lambda k: LONGEST_FIRST.index(k) if k in LONGEST_FIRST else -1)
+    # fork: the pool's processes start with this one's imports (matplotlib, the experiments)
+    with ProcessPoolExecutor(
+        min(jobs, len(names)), mp_context=get_context("fork"), initializer=_worker_init
+    ) as pool:
+        futures = {name: pool.submit(_run, name, out) for name in order}
+        return [futures[name].result() for name in names]
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--only", default=",".join(RUNNERS), help="comma-separated experiments")
     ap.add_argument("--out", default=str(FIGURES), help="folder for the PNGs")
+    ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="processes")
     args = ap.parse_args(argv)
+    names = args.only.split(",")
+    unknown = [k for k in names if k not in RUNNERS]
+    if unknown:
+        ap.error(f"--only: unknown experiment {unknown[0]!r} (one of {', '.join(RUNNERS)})")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     exps: list[Experiment] = []
     written: list[Path] = []
-    for name in args.only.split(","):
-        run, draw = RUNNERS[name]
-        t0 = time.perf_counter()
-        ex = run()
-        draw(ex, out, written)
+    for ex, paths in _run_all(names, out, args.jobs):
         exps.append(ex)
-        print(f"{name}: {time.perf_counter() - t0:.1f} s")
+        written += paths
     print_table(exps)
     text = [
         "## Reproduced experiments (thesis chapters 2, 3 and 4)\n",
