@@ -38,11 +38,11 @@ from functools import cache
 import numpy as np
 
 from regdyn.runtime import control as ctl
-from regdyn.runtime.control import TaskReference
 from regdyn.runtime.sim import ForceSensor, PinocchioPlant, SimResult, Wall, simulate
 
 from .claims import Check, judge
 from .common import model_for, rms, spec_for
+from .impedance_virtual import DELTA, X_WALL, _virtual_samples, virtual
 from .results import Claim, Experiment
 
 __all__ = ["experiment", "virtual", "CHOSEN"]
@@ -51,7 +51,7 @@ ROBOT = "planar2_pointmass"
 DT, DT_SIM, T_FINAL = 1e-3, 1e-4, 2.0
 M, K = 2.0, 4000.0
 B_CONV, B_ADAPT = 2.0 * math.sqrt(M * K), 340.0
-X_WALL, DELTA, K_F = -1.2, 0.01, 1e5
+K_F = 1e5
 M2_TRUE, M2_WRONG, M2_SMALL_ERROR = 1.0, 2.5, 1.1
 NOISE_FRACTION = 0.15  # 3 sigma = 15 % of the peak contact force
 PSI_C, GAMMA_C = 85.0, 2.0
@@ -74,16 +74,6 @@ CHOSEN = {
     "thresholds": "degradation: RMS ratios >= 3; acceptable: max |x - x_t| < 5 cm; "
     "m2_hat within 0.1 kg at first contact and at 2 s, 20 % in contact",
 }
-
-
-def virtual(t: float) -> TaskReference:
-    """The virtual trajectory: the ellipse (1.5 cos(pi t), sin(pi t)) with its arc beyond the
-    wall replaced by the straight segment x_1v = X_WALL - DELTA."""
-    c, s, w = math.cos(math.pi * t), math.sin(math.pi * t), math.pi
-    x1, xd1, xdd1 = 1.5 * c, -1.5 * w * s, -1.5 * w * w * c
-    if x1 < X_WALL - DELTA:
-        x1, xd1, xdd1 = X_WALL - DELTA, 0.0, 0.0
-    return TaskReference(np.array([x1, s]), np.array([xd1, w * c]), np.array([xdd1, -w * w * s]))
 
 
 @cache
@@ -167,8 +157,9 @@ def metrics(r: SimResult | None) -> Metrics:
     contact = np.flatnonzero(f > 0)
     t_c = float(r.t[contact[0]]) if contact.size else math.inf
     t_l = float(r.t[contact[-1]]) if contact.size else math.inf
-    seg = np.array([virtual(t).x[0] <= X_WALL - DELTA + 1e-12 for t in r.t])
-    ideal = np.array([K * (X_WALL - virtual(t).x[0]) for t in r.t])  # x pinned at the wall
+    x1v = _virtual_samples(r.t)[0][:, 0]  # virtual(t).x[0] at every sample
+    seg = x1v <= X_WALL - DELTA + 1e-12
+    ideal = K * (X_WALL - x1v)  # x pinned at the wall
     f_err = float(rms(f[seg] - ideal[seg])) if seg.any() else math.nan
     sustained = f[(r.t >= t_c + 0.05) & (r.t <= t_l)] if contact.size else np.zeros(1)
     m2 = r.p_hat[:, 0] if r.p_hat.size else np.full(len(r.t), math.nan)

@@ -34,6 +34,17 @@ def test_ideal_is_the_virtual_trajectory_until_the_wall_then_pushes_back():
     assert np.abs(x_i[mid, 0] - im.X_WALL).max() < 2 * im.DELTA * im.K / (im.K + 1e5) + 1e-4
 
 
+def test_virtual_samples_are_the_sample_by_sample_reference_bit_for_bit():
+    """The one-call form a C run takes (virtual.samples) against virtual(t) itself, through the
+    wall segment, at the control rates of the runs (1 and 20 kHz)."""
+    for dt, N in ((1e-3, 2000), (5e-5, 40000)):
+        t = np.arange(N + 1) * dt
+        ref = np.array([tuple(im.virtual(float(tk))) for tk in t]).transpose(1, 0, 2)
+        got = np.array(im.virtual.samples(t))
+        assert got.shape == (3, N + 1, 2) and np.array_equal(got, ref)
+        assert (got[0, :, 0] == im.X_WALL - im.DELTA).any()  # the segment is sampled
+
+
 def test_baseline37_passes_at_1khz_and_fails_a_200hz_run_against_a_stiff_wall():
     ok, values = _baseline37(1000.0, 1e5)
     assert ok and values[0] < cf.SMALL_MM
