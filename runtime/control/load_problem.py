@@ -38,6 +38,8 @@ def _real(name: str, v: object) -> np.ndarray:
         a = np.asarray(v, dtype=float)
     except (TypeError, ValueError):
         raise LoadProblemError(f"{name}: expected numbers, got {_show(v)}") from None
+    if np.isfinite(a).all():  # the common case, without flatnonzero's index array
+        return a
     bad = np.flatnonzero(~np.isfinite(a))
     if bad.size:
         raise LoadProblemError(f"{name}: not finite ({a.ravel()[bad[0]]} at flat index {bad[0]})")
