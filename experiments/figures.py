@@ -180,16 +180,18 @@ LONGEST_FIRST = (
 )  # fmt: skip
 
 
-def _run(name: str, out: Path) -> tuple[Experiment, list[Path]]:
+def _run(name: str, out: Path) -> tuple[Experiment, list[Path], int, float]:
     """Run experiment `name` and draw its figures into `out`; the experiment without its runs
-    (the table needs the claims, chosen values and notes only) and the figures written."""
+    (the table needs the claims, chosen values and notes only), the figures written, and the
+    process and CPU seconds that ran it."""
     run, draw = RUNNERS[name]
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     ex = run()
     written: list[Path] = []
     draw(ex, out, written)
-    print(f"{name}: {time.perf_counter() - t0:.1f} s", flush=True)
-    return dataclasses.replace(ex, runs={}, extra={}), written
+    cpu = time.process_time() - c0
+    print(f"{name}: {time.perf_counter() - t0:.1f} s ({cpu:.1f} s CPU)", flush=True)
+    return dataclasses.replace(ex, runs={}, extra={}), written, os.getpid(), cpu
 
 
 def _worker_init() -> None:
@@ -201,7 +203,9 @@ def _worker_init() -> None:
     threadpool_limits(1, user_api="blas")
 
 
-def _run_all(names: list[str], out: Path, jobs: int) -> list[tuple[Experiment, list[Path]]]:
+def _run_all(
+    names: list[str], out: Path, jobs: int
+) -> list[tuple[Experiment, list[Path], int, float]]:
     """Every experiment of `names` (results in that order) in `jobs` processes."""
     if jobs <= 1 or len(names) <= 1:
         return [_run(name, out) for name in names]
@@ -228,9 +232,13 @@ def main(argv: list[str] | None = None) -> None:
     out.mkdir(parents=True, exist_ok=True)
     exps: list[Experiment] = []
     written: list[Path] = []
-    for ex, paths in _run_all(names, out, args.jobs):
+    cpu: dict[int, float] = {}
+    for ex, paths, pid, seconds in _run_all(names, out, args.jobs):
         exps.append(ex)
         written += paths
+        cpu[pid] = cpu.get(pid, 0.0) + seconds
+    # the critical path: the busiest process's CPU (a timing, printed only)
+    print("CPU per process (s): " + ", ".join(f"{v:.1f}" for v in sorted(cpu.values())))
     print_table(exps)
     text = [
         "## Reproduced experiments (thesis chapters 2, 3 and 4)\n",
@@ -245,9 +253,10 @@ def main(argv: list[str] | None = None) -> None:
         "same check must reject. Verdicts: **yes** (subject passes, every control rejected), "
         "**no** (subject fails), **does not discriminate** (subject passes but so does a "
         "control: the check cannot tell them apart). Rows in parentheses are not thesis "
-        "claims (reported, not judged). Runs go through "
-        "`experiments/sweep.py` (in this process while a sweep is small, else a local "
-        "`dask.distributed` cluster; `REGDYN_SCHEDULER=tcp://"
+        "claims (reported, not judged). The experiments run in a pool "
+        "of processes, one per core (`--jobs`), their sweeps through `experiments/sweep.py` "
+        "in the process that runs the experiment (`--jobs 1`: in this process while a sweep "
+        "is small, else a local `dask.distributed` cluster; `REGDYN_SCHEDULER=tcp://"
         "host:8786` for a remote one, `serial` for this process); every run's inputs, seed, "
         "metrics and versions are written to `build/sweeps/*.parquet`. Rows marked "
         "*(realistic plant)* run on `runtime/sim/realistic.py` with the values listed under "
