@@ -166,3 +166,25 @@ def test_readme_splice_replaces_only_its_section(tmp_path, monkeypatch):
     assert "old" not in text and "new | table" in text
     assert text.index("## A") < text.index("new | table") < text.index("## B\n\nb")
     assert text.count("## Reproduced experiments") == 1
+
+
+def test_figures_pool_gives_the_serial_table_and_figures(tmp_path, capsys):
+    """make figures' process pool: the same table rows and figure names, in RUNNERS order, as
+    one process running the experiments one after the other; an unknown name is refused."""
+    from experiments import figures
+
+    names = ["dynamics", "sampling"]
+    for d in ("serial", "pool"):
+        (tmp_path / d).mkdir()
+    serial = figures._run_all(names, tmp_path / "serial", 1)
+    pooled = figures._run_all(names, tmp_path / "pool", 2)
+    assert [r[0].name for r in pooled] == [r[0].name for r in serial]
+    assert figures.table_markdown([r[0] for r in pooled]) == figures.table_markdown(
+        [r[0] for r in serial]
+    )
+    assert [p.name for r in pooled for p in r[1]] == [p.name for r in serial for p in r[1]]
+    assert all(p.is_file() for r in pooled for p in r[1])
+    assert len({r[2] for r in pooled}) == 2  # two processes ran them
+    with pytest.raises(SystemExit):
+        figures.main(["--only", "dynamics,nope", "--out", str(tmp_path)])
+    assert "--only: unknown experiment 'nope'" in capsys.readouterr().err
