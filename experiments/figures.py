@@ -6,15 +6,21 @@ table and the chosen values: the same numbers on every run (no timings; those ar
 bench`'s, in bench/results.json).
 
 Options: ``--only case_study,payload,...,load_sharing`` (the keys of ``RUNNERS``) runs a subset;
-``--out DIR`` writes the PNGs elsewhere.
+``--out DIR`` writes the PNGs elsewhere; ``--jobs N`` runs the experiments in N processes (default:
+one per core; 1 runs them here, one after the other). The table and the section are assembled in
+``RUNNERS`` order whatever the schedule, and every run is seeded by its experiment, so the text
+is the same for any N.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import time
 from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
 from pathlib import Path
 
 import matplotlib
@@ -165,22 +171,74 @@ RUNNERS: dict[str, tuple[Callable[[], Experiment], Callable]] = {
 }
 
 
+#: the experiments' order in the process pool, longest first (CPU measured on the 2-core
+#: machine, issue 24: ch4 ~30 s, ch3 ~17 s, pr2_dual ~12 s, composite ~10 s, ...), so that
+#: the last one to start is a short one; only the schedule depends on it, not the output
+LONGEST_FIRST = (
+    "ch4_sensitivity", "ch3_sensitivity", "pr2_dual", "composite", "load_sharing", "payload",
+    "case_study", "impedance", "natural", "coordination", "puma_contact", "dynamics", "sampling",
+)  # fmt: skip
+
+
+def _run(name: str, out: Path) -> tuple[Experiment, list[Path], int, float]:
+    """Run experiment `name` and draw its figures into `out`; the experiment without its runs
+    (the table needs the claims, chosen values and notes only), the figures written, and the
+    process and CPU seconds that ran it."""
+    run, draw = RUNNERS[name]
+    t0, c0 = time.perf_counter(), time.process_time()
+    ex = run()
+    written: list[Path] = []
+    draw(ex, out, written)
+    cpu = time.process_time() - c0
+    print(f"{name}: {time.perf_counter() - t0:.1f} s ({cpu:.1f} s CPU)", flush=True)
+    return dataclasses.replace(ex, runs={}, extra={}), written, os.getpid(), cpu
+
+
+def _worker_init() -> None:
+    """A pool process: its sweeps run in it (the pool already holds every core; a local
+    cluster per process would only compete for them), with one BLAS thread each."""
+    from threadpoolctl import threadpool_limits
+
+    os.environ.setdefault("REGDYN_SCHEDULER", "serial")
+    threadpool_limits(1, user_api="blas")
+
+
+def _run_all(
+    names: list[str], out: Path, jobs: int
+) -> list[tuple[Experiment, list[Path], int, float]]:
+    """Every experiment of `names` (results in that order) in `jobs` processes."""
+    if jobs <= 1 or len(names) <= 1:
+        return [_run(name, out) for name in names]
+    order = sorted(names, key=lambda k: LONGEST_FIRST.index(k) if k in LONGEST_FIRST else -1)
+    # fork: the pool's processes start with this one's imports (matplotlib, the experiments)
+    with ProcessPoolExecutor(
+        min(jobs, len(names)), mp_context=get_context("fork"), initializer=_worker_init
+    ) as pool:
+        futures = {name: pool.submit(_run, name, out) for name in order}
+        return [futures[name].result() for name in names]
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--only", default=",".join(RUNNERS), help="comma-separated experiments")
     ap.add_argument("--out", default=str(FIGURES), help="folder for the PNGs")
+    ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="processes")
     args = ap.parse_args(argv)
+    names = args.only.split(",")
+    unknown = [k for k in names if k not in RUNNERS]
+    if unknown:
+        ap.error(f"--only: unknown experiment {unknown[0]!r} (one of {', '.join(RUNNERS)})")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     exps: list[Experiment] = []
     written: list[Path] = []
-    for name in args.only.split(","):
-        run, draw = RUNNERS[name]
-        t0 = time.perf_counter()
-        ex = run()
-        draw(ex, out, written)
+    cpu: dict[int, float] = {}
+    for ex, paths, pid, seconds in _run_all(names, out, args.jobs):
         exps.append(ex)
-        print(f"{name}: {time.perf_counter() - t0:.1f} s")
+        written += paths
+        cpu[pid] = cpu.get(pid, 0.0) + seconds
+    # the critical path: the busiest process's CPU (a timing, printed only)
+    print("CPU per process (s): " + ", ".join(f"{v:.1f}" for v in sorted(cpu.values())))
     print_table(exps)
     text = [
         "## Reproduced experiments (thesis chapters 2, 3 and 4)\n",
@@ -195,9 +253,10 @@ def main(argv: list[str] | None = None) -> None:
         "same check must reject. Verdicts: **yes** (subject passes, every control rejected), "
         "**no** (subject fails), **does not discriminate** (subject passes but so does a "
         "control: the check cannot tell them apart). Rows in parentheses are not thesis "
-        "claims (reported, not judged). Runs go through "
-        "`experiments/sweep.py` (in this process while a sweep is small, else a local "
-        "`dask.distributed` cluster; `REGDYN_SCHEDULER=tcp://"
+        "claims (reported, not judged). The experiments run in a pool "
+        "of processes, one per core (`--jobs`), their sweeps through `experiments/sweep.py` "
+        "in the process that runs the experiment (`--jobs 1`: in this process while a sweep "
+        "is small, else a local `dask.distributed` cluster; `REGDYN_SCHEDULER=tcp://"
         "host:8786` for a remote one, `serial` for this process); every run's inputs, seed, "
         "metrics and versions are written to `build/sweeps/*.parquet`. Rows marked "
         "*(realistic plant)* run on `runtime/sim/realistic.py` with the values listed under "
