@@ -78,8 +78,9 @@ def test_large_p_approaches_the_lp_optimum():
         assert gaps[-1] < 0.05 and gaps[-1] <= gaps[0] + 1e-12, gaps
 
 
+@pytest.mark.parametrize("fast", [True, False])
 @pytest.mark.parametrize("sparse", [False, True])
-def test_direct_highs_call_is_linprogs_answer(sparse):
+def test_direct_highs_call_is_linprogs_answer(sparse, fast, monkeypatch):
     """solve_lp_ub = linprog(method="highs") bit for bit (x, iterations, success), zeros in A
     (scipy's sparse conversion drops them), an infeasible and an unbounded LP included."""
     rng = np.random.default_rng(7)
@@ -92,7 +93,9 @@ def test_direct_highs_call_is_linprogs_answer(sparse):
         cases.append((rng.normal(size=n), A, rng.normal(size=rows) + 1.0))
     cases.append((np.array([1.0]), np.array([[1.0], [-1.0]]), np.array([-1.0, -1.0])))  # none
     cases.append((np.array([-1.0]), np.array([[-1.0]]), np.array([0.0])))  # unbounded
-    assert highs_lp._FAST  # the direct call is what is tested here
+    if fast and not highs_lp._FAST:
+        pytest.skip("this SciPy has no private HiGHS module: solve_lp_ub calls linprog")
+    monkeypatch.setattr(highs_lp, "_FAST", fast)  # False: the linprog fallback
     outcomes = set()
     for c, A, b in cases:
         x, nit = highs_lp.solve_lp_ub(c, A, b)
