@@ -132,6 +132,10 @@ class Motion:
         scale = 1.0 if mass is None else mass / self.mass
         return LoadProblem(self.f[i] * scale, [J[i] for J in self.J], [p[i] for p in self.p_hat], b)
 
+    def problems(self, b: list[np.ndarray], mass: float | None = None) -> list[LoadProblem]:
+        """:meth:`problem` at every sample: built once, shared by the solvers of one setting."""
+        return [self.problem(i, b, mass) for i in range(len(self.t))]
+
 
 def _ik(task: ctl.TaskSpace, x: np.ndarray, q: np.ndarray) -> np.ndarray:
     for _ in range(50):
@@ -169,9 +173,7 @@ def planar_motion(mass: float = 5.0) -> Motion:
                     - (ad**2)[:, None] * np.column_stack((np.cos(a), np.sin(a))))  # fmt: skip
     f = mass * (cdd + np.array([0.0, G]))  # (4.20) on the desired motion
     J, P = [], []
-    for k, (base, side, q0) in enumerate(
-        zip(BASES_PLANAR, (-1, 1), ([0.2, 1.6, -3.4], [2.9, -1.6, -2.87]))
-    ):
+    for base, side, q0 in zip(BASES_PLANAR, (-1, 1), ([0.2, 1.6, -3.4], [2.9, -1.6, -2.87])):
         grip = c + np.array([side * PLATE_HALF, 0.0]) - base
         xs = np.column_stack((grip, np.full(len(t), -math.pi / 2)))
         xds = np.column_stack((cd, np.zeros(len(t))))
@@ -179,7 +181,6 @@ def planar_motion(mass: float = 5.0) -> Motion:
         tau, Jk = _arm_torques("planar3", ("x", "y", "rz"), xs, xds, xdds, np.array(q0))
         P.append(tau)
         J.append(Jk)
-        del k
     return Motion(t, f, J, P, mass)
 
 
@@ -209,13 +210,20 @@ def bounds(motion: Motion, scale: float = 1.0) -> list[np.ndarray]:
 
 
 def solve_along(
-    motion: Motion, method: str, mass: float | None = None, scale: float = 1.0, **kw
+    motion: Motion,
+    method: str,
+    mass: float | None = None,
+    scale: float = 1.0,
+    problems: list[LoadProblem] | None = None,
+    **kw,
 ) -> list[Distribution]:
-    b = bounds(motion, scale)
+    """`method` ("newton", "scalar" or "lp") at every sample, warm-started from the previous
+    one; `problems`: ``motion.problems(bounds(motion, scale), mass)`` when already built."""
+    if problems is None:
+        problems = motion.problems(bounds(motion, scale), mass)
     out: list[Distribution] = []
     prev = None
-    for i in range(len(motion.t)):
-        pr = motion.problem(i, b, mass)
+    for pr in problems:
         if method == "newton":
             d = pnorm_distribution(
                 pr, x0=None if prev is None else prev.lam[:-1], fused=True, **kw
@@ -292,12 +300,12 @@ def experiment(scale: float = 1.0) -> Experiment:
     ex = Experiment("load_sharing", "4.3.4 (Figs. 4.3-4.10)", chosen=dict(CHOSEN))
     mo = planar_motion()
     t = mo.t
-    b = bounds(mo, scale)
-    a41 = solve_along(mo, "newton", scale=scale, p=6, eps=15.0)
-    cold = [pnorm_distribution(mo.problem(i, b), p=6, eps=15.0, fused=True) for i in range(len(t))]
-    ls = solve_along(mo, "newton", scale=scale, p=1, eps=15.0)
-    a42 = solve_along(mo, "scalar", scale=scale, p=6)
-    lp = solve_along(mo, "lp", scale=scale)
+    prs = mo.problems(bounds(mo, scale))  # every solver's samples (the same data each time)
+    a41 = solve_along(mo, "newton", problems=prs, p=6, eps=15.0)
+    cold = [pnorm_distribution(pr, p=6, eps=15.0, fused=True) for pr in prs]
+    ls = solve_along(mo, "newton", problems=prs, p=1, eps=15.0)
+    a42 = solve_along(mo, "scalar", problems=prs, p=6)
+    lp = solve_along(mo, "lp", problems=prs)
     heavy = solve_along(mo, "newton", mass=5.5, scale=scale, p=6, eps=15.0)
     ex.extra.update(planar=mo, a41=a41, ls=ls, a42=a42, lp=lp, heavy=heavy)
     tmax = {k: np.array([d.tau_max for d in v]) for k, v in
@@ -314,7 +322,7 @@ def experiment(scale: float = 1.0) -> Experiment:
     ))  # fmt: skip
     from .qa_comparison import qa_comparison
 
-    qa_rows, qa = qa_comparison(mo, scale=scale)
+    qa_rows, qa = qa_comparison(mo, scale=scale, problems=prs)
     ex.claims += qa_rows
     ex.extra.update(qa=qa)
     bad = tmax["ls"] > 1.0
@@ -351,16 +359,14 @@ def experiment(scale: float = 1.0) -> Experiment:
         measured=f"both above 1 on {_intervals(t, over)}; 5 kg: {_intervals(t, over5)}",
     ))  # fmt: skip
     sp = spatial_motion()
-    sa = solve_along(sp, "newton", scale=scale, p=6, mu=0.02)
-    sl = solve_along(sp, "lp", scale=scale)
+    sps = sp.problems(bounds(sp, scale))
+    sa = solve_along(sp, "newton", problems=sps, p=6, mu=0.02)
+    sl = solve_along(sp, "lp", problems=sps)
     ex.extra.update(spatial=sp, s41=sa, slp=sl)
     sits = np.array([d.iterations for d in sa])
     share = np.array([d.tau_inf for d in sa])
     r12 = share[:, 0].mean() / share[:, 1].mean()
-    sb = bounds(sp, scale)
-    cold = [
-        pnorm_distribution(sp.problem(i, sb), p=6, mu=0.02, fused=True) for i in range(len(sp.t))
-    ]
+    cold = [pnorm_distribution(pr, p=6, mu=0.02, fused=True) for pr in sps]
     cits = np.array([d.iterations for d in cold])
     ex.claims.append(judge(
         "Figs. 4.9-4.10: spatial arms, mu = 0.02, p = 6: 6 iterations for the first sample, then "

@@ -102,23 +102,31 @@ def _halfway(problem: LoadProblem, d: Distribution) -> Distribution:
 
 
 def qa_comparison(
-    motion: Motion, samples: Sequence[int] | None = None, scale: float = 1.0
+    motion: Motion,
+    samples: Sequence[int] | None = None,
+    scale: float = 1.0,
+    problems: Sequence[LoadProblem] | None = None,
 ) -> tuple[list[Claim], dict]:
     """Fig. 4.3's Q-A rows: Newton (Algorithm 4.1) and SciPy's CG, warm- and cold-started.
 
     Args:
         motion: the planar motion. samples: consecutive sample indices (default all); the warm
             chains start from the equal split at the first. scale: the torque-bound scale.
+        problems: ``motion.problems(bounds(motion, scale))`` when already built (every
+            sample's; `samples` picks from it).
 
     Returns:
         The two judged rows ("about 30 iterations", "the same solution") and the runs: ``runs``
         (name -> Distributions), ``seconds`` (name -> median wall time per sample, not in a row).
     """
     idx = list(range(len(motion.t))) if samples is None else list(samples)
-    b = bounds(motion, scale)
     names = ("newton warm", "cg warm", "newton cold", "cg cold")
     runs: dict[str, list[Distribution]] = {k: [] for k in names}
-    problems = [motion.problem(i, b) for i in idx]
+    if problems is None:
+        b = bounds(motion, scale)
+        problems = [motion.problem(i, b) for i in idx]
+    else:
+        problems = [problems[i] for i in idx]
     for pr in problems:  # interleaved per sample, so a busy machine slows all four alike
         for name in names:
             prev = runs[name][-1] if runs[name] and name.endswith("warm") else None

@@ -88,6 +88,9 @@ class LoadProblem:
     J: Sequence[np.ndarray]
     p_hat: Sequence[np.ndarray]
     b: Sequence[np.ndarray]
+    #: normalized()'s (p_k, Q_k) on all components, computed on first use: a sample's
+    #: solvers and checks ask for it several times (the data are not to be changed after)
+    _norm: tuple[list, list] | None = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         f = _real("f", self.f)
@@ -120,12 +123,18 @@ class LoadProblem:
         return int(np.size(self.f))
 
     def normalized(self, cols: np.ndarray | None = None) -> tuple[list, list]:
-        """(p_k, Q_k) of (4.25) on the load components `cols` (default all)."""
+        """(p_k, Q_k) of (4.25) on the load components `cols` (default all; that one kept,
+        the same lists and arrays on every call: read them, do not change them)."""
+        if cols is None and self._norm is not None:
+            return self._norm
         f = np.asarray(self.f, dtype=float)
+        every = cols is None
         cols = np.arange(f.size) if cols is None else cols
         ps = [np.asarray(p) / np.asarray(b) for p, b in zip(self.p_hat, self.b)]
         Qs = [(np.asarray(J)[cols].T * f[cols]) / np.asarray(b)[:, None]
               for J, b in zip(self.J, self.b)]  # fmt: skip
+        if every:
+            object.__setattr__(self, "_norm", (ps, Qs))  # frozen: set once, on first use
         return ps, Qs
 
     def torques(self, lam: np.ndarray) -> list[np.ndarray]:
