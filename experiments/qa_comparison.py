@@ -17,6 +17,8 @@ from regdyn.runtime.control.load_distribution import (
     Distribution,
     LoadProblem,
     LoadProblemError,
+    PnormObjective,
+    _real,
     objective,
     pnorm_distribution,
     pnorm_objective,
@@ -63,10 +65,12 @@ def cg_distribution(
     x, nit, met = obj.x0, 0, True
     with np.errstate(over="ignore", invalid="ignore"):  # a wild trial step: inf, then refused
         if obj.free.size and obj.decrement(x) > tol:
+            last: list = [None, math.inf]  # the iterate the callback judged last, its decrement
 
             def stop(intermediate_result: scipy.optimize.OptimizeResult) -> None:
                 path.append(intermediate_result.x.copy())
-                if obj.decrement(intermediate_result.x) <= tol:
+                last[:] = path[-1], obj.decrement(intermediate_result.x)
+                if last[1] <= tol:
                     raise StopIteration  # Newton's rule met: SciPy returns this iterate
 
             opts = {"gtol": 0.0, "maxiter": int(max_iter)}  # SciPy's own test off: Newton's rule
@@ -74,7 +78,9 @@ def cg_distribution(
                 obj.value_and_gradient, x, jac=True, method="CG", callback=stop, options=opts
             )
             x, nit = res.x, int(res.nit)
-            met = obj.decrement(x) <= tol
+            # SciPy returns the iterate its callback judged last (bit for bit), or another one
+            same = last[0] is not None and last[0].tobytes() == np.asarray(x, float).tobytes()
+            met = (last[1] if same else obj.decrement(x)) <= tol
             info.update(nfev=int(res.nfev), njev=int(res.njev), message=str(res.message))
         lam = obj.factors(x)
         tau = np.array([np.abs(t).max() for t in problem.torques(lam)])
@@ -83,22 +89,29 @@ def cg_distribution(
                         seconds=time.perf_counter() - t0, info=info)  # fmt: skip
 
 
-def _h_distance(problem: LoadProblem, a: Distribution, b: Distribution, tol: float) -> float:
-    """``|x_a - x_b|_H / sqrt(tol v)`` with H and v at b's answer (Newton's): answers that both
-    meet the decrement rule lie within 1 of the optimum, so within 2 of each other."""
-    ob = pnorm_objective(problem, ls.QA_P, ls.QA_EPS, b.lam[:-1])
-    if ob.free.size == 0:
+def _at(obj: PnormObjective, d: Distribution) -> np.ndarray:
+    """`d`'s answer as a point of `obj` (its free components), as ``pnorm_objective(problem, p,
+    eps, d.lam[:-1]).x0`` gives it, without assembling the objective again."""
+    return _real("x0", d.lam[:-1])[:, obj.free].ravel().copy()
+
+
+def _h_distance(obj: PnormObjective, a: Distribution, b: Distribution, tol: float) -> float:
+    """``|x_a - x_b|_H / sqrt(tol v)`` with H and v of the sample's objective `obj` at b's answer
+    (Newton's): answers that both meet the decrement rule lie within 1 of the optimum, so
+    within 2 of each other."""
+    if obj.free.size == 0:
         return 0.0
-    d = pnorm_objective(problem, ls.QA_P, ls.QA_EPS, a.lam[:-1]).x0 - ob.x0
-    v, _, H = objective(ob.r, ob.Q, ob.x0, ob.p)
+    xb = _at(obj, b)
+    d = _at(obj, a) - xb
+    v, _, H = objective(obj.r, obj.Q, xb, obj.p)
     return float(np.sqrt(max(d @ H @ d, 0.0) / (tol * max(v, 1e-300))))
 
 
-def _halfway(problem: LoadProblem, d: Distribution) -> Distribution:
+def _halfway(obj: PnormObjective, d: Distribution) -> Distribution:
     """The CG run `d` stopped at half its iterations (the control of the same-solution check)."""
     x = d.info["path"][d.iterations // 2]
-    return Distribution(pnorm_objective(problem, ls.QA_P, ls.QA_EPS).factors(x), d.tau_inf,
-                        iterations=d.iterations // 2, converged=False)  # fmt: skip
+    return Distribution(obj.factors(x), d.tau_inf, iterations=d.iterations // 2,
+                        converged=False)  # fmt: skip
 
 
 def qa_comparison(
@@ -141,7 +154,8 @@ def qa_comparison(
         return float(np.median(its(name)))
 
     cg, nw = runs["cg warm"], runs["newton warm"]
-    free = np.array([pnorm_objective(pr, ls.QA_P, ls.QA_EPS).free.size for pr in problems])
+    objs = [pnorm_objective(pr, ls.QA_P, ls.QA_EPS) for pr in problems]  # one per sample
+    free = np.array([ob.free.size for ob in objs])
     short = {k: int(sum(not d.converged for d in runs[k])) for k in names}
     by_size = ", ".join(f"{n}-variable samples {np.median(its('cg warm')[free == n]):g}"
                         for n in (2, 1) if (free == n).any())  # fmt: skip
@@ -172,11 +186,11 @@ def qa_comparison(
         f"median {med('newton warm'):g} warm, {med('newton cold'):g} cold",
     )]  # fmt: skip
     met = [i for i, d in enumerate(cg) if d.converged and nw[i].converged]
-    dist = [_h_distance(problems[i], cg[i], nw[i], ls.NEWTON_TOL) for i in met]
-    half = [_h_distance(problems[i], _halfway(problems[i], cg[i]), nw[i], ls.NEWTON_TOL)
+    dist = [_h_distance(objs[i], cg[i], nw[i], ls.NEWTON_TOL) for i in met]
+    half = [_h_distance(objs[i], _halfway(objs[i], cg[i]), nw[i], ls.NEWTON_TOL)
             for i in met if cg[i].iterations >= 1]  # fmt: skip
     cold_met = [i for i, d in enumerate(runs["cg cold"]) if d.converged and nw[i].converged]
-    cold = [_h_distance(problems[i], runs["cg cold"][i], nw[i], ls.NEWTON_TOL) for i in cold_met]
+    cold = [_h_distance(objs[i], runs["cg cold"][i], nw[i], ls.NEWTON_TOL) for i in cold_met]
     dlam = max((np.abs(cg[i].lam - nw[i].lam).max() for i in met), default=float("nan"))
     miss = max((np.abs(d.lam - nw[i].lam).max() for i, d in enumerate(cg) if not d.converged),
                default=0.0)  # fmt: skip
