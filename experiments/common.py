@@ -111,3 +111,25 @@ def save_figure(fig: Any, out: Path, name: str, written: list[Path]) -> None:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     written.append(path)
+
+
+def remembered_samples(samples: Any, size: int = 4) -> Any:
+    """A trajectory's one-call form ``samples(t) -> (x, xd, xdd)`` (what the C engine takes,
+    runtime/sim/loop.py) kept for the last `size` time grids: a sweep's runs share a few grids,
+    and the trajectory is a function of t alone, so each grid is evaluated once (read-only
+    arrays, the same values)."""
+    memo: dict[bytes, tuple[np.ndarray, ...]] = {}
+
+    def cached(t: Any) -> tuple[np.ndarray, ...]:
+        t = np.asarray(t, dtype=float)
+        key = t.tobytes()
+        if key not in memo:
+            if len(memo) >= size:
+                memo.pop(next(iter(memo)))  # the oldest grid
+            out = tuple(np.array(a, dtype=float) for a in samples(t))
+            for a in out:
+                a.setflags(write=False)
+            memo[key] = out
+        return memo[key]
+
+    return cached

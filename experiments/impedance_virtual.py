@@ -12,6 +12,8 @@ import numpy as np
 
 from regdyn.runtime.control import TaskReference
 
+from .common import remembered_samples
+
 __all__ = ["X_WALL", "DELTA", "virtual"]
 
 #: the wall x = X_WALL (m, normal +x); the segment lies DELTA (m) beyond it
@@ -43,4 +45,5 @@ def _virtual_samples(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     return out[:, 0], out[:, 1], out[:, 2]
 
 
-virtual.samples = _virtual_samples  # type: ignore[attr-defined]
+# remembered per time grid: Section 3.7's sweep runs 90 times on a few grids (ch3_fidelity)
+virtual.samples = remembered_samples(_virtual_samples)  # type: ignore[attr-defined]

@@ -45,7 +45,7 @@ from regdyn.runtime.control import TaskReference
 from regdyn.runtime.sim import ForceSensor, PinocchioPlant, SimResult, Wall, simulate
 
 from .claims import Check, judge
-from .common import model_for, rms, spec_for
+from .common import model_for, remembered_samples, rms, spec_for
 from .results import Experiment
 
 __all__ = ["experiment", "tip_path"]
@@ -88,6 +88,18 @@ def tip_path(t: float) -> TaskReference:
     cross_a = p[0] * a[1] - p[1] * a[0]
     wd = cross_a / r2 - 2.0 * (p @ v) * w / r2
     return TaskReference(np.r_[p, phi], np.r_[v, w], np.r_[a, wd])
+
+
+def _tip_samples(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`tip_path` at every time of t (N + 1,) as (x, xd, xdd), each (N + 1, 3): the
+    samples the C engine would take one call each (a spline evaluation costs ~0.1 ms)."""
+    out = np.array([tuple(tip_path(tk)) for tk in np.asarray(t, dtype=float).tolist()])
+    return out[:, 0], out[:, 1], out[:, 2]
+
+
+# remembered per time grid: every run of the experiment and of ch3_fidelity_puma's sweep
+# samples the same 8 s at 200 Hz
+tip_path.samples = remembered_samples(_tip_samples)  # type: ignore[attr-defined]
 
 
 @cache

@@ -13,6 +13,7 @@ import pytest
 from experiments import ch3_fidelity as cf
 from experiments import ch3_fidelity_puma as cp
 from experiments import impedance as im
+from experiments import puma_contact as pc
 
 # --- 3.7: the ideal reference and the baseline rule (Fig. 3.5) -------------------------------
 
@@ -43,6 +44,19 @@ def test_virtual_samples_are_the_sample_by_sample_reference_bit_for_bit():
         got = np.array(im.virtual.samples(t))
         assert got.shape == (3, N + 1, 2) and np.array_equal(got, ref)
         assert (got[0, :, 0] == im.X_WALL - im.DELTA).any()  # the segment is sampled
+        again = im.virtual.samples(t.copy())  # remembered: the same arrays, read-only
+        assert all(a is b for a, b in zip(again, im.virtual.samples(t)))
+        assert not again[0].flags.writeable
+
+
+def test_tip_path_samples_are_the_sample_by_sample_reference_bit_for_bit():
+    """3.8's PUMA tip path (puma_contact.tip_path): its one-call form against tip_path(t), on
+    the runs' 200 Hz grid and on another one (a new grid is evaluated, not an old one reused)."""
+    for dt, N in ((1.0 / 200.0, 1600), (1e-3, 8000)):
+        t = np.arange(N + 1) * dt
+        ref = np.array([tuple(pc.tip_path(float(tk))) for tk in t]).transpose(1, 0, 2)
+        got = np.array(pc.tip_path.samples(t))
+        assert got.shape == (3, N + 1, 3) and np.array_equal(got, ref)
 
 
 def test_baseline37_passes_at_1khz_and_fails_a_200hz_run_against_a_stiff_wall():
