@@ -31,6 +31,7 @@ smaller R, then smaller BETA0). The whole tuning grid is reported.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -82,11 +83,12 @@ def _tracking_rms(r) -> float:
     return float(np.sqrt(np.mean(r.q_tilde[keep] ** 2)))
 
 
-def _best_gamma(om: float) -> tuple[float, dict[float, dict]]:
-    """The plain law's Gamma by the case study's rule, and its metrics per Gamma."""
-    by = {g: cs.metrics(cs.run(controller("plain", g, om), cs.trajectory(om))) for g in
-          cs.GAMMA_SWEEP}  # fmt: skip
-    return min(by, key=lambda g: (by[g]["t_settle"], by[g]["t_identify"])), by
+def _best_gamma(om: float) -> tuple[float, dict[float, dict], dict[float, Any]]:
+    """The plain law's Gamma by the case study's rule, its metrics and its runs per Gamma (the
+    best one's is the experiment's plain run: the same controller, not run again)."""
+    rs = {g: cs.run(controller("plain", g, om), cs.trajectory(om)) for g in cs.GAMMA_SWEEP}
+    by = {g: cs.metrics(r) for g, r in rs.items()}
+    return min(by, key=lambda g: (by[g]["t_settle"], by[g]["t_identify"])), by, rs
 
 
 def _tune() -> tuple[float, float, dict[tuple[float, float], float]]:
@@ -104,11 +106,11 @@ def experiment() -> Experiment:
     R, b, grid = _tune()
     runs: dict[float, dict] = {}
     for om in cs.OMEGAS:
-        g, _ = _best_gamma(om)
+        g, _, plain = _best_gamma(om)
         traj = cs.trajectory(om)
         runs[om] = {"gamma": g}
         for label in ("plain", "composite", "composite_off", "frozen", "true_frozen"):
-            r = cs.run(controller(label, g, om, R, b), traj)
+            r = plain[g] if label == "plain" else cs.run(controller(label, g, om, R, b), traj)
             runs[om][label] = r
             ex.runs[f"{label} w={om:.4g}"] = r
     ex.extra["runs"] = runs
