@@ -310,3 +310,21 @@ def test_pnorm_objective_refuses_bad_arguments_naming_them(kw, name):
     args = {"problem": _problem(), **kw}
     with pytest.raises(LoadProblemError, match=rf"^{name}: "):
         pnorm_objective(**args)
+
+
+def test_a_problem_keeps_its_own_read_only_data():
+    """normalized() is kept on the problem, so the problem copies its data: changing the
+    caller's arrays afterwards changes neither the problem nor its answer."""
+    rng = np.random.default_rng(5)
+    J, p_hat = [rng.normal(size=(3, 3)) for _ in range(2)], [rng.normal(size=3) for _ in range(2)]
+    b, f = [np.full(3, 60.0), np.full(3, 40.0)], np.array([30.0, -50.0, 10.0])
+    pr = LoadProblem(f, J, p_hat, b)
+    before = pnorm_distribution(pr, p=6).lam
+    J[0][:] = 0.0
+    b[1][:] = 1.0
+    f[:] = 1e3
+    np.testing.assert_array_equal(pnorm_distribution(pr, p=6).lam, before)
+    fresh = LoadProblem([30.0, -50.0, 10.0], pr.J, pr.p_hat, pr.b)
+    np.testing.assert_array_equal(pnorm_distribution(fresh, p=6).lam, before)
+    with pytest.raises(ValueError, match="read-only"):
+        pr.J[0][0, 0] = 1.0

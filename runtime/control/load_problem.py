@@ -46,6 +46,12 @@ def _real(name: str, v: object) -> np.ndarray:
     return a
 
 
+def _read_only(a: np.ndarray) -> np.ndarray:
+    out = np.array(a, dtype=float)  # a copy: the caller's array stays the caller's
+    out.flags.writeable = False
+    return out
+
+
 def _int_at_least(name: str, v: object, low: int) -> int:
     """`v` as an int >= `low` (bools and non-integral numbers refused)."""
     if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer)) or v < low:
@@ -104,6 +110,7 @@ class LoadProblem:
                                    f"{sizes[1]}, {sizes[2]}")  # fmt: skip
         if f.ndim != 1:
             raise LoadProblemError(f"f: expected a load vector (m,), got shape {f.shape}")
+        frozen = []
         for k, (J, p, b) in enumerate(zip(self.J, self.p_hat, self.b)):
             J, p, b = (_real(f"{name}[{k}]", v) for name, v in (("J", J), ("p_hat", p), ("b", b)))
             if J.shape != (f.size, p.size) or b.shape != p.shape or p.ndim != 1:
@@ -113,6 +120,12 @@ class LoadProblem:
                 )
             if not (b > 0).all():
                 raise LoadProblemError(f"b[{k}]: torque bounds must be > 0, got {_show(b)}")
+            frozen.append(tuple(_read_only(v) for v in (J, p, b)))
+        # the problem keeps read-only copies: normalized() is computed once and kept, so data
+        # changed in place afterwards would otherwise leave it (and every answer) stale
+        object.__setattr__(self, "f", _read_only(f))
+        for name, vals in zip(("J", "p_hat", "b"), zip(*frozen)):
+            object.__setattr__(self, name, vals)
 
     @property
     def K(self) -> int:
