@@ -22,13 +22,17 @@ OUT   ?= generated
 generate: $(STAMP)
 	$(BIN)/regdyn generate $(ROBOT) --out $(OUT)
 
-# Default suite: everything but the `slow` marker (CI runs this).
+# Default suite: everything but the `slow` marker (CI runs this), one worker per core
+# (pytest-xdist; a test file stays in one worker, so its module fixtures are built once; the
+# build cache is safe under concurrent processes). PYTEST_JOBS=0 runs it in this process.
+PYTEST_JOBS ?= auto
+XDIST = $(if $(filter 0,$(PYTEST_JOBS)),,-n $(PYTEST_JOBS) --dist loadfile)
 test: $(STAMP)
-	$(BIN)/python -m pytest -q -m "not slow" $(PYTEST_ARGS)
+	$(BIN)/python -m pytest -q -m "not slow" $(XDIST) $(PYTEST_ARGS)
 
 # Everything, including the slow 6-DOF derivations.
 test-all: $(STAMP)
-	$(BIN)/python -m pytest -q $(PYTEST_ARGS)
+	$(BIN)/python -m pytest -q $(XDIST) $(PYTEST_ARGS)
 
 bench: $(STAMP)
 	$(BIN)/python -m bench.derive_bench
