@@ -119,6 +119,10 @@ def test_spatial_errors_name_the_argument(puma):
         co.SpatialArm(puma, np.zeros(2), np.eye(3), np.ones(6))
     with pytest.raises(ValueError, match="SpatialArm.base"):
         co.SpatialArm(puma, np.zeros(3), np.eye(3), np.ones(6), base=2 * np.eye(4))
+    for bad in (np.diag([1.0, 1.0, -1.0, 1.0]), np.vstack((np.eye(4)[:3], [1.0, 0, 0, 1])),
+                np.full((4, 4), np.nan)):  # fmt: skip
+        with pytest.raises(ValueError, match="SpatialArm.base"):
+            co.SpatialArm(puma, np.zeros(3), np.eye(3), np.ones(6), base=bad)
     planar = regdyn.load("planar3")
     flat = co.Arm(planar, co.TaskSpace(planar, ("x", "y", "rz")), np.zeros(2), np.zeros(2), 0.0,
                   100.0, 20.0, np.ones(3))  # fmt: skip

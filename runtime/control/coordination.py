@@ -164,8 +164,14 @@ class SpatialArm:
                 f"{self.R.shape}"
             )
         base = np.eye(4) if self.base is None else np.asarray(self.base, float)
-        if base.shape != (4, 4) or not np.allclose(base[:3, :3] @ base[:3, :3].T, _EYE3):
-            raise ValueError("SpatialArm.base: must be a (4, 4) homogeneous transform")
+        if (
+            base.shape != (4, 4)
+            or not np.isfinite(base).all()
+            or not np.array_equal(base[3], [0.0, 0.0, 0.0, 1.0])
+            or not np.allclose(base[:3, :3] @ base[:3, :3].T, _EYE3)
+            or np.linalg.det(base[:3, :3]) <= 0
+        ):
+            raise ValueError("SpatialArm.base: must be a (4, 4) homogeneous transform (a rotation)")
         self.base = base
         self._Rb = base[:3, :3]
         self._rotated = not np.array_equal(self._Rb, _EYE3)  # else J's rows are world rows
