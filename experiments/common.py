@@ -7,6 +7,9 @@ Pinocchio model from the spec with the true parameters.
 
 from __future__ import annotations
 
+import functools
+import inspect
+from collections.abc import Callable
 from dataclasses import replace
 from functools import cache
 from pathlib import Path
@@ -31,6 +34,8 @@ __all__ = [
     "settling_time",
     "rms",
     "save_figure",
+    "remembered_samples",
+    "remembered_experiment",
 ]
 
 
@@ -133,3 +138,31 @@ def remembered_samples(samples: Any, size: int = 4) -> Any:
         return memo[key]
 
     return cached
+
+
+def remembered_experiment(fn: Callable[..., Any]) -> Callable[..., Any]:
+    """`fn` (an experiment: settings -> :class:`~experiments.results.Experiment`) computed once
+    per settings in this process, the defaults filled in (``experiment()`` and
+    ``experiment(scale=1.0)`` are one entry): a sweep whose grid holds the chosen setting and
+    the experiment's own table row are the very same computation, run once when ``make
+    figures`` puts both in one process. Each call returns a copy whose containers (runs,
+    claims, chosen, notes, extra) are its own; the values inside are shared, read-only by
+    convention. `fn` must not depend on state outside its arguments (floating-point error
+    handling included: pin it inside `fn`)."""
+    sig = inspect.signature(fn)
+    memo: dict[tuple, Any] = {}
+
+    @functools.wraps(fn)
+    def remembered(*args: Any, **kw: Any) -> Any:
+        bound = sig.bind(*args, **kw)
+        bound.apply_defaults()
+        key = tuple(bound.arguments.items())  # 1 and 1.0 are one key (equal, same hash)
+        if key not in memo:
+            if len(memo) >= 16:
+                memo.pop(next(iter(memo)))  # the oldest
+            memo[key] = fn(*args, **kw)
+        ex = memo[key]
+        return replace(ex, runs=dict(ex.runs), claims=list(ex.claims), chosen=dict(ex.chosen),
+                       notes=list(ex.notes), extra=dict(ex.extra))  # fmt: skip
+
+    return remembered

@@ -33,7 +33,7 @@ from regdyn.runtime.sim.multi import ArmsAndObject, Grasp, RigidObject, simulate
 
 from . import load_sharing as ls
 from .claims import Check, Claim, judge
-from .common import model_for, rms
+from .common import model_for, remembered_experiment, rms
 from .results import Experiment
 
 __all__ = ["experiment", "object_path"]
@@ -166,16 +166,23 @@ def lowest_claim(
     )
 
 
+@remembered_experiment  # 1000 N/m also in ch4_fidelity's stiffness sweep: run once
 def experiment(k_grasp: float = K_GRASP) -> Experiment:
     """Section 4.4.2's rows with grasp stiffness `k_grasp` (the chosen 1000 N/m by default; the
-    sweep over it is :func:`experiments.ch4_fidelity.stiffness_sweep`)."""
+    sweep over it is :func:`experiments.ch4_fidelity.stiffness_sweep`).
+
+    Raises:
+        FloatingPointError: a run overflowed (too stiff a grasp for the integrator's step):
+            never a table of inf or NaN.
+    """
     ex = Experiment("coordination", "4.4.2 (Figs. 4.12, 4.13)", chosen=dict(CHOSEN))
     out = {}
-    for name in ("proposed", "master-slave", "parallel"):
-        res, coord = run(name, k_grasp=k_grasp)
-        out[name] = (res, coord)
-    # control: the two-level scheme with equal shares
-    equal, _ = run("proposed", eps=1e9, k_grasp=k_grasp)
+    with np.errstate(over="raise", invalid="raise"):
+        for name in ("proposed", "master-slave", "parallel"):
+            res, coord = run(name, k_grasp=k_grasp)
+            out[name] = (res, coord)
+        # control: the two-level scheme with equal shares
+        equal, _ = run("proposed", eps=1e9, k_grasp=k_grasp)
     ex.extra["runs"] = out
     fint = {k: _internal(r) for k, (r, _) in out.items()}
     f_eq = _internal(equal)

@@ -171,12 +171,23 @@ RUNNERS: dict[str, tuple[Callable[[], Experiment], Callable]] = {
 }
 
 
-#: the experiments' order in the process pool, longest first (CPU measured on the 2-core
-#: machine, issue 24: ch4 ~30 s, ch3 ~17 s, pr2_dual ~12 s, composite ~10 s, ...), so that
-#: the last one to start is a short one; only the schedule depends on it, not the output
+#: experiments that share work, each group run in one process of the pool, in this order: the
+#: three PUMA 560 experiments read one sweep (experiments.puma_sweep.results); Chapter 4's
+#: sweeps hold the chosen bound scale and grasp stiffness, whose experiments are then not run
+#: again (experiments.common.remembered_experiment)
+UNITS = (
+    ("ch4_sensitivity", "load_sharing", "coordination"),
+    ("payload", "dynamics", "sampling"),
+)
+
+#: the units' order in the pool, longest first (CPU measured on the 2-core machine, issue 24:
+#: ch4 + load sharing + coordination ~40 s, ch3 ~10 s, the PUMA trio ~11 s, pr2_dual ~10 s,
+#: composite ~10 s, ...), so that the last one to start is a short one; only the schedule
+#: depends on it, not the output
 LONGEST_FIRST = (
-    "ch4_sensitivity", "ch3_sensitivity", "pr2_dual", "composite", "load_sharing", "payload",
-    "case_study", "impedance", "natural", "coordination", "puma_contact", "dynamics", "sampling",
+    "ch4_sensitivity", "load_sharing", "coordination", "payload", "dynamics", "sampling",
+    "pr2_dual", "ch3_sensitivity", "composite", "impedance", "case_study", "natural",
+    "puma_contact",
 )  # fmt: skip
 
 
@@ -194,6 +205,10 @@ def _run(name: str, out: Path) -> tuple[Experiment, list[Path], int, float]:
     return dataclasses.replace(ex, runs={}, extra={}), written, os.getpid(), cpu
 
 
+def _run_unit(names: tuple[str, ...], out: Path) -> list[tuple[Experiment, list[Path], int, float]]:
+    return [_run(name, out) for name in names]
+
+
 def _worker_init() -> None:
     """A pool process: its sweeps run in it (the pool already holds every core; a local
     cluster per process would only compete for them), with one BLAS thread each."""
@@ -203,19 +218,34 @@ def _worker_init() -> None:
     threadpool_limits(1, user_api="blas")
 
 
+def units(names: list[str]) -> list[tuple[str, ...]]:
+    """`names` grouped into the pool's units (:data:`UNITS`, each in its own order; a name
+    in no group is a unit alone), longest first (:data:`LONGEST_FIRST`)."""
+    out: list[tuple[str, ...]] = []
+    for group in UNITS:
+        picked = tuple(k for k in group if k in names)
+        if picked:
+            out.append(picked)
+    grouped = {k for u in out for k in u}
+    out += [(k,) for k in names if k not in grouped]
+    rank = {k: i for i, k in enumerate(LONGEST_FIRST)}
+    return sorted(out, key=lambda u: min(rank.get(k, len(rank)) for k in u))
+
+
 def _run_all(
     names: list[str], out: Path, jobs: int
 ) -> list[tuple[Experiment, list[Path], int, float]]:
     """Every experiment of `names` (results in that order) in `jobs` processes."""
     if jobs <= 1 or len(names) <= 1:
         return [_run(name, out) for name in names]
-    order = sorted(names, key=lambda k: LONGEST_FIRST.index(k) if k in LONGEST_FIRST else -1)
+    todo = units(names)
     # fork: the pool's processes start with this one's imports (matplotlib, the experiments)
     with ProcessPoolExecutor(
-        min(jobs, len(names)), mp_context=get_context("fork"), initializer=_worker_init
+        min(jobs, len(todo)), mp_context=get_context("fork"), initializer=_worker_init
     ) as pool:
-        futures = {name: pool.submit(_run, name, out) for name in order}
-        return [futures[name].result() for name in names]
+        futures = [pool.submit(_run_unit, u, out) for u in todo]
+        done = {r_name: r for u, f in zip(todo, futures) for r_name, r in zip(u, f.result())}
+        return [done[name] for name in names]
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -62,7 +62,7 @@ from regdyn.runtime.control.load_distribution import (
 )
 
 from .claims import Check, Claim, judge
-from .common import model_for
+from .common import model_for, remembered_experiment
 from .results import Experiment
 
 # cg_distribution, qa_comparison: from experiments.qa_comparison through __getattr__ below
@@ -294,6 +294,7 @@ def newton_claim(
     )
 
 
+@remembered_experiment  # s = 1 also in ch4_fidelity's bound-scale sweep: run once
 def experiment(scale: float = 1.0) -> Experiment:
     """Section 4.3.4's rows with the torque bounds times `scale` (1: the chosen bounds; the
     sweep over `scale` is :func:`experiments.ch4_fidelity.bound_scale_sweep`)."""

@@ -199,12 +199,28 @@ def test_readme_splice_replaces_only_its_section(tmp_path, monkeypatch):
     assert text.count("## Reproduced experiments") == 1
 
 
-def test_figures_pool_gives_the_serial_table_and_figures(tmp_path, capsys):
-    """make figures' process pool: the same table rows and figure names, in RUNNERS order, as
-    one process running the experiments one after the other; an unknown name is refused."""
+def test_figures_units_group_shared_work_longest_first():
+    """The pool's units: the PUMA trio and Chapter 4's sweeps with the experiments their grids
+    contain, each group in its own order; every name once; longest first."""
     from experiments import figures
 
-    names = ["dynamics", "sampling"]
+    names = list(figures.RUNNERS)
+    todo = figures.units(names)
+    assert sorted(k for u in todo for k in u) == sorted(names)
+    assert ("ch4_sensitivity", "load_sharing", "coordination") in todo
+    assert ("payload", "dynamics", "sampling") in todo
+    assert todo[0][0] == "ch4_sensitivity"
+    assert figures.units(["sampling", "natural", "dynamics"]) == [("dynamics", "sampling"),
+                                                                 ("natural",)]  # fmt: skip
+
+
+def test_figures_pool_gives_the_serial_table_and_figures(tmp_path, capsys):
+    """make figures' process pool: the same table rows and figure names, in RUNNERS order, as
+    one process running the experiments one after the other; the experiments that share work
+    run in one process; an unknown name is refused."""
+    from experiments import figures
+
+    names = ["sampling", "puma_contact", "dynamics"]
     for d in ("serial", "pool"):
         (tmp_path / d).mkdir()
     serial = figures._run_all(names, tmp_path / "serial", 1)
@@ -215,7 +231,32 @@ def test_figures_pool_gives_the_serial_table_and_figures(tmp_path, capsys):
     )
     assert [p.name for r in pooled for p in r[1]] == [p.name for r in serial for p in r[1]]
     assert all(p.is_file() for r in pooled for p in r[1])
-    assert len({r[2] for r in pooled}) == 2  # two processes ran them
+    pid = {r[0].name: r[2] for r in pooled}
+    assert pid["dynamics"] == pid["sampling"] != pid["puma_contact"]  # one sweep, one process
     with pytest.raises(SystemExit):
         figures.main(["--only", "dynamics,nope", "--out", str(tmp_path)])
     assert "--only: unknown experiment 'nope'" in capsys.readouterr().err
+
+
+def test_remembered_experiment_runs_once_per_setting_and_hands_out_copies():
+    """A sweep's point at the chosen setting and the experiment's own row are one computation:
+    defaults filled in (no argument, 1 and 1.0 are one key); each caller gets its own
+    containers, so appending to one copy's claims leaves the next caller's as computed."""
+    from experiments.common import remembered_experiment
+    from experiments.results import Claim, Experiment
+
+    calls = []
+
+    @remembered_experiment
+    def exp(scale: float = 1.0) -> Experiment:
+        calls.append(scale)
+        return Experiment("x", "s", claims=[Claim(f"at {scale}", "m")], extra={"s": scale})
+
+    a = exp()
+    a.claims.append(Claim("added by a caller", "m"))
+    a.extra["s"] = -1
+    b, c = exp(scale=1.0), exp(1)
+    assert calls == [1.0]
+    assert [x.thesis for x in b.claims] == ["at 1.0"] and b.extra == {"s": 1.0}
+    assert b.claims is not c.claims and b.extra is not c.extra
+    assert exp(0.5).claims[0].thesis == "at 0.5" and calls == [1.0, 0.5]
