@@ -99,9 +99,20 @@ def ideal(k_f: float, b: float, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     The y row needs no integration: no force acts along the frictionless wall and the start is
     on x_v, so ``y_i = y_v``.
     """
-    xs = _ideal_solution(float(k_f), float(b))(t)[0]
-    x_i = np.column_stack((xs, np.sin(math.pi * t)))
-    return x_i, k_f * np.maximum(0.0, im.X_WALL - xs)
+    t = np.asarray(t, dtype=float)
+    key = (float(k_f), float(b), t.tobytes())
+    if key not in _IDEAL:  # a setting's runs share its time grid: its dense output once
+        if len(_IDEAL) >= 8:
+            _IDEAL.pop(next(iter(_IDEAL)))  # the oldest
+        xs = _ideal_solution(float(k_f), float(b))(t)[0]
+        out = np.column_stack((xs, np.sin(math.pi * t))), k_f * np.maximum(0.0, im.X_WALL - xs)
+        for a in out:
+            a.setflags(write=False)
+        _IDEAL[key] = out
+    return _IDEAL[key]
+
+
+_IDEAL: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
 
 
 def _run(ctrl: ctl.Controller, k_f: float, sensor: ForceSensor | None = None, limit=None):
