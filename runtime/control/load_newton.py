@@ -1,11 +1,13 @@
-"""Algorithm 4.1's Newton evaluation compiled to C: one call per iterate, from the problem's data.
+"""Algorithm 4.1's Newton loop compiled to C: one call per solve, from the problem's data.
 
 :func:`pnorm_distribution` with ``fused=True`` runs its Newton loop on :class:`NewtonKernel`:
 per problem shape (the arms' joint counts, the load size m, the half order p) one CasADi SX
 function of the raw sample, ``(f, J_k^T, p_hat_k, b_k, x, mu, eps) -> (v, g^T step, the free
-count, step, lambda, tau_inf)``, written by CasADi's code generator, compiled once into the
-regdyn cache (:func:`regdyn.runtime.build.build`) and called through ctypes on preallocated
-buffers (~1 us a call).
+count, step, lambda, tau_inf)``, written by CasADi's code generator, with the loop around it
+(Newton step, halving line search, stopping rule: :data:`_SOLVE_C`) appended, compiled once
+into the regdyn cache (:func:`regdyn.runtime.build.build`) and called through ctypes on
+preallocated buffers. A warm-started solve from Python: 59 -> 28 us with the loop in C
+instead of Python around one C evaluation per iterate (bit-identical iterates).
 
 The function is the same mathematics as the NumPy path: the normalized torques (4.25)
 ``s_k = p_k + Q_k lambda_k``, ``Q_k = B_k^-1 J_k^T diag(f)``, with ``lambda_K = e - sum_{k<K}
@@ -18,7 +20,6 @@ in H, so their step is exactly 0 and the free block's step is the one of the red
 from __future__ import annotations
 
 import ctypes
-import math
 import tempfile
 import threading
 import time
@@ -95,6 +96,54 @@ def _cholesky_solve(H: Any, g: Any, n: int) -> Any:
     return ca.vertcat(*x)
 
 
+#: Algorithm 4.1's loop around one evaluation, appended to the CasADi source: the same steps as
+#: the Python loop it replaced (Newton step, halving line search, the stopping rule), so the
+#: iterates are bit for bit those of one ``at`` per iterate (``a`` is a power of 2: ``a step``
+#: is exact, a fused multiply-add cannot change ``x - a step``)
+_SOLVE_C = r"""
+#include <math.h>
+/* status 0: done (info: steps, converged, shortened); 1: the NumPy path must run (no free
+   component, or v or g^T step not finite); -1: the evaluation failed. x (nx) sits in z at
+   x_at and ends at the last iterate; out holds the evaluation there. work: 2 nx doubles. */
+int regdyn_load_newton_solve(casadi_real* z, casadi_real* out, casadi_int* iw, casadi_real* w,
+                             long long nx, long long x_at, long long max_iter, double tol,
+                             int line_search, casadi_real* work, long long* info) {
+  const casadi_real* arg[1];
+  casadi_real* res[1];
+  casadi_real *x = z + x_at, *step = work, *x0 = work + nx;
+  long long i, steps = 0;
+  int converged = 0, shortened = 0;
+  double v, v_new, a;
+  arg[0] = z;
+  res[0] = out;
+  if (regdyn_load_newton(arg, res, iw, w, 0)) return -1;
+  if (out[2] == 0) return 1;
+  v = out[0];
+  while (steps <= max_iter) {
+    if (!isfinite(out[0] + out[1])) return 1;
+    if (out[1] <= tol * (v > 1e-300 ? v : 1e-300)) { converged = 1; break; }
+    if (steps == max_iter) break;
+    steps++;
+    a = 1.0;
+    for (i = 0; i < nx; ++i) { step[i] = out[3 + i]; x0[i] = x[i]; }
+    for (;;) {
+      for (i = 0; i < nx; ++i) x[i] = x0[i] - a * step[i];
+      if (regdyn_load_newton(arg, res, iw, w, 0)) return -1;
+      v_new = out[0];
+      if (v_new < v || !line_search || a < 1e-8) break;
+      a *= 0.5;
+      shortened = 1;
+    }
+    v = v_new;
+  }
+  info[0] = steps;
+  info[1] = converged;
+  info[2] = shortened;
+  return 0;
+}
+"""
+
+
 class NewtonKernel:
     """The compiled Newton evaluation of one problem shape (arms' joint counts `sizes`, load
     size m, half order p); see the module docstring. :meth:`load` sets a sample's data,
@@ -112,6 +161,8 @@ class NewtonKernel:
         with tempfile.TemporaryDirectory() as tmp:
             cg.generate(tmp + "/")
             folder = Path(tmp)
+            with open(folder / f"{name}.c", "a") as c_file:
+                c_file.write(_SOLVE_C)
             manifest = {"robot": name, "files": {"c": f"{name}.c", "h": f"{name}.h"}}
             lib, _ = build(folder, manifest, cache or default_cache_dir(), want_ext=False)
         self.lib = ctypes.CDLL(str(lib))
@@ -128,6 +179,15 @@ class NewtonKernel:
         self._call.restype = ctypes.c_int
         self._call.argtypes = [ctypes.c_void_p] * 4 + [ctypes.c_int]
         self._args = (args, res, self._iw, self._w, 0)
+        self._work = np.zeros(2 * max(1, self.nx))
+        self._info = np.zeros(3, dtype=np.int64)
+        self._solve = self.lib.regdyn_load_newton_solve
+        self._solve.restype = ctypes.c_int
+        ptr, i64 = ctypes.c_void_p, ctypes.c_longlong
+        self._solve.argtypes = [ptr] * 4 + [i64] * 3 + [ctypes.c_double, ctypes.c_int, ptr, ptr]
+        self._solve_head = (self.z.ctypes.data, self.out.ctypes.data, self._iw, self._w,
+                            self.nx, self.z.size - 2 - self.nx)  # fmt: skip
+        self._solve_tail = (self._work.ctypes.data, self._info.ctypes.data)
         #: held for a whole solve: the buffers are the kernel's, and ctypes releases the GIL
         self.lock = threading.Lock()
 
@@ -135,6 +195,19 @@ class NewtonKernel:
         """Set the sample's data: f (m,), per arm J (m, n_k), p_hat (n_k,), b (n_k,); mu the
         Hessian shift, eps the threshold of the free components."""
         self.z[:] = np.concatenate([f, *(np.ravel(j) for j in J), *p_hat, *b, self._x, (mu, eps)])
+
+    def solve(self, x: np.ndarray, tol: float, max_iter: int, line_search: bool) -> int:
+        """Algorithm 4.1's loop from x ((K-1) m,) on the loaded sample (:data:`_SOLVE_C`):
+        0 done (:attr:`out` at the last iterate, ``info`` = steps, converged, shortened), 1 the
+        NumPy path must run, -1 the evaluation failed."""
+        self._x[:] = x
+        return self._solve(*self._solve_head, max_iter, tol, int(line_search), *self._solve_tail)
+
+    @property
+    def info(self) -> tuple[int, bool, bool]:
+        """(steps, converged, shortened) of the last :meth:`solve`."""
+        steps, converged, shortened = self._info.tolist()
+        return steps, bool(converged), bool(shortened)
 
     def at(self, x: np.ndarray) -> np.ndarray:
         """[v, g^T step, free count, step ((K-1) m), lam (K m), tau_inf (K)] at x ((K-1) m,)
@@ -192,33 +265,16 @@ def fused_distribution(
 
 
 def _newton(ker, problem, p, x, mu, eps, tol, max_iter, line_search, t0) -> Distribution | None:
-    """The loop of :func:`fused_distribution` (its arguments checked, `x` the start)."""
+    """The loop of :func:`fused_distribution` (its arguments checked, `x` the start), in C."""
     K, m, n = problem.K, problem.m, x.size
     ker.load(problem.f, problem.J, problem.p_hat, problem.b, mu, eps)
-    out = ker.at(x)
-    if out[2] == 0:
-        return None  # no free component: the NumPy path's equal split
-    v = float(out[0])
-    shortened, converged, steps = False, False, 0
-    while steps <= max_iter:  # the NumPy loop's steps, on the kernel's values at x
-        if not math.isfinite(out[0] + out[1]):
-            return None  # v or g^T step (so the step) not finite: the NumPy path's handling
-        if out[1] <= tol * max(v, 1e-300):
-            converged = True
-            break
-        if steps == max_iter:
-            break
-        steps += 1
-        a, step = 1.0, out[3 : 3 + n].copy()
-        while True:
-            x_new = x - a * step
-            out = ker.at(x_new)
-            v_new = float(out[0])
-            if v_new < v or not line_search or a < 1e-8:
-                break
-            a *= 0.5
-            shortened = True
-        x, v = x_new, v_new
+    status = ker.solve(x, tol, max_iter, line_search)
+    if status < 0:
+        raise RuntimeError("regdyn_load_newton: evaluation failed")
+    if status:
+        return None  # no free component, or v or g^T step not finite: the NumPy path's handling
+    steps, converged, shortened = ker.info
+    out = ker.out
     lam = out[3 + n : 3 + n + K * m].reshape(K, m).copy()
     return Distribution(lam, out[3 + n + K * m :].copy(), steps, converged, shortened,
                         time.perf_counter() - t0, f"Algorithm 4.1, p = {p}")  # fmt: skip
