@@ -3,7 +3,8 @@
 Run as ``python -m bench.identify_bench`` (``make bench``). For the Franka Panda (7 DOF, from
 the URDF of ``example-robot-data`` through a URDF spec, generated into a temporary folder; or a
 shipped robot with ``--robot``) and N samples of a Fourier trajectory, times (median of
-``--repeat``):
+``--repeat``; regdyn and the evaluations alternate, one of each per round, and the ratio is the
+median of the rounds' ratios, so that a slow spell of a shared machine slows both sides of it):
 
 - regdyn: :func:`regdyn.identify.identify` (batched C ``Y_base`` written into compact per-joint
   blocks, streaming normal equations, solve);
@@ -72,11 +73,6 @@ def _peak(fn) -> float:
     return peak / 2**20
 
 
-def _into(r, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, repeat: int) -> float:
-    buf = np.empty((len(q), r.n, len(r.theta_base)))
-    return median_time(lambda: r.Y_base(q, qd, qdd, out=buf), repeat)
-
-
 def _big(r, M: int) -> tuple[float, float]:
     """(peak traced MiB, seconds untraced) of identifying from M samples."""
     q, qd, qdd = _samples(r, M, seed=2)
@@ -90,7 +86,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--robot", default="panda", help="panda (from its URDF) or a shipped robot")
     ap.add_argument("--samples", type=int, default=100_000)
     ap.add_argument("--big", type=int, default=1_000_000, help="samples of the memory check")
-    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--repeat", type=int, default=5)
     args = ap.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         r = _panda(Path(tmp)) if args.robot == "panda" else regdyn.load(args.robot)
@@ -103,9 +99,15 @@ def _run(r, args: argparse.Namespace) -> int:
     rng = np.random.default_rng(1)
     tau = np.einsum("kji,i->kj", r.Y_base(q, qd, qdd), r.theta_base) + rng.normal(0, 0.01, (N, n))
 
-    t_ours = median_time(lambda: identify(r, q, qd, qdd, tau), args.repeat)
-    t_eval = median_time(lambda: r.Y_base(q, qd, qdd), args.repeat)
-    t_into = _into(r, q, qd, qdd, args.repeat)
+    buf = np.empty((N, n, len(r.theta_base)))
+    rounds = np.array([[median_time(fn, 1) for fn in (
+        lambda: identify(r, q, qd, qdd, tau),
+        lambda: r.Y_base(q, qd, qdd),
+        lambda: r.Y_base(q, qd, qdd, out=buf),
+    )] for _ in range(args.repeat)])  # fmt: skip
+    t_ours, t_eval, t_into = np.median(rounds, axis=0)
+    ratio = float(np.median(rounds[:, 0] / rounds[:, 1]))
+    ratio_into = float(np.median(rounds[:, 0] / rounds[:, 2]))
     err = np.abs(identify(r, q, qd, qdd, tau).theta_base - r.theta_base)
     model = build_model(r.spec, with_payload=False)
     data = model.createData()
@@ -141,11 +143,11 @@ def _run(r, args: argparse.Namespace) -> int:
           f" {peak_big:.1f} MiB at {M} samples (identified in {t_big:.2f} s)")  # fmt: skip
     for ok, what in (
         (t_pin / t_ours >= 10, f"Pinocchio pipeline / regdyn = {t_pin / t_ours:.1f}x (>= 10x)"),
-        (t_ours / t_eval <= 2, f"regdyn / C evaluation = {t_ours / t_eval:.2f}x (<= 2x)"),
+        (ratio <= 2, f"regdyn / C evaluation = {ratio:.2f}x (<= 2x, median of the rounds)"),
         (peak_big <= 2 * peak + 1, "memory bounded: peak at 10x the samples within 2x + 1 MiB"),
     ):
         print(f"{'PASS' if ok else 'FAIL'}: {what}")
-    print(f"  (regdyn / evaluation into a reused buffer = {t_ours / t_into:.2f}x)")
+    print(f"  (regdyn / evaluation into a reused buffer = {ratio_into:.2f}x)")
     return 0
 
 
