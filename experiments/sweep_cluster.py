@@ -53,12 +53,20 @@ GUIDE = 4
 #: warning would notice: idle, the scheduler, nannies and workers took 0.10-0.13 of a core
 #: with dask's defaults (50 ticks/s per process, a 100 Hz profiler per worker), 0.015-0.017
 #: with these (measured in the same run, 2-core machine)
+#: The workers also keep glibc's own trim threshold: dask's MALLOC_TRIM_THRESHOLD_=65536 hands
+#: freed memory back to the system at 64 KiB, and a run's arrays (a 2 s run's logs are tens of
+#: KiB each) are then page-faulted in again run after run. 20 alternating rounds of the 200-run
+#: bench in one cluster (the threshold set per round by mallopt): median speed-up over serial
+#: 1.85x with it, 2.02x without, the round without faster in 13 of the 20 pairs (a noisy VM).
 QUIET = {
     "distributed.worker.profile.enabled": False,
     "distributed.admin.tick.interval": "1s",
     "distributed.worker.memory.monitor-interval": "1s",
     "distributed.admin.system-monitor.interval": "2s",
-}
+    "distributed.nanny.pre-spawn-environ": {
+        "OMP_NUM_THREADS": 1, "MKL_NUM_THREADS": 1, "OPENBLAS_NUM_THREADS": 1,
+    },
+}  # fmt: skip
 
 
 def cluster_running() -> bool:
