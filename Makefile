@@ -44,6 +44,7 @@ bench: $(STAMP)
 	$(BIN)/python -m bench.identify_bench
 	$(BIN)/python -m bench.growth_bench
 	$(BIN)/python -m bench.sweep_bench
+	$(BIN)/python -m bench.figures_bench
 
 # The thesis's simulation figures (chapters 2-4) as PNG in figures/. The identification
 # experiment (one process, no sweep) runs beside the others, on the core their serial parts

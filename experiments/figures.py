@@ -6,10 +6,11 @@ table and the chosen values: the same numbers on every run (no timings; those ar
 bench`'s, in bench/results.json).
 
 Options: ``--only case_study,payload,...,load_sharing`` (the keys of ``RUNNERS``) runs a subset;
-``--out DIR`` writes the PNGs elsewhere; ``--jobs N`` runs the experiments in N processes (default:
-one per core; 1 runs them here, one after the other). The table and the section are assembled in
-``RUNNERS`` order whatever the schedule, and every run is seeded by its experiment, so the text
-is the same for any N.
+``--out DIR`` writes the PNGs elsewhere, ``--section FILE`` the table (``make bench`` times a
+whole run into a temporary folder with both: ``bench/figures_bench.py``); ``--jobs N`` runs the
+experiments in N processes (default: one per core; 1 runs them here, one after the other). The
+table and the section are assembled in ``RUNNERS`` order whatever the schedule, and every run
+is seeded by its experiment, so the text is the same for any N.
 """
 
 from __future__ import annotations
@@ -253,6 +254,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--only", default=",".join(RUNNERS), help="comma-separated experiments")
     ap.add_argument("--out", default=str(FIGURES), help="folder for the PNGs")
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="processes")
+    ap.add_argument("--section", default=str(README_SECTION),
+                    help="where the table goes (with every experiment run)")  # fmt: skip
     args = ap.parse_args(argv)
     names = args.only.split(",")
     unknown = [k for k in names if k not in RUNNERS]
@@ -298,8 +301,8 @@ def main(argv: list[str] | None = None) -> None:
     if args.only == ",".join(RUNNERS):
         # the docs page "Reproduced experiments" is generated from this file (docs/hooks.py);
         # the README no longer carries the section (issue 21)
-        README_SECTION.write_text("\n".join(text))
-        print(f"\nwrote {len(written)} figures to {out} and {README_SECTION}")
+        Path(args.section).write_text("\n".join(text))
+        print(f"\nwrote {len(written)} figures to {out} and {args.section}")
 
 
 def splice_readme(section: str) -> None:
