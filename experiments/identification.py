@@ -70,12 +70,28 @@ def _random(n: int, seed: int) -> FourierTrajectory:
     return raw.scaled(limit_scale(raw, t, *(np.full(n, v) for v in LIMITS)))
 
 
+_TRUTH: dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+
+def _truth(robot, traj: FourierTrajectory) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(t, q, tau) of two periods of `traj` at RATE, the plant's torque exact (read-only): every
+    noise level of a trajectory fits the same motion, so it is sampled and its torque computed
+    once."""
+    key = (robot.name, traj.a.tobytes(), traj.b.tobytes(), traj.q0.tobytes(), traj.wf)
+    if key not in _TRUTH:
+        t = np.arange(0.0, 2 * traj.period, 1.0 / RATE)
+        q, qd, qdd = traj.sample(t)
+        out = t, q, _plant_torque(robot.spec, q, qd, qdd)
+        for a in out:
+            a.setflags(write=False)
+        _TRUTH[key] = out
+    return _TRUTH[key]
+
+
 def _estimate(
     robot, traj: FourierTrajectory, sigma: float, seed: int, filter_tau: bool = False
 ) -> np.ndarray:
-    t = np.arange(0.0, 2 * traj.period, 1.0 / RATE)
-    q, qd, qdd = traj.sample(t)
-    tau = _plant_torque(robot.spec, q, qd, qdd)
+    t, q, tau = _truth(robot, traj)
     rng = np.random.default_rng(seed)
     q_enc = np.round(q / QUANT) * QUANT
     meas = tau + rng.normal(0, sigma, tau.shape)
