@@ -27,7 +27,13 @@ import numpy as np
 
 from regdyn.runtime import control as ctl
 from regdyn.runtime.control import TaskReference
-from regdyn.runtime.control.coordination import Arm, MasterSlave, ParallelControl, TwoLevel
+from regdyn.runtime.control.coordination import (
+    Arm,
+    MasterSlave,
+    ParallelControl,
+    TwoLevel,
+    internal_force,
+)
 from regdyn.runtime.sim import PinocchioPlant
 from regdyn.runtime.sim.multi import ArmsAndObject, Grasp, RigidObject, simulate_arms
 
@@ -117,7 +123,7 @@ def run(scheme: str, eps: float = 5.0, k_grasp: float = K_GRASP):
 
 
 def _internal(res) -> np.ndarray:
-    return np.array([np.linalg.norm(0.5 * (w1[:2] - w2[:2]))
+    return np.array([np.linalg.norm(internal_force((w1, w2), 2))
                      for w1, w2 in zip(res.wrench[0], res.wrench[1])])  # fmt: skip
 
 

@@ -14,6 +14,7 @@ from regdyn.runtime.control.coordination import (
     SpatialArm,
     TwoLevel,
 )
+from regdyn.runtime.control.coordination import internal_force as ctl_internal_force
 from regdyn.runtime.control.records import TaskReference
 
 from .pr2_dual import (
@@ -117,7 +118,7 @@ def coordination_run(name: str, t_final: float = T_MOVE, eps: float = EPS):
 
 def internal_force(res) -> np.ndarray:
     """(N,) |(f_1 - f_2) / 2| of the two grasp forces (N)."""
-    return np.linalg.norm(0.5 * (res.wrench[0][:, :3] - res.wrench[1][:, :3]), axis=1)
+    return np.linalg.norm(ctl_internal_force(res.wrench[:2], 3), axis=1)
 
 
 def squeeze(res) -> np.ndarray:

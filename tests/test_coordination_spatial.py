@@ -3,6 +3,8 @@ load balance in 3-D, and the named errors. The closed-loop PR2 run is in test_ch
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -140,3 +142,26 @@ def test_rotation_error_is_scipys_rotation_vector_up_to_pi():
         v = angle * axis / np.linalg.norm(axis)
         R = Rotation.from_rotvec(v).as_matrix()
         np.testing.assert_allclose(co.rotation_error(R), v, atol=1e-9)
+
+
+def test_internal_force_takes_the_schemes_dimension():
+    """(f_1 - f_2) / 2 of the first `dim` force components, one wrench or a time series; a
+    spatial arm's z component is not dropped (it was: the function read x, y only), and a
+    missing or wrong dimension, a third arm or a wrench that is not 6-D is refused."""
+    w1 = np.array([3.0, 1.0, 8.0, 0.5, 0.5, 0.5])
+    w2 = np.array([1.0, 1.0, -2.0, 9.0, 9.0, 9.0])
+    assert np.array_equal(co.internal_force([w1, w2], 3), [1.0, 0.0, 5.0])
+    assert np.array_equal(co.internal_force([w1, w2], 2), [1.0, 0.0])
+    series = co.internal_force([np.tile(w1, (4, 1)), np.tile(w2, (4, 1))], 3)
+    assert series.shape == (4, 3) and np.array_equal(series[2], [1.0, 0.0, 5.0])
+    for args, what in (
+        (([w1, w2], 6), "dim must be 2"),
+        (([w1, w2], True), "dim must be 2"),
+        (([w1, w2, w1], 3), "two arms"),
+        (([w1[:3], w2[:3]], 3), "shape (6,) or (N, 6)"),
+        (([w1, np.tile(w2, (2, 1))], 3), "shape (6,) or (N, 6)"),
+    ):
+        with pytest.raises(ValueError, match=re.escape(what)):
+            co.internal_force(*args)
+    with pytest.raises(TypeError):
+        co.internal_force([w1, w2])  # the dimension is not guessed

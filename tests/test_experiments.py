@@ -63,7 +63,7 @@ def test_coordination_schemes_run_bounded():
     from experiments import coordination as co
     from regdyn.runtime.control.coordination import internal_force
 
-    assert np.array_equal(internal_force([np.ones(6), np.ones(6)]), np.zeros(2))
+    assert np.array_equal(internal_force([np.ones(6), np.ones(6)], 2), np.zeros(2))
     for name in ("proposed", "parallel"):
         arms = co._arms()
         system = co._system(arms)

@@ -207,11 +207,31 @@ class SpatialArm:
         return p - self.offset, Rb @ (self.model.J(state.q) @ state.qd)[:3]
 
 
-def internal_force(wrenches: Sequence[np.ndarray]) -> np.ndarray:
-    """For two arms: the part of the tool forces that cancels on the object, ``(f_1 - f_2) / 2``
-    (world axes of identical, unrotated bases), (2,)."""
-    f1, f2 = (np.asarray(w)[:2] for w in wrenches[:2])
-    return 0.5 * (f1 - f2)
+def internal_force(wrenches: Sequence[Any], dim: int) -> np.ndarray:
+    """For two arms: the part of the grasp forces that cancels on the object, ``(f_1 - f_2) / 2``.
+
+    Args:
+        wrenches: the two arms' wrenches on the object, each (6,) ``[force; moment]`` or a time
+            series (N, 6) (``simulate_arms``'s ``result.wrench``), world axes.
+        dim: 2 for planar arms (the force's x, y), 3 for spatial ones (the scheme's ``m``).
+
+    Returns:
+        (dim,) or (N, dim), N.
+
+    Raises:
+        ValueError: not two wrenches of one shape (6,) or (N, 6), or `dim` not 2 or 3.
+    """
+    if dim not in (2, 3) or isinstance(dim, bool):
+        raise ValueError(f"internal_force: dim must be 2 (planar) or 3 (spatial), got {dim!r}")
+    if len(wrenches) != 2:
+        raise ValueError(f"internal_force: expected the wrenches of two arms, got {len(wrenches)}")
+    f1, f2 = (np.asarray(w, dtype=float) for w in wrenches)
+    if f1.shape != f2.shape or f1.shape[-1:] != (6,) or f1.ndim > 2:
+        raise ValueError(
+            f"internal_force: expected two wrenches of shape (6,) or (N, 6), got {f1.shape} and "
+            f"{f2.shape}"
+        )
+    return 0.5 * (f1[..., :dim] - f2[..., :dim])
 
 
 class _Scheme:
