@@ -70,7 +70,14 @@ def controller(
     if label == "true_frozen":  # the plain law's K, the estimate frozen at the TRUE load
         true = payload_mass_unknowns(model, cs.M4_TRUE - cs.M4_LINK)
         return ctl.ModifiedSlotineLi(
-            model, cs.LAM, K, cs.FROZEN, dt=1.0 / cs.RATE, unknown=true, bounds=(0.0, np.inf)
+            model,
+            cs.LAM,
+            K,
+            cs.FROZEN,
+            dt=1.0 / cs.RATE,
+            unknown=true,
+            bounds=(0.0, np.inf),
+            fused=True,
         )
     return ctl.CompositeSlotineLi(
         model, cs.LAM, K, gamma, LAM_F, R=R, beta0=beta0, prediction=label == "composite",
