@@ -85,7 +85,8 @@ def bound_scale_task(p: Mapping[str, Any]) -> dict[str, Any]:
     from . import load_sharing as ls
 
     s = float(p["scale"])
-    ex = ls.experiment(scale=s)
+    # the context runs only where the table shows them: the chosen s = 1, the table row's run
+    ex = ls.experiment(scale=s, context=s == 1.0)
     # the baseline's distribution is the experiment's Algorithm 4.1 run (baseline(s)'s very
     # call: solve_along(planar_motion(), "newton", scale=s, p=6, eps=15)), not solved again
     value = float(max(x.tau_max for x in ex.extra["a41"]))

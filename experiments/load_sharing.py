@@ -39,7 +39,7 @@ solution" = ``|x_cg - x_newton|_H <= 2 sqrt(1e-10 v)`` on every sample where CG 
 control, CG stopped at half its iterations, must fail it. Wall times (each call's own, CG's with
 its stopping test, one 2x2 Hessian solve per iteration that Newton gets from its step) are
 measured but kept out of the rows (the README table holds the same numbers on every run):
-``python -m experiments.load_sharing`` prints them. The comparison's code is
+``python -m experiments.qa_comparison`` prints them. The comparison's code is
 :mod:`experiments.qa_comparison`.
 """
 
@@ -295,9 +295,11 @@ def newton_claim(
 
 
 @remembered_experiment  # s = 1 also in ch4_fidelity's bound-scale sweep: run once
-def experiment(scale: float = 1.0) -> Experiment:
+def experiment(scale: float = 1.0, context: bool = True) -> Experiment:
     """Section 4.3.4's rows with the torque bounds times `scale` (1: the chosen bounds; the
-    sweep over `scale` is :func:`experiments.ch4_fidelity.bound_scale_sweep`)."""
+    sweep over `scale` is :func:`experiments.ch4_fidelity.bound_scale_sweep`). `context`: also
+    the runs that only the measured text after its first "; " reports (CG cold-started, the
+    spatial LP); no check or control reads them, and the sweep keeps only the first part."""
     ex = Experiment("load_sharing", "4.3.4 (Figs. 4.3-4.10)", chosen=dict(CHOSEN))
     mo = planar_motion()
     t = mo.t
@@ -323,7 +325,7 @@ def experiment(scale: float = 1.0) -> Experiment:
     ))  # fmt: skip
     from .qa_comparison import qa_comparison
 
-    qa_rows, qa = qa_comparison(mo, scale=scale, problems=prs)
+    qa_rows, qa = qa_comparison(mo, scale=scale, problems=prs, cold_cg=context)
     ex.claims += qa_rows
     ex.extra.update(qa=qa)
     bad = tmax["ls"] > 1.0
@@ -362,7 +364,7 @@ def experiment(scale: float = 1.0) -> Experiment:
     sp = spatial_motion()
     sps = sp.problems(bounds(sp, scale))
     sa = solve_along(sp, "newton", problems=sps, p=6, mu=0.02)
-    sl = solve_along(sp, "lp", problems=sps)
+    sl = solve_along(sp, "lp", problems=sps) if context else []
     ex.extra.update(spatial=sp, s41=sa, slp=sl)
     sits = np.array([d.iterations for d in sa])
     share = np.array([d.tau_inf for d in sa])
@@ -382,18 +384,7 @@ def experiment(scale: float = 1.0) -> Experiment:
         measured=f"first sample {sits[0]}, max {sits[1:].max()} "
         f"({sum(not d.converged for d in sa)} samples stopped unconverged at 50: mu = 0.02 is "
         "negligible against this Hessian's scale where f_x crosses 0); "
-        f"max |tau|_inf {share.max():.3f} (LP {max(d.tau_max for d in sl):.3f})",
+        f"max |tau|_inf {share.max():.3f}"
+        + (f" (LP {max(d.tau_max for d in sl):.3f})" if sl else ""),
     ))  # fmt: skip
     return ex
-
-
-if __name__ == "__main__":  # the Q-A comparison with its wall times (kept out of the README rows)
-    from experiments.qa_comparison import qa_comparison
-
-    rows, qa = qa_comparison(planar_motion())
-    for c in rows:
-        print(f"{c.thesis}\n  check: {c.check}\n  measured: {c.measured}\n  control: {c.control}")
-    print(
-        "median wall time per sample (us):",
-        ", ".join(f"{k} {1e6 * v:.0f}" for k, v in qa["seconds"].items()),
-    )

@@ -119,6 +119,7 @@ def qa_comparison(
     samples: Sequence[int] | None = None,
     scale: float = 1.0,
     problems: Sequence[LoadProblem] | None = None,
+    cold_cg: bool = True,
 ) -> tuple[list[Claim], dict]:
     """Fig. 4.3's Q-A rows: Newton (Algorithm 4.1) and SciPy's CG, warm- and cold-started.
 
@@ -127,13 +128,15 @@ def qa_comparison(
             chains start from the equal split at the first. scale: the torque-bound scale.
         problems: ``motion.problems(bounds(motion, scale))`` when already built (every
             sample's; `samples` picks from it).
+        cold_cg: also run CG cold-started (context in the rows' measured text after its first
+            "; ", no check or control reads it; a sweep that keeps only the first part skips it).
 
     Returns:
         The two judged rows ("about 30 iterations", "the same solution") and the runs: ``runs``
         (name -> Distributions), ``seconds`` (name -> median wall time per sample, not in a row).
     """
     idx = list(range(len(motion.t))) if samples is None else list(samples)
-    names = ("newton warm", "cg warm", "newton cold", "cg cold")
+    names = ("newton warm", "cg warm", "newton cold") + (("cg cold",) if cold_cg else ())
     runs: dict[str, list[Distribution]] = {k: [] for k in names}
     if problems is None:
         b = bounds(motion, scale)
@@ -161,10 +164,13 @@ def qa_comparison(
                         for n in (2, 1) if (free == n).any())  # fmt: skip
     fin = its("cg warm")[np.isfinite(its("cg warm"))]
     ev = {}
-    for k in ("cg warm", "cg cold"):
+    for k in ("cg warm", "cg cold")[: 1 + cold_cg]:
         nfev = [d.info["nfev"] for d in runs[k]]
         ev[k] = (np.median(nfev), max(nfev), np.median([d.info["njev"] for d in runs[k]]))
     one_var_short = int(sum(not d.converged for d, n in zip(cg, free) if n == 1))
+    cold_text = (f"cold start: median {med('cg cold'):g}, evaluations {ev['cg cold'][0]:g} / "
+                 f"{ev['cg cold'][2]:g}, short in {short['cg cold']}" if cold_cg
+                 else "cold start: not run")  # fmt: skip
     rows = [judge(
         "Fig. 4.3: the Q-A (conjugate-gradient) method needs about 30 iterations per sample "
         "where Newton needs about 3 (SciPy's CG, same samples and tolerance)",
@@ -181,16 +187,16 @@ def qa_comparison(
         f"(max {ev['cg warm'][1]:g}); stopped short of the rule in {short['cg warm']} of "
         f"{len(cg)} samples ({one_var_short} with one variable: SciPy's Polak-Ribiere+ descent "
         "test accepts only steps that stop short of the line minimum, its line search then "
-        f"reports precision loss); cold start: median {med('cg cold'):g}, evaluations "
-        f"{ev['cg cold'][0]:g} / {ev['cg cold'][2]:g}, short in {short['cg cold']}; Newton "
-        f"median {med('newton warm'):g} warm, {med('newton cold'):g} cold",
+        f"reports precision loss); {cold_text}; Newton median {med('newton warm'):g} warm, "
+        f"{med('newton cold'):g} cold",
     )]  # fmt: skip
     met = [i for i, d in enumerate(cg) if d.converged and nw[i].converged]
     dist = [_h_distance(objs[i], cg[i], nw[i], ls.NEWTON_TOL) for i in met]
     half = [_h_distance(objs[i], _halfway(objs[i], cg[i]), nw[i], ls.NEWTON_TOL)
             for i in met if cg[i].iterations >= 1]  # fmt: skip
-    cold_met = [i for i, d in enumerate(runs["cg cold"]) if d.converged and nw[i].converged]
-    cold = [_h_distance(objs[i], runs["cg cold"][i], nw[i], ls.NEWTON_TOL) for i in cold_met]
+    cold_runs = runs.get("cg cold", [])
+    cold_met = [i for i, d in enumerate(cold_runs) if d.converged and nw[i].converged]
+    cold = [_h_distance(objs[i], cold_runs[i], nw[i], ls.NEWTON_TOL) for i in cold_met]
     dlam = max((np.abs(cg[i].lam - nw[i].lam).max() for i in met), default=float("nan"))
     miss = max((np.abs(d.lam - nw[i].lam).max() for i, d in enumerate(cg) if not d.converged),
                default=0.0)  # fmt: skip
@@ -208,3 +214,13 @@ def qa_comparison(
     ))  # fmt: skip
     seconds = {k: float(np.median([d.seconds for d in v])) for k, v in runs.items()}
     return rows, {"runs": runs, "seconds": seconds, "free": free}
+
+
+if __name__ == "__main__":  # the Q-A comparison with its wall times (kept out of the README rows)
+    rows, qa = qa_comparison(ls.planar_motion())
+    for c in rows:
+        print(f"{c.thesis}\n  check: {c.check}\n  measured: {c.measured}\n  control: {c.control}")
+    print(
+        "median wall time per sample (us):",
+        ", ".join(f"{k} {1e6 * v:.0f}" for k, v in qa["seconds"].items()),
+    )

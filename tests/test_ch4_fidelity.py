@@ -150,3 +150,13 @@ def test_pr2_coordination_plant_starts_at_rest_holding_the_box(pr2):
     assert pr2.object_error(res)[0] < 1e-6
     with pytest.raises(pr2.Pr2Error, match="scheme"):
         pr2.scheme([], "leader-follower")
+
+
+def test_bound_scale_rows_without_the_context_runs_are_the_same():
+    """Off the chosen setting the sweep skips the runs that only the measured text's later parts
+    report (CG cold-started, the spatial LP): its row (verdicts and first parts) is unchanged."""
+    from experiments import load_sharing as ls
+
+    full = cf._claim_metrics(ls.experiment(scale=0.9).claims)
+    part = cf._claim_metrics(ls.experiment(scale=0.9, context=False).claims)
+    assert full == part

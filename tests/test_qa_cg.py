@@ -120,6 +120,18 @@ def test_the_rows_are_produced_and_their_controls_rejected(motion):
     assert about30.measured.startswith(f"metric = {np.median(its):.4g} / ")
 
 
+def test_without_cold_cg_the_judged_parts_are_the_same(motion):
+    """The bound-scale sweep skips CG cold-started off the chosen setting: every check, verdict,
+    control and the measured text's first part (what the sweep keeps) stay as with it."""
+    full, _ = ls.qa_comparison(motion, range(40, 52))
+    part, qa = ls.qa_comparison(motion, range(40, 52), cold_cg=False)
+    assert "cg cold" not in qa["runs"] and "cold start: not run" in part[0].measured
+    for a, b in zip(full, part, strict=True):
+        assert (a.thesis, a.check, a.control, a.holds, a.discriminates) == (
+            b.thesis, b.check, b.control, b.holds, b.discriminates)  # fmt: skip
+        assert a.measured.split(";")[0] == b.measured.split(";")[0]
+
+
 def test_a_check_wide_enough_for_newton_does_not_discriminate(motion, monkeypatch):
     """The control is live: widen 'about 30' to include Newton's count and the row must say so."""
     monkeypatch.setattr(ls, "ABOUT_30", (0.0, 60.0))
