@@ -21,11 +21,13 @@ median of the rounds' ratios, so that a slow spell of a shared machine slows bot
 Targets (issue 11): regdyn >= 10x faster than the Pinocchio pipeline, and within 2x of the C
 evaluation alone. Also printed: the peak of traced Python allocations (numpy arrays, inputs
 excluded) of `identify` at N and at ``--big`` samples (1e6), which must not grow with N.
+Merged into bench/results.json under "identify".
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import tempfile
 import tracemalloc
@@ -141,13 +143,29 @@ def _run(r, args: argparse.Namespace) -> int:
     print(f"  consistent fit regularized toward the spec (log-det):  {t_prior:8.3f} s")
     print(f"  peak traced allocation of identify, inputs excluded: {peak:.1f} MiB at {N} samples,"
           f" {peak_big:.1f} MiB at {M} samples (identified in {t_big:.2f} s)")  # fmt: skip
-    for ok, what in (
-        (t_pin / t_ours >= 10, f"Pinocchio pipeline / regdyn = {t_pin / t_ours:.1f}x (>= 10x)"),
-        (ratio <= 2, f"regdyn / C evaluation = {ratio:.2f}x (<= 2x, median of the rounds)"),
-        (peak_big <= 2 * peak + 1, "memory bounded: peak at 10x the samples within 2x + 1 MiB"),
-    ):
-        print(f"{'PASS' if ok else 'FAIL'}: {what}")
+    checks = (
+        (t_pin / t_ours, t_pin / t_ours >= 10, "Pinocchio pipeline / regdyn >= 10x"),
+        (ratio, ratio <= 2, "regdyn / C evaluation <= 2x (median of the rounds)"),
+        (peak_big, peak_big <= 2 * peak + 1, "peak MiB at 10x the samples <= 2x + 1 MiB"),
+    )
+    for value, ok, what in checks:
+        print(f"{'PASS' if ok else 'FAIL'}: {what}: {value:.2f}")
     print(f"  (regdyn / evaluation into a reused buffer = {ratio_into:.2f}x)")
+    res = {
+        "what": f"identify from {N} samples of {r.name} ({n} DOF, {len(r.theta_base)} base "
+        "parameters) against the C evaluation and the Pinocchio pipeline (s)",
+        "identify_s": float(t_ours), "eval_fresh_s": float(t_eval),
+        "eval_into_buffer_s": float(t_into), "pinocchio_pipeline_s": float(t_pin),
+        "identify_over_eval_rounds": (rounds[:, 0] / rounds[:, 1]).tolist(),
+        "consistent_sdp_s": float(t_sdp), "consistent_logdet_s": float(t_prior),
+        "peak_mib": float(peak), "peak_mib_big": float(peak_big), "big_samples": M,
+        "targets": {what: [float(value), bool(ok)] for value, ok, what in checks},
+    }  # fmt: skip
+    path = Path(__file__).resolve().parent / "results.json"
+    data = json.loads(path.read_text()) if path.exists() else {}
+    data["identify"] = res
+    path.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
+    print(f"merged into {path}")
     return 0
 
 

@@ -104,6 +104,11 @@ def main(rounds: int = 3) -> dict:
         "realistic_python_engine_s": best["py_real"],
         "realistic_python_over_c": best["py_real"] / best["c_real"],
     }
+    result["targets"] = {
+        "C run / forward-dynamics floor <= 1.5x": [result["c_over_floor"],
+                                                   result["c_over_floor"] <= 1.5],
+        "Python engine / C engine >= 8x": [result["python_over_c"], result["python_over_c"] >= 8],
+    }  # fmt: skip
     print(f"sim_bench: {result['what']}")
     print(f"  C engine      {best['c'] * 1e3:8.1f} ms")
     print(f"  Python engine {best['python'] * 1e3:8.1f} ms")
@@ -186,6 +191,8 @@ def contact(rounds: int = 2) -> dict:
         "python_over_c_scalar_trajectory": best["python"] / best["c_scalar"],
         "max_q_difference_rad": diff,
     }
+    ratio = result["python_over_c"]
+    result["targets"] = {"Python engine / C engine >= 50x": [ratio, ratio >= 50]}
     print(f"sim_bench: {result['what']}")
     print(f"  C engine      {best['c'] * 1e3:8.1f} ms (trajectory.samples)")
     print(f"  C engine      {best['c_scalar'] * 1e3:8.1f} ms (scalar virtual(t), 40,001 calls)")

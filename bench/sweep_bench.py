@@ -160,6 +160,7 @@ def main(argv: list[str] | None = None) -> int:
         "load_average_1min": load,
         "same_rows": same,
         "target_ratio": 1.8,
+        "targets": {"serial / cluster >= 1.8x on 2 cores (median round)": [ratio, ok]},
     }
     path = ROOT / "bench" / "results.json"
     data = json.loads(path.read_text()) if path.exists() else {}
