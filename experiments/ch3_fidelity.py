@@ -48,7 +48,7 @@ from regdyn.runtime.sim import ForceSensor, PinocchioPlant, SimResult, Wall, sim
 from . import impedance as im
 from .ch4_fidelity import WORDS, _claim_metrics, _ranges, _runs, _sweep
 from .claims import Check, judge
-from .common import rms, spec_for
+from .common import remember, rms, spec_for
 from .results import Claim
 
 __all__ = [
@@ -100,16 +100,14 @@ def ideal(k_f: float, b: float, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     on x_v, so ``y_i = y_v``.
     """
     t = np.asarray(t, dtype=float)
-    key = (float(k_f), float(b), t.tobytes())
-    if key not in _IDEAL:  # a setting's runs share its time grid: its dense output once
-        if len(_IDEAL) >= 8:
-            _IDEAL.pop(next(iter(_IDEAL)))  # the oldest
+
+    def compute() -> tuple[np.ndarray, np.ndarray]:
         xs = _ideal_solution(float(k_f), float(b))(t)[0]
-        out = np.column_stack((xs, np.sin(math.pi * t))), k_f * np.maximum(0.0, im.X_WALL - xs)
-        for a in out:
-            a.setflags(write=False)
-        _IDEAL[key] = out
-    return _IDEAL[key]
+        return np.column_stack((xs, np.sin(math.pi * t))), k_f * np.maximum(0.0, im.X_WALL - xs)
+
+    # a setting's runs share its time grid: the dense output evaluated once on it
+    x_i, f_i = remember(_IDEAL, (float(k_f), float(b), t.tobytes()), compute)
+    return x_i, f_i
 
 
 _IDEAL: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}

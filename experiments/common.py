@@ -34,6 +34,7 @@ __all__ = [
     "settling_time",
     "rms",
     "save_figure",
+    "remember",
     "remembered_samples",
     "remembered_experiment",
 ]
@@ -118,24 +119,31 @@ def save_figure(fig: Any, out: Path, name: str, written: list[Path]) -> None:
     written.append(path)
 
 
+def remember(memo: dict, key: Any, compute: Callable[[], Any], size: int = 8) -> tuple:
+    """``compute()``'s arrays for `key`, computed once: kept in `memo` as read-only float copies
+    (at most `size` entries, the oldest dropped). For values that are functions of the key
+    alone (a trajectory's samples on a time grid, an exact solution on it): the same values,
+    whichever caller asks first."""
+    if key not in memo:
+        if len(memo) >= size:
+            memo.pop(next(iter(memo)))  # the oldest
+        out = tuple(np.array(a, dtype=float) for a in compute())
+        for a in out:
+            a.setflags(write=False)
+        memo[key] = out
+    return memo[key]
+
+
 def remembered_samples(samples: Any, size: int = 4) -> Any:
     """A trajectory's one-call form ``samples(t) -> (x, xd, xdd)`` (what the C engine takes,
     runtime/sim/loop.py) kept for the last `size` time grids: a sweep's runs share a few grids,
     and the trajectory is a function of t alone, so each grid is evaluated once (read-only
-    arrays, the same values)."""
+    arrays, the same values; :func:`remember`)."""
     memo: dict[bytes, tuple[np.ndarray, ...]] = {}
 
     def cached(t: Any) -> tuple[np.ndarray, ...]:
         t = np.asarray(t, dtype=float)
-        key = t.tobytes()
-        if key not in memo:
-            if len(memo) >= size:
-                memo.pop(next(iter(memo)))  # the oldest grid
-            out = tuple(np.array(a, dtype=float) for a in samples(t))
-            for a in out:
-                a.setflags(write=False)
-            memo[key] = out
-        return memo[key]
+        return remember(memo, t.tobytes(), lambda: samples(t), size)
 
     return cached
 

@@ -43,7 +43,7 @@ from regdyn.identify import (
 from regdyn.model.parameters import theta16
 from regdyn.runtime.pin_model import build_model, friction_coefficients
 
-from .common import FIGURES, save_figure
+from .common import FIGURES, remember, save_figure
 
 SIGMAS = (0.0, 0.03, 0.1, 0.3, 1.0, 3.0)  # N m, torque noise
 CHECKED = 0.3  # N m: the check holds at every sigma up to this
@@ -77,15 +77,15 @@ def _truth(robot, traj: FourierTrajectory) -> tuple[np.ndarray, np.ndarray, np.n
     """(t, q, tau) of two periods of `traj` at RATE, the plant's torque exact (read-only): every
     noise level of a trajectory fits the same motion, so it is sampled and its torque computed
     once."""
-    key = (robot.name, traj.a.tobytes(), traj.b.tobytes(), traj.q0.tobytes(), traj.wf)
-    if key not in _TRUTH:
+
+    def compute() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         t = np.arange(0.0, 2 * traj.period, 1.0 / RATE)
         q, qd, qdd = traj.sample(t)
-        out = t, q, _plant_torque(robot.spec, q, qd, qdd)
-        for a in out:
-            a.setflags(write=False)
-        _TRUTH[key] = out
-    return _TRUTH[key]
+        return t, q, _plant_torque(robot.spec, q, qd, qdd)
+
+    key = (robot.name, traj.a.tobytes(), traj.b.tobytes(), traj.q0.tobytes(), traj.wf)
+    t, q, tau = remember(_TRUTH, key, compute)
+    return t, q, tau
 
 
 def _estimate(

@@ -260,3 +260,23 @@ def test_remembered_experiment_runs_once_per_setting_and_hands_out_copies():
     assert [x.thesis for x in b.claims] == ["at 1.0"] and b.extra == {"s": 1.0}
     assert b.claims is not c.claims and b.extra is not c.extra
     assert exp(0.5).claims[0].thesis == "at 0.5" and calls == [1.0, 0.5]
+
+
+def test_remember_computes_once_keeps_read_only_copies_and_drops_the_oldest():
+    from experiments.common import remember
+
+    memo: dict = {}
+    calls = []
+
+    def compute(k):
+        calls.append(k)
+        return (np.full(3, float(k)), [k, k])
+
+    a = remember(memo, 1, lambda: compute(1), size=2)
+    assert remember(memo, 1, lambda: compute(1), size=2) is a and calls == [1]
+    assert not a[0].flags.writeable and a[1].dtype == float
+    with pytest.raises(ValueError):
+        a[0][0] = 5.0  # a caller cannot change what the next one gets
+    remember(memo, 2, lambda: compute(2), size=2)
+    remember(memo, 3, lambda: compute(3), size=2)
+    assert list(memo) == [2, 3]  # the oldest dropped
