@@ -44,11 +44,13 @@ WARM_COST_S = 3.0
 WARM_UP_S = 0.25
 #: a task (a chunk of runs) takes at least this many seconds, so that the per-task cost
 #: (~7 ms of CPU) stays a few per cent, and at most MAX_TASK_S, so that the last one does not
-#: keep one core busy alone for long
-MIN_TASK_S = 0.1
-MAX_TASK_S = 0.5
+#: keep one core busy alone for long. Fewer, larger tasks leave the client and scheduler less
+#: to do beside the workers on a 2-core machine: 14 alternating rounds of the 200-run bench,
+#: median 1.71-1.83x over serial with 0.1 / 0.5 s and GUIDE = 4, 1.92-1.94x with these
+MIN_TASK_S = 0.2
+MAX_TASK_S = 1.0
 #: a chunk takes at most 1 / (GUIDE x workers) of the runs not handed out yet
-GUIDE = 4
+GUIDE = 2
 #: the local cluster's daemons, slowed where only the dashboard (not installed here) or a
 #: warning would notice: idle, the scheduler, nannies and workers took 0.10-0.13 of a core
 #: with dask's defaults (50 ticks/s per process, a 100 Hz profiler per worker), 0.015-0.017

@@ -578,9 +578,9 @@ def test_chunk_sizes_grow_with_cheap_runs_and_shrink_towards_the_end():
     from experiments import sweep_cluster as sc
 
     assert sc.chunk_size(200, 2, None) == 1 and sc.chunk_size(0, 2, 0.02) == 0  # untimed: one
-    assert sc.chunk_size(200, 2, 0.02) == 25  # 1/8 of what is left, within 0.5 s
-    assert sc.chunk_size(1000, 2, 0.02) == 25  # at most MAX_TASK_S of work
-    assert sc.chunk_size(12, 2, 0.02) == 5  # at least MIN_TASK_S of work near the end
+    assert sc.chunk_size(200, 2, 0.02) == 50  # 1/4 of what is left, within 1 s
+    assert sc.chunk_size(1000, 2, 0.02) == 50  # at most MAX_TASK_S of work
+    assert sc.chunk_size(12, 2, 0.02) == 10  # at least MIN_TASK_S of work near the end
     assert sc.chunk_size(3, 2, 0.02) == 3 and sc.chunk_size(40, 2, 3.0) == 1  # long runs: one
     assert sc.chunk_size(200, 2, 0.0) == 200  # instant runs: one task
     left, sizes = 200, []
