@@ -11,7 +11,6 @@ bench/results.json under "control" (run after `bench.gen_bench`, which writes th
 
 from __future__ import annotations
 
-import json
 import platform
 import time
 from pathlib import Path
@@ -21,6 +20,7 @@ import numpy as np
 
 import regdyn
 from bench.cdriver import run_c_driver
+from bench.results import merge
 from experiments.common import payload_mass_unknowns
 from experiments.timing import median_us, step_timings
 from regdyn.model.parameters import body_theta16
@@ -281,10 +281,7 @@ def main() -> int:
         print(f"  10 s of 1 kHz simulation, {k:<12} {v:8.2f} s wall")
     for k, (v, ok) in res["targets"].items():
         print(f"  target {k}: {v:.2f} {'PASS' if ok else 'FAIL'}")
-    path = ROOT / "bench" / "results.json"
-    data = json.loads(path.read_text()) if path.exists() else {}
-    data["control"] = res
-    path.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
+    path = merge("control", res)
     print(f"merged into {path}")
     return 0
 

@@ -13,7 +13,6 @@ Target (issue 24): at most 60 s on the 2-core machine. Merged into bench/results
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import resource
 import subprocess
@@ -23,6 +22,8 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+from bench.results import merge
 
 ROOT = Path(__file__).resolve().parent.parent
 TARGET_S = 60.0
@@ -81,10 +82,7 @@ def main(argv: list[str] | None = None) -> int:
         "cpu_s": cpu,
         "targets": {f"make figures end to end <= {TARGET_S:g} s": [wall, ok]},
     }
-    path = ROOT / "bench" / "results.json"
-    data = json.loads(path.read_text()) if path.exists() else {}
-    data["figures"] = res
-    path.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
+    path = merge("figures", res)
     print(f"merged into {path}")
     return 0
 

@@ -27,7 +27,6 @@ Merged into bench/results.json under "identify".
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import tempfile
 import tracemalloc
@@ -38,6 +37,7 @@ import pinocchio as pin
 
 import regdyn
 from bench.gen_bench import median_time
+from bench.results import merge
 from regdyn.identify import FourierTrajectory, consistent, identify, normal_equations
 from regdyn.runtime.pin_model import build_model
 
@@ -161,10 +161,7 @@ def _run(r, args: argparse.Namespace) -> int:
         "peak_mib": float(peak), "peak_mib_big": float(peak_big), "big_samples": M,
         "targets": {what: [float(value), bool(ok)] for value, ok, what in checks},
     }  # fmt: skip
-    path = Path(__file__).resolve().parent / "results.json"
-    data = json.loads(path.read_text()) if path.exists() else {}
-    data["identify"] = res
-    path.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
+    path = merge("identify", res)
     print(f"merged into {path}")
     return 0
 

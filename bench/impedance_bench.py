@@ -11,7 +11,6 @@ under "impedance".
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -19,6 +18,7 @@ import pinocchio as pin
 
 import regdyn
 from bench.cdriver import run_c_driver
+from bench.results import merge
 from experiments.timing import median_us
 from regdyn.runtime import control as ctl
 from regdyn.runtime.control import JointState, TaskReference
@@ -211,10 +211,7 @@ def main() -> int:
         print(f"  fused / NumPy step, {k}: {ratio:.3f} ({1 / ratio:.1f}x faster)")
     for k, (v, ok) in res["targets"].items():
         print(f"  target {k}: {v:.1f} us {'PASS' if ok else 'FAIL'}")
-    path = ROOT / "bench" / "results.json"
-    data = json.loads(path.read_text()) if path.exists() else {}
-    data["impedance"] = res
-    path.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
+    path = merge("impedance", res)
     print(f"merged into {path}")
     return 0
 

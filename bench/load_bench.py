@@ -11,12 +11,12 @@ bench/results.json under "load_distribution".
 
 from __future__ import annotations
 
-import json
 import time
 from pathlib import Path
 
 import numpy as np
 
+from bench.results import merge
 from regdyn.runtime.control.load_distribution import (
     LoadProblem,
     lp_distribution,
@@ -96,10 +96,7 @@ def main() -> int:
             print(f"  Algorithm 4.1 {how}: fused / NumPy solve = {fused / numpy:.2f} (same run)")
     for k, (v, ok) in res["targets"].items():
         print(f"  target {k}: {v:.1f} us {'PASS' if ok else 'FAIL'}")
-    path = ROOT / "bench" / "results.json"
-    data = json.loads(path.read_text()) if path.exists() else {}
-    data["load_distribution"] = res
-    path.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
+    path = merge("load_distribution", res)
     print(f"merged into {path}")
     return 0
 

@@ -20,7 +20,6 @@ Results under "sim_contact".
 from __future__ import annotations
 
 import ctypes
-import json
 import platform
 import time
 from pathlib import Path
@@ -28,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 import regdyn
+from bench.results import merge
 from experiments import impedance as sec37
 from experiments.common import payload_mass_unknowns, spec_for
 from regdyn.runtime import control as ctl
@@ -118,10 +118,7 @@ def main(rounds: int = 3) -> dict:
     print(f"  RealisticPlant ({REALISTIC_WHAT}), velocity by difference, 1 sample of delay:")
     print(f"    C {best['c_real'] * 1e3:.1f} ms, Python {best['py_real'] * 1e3:.1f} ms, "
           f"{result['realistic_python_over_c']:.1f}x")  # fmt: skip
-    path = ROOT / "bench" / "results.json"
-    data = json.loads(path.read_text()) if path.exists() else {}
-    data["sim"] = result
-    path.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
+    merge("sim", result)
     return result
 
 
@@ -204,10 +201,7 @@ def contact(rounds: int = 2) -> dict:
         "divides by |e*|^2 at the noise level, so this run amplifies rounding: 4.6e-7 rad "
         "from t = 0.41 s when measured, while Algorithm 3.2 and delta = 0 agree to 1e-15)"
     )
-    path = ROOT / "bench" / "results.json"
-    data = json.loads(path.read_text()) if path.exists() else {}
-    data["sim_contact"] = result
-    path.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
+    merge("sim_contact", result)
     return result
 
 

@@ -29,7 +29,6 @@ same rows (wall times aside). Merged into bench/results.json under "sweep".
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -39,6 +38,7 @@ from pathlib import Path
 import numpy as np
 import psutil
 
+from bench.results import merge
 from experiments import case_study as cs
 from experiments import sweep as sw
 from experiments import sweep_cluster as sc
@@ -162,10 +162,7 @@ def main(argv: list[str] | None = None) -> int:
         "target_ratio": 1.8,
         "targets": {"serial / cluster >= 1.8x on 2 cores (median round)": [ratio, ok]},
     }
-    path = ROOT / "bench" / "results.json"
-    data = json.loads(path.read_text()) if path.exists() else {}
-    data["sweep"] = res
-    path.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
+    path = merge("sweep", res)
     print(f"merged into {path}")
     return 0 if same and failed == 0 else 1
 
