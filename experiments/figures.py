@@ -261,6 +261,9 @@ def main(argv: list[str] | None = None) -> None:
     unknown = [k for k in names if k not in RUNNERS]
     if unknown:
         ap.error(f"--only: unknown experiment {unknown[0]!r} (one of {', '.join(RUNNERS)})")
+    section = Path(args.section)
+    if section.is_dir() or not section.parent.is_dir():  # said now, not after a minute's runs
+        ap.error(f"--section: {section}: expected a file in an existing folder")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     exps: list[Experiment] = []
@@ -301,8 +304,8 @@ def main(argv: list[str] | None = None) -> None:
     if args.only == ",".join(RUNNERS):
         # the docs page "Reproduced experiments" is generated from this file (docs/hooks.py);
         # the README no longer carries the section (issue 21)
-        Path(args.section).write_text("\n".join(text))
-        print(f"\nwrote {len(written)} figures to {out} and {args.section}")
+        section.write_text("\n".join(text))
+        print(f"\nwrote {len(written)} figures to {out} and {section}")
 
 
 def splice_readme(section: str) -> None:

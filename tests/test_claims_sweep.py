@@ -236,6 +236,10 @@ def test_figures_pool_gives_the_serial_table_and_figures(tmp_path, capsys):
     with pytest.raises(SystemExit):
         figures.main(["--only", "dynamics,nope", "--out", str(tmp_path)])
     assert "--only: unknown experiment 'nope'" in capsys.readouterr().err
+    for bad in (tmp_path, tmp_path / "missing" / "section.md"):  # refused before any run
+        with pytest.raises(SystemExit):
+            figures.main(["--section", str(bad), "--out", str(tmp_path)])
+        assert f"--section: {bad}: expected a file in an existing folder" in capsys.readouterr().err
 
 
 def test_remembered_experiment_runs_once_per_setting_and_hands_out_copies():
