@@ -81,6 +81,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rounds", type=int, default=3, help="serial + cluster rounds (median)")
     args = ap.parse_args(argv)
     pts = bench_grid(args.lam)
+    sc.keep_freed_memory()  # as the workers (and forked below: the plain processes too)
     cores = os.cpu_count() or 1
 
     cs.sweep_task(pts[0])  # load the generated code here too, off the clock

@@ -60,6 +60,7 @@ from .impedance_figures import (  # noqa: E402
     puma_contact_figures,
 )
 from .results import Experiment  # noqa: E402
+from .sweep_cluster import keep_freed_memory  # noqa: E402
 
 __all__ = [
     "main",
@@ -266,6 +267,7 @@ def main(argv: list[str] | None = None) -> None:
         ap.error(f"--section: {section}: expected a file in an existing folder")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    keep_freed_memory()  # hundreds of runs one after another (the pool forked below too)
     exps: list[Experiment] = []
     written: list[Path] = []
     cpu: dict[int, float] = {}

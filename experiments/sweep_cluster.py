@@ -18,6 +18,7 @@ that each task takes at least :data:`MIN_TASK_S` and the workers finish together
 from __future__ import annotations
 
 import atexit
+import ctypes
 import math
 import os
 import sys
@@ -26,6 +27,7 @@ from typing import Any
 
 __all__ = [
     "close_cluster",
+    "keep_freed_memory",
     "worth_a_cluster",
     "cluster_running",
     "warm_workers",
@@ -60,6 +62,30 @@ GUIDE = 2
 #: KiB each) are then page-faulted in again run after run. 20 alternating rounds of the 200-run
 #: bench in one cluster (the threshold set per round by mallopt): median speed-up over serial
 #: 1.85x with it, 2.02x without, the round without faster in 13 of the 20 pairs (a noisy VM).
+#: glibc's malloc keeps up to 64 MiB of freed memory at the top of its heap, and serves blocks
+#: up to 32 MiB from the heap (its defaults: 128 KiB, raised as mmap-ed blocks are freed). A
+#: simulated run's logs and temporaries (about 4 MB for 2 s of puma4) were handed back to the
+#: system at its end and page-faulted in again by the next run: 1,000 faults per run, 5-10 us
+#: each on this VM; a process fell into that state or not by chance (a worker's 100 runs took
+#: 1.3 or 2.4 s in the same round). With these: 30-40 faults per 100 runs in every process.
+KEEP_FREED = {"MALLOC_TRIM_THRESHOLD_": 64 << 20, "MALLOC_MMAP_THRESHOLD_": 32 << 20}
+_MALLOPT = {"MALLOC_TRIM_THRESHOLD_": -1, "MALLOC_MMAP_THRESHOLD_": -3}  # M_TRIM_, M_MMAP_
+
+
+def keep_freed_memory() -> bool:
+    """Set :data:`KEEP_FREED` in this process (glibc's ``mallopt``; a process forked from it
+    inherits the setting): for a process that runs many simulations one after another (the
+    sweep's workers get it at their start). Process-wide, so regdyn's entry points call it
+    (``make figures``, the benches), never a library function. False where the C library has
+    no ``mallopt`` (macOS) or refuses the values."""
+    try:
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError):
+        return False
+    mallopt.argtypes, mallopt.restype = [ctypes.c_int, ctypes.c_int], ctypes.c_int
+    return all([mallopt(_MALLOPT[k], v) == 1 for k, v in KEEP_FREED.items()])
+
+
 QUIET = {
     "distributed.worker.profile.enabled": False,
     "distributed.admin.tick.interval": "1s",
@@ -67,6 +93,7 @@ QUIET = {
     "distributed.admin.system-monitor.interval": "2s",
     "distributed.nanny.pre-spawn-environ": {
         "OMP_NUM_THREADS": 1, "MKL_NUM_THREADS": 1, "OPENBLAS_NUM_THREADS": 1,
+        **{k: str(v) for k, v in KEEP_FREED.items()},  # read by glibc at the worker's start
     },
 }  # fmt: skip
 

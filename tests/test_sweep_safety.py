@@ -22,6 +22,7 @@ import json
 import math
 import os
 import stat
+import sys
 import warnings
 from pathlib import Path
 
@@ -588,6 +589,40 @@ def test_chunk_sizes_grow_with_cheap_runs_and_shrink_towards_the_end():
         sizes.append(sc.chunk_size(left, 2, 0.02))
         left -= sizes[-1]
     assert sizes == sorted(sizes, reverse=True) and sizes[-1] <= 5 and len(sizes) < 30
+
+
+_FAULTS = """
+import ctypes, resource, sys
+import numpy as np
+from experiments.sweep_cluster import keep_freed_memory
+libc = ctypes.CDLL(None)
+libc.mallopt(-1, 65536), libc.mallopt(-3, 65536)  # dask's trim threshold, small blocks mmap-ed
+def faults():
+    f0 = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    for _ in range(50):
+        a = np.ones(1 << 18)  # 2 MiB, touched, freed: a run's logs
+        del a
+    return resource.getrusage(resource.RUSAGE_SELF).ru_minflt - f0
+before = faults()
+ok = keep_freed_memory()
+faults()
+print(before, ok, faults())
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's mallopt")
+def test_keep_freed_memory_stops_a_run_loop_paging_its_arrays_in_again():
+    import subprocess
+
+    from experiments import sweep_cluster as sc
+
+    out = subprocess.run([sys.executable, "-c", _FAULTS], capture_output=True, text=True,
+                         cwd=Path(__file__).resolve().parent.parent, check=True)  # fmt: skip
+    before, ok, after = out.stdout.split()
+    assert ok == "True" and int(before) > 50 * 256  # each 2 MiB block paged in again
+    assert int(after) < 100, (before, after)  # kept: the same pages reused
+    env = sc.QUIET["distributed.nanny.pre-spawn-environ"]  # and the workers start with it
+    assert all(env[k] == str(v) for k, v in sc.KEEP_FREED.items())
 
 
 def test_the_journal_flushes_every_row_and_groups_its_fsyncs(tmp_path, monkeypatch):
