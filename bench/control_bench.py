@@ -79,7 +79,7 @@ int main(int argc, char** argv) {
   for (j = 0; j < ru; ++j) { G[j + j * ru] = 1; lo[j] = -INFINITY; hi[j] = INFINITY; }
   for (j = 0; j < r; ++j) th[j] = @U@_THETA[j];
   for (j = 0; j < n; ++j) Rw[j] = 1.0;
-  for (j = 0; j < ru; ++j) z[0][@ZG@ + j * (ru + 1)] = z[0][@ZGI@ + j * (ru + 1)] = 1.0;
+  for (j = 0; j < ru; ++j) z[0][@ZG@ + j * (ru + 1)] = 1.0;
   for (rep = 0; rep < 7; ++rep) {
     double t0 = now(), t1;
     for (k = 0; k < calls; ++k) {
@@ -110,8 +110,9 @@ int main(int argc, char** argv) {
     t0 = now();
     for (k = 0; k < calls; ++k) { /* the composite step, its state fed back */
       double (*s)[n] = x[k & (S - 1)];
-      @R@_step_composite_slotine_li(s[0], s[1], s[2], s[3], s[4], L, K, Rw, filt, forget, th,
-                                    z[k & 1], lo, hi, &dt, tau, th2, z[(k + 1) & 1]);
+      @R@_step_composite_slotine_li(s[0], s[1], s[2], s[3], s[4], L, K, Rw, filt, forget,
+                                    G /* P_u = I */, th, z[k & 1], lo, hi, &dt, tau, th2,
+                                    z[(k + 1) & 1]);
       sink += tau[0];
     }
     t1 = now();
@@ -151,7 +152,7 @@ def fused_c_loop(calls: int = 200_000) -> dict[str, float]:
     filt = [20.0, *tustin_coefficients(20.0, 1e-3), *zoh_coefficients(20.0, 1e-3)]
     src = FUSED_DRIVER.replace("@R@", "puma560").replace("@U@", "PUMA560")
     src = src.replace("@NZC@", str(lay["size"][1])).replace("@FILT@", ", ".join(map(repr, filt)))
-    src = src.replace("@ZG@", str(lay["G"][0])).replace("@ZGI@", str(lay["G_inv"][0]))
+    src = src.replace("@ZG@", str(lay["G"][0]))
     src = src.replace("@K0@", repr(float(np.sqrt(lay["G"][1]))))
     res = run_c_driver(robot, src.replace("@THN@", thn).replace("@GB@", gb), calls)
     out = {f"{k}_us": res[f"{k}_s"] * 1e6 for k in ("step", "Y", "natural")}

@@ -3,13 +3,21 @@
 One sample of :class:`~regdyn.runtime.control.composite.CompositeSlotineLi`, term by term: the
 torque of the modified Slotine-Li law (2.111), (2.115), the filters of the acceleration-free
 regressor ``Y_f = lam_f (W - W_f) + Y_beta_f`` (W of (2.51), Tustin) and of the held torque
-(zero-order hold), the information-form gain step with bounded forgetting and the Euler step of
-``p_hat`` on the spec's unknown entries theta_u (2.40), clipped to the bounds. The law's state
-(filters, last torque, G and G^-1) is the vector ``z_c`` the step reads and writes
-(:func:`regdyn.model.steps.composite_state_layout`). The known entries of theta_hat are
-constants of the law, so their columns are filtered as the two vectors ``W theta_k`` and
-``Y_beta theta_k`` (linear filters: the same ``Y_f theta_k``) and only the r_u unknown columns
-as matrices.
+(zero-order hold), the gain step with bounded forgetting and the Euler step of ``p_hat`` on
+the spec's unknown entries theta_u (2.40), clipped to the bounds. The law's state (filters,
+last torque, the gain) is the vector ``z_c`` the step reads and writes
+(:func:`regdyn.model.steps.composite_state_layout`).
+
+The gain G lives in the adapted coordinates p of ``theta_u = offset_u + P_u p`` (a column
+selection, or one payload mass moving ten entries), zero-padded to r_u x r_u with P_u's zero
+columns. The Python law's information step ``G^-1 <- a G^-1 + dt L^T L`` (``L = R^1/2 Y_f,u
+P_u``, ``a = 1 - dt beta``) is taken by the matrix inversion lemma in covariance form,
+
+    G <- (G - G L^T (a/dt I_n + L G L^T)^-1 L G) / a
+
+one n x n SPD inverse per sample instead of an r_u x r_u one; the padding stays zero. (Measured
+against the information form over 1-2 s puma4 runs, the spec's ten unknowns and one payload
+mass: estimates within 2.3e-13 relative.)
 """
 
 from __future__ import annotations
@@ -52,10 +60,10 @@ def spd_inverse(S: ca.SX) -> ca.SX:
     return out
 
 
-#: above this r_u the gain's inverse is CasADi's LDL^T solve (loops in C), not the closed form
-#: (~r_u^3 unrolled statements). Measured at r_u = 26 (planar2_load, same C loop, -O3): closed
-#: form 19,357 statements, ~26 s of gcc, 12.5 us; LDL^T 480 lines, 42 us. At PUMA 560's 10
-#: the closed form is ~1,500 statements.
+#: above this size an SPD inverse is CasADi's LDL^T solve (loops in C), not the closed form
+#: (~d^3 unrolled statements). Measured at d = 26 (the r_u x r_u inverse the composite step
+#: took before its covariance form; planar2_load, same C loop, -O3): closed form 19,357
+#: statements, ~26 s of gcc, 12.5 us; LDL^T 480 lines, 42 us. The step now inverts n x n.
 CLOSED_FORM_MAX = 16
 
 
@@ -71,8 +79,8 @@ def inverse_function(name: str, d: int) -> ca.Function:
 
 def _law_part(f: Fn, a: Expr, u: Sequence[int]) -> list[ca.SX]:
     """The SX part of one sample: tau (2.111), (2.115), the z_c blocks before G (filters,
-    held torque), ``Y_f,u`` and ``R Y_f,u``, the gradient ``Y_u^T s + (R Y_f,u)^T e`` and the
-    forgetting rate beta (the gain step on G is :func:`composite_step`'s MX graph)."""
+    held torque), ``L_u = R^1/2 Y_f,u`` and the gradient ``Y_u^T s + (R Y_f,u)^T e`` in
+    theta_u (the gain step is :func:`composite_step`'s MX graph)."""
     q, qd, th, z = a["q"], a["qd"], a["theta_hat"], a["z_c"]
     n, ru = q.shape[0], len(u)
     lay = composite_state_layout(n, ru)
@@ -105,15 +113,14 @@ def _law_part(f: Fn, a: Expr, u: Sequence[int]) -> list[ca.SX]:
     th_u = ca.vertcat(*[th[j] for j in u])
     e = Yf_k + ca.mtimes(Yfu, th_u) - tau_f  # Y_f theta_hat - tau_f
     RYfu = ca.mtimes(ca.diag(a["R_w"]), Yfu)
-    beta0, k0 = a["forget"][0], a["forget"][1]
-    beta = beta0 * ca.fmax(0.0, 1.0 - ca.norm_fro(block("G", ru)) / k0)
+    L_u = ca.mtimes(ca.diag(ca.sqrt(a["R_w"])), Yfu)  # L_u^T L_u = Y_f,u^T R Y_f,u
     grad = ca.mtimes(Y[:, list(u)].T, s) + ca.mtimes(RYfu.T, e)
     parts = {"started": ca.SX(1.0), "tau_f": tau_f, "tau_prev": tau}
     for nm in ("wk", "bk", "Wu", "Bu"):
         parts[nm], parts[nm + "_f"] = now[nm], filt[nm]
     order = sorted((off, nm) for nm, (off, _) in lay.items() if nm in parts)
     z_rest = ca.vertcat(*[ca.vec(parts[nm]) for _, nm in order])
-    return [tau, z_rest, Yfu, RYfu, grad, beta]
+    return [tau, z_rest, L_u, grad]
 
 
 def composite_step(
@@ -121,32 +128,35 @@ def composite_step(
 ) -> ca.Function:
     """Slotine & Li's composite law on (2.108)-(2.115) as the step ``name``: tau,
     theta_hat_next, z_c_next of (args). An MX graph: the SX law part (:func:`_law_part`),
-    then the information-form gain step with bounded forgetting on the r_u x r_u G, G^-1
-    (loops in C, not r_u^2 unrolled statements), G = (G^-1)^-1 by the SX function `inverse`
+    then the gain step with bounded forgetting on G in covariance form (module docstring;
+    loops in C, not r_u^2 unrolled statements) with the n x n SPD inverse `inverse`
     (:func:`spd_inverse`; one body), the Euler step of theta_u, clipped to the bounds."""
     robot = name.split("_fused_")[0]
     n, ru = args["q"].shape[0], len(u)
     lay = composite_state_layout(n, ru)
     law = ca.Function(
         f"{robot}_law_composite_slotine_li", list(args.values()), _law_part(f, dict(args), u),
-        list(args), ["tau", "z_rest", "Yfu", "RYfu", "grad", "beta"], {"cse": True},
+        list(args), ["tau", "z_rest", "L_u", "grad"], {"cse": True},
     )  # fmt: skip
-    inverse = inverse or inverse_function(f"{robot}_spd_inverse", ru)
+    inverse = inverse or inverse_function(f"{robot}_spd_inverse", n)
     a = {nm: ca.MX.sym(nm, x.sparsity()) for nm, x in args.items()}
-    tau, z_rest, Yfu, RYfu, grad, beta = law.call(list(a.values()))
-    dt, z = a["dt"], a["z_c"]
-    (og, _), (oi, _) = lay["G"], lay["G_inv"]
+    tau, z_rest, L_u, grad = law.call(list(a.values()))
+    dt, z, P = a["dt"], a["z_c"], a["P_u"]
+    og, _ = lay["G"]
     G = ca.reshape(z[og : og + ru * ru], ru, ru)
-    G_inv = ca.reshape(z[oi : oi + ru * ru], ru, ru)
-    info = ca.mtimes(Yfu.T, RYfu)
-    moved = ca.logic_or(ca.mmax(ca.fabs(info)) > 0, beta != 0)
-    G_inv_new = (1.0 - dt * beta) * G_inv + dt * info
-    G_inv_next = ca.if_else(moved, G_inv_new, G_inv)  # R = 0 at the bound: G stays Gamma
-    G_next = ca.if_else(moved, inverse(G_inv_new), G)
-    inc = dt * ca.mtimes(G_next, grad)
+    beta0, k0 = a["forget"][0], a["forget"][1]
+    beta = beta0 * ca.fmax(0.0, 1.0 - ca.norm_fro(G) / k0)
+    L = ca.mtimes(L_u, P)  # R^1/2 Y_f,u P_u
+    moved = ca.logic_or(ca.mmax(ca.fabs(L)) > 0, beta != 0)
+    keep = 1.0 - dt * beta  # > 0: dt beta0 < 1
+    GL = ca.mtimes(G, L.T)
+    S = keep / dt * ca.MX.eye(n) + ca.mtimes(L, GL)
+    G_new = (G - ca.mtimes([GL, inverse(S), GL.T])) / keep
+    G_next = ca.if_else(moved, 0.5 * (G_new + G_new.T), G)  # R = 0 at the bound: G stays Gamma
+    inc = dt * ca.mtimes(P, ca.mtimes(G_next, ca.mtimes(P.T, grad)))
     th = a["theta_hat"]
     out = ca.MX(th)
     out[list(u)] = ca.fmin(ca.fmax(th[list(u)] - inc, a["theta_u_min"]), a["theta_u_max"])
-    z_next = ca.vertcat(z_rest, ca.vec(G_next), ca.vec(G_inv_next))
+    z_next = ca.vertcat(z_rest, ca.vec(G_next))
     names = ["tau", "theta_hat_next", "z_c_next"]
     return ca.Function(name, list(a.values()), [tau, out, z_next], list(a), names)

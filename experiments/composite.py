@@ -81,7 +81,7 @@ def controller(
         )
     return ctl.CompositeSlotineLi(
         model, cs.LAM, K, gamma, LAM_F, R=R, beta0=beta0, prediction=label == "composite",
-        dt=1.0 / cs.RATE, unknown=unk, bounds=(0.0, np.inf),
+        dt=1.0 / cs.RATE, unknown=unk, bounds=(0.0, np.inf), fused=True,
     )  # fmt: skip
 
 

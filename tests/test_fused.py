@@ -226,10 +226,10 @@ def test_sanitizers(tmp_path):
                 v = (np.eye(rows) * (2 + rng.random(rows))).ravel()
             v = np.abs(v) + 1e-3 if a in ("dt", "lam", "kp", "kv", "psi") else v  # C checks > 0
             v = np.abs(v) if a in ("R_w", "filt", "forget") else v  # the composite law's
-            if a == "z_c":  # a started state with G = G^-1 = I
+            if a == "z_c":  # a started state with G = I
                 lay = composite_state_layout(r.n, len(man["unknown"]["u_columns"]))
                 v[0] = 1.0
-                for blk in ("G", "G_inv"):
+                for blk in ("G",):
                     off, size = lay[blk]
                     v[off : off + size] = np.eye(round(size**0.5)).ravel()
             v = r.theta * (1 + 0.1 * v) if a in ("theta", "theta_hat", "theta_fixed") else v

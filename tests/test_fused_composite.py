@@ -7,8 +7,9 @@ positions and the final gain G to 1e-12 relative; with it off, the fused composi
 fused plain modified Slotine-Li step. The C simulation loop runs the fused step with its law
 state and equals the Python loop to 1e-12 (state, torques, estimates, the law state left in
 the controller), plain and with noise, a velocity by difference and a torque limit. Bad input
-is a named error: the law's state vector of the wrong size or not finite, a non-selection
-basis of the adapted coordinates.
+is a named error: the law's state vector of the wrong size or not finite, adapted directions
+outside the spec's unknown entries. Adapting the payload mass alone (one coordinate moving
+ten entries) runs fused and equals the NumPy law to 1e-12 on both loops.
 """
 
 from __future__ import annotations
@@ -26,10 +27,10 @@ TOL = 1e-12
 GAMMA = 0.01  # the plain law with the 10 entries free diverges at 0.1 on this run
 
 
-def _law(fused: bool, **kw) -> ctl.CompositeSlotineLi:
+def _law(fused: bool, gamma: float = GAMMA, **kw) -> ctl.CompositeSlotineLi:
     model = model_for(cs.ROBOT)
     K = cs.LAM * np.diag(model.H(cs.trajectory()(0.0)[0]))
-    return ctl.CompositeSlotineLi(model, cs.LAM, K, GAMMA, 20.0, dt=1e-3, fused=fused, **kw)
+    return ctl.CompositeSlotineLi(model, cs.LAM, K, gamma, 20.0, dt=1e-3, fused=fused, **kw)
 
 
 def _run(c: ctl.Controller, engine: str = "python", t_final: float = 1.0, **kw):
@@ -84,11 +85,50 @@ def test_bad_input_is_named():
         c.step(x, JointReference(np.full(n, np.inf), np.zeros(n), np.zeros(n)))
     assert np.isfinite(c.step(x, d)).all()  # the state was not touched by the refusals
     model = model_for(cs.ROBOT)
-    with pytest.raises(ValueError, match="the fused step adapts the spec's unknown entries"):
-        ctl.CompositeSlotineLi(
-            model, cs.LAM, 1.0, 1.0, 20.0, dt=1e-3, fused=True,
-            unknown=payload_mass_unknowns(model, 0.0),
-        )  # fmt: skip
+    known = int(np.flatnonzero(~np.asarray(model.unknown))[0])  # a link's mass, known
+    outside = ctl.Unknowns.body_masses(model.theta, [0], [float(model.theta[0])])
+    assert outside.P[known] != 0
+    with pytest.raises(ValueError, match=f"move theta entry {known}, not one of the spec's"):
+        ctl.CompositeSlotineLi(model, cs.LAM, 1.0, 1.0, 20.0, dt=1e-3, fused=True,
+                               unknown=outside)  # fmt: skip
+
+
+def _payload_mass_off_centre(model) -> ctl.Unknowns:
+    """The payload mass alone with its centre of mass 5-8 cm off the flange: one coordinate
+    moving all ten entries [m, m c, m c c^T] of the payload, 0 kg at the start."""
+    u = np.flatnonzero(model.unknown)
+    ref = model.theta.copy()
+    c = np.array([0.05, -0.03, 0.08])
+    ref[u] = [1.0, *c, *(np.outer(c, c)[np.triu_indices(3)])]
+    return ctl.Unknowns.body_masses(ref, [model.n], [0.0])
+
+
+@pytest.mark.parametrize("kw", [dict(R=10.0, beta0=2.0, gamma=1.0), dict(R=10.0, beta0=0.0)])
+@pytest.mark.parametrize("centre", ["on the flange", "off centre"])
+def test_fused_equals_numpy_adapting_the_payload_mass_alone(kw, centre):
+    """One coordinate (the payload mass) bounded at 0 kg: on the flange (experiments/
+    composite.py's; it moves the payload's mass entry) and off centre (it moves all ten
+    entries): the fused step (its gain in p, the directions P_u a constant) equals the NumPy
+    law's information form over a 2 s run to 1e-12 relative, on the Python and the C loop."""
+    model = model_for(cs.ROBOT)
+    unk = payload_mass_unknowns(model, 0.0)
+    if centre == "off centre":
+        unk = _payload_mass_off_centre(model)
+        assert np.count_nonzero(unk.P) == 10
+    laws, runs = [], []
+    for fused, engine in ((False, "python"), (True, "python"), (True, "c")):
+        c = _law(fused, unknown=unk, bounds=(0.0, np.inf), **kw)
+        laws.append(c)
+        runs.append(_run(c, engine, 2.0))
+    a, b, c = runs
+    assert c.engine == "c"
+    for nm in ("tau", "p_hat", "theta_hat", "q"):
+        assert _rel(getattr(b, nm), getattr(a, nm)) <= TOL, nm
+        assert _rel(getattr(c, nm), getattr(a, nm)) <= TOL, nm
+    assert laws[1].G.shape == (1, 1) and _rel(laws[1].G, laws[0].G) <= TOL
+    assert _rel(laws[2].G, laws[0].G) <= TOL
+    assert not np.array_equal(laws[0].G, laws[0].Gamma)  # the gain moved
+    assert abs(a.p_hat[-1, 0] - a.p_hat[0, 0]) > 0.1  # the mass estimate moved (kg)
 
 
 FIELDS = ("q", "qd", "q_meas", "qd_meas", "tau_cmd", "tau", "theta_hat", "p_hat")

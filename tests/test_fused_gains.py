@@ -47,10 +47,10 @@ def _valid_args(r, st, rng) -> dict[str, np.ndarray]:
             v = np.full(rows, np.inf)
         if a in ("R_w", "filt", "forget"):  # the composite law's weights, filter, forgetting
             v = np.abs(v) + 0.1
-        if a == "z_c":  # the composite law's state: started, G = G^-1 = I
+        if a == "z_c":  # the composite law's state: started, G = I
             lay = composite_state_layout(r.n, len(r.manifest["unknown"]["u_columns"]))
             v[0] = 1.0
-            for blk in ("G", "G_inv"):
+            for blk in ("G",):
                 off, size = lay[blk]
                 v[off : off + size] = np.eye(round(size**0.5)).ravel()
         args[a] = np.ascontiguousarray(v, dtype=float)

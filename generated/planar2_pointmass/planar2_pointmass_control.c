@@ -49,6 +49,8 @@
 /* Add prefix to internal symbols */
 #define casadi_clear CASADI_PREFIX(clear)
 #define casadi_copy CASADI_PREFIX(copy)
+#define casadi_densify CASADI_PREFIX(densify)
+#define casadi_dot CASADI_PREFIX(dot)
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_f1 CASADI_PREFIX(f1)
 #define casadi_f10 CASADI_PREFIX(f10)
@@ -87,11 +89,14 @@
 #define casadi_fmin CASADI_PREFIX(fmin)
 #define casadi_mmax CASADI_PREFIX(mmax)
 #define casadi_mtimes_dense CASADI_PREFIX(mtimes_dense)
+#define casadi_norm_2 CASADI_PREFIX(norm_2)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s10 CASADI_PREFIX(s10)
 #define casadi_s11 CASADI_PREFIX(s11)
 #define casadi_s12 CASADI_PREFIX(s12)
+#define casadi_s13 CASADI_PREFIX(s13)
+#define casadi_s14 CASADI_PREFIX(s14)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
@@ -207,6 +212,43 @@ static casadi_real casadi_mmax(const casadi_real* x, casadi_int n, casadi_int is
   return casadi_vfmax(x, n, r);
 }
 
+static casadi_real casadi_dot(casadi_int n, const casadi_real* x, const casadi_real* y) {
+  casadi_int i;
+  casadi_real r = 0;
+  for (i=0; i<n; ++i) r += *x++ * *y++;
+  return r;
+}
+
+static casadi_real casadi_norm_2(casadi_int n, const casadi_real* x) {
+  return sqrt(casadi_dot(n, x, x));
+}
+
+#define CASADI_CAST(x,y) ((x) y)
+
+static void casadi_densify(const casadi_real* x, const casadi_int* sp_x, casadi_real* y, casadi_int tr) {
+  casadi_int nrow_x, ncol_x, i, el;
+  const casadi_int *colind_x, *row_x;
+  if (!y) return;
+  nrow_x = sp_x[0]; ncol_x = sp_x[1];
+  colind_x = sp_x+2; row_x = sp_x+ncol_x+3;
+  casadi_clear(y, nrow_x*ncol_x);
+  if (!x) return;
+  if (tr) {
+    for (i=0; i<ncol_x; ++i) {
+      for (el=colind_x[i]; el!=colind_x[i+1]; ++el) {
+        y[i + row_x[el]*ncol_x] = CASADI_CAST(casadi_real, *x++);
+      }
+    }
+  } else {
+    for (i=0; i<ncol_x; ++i) {
+      for (el=colind_x[i]; el!=colind_x[i+1]; ++el) {
+        y[row_x[el]] = CASADI_CAST(casadi_real, *x++);
+      }
+      y += nrow_x;
+    }
+  }
+}
+
 #if REGDYN_IN_PART(1)
 /* Configuration this file was compiled with */
 CASADI_SYMBOL_EXPORT void planar2_pointmass_control_casadi_version(int* major, int* minor, int* patch) {
@@ -229,13 +271,15 @@ static const casadi_int casadi_s7[3] = {2, 6, 1};
 static const casadi_int casadi_s8[3] = {3, 3, 1};
 static const casadi_int casadi_s9[3] = {4, 4, 1};
 static const casadi_int casadi_s10[3] = {4, 2, 1};
-static const casadi_int casadi_s11[3] = {5, 1, 1};
-static const casadi_int casadi_s12[3] = {293, 1, 1};
+static const casadi_int casadi_s11[2] = {0};
+static const casadi_int casadi_s12[7] = {2, 2, 0, 1, 2, 0, 1};
+static const casadi_int casadi_s13[3] = {5, 1, 1};
+static const casadi_int casadi_s14[3] = {193, 1, 1};
 
-static const casadi_real casadi_zeros[293] = 
+static const casadi_real casadi_zeros[193] = 
   {0.};
 
-#if REGDYN_IN_PART(1)
+#if REGDYN_IN_PART(2)
 /* planar2_pointmass_fused_pd_gravity:(q[2],qd[2],q_des[2],qd_des[2],Kp[2x2],Kv[2x2],theta[38])->(tau[2]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -1473,7 +1517,7 @@ CASADI_SYMBOL_EXPORT int planar2_pointmass_fused_craig_work_bytes(casadi_int *sz
 }
 
 #endif
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 /* planar2_pointmass_law_slotine_li:(q[2],qd[2],q_des[2],qd_des[2],qdd_des[2],Lambda[2x2],K[2x2],theta_hat[38])->(tau[2],g[10]) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -1659,7 +1703,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 #endif
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 /* planar2_pointmass_fused_slotine_li:(q[2],qd[2],q_des[2],qd_des[2],qdd_des[2],Lambda[2x2],K[2x2],theta_hat[38],Gamma_u[10x10],theta_u_min[10],theta_u_max[10],dt)->(tau[2],theta_hat_next[38]) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+2, *w00=w+21, *w01=w+23, *w02=w+25, *w03=w+27, *w04=w+29, *w05=w+31, *w06=w+35, *w08=w+39, *w09=w+41, w13, *w14=w+51;
@@ -1812,7 +1856,7 @@ CASADI_SYMBOL_EXPORT int planar2_pointmass_fused_slotine_li_work_bytes(casadi_in
 }
 
 #endif
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 /* planar2_pointmass_law_modified_slotine_li:(q[2],qd[2],q_des[2],qd_des[2],qdd_des[2],Lambda[2x2],K[2x2],theta_hat[38])->(tau[2],g[10]) */
 static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -1996,7 +2040,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 #endif
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 /* planar2_pointmass_fused_modified_slotine_li:(q[2],qd[2],q_des[2],qd_des[2],qdd_des[2],Lambda[2x2],K[2x2],theta_hat[38],Gamma_u[10x10],theta_u_min[10],theta_u_max[10],dt)->(tau[2],theta_hat_next[38]) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+2, *w00=w+25, *w01=w+27, *w02=w+29, *w03=w+31, *w04=w+33, *w05=w+35, *w06=w+39, *w08=w+43, *w09=w+45, w13, *w14=w+55;
@@ -3231,7 +3275,7 @@ CASADI_SYMBOL_EXPORT int planar2_pointmass_fused_algorithm32_work_bytes(casadi_i
 }
 
 #endif
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 /* planar2_pointmass_law_algorithm32_modified:(q[2],qd[2],x_v[2],xd_v[2],xdd_v[2],z_t[4],F_hat[2],S_task[2x6],R_ref[3x3],M_inv[2x2],B_imp[2x2],K_imp[2x2],Phi_t[4x4],Gam_t[4x2],Psi_s[2x2],K_d[2x2],theta_hat[38])->(tau[2],g[10],x[2],x_t[2],e[2],ed[2],s[2],z_t_next[4],cond) */
 static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -3740,7 +3784,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 #endif
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 /* planar2_pointmass_fused_algorithm32_modified:(q[2],qd[2],x_v[2],xd_v[2],xdd_v[2],z_t[4],F_hat[2],S_task[2x6],R_ref[3x3],M_inv[2x2],B_imp[2x2],K_imp[2x2],Phi_t[4x4],Gam_t[4x2],Psi_s[2x2],K_d[2x2],theta_hat[38],Gamma_u[10x10],theta_u_min[10],theta_u_max[10],dt)->(tau[2],theta_hat_next[38],x[2],x_t[2],e[2],ed[2],s[2],z_t_next[4],cond) */
 static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+9, *w00=w+58, *w01=w+60, *w02=w+62, *w03=w+64, *w04=w+66, *w05=w+68, *w06=w+72, *w09=w+74, *w10=w+78, *w11=w+82, *w14=w+86;
@@ -3974,7 +4018,7 @@ CASADI_SYMBOL_EXPORT int planar2_pointmass_fused_algorithm32_modified_work_bytes
 }
 
 #endif
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 /* planar2_pointmass_fused_impedance:(q[2],qd[2],x_v[2],xd_v[2],xdd_v[2],z_t[4],F_hat[2],S_task[2x6],R_ref[3x3],M_inv[2x2],B_imp[2x2],K_imp[2x2],Phi_t[4x4],Gam_t[4x2],theta[38])->(tau[2],x[2],x_t[2],z_t_next[4],cond) */
 static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -4513,7 +4557,7 @@ CASADI_SYMBOL_EXPORT int planar2_pointmass_fused_impedance_work_bytes(casadi_int
 }
 
 #endif
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 /* planar2_pointmass_fused_impedance_mobility:(q[2],qd[2],x_v[2],xd_v[2],xdd_v[2],z_t[4],F_hat[2],S_task[2x6],R_ref[3x3],M_inv[2x2],B_imp[2x2],K_imp[2x2],Phi_t[4x4],Gam_t[4x2],theta[38])->(tau[2],x[2],x_t[2],z_t_next[4],cond) */
 static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -8573,7 +8617,7 @@ CASADI_SYMBOL_EXPORT int planar2_pointmass_fused_craig_natural_work_bytes(casadi
 }
 
 #endif
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 /* planar2_pointmass_fused_slotine_li_natural:(q[2],qd[2],q_des[2],qd_des[2],qdd_des[2],Lambda[2x2],K[2x2],theta_hat[38],gamma_b,dt)->(tau[2],theta_hat_next[38]) */
 static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+2, *w00=w+114, *w01=w+116, *w02=w+118, *w03=w+120, *w04=w+122, *w05=w+124, *w06=w+128, *w08=w+132, *w09=w+134, w10, w11;
@@ -8717,7 +8761,7 @@ CASADI_SYMBOL_EXPORT int planar2_pointmass_fused_slotine_li_natural_work_bytes(c
 }
 
 #endif
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 /* planar2_pointmass_fused_modified_slotine_li_natural:(q[2],qd[2],q_des[2],qd_des[2],qdd_des[2],Lambda[2x2],K[2x2],theta_hat[38],gamma_b,dt)->(tau[2],theta_hat_next[38]) */
 static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+2, *w00=w+114, *w01=w+116, *w02=w+118, *w03=w+120, *w04=w+122, *w05=w+124, *w06=w+128, *w08=w+132, *w09=w+134, w10, w11;
@@ -9224,7 +9268,7 @@ CASADI_SYMBOL_EXPORT int planar2_pointmass_fused_algorithm32_natural_work_bytes(
 }
 
 #endif
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 /* planar2_pointmass_fused_algorithm32_modified_natural:(q[2],qd[2],x_v[2],xd_v[2],xdd_v[2],z_t[4],F_hat[2],S_task[2x6],R_ref[3x3],M_inv[2x2],B_imp[2x2],K_imp[2x2],Phi_t[4x4],Gam_t[4x2],Psi_s[2x2],K_d[2x2],theta_hat[38],gamma_b,dt)->(tau[2],theta_hat_next[38],x[2],x_t[2],e[2],ed[2],s[2],z_t_next[4],cond) */
 static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+9, *w00=w+114, *w01=w+116, *w02=w+118, *w03=w+120, *w04=w+122, *w05=w+124, *w06=w+128, *w09=w+130, *w10=w+134, *w11=w+138, *w14=w+142;
@@ -9934,8 +9978,8 @@ CASADI_SYMBOL_EXPORT int planar2_pointmass_fused_algorithm31_fixed_natural_work_
 }
 
 #endif
-#if REGDYN_IN_PART(1)
-/* planar2_pointmass_law_composite_slotine_li:(q[2],qd[2],q_des[2],qd_des[2],qdd_des[2],Lambda[2x2],K[2x2],R_w[2],filt[5],forget[2],theta_hat[38],z_c[293],theta_u_min[10],theta_u_max[10],dt)->(tau[2],z_rest[93],Yfu[2x10],RYfu[2x10],grad[10],beta) */
+#if REGDYN_IN_PART(2)
+/* planar2_pointmass_law_composite_slotine_li:(q[2],qd[2],q_des[2],qd_des[2],qdd_des[2],Lambda[2x2],K[2x2],R_w[2],filt[5],forget[2],P_u[10x10],theta_hat[38],z_c[193],theta_u_min[10],theta_u_max[10],dt)->(tau[2],z_rest[93],L_u[2x10],grad[10]) */
 static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -9943,7 +9987,6 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
   casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
   casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70, a71;
-  casadi_real a72, a73;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
   casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1;
   if (arg[0]) {
@@ -9961,12 +10004,12 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a01=arg[0]? arg[0][0] : 0;
   a02=cos_0_0;
   a02=(a00*a02);
-  a03=arg[10]? arg[10][1] : 0;
+  a03=arg[11]? arg[11][1] : 0;
   a03=(a02*a03);
   a04=-9.8100000000000005e+00;
   a05=sin_0_0;
   a04=(a04*a05);
-  a06=arg[10]? arg[10][2] : 0;
+  a06=arg[11]? arg[11][2] : 0;
   a07=(a04*a06);
   a07=(a03+a07);
   a08=arg[4]? arg[4][0] : 0;
@@ -9982,13 +10025,13 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a16=(a13*a15);
   a12=(a12+a16);
   a08=(a08-a12);
-  a12=arg[10]? arg[10][4] : 0;
+  a12=arg[11]? arg[11][4] : 0;
   a16=(a08*a12);
   a07=(a07+a16);
-  a16=arg[10]? arg[10][5] : 0;
+  a16=arg[11]? arg[11][5] : 0;
   a17=(a08*a16);
   a07=(a07+a17);
-  a17=arg[10]? arg[10][12] : 0;
+  a17=arg[11]? arg[11][12] : 0;
   a18=(a08*a17);
   a07=(a07+a18);
   a18=arg[0]? arg[0][1] : 0;
@@ -10006,7 +10049,7 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a20=(a20-a04);
   a04=(a22*a20);
   a23=(a23+a04);
-  a04=arg[10]? arg[10][16] : 0;
+  a04=arg[11]? arg[11][16] : 0;
   a24=(a23*a04);
   a07=(a07+a24);
   a24=arg[4]? arg[4][1] : 0;
@@ -10023,33 +10066,33 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a30=casadi_sq(a29);
   a31=(a30*a22);
   a28=(a28-a31);
-  a31=arg[10]? arg[10][17] : 0;
+  a31=arg[11]? arg[11][17] : 0;
   a32=(a28*a31);
   a07=(a07+a32);
   a30=(a30*a19);
   a30=(a20+a30);
   a32=(a22*a26);
   a30=(a30+a32);
-  a32=arg[10]? arg[10][18] : 0;
+  a32=arg[11]? arg[11][18] : 0;
   a33=(a30*a32);
   a07=(a07-a33);
-  a33=arg[10]? arg[10][20] : 0;
+  a33=arg[11]? arg[11][20] : 0;
   a34=(a26*a33);
   a07=(a07+a34);
-  a35=arg[10]? arg[10][21] : 0;
+  a35=arg[11]? arg[11][21] : 0;
   a36=(a26*a35);
   a07=(a07+a36);
-  a37=arg[10]? arg[10][28] : 0;
+  a37=arg[11]? arg[11][28] : 0;
   a38=(a26*a37);
   a07=(a07+a38);
-  a39=arg[10]? arg[10][32] : 0;
+  a39=arg[11]? arg[11][32] : 0;
   a08=(a08*a39);
   a07=(a07+a08);
-  a08=arg[10]? arg[10][33] : 0;
+  a08=arg[11]? arg[11][33] : 0;
   a08=(a10*a08);
   a07=(a07+a08);
   a40=casadi_sign(a10);
-  a41=arg[10]? arg[10][34] : 0;
+  a41=arg[11]? arg[11][34] : 0;
   a40=(a40*a41);
   a07=(a07+a40);
   a41=arg[6]? arg[6][0] : 0;
@@ -10077,14 +10120,14 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a41=(a41+a34);
   a41=(a41+a36);
   a41=(a41+a38);
-  a38=arg[10]? arg[10][35] : 0;
+  a38=arg[11]? arg[11][35] : 0;
   a24=(a24*a38);
   a41=(a41+a24);
-  a24=arg[10]? arg[10][36] : 0;
+  a24=arg[11]? arg[11][36] : 0;
   a24=(a14*a24);
   a41=(a41+a24);
   a36=casadi_sign(a14);
-  a34=arg[10]? arg[10][37] : 0;
+  a34=arg[11]? arg[11][37] : 0;
   a36=(a36*a34);
   a41=(a41+a36);
   a34=arg[6]? arg[6][1] : 0;
@@ -10109,32 +10152,32 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a14=(a14*a38);
   a37=(a37+a14);
   if (res[1]!=0) res[1][2]=a37;
-  a14=arg[11]? arg[11][0] : 0;
+  a14=arg[12]? arg[12][0] : 0;
   a38=0.;
   a14=(a14!=a38);
   a39=arg[8]? arg[8][1] : 0;
-  a17=arg[11]? arg[11][3] : 0;
+  a17=arg[12]? arg[12][3] : 0;
   a17=(a39*a17);
   a16=arg[8]? arg[8][2] : 0;
-  a09=arg[11]? arg[11][1] : 0;
-  a09=(a12+a09);
-  a09=(a16*a09);
-  a17=(a17+a09);
+  a34=arg[12]? arg[12][1] : 0;
+  a34=(a12+a34);
+  a34=(a16*a34);
+  a17=(a17+a34);
   a17=(a14?a17:0);
-  a09=(!a14);
-  a25=(a09?a12:0);
-  a17=(a17+a25);
+  a34=(!a14);
+  a09=(a34?a12:0);
+  a17=(a17+a09);
   if (res[1]!=0) res[1][3]=a17;
-  a25=arg[11]? arg[11][4] : 0;
-  a25=(a39*a25);
-  a27=arg[11]? arg[11][2] : 0;
-  a27=(a37+a27);
-  a27=(a16*a27);
-  a25=(a25+a27);
-  a25=(a14?a25:0);
-  a27=(a09?a37:0);
-  a25=(a25+a27);
-  if (res[1]!=0) res[1][4]=a25;
+  a09=arg[12]? arg[12][4] : 0;
+  a09=(a39*a09);
+  a25=arg[12]? arg[12][2] : 0;
+  a25=(a37+a25);
+  a25=(a16*a25);
+  a09=(a09+a25);
+  a09=(a14?a09:0);
+  a25=(a34?a37:0);
+  a09=(a09+a25);
+  if (res[1]!=0) res[1][4]=a09;
   a00=(a00*a05);
   a06=(a00*a06);
   a03=(a03-a06);
@@ -10143,17 +10186,17 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[1]!=0) res[1][5]=a03;
   a24=(a24+a36);
   if (res[1]!=0) res[1][6]=a24;
-  a36=arg[11]? arg[11][7] : 0;
+  a36=arg[12]? arg[12][7] : 0;
   a36=(a39*a36);
-  a40=arg[11]? arg[11][5] : 0;
+  a40=arg[12]? arg[12][5] : 0;
   a03=(a03+a40);
   a03=(a16*a03);
   a36=(a36+a03);
   a36=(a14?a36:0);
   if (res[1]!=0) res[1][7]=a36;
-  a03=arg[11]? arg[11][8] : 0;
+  a03=arg[12]? arg[12][8] : 0;
   a03=(a39*a03);
-  a40=arg[11]? arg[11][6] : 0;
+  a40=arg[12]? arg[12][6] : 0;
   a24=(a24+a40);
   a24=(a16*a24);
   a03=(a03+a24);
@@ -10174,8 +10217,8 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a06=(a10+a06);
   a05=(-a06);
   if (res[1]!=0) res[1][13]=a05;
-  a27=(-a10);
-  if (res[1]!=0) res[1][14]=a27;
+  a25=(-a10);
+  if (res[1]!=0) res[1][14]=a25;
   if (res[1]!=0) res[1][15]=a38;
   if (res[1]!=0) res[1][16]=a38;
   if (res[1]!=0) res[1][17]=a29;
@@ -10190,184 +10233,184 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[1]!=0) res[1][26]=a38;
   if (res[1]!=0) res[1][27]=a38;
   if (res[1]!=0) res[1][28]=a38;
-  a18=arg[11]? arg[11][29] : 0;
+  a27=arg[12]? arg[12][29] : 0;
+  a27=(a39*a27);
+  a18=arg[12]? arg[12][9] : 0;
+  a18=(a40+a18);
+  a18=(a16*a18);
+  a27=(a27+a18);
+  a27=(a14?a27:0);
+  a18=(a34?a40:0);
+  a27=(a27+a18);
+  if (res[1]!=0) res[1][29]=a27;
+  a18=arg[12]? arg[12][30] : 0;
   a18=(a39*a18);
-  a01=arg[11]? arg[11][9] : 0;
-  a01=(a40+a01);
+  a01=arg[12]? arg[12][10] : 0;
   a01=(a16*a01);
   a18=(a18+a01);
-  a18=(a14?a18:0);
-  a01=(a09?a40:0);
-  a18=(a18+a01);
-  if (res[1]!=0) res[1][29]=a18;
-  a01=arg[11]? arg[11][30] : 0;
+  a01=(a14?a18:0);
+  if (res[1]!=0) res[1][30]=a01;
+  a01=arg[12]? arg[12][31] : 0;
   a01=(a39*a01);
-  a13=arg[11]? arg[11][10] : 0;
+  a13=arg[12]? arg[12][11] : 0;
+  a13=(a08+a13);
   a13=(a16*a13);
   a01=(a01+a13);
-  a13=(a14?a01:0);
-  if (res[1]!=0) res[1][30]=a13;
-  a13=arg[11]? arg[11][31] : 0;
+  a01=(a14?a01:0);
+  a13=(a34?a08:0);
+  a01=(a01+a13);
+  if (res[1]!=0) res[1][31]=a01;
+  a13=arg[12]? arg[12][32] : 0;
   a13=(a39*a13);
-  a42=arg[11]? arg[11][11] : 0;
-  a42=(a08+a42);
+  a42=arg[12]? arg[12][12] : 0;
+  a42=(a24+a42);
   a42=(a16*a42);
   a13=(a13+a42);
   a13=(a14?a13:0);
-  a42=(a09?a08:0);
+  a42=(a34?a24:0);
   a13=(a13+a42);
-  if (res[1]!=0) res[1][31]=a13;
-  a42=arg[11]? arg[11][32] : 0;
+  if (res[1]!=0) res[1][32]=a13;
+  a42=arg[12]? arg[12][33] : 0;
   a42=(a39*a42);
-  a43=arg[11]? arg[11][12] : 0;
-  a43=(a24+a43);
+  a43=arg[12]? arg[12][13] : 0;
+  a43=(a43-a06);
   a43=(a16*a43);
   a42=(a42+a43);
   a42=(a14?a42:0);
-  a43=(a09?a24:0);
-  a42=(a42+a43);
-  if (res[1]!=0) res[1][32]=a42;
-  a43=arg[11]? arg[11][33] : 0;
+  a05=(a34?a05:0);
+  a42=(a42+a05);
+  if (res[1]!=0) res[1][33]=a42;
+  a05=arg[12]? arg[12][34] : 0;
+  a05=(a39*a05);
+  a43=arg[12]? arg[12][14] : 0;
+  a43=(a43-a10);
+  a43=(a16*a43);
+  a05=(a05+a43);
+  a05=(a14?a05:0);
+  a25=(a34?a25:0);
+  a05=(a05+a25);
+  if (res[1]!=0) res[1][34]=a05;
+  a25=arg[12]? arg[12][35] : 0;
+  a25=(a39*a25);
+  a43=arg[12]? arg[12][15] : 0;
+  a43=(a16*a43);
+  a25=(a25+a43);
+  a43=(a14?a25:0);
+  if (res[1]!=0) res[1][35]=a43;
+  a43=arg[12]? arg[12][36] : 0;
   a43=(a39*a43);
-  a44=arg[11]? arg[11][13] : 0;
-  a44=(a44-a06);
+  a44=arg[12]? arg[12][16] : 0;
   a44=(a16*a44);
   a43=(a43+a44);
-  a43=(a14?a43:0);
-  a05=(a09?a05:0);
-  a43=(a43+a05);
-  if (res[1]!=0) res[1][33]=a43;
-  a05=arg[11]? arg[11][34] : 0;
-  a05=(a39*a05);
-  a44=arg[11]? arg[11][14] : 0;
-  a44=(a44-a10);
-  a44=(a16*a44);
-  a05=(a05+a44);
-  a05=(a14?a05:0);
-  a27=(a09?a27:0);
-  a05=(a05+a27);
-  if (res[1]!=0) res[1][34]=a05;
-  a27=arg[11]? arg[11][35] : 0;
-  a27=(a39*a27);
-  a44=arg[11]? arg[11][15] : 0;
-  a44=(a16*a44);
-  a27=(a27+a44);
-  a44=(a14?a27:0);
-  if (res[1]!=0) res[1][35]=a44;
-  a44=arg[11]? arg[11][36] : 0;
+  a44=(a14?a43:0);
+  if (res[1]!=0) res[1][36]=a44;
+  a44=arg[12]? arg[12][37] : 0;
   a44=(a39*a44);
-  a45=arg[11]? arg[11][16] : 0;
+  a45=arg[12]? arg[12][17] : 0;
+  a45=(a29+a45);
   a45=(a16*a45);
   a44=(a44+a45);
-  a45=(a14?a44:0);
-  if (res[1]!=0) res[1][36]=a45;
-  a45=arg[11]? arg[11][37] : 0;
+  a44=(a14?a44:0);
+  a34=(a34?a29:0);
+  a44=(a44+a34);
+  if (res[1]!=0) res[1][37]=a44;
+  a45=arg[12]? arg[12][38] : 0;
   a45=(a39*a45);
-  a46=arg[11]? arg[11][17] : 0;
+  a46=arg[12]? arg[12][18] : 0;
   a46=(a29+a46);
   a46=(a16*a46);
   a45=(a45+a46);
   a45=(a14?a45:0);
-  a09=(a09?a29:0);
-  a45=(a45+a09);
-  if (res[1]!=0) res[1][37]=a45;
-  a46=arg[11]? arg[11][38] : 0;
+  a45=(a45+a34);
+  if (res[1]!=0) res[1][38]=a45;
+  a46=arg[12]? arg[12][39] : 0;
   a46=(a39*a46);
-  a47=arg[11]? arg[11][18] : 0;
+  a47=arg[12]? arg[12][19] : 0;
   a47=(a29+a47);
   a47=(a16*a47);
   a46=(a46+a47);
   a46=(a14?a46:0);
-  a46=(a46+a09);
-  if (res[1]!=0) res[1][38]=a46;
-  a47=arg[11]? arg[11][39] : 0;
+  a46=(a46+a34);
+  if (res[1]!=0) res[1][39]=a46;
+  a47=arg[12]? arg[12][40] : 0;
   a47=(a39*a47);
-  a48=arg[11]? arg[11][19] : 0;
+  a48=arg[12]? arg[12][20] : 0;
   a48=(a29+a48);
   a48=(a16*a48);
   a47=(a47+a48);
   a47=(a14?a47:0);
-  a47=(a47+a09);
-  if (res[1]!=0) res[1][39]=a47;
-  a48=arg[11]? arg[11][40] : 0;
+  a47=(a47+a34);
+  if (res[1]!=0) res[1][40]=a47;
+  a34=arg[12]? arg[12][41] : 0;
+  a34=(a39*a34);
+  a48=arg[12]? arg[12][21] : 0;
+  a48=(a16*a48);
+  a34=(a34+a48);
+  a48=(a14?a34:0);
+  if (res[1]!=0) res[1][41]=a48;
+  a48=arg[12]? arg[12][42] : 0;
   a48=(a39*a48);
-  a49=arg[11]? arg[11][20] : 0;
-  a49=(a29+a49);
+  a49=arg[12]? arg[12][22] : 0;
   a49=(a16*a49);
   a48=(a48+a49);
-  a48=(a14?a48:0);
-  a48=(a48+a09);
-  if (res[1]!=0) res[1][40]=a48;
-  a09=arg[11]? arg[11][41] : 0;
-  a09=(a39*a09);
-  a49=arg[11]? arg[11][21] : 0;
-  a49=(a16*a49);
-  a09=(a09+a49);
-  a49=(a14?a09:0);
-  if (res[1]!=0) res[1][41]=a49;
-  a49=arg[11]? arg[11][42] : 0;
+  a49=(a14?a48:0);
+  if (res[1]!=0) res[1][42]=a49;
+  a49=arg[12]? arg[12][43] : 0;
   a49=(a39*a49);
-  a50=arg[11]? arg[11][22] : 0;
+  a50=arg[12]? arg[12][23] : 0;
   a50=(a16*a50);
   a49=(a49+a50);
   a50=(a14?a49:0);
-  if (res[1]!=0) res[1][42]=a50;
-  a50=arg[11]? arg[11][43] : 0;
+  if (res[1]!=0) res[1][43]=a50;
+  a50=arg[12]? arg[12][44] : 0;
   a50=(a39*a50);
-  a51=arg[11]? arg[11][23] : 0;
+  a51=arg[12]? arg[12][24] : 0;
   a51=(a16*a51);
   a50=(a50+a51);
   a51=(a14?a50:0);
-  if (res[1]!=0) res[1][43]=a51;
-  a51=arg[11]? arg[11][44] : 0;
+  if (res[1]!=0) res[1][44]=a51;
+  a51=arg[12]? arg[12][45] : 0;
   a51=(a39*a51);
-  a52=arg[11]? arg[11][24] : 0;
+  a52=arg[12]? arg[12][25] : 0;
   a52=(a16*a52);
   a51=(a51+a52);
   a52=(a14?a51:0);
-  if (res[1]!=0) res[1][44]=a52;
-  a52=arg[11]? arg[11][45] : 0;
+  if (res[1]!=0) res[1][45]=a52;
+  a52=arg[12]? arg[12][46] : 0;
   a52=(a39*a52);
-  a53=arg[11]? arg[11][25] : 0;
+  a53=arg[12]? arg[12][26] : 0;
   a53=(a16*a53);
   a52=(a52+a53);
   a53=(a14?a52:0);
-  if (res[1]!=0) res[1][45]=a53;
-  a53=arg[11]? arg[11][46] : 0;
+  if (res[1]!=0) res[1][46]=a53;
+  a53=arg[12]? arg[12][47] : 0;
   a53=(a39*a53);
-  a54=arg[11]? arg[11][26] : 0;
+  a54=arg[12]? arg[12][27] : 0;
   a54=(a16*a54);
   a53=(a53+a54);
   a54=(a14?a53:0);
-  if (res[1]!=0) res[1][46]=a54;
-  a54=arg[11]? arg[11][47] : 0;
+  if (res[1]!=0) res[1][47]=a54;
+  a54=arg[12]? arg[12][48] : 0;
   a54=(a39*a54);
-  a55=arg[11]? arg[11][27] : 0;
+  a55=arg[12]? arg[12][28] : 0;
   a55=(a16*a55);
   a54=(a54+a55);
   a55=(a14?a54:0);
-  if (res[1]!=0) res[1][47]=a55;
-  a55=arg[11]? arg[11][48] : 0;
-  a55=(a39*a55);
-  a56=arg[11]? arg[11][28] : 0;
-  a56=(a16*a56);
-  a55=(a55+a56);
-  a56=(a14?a55:0);
-  if (res[1]!=0) res[1][48]=a56;
-  a56=(a19*a02);
-  a57=(a22*a00);
-  a56=(a56-a57);
-  a57=(a19*a56);
+  if (res[1]!=0) res[1][48]=a55;
+  a55=(a19*a02);
+  a56=(a22*a00);
+  a55=(a55-a56);
+  a56=(a19*a55);
   a19=(a19*a00);
   a02=(a22*a02);
   a19=(a19+a02);
   a22=(a22*a19);
-  a57=(a57+a22);
-  if (res[1]!=0) res[1][49]=a57;
+  a56=(a56+a22);
+  if (res[1]!=0) res[1][49]=a56;
   if (res[1]!=0) res[1][50]=a38;
-  if (res[1]!=0) res[1][51]=a56;
+  if (res[1]!=0) res[1][51]=a55;
   a22=(a10*a29);
-  a22=(a56+a22);
+  a22=(a55+a22);
   if (res[1]!=0) res[1][52]=a22;
   a02=(-a19);
   if (res[1]!=0) res[1][53]=a02;
@@ -10388,2016 +10431,448 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[1]!=0) res[1][66]=a38;
   if (res[1]!=0) res[1][67]=a38;
   if (res[1]!=0) res[1][68]=a38;
-  a00=arg[11]? arg[11][69] : 0;
-  a00=(a39*a00);
-  a58=arg[11]? arg[11][49] : 0;
-  a57=(a57+a58);
-  a57=(a16*a57);
-  a00=(a00+a57);
-  a00=(a14?a00:0);
-  if (res[1]!=0) res[1][69]=a00;
-  a57=arg[11]? arg[11][70] : 0;
-  a57=(a39*a57);
-  a58=arg[11]? arg[11][50] : 0;
-  a58=(a16*a58);
-  a57=(a57+a58);
-  a57=(a14?a57:0);
-  if (res[1]!=0) res[1][70]=a57;
-  a58=arg[11]? arg[11][71] : 0;
-  a58=(a39*a58);
-  a59=arg[11]? arg[11][51] : 0;
-  a56=(a56+a59);
+  a38=arg[12]? arg[12][69] : 0;
+  a38=(a39*a38);
+  a00=arg[12]? arg[12][49] : 0;
+  a56=(a56+a00);
   a56=(a16*a56);
-  a58=(a58+a56);
-  a58=(a14?a58:0);
-  if (res[1]!=0) res[1][71]=a58;
-  a56=arg[11]? arg[11][72] : 0;
+  a38=(a38+a56);
+  a38=(a14?a38:0);
+  if (res[1]!=0) res[1][69]=a38;
+  a56=arg[12]? arg[12][70] : 0;
   a56=(a39*a56);
-  a59=arg[11]? arg[11][52] : 0;
-  a22=(a22+a59);
-  a22=(a16*a22);
-  a56=(a56+a22);
+  a00=arg[12]? arg[12][50] : 0;
+  a00=(a16*a00);
+  a56=(a56+a00);
   a56=(a14?a56:0);
-  if (res[1]!=0) res[1][72]=a56;
-  a22=arg[11]? arg[11][73] : 0;
+  if (res[1]!=0) res[1][70]=a56;
+  a00=arg[12]? arg[12][71] : 0;
+  a00=(a39*a00);
+  a57=arg[12]? arg[12][51] : 0;
+  a55=(a55+a57);
+  a55=(a16*a55);
+  a00=(a00+a55);
+  a00=(a14?a00:0);
+  if (res[1]!=0) res[1][71]=a00;
+  a55=arg[12]? arg[12][72] : 0;
+  a55=(a39*a55);
+  a57=arg[12]? arg[12][52] : 0;
+  a22=(a22+a57);
+  a22=(a16*a22);
+  a55=(a55+a22);
+  a55=(a14?a55:0);
+  if (res[1]!=0) res[1][72]=a55;
+  a22=arg[12]? arg[12][73] : 0;
   a22=(a39*a22);
-  a59=arg[11]? arg[11][53] : 0;
-  a59=(a59-a19);
-  a59=(a16*a59);
-  a22=(a22+a59);
+  a57=arg[12]? arg[12][53] : 0;
+  a57=(a57-a19);
+  a57=(a16*a57);
+  a22=(a22+a57);
   a22=(a14?a22:0);
   if (res[1]!=0) res[1][73]=a22;
-  a59=arg[11]? arg[11][74] : 0;
-  a59=(a39*a59);
-  a19=arg[11]? arg[11][54] : 0;
+  a57=arg[12]? arg[12][74] : 0;
+  a57=(a39*a57);
+  a19=arg[12]? arg[12][54] : 0;
   a02=(a02+a19);
   a02=(a16*a02);
-  a59=(a59+a02);
-  a59=(a14?a59:0);
-  if (res[1]!=0) res[1][74]=a59;
-  a02=arg[11]? arg[11][75] : 0;
+  a57=(a57+a02);
+  a57=(a14?a57:0);
+  if (res[1]!=0) res[1][74]=a57;
+  a02=arg[12]? arg[12][75] : 0;
   a02=(a39*a02);
-  a19=arg[11]? arg[11][55] : 0;
+  a19=arg[12]? arg[12][55] : 0;
   a19=(a16*a19);
   a02=(a02+a19);
   a02=(a14?a02:0);
   if (res[1]!=0) res[1][75]=a02;
-  a19=arg[11]? arg[11][76] : 0;
+  a19=arg[12]? arg[12][76] : 0;
   a19=(a39*a19);
-  a60=arg[11]? arg[11][56] : 0;
-  a60=(a16*a60);
-  a19=(a19+a60);
+  a58=arg[12]? arg[12][56] : 0;
+  a58=(a16*a58);
+  a19=(a19+a58);
   a19=(a14?a19:0);
   if (res[1]!=0) res[1][76]=a19;
-  a60=arg[11]? arg[11][77] : 0;
+  a58=arg[12]? arg[12][77] : 0;
+  a58=(a39*a58);
+  a59=arg[12]? arg[12][57] : 0;
+  a59=(a16*a59);
+  a58=(a58+a59);
+  a58=(a14?a58:0);
+  if (res[1]!=0) res[1][77]=a58;
+  a59=arg[12]? arg[12][78] : 0;
+  a59=(a39*a59);
+  a60=arg[12]? arg[12][58] : 0;
+  a60=(a16*a60);
+  a59=(a59+a60);
+  a59=(a14?a59:0);
+  if (res[1]!=0) res[1][78]=a59;
+  a60=arg[12]? arg[12][79] : 0;
   a60=(a39*a60);
-  a61=arg[11]? arg[11][57] : 0;
+  a61=arg[12]? arg[12][59] : 0;
   a61=(a16*a61);
   a60=(a60+a61);
   a60=(a14?a60:0);
-  if (res[1]!=0) res[1][77]=a60;
-  a61=arg[11]? arg[11][78] : 0;
+  if (res[1]!=0) res[1][79]=a60;
+  a61=arg[12]? arg[12][80] : 0;
   a61=(a39*a61);
-  a62=arg[11]? arg[11][58] : 0;
+  a62=arg[12]? arg[12][60] : 0;
   a62=(a16*a62);
   a61=(a61+a62);
   a61=(a14?a61:0);
-  if (res[1]!=0) res[1][78]=a61;
-  a62=arg[11]? arg[11][79] : 0;
+  if (res[1]!=0) res[1][80]=a61;
+  a62=arg[12]? arg[12][81] : 0;
   a62=(a39*a62);
-  a63=arg[11]? arg[11][59] : 0;
+  a63=arg[12]? arg[12][61] : 0;
   a63=(a16*a63);
   a62=(a62+a63);
   a62=(a14?a62:0);
-  if (res[1]!=0) res[1][79]=a62;
-  a63=arg[11]? arg[11][80] : 0;
+  if (res[1]!=0) res[1][81]=a62;
+  a63=arg[12]? arg[12][82] : 0;
   a63=(a39*a63);
-  a64=arg[11]? arg[11][60] : 0;
+  a64=arg[12]? arg[12][62] : 0;
   a64=(a16*a64);
   a63=(a63+a64);
   a63=(a14?a63:0);
-  if (res[1]!=0) res[1][80]=a63;
-  a64=arg[11]? arg[11][81] : 0;
+  if (res[1]!=0) res[1][82]=a63;
+  a64=arg[12]? arg[12][83] : 0;
   a64=(a39*a64);
-  a65=arg[11]? arg[11][61] : 0;
+  a65=arg[12]? arg[12][63] : 0;
   a65=(a16*a65);
   a64=(a64+a65);
   a64=(a14?a64:0);
-  if (res[1]!=0) res[1][81]=a64;
-  a65=arg[11]? arg[11][82] : 0;
+  if (res[1]!=0) res[1][83]=a64;
+  a65=arg[12]? arg[12][84] : 0;
   a65=(a39*a65);
-  a66=arg[11]? arg[11][62] : 0;
+  a66=arg[12]? arg[12][64] : 0;
   a66=(a16*a66);
   a65=(a65+a66);
   a65=(a14?a65:0);
-  if (res[1]!=0) res[1][82]=a65;
-  a66=arg[11]? arg[11][83] : 0;
+  if (res[1]!=0) res[1][84]=a65;
+  a66=arg[12]? arg[12][85] : 0;
   a66=(a39*a66);
-  a67=arg[11]? arg[11][63] : 0;
+  a67=arg[12]? arg[12][65] : 0;
   a67=(a16*a67);
   a66=(a66+a67);
   a66=(a14?a66:0);
-  if (res[1]!=0) res[1][83]=a66;
-  a67=arg[11]? arg[11][84] : 0;
+  if (res[1]!=0) res[1][85]=a66;
+  a67=arg[12]? arg[12][86] : 0;
   a67=(a39*a67);
-  a68=arg[11]? arg[11][64] : 0;
+  a68=arg[12]? arg[12][66] : 0;
   a68=(a16*a68);
   a67=(a67+a68);
   a67=(a14?a67:0);
-  if (res[1]!=0) res[1][84]=a67;
-  a68=arg[11]? arg[11][85] : 0;
+  if (res[1]!=0) res[1][86]=a67;
+  a68=arg[12]? arg[12][87] : 0;
   a68=(a39*a68);
-  a69=arg[11]? arg[11][65] : 0;
+  a69=arg[12]? arg[12][67] : 0;
   a69=(a16*a69);
   a68=(a68+a69);
   a68=(a14?a68:0);
-  if (res[1]!=0) res[1][85]=a68;
-  a69=arg[11]? arg[11][86] : 0;
-  a69=(a39*a69);
-  a70=arg[11]? arg[11][66] : 0;
-  a70=(a16*a70);
-  a69=(a69+a70);
-  a69=(a14?a69:0);
-  if (res[1]!=0) res[1][86]=a69;
-  a70=arg[11]? arg[11][87] : 0;
-  a70=(a39*a70);
-  a71=arg[11]? arg[11][67] : 0;
-  a71=(a16*a71);
-  a70=(a70+a71);
-  a70=(a14?a70:0);
-  if (res[1]!=0) res[1][87]=a70;
-  a71=arg[11]? arg[11][88] : 0;
-  a39=(a39*a71);
-  a71=arg[11]? arg[11][68] : 0;
-  a16=(a16*a71);
+  if (res[1]!=0) res[1][87]=a68;
+  a69=arg[12]? arg[12][88] : 0;
+  a39=(a39*a69);
+  a69=arg[12]? arg[12][68] : 0;
+  a16=(a16*a69);
   a39=(a39+a16);
   a39=(a14?a39:0);
   if (res[1]!=0) res[1][88]=a39;
   a16=arg[8]? arg[8][3] : 0;
-  a71=arg[11]? arg[11][89] : 0;
-  a71=(a16*a71);
-  a72=arg[8]? arg[8][4] : 0;
-  a73=arg[11]? arg[11][91] : 0;
-  a73=(a72*a73);
-  a71=(a71+a73);
-  a71=(a14?a71:0);
-  if (res[1]!=0) res[1][89]=a71;
-  a73=arg[11]? arg[11][90] : 0;
-  a16=(a16*a73);
-  a73=arg[11]? arg[11][92] : 0;
-  a72=(a72*a73);
-  a16=(a16+a72);
+  a69=arg[12]? arg[12][89] : 0;
+  a69=(a16*a69);
+  a70=arg[8]? arg[8][4] : 0;
+  a71=arg[12]? arg[12][91] : 0;
+  a71=(a70*a71);
+  a69=(a69+a71);
+  a69=(a14?a69:0);
+  if (res[1]!=0) res[1][89]=a69;
+  a71=arg[12]? arg[12][90] : 0;
+  a16=(a16*a71);
+  a71=arg[12]? arg[12][92] : 0;
+  a70=(a70*a71);
+  a16=(a16+a70);
   a16=(a14?a16:0);
   if (res[1]!=0) res[1][90]=a16;
   if (res[1]!=0) res[1][91]=a07;
   if (res[1]!=0) res[1][92]=a41;
-  a41=arg[8]? arg[8][0] : 0;
-  a40=(a40-a18);
-  a40=(a41*a40);
-  a40=(a40+a00);
-  if (res[2]!=0) res[2][0]=a40;
-  a01=(a41*a01);
-  a01=(a14?a01:0);
-  a57=(a57-a01);
-  if (res[2]!=0) res[2][1]=a57;
-  a08=(a08-a13);
-  a08=(a41*a08);
-  a08=(a08+a58);
-  if (res[2]!=0) res[2][2]=a08;
-  a24=(a24-a42);
-  a24=(a41*a24);
-  a24=(a24+a56);
-  if (res[2]!=0) res[2][3]=a24;
-  a06=(a06+a43);
-  a06=(a41*a06);
+  a41=arg[7]? arg[7][0] : 0;
+  a07=sqrt(a41);
+  a70=arg[8]? arg[8][0] : 0;
+  a40=(a40-a27);
+  a40=(a70*a40);
+  a40=(a40+a38);
+  a38=(a07*a40);
+  if (res[2]!=0) res[2][0]=a38;
+  a38=arg[7]? arg[7][1] : 0;
+  a27=sqrt(a38);
+  a18=(a70*a18);
+  a18=(a14?a18:0);
+  a56=(a56-a18);
+  a18=(a27*a56);
+  if (res[2]!=0) res[2][1]=a18;
+  a08=(a08-a01);
+  a08=(a70*a08);
+  a08=(a08+a00);
+  a00=(a07*a08);
+  if (res[2]!=0) res[2][2]=a00;
+  a24=(a24-a13);
+  a24=(a70*a24);
+  a24=(a24+a55);
+  a55=(a27*a24);
+  if (res[2]!=0) res[2][3]=a55;
+  a06=(a06+a42);
+  a06=(a70*a06);
   a22=(a22-a06);
-  if (res[2]!=0) res[2][4]=a22;
+  a06=(a07*a22);
+  if (res[2]!=0) res[2][4]=a06;
   a10=(a10+a05);
-  a10=(a41*a10);
-  a59=(a59-a10);
-  if (res[2]!=0) res[2][5]=a59;
-  a27=(a41*a27);
-  a27=(a14?a27:0);
-  a02=(a02-a27);
-  if (res[2]!=0) res[2][6]=a02;
-  a44=(a41*a44);
-  a44=(a14?a44:0);
-  a19=(a19-a44);
-  if (res[2]!=0) res[2][7]=a19;
+  a10=(a70*a10);
+  a57=(a57-a10);
+  a10=(a27*a57);
+  if (res[2]!=0) res[2][5]=a10;
+  a25=(a70*a25);
+  a25=(a14?a25:0);
+  a02=(a02-a25);
+  a25=(a07*a02);
+  if (res[2]!=0) res[2][6]=a25;
+  a43=(a70*a43);
+  a43=(a14?a43:0);
+  a19=(a19-a43);
+  a43=(a27*a19);
+  if (res[2]!=0) res[2][7]=a43;
+  a44=(a29-a44);
+  a44=(a70*a44);
+  a44=(a44+a58);
+  a58=(a07*a44);
+  if (res[2]!=0) res[2][8]=a58;
   a45=(a29-a45);
-  a45=(a41*a45);
-  a45=(a45+a60);
-  if (res[2]!=0) res[2][8]=a45;
+  a45=(a70*a45);
+  a45=(a45+a59);
+  a59=(a27*a45);
+  if (res[2]!=0) res[2][9]=a59;
   a46=(a29-a46);
-  a46=(a41*a46);
-  a46=(a46+a61);
-  if (res[2]!=0) res[2][9]=a46;
-  a47=(a29-a47);
-  a47=(a41*a47);
-  a47=(a47+a62);
-  if (res[2]!=0) res[2][10]=a47;
-  a29=(a29-a48);
-  a29=(a41*a29);
-  a29=(a29+a63);
-  if (res[2]!=0) res[2][11]=a29;
-  a09=(a41*a09);
-  a09=(a14?a09:0);
-  a64=(a64-a09);
-  if (res[2]!=0) res[2][12]=a64;
-  a49=(a41*a49);
+  a46=(a70*a46);
+  a46=(a46+a60);
+  a60=(a07*a46);
+  if (res[2]!=0) res[2][10]=a60;
+  a29=(a29-a47);
+  a29=(a70*a29);
+  a29=(a29+a61);
+  a61=(a27*a29);
+  if (res[2]!=0) res[2][11]=a61;
+  a34=(a70*a34);
+  a34=(a14?a34:0);
+  a62=(a62-a34);
+  a34=(a07*a62);
+  if (res[2]!=0) res[2][12]=a34;
+  a48=(a70*a48);
+  a48=(a14?a48:0);
+  a63=(a63-a48);
+  a48=(a27*a63);
+  if (res[2]!=0) res[2][13]=a48;
+  a49=(a70*a49);
   a49=(a14?a49:0);
-  a65=(a65-a49);
-  if (res[2]!=0) res[2][13]=a65;
-  a50=(a41*a50);
+  a64=(a64-a49);
+  a49=(a07*a64);
+  if (res[2]!=0) res[2][14]=a49;
+  a50=(a70*a50);
   a50=(a14?a50:0);
-  a66=(a66-a50);
-  if (res[2]!=0) res[2][14]=a66;
-  a51=(a41*a51);
+  a65=(a65-a50);
+  a50=(a27*a65);
+  if (res[2]!=0) res[2][15]=a50;
+  a51=(a70*a51);
   a51=(a14?a51:0);
-  a67=(a67-a51);
-  if (res[2]!=0) res[2][15]=a67;
-  a52=(a41*a52);
+  a66=(a66-a51);
+  a51=(a07*a66);
+  if (res[2]!=0) res[2][16]=a51;
+  a52=(a70*a52);
   a52=(a14?a52:0);
-  a68=(a68-a52);
-  if (res[2]!=0) res[2][16]=a68;
-  a53=(a41*a53);
+  a67=(a67-a52);
+  a52=(a27*a67);
+  if (res[2]!=0) res[2][17]=a52;
+  a53=(a70*a53);
   a53=(a14?a53:0);
-  a69=(a69-a53);
-  if (res[2]!=0) res[2][17]=a69;
-  a54=(a41*a54);
-  a54=(a14?a54:0);
-  a70=(a70-a54);
-  if (res[2]!=0) res[2][18]=a70;
-  a55=(a41*a55);
-  a14=(a14?a55:0);
+  a68=(a68-a53);
+  a07=(a07*a68);
+  if (res[2]!=0) res[2][18]=a07;
+  a54=(a70*a54);
+  a14=(a14?a54:0);
   a39=(a39-a14);
-  if (res[2]!=0) res[2][19]=a39;
-  a14=arg[7]? arg[7][0] : 0;
-  a55=(a14*a40);
-  if (res[3]!=0) res[3][0]=a55;
-  a54=arg[7]? arg[7][1] : 0;
-  a53=(a54*a57);
-  if (res[3]!=0) res[3][1]=a53;
-  a52=(a14*a08);
-  if (res[3]!=0) res[3][2]=a52;
-  a51=(a54*a24);
-  if (res[3]!=0) res[3][3]=a51;
-  a50=(a14*a22);
-  if (res[3]!=0) res[3][4]=a50;
-  a49=(a54*a59);
-  if (res[3]!=0) res[3][5]=a49;
-  a09=(a14*a02);
-  if (res[3]!=0) res[3][6]=a09;
-  a63=(a54*a19);
-  if (res[3]!=0) res[3][7]=a63;
-  a48=(a14*a45);
-  if (res[3]!=0) res[3][8]=a48;
-  a62=(a54*a46);
-  if (res[3]!=0) res[3][9]=a62;
-  a61=(a14*a47);
-  if (res[3]!=0) res[3][10]=a61;
-  a60=(a54*a29);
-  if (res[3]!=0) res[3][11]=a60;
-  a44=(a14*a64);
-  if (res[3]!=0) res[3][12]=a44;
-  a27=(a54*a65);
-  if (res[3]!=0) res[3][13]=a27;
-  a10=(a14*a66);
-  if (res[3]!=0) res[3][14]=a10;
-  a05=(a54*a67);
-  if (res[3]!=0) res[3][15]=a05;
-  a06=(a14*a68);
-  if (res[3]!=0) res[3][16]=a06;
-  a43=(a54*a69);
-  if (res[3]!=0) res[3][17]=a43;
-  a14=(a14*a70);
-  if (res[3]!=0) res[3][18]=a14;
-  a54=(a54*a39);
-  if (res[3]!=0) res[3][19]=a54;
+  a27=(a27*a39);
+  if (res[2]!=0) res[2][19]=a27;
   a23=(a23*a11);
+  a27=(a41*a40);
   a12=(a12-a17);
-  a12=(a41*a12);
+  a12=(a70*a12);
   a12=(a12+a36);
   a40=(a40*a04);
-  a08=(a08*a31);
-  a40=(a40+a08);
-  a22=(a22*a32);
-  a40=(a40+a22);
-  a22=arg[10]? arg[10][19] : 0;
-  a02=(a02*a22);
-  a40=(a40+a02);
-  a45=(a45*a33);
-  a40=(a40+a45);
-  a47=(a47*a35);
-  a40=(a40+a47);
-  a47=arg[10]? arg[10][22] : 0;
-  a64=(a64*a47);
-  a40=(a40+a64);
-  a64=arg[10]? arg[10][23] : 0;
-  a66=(a66*a64);
-  a40=(a40+a66);
-  a66=arg[10]? arg[10][24] : 0;
-  a68=(a68*a66);
-  a40=(a40+a68);
-  a68=arg[10]? arg[10][25] : 0;
-  a70=(a70*a68);
-  a40=(a40+a70);
+  a36=(a08*a31);
+  a40=(a40+a36);
+  a36=(a22*a32);
+  a40=(a40+a36);
+  a36=arg[11]? arg[11][19] : 0;
+  a17=(a02*a36);
+  a40=(a40+a17);
+  a17=(a44*a33);
+  a40=(a40+a17);
+  a17=(a46*a35);
+  a40=(a40+a17);
+  a17=arg[11]? arg[11][22] : 0;
+  a14=(a62*a17);
+  a40=(a40+a14);
+  a14=arg[11]? arg[11][23] : 0;
+  a54=(a64*a14);
+  a40=(a40+a54);
+  a54=arg[11]? arg[11][24] : 0;
+  a07=(a66*a54);
+  a40=(a40+a07);
+  a07=arg[11]? arg[11][25] : 0;
+  a53=(a68*a07);
+  a40=(a40+a53);
   a12=(a12+a40);
-  a12=(a12-a71);
-  a55=(a55*a12);
-  a37=(a37-a25);
-  a41=(a41*a37);
-  a41=(a41+a03);
-  a57=(a57*a04);
-  a24=(a24*a31);
-  a57=(a57+a24);
-  a59=(a59*a32);
-  a57=(a57+a59);
-  a19=(a19*a22);
-  a57=(a57+a19);
-  a46=(a46*a33);
-  a57=(a57+a46);
-  a29=(a29*a35);
-  a57=(a57+a29);
-  a65=(a65*a47);
-  a57=(a57+a65);
-  a67=(a67*a64);
-  a57=(a57+a67);
-  a69=(a69*a66);
-  a57=(a57+a69);
-  a39=(a39*a68);
-  a57=(a57+a39);
-  a41=(a41+a57);
-  a41=(a41-a16);
-  a53=(a53*a41);
-  a55=(a55+a53);
-  a23=(a23+a55);
-  if (res[4]!=0) res[4][0]=a23;
+  a12=(a12-a69);
+  a27=(a27*a12);
+  a69=(a38*a56);
+  a37=(a37-a09);
+  a70=(a70*a37);
+  a70=(a70+a03);
+  a56=(a56*a04);
+  a31=(a24*a31);
+  a56=(a56+a31);
+  a32=(a57*a32);
+  a56=(a56+a32);
+  a36=(a19*a36);
+  a56=(a56+a36);
+  a33=(a45*a33);
+  a56=(a56+a33);
+  a35=(a29*a35);
+  a56=(a56+a35);
+  a17=(a63*a17);
+  a56=(a56+a17);
+  a14=(a65*a14);
+  a56=(a56+a14);
+  a54=(a67*a54);
+  a56=(a56+a54);
+  a07=(a39*a07);
+  a56=(a56+a07);
+  a70=(a70+a56);
+  a70=(a70-a16);
+  a69=(a69*a70);
+  a27=(a27+a69);
+  a23=(a23+a27);
+  if (res[3]!=0) res[3][0]=a23;
   a28=(a28*a11);
   a21=(a21*a15);
   a28=(a28+a21);
-  a52=(a52*a12);
-  a51=(a51*a41);
-  a52=(a52+a51);
-  a28=(a28+a52);
-  if (res[4]!=0) res[4][1]=a28;
-  a50=(a50*a12);
-  a49=(a49*a41);
-  a50=(a50+a49);
+  a08=(a41*a08);
+  a08=(a08*a12);
+  a24=(a38*a24);
+  a24=(a24*a70);
+  a08=(a08+a24);
+  a28=(a28+a08);
+  if (res[3]!=0) res[3][1]=a28;
+  a22=(a41*a22);
+  a22=(a22*a12);
+  a57=(a38*a57);
+  a57=(a57*a70);
+  a22=(a22+a57);
   a30=(a30*a11);
   a20=(a20*a15);
   a30=(a30+a20);
-  a50=(a50-a30);
-  if (res[4]!=0) res[4][2]=a50;
-  a09=(a09*a12);
-  a63=(a63*a41);
-  a09=(a09+a63);
-  if (res[4]!=0) res[4][3]=a09;
+  a22=(a22-a30);
+  if (res[3]!=0) res[3][2]=a22;
+  a02=(a41*a02);
+  a02=(a02*a12);
+  a19=(a38*a19);
+  a19=(a19*a70);
+  a02=(a02+a19);
+  if (res[3]!=0) res[3][3]=a02;
   a11=(a26*a11);
   a26=(a26*a15);
   a11=(a11+a26);
-  a48=(a48*a12);
-  a62=(a62*a41);
-  a48=(a48+a62);
-  a48=(a11+a48);
-  if (res[4]!=0) res[4][4]=a48;
-  a61=(a61*a12);
-  a60=(a60*a41);
-  a61=(a61+a60);
-  a11=(a11+a61);
-  if (res[4]!=0) res[4][5]=a11;
+  a44=(a41*a44);
   a44=(a44*a12);
-  a27=(a27*a41);
-  a44=(a44+a27);
-  if (res[4]!=0) res[4][6]=a44;
-  a10=(a10*a12);
-  a05=(a05*a41);
-  a10=(a10+a05);
-  if (res[4]!=0) res[4][7]=a10;
-  a06=(a06*a12);
-  a43=(a43*a41);
-  a06=(a06+a43);
-  if (res[4]!=0) res[4][8]=a06;
-  a14=(a14*a12);
-  a54=(a54*a41);
-  a14=(a14+a54);
-  if (res[4]!=0) res[4][9]=a14;
-  a14=arg[9]? arg[9][0] : 0;
-  a54=arg[11]? arg[11][93] : 0;
-  a54=casadi_sq(a54);
-  a41=arg[11]? arg[11][94] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][95] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][96] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][97] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][98] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][99] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][100] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][101] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][102] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][103] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][104] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][105] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][106] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][107] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][108] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][109] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][110] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][111] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][112] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][113] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][114] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][115] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][116] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][117] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][118] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][119] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][120] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][121] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][122] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][123] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][124] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][125] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][126] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][127] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][128] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][129] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][130] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][131] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][132] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][133] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][134] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][135] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][136] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][137] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][138] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][139] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][140] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][141] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][142] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][143] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][144] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][145] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][146] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][147] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][148] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][149] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][150] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][151] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][152] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][153] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][154] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][155] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][156] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][157] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][158] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][159] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][160] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][161] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][162] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][163] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][164] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][165] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][166] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][167] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][168] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][169] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][170] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][171] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][172] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][173] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][174] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][175] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][176] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][177] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][178] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][179] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][180] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][181] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][182] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][183] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][184] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][185] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][186] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][187] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][188] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][189] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][190] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][191] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a41=arg[11]? arg[11][192] : 0;
-  a41=casadi_sq(a41);
-  a54=(a54+a41);
-  a54=sqrt(a54);
-  a41=arg[9]? arg[9][1] : 0;
-  a54=(a54/a41);
-  a34=(a34-a54);
-  a38=casadi_fmax(a38,a34);
-  a14=(a14*a38);
-  if (res[5]!=0) res[5][0]=a14;
+  a45=(a38*a45);
+  a45=(a45*a70);
+  a44=(a44+a45);
+  a44=(a11+a44);
+  if (res[3]!=0) res[3][4]=a44;
+  a46=(a41*a46);
+  a46=(a46*a12);
+  a29=(a38*a29);
+  a29=(a29*a70);
+  a46=(a46+a29);
+  a11=(a11+a46);
+  if (res[3]!=0) res[3][5]=a11;
+  a62=(a41*a62);
+  a62=(a62*a12);
+  a63=(a38*a63);
+  a63=(a63*a70);
+  a62=(a62+a63);
+  if (res[3]!=0) res[3][6]=a62;
+  a64=(a41*a64);
+  a64=(a64*a12);
+  a65=(a38*a65);
+  a65=(a65*a70);
+  a64=(a64+a65);
+  if (res[3]!=0) res[3][7]=a64;
+  a66=(a41*a66);
+  a66=(a66*a12);
+  a67=(a38*a67);
+  a67=(a67*a70);
+  a66=(a66+a67);
+  if (res[3]!=0) res[3][8]=a66;
+  a41=(a41*a68);
+  a41=(a41*a12);
+  a38=(a38*a39);
+  a38=(a38*a70);
+  a41=(a41+a38);
+  if (res[3]!=0) res[3][9]=a41;
   return 0;
 }
 
 #endif
-#if REGDYN_IN_PART(1)
-/* planar2_pointmass_spd_inverse:(S[10x10])->(S_inv[10x10]) */
+#if REGDYN_IN_PART(2)
+/* planar2_pointmass_spd_inverse:(S[2x2])->(S_inv[2x2]) */
 static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
-  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
-  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
-  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56;
-  a00=arg[0]? arg[0][0] : 0;
-  a01=0.;
-  a00=casadi_fmax(a00,a01);
-  a00=sqrt(a00);
-  a02=(1./a00);
-  a02=casadi_sq(a02);
-  a03=arg[0]? arg[0][1] : 0;
-  a03=(a03/a00);
-  a04=(a03/a00);
-  a05=arg[0]? arg[0][11] : 0;
-  a06=casadi_sq(a03);
-  a05=(a05-a06);
-  a05=casadi_fmax(a05,a01);
-  a05=sqrt(a05);
-  a04=(a04/a05);
-  a06=casadi_sq(a04);
-  a02=(a02+a06);
-  a06=arg[0]? arg[0][2] : 0;
-  a06=(a06/a00);
-  a07=(a06/a00);
-  a08=arg[0]? arg[0][12] : 0;
-  a09=(a06*a03);
-  a08=(a08-a09);
-  a08=(a08/a05);
-  a09=(a08*a04);
-  a07=(a07-a09);
-  a09=arg[0]? arg[0][22] : 0;
-  a10=casadi_sq(a06);
-  a09=(a09-a10);
-  a10=casadi_sq(a08);
-  a09=(a09-a10);
-  a09=casadi_fmax(a09,a01);
-  a09=sqrt(a09);
-  a07=(a07/a09);
-  a10=casadi_sq(a07);
-  a02=(a02+a10);
-  a10=arg[0]? arg[0][3] : 0;
-  a10=(a10/a00);
-  a11=(a10/a00);
-  a12=arg[0]? arg[0][13] : 0;
-  a13=(a10*a03);
-  a12=(a12-a13);
-  a12=(a12/a05);
-  a13=(a12*a04);
-  a11=(a11-a13);
-  a13=arg[0]? arg[0][23] : 0;
-  a14=(a10*a06);
-  a13=(a13-a14);
-  a14=(a12*a08);
-  a13=(a13-a14);
-  a13=(a13/a09);
-  a14=(a13*a07);
-  a11=(a11-a14);
-  a14=arg[0]? arg[0][33] : 0;
-  a15=casadi_sq(a10);
-  a14=(a14-a15);
-  a15=casadi_sq(a12);
-  a14=(a14-a15);
-  a15=casadi_sq(a13);
-  a14=(a14-a15);
-  a14=casadi_fmax(a14,a01);
-  a14=sqrt(a14);
-  a11=(a11/a14);
-  a15=casadi_sq(a11);
-  a02=(a02+a15);
-  a15=arg[0]? arg[0][4] : 0;
-  a15=(a15/a00);
-  a16=(a15/a00);
-  a17=arg[0]? arg[0][14] : 0;
-  a18=(a15*a03);
-  a17=(a17-a18);
-  a17=(a17/a05);
-  a18=(a17*a04);
-  a16=(a16-a18);
-  a18=arg[0]? arg[0][24] : 0;
-  a19=(a15*a06);
-  a18=(a18-a19);
-  a19=(a17*a08);
-  a18=(a18-a19);
-  a18=(a18/a09);
-  a19=(a18*a07);
-  a16=(a16-a19);
-  a19=arg[0]? arg[0][34] : 0;
-  a20=(a15*a10);
-  a19=(a19-a20);
-  a20=(a17*a12);
-  a19=(a19-a20);
-  a20=(a18*a13);
-  a19=(a19-a20);
-  a19=(a19/a14);
-  a20=(a19*a11);
-  a16=(a16-a20);
-  a20=arg[0]? arg[0][44] : 0;
-  a21=casadi_sq(a15);
-  a20=(a20-a21);
-  a21=casadi_sq(a17);
-  a20=(a20-a21);
-  a21=casadi_sq(a18);
-  a20=(a20-a21);
-  a21=casadi_sq(a19);
-  a20=(a20-a21);
-  a20=casadi_fmax(a20,a01);
-  a20=sqrt(a20);
-  a16=(a16/a20);
-  a21=casadi_sq(a16);
-  a02=(a02+a21);
-  a21=arg[0]? arg[0][5] : 0;
-  a21=(a21/a00);
-  a22=(a21/a00);
-  a23=arg[0]? arg[0][15] : 0;
-  a24=(a21*a03);
-  a23=(a23-a24);
-  a23=(a23/a05);
-  a24=(a23*a04);
-  a22=(a22-a24);
-  a24=arg[0]? arg[0][25] : 0;
-  a25=(a21*a06);
-  a24=(a24-a25);
-  a25=(a23*a08);
-  a24=(a24-a25);
-  a24=(a24/a09);
-  a25=(a24*a07);
-  a22=(a22-a25);
-  a25=arg[0]? arg[0][35] : 0;
-  a26=(a21*a10);
-  a25=(a25-a26);
-  a26=(a23*a12);
-  a25=(a25-a26);
-  a26=(a24*a13);
-  a25=(a25-a26);
-  a25=(a25/a14);
-  a26=(a25*a11);
-  a22=(a22-a26);
-  a26=arg[0]? arg[0][45] : 0;
-  a27=(a21*a15);
-  a26=(a26-a27);
-  a27=(a23*a17);
-  a26=(a26-a27);
-  a27=(a24*a18);
-  a26=(a26-a27);
-  a27=(a25*a19);
-  a26=(a26-a27);
-  a26=(a26/a20);
-  a27=(a26*a16);
-  a22=(a22-a27);
-  a27=arg[0]? arg[0][55] : 0;
-  a28=casadi_sq(a21);
-  a27=(a27-a28);
-  a28=casadi_sq(a23);
-  a27=(a27-a28);
-  a28=casadi_sq(a24);
-  a27=(a27-a28);
-  a28=casadi_sq(a25);
-  a27=(a27-a28);
-  a28=casadi_sq(a26);
-  a27=(a27-a28);
-  a27=casadi_fmax(a27,a01);
-  a27=sqrt(a27);
-  a22=(a22/a27);
-  a28=casadi_sq(a22);
-  a02=(a02+a28);
-  a28=arg[0]? arg[0][6] : 0;
-  a28=(a28/a00);
-  a29=(a28/a00);
-  a30=arg[0]? arg[0][16] : 0;
-  a31=(a28*a03);
-  a30=(a30-a31);
-  a30=(a30/a05);
-  a31=(a30*a04);
-  a29=(a29-a31);
-  a31=arg[0]? arg[0][26] : 0;
-  a32=(a28*a06);
-  a31=(a31-a32);
-  a32=(a30*a08);
-  a31=(a31-a32);
-  a31=(a31/a09);
-  a32=(a31*a07);
-  a29=(a29-a32);
-  a32=arg[0]? arg[0][36] : 0;
-  a33=(a28*a10);
-  a32=(a32-a33);
-  a33=(a30*a12);
-  a32=(a32-a33);
-  a33=(a31*a13);
-  a32=(a32-a33);
-  a32=(a32/a14);
-  a33=(a32*a11);
-  a29=(a29-a33);
-  a33=arg[0]? arg[0][46] : 0;
-  a34=(a28*a15);
-  a33=(a33-a34);
-  a34=(a30*a17);
-  a33=(a33-a34);
-  a34=(a31*a18);
-  a33=(a33-a34);
-  a34=(a32*a19);
-  a33=(a33-a34);
-  a33=(a33/a20);
-  a34=(a33*a16);
-  a29=(a29-a34);
-  a34=arg[0]? arg[0][56] : 0;
-  a35=(a28*a21);
-  a34=(a34-a35);
-  a35=(a30*a23);
-  a34=(a34-a35);
-  a35=(a31*a24);
-  a34=(a34-a35);
-  a35=(a32*a25);
-  a34=(a34-a35);
-  a35=(a33*a26);
-  a34=(a34-a35);
-  a34=(a34/a27);
-  a35=(a34*a22);
-  a29=(a29-a35);
-  a35=arg[0]? arg[0][66] : 0;
-  a36=casadi_sq(a28);
-  a35=(a35-a36);
-  a36=casadi_sq(a30);
-  a35=(a35-a36);
-  a36=casadi_sq(a31);
-  a35=(a35-a36);
-  a36=casadi_sq(a32);
-  a35=(a35-a36);
-  a36=casadi_sq(a33);
-  a35=(a35-a36);
-  a36=casadi_sq(a34);
-  a35=(a35-a36);
-  a35=casadi_fmax(a35,a01);
-  a35=sqrt(a35);
-  a29=(a29/a35);
-  a36=casadi_sq(a29);
-  a02=(a02+a36);
-  a36=arg[0]? arg[0][7] : 0;
-  a36=(a36/a00);
-  a37=(a36/a00);
-  a38=arg[0]? arg[0][17] : 0;
-  a39=(a36*a03);
-  a38=(a38-a39);
-  a38=(a38/a05);
-  a39=(a38*a04);
-  a37=(a37-a39);
-  a39=arg[0]? arg[0][27] : 0;
-  a40=(a36*a06);
-  a39=(a39-a40);
-  a40=(a38*a08);
-  a39=(a39-a40);
-  a39=(a39/a09);
-  a40=(a39*a07);
-  a37=(a37-a40);
-  a40=arg[0]? arg[0][37] : 0;
-  a41=(a36*a10);
-  a40=(a40-a41);
-  a41=(a38*a12);
-  a40=(a40-a41);
-  a41=(a39*a13);
-  a40=(a40-a41);
-  a40=(a40/a14);
-  a41=(a40*a11);
-  a37=(a37-a41);
-  a41=arg[0]? arg[0][47] : 0;
-  a42=(a36*a15);
-  a41=(a41-a42);
-  a42=(a38*a17);
-  a41=(a41-a42);
-  a42=(a39*a18);
-  a41=(a41-a42);
-  a42=(a40*a19);
-  a41=(a41-a42);
-  a41=(a41/a20);
-  a42=(a41*a16);
-  a37=(a37-a42);
-  a42=arg[0]? arg[0][57] : 0;
-  a43=(a36*a21);
-  a42=(a42-a43);
-  a43=(a38*a23);
-  a42=(a42-a43);
-  a43=(a39*a24);
-  a42=(a42-a43);
-  a43=(a40*a25);
-  a42=(a42-a43);
-  a43=(a41*a26);
-  a42=(a42-a43);
-  a42=(a42/a27);
-  a43=(a42*a22);
-  a37=(a37-a43);
-  a43=arg[0]? arg[0][67] : 0;
-  a44=(a36*a28);
-  a43=(a43-a44);
-  a44=(a38*a30);
-  a43=(a43-a44);
-  a44=(a39*a31);
-  a43=(a43-a44);
-  a44=(a40*a32);
-  a43=(a43-a44);
-  a44=(a41*a33);
-  a43=(a43-a44);
-  a44=(a42*a34);
-  a43=(a43-a44);
-  a43=(a43/a35);
-  a44=(a43*a29);
-  a37=(a37-a44);
-  a44=arg[0]? arg[0][77] : 0;
-  a45=casadi_sq(a36);
-  a44=(a44-a45);
-  a45=casadi_sq(a38);
-  a44=(a44-a45);
-  a45=casadi_sq(a39);
-  a44=(a44-a45);
-  a45=casadi_sq(a40);
-  a44=(a44-a45);
-  a45=casadi_sq(a41);
-  a44=(a44-a45);
-  a45=casadi_sq(a42);
-  a44=(a44-a45);
-  a45=casadi_sq(a43);
-  a44=(a44-a45);
-  a44=casadi_fmax(a44,a01);
-  a44=sqrt(a44);
-  a37=(a37/a44);
-  a45=casadi_sq(a37);
-  a02=(a02+a45);
-  a45=arg[0]? arg[0][8] : 0;
-  a45=(a45/a00);
-  a46=(a45/a00);
-  a47=arg[0]? arg[0][18] : 0;
-  a48=(a45*a03);
-  a47=(a47-a48);
-  a47=(a47/a05);
-  a48=(a47*a04);
-  a46=(a46-a48);
-  a48=arg[0]? arg[0][28] : 0;
-  a49=(a45*a06);
-  a48=(a48-a49);
-  a49=(a47*a08);
-  a48=(a48-a49);
-  a48=(a48/a09);
-  a49=(a48*a07);
-  a46=(a46-a49);
-  a49=arg[0]? arg[0][38] : 0;
-  a50=(a45*a10);
-  a49=(a49-a50);
-  a50=(a47*a12);
-  a49=(a49-a50);
-  a50=(a48*a13);
-  a49=(a49-a50);
-  a49=(a49/a14);
-  a50=(a49*a11);
-  a46=(a46-a50);
-  a50=arg[0]? arg[0][48] : 0;
-  a51=(a45*a15);
-  a50=(a50-a51);
-  a51=(a47*a17);
-  a50=(a50-a51);
-  a51=(a48*a18);
-  a50=(a50-a51);
-  a51=(a49*a19);
-  a50=(a50-a51);
-  a50=(a50/a20);
-  a51=(a50*a16);
-  a46=(a46-a51);
-  a51=arg[0]? arg[0][58] : 0;
-  a52=(a45*a21);
-  a51=(a51-a52);
-  a52=(a47*a23);
-  a51=(a51-a52);
-  a52=(a48*a24);
-  a51=(a51-a52);
-  a52=(a49*a25);
-  a51=(a51-a52);
-  a52=(a50*a26);
-  a51=(a51-a52);
-  a51=(a51/a27);
-  a52=(a51*a22);
-  a46=(a46-a52);
-  a52=arg[0]? arg[0][68] : 0;
-  a53=(a45*a28);
-  a52=(a52-a53);
-  a53=(a47*a30);
-  a52=(a52-a53);
-  a53=(a48*a31);
-  a52=(a52-a53);
-  a53=(a49*a32);
-  a52=(a52-a53);
-  a53=(a50*a33);
-  a52=(a52-a53);
-  a53=(a51*a34);
-  a52=(a52-a53);
-  a52=(a52/a35);
-  a53=(a52*a29);
-  a46=(a46-a53);
-  a53=arg[0]? arg[0][78] : 0;
-  a54=(a45*a36);
-  a53=(a53-a54);
-  a54=(a47*a38);
-  a53=(a53-a54);
-  a54=(a48*a39);
-  a53=(a53-a54);
-  a54=(a49*a40);
-  a53=(a53-a54);
-  a54=(a50*a41);
-  a53=(a53-a54);
-  a54=(a51*a42);
-  a53=(a53-a54);
-  a54=(a52*a43);
-  a53=(a53-a54);
-  a53=(a53/a44);
-  a54=(a53*a37);
-  a46=(a46-a54);
-  a54=arg[0]? arg[0][88] : 0;
-  a55=casadi_sq(a45);
-  a54=(a54-a55);
-  a55=casadi_sq(a47);
-  a54=(a54-a55);
-  a55=casadi_sq(a48);
-  a54=(a54-a55);
-  a55=casadi_sq(a49);
-  a54=(a54-a55);
-  a55=casadi_sq(a50);
-  a54=(a54-a55);
-  a55=casadi_sq(a51);
-  a54=(a54-a55);
-  a55=casadi_sq(a52);
-  a54=(a54-a55);
-  a55=casadi_sq(a53);
-  a54=(a54-a55);
-  a54=casadi_fmax(a54,a01);
-  a54=sqrt(a54);
-  a46=(a46/a54);
-  a55=casadi_sq(a46);
-  a02=(a02+a55);
-  a55=arg[0]? arg[0][9] : 0;
-  a55=(a55/a00);
-  a00=(a55/a00);
-  a56=arg[0]? arg[0][19] : 0;
-  a03=(a55*a03);
-  a56=(a56-a03);
-  a56=(a56/a05);
-  a03=(a56*a04);
-  a00=(a00-a03);
-  a03=arg[0]? arg[0][29] : 0;
-  a06=(a55*a06);
-  a03=(a03-a06);
-  a06=(a56*a08);
-  a03=(a03-a06);
-  a03=(a03/a09);
-  a06=(a03*a07);
-  a00=(a00-a06);
-  a06=arg[0]? arg[0][39] : 0;
-  a10=(a55*a10);
-  a06=(a06-a10);
-  a10=(a56*a12);
-  a06=(a06-a10);
-  a10=(a03*a13);
-  a06=(a06-a10);
-  a06=(a06/a14);
-  a10=(a06*a11);
-  a00=(a00-a10);
-  a10=arg[0]? arg[0][49] : 0;
-  a15=(a55*a15);
-  a10=(a10-a15);
-  a15=(a56*a17);
-  a10=(a10-a15);
-  a15=(a03*a18);
-  a10=(a10-a15);
-  a15=(a06*a19);
-  a10=(a10-a15);
-  a10=(a10/a20);
-  a15=(a10*a16);
-  a00=(a00-a15);
-  a15=arg[0]? arg[0][59] : 0;
-  a21=(a55*a21);
-  a15=(a15-a21);
-  a21=(a56*a23);
-  a15=(a15-a21);
-  a21=(a03*a24);
-  a15=(a15-a21);
-  a21=(a06*a25);
-  a15=(a15-a21);
-  a21=(a10*a26);
-  a15=(a15-a21);
-  a15=(a15/a27);
-  a21=(a15*a22);
-  a00=(a00-a21);
-  a21=arg[0]? arg[0][69] : 0;
-  a28=(a55*a28);
-  a21=(a21-a28);
-  a28=(a56*a30);
-  a21=(a21-a28);
-  a28=(a03*a31);
-  a21=(a21-a28);
-  a28=(a06*a32);
-  a21=(a21-a28);
-  a28=(a10*a33);
-  a21=(a21-a28);
-  a28=(a15*a34);
-  a21=(a21-a28);
-  a21=(a21/a35);
-  a28=(a21*a29);
-  a00=(a00-a28);
-  a28=arg[0]? arg[0][79] : 0;
-  a36=(a55*a36);
-  a28=(a28-a36);
-  a36=(a56*a38);
-  a28=(a28-a36);
-  a36=(a03*a39);
-  a28=(a28-a36);
-  a36=(a06*a40);
-  a28=(a28-a36);
-  a36=(a10*a41);
-  a28=(a28-a36);
-  a36=(a15*a42);
-  a28=(a28-a36);
-  a36=(a21*a43);
-  a28=(a28-a36);
-  a28=(a28/a44);
-  a36=(a28*a37);
-  a00=(a00-a36);
-  a36=arg[0]? arg[0][89] : 0;
-  a45=(a55*a45);
-  a36=(a36-a45);
-  a45=(a56*a47);
-  a36=(a36-a45);
-  a45=(a03*a48);
-  a36=(a36-a45);
-  a45=(a06*a49);
-  a36=(a36-a45);
-  a45=(a10*a50);
-  a36=(a36-a45);
-  a45=(a15*a51);
-  a36=(a36-a45);
-  a45=(a21*a52);
-  a36=(a36-a45);
-  a45=(a28*a53);
-  a36=(a36-a45);
-  a36=(a36/a54);
-  a45=(a36*a46);
-  a00=(a00-a45);
-  a45=arg[0]? arg[0][99] : 0;
-  a55=casadi_sq(a55);
-  a45=(a45-a55);
-  a55=casadi_sq(a56);
-  a45=(a45-a55);
-  a55=casadi_sq(a03);
-  a45=(a45-a55);
-  a55=casadi_sq(a06);
-  a45=(a45-a55);
-  a55=casadi_sq(a10);
-  a45=(a45-a55);
-  a55=casadi_sq(a15);
-  a45=(a45-a55);
-  a55=casadi_sq(a21);
-  a45=(a45-a55);
-  a55=casadi_sq(a28);
-  a45=(a45-a55);
-  a55=casadi_sq(a36);
-  a45=(a45-a55);
-  a45=casadi_fmax(a45,a01);
-  a45=sqrt(a45);
-  a00=(a00/a45);
-  a01=casadi_sq(a00);
-  a02=(a02+a01);
-  if (res[0]!=0) res[0][0]=a02;
-  a08=(a08/a05);
-  a08=(a08/a09);
-  a02=(a07*a08);
-  a04=(a04/a05);
-  a02=(a02-a04);
-  a12=(a12/a05);
-  a04=(a13*a08);
-  a12=(a12-a04);
-  a12=(a12/a14);
-  a04=(a11*a12);
-  a02=(a02+a04);
-  a17=(a17/a05);
-  a04=(a18*a08);
-  a17=(a17-a04);
-  a04=(a19*a12);
-  a17=(a17-a04);
-  a17=(a17/a20);
-  a04=(a16*a17);
-  a02=(a02+a04);
-  a23=(a23/a05);
-  a04=(a24*a08);
-  a23=(a23-a04);
-  a04=(a25*a12);
-  a23=(a23-a04);
-  a04=(a26*a17);
-  a23=(a23-a04);
-  a23=(a23/a27);
-  a04=(a22*a23);
-  a02=(a02+a04);
-  a30=(a30/a05);
-  a04=(a31*a08);
-  a30=(a30-a04);
-  a04=(a32*a12);
-  a30=(a30-a04);
-  a04=(a33*a17);
-  a30=(a30-a04);
-  a04=(a34*a23);
-  a30=(a30-a04);
-  a30=(a30/a35);
-  a04=(a29*a30);
-  a02=(a02+a04);
-  a38=(a38/a05);
-  a04=(a39*a08);
-  a38=(a38-a04);
-  a04=(a40*a12);
-  a38=(a38-a04);
-  a04=(a41*a17);
-  a38=(a38-a04);
-  a04=(a42*a23);
-  a38=(a38-a04);
-  a04=(a43*a30);
-  a38=(a38-a04);
-  a38=(a38/a44);
-  a04=(a37*a38);
-  a02=(a02+a04);
-  a47=(a47/a05);
-  a04=(a48*a08);
-  a47=(a47-a04);
-  a04=(a49*a12);
-  a47=(a47-a04);
-  a04=(a50*a17);
-  a47=(a47-a04);
-  a04=(a51*a23);
-  a47=(a47-a04);
-  a04=(a52*a30);
-  a47=(a47-a04);
-  a04=(a53*a38);
-  a47=(a47-a04);
-  a47=(a47/a54);
-  a04=(a46*a47);
-  a02=(a02+a04);
-  a56=(a56/a05);
-  a04=(a03*a08);
-  a56=(a56-a04);
-  a04=(a06*a12);
-  a56=(a56-a04);
-  a04=(a10*a17);
-  a56=(a56-a04);
-  a04=(a15*a23);
-  a56=(a56-a04);
-  a04=(a21*a30);
-  a56=(a56-a04);
-  a04=(a28*a38);
-  a56=(a56-a04);
-  a04=(a36*a47);
-  a56=(a56-a04);
-  a56=(a56/a45);
-  a04=(a00*a56);
-  a02=(a02+a04);
-  if (res[0]!=0) res[0][1]=a02;
-  a13=(a13/a09);
-  a13=(a13/a14);
-  a04=(a11*a13);
-  a07=(a07/a09);
-  a04=(a04-a07);
-  a18=(a18/a09);
-  a07=(a19*a13);
-  a18=(a18-a07);
-  a18=(a18/a20);
-  a07=(a16*a18);
-  a04=(a04+a07);
-  a24=(a24/a09);
-  a07=(a25*a13);
-  a24=(a24-a07);
-  a07=(a26*a18);
-  a24=(a24-a07);
-  a24=(a24/a27);
-  a07=(a22*a24);
-  a04=(a04+a07);
-  a31=(a31/a09);
-  a07=(a32*a13);
-  a31=(a31-a07);
-  a07=(a33*a18);
-  a31=(a31-a07);
-  a07=(a34*a24);
-  a31=(a31-a07);
-  a31=(a31/a35);
-  a07=(a29*a31);
-  a04=(a04+a07);
-  a39=(a39/a09);
-  a07=(a40*a13);
-  a39=(a39-a07);
-  a07=(a41*a18);
-  a39=(a39-a07);
-  a07=(a42*a24);
-  a39=(a39-a07);
-  a07=(a43*a31);
-  a39=(a39-a07);
-  a39=(a39/a44);
-  a07=(a37*a39);
-  a04=(a04+a07);
-  a48=(a48/a09);
-  a07=(a49*a13);
-  a48=(a48-a07);
-  a07=(a50*a18);
-  a48=(a48-a07);
-  a07=(a51*a24);
-  a48=(a48-a07);
-  a07=(a52*a31);
-  a48=(a48-a07);
-  a07=(a53*a39);
-  a48=(a48-a07);
-  a48=(a48/a54);
-  a07=(a46*a48);
-  a04=(a04+a07);
-  a03=(a03/a09);
-  a07=(a06*a13);
-  a03=(a03-a07);
-  a07=(a10*a18);
-  a03=(a03-a07);
-  a07=(a15*a24);
-  a03=(a03-a07);
-  a07=(a21*a31);
-  a03=(a03-a07);
-  a07=(a28*a39);
-  a03=(a03-a07);
-  a07=(a36*a48);
-  a03=(a03-a07);
-  a03=(a03/a45);
-  a07=(a00*a03);
-  a04=(a04+a07);
-  if (res[0]!=0) res[0][2]=a04;
-  a19=(a19/a14);
-  a19=(a19/a20);
-  a07=(a16*a19);
-  a11=(a11/a14);
-  a07=(a07-a11);
-  a25=(a25/a14);
-  a11=(a26*a19);
-  a25=(a25-a11);
-  a25=(a25/a27);
-  a11=(a22*a25);
-  a07=(a07+a11);
-  a32=(a32/a14);
-  a11=(a33*a19);
-  a32=(a32-a11);
-  a11=(a34*a25);
-  a32=(a32-a11);
-  a32=(a32/a35);
-  a11=(a29*a32);
-  a07=(a07+a11);
-  a40=(a40/a14);
-  a11=(a41*a19);
-  a40=(a40-a11);
-  a11=(a42*a25);
-  a40=(a40-a11);
-  a11=(a43*a32);
-  a40=(a40-a11);
-  a40=(a40/a44);
-  a11=(a37*a40);
-  a07=(a07+a11);
-  a49=(a49/a14);
-  a11=(a50*a19);
-  a49=(a49-a11);
-  a11=(a51*a25);
-  a49=(a49-a11);
-  a11=(a52*a32);
-  a49=(a49-a11);
-  a11=(a53*a40);
-  a49=(a49-a11);
-  a49=(a49/a54);
-  a11=(a46*a49);
-  a07=(a07+a11);
-  a06=(a06/a14);
-  a11=(a10*a19);
-  a06=(a06-a11);
-  a11=(a15*a25);
-  a06=(a06-a11);
-  a11=(a21*a32);
-  a06=(a06-a11);
-  a11=(a28*a40);
-  a06=(a06-a11);
-  a11=(a36*a49);
-  a06=(a06-a11);
-  a06=(a06/a45);
-  a11=(a00*a06);
-  a07=(a07+a11);
-  if (res[0]!=0) res[0][3]=a07;
-  a26=(a26/a20);
-  a26=(a26/a27);
-  a11=(a22*a26);
-  a16=(a16/a20);
-  a11=(a11-a16);
-  a33=(a33/a20);
-  a16=(a34*a26);
-  a33=(a33-a16);
-  a33=(a33/a35);
-  a16=(a29*a33);
-  a11=(a11+a16);
-  a41=(a41/a20);
-  a16=(a42*a26);
-  a41=(a41-a16);
-  a16=(a43*a33);
-  a41=(a41-a16);
-  a41=(a41/a44);
-  a16=(a37*a41);
-  a11=(a11+a16);
-  a50=(a50/a20);
-  a16=(a51*a26);
-  a50=(a50-a16);
-  a16=(a52*a33);
-  a50=(a50-a16);
-  a16=(a53*a41);
-  a50=(a50-a16);
-  a50=(a50/a54);
-  a16=(a46*a50);
-  a11=(a11+a16);
-  a10=(a10/a20);
-  a16=(a15*a26);
-  a10=(a10-a16);
-  a16=(a21*a33);
-  a10=(a10-a16);
-  a16=(a28*a41);
-  a10=(a10-a16);
-  a16=(a36*a50);
-  a10=(a10-a16);
-  a10=(a10/a45);
-  a16=(a00*a10);
-  a11=(a11+a16);
-  if (res[0]!=0) res[0][4]=a11;
-  a34=(a34/a27);
-  a34=(a34/a35);
-  a16=(a29*a34);
-  a22=(a22/a27);
-  a16=(a16-a22);
-  a42=(a42/a27);
-  a22=(a43*a34);
-  a42=(a42-a22);
-  a42=(a42/a44);
-  a22=(a37*a42);
-  a16=(a16+a22);
-  a51=(a51/a27);
-  a22=(a52*a34);
-  a51=(a51-a22);
-  a22=(a53*a42);
-  a51=(a51-a22);
-  a51=(a51/a54);
-  a22=(a46*a51);
-  a16=(a16+a22);
-  a15=(a15/a27);
-  a22=(a21*a34);
-  a15=(a15-a22);
-  a22=(a28*a42);
-  a15=(a15-a22);
-  a22=(a36*a51);
-  a15=(a15-a22);
-  a15=(a15/a45);
-  a22=(a00*a15);
-  a16=(a16+a22);
-  if (res[0]!=0) res[0][5]=a16;
-  a43=(a43/a35);
-  a43=(a43/a44);
-  a22=(a37*a43);
-  a29=(a29/a35);
-  a22=(a22-a29);
-  a52=(a52/a35);
-  a29=(a53*a43);
-  a52=(a52-a29);
-  a52=(a52/a54);
-  a29=(a46*a52);
-  a22=(a22+a29);
-  a21=(a21/a35);
-  a29=(a28*a43);
-  a21=(a21-a29);
-  a29=(a36*a52);
-  a21=(a21-a29);
-  a21=(a21/a45);
-  a29=(a00*a21);
-  a22=(a22+a29);
-  if (res[0]!=0) res[0][6]=a22;
-  a53=(a53/a44);
-  a53=(a53/a54);
-  a29=(a46*a53);
-  a37=(a37/a44);
-  a29=(a29-a37);
-  a28=(a28/a44);
-  a37=(a36*a53);
-  a28=(a28-a37);
-  a28=(a28/a45);
-  a37=(a00*a28);
-  a29=(a29+a37);
-  if (res[0]!=0) res[0][7]=a29;
-  a36=(a36/a54);
-  a36=(a36/a45);
-  a37=(a00*a36);
-  a46=(a46/a54);
-  a37=(a37-a46);
-  if (res[0]!=0) res[0][8]=a37;
-  a00=(a00/a45);
-  a00=(-a00);
-  if (res[0]!=0) res[0][9]=a00;
-  if (res[0]!=0) res[0][10]=a02;
-  a05=(1./a05);
-  a05=casadi_sq(a05);
-  a02=casadi_sq(a08);
-  a05=(a05+a02);
-  a02=casadi_sq(a12);
-  a05=(a05+a02);
-  a02=casadi_sq(a17);
-  a05=(a05+a02);
-  a02=casadi_sq(a23);
-  a05=(a05+a02);
-  a02=casadi_sq(a30);
-  a05=(a05+a02);
-  a02=casadi_sq(a38);
-  a05=(a05+a02);
-  a02=casadi_sq(a47);
-  a05=(a05+a02);
-  a02=casadi_sq(a56);
-  a05=(a05+a02);
-  if (res[0]!=0) res[0][11]=a05;
-  a05=(a12*a13);
-  a08=(a08/a09);
-  a05=(a05-a08);
-  a08=(a17*a18);
-  a05=(a05+a08);
-  a08=(a23*a24);
-  a05=(a05+a08);
-  a08=(a30*a31);
-  a05=(a05+a08);
-  a08=(a38*a39);
-  a05=(a05+a08);
-  a08=(a47*a48);
-  a05=(a05+a08);
-  a08=(a56*a03);
-  a05=(a05+a08);
-  if (res[0]!=0) res[0][12]=a05;
-  a08=(a17*a19);
-  a12=(a12/a14);
-  a08=(a08-a12);
-  a12=(a23*a25);
-  a08=(a08+a12);
-  a12=(a30*a32);
-  a08=(a08+a12);
-  a12=(a38*a40);
-  a08=(a08+a12);
-  a12=(a47*a49);
-  a08=(a08+a12);
-  a12=(a56*a06);
-  a08=(a08+a12);
-  if (res[0]!=0) res[0][13]=a08;
-  a12=(a23*a26);
-  a17=(a17/a20);
-  a12=(a12-a17);
-  a17=(a30*a33);
-  a12=(a12+a17);
-  a17=(a38*a41);
-  a12=(a12+a17);
-  a17=(a47*a50);
-  a12=(a12+a17);
-  a17=(a56*a10);
-  a12=(a12+a17);
-  if (res[0]!=0) res[0][14]=a12;
-  a17=(a30*a34);
-  a23=(a23/a27);
-  a17=(a17-a23);
-  a23=(a38*a42);
-  a17=(a17+a23);
-  a23=(a47*a51);
-  a17=(a17+a23);
-  a23=(a56*a15);
-  a17=(a17+a23);
-  if (res[0]!=0) res[0][15]=a17;
-  a23=(a38*a43);
-  a30=(a30/a35);
-  a23=(a23-a30);
-  a30=(a47*a52);
-  a23=(a23+a30);
-  a30=(a56*a21);
-  a23=(a23+a30);
-  if (res[0]!=0) res[0][16]=a23;
-  a30=(a47*a53);
-  a38=(a38/a44);
-  a30=(a30-a38);
-  a38=(a56*a28);
-  a30=(a30+a38);
-  if (res[0]!=0) res[0][17]=a30;
-  a38=(a56*a36);
-  a47=(a47/a54);
-  a38=(a38-a47);
-  if (res[0]!=0) res[0][18]=a38;
-  a56=(a56/a45);
-  a56=(-a56);
-  if (res[0]!=0) res[0][19]=a56;
-  if (res[0]!=0) res[0][20]=a04;
-  if (res[0]!=0) res[0][21]=a05;
-  a09=(1./a09);
-  a09=casadi_sq(a09);
-  a05=casadi_sq(a13);
-  a09=(a09+a05);
-  a05=casadi_sq(a18);
-  a09=(a09+a05);
-  a05=casadi_sq(a24);
-  a09=(a09+a05);
-  a05=casadi_sq(a31);
-  a09=(a09+a05);
-  a05=casadi_sq(a39);
-  a09=(a09+a05);
-  a05=casadi_sq(a48);
-  a09=(a09+a05);
-  a05=casadi_sq(a03);
-  a09=(a09+a05);
-  if (res[0]!=0) res[0][22]=a09;
-  a09=(a18*a19);
-  a13=(a13/a14);
-  a09=(a09-a13);
-  a13=(a24*a25);
-  a09=(a09+a13);
-  a13=(a31*a32);
-  a09=(a09+a13);
-  a13=(a39*a40);
-  a09=(a09+a13);
-  a13=(a48*a49);
-  a09=(a09+a13);
-  a13=(a03*a06);
-  a09=(a09+a13);
-  if (res[0]!=0) res[0][23]=a09;
-  a13=(a24*a26);
-  a18=(a18/a20);
-  a13=(a13-a18);
-  a18=(a31*a33);
-  a13=(a13+a18);
-  a18=(a39*a41);
-  a13=(a13+a18);
-  a18=(a48*a50);
-  a13=(a13+a18);
-  a18=(a03*a10);
-  a13=(a13+a18);
-  if (res[0]!=0) res[0][24]=a13;
-  a18=(a31*a34);
-  a24=(a24/a27);
-  a18=(a18-a24);
-  a24=(a39*a42);
-  a18=(a18+a24);
-  a24=(a48*a51);
-  a18=(a18+a24);
-  a24=(a03*a15);
-  a18=(a18+a24);
-  if (res[0]!=0) res[0][25]=a18;
-  a24=(a39*a43);
-  a31=(a31/a35);
-  a24=(a24-a31);
-  a31=(a48*a52);
-  a24=(a24+a31);
-  a31=(a03*a21);
-  a24=(a24+a31);
-  if (res[0]!=0) res[0][26]=a24;
-  a31=(a48*a53);
-  a39=(a39/a44);
-  a31=(a31-a39);
-  a39=(a03*a28);
-  a31=(a31+a39);
-  if (res[0]!=0) res[0][27]=a31;
-  a39=(a03*a36);
-  a48=(a48/a54);
-  a39=(a39-a48);
-  if (res[0]!=0) res[0][28]=a39;
-  a03=(a03/a45);
-  a03=(-a03);
-  if (res[0]!=0) res[0][29]=a03;
-  if (res[0]!=0) res[0][30]=a07;
-  if (res[0]!=0) res[0][31]=a08;
-  if (res[0]!=0) res[0][32]=a09;
-  a14=(1./a14);
-  a14=casadi_sq(a14);
-  a09=casadi_sq(a19);
-  a14=(a14+a09);
-  a09=casadi_sq(a25);
-  a14=(a14+a09);
-  a09=casadi_sq(a32);
-  a14=(a14+a09);
-  a09=casadi_sq(a40);
-  a14=(a14+a09);
-  a09=casadi_sq(a49);
-  a14=(a14+a09);
-  a09=casadi_sq(a06);
-  a14=(a14+a09);
-  if (res[0]!=0) res[0][33]=a14;
-  a14=(a25*a26);
-  a19=(a19/a20);
-  a14=(a14-a19);
-  a19=(a32*a33);
-  a14=(a14+a19);
-  a19=(a40*a41);
-  a14=(a14+a19);
-  a19=(a49*a50);
-  a14=(a14+a19);
-  a19=(a06*a10);
-  a14=(a14+a19);
-  if (res[0]!=0) res[0][34]=a14;
-  a19=(a32*a34);
-  a25=(a25/a27);
-  a19=(a19-a25);
-  a25=(a40*a42);
-  a19=(a19+a25);
-  a25=(a49*a51);
-  a19=(a19+a25);
-  a25=(a06*a15);
-  a19=(a19+a25);
-  if (res[0]!=0) res[0][35]=a19;
-  a25=(a40*a43);
-  a32=(a32/a35);
-  a25=(a25-a32);
-  a32=(a49*a52);
-  a25=(a25+a32);
-  a32=(a06*a21);
-  a25=(a25+a32);
-  if (res[0]!=0) res[0][36]=a25;
-  a32=(a49*a53);
-  a40=(a40/a44);
-  a32=(a32-a40);
-  a40=(a06*a28);
-  a32=(a32+a40);
-  if (res[0]!=0) res[0][37]=a32;
-  a40=(a06*a36);
-  a49=(a49/a54);
-  a40=(a40-a49);
-  if (res[0]!=0) res[0][38]=a40;
-  a06=(a06/a45);
-  a06=(-a06);
-  if (res[0]!=0) res[0][39]=a06;
-  if (res[0]!=0) res[0][40]=a11;
-  if (res[0]!=0) res[0][41]=a12;
-  if (res[0]!=0) res[0][42]=a13;
-  if (res[0]!=0) res[0][43]=a14;
-  a20=(1./a20);
-  a20=casadi_sq(a20);
-  a14=casadi_sq(a26);
-  a20=(a20+a14);
-  a14=casadi_sq(a33);
-  a20=(a20+a14);
-  a14=casadi_sq(a41);
-  a20=(a20+a14);
-  a14=casadi_sq(a50);
-  a20=(a20+a14);
-  a14=casadi_sq(a10);
-  a20=(a20+a14);
-  if (res[0]!=0) res[0][44]=a20;
-  a20=(a33*a34);
-  a26=(a26/a27);
-  a20=(a20-a26);
-  a26=(a41*a42);
-  a20=(a20+a26);
-  a26=(a50*a51);
-  a20=(a20+a26);
-  a26=(a10*a15);
-  a20=(a20+a26);
-  if (res[0]!=0) res[0][45]=a20;
-  a26=(a41*a43);
-  a33=(a33/a35);
-  a26=(a26-a33);
-  a33=(a50*a52);
-  a26=(a26+a33);
-  a33=(a10*a21);
-  a26=(a26+a33);
-  if (res[0]!=0) res[0][46]=a26;
-  a33=(a50*a53);
-  a41=(a41/a44);
-  a33=(a33-a41);
-  a41=(a10*a28);
-  a33=(a33+a41);
-  if (res[0]!=0) res[0][47]=a33;
-  a41=(a10*a36);
-  a50=(a50/a54);
-  a41=(a41-a50);
-  if (res[0]!=0) res[0][48]=a41;
-  a10=(a10/a45);
-  a10=(-a10);
-  if (res[0]!=0) res[0][49]=a10;
-  if (res[0]!=0) res[0][50]=a16;
-  if (res[0]!=0) res[0][51]=a17;
-  if (res[0]!=0) res[0][52]=a18;
-  if (res[0]!=0) res[0][53]=a19;
-  if (res[0]!=0) res[0][54]=a20;
-  a27=(1./a27);
-  a27=casadi_sq(a27);
-  a20=casadi_sq(a34);
-  a27=(a27+a20);
-  a20=casadi_sq(a42);
-  a27=(a27+a20);
-  a20=casadi_sq(a51);
-  a27=(a27+a20);
-  a20=casadi_sq(a15);
-  a27=(a27+a20);
-  if (res[0]!=0) res[0][55]=a27;
-  a27=(a42*a43);
-  a34=(a34/a35);
-  a27=(a27-a34);
-  a34=(a51*a52);
-  a27=(a27+a34);
-  a34=(a15*a21);
-  a27=(a27+a34);
-  if (res[0]!=0) res[0][56]=a27;
-  a34=(a51*a53);
-  a42=(a42/a44);
-  a34=(a34-a42);
-  a42=(a15*a28);
-  a34=(a34+a42);
-  if (res[0]!=0) res[0][57]=a34;
-  a42=(a15*a36);
-  a51=(a51/a54);
-  a42=(a42-a51);
-  if (res[0]!=0) res[0][58]=a42;
-  a15=(a15/a45);
-  a15=(-a15);
-  if (res[0]!=0) res[0][59]=a15;
-  if (res[0]!=0) res[0][60]=a22;
-  if (res[0]!=0) res[0][61]=a23;
-  if (res[0]!=0) res[0][62]=a24;
-  if (res[0]!=0) res[0][63]=a25;
-  if (res[0]!=0) res[0][64]=a26;
-  if (res[0]!=0) res[0][65]=a27;
-  a35=(1./a35);
-  a35=casadi_sq(a35);
-  a27=casadi_sq(a43);
-  a35=(a35+a27);
-  a27=casadi_sq(a52);
-  a35=(a35+a27);
-  a27=casadi_sq(a21);
-  a35=(a35+a27);
-  if (res[0]!=0) res[0][66]=a35;
-  a35=(a52*a53);
-  a43=(a43/a44);
-  a35=(a35-a43);
-  a43=(a21*a28);
-  a35=(a35+a43);
-  if (res[0]!=0) res[0][67]=a35;
-  a43=(a21*a36);
-  a52=(a52/a54);
-  a43=(a43-a52);
-  if (res[0]!=0) res[0][68]=a43;
-  a21=(a21/a45);
-  a21=(-a21);
-  if (res[0]!=0) res[0][69]=a21;
-  if (res[0]!=0) res[0][70]=a29;
-  if (res[0]!=0) res[0][71]=a30;
-  if (res[0]!=0) res[0][72]=a31;
-  if (res[0]!=0) res[0][73]=a32;
-  if (res[0]!=0) res[0][74]=a33;
-  if (res[0]!=0) res[0][75]=a34;
-  if (res[0]!=0) res[0][76]=a35;
-  a44=(1./a44);
-  a44=casadi_sq(a44);
-  a35=casadi_sq(a53);
-  a44=(a44+a35);
-  a35=casadi_sq(a28);
-  a44=(a44+a35);
-  if (res[0]!=0) res[0][77]=a44;
-  a44=(a28*a36);
-  a53=(a53/a54);
-  a44=(a44-a53);
-  if (res[0]!=0) res[0][78]=a44;
-  a28=(a28/a45);
-  a28=(-a28);
-  if (res[0]!=0) res[0][79]=a28;
-  if (res[0]!=0) res[0][80]=a37;
-  if (res[0]!=0) res[0][81]=a38;
-  if (res[0]!=0) res[0][82]=a39;
-  if (res[0]!=0) res[0][83]=a40;
-  if (res[0]!=0) res[0][84]=a41;
-  if (res[0]!=0) res[0][85]=a42;
-  if (res[0]!=0) res[0][86]=a43;
-  if (res[0]!=0) res[0][87]=a44;
-  a54=(1./a54);
-  a54=casadi_sq(a54);
-  a44=casadi_sq(a36);
-  a54=(a54+a44);
-  if (res[0]!=0) res[0][88]=a54;
-  a36=(a36/a45);
-  a36=(-a36);
-  if (res[0]!=0) res[0][89]=a36;
-  if (res[0]!=0) res[0][90]=a00;
-  if (res[0]!=0) res[0][91]=a56;
-  if (res[0]!=0) res[0][92]=a03;
-  if (res[0]!=0) res[0][93]=a06;
-  if (res[0]!=0) res[0][94]=a10;
-  if (res[0]!=0) res[0][95]=a15;
-  if (res[0]!=0) res[0][96]=a21;
-  if (res[0]!=0) res[0][97]=a28;
-  if (res[0]!=0) res[0][98]=a36;
-  a45=(1./a45);
-  a45=casadi_sq(a45);
-  if (res[0]!=0) res[0][99]=a45;
+  casadi_real a0, a1, a2, a3, a4;
+  a0=arg[0]? arg[0][0] : 0;
+  a1=0.;
+  a0=casadi_fmax(a0,a1);
+  a0=sqrt(a0);
+  a2=(1./a0);
+  a2=casadi_sq(a2);
+  a3=arg[0]? arg[0][1] : 0;
+  a3=(a3/a0);
+  a0=(a3/a0);
+  a4=arg[0]? arg[0][3] : 0;
+  a3=casadi_sq(a3);
+  a4=(a4-a3);
+  a4=casadi_fmax(a4,a1);
+  a4=sqrt(a4);
+  a0=(a0/a4);
+  a1=casadi_sq(a0);
+  a2=(a2+a1);
+  if (res[0]!=0) res[0][0]=a2;
+  a0=(a0/a4);
+  a0=(-a0);
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  a4=(1./a4);
+  a4=casadi_sq(a4);
+  if (res[0]!=0) res[0][3]=a4;
   return 0;
 }
 
 #endif
-#if REGDYN_IN_PART(1)
-/* planar2_pointmass_fused_composite_slotine_li:(q[2],qd[2],q_des[2],qd_des[2],qdd_des[2],Lambda[2x2],K[2x2],R_w[2],filt[5],forget[2],theta_hat[38],z_c[293],theta_u_min[10],theta_u_max[10],dt)->(tau[2],theta_hat_next[38],z_c_next[293]) */
+#if REGDYN_IN_PART(2)
+/* planar2_pointmass_fused_composite_slotine_li:(q[2],qd[2],q_des[2],qd_des[2],qdd_des[2],Lambda[2x2],K[2x2],R_w[2],filt[5],forget[2],P_u[10x10],theta_hat[38],z_c[193],theta_u_min[10],theta_u_max[10],dt)->(tau[2],theta_hat_next[38],z_c_next[193]) */
 static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
-  casadi_real **res1=res+3, *rr, *w00=w+74, *w01=w+76, *w02=w+78, *w03=w+80, *w04=w+82, *w05=w+84, *w06=w+88, *w07=w+92, *w08=w+94, *w09=w+99;
-  casadi_real *w10=w+101, w14, *w15=w+139, *w16=w+141, *w17=w+234, *w18=w+254, *w19=w+274, w20, *w21=w+284, *w22=w+294, w23, *w24=w+304;
-  casadi_real *w25=w+404, *w26=w+424, w27, *w28=w+524, *w29=w+624;
-  const casadi_real **arg1=arg+15, *cr, *cs, *wr10, *wr11, *wr12, *wr13, *wr21, *wr26, *wr29;
+  casadi_real **res1=res+3, *rr, *w00=w+72, *w01=w+74, *w02=w+76, *w03=w+78, *w04=w+80, *w05=w+82, *w06=w+86, *w07=w+90, *w08=w+92, *w09=w+97;
+  casadi_real *w11=w+99, w15, *w16=w+137, *w17=w+139, *w18=w+232, *w19=w+252, *w20=w+262, *w21=w+272, *w22=w+282, w23, *w24=w+292, w25;
+  casadi_real w26, w27, w28, *w29=w+312, w30, w31, *w32=w+412, *w33=w+512, *w34=w+532, *w35=w+552, *w36=w+652;
+  const casadi_int *cii;
+  const casadi_real **arg1=arg+16, *cr, *cs, *wr10, *wr11, *wr12, *wr13, *wr14, *wr20, *wr29;
   /* #0: @0 = input[0][0] */
   casadi_copy(arg[0], 2, w00);
   /* #1: @1 = input[1][0] */
@@ -12427,8 +10902,10 @@ static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw
   /* #13: @13 = input[13][0] */
   wr13 = arg[13] ? arg[13] : casadi_zeros;
   /* #14: @14 = input[14][0] */
-  w14 = arg[14] ? arg[14][0] : 0;
-  /* #15: {@15, @16, @17, @18, @19, @20} = planar2_pointmass_law_composite_slotine_li(@0, @1, @2, @3, @4, @5, @6, @7, @8, @9, @10, @11, @12, @13, @14) */
+  wr14 = arg[14] ? arg[14] : casadi_zeros;
+  /* #15: @15 = input[15][0] */
+  w15 = arg[15] ? arg[15][0] : 0;
+  /* #16: {@16, @17, @18, @19} = planar2_pointmass_law_composite_slotine_li(@0, @1, @2, @3, @4, @5, @6, @7, @8, @9, @10, @11, @12, @13, @14, @15) */
   arg1[0]=w00;
   arg1[1]=w01;
   arg1[2]=w02;
@@ -12443,99 +10920,145 @@ static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw
   arg1[11]=wr11;
   arg1[12]=wr12;
   arg1[13]=wr13;
-  arg1[14]=(&w14);
-  res1[0]=w15;
-  res1[1]=w16;
-  res1[2]=w17;
-  res1[3]=w18;
-  res1[4]=w19;
-  res1[5]=(&w20);
+  arg1[14]=wr14;
+  arg1[15]=(&w15);
+  res1[0]=w16;
+  res1[1]=w17;
+  res1[2]=w18;
+  res1[3]=w19;
   if (casadi_f31(arg1, res1, iw, w, 0)) return 1;
-  /* #16: output[0][0] = @15 */
-  casadi_copy(w15, 2, res[0]);
-  /* #17: @21 = @10[16:26] */
-  wr21 = wr10+16;
-  /* #18: @22 = zeros(10x1) */
+  /* #17: output[0][0] = @16 */
+  casadi_copy(w16, 2, res[0]);
+  /* #18: @20 = @11[16:26] */
+  wr20 = wr11+16;
+  /* #19: @21 = zeros(10x1) */
+  casadi_clear(w21, 10);
+  /* #20: @22 = zeros(10x1) */
   casadi_clear(w22, 10);
-  /* #19: @23 = 0 */
+  /* #21: @23 = 0 */
   w23 = 0.;
-  /* #20: @24 = zeros(10x10) */
-  casadi_clear(w24, 100);
-  /* #21: @25 = @17' */
-  for (i=0, rr=w25, cs=w17; i<10; ++i) for (j=0; j<2; ++j) rr[i+j*10] = *cs++;
-  /* #22: @24 = mac(@25,@18,@24) */
-  casadi_mtimes_dense(w25, 10, 2, w18, 10, w24, 0);
-  /* #23: @26 = fabs(@24) */
-  for (i=0, rr=w26, cs=w24; i<100; ++i) *rr++ = casadi_fabs( *cs++ );
-  /* #24: @27 = max(@26) */
-  w27 = casadi_mmax(w26, 100, 1);
-  /* #25: @23 = (@23<@27) */
-  w23  = (w23<w27);
-  /* #26: @27 = 0 */
+  /* #22: @24 = zeros(2x10) */
+  casadi_clear(w24, 20);
+  /* #23: @24 = mac(@18,@10,@24) */
+  casadi_mtimes_dense(w18, 2, 10, wr10, 10, w24, 0);
+  /* #24: @18 = fabs(@24) */
+  for (i=0, rr=w18, cs=w24; i<20; ++i) *rr++ = casadi_fabs( *cs++ );
+  /* #25: @25 = max(@18) */
+  w25 = casadi_mmax(w18, 20, 1);
+  /* #26: @23 = (@23<@25) */
+  w23  = (w23<w25);
+  /* #27: @25 = 0 */
+  w25 = 0.;
+  /* #28: @26 = @9[0] */
+  for (rr=(&w26), cs=w09+0; cs!=w09+1; cs+=1) *rr++ = *cs;
+  /* #29: @27 = 0 */
   w27 = 0.;
-  /* #27: @27 = (@27!=@20) */
-  w27  = (w27!=w20);
-  /* #28: @23 = (@23||@27) */
-  w23  = (w23||w27);
-  /* #29: @27 = 1 */
+  /* #30: @28 = 1 */
+  w28 = 1.;
+  /* #31: @29 = @12[93:193] */
+  wr29 = wr12+93;
+  /* #32: @29 = reshape(@29) */
+  /* #33: @30 = ||@29||_F */
+  w30 = casadi_norm_2(100, wr29);
+  /* #34: @31 = @9[1] */
+  for (rr=(&w31), cs=w09+1; cs!=w09+2; cs+=1) *rr++ = *cs;
+  /* #35: @30 = (@30/@31) */
+  w30 /= w31;
+  /* #36: @28 = (@28-@30) */
+  w28 -= w30;
+  /* #37: @27 = fmax(@27,@28) */
+  w27  = casadi_fmax(w27,w28);
+  /* #38: @26 = (@26*@27) */
+  w26 *= w27;
+  /* #39: @25 = (@25!=@26) */
+  w25  = (w25!=w26);
+  /* #40: @23 = (@23||@25) */
+  w23  = (w23||w25);
+  /* #41: @25 = 0.5 */
+  w25 = 5.0000000000000000e-01;
+  /* #42: @32 = zeros(10x10) */
+  casadi_clear(w32, 100);
+  /* #43: @18 = zeros(10x2) */
+  casadi_clear(w18, 20);
+  /* #44: @33 = zeros(10x2) */
+  casadi_clear(w33, 20);
+  /* #45: @34 = @24' */
+  for (i=0, rr=w34, cs=w24; i<10; ++i) for (j=0; j<2; ++j) rr[i+j*10] = *cs++;
+  /* #46: @33 = mac(@29,@34,@33) */
+  casadi_mtimes_dense(wr29, 10, 10, w34, 2, w33, 0);
+  /* #47: @27 = 1 */
   w27 = 1.;
-  /* #30: @20 = (@14*@20) */
-  w20  = (w14*w20);
-  /* #31: @27 = (@27-@20) */
-  w27 -= w20;
-  /* #32: @26 = @11[193:293] */
-  wr26 = wr11+193;
-  /* #33: @26 = reshape(@26) */
-  /* #34: @28 = (@27*@26) */
-  for (i=0, rr=w28, cs=wr26; i<100; ++i) (*rr++)  = (w27*(*cs++));
-  /* #35: @24 = (@14*@24) */
-  for (i=0, rr=w24, cs=w24; i<100; ++i) (*rr++)  = (w14*(*cs++));
-  /* #36: @28 = (@28+@24) */
-  for (i=0, rr=w28, cs=w24; i<100; ++i) (*rr++) += (*cs++);
-  /* #37: @24 = planar2_pointmass_spd_inverse(@28) */
-  arg1[0]=w28;
-  res1[0]=w24;
+  /* #48: @26 = (@15*@26) */
+  w26  = (w15*w26);
+  /* #49: @27 = (@27-@26) */
+  w27 -= w26;
+  /* #50: @26 = (@27/@15) */
+  w26  = (w27/w15);
+  /* #51: @9 = @26[0, 0] */
+  for (cii=casadi_s11, rr=w09, cs=(&w26); cii!=casadi_s11+2; ++cii) *rr++ = cs[*cii];
+  /* #52: @5 = dense(@9) */
+  casadi_densify(w09, casadi_s12, w05, 0);
+  /* #53: @6 = zeros(2x2) */
+  casadi_clear(w06, 4);
+  /* #54: @6 = mac(@24,@33,@6) */
+  casadi_mtimes_dense(w24, 2, 10, w33, 2, w06, 0);
+  /* #55: @5 = (@5+@6) */
+  for (i=0, rr=w05, cs=w06; i<4; ++i) (*rr++) += (*cs++);
+  /* #56: @6 = planar2_pointmass_spd_inverse(@5) */
+  arg1[0]=w05;
+  res1[0]=w06;
   if (casadi_f32(arg1, res1, iw, w, 0)) return 1;
-  /* #38: @24 = (@23?@24:0) */
-  for (i=0, rr=w24, cs=w24; i<100; ++i) (*rr++)  = (w23?cs[i]:0);
-  /* #39: @27 = (!@23) */
-  w27 = (! w23 );
-  /* #40: @29 = @11[93:193] */
-  wr29 = wr11+93;
-  /* #41: @29 = reshape(@29) */
-  /* #42: @29 = (@27?@29:0) */
-  for (i=0, rr=w29, cs=wr29; i<100; ++i) (*rr++)  = (w27?cs[i]:0);
-  /* #43: @24 = (@24+@29) */
-  for (i=0, rr=w24, cs=w29; i<100; ++i) (*rr++) += (*cs++);
-  /* #44: @22 = mac(@24,@19,@22) */
-  casadi_mtimes_dense(w24, 10, 10, w19, 1, w22, 0);
-  /* #45: @22 = (@14*@22) */
-  for (i=0, rr=w22, cs=w22; i<10; ++i) (*rr++)  = (w14*(*cs++));
-  /* #46: @21 = (@21-@22) */
-  for (i=0, rr=w21, cr=wr21, cs=w22; i<10; ++i) (*rr++)  = ((*cr++)-(*cs++));
-  /* #47: @21 = fmax(@21,@12) */
-  for (i=0, rr=w21, cr=w21, cs=wr12; i<10; ++i) (*rr++)  = casadi_fmax((*cr++),(*cs++));
-  /* #48: @21 = fmin(@21,@13) */
-  for (i=0, rr=w21, cr=w21, cs=wr13; i<10; ++i) (*rr++)  = casadi_fmin((*cr++),(*cs++));
-  /* #49: (@10[16:26] = @21) */
-  casadi_copy(wr10, 38, w10);
-  for (rr=w10+16, cs=w21; rr!=w10+26; rr+=1) *rr = *cs++;
-  /* #50: output[1][0] = @10 */
-  casadi_copy(w10, 38, res[1]);
-  /* #51: output[2][0] = @16 */
-  casadi_copy(w16, 93, res[2]);
-  /* #52: output[2][1] = @24 */
-  if (res[2]) casadi_copy(w24, 100, res[2]+93);
-  /* #53: @28 = (@23?@28:0) */
-  for (i=0, rr=w28, cs=w28; i<100; ++i) (*rr++)  = (w23?cs[i]:0);
-  /* #54: @23 = (!@23) */
+  /* #57: @18 = mac(@33,@6,@18) */
+  casadi_mtimes_dense(w33, 10, 2, w06, 2, w18, 0);
+  /* #58: @24 = @33' */
+  for (i=0, rr=w24, cs=w33; i<2; ++i) for (j=0; j<10; ++j) rr[i+j*2] = *cs++;
+  /* #59: @32 = mac(@18,@24,@32) */
+  casadi_mtimes_dense(w18, 10, 2, w24, 10, w32, 0);
+  /* #60: @32 = (@29-@32) */
+  for (i=0, rr=w32, cr=wr29, cs=w32; i<100; ++i) (*rr++)  = ((*cr++)-(*cs++));
+  /* #61: @32 = (@32/@27) */
+  for (i=0, rr=w32; i<100; ++i) (*rr++) /= w27;
+  /* #62: @35 = @32' */
+  for (i=0, rr=w35, cs=w32; i<10; ++i) for (j=0; j<10; ++j) rr[i+j*10] = *cs++;
+  /* #63: @32 = (@32+@35) */
+  for (i=0, rr=w32, cs=w35; i<100; ++i) (*rr++) += (*cs++);
+  /* #64: @32 = (@25*@32) */
+  for (i=0, rr=w32, cs=w32; i<100; ++i) (*rr++)  = (w25*(*cs++));
+  /* #65: @32 = (@23?@32:0) */
+  for (i=0, rr=w32, cs=w32; i<100; ++i) (*rr++)  = (w23?cs[i]:0);
+  /* #66: @23 = (!@23) */
   w23 = (! w23 );
-  /* #55: @26 = (@23?@26:0) */
-  for (i=0, rr=w26, cs=wr26; i<100; ++i) (*rr++)  = (w23?cs[i]:0);
-  /* #56: @28 = (@28+@26) */
-  for (i=0, rr=w28, cs=w26; i<100; ++i) (*rr++) += (*cs++);
-  /* #57: output[2][2] = @28 */
-  if (res[2]) casadi_copy(w28, 100, res[2]+193);
+  /* #67: @29 = (@23?@29:0) */
+  for (i=0, rr=w29, cs=wr29; i<100; ++i) (*rr++)  = (w23?cs[i]:0);
+  /* #68: @32 = (@32+@29) */
+  for (i=0, rr=w32, cs=w29; i<100; ++i) (*rr++) += (*cs++);
+  /* #69: @36 = zeros(10x1) */
+  casadi_clear(w36, 10);
+  /* #70: @29 = @10' */
+  for (i=0, rr=w29, cs=wr10; i<10; ++i) for (j=0; j<10; ++j) rr[i+j*10] = *cs++;
+  /* #71: @36 = mac(@29,@19,@36) */
+  casadi_mtimes_dense(w29, 10, 10, w19, 1, w36, 0);
+  /* #72: @22 = mac(@32,@36,@22) */
+  casadi_mtimes_dense(w32, 10, 10, w36, 1, w22, 0);
+  /* #73: @21 = mac(@10,@22,@21) */
+  casadi_mtimes_dense(wr10, 10, 10, w22, 1, w21, 0);
+  /* #74: @21 = (@15*@21) */
+  for (i=0, rr=w21, cs=w21; i<10; ++i) (*rr++)  = (w15*(*cs++));
+  /* #75: @20 = (@20-@21) */
+  for (i=0, rr=w20, cr=wr20, cs=w21; i<10; ++i) (*rr++)  = ((*cr++)-(*cs++));
+  /* #76: @20 = fmax(@20,@13) */
+  for (i=0, rr=w20, cr=w20, cs=wr13; i<10; ++i) (*rr++)  = casadi_fmax((*cr++),(*cs++));
+  /* #77: @20 = fmin(@20,@14) */
+  for (i=0, rr=w20, cr=w20, cs=wr14; i<10; ++i) (*rr++)  = casadi_fmin((*cr++),(*cs++));
+  /* #78: (@11[16:26] = @20) */
+  casadi_copy(wr11, 38, w11);
+  for (rr=w11+16, cs=w20; rr!=w11+26; rr+=1) *rr = *cs++;
+  /* #79: output[1][0] = @11 */
+  casadi_copy(w11, 38, res[1]);
+  /* #80: output[2][0] = @17 */
+  casadi_copy(w17, 93, res[2]);
+  /* #81: output[2][1] = @32 */
+  if (res[2]) casadi_copy(w32, 100, res[2]+93);
   return 0;
 }
 
@@ -12556,7 +11079,7 @@ CASADI_SYMBOL_EXPORT void planar2_pointmass_fused_composite_slotine_li_incref(vo
 CASADI_SYMBOL_EXPORT void planar2_pointmass_fused_composite_slotine_li_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int planar2_pointmass_fused_composite_slotine_li_n_in(void) { return 15;}
+CASADI_SYMBOL_EXPORT casadi_int planar2_pointmass_fused_composite_slotine_li_n_in(void) { return 16;}
 
 CASADI_SYMBOL_EXPORT casadi_int planar2_pointmass_fused_composite_slotine_li_n_out(void) { return 3;}
 
@@ -12578,11 +11101,12 @@ CASADI_SYMBOL_EXPORT const char* planar2_pointmass_fused_composite_slotine_li_na
     case 7: return "R_w";
     case 8: return "filt";
     case 9: return "forget";
-    case 10: return "theta_hat";
-    case 11: return "z_c";
-    case 12: return "theta_u_min";
-    case 13: return "theta_u_max";
-    case 14: return "dt";
+    case 10: return "P_u";
+    case 11: return "theta_hat";
+    case 12: return "z_c";
+    case 13: return "theta_u_min";
+    case 14: return "theta_u_max";
+    case 15: return "dt";
     default: return 0;
   }
 }
@@ -12606,13 +11130,14 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar2_pointmass_fused_composite_slotine
     case 5: return casadi_s1;
     case 6: return casadi_s1;
     case 7: return casadi_s0;
-    case 8: return casadi_s11;
+    case 8: return casadi_s13;
     case 9: return casadi_s0;
-    case 10: return casadi_s2;
-    case 11: return casadi_s12;
-    case 12: return casadi_s4;
+    case 10: return casadi_s3;
+    case 11: return casadi_s2;
+    case 12: return casadi_s14;
     case 13: return casadi_s4;
-    case 14: return casadi_s5;
+    case 14: return casadi_s4;
+    case 15: return casadi_s5;
     default: return 0;
   }
 }
@@ -12621,24 +11146,24 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar2_pointmass_fused_composite_slotine
   switch (i) {
     case 0: return casadi_s0;
     case 1: return casadi_s2;
-    case 2: return casadi_s12;
+    case 2: return casadi_s14;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int planar2_pointmass_fused_composite_slotine_li_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 30;
-  if (sz_res) *sz_res = 9;
+  if (sz_arg) *sz_arg = 32;
+  if (sz_res) *sz_res = 7;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 724;
+  if (sz_w) *sz_w = 662;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int planar2_pointmass_fused_composite_slotine_li_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 30*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 9*sizeof(casadi_real*);
+  if (sz_arg) *sz_arg = 32*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 7*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 724*sizeof(casadi_real);
+  if (sz_w) *sz_w = 662*sizeof(casadi_real);
   return 0;
 }
 
@@ -12711,7 +11236,7 @@ static RD_MAYBE_UNUSED int rd_positive(const double* a, int size) {
 
 /* ---- regdyn wrappers: plain arguments, stack work arrays, re-entrant; a gain that breaks
  * its rule returns its 1-based position, before anything is written ---- */
-#if REGDYN_IN_PART(1)
+#if REGDYN_IN_PART(2)
 int planar2_pointmass_step_pd_gravity(const double* q, const double* qd, const double* q_des, const double* qd_des, const double* Kp, const double* Kv, const double* theta, double* tau) {
   const casadi_real* arg[7] = { q, qd, q_des, qd_des, Kp, Kv, theta };
   casadi_real* res[1] = { tau };
@@ -12751,7 +11276,7 @@ int planar2_pointmass_step_craig(const double* q, const double* qd, const double
 }
 #endif
 
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 int planar2_pointmass_step_slotine_li(const double* q, const double* qd, const double* q_des, const double* qd_des, const double* qdd_des, const double* Lambda, const double* K, const double* theta_hat, const double* Gamma_u, const double* theta_u_min, const double* theta_u_max, const double* dt, double* tau, double* theta_hat_next) {
   double th[PLANAR2_POINTMASS_N_THETA]; /* theta_hat_next may alias theta_hat */
   const casadi_real* arg[20] = { q, qd, q_des, qd_des, qdd_des, Lambda, K, th, Gamma_u, theta_u_min, theta_u_max, dt };
@@ -12766,7 +11291,7 @@ int planar2_pointmass_step_slotine_li(const double* q, const double* qd, const d
 }
 #endif
 
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 int planar2_pointmass_step_modified_slotine_li(const double* q, const double* qd, const double* q_des, const double* qd_des, const double* qdd_des, const double* Lambda, const double* K, const double* theta_hat, const double* Gamma_u, const double* theta_u_min, const double* theta_u_max, const double* dt, double* tau, double* theta_hat_next) {
   double th[PLANAR2_POINTMASS_N_THETA]; /* theta_hat_next may alias theta_hat */
   const casadi_real* arg[20] = { q, qd, q_des, qd_des, qdd_des, Lambda, K, th, Gamma_u, theta_u_min, theta_u_max, dt };
@@ -12810,7 +11335,7 @@ int planar2_pointmass_step_algorithm32(const double* q, const double* qd, const 
 }
 #endif
 
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 int planar2_pointmass_step_algorithm32_modified(const double* q, const double* qd, const double* x_v, const double* xd_v, const double* xdd_v, const double* z_t, const double* F_hat, const double* S_task, const double* R_ref, const double* M_inv, const double* B_imp, const double* K_imp, const double* Phi_t, const double* Gam_t, const double* Psi_s, const double* K_d, const double* theta_hat, const double* Gamma_u, const double* theta_u_min, const double* theta_u_max, const double* dt, double* tau, double* theta_hat_next, double* x, double* x_t, double* e, double* ed, double* s, double* z_t_next, double* cond) {
   double th[PLANAR2_POINTMASS_N_THETA]; /* theta_hat_next may alias theta_hat */
   const casadi_real* arg[38] = { q, qd, x_v, xd_v, xdd_v, z_t, F_hat, S_task, R_ref, M_inv, B_imp, K_imp, Phi_t, Gam_t, Psi_s, K_d, th, Gamma_u, theta_u_min, theta_u_max, dt };
@@ -12825,7 +11350,7 @@ int planar2_pointmass_step_algorithm32_modified(const double* q, const double* q
 }
 #endif
 
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 int planar2_pointmass_step_impedance(const double* q, const double* qd, const double* x_v, const double* xd_v, const double* xdd_v, const double* z_t, const double* F_hat, const double* S_task, const double* R_ref, const double* M_inv, const double* B_imp, const double* K_imp, const double* Phi_t, const double* Gam_t, const double* theta, double* tau, double* x, double* x_t, double* z_t_next, double* cond) {
   const casadi_real* arg[15] = { q, qd, x_v, xd_v, xdd_v, z_t, F_hat, S_task, R_ref, M_inv, B_imp, K_imp, Phi_t, Gam_t, theta };
   casadi_real* res[5] = { tau, x, x_t, z_t_next, cond };
@@ -12835,7 +11360,7 @@ int planar2_pointmass_step_impedance(const double* q, const double* qd, const do
 }
 #endif
 
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 int planar2_pointmass_step_impedance_mobility(const double* q, const double* qd, const double* x_v, const double* xd_v, const double* xdd_v, const double* z_t, const double* F_hat, const double* S_task, const double* R_ref, const double* M_inv, const double* B_imp, const double* K_imp, const double* Phi_t, const double* Gam_t, const double* theta, double* tau, double* x, double* x_t, double* z_t_next, double* cond) {
   const casadi_real* arg[15] = { q, qd, x_v, xd_v, xdd_v, z_t, F_hat, S_task, R_ref, M_inv, B_imp, K_imp, Phi_t, Gam_t, theta };
   casadi_real* res[5] = { tau, x, x_t, z_t_next, cond };
@@ -12887,7 +11412,7 @@ int planar2_pointmass_step_craig_natural(const double* q, const double* qd, cons
 }
 #endif
 
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 int planar2_pointmass_step_slotine_li_natural(const double* q, const double* qd, const double* q_des, const double* qd_des, const double* qdd_des, const double* Lambda, const double* K, const double* theta_hat, const double* gamma_b, const double* dt, double* tau, double* theta_hat_next) {
   double th[PLANAR2_POINTMASS_N_THETA]; /* theta_hat_next may alias theta_hat */
   const casadi_real* arg[18] = { q, qd, q_des, qd_des, qdd_des, Lambda, K, th, gamma_b, dt };
@@ -12902,7 +11427,7 @@ int planar2_pointmass_step_slotine_li_natural(const double* q, const double* qd,
 }
 #endif
 
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 int planar2_pointmass_step_modified_slotine_li_natural(const double* q, const double* qd, const double* q_des, const double* qd_des, const double* qdd_des, const double* Lambda, const double* K, const double* theta_hat, const double* gamma_b, const double* dt, double* tau, double* theta_hat_next) {
   double th[PLANAR2_POINTMASS_N_THETA]; /* theta_hat_next may alias theta_hat */
   const casadi_real* arg[18] = { q, qd, q_des, qd_des, qdd_des, Lambda, K, th, gamma_b, dt };
@@ -12946,7 +11471,7 @@ int planar2_pointmass_step_algorithm32_natural(const double* q, const double* qd
 }
 #endif
 
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 int planar2_pointmass_step_algorithm32_modified_natural(const double* q, const double* qd, const double* x_v, const double* xd_v, const double* xdd_v, const double* z_t, const double* F_hat, const double* S_task, const double* R_ref, const double* M_inv, const double* B_imp, const double* K_imp, const double* Phi_t, const double* Gam_t, const double* Psi_s, const double* K_d, const double* theta_hat, const double* gamma_b, const double* dt, double* tau, double* theta_hat_next, double* x, double* x_t, double* e, double* ed, double* s, double* z_t_next, double* cond) {
   double th[PLANAR2_POINTMASS_N_THETA]; /* theta_hat_next may alias theta_hat */
   const casadi_real* arg[36] = { q, qd, x_v, xd_v, xdd_v, z_t, F_hat, S_task, R_ref, M_inv, B_imp, K_imp, Phi_t, Gam_t, Psi_s, K_d, th, gamma_b, dt };
@@ -12987,16 +11512,16 @@ int planar2_pointmass_step_algorithm31_fixed_natural(const double* q, const doub
 }
 #endif
 
-#if REGDYN_IN_PART(1)
-int planar2_pointmass_step_composite_slotine_li(const double* q, const double* qd, const double* q_des, const double* qd_des, const double* qdd_des, const double* Lambda, const double* K, const double* R_w, const double* filt, const double* forget, const double* theta_hat, const double* z_c, const double* theta_u_min, const double* theta_u_max, const double* dt, double* tau, double* theta_hat_next, double* z_c_next) {
+#if REGDYN_IN_PART(2)
+int planar2_pointmass_step_composite_slotine_li(const double* q, const double* qd, const double* q_des, const double* qd_des, const double* qdd_des, const double* Lambda, const double* K, const double* R_w, const double* filt, const double* forget, const double* P_u, const double* theta_hat, const double* z_c, const double* theta_u_min, const double* theta_u_max, const double* dt, double* tau, double* theta_hat_next, double* z_c_next) {
   double th[PLANAR2_POINTMASS_N_THETA]; /* theta_hat_next may alias theta_hat */
-  const casadi_real* arg[30] = { q, qd, q_des, qd_des, qdd_des, Lambda, K, R_w, filt, forget, th, z_c, theta_u_min, theta_u_max, dt };
-  casadi_real* res[9] = { tau, theta_hat_next, z_c_next };
+  const casadi_real* arg[32] = { q, qd, q_des, qd_des, qdd_des, Lambda, K, R_w, filt, forget, P_u, th, z_c, theta_u_min, theta_u_max, dt };
+  casadi_real* res[7] = { tau, theta_hat_next, z_c_next };
   casadi_int iw[1];
-  casadi_real w[1041];
+  casadi_real w[983];
   if (!rd_spd(Lambda, 2)) return 6;
   if (!rd_spd(K, 2)) return 7;
-  if (!rd_positive(dt, 1)) return 15;
+  if (!rd_positive(dt, 1)) return 16;
   memcpy(th, theta_hat, sizeof th);
   return planar2_pointmass_fused_composite_slotine_li(arg, res, iw, w, 0);
 }

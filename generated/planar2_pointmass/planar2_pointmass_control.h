@@ -646,7 +646,7 @@ int planar2_pointmass_step_algorithm31_natural(const double* q, const double* qd
  * with ([checked: ...]), and then nothing is written. */
 int planar2_pointmass_step_algorithm31_fixed_natural(const double* q, const double* qd, const double* qdd, const double* x_v, const double* xd_v, const double* xdd_v, const double* z_t, const double* F_hat, const double* S_task, const double* R_ref, const double* M_inv, const double* B_imp, const double* K_imp, const double* Phi_t, const double* Gam_t, const double* psi_c, const double* Q_spr, const double* delta, const double* margin, const double* theta_fixed, const double* theta_hat, const double* gamma_b, const double* dt, double* tau, double* theta_hat_next, double* x, double* x_t, double* e, double* ed, double* gamma, double* z_t_next, double* cond);
 
-/* composite modified Slotine-Li (Slotine & Li 1989 on (2.108)-(2.115)): tau = Y(q, qd, qdd_r) theta_hat - K s; e = Y_f theta_hat - tau_f, Y_f = lam_f (W - W_f) + Y_beta_f; G^-1 <- (1 - dt beta) G^-1 + dt Y_f,u^T R Y_f,u, beta = beta0 max(0, 1 - |G|_F / k0); theta_u -= dt G (Y_u^T s + Y_f,u^T R e).
+/* composite modified Slotine-Li (Slotine & Li 1989 on (2.108)-(2.115)): tau = Y(q, qd, qdd_r) theta_hat - K s; e = Y_f theta_hat - tau_f, Y_f = lam_f (W - W_f) + Y_beta_f; G^-1 <- (1 - dt beta) G^-1 + dt (Y_f,u P_u)^T R (Y_f,u P_u), beta = beta0 max(0, 1 - |G|_F / k0), in covariance form (L = R^1/2 Y_f,u P_u, a = 1 - dt beta): G <- (G - G L^T (a/dt I + L G L^T)^-1 L G) / a; theta_u -= dt P_u G P_u^T (Y_u^T s + Y_f,u^T R e).
  * Regdyn law: regdyn.runtime.control.CompositeSlotineLi.
  * Inputs:
  *   q            double[2]: measured joint positions, rad (m)
@@ -659,18 +659,19 @@ int planar2_pointmass_step_algorithm31_fixed_natural(const double* q, const doub
  *   R_w          double[2]: weights R of the prediction error, (rad/s) / (N m)^2, >= 0 (0: off)
  *   filt         double[5]: prediction filter lam_f / (s + lam_f): [lam_f (1/s), Tustin a, Tustin b, exp(-lam_f dt), 1 - exp(-lam_f dt)] (regdyn.runtime.filtered's coefficients)
  *   forget       double[2]: [beta0 (1/s), k0]: forgetting rate and bound of the gain's Frobenius norm
+ *   P_u          double[100] (10 x 10): the adapted directions in theta_u: theta_u = offset_u + P_u p, zero columns after the p's (the identity when p are the spec's unknown entries)
  *   theta_hat    double[38]: current estimate, thesis layout (2.97), SI units
- *   z_c          double[293]: the law's state at this sample (regdyn.model.steps.composite_state_layout: started flag, the filters of W and Y_beta, tau_f, the last torque, G, G^-1); pass z_c_next back
+ *   z_c          double[193]: the law's state at this sample (regdyn.model.steps.composite_state_layout: started flag, the filters of W and Y_beta, tau_f, the last torque, the gain G); pass z_c_next back
  *   theta_u_min  double[10]: lower bounds of the updated theta_u (-inf: none)
  *   theta_u_max  double[10]: upper bounds of the updated theta_u (+inf: none)
  *   dt           double[1]: sample time, s (the update is one explicit Euler step) [checked: every entry > 0]
  * Outputs:
  *   tau          double[2]: joint torque to apply over the next sample, N m (N)
  *   theta_hat_next double[38]: estimate for the next sample: theta_u entries advanced, clipped to the bounds; the other entries copied
- *   z_c_next     double[293]: the law's state for the next sample
+ *   z_c_next     double[193]: the law's state for the next sample
  * Returns 0; or k > 0 when input k (1-based, in the order above) breaks the rule its doc ends
  * with ([checked: ...]), and then nothing is written. */
-int planar2_pointmass_step_composite_slotine_li(const double* q, const double* qd, const double* q_des, const double* qd_des, const double* qdd_des, const double* Lambda, const double* K, const double* R_w, const double* filt, const double* forget, const double* theta_hat, const double* z_c, const double* theta_u_min, const double* theta_u_max, const double* dt, double* tau, double* theta_hat_next, double* z_c_next);
+int planar2_pointmass_step_composite_slotine_li(const double* q, const double* qd, const double* q_des, const double* qd_des, const double* qdd_des, const double* Lambda, const double* K, const double* R_w, const double* filt, const double* forget, const double* P_u, const double* theta_hat, const double* z_c, const double* theta_u_min, const double* theta_u_max, const double* dt, double* tau, double* theta_hat_next, double* z_c_next);
 
 #ifdef __cplusplus
 }

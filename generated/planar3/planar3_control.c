@@ -49,6 +49,8 @@
 /* Add prefix to internal symbols */
 #define casadi_clear CASADI_PREFIX(clear)
 #define casadi_copy CASADI_PREFIX(copy)
+#define casadi_densify CASADI_PREFIX(densify)
+#define casadi_dot CASADI_PREFIX(dot)
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_f1 CASADI_PREFIX(f1)
 #define casadi_f10 CASADI_PREFIX(f10)
@@ -87,11 +89,14 @@
 #define casadi_fmin CASADI_PREFIX(fmin)
 #define casadi_mmax CASADI_PREFIX(mmax)
 #define casadi_mtimes_dense CASADI_PREFIX(mtimes_dense)
+#define casadi_norm_2 CASADI_PREFIX(norm_2)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s10 CASADI_PREFIX(s10)
 #define casadi_s11 CASADI_PREFIX(s11)
 #define casadi_s12 CASADI_PREFIX(s12)
+#define casadi_s13 CASADI_PREFIX(s13)
+#define casadi_s14 CASADI_PREFIX(s14)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
@@ -207,6 +212,43 @@ static casadi_real casadi_mmax(const casadi_real* x, casadi_int n, casadi_int is
   return casadi_vfmax(x, n, r);
 }
 
+static casadi_real casadi_dot(casadi_int n, const casadi_real* x, const casadi_real* y) {
+  casadi_int i;
+  casadi_real r = 0;
+  for (i=0; i<n; ++i) r += *x++ * *y++;
+  return r;
+}
+
+static casadi_real casadi_norm_2(casadi_int n, const casadi_real* x) {
+  return sqrt(casadi_dot(n, x, x));
+}
+
+#define CASADI_CAST(x,y) ((x) y)
+
+static void casadi_densify(const casadi_real* x, const casadi_int* sp_x, casadi_real* y, casadi_int tr) {
+  casadi_int nrow_x, ncol_x, i, el;
+  const casadi_int *colind_x, *row_x;
+  if (!y) return;
+  nrow_x = sp_x[0]; ncol_x = sp_x[1];
+  colind_x = sp_x+2; row_x = sp_x+ncol_x+3;
+  casadi_clear(y, nrow_x*ncol_x);
+  if (!x) return;
+  if (tr) {
+    for (i=0; i<ncol_x; ++i) {
+      for (el=colind_x[i]; el!=colind_x[i+1]; ++el) {
+        y[i + row_x[el]*ncol_x] = CASADI_CAST(casadi_real, *x++);
+      }
+    }
+  } else {
+    for (i=0; i<ncol_x; ++i) {
+      for (el=colind_x[i]; el!=colind_x[i+1]; ++el) {
+        y[row_x[el]] = CASADI_CAST(casadi_real, *x++);
+      }
+      y += nrow_x;
+    }
+  }
+}
+
 #if REGDYN_IN_PART(1)
 /* Configuration this file was compiled with */
 CASADI_SYMBOL_EXPORT void planar3_control_casadi_version(int* major, int* minor, int* patch) {
@@ -228,11 +270,15 @@ static const casadi_int casadi_s6[3] = {6, 1, 1};
 static const casadi_int casadi_s7[3] = {3, 6, 1};
 static const casadi_int casadi_s8[3] = {6, 6, 1};
 static const casadi_int casadi_s9[3] = {6, 3, 1};
-static const casadi_int casadi_s10[3] = {5, 1, 1};
-static const casadi_int casadi_s11[3] = {2, 1, 1};
-static const casadi_int casadi_s12[3] = {339, 1, 1};
+static const casadi_int casadi_s10[3] = {0};
+static const casadi_int casadi_s11[9] = 
+  {3, 3, 0, 1, 2, 3, 0, 1,
+  2};
+static const casadi_int casadi_s12[3] = {5, 1, 1};
+static const casadi_int casadi_s13[3] = {2, 1, 1};
+static const casadi_int casadi_s14[3] = {239, 1, 1};
 
-static const casadi_real casadi_zeros[339] = 
+static const casadi_real casadi_zeros[239] = 
   {0.};
 
 #if REGDYN_IN_PART(2)
@@ -476,7 +522,7 @@ CASADI_SYMBOL_EXPORT int planar3_fused_pd_gravity_work_bytes(casadi_int *sz_arg,
 }
 
 #endif
-#if REGDYN_IN_PART(1)
+#if REGDYN_IN_PART(2)
 /* planar3_fused_computed_torque:(q[3],qd[3],q_des[3],qd_des[3],qdd_des[3],Kp[3x3],Kv[3x3],theta[57])->(tau[3]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -1939,7 +1985,7 @@ CASADI_SYMBOL_EXPORT int planar3_fused_craig_work_bytes(casadi_int *sz_arg, casa
 }
 
 #endif
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 /* planar3_law_slotine_li:(q[3],qd[3],q_des[3],qd_des[3],qdd_des[3],Lambda[3x3],K[3x3],theta_hat[57])->(tau[3],g[10]) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -2275,7 +2321,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 #endif
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 /* planar3_fused_slotine_li:(q[3],qd[3],q_des[3],qd_des[3],qdd_des[3],Lambda[3x3],K[3x3],theta_hat[57],Gamma_u[10x10],theta_u_min[10],theta_u_max[10],dt)->(tau[3],theta_hat_next[57]) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+2, *w00=w+36, *w01=w+39, *w02=w+42, *w03=w+45, *w04=w+48, *w08=w+51, *w09=w+54, w13, *w14=w+64;
@@ -2428,7 +2474,7 @@ CASADI_SYMBOL_EXPORT int planar3_fused_slotine_li_work_bytes(casadi_int *sz_arg,
 }
 
 #endif
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 /* planar3_law_modified_slotine_li:(q[3],qd[3],q_des[3],qd_des[3],qdd_des[3],Lambda[3x3],K[3x3],theta_hat[57])->(tau[3],g[10]) */
 static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -2760,7 +2806,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 #endif
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 /* planar3_fused_modified_slotine_li:(q[3],qd[3],q_des[3],qd_des[3],qdd_des[3],Lambda[3x3],K[3x3],theta_hat[57],Gamma_u[10x10],theta_u_min[10],theta_u_max[10],dt)->(tau[3],theta_hat_next[57]) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+2, *w00=w+45, *w01=w+48, *w02=w+51, *w03=w+54, *w04=w+57, *w08=w+60, *w09=w+63, w13, *w14=w+73;
@@ -2913,7 +2959,7 @@ CASADI_SYMBOL_EXPORT int planar3_fused_modified_slotine_li_work_bytes(casadi_int
 }
 
 #endif
-#if REGDYN_IN_PART(1)
+#if REGDYN_IN_PART(2)
 /* planar3_law_quasi_computed_torque:(q[3],qd[3],q_des[3],qd_des[3],qdd_des[3],lam,theta_hat[57])->(tau[3],g[10]) */
 static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -3194,7 +3240,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 #endif
-#if REGDYN_IN_PART(1)
+#if REGDYN_IN_PART(2)
 /* planar3_fused_quasi_computed_torque:(q[3],qd[3],q_des[3],qd_des[3],qdd_des[3],lam,theta_hat[57],Gamma_u[10x10],theta_u_min[10],theta_u_max[10],dt)->(tau[3],theta_hat_next[57]) */
 static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+2, *w00=w+37, *w01=w+40, *w02=w+43, *w03=w+46, *w04=w+49, w05, *w07=w+52, *w08=w+55, *w12=w+65;
@@ -4612,7 +4658,7 @@ CASADI_SYMBOL_EXPORT int planar3_fused_algorithm32_work_bytes(casadi_int *sz_arg
 }
 
 #endif
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 /* planar3_law_algorithm32_modified:(q[3],qd[3],x_v[3],xd_v[3],xdd_v[3],z_t[6],F_hat[3],S_task[3x6],R_ref[3x3],M_inv[3x3],B_imp[3x3],K_imp[3x3],Phi_t[6x6],Gam_t[6x3],Psi_s[3x3],K_d[3x3],theta_hat[57])->(tau[3],g[10],x[3],x_t[3],e[3],ed[3],s[3],z_t_next[6],cond) */
 static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -5581,7 +5627,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 #endif
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 /* planar3_fused_algorithm32_modified:(q[3],qd[3],x_v[3],xd_v[3],xdd_v[3],z_t[6],F_hat[3],S_task[3x6],R_ref[3x3],M_inv[3x3],B_imp[3x3],K_imp[3x3],Phi_t[6x6],Gam_t[6x3],Psi_s[3x3],K_d[3x3],theta_hat[57],Gamma_u[10x10],theta_u_min[10],theta_u_max[10],dt)->(tau[3],theta_hat_next[57],x[3],x_t[3],e[3],ed[3],s[3],z_t_next[6],cond) */
 static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+9, *w00=w+94, *w01=w+97, *w02=w+100, *w03=w+103, *w04=w+106, *w05=w+109, *w06=w+115, *w17=w+118, *w18=w+121, *w19=w+131, *w20=w+134;
@@ -6742,7 +6788,7 @@ CASADI_SYMBOL_EXPORT int planar3_fused_impedance_work_bytes(casadi_int *sz_arg, 
 }
 
 #endif
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 /* planar3_fused_impedance_mobility:(q[3],qd[3],x_v[3],xd_v[3],xdd_v[3],z_t[6],F_hat[3],S_task[3x6],R_ref[3x3],M_inv[3x3],B_imp[3x3],K_imp[3x3],Phi_t[6x6],Gam_t[6x3],theta[57])->(tau[3],x[3],x_t[3],z_t_next[6],cond) */
 static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -12792,7 +12838,7 @@ CASADI_SYMBOL_EXPORT int planar3_fused_craig_natural_work_bytes(casadi_int *sz_a
 }
 
 #endif
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 /* planar3_fused_slotine_li_natural:(q[3],qd[3],q_des[3],qd_des[3],qdd_des[3],Lambda[3x3],K[3x3],theta_hat[57],gamma_b,dt)->(tau[3],theta_hat_next[57]) */
 static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+2, *w00=w+114, *w01=w+117, *w02=w+120, *w03=w+123, *w04=w+126, *w08=w+129, *w09=w+132, w10, w11, *w12=w+142;
@@ -12935,7 +12981,7 @@ CASADI_SYMBOL_EXPORT int planar3_fused_slotine_li_natural_work_bytes(casadi_int 
 }
 
 #endif
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 /* planar3_fused_modified_slotine_li_natural:(q[3],qd[3],q_des[3],qd_des[3],qdd_des[3],Lambda[3x3],K[3x3],theta_hat[57],gamma_b,dt)->(tau[3],theta_hat_next[57]) */
 static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+2, *w00=w+114, *w01=w+117, *w02=w+120, *w03=w+123, *w04=w+126, *w08=w+129, *w09=w+132, w10, w11, *w12=w+142;
@@ -13078,7 +13124,7 @@ CASADI_SYMBOL_EXPORT int planar3_fused_modified_slotine_li_natural_work_bytes(ca
 }
 
 #endif
-#if REGDYN_IN_PART(1)
+#if REGDYN_IN_PART(2)
 /* planar3_fused_quasi_computed_torque_natural:(q[3],qd[3],q_des[3],qd_des[3],qdd_des[3],lam,theta_hat[57],gamma_b,dt)->(tau[3],theta_hat_next[57]) */
 static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+2, *w00=w+114, *w01=w+117, *w02=w+120, *w03=w+123, *w04=w+126, w05, *w07=w+129, *w08=w+132, w09, *w10=w+142;
@@ -13440,7 +13486,7 @@ CASADI_SYMBOL_EXPORT int planar3_fused_algorithm32_natural_work_bytes(casadi_int
 }
 
 #endif
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 /* planar3_fused_algorithm32_modified_natural:(q[3],qd[3],x_v[3],xd_v[3],xdd_v[3],z_t[6],F_hat[3],S_task[3x6],R_ref[3x3],M_inv[3x3],B_imp[3x3],K_imp[3x3],Phi_t[6x6],Gam_t[6x3],Psi_s[3x3],K_d[3x3],theta_hat[57],gamma_b,dt)->(tau[3],theta_hat_next[57],x[3],x_t[3],e[3],ed[3],s[3],z_t_next[6],cond) */
 static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+9, *w00=w+114, *w01=w+117, *w02=w+120, *w03=w+123, *w04=w+126, *w05=w+129, *w06=w+135, *w17=w+138, *w18=w+141, *w19=w+151, *w20=w+154;
@@ -14147,8 +14193,8 @@ CASADI_SYMBOL_EXPORT int planar3_fused_algorithm31_fixed_natural_work_bytes(casa
 }
 
 #endif
-#if REGDYN_IN_PART(1)
-/* planar3_law_composite_slotine_li:(q[3],qd[3],q_des[3],qd_des[3],qdd_des[3],Lambda[3x3],K[3x3],R_w[3],filt[5],forget[2],theta_hat[57],z_c[339],theta_u_min[10],theta_u_max[10],dt)->(tau[3],z_rest[139],Yfu[3x10],RYfu[3x10],grad[10],beta) */
+#if REGDYN_IN_PART(2)
+/* planar3_law_composite_slotine_li:(q[3],qd[3],q_des[3],qd_des[3],qdd_des[3],Lambda[3x3],K[3x3],R_w[3],filt[5],forget[2],P_u[10x10],theta_hat[57],z_c[239],theta_u_min[10],theta_u_max[10],dt)->(tau[3],z_rest[139],L_u[3x10],grad[10]) */
 static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -14158,7 +14204,7 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   casadi_real a060, a061, a062, a063, a064, a065, a066, a067, a068, a069, a070, a071;
   casadi_real a072, a073, a074, a075, a076, a077, a078, a079, a080, a081, a082, a083;
   casadi_real a084, a085, a086, a087, a088, a089, a090, a091, a092, a093, a094, a095;
-  casadi_real a096, a097, a098, a099, a100, a101, a102, a103, a104, a105;
+  casadi_real a096, a097, a098, a099, a100, a101, a102, a103;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
   casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2;
   if (arg[0]) {
@@ -14180,12 +14226,12 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a001=arg[0]? arg[0][0] : 0;
   a002=cos_0_0;
   a002=(a000*a002);
-  a003=arg[10]? arg[10][1] : 0;
+  a003=arg[11]? arg[11][1] : 0;
   a003=(a002*a003);
   a004=-9.8100000000000005e+00;
   a005=sin_0_0;
   a004=(a004*a005);
-  a006=arg[10]? arg[10][2] : 0;
+  a006=arg[11]? arg[11][2] : 0;
   a007=(a004*a006);
   a007=(a003+a007);
   a008=arg[4]? arg[4][0] : 0;
@@ -14207,13 +14253,13 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a019=(a016*a018);
   a012=(a012+a019);
   a008=(a008-a012);
-  a012=arg[10]? arg[10][4] : 0;
+  a012=arg[11]? arg[11][4] : 0;
   a019=(a008*a012);
   a007=(a007+a019);
-  a019=arg[10]? arg[10][5] : 0;
+  a019=arg[11]? arg[11][5] : 0;
   a020=(a008*a019);
   a007=(a007+a020);
-  a020=arg[10]? arg[10][12] : 0;
+  a020=arg[11]? arg[11][12] : 0;
   a021=(a008*a020);
   a007=(a007+a021);
   a021=arg[0]? arg[0][1] : 0;
@@ -14231,7 +14277,7 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a023=(a023-a004);
   a004=(a023*a025);
   a026=(a026+a004);
-  a004=arg[10]? arg[10][16] : 0;
+  a004=arg[11]? arg[11][16] : 0;
   a026=(a026*a004);
   a007=(a007+a026);
   a026=arg[4]? arg[4][1] : 0;
@@ -14251,23 +14297,23 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a033=casadi_sq(a032);
   a034=(a033*a025);
   a031=(a031-a034);
-  a034=arg[10]? arg[10][17] : 0;
+  a034=arg[11]? arg[11][17] : 0;
   a031=(a031*a034);
   a007=(a007+a031);
   a031=(a028*a025);
   a031=(a023+a031);
   a035=(a033*a022);
   a031=(a031+a035);
-  a035=arg[10]? arg[10][18] : 0;
+  a035=arg[11]? arg[11][18] : 0;
   a031=(a031*a035);
   a007=(a007-a031);
-  a031=arg[10]? arg[10][20] : 0;
+  a031=arg[11]? arg[11][20] : 0;
   a036=(a028*a031);
   a007=(a007+a036);
-  a037=arg[10]? arg[10][21] : 0;
+  a037=arg[11]? arg[11][21] : 0;
   a038=(a028*a037);
   a007=(a007+a038);
-  a039=arg[10]? arg[10][28] : 0;
+  a039=arg[11]? arg[11][28] : 0;
   a040=(a028*a039);
   a007=(a007+a040);
   a041=arg[0]? arg[0][2] : 0;
@@ -14292,7 +14338,7 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a045=(a045+a033);
   a033=(a047*a045);
   a048=(a048-a033);
-  a033=arg[10]? arg[10][32] : 0;
+  a033=arg[11]? arg[11][32] : 0;
   a049=(a048*a033);
   a007=(a007+a049);
   a049=(a017+a032);
@@ -14312,33 +14358,33 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a028=(a052+a028);
   a054=(a028*a045);
   a051=(a051-a054);
-  a054=arg[10]? arg[10][33] : 0;
+  a054=arg[11]? arg[11][33] : 0;
   a057=(a051*a054);
   a007=(a007+a057);
   a057=(a050*a045);
   a058=(a043*a028);
   a058=(a046+a058);
   a057=(a057-a058);
-  a058=arg[10]? arg[10][34] : 0;
+  a058=arg[11]? arg[11][34] : 0;
   a059=(a057*a058);
   a007=(a007+a059);
-  a059=arg[10]? arg[10][36] : 0;
+  a059=arg[11]? arg[11][36] : 0;
   a060=(a028*a059);
   a007=(a007+a060);
-  a061=arg[10]? arg[10][37] : 0;
+  a061=arg[11]? arg[11][37] : 0;
   a062=(a028*a061);
   a007=(a007+a062);
-  a063=arg[10]? arg[10][44] : 0;
+  a063=arg[11]? arg[11][44] : 0;
   a064=(a028*a063);
   a007=(a007+a064);
-  a065=arg[10]? arg[10][48] : 0;
+  a065=arg[11]? arg[11][48] : 0;
   a008=(a008*a065);
   a007=(a007+a008);
-  a008=arg[10]? arg[10][49] : 0;
+  a008=arg[11]? arg[11][49] : 0;
   a008=(a010*a008);
   a007=(a007+a008);
   a066=casadi_sign(a010);
-  a067=arg[10]? arg[10][50] : 0;
+  a067=arg[11]? arg[11][50] : 0;
   a066=(a066*a067);
   a007=(a007+a066);
   a067=arg[6]? arg[6][0] : 0;
@@ -14401,14 +14447,14 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a024=(a024+a060);
   a024=(a024+a062);
   a024=(a024+a064);
-  a050=arg[10]? arg[10][51] : 0;
+  a050=arg[11]? arg[11][51] : 0;
   a026=(a026*a050);
   a024=(a024+a026);
-  a026=arg[10]? arg[10][52] : 0;
+  a026=arg[11]? arg[11][52] : 0;
   a026=(a014*a026);
   a024=(a024+a026);
   a023=casadi_sign(a014);
-  a067=arg[10]? arg[10][53] : 0;
+  a067=arg[11]? arg[11][53] : 0;
   a023=(a023*a067);
   a024=(a024+a023);
   a067=arg[6]? arg[6][1] : 0;
@@ -14427,14 +14473,14 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a067=(a067+a060);
   a067=(a067+a062);
   a067=(a067+a064);
-  a064=arg[10]? arg[10][54] : 0;
+  a064=arg[11]? arg[11][54] : 0;
   a052=(a052*a064);
   a067=(a067+a052);
-  a052=arg[10]? arg[10][55] : 0;
+  a052=arg[11]? arg[11][55] : 0;
   a052=(a017*a052);
   a067=(a067+a052);
   a062=casadi_sign(a017);
-  a060=arg[10]? arg[10][56] : 0;
+  a060=arg[11]? arg[11][56] : 0;
   a062=(a062*a060);
   a067=(a067+a062);
   a060=arg[6]? arg[6][2] : 0;
@@ -14456,9 +14502,9 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a012=(a012+a020);
   a020=(a010*a022);
   a019=(a020*a022);
-  a009=(a010*a025);
-  a053=(a009*a025);
-  a019=(a019+a053);
+  a060=(a010*a025);
+  a009=(a060*a025);
+  a019=(a019+a009);
   a019=(a019*a004);
   a012=(a012+a019);
   a019=(a032*a022);
@@ -14466,7 +14512,7 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a019=(a019*a034);
   a012=(a012+a019);
   a019=(a032*a025);
-  a019=(a009+a019);
+  a019=(a060+a019);
   a019=(a019*a035);
   a012=(a012-a019);
   a031=(a032*a031);
@@ -14481,7 +14527,7 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a012=(a012+a065);
   if (res[1]!=0) res[1][1]=a012;
   a065=(a020*a034);
-  a019=(a009*a035);
+  a019=(a060*a035);
   a065=(a065-a019);
   a065=(a065+a031);
   a065=(a065+a037);
@@ -14493,14 +14539,14 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a017=(a017*a064);
   a063=(a063+a017);
   if (res[1]!=0) res[1][3]=a063;
-  a017=arg[11]? arg[11][0] : 0;
+  a017=arg[12]? arg[12][0] : 0;
   a064=0.;
   a017=(a017!=a064);
   a050=arg[8]? arg[8][1] : 0;
-  a039=arg[11]? arg[11][4] : 0;
+  a039=arg[12]? arg[12][4] : 0;
   a039=(a050*a039);
   a037=arg[8]? arg[8][2] : 0;
-  a031=arg[11]? arg[11][1] : 0;
+  a031=arg[12]? arg[12][1] : 0;
   a031=(a012+a031);
   a031=(a037*a031);
   a039=(a039+a031);
@@ -14509,26 +14555,26 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a019=(a031?a012:0);
   a039=(a039+a019);
   if (res[1]!=0) res[1][4]=a039;
-  a019=arg[11]? arg[11][5] : 0;
+  a019=arg[12]? arg[12][5] : 0;
   a019=(a050*a019);
-  a053=arg[11]? arg[11][2] : 0;
-  a053=(a065+a053);
-  a053=(a037*a053);
-  a019=(a019+a053);
+  a009=arg[12]? arg[12][2] : 0;
+  a009=(a065+a009);
+  a009=(a037*a009);
+  a019=(a019+a009);
   a019=(a017?a019:0);
-  a053=(a031?a065:0);
-  a019=(a019+a053);
+  a009=(a031?a065:0);
+  a019=(a019+a009);
   if (res[1]!=0) res[1][5]=a019;
-  a053=arg[11]? arg[11][6] : 0;
-  a053=(a050*a053);
-  a056=arg[11]? arg[11][3] : 0;
-  a056=(a063+a056);
-  a056=(a037*a056);
-  a053=(a053+a056);
-  a053=(a017?a053:0);
-  a056=(a031?a063:0);
-  a053=(a053+a056);
-  if (res[1]!=0) res[1][6]=a053;
+  a009=arg[12]? arg[12][6] : 0;
+  a009=(a050*a009);
+  a053=arg[12]? arg[12][3] : 0;
+  a053=(a063+a053);
+  a053=(a037*a053);
+  a009=(a009+a053);
+  a009=(a017?a009:0);
+  a053=(a031?a063:0);
+  a009=(a009+a053);
+  if (res[1]!=0) res[1][6]=a009;
   a000=(a000*a005);
   a006=(a000*a006);
   a003=(a003-a006);
@@ -14550,7 +14596,7 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a003=(a003+a008);
   a003=(a003+a066);
   if (res[1]!=0) res[1][7]=a003;
-  a066=(a032*a009);
+  a066=(a032*a060);
   a066=(a006+a066);
   a066=(a066*a034);
   a034=(a032*a020);
@@ -14562,45 +14608,45 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[1]!=0) res[1][8]=a066;
   a052=(a052+a062);
   if (res[1]!=0) res[1][9]=a052;
-  a062=arg[11]? arg[11][10] : 0;
+  a062=arg[12]? arg[12][10] : 0;
   a062=(a050*a062);
-  a023=arg[11]? arg[11][7] : 0;
+  a023=arg[12]? arg[12][7] : 0;
   a003=(a003+a023);
   a003=(a037*a003);
   a062=(a062+a003);
   a062=(a017?a062:0);
   if (res[1]!=0) res[1][10]=a062;
-  a003=arg[11]? arg[11][11] : 0;
+  a003=arg[12]? arg[12][11] : 0;
   a003=(a050*a003);
-  a023=arg[11]? arg[11][8] : 0;
+  a023=arg[12]? arg[12][8] : 0;
   a066=(a066+a023);
   a066=(a037*a066);
   a003=(a003+a066);
   a003=(a017?a003:0);
   if (res[1]!=0) res[1][11]=a003;
-  a066=arg[11]? arg[11][12] : 0;
+  a066=arg[12]? arg[12][12] : 0;
   a066=(a050*a066);
-  a023=arg[11]? arg[11][9] : 0;
+  a023=arg[12]? arg[12][9] : 0;
   a052=(a052+a023);
   a052=(a037*a052);
   a066=(a066+a052);
   a066=(a017?a066:0);
   if (res[1]!=0) res[1][12]=a066;
-  a052=(a009*a042);
+  a052=(a060*a042);
   a032=(a032+a020);
   a020=(a044*a032);
   a052=(a052+a020);
   a020=(a043*a052);
   a032=(a042*a032);
-  a009=(a009*a044);
-  a032=(a032-a009);
-  a009=(a032*a045);
-  a020=(a020-a009);
+  a060=(a060*a044);
+  a032=(a032-a060);
+  a060=(a032*a045);
+  a020=(a020-a060);
   if (res[1]!=0) res[1][13]=a020;
-  a009=(a032*a042);
+  a060=(a032*a042);
   a023=(a052*a044);
-  a009=(a009+a023);
-  if (res[1]!=0) res[1][14]=a009;
+  a060=(a060+a023);
+  if (res[1]!=0) res[1][14]=a060;
   if (res[1]!=0) res[1][15]=a064;
   a023=(a049*a045);
   a023=(a032-a023);
@@ -14640,9 +14686,9 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[1]!=0) res[1][40]=a064;
   if (res[1]!=0) res[1][41]=a064;
   if (res[1]!=0) res[1][42]=a064;
-  a025=arg[11]? arg[11][43] : 0;
+  a025=arg[12]? arg[12][43] : 0;
   a025=(a050*a025);
-  a002=arg[11]? arg[11][13] : 0;
+  a002=arg[12]? arg[12][13] : 0;
   a002=(a020+a002);
   a002=(a037*a002);
   a025=(a025+a002);
@@ -14650,266 +14696,266 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a002=(a031?a020:0);
   a025=(a025+a002);
   if (res[1]!=0) res[1][43]=a025;
-  a002=arg[11]? arg[11][44] : 0;
+  a002=arg[12]? arg[12][44] : 0;
   a002=(a050*a002);
-  a000=arg[11]? arg[11][14] : 0;
-  a000=(a009+a000);
+  a000=arg[12]? arg[12][14] : 0;
+  a000=(a060+a000);
   a000=(a037*a000);
   a002=(a002+a000);
   a002=(a017?a002:0);
-  a000=(a031?a009:0);
+  a000=(a031?a060:0);
   a002=(a002+a000);
   if (res[1]!=0) res[1][44]=a002;
-  a000=arg[11]? arg[11][45] : 0;
+  a000=arg[12]? arg[12][45] : 0;
   a000=(a050*a000);
-  a056=arg[11]? arg[11][15] : 0;
+  a053=arg[12]? arg[12][15] : 0;
+  a053=(a037*a053);
+  a000=(a000+a053);
+  a053=(a017?a000:0);
+  if (res[1]!=0) res[1][45]=a053;
+  a053=arg[12]? arg[12][46] : 0;
+  a053=(a050*a053);
+  a056=arg[12]? arg[12][16] : 0;
+  a056=(a023+a056);
   a056=(a037*a056);
-  a000=(a000+a056);
-  a056=(a017?a000:0);
-  if (res[1]!=0) res[1][45]=a056;
-  a056=arg[11]? arg[11][46] : 0;
+  a053=(a053+a056);
+  a053=(a017?a053:0);
+  a056=(a031?a023:0);
+  a053=(a053+a056);
+  if (res[1]!=0) res[1][46]=a053;
+  a056=arg[12]? arg[12][47] : 0;
   a056=(a050*a056);
-  a041=arg[11]? arg[11][16] : 0;
-  a041=(a023+a041);
+  a041=arg[12]? arg[12][17] : 0;
+  a041=(a026+a041);
   a041=(a037*a041);
   a056=(a056+a041);
   a056=(a017?a056:0);
-  a041=(a031?a023:0);
+  a041=(a031?a026:0);
   a056=(a056+a041);
-  if (res[1]!=0) res[1][46]=a056;
-  a041=arg[11]? arg[11][47] : 0;
+  if (res[1]!=0) res[1][47]=a056;
+  a041=arg[12]? arg[12][48] : 0;
   a041=(a050*a041);
-  a055=arg[11]? arg[11][17] : 0;
-  a055=(a026+a055);
+  a055=arg[12]? arg[12][18] : 0;
+  a055=(a032+a055);
   a055=(a037*a055);
   a041=(a041+a055);
   a041=(a017?a041:0);
-  a055=(a031?a026:0);
+  a055=(a031?a032:0);
   a041=(a041+a055);
-  if (res[1]!=0) res[1][47]=a041;
-  a055=arg[11]? arg[11][48] : 0;
+  if (res[1]!=0) res[1][48]=a041;
+  a055=arg[12]? arg[12][49] : 0;
   a055=(a050*a055);
-  a021=arg[11]? arg[11][18] : 0;
-  a021=(a032+a021);
+  a021=arg[12]? arg[12][19] : 0;
+  a021=(a021-a034);
   a021=(a037*a021);
   a055=(a055+a021);
   a055=(a017?a055:0);
-  a021=(a031?a032:0);
-  a055=(a055+a021);
-  if (res[1]!=0) res[1][48]=a055;
-  a021=arg[11]? arg[11][49] : 0;
-  a021=(a050*a021);
-  a001=arg[11]? arg[11][19] : 0;
-  a001=(a001-a034);
-  a001=(a037*a001);
-  a021=(a021+a001);
-  a021=(a017?a021:0);
   a035=(a031?a035:0);
-  a021=(a021+a035);
-  if (res[1]!=0) res[1][49]=a021;
-  a035=arg[11]? arg[11][50] : 0;
+  a055=(a055+a035);
+  if (res[1]!=0) res[1][49]=a055;
+  a035=arg[12]? arg[12][50] : 0;
   a035=(a050*a035);
-  a001=arg[11]? arg[11][20] : 0;
-  a001=(a001-a008);
-  a001=(a037*a001);
-  a035=(a035+a001);
+  a021=arg[12]? arg[12][20] : 0;
+  a021=(a021-a008);
+  a021=(a037*a021);
+  a035=(a035+a021);
   a035=(a017?a035:0);
   a005=(a031?a005:0);
   a035=(a035+a005);
   if (res[1]!=0) res[1][50]=a035;
-  a005=arg[11]? arg[11][51] : 0;
+  a005=arg[12]? arg[12][51] : 0;
   a005=(a050*a005);
-  a001=arg[11]? arg[11][21] : 0;
-  a001=(a001-a052);
-  a001=(a037*a001);
-  a005=(a005+a001);
+  a021=arg[12]? arg[12][21] : 0;
+  a021=(a021-a052);
+  a021=(a037*a021);
+  a005=(a005+a021);
   a005=(a017?a005:0);
   a004=(a031?a004:0);
   a005=(a005+a004);
   if (res[1]!=0) res[1][51]=a005;
-  a004=arg[11]? arg[11][52] : 0;
+  a004=arg[12]? arg[12][52] : 0;
   a004=(a050*a004);
-  a001=arg[11]? arg[11][22] : 0;
+  a021=arg[12]? arg[12][22] : 0;
+  a021=(a037*a021);
+  a004=(a004+a021);
+  a021=(a017?a004:0);
+  if (res[1]!=0) res[1][52]=a021;
+  a021=arg[12]? arg[12][53] : 0;
+  a021=(a050*a021);
+  a001=arg[12]? arg[12][23] : 0;
   a001=(a037*a001);
-  a004=(a004+a001);
-  a001=(a017?a004:0);
-  if (res[1]!=0) res[1][52]=a001;
-  a001=arg[11]? arg[11][53] : 0;
+  a021=(a021+a001);
+  a001=(a017?a021:0);
+  if (res[1]!=0) res[1][53]=a001;
+  a001=arg[12]? arg[12][54] : 0;
   a001=(a050*a001);
-  a027=arg[11]? arg[11][23] : 0;
+  a027=arg[12]? arg[12][24] : 0;
   a027=(a037*a027);
   a001=(a001+a027);
   a027=(a017?a001:0);
-  if (res[1]!=0) res[1][53]=a027;
-  a027=arg[11]? arg[11][54] : 0;
+  if (res[1]!=0) res[1][54]=a027;
+  a027=arg[12]? arg[12][55] : 0;
   a027=(a050*a027);
-  a030=arg[11]? arg[11][24] : 0;
+  a030=arg[12]? arg[12][25] : 0;
+  a030=(a049+a030);
   a030=(a037*a030);
   a027=(a027+a030);
-  a030=(a017?a027:0);
-  if (res[1]!=0) res[1][54]=a030;
-  a030=arg[11]? arg[11][55] : 0;
+  a027=(a017?a027:0);
+  a031=(a031?a049:0);
+  a027=(a027+a031);
+  if (res[1]!=0) res[1][55]=a027;
+  a030=arg[12]? arg[12][56] : 0;
   a030=(a050*a030);
-  a029=arg[11]? arg[11][25] : 0;
+  a029=arg[12]? arg[12][26] : 0;
   a029=(a049+a029);
   a029=(a037*a029);
   a030=(a030+a029);
   a030=(a017?a030:0);
-  a031=(a031?a049:0);
   a030=(a030+a031);
-  if (res[1]!=0) res[1][55]=a030;
-  a029=arg[11]? arg[11][56] : 0;
+  if (res[1]!=0) res[1][56]=a030;
+  a029=arg[12]? arg[12][57] : 0;
   a029=(a050*a029);
-  a016=arg[11]? arg[11][26] : 0;
+  a016=arg[12]? arg[12][27] : 0;
   a016=(a049+a016);
   a016=(a037*a016);
   a029=(a029+a016);
   a029=(a017?a029:0);
   a029=(a029+a031);
-  if (res[1]!=0) res[1][56]=a029;
-  a016=arg[11]? arg[11][57] : 0;
+  if (res[1]!=0) res[1][57]=a029;
+  a016=arg[12]? arg[12][58] : 0;
   a016=(a050*a016);
-  a013=arg[11]? arg[11][27] : 0;
+  a013=arg[12]? arg[12][28] : 0;
   a013=(a049+a013);
   a013=(a037*a013);
   a016=(a016+a013);
   a016=(a017?a016:0);
   a016=(a016+a031);
-  if (res[1]!=0) res[1][57]=a016;
-  a013=arg[11]? arg[11][58] : 0;
+  if (res[1]!=0) res[1][58]=a016;
+  a013=arg[12]? arg[12][59] : 0;
   a013=(a050*a013);
-  a068=arg[11]? arg[11][28] : 0;
+  a068=arg[12]? arg[12][29] : 0;
   a068=(a049+a068);
   a068=(a037*a068);
   a013=(a013+a068);
   a013=(a017?a013:0);
   a013=(a013+a031);
-  if (res[1]!=0) res[1][58]=a013;
-  a068=arg[11]? arg[11][59] : 0;
+  if (res[1]!=0) res[1][59]=a013;
+  a068=arg[12]? arg[12][60] : 0;
   a068=(a050*a068);
-  a069=arg[11]? arg[11][29] : 0;
+  a069=arg[12]? arg[12][30] : 0;
   a069=(a049+a069);
   a069=(a037*a069);
   a068=(a068+a069);
   a068=(a017?a068:0);
   a068=(a068+a031);
-  if (res[1]!=0) res[1][59]=a068;
-  a069=arg[11]? arg[11][60] : 0;
+  if (res[1]!=0) res[1][60]=a068;
+  a031=arg[12]? arg[12][61] : 0;
+  a031=(a050*a031);
+  a069=arg[12]? arg[12][31] : 0;
+  a069=(a037*a069);
+  a031=(a031+a069);
+  a069=(a017?a031:0);
+  if (res[1]!=0) res[1][61]=a069;
+  a069=arg[12]? arg[12][62] : 0;
   a069=(a050*a069);
-  a070=arg[11]? arg[11][30] : 0;
-  a070=(a049+a070);
+  a070=arg[12]? arg[12][32] : 0;
   a070=(a037*a070);
   a069=(a069+a070);
-  a069=(a017?a069:0);
-  a069=(a069+a031);
-  if (res[1]!=0) res[1][60]=a069;
-  a031=arg[11]? arg[11][61] : 0;
-  a031=(a050*a031);
-  a070=arg[11]? arg[11][31] : 0;
-  a070=(a037*a070);
-  a031=(a031+a070);
-  a070=(a017?a031:0);
-  if (res[1]!=0) res[1][61]=a070;
-  a070=arg[11]? arg[11][62] : 0;
+  a070=(a017?a069:0);
+  if (res[1]!=0) res[1][62]=a070;
+  a070=arg[12]? arg[12][63] : 0;
   a070=(a050*a070);
-  a071=arg[11]? arg[11][32] : 0;
+  a071=arg[12]? arg[12][33] : 0;
   a071=(a037*a071);
   a070=(a070+a071);
   a071=(a017?a070:0);
-  if (res[1]!=0) res[1][62]=a071;
-  a071=arg[11]? arg[11][63] : 0;
+  if (res[1]!=0) res[1][63]=a071;
+  a071=arg[12]? arg[12][64] : 0;
   a071=(a050*a071);
-  a072=arg[11]? arg[11][33] : 0;
+  a072=arg[12]? arg[12][34] : 0;
   a072=(a037*a072);
   a071=(a071+a072);
   a072=(a017?a071:0);
-  if (res[1]!=0) res[1][63]=a072;
-  a072=arg[11]? arg[11][64] : 0;
+  if (res[1]!=0) res[1][64]=a072;
+  a072=arg[12]? arg[12][65] : 0;
   a072=(a050*a072);
-  a073=arg[11]? arg[11][34] : 0;
+  a073=arg[12]? arg[12][35] : 0;
   a073=(a037*a073);
   a072=(a072+a073);
   a073=(a017?a072:0);
-  if (res[1]!=0) res[1][64]=a073;
-  a073=arg[11]? arg[11][65] : 0;
+  if (res[1]!=0) res[1][65]=a073;
+  a073=arg[12]? arg[12][66] : 0;
   a073=(a050*a073);
-  a074=arg[11]? arg[11][35] : 0;
+  a074=arg[12]? arg[12][36] : 0;
   a074=(a037*a074);
   a073=(a073+a074);
   a074=(a017?a073:0);
-  if (res[1]!=0) res[1][65]=a074;
-  a074=arg[11]? arg[11][66] : 0;
+  if (res[1]!=0) res[1][66]=a074;
+  a074=arg[12]? arg[12][67] : 0;
   a074=(a050*a074);
-  a075=arg[11]? arg[11][36] : 0;
+  a075=arg[12]? arg[12][37] : 0;
   a075=(a037*a075);
   a074=(a074+a075);
   a075=(a017?a074:0);
-  if (res[1]!=0) res[1][66]=a075;
-  a075=arg[11]? arg[11][67] : 0;
+  if (res[1]!=0) res[1][67]=a075;
+  a075=arg[12]? arg[12][68] : 0;
   a075=(a050*a075);
-  a076=arg[11]? arg[11][37] : 0;
+  a076=arg[12]? arg[12][38] : 0;
   a076=(a037*a076);
   a075=(a075+a076);
   a076=(a017?a075:0);
-  if (res[1]!=0) res[1][67]=a076;
-  a076=arg[11]? arg[11][68] : 0;
+  if (res[1]!=0) res[1][68]=a076;
+  a076=arg[12]? arg[12][69] : 0;
   a076=(a050*a076);
-  a077=arg[11]? arg[11][38] : 0;
+  a077=arg[12]? arg[12][39] : 0;
   a077=(a037*a077);
   a076=(a076+a077);
   a077=(a017?a076:0);
-  if (res[1]!=0) res[1][68]=a077;
-  a077=arg[11]? arg[11][69] : 0;
+  if (res[1]!=0) res[1][69]=a077;
+  a077=arg[12]? arg[12][70] : 0;
   a077=(a050*a077);
-  a078=arg[11]? arg[11][39] : 0;
+  a078=arg[12]? arg[12][40] : 0;
   a078=(a037*a078);
   a077=(a077+a078);
   a078=(a017?a077:0);
-  if (res[1]!=0) res[1][69]=a078;
-  a078=arg[11]? arg[11][70] : 0;
+  if (res[1]!=0) res[1][70]=a078;
+  a078=arg[12]? arg[12][71] : 0;
   a078=(a050*a078);
-  a079=arg[11]? arg[11][40] : 0;
+  a079=arg[12]? arg[12][41] : 0;
   a079=(a037*a079);
   a078=(a078+a079);
   a079=(a017?a078:0);
-  if (res[1]!=0) res[1][70]=a079;
-  a079=arg[11]? arg[11][71] : 0;
+  if (res[1]!=0) res[1][71]=a079;
+  a079=arg[12]? arg[12][72] : 0;
   a079=(a050*a079);
-  a080=arg[11]? arg[11][41] : 0;
+  a080=arg[12]? arg[12][42] : 0;
   a080=(a037*a080);
   a079=(a079+a080);
   a080=(a017?a079:0);
-  if (res[1]!=0) res[1][71]=a080;
-  a080=arg[11]? arg[11][72] : 0;
-  a080=(a050*a080);
-  a081=arg[11]? arg[11][42] : 0;
-  a081=(a037*a081);
+  if (res[1]!=0) res[1][72]=a080;
+  a080=(a022*a042);
+  a081=(a006*a044);
   a080=(a080+a081);
-  a081=(a017?a080:0);
-  if (res[1]!=0) res[1][72]=a081;
-  a081=(a022*a042);
-  a082=(a006*a044);
-  a081=(a081+a082);
-  a082=(a043*a081);
+  a081=(a043*a080);
   a006=(a006*a042);
   a022=(a022*a044);
   a006=(a006-a022);
   a022=(a006*a045);
-  a082=(a082-a022);
-  if (res[1]!=0) res[1][73]=a082;
+  a081=(a081-a022);
+  if (res[1]!=0) res[1][73]=a081;
   a022=(a006*a042);
-  a083=(a081*a044);
-  a022=(a022+a083);
+  a082=(a080*a044);
+  a022=(a022+a082);
   a045=(a010*a045);
-  a083=(a010*a042);
-  a083=(a045+a083);
-  a084=(a052*a083);
+  a082=(a010*a042);
+  a082=(a045+a082);
+  a083=(a052*a082);
   a043=(a010*a043);
   a010=(a010*a044);
   a010=(a043-a010);
-  a085=(a032*a010);
-  a084=(a084+a085);
-  a022=(a022+a084);
+  a084=(a032*a010);
+  a083=(a083+a084);
+  a022=(a022+a083);
   if (res[1]!=0) res[1][74]=a022;
   a042=(a014*a042);
   a042=(a042-a045);
@@ -14927,14 +14973,14 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a043=(a049*a043);
   a043=(a006+a043);
   if (res[1]!=0) res[1][78]=a043;
-  a014=(-a081);
+  a014=(-a080);
   if (res[1]!=0) res[1][79]=a014;
-  a083=(a049*a083);
-  a083=(a081+a083);
-  a014=(-a083);
+  a082=(a049*a082);
+  a082=(a080+a082);
+  a014=(-a082);
   if (res[1]!=0) res[1][80]=a014;
   a042=(a049*a042);
-  a042=(a042-a081);
+  a042=(a042-a080);
   if (res[1]!=0) res[1][81]=a042;
   if (res[1]!=0) res[1][82]=a064;
   if (res[1]!=0) res[1][83]=a064;
@@ -14957,2211 +15003,679 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[1]!=0) res[1][100]=a064;
   if (res[1]!=0) res[1][101]=a064;
   if (res[1]!=0) res[1][102]=a064;
-  a014=arg[11]? arg[11][103] : 0;
-  a014=(a050*a014);
-  a044=arg[11]? arg[11][73] : 0;
-  a082=(a082+a044);
-  a082=(a037*a082);
-  a014=(a014+a082);
-  a014=(a017?a014:0);
-  if (res[1]!=0) res[1][103]=a014;
-  a082=arg[11]? arg[11][104] : 0;
-  a082=(a050*a082);
-  a044=arg[11]? arg[11][74] : 0;
-  a022=(a022+a044);
+  a064=arg[12]? arg[12][103] : 0;
+  a064=(a050*a064);
+  a014=arg[12]? arg[12][73] : 0;
+  a081=(a081+a014);
+  a081=(a037*a081);
+  a064=(a064+a081);
+  a064=(a017?a064:0);
+  if (res[1]!=0) res[1][103]=a064;
+  a081=arg[12]? arg[12][104] : 0;
+  a081=(a050*a081);
+  a014=arg[12]? arg[12][74] : 0;
+  a022=(a022+a014);
   a022=(a037*a022);
-  a082=(a082+a022);
-  a082=(a017?a082:0);
-  if (res[1]!=0) res[1][104]=a082;
-  a022=arg[11]? arg[11][105] : 0;
+  a081=(a081+a022);
+  a081=(a017?a081:0);
+  if (res[1]!=0) res[1][104]=a081;
+  a022=arg[12]? arg[12][105] : 0;
   a022=(a050*a022);
-  a044=arg[11]? arg[11][75] : 0;
-  a044=(a044-a045);
-  a044=(a037*a044);
-  a022=(a022+a044);
+  a014=arg[12]? arg[12][75] : 0;
+  a014=(a014-a045);
+  a014=(a037*a014);
+  a022=(a022+a014);
   a022=(a017?a022:0);
   if (res[1]!=0) res[1][105]=a022;
-  a044=arg[11]? arg[11][106] : 0;
-  a044=(a050*a044);
-  a045=arg[11]? arg[11][76] : 0;
+  a014=arg[12]? arg[12][106] : 0;
+  a014=(a050*a014);
+  a045=arg[12]? arg[12][76] : 0;
   a006=(a006+a045);
   a006=(a037*a006);
-  a044=(a044+a006);
-  a044=(a017?a044:0);
-  if (res[1]!=0) res[1][106]=a044;
-  a006=arg[11]? arg[11][107] : 0;
+  a014=(a014+a006);
+  a014=(a017?a014:0);
+  if (res[1]!=0) res[1][106]=a014;
+  a006=arg[12]? arg[12][107] : 0;
   a006=(a050*a006);
-  a045=arg[11]? arg[11][77] : 0;
+  a045=arg[12]? arg[12][77] : 0;
   a010=(a010+a045);
   a010=(a037*a010);
   a006=(a006+a010);
   a006=(a017?a006:0);
   if (res[1]!=0) res[1][107]=a006;
-  a010=arg[11]? arg[11][108] : 0;
+  a010=arg[12]? arg[12][108] : 0;
   a010=(a050*a010);
-  a045=arg[11]? arg[11][78] : 0;
+  a045=arg[12]? arg[12][78] : 0;
   a043=(a043+a045);
   a043=(a037*a043);
   a010=(a010+a043);
   a010=(a017?a010:0);
   if (res[1]!=0) res[1][108]=a010;
-  a043=arg[11]? arg[11][109] : 0;
+  a043=arg[12]? arg[12][109] : 0;
   a043=(a050*a043);
-  a045=arg[11]? arg[11][79] : 0;
-  a045=(a045-a081);
+  a045=arg[12]? arg[12][79] : 0;
+  a045=(a045-a080);
   a045=(a037*a045);
   a043=(a043+a045);
   a043=(a017?a043:0);
   if (res[1]!=0) res[1][109]=a043;
-  a045=arg[11]? arg[11][110] : 0;
+  a045=arg[12]? arg[12][110] : 0;
   a045=(a050*a045);
-  a081=arg[11]? arg[11][80] : 0;
-  a081=(a081-a083);
-  a081=(a037*a081);
-  a045=(a045+a081);
+  a080=arg[12]? arg[12][80] : 0;
+  a080=(a080-a082);
+  a080=(a037*a080);
+  a045=(a045+a080);
   a045=(a017?a045:0);
   if (res[1]!=0) res[1][110]=a045;
-  a081=arg[11]? arg[11][111] : 0;
-  a081=(a050*a081);
-  a083=arg[11]? arg[11][81] : 0;
-  a042=(a042+a083);
+  a080=arg[12]? arg[12][111] : 0;
+  a080=(a050*a080);
+  a082=arg[12]? arg[12][81] : 0;
+  a042=(a042+a082);
   a042=(a037*a042);
-  a081=(a081+a042);
-  a081=(a017?a081:0);
-  if (res[1]!=0) res[1][111]=a081;
-  a042=arg[11]? arg[11][112] : 0;
+  a080=(a080+a042);
+  a080=(a017?a080:0);
+  if (res[1]!=0) res[1][111]=a080;
+  a042=arg[12]? arg[12][112] : 0;
   a042=(a050*a042);
-  a083=arg[11]? arg[11][82] : 0;
-  a083=(a037*a083);
-  a042=(a042+a083);
+  a082=arg[12]? arg[12][82] : 0;
+  a082=(a037*a082);
+  a042=(a042+a082);
   a042=(a017?a042:0);
   if (res[1]!=0) res[1][112]=a042;
-  a083=arg[11]? arg[11][113] : 0;
+  a082=arg[12]? arg[12][113] : 0;
+  a082=(a050*a082);
+  a044=arg[12]? arg[12][83] : 0;
+  a044=(a037*a044);
+  a082=(a082+a044);
+  a082=(a017?a082:0);
+  if (res[1]!=0) res[1][113]=a082;
+  a044=arg[12]? arg[12][114] : 0;
+  a044=(a050*a044);
+  a083=arg[12]? arg[12][84] : 0;
+  a083=(a037*a083);
+  a044=(a044+a083);
+  a044=(a017?a044:0);
+  if (res[1]!=0) res[1][114]=a044;
+  a083=arg[12]? arg[12][115] : 0;
   a083=(a050*a083);
-  a084=arg[11]? arg[11][83] : 0;
+  a084=arg[12]? arg[12][85] : 0;
   a084=(a037*a084);
   a083=(a083+a084);
   a083=(a017?a083:0);
-  if (res[1]!=0) res[1][113]=a083;
-  a084=arg[11]? arg[11][114] : 0;
+  if (res[1]!=0) res[1][115]=a083;
+  a084=arg[12]? arg[12][116] : 0;
   a084=(a050*a084);
-  a085=arg[11]? arg[11][84] : 0;
+  a085=arg[12]? arg[12][86] : 0;
   a085=(a037*a085);
   a084=(a084+a085);
   a084=(a017?a084:0);
-  if (res[1]!=0) res[1][114]=a084;
-  a085=arg[11]? arg[11][115] : 0;
+  if (res[1]!=0) res[1][116]=a084;
+  a085=arg[12]? arg[12][117] : 0;
   a085=(a050*a085);
-  a086=arg[11]? arg[11][85] : 0;
+  a086=arg[12]? arg[12][87] : 0;
   a086=(a037*a086);
   a085=(a085+a086);
   a085=(a017?a085:0);
-  if (res[1]!=0) res[1][115]=a085;
-  a086=arg[11]? arg[11][116] : 0;
+  if (res[1]!=0) res[1][117]=a085;
+  a086=arg[12]? arg[12][118] : 0;
   a086=(a050*a086);
-  a087=arg[11]? arg[11][86] : 0;
+  a087=arg[12]? arg[12][88] : 0;
   a087=(a037*a087);
   a086=(a086+a087);
   a086=(a017?a086:0);
-  if (res[1]!=0) res[1][116]=a086;
-  a087=arg[11]? arg[11][117] : 0;
+  if (res[1]!=0) res[1][118]=a086;
+  a087=arg[12]? arg[12][119] : 0;
   a087=(a050*a087);
-  a088=arg[11]? arg[11][87] : 0;
+  a088=arg[12]? arg[12][89] : 0;
   a088=(a037*a088);
   a087=(a087+a088);
   a087=(a017?a087:0);
-  if (res[1]!=0) res[1][117]=a087;
-  a088=arg[11]? arg[11][118] : 0;
+  if (res[1]!=0) res[1][119]=a087;
+  a088=arg[12]? arg[12][120] : 0;
   a088=(a050*a088);
-  a089=arg[11]? arg[11][88] : 0;
+  a089=arg[12]? arg[12][90] : 0;
   a089=(a037*a089);
   a088=(a088+a089);
   a088=(a017?a088:0);
-  if (res[1]!=0) res[1][118]=a088;
-  a089=arg[11]? arg[11][119] : 0;
+  if (res[1]!=0) res[1][120]=a088;
+  a089=arg[12]? arg[12][121] : 0;
   a089=(a050*a089);
-  a090=arg[11]? arg[11][89] : 0;
+  a090=arg[12]? arg[12][91] : 0;
   a090=(a037*a090);
   a089=(a089+a090);
   a089=(a017?a089:0);
-  if (res[1]!=0) res[1][119]=a089;
-  a090=arg[11]? arg[11][120] : 0;
+  if (res[1]!=0) res[1][121]=a089;
+  a090=arg[12]? arg[12][122] : 0;
   a090=(a050*a090);
-  a091=arg[11]? arg[11][90] : 0;
+  a091=arg[12]? arg[12][92] : 0;
   a091=(a037*a091);
   a090=(a090+a091);
   a090=(a017?a090:0);
-  if (res[1]!=0) res[1][120]=a090;
-  a091=arg[11]? arg[11][121] : 0;
+  if (res[1]!=0) res[1][122]=a090;
+  a091=arg[12]? arg[12][123] : 0;
   a091=(a050*a091);
-  a092=arg[11]? arg[11][91] : 0;
+  a092=arg[12]? arg[12][93] : 0;
   a092=(a037*a092);
   a091=(a091+a092);
   a091=(a017?a091:0);
-  if (res[1]!=0) res[1][121]=a091;
-  a092=arg[11]? arg[11][122] : 0;
+  if (res[1]!=0) res[1][123]=a091;
+  a092=arg[12]? arg[12][124] : 0;
   a092=(a050*a092);
-  a093=arg[11]? arg[11][92] : 0;
+  a093=arg[12]? arg[12][94] : 0;
   a093=(a037*a093);
   a092=(a092+a093);
   a092=(a017?a092:0);
-  if (res[1]!=0) res[1][122]=a092;
-  a093=arg[11]? arg[11][123] : 0;
+  if (res[1]!=0) res[1][124]=a092;
+  a093=arg[12]? arg[12][125] : 0;
   a093=(a050*a093);
-  a094=arg[11]? arg[11][93] : 0;
+  a094=arg[12]? arg[12][95] : 0;
   a094=(a037*a094);
   a093=(a093+a094);
   a093=(a017?a093:0);
-  if (res[1]!=0) res[1][123]=a093;
-  a094=arg[11]? arg[11][124] : 0;
+  if (res[1]!=0) res[1][125]=a093;
+  a094=arg[12]? arg[12][126] : 0;
   a094=(a050*a094);
-  a095=arg[11]? arg[11][94] : 0;
+  a095=arg[12]? arg[12][96] : 0;
   a095=(a037*a095);
   a094=(a094+a095);
   a094=(a017?a094:0);
-  if (res[1]!=0) res[1][124]=a094;
-  a095=arg[11]? arg[11][125] : 0;
+  if (res[1]!=0) res[1][126]=a094;
+  a095=arg[12]? arg[12][127] : 0;
   a095=(a050*a095);
-  a096=arg[11]? arg[11][95] : 0;
+  a096=arg[12]? arg[12][97] : 0;
   a096=(a037*a096);
   a095=(a095+a096);
   a095=(a017?a095:0);
-  if (res[1]!=0) res[1][125]=a095;
-  a096=arg[11]? arg[11][126] : 0;
+  if (res[1]!=0) res[1][127]=a095;
+  a096=arg[12]? arg[12][128] : 0;
   a096=(a050*a096);
-  a097=arg[11]? arg[11][96] : 0;
+  a097=arg[12]? arg[12][98] : 0;
   a097=(a037*a097);
   a096=(a096+a097);
   a096=(a017?a096:0);
-  if (res[1]!=0) res[1][126]=a096;
-  a097=arg[11]? arg[11][127] : 0;
+  if (res[1]!=0) res[1][128]=a096;
+  a097=arg[12]? arg[12][129] : 0;
   a097=(a050*a097);
-  a098=arg[11]? arg[11][97] : 0;
+  a098=arg[12]? arg[12][99] : 0;
   a098=(a037*a098);
   a097=(a097+a098);
   a097=(a017?a097:0);
-  if (res[1]!=0) res[1][127]=a097;
-  a098=arg[11]? arg[11][128] : 0;
+  if (res[1]!=0) res[1][129]=a097;
+  a098=arg[12]? arg[12][130] : 0;
   a098=(a050*a098);
-  a099=arg[11]? arg[11][98] : 0;
+  a099=arg[12]? arg[12][100] : 0;
   a099=(a037*a099);
   a098=(a098+a099);
   a098=(a017?a098:0);
-  if (res[1]!=0) res[1][128]=a098;
-  a099=arg[11]? arg[11][129] : 0;
+  if (res[1]!=0) res[1][130]=a098;
+  a099=arg[12]? arg[12][131] : 0;
   a099=(a050*a099);
-  a100=arg[11]? arg[11][99] : 0;
+  a100=arg[12]? arg[12][101] : 0;
   a100=(a037*a100);
   a099=(a099+a100);
   a099=(a017?a099:0);
-  if (res[1]!=0) res[1][129]=a099;
-  a100=arg[11]? arg[11][130] : 0;
-  a100=(a050*a100);
-  a101=arg[11]? arg[11][100] : 0;
-  a101=(a037*a101);
-  a100=(a100+a101);
-  a100=(a017?a100:0);
-  if (res[1]!=0) res[1][130]=a100;
-  a101=arg[11]? arg[11][131] : 0;
-  a101=(a050*a101);
-  a102=arg[11]? arg[11][101] : 0;
-  a102=(a037*a102);
-  a101=(a101+a102);
-  a101=(a017?a101:0);
-  if (res[1]!=0) res[1][131]=a101;
-  a102=arg[11]? arg[11][132] : 0;
-  a050=(a050*a102);
-  a102=arg[11]? arg[11][102] : 0;
-  a037=(a037*a102);
+  if (res[1]!=0) res[1][131]=a099;
+  a100=arg[12]? arg[12][132] : 0;
+  a050=(a050*a100);
+  a100=arg[12]? arg[12][102] : 0;
+  a037=(a037*a100);
   a050=(a050+a037);
   a050=(a017?a050:0);
   if (res[1]!=0) res[1][132]=a050;
   a037=arg[8]? arg[8][3] : 0;
-  a102=arg[11]? arg[11][133] : 0;
+  a100=arg[12]? arg[12][133] : 0;
+  a100=(a037*a100);
+  a101=arg[8]? arg[8][4] : 0;
+  a102=arg[12]? arg[12][136] : 0;
+  a102=(a101*a102);
+  a100=(a100+a102);
+  a100=(a017?a100:0);
+  if (res[1]!=0) res[1][133]=a100;
+  a102=arg[12]? arg[12][134] : 0;
   a102=(a037*a102);
-  a103=arg[8]? arg[8][4] : 0;
-  a104=arg[11]? arg[11][136] : 0;
-  a104=(a103*a104);
-  a102=(a102+a104);
+  a103=arg[12]? arg[12][137] : 0;
+  a103=(a101*a103);
+  a102=(a102+a103);
   a102=(a017?a102:0);
-  if (res[1]!=0) res[1][133]=a102;
-  a104=arg[11]? arg[11][134] : 0;
-  a104=(a037*a104);
-  a105=arg[11]? arg[11][137] : 0;
-  a105=(a103*a105);
-  a104=(a104+a105);
-  a104=(a017?a104:0);
-  if (res[1]!=0) res[1][134]=a104;
-  a105=arg[11]? arg[11][135] : 0;
-  a037=(a037*a105);
-  a105=arg[11]? arg[11][138] : 0;
-  a103=(a103*a105);
-  a037=(a037+a103);
+  if (res[1]!=0) res[1][134]=a102;
+  a103=arg[12]? arg[12][135] : 0;
+  a037=(a037*a103);
+  a103=arg[12]? arg[12][138] : 0;
+  a101=(a101*a103);
+  a037=(a037+a101);
   a037=(a017?a037:0);
   if (res[1]!=0) res[1][135]=a037;
   if (res[1]!=0) res[1][136]=a007;
   if (res[1]!=0) res[1][137]=a024;
   if (res[1]!=0) res[1][138]=a067;
-  a067=arg[8]? arg[8][0] : 0;
+  a067=arg[7]? arg[7][0] : 0;
+  a024=sqrt(a067);
+  a007=arg[8]? arg[8][0] : 0;
   a020=(a020-a025);
-  a020=(a067*a020);
-  a020=(a020+a014);
-  if (res[2]!=0) res[2][0]=a020;
-  a009=(a009-a002);
-  a009=(a067*a009);
-  a009=(a009+a082);
-  if (res[2]!=0) res[2][1]=a009;
-  a000=(a067*a000);
+  a020=(a007*a020);
+  a020=(a020+a064);
+  a064=(a024*a020);
+  if (res[2]!=0) res[2][0]=a064;
+  a064=arg[7]? arg[7][1] : 0;
+  a025=sqrt(a064);
+  a060=(a060-a002);
+  a060=(a007*a060);
+  a060=(a060+a081);
+  a081=(a025*a060);
+  if (res[2]!=0) res[2][1]=a081;
+  a081=arg[7]? arg[7][2] : 0;
+  a002=sqrt(a081);
+  a000=(a007*a000);
   a000=(a017?a000:0);
   a022=(a022-a000);
-  if (res[2]!=0) res[2][2]=a022;
-  a023=(a023-a056);
-  a023=(a067*a023);
-  a023=(a023+a044);
-  if (res[2]!=0) res[2][3]=a023;
-  a026=(a026-a041);
-  a026=(a067*a026);
+  a000=(a002*a022);
+  if (res[2]!=0) res[2][2]=a000;
+  a023=(a023-a053);
+  a023=(a007*a023);
+  a023=(a023+a014);
+  a014=(a024*a023);
+  if (res[2]!=0) res[2][3]=a014;
+  a026=(a026-a056);
+  a026=(a007*a026);
   a026=(a026+a006);
-  if (res[2]!=0) res[2][4]=a026;
-  a032=(a032-a055);
-  a032=(a067*a032);
+  a006=(a025*a026);
+  if (res[2]!=0) res[2][4]=a006;
+  a032=(a032-a041);
+  a032=(a007*a032);
   a032=(a032+a010);
-  if (res[2]!=0) res[2][5]=a032;
-  a034=(a034+a021);
-  a034=(a067*a034);
+  a010=(a002*a032);
+  if (res[2]!=0) res[2][5]=a010;
+  a034=(a034+a055);
+  a034=(a007*a034);
   a043=(a043-a034);
-  if (res[2]!=0) res[2][6]=a043;
+  a034=(a024*a043);
+  if (res[2]!=0) res[2][6]=a034;
   a008=(a008+a035);
-  a008=(a067*a008);
+  a008=(a007*a008);
   a045=(a045-a008);
-  if (res[2]!=0) res[2][7]=a045;
+  a008=(a025*a045);
+  if (res[2]!=0) res[2][7]=a008;
   a052=(a052+a005);
-  a052=(a067*a052);
-  a081=(a081-a052);
-  if (res[2]!=0) res[2][8]=a081;
-  a004=(a067*a004);
+  a052=(a007*a052);
+  a080=(a080-a052);
+  a052=(a002*a080);
+  if (res[2]!=0) res[2][8]=a052;
+  a004=(a007*a004);
   a004=(a017?a004:0);
   a042=(a042-a004);
-  if (res[2]!=0) res[2][9]=a042;
-  a001=(a067*a001);
+  a004=(a024*a042);
+  if (res[2]!=0) res[2][9]=a004;
+  a021=(a007*a021);
+  a021=(a017?a021:0);
+  a082=(a082-a021);
+  a021=(a025*a082);
+  if (res[2]!=0) res[2][10]=a021;
+  a001=(a007*a001);
   a001=(a017?a001:0);
-  a083=(a083-a001);
-  if (res[2]!=0) res[2][10]=a083;
-  a027=(a067*a027);
-  a027=(a017?a027:0);
-  a084=(a084-a027);
-  if (res[2]!=0) res[2][11]=a084;
+  a044=(a044-a001);
+  a001=(a002*a044);
+  if (res[2]!=0) res[2][11]=a001;
+  a027=(a049-a027);
+  a027=(a007*a027);
+  a027=(a027+a083);
+  a083=(a024*a027);
+  if (res[2]!=0) res[2][12]=a083;
   a030=(a049-a030);
-  a030=(a067*a030);
-  a030=(a030+a085);
-  if (res[2]!=0) res[2][12]=a030;
+  a030=(a007*a030);
+  a030=(a030+a084);
+  a084=(a025*a030);
+  if (res[2]!=0) res[2][13]=a084;
   a029=(a049-a029);
-  a029=(a067*a029);
-  a029=(a029+a086);
-  if (res[2]!=0) res[2][13]=a029;
+  a029=(a007*a029);
+  a029=(a029+a085);
+  a085=(a002*a029);
+  if (res[2]!=0) res[2][14]=a085;
   a016=(a049-a016);
-  a016=(a067*a016);
-  a016=(a016+a087);
-  if (res[2]!=0) res[2][14]=a016;
+  a016=(a007*a016);
+  a016=(a016+a086);
+  a086=(a024*a016);
+  if (res[2]!=0) res[2][15]=a086;
   a013=(a049-a013);
-  a013=(a067*a013);
-  a013=(a013+a088);
-  if (res[2]!=0) res[2][15]=a013;
-  a068=(a049-a068);
-  a068=(a067*a068);
-  a068=(a068+a089);
-  if (res[2]!=0) res[2][16]=a068;
-  a049=(a049-a069);
-  a049=(a067*a049);
-  a049=(a049+a090);
-  if (res[2]!=0) res[2][17]=a049;
-  a031=(a067*a031);
+  a013=(a007*a013);
+  a013=(a013+a087);
+  a087=(a025*a013);
+  if (res[2]!=0) res[2][16]=a087;
+  a049=(a049-a068);
+  a049=(a007*a049);
+  a049=(a049+a088);
+  a088=(a002*a049);
+  if (res[2]!=0) res[2][17]=a088;
+  a031=(a007*a031);
   a031=(a017?a031:0);
-  a091=(a091-a031);
-  if (res[2]!=0) res[2][18]=a091;
-  a070=(a067*a070);
+  a089=(a089-a031);
+  a031=(a024*a089);
+  if (res[2]!=0) res[2][18]=a031;
+  a069=(a007*a069);
+  a069=(a017?a069:0);
+  a090=(a090-a069);
+  a069=(a025*a090);
+  if (res[2]!=0) res[2][19]=a069;
+  a070=(a007*a070);
   a070=(a017?a070:0);
-  a092=(a092-a070);
-  if (res[2]!=0) res[2][19]=a092;
-  a071=(a067*a071);
+  a091=(a091-a070);
+  a070=(a002*a091);
+  if (res[2]!=0) res[2][20]=a070;
+  a071=(a007*a071);
   a071=(a017?a071:0);
-  a093=(a093-a071);
-  if (res[2]!=0) res[2][20]=a093;
-  a072=(a067*a072);
+  a092=(a092-a071);
+  a071=(a024*a092);
+  if (res[2]!=0) res[2][21]=a071;
+  a072=(a007*a072);
   a072=(a017?a072:0);
-  a094=(a094-a072);
-  if (res[2]!=0) res[2][21]=a094;
-  a073=(a067*a073);
+  a093=(a093-a072);
+  a072=(a025*a093);
+  if (res[2]!=0) res[2][22]=a072;
+  a073=(a007*a073);
   a073=(a017?a073:0);
-  a095=(a095-a073);
-  if (res[2]!=0) res[2][22]=a095;
-  a074=(a067*a074);
+  a094=(a094-a073);
+  a073=(a002*a094);
+  if (res[2]!=0) res[2][23]=a073;
+  a074=(a007*a074);
   a074=(a017?a074:0);
-  a096=(a096-a074);
-  if (res[2]!=0) res[2][23]=a096;
-  a075=(a067*a075);
+  a095=(a095-a074);
+  a074=(a024*a095);
+  if (res[2]!=0) res[2][24]=a074;
+  a075=(a007*a075);
   a075=(a017?a075:0);
-  a097=(a097-a075);
-  if (res[2]!=0) res[2][24]=a097;
-  a076=(a067*a076);
+  a096=(a096-a075);
+  a075=(a025*a096);
+  if (res[2]!=0) res[2][25]=a075;
+  a076=(a007*a076);
   a076=(a017?a076:0);
-  a098=(a098-a076);
-  if (res[2]!=0) res[2][25]=a098;
-  a077=(a067*a077);
+  a097=(a097-a076);
+  a076=(a002*a097);
+  if (res[2]!=0) res[2][26]=a076;
+  a077=(a007*a077);
   a077=(a017?a077:0);
-  a099=(a099-a077);
-  if (res[2]!=0) res[2][26]=a099;
-  a078=(a067*a078);
+  a098=(a098-a077);
+  a024=(a024*a098);
+  if (res[2]!=0) res[2][27]=a024;
+  a078=(a007*a078);
   a078=(a017?a078:0);
-  a100=(a100-a078);
-  if (res[2]!=0) res[2][27]=a100;
-  a079=(a067*a079);
-  a079=(a017?a079:0);
-  a101=(a101-a079);
-  if (res[2]!=0) res[2][28]=a101;
-  a080=(a067*a080);
-  a017=(a017?a080:0);
+  a099=(a099-a078);
+  a025=(a025*a099);
+  if (res[2]!=0) res[2][28]=a025;
+  a079=(a007*a079);
+  a017=(a017?a079:0);
   a050=(a050-a017);
-  if (res[2]!=0) res[2][29]=a050;
-  a017=arg[7]? arg[7][0] : 0;
-  a080=(a017*a020);
-  if (res[3]!=0) res[3][0]=a080;
-  a079=arg[7]? arg[7][1] : 0;
-  a078=(a079*a009);
-  if (res[3]!=0) res[3][1]=a078;
-  a077=arg[7]? arg[7][2] : 0;
-  a076=(a077*a022);
-  if (res[3]!=0) res[3][2]=a076;
-  a075=(a017*a023);
-  if (res[3]!=0) res[3][3]=a075;
-  a074=(a079*a026);
-  if (res[3]!=0) res[3][4]=a074;
-  a073=(a077*a032);
-  if (res[3]!=0) res[3][5]=a073;
-  a072=(a017*a043);
-  if (res[3]!=0) res[3][6]=a072;
-  a071=(a079*a045);
-  if (res[3]!=0) res[3][7]=a071;
-  a070=(a077*a081);
-  if (res[3]!=0) res[3][8]=a070;
-  a031=(a017*a042);
-  if (res[3]!=0) res[3][9]=a031;
-  a090=(a079*a083);
-  if (res[3]!=0) res[3][10]=a090;
-  a069=(a077*a084);
-  if (res[3]!=0) res[3][11]=a069;
-  a089=(a017*a030);
-  if (res[3]!=0) res[3][12]=a089;
-  a088=(a079*a029);
-  if (res[3]!=0) res[3][13]=a088;
-  a087=(a077*a016);
-  if (res[3]!=0) res[3][14]=a087;
-  a086=(a017*a013);
-  if (res[3]!=0) res[3][15]=a086;
-  a085=(a079*a068);
-  if (res[3]!=0) res[3][16]=a085;
-  a027=(a077*a049);
-  if (res[3]!=0) res[3][17]=a027;
-  a001=(a017*a091);
-  if (res[3]!=0) res[3][18]=a001;
-  a004=(a079*a092);
-  if (res[3]!=0) res[3][19]=a004;
-  a052=(a077*a093);
-  if (res[3]!=0) res[3][20]=a052;
-  a005=(a017*a094);
-  if (res[3]!=0) res[3][21]=a005;
-  a008=(a079*a095);
-  if (res[3]!=0) res[3][22]=a008;
-  a035=(a077*a096);
-  if (res[3]!=0) res[3][23]=a035;
-  a034=(a017*a097);
-  if (res[3]!=0) res[3][24]=a034;
-  a021=(a079*a098);
-  if (res[3]!=0) res[3][25]=a021;
-  a010=(a077*a099);
-  if (res[3]!=0) res[3][26]=a010;
-  a017=(a017*a100);
-  if (res[3]!=0) res[3][27]=a017;
-  a079=(a079*a101);
-  if (res[3]!=0) res[3][28]=a079;
-  a077=(a077*a050);
-  if (res[3]!=0) res[3][29]=a077;
+  a002=(a002*a050);
+  if (res[2]!=0) res[2][29]=a002;
   a048=(a048*a011);
   a040=(a040*a015);
   a048=(a048+a040);
+  a040=(a067*a020);
   a012=(a012-a039);
-  a012=(a067*a012);
+  a012=(a007*a012);
   a012=(a012+a062);
   a020=(a020*a033);
-  a023=(a023*a054);
-  a020=(a020+a023);
-  a043=(a043*a058);
-  a020=(a020+a043);
-  a043=arg[10]? arg[10][35] : 0;
-  a042=(a042*a043);
-  a020=(a020+a042);
-  a030=(a030*a059);
-  a020=(a020+a030);
-  a013=(a013*a061);
-  a020=(a020+a013);
-  a013=arg[10]? arg[10][38] : 0;
-  a091=(a091*a013);
-  a020=(a020+a091);
-  a091=arg[10]? arg[10][39] : 0;
-  a094=(a094*a091);
-  a020=(a020+a094);
-  a094=arg[10]? arg[10][40] : 0;
-  a097=(a097*a094);
-  a020=(a020+a097);
-  a097=arg[10]? arg[10][41] : 0;
-  a100=(a100*a097);
-  a020=(a020+a100);
+  a062=(a023*a054);
+  a020=(a020+a062);
+  a062=(a043*a058);
+  a020=(a020+a062);
+  a062=arg[11]? arg[11][35] : 0;
+  a039=(a042*a062);
+  a020=(a020+a039);
+  a039=(a027*a059);
+  a020=(a020+a039);
+  a039=(a016*a061);
+  a020=(a020+a039);
+  a039=arg[11]? arg[11][38] : 0;
+  a002=(a089*a039);
+  a020=(a020+a002);
+  a002=arg[11]? arg[11][39] : 0;
+  a017=(a092*a002);
+  a020=(a020+a017);
+  a017=arg[11]? arg[11][40] : 0;
+  a079=(a095*a017);
+  a020=(a020+a079);
+  a079=arg[11]? arg[11][41] : 0;
+  a025=(a098*a079);
+  a020=(a020+a025);
   a012=(a012+a020);
-  a012=(a012-a102);
-  a080=(a080*a012);
+  a012=(a012-a100);
+  a040=(a040*a012);
+  a100=(a064*a060);
   a065=(a065-a019);
-  a065=(a067*a065);
+  a065=(a007*a065);
   a065=(a065+a003);
-  a009=(a009*a033);
-  a026=(a026*a054);
-  a009=(a009+a026);
-  a045=(a045*a058);
-  a009=(a009+a045);
-  a083=(a083*a043);
-  a009=(a009+a083);
-  a029=(a029*a059);
-  a009=(a009+a029);
-  a068=(a068*a061);
-  a009=(a009+a068);
-  a092=(a092*a013);
-  a009=(a009+a092);
-  a095=(a095*a091);
-  a009=(a009+a095);
-  a098=(a098*a094);
-  a009=(a009+a098);
-  a101=(a101*a097);
-  a009=(a009+a101);
-  a065=(a065+a009);
-  a065=(a065-a104);
-  a078=(a078*a065);
-  a080=(a080+a078);
-  a063=(a063-a053);
-  a067=(a067*a063);
-  a067=(a067+a066);
+  a060=(a060*a033);
+  a003=(a026*a054);
+  a060=(a060+a003);
+  a003=(a045*a058);
+  a060=(a060+a003);
+  a003=(a082*a062);
+  a060=(a060+a003);
+  a003=(a030*a059);
+  a060=(a060+a003);
+  a003=(a013*a061);
+  a060=(a060+a003);
+  a003=(a090*a039);
+  a060=(a060+a003);
+  a003=(a093*a002);
+  a060=(a060+a003);
+  a003=(a096*a017);
+  a060=(a060+a003);
+  a003=(a099*a079);
+  a060=(a060+a003);
+  a065=(a065+a060);
+  a065=(a065-a102);
+  a100=(a100*a065);
+  a040=(a040+a100);
+  a100=(a081*a022);
+  a063=(a063-a009);
+  a007=(a007*a063);
+  a007=(a007+a066);
   a022=(a022*a033);
-  a032=(a032*a054);
-  a022=(a022+a032);
-  a081=(a081*a058);
-  a022=(a022+a081);
-  a084=(a084*a043);
-  a022=(a022+a084);
-  a016=(a016*a059);
-  a022=(a022+a016);
-  a049=(a049*a061);
-  a022=(a022+a049);
-  a093=(a093*a013);
-  a022=(a022+a093);
-  a096=(a096*a091);
-  a022=(a022+a096);
-  a099=(a099*a094);
-  a022=(a022+a099);
-  a050=(a050*a097);
-  a022=(a022+a050);
-  a067=(a067+a022);
-  a067=(a067-a037);
-  a076=(a076*a067);
-  a080=(a080+a076);
-  a048=(a048+a080);
-  if (res[4]!=0) res[4][0]=a048;
+  a054=(a032*a054);
+  a022=(a022+a054);
+  a058=(a080*a058);
+  a022=(a022+a058);
+  a062=(a044*a062);
+  a022=(a022+a062);
+  a059=(a029*a059);
+  a022=(a022+a059);
+  a061=(a049*a061);
+  a022=(a022+a061);
+  a039=(a091*a039);
+  a022=(a022+a039);
+  a002=(a094*a002);
+  a022=(a022+a002);
+  a017=(a097*a017);
+  a022=(a022+a017);
+  a079=(a050*a079);
+  a022=(a022+a079);
+  a007=(a007+a022);
+  a007=(a007-a037);
+  a100=(a100*a007);
+  a040=(a040+a100);
+  a048=(a048+a040);
+  if (res[3]!=0) res[3][0]=a048;
   a051=(a051*a011);
   a038=(a038*a015);
   a051=(a051+a038);
   a047=(a047*a018);
   a051=(a051+a047);
-  a075=(a075*a012);
-  a074=(a074*a065);
-  a075=(a075+a074);
-  a073=(a073*a067);
-  a075=(a075+a073);
-  a051=(a051+a075);
-  if (res[4]!=0) res[4][1]=a051;
+  a023=(a067*a023);
+  a023=(a023*a012);
+  a026=(a064*a026);
+  a026=(a026*a065);
+  a023=(a023+a026);
+  a032=(a081*a032);
+  a032=(a032*a007);
+  a023=(a023+a032);
+  a051=(a051+a023);
+  if (res[3]!=0) res[3][1]=a051;
   a057=(a057*a011);
   a036=(a036*a015);
   a057=(a057-a036);
   a046=(a046*a018);
   a057=(a057-a046);
-  a072=(a072*a012);
-  a071=(a071*a065);
-  a072=(a072+a071);
-  a070=(a070*a067);
-  a072=(a072+a070);
-  a057=(a057+a072);
-  if (res[4]!=0) res[4][2]=a057;
-  a031=(a031*a012);
-  a090=(a090*a065);
-  a031=(a031+a090);
-  a069=(a069*a067);
-  a031=(a031+a069);
-  if (res[4]!=0) res[4][3]=a031;
+  a043=(a067*a043);
+  a043=(a043*a012);
+  a045=(a064*a045);
+  a045=(a045*a065);
+  a043=(a043+a045);
+  a080=(a081*a080);
+  a080=(a080*a007);
+  a043=(a043+a080);
+  a057=(a057+a043);
+  if (res[3]!=0) res[3][2]=a057;
+  a042=(a067*a042);
+  a042=(a042*a012);
+  a082=(a064*a082);
+  a082=(a082*a065);
+  a042=(a042+a082);
+  a044=(a081*a044);
+  a044=(a044*a007);
+  a042=(a042+a044);
+  if (res[3]!=0) res[3][3]=a042;
   a011=(a028*a011);
   a015=(a028*a015);
   a011=(a011+a015);
   a028=(a028*a018);
   a011=(a011+a028);
+  a027=(a067*a027);
+  a027=(a027*a012);
+  a030=(a064*a030);
+  a030=(a030*a065);
+  a027=(a027+a030);
+  a029=(a081*a029);
+  a029=(a029*a007);
+  a027=(a027+a029);
+  a027=(a011+a027);
+  if (res[3]!=0) res[3][4]=a027;
+  a016=(a067*a016);
+  a016=(a016*a012);
+  a013=(a064*a013);
+  a013=(a013*a065);
+  a016=(a016+a013);
+  a049=(a081*a049);
+  a049=(a049*a007);
+  a016=(a016+a049);
+  a011=(a011+a016);
+  if (res[3]!=0) res[3][5]=a011;
+  a089=(a067*a089);
   a089=(a089*a012);
-  a088=(a088*a065);
-  a089=(a089+a088);
-  a087=(a087*a067);
-  a089=(a089+a087);
-  a089=(a011+a089);
-  if (res[4]!=0) res[4][4]=a089;
-  a086=(a086*a012);
-  a085=(a085*a065);
-  a086=(a086+a085);
-  a027=(a027*a067);
-  a086=(a086+a027);
-  a011=(a011+a086);
-  if (res[4]!=0) res[4][5]=a011;
-  a001=(a001*a012);
-  a004=(a004*a065);
-  a001=(a001+a004);
-  a052=(a052*a067);
-  a001=(a001+a052);
-  if (res[4]!=0) res[4][6]=a001;
-  a005=(a005*a012);
-  a008=(a008*a065);
-  a005=(a005+a008);
-  a035=(a035*a067);
-  a005=(a005+a035);
-  if (res[4]!=0) res[4][7]=a005;
-  a034=(a034*a012);
-  a021=(a021*a065);
-  a034=(a034+a021);
-  a010=(a010*a067);
-  a034=(a034+a010);
-  if (res[4]!=0) res[4][8]=a034;
-  a017=(a017*a012);
-  a079=(a079*a065);
-  a017=(a017+a079);
-  a077=(a077*a067);
-  a017=(a017+a077);
-  if (res[4]!=0) res[4][9]=a017;
-  a017=arg[9]? arg[9][0] : 0;
-  a077=arg[11]? arg[11][139] : 0;
-  a077=casadi_sq(a077);
-  a067=arg[11]? arg[11][140] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][141] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][142] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][143] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][144] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][145] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][146] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][147] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][148] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][149] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][150] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][151] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][152] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][153] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][154] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][155] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][156] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][157] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][158] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][159] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][160] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][161] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][162] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][163] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][164] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][165] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][166] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][167] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][168] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][169] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][170] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][171] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][172] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][173] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][174] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][175] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][176] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][177] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][178] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][179] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][180] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][181] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][182] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][183] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][184] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][185] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][186] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][187] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][188] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][189] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][190] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][191] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][192] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][193] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][194] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][195] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][196] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][197] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][198] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][199] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][200] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][201] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][202] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][203] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][204] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][205] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][206] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][207] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][208] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][209] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][210] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][211] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][212] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][213] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][214] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][215] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][216] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][217] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][218] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][219] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][220] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][221] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][222] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][223] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][224] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][225] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][226] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][227] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][228] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][229] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][230] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][231] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][232] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][233] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][234] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][235] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][236] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][237] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a067=arg[11]? arg[11][238] : 0;
-  a067=casadi_sq(a067);
-  a077=(a077+a067);
-  a077=sqrt(a077);
-  a067=arg[9]? arg[9][1] : 0;
-  a077=(a077/a067);
-  a060=(a060-a077);
-  a064=casadi_fmax(a064,a060);
-  a017=(a017*a064);
-  if (res[5]!=0) res[5][0]=a017;
+  a090=(a064*a090);
+  a090=(a090*a065);
+  a089=(a089+a090);
+  a091=(a081*a091);
+  a091=(a091*a007);
+  a089=(a089+a091);
+  if (res[3]!=0) res[3][6]=a089;
+  a092=(a067*a092);
+  a092=(a092*a012);
+  a093=(a064*a093);
+  a093=(a093*a065);
+  a092=(a092+a093);
+  a094=(a081*a094);
+  a094=(a094*a007);
+  a092=(a092+a094);
+  if (res[3]!=0) res[3][7]=a092;
+  a095=(a067*a095);
+  a095=(a095*a012);
+  a096=(a064*a096);
+  a096=(a096*a065);
+  a095=(a095+a096);
+  a097=(a081*a097);
+  a097=(a097*a007);
+  a095=(a095+a097);
+  if (res[3]!=0) res[3][8]=a095;
+  a067=(a067*a098);
+  a067=(a067*a012);
+  a064=(a064*a099);
+  a064=(a064*a065);
+  a067=(a067+a064);
+  a081=(a081*a050);
+  a081=(a081*a007);
+  a067=(a067+a081);
+  if (res[3]!=0) res[3][9]=a067;
   return 0;
 }
 
 #endif
-#if REGDYN_IN_PART(1)
-/* planar3_spd_inverse:(S[10x10])->(S_inv[10x10]) */
+#if REGDYN_IN_PART(2)
+/* planar3_spd_inverse:(S[3x3])->(S_inv[3x3]) */
 static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
-  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
-  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
-  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56;
-  a00=arg[0]? arg[0][0] : 0;
-  a01=0.;
-  a00=casadi_fmax(a00,a01);
-  a00=sqrt(a00);
-  a02=(1./a00);
-  a02=casadi_sq(a02);
-  a03=arg[0]? arg[0][1] : 0;
-  a03=(a03/a00);
-  a04=(a03/a00);
-  a05=arg[0]? arg[0][11] : 0;
-  a06=casadi_sq(a03);
-  a05=(a05-a06);
-  a05=casadi_fmax(a05,a01);
-  a05=sqrt(a05);
-  a04=(a04/a05);
-  a06=casadi_sq(a04);
-  a02=(a02+a06);
-  a06=arg[0]? arg[0][2] : 0;
-  a06=(a06/a00);
-  a07=(a06/a00);
-  a08=arg[0]? arg[0][12] : 0;
-  a09=(a06*a03);
-  a08=(a08-a09);
-  a08=(a08/a05);
-  a09=(a08*a04);
-  a07=(a07-a09);
-  a09=arg[0]? arg[0][22] : 0;
-  a10=casadi_sq(a06);
-  a09=(a09-a10);
-  a10=casadi_sq(a08);
-  a09=(a09-a10);
-  a09=casadi_fmax(a09,a01);
-  a09=sqrt(a09);
-  a07=(a07/a09);
-  a10=casadi_sq(a07);
-  a02=(a02+a10);
-  a10=arg[0]? arg[0][3] : 0;
-  a10=(a10/a00);
-  a11=(a10/a00);
-  a12=arg[0]? arg[0][13] : 0;
-  a13=(a10*a03);
-  a12=(a12-a13);
-  a12=(a12/a05);
-  a13=(a12*a04);
-  a11=(a11-a13);
-  a13=arg[0]? arg[0][23] : 0;
-  a14=(a10*a06);
-  a13=(a13-a14);
-  a14=(a12*a08);
-  a13=(a13-a14);
-  a13=(a13/a09);
-  a14=(a13*a07);
-  a11=(a11-a14);
-  a14=arg[0]? arg[0][33] : 0;
-  a15=casadi_sq(a10);
-  a14=(a14-a15);
-  a15=casadi_sq(a12);
-  a14=(a14-a15);
-  a15=casadi_sq(a13);
-  a14=(a14-a15);
-  a14=casadi_fmax(a14,a01);
-  a14=sqrt(a14);
-  a11=(a11/a14);
-  a15=casadi_sq(a11);
-  a02=(a02+a15);
-  a15=arg[0]? arg[0][4] : 0;
-  a15=(a15/a00);
-  a16=(a15/a00);
-  a17=arg[0]? arg[0][14] : 0;
-  a18=(a15*a03);
-  a17=(a17-a18);
-  a17=(a17/a05);
-  a18=(a17*a04);
-  a16=(a16-a18);
-  a18=arg[0]? arg[0][24] : 0;
-  a19=(a15*a06);
-  a18=(a18-a19);
-  a19=(a17*a08);
-  a18=(a18-a19);
-  a18=(a18/a09);
-  a19=(a18*a07);
-  a16=(a16-a19);
-  a19=arg[0]? arg[0][34] : 0;
-  a20=(a15*a10);
-  a19=(a19-a20);
-  a20=(a17*a12);
-  a19=(a19-a20);
-  a20=(a18*a13);
-  a19=(a19-a20);
-  a19=(a19/a14);
-  a20=(a19*a11);
-  a16=(a16-a20);
-  a20=arg[0]? arg[0][44] : 0;
-  a21=casadi_sq(a15);
-  a20=(a20-a21);
-  a21=casadi_sq(a17);
-  a20=(a20-a21);
-  a21=casadi_sq(a18);
-  a20=(a20-a21);
-  a21=casadi_sq(a19);
-  a20=(a20-a21);
-  a20=casadi_fmax(a20,a01);
-  a20=sqrt(a20);
-  a16=(a16/a20);
-  a21=casadi_sq(a16);
-  a02=(a02+a21);
-  a21=arg[0]? arg[0][5] : 0;
-  a21=(a21/a00);
-  a22=(a21/a00);
-  a23=arg[0]? arg[0][15] : 0;
-  a24=(a21*a03);
-  a23=(a23-a24);
-  a23=(a23/a05);
-  a24=(a23*a04);
-  a22=(a22-a24);
-  a24=arg[0]? arg[0][25] : 0;
-  a25=(a21*a06);
-  a24=(a24-a25);
-  a25=(a23*a08);
-  a24=(a24-a25);
-  a24=(a24/a09);
-  a25=(a24*a07);
-  a22=(a22-a25);
-  a25=arg[0]? arg[0][35] : 0;
-  a26=(a21*a10);
-  a25=(a25-a26);
-  a26=(a23*a12);
-  a25=(a25-a26);
-  a26=(a24*a13);
-  a25=(a25-a26);
-  a25=(a25/a14);
-  a26=(a25*a11);
-  a22=(a22-a26);
-  a26=arg[0]? arg[0][45] : 0;
-  a27=(a21*a15);
-  a26=(a26-a27);
-  a27=(a23*a17);
-  a26=(a26-a27);
-  a27=(a24*a18);
-  a26=(a26-a27);
-  a27=(a25*a19);
-  a26=(a26-a27);
-  a26=(a26/a20);
-  a27=(a26*a16);
-  a22=(a22-a27);
-  a27=arg[0]? arg[0][55] : 0;
-  a28=casadi_sq(a21);
-  a27=(a27-a28);
-  a28=casadi_sq(a23);
-  a27=(a27-a28);
-  a28=casadi_sq(a24);
-  a27=(a27-a28);
-  a28=casadi_sq(a25);
-  a27=(a27-a28);
-  a28=casadi_sq(a26);
-  a27=(a27-a28);
-  a27=casadi_fmax(a27,a01);
-  a27=sqrt(a27);
-  a22=(a22/a27);
-  a28=casadi_sq(a22);
-  a02=(a02+a28);
-  a28=arg[0]? arg[0][6] : 0;
-  a28=(a28/a00);
-  a29=(a28/a00);
-  a30=arg[0]? arg[0][16] : 0;
-  a31=(a28*a03);
-  a30=(a30-a31);
-  a30=(a30/a05);
-  a31=(a30*a04);
-  a29=(a29-a31);
-  a31=arg[0]? arg[0][26] : 0;
-  a32=(a28*a06);
-  a31=(a31-a32);
-  a32=(a30*a08);
-  a31=(a31-a32);
-  a31=(a31/a09);
-  a32=(a31*a07);
-  a29=(a29-a32);
-  a32=arg[0]? arg[0][36] : 0;
-  a33=(a28*a10);
-  a32=(a32-a33);
-  a33=(a30*a12);
-  a32=(a32-a33);
-  a33=(a31*a13);
-  a32=(a32-a33);
-  a32=(a32/a14);
-  a33=(a32*a11);
-  a29=(a29-a33);
-  a33=arg[0]? arg[0][46] : 0;
-  a34=(a28*a15);
-  a33=(a33-a34);
-  a34=(a30*a17);
-  a33=(a33-a34);
-  a34=(a31*a18);
-  a33=(a33-a34);
-  a34=(a32*a19);
-  a33=(a33-a34);
-  a33=(a33/a20);
-  a34=(a33*a16);
-  a29=(a29-a34);
-  a34=arg[0]? arg[0][56] : 0;
-  a35=(a28*a21);
-  a34=(a34-a35);
-  a35=(a30*a23);
-  a34=(a34-a35);
-  a35=(a31*a24);
-  a34=(a34-a35);
-  a35=(a32*a25);
-  a34=(a34-a35);
-  a35=(a33*a26);
-  a34=(a34-a35);
-  a34=(a34/a27);
-  a35=(a34*a22);
-  a29=(a29-a35);
-  a35=arg[0]? arg[0][66] : 0;
-  a36=casadi_sq(a28);
-  a35=(a35-a36);
-  a36=casadi_sq(a30);
-  a35=(a35-a36);
-  a36=casadi_sq(a31);
-  a35=(a35-a36);
-  a36=casadi_sq(a32);
-  a35=(a35-a36);
-  a36=casadi_sq(a33);
-  a35=(a35-a36);
-  a36=casadi_sq(a34);
-  a35=(a35-a36);
-  a35=casadi_fmax(a35,a01);
-  a35=sqrt(a35);
-  a29=(a29/a35);
-  a36=casadi_sq(a29);
-  a02=(a02+a36);
-  a36=arg[0]? arg[0][7] : 0;
-  a36=(a36/a00);
-  a37=(a36/a00);
-  a38=arg[0]? arg[0][17] : 0;
-  a39=(a36*a03);
-  a38=(a38-a39);
-  a38=(a38/a05);
-  a39=(a38*a04);
-  a37=(a37-a39);
-  a39=arg[0]? arg[0][27] : 0;
-  a40=(a36*a06);
-  a39=(a39-a40);
-  a40=(a38*a08);
-  a39=(a39-a40);
-  a39=(a39/a09);
-  a40=(a39*a07);
-  a37=(a37-a40);
-  a40=arg[0]? arg[0][37] : 0;
-  a41=(a36*a10);
-  a40=(a40-a41);
-  a41=(a38*a12);
-  a40=(a40-a41);
-  a41=(a39*a13);
-  a40=(a40-a41);
-  a40=(a40/a14);
-  a41=(a40*a11);
-  a37=(a37-a41);
-  a41=arg[0]? arg[0][47] : 0;
-  a42=(a36*a15);
-  a41=(a41-a42);
-  a42=(a38*a17);
-  a41=(a41-a42);
-  a42=(a39*a18);
-  a41=(a41-a42);
-  a42=(a40*a19);
-  a41=(a41-a42);
-  a41=(a41/a20);
-  a42=(a41*a16);
-  a37=(a37-a42);
-  a42=arg[0]? arg[0][57] : 0;
-  a43=(a36*a21);
-  a42=(a42-a43);
-  a43=(a38*a23);
-  a42=(a42-a43);
-  a43=(a39*a24);
-  a42=(a42-a43);
-  a43=(a40*a25);
-  a42=(a42-a43);
-  a43=(a41*a26);
-  a42=(a42-a43);
-  a42=(a42/a27);
-  a43=(a42*a22);
-  a37=(a37-a43);
-  a43=arg[0]? arg[0][67] : 0;
-  a44=(a36*a28);
-  a43=(a43-a44);
-  a44=(a38*a30);
-  a43=(a43-a44);
-  a44=(a39*a31);
-  a43=(a43-a44);
-  a44=(a40*a32);
-  a43=(a43-a44);
-  a44=(a41*a33);
-  a43=(a43-a44);
-  a44=(a42*a34);
-  a43=(a43-a44);
-  a43=(a43/a35);
-  a44=(a43*a29);
-  a37=(a37-a44);
-  a44=arg[0]? arg[0][77] : 0;
-  a45=casadi_sq(a36);
-  a44=(a44-a45);
-  a45=casadi_sq(a38);
-  a44=(a44-a45);
-  a45=casadi_sq(a39);
-  a44=(a44-a45);
-  a45=casadi_sq(a40);
-  a44=(a44-a45);
-  a45=casadi_sq(a41);
-  a44=(a44-a45);
-  a45=casadi_sq(a42);
-  a44=(a44-a45);
-  a45=casadi_sq(a43);
-  a44=(a44-a45);
-  a44=casadi_fmax(a44,a01);
-  a44=sqrt(a44);
-  a37=(a37/a44);
-  a45=casadi_sq(a37);
-  a02=(a02+a45);
-  a45=arg[0]? arg[0][8] : 0;
-  a45=(a45/a00);
-  a46=(a45/a00);
-  a47=arg[0]? arg[0][18] : 0;
-  a48=(a45*a03);
-  a47=(a47-a48);
-  a47=(a47/a05);
-  a48=(a47*a04);
-  a46=(a46-a48);
-  a48=arg[0]? arg[0][28] : 0;
-  a49=(a45*a06);
-  a48=(a48-a49);
-  a49=(a47*a08);
-  a48=(a48-a49);
-  a48=(a48/a09);
-  a49=(a48*a07);
-  a46=(a46-a49);
-  a49=arg[0]? arg[0][38] : 0;
-  a50=(a45*a10);
-  a49=(a49-a50);
-  a50=(a47*a12);
-  a49=(a49-a50);
-  a50=(a48*a13);
-  a49=(a49-a50);
-  a49=(a49/a14);
-  a50=(a49*a11);
-  a46=(a46-a50);
-  a50=arg[0]? arg[0][48] : 0;
-  a51=(a45*a15);
-  a50=(a50-a51);
-  a51=(a47*a17);
-  a50=(a50-a51);
-  a51=(a48*a18);
-  a50=(a50-a51);
-  a51=(a49*a19);
-  a50=(a50-a51);
-  a50=(a50/a20);
-  a51=(a50*a16);
-  a46=(a46-a51);
-  a51=arg[0]? arg[0][58] : 0;
-  a52=(a45*a21);
-  a51=(a51-a52);
-  a52=(a47*a23);
-  a51=(a51-a52);
-  a52=(a48*a24);
-  a51=(a51-a52);
-  a52=(a49*a25);
-  a51=(a51-a52);
-  a52=(a50*a26);
-  a51=(a51-a52);
-  a51=(a51/a27);
-  a52=(a51*a22);
-  a46=(a46-a52);
-  a52=arg[0]? arg[0][68] : 0;
-  a53=(a45*a28);
-  a52=(a52-a53);
-  a53=(a47*a30);
-  a52=(a52-a53);
-  a53=(a48*a31);
-  a52=(a52-a53);
-  a53=(a49*a32);
-  a52=(a52-a53);
-  a53=(a50*a33);
-  a52=(a52-a53);
-  a53=(a51*a34);
-  a52=(a52-a53);
-  a52=(a52/a35);
-  a53=(a52*a29);
-  a46=(a46-a53);
-  a53=arg[0]? arg[0][78] : 0;
-  a54=(a45*a36);
-  a53=(a53-a54);
-  a54=(a47*a38);
-  a53=(a53-a54);
-  a54=(a48*a39);
-  a53=(a53-a54);
-  a54=(a49*a40);
-  a53=(a53-a54);
-  a54=(a50*a41);
-  a53=(a53-a54);
-  a54=(a51*a42);
-  a53=(a53-a54);
-  a54=(a52*a43);
-  a53=(a53-a54);
-  a53=(a53/a44);
-  a54=(a53*a37);
-  a46=(a46-a54);
-  a54=arg[0]? arg[0][88] : 0;
-  a55=casadi_sq(a45);
-  a54=(a54-a55);
-  a55=casadi_sq(a47);
-  a54=(a54-a55);
-  a55=casadi_sq(a48);
-  a54=(a54-a55);
-  a55=casadi_sq(a49);
-  a54=(a54-a55);
-  a55=casadi_sq(a50);
-  a54=(a54-a55);
-  a55=casadi_sq(a51);
-  a54=(a54-a55);
-  a55=casadi_sq(a52);
-  a54=(a54-a55);
-  a55=casadi_sq(a53);
-  a54=(a54-a55);
-  a54=casadi_fmax(a54,a01);
-  a54=sqrt(a54);
-  a46=(a46/a54);
-  a55=casadi_sq(a46);
-  a02=(a02+a55);
-  a55=arg[0]? arg[0][9] : 0;
-  a55=(a55/a00);
-  a00=(a55/a00);
-  a56=arg[0]? arg[0][19] : 0;
-  a03=(a55*a03);
-  a56=(a56-a03);
-  a56=(a56/a05);
-  a03=(a56*a04);
-  a00=(a00-a03);
-  a03=arg[0]? arg[0][29] : 0;
-  a06=(a55*a06);
-  a03=(a03-a06);
-  a06=(a56*a08);
-  a03=(a03-a06);
-  a03=(a03/a09);
-  a06=(a03*a07);
-  a00=(a00-a06);
-  a06=arg[0]? arg[0][39] : 0;
-  a10=(a55*a10);
-  a06=(a06-a10);
-  a10=(a56*a12);
-  a06=(a06-a10);
-  a10=(a03*a13);
-  a06=(a06-a10);
-  a06=(a06/a14);
-  a10=(a06*a11);
-  a00=(a00-a10);
-  a10=arg[0]? arg[0][49] : 0;
-  a15=(a55*a15);
-  a10=(a10-a15);
-  a15=(a56*a17);
-  a10=(a10-a15);
-  a15=(a03*a18);
-  a10=(a10-a15);
-  a15=(a06*a19);
-  a10=(a10-a15);
-  a10=(a10/a20);
-  a15=(a10*a16);
-  a00=(a00-a15);
-  a15=arg[0]? arg[0][59] : 0;
-  a21=(a55*a21);
-  a15=(a15-a21);
-  a21=(a56*a23);
-  a15=(a15-a21);
-  a21=(a03*a24);
-  a15=(a15-a21);
-  a21=(a06*a25);
-  a15=(a15-a21);
-  a21=(a10*a26);
-  a15=(a15-a21);
-  a15=(a15/a27);
-  a21=(a15*a22);
-  a00=(a00-a21);
-  a21=arg[0]? arg[0][69] : 0;
-  a28=(a55*a28);
-  a21=(a21-a28);
-  a28=(a56*a30);
-  a21=(a21-a28);
-  a28=(a03*a31);
-  a21=(a21-a28);
-  a28=(a06*a32);
-  a21=(a21-a28);
-  a28=(a10*a33);
-  a21=(a21-a28);
-  a28=(a15*a34);
-  a21=(a21-a28);
-  a21=(a21/a35);
-  a28=(a21*a29);
-  a00=(a00-a28);
-  a28=arg[0]? arg[0][79] : 0;
-  a36=(a55*a36);
-  a28=(a28-a36);
-  a36=(a56*a38);
-  a28=(a28-a36);
-  a36=(a03*a39);
-  a28=(a28-a36);
-  a36=(a06*a40);
-  a28=(a28-a36);
-  a36=(a10*a41);
-  a28=(a28-a36);
-  a36=(a15*a42);
-  a28=(a28-a36);
-  a36=(a21*a43);
-  a28=(a28-a36);
-  a28=(a28/a44);
-  a36=(a28*a37);
-  a00=(a00-a36);
-  a36=arg[0]? arg[0][89] : 0;
-  a45=(a55*a45);
-  a36=(a36-a45);
-  a45=(a56*a47);
-  a36=(a36-a45);
-  a45=(a03*a48);
-  a36=(a36-a45);
-  a45=(a06*a49);
-  a36=(a36-a45);
-  a45=(a10*a50);
-  a36=(a36-a45);
-  a45=(a15*a51);
-  a36=(a36-a45);
-  a45=(a21*a52);
-  a36=(a36-a45);
-  a45=(a28*a53);
-  a36=(a36-a45);
-  a36=(a36/a54);
-  a45=(a36*a46);
-  a00=(a00-a45);
-  a45=arg[0]? arg[0][99] : 0;
-  a55=casadi_sq(a55);
-  a45=(a45-a55);
-  a55=casadi_sq(a56);
-  a45=(a45-a55);
-  a55=casadi_sq(a03);
-  a45=(a45-a55);
-  a55=casadi_sq(a06);
-  a45=(a45-a55);
-  a55=casadi_sq(a10);
-  a45=(a45-a55);
-  a55=casadi_sq(a15);
-  a45=(a45-a55);
-  a55=casadi_sq(a21);
-  a45=(a45-a55);
-  a55=casadi_sq(a28);
-  a45=(a45-a55);
-  a55=casadi_sq(a36);
-  a45=(a45-a55);
-  a45=casadi_fmax(a45,a01);
-  a45=sqrt(a45);
-  a00=(a00/a45);
-  a01=casadi_sq(a00);
-  a02=(a02+a01);
-  if (res[0]!=0) res[0][0]=a02;
-  a08=(a08/a05);
-  a08=(a08/a09);
-  a02=(a07*a08);
-  a04=(a04/a05);
-  a02=(a02-a04);
-  a12=(a12/a05);
-  a04=(a13*a08);
-  a12=(a12-a04);
-  a12=(a12/a14);
-  a04=(a11*a12);
-  a02=(a02+a04);
-  a17=(a17/a05);
-  a04=(a18*a08);
-  a17=(a17-a04);
-  a04=(a19*a12);
-  a17=(a17-a04);
-  a17=(a17/a20);
-  a04=(a16*a17);
-  a02=(a02+a04);
-  a23=(a23/a05);
-  a04=(a24*a08);
-  a23=(a23-a04);
-  a04=(a25*a12);
-  a23=(a23-a04);
-  a04=(a26*a17);
-  a23=(a23-a04);
-  a23=(a23/a27);
-  a04=(a22*a23);
-  a02=(a02+a04);
-  a30=(a30/a05);
-  a04=(a31*a08);
-  a30=(a30-a04);
-  a04=(a32*a12);
-  a30=(a30-a04);
-  a04=(a33*a17);
-  a30=(a30-a04);
-  a04=(a34*a23);
-  a30=(a30-a04);
-  a30=(a30/a35);
-  a04=(a29*a30);
-  a02=(a02+a04);
-  a38=(a38/a05);
-  a04=(a39*a08);
-  a38=(a38-a04);
-  a04=(a40*a12);
-  a38=(a38-a04);
-  a04=(a41*a17);
-  a38=(a38-a04);
-  a04=(a42*a23);
-  a38=(a38-a04);
-  a04=(a43*a30);
-  a38=(a38-a04);
-  a38=(a38/a44);
-  a04=(a37*a38);
-  a02=(a02+a04);
-  a47=(a47/a05);
-  a04=(a48*a08);
-  a47=(a47-a04);
-  a04=(a49*a12);
-  a47=(a47-a04);
-  a04=(a50*a17);
-  a47=(a47-a04);
-  a04=(a51*a23);
-  a47=(a47-a04);
-  a04=(a52*a30);
-  a47=(a47-a04);
-  a04=(a53*a38);
-  a47=(a47-a04);
-  a47=(a47/a54);
-  a04=(a46*a47);
-  a02=(a02+a04);
-  a56=(a56/a05);
-  a04=(a03*a08);
-  a56=(a56-a04);
-  a04=(a06*a12);
-  a56=(a56-a04);
-  a04=(a10*a17);
-  a56=(a56-a04);
-  a04=(a15*a23);
-  a56=(a56-a04);
-  a04=(a21*a30);
-  a56=(a56-a04);
-  a04=(a28*a38);
-  a56=(a56-a04);
-  a04=(a36*a47);
-  a56=(a56-a04);
-  a56=(a56/a45);
-  a04=(a00*a56);
-  a02=(a02+a04);
-  if (res[0]!=0) res[0][1]=a02;
-  a13=(a13/a09);
-  a13=(a13/a14);
-  a04=(a11*a13);
-  a07=(a07/a09);
-  a04=(a04-a07);
-  a18=(a18/a09);
-  a07=(a19*a13);
-  a18=(a18-a07);
-  a18=(a18/a20);
-  a07=(a16*a18);
-  a04=(a04+a07);
-  a24=(a24/a09);
-  a07=(a25*a13);
-  a24=(a24-a07);
-  a07=(a26*a18);
-  a24=(a24-a07);
-  a24=(a24/a27);
-  a07=(a22*a24);
-  a04=(a04+a07);
-  a31=(a31/a09);
-  a07=(a32*a13);
-  a31=(a31-a07);
-  a07=(a33*a18);
-  a31=(a31-a07);
-  a07=(a34*a24);
-  a31=(a31-a07);
-  a31=(a31/a35);
-  a07=(a29*a31);
-  a04=(a04+a07);
-  a39=(a39/a09);
-  a07=(a40*a13);
-  a39=(a39-a07);
-  a07=(a41*a18);
-  a39=(a39-a07);
-  a07=(a42*a24);
-  a39=(a39-a07);
-  a07=(a43*a31);
-  a39=(a39-a07);
-  a39=(a39/a44);
-  a07=(a37*a39);
-  a04=(a04+a07);
-  a48=(a48/a09);
-  a07=(a49*a13);
-  a48=(a48-a07);
-  a07=(a50*a18);
-  a48=(a48-a07);
-  a07=(a51*a24);
-  a48=(a48-a07);
-  a07=(a52*a31);
-  a48=(a48-a07);
-  a07=(a53*a39);
-  a48=(a48-a07);
-  a48=(a48/a54);
-  a07=(a46*a48);
-  a04=(a04+a07);
-  a03=(a03/a09);
-  a07=(a06*a13);
-  a03=(a03-a07);
-  a07=(a10*a18);
-  a03=(a03-a07);
-  a07=(a15*a24);
-  a03=(a03-a07);
-  a07=(a21*a31);
-  a03=(a03-a07);
-  a07=(a28*a39);
-  a03=(a03-a07);
-  a07=(a36*a48);
-  a03=(a03-a07);
-  a03=(a03/a45);
-  a07=(a00*a03);
-  a04=(a04+a07);
-  if (res[0]!=0) res[0][2]=a04;
-  a19=(a19/a14);
-  a19=(a19/a20);
-  a07=(a16*a19);
-  a11=(a11/a14);
-  a07=(a07-a11);
-  a25=(a25/a14);
-  a11=(a26*a19);
-  a25=(a25-a11);
-  a25=(a25/a27);
-  a11=(a22*a25);
-  a07=(a07+a11);
-  a32=(a32/a14);
-  a11=(a33*a19);
-  a32=(a32-a11);
-  a11=(a34*a25);
-  a32=(a32-a11);
-  a32=(a32/a35);
-  a11=(a29*a32);
-  a07=(a07+a11);
-  a40=(a40/a14);
-  a11=(a41*a19);
-  a40=(a40-a11);
-  a11=(a42*a25);
-  a40=(a40-a11);
-  a11=(a43*a32);
-  a40=(a40-a11);
-  a40=(a40/a44);
-  a11=(a37*a40);
-  a07=(a07+a11);
-  a49=(a49/a14);
-  a11=(a50*a19);
-  a49=(a49-a11);
-  a11=(a51*a25);
-  a49=(a49-a11);
-  a11=(a52*a32);
-  a49=(a49-a11);
-  a11=(a53*a40);
-  a49=(a49-a11);
-  a49=(a49/a54);
-  a11=(a46*a49);
-  a07=(a07+a11);
-  a06=(a06/a14);
-  a11=(a10*a19);
-  a06=(a06-a11);
-  a11=(a15*a25);
-  a06=(a06-a11);
-  a11=(a21*a32);
-  a06=(a06-a11);
-  a11=(a28*a40);
-  a06=(a06-a11);
-  a11=(a36*a49);
-  a06=(a06-a11);
-  a06=(a06/a45);
-  a11=(a00*a06);
-  a07=(a07+a11);
-  if (res[0]!=0) res[0][3]=a07;
-  a26=(a26/a20);
-  a26=(a26/a27);
-  a11=(a22*a26);
-  a16=(a16/a20);
-  a11=(a11-a16);
-  a33=(a33/a20);
-  a16=(a34*a26);
-  a33=(a33-a16);
-  a33=(a33/a35);
-  a16=(a29*a33);
-  a11=(a11+a16);
-  a41=(a41/a20);
-  a16=(a42*a26);
-  a41=(a41-a16);
-  a16=(a43*a33);
-  a41=(a41-a16);
-  a41=(a41/a44);
-  a16=(a37*a41);
-  a11=(a11+a16);
-  a50=(a50/a20);
-  a16=(a51*a26);
-  a50=(a50-a16);
-  a16=(a52*a33);
-  a50=(a50-a16);
-  a16=(a53*a41);
-  a50=(a50-a16);
-  a50=(a50/a54);
-  a16=(a46*a50);
-  a11=(a11+a16);
-  a10=(a10/a20);
-  a16=(a15*a26);
-  a10=(a10-a16);
-  a16=(a21*a33);
-  a10=(a10-a16);
-  a16=(a28*a41);
-  a10=(a10-a16);
-  a16=(a36*a50);
-  a10=(a10-a16);
-  a10=(a10/a45);
-  a16=(a00*a10);
-  a11=(a11+a16);
-  if (res[0]!=0) res[0][4]=a11;
-  a34=(a34/a27);
-  a34=(a34/a35);
-  a16=(a29*a34);
-  a22=(a22/a27);
-  a16=(a16-a22);
-  a42=(a42/a27);
-  a22=(a43*a34);
-  a42=(a42-a22);
-  a42=(a42/a44);
-  a22=(a37*a42);
-  a16=(a16+a22);
-  a51=(a51/a27);
-  a22=(a52*a34);
-  a51=(a51-a22);
-  a22=(a53*a42);
-  a51=(a51-a22);
-  a51=(a51/a54);
-  a22=(a46*a51);
-  a16=(a16+a22);
-  a15=(a15/a27);
-  a22=(a21*a34);
-  a15=(a15-a22);
-  a22=(a28*a42);
-  a15=(a15-a22);
-  a22=(a36*a51);
-  a15=(a15-a22);
-  a15=(a15/a45);
-  a22=(a00*a15);
-  a16=(a16+a22);
-  if (res[0]!=0) res[0][5]=a16;
-  a43=(a43/a35);
-  a43=(a43/a44);
-  a22=(a37*a43);
-  a29=(a29/a35);
-  a22=(a22-a29);
-  a52=(a52/a35);
-  a29=(a53*a43);
-  a52=(a52-a29);
-  a52=(a52/a54);
-  a29=(a46*a52);
-  a22=(a22+a29);
-  a21=(a21/a35);
-  a29=(a28*a43);
-  a21=(a21-a29);
-  a29=(a36*a52);
-  a21=(a21-a29);
-  a21=(a21/a45);
-  a29=(a00*a21);
-  a22=(a22+a29);
-  if (res[0]!=0) res[0][6]=a22;
-  a53=(a53/a44);
-  a53=(a53/a54);
-  a29=(a46*a53);
-  a37=(a37/a44);
-  a29=(a29-a37);
-  a28=(a28/a44);
-  a37=(a36*a53);
-  a28=(a28-a37);
-  a28=(a28/a45);
-  a37=(a00*a28);
-  a29=(a29+a37);
-  if (res[0]!=0) res[0][7]=a29;
-  a36=(a36/a54);
-  a36=(a36/a45);
-  a37=(a00*a36);
-  a46=(a46/a54);
-  a37=(a37-a46);
-  if (res[0]!=0) res[0][8]=a37;
-  a00=(a00/a45);
-  a00=(-a00);
-  if (res[0]!=0) res[0][9]=a00;
-  if (res[0]!=0) res[0][10]=a02;
-  a05=(1./a05);
-  a05=casadi_sq(a05);
-  a02=casadi_sq(a08);
-  a05=(a05+a02);
-  a02=casadi_sq(a12);
-  a05=(a05+a02);
-  a02=casadi_sq(a17);
-  a05=(a05+a02);
-  a02=casadi_sq(a23);
-  a05=(a05+a02);
-  a02=casadi_sq(a30);
-  a05=(a05+a02);
-  a02=casadi_sq(a38);
-  a05=(a05+a02);
-  a02=casadi_sq(a47);
-  a05=(a05+a02);
-  a02=casadi_sq(a56);
-  a05=(a05+a02);
-  if (res[0]!=0) res[0][11]=a05;
-  a05=(a12*a13);
-  a08=(a08/a09);
-  a05=(a05-a08);
-  a08=(a17*a18);
-  a05=(a05+a08);
-  a08=(a23*a24);
-  a05=(a05+a08);
-  a08=(a30*a31);
-  a05=(a05+a08);
-  a08=(a38*a39);
-  a05=(a05+a08);
-  a08=(a47*a48);
-  a05=(a05+a08);
-  a08=(a56*a03);
-  a05=(a05+a08);
-  if (res[0]!=0) res[0][12]=a05;
-  a08=(a17*a19);
-  a12=(a12/a14);
-  a08=(a08-a12);
-  a12=(a23*a25);
-  a08=(a08+a12);
-  a12=(a30*a32);
-  a08=(a08+a12);
-  a12=(a38*a40);
-  a08=(a08+a12);
-  a12=(a47*a49);
-  a08=(a08+a12);
-  a12=(a56*a06);
-  a08=(a08+a12);
-  if (res[0]!=0) res[0][13]=a08;
-  a12=(a23*a26);
-  a17=(a17/a20);
-  a12=(a12-a17);
-  a17=(a30*a33);
-  a12=(a12+a17);
-  a17=(a38*a41);
-  a12=(a12+a17);
-  a17=(a47*a50);
-  a12=(a12+a17);
-  a17=(a56*a10);
-  a12=(a12+a17);
-  if (res[0]!=0) res[0][14]=a12;
-  a17=(a30*a34);
-  a23=(a23/a27);
-  a17=(a17-a23);
-  a23=(a38*a42);
-  a17=(a17+a23);
-  a23=(a47*a51);
-  a17=(a17+a23);
-  a23=(a56*a15);
-  a17=(a17+a23);
-  if (res[0]!=0) res[0][15]=a17;
-  a23=(a38*a43);
-  a30=(a30/a35);
-  a23=(a23-a30);
-  a30=(a47*a52);
-  a23=(a23+a30);
-  a30=(a56*a21);
-  a23=(a23+a30);
-  if (res[0]!=0) res[0][16]=a23;
-  a30=(a47*a53);
-  a38=(a38/a44);
-  a30=(a30-a38);
-  a38=(a56*a28);
-  a30=(a30+a38);
-  if (res[0]!=0) res[0][17]=a30;
-  a38=(a56*a36);
-  a47=(a47/a54);
-  a38=(a38-a47);
-  if (res[0]!=0) res[0][18]=a38;
-  a56=(a56/a45);
-  a56=(-a56);
-  if (res[0]!=0) res[0][19]=a56;
-  if (res[0]!=0) res[0][20]=a04;
-  if (res[0]!=0) res[0][21]=a05;
-  a09=(1./a09);
-  a09=casadi_sq(a09);
-  a05=casadi_sq(a13);
-  a09=(a09+a05);
-  a05=casadi_sq(a18);
-  a09=(a09+a05);
-  a05=casadi_sq(a24);
-  a09=(a09+a05);
-  a05=casadi_sq(a31);
-  a09=(a09+a05);
-  a05=casadi_sq(a39);
-  a09=(a09+a05);
-  a05=casadi_sq(a48);
-  a09=(a09+a05);
-  a05=casadi_sq(a03);
-  a09=(a09+a05);
-  if (res[0]!=0) res[0][22]=a09;
-  a09=(a18*a19);
-  a13=(a13/a14);
-  a09=(a09-a13);
-  a13=(a24*a25);
-  a09=(a09+a13);
-  a13=(a31*a32);
-  a09=(a09+a13);
-  a13=(a39*a40);
-  a09=(a09+a13);
-  a13=(a48*a49);
-  a09=(a09+a13);
-  a13=(a03*a06);
-  a09=(a09+a13);
-  if (res[0]!=0) res[0][23]=a09;
-  a13=(a24*a26);
-  a18=(a18/a20);
-  a13=(a13-a18);
-  a18=(a31*a33);
-  a13=(a13+a18);
-  a18=(a39*a41);
-  a13=(a13+a18);
-  a18=(a48*a50);
-  a13=(a13+a18);
-  a18=(a03*a10);
-  a13=(a13+a18);
-  if (res[0]!=0) res[0][24]=a13;
-  a18=(a31*a34);
-  a24=(a24/a27);
-  a18=(a18-a24);
-  a24=(a39*a42);
-  a18=(a18+a24);
-  a24=(a48*a51);
-  a18=(a18+a24);
-  a24=(a03*a15);
-  a18=(a18+a24);
-  if (res[0]!=0) res[0][25]=a18;
-  a24=(a39*a43);
-  a31=(a31/a35);
-  a24=(a24-a31);
-  a31=(a48*a52);
-  a24=(a24+a31);
-  a31=(a03*a21);
-  a24=(a24+a31);
-  if (res[0]!=0) res[0][26]=a24;
-  a31=(a48*a53);
-  a39=(a39/a44);
-  a31=(a31-a39);
-  a39=(a03*a28);
-  a31=(a31+a39);
-  if (res[0]!=0) res[0][27]=a31;
-  a39=(a03*a36);
-  a48=(a48/a54);
-  a39=(a39-a48);
-  if (res[0]!=0) res[0][28]=a39;
-  a03=(a03/a45);
-  a03=(-a03);
-  if (res[0]!=0) res[0][29]=a03;
-  if (res[0]!=0) res[0][30]=a07;
-  if (res[0]!=0) res[0][31]=a08;
-  if (res[0]!=0) res[0][32]=a09;
-  a14=(1./a14);
-  a14=casadi_sq(a14);
-  a09=casadi_sq(a19);
-  a14=(a14+a09);
-  a09=casadi_sq(a25);
-  a14=(a14+a09);
-  a09=casadi_sq(a32);
-  a14=(a14+a09);
-  a09=casadi_sq(a40);
-  a14=(a14+a09);
-  a09=casadi_sq(a49);
-  a14=(a14+a09);
-  a09=casadi_sq(a06);
-  a14=(a14+a09);
-  if (res[0]!=0) res[0][33]=a14;
-  a14=(a25*a26);
-  a19=(a19/a20);
-  a14=(a14-a19);
-  a19=(a32*a33);
-  a14=(a14+a19);
-  a19=(a40*a41);
-  a14=(a14+a19);
-  a19=(a49*a50);
-  a14=(a14+a19);
-  a19=(a06*a10);
-  a14=(a14+a19);
-  if (res[0]!=0) res[0][34]=a14;
-  a19=(a32*a34);
-  a25=(a25/a27);
-  a19=(a19-a25);
-  a25=(a40*a42);
-  a19=(a19+a25);
-  a25=(a49*a51);
-  a19=(a19+a25);
-  a25=(a06*a15);
-  a19=(a19+a25);
-  if (res[0]!=0) res[0][35]=a19;
-  a25=(a40*a43);
-  a32=(a32/a35);
-  a25=(a25-a32);
-  a32=(a49*a52);
-  a25=(a25+a32);
-  a32=(a06*a21);
-  a25=(a25+a32);
-  if (res[0]!=0) res[0][36]=a25;
-  a32=(a49*a53);
-  a40=(a40/a44);
-  a32=(a32-a40);
-  a40=(a06*a28);
-  a32=(a32+a40);
-  if (res[0]!=0) res[0][37]=a32;
-  a40=(a06*a36);
-  a49=(a49/a54);
-  a40=(a40-a49);
-  if (res[0]!=0) res[0][38]=a40;
-  a06=(a06/a45);
-  a06=(-a06);
-  if (res[0]!=0) res[0][39]=a06;
-  if (res[0]!=0) res[0][40]=a11;
-  if (res[0]!=0) res[0][41]=a12;
-  if (res[0]!=0) res[0][42]=a13;
-  if (res[0]!=0) res[0][43]=a14;
-  a20=(1./a20);
-  a20=casadi_sq(a20);
-  a14=casadi_sq(a26);
-  a20=(a20+a14);
-  a14=casadi_sq(a33);
-  a20=(a20+a14);
-  a14=casadi_sq(a41);
-  a20=(a20+a14);
-  a14=casadi_sq(a50);
-  a20=(a20+a14);
-  a14=casadi_sq(a10);
-  a20=(a20+a14);
-  if (res[0]!=0) res[0][44]=a20;
-  a20=(a33*a34);
-  a26=(a26/a27);
-  a20=(a20-a26);
-  a26=(a41*a42);
-  a20=(a20+a26);
-  a26=(a50*a51);
-  a20=(a20+a26);
-  a26=(a10*a15);
-  a20=(a20+a26);
-  if (res[0]!=0) res[0][45]=a20;
-  a26=(a41*a43);
-  a33=(a33/a35);
-  a26=(a26-a33);
-  a33=(a50*a52);
-  a26=(a26+a33);
-  a33=(a10*a21);
-  a26=(a26+a33);
-  if (res[0]!=0) res[0][46]=a26;
-  a33=(a50*a53);
-  a41=(a41/a44);
-  a33=(a33-a41);
-  a41=(a10*a28);
-  a33=(a33+a41);
-  if (res[0]!=0) res[0][47]=a33;
-  a41=(a10*a36);
-  a50=(a50/a54);
-  a41=(a41-a50);
-  if (res[0]!=0) res[0][48]=a41;
-  a10=(a10/a45);
-  a10=(-a10);
-  if (res[0]!=0) res[0][49]=a10;
-  if (res[0]!=0) res[0][50]=a16;
-  if (res[0]!=0) res[0][51]=a17;
-  if (res[0]!=0) res[0][52]=a18;
-  if (res[0]!=0) res[0][53]=a19;
-  if (res[0]!=0) res[0][54]=a20;
-  a27=(1./a27);
-  a27=casadi_sq(a27);
-  a20=casadi_sq(a34);
-  a27=(a27+a20);
-  a20=casadi_sq(a42);
-  a27=(a27+a20);
-  a20=casadi_sq(a51);
-  a27=(a27+a20);
-  a20=casadi_sq(a15);
-  a27=(a27+a20);
-  if (res[0]!=0) res[0][55]=a27;
-  a27=(a42*a43);
-  a34=(a34/a35);
-  a27=(a27-a34);
-  a34=(a51*a52);
-  a27=(a27+a34);
-  a34=(a15*a21);
-  a27=(a27+a34);
-  if (res[0]!=0) res[0][56]=a27;
-  a34=(a51*a53);
-  a42=(a42/a44);
-  a34=(a34-a42);
-  a42=(a15*a28);
-  a34=(a34+a42);
-  if (res[0]!=0) res[0][57]=a34;
-  a42=(a15*a36);
-  a51=(a51/a54);
-  a42=(a42-a51);
-  if (res[0]!=0) res[0][58]=a42;
-  a15=(a15/a45);
-  a15=(-a15);
-  if (res[0]!=0) res[0][59]=a15;
-  if (res[0]!=0) res[0][60]=a22;
-  if (res[0]!=0) res[0][61]=a23;
-  if (res[0]!=0) res[0][62]=a24;
-  if (res[0]!=0) res[0][63]=a25;
-  if (res[0]!=0) res[0][64]=a26;
-  if (res[0]!=0) res[0][65]=a27;
-  a35=(1./a35);
-  a35=casadi_sq(a35);
-  a27=casadi_sq(a43);
-  a35=(a35+a27);
-  a27=casadi_sq(a52);
-  a35=(a35+a27);
-  a27=casadi_sq(a21);
-  a35=(a35+a27);
-  if (res[0]!=0) res[0][66]=a35;
-  a35=(a52*a53);
-  a43=(a43/a44);
-  a35=(a35-a43);
-  a43=(a21*a28);
-  a35=(a35+a43);
-  if (res[0]!=0) res[0][67]=a35;
-  a43=(a21*a36);
-  a52=(a52/a54);
-  a43=(a43-a52);
-  if (res[0]!=0) res[0][68]=a43;
-  a21=(a21/a45);
-  a21=(-a21);
-  if (res[0]!=0) res[0][69]=a21;
-  if (res[0]!=0) res[0][70]=a29;
-  if (res[0]!=0) res[0][71]=a30;
-  if (res[0]!=0) res[0][72]=a31;
-  if (res[0]!=0) res[0][73]=a32;
-  if (res[0]!=0) res[0][74]=a33;
-  if (res[0]!=0) res[0][75]=a34;
-  if (res[0]!=0) res[0][76]=a35;
-  a44=(1./a44);
-  a44=casadi_sq(a44);
-  a35=casadi_sq(a53);
-  a44=(a44+a35);
-  a35=casadi_sq(a28);
-  a44=(a44+a35);
-  if (res[0]!=0) res[0][77]=a44;
-  a44=(a28*a36);
-  a53=(a53/a54);
-  a44=(a44-a53);
-  if (res[0]!=0) res[0][78]=a44;
-  a28=(a28/a45);
-  a28=(-a28);
-  if (res[0]!=0) res[0][79]=a28;
-  if (res[0]!=0) res[0][80]=a37;
-  if (res[0]!=0) res[0][81]=a38;
-  if (res[0]!=0) res[0][82]=a39;
-  if (res[0]!=0) res[0][83]=a40;
-  if (res[0]!=0) res[0][84]=a41;
-  if (res[0]!=0) res[0][85]=a42;
-  if (res[0]!=0) res[0][86]=a43;
-  if (res[0]!=0) res[0][87]=a44;
-  a54=(1./a54);
-  a54=casadi_sq(a54);
-  a44=casadi_sq(a36);
-  a54=(a54+a44);
-  if (res[0]!=0) res[0][88]=a54;
-  a36=(a36/a45);
-  a36=(-a36);
-  if (res[0]!=0) res[0][89]=a36;
-  if (res[0]!=0) res[0][90]=a00;
-  if (res[0]!=0) res[0][91]=a56;
-  if (res[0]!=0) res[0][92]=a03;
-  if (res[0]!=0) res[0][93]=a06;
-  if (res[0]!=0) res[0][94]=a10;
-  if (res[0]!=0) res[0][95]=a15;
-  if (res[0]!=0) res[0][96]=a21;
-  if (res[0]!=0) res[0][97]=a28;
-  if (res[0]!=0) res[0][98]=a36;
-  a45=(1./a45);
-  a45=casadi_sq(a45);
-  if (res[0]!=0) res[0][99]=a45;
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
+  a0=arg[0]? arg[0][0] : 0;
+  a1=0.;
+  a0=casadi_fmax(a0,a1);
+  a0=sqrt(a0);
+  a2=(1./a0);
+  a2=casadi_sq(a2);
+  a3=arg[0]? arg[0][1] : 0;
+  a3=(a3/a0);
+  a4=(a3/a0);
+  a5=arg[0]? arg[0][4] : 0;
+  a6=casadi_sq(a3);
+  a5=(a5-a6);
+  a5=casadi_fmax(a5,a1);
+  a5=sqrt(a5);
+  a4=(a4/a5);
+  a6=casadi_sq(a4);
+  a2=(a2+a6);
+  a6=arg[0]? arg[0][2] : 0;
+  a6=(a6/a0);
+  a0=(a6/a0);
+  a7=arg[0]? arg[0][5] : 0;
+  a3=(a6*a3);
+  a7=(a7-a3);
+  a7=(a7/a5);
+  a3=(a7*a4);
+  a0=(a0-a3);
+  a3=arg[0]? arg[0][8] : 0;
+  a6=casadi_sq(a6);
+  a3=(a3-a6);
+  a6=casadi_sq(a7);
+  a3=(a3-a6);
+  a3=casadi_fmax(a3,a1);
+  a3=sqrt(a3);
+  a0=(a0/a3);
+  a1=casadi_sq(a0);
+  a2=(a2+a1);
+  if (res[0]!=0) res[0][0]=a2;
+  a7=(a7/a5);
+  a7=(a7/a3);
+  a2=(a0*a7);
+  a4=(a4/a5);
+  a2=(a2-a4);
+  if (res[0]!=0) res[0][1]=a2;
+  a0=(a0/a3);
+  a0=(-a0);
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a2;
+  a5=(1./a5);
+  a5=casadi_sq(a5);
+  a2=casadi_sq(a7);
+  a5=(a5+a2);
+  if (res[0]!=0) res[0][4]=a5;
+  a7=(a7/a3);
+  a7=(-a7);
+  if (res[0]!=0) res[0][5]=a7;
+  if (res[0]!=0) res[0][6]=a0;
+  if (res[0]!=0) res[0][7]=a7;
+  a3=(1./a3);
+  a3=casadi_sq(a3);
+  if (res[0]!=0) res[0][8]=a3;
   return 0;
 }
 
 #endif
-#if REGDYN_IN_PART(1)
-/* planar3_fused_composite_slotine_li:(q[3],qd[3],q_des[3],qd_des[3],qdd_des[3],Lambda[3x3],K[3x3],R_w[3],filt[5],forget[2],theta_hat[57],z_c[339],theta_u_min[10],theta_u_max[10],dt)->(tau[3],theta_hat_next[57],z_c_next[339]) */
+#if REGDYN_IN_PART(2)
+/* planar3_fused_composite_slotine_li:(q[3],qd[3],q_des[3],qd_des[3],qdd_des[3],Lambda[3x3],K[3x3],R_w[3],filt[5],forget[2],P_u[10x10],theta_hat[57],z_c[239],theta_u_min[10],theta_u_max[10],dt)->(tau[3],theta_hat_next[57],z_c_next[239]) */
 static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
-  casadi_real **res1=res+3, *rr, *w00=w+106, *w01=w+109, *w02=w+112, *w03=w+115, *w04=w+118, *w07=w+121, *w08=w+124, *w09=w+129, *w10=w+131, w14;
-  casadi_real *w15=w+188, *w16=w+191, *w17=w+330, *w18=w+360, *w19=w+390, w20, *w21=w+400, *w22=w+410, w23, *w24=w+420, *w25=w+520, *w26=w+550;
-  casadi_real w27, *w28=w+650, *w29=w+750;
-  const casadi_real **arg1=arg+15, *cr, *cs, *wr05, *wr06, *wr10, *wr11, *wr12, *wr13, *wr21, *wr26, *wr29;
+  casadi_real **res1=res+3, *rr, *w00=w+104, *w01=w+107, *w02=w+110, *w03=w+113, *w04=w+116, *w05=w+119, *w06=w+128, *w07=w+137, *w08=w+140, *w09=w+145;
+  casadi_real *w11=w+147, w15, *w16=w+204, *w17=w+207, *w18=w+346, *w19=w+376, *w20=w+386, *w21=w+396, *w22=w+406, w23, *w24=w+416, w25;
+  casadi_real w26, w27, w28, *w29=w+446, w30, w31, *w32=w+546, *w33=w+646, *w34=w+676, *w35=w+706, *w36=w+806;
+  const casadi_int *cii;
+  const casadi_real **arg1=arg+16, *cr, *cs, *wr05, *wr06, *wr10, *wr11, *wr12, *wr13, *wr14, *wr20, *wr29;
   /* #0: @0 = input[0][0] */
   casadi_copy(arg[0], 3, w00);
   /* #1: @1 = input[1][0] */
@@ -17191,8 +15705,10 @@ static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw
   /* #13: @13 = input[13][0] */
   wr13 = arg[13] ? arg[13] : casadi_zeros;
   /* #14: @14 = input[14][0] */
-  w14 = arg[14] ? arg[14][0] : 0;
-  /* #15: {@15, @16, @17, @18, @19, @20} = planar3_law_composite_slotine_li(@0, @1, @2, @3, @4, @5, @6, @7, @8, @9, @10, @11, @12, @13, @14) */
+  wr14 = arg[14] ? arg[14] : casadi_zeros;
+  /* #15: @15 = input[15][0] */
+  w15 = arg[15] ? arg[15][0] : 0;
+  /* #16: {@16, @17, @18, @19} = planar3_law_composite_slotine_li(@0, @1, @2, @3, @4, @5, @6, @7, @8, @9, @10, @11, @12, @13, @14, @15) */
   arg1[0]=w00;
   arg1[1]=w01;
   arg1[2]=w02;
@@ -17207,99 +15723,145 @@ static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw
   arg1[11]=wr11;
   arg1[12]=wr12;
   arg1[13]=wr13;
-  arg1[14]=(&w14);
-  res1[0]=w15;
-  res1[1]=w16;
-  res1[2]=w17;
-  res1[3]=w18;
-  res1[4]=w19;
-  res1[5]=(&w20);
+  arg1[14]=wr14;
+  arg1[15]=(&w15);
+  res1[0]=w16;
+  res1[1]=w17;
+  res1[2]=w18;
+  res1[3]=w19;
   if (casadi_f31(arg1, res1, iw, w, 0)) return 1;
-  /* #16: output[0][0] = @15 */
-  casadi_copy(w15, 3, res[0]);
-  /* #17: @21 = @10[32:42] */
-  wr21 = wr10+32;
-  /* #18: @22 = zeros(10x1) */
+  /* #17: output[0][0] = @16 */
+  casadi_copy(w16, 3, res[0]);
+  /* #18: @20 = @11[32:42] */
+  wr20 = wr11+32;
+  /* #19: @21 = zeros(10x1) */
+  casadi_clear(w21, 10);
+  /* #20: @22 = zeros(10x1) */
   casadi_clear(w22, 10);
-  /* #19: @23 = 0 */
+  /* #21: @23 = 0 */
   w23 = 0.;
-  /* #20: @24 = zeros(10x10) */
-  casadi_clear(w24, 100);
-  /* #21: @25 = @17' */
-  for (i=0, rr=w25, cs=w17; i<10; ++i) for (j=0; j<3; ++j) rr[i+j*10] = *cs++;
-  /* #22: @24 = mac(@25,@18,@24) */
-  casadi_mtimes_dense(w25, 10, 3, w18, 10, w24, 0);
-  /* #23: @26 = fabs(@24) */
-  for (i=0, rr=w26, cs=w24; i<100; ++i) *rr++ = casadi_fabs( *cs++ );
-  /* #24: @27 = max(@26) */
-  w27 = casadi_mmax(w26, 100, 1);
-  /* #25: @23 = (@23<@27) */
-  w23  = (w23<w27);
-  /* #26: @27 = 0 */
+  /* #22: @24 = zeros(3x10) */
+  casadi_clear(w24, 30);
+  /* #23: @24 = mac(@18,@10,@24) */
+  casadi_mtimes_dense(w18, 3, 10, wr10, 10, w24, 0);
+  /* #24: @18 = fabs(@24) */
+  for (i=0, rr=w18, cs=w24; i<30; ++i) *rr++ = casadi_fabs( *cs++ );
+  /* #25: @25 = max(@18) */
+  w25 = casadi_mmax(w18, 30, 1);
+  /* #26: @23 = (@23<@25) */
+  w23  = (w23<w25);
+  /* #27: @25 = 0 */
+  w25 = 0.;
+  /* #28: @26 = @9[0] */
+  for (rr=(&w26), cs=w09+0; cs!=w09+1; cs+=1) *rr++ = *cs;
+  /* #29: @27 = 0 */
   w27 = 0.;
-  /* #27: @27 = (@27!=@20) */
-  w27  = (w27!=w20);
-  /* #28: @23 = (@23||@27) */
-  w23  = (w23||w27);
-  /* #29: @27 = 1 */
+  /* #30: @28 = 1 */
+  w28 = 1.;
+  /* #31: @29 = @12[139:239] */
+  wr29 = wr12+139;
+  /* #32: @29 = reshape(@29) */
+  /* #33: @30 = ||@29||_F */
+  w30 = casadi_norm_2(100, wr29);
+  /* #34: @31 = @9[1] */
+  for (rr=(&w31), cs=w09+1; cs!=w09+2; cs+=1) *rr++ = *cs;
+  /* #35: @30 = (@30/@31) */
+  w30 /= w31;
+  /* #36: @28 = (@28-@30) */
+  w28 -= w30;
+  /* #37: @27 = fmax(@27,@28) */
+  w27  = casadi_fmax(w27,w28);
+  /* #38: @26 = (@26*@27) */
+  w26 *= w27;
+  /* #39: @25 = (@25!=@26) */
+  w25  = (w25!=w26);
+  /* #40: @23 = (@23||@25) */
+  w23  = (w23||w25);
+  /* #41: @25 = 0.5 */
+  w25 = 5.0000000000000000e-01;
+  /* #42: @32 = zeros(10x10) */
+  casadi_clear(w32, 100);
+  /* #43: @18 = zeros(10x3) */
+  casadi_clear(w18, 30);
+  /* #44: @33 = zeros(10x3) */
+  casadi_clear(w33, 30);
+  /* #45: @34 = @24' */
+  for (i=0, rr=w34, cs=w24; i<10; ++i) for (j=0; j<3; ++j) rr[i+j*10] = *cs++;
+  /* #46: @33 = mac(@29,@34,@33) */
+  casadi_mtimes_dense(wr29, 10, 10, w34, 3, w33, 0);
+  /* #47: @27 = 1 */
   w27 = 1.;
-  /* #30: @20 = (@14*@20) */
-  w20  = (w14*w20);
-  /* #31: @27 = (@27-@20) */
-  w27 -= w20;
-  /* #32: @26 = @11[239:339] */
-  wr26 = wr11+239;
-  /* #33: @26 = reshape(@26) */
-  /* #34: @28 = (@27*@26) */
-  for (i=0, rr=w28, cs=wr26; i<100; ++i) (*rr++)  = (w27*(*cs++));
-  /* #35: @24 = (@14*@24) */
-  for (i=0, rr=w24, cs=w24; i<100; ++i) (*rr++)  = (w14*(*cs++));
-  /* #36: @28 = (@28+@24) */
-  for (i=0, rr=w28, cs=w24; i<100; ++i) (*rr++) += (*cs++);
-  /* #37: @24 = planar3_spd_inverse(@28) */
-  arg1[0]=w28;
-  res1[0]=w24;
+  /* #48: @26 = (@15*@26) */
+  w26  = (w15*w26);
+  /* #49: @27 = (@27-@26) */
+  w27 -= w26;
+  /* #50: @26 = (@27/@15) */
+  w26  = (w27/w15);
+  /* #51: @16 = @26[0, 0, 0] */
+  for (cii=casadi_s10, rr=w16, cs=(&w26); cii!=casadi_s10+3; ++cii) *rr++ = cs[*cii];
+  /* #52: @5 = dense(@16) */
+  casadi_densify(w16, casadi_s11, w05, 0);
+  /* #53: @6 = zeros(3x3) */
+  casadi_clear(w06, 9);
+  /* #54: @6 = mac(@24,@33,@6) */
+  casadi_mtimes_dense(w24, 3, 10, w33, 3, w06, 0);
+  /* #55: @5 = (@5+@6) */
+  for (i=0, rr=w05, cs=w06; i<9; ++i) (*rr++) += (*cs++);
+  /* #56: @6 = planar3_spd_inverse(@5) */
+  arg1[0]=w05;
+  res1[0]=w06;
   if (casadi_f32(arg1, res1, iw, w, 0)) return 1;
-  /* #38: @24 = (@23?@24:0) */
-  for (i=0, rr=w24, cs=w24; i<100; ++i) (*rr++)  = (w23?cs[i]:0);
-  /* #39: @27 = (!@23) */
-  w27 = (! w23 );
-  /* #40: @29 = @11[139:239] */
-  wr29 = wr11+139;
-  /* #41: @29 = reshape(@29) */
-  /* #42: @29 = (@27?@29:0) */
-  for (i=0, rr=w29, cs=wr29; i<100; ++i) (*rr++)  = (w27?cs[i]:0);
-  /* #43: @24 = (@24+@29) */
-  for (i=0, rr=w24, cs=w29; i<100; ++i) (*rr++) += (*cs++);
-  /* #44: @22 = mac(@24,@19,@22) */
-  casadi_mtimes_dense(w24, 10, 10, w19, 1, w22, 0);
-  /* #45: @22 = (@14*@22) */
-  for (i=0, rr=w22, cs=w22; i<10; ++i) (*rr++)  = (w14*(*cs++));
-  /* #46: @21 = (@21-@22) */
-  for (i=0, rr=w21, cr=wr21, cs=w22; i<10; ++i) (*rr++)  = ((*cr++)-(*cs++));
-  /* #47: @21 = fmax(@21,@12) */
-  for (i=0, rr=w21, cr=w21, cs=wr12; i<10; ++i) (*rr++)  = casadi_fmax((*cr++),(*cs++));
-  /* #48: @21 = fmin(@21,@13) */
-  for (i=0, rr=w21, cr=w21, cs=wr13; i<10; ++i) (*rr++)  = casadi_fmin((*cr++),(*cs++));
-  /* #49: (@10[32:42] = @21) */
-  casadi_copy(wr10, 57, w10);
-  for (rr=w10+32, cs=w21; rr!=w10+42; rr+=1) *rr = *cs++;
-  /* #50: output[1][0] = @10 */
-  casadi_copy(w10, 57, res[1]);
-  /* #51: output[2][0] = @16 */
-  casadi_copy(w16, 139, res[2]);
-  /* #52: output[2][1] = @24 */
-  if (res[2]) casadi_copy(w24, 100, res[2]+139);
-  /* #53: @28 = (@23?@28:0) */
-  for (i=0, rr=w28, cs=w28; i<100; ++i) (*rr++)  = (w23?cs[i]:0);
-  /* #54: @23 = (!@23) */
+  /* #57: @18 = mac(@33,@6,@18) */
+  casadi_mtimes_dense(w33, 10, 3, w06, 3, w18, 0);
+  /* #58: @24 = @33' */
+  for (i=0, rr=w24, cs=w33; i<3; ++i) for (j=0; j<10; ++j) rr[i+j*3] = *cs++;
+  /* #59: @32 = mac(@18,@24,@32) */
+  casadi_mtimes_dense(w18, 10, 3, w24, 10, w32, 0);
+  /* #60: @32 = (@29-@32) */
+  for (i=0, rr=w32, cr=wr29, cs=w32; i<100; ++i) (*rr++)  = ((*cr++)-(*cs++));
+  /* #61: @32 = (@32/@27) */
+  for (i=0, rr=w32; i<100; ++i) (*rr++) /= w27;
+  /* #62: @35 = @32' */
+  for (i=0, rr=w35, cs=w32; i<10; ++i) for (j=0; j<10; ++j) rr[i+j*10] = *cs++;
+  /* #63: @32 = (@32+@35) */
+  for (i=0, rr=w32, cs=w35; i<100; ++i) (*rr++) += (*cs++);
+  /* #64: @32 = (@25*@32) */
+  for (i=0, rr=w32, cs=w32; i<100; ++i) (*rr++)  = (w25*(*cs++));
+  /* #65: @32 = (@23?@32:0) */
+  for (i=0, rr=w32, cs=w32; i<100; ++i) (*rr++)  = (w23?cs[i]:0);
+  /* #66: @23 = (!@23) */
   w23 = (! w23 );
-  /* #55: @26 = (@23?@26:0) */
-  for (i=0, rr=w26, cs=wr26; i<100; ++i) (*rr++)  = (w23?cs[i]:0);
-  /* #56: @28 = (@28+@26) */
-  for (i=0, rr=w28, cs=w26; i<100; ++i) (*rr++) += (*cs++);
-  /* #57: output[2][2] = @28 */
-  if (res[2]) casadi_copy(w28, 100, res[2]+239);
+  /* #67: @29 = (@23?@29:0) */
+  for (i=0, rr=w29, cs=wr29; i<100; ++i) (*rr++)  = (w23?cs[i]:0);
+  /* #68: @32 = (@32+@29) */
+  for (i=0, rr=w32, cs=w29; i<100; ++i) (*rr++) += (*cs++);
+  /* #69: @36 = zeros(10x1) */
+  casadi_clear(w36, 10);
+  /* #70: @29 = @10' */
+  for (i=0, rr=w29, cs=wr10; i<10; ++i) for (j=0; j<10; ++j) rr[i+j*10] = *cs++;
+  /* #71: @36 = mac(@29,@19,@36) */
+  casadi_mtimes_dense(w29, 10, 10, w19, 1, w36, 0);
+  /* #72: @22 = mac(@32,@36,@22) */
+  casadi_mtimes_dense(w32, 10, 10, w36, 1, w22, 0);
+  /* #73: @21 = mac(@10,@22,@21) */
+  casadi_mtimes_dense(wr10, 10, 10, w22, 1, w21, 0);
+  /* #74: @21 = (@15*@21) */
+  for (i=0, rr=w21, cs=w21; i<10; ++i) (*rr++)  = (w15*(*cs++));
+  /* #75: @20 = (@20-@21) */
+  for (i=0, rr=w20, cr=wr20, cs=w21; i<10; ++i) (*rr++)  = ((*cr++)-(*cs++));
+  /* #76: @20 = fmax(@20,@13) */
+  for (i=0, rr=w20, cr=w20, cs=wr13; i<10; ++i) (*rr++)  = casadi_fmax((*cr++),(*cs++));
+  /* #77: @20 = fmin(@20,@14) */
+  for (i=0, rr=w20, cr=w20, cs=wr14; i<10; ++i) (*rr++)  = casadi_fmin((*cr++),(*cs++));
+  /* #78: (@11[32:42] = @20) */
+  casadi_copy(wr11, 57, w11);
+  for (rr=w11+32, cs=w20; rr!=w11+42; rr+=1) *rr = *cs++;
+  /* #79: output[1][0] = @11 */
+  casadi_copy(w11, 57, res[1]);
+  /* #80: output[2][0] = @17 */
+  casadi_copy(w17, 139, res[2]);
+  /* #81: output[2][1] = @32 */
+  if (res[2]) casadi_copy(w32, 100, res[2]+139);
   return 0;
 }
 
@@ -17320,7 +15882,7 @@ CASADI_SYMBOL_EXPORT void planar3_fused_composite_slotine_li_incref(void) {
 CASADI_SYMBOL_EXPORT void planar3_fused_composite_slotine_li_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int planar3_fused_composite_slotine_li_n_in(void) { return 15;}
+CASADI_SYMBOL_EXPORT casadi_int planar3_fused_composite_slotine_li_n_in(void) { return 16;}
 
 CASADI_SYMBOL_EXPORT casadi_int planar3_fused_composite_slotine_li_n_out(void) { return 3;}
 
@@ -17342,11 +15904,12 @@ CASADI_SYMBOL_EXPORT const char* planar3_fused_composite_slotine_li_name_in(casa
     case 7: return "R_w";
     case 8: return "filt";
     case 9: return "forget";
-    case 10: return "theta_hat";
-    case 11: return "z_c";
-    case 12: return "theta_u_min";
-    case 13: return "theta_u_max";
-    case 14: return "dt";
+    case 10: return "P_u";
+    case 11: return "theta_hat";
+    case 12: return "z_c";
+    case 13: return "theta_u_min";
+    case 14: return "theta_u_max";
+    case 15: return "dt";
     default: return 0;
   }
 }
@@ -17370,13 +15933,14 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_fused_composite_slotine_li_sparsi
     case 5: return casadi_s1;
     case 6: return casadi_s1;
     case 7: return casadi_s0;
-    case 8: return casadi_s10;
-    case 9: return casadi_s11;
-    case 10: return casadi_s2;
-    case 11: return casadi_s12;
-    case 12: return casadi_s4;
+    case 8: return casadi_s12;
+    case 9: return casadi_s13;
+    case 10: return casadi_s3;
+    case 11: return casadi_s2;
+    case 12: return casadi_s14;
     case 13: return casadi_s4;
-    case 14: return casadi_s5;
+    case 14: return casadi_s4;
+    case 15: return casadi_s5;
     default: return 0;
   }
 }
@@ -17385,24 +15949,24 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_fused_composite_slotine_li_sparsi
   switch (i) {
     case 0: return casadi_s0;
     case 1: return casadi_s2;
-    case 2: return casadi_s12;
+    case 2: return casadi_s14;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int planar3_fused_composite_slotine_li_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 30;
-  if (sz_res) *sz_res = 9;
+  if (sz_arg) *sz_arg = 32;
+  if (sz_res) *sz_res = 7;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 850;
+  if (sz_w) *sz_w = 816;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int planar3_fused_composite_slotine_li_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 30*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 9*sizeof(casadi_real*);
+  if (sz_arg) *sz_arg = 32*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 7*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 850*sizeof(casadi_real);
+  if (sz_w) *sz_w = 816*sizeof(casadi_real);
   return 0;
 }
 
@@ -17487,7 +16051,7 @@ int planar3_step_pd_gravity(const double* q, const double* qd, const double* q_d
 }
 #endif
 
-#if REGDYN_IN_PART(1)
+#if REGDYN_IN_PART(2)
 int planar3_step_computed_torque(const double* q, const double* qd, const double* q_des, const double* qd_des, const double* qdd_des, const double* Kp, const double* Kv, const double* theta, double* tau) {
   const casadi_real* arg[8] = { q, qd, q_des, qd_des, qdd_des, Kp, Kv, theta };
   casadi_real* res[1] = { tau };
@@ -17515,7 +16079,7 @@ int planar3_step_craig(const double* q, const double* qd, const double* qdd, con
 }
 #endif
 
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 int planar3_step_slotine_li(const double* q, const double* qd, const double* q_des, const double* qd_des, const double* qdd_des, const double* Lambda, const double* K, const double* theta_hat, const double* Gamma_u, const double* theta_u_min, const double* theta_u_max, const double* dt, double* tau, double* theta_hat_next) {
   double th[PLANAR3_N_THETA]; /* theta_hat_next may alias theta_hat */
   const casadi_real* arg[20] = { q, qd, q_des, qd_des, qdd_des, Lambda, K, th, Gamma_u, theta_u_min, theta_u_max, dt };
@@ -17530,7 +16094,7 @@ int planar3_step_slotine_li(const double* q, const double* qd, const double* q_d
 }
 #endif
 
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 int planar3_step_modified_slotine_li(const double* q, const double* qd, const double* q_des, const double* qd_des, const double* qdd_des, const double* Lambda, const double* K, const double* theta_hat, const double* Gamma_u, const double* theta_u_min, const double* theta_u_max, const double* dt, double* tau, double* theta_hat_next) {
   double th[PLANAR3_N_THETA]; /* theta_hat_next may alias theta_hat */
   const casadi_real* arg[20] = { q, qd, q_des, qd_des, qdd_des, Lambda, K, th, Gamma_u, theta_u_min, theta_u_max, dt };
@@ -17545,7 +16109,7 @@ int planar3_step_modified_slotine_li(const double* q, const double* qd, const do
 }
 #endif
 
-#if REGDYN_IN_PART(1)
+#if REGDYN_IN_PART(2)
 int planar3_step_quasi_computed_torque(const double* q, const double* qd, const double* q_des, const double* qd_des, const double* qdd_des, const double* lam, const double* theta_hat, const double* Gamma_u, const double* theta_u_min, const double* theta_u_max, const double* dt, double* tau, double* theta_hat_next) {
   double th[PLANAR3_N_THETA]; /* theta_hat_next may alias theta_hat */
   const casadi_real* arg[18] = { q, qd, q_des, qd_des, qdd_des, lam, th, Gamma_u, theta_u_min, theta_u_max, dt };
@@ -17574,7 +16138,7 @@ int planar3_step_algorithm32(const double* q, const double* qd, const double* x_
 }
 #endif
 
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 int planar3_step_algorithm32_modified(const double* q, const double* qd, const double* x_v, const double* xd_v, const double* xdd_v, const double* z_t, const double* F_hat, const double* S_task, const double* R_ref, const double* M_inv, const double* B_imp, const double* K_imp, const double* Phi_t, const double* Gam_t, const double* Psi_s, const double* K_d, const double* theta_hat, const double* Gamma_u, const double* theta_u_min, const double* theta_u_max, const double* dt, double* tau, double* theta_hat_next, double* x, double* x_t, double* e, double* ed, double* s, double* z_t_next, double* cond) {
   double th[PLANAR3_N_THETA]; /* theta_hat_next may alias theta_hat */
   const casadi_real* arg[38] = { q, qd, x_v, xd_v, xdd_v, z_t, F_hat, S_task, R_ref, M_inv, B_imp, K_imp, Phi_t, Gam_t, Psi_s, K_d, th, Gamma_u, theta_u_min, theta_u_max, dt };
@@ -17599,7 +16163,7 @@ int planar3_step_impedance(const double* q, const double* qd, const double* x_v,
 }
 #endif
 
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 int planar3_step_impedance_mobility(const double* q, const double* qd, const double* x_v, const double* xd_v, const double* xdd_v, const double* z_t, const double* F_hat, const double* S_task, const double* R_ref, const double* M_inv, const double* B_imp, const double* K_imp, const double* Phi_t, const double* Gam_t, const double* theta, double* tau, double* x, double* x_t, double* z_t_next, double* cond) {
   const casadi_real* arg[15] = { q, qd, x_v, xd_v, xdd_v, z_t, F_hat, S_task, R_ref, M_inv, B_imp, K_imp, Phi_t, Gam_t, theta };
   casadi_real* res[5] = { tau, x, x_t, z_t_next, cond };
@@ -17651,7 +16215,7 @@ int planar3_step_craig_natural(const double* q, const double* qd, const double* 
 }
 #endif
 
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 int planar3_step_slotine_li_natural(const double* q, const double* qd, const double* q_des, const double* qd_des, const double* qdd_des, const double* Lambda, const double* K, const double* theta_hat, const double* gamma_b, const double* dt, double* tau, double* theta_hat_next) {
   double th[PLANAR3_N_THETA]; /* theta_hat_next may alias theta_hat */
   const casadi_real* arg[18] = { q, qd, q_des, qd_des, qdd_des, Lambda, K, th, gamma_b, dt };
@@ -17666,7 +16230,7 @@ int planar3_step_slotine_li_natural(const double* q, const double* qd, const dou
 }
 #endif
 
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 int planar3_step_modified_slotine_li_natural(const double* q, const double* qd, const double* q_des, const double* qd_des, const double* qdd_des, const double* Lambda, const double* K, const double* theta_hat, const double* gamma_b, const double* dt, double* tau, double* theta_hat_next) {
   double th[PLANAR3_N_THETA]; /* theta_hat_next may alias theta_hat */
   const casadi_real* arg[18] = { q, qd, q_des, qd_des, qdd_des, Lambda, K, th, gamma_b, dt };
@@ -17681,7 +16245,7 @@ int planar3_step_modified_slotine_li_natural(const double* q, const double* qd, 
 }
 #endif
 
-#if REGDYN_IN_PART(1)
+#if REGDYN_IN_PART(2)
 int planar3_step_quasi_computed_torque_natural(const double* q, const double* qd, const double* q_des, const double* qd_des, const double* qdd_des, const double* lam, const double* theta_hat, const double* gamma_b, const double* dt, double* tau, double* theta_hat_next) {
   double th[PLANAR3_N_THETA]; /* theta_hat_next may alias theta_hat */
   const casadi_real* arg[16] = { q, qd, q_des, qd_des, qdd_des, lam, th, gamma_b, dt };
@@ -17710,7 +16274,7 @@ int planar3_step_algorithm32_natural(const double* q, const double* qd, const do
 }
 #endif
 
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 int planar3_step_algorithm32_modified_natural(const double* q, const double* qd, const double* x_v, const double* xd_v, const double* xdd_v, const double* z_t, const double* F_hat, const double* S_task, const double* R_ref, const double* M_inv, const double* B_imp, const double* K_imp, const double* Phi_t, const double* Gam_t, const double* Psi_s, const double* K_d, const double* theta_hat, const double* gamma_b, const double* dt, double* tau, double* theta_hat_next, double* x, double* x_t, double* e, double* ed, double* s, double* z_t_next, double* cond) {
   double th[PLANAR3_N_THETA]; /* theta_hat_next may alias theta_hat */
   const casadi_real* arg[36] = { q, qd, x_v, xd_v, xdd_v, z_t, F_hat, S_task, R_ref, M_inv, B_imp, K_imp, Phi_t, Gam_t, Psi_s, K_d, th, gamma_b, dt };
@@ -17751,16 +16315,16 @@ int planar3_step_algorithm31_fixed_natural(const double* q, const double* qd, co
 }
 #endif
 
-#if REGDYN_IN_PART(1)
-int planar3_step_composite_slotine_li(const double* q, const double* qd, const double* q_des, const double* qd_des, const double* qdd_des, const double* Lambda, const double* K, const double* R_w, const double* filt, const double* forget, const double* theta_hat, const double* z_c, const double* theta_u_min, const double* theta_u_max, const double* dt, double* tau, double* theta_hat_next, double* z_c_next) {
+#if REGDYN_IN_PART(2)
+int planar3_step_composite_slotine_li(const double* q, const double* qd, const double* q_des, const double* qd_des, const double* qdd_des, const double* Lambda, const double* K, const double* R_w, const double* filt, const double* forget, const double* P_u, const double* theta_hat, const double* z_c, const double* theta_u_min, const double* theta_u_max, const double* dt, double* tau, double* theta_hat_next, double* z_c_next) {
   double th[PLANAR3_N_THETA]; /* theta_hat_next may alias theta_hat */
-  const casadi_real* arg[30] = { q, qd, q_des, qd_des, qdd_des, Lambda, K, R_w, filt, forget, th, z_c, theta_u_min, theta_u_max, dt };
-  casadi_real* res[9] = { tau, theta_hat_next, z_c_next };
+  const casadi_real* arg[32] = { q, qd, q_des, qd_des, qdd_des, Lambda, K, R_w, filt, forget, P_u, th, z_c, theta_u_min, theta_u_max, dt };
+  casadi_real* res[7] = { tau, theta_hat_next, z_c_next };
   casadi_int iw[1];
-  casadi_real w[1231];
+  casadi_real w[1183];
   if (!rd_spd(Lambda, 3)) return 6;
   if (!rd_spd(K, 3)) return 7;
-  if (!rd_positive(dt, 1)) return 15;
+  if (!rd_positive(dt, 1)) return 16;
   memcpy(th, theta_hat, sizeof th);
   return planar3_fused_composite_slotine_li(arg, res, iw, w, 0);
 }

@@ -49,6 +49,8 @@
 /* Add prefix to internal symbols */
 #define casadi_clear CASADI_PREFIX(clear)
 #define casadi_copy CASADI_PREFIX(copy)
+#define casadi_densify CASADI_PREFIX(densify)
+#define casadi_dot CASADI_PREFIX(dot)
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_f1 CASADI_PREFIX(f1)
 #define casadi_f10 CASADI_PREFIX(f10)
@@ -87,11 +89,14 @@
 #define casadi_fmin CASADI_PREFIX(fmin)
 #define casadi_mmax CASADI_PREFIX(mmax)
 #define casadi_mtimes_dense CASADI_PREFIX(mtimes_dense)
+#define casadi_norm_2 CASADI_PREFIX(norm_2)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s10 CASADI_PREFIX(s10)
 #define casadi_s11 CASADI_PREFIX(s11)
 #define casadi_s12 CASADI_PREFIX(s12)
+#define casadi_s13 CASADI_PREFIX(s13)
+#define casadi_s14 CASADI_PREFIX(s14)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
@@ -207,6 +212,43 @@ static casadi_real casadi_mmax(const casadi_real* x, casadi_int n, casadi_int is
   return casadi_vfmax(x, n, r);
 }
 
+static casadi_real casadi_dot(casadi_int n, const casadi_real* x, const casadi_real* y) {
+  casadi_int i;
+  casadi_real r = 0;
+  for (i=0; i<n; ++i) r += *x++ * *y++;
+  return r;
+}
+
+static casadi_real casadi_norm_2(casadi_int n, const casadi_real* x) {
+  return sqrt(casadi_dot(n, x, x));
+}
+
+#define CASADI_CAST(x,y) ((x) y)
+
+static void casadi_densify(const casadi_real* x, const casadi_int* sp_x, casadi_real* y, casadi_int tr) {
+  casadi_int nrow_x, ncol_x, i, el;
+  const casadi_int *colind_x, *row_x;
+  if (!y) return;
+  nrow_x = sp_x[0]; ncol_x = sp_x[1];
+  colind_x = sp_x+2; row_x = sp_x+ncol_x+3;
+  casadi_clear(y, nrow_x*ncol_x);
+  if (!x) return;
+  if (tr) {
+    for (i=0; i<ncol_x; ++i) {
+      for (el=colind_x[i]; el!=colind_x[i+1]; ++el) {
+        y[i + row_x[el]*ncol_x] = CASADI_CAST(casadi_real, *x++);
+      }
+    }
+  } else {
+    for (i=0; i<ncol_x; ++i) {
+      for (el=colind_x[i]; el!=colind_x[i+1]; ++el) {
+        y[row_x[el]] = CASADI_CAST(casadi_real, *x++);
+      }
+      y += nrow_x;
+    }
+  }
+}
+
 #if REGDYN_IN_PART(1)
 /* Configuration this file was compiled with */
 CASADI_SYMBOL_EXPORT void puma3_planar_control_casadi_version(int* major, int* minor, int* patch) {
@@ -228,11 +270,15 @@ static const casadi_int casadi_s6[3] = {6, 1, 1};
 static const casadi_int casadi_s7[3] = {3, 6, 1};
 static const casadi_int casadi_s8[3] = {6, 6, 1};
 static const casadi_int casadi_s9[3] = {6, 3, 1};
-static const casadi_int casadi_s10[3] = {5, 1, 1};
-static const casadi_int casadi_s11[3] = {2, 1, 1};
-static const casadi_int casadi_s12[3] = {339, 1, 1};
+static const casadi_int casadi_s10[3] = {0};
+static const casadi_int casadi_s11[9] = 
+  {3, 3, 0, 1, 2, 3, 0, 1,
+  2};
+static const casadi_int casadi_s12[3] = {5, 1, 1};
+static const casadi_int casadi_s13[3] = {2, 1, 1};
+static const casadi_int casadi_s14[3] = {239, 1, 1};
 
-static const casadi_real casadi_zeros[339] = 
+static const casadi_real casadi_zeros[239] = 
   {0.};
 
 #if REGDYN_IN_PART(2)
@@ -480,7 +526,7 @@ CASADI_SYMBOL_EXPORT int puma3_planar_fused_pd_gravity_work_bytes(casadi_int *sz
 }
 
 #endif
-#if REGDYN_IN_PART(1)
+#if REGDYN_IN_PART(2)
 /* puma3_planar_fused_computed_torque:(q[3],qd[3],q_des[3],qd_des[3],qdd_des[3],Kp[3x3],Kv[3x3],theta[57])->(tau[3]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -1983,7 +2029,7 @@ CASADI_SYMBOL_EXPORT int puma3_planar_fused_craig_work_bytes(casadi_int *sz_arg,
 }
 
 #endif
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 /* puma3_planar_law_slotine_li:(q[3],qd[3],q_des[3],qd_des[3],qdd_des[3],Lambda[3x3],K[3x3],theta_hat[57])->(tau[3],g[10]) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -2333,7 +2379,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 #endif
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 /* puma3_planar_fused_slotine_li:(q[3],qd[3],q_des[3],qd_des[3],qdd_des[3],Lambda[3x3],K[3x3],theta_hat[57],Gamma_u[10x10],theta_u_min[10],theta_u_max[10],dt)->(tau[3],theta_hat_next[57]) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+2, *w00=w+37, *w01=w+40, *w02=w+43, *w03=w+46, *w04=w+49, *w08=w+52, *w09=w+55, w13, *w14=w+65;
@@ -2486,7 +2532,7 @@ CASADI_SYMBOL_EXPORT int puma3_planar_fused_slotine_li_work_bytes(casadi_int *sz
 }
 
 #endif
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 /* puma3_planar_law_modified_slotine_li:(q[3],qd[3],q_des[3],qd_des[3],qdd_des[3],Lambda[3x3],K[3x3],theta_hat[57])->(tau[3],g[10]) */
 static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -2831,7 +2877,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 #endif
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 /* puma3_planar_fused_modified_slotine_li:(q[3],qd[3],q_des[3],qd_des[3],qdd_des[3],Lambda[3x3],K[3x3],theta_hat[57],Gamma_u[10x10],theta_u_min[10],theta_u_max[10],dt)->(tau[3],theta_hat_next[57]) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+2, *w00=w+46, *w01=w+49, *w02=w+52, *w03=w+55, *w04=w+58, *w08=w+61, *w09=w+64, w13, *w14=w+74;
@@ -2984,7 +3030,7 @@ CASADI_SYMBOL_EXPORT int puma3_planar_fused_modified_slotine_li_work_bytes(casad
 }
 
 #endif
-#if REGDYN_IN_PART(1)
+#if REGDYN_IN_PART(2)
 /* puma3_planar_law_quasi_computed_torque:(q[3],qd[3],q_des[3],qd_des[3],qdd_des[3],lam,theta_hat[57])->(tau[3],g[10]) */
 static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -3278,7 +3324,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 #endif
-#if REGDYN_IN_PART(1)
+#if REGDYN_IN_PART(2)
 /* puma3_planar_fused_quasi_computed_torque:(q[3],qd[3],q_des[3],qd_des[3],qdd_des[3],lam,theta_hat[57],Gamma_u[10x10],theta_u_min[10],theta_u_max[10],dt)->(tau[3],theta_hat_next[57]) */
 static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+2, *w00=w+38, *w01=w+41, *w02=w+44, *w03=w+47, *w04=w+50, w05, *w07=w+53, *w08=w+56, *w12=w+66;
@@ -4727,7 +4773,7 @@ CASADI_SYMBOL_EXPORT int puma3_planar_fused_algorithm32_work_bytes(casadi_int *s
 }
 
 #endif
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 /* puma3_planar_law_algorithm32_modified:(q[3],qd[3],x_v[3],xd_v[3],xdd_v[3],z_t[6],F_hat[3],S_task[3x6],R_ref[3x3],M_inv[3x3],B_imp[3x3],K_imp[3x3],Phi_t[6x6],Gam_t[6x3],Psi_s[3x3],K_d[3x3],theta_hat[57])->(tau[3],g[10],x[3],x_t[3],e[3],ed[3],s[3],z_t_next[6],cond) */
 static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -5726,7 +5772,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 #endif
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 /* puma3_planar_fused_algorithm32_modified:(q[3],qd[3],x_v[3],xd_v[3],xdd_v[3],z_t[6],F_hat[3],S_task[3x6],R_ref[3x3],M_inv[3x3],B_imp[3x3],K_imp[3x3],Phi_t[6x6],Gam_t[6x3],Psi_s[3x3],K_d[3x3],theta_hat[57],Gamma_u[10x10],theta_u_min[10],theta_u_max[10],dt)->(tau[3],theta_hat_next[57],x[3],x_t[3],e[3],ed[3],s[3],z_t_next[6],cond) */
 static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+9, *w00=w+97, *w01=w+100, *w02=w+103, *w03=w+106, *w04=w+109, *w05=w+112, *w06=w+118, *w17=w+121, *w18=w+124, *w19=w+134, *w20=w+137;
@@ -6917,7 +6963,7 @@ CASADI_SYMBOL_EXPORT int puma3_planar_fused_impedance_work_bytes(casadi_int *sz_
 }
 
 #endif
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 /* puma3_planar_fused_impedance_mobility:(q[3],qd[3],x_v[3],xd_v[3],xdd_v[3],z_t[6],F_hat[3],S_task[3x6],R_ref[3x3],M_inv[3x3],B_imp[3x3],K_imp[3x3],Phi_t[6x6],Gam_t[6x3],theta[57])->(tau[3],x[3],x_t[3],z_t_next[6],cond) */
 static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -13110,7 +13156,7 @@ CASADI_SYMBOL_EXPORT int puma3_planar_fused_craig_natural_work_bytes(casadi_int 
 }
 
 #endif
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 /* puma3_planar_fused_slotine_li_natural:(q[3],qd[3],q_des[3],qd_des[3],qdd_des[3],Lambda[3x3],K[3x3],theta_hat[57],gamma_b,dt)->(tau[3],theta_hat_next[57]) */
 static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+2, *w00=w+114, *w01=w+117, *w02=w+120, *w03=w+123, *w04=w+126, *w08=w+129, *w09=w+132, w10, w11, *w12=w+142;
@@ -13253,7 +13299,7 @@ CASADI_SYMBOL_EXPORT int puma3_planar_fused_slotine_li_natural_work_bytes(casadi
 }
 
 #endif
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 /* puma3_planar_fused_modified_slotine_li_natural:(q[3],qd[3],q_des[3],qd_des[3],qdd_des[3],Lambda[3x3],K[3x3],theta_hat[57],gamma_b,dt)->(tau[3],theta_hat_next[57]) */
 static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+2, *w00=w+114, *w01=w+117, *w02=w+120, *w03=w+123, *w04=w+126, *w08=w+129, *w09=w+132, w10, w11, *w12=w+142;
@@ -13396,7 +13442,7 @@ CASADI_SYMBOL_EXPORT int puma3_planar_fused_modified_slotine_li_natural_work_byt
 }
 
 #endif
-#if REGDYN_IN_PART(1)
+#if REGDYN_IN_PART(2)
 /* puma3_planar_fused_quasi_computed_torque_natural:(q[3],qd[3],q_des[3],qd_des[3],qdd_des[3],lam,theta_hat[57],gamma_b,dt)->(tau[3],theta_hat_next[57]) */
 static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+2, *w00=w+114, *w01=w+117, *w02=w+120, *w03=w+123, *w04=w+126, w05, *w07=w+129, *w08=w+132, w09, *w10=w+142;
@@ -13758,7 +13804,7 @@ CASADI_SYMBOL_EXPORT int puma3_planar_fused_algorithm32_natural_work_bytes(casad
 }
 
 #endif
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 /* puma3_planar_fused_algorithm32_modified_natural:(q[3],qd[3],x_v[3],xd_v[3],xdd_v[3],z_t[6],F_hat[3],S_task[3x6],R_ref[3x3],M_inv[3x3],B_imp[3x3],K_imp[3x3],Phi_t[6x6],Gam_t[6x3],Psi_s[3x3],K_d[3x3],theta_hat[57],gamma_b,dt)->(tau[3],theta_hat_next[57],x[3],x_t[3],e[3],ed[3],s[3],z_t_next[6],cond) */
 static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+9, *w00=w+114, *w01=w+117, *w02=w+120, *w03=w+123, *w04=w+126, *w05=w+129, *w06=w+135, *w17=w+138, *w18=w+141, *w19=w+151, *w20=w+154;
@@ -14465,8 +14511,8 @@ CASADI_SYMBOL_EXPORT int puma3_planar_fused_algorithm31_fixed_natural_work_bytes
 }
 
 #endif
-#if REGDYN_IN_PART(1)
-/* puma3_planar_law_composite_slotine_li:(q[3],qd[3],q_des[3],qd_des[3],qdd_des[3],Lambda[3x3],K[3x3],R_w[3],filt[5],forget[2],theta_hat[57],z_c[339],theta_u_min[10],theta_u_max[10],dt)->(tau[3],z_rest[139],Yfu[3x10],RYfu[3x10],grad[10],beta) */
+#if REGDYN_IN_PART(2)
+/* puma3_planar_law_composite_slotine_li:(q[3],qd[3],q_des[3],qd_des[3],qdd_des[3],Lambda[3x3],K[3x3],R_w[3],filt[5],forget[2],P_u[10x10],theta_hat[57],z_c[239],theta_u_min[10],theta_u_max[10],dt)->(tau[3],z_rest[139],L_u[3x10],grad[10]) */
 static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -14476,7 +14522,7 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   casadi_real a060, a061, a062, a063, a064, a065, a066, a067, a068, a069, a070, a071;
   casadi_real a072, a073, a074, a075, a076, a077, a078, a079, a080, a081, a082, a083;
   casadi_real a084, a085, a086, a087, a088, a089, a090, a091, a092, a093, a094, a095;
-  casadi_real a096, a097, a098, a099, a100, a101, a102, a103, a104, a105;
+  casadi_real a096, a097, a098, a099, a100, a101, a102, a103;
   /* regdyn: sin and cos of the inputs first (no libm call in the body) */
   casadi_real cos_0_0, sin_0_0, cos_0_1, sin_0_1, cos_0_2, sin_0_2;
   if (arg[0]) {
@@ -14498,12 +14544,12 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a001=arg[0]? arg[0][0] : 0;
   a002=cos_0_0;
   a002=(a000*a002);
-  a003=arg[10]? arg[10][1] : 0;
+  a003=arg[11]? arg[11][1] : 0;
   a003=(a002*a003);
   a004=-9.8100000000000005e+00;
   a005=sin_0_0;
   a004=(a004*a005);
-  a006=arg[10]? arg[10][2] : 0;
+  a006=arg[11]? arg[11][2] : 0;
   a007=(a004*a006);
   a007=(a003+a007);
   a008=arg[4]? arg[4][0] : 0;
@@ -14525,13 +14571,13 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a019=(a016*a018);
   a012=(a012+a019);
   a008=(a008-a012);
-  a012=arg[10]? arg[10][4] : 0;
+  a012=arg[11]? arg[11][4] : 0;
   a019=(a008*a012);
   a007=(a007+a019);
-  a019=arg[10]? arg[10][5] : 0;
+  a019=arg[11]? arg[11][5] : 0;
   a020=(a008*a019);
   a007=(a007+a020);
-  a020=arg[10]? arg[10][12] : 0;
+  a020=arg[11]? arg[11][12] : 0;
   a021=(a008*a020);
   a007=(a007+a021);
   a021=arg[0]? arg[0][1] : 0;
@@ -14555,7 +14601,7 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a023=(a026*a022);
   a023=(a025*a023);
   a028=(a028+a023);
-  a023=arg[10]? arg[10][16] : 0;
+  a023=arg[11]? arg[11][16] : 0;
   a028=(a028*a023);
   a007=(a007+a028);
   a028=arg[4]? arg[4][1] : 0;
@@ -14576,23 +14622,23 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a036=casadi_sq(a035);
   a037=(a036*a027);
   a034=(a034-a037);
-  a037=arg[10]? arg[10][17] : 0;
+  a037=arg[11]? arg[11][17] : 0;
   a034=(a034*a037);
   a007=(a007+a034);
   a034=(a030*a027);
   a034=(a004+a034);
   a038=(a036*a033);
   a034=(a034+a038);
-  a038=arg[10]? arg[10][18] : 0;
+  a038=arg[11]? arg[11][18] : 0;
   a034=(a034*a038);
   a007=(a007-a034);
-  a034=arg[10]? arg[10][20] : 0;
+  a034=arg[11]? arg[11][20] : 0;
   a039=(a030*a034);
   a007=(a007+a039);
-  a040=arg[10]? arg[10][21] : 0;
+  a040=arg[11]? arg[11][21] : 0;
   a041=(a030*a040);
   a007=(a007+a041);
-  a042=arg[10]? arg[10][28] : 0;
+  a042=arg[11]? arg[11][28] : 0;
   a043=(a030*a042);
   a007=(a007+a043);
   a044=arg[0]? arg[0][2] : 0;
@@ -14620,7 +14666,7 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a049=(a049+a036);
   a036=(a052*a049);
   a053=(a053-a036);
-  a036=arg[10]? arg[10][32] : 0;
+  a036=arg[11]? arg[11][32] : 0;
   a054=(a053*a036);
   a007=(a007+a054);
   a054=(a017+a035);
@@ -14640,33 +14686,33 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a030=(a057+a030);
   a059=(a030*a049);
   a056=(a056-a059);
-  a059=arg[10]? arg[10][33] : 0;
+  a059=arg[11]? arg[11][33] : 0;
   a062=(a056*a059);
   a007=(a007+a062);
   a062=(a055*a049);
   a063=(a046*a030);
   a063=(a050+a063);
   a062=(a062-a063);
-  a063=arg[10]? arg[10][34] : 0;
+  a063=arg[11]? arg[11][34] : 0;
   a064=(a062*a063);
   a007=(a007+a064);
-  a064=arg[10]? arg[10][36] : 0;
+  a064=arg[11]? arg[11][36] : 0;
   a065=(a030*a064);
   a007=(a007+a065);
-  a066=arg[10]? arg[10][37] : 0;
+  a066=arg[11]? arg[11][37] : 0;
   a067=(a030*a066);
   a007=(a007+a067);
-  a068=arg[10]? arg[10][44] : 0;
+  a068=arg[11]? arg[11][44] : 0;
   a069=(a030*a068);
   a007=(a007+a069);
-  a070=arg[10]? arg[10][48] : 0;
+  a070=arg[11]? arg[11][48] : 0;
   a008=(a008*a070);
   a007=(a007+a008);
-  a008=arg[10]? arg[10][49] : 0;
+  a008=arg[11]? arg[11][49] : 0;
   a008=(a010*a008);
   a007=(a007+a008);
   a071=casadi_sign(a010);
-  a072=arg[10]? arg[10][50] : 0;
+  a072=arg[11]? arg[11][50] : 0;
   a071=(a071*a072);
   a007=(a007+a071);
   a072=arg[6]? arg[6][0] : 0;
@@ -14732,14 +14778,14 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a026=(a026+a065);
   a026=(a026+a067);
   a026=(a026+a069);
-  a055=arg[10]? arg[10][51] : 0;
+  a055=arg[11]? arg[11][51] : 0;
   a028=(a028*a055);
   a026=(a026+a028);
-  a028=arg[10]? arg[10][52] : 0;
+  a028=arg[11]? arg[11][52] : 0;
   a028=(a014*a028);
   a026=(a026+a028);
   a009=casadi_sign(a014);
-  a058=arg[10]? arg[10][53] : 0;
+  a058=arg[11]? arg[11][53] : 0;
   a009=(a009*a058);
   a026=(a026+a009);
   a058=arg[6]? arg[6][1] : 0;
@@ -14758,14 +14804,14 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a058=(a058+a065);
   a058=(a058+a067);
   a058=(a058+a069);
-  a069=arg[10]? arg[10][54] : 0;
+  a069=arg[11]? arg[11][54] : 0;
   a057=(a057*a069);
   a058=(a058+a057);
-  a057=arg[10]? arg[10][55] : 0;
+  a057=arg[11]? arg[11][55] : 0;
   a057=(a017*a057);
   a058=(a058+a057);
   a067=casadi_sign(a017);
-  a065=arg[10]? arg[10][56] : 0;
+  a065=arg[11]? arg[11][56] : 0;
   a067=(a067*a065);
   a058=(a058+a067);
   a065=arg[6]? arg[6][2] : 0;
@@ -14788,14 +14834,14 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a020=(a010*a024);
   a020=(a025*a020);
   a019=(a020*a027);
-  a061=(a010*a033);
-  a044=(a061*a022);
-  a044=(a025*a044);
-  a019=(a019+a044);
+  a065=(a010*a033);
+  a061=(a065*a022);
+  a061=(a025*a061);
+  a019=(a019+a061);
   a019=(a019*a023);
   a012=(a012+a019);
   a033=(a035*a033);
-  a033=(a061+a033);
+  a033=(a065+a033);
   a033=(a033*a037);
   a012=(a012+a033);
   a033=(a035*a027);
@@ -14813,7 +14859,7 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a070=(a010*a070);
   a012=(a012+a070);
   if (res[1]!=0) res[1][1]=a012;
-  a070=(a061*a037);
+  a070=(a065*a037);
   a033=(a020*a038);
   a070=(a070-a033);
   a070=(a070+a034);
@@ -14826,14 +14872,14 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a017=(a017*a069);
   a068=(a068+a017);
   if (res[1]!=0) res[1][3]=a068;
-  a017=arg[11]? arg[11][0] : 0;
+  a017=arg[12]? arg[12][0] : 0;
   a069=0.;
   a017=(a017!=a069);
   a055=arg[8]? arg[8][1] : 0;
-  a042=arg[11]? arg[11][4] : 0;
+  a042=arg[12]? arg[12][4] : 0;
   a042=(a055*a042);
   a040=arg[8]? arg[8][2] : 0;
-  a034=arg[11]? arg[11][1] : 0;
+  a034=arg[12]? arg[12][1] : 0;
   a034=(a012+a034);
   a034=(a040*a034);
   a042=(a042+a034);
@@ -14842,9 +14888,9 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a033=(a034?a012:0);
   a042=(a042+a033);
   if (res[1]!=0) res[1][4]=a042;
-  a033=arg[11]? arg[11][5] : 0;
+  a033=arg[12]? arg[12][5] : 0;
   a033=(a055*a033);
-  a019=arg[11]? arg[11][2] : 0;
+  a019=arg[12]? arg[12][2] : 0;
   a019=(a070+a019);
   a019=(a040*a019);
   a033=(a033+a019);
@@ -14852,15 +14898,15 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a019=(a034?a070:0);
   a033=(a033+a019);
   if (res[1]!=0) res[1][5]=a033;
-  a019=arg[11]? arg[11][6] : 0;
+  a019=arg[12]? arg[12][6] : 0;
   a019=(a055*a019);
-  a044=arg[11]? arg[11][3] : 0;
-  a044=(a068+a044);
-  a044=(a040*a044);
-  a019=(a019+a044);
+  a061=arg[12]? arg[12][3] : 0;
+  a061=(a068+a061);
+  a061=(a040*a061);
+  a019=(a019+a061);
   a019=(a017?a019:0);
-  a044=(a034?a068:0);
-  a019=(a019+a044);
+  a061=(a034?a068:0);
+  a019=(a019+a061);
   if (res[1]!=0) res[1][6]=a019;
   a000=(a000*a005);
   a006=(a000*a006);
@@ -14888,12 +14934,12 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a071=(a035*a027);
   a071=(a002+a071);
   a071=(a071*a037);
-  a037=(a020*a061);
-  a027=(a061*a027);
+  a037=(a020*a065);
+  a027=(a065*a027);
   a037=(a037-a027);
   a037=(a037*a023);
   a071=(a071-a037);
-  a037=(a035*a061);
+  a037=(a035*a065);
   a037=(a037-a006);
   a037=(a037*a038);
   a071=(a071+a037);
@@ -14902,25 +14948,25 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[1]!=0) res[1][8]=a071;
   a057=(a057+a067);
   if (res[1]!=0) res[1][9]=a057;
-  a067=arg[11]? arg[11][10] : 0;
+  a067=arg[12]? arg[12][10] : 0;
   a067=(a055*a067);
-  a009=arg[11]? arg[11][7] : 0;
+  a009=arg[12]? arg[12][7] : 0;
   a003=(a003+a009);
   a003=(a040*a003);
   a067=(a067+a003);
   a067=(a017?a067:0);
   if (res[1]!=0) res[1][10]=a067;
-  a003=arg[11]? arg[11][11] : 0;
+  a003=arg[12]? arg[12][11] : 0;
   a003=(a055*a003);
-  a009=arg[11]? arg[11][8] : 0;
+  a009=arg[12]? arg[12][8] : 0;
   a071=(a071+a009);
   a071=(a040*a071);
   a003=(a003+a071);
   a003=(a017?a003:0);
   if (res[1]!=0) res[1][11]=a003;
-  a071=arg[11]? arg[11][12] : 0;
+  a071=arg[12]? arg[12][12] : 0;
   a071=(a055*a071);
-  a009=arg[11]? arg[11][9] : 0;
+  a009=arg[12]? arg[12][9] : 0;
   a057=(a057+a009);
   a057=(a040*a057);
   a071=(a071+a057);
@@ -14928,17 +14974,17 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[1]!=0) res[1][12]=a071;
   a057=(a020*a045);
   a035=(a051*a035);
-  a061=(a061+a035);
-  a035=(a047*a061);
+  a065=(a065+a035);
+  a035=(a047*a065);
   a057=(a057+a035);
   a035=(a046*a057);
-  a061=(a045*a061);
+  a065=(a045*a065);
   a020=(a020*a047);
-  a061=(a061-a020);
-  a020=(a061*a049);
+  a065=(a065-a020);
+  a020=(a065*a049);
   a035=(a035-a020);
   if (res[1]!=0) res[1][13]=a035;
-  a020=(a061*a045);
+  a020=(a065*a045);
   a020=(a051*a020);
   a009=(a057*a047);
   a048=(a048*a009);
@@ -14946,13 +14992,13 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[1]!=0) res[1][14]=a020;
   if (res[1]!=0) res[1][15]=a069;
   a048=(a054*a049);
-  a048=(a061-a048);
+  a048=(a065-a048);
   if (res[1]!=0) res[1][16]=a048;
   a009=(a051*a054);
   a028=(a045*a009);
-  a028=(a061+a028);
+  a028=(a065+a028);
   if (res[1]!=0) res[1][17]=a028;
-  if (res[1]!=0) res[1][18]=a061;
+  if (res[1]!=0) res[1][18]=a065;
   a037=(a046*a054);
   a037=(a057+a037);
   a038=(-a037);
@@ -14984,9 +15030,9 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[1]!=0) res[1][40]=a069;
   if (res[1]!=0) res[1][41]=a069;
   if (res[1]!=0) res[1][42]=a069;
-  a008=arg[11]? arg[11][43] : 0;
+  a008=arg[12]? arg[12][43] : 0;
   a008=(a055*a008);
-  a005=arg[11]? arg[11][13] : 0;
+  a005=arg[12]? arg[12][13] : 0;
   a005=(a035+a005);
   a005=(a040*a005);
   a008=(a008+a005);
@@ -14994,9 +15040,9 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a005=(a034?a035:0);
   a008=(a008+a005);
   if (res[1]!=0) res[1][43]=a008;
-  a005=arg[11]? arg[11][44] : 0;
+  a005=arg[12]? arg[12][44] : 0;
   a005=(a055*a005);
-  a025=arg[11]? arg[11][14] : 0;
+  a025=arg[12]? arg[12][14] : 0;
   a025=(a020+a025);
   a025=(a040*a025);
   a005=(a005+a025);
@@ -15004,16 +15050,16 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a025=(a034?a020:0);
   a005=(a005+a025);
   if (res[1]!=0) res[1][44]=a005;
-  a025=arg[11]? arg[11][45] : 0;
+  a025=arg[12]? arg[12][45] : 0;
   a025=(a055*a025);
-  a022=arg[11]? arg[11][15] : 0;
+  a022=arg[12]? arg[12][15] : 0;
   a022=(a040*a022);
   a025=(a025+a022);
   a022=(a017?a025:0);
   if (res[1]!=0) res[1][45]=a022;
-  a022=arg[11]? arg[11][46] : 0;
+  a022=arg[12]? arg[12][46] : 0;
   a022=(a055*a022);
-  a024=arg[11]? arg[11][16] : 0;
+  a024=arg[12]? arg[12][16] : 0;
   a024=(a048+a024);
   a024=(a040*a024);
   a022=(a022+a024);
@@ -15021,9 +15067,9 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a024=(a034?a048:0);
   a022=(a022+a024);
   if (res[1]!=0) res[1][46]=a022;
-  a024=arg[11]? arg[11][47] : 0;
+  a024=arg[12]? arg[12][47] : 0;
   a024=(a055*a024);
-  a000=arg[11]? arg[11][17] : 0;
+  a000=arg[12]? arg[12][17] : 0;
   a000=(a028+a000);
   a000=(a040*a000);
   a024=(a024+a000);
@@ -15031,217 +15077,217 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a000=(a034?a028:0);
   a024=(a024+a000);
   if (res[1]!=0) res[1][47]=a024;
-  a000=arg[11]? arg[11][48] : 0;
+  a000=arg[12]? arg[12][48] : 0;
   a000=(a055*a000);
-  a044=arg[11]? arg[11][18] : 0;
-  a044=(a061+a044);
-  a044=(a040*a044);
-  a000=(a000+a044);
+  a061=arg[12]? arg[12][18] : 0;
+  a061=(a065+a061);
+  a061=(a040*a061);
+  a000=(a000+a061);
   a000=(a017?a000:0);
-  a044=(a034?a061:0);
-  a000=(a000+a044);
+  a061=(a034?a065:0);
+  a000=(a000+a061);
   if (res[1]!=0) res[1][48]=a000;
-  a044=arg[11]? arg[11][49] : 0;
-  a044=(a055*a044);
-  a060=arg[11]? arg[11][19] : 0;
-  a060=(a060-a037);
-  a060=(a040*a060);
-  a044=(a044+a060);
-  a044=(a017?a044:0);
+  a061=arg[12]? arg[12][49] : 0;
+  a061=(a055*a061);
+  a044=arg[12]? arg[12][19] : 0;
+  a044=(a044-a037);
+  a044=(a040*a044);
+  a061=(a061+a044);
+  a061=(a017?a061:0);
   a038=(a034?a038:0);
-  a044=(a044+a038);
-  if (res[1]!=0) res[1][49]=a044;
-  a038=arg[11]? arg[11][50] : 0;
+  a061=(a061+a038);
+  if (res[1]!=0) res[1][49]=a061;
+  a038=arg[12]? arg[12][50] : 0;
   a038=(a055*a038);
-  a060=arg[11]? arg[11][20] : 0;
-  a060=(a060-a009);
-  a060=(a040*a060);
-  a038=(a038+a060);
+  a044=arg[12]? arg[12][20] : 0;
+  a044=(a044-a009);
+  a044=(a040*a044);
+  a038=(a038+a044);
   a038=(a017?a038:0);
   a023=(a034?a023:0);
   a038=(a038+a023);
   if (res[1]!=0) res[1][50]=a038;
-  a023=arg[11]? arg[11][51] : 0;
+  a023=arg[12]? arg[12][51] : 0;
   a023=(a055*a023);
-  a060=arg[11]? arg[11][21] : 0;
-  a060=(a060-a057);
-  a060=(a040*a060);
-  a023=(a023+a060);
+  a044=arg[12]? arg[12][21] : 0;
+  a044=(a044-a057);
+  a044=(a040*a044);
+  a023=(a023+a044);
   a023=(a017?a023:0);
   a027=(a034?a027:0);
   a023=(a023+a027);
   if (res[1]!=0) res[1][51]=a023;
-  a027=arg[11]? arg[11][52] : 0;
+  a027=arg[12]? arg[12][52] : 0;
   a027=(a055*a027);
-  a060=arg[11]? arg[11][22] : 0;
+  a044=arg[12]? arg[12][22] : 0;
+  a044=(a040*a044);
+  a027=(a027+a044);
+  a044=(a017?a027:0);
+  if (res[1]!=0) res[1][52]=a044;
+  a044=arg[12]? arg[12][53] : 0;
+  a044=(a055*a044);
+  a060=arg[12]? arg[12][23] : 0;
   a060=(a040*a060);
-  a027=(a027+a060);
-  a060=(a017?a027:0);
-  if (res[1]!=0) res[1][52]=a060;
-  a060=arg[11]? arg[11][53] : 0;
+  a044=(a044+a060);
+  a060=(a017?a044:0);
+  if (res[1]!=0) res[1][53]=a060;
+  a060=arg[12]? arg[12][54] : 0;
   a060=(a055*a060);
-  a021=arg[11]? arg[11][23] : 0;
+  a021=arg[12]? arg[12][24] : 0;
   a021=(a040*a021);
   a060=(a060+a021);
   a021=(a017?a060:0);
-  if (res[1]!=0) res[1][53]=a021;
-  a021=arg[11]? arg[11][54] : 0;
+  if (res[1]!=0) res[1][54]=a021;
+  a021=arg[12]? arg[12][55] : 0;
   a021=(a055*a021);
-  a001=arg[11]? arg[11][24] : 0;
+  a001=arg[12]? arg[12][25] : 0;
+  a001=(a054+a001);
   a001=(a040*a001);
   a021=(a021+a001);
-  a001=(a017?a021:0);
-  if (res[1]!=0) res[1][54]=a001;
-  a001=arg[11]? arg[11][55] : 0;
+  a021=(a017?a021:0);
+  a034=(a034?a054:0);
+  a021=(a021+a034);
+  if (res[1]!=0) res[1][55]=a021;
+  a001=arg[12]? arg[12][56] : 0;
   a001=(a055*a001);
-  a029=arg[11]? arg[11][25] : 0;
+  a029=arg[12]? arg[12][26] : 0;
   a029=(a054+a029);
   a029=(a040*a029);
   a001=(a001+a029);
   a001=(a017?a001:0);
-  a034=(a034?a054:0);
   a001=(a001+a034);
-  if (res[1]!=0) res[1][55]=a001;
-  a029=arg[11]? arg[11][56] : 0;
+  if (res[1]!=0) res[1][56]=a001;
+  a029=arg[12]? arg[12][57] : 0;
   a029=(a055*a029);
-  a032=arg[11]? arg[11][26] : 0;
+  a032=arg[12]? arg[12][27] : 0;
   a032=(a054+a032);
   a032=(a040*a032);
   a029=(a029+a032);
   a029=(a017?a029:0);
   a029=(a029+a034);
-  if (res[1]!=0) res[1][56]=a029;
-  a032=arg[11]? arg[11][57] : 0;
+  if (res[1]!=0) res[1][57]=a029;
+  a032=arg[12]? arg[12][58] : 0;
   a032=(a055*a032);
-  a031=arg[11]? arg[11][27] : 0;
+  a031=arg[12]? arg[12][28] : 0;
   a031=(a054+a031);
   a031=(a040*a031);
   a032=(a032+a031);
   a032=(a017?a032:0);
   a032=(a032+a034);
-  if (res[1]!=0) res[1][57]=a032;
-  a031=arg[11]? arg[11][58] : 0;
+  if (res[1]!=0) res[1][58]=a032;
+  a031=arg[12]? arg[12][59] : 0;
   a031=(a055*a031);
-  a016=arg[11]? arg[11][28] : 0;
+  a016=arg[12]? arg[12][29] : 0;
   a016=(a054+a016);
   a016=(a040*a016);
   a031=(a031+a016);
   a031=(a017?a031:0);
   a031=(a031+a034);
-  if (res[1]!=0) res[1][58]=a031;
-  a016=arg[11]? arg[11][59] : 0;
+  if (res[1]!=0) res[1][59]=a031;
+  a016=arg[12]? arg[12][60] : 0;
   a016=(a055*a016);
-  a013=arg[11]? arg[11][29] : 0;
+  a013=arg[12]? arg[12][30] : 0;
   a013=(a054+a013);
   a013=(a040*a013);
   a016=(a016+a013);
   a016=(a017?a016:0);
   a016=(a016+a034);
-  if (res[1]!=0) res[1][59]=a016;
-  a013=arg[11]? arg[11][60] : 0;
+  if (res[1]!=0) res[1][60]=a016;
+  a034=arg[12]? arg[12][61] : 0;
+  a034=(a055*a034);
+  a013=arg[12]? arg[12][31] : 0;
+  a013=(a040*a013);
+  a034=(a034+a013);
+  a013=(a017?a034:0);
+  if (res[1]!=0) res[1][61]=a013;
+  a013=arg[12]? arg[12][62] : 0;
   a013=(a055*a013);
-  a073=arg[11]? arg[11][30] : 0;
-  a073=(a054+a073);
+  a073=arg[12]? arg[12][32] : 0;
   a073=(a040*a073);
   a013=(a013+a073);
-  a013=(a017?a013:0);
-  a013=(a013+a034);
-  if (res[1]!=0) res[1][60]=a013;
-  a034=arg[11]? arg[11][61] : 0;
-  a034=(a055*a034);
-  a073=arg[11]? arg[11][31] : 0;
-  a073=(a040*a073);
-  a034=(a034+a073);
-  a073=(a017?a034:0);
-  if (res[1]!=0) res[1][61]=a073;
-  a073=arg[11]? arg[11][62] : 0;
+  a073=(a017?a013:0);
+  if (res[1]!=0) res[1][62]=a073;
+  a073=arg[12]? arg[12][63] : 0;
   a073=(a055*a073);
-  a074=arg[11]? arg[11][32] : 0;
+  a074=arg[12]? arg[12][33] : 0;
   a074=(a040*a074);
   a073=(a073+a074);
   a074=(a017?a073:0);
-  if (res[1]!=0) res[1][62]=a074;
-  a074=arg[11]? arg[11][63] : 0;
+  if (res[1]!=0) res[1][63]=a074;
+  a074=arg[12]? arg[12][64] : 0;
   a074=(a055*a074);
-  a075=arg[11]? arg[11][33] : 0;
+  a075=arg[12]? arg[12][34] : 0;
   a075=(a040*a075);
   a074=(a074+a075);
   a075=(a017?a074:0);
-  if (res[1]!=0) res[1][63]=a075;
-  a075=arg[11]? arg[11][64] : 0;
+  if (res[1]!=0) res[1][64]=a075;
+  a075=arg[12]? arg[12][65] : 0;
   a075=(a055*a075);
-  a076=arg[11]? arg[11][34] : 0;
+  a076=arg[12]? arg[12][35] : 0;
   a076=(a040*a076);
   a075=(a075+a076);
   a076=(a017?a075:0);
-  if (res[1]!=0) res[1][64]=a076;
-  a076=arg[11]? arg[11][65] : 0;
+  if (res[1]!=0) res[1][65]=a076;
+  a076=arg[12]? arg[12][66] : 0;
   a076=(a055*a076);
-  a077=arg[11]? arg[11][35] : 0;
+  a077=arg[12]? arg[12][36] : 0;
   a077=(a040*a077);
   a076=(a076+a077);
   a077=(a017?a076:0);
-  if (res[1]!=0) res[1][65]=a077;
-  a077=arg[11]? arg[11][66] : 0;
+  if (res[1]!=0) res[1][66]=a077;
+  a077=arg[12]? arg[12][67] : 0;
   a077=(a055*a077);
-  a078=arg[11]? arg[11][36] : 0;
+  a078=arg[12]? arg[12][37] : 0;
   a078=(a040*a078);
   a077=(a077+a078);
   a078=(a017?a077:0);
-  if (res[1]!=0) res[1][66]=a078;
-  a078=arg[11]? arg[11][67] : 0;
+  if (res[1]!=0) res[1][67]=a078;
+  a078=arg[12]? arg[12][68] : 0;
   a078=(a055*a078);
-  a079=arg[11]? arg[11][37] : 0;
+  a079=arg[12]? arg[12][38] : 0;
   a079=(a040*a079);
   a078=(a078+a079);
   a079=(a017?a078:0);
-  if (res[1]!=0) res[1][67]=a079;
-  a079=arg[11]? arg[11][68] : 0;
+  if (res[1]!=0) res[1][68]=a079;
+  a079=arg[12]? arg[12][69] : 0;
   a079=(a055*a079);
-  a080=arg[11]? arg[11][38] : 0;
+  a080=arg[12]? arg[12][39] : 0;
   a080=(a040*a080);
   a079=(a079+a080);
   a080=(a017?a079:0);
-  if (res[1]!=0) res[1][68]=a080;
-  a080=arg[11]? arg[11][69] : 0;
+  if (res[1]!=0) res[1][69]=a080;
+  a080=arg[12]? arg[12][70] : 0;
   a080=(a055*a080);
-  a081=arg[11]? arg[11][39] : 0;
+  a081=arg[12]? arg[12][40] : 0;
   a081=(a040*a081);
   a080=(a080+a081);
   a081=(a017?a080:0);
-  if (res[1]!=0) res[1][69]=a081;
-  a081=arg[11]? arg[11][70] : 0;
+  if (res[1]!=0) res[1][70]=a081;
+  a081=arg[12]? arg[12][71] : 0;
   a081=(a055*a081);
-  a082=arg[11]? arg[11][40] : 0;
+  a082=arg[12]? arg[12][41] : 0;
   a082=(a040*a082);
   a081=(a081+a082);
   a082=(a017?a081:0);
-  if (res[1]!=0) res[1][70]=a082;
-  a082=arg[11]? arg[11][71] : 0;
+  if (res[1]!=0) res[1][71]=a082;
+  a082=arg[12]? arg[12][72] : 0;
   a082=(a055*a082);
-  a083=arg[11]? arg[11][41] : 0;
+  a083=arg[12]? arg[12][42] : 0;
   a083=(a040*a083);
   a082=(a082+a083);
   a083=(a017?a082:0);
-  if (res[1]!=0) res[1][71]=a083;
-  a083=arg[11]? arg[11][72] : 0;
-  a083=(a055*a083);
-  a084=arg[11]? arg[11][42] : 0;
-  a084=(a040*a084);
+  if (res[1]!=0) res[1][72]=a083;
+  a083=(a006*a045);
+  a084=(a002*a047);
   a083=(a083+a084);
-  a084=(a017?a083:0);
-  if (res[1]!=0) res[1][72]=a084;
-  a084=(a006*a045);
-  a085=(a002*a047);
-  a084=(a084+a085);
-  a085=(a046*a084);
+  a084=(a046*a083);
   a002=(a002*a045);
   a006=(a006*a047);
   a002=(a002-a006);
   a006=(a002*a049);
-  a085=(a085-a006);
-  if (res[1]!=0) res[1][73]=a085;
-  a006=(a084*a043);
+  a084=(a084-a006);
+  if (res[1]!=0) res[1][73]=a084;
+  a006=(a083*a043);
   a045=(a002*a045);
   a051=(a051*a045);
   a006=(a006+a051);
@@ -15252,7 +15298,7 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a046=(a010*a046);
   a010=(a010*a043);
   a010=(a046-a010);
-  a047=(a061*a010);
+  a047=(a065*a010);
   a045=(a045+a047);
   a006=(a006+a045);
   if (res[1]!=0) res[1][74]=a006;
@@ -15261,7 +15307,7 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a049=(a057*a039);
   a014=(a014*a043);
   a046=(a046+a014);
-  a014=(a061*a046);
+  a014=(a065*a046);
   a049=(a049-a014);
   a014=(-a049);
   if (res[1]!=0) res[1][75]=a014;
@@ -15272,14 +15318,14 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a046=(a054*a046);
   a046=(a002+a046);
   if (res[1]!=0) res[1][78]=a046;
-  a014=(-a084);
+  a014=(-a083);
   if (res[1]!=0) res[1][79]=a014;
   a051=(a054*a051);
-  a051=(a084+a051);
+  a051=(a083+a051);
   a014=(-a051);
   if (res[1]!=0) res[1][80]=a014;
   a039=(a054*a039);
-  a039=(a039-a084);
+  a039=(a039-a083);
   if (res[1]!=0) res[1][81]=a039;
   if (res[1]!=0) res[1][82]=a069;
   if (res[1]!=0) res[1][83]=a069;
@@ -15302,2211 +15348,679 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[1]!=0) res[1][100]=a069;
   if (res[1]!=0) res[1][101]=a069;
   if (res[1]!=0) res[1][102]=a069;
-  a014=arg[11]? arg[11][103] : 0;
-  a014=(a055*a014);
-  a043=arg[11]? arg[11][73] : 0;
-  a085=(a085+a043);
-  a085=(a040*a085);
-  a014=(a014+a085);
-  a014=(a017?a014:0);
-  if (res[1]!=0) res[1][103]=a014;
-  a085=arg[11]? arg[11][104] : 0;
-  a085=(a055*a085);
-  a043=arg[11]? arg[11][74] : 0;
-  a006=(a006+a043);
+  a069=arg[12]? arg[12][103] : 0;
+  a069=(a055*a069);
+  a014=arg[12]? arg[12][73] : 0;
+  a084=(a084+a014);
+  a084=(a040*a084);
+  a069=(a069+a084);
+  a069=(a017?a069:0);
+  if (res[1]!=0) res[1][103]=a069;
+  a084=arg[12]? arg[12][104] : 0;
+  a084=(a055*a084);
+  a014=arg[12]? arg[12][74] : 0;
+  a006=(a006+a014);
   a006=(a040*a006);
-  a085=(a085+a006);
-  a085=(a017?a085:0);
-  if (res[1]!=0) res[1][104]=a085;
-  a006=arg[11]? arg[11][105] : 0;
+  a084=(a084+a006);
+  a084=(a017?a084:0);
+  if (res[1]!=0) res[1][104]=a084;
+  a006=arg[12]? arg[12][105] : 0;
   a006=(a055*a006);
-  a043=arg[11]? arg[11][75] : 0;
-  a043=(a043-a049);
-  a043=(a040*a043);
-  a006=(a006+a043);
+  a014=arg[12]? arg[12][75] : 0;
+  a014=(a014-a049);
+  a014=(a040*a014);
+  a006=(a006+a014);
   a006=(a017?a006:0);
   if (res[1]!=0) res[1][105]=a006;
-  a043=arg[11]? arg[11][106] : 0;
-  a043=(a055*a043);
-  a049=arg[11]? arg[11][76] : 0;
+  a014=arg[12]? arg[12][106] : 0;
+  a014=(a055*a014);
+  a049=arg[12]? arg[12][76] : 0;
   a002=(a002+a049);
   a002=(a040*a002);
-  a043=(a043+a002);
-  a043=(a017?a043:0);
-  if (res[1]!=0) res[1][106]=a043;
-  a002=arg[11]? arg[11][107] : 0;
+  a014=(a014+a002);
+  a014=(a017?a014:0);
+  if (res[1]!=0) res[1][106]=a014;
+  a002=arg[12]? arg[12][107] : 0;
   a002=(a055*a002);
-  a049=arg[11]? arg[11][77] : 0;
+  a049=arg[12]? arg[12][77] : 0;
   a010=(a010+a049);
   a010=(a040*a010);
   a002=(a002+a010);
   a002=(a017?a002:0);
   if (res[1]!=0) res[1][107]=a002;
-  a010=arg[11]? arg[11][108] : 0;
+  a010=arg[12]? arg[12][108] : 0;
   a010=(a055*a010);
-  a049=arg[11]? arg[11][78] : 0;
+  a049=arg[12]? arg[12][78] : 0;
   a046=(a046+a049);
   a046=(a040*a046);
   a010=(a010+a046);
   a010=(a017?a010:0);
   if (res[1]!=0) res[1][108]=a010;
-  a046=arg[11]? arg[11][109] : 0;
+  a046=arg[12]? arg[12][109] : 0;
   a046=(a055*a046);
-  a049=arg[11]? arg[11][79] : 0;
-  a049=(a049-a084);
+  a049=arg[12]? arg[12][79] : 0;
+  a049=(a049-a083);
   a049=(a040*a049);
   a046=(a046+a049);
   a046=(a017?a046:0);
   if (res[1]!=0) res[1][109]=a046;
-  a049=arg[11]? arg[11][110] : 0;
+  a049=arg[12]? arg[12][110] : 0;
   a049=(a055*a049);
-  a084=arg[11]? arg[11][80] : 0;
-  a084=(a084-a051);
-  a084=(a040*a084);
-  a049=(a049+a084);
+  a083=arg[12]? arg[12][80] : 0;
+  a083=(a083-a051);
+  a083=(a040*a083);
+  a049=(a049+a083);
   a049=(a017?a049:0);
   if (res[1]!=0) res[1][110]=a049;
-  a084=arg[11]? arg[11][111] : 0;
-  a084=(a055*a084);
-  a051=arg[11]? arg[11][81] : 0;
+  a083=arg[12]? arg[12][111] : 0;
+  a083=(a055*a083);
+  a051=arg[12]? arg[12][81] : 0;
   a039=(a039+a051);
   a039=(a040*a039);
-  a084=(a084+a039);
-  a084=(a017?a084:0);
-  if (res[1]!=0) res[1][111]=a084;
-  a039=arg[11]? arg[11][112] : 0;
+  a083=(a083+a039);
+  a083=(a017?a083:0);
+  if (res[1]!=0) res[1][111]=a083;
+  a039=arg[12]? arg[12][112] : 0;
   a039=(a055*a039);
-  a051=arg[11]? arg[11][82] : 0;
+  a051=arg[12]? arg[12][82] : 0;
   a051=(a040*a051);
   a039=(a039+a051);
   a039=(a017?a039:0);
   if (res[1]!=0) res[1][112]=a039;
-  a051=arg[11]? arg[11][113] : 0;
+  a051=arg[12]? arg[12][113] : 0;
   a051=(a055*a051);
-  a045=arg[11]? arg[11][83] : 0;
-  a045=(a040*a045);
-  a051=(a051+a045);
+  a043=arg[12]? arg[12][83] : 0;
+  a043=(a040*a043);
+  a051=(a051+a043);
   a051=(a017?a051:0);
   if (res[1]!=0) res[1][113]=a051;
-  a045=arg[11]? arg[11][114] : 0;
+  a043=arg[12]? arg[12][114] : 0;
+  a043=(a055*a043);
+  a045=arg[12]? arg[12][84] : 0;
+  a045=(a040*a045);
+  a043=(a043+a045);
+  a043=(a017?a043:0);
+  if (res[1]!=0) res[1][114]=a043;
+  a045=arg[12]? arg[12][115] : 0;
   a045=(a055*a045);
-  a047=arg[11]? arg[11][84] : 0;
+  a047=arg[12]? arg[12][85] : 0;
   a047=(a040*a047);
   a045=(a045+a047);
   a045=(a017?a045:0);
-  if (res[1]!=0) res[1][114]=a045;
-  a047=arg[11]? arg[11][115] : 0;
+  if (res[1]!=0) res[1][115]=a045;
+  a047=arg[12]? arg[12][116] : 0;
   a047=(a055*a047);
-  a086=arg[11]? arg[11][85] : 0;
-  a086=(a040*a086);
-  a047=(a047+a086);
+  a085=arg[12]? arg[12][86] : 0;
+  a085=(a040*a085);
+  a047=(a047+a085);
   a047=(a017?a047:0);
-  if (res[1]!=0) res[1][115]=a047;
-  a086=arg[11]? arg[11][116] : 0;
+  if (res[1]!=0) res[1][116]=a047;
+  a085=arg[12]? arg[12][117] : 0;
+  a085=(a055*a085);
+  a086=arg[12]? arg[12][87] : 0;
+  a086=(a040*a086);
+  a085=(a085+a086);
+  a085=(a017?a085:0);
+  if (res[1]!=0) res[1][117]=a085;
+  a086=arg[12]? arg[12][118] : 0;
   a086=(a055*a086);
-  a087=arg[11]? arg[11][86] : 0;
+  a087=arg[12]? arg[12][88] : 0;
   a087=(a040*a087);
   a086=(a086+a087);
   a086=(a017?a086:0);
-  if (res[1]!=0) res[1][116]=a086;
-  a087=arg[11]? arg[11][117] : 0;
+  if (res[1]!=0) res[1][118]=a086;
+  a087=arg[12]? arg[12][119] : 0;
   a087=(a055*a087);
-  a088=arg[11]? arg[11][87] : 0;
+  a088=arg[12]? arg[12][89] : 0;
   a088=(a040*a088);
   a087=(a087+a088);
   a087=(a017?a087:0);
-  if (res[1]!=0) res[1][117]=a087;
-  a088=arg[11]? arg[11][118] : 0;
+  if (res[1]!=0) res[1][119]=a087;
+  a088=arg[12]? arg[12][120] : 0;
   a088=(a055*a088);
-  a089=arg[11]? arg[11][88] : 0;
+  a089=arg[12]? arg[12][90] : 0;
   a089=(a040*a089);
   a088=(a088+a089);
   a088=(a017?a088:0);
-  if (res[1]!=0) res[1][118]=a088;
-  a089=arg[11]? arg[11][119] : 0;
+  if (res[1]!=0) res[1][120]=a088;
+  a089=arg[12]? arg[12][121] : 0;
   a089=(a055*a089);
-  a090=arg[11]? arg[11][89] : 0;
+  a090=arg[12]? arg[12][91] : 0;
   a090=(a040*a090);
   a089=(a089+a090);
   a089=(a017?a089:0);
-  if (res[1]!=0) res[1][119]=a089;
-  a090=arg[11]? arg[11][120] : 0;
+  if (res[1]!=0) res[1][121]=a089;
+  a090=arg[12]? arg[12][122] : 0;
   a090=(a055*a090);
-  a091=arg[11]? arg[11][90] : 0;
+  a091=arg[12]? arg[12][92] : 0;
   a091=(a040*a091);
   a090=(a090+a091);
   a090=(a017?a090:0);
-  if (res[1]!=0) res[1][120]=a090;
-  a091=arg[11]? arg[11][121] : 0;
+  if (res[1]!=0) res[1][122]=a090;
+  a091=arg[12]? arg[12][123] : 0;
   a091=(a055*a091);
-  a092=arg[11]? arg[11][91] : 0;
+  a092=arg[12]? arg[12][93] : 0;
   a092=(a040*a092);
   a091=(a091+a092);
   a091=(a017?a091:0);
-  if (res[1]!=0) res[1][121]=a091;
-  a092=arg[11]? arg[11][122] : 0;
+  if (res[1]!=0) res[1][123]=a091;
+  a092=arg[12]? arg[12][124] : 0;
   a092=(a055*a092);
-  a093=arg[11]? arg[11][92] : 0;
+  a093=arg[12]? arg[12][94] : 0;
   a093=(a040*a093);
   a092=(a092+a093);
   a092=(a017?a092:0);
-  if (res[1]!=0) res[1][122]=a092;
-  a093=arg[11]? arg[11][123] : 0;
+  if (res[1]!=0) res[1][124]=a092;
+  a093=arg[12]? arg[12][125] : 0;
   a093=(a055*a093);
-  a094=arg[11]? arg[11][93] : 0;
+  a094=arg[12]? arg[12][95] : 0;
   a094=(a040*a094);
   a093=(a093+a094);
   a093=(a017?a093:0);
-  if (res[1]!=0) res[1][123]=a093;
-  a094=arg[11]? arg[11][124] : 0;
+  if (res[1]!=0) res[1][125]=a093;
+  a094=arg[12]? arg[12][126] : 0;
   a094=(a055*a094);
-  a095=arg[11]? arg[11][94] : 0;
+  a095=arg[12]? arg[12][96] : 0;
   a095=(a040*a095);
   a094=(a094+a095);
   a094=(a017?a094:0);
-  if (res[1]!=0) res[1][124]=a094;
-  a095=arg[11]? arg[11][125] : 0;
+  if (res[1]!=0) res[1][126]=a094;
+  a095=arg[12]? arg[12][127] : 0;
   a095=(a055*a095);
-  a096=arg[11]? arg[11][95] : 0;
+  a096=arg[12]? arg[12][97] : 0;
   a096=(a040*a096);
   a095=(a095+a096);
   a095=(a017?a095:0);
-  if (res[1]!=0) res[1][125]=a095;
-  a096=arg[11]? arg[11][126] : 0;
+  if (res[1]!=0) res[1][127]=a095;
+  a096=arg[12]? arg[12][128] : 0;
   a096=(a055*a096);
-  a097=arg[11]? arg[11][96] : 0;
+  a097=arg[12]? arg[12][98] : 0;
   a097=(a040*a097);
   a096=(a096+a097);
   a096=(a017?a096:0);
-  if (res[1]!=0) res[1][126]=a096;
-  a097=arg[11]? arg[11][127] : 0;
+  if (res[1]!=0) res[1][128]=a096;
+  a097=arg[12]? arg[12][129] : 0;
   a097=(a055*a097);
-  a098=arg[11]? arg[11][97] : 0;
+  a098=arg[12]? arg[12][99] : 0;
   a098=(a040*a098);
   a097=(a097+a098);
   a097=(a017?a097:0);
-  if (res[1]!=0) res[1][127]=a097;
-  a098=arg[11]? arg[11][128] : 0;
+  if (res[1]!=0) res[1][129]=a097;
+  a098=arg[12]? arg[12][130] : 0;
   a098=(a055*a098);
-  a099=arg[11]? arg[11][98] : 0;
+  a099=arg[12]? arg[12][100] : 0;
   a099=(a040*a099);
   a098=(a098+a099);
   a098=(a017?a098:0);
-  if (res[1]!=0) res[1][128]=a098;
-  a099=arg[11]? arg[11][129] : 0;
+  if (res[1]!=0) res[1][130]=a098;
+  a099=arg[12]? arg[12][131] : 0;
   a099=(a055*a099);
-  a100=arg[11]? arg[11][99] : 0;
+  a100=arg[12]? arg[12][101] : 0;
   a100=(a040*a100);
   a099=(a099+a100);
   a099=(a017?a099:0);
-  if (res[1]!=0) res[1][129]=a099;
-  a100=arg[11]? arg[11][130] : 0;
-  a100=(a055*a100);
-  a101=arg[11]? arg[11][100] : 0;
-  a101=(a040*a101);
-  a100=(a100+a101);
-  a100=(a017?a100:0);
-  if (res[1]!=0) res[1][130]=a100;
-  a101=arg[11]? arg[11][131] : 0;
-  a101=(a055*a101);
-  a102=arg[11]? arg[11][101] : 0;
-  a102=(a040*a102);
-  a101=(a101+a102);
-  a101=(a017?a101:0);
-  if (res[1]!=0) res[1][131]=a101;
-  a102=arg[11]? arg[11][132] : 0;
-  a055=(a055*a102);
-  a102=arg[11]? arg[11][102] : 0;
-  a040=(a040*a102);
+  if (res[1]!=0) res[1][131]=a099;
+  a100=arg[12]? arg[12][132] : 0;
+  a055=(a055*a100);
+  a100=arg[12]? arg[12][102] : 0;
+  a040=(a040*a100);
   a055=(a055+a040);
   a055=(a017?a055:0);
   if (res[1]!=0) res[1][132]=a055;
   a040=arg[8]? arg[8][3] : 0;
-  a102=arg[11]? arg[11][133] : 0;
+  a100=arg[12]? arg[12][133] : 0;
+  a100=(a040*a100);
+  a101=arg[8]? arg[8][4] : 0;
+  a102=arg[12]? arg[12][136] : 0;
+  a102=(a101*a102);
+  a100=(a100+a102);
+  a100=(a017?a100:0);
+  if (res[1]!=0) res[1][133]=a100;
+  a102=arg[12]? arg[12][134] : 0;
   a102=(a040*a102);
-  a103=arg[8]? arg[8][4] : 0;
-  a104=arg[11]? arg[11][136] : 0;
-  a104=(a103*a104);
-  a102=(a102+a104);
+  a103=arg[12]? arg[12][137] : 0;
+  a103=(a101*a103);
+  a102=(a102+a103);
   a102=(a017?a102:0);
-  if (res[1]!=0) res[1][133]=a102;
-  a104=arg[11]? arg[11][134] : 0;
-  a104=(a040*a104);
-  a105=arg[11]? arg[11][137] : 0;
-  a105=(a103*a105);
-  a104=(a104+a105);
-  a104=(a017?a104:0);
-  if (res[1]!=0) res[1][134]=a104;
-  a105=arg[11]? arg[11][135] : 0;
-  a040=(a040*a105);
-  a105=arg[11]? arg[11][138] : 0;
-  a103=(a103*a105);
-  a040=(a040+a103);
+  if (res[1]!=0) res[1][134]=a102;
+  a103=arg[12]? arg[12][135] : 0;
+  a040=(a040*a103);
+  a103=arg[12]? arg[12][138] : 0;
+  a101=(a101*a103);
+  a040=(a040+a101);
   a040=(a017?a040:0);
   if (res[1]!=0) res[1][135]=a040;
   if (res[1]!=0) res[1][136]=a007;
   if (res[1]!=0) res[1][137]=a026;
   if (res[1]!=0) res[1][138]=a058;
-  a058=arg[8]? arg[8][0] : 0;
+  a058=arg[7]? arg[7][0] : 0;
+  a026=sqrt(a058);
+  a007=arg[8]? arg[8][0] : 0;
   a035=(a035-a008);
-  a035=(a058*a035);
-  a035=(a035+a014);
-  if (res[2]!=0) res[2][0]=a035;
+  a035=(a007*a035);
+  a035=(a035+a069);
+  a069=(a026*a035);
+  if (res[2]!=0) res[2][0]=a069;
+  a069=arg[7]? arg[7][1] : 0;
+  a008=sqrt(a069);
   a020=(a020-a005);
-  a020=(a058*a020);
-  a020=(a020+a085);
-  if (res[2]!=0) res[2][1]=a020;
-  a025=(a058*a025);
+  a020=(a007*a020);
+  a020=(a020+a084);
+  a084=(a008*a020);
+  if (res[2]!=0) res[2][1]=a084;
+  a084=arg[7]? arg[7][2] : 0;
+  a005=sqrt(a084);
+  a025=(a007*a025);
   a025=(a017?a025:0);
   a006=(a006-a025);
-  if (res[2]!=0) res[2][2]=a006;
+  a025=(a005*a006);
+  if (res[2]!=0) res[2][2]=a025;
   a048=(a048-a022);
-  a048=(a058*a048);
-  a048=(a048+a043);
-  if (res[2]!=0) res[2][3]=a048;
+  a048=(a007*a048);
+  a048=(a048+a014);
+  a014=(a026*a048);
+  if (res[2]!=0) res[2][3]=a014;
   a028=(a028-a024);
-  a028=(a058*a028);
+  a028=(a007*a028);
   a028=(a028+a002);
-  if (res[2]!=0) res[2][4]=a028;
-  a061=(a061-a000);
-  a061=(a058*a061);
-  a061=(a061+a010);
-  if (res[2]!=0) res[2][5]=a061;
-  a037=(a037+a044);
-  a037=(a058*a037);
+  a002=(a008*a028);
+  if (res[2]!=0) res[2][4]=a002;
+  a065=(a065-a000);
+  a065=(a007*a065);
+  a065=(a065+a010);
+  a010=(a005*a065);
+  if (res[2]!=0) res[2][5]=a010;
+  a037=(a037+a061);
+  a037=(a007*a037);
   a046=(a046-a037);
-  if (res[2]!=0) res[2][6]=a046;
+  a037=(a026*a046);
+  if (res[2]!=0) res[2][6]=a037;
   a009=(a009+a038);
-  a009=(a058*a009);
+  a009=(a007*a009);
   a049=(a049-a009);
-  if (res[2]!=0) res[2][7]=a049;
+  a009=(a008*a049);
+  if (res[2]!=0) res[2][7]=a009;
   a057=(a057+a023);
-  a057=(a058*a057);
-  a084=(a084-a057);
-  if (res[2]!=0) res[2][8]=a084;
-  a027=(a058*a027);
+  a057=(a007*a057);
+  a083=(a083-a057);
+  a057=(a005*a083);
+  if (res[2]!=0) res[2][8]=a057;
+  a027=(a007*a027);
   a027=(a017?a027:0);
   a039=(a039-a027);
-  if (res[2]!=0) res[2][9]=a039;
-  a060=(a058*a060);
+  a027=(a026*a039);
+  if (res[2]!=0) res[2][9]=a027;
+  a044=(a007*a044);
+  a044=(a017?a044:0);
+  a051=(a051-a044);
+  a044=(a008*a051);
+  if (res[2]!=0) res[2][10]=a044;
+  a060=(a007*a060);
   a060=(a017?a060:0);
-  a051=(a051-a060);
-  if (res[2]!=0) res[2][10]=a051;
-  a021=(a058*a021);
-  a021=(a017?a021:0);
-  a045=(a045-a021);
-  if (res[2]!=0) res[2][11]=a045;
+  a043=(a043-a060);
+  a060=(a005*a043);
+  if (res[2]!=0) res[2][11]=a060;
+  a021=(a054-a021);
+  a021=(a007*a021);
+  a021=(a021+a045);
+  a045=(a026*a021);
+  if (res[2]!=0) res[2][12]=a045;
   a001=(a054-a001);
-  a001=(a058*a001);
+  a001=(a007*a001);
   a001=(a001+a047);
-  if (res[2]!=0) res[2][12]=a001;
+  a047=(a008*a001);
+  if (res[2]!=0) res[2][13]=a047;
   a029=(a054-a029);
-  a029=(a058*a029);
-  a029=(a029+a086);
-  if (res[2]!=0) res[2][13]=a029;
+  a029=(a007*a029);
+  a029=(a029+a085);
+  a085=(a005*a029);
+  if (res[2]!=0) res[2][14]=a085;
   a032=(a054-a032);
-  a032=(a058*a032);
-  a032=(a032+a087);
-  if (res[2]!=0) res[2][14]=a032;
+  a032=(a007*a032);
+  a032=(a032+a086);
+  a086=(a026*a032);
+  if (res[2]!=0) res[2][15]=a086;
   a031=(a054-a031);
-  a031=(a058*a031);
-  a031=(a031+a088);
-  if (res[2]!=0) res[2][15]=a031;
-  a016=(a054-a016);
-  a016=(a058*a016);
-  a016=(a016+a089);
-  if (res[2]!=0) res[2][16]=a016;
-  a054=(a054-a013);
-  a054=(a058*a054);
-  a054=(a054+a090);
-  if (res[2]!=0) res[2][17]=a054;
-  a034=(a058*a034);
+  a031=(a007*a031);
+  a031=(a031+a087);
+  a087=(a008*a031);
+  if (res[2]!=0) res[2][16]=a087;
+  a054=(a054-a016);
+  a054=(a007*a054);
+  a054=(a054+a088);
+  a088=(a005*a054);
+  if (res[2]!=0) res[2][17]=a088;
+  a034=(a007*a034);
   a034=(a017?a034:0);
-  a091=(a091-a034);
-  if (res[2]!=0) res[2][18]=a091;
-  a073=(a058*a073);
+  a089=(a089-a034);
+  a034=(a026*a089);
+  if (res[2]!=0) res[2][18]=a034;
+  a013=(a007*a013);
+  a013=(a017?a013:0);
+  a090=(a090-a013);
+  a013=(a008*a090);
+  if (res[2]!=0) res[2][19]=a013;
+  a073=(a007*a073);
   a073=(a017?a073:0);
-  a092=(a092-a073);
-  if (res[2]!=0) res[2][19]=a092;
-  a074=(a058*a074);
+  a091=(a091-a073);
+  a073=(a005*a091);
+  if (res[2]!=0) res[2][20]=a073;
+  a074=(a007*a074);
   a074=(a017?a074:0);
-  a093=(a093-a074);
-  if (res[2]!=0) res[2][20]=a093;
-  a075=(a058*a075);
+  a092=(a092-a074);
+  a074=(a026*a092);
+  if (res[2]!=0) res[2][21]=a074;
+  a075=(a007*a075);
   a075=(a017?a075:0);
-  a094=(a094-a075);
-  if (res[2]!=0) res[2][21]=a094;
-  a076=(a058*a076);
+  a093=(a093-a075);
+  a075=(a008*a093);
+  if (res[2]!=0) res[2][22]=a075;
+  a076=(a007*a076);
   a076=(a017?a076:0);
-  a095=(a095-a076);
-  if (res[2]!=0) res[2][22]=a095;
-  a077=(a058*a077);
+  a094=(a094-a076);
+  a076=(a005*a094);
+  if (res[2]!=0) res[2][23]=a076;
+  a077=(a007*a077);
   a077=(a017?a077:0);
-  a096=(a096-a077);
-  if (res[2]!=0) res[2][23]=a096;
-  a078=(a058*a078);
+  a095=(a095-a077);
+  a077=(a026*a095);
+  if (res[2]!=0) res[2][24]=a077;
+  a078=(a007*a078);
   a078=(a017?a078:0);
-  a097=(a097-a078);
-  if (res[2]!=0) res[2][24]=a097;
-  a079=(a058*a079);
+  a096=(a096-a078);
+  a078=(a008*a096);
+  if (res[2]!=0) res[2][25]=a078;
+  a079=(a007*a079);
   a079=(a017?a079:0);
-  a098=(a098-a079);
-  if (res[2]!=0) res[2][25]=a098;
-  a080=(a058*a080);
+  a097=(a097-a079);
+  a079=(a005*a097);
+  if (res[2]!=0) res[2][26]=a079;
+  a080=(a007*a080);
   a080=(a017?a080:0);
-  a099=(a099-a080);
-  if (res[2]!=0) res[2][26]=a099;
-  a081=(a058*a081);
+  a098=(a098-a080);
+  a026=(a026*a098);
+  if (res[2]!=0) res[2][27]=a026;
+  a081=(a007*a081);
   a081=(a017?a081:0);
-  a100=(a100-a081);
-  if (res[2]!=0) res[2][27]=a100;
-  a082=(a058*a082);
-  a082=(a017?a082:0);
-  a101=(a101-a082);
-  if (res[2]!=0) res[2][28]=a101;
-  a083=(a058*a083);
-  a017=(a017?a083:0);
+  a099=(a099-a081);
+  a008=(a008*a099);
+  if (res[2]!=0) res[2][28]=a008;
+  a082=(a007*a082);
+  a017=(a017?a082:0);
   a055=(a055-a017);
-  if (res[2]!=0) res[2][29]=a055;
-  a017=arg[7]? arg[7][0] : 0;
-  a083=(a017*a035);
-  if (res[3]!=0) res[3][0]=a083;
-  a082=arg[7]? arg[7][1] : 0;
-  a081=(a082*a020);
-  if (res[3]!=0) res[3][1]=a081;
-  a080=arg[7]? arg[7][2] : 0;
-  a079=(a080*a006);
-  if (res[3]!=0) res[3][2]=a079;
-  a078=(a017*a048);
-  if (res[3]!=0) res[3][3]=a078;
-  a077=(a082*a028);
-  if (res[3]!=0) res[3][4]=a077;
-  a076=(a080*a061);
-  if (res[3]!=0) res[3][5]=a076;
-  a075=(a017*a046);
-  if (res[3]!=0) res[3][6]=a075;
-  a074=(a082*a049);
-  if (res[3]!=0) res[3][7]=a074;
-  a073=(a080*a084);
-  if (res[3]!=0) res[3][8]=a073;
-  a034=(a017*a039);
-  if (res[3]!=0) res[3][9]=a034;
-  a090=(a082*a051);
-  if (res[3]!=0) res[3][10]=a090;
-  a013=(a080*a045);
-  if (res[3]!=0) res[3][11]=a013;
-  a089=(a017*a001);
-  if (res[3]!=0) res[3][12]=a089;
-  a088=(a082*a029);
-  if (res[3]!=0) res[3][13]=a088;
-  a087=(a080*a032);
-  if (res[3]!=0) res[3][14]=a087;
-  a086=(a017*a031);
-  if (res[3]!=0) res[3][15]=a086;
-  a047=(a082*a016);
-  if (res[3]!=0) res[3][16]=a047;
-  a021=(a080*a054);
-  if (res[3]!=0) res[3][17]=a021;
-  a060=(a017*a091);
-  if (res[3]!=0) res[3][18]=a060;
-  a027=(a082*a092);
-  if (res[3]!=0) res[3][19]=a027;
-  a057=(a080*a093);
-  if (res[3]!=0) res[3][20]=a057;
-  a023=(a017*a094);
-  if (res[3]!=0) res[3][21]=a023;
-  a009=(a082*a095);
-  if (res[3]!=0) res[3][22]=a009;
-  a038=(a080*a096);
-  if (res[3]!=0) res[3][23]=a038;
-  a037=(a017*a097);
-  if (res[3]!=0) res[3][24]=a037;
-  a044=(a082*a098);
-  if (res[3]!=0) res[3][25]=a044;
-  a010=(a080*a099);
-  if (res[3]!=0) res[3][26]=a010;
-  a017=(a017*a100);
-  if (res[3]!=0) res[3][27]=a017;
-  a082=(a082*a101);
-  if (res[3]!=0) res[3][28]=a082;
-  a080=(a080*a055);
-  if (res[3]!=0) res[3][29]=a080;
+  a005=(a005*a055);
+  if (res[2]!=0) res[2][29]=a005;
   a053=(a053*a011);
   a041=(a041*a015);
   a053=(a053+a041);
+  a041=(a058*a035);
   a012=(a012-a042);
-  a012=(a058*a012);
+  a012=(a007*a012);
   a012=(a012+a067);
   a035=(a035*a036);
-  a048=(a048*a059);
-  a035=(a035+a048);
-  a046=(a046*a063);
-  a035=(a035+a046);
-  a046=arg[10]? arg[10][35] : 0;
-  a039=(a039*a046);
-  a035=(a035+a039);
-  a001=(a001*a064);
-  a035=(a035+a001);
-  a031=(a031*a066);
-  a035=(a035+a031);
-  a031=arg[10]? arg[10][38] : 0;
-  a091=(a091*a031);
-  a035=(a035+a091);
-  a091=arg[10]? arg[10][39] : 0;
-  a094=(a094*a091);
-  a035=(a035+a094);
-  a094=arg[10]? arg[10][40] : 0;
-  a097=(a097*a094);
-  a035=(a035+a097);
-  a097=arg[10]? arg[10][41] : 0;
-  a100=(a100*a097);
-  a035=(a035+a100);
+  a067=(a048*a059);
+  a035=(a035+a067);
+  a067=(a046*a063);
+  a035=(a035+a067);
+  a067=arg[11]? arg[11][35] : 0;
+  a042=(a039*a067);
+  a035=(a035+a042);
+  a042=(a021*a064);
+  a035=(a035+a042);
+  a042=(a032*a066);
+  a035=(a035+a042);
+  a042=arg[11]? arg[11][38] : 0;
+  a005=(a089*a042);
+  a035=(a035+a005);
+  a005=arg[11]? arg[11][39] : 0;
+  a017=(a092*a005);
+  a035=(a035+a017);
+  a017=arg[11]? arg[11][40] : 0;
+  a082=(a095*a017);
+  a035=(a035+a082);
+  a082=arg[11]? arg[11][41] : 0;
+  a008=(a098*a082);
+  a035=(a035+a008);
   a012=(a012+a035);
-  a012=(a012-a102);
-  a083=(a083*a012);
+  a012=(a012-a100);
+  a041=(a041*a012);
+  a100=(a069*a020);
   a070=(a070-a033);
-  a070=(a058*a070);
+  a070=(a007*a070);
   a070=(a070+a003);
   a020=(a020*a036);
-  a028=(a028*a059);
-  a020=(a020+a028);
-  a049=(a049*a063);
-  a020=(a020+a049);
-  a051=(a051*a046);
-  a020=(a020+a051);
-  a029=(a029*a064);
-  a020=(a020+a029);
-  a016=(a016*a066);
-  a020=(a020+a016);
-  a092=(a092*a031);
-  a020=(a020+a092);
-  a095=(a095*a091);
-  a020=(a020+a095);
-  a098=(a098*a094);
-  a020=(a020+a098);
-  a101=(a101*a097);
-  a020=(a020+a101);
+  a003=(a028*a059);
+  a020=(a020+a003);
+  a003=(a049*a063);
+  a020=(a020+a003);
+  a003=(a051*a067);
+  a020=(a020+a003);
+  a003=(a001*a064);
+  a020=(a020+a003);
+  a003=(a031*a066);
+  a020=(a020+a003);
+  a003=(a090*a042);
+  a020=(a020+a003);
+  a003=(a093*a005);
+  a020=(a020+a003);
+  a003=(a096*a017);
+  a020=(a020+a003);
+  a003=(a099*a082);
+  a020=(a020+a003);
   a070=(a070+a020);
-  a070=(a070-a104);
-  a081=(a081*a070);
-  a083=(a083+a081);
+  a070=(a070-a102);
+  a100=(a100*a070);
+  a041=(a041+a100);
+  a100=(a084*a006);
   a068=(a068-a019);
-  a058=(a058*a068);
-  a058=(a058+a071);
+  a007=(a007*a068);
+  a007=(a007+a071);
   a006=(a006*a036);
-  a061=(a061*a059);
-  a006=(a006+a061);
-  a084=(a084*a063);
-  a006=(a006+a084);
-  a045=(a045*a046);
-  a006=(a006+a045);
-  a032=(a032*a064);
-  a006=(a006+a032);
-  a054=(a054*a066);
-  a006=(a006+a054);
-  a093=(a093*a031);
-  a006=(a006+a093);
-  a096=(a096*a091);
-  a006=(a006+a096);
-  a099=(a099*a094);
-  a006=(a006+a099);
-  a055=(a055*a097);
-  a006=(a006+a055);
-  a058=(a058+a006);
-  a058=(a058-a040);
-  a079=(a079*a058);
-  a083=(a083+a079);
-  a053=(a053+a083);
-  if (res[4]!=0) res[4][0]=a053;
+  a059=(a065*a059);
+  a006=(a006+a059);
+  a063=(a083*a063);
+  a006=(a006+a063);
+  a067=(a043*a067);
+  a006=(a006+a067);
+  a064=(a029*a064);
+  a006=(a006+a064);
+  a066=(a054*a066);
+  a006=(a006+a066);
+  a042=(a091*a042);
+  a006=(a006+a042);
+  a005=(a094*a005);
+  a006=(a006+a005);
+  a017=(a097*a017);
+  a006=(a006+a017);
+  a082=(a055*a082);
+  a006=(a006+a082);
+  a007=(a007+a006);
+  a007=(a007-a040);
+  a100=(a100*a007);
+  a041=(a041+a100);
+  a053=(a053+a041);
+  if (res[3]!=0) res[3][0]=a053;
   a056=(a056*a011);
   a004=(a004*a015);
   a056=(a056+a004);
   a052=(a052*a018);
   a056=(a056+a052);
-  a078=(a078*a012);
-  a077=(a077*a070);
-  a078=(a078+a077);
-  a076=(a076*a058);
-  a078=(a078+a076);
-  a056=(a056+a078);
-  if (res[4]!=0) res[4][1]=a056;
+  a048=(a058*a048);
+  a048=(a048*a012);
+  a028=(a069*a028);
+  a028=(a028*a070);
+  a048=(a048+a028);
+  a065=(a084*a065);
+  a065=(a065*a007);
+  a048=(a048+a065);
+  a056=(a056+a048);
+  if (res[3]!=0) res[3][1]=a056;
   a062=(a062*a011);
   a072=(a072*a015);
   a062=(a062-a072);
   a050=(a050*a018);
   a062=(a062-a050);
-  a075=(a075*a012);
-  a074=(a074*a070);
-  a075=(a075+a074);
-  a073=(a073*a058);
-  a075=(a075+a073);
-  a062=(a062+a075);
-  if (res[4]!=0) res[4][2]=a062;
-  a034=(a034*a012);
-  a090=(a090*a070);
-  a034=(a034+a090);
-  a013=(a013*a058);
-  a034=(a034+a013);
-  if (res[4]!=0) res[4][3]=a034;
+  a046=(a058*a046);
+  a046=(a046*a012);
+  a049=(a069*a049);
+  a049=(a049*a070);
+  a046=(a046+a049);
+  a083=(a084*a083);
+  a083=(a083*a007);
+  a046=(a046+a083);
+  a062=(a062+a046);
+  if (res[3]!=0) res[3][2]=a062;
+  a039=(a058*a039);
+  a039=(a039*a012);
+  a051=(a069*a051);
+  a051=(a051*a070);
+  a039=(a039+a051);
+  a043=(a084*a043);
+  a043=(a043*a007);
+  a039=(a039+a043);
+  if (res[3]!=0) res[3][3]=a039;
   a011=(a030*a011);
   a015=(a030*a015);
   a011=(a011+a015);
   a030=(a030*a018);
   a011=(a011+a030);
+  a021=(a058*a021);
+  a021=(a021*a012);
+  a001=(a069*a001);
+  a001=(a001*a070);
+  a021=(a021+a001);
+  a029=(a084*a029);
+  a029=(a029*a007);
+  a021=(a021+a029);
+  a021=(a011+a021);
+  if (res[3]!=0) res[3][4]=a021;
+  a032=(a058*a032);
+  a032=(a032*a012);
+  a031=(a069*a031);
+  a031=(a031*a070);
+  a032=(a032+a031);
+  a054=(a084*a054);
+  a054=(a054*a007);
+  a032=(a032+a054);
+  a011=(a011+a032);
+  if (res[3]!=0) res[3][5]=a011;
+  a089=(a058*a089);
   a089=(a089*a012);
-  a088=(a088*a070);
-  a089=(a089+a088);
-  a087=(a087*a058);
-  a089=(a089+a087);
-  a089=(a011+a089);
-  if (res[4]!=0) res[4][4]=a089;
-  a086=(a086*a012);
-  a047=(a047*a070);
-  a086=(a086+a047);
-  a021=(a021*a058);
-  a086=(a086+a021);
-  a011=(a011+a086);
-  if (res[4]!=0) res[4][5]=a011;
-  a060=(a060*a012);
-  a027=(a027*a070);
-  a060=(a060+a027);
-  a057=(a057*a058);
-  a060=(a060+a057);
-  if (res[4]!=0) res[4][6]=a060;
-  a023=(a023*a012);
-  a009=(a009*a070);
-  a023=(a023+a009);
-  a038=(a038*a058);
-  a023=(a023+a038);
-  if (res[4]!=0) res[4][7]=a023;
-  a037=(a037*a012);
-  a044=(a044*a070);
-  a037=(a037+a044);
-  a010=(a010*a058);
-  a037=(a037+a010);
-  if (res[4]!=0) res[4][8]=a037;
-  a017=(a017*a012);
-  a082=(a082*a070);
-  a017=(a017+a082);
-  a080=(a080*a058);
-  a017=(a017+a080);
-  if (res[4]!=0) res[4][9]=a017;
-  a017=arg[9]? arg[9][0] : 0;
-  a080=arg[11]? arg[11][139] : 0;
-  a080=casadi_sq(a080);
-  a058=arg[11]? arg[11][140] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][141] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][142] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][143] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][144] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][145] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][146] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][147] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][148] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][149] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][150] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][151] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][152] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][153] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][154] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][155] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][156] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][157] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][158] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][159] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][160] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][161] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][162] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][163] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][164] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][165] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][166] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][167] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][168] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][169] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][170] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][171] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][172] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][173] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][174] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][175] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][176] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][177] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][178] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][179] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][180] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][181] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][182] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][183] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][184] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][185] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][186] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][187] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][188] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][189] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][190] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][191] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][192] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][193] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][194] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][195] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][196] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][197] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][198] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][199] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][200] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][201] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][202] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][203] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][204] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][205] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][206] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][207] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][208] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][209] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][210] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][211] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][212] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][213] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][214] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][215] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][216] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][217] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][218] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][219] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][220] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][221] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][222] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][223] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][224] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][225] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][226] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][227] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][228] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][229] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][230] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][231] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][232] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][233] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][234] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][235] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][236] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][237] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a058=arg[11]? arg[11][238] : 0;
-  a058=casadi_sq(a058);
-  a080=(a080+a058);
-  a080=sqrt(a080);
-  a058=arg[9]? arg[9][1] : 0;
-  a080=(a080/a058);
-  a065=(a065-a080);
-  a069=casadi_fmax(a069,a065);
-  a017=(a017*a069);
-  if (res[5]!=0) res[5][0]=a017;
+  a090=(a069*a090);
+  a090=(a090*a070);
+  a089=(a089+a090);
+  a091=(a084*a091);
+  a091=(a091*a007);
+  a089=(a089+a091);
+  if (res[3]!=0) res[3][6]=a089;
+  a092=(a058*a092);
+  a092=(a092*a012);
+  a093=(a069*a093);
+  a093=(a093*a070);
+  a092=(a092+a093);
+  a094=(a084*a094);
+  a094=(a094*a007);
+  a092=(a092+a094);
+  if (res[3]!=0) res[3][7]=a092;
+  a095=(a058*a095);
+  a095=(a095*a012);
+  a096=(a069*a096);
+  a096=(a096*a070);
+  a095=(a095+a096);
+  a097=(a084*a097);
+  a097=(a097*a007);
+  a095=(a095+a097);
+  if (res[3]!=0) res[3][8]=a095;
+  a058=(a058*a098);
+  a058=(a058*a012);
+  a069=(a069*a099);
+  a069=(a069*a070);
+  a058=(a058+a069);
+  a084=(a084*a055);
+  a084=(a084*a007);
+  a058=(a058+a084);
+  if (res[3]!=0) res[3][9]=a058;
   return 0;
 }
 
 #endif
-#if REGDYN_IN_PART(1)
-/* puma3_planar_spd_inverse:(S[10x10])->(S_inv[10x10]) */
+#if REGDYN_IN_PART(2)
+/* puma3_planar_spd_inverse:(S[3x3])->(S_inv[3x3]) */
 static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
-  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
-  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
-  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56;
-  a00=arg[0]? arg[0][0] : 0;
-  a01=0.;
-  a00=casadi_fmax(a00,a01);
-  a00=sqrt(a00);
-  a02=(1./a00);
-  a02=casadi_sq(a02);
-  a03=arg[0]? arg[0][1] : 0;
-  a03=(a03/a00);
-  a04=(a03/a00);
-  a05=arg[0]? arg[0][11] : 0;
-  a06=casadi_sq(a03);
-  a05=(a05-a06);
-  a05=casadi_fmax(a05,a01);
-  a05=sqrt(a05);
-  a04=(a04/a05);
-  a06=casadi_sq(a04);
-  a02=(a02+a06);
-  a06=arg[0]? arg[0][2] : 0;
-  a06=(a06/a00);
-  a07=(a06/a00);
-  a08=arg[0]? arg[0][12] : 0;
-  a09=(a06*a03);
-  a08=(a08-a09);
-  a08=(a08/a05);
-  a09=(a08*a04);
-  a07=(a07-a09);
-  a09=arg[0]? arg[0][22] : 0;
-  a10=casadi_sq(a06);
-  a09=(a09-a10);
-  a10=casadi_sq(a08);
-  a09=(a09-a10);
-  a09=casadi_fmax(a09,a01);
-  a09=sqrt(a09);
-  a07=(a07/a09);
-  a10=casadi_sq(a07);
-  a02=(a02+a10);
-  a10=arg[0]? arg[0][3] : 0;
-  a10=(a10/a00);
-  a11=(a10/a00);
-  a12=arg[0]? arg[0][13] : 0;
-  a13=(a10*a03);
-  a12=(a12-a13);
-  a12=(a12/a05);
-  a13=(a12*a04);
-  a11=(a11-a13);
-  a13=arg[0]? arg[0][23] : 0;
-  a14=(a10*a06);
-  a13=(a13-a14);
-  a14=(a12*a08);
-  a13=(a13-a14);
-  a13=(a13/a09);
-  a14=(a13*a07);
-  a11=(a11-a14);
-  a14=arg[0]? arg[0][33] : 0;
-  a15=casadi_sq(a10);
-  a14=(a14-a15);
-  a15=casadi_sq(a12);
-  a14=(a14-a15);
-  a15=casadi_sq(a13);
-  a14=(a14-a15);
-  a14=casadi_fmax(a14,a01);
-  a14=sqrt(a14);
-  a11=(a11/a14);
-  a15=casadi_sq(a11);
-  a02=(a02+a15);
-  a15=arg[0]? arg[0][4] : 0;
-  a15=(a15/a00);
-  a16=(a15/a00);
-  a17=arg[0]? arg[0][14] : 0;
-  a18=(a15*a03);
-  a17=(a17-a18);
-  a17=(a17/a05);
-  a18=(a17*a04);
-  a16=(a16-a18);
-  a18=arg[0]? arg[0][24] : 0;
-  a19=(a15*a06);
-  a18=(a18-a19);
-  a19=(a17*a08);
-  a18=(a18-a19);
-  a18=(a18/a09);
-  a19=(a18*a07);
-  a16=(a16-a19);
-  a19=arg[0]? arg[0][34] : 0;
-  a20=(a15*a10);
-  a19=(a19-a20);
-  a20=(a17*a12);
-  a19=(a19-a20);
-  a20=(a18*a13);
-  a19=(a19-a20);
-  a19=(a19/a14);
-  a20=(a19*a11);
-  a16=(a16-a20);
-  a20=arg[0]? arg[0][44] : 0;
-  a21=casadi_sq(a15);
-  a20=(a20-a21);
-  a21=casadi_sq(a17);
-  a20=(a20-a21);
-  a21=casadi_sq(a18);
-  a20=(a20-a21);
-  a21=casadi_sq(a19);
-  a20=(a20-a21);
-  a20=casadi_fmax(a20,a01);
-  a20=sqrt(a20);
-  a16=(a16/a20);
-  a21=casadi_sq(a16);
-  a02=(a02+a21);
-  a21=arg[0]? arg[0][5] : 0;
-  a21=(a21/a00);
-  a22=(a21/a00);
-  a23=arg[0]? arg[0][15] : 0;
-  a24=(a21*a03);
-  a23=(a23-a24);
-  a23=(a23/a05);
-  a24=(a23*a04);
-  a22=(a22-a24);
-  a24=arg[0]? arg[0][25] : 0;
-  a25=(a21*a06);
-  a24=(a24-a25);
-  a25=(a23*a08);
-  a24=(a24-a25);
-  a24=(a24/a09);
-  a25=(a24*a07);
-  a22=(a22-a25);
-  a25=arg[0]? arg[0][35] : 0;
-  a26=(a21*a10);
-  a25=(a25-a26);
-  a26=(a23*a12);
-  a25=(a25-a26);
-  a26=(a24*a13);
-  a25=(a25-a26);
-  a25=(a25/a14);
-  a26=(a25*a11);
-  a22=(a22-a26);
-  a26=arg[0]? arg[0][45] : 0;
-  a27=(a21*a15);
-  a26=(a26-a27);
-  a27=(a23*a17);
-  a26=(a26-a27);
-  a27=(a24*a18);
-  a26=(a26-a27);
-  a27=(a25*a19);
-  a26=(a26-a27);
-  a26=(a26/a20);
-  a27=(a26*a16);
-  a22=(a22-a27);
-  a27=arg[0]? arg[0][55] : 0;
-  a28=casadi_sq(a21);
-  a27=(a27-a28);
-  a28=casadi_sq(a23);
-  a27=(a27-a28);
-  a28=casadi_sq(a24);
-  a27=(a27-a28);
-  a28=casadi_sq(a25);
-  a27=(a27-a28);
-  a28=casadi_sq(a26);
-  a27=(a27-a28);
-  a27=casadi_fmax(a27,a01);
-  a27=sqrt(a27);
-  a22=(a22/a27);
-  a28=casadi_sq(a22);
-  a02=(a02+a28);
-  a28=arg[0]? arg[0][6] : 0;
-  a28=(a28/a00);
-  a29=(a28/a00);
-  a30=arg[0]? arg[0][16] : 0;
-  a31=(a28*a03);
-  a30=(a30-a31);
-  a30=(a30/a05);
-  a31=(a30*a04);
-  a29=(a29-a31);
-  a31=arg[0]? arg[0][26] : 0;
-  a32=(a28*a06);
-  a31=(a31-a32);
-  a32=(a30*a08);
-  a31=(a31-a32);
-  a31=(a31/a09);
-  a32=(a31*a07);
-  a29=(a29-a32);
-  a32=arg[0]? arg[0][36] : 0;
-  a33=(a28*a10);
-  a32=(a32-a33);
-  a33=(a30*a12);
-  a32=(a32-a33);
-  a33=(a31*a13);
-  a32=(a32-a33);
-  a32=(a32/a14);
-  a33=(a32*a11);
-  a29=(a29-a33);
-  a33=arg[0]? arg[0][46] : 0;
-  a34=(a28*a15);
-  a33=(a33-a34);
-  a34=(a30*a17);
-  a33=(a33-a34);
-  a34=(a31*a18);
-  a33=(a33-a34);
-  a34=(a32*a19);
-  a33=(a33-a34);
-  a33=(a33/a20);
-  a34=(a33*a16);
-  a29=(a29-a34);
-  a34=arg[0]? arg[0][56] : 0;
-  a35=(a28*a21);
-  a34=(a34-a35);
-  a35=(a30*a23);
-  a34=(a34-a35);
-  a35=(a31*a24);
-  a34=(a34-a35);
-  a35=(a32*a25);
-  a34=(a34-a35);
-  a35=(a33*a26);
-  a34=(a34-a35);
-  a34=(a34/a27);
-  a35=(a34*a22);
-  a29=(a29-a35);
-  a35=arg[0]? arg[0][66] : 0;
-  a36=casadi_sq(a28);
-  a35=(a35-a36);
-  a36=casadi_sq(a30);
-  a35=(a35-a36);
-  a36=casadi_sq(a31);
-  a35=(a35-a36);
-  a36=casadi_sq(a32);
-  a35=(a35-a36);
-  a36=casadi_sq(a33);
-  a35=(a35-a36);
-  a36=casadi_sq(a34);
-  a35=(a35-a36);
-  a35=casadi_fmax(a35,a01);
-  a35=sqrt(a35);
-  a29=(a29/a35);
-  a36=casadi_sq(a29);
-  a02=(a02+a36);
-  a36=arg[0]? arg[0][7] : 0;
-  a36=(a36/a00);
-  a37=(a36/a00);
-  a38=arg[0]? arg[0][17] : 0;
-  a39=(a36*a03);
-  a38=(a38-a39);
-  a38=(a38/a05);
-  a39=(a38*a04);
-  a37=(a37-a39);
-  a39=arg[0]? arg[0][27] : 0;
-  a40=(a36*a06);
-  a39=(a39-a40);
-  a40=(a38*a08);
-  a39=(a39-a40);
-  a39=(a39/a09);
-  a40=(a39*a07);
-  a37=(a37-a40);
-  a40=arg[0]? arg[0][37] : 0;
-  a41=(a36*a10);
-  a40=(a40-a41);
-  a41=(a38*a12);
-  a40=(a40-a41);
-  a41=(a39*a13);
-  a40=(a40-a41);
-  a40=(a40/a14);
-  a41=(a40*a11);
-  a37=(a37-a41);
-  a41=arg[0]? arg[0][47] : 0;
-  a42=(a36*a15);
-  a41=(a41-a42);
-  a42=(a38*a17);
-  a41=(a41-a42);
-  a42=(a39*a18);
-  a41=(a41-a42);
-  a42=(a40*a19);
-  a41=(a41-a42);
-  a41=(a41/a20);
-  a42=(a41*a16);
-  a37=(a37-a42);
-  a42=arg[0]? arg[0][57] : 0;
-  a43=(a36*a21);
-  a42=(a42-a43);
-  a43=(a38*a23);
-  a42=(a42-a43);
-  a43=(a39*a24);
-  a42=(a42-a43);
-  a43=(a40*a25);
-  a42=(a42-a43);
-  a43=(a41*a26);
-  a42=(a42-a43);
-  a42=(a42/a27);
-  a43=(a42*a22);
-  a37=(a37-a43);
-  a43=arg[0]? arg[0][67] : 0;
-  a44=(a36*a28);
-  a43=(a43-a44);
-  a44=(a38*a30);
-  a43=(a43-a44);
-  a44=(a39*a31);
-  a43=(a43-a44);
-  a44=(a40*a32);
-  a43=(a43-a44);
-  a44=(a41*a33);
-  a43=(a43-a44);
-  a44=(a42*a34);
-  a43=(a43-a44);
-  a43=(a43/a35);
-  a44=(a43*a29);
-  a37=(a37-a44);
-  a44=arg[0]? arg[0][77] : 0;
-  a45=casadi_sq(a36);
-  a44=(a44-a45);
-  a45=casadi_sq(a38);
-  a44=(a44-a45);
-  a45=casadi_sq(a39);
-  a44=(a44-a45);
-  a45=casadi_sq(a40);
-  a44=(a44-a45);
-  a45=casadi_sq(a41);
-  a44=(a44-a45);
-  a45=casadi_sq(a42);
-  a44=(a44-a45);
-  a45=casadi_sq(a43);
-  a44=(a44-a45);
-  a44=casadi_fmax(a44,a01);
-  a44=sqrt(a44);
-  a37=(a37/a44);
-  a45=casadi_sq(a37);
-  a02=(a02+a45);
-  a45=arg[0]? arg[0][8] : 0;
-  a45=(a45/a00);
-  a46=(a45/a00);
-  a47=arg[0]? arg[0][18] : 0;
-  a48=(a45*a03);
-  a47=(a47-a48);
-  a47=(a47/a05);
-  a48=(a47*a04);
-  a46=(a46-a48);
-  a48=arg[0]? arg[0][28] : 0;
-  a49=(a45*a06);
-  a48=(a48-a49);
-  a49=(a47*a08);
-  a48=(a48-a49);
-  a48=(a48/a09);
-  a49=(a48*a07);
-  a46=(a46-a49);
-  a49=arg[0]? arg[0][38] : 0;
-  a50=(a45*a10);
-  a49=(a49-a50);
-  a50=(a47*a12);
-  a49=(a49-a50);
-  a50=(a48*a13);
-  a49=(a49-a50);
-  a49=(a49/a14);
-  a50=(a49*a11);
-  a46=(a46-a50);
-  a50=arg[0]? arg[0][48] : 0;
-  a51=(a45*a15);
-  a50=(a50-a51);
-  a51=(a47*a17);
-  a50=(a50-a51);
-  a51=(a48*a18);
-  a50=(a50-a51);
-  a51=(a49*a19);
-  a50=(a50-a51);
-  a50=(a50/a20);
-  a51=(a50*a16);
-  a46=(a46-a51);
-  a51=arg[0]? arg[0][58] : 0;
-  a52=(a45*a21);
-  a51=(a51-a52);
-  a52=(a47*a23);
-  a51=(a51-a52);
-  a52=(a48*a24);
-  a51=(a51-a52);
-  a52=(a49*a25);
-  a51=(a51-a52);
-  a52=(a50*a26);
-  a51=(a51-a52);
-  a51=(a51/a27);
-  a52=(a51*a22);
-  a46=(a46-a52);
-  a52=arg[0]? arg[0][68] : 0;
-  a53=(a45*a28);
-  a52=(a52-a53);
-  a53=(a47*a30);
-  a52=(a52-a53);
-  a53=(a48*a31);
-  a52=(a52-a53);
-  a53=(a49*a32);
-  a52=(a52-a53);
-  a53=(a50*a33);
-  a52=(a52-a53);
-  a53=(a51*a34);
-  a52=(a52-a53);
-  a52=(a52/a35);
-  a53=(a52*a29);
-  a46=(a46-a53);
-  a53=arg[0]? arg[0][78] : 0;
-  a54=(a45*a36);
-  a53=(a53-a54);
-  a54=(a47*a38);
-  a53=(a53-a54);
-  a54=(a48*a39);
-  a53=(a53-a54);
-  a54=(a49*a40);
-  a53=(a53-a54);
-  a54=(a50*a41);
-  a53=(a53-a54);
-  a54=(a51*a42);
-  a53=(a53-a54);
-  a54=(a52*a43);
-  a53=(a53-a54);
-  a53=(a53/a44);
-  a54=(a53*a37);
-  a46=(a46-a54);
-  a54=arg[0]? arg[0][88] : 0;
-  a55=casadi_sq(a45);
-  a54=(a54-a55);
-  a55=casadi_sq(a47);
-  a54=(a54-a55);
-  a55=casadi_sq(a48);
-  a54=(a54-a55);
-  a55=casadi_sq(a49);
-  a54=(a54-a55);
-  a55=casadi_sq(a50);
-  a54=(a54-a55);
-  a55=casadi_sq(a51);
-  a54=(a54-a55);
-  a55=casadi_sq(a52);
-  a54=(a54-a55);
-  a55=casadi_sq(a53);
-  a54=(a54-a55);
-  a54=casadi_fmax(a54,a01);
-  a54=sqrt(a54);
-  a46=(a46/a54);
-  a55=casadi_sq(a46);
-  a02=(a02+a55);
-  a55=arg[0]? arg[0][9] : 0;
-  a55=(a55/a00);
-  a00=(a55/a00);
-  a56=arg[0]? arg[0][19] : 0;
-  a03=(a55*a03);
-  a56=(a56-a03);
-  a56=(a56/a05);
-  a03=(a56*a04);
-  a00=(a00-a03);
-  a03=arg[0]? arg[0][29] : 0;
-  a06=(a55*a06);
-  a03=(a03-a06);
-  a06=(a56*a08);
-  a03=(a03-a06);
-  a03=(a03/a09);
-  a06=(a03*a07);
-  a00=(a00-a06);
-  a06=arg[0]? arg[0][39] : 0;
-  a10=(a55*a10);
-  a06=(a06-a10);
-  a10=(a56*a12);
-  a06=(a06-a10);
-  a10=(a03*a13);
-  a06=(a06-a10);
-  a06=(a06/a14);
-  a10=(a06*a11);
-  a00=(a00-a10);
-  a10=arg[0]? arg[0][49] : 0;
-  a15=(a55*a15);
-  a10=(a10-a15);
-  a15=(a56*a17);
-  a10=(a10-a15);
-  a15=(a03*a18);
-  a10=(a10-a15);
-  a15=(a06*a19);
-  a10=(a10-a15);
-  a10=(a10/a20);
-  a15=(a10*a16);
-  a00=(a00-a15);
-  a15=arg[0]? arg[0][59] : 0;
-  a21=(a55*a21);
-  a15=(a15-a21);
-  a21=(a56*a23);
-  a15=(a15-a21);
-  a21=(a03*a24);
-  a15=(a15-a21);
-  a21=(a06*a25);
-  a15=(a15-a21);
-  a21=(a10*a26);
-  a15=(a15-a21);
-  a15=(a15/a27);
-  a21=(a15*a22);
-  a00=(a00-a21);
-  a21=arg[0]? arg[0][69] : 0;
-  a28=(a55*a28);
-  a21=(a21-a28);
-  a28=(a56*a30);
-  a21=(a21-a28);
-  a28=(a03*a31);
-  a21=(a21-a28);
-  a28=(a06*a32);
-  a21=(a21-a28);
-  a28=(a10*a33);
-  a21=(a21-a28);
-  a28=(a15*a34);
-  a21=(a21-a28);
-  a21=(a21/a35);
-  a28=(a21*a29);
-  a00=(a00-a28);
-  a28=arg[0]? arg[0][79] : 0;
-  a36=(a55*a36);
-  a28=(a28-a36);
-  a36=(a56*a38);
-  a28=(a28-a36);
-  a36=(a03*a39);
-  a28=(a28-a36);
-  a36=(a06*a40);
-  a28=(a28-a36);
-  a36=(a10*a41);
-  a28=(a28-a36);
-  a36=(a15*a42);
-  a28=(a28-a36);
-  a36=(a21*a43);
-  a28=(a28-a36);
-  a28=(a28/a44);
-  a36=(a28*a37);
-  a00=(a00-a36);
-  a36=arg[0]? arg[0][89] : 0;
-  a45=(a55*a45);
-  a36=(a36-a45);
-  a45=(a56*a47);
-  a36=(a36-a45);
-  a45=(a03*a48);
-  a36=(a36-a45);
-  a45=(a06*a49);
-  a36=(a36-a45);
-  a45=(a10*a50);
-  a36=(a36-a45);
-  a45=(a15*a51);
-  a36=(a36-a45);
-  a45=(a21*a52);
-  a36=(a36-a45);
-  a45=(a28*a53);
-  a36=(a36-a45);
-  a36=(a36/a54);
-  a45=(a36*a46);
-  a00=(a00-a45);
-  a45=arg[0]? arg[0][99] : 0;
-  a55=casadi_sq(a55);
-  a45=(a45-a55);
-  a55=casadi_sq(a56);
-  a45=(a45-a55);
-  a55=casadi_sq(a03);
-  a45=(a45-a55);
-  a55=casadi_sq(a06);
-  a45=(a45-a55);
-  a55=casadi_sq(a10);
-  a45=(a45-a55);
-  a55=casadi_sq(a15);
-  a45=(a45-a55);
-  a55=casadi_sq(a21);
-  a45=(a45-a55);
-  a55=casadi_sq(a28);
-  a45=(a45-a55);
-  a55=casadi_sq(a36);
-  a45=(a45-a55);
-  a45=casadi_fmax(a45,a01);
-  a45=sqrt(a45);
-  a00=(a00/a45);
-  a01=casadi_sq(a00);
-  a02=(a02+a01);
-  if (res[0]!=0) res[0][0]=a02;
-  a08=(a08/a05);
-  a08=(a08/a09);
-  a02=(a07*a08);
-  a04=(a04/a05);
-  a02=(a02-a04);
-  a12=(a12/a05);
-  a04=(a13*a08);
-  a12=(a12-a04);
-  a12=(a12/a14);
-  a04=(a11*a12);
-  a02=(a02+a04);
-  a17=(a17/a05);
-  a04=(a18*a08);
-  a17=(a17-a04);
-  a04=(a19*a12);
-  a17=(a17-a04);
-  a17=(a17/a20);
-  a04=(a16*a17);
-  a02=(a02+a04);
-  a23=(a23/a05);
-  a04=(a24*a08);
-  a23=(a23-a04);
-  a04=(a25*a12);
-  a23=(a23-a04);
-  a04=(a26*a17);
-  a23=(a23-a04);
-  a23=(a23/a27);
-  a04=(a22*a23);
-  a02=(a02+a04);
-  a30=(a30/a05);
-  a04=(a31*a08);
-  a30=(a30-a04);
-  a04=(a32*a12);
-  a30=(a30-a04);
-  a04=(a33*a17);
-  a30=(a30-a04);
-  a04=(a34*a23);
-  a30=(a30-a04);
-  a30=(a30/a35);
-  a04=(a29*a30);
-  a02=(a02+a04);
-  a38=(a38/a05);
-  a04=(a39*a08);
-  a38=(a38-a04);
-  a04=(a40*a12);
-  a38=(a38-a04);
-  a04=(a41*a17);
-  a38=(a38-a04);
-  a04=(a42*a23);
-  a38=(a38-a04);
-  a04=(a43*a30);
-  a38=(a38-a04);
-  a38=(a38/a44);
-  a04=(a37*a38);
-  a02=(a02+a04);
-  a47=(a47/a05);
-  a04=(a48*a08);
-  a47=(a47-a04);
-  a04=(a49*a12);
-  a47=(a47-a04);
-  a04=(a50*a17);
-  a47=(a47-a04);
-  a04=(a51*a23);
-  a47=(a47-a04);
-  a04=(a52*a30);
-  a47=(a47-a04);
-  a04=(a53*a38);
-  a47=(a47-a04);
-  a47=(a47/a54);
-  a04=(a46*a47);
-  a02=(a02+a04);
-  a56=(a56/a05);
-  a04=(a03*a08);
-  a56=(a56-a04);
-  a04=(a06*a12);
-  a56=(a56-a04);
-  a04=(a10*a17);
-  a56=(a56-a04);
-  a04=(a15*a23);
-  a56=(a56-a04);
-  a04=(a21*a30);
-  a56=(a56-a04);
-  a04=(a28*a38);
-  a56=(a56-a04);
-  a04=(a36*a47);
-  a56=(a56-a04);
-  a56=(a56/a45);
-  a04=(a00*a56);
-  a02=(a02+a04);
-  if (res[0]!=0) res[0][1]=a02;
-  a13=(a13/a09);
-  a13=(a13/a14);
-  a04=(a11*a13);
-  a07=(a07/a09);
-  a04=(a04-a07);
-  a18=(a18/a09);
-  a07=(a19*a13);
-  a18=(a18-a07);
-  a18=(a18/a20);
-  a07=(a16*a18);
-  a04=(a04+a07);
-  a24=(a24/a09);
-  a07=(a25*a13);
-  a24=(a24-a07);
-  a07=(a26*a18);
-  a24=(a24-a07);
-  a24=(a24/a27);
-  a07=(a22*a24);
-  a04=(a04+a07);
-  a31=(a31/a09);
-  a07=(a32*a13);
-  a31=(a31-a07);
-  a07=(a33*a18);
-  a31=(a31-a07);
-  a07=(a34*a24);
-  a31=(a31-a07);
-  a31=(a31/a35);
-  a07=(a29*a31);
-  a04=(a04+a07);
-  a39=(a39/a09);
-  a07=(a40*a13);
-  a39=(a39-a07);
-  a07=(a41*a18);
-  a39=(a39-a07);
-  a07=(a42*a24);
-  a39=(a39-a07);
-  a07=(a43*a31);
-  a39=(a39-a07);
-  a39=(a39/a44);
-  a07=(a37*a39);
-  a04=(a04+a07);
-  a48=(a48/a09);
-  a07=(a49*a13);
-  a48=(a48-a07);
-  a07=(a50*a18);
-  a48=(a48-a07);
-  a07=(a51*a24);
-  a48=(a48-a07);
-  a07=(a52*a31);
-  a48=(a48-a07);
-  a07=(a53*a39);
-  a48=(a48-a07);
-  a48=(a48/a54);
-  a07=(a46*a48);
-  a04=(a04+a07);
-  a03=(a03/a09);
-  a07=(a06*a13);
-  a03=(a03-a07);
-  a07=(a10*a18);
-  a03=(a03-a07);
-  a07=(a15*a24);
-  a03=(a03-a07);
-  a07=(a21*a31);
-  a03=(a03-a07);
-  a07=(a28*a39);
-  a03=(a03-a07);
-  a07=(a36*a48);
-  a03=(a03-a07);
-  a03=(a03/a45);
-  a07=(a00*a03);
-  a04=(a04+a07);
-  if (res[0]!=0) res[0][2]=a04;
-  a19=(a19/a14);
-  a19=(a19/a20);
-  a07=(a16*a19);
-  a11=(a11/a14);
-  a07=(a07-a11);
-  a25=(a25/a14);
-  a11=(a26*a19);
-  a25=(a25-a11);
-  a25=(a25/a27);
-  a11=(a22*a25);
-  a07=(a07+a11);
-  a32=(a32/a14);
-  a11=(a33*a19);
-  a32=(a32-a11);
-  a11=(a34*a25);
-  a32=(a32-a11);
-  a32=(a32/a35);
-  a11=(a29*a32);
-  a07=(a07+a11);
-  a40=(a40/a14);
-  a11=(a41*a19);
-  a40=(a40-a11);
-  a11=(a42*a25);
-  a40=(a40-a11);
-  a11=(a43*a32);
-  a40=(a40-a11);
-  a40=(a40/a44);
-  a11=(a37*a40);
-  a07=(a07+a11);
-  a49=(a49/a14);
-  a11=(a50*a19);
-  a49=(a49-a11);
-  a11=(a51*a25);
-  a49=(a49-a11);
-  a11=(a52*a32);
-  a49=(a49-a11);
-  a11=(a53*a40);
-  a49=(a49-a11);
-  a49=(a49/a54);
-  a11=(a46*a49);
-  a07=(a07+a11);
-  a06=(a06/a14);
-  a11=(a10*a19);
-  a06=(a06-a11);
-  a11=(a15*a25);
-  a06=(a06-a11);
-  a11=(a21*a32);
-  a06=(a06-a11);
-  a11=(a28*a40);
-  a06=(a06-a11);
-  a11=(a36*a49);
-  a06=(a06-a11);
-  a06=(a06/a45);
-  a11=(a00*a06);
-  a07=(a07+a11);
-  if (res[0]!=0) res[0][3]=a07;
-  a26=(a26/a20);
-  a26=(a26/a27);
-  a11=(a22*a26);
-  a16=(a16/a20);
-  a11=(a11-a16);
-  a33=(a33/a20);
-  a16=(a34*a26);
-  a33=(a33-a16);
-  a33=(a33/a35);
-  a16=(a29*a33);
-  a11=(a11+a16);
-  a41=(a41/a20);
-  a16=(a42*a26);
-  a41=(a41-a16);
-  a16=(a43*a33);
-  a41=(a41-a16);
-  a41=(a41/a44);
-  a16=(a37*a41);
-  a11=(a11+a16);
-  a50=(a50/a20);
-  a16=(a51*a26);
-  a50=(a50-a16);
-  a16=(a52*a33);
-  a50=(a50-a16);
-  a16=(a53*a41);
-  a50=(a50-a16);
-  a50=(a50/a54);
-  a16=(a46*a50);
-  a11=(a11+a16);
-  a10=(a10/a20);
-  a16=(a15*a26);
-  a10=(a10-a16);
-  a16=(a21*a33);
-  a10=(a10-a16);
-  a16=(a28*a41);
-  a10=(a10-a16);
-  a16=(a36*a50);
-  a10=(a10-a16);
-  a10=(a10/a45);
-  a16=(a00*a10);
-  a11=(a11+a16);
-  if (res[0]!=0) res[0][4]=a11;
-  a34=(a34/a27);
-  a34=(a34/a35);
-  a16=(a29*a34);
-  a22=(a22/a27);
-  a16=(a16-a22);
-  a42=(a42/a27);
-  a22=(a43*a34);
-  a42=(a42-a22);
-  a42=(a42/a44);
-  a22=(a37*a42);
-  a16=(a16+a22);
-  a51=(a51/a27);
-  a22=(a52*a34);
-  a51=(a51-a22);
-  a22=(a53*a42);
-  a51=(a51-a22);
-  a51=(a51/a54);
-  a22=(a46*a51);
-  a16=(a16+a22);
-  a15=(a15/a27);
-  a22=(a21*a34);
-  a15=(a15-a22);
-  a22=(a28*a42);
-  a15=(a15-a22);
-  a22=(a36*a51);
-  a15=(a15-a22);
-  a15=(a15/a45);
-  a22=(a00*a15);
-  a16=(a16+a22);
-  if (res[0]!=0) res[0][5]=a16;
-  a43=(a43/a35);
-  a43=(a43/a44);
-  a22=(a37*a43);
-  a29=(a29/a35);
-  a22=(a22-a29);
-  a52=(a52/a35);
-  a29=(a53*a43);
-  a52=(a52-a29);
-  a52=(a52/a54);
-  a29=(a46*a52);
-  a22=(a22+a29);
-  a21=(a21/a35);
-  a29=(a28*a43);
-  a21=(a21-a29);
-  a29=(a36*a52);
-  a21=(a21-a29);
-  a21=(a21/a45);
-  a29=(a00*a21);
-  a22=(a22+a29);
-  if (res[0]!=0) res[0][6]=a22;
-  a53=(a53/a44);
-  a53=(a53/a54);
-  a29=(a46*a53);
-  a37=(a37/a44);
-  a29=(a29-a37);
-  a28=(a28/a44);
-  a37=(a36*a53);
-  a28=(a28-a37);
-  a28=(a28/a45);
-  a37=(a00*a28);
-  a29=(a29+a37);
-  if (res[0]!=0) res[0][7]=a29;
-  a36=(a36/a54);
-  a36=(a36/a45);
-  a37=(a00*a36);
-  a46=(a46/a54);
-  a37=(a37-a46);
-  if (res[0]!=0) res[0][8]=a37;
-  a00=(a00/a45);
-  a00=(-a00);
-  if (res[0]!=0) res[0][9]=a00;
-  if (res[0]!=0) res[0][10]=a02;
-  a05=(1./a05);
-  a05=casadi_sq(a05);
-  a02=casadi_sq(a08);
-  a05=(a05+a02);
-  a02=casadi_sq(a12);
-  a05=(a05+a02);
-  a02=casadi_sq(a17);
-  a05=(a05+a02);
-  a02=casadi_sq(a23);
-  a05=(a05+a02);
-  a02=casadi_sq(a30);
-  a05=(a05+a02);
-  a02=casadi_sq(a38);
-  a05=(a05+a02);
-  a02=casadi_sq(a47);
-  a05=(a05+a02);
-  a02=casadi_sq(a56);
-  a05=(a05+a02);
-  if (res[0]!=0) res[0][11]=a05;
-  a05=(a12*a13);
-  a08=(a08/a09);
-  a05=(a05-a08);
-  a08=(a17*a18);
-  a05=(a05+a08);
-  a08=(a23*a24);
-  a05=(a05+a08);
-  a08=(a30*a31);
-  a05=(a05+a08);
-  a08=(a38*a39);
-  a05=(a05+a08);
-  a08=(a47*a48);
-  a05=(a05+a08);
-  a08=(a56*a03);
-  a05=(a05+a08);
-  if (res[0]!=0) res[0][12]=a05;
-  a08=(a17*a19);
-  a12=(a12/a14);
-  a08=(a08-a12);
-  a12=(a23*a25);
-  a08=(a08+a12);
-  a12=(a30*a32);
-  a08=(a08+a12);
-  a12=(a38*a40);
-  a08=(a08+a12);
-  a12=(a47*a49);
-  a08=(a08+a12);
-  a12=(a56*a06);
-  a08=(a08+a12);
-  if (res[0]!=0) res[0][13]=a08;
-  a12=(a23*a26);
-  a17=(a17/a20);
-  a12=(a12-a17);
-  a17=(a30*a33);
-  a12=(a12+a17);
-  a17=(a38*a41);
-  a12=(a12+a17);
-  a17=(a47*a50);
-  a12=(a12+a17);
-  a17=(a56*a10);
-  a12=(a12+a17);
-  if (res[0]!=0) res[0][14]=a12;
-  a17=(a30*a34);
-  a23=(a23/a27);
-  a17=(a17-a23);
-  a23=(a38*a42);
-  a17=(a17+a23);
-  a23=(a47*a51);
-  a17=(a17+a23);
-  a23=(a56*a15);
-  a17=(a17+a23);
-  if (res[0]!=0) res[0][15]=a17;
-  a23=(a38*a43);
-  a30=(a30/a35);
-  a23=(a23-a30);
-  a30=(a47*a52);
-  a23=(a23+a30);
-  a30=(a56*a21);
-  a23=(a23+a30);
-  if (res[0]!=0) res[0][16]=a23;
-  a30=(a47*a53);
-  a38=(a38/a44);
-  a30=(a30-a38);
-  a38=(a56*a28);
-  a30=(a30+a38);
-  if (res[0]!=0) res[0][17]=a30;
-  a38=(a56*a36);
-  a47=(a47/a54);
-  a38=(a38-a47);
-  if (res[0]!=0) res[0][18]=a38;
-  a56=(a56/a45);
-  a56=(-a56);
-  if (res[0]!=0) res[0][19]=a56;
-  if (res[0]!=0) res[0][20]=a04;
-  if (res[0]!=0) res[0][21]=a05;
-  a09=(1./a09);
-  a09=casadi_sq(a09);
-  a05=casadi_sq(a13);
-  a09=(a09+a05);
-  a05=casadi_sq(a18);
-  a09=(a09+a05);
-  a05=casadi_sq(a24);
-  a09=(a09+a05);
-  a05=casadi_sq(a31);
-  a09=(a09+a05);
-  a05=casadi_sq(a39);
-  a09=(a09+a05);
-  a05=casadi_sq(a48);
-  a09=(a09+a05);
-  a05=casadi_sq(a03);
-  a09=(a09+a05);
-  if (res[0]!=0) res[0][22]=a09;
-  a09=(a18*a19);
-  a13=(a13/a14);
-  a09=(a09-a13);
-  a13=(a24*a25);
-  a09=(a09+a13);
-  a13=(a31*a32);
-  a09=(a09+a13);
-  a13=(a39*a40);
-  a09=(a09+a13);
-  a13=(a48*a49);
-  a09=(a09+a13);
-  a13=(a03*a06);
-  a09=(a09+a13);
-  if (res[0]!=0) res[0][23]=a09;
-  a13=(a24*a26);
-  a18=(a18/a20);
-  a13=(a13-a18);
-  a18=(a31*a33);
-  a13=(a13+a18);
-  a18=(a39*a41);
-  a13=(a13+a18);
-  a18=(a48*a50);
-  a13=(a13+a18);
-  a18=(a03*a10);
-  a13=(a13+a18);
-  if (res[0]!=0) res[0][24]=a13;
-  a18=(a31*a34);
-  a24=(a24/a27);
-  a18=(a18-a24);
-  a24=(a39*a42);
-  a18=(a18+a24);
-  a24=(a48*a51);
-  a18=(a18+a24);
-  a24=(a03*a15);
-  a18=(a18+a24);
-  if (res[0]!=0) res[0][25]=a18;
-  a24=(a39*a43);
-  a31=(a31/a35);
-  a24=(a24-a31);
-  a31=(a48*a52);
-  a24=(a24+a31);
-  a31=(a03*a21);
-  a24=(a24+a31);
-  if (res[0]!=0) res[0][26]=a24;
-  a31=(a48*a53);
-  a39=(a39/a44);
-  a31=(a31-a39);
-  a39=(a03*a28);
-  a31=(a31+a39);
-  if (res[0]!=0) res[0][27]=a31;
-  a39=(a03*a36);
-  a48=(a48/a54);
-  a39=(a39-a48);
-  if (res[0]!=0) res[0][28]=a39;
-  a03=(a03/a45);
-  a03=(-a03);
-  if (res[0]!=0) res[0][29]=a03;
-  if (res[0]!=0) res[0][30]=a07;
-  if (res[0]!=0) res[0][31]=a08;
-  if (res[0]!=0) res[0][32]=a09;
-  a14=(1./a14);
-  a14=casadi_sq(a14);
-  a09=casadi_sq(a19);
-  a14=(a14+a09);
-  a09=casadi_sq(a25);
-  a14=(a14+a09);
-  a09=casadi_sq(a32);
-  a14=(a14+a09);
-  a09=casadi_sq(a40);
-  a14=(a14+a09);
-  a09=casadi_sq(a49);
-  a14=(a14+a09);
-  a09=casadi_sq(a06);
-  a14=(a14+a09);
-  if (res[0]!=0) res[0][33]=a14;
-  a14=(a25*a26);
-  a19=(a19/a20);
-  a14=(a14-a19);
-  a19=(a32*a33);
-  a14=(a14+a19);
-  a19=(a40*a41);
-  a14=(a14+a19);
-  a19=(a49*a50);
-  a14=(a14+a19);
-  a19=(a06*a10);
-  a14=(a14+a19);
-  if (res[0]!=0) res[0][34]=a14;
-  a19=(a32*a34);
-  a25=(a25/a27);
-  a19=(a19-a25);
-  a25=(a40*a42);
-  a19=(a19+a25);
-  a25=(a49*a51);
-  a19=(a19+a25);
-  a25=(a06*a15);
-  a19=(a19+a25);
-  if (res[0]!=0) res[0][35]=a19;
-  a25=(a40*a43);
-  a32=(a32/a35);
-  a25=(a25-a32);
-  a32=(a49*a52);
-  a25=(a25+a32);
-  a32=(a06*a21);
-  a25=(a25+a32);
-  if (res[0]!=0) res[0][36]=a25;
-  a32=(a49*a53);
-  a40=(a40/a44);
-  a32=(a32-a40);
-  a40=(a06*a28);
-  a32=(a32+a40);
-  if (res[0]!=0) res[0][37]=a32;
-  a40=(a06*a36);
-  a49=(a49/a54);
-  a40=(a40-a49);
-  if (res[0]!=0) res[0][38]=a40;
-  a06=(a06/a45);
-  a06=(-a06);
-  if (res[0]!=0) res[0][39]=a06;
-  if (res[0]!=0) res[0][40]=a11;
-  if (res[0]!=0) res[0][41]=a12;
-  if (res[0]!=0) res[0][42]=a13;
-  if (res[0]!=0) res[0][43]=a14;
-  a20=(1./a20);
-  a20=casadi_sq(a20);
-  a14=casadi_sq(a26);
-  a20=(a20+a14);
-  a14=casadi_sq(a33);
-  a20=(a20+a14);
-  a14=casadi_sq(a41);
-  a20=(a20+a14);
-  a14=casadi_sq(a50);
-  a20=(a20+a14);
-  a14=casadi_sq(a10);
-  a20=(a20+a14);
-  if (res[0]!=0) res[0][44]=a20;
-  a20=(a33*a34);
-  a26=(a26/a27);
-  a20=(a20-a26);
-  a26=(a41*a42);
-  a20=(a20+a26);
-  a26=(a50*a51);
-  a20=(a20+a26);
-  a26=(a10*a15);
-  a20=(a20+a26);
-  if (res[0]!=0) res[0][45]=a20;
-  a26=(a41*a43);
-  a33=(a33/a35);
-  a26=(a26-a33);
-  a33=(a50*a52);
-  a26=(a26+a33);
-  a33=(a10*a21);
-  a26=(a26+a33);
-  if (res[0]!=0) res[0][46]=a26;
-  a33=(a50*a53);
-  a41=(a41/a44);
-  a33=(a33-a41);
-  a41=(a10*a28);
-  a33=(a33+a41);
-  if (res[0]!=0) res[0][47]=a33;
-  a41=(a10*a36);
-  a50=(a50/a54);
-  a41=(a41-a50);
-  if (res[0]!=0) res[0][48]=a41;
-  a10=(a10/a45);
-  a10=(-a10);
-  if (res[0]!=0) res[0][49]=a10;
-  if (res[0]!=0) res[0][50]=a16;
-  if (res[0]!=0) res[0][51]=a17;
-  if (res[0]!=0) res[0][52]=a18;
-  if (res[0]!=0) res[0][53]=a19;
-  if (res[0]!=0) res[0][54]=a20;
-  a27=(1./a27);
-  a27=casadi_sq(a27);
-  a20=casadi_sq(a34);
-  a27=(a27+a20);
-  a20=casadi_sq(a42);
-  a27=(a27+a20);
-  a20=casadi_sq(a51);
-  a27=(a27+a20);
-  a20=casadi_sq(a15);
-  a27=(a27+a20);
-  if (res[0]!=0) res[0][55]=a27;
-  a27=(a42*a43);
-  a34=(a34/a35);
-  a27=(a27-a34);
-  a34=(a51*a52);
-  a27=(a27+a34);
-  a34=(a15*a21);
-  a27=(a27+a34);
-  if (res[0]!=0) res[0][56]=a27;
-  a34=(a51*a53);
-  a42=(a42/a44);
-  a34=(a34-a42);
-  a42=(a15*a28);
-  a34=(a34+a42);
-  if (res[0]!=0) res[0][57]=a34;
-  a42=(a15*a36);
-  a51=(a51/a54);
-  a42=(a42-a51);
-  if (res[0]!=0) res[0][58]=a42;
-  a15=(a15/a45);
-  a15=(-a15);
-  if (res[0]!=0) res[0][59]=a15;
-  if (res[0]!=0) res[0][60]=a22;
-  if (res[0]!=0) res[0][61]=a23;
-  if (res[0]!=0) res[0][62]=a24;
-  if (res[0]!=0) res[0][63]=a25;
-  if (res[0]!=0) res[0][64]=a26;
-  if (res[0]!=0) res[0][65]=a27;
-  a35=(1./a35);
-  a35=casadi_sq(a35);
-  a27=casadi_sq(a43);
-  a35=(a35+a27);
-  a27=casadi_sq(a52);
-  a35=(a35+a27);
-  a27=casadi_sq(a21);
-  a35=(a35+a27);
-  if (res[0]!=0) res[0][66]=a35;
-  a35=(a52*a53);
-  a43=(a43/a44);
-  a35=(a35-a43);
-  a43=(a21*a28);
-  a35=(a35+a43);
-  if (res[0]!=0) res[0][67]=a35;
-  a43=(a21*a36);
-  a52=(a52/a54);
-  a43=(a43-a52);
-  if (res[0]!=0) res[0][68]=a43;
-  a21=(a21/a45);
-  a21=(-a21);
-  if (res[0]!=0) res[0][69]=a21;
-  if (res[0]!=0) res[0][70]=a29;
-  if (res[0]!=0) res[0][71]=a30;
-  if (res[0]!=0) res[0][72]=a31;
-  if (res[0]!=0) res[0][73]=a32;
-  if (res[0]!=0) res[0][74]=a33;
-  if (res[0]!=0) res[0][75]=a34;
-  if (res[0]!=0) res[0][76]=a35;
-  a44=(1./a44);
-  a44=casadi_sq(a44);
-  a35=casadi_sq(a53);
-  a44=(a44+a35);
-  a35=casadi_sq(a28);
-  a44=(a44+a35);
-  if (res[0]!=0) res[0][77]=a44;
-  a44=(a28*a36);
-  a53=(a53/a54);
-  a44=(a44-a53);
-  if (res[0]!=0) res[0][78]=a44;
-  a28=(a28/a45);
-  a28=(-a28);
-  if (res[0]!=0) res[0][79]=a28;
-  if (res[0]!=0) res[0][80]=a37;
-  if (res[0]!=0) res[0][81]=a38;
-  if (res[0]!=0) res[0][82]=a39;
-  if (res[0]!=0) res[0][83]=a40;
-  if (res[0]!=0) res[0][84]=a41;
-  if (res[0]!=0) res[0][85]=a42;
-  if (res[0]!=0) res[0][86]=a43;
-  if (res[0]!=0) res[0][87]=a44;
-  a54=(1./a54);
-  a54=casadi_sq(a54);
-  a44=casadi_sq(a36);
-  a54=(a54+a44);
-  if (res[0]!=0) res[0][88]=a54;
-  a36=(a36/a45);
-  a36=(-a36);
-  if (res[0]!=0) res[0][89]=a36;
-  if (res[0]!=0) res[0][90]=a00;
-  if (res[0]!=0) res[0][91]=a56;
-  if (res[0]!=0) res[0][92]=a03;
-  if (res[0]!=0) res[0][93]=a06;
-  if (res[0]!=0) res[0][94]=a10;
-  if (res[0]!=0) res[0][95]=a15;
-  if (res[0]!=0) res[0][96]=a21;
-  if (res[0]!=0) res[0][97]=a28;
-  if (res[0]!=0) res[0][98]=a36;
-  a45=(1./a45);
-  a45=casadi_sq(a45);
-  if (res[0]!=0) res[0][99]=a45;
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
+  a0=arg[0]? arg[0][0] : 0;
+  a1=0.;
+  a0=casadi_fmax(a0,a1);
+  a0=sqrt(a0);
+  a2=(1./a0);
+  a2=casadi_sq(a2);
+  a3=arg[0]? arg[0][1] : 0;
+  a3=(a3/a0);
+  a4=(a3/a0);
+  a5=arg[0]? arg[0][4] : 0;
+  a6=casadi_sq(a3);
+  a5=(a5-a6);
+  a5=casadi_fmax(a5,a1);
+  a5=sqrt(a5);
+  a4=(a4/a5);
+  a6=casadi_sq(a4);
+  a2=(a2+a6);
+  a6=arg[0]? arg[0][2] : 0;
+  a6=(a6/a0);
+  a0=(a6/a0);
+  a7=arg[0]? arg[0][5] : 0;
+  a3=(a6*a3);
+  a7=(a7-a3);
+  a7=(a7/a5);
+  a3=(a7*a4);
+  a0=(a0-a3);
+  a3=arg[0]? arg[0][8] : 0;
+  a6=casadi_sq(a6);
+  a3=(a3-a6);
+  a6=casadi_sq(a7);
+  a3=(a3-a6);
+  a3=casadi_fmax(a3,a1);
+  a3=sqrt(a3);
+  a0=(a0/a3);
+  a1=casadi_sq(a0);
+  a2=(a2+a1);
+  if (res[0]!=0) res[0][0]=a2;
+  a7=(a7/a5);
+  a7=(a7/a3);
+  a2=(a0*a7);
+  a4=(a4/a5);
+  a2=(a2-a4);
+  if (res[0]!=0) res[0][1]=a2;
+  a0=(a0/a3);
+  a0=(-a0);
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a2;
+  a5=(1./a5);
+  a5=casadi_sq(a5);
+  a2=casadi_sq(a7);
+  a5=(a5+a2);
+  if (res[0]!=0) res[0][4]=a5;
+  a7=(a7/a3);
+  a7=(-a7);
+  if (res[0]!=0) res[0][5]=a7;
+  if (res[0]!=0) res[0][6]=a0;
+  if (res[0]!=0) res[0][7]=a7;
+  a3=(1./a3);
+  a3=casadi_sq(a3);
+  if (res[0]!=0) res[0][8]=a3;
   return 0;
 }
 
 #endif
-#if REGDYN_IN_PART(1)
-/* puma3_planar_fused_composite_slotine_li:(q[3],qd[3],q_des[3],qd_des[3],qdd_des[3],Lambda[3x3],K[3x3],R_w[3],filt[5],forget[2],theta_hat[57],z_c[339],theta_u_min[10],theta_u_max[10],dt)->(tau[3],theta_hat_next[57],z_c_next[339]) */
+#if REGDYN_IN_PART(2)
+/* puma3_planar_fused_composite_slotine_li:(q[3],qd[3],q_des[3],qd_des[3],qdd_des[3],Lambda[3x3],K[3x3],R_w[3],filt[5],forget[2],P_u[10x10],theta_hat[57],z_c[239],theta_u_min[10],theta_u_max[10],dt)->(tau[3],theta_hat_next[57],z_c_next[239]) */
 static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
-  casadi_real **res1=res+3, *rr, *w00=w+106, *w01=w+109, *w02=w+112, *w03=w+115, *w04=w+118, *w07=w+121, *w08=w+124, *w09=w+129, *w10=w+131, w14;
-  casadi_real *w15=w+188, *w16=w+191, *w17=w+330, *w18=w+360, *w19=w+390, w20, *w21=w+400, *w22=w+410, w23, *w24=w+420, *w25=w+520, *w26=w+550;
-  casadi_real w27, *w28=w+650, *w29=w+750;
-  const casadi_real **arg1=arg+15, *cr, *cs, *wr05, *wr06, *wr10, *wr11, *wr12, *wr13, *wr21, *wr26, *wr29;
+  casadi_real **res1=res+3, *rr, *w00=w+104, *w01=w+107, *w02=w+110, *w03=w+113, *w04=w+116, *w05=w+119, *w06=w+128, *w07=w+137, *w08=w+140, *w09=w+145;
+  casadi_real *w11=w+147, w15, *w16=w+204, *w17=w+207, *w18=w+346, *w19=w+376, *w20=w+386, *w21=w+396, *w22=w+406, w23, *w24=w+416, w25;
+  casadi_real w26, w27, w28, *w29=w+446, w30, w31, *w32=w+546, *w33=w+646, *w34=w+676, *w35=w+706, *w36=w+806;
+  const casadi_int *cii;
+  const casadi_real **arg1=arg+16, *cr, *cs, *wr05, *wr06, *wr10, *wr11, *wr12, *wr13, *wr14, *wr20, *wr29;
   /* #0: @0 = input[0][0] */
   casadi_copy(arg[0], 3, w00);
   /* #1: @1 = input[1][0] */
@@ -17536,8 +16050,10 @@ static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw
   /* #13: @13 = input[13][0] */
   wr13 = arg[13] ? arg[13] : casadi_zeros;
   /* #14: @14 = input[14][0] */
-  w14 = arg[14] ? arg[14][0] : 0;
-  /* #15: {@15, @16, @17, @18, @19, @20} = puma3_planar_law_composite_slotine_li(@0, @1, @2, @3, @4, @5, @6, @7, @8, @9, @10, @11, @12, @13, @14) */
+  wr14 = arg[14] ? arg[14] : casadi_zeros;
+  /* #15: @15 = input[15][0] */
+  w15 = arg[15] ? arg[15][0] : 0;
+  /* #16: {@16, @17, @18, @19} = puma3_planar_law_composite_slotine_li(@0, @1, @2, @3, @4, @5, @6, @7, @8, @9, @10, @11, @12, @13, @14, @15) */
   arg1[0]=w00;
   arg1[1]=w01;
   arg1[2]=w02;
@@ -17552,99 +16068,145 @@ static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw
   arg1[11]=wr11;
   arg1[12]=wr12;
   arg1[13]=wr13;
-  arg1[14]=(&w14);
-  res1[0]=w15;
-  res1[1]=w16;
-  res1[2]=w17;
-  res1[3]=w18;
-  res1[4]=w19;
-  res1[5]=(&w20);
+  arg1[14]=wr14;
+  arg1[15]=(&w15);
+  res1[0]=w16;
+  res1[1]=w17;
+  res1[2]=w18;
+  res1[3]=w19;
   if (casadi_f31(arg1, res1, iw, w, 0)) return 1;
-  /* #16: output[0][0] = @15 */
-  casadi_copy(w15, 3, res[0]);
-  /* #17: @21 = @10[32:42] */
-  wr21 = wr10+32;
-  /* #18: @22 = zeros(10x1) */
+  /* #17: output[0][0] = @16 */
+  casadi_copy(w16, 3, res[0]);
+  /* #18: @20 = @11[32:42] */
+  wr20 = wr11+32;
+  /* #19: @21 = zeros(10x1) */
+  casadi_clear(w21, 10);
+  /* #20: @22 = zeros(10x1) */
   casadi_clear(w22, 10);
-  /* #19: @23 = 0 */
+  /* #21: @23 = 0 */
   w23 = 0.;
-  /* #20: @24 = zeros(10x10) */
-  casadi_clear(w24, 100);
-  /* #21: @25 = @17' */
-  for (i=0, rr=w25, cs=w17; i<10; ++i) for (j=0; j<3; ++j) rr[i+j*10] = *cs++;
-  /* #22: @24 = mac(@25,@18,@24) */
-  casadi_mtimes_dense(w25, 10, 3, w18, 10, w24, 0);
-  /* #23: @26 = fabs(@24) */
-  for (i=0, rr=w26, cs=w24; i<100; ++i) *rr++ = casadi_fabs( *cs++ );
-  /* #24: @27 = max(@26) */
-  w27 = casadi_mmax(w26, 100, 1);
-  /* #25: @23 = (@23<@27) */
-  w23  = (w23<w27);
-  /* #26: @27 = 0 */
+  /* #22: @24 = zeros(3x10) */
+  casadi_clear(w24, 30);
+  /* #23: @24 = mac(@18,@10,@24) */
+  casadi_mtimes_dense(w18, 3, 10, wr10, 10, w24, 0);
+  /* #24: @18 = fabs(@24) */
+  for (i=0, rr=w18, cs=w24; i<30; ++i) *rr++ = casadi_fabs( *cs++ );
+  /* #25: @25 = max(@18) */
+  w25 = casadi_mmax(w18, 30, 1);
+  /* #26: @23 = (@23<@25) */
+  w23  = (w23<w25);
+  /* #27: @25 = 0 */
+  w25 = 0.;
+  /* #28: @26 = @9[0] */
+  for (rr=(&w26), cs=w09+0; cs!=w09+1; cs+=1) *rr++ = *cs;
+  /* #29: @27 = 0 */
   w27 = 0.;
-  /* #27: @27 = (@27!=@20) */
-  w27  = (w27!=w20);
-  /* #28: @23 = (@23||@27) */
-  w23  = (w23||w27);
-  /* #29: @27 = 1 */
+  /* #30: @28 = 1 */
+  w28 = 1.;
+  /* #31: @29 = @12[139:239] */
+  wr29 = wr12+139;
+  /* #32: @29 = reshape(@29) */
+  /* #33: @30 = ||@29||_F */
+  w30 = casadi_norm_2(100, wr29);
+  /* #34: @31 = @9[1] */
+  for (rr=(&w31), cs=w09+1; cs!=w09+2; cs+=1) *rr++ = *cs;
+  /* #35: @30 = (@30/@31) */
+  w30 /= w31;
+  /* #36: @28 = (@28-@30) */
+  w28 -= w30;
+  /* #37: @27 = fmax(@27,@28) */
+  w27  = casadi_fmax(w27,w28);
+  /* #38: @26 = (@26*@27) */
+  w26 *= w27;
+  /* #39: @25 = (@25!=@26) */
+  w25  = (w25!=w26);
+  /* #40: @23 = (@23||@25) */
+  w23  = (w23||w25);
+  /* #41: @25 = 0.5 */
+  w25 = 5.0000000000000000e-01;
+  /* #42: @32 = zeros(10x10) */
+  casadi_clear(w32, 100);
+  /* #43: @18 = zeros(10x3) */
+  casadi_clear(w18, 30);
+  /* #44: @33 = zeros(10x3) */
+  casadi_clear(w33, 30);
+  /* #45: @34 = @24' */
+  for (i=0, rr=w34, cs=w24; i<10; ++i) for (j=0; j<3; ++j) rr[i+j*10] = *cs++;
+  /* #46: @33 = mac(@29,@34,@33) */
+  casadi_mtimes_dense(wr29, 10, 10, w34, 3, w33, 0);
+  /* #47: @27 = 1 */
   w27 = 1.;
-  /* #30: @20 = (@14*@20) */
-  w20  = (w14*w20);
-  /* #31: @27 = (@27-@20) */
-  w27 -= w20;
-  /* #32: @26 = @11[239:339] */
-  wr26 = wr11+239;
-  /* #33: @26 = reshape(@26) */
-  /* #34: @28 = (@27*@26) */
-  for (i=0, rr=w28, cs=wr26; i<100; ++i) (*rr++)  = (w27*(*cs++));
-  /* #35: @24 = (@14*@24) */
-  for (i=0, rr=w24, cs=w24; i<100; ++i) (*rr++)  = (w14*(*cs++));
-  /* #36: @28 = (@28+@24) */
-  for (i=0, rr=w28, cs=w24; i<100; ++i) (*rr++) += (*cs++);
-  /* #37: @24 = puma3_planar_spd_inverse(@28) */
-  arg1[0]=w28;
-  res1[0]=w24;
+  /* #48: @26 = (@15*@26) */
+  w26  = (w15*w26);
+  /* #49: @27 = (@27-@26) */
+  w27 -= w26;
+  /* #50: @26 = (@27/@15) */
+  w26  = (w27/w15);
+  /* #51: @16 = @26[0, 0, 0] */
+  for (cii=casadi_s10, rr=w16, cs=(&w26); cii!=casadi_s10+3; ++cii) *rr++ = cs[*cii];
+  /* #52: @5 = dense(@16) */
+  casadi_densify(w16, casadi_s11, w05, 0);
+  /* #53: @6 = zeros(3x3) */
+  casadi_clear(w06, 9);
+  /* #54: @6 = mac(@24,@33,@6) */
+  casadi_mtimes_dense(w24, 3, 10, w33, 3, w06, 0);
+  /* #55: @5 = (@5+@6) */
+  for (i=0, rr=w05, cs=w06; i<9; ++i) (*rr++) += (*cs++);
+  /* #56: @6 = puma3_planar_spd_inverse(@5) */
+  arg1[0]=w05;
+  res1[0]=w06;
   if (casadi_f32(arg1, res1, iw, w, 0)) return 1;
-  /* #38: @24 = (@23?@24:0) */
-  for (i=0, rr=w24, cs=w24; i<100; ++i) (*rr++)  = (w23?cs[i]:0);
-  /* #39: @27 = (!@23) */
-  w27 = (! w23 );
-  /* #40: @29 = @11[139:239] */
-  wr29 = wr11+139;
-  /* #41: @29 = reshape(@29) */
-  /* #42: @29 = (@27?@29:0) */
-  for (i=0, rr=w29, cs=wr29; i<100; ++i) (*rr++)  = (w27?cs[i]:0);
-  /* #43: @24 = (@24+@29) */
-  for (i=0, rr=w24, cs=w29; i<100; ++i) (*rr++) += (*cs++);
-  /* #44: @22 = mac(@24,@19,@22) */
-  casadi_mtimes_dense(w24, 10, 10, w19, 1, w22, 0);
-  /* #45: @22 = (@14*@22) */
-  for (i=0, rr=w22, cs=w22; i<10; ++i) (*rr++)  = (w14*(*cs++));
-  /* #46: @21 = (@21-@22) */
-  for (i=0, rr=w21, cr=wr21, cs=w22; i<10; ++i) (*rr++)  = ((*cr++)-(*cs++));
-  /* #47: @21 = fmax(@21,@12) */
-  for (i=0, rr=w21, cr=w21, cs=wr12; i<10; ++i) (*rr++)  = casadi_fmax((*cr++),(*cs++));
-  /* #48: @21 = fmin(@21,@13) */
-  for (i=0, rr=w21, cr=w21, cs=wr13; i<10; ++i) (*rr++)  = casadi_fmin((*cr++),(*cs++));
-  /* #49: (@10[32:42] = @21) */
-  casadi_copy(wr10, 57, w10);
-  for (rr=w10+32, cs=w21; rr!=w10+42; rr+=1) *rr = *cs++;
-  /* #50: output[1][0] = @10 */
-  casadi_copy(w10, 57, res[1]);
-  /* #51: output[2][0] = @16 */
-  casadi_copy(w16, 139, res[2]);
-  /* #52: output[2][1] = @24 */
-  if (res[2]) casadi_copy(w24, 100, res[2]+139);
-  /* #53: @28 = (@23?@28:0) */
-  for (i=0, rr=w28, cs=w28; i<100; ++i) (*rr++)  = (w23?cs[i]:0);
-  /* #54: @23 = (!@23) */
+  /* #57: @18 = mac(@33,@6,@18) */
+  casadi_mtimes_dense(w33, 10, 3, w06, 3, w18, 0);
+  /* #58: @24 = @33' */
+  for (i=0, rr=w24, cs=w33; i<3; ++i) for (j=0; j<10; ++j) rr[i+j*3] = *cs++;
+  /* #59: @32 = mac(@18,@24,@32) */
+  casadi_mtimes_dense(w18, 10, 3, w24, 10, w32, 0);
+  /* #60: @32 = (@29-@32) */
+  for (i=0, rr=w32, cr=wr29, cs=w32; i<100; ++i) (*rr++)  = ((*cr++)-(*cs++));
+  /* #61: @32 = (@32/@27) */
+  for (i=0, rr=w32; i<100; ++i) (*rr++) /= w27;
+  /* #62: @35 = @32' */
+  for (i=0, rr=w35, cs=w32; i<10; ++i) for (j=0; j<10; ++j) rr[i+j*10] = *cs++;
+  /* #63: @32 = (@32+@35) */
+  for (i=0, rr=w32, cs=w35; i<100; ++i) (*rr++) += (*cs++);
+  /* #64: @32 = (@25*@32) */
+  for (i=0, rr=w32, cs=w32; i<100; ++i) (*rr++)  = (w25*(*cs++));
+  /* #65: @32 = (@23?@32:0) */
+  for (i=0, rr=w32, cs=w32; i<100; ++i) (*rr++)  = (w23?cs[i]:0);
+  /* #66: @23 = (!@23) */
   w23 = (! w23 );
-  /* #55: @26 = (@23?@26:0) */
-  for (i=0, rr=w26, cs=wr26; i<100; ++i) (*rr++)  = (w23?cs[i]:0);
-  /* #56: @28 = (@28+@26) */
-  for (i=0, rr=w28, cs=w26; i<100; ++i) (*rr++) += (*cs++);
-  /* #57: output[2][2] = @28 */
-  if (res[2]) casadi_copy(w28, 100, res[2]+239);
+  /* #67: @29 = (@23?@29:0) */
+  for (i=0, rr=w29, cs=wr29; i<100; ++i) (*rr++)  = (w23?cs[i]:0);
+  /* #68: @32 = (@32+@29) */
+  for (i=0, rr=w32, cs=w29; i<100; ++i) (*rr++) += (*cs++);
+  /* #69: @36 = zeros(10x1) */
+  casadi_clear(w36, 10);
+  /* #70: @29 = @10' */
+  for (i=0, rr=w29, cs=wr10; i<10; ++i) for (j=0; j<10; ++j) rr[i+j*10] = *cs++;
+  /* #71: @36 = mac(@29,@19,@36) */
+  casadi_mtimes_dense(w29, 10, 10, w19, 1, w36, 0);
+  /* #72: @22 = mac(@32,@36,@22) */
+  casadi_mtimes_dense(w32, 10, 10, w36, 1, w22, 0);
+  /* #73: @21 = mac(@10,@22,@21) */
+  casadi_mtimes_dense(wr10, 10, 10, w22, 1, w21, 0);
+  /* #74: @21 = (@15*@21) */
+  for (i=0, rr=w21, cs=w21; i<10; ++i) (*rr++)  = (w15*(*cs++));
+  /* #75: @20 = (@20-@21) */
+  for (i=0, rr=w20, cr=wr20, cs=w21; i<10; ++i) (*rr++)  = ((*cr++)-(*cs++));
+  /* #76: @20 = fmax(@20,@13) */
+  for (i=0, rr=w20, cr=w20, cs=wr13; i<10; ++i) (*rr++)  = casadi_fmax((*cr++),(*cs++));
+  /* #77: @20 = fmin(@20,@14) */
+  for (i=0, rr=w20, cr=w20, cs=wr14; i<10; ++i) (*rr++)  = casadi_fmin((*cr++),(*cs++));
+  /* #78: (@11[32:42] = @20) */
+  casadi_copy(wr11, 57, w11);
+  for (rr=w11+32, cs=w20; rr!=w11+42; rr+=1) *rr = *cs++;
+  /* #79: output[1][0] = @11 */
+  casadi_copy(w11, 57, res[1]);
+  /* #80: output[2][0] = @17 */
+  casadi_copy(w17, 139, res[2]);
+  /* #81: output[2][1] = @32 */
+  if (res[2]) casadi_copy(w32, 100, res[2]+139);
   return 0;
 }
 
@@ -17665,7 +16227,7 @@ CASADI_SYMBOL_EXPORT void puma3_planar_fused_composite_slotine_li_incref(void) {
 CASADI_SYMBOL_EXPORT void puma3_planar_fused_composite_slotine_li_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int puma3_planar_fused_composite_slotine_li_n_in(void) { return 15;}
+CASADI_SYMBOL_EXPORT casadi_int puma3_planar_fused_composite_slotine_li_n_in(void) { return 16;}
 
 CASADI_SYMBOL_EXPORT casadi_int puma3_planar_fused_composite_slotine_li_n_out(void) { return 3;}
 
@@ -17687,11 +16249,12 @@ CASADI_SYMBOL_EXPORT const char* puma3_planar_fused_composite_slotine_li_name_in
     case 7: return "R_w";
     case 8: return "filt";
     case 9: return "forget";
-    case 10: return "theta_hat";
-    case 11: return "z_c";
-    case 12: return "theta_u_min";
-    case 13: return "theta_u_max";
-    case 14: return "dt";
+    case 10: return "P_u";
+    case 11: return "theta_hat";
+    case 12: return "z_c";
+    case 13: return "theta_u_min";
+    case 14: return "theta_u_max";
+    case 15: return "dt";
     default: return 0;
   }
 }
@@ -17715,13 +16278,14 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_planar_fused_composite_slotine_li_s
     case 5: return casadi_s1;
     case 6: return casadi_s1;
     case 7: return casadi_s0;
-    case 8: return casadi_s10;
-    case 9: return casadi_s11;
-    case 10: return casadi_s2;
-    case 11: return casadi_s12;
-    case 12: return casadi_s4;
+    case 8: return casadi_s12;
+    case 9: return casadi_s13;
+    case 10: return casadi_s3;
+    case 11: return casadi_s2;
+    case 12: return casadi_s14;
     case 13: return casadi_s4;
-    case 14: return casadi_s5;
+    case 14: return casadi_s4;
+    case 15: return casadi_s5;
     default: return 0;
   }
 }
@@ -17730,24 +16294,24 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma3_planar_fused_composite_slotine_li_s
   switch (i) {
     case 0: return casadi_s0;
     case 1: return casadi_s2;
-    case 2: return casadi_s12;
+    case 2: return casadi_s14;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int puma3_planar_fused_composite_slotine_li_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 30;
-  if (sz_res) *sz_res = 9;
+  if (sz_arg) *sz_arg = 32;
+  if (sz_res) *sz_res = 7;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 850;
+  if (sz_w) *sz_w = 816;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int puma3_planar_fused_composite_slotine_li_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 30*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 9*sizeof(casadi_real*);
+  if (sz_arg) *sz_arg = 32*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 7*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 850*sizeof(casadi_real);
+  if (sz_w) *sz_w = 816*sizeof(casadi_real);
   return 0;
 }
 
@@ -17832,7 +16396,7 @@ int puma3_planar_step_pd_gravity(const double* q, const double* qd, const double
 }
 #endif
 
-#if REGDYN_IN_PART(1)
+#if REGDYN_IN_PART(2)
 int puma3_planar_step_computed_torque(const double* q, const double* qd, const double* q_des, const double* qd_des, const double* qdd_des, const double* Kp, const double* Kv, const double* theta, double* tau) {
   const casadi_real* arg[8] = { q, qd, q_des, qd_des, qdd_des, Kp, Kv, theta };
   casadi_real* res[1] = { tau };
@@ -17860,7 +16424,7 @@ int puma3_planar_step_craig(const double* q, const double* qd, const double* qdd
 }
 #endif
 
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 int puma3_planar_step_slotine_li(const double* q, const double* qd, const double* q_des, const double* qd_des, const double* qdd_des, const double* Lambda, const double* K, const double* theta_hat, const double* Gamma_u, const double* theta_u_min, const double* theta_u_max, const double* dt, double* tau, double* theta_hat_next) {
   double th[PUMA3_PLANAR_N_THETA]; /* theta_hat_next may alias theta_hat */
   const casadi_real* arg[20] = { q, qd, q_des, qd_des, qdd_des, Lambda, K, th, Gamma_u, theta_u_min, theta_u_max, dt };
@@ -17875,7 +16439,7 @@ int puma3_planar_step_slotine_li(const double* q, const double* qd, const double
 }
 #endif
 
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 int puma3_planar_step_modified_slotine_li(const double* q, const double* qd, const double* q_des, const double* qd_des, const double* qdd_des, const double* Lambda, const double* K, const double* theta_hat, const double* Gamma_u, const double* theta_u_min, const double* theta_u_max, const double* dt, double* tau, double* theta_hat_next) {
   double th[PUMA3_PLANAR_N_THETA]; /* theta_hat_next may alias theta_hat */
   const casadi_real* arg[20] = { q, qd, q_des, qd_des, qdd_des, Lambda, K, th, Gamma_u, theta_u_min, theta_u_max, dt };
@@ -17890,7 +16454,7 @@ int puma3_planar_step_modified_slotine_li(const double* q, const double* qd, con
 }
 #endif
 
-#if REGDYN_IN_PART(1)
+#if REGDYN_IN_PART(2)
 int puma3_planar_step_quasi_computed_torque(const double* q, const double* qd, const double* q_des, const double* qd_des, const double* qdd_des, const double* lam, const double* theta_hat, const double* Gamma_u, const double* theta_u_min, const double* theta_u_max, const double* dt, double* tau, double* theta_hat_next) {
   double th[PUMA3_PLANAR_N_THETA]; /* theta_hat_next may alias theta_hat */
   const casadi_real* arg[18] = { q, qd, q_des, qd_des, qdd_des, lam, th, Gamma_u, theta_u_min, theta_u_max, dt };
@@ -17919,7 +16483,7 @@ int puma3_planar_step_algorithm32(const double* q, const double* qd, const doubl
 }
 #endif
 
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 int puma3_planar_step_algorithm32_modified(const double* q, const double* qd, const double* x_v, const double* xd_v, const double* xdd_v, const double* z_t, const double* F_hat, const double* S_task, const double* R_ref, const double* M_inv, const double* B_imp, const double* K_imp, const double* Phi_t, const double* Gam_t, const double* Psi_s, const double* K_d, const double* theta_hat, const double* Gamma_u, const double* theta_u_min, const double* theta_u_max, const double* dt, double* tau, double* theta_hat_next, double* x, double* x_t, double* e, double* ed, double* s, double* z_t_next, double* cond) {
   double th[PUMA3_PLANAR_N_THETA]; /* theta_hat_next may alias theta_hat */
   const casadi_real* arg[38] = { q, qd, x_v, xd_v, xdd_v, z_t, F_hat, S_task, R_ref, M_inv, B_imp, K_imp, Phi_t, Gam_t, Psi_s, K_d, th, Gamma_u, theta_u_min, theta_u_max, dt };
@@ -17944,7 +16508,7 @@ int puma3_planar_step_impedance(const double* q, const double* qd, const double*
 }
 #endif
 
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 int puma3_planar_step_impedance_mobility(const double* q, const double* qd, const double* x_v, const double* xd_v, const double* xdd_v, const double* z_t, const double* F_hat, const double* S_task, const double* R_ref, const double* M_inv, const double* B_imp, const double* K_imp, const double* Phi_t, const double* Gam_t, const double* theta, double* tau, double* x, double* x_t, double* z_t_next, double* cond) {
   const casadi_real* arg[15] = { q, qd, x_v, xd_v, xdd_v, z_t, F_hat, S_task, R_ref, M_inv, B_imp, K_imp, Phi_t, Gam_t, theta };
   casadi_real* res[5] = { tau, x, x_t, z_t_next, cond };
@@ -17996,7 +16560,7 @@ int puma3_planar_step_craig_natural(const double* q, const double* qd, const dou
 }
 #endif
 
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 int puma3_planar_step_slotine_li_natural(const double* q, const double* qd, const double* q_des, const double* qd_des, const double* qdd_des, const double* Lambda, const double* K, const double* theta_hat, const double* gamma_b, const double* dt, double* tau, double* theta_hat_next) {
   double th[PUMA3_PLANAR_N_THETA]; /* theta_hat_next may alias theta_hat */
   const casadi_real* arg[18] = { q, qd, q_des, qd_des, qdd_des, Lambda, K, th, gamma_b, dt };
@@ -18011,7 +16575,7 @@ int puma3_planar_step_slotine_li_natural(const double* q, const double* qd, cons
 }
 #endif
 
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 int puma3_planar_step_modified_slotine_li_natural(const double* q, const double* qd, const double* q_des, const double* qd_des, const double* qdd_des, const double* Lambda, const double* K, const double* theta_hat, const double* gamma_b, const double* dt, double* tau, double* theta_hat_next) {
   double th[PUMA3_PLANAR_N_THETA]; /* theta_hat_next may alias theta_hat */
   const casadi_real* arg[18] = { q, qd, q_des, qd_des, qdd_des, Lambda, K, th, gamma_b, dt };
@@ -18026,7 +16590,7 @@ int puma3_planar_step_modified_slotine_li_natural(const double* q, const double*
 }
 #endif
 
-#if REGDYN_IN_PART(1)
+#if REGDYN_IN_PART(2)
 int puma3_planar_step_quasi_computed_torque_natural(const double* q, const double* qd, const double* q_des, const double* qd_des, const double* qdd_des, const double* lam, const double* theta_hat, const double* gamma_b, const double* dt, double* tau, double* theta_hat_next) {
   double th[PUMA3_PLANAR_N_THETA]; /* theta_hat_next may alias theta_hat */
   const casadi_real* arg[16] = { q, qd, q_des, qd_des, qdd_des, lam, th, gamma_b, dt };
@@ -18055,7 +16619,7 @@ int puma3_planar_step_algorithm32_natural(const double* q, const double* qd, con
 }
 #endif
 
-#if REGDYN_IN_PART(2)
+#if REGDYN_IN_PART(1)
 int puma3_planar_step_algorithm32_modified_natural(const double* q, const double* qd, const double* x_v, const double* xd_v, const double* xdd_v, const double* z_t, const double* F_hat, const double* S_task, const double* R_ref, const double* M_inv, const double* B_imp, const double* K_imp, const double* Phi_t, const double* Gam_t, const double* Psi_s, const double* K_d, const double* theta_hat, const double* gamma_b, const double* dt, double* tau, double* theta_hat_next, double* x, double* x_t, double* e, double* ed, double* s, double* z_t_next, double* cond) {
   double th[PUMA3_PLANAR_N_THETA]; /* theta_hat_next may alias theta_hat */
   const casadi_real* arg[36] = { q, qd, x_v, xd_v, xdd_v, z_t, F_hat, S_task, R_ref, M_inv, B_imp, K_imp, Phi_t, Gam_t, Psi_s, K_d, th, gamma_b, dt };
@@ -18096,16 +16660,16 @@ int puma3_planar_step_algorithm31_fixed_natural(const double* q, const double* q
 }
 #endif
 
-#if REGDYN_IN_PART(1)
-int puma3_planar_step_composite_slotine_li(const double* q, const double* qd, const double* q_des, const double* qd_des, const double* qdd_des, const double* Lambda, const double* K, const double* R_w, const double* filt, const double* forget, const double* theta_hat, const double* z_c, const double* theta_u_min, const double* theta_u_max, const double* dt, double* tau, double* theta_hat_next, double* z_c_next) {
+#if REGDYN_IN_PART(2)
+int puma3_planar_step_composite_slotine_li(const double* q, const double* qd, const double* q_des, const double* qd_des, const double* qdd_des, const double* Lambda, const double* K, const double* R_w, const double* filt, const double* forget, const double* P_u, const double* theta_hat, const double* z_c, const double* theta_u_min, const double* theta_u_max, const double* dt, double* tau, double* theta_hat_next, double* z_c_next) {
   double th[PUMA3_PLANAR_N_THETA]; /* theta_hat_next may alias theta_hat */
-  const casadi_real* arg[30] = { q, qd, q_des, qd_des, qdd_des, Lambda, K, R_w, filt, forget, th, z_c, theta_u_min, theta_u_max, dt };
-  casadi_real* res[9] = { tau, theta_hat_next, z_c_next };
+  const casadi_real* arg[32] = { q, qd, q_des, qd_des, qdd_des, Lambda, K, R_w, filt, forget, P_u, th, z_c, theta_u_min, theta_u_max, dt };
+  casadi_real* res[7] = { tau, theta_hat_next, z_c_next };
   casadi_int iw[1];
-  casadi_real w[1231];
+  casadi_real w[1183];
   if (!rd_spd(Lambda, 3)) return 6;
   if (!rd_spd(K, 3)) return 7;
-  if (!rd_positive(dt, 1)) return 15;
+  if (!rd_positive(dt, 1)) return 16;
   memcpy(th, theta_hat, sizeof th);
   return puma3_planar_fused_composite_slotine_li(arg, res, iw, w, 0);
 }

@@ -2065,7 +2065,7 @@ static PyObject* rd_step_algorithm31_fixed_natural(PyObject* self, PyObject* con
 
 /* puma4_step_composite_slotine_li: arguments as in puma4_control.h, each a 1-D float64 array (matrices
  * flattened column-major); returns (tau, theta_hat_next, z_c_next), or None (the Python side explains). */
-static const char* const rd_rule_composite_slotine_li[15] = {
+static const char* const rd_rule_composite_slotine_li[16] = {
   "puma4_step_composite_slotine_li: q: refused",
   "puma4_step_composite_slotine_li: qd: refused",
   "puma4_step_composite_slotine_li: q_des: refused",
@@ -2076,6 +2076,7 @@ static const char* const rd_rule_composite_slotine_li[15] = {
   "puma4_step_composite_slotine_li: R_w: refused",
   "puma4_step_composite_slotine_li: filt: refused",
   "puma4_step_composite_slotine_li: forget: refused",
+  "puma4_step_composite_slotine_li: P_u: refused",
   "puma4_step_composite_slotine_li: theta_hat: refused",
   "puma4_step_composite_slotine_li: z_c: refused",
   "puma4_step_composite_slotine_li: theta_u_min: refused",
@@ -2084,16 +2085,16 @@ static const char* const rd_rule_composite_slotine_li[15] = {
 };
 
 static PyObject* rd_step_composite_slotine_li(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
-  const double* p[15];
+  const double* p[16];
   int rc;
   npy_intp dims0[1] = { 4 };
   PyObject* out0;
   npy_intp dims1[1] = { 92 };
   PyObject* out1;
-  npy_intp dims2[1] = { 385 };
+  npy_intp dims2[1] = { 285 };
   PyObject* out2;
   (void)self;
-  if (nargs != 15 || !rd_get(args[0], 4, &p[0]) || !rd_get(args[1], 4, &p[1]) || !rd_get(args[2], 4, &p[2]) || !rd_get(args[3], 4, &p[3]) || !rd_get(args[4], 4, &p[4]) || !rd_get(args[5], 16, &p[5]) || !rd_get(args[6], 16, &p[6]) || !rd_get(args[7], 4, &p[7]) || !rd_get(args[8], 5, &p[8]) || !rd_get(args[9], 2, &p[9]) || !rd_get(args[10], 92, &p[10]) || !rd_get(args[11], 385, &p[11]) || !rd_get_bound(args[12], 10, &p[12]) || !rd_get_bound(args[13], 10, &p[13]) || !rd_get(args[14], 1, &p[14])) Py_RETURN_NONE;
+  if (nargs != 16 || !rd_get(args[0], 4, &p[0]) || !rd_get(args[1], 4, &p[1]) || !rd_get(args[2], 4, &p[2]) || !rd_get(args[3], 4, &p[3]) || !rd_get(args[4], 4, &p[4]) || !rd_get(args[5], 16, &p[5]) || !rd_get(args[6], 16, &p[6]) || !rd_get(args[7], 4, &p[7]) || !rd_get(args[8], 5, &p[8]) || !rd_get(args[9], 2, &p[9]) || !rd_get(args[10], 100, &p[10]) || !rd_get(args[11], 92, &p[11]) || !rd_get(args[12], 285, &p[12]) || !rd_get_bound(args[13], 10, &p[13]) || !rd_get_bound(args[14], 10, &p[14]) || !rd_get(args[15], 1, &p[15])) Py_RETURN_NONE;
   out0 = PyArray_New(&PyArray_Type, 1, dims0, NPY_DOUBLE, NULL, NULL, 0, 0, NULL);
   if (out0 == NULL) {
     return NULL;
@@ -2109,15 +2110,15 @@ static PyObject* rd_step_composite_slotine_li(PyObject* self, PyObject* const* a
     Py_DECREF(out1);
     return NULL;
   }
-  rc = puma4_step_composite_slotine_li(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], p[12], p[13], p[14], (double*)PyArray_DATA((PyArrayObject*)out0), (double*)PyArray_DATA((PyArrayObject*)out1), (double*)PyArray_DATA((PyArrayObject*)out2));
+  rc = puma4_step_composite_slotine_li(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], p[12], p[13], p[14], p[15], (double*)PyArray_DATA((PyArrayObject*)out0), (double*)PyArray_DATA((PyArrayObject*)out1), (double*)PyArray_DATA((PyArrayObject*)out2));
   if (rc != 0) {
     Py_DECREF(out0);
     Py_DECREF(out1);
     Py_DECREF(out2);
-    PyErr_SetString(PyExc_ValueError, rc > 0 && rc <= 15 ? rd_rule_composite_slotine_li[rc - 1] : "puma4_step_composite_slotine_li: failed");
+    PyErr_SetString(PyExc_ValueError, rc > 0 && rc <= 16 ? rd_rule_composite_slotine_li[rc - 1] : "puma4_step_composite_slotine_li: failed");
     return NULL;
   }
-  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)out0), 4) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out1), 92) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out2), 385)) {
+  if (!rd_finite((const double*)PyArray_DATA((PyArrayObject*)out0), 4) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out1), 92) || !rd_finite((const double*)PyArray_DATA((PyArrayObject*)out2), 285)) {
     Py_DECREF(out0);
     Py_DECREF(out1);
     Py_DECREF(out2);
@@ -2146,7 +2147,7 @@ typedef int (*rd_fd_fn)(const double* q, const double* qd, const double* tau, co
 typedef int (*rd_fk_fn)(const double* q, double* T);
 
 #define RD_N 4
-#define RD_SC 481
+#define RD_SC 381
 
 /* a buffer of at least `size` doubles: exact float64 ndarray, C-contiguous, aligned,
  * writeable when asked; no finiteness check (outputs, state) */
@@ -2330,7 +2331,7 @@ static int rd_sim_step(int law, const double* q, const double* qd, const double*
   case 19: /* algorithm31_fixed_natural */
     return puma4_step_algorithm31_fixed_natural(q, qd, qdd, r0, r1, r2, z, F, g[0], g[1], g[2], g[3], g[4], g[5], g[6], g[7], g[8], g[9], g[10], g[11], th, ad[0], ad[1], sc + 0, sc + 4, sc + 96, sc + 100, sc + 104, sc + 108, sc + 112, sc + 113, sc + 121);
   case 20: /* composite_slotine_li */
-    return puma4_step_composite_slotine_li(q, qd, r0, r1, r2, g[0], g[1], g[2], g[3], g[4], th, th + PUMA4_N_THETA, ad[0], ad[1], ad[2], sc + 0, sc + 4, sc + 96);
+    return puma4_step_composite_slotine_li(q, qd, r0, r1, r2, g[0], g[1], g[2], g[3], g[4], g[5], th, th + PUMA4_N_THETA, ad[0], ad[1], ad[2], sc + 0, sc + 4, sc + 96);
   default:
     return -1;
   }
@@ -2343,7 +2344,7 @@ static const char* const rd_sim_laws[22] = { "pd_gravity", "computed_torque", "c
  * cond (-1: none) and of the logged ones [lo, hi) (x, x_t, e, ed, gamma or s) */
 static const int rd_sim_needs_qdd[22] = { 0, 0, 1, 0, 0, 0, 0, 0, 0, 0, 1, 1, 1, 0, 0, 0, 0, 0, 1, 1, 0, 0 };
 static const int rd_sim_task[22] = { 0, 0, 0, 0, 0, 0, 1, 1, 1, 1, 1, 1, 0, 0, 0, 0, 1, 1, 1, 1, 0, 0 };
-static const int rd_sim_nout[22] = { 4, 4, 96, 96, 96, 96, 125, 125, 21, 21, 122, 122, 96, 96, 96, 96, 125, 125, 122, 122, 481, 0 };
+static const int rd_sim_nout[22] = { 4, 4, 96, 96, 96, 96, 125, 125, 21, 21, 122, 122, 96, 96, 96, 96, 125, 125, 122, 122, 381, 0 };
 static const int rd_sim_off_th[22] = { -1, -1, 4, 4, 4, 4, 4, 4, -1, -1, 4, 4, 4, 4, 4, 4, 4, 4, 4, 4, 4, -1 };
 static const int rd_sim_off_z[22] = { -1, -1, -1, -1, -1, -1, 116, 116, 12, 12, 113, 113, -1, -1, -1, -1, 116, 116, 113, 113, -1, -1 };
 static const int rd_sim_off_cond[22] = { -1, -1, -1, -1, -1, -1, 124, 124, 20, 20, 121, 121, -1, -1, -1, -1, 124, 124, 121, 121, -1, -1 };
@@ -2352,7 +2353,7 @@ static const int rd_sim_log_hi[22] = { 0, 0, 0, 0, 0, 0, 116, 116, 12, 12, 113, 
 /* per step: the offset of its law-state output z_c_next (-1: none) and its size; the state
  * rides in theta_hat's buffer after the estimate (theta_hat (N_THETA), then z_c) */
 static const int rd_sim_off_zc[22] = { -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, 96, -1 };
-static const int rd_sim_nzc[22] = { 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 385, 0 };
+static const int rd_sim_nzc[22] = { 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 285, 0 };
 
 /* options bits of sim_run */
 #define RD_NOISE_Q 1

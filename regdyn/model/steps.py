@@ -144,10 +144,16 @@ _ARGS += (  # the composite law (Slotine & Li 1989) on (2.108)-(2.115): regdyn C
         "[beta0 (1/s), k0]: forgetting rate and bound of the gain's Frobenius norm",
     ),
     Arg(
+        "P_u",
+        ("r_u", "r_u"),
+        "the adapted directions in theta_u: theta_u = offset_u + P_u p, zero columns after the "
+        "p's (the identity when p are the spec's unknown entries)",
+    ),
+    Arg(
         "z_c",
         ("n_zc", 1),
         "the law's state at this sample (regdyn.model.steps.composite_state_layout: started flag, "
-        "the filters of W and Y_beta, tau_f, the last torque, G, G^-1); pass z_c_next back",
+        "the filters of W and Y_beta, tau_f, the last torque, the gain G); pass z_c_next back",
     ),
 )
 STEP_ARGS: dict[str, Arg] = {a.name: a for a in _ARGS}
@@ -159,11 +165,12 @@ def composite_state_layout(n: int, r_u: int) -> dict[str, tuple[int, int]]:
     ``started`` (1: the filters hold a sample), then per filter its last input and its state:
     the known part ``W theta_k`` and ``Y_beta theta_k`` (n each; theta_k: theta_hat with the
     unknown entries zeroed), the unknown columns ``W_u``, ``Y_beta,u`` (n x r_u each), the
-    filtered torque ``tau_f`` and the last torque (n), then G and G^-1 (r_u x r_u).
+    filtered torque ``tau_f`` and the last torque (n), then the gain G in the adapted
+    coordinates p (p x p, zero-padded to r_u x r_u).
     """
     blocks = [("started", 1), ("wk", n), ("wk_f", n), ("bk", n), ("bk_f", n)]
     blocks += [("Wu", n * r_u), ("Wu_f", n * r_u), ("Bu", n * r_u), ("Bu_f", n * r_u)]
-    blocks += [("tau_f", n), ("tau_prev", n), ("G", r_u * r_u), ("G_inv", r_u * r_u)]
+    blocks += [("tau_f", n), ("tau_prev", n), ("G", r_u * r_u)]
     out, off = {}, 0
     for name, size in blocks:
         out[name] = (off, size)
@@ -367,12 +374,14 @@ STEPS += (
     Step(
         "composite_slotine_li", "CompositeSlotineLi",
         ("q", "qd", "q_des", "qd_des", "qdd_des", "Lambda", "K", "R_w", "filt", "forget",
-         "theta_hat", "z_c", "theta_u_min", "theta_u_max", "dt"),
+         "P_u", "theta_hat", "z_c", "theta_u_min", "theta_u_max", "dt"),
         (_TAU, _NEXT, ("z_c_next", ("n_zc", 1), "the law's state for the next sample")),
         "composite modified Slotine-Li (Slotine & Li 1989 on (2.108)-(2.115)): tau = Y(q, qd, "
         "qdd_r) theta_hat - K s; e = Y_f theta_hat - tau_f, Y_f = lam_f (W - W_f) + Y_beta_f; "
-        "G^-1 <- (1 - dt beta) G^-1 + dt Y_f,u^T R Y_f,u, beta = beta0 max(0, 1 - |G|_F / k0); "
-        "theta_u -= dt G (Y_u^T s + Y_f,u^T R e)",
+        "G^-1 <- (1 - dt beta) G^-1 + dt (Y_f,u P_u)^T R (Y_f,u P_u), beta = beta0 max(0, 1 - "
+        "|G|_F / k0), in covariance form (L = R^1/2 Y_f,u P_u, a = 1 - dt beta): G <- (G - G L^T "
+        "(a/dt I + L G L^T)^-1 L G) / a; "
+        "theta_u -= dt P_u G P_u^T (Y_u^T s + Y_f,u^T R e)",
     ),
 )  # fmt: skip
 

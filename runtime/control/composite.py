@@ -27,10 +27,13 @@ is held over the sample, so ``tau_f`` is filtered exactly (zero-order hold) and 
 Tustin (second order).
 
 ``fused=True`` runs the generated step ``composite_slotine_li`` (``derive/control_composite.py``):
-one C call per sample advances the whole law state (estimate, filters, G) and returns tau. Its
-state vector ``z_c`` (:func:`regdyn.model.steps.composite_state_layout`) lives in the object;
-the adapted coordinates must then be the spec's unknown entries themselves (the default
-``unknown``), since G lives in those coordinates.
+one C call per sample advances the whole law state (estimate, filters, gain) and returns tau.
+Its state vector ``z_c`` (:func:`regdyn.model.steps.composite_state_layout`) lives in the
+object. The step takes the information step above in covariance form (the matrix inversion
+lemma, an n x n inverse per sample), with G in the adapted coordinates and their directions
+``P_u`` in the spec's unknown entries a constant, so any adapted coordinates within those
+entries run fused (one payload mass as well as the entries themselves); equal to this law's
+equations to 1e-12 relative (tests/test_fused_composite.py).
 """
 
 from __future__ import annotations
@@ -69,7 +72,7 @@ class CompositeSlotineLi(ModifiedSlotineLi):
 
     Raises:
         ValueError: a gain out of range (named); ``fused=True`` with adapted coordinates
-            other than the spec's unknown entries. (Euclidean geometry only.)
+            that move a theta entry outside the spec's unknown ones. (Euclidean geometry only.)
     """
 
     _zc: np.ndarray | None = None
@@ -110,18 +113,14 @@ class CompositeSlotineLi(ModifiedSlotineLi):
         """Bind the generated step ``composite_slotine_li`` (its constants checked once)."""
         model: Any = self.model
         u_columns = np.asarray(getattr(model, "u_columns", np.flatnonzero(model.unknown)))
-        index = self.unknowns.index
-        if index is None or not np.array_equal(index, u_columns):
-            raise ValueError(
-                "fused=True: CompositeSlotineLi: the fused step adapts the spec's unknown "
-                f"entries {u_columns.tolist()} themselves (unknown=None), got other adapted "
-                "coordinates; use fused=False"
-            )
         upd = FusedUpdate(self.unknowns, self.Gamma, self.bounds, u_columns, "CompositeSlotineLi")
         lam, dt = self._filter.lam, self.dt
         consts = {"Lambda": self.Lambda, "K": self.K, "R_w": self.R, "dt": dt}
         consts["filt"] = np.array([lam, *tustin_coefficients(lam, dt), *zoh_coefficients(lam, dt)])
         consts["forget"] = np.array([self.beta0, self.k0])
+        P_u = self.unknowns.P[u_columns]
+        consts["P_u"] = np.zeros((len(u_columns), len(u_columns)))
+        consts["P_u"][:, : P_u.shape[1]] = P_u  # zero columns after p's: G zero-padded
         consts["theta_u_min"], consts["theta_u_max"] = upd.lo, upd.hi
         live = ("q", "qd", "q_des", "qd_des", "qdd_des", "theta_hat", "z_c")
         self._fuse(self.model, "composite_slotine_li", live, consts)
@@ -133,7 +132,8 @@ class CompositeSlotineLi(ModifiedSlotineLi):
         """(p, p) the current least-squares gain (a copy when fused)."""
         if self._zc is not None:
             off, size = self._layout["G"]
-            return self._zc[off : off + size].reshape(self._G.shape, order="F").copy()
+            ru, p = round(size**0.5), self._G.shape[0]
+            return self._zc[off : off + size].reshape((ru, ru), order="F")[:p, :p].copy()
         return self._G
 
     def _step_fused(
@@ -159,11 +159,13 @@ class CompositeSlotineLi(ModifiedSlotineLi):
         self._tau_prev: np.ndarray | None = None
         self.prediction_error = np.zeros(self.n)
         if self._fused is not None:  # the fused step's state: the same start
-            self._layout = lay = composite_state_layout(self.n, self._G.shape[0])
+            ru, p = self._fupd.Gamma_u.shape[0], self._G.shape[0]
+            self._layout = lay = composite_state_layout(self.n, ru)
             z = np.zeros(lay["size"][1])
-            for nm, m in (("G", self._G), ("G_inv", self._Ginv)):
-                off, size = lay[nm]
-                z[off : off + size] = m.ravel(order="F")
+            G = np.zeros((ru, ru))
+            G[:p, :p] = self._G  # Gamma in p, zero-padded
+            off, size = lay["G"]
+            z[off : off + size] = G.ravel(order="F")
             self._zc = z
 
     def equations(
