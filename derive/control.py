@@ -131,9 +131,9 @@ def _quasi_computed_torque(f: Fn, a: Expr, u: Sequence[int]) -> list[ca.SX]:
 
 
 def _rotvec(R: ca.SX) -> ca.SX:
-    """Rotation vector of R (3, 3) as regdyn.runtime.control.task's ``_rotvec``: the small-angle
-    branch (a < 1e-12: v / 2) by ``if_else``, whose C is a ternary, so the other branch's 0/0
-    never reaches the result."""
+    """Rotation vector of R (3, 3) as regdyn.runtime.control.task's ``rotation_vector``: the
+    small-angle branch (a < 1e-12: v / 2) by ``if_else``, whose C is a ternary, so the other
+    branch's 0/0 never reaches the result."""
     c = ca.fmax(-1.0, ca.fmin(1.0, (R[0, 0] + R[1, 1] + R[2, 2] - 1.0) / 2.0))
     a = ca.acos(c)
     v = ca.vertcat(R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1])

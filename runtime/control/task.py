@@ -19,7 +19,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-__all__ = ["TaskSpace", "SingularJacobianError", "KinematicModel", "ROWS"]
+__all__ = ["TaskSpace", "SingularJacobianError", "KinematicModel", "ROWS", "rotation_vector"]
 
 ROWS = ("x", "y", "z", "rx", "ry", "rz")
 
@@ -42,7 +42,12 @@ class KinematicModel(Protocol):
     def Jdot_qd(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray: ...
 
 
-def _rotvec(R: np.ndarray) -> np.ndarray:
+def rotation_vector(R: np.ndarray) -> np.ndarray:
+    """The rotation vector (3,) of R (3, 3), rad, from the arccos of the trace: accurate away
+    from pi (a pose error, a step's rotation), where a/(2 sin a) -> 1/2 is insensitive to the
+    arccos's rounding near a = 0. Mirrored in the generated task steps (derive/control.py) and
+    the C multi-arm plant (runtime/sim/multi_c.c); :func:`.coordination.rotation_error` is
+    SciPy's, accurate up to pi."""
     c = max(-1.0, min(1.0, (R[0, 0] + R[1, 1] + R[2, 2] - 1.0) / 2.0))
     a = math.acos(c)
     v = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
@@ -84,7 +89,7 @@ class TaskSpace:
         T = self.model.fk(q)
         full = np.empty(6)
         full[:3] = T[:3, 3]
-        full[3:] = _rotvec(self.R_ref.T @ T[:3, :3]) if self._rot else 0.0
+        full[3:] = rotation_vector(self.R_ref.T @ T[:3, :3]) if self._rot else 0.0
         return full[self.index]
 
     def J(self, q: np.ndarray) -> np.ndarray:

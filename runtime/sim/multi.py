@@ -27,6 +27,7 @@ from typing import Any, NamedTuple, Protocol
 import numpy as np
 
 from ..control.records import JointState
+from ..control.task import rotation_vector
 from .plant import PinocchioPlant
 
 __all__ = [
@@ -71,14 +72,6 @@ def _R_to_quat(R: np.ndarray) -> np.ndarray:
     )
     q = np.array([w, x, y, z])
     return q / np.linalg.norm(q)
-
-
-def _log(R: np.ndarray) -> np.ndarray:
-    """Rotation vector of R (3,), rad."""
-    c = max(-1.0, min(1.0, (np.trace(R) - 1.0) / 2.0))
-    a = math.acos(c)
-    v = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
-    return 0.5 * v if a < 1e-9 else a / (2.0 * math.sin(a)) * v
 
 
 @dataclass(frozen=True)
@@ -191,7 +184,8 @@ class ArmsAndObject:
             r = o.R @ Tg[:3, 3]  # grasp point from the COM, world axes
             p_g, R_g = o.p + r, o.R @ Tg[:3, :3]
             v_g = o.v + _cross(o.w, r)
-            e_rot = R_t @ _log(R_t.T @ R_g)  # rotation taking the tool frame onto the grasp frame
+            # the rotation taking the tool frame onto the grasp frame
+            e_rot = R_t @ rotation_vector(R_t.T @ R_g)
             f_tool = gr.k_lin * (p_g - p_t) + gr.d_lin * (v_g - v_t)  # on the tool, from object
             m_tool = gr.k_rot * e_rot + gr.d_rot * (o.w - w_t)
             out.append(-np.concatenate((f_tool, m_tool)))

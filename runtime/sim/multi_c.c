@@ -96,7 +96,7 @@ static void R_to_quat(const double* R, double* q) {
   for (i = 0; i < 4; ++i) q[i] = q[i] / s;
 }
 
-/* rotation vector of R (3, 3), as multi._log */
+/* rotation vector of R (3, 3), as regdyn.runtime.control.task.rotation_vector */
 static void log3(const double* R, double* v) {
   double c = (R[0] + R[4] + R[8] - 1.0) / 2.0, a, f;
   int i;
@@ -105,7 +105,7 @@ static void log3(const double* R, double* v) {
   v[0] = R[7] - R[5];
   v[1] = R[2] - R[6];
   v[2] = R[3] - R[1];
-  f = a < 1e-9 ? 0.5 : a / (2.0 * sin(a));
+  f = a < 1e-12 ? 0.5 : a / (2.0 * sin(a));
   for (i = 0; i < 3; ++i) v[i] = f * v[i];
 }
 
