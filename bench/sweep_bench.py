@@ -14,7 +14,7 @@ Slotine-Li, Craig) x 10 lambda x 10 Gamma, 2 s of puma4 at 1 kHz each
   (no scheduler, no transfer of rows): what the machine itself allows, printed beside the
   target.
 
-All three, back to back, in each of ``--rounds`` rounds (3); the ratio is the median of the
+All three, back to back, in each of ``--rounds`` rounds (5); the ratio is the median of the
 rounds' (this 2-core VM's speed per core drifts by up to 30 % over seconds: the same 200 runs
 took 3.4-4.6 s of CPU in the same worker from one minute to the next).
 
@@ -78,7 +78,7 @@ def _serial_part(points: list[dict]) -> int:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bench.sweep_bench", description=__doc__)
     ap.add_argument("--lam", type=int, default=10, help="lambda values (x 10 Gamma x 2 laws)")
-    ap.add_argument("--rounds", type=int, default=3, help="serial + cluster rounds (median)")
+    ap.add_argument("--rounds", type=int, default=5, help="serial + cluster rounds (median)")
     args = ap.parse_args(argv)
     pts = bench_grid(args.lam)
     sc.keep_freed_memory()  # as the workers (and forked below: the plain processes too)
