@@ -91,6 +91,14 @@ def test_bad_input_is_named():
     with pytest.raises(ValueError, match=f"move theta entry {known}, not one of the spec's"):
         ctl.CompositeSlotineLi(model, cs.LAM, 1.0, 1.0, 20.0, dt=1e-3, fused=True,
                                unknown=outside)  # fmt: skip
+    u = np.flatnonzero(model.unknown)  # 12 coordinates on the payload's 10 entries
+    P = np.zeros((model.theta.size, 12))
+    P[u[0]], P[u[1:], np.arange(9)] = 1.0, 1.0
+    offset = np.where(np.asarray(model.unknown), 0.0, model.theta)
+    many = ctl.Unknowns.linear(P, offset, np.zeros(12))
+    ctl.CompositeSlotineLi(model, cs.LAM, 1.0, 1.0, 20.0, dt=1e-3, unknown=many)  # NumPy: fine
+    with pytest.raises(ValueError, match="12 adapted coordinates for the spec's 10 unknown"):
+        ctl.CompositeSlotineLi(model, cs.LAM, 1.0, 1.0, 20.0, dt=1e-3, fused=True, unknown=many)
 
 
 def _payload_mass_off_centre(model) -> ctl.Unknowns:

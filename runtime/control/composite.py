@@ -72,7 +72,8 @@ class CompositeSlotineLi(ModifiedSlotineLi):
 
     Raises:
         ValueError: a gain out of range (named); ``fused=True`` with adapted coordinates
-            that move a theta entry outside the spec's unknown ones. (Euclidean geometry only.)
+            that move a theta entry outside the spec's unknown ones, or more of them than
+            those entries. (Euclidean geometry only.)
     """
 
     _zc: np.ndarray | None = None
@@ -119,6 +120,12 @@ class CompositeSlotineLi(ModifiedSlotineLi):
         consts["filt"] = np.array([lam, *tustin_coefficients(lam, dt), *zoh_coefficients(lam, dt)])
         consts["forget"] = np.array([self.beta0, self.k0])
         P_u = self.unknowns.P[u_columns]
+        if P_u.shape[1] > len(u_columns):  # G is zero-padded into the r_u x r_u block
+            raise ValueError(
+                f"fused=True: CompositeSlotineLi: {P_u.shape[1]} adapted coordinates for the "
+                f"spec's {len(u_columns)} unknown entries (the fused gain holds at most that "
+                "many); use fewer coordinates or fused=False"
+            )
         consts["P_u"] = np.zeros((len(u_columns), len(u_columns)))
         consts["P_u"][:, : P_u.shape[1]] = P_u  # zero columns after p's: G zero-padded
         consts["theta_u_min"], consts["theta_u_max"] = upd.lo, upd.hi
