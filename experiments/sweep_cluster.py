@@ -80,7 +80,7 @@ def keep_freed_memory() -> bool:
     no ``mallopt`` (macOS) or refuses the values."""
     try:
         mallopt = ctypes.CDLL(None).mallopt
-    except (OSError, AttributeError):
+    except (OSError, AttributeError, TypeError):  # no C library by that name (Windows: None)
         return False
     mallopt.argtypes, mallopt.restype = [ctypes.c_int, ctypes.c_int], ctypes.c_int
     return all([mallopt(_MALLOPT[k], v) == 1 for k, v in KEEP_FREED.items()])
