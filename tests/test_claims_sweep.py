@@ -96,6 +96,26 @@ def test_seeded_sweep_serial_equals_parallel_and_failures_are_recorded(cluster, 
     assert back[0]["t_settle"] == parallel[0]["t_settle"]
 
 
+def _malloc_env() -> dict[str, str | None]:
+    import os
+
+    from experiments.sweep_cluster import KEEP_FREED
+
+    return {k: os.environ.get(k) for k in KEEP_FREED}
+
+
+def test_the_local_workers_keep_freed_memory(cluster):
+    """Every worker process started with KEEP_FREED in its environment (glibc reads it at the
+    start), not dask's MALLOC_TRIM_THRESHOLD_=65536."""
+    from experiments import sweep_cluster as sc
+
+    client = sc._client("local")
+    envs = client.run(_malloc_env)
+    assert len(envs) == 2
+    want = {k: str(v) for k, v in sc.KEEP_FREED.items()}
+    assert all(env == want for env in envs.values()), envs
+
+
 def test_auto_schedule_keeps_small_sweeps_here_and_hands_big_ones_over(cluster, monkeypatch):
     from experiments import sweep_cluster as sc
 
