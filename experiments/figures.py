@@ -262,11 +262,15 @@ def main(argv: list[str] | None = None) -> None:
     unknown = [k for k in names if k not in RUNNERS]
     if unknown:
         ap.error(f"--only: unknown experiment {unknown[0]!r} (one of {', '.join(RUNNERS)})")
+    if args.jobs < 1:
+        ap.error(f"--jobs: expected a number of processes >= 1, got {args.jobs}")
     section = Path(args.section)
     if section.is_dir() or not section.parent.is_dir():  # said now, not after a minute's runs
         ap.error(f"--section: {section}: expected a file in an existing folder")
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    if (out.exists() and not out.is_dir()) or not out.parent.is_dir():
+        ap.error(f"--out: {out}: expected a folder, new or existing, in an existing folder")
+    out.mkdir(exist_ok=True)
     keep_freed_memory()  # hundreds of runs one after another (the pool forked below too)
     exps: list[Experiment] = []
     written: list[Path] = []

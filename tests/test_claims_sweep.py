@@ -260,6 +260,19 @@ def test_figures_pool_gives_the_serial_table_and_figures(tmp_path, capsys):
         with pytest.raises(SystemExit):
             figures.main(["--section", str(bad), "--out", str(tmp_path)])
         assert f"--section: {bad}: expected a file in an existing folder" in capsys.readouterr().err
+    a_file = tmp_path / "a_file.png"
+    a_file.write_bytes(b"keep")
+    for bad in (a_file, tmp_path / "missing" / "figures"):
+        with pytest.raises(SystemExit):
+            figures.main(["--only", "dynamics", "--out", str(bad)])
+        assert f"--out: {bad}: expected a folder" in capsys.readouterr().err
+    assert a_file.read_bytes() == b"keep" and not (tmp_path / "missing").exists()
+    for jobs in ("0", "-3"):
+        with pytest.raises(SystemExit):
+            figures.main(["--only", "dynamics", "--jobs", jobs, "--out", str(tmp_path)])
+        assert f"--jobs: expected a number of processes >= 1, got {jobs}" in (
+            capsys.readouterr().err
+        )
 
 
 def test_remembered_experiment_runs_once_per_setting_and_hands_out_copies():
