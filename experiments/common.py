@@ -7,6 +7,7 @@ Pinocchio model from the spec with the true parameters.
 
 from __future__ import annotations
 
+import argparse
 import functools
 import inspect
 from collections.abc import Callable
@@ -106,6 +107,15 @@ def label_axes(ax: Any, xlabel: str, ylabel: str) -> None:
     ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
+
+
+def out_folder(ap: argparse.ArgumentParser, out: Path) -> Path:
+    """`out` (an ``--out`` option) made if new: ``ap.error`` naming it, before any run, if it is
+    a file or its parent folder is missing (a typo makes no folder tree)."""
+    if (out.exists() and not out.is_dir()) or not out.parent.is_dir():
+        ap.error(f"--out: {out}: expected a folder, new or existing, in an existing folder")
+    out.mkdir(exist_ok=True)
+    return out
 
 
 def save_figure(fig: Any, out: Path, name: str, written: list[Path]) -> None:

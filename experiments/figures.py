@@ -52,7 +52,7 @@ from .ch2_figures import (  # noqa: E402
     sensitivity_figures,
 )
 from .claims import verdict  # noqa: E402
-from .common import FIGURES, ROOT  # noqa: E402
+from .common import FIGURES, ROOT, out_folder  # noqa: E402
 from .impedance_figures import (  # noqa: E402
     coordination_figures,
     impedance_figures,
@@ -267,10 +267,7 @@ def main(argv: list[str] | None = None) -> None:
     section = Path(args.section)
     if section.is_dir() or not section.parent.is_dir():  # said now, not after a minute's runs
         ap.error(f"--section: {section}: expected a file in an existing folder")
-    out = Path(args.out)
-    if (out.exists() and not out.is_dir()) or not out.parent.is_dir():
-        ap.error(f"--out: {out}: expected a folder, new or existing, in an existing folder")
-    out.mkdir(exist_ok=True)
+    out = out_folder(ap, Path(args.out))
     keep_freed_memory()  # hundreds of runs one after another (the pool forked below too)
     exps: list[Experiment] = []
     written: list[Path] = []

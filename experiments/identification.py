@@ -43,7 +43,7 @@ from regdyn.identify import (
 from regdyn.model.parameters import theta16
 from regdyn.runtime.pin_model import build_model, friction_coefficients
 
-from .common import FIGURES, remember, save_figure
+from .common import FIGURES, out_folder, remember, save_figure
 
 SIGMAS = (0.0, 0.03, 0.1, 0.3, 1.0, 3.0)  # N m, torque noise
 CHECKED = 0.3  # N m: the check holds at every sigma up to this
@@ -240,7 +240,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m experiments.identification")
     ap.add_argument("--out", type=Path, default=FIGURES)
     args = ap.parse_args(argv)
-    args.out.mkdir(parents=True, exist_ok=True)
+    out_folder(ap, args.out)
     res = run()
     for p in figures(res, args.out):
         print(f"wrote {p}")

@@ -262,10 +262,13 @@ def test_figures_pool_gives_the_serial_table_and_figures(tmp_path, capsys):
         assert f"--section: {bad}: expected a file in an existing folder" in capsys.readouterr().err
     a_file = tmp_path / "a_file.png"
     a_file.write_bytes(b"keep")
+    from experiments import identification
+
     for bad in (a_file, tmp_path / "missing" / "figures"):
-        with pytest.raises(SystemExit):
-            figures.main(["--only", "dynamics", "--out", str(bad)])
-        assert f"--out: {bad}: expected a folder" in capsys.readouterr().err
+        for main in (lambda a: figures.main(["--only", "dynamics", *a]), identification.main):
+            with pytest.raises(SystemExit):
+                main(["--out", str(bad)])
+            assert f"--out: {bad}: expected a folder" in capsys.readouterr().err
     assert a_file.read_bytes() == b"keep" and not (tmp_path / "missing").exists()
     for jobs in ("0", "-3"):
         with pytest.raises(SystemExit):
