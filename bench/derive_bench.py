@@ -30,6 +30,7 @@ import numpy as np
 import sympy
 from sympy.core.cache import clear_cache
 
+from bench.results import count
 from regdyn.derive.base import base_parameters
 from regdyn.derive.functions import EMIT_METHOD, PROGRAMS, model_from_spec
 from regdyn.model.spec import load_spec, shipped_specs
@@ -202,7 +203,7 @@ def targets(results: dict) -> list[dict]:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bench.derive_bench", description=__doc__)
     ap.add_argument("--robots", nargs="*", help="robot names (default: every shipped spec)")
-    ap.add_argument("--repeat", type=int, default=3, help="runs per derivation (median)")
+    ap.add_argument("--repeat", type=count, default=3, help="runs per derivation (median)")
     ap.add_argument("--out", type=Path, default=OUT, help=f"JSON output (default {OUT})")
     ap.add_argument("--strict", action="store_true", help="exit 1 when a target fails")
     ap.add_argument("--quiet", action="store_true", help="no per-derivation progress lines")

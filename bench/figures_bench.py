@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.results import merge
+from bench.results import count, merge
 
 ROOT = Path(__file__).resolve().parent.parent
 TARGET_S = 60.0
@@ -60,7 +60,7 @@ def one_run(folder: Path) -> tuple[float, float]:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bench.figures_bench", description=__doc__)
-    ap.add_argument("--rounds", type=int, default=2)
+    ap.add_argument("--rounds", type=count, default=2)
     args = ap.parse_args(argv)
     runs = []
     for _ in range(args.rounds):

@@ -48,6 +48,7 @@ from bench.gen_bench_drivers import C_DRIVER, build_pin_driver, states_text, wri
 from bench.gen_bench_report import table
 from bench.gen_bench_timing import interleaved, median_time, python_calls, random_states
 from bench.growth_bench import random_chain_text
+from bench.results import count
 from regdyn.derive.generate import generate
 from regdyn.model.spec import load_spec
 from regdyn.runtime.build import CFLAGS
@@ -229,10 +230,10 @@ def main(argv: list[str] | None = None) -> int:
         prog="python -m bench.gen_bench", description=__doc__.split("\n")[0]
     )
     ap.add_argument("--robots", nargs="+", default=list(SPECS), choices=list(SPECS))
-    ap.add_argument("--reps", type=int, default=9, help="repetitions (median)")
-    ap.add_argument("--c-calls", type=int, default=200_000, help="calls per C repetition")
-    ap.add_argument("--rounds", type=int, default=3, help="turns of the C and C++ drivers")
-    ap.add_argument("--batch", type=int, default=10_000, help="states in the batched call")
+    ap.add_argument("--reps", type=count, default=9, help="repetitions (median)")
+    ap.add_argument("--c-calls", type=count, default=200_000, help="calls per C repetition")
+    ap.add_argument("--rounds", type=count, default=3, help="turns of the C and C++ drivers")
+    ap.add_argument("--batch", type=count, default=10_000, help="states in the batched call")
     ap.add_argument("--out", type=Path, default=ROOT / "bench" / "results.json")
     args = ap.parse_args(argv)
 

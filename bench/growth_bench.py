@@ -18,6 +18,7 @@ import time
 import numpy as np
 from sympy.core.cache import clear_cache
 
+from bench.results import count
 from regdyn.derive.functions import EMIT_METHOD, PROGRAMS, model_from_spec
 from regdyn.model.spec import RobotSpec, parse_spec_text
 
@@ -61,7 +62,7 @@ def exponent(ns: list[int], values: list[float]) -> float:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bench.growth_bench", description=__doc__)
-    ap.add_argument("--max-n", type=int, default=16)
+    ap.add_argument("--max-n", type=count, default=16)
     args = ap.parse_args(argv)
     ns = list(range(2, args.max_n + 1, 2))
     times: dict[str, list[float]] = {k: [] for k in PROGRAMS}

@@ -37,7 +37,7 @@ import pinocchio as pin
 
 import regdyn
 from bench.gen_bench import median_time
-from bench.results import merge
+from bench.results import count, merge
 from regdyn.identify import FourierTrajectory, consistent, identify, normal_equations
 from regdyn.runtime.pin_model import build_model
 
@@ -86,9 +86,9 @@ def _big(r, M: int) -> tuple[float, float]:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bench.identify_bench", description=__doc__)
     ap.add_argument("--robot", default="panda", help="panda (from its URDF) or a shipped robot")
-    ap.add_argument("--samples", type=int, default=100_000)
-    ap.add_argument("--big", type=int, default=1_000_000, help="samples of the memory check")
-    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--samples", type=count, default=100_000)
+    ap.add_argument("--big", type=count, default=1_000_000, help="samples of the memory check")
+    ap.add_argument("--repeat", type=count, default=5)
     args = ap.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         r = _panda(Path(tmp)) if args.robot == "panda" else regdyn.load(args.robot)

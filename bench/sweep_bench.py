@@ -38,7 +38,7 @@ from pathlib import Path
 import numpy as np
 import psutil
 
-from bench.results import merge
+from bench.results import count, merge
 from experiments import case_study as cs
 from experiments import sweep as sw
 from experiments import sweep_cluster as sc
@@ -77,8 +77,8 @@ def _serial_part(points: list[dict]) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bench.sweep_bench", description=__doc__)
-    ap.add_argument("--lam", type=int, default=10, help="lambda values (x 10 Gamma x 2 laws)")
-    ap.add_argument("--rounds", type=int, default=5, help="serial + cluster rounds (median)")
+    ap.add_argument("--lam", type=count, default=10, help="lambda values (x 10 Gamma x 2 laws)")
+    ap.add_argument("--rounds", type=count, default=5, help="serial + cluster rounds (median)")
     args = ap.parse_args(argv)
     pts = bench_grid(args.lam)
     sc.keep_freed_memory()  # as the workers (and forked below: the plain processes too)
