@@ -53,15 +53,6 @@ MIN_TASK_S = 0.2
 MAX_TASK_S = 1.0
 #: a chunk takes at most 1 / (GUIDE x workers) of the runs not handed out yet
 GUIDE = 2
-#: the local cluster's daemons, slowed where only the dashboard (not installed here) or a
-#: warning would notice: idle, the scheduler, nannies and workers took 0.10-0.13 of a core
-#: with dask's defaults (50 ticks/s per process, a 100 Hz profiler per worker), 0.015-0.017
-#: with these (measured in the same run, 2-core machine)
-#: The workers also keep glibc's own trim threshold: dask's MALLOC_TRIM_THRESHOLD_=65536 hands
-#: freed memory back to the system at 64 KiB, and a run's arrays (a 2 s run's logs are tens of
-#: KiB each) are then page-faulted in again run after run. 20 alternating rounds of the 200-run
-#: bench in one cluster (the threshold set per round by mallopt): median speed-up over serial
-#: 1.85x with it, 2.02x without, the round without faster in 13 of the 20 pairs (a noisy VM).
 #: glibc's malloc keeps up to 64 MiB of freed memory at the top of its heap, and serves blocks
 #: up to 32 MiB from the heap (its defaults: 128 KiB, raised as mmap-ed blocks are freed). A
 #: simulated run's logs and temporaries (about 4 MB for 2 s of puma4) were handed back to the
@@ -86,6 +77,13 @@ def keep_freed_memory() -> bool:
     return all([mallopt(_MALLOPT[k], v) == 1 for k, v in KEEP_FREED.items()])
 
 
+#: the local cluster's daemons, slowed where only the dashboard (not installed here) or a
+#: warning would notice: idle, the scheduler, nannies and workers took 0.10-0.13 of a core
+#: with dask's defaults (50 ticks/s per process, a 100 Hz profiler per worker), 0.015-0.017
+#: with these (measured in the same run, 2-core machine)
+#: The workers start with :data:`KEEP_FREED` in place of dask's MALLOC_TRIM_THRESHOLD_=65536,
+#: which hands freed memory back to the system at 64 KiB (stop 28, 20 alternating rounds of
+#: the 200-run bench: median speed-up over serial 1.85x with dask's, 2.02x with glibc's own).
 QUIET = {
     "distributed.worker.profile.enabled": False,
     "distributed.admin.tick.interval": "1s",
