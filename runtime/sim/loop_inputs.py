@@ -81,8 +81,8 @@ def _reference(desired: Any, t: float, n: int) -> JointReference | TaskReference
             raise SimInputError(
                 f"trajectory({t:g})[{i}] ({name}): expected shape ({n},), got {a.shape}"
             )
-        bad = np.flatnonzero(~np.isfinite(a))
-        if bad.size:  # worded apart from the loop's divergence message ("non-finite")
+        if not np.isfinite(a).all():  # worded apart from the loop's divergence message
+            bad = np.flatnonzero(~np.isfinite(a))
             raise SimInputError(
                 f"trajectory({t:g})[{i}] ({name}): not finite ({a[bad[0]]} at joint {bad[0] + 1})"
             )
