@@ -137,6 +137,8 @@ def test_fused_equals_numpy_adapting_the_payload_mass_alone(kw, centre):
     assert _rel(laws[2].G, laws[0].G) <= TOL
     assert not np.array_equal(laws[0].G, laws[0].Gamma)  # the gain moved
     assert abs(a.p_hat[-1, 0] - a.p_hat[0, 0]) > 0.1  # the mass estimate moved (kg)
+    if centre == "off centre":  # the 0 kg bound acted after the start (a box on all ten entries)
+        assert (a.p_hat[1:, 0] == 0.0).sum() >= 1 and (c.p_hat[1:, 0] == 0.0).sum() >= 1
 
 
 FIELDS = ("q", "qd", "q_meas", "qd_meas", "tau_cmd", "tau", "theta_hat", "p_hat")
