@@ -229,9 +229,8 @@ def test_sanitizers(tmp_path):
             if a == "z_c":  # a started state with G = I
                 lay = composite_state_layout(r.n, len(man["unknown"]["u_columns"]))
                 v[0] = 1.0
-                for blk in ("G",):
-                    off, size = lay[blk]
-                    v[off : off + size] = np.eye(round(size**0.5)).ravel()
+                off, size = lay["G"]
+                v[off : off + size] = np.eye(round(size**0.5)).ravel()
             v = r.theta * (1 + 0.1 * v) if a in ("theta", "theta_hat", "theta_fixed") else v
             v = np.eye(6)[[0, 5]].ravel(order="F") if a == "S_task" else v  # rows x, rz
             if nm.endswith("_natural") and a == "theta_hat":

@@ -50,9 +50,8 @@ def _valid_args(r, st, rng) -> dict[str, np.ndarray]:
         if a == "z_c":  # the composite law's state: started, G = I
             lay = composite_state_layout(r.n, len(r.manifest["unknown"]["u_columns"]))
             v[0] = 1.0
-            for blk in ("G",):
-                off, size = lay[blk]
-                v[off : off + size] = np.eye(round(size**0.5)).ravel()
+            off, size = lay["G"]
+            v[off : off + size] = np.eye(round(size**0.5)).ravel()
         args[a] = np.ascontiguousarray(v, dtype=float)
     return args
 
